@@ -1,0 +1,41 @@
+cmake_minimum_required(VERSION 3.21)
+project(backreach VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+# Keep asserts (FW_ASSERT is ours; Eigen's and the standard library's are cheap) in every build type.
+string(REPLACE "-DNDEBUG" "" CMAKE_CXX_FLAGS_RELWITHDEBINFO "${CMAKE_CXX_FLAGS_RELWITHDEBINFO}")
+string(REPLACE "-O2" "-O3" CMAKE_CXX_FLAGS_RELWITHDEBINFO "${CMAKE_CXX_FLAGS_RELWITHDEBINFO}")
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+option(BACKREACH_TESTS "Build the test suite" ON)
+option(BACKREACH_BENCHMARKS "Build the Google Benchmark targets (needs libbenchmark-dev, libnanoflann-dev)" ON)
+set(BACKREACH_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Shared recorded test data")
+
+# The rules of the house as compiler flags: every firmware target links fw_flags.
+add_library(fw_flags INTERFACE)
+target_compile_options(fw_flags INTERFACE
+  -fno-exceptions -fno-rtti
+  -Wall -Wextra -Wshadow -Wnon-virtual-dtor -Wcast-align -Wunused -Woverloaded-virtual -Wnull-dereference
+  -Werror)
+target_include_directories(fw_flags INTERFACE ${CMAKE_SOURCE_DIR})
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(ZLIB REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SPNG REQUIRED IMPORTED_TARGET spng)
+
+add_subdirectory(firmware)
+add_subdirectory(hal)
+add_subdirectory(drivers)
+add_subdirectory(rt_pipeline)
+
+if(BACKREACH_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

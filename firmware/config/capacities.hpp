@@ -1,0 +1,39 @@
+// Every capacity and budget of the firmware in one place, so that a review can check them.
+#pragma once
+
+#include <cstdint>
+
+namespace cfg {
+
+// ---- ToF camera -------------------------------------------------------------------------------
+inline constexpr uint16_t kTofWidth = 200;   //!< the kiosk's ToF module (pmd CamBoard class)
+inline constexpr uint16_t kTofHeight = 200;
+inline constexpr uint32_t kTofPixels = uint32_t{kTofWidth} * kTofHeight;
+inline constexpr int64_t kFramePeriodNs = 45'000'000;  //!< one ToF frame every 45 ms
+
+// ---- Pipeline ---------------------------------------------------------------------------------
+//! Largest depth image the pixel stages accept (maintainer tools feed VGA depth images too).
+inline constexpr uint32_t kMaxInputPixels = 640u * 480u;
+//! Largest cloud after down-sampling: a whole 200x200 frame in the foreground.
+inline constexpr uint32_t kMaxPoints = kTofPixels;
+//! Largest k for the neighbour search, and the total neighbour-list storage (points x k).
+inline constexpr uint32_t kMaxK = 64;
+inline constexpr uint32_t kMaxNeighbourEntries = kMaxPoints * 32u;
+//! Voxel grid: most cells a frame's bounding box may span (the cell size grows to respect it).
+inline constexpr uint32_t kMaxVoxelCells = 1u << 20;
+//! Most clusters reported per frame (the rest are counted, not described).
+inline constexpr uint32_t kMaxClusters = 64;
+//! Frames accumulated to learn the static background (the paper: 50).
+inline constexpr uint32_t kDefaultBackgroundFrames = 50;
+
+// ---- Stage budgets (microseconds); their sum leaves explicit slack under the 45 ms period -------
+inline constexpr uint32_t kBudgetPixelUs = 1'500;     //!< amplitude + background + down-sample + cloud
+inline constexpr uint32_t kBudgetKnnUs = 12'000;      //!< voxel grid build + exact kNN
+inline constexpr uint32_t kBudgetOutlierUs = 1'500;
+inline constexpr uint32_t kBudgetClusterUs = 2'000;
+inline constexpr uint32_t kBudgetHandBoxUs = 500;     //!< PCA box, spheres, tracker
+inline constexpr uint32_t kBudgetDetectionUs =
+    kBudgetPixelUs + kBudgetKnnUs + kBudgetOutlierUs + kBudgetClusterUs + kBudgetHandBoxUs;
+static_assert(kBudgetDetectionUs <= 20'000, "detection must leave the physics, render hand-off and health stages room");
+
+}  // namespace cfg

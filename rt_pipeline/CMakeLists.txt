@@ -1,0 +1,5 @@
+add_library(rt_pipeline STATIC
+  pixel_stage.cpp voxel_knn.cpp outlier_filter.cpp clusterer.cpp hand_box.cpp hand_tracker.cpp pipeline.cpp)
+target_link_libraries(rt_pipeline PUBLIC hal fw_base Eigen3::Eigen)
+# Eigen asserts (and aborts) if anything in the frame path would allocate: fixed sizes only.
+target_compile_definitions(rt_pipeline PRIVATE EIGEN_NO_MALLOC)

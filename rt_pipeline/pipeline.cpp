@@ -1,0 +1,201 @@
+#include "rt_pipeline/pipeline.hpp"
+
+#include <cmath>
+
+#include "rt_pipeline/hand_box.hpp"
+
+namespace rt {
+
+const char* downsampleName(DownsampleMode m) {
+  switch (m) {
+    case DownsampleMode::None: return "none";
+    case DownsampleMode::TwoByTwo: return "2x2";
+    case DownsampleMode::Adaptive: return "adaptive";
+  }
+  return "?";
+}
+const char* clusterRuleName(ClusterRule r) {
+  switch (r) {
+    case ClusterRule::Largest: return "largest";
+    case ClusterRule::Nearest: return "nearest";
+    case ClusterRule::InVolume: return "volume";
+  }
+  return "?";
+}
+const char* noHandReasonName(NoHandReason r) {
+  switch (r) {
+    case NoHandReason::None: return "none";
+    case NoHandReason::LearningBackground: return "learning_background";
+    case NoHandReason::NoForeground: return "no_foreground";
+    case NoHandReason::NoCluster: return "no_cluster";
+    case NoHandReason::TooFewPoints: return "too_few_points";
+  }
+  return "?";
+}
+const char* trackStateName(TrackState s) {
+  switch (s) {
+    case TrackState::NoHand: return "no_hand";
+    case TrackState::Acquired: return "acquired";
+    case TrackState::Tracking: return "tracking";
+    case TrackState::Coasting: return "coasting";
+    case TrackState::Lost: return "lost";
+  }
+  return "?";
+}
+const char* stageName(uint8_t s) {
+  static constexpr const char* kNames[kStageCount] = {"pixels", "knn", "outliers", "cluster", "hand_box"};
+  return s < kStageCount ? kNames[s] : "?";
+}
+
+fw::Status validate(const PipelineParams& p, const char** what) {
+  auto bad = [&](const char* w) {
+    if (what) *what = w;
+    return fw::Status::InvalidArg;
+  };
+  auto finite = [](float v) { return std::isfinite(v); };
+  if (!finite(p.min_range_m) || !finite(p.max_range_m) || p.min_range_m < 0 || p.max_range_m <= p.min_range_m)
+    return bad("range: need 0 <= min_range_m < max_range_m");
+  if (p.background_frames < 1 || p.background_frames > 1000) return bad("background_frames: 1..1000");
+  if (!finite(p.background_margin_m) || p.background_margin_m < 0 || p.background_margin_m > 1)
+    return bad("background_margin_m: 0..1");
+  if (p.point_budget < 100 || p.point_budget > cfg::kMaxPoints) return bad("point_budget: 100..40000");
+  if (p.k < 1 || p.k > cfg::kMaxK) return bad("k: 1..64");
+  if (p.k0 >= p.k) return bad("k0: 0..k-1");
+  if (!finite(p.alpha) || p.alpha < -10 || p.alpha > 10) return bad("alpha: -10..10");
+  if (!finite(p.cluster_tolerance_m) || p.cluster_tolerance_m <= 0 || p.cluster_tolerance_m > 1)
+    return bad("cluster_tolerance_m: (0, 1]");
+  if (p.min_cluster_points < 1) return bad("min_cluster_points: >= 1");
+  if (p.min_hand_points < 3) return bad("min_hand_points: >= 3");
+  if (!finite(p.gate_m) || p.gate_m <= 0) return bad("gate_m: > 0");
+  if (p.lost_after_frames < 1 || p.lost_after_frames > 1000) return bad("lost_after_frames: 1..1000");
+  if (!finite(p.smooth_min_cutoff_hz) || p.smooth_min_cutoff_hz <= 0 || !finite(p.smooth_beta) || p.smooth_beta < 0 ||
+      !finite(p.smooth_dcutoff_hz) || p.smooth_dcutoff_hz <= 0)
+    return bad("smoothing: min_cutoff_hz > 0, beta >= 0, dcutoff_hz > 0");
+  if (!(p.volume.min.x < p.volume.max.x && p.volume.min.y < p.volume.max.y && p.volume.min.z < p.volume.max.z))
+    return bad("volume: min < max on every axis");
+  return fw::Status::Ok;
+}
+
+Pipeline::Pipeline(const PipelineParams& p, const hal::Clock& clock) : p_(p), clock_(clock), tracker_(p_) {
+  bg_.relearn(p_.background_frames);
+}
+
+void Pipeline::configure(const PipelineParams& p) {
+  p_ = p;
+  bg_.relearn(p_.background_frames);
+  tracker_.reset();
+}
+
+void Pipeline::relearnBackground() { bg_.relearn(p_.background_frames); }
+
+fw::Status Pipeline::processFrame(const hal::TofFrameView& f, FrameResult& out) {
+  out = {};
+  out.seq = f.seq;
+  out.t_capture_ns = f.t_capture_ns;
+  const int64_t t0 = clock_.nowNs();
+  const fw::Status s = pixels_.run(f, p_, bg_, out.counts);
+  out.stage_ns[kStagePixels] = clock_.nowNs() - t0;
+  if (s == fw::Status::NotReady) {
+    cloud_ = {};
+    tracker_.update(false, {}, NoHandReason::LearningBackground, f.t_capture_ns, out);
+    return fw::Status::Ok;
+  }
+  FW_TRY(s);
+  cloud_ = pixels_.cloud();
+  return detect(out);
+}
+
+fw::Status Pipeline::processCloud(std::span<const Point> cloud, FrameResult& out) {
+  out = {};
+  if (cloud.size() > cfg::kMaxPoints) return fw::Status::NoSpace;
+  out.counts.input_pixels = out.counts.valid = out.counts.amplitude = out.counts.background = out.counts.cloud =
+      static_cast<uint32_t>(cloud.size());
+  cloud_ = cloud;
+  return detect(out);
+}
+
+uint32_t Pipeline::choose(bool& gated) const {
+  const auto cl = clusterer_.clusters();
+  Point g{};
+  const bool use_gate = tracker_.gate(g);
+  // Two passes: inside the gate first; if nothing there, every cluster (a re-acquisition).
+  for (int pass = use_gate ? 0 : 1; pass < 2; ++pass) {
+    uint32_t best = Clusterer::kNone;
+    float best_score = 0;
+    for (uint32_t c = 0; c < cl.size(); ++c) {
+      if (pass == 0 && hal::norm(cl[c].centroid - g) > p_.gate_m) continue;
+      if (cl[c].points < p_.min_hand_points) continue;
+      float score = 0;
+      switch (p_.rule) {
+        case ClusterRule::Largest: score = float(cl[c].points); break;
+        case ClusterRule::Nearest: score = -cl[c].centroid_range_m; break;
+        case ClusterRule::InVolume:
+          if (cl[c].in_volume < p_.min_hand_points) continue;
+          score = float(cl[c].in_volume);
+          break;
+      }
+      if (best == Clusterer::kNone || score > best_score) {
+        best = c;
+        best_score = score;
+      }
+    }
+    if (best != Clusterer::kNone) {
+      gated = pass == 0;
+      return best;
+    }
+  }
+  return Clusterer::kNone;
+}
+
+fw::Status Pipeline::detect(FrameResult& out) {
+  StageCounts& c = out.counts;
+  const uint32_t n = static_cast<uint32_t>(cloud_.size());
+  int64_t t = clock_.nowNs();
+  auto lap = [&](uint8_t stage) {
+    const int64_t now = clock_.nowNs();
+    out.stage_ns[stage] = now - t;
+    t = now;
+  };
+  auto noHand = [&](NoHandReason r) {
+    tracker_.update(false, {}, r, out.t_capture_ns, out);
+    return fw::Status::Ok;
+  };
+  if (n == 0) return noHand(NoHandReason::NoForeground);
+
+  FW_TRY(knn_.build(cloud_, p_.k));
+  lap(kStageKnn);
+
+  if (p_.outliers && knn_.k() > p_.k0) {
+    FW_TRY(sor_.run(knn_, p_.k0, p_.alpha));
+  } else {
+    sor_.keepAll(n);
+  }
+  c.inliers = sor_.stats().kept;
+  lap(kStageOutliers);
+
+  clusterer_.run(cloud_, knn_, sor_.mask(), p_.cluster_tolerance_m, p_.min_cluster_points, p_.volume, p_.camera_to_display);
+  c.clusters = static_cast<uint32_t>(clusterer_.clusters().size());
+  c.small_clusters = clusterer_.smallClusters();
+  lap(kStageCluster);
+
+  bool gated = false;
+  const uint32_t chosen = c.clusters ? choose(gated) : Clusterer::kNone;
+  HandBox raw{};
+  bool ok = false;
+  NoHandReason reason = NoHandReason::NoCluster;
+  if (chosen != Clusterer::kNone) {
+    c.selected = clusterer_.clusters()[chosen].points;
+    out.cluster_index = int32_t(chosen);
+    out.gated = gated;
+    ok = fitHandBox(cloud_, clusterer_.labels(), chosen, raw) && raw.points >= p_.min_hand_points;
+    if (!ok) reason = NoHandReason::TooFewPoints;
+  } else if (c.clusters > 0) {
+    reason = NoHandReason::TooFewPoints;
+  }
+  out.detected = ok;
+  tracker_.update(ok, raw, ok ? NoHandReason::None : reason, out.t_capture_ns, out);
+  lap(kStageHandBox);
+  return fw::Status::Ok;
+}
+
+}  // namespace rt

@@ -1,0 +1,215 @@
+#include "rt_pipeline/voxel_knn.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace rt {
+namespace {
+
+// Ring-1 offsets ordered faces, edges, corners: the nearer cells come first, so the candidate list
+// fills with close points and the box test prunes more of the rest. The sign of each axis is flipped
+// per query so that the face on the query point's side of its cell is visited first.
+struct Offset {
+  int8_t dx, dy, dz;
+};
+constexpr std::array<Offset, 26> makeRing1() {
+  std::array<Offset, 26> o{};
+  int n = 0;
+  for (int order = 1; order <= 3; ++order)
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx)
+          if ((dx != 0) + (dy != 0) + (dz != 0) == order) o[n++] = {int8_t(dx), int8_t(dy), int8_t(dz)};
+  return o;
+}
+constexpr std::array<Offset, 26> kRing1 = makeRing1();
+
+// Sorted candidate list of fixed capacity; the worst (largest) at the end.
+struct Best {
+  float d2[cfg::kMaxK];
+  uint32_t idx[cfg::kMaxK];
+  uint32_t count = 0;
+  uint32_t k = 0;
+  float worst_ = std::numeric_limits<float>::infinity();  // d2 of the k-th once full
+  float worst() const { return worst_; }
+  void insert(float d, uint32_t i) {
+    uint32_t pos = count < k ? count++ : k - 1;
+    while (pos > 0 && d2[pos - 1] > d) {
+      d2[pos] = d2[pos - 1];
+      idx[pos] = idx[pos - 1];
+      --pos;
+    }
+    d2[pos] = d;
+    idx[pos] = i;
+    if (count == k) worst_ = d2[k - 1];
+  }
+};
+
+inline float axisGap(float p, float lo, float hi) {
+  // Distance along one axis from p to the interval [lo, hi].
+  return p < lo ? lo - p : (p > hi ? p - hi : 0.0f);
+}
+
+}  // namespace
+
+uint32_t VoxelKnn::binPoints(std::span<const Point> points, float cell) {
+  cell_ = cell;
+  inv_cell_ = 1.0f / cell;
+  // Clamp the index: float rounding at the far edge of the box must not step outside the grid.
+  for (uint32_t i = 0; i < n_; ++i) {
+    const Point& p = points[i];
+    const int32_t ix = std::min(static_cast<int32_t>((p.x - origin_.x) * inv_cell_), nx_ - 1);
+    const int32_t iy = std::min(static_cast<int32_t>((p.y - origin_.y) * inv_cell_), ny_ - 1);
+    const int32_t iz = std::min(static_cast<int32_t>((p.z - origin_.z) * inv_cell_), nz_ - 1);
+    cell_of_[i] = static_cast<uint32_t>(ix + nx_ * (iy + ny_ * iz));
+  }
+  const uint32_t cells = static_cast<uint32_t>(nx_ * ny_ * nz_);
+  std::fill(start_.begin(), start_.begin() + cells + 1, 0u);
+  uint32_t occupied = 0;
+  for (uint32_t i = 0; i < n_; ++i) occupied += (start_[cell_of_[i] + 1]++ == 0);
+  return occupied;
+}
+
+fw::Status VoxelKnn::build(std::span<const Point> points, uint32_t k) {
+  n_ = 0;
+  k_ = 0;
+  stats_ = {};
+  if (k == 0 || k > cfg::kMaxK) return fw::Status::InvalidArg;
+  if (points.size() > kMaxPoints) return fw::Status::NoSpace;
+  const uint32_t n = static_cast<uint32_t>(points.size());
+  const uint32_t keff = n > 0 ? std::min(k, n - 1) : 0;
+  if (uint64_t{n} * keff > cfg::kMaxNeighbourEntries) return fw::Status::NoSpace;
+  if (n == 0) return fw::Status::Ok;
+
+  Point lo = points[0], hi = points[0];
+  for (const Point& p : points) {
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) return fw::Status::InvalidArg;
+    lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
+    hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
+  }
+  n_ = n;
+  k_ = keff;
+  origin_ = lo;
+  if (keff == 0) return fw::Status::Ok;
+
+  // First guess of the cell size: treat the cloud as a surface spanning the two largest box sides.
+  std::array<float, 3> ext{hi.x - lo.x, hi.y - lo.y, hi.z - lo.z};
+  std::sort(ext.begin(), ext.end());
+  const float span = std::max(ext[2], 1e-6f);
+  const float area = std::max(ext[2] * std::max(ext[1], span * 1e-3f), 1e-12f);
+  float cell = std::sqrt(points_per_cell_ * area / float(n));
+
+  auto setGrid = [&](float c) {
+    // The grid may never exceed kMaxCells: grow the cell until it fits (exactness does not depend on it).
+    for (;;) {
+      const double gx = std::floor((hi.x - lo.x) / c) + 1, gy = std::floor((hi.y - lo.y) / c) + 1,
+                   gz = std::floor((hi.z - lo.z) / c) + 1;
+      if (gx * gy * gz <= double(kMaxCells)) {
+        nx_ = int32_t(gx);
+        ny_ = int32_t(gy);
+        nz_ = int32_t(gz);
+        return c;
+      }
+      c *= 1.25f;
+    }
+  };
+  cell = setGrid(cell);
+  uint32_t occupied = binPoints(points, cell);
+  // One correction from the measured occupancy (points per cell scale with the cell's area).
+  const float measured = float(n) / float(occupied);
+  if (measured < 0.5f * points_per_cell_ || measured > 2.0f * points_per_cell_) {
+    cell = setGrid(cell * std::sqrt(points_per_cell_ / measured));
+    occupied = binPoints(points, cell);
+  }
+  const uint32_t cells = static_cast<uint32_t>(nx_ * ny_ * nz_);
+  stats_.cell_m = cell_;
+  stats_.cells = cells;
+  stats_.occupied = occupied;
+
+  // Counting sort by cell: start_[c] becomes the first slot of cell c.
+  uint32_t run = 0;
+  for (uint32_t c = 0; c <= cells; ++c) {
+    const uint32_t cnt = start_[c];
+    start_[c] = run;
+    run += cnt;
+  }
+  // start_[c + 1] is used as the fill cursor of cell c, then restored by the shift below.
+  for (uint32_t i = 0; i < n_; ++i) {
+    const uint32_t slot = start_[cell_of_[i] + 1]++;
+    order_[slot] = i;
+    sx_[slot] = points[i].x;
+    sy_[slot] = points[i].y;
+    sz_[slot] = points[i].z;
+  }
+  for (uint32_t s = 0; s < n_; ++s) query(s);
+  return fw::Status::Ok;
+}
+
+void VoxelKnn::query(uint32_t s) {
+  const uint32_t self = order_[s];
+  const float px = sx_[s], py = sy_[s], pz = sz_[s];
+  const uint32_t c = cell_of_[self];
+  const int32_t cx = static_cast<int32_t>(c % uint32_t(nx_));
+  const int32_t cy = static_cast<int32_t>((c / uint32_t(nx_)) % uint32_t(ny_));
+  const int32_t cz = static_cast<int32_t>(c / uint32_t(nx_ * ny_));
+  // Own cell bounds and the query's distance to its nearest face: the radius a scanned block guarantees.
+  const float x0 = origin_.x + float(cx) * cell_, y0 = origin_.y + float(cy) * cell_, z0 = origin_.z + float(cz) * cell_;
+  const float margin =
+      std::max(0.0f, std::min({px - x0, x0 + cell_ - px, py - y0, y0 + cell_ - py, pz - z0, z0 + cell_ - pz}));
+  const int8_t fx = (px - x0) < 0.5f * cell_ ? -1 : 1;
+  const int8_t fy = (py - y0) < 0.5f * cell_ ? -1 : 1;
+  const int8_t fz = (pz - z0) < 0.5f * cell_ ? -1 : 1;
+
+  Best best;
+  best.k = k_;
+  uint64_t scanned = 0;
+
+  auto scanCell = [&](int32_t ix, int32_t iy, int32_t iz) {
+    if (ix < 0 || iy < 0 || iz < 0 || ix >= nx_ || iy >= ny_ || iz >= nz_) return;
+    const float bx = origin_.x + float(ix) * cell_, by = origin_.y + float(iy) * cell_, bz = origin_.z + float(iz) * cell_;
+    const float gx = axisGap(px, bx, bx + cell_), gy = axisGap(py, by, by + cell_), gz = axisGap(pz, bz, bz + cell_);
+    float worst = best.worst();
+    if (gx * gx + gy * gy + gz * gz >= worst) return;
+    const uint32_t cell = static_cast<uint32_t>(ix + nx_ * (iy + ny_ * iz));
+    const uint32_t b = start_[cell], e = start_[cell + 1];
+    scanned += e - b;
+    for (uint32_t j = b; j < e; ++j) {
+      const float dx = sx_[j] - px, dy = sy_[j] - py, dz = sz_[j] - pz;
+      const float d = dx * dx + dy * dy + dz * dz;
+      if (d < worst && j != s) {
+        best.insert(d, j);
+        worst = best.worst();
+      }
+    }
+  };
+
+  scanCell(cx, cy, cz);
+  int32_t r = 0;
+  for (;;) {
+    const float guaranteed = margin + float(r) * cell_;
+    if (best.count == k_ && best.worst() <= guaranteed * guaranteed) break;
+    if (cx - r <= 0 && cy - r <= 0 && cz - r <= 0 && cx + r >= nx_ - 1 && cy + r >= ny_ - 1 && cz + r >= nz_ - 1) break;
+    ++r;
+    if (r == 1) {
+      for (const Offset& o : kRing1) scanCell(cx + o.dx * fx, cy + o.dy * fy, cz + o.dz * fz);
+      continue;
+    }
+    for (int32_t dz = -r; dz <= r; ++dz)
+      for (int32_t dy = -r; dy <= r; ++dy) {
+        const bool shell = (dz == -r || dz == r || dy == -r || dy == r);
+        for (int32_t dx = -r; dx <= r; dx += shell ? 1 : 2 * r) scanCell(cx + dx, cy + dy, cz + dz);
+      }
+  }
+  stats_.candidates += scanned;
+  stats_.max_ring = std::max(stats_.max_ring, uint32_t(r));
+
+  uint32_t* out = nbr_.data() + size_t{self} * k_;
+  float* outd = d2_.data() + size_t{self} * k_;
+  for (uint32_t j = 0; j < k_; ++j) {
+    out[j] = order_[best.idx[j]];
+    outd[j] = best.d2[j];
+  }
+}
+
+}  // namespace rt

@@ -1,0 +1,21 @@
+# GoogleTest from Debian's source package (googletest), built with this project's compiler, so the same
+# suite builds for the host and for arm64 (run there under qemu through CMAKE_CROSSCOMPILING_EMULATOR).
+set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
+add_subdirectory(/usr/src/googletest ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL)
+include(GoogleTest)
+
+# backreach_test(<name> SOURCES ... LIBS ...): one gtest binary, its tests discovered at test time.
+function(backreach_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main fw_flags)
+  # Test code itself may use gtest's macros freely, but stays free of exceptions like the firmware.
+  target_compile_definitions(${name} PRIVATE BACKREACH_DATA_DIR="${BACKREACH_DATA_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120
+                       PROPERTIES TIMEOUT 600 LABELS unit)
+endfunction()
+
+backreach_test(test_base SOURCES test_base.cpp LIBS fw_base)
+backreach_test(test_io SOURCES test_io.cpp LIBS fw_io)
+backreach_test(test_sim_tof SOURCES test_sim_tof.cpp LIBS drivers_sim drivers_posix)
+backreach_test(test_knn SOURCES test_knn.cpp LIBS rt_pipeline fw_io)

@@ -1,0 +1,20 @@
+# Cross-compiles backreach for the ARM64 kiosk with Debian's multiarch packages
+# (toolchains/install-deps.sh installs g++-aarch64-linux-gnu, qemu-user-static and the :arm64 -dev packages).
+#   cmake -S . -B build/arm64 --toolchain toolchains/aarch64-linux-gnu.cmake
+# With a kiosk sysroot instead of multiarch, add -DCMAKE_SYSROOT=/path/to/sysroot.
+set(CMAKE_SYSTEM_NAME Linux)
+set(CMAKE_SYSTEM_PROCESSOR aarch64)
+set(CMAKE_C_COMPILER aarch64-linux-gnu-gcc)
+set(CMAKE_CXX_COMPILER aarch64-linux-gnu-g++)
+set(CMAKE_LIBRARY_ARCHITECTURE aarch64-linux-gnu)
+
+# Debian has no aarch64-linux-gnu-pkg-config: point pkg-config at the arm64 .pc files only.
+set(ENV{PKG_CONFIG_LIBDIR} "/usr/lib/aarch64-linux-gnu/pkgconfig:/usr/share/pkgconfig")
+set(ENV{PKG_CONFIG_PATH} "")
+
+# ctest runs the arm64 test binaries under qemu. No -L: the arm64 ld.so is installed by multiarch, and
+# with -L libusb_init spins forever.
+find_program(BACKREACH_QEMU_AARCH64 NAMES qemu-aarch64-static qemu-aarch64 REQUIRED)
+set(CMAKE_CROSSCOMPILING_EMULATOR "${BACKREACH_QEMU_AARCH64}")
+
+set(CMAKE_FIND_ROOT_PATH_MODE_PROGRAM NEVER)

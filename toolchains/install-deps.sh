@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Installs everything backreach needs to build (host and arm64 cross) and test, on Debian 12.
+# Idempotent; run as root (or with sudo available).
+set -euo pipefail
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+export DEBIAN_FRONTEND=noninteractive
+
+HOST_PKGS=(
+  build-essential cmake pkg-config ninja-build
+  libeigen3-dev zlib1g-dev libspng-dev
+  googletest libgtest-dev libgmock-dev libbenchmark-dev libnanoflann-dev
+)
+CROSS_PKGS=(
+  g++-aarch64-linux-gnu qemu-user-static
+  zlib1g-dev:arm64 libspng-dev:arm64 libbenchmark-dev:arm64
+)
+
+if ! dpkg --print-foreign-architectures | grep -qx arm64; then
+  echo "[install] enabling the arm64 multiarch architecture"
+  $SUDO dpkg --add-architecture arm64
+fi
+echo "[install] apt-get update"
+$SUDO apt-get update -qq
+echo "[install] host packages: ${HOST_PKGS[*]}"
+$SUDO apt-get install -y -qq --no-install-recommends "${HOST_PKGS[@]}" >/dev/null
+if [ "${BACKREACH_NO_CROSS:-0}" != "1" ]; then
+  echo "[install] arm64 cross packages: ${CROSS_PKGS[*]}"
+  $SUDO apt-get install -y -qq --no-install-recommends "${CROSS_PKGS[@]}" >/dev/null
+fi
+echo "[install] done"
