@@ -26,9 +26,9 @@ void Clusterer::run(std::span<const Point> points, const VoxelKnn& knn, const ui
     if (inlier && !inlier[i]) continue;
     const auto nb = knn.neighbours(i);
     const auto d2 = knn.sqDistances(i);
-    for (uint32_t j = 0; j < k && d2[j] <= tol2; ++j) {  // ascending: stop at the first one too far
+    for (uint32_t j = 0; j < k; ++j) {
       const uint32_t o = nb[j];
-      if (inlier && !inlier[o]) continue;
+      if (d2[j] > tol2 || (inlier && !inlier[o])) continue;
       const uint32_t a = find(i), b = find(o);
       if (a != b) parent_[std::max(a, b)] = std::min(a, b);
     }

@@ -1,5 +1,6 @@
 #include "rt_pipeline/outlier_filter.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace rt {
@@ -21,7 +22,15 @@ fw::Status OutlierFilter::run(const VoxelKnn& knn, uint32_t k0, float alpha) {
   for (uint32_t i = 0; i < n; ++i) {
     const auto d2 = knn.sqDistances(i);
     double s = 0;
-    for (uint32_t j = k0; j < k; ++j) s += std::sqrt(double(d2[j]));
+    if (k0 == 0) {
+      for (uint32_t j = 0; j < k; ++j) s += std::sqrt(double(d2[j]));
+    } else {
+      // The lists are unordered: partition off the k0 nearest, then average the rest.
+      float buf[cfg::kMaxK];
+      std::copy(d2.begin(), d2.end(), buf);
+      std::nth_element(buf, buf + k0, buf + k);
+      for (uint32_t j = k0; j < k; ++j) s += std::sqrt(double(buf[j]));
+    }
     const float di = static_cast<float>(s * inv);
     dist_[i] = di;
     sum += di;

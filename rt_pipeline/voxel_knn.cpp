@@ -25,24 +25,62 @@ constexpr std::array<Offset, 26> makeRing1() {
 }
 constexpr std::array<Offset, 26> kRing1 = makeRing1();
 
-// Sorted candidate list of fixed capacity; the worst (largest) at the end.
+// Candidate list of fixed capacity as a max-heap on the squared distance: the worst is at the root,
+// a better candidate replaces it in O(log k). Sorted ascending once at the end of the query.
 struct Best {
   float d2[cfg::kMaxK];
   uint32_t idx[cfg::kMaxK];
   uint32_t count = 0;
   uint32_t k = 0;
-  float worst_ = std::numeric_limits<float>::infinity();  // d2 of the k-th once full
+  float worst_ = std::numeric_limits<float>::infinity();  // d2 at the root once full
   float worst() const { return worst_; }
-  void insert(float d, uint32_t i) {
-    uint32_t pos = count < k ? count++ : k - 1;
-    while (pos > 0 && d2[pos - 1] > d) {
-      d2[pos] = d2[pos - 1];
-      idx[pos] = idx[pos - 1];
-      --pos;
+  void siftDown(uint32_t i, uint32_t n) {
+    const float d = d2[i];
+    const uint32_t id = idx[i];
+    for (;;) {
+      uint32_t c = 2 * i + 1;
+      if (c >= n) break;
+      if (c + 1 < n && d2[c + 1] > d2[c]) ++c;
+      if (d2[c] <= d) break;
+      d2[i] = d2[c];
+      idx[i] = idx[c];
+      i = c;
     }
-    d2[pos] = d;
-    idx[pos] = i;
-    if (count == k) worst_ = d2[k - 1];
+    d2[i] = d;
+    idx[i] = id;
+  }
+  void insert(float d, uint32_t i) {
+    if (count < k) {
+      // Sift up.
+      uint32_t pos = count++;
+      while (pos > 0) {
+        const uint32_t parent = (pos - 1) / 2;
+        if (d2[parent] >= d) break;
+        d2[pos] = d2[parent];
+        idx[pos] = idx[parent];
+        pos = parent;
+      }
+      d2[pos] = d;
+      idx[pos] = i;
+      if (count == k) worst_ = d2[0];
+      return;
+    }
+    d2[0] = d;
+    idx[0] = i;
+    siftDown(0, k);
+    worst_ = d2[0];
+  }
+  //! Heap sort in place: ascending by distance.
+  void sortAscending() {
+    for (uint32_t n = count; n > 1; --n) {
+      const float td = d2[0];
+      const uint32_t ti = idx[0];
+      d2[0] = d2[n - 1];
+      idx[0] = idx[n - 1];
+      d2[n - 1] = td;
+      idx[n - 1] = ti;
+      siftDown(0, n - 1);
+    }
   }
 };
 
@@ -142,8 +180,109 @@ fw::Status VoxelKnn::build(std::span<const Point> points, uint32_t k) {
     sy_[slot] = points[i].y;
     sz_[slot] = points[i].z;
   }
-  for (uint32_t s = 0; s < n_; ++s) query(s);
+  thresh_ = std::numeric_limits<float>::infinity();
+  // Points are in cell order: run each occupied cell's points as one batch.
+  for (uint32_t s = 0; s < n_;) {
+    const uint32_t c = cell_of_[order_[s]];
+    const uint32_t e = start_[c + 1];
+    queryCell(c, s, e);
+    s = e;
+  }
   return fw::Status::Ok;
+}
+
+void VoxelKnn::queryCell(uint32_t c, uint32_t first, uint32_t last) {
+  const int32_t cx = static_cast<int32_t>(c % uint32_t(nx_));
+  const int32_t cy = static_cast<int32_t>((c / uint32_t(nx_)) % uint32_t(ny_));
+  const int32_t cz = static_cast<int32_t>(c / uint32_t(nx_ * ny_));
+  // Gather the 3x3x3 block around the cell into one contiguous candidate list (clipped to the grid).
+  uint32_t m = 0;
+  uint32_t own = 0;  // candidate position of the cell's own first point
+  bool fits = true;
+  for (int32_t dz = -1; dz <= 1 && fits; ++dz)
+    for (int32_t dy = -1; dy <= 1 && fits; ++dy) {
+      const int32_t iy = cy + dy, iz = cz + dz;
+      if (iy < 0 || iz < 0 || iy >= ny_ || iz >= nz_) continue;
+      // The three cells of a row are adjacent in memory: one contiguous slot range.
+      const int32_t xa = std::max(cx - 1, 0), xb = std::min(cx + 1, nx_ - 1);
+      const uint32_t row = static_cast<uint32_t>(nx_ * (iy + ny_ * iz));
+      const uint32_t b = start_[row + uint32_t(xa)], e = start_[row + uint32_t(xb) + 1];
+      if (m + (e - b) > kMaxCandidates) {
+        fits = false;
+        break;
+      }
+      if (dz == 0 && dy == 0) own = m + (first - b);
+      for (uint32_t j = b; j < e; ++j, ++m) {
+        cx_[m] = sx_[j];
+        cy_[m] = sy_[j];
+        cz_[m] = sz_[j];
+        cslot_[m] = j;
+      }
+    }
+  if (!fits || m < k_ + 1) {
+    for (uint32_t s = first; s < last; ++s) query(s);
+    return;
+  }
+  // What the block guarantees along each side: the distance to its face, or unbounded where the block
+  // reaches the edge of the grid (nothing lies beyond).
+  constexpr float kInf = std::numeric_limits<float>::infinity();
+  const float x0 = origin_.x + float(cx) * cell_, y0 = origin_.y + float(cy) * cell_, z0 = origin_.z + float(cz) * cell_;
+  const float lox = cx > 0 ? x0 - cell_ : -kInf, hix = cx < nx_ - 1 ? x0 + 2 * cell_ : kInf;
+  const float loy = cy > 0 ? y0 - cell_ : -kInf, hiy = cy < ny_ - 1 ? y0 + 2 * cell_ : kInf;
+  const float loz = cz > 0 ? z0 - cell_ : -kInf, hiz = cz < nz_ - 1 ? z0 + 2 * cell_ : kInf;
+  for (uint32_t s = first; s < last; ++s) {
+    const float px = sx_[s], py = sy_[s], pz = sz_[s];
+    // Branch-free distances over the whole block (the compiler vectorises this loop).
+    for (uint32_t j = 0; j < m; ++j) {
+      const float dx = cx_[j] - px, dy = cy_[j] - py, dz = cz_[j] - pz;
+      cd_[j] = dx * dx + dy * dy + dz * dz;
+    }
+    cd_[own + (s - first)] = kInf;  // not its own neighbour
+    // Keep only candidates under a threshold (branch-free compaction), starting from the previous
+    // query's k-th distance with some headroom: neighbouring queries have similar k-th distances, so the
+    // selection below sorts a few more than k candidates instead of the whole block. Too few: widen.
+    float t = thresh_;
+    uint32_t cnt = 0;
+    for (int attempt = 0;; ++attempt) {
+      if (attempt >= 3) t = kInf;
+      cnt = 0;
+      for (uint32_t j = 0; j < m; ++j) {
+        sel_idx_[cnt] = j;
+        cnt += (cd_[j] <= t) ? 1u : 0u;
+      }
+      if (cnt >= k_) break;
+      t *= 2.25f;  // 1.5x the radius
+    }
+    for (uint32_t j = 0; j < cnt; ++j) sel_[j] = cd_[sel_idx_[j]];
+    std::nth_element(sel_.begin(), sel_.begin() + (k_ - 1), sel_.begin() + cnt);
+    const float kth = sel_[k_ - 1];
+    thresh_ = kth * 1.3f;
+    const float g = std::min({px - lox, hix - px, py - loy, hiy - py, pz - loz, hiz - pz});
+    if (!(kth <= g * g)) {
+      query(s);  // the k-th nearest may lie outside the block
+      continue;
+    }
+    const uint32_t self = order_[s];
+    uint32_t* out = nbr_.data() + size_t{self} * k_;
+    float* outd = d2_.data() + size_t{self} * k_;
+    uint32_t got = 0;
+    for (uint32_t q = 0; q < cnt; ++q) {
+      const uint32_t j = sel_idx_[q];
+      if (cd_[j] < kth) {
+        out[got] = order_[cslot_[j]];
+        outd[got++] = cd_[j];
+      }
+    }
+    for (uint32_t q = 0; q < cnt && got < k_; ++q) {
+      const uint32_t j = sel_idx_[q];
+      if (cd_[j] == kth) {
+        out[got] = order_[cslot_[j]];
+        outd[got++] = cd_[j];
+      }
+    }
+    stats_.candidates += m;
+    ++stats_.batched;
+  }
 }
 
 void VoxelKnn::query(uint32_t s) {
@@ -185,24 +324,40 @@ void VoxelKnn::query(uint32_t s) {
   };
 
   scanCell(cx, cy, cz);
-  int32_t r = 0;
-  for (;;) {
-    const float guaranteed = margin + float(r) * cell_;
-    if (best.count == k_ && best.worst() <= guaranteed * guaranteed) break;
-    if (cx - r <= 0 && cy - r <= 0 && cz - r <= 0 && cx + r >= nx_ - 1 && cy + r >= ny_ - 1 && cz + r >= nz_ - 1) break;
+  for (const Offset& o : kRing1) scanCell(cx + o.dx * fx, cy + o.dy * fy, cz + o.dz * fz);
+  int32_t r = 1;
+  // A sparse neighbourhood: grow whole rings until the list is full.
+  while (best.count < k_) {
     ++r;
-    if (r == 1) {
-      for (const Offset& o : kRing1) scanCell(cx + o.dx * fx, cy + o.dy * fy, cz + o.dz * fz);
-      continue;
-    }
     for (int32_t dz = -r; dz <= r; ++dz)
       for (int32_t dy = -r; dy <= r; ++dy) {
         const bool shell = (dz == -r || dz == r || dy == -r || dy == r);
         for (int32_t dx = -r; dx <= r; dx += shell ? 1 : 2 * r) scanCell(cx + dx, cy + dy, cz + dz);
       }
   }
+  // The list is full: only cells that intersect the sphere of the current k-th distance can still hold
+  // a closer point. Scan those outside the block already done (Chebyshev radius r); the box test in
+  // scanCell prunes further as the k-th distance shrinks.
+  const float guaranteed = margin + float(r) * cell_;
+  int32_t reach = r;
+  if (best.worst() > guaranteed * guaranteed) {
+    const float R = std::sqrt(best.worst());
+    auto lo = [&](float p, float o) { return static_cast<int32_t>(std::floor((p - R - o) * inv_cell_)); };
+    auto hi = [&](float p, float o) { return static_cast<int32_t>(std::floor((p + R - o) * inv_cell_)); };
+    const int32_t x0i = std::max(lo(px, origin_.x), 0), x1i = std::min(hi(px, origin_.x), nx_ - 1);
+    const int32_t y0i = std::max(lo(py, origin_.y), 0), y1i = std::min(hi(py, origin_.y), ny_ - 1);
+    const int32_t z0i = std::max(lo(pz, origin_.z), 0), z1i = std::min(hi(pz, origin_.z), nz_ - 1);
+    for (int32_t iz = z0i; iz <= z1i; ++iz)
+      for (int32_t iy = y0i; iy <= y1i; ++iy)
+        for (int32_t ix = x0i; ix <= x1i; ++ix) {
+          if (std::abs(ix - cx) <= r && std::abs(iy - cy) <= r && std::abs(iz - cz) <= r) continue;
+          scanCell(ix, iy, iz);
+          reach = std::max(reach, std::max({std::abs(ix - cx), std::abs(iy - cy), std::abs(iz - cz)}));
+        }
+  }
+  best.sortAscending();
   stats_.candidates += scanned;
-  stats_.max_ring = std::max(stats_.max_ring, uint32_t(r));
+  stats_.max_ring = std::max(stats_.max_ring, uint32_t(reach));
 
   uint32_t* out = nbr_.data() + size_t{self} * k_;
   float* outd = d2_.data() + size_t{self} * k_;

@@ -31,10 +31,11 @@ class VoxelKnn {
     uint32_t cells = 0;           //!< cells spanned by the bounding box
     uint32_t occupied = 0;        //!< cells holding at least one point
     uint64_t candidates = 0;      //!< distances computed
-    uint32_t max_ring = 0;        //!< largest ring any query needed
+    uint32_t max_ring = 0;        //!< largest ring any per-point query needed
+    uint32_t batched = 0;         //!< queries answered from their cell's 3x3x3 block
   };
 
-  //! Finds, for every point, its min(k, n - 1) nearest other points, ascending by distance.
+  //! Finds, for every point, its min(k, n - 1) nearest other points (unordered).
   //! InvalidArg: k is 0 or above cfg::kMaxK, or a coordinate is not finite. NoSpace: n * k exceeds the
   //! neighbour storage or n exceeds kMaxPoints.
   fw::Status build(std::span<const Point> points, uint32_t k);
@@ -43,7 +44,7 @@ class VoxelKnn {
   //! Neighbours per point (min(k, n - 1)).
   uint32_t k() const { return k_; }
   std::span<const uint32_t> neighbours(uint32_t i) const { return {nbr_.data() + size_t{i} * k_, k_}; }
-  //! Squared distances matching neighbours(i), ascending.
+  //! Squared distances matching neighbours(i). Lists are in no particular order.
   std::span<const float> sqDistances(uint32_t i) const { return {d2_.data() + size_t{i} * k_, k_}; }
   const Stats& stats() const { return stats_; }
   //! Target number of points per occupied cell (tuning; see the benchmark).
@@ -52,10 +53,12 @@ class VoxelKnn {
  private:
   uint32_t binPoints(std::span<const Point> points, float cell);
   void query(uint32_t s);
+  void queryCell(uint32_t c, uint32_t first, uint32_t last);
+  static constexpr uint32_t kMaxCandidates = 2048;  //!< a denser 3x3x3 block falls back to per-point search
 
   uint32_t n_ = 0;
   uint32_t k_ = 0;
-  float points_per_cell_ = 6.0f;
+  float points_per_cell_ = 12.0f;
   Stats stats_{};
   // Grid geometry of the current frame.
   Point origin_{};
@@ -67,6 +70,10 @@ class VoxelKnn {
   std::array<uint32_t, kMaxPoints> order_{};     //!< sorted slot -> input index
   std::array<float, kMaxPoints> sx_{}, sy_{}, sz_{};  //!< coordinates in sorted (cell) order
   std::array<uint32_t, kMaxCells + 1> start_{};  //!< first sorted slot of each cell
+  // One cell's candidate block (coordinates, sorted slot, distances, selection scratch).
+  std::array<float, kMaxCandidates> cx_{}, cy_{}, cz_{}, cd_{}, sel_{};
+  std::array<uint32_t, kMaxCandidates> cslot_{}, sel_idx_{};
+  float thresh_ = 0;  //!< selection threshold carried from query to query
   std::array<uint32_t, cfg::kMaxNeighbourEntries> nbr_{};
   std::array<float, cfg::kMaxNeighbourEntries> d2_{};
 };

@@ -35,13 +35,16 @@ void expectExact(const std::vector<Point>& pts, uint32_t k) {
       if (j != i) all.emplace_back(d2(pts[i], pts[j]), j);
     std::partial_sort(all.begin(), all.begin() + keff, all.end());
     const auto nb = knn->neighbours(i);
-    const auto dd = knn->sqDistances(i);
+    std::vector<float> dd(knn->sqDistances(i).begin(), knn->sqDistances(i).end());
+    for (uint32_t j = 0; j < keff; ++j) {
+      ASSERT_EQ(dd[j], d2(pts[i], pts[nb[j]]));
+      ASSERT_NE(nb[j], i);
+    }
+    std::sort(dd.begin(), dd.end());
     const float kth = all[keff - 1].first;
     ASSERT_EQ(dd[keff - 1], kth) << "point " << i;
     for (uint32_t j = 0; j < keff; ++j) {
       ASSERT_EQ(dd[j], all[j].first) << "point " << i << " rank " << j;
-      ASSERT_EQ(dd[j], d2(pts[i], pts[nb[j]]));
-      ASSERT_NE(nb[j], i);
       if (all[j].first < kth) {
         const bool found = std::find(nb.begin(), nb.end(), all[j].second) != nb.end();
         mismatches += !found;
