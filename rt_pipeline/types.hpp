@@ -37,7 +37,7 @@ struct PipelineParams {
   float background_margin_m = 0.03f;//!< foreground iff z < background_z - margin
   // Step 3: down-sampling.
   DownsampleMode downsample = DownsampleMode::Adaptive;
-  uint32_t point_budget = 16'000;   //!< adaptive mode: most points handed to the neighbour search
+  uint32_t point_budget = 10'000;   //!< adaptive mode: most points handed to the neighbour search
   // Step 5: neighbours.
   uint32_t k = 30;
   // Step 6: statistical outlier removal.

@@ -27,7 +27,9 @@ constexpr std::array<Offset, 26> kRing1 = makeRing1();
 
 // Candidate list of fixed capacity as a max-heap on the squared distance: the worst is at the root,
 // a better candidate replaces it in O(log k). Sorted ascending once at the end of the query.
-struct Best {
+}  // namespace
+
+struct VoxelKnn::Best {
   float d2[cfg::kMaxK];
   uint32_t idx[cfg::kMaxK];
   uint32_t count = 0;
@@ -70,19 +72,9 @@ struct Best {
     siftDown(0, k);
     worst_ = d2[0];
   }
-  //! Heap sort in place: ascending by distance.
-  void sortAscending() {
-    for (uint32_t n = count; n > 1; --n) {
-      const float td = d2[0];
-      const uint32_t ti = idx[0];
-      d2[0] = d2[n - 1];
-      idx[0] = idx[n - 1];
-      d2[n - 1] = td;
-      idx[n - 1] = ti;
-      siftDown(0, n - 1);
-    }
-  }
 };
+
+namespace {
 
 inline float axisGap(float p, float lo, float hi) {
   // Distance along one axis from p to the interval [lo, hi].
@@ -106,6 +98,11 @@ uint32_t VoxelKnn::binPoints(std::span<const Point> points, float cell) {
   std::fill(start_.begin(), start_.begin() + cells + 1, 0u);
   uint32_t occupied = 0;
   for (uint32_t i = 0; i < n_; ++i) occupied += (start_[cell_of_[i] + 1]++ == 0);
+  // Points per cell as a query sees it: the mean over points of their cell's count. (The mean over
+  // cells would let a few sparse edge cells hide the dense ones that dominate the work.)
+  uint64_t weighted = 0;
+  for (uint32_t i = 0; i < n_; ++i) weighted += start_[cell_of_[i] + 1];
+  seen_per_cell_ = float(double(weighted) / double(n_));
   return occupied;
 }
 
@@ -154,9 +151,11 @@ fw::Status VoxelKnn::build(std::span<const Point> points, uint32_t k) {
   };
   cell = setGrid(cell);
   uint32_t occupied = binPoints(points, cell);
-  // One correction from the measured occupancy (points per cell scale with the cell's area).
-  const float measured = float(n) / float(occupied);
-  if (measured < 0.5f * points_per_cell_ || measured > 2.0f * points_per_cell_) {
+  // Correct from the measured occupancy (points per cell scale with the cell's area on a surface). A few
+  // passes: specks far from the hand inflate the box, so the first guess can be far off.
+  for (int pass = 0; pass < 3; ++pass) {
+    const float measured = seen_per_cell_;
+    if (measured > 0.7f * points_per_cell_ && measured < 1.4f * points_per_cell_) break;
     cell = setGrid(cell * std::sqrt(points_per_cell_ / measured));
     occupied = binPoints(points, cell);
   }
@@ -172,7 +171,7 @@ fw::Status VoxelKnn::build(std::span<const Point> points, uint32_t k) {
     start_[c] = run;
     run += cnt;
   }
-  // start_[c + 1] is used as the fill cursor of cell c, then restored by the shift below.
+  // start_[c + 1] is the fill cursor of cell c; it ends as the first slot of cell c + 1.
   for (uint32_t i = 0; i < n_; ++i) {
     const uint32_t slot = start_[cell_of_[i] + 1]++;
     order_[slot] = i;
@@ -180,6 +179,9 @@ fw::Status VoxelKnn::build(std::span<const Point> points, uint32_t k) {
     sy_[slot] = points[i].y;
     sz_[slot] = points[i].z;
   }
+  occupied_ = 0;
+  for (uint32_t c = 0; c < cells; ++c)
+    if (start_[c + 1] > start_[c]) occ_[occupied_++] = c;
   thresh_ = std::numeric_limits<float>::infinity();
   // Points are in cell order: run each occupied cell's points as one batch.
   for (uint32_t s = 0; s < n_;) {
@@ -220,7 +222,7 @@ void VoxelKnn::queryCell(uint32_t c, uint32_t first, uint32_t last) {
       }
     }
   if (!fits || m < k_ + 1) {
-    for (uint32_t s = first; s < last; ++s) query(s);
+    for (uint32_t s = first; s < last; ++s) query(s, nullptr);
     return;
   }
   // What the block guarantees along each side: the distance to its face, or unbounded where the block
@@ -259,7 +261,16 @@ void VoxelKnn::queryCell(uint32_t c, uint32_t first, uint32_t last) {
     thresh_ = kth * 1.3f;
     const float g = std::min({px - lox, hix - px, py - loy, hiy - py, pz - loz, hiz - pz});
     if (!(kth <= g * g)) {
-      query(s);  // the k-th nearest may lie outside the block
+      // The k-th nearest may lie outside the block: seed the per-point search with the block's best k
+      // and let it look only beyond the block.
+      Best seed;
+      seed.k = k_;
+      for (uint32_t q = 0; q < cnt; ++q)
+        if (cd_[sel_idx_[q]] < kth) seed.insert(cd_[sel_idx_[q]], cslot_[sel_idx_[q]]);
+      for (uint32_t q = 0; q < cnt && seed.count < k_; ++q)
+        if (cd_[sel_idx_[q]] == kth) seed.insert(cd_[sel_idx_[q]], cslot_[sel_idx_[q]]);
+      stats_.candidates += m;
+      query(s, &seed);
       continue;
     }
     const uint32_t self = order_[s];
@@ -285,7 +296,7 @@ void VoxelKnn::queryCell(uint32_t c, uint32_t first, uint32_t last) {
   }
 }
 
-void VoxelKnn::query(uint32_t s) {
+void VoxelKnn::query(uint32_t s, Best* seeded) {
   const uint32_t self = order_[s];
   const float px = sx_[s], py = sy_[s], pz = sz_[s];
   const uint32_t c = cell_of_[self];
@@ -300,8 +311,9 @@ void VoxelKnn::query(uint32_t s) {
   const int8_t fy = (py - y0) < 0.5f * cell_ ? -1 : 1;
   const int8_t fz = (pz - z0) < 0.5f * cell_ ? -1 : 1;
 
-  Best best;
-  best.k = k_;
+  Best local;
+  local.k = k_;
+  Best& best = seeded ? *seeded : local;
   uint64_t scanned = 0;
 
   auto scanCell = [&](int32_t ix, int32_t iy, int32_t iz) {
@@ -323,39 +335,57 @@ void VoxelKnn::query(uint32_t s) {
     }
   };
 
-  scanCell(cx, cy, cz);
-  for (const Offset& o : kRing1) scanCell(cx + o.dx * fx, cy + o.dy * fy, cz + o.dz * fz);
-  int32_t r = 1;
-  // A sparse neighbourhood: grow whole rings until the list is full.
-  while (best.count < k_) {
-    ++r;
-    for (int32_t dz = -r; dz <= r; ++dz)
-      for (int32_t dy = -r; dy <= r; ++dy) {
-        const bool shell = (dz == -r || dz == r || dy == -r || dy == r);
-        for (int32_t dx = -r; dx <= r; dx += shell ? 1 : 2 * r) scanCell(cx + dx, cy + dy, cz + dz);
-      }
+  if (!seeded) {  // a seeded search has the 3x3x3 block done already
+    scanCell(cx, cy, cz);
+    for (const Offset& o : kRing1) scanCell(cx + o.dx * fx, cy + o.dy * fy, cz + o.dz * fz);
   }
-  // The list is full: only cells that intersect the sphere of the current k-th distance can still hold
-  // a closer point. Scan those outside the block already done (Chebyshev radius r); the box test in
-  // scanCell prunes further as the k-th distance shrinks.
-  const float guaranteed = margin + float(r) * cell_;
+  const int32_t r = 1;
   int32_t reach = r;
-  if (best.worst() > guaranteed * guaranteed) {
-    const float R = std::sqrt(best.worst());
-    auto lo = [&](float p, float o) { return static_cast<int32_t>(std::floor((p - R - o) * inv_cell_)); };
-    auto hi = [&](float p, float o) { return static_cast<int32_t>(std::floor((p + R - o) * inv_cell_)); };
-    const int32_t x0i = std::max(lo(px, origin_.x), 0), x1i = std::min(hi(px, origin_.x), nx_ - 1);
-    const int32_t y0i = std::max(lo(py, origin_.y), 0), y1i = std::min(hi(py, origin_.y), ny_ - 1);
-    const int32_t z0i = std::max(lo(pz, origin_.z), 0), z1i = std::min(hi(pz, origin_.z), nz_ - 1);
-    for (int32_t iz = z0i; iz <= z1i; ++iz)
-      for (int32_t iy = y0i; iy <= y1i; ++iy)
-        for (int32_t ix = x0i; ix <= x1i; ++ix) {
-          if (std::abs(ix - cx) <= r && std::abs(iy - cy) <= r && std::abs(iz - cz) <= r) continue;
-          scanCell(ix, iy, iz);
-          reach = std::max(reach, std::max({std::abs(ix - cx), std::abs(iy - cy), std::abs(iz - cz)}));
-        }
+  const float guaranteed = margin + float(r) * cell_;
+  auto inBlock = [&](int32_t ix, int32_t iy, int32_t iz) {
+    return std::abs(ix - cx) <= r && std::abs(iy - cy) <= r && std::abs(iz - cz) <= r;
+  };
+  if (best.count == k_ && best.worst() <= guaranteed * guaranteed) {
+    // Done: the 3x3x3 block holds the whole sphere of the k-th distance.
+  } else {
+    // Only cells that intersect the sphere of the current k-th distance can still hold a closer point.
+    // Enumerate whichever is smaller: the grid box around that sphere, or the list of occupied cells
+    // (an isolated speck, or a neighbourhood too sparse to fill the list, would otherwise sweep a large
+    // empty box). The box test in scanCell prunes further as the k-th distance shrinks.
+    uint64_t box_cells = ~uint64_t{0};
+    int32_t x0i = 0, x1i = -1, y0i = 0, y1i = -1, z0i = 0, z1i = -1;
+    if (best.count == k_) {
+      const float R = std::sqrt(best.worst());
+      auto lo = [&](float p, float o) { return static_cast<int32_t>(std::floor((p - R - o) * inv_cell_)); };
+      auto hi = [&](float p, float o) { return static_cast<int32_t>(std::floor((p + R - o) * inv_cell_)); };
+      x0i = std::max(lo(px, origin_.x), 0);
+      x1i = std::min(hi(px, origin_.x), nx_ - 1);
+      y0i = std::max(lo(py, origin_.y), 0);
+      y1i = std::min(hi(py, origin_.y), ny_ - 1);
+      z0i = std::max(lo(pz, origin_.z), 0);
+      z1i = std::min(hi(pz, origin_.z), nz_ - 1);
+      box_cells = uint64_t(x1i - x0i + 1) * uint64_t(y1i - y0i + 1) * uint64_t(z1i - z0i + 1);
+    }
+    if (box_cells <= occupied_) {
+      for (int32_t iz = z0i; iz <= z1i; ++iz)
+        for (int32_t iy = y0i; iy <= y1i; ++iy)
+          for (int32_t ix = x0i; ix <= x1i; ++ix) {
+            if (inBlock(ix, iy, iz)) continue;
+            scanCell(ix, iy, iz);
+            reach = std::max(reach, std::max({std::abs(ix - cx), std::abs(iy - cy), std::abs(iz - cz)}));
+          }
+    } else {
+      for (uint32_t o = 0; o < occupied_; ++o) {
+        const uint32_t id = occ_[o];
+        const int32_t ix = static_cast<int32_t>(id % uint32_t(nx_));
+        const int32_t iy = static_cast<int32_t>((id / uint32_t(nx_)) % uint32_t(ny_));
+        const int32_t iz = static_cast<int32_t>(id / uint32_t(nx_ * ny_));
+        if (inBlock(ix, iy, iz)) continue;
+        scanCell(ix, iy, iz);
+      }
+      reach = std::max({nx_, ny_, nz_});
+    }
   }
-  best.sortAscending();
   stats_.candidates += scanned;
   stats_.max_ring = std::max(stats_.max_ring, uint32_t(reach));
 

@@ -52,7 +52,8 @@ class VoxelKnn {
 
  private:
   uint32_t binPoints(std::span<const Point> points, float cell);
-  void query(uint32_t s);
+  struct Best;
+  void query(uint32_t s, Best* seeded);
   void queryCell(uint32_t c, uint32_t first, uint32_t last);
   static constexpr uint32_t kMaxCandidates = 2048;  //!< a denser 3x3x3 block falls back to per-point search
 
@@ -73,7 +74,10 @@ class VoxelKnn {
   // One cell's candidate block (coordinates, sorted slot, distances, selection scratch).
   std::array<float, kMaxCandidates> cx_{}, cy_{}, cz_{}, cd_{}, sel_{};
   std::array<uint32_t, kMaxCandidates> cslot_{}, sel_idx_{};
-  float thresh_ = 0;  //!< selection threshold carried from query to query
+  float thresh_ = 0;
+  float seen_per_cell_ = 0;  //!< point-weighted mean cell occupancy of the last binning
+  std::array<uint32_t, kMaxPoints> occ_{};  //!< ids of the occupied cells, ascending
+  uint32_t occupied_ = 0;  //!< selection threshold carried from query to query
   std::array<uint32_t, cfg::kMaxNeighbourEntries> nbr_{};
   std::array<float, cfg::kMaxNeighbourEntries> d2_{};
 };

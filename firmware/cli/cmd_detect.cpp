@@ -1,0 +1,270 @@
+// backreach detect: the pipeline on one PCD cloud or one depth image, with every parameter an option.
+#include <sys/stat.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "drivers/posix/posix_clock.hpp"
+#include "firmware/cli/commands.hpp"
+#include "firmware/cli/json.hpp"
+#include "firmware/cli/options.hpp"
+#include "firmware/cli/report.hpp"
+#include "firmware/io/depth_image.hpp"
+#include "firmware/io/io_error.hpp"
+#include "firmware/io/pcd.hpp"
+#include "rt_pipeline/pipeline.hpp"
+
+namespace cli {
+namespace {
+
+const char* const kUsage =
+    "usage: backreach detect INPUT [options]\n"
+    "  INPUT is a PCD cloud (ascii, binary, binary_compressed) or a 16-bit depth image (PGM or PNG).\n"
+    "  --intrinsics FILE.json   fx, fy, cx, cy (and optional depth_unit_mm) for a depth image\n"
+    "  --fx F --fy F --cx C --cy C   the same on the command line\n"
+    "  --depth-unit-mm U        depth image value to millimetres (default 1)\n"
+    "  --amplitude FILE         amplitude image of the same size (16-bit PGM/PNG)\n"
+    "  --repeat N               run N times, report median stage times (default 1)\n"
+    "  --dump DIR               write each stage's cloud as binary PCD into DIR\n";
+
+// The intrinsics files are flat JSON objects; this finds `"key": number` (no JSON library needed here).
+bool jsonNumber(const std::string& text, const char* key, double& out) {
+  const std::string k = std::string("\"") + key + "\"";
+  const size_t p = text.find(k);
+  if (p == std::string::npos) return false;
+  size_t c = text.find(':', p + k.size());
+  if (c == std::string::npos) return false;
+  const char* s = text.c_str() + c + 1;
+  char* end = nullptr;
+  out = std::strtod(s, &end);
+  return end != s && std::isfinite(out);
+}
+
+struct DepthPlanes {
+  uint32_t w = 0, h = 0;
+  std::vector<float> x, y, z;
+  std::vector<uint16_t> amp;
+};
+
+bool dumpCloud(const std::string& dir, const char* name, const std::vector<hal::Vec3>& pts) {
+  fw::io::PointCloud c;
+  c.points = pts;
+  fw::io::IoError err;
+  const std::string path = dir + "/" + name;
+  if (fw::io::writePcd(path.c_str(), c, fw::io::PcdEncoding::Binary, &err) != fw::Status::Ok) {
+    std::fprintf(stderr, "backreach detect: --dump: %s\n", err.text);
+    return false;
+  }
+  return true;
+}
+
+bool dumpStages(const std::string& dir, const rt::Pipeline& pl, const rt::FrameResult& r) {
+  if (mkdir(dir.c_str(), 0755) != 0 && errno != EEXIST) {
+    std::fprintf(stderr, "backreach detect: --dump: cannot create %s: %s\n", dir.c_str(), std::strerror(errno));
+    return false;
+  }
+  const auto cloud = pl.cloud();
+  std::vector<hal::Vec3> all(cloud.begin(), cloud.end()), in, hand;
+  for (uint32_t i = 0; i < cloud.size(); ++i) {
+    if (pl.outliers().inlier(i)) in.push_back(cloud[i]);
+    if (r.cluster_index >= 0 && pl.clusters().label(i) == uint32_t(r.cluster_index)) hand.push_back(cloud[i]);
+  }
+  return dumpCloud(dir, "1_cloud.pcd", all) && dumpCloud(dir, "2_inliers.pcd", in) &&
+         dumpCloud(dir, "3_hand_cluster.pcd", hand);
+}
+
+}  // namespace
+
+int cmdDetect(int argc, char** argv) {
+  Args a("detect", argc, argv);
+  rt::PipelineParams p;
+  p.background = false;  // one image: there is no background to learn
+  const char* input = nullptr;
+  const char* intr_path = nullptr;
+  const char* amp_path = nullptr;
+  const char* dump = nullptr;
+  float fx = 0, fy = 0, cx = NAN, cy = NAN, unit_mm = 1.0f;
+  uint32_t repeat = 1;
+  bool explicit_amp_min = false;
+  while (!a.done()) {
+    const char* o = a.next();
+    const int pr = parsePipelineOption(a, o, p);
+    if (pr < 0) return 2;
+    if (pr > 0) {
+      explicit_amp_min |= std::strcmp(o, "--amplitude-min") == 0;
+      continue;
+    }
+    bool ok = true;
+    if (!std::strcmp(o, "--help") || !std::strcmp(o, "-h")) {
+      std::fputs(kUsage, stdout);
+      std::fputs(kPipelineOptionsHelp, stdout);
+      return 0;
+    } else if (!std::strcmp(o, "--intrinsics")) ok = a.str(o, intr_path);
+    else if (!std::strcmp(o, "--fx")) ok = a.f32(o, fx, 1e-3f, 1e6f);
+    else if (!std::strcmp(o, "--fy")) ok = a.f32(o, fy, 1e-3f, 1e6f);
+    else if (!std::strcmp(o, "--cx")) ok = a.f32(o, cx, -1e6f, 1e6f);
+    else if (!std::strcmp(o, "--cy")) ok = a.f32(o, cy, -1e6f, 1e6f);
+    else if (!std::strcmp(o, "--depth-unit-mm")) ok = a.f32(o, unit_mm, 1e-6f, 1e6f);
+    else if (!std::strcmp(o, "--amplitude")) ok = a.str(o, amp_path);
+    else if (!std::strcmp(o, "--repeat")) ok = a.u32(o, repeat, 1, 100000);
+    else if (!std::strcmp(o, "--dump")) ok = a.str(o, dump);
+    else if (o[0] == '-' && o[1] != '\0') ok = a.fail("unknown option '%s' (see backreach detect --help)", o);
+    else if (input) ok = a.fail("one input only ('%s' and '%s')", input, o);
+    else input = o;
+    if (!ok) return 2;
+  }
+  if (!input) {
+    std::fputs(kUsage, stderr);
+    return 2;
+  }
+  const char* why = nullptr;
+  if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
+
+  // ---- Load the input -----------------------------------------------------------------------------
+  std::vector<uint8_t> bytes;
+  fw::io::IoError err;
+  if (fw::io::readFileBytes(input, &bytes, &err) != fw::Status::Ok) return a.fail("%s", err.text), 1;
+  const bool is_image = fw::io::sniffImageFormat(bytes.data(), bytes.size()) != fw::io::ImageFormat::Unknown;
+  fw::io::PointCloud pcd;
+  DepthPlanes planes;
+  if (!is_image) {
+    fw::io::PcdReadOptions ro;
+    ro.skip_non_finite = true;
+    if (fw::io::decodePcd(bytes.data(), bytes.size(), input, ro, &pcd, &err) != fw::Status::Ok)
+      return a.fail("%s", err.text), 1;
+    if (pcd.points.size() > cfg::kMaxPoints)
+      return a.fail("%s has %zu finite points; the pipeline holds at most %u (decimate the cloud first)", input,
+                    pcd.points.size(), cfg::kMaxPoints),
+             1;
+  } else {
+    fw::io::Image16 img;
+    if (fw::io::decodeDepthImage(bytes.data(), bytes.size(), input, &img, &err) != fw::Status::Ok)
+      return a.fail("%s", err.text), 1;
+    if (intr_path) {
+      std::vector<uint8_t> jb;
+      if (fw::io::readFileBytes(intr_path, &jb, &err) != fw::Status::Ok) return a.fail("%s", err.text), 1;
+      const std::string text(jb.begin(), jb.end());
+      double v = 0;
+      if (!jsonNumber(text, "fx", v)) return a.fail("%s: no number \"fx\"", intr_path), 1;
+      fx = float(v);
+      if (!jsonNumber(text, "fy", v)) return a.fail("%s: no number \"fy\"", intr_path), 1;
+      fy = float(v);
+      if (!jsonNumber(text, "cx", v)) return a.fail("%s: no number \"cx\"", intr_path), 1;
+      cx = float(v);
+      if (!jsonNumber(text, "cy", v)) return a.fail("%s: no number \"cy\"", intr_path), 1;
+      cy = float(v);
+      if (jsonNumber(text, "depth_unit_mm", v)) unit_mm = float(v);
+      if (!(fx > 0 && fy > 0 && unit_mm > 0)) return a.fail("%s: fx, fy and depth_unit_mm must be > 0", intr_path), 1;
+    }
+    if (!(fx > 0) || !(fy > 0) || std::isnan(cx) || std::isnan(cy))
+      return a.fail("a depth image needs intrinsics: --intrinsics FILE or --fx --fy --cx --cy"), 2;
+    if (uint64_t{img.width} * img.height > cfg::kMaxInputPixels)
+      return a.fail("%s is %ux%u; the pixel stages hold at most %u pixels", input, img.width, img.height,
+                    cfg::kMaxInputPixels),
+             1;
+    planes.w = img.width;
+    planes.h = img.height;
+    const size_t n = size_t{img.width} * img.height;
+    planes.x.resize(n);
+    planes.y.resize(n);
+    planes.z.resize(n);
+    for (uint32_t v = 0; v < img.height; ++v)
+      for (uint32_t u = 0; u < img.width; ++u) {
+        const size_t i = size_t{v} * img.width + u;
+        const float z = float(img.pixels[i]) * unit_mm * 1e-3f;  // 0 stays 0: invalid
+        planes.z[i] = z;
+        planes.x[i] = (float(u) - cx) * z / fx;
+        planes.y[i] = (float(v) - cy) * z / fy;
+      }
+    if (amp_path) {
+      fw::io::Image16 amp;
+      if (fw::io::readDepthImage(amp_path, &amp, &err) != fw::Status::Ok) return a.fail("%s", err.text), 1;
+      if (amp.width != img.width || amp.height != img.height)
+        return a.fail("%s is %ux%u but %s is %ux%u", amp_path, amp.width, amp.height, input, img.width, img.height), 1;
+      planes.amp = amp.pixels;
+    }
+  }
+  if (!amp_path && !explicit_amp_min) p.amplitude_min = 0;
+
+  // ---- Run ----------------------------------------------------------------------------------------
+  drv::PosixClock clock;
+  auto pipeline = std::make_unique<rt::Pipeline>(p, clock);
+  hal::TofFrameView view;
+  if (is_image) {
+    view.x = planes.x.data();
+    view.y = planes.y.data();
+    view.z = planes.z.data();
+    view.amplitude = planes.amp.empty() ? nullptr : planes.amp.data();
+    view.width = static_cast<uint16_t>(planes.w);
+    view.height = static_cast<uint16_t>(planes.h);
+    view.intrinsics = {fx, fy, cx, cy};
+  }
+  rt::FrameResult r;
+  StageTimes times;
+  for (uint32_t i = 0; i < repeat; ++i) {
+    pipeline->resetTracking();
+    const fw::Status s = is_image ? pipeline->processFrame(view, r) : pipeline->processCloud(pcd.points, r);
+    if (s != fw::Status::Ok) return a.fail("pipeline: %s", fw::statusName(s)), 1;
+    times.add(r);
+  }
+  if (dump && !dumpStages(dump, *pipeline, r)) return 1;
+
+  Json j(stdout);
+  j.beginObject();
+  j.kv("input", input);
+  j.kv("kind", is_image ? "depth_image" : "pcd");
+  if (is_image) {
+    j.kv("width", planes.w);
+    j.kv("height", planes.h);
+  } else {
+    j.kv("width", pcd.width);
+    j.kv("height", pcd.height);
+    j.kv("non_finite_skipped", pcd.non_finite);
+  }
+  j.beginObject("params");
+  j.kv("k", p.k);
+  j.kv("k0", p.k0);
+  j.kv("alpha", p.alpha);
+  j.kv("outliers", p.outliers);
+  j.kv("amplitude_min", uint32_t{p.amplitude_min});
+  j.kv("downsample", rt::downsampleName(p.downsample));
+  j.kv("point_budget", p.point_budget);
+  j.kv("cluster_tolerance_m", p.cluster_tolerance_m);
+  j.kv("rule", rt::clusterRuleName(p.rule));
+  j.endObject();
+  writeCounts(j, r.counts);
+  const auto& so = pipeline->outliers().stats();
+  j.beginObject("outliers");
+  j.kv("mean", so.mean);
+  j.kv("stddev", so.stddev);
+  j.kv("threshold", so.threshold);
+  j.endObject();
+  j.beginArray("clusters");
+  for (const auto& c : pipeline->clusters().clusters()) {
+    j.beginObject();
+    j.kv("points", c.points);
+    j.kv("centroid", c.centroid);
+    j.kv("range_m", c.centroid_range_m);
+    j.endObject();
+  }
+  j.endArray();
+  j.kv("hand", r.detected);
+  if (r.detected) {
+    writeBox(j, "box", r.raw);
+  } else {
+    j.kv("reason", rt::noHandReasonName(r.reason));
+  }
+  j.kv("repeat", repeat);
+  times.write(j, "time_us");
+  j.endObject();
+  j.line();
+  return 0;
+}
+
+}  // namespace cli

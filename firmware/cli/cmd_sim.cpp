@@ -1,0 +1,210 @@
+// backreach sim: the detection pipeline on the simulated ToF camera, frame by frame, against the
+// simulation's ground truth. One JSON line per frame on stdout, a summary line at the end, and progress
+// plus a human-readable summary on stderr.
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <memory>
+#include <vector>
+
+#include "drivers/posix/posix_clock.hpp"
+#include "drivers/sim/sim_tof_camera.hpp"
+#include "firmware/cli/commands.hpp"
+#include "firmware/cli/json.hpp"
+#include "firmware/cli/options.hpp"
+#include "firmware/cli/report.hpp"
+#include "rt_pipeline/pipeline.hpp"
+
+namespace cli {
+namespace {
+
+const char* const kUsage =
+    "usage: backreach sim [options]\n"
+    "  --frames N     frames to run (default 620: one loop of the hand script, 27.9 s of sensor time)\n"
+    "  --seed S       noise seed (default 1)\n"
+    "  --paced        run in real time, one frame every 45 ms (default: as fast as possible)\n"
+    "  --quiet        no per-frame lines, only the summary\n"
+    "  --centre-tol M accuracy criterion for the summary: centre error (default 0.015 m)\n"
+    "  --axis-tol D   and long-axis error in degrees (default 15)\n";
+
+constexpr double kRadToDeg = 57.29577951308232;
+
+double axisErrorDeg(hal::Vec3 a, hal::Vec3 b) {
+  const double d = std::fabs(double(hal::dot(hal::normalized(a), hal::normalized(b))));
+  return std::acos(std::min(1.0, d)) * kRadToDeg;
+}
+
+}  // namespace
+
+int cmdSim(int argc, char** argv) {
+  Args a("sim", argc, argv);
+  rt::PipelineParams p;
+  p.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
+  uint32_t frames = drv::sim::SimTofCamera::kLoopFrames, seed = 1;
+  bool paced = false, quiet = false;
+  float centre_tol = 0.015f, axis_tol = 15.0f;
+  while (!a.done()) {
+    const char* o = a.next();
+    const int pr = parsePipelineOption(a, o, p);
+    if (pr < 0) return 2;
+    if (pr > 0) continue;
+    bool ok = true;
+    if (!std::strcmp(o, "--help") || !std::strcmp(o, "-h")) {
+      std::fputs(kUsage, stdout);
+      std::fputs(kPipelineOptionsHelp, stdout);
+      return 0;
+    } else if (!std::strcmp(o, "--frames")) ok = a.u32(o, frames, 1, 100'000'000);
+    else if (!std::strcmp(o, "--seed")) ok = a.u32(o, seed, 0, 0xFFFFFFFFu);
+    else if (!std::strcmp(o, "--paced")) paced = true;
+    else if (!std::strcmp(o, "--quiet")) quiet = true;
+    else if (!std::strcmp(o, "--centre-tol")) ok = a.f32(o, centre_tol, 0.0f, 10.0f);
+    else if (!std::strcmp(o, "--axis-tol")) ok = a.f32(o, axis_tol, 0.0f, 90.0f);
+    else ok = a.fail("unknown option '%s' (see backreach sim --help)", o);
+    if (!ok) return 2;
+  }
+
+  drv::PosixClock wall;
+  drv::ManualClock sim_clock;
+  hal::Clock& cam_clock = paced ? static_cast<hal::Clock&>(wall) : static_cast<hal::Clock&>(sim_clock);
+  drv::sim::SimConfig sc;
+  sc.seed = seed;
+  // Start-up: every large buffer is reserved here, before the first frame.
+  auto cam = std::make_unique<drv::sim::SimTofCamera>(sc, cam_clock);
+  auto frame = std::make_unique<hal::TofFrame>();
+  p.camera_to_display = cam->cameraToDisplay();
+  const char* why = nullptr;
+  if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
+  auto pipeline = std::make_unique<rt::Pipeline>(p, wall);
+  if (cam->startStream() != fw::Status::Ok) return a.fail("simulated camera failed to start"), 1;
+
+  Json j(stdout);
+  StageTimes times;
+  std::vector<double> err_raw, err_tracked, axis_raw;
+  uint32_t present = 0, detected_present = 0, within = 0, within_tracked = 0, absent = 0, false_raw = 0,
+           false_tracked = 0;
+  int64_t next = cam_clock.nowNs();
+  const int64_t t_start = wall.nowNs();
+  for (uint32_t i = 0; i < frames; ++i) {
+    if (paced) {
+      wall.sleepUntilNs(next);
+      next += cfg::kFramePeriodNs;
+    } else if (i > 0) {
+      sim_clock.advanceNs(cfg::kFramePeriodNs);
+    }
+    fw::Status s = cam->poll(*frame);
+    for (int tries = 0; s == fw::Status::NotReady && tries < 100 && paced; ++tries) {
+      wall.sleepUntilNs(wall.nowNs() + 1'000'000);
+      s = cam->poll(*frame);
+    }
+    if (s != fw::Status::Ok) {
+      std::fprintf(stderr, "backreach sim: frame %u: camera: %s\n", i, fw::statusName(s));
+      continue;
+    }
+    const drv::sim::HandTruth truth = cam->lastTruth();
+    rt::FrameResult r;
+    if (pipeline->processFrame(frame->view(), r) != fw::Status::Ok) {
+      std::fprintf(stderr, "backreach sim: frame %u: pipeline rejected the frame\n", i);
+      return 1;
+    }
+    if (r.reason != rt::NoHandReason::LearningBackground) times.add(r);
+    double e_raw = NAN, e_tr = NAN, ax = NAN;
+    if (truth.present) {
+      ++present;
+      if (r.detected) {
+        ++detected_present;
+        e_raw = hal::norm(r.raw.centre - truth.visible_centroid);
+        ax = axisErrorDeg(r.raw.axes[0], truth.forearm_axis);
+        err_raw.push_back(e_raw);
+        axis_raw.push_back(ax);
+        within += (e_raw <= centre_tol && ax <= axis_tol);
+      }
+      if (r.hand) {
+        e_tr = hal::norm(r.box.centre - truth.visible_centroid);
+        err_tracked.push_back(e_tr);
+        within_tracked += (e_tr <= centre_tol && axisErrorDeg(r.box.axes[0], truth.forearm_axis) <= axis_tol);
+      }
+    } else {
+      ++absent;
+      false_raw += r.detected;
+      false_tracked += r.hand;
+    }
+    if (!quiet) {
+      j.beginObject();
+      j.kv("frame", r.seq);
+      j.kv("t_ms", double(r.t_capture_ns) * 1e-6);
+      j.kv("state", rt::trackStateName(r.state));
+      if (!r.detected) j.kv("reason", rt::noHandReasonName(r.reason));
+      writeCounts(j, r.counts);
+      if (r.hand) {
+        writeBox(j, "box", r.box);
+        writeBox(j, "box_display", r.box_display);
+      }
+      j.beginObject("truth");
+      j.kv("present", truth.present);
+      if (truth.present) {
+        j.kv("centroid", truth.visible_centroid);
+        j.kv("forearm_axis", truth.forearm_axis);
+      }
+      j.endObject();
+      j.beginObject("error");
+      j.kv("centre_m", e_raw);
+      j.kv("tracked_centre_m", e_tr);
+      j.kv("axis_deg", ax);
+      j.endObject();
+      j.beginObject("time_us");
+      int64_t total = 0;
+      for (int st = 0; st < rt::kStageCount; ++st) {
+        j.kv(rt::stageName(uint8_t(st)), double(r.stage_ns[st]) * 1e-3);
+        total += r.stage_ns[st];
+      }
+      j.kv("total", double(total) * 1e-3);
+      j.endObject();
+      j.endObject();
+      j.line();
+    }
+    if ((i + 1) % 100 == 0 || i + 1 == frames)
+      std::fprintf(stderr, "\rbackreach sim: frame %u/%u  (%u with a hand, %u detected)   ", i + 1, frames, present,
+                   detected_present);
+  }
+  std::fputc('\n', stderr);
+  const double wall_s = double(wall.nowNs() - t_start) * 1e-9;
+  const double frac = present ? double(within) / present : NAN;
+  const double frac_tr = present ? double(within_tracked) / present : NAN;
+  j.beginObject();
+  j.beginObject("summary");
+  j.kv("frames", frames);
+  j.kv("seed", seed);
+  j.kv("frames_with_hand", present);
+  j.kv("detected_with_hand", detected_present);
+  j.kv("within_tolerance", within);
+  j.kv("within_tolerance_fraction", frac);
+  j.kv("tracked_within_tolerance_fraction", frac_tr);
+  j.kv("frames_without_hand", absent);
+  j.kv("false_detections", false_raw);
+  j.kv("false_tracked", false_tracked);
+  j.kv("centre_error_median_m", percentile(err_raw, 0.5));
+  j.kv("centre_error_p95_m", percentile(err_raw, 0.95));
+  j.kv("tracked_centre_error_median_m", percentile(err_tracked, 0.5));
+  j.kv("axis_error_median_deg", percentile(axis_raw, 0.5));
+  j.kv("axis_error_p95_deg", percentile(axis_raw, 0.95));
+  times.write(j, "time_us");
+  j.kv("wall_s", wall_s);
+  j.endObject();
+  j.endObject();
+  j.line();
+
+  std::fprintf(stderr,
+               "summary: %u frames (%.1f s of sensor time, %.1f s wall), %u with a hand, %u without\n"
+               "  detected on %u of %u hand frames; within %.1f cm and %.0f deg: %.1f%% (tracked: %.1f%%)\n"
+               "  centre error median %.1f mm, p95 %.1f mm; long-axis error median %.1f deg, p95 %.1f deg\n"
+               "  false detections on hand-free frames: %u (tracked: %u)\n"
+               "  stage medians (us): pixels %.0f, knn %.0f, outliers %.0f, cluster %.0f, hand_box %.0f; total %.0f\n",
+               frames, frames * 0.045, wall_s, present, absent, detected_present, present, centre_tol * 100.0,
+               double(axis_tol), frac * 100, frac_tr * 100, percentile(err_raw, 0.5) * 1e3,
+               percentile(err_raw, 0.95) * 1e3, percentile(axis_raw, 0.5), percentile(axis_raw, 0.95), false_raw,
+               false_tracked, times.medianUs(0), times.medianUs(1), times.medianUs(2), times.medianUs(3),
+               times.medianUs(4), times.medianUs(rt::kStageCount));
+  return 0;
+}
+
+}  // namespace cli

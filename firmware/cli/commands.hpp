@@ -1,0 +1,8 @@
+// The backreach tool's subcommands. Each returns the process exit status: 0 ok, 1 failure (bad file,
+// failed run), 2 usage error.
+#pragma once
+
+namespace cli {
+int cmdDetect(int argc, char** argv);
+int cmdSim(int argc, char** argv);
+}  // namespace cli
