@@ -7,7 +7,7 @@ if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 export DEBIAN_FRONTEND=noninteractive
 
 HOST_PKGS=(
-  build-essential cmake pkg-config ninja-build
+  build-essential cmake pkg-config ninja-build file
   libeigen3-dev zlib1g-dev libspng-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev libnanoflann-dev
 )

@@ -1,0 +1,346 @@
+// The detection pipeline end to end: PCL parity of the outlier filter, PCA on analytic boxes, the
+// simulated kiosk sequence against its ground truth, and real depth frames of a hand before a body.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "drivers/posix/posix_clock.hpp"
+#include "drivers/sim/sim_tof_camera.hpp"
+#include "firmware/io/pcd.hpp"
+#include "firmware/io/pgm.hpp"
+#include "rt_pipeline/hand_box.hpp"
+#include "rt_pipeline/pipeline.hpp"
+
+namespace {
+
+const std::string kData = BACKREACH_DATA_DIR;
+
+bool exists(const std::string& p) {
+  FILE* f = std::fopen(p.c_str(), "rb");
+  if (f) std::fclose(f);
+  return f != nullptr;
+}
+
+#define REQUIRE_DATA(path)                                                                 \
+  if (!exists(path)) {                                                                     \
+    GTEST_SKIP() << "shared data missing: " << (path) << " (tests read ../shared/data)"; \
+  }
+
+// ---- Statistical outlier removal against PCL's own asserted result on bun0 ----------------------------
+TEST(OutlierFilter, MatchesPclStatisticalOutlierRemovalOnBun0) {
+  const std::string path = kData + "/pcl/bun0.pcd";
+  REQUIRE_DATA(path);
+  fw::io::PointCloud pc;
+  fw::io::IoError err;
+  ASSERT_EQ(fw::io::readPcd(path.c_str(), &pc, &err), fw::Status::Ok) << err.text;
+  ASSERT_EQ(pc.points.size(), 397u);
+  auto knn = std::make_unique<rt::VoxelKnn>();
+  ASSERT_EQ(knn->build(pc.points, 50), fw::Status::Ok);
+  auto sor = std::make_unique<rt::OutlierFilter>();
+  ASSERT_EQ(sor->run(*knn, 0, 1.0f), fw::Status::Ok);  // PCL: setMeanK(50), setStddevMulThresh(1.0)
+  EXPECT_EQ(sor->stats().kept, 352u);
+  // The statistics PCL's arithmetic gives (shared/data/pcl/README.md).
+  EXPECT_NEAR(sor->stats().mean, 0.0244361, 5e-7);
+  EXPECT_NEAR(sor->stats().stddev, 0.00433576, 5e-8);
+  EXPECT_NEAR(sor->stats().threshold, 0.0287718, 5e-7);
+  int last_in = -1, last_out = -1;
+  for (int i = 0; i < 397; ++i) (sor->inlier(uint32_t(i)) ? last_in : last_out) = i;
+  EXPECT_EQ(last_in, 390);   // (-0.034667, 0.15131, -0.00071029)
+  EXPECT_EQ(last_out, 396);  // setNegative(true): (-0.07793, 0.17516, -0.0444)
+  EXPECT_NEAR(pc.points[390].x, -0.034667f, 1e-5f);
+}
+
+TEST(OutlierFilter, IgnoresTheNearestK0) {
+  // A pair of points 1 mm apart, far (10 cm) from a grid: with k0 = 1 the close partner is ignored, so
+  // both are outliers; with k0 = 0 the partner pulls their mean distance down.
+  std::vector<rt::Point> p;
+  for (int i = 0; i < 10; ++i)
+    for (int j = 0; j < 10; ++j) p.push_back({0.01f * float(i), 0.01f * float(j), 1.0f});
+  p.push_back({0.3f, 0.3f, 1.0f});
+  p.push_back({0.301f, 0.3f, 1.0f});
+  auto knn = std::make_unique<rt::VoxelKnn>();
+  ASSERT_EQ(knn->build(p, 2), fw::Status::Ok);
+  auto sor = std::make_unique<rt::OutlierFilter>();
+  ASSERT_EQ(sor->run(*knn, 1, 0.1f), fw::Status::Ok);
+  EXPECT_FALSE(sor->inlier(100));
+  EXPECT_FALSE(sor->inlier(101));
+  EXPECT_GT(sor->meanDistance(100), 0.2f);
+  ASSERT_EQ(sor->run(*knn, 0, 0.1f), fw::Status::Ok);
+  EXPECT_LT(sor->meanDistance(100), sor->meanDistance(0) * 20);
+  EXPECT_EQ(sor->run(*knn, 2, 0.1f), fw::Status::InvalidArg);  // k0 must be below k
+}
+
+// ---- PCA box on analytic boxes ---------------------------------------------------------------------------
+hal::Vec3 rotate(const double r[3][3], double x, double y, double z) {
+  return {float(r[0][0] * x + r[0][1] * y + r[0][2] * z), float(r[1][0] * x + r[1][1] * y + r[1][2] * z),
+          float(r[2][0] * x + r[2][1] * y + r[2][2] * z)};
+}
+
+TEST(HandBox, RecoversOrientationAndSizeOfRotatedBoxes) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> ang(-3.14159, 3.14159);
+  const double L[3] = {0.30, 0.12, 0.04};  // long, middle, thin (metres)
+  for (int trial = 0; trial < 20; ++trial) {
+    // A random rotation from three Euler angles.
+    const double a = ang(rng), b = ang(rng), c = ang(rng);
+    const double ca = std::cos(a), sa = std::sin(a), cb = std::cos(b), sb = std::sin(b), cc = std::cos(c), sc = std::sin(c);
+    const double R[3][3] = {{ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc},
+                            {sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc},
+                            {-sb, cb * sc, cb * cc}};
+    std::vector<rt::Point> pts;
+    const int n[3] = {60, 24, 8};
+    const hal::Vec3 centre{0.05f, -0.02f, 0.4f};
+    for (int i = 0; i < n[0]; ++i)
+      for (int j = 0; j < n[1]; ++j)
+        for (int k = 0; k < n[2]; ++k) {
+          // Cell centres of a regular grid: variance (L^2 / 12)(1 - 1/n^2) per axis.
+          const double x = L[0] * ((i + 0.5) / n[0] - 0.5), y = L[1] * ((j + 0.5) / n[1] - 0.5),
+                       z = L[2] * ((k + 0.5) / n[2] - 0.5);
+          pts.push_back(centre + rotate(R, x, y, z));
+        }
+    rt::HandBox box;
+    ASSERT_TRUE(rt::fitHandBox(pts, nullptr, 0, box));
+    EXPECT_NEAR(hal::norm(box.centre - centre), 0.0f, 1e-5f);
+    for (int ax = 0; ax < 3; ++ax) {
+      const hal::Vec3 truth{float(R[0][ax]), float(R[1][ax]), float(R[2][ax])};
+      EXPECT_GT(std::fabs(hal::dot(box.axes[ax], truth)), 0.9999f) << "trial " << trial << " axis " << ax;
+      const double var = L[ax] * L[ax] / 12.0 * (1.0 - 1.0 / (n[ax] * n[ax]));
+      EXPECT_NEAR(box.extents[ax], 6.0 * std::sqrt(var), 1e-4) << "axis " << ax;
+    }
+    // The sign rule: the axes always form a right-handed frame.
+    EXPECT_NEAR(hal::dot(hal::cross(box.axes[0], box.axes[1]), box.axes[2]), 1.0f, 1e-4f);
+    // Spheres: half the middle extent, touching the long ends.
+    EXPECT_NEAR(box.sphere_radius, 0.5f * box.extents[1], 1e-6f);
+    const float off = 0.5f * box.extents[0] - box.sphere_radius;
+    EXPECT_NEAR(hal::norm(box.sphere_centres[0] - box.centre), off, 1e-5f);
+    EXPECT_NEAR(hal::dot(box.sphere_centres[0] - box.sphere_centres[1], box.axes[0]), 2 * off, 1e-5f);
+  }
+}
+
+TEST(HandBox, TooFewPointsIsNoHand) {
+  std::vector<rt::Point> two{{0, 0, 1}, {0.1f, 0, 1}};
+  rt::HandBox box;
+  EXPECT_FALSE(rt::fitHandBox(two, nullptr, 0, box));
+  drv::ManualClock clock;
+  rt::PipelineParams p;
+  p.outliers = false;
+  auto pl = std::make_unique<rt::Pipeline>(p, clock);
+  std::vector<rt::Point> few;  // one cluster (>= min_cluster_points) below min_hand_points
+  for (int i = 0; i < 40; ++i) few.push_back({0.001f * float(i % 8), 0.001f * float(i / 8), 0.5f});
+  rt::FrameResult r;
+  ASSERT_EQ(pl->processCloud(few, r), fw::Status::Ok);
+  EXPECT_FALSE(r.detected);
+  EXPECT_EQ(r.reason, rt::NoHandReason::TooFewPoints);
+  ASSERT_EQ(pl->processCloud({}, r), fw::Status::Ok);
+  EXPECT_EQ(r.reason, rt::NoHandReason::NoForeground);
+}
+
+TEST(Pipeline, ValidateNamesTheBadParameter) {
+  rt::PipelineParams p;
+  const char* what = nullptr;
+  EXPECT_EQ(rt::validate(p, &what), fw::Status::Ok);
+  p.k0 = p.k;
+  EXPECT_EQ(rt::validate(p, &what), fw::Status::InvalidArg);
+  EXPECT_NE(std::string(what).find("k0"), std::string::npos);
+  p = {};
+  p.cluster_tolerance_m = NAN;
+  EXPECT_EQ(rt::validate(p, &what), fw::Status::InvalidArg);
+  EXPECT_NE(std::string(what).find("cluster_tolerance"), std::string::npos);
+}
+
+// ---- The simulated kiosk sequence against ground truth ----------------------------------------------------
+struct SeqStats {
+  uint32_t present = 0, within = 0, absent = 0, raw_false = 0, tracked_false = 0, max_coast_run = 0;
+};
+
+SeqStats runSequence(uint64_t seed, uint32_t frames) {
+  drv::ManualClock clock;
+  drv::sim::SimConfig sc;
+  sc.seed = seed;
+  auto cam = std::make_unique<drv::sim::SimTofCamera>(sc, clock);
+  auto frame = std::make_unique<hal::TofFrame>();
+  rt::PipelineParams p;
+  p.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
+  p.camera_to_display = cam->cameraToDisplay();
+  auto pl = std::make_unique<rt::Pipeline>(p, clock);
+  SeqStats s;
+  uint32_t coast_run = 0;
+  drv::sim::HandTruth truth;
+  for (uint32_t i = 0; i < frames; ++i) {
+    cam->render(i, *frame, &truth);
+    rt::FrameResult r;
+    EXPECT_EQ(pl->processFrame(frame->view(), r), fw::Status::Ok);
+    if (i < p.background_frames) {
+      EXPECT_EQ(r.reason, rt::NoHandReason::LearningBackground);
+    }
+    if (truth.present) {
+      ++s.present;
+      if (r.detected) {
+        const float e = hal::norm(r.raw.centre - truth.visible_centroid);
+        const float c = std::fabs(hal::dot(r.raw.axes[0], truth.forearm_axis));
+        s.within += (e <= 0.015f && c >= std::cos(15.0f * 3.14159265f / 180.0f));
+      }
+      coast_run = 0;
+    } else {
+      ++s.absent;
+      s.raw_false += r.detected;
+      s.tracked_false += r.hand;
+      coast_run = r.hand ? coast_run + 1 : 0;
+      s.max_coast_run = std::max(s.max_coast_run, coast_run);
+    }
+  }
+  return s;
+}
+
+TEST(SimSequence, BoxFollowsTheTrueHandOnOneScriptLoop) {
+  const SeqStats s = runSequence(1, drv::sim::SimTofCamera::kLoopFrames);
+  ASSERT_GT(s.present, 300u);
+  ASSERT_GT(s.absent, 100u);
+  const double frac = double(s.within) / s.present;
+  std::printf("[ sim seq  ] %u hand frames, %.1f%% within 1.5 cm and 15 deg; %u hand-free frames, %u raw false, "
+              "%u tracked (coasting)\n",
+              s.present, 100.0 * frac, s.absent, s.raw_false, s.tracked_false);
+  EXPECT_GE(frac, 0.95);
+  EXPECT_EQ(s.raw_false, 0u);      // "no hand" on every frame without one
+  EXPECT_LE(s.max_coast_run, 2u);  // the track coasts at most lost_after_frames - 1 frames after it leaves
+}
+
+TEST(SimSequence, HoldsForAnotherNoiseSeed) {
+  const SeqStats s = runSequence(42, drv::sim::SimTofCamera::kLoopFrames);
+  EXPECT_GE(double(s.within) / s.present, 0.95);
+  EXPECT_EQ(s.raw_false, 0u);
+}
+
+TEST(SimSequence, BackgroundRelearnsOnRequest) {
+  drv::ManualClock clock;
+  auto cam = std::make_unique<drv::sim::SimTofCamera>(drv::sim::SimConfig{}, clock);
+  auto frame = std::make_unique<hal::TofFrame>();
+  rt::PipelineParams p;
+  p.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
+  p.background_frames = 5;
+  auto pl = std::make_unique<rt::Pipeline>(p, clock);
+  rt::FrameResult r;
+  for (uint32_t i = 0; i < 6; ++i) {
+    cam->render(i, *frame, nullptr);
+    ASSERT_EQ(pl->processFrame(frame->view(), r), fw::Status::Ok);
+  }
+  EXPECT_TRUE(pl->background().ready());
+  EXPECT_NE(r.reason, rt::NoHandReason::LearningBackground);
+  pl->relearnBackground();
+  EXPECT_FALSE(pl->background().ready());
+  ASSERT_EQ(pl->processFrame(frame->view(), r), fw::Status::Ok);
+  EXPECT_EQ(r.reason, rt::NoHandReason::LearningBackground);
+}
+
+// ---- Real depth frames: a hand in front of a body (Intel RealSense SR305) ----------------------------------
+struct Planes {
+  uint16_t w = 0, h = 0;
+  std::vector<float> x, y, z;
+  hal::TofFrameView view() const {
+    hal::TofFrameView v;
+    v.x = x.data();
+    v.y = y.data();
+    v.z = z.data();
+    v.width = w;
+    v.height = h;
+    return v;
+  }
+};
+
+bool loadSr305(const std::string& path, Planes& out) {
+  fw::io::Image16 img;
+  fw::io::IoError err;
+  if (fw::io::readPgm(path.c_str(), &img, &err) != fw::Status::Ok) return false;
+  // shared/data/sr305-hands/intrinsics.json
+  const float fx = 476.007f, fy = 476.007f, cx = 313.683f, cy = 242.755f;
+  out.w = uint16_t(img.width);
+  out.h = uint16_t(img.height);
+  const size_t n = size_t{img.width} * img.height;
+  out.x.resize(n);
+  out.y.resize(n);
+  out.z.resize(n);
+  for (uint32_t v = 0; v < img.height; ++v)
+    for (uint32_t u = 0; u < img.width; ++u) {
+      const size_t i = size_t{v} * img.width + u;
+      const float z = float(img.pixels[i]) * 1e-3f;
+      out.z[i] = z;
+      out.x[i] = (float(u) - cx) * z / fx;
+      out.y[i] = (float(v) - cy) * z / fy;
+    }
+  return true;
+}
+
+rt::PipelineParams sr305Params(rt::ClusterRule rule) {
+  rt::PipelineParams p;
+  p.background = false;  // single frames: no background to learn
+  p.amplitude_min = 0;   // coded light: no amplitude plane
+  p.rule = rule;
+  p.tracking = false;
+  return p;
+}
+
+TEST(Sr305, NearestClusterRulePutsTheBoxOnTheHandNotTheBody) {
+  const char* frames[] = {"30", "50", "70", "90", "110", "130", "150", "170"};
+  drv::PosixClock clock;
+  auto pl = std::make_unique<rt::Pipeline>(sr305Params(rt::ClusterRule::Nearest), clock);
+  for (const char* f : frames) {
+    const std::string path = kData + "/sr305-hands/20210326-230536/" + f + ".pgm";
+    REQUIRE_DATA(path);
+    Planes planes;
+    ASSERT_TRUE(loadSr305(path, planes)) << path;
+    rt::FrameResult r;
+    ASSERT_EQ(pl->processFrame(planes.view(), r), fw::Status::Ok);
+    ASSERT_TRUE(r.detected) << "frame " << f;
+    // The hand and forearm lie at 0.36-0.65 m, the torso and head at 0.6-1.1 m (the data's README). The
+    // box centre is on the hand's side, and every other cluster of comparable size is farther away.
+    EXPECT_LT(r.raw.centre.z, 0.62f) << "frame " << f;
+    EXPECT_GT(r.raw.centre.z, 0.36f) << "frame " << f;
+    const auto cl = pl->clusters().clusters();
+    for (uint32_t c = 0; c < cl.size(); ++c)
+      if (int32_t(c) != r.cluster_index && cl[c].points >= r.counts.selected / 2) {
+        EXPECT_GT(cl[c].centroid.z, r.raw.centre.z + 0.1f) << "frame " << f;
+      }
+    // A hand-and-forearm-sized box, not a torso (about 34 x 16 x 6 cm on frame 110).
+    EXPECT_LT(r.raw.extents[1], 0.25f) << "frame " << f;
+  }
+}
+
+TEST(Sr305, LargestClusterRulePicksTheBodyOnFrame110) {
+  const std::string path = kData + "/sr305-hands/20210326-230536/110.pgm";
+  REQUIRE_DATA(path);
+  Planes planes;
+  ASSERT_TRUE(loadSr305(path, planes));
+  drv::PosixClock clock;
+  auto largest = std::make_unique<rt::Pipeline>(sr305Params(rt::ClusterRule::Largest), clock);
+  auto nearest = std::make_unique<rt::Pipeline>(sr305Params(rt::ClusterRule::Nearest), clock);
+  rt::FrameResult a, b;
+  ASSERT_EQ(largest->processFrame(planes.view(), a), fw::Status::Ok);
+  ASSERT_EQ(nearest->processFrame(planes.view(), b), fw::Status::Ok);
+  ASSERT_TRUE(a.detected && b.detected);
+  EXPECT_GT(a.raw.centre.z, 0.7f);  // the body
+  EXPECT_LT(b.raw.centre.z, 0.6f);  // the hand
+  EXPECT_GT(a.counts.selected, b.counts.selected);
+}
+
+TEST(Sr305, InteractionVolumeRuleSelectsTheHand) {
+  const std::string path = kData + "/sr305-hands/20210326-230536/110.pgm";
+  REQUIRE_DATA(path);
+  Planes planes;
+  ASSERT_TRUE(loadSr305(path, planes));
+  auto p = sr305Params(rt::ClusterRule::InVolume);
+  p.volume.min = {-0.5f, -0.5f, 0.3f};  // camera coordinates here (identity pose): the near 30-65 cm
+  p.volume.max = {0.5f, 0.5f, 0.65f};
+  drv::PosixClock clock;
+  auto pl = std::make_unique<rt::Pipeline>(p, clock);
+  rt::FrameResult r;
+  ASSERT_EQ(pl->processFrame(planes.view(), r), fw::Status::Ok);
+  ASSERT_TRUE(r.detected);
+  EXPECT_LT(r.raw.centre.z, 0.6f);
+}
+
+}  // namespace

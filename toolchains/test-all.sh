@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Builds backreach for the host and for arm64 (cross, multiarch) and runs the whole test suite on both;
+# the arm64 tests run under qemu-aarch64 through CMAKE_CROSSCOMPILING_EMULATOR. Exits non-zero on any
+# failure. Run toolchains/install-deps.sh first on a fresh machine.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+JOBS="${JOBS:-$(nproc)}"
+GEN=()
+command -v ninja >/dev/null && GEN=(-G Ninja)
+
+step() { printf '\n==== %s\n' "$*"; }
+
+step "host: configure and build"
+cmake -S . -B build "${GEN[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo
+cmake --build build -j "$JOBS"
+step "host: tests"
+(cd build && ctest --output-on-failure -j "$JOBS")
+
+step "arm64: configure and build (toolchains/aarch64-linux-gnu.cmake)"
+cmake -S . -B build-arm64 "${GEN[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo --toolchain toolchains/aarch64-linux-gnu.cmake
+cmake --build build-arm64 -j "$JOBS"
+file build-arm64/bin/backreach
+step "arm64: tests under qemu-aarch64"
+(cd build-arm64 && ctest --output-on-failure -j "$JOBS")
+step "all tests passed (host and arm64)"
