@@ -20,3 +20,10 @@ backreach_test(test_io SOURCES test_io.cpp LIBS fw_io)
 backreach_test(test_sim_tof SOURCES test_sim_tof.cpp LIBS drivers_sim drivers_posix)
 backreach_test(test_knn SOURCES test_knn.cpp LIBS rt_pipeline fw_io)
 backreach_test(test_pipeline SOURCES test_pipeline.cpp LIBS rt_pipeline fw_io drivers_sim drivers_posix)
+backreach_test(test_alloc SOURCES test_alloc.cpp LIBS rt_pipeline drivers_sim drivers_posix)
+target_link_options(test_alloc PRIVATE -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc)
+
+# The command-line tool end to end (through qemu for the arm64 build).
+add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:backreach> ${BACKREACH_DATA_DIR}
+                          ${CMAKE_CROSSCOMPILING_EMULATOR})
+set_tests_properties(cli PROPERTIES TIMEOUT 600 LABELS cli)
