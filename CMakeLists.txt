@@ -19,8 +19,9 @@ set(BACKREACH_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Shared r
 
 # The rules of the house as compiler flags: every firmware target links fw_flags.
 add_library(fw_flags INTERFACE)
+# (A host-only benchmark that includes a throwing reference library sets BACKREACH_HOST_EXCEPTIONS.)
 target_compile_options(fw_flags INTERFACE
-  -fno-exceptions -fno-rtti
+  $<IF:$<BOOL:$<TARGET_PROPERTY:BACKREACH_HOST_EXCEPTIONS>>,-fexceptions,-fno-exceptions> -fno-rtti
   -Wall -Wextra -Wshadow -Wnon-virtual-dtor -Wcast-align -Wunused -Woverloaded-virtual -Wnull-dereference
   -Werror)
 target_include_directories(fw_flags INTERFACE ${CMAKE_SOURCE_DIR})

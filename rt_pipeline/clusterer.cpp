@@ -14,14 +14,14 @@ uint32_t Clusterer::find(uint32_t i) {
   return i;
 }
 
-void Clusterer::run(std::span<const Point> points, const VoxelKnn& knn, const uint8_t* inlier, float tolerance_m,
+void Clusterer::run(std::span<const Point> points, const NeighbourView& knn, const uint8_t* inlier, float tolerance_m,
                     uint32_t min_points, const Volume& volume, const hal::Pose& to_display) {
   const uint32_t n = static_cast<uint32_t>(points.size());
   clusters_.clear();
   small_ = 0;
   for (uint32_t i = 0; i < n; ++i) parent_[i] = i;
   const float tol2 = tolerance_m * tolerance_m;
-  const uint32_t k = knn.k();
+  const uint32_t k = knn.k;
   for (uint32_t i = 0; i < n; ++i) {
     if (inlier && !inlier[i]) continue;
     const auto nb = knn.neighbours(i);

@@ -27,7 +27,7 @@ class Clusterer {
  public:
   static constexpr uint32_t kNone = 0xFFFFFFFFu;
   //! `inlier` may be null (all points). `volume`/`to_display` feed ClusterInfo::in_volume.
-  void run(std::span<const Point> points, const VoxelKnn& knn, const uint8_t* inlier, float tolerance_m,
+  void run(std::span<const Point> points, const NeighbourView& knn, const uint8_t* inlier, float tolerance_m,
            uint32_t min_points, const Volume& volume, const hal::Pose& to_display);
   std::span<const ClusterInfo> clusters() const { return clusters_.view(); }
   //! Cluster index of point i, or kNone (outlier, or in a cluster below min_points).

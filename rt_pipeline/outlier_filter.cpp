@@ -11,9 +11,9 @@ void OutlierFilter::keepAll(uint32_t n) {
   stats_.kept = n;
 }
 
-fw::Status OutlierFilter::run(const VoxelKnn& knn, uint32_t k0, float alpha) {
+fw::Status OutlierFilter::run(const NeighbourView& knn, uint32_t k0, float alpha) {
   const uint32_t n = knn.size();
-  const uint32_t k = knn.k();
+  const uint32_t k = knn.k;
   stats_ = {};
   if (n == 0) return fw::Status::Ok;
   if (k0 >= k) return fw::Status::InvalidArg;

@@ -22,7 +22,7 @@ class OutlierFilter {
     uint32_t kept = 0;
   };
   //! Marks inliers. InvalidArg when k0 >= the neighbour count.
-  fw::Status run(const VoxelKnn& knn, uint32_t k0, float alpha);
+  fw::Status run(const NeighbourView& knn, uint32_t k0, float alpha);
   //! Keeps every point (step disabled).
   void keepAll(uint32_t n);
   bool inlier(uint32_t i) const { return keep_[i] != 0; }

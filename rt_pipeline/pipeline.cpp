@@ -166,14 +166,14 @@ fw::Status Pipeline::detect(FrameResult& out) {
   lap(kStageKnn);
 
   if (p_.outliers && knn_.k() > p_.k0) {
-    FW_TRY(sor_.run(knn_, p_.k0, p_.alpha));
+    FW_TRY(sor_.run(knn_.view(), p_.k0, p_.alpha));
   } else {
     sor_.keepAll(n);
   }
   c.inliers = sor_.stats().kept;
   lap(kStageOutliers);
 
-  clusterer_.run(cloud_, knn_, sor_.mask(), p_.cluster_tolerance_m, p_.min_cluster_points, p_.volume, p_.camera_to_display);
+  clusterer_.run(cloud_, knn_.view(), sor_.mask(), p_.cluster_tolerance_m, p_.min_cluster_points, p_.volume, p_.camera_to_display);
   c.clusters = static_cast<uint32_t>(clusterer_.clusters().size());
   c.small_clusters = clusterer_.smallClusters();
   lap(kStageCluster);

@@ -339,19 +339,29 @@ void VoxelKnn::query(uint32_t s, Best* seeded) {
     scanCell(cx, cy, cz);
     for (const Offset& o : kRing1) scanCell(cx + o.dx * fx, cy + o.dy * fy, cz + o.dz * fz);
   }
-  const int32_t r = 1;
+  int32_t r = 1;
+  // A sparse neighbourhood (an edge, a distant surface): grow whole rings, a few at most, until the list
+  // is full; only an isolated point goes on to the occupied-cell list below.
+  while (best.count < k_ && r < kMaxRings) {
+    ++r;
+    for (int32_t dz = -r; dz <= r; ++dz)
+      for (int32_t dy = -r; dy <= r; ++dy) {
+        const bool shell = (dz == -r || dz == r || dy == -r || dy == r);
+        for (int32_t dx = -r; dx <= r; dx += shell ? 1 : 2 * r) scanCell(cx + dx, cy + dy, cz + dz);
+      }
+  }
   int32_t reach = r;
   const float guaranteed = margin + float(r) * cell_;
   auto inBlock = [&](int32_t ix, int32_t iy, int32_t iz) {
     return std::abs(ix - cx) <= r && std::abs(iy - cy) <= r && std::abs(iz - cz) <= r;
   };
   if (best.count == k_ && best.worst() <= guaranteed * guaranteed) {
-    // Done: the 3x3x3 block holds the whole sphere of the k-th distance.
+    // Done: the block scanned holds the whole sphere of the k-th distance.
   } else {
     // Only cells that intersect the sphere of the current k-th distance can still hold a closer point.
     // Enumerate whichever is smaller: the grid box around that sphere, or the list of occupied cells
-    // (an isolated speck, or a neighbourhood too sparse to fill the list, would otherwise sweep a large
-    // empty box). The box test in scanCell prunes further as the k-th distance shrinks.
+    // (an isolated speck would otherwise sweep a large empty box). The box test in scanCell prunes
+    // further as the k-th distance shrinks.
     uint64_t box_cells = ~uint64_t{0};
     int32_t x0i = 0, x1i = -1, y0i = 0, y1i = -1, z0i = 0, z1i = -1;
     if (best.count == k_) {

@@ -21,6 +21,18 @@
 
 namespace rt {
 
+//! Read-only neighbour lists: for each of n points, k neighbour indices and squared distances
+//! (unordered). What the outlier filter and the clusterer consume, whichever search produced them.
+struct NeighbourView {
+  uint32_t n = 0;
+  uint32_t k = 0;
+  const uint32_t* idx = nullptr;
+  const float* d2 = nullptr;
+  uint32_t size() const { return n; }
+  std::span<const uint32_t> neighbours(uint32_t i) const { return {idx + size_t{i} * k, k}; }
+  std::span<const float> sqDistances(uint32_t i) const { return {d2 + size_t{i} * k, k}; }
+};
+
 class VoxelKnn {
  public:
   static constexpr uint32_t kMaxPoints = cfg::kMaxPoints;
@@ -47,6 +59,7 @@ class VoxelKnn {
   //! Squared distances matching neighbours(i). Lists are in no particular order.
   std::span<const float> sqDistances(uint32_t i) const { return {d2_.data() + size_t{i} * k_, k_}; }
   const Stats& stats() const { return stats_; }
+  NeighbourView view() const { return {n_, k_, nbr_.data(), d2_.data()}; }
   //! Target number of points per occupied cell (tuning; see the benchmark).
   void setPointsPerCell(float m) { points_per_cell_ = m; }
 
@@ -55,7 +68,8 @@ class VoxelKnn {
   struct Best;
   void query(uint32_t s, Best* seeded);
   void queryCell(uint32_t c, uint32_t first, uint32_t last);
-  static constexpr uint32_t kMaxCandidates = 2048;  //!< a denser 3x3x3 block falls back to per-point search
+  static constexpr uint32_t kMaxCandidates = 2048;
+  static constexpr int32_t kMaxRings = 4;  //!< rings grown for a sparse query before the occupied-cell list  //!< a denser 3x3x3 block falls back to per-point search
 
   uint32_t n_ = 0;
   uint32_t k_ = 0;

@@ -27,3 +27,14 @@ target_link_options(test_alloc PRIVATE -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,-
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:backreach> ${BACKREACH_DATA_DIR}
                           ${CMAKE_CROSSCOMPILING_EMULATOR})
 set_tests_properties(cli PROPERTIES TIMEOUT 600 LABELS cli)
+
+# Benchmarks (Google Benchmark; nanoflann is a benchmark-only dependency, the reference k-d tree).
+if(BACKREACH_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  find_path(NANOFLANN_INCLUDE nanoflann.hpp REQUIRED)
+  add_executable(bench_detect bench/bench_detect.cpp)
+  target_include_directories(bench_detect SYSTEM PRIVATE ${NANOFLANN_INCLUDE})
+  target_link_libraries(bench_detect PRIVATE rt_pipeline drivers_sim drivers_posix benchmark::benchmark fw_flags)
+  # nanoflann (the reference only) throws on allocation failure: the benchmark, not firmware, allows it.
+  set_target_properties(bench_detect PROPERTIES BACKREACH_HOST_EXCEPTIONS ON)
+endif()

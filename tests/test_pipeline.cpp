@@ -42,7 +42,7 @@ TEST(OutlierFilter, MatchesPclStatisticalOutlierRemovalOnBun0) {
   auto knn = std::make_unique<rt::VoxelKnn>();
   ASSERT_EQ(knn->build(pc.points, 50), fw::Status::Ok);
   auto sor = std::make_unique<rt::OutlierFilter>();
-  ASSERT_EQ(sor->run(*knn, 0, 1.0f), fw::Status::Ok);  // PCL: setMeanK(50), setStddevMulThresh(1.0)
+  ASSERT_EQ(sor->run(knn->view(), 0, 1.0f), fw::Status::Ok);  // PCL: setMeanK(50), setStddevMulThresh(1.0)
   EXPECT_EQ(sor->stats().kept, 352u);
   // The statistics PCL's arithmetic gives (shared/data/pcl/README.md).
   EXPECT_NEAR(sor->stats().mean, 0.0244361, 5e-7);
@@ -66,13 +66,13 @@ TEST(OutlierFilter, IgnoresTheNearestK0) {
   auto knn = std::make_unique<rt::VoxelKnn>();
   ASSERT_EQ(knn->build(p, 2), fw::Status::Ok);
   auto sor = std::make_unique<rt::OutlierFilter>();
-  ASSERT_EQ(sor->run(*knn, 1, 0.1f), fw::Status::Ok);
+  ASSERT_EQ(sor->run(knn->view(), 1, 0.1f), fw::Status::Ok);
   EXPECT_FALSE(sor->inlier(100));
   EXPECT_FALSE(sor->inlier(101));
   EXPECT_GT(sor->meanDistance(100), 0.2f);
-  ASSERT_EQ(sor->run(*knn, 0, 0.1f), fw::Status::Ok);
+  ASSERT_EQ(sor->run(knn->view(), 0, 0.1f), fw::Status::Ok);
   EXPECT_LT(sor->meanDistance(100), sor->meanDistance(0) * 20);
-  EXPECT_EQ(sor->run(*knn, 2, 0.1f), fw::Status::InvalidArg);  // k0 must be below k
+  EXPECT_EQ(sor->run(knn->view(), 2, 0.1f), fw::Status::InvalidArg);  // k0 must be below k
 }
 
 // ---- PCA box on analytic boxes ---------------------------------------------------------------------------

@@ -1,0 +1,200 @@
+// Detection benchmarks: per stage and whole, on a full-resolution simulated hand frame (~7,000 points
+// after filtering, no down-sampling) and on the worst case (every valid pixel of a frame in the
+// foreground, ~38,000 points), side by side in the same run with a nanoflann k-d tree doing the same
+// exact k = 30 search, feeding the same outlier, cluster and PCA stages.
+//   build/bin/bench_detect --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+// GCC 12 reports a false null dereference inside std::vector::resize at -O3 here.
+#pragma GCC diagnostic ignored "-Wnull-dereference"
+#include <benchmark/benchmark.h>
+
+#include <memory>
+#include <nanoflann.hpp>
+#include <vector>
+
+#include "drivers/posix/posix_clock.hpp"
+#include "drivers/sim/sim_tof_camera.hpp"
+#include "rt_pipeline/hand_box.hpp"
+#include "rt_pipeline/pipeline.hpp"
+
+namespace {
+
+constexpr uint32_t kK = 30;
+
+struct Clouds {
+  std::vector<rt::Point> hand;   // one full-resolution frame of the loop: hand and forearm near the camera
+  std::vector<rt::Point> whole;  // the same frame with no amplitude or background test: every valid pixel
+  std::unique_ptr<hal::TofFrame> frame;
+  hal::Pose pose;
+};
+
+const Clouds& clouds() {
+  static Clouds* c = [] {
+    auto* out = new Clouds;
+    drv::ManualClock clock;
+    auto cam = std::make_unique<drv::sim::SimTofCamera>(drv::sim::SimConfig{}, clock);
+    out->frame = std::make_unique<hal::TofFrame>();
+    out->pose = cam->cameraToDisplay();
+    rt::PipelineParams p;
+    p.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
+    p.downsample = rt::DownsampleMode::None;
+    auto pl = std::make_unique<rt::Pipeline>(p, clock);
+    rt::FrameResult r;
+    constexpr uint32_t kFrame = 250;  // the sweep, palm about 0.3 m from the camera
+    for (uint32_t i = 0; i <= kFrame; ++i) {
+      cam->render(i, *out->frame, nullptr);
+      (void)pl->processFrame(out->frame->view(), r);
+    }
+    out->hand.assign(pl->cloud().begin(), pl->cloud().end());
+    const hal::TofFrameView v = out->frame->view();
+    for (uint32_t i = 0; i < uint32_t{v.width} * v.height; ++i)
+      if (v.z[i] > 0.05f && v.z[i] < 3.0f) out->whole.push_back({v.x[i], v.y[i], v.z[i]});
+    return out;
+  }();
+  return *c;
+}
+
+const std::vector<rt::Point>& pick(int which) { return which == 0 ? clouds().hand : clouds().whole; }
+
+// ---- nanoflann, the reference ---------------------------------------------------------------------------
+struct Adaptor {
+  const std::vector<rt::Point>* p;
+  size_t kdtree_get_point_count() const { return p->size(); }
+  float kdtree_get_pt(size_t i, size_t d) const { return d == 0 ? (*p)[i].x : d == 1 ? (*p)[i].y : (*p)[i].z; }
+  template <class B>
+  bool kdtree_get_bbox(B&) const { return false; }
+};
+using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Adaptor>, Adaptor, 3, uint32_t>;
+
+struct NanoLists {
+  std::vector<uint32_t> idx;
+  std::vector<float> d2;
+  std::vector<uint32_t> qi;
+  std::vector<float> qd;
+  rt::NeighbourView view;
+  void build(const std::vector<rt::Point>& pts) {
+    const uint32_t n = uint32_t(pts.size());
+    idx.resize(size_t{n} * kK);
+    d2.resize(size_t{n} * kK);
+    qi.resize(kK + 1);
+    qd.resize(kK + 1);
+    Adaptor a{&pts};
+    Tree tree(3, a, nanoflann::KDTreeSingleIndexAdaptorParams(10));
+    tree.buildIndex();
+    for (uint32_t i = 0; i < n; ++i) {
+      const float q[3] = {pts[i].x, pts[i].y, pts[i].z};
+      tree.knnSearch(q, kK + 1, qi.data(), qd.data());
+      // Drop the query point itself (distance 0, normally first).
+      uint32_t o = 0;
+      for (uint32_t j = 0; j <= kK && o < kK; ++j)
+        if (qi[j] != i) {
+          idx[size_t{i} * kK + o] = qi[j];
+          d2[size_t{i} * kK + o++] = qd[j];
+        }
+    }
+    view = {n, kK, idx.data(), d2.data()};
+  }
+};
+
+// ---- the same downstream stages for both searches ---------------------------------------------------------
+struct Downstream {
+  rt::OutlierFilter sor;
+  rt::Clusterer clusterer;
+  rt::PipelineParams p;
+  bool run(const std::vector<rt::Point>& pts, const rt::NeighbourView& nb, rt::HandBox& box) {
+    (void)sor.run(nb, p.k0, p.alpha);
+    clusterer.run(pts, nb, sor.mask(), p.cluster_tolerance_m, p.min_cluster_points, p.volume, clouds().pose);
+    uint32_t best = 0, best_n = 0;
+    for (uint32_t c = 0; c < clusterer.clusters().size(); ++c)
+      if (clusterer.clusters()[c].points > best_n) best_n = clusterer.clusters()[c].points, best = c;
+    return best_n > 0 && rt::fitHandBox(pts, clusterer.labels(), best, box);
+  }
+};
+
+void setCounters(benchmark::State& st, size_t n) {
+  st.counters["points"] = double(n);
+  st.SetLabel(st.range(0) == 0 ? "hand frame" : "whole frame");
+}
+
+void BM_KnnVoxel(benchmark::State& st) {
+  const auto& pts = pick(int(st.range(0)));
+  auto knn = std::make_unique<rt::VoxelKnn>();
+  for (auto _ : st) benchmark::DoNotOptimize(knn->build(pts, kK));
+  setCounters(st, pts.size());
+  st.counters["candidates_per_point"] = double(knn->stats().candidates) / double(pts.size());
+}
+void BM_KnnNanoflann(benchmark::State& st) {
+  const auto& pts = pick(int(st.range(0)));
+  NanoLists nl;
+  for (auto _ : st) {
+    nl.build(pts);
+    benchmark::DoNotOptimize(nl.idx.data());
+  }
+  setCounters(st, pts.size());
+}
+void BM_DetectVoxel(benchmark::State& st) {
+  const auto& pts = pick(int(st.range(0)));
+  auto knn = std::make_unique<rt::VoxelKnn>();
+  auto ds = std::make_unique<Downstream>();
+  rt::HandBox box;
+  for (auto _ : st) {
+    (void)knn->build(pts, kK);
+    benchmark::DoNotOptimize(ds->run(pts, knn->view(), box));
+  }
+  setCounters(st, pts.size());
+}
+void BM_DetectNanoflann(benchmark::State& st) {
+  const auto& pts = pick(int(st.range(0)));
+  NanoLists nl;
+  auto ds = std::make_unique<Downstream>();
+  rt::HandBox box;
+  for (auto _ : st) {
+    nl.build(pts);
+    benchmark::DoNotOptimize(ds->run(pts, nl.view, box));
+  }
+  setCounters(st, pts.size());
+}
+// Per-stage times of the product's own pipeline (Pipeline::processCloud) and the whole frame path
+// (pixel stages included) with the default adaptive down-sampling.
+void BM_PipelineStages(benchmark::State& st) {
+  const auto& pts = pick(int(st.range(0)));
+  drv::PosixClock clock;
+  rt::PipelineParams p;
+  p.tracking = false;
+  auto pl = std::make_unique<rt::Pipeline>(p, clock);
+  rt::FrameResult r;
+  double ns[rt::kStageCount] = {};
+  for (auto _ : st) {
+    (void)pl->processCloud(pts, r);
+    for (int s = 0; s < rt::kStageCount; ++s) ns[s] += double(r.stage_ns[s]);
+  }
+  for (int s = 1; s < rt::kStageCount; ++s)
+    st.counters[std::string(rt::stageName(uint8_t(s))) + "_us"] = ns[s] / double(st.iterations()) / 1e3;
+  setCounters(st, pts.size());
+}
+void BM_FrameAdaptive(benchmark::State& st) {
+  // The worst case through the real frame path: no amplitude or background test, so the whole frame is
+  // foreground; adaptive down-sampling holds it to the point budget.
+  drv::PosixClock clock;
+  rt::PipelineParams p;
+  p.tracking = false;
+  p.background = false;
+  if (st.range(0) == 0) p.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
+  else p.amplitude_min = 0;
+  auto pl = std::make_unique<rt::Pipeline>(p, clock);
+  rt::FrameResult r;
+  for (auto _ : st) benchmark::DoNotOptimize(pl->processFrame(clouds().frame->view(), r));
+  st.counters["points"] = double(r.counts.cloud);
+  st.counters["stride"] = double(r.counts.downsample_stride);
+  st.SetLabel(st.range(0) == 0 ? "amplitude-gated frame" : "whole frame foreground");
+}
+
+BENCHMARK(BM_KnnVoxel)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_KnnNanoflann)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_DetectVoxel)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_DetectNanoflann)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PipelineStages)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FrameAdaptive)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
