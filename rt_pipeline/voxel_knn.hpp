@@ -73,7 +73,7 @@ class VoxelKnn {
 
   uint32_t n_ = 0;
   uint32_t k_ = 0;
-  float points_per_cell_ = 12.0f;
+  float points_per_cell_ = 40.0f;  // tuned with bench_detect on the hand and whole-frame clouds
   Stats stats_{};
   // Grid geometry of the current frame.
   Point origin_{};
