@@ -60,4 +60,15 @@ Status writeFileBytes(const char* path, const uint8_t* data, std::size_t size, I
   return Status::Ok;
 }
 
+Status writeEncoded(const char* path, Status encoded, const std::vector<uint8_t>& bytes, IoError* err) {
+  if (encoded != Status::Ok) {
+    if (err != nullptr) {
+      const IoError inner = *err;
+      (void)ioFail(err, encoded, "%s: %s", path, inner.text);
+    }
+    return encoded;
+  }
+  return writeFileBytes(path, bytes.data(), bytes.size(), err);
+}
+
 }  // namespace fw::io

@@ -31,6 +31,10 @@ inline constexpr uint64_t kMaxFileBytes = uint64_t{4} << 30;
 //! read, Unsupported when it exceeds kMaxFileBytes.
 Status readFileBytes(const char* path, std::vector<uint8_t>* bytes, IoError* err);
 
+//! Finishes a writer: when `encoded` failed, prefixes its message in `err` with `path` and returns it;
+//! otherwise writes `bytes` to `path`.
+Status writeEncoded(const char* path, Status encoded, const std::vector<uint8_t>& bytes, IoError* err);
+
 //! Writes `size` bytes to `path` (created or truncated). IoError when opening, writing or closing
 //! fails (a full disk shows up at fclose).
 Status writeFileBytes(const char* path, const uint8_t* data, std::size_t size, IoError* err);

@@ -121,10 +121,7 @@ Status parseHeader(const uint8_t* data, std::size_t size, const char* name, Head
     if (pos >= size) {
       return ioFail(err, Status::BadData, "%s:%u: end of file before the DATA line (not a PCD file?)", name, line);
     }
-    const void* nl = std::memchr(data + pos, '\n', size - pos);
-    const std::size_t eol = nl != nullptr ? static_cast<std::size_t>(static_cast<const uint8_t*>(nl) - data) : size;
-    const std::string_view text(reinterpret_cast<const char*>(data + pos), eol - pos);
-    pos = nl != nullptr ? eol + 1 : size;
+    const std::string_view text = detail::nextLine(data, size, &pos);
     ++line;
     detail::tokenize(text, &tok);
     if (tok.empty() || tok[0][0] == '#') continue;
@@ -353,10 +350,7 @@ Status readAscii(const uint8_t* data, std::size_t size, const char* name, const 
   uint32_t line = h.data_line - 1;
   uint64_t read = 0;
   while (pos < size) {
-    const void* nl = std::memchr(data + pos, '\n', size - pos);
-    const std::size_t eol = nl != nullptr ? static_cast<std::size_t>(static_cast<const uint8_t*>(nl) - data) : size;
-    const std::string_view text(reinterpret_cast<const char*>(data + pos), eol - pos);
-    pos = nl != nullptr ? eol + 1 : size;
+    const std::string_view text = detail::nextLine(data, size, &pos);
     ++line;
     detail::tokenize(text, &tok);
     if (tok.empty()) continue;
@@ -608,14 +602,8 @@ Status encodePcd(const PointCloud& cloud, PcdEncoding encoding, std::vector<uint
 
 Status writePcd(const char* path, const PointCloud& cloud, PcdEncoding encoding, IoError* err) {
   std::vector<uint8_t> bytes;
-  if (const Status s = encodePcd(cloud, encoding, &bytes, err); s != Status::Ok) {
-    if (err != nullptr) {
-      IoError inner = *err;
-      (void)ioFail(err, s, "%s: %s", path, inner.text);
-    }
-    return s;
-  }
-  return writeFileBytes(path, bytes.data(), bytes.size(), err);
+  const Status s = encodePcd(cloud, encoding, &bytes, err);
+  return writeEncoded(path, s, bytes, err);
 }
 
 }  // namespace fw::io

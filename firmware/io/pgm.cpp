@@ -238,14 +238,8 @@ namespace {
 template <typename Image>
 Status writePgmT(const char* path, const Image& image, IoError* err, PgmEncoding encoding) {
   std::vector<uint8_t> bytes;
-  if (const Status s = encodePgm(image, encoding, &bytes, err); s != Status::Ok) {
-    if (err != nullptr) {
-      const IoError inner = *err;
-      (void)ioFail(err, s, "%s: %s", path, inner.text);
-    }
-    return s;
-  }
-  return writeFileBytes(path, bytes.data(), bytes.size(), err);
+  const Status s = encodePgm(image, encoding, &bytes, err);
+  return writeEncoded(path, s, bytes, err);
 }
 }  // namespace
 

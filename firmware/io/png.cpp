@@ -77,14 +77,8 @@ Status checkSize(uint32_t width, uint32_t height, std::size_t values, std::size_
 template <typename Image>
 Status writePngT(const char* path, const Image& image, IoError* err) {
   std::vector<uint8_t> bytes;
-  if (const Status s = encodePng(image, &bytes, err); s != Status::Ok) {
-    if (err != nullptr) {
-      const IoError inner = *err;
-      (void)ioFail(err, s, "%s: %s", path, inner.text);
-    }
-    return s;
-  }
-  return writeFileBytes(path, bytes.data(), bytes.size(), err);
+  const Status s = encodePng(image, &bytes, err);
+  return writeEncoded(path, s, bytes, err);
 }
 
 }  // namespace

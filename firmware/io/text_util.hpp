@@ -4,6 +4,7 @@
 #include <charconv>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <string_view>
 #include <vector>
 
@@ -30,6 +31,15 @@ inline Quoted quote(std::string_view t) {
 }
 
 inline bool isSpace(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
+
+//! The line starting at `*pos` (without its '\n'); advances `*pos` past it. Call only while *pos < size.
+inline std::string_view nextLine(const uint8_t* data, std::size_t size, std::size_t* pos) {
+  const std::size_t start = *pos;
+  const void* nl = std::memchr(data + start, '\n', size - start);
+  const std::size_t eol = nl != nullptr ? static_cast<std::size_t>(static_cast<const uint8_t*>(nl) - data) : size;
+  *pos = nl != nullptr ? eol + 1 : size;
+  return {reinterpret_cast<const char*>(data + start), eol - start};
+}
 
 //! Splits `line` at runs of blanks (space, tab, CR, VT, FF) into `tokens` (cleared first).
 inline void tokenize(std::string_view line, std::vector<std::string_view>* tokens) {
