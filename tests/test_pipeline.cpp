@@ -11,6 +11,7 @@
 
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/sim/sim_tof_camera.hpp"
+#include "firmware/io/depth_image.hpp"
 #include "firmware/io/pcd.hpp"
 #include "firmware/io/pgm.hpp"
 #include "rt_pipeline/hand_box.hpp"
@@ -238,41 +239,12 @@ TEST(SimSequence, BackgroundRelearnsOnRequest) {
 }
 
 // ---- Real depth frames: a hand in front of a body (Intel RealSense SR305) ----------------------------------
-struct Planes {
-  uint16_t w = 0, h = 0;
-  std::vector<float> x, y, z;
-  hal::TofFrameView view() const {
-    hal::TofFrameView v;
-    v.x = x.data();
-    v.y = y.data();
-    v.z = z.data();
-    v.width = w;
-    v.height = h;
-    return v;
-  }
-};
-
-bool loadSr305(const std::string& path, Planes& out) {
+bool loadSr305(const std::string& path, fw::io::DepthPlanes& out) {
   fw::io::Image16 img;
   fw::io::IoError err;
-  if (fw::io::readPgm(path.c_str(), &img, &err) != fw::Status::Ok) return false;
-  // shared/data/sr305-hands/intrinsics.json
-  const float fx = 476.007f, fy = 476.007f, cx = 313.683f, cy = 242.755f;
-  out.w = uint16_t(img.width);
-  out.h = uint16_t(img.height);
-  const size_t n = size_t{img.width} * img.height;
-  out.x.resize(n);
-  out.y.resize(n);
-  out.z.resize(n);
-  for (uint32_t v = 0; v < img.height; ++v)
-    for (uint32_t u = 0; u < img.width; ++u) {
-      const size_t i = size_t{v} * img.width + u;
-      const float z = float(img.pixels[i]) * 1e-3f;
-      out.z[i] = z;
-      out.x[i] = (float(u) - cx) * z / fx;
-      out.y[i] = (float(v) - cy) * z / fy;
-    }
-  return true;
+  // shared/data/sr305-hands/intrinsics.json: whole millimetres.
+  return fw::io::readPgm(path.c_str(), &img, &err) == fw::Status::Ok &&
+         fw::io::backProjectDepth(img, {476.007f, 476.007f, 313.683f, 242.755f}, 1.0f, &out, &err) == fw::Status::Ok;
 }
 
 rt::PipelineParams sr305Params(rt::ClusterRule rule) {
@@ -291,7 +263,7 @@ TEST(Sr305, NearestClusterRulePutsTheBoxOnTheHandNotTheBody) {
   for (const char* f : frames) {
     const std::string path = kData + "/sr305-hands/20210326-230536/" + f + ".pgm";
     REQUIRE_DATA(path);
-    Planes planes;
+    fw::io::DepthPlanes planes;
     ASSERT_TRUE(loadSr305(path, planes)) << path;
     rt::FrameResult r;
     ASSERT_EQ(pl->processFrame(planes.view(), r), fw::Status::Ok);
@@ -313,7 +285,7 @@ TEST(Sr305, NearestClusterRulePutsTheBoxOnTheHandNotTheBody) {
 TEST(Sr305, LargestClusterRulePicksTheBodyOnFrame110) {
   const std::string path = kData + "/sr305-hands/20210326-230536/110.pgm";
   REQUIRE_DATA(path);
-  Planes planes;
+  fw::io::DepthPlanes planes;
   ASSERT_TRUE(loadSr305(path, planes));
   drv::PosixClock clock;
   auto largest = std::make_unique<rt::Pipeline>(sr305Params(rt::ClusterRule::Largest), clock);
@@ -330,7 +302,7 @@ TEST(Sr305, LargestClusterRulePicksTheBodyOnFrame110) {
 TEST(Sr305, InteractionVolumeRuleSelectsTheHand) {
   const std::string path = kData + "/sr305-hands/20210326-230536/110.pgm";
   REQUIRE_DATA(path);
-  Planes planes;
+  fw::io::DepthPlanes planes;
   ASSERT_TRUE(loadSr305(path, planes));
   auto p = sr305Params(rt::ClusterRule::InVolume);
   p.volume.min = {-0.5f, -0.5f, 0.3f};  // camera coordinates here (identity pose): the near 30-65 cm

@@ -46,12 +46,6 @@ bool jsonNumber(const std::string& text, const char* key, double& out) {
   return end != s && std::isfinite(out);
 }
 
-struct DepthPlanes {
-  uint32_t w = 0, h = 0;
-  std::vector<float> x, y, z;
-  std::vector<uint16_t> amp;
-};
-
 bool dumpCloud(const std::string& dir, const char* name, const std::vector<hal::Vec3>& pts) {
   fw::io::PointCloud c;
   c.points = pts;
@@ -132,7 +126,8 @@ int cmdDetect(int argc, char** argv) {
   if (fw::io::readFileBytes(input, &bytes, &err) != fw::Status::Ok) return a.fail("%s", err.text), 1;
   const bool is_image = fw::io::sniffImageFormat(bytes.data(), bytes.size()) != fw::io::ImageFormat::Unknown;
   fw::io::PointCloud pcd;
-  DepthPlanes planes;
+  fw::io::DepthPlanes planes;
+  std::vector<uint16_t> amp_pixels;
   if (!is_image) {
     fw::io::PcdReadOptions ro;
     ro.skip_non_finite = true;
@@ -168,26 +163,14 @@ int cmdDetect(int argc, char** argv) {
       return a.fail("%s is %ux%u; the pixel stages hold at most %u pixels", input, img.width, img.height,
                     cfg::kMaxInputPixels),
              1;
-    planes.w = img.width;
-    planes.h = img.height;
-    const size_t n = size_t{img.width} * img.height;
-    planes.x.resize(n);
-    planes.y.resize(n);
-    planes.z.resize(n);
-    for (uint32_t v = 0; v < img.height; ++v)
-      for (uint32_t u = 0; u < img.width; ++u) {
-        const size_t i = size_t{v} * img.width + u;
-        const float z = float(img.pixels[i]) * unit_mm * 1e-3f;  // 0 stays 0: invalid
-        planes.z[i] = z;
-        planes.x[i] = (float(u) - cx) * z / fx;
-        planes.y[i] = (float(v) - cy) * z / fy;
-      }
+    if (fw::io::backProjectDepth(img, {fx, fy, cx, cy}, unit_mm, &planes, &err) != fw::Status::Ok)
+      return a.fail("%s", err.text), 1;
     if (amp_path) {
       fw::io::Image16 amp;
       if (fw::io::readDepthImage(amp_path, &amp, &err) != fw::Status::Ok) return a.fail("%s", err.text), 1;
       if (amp.width != img.width || amp.height != img.height)
         return a.fail("%s is %ux%u but %s is %ux%u", amp_path, amp.width, amp.height, input, img.width, img.height), 1;
-      planes.amp = amp.pixels;
+      amp_pixels = amp.pixels;
     }
   }
   if (!amp_path && !explicit_amp_min) p.amplitude_min = 0;
@@ -197,12 +180,8 @@ int cmdDetect(int argc, char** argv) {
   auto pipeline = std::make_unique<rt::Pipeline>(p, clock);
   hal::TofFrameView view;
   if (is_image) {
-    view.x = planes.x.data();
-    view.y = planes.y.data();
-    view.z = planes.z.data();
-    view.amplitude = planes.amp.empty() ? nullptr : planes.amp.data();
-    view.width = static_cast<uint16_t>(planes.w);
-    view.height = static_cast<uint16_t>(planes.h);
+    view = planes.view();
+    view.amplitude = amp_pixels.empty() ? nullptr : amp_pixels.data();
     view.intrinsics = {fx, fy, cx, cy};
   }
   rt::FrameResult r;
@@ -220,8 +199,8 @@ int cmdDetect(int argc, char** argv) {
   j.kv("input", input);
   j.kv("kind", is_image ? "depth_image" : "pcd");
   if (is_image) {
-    j.kv("width", planes.w);
-    j.kv("height", planes.h);
+    j.kv("width", planes.width);
+    j.kv("height", planes.height);
   } else {
     j.kv("width", pcd.width);
     j.kv("height", pcd.height);

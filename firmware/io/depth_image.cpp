@@ -43,4 +43,38 @@ Status readDepthImage(const char* path, Image16* image, IoError* err) {
   return decodeDepthImage(bytes.data(), bytes.size(), path, image, err);
 }
 
+hal::TofFrameView DepthPlanes::view() const {
+  hal::TofFrameView v;
+  v.x = x.data();
+  v.y = y.data();
+  v.z = z.data();
+  v.width = static_cast<uint16_t>(width);
+  v.height = static_cast<uint16_t>(height);
+  return v;
+}
+
+Status backProjectDepth(const Image16& depth, const hal::TofIntrinsics& k, float unit_mm, DepthPlanes* out,
+                        IoError* err) {
+  if (!(k.fx > 0) || !(k.fy > 0) || !(unit_mm > 0))
+    return ioFail(err, Status::InvalidArg, "intrinsics: fx, fy and the depth unit must be > 0");
+  if (depth.width > 65535 || depth.height > 65535)
+    return ioFail(err, Status::InvalidArg, "depth image %ux%u is larger than a frame holds", depth.width, depth.height);
+  out->width = depth.width;
+  out->height = depth.height;
+  const std::size_t n = std::size_t{depth.width} * depth.height;
+  out->x.resize(n);
+  out->y.resize(n);
+  out->z.resize(n);
+  const float scale = unit_mm * 1e-3f;
+  for (uint32_t v = 0; v < depth.height; ++v)
+    for (uint32_t u = 0; u < depth.width; ++u) {
+      const std::size_t i = std::size_t{v} * depth.width + u;
+      const float z = float(depth.pixels[i]) * scale;
+      out->z[i] = z;
+      out->x[i] = (float(u) - k.cx) * z / k.fx;
+      out->y[i] = (float(v) - k.cy) * z / k.fy;
+    }
+  return Status::Ok;
+}
+
 }  // namespace fw::io

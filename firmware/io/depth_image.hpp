@@ -9,6 +9,7 @@
 #include "firmware/base/status.hpp"
 #include "firmware/io/image.hpp"
 #include "firmware/io/io_error.hpp"
+#include "hal/tof_frame.hpp"
 
 namespace fw::io {
 
@@ -23,5 +24,19 @@ Status decodeDepthImage(const uint8_t* data, std::size_t size, const char* name,
 
 //! Reads a depth image file (PGM or PNG).
 Status readDepthImage(const char* path, Image16* image, IoError* err);
+
+//! A depth image back-projected to camera coordinates, one x/y/z plane each (metres, row-major).
+struct DepthPlanes {
+  uint32_t width = 0, height = 0;
+  std::vector<float> x, y, z;
+  //! The planes as the pipeline's frame view (no amplitude; the caller may add one).
+  hal::TofFrameView view() const;
+};
+
+//! Pinhole back-projection: z = value * unit_mm / 1000, x = (u - cx) z / fx, y = (v - cy) z / fy; a
+//! value of 0 stays z = 0 (invalid). InvalidArg for non-positive fx, fy or unit, or an image wider or
+//! taller than a frame view holds (65535).
+Status backProjectDepth(const Image16& depth, const hal::TofIntrinsics& k, float unit_mm, DepthPlanes* out,
+                        IoError* err);
 
 }  // namespace fw::io
