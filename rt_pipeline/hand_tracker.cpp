@@ -30,6 +30,10 @@ float OneEuro::filter(float x, float dt_s, float min_cutoff_hz, float beta, floa
 void HandTracker::reset() {
   state_ = TrackState::NoHand;
   missed_ = 0;
+  resetFilters();
+}
+
+void HandTracker::resetFilters() {
   for (int a = 0; a < 3; ++a) {
     centre_f_[a].reset();
     ext_f_[a].reset();
@@ -39,20 +43,18 @@ void HandTracker::reset() {
 }
 
 bool HandTracker::gate(Point& centre) const {
-  if (!p_.tracking || (state_ != TrackState::Acquired && state_ != TrackState::Tracking && state_ != TrackState::Coasting))
-    return false;
+  if (!p_.tracking || !live()) return false;
   centre = last_.centre;
   return true;
 }
 
 void HandTracker::orient(HandBox& box) const {
-  const bool have_last = state_ == TrackState::Acquired || state_ == TrackState::Tracking || state_ == TrackState::Coasting;
   // Flipping two axes keeps the frame right-handed.
   auto flip = [&](int a, int b) {
     box.axes[a] = -1.0f * box.axes[a];
     box.axes[b] = -1.0f * box.axes[b];
   };
-  if (have_last) {
+  if (live()) {
     if (hal::dot(box.axes[0], last_.axes[0]) < 0) flip(0, 2);
     if (hal::dot(box.axes[1], last_.axes[1]) < 0) flip(1, 2);
   } else {
@@ -71,15 +73,8 @@ void HandTracker::update(bool detected, const HandBox& raw_in, NoHandReason reas
     HandBox raw = raw_in;
     orient(raw);
     out.raw = raw;
-    const bool fresh = !(state_ == TrackState::Acquired || state_ == TrackState::Tracking || state_ == TrackState::Coasting);
-    if (fresh || !p_.tracking) {
-      for (int a = 0; a < 3; ++a) {
-        centre_f_[a].reset();
-        ext_f_[a].reset();
-        axis0_f_[a].reset();
-        axis1_f_[a].reset();
-      }
-    }
+    const bool fresh = !live();
+    if (fresh || !p_.tracking) resetFilters();
     const float dt = fresh ? 0.0f : float(double(t_ns - last_t_ns_) * 1e-9);
     HandBox s = raw;
     if (p_.tracking) {
@@ -113,17 +108,17 @@ void HandTracker::update(bool detected, const HandBox& raw_in, NoHandReason reas
     missed_ = 0;
   } else {
     out.reason = reason;
-    const bool live = state_ == TrackState::Acquired || state_ == TrackState::Tracking || state_ == TrackState::Coasting;
-    if (live && p_.tracking && ++missed_ < p_.lost_after_frames) {
+    const bool was_live = live();
+    if (was_live && p_.tracking && ++missed_ < p_.lost_after_frames) {
       state_ = TrackState::Coasting;
-    } else if (live) {
+    } else if (was_live) {
       state_ = TrackState::Lost;
     } else {
       state_ = TrackState::NoHand;
     }
   }
   out.state = state_;
-  out.hand = state_ == TrackState::Acquired || state_ == TrackState::Tracking || state_ == TrackState::Coasting;
+  out.hand = live();
   if (out.hand) {
     out.box = last_;
     out.box_display = transformBox(last_, p_.camera_to_display);

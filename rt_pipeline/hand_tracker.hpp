@@ -39,6 +39,11 @@ class HandTracker {
 
  private:
   void orient(HandBox& box) const;
+  //! A hand is being reported (Acquired, Tracking or Coasting).
+  bool live() const {
+    return state_ == TrackState::Acquired || state_ == TrackState::Tracking || state_ == TrackState::Coasting;
+  }
+  void resetFilters();
   const PipelineParams& p_;
   TrackState state_ = TrackState::NoHand;
   HandBox last_{};

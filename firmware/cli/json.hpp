@@ -63,7 +63,6 @@ class Json {
   void line() {
     std::fputc('\n', f_);
     std::fflush(f_);
-    depth_ = 0;
     first_ = true;
   }
 
@@ -71,13 +70,11 @@ class Json {
   Json& open(const char* key, char c) {
     sep(key);
     std::fputc(c, f_);
-    ++depth_;
     first_ = true;
     return *this;
   }
   Json& close(char c) {
     std::fputc(c, f_);
-    --depth_;
     first_ = false;
     return *this;
   }
@@ -112,7 +109,6 @@ class Json {
     std::fputc('"', f_);
   }
   FILE* f_;
-  int depth_ = 0;
   bool first_ = true;
 };
 

@@ -50,21 +50,20 @@ void StageTimes::add(const rt::FrameResult& r) {
   total_.push_back(t);
 }
 
-namespace {
-double q(std::vector<int64_t> v, double p) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const size_t i = std::min(v.size() - 1, static_cast<size_t>(std::ceil(p * double(v.size())) - (p > 0 ? 1 : 0)));
-  return double(v[i]) / 1000.0;
-}
-}  // namespace
-
 double percentile(std::vector<double> v, double p) {
   if (v.empty()) return NAN;
   std::sort(v.begin(), v.end());
   const size_t i = std::min(v.size() - 1, static_cast<size_t>(std::ceil(p * double(v.size())) - (p > 0 ? 1 : 0)));
   return v[i];
 }
+
+namespace {
+//! Nanosecond samples to a percentile in microseconds (0 when there are none).
+double q(const std::vector<int64_t>& ns, double p) {
+  if (ns.empty()) return 0;
+  return percentile(std::vector<double>(ns.begin(), ns.end()), p) / 1000.0;
+}
+}  // namespace
 
 double StageTimes::medianUs(int stage) const { return q(stage == rt::kStageCount ? total_ : ns_[stage], 0.5); }
 
