@@ -10,10 +10,17 @@ HOST_PKGS=(
   build-essential cmake pkg-config ninja-build file
   libeigen3-dev zlib1g-dev libspng-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev libnanoflann-dev
+  libbox2d-dev libsystemd-dev libgpiod-dev libusb-1.0-0-dev
+  umockdev libumockdev-dev
+  libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libgbm-dev libdrm-dev
+  opencv-data libtomlplusplus-dev systemd
 )
 CROSS_PKGS=(
   g++-aarch64-linux-gnu qemu-user-static
   zlib1g-dev:arm64 libspng-dev:arm64 libbenchmark-dev:arm64
+  libbox2d-dev:arm64 libsystemd-dev:arm64 libgpiod-dev:arm64 libusb-1.0-0-dev:arm64
+  libumockdev-dev:arm64 libumockdev0:arm64
+  libegl-dev:arm64 libgles-dev:arm64 libegl-mesa0:arm64 libgl1-mesa-dri:arm64 libgbm-dev:arm64 libdrm-dev:arm64
 )
 
 if ! dpkg --print-foreign-architectures | grep -qx arm64; then
