@@ -2,3 +2,10 @@ add_library(drivers_posix STATIC posix/posix_clock.cpp)
 target_link_libraries(drivers_posix PUBLIC hal fw_base)
 
 add_subdirectory(sim)
+
+# Device drivers behind the HAL, each in its own folder (built when present).
+foreach(area usb_tof v4l2 linux)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+    add_subdirectory(${area})
+  endif()
+endforeach()

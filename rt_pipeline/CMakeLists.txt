@@ -3,3 +3,10 @@ add_library(rt_pipeline STATIC
 target_link_libraries(rt_pipeline PUBLIC hal fw_base Eigen3::Eigen)
 # Eigen asserts (and aborts) if anything in the frame path would allocate: fixed sizes only.
 target_compile_definitions(rt_pipeline PRIVATE EIGEN_NO_MALLOC)
+
+# Further per-frame stages in their own folders (built when present).
+foreach(area physics exec face)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+    add_subdirectory(${area})
+  endif()
+endforeach()

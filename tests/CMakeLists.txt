@@ -23,6 +23,13 @@ backreach_test(test_pipeline SOURCES test_pipeline.cpp LIBS rt_pipeline fw_io dr
 backreach_test(test_alloc SOURCES test_alloc.cpp LIBS rt_pipeline drivers_sim drivers_posix)
 target_link_options(test_alloc PRIVATE -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc)
 
+# Each component's tests in their own folder (built when present).
+foreach(area physics render usb_tof face exec)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+    add_subdirectory(${area})
+  endif()
+endforeach()
+
 # The command-line tool end to end (through qemu for the arm64 build).
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:backreach> ${BACKREACH_DATA_DIR}
                           ${CMAKE_CROSSCOMPILING_EMULATOR})
