@@ -2,4 +2,10 @@ add_library(fw_base STATIC base/status.cpp)
 target_link_libraries(fw_base PUBLIC fw_flags)
 
 add_subdirectory(io)
+# Firmware services in their own folders (built when present).
+foreach(area log record)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+    add_subdirectory(${area})
+  endif()
+endforeach()
 add_subdirectory(cli)

@@ -5,7 +5,7 @@ target_link_libraries(rt_pipeline PUBLIC hal fw_base Eigen3::Eigen)
 target_compile_definitions(rt_pipeline PRIVATE EIGEN_NO_MALLOC)
 
 # Further per-frame stages in their own folders (built when present).
-foreach(area physics exec face)
+foreach(area physics exec health face)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

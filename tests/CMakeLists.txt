@@ -24,7 +24,7 @@ backreach_test(test_alloc SOURCES test_alloc.cpp LIBS rt_pipeline drivers_sim dr
 target_link_options(test_alloc PRIVATE -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc)
 
 # Each component's tests in their own folder (built when present).
-foreach(area physics render usb_tof face exec)
+foreach(area physics render usb_tof face exec health record)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()
