@@ -15,6 +15,8 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 option(BACKREACH_TESTS "Build the test suite" ON)
 option(BACKREACH_BENCHMARKS "Build the Google Benchmark targets (needs libbenchmark-dev, libnanoflann-dev)" ON)
+# Component folders to leave out of this build tree (e.g. "face;render" while they are being worked on).
+set(BACKREACH_SKIP_AREAS "" CACHE STRING "Component folders not to build")
 set(BACKREACH_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Shared recorded test data")
 
 # The rules of the house as compiler flags: every firmware target links fw_flags.
@@ -35,7 +37,7 @@ add_subdirectory(firmware)
 add_subdirectory(hal)
 add_subdirectory(drivers)
 add_subdirectory(rt_pipeline)
-if(EXISTS ${CMAKE_SOURCE_DIR}/render/CMakeLists.txt)
+if(EXISTS ${CMAKE_SOURCE_DIR}/render/CMakeLists.txt AND NOT "render" IN_LIST BACKREACH_SKIP_AREAS)
   add_subdirectory(render)
 endif()
 

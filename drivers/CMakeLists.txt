@@ -5,7 +5,7 @@ add_subdirectory(sim)
 
 # Device drivers behind the HAL, each in its own folder (built when present).
 foreach(area usb_tof v4l2 linux)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt AND NOT area IN_LIST BACKREACH_SKIP_AREAS)
     add_subdirectory(${area})
   endif()
 endforeach()

@@ -4,7 +4,7 @@ target_link_libraries(fw_base PUBLIC fw_flags)
 add_subdirectory(io)
 # Firmware services in their own folders (built when present).
 foreach(area log record)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt AND NOT area IN_LIST BACKREACH_SKIP_AREAS)
     add_subdirectory(${area})
   endif()
 endforeach()

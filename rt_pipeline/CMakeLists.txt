@@ -6,7 +6,7 @@ target_compile_definitions(rt_pipeline PRIVATE EIGEN_NO_MALLOC)
 
 # Further per-frame stages in their own folders (built when present).
 foreach(area physics exec health face)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt AND NOT area IN_LIST BACKREACH_SKIP_AREAS)
     add_subdirectory(${area})
   endif()
 endforeach()

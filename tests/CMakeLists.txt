@@ -25,7 +25,7 @@ target_link_options(test_alloc PRIVATE -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,-
 
 # Each component's tests in their own folder (built when present).
 foreach(area physics render usb_tof face exec health record)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt AND NOT area IN_LIST BACKREACH_SKIP_AREAS)
     add_subdirectory(${area})
   endif()
 endforeach()

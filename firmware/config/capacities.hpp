@@ -36,4 +36,23 @@ inline constexpr uint32_t kBudgetDetectionUs =
     kBudgetPixelUs + kBudgetKnnUs + kBudgetOutlierUs + kBudgetClusterUs + kBudgetHandBoxUs;
 static_assert(kBudgetDetectionUs <= 20'000, "detection must leave the physics, render hand-off and health stages room");
 
+// ---- The executive's frame: the stage table run every 45 ms -------------------------------------
+inline constexpr uint32_t kBudgetAcquireUs = 500;    //!< take the latest ToF frame from the I/O thread's slot
+inline constexpr uint32_t kBudgetDetectOtherUs = 300; //!< the pipeline's work outside its timed stages
+inline constexpr uint32_t kBudgetPhysicsUs = 6'000;   //!< Box2D step of every slab
+inline constexpr uint32_t kBudgetPublishUs = 500;     //!< scene snapshot to the renderer
+inline constexpr uint32_t kBudgetHealthUs = 200;      //!< heartbeat check and watchdog kicks
+inline constexpr uint32_t kBudgetFrameUs = kBudgetAcquireUs + kBudgetDetectionUs + kBudgetDetectOtherUs +
+                                           kBudgetPhysicsUs + kBudgetPublishUs + kBudgetHealthUs;
+//! What the stage budgets leave free in every period: wake-up latency, preemption, a slow frame.
+inline constexpr uint32_t kFrameSlackUs = static_cast<uint32_t>(kFramePeriodNs / 1000) - kBudgetFrameUs;
+static_assert(kBudgetFrameUs + 10'000 <= kFramePeriodNs / 1000, "the stage budgets must leave at least 10 ms of slack");
+//! Most stages in the executive's table (and in a deadline-miss record).
+inline constexpr uint32_t kMaxExecStages = 14;
+
+// ---- Deadline-miss log --------------------------------------------------------------------------
+inline constexpr uint32_t kMissRingRecords = 512;          //!< RT thread -> logger thread ring
+inline constexpr uint64_t kMissLogMaxBytes = 8ull << 20;   //!< one file's cap before it rotates
+inline constexpr uint32_t kMissLogKeepFiles = 4;           //!< rotated files kept: FILE.1 .. FILE.4
+
 }  // namespace cfg

@@ -1,0 +1,89 @@
+// The deadline-miss log's file format: a header, then fixed-size records appended one write() at a time,
+// each with its own CRC-32 (zlib), so that after a crash or a power cut the file reads back whole up to its
+// last complete record. All integers little-endian.
+//
+//   header (320 bytes): "BRDLOG1\0", version u16 = 1, header size u16 = 320, record size u16 = 128,
+//     stage count u16, created (CLOCK_REALTIME ns) i64, frame period ns i64, stage budgets u32 us x 14,
+//     stage names 16 bytes (NUL-padded) x 14, reserved u32, CRC-32 of bytes 0..315 u32.
+//   record (128 bytes):
+//     0 magic u32 "BRDR" | 4 version u16 = 1 | 6 size u16 = 128 | 8 frame u64 | 16 release (monotonic ns) i64
+//     24 end (monotonic ns) i64 | 32 wall time of the end (CLOCK_REALTIME ns) i64 | 40 flags u8 (1 missed,
+//     2 overrun, 4 no sensor frame) | 41 blamed stage u8 (255 none) | 42 stage count u8 | 43 reserved u8
+//     44 wake-up latency us i32 | 48 sensor frame age us i32 | 52 capture-to-publish latency us i32 (-1 none)
+//     56 periods skipped u16 | 58 CPU temperature 0.1 C i16 (-32768 unknown) | 60 load average x100 u16
+//     (65535 unknown) | 62 records dropped before this one u16 (saturating) | 64 stage times us u32 x 14
+//     120 frame period us u32 | 124 CRC-32 of bytes 0..123 u32
+//
+// A reader checks the header, then walks the records: a record whose magic, size or CRC is wrong is
+// counted and skipped, and the reader resynchronises on the next offset that holds a valid record.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "firmware/config/capacities.hpp"
+
+namespace fw::log {
+
+inline constexpr uint32_t kMaxStages = cfg::kMaxExecStages;
+inline constexpr uint32_t kHeaderSize = 320;
+inline constexpr uint32_t kRecordSize = 128;
+inline constexpr uint32_t kStageNameBytes = 16;
+inline constexpr uint32_t kRecordMagic = 0x52445242u;  // "BRDR" little-endian
+inline constexpr uint8_t kNoStage = 0xff;
+
+struct LogHeader {
+  uint16_t version = 1;
+  uint16_t stage_count = 0;
+  int64_t created_wall_ns = 0;
+  int64_t period_ns = 0;
+  std::array<uint32_t, kMaxStages> budget_us{};
+  std::array<std::array<char, kStageNameBytes>, kMaxStages> names{};  //!< NUL-terminated
+};
+
+struct MissRecord {
+  static constexpr uint8_t kMissed = 0x01;
+  static constexpr uint8_t kOverrun = 0x02;
+  static constexpr uint8_t kNoFrame = 0x04;
+  uint64_t frame = 0;
+  int64_t t_release_ns = 0;
+  int64_t t_end_ns = 0;
+  int64_t t_wall_ns = 0;
+  uint8_t flags = 0;
+  uint8_t blamed = kNoStage;
+  uint8_t stage_count = 0;
+  int32_t wake_us = 0;
+  int32_t sensor_age_us = 0;
+  int32_t latency_us = -1;
+  uint16_t skipped_periods = 0;
+  int16_t cpu_temp_dc = -32768;
+  uint16_t load_x100 = 0xffff;
+  uint16_t dropped_before = 0;
+  std::array<uint32_t, kMaxStages> stage_us{};
+  uint32_t period_us = 0;
+  int64_t frameTimeUs() const { return (t_end_ns - t_release_ns) / 1000; }
+};
+
+void encodeHeader(const LogHeader& h, uint8_t out[kHeaderSize]);
+//! False when the magic, sizes or CRC are wrong.
+bool decodeHeader(const uint8_t in[kHeaderSize], LogHeader& h);
+void encodeRecord(const MissRecord& r, uint8_t out[kRecordSize]);
+//! False when the magic, version, size or CRC are wrong.
+bool decodeRecord(const uint8_t in[kRecordSize], MissRecord& r);
+
+//! What a reader found in a log file (a maintainer tool's view: it may allocate).
+struct LogScan {
+  bool header_ok = false;
+  LogHeader header{};
+  std::vector<MissRecord> records;
+  uint64_t bad_records = 0;     //!< record-sized spans that failed their checks (corruption)
+  uint64_t skipped_bytes = 0;   //!< bytes skipped while resynchronising
+  uint64_t trailing_bytes = 0;  //!< an incomplete record at the end (a cut or crash mid-write)
+  std::vector<std::string> problems;  //!< human-readable, with byte offsets
+};
+LogScan scanLog(std::span<const uint8_t> bytes);
+
+}  // namespace fw::log
