@@ -29,7 +29,7 @@ inline constexpr uint32_t kDefaultBackgroundFrames = 50;
 // ---- Stage budgets (microseconds); their sum leaves explicit slack under the 45 ms period -------
 inline constexpr uint32_t kBudgetPixelUs = 1'500;     //!< amplitude + background + down-sample + cloud
 inline constexpr uint32_t kBudgetKnnUs = 12'000;      //!< voxel grid build + exact kNN
-inline constexpr uint32_t kBudgetOutlierUs = 1'500;
+inline constexpr uint32_t kBudgetOutlierUs = 3'000;
 inline constexpr uint32_t kBudgetClusterUs = 2'000;
 inline constexpr uint32_t kBudgetHandBoxUs = 500;     //!< PCA box, spheres, tracker
 inline constexpr uint32_t kBudgetDetectionUs =

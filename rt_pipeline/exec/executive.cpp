@@ -111,9 +111,9 @@ const FrameRecord& Executive::runFrame(int64_t t_release_ns) {
   return r;
 }
 
-void Executive::run(uint64_t frames) {
+void Executive::run(uint64_t frames, int64_t first_release_ns) {
   stop_.store(false, std::memory_order_relaxed);
-  int64_t release = clock_.nowNs();
+  int64_t release = first_release_ns >= 0 ? first_release_ns : clock_.nowNs();
   for (uint64_t n = 0; frames == 0 || n < frames; ++n) {
     if (stop_.load(std::memory_order_relaxed)) break;
     if (config_.paced) {

@@ -125,8 +125,9 @@ class Executive {
   //! Schedules a stall (up to 8 pending). InvalidArg for an unknown slot or a negative duration.
   fw::Status injectStall(const StageStall& s);
 
-  //! Runs `frames` frames (0: until stop()). Returns when done or stopped.
-  void run(uint64_t frames);
+  //! Runs `frames` frames (0: until stop()). Returns when done or stopped. Paced, the first frame is
+  //! released at `first_release_ns` (default: now), the next ones on its grid.
+  void run(uint64_t frames, int64_t first_release_ns = -1);
   //! Asks run() to return after the current frame (any thread).
   void stop() { stop_.store(true, std::memory_order_relaxed); }
   //! Runs exactly one frame now, as if released at `t_release_ns` (tests, and run()'s body).

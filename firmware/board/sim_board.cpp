@@ -1,0 +1,235 @@
+#include "firmware/board/sim_board.hpp"
+
+#include <cstring>
+#include <ctime>
+
+#include "firmware/config/capacities.hpp"
+
+namespace board {
+namespace {
+
+constexpr int64_t kUs = 1000;
+
+uint64_t fnv(uint64_t h, const void* p, size_t n) {
+  const auto* b = static_cast<const uint8_t*>(p);
+  for (size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 0x100000001b3ull;
+  return h;
+}
+
+}  // namespace
+
+SimBoard::~SimBoard() {
+  requestStop();
+  if (log_) log_->stop();
+}
+
+fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
+  config_ = config;
+  *what = "";
+  if (config_.sensor_fault_count > 8) {
+    *what = "too many sensor faults (at most 8)";
+    return fw::Status::InvalidArg;
+  }
+  if (config_.release_offset_ns < 0 || config_.release_offset_ns >= cfg::kFramePeriodNs) {
+    *what = "release offset must lie within one frame period";
+    return fw::Status::InvalidArg;
+  }
+  camera_ = std::make_unique<drv::sim::SimTofCamera>(config_.sim, sim_clock_);
+  config_.pipeline.camera_to_display = camera_->cameraToDisplay();
+  const fw::Status v = rt::validate(config_.pipeline, what);
+  if (v != fw::Status::Ok) return v;
+  tof_slot_ = std::make_unique<fw::LatestSlot<hal::TofFrame>>();
+  scene_ = std::make_unique<fw::LatestSlot<rt::SceneSnapshot>>();
+  pipeline_ = std::make_unique<rt::Pipeline>(config_.pipeline, clock_);
+
+  rt::exec::ExecutiveConfig ec;
+  ec.paced = config_.paced;
+  exec_ = std::make_unique<rt::exec::Executive>(ec, clock_);
+  slots_.acquire = exec_->addStage("acquire", cfg::kBudgetAcquireUs * kUs, &SimBoard::acquireStage, this);
+  slots_.detect = exec_->addStage("detect", cfg::kBudgetDetectOtherUs * kUs, &SimBoard::detectStage, this);
+  slots_.pixels = exec_->addReportedStage("pixels", cfg::kBudgetPixelUs * kUs);
+  slots_.knn = exec_->addReportedStage("knn", cfg::kBudgetKnnUs * kUs);
+  slots_.outliers = exec_->addReportedStage("outliers", cfg::kBudgetOutlierUs * kUs);
+  slots_.cluster = exec_->addReportedStage("cluster", cfg::kBudgetClusterUs * kUs);
+  slots_.hand_box = exec_->addReportedStage("hand_box", cfg::kBudgetHandBoxUs * kUs);
+  slots_.publish = exec_->addStage("publish", cfg::kBudgetPublishUs * kUs, &SimBoard::publishStage, this);
+  if (!config_.paced) exec_->setFrameSource(&SimBoard::unpacedSource, this);
+
+  if (config_.log_path) {
+    log_ = std::make_unique<fw::log::MissLogWriter>();
+    fw::log::WriterConfig wc;
+    wc.path = config_.log_path;
+    wc.summary = config_.journal ? &journal_ : nullptr;
+    wc.journal_interval_ns = config_.journal_interval_ns;
+    const fw::Status s = log_->open(wc, *exec_);
+    if (s != fw::Status::Ok) {
+      *what = "cannot open the deadline log";
+      return s;
+    }
+    exec_->setSink(log_.get());
+  }
+  return fw::Status::Ok;
+}
+
+fw::Status SimBoard::injectStall(const char* stage, uint64_t frame, int64_t duration_ns, uint32_t repeat) {
+  if (!exec_ || !stage) return fw::Status::InvalidArg;
+  for (uint32_t s = 0; s < exec_->stageCount(); ++s)
+    if (!std::strcmp(exec_->stageName(static_cast<uint8_t>(s)), stage))
+      return exec_->injectStall({static_cast<uint8_t>(s), frame, duration_ns, repeat});
+  return fw::Status::InvalidArg;
+}
+
+const SensorFault* SimBoard::faultFor(uint64_t i, SensorFault::Kind k) const {
+  for (uint32_t f = 0; f < config_.sensor_fault_count; ++f) {
+    const SensorFault& s = config_.sensor_faults[f];
+    if (s.kind == k && i >= s.first_frame && i < s.first_frame + s.count) return &s;
+  }
+  return nullptr;
+}
+
+bool SimBoard::produce(uint64_t i, int64_t t_capture_ns) {
+  if (faultFor(i, SensorFault::kDrop)) {
+    sensor_dropped_.fetch_add(1, std::memory_order_relaxed);
+    return false;
+  }
+  hal::TofFrame& f = tof_slot_->back();
+  camera_->render(static_cast<uint32_t>(i), f, nullptr);
+  f.seq = static_cast<uint32_t>(i);
+  f.t_capture_ns = t_capture_ns;
+  return true;
+}
+
+void SimBoard::ioThread() {
+  for (uint64_t i = 0; io_running_.load(std::memory_order_relaxed); ++i) {
+    const int64_t t_capture = t0_ns_ + static_cast<int64_t>(i) * cfg::kFramePeriodNs;
+    if (!produce(i, t_capture)) {
+      clock_.sleepUntilNs(t_capture);
+      continue;
+    }
+    const SensorFault* d = faultFor(i, SensorFault::kDelay);
+    clock_.sleepUntilNs(t_capture + (d ? d->delay_ns : 0));
+    tof_slot_->publish();
+    sensor_frames_.fetch_add(1, std::memory_order_relaxed);
+  }
+}
+
+bool SimBoard::unpacedSource(void* ctx, uint64_t frame) {
+  auto* b = static_cast<SimBoard*>(ctx);
+  if (b->stop_.load(std::memory_order_relaxed)) return false;
+  // The frame keeps the sensor's own timeline (capture i at i * 45 ms), so the tracker's filters see the
+  // same times as in a paced run; the executive measures age and latency from the hand-over instead.
+  const SensorFault* d = b->faultFor(frame, SensorFault::kDelay);
+  b->delivered_ns_ = b->clock_.nowNs() - (d ? d->delay_ns : 0);
+  if (b->produce(frame, static_cast<int64_t>(frame) * cfg::kFramePeriodNs)) {
+    b->tof_slot_->publish();
+    b->sensor_frames_.fetch_add(1, std::memory_order_relaxed);
+  }
+  return true;
+}
+
+void SimBoard::acquireStage(void* ctx, rt::exec::FrameContext& fc) {
+  auto* b = static_cast<SimBoard*>(ctx);
+  if (!b->tof_slot_->update()) return;  // nothing new since the last frame: the scene stands
+  const hal::TofFrame& f = b->tof_slot_->front();
+  b->last_seq_ = f.seq;
+  fc.have_frame = true;
+  fc.t_capture_ns = b->config_.paced ? f.t_capture_ns : b->delivered_ns_;
+  fc.sensor_age_ns = b->clock_.nowNs() - fc.t_capture_ns;
+}
+
+void SimBoard::detectStage(void* ctx, rt::exec::FrameContext& fc) {
+  auto* b = static_cast<SimBoard*>(ctx);
+  if (!fc.have_frame) return;
+  if (b->pipeline_->processFrame(b->tof_slot_->front().view(), b->result_) != fw::Status::Ok) return;
+  b->have_result_ = true;
+  const auto& ns = b->result_.stage_ns;
+  fc.report(b->slots_.pixels, ns[rt::kStagePixels]);
+  fc.report(b->slots_.knn, ns[rt::kStageKnn]);
+  fc.report(b->slots_.outliers, ns[rt::kStageOutliers]);
+  fc.report(b->slots_.cluster, ns[rt::kStageCluster]);
+  fc.report(b->slots_.hand_box, ns[rt::kStageHandBox]);
+}
+
+void SimBoard::publishStage(void* ctx, rt::exec::FrameContext& fc) {
+  auto* b = static_cast<SimBoard*>(ctx);
+  if (!fc.have_frame) return;  // the last published scene stands
+  rt::SceneSnapshot& s = b->scene_->back();
+  const rt::FrameResult& r = b->result_;
+  s.frame = fc.frame;
+  s.t_capture_ns = b->tof_slot_->front().t_capture_ns;
+  s.table_y = drv::sim::kTableY;
+  s.hand = r.hand ? 1 : 0;
+  s.track_state = r.state;
+  s.hand_box = r.box_display;
+  // Debug view: the chosen cluster's points in display coordinates, evenly subsampled to fit.
+  s.point_count = 0;
+  if (r.cluster_index >= 0) {
+    const auto cloud = b->pipeline_->cloud();
+    const uint32_t n = static_cast<uint32_t>(cloud.size());
+    const uint32_t sel = r.counts.selected ? r.counts.selected : 1;
+    const uint32_t step = sel > rt::kMaxScenePoints ? (sel + rt::kMaxScenePoints - 1) / rt::kMaxScenePoints : 1;
+    uint32_t k = 0;
+    const hal::Pose& pose = b->config_.pipeline.camera_to_display;
+    for (uint32_t i = 0; i < n && s.point_count < rt::kMaxScenePoints; ++i) {
+      if (b->pipeline_->clusters().label(i) != static_cast<uint32_t>(r.cluster_index)) continue;
+      if (k++ % step == 0) s.points[s.point_count++] = pose.apply(cloud[i]);
+    }
+  }
+  s.deadline_misses = static_cast<uint32_t>(b->exec_->counters().misses);
+  fc.t_publish_ns = b->clock_.nowNs();
+  s.t_publish_ns = fc.t_publish_ns;
+  b->scene_->publish();
+  if (r.hand) {
+    b->hash_ = fnv(b->hash_, &r.seq, sizeof r.seq);
+    b->hash_ = fnv(b->hash_, &r.box_display, sizeof r.box_display);
+    b->hand_frames_.fetch_add(1, std::memory_order_relaxed);
+  }
+  b->frames_done_.fetch_add(1, std::memory_order_relaxed);
+}
+
+void SimBoard::run(uint64_t frames) {
+  stop_.store(false, std::memory_order_relaxed);
+  if (log_) (void)log_->start();
+  // The executive's thread sets itself up first (mlockall and SCHED_FIFO take a while), then the sensor
+  // clock starts, so that the first frames are not late because of the set-up.
+  std::atomic<int> phase{0};  // 0 setting up, 1 ready, 2 go, 3 done
+  int64_t first_release = -1;
+  std::thread rt_thread([this, frames, &phase, &first_release] {
+    rt_outcome_ = rt::exec::becomeRealtime(config_.rt_priority, config_.lock_memory);
+    if (config_.on_rt_thread) config_.on_rt_thread(config_.on_rt_thread_ctx);
+    phase.store(1);
+    while (phase.load() < 2) {
+      struct timespec ts{0, 1'000'000};
+      nanosleep(&ts, nullptr);
+    }
+    exec_->run(frames, first_release);
+    phase.store(3);
+  });
+  while (phase.load() < 1) {
+    struct timespec ts{0, 1'000'000};
+    nanosleep(&ts, nullptr);
+  }
+  std::thread io;
+  if (config_.paced) {
+    t0_ns_ = clock_.nowNs() + 100'000'000;  // frame 0 is rendered before its capture time
+    first_release = t0_ns_ + config_.release_offset_ns;
+    io_running_.store(true);
+    io = std::thread([this] {
+      // The sensor side runs just below the executive, as the kiosk's USB I/O thread does.
+      if (config_.rt_priority > 1) (void)rt::exec::becomeRealtime(config_.rt_priority - 1, false);
+      ioThread();
+    });
+  }
+  phase.store(2);
+  while (phase.load() < 3) {
+    if (stop_.load(std::memory_order_relaxed)) exec_->stop();
+    struct timespec ts{0, 20'000'000};
+    nanosleep(&ts, nullptr);
+  }
+  rt_thread.join();
+  io_running_.store(false);
+  if (io.joinable()) io.join();
+  if (log_) log_->stop();
+}
+
+}  // namespace board

@@ -1,0 +1,130 @@
+// The simulated board: the firmware's frame path wired to the simulated ToF camera, as `backreach run
+// --board sim` runs it.
+//
+//   sim ToF I/O thread --(LatestSlot<TofFrame>)--> RT executive: acquire -> detect (pixels, knn, outliers,
+//   cluster, hand_box) -> publish scene --(LatestSlot<SceneSnapshot>)--> consumers;
+//   deadline-miss records --(SpscRing)--> logger thread -> deadline log file, journal summaries.
+//
+// Paced, the I/O thread renders frame i ahead of time and hands it over at its capture time t0 + i * 45 ms,
+// as a camera's transfer completes; the executive's releases sit `release_offset` after each capture.
+// Unpaced (as fast as possible), the executive's frame source renders frame k before frame k is released,
+// so both modes see the same frames and give the same hand boxes. Faults (sensor frames dropped or handed
+// over late; stages stalled) are injected for tests and maintainers.
+//
+// Memory: the board is large (frames, pipeline, histograms): create it once with std::make_unique at start.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <thread>
+
+#include "drivers/posix/posix_clock.hpp"
+#include "drivers/sim/sim_tof_camera.hpp"
+#include "firmware/base/latest_slot.hpp"
+#include "firmware/base/status.hpp"
+#include "firmware/log/miss_log_writer.hpp"
+#include "hal/tof_frame.hpp"
+#include "rt_pipeline/exec/executive.hpp"
+#include "rt_pipeline/exec/rt_thread.hpp"
+#include "rt_pipeline/pipeline.hpp"
+#include "rt_pipeline/scene.hpp"
+
+namespace board {
+
+//! Sensor-side faults, applied by the ToF I/O side of the simulated board.
+struct SensorFault {
+  enum Kind : uint8_t { kDrop, kDelay } kind = kDrop;
+  uint64_t first_frame = 0;  //!< sensor frame index
+  uint32_t count = 1;        //!< consecutive frames affected
+  int64_t delay_ns = 0;      //!< kDelay: handed over this late
+};
+
+struct SimBoardConfig {
+  drv::sim::SimConfig sim{};
+  rt::PipelineParams pipeline{};  //!< amplitude threshold and camera pose are set for the sim camera
+  bool paced = true;
+  int64_t release_offset_ns = 2'000'000;  //!< paced: release this long after each frame's capture
+  int rt_priority = 50;                   //!< SCHED_FIFO priority of the executive thread; 0: normal
+  bool lock_memory = true;
+  const char* log_path = "backreach-deadline.log";  //!< null: no deadline log
+  bool journal = true;                    //!< aggregated summaries to the journal
+  int64_t journal_interval_ns = 60'000'000'000;
+  uint32_t sensor_fault_count = 0;
+  SensorFault sensor_faults[8]{};
+  //! Called on the executive's thread once it is set up, before the first frame (tests mark the thread).
+  void (*on_rt_thread)(void* ctx) = nullptr;
+  void* on_rt_thread_ctx = nullptr;
+};
+
+//! Stage slots of the board's table.
+struct Slots {
+  uint8_t acquire, detect, pixels, knn, outliers, cluster, hand_box, publish;
+};
+
+class SimBoard {
+ public:
+  SimBoard() = default;
+  ~SimBoard();
+  SimBoard(const SimBoard&) = delete;
+  SimBoard& operator=(const SimBoard&) = delete;
+
+  //! Builds every component and the stage table. InvalidArg (with `what`) for a bad configuration,
+  //! IoError when the deadline log cannot be opened.
+  fw::Status init(const SimBoardConfig& config, const char** what);
+  //! Stalls a stage by name (see rt::exec::StageStall). InvalidArg for an unknown stage.
+  fw::Status injectStall(const char* stage, uint64_t frame, int64_t duration_ns, uint32_t repeat);
+  //! Runs `frames` executive frames (on an RT thread when permitted) and stops every thread. Returns once done.
+  void run(uint64_t frames);
+  //! Asks a running run() to stop early (any thread, signal-safe).
+  void requestStop() { stop_.store(true, std::memory_order_relaxed); }
+  //! Frames done so far (any thread; progress display).
+  uint64_t framesDone() const { return frames_done_.load(std::memory_order_relaxed); }
+  uint64_t handFrames() const { return hand_frames_.load(std::memory_order_relaxed); }
+
+  const rt::exec::Executive& executive() const { return *exec_; }
+  const Slots& slots() const { return slots_; }
+  const rt::exec::RealtimeOutcome& realtime() const { return rt_outcome_; }
+  const fw::log::MissLogWriter* log() const { return log_.get(); }
+  fw::LatestSlot<rt::SceneSnapshot>& scene() { return *scene_; }
+  //! Sensor frames handed over, dropped and delayed by injected faults (I/O side).
+  uint64_t sensorFrames() const { return sensor_frames_.load(std::memory_order_relaxed); }
+  uint64_t sensorDropped() const { return sensor_dropped_.load(std::memory_order_relaxed); }
+  //! A hash of every published hand box (bit-level), to compare runs.
+  uint64_t resultHash() const { return hash_; }
+
+ private:
+  static void acquireStage(void* ctx, rt::exec::FrameContext& fc);
+  static void detectStage(void* ctx, rt::exec::FrameContext& fc);
+  static void publishStage(void* ctx, rt::exec::FrameContext& fc);
+  static bool unpacedSource(void* ctx, uint64_t frame);
+  void ioThread();
+  //! Renders sensor frame i into the slot's back buffer; false when a fault drops it.
+  bool produce(uint64_t i, int64_t t_capture_ns);
+  const SensorFault* faultFor(uint64_t i, SensorFault::Kind k) const;
+
+  SimBoardConfig config_{};
+  drv::PosixClock clock_;
+  drv::ManualClock sim_clock_;
+  std::unique_ptr<drv::sim::SimTofCamera> camera_;
+  std::unique_ptr<fw::LatestSlot<hal::TofFrame>> tof_slot_;
+  std::unique_ptr<rt::Pipeline> pipeline_;
+  std::unique_ptr<rt::exec::Executive> exec_;
+  std::unique_ptr<fw::LatestSlot<rt::SceneSnapshot>> scene_;
+  std::unique_ptr<fw::log::MissLogWriter> log_;
+  fw::log::JournalSummarySink journal_;
+  Slots slots_{};
+  rt::exec::RealtimeOutcome rt_outcome_{};
+  rt::FrameResult result_{};
+  uint32_t last_seq_ = 0xffffffffu;
+  bool have_result_ = false;
+  int64_t t0_ns_ = 0;
+  int64_t delivered_ns_ = 0;  // unpaced: when the frame source handed the current frame over
+  uint64_t hash_ = 0xcbf29ce484222325ull;
+  std::atomic<bool> stop_{false};
+  std::atomic<bool> io_running_{false};
+  std::atomic<uint64_t> frames_done_{0}, hand_frames_{0};
+  std::atomic<uint64_t> sensor_frames_{0}, sensor_dropped_{0};
+};
+
+}  // namespace board

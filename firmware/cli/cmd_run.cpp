@@ -1,0 +1,252 @@
+// backreach run --board sim: the firmware's frame path on a board, paced at 45 ms (or unpaced), with the
+// deadline-miss log, fault injection, progress on stderr, and the per-stage statistics at exit (a table on
+// stderr and one JSON object on stdout).
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <ctime>
+#include <memory>
+#include <thread>
+
+#include "firmware/board/sim_board.hpp"
+#include "firmware/cli/commands.hpp"
+#include "firmware/cli/json.hpp"
+#include "firmware/cli/options.hpp"
+
+namespace cli {
+namespace {
+
+const char* const kUsage =
+    "usage: backreach run [options]\n"
+    "  --board sim|kiosk  the board to run (default sim: the simulated ToF camera)\n"
+    "  --frames N         executive frames to run (default 444: 20 s; 0 runs until SIGINT/SIGTERM)\n"
+    "  --unpaced          as fast as possible instead of every 45 ms (same results)\n"
+    "  --seed S           simulation noise seed (default 1)\n"
+    "  --log FILE         deadline-miss log (default backreach-deadline.log); --no-log for none\n"
+    "  --no-journal       no aggregated summaries to the journal\n"
+    "  --rt-priority P    SCHED_FIFO priority of the executive (default 50; 0: normal priority)\n"
+    "  --no-mlock         do not lock memory\n"
+    "  --fault SPEC       inject a fault (repeatable):\n"
+    "                       stall:STAGE:MS@FRAME[xN]  stage STAGE takes MS ms longer at executive frame FRAME (N frames)\n"
+    "                       drop:N@FRAME              the sensor delivers no frame for N frames from sensor frame FRAME\n"
+    "                       delay:MS@FRAME[xN]        sensor frames handed over MS ms late\n"
+    "  --quiet            no progress lines\n";
+
+std::atomic<board::SimBoard*> g_board{nullptr};
+void onSignal(int) {
+  if (board::SimBoard* b = g_board.load()) b->requestStop();
+}
+
+struct Stall {
+  char stage[16];
+  uint64_t frame;
+  int64_t ns;
+  uint32_t repeat;
+};
+
+// Parses "stall:knn:30@500x3", "drop:5@300", "delay:20@400x10".
+bool parseFault(Args& a, const char* spec, board::SimBoardConfig& c, Stall* stalls, uint32_t& nstalls) {
+  char kind[16] = {}, stage[16] = {};
+  double ms = 0;
+  unsigned long long frame = 0;
+  unsigned rep = 1;
+  int used = 0;
+  if (std::sscanf(spec, "%15[a-z]:%n", kind, &used) != 1) return a.fail("bad fault '%s'", spec);
+  const char* rest = spec + used;
+  if (!std::strcmp(kind, "stall")) {
+    int n = 0;
+    if (std::sscanf(rest, "%15[a-z_]:%lf@%llu%n", stage, &ms, &frame, &n) != 3) return a.fail("bad stall fault '%s' (stall:STAGE:MS@FRAME[xN])", spec);
+    if (rest[n] == 'x' && std::sscanf(rest + n + 1, "%u", &rep) != 1) return a.fail("bad repeat in '%s'", spec);
+    if (ms < 0 || ms > 10'000 || rep == 0 || nstalls >= 8) return a.fail("stall fault out of range (0-10000 ms, at most 8): '%s'", spec);
+    Stall& s = stalls[nstalls++];
+    std::snprintf(s.stage, sizeof s.stage, "%s", stage);
+    s.frame = frame;
+    s.ns = static_cast<int64_t>(ms * 1e6);
+    s.repeat = rep;
+    return true;
+  }
+  if (c.sensor_fault_count >= 8) return a.fail("at most 8 sensor faults");
+  board::SensorFault& f = c.sensor_faults[c.sensor_fault_count];
+  if (!std::strcmp(kind, "drop")) {
+    unsigned n = 0;
+    if (std::sscanf(rest, "%u@%llu", &n, &frame) != 2 || n == 0) return a.fail("bad drop fault '%s' (drop:N@FRAME)", spec);
+    f = {board::SensorFault::kDrop, frame, n, 0};
+  } else if (!std::strcmp(kind, "delay")) {
+    int n = 0;
+    if (std::sscanf(rest, "%lf@%llu%n", &ms, &frame, &n) != 2) return a.fail("bad delay fault '%s' (delay:MS@FRAME[xN])", spec);
+    if (rest[n] == 'x' && std::sscanf(rest + n + 1, "%u", &rep) != 1) return a.fail("bad repeat in '%s'", spec);
+    if (ms < 0 || ms > 10'000 || rep == 0) return a.fail("delay fault out of range: '%s'", spec);
+    f = {board::SensorFault::kDelay, frame, rep, static_cast<int64_t>(ms * 1e6)};
+  } else {
+    return a.fail("unknown fault kind '%s' (stall, drop, delay)", kind);
+  }
+  ++c.sensor_fault_count;
+  return true;
+}
+
+void statsRow(const char* name, int64_t budget_ns, const rt::exec::TimeHistogram& h, uint64_t overruns, bool has_budget) {
+  char budget[24] = "-", over[24] = "-";
+  if (has_budget) {
+    std::snprintf(budget, sizeof budget, "%lld", static_cast<long long>(budget_ns / 1000));
+    std::snprintf(over, sizeof over, "%llu", static_cast<unsigned long long>(overruns));
+  }
+  std::fprintf(stderr, "  %-22s %9s %9.0f %9.0f %9.0f %9.0f %9s\n", name, budget, h.minNs() / 1e3, h.quantileNs(0.5) / 1e3,
+               h.quantileNs(0.99) / 1e3, h.maxNs() / 1e3, over);
+}
+
+void histJson(Json& j, const char* key, const rt::exec::TimeHistogram& h) {
+  j.beginObject(key).kv("min_us", h.minNs() / 1e3).kv("median_us", h.quantileNs(0.5) / 1e3);
+  j.kv("p99_us", h.quantileNs(0.99) / 1e3).kv("max_us", h.maxNs() / 1e3).kv("count", h.count()).endObject();
+}
+
+}  // namespace
+
+int cmdRun(int argc, char** argv) {
+  Args a("run", argc, argv);
+  board::SimBoardConfig c;
+  c.pipeline.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
+  const char* board_name = "sim";
+  uint32_t frames = 444, seed = 1, prio = 50;
+  bool quiet = false;
+  Stall stalls[8];
+  uint32_t nstalls = 0;
+  while (!a.done()) {
+    const char* o = a.next();
+    const int pr = parsePipelineOption(a, o, c.pipeline);
+    if (pr < 0) return 2;
+    if (pr > 0) continue;
+    bool ok = true;
+    const char* v = nullptr;
+    if (!std::strcmp(o, "--help") || !std::strcmp(o, "-h")) {
+      std::fputs(kUsage, stdout);
+      std::fputs(kPipelineOptionsHelp, stdout);
+      return 0;
+    } else if (!std::strcmp(o, "--board")) ok = a.str(o, board_name);
+    else if (!std::strcmp(o, "--frames")) ok = a.u32(o, frames, 0, 1'000'000'000);
+    else if (!std::strcmp(o, "--unpaced")) c.paced = false;
+    else if (!std::strcmp(o, "--seed")) ok = a.u32(o, seed, 0, 0xffffffffu);
+    else if (!std::strcmp(o, "--log")) ok = a.str(o, c.log_path);
+    else if (!std::strcmp(o, "--no-log")) c.log_path = nullptr;
+    else if (!std::strcmp(o, "--no-journal")) c.journal = false;
+    else if (!std::strcmp(o, "--rt-priority")) ok = a.u32(o, prio, 0, 99);
+    else if (!std::strcmp(o, "--no-mlock")) c.lock_memory = false;
+    else if (!std::strcmp(o, "--fault")) ok = a.str(o, v) && parseFault(a, v, c, stalls, nstalls);
+    else if (!std::strcmp(o, "--quiet")) quiet = true;
+    else ok = a.fail("unknown option '%s' (see backreach run --help)", o);
+    if (!ok) return 2;
+  }
+  if (!std::strcmp(board_name, "kiosk")) {
+    std::fputs("backreach run: the kiosk board needs the USB ToF camera driver, which this build does not wire yet\n", stderr);
+    return 1;
+  }
+  if (std::strcmp(board_name, "sim") != 0) {
+    std::fprintf(stderr, "backreach run: unknown board '%s' (sim, kiosk)\n", board_name);
+    return 2;
+  }
+  c.sim.seed = seed;
+  c.rt_priority = static_cast<int>(prio);
+
+  auto b = std::make_unique<board::SimBoard>();
+  const char* what = "";
+  const fw::Status st = b->init(c, &what);
+  if (st != fw::Status::Ok) {
+    std::fprintf(stderr, "backreach run: %s (%s)%s%s\n", what, fw::statusName(st), c.log_path ? ": " : "",
+                 c.log_path && st == fw::Status::IoError ? std::strerror(b->log() ? b->log()->lastErrno() : 0) : "");
+    return 1;
+  }
+  for (uint32_t i = 0; i < nstalls; ++i)
+    if (b->injectStall(stalls[i].stage, stalls[i].frame, stalls[i].ns, stalls[i].repeat) != fw::Status::Ok) {
+      std::fprintf(stderr, "backreach run: unknown stage '%s' in a stall fault; stages:", stalls[i].stage);
+      for (uint32_t s = 0; s < b->executive().stageCount(); ++s) std::fprintf(stderr, " %s", b->executive().stageName(uint8_t(s)));
+      std::fputc('\n', stderr);
+      return 2;
+    }
+
+  g_board.store(b.get());
+  std::signal(SIGINT, onSignal);
+  std::signal(SIGTERM, onSignal);
+  timespec w0{}, w1{};
+  clock_gettime(CLOCK_MONOTONIC, &w0);
+  if (!quiet)
+    std::fprintf(stderr, "backreach run: board sim, %u frames %s, deadline log %s\n", frames,
+                 c.paced ? "paced at 45 ms" : "unpaced", c.log_path ? c.log_path : "(none)");
+  // Progress while it runs (the board runs its own threads; this thread only watches).
+  std::atomic<bool> finished{false};
+  std::thread runner([&] {
+    b->run(frames);
+    finished.store(true);
+  });
+  uint64_t last_shown = 0;
+  timespec last{};
+  clock_gettime(CLOCK_MONOTONIC, &last);
+  for (;;) {
+    timespec ts{0, 100'000'000};
+    nanosleep(&ts, nullptr);
+    const uint64_t done = b->framesDone();
+    timespec now{};
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    if (!quiet && now.tv_sec - last.tv_sec >= 2 && done != last_shown) {
+      std::fprintf(stderr, "  frame %llu/%u, hand in %llu\n", static_cast<unsigned long long>(done), frames,
+                   static_cast<unsigned long long>(b->handFrames()));
+      last_shown = done;
+      last = now;
+    }
+    if (finished.load()) break;
+  }
+  runner.join();
+  g_board.store(nullptr);
+  clock_gettime(CLOCK_MONOTONIC, &w1);
+  const double wall = double(w1.tv_sec - w0.tv_sec) + double(w1.tv_nsec - w0.tv_nsec) / 1e9;
+
+  const rt::exec::Executive& e = b->executive();
+  const rt::exec::ExecutiveCounters& k = e.counters();
+  char rtdesc[256];
+  rt::exec::describe(b->realtime(), rtdesc, sizeof rtdesc);
+  std::fprintf(stderr, "backreach run: %llu frames in %.1f s (%s); %s\n", static_cast<unsigned long long>(k.frames), wall,
+               c.paced ? "paced, 45 ms period" : "unpaced", rtdesc);
+  std::fprintf(stderr, "  %-22s %9s %9s %9s %9s %9s %9s\n", "stage (us)", "budget", "min", "median", "p99", "max", "overruns");
+  for (uint32_t s = 0; s < e.stageCount(); ++s)
+    statsRow(e.stageName(uint8_t(s)), e.stageBudgetNs(uint8_t(s)), e.stageStats(uint8_t(s)).time, e.stageStats(uint8_t(s)).overruns, true);
+  statsRow("frame (release->end)", e.config().period_ns, e.frameTime(), k.misses, true);
+  statsRow("wake-up latency", 0, e.wakeLatency(), 0, false);
+  statsRow("sensor->publish", 0, e.latency(), 0, false);
+  const fw::log::MissLogWriter* log = b->log();
+  std::fprintf(stderr, "  deadline misses %llu, frames with a stage over budget %llu, periods skipped %llu, frames without a new sensor frame %llu\n",
+               static_cast<unsigned long long>(k.misses), static_cast<unsigned long long>(k.overrun_frames),
+               static_cast<unsigned long long>(k.skipped_periods), static_cast<unsigned long long>(k.no_frame));
+  std::fprintf(stderr, "  sensor frames %llu (dropped by faults %llu); hand in %llu frames; result hash %016llx\n",
+               static_cast<unsigned long long>(b->sensorFrames()), static_cast<unsigned long long>(b->sensorDropped()),
+               static_cast<unsigned long long>(b->handFrames()), static_cast<unsigned long long>(b->resultHash()));
+  if (log)
+    std::fprintf(stderr, "  deadline log %s: %llu records written, %llu dropped (ring full), %llu write errors; review: backreach log %s\n",
+                 log->path(), static_cast<unsigned long long>(log->counters().written),
+                 static_cast<unsigned long long>(k.records_dropped), static_cast<unsigned long long>(log->counters().write_errors), log->path());
+
+  Json j(stdout);
+  j.beginObject().kv("summary", true).kv("board", board_name).kv("paced", c.paced).kv("frames", k.frames).kv("wall_s", wall);
+  j.kv("sched_fifo", b->realtime().fifo).kv("memory_locked", b->realtime().memory_locked);
+  j.kv("misses", k.misses).kv("overrun_frames", k.overrun_frames).kv("skipped_periods", k.skipped_periods);
+  j.kv("no_sensor_frame", k.no_frame).kv("records", k.records).kv("records_dropped", k.records_dropped);
+  j.kv("records_written", log ? log->counters().written : uint64_t{0});
+  j.kv("sensor_frames", b->sensorFrames()).kv("sensor_dropped", b->sensorDropped()).kv("hand_frames", b->handFrames());
+  char hash[24];
+  std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(b->resultHash()));
+  j.kv("result_hash", hash);
+  j.beginArray("stages");
+  for (uint32_t s = 0; s < e.stageCount(); ++s) {
+    const auto& h = e.stageStats(uint8_t(s)).time;
+    j.beginObject().kv("name", e.stageName(uint8_t(s))).kv("budget_us", e.stageBudgetNs(uint8_t(s)) / 1000);
+    j.kv("min_us", h.minNs() / 1e3).kv("median_us", h.quantileNs(0.5) / 1e3).kv("p99_us", h.quantileNs(0.99) / 1e3);
+    j.kv("max_us", h.maxNs() / 1e3).kv("overruns", e.stageStats(uint8_t(s)).overruns).endObject();
+  }
+  j.endArray();
+  histJson(j, "frame_time", e.frameTime());
+  histJson(j, "wake_latency", e.wakeLatency());
+  histJson(j, "sensor_to_publish", e.latency());
+  j.endObject();
+  j.line();
+  return 0;
+}
+
+}  // namespace cli

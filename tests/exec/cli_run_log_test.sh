@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# backreach run and backreach log as a maintainer uses them: an injected stall is recorded and the review
+# blames the stage that stalled; JSON and CSV exports; damaged logs are reported, not fatal; bad options
+# give a clear message. Usage: cli_run_log_test.sh BACKREACH [EMULATOR...]
+set -u
+bin="$1"; shift
+run=("$@" "$bin")
+tmp="$(mktemp -d)"; trap 'rm -rf "$tmp"' EXIT
+fails=0; passes=0
+ok() { passes=$((passes + 1)); echo "ok   $1"; }
+bad() { fails=$((fails + 1)); echo "FAIL $1"; }
+expect() {
+  local name="$1" rc="$2" pat="$3"; shift 4
+  local out; out="$("${run[@]}" "$@" 2>&1)"; local got=$?
+  if [ "$got" -eq "$rc" ] && grep -qE -- "$pat" <<<"$out"; then ok "$name"; else
+    bad "$name (exit $got, want $rc; output: $(head -c 600 <<<"$out"))"; fi
+}
+
+log="$tmp/deadline.log"
+out="$("${run[@]}" run --board sim --unpaced --frames 140 --quiet --no-journal --log "$log" \
+       --fault stall:outliers:70@110x3 --fault drop:4@60 2>"$tmp/run.err")"; rc=$?
+if [ $rc -eq 0 ] && grep -q '"summary":true' <<<"$out"; then ok "run --unpaced with faults"; else bad "run (exit $rc): $(tail -5 "$tmp/run.err")"; fi
+if grep -q '"sensor_dropped":4' <<<"$out"; then ok "4 sensor frames dropped"; else bad "drop fault: $out"; fi
+if grep -qE '"no_sensor_frame":[4-9]' <<<"$out"; then ok "frames without a sensor frame counted"; else bad "no-frame count: $out"; fi
+if grep -q 'outliers' "$tmp/run.err" && grep -q 'deadline misses' "$tmp/run.err"; then ok "per-stage statistics printed at exit"; else bad "stats table"; fi
+
+json="$("${run[@]}" log --json "$log" 2>&1)"
+# The three stalled frames miss their deadlines and blame outliers.
+if python3 - "$json" <<'PY'
+import json, sys
+j = json.loads(sys.argv[1])
+st = {s["name"]: s for s in j["stages"]}
+worst = [w for w in j["worst"] if w["stage_us"]["outliers"] >= 70000]
+ok = j["misses"] >= 3 and st["outliers"]["blamed_misses"] >= 3 and sorted(w["frame"] for w in worst) == [110, 111, 112] \
+     and all(w["blamed"] == "outliers" and w["missed"] for w in worst)
+sys.exit(0 if ok else 1)
+PY
+then ok "log --json blames the stalled stage for exactly the stalled frames"; else bad "log --json: $(head -c 800 <<<"$json")"; fi
+expect "log text shows the blame table" 0 'blame per stage' -- log "$log"
+expect "log text lists the worst frames" 0 'worst [0-9]+ frames' -- log "$log" --worst 3
+csv="$("${run[@]}" log --csv "$log" 2>/dev/null)"
+if head -1 <<<"$csv" | grep -q '^frame,wall,missed' && grep -qE '^110,.*,1,0,[0-9]+,outliers,' <<<"$csv"; then ok "log --csv rows"; else bad "csv: $(head -c 400 <<<"$csv")"; fi
+
+# Damage: a cut mid-record and flipped bytes are reported; the rest is still reviewed.
+size=$(stat -c %s "$log")
+head -c $((size - 50)) "$log" > "$tmp/cut.log"
+expect "truncated log: reported, whole records reviewed" 0 'incomplete record' -- log "$tmp/cut.log"
+cp "$log" "$tmp/flip.log"; printf '\xff\xff\xff\xff' | dd of="$tmp/flip.log" bs=1 seek=400 conv=notrunc 2>/dev/null
+expect "corrupt record: skipped and reported" 0 'unreadable.*skipped' -- log "$tmp/flip.log"
+head -c 100 /dev/urandom > "$tmp/noise.log"
+expect "garbage file: reported, no crash" 0 'header missing|no header' -- log "$tmp/noise.log"
+expect "missing log file: exit 1" 1 'nosuch.log' -- log "$tmp/nosuch.log"
+expect "log without a file: usage" 2 'usage: backreach log' -- log
+expect "run: bad fault spec" 2 'bad stall fault' -- run --fault stall:knn --no-log
+expect "run: unknown stage in a stall" 2 "unknown stage 'warp'" -- run --fault stall:warp:5@1 --no-log --frames 1
+expect "run: unknown board" 2 "unknown board" -- run --board moon --no-log
+expect "run: unwritable log" 1 'cannot open the deadline log' -- run --log /nonexistent/x.log --frames 1
+
+echo "$passes passed, $fails failed"
+[ "$fails" -eq 0 ]
