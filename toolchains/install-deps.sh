@@ -7,7 +7,7 @@ if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 export DEBIAN_FRONTEND=noninteractive
 
 HOST_PKGS=(
-  build-essential cmake pkg-config ninja-build file
+  build-essential cmake pkg-config ninja-build file python3
   libeigen3-dev zlib1g-dev libspng-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev libnanoflann-dev
   libbox2d-dev libsystemd-dev libgpiod-dev libusb-1.0-0-dev
@@ -34,5 +34,15 @@ $SUDO apt-get install -y -qq --no-install-recommends "${HOST_PKGS[@]}" >/dev/nul
 if [ "${BACKREACH_NO_CROSS:-0}" != "1" ]; then
   echo "[install] arm64 cross packages: ${CROSS_PKGS[*]}"
   $SUDO apt-get install -y -qq --no-install-recommends "${CROSS_PKGS[@]}" >/dev/null
+  # umockdev's LD_PRELOAD library for arm64 (the umockdev package cannot be co-installed for two
+  # architectures): the device-emulation tests preload it into the arm64 test binaries under qemu.
+  UMOCKDEV_ARM64_PRELOAD=/usr/lib/aarch64-linux-gnu/libumockdev-preload.so.0
+  if [ ! -f "$UMOCKDEV_ARM64_PRELOAD" ]; then
+    echo "[install] arm64 umockdev preload -> $UMOCKDEV_ARM64_PRELOAD"
+    tmp=$(mktemp -d)
+    (cd "$tmp" && apt-get download -qq umockdev:arm64 && dpkg-deb -x umockdev_*_arm64.deb x)
+    $SUDO install -D -m 0644 "$tmp"/x/usr/lib/aarch64-linux-gnu/libumockdev-preload.so.0.0.0 "$UMOCKDEV_ARM64_PRELOAD"
+    rm -rf "$tmp"
+  fi
 fi
 echo "[install] done"

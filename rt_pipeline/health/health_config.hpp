@@ -1,0 +1,47 @@
+// The health supervisor's thresholds and output rates: every default in one place (see README.md).
+#pragma once
+
+#include <cstdint>
+
+#include "firmware/config/capacities.hpp"
+
+namespace rt::health {
+
+inline constexpr int64_t kMs = 1'000'000;
+
+//! Most supervised threads, and the most hardware watchdogs one supervisor kicks.
+inline constexpr uint32_t kMaxThreads = 8;
+inline constexpr uint32_t kMaxWatchdogs = 2;
+//! Longest thread name kept (longer names are truncated).
+inline constexpr uint32_t kThreadNameChars = 15;
+
+//! A supervised thread's name and thresholds. A heartbeat older than warn_ns is late (Warning: the kiosk
+//! is degraded, kicks continue); older than fatal_ns the thread is hung or dead (Fatal: kicks stop).
+struct ThreadThresholds {
+  const char* name;
+  int64_t warn_ns;
+  int64_t fatal_ns;
+};
+
+//! The firmware's threads. Each beats once per loop iteration, including idle waits and reconnect back-off,
+//! so that only a thread that is truly blocked or gone exceeds its fatal threshold.
+inline constexpr ThreadThresholds kExecutiveThread{"executive", 2 * cfg::kFramePeriodNs, 1'000 * kMs};
+inline constexpr ThreadThresholds kTofIoThread{"tof_io", 250 * kMs, 2'000 * kMs};
+inline constexpr ThreadThresholds kCamIoThread{"cam_io", 250 * kMs, 2'000 * kMs};
+inline constexpr ThreadThresholds kRenderThread{"render", 100 * kMs, 2'000 * kMs};
+inline constexpr ThreadThresholds kLoggerThread{"logger", 1'000 * kMs, 5'000 * kMs};
+
+//! Timeout requested from /dev/watchdog (the driver may grant another; the supervisor uses the granted one).
+inline constexpr uint32_t kDefaultHwWatchdogTimeoutS = 10;
+//! systemd's WatchdogSec= the unit file should set (the supervisor uses whatever WATCHDOG_USEC grants).
+inline constexpr uint32_t kRecommendedSystemdWatchdogS = 10;
+
+//! The status LED's patterns: 16 slots of kLedSlotNs each (a 2 s cycle), bit i = LED on in slot i.
+inline constexpr int64_t kLedSlotNs = 125 * kMs;
+inline constexpr uint16_t kLedStarting = 0x0001;  //!< a short blip every 2 s
+inline constexpr uint16_t kLedOk = 0xFFFF;        //!< steady on
+inline constexpr uint16_t kLedDegraded = 0x00FF;  //!< slow blink: 1 s on, 1 s off
+inline constexpr uint16_t kLedFault = 0x5555;     //!< fast blink: 4 Hz
+inline constexpr uint16_t kLedStopped = 0x0000;   //!< off
+
+}  // namespace rt::health
