@@ -1,5 +1,6 @@
 #include "firmware/board/sim_board.hpp"
 
+#include <algorithm>
 #include <cstring>
 #include <ctime>
 
@@ -21,6 +22,7 @@ uint64_t fnv(uint64_t h, const void* p, size_t n) {
 SimBoard::~SimBoard() {
   requestStop();
   if (log_) log_->stop();
+  health_->shutdown();  // STOPPING=1, magic close of the hardware watchdog, LED off
 }
 
 fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
@@ -53,6 +55,8 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
   slots_.cluster = exec_->addReportedStage("cluster", cfg::kBudgetClusterUs * kUs);
   slots_.hand_box = exec_->addReportedStage("hand_box", cfg::kBudgetHandBoxUs * kUs);
   slots_.publish = exec_->addStage("publish", cfg::kBudgetPublishUs * kUs, &SimBoard::publishStage, this);
+  slots_.health = exec_->addStage("health", cfg::kBudgetHealthUs * kUs, &SimBoard::healthStage, this);
+  FW_TRY(initHealth(what));
   if (!config_.paced) exec_->setFrameSource(&SimBoard::unpacedSource, this);
 
   if (config_.log_path) {
@@ -61,6 +65,11 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
     wc.path = config_.log_path;
     wc.summary = config_.journal ? &journal_ : nullptr;
     wc.journal_interval_ns = config_.journal_interval_ns;
+    wc.heartbeat = [](void* ctx) {
+      auto* b = static_cast<SimBoard*>(ctx);
+      b->health_->beat(b->hb_logger_, b->clock_.nowNs());
+    };
+    wc.heartbeat_ctx = this;
     const fw::Status s = log_->open(wc, *exec_);
     if (s != fw::Status::Ok) {
       *what = "cannot open the deadline log";
@@ -69,6 +78,68 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
     exec_->setSink(log_.get());
   }
   return fw::Status::Ok;
+}
+
+fw::Status SimBoard::initHealth(const char** what) {
+  health_ = std::make_unique<rt::health::Supervisor>();
+  const auto e = health_->registerThread(rt::health::kExecutiveThread);
+  const auto io = health_->registerThread(rt::health::kTofIoThread);
+  // The logger thread is supervised only when there is a log to write.
+  const auto lg = config_.log_path ? health_->registerThread(rt::health::kLoggerThread) : fw::Result<rt::health::ThreadId>(rt::health::ThreadId{0xff});
+  if (!e.ok() || !io.ok() || !lg.ok()) {
+    *what = "health supervisor: cannot register the threads";
+    return fw::Status::NoSpace;
+  }
+  hb_exec_ = e.value();
+  hb_io_ = io.value();
+  hb_logger_ = lg.value();
+  if (notifier_.init() != fw::Status::Ok) {
+    *what = "NOTIFY_SOCKET/WATCHDOG_USEC from the service manager are malformed";
+    return fw::Status::InvalidArg;
+  }
+  if (notifier_.active()) FW_TRY(health_->setNotifier(notifier_));
+  if (config_.watchdog_device) {
+    if (watchdog_.open(config_.watchdog_device) != fw::Status::Ok) {
+      *what = "cannot open the hardware watchdog";
+      return fw::Status::IoError;
+    }
+    FW_TRY(health_->addWatchdog(watchdog_, config_.watchdog_timeout_s));
+  }
+  if (config_.gpio_chip) {
+    if (heartbeat_line_.open(config_.gpio_chip, config_.heartbeat_offset, "backreach-heartbeat", false) != fw::Status::Ok ||
+        led_line_.open(config_.gpio_chip, config_.led_offset, "backreach-status", false) != fw::Status::Ok) {
+      *what = "cannot request the heartbeat and status LED lines";
+      return fw::Status::IoError;
+    }
+    FW_TRY(health_->setHeartbeatLine(heartbeat_line_));
+    FW_TRY(health_->setStatusLed(led_line_));
+  }
+  int64_t max_fatal = 0;
+  for (uint32_t t = 0; t < health_->threadCount(); ++t)
+    max_fatal = std::max(max_fatal, health_->thread(static_cast<rt::health::ThreadId>(t)).fatal_ns);
+  const int64_t window = health_->supervisionWindowNs();
+  if (window > 0 && max_fatal + cfg::kFramePeriodNs >= window) {
+    *what = "the watchdog period (WATCHDOG_USEC, or the hardware watchdog's timeout) must exceed the slowest "
+            "thread's fatal threshold plus one frame";
+    return fw::Status::InvalidArg;
+  }
+  for (uint32_t i = 0; i < config_.hang_count && i < 4; ++i)
+    if (!health_->findThread(config_.hangs[i].thread).ok()) {
+      *what = "unknown thread in a hang fault (executive, tof_io, logger)";
+      return fw::Status::InvalidArg;
+    }
+  return fw::Status::Ok;
+}
+
+void SimBoard::healthStage(void* ctx, rt::exec::FrameContext& fc) {
+  auto* b = static_cast<SimBoard*>(ctx);
+  for (uint32_t i = 0; i < b->config_.hang_count && i < 4; ++i)
+    if (b->config_.hangs[i].frame == fc.frame) {
+      b->health_->hangThread(b->health_->findThread(b->config_.hangs[i].thread).value());
+      b->hang_at_ns_ = b->clock_.nowNs();
+    }
+  // Unpaced there is no sensor thread: the frame source stands in for it.
+  b->last_health_ = b->health_->check(b->clock_.nowNs());
 }
 
 fw::Status SimBoard::injectStall(const char* stage, uint64_t frame, int64_t duration_ns, uint32_t repeat) {
@@ -101,6 +172,7 @@ bool SimBoard::produce(uint64_t i, int64_t t_capture_ns) {
 
 void SimBoard::ioThread() {
   for (uint64_t i = 0; io_running_.load(std::memory_order_relaxed); ++i) {
+    health_->beat(hb_io_, clock_.nowNs());
     const int64_t t_capture = t0_ns_ + static_cast<int64_t>(i) * cfg::kFramePeriodNs;
     if (!produce(i, t_capture)) {
       clock_.sleepUntilNs(t_capture);
@@ -116,6 +188,7 @@ void SimBoard::ioThread() {
 bool SimBoard::unpacedSource(void* ctx, uint64_t frame) {
   auto* b = static_cast<SimBoard*>(ctx);
   if (b->stop_.load(std::memory_order_relaxed)) return false;
+  b->health_->beat(b->hb_io_, b->clock_.nowNs());
   // The frame keeps the sensor's own timeline (capture i at i * 45 ms), so the tracker's filters see the
   // same times as in a paced run; the executive measures age and latency from the hand-over instead.
   const SensorFault* d = b->faultFor(frame, SensorFault::kDelay);
@@ -129,6 +202,7 @@ bool SimBoard::unpacedSource(void* ctx, uint64_t frame) {
 
 void SimBoard::acquireStage(void* ctx, rt::exec::FrameContext& fc) {
   auto* b = static_cast<SimBoard*>(ctx);
+  b->health_->beat(b->hb_exec_, b->clock_.nowNs());
   if (!b->tof_slot_->update()) return;  // nothing new since the last frame: the scene stands
   const hal::TofFrame& f = b->tof_slot_->front();
   b->last_seq_ = f.seq;
@@ -220,6 +294,7 @@ void SimBoard::run(uint64_t frames) {
       ioThread();
     });
   }
+  (void)health_->start(clock_.nowNs());
   phase.store(2);
   while (phase.load() < 3) {
     if (stop_.load(std::memory_order_relaxed)) exec_->stop();
@@ -230,6 +305,7 @@ void SimBoard::run(uint64_t frames) {
   io_running_.store(false);
   if (io.joinable()) io.join();
   if (log_) log_->stop();
+  health_->shutdown();  // STOPPING=1, magic close of the hardware watchdog, LED off
 }
 
 }  // namespace board

@@ -23,14 +23,24 @@
 #include "drivers/sim/sim_tof_camera.hpp"
 #include "firmware/base/latest_slot.hpp"
 #include "firmware/base/status.hpp"
+#include "drivers/linux/gpiod_line.hpp"
+#include "drivers/linux/linux_watchdog.hpp"
+#include "drivers/linux/systemd_notifier.hpp"
 #include "firmware/log/miss_log_writer.hpp"
 #include "hal/tof_frame.hpp"
 #include "rt_pipeline/exec/executive.hpp"
 #include "rt_pipeline/exec/rt_thread.hpp"
+#include "rt_pipeline/health/supervisor.hpp"
 #include "rt_pipeline/pipeline.hpp"
 #include "rt_pipeline/scene.hpp"
 
 namespace board {
+
+//! A thread whose heartbeat stops at an executive frame (a hang, as the supervisor sees it).
+struct ThreadHang {
+  char thread[16] = {};  //!< executive, tof_io, logger
+  uint64_t frame = 0;
+};
 
 //! Sensor-side faults, applied by the ToF I/O side of the simulated board.
 struct SensorFault {
@@ -52,6 +62,14 @@ struct SimBoardConfig {
   int64_t journal_interval_ns = 60'000'000'000;
   uint32_t sensor_fault_count = 0;
   SensorFault sensor_faults[8]{};
+  // Health supervision: systemd's notify socket is used when NOTIFY_SOCKET is set; the others when named.
+  const char* watchdog_device = nullptr;  //!< e.g. /dev/watchdog
+  uint32_t watchdog_timeout_s = rt::health::kDefaultHwWatchdogTimeoutS;
+  const char* gpio_chip = nullptr;        //!< e.g. /dev/gpiochip0, for the heartbeat and LED lines
+  uint32_t heartbeat_offset = 0;
+  uint32_t led_offset = 1;
+  uint32_t hang_count = 0;
+  ThreadHang hangs[4]{};
   //! Called on the executive's thread once it is set up, before the first frame (tests mark the thread).
   void (*on_rt_thread)(void* ctx) = nullptr;
   void* on_rt_thread_ctx = nullptr;
@@ -59,7 +77,7 @@ struct SimBoardConfig {
 
 //! Stage slots of the board's table.
 struct Slots {
-  uint8_t acquire, detect, pixels, knn, outliers, cluster, hand_box, publish;
+  uint8_t acquire, detect, pixels, knn, outliers, cluster, hand_box, publish, health;
 };
 
 class SimBoard {
@@ -90,6 +108,10 @@ class SimBoard {
   //! Sensor frames handed over, dropped and delayed by injected faults (I/O side).
   uint64_t sensorFrames() const { return sensor_frames_.load(std::memory_order_relaxed); }
   uint64_t sensorDropped() const { return sensor_dropped_.load(std::memory_order_relaxed); }
+  const rt::health::Supervisor& supervisor() const { return *health_; }
+  const rt::health::HealthReport& lastHealth() const { return last_health_; }
+  //! Monotonic time the last hang fault was injected (0: none).
+  int64_t hangInjectedAtNs() const { return hang_at_ns_; }
   //! A hash of every published hand box (bit-level), to compare runs.
   uint64_t resultHash() const { return hash_; }
 
@@ -97,6 +119,8 @@ class SimBoard {
   static void acquireStage(void* ctx, rt::exec::FrameContext& fc);
   static void detectStage(void* ctx, rt::exec::FrameContext& fc);
   static void publishStage(void* ctx, rt::exec::FrameContext& fc);
+  static void healthStage(void* ctx, rt::exec::FrameContext& fc);
+  fw::Status initHealth(const char** what);
   static bool unpacedSource(void* ctx, uint64_t frame);
   void ioThread();
   //! Renders sensor frame i into the slot's back buffer; false when a fault drops it.
@@ -113,6 +137,13 @@ class SimBoard {
   std::unique_ptr<fw::LatestSlot<rt::SceneSnapshot>> scene_;
   std::unique_ptr<fw::log::MissLogWriter> log_;
   fw::log::JournalSummarySink journal_;
+  std::unique_ptr<rt::health::Supervisor> health_;
+  drv::lnx::SystemdNotifier notifier_;
+  drv::lnx::LinuxWatchdog watchdog_;
+  drv::lnx::GpiodLine heartbeat_line_, led_line_;
+  rt::health::ThreadId hb_exec_ = 0, hb_io_ = 0, hb_logger_ = 0;
+  rt::health::HealthReport last_health_{};
+  int64_t hang_at_ns_ = 0;
   Slots slots_{};
   rt::exec::RealtimeOutcome rt_outcome_{};
   rt::FrameResult result_{};

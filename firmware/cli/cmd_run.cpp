@@ -31,6 +31,10 @@ const char* const kUsage =
     "                       stall:STAGE:MS@FRAME[xN]  stage STAGE takes MS ms longer at executive frame FRAME (N frames)\n"
     "                       drop:N@FRAME              the sensor delivers no frame for N frames from sensor frame FRAME\n"
     "                       delay:MS@FRAME[xN]        sensor frames handed over MS ms late\n"
+    "                       hang:THREAD@FRAME         THREAD (executive, tof_io, logger) stops its heartbeat\n"
+    "  --watchdog DEV     kick a hardware watchdog (e.g. /dev/watchdog; magic close at exit)\n"
+    "  --gpio-chip CHIP   heartbeat line 0 and status LED line 1 on CHIP (e.g. /dev/gpiochip0)\n"
+    "  (with NOTIFY_SOCKET set, READY=1, STATUS= and WATCHDOG=1 go to the service manager)\n"
     "  --quiet            no progress lines\n";
 
 std::atomic<board::SimBoard*> g_board{nullptr};
@@ -66,6 +70,15 @@ bool parseFault(Args& a, const char* spec, board::SimBoardConfig& c, Stall* stal
     s.repeat = rep;
     return true;
   }
+  if (!std::strcmp(kind, "hang")) {
+    char thread[16] = {};
+    if (std::sscanf(rest, "%15[a-z_]@%llu", thread, &frame) != 2) return a.fail("bad hang fault '%s' (hang:THREAD@FRAME)", spec);
+    if (c.hang_count >= 4) return a.fail("at most 4 hang faults");
+    board::ThreadHang& h = c.hangs[c.hang_count++];
+    std::snprintf(h.thread, sizeof h.thread, "%s", thread);
+    h.frame = frame;
+    return true;
+  }
   if (c.sensor_fault_count >= 8) return a.fail("at most 8 sensor faults");
   board::SensorFault& f = c.sensor_faults[c.sensor_fault_count];
   if (!std::strcmp(kind, "drop")) {
@@ -79,7 +92,7 @@ bool parseFault(Args& a, const char* spec, board::SimBoardConfig& c, Stall* stal
     if (ms < 0 || ms > 10'000 || rep == 0) return a.fail("delay fault out of range: '%s'", spec);
     f = {board::SensorFault::kDelay, frame, rep, static_cast<int64_t>(ms * 1e6)};
   } else {
-    return a.fail("unknown fault kind '%s' (stall, drop, delay)", kind);
+    return a.fail("unknown fault kind '%s' (stall, drop, delay, hang)", kind);
   }
   ++c.sensor_fault_count;
   return true;
@@ -133,6 +146,8 @@ int cmdRun(int argc, char** argv) {
     else if (!std::strcmp(o, "--no-mlock")) c.lock_memory = false;
     else if (!std::strcmp(o, "--fault")) ok = a.str(o, v) && parseFault(a, v, c, stalls, nstalls);
     else if (!std::strcmp(o, "--quiet")) quiet = true;
+    else if (!std::strcmp(o, "--watchdog")) ok = a.str(o, c.watchdog_device);
+    else if (!std::strcmp(o, "--gpio-chip")) ok = a.str(o, c.gpio_chip);
     else ok = a.fail("unknown option '%s' (see backreach run --help)", o);
     if (!ok) return 2;
   }
@@ -223,6 +238,15 @@ int cmdRun(int argc, char** argv) {
                  log->path(), static_cast<unsigned long long>(log->counters().written),
                  static_cast<unsigned long long>(k.records_dropped), static_cast<unsigned long long>(log->counters().write_errors), log->path());
 
+  const rt::health::Supervisor& hs = b->supervisor();
+  const rt::health::HealthCounters& hc = hs.counters();
+  std::fprintf(stderr, "  health: %s; checks %llu, kicks withheld %llu, WATCHDOG=1 sent %llu, hardware keepalives %llu, "
+               "heartbeat toggles %llu, warnings %llu, fatals %llu, output errors %llu\n",
+               rt::health::stateName(b->lastHealth().state), (unsigned long long)hc.checks, (unsigned long long)hc.kicks_withheld,
+               (unsigned long long)hc.systemd_kicks, (unsigned long long)hc.watchdog_kicks, (unsigned long long)hc.heartbeat_toggles,
+               (unsigned long long)hc.warnings, (unsigned long long)hc.fatals, (unsigned long long)hc.output_errors);
+  if (hs.previousBootWasWatchdogReset()) std::fputs("  health: the previous boot ended in a watchdog reset\n", stderr);
+
   Json j(stdout);
   j.beginObject().kv("summary", true).kv("board", board_name).kv("paced", c.paced).kv("frames", k.frames).kv("wall_s", wall);
   j.kv("sched_fifo", b->realtime().fifo).kv("memory_locked", b->realtime().memory_locked);
@@ -244,6 +268,17 @@ int cmdRun(int argc, char** argv) {
   histJson(j, "frame_time", e.frameTime());
   histJson(j, "wake_latency", e.wakeLatency());
   histJson(j, "sensor_to_publish", e.latency());
+  j.beginObject("health").kv("state", rt::health::stateName(b->lastHealth().state)).kv("checks", hc.checks);
+  j.kv("kicks_withheld", hc.kicks_withheld).kv("systemd_kicks", hc.systemd_kicks).kv("watchdog_kicks", hc.watchdog_kicks);
+  j.kv("heartbeat_toggles", hc.heartbeat_toggles).kv("warnings", hc.warnings).kv("fatals", hc.fatals);
+  j.kv("output_errors", hc.output_errors).kv("previous_boot_watchdog_reset", hs.previousBootWasWatchdogReset());
+  j.beginArray("threads");
+  for (uint32_t t = 0; t < hs.threadCount(); ++t) {
+    const rt::health::ThreadHealth th = hs.thread(static_cast<rt::health::ThreadId>(t));
+    j.beginObject().kv("name", th.name).kv("level", rt::health::levelName(th.level)).kv("beats", th.beats);
+    j.kv("warnings", th.warnings).kv("fatals", th.fatals).kv("hang_injected", th.hang_injected).endObject();
+  }
+  j.endArray().endObject();
   j.endObject();
   j.line();
   return 0;

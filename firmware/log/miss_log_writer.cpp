@@ -270,6 +270,7 @@ fw::Status MissLogWriter::start(int64_t poll_ns) {
   last_summary_ns_ = monoNs();
   thread_ = std::thread([this, poll_ns] {
     while (running_.load(std::memory_order_relaxed)) {
+      if (config_.heartbeat) config_.heartbeat(config_.heartbeat_ctx);
       drain();
       maybeSummarise(monoNs());
       timespec ts{static_cast<time_t>(poll_ns / 1'000'000'000), static_cast<long>(poll_ns % 1'000'000'000)};

@@ -53,6 +53,9 @@ struct WriterConfig {
   SummarySink* summary = nullptr;              //!< null: no summaries
   const char* thermal_path = "/sys/class/thermal/thermal_zone0/temp";
   const char* loadavg_path = "/proc/loadavg";
+  //! Called on the logger thread on every pass (its health heartbeat); null: none.
+  void (*heartbeat)(void* ctx) = nullptr;
+  void* heartbeat_ctx = nullptr;
 };
 
 struct WriterCounters {

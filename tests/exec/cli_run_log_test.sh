@@ -18,11 +18,11 @@ expect() {
 
 log="$tmp/deadline.log"
 out="$("${run[@]}" run --board sim --unpaced --frames 140 --quiet --no-journal --log "$log" \
-       --fault stall:outliers:70@110x3 --fault drop:4@60 2>"$tmp/run.err")"; rc=$?
+       --fault stall:cluster:400@110x3 --fault drop:4@60 2>"$tmp/run.err")"; rc=$?
 if [ $rc -eq 0 ] && grep -q '"summary":true' <<<"$out"; then ok "run --unpaced with faults"; else bad "run (exit $rc): $(tail -5 "$tmp/run.err")"; fi
 if grep -q '"sensor_dropped":4' <<<"$out"; then ok "4 sensor frames dropped"; else bad "drop fault: $out"; fi
 if grep -qE '"no_sensor_frame":[4-9]' <<<"$out"; then ok "frames without a sensor frame counted"; else bad "no-frame count: $out"; fi
-if grep -q 'outliers' "$tmp/run.err" && grep -q 'deadline misses' "$tmp/run.err"; then ok "per-stage statistics printed at exit"; else bad "stats table"; fi
+if grep -q 'cluster' "$tmp/run.err" && grep -q 'deadline misses' "$tmp/run.err"; then ok "per-stage statistics printed at exit"; else bad "stats table"; fi
 
 json="$("${run[@]}" log --json "$log" 2>&1)"
 # The three stalled frames miss their deadlines and blame outliers.
@@ -30,16 +30,16 @@ if python3 - "$json" <<'PY'
 import json, sys
 j = json.loads(sys.argv[1])
 st = {s["name"]: s for s in j["stages"]}
-worst = [w for w in j["worst"] if w["stage_us"]["outliers"] >= 70000]
-ok = j["misses"] >= 3 and st["outliers"]["blamed_misses"] >= 3 and sorted(w["frame"] for w in worst) == [110, 111, 112] \
-     and all(w["blamed"] == "outliers" and w["missed"] for w in worst)
+worst = [w for w in j["worst"] if w["stage_us"]["cluster"] >= 400000]
+ok = j["misses"] >= 3 and st["cluster"]["blamed_misses"] >= 3 and sorted(w["frame"] for w in worst) == [110, 111, 112] \
+     and all(w["blamed"] == "cluster" and w["missed"] for w in worst)
 sys.exit(0 if ok else 1)
 PY
 then ok "log --json blames the stalled stage for exactly the stalled frames"; else bad "log --json: $(head -c 800 <<<"$json")"; fi
 expect "log text shows the blame table" 0 'blame per stage' -- log "$log"
 expect "log text lists the worst frames" 0 'worst [0-9]+ frames' -- log "$log" --worst 3
 csv="$("${run[@]}" log --csv "$log" 2>/dev/null)"
-if head -1 <<<"$csv" | grep -q '^frame,wall,missed' && grep -qE '^110,.*,1,0,[0-9]+,outliers,' <<<"$csv"; then ok "log --csv rows"; else bad "csv: $(head -c 400 <<<"$csv")"; fi
+if head -1 <<<"$csv" | grep -q '^frame,wall,missed' && grep -qE '^110,.*,1,0,[0-9]+,cluster,' <<<"$csv"; then ok "log --csv rows"; else bad "csv: $(head -c 400 <<<"$csv")"; fi
 
 # Damage: a cut mid-record and flipped bytes are reported; the rest is still reviewed.
 size=$(stat -c %s "$log")

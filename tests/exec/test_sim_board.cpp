@@ -3,7 +3,14 @@
 // runs that are deterministic and match a paced run frame for frame. Misses are reported as figures; no
 // test asserts on wall-clock time.
 #include <gtest/gtest.h>
+#include <sys/socket.h>
+#include <sys/un.h>
 #include <unistd.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <ctime>
+#include <thread>
 
 #include <cstdio>
 #include <memory>
@@ -106,8 +113,9 @@ TEST(SimBoard, PacedRunLogAgreesWithTheStatistics) {
     EXPECT_EQ((s.records[i].t_release_ns - s.records[0].t_release_ns) % 45'000'000, 0) << "record " << i;
 }
 
-// A stall of 60 ms in the knn stage at frames 120 and 121: exactly those frames have knn over 60 ms, they
-// missed their deadlines and blame knn; every other frame's knn time is its own.
+// A stall of 400 ms in the cluster stage at frames 120 and 121: exactly those frames have a cluster time
+// over 400 ms, they missed their deadlines and blame cluster (400 ms is far above any stage's natural time,
+// even under emulation, so the blame is the stall's).
 TEST(SimBoard, InjectedStallProducesExactlyItsRecords) {
   const std::string log = tempPath("stall.log");
   auto b = std::make_unique<board::SimBoard>();
@@ -115,24 +123,24 @@ TEST(SimBoard, InjectedStallProducesExactlyItsRecords) {
   c.paced = false;
   const char* what = "";
   ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
-  ASSERT_EQ(b->injectStall("knn", 120, 60'000'000, 2), fw::Status::Ok);
+  ASSERT_EQ(b->injectStall("cluster", 120, 400'000'000, 2), fw::Status::Ok);
   EXPECT_EQ(b->injectStall("no_such_stage", 1, 1, 1), fw::Status::InvalidArg);
   b->run(160);
-  printStats(*b, "unpaced 160 frames with a knn stall");
+  printStats(*b, "unpaced 160 frames with a cluster stall");
   const fw::log::LogScan s = fw::log::scanLog(readAll(log));
   ASSERT_TRUE(s.header_ok);
-  const uint8_t knn = b->slots().knn;
+  const uint8_t cluster = b->slots().cluster;
   std::vector<uint64_t> stalled;
   for (const auto& r : s.records) {
-    if (r.stage_us[knn] >= 60'000) {
+    if (r.stage_us[cluster] >= 400'000) {
       stalled.push_back(r.frame);
-      EXPECT_EQ(r.blamed, knn);
+      EXPECT_EQ(r.blamed, cluster);
       EXPECT_TRUE(r.flags & fw::log::MissRecord::kMissed);
     }
   }
   EXPECT_EQ(stalled, (std::vector<uint64_t>{120, 121}));
   EXPECT_GE(b->executive().counters().misses, 2u);
-  EXPECT_GE(b->executive().stageStats(knn).overruns, 2u);
+  EXPECT_GE(b->executive().stageStats(cluster).overruns, 2u);
 }
 
 uint64_t unpacedHash(uint64_t frames, uint64_t* hand_frames) {
@@ -172,6 +180,110 @@ TEST(SimBoard, APacedRunMatchesTheUnpacedRun) {
   }
   EXPECT_EQ(p->resultHash(), a);
   EXPECT_EQ(p->handFrames(), h1);
+}
+
+int64_t monoNs() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return int64_t{ts.tv_sec} * 1'000'000'000 + ts.tv_nsec;
+}
+
+// The board under a service manager: a datagram socket the test binds stands in for systemd's notify
+// socket. A single 300 ms frame leaves the WATCHDOG=1 kicks going; a hung sensor thread stops them within
+// its fatal threshold plus a frame, and they do not resume.
+TEST(SimBoard, KicksStopWhenAThreadHangsAndContinueThroughASlowFrame) {
+  const std::string sock = tempPath("notify.sock");
+  const int fd = socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
+  ASSERT_GE(fd, 0);
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::snprintf(addr.sun_path, sizeof addr.sun_path, "%s", sock.c_str());
+  ASSERT_EQ(bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+  setenv("NOTIFY_SOCKET", sock.c_str(), 1);
+  setenv("WATCHDOG_USEC", "6000000", 1);  // kicks every 3 s; above the logger's 5 s fatal threshold + a frame
+  struct Msg {
+    int64_t t;
+    std::string text;
+  };
+  std::vector<Msg> msgs;
+  std::atomic<bool> listening{true};
+  std::thread listener([&] {
+    char buf[512];
+    while (listening.load()) {
+      const ssize_t n = recv(fd, buf, sizeof buf - 1, 0);
+      if (n > 0) msgs.push_back({monoNs(), std::string(buf, size_t(n))});
+      else usleep(2000);
+    }
+  });
+  auto b = std::make_unique<board::SimBoard>();
+  const std::string log = tempPath("kicks.log");
+  board::SimBoardConfig c = baseConfig(log);
+  c.hang_count = 1;
+  std::snprintf(c.hangs[0].thread, sizeof c.hangs[0].thread, "tof_io");
+  c.hangs[0].frame = 100;
+  const char* what = "";
+  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+  ASSERT_EQ(b->injectStall("knn", 30, 300'000'000, 1), fw::Status::Ok);
+  const int64_t t0 = monoNs();
+  b->run(240);  // 10.8 s
+  usleep(50'000);
+  listening = false;
+  listener.join();
+  {
+    char buf[512];
+    ssize_t n;
+    while ((n = recv(fd, buf, sizeof buf - 1, 0)) > 0) msgs.push_back({monoNs(), std::string(buf, size_t(n))});
+  }
+  close(fd);
+  unsetenv("NOTIFY_SOCKET");
+  unsetenv("WATCHDOG_USEC");
+
+  const auto& hc = b->supervisor().counters();
+  std::printf("[ figures  ] %zu notify messages; WATCHDOG=1 sent %llu, kicks withheld in %llu checks, warnings %llu, fatals %llu\n",
+              msgs.size(), (unsigned long long)hc.systemd_kicks, (unsigned long long)hc.kicks_withheld,
+              (unsigned long long)hc.warnings, (unsigned long long)hc.fatals);
+  // When the slow frame ended (its record in the deadline log) and when the hang began (the board says).
+  int64_t slow_end = -1;
+  for (const auto& r : fw::log::scanLog(readAll(log)).records)
+    if (r.frame == 30) slow_end = r.t_end_ns;
+  ASSERT_GT(slow_end, 0) << "the slow frame is in the log";
+  const int64_t hang_at = b->hangInjectedAtNs();
+  ASSERT_GT(hang_at, slow_end);
+  bool ready = false;
+  std::vector<int64_t> kicks;
+  for (const auto& m : msgs) {
+    ready |= m.text.find("READY=1") != std::string::npos;
+    if (m.text.find("WATCHDOG=1") != std::string::npos) kicks.push_back(m.t);
+  }
+  EXPECT_TRUE(ready) << "READY=1 once every thread had beaten";
+  ASSERT_GE(kicks.size(), 2u);
+  // The slow frame did not stop the kicks: one came after it and before the hang.
+  bool kick_between = false;
+  for (int64_t k : kicks) kick_between |= k > slow_end && k < hang_at;
+  EXPECT_TRUE(kick_between);
+  // After the hang, no kick once tof_io's 2 s fatal threshold has passed (checks run once per frame, so
+  // allow the longest frame of the run, and the listener's polling).
+  const int64_t limit = hang_at + rt::health::kTofIoThread.fatal_ns + b->executive().frameTime().maxNs() + 50'000'000;
+  EXPECT_LT(kicks.back(), limit) << "last kick " << (kicks.back() - hang_at) / 1e6 << " ms after the hang";
+  (void)t0;
+  EXPECT_EQ(b->lastHealth().state, rt::health::State::Fault);
+  EXPECT_GE(hc.kicks_withheld, 40u);
+  EXPECT_EQ(hc.fatals, 1u);
+  bool stopping = false;
+  for (const auto& m : msgs) stopping |= m.text.find("STOPPING=1") != std::string::npos;
+  EXPECT_TRUE(stopping);
+}
+
+TEST(SimBoard, AWatchdogPeriodShorterThanTheFatalThresholdsIsRefused) {
+  const std::string sock = tempPath("notify2.sock");
+  setenv("NOTIFY_SOCKET", sock.c_str(), 1);
+  setenv("WATCHDOG_USEC", "1000000", 1);  // 1 s: a hung sensor thread (2 s) would not be caught in time
+  auto b = std::make_unique<board::SimBoard>();
+  const char* what = "";
+  EXPECT_EQ(b->init(baseConfig(""), &what), fw::Status::InvalidArg);
+  EXPECT_NE(std::string(what).find("watchdog period"), std::string::npos) << what;
+  unsetenv("NOTIFY_SOCKET");
+  unsetenv("WATCHDOG_USEC");
 }
 
 }  // namespace
