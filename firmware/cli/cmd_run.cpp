@@ -193,6 +193,7 @@ int cmdRun(int argc, char** argv) {
     finished.store(true);
   });
   uint64_t last_shown = 0;
+  bool rt_reported = false;
   timespec last{};
   clock_gettime(CLOCK_MONOTONIC, &last);
   for (;;) {
@@ -206,6 +207,12 @@ int cmdRun(int argc, char** argv) {
                    static_cast<unsigned long long>(b->handFrames()));
       last_shown = done;
       last = now;
+    }
+    if (!rt_reported && done > 0) {
+      char d[256];
+      rt::exec::describe(b->realtime(), d, sizeof d);
+      std::fprintf(stderr, "backreach run: executive thread: %s\n", d);
+      rt_reported = true;
     }
     if (finished.load()) break;
   }

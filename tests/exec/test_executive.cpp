@@ -6,6 +6,10 @@
 
 #include "drivers/posix/posix_clock.hpp"
 #include "rt_pipeline/exec/executive.hpp"
+#include "rt_pipeline/exec/rt_thread.hpp"
+
+#include <cerrno>
+#include <string>
 
 namespace {
 
@@ -253,6 +257,30 @@ TEST(TimeHistogram, QuantilesMinMaxAndBuckets) {
     ASSERT_GT(rt::exec::TimeHistogram::bucketLowNs(b), rt::exec::TimeHistogram::bucketLowNs(b - 1));
   for (uint32_t b = 0; b + 1 < rt::exec::TimeHistogram::kBuckets; ++b)
     ASSERT_EQ(rt::exec::TimeHistogram::bucketOf(rt::exec::TimeHistogram::bucketLowNs(b)), b);
+}
+
+TEST(Realtime, RefusalIsAClearWarningWithTheFix) {
+  rt::exec::RealtimeOutcome o;
+  o.sched_errno = EPERM;
+  o.lock_errno = ENOMEM;
+  char buf[256];
+  rt::exec::describe(o, buf, sizeof buf);
+  const std::string d = buf;
+  EXPECT_NE(d.find("WARNING SCHED_FIFO refused"), std::string::npos) << d;
+  EXPECT_NE(d.find("CAP_SYS_NICE"), std::string::npos) << d;
+  EXPECT_NE(d.find("normal priority"), std::string::npos) << d;
+  EXPECT_NE(d.find("WARNING mlockall refused"), std::string::npos) << d;
+  o = rt::exec::RealtimeOutcome{};
+  o.fifo = true;
+  o.priority = 50;
+  o.memory_locked = true;
+  rt::exec::describe(o, buf, sizeof buf);
+  EXPECT_STREQ(buf, "SCHED_FIFO priority 50, memory locked");
+  // Not asking for real time leaves the thread as it was.
+  const rt::exec::RealtimeOutcome none = rt::exec::becomeRealtime(0, false);
+  EXPECT_FALSE(none.fifo);
+  EXPECT_EQ(none.sched_errno, 0);
+  EXPECT_FALSE(none.memory_locked);
 }
 
 }  // namespace
