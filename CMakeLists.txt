@@ -45,3 +45,23 @@ if(BACKREACH_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+# Debian packages (cpack -G DEB in a build tree): amd64 from a host build, arm64 from the cross build.
+set(CPACK_GENERATOR DEB)
+set(CPACK_PACKAGE_NAME backreach)
+set(CPACK_PACKAGE_VENDOR "backreach")
+set(CPACK_PACKAGE_CONTACT "backreach maintainers <maintainers@backreach.invalid>")
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "Hand-tracking AR kiosk firmware (ToF hand detection, physics, anaglyph rendering)")
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+set(CPACK_DEBIAN_PACKAGE_SECTION misc)
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "aarch64|arm64")
+  set(CPACK_DEBIAN_PACKAGE_ARCHITECTURE arm64)
+else()
+  set(CPACK_DEBIAN_PACKAGE_ARCHITECTURE amd64)
+endif()
+# Run-time libraries of the firmware (Debian 12 package names; the same for both architectures).
+set(CPACK_DEBIAN_PACKAGE_DEPENDS
+    "libc6 (>= 2.36), libstdc++6 (>= 12), zlib1g, libspng0, libsystemd0, libgpiod2, libusb-1.0-0, libbox2d2, libegl1, libgles2, libgbm1, libdrm2, libegl-mesa0, systemd")
+set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA "${CMAKE_BINARY_DIR}/firmware/dist/debian/postinst;${CMAKE_BINARY_DIR}/firmware/dist/debian/prerm")
+set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION ON)
+include(CPack)

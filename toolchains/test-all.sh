@@ -22,4 +22,6 @@ cmake --build build-arm64 -j "$JOBS"
 file build-arm64/bin/backreach
 step "arm64: tests under qemu-aarch64"
 (cd build-arm64 && ctest --output-on-failure -j "$JOBS")
+step "arm64: Debian package (contents, control, systemd unit)"
+toolchains/package-check.sh build-arm64 arm64
 step "all tests passed (host and arm64)"
