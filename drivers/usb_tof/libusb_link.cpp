@@ -1,0 +1,275 @@
+#include "drivers/usb_tof/libusb_link.hpp"
+
+#include <libusb.h>
+
+#include <ctime>
+#include <new>
+
+namespace drv::usbtof {
+
+namespace {
+
+// libusb error codes -> fw::Status, at the driver's edge.
+fw::Status mapError(int r) {
+  switch (r) {
+    case LIBUSB_SUCCESS: return fw::Status::Ok;
+    case LIBUSB_ERROR_NO_DEVICE: return fw::Status::Disconnected;
+    case LIBUSB_ERROR_NOT_FOUND: return fw::Status::Disconnected;
+    case LIBUSB_ERROR_BUSY: return fw::Status::Busy;
+    case LIBUSB_ERROR_TIMEOUT: return fw::Status::Timeout;
+    case LIBUSB_ERROR_PIPE: return fw::Status::InvalidArg;  // the device stalled the request
+    case LIBUSB_ERROR_INVALID_PARAM: return fw::Status::InvalidArg;
+    case LIBUSB_ERROR_NO_MEM: return fw::Status::NoSpace;
+    case LIBUSB_ERROR_NOT_SUPPORTED: return fw::Status::Unsupported;
+    case LIBUSB_ERROR_ACCESS: return fw::Status::Busy;
+    default: return fw::Status::IoError;
+  }
+}
+
+int64_t monotonicMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1000 + ts.tv_nsec / 1'000'000;
+}
+
+}  // namespace
+
+LibusbLink::LibusbLink(const LibusbLinkParams& params) : params_(params) {}
+
+LibusbLink::~LibusbLink() {
+  if (ctx_ != nullptr) {
+    (void)stopStreaming(250);
+    close();
+    if (hotplug_registered_) libusb_hotplug_deregister_callback(ctx_, hotplug_handle_);
+  }
+  for (Slot& s : slots_)
+    if (s.xfer != nullptr && !s.in_flight) libusb_free_transfer(s.xfer);
+  if (ctx_ != nullptr) libusb_exit(ctx_);
+}
+
+fw::Status LibusbLink::init() {
+  if (ctx_ != nullptr) return fw::Status::Ok;
+  if (params_.transfers == 0 || params_.transfers > kMaxTransfers) return fw::Status::InvalidArg;
+  if (params_.transfer_bytes < kMaxPacketSize || params_.transfer_bytes % kMaxPacketSize != 0 ||
+      params_.transfer_bytes > (1u << 20))
+    return fw::Status::InvalidArg;
+  ring_mem_.reset(new (std::nothrow) uint8_t[size_t{params_.transfers} * params_.transfer_bytes]);
+  if (!ring_mem_) return fw::Status::NoSpace;
+  for (uint32_t i = 0; i < params_.transfers; ++i) {
+    slots_[i].xfer = libusb_alloc_transfer(0);
+    if (slots_[i].xfer == nullptr) return fw::Status::NoSpace;
+    slots_[i].buf = ring_mem_.get() + size_t{i} * params_.transfer_bytes;
+    slots_[i].owner = this;
+  }
+  const int r = libusb_init(&ctx_);
+  if (r != LIBUSB_SUCCESS) {
+    ctx_ = nullptr;
+    return fw::Status::IoError;
+  }
+  if (libusb_has_capability(LIBUSB_CAP_HAS_HOTPLUG)) {
+    libusb_hotplug_callback_handle h = 0;
+    const int hr = libusb_hotplug_register_callback(
+        ctx_, LIBUSB_HOTPLUG_EVENT_DEVICE_ARRIVED, LIBUSB_HOTPLUG_NO_FLAGS, params_.hotplug_vid,
+        params_.hotplug_pid, LIBUSB_HOTPLUG_MATCH_ANY,
+        [](libusb_context* c, libusb_device* d, libusb_hotplug_event e, void* u) {
+          return LibusbLink::hotplugCallback(c, d, static_cast<int>(e), u);
+        },
+        this, &h);
+    hotplug_registered_ = (hr == LIBUSB_SUCCESS);
+    hotplug_handle_ = h;
+  }
+  return fw::Status::Ok;
+}
+
+int LibusbLink::hotplugCallback(libusb_context*, libusb_device*, int, void* user) {
+  static_cast<LibusbLink*>(user)->arrival_ = true;
+  return 0;  // stay registered
+}
+
+bool LibusbLink::takeArrival() {
+  if (ctx_ == nullptr || !hotplug_registered_) return false;
+  // Hotplug callbacks are delivered by event handling: give libusb a non-blocking turn.
+  timeval zero{0, 0};
+  (void)libusb_handle_events_timeout_completed(ctx_, &zero, nullptr);
+  const bool a = arrival_;
+  arrival_ = false;
+  return a;
+}
+
+fw::Status LibusbLink::open(uint16_t vid, uint16_t pid, uint32_t index) {
+  if (ctx_ == nullptr) return fw::Status::NotReady;
+  close();
+  libusb_device** list = nullptr;
+  const ssize_t n = libusb_get_device_list(ctx_, &list);
+  if (n < 0) return mapError(static_cast<int>(n));
+  fw::Status result = fw::Status::NotReady;
+  uint32_t seen = 0;
+  for (ssize_t i = 0; i < n; ++i) {
+    libusb_device_descriptor d{};
+    if (libusb_get_device_descriptor(list[i], &d) != LIBUSB_SUCCESS) continue;
+    if (d.idVendor != vid || d.idProduct != pid) continue;
+    if (seen++ != index) continue;
+    libusb_device_handle* h = nullptr;
+    int r = libusb_open(list[i], &h);
+    if (r != LIBUSB_SUCCESS) {
+      result = mapError(r);
+      break;
+    }
+    r = libusb_claim_interface(h, kInterface);
+    if (r != LIBUSB_SUCCESS) {
+      libusb_close(h);
+      result = mapError(r);
+      break;
+    }
+    handle_ = h;
+    claimed_ = true;
+    gone_ = false;
+    halted_ = false;
+    result = fw::Status::Ok;
+    break;
+  }
+  libusb_free_device_list(list, 1);
+  return result;
+}
+
+fw::Status LibusbLink::controlIn(uint8_t request, uint16_t value, uint8_t* data, uint16_t len, uint16_t& got,
+                                 uint32_t timeout_ms) {
+  got = 0;
+  if (handle_ == nullptr) return fw::Status::NotReady;
+  const int r = libusb_control_transfer(handle_, kRequestTypeIn, request, value, 0, data, len, timeout_ms);
+  if (r < 0) return mapError(r);
+  got = static_cast<uint16_t>(r);
+  return fw::Status::Ok;
+}
+
+fw::Status LibusbLink::controlOut(uint8_t request, uint16_t value, uint32_t timeout_ms) {
+  if (handle_ == nullptr) return fw::Status::NotReady;
+  const int r = libusb_control_transfer(handle_, kRequestTypeOut, request, value, 0, nullptr, 0, timeout_ms);
+  return r < 0 ? mapError(r) : fw::Status::Ok;
+}
+
+void LibusbLink::transferCallback(libusb_transfer* t) {
+  Slot* slot = static_cast<Slot*>(t->user_data);
+  slot->owner->onTransfer(*slot);
+}
+
+void LibusbLink::onTransfer(Slot& slot) {
+  slot.in_flight = false;
+  --in_flight_;
+  libusb_transfer* t = slot.xfer;
+  switch (t->status) {
+    case LIBUSB_TRANSFER_COMPLETED:
+      if (streaming_ && sink_ != nullptr)
+        sink_->onChunk(slot.buf, static_cast<size_t>(t->actual_length), t->actual_length < t->length);
+      if (streaming_) (void)submit(slot);  // keep the ring full; refill() retries a failed resubmit
+      return;
+    case LIBUSB_TRANSFER_CANCELLED:
+      return;
+    case LIBUSB_TRANSFER_NO_DEVICE:
+      gone_ = true;
+      return;
+    case LIBUSB_TRANSFER_STALL:
+      halted_ = true;  // refill() clears the halt before resubmitting
+      [[fallthrough]];
+    default:  // ERROR, OVERFLOW, TIMED_OUT: the data of this transfer is lost
+      if (streaming_ && sink_ != nullptr) {
+        sink_->onTransferError();
+        sink_->onChunk(nullptr, 0, true);  // whatever frame was in progress cannot be complete
+      }
+      return;
+  }
+}
+
+bool LibusbLink::submit(Slot& slot) {
+  if (slot.in_flight || gone_ || handle_ == nullptr) return false;
+  libusb_fill_bulk_transfer(slot.xfer, handle_, kBulkInEndpoint, slot.buf, static_cast<int>(params_.transfer_bytes),
+                            &LibusbLink::transferCallback, &slot, 0);
+  ++submits_;
+  const int r = libusb_submit_transfer(slot.xfer);
+  if (r == LIBUSB_SUCCESS) {
+    slot.in_flight = true;
+    ++in_flight_;
+    return true;
+  }
+  if (r == LIBUSB_ERROR_NO_DEVICE) gone_ = true;
+  return false;
+}
+
+void LibusbLink::refill() {
+  if (!streaming_ || gone_ || handle_ == nullptr) return;
+  if (halted_ && in_flight_ == 0) {
+    if (libusb_clear_halt(handle_, kBulkInEndpoint) == LIBUSB_ERROR_NO_DEVICE) gone_ = true;
+    halted_ = false;
+  }
+  if (halted_) return;  // wait for the ring to drain before clearing the halt
+  for (uint32_t i = 0; i < params_.transfers; ++i)
+    if (!slots_[i].in_flight) (void)submit(slots_[i]);
+}
+
+fw::Status LibusbLink::startStreaming(ChunkSink& sink) {
+  if (handle_ == nullptr) return fw::Status::NotReady;
+  if (in_flight_ != 0) return fw::Status::Busy;  // a previous cancel never completed
+  sink_ = &sink;
+  streaming_ = true;
+  for (uint32_t i = 0; i < params_.transfers; ++i) {
+    slots_[i].owner = this;
+    if (!submit(slots_[i]) && gone_) {
+      (void)stopStreaming(250);
+      return fw::Status::Disconnected;
+    }
+  }
+  if (in_flight_ == 0) {
+    streaming_ = false;
+    return fw::Status::IoError;
+  }
+  return fw::Status::Ok;
+}
+
+fw::Status LibusbLink::pump(uint32_t timeout_ms) {
+  if (ctx_ == nullptr) return fw::Status::NotReady;
+  timeval tv{static_cast<time_t>(timeout_ms / 1000), static_cast<suseconds_t>((timeout_ms % 1000) * 1000)};
+  const int r = libusb_handle_events_timeout_completed(ctx_, &tv, nullptr);
+  if (r == LIBUSB_ERROR_NO_DEVICE) gone_ = true;
+  refill();
+  return gone_ ? fw::Status::Disconnected : fw::Status::Ok;
+}
+
+fw::Status LibusbLink::stopStreaming(uint32_t bound_ms) {
+  streaming_ = false;
+  if (ctx_ == nullptr) return fw::Status::Ok;
+  for (uint32_t i = 0; i < params_.transfers; ++i)
+    if (slots_[i].in_flight) (void)libusb_cancel_transfer(slots_[i].xfer);
+  const int64_t deadline = monotonicMs() + bound_ms;
+  while (in_flight_ > 0) {
+    const int64_t left = deadline - monotonicMs();
+    if (left <= 0) break;
+    const int64_t wait = left < 10 ? left : 10;
+    timeval tv{0, static_cast<suseconds_t>(wait * 1000)};
+    (void)libusb_handle_events_timeout_completed(ctx_, &tv, nullptr);
+  }
+  sink_ = nullptr;
+  return in_flight_ == 0 ? fw::Status::Ok : fw::Status::Timeout;
+}
+
+fw::Status LibusbLink::resetDevice() {
+  if (handle_ == nullptr) return fw::Status::NotReady;
+  const int r = libusb_reset_device(handle_);
+  // NOT_FOUND: the device re-enumerated under a new address; the handle is dead either way after a reset
+  // that fails, and the caller closes and reopens.
+  return mapError(r);
+}
+
+void LibusbLink::close() {
+  if (handle_ == nullptr) return;
+  if (claimed_) (void)libusb_release_interface(handle_, kInterface);
+  claimed_ = false;
+  libusb_close(handle_);
+  handle_ = nullptr;
+  if (in_flight_ != 0) {
+    // libusb dropped the transfers it still tracked for this handle; they will not call back.
+    for (uint32_t i = 0; i < params_.transfers; ++i) slots_[i].in_flight = false;
+    in_flight_ = 0;
+  }
+}
+
+}  // namespace drv::usbtof
