@@ -1,0 +1,61 @@
+// Replayer: a recording through the detection pipeline, frame by frame, with the configuration it was
+// recorded with. Deterministic: the pipeline's results depend only on the frames and the parameters (its
+// clock feeds the stage timings alone), so the same recording gives bit-identical hand boxes on every run
+// of the same build, and a recording of a live run reproduces that run's hand boxes.
+//
+// ResultHash folds every frame's results (sequence, state, reasons, counts and all hand-box fields, floats by
+// their bit patterns, never the timings) into a 64-bit FNV-1a hash: the figure two runs compare.
+//
+// Physics: not replayed yet. When rt_pipeline/physics exists, Replayer::step() steps it with the frame's
+// tracked hand right after the pipeline (where marked) and ResultHash folds its dice state in as well.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+
+#include "drivers/posix/posix_clock.hpp"
+#include "firmware/base/status.hpp"
+#include "firmware/io/io_error.hpp"
+#include "firmware/record/reader.hpp"
+#include "rt_pipeline/pipeline.hpp"
+
+namespace fw::rec {
+
+class ResultHash {
+ public:
+  void add(const rt::FrameResult& r);
+  uint64_t value() const { return h_; }
+  uint32_t frames() const { return n_; }
+
+ private:
+  void bytes(const void* p, uint32_t n);
+  void f(float v);
+  void u(uint32_t v) { bytes(&v, 4); }
+  void box(const rt::HandBox& b);
+  uint64_t h_ = 0xcbf29ce484222325ull;
+  uint32_t n_ = 0;
+};
+
+class Replayer {
+ public:
+  Replayer();
+  ~Replayer();
+  //! Opens the recording and builds the pipeline from its configuration (BadData when the recorded
+  //! configuration does not validate, with the parameter named).
+  Status open(const char* path, io::IoError* err);
+  //! Reads the next chunk. A frame runs through the pipeline: `is_frame` true and `r` its result (folded
+  //! into hash()). NotReady at the clean end; BadData/IoError for damage (err says where; the frames before
+  //! it were all replayed).
+  Status step(ReadItem& item, rt::FrameResult& r, bool& is_frame, io::IoError* err);
+
+  const RecordingReader& reader() const { return reader_; }
+  const ResultHash& hash() const { return hash_; }
+
+ private:
+  RecordingReader reader_;
+  drv::PosixClock clock_;
+  std::unique_ptr<rt::Pipeline> pipeline_;
+  ResultHash hash_;
+};
+
+}  // namespace fw::rec

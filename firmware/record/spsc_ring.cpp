@@ -1,0 +1,28 @@
+#include "firmware/record/spsc_ring.hpp"
+
+#include <cstring>
+
+namespace fw::rec {
+
+bool copyFrame(const hal::TofFrameView& f, int64_t t_receive_ns, FrameSlot& slot) {
+  const uint32_t pixels = uint32_t{f.width} * f.height;
+  const uint8_t planes = planesOf(f);
+  if (pixels == 0 || pixels > cfg::kTofPixels || (planes & kPlanesRequired) != kPlanesRequired) return false;
+  hal::TofFrame& d = slot.frame;
+  d.width = f.width;
+  d.height = f.height;
+  d.seq = f.seq;
+  d.t_capture_ns = f.t_capture_ns;
+  d.intrinsics = f.intrinsics;
+  std::memcpy(d.x.data(), f.x, pixels * sizeof(float));
+  std::memcpy(d.y.data(), f.y, pixels * sizeof(float));
+  std::memcpy(d.z.data(), f.z, pixels * sizeof(float));
+  if (f.distance_m) std::memcpy(d.distance_m.data(), f.distance_m, pixels * sizeof(float));
+  if (f.amplitude) std::memcpy(d.amplitude.data(), f.amplitude, pixels * sizeof(uint16_t));
+  if (f.grey) std::memcpy(d.grey.data(), f.grey, pixels * sizeof(uint16_t));
+  slot.planes = planes;
+  slot.t_receive_ns = t_receive_ns;
+  return true;
+}
+
+}  // namespace fw::rec

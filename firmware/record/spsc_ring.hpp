@@ -1,0 +1,64 @@
+// SpscRing<T>: a lock-free single-producer / single-consumer ring of slots allocated once by the
+// constructor. The producer fills a slot in place (tryAcquire, then commit) and never waits: a full ring
+// returns null, and the caller counts the drop. The consumer reads the oldest slot in place (peek, then
+// release). Indices are free-running 32-bit counters; each side writes only its own.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+
+#include "firmware/base/fw_assert.hpp"
+#include "firmware/record/codec.hpp"
+#include "hal/tof_frame.hpp"
+
+namespace fw::rec {
+
+template <typename T>
+class SpscRing {
+ public:
+  explicit SpscRing(uint32_t capacity) : cap_(capacity < 1 ? 1 : capacity), slots_(std::make_unique<T[]>(cap_)) {}
+  SpscRing(const SpscRing&) = delete;
+  SpscRing& operator=(const SpscRing&) = delete;
+
+  //! Producer: the slot to fill, or null when the ring is full.
+  T* tryAcquire() {
+    const uint32_t h = head_.load(std::memory_order_relaxed);
+    if (h - tail_.load(std::memory_order_acquire) >= cap_) return nullptr;
+    return &slots_[h % cap_];
+  }
+  //! Producer: publishes the slot returned by tryAcquire().
+  void commit() { head_.store(head_.load(std::memory_order_relaxed) + 1, std::memory_order_release); }
+
+  //! Consumer: the oldest committed slot, or null when empty.
+  T* peek() {
+    const uint32_t t = tail_.load(std::memory_order_relaxed);
+    if (head_.load(std::memory_order_acquire) == t) return nullptr;
+    return &slots_[t % cap_];
+  }
+  //! Consumer: frees the slot returned by peek().
+  void release() { tail_.store(tail_.load(std::memory_order_relaxed) + 1, std::memory_order_release); }
+
+  uint32_t capacity() const { return cap_; }
+  //! Slots in use (either side; a snapshot).
+  uint32_t size() const { return head_.load(std::memory_order_acquire) - tail_.load(std::memory_order_acquire); }
+
+ private:
+  const uint32_t cap_;
+  std::unique_ptr<T[]> slots_;
+  alignas(64) std::atomic<uint32_t> head_{0};
+  alignas(64) std::atomic<uint32_t> tail_{0};
+};
+
+//! A frame as the feeding side handed it over: its planes, which of them it had, and when it arrived.
+struct FrameSlot {
+  hal::TofFrame frame;
+  uint8_t planes = 0;
+  int64_t t_receive_ns = 0;
+};
+
+//! Copies the view's planes (width * height entries each) into `slot`. False for a view the recording
+//! cannot hold (no x/y/z, no pixels, more pixels than a TofFrame). Bounded: at most one frame's bytes.
+bool copyFrame(const hal::TofFrameView& f, int64_t t_receive_ns, FrameSlot& slot);
+
+}  // namespace fw::rec
