@@ -54,6 +54,17 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
   slots_.outliers = exec_->addReportedStage("outliers", cfg::kBudgetOutlierUs * kUs);
   slots_.cluster = exec_->addReportedStage("cluster", cfg::kBudgetClusterUs * kUs);
   slots_.hand_box = exec_->addReportedStage("hand_box", cfg::kBudgetHandBoxUs * kUs);
+  slots_.physics = rt::exec::kNoStage;
+  if (config_.physics) {
+    physics_ = std::make_unique<rt::phys::PhysicsStage>();
+    const char* why = nullptr;
+    const fw::Status ps = physics_->init(config_.physics_config, &why);
+    if (ps != fw::Status::Ok) {
+      *what = why ? why : "physics: init failed";
+      return ps;
+    }
+    slots_.physics = exec_->addStage("physics", cfg::kBudgetPhysicsUs * kUs, &SimBoard::physicsStage, this);
+  }
   slots_.publish = exec_->addStage("publish", cfg::kBudgetPublishUs * kUs, &SimBoard::publishStage, this);
   slots_.health = exec_->addStage("health", cfg::kBudgetHealthUs * kUs, &SimBoard::healthStage, this);
   FW_TRY(initHealth(what));
@@ -224,6 +235,13 @@ void SimBoard::detectStage(void* ctx, rt::exec::FrameContext& fc) {
   fc.report(b->slots_.hand_box, ns[rt::kStageHandBox]);
 }
 
+void SimBoard::physicsStage(void* ctx, rt::exec::FrameContext&) {
+  // Every period, frame or not: the world's time runs at the frame rate; without a new sensor frame the
+  // hand stays where it was last seen.
+  auto* b = static_cast<SimBoard*>(ctx);
+  if (b->physics_->step(b->result_) != fw::Status::Ok) ++b->physics_errors_;
+}
+
 void SimBoard::publishStage(void* ctx, rt::exec::FrameContext& fc) {
   auto* b = static_cast<SimBoard*>(ctx);
   if (!fc.have_frame) return;  // the last published scene stands
@@ -250,6 +268,7 @@ void SimBoard::publishStage(void* ctx, rt::exec::FrameContext& fc) {
     }
   }
   s.deadline_misses = static_cast<uint32_t>(b->exec_->counters().misses);
+  if (b->physics_) b->physics_->fill(s);
   fc.t_publish_ns = b->clock_.nowNs();
   s.t_publish_ns = fc.t_publish_ns;
   b->scene_->publish();

@@ -31,6 +31,7 @@
 #include "rt_pipeline/exec/executive.hpp"
 #include "rt_pipeline/exec/rt_thread.hpp"
 #include "rt_pipeline/health/supervisor.hpp"
+#include "rt_pipeline/physics/physics_stage.hpp"
 #include "rt_pipeline/pipeline.hpp"
 #include "rt_pipeline/scene.hpp"
 
@@ -53,6 +54,8 @@ struct SensorFault {
 struct SimBoardConfig {
   drv::sim::SimConfig sim{};
   rt::PipelineParams pipeline{};  //!< amplitude threshold and camera pose are set for the sim camera
+  bool physics = true;            //!< the wall of dice (rt_pipeline/physics)
+  rt::phys::PhysicsConfig physics_config{};
   bool paced = true;
   int64_t release_offset_ns = 2'000'000;  //!< paced: release this long after each frame's capture
   int rt_priority = 50;                   //!< SCHED_FIFO priority of the executive thread; 0: normal
@@ -77,7 +80,7 @@ struct SimBoardConfig {
 
 //! Stage slots of the board's table.
 struct Slots {
-  uint8_t acquire, detect, pixels, knn, outliers, cluster, hand_box, publish, health;
+  uint8_t acquire, detect, pixels, knn, outliers, cluster, hand_box, physics, publish, health;
 };
 
 class SimBoard {
@@ -109,6 +112,9 @@ class SimBoard {
   uint64_t sensorFrames() const { return sensor_frames_.load(std::memory_order_relaxed); }
   uint64_t sensorDropped() const { return sensor_dropped_.load(std::memory_order_relaxed); }
   const rt::health::Supervisor& supervisor() const { return *health_; }
+  //! The physics stage (null when configured off).
+  const rt::phys::PhysicsStage* physics() const { return config_.physics ? physics_.get() : nullptr; }
+  uint64_t physicsErrors() const { return physics_errors_; }
   const rt::health::HealthReport& lastHealth() const { return last_health_; }
   //! Monotonic time the last hang fault was injected (0: none).
   int64_t hangInjectedAtNs() const { return hang_at_ns_; }
@@ -120,6 +126,7 @@ class SimBoard {
   static void detectStage(void* ctx, rt::exec::FrameContext& fc);
   static void publishStage(void* ctx, rt::exec::FrameContext& fc);
   static void healthStage(void* ctx, rt::exec::FrameContext& fc);
+  static void physicsStage(void* ctx, rt::exec::FrameContext& fc);
   fw::Status initHealth(const char** what);
   static bool unpacedSource(void* ctx, uint64_t frame);
   void ioThread();
@@ -133,6 +140,8 @@ class SimBoard {
   std::unique_ptr<drv::sim::SimTofCamera> camera_;
   std::unique_ptr<fw::LatestSlot<hal::TofFrame>> tof_slot_;
   std::unique_ptr<rt::Pipeline> pipeline_;
+  std::unique_ptr<rt::phys::PhysicsStage> physics_;
+  uint64_t physics_errors_ = 0;
   std::unique_ptr<rt::exec::Executive> exec_;
   std::unique_ptr<fw::LatestSlot<rt::SceneSnapshot>> scene_;
   std::unique_ptr<fw::log::MissLogWriter> log_;

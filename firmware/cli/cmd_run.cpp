@@ -35,6 +35,7 @@ const char* const kUsage =
     "  --watchdog DEV     kick a hardware watchdog (e.g. /dev/watchdog; magic close at exit)\n"
     "  --gpio-chip CHIP   heartbeat line 0 and status LED line 1 on CHIP (e.g. /dev/gpiochip0)\n"
     "  (with NOTIFY_SOCKET set, READY=1, STATUS= and WATCHDOG=1 go to the service manager)\n"
+    "  --no-physics       no wall of dice\n"
     "  --quiet            no progress lines\n";
 
 std::atomic<board::SimBoard*> g_board{nullptr};
@@ -146,6 +147,7 @@ int cmdRun(int argc, char** argv) {
     else if (!std::strcmp(o, "--no-mlock")) c.lock_memory = false;
     else if (!std::strcmp(o, "--fault")) ok = a.str(o, v) && parseFault(a, v, c, stalls, nstalls);
     else if (!std::strcmp(o, "--quiet")) quiet = true;
+    else if (!std::strcmp(o, "--no-physics")) c.physics = false;
     else if (!std::strcmp(o, "--watchdog")) ok = a.str(o, c.watchdog_device);
     else if (!std::strcmp(o, "--gpio-chip")) ok = a.str(o, c.gpio_chip);
     else ok = a.fail("unknown option '%s' (see backreach run --help)", o);
@@ -245,6 +247,12 @@ int cmdRun(int argc, char** argv) {
                  log->path(), static_cast<unsigned long long>(log->counters().written),
                  static_cast<unsigned long long>(k.records_dropped), static_cast<unsigned long long>(log->counters().write_errors), log->path());
 
+  if (const rt::phys::PhysicsStage* ph = b->physics()) {
+    std::fprintf(stderr, "  physics: %u dice, %u moved, %u fallen; %llu idle rebuilds, %llu arena exhaustions, %llu step errors; state hash %016llx\n",
+                 ph->dieCount(), ph->movedCount(), ph->fallenCount(), (unsigned long long)ph->counters().rebuilds_idle,
+                 (unsigned long long)ph->counters().arena_exhausted, (unsigned long long)b->physicsErrors(),
+                 (unsigned long long)ph->stateHash());
+  }
   const rt::health::Supervisor& hs = b->supervisor();
   const rt::health::HealthCounters& hc = hs.counters();
   std::fprintf(stderr, "  health: %s; checks %llu, kicks withheld %llu, WATCHDOG=1 sent %llu, hardware keepalives %llu, "
@@ -275,6 +283,13 @@ int cmdRun(int argc, char** argv) {
   histJson(j, "frame_time", e.frameTime());
   histJson(j, "wake_latency", e.wakeLatency());
   histJson(j, "sensor_to_publish", e.latency());
+  if (const rt::phys::PhysicsStage* ph = b->physics()) {
+    char ph_hash[24];
+    std::snprintf(ph_hash, sizeof ph_hash, "%016llx", (unsigned long long)ph->stateHash());
+    j.beginObject("physics").kv("dice", ph->dieCount()).kv("moved", ph->movedCount()).kv("fallen", ph->fallenCount());
+    j.kv("rebuilds_idle", ph->counters().rebuilds_idle).kv("arena_exhausted", ph->counters().arena_exhausted);
+    j.kv("step_errors", b->physicsErrors()).kv("state_hash", ph_hash).endObject();
+  }
   j.beginObject("health").kv("state", rt::health::stateName(b->lastHealth().state)).kv("checks", hc.checks);
   j.kv("kicks_withheld", hc.kicks_withheld).kv("systemd_kicks", hc.systemd_kicks).kv("watchdog_kicks", hc.watchdog_kicks);
   j.kv("heartbeat_toggles", hc.heartbeat_toggles).kv("warnings", hc.warnings).kv("fatals", hc.fatals);

@@ -39,7 +39,7 @@ static_assert(kBudgetDetectionUs <= 20'000, "detection must leave the physics, r
 // ---- The executive's frame: the stage table run every 45 ms -------------------------------------
 inline constexpr uint32_t kBudgetAcquireUs = 500;    //!< take the latest ToF frame from the I/O thread's slot
 inline constexpr uint32_t kBudgetDetectOtherUs = 300; //!< the pipeline's work outside its timed stages
-inline constexpr uint32_t kBudgetPhysicsUs = 6'000;   //!< Box2D step of every slab
+inline constexpr uint32_t kBudgetPhysicsUs = 4'000;   //!< Box2D step of every slab (0.9 ms CPU on x86 with the hand in the wall)
 inline constexpr uint32_t kBudgetPublishUs = 500;     //!< scene snapshot to the renderer
 inline constexpr uint32_t kBudgetHealthUs = 200;      //!< heartbeat check and watchdog kicks
 inline constexpr uint32_t kBudgetFrameUs = kBudgetAcquireUs + kBudgetDetectionUs + kBudgetDetectOtherUs +

@@ -82,6 +82,15 @@ void runCounted(bool paced, uint64_t frames, uint64_t warm, uint64_t* allocs, ui
   *allocs = g_rt_allocs.load();
   *armed_frames = frames - warm;
   EXPECT_GE(b->log()->counters().written, 1u);
+  // Box2D's own allocations (inside libbox2d.so, which the link-time wrap cannot see) go to the physics
+  // arena; none may have fallen back to the heap.
+  const rt::phys::PhysicsStage* ph = b->physics();
+  ASSERT_NE(ph, nullptr);
+  const rt::phys::PhysicsCounters pc = ph->counters();
+  EXPECT_EQ(pc.heap_fallbacks, 0u);
+  std::printf("[ figures  ] physics: arena high-water %llu of %llu bytes, %llu Box2D allocations from the arena after init\n",
+              (unsigned long long)pc.arena_high_water, (unsigned long long)pc.arena_limit,
+              (unsigned long long)pc.arena_allocs_after_init);
 }
 
 TEST(BoardAlloc, CounterSeesRtThreadAllocations) {
