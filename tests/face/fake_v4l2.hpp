@@ -1,0 +1,228 @@
+// An emulated V4L2 webcam at /dev/video0 for the driver tests: umockdev (libumockdev) forwards the
+// driver's open/ioctl on the device node to the handler below, which answers QUERYCAP, S_FMT, S_PARM,
+// REQBUFS, QUERYBUF, QBUF, DQBUF, STREAMON and STREAMOFF like a UVC camera, with fault injection
+// (unplug, ioctl errors, error-flagged and short buffers, a stalled stream).
+//
+// umockdev serves ioctl but not mmap or poll on its socket-backed node, so the driver's V4l2Io seam is
+// given TestIo: real open/ioctl/close (intercepted by the preload library), mmap answered from buffers in
+// this process (the handler writes the pixels there), and poll answered from the fake's state.
+// USERPTR pixels travel through umockdev itself (the handler resolves the client's user pointer).
+#pragma once
+
+#include <linux/videodev2.h>
+#include <umockdev.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <deque>
+#include <mutex>
+#include <vector>
+
+#include "drivers/v4l2/v4l2_io.hpp"
+
+namespace v4l2test {
+
+inline uint8_t patternLuma(uint32_t x, uint32_t y, uint32_t seq) { return static_cast<uint8_t>((x * 3 + y * 5 + seq * 7) & 0xFF); }
+
+struct FakeCamera {
+  std::mutex m;
+  // Device behaviour.
+  bool unplugged = false;
+  bool stalled = false;          // no frames arrive (DQBUF: EAGAIN; poll: timeout)
+  bool grey_only = false;        // offers only GREY 320x240
+  bool no_userptr = false;       // REQBUFS(USERPTR) -> EINVAL
+  bool realtime_timestamps = false;
+  uint32_t sequence_step = 1;    // >1: the device drops frames
+  unsigned long fail_request = 0;  // the next such ioctl fails with fail_errno, fail_count times
+  int fail_errno = 0;
+  int fail_count = 0;
+  int error_flag_next = 0;       // next N dequeued buffers carry V4L2_BUF_FLAG_ERROR
+  int short_next = 0;            // next N dequeued buffers are short
+  // State.
+  uint32_t width = 0, height = 0, fourcc = 0, bytesperline = 0, sizeimage = 0;
+  uint32_t memory = 0, nbuf = 0;
+  bool streaming = false;
+  struct Queued {
+    uint32_t index;
+    unsigned long userptr;
+    uint32_t length;
+  };
+  std::deque<Queued> queued;
+  uint32_t sequence = 0;
+  int64_t t_ns = 1'000'000'000;
+  uint32_t streamons = 0, streamoffs = 0, opens_seen = 0, dqbufs = 0;
+  std::vector<uint8_t> mmap_bufs[4];
+  std::atomic<uint64_t> ioctls{0};
+
+  void fill(uint8_t* dst) const {
+    for (uint32_t y = 0; y < height; ++y) {
+      uint8_t* row = dst + static_cast<size_t>(y) * bytesperline;
+      for (uint32_t x = 0; x < width; ++x) {
+        if (fourcc == V4L2_PIX_FMT_YUYV) {
+          row[2 * x] = patternLuma(x, y, sequence);
+          row[2 * x + 1] = 128;
+        } else {
+          row[x] = patternLuma(x, y, sequence);
+        }
+      }
+    }
+  }
+};
+
+inline gboolean handleIoctl(UMockdevIoctlBase*, UMockdevIoctlClient* client, gpointer user) {
+  auto* f = static_cast<FakeCamera*>(user);
+  const unsigned long req = umockdev_ioctl_client_get_request(client);
+  // The argument umockdev hands over is the client's pointer; resolve it to the _IOC_SIZE bytes it
+  // points at (synced back to the client on completion).
+  UMockdevIoctlData* ptr = umockdev_ioctl_client_get_arg(client);
+  UMockdevIoctlData* arg = ptr && ptr->data_len >= static_cast<int>(sizeof(void*))
+                               ? umockdev_ioctl_data_resolve(ptr, 0, _IOC_SIZE(req), nullptr)
+                               : nullptr;
+  std::lock_guard<std::mutex> lock(f->m);
+  f->ioctls.fetch_add(1);
+  auto done = [client](long res, int err) {
+    umockdev_ioctl_client_complete(client, res, err);
+    return TRUE;
+  };
+  if (!arg || arg->data_len < static_cast<int>(_IOC_SIZE(req))) return done(-1, EFAULT);
+  if (f->unplugged) return done(-1, ENODEV);
+  if (f->fail_count > 0 && req == f->fail_request) {
+    --f->fail_count;
+    return done(-1, f->fail_errno);
+  }
+  switch (req) {
+    case VIDIOC_QUERYCAP: {
+      auto* c = reinterpret_cast<v4l2_capability*>(arg->data);
+      std::memset(c, 0, sizeof *c);
+      std::strcpy(reinterpret_cast<char*>(c->driver), "uvcvideo");
+      std::strcpy(reinterpret_cast<char*>(c->card), "Emulated Webcam");
+      std::strcpy(reinterpret_cast<char*>(c->bus_info), "usb-0000:00:14.0-1");
+      c->version = 0x060100;
+      c->device_caps = V4L2_CAP_VIDEO_CAPTURE | V4L2_CAP_STREAMING;
+      c->capabilities = c->device_caps | V4L2_CAP_DEVICE_CAPS;
+      return done(0, 0);
+    }
+    case VIDIOC_S_FMT: {
+      auto* fm = reinterpret_cast<v4l2_format*>(arg->data);
+      if (fm->type != V4L2_BUF_TYPE_VIDEO_CAPTURE) return done(-1, EINVAL);
+      if (f->streaming || f->nbuf) return done(-1, EBUSY);
+      uint32_t w = fm->fmt.pix.width, h = fm->fmt.pix.height, cc = fm->fmt.pix.pixelformat;
+      if (cc != V4L2_PIX_FMT_YUYV && cc != V4L2_PIX_FMT_GREY) cc = V4L2_PIX_FMT_YUYV;
+      if (f->grey_only) cc = V4L2_PIX_FMT_GREY, w = 320, h = 240;
+      else if (!((w == 640 && h == 480) || (w == 320 && h == 240))) w = 640, h = 480;
+      f->width = w, f->height = h, f->fourcc = cc;
+      f->bytesperline = cc == V4L2_PIX_FMT_YUYV ? 2 * w : w;
+      f->sizeimage = f->bytesperline * h;
+      fm->fmt.pix.width = w, fm->fmt.pix.height = h, fm->fmt.pix.pixelformat = cc;
+      fm->fmt.pix.bytesperline = f->bytesperline, fm->fmt.pix.sizeimage = f->sizeimage;
+      fm->fmt.pix.field = V4L2_FIELD_NONE;
+      return done(0, 0);
+    }
+    case VIDIOC_S_PARM: {
+      auto* p = reinterpret_cast<v4l2_streamparm*>(arg->data);
+      p->parm.capture.timeperframe.numerator = 1;
+      p->parm.capture.timeperframe.denominator = 30;
+      return done(0, 0);
+    }
+    case VIDIOC_REQBUFS: {
+      auto* rb = reinterpret_cast<v4l2_requestbuffers*>(arg->data);
+      if (rb->memory == V4L2_MEMORY_USERPTR && f->no_userptr) return done(-1, EINVAL);
+      if (f->streaming) return done(-1, EBUSY);
+      f->memory = rb->memory;
+      f->nbuf = std::min<uint32_t>(rb->count, 4);
+      rb->count = f->nbuf;
+      f->queued.clear();
+      if (rb->memory == V4L2_MEMORY_MMAP)
+        for (uint32_t i = 0; i < f->nbuf; ++i) f->mmap_bufs[i].assign(f->sizeimage, 0);
+      return done(0, 0);
+    }
+    case VIDIOC_QUERYBUF: {
+      auto* b = reinterpret_cast<v4l2_buffer*>(arg->data);
+      if (b->index >= f->nbuf || f->memory != V4L2_MEMORY_MMAP) return done(-1, EINVAL);
+      b->length = f->sizeimage;
+      b->m.offset = b->index * 0x100000u;
+      return done(0, 0);
+    }
+    case VIDIOC_QBUF: {
+      auto* b = reinterpret_cast<v4l2_buffer*>(arg->data);
+      if (b->index >= f->nbuf || b->memory != f->memory) return done(-1, EINVAL);
+      if (b->memory == V4L2_MEMORY_USERPTR && (b->m.userptr == 0 || b->length < f->sizeimage)) return done(-1, EINVAL);
+      f->queued.push_back({b->index, b->m.userptr, b->length});
+      return done(0, 0);
+    }
+    case VIDIOC_DQBUF: {
+      auto* b = reinterpret_cast<v4l2_buffer*>(arg->data);
+      if (!f->streaming || f->stalled || f->queued.empty()) return done(-1, EAGAIN);
+      const FakeCamera::Queued q = f->queued.front();
+      f->queued.pop_front();
+      ++f->dqbufs;
+      f->sequence += f->sequence_step;
+      f->t_ns += 33'333'333;
+      b->index = q.index;
+      b->bytesused = f->sizeimage;
+      b->flags = f->realtime_timestamps ? V4L2_BUF_FLAG_TIMESTAMP_UNKNOWN : V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC;
+      if (f->error_flag_next > 0) --f->error_flag_next, b->flags |= V4L2_BUF_FLAG_ERROR;
+      if (f->short_next > 0) --f->short_next, b->bytesused = f->sizeimage / 2;
+      b->sequence = f->sequence;
+      b->timestamp.tv_sec = f->t_ns / 1'000'000'000;
+      b->timestamp.tv_usec = (f->t_ns % 1'000'000'000) / 1000;
+      b->field = V4L2_FIELD_NONE;
+      if (f->memory == V4L2_MEMORY_USERPTR) {
+        b->m.userptr = q.userptr;
+        b->length = q.length;
+        UMockdevIoctlData* px = umockdev_ioctl_data_resolve(arg, offsetof(v4l2_buffer, m.userptr), f->sizeimage, nullptr);
+        if (!px) return done(-1, EFAULT);
+        f->fill(px->data);
+      } else {
+        b->m.offset = q.index * 0x100000u;
+        b->length = f->sizeimage;
+        f->fill(f->mmap_bufs[q.index].data());
+      }
+      return done(0, 0);
+    }
+    case VIDIOC_STREAMON:
+      if (f->nbuf == 0) return done(-1, EINVAL);
+      f->streaming = true;
+      ++f->streamons;
+      return done(0, 0);
+    case VIDIOC_STREAMOFF:
+      f->streaming = false;
+      f->queued.clear();
+      ++f->streamoffs;
+      return done(0, 0);
+    default:
+      return done(-1, ENOTTY);
+  }
+}
+
+//! The driver's seam under umockdev: real open/ioctl/close, mmap and poll from the fake.
+class TestIo final : public drv::v4l2::V4l2Io {
+ public:
+  explicit TestIo(FakeCamera& f) : f_(f) {}
+  int open(const char* path, int flags) override { return sys_.open(path, flags); }
+  void close(int fd) override { sys_.close(fd); }
+  int ioctl(int fd, unsigned long request, void* arg) override { return sys_.ioctl(fd, request, arg); }
+  int pollReadable(int, int) override {
+    std::lock_guard<std::mutex> lock(f_.m);
+    if (f_.unplugged) return 1;  // a gone device polls readable (POLLERR); DQBUF then says ENODEV
+    return (f_.stalled || !f_.streaming) ? 0 : 1;
+  }
+  void* mmap(size_t length, int, off_t offset) override {
+    std::lock_guard<std::mutex> lock(f_.m);
+    const size_t i = static_cast<size_t>(offset) / 0x100000u;
+    if (i >= 4 || f_.mmap_bufs[i].size() < length) return nullptr;
+    ++maps;
+    return f_.mmap_bufs[i].data();
+  }
+  void munmap(void*, size_t) override { ++unmaps; }
+  int maps = 0, unmaps = 0;
+
+ private:
+  FakeCamera& f_;
+  drv::v4l2::SystemIo sys_;
+};
+
+}  // namespace v4l2test
