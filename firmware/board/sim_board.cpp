@@ -22,7 +22,7 @@ uint64_t fnv(uint64_t h, const void* p, size_t n) {
 SimBoard::~SimBoard() {
   requestStop();
   if (log_) log_->stop();
-  health_->shutdown();  // STOPPING=1, magic close of the hardware watchdog, LED off
+  if (recorder_) (void)recorder_->stop(&record_error_);
 }
 
 fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
@@ -191,6 +191,7 @@ void SimBoard::ioThread() {
     }
     const SensorFault* d = faultFor(i, SensorFault::kDelay);
     clock_.sleepUntilNs(t_capture + (d ? d->delay_ns : 0));
+    if (recorder_) (void)recorder_->push(tof_slot_->back().view(), clock_.nowNs());  // never blocks; drops counted
     tof_slot_->publish();
     sensor_frames_.fetch_add(1, std::memory_order_relaxed);
   }
@@ -200,11 +201,19 @@ bool SimBoard::unpacedSource(void* ctx, uint64_t frame) {
   auto* b = static_cast<SimBoard*>(ctx);
   if (b->stop_.load(std::memory_order_relaxed)) return false;
   b->health_->beat(b->hb_io_, b->clock_.nowNs());
+  // Unpaced, the source stands in for the sensor and may wait (outside any frame) for the recorder to keep
+  // up, so that a replay-speed recording holds every frame; paced, the recorder drops and counts instead.
+  if (b->recorder_)
+    for (int spins = 0; spins < 2000 && b->recorder_->queued() + 1 >= b->config_.recorder.slots; ++spins) {
+      struct timespec ts{0, 1'000'000};
+      nanosleep(&ts, nullptr);
+    }
   // The frame keeps the sensor's own timeline (capture i at i * 45 ms), so the tracker's filters see the
   // same times as in a paced run; the executive measures age and latency from the hand-over instead.
   const SensorFault* d = b->faultFor(frame, SensorFault::kDelay);
   b->delivered_ns_ = b->clock_.nowNs() - (d ? d->delay_ns : 0);
   if (b->produce(frame, static_cast<int64_t>(frame) * cfg::kFramePeriodNs)) {
+    if (b->recorder_) (void)b->recorder_->push(b->tof_slot_->back().view(), b->clock_.nowNs());
     b->tof_slot_->publish();
     b->sensor_frames_.fetch_add(1, std::memory_order_relaxed);
   }
@@ -280,8 +289,13 @@ void SimBoard::publishStage(void* ctx, rt::exec::FrameContext& fc) {
   b->frames_done_.fetch_add(1, std::memory_order_relaxed);
 }
 
-void SimBoard::run(uint64_t frames) {
+fw::Status SimBoard::run(uint64_t frames) {
   stop_.store(false, std::memory_order_relaxed);
+  if (config_.record_path) {
+    recorder_ = std::make_unique<fw::rec::Recorder>(config_.recorder);
+    if (recorder_->start(config_.record_path, camera_->info(), config_.pipeline, &record_error_) != fw::Status::Ok)
+      return fw::Status::IoError;
+  }
   if (log_) (void)log_->start();
   // The executive's thread sets itself up first (mlockall and SCHED_FIFO take a while), then the sensor
   // clock starts, so that the first frames are not late because of the set-up.
@@ -325,6 +339,8 @@ void SimBoard::run(uint64_t frames) {
   if (io.joinable()) io.join();
   if (log_) log_->stop();
   health_->shutdown();  // STOPPING=1, magic close of the hardware watchdog, LED off
+  if (recorder_ && recorder_->stop(&record_error_) != fw::Status::Ok) return fw::Status::IoError;
+  return fw::Status::Ok;
 }
 
 }  // namespace board

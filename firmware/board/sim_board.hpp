@@ -27,6 +27,7 @@
 #include "drivers/linux/linux_watchdog.hpp"
 #include "drivers/linux/systemd_notifier.hpp"
 #include "firmware/log/miss_log_writer.hpp"
+#include "firmware/record/recorder.hpp"
 #include "hal/tof_frame.hpp"
 #include "rt_pipeline/exec/executive.hpp"
 #include "rt_pipeline/exec/rt_thread.hpp"
@@ -54,6 +55,8 @@ struct SensorFault {
 struct SimBoardConfig {
   drv::sim::SimConfig sim{};
   rt::PipelineParams pipeline{};  //!< amplitude threshold and camera pose are set for the sim camera
+  const char* record_path = nullptr;  //!< record every sensor frame (from the I/O side) to this file
+  fw::rec::RecorderConfig recorder{};
   bool physics = true;            //!< the wall of dice (rt_pipeline/physics)
   rt::phys::PhysicsConfig physics_config{};
   bool paced = true;
@@ -95,8 +98,9 @@ class SimBoard {
   fw::Status init(const SimBoardConfig& config, const char** what);
   //! Stalls a stage by name (see rt::exec::StageStall). InvalidArg for an unknown stage.
   fw::Status injectStall(const char* stage, uint64_t frame, int64_t duration_ns, uint32_t repeat);
-  //! Runs `frames` executive frames (on an RT thread when permitted) and stops every thread. Returns once done.
-  void run(uint64_t frames);
+  //! Runs `frames` executive frames (on an RT thread when permitted) and stops every thread. Returns once
+  //! done; IoError when the recording could not be started or finished (recorderError() says why).
+  fw::Status run(uint64_t frames);
   //! Asks a running run() to stop early (any thread, signal-safe).
   void requestStop() { stop_.store(true, std::memory_order_relaxed); }
   //! Frames done so far (any thread; progress display).
@@ -115,6 +119,9 @@ class SimBoard {
   //! The physics stage (null when configured off).
   const rt::phys::PhysicsStage* physics() const { return config_.physics ? physics_.get() : nullptr; }
   uint64_t physicsErrors() const { return physics_errors_; }
+  //! The recorder's figures (zero when not recording); the error of its last failure.
+  fw::rec::RecorderCounters recorderCounters() const { return recorder_ ? recorder_->counters() : fw::rec::RecorderCounters{}; }
+  const char* recorderError() const { return record_error_.text; }
   const rt::health::HealthReport& lastHealth() const { return last_health_; }
   //! Monotonic time the last hang fault was injected (0: none).
   int64_t hangInjectedAtNs() const { return hang_at_ns_; }
@@ -141,6 +148,8 @@ class SimBoard {
   std::unique_ptr<fw::LatestSlot<hal::TofFrame>> tof_slot_;
   std::unique_ptr<rt::Pipeline> pipeline_;
   std::unique_ptr<rt::phys::PhysicsStage> physics_;
+  std::unique_ptr<fw::rec::Recorder> recorder_;
+  fw::io::IoError record_error_{};
   uint64_t physics_errors_ = 0;
   std::unique_ptr<rt::exec::Executive> exec_;
   std::unique_ptr<fw::LatestSlot<rt::SceneSnapshot>> scene_;

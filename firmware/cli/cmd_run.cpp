@@ -36,6 +36,7 @@ const char* const kUsage =
     "  --gpio-chip CHIP   heartbeat line 0 and status LED line 1 on CHIP (e.g. /dev/gpiochip0)\n"
     "  (with NOTIFY_SOCKET set, READY=1, STATUS= and WATCHDOG=1 go to the service manager)\n"
     "  --no-physics       no wall of dice\n"
+    "  --record FILE      record every sensor frame (from the I/O side, never blocking the executive)\n"
     "  --quiet            no progress lines\n";
 
 std::atomic<board::SimBoard*> g_board{nullptr};
@@ -148,6 +149,7 @@ int cmdRun(int argc, char** argv) {
     else if (!std::strcmp(o, "--fault")) ok = a.str(o, v) && parseFault(a, v, c, stalls, nstalls);
     else if (!std::strcmp(o, "--quiet")) quiet = true;
     else if (!std::strcmp(o, "--no-physics")) c.physics = false;
+    else if (!std::strcmp(o, "--record")) ok = a.str(o, c.record_path);
     else if (!std::strcmp(o, "--watchdog")) ok = a.str(o, c.watchdog_device);
     else if (!std::strcmp(o, "--gpio-chip")) ok = a.str(o, c.gpio_chip);
     else ok = a.fail("unknown option '%s' (see backreach run --help)", o);
@@ -190,8 +192,9 @@ int cmdRun(int argc, char** argv) {
                  c.paced ? "paced at 45 ms" : "unpaced", c.log_path ? c.log_path : "(none)");
   // Progress while it runs (the board runs its own threads; this thread only watches).
   std::atomic<bool> finished{false};
+  fw::Status run_status = fw::Status::Ok;
   std::thread runner([&] {
-    b->run(frames);
+    run_status = b->run(frames);
     finished.store(true);
   });
   uint64_t last_shown = 0;
@@ -223,6 +226,10 @@ int cmdRun(int argc, char** argv) {
   clock_gettime(CLOCK_MONOTONIC, &w1);
   const double wall = double(w1.tv_sec - w0.tv_sec) + double(w1.tv_nsec - w0.tv_nsec) / 1e9;
 
+  if (run_status != fw::Status::Ok) {
+    std::fprintf(stderr, "backreach run: recording: %s\n", b->recorderError());
+    return 1;
+  }
   const rt::exec::Executive& e = b->executive();
   const rt::exec::ExecutiveCounters& k = e.counters();
   char rtdesc[256];
@@ -252,6 +259,12 @@ int cmdRun(int argc, char** argv) {
                  ph->dieCount(), ph->movedCount(), ph->fallenCount(), (unsigned long long)ph->counters().rebuilds_idle,
                  (unsigned long long)ph->counters().arena_exhausted, (unsigned long long)b->physicsErrors(),
                  (unsigned long long)ph->stateHash());
+  }
+  if (c.record_path) {
+    const fw::rec::RecorderCounters rc = b->recorderCounters();
+    std::fprintf(stderr, "  recording %s: %llu frames written, %llu dropped (ring full), %llu refused (cap), %.1f MB; replay: backreach replay %s\n",
+                 c.record_path, (unsigned long long)rc.frames_written, (unsigned long long)rc.frames_dropped,
+                 (unsigned long long)rc.frames_refused, rc.bytes_written / 1e6, c.record_path);
   }
   const rt::health::Supervisor& hs = b->supervisor();
   const rt::health::HealthCounters& hc = hs.counters();

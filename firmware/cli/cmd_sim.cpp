@@ -1,6 +1,8 @@
 // backreach sim: the detection pipeline on the simulated ToF camera, frame by frame, against the
-// simulation's ground truth. One JSON line per frame on stdout, a summary line at the end, and progress
-// plus a human-readable summary on stderr.
+// simulation's ground truth, and the physics stage (the wall of dice the hand topples) on its result. One
+// JSON line per frame on stdout, a summary line at the end, and progress plus a human-readable summary on
+// stderr.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -13,6 +15,7 @@
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
 #include "firmware/cli/report.hpp"
+#include "rt_pipeline/physics/physics_stage.hpp"
 #include "rt_pipeline/pipeline.hpp"
 
 namespace cli {
@@ -25,7 +28,11 @@ const char* const kUsage =
     "  --paced        run in real time, one frame every 45 ms (default: as fast as possible)\n"
     "  --quiet        no per-frame lines, only the summary\n"
     "  --centre-tol M accuracy criterion for the summary: centre error (default 0.015 m)\n"
-    "  --axis-tol D   and long-axis error in degrees (default 15)\n";
+    "  --axis-tol D   and long-axis error in degrees (default 15)\n"
+    "  --no-physics   skip the physics stage (no dice)\n"
+    "  --slab-z M     depth of the dice wall behind the display (default 0.36 m)\n"
+    "  --dice C,R     the wall's columns and rows (default 12,7)\n"
+    "  --rebuild-idle S  rebuild the wall after S seconds without a hand (default 5; 0: never)\n";
 
 constexpr double kRadToDeg = 57.29577951308232;
 
@@ -43,6 +50,8 @@ int cmdSim(int argc, char** argv) {
   uint32_t frames = drv::sim::SimTofCamera::kLoopFrames, seed = 1;
   bool paced = false, quiet = false;
   float centre_tol = 0.015f, axis_tol = 15.0f;
+  bool physics = true;
+  rt::phys::PhysicsConfig pc;
   while (!a.done()) {
     const char* o = a.next();
     const int pr = parsePipelineOption(a, o, p);
@@ -59,6 +68,17 @@ int cmdSim(int argc, char** argv) {
     else if (!std::strcmp(o, "--quiet")) quiet = true;
     else if (!std::strcmp(o, "--centre-tol")) ok = a.f32(o, centre_tol, 0.0f, 10.0f);
     else if (!std::strcmp(o, "--axis-tol")) ok = a.f32(o, axis_tol, 0.0f, 90.0f);
+    else if (!std::strcmp(o, "--no-physics")) physics = false;
+    else if (!std::strcmp(o, "--slab-z")) ok = a.f32(o, pc.slabs[0].z, 0.0f, 3.0f);
+    else if (!std::strcmp(o, "--rebuild-idle")) ok = a.f32(o, pc.rebuild_idle_s, 0.0f, 3600.0f);
+    else if (!std::strcmp(o, "--dice")) {
+      float cr[2];
+      ok = a.floats(o, cr, 2);
+      if (ok && (cr[0] < 1 || cr[0] > 64 || cr[1] < 1 || cr[1] > 64 || cr[0] != std::floor(cr[0]) ||
+                 cr[1] != std::floor(cr[1])))
+        ok = a.fail("--dice: columns and rows are whole numbers 1..64");
+      if (ok) pc.slabs[0].columns = uint16_t(cr[0]), pc.slabs[0].rows = uint16_t(cr[1]);
+    }
     else ok = a.fail("unknown option '%s' (see backreach sim --help)", o);
     if (!ok) return 2;
   }
@@ -76,10 +96,19 @@ int cmdSim(int argc, char** argv) {
   if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
   auto pipeline = std::make_unique<rt::Pipeline>(p, wall);
   if (cam->startStream() != fw::Status::Ok) return a.fail("simulated camera failed to start"), 1;
+  auto phys = std::make_unique<rt::phys::PhysicsStage>();
+  if (physics) {
+    const fw::Status ps = phys->init(pc, &why);
+    if (ps == fw::Status::InvalidArg) return a.fail("physics: %s", why), 2;
+    if (ps != fw::Status::Ok) return a.fail("physics: %s (%s)", why ? why : "init failed", fw::statusName(ps)), 1;
+  }
 
   Json j(stdout);
   StageTimes times;
-  std::vector<double> err_raw, err_tracked, axis_raw;
+  std::vector<double> err_raw, err_tracked, axis_raw, phys_us, phys_hand_us;
+  phys_us.reserve(frames);
+  phys_hand_us.reserve(frames);
+  uint32_t max_moved = 0, max_fallen = 0, phys_errors = 0;
   uint32_t present = 0, detected_present = 0, within = 0, within_tracked = 0, absent = 0, false_raw = 0,
            false_tracked = 0;
   int64_t next = cam_clock.nowNs();
@@ -107,6 +136,22 @@ int cmdSim(int argc, char** argv) {
       return 1;
     }
     if (r.reason != rt::NoHandReason::LearningBackground) times.add(r);
+    int64_t phys_ns = 0;
+    bool circle_active = false;
+    if (physics) {
+      const int64_t t0 = wall.nowNs();
+      const fw::Status ps = phys->step(r);
+      phys_ns = wall.nowNs() - t0;
+      if (ps != fw::Status::Ok) {
+        ++phys_errors;
+        std::fprintf(stderr, "backreach sim: frame %u: physics: %s\n", i, fw::statusName(ps));
+      }
+      for (uint32_t k = 0; k < rt::phys::kCirclesPerSlab; ++k) circle_active |= phys->circle(0, k).active;
+      phys_us.push_back(double(phys_ns) * 1e-3);
+      if (circle_active) phys_hand_us.push_back(double(phys_ns) * 1e-3);
+      max_moved = std::max(max_moved, phys->movedCount());
+      max_fallen = std::max(max_fallen, phys->fallenCount());
+    }
     double e_raw = NAN, e_tr = NAN, ax = NAN;
     if (truth.present) {
       ++present;
@@ -158,7 +203,16 @@ int cmdSim(int argc, char** argv) {
         total += r.stage_ns[st];
       }
       j.kv("total", double(total) * 1e-3);
+      if (physics) j.kv("physics", double(phys_ns) * 1e-3);
       j.endObject();
+      if (physics) {
+        j.beginObject("dice");
+        j.kv("moved", phys->movedCount());
+        j.kv("fallen", phys->fallenCount());
+        j.kv("hand_in_wall", circle_active);
+        j.kv("contacts", phys->contactCount());
+        j.endObject();
+      }
       j.endObject();
       j.line();
     }
@@ -188,6 +242,32 @@ int cmdSim(int argc, char** argv) {
   j.kv("axis_error_median_deg", percentile(axis_raw, 0.5));
   j.kv("axis_error_p95_deg", percentile(axis_raw, 0.95));
   times.write(j, "time_us");
+  if (physics) {
+    const rt::phys::PhysicsCounters& k = phys->counters();
+    j.beginObject("dice");
+    j.kv("count", phys->dieCount());
+    j.kv("moved", phys->movedCount());
+    j.kv("fallen", phys->fallenCount());
+    j.kv("max_moved", max_moved);
+    j.kv("max_fallen", max_fallen);
+    j.kv("engagements", k.engagements);
+    j.kv("rebuilds_idle", k.rebuilds_idle);
+    j.kv("rebuilds_command", k.rebuilds_command);
+    j.kv("arena_exhausted", k.arena_exhausted);
+    j.kv("heap_fallbacks", k.heap_fallbacks);
+    j.kv("bad_input", k.bad_input);
+    j.kv("step_errors", phys_errors);
+    j.kv("max_contacts", k.max_contacts);
+    j.kv("arena_high_water_bytes", k.arena_high_water);
+    j.kv("arena_limit_bytes", k.arena_limit);
+    char hash[24];
+    std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(phys->stateHash()));
+    j.kv("state_hash", hash);
+    j.kv("step_median_us", percentile(phys_us, 0.5));
+    j.kv("step_p99_us", percentile(phys_us, 0.99));
+    j.kv("step_hand_in_wall_median_us", percentile(phys_hand_us, 0.5));
+    j.endObject();
+  }
   j.kv("wall_s", wall_s);
   j.endObject();
   j.endObject();
@@ -204,6 +284,13 @@ int cmdSim(int argc, char** argv) {
                percentile(err_raw, 0.95) * 1e3, percentile(axis_raw, 0.5), percentile(axis_raw, 0.95), false_raw,
                false_tracked, times.medianUs(0), times.medianUs(1), times.medianUs(2), times.medianUs(3),
                times.medianUs(4), times.medianUs(rt::kStageCount));
+  if (physics)
+    std::fprintf(stderr,
+                 "  dice: %u of %u moved, %u fallen at the end (most %u moved, %u fallen); %llu idle rebuilds;\n"
+                 "  physics step median %.0f us (hand in the wall %.0f us), p99 %.0f us\n",
+                 phys->movedCount(), phys->dieCount(), phys->fallenCount(), max_moved, max_fallen,
+                 static_cast<unsigned long long>(phys->counters().rebuilds_idle), percentile(phys_us, 0.5),
+                 percentile(phys_hand_us, 0.5), percentile(phys_us, 0.99));
   return 0;
 }
 

@@ -5,4 +5,11 @@
 namespace cli {
 int cmdDetect(int argc, char** argv);
 int cmdSim(int argc, char** argv);
+int cmdRun(int argc, char** argv);
+int cmdLog(int argc, char** argv);
+int cmdRender(int argc, char** argv);
+int cmdRecord(int argc, char** argv);
+int cmdReplay(int argc, char** argv);
+int cmdFace(int argc, char** argv);
+int cmdTof(int argc, char** argv);
 }  // namespace cli

@@ -9,8 +9,15 @@ namespace {
 const char* const kUsage =
     "usage: backreach COMMAND [options]\n"
     "commands:\n"
+    "  run      run the firmware on a board (--board sim: the simulated ToF camera), paced at 45 ms\n"
+    "  log      review deadline-miss logs: misses per hour, blame per stage, worst frames, JSON/CSV\n"
     "  sim      run the detection pipeline on the simulated ToF camera; per-frame JSON lines and a summary\n"
     "  detect   run the detection pipeline on a PCD cloud or a depth image; one JSON object\n"
+    "  record   record simulated ToF frames (and black-box dumps) while the pipeline runs live; result hash\n"
+    "  replay   run a recording through the pipeline, unpaced or paced; per-frame JSON lines and a result hash\n"
+    "  render   render the anaglyph scene of a scripted stand-in run headless; Y4M video, PNG snapshots, timings\n"
+    "  face     face detection and head position on 8-bit grey images or a folder of frames; JSON with --json\n"
+    "  tof      stream N frames from the USB ToF camera through the pipeline; per-frame JSON and driver counters\n"
     "  help     this text\n"
     "`backreach COMMAND --help` describes a command's options.\n";
 
@@ -24,6 +31,13 @@ int main(int argc, char** argv) {
   const char* cmd = argv[1];
   if (!std::strcmp(cmd, "detect")) return cli::cmdDetect(argc - 2, argv + 2);
   if (!std::strcmp(cmd, "sim")) return cli::cmdSim(argc - 2, argv + 2);
+  if (!std::strcmp(cmd, "run")) return cli::cmdRun(argc - 2, argv + 2);
+  if (!std::strcmp(cmd, "log")) return cli::cmdLog(argc - 2, argv + 2);
+  if (!std::strcmp(cmd, "record")) return cli::cmdRecord(argc - 2, argv + 2);
+  if (!std::strcmp(cmd, "replay")) return cli::cmdReplay(argc - 2, argv + 2);
+  if (!std::strcmp(cmd, "render")) return cli::cmdRender(argc - 2, argv + 2);
+  if (!std::strcmp(cmd, "face")) return cli::cmdFace(argc - 2, argv + 2);
+  if (!std::strcmp(cmd, "tof")) return cli::cmdTof(argc - 2, argv + 2);
   std::fprintf(stderr, "backreach: unknown command '%s'\n%s", cmd, kUsage);
   return 2;
 }

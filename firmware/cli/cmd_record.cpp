@@ -1,0 +1,227 @@
+// backreach record: the simulated ToF camera through the live pipeline while the recorder writes every
+// frame, as the firmware's I/O side feeds it; optionally the black box as well, dumping the frames around
+// each tracking loss or overrun. Prints a summary line with the live run's result hash, which
+// `backreach replay` of the recording reproduces.
+#include <cinttypes>
+#include <cstdio>
+#include <cstring>
+#include <memory>
+#include <thread>
+
+#include "drivers/posix/posix_clock.hpp"
+#include "drivers/sim/sim_tof_camera.hpp"
+#include "firmware/cli/commands.hpp"
+#include "firmware/cli/json.hpp"
+#include "firmware/cli/options.hpp"
+#include "firmware/record/black_box.hpp"
+#include "firmware/record/recorder.hpp"
+#include "firmware/record/replay.hpp"
+#include "rt_pipeline/pipeline.hpp"
+
+namespace cli {
+namespace {
+
+const char* const kUsage =
+    "usage: backreach record --out FILE [options]\n"
+    "  --out FILE       the recording (FORMAT.md in firmware/record)\n"
+    "  --frames N       frames to record (default 620: one loop of the hand script)\n"
+    "  --seed S         noise seed of the simulated camera (default 1)\n"
+    "  --paced          one frame every 45 ms, fed like the firmware (a full ring drops and counts);\n"
+    "                   unpaced (default) the tool waits for the writer instead, so nothing is dropped\n"
+    "  --level L        zlib level 0..9 (default 1; 0 stores frames raw)\n"
+    "  --slots N        frame ring slots (default 8)\n"
+    "  --max-mb M       size cap per file in MiB (default 1024)\n"
+    "  --rotate K       at the cap, continue in FILE.1 .. FILE.K-1 (default: stop at the cap)\n"
+    "  --black-box DIR  also keep the last seconds in memory; dump them to DIR/blackbox-NNN.brec when\n"
+    "                   tracking is lost or a frame's detection takes longer than --miss-ms\n"
+    "  --bb-seconds S   history kept before a trigger (default 4)\n"
+    "  --bb-post N      frames kept after a trigger (default 22)\n"
+    "  --miss-ms MS     detection time counted as a deadline miss (default 45)\n";
+
+}  // namespace
+
+int cmdRecord(int argc, char** argv) {
+  Args a("record", argc, argv);
+  rt::PipelineParams p;
+  p.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
+  uint32_t frames = drv::sim::SimTofCamera::kLoopFrames, seed = 1, level = 1, slots = 8, max_mb = 1024, rotate = 0,
+           bb_post = 22;
+  float bb_seconds = 4.0f, miss_ms = 45.0f;
+  bool paced = false;
+  const char* out = nullptr;
+  const char* bb_dir = nullptr;
+  while (!a.done()) {
+    const char* o = a.next();
+    const int pr = parsePipelineOption(a, o, p);
+    if (pr < 0) return 2;
+    if (pr > 0) continue;
+    bool ok = true;
+    if (!std::strcmp(o, "--help") || !std::strcmp(o, "-h")) {
+      std::fputs(kUsage, stdout);
+      std::fputs(kPipelineOptionsHelp, stdout);
+      return 0;
+    } else if (!std::strcmp(o, "--out")) ok = a.str(o, out);
+    else if (!std::strcmp(o, "--frames")) ok = a.u32(o, frames, 1, 100'000'000);
+    else if (!std::strcmp(o, "--seed")) ok = a.u32(o, seed, 0, 0xFFFFFFFFu);
+    else if (!std::strcmp(o, "--paced")) paced = true;
+    else if (!std::strcmp(o, "--level")) ok = a.u32(o, level, 0, 9);
+    else if (!std::strcmp(o, "--slots")) ok = a.u32(o, slots, 1, 256);
+    else if (!std::strcmp(o, "--max-mb")) ok = a.u32(o, max_mb, 2, 1'000'000);
+    else if (!std::strcmp(o, "--rotate")) ok = a.u32(o, rotate, 2, 1000);
+    else if (!std::strcmp(o, "--black-box")) ok = a.str(o, bb_dir);
+    else if (!std::strcmp(o, "--bb-seconds")) ok = a.f32(o, bb_seconds, 0.1f, 600.0f);
+    else if (!std::strcmp(o, "--bb-post")) ok = a.u32(o, bb_post, 0, 100'000);
+    else if (!std::strcmp(o, "--miss-ms")) ok = a.f32(o, miss_ms, 0.0f, 10'000.0f);
+    else ok = a.fail("unknown option '%s' (see backreach record --help)", o);
+    if (!ok) return 2;
+  }
+  if (!out) return a.fail("--out FILE is required (see backreach record --help)"), 2;
+
+  drv::PosixClock wall;
+  drv::ManualClock sim_clock;
+  hal::Clock& cam_clock = paced ? static_cast<hal::Clock&>(wall) : static_cast<hal::Clock&>(sim_clock);
+  drv::sim::SimConfig sc;
+  sc.seed = seed;
+  // Start-up: every large buffer is reserved here, before the first frame.
+  auto cam = std::make_unique<drv::sim::SimTofCamera>(sc, cam_clock);
+  auto frame = std::make_unique<hal::TofFrame>();
+  p.camera_to_display = cam->cameraToDisplay();
+  const char* why = nullptr;
+  if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
+  auto pipeline = std::make_unique<rt::Pipeline>(p, wall);
+
+  fw::rec::RecorderConfig rc;
+  rc.slots = slots;
+  rc.deflate_level = int(level);
+  rc.max_bytes = uint64_t{max_mb} << 20;
+  if (rotate) rc.on_cap = fw::rec::CapPolicy::Rotate, rc.max_files = rotate;
+  auto rec = std::make_unique<fw::rec::Recorder>(rc);
+  std::unique_ptr<fw::rec::BlackBox> bb;
+  fw::io::IoError err;
+  if (rec->start(out, cam->info(), p, &err) != fw::Status::Ok) {
+    std::fprintf(stderr, "backreach record: %s\n", err.text);
+    return 1;
+  }
+  if (bb_dir) {
+    fw::rec::BlackBoxConfig bc;
+    bc.slots = slots;
+    bc.seconds = bb_seconds;
+    bc.post_frames = bb_post;
+    bc.prefix_frames = p.background ? p.background_frames : 0;
+    bc.deflate_level = int(level);
+    bb = std::make_unique<fw::rec::BlackBox>(bc);
+    if (bb->start(bb_dir, cam->info(), p, &err) != fw::Status::Ok) {
+      std::fprintf(stderr, "backreach record: %s\n", err.text);
+      return 1;
+    }
+  }
+  if (cam->startStream() != fw::Status::Ok) return a.fail("simulated camera failed to start"), 1;
+
+  fw::rec::ResultHash hash;
+  uint32_t hands = 0, lost = 0, misses = 0, waits = 0;
+  rt::TrackState prev = rt::TrackState::NoHand;
+  int64_t next = cam_clock.nowNs();
+  const int64_t t_start = wall.nowNs();
+  auto feed = [&](auto& sink, const hal::TofFrameView& v, int64_t t) {
+    // Unpaced, the tool is not an RT thread: it waits for a free slot so that the recording is complete.
+    // Paced, it feeds like the firmware's I/O side: a full ring drops the frame (counted).
+    while (!paced && sink.queued() >= slots) {
+      ++waits;
+      std::this_thread::sleep_for(std::chrono::microseconds(500));
+    }
+    (void)sink.push(v, t);
+  };
+  for (uint32_t i = 0; i < frames; ++i) {
+    if (paced) {
+      wall.sleepUntilNs(next);
+      next += cfg::kFramePeriodNs;
+    } else if (i > 0) {
+      sim_clock.advanceNs(cfg::kFramePeriodNs);
+    }
+    fw::Status s = cam->poll(*frame);
+    for (int tries = 0; s == fw::Status::NotReady && tries < 100 && paced; ++tries) {
+      wall.sleepUntilNs(wall.nowNs() + 1'000'000);
+      s = cam->poll(*frame);
+    }
+    if (s != fw::Status::Ok) {
+      std::fprintf(stderr, "backreach record: frame %u: camera: %s\n", i, fw::statusName(s));
+      continue;
+    }
+    // The I/O side's hand-off: the recorder (and black box) get the frame before the pipeline does.
+    const int64_t t_rx = cam_clock.nowNs();
+    feed(*rec, frame->view(), t_rx);
+    if (bb) feed(*bb, frame->view(), t_rx);
+    rt::FrameResult r;
+    if (pipeline->processFrame(frame->view(), r) != fw::Status::Ok) {
+      std::fprintf(stderr, "backreach record: frame %u: pipeline rejected the frame\n", i);
+      return 1;
+    }
+    hash.add(r);
+    hands += r.hand;
+    int64_t total_ns = 0;
+    for (int64_t t : r.stage_ns) total_ns += t;
+    if (bb) {
+      if (r.state == rt::TrackState::Lost && prev != rt::TrackState::Lost) {
+        ++lost;
+        (void)bb->trigger(fw::rec::MarkReason::TrackingLost, r.seq, r.t_capture_ns);
+      } else if (double(total_ns) * 1e-6 > double(miss_ms)) {
+        ++misses;
+        (void)bb->trigger(fw::rec::MarkReason::DeadlineMiss, r.seq, r.t_capture_ns);
+      }
+    }
+    prev = r.state;
+    if ((i + 1) % 100 == 0 || i + 1 == frames)
+      std::fprintf(stderr, "\rbackreach record: frame %u/%u, %" PRIu64 " bytes   ", i + 1, frames,
+                   rec->counters().bytes_written);
+  }
+  std::fputc('\n', stderr);
+  const fw::Status rs = rec->stop(&err);
+  if (rs != fw::Status::Ok) std::fprintf(stderr, "backreach record: %s\n", err.text);
+  fw::io::IoError berr;
+  const fw::Status bs = bb ? bb->stop(&berr) : fw::Status::Ok;
+  if (bs != fw::Status::Ok) std::fprintf(stderr, "backreach record: black box: %s\n", berr.text);
+  const double wall_s = double(wall.nowNs() - t_start) * 1e-9;
+  const fw::rec::RecorderCounters k = rec->counters();
+  char hx[24];
+  std::snprintf(hx, sizeof hx, "%016" PRIx64, hash.value());
+  Json j(stdout);
+  j.beginObject();
+  j.beginObject("summary");
+  j.kv("file", out);
+  j.kv("frames", frames);
+  j.kv("frames_with_hand", hands);
+  j.kv("hash", hx);
+  j.kv("frames_written", k.frames_written);
+  j.kv("frames_dropped", k.frames_dropped);
+  j.kv("frames_refused", k.frames_refused);
+  j.kv("bytes", k.bytes_written);
+  j.kv("files", k.files);
+  j.kv("capped", k.capped);
+  j.kv("bytes_per_frame", k.frames_written ? double(k.bytes_written) / double(k.frames_written) : 0.0);
+  j.kv("compression_ratio", k.raw_bytes ? double(k.bytes_written) / double(k.raw_bytes) : 0.0);
+  j.kv("writer_waits", waits);
+  if (bb) {
+    const fw::rec::BlackBoxCounters b = bb->counters();
+    j.beginObject("black_box");
+    j.kv("triggers", b.triggers);
+    j.kv("tracking_lost", lost);
+    j.kv("deadline_misses", misses);
+    j.kv("coalesced", b.coalesced);
+    j.kv("refused", b.refused);
+    j.kv("dumps", b.dumps);
+    j.kv("dump_failures", b.dump_failures);
+    j.kv("frames_dropped", b.frames_dropped);
+    j.endObject();
+  }
+  j.kv("wall_s", wall_s);
+  j.endObject();
+  j.endObject();
+  j.line();
+  std::fprintf(stderr, "record: %" PRIu64 " frames, %" PRIu64 " bytes (%.0f per frame, %.1f%% of raw), hash %s\n",
+               k.frames_written, k.bytes_written,
+               k.frames_written ? double(k.bytes_written) / double(k.frames_written) : 0.0,
+               k.raw_bytes ? 100.0 * double(k.bytes_written) / double(k.raw_bytes) : 0.0, hx);
+  return (rs == fw::Status::Ok && bs == fw::Status::Ok) ? 0 : 1;
+}
+
+}  // namespace cli

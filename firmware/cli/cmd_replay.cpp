@@ -1,0 +1,175 @@
+// backreach replay: a recording through the detection pipeline with its recorded configuration, unpaced
+// (default) or at the recorded pace. One JSON line per frame (the shape of `backreach sim`), one per face
+// observation and trigger mark, and a summary line with the bit-level hash of every frame's results. A
+// damaged or truncated recording: its valid prefix is replayed, the summary names the error, exit 1.
+#include <cinttypes>
+#include <cstdio>
+#include <cstring>
+#include <memory>
+
+#include "drivers/posix/posix_clock.hpp"
+#include "firmware/cli/commands.hpp"
+#include "firmware/cli/json.hpp"
+#include "firmware/cli/options.hpp"
+#include "firmware/cli/report.hpp"
+#include "firmware/record/replay.hpp"
+
+namespace cli {
+namespace {
+
+const char* const kUsage =
+    "usage: backreach replay FILE [options]\n"
+    "  --paced      sleep between frames to keep the recorded capture times (default: as fast as possible)\n"
+    "  --quiet      no per-frame lines, only the summary\n"
+    "  --no-timing  leave the per-stage timings out, so that two runs' outputs compare byte for byte\n"
+    "Exit status: 0 replayed to the end chunk; 1 damaged or truncated (the valid prefix was replayed).\n";
+
+}  // namespace
+
+int cmdReplay(int argc, char** argv) {
+  Args a("replay", argc, argv);
+  const char* path = nullptr;
+  bool paced = false, quiet = false, timing = true;
+  while (!a.done()) {
+    const char* o = a.next();
+    bool ok = true;
+    if (!std::strcmp(o, "--help") || !std::strcmp(o, "-h")) {
+      std::fputs(kUsage, stdout);
+      return 0;
+    } else if (!std::strcmp(o, "--paced")) paced = true;
+    else if (!std::strcmp(o, "--quiet")) quiet = true;
+    else if (!std::strcmp(o, "--no-timing")) timing = false;
+    else if (o[0] == '-' && o[1] != 0) ok = a.fail("unknown option '%s' (see backreach replay --help)", o);
+    else if (path) ok = a.fail("one recording at a time ('%s' and '%s')", path, o);
+    else path = o;
+    if (!ok) return 2;
+  }
+  if (!path) return a.fail("no recording given (see backreach replay --help)"), 2;
+
+  auto rp = std::make_unique<fw::rec::Replayer>();
+  fw::io::IoError err;
+  if (rp->open(path, &err) != fw::Status::Ok) {
+    std::fprintf(stderr, "backreach replay: %s\n", err.text);
+    return 1;
+  }
+  const fw::rec::RecordingReader& rd = rp->reader();
+  if (rd.configKeysMissing() > 0)
+    std::fprintf(stderr, "backreach replay: %u configuration keys absent from the recording; using defaults\n",
+                 rd.configKeysMissing());
+
+  Json j(stdout);
+  drv::PosixClock wall;
+  StageTimes times;
+  uint32_t frames = 0, eyes = 0, marks = 0, hands = 0;
+  bool have_t0 = false;
+  int64_t t0_rec = 0, t0_wall = 0;
+  fw::rec::ReadItem it;
+  fw::rec::EndTotals end{};
+  bool is_frame = false;
+  rt::FrameResult r;
+  fw::Status s;
+  const int64_t t_start = wall.nowNs();
+  while ((s = rp->step(it, r, is_frame, &err)) == fw::Status::Ok) {
+    if (it.type == fw::rec::kChunkEnd) end = it.end;
+    if (it.type == fw::rec::kChunkEyes) {
+      ++eyes;
+      if (!quiet) {
+        j.beginObject();
+        j.beginObject("eyes");
+        j.kv("t_ms", double(it.eyes.t_ns) * 1e-6);
+        j.kv("left", it.eyes.left);
+        j.kv("right", it.eyes.right);
+        j.kv("tracked", it.eyes.tracked != 0);
+        j.endObject();
+        j.endObject();
+        j.line();
+      }
+    }
+    if (it.type == fw::rec::kChunkMark) {
+      ++marks;
+      if (!quiet) {
+        j.beginObject();
+        j.beginObject("mark");
+        j.kv("reason", fw::rec::markReasonName(it.mark.reason));
+        j.kv("frame", it.mark.seq);
+        j.kv("t_ms", double(it.mark.t_ns) * 1e-6);
+        j.kv("frames_before", it.mark.pre_frames);
+        j.kv("frames_after", it.mark.post_frames);
+        j.endObject();
+        j.endObject();
+        j.line();
+      }
+    }
+    if (!is_frame) continue;
+    if (paced) {
+      if (!have_t0) {
+        have_t0 = true;
+        t0_rec = r.t_capture_ns;
+        t0_wall = wall.nowNs();
+      } else {
+        wall.sleepUntilNs(t0_wall + (r.t_capture_ns - t0_rec));
+      }
+    }
+    ++frames;
+    hands += r.hand;
+    if (r.reason != rt::NoHandReason::LearningBackground) times.add(r);
+    if (quiet) continue;
+    j.beginObject();
+    j.kv("frame", r.seq);
+    j.kv("t_ms", double(r.t_capture_ns) * 1e-6);
+    j.kv("state", rt::trackStateName(r.state));
+    if (!r.detected) j.kv("reason", rt::noHandReasonName(r.reason));
+    writeCounts(j, r.counts);
+    if (r.hand) {
+      writeBox(j, "box", r.box);
+      writeBox(j, "box_display", r.box_display);
+    }
+    if (timing) {
+      j.beginObject("time_us");
+      int64_t total = 0;
+      for (int st = 0; st < rt::kStageCount; ++st) {
+        j.kv(rt::stageName(uint8_t(st)), double(r.stage_ns[st]) * 1e-3);
+        total += r.stage_ns[st];
+      }
+      j.kv("total", double(total) * 1e-3);
+      j.endObject();
+    }
+    j.endObject();
+    j.line();
+  }
+  const bool complete = s == fw::Status::NotReady;
+  char hash[24];
+  std::snprintf(hash, sizeof hash, "%016" PRIx64, rp->hash().value());
+  j.beginObject();
+  j.beginObject("summary");
+  j.kv("file", path);
+  j.kv("serial", rd.info().serial);
+  j.kv("black_box", (rd.fileFlags() & fw::rec::kFileFlagBlackBox) != 0);
+  j.kv("frames", frames);
+  j.kv("frames_with_hand", hands);
+  j.kv("eyes", eyes);
+  j.kv("marks", marks);
+  j.kv("hash", hash);
+  j.kv("complete", complete);
+  if (!complete) j.kv("error", err.text);
+  if (rd.sawEnd()) {
+    j.beginObject("recorded");
+    j.kv("frames", end.frames);
+    j.kv("dropped", end.dropped);
+    j.kv("stop", fw::rec::stopReasonName(end.stop));
+    j.kv("bytes", end.bytes);
+    j.endObject();
+  }
+  if (timing) {
+    times.write(j, "time_us");
+    j.kv("wall_s", double(wall.nowNs() - t_start) * 1e-9);
+  }
+  j.endObject();
+  j.endObject();
+  j.line();
+  std::fprintf(stderr, "replay: %u frames (%u with a hand), hash %s%s%s\n", frames, hands, hash,
+               complete ? "" : "\nbackreach replay: ", complete ? "" : err.text);
+  return complete ? 0 : 1;
+}
+
+}  // namespace cli
