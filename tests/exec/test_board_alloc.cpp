@@ -76,7 +76,7 @@ void runCounted(bool paced, uint64_t frames, uint64_t warm, uint64_t* allocs, ui
     while (b->framesDone() < warm) usleep(1000);
     g_armed = true;
   });
-  b->run(frames);
+  EXPECT_EQ(b->run(frames), fw::Status::Ok);
   g_armed = false;
   arm.join();
   *allocs = g_rt_allocs.load();

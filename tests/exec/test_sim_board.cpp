@@ -72,7 +72,7 @@ TEST(SimBoard, PacedRunLogAgreesWithTheStatistics) {
   const char* what = "";
   ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
   constexpr uint64_t kFrames = 2000;
-  b->run(kFrames);
+  EXPECT_EQ(b->run(kFrames), fw::Status::Ok);
   const auto& e = b->executive();
   const auto& k = e.counters();
   printStats(*b, "paced 2000 frames");
@@ -125,7 +125,7 @@ TEST(SimBoard, InjectedStallProducesExactlyItsRecords) {
   ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
   ASSERT_EQ(b->injectStall("cluster", 120, 400'000'000, 2), fw::Status::Ok);
   EXPECT_EQ(b->injectStall("no_such_stage", 1, 1, 1), fw::Status::InvalidArg);
-  b->run(160);
+  EXPECT_EQ(b->run(160), fw::Status::Ok);
   printStats(*b, "unpaced 160 frames with a cluster stall");
   const fw::log::LogScan s = fw::log::scanLog(readAll(log));
   ASSERT_TRUE(s.header_ok);
@@ -149,7 +149,7 @@ uint64_t unpacedHash(uint64_t frames, uint64_t* hand_frames) {
   c.paced = false;
   const char* what = "";
   if (b->init(c, &what) != fw::Status::Ok) return 0;
-  b->run(frames);
+  EXPECT_EQ(b->run(frames), fw::Status::Ok);
   *hand_frames = b->handFrames();
   return b->resultHash();
 }
@@ -170,7 +170,7 @@ TEST(SimBoard, APacedRunMatchesTheUnpacedRun) {
   board::SimBoardConfig c = baseConfig("");
   const char* what = "";
   ASSERT_EQ(p->init(c, &what), fw::Status::Ok);
-  p->run(200);
+  EXPECT_EQ(p->run(200), fw::Status::Ok);
   printStats(*p, "paced 200 frames");
   const auto& k = p->executive().counters();
   if (k.misses || k.no_frame) {
@@ -225,7 +225,7 @@ TEST(SimBoard, KicksStopWhenAThreadHangsAndContinueThroughASlowFrame) {
   ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
   ASSERT_EQ(b->injectStall("knn", 30, 300'000'000, 1), fw::Status::Ok);
   const int64_t t0 = monoNs();
-  b->run(240);  // 10.8 s
+  EXPECT_EQ(b->run(240), fw::Status::Ok);  // 10.8 s
   usleep(50'000);
   listening = false;
   listener.join();
