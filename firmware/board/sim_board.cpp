@@ -5,6 +5,12 @@
 #include <ctime>
 
 #include "firmware/config/capacities.hpp"
+#include "firmware/io/png.hpp"
+
+#include <sys/stat.h>
+#include <cerrno>
+#include <cstdio>
+#include <vector>
 
 namespace board {
 namespace {
@@ -104,6 +110,14 @@ fw::Status SimBoard::initHealth(const char** what) {
   hb_exec_ = e.value();
   hb_io_ = io.value();
   hb_logger_ = lg.value();
+  if (rendering()) {
+    const auto r = health_->registerThread(rt::health::kRenderThread);
+    if (!r.ok()) {
+      *what = "health supervisor: cannot register the render thread";
+      return fw::Status::NoSpace;
+    }
+    hb_render_ = r.value();
+  }
   if (notifier_.init() != fw::Status::Ok) {
     *what = "NOTIFY_SOCKET/WATCHDOG_USEC from the service manager are malformed";
     return fw::Status::InvalidArg;
@@ -201,6 +215,13 @@ bool SimBoard::unpacedSource(void* ctx, uint64_t frame) {
   auto* b = static_cast<SimBoard*>(ctx);
   if (b->stop_.load(std::memory_order_relaxed)) return false;
   b->health_->beat(b->hb_io_, b->clock_.nowNs());
+  // Unpaced, every published scene is rendered before the next frame is produced (outside any frame), so a
+  // video of a replay-speed run holds every frame.
+  if (b->rendering())
+    while (b->render_running_.load() && b->rendered_.load(std::memory_order_acquire) < b->published_.load(std::memory_order_acquire)) {
+      struct timespec ts{0, 500'000};
+      nanosleep(&ts, nullptr);
+    }
   // Unpaced, the source stands in for the sensor and may wait (outside any frame) for the recorder to keep
   // up, so that a replay-speed recording holds every frame; paced, the recorder drops and counts instead.
   if (b->recorder_)
@@ -218,6 +239,54 @@ bool SimBoard::unpacedSource(void* ctx, uint64_t frame) {
     b->sensor_frames_.fetch_add(1, std::memory_order_relaxed);
   }
   return true;
+}
+
+void SimBoard::renderThread() {
+  // EGL is bound to the thread that makes the context current: open everything here.
+  surface_ = std::make_unique<render::HeadlessSurface>();
+  renderer_ = std::make_unique<render::Renderer>(clock_);
+  bool ok = surface_->open(config_.surface, &render_error_) == fw::Status::Ok &&
+            renderer_->init(config_.render, *surface_, &render_error_) == fw::Status::Ok;
+  if (ok && config_.video_path)
+    ok = y4m_.open(config_.video_path, config_.surface.width, config_.surface.height, 200, 9, render::Chroma::C420,
+                   &render_error_) == fw::Status::Ok;
+  const size_t rgb_bytes = size_t{config_.surface.width} * config_.surface.height * 3;
+  fw::io::ImageRgb8 img;  // the readback buffer, reserved once
+  img.width = config_.surface.width;
+  img.height = config_.surface.height;
+  img.pixels.assign(rgb_bytes, 0);
+  if (!ok) render_failed_.store(true);
+  render_ready_.store(true);
+  if (!ok) return;
+  while (render_running_.load(std::memory_order_relaxed)) {
+    health_->beat(hb_render_, clock_.nowNs());
+    if (!scene_->update()) {
+      struct timespec ts{0, 1'000'000};
+      nanosleep(&ts, nullptr);
+      continue;
+    }
+    const rt::SceneSnapshot& sc = scene_->front();
+    // The scripted viewer stands in for the face tracker: eyes at the scene's sensor time.
+    viewer_.publish(sc.t_capture_ns, eyes_);
+    (void)eyes_.update();
+    const int64_t t0 = clock_.nowNs();
+    render::FrameStats fs;
+    (void)renderer_->render(sc, eyes_.front(), &fs);
+    if (surface_->readRgb(img.pixels.data(), rgb_bytes, &render_error_) == fw::Status::Ok) {
+      if (config_.video_path) (void)y4m_.writeFrame(img.pixels.data(), rgb_bytes, &render_error_);
+      if (config_.snapshot_dir && sc.frame % config_.snapshot_every == 0) {
+        char path[512];
+        std::snprintf(path, sizeof path, "%s/frame_%05llu.png", config_.snapshot_dir, (unsigned long long)sc.frame);
+        fw::io::IoError ioe;
+        if (fw::io::writePng(path, img, &ioe) == fw::Status::Ok) ++snapshots_;
+      }
+    }
+    render_time_.add(clock_.nowNs() - t0);
+    // Scenes published while this one rendered are skipped (paced) or were waited for (unpaced).
+    rendered_.store(published_.load(std::memory_order_acquire), std::memory_order_release);
+  }
+  if (config_.video_path) (void)y4m_.close(&render_error_);
+  renderer_->shutdown();
 }
 
 void SimBoard::acquireStage(void* ctx, rt::exec::FrameContext& fc) {
@@ -277,10 +346,12 @@ void SimBoard::publishStage(void* ctx, rt::exec::FrameContext& fc) {
     }
   }
   s.deadline_misses = static_cast<uint32_t>(b->exec_->counters().misses);
+  s.frame_ms = static_cast<float>(double(b->clock_.nowNs() - fc.t_release_ns) / 1e6);  // this frame, up to publish
   if (b->physics_) b->physics_->fill(s);
   fc.t_publish_ns = b->clock_.nowNs();
   s.t_publish_ns = fc.t_publish_ns;
   b->scene_->publish();
+  b->published_.fetch_add(1, std::memory_order_release);
   if (r.hand) {
     b->hash_ = fnv(b->hash_, &r.seq, sizeof r.seq);
     b->hash_ = fnv(b->hash_, &r.box_display, sizeof r.box_display);
@@ -309,12 +380,36 @@ fw::Status SimBoard::run(uint64_t frames) {
       struct timespec ts{0, 1'000'000};
       nanosleep(&ts, nullptr);
     }
-    exec_->run(frames, first_release);
+    if (!abort_run_.load()) exec_->run(frames, first_release);
     phase.store(3);
   });
   while (phase.load() < 1) {
     struct timespec ts{0, 1'000'000};
     nanosleep(&ts, nullptr);
+  }
+  std::thread render_thread;
+  if (rendering()) {
+    if (config_.snapshot_dir && mkdir(config_.snapshot_dir, 0755) != 0 && errno != EEXIST) {
+      std::snprintf(render_error_.text, sizeof render_error_.text, "%s: cannot create: %s", config_.snapshot_dir, std::strerror(errno));
+      abort_run_.store(true);
+      phase.store(2);
+      rt_thread.join();
+      return fw::Status::IoError;
+    }
+    render_running_.store(true);
+    render_thread = std::thread([this] { renderThread(); });
+    while (!render_ready_.load()) {
+      struct timespec ts{0, 1'000'000};
+      nanosleep(&ts, nullptr);
+    }
+    if (render_failed_.load()) {
+      render_running_.store(false);
+      render_thread.join();
+      abort_run_.store(true);
+      phase.store(2);
+      rt_thread.join();
+      return fw::Status::IoError;
+    }
   }
   std::thread io;
   if (config_.paced) {
@@ -337,6 +432,13 @@ fw::Status SimBoard::run(uint64_t frames) {
   rt_thread.join();
   io_running_.store(false);
   if (io.joinable()) io.join();
+  // Let the renderer finish the last scene, then stop it.
+  for (int i = 0; i < 2000 && rendering() && rendered_.load() < published_.load(); ++i) {
+    struct timespec ts{0, 1'000'000};
+    nanosleep(&ts, nullptr);
+  }
+  render_running_.store(false);
+  if (render_thread.joinable()) render_thread.join();
   if (log_) log_->stop();
   health_->shutdown();  // STOPPING=1, magic close of the hardware watchdog, LED off
   if (recorder_ && recorder_->stop(&record_error_) != fw::Status::Ok) return fw::Status::IoError;

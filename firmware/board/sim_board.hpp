@@ -28,7 +28,11 @@
 #include "drivers/linux/systemd_notifier.hpp"
 #include "firmware/log/miss_log_writer.hpp"
 #include "firmware/record/recorder.hpp"
+#include "drivers/sim/sim_viewer.hpp"
 #include "hal/tof_frame.hpp"
+#include "render/egl_headless.hpp"
+#include "render/renderer.hpp"
+#include "render/y4m_writer.hpp"
 #include "rt_pipeline/exec/executive.hpp"
 #include "rt_pipeline/exec/rt_thread.hpp"
 #include "rt_pipeline/health/supervisor.hpp"
@@ -57,6 +61,14 @@ struct SimBoardConfig {
   rt::PipelineParams pipeline{};  //!< amplitude threshold and camera pose are set for the sim camera
   const char* record_path = nullptr;  //!< record every sensor frame (from the I/O side) to this file
   fw::rec::RecorderConfig recorder{};
+  // The renderer on its own thread (headless: Mesa surfaceless), viewed from the scripted viewer's eyes.
+  // Rendering is on when a video or a snapshot folder is named.
+  const char* video_path = nullptr;   //!< Y4M (4:2:0) of every rendered frame
+  const char* snapshot_dir = nullptr; //!< PNG snapshots, one every snapshot_every frames
+  uint32_t snapshot_every = 45;
+  render::HeadlessConfig surface{};
+  render::RenderConfig render{};
+  drv::sim::SimViewerConfig viewer{};
   bool physics = true;            //!< the wall of dice (rt_pipeline/physics)
   rt::phys::PhysicsConfig physics_config{};
   bool paced = true;
@@ -122,6 +134,12 @@ class SimBoard {
   //! The recorder's figures (zero when not recording); the error of its last failure.
   fw::rec::RecorderCounters recorderCounters() const { return recorder_ ? recorder_->counters() : fw::rec::RecorderCounters{}; }
   const char* recorderError() const { return record_error_.text; }
+  //! Rendering: frames rendered, their time (release of the scene -> GPU done), and the renderer's counters.
+  uint64_t framesRendered() const { return rendered_.load(std::memory_order_relaxed); }
+  const rt::exec::TimeHistogram& renderTime() const { return render_time_; }
+  const render::RenderCounters* renderCounters() const { return renderer_ ? &renderer_->counters() : nullptr; }
+  uint32_t snapshotsWritten() const { return snapshots_; }
+  const char* renderError() const { return render_error_.text; }
   const rt::health::HealthReport& lastHealth() const { return last_health_; }
   //! Monotonic time the last hang fault was injected (0: none).
   int64_t hangInjectedAtNs() const { return hang_at_ns_; }
@@ -137,6 +155,8 @@ class SimBoard {
   fw::Status initHealth(const char** what);
   static bool unpacedSource(void* ctx, uint64_t frame);
   void ioThread();
+  void renderThread();
+  bool rendering() const { return config_.video_path || config_.snapshot_dir; }
   //! Renders sensor frame i into the slot's back buffer; false when a fault drops it.
   bool produce(uint64_t i, int64_t t_capture_ns);
   const SensorFault* faultFor(uint64_t i, SensorFault::Kind k) const;
@@ -149,6 +169,18 @@ class SimBoard {
   std::unique_ptr<rt::Pipeline> pipeline_;
   std::unique_ptr<rt::phys::PhysicsStage> physics_;
   std::unique_ptr<fw::rec::Recorder> recorder_;
+  std::unique_ptr<render::HeadlessSurface> surface_;
+  std::unique_ptr<render::Renderer> renderer_;
+  render::Y4mWriter y4m_;
+  render::Error render_error_{};
+  drv::sim::SimViewer viewer_{};
+  fw::LatestSlot<rt::EyePositions> eyes_;
+  std::atomic<uint64_t> rendered_{0}, published_{0};
+  std::atomic<bool> abort_run_{false};
+  std::atomic<bool> render_running_{false}, render_ready_{false}, render_failed_{false};
+  rt::exec::TimeHistogram render_time_;
+  uint32_t snapshots_ = 0;
+  rt::health::ThreadId hb_render_ = 0xff;
   fw::io::IoError record_error_{};
   uint64_t physics_errors_ = 0;
   std::unique_ptr<rt::exec::Executive> exec_;

@@ -37,6 +37,9 @@ const char* const kUsage =
     "  (with NOTIFY_SOCKET set, READY=1, STATUS= and WATCHDOG=1 go to the service manager)\n"
     "  --no-physics       no wall of dice\n"
     "  --record FILE      record every sensor frame (from the I/O side, never blocking the executive)\n"
+    "  --video FILE.y4m   render the anaglyph scene (headless, 800x480) from the scripted viewer into a video\n"
+    "  --snapshots DIR    ... and PNG snapshots every --snapshot-every N frames (default 45)\n"
+    "  --dubois           Dubois least-squares anaglyph instead of colour masks\n"
     "  --quiet            no progress lines\n";
 
 std::atomic<board::SimBoard*> g_board{nullptr};
@@ -150,6 +153,10 @@ int cmdRun(int argc, char** argv) {
     else if (!std::strcmp(o, "--quiet")) quiet = true;
     else if (!std::strcmp(o, "--no-physics")) c.physics = false;
     else if (!std::strcmp(o, "--record")) ok = a.str(o, c.record_path);
+    else if (!std::strcmp(o, "--video")) ok = a.str(o, c.video_path);
+    else if (!std::strcmp(o, "--snapshots")) ok = a.str(o, c.snapshot_dir);
+    else if (!std::strcmp(o, "--snapshot-every")) ok = a.u32(o, c.snapshot_every, 1, 100000);
+    else if (!std::strcmp(o, "--dubois")) c.render.anaglyph = render::AnaglyphMode::Dubois;
     else if (!std::strcmp(o, "--watchdog")) ok = a.str(o, c.watchdog_device);
     else if (!std::strcmp(o, "--gpio-chip")) ok = a.str(o, c.gpio_chip);
     else ok = a.fail("unknown option '%s' (see backreach run --help)", o);
@@ -227,7 +234,8 @@ int cmdRun(int argc, char** argv) {
   const double wall = double(w1.tv_sec - w0.tv_sec) + double(w1.tv_nsec - w0.tv_nsec) / 1e9;
 
   if (run_status != fw::Status::Ok) {
-    std::fprintf(stderr, "backreach run: recording: %s\n", b->recorderError());
+    if (b->renderError()[0]) std::fprintf(stderr, "backreach run: renderer: %s\n", b->renderError());
+    else std::fprintf(stderr, "backreach run: recording: %s\n", b->recorderError());
     return 1;
   }
   const rt::exec::Executive& e = b->executive();
@@ -266,6 +274,14 @@ int cmdRun(int argc, char** argv) {
                  c.record_path, (unsigned long long)rc.frames_written, (unsigned long long)rc.frames_dropped,
                  (unsigned long long)rc.frames_refused, rc.bytes_written / 1e6, c.record_path);
   }
+  if (c.video_path || c.snapshot_dir) {
+    const rt::exec::TimeHistogram& rh = b->renderTime();
+    const render::RenderCounters* rcn = b->renderCounters();
+    std::fprintf(stderr, "  render: %llu frames rendered (median %.1f ms, p99 %.1f ms incl. readback), GL errors %llu%s%s%s%s; %u snapshots%s%s\n",
+                 (unsigned long long)b->framesRendered(), rh.quantileNs(0.5) / 1e6, rh.quantileNs(0.99) / 1e6,
+                 (unsigned long long)(rcn ? rcn->gl_errors : 0), c.video_path ? "; video " : "", c.video_path ? c.video_path : "",
+                 "", "", b->snapshotsWritten(), c.snapshot_dir ? " in " : "", c.snapshot_dir ? c.snapshot_dir : "");
+  }
   const rt::health::Supervisor& hs = b->supervisor();
   const rt::health::HealthCounters& hc = hs.counters();
   std::fprintf(stderr, "  health: %s; checks %llu, kicks withheld %llu, WATCHDOG=1 sent %llu, hardware keepalives %llu, "
@@ -302,6 +318,13 @@ int cmdRun(int argc, char** argv) {
     j.beginObject("physics").kv("dice", ph->dieCount()).kv("moved", ph->movedCount()).kv("fallen", ph->fallenCount());
     j.kv("rebuilds_idle", ph->counters().rebuilds_idle).kv("arena_exhausted", ph->counters().arena_exhausted);
     j.kv("step_errors", b->physicsErrors()).kv("state_hash", ph_hash).endObject();
+  }
+  if (c.video_path || c.snapshot_dir) {
+    const render::RenderCounters* rcn = b->renderCounters();
+    const uint64_t gl_errors = rcn ? rcn->gl_errors : 0;
+    j.beginObject("render").kv("frames", b->framesRendered()).kv("median_ms", b->renderTime().quantileNs(0.5) / 1e6);
+    j.kv("p99_ms", b->renderTime().quantileNs(0.99) / 1e6).kv("snapshots", b->snapshotsWritten());
+    j.kv("gl_errors", gl_errors).endObject();
   }
   j.beginObject("health").kv("state", rt::health::stateName(b->lastHealth().state)).kv("checks", hc.checks);
   j.kv("kicks_withheld", hc.kicks_withheld).kv("systemd_kicks", hc.systemd_kicks).kv("watchdog_kicks", hc.watchdog_kicks);
