@@ -42,6 +42,18 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
     *what = "release offset must lie within one frame period";
     return fw::Status::InvalidArg;
   }
+  if (config_.tof == SimBoardConfig::Tof::Usb) {
+    if (!config_.paced) {
+      *what = "the USB camera runs paced only";
+      return fw::Status::InvalidArg;
+    }
+    if (drv::usbtof::validateConfig(config_.usb) != fw::Status::Ok) {
+      *what = "USB camera settings out of the protocol's limits (drivers/usb_tof/PROTOCOL.md)";
+      return fw::Status::InvalidArg;
+    }
+    usb_cam_ = std::make_unique<drv::usbtof::UsbTofCamera>(config_.usb, drv::usbtof::LibusbLinkParams{}, clock_);
+    usb_frame_ = std::make_unique<hal::TofFrame>();
+  }
   camera_ = std::make_unique<drv::sim::SimTofCamera>(config_.sim, sim_clock_);
   config_.pipeline.camera_to_display = camera_->cameraToDisplay();
   const fw::Status v = rt::validate(config_.pipeline, what);
@@ -292,8 +304,21 @@ void SimBoard::renderThread() {
 void SimBoard::acquireStage(void* ctx, rt::exec::FrameContext& fc) {
   auto* b = static_cast<SimBoard*>(ctx);
   b->health_->beat(b->hb_exec_, b->clock_.nowNs());
+  if (b->usb_cam_) {
+    // The camera's own I/O thread reconnects and resyncs; poll() only copies out its latest frame.
+    // Its thread's liveness is shown by poll() answering; a missing camera is a counted condition, not a hang.
+    b->health_->beat(b->hb_io_, b->clock_.nowNs());
+    if (b->usb_cam_->poll(*b->usb_frame_) != fw::Status::Ok) return;
+    b->current_ = b->usb_frame_.get();
+    b->last_seq_ = b->current_->seq;
+    fc.have_frame = true;
+    fc.t_capture_ns = b->current_->t_capture_ns;
+    fc.sensor_age_ns = b->clock_.nowNs() - fc.t_capture_ns;
+    return;
+  }
   if (!b->tof_slot_->update()) return;  // nothing new since the last frame: the scene stands
   const hal::TofFrame& f = b->tof_slot_->front();
+  b->current_ = &f;
   b->last_seq_ = f.seq;
   fc.have_frame = true;
   fc.t_capture_ns = b->config_.paced ? f.t_capture_ns : b->delivered_ns_;
@@ -303,7 +328,7 @@ void SimBoard::acquireStage(void* ctx, rt::exec::FrameContext& fc) {
 void SimBoard::detectStage(void* ctx, rt::exec::FrameContext& fc) {
   auto* b = static_cast<SimBoard*>(ctx);
   if (!fc.have_frame) return;
-  if (b->pipeline_->processFrame(b->tof_slot_->front().view(), b->result_) != fw::Status::Ok) return;
+  if (b->pipeline_->processFrame(b->current_->view(), b->result_) != fw::Status::Ok) return;
   b->have_result_ = true;
   const auto& ns = b->result_.stage_ns;
   fc.report(b->slots_.pixels, ns[rt::kStagePixels]);
@@ -326,7 +351,7 @@ void SimBoard::publishStage(void* ctx, rt::exec::FrameContext& fc) {
   rt::SceneSnapshot& s = b->scene_->back();
   const rt::FrameResult& r = b->result_;
   s.frame = fc.frame;
-  s.t_capture_ns = b->tof_slot_->front().t_capture_ns;
+  s.t_capture_ns = b->current_->t_capture_ns;
   s.table_y = drv::sim::kTableY;
   s.hand = r.hand ? 1 : 0;
   s.track_state = r.state;
@@ -412,7 +437,19 @@ fw::Status SimBoard::run(uint64_t frames) {
     }
   }
   std::thread io;
-  if (config_.paced) {
+  if (usb_cam_) {
+    // startStream() opens libusb and tries the first connect; a camera not there yet is fine (its I/O
+    // thread keeps trying with backoff, and the frames say "no sensor frame" meanwhile).
+    if (usb_cam_->startStream() != fw::Status::Ok) {
+      std::snprintf(render_error_.text, sizeof render_error_.text, "the USB ToF camera's I/O thread did not start");
+      abort_run_.store(true);
+      phase.store(2);
+      rt_thread.join();
+      render_running_.store(false);
+      if (render_thread.joinable()) render_thread.join();
+      return fw::Status::IoError;
+    }
+  } else if (config_.paced) {
     t0_ns_ = clock_.nowNs() + 100'000'000;  // frame 0 is rendered before its capture time
     first_release = t0_ns_ + config_.release_offset_ns;
     io_running_.store(true);
@@ -432,6 +469,10 @@ fw::Status SimBoard::run(uint64_t frames) {
   rt_thread.join();
   io_running_.store(false);
   if (io.joinable()) io.join();
+  if (usb_cam_) {
+    usb_cam_->stopStream();
+    usb_cam_->close();
+  }
   // Let the renderer finish the last scene, then stop it.
   for (int i = 0; i < 2000 && rendering() && rendered_.load() < published_.load(); ++i) {
     struct timespec ts{0, 1'000'000};

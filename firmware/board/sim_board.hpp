@@ -29,6 +29,7 @@
 #include "firmware/log/miss_log_writer.hpp"
 #include "firmware/record/recorder.hpp"
 #include "drivers/sim/sim_viewer.hpp"
+#include "drivers/usb_tof/usb_tof_camera.hpp"
 #include "hal/tof_frame.hpp"
 #include "render/egl_headless.hpp"
 #include "render/renderer.hpp"
@@ -57,6 +58,10 @@ struct SensorFault {
 };
 
 struct SimBoardConfig {
+  //! Where the ToF frames come from: the simulated camera, or the USB camera module through libusb (the
+  //! kiosk; paced only). The camera's pose relative to the display is the kiosk's calibrated default.
+  enum class Tof : uint8_t { Sim, Usb } tof = Tof::Sim;
+  drv::usbtof::StreamerConfig usb{};
   drv::sim::SimConfig sim{};
   rt::PipelineParams pipeline{};  //!< amplitude threshold and camera pose are set for the sim camera
   const char* record_path = nullptr;  //!< record every sensor frame (from the I/O side) to this file
@@ -128,6 +133,8 @@ class SimBoard {
   uint64_t sensorFrames() const { return sensor_frames_.load(std::memory_order_relaxed); }
   uint64_t sensorDropped() const { return sensor_dropped_.load(std::memory_order_relaxed); }
   const rt::health::Supervisor& supervisor() const { return *health_; }
+  //! The USB camera's counters (zero on the simulated camera).
+  drv::usbtof::CounterSnapshot usbCounters() const { return usb_cam_ ? usb_cam_->counters() : drv::usbtof::CounterSnapshot{}; }
   //! The physics stage (null when configured off).
   const rt::phys::PhysicsStage* physics() const { return config_.physics ? physics_.get() : nullptr; }
   uint64_t physicsErrors() const { return physics_errors_; }
@@ -166,6 +173,9 @@ class SimBoard {
   drv::ManualClock sim_clock_;
   std::unique_ptr<drv::sim::SimTofCamera> camera_;
   std::unique_ptr<fw::LatestSlot<hal::TofFrame>> tof_slot_;
+  std::unique_ptr<drv::usbtof::UsbTofCamera> usb_cam_;
+  std::unique_ptr<hal::TofFrame> usb_frame_;
+  const hal::TofFrame* current_ = nullptr;  // the frame this period's stages work on
   std::unique_ptr<rt::Pipeline> pipeline_;
   std::unique_ptr<rt::phys::PhysicsStage> physics_;
   std::unique_ptr<fw::rec::Recorder> recorder_;

@@ -19,7 +19,8 @@ namespace {
 
 const char* const kUsage =
     "usage: backreach run [options]\n"
-    "  --board sim|kiosk  the board to run (default sim: the simulated ToF camera)\n"
+    "  --board sim|kiosk  the board to run (default sim: the simulated ToF camera; kiosk: the USB ToF camera)\n"
+    "  --serial SN        kiosk: the camera module's serial (default: the first one found)\n"
     "  --frames N         executive frames to run (default 444: 20 s; 0 runs until SIGINT/SIGTERM)\n"
     "  --unpaced          as fast as possible instead of every 45 ms (same results)\n"
     "  --seed S           simulation noise seed (default 1)\n"
@@ -157,16 +158,19 @@ int cmdRun(int argc, char** argv) {
     else if (!std::strcmp(o, "--snapshots")) ok = a.str(o, c.snapshot_dir);
     else if (!std::strcmp(o, "--snapshot-every")) ok = a.u32(o, c.snapshot_every, 1, 100000);
     else if (!std::strcmp(o, "--dubois")) c.render.anaglyph = render::AnaglyphMode::Dubois;
+    else if (!std::strcmp(o, "--serial")) {
+      const char* sn = nullptr;
+      ok = a.str(o, sn);
+      if (ok) std::snprintf(c.usb.serial, sizeof c.usb.serial, "%s", sn);
+    }
     else if (!std::strcmp(o, "--watchdog")) ok = a.str(o, c.watchdog_device);
     else if (!std::strcmp(o, "--gpio-chip")) ok = a.str(o, c.gpio_chip);
     else ok = a.fail("unknown option '%s' (see backreach run --help)", o);
     if (!ok) return 2;
   }
   if (!std::strcmp(board_name, "kiosk")) {
-    std::fputs("backreach run: the kiosk board needs the USB ToF camera driver, which this build does not wire yet\n", stderr);
-    return 1;
-  }
-  if (std::strcmp(board_name, "sim") != 0) {
+    c.tof = board::SimBoardConfig::Tof::Usb;
+  } else if (std::strcmp(board_name, "sim") != 0) {
     std::fprintf(stderr, "backreach run: unknown board '%s' (sim, kiosk)\n", board_name);
     return 2;
   }
@@ -234,7 +238,7 @@ int cmdRun(int argc, char** argv) {
   const double wall = double(w1.tv_sec - w0.tv_sec) + double(w1.tv_nsec - w0.tv_nsec) / 1e9;
 
   if (run_status != fw::Status::Ok) {
-    if (b->renderError()[0]) std::fprintf(stderr, "backreach run: renderer: %s\n", b->renderError());
+    if (b->renderError()[0]) std::fprintf(stderr, "backreach run: %s\n", b->renderError());
     else std::fprintf(stderr, "backreach run: recording: %s\n", b->recorderError());
     return 1;
   }
@@ -267,6 +271,15 @@ int cmdRun(int argc, char** argv) {
                  ph->dieCount(), ph->movedCount(), ph->fallenCount(), (unsigned long long)ph->counters().rebuilds_idle,
                  (unsigned long long)ph->counters().arena_exhausted, (unsigned long long)b->physicsErrors(),
                  (unsigned long long)ph->stateHash());
+  }
+  if (c.tof == board::SimBoardConfig::Tof::Usb) {
+    const drv::usbtof::CounterSnapshot u = b->usbCounters();
+    std::fprintf(stderr, "  usb camera: frames %llu, drops %llu, crc errors %llu, bad headers %llu, partial %llu, resyncs %llu, "
+                 "sequence gaps %llu, stalls %llu, disconnects %llu, reconnects %llu, open failures %llu\n",
+                 (unsigned long long)u.frames, (unsigned long long)u.drops, (unsigned long long)u.crc_errors,
+                 (unsigned long long)u.bad_headers, (unsigned long long)u.partial_frames, (unsigned long long)u.resyncs,
+                 (unsigned long long)u.seq_gaps, (unsigned long long)u.stalls, (unsigned long long)u.disconnects,
+                 (unsigned long long)u.reconnects, (unsigned long long)u.open_failures);
   }
   if (c.record_path) {
     const fw::rec::RecorderCounters rc = b->recorderCounters();
@@ -325,6 +338,13 @@ int cmdRun(int argc, char** argv) {
     j.beginObject("render").kv("frames", b->framesRendered()).kv("median_ms", b->renderTime().quantileNs(0.5) / 1e6);
     j.kv("p99_ms", b->renderTime().quantileNs(0.99) / 1e6).kv("snapshots", b->snapshotsWritten());
     j.kv("gl_errors", gl_errors).endObject();
+  }
+  if (c.tof == board::SimBoardConfig::Tof::Usb) {
+    const drv::usbtof::CounterSnapshot u = b->usbCounters();
+    j.beginObject("usb").kv("frames", u.frames).kv("drops", u.drops).kv("crc_errors", u.crc_errors);
+    j.kv("bad_headers", u.bad_headers).kv("partial_frames", u.partial_frames).kv("resyncs", u.resyncs);
+    j.kv("garbage_bytes", u.garbage_bytes).kv("seq_gaps", u.seq_gaps).kv("stalls", u.stalls);
+    j.kv("disconnects", u.disconnects).kv("reconnects", u.reconnects).kv("open_failures", u.open_failures).endObject();
   }
   j.beginObject("health").kv("state", rt::health::stateName(b->lastHealth().state)).kv("checks", hc.checks);
   j.kv("kicks_withheld", hc.kicks_withheld).kv("systemd_kicks", hc.systemd_kicks).kv("watchdog_kicks", hc.watchdog_kicks);

@@ -68,3 +68,23 @@ if(BACKREACH_BENCHMARKS)
   add_executable(bench_usb_tof bench_usb_tof.cpp)
   target_link_libraries(bench_usb_tof PRIVATE drivers_usb_tof_core benchmark::benchmark fw_flags)
 endif()
+
+# `backreach run --board kiosk` against the emulator, in-process (cmd_run and the board, with faults).
+if(TARGET test_usb_tof_emulated)
+  set(_cli ${CMAKE_SOURCE_DIR}/firmware/cli)
+  add_executable(test_run_kiosk test_run_kiosk.cpp tof_emulator.cpp ${_cli}/cmd_run.cpp ${_cli}/options.cpp)
+  target_include_directories(test_run_kiosk SYSTEM PRIVATE ${USBTOF_UMOCKDEV_INCLUDE})
+  target_link_libraries(test_run_kiosk PRIVATE fw_board drivers_usb_tof drivers_sim drivers_posix rt_pipeline
+                        ${USBTOF_UMOCKDEV_LIB} PkgConfig::USBTOF_GLIB GTest::gtest GTest::gtest_main fw_flags)
+  if(CMAKE_CROSSCOMPILING AND USBTOF_UMOCKDEV_PRELOAD)
+    add_test(NAME usb_run_kiosk COMMAND ${CMAKE_CROSSCOMPILING_EMULATOR} -E LD_PRELOAD=${USBTOF_UMOCKDEV_PRELOAD}
+                                        $<TARGET_FILE:test_run_kiosk>)
+  elseif(CMAKE_CROSSCOMPILING)
+    add_test(NAME usb_run_kiosk COMMAND ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:test_run_kiosk>)
+  elseif(USBTOF_UMOCKDEV_WRAPPER)
+    add_test(NAME usb_run_kiosk COMMAND ${USBTOF_UMOCKDEV_WRAPPER} $<TARGET_FILE:test_run_kiosk>)
+  else()
+    add_test(NAME usb_run_kiosk COMMAND $<TARGET_FILE:test_run_kiosk>)
+  endif()
+  set_tests_properties(usb_run_kiosk PROPERTIES TIMEOUT 400 LABELS "cli;usb" SKIP_REGULAR_EXPRESSION "USB_TOF_EMULATION_UNAVAILABLE")
+endif()
