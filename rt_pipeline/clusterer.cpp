@@ -26,11 +26,15 @@ void Clusterer::run(std::span<const Point> points, const NeighbourView& knn, con
     if (inlier && !inlier[i]) continue;
     const auto nb = knn.neighbours(i);
     const auto d2 = knn.sqDistances(i);
+    uint32_t a = find(i);  // the root of i's set, kept current across its links
     for (uint32_t j = 0; j < k; ++j) {
       const uint32_t o = nb[j];
       if (d2[j] > tol2 || (inlier && !inlier[o])) continue;
-      const uint32_t a = find(i), b = find(o);
-      if (a != b) parent_[std::max(a, b)] = std::min(a, b);
+      const uint32_t b = find(o);
+      if (a == b) continue;
+      const uint32_t lo = std::min(a, b);
+      parent_[std::max(a, b)] = lo;
+      a = lo;
     }
   }
   for (uint32_t i = 0; i < n; ++i) size_[i] = 0;

@@ -2,8 +2,33 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+
+#include "firmware/base/fw_assert.hpp"
 
 namespace rt {
+namespace {
+
+constexpr uint32_t kLanes = 8;  // points sorted side by side (vector lanes)
+// Four float lanes (GCC vector extension: SSE on x86-64, NEON on arm64).
+using F4 = float __attribute__((vector_size(16)));
+
+// Batcher's odd-even merge sort network for n (a power of two) elements: the compare-exchange pairs,
+// in order. Branch-free, so lists of several points run through it together in vector lanes.
+uint32_t buildNetwork(uint32_t n, std::array<std::array<uint8_t, 2>, OutlierFilter::kMaxNetwork>& out) {
+  uint32_t m = 0;
+  for (uint32_t p = 1; p < n; p <<= 1)
+    for (uint32_t k = p; k >= 1; k >>= 1)
+      for (uint32_t j = k % p; j + k < n; j += 2 * k)
+        for (uint32_t i = 0; i < std::min(k, n - j - k); ++i)
+          if ((i + j) / (2 * p) == (i + j + k) / (2 * p)) {
+            FW_ASSERT(m < out.size());
+            out[m++] = {uint8_t(i + j), uint8_t(i + j + k)};
+          }
+  return m;
+}
+
+}  // namespace
 
 void OutlierFilter::keepAll(uint32_t n) {
   for (uint32_t i = 0; i < n; ++i) keep_[i] = 1;
@@ -19,22 +44,56 @@ fw::Status OutlierFilter::run(const NeighbourView& knn, uint32_t k0, float alpha
   if (k0 >= k) return fw::Status::InvalidArg;
   double sum = 0, sq_sum = 0;
   const double inv = 1.0 / double(k - k0);
-  for (uint32_t i = 0; i < n; ++i) {
-    const auto d2 = knn.sqDistances(i);
-    double s = 0;
-    if (k0 == 0) {
+  if (k0 == 0) {
+    // PCL's arithmetic: every neighbour's distance in double, in list order.
+    for (uint32_t i = 0; i < n; ++i) {
+      const auto d2 = knn.sqDistances(i);
+      double s = 0;
       for (uint32_t j = 0; j < k; ++j) s += std::sqrt(double(d2[j]));
-    } else {
-      // The lists are unordered: partition off the k0 nearest, then average the rest.
-      float buf[cfg::kMaxK];
-      std::copy(d2.begin(), d2.end(), buf);
-      std::nth_element(buf, buf + k0, buf + k);
-      for (uint32_t j = k0; j < k; ++j) s += std::sqrt(double(buf[j]));
+      const float di = static_cast<float>(s * inv);
+      dist_[i] = di;
+      sum += di;
+      sq_sum += di * di;  // float product, as PCL forms it
     }
-    const float di = static_cast<float>(s * inv);
-    dist_[i] = di;
-    sum += di;
-    sq_sum += di * di;  // float product, as PCL forms it
+  } else {
+    // The lists are unordered: sort each one (a sorting network over the next power of two, padded
+    // with +inf, kLanes lists at a time) and average the distances of ranks k0 .. k-1.
+    uint32_t width = 1;
+    while (width < k) width <<= 1;
+    if (width != net_width_) {
+      net_size_ = buildNetwork(width, net_);
+      net_width_ = width;
+    }
+    alignas(32) float buf[cfg::kMaxK][kLanes];
+    for (uint32_t i0 = 0; i0 < n; i0 += kLanes) {
+      const uint32_t lanes = std::min(kLanes, n - i0);
+      for (uint32_t l = 0; l < kLanes; ++l) {
+        const float* d2 = knn.d2 + size_t{i0 + std::min(l, lanes - 1)} * k;
+        for (uint32_t j = 0; j < k; ++j) buf[j][l] = d2[j];
+        for (uint32_t j = k; j < width; ++j) buf[j][l] = INFINITY;
+      }
+      for (uint32_t c = 0; c < net_size_; ++c) {
+        float* a = buf[net_[c][0]];
+        float* b = buf[net_[c][1]];
+        for (uint32_t h = 0; h < kLanes; h += 4) {
+          F4 x, y;
+          std::memcpy(&x, a + h, sizeof x);
+          std::memcpy(&y, b + h, sizeof y);
+          const F4 lo = x < y ? x : y, hi = x < y ? y : x;
+          std::memcpy(a + h, &lo, sizeof lo);
+          std::memcpy(b + h, &hi, sizeof hi);
+        }
+      }
+      double acc[kLanes] = {};
+      for (uint32_t j = k0; j < k; ++j)
+        for (uint32_t l = 0; l < kLanes; ++l) acc[l] += std::sqrt(double(buf[j][l]));
+      for (uint32_t l = 0; l < lanes; ++l) {
+        const float di = static_cast<float>(acc[l] * inv);
+        dist_[i0 + l] = di;
+        sum += di;
+        sq_sum += di * di;
+      }
+    }
   }
   const double mean = sum / n;
   const double var = n > 1 ? (sq_sum - sum * sum / n) / (n - 1) : 0.0;

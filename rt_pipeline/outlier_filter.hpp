@@ -3,7 +3,9 @@
 // D_i is the mean distance from p_i to its neighbours k0 .. k-1 (the nearest k0 are ignored), and p_i is
 // kept iff D_i <= mean(D) + alpha * std(D). With k0 = 0 this is PCL's StatisticalOutlierRemoval exactly
 // (its arithmetic is reproduced: per-point mean in double stored as float, D_i^2 formed in float, sums
-// in double, sample standard deviation), checked against PCL's own asserted result on bun0.
+// in double, sample standard deviation), checked against PCL's own asserted result on bun0. With k0 > 0
+// the unordered lists are sorted by a branch-free sorting network, eight lists side by side, and the
+// distances of ranks k0 .. k-1 averaged.
 #pragma once
 
 #include <array>
@@ -17,6 +19,7 @@ namespace rt {
 
 class OutlierFilter {
  public:
+  static constexpr uint32_t kMaxNetwork = 543;  //!< compare-exchanges of the 64-element sorting network
   struct Stats {
     double mean = 0, stddev = 0, threshold = 0;
     uint32_t kept = 0;
@@ -34,6 +37,9 @@ class OutlierFilter {
   std::array<float, cfg::kMaxPoints> dist_{};
   std::array<uint8_t, cfg::kMaxPoints> keep_{};
   Stats stats_{};
+  std::array<std::array<uint8_t, 2>, kMaxNetwork> net_{};  //!< sorting network for lists of net_width_
+  uint32_t net_size_ = 0;
+  uint32_t net_width_ = 0;
 };
 
 }  // namespace rt

@@ -1,109 +1,170 @@
 #include "rt_pipeline/voxel_knn.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
+
+#include "firmware/base/fw_assert.hpp"
 
 namespace rt {
 namespace {
 
-// Ring-1 offsets ordered faces, edges, corners: the nearer cells come first, so the candidate list
-// fills with close points and the box test prunes more of the rest. The sign of each axis is flipped
-// per query so that the face on the query point's side of its cell is visited first.
-struct Offset {
-  int8_t dx, dy, dz;
-};
-constexpr std::array<Offset, 26> makeRing1() {
-  std::array<Offset, 26> o{};
-  int n = 0;
-  for (int order = 1; order <= 3; ++order)
-    for (int dz = -1; dz <= 1; ++dz)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx)
-          if ((dx != 0) + (dy != 0) + (dz != 0) == order) o[n++] = {int8_t(dx), int8_t(dy), int8_t(dz)};
-  return o;
-}
-constexpr std::array<Offset, 26> kRing1 = makeRing1();
+constexpr float kInf = std::numeric_limits<float>::infinity();
 
-// Candidate list of fixed capacity as a max-heap on the squared distance: the worst is at the root,
-// a better candidate replaces it in O(log k). Sorted ascending once at the end of the query.
-}  // namespace
-
-struct VoxelKnn::Best {
-  float d2[cfg::kMaxK];
-  uint32_t idx[cfg::kMaxK];
-  uint32_t count = 0;
-  uint32_t k = 0;
-  float worst_ = std::numeric_limits<float>::infinity();  // d2 at the root once full
-  float worst() const { return worst_; }
-  void siftDown(uint32_t i, uint32_t n) {
-    const float d = d2[i];
-    const uint32_t id = idx[i];
-    for (;;) {
-      uint32_t c = 2 * i + 1;
-      if (c >= n) break;
-      if (c + 1 < n && d2[c + 1] > d2[c]) ++c;
-      if (d2[c] <= d) break;
-      d2[i] = d2[c];
-      idx[i] = idx[c];
-      i = c;
-    }
-    d2[i] = d;
-    idx[i] = id;
-  }
-  void insert(float d, uint32_t i) {
-    if (count < k) {
-      // Sift up.
-      uint32_t pos = count++;
-      while (pos > 0) {
-        const uint32_t parent = (pos - 1) / 2;
-        if (d2[parent] >= d) break;
-        d2[pos] = d2[parent];
-        idx[pos] = idx[parent];
-        pos = parent;
-      }
-      d2[pos] = d;
-      idx[pos] = i;
-      if (count == k) worst_ = d2[0];
-      return;
-    }
-    d2[0] = d;
-    idx[0] = i;
-    siftDown(0, k);
-    worst_ = d2[0];
-  }
-};
-
-namespace {
-
-inline float axisGap(float p, float lo, float hi) {
-  // Distance along one axis from p to the interval [lo, hi].
-  return p < lo ? lo - p : (p > hi ? p - hi : 0.0f);
+// Spreads the low 10 bits of v to every third bit (Morton interleave).
+inline uint32_t spread3(uint32_t v) {
+  v &= 0x3FFu;
+  v = (v | (v << 16)) & 0x030000FFu;
+  v = (v | (v << 8)) & 0x0300F00Fu;
+  v = (v | (v << 4)) & 0x030C30C3u;
+  v = (v | (v << 2)) & 0x09249249u;
+  return v;
 }
 
 }  // namespace
 
-uint32_t VoxelKnn::binPoints(std::span<const Point> points, float cell) {
-  cell_ = cell;
-  inv_cell_ = 1.0f / cell;
-  // Clamp the index: float rounding at the far edge of the box must not step outside the grid.
+uint32_t VoxelKnn::newStamp() {
+  // Table entries carry the build that wrote them, so no pass over the (mostly empty) cells is needed.
+  // On wrap-around every stamp is cleared once.
+  if (++gen_ == 0) {
+    for (Range& r : table_) r.stamp = 0;
+    gen_ = 1;
+  }
+  return gen_;
+}
+
+bool VoxelKnn::setGrid(Point lo, Point hi, float cell) {
+  // Level 0 (the finest): at most kMaxAxisCells a side and kMaxCells in all; then halvings until every
+  // 3x3x3 block covers the whole grid. Returns false when the cell must grow.
+  uint32_t total = 0;
+  for (uint32_t l = 0; l < kMaxLevels; ++l) {
+    const float c = std::ldexp(cell, int(l));
+    const double gx = std::floor((hi.x - lo.x) / c) + 1, gy = std::floor((hi.y - lo.y) / c) + 1,
+                 gz = std::floor((hi.z - lo.z) / c) + 1;
+    if (l == 0 && (gx > kMaxAxisCells || gy > kMaxAxisCells || gz > kMaxAxisCells || gx * gy * gz > double(kMaxCells)))
+      return false;
+    Level& L = level_[l];
+    L.cell = c;
+    L.nx = int32_t(gx);
+    L.ny = int32_t(gy);
+    L.nz = int32_t(gz);
+    if (l > 0) {
+      // The same cells as level 0's indices shifted right: make sure the shifted indices fit.
+      const Level& f = level_[0];
+      L.nx = std::max(L.nx, ((f.nx - 1) >> l) + 1);
+      L.ny = std::max(L.ny, ((f.ny - 1) >> l) + 1);
+      L.nz = std::max(L.nz, ((f.nz - 1) >> l) + 1);
+    }
+    L.offset = total;
+    const uint64_t cells = uint64_t(L.nx) * uint64_t(L.ny) * uint64_t(L.nz);
+    if (total + cells > kTableCells) return false;
+    total += uint32_t(cells);
+    top_level_ = l;
+    if (L.nx <= 2 && L.ny <= 2 && L.nz <= 2) return true;
+  }
+  return false;
+}
+
+float VoxelKnn::occupancy(std::span<const Point> points) {
+  // Points per cell as a query sees it: the mean over points of their cell's count. (The mean over
+  // cells would let a few sparse edge cells hide the dense ones that dominate the work.) Counts live in
+  // the level-0 table under a fresh stamp; key_ holds each point's level-0 cell for the second pass.
+  const Level& L = level_[0];
+  const uint32_t stamp = newStamp();
   for (uint32_t i = 0; i < n_; ++i) {
     const Point& p = points[i];
-    const int32_t ix = std::min(static_cast<int32_t>((p.x - origin_.x) * inv_cell_), nx_ - 1);
-    const int32_t iy = std::min(static_cast<int32_t>((p.y - origin_.y) * inv_cell_), ny_ - 1);
-    const int32_t iz = std::min(static_cast<int32_t>((p.z - origin_.z) * inv_cell_), nz_ - 1);
-    cell_of_[i] = static_cast<uint32_t>(ix + nx_ * (iy + ny_ * iz));
+    const int32_t ix = std::min(static_cast<int32_t>((p.x - origin_.x) * inv_cell_), L.nx - 1);
+    const int32_t iy = std::min(static_cast<int32_t>((p.y - origin_.y) * inv_cell_), L.ny - 1);
+    const int32_t iz = std::min(static_cast<int32_t>((p.z - origin_.z) * inv_cell_), L.nz - 1);
+    const uint32_t id = static_cast<uint32_t>(ix + L.nx * (iy + L.ny * iz));
+    key_[i] = id;
+    Range& r = table_[id];
+    if (r.stamp != stamp) r = {stamp, 0, 0};
+    ++r.begin;
   }
-  const uint32_t cells = static_cast<uint32_t>(nx_ * ny_ * nz_);
-  std::fill(start_.begin(), start_.begin() + cells + 1, 0u);
-  uint32_t occupied = 0;
-  for (uint32_t i = 0; i < n_; ++i) occupied += (start_[cell_of_[i] + 1]++ == 0);
-  // Points per cell as a query sees it: the mean over points of their cell's count. (The mean over
-  // cells would let a few sparse edge cells hide the dense ones that dominate the work.)
   uint64_t weighted = 0;
-  for (uint32_t i = 0; i < n_; ++i) weighted += start_[cell_of_[i] + 1];
-  seen_per_cell_ = float(double(weighted) / double(n_));
-  return occupied;
+  uint32_t occupied = 0;
+  for (uint32_t i = 0; i < n_; ++i) {
+    Range& r = table_[key_[i]];
+    weighted += r.begin;
+    occupied += r.end == 0;  // first visit of this cell
+    r.end = 1;
+  }
+  stats_.occupied = occupied;
+  return float(double(weighted) / double(n_));
+}
+
+void VoxelKnn::sortPoints(std::span<const Point> points) {
+  // Morton keys of the level-0 cells, then a stable three-pass radix sort (10 bits a pass).
+  const Level& L = level_[0];
+  for (uint32_t i = 0; i < n_; ++i) {
+    const Point& p = points[i];
+    const uint32_t ix = uint32_t(std::min(static_cast<int32_t>((p.x - origin_.x) * inv_cell_), L.nx - 1));
+    const uint32_t iy = uint32_t(std::min(static_cast<int32_t>((p.y - origin_.y) * inv_cell_), L.ny - 1));
+    const uint32_t iz = uint32_t(std::min(static_cast<int32_t>((p.z - origin_.z) * inv_cell_), L.nz - 1));
+    key_[i] = spread3(ix) | (spread3(iy) << 1) | (spread3(iz) << 2);
+  }
+  uint32_t hist[3][1024] = {};
+  for (uint32_t i = 0; i < n_; ++i) {
+    const uint32_t key = key_[i];
+    ++hist[0][key & 1023u];
+    ++hist[1][(key >> 10) & 1023u];
+    ++hist[2][(key >> 20) & 1023u];
+  }
+  for (auto& h : hist) {
+    uint32_t run = 0;
+    for (uint32_t& c : h) {
+      const uint32_t cnt = c;
+      c = run;
+      run += cnt;
+    }
+  }
+  // Pass 0: input -> (key_tmp_, idx_tmp_); pass 1: -> (key_, order_); pass 2: -> (skey_, idx_tmp_).
+  for (uint32_t i = 0; i < n_; ++i) {
+    const uint32_t key = key_[i];
+    const uint32_t at = hist[0][key & 1023u]++;
+    key_tmp_[at] = key;
+    idx_tmp_[at] = i;
+  }
+  for (uint32_t i = 0; i < n_; ++i) {
+    const uint32_t key = key_tmp_[i];
+    const uint32_t at = hist[1][(key >> 10) & 1023u]++;
+    key_[at] = key;
+    order_[at] = idx_tmp_[i];
+  }
+  for (uint32_t i = 0; i < n_; ++i) {
+    const uint32_t key = key_[i];
+    const uint32_t at = hist[2][(key >> 20) & 1023u]++;
+    skey_[at] = key;
+    idx_tmp_[at] = order_[i];
+  }
+  for (uint32_t s = 0; s < n_; ++s) {
+    const uint32_t i = idx_tmp_[s];
+    order_[s] = i;
+    const Point& p = points[i];
+    sx_[s] = p.x;
+    sy_[s] = p.y;
+    sz_[s] = p.z;
+    cix_[s] = uint16_t(std::min(static_cast<int32_t>((p.x - origin_.x) * inv_cell_), L.nx - 1));
+    ciy_[s] = uint16_t(std::min(static_cast<int32_t>((p.y - origin_.y) * inv_cell_), L.ny - 1));
+    ciz_[s] = uint16_t(std::min(static_cast<int32_t>((p.z - origin_.z) * inv_cell_), L.nz - 1));
+  }
+}
+
+void VoxelKnn::buildLevel(uint32_t l) {
+  // In Z-order a level-l cell is one run of slots with equal key >> 3l.
+  const Level& L = level_[l];
+  const uint32_t shift = 3 * l;
+  for (uint32_t s = 0; s < n_;) {
+    const uint32_t key = skey_[s] >> shift;
+    uint32_t e = s + 1;
+    while (e < n_ && (skey_[e] >> shift) == key) ++e;
+    const int32_t ix = cix_[s] >> l, iy = ciy_[s] >> l, iz = ciz_[s] >> l;
+    table_[L.offset + uint32_t(ix + L.nx * (iy + L.ny * iz))] = {gen_, s, e};
+    s = e;
+  }
+  levels_ = l + 1;
 }
 
 fw::Status VoxelKnn::build(std::span<const Point> points, uint32_t k) {
@@ -123,6 +184,9 @@ fw::Status VoxelKnn::build(std::span<const Point> points, uint32_t k) {
     lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
     hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
   }
+  // Squared distances must stay finite and precise enough: no camera cloud spans that far.
+  if (!(hi.x - lo.x <= kMaxSpan && hi.y - lo.y <= kMaxSpan && hi.z - lo.z <= kMaxSpan))
+    return fw::Status::InvalidArg;
   n_ = n;
   k_ = keff;
   origin_ = lo;
@@ -134,277 +198,239 @@ fw::Status VoxelKnn::build(std::span<const Point> points, uint32_t k) {
   const float span = std::max(ext[2], 1e-6f);
   const float area = std::max(ext[2] * std::max(ext[1], span * 1e-3f), 1e-12f);
   float cell = std::sqrt(points_per_cell_ * area / float(n));
-
-  auto setGrid = [&](float c) {
-    // The grid may never exceed kMaxCells: grow the cell until it fits (exactness does not depend on it).
-    for (;;) {
-      const double gx = std::floor((hi.x - lo.x) / c) + 1, gy = std::floor((hi.y - lo.y) / c) + 1,
-                   gz = std::floor((hi.z - lo.z) / c) + 1;
-      if (gx * gy * gz <= double(kMaxCells)) {
-        nx_ = int32_t(gx);
-        ny_ = int32_t(gy);
-        nz_ = int32_t(gz);
-        return c;
-      }
-      c *= 1.25f;
-    }
+  auto fit = [&](float c) {
+    // The grid may never exceed its tables: grow the cell until it fits (exactness does not depend on it).
+    while (!setGrid(lo, hi, c)) c *= 1.25f;
+    inv_cell_ = 1.0f / c;
+    return c;
   };
-  cell = setGrid(cell);
-  uint32_t occupied = binPoints(points, cell);
+  cell = fit(cell);
   // Correct from the measured occupancy (points per cell scale with the cell's area on a surface). A few
   // passes: specks far from the hand inflate the box, so the first guess can be far off.
   for (int pass = 0; pass < 3; ++pass) {
-    const float measured = seen_per_cell_;
+    const float measured = occupancy(points);
     if (measured > 0.7f * points_per_cell_ && measured < 1.4f * points_per_cell_) break;
-    cell = setGrid(cell * std::sqrt(points_per_cell_ / measured));
-    occupied = binPoints(points, cell);
+    cell = fit(cell * std::sqrt(points_per_cell_ / measured));
   }
-  const uint32_t cells = static_cast<uint32_t>(nx_ * ny_ * nz_);
-  stats_.cell_m = cell_;
-  stats_.cells = cells;
-  stats_.occupied = occupied;
+  const Level& L0 = level_[0];
+  stats_.cell_m = cell;
+  stats_.cells = uint32_t(L0.nx * L0.ny * L0.nz);
+  // A point's cell index is computed in float: near a face it may land one cell off the exact side.
+  // The faces a block guarantees are pulled in by this much (far above the rounding error).
+  const float mag = std::max({std::abs(lo.x), std::abs(lo.y), std::abs(lo.z), std::abs(hi.x), std::abs(hi.y),
+                              std::abs(hi.z)});
+  face_eps_ = 1e-4f * cell + 4e-6f * mag;
 
-  // Counting sort by cell: start_[c] becomes the first slot of cell c.
-  uint32_t run = 0;
-  for (uint32_t c = 0; c <= cells; ++c) {
-    const uint32_t cnt = start_[c];
-    start_[c] = run;
-    run += cnt;
+  sortPoints(points);
+  newStamp();
+  levels_ = 0;
+  for (uint32_t l = 0; l <= top_level_; ++l) thresh_[l] = level_[l].cell * level_[l].cell;
+  // Level 0 takes every point, in Z-order; each level hands its open queries to the next.
+  for (uint32_t s = 0; s < n_; ++s) {
+    queue_[s] = s;
+    qbound_[s] = kInf;
   }
-  // start_[c + 1] is the fill cursor of cell c; it ends as the first slot of cell c + 1.
-  for (uint32_t i = 0; i < n_; ++i) {
-    const uint32_t slot = start_[cell_of_[i] + 1]++;
-    order_[slot] = i;
-    sx_[slot] = points[i].x;
-    sy_[slot] = points[i].y;
-    sz_[slot] = points[i].z;
+  uint32_t open = n_;
+  for (uint32_t l = 0; open > 0; ++l) {
+    FW_ASSERT(l <= top_level_);  // the top level's blocks cover the whole grid: nothing stays open
+    buildLevel(l);
+    open = solveLevel(l, open);
+    std::copy_n(next_.data(), open, queue_.data());
+    std::copy_n(nbound_.data(), open, qbound_.data());
   }
-  occupied_ = 0;
-  for (uint32_t c = 0; c < cells; ++c)
-    if (start_[c + 1] > start_[c]) occ_[occupied_++] = c;
-  thresh_ = std::numeric_limits<float>::infinity();
-  // Points are in cell order: run each occupied cell's points as one batch.
-  for (uint32_t s = 0; s < n_;) {
-    const uint32_t c = cell_of_[order_[s]];
-    const uint32_t e = start_[c + 1];
-    queryCell(c, s, e);
-    s = e;
-  }
+  stats_.levels = levels_;
   return fw::Status::Ok;
 }
 
-void VoxelKnn::queryCell(uint32_t c, uint32_t first, uint32_t last) {
-  const int32_t cx = static_cast<int32_t>(c % uint32_t(nx_));
-  const int32_t cy = static_cast<int32_t>((c / uint32_t(nx_)) % uint32_t(ny_));
-  const int32_t cz = static_cast<int32_t>(c / uint32_t(nx_ * ny_));
-  // Gather the 3x3x3 block around the cell into one contiguous candidate list (clipped to the grid).
-  uint32_t m = 0;
-  uint32_t own = 0;  // candidate position of the cell's own first point
-  bool fits = true;
-  for (int32_t dz = -1; dz <= 1 && fits; ++dz)
-    for (int32_t dy = -1; dy <= 1 && fits; ++dy) {
-      const int32_t iy = cy + dy, iz = cz + dz;
-      if (iy < 0 || iz < 0 || iy >= ny_ || iz >= nz_) continue;
-      // The three cells of a row are adjacent in memory: one contiguous slot range.
-      const int32_t xa = std::max(cx - 1, 0), xb = std::min(cx + 1, nx_ - 1);
-      const uint32_t row = static_cast<uint32_t>(nx_ * (iy + ny_ * iz));
-      const uint32_t b = start_[row + uint32_t(xa)], e = start_[row + uint32_t(xb) + 1];
-      if (m + (e - b) > kMaxCandidates) {
-        fits = false;
-        break;
+uint32_t VoxelKnn::solveLevel(uint32_t l, uint32_t count) {
+  const Level& L = level_[l];
+  const uint32_t shift = 3 * l;
+  uint32_t open = 0;
+  Block blk;
+  for (uint32_t i = 0; i < count;) {
+    // The open queries are in Z-order: those of one level-l cell are consecutive.
+    const uint32_t key = skey_[queue_[i]] >> shift;
+    uint32_t e = i + 1;
+    while (e < count && (skey_[queue_[e]] >> shift) == key) ++e;
+    const uint32_t s0 = queue_[i];
+    const int32_t cx = cix_[s0] >> l, cy = ciy_[s0] >> l, cz = ciz_[s0] >> l;
+    const int32_t x0 = std::max(cx - 1, 0), x1 = std::min(cx + 1, L.nx - 1);
+    const int32_t y0 = std::max(cy - 1, 0), y1 = std::min(cy + 1, L.ny - 1);
+    const int32_t z0 = std::max(cz - 1, 0), z1 = std::min(cz + 1, L.nz - 1);
+    uint32_t m = 0;
+    blk.n = 0;
+    for (int32_t iz = z0; iz <= z1; ++iz)
+      for (int32_t iy = y0; iy <= y1; ++iy)
+        for (int32_t ix = x0; ix <= x1; ++ix) {
+          const Range& r = table_[L.offset + uint32_t(ix + L.nx * (iy + L.ny * iz))];
+          if (r.stamp != gen_) continue;
+          const uint32_t b = blk.n++;
+          blk.begin[b] = r.begin;
+          blk.end[b] = r.end;
+          // The box a cell's points may lie in, widened for the float rounding of their cell index.
+          blk.lox[b] = origin_.x + float(ix) * L.cell - face_eps_;
+          blk.loy[b] = origin_.y + float(iy) * L.cell - face_eps_;
+          blk.loz[b] = origin_.z + float(iz) * L.cell - face_eps_;
+          blk.hix[b] = ix == L.nx - 1 ? kInf : blk.lox[b] + L.cell + 2 * face_eps_;
+          blk.hiy[b] = iy == L.ny - 1 ? kInf : blk.loy[b] + L.cell + 2 * face_eps_;
+          blk.hiz[b] = iz == L.nz - 1 ? kInf : blk.loz[b] + L.cell + 2 * face_eps_;
+          m += r.end - r.begin;
+        }
+    const bool whole = x0 == 0 && y0 == 0 && z0 == 0 && x1 == L.nx - 1 && y1 == L.ny - 1 && z1 == L.nz - 1;
+    if (m < k_ + 1 && !whole) {
+      for (uint32_t q = i; q < e; ++q) {  // too sparse here: the next level
+        next_[open] = queue_[q];
+        nbound_[open++] = qbound_[q];
       }
-      if (dz == 0 && dy == 0) own = m + (first - b);
-      for (uint32_t j = b; j < e; ++j, ++m) {
-        cx_[m] = sx_[j];
-        cy_[m] = sy_[j];
-        cz_[m] = sz_[j];
-        cslot_[m] = j;
-      }
-    }
-  if (!fits || m < k_ + 1) {
-    for (uint32_t s = first; s < last; ++s) query(s, nullptr);
-    return;
-  }
-  // What the block guarantees along each side: the distance to its face, or unbounded where the block
-  // reaches the edge of the grid (nothing lies beyond).
-  constexpr float kInf = std::numeric_limits<float>::infinity();
-  const float x0 = origin_.x + float(cx) * cell_, y0 = origin_.y + float(cy) * cell_, z0 = origin_.z + float(cz) * cell_;
-  const float lox = cx > 0 ? x0 - cell_ : -kInf, hix = cx < nx_ - 1 ? x0 + 2 * cell_ : kInf;
-  const float loy = cy > 0 ? y0 - cell_ : -kInf, hiy = cy < ny_ - 1 ? y0 + 2 * cell_ : kInf;
-  const float loz = cz > 0 ? z0 - cell_ : -kInf, hiz = cz < nz_ - 1 ? z0 + 2 * cell_ : kInf;
-  for (uint32_t s = first; s < last; ++s) {
-    const float px = sx_[s], py = sy_[s], pz = sz_[s];
-    // Branch-free distances over the whole block (the compiler vectorises this loop).
-    for (uint32_t j = 0; j < m; ++j) {
-      const float dx = cx_[j] - px, dy = cy_[j] - py, dz = cz_[j] - pz;
-      cd_[j] = dx * dx + dy * dy + dz * dz;
-    }
-    cd_[own + (s - first)] = kInf;  // not its own neighbour
-    // Keep only candidates under a threshold (branch-free compaction), starting from the previous
-    // query's k-th distance with some headroom: neighbouring queries have similar k-th distances, so the
-    // selection below sorts a few more than k candidates instead of the whole block. Too few: widen.
-    float t = thresh_;
-    uint32_t cnt = 0;
-    for (int attempt = 0;; ++attempt) {
-      if (attempt >= 3) t = kInf;
-      cnt = 0;
-      for (uint32_t j = 0; j < m; ++j) {
-        sel_idx_[cnt] = j;
-        cnt += (cd_[j] <= t) ? 1u : 0u;
-      }
-      if (cnt >= k_) break;
-      t *= 2.25f;  // 1.5x the radius
-    }
-    for (uint32_t j = 0; j < cnt; ++j) sel_[j] = cd_[sel_idx_[j]];
-    std::nth_element(sel_.begin(), sel_.begin() + (k_ - 1), sel_.begin() + cnt);
-    const float kth = sel_[k_ - 1];
-    thresh_ = kth * 1.3f;
-    const float g = std::min({px - lox, hix - px, py - loy, hiy - py, pz - loz, hiz - pz});
-    if (!(kth <= g * g)) {
-      // The k-th nearest may lie outside the block: seed the per-point search with the block's best k
-      // and let it look only beyond the block.
-      Best seed;
-      seed.k = k_;
-      for (uint32_t q = 0; q < cnt; ++q)
-        if (cd_[sel_idx_[q]] < kth) seed.insert(cd_[sel_idx_[q]], cslot_[sel_idx_[q]]);
-      for (uint32_t q = 0; q < cnt && seed.count < k_; ++q)
-        if (cd_[sel_idx_[q]] == kth) seed.insert(cd_[sel_idx_[q]], cslot_[sel_idx_[q]]);
-      stats_.candidates += m;
-      query(s, &seed);
+      i = e;
       continue;
     }
-    const uint32_t self = order_[s];
-    uint32_t* out = nbr_.data() + size_t{self} * k_;
-    float* outd = d2_.data() + size_t{self} * k_;
-    uint32_t got = 0;
-    for (uint32_t q = 0; q < cnt; ++q) {
-      const uint32_t j = sel_idx_[q];
-      if (cd_[j] < kth) {
-        out[got] = order_[cslot_[j]];
-        outd[got++] = cd_[j];
+    // What the block guarantees along each side: the distance to its face, or unbounded where the block
+    // reaches the edge of the grid (nothing lies beyond).
+    const float face[6] = {
+        x0 > 0 ? origin_.x + float(x0) * L.cell + face_eps_ : -kInf,
+        x1 < L.nx - 1 ? origin_.x + float(x1 + 1) * L.cell - face_eps_ : kInf,
+        y0 > 0 ? origin_.y + float(y0) * L.cell + face_eps_ : -kInf,
+        y1 < L.ny - 1 ? origin_.y + float(y1 + 1) * L.cell - face_eps_ : kInf,
+        z0 > 0 ? origin_.z + float(z0) * L.cell + face_eps_ : -kInf,
+        z1 < L.nz - 1 ? origin_.z + float(z1 + 1) * L.cell - face_eps_ : kInf,
+    };
+    for (uint32_t q = i; q < e; ++q) {
+      const uint32_t s = queue_[q];
+      float kth = kInf;
+      if (!solveInBlock(s, blk, face, qbound_[q], l, &kth)) {
+        next_[open] = s;
+        nbound_[open++] = kth;  // the block's k-th: an upper bound of the true one
       }
     }
-    for (uint32_t q = 0; q < cnt && got < k_; ++q) {
-      const uint32_t j = sel_idx_[q];
-      if (cd_[j] == kth) {
-        out[got] = order_[cslot_[j]];
-        outd[got++] = cd_[j];
-      }
-    }
-    stats_.candidates += m;
-    ++stats_.batched;
+    i = e;
   }
+  return open;
 }
 
-void VoxelKnn::query(uint32_t s, Best* seeded) {
-  const uint32_t self = order_[s];
+bool VoxelKnn::solveInBlock(uint32_t s, const Block& blk, const float (&face)[6], float bound, uint32_t level,
+                            float* kth_out) {
   const float px = sx_[s], py = sy_[s], pz = sz_[s];
-  const uint32_t c = cell_of_[self];
-  const int32_t cx = static_cast<int32_t>(c % uint32_t(nx_));
-  const int32_t cy = static_cast<int32_t>((c / uint32_t(nx_)) % uint32_t(ny_));
-  const int32_t cz = static_cast<int32_t>(c / uint32_t(nx_ * ny_));
-  // Own cell bounds and the query's distance to its nearest face: the radius a scanned block guarantees.
-  const float x0 = origin_.x + float(cx) * cell_, y0 = origin_.y + float(cy) * cell_, z0 = origin_.z + float(cz) * cell_;
-  const float margin =
-      std::max(0.0f, std::min({px - x0, x0 + cell_ - px, py - y0, y0 + cell_ - py, pz - z0, z0 + cell_ - pz}));
-  const int8_t fx = (px - x0) < 0.5f * cell_ ? -1 : 1;
-  const int8_t fy = (py - y0) < 0.5f * cell_ ? -1 : 1;
-  const int8_t fz = (pz - z0) < 0.5f * cell_ ? -1 : 1;
-
-  Best local;
-  local.k = k_;
-  Best& best = seeded ? *seeded : local;
-  uint64_t scanned = 0;
-
-  auto scanCell = [&](int32_t ix, int32_t iy, int32_t iz) {
-    if (ix < 0 || iy < 0 || iz < 0 || ix >= nx_ || iy >= ny_ || iz >= nz_) return;
-    const float bx = origin_.x + float(ix) * cell_, by = origin_.y + float(iy) * cell_, bz = origin_.z + float(iz) * cell_;
-    const float gx = axisGap(px, bx, bx + cell_), gy = axisGap(py, by, by + cell_), gz = axisGap(pz, bz, bz + cell_);
-    float worst = best.worst();
-    if (gx * gx + gy * gy + gz * gz >= worst) return;
-    const uint32_t cell = static_cast<uint32_t>(ix + nx_ * (iy + ny_ * iz));
-    const uint32_t b = start_[cell], e = start_[cell + 1];
-    scanned += e - b;
-    for (uint32_t j = b; j < e; ++j) {
-      const float dx = sx_[j] - px, dy = sy_[j] - py, dz = sz_[j] - pz;
-      const float d = dx * dx + dy * dy + dz * dz;
-      if (d < worst && j != s) {
-        best.insert(d, j);
-        worst = best.worst();
+  // Candidates under a threshold on the squared distance, starting from the previous query's k-th
+  // distance with some headroom: neighbouring queries have similar k-th distances, so only a few more
+  // than k pass, and a cell whose box lies beyond the threshold is skipped whole. Too few: widen, up to
+  // the bound a finer level proved (at least k candidates lie within it), then without limit (the block
+  // holds at least k others).
+  const uint32_t k = k_;
+  float t = std::min(thresh_[level], bound);
+  uint32_t cnt = 0;
+  float* __restrict sv = sel_.data();
+  uint32_t* __restrict si = sel_idx_.data();
+  float* __restrict ds = dist_.data();
+  // Squared distance from the query to each cell's box (vectorised over the block's cells).
+  float box2[27];
+  for (uint32_t c = 0; c < blk.n; ++c) {
+    const float gx = std::max(std::max(blk.lox[c] - px, px - blk.hix[c]), 0.0f);
+    const float gy = std::max(std::max(blk.loy[c] - py, py - blk.hiy[c]), 0.0f);
+    const float gz = std::max(std::max(blk.loz[c] - pz, pz - blk.hiz[c]), 0.0f);
+    box2[c] = gx * gx + gy * gy + gz * gz;
+  }
+  for (int attempt = 0;; ++attempt) {
+    if (attempt >= 3) t = bound;
+    cnt = 0;
+    for (uint32_t c = 0; c < blk.n; ++c) {
+      if (box2[c] > t) continue;  // the whole cell lies beyond the threshold
+      const uint32_t b = blk.begin[c], len = blk.end[c] - b;
+      const float* __restrict xs = sx_.data() + b;
+      const float* __restrict ys = sy_.data() + b;
+      const float* __restrict zs = sz_.data() + b;
+      // Branch-free distances over the cell's run (the compiler vectorises this loop).
+      for (uint32_t j = 0; j < len; ++j) {
+        const float dx = xs[j] - px, dy = ys[j] - py, dz = zs[j] - pz;
+        ds[j] = dx * dx + dy * dy + dz * dz;
       }
+      if (s >= b && s < b + len) ds[s - b] = std::numeric_limits<float>::quiet_NaN();  // not its own neighbour
+      uint32_t j = 0;
+      for (; j + 8 <= len; j += 8) {
+        // Most groups of eight hold no candidate under the threshold: test them together first.
+        bool any = false;
+        for (uint32_t u = 0; u < 8; ++u) any |= ds[j + u] <= t;
+        if (!any) continue;
+        for (uint32_t u = 0; u < 8; ++u) {
+          sv[cnt] = ds[j + u];
+          si[cnt] = b + j + u;
+          cnt += (ds[j + u] <= t) ? 1u : 0u;
+        }
+      }
+      for (; j < len; ++j) {
+        sv[cnt] = ds[j];
+        si[cnt] = b + j;
+        cnt += (ds[j] <= t) ? 1u : 0u;
+      }
+      stats_.candidates += len;
     }
-  };
-
-  if (!seeded) {  // a seeded search has the 3x3x3 block done already
-    scanCell(cx, cy, cz);
-    for (const Offset& o : kRing1) scanCell(cx + o.dx * fx, cy + o.dy * fy, cz + o.dz * fz);
+    if (cnt >= k) break;
+    ++stats_.retries;
+    t = t >= bound ? kInf : std::min(t * 1.6f, bound);
   }
-  int32_t r = 1;
-  // A sparse neighbourhood (an edge, a distant surface): grow whole rings, a few at most, until the list
-  // is full; only an isolated point goes on to the occupied-cell list below.
-  while (best.count < k_ && r < kMaxRings) {
-    ++r;
-    for (int32_t dz = -r; dz <= r; ++dz)
-      for (int32_t dy = -r; dy <= r; ++dy) {
-        const bool shell = (dz == -r || dz == r || dy == -r || dy == r);
-        for (int32_t dx = -r; dx <= r; dx += shell ? 1 : 2 * r) scanCell(cx + dx, cy + dy, cz + dz);
+  FW_ASSERT(cnt >= k);  // the block holds at least k others within the bound (or any, unbounded)
+  // Tighten the threshold on the few that passed: the count under a radius grows at most with its cube
+  // (a volume; a surface grows slower), so this cut keeps about k + 2 and never fewer than k on a
+  // surface. A cut that keeps fewer than k is not taken. Branch-free, in place.
+  for (int pass = 0; pass < 2 && cnt > k + 3; ++pass) {
+    const float x = float(k + 2) / float(cnt);
+    const float t2 = t * 0.5f * (x + std::sqrt(x));  // about x^(2/3), without a cube root
+    uint32_t c2 = 0;
+    for (uint32_t q = 0; q < cnt; ++q) c2 += sv[q] <= t2 ? 1u : 0u;
+    if (c2 < k) break;
+    c2 = 0;
+    for (uint32_t q = 0; q < cnt; ++q) {
+      const float v = sv[q];
+      const uint32_t id = si[q];
+      sv[c2] = v;
+      si[c2] = id;
+      c2 += v <= t2 ? 1u : 0u;
+    }
+    cnt = c2;
+    t = t2;
+  }
+  if (cnt - k <= 8) {
+    // A few too many: drop the largest one at a time.
+    for (; cnt > k; --cnt) {
+      uint32_t at = 0;
+      float worst = sv[0];
+      for (uint32_t q = 1; q < cnt; ++q) {
+        const bool more = sv[q] > worst;
+        worst = more ? sv[q] : worst;
+        at = more ? q : at;
       }
-  }
-  int32_t reach = r;
-  const float guaranteed = margin + float(r) * cell_;
-  auto inBlock = [&](int32_t ix, int32_t iy, int32_t iz) {
-    return std::abs(ix - cx) <= r && std::abs(iy - cy) <= r && std::abs(iz - cz) <= r;
-  };
-  if (best.count == k_ && best.worst() <= guaranteed * guaranteed) {
-    // Done: the block scanned holds the whole sphere of the k-th distance.
+      sv[at] = sv[cnt - 1];
+      si[at] = si[cnt - 1];
+    }
   } else {
-    // Only cells that intersect the sphere of the current k-th distance can still hold a closer point.
-    // Enumerate whichever is smaller: the grid box around that sphere, or the list of occupied cells
-    // (an isolated speck would otherwise sweep a large empty box). The box test in scanCell prunes
-    // further as the k-th distance shrinks.
-    uint64_t box_cells = ~uint64_t{0};
-    int32_t x0i = 0, x1i = -1, y0i = 0, y1i = -1, z0i = 0, z1i = -1;
-    if (best.count == k_) {
-      const float R = std::sqrt(best.worst());
-      auto lo = [&](float p, float o) { return static_cast<int32_t>(std::floor((p - R - o) * inv_cell_)); };
-      auto hi = [&](float p, float o) { return static_cast<int32_t>(std::floor((p + R - o) * inv_cell_)); };
-      x0i = std::max(lo(px, origin_.x), 0);
-      x1i = std::min(hi(px, origin_.x), nx_ - 1);
-      y0i = std::max(lo(py, origin_.y), 0);
-      y1i = std::min(hi(py, origin_.y), ny_ - 1);
-      z0i = std::max(lo(pz, origin_.z), 0);
-      z1i = std::min(hi(pz, origin_.z), nz_ - 1);
-      box_cells = uint64_t(x1i - x0i + 1) * uint64_t(y1i - y0i + 1) * uint64_t(z1i - z0i + 1);
+    // Squared distances are non-negative, so their bit patterns order as integers: select on
+    // (distance, candidate) packed in one word, ties broken by candidate position.
+    uint64_t* packed = packed_.data();
+    for (uint32_t q = 0; q < cnt; ++q) packed[q] = (uint64_t(std::bit_cast<uint32_t>(sv[q])) << 32) | si[q];
+    std::nth_element(packed, packed + (k - 1), packed + cnt);
+    for (uint32_t q = 0; q < k; ++q) {
+      sv[q] = std::bit_cast<float>(uint32_t(packed[q] >> 32));
+      si[q] = uint32_t(packed[q]);
     }
-    if (box_cells <= occupied_) {
-      for (int32_t iz = z0i; iz <= z1i; ++iz)
-        for (int32_t iy = y0i; iy <= y1i; ++iy)
-          for (int32_t ix = x0i; ix <= x1i; ++ix) {
-            if (inBlock(ix, iy, iz)) continue;
-            scanCell(ix, iy, iz);
-            reach = std::max(reach, std::max({std::abs(ix - cx), std::abs(iy - cy), std::abs(iz - cz)}));
-          }
-    } else {
-      for (uint32_t o = 0; o < occupied_; ++o) {
-        const uint32_t id = occ_[o];
-        const int32_t ix = static_cast<int32_t>(id % uint32_t(nx_));
-        const int32_t iy = static_cast<int32_t>((id / uint32_t(nx_)) % uint32_t(ny_));
-        const int32_t iz = static_cast<int32_t>(id / uint32_t(nx_ * ny_));
-        if (inBlock(ix, iy, iz)) continue;
-        scanCell(ix, iy, iz);
-      }
-      reach = std::max({nx_, ny_, nz_});
-    }
+    cnt = k;
   }
-  stats_.candidates += scanned;
-  stats_.max_ring = std::max(stats_.max_ring, uint32_t(reach));
-
-  uint32_t* out = nbr_.data() + size_t{self} * k_;
-  float* outd = d2_.data() + size_t{self} * k_;
-  for (uint32_t j = 0; j < k_; ++j) {
-    out[j] = order_[best.idx[j]];
-    outd[j] = best.d2[j];
+  float kth = sv[0];
+  for (uint32_t q = 1; q < k; ++q) kth = std::max(kth, sv[q]);
+  thresh_[level] = kth * 1.4f;
+  const float g = std::min({px - face[0], face[1] - px, py - face[2], face[3] - py, pz - face[4], face[5] - pz});
+  if (!(g > 0 && kth <= g * g)) {
+    *kth_out = kth;  // the k-th nearest may lie outside the block
+    return false;
   }
+  const uint32_t self = order_[s];
+  uint32_t* out = nbr_.data() + size_t{self} * k;
+  float* outd = d2_.data() + size_t{self} * k;
+  for (uint32_t q = 0; q < k; ++q) {
+    out[q] = order_[si[q]];
+    outd[q] = sv[q];
+  }
+  ++stats_.answered[level];
+  return true;
 }
 
 }  // namespace rt

@@ -1,14 +1,31 @@
 // Exact k-nearest-neighbour search over a fixed-size voxel grid (step 5 of the method).
 //
-// The paper used a k-d tree; here the cloud is binned into a dense grid of cubic cells (counting sort,
-// O(n + cells), no allocation), and each point's k nearest are found by scanning cells in rings of
-// growing Chebyshev radius around its own cell. A ring is skipped cell by cell when the cell's box is
-// farther than the current k-th candidate, and the search stops once the k-th candidate is closer than
-// the nearest face of the block already scanned: the result is exact (the same sets as brute force,
-// ties aside), not an approximation.
+// The paper used a k-d tree; here the cloud is binned into a grid of cubic cells and sorted along a
+// Morton (Z-order) curve of the cell indices (radix sort, O(n), no allocation), with the coordinates
+// copied in that order into float x/y/z arrays. In Z-order every cell of the grid, and every cell of
+// each coarser level (2x, 4x, ... the cell size), is one contiguous run of points, so one sort serves
+// a hierarchy of grids. Each level keeps a table from cell to run, stamped per build so that no pass
+// over empty cells is ever needed (cost O(points), not O(cells)).
+//
+// The points of one cell are answered together: the 3x3x3 block of cells around it is looked up once
+// (27 runs of points, each contiguous in the sorted arrays). Each query keeps a threshold on the squared
+// distance, carried from the previous query (neighbouring queries have similar k-th distances): a run
+// whose cell lies beyond it is skipped whole, the others get their distances in one vectorised loop and
+// pass the few under the threshold to a selection of the k nearest. A query's answer is accepted only
+// when its k-th distance is no larger than its distance to the nearest face of the block (nothing
+// outside can be closer): the result is exact (the same sets as brute force, ties aside), not an
+// approximation. Queries that fail (an edge of the cloud, a sparse region, an isolated speck) retry on
+// the 3x3x3 block of the next coarser level, grouped again by cell, with their k-th distance so far as a
+// guaranteed threshold. At the coarsest level a block covers the whole grid, so every query ends there
+// at the latest: work per query is bounded by the cloud size.
 //
 // The cell size is chosen from the data so that a cell holds a few points (the cloud is a surface,
-// so points per cell grow with the square of the cell size): most queries finish within ring 1.
+// so points per cell grow with the square of the cell size): most queries finish at the finest level.
+//
+// Memory: every buffer is a member (about 32 MB, of which 18 MB are the cell tables of all levels and
+// 10 MB the neighbour lists), reserved when the object is made. The 32-bit build stamp advances up to
+// four times per build; when it wraps (after 2^32 stamps, over a year at one build per 45 ms frame) the
+// tables are cleared once, in that one build.
 #pragma once
 
 #include <array>
@@ -38,18 +55,22 @@ class VoxelKnn {
   static constexpr uint32_t kMaxPoints = cfg::kMaxPoints;
   static constexpr uint32_t kMaxCells = cfg::kMaxVoxelCells;
 
+  static constexpr float kMaxSpan = 1e6f;  //!< along any axis (clouds in millimetres too)
+  static constexpr uint32_t kMaxLevels = 11;  //!< finest grid up to 1024 cells a side, then halvings
+
   struct Stats {
-    float cell_m = 0;
-    uint32_t cells = 0;           //!< cells spanned by the bounding box
-    uint32_t occupied = 0;        //!< cells holding at least one point
+    float cell_m = 0;             //!< cell size of the finest level
+    uint32_t cells = 0;           //!< finest-level cells spanned by the bounding box
+    uint32_t occupied = 0;        //!< finest-level cells holding at least one point
+    uint32_t levels = 0;          //!< grid levels built (coarser ones only when a query needed them)
     uint64_t candidates = 0;      //!< distances computed
-    uint32_t max_ring = 0;        //!< largest ring any per-point query needed
-    uint32_t batched = 0;         //!< queries answered from their cell's 3x3x3 block
+    std::array<uint32_t, kMaxLevels> answered{};  //!< queries answered from a block of each level
+    uint32_t retries = 0;         //!< queries whose threshold let fewer than k through (widened)
   };
 
   //! Finds, for every point, its min(k, n - 1) nearest other points (unordered).
-  //! InvalidArg: k is 0 or above cfg::kMaxK, or a coordinate is not finite. NoSpace: n * k exceeds the
-  //! neighbour storage or n exceeds kMaxPoints.
+  //! InvalidArg: k is 0 or above cfg::kMaxK, a coordinate is not finite, or the cloud spans more than
+  //! kMaxSpan along an axis. NoSpace: n * k exceeds the neighbour storage or n exceeds kMaxPoints.
   fw::Status build(std::span<const Point> points, uint32_t k);
 
   uint32_t size() const { return n_; }
@@ -64,34 +85,60 @@ class VoxelKnn {
   void setPointsPerCell(float m) { points_per_cell_ = m; }
 
  private:
-  uint32_t binPoints(std::span<const Point> points, float cell);
-  struct Best;
-  void query(uint32_t s, Best* seeded);
-  void queryCell(uint32_t c, uint32_t first, uint32_t last);
-  static constexpr uint32_t kMaxCandidates = 2048;
-  static constexpr int32_t kMaxRings = 4;  //!< rings grown for a sparse query before the occupied-cell list  //!< a denser 3x3x3 block falls back to per-point search
+  struct Range {
+    uint32_t stamp, begin, end;  //!< valid for this build iff stamp == gen_
+  };
+  struct Level {
+    float cell;
+    int32_t nx, ny, nz;
+    uint32_t offset;  //!< first entry of this level in table_
+  };
+  static constexpr uint32_t kMaxAxisCells = 1024;  //!< 10 bits per axis in the Morton key
+  static constexpr uint32_t kTableCells = kMaxCells + kMaxCells / 2;  //!< all levels
+
+  bool setGrid(Point lo, Point hi, float cell);
+  float occupancy(std::span<const Point> points);
+  void sortPoints(std::span<const Point> points);
+  void buildLevel(uint32_t level);
+  uint32_t solveLevel(uint32_t level, uint32_t count);
+  //! The occupied cells of one 3x3x3 block: their runs of slots and boxes (arrays, so that a query
+  //! tests all boxes in one vectorised loop).
+  struct Block {
+    uint32_t n;
+    uint32_t begin[27], end[27];
+    float lox[27], loy[27], loz[27], hix[27], hiy[27], hiz[27];
+  };
+  bool solveInBlock(uint32_t s, const Block& blk, const float (&face)[6], float bound, uint32_t level,
+                    float* kth_out);
+  uint32_t newStamp();
 
   uint32_t n_ = 0;
   uint32_t k_ = 0;
-  float points_per_cell_ = 40.0f;  // tuned with bench_detect on the hand and whole-frame clouds
+  float points_per_cell_ = 50.0f;  // tuned with bench_detect on the hand and whole-frame clouds
   Stats stats_{};
   // Grid geometry of the current frame.
   Point origin_{};
-  float cell_ = 0;
   float inv_cell_ = 0;
-  int32_t nx_ = 0, ny_ = 0, nz_ = 0;
+  float face_eps_ = 0;  //!< slack for float rounding of cell indices against face coordinates
+  uint32_t levels_ = 0;    //!< levels with a table for this build
+  uint32_t top_level_ = 0; //!< the coarsest level (every 3x3x3 block there covers the whole grid)
+  std::array<Level, kMaxLevels> level_{};
+  uint32_t gen_ = 0;
+  std::array<Range, kTableCells> table_{};
 
-  std::array<uint32_t, kMaxPoints> cell_of_{};   //!< per input point
+  std::array<uint32_t, kMaxPoints> key_{}, key_tmp_{}, idx_tmp_{};  //!< Morton keys and radix scratch
   std::array<uint32_t, kMaxPoints> order_{};     //!< sorted slot -> input index
-  std::array<float, kMaxPoints> sx_{}, sy_{}, sz_{};  //!< coordinates in sorted (cell) order
-  std::array<uint32_t, kMaxCells + 1> start_{};  //!< first sorted slot of each cell
-  // One cell's candidate block (coordinates, sorted slot, distances, selection scratch).
-  std::array<float, kMaxCandidates> cx_{}, cy_{}, cz_{}, cd_{}, sel_{};
-  std::array<uint32_t, kMaxCandidates> cslot_{}, sel_idx_{};
-  float thresh_ = 0;
-  float seen_per_cell_ = 0;  //!< point-weighted mean cell occupancy of the last binning
-  std::array<uint32_t, kMaxPoints> occ_{};  //!< ids of the occupied cells, ascending
-  uint32_t occupied_ = 0;  //!< selection threshold carried from query to query
+  std::array<uint32_t, kMaxPoints> skey_{};      //!< Morton key per sorted slot
+  std::array<float, kMaxPoints> sx_{}, sy_{}, sz_{};  //!< coordinates in sorted order
+  std::array<uint16_t, kMaxPoints> cix_{}, ciy_{}, ciz_{};  //!< finest-level cell per sorted slot
+  // Open queries of the level being solved and of the next (sorted slots, k-th distance bounds).
+  std::array<uint32_t, kMaxPoints> queue_{}, next_{};
+  std::array<float, kMaxPoints> qbound_{}, nbound_{};
+  // One query's candidates under its threshold (squared distance, sorted slot) and selection scratch.
+  std::array<float, kMaxPoints> sel_{}, dist_{};
+  std::array<uint32_t, kMaxPoints> sel_idx_{};
+  std::array<uint64_t, kMaxPoints> packed_{};
+  std::array<float, kMaxLevels> thresh_{};  //!< selection threshold carried from query to query
   std::array<uint32_t, cfg::kMaxNeighbourEntries> nbr_{};
   std::array<float, cfg::kMaxNeighbourEntries> d2_{};
 };

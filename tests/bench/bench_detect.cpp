@@ -3,6 +3,9 @@
 // foreground, ~38,000 points), side by side in the same run with a nanoflann k-d tree doing the same
 // exact k = 30 search, feeding the same outlier, cluster and PCA stages.
 //   build/bin/bench_detect --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+// On a shared (loaded) machine compare the CPU column: wall time then includes other processes' slices.
+// BM_KnnVoxelCell sweeps the grid's points-per-cell target (second argument / 10) that VoxelKnn's default
+// was tuned with; the counters show how many queries the finest level answers.
 // GCC 12 reports a false null dereference inside std::vector::resize at -O3 here.
 #pragma GCC diagnostic ignored "-Wnull-dereference"
 #include <benchmark/benchmark.h>
@@ -120,7 +123,21 @@ void BM_KnnVoxel(benchmark::State& st) {
   auto knn = std::make_unique<rt::VoxelKnn>();
   for (auto _ : st) benchmark::DoNotOptimize(knn->build(pts, kK));
   setCounters(st, pts.size());
-  st.counters["candidates_per_point"] = double(knn->stats().candidates) / double(pts.size());
+  const auto& ks = knn->stats();
+  st.counters["candidates_per_point"] = double(ks.candidates) / double(pts.size());
+  st.counters["level0_pct"] = 100.0 * double(ks.answered[0]) / double(pts.size());
+  st.counters["retries_pct"] = 100.0 * double(ks.retries) / double(pts.size());
+  st.counters["levels"] = double(ks.levels);
+}
+// The cell-size tuning: points per cell (argument / 10) against time, same clouds.
+void BM_KnnVoxelCell(benchmark::State& st) {
+  const auto& pts = pick(int(st.range(0)));
+  auto knn = std::make_unique<rt::VoxelKnn>();
+  knn->setPointsPerCell(float(st.range(1)) / 10.0f);
+  for (auto _ : st) benchmark::DoNotOptimize(knn->build(pts, kK));
+  const auto& ks = knn->stats();
+  st.counters["candidates_per_point"] = double(ks.candidates) / double(pts.size());
+  st.counters["level0_pct"] = 100.0 * double(ks.answered[0]) / double(pts.size());
 }
 void BM_KnnNanoflann(benchmark::State& st) {
   const auto& pts = pick(int(st.range(0)));
@@ -189,6 +206,7 @@ void BM_FrameAdaptive(benchmark::State& st) {
 }
 
 BENCHMARK(BM_KnnVoxel)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_KnnVoxelCell)->ArgsProduct({{0, 1}, {100, 200, 300, 500, 800, 1200}})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_KnnNanoflann)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_DetectVoxel)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_DetectNanoflann)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
