@@ -21,6 +21,7 @@ const char* const kUsage =
     "usage: backreach replay FILE [options]\n"
     "  --paced      sleep between frames to keep the recorded capture times (default: as fast as possible)\n"
     "  --quiet      no per-frame lines, only the summary\n"
+    "  --no-physics do not step the wall of dice with the replayed hand\n"
     "  --no-timing  leave the per-stage timings out, so that two runs' outputs compare byte for byte\n"
     "Exit status: 0 replayed to the end chunk; 1 damaged or truncated (the valid prefix was replayed).\n";
 
@@ -29,7 +30,7 @@ const char* const kUsage =
 int cmdReplay(int argc, char** argv) {
   Args a("replay", argc, argv);
   const char* path = nullptr;
-  bool paced = false, quiet = false, timing = true;
+  bool paced = false, quiet = false, timing = true, physics = true;
   while (!a.done()) {
     const char* o = a.next();
     bool ok = true;
@@ -39,6 +40,7 @@ int cmdReplay(int argc, char** argv) {
     } else if (!std::strcmp(o, "--paced")) paced = true;
     else if (!std::strcmp(o, "--quiet")) quiet = true;
     else if (!std::strcmp(o, "--no-timing")) timing = false;
+    else if (!std::strcmp(o, "--no-physics")) physics = false;
     else if (o[0] == '-' && o[1] != 0) ok = a.fail("unknown option '%s' (see backreach replay --help)", o);
     else if (path) ok = a.fail("one recording at a time ('%s' and '%s')", path, o);
     else path = o;
@@ -51,6 +53,13 @@ int cmdReplay(int argc, char** argv) {
   if (rp->open(path, &err) != fw::Status::Ok) {
     std::fprintf(stderr, "backreach replay: %s\n", err.text);
     return 1;
+  }
+  if (physics) {
+    const char* why = nullptr;
+    if (rp->enablePhysics(rt::phys::PhysicsConfig{}, &why) != fw::Status::Ok) {
+      std::fprintf(stderr, "backreach replay: physics: %s\n", why ? why : "init failed");
+      return 1;
+    }
   }
   const fw::rec::RecordingReader& rd = rp->reader();
   if (rd.configKeysMissing() > 0)
@@ -150,6 +159,12 @@ int cmdReplay(int argc, char** argv) {
   j.kv("eyes", eyes);
   j.kv("marks", marks);
   j.kv("hash", hash);
+  if (const rt::phys::PhysicsStage* ph = rp->physics()) {
+    char ph_hash[24];
+    std::snprintf(ph_hash, sizeof ph_hash, "%016" PRIx64, ph->stateHash());
+    j.beginObject("dice").kv("count", ph->dieCount()).kv("moved", ph->movedCount()).kv("fallen", ph->fallenCount());
+    j.kv("state_hash", ph_hash).endObject();
+  }
   j.kv("complete", complete);
   if (!complete) j.kv("error", err.text);
   if (rd.sawEnd()) {
@@ -167,6 +182,9 @@ int cmdReplay(int argc, char** argv) {
   j.endObject();
   j.endObject();
   j.line();
+  if (const rt::phys::PhysicsStage* ph = rp->physics())
+    std::fprintf(stderr, "replay: dice %u moved, %u fallen of %u; physics state hash %016" PRIx64 "\n", ph->movedCount(),
+                 ph->fallenCount(), ph->dieCount(), ph->stateHash());
   std::fprintf(stderr, "replay: %u frames (%u with a hand), hash %s%s%s\n", frames, hands, hash,
                complete ? "" : "\nbackreach replay: ", complete ? "" : err.text);
   return complete ? 0 : 1;

@@ -58,6 +58,11 @@ Status Replayer::open(const char* path, io::IoError* err) {
   return Status::Ok;
 }
 
+Status Replayer::enablePhysics(const rt::phys::PhysicsConfig& c, const char** why) {
+  physics_ = std::make_unique<rt::phys::PhysicsStage>();
+  return physics_->init(c, why);
+}
+
 Status Replayer::step(ReadItem& item, rt::FrameResult& r, bool& is_frame, io::IoError* err) {
   is_frame = false;
   if (!pipeline_) return io::ioFail(err, Status::NotReady, "no recording open");
@@ -67,7 +72,9 @@ Status Replayer::step(ReadItem& item, rt::FrameResult& r, bool& is_frame, io::Io
   if (pipeline_->processFrame(reader_.view(), r) != Status::Ok)
     return io::ioFail(err, Status::BadData, "chunk %u at byte %llu: the pipeline rejected frame %u", item.index,
                       (unsigned long long)item.offset, reader_.meta().seq);
-  // Physics goes here: step it with r's tracked hand (r.hand, r.box_display) and fold its state into hash_.
+  if (physics_ && physics_->step(r) != Status::Ok)
+    return io::ioFail(err, Status::NoSpace, "frame %u: the physics stage failed (arena exhausted; the scene was reset)",
+                      reader_.meta().seq);
   hash_.add(r);
   is_frame = true;
   return Status::Ok;

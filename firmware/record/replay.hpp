@@ -6,8 +6,9 @@
 // ResultHash folds every frame's results (sequence, state, reasons, counts and all hand-box fields, floats by
 // their bit patterns, never the timings) into a 64-bit FNV-1a hash: the figure two runs compare.
 //
-// Physics: not replayed yet. When rt_pipeline/physics exists, Replayer::step() steps it with the frame's
-// tracked hand right after the pipeline (where marked) and ResultHash folds its dice state in as well.
+// Physics: with enablePhysics(), every frame's result also steps the physics stage (the wall of dice), as the
+// firmware does; its state hash is reported beside the pipeline's (ResultHash stays the pipeline's alone, so
+// it compares with live pipeline runs).
 #pragma once
 
 #include <cstdint>
@@ -17,6 +18,7 @@
 #include "firmware/base/status.hpp"
 #include "firmware/io/io_error.hpp"
 #include "firmware/record/reader.hpp"
+#include "rt_pipeline/physics/physics_stage.hpp"
 #include "rt_pipeline/pipeline.hpp"
 
 namespace fw::rec {
@@ -48,6 +50,11 @@ class Replayer {
   //! it were all replayed).
   Status step(ReadItem& item, rt::FrameResult& r, bool& is_frame, io::IoError* err);
 
+  //! Steps the physics stage with every replayed frame (call after open()). InvalidArg for a bad config.
+  Status enablePhysics(const rt::phys::PhysicsConfig& c, const char** why);
+  //! Null when physics is not enabled.
+  const rt::phys::PhysicsStage* physics() const { return physics_.get(); }
+
   const RecordingReader& reader() const { return reader_; }
   const ResultHash& hash() const { return hash_; }
 
@@ -55,6 +62,7 @@ class Replayer {
   RecordingReader reader_;
   drv::PosixClock clock_;
   std::unique_ptr<rt::Pipeline> pipeline_;
+  std::unique_ptr<rt::phys::PhysicsStage> physics_;
   ResultHash hash_;
 };
 

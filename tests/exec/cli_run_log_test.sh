@@ -56,5 +56,11 @@ expect "run: unknown stage in a stall" 2 "unknown stage 'warp'" -- run --fault s
 expect "run: unknown board" 2 "unknown board" -- run --board moon --no-log
 expect "run: unwritable log" 1 'cannot open the deadline log' -- run --log /nonexistent/x.log --frames 1
 
+# A recording of the run replays to the same physics state (the replay steps the dice with the replayed hand).
+out="$("${run[@]}" run --unpaced --frames 120 --no-log --no-journal --quiet --record "$tmp/run.brec" 2>&1)"
+live=$(grep -o '"state_hash":"[0-9a-f]*"' <<<"$out" | head -1)
+rep="$("${run[@]}" replay "$tmp/run.brec" --quiet 2>/dev/null)"
+if [ -n "$live" ] && grep -q "$live" <<<"$rep" && grep -q '"frames":120' <<<"$rep"; then ok "replay of run --record: same physics state ($live)"; else bad "replay physics: live $live; replay $(head -c 400 <<<"$rep")"; fi
+
 echo "$passes passed, $fails failed"
 [ "$fails" -eq 0 ]
