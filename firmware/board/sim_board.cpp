@@ -29,6 +29,7 @@ SimBoard::~SimBoard() {
   requestStop();
   if (log_) log_->stop();
   if (recorder_) (void)recorder_->stop(&record_error_);
+  if (bb_) (void)bb_->stop(&record_error_);
 }
 
 fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
@@ -218,6 +219,7 @@ void SimBoard::ioThread() {
     const SensorFault* d = faultFor(i, SensorFault::kDelay);
     clock_.sleepUntilNs(t_capture + (d ? d->delay_ns : 0));
     if (recorder_) (void)recorder_->push(tof_slot_->back().view(), clock_.nowNs());  // never blocks; drops counted
+    if (bb_) (void)bb_->push(tof_slot_->back().view(), clock_.nowNs());
     tof_slot_->publish();
     sensor_frames_.fetch_add(1, std::memory_order_relaxed);
   }
@@ -236,17 +238,20 @@ bool SimBoard::unpacedSource(void* ctx, uint64_t frame) {
     }
   // Unpaced, the source stands in for the sensor and may wait (outside any frame) for the recorder to keep
   // up, so that a replay-speed recording holds every frame; paced, the recorder drops and counts instead.
-  if (b->recorder_)
-    for (int spins = 0; spins < 2000 && b->recorder_->queued() + 1 >= b->config_.recorder.slots; ++spins) {
-      struct timespec ts{0, 1'000'000};
-      nanosleep(&ts, nullptr);
-    }
+  for (int spins = 0; spins < 2000; ++spins) {
+    const bool rec_full = b->recorder_ && b->recorder_->queued() + 1 >= b->config_.recorder.slots;
+    const bool bb_full = b->bb_ && b->bb_->queued() + 1 >= b->config_.blackbox.slots;
+    if (!rec_full && !bb_full) break;
+    struct timespec ts{0, 1'000'000};
+    nanosleep(&ts, nullptr);
+  }
   // The frame keeps the sensor's own timeline (capture i at i * 45 ms), so the tracker's filters see the
   // same times as in a paced run; the executive measures age and latency from the hand-over instead.
   const SensorFault* d = b->faultFor(frame, SensorFault::kDelay);
   b->delivered_ns_ = b->clock_.nowNs() - (d ? d->delay_ns : 0);
   if (b->produce(frame, static_cast<int64_t>(frame) * cfg::kFramePeriodNs)) {
     if (b->recorder_) (void)b->recorder_->push(b->tof_slot_->back().view(), b->clock_.nowNs());
+    if (b->bb_) (void)b->bb_->push(b->tof_slot_->back().view(), b->clock_.nowNs());
     b->tof_slot_->publish();
     b->sensor_frames_.fetch_add(1, std::memory_order_relaxed);
   }
@@ -304,6 +309,11 @@ void SimBoard::renderThread() {
 void SimBoard::acquireStage(void* ctx, rt::exec::FrameContext& fc) {
   auto* b = static_cast<SimBoard*>(ctx);
   b->health_->beat(b->hb_exec_, b->clock_.nowNs());
+  // The previous frame missed its deadline: the black box keeps the frames around it (wait-free).
+  if (b->bb_ && b->exec_->counters().misses != b->bb_misses_seen_) {
+    b->bb_misses_seen_ = b->exec_->counters().misses;
+    (void)b->bb_->trigger(fw::rec::MarkReason::DeadlineMiss, b->last_seq_, b->last_capture_ns_);
+  }
   if (b->usb_cam_) {
     // The camera's own I/O thread reconnects and resyncs; poll() only copies out its latest frame.
     // Its thread's liveness is shown by poll() answering; a missing camera is a counted condition, not a hang.
@@ -352,6 +362,10 @@ void SimBoard::publishStage(void* ctx, rt::exec::FrameContext& fc) {
   const rt::FrameResult& r = b->result_;
   s.frame = fc.frame;
   s.t_capture_ns = b->current_->t_capture_ns;
+  b->last_capture_ns_ = s.t_capture_ns;
+  if (b->bb_ && r.state == rt::TrackState::Lost && b->bb_last_state_ != rt::TrackState::Lost)
+    (void)b->bb_->trigger(fw::rec::MarkReason::TrackingLost, r.seq, s.t_capture_ns);
+  b->bb_last_state_ = r.state;
   s.table_y = drv::sim::kTableY;
   s.hand = r.hand ? 1 : 0;
   s.track_state = r.state;
@@ -390,6 +404,15 @@ fw::Status SimBoard::run(uint64_t frames) {
   if (config_.record_path) {
     recorder_ = std::make_unique<fw::rec::Recorder>(config_.recorder);
     if (recorder_->start(config_.record_path, camera_->info(), config_.pipeline, &record_error_) != fw::Status::Ok)
+      return fw::Status::IoError;
+  }
+  if (config_.blackbox_dir) {
+    if (mkdir(config_.blackbox_dir, 0755) != 0 && errno != EEXIST) {
+      std::snprintf(record_error_.text, sizeof record_error_.text, "%s: cannot create: %s", config_.blackbox_dir, std::strerror(errno));
+      return fw::Status::IoError;
+    }
+    bb_ = std::make_unique<fw::rec::BlackBox>(config_.blackbox);
+    if (bb_->start(config_.blackbox_dir, camera_->info(), config_.pipeline, &record_error_) != fw::Status::Ok)
       return fw::Status::IoError;
   }
   if (log_) (void)log_->start();
@@ -483,6 +506,7 @@ fw::Status SimBoard::run(uint64_t frames) {
   if (log_) log_->stop();
   health_->shutdown();  // STOPPING=1, magic close of the hardware watchdog, LED off
   if (recorder_ && recorder_->stop(&record_error_) != fw::Status::Ok) return fw::Status::IoError;
+  if (bb_ && bb_->stop(&record_error_) != fw::Status::Ok) return fw::Status::IoError;
   return fw::Status::Ok;
 }
 

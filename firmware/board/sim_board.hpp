@@ -27,6 +27,7 @@
 #include "drivers/linux/linux_watchdog.hpp"
 #include "drivers/linux/systemd_notifier.hpp"
 #include "firmware/log/miss_log_writer.hpp"
+#include "firmware/record/black_box.hpp"
 #include "firmware/record/recorder.hpp"
 #include "drivers/sim/sim_viewer.hpp"
 #include "drivers/usb_tof/usb_tof_camera.hpp"
@@ -66,6 +67,10 @@ struct SimBoardConfig {
   rt::PipelineParams pipeline{};  //!< amplitude threshold and camera pose are set for the sim camera
   const char* record_path = nullptr;  //!< record every sensor frame (from the I/O side) to this file
   fw::rec::RecorderConfig recorder{};
+  //! Keep the last seconds of sensor frames in memory and write them to this folder as a recording when a
+  //! deadline is missed or tracking is lost (fw::rec::BlackBox).
+  const char* blackbox_dir = nullptr;
+  fw::rec::BlackBoxConfig blackbox{};
   // The renderer on its own thread (headless: Mesa surfaceless), viewed from the scripted viewer's eyes.
   // Rendering is on when a video or a snapshot folder is named.
   const char* video_path = nullptr;   //!< Y4M (4:2:0) of every rendered frame
@@ -141,6 +146,12 @@ class SimBoard {
   //! The recorder's figures (zero when not recording); the error of its last failure.
   fw::rec::RecorderCounters recorderCounters() const { return recorder_ ? recorder_->counters() : fw::rec::RecorderCounters{}; }
   const char* recorderError() const { return record_error_.text; }
+  //! The black box's figures (zero when off) and the path of its last dump ("" before the first).
+  fw::rec::BlackBoxCounters blackBoxCounters() const { return bb_ ? bb_->counters() : fw::rec::BlackBoxCounters{}; }
+  void lastBlackBoxDump(char* out, uint32_t cap) const {
+    if (cap) out[0] = 0;
+    if (bb_) bb_->lastDump(out, cap);
+  }
   //! Rendering: frames rendered, their time (release of the scene -> GPU done), and the renderer's counters.
   uint64_t framesRendered() const { return rendered_.load(std::memory_order_relaxed); }
   const rt::exec::TimeHistogram& renderTime() const { return render_time_; }
@@ -179,6 +190,10 @@ class SimBoard {
   std::unique_ptr<rt::Pipeline> pipeline_;
   std::unique_ptr<rt::phys::PhysicsStage> physics_;
   std::unique_ptr<fw::rec::Recorder> recorder_;
+  std::unique_ptr<fw::rec::BlackBox> bb_;
+  uint64_t bb_misses_seen_ = 0;
+  rt::TrackState bb_last_state_ = rt::TrackState::NoHand;
+  int64_t last_capture_ns_ = 0;
   std::unique_ptr<render::HeadlessSurface> surface_;
   std::unique_ptr<render::Renderer> renderer_;
   render::Y4mWriter y4m_;

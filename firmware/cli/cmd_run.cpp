@@ -38,6 +38,7 @@ const char* const kUsage =
     "  (with NOTIFY_SOCKET set, READY=1, STATUS= and WATCHDOG=1 go to the service manager)\n"
     "  --no-physics       no wall of dice\n"
     "  --record FILE      record every sensor frame (from the I/O side, never blocking the executive)\n"
+    "  --blackbox DIR     keep the last 4 s of frames in memory; write them to DIR on a deadline miss or lost tracking\n"
     "  --video FILE.y4m   render the anaglyph scene (headless, 800x480) from the scripted viewer into a video\n"
     "  --snapshots DIR    ... and PNG snapshots every --snapshot-every N frames (default 45)\n"
     "  --dubois           Dubois least-squares anaglyph instead of colour masks\n"
@@ -154,6 +155,7 @@ int cmdRun(int argc, char** argv) {
     else if (!std::strcmp(o, "--quiet")) quiet = true;
     else if (!std::strcmp(o, "--no-physics")) c.physics = false;
     else if (!std::strcmp(o, "--record")) ok = a.str(o, c.record_path);
+    else if (!std::strcmp(o, "--blackbox")) ok = a.str(o, c.blackbox_dir);
     else if (!std::strcmp(o, "--video")) ok = a.str(o, c.video_path);
     else if (!std::strcmp(o, "--snapshots")) ok = a.str(o, c.snapshot_dir);
     else if (!std::strcmp(o, "--snapshot-every")) ok = a.u32(o, c.snapshot_every, 1, 100000);
@@ -295,6 +297,14 @@ int cmdRun(int argc, char** argv) {
                  (unsigned long long)(rcn ? rcn->gl_errors : 0), c.video_path ? "; video " : "", c.video_path ? c.video_path : "",
                  "", "", b->snapshotsWritten(), c.snapshot_dir ? " in " : "", c.snapshot_dir ? c.snapshot_dir : "");
   }
+  if (c.blackbox_dir) {
+    const fw::rec::BlackBoxCounters bc = b->blackBoxCounters();
+    char last_dump[256];
+    b->lastBlackBoxDump(last_dump, sizeof last_dump);
+    std::fprintf(stderr, "  black box %s: %u triggers (%u coalesced, %u refused), %u dumps%s%s; frames kept %u, dropped %llu\n",
+                 c.blackbox_dir, bc.triggers, bc.coalesced, bc.refused, bc.dumps, last_dump[0] ? ", last " : "", last_dump,
+                 bc.history_frames, (unsigned long long)bc.frames_dropped);
+  }
   const rt::health::Supervisor& hs = b->supervisor();
   const rt::health::HealthCounters& hc = hs.counters();
   std::fprintf(stderr, "  health: %s; checks %llu, kicks withheld %llu, WATCHDOG=1 sent %llu, hardware keepalives %llu, "
@@ -345,6 +355,13 @@ int cmdRun(int argc, char** argv) {
     j.kv("bad_headers", u.bad_headers).kv("partial_frames", u.partial_frames).kv("resyncs", u.resyncs);
     j.kv("garbage_bytes", u.garbage_bytes).kv("seq_gaps", u.seq_gaps).kv("stalls", u.stalls);
     j.kv("disconnects", u.disconnects).kv("reconnects", u.reconnects).kv("open_failures", u.open_failures).endObject();
+  }
+  if (c.blackbox_dir) {
+    const fw::rec::BlackBoxCounters bc = b->blackBoxCounters();
+    char last_dump[256];
+    b->lastBlackBoxDump(last_dump, sizeof last_dump);
+    j.beginObject("black_box").kv("triggers", bc.triggers).kv("coalesced", bc.coalesced).kv("dumps", bc.dumps);
+    j.kv("last_dump", last_dump).kv("frames_dropped", bc.frames_dropped).endObject();
   }
   j.beginObject("health").kv("state", rt::health::stateName(b->lastHealth().state)).kv("checks", hc.checks);
   j.kv("kicks_withheld", hc.kicks_withheld).kv("systemd_kicks", hc.systemd_kicks).kv("watchdog_kicks", hc.watchdog_kicks);

@@ -62,5 +62,12 @@ live=$(grep -o '"state_hash":"[0-9a-f]*"' <<<"$out" | head -1)
 rep="$("${run[@]}" replay "$tmp/run.brec" --quiet 2>/dev/null)"
 if [ -n "$live" ] && grep -q "$live" <<<"$rep" && grep -q '"frames":120' <<<"$rep"; then ok "replay of run --record: same physics state ($live)"; else bad "replay physics: live $live; replay $(head -c 400 <<<"$rep")"; fi
 
+# The black box: a deadline miss writes the frames around it; the dump replays and carries the trigger mark.
+out="$("${run[@]}" run --unpaced --frames 150 --no-log --no-journal --no-physics --quiet --blackbox "$tmp/bb" \
+       --fault stall:cluster:400@100 2>&1)"
+if grep -q '"black_box":{"triggers":1,"coalesced":0,"dumps":1' <<<"$out" && [ -f "$tmp/bb/blackbox-000.brec" ]; then ok "black box dumped on the miss"; else bad "black box: $(grep -o '"black_box":{[^}]*}' <<<"$out")"; fi
+rep="$("${run[@]}" replay "$tmp/bb/blackbox-000.brec" --quiet --no-physics 2>/dev/null)"
+if grep -q '"black_box":true' <<<"$rep" && grep -q '"marks":1' <<<"$rep" && grep -qE '"frames":1[0-9][0-9]' <<<"$rep"; then ok "black box dump replays with its mark"; else bad "black box replay: $(head -c 400 <<<"$rep")"; fi
+
 echo "$passes passed, $fails failed"
 [ "$fails" -eq 0 ]
