@@ -178,6 +178,7 @@ void SimBoard::healthStage(void* ctx, rt::exec::FrameContext& fc) {
     }
   // Unpaced there is no sensor thread: the frame source stands in for it.
   b->last_health_ = b->health_->check(b->clock_.nowNs());
+  b->frames_done_.fetch_add(1, std::memory_order_relaxed);  // the frame's last stage: progress for watchers
 }
 
 fw::Status SimBoard::injectStall(const char* stage, uint64_t frame, int64_t duration_ns, uint32_t repeat) {
@@ -396,7 +397,6 @@ void SimBoard::publishStage(void* ctx, rt::exec::FrameContext& fc) {
     b->hash_ = fnv(b->hash_, &r.box_display, sizeof r.box_display);
     b->hand_frames_.fetch_add(1, std::memory_order_relaxed);
   }
-  b->frames_done_.fetch_add(1, std::memory_order_relaxed);
 }
 
 fw::Status SimBoard::run(uint64_t frames) {

@@ -220,9 +220,17 @@ int cmdRun(int argc, char** argv) {
     const uint64_t done = b->framesDone();
     timespec now{};
     clock_gettime(CLOCK_MONOTONIC, &now);
-    if (!quiet && now.tv_sec - last.tv_sec >= 2 && done != last_shown) {
-      std::fprintf(stderr, "  frame %llu/%u, hand in %llu\n", static_cast<unsigned long long>(done), frames,
+    // Every 2 s on a fixed-length run; once a minute on an endless one (a service: stderr is the journal).
+    if (!quiet && now.tv_sec - last.tv_sec >= (frames ? 2 : 60) && done != last_shown) {
+      std::fprintf(stderr, "  frame %llu/%u, hand in %llu", static_cast<unsigned long long>(done), frames,
                    static_cast<unsigned long long>(b->handFrames()));
+      if (c.tof == board::SimBoardConfig::Tof::Usb) {
+        const drv::usbtof::CounterSnapshot u = b->usbCounters();
+        std::fprintf(stderr, "; usb camera: frames %llu, drops %llu, crc errors %llu, resyncs %llu, stalls %llu, reconnects %llu",
+                     (unsigned long long)u.frames, (unsigned long long)u.drops, (unsigned long long)u.crc_errors,
+                     (unsigned long long)u.resyncs, (unsigned long long)u.stalls, (unsigned long long)u.reconnects);
+      }
+      std::fputc('\n', stderr);
       last_shown = done;
       last = now;
     }
