@@ -27,7 +27,10 @@ fw::Status UsbTofCamera::startStream() {
 }
 
 void UsbTofCamera::run() {
-  while (!stop_.load(std::memory_order_relaxed)) streamer_.step();
+  while (!stop_.load(std::memory_order_relaxed)) {
+    if (heartbeat_) heartbeat_(heartbeat_ctx_);
+    streamer_.step();
+  }
 }
 
 void UsbTofCamera::stopStream() {

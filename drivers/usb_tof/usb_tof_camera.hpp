@@ -38,8 +38,17 @@ class UsbTofCamera final : public hal::TofCamera {
   //! libusb_submit_transfer calls so far (read after stopStream() for an exact figure).
   uint64_t submits() const { return link_.submits(); }
 
+  //! Called by the I/O thread on every pass of its loop (each pass is bounded by the pump and control
+  //! timeouts, also while reconnecting): the thread's health heartbeat. Set before startStream().
+  void setHeartbeat(void (*fn)(void* ctx), void* ctx) {
+    heartbeat_ = fn;
+    heartbeat_ctx_ = ctx;
+  }
+
  private:
   void run();
+  void (*heartbeat_)(void* ctx) = nullptr;
+  void* heartbeat_ctx_ = nullptr;
 
   LibusbLink link_;
   TofStreamer streamer_;

@@ -316,9 +316,8 @@ void SimBoard::acquireStage(void* ctx, rt::exec::FrameContext& fc) {
     (void)b->bb_->trigger(fw::rec::MarkReason::DeadlineMiss, b->last_seq_, b->last_capture_ns_);
   }
   if (b->usb_cam_) {
-    // The camera's own I/O thread reconnects and resyncs; poll() only copies out its latest frame.
-    // Its thread's liveness is shown by poll() answering; a missing camera is a counted condition, not a hang.
-    b->health_->beat(b->hb_io_, b->clock_.nowNs());
+    // The camera's own I/O thread reconnects and resyncs (and beats tof_io itself); poll() only copies out
+    // its latest frame. A missing camera is a counted condition, not a hang.
     if (b->usb_cam_->poll(*b->usb_frame_) != fw::Status::Ok) return;
     b->current_ = b->usb_frame_.get();
     b->last_seq_ = b->current_->seq;
@@ -463,6 +462,12 @@ fw::Status SimBoard::run(uint64_t frames) {
   if (usb_cam_) {
     // startStream() opens libusb and tries the first connect; a camera not there yet is fine (its I/O
     // thread keeps trying with backoff, and the frames say "no sensor frame" meanwhile).
+    usb_cam_->setHeartbeat(
+        [](void* ctx) {
+          auto* self = static_cast<SimBoard*>(ctx);
+          self->health_->beat(self->hb_io_, self->clock_.nowNs());
+        },
+        this);
     if (usb_cam_->startStream() != fw::Status::Ok) {
       std::snprintf(render_error_.text, sizeof render_error_.text, "the USB ToF camera's I/O thread did not start");
       abort_run_.store(true);
