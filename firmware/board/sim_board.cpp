@@ -35,8 +35,8 @@ SimBoard::~SimBoard() {
 fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
   config_ = config;
   *what = "";
-  if (config_.sensor_fault_count > 8) {
-    *what = "too many sensor faults (at most 8)";
+  if (config_.sensor_fault_count > kMaxSensorFaults) {
+    *what = "too many sensor faults (at most 32)";
     return fw::Status::InvalidArg;
   }
   if (config_.release_offset_ns < 0 || config_.release_offset_ns >= cfg::kFramePeriodNs) {
@@ -56,7 +56,7 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
     usb_frame_ = std::make_unique<hal::TofFrame>();
   }
   camera_ = std::make_unique<drv::sim::SimTofCamera>(config_.sim, sim_clock_);
-  config_.pipeline.camera_to_display = camera_->cameraToDisplay();
+  config_.pipeline.camera_to_display = config_.tof_to_display;
   const fw::Status v = rt::validate(config_.pipeline, what);
   if (v != fw::Status::Ok) return v;
   tof_slot_ = std::make_unique<fw::LatestSlot<hal::TofFrame>>();

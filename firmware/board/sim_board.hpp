@@ -29,13 +29,19 @@
 #include "firmware/log/miss_log_writer.hpp"
 #include "firmware/record/black_box.hpp"
 #include "firmware/record/recorder.hpp"
+#include "drivers/sim/sim_scene.hpp"
 #include "drivers/sim/sim_viewer.hpp"
 #include "drivers/usb_tof/usb_tof_camera.hpp"
+#include "drivers/v4l2/v4l2_camera.hpp"
+#include "drivers/v4l2/v4l2_io.hpp"
 #include "hal/tof_frame.hpp"
 #include "render/egl_headless.hpp"
+#include "render/kms_surface.hpp"
+#include "render/projection.hpp"
 #include "render/renderer.hpp"
 #include "render/y4m_writer.hpp"
 #include "rt_pipeline/exec/executive.hpp"
+#include "rt_pipeline/face/face_service.hpp"
 #include "rt_pipeline/exec/rt_thread.hpp"
 #include "rt_pipeline/health/supervisor.hpp"
 #include "rt_pipeline/physics/physics_stage.hpp"
@@ -50,13 +56,27 @@ struct ThreadHang {
   uint64_t frame = 0;
 };
 
-//! Sensor-side faults, applied by the ToF I/O side of the simulated board.
+//! Sensor-side faults, applied by the ToF I/O side of the simulated board:
+//!   kDrop    the sensor delivers nothing for `count` frames;
+//!   kDelay   frames are handed over `delay_ns` late;
+//!   kUnplug  the camera is unplugged for `count` frames: nothing arrives, the board counts a disconnect,
+//!            and on the reconnect it relearns the background (the camera may have been moved);
+//!   kBad     `count` damaged frames are handed over (alternately: wrong geometry or a torn header, which
+//!            the acquire stage rejects and counts; every pixel invalid; full-amplitude noise at random
+//!            depths, which the pipeline must bear within its point budget);
+//!   kFaceLost the viewer's face is lost for `count` executive frames (the renderer's eyes fall back to
+//!            the default viewing position, tracked = 0).
 struct SensorFault {
-  enum Kind : uint8_t { kDrop, kDelay } kind = kDrop;
-  uint64_t first_frame = 0;  //!< sensor frame index
+  enum Kind : uint8_t { kDrop, kDelay, kUnplug, kBad, kFaceLost } kind = kDrop;
+  uint64_t first_frame = 0;  //!< sensor frame index (kFaceLost: executive frame)
   uint32_t count = 1;        //!< consecutive frames affected
   int64_t delay_ns = 0;      //!< kDelay: handed over this late
 };
+
+//! Where the rendered frames go. None: no renderer unless a video or snapshots are asked for.
+enum class DisplayOutput : uint8_t { None, Headless, Kms };
+
+inline constexpr uint32_t kMaxSensorFaults = 32;
 
 struct SimBoardConfig {
   //! Where the ToF frames come from: the simulated camera, or the USB camera module through libusb (the
@@ -64,7 +84,21 @@ struct SimBoardConfig {
   enum class Tof : uint8_t { Sim, Usb } tof = Tof::Sim;
   drv::usbtof::StreamerConfig usb{};
   drv::sim::SimConfig sim{};
-  rt::PipelineParams pipeline{};  //!< amplitude threshold and camera pose are set for the sim camera
+  rt::PipelineParams pipeline{};  //!< its camera_to_display is replaced by `tof_to_display`
+  // Calibration, in display coordinates (metres; origin at the display's centre, x right, y up, z towards
+  // the hand behind the display; see firmware/config/CONFIG.md). The defaults are the simulated kiosk's.
+  hal::Pose tof_to_display = drv::sim::kioskCameraToDisplay();  //!< ToF camera -> display
+  rt::face::HeadCalibration webcam{};  //!< the webcam's intrinsics and pose (cam_to_display)
+  float display_width_m = render::kDefaultPanelWidthM;   //!< the display's visible area
+  float display_height_m = render::kDefaultPanelHeightM;
+  //! The webcam and face tracker (kiosk): a V4L2 device; null: the scripted viewer (sim) or the default
+  //! viewing position (kiosk without a webcam).
+  const char* webcam_device = nullptr;
+  drv::v4l2::V4l2Config webcam_v4l2{};
+  rt::face::FaceServiceParams face{};
+  DisplayOutput display = DisplayOutput::None;
+  render::KmsConfig kms{};
+  const char* contact_sheet_path = nullptr;  //!< PNG grid of the snapshot frames (one tile per snapshot)
   const char* record_path = nullptr;  //!< record every sensor frame (from the I/O side) to this file
   fw::rec::RecorderConfig recorder{};
   //! Keep the last seconds of sensor frames in memory and write them to this folder as a recording when a
@@ -89,7 +123,7 @@ struct SimBoardConfig {
   bool journal = true;                    //!< aggregated summaries to the journal
   int64_t journal_interval_ns = 60'000'000'000;
   uint32_t sensor_fault_count = 0;
-  SensorFault sensor_faults[8]{};
+  SensorFault sensor_faults[kMaxSensorFaults]{};
   // Health supervision: systemd's notify socket is used when NOTIFY_SOCKET is set; the others when named.
   const char* watchdog_device = nullptr;  //!< e.g. /dev/watchdog
   uint32_t watchdog_timeout_s = rt::health::kDefaultHwWatchdogTimeoutS;

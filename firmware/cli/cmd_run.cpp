@@ -86,7 +86,7 @@ bool parseFault(Args& a, const char* spec, board::SimBoardConfig& c, Stall* stal
     h.frame = frame;
     return true;
   }
-  if (c.sensor_fault_count >= 8) return a.fail("at most 8 sensor faults");
+  if (c.sensor_fault_count >= board::kMaxSensorFaults) return a.fail("at most %u sensor faults", board::kMaxSensorFaults);
   board::SensorFault& f = c.sensor_faults[c.sensor_fault_count];
   if (!std::strcmp(kind, "drop")) {
     unsigned n = 0;
