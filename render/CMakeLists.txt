@@ -13,6 +13,8 @@ add_library(render STATIC
   kms_surface.cpp
   renderer.cpp
   y4m_writer.cpp
-  standin.cpp)
-target_link_libraries(render PUBLIC fw_flags fw_base hal rt_pipeline PkgConfig::EGL PkgConfig::GLESV2
+  standin.cpp
+  contact_sheet.cpp)
+# fw_io: the contact sheet (contact_sheet.cpp) writes its PNG with fw::io::writePng.
+target_link_libraries(render PUBLIC fw_flags fw_base fw_io hal rt_pipeline PkgConfig::EGL PkgConfig::GLESV2
                              PRIVATE PkgConfig::GBM PkgConfig::LIBDRM)

@@ -1,9 +1,11 @@
 #include "firmware/board/sim_board.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <ctime>
 
+#include "drivers/sim/sim_rng.hpp"
 #include "firmware/config/capacities.hpp"
 #include "firmware/io/png.hpp"
 
@@ -27,6 +29,8 @@ uint64_t fnv(uint64_t h, const void* p, size_t n) {
 
 SimBoard::~SimBoard() {
   requestStop();
+  face_running_.store(false);
+  if (face_thread_.joinable()) face_thread_.join();
   if (log_) log_->stop();
   if (recorder_) (void)recorder_->stop(&record_error_);
   if (bb_) (void)bb_->stop(&record_error_);
@@ -39,6 +43,12 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
     *what = "too many sensor faults (at most 32)";
     return fw::Status::InvalidArg;
   }
+  for (uint32_t f = 0; f < config_.sensor_fault_count; ++f)
+    if (config_.sensor_faults[f].count == 0 ||
+        (config_.sensor_faults[f].every != 0 && config_.sensor_faults[f].every < config_.sensor_faults[f].count)) {
+      *what = "a sensor fault needs a count of at least 1 and a period of at least its count";
+      return fw::Status::InvalidArg;
+    }
   if (config_.release_offset_ns < 0 || config_.release_offset_ns >= cfg::kFramePeriodNs) {
     *what = "release offset must lie within one frame period";
     return fw::Status::InvalidArg;
@@ -54,6 +64,46 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
     }
     usb_cam_ = std::make_unique<drv::usbtof::UsbTofCamera>(config_.usb, drv::usbtof::LibusbLinkParams{}, clock_);
     usb_frame_ = std::make_unique<hal::TofFrame>();
+  }
+  if (!(config_.display_width_m >= 0.05f && config_.display_width_m <= 3.0f && config_.display_height_m >= 0.05f &&
+        config_.display_height_m <= 3.0f)) {
+    *what = "the display's width and height must lie in 0.05..3 m";
+    return fw::Status::InvalidArg;
+  }
+  config_.render.screen = render::centredPanel(config_.display_width_m, config_.display_height_m);
+  if (config_.display == DisplayOutput::Kms && fileOutputs()) {
+    *what = "the KMS display has no readback: a video, snapshots or a contact sheet need the headless display";
+    return fw::Status::InvalidArg;
+  }
+  if (rendering()) {
+    const char* why = nullptr;
+    if (render::validate(config_.render, &why) != fw::Status::Ok) {
+      *what = why ? why : "render settings out of range";
+      return fw::Status::InvalidArg;
+    }
+  }
+  if (config_.contact_sheet_path) {
+    sheet_ = std::make_unique<render::ContactSheet>();
+    if (sheet_->init(config_.contact_sheet) != fw::Status::Ok) {
+      *what = "contact sheet: bad grid or tile size";
+      return fw::Status::InvalidArg;
+    }
+  }
+  if (config_.webcam_device) {
+    if (!config_.webcam_device[0] || std::strlen(config_.webcam_device) >= sizeof config_.webcam_v4l2.device) {
+      *what = "the webcam's device path is empty or too long";
+      return fw::Status::InvalidArg;
+    }
+    std::snprintf(config_.webcam_v4l2.device, sizeof config_.webcam_v4l2.device, "%s", config_.webcam_device);
+    config_.face.calibration = config_.webcam;
+    v4l2_io_ = std::make_unique<drv::v4l2::SystemIo>();
+    webcam_ = std::make_unique<drv::v4l2::V4l2Camera>(config_.webcam_io ? *config_.webcam_io : *v4l2_io_, clock_,
+                                                      config_.webcam_v4l2);
+    face_ = std::make_unique<rt::face::FaceService>(*webcam_, clock_, eyes_);
+    if (face_->init(config_.face) != fw::Status::Ok) {
+      *what = "face tracker: bad parameters or webcam calibration";
+      return fw::Status::InvalidArg;
+    }
   }
   camera_ = std::make_unique<drv::sim::SimTofCamera>(config_.sim, sim_clock_);
   config_.pipeline.camera_to_display = config_.tof_to_display;
@@ -131,6 +181,14 @@ fw::Status SimBoard::initHealth(const char** what) {
     }
     hb_render_ = r.value();
   }
+  if (webcam_) {
+    const auto c = health_->registerThread(rt::health::kCamIoThread);
+    if (!c.ok()) {
+      *what = "health supervisor: cannot register the webcam thread";
+      return fw::Status::NoSpace;
+    }
+    hb_cam_ = c.value();
+  }
   if (notifier_.init() != fw::Status::Ok) {
     *what = "NOTIFY_SOCKET/WATCHDOG_USEC from the service manager are malformed";
     return fw::Status::InvalidArg;
@@ -181,23 +239,34 @@ void SimBoard::healthStage(void* ctx, rt::exec::FrameContext& fc) {
   b->frames_done_.fetch_add(1, std::memory_order_relaxed);  // the frame's last stage: progress for watchers
 }
 
-fw::Status SimBoard::injectStall(const char* stage, uint64_t frame, int64_t duration_ns, uint32_t repeat) {
+fw::Status SimBoard::injectStall(const char* stage, uint64_t frame, int64_t duration_ns, uint32_t repeat, uint64_t every) {
   if (!exec_ || !stage) return fw::Status::InvalidArg;
   for (uint32_t s = 0; s < exec_->stageCount(); ++s)
     if (!std::strcmp(exec_->stageName(static_cast<uint8_t>(s)), stage))
-      return exec_->injectStall({static_cast<uint8_t>(s), frame, duration_ns, repeat});
+      return exec_->injectStall({static_cast<uint8_t>(s), frame, duration_ns, repeat, every});
   return fw::Status::InvalidArg;
 }
 
 const SensorFault* SimBoard::faultFor(uint64_t i, SensorFault::Kind k) const {
   for (uint32_t f = 0; f < config_.sensor_fault_count; ++f) {
     const SensorFault& s = config_.sensor_faults[f];
-    if (s.kind == k && i >= s.first_frame && i < s.first_frame + s.count) return &s;
+    if (s.kind != k || i < s.first_frame) continue;
+    if (s.every ? (i - s.first_frame) % s.every < s.count : i < s.first_frame + s.count) return &s;
   }
   return nullptr;
 }
 
 bool SimBoard::produce(uint64_t i, int64_t t_capture_ns) {
+  if (faultFor(i, SensorFault::kUnplug)) {
+    if (!unplugged_.exchange(true)) disconnects_.fetch_add(1, std::memory_order_relaxed);
+    unplugged_frames_.fetch_add(1, std::memory_order_relaxed);
+    return false;
+  }
+  if (unplugged_.exchange(false)) {
+    // Plugged back in: the camera may have been knocked, so the frame path relearns the background.
+    reconnects_.fetch_add(1, std::memory_order_relaxed);
+    relearn_.store(true, std::memory_order_release);
+  }
   if (faultFor(i, SensorFault::kDrop)) {
     sensor_dropped_.fetch_add(1, std::memory_order_relaxed);
     return false;
@@ -206,6 +275,55 @@ bool SimBoard::produce(uint64_t i, int64_t t_capture_ns) {
   camera_->render(static_cast<uint32_t>(i), f, nullptr);
   f.seq = static_cast<uint32_t>(i);
   f.t_capture_ns = t_capture_ns;
+  if (const SensorFault* b = faultFor(i, SensorFault::kBad)) {
+    damage(f, i, b->first_frame);
+    bad_frames_.fetch_add(1, std::memory_order_relaxed);
+  }
+  return true;
+}
+
+void SimBoard::damage(hal::TofFrame& f, uint64_t i, uint64_t first) {
+  const uint32_t n = uint32_t{f.width} * f.height;
+  switch ((i - first) % 4) {
+    case 0:  // a torn header: no geometry
+      f.width = 0;
+      break;
+    case 1:  // a stale timestamp: ten seconds back
+      f.t_capture_ns -= 10'000'000'000;
+      break;
+    case 2:  // nothing measured: every pixel invalid
+      for (uint32_t p = 0; p < n; ++p) {
+        f.z[p] = 0.0f;
+        f.amplitude[p] = 0;
+      }
+      break;
+    default: {  // full-amplitude noise at random depths (the worst case for the point budget)
+      drv::sim::SplitMix64 rng(drv::sim::frameSeed(config_.sim.seed ^ 0xbadull, i));
+      const hal::TofIntrinsics& k = f.intrinsics;
+      for (uint32_t p = 0; p < n; ++p) {
+        const float z = 0.2f + 2.5f * rng.uniform();
+        const float u = static_cast<float>(p % f.width), v = static_cast<float>(p / f.width);
+        f.x[p] = (u - k.cx) * z / k.fx;
+        f.y[p] = (v - k.cy) * z / k.fy;
+        f.z[p] = z;
+        f.distance_m[p] = std::sqrt(f.x[p] * f.x[p] + f.y[p] * f.y[p] + z * z);
+        f.amplitude[p] = static_cast<uint16_t>(2000 + (rng.next() & 0x3ff));
+      }
+      break;
+    }
+  }
+}
+
+bool SimBoard::acceptable(const hal::TofFrame& f) {
+  const hal::TofIntrinsics& k = f.intrinsics;
+  const bool ok = f.width == cfg::kTofWidth && f.height == cfg::kTofHeight && std::isfinite(k.fx) && std::isfinite(k.fy) &&
+                  k.fx > 0 && k.fy > 0 && std::isfinite(k.cx) && std::isfinite(k.cy) &&
+                  f.t_capture_ns > last_accepted_capture_ns_;
+  if (!ok) {
+    rejected_.fetch_add(1, std::memory_order_relaxed);
+    return false;
+  }
+  last_accepted_capture_ns_ = f.t_capture_ns;
   return true;
 }
 
@@ -231,8 +349,8 @@ bool SimBoard::unpacedSource(void* ctx, uint64_t frame) {
   if (b->stop_.load(std::memory_order_relaxed)) return false;
   b->health_->beat(b->hb_io_, b->clock_.nowNs());
   // Unpaced, every published scene is rendered before the next frame is produced (outside any frame), so a
-  // video of a replay-speed run holds every frame.
-  if (b->rendering())
+  // video of a replay-speed run holds every frame; a display alone takes the latest scene.
+  if (b->fileOutputs())
     while (b->render_running_.load() && b->rendered_.load(std::memory_order_acquire) < b->published_.load(std::memory_order_acquire)) {
       struct timespec ts{0, 500'000};
       nanosleep(&ts, nullptr);
@@ -261,14 +379,23 @@ bool SimBoard::unpacedSource(void* ctx, uint64_t frame) {
 
 void SimBoard::renderThread() {
   // EGL is bound to the thread that makes the context current: open everything here.
-  surface_ = std::make_unique<render::HeadlessSurface>();
+  render::Surface* surface = nullptr;
+  bool ok = false;
+  if (config_.display == DisplayOutput::Kms) {
+    kms_ = std::make_unique<render::KmsSurface>();
+    ok = kms_->open(config_.kms, &render_error_) == fw::Status::Ok;
+    surface = kms_.get();
+  } else {
+    surface_ = std::make_unique<render::HeadlessSurface>();
+    ok = surface_->open(config_.surface, &render_error_) == fw::Status::Ok;
+    surface = surface_.get();
+  }
   renderer_ = std::make_unique<render::Renderer>(clock_);
-  bool ok = surface_->open(config_.surface, &render_error_) == fw::Status::Ok &&
-            renderer_->init(config_.render, *surface_, &render_error_) == fw::Status::Ok;
+  ok = ok && renderer_->init(config_.render, *surface, &render_error_) == fw::Status::Ok;
   if (ok && config_.video_path)
     ok = y4m_.open(config_.video_path, config_.surface.width, config_.surface.height, 200, 9, render::Chroma::C420,
                    &render_error_) == fw::Status::Ok;
-  const size_t rgb_bytes = size_t{config_.surface.width} * config_.surface.height * 3;
+  const size_t rgb_bytes = fileOutputs() ? size_t{config_.surface.width} * config_.surface.height * 3 : 0;
   fw::io::ImageRgb8 img;  // the readback buffer, reserved once
   img.width = config_.surface.width;
   img.height = config_.surface.height;
@@ -284,14 +411,23 @@ void SimBoard::renderThread() {
       continue;
     }
     const rt::SceneSnapshot& sc = scene_->front();
-    // The scripted viewer stands in for the face tracker: eyes at the scene's sensor time.
-    viewer_.publish(sc.t_capture_ns, eyes_);
+    // The face thread publishes the eyes from the webcam; without one the scripted viewer stands in for it,
+    // with the eyes at the scene's sensor time.
+    if (!face_) viewer_.publish(sc.t_capture_ns, eyes_);
     (void)eyes_.update();
+    rt::EyePositions eyes = eyes_.front();
+    if (faultFor(sc.frame, SensorFault::kFaceLost)) {
+      eyes = rt::EyePositions{};  // the face is lost: the default viewing position
+      eyes.t_ns = sc.t_capture_ns;
+      face_lost_.fetch_add(1, std::memory_order_relaxed);
+    }
     const int64_t t0 = clock_.nowNs();
     render::FrameStats fs;
-    (void)renderer_->render(sc, eyes_.front(), &fs);
-    if (surface_->readRgb(img.pixels.data(), rgb_bytes, &render_error_) == fw::Status::Ok) {
+    (void)renderer_->render(sc, eyes, &fs);
+    if (fileOutputs() && surface->readRgb(img.pixels.data(), rgb_bytes, &render_error_) == fw::Status::Ok) {
       if (config_.video_path) (void)y4m_.writeFrame(img.pixels.data(), rgb_bytes, &render_error_);
+      if (sheet_ && sc.frame % config_.snapshot_every == 0)
+        (void)sheet_->add(img.pixels.data(), img.width, img.height, sc.frame, sc.t_capture_ns);
       if (config_.snapshot_dir && sc.frame % config_.snapshot_every == 0) {
         char path[512];
         std::snprintf(path, sizeof path, "%s/frame_%05llu.png", config_.snapshot_dir, (unsigned long long)sc.frame);
@@ -300,11 +436,47 @@ void SimBoard::renderThread() {
       }
     }
     render_time_.add(clock_.nowNs() - t0);
+    frames_drawn_.fetch_add(1, std::memory_order_relaxed);
     // Scenes published while this one rendered are skipped (paced) or were waited for (unpaced).
     rendered_.store(published_.load(std::memory_order_acquire), std::memory_order_release);
   }
   if (config_.video_path) (void)y4m_.close(&render_error_);
   renderer_->shutdown();
+}
+
+void SimBoard::faceThread() {
+  // The webcam may be missing at start or unplugged later: open it (again) every 2 s until it streams; once
+  // streaming, the driver re-opens it itself after an unplug, with backoff. Every pass beats cam_io.
+  constexpr int64_t kRetryNs = 2'000'000'000;
+  int64_t next_try_ns = 0;
+  bool streaming = false;
+  while (face_running_.load(std::memory_order_relaxed)) {
+    const int64_t now = clock_.nowNs();
+    health_->beat(hb_cam_, now);
+    if (!streaming) {
+      if (now >= next_try_ns) {
+        fw::Status s = webcam_->open();
+        if (s == fw::Status::Ok) s = webcam_->startStream();
+        if (s == fw::Status::Ok) {
+          streaming = true;
+          continue;
+        }
+        webcam_->close();
+        webcam_open_failures_.fetch_add(1, std::memory_order_relaxed);
+        next_try_ns = now + kRetryNs;
+      }
+      struct timespec ts{0, 50'000'000};
+      nanosleep(&ts, nullptr);
+      continue;
+    }
+    const fw::Status s = face_->step();  // bounded wait for a frame; publishes the eyes (or their hold)
+    if (s == fw::Status::Disconnected || s == fw::Status::NotReady) {
+      struct timespec ts{0, 20'000'000};
+      nanosleep(&ts, nullptr);
+    }
+  }
+  webcam_->stopStream();
+  webcam_->close();
 }
 
 void SimBoard::acquireStage(void* ctx, rt::exec::FrameContext& fc) {
@@ -328,6 +500,7 @@ void SimBoard::acquireStage(void* ctx, rt::exec::FrameContext& fc) {
   }
   if (!b->tof_slot_->update()) return;  // nothing new since the last frame: the scene stands
   const hal::TofFrame& f = b->tof_slot_->front();
+  if (!b->acceptable(f)) return;  // a damaged frame is counted and dropped; the scene stands
   b->current_ = &f;
   b->last_seq_ = f.seq;
   fc.have_frame = true;
@@ -337,6 +510,10 @@ void SimBoard::acquireStage(void* ctx, rt::exec::FrameContext& fc) {
 
 void SimBoard::detectStage(void* ctx, rt::exec::FrameContext& fc) {
   auto* b = static_cast<SimBoard*>(ctx);
+  if (b->relearn_.exchange(false, std::memory_order_acq_rel)) {
+    b->pipeline_->relearnBackground();  // the camera came back: it may look at another scene
+    b->pipeline_->resetTracking();
+  }
   if (!fc.have_frame) return;
   if (b->pipeline_->processFrame(b->current_->view(), b->result_) != fw::Status::Ok) return;
   b->have_result_ = true;
@@ -458,6 +635,10 @@ fw::Status SimBoard::run(uint64_t frames) {
       return fw::Status::IoError;
     }
   }
+  if (webcam_) {
+    face_running_.store(true);
+    face_thread_ = std::thread([this] { faceThread(); });
+  }
   std::thread io;
   if (usb_cam_) {
     // startStream() opens libusb and tries the first connect; a camera not there yet is fine (its I/O
@@ -497,6 +678,8 @@ fw::Status SimBoard::run(uint64_t frames) {
   rt_thread.join();
   io_running_.store(false);
   if (io.joinable()) io.join();
+  face_running_.store(false);
+  if (face_thread_.joinable()) face_thread_.join();
   if (usb_cam_) {
     usb_cam_->stopStream();
     usb_cam_->close();
@@ -508,11 +691,18 @@ fw::Status SimBoard::run(uint64_t frames) {
   }
   render_running_.store(false);
   if (render_thread.joinable()) render_thread.join();
+  fw::Status sheet_status = fw::Status::Ok;
+  if (sheet_ && sheet_->tiles() > 0) {
+    fw::io::IoError ioe;
+    sheet_status = sheet_->write(config_.contact_sheet_path, &ioe);
+    if (sheet_status != fw::Status::Ok)
+      std::snprintf(render_error_.text, sizeof render_error_.text, "contact sheet: %s", ioe.text);
+  }
   if (log_) log_->stop();
   health_->shutdown();  // STOPPING=1, magic close of the hardware watchdog, LED off
   if (recorder_ && recorder_->stop(&record_error_) != fw::Status::Ok) return fw::Status::IoError;
   if (bb_ && bb_->stop(&record_error_) != fw::Status::Ok) return fw::Status::IoError;
-  return fw::Status::Ok;
+  return sheet_status == fw::Status::Ok ? fw::Status::Ok : fw::Status::IoError;
 }
 
 }  // namespace board

@@ -35,6 +35,7 @@
 #include "drivers/v4l2/v4l2_camera.hpp"
 #include "drivers/v4l2/v4l2_io.hpp"
 #include "hal/tof_frame.hpp"
+#include "render/contact_sheet.hpp"
 #include "render/egl_headless.hpp"
 #include "render/kms_surface.hpp"
 #include "render/projection.hpp"
@@ -71,6 +72,7 @@ struct SensorFault {
   uint64_t first_frame = 0;  //!< sensor frame index (kFaceLost: executive frame)
   uint32_t count = 1;        //!< consecutive frames affected
   int64_t delay_ns = 0;      //!< kDelay: handed over this late
+  uint64_t every = 0;        //!< again every this many frames (0: once); at least `count`
 };
 
 //! Where the rendered frames go. None: no renderer unless a video or snapshots are asked for.
@@ -95,10 +97,12 @@ struct SimBoardConfig {
   //! viewing position (kiosk without a webcam).
   const char* webcam_device = nullptr;
   drv::v4l2::V4l2Config webcam_v4l2{};
+  drv::v4l2::V4l2Io* webcam_io = nullptr;  //!< the webcam's system calls (null: the real ones; tests: an emulated device)
   rt::face::FaceServiceParams face{};
   DisplayOutput display = DisplayOutput::None;
   render::KmsConfig kms{};
-  const char* contact_sheet_path = nullptr;  //!< PNG grid of the snapshot frames (one tile per snapshot)
+  const char* contact_sheet_path = nullptr;  //!< PNG grid of the frames at the snapshot interval
+  render::ContactSheetConfig contact_sheet{};
   const char* record_path = nullptr;  //!< record every sensor frame (from the I/O side) to this file
   fw::rec::RecorderConfig recorder{};
   //! Keep the last seconds of sensor frames in memory and write them to this folder as a recording when a
@@ -142,6 +146,15 @@ struct Slots {
   uint8_t acquire, detect, pixels, knn, outliers, cluster, hand_box, physics, publish, health;
 };
 
+//! The simulated camera's fault figures (sensor side) and what the frame path did about them.
+struct SimCameraCounters {
+  uint64_t disconnects = 0, reconnects = 0;  //!< unplug faults: camera gone / back (background relearned)
+  uint64_t unplugged_frames = 0;             //!< sensor frames not delivered while unplugged
+  uint64_t bad_frames = 0;                   //!< damaged frames handed over
+  uint64_t rejected_frames = 0;              //!< frames the acquire stage refused (geometry, time, intrinsics)
+  uint64_t face_lost_frames = 0;             //!< rendered frames whose eyes fell back because the face was lost
+};
+
 class SimBoard {
  public:
   SimBoard() = default;
@@ -153,7 +166,7 @@ class SimBoard {
   //! IoError when the deadline log cannot be opened.
   fw::Status init(const SimBoardConfig& config, const char** what);
   //! Stalls a stage by name (see rt::exec::StageStall). InvalidArg for an unknown stage.
-  fw::Status injectStall(const char* stage, uint64_t frame, int64_t duration_ns, uint32_t repeat);
+  fw::Status injectStall(const char* stage, uint64_t frame, int64_t duration_ns, uint32_t repeat, uint64_t every = 0);
   //! Runs `frames` executive frames (on an RT thread when permitted) and stops every thread. Returns once
   //! done; IoError when the recording could not be started or finished (recorderError() says why).
   fw::Status run(uint64_t frames);
@@ -174,6 +187,15 @@ class SimBoard {
   const rt::health::Supervisor& supervisor() const { return *health_; }
   //! The USB camera's counters (zero on the simulated camera).
   drv::usbtof::CounterSnapshot usbCounters() const { return usb_cam_ ? usb_cam_->counters() : drv::usbtof::CounterSnapshot{}; }
+  SimCameraCounters cameraCounters() const {
+    return {disconnects_.load(), reconnects_.load(), unplugged_frames_.load(), bad_frames_.load(), rejected_.load(),
+            face_lost_.load()};
+  }
+  //! The webcam's and face thread's figures (zero without a webcam; read them after run()).
+  bool hasWebcam() const { return webcam_ != nullptr; }
+  hal::VideoCameraCounters webcamCounters() const { return webcam_ ? webcam_->counters() : hal::VideoCameraCounters{}; }
+  rt::face::FaceServiceStats faceStats() const { return face_ ? face_->stats() : rt::face::FaceServiceStats{}; }
+  uint64_t webcamOpenFailures() const { return webcam_open_failures_.load(); }
   //! The physics stage (null when configured off).
   const rt::phys::PhysicsStage* physics() const { return config_.physics ? physics_.get() : nullptr; }
   uint64_t physicsErrors() const { return physics_errors_; }
@@ -187,10 +209,14 @@ class SimBoard {
     if (bb_) bb_->lastDump(out, cap);
   }
   //! Rendering: frames rendered, their time (release of the scene -> GPU done), and the renderer's counters.
-  uint64_t framesRendered() const { return rendered_.load(std::memory_order_relaxed); }
+  //! Scenes the renderer has caught up with (rendered, or skipped as older than the one it rendered).
+  uint64_t scenesCovered() const { return rendered_.load(std::memory_order_relaxed); }
+  //! Frames rendered (a display takes the latest scene, so fewer than scenes published on a fast run).
+  uint64_t framesRendered() const { return frames_drawn_.load(std::memory_order_relaxed); }
   const rt::exec::TimeHistogram& renderTime() const { return render_time_; }
   const render::RenderCounters* renderCounters() const { return renderer_ ? &renderer_->counters() : nullptr; }
   uint32_t snapshotsWritten() const { return snapshots_; }
+  uint32_t contactSheetTiles() const { return sheet_ ? sheet_->tiles() : 0; }
   const char* renderError() const { return render_error_.text; }
   const rt::health::HealthReport& lastHealth() const { return last_health_; }
   //! Monotonic time the last hang fault was injected (0: none).
@@ -208,7 +234,14 @@ class SimBoard {
   static bool unpacedSource(void* ctx, uint64_t frame);
   void ioThread();
   void renderThread();
-  bool rendering() const { return config_.video_path || config_.snapshot_dir; }
+  void faceThread();
+  //! Outputs that want every frame (unpaced runs wait for the renderer); a display only takes the latest.
+  bool fileOutputs() const { return config_.video_path || config_.snapshot_dir || config_.contact_sheet_path; }
+  bool rendering() const { return fileOutputs() || config_.display != DisplayOutput::None; }
+  //! The acquire stage's check of a frame's header: the module's geometry, finite intrinsics, time moving on.
+  bool acceptable(const hal::TofFrame& f);
+  //! Damages frame i (a kBad fault) in one of four ways, by its place in the fault.
+  void damage(hal::TofFrame& f, uint64_t i, uint64_t first);
   //! Renders sensor frame i into the slot's back buffer; false when a fault drops it.
   bool produce(uint64_t i, int64_t t_capture_ns);
   const SensorFault* faultFor(uint64_t i, SensorFault::Kind k) const;
@@ -228,13 +261,25 @@ class SimBoard {
   uint64_t bb_misses_seen_ = 0;
   rt::TrackState bb_last_state_ = rt::TrackState::NoHand;
   int64_t last_capture_ns_ = 0;
+  std::atomic<bool> unplugged_{false}, relearn_{false};
+  std::atomic<uint64_t> disconnects_{0}, reconnects_{0}, unplugged_frames_{0}, bad_frames_{0}, rejected_{0}, face_lost_{0};
+  int64_t last_accepted_capture_ns_ = INT64_MIN;
+  std::unique_ptr<drv::v4l2::SystemIo> v4l2_io_;
+  std::unique_ptr<drv::v4l2::V4l2Camera> webcam_;
+  std::unique_ptr<rt::face::FaceService> face_;
+  std::thread face_thread_;
+  std::atomic<bool> face_running_{false};
+  std::atomic<uint64_t> webcam_open_failures_{0};
+  rt::health::ThreadId hb_cam_ = 0xff;
   std::unique_ptr<render::HeadlessSurface> surface_;
+  std::unique_ptr<render::KmsSurface> kms_;
+  std::unique_ptr<render::ContactSheet> sheet_;
   std::unique_ptr<render::Renderer> renderer_;
   render::Y4mWriter y4m_;
   render::Error render_error_{};
   drv::sim::SimViewer viewer_{};
   fw::LatestSlot<rt::EyePositions> eyes_;
-  std::atomic<uint64_t> rendered_{0}, published_{0};
+  std::atomic<uint64_t> rendered_{0}, published_{0}, frames_drawn_{0};
   std::atomic<bool> abort_run_{false};
   std::atomic<bool> render_running_{false}, render_ready_{false}, render_failed_{false};
   rt::exec::TimeHistogram render_time_;

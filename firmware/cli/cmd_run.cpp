@@ -33,6 +33,10 @@ const char* const kUsage =
     "                       drop:N@FRAME              the sensor delivers no frame for N frames from sensor frame FRAME\n"
     "                       delay:MS@FRAME[xN]        sensor frames handed over MS ms late\n"
     "                       hang:THREAD@FRAME         THREAD (executive, tof_io, logger) stops its heartbeat\n"
+    "                       unplug:N@FRAME            the camera is unplugged for N sensor frames (then relearns the background)\n"
+    "                       bad:N@FRAME               N damaged sensor frames (torn header, stale time, all invalid, noise)\n"
+    "                       face:N@FRAME              the viewer's face is lost for N frames (default viewing position)\n"
+    "                     any but hang may end in /EVERY: again every EVERY frames (e.g. unplug:40@2000/9000)\n"
     "  --watchdog DEV     kick a hardware watchdog (e.g. /dev/watchdog; magic close at exit)\n"
     "  --gpio-chip CHIP   heartbeat line 0 and status LED line 1 on CHIP (e.g. /dev/gpiochip0)\n"
     "  (with NOTIFY_SOCKET set, READY=1, STATUS= and WATCHDOG=1 go to the service manager)\n"
@@ -41,7 +45,12 @@ const char* const kUsage =
     "  --blackbox DIR     keep the last 4 s of frames in memory; write them to DIR on a deadline miss or lost tracking\n"
     "  --video FILE.y4m   render the anaglyph scene (headless, 800x480) from the scripted viewer into a video\n"
     "  --snapshots DIR    ... and PNG snapshots every --snapshot-every N frames (default 45)\n"
+    "  --contact-sheet F  ... and one PNG of those frames as a 4x3 grid of labelled thumbnails (thinned evenly on\n"
+    "                     long runs, so it spans the whole run)\n"
     "  --dubois           Dubois least-squares anaglyph instead of colour masks\n"
+    "  --display OUT      none (default), headless (render every scene offscreen, nothing written: soaks) or\n"
+    "                     kms (the kiosk's display through DRM/KMS; --drm-device, default /dev/dri/card0)\n"
+    "  --webcam DEV       track the viewer's face on a V4L2 webcam (e.g. /dev/video0) instead of the scripted viewer\n"
     "  --quiet            no progress lines\n";
 
 std::atomic<board::SimBoard*> g_board{nullptr};
@@ -54,15 +63,26 @@ struct Stall {
   uint64_t frame;
   int64_t ns;
   uint32_t repeat;
+  uint64_t every;
 };
 
-// Parses "stall:knn:30@500x3", "drop:5@300", "delay:20@400x10".
-bool parseFault(Args& a, const char* spec, board::SimBoardConfig& c, Stall* stalls, uint32_t& nstalls) {
+// Parses "stall:knn:30@500x3", "drop:5@300", "delay:20@400x10", "unplug:40@2000", "bad:4@900",
+// "face:60@300", each with an optional "/EVERY" (again every EVERY frames).
+bool parseFault(Args& a, const char* full_spec, board::SimBoardConfig& c, Stall* stalls, uint32_t& nstalls) {
   char kind[16] = {}, stage[16] = {};
   double ms = 0;
   unsigned long long frame = 0;
   unsigned rep = 1;
   int used = 0;
+  char spec[96];
+  if (std::snprintf(spec, sizeof spec, "%s", full_spec) >= static_cast<int>(sizeof spec)) return a.fail("fault too long: '%s'", full_spec);
+  unsigned long long every = 0;
+  if (char* slash = std::strchr(spec, '/')) {
+    char* end = nullptr;
+    every = std::strtoull(slash + 1, &end, 10);
+    if (!end || *end || every == 0) return a.fail("bad period in '%s' (/EVERY: a frame count)", full_spec);
+    *slash = 0;
+  }
   if (std::sscanf(spec, "%15[a-z]:%n", kind, &used) != 1) return a.fail("bad fault '%s'", spec);
   const char* rest = spec + used;
   if (!std::strcmp(kind, "stall")) {
@@ -75,9 +95,12 @@ bool parseFault(Args& a, const char* spec, board::SimBoardConfig& c, Stall* stal
     s.frame = frame;
     s.ns = static_cast<int64_t>(ms * 1e6);
     s.repeat = rep;
+    s.every = every;
+    if (every && every < rep) return a.fail("the period must be at least the repeat count: '%s'", full_spec);
     return true;
   }
   if (!std::strcmp(kind, "hang")) {
+    if (every) return a.fail("a hang cannot repeat: '%s'", full_spec);
     char thread[16] = {};
     if (std::sscanf(rest, "%15[a-z_]@%llu", thread, &frame) != 2) return a.fail("bad hang fault '%s' (hang:THREAD@FRAME)", spec);
     if (c.hang_count >= 4) return a.fail("at most 4 hang faults");
@@ -98,9 +121,17 @@ bool parseFault(Args& a, const char* spec, board::SimBoardConfig& c, Stall* stal
     if (rest[n] == 'x' && std::sscanf(rest + n + 1, "%u", &rep) != 1) return a.fail("bad repeat in '%s'", spec);
     if (ms < 0 || ms > 10'000 || rep == 0) return a.fail("delay fault out of range: '%s'", spec);
     f = {board::SensorFault::kDelay, frame, rep, static_cast<int64_t>(ms * 1e6)};
+  } else if (!std::strcmp(kind, "unplug") || !std::strcmp(kind, "bad") || !std::strcmp(kind, "face")) {
+    unsigned n = 0;
+    if (std::sscanf(rest, "%u@%llu", &n, &frame) != 2 || n == 0) return a.fail("bad %s fault '%s' (%s:N@FRAME)", kind, spec, kind);
+    const board::SensorFault::Kind k = kind[0] == 'u' ? board::SensorFault::kUnplug
+                                       : kind[0] == 'b' ? board::SensorFault::kBad : board::SensorFault::kFaceLost;
+    f = {k, frame, n, 0};
   } else {
-    return a.fail("unknown fault kind '%s' (stall, drop, delay, hang)", kind);
+    return a.fail("unknown fault kind '%s' (stall, drop, delay, hang, unplug, bad, face)", kind);
   }
+  f.every = every;
+  if (every && every < f.count) return a.fail("the period must be at least the fault's frame count: '%s'", full_spec);
   ++c.sensor_fault_count;
   return true;
 }
@@ -160,6 +191,16 @@ int cmdRun(int argc, char** argv) {
     else if (!std::strcmp(o, "--snapshots")) ok = a.str(o, c.snapshot_dir);
     else if (!std::strcmp(o, "--snapshot-every")) ok = a.u32(o, c.snapshot_every, 1, 100000);
     else if (!std::strcmp(o, "--dubois")) c.render.anaglyph = render::AnaglyphMode::Dubois;
+    else if (!std::strcmp(o, "--display")) {
+      ok = a.str(o, v);
+      if (ok && !std::strcmp(v, "none")) c.display = board::DisplayOutput::None;
+      else if (ok && !std::strcmp(v, "headless")) c.display = board::DisplayOutput::Headless;
+      else if (ok && !std::strcmp(v, "kms")) c.display = board::DisplayOutput::Kms;
+      else if (ok) ok = a.fail("unknown display '%s' (none, headless, kms)", v);
+    }
+    else if (!std::strcmp(o, "--drm-device")) ok = a.str(o, c.kms.device);
+    else if (!std::strcmp(o, "--webcam")) ok = a.str(o, c.webcam_device);
+    else if (!std::strcmp(o, "--contact-sheet")) ok = a.str(o, c.contact_sheet_path);
     else if (!std::strcmp(o, "--serial")) {
       const char* sn = nullptr;
       ok = a.str(o, sn);
@@ -188,7 +229,7 @@ int cmdRun(int argc, char** argv) {
     return 1;
   }
   for (uint32_t i = 0; i < nstalls; ++i)
-    if (b->injectStall(stalls[i].stage, stalls[i].frame, stalls[i].ns, stalls[i].repeat) != fw::Status::Ok) {
+    if (b->injectStall(stalls[i].stage, stalls[i].frame, stalls[i].ns, stalls[i].repeat, stalls[i].every) != fw::Status::Ok) {
       std::fprintf(stderr, "backreach run: unknown stage '%s' in a stall fault; stages:", stalls[i].stage);
       for (uint32_t s = 0; s < b->executive().stageCount(); ++s) std::fprintf(stderr, " %s", b->executive().stageName(uint8_t(s)));
       std::fputc('\n', stderr);
@@ -291,19 +332,41 @@ int cmdRun(int argc, char** argv) {
                  (unsigned long long)u.seq_gaps, (unsigned long long)u.stalls, (unsigned long long)u.disconnects,
                  (unsigned long long)u.reconnects, (unsigned long long)u.open_failures);
   }
+  {
+    const board::SimCameraCounters cc = b->cameraCounters();
+    if (cc.disconnects || cc.bad_frames || cc.rejected_frames || cc.face_lost_frames)
+      std::fprintf(stderr, "  camera faults: %llu unplugs (%llu frames lost), %llu reconnects (background relearned); %llu bad frames "
+                   "handed over, %llu rejected by acquire; %llu rendered frames with the face lost\n",
+                   (unsigned long long)cc.disconnects, (unsigned long long)cc.unplugged_frames, (unsigned long long)cc.reconnects,
+                   (unsigned long long)cc.bad_frames, (unsigned long long)cc.rejected_frames, (unsigned long long)cc.face_lost_frames);
+  }
+  if (b->hasWebcam()) {
+    const hal::VideoCameraCounters w = b->webcamCounters();
+    const rt::face::FaceServiceStats f = b->faceStats();
+    std::fprintf(stderr, "  webcam %s: %llu frames, %llu faces, %llu full-frame searches, %llu timeouts, %llu camera errors, "
+                 "%llu disconnects, %llu reconnects, %llu failed opens\n",
+                 c.webcam_device, (unsigned long long)w.frames, (unsigned long long)f.faces, (unsigned long long)f.full_frame,
+                 (unsigned long long)f.timeouts, (unsigned long long)f.camera_errors, (unsigned long long)w.disconnects,
+                 (unsigned long long)w.reconnects, (unsigned long long)b->webcamOpenFailures());
+  }
   if (c.record_path) {
     const fw::rec::RecorderCounters rc = b->recorderCounters();
     std::fprintf(stderr, "  recording %s: %llu frames written, %llu dropped (ring full), %llu refused (cap), %.1f MB; replay: backreach replay %s\n",
                  c.record_path, (unsigned long long)rc.frames_written, (unsigned long long)rc.frames_dropped,
                  (unsigned long long)rc.frames_refused, rc.bytes_written / 1e6, c.record_path);
   }
-  if (c.video_path || c.snapshot_dir) {
+  if (c.video_path || c.snapshot_dir || c.contact_sheet_path || c.display != board::DisplayOutput::None) {
     const rt::exec::TimeHistogram& rh = b->renderTime();
     const render::RenderCounters* rcn = b->renderCounters();
-    std::fprintf(stderr, "  render: %llu frames rendered (median %.1f ms, p99 %.1f ms incl. readback), GL errors %llu%s%s%s%s; %u snapshots%s%s\n",
+    std::fprintf(stderr, "  render: %llu frames rendered (median %.1f ms, p99 %.1f ms%s), GL errors %llu, GPU waits timed out %llu%s%s; "
+                 "%u snapshots%s%s\n",
                  (unsigned long long)b->framesRendered(), rh.quantileNs(0.5) / 1e6, rh.quantileNs(0.99) / 1e6,
-                 (unsigned long long)(rcn ? rcn->gl_errors : 0), c.video_path ? "; video " : "", c.video_path ? c.video_path : "",
-                 "", "", b->snapshotsWritten(), c.snapshot_dir ? " in " : "", c.snapshot_dir ? c.snapshot_dir : "");
+                 c.video_path || c.snapshot_dir || c.contact_sheet_path ? " incl. readback" : "",
+                 (unsigned long long)(rcn ? rcn->gl_errors : 0), (unsigned long long)(rcn ? rcn->gpu_timeouts : 0),
+                 c.video_path ? "; video " : "", c.video_path ? c.video_path : "", b->snapshotsWritten(),
+                 c.snapshot_dir ? " in " : "", c.snapshot_dir ? c.snapshot_dir : "");
+    if (c.contact_sheet_path)
+      std::fprintf(stderr, "  contact sheet %s: %u frames\n", c.contact_sheet_path, b->contactSheetTiles());
   }
   if (c.blackbox_dir) {
     const fw::rec::BlackBoxCounters bc = b->blackBoxCounters();
@@ -350,12 +413,26 @@ int cmdRun(int argc, char** argv) {
     j.kv("rebuilds_idle", ph->counters().rebuilds_idle).kv("arena_exhausted", ph->counters().arena_exhausted);
     j.kv("step_errors", b->physicsErrors()).kv("state_hash", ph_hash).endObject();
   }
-  if (c.video_path || c.snapshot_dir) {
+  {
+    const board::SimCameraCounters cc = b->cameraCounters();
+    j.beginObject("camera_faults").kv("unplugs", cc.disconnects).kv("unplugged_frames", cc.unplugged_frames);
+    j.kv("reconnects", cc.reconnects).kv("bad_frames", cc.bad_frames).kv("rejected_frames", cc.rejected_frames);
+    j.kv("face_lost_frames", cc.face_lost_frames).endObject();
+  }
+  if (b->hasWebcam()) {
+    const hal::VideoCameraCounters w = b->webcamCounters();
+    const rt::face::FaceServiceStats f = b->faceStats();
+    j.beginObject("webcam").kv("frames", w.frames).kv("faces", f.faces).kv("timeouts", f.timeouts);
+    j.kv("camera_errors", f.camera_errors).kv("disconnects", w.disconnects).kv("reconnects", w.reconnects);
+    j.kv("open_failures", b->webcamOpenFailures()).endObject();
+  }
+  if (c.video_path || c.snapshot_dir || c.contact_sheet_path || c.display != board::DisplayOutput::None) {
     const render::RenderCounters* rcn = b->renderCounters();
     const uint64_t gl_errors = rcn ? rcn->gl_errors : 0;
     j.beginObject("render").kv("frames", b->framesRendered()).kv("median_ms", b->renderTime().quantileNs(0.5) / 1e6);
     j.kv("p99_ms", b->renderTime().quantileNs(0.99) / 1e6).kv("snapshots", b->snapshotsWritten());
-    j.kv("gl_errors", gl_errors).endObject();
+    j.kv("contact_sheet_tiles", b->contactSheetTiles());
+    j.kv("gl_errors", gl_errors).kv("gpu_timeouts", rcn ? rcn->gpu_timeouts : uint64_t{0}).endObject();
   }
   if (c.tof == board::SimBoardConfig::Tof::Usb) {
     const drv::usbtof::CounterSnapshot u = b->usbCounters();

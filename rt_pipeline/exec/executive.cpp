@@ -20,7 +20,8 @@ uint8_t Executive::addReportedStage(const char* name, int64_t budget_ns) {
 }
 
 fw::Status Executive::injectStall(const StageStall& s) {
-  if (s.slot >= stage_count_ || s.duration_ns < 0 || s.repeat == 0) return fw::Status::InvalidArg;
+  if (s.slot >= stage_count_ || s.duration_ns < 0 || s.repeat == 0 || (s.every != 0 && s.every < s.repeat))
+    return fw::Status::InvalidArg;
   if (stall_count_ >= stalls_.size()) return fw::Status::NoSpace;
   stalls_[stall_count_++] = s;
   return fw::Status::Ok;
@@ -30,7 +31,8 @@ int64_t Executive::applyStalls(uint8_t slot, uint64_t frame) {
   int64_t total = 0;
   for (uint32_t i = 0; i < stall_count_; ++i) {
     const StageStall& s = stalls_[i];
-    if (s.slot == slot && frame >= s.frame && frame < s.frame + s.repeat) total += s.duration_ns;
+    if (s.slot != slot || frame < s.frame) continue;
+    if (s.every ? (frame - s.frame) % s.every < s.repeat : frame < s.frame + s.repeat) total += s.duration_ns;
   }
   if (total > 0) clock_.sleepUntilNs(clock_.nowNs() + total);
   return total;

@@ -89,6 +89,7 @@ struct StageStall {
   uint64_t frame = 0;       //!< at this frame ...
   int64_t duration_ns = 0;  //!< ... for this long (the clock's sleep, counted in that stage's time)
   uint32_t repeat = 1;      //!< on this many consecutive frames
+  uint64_t every = 0;       //!< and again every this many frames (0: once); at least `repeat`
 };
 
 struct ExecutiveConfig {
