@@ -82,6 +82,10 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
       return fw::Status::InvalidArg;
     }
   }
+  if (config_.snapshot_every == 0) {
+    *what = "snapshot_every must be at least 1";
+    return fw::Status::InvalidArg;
+  }
   if (config_.contact_sheet_path) {
     sheet_ = std::make_unique<render::ContactSheet>();
     if (sheet_->init(config_.contact_sheet) != fw::Status::Ok) {
@@ -426,9 +430,12 @@ void SimBoard::renderThread() {
     (void)renderer_->render(sc, eyes, &fs);
     if (fileOutputs() && surface->readRgb(img.pixels.data(), rgb_bytes, &render_error_) == fw::Status::Ok) {
       if (config_.video_path) (void)y4m_.writeFrame(img.pixels.data(), rgb_bytes, &render_error_);
-      if (sheet_ && sc.frame % config_.snapshot_every == 0)
-        (void)sheet_->add(img.pixels.data(), img.width, img.height, sc.frame, sc.t_capture_ns);
-      if (config_.snapshot_dir && sc.frame % config_.snapshot_every == 0) {
+      // A snapshot (and a contact-sheet tile) of the first frame rendered at or after each multiple of
+      // snapshot_every: a renderer that falls behind skips frames, never a snapshot.
+      const bool snap = sc.frame >= next_snapshot_frame_;
+      if (snap) next_snapshot_frame_ = (sc.frame / config_.snapshot_every + 1) * config_.snapshot_every;
+      if (sheet_ && snap) (void)sheet_->add(img.pixels.data(), img.width, img.height, sc.frame, sc.t_capture_ns);
+      if (config_.snapshot_dir && snap) {
         char path[512];
         std::snprintf(path, sizeof path, "%s/frame_%05llu.png", config_.snapshot_dir, (unsigned long long)sc.frame);
         fw::io::IoError ioe;

@@ -284,6 +284,7 @@ class SimBoard {
   std::atomic<bool> render_running_{false}, render_ready_{false}, render_failed_{false};
   rt::exec::TimeHistogram render_time_;
   uint32_t snapshots_ = 0;
+  uint64_t next_snapshot_frame_ = 0;
   rt::health::ThreadId hb_render_ = 0xff;
   fw::io::IoError record_error_{};
   uint64_t physics_errors_ = 0;

@@ -1,10 +1,14 @@
 backreach_test(test_executive SOURCES test_executive.cpp LIBS rt_exec drivers_posix)
 backreach_test(test_miss_log SOURCES test_miss_log.cpp LIBS fw_log drivers_posix fw_io)
 backreach_test(test_sim_board SOURCES test_sim_board.cpp LIBS fw_board)
-backreach_test(test_board_alloc SOURCES test_board_alloc.cpp LIBS fw_board)
-target_link_options(test_board_alloc PRIVATE -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc)
+backreach_test(test_board_alloc SOURCES test_board_alloc.cpp LIBS fw_board test_alloc_counter)
 
 # backreach run and backreach log end to end: a stall blamed on its stage, the review's exports.
 add_test(NAME cli_run_log COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_run_log_test.sh $<TARGET_FILE:backreach>
                                   ${CMAKE_CROSSCOMPILING_EMULATOR})
 set_tests_properties(cli_run_log PROPERTIES TIMEOUT 600 LABELS cli)
+
+# backreach run's video, snapshots and contact sheet; the board's fault kinds; display and webcam errors.
+add_test(NAME cli_run_outputs COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_run_outputs_test.sh $<TARGET_FILE:backreach>
+                                      ${CMAKE_CROSSCOMPILING_EMULATOR})
+set_tests_properties(cli_run_outputs PROPERTIES TIMEOUT 600 LABELS cli)
