@@ -9,5 +9,6 @@ foreach(area log record)
   endif()
 endforeach()
 add_subdirectory(board)
+add_subdirectory(config)  # fw_config: the TOML configuration file
 add_subdirectory(cli)
 add_subdirectory(dist)

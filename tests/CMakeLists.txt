@@ -4,6 +4,9 @@ set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
 add_subdirectory(/usr/src/googletest ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL)
 include(GoogleTest)
 
+# The heap allocation counter of the zero-allocation tests (an OBJECT library: link it, once per test).
+add_subdirectory(alloc_counter)
+
 # backreach_test(<name> SOURCES ... LIBS ...): one gtest binary, its tests discovered at test time.
 function(backreach_test name)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
@@ -20,8 +23,7 @@ backreach_test(test_io SOURCES test_io.cpp LIBS fw_io)
 backreach_test(test_sim_tof SOURCES test_sim_tof.cpp LIBS drivers_sim drivers_posix)
 backreach_test(test_knn SOURCES test_knn.cpp LIBS rt_pipeline fw_io)
 backreach_test(test_pipeline SOURCES test_pipeline.cpp LIBS rt_pipeline fw_io drivers_sim drivers_posix)
-backreach_test(test_alloc SOURCES test_alloc.cpp LIBS rt_pipeline drivers_sim drivers_posix)
-target_link_options(test_alloc PRIVATE -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc)
+backreach_test(test_alloc SOURCES test_alloc.cpp LIBS rt_pipeline drivers_sim drivers_posix test_alloc_counter)
 
 # Each component's tests in their own folder (built when present).
 foreach(area physics render usb_tof face exec health record)
@@ -29,6 +31,7 @@ foreach(area physics render usb_tof face exec health record)
     add_subdirectory(${area})
   endif()
 endforeach()
+add_subdirectory(config)  # the configuration file (firmware/config)
 
 # The command-line tool end to end (through qemu for the arm64 build).
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:backreach> ${BACKREACH_DATA_DIR}

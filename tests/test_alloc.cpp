@@ -1,67 +1,28 @@
-// Zero heap allocations per frame after start-up, counted. The test binary routes malloc/calloc/realloc
-// (linker --wrap, which catches every call from the statically linked firmware libraries) and the
-// global operator new through counters that are armed only around the measured frames.
+// Zero heap allocations per frame after start-up, counted. The test binary links tests/alloc_counter, which
+// routes malloc/calloc/realloc (linker --wrap, which catches every call from the statically linked firmware
+// libraries) and the global operator new through a counter armed only around the measured frames.
 #include <gtest/gtest.h>
 
-#include <atomic>
 #include <cstdlib>
 #include <memory>
-#include <new>
 
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/sim/sim_tof_camera.hpp"
 #include "rt_pipeline/pipeline.hpp"
-
-namespace {
-std::atomic<bool> g_armed{false};
-std::atomic<uint64_t> g_allocs{0};
-void count() {
-  if (g_armed.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-}
-}  // namespace
-
-extern "C" {
-void* __real_malloc(size_t);
-void* __real_calloc(size_t, size_t);
-void* __real_realloc(void*, size_t);
-void* __wrap_malloc(size_t n) {
-  count();
-  return __real_malloc(n);
-}
-void* __wrap_calloc(size_t a, size_t b) {
-  count();
-  return __real_calloc(a, b);
-}
-void* __wrap_realloc(void* p, size_t n) {
-  count();
-  return __real_realloc(p, n);
-}
-}
-
-void* operator new(size_t n) {
-  count();
-  void* p = std::malloc(n ? n : 1);
-  if (!p) std::abort();
-  return p;
-}
-void* operator new[](size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, size_t) noexcept { std::free(p); }
-void operator delete[](void* p, size_t) noexcept { std::free(p); }
+#include "tests/alloc_counter/alloc_counter.hpp"
 
 namespace {
 
 TEST(NoAlloc, CounterSeesAllocations) {
-  // The instrument itself works: an allocation while armed is counted.
-  g_allocs = 0;
-  g_armed = true;
-  void* p = std::malloc(64);
-  auto* q = new int(3);
-  g_armed = false;
+  // The instrument itself works: an allocation while armed is counted, a malloc and a new once each
+  // (stored through volatiles: the calls cannot be optimised away).
+  alloc_counter::arm();
+  void* volatile p = std::malloc(64);
+  int* volatile q = new int(3);
+  alloc_counter::disarm();
   std::free(p);
   delete q;
-  EXPECT_EQ(g_allocs.load(), 2u);
+  EXPECT_EQ(alloc_counter::count(), 2u);
 }
 
 TEST(NoAlloc, DetectionFramePathMakesNoHeapAllocation) {
@@ -79,18 +40,15 @@ TEST(NoAlloc, DetectionFramePathMakesNoHeapAllocation) {
   // Frames 0-59: background learning and no hand; then measured across approach, sweep and rotation,
   // including the worst-case frames of the loop.
   for (uint32_t i = 0; i < 400; ++i) {
-    if (i == 60) {
-      g_allocs = 0;
-      g_armed = true;
-    }
+    if (i == 60) alloc_counter::arm();
     if (i > 0) clock.advanceNs(cfg::kFramePeriodNs);
     ASSERT_EQ(cam->poll(*frame), fw::Status::Ok);
     ASSERT_EQ(pl->processFrame(frame->view(), r), fw::Status::Ok);
     hands += r.hand;
   }
-  g_armed = false;
+  alloc_counter::disarm();
   EXPECT_GT(hands, 200u);  // the measured frames did real work
-  EXPECT_EQ(g_allocs.load(), 0u) << "heap allocations on the frame path";
+  EXPECT_EQ(alloc_counter::count(), 0u) << "heap allocations on the frame path";
 }
 
 }  // namespace

@@ -156,7 +156,9 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
     wc.heartbeat_ctx = this;
     const fw::Status s = log_->open(wc, *exec_);
     if (s != fw::Status::Ok) {
-      *what = "cannot open the deadline log";
+      std::snprintf(what_buf_, sizeof what_buf_, "cannot open the deadline log %s: %s", config_.log_path,
+                    std::strerror(log_->lastErrno()));
+      *what = what_buf_;
       return s;
     }
     exec_->setSink(log_.get());
@@ -200,7 +202,9 @@ fw::Status SimBoard::initHealth(const char** what) {
   if (notifier_.active()) FW_TRY(health_->setNotifier(notifier_));
   if (config_.watchdog_device) {
     if (watchdog_.open(config_.watchdog_device) != fw::Status::Ok) {
-      *what = "cannot open the hardware watchdog";
+      std::snprintf(what_buf_, sizeof what_buf_, "cannot open the hardware watchdog %s: %s", config_.watchdog_device,
+                    std::strerror(watchdog_.lastErrno()));
+      *what = what_buf_;
       return fw::Status::IoError;
     }
     FW_TRY(health_->addWatchdog(watchdog_, config_.watchdog_timeout_s));
@@ -208,7 +212,10 @@ fw::Status SimBoard::initHealth(const char** what) {
   if (config_.gpio_chip) {
     if (heartbeat_line_.open(config_.gpio_chip, config_.heartbeat_offset, "backreach-heartbeat", false) != fw::Status::Ok ||
         led_line_.open(config_.gpio_chip, config_.led_offset, "backreach-status", false) != fw::Status::Ok) {
-      *what = "cannot request the heartbeat and status LED lines";
+      const int err = heartbeat_line_.lastErrno() ? heartbeat_line_.lastErrno() : led_line_.lastErrno();
+      std::snprintf(what_buf_, sizeof what_buf_, "cannot request the heartbeat and status LED lines %u and %u on %s: %s",
+                    config_.heartbeat_offset, config_.led_offset, config_.gpio_chip, std::strerror(err));
+      *what = what_buf_;
       return fw::Status::IoError;
     }
     FW_TRY(health_->setHeartbeatLine(heartbeat_line_));
@@ -407,8 +414,17 @@ void SimBoard::renderThread() {
   if (!ok) render_failed_.store(true);
   render_ready_.store(true);
   if (!ok) return;
+  // The headless display stands in for a panel: it takes at most one frame per camera period (a fast,
+  // unpaced run would otherwise render without pause and starve the frame path); KMS waits for its flips.
+  const bool display_paced = config_.display == DisplayOutput::Headless && !fileOutputs();
+  int64_t next_render_ns = 0;
   while (render_running_.load(std::memory_order_relaxed)) {
     health_->beat(hb_render_, clock_.nowNs());
+    if (display_paced && clock_.nowNs() < next_render_ns) {
+      struct timespec ts{0, 1'000'000};
+      nanosleep(&ts, nullptr);
+      continue;
+    }
     if (!scene_->update()) {
       struct timespec ts{0, 1'000'000};
       nanosleep(&ts, nullptr);
@@ -426,6 +442,7 @@ void SimBoard::renderThread() {
       face_lost_.fetch_add(1, std::memory_order_relaxed);
     }
     const int64_t t0 = clock_.nowNs();
+    next_render_ns = t0 + cfg::kFramePeriodNs;
     render::FrameStats fs;
     (void)renderer_->render(sc, eyes, &fs);
     if (fileOutputs() && surface->readRgb(img.pixels.data(), rgb_bytes, &render_error_) == fw::Status::Ok) {

@@ -247,6 +247,7 @@ class SimBoard {
   const SensorFault* faultFor(uint64_t i, SensorFault::Kind k) const;
 
   SimBoardConfig config_{};
+  char what_buf_[320] = {};  // init()'s message when it names a path and errno
   drv::PosixClock clock_;
   drv::ManualClock sim_clock_;
   std::unique_ptr<drv::sim::SimTofCamera> camera_;

@@ -13,5 +13,8 @@ target_link_libraries(backreach_cli PUBLIC rt_face)
 target_sources(backreach_cli PRIVATE cmd_tof.cpp)
 target_link_libraries(backreach_cli PUBLIC drivers_usb_tof)
 
+target_sources(backreach_cli PRIVATE cmd_config.cpp)
+target_link_libraries(backreach_cli PUBLIC fw_config)
+
 add_executable(backreach main.cpp)
 target_link_libraries(backreach PRIVATE backreach_cli)

@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "firmware/board/sim_board.hpp"
+#include "firmware/config/config_file.hpp"
 #include "firmware/cli/commands.hpp"
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
@@ -18,7 +19,9 @@ namespace cli {
 namespace {
 
 const char* const kUsage =
-    "usage: backreach run [options]\n"
+    "usage: backreach run [--config FILE] [options]\n"
+    "  --config FILE      settings and calibration from a TOML file (firmware/config/CONFIG.md; checked first:\n"
+    "                     any error and nothing starts); the options below override it\n"
     "  --board sim|kiosk  the board to run (default sim: the simulated ToF camera; kiosk: the USB ToF camera)\n"
     "  --serial SN        kiosk: the camera module's serial (default: the first one found)\n"
     "  --frames N         executive frames to run (default 444: 20 s; 0 runs until SIGINT/SIGTERM)\n"
@@ -154,16 +157,37 @@ void histJson(Json& j, const char* key, const rt::exec::TimeHistogram& h) {
 }  // namespace
 
 int cmdRun(int argc, char** argv) {
+  // A configuration file first (wherever --config stands); the other options override it.
+  auto file = std::make_unique<fw::config::LoadedConfig>();
+  const char* config_path = nullptr;
+  for (int i = 0; i + 1 < argc; ++i)
+    if (!std::strcmp(argv[i], "--config")) config_path = argv[i + 1];
+  if (config_path) {
+    fw::config::ConfigError errors[16];
+    uint32_t n = 0;
+    if (fw::config::loadConfig(config_path, *file, errors, 16, &n) != fw::Status::Ok) {
+      for (uint32_t i = 0; i < n; ++i) std::fprintf(stderr, "%s\n", errors[i].text);
+      std::fprintf(stderr, "backreach run: %s: %u error%s; nothing started (check a file with: backreach config check FILE)\n",
+                   config_path, n, n == 1 ? "" : "s");
+      return 1;
+    }
+  } else {
+    file->board.pipeline.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
+  }
   Args a("run", argc, argv);
-  board::SimBoardConfig c;
-  c.pipeline.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
-  const char* board_name = "sim";
-  uint32_t frames = 444, seed = 1, prio = 50;
+  board::SimBoardConfig c = file->board;  // its paths point into *file, which lives until the run ends
+  const char* board_name = file->board_name;
+  uint32_t frames = file->frames, seed = static_cast<uint32_t>(c.sim.seed), prio = static_cast<uint32_t>(c.rt_priority);
   bool quiet = false;
   Stall stalls[8];
   uint32_t nstalls = 0;
   while (!a.done()) {
     const char* o = a.next();
+    if (!std::strcmp(o, "--config")) {
+      const char* ignored = nullptr;
+      if (!a.str(o, ignored)) return 2;
+      continue;
+    }
     const int pr = parsePipelineOption(a, o, c.pipeline);
     if (pr < 0) return 2;
     if (pr > 0) continue;
@@ -213,7 +237,9 @@ int cmdRun(int argc, char** argv) {
   }
   if (!std::strcmp(board_name, "kiosk")) {
     c.tof = board::SimBoardConfig::Tof::Usb;
-  } else if (std::strcmp(board_name, "sim") != 0) {
+  } else if (!std::strcmp(board_name, "sim")) {
+    c.tof = board::SimBoardConfig::Tof::Sim;
+  } else {
     std::fprintf(stderr, "backreach run: unknown board '%s' (sim, kiosk)\n", board_name);
     return 2;
   }
@@ -224,8 +250,7 @@ int cmdRun(int argc, char** argv) {
   const char* what = "";
   const fw::Status st = b->init(c, &what);
   if (st != fw::Status::Ok) {
-    std::fprintf(stderr, "backreach run: %s (%s)%s%s\n", what, fw::statusName(st), c.log_path ? ": " : "",
-                 c.log_path && st == fw::Status::IoError ? std::strerror(b->log() ? b->log()->lastErrno() : 0) : "");
+    std::fprintf(stderr, "backreach run: %s (%s); nothing started\n", what, fw::statusName(st));
     return 1;
   }
   for (uint32_t i = 0; i < nstalls; ++i)
@@ -242,7 +267,8 @@ int cmdRun(int argc, char** argv) {
   timespec w0{}, w1{};
   clock_gettime(CLOCK_MONOTONIC, &w0);
   if (!quiet)
-    std::fprintf(stderr, "backreach run: board sim, %u frames %s, deadline log %s\n", frames,
+    std::fprintf(stderr, "backreach run: board %s%s%s, %u frames %s, deadline log %s\n", board_name,
+                 config_path ? ", configuration " : "", config_path ? config_path : "", frames,
                  c.paced ? "paced at 45 ms" : "unpaced", c.log_path ? c.log_path : "(none)");
   // Progress while it runs (the board runs its own threads; this thread only watches).
   std::atomic<bool> finished{false};

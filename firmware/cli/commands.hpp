@@ -12,4 +12,5 @@ int cmdRecord(int argc, char** argv);
 int cmdReplay(int argc, char** argv);
 int cmdFace(int argc, char** argv);
 int cmdTof(int argc, char** argv);
+int cmdConfig(int argc, char** argv);
 }  // namespace cli

@@ -4,7 +4,12 @@ install(TARGETS backreach RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT 
 install(FILES backreach.service DESTINATION lib/systemd/system COMPONENT firmware)
 install(FILES 60-backreach.rules DESTINATION lib/udev/rules.d COMPONENT firmware)
 install(FILES backreach.sysusers DESTINATION lib/sysusers.d RENAME backreach.conf COMPONENT firmware)
-install(FILES ${CMAKE_SOURCE_DIR}/README.md DESTINATION ${CMAKE_INSTALL_DOCDIR} COMPONENT firmware)
+install(FILES ${CMAKE_SOURCE_DIR}/README.md ${CMAKE_SOURCE_DIR}/firmware/config/CONFIG.md
+        DESTINATION ${CMAKE_INSTALL_DOCDIR} COMPONENT firmware)
+# The kiosk's configuration and calibration (a conffile: an installer's edits survive upgrades).
+install(FILES backreach.toml DESTINATION /etc/backreach COMPONENT firmware)
+install(FILES sim.toml DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples COMPONENT firmware)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/debian/conffiles "/etc/backreach/backreach.toml\n")
 
 # Debian package maintainer scripts (create the user, reload udev and systemd, enable the service).
 configure_file(postinst.in ${CMAKE_CURRENT_BINARY_DIR}/debian/postinst @ONLY)

@@ -1,59 +1,21 @@
 // Zero heap allocations on the executive's (RT) thread in steady state, on the simulated board, paced and
-// unpaced. malloc/calloc/realloc are wrapped at link time and operator new replaced; only calls made on
-// the thread the board marks as its RT thread, after warm-up, are counted.
+// unpaced. malloc/calloc/realloc are wrapped at link time and operator new replaced (tests/alloc_counter);
+// only calls made on the thread the board marks as its RT thread (the marked-thread count), after warm-up,
+// are counted.
 #include <gtest/gtest.h>
 
-#include <atomic>
 #include <cstdlib>
 #include <memory>
-#include <new>
 #include <string>
 #include <thread>
 #include <unistd.h>
 
 #include "firmware/board/sim_board.hpp"
-
-namespace {
-thread_local bool t_rt = false;
-std::atomic<bool> g_armed{false};
-std::atomic<uint64_t> g_rt_allocs{0};
-void count() {
-  if (t_rt && g_armed.load(std::memory_order_relaxed)) g_rt_allocs.fetch_add(1, std::memory_order_relaxed);
-}
-}  // namespace
-
-extern "C" {
-void* __real_malloc(size_t);
-void* __real_calloc(size_t, size_t);
-void* __real_realloc(void*, size_t);
-void* __wrap_malloc(size_t n) {
-  count();
-  return __real_malloc(n);
-}
-void* __wrap_calloc(size_t a, size_t b) {
-  count();
-  return __real_calloc(a, b);
-}
-void* __wrap_realloc(void* p, size_t n) {
-  count();
-  return __real_realloc(p, n);
-}
-}
-void* operator new(size_t n) {
-  count();
-  void* p = std::malloc(n ? n : 1);
-  if (!p) std::abort();
-  return p;
-}
-void* operator new[](size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, size_t) noexcept { std::free(p); }
-void operator delete[](void* p, size_t) noexcept { std::free(p); }
+#include "tests/alloc_counter/alloc_counter.hpp"
 
 namespace {
 
-void markRt(void*) { t_rt = true; }
+void markRt(void*) { alloc_counter::markThisThread(); }
 void* volatile g_sink = nullptr;
 
 // Arms the counter once the board has done `warm` frames (background learnt, first hand frames seen).
@@ -71,15 +33,15 @@ void runCounted(bool paced, uint64_t frames, uint64_t warm, uint64_t* allocs, ui
   const char* what = "";
   ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
   ASSERT_EQ(b->injectStall("knn", warm + 20, 50'000'000, 1), fw::Status::Ok);  // a miss record on the way
-  g_rt_allocs = 0;
+  alloc_counter::reset();
   std::thread arm([&] {
     while (b->framesDone() < warm) usleep(1000);
-    g_armed = true;
+    alloc_counter::arm();
   });
   EXPECT_EQ(b->run(frames), fw::Status::Ok);
-  g_armed = false;
+  alloc_counter::disarm();
   arm.join();
-  *allocs = g_rt_allocs.load();
+  *allocs = alloc_counter::markedCount();
   *armed_frames = frames - warm;
   EXPECT_GE(b->log()->counters().written, 1u);
   // Box2D's own allocations (inside libbox2d.so, which the link-time wrap cannot see) go to the physics
@@ -95,15 +57,14 @@ void runCounted(bool paced, uint64_t frames, uint64_t warm, uint64_t* allocs, ui
 
 TEST(BoardAlloc, CounterSeesRtThreadAllocations) {
   std::thread t([] {
-    t_rt = true;
-    g_rt_allocs = 0;
-    g_armed = true;
+    alloc_counter::markThisThread();
+    alloc_counter::arm();
     g_sink = std::malloc(16);  // stored through a volatile: the call cannot be optimised away
-    g_armed = false;
+    alloc_counter::disarm();
     std::free(g_sink);
   });
   t.join();
-  EXPECT_EQ(g_rt_allocs.load(), 1u);
+  EXPECT_EQ(alloc_counter::markedCount(), 1u);
 }
 
 TEST(BoardAlloc, UnpacedSteadyStateMakesNoHeapAllocationOnTheRtThread) {

@@ -1,7 +1,6 @@
 # Face detection, tracking and head position; the V4L2 webcam driver.
 backreach_test(test_face_detect SOURCES test_face_detect.cpp LIBS rt_face fw_io)
-backreach_test(test_face_track SOURCES test_face_track.cpp alloc_count.cpp LIBS rt_face fw_io drivers_sim drivers_posix)
-target_link_options(test_face_track PRIVATE -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc)
+backreach_test(test_face_track SOURCES test_face_track.cpp LIBS rt_face fw_io drivers_sim drivers_posix test_alloc_counter)
 if(CMAKE_CROSSCOMPILING)
   # Under qemu: the slowest cascade's accuracy run is left to the host build, and the still-face run is
   # shorter (the tests say so).

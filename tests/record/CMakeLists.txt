@@ -1,6 +1,5 @@
 backreach_test(test_record SOURCES test_record.cpp LIBS fw_record drivers_sim drivers_posix)
-backreach_test(test_record_alloc SOURCES test_record_alloc.cpp LIBS fw_record drivers_sim drivers_posix)
-target_link_options(test_record_alloc PRIVATE -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc)
+backreach_test(test_record_alloc SOURCES test_record_alloc.cpp LIBS fw_record drivers_sim drivers_posix test_alloc_counter)
 if(BACKREACH_BENCHMARKS)
   find_package(benchmark REQUIRED)
   add_executable(bench_record bench_record.cpp)

@@ -1,85 +1,43 @@
 // Zero heap allocations on the feeding side of the recorder and the black box in steady state, counted.
 // malloc/calloc/realloc are wrapped at link time (which catches the statically linked firmware libraries)
-// and the global operator new is replaced. Two counters: one for the feeding thread only (the I/O side,
-// whose calls must never allocate), one for every thread of the process (the writer threads as well).
+// and the global operator new is replaced (tests/alloc_counter). Two counts: one for the feeding thread only
+// (marked: the I/O side, whose calls must never allocate), one for every thread of the process (the writer
+// threads as well).
 #include <gtest/gtest.h>
 
-#include <atomic>
 #include <cstdlib>
 #include <memory>
-#include <new>
 
 #include "firmware/record/black_box.hpp"
 #include "firmware/record/recorder.hpp"
+#include "tests/alloc_counter/alloc_counter.hpp"
 #include "tests/record/record_test_util.hpp"
-
-namespace {
-std::atomic<bool> g_armed{false};
-std::atomic<uint64_t> g_all{0};
-thread_local bool t_feeder = false;
-std::atomic<uint64_t> g_feeder{0};
-void count() {
-  if (!g_armed.load(std::memory_order_relaxed)) return;
-  g_all.fetch_add(1, std::memory_order_relaxed);
-  if (t_feeder) g_feeder.fetch_add(1, std::memory_order_relaxed);
-}
-}  // namespace
-
-extern "C" {
-void* __real_malloc(size_t);
-void* __real_calloc(size_t, size_t);
-void* __real_realloc(void*, size_t);
-void* __wrap_malloc(size_t n) {
-  count();
-  return __real_malloc(n);
-}
-void* __wrap_calloc(size_t a, size_t b) {
-  count();
-  return __real_calloc(a, b);
-}
-void* __wrap_realloc(void* p, size_t n) {
-  count();
-  return __real_realloc(p, n);
-}
-}
-
-void* operator new(size_t n) {
-  count();
-  void* p = std::malloc(n ? n : 1);
-  if (!p) std::abort();
-  return p;
-}
-void* operator new[](size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, size_t) noexcept { std::free(p); }
-void operator delete[](void* p, size_t) noexcept { std::free(p); }
 
 namespace {
 
 using fw::Status;
 using namespace fw::rec;
 
+// Counts from here, this (the feeding) thread marked.
 void arm() {
-  g_all = 0;
-  g_feeder = 0;
-  t_feeder = true;
-  g_armed = true;
+  alloc_counter::markThisThread(true);
+  alloc_counter::arm();
 }
 void disarm() {
-  g_armed = false;
-  t_feeder = false;
+  alloc_counter::disarm();
+  alloc_counter::markThisThread(false);
 }
 
 TEST(RecordNoAlloc, CountersSeeAllocations) {
+  // A malloc and a new, once each (stored through volatiles: the calls cannot be optimised away).
   arm();
-  void* p = std::malloc(64);
-  auto* q = new int(3);
+  void* volatile p = std::malloc(64);
+  int* volatile q = new int(3);
   disarm();
   std::free(p);
   delete q;
-  EXPECT_EQ(g_feeder.load(), 2u);
-  EXPECT_EQ(g_all.load(), 2u);
+  EXPECT_EQ(alloc_counter::markedCount(), 2u);
+  EXPECT_EQ(alloc_counter::count(), 2u);
 }
 
 hal::TofDeviceInfo simInfo(const drv::sim::SimTofCamera& cam) { return cam.info(); }
@@ -129,7 +87,7 @@ TEST(RecordNoAlloc, RecorderAndBlackBoxFeedingMakeNoHeapAllocation) {
   // Let the writer threads finish the measured frames (the dump included) while still counting.
   ASSERT_TRUE(rectest::waitFor([&] { return rec.queued() == 0 && bb.queued() == 0 && !bb.busy(); }));
   disarm();
-  const uint64_t feeder = g_feeder.load(), all = g_all.load();
+  const uint64_t feeder = alloc_counter::markedCount(), all = alloc_counter::count();
   ASSERT_EQ(rec.stop(&e), Status::Ok);
   ASSERT_EQ(bb.stop(&e), Status::Ok);
   EXPECT_EQ(rec.counters().frames_written, pushed);

@@ -3,56 +3,16 @@
 // hotplug arrival, control-request failures, bounded shutdown, and no heap allocation while streaming.
 #include <gtest/gtest.h>
 
-#include <atomic>
 #include <cstdlib>
 #include <cstring>
 #include <deque>
 #include <memory>
-#include <new>
 #include <string>
 #include <vector>
 
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/usb_tof/tof_streamer.hpp"
-
-// ---- Allocation counting (linker --wrap for the statically linked code, and operator new) -------------------
-// The replacement operator new/delete pair is malloc/free by construction; GCC cannot see that through inlining.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-namespace {
-std::atomic<bool> g_armed{false};
-std::atomic<uint64_t> g_allocs{0};
-void count() {
-  if (g_armed.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-}
-}  // namespace
-extern "C" {
-void* __real_malloc(size_t);
-void* __real_calloc(size_t, size_t);
-void* __real_realloc(void*, size_t);
-void* __wrap_malloc(size_t n) {
-  count();
-  return __real_malloc(n);
-}
-void* __wrap_calloc(size_t a, size_t b) {
-  count();
-  return __real_calloc(a, b);
-}
-void* __wrap_realloc(void* p, size_t n) {
-  count();
-  return __real_realloc(p, n);
-}
-}
-void* operator new(size_t n) {
-  count();
-  void* p = std::malloc(n ? n : 1);
-  if (!p) std::abort();
-  return p;
-}
-void* operator new[](size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, size_t) noexcept { std::free(p); }
-void operator delete[](void* p, size_t) noexcept { std::free(p); }
+#include "tests/alloc_counter/alloc_counter.hpp"
 
 namespace {
 
@@ -413,21 +373,20 @@ TEST(UsbTofStreamer, StreamingAndPollingMakeNoHeapAllocation) {
   s.step();
   (void)s.poll(*f);
   uint32_t got = 0;
-  g_allocs = 0;
-  g_armed = true;
+  alloc_counter::arm();
   for (int i = 0; i < 40; ++i) {
     s.step();
     got += s.poll(*f) == fw::Status::Ok;
   }
-  g_armed = false;
+  alloc_counter::disarm();
   EXPECT_EQ(got, 40u);
-  EXPECT_EQ(g_allocs.load(), 0u);
+  EXPECT_EQ(alloc_counter::count(), 0u);
   // The instrument itself sees allocations (volatile: the pair must not be optimised away).
-  g_armed = true;
+  alloc_counter::arm();
   void* volatile p = std::malloc(16);
-  g_armed = false;
+  alloc_counter::disarm();
   std::free(p);
-  EXPECT_EQ(g_allocs.load(), 1u);
+  EXPECT_EQ(alloc_counter::count(), 1u);
 }
 
 }  // namespace

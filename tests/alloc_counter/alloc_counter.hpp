@@ -1,0 +1,49 @@
+// Heap allocation counting for the zero-allocation tests. Linking test_alloc_counter (tests/alloc_counter)
+// wraps malloc / calloc / realloc at link time (-Wl,--wrap, which catches every call from the statically
+// linked firmware libraries and the test's own code; not calls made inside shared libraries) and replaces
+// the global operator new (plain, array and aligned; the nothrow forms reach these through libstdc++).
+// Each allocation counts once, and only while the counter is armed.
+//
+// Two counts: every thread of the process (count()), and only the threads marked with markThisThread()
+// (markedCount(): an RT thread, a feeding thread). Marking is per thread and lasts until unmarked.
+//
+// The replacement operators live in alloc_counter.cpp, their own translation unit (never inlined into the
+// code they measure), and the library is an OBJECT library so that they are always linked in: one per test
+// executable, which must not replace operator new or wrap malloc itself.
+#pragma once
+
+#include <cstdint>
+
+namespace alloc_counter {
+
+//! Resets both counts to zero and starts counting.
+void arm();
+//! Stops counting; the counts keep their values until the next arm() or reset().
+void disarm();
+bool armed();
+//! Sets both counts to zero (armed or not).
+void reset();
+
+//! Allocations on every thread while armed.
+uint64_t count();
+//! Allocations on the marked threads only while armed.
+uint64_t markedCount();
+
+//! Marks (or unmarks) the calling thread: its allocations count in markedCount() as well.
+void markThisThread(bool on = true);
+bool thisThreadMarked();
+
+//! Counts what happens in its lifetime: arms on construction, disarms on destruction (or stop()).
+class Scope {
+ public:
+  Scope() { arm(); }
+  ~Scope() { disarm(); }
+  Scope(const Scope&) = delete;
+  Scope& operator=(const Scope&) = delete;
+  //! Disarms early (the counts stay readable).
+  void stop() { disarm(); }
+  uint64_t count() const { return alloc_counter::count(); }
+  uint64_t markedCount() const { return alloc_counter::markedCount(); }
+};
+
+}  // namespace alloc_counter

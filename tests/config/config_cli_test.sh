@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# `backreach config` as a maintainer runs it: the shipped file checks ok, a broken file lists every error
+# with its line and exits 1, `show` prints TOML that checks ok again.
+# Usage: config_cli_test.sh BACKREACH DIST_DIR [EMULATOR...]
+set -u
+bin="$1"; dist="$2"; shift 2
+run=("$@" "$bin")
+tmp="$(mktemp -d)"; trap 'rm -rf "$tmp"' EXIT
+fails=0; passes=0
+ok() { passes=$((passes + 1)); echo "ok   $1"; }
+bad() { fails=$((fails + 1)); echo "FAIL $1"; }
+
+# expect NAME RC PATTERN -- ARGS: exit status RC and PATTERN (extended regex) in stdout+stderr
+expect() {
+  local name="$1" rc="$2" pat="$3"; shift 4
+  local out; out="$("${run[@]}" "$@" 2>&1)"; local got=$?
+  if [ "$got" -eq "$rc" ] && grep -qE -- "$pat" <<<"$out"; then ok "$name"; else
+    bad "$name (exit $got, want $rc; output: $(head -c 600 <<<"$out"))"; fi
+}
+
+expect "the shipped kiosk file checks ok" 0 "backreach.toml: ok" -- config check "$dist/backreach.toml"
+expect "with a one-line summary" 0 "board kiosk, until stopped, paced; display kms" -- config check "$dist/backreach.toml"
+expect "the sim example checks ok" 0 "sim.toml: ok" -- config check "$dist/sim.toml"
+
+cat > "$tmp/broken.toml" <<'TOML'
+[board]
+name = "kiosk"
+frames = -3
+[pipline]
+k = 3
+[display]
+widht_m = 0.5
+output = "kmss"
+[camera.pose]
+rotation_deg = [nan, 0, 0]
+TOML
+out="$("${run[@]}" config check "$tmp/broken.toml" 2>&1)"; rc=$?
+if [ "$rc" -eq 1 ]; then ok "a broken file exits 1"; else bad "a broken file exits 1 (got $rc)"; fi
+for pat in "broken.toml:3:[0-9]+: board.frames: -3 is out of range" \
+           "broken.toml:4:[0-9]+: unknown table \[pipline\] \(did you mean \[pipeline\]\?\)" \
+           "broken.toml:7:[0-9]+: unknown key 'widht_m' in \[display\] \(did you mean 'width_m'\?\)" \
+           "broken.toml:8:[0-9]+: display.output: \"kmss\" is not one of" \
+           "broken.toml:10:[0-9]+: camera.pose.rotation_deg: element 1 is not finite" \
+           "missing calibration: camera.pose.position_m" \
+           "missing calibration: display.width_m"; do
+  if grep -qE -- "$pat" <<<"$out"; then ok "error: $pat"; else bad "error: $pat (output: $(head -c 900 <<<"$out"))"; fi
+done
+if grep -q ": ok" <<<"$out"; then bad "a broken file is not ok"; else ok "a broken file is not reported ok"; fi
+
+printf '[board\n' > "$tmp/syntax.toml"
+expect "a syntax error names the line" 1 "syntax.toml:1:[0-9]+: syntax error" -- config check "$tmp/syntax.toml"
+expect "a missing file: strerror, exit 1" 1 "nope.toml: cannot open: No such file or directory" -- config check "$tmp/nope.toml"
+: > "$tmp/empty.toml"
+expect "an empty file is fine (defaults)" 0 "empty.toml: ok" -- config check "$tmp/empty.toml"
+
+expect "show without a file prints the defaults" 0 'name = "sim"' -- config show
+"${run[@]}" config show "$dist/backreach.toml" > "$tmp/shown.toml" 2>&1
+if grep -q 'rotation_deg = \[55.0, 0.0, 0.0\]' "$tmp/shown.toml" && grep -q 'deadline_log = "/var/lib/backreach/deadline.log"' "$tmp/shown.toml"; then
+  ok "show prints the shipped file's values"; else bad "show prints the shipped file's values ($(head -c 600 "$tmp/shown.toml"))"; fi
+expect "what show prints checks ok" 0 "shown.toml: ok" -- config check "$tmp/shown.toml"
+expect "show on a broken file exits 1" 1 "broken.toml:3:" -- config show "$tmp/broken.toml"
+expect "usage error exits 2" 2 "usage: backreach config" -- config frobnicate
+expect "check without a file is a usage error" 2 "check takes one FILE" -- config check
+expect "the tool's help lists config" 0 "config +check a configuration file" -- help
+
+echo "config_cli: $passes passed, $fails failed"
+[ "$fails" -eq 0 ]

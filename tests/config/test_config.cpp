@@ -1,0 +1,508 @@
+// The configuration file (firmware/config): the shipped files load, every error class names its key and
+// line, all errors are collected, a failed load changes nothing, writeConfig round-trips, and the pose
+// convention reproduces the kiosk's default poses.
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+#include <string>
+
+#include "drivers/sim/sim_scene.hpp"
+#include "firmware/config/config_file.hpp"
+#include "rt_pipeline/face/head_pose.hpp"
+
+namespace {
+
+using fw::Status;
+using fw::config::ConfigError;
+using fw::config::LoadedConfig;
+using fw::config::PoseSpec;
+
+const std::string kDist = std::string(BACKREACH_SOURCE_DIR) + "/firmware/dist/";
+
+struct Outcome {
+  Status status = Status::Ok;
+  uint32_t n = 0;
+  ConfigError errors[32]{};
+  std::string all;  // every error, one a line
+  bool has(const char* s) const { return all.find(s) != std::string::npos; }
+  //! An error that contains every one of the given strings.
+  bool hasError(std::initializer_list<const char*> parts) const {
+    for (uint32_t i = 0; i < n; ++i) {
+      bool ok = true;
+      for (const char* p : parts) ok = ok && std::strstr(errors[i].text, p) != nullptr;
+      if (ok) return true;
+    }
+    return false;
+  }
+};
+
+std::unique_ptr<Outcome> parse(const char* text, LoadedConfig& c, uint32_t max_errors = 32) {
+  auto o = std::make_unique<Outcome>();
+  o->status = fw::config::parseConfig(text, "cfg.toml", c, o->errors, max_errors, &o->n);
+  for (uint32_t i = 0; i < o->n; ++i) o->all += std::string(o->errors[i].text) + "\n";
+  return o;
+}
+std::unique_ptr<Outcome> parse(const char* text) {
+  auto c = std::make_unique<LoadedConfig>();
+  return parse(text, *c);
+}
+std::unique_ptr<Outcome> load(const std::string& path, LoadedConfig& c) {
+  auto o = std::make_unique<Outcome>();
+  o->status = fw::config::loadConfig(path.c_str(), c, o->errors, 32, &o->n);
+  for (uint32_t i = 0; i < o->n; ++i) o->all += std::string(o->errors[i].text) + "\n";
+  return o;
+}
+
+std::string written(const LoadedConfig& c) {
+  char* buf = nullptr;
+  size_t len = 0;
+  FILE* f = open_memstream(&buf, &len);
+  fw::config::writeConfig(c, f);
+  std::fclose(f);
+  std::string s(buf, len);
+  std::free(buf);
+  return s;
+}
+
+void expectPoseNear(const hal::Pose& a, const hal::Pose& b, float tol = 1e-5f) {
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) EXPECT_NEAR(a.r[i][j], b.r[i][j], tol) << "r[" << i << "][" << j << "]";
+  EXPECT_NEAR(a.t.x, b.t.x, tol);
+  EXPECT_NEAR(a.t.y, b.t.y, tol);
+  EXPECT_NEAR(a.t.z, b.t.z, tol);
+}
+void expectVecNear(hal::Vec3 a, hal::Vec3 b, float tol = 1e-6f) {
+  EXPECT_NEAR(a.x, b.x, tol);
+  EXPECT_NEAR(a.y, b.y, tol);
+  EXPECT_NEAR(a.z, b.z, tol);
+}
+
+// ---- The shipped files ------------------------------------------------------------------------------------
+
+TEST(ConfigFiles, ShippedKioskFileLoadsWithTheSimulatedKiosksCalibration) {
+  auto c = std::make_unique<LoadedConfig>();
+  auto o = load(kDist + "backreach.toml", *c);
+  ASSERT_EQ(o->status, Status::Ok) << o->all;
+  EXPECT_EQ(o->n, 0u);
+  EXPECT_STREQ(c->board_name, "kiosk");
+  EXPECT_EQ(c->board.tof, board::SimBoardConfig::Tof::Usb);
+  EXPECT_EQ(c->frames, 0u);
+  EXPECT_TRUE(c->board.paced);
+  EXPECT_STREQ(c->board.log_path, "/var/lib/backreach/deadline.log");
+  EXPECT_STREQ(c->board.blackbox_dir, "/var/lib/backreach/blackbox");
+  EXPECT_STREQ(c->board.watchdog_device, "/dev/watchdog");
+  EXPECT_STREQ(c->board.webcam_device, "/dev/video0");
+  EXPECT_EQ(c->board.display, board::DisplayOutput::Kms);
+  EXPECT_STREQ(c->board.kms.device, "/dev/dri/card0");
+  EXPECT_EQ(c->board.gpio_chip, nullptr);
+  EXPECT_EQ(c->board.video_path, nullptr);
+  EXPECT_FLOAT_EQ(c->board.display_width_m, render::kDefaultPanelWidthM);
+  EXPECT_FLOAT_EQ(c->board.display_height_m, render::kDefaultPanelHeightM);
+  expectPoseNear(c->board.tof_to_display, drv::sim::kioskCameraToDisplay());
+  expectPoseNear(c->board.webcam.cam_to_display, rt::face::defaultWebcamPose());
+}
+
+TEST(ConfigFiles, SimExampleLoads) {
+  auto c = std::make_unique<LoadedConfig>();
+  auto o = load(kDist + "sim.toml", *c);
+  ASSERT_EQ(o->status, Status::Ok) << o->all;
+  EXPECT_STREQ(c->board_name, "sim");
+  EXPECT_EQ(c->board.tof, board::SimBoardConfig::Tof::Sim);
+  EXPECT_FALSE(c->board.paced);
+  EXPECT_EQ(c->board.display, board::DisplayOutput::Headless);
+  EXPECT_EQ(c->board.render.anaglyph, render::AnaglyphMode::Dubois);
+  EXPECT_EQ(c->board.watchdog_device, nullptr);
+  expectPoseNear(c->board.tof_to_display, drv::sim::kioskCameraToDisplay());  // sim defaults
+}
+
+TEST(ConfigFiles, EmptyTextAndEmptyFileGiveTheDefaults) {
+  auto c = std::make_unique<LoadedConfig>();
+  const std::string before = written(*c);
+  auto o = parse("", *c);
+  EXPECT_EQ(o->status, Status::Ok) << o->all;
+  EXPECT_EQ(written(*c), before);
+  char path[] = "/tmp/backreach-config-XXXXXX";
+  const int fd = mkstemp(path);
+  ASSERT_GE(fd, 0);
+  close(fd);
+  auto o2 = load(path, *c);
+  std::remove(path);
+  EXPECT_EQ(o2->status, Status::Ok) << o2->all;
+  EXPECT_EQ(written(*c), before);
+  // Comments and blank lines only.
+  EXPECT_EQ(parse("# nothing here\n\n   # still nothing\n", *c)->status, Status::Ok);
+}
+
+TEST(ConfigFiles, DefaultsMatchTheBoardsAndRun) {
+  LoadedConfig c;
+  board::SimBoardConfig b;
+  EXPECT_EQ(c.frames, 444u);
+  EXPECT_TRUE(c.paced);
+  EXPECT_STREQ(c.board.log_path, "backreach-deadline.log");
+  EXPECT_EQ(c.board.webcam_device, nullptr);
+  EXPECT_EQ(c.board.pipeline.amplitude_min, drv::sim::kRecommendedAmplitudeThreshold);
+  EXPECT_EQ(c.board.rt_priority, b.rt_priority);
+  EXPECT_EQ(c.board.watchdog_timeout_s, b.watchdog_timeout_s);
+  expectPoseNear(c.board.tof_to_display, b.tof_to_display, 0);
+}
+
+// ---- Poses ------------------------------------------------------------------------------------------------
+
+TEST(ConfigPose, DefaultPosesConvertBackAndForth) {
+  const hal::Pose tof = drv::sim::kioskCameraToDisplay();
+  const PoseSpec ts = fw::config::specFromPose(tof);
+  EXPECT_NEAR(ts.rotation_deg[0], 55.0f, 1e-4f);
+  EXPECT_NEAR(ts.rotation_deg[1], 0.0f, 1e-4f);
+  EXPECT_NEAR(ts.rotation_deg[2], 0.0f, 1e-4f);
+  EXPECT_NEAR(ts.position_m[1], 0.24f, 1e-7f);
+  EXPECT_NEAR(ts.position_m[2], 0.04f, 1e-7f);
+  expectPoseNear(fw::config::poseFromSpec(ts), tof);
+  expectPoseNear(fw::config::poseFromSpec({{0.0f, 0.24f, 0.04f}, {55.0f, 0.0f, 0.0f}}), tof);
+
+  const hal::Pose web = rt::face::defaultWebcamPose();
+  const PoseSpec ws = fw::config::specFromPose(web);
+  EXPECT_NEAR(ws.rotation_deg[0], 0.0f, 1e-4f);
+  EXPECT_NEAR(std::fabs(ws.rotation_deg[1]), 180.0f, 1e-4f);
+  EXPECT_NEAR(ws.rotation_deg[2], 0.0f, 1e-4f);
+  expectPoseNear(fw::config::poseFromSpec(ws), web);
+  expectPoseNear(fw::config::poseFromSpec({{0.0f, 0.20f, 0.0f}, {0.0f, 180.0f, 0.0f}}), web);
+}
+
+TEST(ConfigPose, NinetyDegreeExamplesFollowTheDocumentedConvention) {
+  using fw::config::poseFromSpec;
+  const hal::Vec3 optical{0, 0, 1}, image_down{0, 1, 0}, image_right{1, 0, 0};
+  // Zero angles: upright, looking into the space behind the display; image down = display down.
+  const hal::Pose z = poseFromSpec({{0, 0, 0}, {0, 0, 0}});
+  expectVecNear(z.rotate(optical), {0, 0, 1});
+  expectVecNear(z.rotate(image_down), {0, -1, 0});
+  expectVecNear(z.rotate(image_right), {1, 0, 0});
+  // rx = 90: looking straight down; the image's top points away from the viewer.
+  const hal::Pose rx = poseFromSpec({{0, 0, 0}, {90, 0, 0}});
+  expectVecNear(rx.rotate(optical), {0, -1, 0});
+  expectVecNear(rx.rotate(image_down), {0, 0, -1});
+  // ry = 90: looking to the right (+x).
+  expectVecNear(poseFromSpec({{0, 0, 0}, {0, 90, 0}}).rotate(optical), {1, 0, 0});
+  // rz = 90: the image's right points up.
+  expectVecNear(poseFromSpec({{0, 0, 0}, {0, 0, 90}}).rotate(image_right), {0, 1, 0});
+  // Order: Rz * Ry * Rx (x first). rx = 90 then rz = 90 turns the downward axis to +x; the other order
+  // would leave it pointing down.
+  expectVecNear(poseFromSpec({{0, 0, 0}, {90, 0, 90}}).rotate(optical), {1, 0, 0});
+  // p_display = R p_camera + t.
+  const hal::Pose t = poseFromSpec({{0.1f, 0.2f, 0.3f}, {90, 0, 0}});
+  expectVecNear(t.apply({0, 0, 1}), {0.1f, -0.8f, 0.3f});
+  // Every pose from the file is a reflection (camera frames are right-handed, display coordinates not).
+  const hal::Pose g = poseFromSpec({{0, 0, 0}, {12, -34, 56}});
+  const float det = g.r[0][0] * (g.r[1][1] * g.r[2][2] - g.r[1][2] * g.r[2][1]) -
+                    g.r[0][1] * (g.r[1][0] * g.r[2][2] - g.r[1][2] * g.r[2][0]) +
+                    g.r[0][2] * (g.r[1][0] * g.r[2][1] - g.r[1][1] * g.r[2][0]);
+  EXPECT_NEAR(det, -1.0f, 1e-5f);
+}
+
+TEST(ConfigPose, SpecFromPoseInvertsPoseFromSpecEverywhere) {
+  for (float rx = -170; rx <= 180; rx += 37)
+    for (float ry = -89; ry <= 89; ry += 22)
+      for (float rz = -175; rz <= 180; rz += 41) {
+        const hal::Pose p = fw::config::poseFromSpec({{0.1f, -0.2f, 0.3f}, {rx, ry, rz}});
+        expectPoseNear(fw::config::poseFromSpec(fw::config::specFromPose(p)), p);
+      }
+  // Gimbal lock (ry = +-90) still reproduces the matrix.
+  for (float ry : {90.0f, -90.0f}) {
+    const hal::Pose p = fw::config::poseFromSpec({{0, 0, 0}, {30, ry, 20}});
+    expectPoseNear(fw::config::poseFromSpec(fw::config::specFromPose(p)), p);
+  }
+}
+
+// ---- Errors -----------------------------------------------------------------------------------------------
+
+TEST(ConfigErrors, SyntaxErrorHasToml_sPositionAndMessage) {
+  auto o = parse("[board]\nframes = \n");
+  EXPECT_EQ(o->status, Status::BadData);
+  ASSERT_EQ(o->n, 1u);
+  EXPECT_TRUE(o->hasError({"cfg.toml:2:", "syntax error"})) << o->all;
+  auto o2 = parse("[board\n");
+  EXPECT_EQ(o2->status, Status::BadData);
+  EXPECT_TRUE(o2->hasError({"cfg.toml:1:", "syntax error"})) << o2->all;
+}
+
+TEST(ConfigErrors, UnknownTablesAndKeysWithDidYouMean) {
+  auto o = parse("[pipline]\nk = 3\n[display]\nwidht_m = 0.5\n[camera.pse]\nx = 1\n[board]\nspeed = 3\n");
+  EXPECT_EQ(o->status, Status::InvalidArg);
+  EXPECT_EQ(o->n, 4u) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:1:", "unknown table [pipline]", "did you mean [pipeline]"})) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:4:1:", "unknown key 'widht_m' in [display]", "did you mean 'width_m'"})) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:5:", "[camera.pse]", "did you mean [camera.pose]"})) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:8:", "unknown key 'speed' in [board]"})) << o->all;
+  // A key outside any table, or in the wrong table.
+  auto o2 = parse("frames = 3\n[display]\nrt_priority = 5\n");
+  EXPECT_TRUE(o2->hasError({"cfg.toml:1:", "'frames'", "[board]"})) << o2->all;
+  EXPECT_TRUE(o2->hasError({"cfg.toml:3:", "'rt_priority'", "it belongs in [executive]"})) << o2->all;
+  // A section that is not a table.
+  auto o3 = parse("board = 3\n");
+  EXPECT_TRUE(o3->hasError({"cfg.toml:1:", "board", "must be a table"})) << o3->all;
+}
+
+TEST(ConfigErrors, WrongTypesAndLengths) {
+  auto o = parse(
+      "[pipeline]\n"
+      "k = \"thirty\"\n"                // 2
+      "[camera.pose]\n"
+      "position_m = [0, 1]\n"           // 4
+      "rotation_deg = [0, \"x\", 0]\n"  // 5
+      "[board]\n"
+      "paced = 1\n"                     // 7
+      "[camera]\n"
+      "serial = \"0123456789012345678901234\"\n"  // 9: longer than the module's 20
+      "[display]\n"
+      "output = \"kmss\"\n"             // 11
+      "width_m = \"wide\"\n");          // 12
+  EXPECT_EQ(o->status, Status::InvalidArg);
+  EXPECT_EQ(o->n, 7u) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:2:", "pipeline.k", "expected an integer, got a string"})) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:4:", "camera.pose.position_m", "got 2 elements"})) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:5:", "camera.pose.rotation_deg", "element 2 is a string"})) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:7:", "board.paced", "true or false"})) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:9:", "camera.serial", "at most 20"})) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:11:", "display.output", "did you mean \"kms\""})) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:12:", "display.width_m", "expected a number"})) << o->all;
+}
+
+TEST(ConfigErrors, OutOfRangeValuesGiveTheRange) {
+  auto o = parse(
+      "[display]\nwidth_m = 5.0\n"           // 2
+      "[board]\nframes = -1\n"               // 4
+      "[executive]\nrt_priority = 120\n"     // 6
+      "[pipeline]\nmax_range_m = 0.01\n"     // 8
+      "[health]\nwatchdog_timeout_s = 0\n"); // 10
+  EXPECT_EQ(o->status, Status::InvalidArg);
+  EXPECT_EQ(o->n, 5u) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:2:", "display.width_m", "0.05..3 m"})) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:4:", "board.frames", "0..100000000"})) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:6:", "executive.rt_priority", "0..99"})) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:8:", "pipeline.max_range_m", "0.1..10"})) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:10:", "health.watchdog_timeout_s", "1..600"})) << o->all;
+}
+
+TEST(ConfigErrors, PipelineCrossChecksComeFromRtValidate) {
+  auto o = parse("[pipeline]\nk = 10\nk0 = 10\n");
+  EXPECT_EQ(o->status, Status::InvalidArg);
+  EXPECT_TRUE(o->hasError({"cfg.toml:1:", "pipeline: k0"})) << o->all;
+}
+
+TEST(ConfigErrors, KioskNeedsItsCalibration) {
+  auto o = parse("[board]\nname = \"kiosk\"\n");
+  EXPECT_EQ(o->status, Status::InvalidArg);
+  EXPECT_EQ(o->n, 4u) << o->all;
+  for (const char* k : {"camera.pose.position_m", "camera.pose.rotation_deg", "display.width_m", "display.height_m"})
+    EXPECT_TRUE(o->hasError({"cfg.toml:2:", "missing calibration", k})) << k << "\n" << o->all;
+  // With a webcam the webcam's pose too; the position points at the table that lacks it.
+  auto o2 = parse(
+      "[board]\nname = \"kiosk\"\n"
+      "[camera.pose]\nposition_m = [0, 0.24, 0.04]\nrotation_deg = [55, 0, 0]\n"
+      "[display]\nwidth_m = 0.48\nheight_m = 0.288\n"
+      "[webcam]\ndevice = \"/dev/video0\"\n"
+      "[webcam.pose]\nposition_m = [0, 0.2, 0]\n");  // 11: rotation_deg missing
+  EXPECT_EQ(o2->status, Status::InvalidArg);
+  EXPECT_EQ(o2->n, 1u) << o2->all;
+  EXPECT_TRUE(o2->hasError({"cfg.toml:11:", "missing calibration", "webcam.pose.rotation_deg"})) << o2->all;
+  // Without a webcam the kiosk needs no webcam pose; the sim board needs nothing.
+  auto o3 = parse(
+      "[board]\nname = \"kiosk\"\n"
+      "[camera.pose]\nposition_m = [0, 0.24, 0.04]\nrotation_deg = [55, 0, 0]\n"
+      "[display]\nwidth_m = 0.48\nheight_m = 0.288\n");
+  EXPECT_EQ(o3->status, Status::Ok) << o3->all;
+  EXPECT_EQ(parse("[board]\nname = \"sim\"\n[webcam]\ndevice = \"/dev/video0\"\n")->status, Status::Ok);
+}
+
+TEST(ConfigErrors, NonFiniteRotationAndImplausiblePose) {
+  auto o = parse("[camera.pose]\nrotation_deg = [nan, 0, inf]\n[webcam.pose]\nposition_m = [0, 4, 4]\n");
+  EXPECT_EQ(o->status, Status::InvalidArg);
+  EXPECT_EQ(o->n, 3u) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:2:", "camera.pose.rotation_deg", "element 1 is not finite"})) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:2:", "camera.pose.rotation_deg", "element 3 is not finite"})) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:4:", "webcam.pose.position_m", "more than 5 m"})) << o->all;
+  // Millimetres by mistake.
+  auto o2 = parse("[camera.pose]\nposition_m = [0, 240, 40]\n");
+  EXPECT_TRUE(o2->hasError({"cfg.toml:2:", "camera.pose.position_m", "out of range"})) << o2->all;
+}
+
+TEST(ConfigErrors, BoardLevelConflicts) {
+  auto o = parse(
+      "[display]\noutput = \"kms\"\n"
+      "[output]\nvideo = \"x.y4m\"\n"
+      "[health]\ngpio_chip = \"/dev/gpiochip0\"\nheartbeat_line = 3\nled_line = 3\n");
+  EXPECT_EQ(o->status, Status::InvalidArg);
+  EXPECT_TRUE(o->hasError({"cfg.toml:2:", "display.output", "headless"})) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:8:", "health.led_line", "must differ"})) << o->all;
+}
+
+TEST(ConfigErrors, UnreadableFileIsAnIoErrorWithStrerror) {
+  auto c = std::make_unique<LoadedConfig>();
+  auto o = load("/nonexistent/backreach.toml", *c);
+  EXPECT_EQ(o->status, Status::IoError);
+  ASSERT_EQ(o->n, 1u);
+  EXPECT_TRUE(o->hasError({"/nonexistent/backreach.toml", std::strerror(ENOENT)})) << o->all;
+  auto o2 = load("/", *c);  // a directory: opens, but cannot be read
+  EXPECT_EQ(o2->status, Status::IoError) << o2->all;
+}
+
+TEST(ConfigErrors, EveryErrorIsReportedAndTheOverflowIsCounted) {
+  const char* text =
+      "[board]\nframes = -5\n"          // 2
+      "[pipeline]\nk = 0\n"             // 4
+      "[pipline]\n"                     // 5
+      "[display]\nheight_m = 9\n"       // 7
+      "[log]\njournal = \"yes\"\n";     // 9
+  auto o = parse(text);
+  EXPECT_EQ(o->n, 5u) << o->all;
+  for (const char* line : {"cfg.toml:2:", "cfg.toml:4:", "cfg.toml:5:", "cfg.toml:7:", "cfg.toml:9:"})
+    EXPECT_TRUE(o->has(line)) << line << "\n" << o->all;
+  // Sorted by line, as a maintainer reads the file.
+  unsigned prev = 0;
+  for (uint32_t i = 0; i < o->n; ++i) {
+    unsigned line = 0;
+    ASSERT_EQ(std::sscanf(o->errors[i].text, "cfg.toml:%u:", &line), 1) << o->errors[i].text;
+    EXPECT_GE(line, prev) << o->all;
+    prev = line;
+  }
+  auto c = std::make_unique<LoadedConfig>();
+  auto o2 = parse(text, *c, 2);
+  EXPECT_EQ(o2->status, Status::InvalidArg);
+  ASSERT_EQ(o2->n, 2u);
+  EXPECT_TRUE(std::strstr(o2->errors[1].text, "4 more errors not shown")) << o2->all;
+  uint32_t n = 7;
+  EXPECT_EQ(fw::config::parseConfig(text, "cfg.toml", *c, nullptr, 0, &n), Status::InvalidArg);
+  EXPECT_EQ(n, 0u);
+}
+
+TEST(ConfigErrors, AFailedLoadLeavesTheOutputUntouched) {
+  auto c = std::make_unique<LoadedConfig>();
+  auto o = parse("[board]\nframes = 12\n[log]\ndeadline_log = \"/tmp/a.log\"\n", *c);
+  ASSERT_EQ(o->status, Status::Ok) << o->all;
+  const std::string before = written(*c);
+  // Valid values next to a bad one: none of them is applied.
+  auto o2 = parse("[board]\nframes = 99\npaced = false\n[log]\ndeadline_log = \"/tmp/b.log\"\n[pipeline]\nk = 999\n", *c);
+  EXPECT_EQ(o2->status, Status::InvalidArg);
+  EXPECT_EQ(c->frames, 12u);
+  EXPECT_STREQ(c->board.log_path, "/tmp/a.log");
+  EXPECT_EQ(written(*c), before);
+  EXPECT_EQ(parse("[board\n", *c)->status, Status::BadData);
+  EXPECT_EQ(written(*c), before);
+  EXPECT_EQ(load("/nonexistent.toml", *c)->status, Status::IoError);
+  EXPECT_EQ(written(*c), before);
+}
+
+// ---- Round trip and ownership -----------------------------------------------------------------------------
+
+TEST(ConfigRoundTrip, WriteThenParseGivesTheSameValues) {
+  auto a = std::make_unique<LoadedConfig>();
+  auto o = parse(
+      "[board]\nname = \"kiosk\"\nframes = 1234\n"
+      "[camera]\nserial = \"SN-0042\"\n"
+      "[camera.pose]\nposition_m = [0.01, 0.25, 0.035]\nrotation_deg = [52.5, -1.25, 0.75]\n"
+      "[webcam]\ndevice = \"/dev/video2\"\n"
+      "[webcam.pose]\nposition_m = [0.005, 0.21, -0.01]\nrotation_deg = [-3, 178, 1]\n"
+      "[webcam.intrinsics]\nwidth = 1280\nheight = 720\nfx = 1000.5\nfy = 999.25\ncx = 640\ncy = 360.5\n"
+      "[display]\nwidth_m = 0.5\nheight_m = 0.3\noutput = \"headless\"\ndrm_device = \"/dev/dri/card1\"\n"
+      "anaglyph = \"dubois\"\n"
+      "[executive]\nrt_priority = 10\nlock_memory = false\n"
+      "[pipeline]\namplitude_min = 180\nmin_range_m = 0.1\nmax_range_m = 1.2\nbackground = false\n"
+      "background_frames = 30\nbackground_margin_m = 0.02\ndownsample = \"2x2\"\npoint_budget = 8000\nk = 24\n"
+      "k0 = 8\nalpha = 0.3\ncluster_tolerance_m = 0.02\nmin_cluster_points = 40\nrule = \"volume\"\n"
+      "volume_min_m = [-0.3, -0.25, 0.05]\nvolume_max_m = [0.3, 0.2, 0.7]\nmin_hand_points = 60\n"
+      "tracking = false\ngate_m = 0.2\nlost_after_frames = 5\n"
+      "[physics]\nenabled = false\n"
+      "[log]\ndeadline_log = \"/var/log/with \\\"quotes\\\" and \\\\ backslash.log\"\njournal = false\n"
+      "journal_interval_s = 2.5\nblackbox_dir = \"/var/bb\"\n"
+      "[health]\nwatchdog_device = \"/dev/watchdog1\"\nwatchdog_timeout_s = 30\ngpio_chip = \"/dev/gpiochip2\"\n"
+      "heartbeat_line = 7\nled_line = 8\n"
+      "[output]\nvideo = \"v.y4m\"\nsnapshots = \"snaps\"\nsnapshot_every = 9\ncontact_sheet = \"sheet.png\"\n"
+      "record = \"r.brec\"\n",
+      *a);
+  ASSERT_EQ(o->status, Status::Ok) << o->all;
+  const std::string text = written(*a);
+  auto b = std::make_unique<LoadedConfig>();
+  auto o2 = parse(text.c_str(), *b);
+  ASSERT_EQ(o2->status, Status::Ok) << o2->all << text;
+  EXPECT_EQ(written(*b), text);  // a fixed point
+  EXPECT_STREQ(b->board_name, "kiosk");
+  EXPECT_EQ(b->frames, 1234u);
+  EXPECT_STREQ(b->board.usb.serial, "SN-0042");
+  EXPECT_STREQ(b->board.log_path, "/var/log/with \"quotes\" and \\ backslash.log");
+  EXPECT_EQ(b->board.webcam.intrinsics.width, 1280u);
+  EXPECT_FLOAT_EQ(b->board.webcam.intrinsics.fy, 999.25f);
+  EXPECT_EQ(b->board.pipeline.rule, rt::ClusterRule::InVolume);
+  EXPECT_EQ(b->board.pipeline.downsample, rt::DownsampleMode::TwoByTwo);
+  EXPECT_FLOAT_EQ(b->board.pipeline.volume.min.y, -0.25f);
+  EXPECT_FLOAT_EQ(b->board.pipeline.alpha, a->board.pipeline.alpha);
+  EXPECT_FLOAT_EQ(b->board.pipeline.background_margin_m, a->board.pipeline.background_margin_m);
+  EXPECT_EQ(b->board.journal_interval_ns, 2'500'000'000);
+  EXPECT_EQ(b->board.heartbeat_offset, 7u);
+  EXPECT_STREQ(b->board.record_path, "r.brec");
+  EXPECT_STREQ(b->board.kms.device, "/dev/dri/card1");
+  expectPoseNear(b->board.tof_to_display, a->board.tof_to_display);
+  expectPoseNear(b->board.webcam.cam_to_display, a->board.webcam.cam_to_display);
+  const PoseSpec s = fw::config::specFromPose(b->board.tof_to_display);
+  EXPECT_NEAR(s.rotation_deg[0], 52.5f, 1e-3f);
+  EXPECT_NEAR(s.rotation_deg[1], -1.25f, 1e-3f);
+  EXPECT_NEAR(s.rotation_deg[2], 0.75f, 1e-3f);
+}
+
+TEST(ConfigRoundTrip, DefaultsWrittenBackReproduceTheDefaultPoses) {
+  auto a = std::make_unique<LoadedConfig>();
+  const std::string text = written(*a);
+  EXPECT_NE(text.find("rotation_deg = [55.0, 0.0, 0.0]"), std::string::npos) << text;
+  EXPECT_NE(text.find("rotation_deg = [0.0, 180.0, 0.0]"), std::string::npos) << text;
+  auto b = std::make_unique<LoadedConfig>();
+  // Parse into a config whose poses differ, so the file's values must be the ones that land.
+  b->board.tof_to_display = hal::Pose{};
+  b->board.webcam.cam_to_display = hal::Pose{};
+  auto o = parse(text.c_str(), *b);
+  ASSERT_EQ(o->status, Status::Ok) << o->all;
+  expectPoseNear(b->board.tof_to_display, drv::sim::kioskCameraToDisplay());
+  expectPoseNear(b->board.webcam.cam_to_display, rt::face::defaultWebcamPose());
+  EXPECT_EQ(written(*b), text);
+}
+
+TEST(ConfigRoundTrip, CopiesPointAtTheirOwnBuffers) {
+  LoadedConfig a;
+  std::snprintf(a.deadline_log, sizeof a.deadline_log, "%s", "/tmp/x.log");
+  std::snprintf(a.webcam_device, sizeof a.webcam_device, "%s", "/dev/video1");
+  a.bind();
+  LoadedConfig b = a;
+  EXPECT_EQ(b.board.log_path, b.deadline_log);
+  EXPECT_EQ(b.board.webcam_device, b.webcam_device);
+  EXPECT_EQ(b.board.kms.device, b.drm_device);
+  EXPECT_STREQ(b.board.log_path, "/tmp/x.log");
+  LoadedConfig c;
+  c = a;
+  EXPECT_EQ(c.board.log_path, c.deadline_log);
+  c.deadline_log[0] = 0;
+  c.bind();
+  EXPECT_EQ(c.board.log_path, nullptr);  // "" = no deadline log
+  EXPECT_STREQ(a.board.log_path, "/tmp/x.log");
+}
+
+TEST(ConfigRoundTrip, TheFileLayersOverTheBase) {
+  auto c = std::make_unique<LoadedConfig>();
+  c->board.pipeline.k = 20;
+  auto o = parse("[board]\nframes = 5\n", *c);
+  ASSERT_EQ(o->status, Status::Ok) << o->all;
+  EXPECT_EQ(c->frames, 5u);
+  EXPECT_EQ(c->board.pipeline.k, 20u);
+  // A key given alone keeps the other half of its pose.
+  auto o2 = parse("[camera.pose]\nposition_m = [0.1, 0.3, 0.0]\n", *c);
+  ASSERT_EQ(o2->status, Status::Ok) << o2->all;
+  const hal::Pose def = drv::sim::kioskCameraToDisplay();
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) EXPECT_NEAR(c->board.tof_to_display.r[i][j], def.r[i][j], 1e-5f);
+  EXPECT_FLOAT_EQ(c->board.tof_to_display.t.y, 0.3f);
+}
+
+}  // namespace
