@@ -411,6 +411,12 @@ void SimBoard::renderThread() {
   img.width = config_.surface.width;
   img.height = config_.surface.height;
   img.pixels.assign(rgb_bytes, 0);
+  if (ok) {
+    // One frame before supervision starts: the first frame compiles the shaders (seconds on a loaded
+    // software renderer), which would otherwise read as a hung render thread.
+    render::FrameStats warm;
+    (void)renderer_->render(scene_->front(), eyes_.front(), &warm);
+  }
   if (!ok) render_failed_.store(true);
   render_ready_.store(true);
   if (!ok) return;
@@ -494,10 +500,17 @@ void SimBoard::faceThread() {
       continue;
     }
     const fw::Status s = face_->step();  // bounded wait for a frame; publishes the eyes (or their hold)
-    if (s == fw::Status::Disconnected || s == fw::Status::NotReady) {
-      struct timespec ts{0, 20'000'000};
-      nanosleep(&ts, nullptr);
+    if (s == fw::Status::Ok || s == fw::Status::Timeout) continue;  // a timeout has waited already
+    if (s == fw::Status::NotReady && !webcam_->streaming() && !webcam_->disconnected()) {
+      // Open but no longer streaming (a stream restart failed): start over from the open.
+      webcam_->close();
+      streaming = false;
+      next_try_ns = now;
+      continue;
     }
+    // Unplugged (the driver re-opens it with backoff), I/O errors, bad buffers: never spin.
+    struct timespec ts{0, 20'000'000};
+    nanosleep(&ts, nullptr);
   }
   webcam_->stopStream();
   webcam_->close();

@@ -30,6 +30,18 @@ if(V4L2TEST_UMOCKDEV_INCLUDE AND V4L2TEST_UMOCKDEV_LIBRARY AND GOBJECT_FOUND)
   endif()
   gtest_discover_tests(test_v4l2 DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120
                        PROPERTIES TIMEOUT 300 LABELS unit ENVIRONMENT "${_v4l2_env}")
+  # The simulated board's webcam path (face thread, cam_io supervision, renderer) against the same
+  # emulated webcam.
+  add_executable(test_board_webcam test_board_webcam.cpp)
+  target_include_directories(test_board_webcam SYSTEM PRIVATE ${V4L2TEST_UMOCKDEV_INCLUDE})
+  target_compile_definitions(test_board_webcam PRIVATE BACKREACH_DATA_DIR="${BACKREACH_DATA_DIR}")
+  target_link_libraries(test_board_webcam PRIVATE fw_board drivers_v4l2 drivers_posix rt_face fw_io
+                        ${V4L2TEST_UMOCKDEV_LIBRARY} PkgConfig::GOBJECT GTest::gtest GTest::gtest_main fw_flags)
+  if(CMAKE_CROSSCOMPILING)
+    target_compile_definitions(test_board_webcam PRIVATE BACKREACH_EMULATED)  # shorter runs, see the test
+  endif()
+  gtest_discover_tests(test_board_webcam DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120
+                       PROPERTIES TIMEOUT 300 LABELS unit ENVIRONMENT "${_v4l2_env}")
 else()
   message(STATUS "test_v4l2: umockdev or gobject not found, the V4L2 driver tests are not built")
 endif()

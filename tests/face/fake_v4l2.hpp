@@ -7,11 +7,18 @@
 // given TestIo: real open/ioctl/close (intercepted by the preload library), mmap answered from buffers in
 // this process (the handler writes the pixels there), and poll answered from the fake's state.
 // USERPTR pixels travel through umockdev itself (the handler resolves the client's user pointer).
+//
+// For board-level tests the fake can also behave more like a real webcam: show a grey picture (e.g. a
+// labelled face photo) instead of the pattern, stamp buffers with CLOCK_MONOTONIC at dequeue time, and
+// pace its frames (TestIo::pollReadable waits for the next frame time, bounded by the poll timeout).
 #pragma once
+
+#include <time.h>
 
 #include <linux/videodev2.h>
 #include <umockdev.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <cstdint>
@@ -36,6 +43,11 @@ struct FakeCamera {
   bool no_userptr = false;       // REQBUFS(USERPTR) -> EINVAL
   bool realtime_timestamps = false;
   uint32_t sequence_step = 1;    // >1: the device drops frames
+  // Board tests (all off by default, so the driver tests see the pattern and their fixed timeline).
+  const uint8_t* picture = nullptr;  // grey picture_w x picture_h (row-major), centred, cropped, grey 128 around
+  uint32_t picture_w = 0, picture_h = 0;
+  bool clock_timestamps = false;     // buffer timestamps = CLOCK_MONOTONIC at dequeue (as uvcvideo does)
+  int64_t frame_interval_ns = 0;     // >0: frames become ready at this interval (poll waits for them)
   unsigned long fail_request = 0;  // the next such ioctl fails with fail_errno, fail_count times
   int fail_errno = 0;
   int fail_count = 0;
@@ -57,15 +69,23 @@ struct FakeCamera {
   std::vector<uint8_t> mmap_bufs[4];
   std::atomic<uint64_t> ioctls{0};
 
+  //! The luma the device shows at (x, y): the picture (centred) when one is set, else the pattern.
+  uint8_t luma(uint32_t x, uint32_t y) const {
+    if (!picture) return patternLuma(x, y, sequence);
+    const int64_t px = int64_t{x} - (int64_t{width} - int64_t{picture_w}) / 2;
+    const int64_t py = int64_t{y} - (int64_t{height} - int64_t{picture_h}) / 2;
+    if (px < 0 || py < 0 || px >= picture_w || py >= picture_h) return 128;
+    return picture[static_cast<size_t>(py) * picture_w + static_cast<size_t>(px)];
+  }
   void fill(uint8_t* dst) const {
     for (uint32_t y = 0; y < height; ++y) {
       uint8_t* row = dst + static_cast<size_t>(y) * bytesperline;
       for (uint32_t x = 0; x < width; ++x) {
         if (fourcc == V4L2_PIX_FMT_YUYV) {
-          row[2 * x] = patternLuma(x, y, sequence);
+          row[2 * x] = luma(x, y);
           row[2 * x + 1] = 128;
         } else {
-          row[x] = patternLuma(x, y, sequence);
+          row[x] = luma(x, y);
         }
       }
     }
@@ -160,7 +180,13 @@ inline gboolean handleIoctl(UMockdevIoctlBase*, UMockdevIoctlClient* client, gpo
       f->queued.pop_front();
       ++f->dqbufs;
       f->sequence += f->sequence_step;
-      f->t_ns += 33'333'333;
+      if (f->clock_timestamps) {
+        timespec ts{};
+        clock_gettime(CLOCK_MONOTONIC, &ts);
+        f->t_ns = int64_t{ts.tv_sec} * 1'000'000'000 + ts.tv_nsec;
+      } else {
+        f->t_ns += 33'333'333;
+      }
       b->index = q.index;
       b->bytesused = f->sizeimage;
       b->flags = f->realtime_timestamps ? V4L2_BUF_FLAG_TIMESTAMP_UNKNOWN : V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC;
@@ -203,12 +229,45 @@ class TestIo final : public drv::v4l2::V4l2Io {
  public:
   explicit TestIo(FakeCamera& f) : f_(f) {}
   int open(const char* path, int flags) override { return sys_.open(path, flags); }
-  void close(int fd) override { sys_.close(fd); }
-  int ioctl(int fd, unsigned long request, void* arg) override { return sys_.ioctl(fd, request, arg); }
-  int pollReadable(int, int) override {
+  void close(int fd) override {
+    sys_.close(fd);
+    // The last close of a V4L2 node stops streaming and frees its buffers (vb2_queue_release); the handler
+    // does not see the close through umockdev, so the seam tells it.
     std::lock_guard<std::mutex> lock(f_.m);
-    if (f_.unplugged) return 1;  // a gone device polls readable (POLLERR); DQBUF then says ENODEV
-    return (f_.stalled || !f_.streaming) ? 0 : 1;
+    f_.streaming = false;
+    f_.nbuf = 0;
+    f_.queued.clear();
+  }
+  int ioctl(int fd, unsigned long request, void* arg) override { return sys_.ioctl(fd, request, arg); }
+  int pollReadable(int, int timeout_ms) override {
+    int64_t sleep_ns = 0;
+    int ready = 1;
+    {
+      std::lock_guard<std::mutex> lock(f_.m);
+      if (f_.unplugged) return 1;  // a gone device polls readable (POLLERR); DQBUF then says ENODEV
+      if (f_.frame_interval_ns <= 0) return (f_.stalled || !f_.streaming) ? 0 : 1;
+      // Paced, as a real device: poll waits for the next frame, or out its timeout when none comes.
+      const int64_t now = monoNs(), timeout_ns = int64_t{timeout_ms} * 1'000'000;
+      if (f_.stalled || !f_.streaming) {
+        next_frame_ns_ = 0;
+        sleep_ns = timeout_ns;
+        ready = 0;
+      } else {
+        if (next_frame_ns_ == 0 || now - next_frame_ns_ > f_.frame_interval_ns) next_frame_ns_ = now;  // (re)start
+        sleep_ns = std::max<int64_t>(next_frame_ns_ - now, 0);
+        if (sleep_ns > timeout_ns) {
+          sleep_ns = timeout_ns;  // the next frame is not due within the wait
+          ready = 0;
+        } else {
+          next_frame_ns_ += f_.frame_interval_ns;
+        }
+      }
+    }
+    if (sleep_ns > 0) {
+      const timespec ts{static_cast<time_t>(sleep_ns / 1'000'000'000), static_cast<long>(sleep_ns % 1'000'000'000)};
+      nanosleep(&ts, nullptr);
+    }
+    return ready;
   }
   void* mmap(size_t length, int, off_t offset) override {
     std::lock_guard<std::mutex> lock(f_.m);
@@ -221,8 +280,14 @@ class TestIo final : public drv::v4l2::V4l2Io {
   int maps = 0, unmaps = 0;
 
  private:
+  static int64_t monoNs() {
+    timespec ts{};
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return int64_t{ts.tv_sec} * 1'000'000'000 + ts.tv_nsec;
+  }
   FakeCamera& f_;
   drv::v4l2::SystemIo sys_;
+  int64_t next_frame_ns_ = 0;  // paced: when the next frame is ready (guarded by f_.m)
 };
 
 }  // namespace v4l2test
