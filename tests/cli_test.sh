@@ -3,19 +3,8 @@
 # and a non-zero exit, never a crash. Usage: cli_test.sh BACKREACH DATA_DIR [EMULATOR...]
 set -u
 bin="$1"; data="$2"; shift 2
-run=("$@" "$bin")
-tmp="$(mktemp -d)"; trap 'rm -rf "$tmp"' EXIT
-fails=0; passes=0
-ok() { passes=$((passes + 1)); echo "ok   $1"; }
-bad() { fails=$((fails + 1)); echo "FAIL $1"; }
-
-# expect NAME RC PATTERN -- ARGS: exit status RC and PATTERN in stdout+stderr
-expect() {
-  local name="$1" rc="$2" pat="$3"; shift 4
-  local out; out="$("${run[@]}" "$@" 2>&1)"; local got=$?
-  if [ "$got" -eq "$rc" ] && grep -qE -- "$pat" <<<"$out"; then ok "$name"; else
-    bad "$name (exit $got, want $rc; output: $(head -c 400 <<<"$out"))"; fi
-}
+source "$(dirname "$0")/cli_lib.sh" "$bin" "$@"
+expect_chars=400
 
 bun="$data/pcl/bun0.pcd"
 if [ -f "$bun" ]; then
@@ -56,5 +45,4 @@ expect "sim --no-physics has no dice" 0 '\}\},"wall_s"' -- sim --frames 20 --qui
 expect "sim --slab-z out of range" 2 '--slab-z: 9 is out of range' -- sim --slab-z 9
 expect "sim --dice needs whole numbers" 2 'whole numbers' -- sim --dice 0,3
 expect "sim: a wall too wide for the table" 2 'physics: slab x_centre' -- sim --dice 64,2
-echo "$passes passed, $fails failed"
-[ "$fails" -eq 0 ]
+finish

@@ -41,7 +41,8 @@ faults=(
 
 echo "soak: $frames frames unpaced, faults: ${faults[*]}" | tee "$out/report.txt"
 # shellcheck disable=SC2086
-"$bin" run --board sim --unpaced --frames "$frames" --display headless --rt-priority 0 --no-mlock --no-journal \
+display=${SOAK_DISPLAY:-headless}   # none: no renderer (to tell the renderer's memory from the rest)
+"$bin" run --board sim --unpaced --frames "$frames" --display "$display" --rt-priority 0 --no-mlock --no-journal \
   --log "$out/deadline.log" --blackbox "$out/blackbox" "${faults[@]}" ${SOAK_ARGS:-} \
   >"$out/run.json" 2>"$out/run.err" &
 pid=$!
@@ -57,9 +58,9 @@ rc=0
 wait "$pid" || rc=$?
 "$bin" log --json "$out/deadline.log" >"$out/log.json" 2>"$out/log.err" || true
 
-python3 - "$out" "$frames" "$rc" "$max_growth_kb" <<'EOF' | tee -a "$out/report.txt"
+python3 - "$out" "$frames" "$rc" "$max_growth_kb" "$display" <<'EOF' | tee -a "$out/report.txt"
 import csv, json, sys
-out, frames, rc, max_growth = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+out, frames, rc, max_growth, display = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), sys.argv[5]
 fails = []
 def check(ok, what):
     print(("  ok    " if ok else "  FAIL  ") + what)
@@ -87,13 +88,20 @@ if run and log:
           f"camera unplugs {cf['unplugs']}, reconnects {cf['reconnects']} ({cf['unplugged_frames']} frames lost)")
     check(cf["bad_frames"] > 0 and cf["rejected_frames"] > 0,
           f"bad frames {cf['bad_frames']}, rejected by acquire {cf['rejected_frames']}")
-    check(cf["face_lost_frames"] > 0, f"rendered frames with the face lost {cf['face_lost_frames']}")
+    if display != "none":
+        check(cf["face_lost_frames"] > 0, f"rendered frames with the face lost {cf['face_lost_frames']}")
     check(run["misses"] > 0 and run["sensor_dropped"] > 0, f"deadline misses {run['misses']}, sensor frames dropped {run['sensor_dropped']}")
-    r = run.get("render", {})
-    check(r.get("frames", 0) > 0 and r.get("gl_errors", 1) == 0, f"frames rendered {r.get('frames', 0)}, GL errors {r.get('gl_errors')}")
+    if display != "none":
+        r = run.get("render", {})
+        check(r.get("frames", 0) > 0 and r.get("gl_errors", 1) == 0,
+              f"frames rendered {r.get('frames', 0)}, GL errors {r.get('gl_errors')}, GPU waits timed out {r.get('gpu_timeouts')}")
+
     ph = run.get("physics", {})
     check(ph.get("step_errors", 1) == 0 and ph.get("arena_exhausted", 1) == 0,
           f"physics step errors {ph.get('step_errors')}, arena exhaustions {ph.get('arena_exhausted')}, idle rebuilds {ph.get('rebuilds_idle')}")
+    h = run["health"]
+    print(f"  health at the end: {h['state']}; " + ", ".join(f"{t['name']} {t['warnings']} warnings {t['fatals']} fatals" for t in h["threads"])
+          + f"; kicks withheld {h['kicks_withheld']} (unprivileged, the soak's threads starve on a loaded machine)")
 rows = [(int(a), int(b), int(c)) for a, b, c in list(csv.reader(open(f"{out}/rss.csv")))[1:]]
 if len(rows) >= 10:
     warm = max(len(rows) // 5, next((i for i, r in enumerate(rows) if r[0] >= 30), len(rows) // 5))

@@ -6,3 +6,12 @@ add_library(test_alloc_counter OBJECT alloc_counter.cpp)
 target_link_libraries(test_alloc_counter PRIVATE fw_flags)
 target_include_directories(test_alloc_counter INTERFACE ${CMAKE_SOURCE_DIR})
 target_link_options(test_alloc_counter INTERFACE -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc)
+
+# The same counter for the whole process (test_alloc_counter_process): the same source compiled to replace
+# malloc, calloc, realloc, free and the aligned allocators themselves, so that allocations made inside shared
+# libraries count too; operator new stays libstdc++'s (it goes through malloc). No --wrap. A test links one
+# of the two, never both, and defines no allocator itself.
+add_library(test_alloc_counter_process OBJECT alloc_counter.cpp)
+target_compile_definitions(test_alloc_counter_process PRIVATE ALLOC_COUNTER_WHOLE_PROCESS)
+target_link_libraries(test_alloc_counter_process PRIVATE fw_flags)
+target_include_directories(test_alloc_counter_process INTERFACE ${CMAKE_SOURCE_DIR})

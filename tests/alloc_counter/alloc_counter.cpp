@@ -1,4 +1,6 @@
-// The counting allocation entry points behind tests/alloc_counter/alloc_counter.hpp.
+// The counting allocation entry points behind tests/alloc_counter/alloc_counter.hpp: the --wrap allocators
+// and the replaced operator new (test_alloc_counter), or, compiled with ALLOC_COUNTER_WHOLE_PROCESS, the
+// replaced C allocators of the whole process (test_alloc_counter_process).
 #include "tests/alloc_counter/alloc_counter.hpp"
 
 #include <atomic>
@@ -37,6 +39,49 @@ void markThisThread(bool on) { t_marked = on; }
 bool thisThreadMarked() { return t_marked; }
 }  // namespace alloc_counter
 
+#if defined(ALLOC_COUNTER_WHOLE_PROCESS)
+// ---- test_alloc_counter_process: the C allocators of the whole process ------------------------------------
+// This executable defines malloc and friends itself (glibc supports replacing them; they forward to its
+// __libc_* entry points). A definition in the executable takes precedence for every shared library too, so
+// allocations inside libc (strdup, printf) and inside other shared libraries (libstdc++'s operator new,
+// which is not replaced here and goes through malloc) are counted, not only those of the statically linked
+// code. No --wrap: one allocation counts once.
+extern "C" {
+void* __libc_malloc(size_t);
+void* __libc_calloc(size_t, size_t);
+void* __libc_realloc(void*, size_t);
+void* __libc_memalign(size_t, size_t);
+void __libc_free(void*);
+void* malloc(size_t n) noexcept {
+  count();
+  return __libc_malloc(n);
+}
+void* calloc(size_t a, size_t b) noexcept {
+  count();
+  return __libc_calloc(a, b);
+}
+void* realloc(void* p, size_t n) noexcept {
+  count();
+  return __libc_realloc(p, n);
+}
+void free(void* p) noexcept { __libc_free(p); }
+void* memalign(size_t align, size_t n) noexcept {
+  count();
+  return __libc_memalign(align, n);
+}
+void* aligned_alloc(size_t align, size_t n) noexcept {
+  count();
+  return __libc_memalign(align, n);
+}
+int posix_memalign(void** out, size_t align, size_t n) noexcept {
+  count();
+  void* p = __libc_memalign(align, n);
+  if (p == nullptr) return 12;  // ENOMEM
+  *out = p;
+  return 0;
+}
+}
+#else
 // ---- The wrapped C allocators (the link options come with the library: -Wl,--wrap=malloc,calloc,realloc)
 extern "C" {
 void* __real_malloc(size_t);
@@ -81,3 +126,4 @@ void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
 void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
 void operator delete(void* p, size_t, std::align_val_t) noexcept { std::free(p); }
 void operator delete[](void* p, size_t, std::align_val_t) noexcept { std::free(p); }
+#endif  // ALLOC_COUNTER_WHOLE_PROCESS

@@ -7,9 +7,14 @@
 // Two counts: every thread of the process (count()), and only the threads marked with markThisThread()
 // (markedCount(): an RT thread, a feeding thread). Marking is per thread and lasts until unmarked.
 //
+// The whole-process form, test_alloc_counter_process: the same counts, but the executable replaces malloc,
+// calloc, realloc, free, memalign, aligned_alloc and posix_memalign themselves (forwarding to glibc's
+// __libc_* entry points), which interposes them for every shared library in the process too (libc's own
+// strdup, libstdc++'s operator new, which is not replaced in this form, libsystemd, libbox2d). No --wrap.
+//
 // The replacement operators live in alloc_counter.cpp, their own translation unit (never inlined into the
-// code they measure), and the library is an OBJECT library so that they are always linked in: one per test
-// executable, which must not replace operator new or wrap malloc itself.
+// code they measure), and the library is an OBJECT library so that they are always linked in: one of the two
+// per test executable, which must not replace operator new or malloc, or wrap malloc, itself.
 #pragma once
 
 #include <cstdint>

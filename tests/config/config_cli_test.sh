@@ -4,19 +4,7 @@
 # Usage: config_cli_test.sh BACKREACH DIST_DIR [EMULATOR...]
 set -u
 bin="$1"; dist="$2"; shift 2
-run=("$@" "$bin")
-tmp="$(mktemp -d)"; trap 'rm -rf "$tmp"' EXIT
-fails=0; passes=0
-ok() { passes=$((passes + 1)); echo "ok   $1"; }
-bad() { fails=$((fails + 1)); echo "FAIL $1"; }
-
-# expect NAME RC PATTERN -- ARGS: exit status RC and PATTERN (extended regex) in stdout+stderr
-expect() {
-  local name="$1" rc="$2" pat="$3"; shift 4
-  local out; out="$("${run[@]}" "$@" 2>&1)"; local got=$?
-  if [ "$got" -eq "$rc" ] && grep -qE -- "$pat" <<<"$out"; then ok "$name"; else
-    bad "$name (exit $got, want $rc; output: $(head -c 600 <<<"$out"))"; fi
-}
+source "$(dirname "$0")/../cli_lib.sh" "$bin" "$@"
 
 expect "the shipped kiosk file checks ok" 0 "backreach.toml: ok" -- config check "$dist/backreach.toml"
 expect "with a one-line summary" 0 "board kiosk, until stopped, paced; display kms" -- config check "$dist/backreach.toml"
@@ -63,5 +51,4 @@ expect "usage error exits 2" 2 "usage: backreach config" -- config frobnicate
 expect "check without a file is a usage error" 2 "check takes one FILE" -- config check
 expect "the tool's help lists config" 0 "config +check a configuration file" -- help
 
-echo "config_cli: $passes passed, $fails failed"
-[ "$fails" -eq 0 ]
+finish config_cli

@@ -4,17 +4,7 @@
 # give a clear message. Usage: cli_run_log_test.sh BACKREACH [EMULATOR...]
 set -u
 bin="$1"; shift
-run=("$@" "$bin")
-tmp="$(mktemp -d)"; trap 'rm -rf "$tmp"' EXIT
-fails=0; passes=0
-ok() { passes=$((passes + 1)); echo "ok   $1"; }
-bad() { fails=$((fails + 1)); echo "FAIL $1"; }
-expect() {
-  local name="$1" rc="$2" pat="$3"; shift 4
-  local out; out="$("${run[@]}" "$@" 2>&1)"; local got=$?
-  if [ "$got" -eq "$rc" ] && grep -qE -- "$pat" <<<"$out"; then ok "$name"; else
-    bad "$name (exit $got, want $rc; output: $(head -c 600 <<<"$out"))"; fi
-}
+source "$(dirname "$0")/../cli_lib.sh" "$bin" "$@"
 
 log="$tmp/deadline.log"
 out="$("${run[@]}" run --board sim --unpaced --frames 140 --quiet --no-journal --log "$log" \
@@ -70,5 +60,4 @@ if grep -qE '"black_box":\{"triggers":[1-9][0-9]*,"coalesced":[0-9]+,"dumps":[1-
 rep="$("${run[@]}" replay "$tmp/bb/blackbox-000.brec" --quiet --no-physics 2>/dev/null)"
 if grep -q '"black_box":true' <<<"$rep" && grep -qE '"marks":[1-9]' <<<"$rep" && grep -qE '"frames":([5-9][0-9]|[1-9][0-9][0-9])[,}]' <<<"$rep"; then ok "black box dump replays with its mark"; else bad "black box replay: $(head -c 400 <<<"$rep")"; fi
 
-echo "$passes passed, $fails failed"
-[ "$fails" -eq 0 ]
+finish

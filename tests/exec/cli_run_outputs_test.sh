@@ -5,17 +5,7 @@
 # Usage: cli_run_outputs_test.sh BACKREACH [EMULATOR...]
 set -u
 bin="$1"; shift
-run=("$@" "$bin")
-tmp="$(mktemp -d)"; trap 'rm -rf "$tmp"' EXIT
-fails=0; passes=0
-ok() { passes=$((passes + 1)); echo "ok   $1"; }
-bad() { fails=$((fails + 1)); echo "FAIL $1"; }
-expect() {
-  local name="$1" rc="$2" pat="$3"; shift 4
-  local out; out="$("${run[@]}" "$@" 2>&1)"; local got=$?
-  if [ "$got" -eq "$rc" ] && grep -qE -- "$pat" <<<"$out"; then ok "$name"; else
-    bad "$name (exit $got, want $rc; output: $(head -c 600 <<<"$out"))"; fi
-}
+source "$(dirname "$0")/../cli_lib.sh" "$bin" "$@"
 base=(run --board sim --unpaced --quiet --no-journal --no-log --rt-priority 0 --no-mlock)
 # jget JSON KEY.PATH: one value of the run's summary.
 jget() { python3 -c 'import json,sys; v=json.loads(sys.argv[1])
@@ -56,8 +46,15 @@ grep -q "camera faults: 1 unplugs" "$tmp/err2" && ok "the summary reports the ca
 # 3. Periodic faults: bad:2@10/30 over 100 frames hits frames 10, 11, 40, 41, 70, 71.
 out="$("${run[@]}" "${base[@]}" --frames 100 --no-physics --fault bad:2@10/30 2>/dev/null)"
 [ "$(jget "$out" camera_faults.bad_frames 2>/dev/null)" = 6 ] && ok "a periodic fault repeats every 30 frames" || bad "periodic: $out"
-out="$("${run[@]}" "${base[@]}" --frames 100 --no-physics --fault stall:hand_box:50@5/40 2>/dev/null)"
-[ "$(jget "$out" misses 2>/dev/null)" = 3 ] && ok "a periodic stall misses at frames 5, 45, 85" || bad "periodic stall: misses $(jget "$out" misses 2>/dev/null)"
+# The stalled frames are found in the deadline log by their hand_box time (on a loaded machine, or under
+# emulation, other frames may miss as well: they do not count here).
+"${run[@]}" "${base[@]}" --frames 100 --no-physics --log "$tmp/p.log" --fault stall:hand_box:50@5/40 >/dev/null 2>&1
+if "${run[@]}" log --json --worst 50 "$tmp/p.log" 2>/dev/null | python3 -c '
+import json, sys
+j = json.load(sys.stdin)
+stalled = sorted(w["frame"] for w in j["worst"] if w["stage_us"]["hand_box"] >= 50000)
+sys.exit(0 if stalled == [5, 45, 85] else 1)'; then ok "a periodic stall hits frames 5, 45, 85 (deadline log)"
+else bad "periodic stall: $("${run[@]}" log "$tmp/p.log" 2>&1 | tail -5)"; fi
 
 # 4. Bad fault specs.
 expect "a zero-length unplug is refused" 2 'bad unplug fault' -- "${base[@]}" --fault unplug:0@5
@@ -73,5 +70,4 @@ out="$("${run[@]}" "${base[@]}" --frames 60 --no-physics --webcam /dev/video-mis
 if [ $rc -eq 0 ] && [ "$(jget "$out" webcam.open_failures 2>/dev/null)" -ge 1 ]; then ok "a missing webcam is retried while the run goes on"
 else bad "missing webcam (exit $rc): $(tail -3 "$tmp/err5")"; fi
 
-echo "cli_run_outputs: $passes passed, $fails failed"
-[ "$fails" -eq 0 ]
+finish cli_run_outputs

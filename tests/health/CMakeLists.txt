@@ -1,11 +1,11 @@
 # Health supervision tests: the supervisor on a fake clock (test_health), systemd notifications against a
 # socket the test binds (test_health_notify), and the Linux watchdog and GPIO drivers against devices
 # emulated with umockdev (test_health_devices).
-backreach_test(test_health SOURCES test_supervisor.cpp alloc_counter.cpp LIBS rt_health)
+backreach_test(test_health SOURCES test_supervisor.cpp LIBS rt_health test_alloc_counter_process)
 find_package(Threads REQUIRED)
 target_link_libraries(test_health PRIVATE Threads::Threads)
 
-backreach_test(test_health_notify SOURCES test_notify.cpp alloc_counter.cpp LIBS rt_health drivers_linux)
+backreach_test(test_health_notify SOURCES test_notify.cpp LIBS rt_health drivers_linux test_alloc_counter_process)
 
 # Device emulation with umockdev. Debian 12 ships the unversioned libumockdev.so only in libumockdev-dev,
 # installed for one architecture at a time: accept the runtime soname too.

@@ -1,7 +1,8 @@
 # The physics stage: behaviour, determinism, fault paths (test_physics); heap and arena accounting with
 # malloc interposed for the whole process, Box2D's shared library included (test_physics_alloc).
 backreach_test(test_physics SOURCES test_physics.cpp physics_test_util.cpp LIBS rt_physics rt_pipeline)
-backreach_test(test_physics_alloc SOURCES test_physics_alloc.cpp physics_test_util.cpp LIBS rt_physics rt_pipeline)
+backreach_test(test_physics_alloc SOURCES test_physics_alloc.cpp physics_test_util.cpp LIBS rt_physics rt_pipeline
+               test_alloc_counter_process)
 
 if(BACKREACH_BENCHMARKS)
   find_package(benchmark REQUIRED)

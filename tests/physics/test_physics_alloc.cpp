@@ -1,62 +1,33 @@
 // Heap and arena accounting of the physics stage.
 //
-// This binary interposes malloc/calloc/realloc/free for the whole process (definitions in the executable
-// take precedence over glibc's for every shared library, libbox2d.so and libstdc++.so included; they
-// forward to glibc's __libc_* entry points), so a count here sees allocations that the linker's --wrap
-// cannot: those made inside shared libraries. Box2D's own allocations go through b2Alloc_Default, which
-// box2d_arena.cpp defines for the executable; the tests check that libbox2d.so really calls it.
+// This binary links test_alloc_counter_process (tests/alloc_counter), which interposes malloc/calloc/
+// realloc/free for the whole process (definitions in the executable take precedence over glibc's for every
+// shared library, libbox2d.so and libstdc++.so included; they forward to glibc's __libc_* entry points), so
+// a count here sees allocations that the linker's --wrap cannot: those made inside shared libraries. Box2D's
+// own allocations go through b2Alloc_Default, which box2d_arena.cpp defines for the executable; the tests
+// check that libbox2d.so really calls it.
 #include <gtest/gtest.h>
 
 #include <box2d/box2d.h>
 
-#include <atomic>
 #include <cstdio>
-#include <cstdlib>
 #include <memory>
 #include <new>
 #include <string>
 
 #include "rt_pipeline/physics/box2d_arena.hpp"
 #include "rt_pipeline/physics/physics_stage.hpp"
+#include "tests/alloc_counter/alloc_counter.hpp"
 #include "tests/physics/physics_test_util.hpp"
 
 namespace {
-std::atomic<bool> g_armed{false};
-std::atomic<uint64_t> g_allocs{0};
-void count() {
-  if (g_armed.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-}
-void arm() {
-  g_allocs = 0;
-  g_armed = true;
-}
+
+// Every thread's allocations, counted from arm() until disarm() (which returns the count).
+using alloc_counter::arm;
 uint64_t disarm() {
-  g_armed = false;
-  return g_allocs.load();
+  alloc_counter::disarm();
+  return alloc_counter::count();
 }
-}  // namespace
-
-extern "C" {
-void* __libc_malloc(size_t);
-void* __libc_calloc(size_t, size_t);
-void* __libc_realloc(void*, size_t);
-void __libc_free(void*);
-void* malloc(size_t n) {
-  count();
-  return __libc_malloc(n);
-}
-void* calloc(size_t a, size_t b) {
-  count();
-  return __libc_calloc(a, b);
-}
-void* realloc(void* p, size_t n) {
-  count();
-  return __libc_realloc(p, n);
-}
-void free(void* p) { __libc_free(p); }
-}
-
-namespace {
 
 using rt::phys::Box2dArena;
 using rt::phys::PhysicsConfig;

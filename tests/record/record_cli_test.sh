@@ -4,11 +4,7 @@
 # black-box dumps replay. Usage: record_cli_test.sh BACKREACH [EMULATOR...]
 set -u
 bin="$1"; shift
-run=("$@" "$bin")
-tmp="$(mktemp -d)"; trap 'rm -rf "$tmp"' EXIT
-fails=0; passes=0
-ok() { passes=$((passes + 1)); echo "ok   $1"; }
-bad() { fails=$((fails + 1)); echo "FAIL $1"; }
+source "$(dirname "$0")/../cli_lib.sh" "$bin" "$@"
 field() { grep -o "\"$1\":[^,}]*" <<<"$2" | tail -1 | cut -d: -f2- | tr -d '"'; }
 
 # A live run (hand in view from frame ~99) while recording.
@@ -60,5 +56,4 @@ out="$("${run[@]}" replay "$tmp/bb/blackbox-000.brec" --quiet 2>/dev/null)"; rc=
 if [ $rc -eq 0 ] && [ "$(field black_box "$out")" = true ] && [ "$(field marks "$out")" = 1 ]; then ok "a dump replays, marked as a black-box dump"
 else bad "dump replay (exit $rc): $out"; fi
 
-echo "record/replay cli: $passes passed, $fails failed"
-[ $fails -eq 0 ]
+finish "record/replay cli"

@@ -4,17 +4,8 @@
 # Usage: render_cli_test.sh BACKREACH [EMULATOR...] (small images, so that it also runs under qemu).
 set -u
 bin="$1"; shift
-run=("$@" "$bin")
-tmp="$(mktemp -d)"; trap 'rm -rf "$tmp"' EXIT
-fails=0; passes=0
-ok() { passes=$((passes + 1)); echo "ok   $1"; }
-bad() { fails=$((fails + 1)); echo "FAIL $1"; }
-expect() {  # expect NAME RC PATTERN -- ARGS
-  local name="$1" rc="$2" pat="$3"; shift 4
-  local out; out="$("${run[@]}" "$@" 2>&1)"; local got=$?
-  if [ "$got" -eq "$rc" ] && grep -qE -- "$pat" <<<"$out"; then ok "$name"; else
-    bad "$name (exit $got, want $rc; output: $(head -c 400 <<<"$out"))"; fi
-}
+source "$(dirname "$0")/../cli_lib.sh" "$bin" "$@"
+expect_chars=400
 
 expect "short run: per-frame lines and a summary" 0 '"summary":\{"frames":12,' -- \
   render --frames 12 --size 160x96 --video "$tmp/run.y4m" --png "$tmp/png" --png-every 5
@@ -34,5 +25,4 @@ expect "odd size with 4:2:0" 2 "even width and height" -- render --size 33x32 --
 expect "unwritable video path" 1 "cannot create" -- render --frames 1 --size 32x32 --video /nonexistent-dir/v.y4m
 expect "eye separation out of range" 2 "out of range" -- render --eye-sep 0.5
 
-echo "$passes passed, $fails failed"
-[ "$fails" -eq 0 ]
+finish

@@ -2,14 +2,14 @@
 // double-precision reference), the labels' pixels, the stride re-pack when the grid is full, zero
 // allocations in add(), and write() read back as PNG.
 //
-// Allocations are counted by defining malloc/calloc/realloc/free in this executable (forwarding to glibc's
-// __libc_* entry points, as tests/render/alloc_hooks.cpp does): that interposes every malloc in the process,
-// the firmware's static libraries and libstdc++'s operator new included. Armed only around add().
+// Allocations are counted by test_alloc_counter_process (tests/alloc_counter), which defines malloc/calloc/
+// realloc/free in this executable (forwarding to glibc's __libc_* entry points): that interposes every malloc
+// in the process, the firmware's static libraries and libstdc++'s operator new included. Every thread's
+// allocations count; armed only around add().
 #include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -21,35 +21,8 @@
 #include "firmware/io/png.hpp"
 #include "render/contact_sheet.hpp"
 #include "render/font5x7.hpp"
+#include "tests/alloc_counter/alloc_counter.hpp"
 #include "tests/render/render_test_util.hpp"
-
-namespace {
-std::atomic<bool> g_armed{false};
-std::atomic<uint64_t> g_allocs{0};
-inline void count() {
-  if (g_armed.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-}
-}  // namespace
-
-extern "C" {
-void* __libc_malloc(size_t);
-void* __libc_calloc(size_t, size_t);
-void* __libc_realloc(void*, size_t);
-void __libc_free(void*);
-void* malloc(size_t n) {
-  count();
-  return __libc_malloc(n);
-}
-void* calloc(size_t a, size_t b) {
-  count();
-  return __libc_calloc(a, b);
-}
-void* realloc(void* p, size_t n) {
-  count();
-  return __libc_realloc(p, n);
-}
-void free(void* p) { __libc_free(p); }
-}
 
 namespace {
 
@@ -491,29 +464,28 @@ TEST(ContactSheet, StrideScheduleForTwelveCells) {
 }
 
 TEST(ContactSheet, AddMakesNoAllocation) {
-  // The instrument works.
-  g_allocs = 0;
-  g_armed = true;
-  void* p = std::malloc(32);
-  auto* q = new int(1);
-  g_armed = false;
+  // The instrument works (stored through volatiles: with the counter in its own object file the compiler
+  // could otherwise optimise the malloc/free and new/delete pairs away).
+  alloc_counter::arm();
+  void* volatile p = std::malloc(32);
+  int* volatile q = new int(1);
+  alloc_counter::disarm();
   std::free(p);
   delete q;
-  ASSERT_EQ(g_allocs.load(), 2u);
+  ASSERT_EQ(alloc_counter::count(), 2u);
 
   ContactSheet s;
   ASSERT_EQ(s.init(ContactSheetConfig{}), fw::Status::Ok);
   std::vector<uint8_t> frames[3] = {solid(800, 480, {255, 0, 0}), solid(800, 480, {0, 255, 0}), solid(640, 640, {0, 0, 255})};
-  g_allocs = 0;
-  g_armed = true;
+  alloc_counter::arm();
   // 200 calls: fills the grid, re-packs five times (strides 2 .. 32), labels with growing frame numbers and times.
   for (uint64_t k = 0; k < 200; ++k) {
     const auto& f = frames[k % 3];
     const uint32_t w = k % 3 == 2 ? 640 : 800, h = k % 3 == 2 ? 640 : 480;
     if (s.add(f.data(), w, h, 10 * k, int64_t(k) * 450'000'000) != fw::Status::Ok) break;
   }
-  g_armed = false;
-  EXPECT_EQ(g_allocs.load(), 0u);
+  alloc_counter::disarm();
+  EXPECT_EQ(alloc_counter::count(), 0u);
   EXPECT_EQ(s.offered(), 200u);
   EXPECT_EQ(s.stride(), 32u);
 }
