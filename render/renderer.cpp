@@ -316,6 +316,9 @@ struct Renderer::Impl {
   RenderConfig cfg{};
   Surface* surface = nullptr;
   bool ready = false;
+  //! The fence of a frame whose bounded wait ran out: the next frame waits for it first, so that at most
+  //! one frame is ever queued on the GPU (a slow GPU drops frames instead of piling them up).
+  GLsync pending = nullptr;
   RenderCounters counters{};
   rt::EyePositions last_eyes{};
   int64_t last_total_ns = 0;
@@ -526,6 +529,8 @@ fw::Status Renderer::init(const RenderConfig& cfg, Surface& surface, Error* err)
 }
 
 void Renderer::Impl::release() {
+  if (pending != nullptr) glDeleteSync(pending);
+  pending = nullptr;
   if (scene_prog) glDeleteProgram(scene_prog);
   if (overlay_prog) glDeleteProgram(overlay_prog);
   if (composite_prog) glDeleteProgram(composite_prog);
@@ -714,6 +719,19 @@ fw::Status Renderer::render(const rt::SceneSnapshot& s, const rt::EyePositions& 
   const int64_t t0 = d.clock.nowNs();
   d.draw_calls = 0;
   FrameStats fs{};
+  if (d.pending != nullptr) {
+    // The last frame is still on the GPU: wait for it (bounded), or drop this one.
+    const GLenum r = glClientWaitSync(d.pending, GL_SYNC_FLUSH_COMMANDS_BIT, static_cast<GLuint64>(d.cfg.gpu_wait_ns));
+    if (r == GL_TIMEOUT_EXPIRED) {
+      ++d.counters.gpu_busy_drops;
+      fs.gpu_timeout = true;
+      fs.total_ns = d.clock.nowNs() - t0;
+      if (stats != nullptr) *stats = fs;
+      return fw::Status::Timeout;
+    }
+    glDeleteSync(d.pending);
+    d.pending = nullptr;
+  }
   // Validate the snapshot's counts and values (bad input is skipped and counted, never drawn).
   if (s.die_count > rt::kMaxDice || s.point_count > rt::kMaxScenePoints || s.circle_count > rt::kMaxHandCircles) {
     ++d.counters.clamped_counts;
@@ -828,7 +846,11 @@ fw::Status Renderer::render(const rt::SceneSnapshot& s, const rt::EyePositions& 
   GLsync fence = glFenceSync(GL_SYNC_GPU_COMMANDS_COMPLETE, 0);
   if (fence != nullptr) {
     const GLenum r = glClientWaitSync(fence, GL_SYNC_FLUSH_COMMANDS_BIT, static_cast<GLuint64>(d.cfg.gpu_wait_ns));
-    glDeleteSync(fence);
+    if (r == GL_TIMEOUT_EXPIRED) {
+      d.pending = fence;  // the next frame waits for it
+    } else {
+      glDeleteSync(fence);
+    }
     if (r == GL_TIMEOUT_EXPIRED || r == GL_WAIT_FAILED) {
       fs.gpu_timeout = true;
       ++d.counters.gpu_timeouts;

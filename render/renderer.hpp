@@ -61,7 +61,8 @@ struct FrameStats {
 struct RenderCounters {
   uint64_t frames = 0;
   uint64_t gl_errors = 0;
-  uint64_t gpu_timeouts = 0;
+  uint64_t gpu_timeouts = 0;  //!< frames whose bounded GPU wait ran out (the next frame waits for them)
+  uint64_t gpu_busy_drops = 0;//!< frames not drawn because the one before was still on the GPU
   uint64_t bad_eyes = 0;      //!< frames whose eye positions were unusable (default eyes drawn)
   uint64_t bad_items = 0;     //!< dice / circles / points skipped for non-finite values
   uint64_t clamped_counts = 0;//!< snapshots whose counts exceeded the capacities (clamped)

@@ -384,11 +384,13 @@ int cmdRun(int argc, char** argv) {
   if (c.video_path || c.snapshot_dir || c.contact_sheet_path || c.display != board::DisplayOutput::None) {
     const rt::exec::TimeHistogram& rh = b->renderTime();
     const render::RenderCounters* rcn = b->renderCounters();
-    std::fprintf(stderr, "  render: %llu frames rendered (median %.1f ms, p99 %.1f ms%s), GL errors %llu, GPU waits timed out %llu%s%s; "
+    std::fprintf(stderr, "  render: %llu frames rendered (median %.1f ms, p99 %.1f ms%s), GL errors %llu, GPU waits timed out %llu "
+                 "(frames dropped while the GPU was busy %llu)%s%s; "
                  "%u snapshots%s%s\n",
                  (unsigned long long)b->framesRendered(), rh.quantileNs(0.5) / 1e6, rh.quantileNs(0.99) / 1e6,
                  c.video_path || c.snapshot_dir || c.contact_sheet_path ? " incl. readback" : "",
                  (unsigned long long)(rcn ? rcn->gl_errors : 0), (unsigned long long)(rcn ? rcn->gpu_timeouts : 0),
+                 (unsigned long long)(rcn ? rcn->gpu_busy_drops : 0),
                  c.video_path ? "; video " : "", c.video_path ? c.video_path : "", b->snapshotsWritten(),
                  c.snapshot_dir ? " in " : "", c.snapshot_dir ? c.snapshot_dir : "");
     if (c.contact_sheet_path)
@@ -458,7 +460,7 @@ int cmdRun(int argc, char** argv) {
     j.beginObject("render").kv("frames", b->framesRendered()).kv("median_ms", b->renderTime().quantileNs(0.5) / 1e6);
     j.kv("p99_ms", b->renderTime().quantileNs(0.99) / 1e6).kv("snapshots", b->snapshotsWritten());
     j.kv("contact_sheet_tiles", b->contactSheetTiles());
-    j.kv("gl_errors", gl_errors).kv("gpu_timeouts", rcn ? rcn->gpu_timeouts : uint64_t{0}).endObject();
+    j.kv("gl_errors", gl_errors).kv("gpu_timeouts", rcn ? rcn->gpu_timeouts : uint64_t{0}).kv("gpu_busy_drops", rcn ? rcn->gpu_busy_drops : uint64_t{0}).endObject();
   }
   if (c.tof == board::SimBoardConfig::Tof::Usb) {
     const drv::usbtof::CounterSnapshot u = b->usbCounters();
