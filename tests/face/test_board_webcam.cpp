@@ -343,7 +343,9 @@ TEST_F(BoardWebcam, AWebcamPluggedInAfterStartIsPickedUp) {
   uint64_t failures_before = 0;
   bool picked_up = false;
   const fw::Status s = runBoard(b, 300, [&] {  // at most 13.5 s
-    std::this_thread::sleep_for(std::chrono::milliseconds(3'000));
+    // Plugged in once the face thread has tried and failed at least once (under emulation the board may
+    // take seconds to start, so a fixed delay would not do).
+    (void)waitFor([&] { return b.webcamOpenFailures() >= 1 || b.framesDone() >= 200; }, kEmulated ? 60'000 : 10'000);
     plug(true);
     failures_before = b.webcamOpenFailures();  // an open racing the plug-in may still fail once
     picked_up = waitFor([&] { return b.faceStats().frames >= kEnoughFrames || b.framesDone() >= 295; },
@@ -353,7 +355,7 @@ TEST_F(BoardWebcam, AWebcamPluggedInAfterStartIsPickedUp) {
   });
   if (noEgl(b, s)) GTEST_SKIP() << "no surfaceless Mesa EGL here: " << b.renderError();
   ASSERT_EQ(s, fw::Status::Ok) << b.renderError();
-  printFigures(b, "webcam plugged in 3 s after start");
+  printFigures(b, "webcam plugged in after a failed open");
   EXPECT_GE(failures_before, 1u) << "the open failed while the node was absent";
   EXPECT_LE(b.webcamOpenFailures(), failures_before + 1) << "no failure once it was there";
   EXPECT_TRUE(picked_up) << "the face thread opened the webcam once it appeared";
