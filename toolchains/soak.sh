@@ -79,8 +79,13 @@ except Exception as e:
 if run and log:
     check(run["frames"] == frames, f"frames run {run['frames']} of {frames}")
     check(log["records"] == run["records_written"], f"log records {log['records']} = records written {run['records_written']}")
-    check(run["records_written"] + run["records_dropped"] == run["overrun_frames"],
-          f"records written {run['records_written']} + dropped {run['records_dropped']} = frames over budget {run['overrun_frames']}")
+    # A record is made for every frame that missed or had a stage over budget (a starved frame can miss
+    # with every stage inside its budget).
+    check(run["records_written"] + run["records_dropped"] == run["records"],
+          f"records written {run['records_written']} + dropped {run['records_dropped']} = records made {run['records']}")
+    check(run["overrun_frames"] <= run["records"] <= run["overrun_frames"] + run["misses"],
+          f"records made {run['records']} between the frames over budget {run['overrun_frames']} "
+          f"and those plus the misses {run['overrun_frames'] + run['misses']}")
     check(log["misses"] == run["misses"], f"misses in the log {log['misses']} = the executive's misses {run['misses']}")
     check(log["bad_records"] == 0, f"damaged records in the log: {log['bad_records']}")
     cf = run["camera_faults"]
