@@ -26,6 +26,7 @@
 #include <cstring>
 #include <deque>
 #include <mutex>
+#include <string>
 #include <vector>
 
 #include "drivers/v4l2/v4l2_io.hpp"
@@ -289,5 +290,45 @@ class TestIo final : public drv::v4l2::V4l2Io {
   drv::v4l2::SystemIo sys_;
   int64_t next_frame_ns_ = 0;  // paced: when the next frame is ready (guarded by f_.m)
 };
+
+//! Creates (in = true) or removes the emulated node. Unplugged, every ioctl on an open fd fails with ENODEV
+//! and a re-open with ENOENT; plugged back in, the device starts afresh (not streaming, no buffers), as a
+//! re-enumerated UVC camera does. False when the node cannot be created.
+inline bool plugEmulatedWebcam(const std::string& node, FakeCamera& fake, bool in) {
+  if (in) {
+    FILE* f = std::fopen(node.c_str(), "w");
+    if (f == nullptr) return false;
+    std::fclose(f);
+  } else {
+    std::remove(node.c_str());
+  }
+  std::lock_guard<std::mutex> lock(fake.m);
+  fake.unplugged = !in;
+  if (in) {
+    fake.streaming = false;
+    fake.nbuf = 0;
+    fake.queued.clear();
+  }
+  return true;
+}
+
+//! The emulated webcam as the tests set it up: a video4linux device "video0" in the testbed, its node
+//! /dev/video0 plugged in, and its ioctls routed to `fake`'s handler. Fills `syspath`, `handler` and
+//! `node` (the node's path in the testbed; release syspath with g_free and handler with g_object_unref).
+//! False with the reason in `why` when a step fails.
+inline bool addEmulatedWebcam(UMockdevTestbed* tb, FakeCamera& fake, gchar** syspath, UMockdevIoctlBase** handler,
+                              std::string* node, std::string* why) {
+  *syspath = umockdev_testbed_add_device(tb, "video4linux", "video0", nullptr, "name", "Emulated Webcam", "dev", "81:0",
+                                         nullptr, "DEVNAME", "/dev/video0", nullptr);
+  if (*syspath == nullptr) return *why = "umockdev_testbed_add_device failed", false;
+  *node = std::string(umockdev_testbed_get_root_dir(tb)) + "/dev/video0";
+  if (!plugEmulatedWebcam(*node, fake, true)) return *why = "cannot create " + *node, false;
+  *handler = umockdev_ioctl_base_new();
+  g_signal_connect(*handler, "handle-ioctl", G_CALLBACK(handleIoctl), &fake);
+  GError* err = nullptr;
+  if (!umockdev_testbed_attach_ioctl(tb, "/dev/video0", *handler, &err))
+    return *why = std::string("umockdev_testbed_attach_ioctl: ") + (err ? err->message : "failed"), false;
+  return true;
+}
 
 }  // namespace v4l2test

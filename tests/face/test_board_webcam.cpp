@@ -168,15 +168,8 @@ class BoardWebcam : public ::testing::Test {
                       "libumockdev-preload.so.0, or under umockdev-wrapper)";
     tb_ = umockdev_testbed_new();
     ASSERT_NE(tb_, nullptr);
-    syspath_ = umockdev_testbed_add_device(tb_, "video4linux", "video0", nullptr, "name", "Emulated Webcam", "dev", "81:0",
-                                           nullptr, "DEVNAME", "/dev/video0", nullptr);
-    ASSERT_NE(syspath_, nullptr);
-    node_ = std::string(umockdev_testbed_get_root_dir(tb_)) + "/dev/video0";
-    plug(true);
-    handler_ = umockdev_ioctl_base_new();
-    g_signal_connect(handler_, "handle-ioctl", G_CALLBACK(v4l2test::handleIoctl), &fake_);
-    GError* err = nullptr;
-    ASSERT_TRUE(umockdev_testbed_attach_ioctl(tb_, "/dev/video0", handler_, &err)) << (err ? err->message : "");
+    std::string why;
+    ASSERT_TRUE(v4l2test::addEmulatedWebcam(tb_, fake_, &syspath_, &handler_, &node_, &why)) << why;
     io_ = std::make_unique<v4l2test::TestIo>(fake_);
     // A real webcam's behaviour: 30 fps, CLOCK_MONOTONIC buffer timestamps.
     set([](FakeCamera& f) {
@@ -194,26 +187,7 @@ class BoardWebcam : public ::testing::Test {
     std::lock_guard<std::mutex> lock(fake_.m);
     fn(fake_);
   }
-  // Unplugged, the node is gone (a re-open fails with ENOENT) and every ioctl on an open fd fails with
-  // ENODEV; plugged back in, the device starts afresh (not streaming, no buffers), as a re-enumerated UVC
-  // camera does.
-  void plug(bool in) {
-    if (in) {
-      FILE* f = std::fopen(node_.c_str(), "w");
-      ASSERT_NE(f, nullptr) << node_;
-      std::fclose(f);
-    } else {
-      std::remove(node_.c_str());
-    }
-    set([in](FakeCamera& f) {
-      f.unplugged = !in;
-      if (in) {
-        f.streaming = false;
-        f.nbuf = 0;
-        f.queued.clear();
-      }
-    });
-  }
+  void plug(bool in) { ASSERT_TRUE(v4l2test::plugEmulatedWebcam(node_, fake_, in)) << node_; }
   board::SimBoard& makeBoard(const board::SimBoardConfig& c) {
     board_ = std::make_unique<board::SimBoard>();
     const char* what = "";

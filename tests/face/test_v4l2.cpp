@@ -35,17 +35,8 @@ class V4l2Test : public ::testing::Test {
                       "libumockdev-preload.so.0, or under umockdev-wrapper)";
     tb_ = umockdev_testbed_new();
     ASSERT_NE(tb_, nullptr);
-    syspath_ = umockdev_testbed_add_device(tb_, "video4linux", "video0", nullptr, "name", "Emulated Webcam", "dev", "81:0",
-                                           nullptr,
-                                           "DEVNAME", "/dev/video0", nullptr);
-    ASSERT_NE(syspath_, nullptr);
-    // The node the driver opens; umockdev routes its ioctls to the handler attached below.
-    node_ = std::string(umockdev_testbed_get_root_dir(tb_)) + "/dev/video0";
-    plug(true);
-    handler_ = umockdev_ioctl_base_new();
-    g_signal_connect(handler_, "handle-ioctl", G_CALLBACK(v4l2test::handleIoctl), &fake_);
-    GError* err = nullptr;
-    ASSERT_TRUE(umockdev_testbed_attach_ioctl(tb_, "/dev/video0", handler_, &err)) << (err ? err->message : "");
+    std::string why;
+    ASSERT_TRUE(v4l2test::addEmulatedWebcam(tb_, fake_, &syspath_, &handler_, &node_, &why)) << why;
     io_ = std::make_unique<v4l2test::TestIo>(fake_);
     frame_ = std::make_unique<hal::VideoFrame>();
   }
@@ -75,16 +66,7 @@ class V4l2Test : public ::testing::Test {
 
   // Unplug removes the node (a re-open fails with ENOENT) and makes every ioctl on an open fd fail
   // with ENODEV, as the kernel does for a UVC camera pulled out mid-stream.
-  void plug(bool in) {
-    if (in) {
-      FILE* f = std::fopen(node_.c_str(), "w");
-      ASSERT_NE(f, nullptr) << node_;
-      std::fclose(f);
-    } else {
-      std::remove(node_.c_str());
-    }
-    set([in](FakeCamera& f) { f.unplugged = !in; });
-  }
+  void plug(bool in) { ASSERT_TRUE(v4l2test::plugEmulatedWebcam(node_, fake_, in)) << node_; }
 
   std::string node_;
   UMockdevTestbed* tb_ = nullptr;
