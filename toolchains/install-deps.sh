@@ -7,7 +7,7 @@ if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 export DEBIAN_FRONTEND=noninteractive
 
 HOST_PKGS=(
-  build-essential cmake pkg-config ninja-build file python3
+  build-essential cmake pkg-config ninja-build ccache file python3
   libeigen3-dev zlib1g-dev libspng-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev libnanoflann-dev
   libbox2d-dev libsystemd-dev libgpiod-dev libusb-1.0-0-dev

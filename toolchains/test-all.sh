@@ -8,16 +8,31 @@ JOBS="${JOBS:-$(nproc)}"
 GEN=()
 command -v ninja >/dev/null && GEN=(-G Ninja)
 
-step() { printf '\n==== %s\n' "$*"; }
+T0=$(date +%s)
+step() { printf '\n==== [%4ds] %s\n' "$(( $(date +%s) - T0 ))" "$*"; }
+
+# Compiler cache, keyed by each compilation's inputs (ccache's own hashing), kept outside the checkout so
+# that a clean clone on the same machine rebuilds only what changed. BACKREACH_CCACHE=0 turns it off.
+CACHE_ARGS=()
+if [ "${BACKREACH_CCACHE:-1}" = "1" ] && command -v ccache >/dev/null; then
+  export CCACHE_DIR="${CCACHE_DIR:-/var/cache/backreach/ccache}"
+  export CCACHE_BASEDIR="$PWD" CCACHE_MAXSIZE="${CCACHE_MAXSIZE:-5G}"
+  mkdir -p "$CCACHE_DIR" 2>/dev/null || true
+  if [ -w "$CCACHE_DIR" ]; then
+    CACHE_ARGS=(-DCMAKE_C_COMPILER_LAUNCHER=ccache -DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+    echo "compiler cache: $CCACHE_DIR"
+  fi
+fi
+export BACKREACH_CACHE_ARGS="${CACHE_ARGS[*]}"
 
 step "host: configure and build"
-cmake -S . -B build "${GEN[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo
+cmake -S . -B build "${GEN[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo "${CACHE_ARGS[@]}"
 cmake --build build -j "$JOBS"
 step "host: tests"
 (cd build && ctest --output-on-failure -j "$JOBS")
 
 step "arm64: configure and build (toolchains/aarch64-linux-gnu.cmake)"
-cmake -S . -B build-arm64 "${GEN[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo --toolchain toolchains/aarch64-linux-gnu.cmake
+cmake -S . -B build-arm64 "${GEN[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo "${CACHE_ARGS[@]}" --toolchain toolchains/aarch64-linux-gnu.cmake
 cmake --build build-arm64 -j "$JOBS"
 file build-arm64/bin/backreach
 step "arm64: tests under qemu-aarch64"
@@ -25,3 +40,4 @@ step "arm64: tests under qemu-aarch64"
 step "arm64: Debian package (contents, control, systemd unit)"
 toolchains/package-check.sh build-arm64 arm64
 step "all tests passed (host and arm64)"
+[ -n "${CACHE_ARGS[*]}" ] && ccache --show-stats 2>/dev/null | grep -Ei "hit|miss" | head -4 || true
