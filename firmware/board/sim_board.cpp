@@ -154,6 +154,18 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
       b->health_->beat(b->hb_logger_, b->clock_.nowNs());
     };
     wc.heartbeat_ctx = this;
+    wc.kiosk_serial = config_.kiosk_serial;
+    wc.config_hash = config_.config_hash;
+    wc.after_watchdog_reset = health_->previousBootWasWatchdogReset();
+    wc.health = [](void* ctx, fw::log::HealthSample* out) {  // the logger thread: atomics only
+      auto* b = static_cast<SimBoard*>(ctx);
+      const drv::usbtof::CounterSnapshot u = b->usbCounters();
+      out->frames = b->frames_done_.load(std::memory_order_relaxed);
+      out->kicks_withheld = b->kicks_withheld_.load(std::memory_order_relaxed);
+      out->camera_lost = b->disconnects_.load(std::memory_order_relaxed) + u.disconnects;
+      out->camera_back = b->reconnects_.load(std::memory_order_relaxed) + u.reconnects;
+    };
+    wc.health_ctx = this;
     const fw::Status s = log_->open(wc, *exec_);
     if (s != fw::Status::Ok) {
       std::snprintf(what_buf_, sizeof what_buf_, "cannot open the deadline log %s: %s", config_.log_path,
@@ -247,6 +259,7 @@ void SimBoard::healthStage(void* ctx, rt::exec::FrameContext& fc) {
     }
   // Unpaced there is no sensor thread: the frame source stands in for it.
   b->last_health_ = b->health_->check(b->clock_.nowNs());
+  b->kicks_withheld_.store(b->health_->counters().kicks_withheld, std::memory_order_relaxed);
   b->frames_done_.fetch_add(1, std::memory_order_relaxed);  // the frame's last stage: progress for watchers
 }
 

@@ -124,6 +124,8 @@ struct SimBoardConfig {
   int rt_priority = 50;                   //!< SCHED_FIFO priority of the executive thread; 0: normal
   bool lock_memory = true;
   const char* log_path = "backreach-deadline.log";  //!< null: no deadline log
+  const char* kiosk_serial = nullptr;     //!< the log's identity records; null: the system's serial
+  uint64_t config_hash = 0;               //!< of the effective configuration, for the log's identity records
   bool journal = true;                    //!< aggregated summaries to the journal
   int64_t journal_interval_ns = 60'000'000'000;
   uint32_t sensor_fault_count = 0;
@@ -311,6 +313,7 @@ class SimBoard {
   std::atomic<bool> stop_{false};
   std::atomic<bool> io_running_{false};
   std::atomic<uint64_t> frames_done_{0}, hand_frames_{0};
+  std::atomic<uint64_t> kicks_withheld_{0};  //!< the supervisor's count, mirrored for the logger thread
   std::atomic<uint64_t> sensor_frames_{0}, sensor_dropped_{0};
 };
 

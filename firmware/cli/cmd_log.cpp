@@ -2,17 +2,30 @@
 // hour, blame per stage, histograms of frame and stage times, the worst frames with every stage's time.
 // --json: one JSON object; --csv: one row per record. Truncated or corrupt files are reported (stderr, and
 // "problems" in JSON) and their bad records skipped; the exit status is 1 only when no file could be read.
+// --html OUT: a self-contained page with pictures (firmware/log/html_report.hpp), streamed in bounded
+// memory; with folders instead of files, a fleet page (one row per folder: one kiosk's logs) and a page per
+// kiosk beside it.
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <ctime>
+#include <filesystem>
+#include <memory>
 #include <string>
+#include <system_error>
 #include <vector>
 
 #include "firmware/cli/commands.hpp"
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
 #include "firmware/io/io_error.hpp"
+#include "firmware/log/html_report.hpp"
 #include "firmware/log/log_review.hpp"
+#include "firmware/record/reader.hpp"
 
 namespace cli {
 namespace {
@@ -23,7 +36,13 @@ const char* const kUsage =
     "  backreach log deadline.log.2 deadline.log.1 deadline.log).\n"
     "  --worst N   frames listed with their stage timings (default 10)\n"
     "  --json      one JSON object on stdout\n"
-    "  --csv       one CSV row per record on stdout\n";
+    "  --csv       one CSV row per record on stdout\n"
+    "  --html OUT  a self-contained HTML report (SVG pictures, no script): misses per hour, health events,\n"
+    "              blame, histograms against the budgets, p50/p99/max, the worst frames linked to the\n"
+    "              black-box dumps beside the log. Streams: any size of log in bounded memory.\n"
+    "usage: backreach log --html OUT.html DIR [DIR...]\n"
+    "  The fleet view: each DIR holds one kiosk's logs (*.log, *.log.N); one row per kiosk, worst first,\n"
+    "  each linking to its own page (OUT-DIRNAME.html beside OUT).\n";
 
 std::string isoHour(int64_t wall_ns) {
   const time_t t = static_cast<time_t>(wall_ns / 1'000'000'000);
@@ -185,12 +204,219 @@ void printCsv(const fw::log::Review& rv) {
   }
 }
 
+// ---- --html --------------------------------------------------------------------------------------------
+
+namespace fs = std::filesystem;
+
+double monoS() {
+  timespec t{};
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return double(t.tv_sec) + double(t.tv_nsec) / 1e9;
+}
+
+struct Progress {
+  const char* path = "";
+  double last = 0;
+};
+void showProgress(void* ctx, uint64_t done, uint64_t total) {
+  auto* p = static_cast<Progress*>(ctx);
+  const double now = monoS();
+  if (total < (16u << 20) || (now - p->last < 1.0 && done < total)) return;
+  p->last = now;
+  std::fprintf(stderr, "backreach log: %s: %3.0f%% (%.0f of %.0f MB)\n", p->path, 100.0 * double(done) / double(total), done / 1e6,
+               total / 1e6);
+}
+
+// Black-box dumps (DIR/blackbox-NNN.brec, firmware/record/FORMAT.md) in `dir` and its sub-folders one level
+// down: the frames each holds, from its MARK chunk.
+void findDumps(const fs::path& dir, const fs::path& page_dir, std::vector<fw::log::DumpRef>& out) {
+  std::vector<fs::path> cands;
+  std::error_code ec;
+  auto scan = [&](const fs::path& d) {
+    std::error_code e2;
+    for (fs::directory_iterator it(d, e2), end; !e2 && it != end; it.increment(e2)) {
+      const std::string n = it->path().filename().string();
+      if (n.rfind("blackbox-", 0) == 0 && n.size() > 14 && n.compare(n.size() - 5, 5, ".brec") == 0) cands.push_back(it->path());
+    }
+  };
+  scan(dir);
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    std::error_code e3;
+    if (it->is_directory(e3)) scan(it->path());
+  }
+  std::sort(cands.begin(), cands.end());
+  auto reader = std::make_unique<fw::rec::RecordingReader>();
+  for (const fs::path& p : cands) {
+    fw::io::IoError err;
+    if (reader->open(p.c_str(), &err) != fw::Status::Ok) continue;
+    fw::rec::ReadItem item;
+    while (reader->next(item, &err) == fw::Status::Ok) {
+      if (item.type != fw::rec::kChunkMark) continue;
+      fw::log::DumpRef d;
+      const uint64_t pre = item.mark.pre_frames ? item.mark.pre_frames - 1 : 0;
+      d.trigger = item.mark.seq;
+      d.first = d.trigger > pre ? d.trigger - pre : 0;
+      d.last = d.trigger + item.mark.post_frames;
+      d.reason = fw::rec::markReasonName(item.mark.reason);
+      std::error_code e4;
+      fs::path rel = fs::relative(p, page_dir, e4);
+      d.href = e4 || rel.empty() ? p.string() : rel.string();
+      out.push_back(d);
+      break;
+    }
+    reader = std::make_unique<fw::rec::RecordingReader>();  // a fresh reader per file
+  }
+}
+
+// Reads `files` (oldest first) into `b`; false when none could be read.
+bool readInto(fw::log::ReportBuilder& b, const std::vector<std::string>& files) {
+  bool any = false;
+  for (const std::string& f : files) {
+    Progress pr;
+    pr.path = f.c_str();
+    pr.last = monoS();
+    b.beginFile(f.c_str());
+    fw::log::LogScanner sc(b);
+    std::string why;
+    if (fw::log::streamLogFile(f.c_str(), sc, showProgress, &pr, &why) != fw::Status::Ok) {
+      std::fprintf(stderr, "backreach log: %s\n", why.c_str());
+      b.files.pop_back();
+      b.fileError(f.c_str(), why.c_str());
+      continue;
+    }
+    b.endFile(sc);
+    any = true;
+    for (const std::string& p : sc.problems()) std::fprintf(stderr, "backreach log: warning: %s: %s\n", f.c_str(), p.c_str());
+    if (sc.problemsLeftOut())
+      std::fprintf(stderr, "backreach log: warning: %s: ... and %llu more problems\n", f.c_str(), (unsigned long long)sc.problemsLeftOut());
+  }
+  return any;
+}
+
+bool writeText(const std::string& path, const std::string& text) {
+  FILE* f = std::fopen(path.c_str(), "wb");
+  if (!f) {
+    std::fprintf(stderr, "backreach log: cannot write %s: %s\n", path.c_str(), std::strerror(errno));
+    return false;
+  }
+  const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
+  if (std::fclose(f) != 0 || !ok) {
+    std::fprintf(stderr, "backreach log: cannot write %s\n", path.c_str());
+    return false;
+  }
+  return true;
+}
+
+fs::path dirOf(const std::string& p) {
+  fs::path d = fs::path(p).parent_path();
+  return d.empty() ? fs::path(".") : d;
+}
+
+// The logs in one kiosk's folder: *.log and *.log.N, a series oldest first (FILE.3, FILE.2, FILE.1, FILE).
+std::vector<std::string> logsIn(const fs::path& dir) {
+  struct F {
+    std::string base;
+    long n;
+    std::string path;
+  };
+  std::vector<F> v;
+  std::error_code ec;
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    std::error_code e2;
+    if (!it->is_regular_file(e2)) continue;
+    const std::string name = it->path().filename().string();
+    const size_t at = name.find(".log");
+    if (at == std::string::npos) continue;
+    const std::string rest = name.substr(at + 4);
+    long n = 0;
+    if (!rest.empty()) {
+      if (rest[0] != '.' || rest.size() < 2 || rest.find_first_not_of("0123456789", 1) != std::string::npos) continue;
+      n = std::strtol(rest.c_str() + 1, nullptr, 10);
+    }
+    v.push_back({name.substr(0, at + 4), n, it->path().string()});
+  }
+  std::sort(v.begin(), v.end(), [](const F& a, const F& b) { return a.base != b.base ? a.base < b.base : a.n > b.n; });
+  std::vector<std::string> out;
+  for (const F& f : v) out.push_back(f.path);
+  return out;
+}
+
+int htmlReport(const char* out, const std::vector<const char*>& args, uint32_t worst) {
+  const double t0 = monoS();
+  size_t dirs = 0;
+  for (const char* a : args) {
+    struct stat st {};
+    if (::stat(a, &st) == 0 && S_ISDIR(st.st_mode)) ++dirs;
+  }
+  if (dirs && dirs != args.size()) {
+    std::fputs("backreach log: --html takes log files (one kiosk) or folders (a fleet), not both\n", stderr);
+    return 2;
+  }
+  const fs::path page_dir = dirOf(out);
+  if (!dirs) {
+    auto b = std::make_unique<fw::log::ReportBuilder>(worst);
+    std::vector<std::string> files(args.begin(), args.end());
+    if (!readInto(*b, files)) return 1;
+    fw::log::KioskPage page;
+    page.title = b->serial().empty() ? fs::path(files.back()).filename().string() : b->serial();
+    std::vector<fs::path> seen;
+    for (const std::string& f : files) {
+      const fs::path d = fs::weakly_canonical(dirOf(f));
+      if (std::find(seen.begin(), seen.end(), d) != seen.end()) continue;
+      seen.push_back(d);
+      findDumps(d, fs::weakly_canonical(page_dir), page.dumps);
+    }
+    page.read_seconds = monoS() - t0;
+    const std::string html = fw::log::renderKioskHtml(*b, page);
+    if (!writeText(out, html)) return 1;
+    std::fprintf(stderr, "backreach log: wrote %s (%.0f kB) from %llu records in %.2f s\n", out, html.size() / 1e3,
+                 (unsigned long long)b->records, monoS() - t0);
+    return 0;
+  }
+  // The fleet: one page per kiosk, then the fleet page.
+  std::vector<fw::log::FleetRow> rows;
+  const std::string stem = fs::path(out).stem().string();
+  for (const char* a : args) {
+    fs::path dir(a);
+    std::string name = fs::weakly_canonical(dir).filename().string();
+    if (name.empty()) name = "kiosk";
+    const std::vector<std::string> files = logsIn(dir);
+    if (files.empty()) {
+      std::fprintf(stderr, "backreach log: %s: no logs (*.log, *.log.N) in it\n", a);
+      continue;
+    }
+    auto b = std::make_unique<fw::log::ReportBuilder>(worst);
+    if (!readInto(*b, files)) continue;
+    std::string safe = name;
+    for (char& c : safe)
+      if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.')) c = '_';
+    const std::string page_name = stem + "-" + safe + ".html";
+    fw::log::KioskPage page;
+    page.title = b->serial().empty() ? name : b->serial() + " (" + name + ")";
+    page.fleet_href = fs::path(out).filename().string();
+    findDumps(fs::weakly_canonical(dir), fs::weakly_canonical(page_dir), page.dumps);
+    page.read_seconds = monoS() - t0;
+    if (!writeText((page_dir / page_name).string(), fw::log::renderKioskHtml(*b, page))) return 1;
+    rows.push_back(fw::log::fleetRow(*b, name, page_name));
+    std::fprintf(stderr, "backreach log: %s: %llu records, %llu misses\n", name.c_str(), (unsigned long long)b->records,
+                 (unsigned long long)b->misses);
+  }
+  if (rows.empty()) return 1;
+  const size_t n = rows.size();
+  const std::string html = fw::log::renderFleetHtml(std::move(rows), "Deadline misses: fleet of " + std::to_string(n));
+  if (!writeText(out, html)) return 1;
+  std::fprintf(stderr, "backreach log: wrote %s (%.0f kB) and %zu kiosk page(s) in %.2f s\n", out, html.size() / 1e3, n, monoS() - t0);
+  return 0;
+}
+
 }  // namespace
 
 int cmdLog(int argc, char** argv) {
   Args a("log", argc, argv);
   uint32_t worst = 10;
+  bool worst_given = false;
   bool json = false, csv = false;
+  const char* html = nullptr;
   std::vector<const char*> files;
   while (!a.done()) {
     const char* o = a.next();
@@ -198,9 +424,10 @@ int cmdLog(int argc, char** argv) {
     if (!std::strcmp(o, "--help") || !std::strcmp(o, "-h")) {
       std::fputs(kUsage, stdout);
       return 0;
-    } else if (!std::strcmp(o, "--worst")) ok = a.u32(o, worst, 0, 100000);
+    } else if (!std::strcmp(o, "--worst")) ok = worst_given = a.u32(o, worst, 0, 100000);
     else if (!std::strcmp(o, "--json")) json = true;
     else if (!std::strcmp(o, "--csv")) csv = true;
+    else if (!std::strcmp(o, "--html")) ok = a.str(o, html);
     else if (o[0] == '-' && o[1]) ok = a.fail("unknown option '%s'", o);
     else files.push_back(o);
     if (!ok) return 2;
@@ -209,10 +436,11 @@ int cmdLog(int argc, char** argv) {
     std::fputs(kUsage, stderr);
     return 2;
   }
-  if (json && csv) {
-    std::fputs("backreach log: --json and --csv are exclusive\n", stderr);
+  if (int(json) + int(csv) + int(html != nullptr) > 1) {
+    std::fputs("backreach log: --json, --csv and --html are exclusive\n", stderr);
     return 2;
   }
+  if (html) return htmlReport(html, files, worst_given ? std::min<uint32_t>(worst, 1000) : 20);
   std::vector<fw::log::LogScan> scans;
   for (const char* f : files) {
     std::vector<uint8_t> bytes;

@@ -29,6 +29,8 @@ const char* const kUsage =
     "  --seed S           simulation noise seed (default 1)\n"
     "  --log FILE         deadline-miss log (default backreach-deadline.log); --no-log for none\n"
     "  --no-journal       no aggregated summaries to the journal\n"
+    "  --kiosk-serial SN  the kiosk's serial in the log's identity records (default: the device tree's\n"
+    "                     serial-number, else /etc/machine-id)\n"
     "  --rt-priority P    SCHED_FIFO priority of the executive (default 50; 0: normal priority)\n"
     "  --no-mlock         do not lock memory\n"
     "  --fault SPEC       inject a fault (repeatable):\n"
@@ -154,6 +156,30 @@ void histJson(Json& j, const char* key, const rt::exec::TimeHistogram& h) {
   j.kv("p99_us", h.quantileNs(0.99) / 1e3).kv("max_us", h.maxNs() / 1e3).kv("count", h.count()).endObject();
 }
 
+// The hash the deadline log's identity records carry: FNV-1a 64 of the effective configuration as
+// `backreach config show` would print it (the paths are the file's; they do not change behaviour).
+uint64_t configHash(const fw::config::LoadedConfig& file, const board::SimBoardConfig& c, uint32_t frames, const char* board_name) {
+  auto eff = std::make_unique<fw::config::LoadedConfig>(file);
+  const fw::config::LoadedConfig& keep = *eff;
+  board::SimBoardConfig b = c;
+  b.log_path = keep.board.log_path;
+  eff->board = b;
+  eff->frames = frames;
+  eff->paced = c.paced;
+  std::snprintf(eff->board_name, sizeof eff->board_name, "%s", board_name);
+  eff->bind();
+  char* text = nullptr;
+  size_t len = 0;
+  FILE* f = open_memstream(&text, &len);
+  if (!f) return 0;
+  fw::config::writeConfig(*eff, f);
+  std::fclose(f);
+  uint64_t h = 0xcbf29ce484222325ull;
+  for (size_t i = 0; i < len; ++i) h = (h ^ static_cast<uint8_t>(text[i])) * 0x100000001b3ull;
+  std::free(text);
+  return h;
+}
+
 }  // namespace
 
 int cmdRun(int argc, char** argv) {
@@ -204,6 +230,7 @@ int cmdRun(int argc, char** argv) {
     else if (!std::strcmp(o, "--log")) ok = a.str(o, c.log_path);
     else if (!std::strcmp(o, "--no-log")) c.log_path = nullptr;
     else if (!std::strcmp(o, "--no-journal")) c.journal = false;
+    else if (!std::strcmp(o, "--kiosk-serial")) ok = a.str(o, c.kiosk_serial);
     else if (!std::strcmp(o, "--rt-priority")) ok = a.u32(o, prio, 0, 99);
     else if (!std::strcmp(o, "--no-mlock")) c.lock_memory = false;
     else if (!std::strcmp(o, "--fault")) ok = a.str(o, v) && parseFault(a, v, c, stalls, nstalls);
@@ -245,6 +272,7 @@ int cmdRun(int argc, char** argv) {
   }
   c.sim.seed = seed;
   c.rt_priority = static_cast<int>(prio);
+  c.config_hash = configHash(*file, c, frames, board_name);
 
   auto b = std::make_unique<board::SimBoard>();
   const char* what = "";

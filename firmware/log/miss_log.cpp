@@ -2,6 +2,7 @@
 
 #include <zlib.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstring>
 
@@ -113,50 +114,186 @@ bool decodeRecord(const uint8_t in[kRecordSize], MissRecord& r) {
   return true;
 }
 
-LogScan scanLog(std::span<const uint8_t> bytes) {
-  LogScan s;
-  char msg[160];
-  size_t off = 0;
-  if (bytes.size() >= kHeaderSize && decodeHeader(bytes.data(), s.header)) {
-    s.header_ok = true;
-    off = kHeaderSize;
-  } else {
-    s.problems.emplace_back(bytes.size() < kHeaderSize ? "file shorter than its header: no header"
-                                                       : "header missing or corrupt: stage names unknown");
-    // Without a header the records may still be whole: scan from the start.
+const char* eventKindName(uint8_t kind) {
+  switch (kind) {
+    case EventRecord::kStart: return "start";
+    case EventRecord::kHourly: return "identity";
+    case EventRecord::kKicksWithheld: return "watchdog kicks withheld";
+    case EventRecord::kCameraLost: return "camera lost";
+    case EventRecord::kCameraBack: return "camera back";
+    case EventRecord::kStop: return "stop";
+    default: return "unknown event";
   }
-  size_t bad_since = SIZE_MAX;  // start of the current run of unreadable bytes
-  auto closeBadRun = [&](size_t end) {
-    if (bad_since == SIZE_MAX) return;
-    const size_t n = end - bad_since;
-    s.skipped_bytes += n;
-    s.bad_records += (n + kRecordSize - 1) / kRecordSize;
-    std::snprintf(msg, sizeof msg, "bytes %zu..%zu unreadable (%zu bytes): skipped", bad_since, end, n);
-    s.problems.emplace_back(msg);
-    bad_since = SIZE_MAX;
-  };
-  while (off + kRecordSize <= bytes.size()) {
-    MissRecord r;
-    if (decodeRecord(bytes.data() + off, r)) {
-      closeBadRun(off);
-      s.records.push_back(r);
-      off += kRecordSize;
+}
+
+void encodeEvent(const EventRecord& e, uint8_t out[kRecordSize]) {
+  std::memset(out, 0, kRecordSize);
+  put<uint32_t>(out + 0, kEventMagic);
+  put<uint16_t>(out + 4, 1);
+  put<uint16_t>(out + 6, kRecordSize);
+  out[8] = e.kind;
+  out[9] = e.flags;
+  put<uint32_t>(out + 12, e.count);
+  put<int64_t>(out + 16, e.t_wall_ns);
+  put<int64_t>(out + 24, e.t_mono_ns);
+  put<uint64_t>(out + 32, e.frames);
+  put<uint64_t>(out + 40, e.misses);
+  put<uint64_t>(out + 48, e.config_hash);
+  std::memcpy(out + 56, e.firmware.data(), kIdentityBytes);
+  out[56 + kIdentityBytes - 1] = 0;
+  std::memcpy(out + 80, e.serial.data(), kIdentityBytes);
+  out[80 + kIdentityBytes - 1] = 0;
+  put<uint32_t>(out + 124, crc(out, 124));
+}
+
+bool decodeEvent(const uint8_t in[kRecordSize], EventRecord& e) {
+  if (get<uint32_t>(in) != kEventMagic || get<uint16_t>(in + 4) != 1 || get<uint16_t>(in + 6) != kRecordSize)
+    return false;
+  if (get<uint32_t>(in + 124) != crc(in, 124)) return false;
+  e.kind = in[8];
+  e.flags = in[9];
+  e.count = get<uint32_t>(in + 12);
+  e.t_wall_ns = get<int64_t>(in + 16);
+  e.t_mono_ns = get<int64_t>(in + 24);
+  e.frames = get<uint64_t>(in + 32);
+  e.misses = get<uint64_t>(in + 40);
+  e.config_hash = get<uint64_t>(in + 48);
+  std::memcpy(e.firmware.data(), in + 56, kIdentityBytes);
+  e.firmware[kIdentityBytes - 1] = 0;
+  std::memcpy(e.serial.data(), in + 80, kIdentityBytes);
+  e.serial[kIdentityBytes - 1] = 0;
+  return true;
+}
+
+LogScanner::LogScanner(LogVisitor& v) : v_(v) { buf_.resize(kChunkBytes + kRecordSize); }
+
+void LogScanner::problem(const char* msg) {
+  if (problems_.size() < kMaxProblems) problems_.emplace_back(msg);
+  else ++problems_left_out_;
+}
+
+void LogScanner::closeBadRun(uint64_t end) {
+  if (bad_since_ == UINT64_MAX) return;
+  const uint64_t n = end - bad_since_;
+  skipped_bytes_ += n;
+  bad_records_ += (n + kRecordSize - 1) / kRecordSize;
+  char msg[160];
+  std::snprintf(msg, sizeof msg, "bytes %llu..%llu unreadable (%llu bytes): skipped",
+                static_cast<unsigned long long>(bad_since_), static_cast<unsigned long long>(end),
+                static_cast<unsigned long long>(n));
+  problem(msg);
+  bad_since_ = UINT64_MAX;
+}
+
+void LogScanner::feed(const uint8_t* p, size_t n) {
+  while (n > 0 && !finished_) {
+    const size_t k = std::min(n, buf_.size() - len_);
+    std::memcpy(buf_.data() + len_, p, k);
+    len_ += k;
+    p += k;
+    n -= k;
+    process(false);
+  }
+}
+
+void LogScanner::process(bool at_end) {
+  if (!header_done_) {
+    if (len_ >= kHeaderSize) {
+      header_ok_ = decodeHeader(buf_.data(), header_);
+      if (header_ok_) {
+        pos_ = kHeaderSize;
+        v_.onHeader(header_);
+      } else {
+        problem("header missing or corrupt: stage names unknown");
+        pos_ = 0;  // without a header the records may still be whole: scan from the start
+      }
+      header_done_ = true;
+    } else if (at_end) {
+      problem("file shorter than its header: no header");
+      header_done_ = true;
+      pos_ = 0;
+    } else {
+      return;  // the header is not all here yet
+    }
+  }
+  while (len_ - pos_ >= kRecordSize) {
+    const uint8_t* at = buf_.data() + pos_;
+    const uint32_t magic = get<uint32_t>(at);
+    bool ok = false;
+    if (magic == kRecordMagic) {
+      MissRecord r;
+      ok = decodeRecord(at, r);
+      if (ok) {
+        closeBadRun(base_ + pos_);
+        ++records_;
+        v_.onRecord(r);
+      }
+    } else if (magic == kEventMagic) {
+      EventRecord e;
+      ok = decodeEvent(at, e);
+      if (ok) {
+        closeBadRun(base_ + pos_);
+        ++events_;
+        v_.onEvent(e);
+      }
+    }
+    if (ok) {
+      pos_ += kRecordSize;
       continue;
     }
-    if (bad_since == SIZE_MAX) bad_since = off;
-    ++off;  // resynchronise on the next offset holding a valid record
+    if (bad_since_ == UINT64_MAX) bad_since_ = base_ + pos_;
+    ++pos_;  // resynchronise on the next offset holding a valid record
   }
-  if (bad_since != SIZE_MAX) {
+  if (!at_end && pos_ > 0) {
+    std::memmove(buf_.data(), buf_.data() + pos_, len_ - pos_);
+    base_ += pos_;
+    len_ -= pos_;
+    pos_ = 0;
+  }
+}
+
+void LogScanner::finish() {
+  if (finished_) return;
+  process(true);
+  finished_ = true;
+  const uint64_t size = base_ + len_;
+  uint64_t off = base_ + pos_;
+  if (bad_since_ != UINT64_MAX) {
     // The unreadable run reaches the end: the last kRecordSize-1 bytes may be a record cut mid-write.
-    const size_t tail_start = bytes.size() - (bytes.size() - bad_since) % kRecordSize;
-    if (tail_start > bad_since) closeBadRun(tail_start);
-    else bad_since = SIZE_MAX;
+    const uint64_t tail_start = size - (size - bad_since_) % kRecordSize;
+    if (tail_start > bad_since_) closeBadRun(tail_start);
+    else bad_since_ = UINT64_MAX;
     off = tail_start;
   }
-  if (off < bytes.size()) {
-    s.trailing_bytes = bytes.size() - off;
+  if (off < size) {
+    trailing_bytes_ = size - off;
+    char msg[160];
     std::snprintf(msg, sizeof msg, "last %llu bytes are an incomplete record (cut or crash mid-write)",
-                  static_cast<unsigned long long>(s.trailing_bytes));
+                  static_cast<unsigned long long>(trailing_bytes_));
+    problem(msg);
+  }
+}
+
+LogScan scanLog(std::span<const uint8_t> bytes) {
+  struct Collect final : LogVisitor {
+    LogScan* s;
+    void onRecord(const MissRecord& r) override { s->records.push_back(r); }
+    void onEvent(const EventRecord& e) override { s->events.push_back(e); }
+  } collect;
+  LogScan s;
+  collect.s = &s;
+  LogScanner sc(collect);
+  sc.feed(bytes.data(), bytes.size());
+  sc.finish();
+  s.header_ok = sc.headerOk();
+  if (s.header_ok) s.header = sc.header();
+  s.bad_records = sc.badRecords();
+  s.skipped_bytes = sc.skippedBytes();
+  s.trailing_bytes = sc.trailingBytes();
+  s.problems = sc.problems();
+  if (sc.problemsLeftOut()) {
+    char msg[96];
+    std::snprintf(msg, sizeof msg, "... and %llu more problems", static_cast<unsigned long long>(sc.problemsLeftOut()));
     s.problems.emplace_back(msg);
   }
   return s;

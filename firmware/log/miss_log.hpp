@@ -14,8 +14,21 @@
 //     (65535 unknown) | 62 records dropped before this one u16 (saturating) | 64 stage times us u32 x 14
 //     120 frame period us u32 | 124 CRC-32 of bytes 0..123 u32
 //
+//   event record (128 bytes, version 2 logs; same size, its own magic, same CRC rule): the kiosk's identity
+//   and health events, written by the logger thread (never the RT thread):
+//     0 magic u32 "BRDE" | 4 version u16 = 1 | 6 size u16 = 128 | 8 kind u8 (1 start, 2 hourly identity,
+//     3 watchdog kicks withheld, 4 camera lost, 5 camera back, 6 stop) | 9 flags u8 (start: 1 the previous
+//     boot ended in a watchdog reset) | 10 reserved u16 | 12 count u32 (events of this kind since the last
+//     such record) | 16 wall time (CLOCK_REALTIME ns) i64 | 24 monotonic ns i64 | 32 executive frames so far
+//     u64 | 40 deadline misses so far u64 | 48 configuration hash u64 | 56 firmware version 24 bytes
+//     (NUL-padded) | 80 kiosk serial 24 bytes (NUL-padded) | 104 reserved 20 bytes | 124 CRC-32 of 0..123
+//   Every file of a version 2 log starts with a start (or, after a rotation, hourly) identity record, and
+//   one is written each wall-clock hour, so an hour without any record is an hour the kiosk was off.
+//   Version 1 logs (no event records) read the same way, without identity.
+//
 // A reader checks the header, then walks the records: a record whose magic, size or CRC is wrong is
-// counted and skipped, and the reader resynchronises on the next offset that holds a valid record.
+// counted and skipped, and the reader resynchronises on the next offset that holds a valid record. The
+// reader streams (LogScanner: any chunking, bounded memory); scanLog() collects a whole file in memory.
 #pragma once
 
 #include <array>
@@ -33,10 +46,13 @@ inline constexpr uint32_t kHeaderSize = 320;
 inline constexpr uint32_t kRecordSize = 128;
 inline constexpr uint32_t kStageNameBytes = 16;
 inline constexpr uint32_t kRecordMagic = 0x52445242u;  // "BRDR" little-endian
+inline constexpr uint32_t kEventMagic = 0x45445242u;   // "BRDE" little-endian
+inline constexpr uint16_t kLogVersion = 2;             //!< what the writer writes (1: no event records)
+inline constexpr uint32_t kIdentityBytes = 24;          //!< firmware version and serial fields
 inline constexpr uint8_t kNoStage = 0xff;
 
 struct LogHeader {
-  uint16_t version = 1;
+  uint16_t version = kLogVersion;
   uint16_t stage_count = 0;
   int64_t created_wall_ns = 0;
   int64_t period_ns = 0;
@@ -67,18 +83,88 @@ struct MissRecord {
   int64_t frameTimeUs() const { return (t_end_ns - t_release_ns) / 1000; }
 };
 
+//! An identity or health-event record (the layout above).
+struct EventRecord {
+  enum Kind : uint8_t { kStart = 1, kHourly = 2, kKicksWithheld = 3, kCameraLost = 4, kCameraBack = 5, kStop = 6 };
+  static constexpr uint8_t kAfterWatchdogReset = 0x01;  //!< start: the previous boot ended in a watchdog reset
+  uint8_t kind = kHourly;
+  uint8_t flags = 0;
+  uint32_t count = 1;
+  int64_t t_wall_ns = 0;
+  int64_t t_mono_ns = 0;
+  uint64_t frames = 0;
+  uint64_t misses = 0;
+  uint64_t config_hash = 0;
+  std::array<char, kIdentityBytes> firmware{};  //!< NUL-terminated
+  std::array<char, kIdentityBytes> serial{};    //!< NUL-terminated
+};
+const char* eventKindName(uint8_t kind);
+
 void encodeHeader(const LogHeader& h, uint8_t out[kHeaderSize]);
 //! False when the magic, sizes or CRC are wrong.
 bool decodeHeader(const uint8_t in[kHeaderSize], LogHeader& h);
 void encodeRecord(const MissRecord& r, uint8_t out[kRecordSize]);
 //! False when the magic, version, size or CRC are wrong.
 bool decodeRecord(const uint8_t in[kRecordSize], MissRecord& r);
+void encodeEvent(const EventRecord& e, uint8_t out[kRecordSize]);
+//! False when the magic, version, size or CRC are wrong.
+bool decodeEvent(const uint8_t in[kRecordSize], EventRecord& e);
+
+//! What a LogScanner hands out, in file order.
+class LogVisitor {
+ public:
+  virtual ~LogVisitor() = default;
+  virtual void onHeader(const LogHeader&) {}
+  virtual void onRecord(const MissRecord&) {}
+  virtual void onEvent(const EventRecord&) {}
+};
+
+//! The streaming reader: feed() the file's bytes in chunks of any size, then finish(). Memory is one
+//! fixed buffer (kChunkBytes plus a record) and at most kMaxProblems messages, whatever the file's size.
+class LogScanner {
+ public:
+  static constexpr size_t kChunkBytes = 64 * 1024;
+  static constexpr size_t kMaxProblems = 32;
+  explicit LogScanner(LogVisitor& v);
+  void feed(const uint8_t* p, size_t n);
+  void finish();
+
+  bool headerOk() const { return header_ok_; }
+  const LogHeader& header() const { return header_; }
+  uint64_t records() const { return records_; }
+  uint64_t events() const { return events_; }
+  uint64_t badRecords() const { return bad_records_; }
+  uint64_t skippedBytes() const { return skipped_bytes_; }
+  uint64_t trailingBytes() const { return trailing_bytes_; }
+  uint64_t bytesFed() const { return base_ + len_; }
+  //! Human-readable, with byte offsets; the first kMaxProblems, then problemsLeftOut() more.
+  const std::vector<std::string>& problems() const { return problems_; }
+  uint64_t problemsLeftOut() const { return problems_left_out_; }
+
+ private:
+  void problem(const char* msg);
+  void process(bool at_end);
+  void closeBadRun(uint64_t end);
+
+  LogVisitor& v_;
+  std::vector<uint8_t> buf_;  // reserved once
+  size_t len_ = 0;            // bytes in buf_
+  size_t pos_ = 0;            // next offset to try, in buf_
+  uint64_t base_ = 0;         // file offset of buf_[0]
+  bool header_done_ = false, header_ok_ = false, finished_ = false;
+  LogHeader header_{};
+  uint64_t records_ = 0, events_ = 0, bad_records_ = 0, skipped_bytes_ = 0, trailing_bytes_ = 0;
+  uint64_t bad_since_ = UINT64_MAX;  // file offset where the current unreadable run began
+  std::vector<std::string> problems_;
+  uint64_t problems_left_out_ = 0;
+};
 
 //! What a reader found in a log file (a maintainer tool's view: it may allocate).
 struct LogScan {
   bool header_ok = false;
   LogHeader header{};
   std::vector<MissRecord> records;
+  std::vector<EventRecord> events;  //!< identity and health events (version 2 logs)
   uint64_t bad_records = 0;     //!< record-sized spans that failed their checks (corruption)
   uint64_t skipped_bytes = 0;   //!< bytes skipped while resynchronising
   uint64_t trailing_bytes = 0;  //!< an incomplete record at the end (a cut or crash mid-write)

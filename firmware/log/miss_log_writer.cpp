@@ -57,6 +57,27 @@ int32_t toUs(int64_t ns, int32_t cap = INT32_MAX) {
 
 }  // namespace
 
+#ifndef BR_FIRMWARE_VERSION
+#define BR_FIRMWARE_VERSION "unknown"
+#endif
+const char* firmwareVersion() { return BR_FIRMWARE_VERSION; }
+
+void systemSerial(char* out, size_t cap) {
+  char buf[128];
+  const char* src = nullptr;
+  if (readSmall("/sys/firmware/devicetree/base/serial-number", buf, sizeof buf)) {
+    src = buf;
+  } else if (readSmall("/etc/machine-id", buf, sizeof buf)) {
+    buf[16] = 0;
+    src = buf;
+  }
+  // Printable characters up to the first NUL or line end.
+  size_t n = 0;
+  for (; src && src[n] && n + 1 < cap && src[n] > ' ' && src[n] < 127; ++n) out[n] = src[n];
+  if (n == 0) std::snprintf(out, cap, "unknown");
+  else out[n] = 0;
+}
+
 bool JournalSummarySink::send(const Summary& s) {
   const int rc = sd_journal_send(
       "MESSAGE=deadline log: %llu new records (%llu misses) in the last interval; %llu records, %llu misses "
@@ -86,7 +107,83 @@ fw::Status MissLogWriter::open(const WriterConfig& config, const rt::exec::Execu
     header_.budget_us[i] = static_cast<uint32_t>(exec.stageBudgetNs(static_cast<uint8_t>(i)) / 1000);
     std::snprintf(header_.names[i].data(), kStageNameBytes, "%s", exec.stageName(static_cast<uint8_t>(i)));
   }
-  return openFile();
+  serial_.fill(0);
+  firmware_.fill(0);
+  if (config_.kiosk_serial) std::snprintf(serial_.data(), kIdentityBytes, "%s", config_.kiosk_serial);
+  else systemSerial(serial_.data(), kIdentityBytes);
+  std::snprintf(firmware_.data(), kIdentityBytes, "%s", config_.firmware_version ? config_.firmware_version : firmwareVersion());
+  started_ = false;
+  health_ = HealthSample{};
+  kicks_pending_ = 0;
+  kicks_written_ns_ = INT64_MIN;
+  const fw::Status s = openFile();
+  if (s != fw::Status::Ok) return s;
+  if (config_.identity_records) {
+    const int64_t wall = wallNs();
+    writeEvent(EventRecord::kStart, 1, config_.after_watchdog_reset ? EventRecord::kAfterWatchdogReset : 0, wall);
+    identity_hour_ = wall / 3'600'000'000'000;
+    started_ = true;
+  }
+  return fw::Status::Ok;
+}
+
+bool MissLogWriter::append(const uint8_t* rec) {
+  // One write() per record: with O_APPEND a crash leaves at most this one record incomplete.
+  if (!writeAll(fd_, rec, kRecordSize)) {
+    last_errno_ = errno;
+    ++counters_.write_errors;
+    return false;
+  }
+  if (config_.sync_each_record) (void)fdatasync(fd_);
+  file_bytes_ += kRecordSize;
+  return true;
+}
+
+void MissLogWriter::writeEvent(uint8_t kind, uint32_t count, uint8_t flags, int64_t wall_ns) {
+  if (fd_ < 0 || file_bytes_ + kRecordSize > config_.max_bytes) {
+    if (rotate() != fw::Status::Ok) {  // (a rotation writes its own identity record first)
+      ++counters_.write_errors;
+      return;
+    }
+  }
+  EventRecord e;
+  e.kind = kind;
+  e.flags = flags;
+  e.count = count;
+  e.t_wall_ns = wall_ns;
+  e.t_mono_ns = monoNs();
+  e.frames = health_.frames > last_frame_ ? health_.frames : last_frame_;
+  e.misses = total_misses_;
+  e.config_hash = config_.config_hash;
+  e.firmware = firmware_;
+  e.serial = serial_;
+  uint8_t buf[kRecordSize];
+  encodeEvent(e, buf);
+  if (append(buf)) ++counters_.events;
+}
+
+void MissLogWriter::maybeIdentity(int64_t wall_ns) {
+  if (!config_.identity_records || !started_) return;
+  if (config_.health) {
+    HealthSample now;
+    config_.health(config_.health_ctx, &now);
+    auto rise = [](uint64_t a, uint64_t b) { return b > a ? static_cast<uint32_t>(b - a > 0xffffffffu ? 0xffffffffu : b - a) : 0u; };
+    if (const uint32_t n = rise(health_.camera_lost, now.camera_lost)) writeEvent(EventRecord::kCameraLost, n, 0, wall_ns);
+    if (const uint32_t n = rise(health_.camera_back, now.camera_back)) writeEvent(EventRecord::kCameraBack, n, 0, wall_ns);
+    kicks_pending_ += rise(health_.kicks_withheld, now.kicks_withheld);
+    health_ = now;
+    // Kicks are withheld on every check while a thread is faulted: one record a second at most.
+    if (kicks_pending_ && (kicks_written_ns_ == INT64_MIN || wall_ns - kicks_written_ns_ >= 1'000'000'000)) {
+      writeEvent(EventRecord::kKicksWithheld, static_cast<uint32_t>(kicks_pending_ > 0xffffffffu ? 0xffffffffu : kicks_pending_), 0, wall_ns);
+      kicks_pending_ = 0;
+      kicks_written_ns_ = wall_ns;
+    }
+  }
+  const int64_t hour = wall_ns / 3'600'000'000'000;
+  if (hour != identity_hour_) {
+    identity_hour_ = hour;
+    writeEvent(EventRecord::kHourly, 1, 0, wall_ns);
+  }
 }
 
 fw::Status MissLogWriter::openFile() {
@@ -107,7 +204,8 @@ fw::Status MissLogWriter::openFile() {
     uint8_t hb[kHeaderSize];
     LogHeader existing;
     const bool read_ok = ::pread(fd_, hb, kHeaderSize, 0) == static_cast<ssize_t>(kHeaderSize);
-    bool same = read_ok && decodeHeader(hb, existing) && existing.stage_count == header_.stage_count &&
+    bool same = read_ok && decodeHeader(hb, existing) && existing.version == header_.version &&
+                existing.stage_count == header_.stage_count &&
                 existing.period_ns == header_.period_ns;
     for (uint32_t i = 0; same && i < header_.stage_count; ++i)
       same = std::strncmp(existing.names[i].data(), header_.names[i].data(), kStageNameBytes) == 0;
@@ -160,6 +258,21 @@ fw::Status MissLogWriter::rotate() {
     return fw::Status::IoError;
   }
   file_bytes_ = kHeaderSize;
+  if (started_ && file_bytes_ + 2 * kRecordSize <= config_.max_bytes) {
+    // Every file names its kiosk: an identity record heads each rotated-in file.
+    EventRecord e;
+    e.kind = EventRecord::kHourly;
+    e.t_wall_ns = header_.created_wall_ns;
+    e.t_mono_ns = monoNs();
+    e.frames = health_.frames > last_frame_ ? health_.frames : last_frame_;
+    e.misses = total_misses_;
+    e.config_hash = config_.config_hash;
+    e.firmware = firmware_;
+    e.serial = serial_;
+    uint8_t buf[kRecordSize];
+    encodeEvent(e, buf);
+    if (append(buf)) ++counters_.events;
+  }
   return fw::Status::Ok;
 }
 
@@ -208,15 +321,9 @@ void MissLogWriter::writeRecord(const rt::exec::FrameRecord& r) {
   }
   uint8_t buf[kRecordSize];
   encodeRecord(m, buf);
-  // One write() per record: with O_APPEND a crash leaves at most this one record incomplete.
-  if (!writeAll(fd_, buf, kRecordSize)) {
-    last_errno_ = errno;
-    ++counters_.write_errors;
-    return;
-  }
-  if (config_.sync_each_record) (void)fdatasync(fd_);
-  file_bytes_ += kRecordSize;
+  if (!append(buf)) return;
   ++counters_.written;
+  if (r.frame + 1 > last_frame_) last_frame_ = r.frame + 1;
   ++total_records_;
   ++new_records_;
   if (r.flags & rt::exec::FrameRecord::kMissed) {
@@ -273,11 +380,13 @@ fw::Status MissLogWriter::start(int64_t poll_ns) {
       if (config_.heartbeat) config_.heartbeat(config_.heartbeat_ctx);
       drain();
       maybeSummarise(monoNs());
+      maybeIdentity(wallNs());
       timespec ts{static_cast<time_t>(poll_ns / 1'000'000'000), static_cast<long>(poll_ns % 1'000'000'000)};
       nanosleep(&ts, nullptr);
     }
     drain();
     maybeSummarise(monoNs(), true);
+    maybeIdentity(wallNs());
   });
   return fw::Status::Ok;
 }
@@ -286,6 +395,11 @@ void MissLogWriter::stop() {
   if (running_.exchange(false) && thread_.joinable()) thread_.join();
   if (fd_ >= 0) {
     drain();
+    if (config_.identity_records && started_) {
+      maybeIdentity(wallNs());
+      writeEvent(EventRecord::kStop, 1, 0, wallNs());
+      started_ = false;
+    }
     (void)fdatasync(fd_);
     ::close(fd_);
     fd_ = -1;

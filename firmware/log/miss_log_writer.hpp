@@ -5,11 +5,18 @@
 // `journal_interval` it sends one aggregated summary to the journal (when something new happened), never
 // a line per miss.
 //
-// Opening an existing log keeps it: a valid header with the same stage table is appended to (after cutting
-// an incomplete record left by a crash), anything else is rotated away first.
+// Identity and health events (event records, miss_log.hpp): a start record when the log is opened, an
+// identity record at the head of every rotated-in file and each wall-clock hour, a stop record at a clean
+// stop, and the health events the board's sampler reports (watchdog kicks withheld, camera lost and back),
+// each carrying the firmware version, the kiosk's serial and the configuration hash.
+//
+// Opening an existing log keeps it: a valid header of this version with the same stage table is appended
+// to (after cutting an incomplete record left by a crash), anything else is rotated away first.
 #pragma once
 
 #include <atomic>
+#include <climits>
+#include <cstddef>
 #include <cstdint>
 #include <thread>
 
@@ -44,6 +51,21 @@ class JournalSummarySink final : public SummarySink {
 //! The journal message id of the summaries (journalctl MESSAGE_ID=...).
 inline constexpr const char* kMissSummaryMessageId = "9c2f0e5b8a4d4c71b3e61f0d2a7b5c38";
 
+//! Cumulative counters the logger thread samples on every pass (the board's atomics: never the RT thread's
+//! plain counters). A rise becomes an event record.
+struct HealthSample {
+  uint64_t frames = 0;          //!< executive frames run so far
+  uint64_t kicks_withheld = 0;  //!< supervisor checks that withheld the watchdog kicks
+  uint64_t camera_lost = 0;     //!< ToF camera disconnects
+  uint64_t camera_back = 0;     //!< ToF camera reconnects
+};
+
+//! The firmware's version (the build's BR_FIRMWARE_VERSION, from the CMake project version).
+const char* firmwareVersion();
+//! The kiosk's serial: the device tree's serial-number, else the first 16 characters of /etc/machine-id,
+//! else "unknown". Written into `out` (NUL-terminated).
+void systemSerial(char* out, size_t cap);
+
 struct WriterConfig {
   const char* path = "backreach-deadline.log";
   uint64_t max_bytes = cfg::kMissLogMaxBytes;  //!< a file is rotated before it would exceed this
@@ -56,6 +78,15 @@ struct WriterConfig {
   //! Called on the logger thread on every pass (its health heartbeat); null: none.
   void (*heartbeat)(void* ctx) = nullptr;
   void* heartbeat_ctx = nullptr;
+  // Identity (event records): null serial: systemSerial(); null version: firmwareVersion().
+  bool identity_records = true;   //!< start, hourly, stop and health event records
+  const char* kiosk_serial = nullptr;
+  const char* firmware_version = nullptr;
+  uint64_t config_hash = 0;       //!< of the effective configuration (0: unknown)
+  bool after_watchdog_reset = false;  //!< the previous boot ended in a watchdog reset (start record flag)
+  //! Sampled on the logger thread on every pass; null: no health events.
+  void (*health)(void* ctx, HealthSample* out) = nullptr;
+  void* health_ctx = nullptr;
 };
 
 struct WriterCounters {
@@ -65,6 +96,7 @@ struct WriterCounters {
   uint64_t summaries = 0;
   uint64_t summary_errors = 0;
   uint64_t repaired_bytes = 0;  //!< an incomplete trailing record cut from an existing file at open
+  uint64_t events = 0;          //!< event records written (identity and health)
 };
 
 class MissLogWriter final : public rt::exec::RecordSink {
@@ -87,6 +119,9 @@ class MissLogWriter final : public rt::exec::RecordSink {
   uint32_t drain();
   //! Sends a summary now if the interval has passed and something new happened (the logger thread calls it).
   void maybeSummarise(int64_t now_ns, bool force = false);
+  //! Writes an identity record when the wall-clock hour of `wall_ns` differs from the last one written,
+  //! and event records for the health sampler's rises (the logger thread calls it; tests call it).
+  void maybeIdentity(int64_t wall_ns);
 
   uint64_t dropped() const { return ring_.drops(); }
   const WriterCounters& counters() const { return counters_; }
@@ -98,6 +133,8 @@ class MissLogWriter final : public rt::exec::RecordSink {
   fw::Status rotate();
   void writeRecord(const rt::exec::FrameRecord& r);
   void sampleSystem(int64_t now_ns);
+  void writeEvent(uint8_t kind, uint32_t count, uint8_t flags, int64_t wall_ns);
+  bool append(const uint8_t* rec);
 
   WriterConfig config_{};
   LogHeader header_{};
@@ -115,6 +152,15 @@ class MissLogWriter final : public rt::exec::RecordSink {
   uint64_t new_records_ = 0, new_misses_ = 0;
   uint32_t new_worst_us_ = 0;
   std::array<uint32_t, kMaxStages + 1> new_blame_{};
+  // Identity.
+  std::array<char, kIdentityBytes> serial_{};
+  std::array<char, kIdentityBytes> firmware_{};
+  bool started_ = false;
+  int64_t identity_hour_ = INT64_MIN;
+  HealthSample health_{};
+  uint64_t kicks_pending_ = 0;
+  int64_t kicks_written_ns_ = INT64_MIN;
+  uint64_t last_frame_ = 0;
   std::thread thread_;
   std::atomic<bool> running_{false};
 };

@@ -1,11 +1,12 @@
 # One allocation counter for the zero-allocation tests (alloc_counter.hpp). An OBJECT library: its object,
 # which replaces the global operator new and defines the __wrap_ allocators, goes into every test that links
 # it (a static archive member nobody references by name could be dropped). The --wrap link options come with
-# it. A test links it and does not replace operator new or wrap malloc itself.
+# it (free is wrapped too, for the bytes held). A test links it and does not replace operator new or wrap
+# malloc itself.
 add_library(test_alloc_counter OBJECT alloc_counter.cpp)
 target_link_libraries(test_alloc_counter PRIVATE fw_flags)
 target_include_directories(test_alloc_counter INTERFACE ${CMAKE_SOURCE_DIR})
-target_link_options(test_alloc_counter INTERFACE -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc)
+target_link_options(test_alloc_counter INTERFACE -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc -Wl,--wrap=free)
 
 # The same counter for the whole process (test_alloc_counter_process): the same source compiled to replace
 # malloc, calloc, realloc, free and the aligned allocators themselves, so that allocations made inside shared

@@ -9,16 +9,34 @@
 #include <cstdlib>
 #include <new>
 
+#include <malloc.h>
+
 namespace {
 std::atomic<bool> g_armed{false};
 std::atomic<uint64_t> g_all{0};
 std::atomic<uint64_t> g_marked{0};
 thread_local bool t_marked = false;
 
+std::atomic<int64_t> g_held{0};
+std::atomic<int64_t> g_peak{0};
+
 void count() {
   if (!g_armed.load(std::memory_order_relaxed)) return;
   g_all.fetch_add(1, std::memory_order_relaxed);
   if (t_marked) g_marked.fetch_add(1, std::memory_order_relaxed);
+}
+// Bytes held (the blocks' usable sizes): + on allocation, - on free, while armed.
+void held(void* p, bool alloc) {
+  if (!p || !g_armed.load(std::memory_order_relaxed)) return;
+  const int64_t n = static_cast<int64_t>(malloc_usable_size(p));
+  if (!alloc) {
+    g_held.fetch_sub(n, std::memory_order_relaxed);
+    return;
+  }
+  const int64_t now = g_held.fetch_add(n, std::memory_order_relaxed) + n;
+  int64_t peak = g_peak.load(std::memory_order_relaxed);
+  while (now > peak && !g_peak.compare_exchange_weak(peak, now, std::memory_order_relaxed)) {
+  }
 }
 }  // namespace
 
@@ -32,7 +50,11 @@ bool armed() { return g_armed.load(); }
 void reset() {
   g_all = 0;
   g_marked = 0;
+  g_held = 0;
+  g_peak = 0;
 }
+int64_t bytesHeld() { return g_held.load(); }
+int64_t peakBytesHeld() { return g_peak.load(); }
 uint64_t count() { return g_all.load(); }
 uint64_t markedCount() { return g_marked.load(); }
 void markThisThread(bool on) { t_marked = on; }
@@ -54,50 +76,77 @@ void* __libc_memalign(size_t, size_t);
 void __libc_free(void*);
 void* malloc(size_t n) noexcept {
   count();
-  return __libc_malloc(n);
+  void* p = __libc_malloc(n);
+  held(p, true);
+  return p;
 }
 void* calloc(size_t a, size_t b) noexcept {
   count();
-  return __libc_calloc(a, b);
+  void* p = __libc_calloc(a, b);
+  held(p, true);
+  return p;
 }
 void* realloc(void* p, size_t n) noexcept {
   count();
-  return __libc_realloc(p, n);
+  held(p, false);
+  void* q = __libc_realloc(p, n);
+  held(q ? q : (n ? p : nullptr), true);  // a failed realloc keeps the old block
+  return q;
 }
-void free(void* p) noexcept { __libc_free(p); }
+void free(void* p) noexcept {
+  held(p, false);
+  __libc_free(p);
+}
 void* memalign(size_t align, size_t n) noexcept {
   count();
-  return __libc_memalign(align, n);
+  void* p = __libc_memalign(align, n);
+  held(p, true);
+  return p;
 }
 void* aligned_alloc(size_t align, size_t n) noexcept {
   count();
-  return __libc_memalign(align, n);
+  void* p = __libc_memalign(align, n);
+  held(p, true);
+  return p;
 }
 int posix_memalign(void** out, size_t align, size_t n) noexcept {
   count();
   void* p = __libc_memalign(align, n);
   if (p == nullptr) return 12;  // ENOMEM
+  held(p, true);
   *out = p;
   return 0;
 }
 }
 #else
-// ---- The wrapped C allocators (the link options come with the library: -Wl,--wrap=malloc,calloc,realloc)
+// ---- The wrapped C allocators (the link options come with the library: -Wl,--wrap=malloc,calloc,realloc,free)
 extern "C" {
 void* __real_malloc(size_t);
 void* __real_calloc(size_t, size_t);
 void* __real_realloc(void*, size_t);
+void __real_free(void*);
 void* __wrap_malloc(size_t n) {
   count();
-  return __real_malloc(n);
+  void* p = __real_malloc(n);
+  held(p, true);
+  return p;
 }
 void* __wrap_calloc(size_t a, size_t b) {
   count();
-  return __real_calloc(a, b);
+  void* p = __real_calloc(a, b);
+  held(p, true);
+  return p;
 }
 void* __wrap_realloc(void* p, size_t n) {
   count();
-  return __real_realloc(p, n);
+  held(p, false);
+  void* q = __real_realloc(p, n);
+  held(q ? q : (n ? p : nullptr), true);  // a failed realloc keeps the old block
+  return q;
+}
+void __wrap_free(void* p) {
+  held(p, false);
+  __real_free(p);
 }
 }
 
@@ -107,6 +156,7 @@ void* operator new(size_t n) {
   count();
   void* p = __real_malloc(n ? n : 1);
   if (!p) std::abort();
+  held(p, true);
   return p;
 }
 void* operator new[](size_t n) { return operator new(n); }
@@ -115,6 +165,7 @@ void* operator new(size_t n, std::align_val_t a) {
   const size_t al = static_cast<size_t>(a);
   void* p = std::aligned_alloc(al, (n + al - 1) & ~(al - 1));  // not wrapped: counted once, here
   if (!p) std::abort();
+  held(p, true);
   return p;
 }
 void* operator new[](size_t n, std::align_val_t a) { return operator new(n, a); }

@@ -34,6 +34,13 @@ uint64_t count();
 //! Allocations on the marked threads only while armed.
 uint64_t markedCount();
 
+//! Bytes held: the usable size of every block allocated while armed, less that of every block freed while
+//! armed (malloc_usable_size), on every thread. A block allocated before arm() and freed after it counts
+//! negative, so this is the change in memory held since arm(). peakBytesHeld(): its highest value since
+//! arm() (or reset()). Memory bounds are tested with it (bytes, not time).
+int64_t bytesHeld();
+int64_t peakBytesHeld();
+
 //! Marks (or unmarks) the calling thread: its allocations count in markedCount() as well.
 void markThisThread(bool on = true);
 bool thisThreadMarked();
@@ -49,6 +56,7 @@ class Scope {
   void stop() { disarm(); }
   uint64_t count() const { return alloc_counter::count(); }
   uint64_t markedCount() const { return alloc_counter::markedCount(); }
+  int64_t peakBytesHeld() const { return alloc_counter::peakBytesHeld(); }
 };
 
 }  // namespace alloc_counter

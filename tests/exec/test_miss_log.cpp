@@ -181,6 +181,7 @@ TEST(MissLogWriter, WritesRotatesAndRepairsACrashTail) {
   wc.path = path.c_str();
   wc.max_bytes = kHeaderSize + 10 * kRecordSize;  // ten records per file
   wc.keep_files = 2;
+  wc.identity_records = false;  // (identity records take their room too: MissLogWriter.IdentityRecords)
   wc.thermal_path = "";  // unknown on purpose
   {
     fw::log::MissLogWriter w;
@@ -369,6 +370,153 @@ TEST(LogReview, BlamesPerStageAndCountsMissesPerHour) {
   EXPECT_EQ(rv.frame_max_us, 95'000u);
   EXPECT_EQ(rv.frame_hist[6], 5u);  // [45, 90) ms
   EXPECT_EQ(rv.frame_hist[7], 1u);  // [90, inf)
+}
+
+// The streaming scanner hands out the same records, events and damage whatever the chunking.
+TEST(LogScanner, AnyChunkingGivesTheSameResult) {
+  std::vector<uint8_t> f = image(40);
+  fw::log::EventRecord e;
+  e.kind = fw::log::EventRecord::kStart;
+  std::snprintf(e.serial.data(), e.serial.size(), "KSN-7");
+  uint8_t b[kRecordSize];
+  fw::log::encodeEvent(e, b);
+  f.insert(f.begin() + kHeaderSize, b, b + kRecordSize);  // a start record first
+  for (size_t i = 0; i < 300; ++i) f[kHeaderSize + 5 * kRecordSize + 17 + i] ^= 0x5a;  // corrupt ~3 records
+  f.resize(f.size() - 70);                                                               // cut the last one
+  const auto whole = fw::log::scanLog(f);
+  ASSERT_EQ(whole.events.size(), 1u);
+  EXPECT_STREQ(whole.events[0].serial.data(), "KSN-7");
+  EXPECT_GT(whole.bad_records, 0u);
+  EXPECT_EQ(whole.trailing_bytes, kRecordSize - 70);
+  for (size_t chunk : {size_t{1}, size_t{7}, size_t{128}, size_t{129}, size_t{4096}}) {
+    struct Count final : fw::log::LogVisitor {
+      std::vector<uint64_t> frames;
+      int events = 0;
+      void onRecord(const MissRecord& r) override { frames.push_back(r.frame); }
+      void onEvent(const fw::log::EventRecord&) override { ++events; }
+    } c;
+    fw::log::LogScanner sc(c);
+    for (size_t off = 0; off < f.size(); off += chunk) sc.feed(f.data() + off, std::min(chunk, f.size() - off));
+    sc.finish();
+    ASSERT_EQ(c.frames.size(), whole.records.size()) << "chunk " << chunk;
+    for (size_t i = 0; i < c.frames.size(); ++i) EXPECT_EQ(c.frames[i], whole.records[i].frame);
+    EXPECT_EQ(c.events, 1);
+    EXPECT_EQ(sc.badRecords(), whole.bad_records);
+    EXPECT_EQ(sc.skippedBytes(), whole.skipped_bytes);
+    EXPECT_EQ(sc.trailingBytes(), whole.trailing_bytes);
+    EXPECT_EQ(sc.problems(), whole.problems);
+  }
+}
+
+TEST(MissLog, EventRecordsRoundTripAndFailTheirChecks) {
+  fw::log::EventRecord e;
+  e.kind = fw::log::EventRecord::kKicksWithheld;
+  e.flags = 1;
+  e.count = 77;
+  e.t_wall_ns = 1'800'000'000'000'000'123;
+  e.t_mono_ns = 987654321;
+  e.frames = 123456789012ull;
+  e.misses = 4242;
+  e.config_hash = 0x0123456789abcdefull;
+  std::snprintf(e.firmware.data(), e.firmware.size(), "1.2.3-test");
+  std::snprintf(e.serial.data(), e.serial.size(), "KIOSK-0042");
+  uint8_t b[kRecordSize];
+  fw::log::encodeEvent(e, b);
+  fw::log::EventRecord d;
+  ASSERT_TRUE(fw::log::decodeEvent(b, d));
+  EXPECT_EQ(d.kind, e.kind);
+  EXPECT_EQ(d.flags, e.flags);
+  EXPECT_EQ(d.count, 77u);
+  EXPECT_EQ(d.t_wall_ns, e.t_wall_ns);
+  EXPECT_EQ(d.t_mono_ns, e.t_mono_ns);
+  EXPECT_EQ(d.frames, e.frames);
+  EXPECT_EQ(d.misses, e.misses);
+  EXPECT_EQ(d.config_hash, e.config_hash);
+  EXPECT_STREQ(d.firmware.data(), "1.2.3-test");
+  EXPECT_STREQ(d.serial.data(), "KIOSK-0042");
+  MissRecord r;
+  EXPECT_FALSE(fw::log::decodeRecord(b, r));  // another magic
+  b[60] ^= 1;
+  EXPECT_FALSE(fw::log::decodeEvent(b, d));   // CRC
+}
+
+struct FakeHealth {
+  fw::log::HealthSample s;
+  static void sample(void* ctx, fw::log::HealthSample* out) { *out = static_cast<FakeHealth*>(ctx)->s; }
+};
+
+// Identity: a start record at open, the hourly record when the wall-clock hour changes, health events for
+// the sampler's rises (kicks withheld at most once a second), a stop record at a clean stop.
+TEST(MissLogWriter, IdentityAndHealthEventRecords) {
+  const std::string dir = tempDir();
+  const std::string path = dir + "/identity.log";
+  OneStage o;
+  o.cost = 3 * kMs;
+  FakeHealth fh;
+  fw::log::WriterConfig wc;
+  wc.path = path.c_str();
+  wc.thermal_path = "";
+  wc.kiosk_serial = "KSN-0099";
+  wc.firmware_version = "9.8.7";
+  wc.config_hash = 0xfeedull;
+  wc.after_watchdog_reset = true;
+  wc.health = &FakeHealth::sample;
+  wc.health_ctx = &fh;
+  const int64_t hour = 3'600'000'000'000;
+  {
+    fw::log::MissLogWriter w;
+    ASSERT_EQ(w.open(wc, o.exec), fw::Status::Ok);
+    o.exec.setSink(&w);
+    o.exec.run(3);
+    w.drain();
+    const int64_t now = (1'800'000'000'000'000'000 / hour + 1) * hour;  // another hour than the start's
+    fh.s = {3, 0, 1, 0};
+    w.maybeIdentity(now);                                  // camera lost, hourly identity
+    fh.s = {4, 5, 1, 1};
+    w.maybeIdentity(now + 1000);                           // kicks withheld (5), camera back
+    fh.s = {5, 9, 1, 1};
+    w.maybeIdentity(now + 2000);                           // 4 more kicks: within the second, held back
+    w.maybeIdentity(now + 1'500'000'000);                  // ... now written
+    w.stop();
+  }
+  const auto s = fw::log::scanLog(readAll(path));
+  ASSERT_TRUE(s.header_ok);
+  EXPECT_EQ(s.header.version, fw::log::kLogVersion);
+  EXPECT_EQ(s.records.size(), 3u);
+  EXPECT_EQ(s.bad_records, 0u);
+  std::vector<std::string> kinds;
+  for (const auto& e : s.events) {
+    kinds.emplace_back(fw::log::eventKindName(e.kind));
+    EXPECT_STREQ(e.serial.data(), "KSN-0099");
+    EXPECT_STREQ(e.firmware.data(), "9.8.7");
+    EXPECT_EQ(e.config_hash, 0xfeedull);
+  }
+  const std::vector<std::string> want = {"start", "camera lost", "identity", "camera back", "watchdog kicks withheld",
+                                         "watchdog kicks withheld", "identity", "stop"};
+  EXPECT_EQ(kinds, want);
+  ASSERT_EQ(s.events.size(), want.size());
+  EXPECT_EQ(s.events[0].flags, fw::log::EventRecord::kAfterWatchdogReset);
+  EXPECT_EQ(s.events[4].count, 5u);
+  EXPECT_EQ(s.events[5].count, 4u);
+  EXPECT_EQ(s.events.back().frames, 5u);  // the sampler's frame count
+  EXPECT_EQ(s.events.back().misses, 0u);  // (overruns only)
+}
+
+// A log written by the firmware before the event records existed (version 1: header and miss records
+// only, kept as tests/exec/data/v1-deadline.log, written by backreach run of that firmware with
+// --fault stall:knn:60@10x2/20) still reads.
+TEST(MissLog, VersionOneLogStillReads) {
+  const auto s = fw::log::scanLog(readAll(BACKREACH_V1_LOG));
+  ASSERT_TRUE(s.header_ok);
+  EXPECT_EQ(s.header.version, 1u);
+  EXPECT_TRUE(s.events.empty());
+  EXPECT_EQ(s.bad_records, 0u);
+  ASSERT_EQ(s.records.size(), 6u);
+  const uint64_t frames[] = {10, 11, 30, 31, 50, 51};
+  for (size_t i = 0; i < 6; ++i) {
+    EXPECT_EQ(s.records[i].frame, frames[i]);
+    EXPECT_STREQ(s.header.names[s.records[i].blamed].data(), "knn");
+  }
 }
 
 }  // namespace
