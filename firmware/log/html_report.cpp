@@ -644,8 +644,8 @@ std::string renderKioskHtml(const ReportBuilder& b, const KioskPage& page) {
     for (size_t i = 0; i < rows.size(); ++i) {
       const Row& r = rows[i];
       const int y = 4 + static_cast<int>(i) * rowh;
-      const double bw = (w - left - 150) * double(r.misses) / double(peak);
-      const double rw = (w - left - 150) * double(r.records) / double(peak);
+      const double bw = (w - left - 270) * double(r.misses) / double(peak);
+      const double rw = (w - left - 270) * double(r.records) / double(peak);
       o.raw("<g class=\"blame-bar\" data-stage=\"").text(r.name).raw("\">");
       o.f("<text x=\"%d\" y=\"%d\" text-anchor=\"end\">%s</text>", left - 6, y + 14, esc(r.name).c_str());
       o.f("<rect x=\"%d\" y=\"%d\" width=\"%.1f\" height=\"16\" fill=\"#f3c0c0\"/>", left, y + 1, rw);
