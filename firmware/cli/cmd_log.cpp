@@ -77,10 +77,20 @@ void flags(const fw::log::MissRecord& r, char* b, size_t n) {
                 (r.flags & fw::log::MissRecord::kNoFrame) ? "+noframe" : "", "");
 }
 
-void printText(const fw::log::Review& rv) {
+// The kiosk's identity from the newest event record (version 2 logs); null when the log has none.
+const fw::log::EventRecord* identity(const std::vector<fw::log::LogScan>& scans) {
+  for (auto s = scans.rbegin(); s != scans.rend(); ++s)
+    if (!s->events.empty()) return &s->events.back();
+  return nullptr;
+}
+
+void printText(const fw::log::Review& rv, const fw::log::EventRecord* id) {
   std::printf("deadline log: %llu file(s), %llu records: %llu deadline misses, %llu stage overruns in time\n",
               static_cast<unsigned long long>(rv.files), static_cast<unsigned long long>(rv.records),
               static_cast<unsigned long long>(rv.misses), static_cast<unsigned long long>(rv.overruns_only));
+  if (id)
+    std::printf("  kiosk %s, firmware %s, configuration %016llx\n", id->serial.data(), id->firmware.data(),
+                static_cast<unsigned long long>(id->config_hash));
   if (rv.records) {
     std::printf("  from %s to %s; frame period %.1f ms\n", isoTime(rv.first_wall_ns).c_str(),
                 isoTime(rv.last_wall_ns).c_str(), rv.period_ns / 1e6);
@@ -149,9 +159,14 @@ void recordJson(Json& j, const fw::log::Review& rv, const fw::log::MissRecord& r
   j.endObject();
 }
 
-void printJson(const fw::log::Review& rv) {
+void printJson(const fw::log::Review& rv, const fw::log::EventRecord* id) {
   Json j(stdout);
   j.beginObject();
+  if (id) {
+    char hash[24];
+    std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(id->config_hash));
+    j.kv("kiosk_serial", id->serial.data()).kv("firmware", id->firmware.data()).kv("config_hash", hash);
+  }
   j.kv("files", rv.files).kv("records", rv.records).kv("misses", rv.misses).kv("overruns_in_time", rv.overruns_only);
   j.kv("no_sensor_frame", rv.no_frame).kv("ring_drops", rv.dropped).kv("skipped_periods", rv.skipped_periods);
   j.kv("bad_records", rv.bad_records).kv("skipped_bytes", rv.skipped_bytes).kv("trailing_bytes", rv.trailing_bytes);
@@ -217,14 +232,20 @@ double monoS() {
 struct Progress {
   const char* path = "";
   double last = 0;
+  bool shown = false;
 };
 void showProgress(void* ctx, uint64_t done, uint64_t total) {
   auto* p = static_cast<Progress*>(ctx);
+  if (total < (16u << 20) || done >= total) return;
   const double now = monoS();
-  if (total < (16u << 20) || (now - p->last < 1.0 && done < total)) return;
+  if (!p->shown) {
+    std::fprintf(stderr, "backreach log: reading %s (%.0f MB)\n", p->path, total / 1e6);
+    p->shown = true;
+  }
+  if (now - p->last < 1.0) return;
   p->last = now;
-  std::fprintf(stderr, "backreach log: %s: %3.0f%% (%.0f of %.0f MB)\n", p->path, 100.0 * double(done) / double(total), done / 1e6,
-               total / 1e6);
+  std::fprintf(stderr, "backreach log: %s: %llu%% (%.0f of %.0f MB)\n", p->path,
+               static_cast<unsigned long long>(100 * done / total), done / 1e6, total / 1e6);
 }
 
 // Black-box dumps (DIR/blackbox-NNN.brec, firmware/record/FORMAT.md) in `dir` and its sub-folders one level
@@ -458,9 +479,9 @@ int cmdLog(int argc, char** argv) {
   }
   if (scans.empty()) return 1;
   const fw::log::Review rv = fw::log::review(scans, worst);
-  if (json) printJson(rv);
+  if (json) printJson(rv, identity(scans));
   else if (csv) printCsv(rv);
-  else printText(rv);
+  else printText(rv, identity(scans));
   return 0;
 }
 

@@ -96,6 +96,7 @@ if ! grep -q '<script' "$page.html" && ! grep -qE '(src|href)="https?:' "$page.h
 first=$(grep -o 'class="blame-bar" data-stage="[^"]*"' "$page.html" | head -1 | sed 's/.*data-stage="//; s/"$//')
 if [ "$first" = cluster ]; then ok "the stalled stage (cluster) tops the blame bars"; else bad "first blame bar: '$first'"; fi
 if grep -q 'KSN-A' "$page.html" && grep -qE 'firmware</th><td class="l">[0-9]' "$page.html"; then ok "serial and firmware from the records"; else bad "identity missing"; fi
+expect "log text names the kiosk from its records" 0 'kiosk KSN-A, firmware [0-9]' -- log "$tmp/fleet/kiosk-a/deadline.log"
 if [ $emulated -eq 0 ]; then
   if grep -q 'class="dump" href="[^"]*blackbox-[0-9]*\.brec"' "$page.html"; then ok "worst frames link their black-box dumps"; else bad "no dump links"; fi
 fi
