@@ -13,7 +13,8 @@ here="$(cd "$(dirname "$0")" && pwd)"
 source "$here/../cli_lib.sh" "$bin" "$@"
 emulated=0; [ $# -gt 0 ] && emulated=1
 
-chromium="$(command -v chromium || command -v chromium-browser || true)"
+# BACKREACH_CHROMIUM names the browser (set and empty: none, to see the skip).
+chromium="${BACKREACH_CHROMIUM-$(command -v chromium || command -v chromium-browser || true)}"
 if [ -z "$chromium" ]; then
   echo "skipped: chromium is not installed (Debian package chromium, in toolchains/install-deps.sh)"
   exit 77
