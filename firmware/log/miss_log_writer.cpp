@@ -162,7 +162,7 @@ void MissLogWriter::writeEvent(uint8_t kind, uint32_t count, uint8_t flags, int6
   if (append(buf)) ++counters_.events;
 }
 
-void MissLogWriter::maybeIdentity(int64_t wall_ns) {
+void MissLogWriter::maybeIdentity(int64_t wall_ns, bool flush) {
   if (!config_.identity_records || !started_) return;
   if (config_.health) {
     HealthSample now;
@@ -173,7 +173,7 @@ void MissLogWriter::maybeIdentity(int64_t wall_ns) {
     kicks_pending_ += rise(health_.kicks_withheld, now.kicks_withheld);
     health_ = now;
     // Kicks are withheld on every check while a thread is faulted: one record a second at most.
-    if (kicks_pending_ && (kicks_written_ns_ == INT64_MIN || wall_ns - kicks_written_ns_ >= 1'000'000'000)) {
+    if (kicks_pending_ && (flush || kicks_written_ns_ == INT64_MIN || wall_ns - kicks_written_ns_ >= 1'000'000'000)) {
       writeEvent(EventRecord::kKicksWithheld, static_cast<uint32_t>(kicks_pending_ > 0xffffffffu ? 0xffffffffu : kicks_pending_), 0, wall_ns);
       kicks_pending_ = 0;
       kicks_written_ns_ = wall_ns;
@@ -396,7 +396,7 @@ void MissLogWriter::stop() {
   if (fd_ >= 0) {
     drain();
     if (config_.identity_records && started_) {
-      maybeIdentity(wallNs());
+      maybeIdentity(wallNs(), true);
       writeEvent(EventRecord::kStop, 1, 0, wallNs());
       started_ = false;
     }

@@ -121,7 +121,8 @@ class MissLogWriter final : public rt::exec::RecordSink {
   void maybeSummarise(int64_t now_ns, bool force = false);
   //! Writes an identity record when the wall-clock hour of `wall_ns` differs from the last one written,
   //! and event records for the health sampler's rises (the logger thread calls it; tests call it).
-  void maybeIdentity(int64_t wall_ns);
+  //! `flush`: kicks withheld held back by the once-a-second limit are written now (at a stop).
+  void maybeIdentity(int64_t wall_ns, bool flush = false);
 
   uint64_t dropped() const { return ring_.drops(); }
   const WriterCounters& counters() const { return counters_; }

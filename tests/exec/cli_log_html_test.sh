@@ -120,6 +120,22 @@ else
 fi
 [ -n "${BACKREACH_SCREENSHOT_OUT:-}" ] && cp "$page.png" "$BACKREACH_SCREENSHOT_OUT"
 
+# ---- Health events: a camera unplugged and back, a hung thread (the watchdog kicks withheld) --------------
+if [ $emulated -eq 0 ]; then
+  "${run[@]}" run --frames 100 --quiet --no-journal --no-physics --kiosk-serial KSN-H --log "$tmp/health.log" \
+    --fault unplug:5@10 --fault hang:tof_io@8 >/dev/null 2>"$tmp/health.err"
+  kicks=$(grep -o 'kicks withheld [0-9]*' "$tmp/health.err" | grep -o '[0-9]*$')
+  "${run[@]}" log --html "$tmp/health.html" "$tmp/health.log" 2>/dev/null
+  if [ "${kicks:-0}" -gt 0 ] && grep -q "watchdog kicks withheld in [0-9]* record(s) ($kicks checks); camera lost 1 time(s), back 1 time(s)" "$tmp/health.html" &&
+     grep -q 'class="event"' "$tmp/health.html"; then
+    ok "health events on the page: camera lost and back, $kicks kicks withheld (as the run counted)"
+  else
+    bad "health events: run counted ${kicks:-none}; page: $(grep -o '<p>Starts[^<]*' "$tmp/health.html")"
+  fi
+else
+  echo "skipped (emulated): the health-event run is paced and timed by wall-clock thresholds (checked on the host)"
+fi
+
 # ---- A damaged log: cut mid-record and corrupted; the page says so and draws the rest -----------------
 log="$tmp/fleet/kiosk-a/deadline.log"
 n=$(stat -c %s "$log")

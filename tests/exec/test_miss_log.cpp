@@ -477,7 +477,9 @@ TEST(MissLogWriter, IdentityAndHealthEventRecords) {
     fh.s = {5, 9, 1, 1};
     w.maybeIdentity(now + 2000);                           // 4 more kicks: within the second, held back
     w.maybeIdentity(now + 1'500'000'000);                  // ... now written
-    w.stop();
+    fh.s = {5, 11, 1, 1};
+    w.maybeIdentity(now + 1'600'000'000);                  // 2 more, held back ...
+    w.stop();                                              // ... and flushed at the stop
   }
   const auto s = fw::log::scanLog(readAll(path));
   ASSERT_TRUE(s.header_ok);
@@ -492,12 +494,13 @@ TEST(MissLogWriter, IdentityAndHealthEventRecords) {
     EXPECT_EQ(e.config_hash, 0xfeedull);
   }
   const std::vector<std::string> want = {"start", "camera lost", "identity", "camera back", "watchdog kicks withheld",
-                                         "watchdog kicks withheld", "identity", "stop"};
+                                         "watchdog kicks withheld", "watchdog kicks withheld", "identity", "stop"};
   EXPECT_EQ(kinds, want);
   ASSERT_EQ(s.events.size(), want.size());
   EXPECT_EQ(s.events[0].flags, fw::log::EventRecord::kAfterWatchdogReset);
   EXPECT_EQ(s.events[4].count, 5u);
   EXPECT_EQ(s.events[5].count, 4u);
+  EXPECT_EQ(s.events[6].count, 2u);
   EXPECT_EQ(s.events.back().frames, 5u);  // the sampler's frame count
   EXPECT_EQ(s.events.back().misses, 0u);  // (overruns only)
 }
