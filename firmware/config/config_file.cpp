@@ -5,13 +5,15 @@
 // TOML_EXCEPTIONS=0 toml::parse returns a parse_result holding either the table or the error with its
 // source position, which is exactly what the firmware's no-exception rule needs.
 //
-// The file is checked in passes that each collect every error they find: (1) toml++'s syntax check (it
-// stops at the first syntax error, so there is at most one); (2) a walk over the document against the
+// The file is checked in passes that each collect every error they find: (1) the syntax check, first by
+// our strict recogniser (toml_syntax.hpp: toml++ 3.3.0 aborts on some malformed files), then by toml++
+// (each stops at the first syntax error, so there is at most one); (2) a walk over the document against the
 // schema below, reporting unknown tables and keys with a "did you mean"; (3) the typed readers, one per
 // key, with ranges; (4) cross checks (calibration the kiosk cannot run without, implausible poses, what
 // SimBoard::init would refuse). All passes work on a copy of the output; it is copied back only when no
 // error was found.
 #include "firmware/config/config_file.hpp"
+#include "firmware/config/toml_syntax.hpp"
 
 #define TOML_HEADER_ONLY 1
 #define TOML_EXCEPTIONS 0
@@ -669,6 +671,14 @@ void crossCheck(Reader& r, const LoadedConfig& c) {
 fw::Status parseText(std::string_view text, const char* name, LoadedConfig& out, ConfigError* errors,
                      uint32_t max_errors, uint32_t* n_errors) {
   Errors e(name ? name : "config", errors, max_errors);
+  // toml++ 3.3.0 asserts (or, with NDEBUG, assumes) on some malformed input: only text that the strict
+  // recogniser accepts reaches it (toml_syntax.hpp).
+  TomlSyntaxError se;
+  if (!checkTomlSyntax(text, se)) {
+    e.add(Pos{se.line, se.col}, "syntax error: %s", se.what);
+    e.finish(n_errors);
+    return fw::Status::BadData;
+  }
   toml::parse_result res = toml::parse(text, std::string_view(name ? name : "config"));
   if (!res) {
     const toml::parse_error& pe = res.error();

@@ -41,6 +41,25 @@ expect "a missing file: strerror, exit 1" 1 "nope.toml: cannot open: No such fil
 : > "$tmp/empty.toml"
 expect "an empty file is fine (defaults)" 0 "empty.toml: ok" -- config check "$tmp/empty.toml"
 
+# Files that made toml++ 3.3.0 abort (or reach undefined behaviour): each is a syntax error with its line and
+# column and exit 1, never a signal. The checked-in corpus, and the shared inputs where they are beside the
+# checkout.
+corpus="$(dirname "$0")/../fuzz/corpus/config"
+shared="$(dirname "$0")/../../../shared/fuzz/config"
+n_min=0
+for f in "$corpus"/*.min "$shared"/*.min; do
+  [ -f "$f" ] || continue
+  n_min=$((n_min + 1))
+  out="$("${run[@]}" config check "$f" 2>&1)"; rc=$?
+  if [ "$rc" -eq 1 ] && grep -qE -- "^$(printf '%s' "$f" | sed 's/[.[\*^$/]/\\&/g'):[0-9]+:[0-9]+: syntax error: " <<<"$out"; then
+    ok "config check $(basename "$f"): a syntax error with line and column, exit 1"
+  else
+    bad "config check $(basename "$f") (exit $rc, want 1; output: $(head -c 400 <<<"$out"))"
+  fi
+done
+if [ "$n_min" -ge 7 ]; then ok "$n_min reproducers checked"; else bad "reproducers checked: $n_min (want at least the 7 checked in)"; fi
+[ -d "$shared" ] || echo "skipped: the shared reproducers (no $shared beside the checkout)"
+
 expect "show without a file prints the defaults" 0 'name = "sim"' -- config show
 "${run[@]}" config show "$dist/backreach.toml" > "$tmp/shown.toml" 2>&1
 if grep -q 'rotation_deg = \[55.0, 0.0, 0.0\]' "$tmp/shown.toml" && grep -q 'deadline_log = "/var/lib/backreach/deadline.log"' "$tmp/shown.toml"; then

@@ -3,7 +3,10 @@
 // convention reproduces the kiosk's default poses.
 #include <gtest/gtest.h>
 
+#include <dirent.h>
 #include <unistd.h>
+
+#include <algorithm>
 
 #include <cerrno>
 #include <cmath>
@@ -12,9 +15,11 @@
 #include <cstring>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "drivers/sim/sim_scene.hpp"
 #include "firmware/config/config_file.hpp"
+#include "firmware/config/toml_syntax.hpp"
 #include "rt_pipeline/face/head_pose.hpp"
 
 namespace {
@@ -506,3 +511,135 @@ TEST(ConfigRoundTrip, TheFileLayersOverTheBase) {
 }
 
 }  // namespace
+
+// ---- Malformed files: the syntax recogniser in front of toml++ (firmware/config/toml_syntax.hpp) ---------
+
+namespace fuzzcorpus {
+
+const std::string kCorpus = std::string(BACKREACH_SOURCE_DIR) + "/tests/fuzz/corpus/config/";
+
+std::vector<std::string> filesIn(const std::string& dir, const char* suffix) {
+  std::vector<std::string> out;
+  if (DIR* d = opendir(dir.c_str())) {
+    while (const dirent* e = readdir(d)) {
+      const std::string n = e->d_name;
+      if (n.size() > std::strlen(suffix) && n.compare(n.size() - std::strlen(suffix), std::string::npos, suffix) == 0)
+        out.push_back(dir + n);
+    }
+    closedir(d);
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+std::string slurp(const std::string& path) {
+  std::string s;
+  if (FILE* f = std::fopen(path.c_str(), "rb")) {
+    char b[4096];
+    size_t n;
+    while ((n = std::fread(b, 1, sizeof b, f)) > 0) s.append(b, n);
+    std::fclose(f);
+  }
+  return s;
+}
+
+}  // namespace fuzzcorpus
+
+// Each input that aborted toml++ 3.3.0 (or reached its undefined behaviour) is refused with its line and
+// column, as BadData, and leaves the configuration untouched.
+TEST(ConfigMalformed, EveryReproducerIsASyntaxErrorWithLineAndColumn) {
+  const auto files = fuzzcorpus::filesIn(fuzzcorpus::kCorpus, ".min");
+  ASSERT_GE(files.size(), 7u) << "the checked-in reproducers in " << fuzzcorpus::kCorpus;
+  for (const std::string& f : files) {
+    auto c = std::make_unique<LoadedConfig>();
+    c->frames = 12345;
+    auto o = load(f, *c);
+    EXPECT_EQ(o->status, Status::BadData) << f << "\n" << o->all;
+    ASSERT_EQ(o->n, 1u) << f << "\n" << o->all;
+    // "FILE:LINE:COL: syntax error: ..."
+    unsigned line = 0, col = 0;
+    ASSERT_EQ(std::strncmp(o->errors[0].text, f.c_str(), f.size()), 0) << o->all;
+    EXPECT_EQ(std::sscanf(o->errors[0].text + f.size(), ":%u:%u: ", &line, &col), 2) << o->all;
+    EXPECT_GE(line, 1u);
+    EXPECT_GE(col, 1u);
+    EXPECT_TRUE(o->has(": syntax error: ")) << o->all;
+    EXPECT_EQ(c->frames, 12345u);
+  }
+}
+
+// The shared inputs themselves, where they are beside the checkout (they are also checked in, above).
+TEST(ConfigMalformed, SharedReproducersAreSyntaxErrors) {
+  const std::string dir = std::string(BACKREACH_DATA_DIR) + "/../fuzz/config/";
+  const auto files = fuzzcorpus::filesIn(dir, ".min");
+  if (files.empty()) GTEST_SKIP() << "skipped: no shared reproducers in " << dir;
+  for (const std::string& f : files) {
+    auto c = std::make_unique<LoadedConfig>();
+    auto o = load(f, *c);
+    EXPECT_EQ(o->status, Status::BadData) << f << "\n" << o->all;
+    EXPECT_TRUE(o->hasError({f.c_str(), ":1:", ": syntax error: "})) << o->all;
+  }
+}
+
+// Every TOML file of the project (the shipped files and the corpus' seeds) is accepted by the recogniser:
+// its strictness does not refuse what the kiosk ships.
+TEST(ConfigMalformed, TheRecogniserAcceptsEveryTomlFileOfTheProject) {
+  std::vector<std::string> files = fuzzcorpus::filesIn(kDist, ".toml");
+  for (const auto& f : fuzzcorpus::filesIn(fuzzcorpus::kCorpus, ".toml")) files.push_back(f);
+  ASSERT_GE(files.size(), 4u);
+  for (const std::string& f : files) {
+    const std::string text = fuzzcorpus::slurp(f);
+    ASSERT_FALSE(text.empty()) << f;
+    fw::config::TomlSyntaxError e;
+    EXPECT_TRUE(fw::config::checkTomlSyntax(text, e)) << f << ":" << e.line << ":" << e.col << ": " << e.what;
+  }
+}
+
+TEST(ConfigMalformed, TheRecogniserAcceptsTomlsValueForms) {
+  const char* good[] = {
+      "", "\n\n", "# c\n", "a=1", "a = 1 # c\r\n", "\"\" = 1", "'k' = 2", "a.b . c = 3", "[t]\n[t.u]\n",
+      "[ t . \"x y\" ]", "[[arr]]\n[[arr]]\n", "s = \"\\u00e9\\U0001F600\\t\\\"\"", "s = 'C:\\p'",
+      "s = \"\"\"\nx \"\" y\\\n   z\"\"\"\"\"", "s = '''a\n''b'''''", "i = [+1, -0, 0, 1_000, 0xdead_BEEF, 0o7, 0b1]",
+      "f = [1.0, -3.5e+2, 5E22, 1e-3, inf, -inf, +nan, 9_224.617_445]", "b = [true, false,]",
+      "d = [1979-05-27T07:32:00Z, 1979-05-27 07:32:00.5-07:00, 1979-05-27t07:32:00, 2024-02-29, 07:32:00.999]",
+      "a = [ [1, 2], [\"x\", 'y'], [ { p = 1, q.r = 2 } ] ]", "a = [\n 1, # one\n 2\n]", "t = {}",
+      "s = \"caf\xc3\xa9\" # \xc2\xb0" "C", "\xef\xbb\xbf" "a = 1",
+  };
+  for (const char* t : good) {
+    fw::config::TomlSyntaxError e;
+    EXPECT_TRUE(fw::config::checkTomlSyntax(t, e)) << "'" << t << "' " << e.line << ":" << e.col << ": " << e.what;
+  }
+}
+
+TEST(ConfigMalformed, TheRecogniserRefusesWithThePosition) {
+  struct Bad {
+    const char* text;
+    uint32_t line, col;
+  } bad[] = {
+      {"[\n", 1, 2},           {"[.pose]\n", 1, 2},        {"a=[}", 1, 4},          {"i=1979-05-27T:", 1, 14},
+      {"a=1978-05-27 2\n", 1, 14}, {"\xd0\xa2", 1, 1},     {"a = 1\nb = 01\n", 2, 6}, {"a = 1_\n", 1, 6},
+      {"a = 1.\n", 1, 7},      {"a = .5\n", 1, 5},          {"a = 0x\n", 1, 7},       {"a = 1979-13-01\n", 1, 10},
+      {"a = 2023-02-29\n", 1, 13}, {"a = 24:00:00\n", 1, 5}, {"a = 07:32\n", 1, 10}, {"a = \"x\n", 1, 7},
+      {"a = \"\\q\"\n", 1, 7},  {"a = \"\\uD800\"\n", 1, 6}, {"a = {b = 1,}\n", 1, 12}, {"a = {b = 1\n", 1, 11},
+      {"a = 1 b\n", 1, 7},      {"a = 1\r\n\r", 2, 1},       {"a = \"\x01\"", 1, 6},   {"# \x7f\n", 1, 3},
+      {"a = \"\xc0\xaf\"", 1, 6}, {"a = \"\xed\xa0\x80\"", 1, 6}, {"\"\"\"k\"\"\" = 1", 1, 1},
+      {"a = \"\"\"\\\n\xe3\x80\x81\"\"\"\n", 2, 1}, {"a = \"\"\"\\ x\n\"\"\"", 1, 10}, {"[[a] ]\n", 1, 5},
+      {"a = truex\n", 1, 9},    {"a = \"\"\"\"\"\"\"\"\"\n", 1, 8},
+  };
+  for (const Bad& b : bad) {
+    fw::config::TomlSyntaxError e;
+    EXPECT_FALSE(fw::config::checkTomlSyntax(b.text, e)) << "'" << b.text << "'";
+    EXPECT_EQ(e.line, b.line) << "'" << b.text << "': " << e.what;
+    EXPECT_EQ(e.col, b.col) << "'" << b.text << "': " << e.what;
+    EXPECT_STRNE(e.what, "");
+  }
+  std::string deep = "a = ";
+  for (int i = 0; i < 40; ++i) deep += "[";
+  fw::config::TomlSyntaxError e;
+  EXPECT_FALSE(fw::config::checkTomlSyntax(deep, e));
+  EXPECT_EQ(e.col, 5u + 32u);
+  std::string ok = "a = ";
+  for (int i = 0; i < 32; ++i) ok += "[";
+  for (int i = 0; i < 32; ++i) ok += "]";
+  EXPECT_TRUE(fw::config::checkTomlSyntax(ok, e)) << e.what;
+  EXPECT_FALSE(fw::config::checkTomlSyntax("a = " + std::string(65, '1'), e));
+}
