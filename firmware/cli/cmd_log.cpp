@@ -69,10 +69,11 @@ void printText(const fw::log::Review& rv) {
                 static_cast<unsigned long long>(rv.skipped_periods), static_cast<unsigned long long>(rv.dropped),
                 static_cast<unsigned long long>(rv.no_frame));
   }
-  if (rv.bad_records || rv.trailing_bytes)
-    std::printf("  damaged: %llu bad record(s) skipped (%llu bytes), %llu trailing bytes of an incomplete record\n",
+  if (rv.bad_records || rv.trailing_bytes || rv.impossible_records)
+    std::printf("  damaged: %llu bad record(s) skipped (%llu bytes), %llu record(s) with impossible values skipped, "
+                "%llu trailing bytes of an incomplete record\n",
                 static_cast<unsigned long long>(rv.bad_records), static_cast<unsigned long long>(rv.skipped_bytes),
-                static_cast<unsigned long long>(rv.trailing_bytes));
+                static_cast<unsigned long long>(rv.impossible_records), static_cast<unsigned long long>(rv.trailing_bytes));
   std::printf("\nmisses per hour (UTC):\n");
   if (rv.misses_per_hour.empty()) std::printf("  none\n");
   for (const auto& [h, n] : rv.misses_per_hour) std::printf("  %s  %llu\n", isoHour(h).c_str(), static_cast<unsigned long long>(n));
@@ -136,6 +137,7 @@ void printJson(const fw::log::Review& rv) {
   j.kv("files", rv.files).kv("records", rv.records).kv("misses", rv.misses).kv("overruns_in_time", rv.overruns_only);
   j.kv("no_sensor_frame", rv.no_frame).kv("ring_drops", rv.dropped).kv("skipped_periods", rv.skipped_periods);
   j.kv("bad_records", rv.bad_records).kv("skipped_bytes", rv.skipped_bytes).kv("trailing_bytes", rv.trailing_bytes);
+  j.kv("impossible_records", rv.impossible_records);
   j.beginArray("problems");
   for (const auto& p : rv.problems) j.kv(nullptr, p.c_str());
   j.endArray();

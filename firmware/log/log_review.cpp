@@ -36,6 +36,7 @@ Review review(const std::vector<LogScan>& scans, uint32_t worst_n) {
     rv.bad_records += s.bad_records;
     rv.skipped_bytes += s.skipped_bytes;
     rv.trailing_bytes += s.trailing_bytes;
+    rv.impossible_records += s.impossible_records;
     rv.problems.insert(rv.problems.end(), s.problems.begin(), s.problems.end());
   }
   if (hdr) {
@@ -88,7 +89,8 @@ Review review(const std::vector<LogScan>& scans, uint32_t worst_n) {
         addHist(st.hist, us / 1000.0);
       }
       const int64_t ft = r.frameTimeUs();
-      const uint32_t ftu = static_cast<uint32_t>(ft > 0 ? ft : 0);
+      // Saturated: a plausible frame can last longer than uint32 microseconds (71 minutes).
+      const uint32_t ftu = ft <= 0 ? 0u : ft >= int64_t{UINT32_MAX} ? UINT32_MAX : static_cast<uint32_t>(ft);
       frame_times.push_back(ftu);
       rv.frame_max_us = std::max(rv.frame_max_us, ftu);
       addHist(rv.frame_hist, ftu / 1000.0);

@@ -31,6 +31,7 @@ struct Review {
   uint64_t dropped = 0;          //!< records the RT ring dropped (from dropped_before)
   uint64_t skipped_periods = 0;
   uint64_t bad_records = 0, skipped_bytes = 0, trailing_bytes = 0;
+  uint64_t impossible_records = 0;  //!< whole records with impossible values (LogScan), not reviewed
   std::vector<std::string> problems;
   int64_t first_wall_ns = 0, last_wall_ns = 0;
   int64_t period_ns = 0;

@@ -113,6 +113,14 @@ bool decodeRecord(const uint8_t in[kRecordSize], MissRecord& r) {
   return true;
 }
 
+bool plausible(const MissRecord& r) {
+  if (r.t_release_ns < 0 || r.t_end_ns < r.t_release_ns) return false;
+  // Both are non-negative here, so the difference cannot overflow.
+  if (r.t_end_ns - r.t_release_ns > kMaxPlausibleFrameNs) return false;
+  if (r.blamed != kNoStage && r.blamed >= r.stage_count) return false;
+  return true;
+}
+
 LogScan scanLog(std::span<const uint8_t> bytes) {
   LogScan s;
   char msg[160];
@@ -139,7 +147,14 @@ LogScan scanLog(std::span<const uint8_t> bytes) {
     MissRecord r;
     if (decodeRecord(bytes.data() + off, r)) {
       closeBadRun(off);
-      s.records.push_back(r);
+      if (plausible(r)) {
+        s.records.push_back(r);
+      } else {
+        ++s.impossible_records;
+        std::snprintf(msg, sizeof msg, "record at byte %zu (frame %llu) has impossible times or stage: counted as damaged",
+                      off, static_cast<unsigned long long>(r.frame));
+        s.problems.emplace_back(msg);
+      }
       off += kRecordSize;
       continue;
     }

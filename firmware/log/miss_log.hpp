@@ -15,7 +15,8 @@
 //     120 frame period us u32 | 124 CRC-32 of bytes 0..123 u32
 //
 // A reader checks the header, then walks the records: a record whose magic, size or CRC is wrong is
-// counted and skipped, and the reader resynchronises on the next offset that holds a valid record.
+// counted and skipped, and the reader resynchronises on the next offset that holds a valid record. A whole
+// record whose values are impossible (plausible()) is counted as damaged and left out of the data.
 #pragma once
 
 #include <array>
@@ -64,8 +65,24 @@ struct MissRecord {
   uint16_t dropped_before = 0;
   std::array<uint32_t, kMaxStages> stage_us{};
   uint32_t period_us = 0;
-  int64_t frameTimeUs() const { return (t_end_ns - t_release_ns) / 1000; }
+  //! End minus release in microseconds, saturated at the int64 range (a damaged record's times may be
+  //! anything; a record that scanLog accepts is plausible(), so its frame time is a real one).
+  int64_t frameTimeUs() const {
+    int64_t d = 0;
+    if (__builtin_sub_overflow(t_end_ns, t_release_ns, &d)) d = t_end_ns < t_release_ns ? INT64_MIN : INT64_MAX;
+    return d / 1000;
+  }
 };
+
+//! The longest frame a record may plausibly describe: a frame that hung for longer is not something the
+//! executive can have recorded (the watchdog would have reset the kiosk long before).
+inline constexpr int64_t kMaxPlausibleFrameNs = int64_t{24} * 3600 * 1'000'000'000;
+
+//! False for a record whose CRC holds but whose values cannot have come from the executive: a negative
+//! release time, an end before its release or more than kMaxPlausibleFrameNs after it, a blamed stage past
+//! its stage count. scanLog counts such records as damaged (`impossible_records`) and keeps them out of
+//! the data.
+bool plausible(const MissRecord& r);
 
 void encodeHeader(const LogHeader& h, uint8_t out[kHeaderSize]);
 //! False when the magic, sizes or CRC are wrong.
@@ -82,6 +99,7 @@ struct LogScan {
   uint64_t bad_records = 0;     //!< record-sized spans that failed their checks (corruption)
   uint64_t skipped_bytes = 0;   //!< bytes skipped while resynchronising
   uint64_t trailing_bytes = 0;  //!< an incomplete record at the end (a cut or crash mid-write)
+  uint64_t impossible_records = 0;  //!< whole records (CRC ok) with impossible values: not in `records`
   std::vector<std::string> problems;  //!< human-readable, with byte offsets
 };
 LogScan scanLog(std::span<const uint8_t> bytes);

@@ -60,4 +60,16 @@ if grep -qE '"black_box":\{"triggers":[1-9][0-9]*,"coalesced":[0-9]+,"dumps":[1-
 rep="$("${run[@]}" replay "$tmp/bb/blackbox-000.brec" --quiet --no-physics 2>/dev/null)"
 if grep -q '"black_box":true' <<<"$rep" && grep -qE '"marks":[1-9]' <<<"$rep" && grep -qE '"frames":([5-9][0-9]|[1-9][0-9][0-9])[,}]' <<<"$rep"; then ok "black box dump replays with its mark"; else bad "black box replay: $(head -c 400 <<<"$rep")"; fi
 
+# A CRC-valid record with impossible times (the fuzzing reproducer, checked in and shared): reviewed cleanly
+# (exit 0, no signal), counted as damaged, never printed as a frame.
+for f in "$(dirname "$0")/../fuzz/corpus/misslog/signed-overflow-frameTimeUs.log" \
+         "$(dirname "$0")/../../../shared/fuzz/misslog/signed-overflow-frameTimeUs.log"; do
+  [ -f "$f" ] || { echo "skipped: $f is absent"; continue; }
+  expect "log on $(basename "$f"): exit 0, the record counted as impossible" 0 \
+    "damaged: 0 bad record\(s\) skipped \(0 bytes\), 1 record\(s\) with impossible values" -- log "$f"
+  out="$("${run[@]}" log "$f" --json 2>/dev/null)"; rc=$?
+  if [ "$rc" -eq 0 ] && grep -q '"impossible_records":1' <<<"$out" && grep -q '"records":0' <<<"$out"; then
+    ok "log --json counts it"; else bad "log --json counts it (exit $rc: $(head -c 300 <<<"$out"))"; fi
+done
+
 finish

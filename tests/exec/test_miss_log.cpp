@@ -372,3 +372,79 @@ TEST(LogReview, BlamesPerStageAndCountsMissesPerHour) {
 }
 
 }  // namespace
+
+// ---- Impossible records (a CRC-valid record whose values cannot come from the executive) -------------------
+
+namespace {
+
+MissRecord plausibleRecord() {
+  MissRecord r;
+  r.frame = 7;
+  r.t_release_ns = 1000 * kMs;
+  r.t_end_ns = 1050 * kMs;
+  r.flags = MissRecord::kMissed;
+  r.stage_count = 3;
+  r.blamed = 1;
+  return r;
+}
+
+std::vector<uint8_t> encodeAll(const std::vector<MissRecord>& rs) {
+  std::vector<uint8_t> out(rs.size() * kRecordSize);
+  for (size_t i = 0; i < rs.size(); ++i) fw::log::encodeRecord(rs[i], out.data() + i * kRecordSize);
+  return out;
+}
+
+}  // namespace
+
+TEST(MissLogDamage, FrameTimeSaturatesInsteadOfOverflowing) {
+  MissRecord r;
+  r.t_release_ns = INT64_MIN + 5;
+  r.t_end_ns = INT64_MAX - 5;
+  EXPECT_EQ(r.frameTimeUs(), INT64_MAX / 1000);
+  r.t_release_ns = INT64_MAX;
+  r.t_end_ns = INT64_MIN;
+  EXPECT_EQ(r.frameTimeUs(), INT64_MIN / 1000);
+  EXPECT_EQ(plausibleRecord().frameTimeUs(), 50'000);
+}
+
+TEST(MissLogDamage, ImpossibleRecordsAreCountedAsDamagedNotData) {
+  std::vector<MissRecord> rs(5, plausibleRecord());
+  rs[1].t_end_ns = rs[1].t_release_ns - 1;                              // ends before its release
+  rs[2].t_release_ns = -5;                                              // before the monotonic clock's start
+  rs[3].t_end_ns = rs[3].t_release_ns + fw::log::kMaxPlausibleFrameNs + 1;  // a frame of more than a day
+  rs[4].blamed = 3;                                                     // past its stage count
+  for (size_t i = 0; i < rs.size(); ++i) rs[i].frame = i;
+  const auto s = fw::log::scanLog(encodeAll(rs));
+  ASSERT_EQ(s.records.size(), 1u);
+  EXPECT_EQ(s.records[0].frame, 0u);
+  EXPECT_EQ(s.impossible_records, 4u);
+  EXPECT_EQ(s.bad_records, 0u);  // their CRCs hold: no resynchronisation
+  const auto rv = fw::log::review({s}, 5);
+  EXPECT_EQ(rv.impossible_records, 4u);
+  EXPECT_EQ(rv.records, 1u);
+  EXPECT_EQ(rv.frame_max_us, 50'000u);
+  // The longest plausible frame is data, and its frame time saturates the review's 32-bit figures.
+  MissRecord longest = plausibleRecord();
+  longest.t_end_ns = longest.t_release_ns + fw::log::kMaxPlausibleFrameNs;
+  const auto s2 = fw::log::scanLog(encodeAll({longest}));
+  ASSERT_EQ(s2.records.size(), 1u);
+  EXPECT_EQ(fw::log::review({s2}, 1).frame_max_us, UINT32_MAX);
+}
+
+// The checked-in reproducer (and the shared one where it is beside the checkout): one whole record whose
+// end is far from its release, which `backreach log` used to print as a frame of thousands of years.
+TEST(MissLogDamage, TheFuzzReproducerIsOneImpossibleRecord) {
+  const std::string checked_in = std::string(BACKREACH_SOURCE_DIR) + "/tests/fuzz/corpus/misslog/signed-overflow-frameTimeUs.log";
+  const std::string shared = std::string(BACKREACH_DATA_DIR) + "/../fuzz/misslog/signed-overflow-frameTimeUs.log";
+  for (const std::string& path : {checked_in, shared}) {
+    const std::vector<uint8_t> bytes = readAll(path);
+    if (bytes.empty() && path == shared) {
+      std::printf("skipped: %s is not beside the checkout\n", path.c_str());
+      continue;
+    }
+    ASSERT_FALSE(bytes.empty()) << path;
+    const auto s = fw::log::scanLog(bytes);
+    EXPECT_EQ(s.records.size(), 0u) << path;
+    EXPECT_EQ(s.impossible_records, 1u) << path;
+  }
+}
