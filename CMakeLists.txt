@@ -17,6 +17,8 @@ option(BACKREACH_TESTS "Build the test suite" ON)
 option(BACKREACH_BENCHMARKS "Build the Google Benchmark targets (needs libbenchmark-dev, libnanoflann-dev)" ON)
 # Component folders to leave out of this build tree (e.g. "face;render" while they are being worked on).
 set(BACKREACH_SKIP_AREAS "" CACHE STRING "Component folders not to build")
+option(BACKREACH_FUZZ "Build the libFuzzer targets (clang; toolchains/fuzz.sh)" OFF)
+option(BACKREACH_WERROR "Warnings are errors (the sanitizer and fuzz builds with clang turn it off)" ON)
 set(BACKREACH_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Shared recorded test data")
 
 # The rules of the house as compiler flags: every firmware target links fw_flags.
@@ -25,7 +27,7 @@ add_library(fw_flags INTERFACE)
 target_compile_options(fw_flags INTERFACE
   $<IF:$<BOOL:$<TARGET_PROPERTY:BACKREACH_HOST_EXCEPTIONS>>,-fexceptions,-fno-exceptions> -fno-rtti
   -Wall -Wextra -Wshadow -Wnon-virtual-dtor -Wcast-align -Wunused -Woverloaded-virtual -Wnull-dereference
-  -Werror)
+  $<$<BOOL:${BACKREACH_WERROR}>:-Werror>)
 target_include_directories(fw_flags INTERFACE ${CMAKE_SOURCE_DIR})
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)

@@ -32,6 +32,7 @@ foreach(area physics render usb_tof face exec health record)
   endif()
 endforeach()
 add_subdirectory(config)  # the configuration file (firmware/config)
+add_subdirectory(fuzz)    # the fuzz targets' corpora as regression tests (and, with BACKREACH_FUZZ, libFuzzer)
 
 # The command-line tool end to end (through qemu for the arm64 build).
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:backreach> ${BACKREACH_DATA_DIR}
