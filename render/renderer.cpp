@@ -279,7 +279,7 @@ bool finite(hal::Vec3 v) { return finite(v.x) && finite(v.y) && finite(v.z); }
 // plus the backing rectangle.
 constexpr uint32_t kOverlayMaxChars = 192;
 constexpr uint32_t kOverlayMaxQuads = kOverlayMaxChars * kGlyphWidth * kGlyphHeight + 1;
-constexpr uint32_t kOverlayLines = 3;
+constexpr uint32_t kOverlayLines = 4;  // the fourth: RenderConfig::notice, when there is one
 constexpr uint32_t kOverlayLineChars = 64;
 
 constexpr float kTableDepthM = 0.80f;  // from the panel to the back board
@@ -661,6 +661,7 @@ uint32_t Renderer::Impl::buildOverlay(const rt::SceneSnapshot& s) {
                 rt::trackStateName(s.track_state), static_cast<unsigned long long>(s.frame));
   std::snprintf(lines[2], kOverlayLineChars, "%s  GL ERR %llu  DICE %u/%u", anaglyphName(cfg.anaglyph),
                 static_cast<unsigned long long>(counters.gl_errors), s.dice_fallen, s.die_count);
+  std::snprintf(lines[3], kOverlayLineChars, "%s", cfg.notice ? cfg.notice : "");
   const float px = static_cast<float>(cfg.overlay_scale);
   const float x0 = 6 * px, y0 = 6 * px, line_h = (kGlyphHeight + 3) * px, adv = (kGlyphWidth + 1) * px;
   uint32_t quads = 0, widest = 0;
@@ -688,7 +689,8 @@ uint32_t Renderer::Impl::buildOverlay(const rt::SceneSnapshot& s) {
     }
     widest = col > widest ? col : widest;
   }
-  const float bw = x0 + static_cast<float>(widest) * adv + 3 * px, bh = y0 + kOverlayLines * line_h;
+  const uint32_t shown = lines[3][0] ? kOverlayLines : kOverlayLines - 1;
+  const float bw = x0 + static_cast<float>(widest) * adv + 3 * px, bh = y0 + static_cast<float>(shown) * line_h;
   const float bg[12] = {0, 0, bw, 0, bw, bh, 0, 0, bw, bh, 0, bh};
   std::memcpy(&overlay[0], bg, sizeof bg);
   return quads;

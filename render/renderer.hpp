@@ -44,6 +44,9 @@ struct RenderConfig {
   uint32_t overlay_scale = 2;  //!< screen pixels per font pixel
   float clear_rgb[3] = {0.0f, 0.0f, 0.0f};
   int64_t gpu_wait_ns = 40'000'000;  //!< bound on the wait for the frame's GPU fence
+  //! A standing notice shown as the overlay's last line (e.g. the kiosk runs on its last good
+  //! configuration); null or "" for none. The string must outlive the renderer.
+  const char* notice = nullptr;
 };
 
 //! InvalidArg with a static explanation for a configuration render() could not honour.

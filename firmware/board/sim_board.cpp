@@ -168,6 +168,7 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
 
 fw::Status SimBoard::initHealth(const char** what) {
   health_ = std::make_unique<rt::health::Supervisor>();
+  health_->setNotice(config_.status_notice);
   const auto e = health_->registerThread(rt::health::kExecutiveThread);
   const auto io = health_->registerThread(rt::health::kTofIoThread);
   // The logger thread is supervised only when there is a log to write.

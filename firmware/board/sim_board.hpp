@@ -136,6 +136,9 @@ struct SimBoardConfig {
   uint32_t led_offset = 1;
   uint32_t hang_count = 0;
   ThreadHang hangs[4]{};
+  //! A standing notice (e.g. "configuration FILE does not load: running on the last good one") appended to
+  //! every STATUS= the supervisor sends; render.notice shows it on the overlay. Must outlive the board.
+  const char* status_notice = nullptr;
   //! Called on the executive's thread once it is set up, before the first frame (tests mark the thread).
   void (*on_rt_thread)(void* ctx) = nullptr;
   void* on_rt_thread_ctx = nullptr;

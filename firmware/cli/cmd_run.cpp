@@ -11,6 +11,7 @@
 
 #include "firmware/board/sim_board.hpp"
 #include "firmware/config/config_file.hpp"
+#include "firmware/config/last_good.hpp"
 #include "firmware/cli/commands.hpp"
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
@@ -20,8 +21,11 @@ namespace {
 
 const char* const kUsage =
     "usage: backreach run [--config FILE] [options]\n"
-    "  --config FILE      settings and calibration from a TOML file (firmware/config/CONFIG.md; checked first:\n"
-    "                     any error and nothing starts); the options below override it\n"
+    "  --config FILE      settings and calibration from a TOML file (firmware/config/CONFIG.md); the options\n"
+    "                     below override it. A file that does not load is reported and the run starts on the\n"
+    "                     last good configuration (or the packaged, else the built-in defaults)\n"
+    "  --state-dir DIR    where the last good configuration is kept (default $BACKREACH_STATE_DIR, else\n"
+    "                     /var/lib/backreach when it exists; otherwise none is kept)\n"
     "  --board sim|kiosk  the board to run (default sim: the simulated ToF camera; kiosk: the USB ToF camera)\n"
     "  --serial SN        kiosk: the camera module's serial (default: the first one found)\n"
     "  --frames N         executive frames to run (default 444: 20 s; 0 runs until SIGINT/SIGTERM)\n"
@@ -160,16 +164,23 @@ int cmdRun(int argc, char** argv) {
   // A configuration file first (wherever --config stands); the other options override it.
   auto file = std::make_unique<fw::config::LoadedConfig>();
   const char* config_path = nullptr;
-  for (int i = 0; i + 1 < argc; ++i)
+  const char* state_dir_opt = nullptr;
+  for (int i = 0; i + 1 < argc; ++i) {
     if (!std::strcmp(argv[i], "--config")) config_path = argv[i + 1];
+    if (!std::strcmp(argv[i], "--state-dir")) state_dir_opt = argv[i + 1];
+  }
+  // A file that does not load starts the last good configuration instead (last_good.hpp); the notice
+  // lives as long as the board (STATUS= and the overlay point at it).
+  auto startup = std::make_unique<fw::config::StartupConfig>();
+  const char* state_dir = fw::config::stateDir(state_dir_opt);
   if (config_path) {
-    fw::config::ConfigError errors[16];
-    uint32_t n = 0;
-    if (fw::config::loadConfig(config_path, *file, errors, 16, &n) != fw::Status::Ok) {
-      for (uint32_t i = 0; i < n; ++i) std::fprintf(stderr, "%s\n", errors[i].text);
-      std::fprintf(stderr, "backreach run: %s: %u error%s; nothing started (check a file with: backreach config check FILE)\n",
-                   config_path, n, n == 1 ? "" : "s");
-      return 1;
+    (void)fw::config::loadForStartup(config_path, state_dir, fw::config::packagedConfig(), *startup);
+    *file = startup->config;
+    if (startup->source != fw::config::ConfigSource::File) {
+      for (uint32_t i = 0; i < startup->n_errors; ++i) std::fprintf(stderr, "%s\n", startup->errors[i].text);
+      std::fprintf(stderr, "backreach run: %s: %u error%s (check it with: backreach config check FILE); starting on the %s%s%s\n",
+                   config_path, startup->n_errors, startup->n_errors == 1 ? "" : "s",
+                   fw::config::configSourceName(startup->source), startup->used_path[0] ? " " : "", startup->used_path);
     }
   } else {
     file->board.pipeline.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
@@ -183,7 +194,7 @@ int cmdRun(int argc, char** argv) {
   uint32_t nstalls = 0;
   while (!a.done()) {
     const char* o = a.next();
-    if (!std::strcmp(o, "--config")) {
+    if (!std::strcmp(o, "--config") || !std::strcmp(o, "--state-dir")) {
       const char* ignored = nullptr;
       if (!a.str(o, ignored)) return 2;
       continue;
@@ -245,6 +256,7 @@ int cmdRun(int argc, char** argv) {
   }
   c.sim.seed = seed;
   c.rt_priority = static_cast<int>(prio);
+  if (startup->notice[0]) c.status_notice = c.render.notice = startup->notice;
 
   auto b = std::make_unique<board::SimBoard>();
   const char* what = "";
@@ -252,6 +264,11 @@ int cmdRun(int argc, char** argv) {
   if (st != fw::Status::Ok) {
     std::fprintf(stderr, "backreach run: %s (%s); nothing started\n", what, fw::statusName(st));
     return 1;
+  }
+  if (config_path && startup->source == fw::config::ConfigSource::File && state_dir) {
+    const char* why = "";
+    if (fw::config::saveLastGood(config_path, state_dir, &why) != fw::Status::Ok)
+      std::fprintf(stderr, "backreach run: warning: the last good configuration is not kept: %s\n", why);
   }
   for (uint32_t i = 0; i < nstalls; ++i)
     if (b->injectStall(stalls[i].stage, stalls[i].frame, stalls[i].ns, stalls[i].repeat, stalls[i].every) != fw::Status::Ok) {
@@ -416,6 +433,7 @@ int cmdRun(int argc, char** argv) {
   Json j(stdout);
   j.beginObject().kv("summary", true).kv("board", board_name).kv("paced", c.paced).kv("frames", k.frames).kv("wall_s", wall);
   j.kv("sched_fifo", b->realtime().fifo).kv("memory_locked", b->realtime().memory_locked);
+  if (config_path) j.kv("config_source", fw::config::configSourceName(startup->source));
   j.kv("misses", k.misses).kv("overrun_frames", k.overrun_frames).kv("skipped_periods", k.skipped_periods);
   j.kv("no_sensor_frame", k.no_frame).kv("records", k.records).kv("records_dropped", k.records_dropped);
   j.kv("records_written", log ? log->counters().written : uint64_t{0});

@@ -2,6 +2,6 @@
 # TOML_EXCEPTIONS=0 inside config_file.cpp alone, so no library is linked and the arm64 cross build needs only
 # the (architecture-independent) headers: Debian's libtomlplusplus-dev for either architecture provides them.
 find_path(TOMLPLUSPLUS_INCLUDE_DIR toml++/toml.h PATHS /usr/include NO_CMAKE_FIND_ROOT_PATH REQUIRED)
-add_library(fw_config STATIC config_file.cpp toml_syntax.cpp)
+add_library(fw_config STATIC config_file.cpp toml_syntax.cpp last_good.cpp)
 target_include_directories(fw_config SYSTEM PRIVATE ${TOMLPLUSPLUS_INCLUDE_DIR})
 target_link_libraries(fw_config PUBLIC fw_flags fw_base fw_board)

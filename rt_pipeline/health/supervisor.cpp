@@ -313,8 +313,19 @@ void Supervisor::describe(const HealthReport& r) {
   }
 }
 
+void Supervisor::setNotice(const char* text) {
+  std::snprintf(notice_, sizeof notice_, "%s", text ? text : "");
+}
+
 void Supervisor::publishStatus() {
-  if (sm_ != nullptr && sm_->status(status_text_) != fw::Status::Ok) ++counters_.output_errors;
+  if (sm_ == nullptr) return;
+  const char* text = status_text_;
+  char with_notice[sizeof status_text_ + sizeof notice_ + 2];
+  if (notice_[0]) {
+    std::snprintf(with_notice, sizeof with_notice, "%s; %s", status_text_, notice_);
+    text = with_notice;
+  }
+  if (sm_->status(text) != fw::Status::Ok) ++counters_.output_errors;
 }
 
 ThreadHealth Supervisor::thread(ThreadId id) const {

@@ -156,8 +156,12 @@ class Supervisor {
   int64_t watchdogKickPeriodNs(uint32_t i) const { return i < wd_count_ ? wd_[i].timeout_ns / 2 : 0; }
   //! A hardware watchdog reported at start-up that the previous boot ended in a watchdog reset.
   bool previousBootWasWatchdogReset() const { return boot_watchdog_reset_; }
-  //! The STATUS= text last sent (also without a notifier).
+  //! The STATUS= text last sent (also without a notifier), without the notice.
   const char* statusText() const { return status_text_; }
+  //! A standing notice appended to every STATUS= text ("STATE; NOTICE"), e.g. that the kiosk runs on its
+  //! last good configuration; copied (cut at 159 characters). Set before start(); "" or null clears it.
+  void setNotice(const char* text);
+  const char* notice() const { return notice_; }
 
  private:
   struct alignas(64) Heartbeat {
@@ -213,6 +217,7 @@ class Supervisor {
   int64_t start_ns_ = 0;
   HealthCounters counters_{};
   char status_text_[128] = "stopped";
+  char notice_[160] = "";
 };
 
 }  // namespace rt::health

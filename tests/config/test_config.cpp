@@ -19,6 +19,7 @@
 
 #include "drivers/sim/sim_scene.hpp"
 #include "firmware/config/config_file.hpp"
+#include "firmware/config/last_good.hpp"
 #include "firmware/config/toml_syntax.hpp"
 #include "rt_pipeline/face/head_pose.hpp"
 
@@ -642,4 +643,99 @@ TEST(ConfigMalformed, TheRecogniserRefusesWithThePosition) {
   for (int i = 0; i < 32; ++i) ok += "]";
   EXPECT_TRUE(fw::config::checkTomlSyntax(ok, e)) << e.what;
   EXPECT_FALSE(fw::config::checkTomlSyntax("a = " + std::string(65, '1'), e));
+}
+
+// ---- The last good configuration (firmware/config/last_good.hpp) -------------------------------------------
+
+namespace lastgood {
+
+std::string tempDir() {
+  char tmpl[] = "/tmp/backreach-lastgood-XXXXXX";
+  const char* d = mkdtemp(tmpl);
+  return d ? d : "/tmp";
+}
+void writeFile(const std::string& path, const std::string& text) {
+  FILE* f = std::fopen(path.c_str(), "wb");
+  ASSERT_NE(f, nullptr) << path;
+  std::fwrite(text.data(), 1, text.size(), f);
+  std::fclose(f);
+}
+// A start as `backreach run` makes it: load (with the fallback), then keep the file when it loaded.
+std::unique_ptr<fw::config::StartupConfig> start(const std::string& file, const std::string& state,
+                                                 const std::string& packaged) {
+  auto s = std::make_unique<fw::config::StartupConfig>();
+  EXPECT_EQ(fw::config::loadForStartup(file.c_str(), state.c_str(), packaged.c_str(), *s), Status::Ok);
+  if (s->source == fw::config::ConfigSource::File) {
+    const char* why = "";
+    EXPECT_EQ(fw::config::saveLastGood(file.c_str(), state.c_str(), &why), Status::Ok) << why;
+  }
+  return s;
+}
+
+}  // namespace lastgood
+
+TEST(LastGood, ABadFileAtStartRunsOnTheLastGoodCopy) {
+  const std::string dir = lastgood::tempDir(), cfg = dir + "/backreach.toml";
+  lastgood::writeFile(cfg, "[board]\nframes = 111\n");
+  auto s1 = lastgood::start(cfg, dir, dir + "/no-packaged.toml");
+  EXPECT_EQ(s1->source, fw::config::ConfigSource::File);
+  EXPECT_STREQ(s1->notice, "");
+  EXPECT_EQ(fuzzcorpus::slurp(dir + "/last-good.toml"), "[board]\nframes = 111\n");
+  // Every reproducer of the fuzzing campaign, in turn, as the configured file.
+  for (const std::string& bad : fuzzcorpus::filesIn(fuzzcorpus::kCorpus, ".min")) {
+    lastgood::writeFile(cfg, fuzzcorpus::slurp(bad));
+    auto s2 = lastgood::start(cfg, dir, dir + "/no-packaged.toml");
+    EXPECT_EQ(s2->source, fw::config::ConfigSource::LastGood) << bad;
+    EXPECT_EQ(s2->file_status, Status::BadData) << bad;
+    EXPECT_EQ(s2->config.frames, 111u) << bad;
+    EXPECT_EQ(s2->n_errors, 1u);
+    EXPECT_NE(std::strstr(s2->errors[0].text, "syntax error"), nullptr) << s2->errors[0].text;
+    EXPECT_NE(std::strstr(s2->notice, "LAST GOOD"), nullptr) << s2->notice;
+    EXPECT_EQ(s2->used_path, dir + "/last-good.toml");
+  }
+  // The bad file is never kept: the copy is still the good one.
+  EXPECT_EQ(fuzzcorpus::slurp(dir + "/last-good.toml"), "[board]\nframes = 111\n");
+}
+
+TEST(LastGood, ABadFileWithNoCopyTakesThePackagedThenTheBuiltInDefaults) {
+  const std::string dir = lastgood::tempDir(), cfg = dir + "/backreach.toml";
+  lastgood::writeFile(cfg, "[board]\nframes = -3\n");  // a value error: InvalidArg, not syntax
+  auto s = lastgood::start(cfg, dir, kDist + "backreach.toml");
+  EXPECT_EQ(s->file_status, Status::InvalidArg);
+  EXPECT_EQ(s->source, fw::config::ConfigSource::Packaged);
+  auto packaged = std::make_unique<LoadedConfig>();
+  ASSERT_EQ(load(kDist + "backreach.toml", *packaged)->status, Status::Ok);
+  EXPECT_STREQ(s->config.board_name, packaged->board_name);
+  EXPECT_EQ(s->config.frames, packaged->frames);
+  EXPECT_NE(std::strstr(s->notice, "PACKAGED DEFAULTS"), nullptr) << s->notice;
+  auto s2 = lastgood::start(cfg, dir, dir + "/absent.toml");
+  EXPECT_EQ(s2->source, fw::config::ConfigSource::BuiltIn);
+  EXPECT_EQ(s2->config.frames, LoadedConfig{}.frames);
+  EXPECT_NE(std::strstr(s2->notice, "BUILT-IN DEFAULTS"), nullptr) << s2->notice;
+  // A kept copy that no longer loads (damaged) is passed over for the packaged defaults.
+  lastgood::writeFile(dir + "/last-good.toml", "a=[}");
+  EXPECT_EQ(lastgood::start(cfg, dir, kDist + "backreach.toml")->source, fw::config::ConfigSource::Packaged);
+}
+
+TEST(LastGood, AFileThatBecomesBadAfterAnUpdateRunsOnTheUpdatedGoodOne) {
+  const std::string dir = lastgood::tempDir(), cfg = dir + "/backreach.toml";
+  lastgood::writeFile(cfg, "[board]\nframes = 100\n");
+  EXPECT_EQ(lastgood::start(cfg, dir, "")->source, fw::config::ConfigSource::File);
+  lastgood::writeFile(cfg, "[board]\nframes = 200\n");  // an update that loads: it becomes the last good
+  EXPECT_EQ(lastgood::start(cfg, dir, "")->config.frames, 200u);
+  lastgood::writeFile(cfg, "[board]\nframes = 300\nname = \"kiosk\"\n[display\n");  // the next edit is cut
+  auto s = lastgood::start(cfg, dir, "");
+  EXPECT_EQ(s->source, fw::config::ConfigSource::LastGood);
+  EXPECT_EQ(s->config.frames, 200u);
+  EXPECT_TRUE(std::strstr(s->errors[0].text, (cfg + ":4:").c_str()) != nullptr) << s->errors[0].text;
+}
+
+TEST(LastGood, NoStateDirectoryKeepsNothing) {
+  const char* why = "";
+  EXPECT_EQ(fw::config::saveLastGood("/nonexistent.toml", "", &why), Status::InvalidArg);
+  const std::string dir = lastgood::tempDir(), cfg = dir + "/c.toml";
+  lastgood::writeFile(cfg, "");
+  EXPECT_EQ(fw::config::saveLastGood(cfg.c_str(), (dir + "/missing-dir").c_str(), &why), Status::IoError);
+  EXPECT_NE(std::strstr(why, "missing-dir"), nullptr) << why;
+  EXPECT_STREQ(fw::config::stateDir("/x"), "/x");
 }
