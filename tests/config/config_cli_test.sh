@@ -60,6 +60,20 @@ done
 if [ "$n_min" -ge 7 ]; then ok "$n_min reproducers checked"; else bad "reproducers checked: $n_min (want at least the 7 checked in)"; fi
 [ -d "$shared" ] || echo "skipped: the shared reproducers (no $shared beside the checkout)"
 
+# run --config with a file that does not load: it starts (exit 0) on the last good copy, or on the packaged
+# defaults where there is none, and says so; config check still fails on the file.
+mkdir -p "$tmp/state"
+printf '[board]\nframes = 3\n' > "$tmp/good.toml"
+short=(--unpaced --no-log --display none --quiet)
+expect "run on a good file: config_source file" 0 '"config_source":"file"' -- run --config "$tmp/good.toml" --state-dir "$tmp/state" "${short[@]}"
+if [ -f "$tmp/state/last-good.toml" ]; then ok "the good file is kept as last-good.toml"; else bad "no last-good.toml kept"; fi
+cp "$corpus/toml-assert-parse_value.min" "$tmp/good.toml"
+expect "run on a bad file: exit 0 on the last good copy" 0 '"config_source":"last good"' -- run --config "$tmp/good.toml" --state-dir "$tmp/state" "${short[@]}"
+expect "... with the file's error and the fallback on stderr" 0 "good.toml:1:4: syntax error: .*|starting on the last good .*last-good.toml" -- run --config "$tmp/good.toml" --state-dir "$tmp/state" "${short[@]}"
+mkdir -p "$tmp/empty-state"
+BACKREACH_PACKAGED_CONFIG="$dist/sim.toml" expect "no copy: the packaged defaults" 0 '"config_source":"packaged defaults"' -- run --config "$tmp/good.toml" --state-dir "$tmp/empty-state" "${short[@]}" --frames 3
+expect "config check still fails on it" 1 "good.toml:1:4: syntax error" -- config check "$tmp/good.toml"
+
 expect "show without a file prints the defaults" 0 'name = "sim"' -- config show
 "${run[@]}" config show "$dist/backreach.toml" > "$tmp/shown.toml" 2>&1
 if grep -q 'rotation_deg = \[55.0, 0.0, 0.0\]' "$tmp/shown.toml" && grep -q 'deadline_log = "/var/lib/backreach/deadline.log"' "$tmp/shown.toml"; then

@@ -1,7 +1,7 @@
 backreach_test(test_executive SOURCES test_executive.cpp LIBS rt_exec drivers_posix)
 backreach_test(test_miss_log SOURCES test_miss_log.cpp LIBS fw_log drivers_posix fw_io)
 target_compile_definitions(test_miss_log PRIVATE BACKREACH_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
-backreach_test(test_sim_board SOURCES test_sim_board.cpp LIBS fw_board)
+backreach_test(test_sim_board SOURCES test_sim_board.cpp LIBS fw_board fw_config)
 backreach_test(test_board_alloc SOURCES test_board_alloc.cpp LIBS fw_board test_alloc_counter)
 
 # backreach run and backreach log end to end: a stall blamed on its stage, the review's exports.

@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "firmware/board/sim_board.hpp"
+#include "firmware/config/last_good.hpp"
 #include "firmware/log/miss_log.hpp"
 
 namespace {
@@ -284,6 +285,78 @@ TEST(SimBoard, AWatchdogPeriodShorterThanTheFatalThresholdsIsRefused) {
   EXPECT_NE(std::string(what).find("watchdog period"), std::string::npos) << what;
   unsetenv("NOTIFY_SOCKET");
   unsetenv("WATCHDOG_USEC");
+}
+
+// The kiosk started with a configuration file that does not load (a fuzzing reproducer): it runs on the
+// last good copy, as `backreach run` does, sends READY=1 and a STATUS= that carries the notice, and keeps
+// kicking the service manager's watchdog.
+TEST(SimBoard, StartedWithABadConfigurationItRunsOnTheLastGoodOneAndKeepsKicking) {
+  const std::string cfg = tempPath("backreach.toml");
+  const std::string state = cfg.substr(0, cfg.rfind('/'));
+  {
+    FILE* f = std::fopen(cfg.c_str(), "wb");
+    ASSERT_NE(f, nullptr);
+    std::fputs("[board]\nframes = 77\n[log]\ndeadline_log = \"\"\n", f);
+    std::fclose(f);
+  }
+  const char* why = "";
+  ASSERT_EQ(fw::config::saveLastGood(cfg.c_str(), state.c_str(), &why), fw::Status::Ok) << why;
+  {
+    FILE* f = std::fopen(cfg.c_str(), "wb");  // the file then becomes one of the reproducers
+    ASSERT_NE(f, nullptr);
+    std::fputs("a=1978-05-27 2\n", f);
+    std::fclose(f);
+  }
+  auto st = std::make_unique<fw::config::StartupConfig>();
+  ASSERT_EQ(fw::config::loadForStartup(cfg.c_str(), state.c_str(), "/nonexistent.toml", *st), fw::Status::Ok);
+  ASSERT_EQ(st->source, fw::config::ConfigSource::LastGood);
+  ASSERT_EQ(st->config.frames, 77u);
+  ASSERT_NE(st->notice[0], 0);
+
+  const std::string sock = tempPath("notify-lastgood.sock");
+  const int fd = socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
+  ASSERT_GE(fd, 0);
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::snprintf(addr.sun_path, sizeof addr.sun_path, "%s", sock.c_str());
+  ASSERT_EQ(bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
+  setenv("NOTIFY_SOCKET", sock.c_str(), 1);
+  setenv("WATCHDOG_USEC", "3000000", 1);  // kicks every 1.5 s; above tof_io's 2 s fatal threshold + a frame
+  board::SimBoardConfig c = st->config.board;
+  c.journal = false;
+  c.status_notice = c.render.notice = st->notice;
+  auto b = std::make_unique<board::SimBoard>();
+  const char* what = "";
+  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+  std::vector<std::string> msgs;
+  std::atomic<bool> listening{true};
+  std::thread listener([&] {
+    char buf[512];
+    while (listening.load()) {
+      const ssize_t n = recv(fd, buf, sizeof buf - 1, 0);
+      if (n > 0) msgs.emplace_back(buf, size_t(n));
+      else usleep(2000);
+    }
+  });
+  EXPECT_EQ(b->run(st->config.frames), fw::Status::Ok);  // 77 paced frames: 3.5 s
+  usleep(50'000);
+  listening = false;
+  listener.join();
+  close(fd);
+  unsetenv("NOTIFY_SOCKET");
+  unsetenv("WATCHDOG_USEC");
+  bool ready = false, status_with_notice = false;
+  uint32_t kicks = 0;
+  for (const std::string& m : msgs) {
+    ready |= m.find("READY=1") != std::string::npos;
+    kicks += m.find("WATCHDOG=1") != std::string::npos;
+    status_with_notice |= m.find("STATUS=") != std::string::npos && m.find(st->notice) != std::string::npos;
+  }
+  EXPECT_TRUE(ready);
+  EXPECT_TRUE(status_with_notice) << (msgs.empty() ? std::string("no message") : msgs.front());
+  EXPECT_GE(kicks, 2u);
+  EXPECT_EQ(b->lastHealth().state, rt::health::State::Ok);
+  EXPECT_EQ(b->executive().counters().frames, 77u);
 }
 
 }  // namespace
