@@ -16,7 +16,7 @@ list=$(dpkg-deb -c "$deb")
 info=$(dpkg-deb -I "$deb")
 for f in ./usr/bin/backreach ./usr/lib/systemd/system/backreach.service ./usr/lib/udev/rules.d/60-backreach.rules \
          ./usr/lib/sysusers.d/backreach.conf ./usr/share/doc/backreach/README.md ./usr/share/doc/backreach/CONFIG.md \
-         ./etc/backreach/backreach.toml; do
+         ./etc/backreach/backreach.toml ./usr/share/backreach/backreach.toml; do
   check "package holds $f" "grep -q ' $f\$' <<<\"\$list\""
 done
 check "Architecture: $arch" "grep -q 'Architecture: $arch' <<<\"\$info\""

@@ -8,6 +8,9 @@ install(FILES ${CMAKE_SOURCE_DIR}/README.md ${CMAKE_SOURCE_DIR}/firmware/config/
         DESTINATION ${CMAKE_INSTALL_DOCDIR} COMPONENT firmware)
 # The kiosk's configuration and calibration (a conffile: an installer's edits survive upgrades).
 install(FILES backreach.toml DESTINATION /etc/backreach COMPONENT firmware)
+# The same file as the packaged defaults: what `run` starts on when /etc's copy does not load and no last
+# good copy is kept yet (firmware/config/last_good.hpp). Not a conffile: upgrades replace it.
+install(FILES backreach.toml DESTINATION share/backreach COMPONENT firmware)
 install(FILES sim.toml DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples COMPONENT firmware)
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/debian/conffiles "/etc/backreach/backreach.toml\n")
 
