@@ -14,6 +14,7 @@ HOST_PKGS=(
   umockdev libumockdev-dev
   libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libgbm-dev libdrm-dev
   opencv-data libtomlplusplus-dev systemd
+  clang llvm libclang-rt-14-dev ccache
 )
 CROSS_PKGS=(
   g++-aarch64-linux-gnu qemu-user-static

@@ -16,6 +16,11 @@ cmake --build build -j "$JOBS"
 step "host: tests"
 (cd build && ctest --output-on-failure -j "$JOBS")
 
+step "host: sanitizers (toolchains/sanitize.sh: ASan+UBSan unit tests, TSan threaded tests)"
+toolchains/sanitize.sh .
+step "host: fuzz targets over their corpus and a short bounded run each (toolchains/fuzz.sh)"
+toolchains/fuzz.sh .
+
 step "arm64: configure and build (toolchains/aarch64-linux-gnu.cmake)"
 cmake -S . -B build-arm64 "${GEN[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo --toolchain toolchains/aarch64-linux-gnu.cmake
 cmake --build build-arm64 -j "$JOBS"
