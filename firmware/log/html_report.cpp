@@ -81,7 +81,7 @@ void ReportBuilder::endFile(const LogScanner& s) {
   f.version = s.headerOk() ? s.header().version : 0;
   f.records = s.records();
   f.events = s.events();
-  f.bad_records = s.badRecords();
+  f.bad_records = s.badRecords() + s.impossibleRecords();  // impossible records are damage too
   f.skipped_bytes = s.skippedBytes();
   f.trailing_bytes = s.trailingBytes();
   f.bytes = s.bytesFed();

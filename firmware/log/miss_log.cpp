@@ -114,6 +114,14 @@ bool decodeRecord(const uint8_t in[kRecordSize], MissRecord& r) {
   return true;
 }
 
+bool plausible(const MissRecord& r) {
+  if (r.t_release_ns < 0 || r.t_end_ns < r.t_release_ns) return false;
+  // Both are non-negative here, so the difference cannot overflow.
+  if (r.t_end_ns - r.t_release_ns > kMaxPlausibleFrameNs) return false;
+  if (r.blamed != kNoStage && r.blamed >= r.stage_count) return false;
+  return true;
+}
+
 const char* eventKindName(uint8_t kind) {
   switch (kind) {
     case EventRecord::kStart: return "start";
@@ -225,8 +233,17 @@ void LogScanner::process(bool at_end) {
       ok = decodeRecord(at, r);
       if (ok) {
         closeBadRun(base_ + pos_);
-        ++records_;
-        v_.onRecord(r);
+        if (plausible(r)) {
+          ++records_;
+          v_.onRecord(r);
+        } else {
+          ++impossible_records_;
+          char msg[160];
+          std::snprintf(msg, sizeof msg,
+                        "record at byte %llu (frame %llu) has impossible times or stage: counted as damaged",
+                        static_cast<unsigned long long>(base_ + pos_), static_cast<unsigned long long>(r.frame));
+          problem(msg);
+        }
       }
     } else if (magic == kEventMagic) {
       EventRecord e;
@@ -288,6 +305,7 @@ LogScan scanLog(std::span<const uint8_t> bytes) {
   s.header_ok = sc.headerOk();
   if (s.header_ok) s.header = sc.header();
   s.bad_records = sc.badRecords();
+  s.impossible_records = sc.impossibleRecords();
   s.skipped_bytes = sc.skippedBytes();
   s.trailing_bytes = sc.trailingBytes();
   s.problems = sc.problems();

@@ -3,7 +3,10 @@
 // convention reproduces the kiosk's default poses.
 #include <gtest/gtest.h>
 
+#include <dirent.h>
 #include <unistd.h>
+
+#include <algorithm>
 
 #include <cerrno>
 #include <cmath>
@@ -12,9 +15,12 @@
 #include <cstring>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "drivers/sim/sim_scene.hpp"
 #include "firmware/config/config_file.hpp"
+#include "firmware/config/last_good.hpp"
+#include "firmware/config/toml_syntax.hpp"
 #include "rt_pipeline/face/head_pose.hpp"
 
 namespace {
@@ -506,3 +512,230 @@ TEST(ConfigRoundTrip, TheFileLayersOverTheBase) {
 }
 
 }  // namespace
+
+// ---- Malformed files: the syntax recogniser in front of toml++ (firmware/config/toml_syntax.hpp) ---------
+
+namespace fuzzcorpus {
+
+const std::string kCorpus = std::string(BACKREACH_SOURCE_DIR) + "/tests/fuzz/corpus/config/";
+
+std::vector<std::string> filesIn(const std::string& dir, const char* suffix) {
+  std::vector<std::string> out;
+  if (DIR* d = opendir(dir.c_str())) {
+    while (const dirent* e = readdir(d)) {
+      const std::string n = e->d_name;
+      if (n.size() > std::strlen(suffix) && n.compare(n.size() - std::strlen(suffix), std::string::npos, suffix) == 0)
+        out.push_back(dir + n);
+    }
+    closedir(d);
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+std::string slurp(const std::string& path) {
+  std::string s;
+  if (FILE* f = std::fopen(path.c_str(), "rb")) {
+    char b[4096];
+    size_t n;
+    while ((n = std::fread(b, 1, sizeof b, f)) > 0) s.append(b, n);
+    std::fclose(f);
+  }
+  return s;
+}
+
+}  // namespace fuzzcorpus
+
+// Each input that aborted toml++ 3.3.0 (or reached its undefined behaviour) is refused with its line and
+// column, as BadData, and leaves the configuration untouched.
+TEST(ConfigMalformed, EveryReproducerIsASyntaxErrorWithLineAndColumn) {
+  const auto files = fuzzcorpus::filesIn(fuzzcorpus::kCorpus, ".min");
+  ASSERT_GE(files.size(), 7u) << "the checked-in reproducers in " << fuzzcorpus::kCorpus;
+  for (const std::string& f : files) {
+    auto c = std::make_unique<LoadedConfig>();
+    c->frames = 12345;
+    auto o = load(f, *c);
+    EXPECT_EQ(o->status, Status::BadData) << f << "\n" << o->all;
+    ASSERT_EQ(o->n, 1u) << f << "\n" << o->all;
+    // "FILE:LINE:COL: syntax error: ..."
+    unsigned line = 0, col = 0;
+    ASSERT_EQ(std::strncmp(o->errors[0].text, f.c_str(), f.size()), 0) << o->all;
+    EXPECT_EQ(std::sscanf(o->errors[0].text + f.size(), ":%u:%u: ", &line, &col), 2) << o->all;
+    EXPECT_GE(line, 1u);
+    EXPECT_GE(col, 1u);
+    EXPECT_TRUE(o->has(": syntax error: ")) << o->all;
+    EXPECT_EQ(c->frames, 12345u);
+  }
+}
+
+// The shared inputs themselves, where they are beside the checkout (they are also checked in, above).
+TEST(ConfigMalformed, SharedReproducersAreSyntaxErrors) {
+  const std::string dir = std::string(BACKREACH_DATA_DIR) + "/../fuzz/config/";
+  const auto files = fuzzcorpus::filesIn(dir, ".min");
+  if (files.empty()) GTEST_SKIP() << "skipped: no shared reproducers in " << dir;
+  for (const std::string& f : files) {
+    auto c = std::make_unique<LoadedConfig>();
+    auto o = load(f, *c);
+    EXPECT_EQ(o->status, Status::BadData) << f << "\n" << o->all;
+    EXPECT_TRUE(o->hasError({f.c_str(), ":1:", ": syntax error: "})) << o->all;
+  }
+}
+
+// Every TOML file of the project (the shipped files and the corpus' seeds) is accepted by the recogniser:
+// its strictness does not refuse what the kiosk ships.
+TEST(ConfigMalformed, TheRecogniserAcceptsEveryTomlFileOfTheProject) {
+  std::vector<std::string> files = fuzzcorpus::filesIn(kDist, ".toml");
+  for (const auto& f : fuzzcorpus::filesIn(fuzzcorpus::kCorpus, ".toml")) files.push_back(f);
+  ASSERT_GE(files.size(), 4u);
+  for (const std::string& f : files) {
+    const std::string text = fuzzcorpus::slurp(f);
+    ASSERT_FALSE(text.empty()) << f;
+    fw::config::TomlSyntaxError e;
+    EXPECT_TRUE(fw::config::checkTomlSyntax(text, e)) << f << ":" << e.line << ":" << e.col << ": " << e.what;
+  }
+}
+
+TEST(ConfigMalformed, TheRecogniserAcceptsTomlsValueForms) {
+  const char* good[] = {
+      "", "\n\n", "# c\n", "a=1", "a = 1 # c\r\n", "\"\" = 1", "'k' = 2", "a.b . c = 3", "[t]\n[t.u]\n",
+      "[ t . \"x y\" ]", "[[arr]]\n[[arr]]\n", "s = \"\\u00e9\\U0001F600\\t\\\"\"", "s = 'C:\\p'",
+      "s = \"\"\"\nx \"\" y\\\n   z\"\"\"\"\"", "s = '''a\n''b'''''", "i = [+1, -0, 0, 1_000, 0xdead_BEEF, 0o7, 0b1]",
+      "f = [1.0, -3.5e+2, 5E22, 1e-3, inf, -inf, +nan, 9_224.617_445]", "b = [true, false,]",
+      "d = [1979-05-27T07:32:00Z, 1979-05-27 07:32:00.5-07:00, 1979-05-27t07:32:00, 2024-02-29, 07:32:00.999]",
+      "a = [ [1, 2], [\"x\", 'y'], [ { p = 1, q.r = 2 } ] ]", "a = [\n 1, # one\n 2\n]", "t = {}",
+      "s = \"caf\xc3\xa9\" # \xc2\xb0" "C", "\xef\xbb\xbf" "a = 1",
+  };
+  for (const char* t : good) {
+    fw::config::TomlSyntaxError e;
+    EXPECT_TRUE(fw::config::checkTomlSyntax(t, e)) << "'" << t << "' " << e.line << ":" << e.col << ": " << e.what;
+  }
+}
+
+TEST(ConfigMalformed, TheRecogniserRefusesWithThePosition) {
+  struct Bad {
+    const char* text;
+    uint32_t line, col;
+  } bad[] = {
+      {"[\n", 1, 2},           {"[.pose]\n", 1, 2},        {"a=[}", 1, 4},          {"i=1979-05-27T:", 1, 14},
+      {"a=1978-05-27 2\n", 1, 14}, {"\xd0\xa2", 1, 1},     {"a = 1\nb = 01\n", 2, 6}, {"a = 1_\n", 1, 6},
+      {"a = 1.\n", 1, 7},      {"a = .5\n", 1, 5},          {"a = 0x\n", 1, 7},       {"a = 1979-13-01\n", 1, 10},
+      {"a = 2023-02-29\n", 1, 13}, {"a = 24:00:00\n", 1, 5}, {"a = 07:32\n", 1, 10}, {"a = \"x\n", 1, 7},
+      {"a = \"\\q\"\n", 1, 7},  {"a = \"\\uD800\"\n", 1, 6}, {"a = {b = 1,}\n", 1, 12}, {"a = {b = 1\n", 1, 11},
+      {"a = 1 b\n", 1, 7},      {"a = 1\r\n\r", 2, 1},       {"a = \"\x01\"", 1, 6},   {"# \x7f\n", 1, 3},
+      {"a = \"\xc0\xaf\"", 1, 6}, {"a = \"\xed\xa0\x80\"", 1, 6}, {"\"\"\"k\"\"\" = 1", 1, 1},
+      {"a = \"\"\"\\\n\xe3\x80\x81\"\"\"\n", 2, 1}, {"a = \"\"\"\\ x\n\"\"\"", 1, 10}, {"[[a] ]\n", 1, 5},
+      {"a = truex\n", 1, 9},    {"a = \"\"\"\"\"\"\"\"\"\n", 1, 8},
+  };
+  for (const Bad& b : bad) {
+    fw::config::TomlSyntaxError e;
+    EXPECT_FALSE(fw::config::checkTomlSyntax(b.text, e)) << "'" << b.text << "'";
+    EXPECT_EQ(e.line, b.line) << "'" << b.text << "': " << e.what;
+    EXPECT_EQ(e.col, b.col) << "'" << b.text << "': " << e.what;
+    EXPECT_STRNE(e.what, "");
+  }
+  std::string deep = "a = ";
+  for (int i = 0; i < 40; ++i) deep += "[";
+  fw::config::TomlSyntaxError e;
+  EXPECT_FALSE(fw::config::checkTomlSyntax(deep, e));
+  EXPECT_EQ(e.col, 5u + 32u);
+  std::string ok = "a = ";
+  for (int i = 0; i < 32; ++i) ok += "[";
+  for (int i = 0; i < 32; ++i) ok += "]";
+  EXPECT_TRUE(fw::config::checkTomlSyntax(ok, e)) << e.what;
+  EXPECT_FALSE(fw::config::checkTomlSyntax("a = " + std::string(65, '1'), e));
+}
+
+// ---- The last good configuration (firmware/config/last_good.hpp) -------------------------------------------
+
+namespace lastgood {
+
+std::string tempDir() {
+  char tmpl[] = "/tmp/backreach-lastgood-XXXXXX";
+  const char* d = mkdtemp(tmpl);
+  return d ? d : "/tmp";
+}
+void writeFile(const std::string& path, const std::string& text) {
+  FILE* f = std::fopen(path.c_str(), "wb");
+  ASSERT_NE(f, nullptr) << path;
+  std::fwrite(text.data(), 1, text.size(), f);
+  std::fclose(f);
+}
+// A start as `backreach run` makes it: load (with the fallback), then keep the file when it loaded.
+std::unique_ptr<fw::config::StartupConfig> start(const std::string& file, const std::string& state,
+                                                 const std::string& packaged) {
+  auto s = std::make_unique<fw::config::StartupConfig>();
+  EXPECT_EQ(fw::config::loadForStartup(file.c_str(), state.c_str(), packaged.c_str(), *s), Status::Ok);
+  if (s->source == fw::config::ConfigSource::File) {
+    const char* why = "";
+    EXPECT_EQ(fw::config::saveLastGood(file.c_str(), state.c_str(), &why), Status::Ok) << why;
+  }
+  return s;
+}
+
+}  // namespace lastgood
+
+TEST(LastGood, ABadFileAtStartRunsOnTheLastGoodCopy) {
+  const std::string dir = lastgood::tempDir(), cfg = dir + "/backreach.toml";
+  lastgood::writeFile(cfg, "[board]\nframes = 111\n");
+  auto s1 = lastgood::start(cfg, dir, dir + "/no-packaged.toml");
+  EXPECT_EQ(s1->source, fw::config::ConfigSource::File);
+  EXPECT_STREQ(s1->notice, "");
+  EXPECT_EQ(fuzzcorpus::slurp(dir + "/last-good.toml"), "[board]\nframes = 111\n");
+  // Every reproducer of the fuzzing campaign, in turn, as the configured file.
+  for (const std::string& bad : fuzzcorpus::filesIn(fuzzcorpus::kCorpus, ".min")) {
+    lastgood::writeFile(cfg, fuzzcorpus::slurp(bad));
+    auto s2 = lastgood::start(cfg, dir, dir + "/no-packaged.toml");
+    EXPECT_EQ(s2->source, fw::config::ConfigSource::LastGood) << bad;
+    EXPECT_EQ(s2->file_status, Status::BadData) << bad;
+    EXPECT_EQ(s2->config.frames, 111u) << bad;
+    EXPECT_EQ(s2->n_errors, 1u);
+    EXPECT_NE(std::strstr(s2->errors[0].text, "syntax error"), nullptr) << s2->errors[0].text;
+    EXPECT_NE(std::strstr(s2->notice, "LAST GOOD"), nullptr) << s2->notice;
+    EXPECT_EQ(s2->used_path, dir + "/last-good.toml");
+  }
+  // The bad file is never kept: the copy is still the good one.
+  EXPECT_EQ(fuzzcorpus::slurp(dir + "/last-good.toml"), "[board]\nframes = 111\n");
+}
+
+TEST(LastGood, ABadFileWithNoCopyTakesThePackagedThenTheBuiltInDefaults) {
+  const std::string dir = lastgood::tempDir(), cfg = dir + "/backreach.toml";
+  lastgood::writeFile(cfg, "[board]\nframes = -3\n");  // a value error: InvalidArg, not syntax
+  auto s = lastgood::start(cfg, dir, kDist + "backreach.toml");
+  EXPECT_EQ(s->file_status, Status::InvalidArg);
+  EXPECT_EQ(s->source, fw::config::ConfigSource::Packaged);
+  auto packaged = std::make_unique<LoadedConfig>();
+  ASSERT_EQ(load(kDist + "backreach.toml", *packaged)->status, Status::Ok);
+  EXPECT_STREQ(s->config.board_name, packaged->board_name);
+  EXPECT_EQ(s->config.frames, packaged->frames);
+  EXPECT_NE(std::strstr(s->notice, "PACKAGED DEFAULTS"), nullptr) << s->notice;
+  auto s2 = lastgood::start(cfg, dir, dir + "/absent.toml");
+  EXPECT_EQ(s2->source, fw::config::ConfigSource::BuiltIn);
+  EXPECT_EQ(s2->config.frames, LoadedConfig{}.frames);
+  EXPECT_NE(std::strstr(s2->notice, "BUILT-IN DEFAULTS"), nullptr) << s2->notice;
+  // A kept copy that no longer loads (damaged) is passed over for the packaged defaults.
+  lastgood::writeFile(dir + "/last-good.toml", "a=[}");
+  EXPECT_EQ(lastgood::start(cfg, dir, kDist + "backreach.toml")->source, fw::config::ConfigSource::Packaged);
+}
+
+TEST(LastGood, AFileThatBecomesBadAfterAnUpdateRunsOnTheUpdatedGoodOne) {
+  const std::string dir = lastgood::tempDir(), cfg = dir + "/backreach.toml";
+  lastgood::writeFile(cfg, "[board]\nframes = 100\n");
+  EXPECT_EQ(lastgood::start(cfg, dir, "")->source, fw::config::ConfigSource::File);
+  lastgood::writeFile(cfg, "[board]\nframes = 200\n");  // an update that loads: it becomes the last good
+  EXPECT_EQ(lastgood::start(cfg, dir, "")->config.frames, 200u);
+  lastgood::writeFile(cfg, "[board]\nframes = 300\nname = \"kiosk\"\n[display\n");  // the next edit is cut
+  auto s = lastgood::start(cfg, dir, "");
+  EXPECT_EQ(s->source, fw::config::ConfigSource::LastGood);
+  EXPECT_EQ(s->config.frames, 200u);
+  EXPECT_TRUE(std::strstr(s->errors[0].text, (cfg + ":4:").c_str()) != nullptr) << s->errors[0].text;
+}
+
+TEST(LastGood, NoStateDirectoryKeepsNothing) {
+  const char* why = "";
+  EXPECT_EQ(fw::config::saveLastGood("/nonexistent.toml", "", &why), Status::InvalidArg);
+  const std::string dir = lastgood::tempDir(), cfg = dir + "/c.toml";
+  lastgood::writeFile(cfg, "");
+  EXPECT_EQ(fw::config::saveLastGood(cfg.c_str(), (dir + "/missing-dir").c_str(), &why), Status::IoError);
+  EXPECT_NE(std::strstr(why, "missing-dir"), nullptr) << why;
+  EXPECT_STREQ(fw::config::stateDir("/x"), "/x");
+}
