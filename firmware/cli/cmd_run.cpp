@@ -160,10 +160,7 @@ void histJson(Json& j, const char* key, const rt::exec::TimeHistogram& h) {
 // `backreach config show` would print it (the paths are the file's; they do not change behaviour).
 uint64_t configHash(const fw::config::LoadedConfig& file, const board::SimBoardConfig& c, uint32_t frames, const char* board_name) {
   auto eff = std::make_unique<fw::config::LoadedConfig>(file);
-  const fw::config::LoadedConfig& keep = *eff;
-  board::SimBoardConfig b = c;
-  b.log_path = keep.board.log_path;
-  eff->board = b;
+  eff->board = c;  // bind() below points its paths back at the copy's buffers
   eff->frames = frames;
   eff->paced = c.paced;
   std::snprintf(eff->board_name, sizeof eff->board_name, "%s", board_name);

@@ -173,6 +173,13 @@ for k in a b c; do
      grep -q "KSN-${k^^}" "$p"; then pages=$((pages + 1)); fi
 done
 if [ $pages -eq 3 ]; then ok "each kiosk's page, linked both ways, named from its records"; else bad "kiosk pages: $pages of 3"; fi
+hash_of() { grep -o 'configuration hash</th><td class="l">[0-9a-f]*' "$1" | grep -o '[0-9a-f]*$'; }
+hb=$(hash_of "$tmp/out/fleet-kiosk-b.html"); hc=$(hash_of "$tmp/out/fleet-kiosk-c.html")
+if [ -n "$hb" ] && [ "$hb" = "$hc" ]; then ok "same configuration, same hash ($hb)"; else bad "hashes b '$hb' c '$hc'"; fi
+if [ $emulated -eq 0 ]; then
+  hh=$(hash_of "$tmp/health.html")  # that run was paced: another configuration
+  if [ -n "$hh" ] && [ "$hh" != "$hb" ]; then ok "another configuration, another hash ($hh)"; else bad "paced run's hash '$hh' vs '$hb'"; fi
+fi
 expect "files and folders mixed: refused" 2 'not both' -- log --html "$tmp/x.html" "$tmp/fleet/kiosk-a" "$log"
 expect "--html with --json: refused" 2 'exclusive' -- log --html "$tmp/x.html" --json "$log"
 
