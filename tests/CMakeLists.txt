@@ -26,7 +26,7 @@ backreach_test(test_pipeline SOURCES test_pipeline.cpp LIBS rt_pipeline fw_io dr
 backreach_test(test_alloc SOURCES test_alloc.cpp LIBS rt_pipeline drivers_sim drivers_posix test_alloc_counter)
 
 # Each component's tests in their own folder (built when present).
-foreach(area physics render usb_tof face exec health record)
+foreach(area physics render usb_tof uvc_depth face exec health record)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt AND NOT area IN_LIST BACKREACH_SKIP_AREAS)
     add_subdirectory(${area})
   endif()

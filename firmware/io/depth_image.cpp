@@ -4,6 +4,7 @@
 #include <cstring>
 #include <vector>
 
+#include "firmware/base/back_project.hpp"
 #include "firmware/io/pgm.hpp"
 #include "firmware/io/png.hpp"
 
@@ -65,15 +66,12 @@ Status backProjectDepth(const Image16& depth, const hal::TofIntrinsics& k, float
   out->x.resize(n);
   out->y.resize(n);
   out->z.resize(n);
-  const float scale = unit_mm * 1e-3f;
-  for (uint32_t v = 0; v < depth.height; ++v)
-    for (uint32_t u = 0; u < depth.width; ++u) {
-      const std::size_t i = std::size_t{v} * depth.width + u;
-      const float z = float(depth.pixels[i]) * scale;
-      out->z[i] = z;
-      out->x[i] = (float(u) - k.cx) * z / k.fx;
-      out->y[i] = (float(v) - k.cy) * z / k.fy;
-    }
+  const float scale = fw::depthScaleM(unit_mm);
+  for (uint32_t v = 0; v < depth.height; ++v) {
+    const std::size_t i = std::size_t{v} * depth.width;
+    fw::backProjectRow(depth.pixels.data() + i, depth.width, v, k.fx, k.fy, k.cx, k.cy, scale, out->x.data() + i,
+                       out->y.data() + i, out->z.data() + i, nullptr);
+  }
   return Status::Ok;
 }
 
