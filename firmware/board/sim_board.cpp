@@ -64,6 +64,19 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
     }
     usb_cam_ = std::make_unique<drv::usbtof::UsbTofCamera>(config_.usb, drv::usbtof::LibusbLinkParams{}, clock_);
     usb_frame_ = std::make_unique<hal::TofFrame>();
+    kiosk_cam_ = usb_cam_.get();
+  }
+  if (config_.tof == SimBoardConfig::Tof::Uvc) {
+    if (!config_.paced) {
+      *what = "the UVC depth camera runs paced only";
+      return fw::Status::InvalidArg;
+    }
+    if (drv::uvc::validateConfig(config_.uvc, what) != fw::Status::Ok) return fw::Status::InvalidArg;
+    uvc_sys_io_ = std::make_unique<drv::v4l2::SystemIo>();
+    uvc_cam_ = std::make_unique<drv::uvc::UvcDepthCamera>(config_.uvc_io ? *config_.uvc_io : *uvc_sys_io_, clock_,
+                                                          config_.uvc);
+    usb_frame_ = std::make_unique<hal::TofFrame>();
+    kiosk_cam_ = uvc_cam_.get();
   }
   if (!(config_.display_width_m >= 0.05f && config_.display_width_m <= 3.0f && config_.display_height_m >= 0.05f &&
         config_.display_height_m <= 3.0f)) {
@@ -524,10 +537,10 @@ void SimBoard::acquireStage(void* ctx, rt::exec::FrameContext& fc) {
     b->bb_misses_seen_ = b->exec_->counters().misses;
     (void)b->bb_->trigger(fw::rec::MarkReason::DeadlineMiss, b->last_seq_, b->last_capture_ns_);
   }
-  if (b->usb_cam_) {
+  if (b->kiosk_cam_) {
     // The camera's own I/O thread reconnects and resyncs (and beats tof_io itself); poll() only copies out
     // its latest frame. A missing camera is a counted condition, not a hang.
-    if (b->usb_cam_->poll(*b->usb_frame_) != fw::Status::Ok) return;
+    if (b->kiosk_cam_->poll(*b->usb_frame_) != fw::Status::Ok) return;
     b->current_ = b->usb_frame_.get();
     b->last_seq_ = b->current_->seq;
     fc.have_frame = true;
@@ -677,17 +690,17 @@ fw::Status SimBoard::run(uint64_t frames) {
     face_thread_ = std::thread([this] { faceThread(); });
   }
   std::thread io;
-  if (usb_cam_) {
-    // startStream() opens libusb and tries the first connect; a camera not there yet is fine (its I/O
+  if (kiosk_cam_) {
+    // startStream() opens the camera and tries the first connect; a camera not there yet is fine (its I/O
     // thread keeps trying with backoff, and the frames say "no sensor frame" meanwhile).
-    usb_cam_->setHeartbeat(
-        [](void* ctx) {
-          auto* self = static_cast<SimBoard*>(ctx);
-          self->health_->beat(self->hb_io_, self->clock_.nowNs());
-        },
-        this);
-    if (usb_cam_->startStream() != fw::Status::Ok) {
-      std::snprintf(render_error_.text, sizeof render_error_.text, "the USB ToF camera's I/O thread did not start");
+    auto beat = [](void* ctx) {
+      auto* self = static_cast<SimBoard*>(ctx);
+      self->health_->beat(self->hb_io_, self->clock_.nowNs());
+    };
+    if (usb_cam_) usb_cam_->setHeartbeat(beat, this);
+    if (uvc_cam_) uvc_cam_->setHeartbeat(beat, this);
+    if (kiosk_cam_->startStream() != fw::Status::Ok) {
+      std::snprintf(render_error_.text, sizeof render_error_.text, "the ToF camera's I/O thread did not start");
       abort_run_.store(true);
       phase.store(2);
       rt_thread.join();
@@ -717,9 +730,9 @@ fw::Status SimBoard::run(uint64_t frames) {
   if (io.joinable()) io.join();
   face_running_.store(false);
   if (face_thread_.joinable()) face_thread_.join();
-  if (usb_cam_) {
-    usb_cam_->stopStream();
-    usb_cam_->close();
+  if (kiosk_cam_) {
+    kiosk_cam_->stopStream();
+    kiosk_cam_->close();
   }
   // Let the renderer finish the last scene, then stop it.
   for (int i = 0; i < 2000 && rendering() && rendered_.load() < published_.load(); ++i) {

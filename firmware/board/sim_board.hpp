@@ -32,6 +32,7 @@
 #include "drivers/sim/sim_scene.hpp"
 #include "drivers/sim/sim_viewer.hpp"
 #include "drivers/usb_tof/usb_tof_camera.hpp"
+#include "drivers/uvc_depth/uvc_depth_camera.hpp"
 #include "drivers/v4l2/v4l2_camera.hpp"
 #include "drivers/v4l2/v4l2_io.hpp"
 #include "hal/tof_frame.hpp"
@@ -83,8 +84,11 @@ inline constexpr uint32_t kMaxSensorFaults = 32;
 struct SimBoardConfig {
   //! Where the ToF frames come from: the simulated camera, or the USB camera module through libusb (the
   //! kiosk; paced only). The camera's pose relative to the display is the kiosk's calibrated default.
-  enum class Tof : uint8_t { Sim, Usb } tof = Tof::Sim;
+  //! Uvc: a UVC depth camera (Z16 over V4L2, drivers/uvc_depth; paced only).
+  enum class Tof : uint8_t { Sim, Usb, Uvc } tof = Tof::Sim;
   drv::usbtof::StreamerConfig usb{};
+  drv::uvc::UvcDepthConfig uvc{};
+  drv::v4l2::V4l2Io* uvc_io = nullptr;  //!< the UVC camera's system calls (null: the real ones; tests: emulated)
   drv::sim::SimConfig sim{};
   rt::PipelineParams pipeline{};  //!< its camera_to_display is replaced by `tof_to_display`
   // Calibration, in display coordinates (metres; origin at the display's centre, x right, y up, z towards
@@ -187,6 +191,8 @@ class SimBoard {
   const rt::health::Supervisor& supervisor() const { return *health_; }
   //! The USB camera's counters (zero on the simulated camera).
   drv::usbtof::CounterSnapshot usbCounters() const { return usb_cam_ ? usb_cam_->counters() : drv::usbtof::CounterSnapshot{}; }
+  //! The UVC depth camera (null unless tof = Uvc): counters, chosen mode, infrared.
+  const drv::uvc::UvcDepthCamera* uvcCamera() const { return uvc_cam_.get(); }
   SimCameraCounters cameraCounters() const {
     return {disconnects_.load(), reconnects_.load(), unplugged_frames_.load(), bad_frames_.load(), rejected_.load(),
             face_lost_.load()};
@@ -253,7 +259,10 @@ class SimBoard {
   std::unique_ptr<drv::sim::SimTofCamera> camera_;
   std::unique_ptr<fw::LatestSlot<hal::TofFrame>> tof_slot_;
   std::unique_ptr<drv::usbtof::UsbTofCamera> usb_cam_;
-  std::unique_ptr<hal::TofFrame> usb_frame_;
+  std::unique_ptr<hal::TofFrame> usb_frame_;  // the kiosk camera's (USB or UVC) frame this period
+  std::unique_ptr<drv::v4l2::SystemIo> uvc_sys_io_;
+  std::unique_ptr<drv::uvc::UvcDepthCamera> uvc_cam_;
+  hal::TofCamera* kiosk_cam_ = nullptr;  // usb_cam_ or uvc_cam_
   const hal::TofFrame* current_ = nullptr;  // the frame this period's stages work on
   std::unique_ptr<rt::Pipeline> pipeline_;
   std::unique_ptr<rt::phys::PhysicsStage> physics_;

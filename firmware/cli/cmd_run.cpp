@@ -23,6 +23,8 @@ const char* const kUsage =
     "  --config FILE      settings and calibration from a TOML file (firmware/config/CONFIG.md; checked first:\n"
     "                     any error and nothing starts); the options below override it\n"
     "  --board sim|kiosk  the board to run (default sim: the simulated ToF camera; kiosk: the USB ToF camera)\n"
+    "  --tof-driver D     kiosk: usb (the USB ToF module) or uvc (a UVC depth camera, [tof.uvc] in the config;\n"
+    "                     default: the file's tof.driver, else usb)\n"
     "  --serial SN        kiosk: the camera module's serial (default: the first one found)\n"
     "  --frames N         executive frames to run (default 444: 20 s; 0 runs until SIGINT/SIGTERM)\n"
     "  --unpaced          as fast as possible instead of every 45 ms (same results)\n"
@@ -149,6 +151,17 @@ void statsRow(const char* name, int64_t budget_ns, const rt::exec::TimeHistogram
                h.quantileNs(0.99) / 1e3, h.maxNs() / 1e3, over);
 }
 
+// The UVC depth camera's counters, one line (progress lines and the exit summary).
+void printUvc(const drv::uvc::UvcDepthCamera& cam) {
+  const drv::uvc::UvcCounters u = cam.counters();
+  std::fprintf(stderr, "uvc camera: %s, frames %llu, sequence gaps %llu, error buffers %llu, short buffers %llu, stalls %llu, "
+               "disconnects %llu, reconnects %llu, open failures %llu, infrared %llu (unmatched %llu)",
+               drv::uvc::uvcStateName(cam.state()), (unsigned long long)u.frames, (unsigned long long)u.seq_gaps,
+               (unsigned long long)u.error_buffers, (unsigned long long)u.short_buffers, (unsigned long long)u.stalls,
+               (unsigned long long)u.disconnects, (unsigned long long)u.reconnects, (unsigned long long)u.open_failures,
+               (unsigned long long)u.ir_frames, (unsigned long long)u.ir_unmatched);
+}
+
 void histJson(Json& j, const char* key, const rt::exec::TimeHistogram& h) {
   j.beginObject(key).kv("min_us", h.minNs() / 1e3).kv("median_us", h.quantileNs(0.5) / 1e3);
   j.kv("p99_us", h.quantileNs(0.99) / 1e3).kv("max_us", h.maxNs() / 1e3).kv("count", h.count()).endObject();
@@ -177,6 +190,7 @@ int cmdRun(int argc, char** argv) {
   Args a("run", argc, argv);
   board::SimBoardConfig c = file->board;  // its paths point into *file, which lives until the run ends
   const char* board_name = file->board_name;
+  const char* tof_driver = nullptr;  // --tof-driver: overrides the file's tof.driver
   uint32_t frames = file->frames, seed = static_cast<uint32_t>(c.sim.seed), prio = static_cast<uint32_t>(c.rt_priority);
   bool quiet = false;
   Stall stalls[8];
@@ -198,6 +212,7 @@ int cmdRun(int argc, char** argv) {
       std::fputs(kPipelineOptionsHelp, stdout);
       return 0;
     } else if (!std::strcmp(o, "--board")) ok = a.str(o, board_name);
+    else if (!std::strcmp(o, "--tof-driver")) ok = a.str(o, tof_driver);
     else if (!std::strcmp(o, "--frames")) ok = a.u32(o, frames, 0, 1'000'000'000);
     else if (!std::strcmp(o, "--unpaced")) c.paced = false;
     else if (!std::strcmp(o, "--seed")) ok = a.u32(o, seed, 0, 0xffffffffu);
@@ -235,8 +250,13 @@ int cmdRun(int argc, char** argv) {
     else ok = a.fail("unknown option '%s' (see backreach run --help)", o);
     if (!ok) return 2;
   }
+  if (tof_driver && std::strcmp(tof_driver, "usb") && std::strcmp(tof_driver, "uvc")) {
+    std::fprintf(stderr, "backreach run: unknown ToF driver '%s' (usb, uvc)\n", tof_driver);
+    return 2;
+  }
   if (!std::strcmp(board_name, "kiosk")) {
-    c.tof = board::SimBoardConfig::Tof::Usb;
+    const bool uvc = tof_driver ? !std::strcmp(tof_driver, "uvc") : c.tof == board::SimBoardConfig::Tof::Uvc;
+    c.tof = uvc ? board::SimBoardConfig::Tof::Uvc : board::SimBoardConfig::Tof::Usb;
   } else if (!std::strcmp(board_name, "sim")) {
     c.tof = board::SimBoardConfig::Tof::Sim;
   } else {
@@ -291,6 +311,10 @@ int cmdRun(int argc, char** argv) {
     if (!quiet && now.tv_sec - last.tv_sec >= (frames ? 2 : 60) && done != last_shown) {
       std::fprintf(stderr, "  frame %llu/%u, hand in %llu", static_cast<unsigned long long>(done), frames,
                    static_cast<unsigned long long>(b->handFrames()));
+      if (const drv::uvc::UvcDepthCamera* cam = b->uvcCamera()) {
+        std::fputs("; ", stderr);
+        printUvc(*cam);
+      }
       if (c.tof == board::SimBoardConfig::Tof::Usb) {
         const drv::usbtof::CounterSnapshot u = b->usbCounters();
         std::fprintf(stderr, "; usb camera: frames %llu, drops %llu, crc errors %llu, resyncs %llu, stalls %llu, reconnects %llu",
@@ -348,6 +372,13 @@ int cmdRun(int argc, char** argv) {
                  ph->dieCount(), ph->movedCount(), ph->fallenCount(), (unsigned long long)ph->counters().rebuilds_idle,
                  (unsigned long long)ph->counters().arena_exhausted, (unsigned long long)b->physicsErrors(),
                  (unsigned long long)ph->stateHash());
+  }
+  if (const drv::uvc::UvcDepthCamera* cam = b->uvcCamera()) {
+    char rep[512];
+    cam->report(rep, sizeof rep);
+    std::fprintf(stderr, "  uvc camera: %s\n  ", rep);
+    printUvc(*cam);
+    std::fputc('\n', stderr);
   }
   if (c.tof == board::SimBoardConfig::Tof::Usb) {
     const drv::usbtof::CounterSnapshot u = b->usbCounters();
@@ -461,6 +492,14 @@ int cmdRun(int argc, char** argv) {
     j.kv("p99_ms", b->renderTime().quantileNs(0.99) / 1e6).kv("snapshots", b->snapshotsWritten());
     j.kv("contact_sheet_tiles", b->contactSheetTiles());
     j.kv("gl_errors", gl_errors).kv("gpu_timeouts", rcn ? rcn->gpu_timeouts : uint64_t{0}).kv("gpu_busy_drops", rcn ? rcn->gpu_busy_drops : uint64_t{0}).endObject();
+  }
+  if (const drv::uvc::UvcDepthCamera* cam = b->uvcCamera()) {
+    const drv::uvc::UvcCounters u = cam->counters();
+    j.beginObject("uvc").kv("state", drv::uvc::uvcStateName(cam->state())).kv("infrared", cam->hasInfrared());
+    j.kv("frames", u.frames).kv("seq_gaps", u.seq_gaps).kv("error_buffers", u.error_buffers);
+    j.kv("short_buffers", u.short_buffers).kv("stalls", u.stalls).kv("disconnects", u.disconnects);
+    j.kv("reconnects", u.reconnects).kv("open_failures", u.open_failures).kv("ir_frames", u.ir_frames);
+    j.kv("ir_unmatched", u.ir_unmatched).endObject();
   }
   if (c.tof == board::SimBoardConfig::Tof::Usb) {
     const drv::usbtof::CounterSnapshot u = b->usbCounters();

@@ -1,7 +1,8 @@
-// backreach tof: opens the USB ToF module (libusb, drivers/usb_tof) by VID/PID and optional serial, streams
-// N frames through the detection pipeline and prints one JSON line per frame, then the driver's counters
-// (frames, drops, CRC errors, resyncs, reconnects, stalls...) in a summary line. For bring-up and for a
-// maintainer checking a camera in the field; the firmware run uses the same driver.
+// backreach tof: opens the USB ToF module (libusb, drivers/usb_tof) or, with --driver uvc, a UVC depth camera
+// (Z16 over V4L2, drivers/uvc_depth) by VID/PID and optional serial, streams N frames through the detection
+// pipeline and prints one JSON line per frame, then the driver's counters (frames, drops, CRC errors or
+// rejected buffers, sequence gaps, reconnects, stalls...) in a summary line. For bring-up and for a
+// maintainer checking a camera in the field; the firmware run uses the same drivers.
 #include <cerrno>
 #include <cstdio>
 #include <cstdlib>
@@ -11,6 +12,8 @@
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/sim/sim_scene.hpp"
 #include "drivers/usb_tof/usb_tof_camera.hpp"
+#include "drivers/uvc_depth/uvc_depth_camera.hpp"
+#include "drivers/v4l2/v4l2_io.hpp"
 #include "firmware/cli/commands.hpp"
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
@@ -22,8 +25,9 @@ namespace {
 
 const char* const kUsage =
     "usage: backreach tof [options]\n"
-    "  --vid V          USB vendor id, hex (default 1209)\n"
-    "  --pid P          USB product id, hex (default b7c0)\n"
+    "  --driver D       usb (the USB ToF module, default) or uvc (a UVC depth camera: RealSense D4xx, SR30x...)\n"
+    "  --vid V          USB vendor id, hex (default 1209; uvc: 8086)\n"
+    "  --pid P          USB product id, hex (default b7c0; uvc: 0b48, the SR305)\n"
     "  --serial S       only the camera with this serial number (default: the first one found)\n"
     "  --frames N       frames to stream (default 100)\n"
     "  --timeout S      give up after S seconds without the N frames (default 30)\n"
@@ -31,7 +35,13 @@ const char* const kUsage =
     "  --modulation M   modulation frequency, 100 kHz units (50..400, default 300)\n"
     "  --period MS      frame period, milliseconds (10..1000, default 45)\n"
     "  --stall-ms MS    no valid frame this long: reset and reopen (default 500)\n"
-    "  --quiet          no per-frame lines, only the summary\n";
+    "  --quiet          no per-frame lines, only the summary\n"
+    "  uvc only:\n"
+    "  --width W --height H --fps F   wanted mode (default 640x480@30; the nearest supported one is used)\n"
+    "  --depth-unit-mm U  one Z16 count in mm (default 0.125: SR30x; RealSense D4xx: 1)\n"
+    "  --fx F --fy F --cx C --cy C    the depth stream's intrinsics at that mode (required)\n"
+    "  --no-infrared    do not use the infrared stream as amplitude\n"
+    "  --sysfs DIR      look for the camera under DIR instead of /sys (tests)\n";
 
 bool parseHex16(Args& a, const char* opt, uint16_t& out) {
   const char* s = nullptr;
@@ -43,6 +53,24 @@ bool parseHex16(Args& a, const char* opt, uint16_t& out) {
   if (errno != 0 || end == s || *end != '\0' || v > 0xffff) return a.fail("%s: '%s' is not a 16-bit hex id", opt, s);
   out = static_cast<uint16_t>(v);
   return true;
+}
+
+void writeUvcCounters(Json& j, const drv::uvc::UvcCounters& c) {
+  j.beginObject("counters");
+  j.kv("frames", c.frames);
+  j.kv("seq_gaps", c.seq_gaps);
+  j.kv("error_buffers", c.error_buffers);
+  j.kv("short_buffers", c.short_buffers);
+  j.kv("stalls", c.stalls);
+  j.kv("disconnects", c.disconnects);
+  j.kv("reconnects", c.reconnects);
+  j.kv("open_failures", c.open_failures);
+  j.kv("ioctl_errors", c.ioctl_errors);
+  j.kv("non_monotonic", c.non_monotonic);
+  j.kv("ir_frames", c.ir_frames);
+  j.kv("ir_unmatched", c.ir_unmatched);
+  j.kv("ir_bad_buffers", c.ir_bad_buffers);
+  j.endObject();
 }
 
 void writeCounters(Json& j, const drv::usbtof::CounterSnapshot& c) {
@@ -74,6 +102,9 @@ int cmdTof(int argc, char** argv) {
   uint32_t frames = 100, timeout_s = 30, integration = sc.integration_us, modulation = sc.modulation_100khz,
            period = sc.frame_period_ms, stall_ms = 500;
   bool quiet = false;
+  const char* driver = "usb";
+  drv::uvc::UvcDepthConfig uc;
+  bool vid_set = false, pid_set = false;
   while (!a.done()) {
     const char* o = a.next();
     const int pr = parsePipelineOption(a, o, p);
@@ -84,8 +115,26 @@ int cmdTof(int argc, char** argv) {
       std::fputs(kUsage, stdout);
       std::fputs(kPipelineOptionsHelp, stdout);
       return 0;
-    } else if (!std::strcmp(o, "--vid")) ok = parseHex16(a, o, sc.vid);
-    else if (!std::strcmp(o, "--pid")) ok = parseHex16(a, o, sc.pid);
+    } else if (!std::strcmp(o, "--driver")) {
+      ok = a.str(o, driver);
+      if (ok && std::strcmp(driver, "usb") && std::strcmp(driver, "uvc")) ok = a.fail("--driver: '%s' is not usb or uvc", driver);
+    } else if (!std::strcmp(o, "--vid")) ok = parseHex16(a, o, sc.vid), vid_set = true;
+    else if (!std::strcmp(o, "--pid")) ok = parseHex16(a, o, sc.pid), pid_set = true;
+    else if (!std::strcmp(o, "--width")) ok = a.u32(o, uc.width, 16, 8192);
+    else if (!std::strcmp(o, "--height")) ok = a.u32(o, uc.height, 16, 8192);
+    else if (!std::strcmp(o, "--fps")) ok = a.u32(o, uc.fps, 1, 1000);
+    else if (!std::strcmp(o, "--depth-unit-mm")) ok = a.f32(o, uc.depth_unit_mm, 0.001f, 100.0f);
+    else if (!std::strcmp(o, "--fx")) ok = a.f32(o, uc.intrinsics.fx, 1.0f, 1e5f);
+    else if (!std::strcmp(o, "--fy")) ok = a.f32(o, uc.intrinsics.fy, 1.0f, 1e5f);
+    else if (!std::strcmp(o, "--cx")) ok = a.f32(o, uc.intrinsics.cx, 0.0f, 8192.0f);
+    else if (!std::strcmp(o, "--cy")) ok = a.f32(o, uc.intrinsics.cy, 0.0f, 8192.0f);
+    else if (!std::strcmp(o, "--no-infrared")) uc.infrared = drv::uvc::Infrared::Off;
+    else if (!std::strcmp(o, "--sysfs")) {
+      const char* d = nullptr;
+      ok = a.str(o, d);
+      if (ok && std::strlen(d) >= sizeof uc.sysfs_root) ok = a.fail("--sysfs: path too long");
+      if (ok) std::snprintf(uc.sysfs_root, sizeof uc.sysfs_root, "%s", d);
+    }
     else if (!std::strcmp(o, "--serial")) {
       const char* s = nullptr;
       ok = a.str(o, s);
@@ -109,20 +158,50 @@ int cmdTof(int argc, char** argv) {
   sc.modulation_100khz = static_cast<uint16_t>(modulation);
   sc.frame_period_ms = static_cast<uint16_t>(period);
   sc.stall_timeout_ns = int64_t{stall_ms} * 1'000'000;
-  if (drv::usbtof::validateConfig(sc) != fw::Status::Ok) return a.fail("camera configuration out of range"), 2;
+  const bool uvc = !std::strcmp(driver, "uvc");
+  if (uvc) {
+    uc.vid = vid_set ? sc.vid : drv::uvc::kIntelVid;
+    uc.pid = pid_set ? sc.pid : drv::uvc::kSr305Pid;
+    std::snprintf(uc.serial, sizeof uc.serial, "%s", sc.serial);
+    uc.stall_timeout_ns = sc.stall_timeout_ns;
+    const char* why = nullptr;
+    if (!(uc.intrinsics.fx > 0) || !(uc.intrinsics.fy > 0))
+      return a.fail("--driver uvc needs the depth intrinsics: --fx --fy --cx --cy (CONFIG.md says where to read them)"), 2;
+    if (drv::uvc::validateConfig(uc, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
+  } else if (drv::usbtof::validateConfig(sc) != fw::Status::Ok) {
+    return a.fail("camera configuration out of range"), 2;
+  }
 
   // Start-up: every large buffer is reserved here, before the first frame.
   drv::PosixClock clock;
   p.camera_to_display = drv::sim::kioskCameraToDisplay();  // the kiosk's camera mounting
   const char* why = nullptr;
   if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
-  auto pipeline = std::make_unique<rt::Pipeline>(p, clock);
   auto frame = std::make_unique<hal::TofFrame>();
-  auto cam = std::make_unique<drv::usbtof::UsbTofCamera>(sc, drv::usbtof::LibusbLinkParams{}, clock);
+  std::unique_ptr<drv::usbtof::UsbTofCamera> usb;
+  drv::v4l2::SystemIo sys_io;
+  std::unique_ptr<drv::uvc::UvcDepthCamera> uvc_cam;
+  hal::TofCamera* cam = nullptr;
+  if (uvc) {
+    uvc_cam = std::make_unique<drv::uvc::UvcDepthCamera>(sys_io, clock, uc);
+    cam = uvc_cam.get();
+  } else {
+    usb = std::make_unique<drv::usbtof::UsbTofCamera>(sc, drv::usbtof::LibusbLinkParams{}, clock);
+    cam = usb.get();
+  }
   const fw::Status os = cam->open();
+  char rep[512] = {};
+  if (uvc_cam) uvc_cam->report(rep, sizeof rep);
   if (os != fw::Status::Ok)
-    std::fprintf(stderr, "backreach tof: camera %04x:%04x not ready (%s); retrying until --timeout\n", sc.vid, sc.pid,
-                 fw::statusName(os));
+    std::fprintf(stderr, "backreach tof: camera %04x:%04x not ready (%s%s%s); retrying until --timeout\n",
+                 uvc ? uc.vid : sc.vid, uvc ? uc.pid : sc.pid, fw::statusName(os), rep[0] ? ": " : "", rep);
+  else if (uvc_cam)
+    std::fprintf(stderr, "backreach tof: %s\n", rep);
+  if (uvc_cam && os == fw::Status::Ok && !uvc_cam->hasInfrared()) {
+    std::fprintf(stderr, "backreach tof: warning: the camera streams no infrared: no amplitude, the amplitude threshold is off\n");
+    p.amplitude_min = 0;
+  }
+  auto pipeline = std::make_unique<rt::Pipeline>(p, clock);
   if (cam->startStream() != fw::Status::Ok) return a.fail("the camera's I/O thread did not start"), 1;
 
   Json j(stdout);
@@ -139,8 +218,8 @@ int cmdTof(int argc, char** argv) {
     }
     if (!announced) {
       const hal::TofDeviceInfo info = cam->info();
-      std::fprintf(stderr, "backreach tof: streaming from %04x:%04x serial %s firmware %s, %ux%u\n", sc.vid, sc.pid,
-                   info.serial, info.firmware, info.width, info.height);
+      std::fprintf(stderr, "backreach tof: streaming from %04x:%04x serial %s firmware %s, %ux%u\n",
+                   uvc ? uc.vid : sc.vid, uvc ? uc.pid : sc.pid, info.serial, info.firmware, info.width, info.height);
       announced = true;
     }
     ++got;
@@ -167,8 +246,10 @@ int cmdTof(int argc, char** argv) {
     }
   }
   cam->stopStream();
-  const drv::usbtof::CounterSnapshot c = cam->counters();
+  const drv::usbtof::CounterSnapshot c = usb ? usb->counters() : drv::usbtof::CounterSnapshot{};
+  const drv::uvc::UvcCounters uvcc = uvc_cam ? uvc_cam->counters() : drv::uvc::UvcCounters{};
   const hal::TofDeviceInfo info = cam->info();
+  if (uvc_cam) uvc_cam->report(rep, sizeof rep);
   cam->close();
   j.beginObject();
   j.beginObject("summary");
@@ -179,12 +260,30 @@ int cmdTof(int argc, char** argv) {
   j.kv("wall_s", double(clock.nowNs() - t_start) * 1e-9);
   j.kv("serial", info.serial);
   j.kv("firmware", info.firmware);
-  j.kv("hotplug", cam->hotplugSupported());
-  writeCounters(j, c);
+  j.kv("driver", driver);
+  if (usb) {
+    j.kv("hotplug", usb->hotplugSupported());
+    writeCounters(j, c);
+  } else {
+    j.kv("width", uint32_t{info.width});
+    j.kv("height", uint32_t{info.height});
+    j.kv("mode", rep);
+    j.kv("infrared", uvc_cam->hasInfrared());
+    writeUvcCounters(j, uvcc);
+  }
   times.write(j, "time_us");
   j.endObject();
   j.endObject();
   j.line();
+  if (uvc_cam) {
+    std::fprintf(stderr,
+                 "backreach tof: %u/%u frames; sequence gaps %llu, error buffers %llu, short buffers %llu, stalls %llu, "
+                 "disconnects %llu, reconnects %llu\n",
+                 got, frames, (unsigned long long)uvcc.seq_gaps, (unsigned long long)uvcc.error_buffers,
+                 (unsigned long long)uvcc.short_buffers, (unsigned long long)uvcc.stalls,
+                 (unsigned long long)uvcc.disconnects, (unsigned long long)uvcc.reconnects);
+    return got == frames ? 0 : 1;
+  }
   std::fprintf(stderr,
                "backreach tof: %u/%u frames; drops %llu, crc errors %llu, resyncs %llu, stalls %llu, reconnects %llu\n",
                got, frames, (unsigned long long)c.drops, (unsigned long long)c.crc_errors,

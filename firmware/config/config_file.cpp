@@ -61,7 +61,10 @@ void LoadedConfig::bind() {
   board.contact_sheet_path = opt(contact_sheet_path);
   board.record_path = opt(record_path);
   board.paced = paced;
-  board.tof = std::strcmp(board_name, "kiosk") == 0 ? board::SimBoardConfig::Tof::Usb : board::SimBoardConfig::Tof::Sim;
+  const bool kiosk = std::strcmp(board_name, "kiosk") == 0;
+  board.tof = !kiosk ? board::SimBoardConfig::Tof::Sim
+              : std::strcmp(tof_driver, "uvc") == 0 ? board::SimBoardConfig::Tof::Uvc
+                                                     : board::SimBoardConfig::Tof::Usb;
 }
 
 // ---- Poses -----------------------------------------------------------------------------------------------
@@ -195,7 +198,8 @@ class Errors {
 
 // ---- Schema ----------------------------------------------------------------------------------------------
 
-constexpr const char* kSections[] = {"board",     "camera",    "camera.pose", "webcam",  "webcam.pose",
+constexpr const char* kSections[] = {"board",     "camera",    "camera.pose", "camera.intrinsics", "tof", "tof.uvc",
+                                     "webcam",  "webcam.pose",
                                      "webcam.intrinsics", "display", "executive", "pipeline", "physics",
                                      "log",       "health",    "output"};
 
@@ -207,6 +211,10 @@ constexpr KeyDef kKeys[] = {
     {"board", "name"}, {"board", "frames"}, {"board", "paced"},
     {"camera", "serial"},
     {"camera.pose", "position_m"}, {"camera.pose", "rotation_deg"},
+    {"camera.intrinsics", "fx"}, {"camera.intrinsics", "fy"}, {"camera.intrinsics", "cx"}, {"camera.intrinsics", "cy"},
+    {"tof", "driver"},
+    {"tof.uvc", "vid"}, {"tof.uvc", "pid"}, {"tof.uvc", "serial"}, {"tof.uvc", "width"}, {"tof.uvc", "height"},
+    {"tof.uvc", "fps"}, {"tof.uvc", "depth_unit_mm"}, {"tof.uvc", "infrared"},
     {"webcam", "device"},
     {"webcam.pose", "position_m"}, {"webcam.pose", "rotation_deg"},
     {"webcam.intrinsics", "width"}, {"webcam.intrinsics", "height"}, {"webcam.intrinsics", "fx"},
@@ -230,6 +238,8 @@ constexpr KeyDef kKeys[] = {
 };
 
 constexpr const char* kBoardNames[] = {"sim", "kiosk"};
+constexpr const char* kTofDrivers[] = {"usb", "uvc"};
+constexpr const char* kInfraredNames[] = {"auto", "off"};  // drv::uvc::Infrared order
 constexpr const char* kOutputNames[] = {"none", "headless", "kms"};  // board::DisplayOutput order
 constexpr const char* kAnaglyphNames[] = {"masks", "dubois", "left", "right"};  // render::AnaglyphMode order
 constexpr const char* kDownsampleNames[] = {"none", "2x2", "adaptive"};       // rt::DownsampleMode order
@@ -532,6 +542,24 @@ void readAll(Reader& r, LoadedConfig& c) {
 
   r.string("camera", "serial", b.usb.serial, drv::usbtof::kSerialBytes);
   readPose(r, "camera.pose", b.tof_to_display);
+  hal::TofIntrinsics& ti = b.uvc.intrinsics;
+  r.f32("camera.intrinsics", "fx", 0, 100'000, ti.fx, "pixels");  // 0: not given (the USB module reports its own)
+  r.f32("camera.intrinsics", "fy", 0, 100'000, ti.fy, "pixels");
+  r.f32("camera.intrinsics", "cx", 0, 8192, ti.cx, "pixels");
+  r.f32("camera.intrinsics", "cy", 0, 8192, ti.cy, "pixels");
+
+  if (r.choice("tof", "driver", kTofDrivers, idx)) std::snprintf(c.tof_driver, sizeof c.tof_driver, "%s", kTofDrivers[idx]);
+  drv::uvc::UvcDepthConfig& u = b.uvc;
+  uint32_t id = u.vid;
+  if (r.uint("tof.uvc", "vid", 0, 0xffff, id)) u.vid = static_cast<uint16_t>(id);
+  id = u.pid;
+  if (r.uint("tof.uvc", "pid", 0, 0xffff, id)) u.pid = static_cast<uint16_t>(id);
+  r.string("tof.uvc", "serial", u.serial, sizeof u.serial - 1);
+  r.uint("tof.uvc", "width", 16, 8192, u.width, "pixels");
+  r.uint("tof.uvc", "height", 16, 8192, u.height, "pixels");
+  r.uint("tof.uvc", "fps", 1, 1000, u.fps, "fps");
+  r.f32("tof.uvc", "depth_unit_mm", 0.001, 100.0, u.depth_unit_mm, "mm");
+  if (r.choice("tof.uvc", "infrared", kInfraredNames, idx)) u.infrared = static_cast<drv::uvc::Infrared>(idx);
 
   r.path("webcam", "device", c.webcam_device);
   readPose(r, "webcam.pose", b.webcam.cam_to_display);
@@ -626,6 +654,23 @@ void crossCheck(Reader& r, const LoadedConfig& c) {
             n.sec, n.key, n.what, !std::strcmp(n.sec, "webcam.pose") ? " and a webcam device" : "");
     }
   }
+
+  // A UVC depth camera streams depth only: its intrinsics and depth unit come from the installer.
+  if (kiosk && b.tof == board::SimBoardConfig::Tof::Uvc) {
+    const char* const keys[] = {"fx", "fy", "cx", "cy"};
+    for (const char* k : keys)
+      if (!r.has("camera.intrinsics", k))
+        e.add(r.where("camera.intrinsics", nullptr, r.where("tof", "driver", at_name)),
+              "missing calibration: camera.intrinsics.%s is required with tof.driver = \"uvc\" (the depth stream's "
+              "intrinsics at its mode; firmware/config/CONFIG.md says where to read them)", k);
+    if (!r.has("tof.uvc", "depth_unit_mm"))
+      e.add(r.where("tof.uvc", nullptr, r.where("tof", "driver", at_name)),
+            "missing calibration: tof.uvc.depth_unit_mm is required with tof.driver = \"uvc\" (1 for RealSense "
+            "D4xx, 0.125 for SR30x)");
+  }
+  if (std::strcmp(c.tof_driver, "uvc") == 0 && !(b.uvc.intrinsics.fx > 0 && b.uvc.intrinsics.fy > 0) &&
+      (r.has("camera.intrinsics", "fx") || r.has("camera.intrinsics", "fy")))
+    e.add(r.where("camera.intrinsics", "fx"), "camera.intrinsics: fx and fy must be > 0 with tof.driver = \"uvc\"");
 
   // Poses: finite (checked per element) and plausibly close to the display.
   struct PoseCheck {
@@ -821,6 +866,23 @@ void writeConfig(const LoadedConfig& c, FILE* f) {
   std::memcpy(serial, b.usb.serial, sizeof b.usb.serial);
   kvStr(f, "serial", serial);
   pose(f, "camera.pose", b.tof_to_display);
+  std::fputs("\n[camera.intrinsics]\n", f);
+  kvFloat(f, "fx", static_cast<double>(b.uvc.intrinsics.fx));
+  kvFloat(f, "fy", static_cast<double>(b.uvc.intrinsics.fy));
+  kvFloat(f, "cx", static_cast<double>(b.uvc.intrinsics.cx));
+  kvFloat(f, "cy", static_cast<double>(b.uvc.intrinsics.cy));
+
+  std::fputs("\n[tof]\n", f);
+  kvStr(f, "driver", c.tof_driver);
+  std::fputs("\n[tof.uvc]\n", f);
+  std::fprintf(f, "vid = 0x%04x\n", b.uvc.vid);
+  std::fprintf(f, "pid = 0x%04x\n", b.uvc.pid);
+  kvStr(f, "serial", b.uvc.serial);
+  kvInt(f, "width", b.uvc.width);
+  kvInt(f, "height", b.uvc.height);
+  kvInt(f, "fps", b.uvc.fps);
+  kvFloat(f, "depth_unit_mm", static_cast<double>(b.uvc.depth_unit_mm));
+  kvStr(f, "infrared", nameOf(kInfraredNames, static_cast<uint32_t>(b.uvc.infrared)));
 
   std::fputs("\n[webcam]\n", f);
   kvStr(f, "device", c.webcam_device);

@@ -320,6 +320,55 @@ TEST(ConfigErrors, KioskNeedsItsCalibration) {
   EXPECT_EQ(parse("[board]\nname = \"sim\"\n[webcam]\ndevice = \"/dev/video0\"\n")->status, Status::Ok);
 }
 
+TEST(ConfigUvc, AUvcDepthCameraIsConfiguredAndNeedsItsIntrinsics) {
+  const char* kiosk =
+      "[board]\nname = \"kiosk\"\n"
+      "[camera.pose]\nposition_m = [0, 0.24, 0.04]\nrotation_deg = [55, 0, 0]\n"
+      "[display]\nwidth_m = 0.48\nheight_m = 0.288\n"
+      "[tof]\ndriver = \"uvc\"\n";  // line 9
+  // Without intrinsics and depth unit: each named.
+  auto o = parse(kiosk);
+  EXPECT_EQ(o->status, Status::InvalidArg);
+  EXPECT_EQ(o->n, 5u) << o->all;
+  for (const char* k : {"camera.intrinsics.fx", "camera.intrinsics.fy", "camera.intrinsics.cx", "camera.intrinsics.cy",
+                        "tof.uvc.depth_unit_mm"})
+    EXPECT_TRUE(o->hasError({"missing calibration", k})) << k << "\n" << o->all;
+  // Complete: the board gets the UVC camera with every value.
+  const std::string full = std::string(kiosk) +
+                           "[tof.uvc]\nvid = 0x8086\npid = 0x0ad3\nserial = \"817612070123\"\nwidth = 848\n"
+                           "height = 480\nfps = 60\ndepth_unit_mm = 1.0\ninfrared = \"off\"\n"
+                           "[camera.intrinsics]\nfx = 421.5\nfy = 421.25\ncx = 424.0\ncy = 239.75\n";
+  auto c = std::make_unique<LoadedConfig>();
+  auto o2 = parse(full.c_str(), *c);
+  ASSERT_EQ(o2->status, Status::Ok) << o2->all;
+  EXPECT_EQ(c->board.tof, board::SimBoardConfig::Tof::Uvc);
+  EXPECT_EQ(c->board.uvc.vid, 0x8086);
+  EXPECT_EQ(c->board.uvc.pid, 0x0ad3);
+  EXPECT_STREQ(c->board.uvc.serial, "817612070123");
+  EXPECT_EQ(c->board.uvc.width, 848u);
+  EXPECT_EQ(c->board.uvc.fps, 60u);
+  EXPECT_FLOAT_EQ(c->board.uvc.depth_unit_mm, 1.0f);
+  EXPECT_EQ(c->board.uvc.infrared, drv::uvc::Infrared::Off);
+  EXPECT_FLOAT_EQ(c->board.uvc.intrinsics.fy, 421.25f);
+  EXPECT_FLOAT_EQ(c->board.uvc.intrinsics.cx, 424.0f);
+  // Written back and read again: the same values (a fixed point).
+  const std::string text = written(*c);
+  EXPECT_NE(text.find("pid = 0x0ad3"), std::string::npos) << text;
+  auto d = std::make_unique<LoadedConfig>();
+  auto o3 = parse(text.c_str(), *d);
+  ASSERT_EQ(o3->status, Status::Ok) << o3->all << text;
+  EXPECT_EQ(written(*d), text);
+  EXPECT_EQ(d->board.tof, board::SimBoardConfig::Tof::Uvc);
+  // The USB driver is the default; a wrong driver name is named.
+  auto u = std::make_unique<LoadedConfig>();
+  ASSERT_EQ(parse("[board]\nname = \"sim\"\n[tof]\ndriver = \"usb\"\n", *u)->status, Status::Ok);
+  EXPECT_EQ(u->board.tof, board::SimBoardConfig::Tof::Sim);
+  auto bad = parse("[tof]\ndriver = \"uvcc\"\n[tof.uvc]\ndepth_unit_mm = 0\nwidht = 3\n");
+  EXPECT_TRUE(bad->hasError({"cfg.toml:2:", "tof.driver", "did you mean \"uvc\""})) << bad->all;
+  EXPECT_TRUE(bad->hasError({"cfg.toml:4:", "tof.uvc.depth_unit_mm"})) << bad->all;
+  EXPECT_TRUE(bad->hasError({"cfg.toml:5:", "widht", "did you mean 'width'"})) << bad->all;
+}
+
 TEST(ConfigErrors, NonFiniteRotationAndImplausiblePose) {
   auto o = parse("[camera.pose]\nrotation_deg = [nan, 0, inf]\n[webcam.pose]\nposition_m = [0, 4, 4]\n");
   EXPECT_EQ(o->status, Status::InvalidArg);
