@@ -13,6 +13,7 @@
 #pragma once
 
 #include <ftw.h>
+#include <time.h>
 #include <linux/videodev2.h>
 #include <sys/stat.h>
 #include <umockdev.h>
@@ -52,6 +53,7 @@ struct FakeNode {
   uint64_t produced = 0;   // frames produced since STREAMON
   std::vector<uint8_t> bufs[4];
   uint32_t streamons = 0, streamoffs = 0;
+  int64_t t_on_ns = 0;  // real_time: CLOCK_MONOTONIC at STREAMON
 };
 
 struct FakeUvcCamera {
@@ -65,6 +67,14 @@ struct FakeUvcCamera {
   int64_t t0_ns = 5'000'000'000;
   std::vector<std::vector<uint16_t>> depth_frames;  // Z16 images of the current mode's size, cycled
   uint64_t depth_dequeued = 0;
+  //! Board tests: frames become ready at the mode's rate from STREAMON, stamped with CLOCK_MONOTONIC, as a
+  //! real camera's (the driver tests keep the manual timeline above).
+  bool real_time = false;
+  static int64_t monoNs() {
+    timespec ts{};
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return int64_t{ts.tv_sec} * 1'000'000'000 + ts.tv_nsec;
+  }
   uint64_t ioctls = 0;
 
   //! Whether node n has a frame to dequeue. The infrared stream is synchronised with the depth stream, as
@@ -72,6 +82,7 @@ struct FakeUvcCamera {
   bool ready(int n) const {
     const FakeNode& f = node[n];
     if (!f.streaming || stalled || f.queued.empty()) return false;
+    if (real_time && monoNs() < f.t_on_ns + static_cast<int64_t>(f.produced) * (1'000'000'000 / f.fps)) return false;
     if (n == 1 && node[0].streaming && f.produced > node[0].produced) return false;
     return true;
   }
@@ -251,7 +262,8 @@ inline gboolean handleUvcIoctl(UMockdevIoctlBase*, UMockdevIoctlClient* client, 
       } else {
         f.sequence = static_cast<uint32_t>(i);
       }
-      const int64_t t = c->t0_ns + static_cast<int64_t>(i) * (1'000'000'000 / f.fps);
+      const int64_t t = c->real_time ? f.t_on_ns + static_cast<int64_t>(i) * (1'000'000'000 / f.fps)
+                                     : c->t0_ns + static_cast<int64_t>(i) * (1'000'000'000 / f.fps);
       c->fill(n, f.bufs[idx].data(), n == 0 ? f.sequence : i);
       b->index = idx;
       b->bytesused = f.sizeimage;
@@ -268,7 +280,7 @@ inline gboolean handleUvcIoctl(UMockdevIoctlBase*, UMockdevIoctlClient* client, 
     }
     case VIDIOC_STREAMON:
       if (f.nbuf == 0) return done(-1, EINVAL);
-      if (!f.streaming) f.produced = 0, f.sequence = 0;
+      if (!f.streaming) f.produced = 0, f.sequence = 0, f.t_on_ns = FakeUvcCamera::monoNs();
       f.streaming = true;
       ++f.streamons;
       return done(0, 0);
@@ -305,14 +317,24 @@ class UvcTestIo final : public drv::v4l2::V4l2Io {
     slot_.erase(fd);
   }
   int ioctl(int fd, unsigned long request, void* arg) override { return sys_.ioctl(fd, request, arg); }
-  int pollReadable(int fd, int) override {
-    std::lock_guard<std::mutex> lock(c_.m);
-    if (c_.unplugged) return 1;  // a gone device polls readable (POLLERR); DQBUF then says ENODEV
-    FakeNode* f = nodeOf(fd);
-    if (!f) return 1;
-    ++polls;
-    const int n = f == &c_.node[0] ? 0 : 1;
-    return c_.ready(n) ? 1 : 0;
+  int pollReadable(int fd, int timeout_ms) override {
+    const int64_t until = FakeUvcCamera::monoNs() + int64_t{timeout_ms} * 1'000'000;
+    for (;;) {
+      {
+        std::lock_guard<std::mutex> lock(c_.m);
+        if (c_.unplugged) return 1;  // a gone device polls readable (POLLERR); DQBUF then says ENODEV
+        FakeNode* f = nodeOf(fd);
+        if (!f) return 1;
+        ++polls;
+        const int n = f == &c_.node[0] ? 0 : 1;
+        if (c_.ready(n)) return 1;
+        if (!c_.real_time) return 0;  // the driver tests: an instant answer
+      }
+      // Real time: wait for the next frame, as poll(2) would, up to the timeout.
+      if (FakeUvcCamera::monoNs() >= until) return 0;
+      timespec ts{0, 1'000'000};
+      nanosleep(&ts, nullptr);
+    }
   }
   void* mmap(size_t length, int fd, off_t offset) override {
     std::lock_guard<std::mutex> lock(c_.m);

@@ -1,0 +1,145 @@
+// The kiosk board with tof = Uvc (what `backreach run --board kiosk` runs with tof.driver = "uvc") against
+// the emulated SR305 streaming in real time: the executive, the camera's I/O thread (supervised as tof_io)
+// and the pipeline on the streamed frames, with faults injected while it runs (error-flagged and short
+// buffers, an unplug and a replug under other node numbers). The driver's counters must show each fault,
+// frames must flow again after the replug, and every frame the pipeline got must have been a whole one:
+// the hand boxes published equal the pipeline's box on the same depth image read from its PGM file.
+// Runs only under umockdev's preload library (ctest sets LD_PRELOAD); otherwise it SKIPs.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "drivers/posix/posix_clock.hpp"
+#include "firmware/board/sim_board.hpp"
+#include "firmware/io/depth_image.hpp"
+#include "rt_pipeline/pipeline.hpp"
+#include "tests/uvc_depth/fake_uvc.hpp"
+
+namespace {
+
+bool preloadActive() {
+  const char* p = std::getenv("LD_PRELOAD");
+  return p && std::strstr(p, "libumockdev-preload");
+}
+
+void sleepMs(int ms) {
+  timespec ts{ms / 1000, (ms % 1000) * 1'000'000L};
+  nanosleep(&ts, nullptr);
+}
+
+TEST(BoardUvc, TheKioskRunsOnTheUvcCameraAndRecoversFromFaults) {
+  if (!preloadActive()) GTEST_SKIP() << "not under umockdev's preload library (run through ctest)";
+  // A 200x200 window of a real SR305 frame: hand and body.
+  const std::string path = std::string(BACKREACH_DATA_DIR) + "/sr305-hands/20210326-230536/110.pgm";
+  fw::io::Image16 img;
+  fw::io::IoError err;
+  if (fw::io::readDepthImage(path.c_str(), &img, &err) != fw::Status::Ok) GTEST_SKIP() << "no " << path << ": " << err.text;
+  const uint32_t u0 = 220, v0 = 140;
+  fw::io::Image16 crop;
+  crop.width = crop.height = 200;
+  crop.pixels.resize(200 * 200);
+  std::vector<uint16_t> z16(200 * 200);
+  for (uint32_t v = 0; v < 200; ++v)
+    for (uint32_t u = 0; u < 200; ++u) {
+      const uint16_t mm = img.pixels[size_t{v + v0} * img.width + u + u0];
+      crop.pixels[size_t{v} * 200 + u] = mm;
+      z16[size_t{v} * 200 + u] = static_cast<uint16_t>(mm * 8);  // 1/8 mm counts
+    }
+  const hal::TofIntrinsics k{476.007f, 476.007f, 313.683f - float(u0), 242.755f - float(v0)};
+
+  board::SimBoardConfig c;
+  c.tof = board::SimBoardConfig::Tof::Uvc;
+  c.pipeline.background = false;
+  c.pipeline.amplitude_min = 0;
+  c.pipeline.rule = rt::ClusterRule::Nearest;
+  c.pipeline.tracking = false;
+  c.paced = true;
+  c.rt_priority = 0;
+  c.lock_memory = false;
+  c.log_path = nullptr;
+  c.journal = false;
+  c.physics = false;
+  c.uvc.width = c.uvc.height = 200;
+  c.uvc.intrinsics = k;
+  c.uvc.depth_unit_mm = 0.125f;
+  c.uvc.backoff_initial_ns = 50'000'000;
+  c.uvc.backoff_max_ns = 200'000'000;
+
+  // The reference: the same pipeline on the depth image read from the file (as `backreach detect` does).
+  fw::io::DepthPlanes planes;
+  ASSERT_EQ(fw::io::backProjectDepth(crop, k, 1.0f, &planes, &err), fw::Status::Ok);
+  drv::PosixClock clock;
+  rt::PipelineParams rp = c.pipeline;
+  rp.camera_to_display = c.tof_to_display;
+  auto ref = std::make_unique<rt::Pipeline>(rp, clock);
+  hal::TofFrameView view = planes.view();
+  view.intrinsics = k;
+  rt::FrameResult rr;
+  ASSERT_EQ(ref->processFrame(view, rr), fw::Status::Ok);
+  ASSERT_TRUE(rr.detected) << "the reference finds no hand in the window";
+
+  uvctest::FakeUvcCamera fake;
+  uvctest::sr305Modes(fake);
+  fake.real_time = true;
+  fake.depth_frames = {z16};
+  uvctest::EmulatedUvc emu;
+  std::string why;
+  ASSERT_TRUE(emu.setUp(fake, &why)) << why;
+  const int first[uvctest::kSlots] = {0, 1, -1, -1};
+  emu.plug(0x8086, 0x0b48, "SR305-K", "1-4", first);
+  uvctest::UvcTestIo io(fake);
+  c.uvc_io = &io;
+  std::snprintf(c.uvc.sysfs_root, sizeof c.uvc.sysfs_root, "%s", emu.sysfsRoot().c_str());
+
+  auto b = std::make_unique<board::SimBoard>();
+  const char* what = "";
+  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+  std::atomic<bool> injected{false};
+  fw::Status rs = fw::Status::Ok;
+  std::thread runner([&] { rs = b->run(110); });  // 5 s at 45 ms
+  auto framesSoFar = [&] { return b->uvcCamera()->counters().frames; };
+  for (int i = 0; i < 400 && framesSoFar() < 15; ++i) sleepMs(10);
+  {
+    std::lock_guard<std::mutex> lock(fake.m);
+    fake.error_flag_next = 3;
+    fake.short_next = 2;
+  }
+  for (int i = 0; i < 400 && framesSoFar() < 25; ++i) sleepMs(10);
+  emu.unplug();
+  sleepMs(300);
+  const int second[uvctest::kSlots] = {-1, -1, 0, 1};
+  emu.plug(0x8086, 0x0b48, "SR305-K", "1-4", second);
+  injected = true;
+  runner.join();
+  ASSERT_EQ(rs, fw::Status::Ok);
+  const drv::uvc::UvcCounters u = b->uvcCamera()->counters();
+  char rep[512];
+  b->uvcCamera()->report(rep, sizeof rep);
+  std::printf("[ figures  ] %s; frames %llu, error buffers %llu, short %llu, disconnects %llu, reconnects %llu, "
+              "open failures %llu, ir %llu (unmatched %llu); executive frames %llu, hand frames %llu\n",
+              rep, (unsigned long long)u.frames, (unsigned long long)u.error_buffers,
+              (unsigned long long)u.short_buffers, (unsigned long long)u.disconnects, (unsigned long long)u.reconnects,
+              (unsigned long long)u.open_failures, (unsigned long long)u.ir_frames, (unsigned long long)u.ir_unmatched,
+              (unsigned long long)b->executive().counters().frames, (unsigned long long)b->handFrames());
+  EXPECT_EQ(u.error_buffers, 3u);
+  EXPECT_EQ(u.short_buffers, 2u);
+  EXPECT_EQ(u.disconnects, 1u);
+  EXPECT_EQ(u.reconnects, 1u);
+  EXPECT_NE(std::string(rep).find("video2 Z16 200x200"), std::string::npos) << rep;  // found again under video2
+  EXPECT_GT(u.frames, 40u);
+  EXPECT_GT(b->handFrames(), 20u);
+  // Every published box is the reference's: the scene's last hand box.
+  rt::SceneSnapshot snap{};
+  if (b->scene().update()) snap = b->scene().front();
+  EXPECT_EQ(snap.hand, 1);
+  EXPECT_EQ(std::memcmp(&snap.hand_box, &rr.box_display, sizeof rr.box_display), 0);
+}
+
+}  // namespace
