@@ -1,9 +1,11 @@
-// The ToF depth frame as the HAL hands it to the pipeline: plain values, fixed capacity.
+// The ToF depth frame as the HAL hands it to the pipeline: plain values, capacity reserved at start-up.
 #pragma once
 
-#include <array>
 #include <cstdint>
+#include <cstring>
 
+#include "firmware/base/reserved_array.hpp"
+#include "firmware/base/status.hpp"
 #include "firmware/config/capacities.hpp"
 
 namespace hal {
@@ -31,20 +33,83 @@ struct TofFrameView {
   TofIntrinsics intrinsics{};
 };
 
-//! Storage for one frame of the kiosk's ToF module (200x200), as the drivers fill it.
+//! Storage for one depth frame, as the drivers fill it. Its planes are reserved once at start-up from
+//! the camera's mode (reserve(), up to cfg::kMaxFramePixels) and never reallocated: a frame of a
+//! smaller mode fits (width * height <= capacity()), a larger one is the driver's error to report.
+//! Copy-assignment copies width * height entries of each plane into the existing storage (no
+//! allocation; the destination must be reserved at least as large); copy construction is deleted.
 struct TofFrame {
-  static constexpr uint32_t kMaxPixels = cfg::kTofPixels;
-  uint16_t width = cfg::kTofWidth;
-  uint16_t height = cfg::kTofHeight;
+  uint16_t width = 0;
+  uint16_t height = 0;
+  bool has_amplitude = true;  //!< false for a camera without an amplitude (infrared) stream
   uint32_t seq = 0;
   int64_t t_capture_ns = 0;
   TofIntrinsics intrinsics{};
-  std::array<uint16_t, kMaxPixels> amplitude{};
-  std::array<float, kMaxPixels> distance_m{};
-  std::array<float, kMaxPixels> x{};
-  std::array<float, kMaxPixels> y{};
-  std::array<float, kMaxPixels> z{};
-  std::array<uint16_t, kMaxPixels> grey{};
+  fw::ReservedArray<uint16_t> amplitude;
+  fw::ReservedArray<float> distance_m;
+  fw::ReservedArray<float> x;
+  fw::ReservedArray<float> y;
+  fw::ReservedArray<float> z;
+  fw::ReservedArray<uint16_t> grey;
+
+  TofFrame() = default;
+  TofFrame(const TofFrame&) = delete;
+  TofFrame(TofFrame&&) = delete;
+  TofFrame& operator=(TofFrame&&) = delete;
+  TofFrame& operator=(const TofFrame& o) {
+    if (this == &o) return *this;
+    const uint32_t n = o.pixels();
+    FW_ASSERT(n <= o.capacity() && n <= capacity());
+    width = o.width;
+    height = o.height;
+    has_amplitude = o.has_amplitude;
+    seq = o.seq;
+    t_capture_ns = o.t_capture_ns;
+    intrinsics = o.intrinsics;
+    if (n) {
+      std::memcpy(amplitude.data(), o.amplitude.data(), n * sizeof(uint16_t));
+      std::memcpy(distance_m.data(), o.distance_m.data(), n * sizeof(float));
+      std::memcpy(x.data(), o.x.data(), n * sizeof(float));
+      std::memcpy(y.data(), o.y.data(), n * sizeof(float));
+      std::memcpy(z.data(), o.z.data(), n * sizeof(float));
+      std::memcpy(grey.data(), o.grey.data(), n * sizeof(uint16_t));
+    }
+    return *this;
+  }
+
+  //! Start-up only: reserves every plane for `w` x `h` pixels (zeroed) and sets width and height.
+  //! InvalidArg for an empty mode or one above cfg::kMaxFramePixels; NoSpace when memory ran out.
+  [[nodiscard]] fw::Status reserve(uint16_t w, uint16_t h) {
+    const uint32_t n = uint32_t{w} * h;
+    if (n == 0 || n > cfg::kMaxFramePixels) return fw::Status::InvalidArg;
+    fw::ReservedArray<uint16_t>* u16[] = {&amplitude, &grey};
+    fw::ReservedArray<float>* f32[] = {&distance_m, &x, &y, &z};
+    for (auto* p : u16)
+      if (p->reserve(n) != fw::Status::Ok) return release(), fw::Status::NoSpace;
+    for (auto* p : f32)
+      if (p->reserve(n) != fw::Status::Ok) return release(), fw::Status::NoSpace;
+    width = w;
+    height = h;
+    return fw::Status::Ok;
+  }
+  //! Zeroes every plane and the frame's metadata but its mode (no allocation).
+  void clearPlanes() {
+    amplitude.clear();
+    distance_m.clear();
+    x.clear();
+    y.clear();
+    z.clear();
+    grey.clear();
+    seq = 0;
+    t_capture_ns = 0;
+    intrinsics = {};
+  }
+  //! Pixels each plane holds (0 before reserve()).
+  uint32_t capacity() const { return static_cast<uint32_t>(z.size()); }
+  //! Pixels of the frame now held.
+  uint32_t pixels() const { return uint32_t{width} * height; }
+  //! Bytes reserved for the planes.
+  uint64_t reservedBytes() const { return uint64_t{capacity()} * (2 + 4 + 4 + 4 + 4 + 2); }
 
   TofFrameView view() const {
     TofFrameView v;
@@ -52,7 +117,7 @@ struct TofFrame {
     v.y = y.data();
     v.z = z.data();
     v.distance_m = distance_m.data();
-    v.amplitude = amplitude.data();
+    v.amplitude = has_amplitude ? amplitude.data() : nullptr;
     v.grey = grey.data();
     v.width = width;
     v.height = height;
@@ -60,6 +125,17 @@ struct TofFrame {
     v.t_capture_ns = t_capture_ns;
     v.intrinsics = intrinsics;
     return v;
+  }
+
+ private:
+  void release() {
+    (void)amplitude.reserve(0);
+    (void)grey.reserve(0);
+    (void)distance_m.reserve(0);
+    (void)x.reserve(0);
+    (void)y.reserve(0);
+    (void)z.reserve(0);
+    width = height = 0;
   }
 };
 

@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <memory>
 
+#include "tests/reserved_frame.hpp"
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/sim/sim_tof_camera.hpp"
 #include "rt_pipeline/pipeline.hpp"
@@ -28,7 +29,7 @@ TEST(NoAlloc, CounterSeesAllocations) {
 TEST(NoAlloc, DetectionFramePathMakesNoHeapAllocation) {
   drv::ManualClock clock;
   auto cam = std::make_unique<drv::sim::SimTofCamera>(drv::sim::SimConfig{}, clock);
-  auto frame = std::make_unique<hal::TofFrame>();
+  auto frame = testutil::reservedFrame();
   rt::PipelineParams p;
   p.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
   p.camera_to_display = cam->cameraToDisplay();
@@ -49,6 +50,23 @@ TEST(NoAlloc, DetectionFramePathMakesNoHeapAllocation) {
   alloc_counter::disarm();
   EXPECT_GT(hands, 200u);  // the measured frames did real work
   EXPECT_EQ(alloc_counter::count(), 0u) << "heap allocations on the frame path";
+}
+
+TEST(NoAlloc, FrameHandOffCopiesIntoReservedPlanes) {
+  // A 640x480 camera's frames, reserved at start-up; the hand-off copies (LatestSlot, poll) then allocate
+  // nothing, whatever the mode.
+  auto a = testutil::reservedFrame(640, 480);
+  auto b = testutil::reservedFrame(640, 480);
+  for (uint32_t i = 0; i < a->capacity(); ++i) a->z[i] = 1.0f + float(i % 101) * 1e-3f;
+  alloc_counter::arm();
+  for (int k = 0; k < 10; ++k) {
+    a->seq = uint32_t(k);
+    *b = *a;
+  }
+  alloc_counter::disarm();
+  EXPECT_EQ(b->seq, 9u);
+  EXPECT_EQ(b->z[640 * 480 - 1], a->z[640 * 480 - 1]);
+  EXPECT_EQ(alloc_counter::count(), 0u) << "heap allocations copying reserved frames";
 }
 
 }  // namespace

@@ -1,10 +1,13 @@
 #include <gtest/gtest.h>
 
+#include <memory>
 #include <thread>
 
 #include "firmware/base/fixed_vector.hpp"
 #include "firmware/base/latest_slot.hpp"
+#include "firmware/base/reserved_array.hpp"
 #include "firmware/base/status.hpp"
+#include "hal/tof_frame.hpp"
 
 namespace {
 
@@ -98,6 +101,85 @@ TEST(LatestSlot, ConcurrentValuesAreWholeAndMonotonic) {
   EXPECT_EQ(torn, 0u);
   EXPECT_EQ(backwards, 0u);
   EXPECT_EQ(last, kN);
+}
+
+TEST(ReservedArray, ReservedOnceThenCopiedIntoItsOwnStorage) {
+  fw::ReservedArray<float> a;
+  EXPECT_TRUE(a.empty());
+  EXPECT_EQ(a.data(), nullptr);
+  ASSERT_EQ(a.reserve(1000), fw::Status::Ok);
+  EXPECT_EQ(a.size(), 1000u);
+  for (float v : a) EXPECT_EQ(v, 0.0f);  // value-initialised
+  for (size_t i = 0; i < a.size(); ++i) a[i] = float(i);
+  fw::ReservedArray<float> b;
+  ASSERT_EQ(b.reserve(2000), fw::Status::Ok);
+  const float* storage = b.data();
+  b = a;  // into the existing storage: same pointer, same length
+  EXPECT_EQ(b.data(), storage);
+  EXPECT_EQ(b.size(), 2000u);
+  EXPECT_EQ(b[999], 999.0f);
+  EXPECT_EQ(b[1000], 0.0f) << "elements past the source's length keep their values";
+  const float src[3] = {1, 2, 3};
+  EXPECT_EQ(a.copyFrom(src, 3), fw::Status::Ok);
+  EXPECT_EQ(a[2], 3.0f);
+  fw::ReservedArray<float> small;
+  ASSERT_EQ(small.reserve(2), fw::Status::Ok);
+  EXPECT_EQ(small.copyFrom(src, 3), fw::Status::NoSpace) << "too small: refused, not overrun";
+  EXPECT_EQ(small[0], 0.0f);
+}
+
+TEST(TofFrame, ReservedFromTheModeUpToTheCeiling) {
+  hal::TofFrame f;
+  EXPECT_EQ(f.capacity(), 0u);
+  EXPECT_EQ(f.reserve(0, 480), fw::Status::InvalidArg);
+  EXPECT_EQ(f.reserve(1281, 721), fw::Status::InvalidArg) << "above cfg::kMaxFramePixels";
+  static_assert(cfg::kMaxFramePixels >= 1280u * 720u, "the ceiling holds at least 1280x720");
+  ASSERT_EQ(f.reserve(1280, 720), fw::Status::Ok);
+  EXPECT_EQ(f.capacity(), 1280u * 720u);
+  ASSERT_EQ(f.reserve(640, 480), fw::Status::Ok);
+  EXPECT_EQ(f.width, 640);
+  EXPECT_EQ(f.height, 480);
+  EXPECT_EQ(f.capacity(), 640u * 480u);
+  EXPECT_EQ(f.x.size(), 640u * 480u);
+  EXPECT_EQ(f.amplitude.size(), 640u * 480u);
+  EXPECT_EQ(f.reservedBytes(), 640u * 480u * 20u);
+  // A camera without an amplitude stream: the view says so with a null plane.
+  EXPECT_NE(f.view().amplitude, nullptr);
+  f.has_amplitude = false;
+  EXPECT_EQ(f.view().amplitude, nullptr);
+  EXPECT_NE(f.view().z, nullptr);
+}
+
+TEST(TofFrame, CopyAssignmentCopiesTheFrameIntoExistingPlanes) {
+  hal::TofFrame a, b;
+  ASSERT_EQ(a.reserve(320, 240), fw::Status::Ok);
+  ASSERT_EQ(b.reserve(640, 480), fw::Status::Ok);
+  for (uint32_t i = 0; i < a.capacity(); ++i) a.z[i] = 0.5f + float(i % 13), a.amplitude[i] = uint16_t(i);
+  a.seq = 7;
+  a.has_amplitude = false;
+  const float* bz = b.z.data();
+  b = a;  // a smaller mode fits a larger reservation
+  EXPECT_EQ(b.z.data(), bz);
+  EXPECT_EQ(b.capacity(), 640u * 480u);
+  EXPECT_EQ(b.width, 320);
+  EXPECT_EQ(b.height, 240);
+  EXPECT_EQ(b.seq, 7u);
+  EXPECT_FALSE(b.has_amplitude);
+  EXPECT_EQ(b.z[320u * 240u - 1], a.z[320u * 240u - 1]);
+  EXPECT_EQ(b.amplitude[1234], 1234);
+}
+
+TEST(LatestSlot, ForEachBufferReservesEveryBufferOrStopsAtTheFirstFailure) {
+  auto slot = std::make_unique<fw::LatestSlot<hal::TofFrame>>();
+  ASSERT_EQ(slot->forEachBuffer([](hal::TofFrame& f) { return f.reserve(64, 48); }), fw::Status::Ok);
+  EXPECT_EQ(slot->back().capacity(), 64u * 48u);
+  EXPECT_EQ(slot->front().capacity(), 64u * 48u);
+  slot->publish();
+  EXPECT_EQ(slot->back().capacity(), 64u * 48u);  // the third buffer
+  int calls = 0;
+  EXPECT_EQ(slot->forEachBuffer([&](hal::TofFrame&) { return ++calls == 2 ? fw::Status::NoSpace : fw::Status::Ok; }),
+            fw::Status::NoSpace);
+  EXPECT_EQ(calls, 2);
 }
 
 }  // namespace

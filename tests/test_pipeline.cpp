@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "tests/reserved_frame.hpp"
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/sim/sim_tof_camera.hpp"
 #include "firmware/io/depth_image.hpp"
@@ -164,7 +165,7 @@ SeqStats runSequence(uint64_t seed, uint32_t frames) {
   drv::sim::SimConfig sc;
   sc.seed = seed;
   auto cam = std::make_unique<drv::sim::SimTofCamera>(sc, clock);
-  auto frame = std::make_unique<hal::TofFrame>();
+  auto frame = testutil::reservedFrame();
   rt::PipelineParams p;
   p.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
   p.camera_to_display = cam->cameraToDisplay();
@@ -220,7 +221,7 @@ TEST(SimSequence, HoldsForAnotherNoiseSeed) {
 TEST(SimSequence, BackgroundRelearnsOnRequest) {
   drv::ManualClock clock;
   auto cam = std::make_unique<drv::sim::SimTofCamera>(drv::sim::SimConfig{}, clock);
-  auto frame = std::make_unique<hal::TofFrame>();
+  auto frame = testutil::reservedFrame();
   rt::PipelineParams p;
   p.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
   p.background_frames = 5;

@@ -11,6 +11,7 @@
 #include <new>
 #include <string>
 
+#include "tests/reserved_frame.hpp"
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/sim/sim_tof_camera.hpp"
 
@@ -69,12 +70,12 @@ uint8_t surf(const PixelLabels& l, uint32_t p) { return l.label[p] & PixelLabels
 
 bool samePlanes(const hal::TofFrame& a, const hal::TofFrame& b) {
   return a.seq == b.seq && a.t_capture_ns == b.t_capture_ns &&
-         std::memcmp(a.amplitude.data(), b.amplitude.data(), sizeof(a.amplitude)) == 0 &&
-         std::memcmp(a.distance_m.data(), b.distance_m.data(), sizeof(a.distance_m)) == 0 &&
-         std::memcmp(a.x.data(), b.x.data(), sizeof(a.x)) == 0 &&
-         std::memcmp(a.y.data(), b.y.data(), sizeof(a.y)) == 0 &&
-         std::memcmp(a.z.data(), b.z.data(), sizeof(a.z)) == 0 &&
-         std::memcmp(a.grey.data(), b.grey.data(), sizeof(a.grey)) == 0;
+         std::memcmp(a.amplitude.data(), b.amplitude.data(), a.amplitude.size() * sizeof(a.amplitude[0])) == 0 &&
+         std::memcmp(a.distance_m.data(), b.distance_m.data(), a.distance_m.size() * sizeof(a.distance_m[0])) == 0 &&
+         std::memcmp(a.x.data(), b.x.data(), a.x.size() * sizeof(a.x[0])) == 0 &&
+         std::memcmp(a.y.data(), b.y.data(), a.y.size() * sizeof(a.y[0])) == 0 &&
+         std::memcmp(a.z.data(), b.z.data(), a.z.size() * sizeof(a.z[0])) == 0 &&
+         std::memcmp(a.grey.data(), b.grey.data(), a.grey.size() * sizeof(a.grey[0])) == 0;
 }
 
 // Frames, labels and cameras are big (0.8-1.6 MB): on the heap, not the test thread's stack.
@@ -83,8 +84,8 @@ class SimTof : public ::testing::Test {
   std::unique_ptr<SimTofCamera> makeCamera(const SimConfig& c) { return std::make_unique<SimTofCamera>(c, clock_); }
 
   drv::ManualClock clock_{1'000'000'000};
-  std::unique_ptr<hal::TofFrame> fa_ = std::make_unique<hal::TofFrame>();
-  std::unique_ptr<hal::TofFrame> fb_ = std::make_unique<hal::TofFrame>();
+  std::unique_ptr<hal::TofFrame> fa_ = testutil::reservedFrame();
+  std::unique_ptr<hal::TofFrame> fb_ = testutil::reservedFrame();
   std::unique_ptr<PixelLabels> la_ = std::make_unique<PixelLabels>();
   std::unique_ptr<PixelLabels> lb_ = std::make_unique<PixelLabels>();
 };
@@ -102,13 +103,13 @@ TEST_F(SimTof, SameSeedGivesIdenticalFramesDifferentSeedDiffers) {
   c.seed = 43;
   auto cam3 = makeCamera(c);
   cam3->render(kFrameMid, *fb_, nullptr);
-  EXPECT_NE(std::memcmp(fa_->amplitude.data(), fb_->amplitude.data(), sizeof(fa_->amplitude)), 0);
-  EXPECT_NE(std::memcmp(fa_->distance_m.data(), fb_->distance_m.data(), sizeof(fa_->distance_m)), 0);
+  EXPECT_NE(std::memcmp(fa_->amplitude.data(), fb_->amplitude.data(), fa_->amplitude.size() * sizeof(fa_->amplitude[0])), 0);
+  EXPECT_NE(std::memcmp(fa_->distance_m.data(), fb_->distance_m.data(), fa_->distance_m.size() * sizeof(fa_->distance_m[0])), 0);
 
   // Consecutive frames of one seed differ too (fresh noise each frame), even on a still scene.
   cam1->render(kFrameClose, *fa_, nullptr);
   cam1->render(kFrameClose + 1, *fb_, nullptr);
-  EXPECT_NE(std::memcmp(fa_->distance_m.data(), fb_->distance_m.data(), sizeof(fa_->distance_m)), 0);
+  EXPECT_NE(std::memcmp(fa_->distance_m.data(), fb_->distance_m.data(), fa_->distance_m.size() * sizeof(fa_->distance_m[0])), 0);
 }
 
 TEST_F(SimTof, NoiseFreeRenderingIgnoresTheSeed) {

@@ -101,6 +101,7 @@ fw::Status SimTofCamera::poll(hal::TofFrame& out) {
   if (now < t0_ns_) return fw::Status::NotReady;
   const int64_t due = (now - t0_ns_) / cfg::kFramePeriodNs;  // the frame whose period we are in
   if (due < next_index_) return fw::Status::NotReady;
+  if (out.capacity() < cfg::kTofPixels) return fw::Status::NoSpace;
   render(static_cast<uint32_t>(due), out, &last_truth_, nullptr);
   out.t_capture_ns += t0_ns_;
   next_index_ = due + 1;
@@ -124,8 +125,10 @@ void SimTofCamera::render(uint32_t frame_index, hal::TofFrame& out, HandTruth* t
   const uint64_t speck_cut = static_cast<uint64_t>(static_cast<double>(c.speck_probability) * 16777216.0);
   SplitMix64 rng(frameSeed(c.seed, frame_index));
 
+  FW_ASSERT(out.capacity() >= cfg::kTofPixels);  // the caller reserved `out` from info()
   out.width = cfg::kTofWidth;
   out.height = cfg::kTofHeight;
+  out.has_amplitude = true;
   out.seq = frame_index;
   out.t_capture_ns = static_cast<int64_t>(frame_index) * cfg::kFramePeriodNs;
   out.intrinsics = kioskIntrinsics();

@@ -88,11 +88,12 @@ class SimTofCamera final : public hal::TofCamera {
   //! Ok with the frame due at the clock's current time, NotReady when that frame was already returned (or
   //! the stream is not running). A caller late by several periods gets the current frame; the missed ones are
   //! skipped, as a real sensor overwrites its buffer. seq = frame index, t_capture_ns = t0 + index * 45 ms.
+  //! NoSpace when `out` was not reserved for info()'s mode.
   fw::Status poll(hal::TofFrame& out) override;
 
   //! The pure renderer poll() uses: fills every plane of `out` for frame `frame_index` (t_capture_ns is
   //! index * 45 ms, relative to the stream start), and optionally its truth and labels. Deterministic in
-  //! (config, frame_index); no heap allocation.
+  //! (config, frame_index); no heap allocation. `out` must be reserved for info()'s mode (asserted).
   void render(uint32_t frame_index, hal::TofFrame& out, HandTruth* truth, PixelLabels* labels = nullptr) const;
 
   //! Truth of the frame poll() returned last (a default HandTruth before the first).

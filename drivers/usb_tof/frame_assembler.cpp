@@ -124,6 +124,15 @@ void FrameAssembler::headerDone(int depth) {
   }
   // Plan the payload straight into the sink's buffer; planes the device did not send are zeroed.
   hal::TofFrame& f = sink_.frameBuffer();
+  if (uint32_t{hdr_.width} * hdr_.height > f.capacity()) {  // the streamer refuses such a device: defensive
+    Counters::inc(counters_.bad_headers);
+    Counters::inc(counters_.drops);
+    ++dropped_since_good_;
+    state_ = State::Hunting;
+    magic_matched_ = 0;
+    skipped_ = true;
+    return;
+  }
   f.width = hdr_.width;
   f.height = hdr_.height;
   const uint32_t px = uint32_t{hdr_.width} * hdr_.height;

@@ -106,7 +106,7 @@ fw::Status decodeHeader(const uint8_t in[kHeaderSize], FrameHeader& h) {
 fw::Status validateHeader(const FrameHeader& h, uint16_t expect_width, uint16_t expect_height) {
   if (h.magic != kFrameMagic || h.version != kFrameVersion || h.header_size != kHeaderSize) return fw::Status::BadData;
   if (h.width != expect_width || h.height != expect_height) return fw::Status::BadData;
-  if (uint32_t{h.width} * h.height > hal::TofFrame::kMaxPixels || h.width == 0 || h.height == 0)
+  if (uint32_t{h.width} * h.height > cfg::kMaxFramePixels || h.width == 0 || h.height == 0)
     return fw::Status::BadData;
   if ((h.planes & ~kPlanesAll) != 0 || (h.planes & kPlanesRequired) != kPlanesRequired) return fw::Status::BadData;
   if (h.payload_length != payloadBytes(h.planes, h.width, h.height) || h.payload_length > kMaxPayloadBytes)
@@ -139,7 +139,7 @@ fw::Status decodeInfo(const uint8_t* in, uint32_t len, hal::TofDeviceInfo& info)
   hal::TofDeviceInfo d;
   d.width = get16(in + kIOffWidth);
   d.height = get16(in + kIOffHeight);
-  if (d.width == 0 || d.height == 0 || uint32_t{d.width} * d.height > hal::TofFrame::kMaxPixels)
+  if (d.width == 0 || d.height == 0 || uint32_t{d.width} * d.height > cfg::kMaxFramePixels)
     return fw::Status::BadData;
   if ((get16(in + kIOffPlanes) & kPlanesRequired) != kPlanesRequired) return fw::Status::BadData;
   copyAscii(d.serial, sizeof(d.serial), in + kIOffSerial, kSerialBytes);
@@ -158,7 +158,7 @@ fw::Status decodeInfo(const uint8_t* in, uint32_t len, hal::TofDeviceInfo& info)
 
 uint32_t encodePayload(const hal::TofFrame& frame, uint32_t planes, uint8_t* out, uint32_t cap) {
   const uint32_t n = uint32_t{frame.width} * frame.height;
-  if (n > hal::TofFrame::kMaxPixels) return 0;
+  if (n > frame.capacity()) return 0;
   const uint32_t need = payloadBytes(planes, frame.width, frame.height);
   if (need > cap) return 0;
   const void* src[kPlaneCount] = {frame.amplitude.data(), frame.distance_m.data(), frame.x.data(),
@@ -174,7 +174,7 @@ uint32_t encodePayload(const hal::TofFrame& frame, uint32_t planes, uint8_t* out
 
 uint32_t frameContentCrc(const hal::TofFrame& f) {
   const size_t n = size_t{f.width} * f.height;
-  if (n > hal::TofFrame::kMaxPixels) return 0;
+  if (n > f.capacity()) return 0;
   uint32_t c = 0;
   c = crc32Update(c, reinterpret_cast<const uint8_t*>(f.amplitude.data()), n * 2);
   c = crc32Update(c, reinterpret_cast<const uint8_t*>(f.distance_m.data()), n * 4);

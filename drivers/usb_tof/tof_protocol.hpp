@@ -65,8 +65,9 @@ inline constexpr uint32_t kPlanesAll = 0x3f;
 inline constexpr uint32_t kPlanesRequired = kPlaneX | kPlaneY | kPlaneZ;
 //! Bytes per sample of plane i (bit i).
 inline constexpr uint32_t kPlaneSampleBytes[kPlaneCount] = {2, 4, 4, 4, 4, 2};
-//! The largest payload a valid header may announce: every plane at the HAL's full resolution.
-inline constexpr uint32_t kMaxPayloadBytes = hal::TofFrame::kMaxPixels * 20u;
+//! The largest payload a valid header may announce: every plane at the HAL's ceiling mode
+//! (cfg::kMaxFramePixels); a connected device's frames are further held to the mode it reported.
+inline constexpr uint32_t kMaxPayloadBytes = cfg::kMaxFramePixels * 20u;
 
 struct FrameHeader {
   uint32_t magic = kFrameMagic;

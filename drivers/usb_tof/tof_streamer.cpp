@@ -14,6 +14,8 @@ fw::Status validateConfig(const StreamerConfig& c) {
   if (c.pump_timeout_ms == 0 || c.cancel_bound_ms == 0 || c.control_timeout_ms == 0 || c.max_devices == 0)
     return fw::Status::InvalidArg;
   if (c.serial[sizeof(c.serial) - 1] != 0) return fw::Status::InvalidArg;
+  const uint32_t px = uint32_t{c.max_width} * c.max_height;
+  if (px == 0 || px > cfg::kMaxFramePixels) return fw::Status::InvalidArg;
   return fw::Status::Ok;
 }
 
@@ -36,6 +38,7 @@ TofStreamer::TofStreamer(UsbLink& link, hal::Clock& clock, const StreamerConfig&
       assembler_(*this, counters_) {
   FW_ASSERT(validateConfig(config_) == fw::Status::Ok);
   backoff_ns_ = config_.backoff_initial_ns;
+  reserved_ = slot_->forEachBuffer([&](hal::TofFrame& f) { return f.reserve(config_.max_width, config_.max_height); });
 }
 
 TofStreamer::~TofStreamer() { shutdown(); }
@@ -48,6 +51,7 @@ hal::TofDeviceInfo TofStreamer::info() const {
 fw::Status TofStreamer::start() {
   const LinkState s = state();
   if (s == LinkState::Streaming || s == LinkState::Backoff || s == LinkState::Connecting) return fw::Status::Ok;
+  if (reserved_ != fw::Status::Ok) return reserved_;
   setState(LinkState::Connecting);
   const fw::Status r = connectOnce();
   if (r != fw::Status::Ok) failedAttempt();
@@ -78,6 +82,8 @@ fw::Status TofStreamer::connectOnce() {
     hal::TofDeviceInfo info;
     s = link_.controlIn(static_cast<uint8_t>(Request::GetInfo), 0, raw, sizeof raw, got, config_.control_timeout_ms);
     if (s == fw::Status::Ok) s = decodeInfo(raw, got, info);
+    // A mode larger than the buffers reserved at start-up cannot be streamed: refuse the device.
+    if (s == fw::Status::Ok && uint32_t{info.width} * info.height > slot_->back().capacity()) s = fw::Status::Unsupported;
     if (s == fw::Status::Ok && config_.serial[0] != 0 &&
         std::strncmp(info.serial, config_.serial, sizeof(info.serial)) != 0) {
       link_.close();  // someone else's camera
@@ -189,6 +195,7 @@ void TofStreamer::shutdown() {
 
 fw::Status TofStreamer::poll(hal::TofFrame& out) {
   if (slot_->update()) {
+    if (out.capacity() < slot_->front().pixels()) return fw::Status::NoSpace;  // `out` reserved too small
     out = slot_->front();
     return fw::Status::Ok;
   }

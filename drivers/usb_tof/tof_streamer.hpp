@@ -44,6 +44,10 @@ struct StreamerConfig {
   uint32_t pump_timeout_ms = 10;            //!< longest single wait in step()
   uint32_t cancel_bound_ms = 250;           //!< longest wait for the ring to come back on stop
   uint32_t max_devices = 8;                 //!< matching devices examined per connect attempt
+  //! The mode the frame buffers are reserved for at construction; a device reporting a larger one is
+  //! refused (counted as an open failure), a smaller one fits. At most cfg::kMaxFramePixels.
+  uint16_t max_width = cfg::kTofWidth;
+  uint16_t max_height = cfg::kTofHeight;
 };
 
 //! InvalidArg when a value is outside the protocol's limits (PROTOCOL.md) or a time is not positive.
@@ -61,6 +65,7 @@ class TofStreamer final : private ChunkSink, private FrameSink {
   TofStreamer& operator=(const TofStreamer&) = delete;
 
   //! Idle/Stopped -> one connect attempt now; on failure the state is Backoff and step() retries.
+  //! NoSpace when the frame buffers could not be reserved (nothing is attempted then).
   fw::Status start();
   //! One bounded unit of work for the I/O thread: at most about pump_timeout_ms of waiting, plus a connect
   //! attempt's control transfers when one is due.
@@ -69,7 +74,8 @@ class TofStreamer final : private ChunkSink, private FrameSink {
   void shutdown();
 
   //! Consumer side: copies the newest valid frame into `out`. Never blocks. Ok, NotReady (no new frame),
-  //! Disconnected (no new frame and the device is gone, i.e. the driver is backing off).
+  //! Disconnected (no new frame and the device is gone, i.e. the driver is backing off), NoSpace (`out`
+  //! was reserved smaller than the frame: the frame is lost).
   fw::Status poll(hal::TofFrame& out);
 
   LinkState state() const { return state_.load(std::memory_order_acquire); }
@@ -98,7 +104,8 @@ class TofStreamer final : private ChunkSink, private FrameSink {
   hal::Clock& clock_;
   StreamerConfig config_;
   Counters counters_;
-  std::unique_ptr<fw::LatestSlot<hal::TofFrame>> slot_;  // three frames (~2.4 MB), reserved here
+  std::unique_ptr<fw::LatestSlot<hal::TofFrame>> slot_;  // three frames of max_width x max_height, reserved here
+  fw::Status reserved_ = fw::Status::Ok;
   FrameAssembler assembler_;
 
   std::atomic<LinkState> state_{LinkState::Idle};

@@ -10,6 +10,8 @@
 #include <atomic>
 #include <cstdint>
 
+#include "firmware/base/status.hpp"
+
 namespace fw {
 
 template <typename T>
@@ -18,6 +20,14 @@ class LatestSlot {
   LatestSlot() = default;
   LatestSlot(const LatestSlot&) = delete;
   LatestSlot& operator=(const LatestSlot&) = delete;
+
+  //! Start-up only, before either side runs: calls `fn` on each of the three buffers (to reserve a
+  //! frame's planes for the camera's mode, say). Stops at, and returns, the first non-Ok Status.
+  template <typename Fn>
+  Status forEachBuffer(Fn&& fn) {
+    for (T& b : buf_) FW_TRY(fn(b));
+    return Status::Ok;
+  }
 
   //! Writer side: the buffer to fill. Stays the writer's until publish().
   T& back() { return buf_[back_]; }

@@ -64,6 +64,10 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
     }
     usb_cam_ = std::make_unique<drv::usbtof::UsbTofCamera>(config_.usb, drv::usbtof::LibusbLinkParams{}, clock_);
     usb_frame_ = std::make_unique<hal::TofFrame>();
+    if (usb_frame_->reserve(config_.usb.max_width, config_.usb.max_height) != fw::Status::Ok) {
+      *what = "no memory for the USB camera's frame";
+      return fw::Status::NoSpace;
+    }
   }
   if (!(config_.display_width_m >= 0.05f && config_.display_width_m <= 3.0f && config_.display_height_m >= 0.05f &&
         config_.display_height_m <= 3.0f)) {
@@ -114,6 +118,11 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
   const fw::Status v = rt::validate(config_.pipeline, what);
   if (v != fw::Status::Ok) return v;
   tof_slot_ = std::make_unique<fw::LatestSlot<hal::TofFrame>>();
+  const hal::TofDeviceInfo mode = camera_->info();  // the frames are reserved once, for the camera's mode
+  if (tof_slot_->forEachBuffer([&](hal::TofFrame& f) { return f.reserve(mode.width, mode.height); }) != fw::Status::Ok) {
+    *what = "no memory for the ToF camera's frames";
+    return fw::Status::NoSpace;
+  }
   scene_ = std::make_unique<fw::LatestSlot<rt::SceneSnapshot>>();
   pipeline_ = std::make_unique<rt::Pipeline>(config_.pipeline, clock_);
 

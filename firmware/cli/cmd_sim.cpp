@@ -91,6 +91,7 @@ int cmdSim(int argc, char** argv) {
   // Start-up: every large buffer is reserved here, before the first frame.
   auto cam = std::make_unique<drv::sim::SimTofCamera>(sc, cam_clock);
   auto frame = std::make_unique<hal::TofFrame>();
+  if (frame->reserve(cam->info().width, cam->info().height) != fw::Status::Ok) return a.fail("no memory for a frame"), 1;
   p.camera_to_display = cam->cameraToDisplay();
   const char* why = nullptr;
   if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;

@@ -118,6 +118,7 @@ int cmdTof(int argc, char** argv) {
   if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
   auto pipeline = std::make_unique<rt::Pipeline>(p, clock);
   auto frame = std::make_unique<hal::TofFrame>();
+  if (frame->reserve(sc.max_width, sc.max_height) != fw::Status::Ok) return a.fail("no memory for a frame"), 1;
   auto cam = std::make_unique<drv::usbtof::UsbTofCamera>(sc, drv::usbtof::LibusbLinkParams{}, clock);
   const fw::Status os = cam->open();
   if (os != fw::Status::Ok)

@@ -6,9 +6,14 @@
 namespace cfg {
 
 // ---- ToF camera -------------------------------------------------------------------------------
-inline constexpr uint16_t kTofWidth = 200;   //!< the kiosk's ToF module (pmd CamBoard class)
+//! The simulated camera's mode and the USB ToF module's default (pmd CamBoard class). Frames are
+//! reserved at start-up from the camera's own mode (hal::TofFrame::reserve), not from these.
+inline constexpr uint16_t kTofWidth = 200;
 inline constexpr uint16_t kTofHeight = 200;
 inline constexpr uint32_t kTofPixels = uint32_t{kTofWidth} * kTofHeight;
+//! Ceiling of a camera's mode: the largest frame any buffer is reserved for (1280x720, the largest
+//! depth mode of the UVC depth cameras the kiosk supports).
+inline constexpr uint32_t kMaxFramePixels = 1280u * 720u;
 inline constexpr int64_t kFramePeriodNs = 45'000'000;  //!< one ToF frame every 45 ms
 
 // ---- Pipeline ---------------------------------------------------------------------------------

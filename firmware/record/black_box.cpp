@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <new>
 
 namespace fw::rec {
 
@@ -13,7 +14,6 @@ BlackBox::BlackBox(const BlackBoxConfig& c)
       frames_(c.slots),
       eyes_(c.eye_slots),
       enc_(c.deflate_level),
-      buf_(std::make_unique<uint8_t[]>(kMaxPayloadBytes)),
       hist_(std::make_unique_for_overwrite<uint8_t[]>(c.history_bytes)),
       entries_(std::make_unique<Entry[]>(kMaxEntries)),
       prefix_(std::make_unique_for_overwrite<uint8_t[]>(c.prefix_bytes ? c.prefix_bytes : 1)),
@@ -27,15 +27,26 @@ Status BlackBox::start(const char* dir, const hal::TofDeviceInfo& info, const rt
   if (!(cfg_.seconds > 0 && cfg_.seconds <= 600) || cfg_.post_frames > 100'000 || cfg_.max_dumps > 100'000 ||
       cfg_.prefix_frames > 1000)
     return io::ioFail(err, Status::InvalidArg, "black box: seconds 0..600, post_frames, prefix_frames 0..1000");
-  if (cfg_.history_bytes < kMaxPayloadBytes)
+  const uint32_t pixels = uint32_t{info.width} * info.height;
+  if (pixels == 0 || pixels > cfg::kMaxFramePixels)
+    return io::ioFail(err, Status::InvalidArg, "black box: camera mode %ux%u outside 1..%u pixels", info.width,
+                      info.height, cfg::kMaxFramePixels);
+  if (cfg_.history_bytes < payloadBytesFor(pixels))
     return io::ioFail(err, Status::InvalidArg, "black box: history_bytes %llu below one raw frame (%u)",
-                      (unsigned long long)cfg_.history_bytes, kMaxPayloadBytes);
+                      (unsigned long long)cfg_.history_bytes, payloadBytesFor(pixels));
   if (!enc_.ok()) return io::ioFail(err, Status::NoSpace, "zlib could not be initialised");
   struct stat st {};
   if (::stat(dir, &st) != 0 || !S_ISDIR(st.st_mode))
     return io::ioFail(err, Status::InvalidArg, "black box: '%s' is not a directory", dir);
   if (std::snprintf(dir_, sizeof dir_, "%s", dir) >= int(sizeof dir_))
     return io::ioFail(err, Status::InvalidArg, "black box: directory path too long");
+  if (frames_.forEachSlot([&](FrameSlot& s) { return s.frame.reserve(info.width, info.height); }) != Status::Ok ||
+      enc_.reserve(pixels) != Status::Ok)
+    return io::ioFail(err, Status::NoSpace, "black box: no memory for %u frames of %ux%u", frames_.capacity(),
+                      info.width, info.height);
+  buf_bytes_ = payloadBytesFor(pixels);
+  buf_.reset(new (std::nothrow) uint8_t[buf_bytes_]);
+  if (!buf_) return io::ioFail(err, Status::NoSpace, "black box: no memory for a %u-byte frame buffer", buf_bytes_);
   info_ = info;
   params_ = params;
   stop_.store(false);
@@ -137,7 +148,7 @@ void BlackBox::evictOld(int64_t keep_from_ns) {
 }
 
 void BlackBox::ingest(FrameSlot& s) {
-  const uint32_t n = enc_.encode(viewOf(s.frame, s.planes), s.t_receive_ns, buf_.get(), kMaxPayloadBytes);
+  const uint32_t n = enc_.encode(viewOf(s.frame, s.planes), s.t_receive_ns, buf_.get(), buf_bytes_);
   if (n == 0) {
     invalid_.fetch_add(1, std::memory_order_relaxed);
     return;

@@ -12,7 +12,8 @@
 // A trigger while one is being collected or written is coalesced into it (counted); after max_dumps
 // dumps further triggers are refused (counted).
 //
-// Memory, all at construction: slots * ~800 KB + history_bytes + prefix_bytes + zlib's state. After
+// Memory: history_bytes + prefix_bytes + zlib's state at construction; slots frames of the camera's
+// mode (20 bytes a pixel) and one payload and one shuffle buffer of that mode at start(). After
 // start(), push(), pushEyes() and trigger() make no heap allocation, take no lock and never wait.
 #pragma once
 
@@ -66,7 +67,8 @@ class BlackBox {
   BlackBox(const BlackBox&) = delete;
   BlackBox& operator=(const BlackBox&) = delete;
 
-  //! Starts the thread; dumps go to directory `dir` (must exist). InvalidArg for a bad config.
+  //! Reserves the ring's frames for `info`'s mode and starts the thread; dumps go to directory `dir`
+  //! (must exist). InvalidArg for a bad config or mode, NoSpace when memory ran out.
   Status start(const char* dir, const hal::TofDeviceInfo& info, const rt::PipelineParams& params, io::IoError* err);
   //! I/O side, one thread. Ok, NoSpace (ring full, counted), NotReady (not running), InvalidArg (counted).
   Status push(const hal::TofFrameView& f, int64_t t_receive_ns);
@@ -113,6 +115,7 @@ class BlackBox {
   FrameEncoder enc_;
   RecordingWriter w_;
   std::unique_ptr<uint8_t[]> buf_;
+  uint32_t buf_bytes_ = 0;
   std::unique_ptr<uint8_t[]> hist_;
   std::unique_ptr<Entry[]> entries_;
   std::unique_ptr<uint8_t[]> prefix_;

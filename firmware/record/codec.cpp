@@ -1,5 +1,7 @@
 #include "firmware/record/codec.hpp"
 
+#include <new>
+
 #include <bit>
 #include <cerrno>
 #include <cstdarg>
@@ -74,9 +76,9 @@ Status decodeInfo(const uint8_t* p, uint32_t n, hal::TofDeviceInfo& info, io::Io
   info.width = get16(p + 48);
   info.height = get16(p + 50);
   info.intrinsics = {getF32(p + 52), getF32(p + 56), getF32(p + 60), getF32(p + 64)};
-  if (info.width == 0 || info.height == 0 || uint32_t{info.width} * info.height > cfg::kTofPixels)
+  if (info.width == 0 || info.height == 0 || uint32_t{info.width} * info.height > cfg::kMaxFramePixels)
     return io::ioFail(err, Status::BadData, "INFO chunk: resolution %ux%u outside 1..%u pixels", info.width,
-                      info.height, cfg::kTofPixels);
+                      info.height, cfg::kMaxFramePixels);
   return Status::Ok;
 }
 
@@ -374,8 +376,19 @@ hal::TofFrameView viewOf(const hal::TofFrame& f, uint8_t planes) {
   return v;
 }
 
+namespace {
+Status reserveShuffle(uint32_t max_pixels, std::unique_ptr<uint8_t[]>& buf, uint32_t& have) {
+  if (max_pixels == 0 || max_pixels > cfg::kMaxFramePixels) return Status::InvalidArg;
+  buf.reset(new (std::nothrow) uint8_t[rawFrameBytes(max_pixels)]);
+  have = buf ? max_pixels : 0;
+  return buf ? Status::Ok : Status::NoSpace;
+}
+}  // namespace
+
+Status FrameEncoder::reserve(uint32_t max_pixels) { return reserveShuffle(max_pixels, shuffled_, max_pixels_); }
+Status FrameDecoder::reserve(uint32_t max_pixels) { return reserveShuffle(max_pixels, shuffled_, max_pixels_); }
+
 FrameEncoder::FrameEncoder(int level) : level_(level < 0 ? 0 : (level > 9 ? 9 : level)) {
-  shuffled_ = std::make_unique<uint8_t[]>(kMaxRawFrameBytes);
   if (level_ > 0) {
     // windowBits 15, memLevel 8: zlib's defaults. The state is allocated here, once.
     ok_ = deflateInit2(&zs_, level_, Z_DEFLATED, 15, 8, Z_DEFAULT_STRATEGY) == Z_OK;
@@ -412,7 +425,7 @@ void writeFrameHeader(const hal::TofFrameView& f, int64_t t_receive_ns, uint8_t 
 uint32_t FrameEncoder::encode(const hal::TofFrameView& f, int64_t t_receive_ns, uint8_t* out, uint32_t cap) {
   const uint32_t pixels = uint32_t{f.width} * f.height;
   const uint8_t planes = planesOf(f);
-  if (!ok_ || pixels == 0 || pixels > cfg::kTofPixels || (planes & kPlanesRequired) != kPlanesRequired) return 0;
+  if (!ok_ || pixels == 0 || pixels > max_pixels_ || (planes & kPlanesRequired) != kPlanesRequired) return 0;
   const uint32_t raw = planeBytes(planes, pixels);
   if (cap < kFrameHeaderBytes + raw) return 0;
   uint8_t* data = out + kFrameHeaderBytes;
@@ -449,7 +462,6 @@ uint32_t FrameEncoder::encode(const hal::TofFrameView& f, int64_t t_receive_ns, 
 }
 
 FrameDecoder::FrameDecoder() {
-  shuffled_ = std::make_unique<uint8_t[]>(kMaxRawFrameBytes);
   ok_ = inflateInit(&zs_) == Z_OK;
 }
 
@@ -471,9 +483,10 @@ Status FrameDecoder::decode(const uint8_t* p, uint32_t n, hal::TofFrame& out, Fr
   m.raw_bytes = get32(p + 48);
   m.coded_bytes = get32(p + 52);
   const uint32_t pixels = uint32_t{m.width} * m.height;
-  if (pixels == 0 || pixels > cfg::kTofPixels)
-    return io::ioFail(err, Status::BadData, "FRAM seq %u: resolution %ux%u outside 1..%u pixels", m.seq, m.width,
-                      m.height, cfg::kTofPixels);
+  const uint32_t room = max_pixels_ < out.capacity() ? max_pixels_ : out.capacity();
+  if (pixels == 0 || pixels > room)
+    return io::ioFail(err, Status::BadData, "FRAM seq %u: resolution %ux%u outside 1..%u pixels (the recording's mode)",
+                      m.seq, m.width, m.height, room);
   if ((m.planes & ~kPlanesAll) || (m.planes & kPlanesRequired) != kPlanesRequired)
     return io::ioFail(err, Status::BadData, "FRAM seq %u: plane mask 0x%02x lacks x/y/z or has unknown planes", m.seq,
                       m.planes);

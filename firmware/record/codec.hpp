@@ -84,20 +84,25 @@ uint8_t planesOf(const hal::TofFrameView& f);
 
 class FrameEncoder {
  public:
-  //! `level`: zlib level 0..9; 0 stores every frame raw. Allocates zlib's state and a shuffle buffer.
+  //! `level`: zlib level 0..9; 0 stores every frame raw. Allocates zlib's state.
   explicit FrameEncoder(int level);
+  //! Start-up only: the shuffle buffer for frames of up to `max_pixels` pixels (cfg::kMaxFramePixels at
+  //! most). InvalidArg beyond the ceiling, NoSpace when memory ran out.
+  Status reserve(uint32_t max_pixels);
+  uint32_t maxPixels() const { return max_pixels_; }
   ~FrameEncoder();
   FrameEncoder(const FrameEncoder&) = delete;
   FrameEncoder& operator=(const FrameEncoder&) = delete;
   bool ok() const { return ok_; }
   //! Writes the frame chunk's payload into `out` (at most `cap` bytes). Returns its size; 0 when the view
-  //! is unusable (no x/y/z, more pixels than a TofFrame holds) or `cap` cannot hold even the raw form.
+  //! is unusable (no x/y/z, more pixels than reserve() allowed) or `cap` cannot hold even the raw form.
   uint32_t encode(const hal::TofFrameView& f, int64_t t_receive_ns, uint8_t* out, uint32_t cap);
 
  private:
   z_stream zs_{};
   bool ok_ = false;
   int level_;
+  uint32_t max_pixels_ = 0;
   std::unique_ptr<uint8_t[]> shuffled_;
 };
 
@@ -108,14 +113,18 @@ class FrameDecoder {
   FrameDecoder(const FrameDecoder&) = delete;
   FrameDecoder& operator=(const FrameDecoder&) = delete;
   bool ok() const { return ok_; }
+  //! Start-up only, as FrameEncoder::reserve.
+  Status reserve(uint32_t max_pixels);
+  uint32_t maxPixels() const { return max_pixels_; }
   //! Decodes a frame chunk's payload into `out` (planes absent from the chunk are zeroed) and `meta`.
   //! BadData naming the field for anything inconsistent: sizes, plane mask, codec, a zlib stream that does
-  //! not inflate to exactly the declared size.
+  //! not inflate to exactly the declared size, a frame larger than reserve() allowed or `out` holds.
   Status decode(const uint8_t* p, uint32_t n, hal::TofFrame& out, FrameMeta& meta, io::IoError* err);
 
  private:
   z_stream zs_{};
   bool ok_ = false;
+  uint32_t max_pixels_ = 0;
   std::unique_ptr<uint8_t[]> shuffled_;
 };
 

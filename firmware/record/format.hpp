@@ -45,15 +45,23 @@ enum Plane : uint8_t { kPlaneAmplitude = 0, kPlaneDistance, kPlaneX, kPlaneY, kP
 inline constexpr uint8_t kPlaneBytes[kPlaneCount] = {2, 4, 4, 4, 4, 2};
 inline constexpr uint8_t kPlanesRequired = (1u << kPlaneX) | (1u << kPlaneY) | (1u << kPlaneZ);
 inline constexpr uint8_t kPlanesAll = (1u << kPlaneCount) - 1;
-inline constexpr uint32_t kMaxRawFrameBytes = cfg::kTofPixels * (2 + 4 + 4 + 4 + 4 + 2);
+//! Bytes of all six planes of a frame of `pixels` pixels.
+constexpr uint32_t rawFrameBytes(uint32_t pixels) { return pixels * (2 + 4 + 4 + 4 + 4 + 2); }
 
 enum Codec : uint8_t {
   kCodecRaw = 0,      //!< the planes as they are
   kCodecDeflate = 1,  //!< each plane byte-shuffled (byte 0 of every value, then byte 1, ...), then one zlib stream
 };
 
-//! Largest payload a reader accepts (a frame's header plus its planes stored raw, with room to spare).
-inline constexpr uint32_t kMaxPayloadBytes = kFrameHeaderBytes + kMaxRawFrameBytes + 4096;
+//! Largest chunk payload for frames of `pixels` pixels: a frame's header plus its planes stored raw, with
+//! room to spare (and never below the largest non-frame payload, the configuration).
+constexpr uint32_t payloadBytesFor(uint32_t pixels) {
+  const uint32_t f = kFrameHeaderBytes + rawFrameBytes(pixels) + 4096;
+  return f > kConfigMaxBytes + 4096 ? f : kConfigMaxBytes + 4096;
+}
+//! Largest payload any reader accepts: a frame of the ceiling mode (cfg::kMaxFramePixels). A reader
+//! sizes its buffers from the recording's INFO chunk, and refuses a chunk larger than that mode needs.
+inline constexpr uint32_t kMaxPayloadBytes = payloadBytesFor(cfg::kMaxFramePixels);
 
 enum class MarkReason : uint32_t { Manual = 0, DeadlineMiss = 1, TrackingLost = 2 };
 const char* markReasonName(MarkReason r);

@@ -3,6 +3,7 @@
 #include <cerrno>
 #include <cstdarg>
 #include <cstring>
+#include <new>
 
 namespace fw::rec {
 
@@ -16,7 +17,9 @@ const char* chunkName(uint32_t type, char out[5]) {
 }
 
 RecordingReader::RecordingReader()
-    : payload_(std::make_unique<uint8_t[]>(kMaxPayloadBytes)), frame_(std::make_unique<hal::TofFrame>()) {}
+    : payload_(std::make_unique<uint8_t[]>(payloadBytesFor(0))),
+      payload_cap_(payloadBytesFor(0)),
+      frame_(std::make_unique<hal::TofFrame>()) {}
 
 RecordingReader::~RecordingReader() {
   if (f_) std::fclose(f_);
@@ -42,7 +45,6 @@ uint32_t RecordingReader::readUpTo(uint8_t* p, uint32_t n) {
 
 Status RecordingReader::open(const char* path, io::IoError* err) {
   if (f_) std::fclose(f_);
-  *this->frame_ = {};
   offset_ = 0;
   index_ = 0;
   ended_ = failed_ = false;
@@ -70,6 +72,26 @@ Status RecordingReader::open(const char* path, io::IoError* err) {
   if (type != kChunkInfo) return fail(err, "first chunk is not INFO");
   io::IoError e2;
   if (decodeInfo(payload_.get(), n, info_, &e2) != Status::Ok) return fail(err, "%s", e2.text);
+  // Sized from the recording's own mode (INFO): a frame chunk larger than that mode needs is refused.
+  const uint32_t pixels = uint32_t{info_.width} * info_.height;
+  if (frame_->capacity() != pixels) {
+    if (frame_->reserve(info_.width, info_.height) != Status::Ok || decoder_.reserve(pixels) != Status::Ok) {
+      failed_ = true;
+      return io::ioFail(err, Status::NoSpace, "%s: no memory for frames of %ux%u", path, info_.width, info_.height);
+    }
+  }
+  frame_->width = info_.width;
+  frame_->height = info_.height;
+  frame_->clearPlanes();
+  if (payload_cap_ < payloadBytesFor(pixels)) {
+    payload_cap_ = payloadBytesFor(pixels);
+    payload_.reset(new (std::nothrow) uint8_t[payload_cap_]);
+    if (!payload_) {
+      payload_cap_ = 0;
+      failed_ = true;
+      return io::ioFail(err, Status::NoSpace, "%s: no memory for %u-byte chunks", path, payloadBytesFor(pixels));
+    }
+  }
   FW_TRY(readChunk(type, n, err));
   if (type != kChunkConfig) return fail(err, "second chunk is not CONF");
   if (decodeConfig(payload_.get(), n, params_, &missing_, &e2) != Status::Ok) return fail(err, "%s", e2.text);
@@ -98,9 +120,9 @@ Status RecordingReader::readChunk(uint32_t& type, uint32_t& n, io::IoError* err)
   if (get32(h + 8) != index_)
     return fail(err, "chunk at byte %llu: index %u, expected %u (a chunk is missing or repeated)",
                 (unsigned long long)at, get32(h + 8), index_);
-  if (n > kMaxPayloadBytes)
+  if (n > payload_cap_)
     return fail(err, "chunk %u (%s) at byte %llu: payload of %u bytes exceeds the %u-byte limit", index_,
-                chunkName(type, nm), (unsigned long long)at, n, kMaxPayloadBytes);
+                chunkName(type, nm), (unsigned long long)at, n, payload_cap_);
   const uint32_t pg = readUpTo(payload_.get(), n);
   if (pg < n)
     return fail(err, "chunk %u (%s) at byte %llu: truncated payload (%u of %u bytes)", index_, chunkName(type, nm),

@@ -1,8 +1,8 @@
 // RecordingReader: reads a recording chunk by chunk and checks everything it reads (file header, sync
 // words, chunk indices, lengths against the format's limits, both CRC-32s, every payload's fields). The
 // first bad or missing byte ends the recording with a clear error naming the byte offset and chunk; what
-// came before it is the valid prefix and has already been handed out. Maintainer-side code: buffers are
-// allocated by the constructor, and next() then allocates nothing.
+// came before it is the valid prefix and has already been handed out. Maintainer-side code: open() sizes the
+// buffers from the recording's INFO chunk (its camera mode), and next() then allocates nothing.
 #pragma once
 
 #include <cstdint>
@@ -76,6 +76,7 @@ class RecordingReader {
   rt::PipelineParams params_{};
   FrameMeta meta_{};
   std::unique_ptr<uint8_t[]> payload_;
+  uint32_t payload_cap_ = 0;
   std::unique_ptr<hal::TofFrame> frame_;
   FrameDecoder decoder_;
 };

@@ -1,6 +1,7 @@
 #include "firmware/record/recorder.hpp"
 
 #include <cstdio>
+#include <new>
 
 namespace fw::rec {
 
@@ -8,22 +9,32 @@ Recorder::Recorder(const RecorderConfig& c)
     : cfg_(c),
       frames_(c.slots),
       eyes_(c.eye_slots),
-      enc_(c.deflate_level),
-      buf_(std::make_unique<uint8_t[]>(kMaxPayloadBytes)) {}
+      enc_(c.deflate_level) {}
 
 Recorder::~Recorder() { (void)stop(nullptr); }
 
 Status Recorder::start(const char* path, const hal::TofDeviceInfo& info, const rt::PipelineParams& params,
                        io::IoError* err) {
   if (thread_.joinable()) return io::ioFail(err, Status::Busy, "%s: the recorder is already running", path);
-  if (cfg_.max_bytes < kMinRecordingBytes)
+  const uint32_t pixels = uint32_t{info.width} * info.height;
+  if (pixels == 0 || pixels > cfg::kMaxFramePixels)
+    return io::ioFail(err, Status::InvalidArg, "recording: camera mode %ux%u outside 1..%u pixels", info.width,
+                      info.height, cfg::kMaxFramePixels);
+  if (cfg_.max_bytes < minRecordingBytes(pixels))
     return io::ioFail(err, Status::InvalidArg, "recording cap %llu bytes is below the minimum %llu",
-                      (unsigned long long)cfg_.max_bytes, (unsigned long long)kMinRecordingBytes);
+                      (unsigned long long)cfg_.max_bytes, (unsigned long long)minRecordingBytes(pixels));
   if (cfg_.on_cap == CapPolicy::Rotate && (cfg_.max_files < 1 || cfg_.max_files > 1000))
     return io::ioFail(err, Status::InvalidArg, "max_files %u outside 1..1000", cfg_.max_files);
   if (!enc_.ok()) return io::ioFail(err, Status::NoSpace, "zlib could not be initialised");
   if (std::snprintf(path_, sizeof path_, "%s", path) >= int(sizeof path_))
     return io::ioFail(err, Status::InvalidArg, "recording path longer than %zu bytes", sizeof path_ - 8);
+  if (frames_.forEachSlot([&](FrameSlot& s) { return s.frame.reserve(info.width, info.height); }) != Status::Ok ||
+      enc_.reserve(pixels) != Status::Ok)
+    return io::ioFail(err, Status::NoSpace, "recording: no memory for %u frames of %ux%u", frames_.capacity(),
+                      info.width, info.height);
+  buf_bytes_ = payloadBytesFor(pixels);
+  buf_.reset(new (std::nothrow) uint8_t[buf_bytes_]);
+  if (!buf_) return io::ioFail(err, Status::NoSpace, "recording: no memory for a %u-byte frame buffer", buf_bytes_);
   info_ = info;
   params_ = params;
   error_ = {};
@@ -109,7 +120,7 @@ bool Recorder::finishFile(StopReason why) {
 }
 
 bool Recorder::writeFrame(FrameSlot& s) {
-  const uint32_t n = enc_.encode(viewOf(s.frame, s.planes), s.t_receive_ns, buf_.get(), kMaxPayloadBytes);
+  const uint32_t n = enc_.encode(viewOf(s.frame, s.planes), s.t_receive_ns, buf_.get(), buf_bytes_);
   if (n == 0) {  // copyFrame() already checked the view; nothing else makes encode() fail
     invalid_.fetch_add(1, std::memory_order_relaxed);
     return true;

@@ -4,7 +4,9 @@
 // bounded: at the size cap the recorder stops (StopReason::SizeCap, later frames refused and counted) or
 // rotates to PATH.1, PATH.2, ... (each a complete recording) up to max_files.
 //
-// Memory: slots * sizeof(hal::TofFrame) (about 800 KB each) plus zlib's deflate state, all at start().
+// Memory: slots frames of the camera's mode (20 bytes a pixel: 800 KB at 200x200, 6.1 MB at 640x480),
+// one payload buffer and one shuffle buffer of that mode, plus zlib's deflate state; the frame buffers
+// are reserved by start() from the device info's width and height, the rest at construction.
 // After start(), push() and pushEyes() make no heap allocation, take no lock and never wait; the writer
 // thread makes none either (one fd, zlib reset per frame); tests/record/test_record_alloc.cpp counts both.
 #pragma once
@@ -35,8 +37,8 @@ struct RecorderConfig {
   uint32_t max_files = 4;             //!< Rotate: files in the series before the recorder stops
   int deflate_level = 1;              //!< 0: store frames raw
 };
-//! Smallest max_bytes accepted: the start chunks, one raw frame and the end chunk.
-inline constexpr uint64_t kMinRecordingBytes = 64 * 1024 + kMaxPayloadBytes;
+//! Smallest max_bytes accepted for frames of `pixels` pixels: the start chunks, one raw frame and the end chunk.
+constexpr uint64_t minRecordingBytes(uint32_t pixels) { return 64 * 1024 + uint64_t{payloadBytesFor(pixels)}; }
 
 struct RecorderCounters {
   uint64_t frames_pushed = 0;   //!< accepted by push()
@@ -61,7 +63,8 @@ class Recorder {
   Recorder(const Recorder&) = delete;
   Recorder& operator=(const Recorder&) = delete;
 
-  //! Creates `path`, writes its start chunks and starts the writer thread. InvalidArg for a bad config.
+  //! Reserves the ring's frames for `info`'s mode, creates `path`, writes its start chunks and starts the
+  //! writer thread. InvalidArg for a bad config or mode, NoSpace when memory ran out.
   Status start(const char* path, const hal::TofDeviceInfo& info, const rt::PipelineParams& params, io::IoError* err);
   //! I/O side, one thread: Ok (queued), NoSpace (ring full: dropped, counted), NotReady (not recording:
   //! not started, stopped, capped or failed: counted as refused), InvalidArg (unusable view, counted).
@@ -91,6 +94,7 @@ class Recorder {
   FrameEncoder enc_;
   RecordingWriter w_;
   std::unique_ptr<uint8_t[]> buf_;
+  uint32_t buf_bytes_ = 0;
   std::thread thread_;
   char path_[176] = {};
   hal::TofDeviceInfo info_{};

@@ -7,13 +7,14 @@ namespace fw::rec {
 bool copyFrame(const hal::TofFrameView& f, int64_t t_receive_ns, FrameSlot& slot) {
   const uint32_t pixels = uint32_t{f.width} * f.height;
   const uint8_t planes = planesOf(f);
-  if (pixels == 0 || pixels > cfg::kTofPixels || (planes & kPlanesRequired) != kPlanesRequired) return false;
+  if (pixels == 0 || pixels > slot.frame.capacity() || (planes & kPlanesRequired) != kPlanesRequired) return false;
   hal::TofFrame& d = slot.frame;
   d.width = f.width;
   d.height = f.height;
   d.seq = f.seq;
   d.t_capture_ns = f.t_capture_ns;
   d.intrinsics = f.intrinsics;
+  d.has_amplitude = f.amplitude != nullptr;
   std::memcpy(d.x.data(), f.x, pixels * sizeof(float));
   std::memcpy(d.y.data(), f.y, pixels * sizeof(float));
   std::memcpy(d.z.data(), f.z, pixels * sizeof(float));

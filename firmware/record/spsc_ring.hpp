@@ -40,6 +40,12 @@ class SpscRing {
   void release() { tail_.store(tail_.load(std::memory_order_relaxed) + 1, std::memory_order_release); }
 
   uint32_t capacity() const { return cap_; }
+  //! Start-up only, before either side runs: calls `fn` on every slot (to reserve a frame's planes).
+  template <typename Fn>
+  Status forEachSlot(Fn&& fn) {
+    for (uint32_t i = 0; i < cap_; ++i) FW_TRY(fn(slots_[i]));
+    return Status::Ok;
+  }
   //! Slots in use (either side; a snapshot).
   uint32_t size() const { return head_.load(std::memory_order_acquire) - tail_.load(std::memory_order_acquire); }
 
@@ -58,7 +64,8 @@ struct FrameSlot {
 };
 
 //! Copies the view's planes (width * height entries each) into `slot`. False for a view the recording
-//! cannot hold (no x/y/z, no pixels, more pixels than a TofFrame). Bounded: at most one frame's bytes.
+//! cannot hold (no x/y/z, no pixels, more pixels than the slot's frame was reserved for). Bounded: at most
+//! one frame's bytes.
 bool copyFrame(const hal::TofFrameView& f, int64_t t_receive_ns, FrameSlot& slot);
 
 }  // namespace fw::rec

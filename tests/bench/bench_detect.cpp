@@ -14,6 +14,7 @@
 #include <nanoflann.hpp>
 #include <vector>
 
+#include "tests/reserved_frame.hpp"
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/sim/sim_tof_camera.hpp"
 #include "rt_pipeline/hand_box.hpp"
@@ -35,7 +36,7 @@ const Clouds& clouds() {
     auto* out = new Clouds;
     drv::ManualClock clock;
     auto cam = std::make_unique<drv::sim::SimTofCamera>(drv::sim::SimConfig{}, clock);
-    out->frame = std::make_unique<hal::TofFrame>();
+    out->frame = testutil::reservedFrame();
     out->pose = cam->cameraToDisplay();
     rt::PipelineParams p;
     p.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;

@@ -7,6 +7,7 @@
 #include <memory>
 #include <thread>
 
+#include "tests/reserved_frame.hpp"
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/sim/sim_tof_camera.hpp"
 #include "firmware/record/codec.hpp"
@@ -20,7 +21,7 @@ const hal::TofFrame& handFrame() {
   static std::unique_ptr<hal::TofFrame> f = [] {
     drv::ManualClock clock;
     auto cam = std::make_unique<drv::sim::SimTofCamera>(drv::sim::SimConfig{}, clock);
-    auto fr = std::make_unique<hal::TofFrame>();
+    auto fr = testutil::reservedFrame();
     cam->render(200, *fr, nullptr);  // the hand in view
     return fr;
   }();
@@ -29,27 +30,30 @@ const hal::TofFrame& handFrame() {
 
 void BM_EncodeFrame(benchmark::State& st) {
   FrameEncoder enc(int(st.range(0)));
-  auto buf = std::make_unique<uint8_t[]>(kMaxPayloadBytes);
+  (void)enc.reserve(cfg::kTofPixels);
+  auto buf = std::make_unique<uint8_t[]>(payloadBytesFor(cfg::kTofPixels));
   uint32_t n = 0;
   for (auto _ : st) {
-    n = enc.encode(handFrame().view(), 0, buf.get(), kMaxPayloadBytes);
+    n = enc.encode(handFrame().view(), 0, buf.get(), payloadBytesFor(cfg::kTofPixels));
     benchmark::DoNotOptimize(n);
   }
-  st.SetBytesProcessed(int64_t(st.iterations()) * kMaxRawFrameBytes);
+  st.SetBytesProcessed(int64_t(st.iterations()) * rawFrameBytes(cfg::kTofPixels));
   st.counters["stored_bytes"] = n;
-  st.counters["ratio"] = double(n) / kMaxRawFrameBytes;
+  st.counters["ratio"] = double(n) / rawFrameBytes(cfg::kTofPixels);
 }
 BENCHMARK(BM_EncodeFrame)->Arg(0)->Arg(1)->Arg(3)->Arg(6)->Unit(benchmark::kMillisecond);
 
 void BM_DecodeFrame(benchmark::State& st) {
   FrameEncoder enc(int(st.range(0)));
+  (void)enc.reserve(cfg::kTofPixels);
   FrameDecoder dec;
-  auto buf = std::make_unique<uint8_t[]>(kMaxPayloadBytes);
-  auto out = std::make_unique<hal::TofFrame>();
-  const uint32_t n = enc.encode(handFrame().view(), 0, buf.get(), kMaxPayloadBytes);
+  (void)dec.reserve(cfg::kTofPixels);
+  auto buf = std::make_unique<uint8_t[]>(payloadBytesFor(cfg::kTofPixels));
+  auto out = testutil::reservedFrame();
+  const uint32_t n = enc.encode(handFrame().view(), 0, buf.get(), payloadBytesFor(cfg::kTofPixels));
   FrameMeta m;
   for (auto _ : st) benchmark::DoNotOptimize(dec.decode(buf.get(), n, *out, m, nullptr));
-  st.SetBytesProcessed(int64_t(st.iterations()) * kMaxRawFrameBytes);
+  st.SetBytesProcessed(int64_t(st.iterations()) * rawFrameBytes(cfg::kTofPixels));
 }
 BENCHMARK(BM_DecodeFrame)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 

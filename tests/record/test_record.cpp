@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "tests/reserved_frame.hpp"
 #include "firmware/record/black_box.hpp"
 #include "firmware/record/codec.hpp"
 #include "firmware/record/reader.hpp"
@@ -114,19 +115,21 @@ TEST(RecordConfig, RejectsUnknownKeysBadValuesAndOtherVersions) {
 
 // ---- frame codec --------------------------------------------------------------------------------
 TEST(RecordCodec, FramesRoundTripBitForBitWithAndWithoutCompression) {
-  auto f = std::make_unique<hal::TofFrame>();
-  auto g = std::make_unique<hal::TofFrame>();
-  auto buf = std::make_unique<uint8_t[]>(kMaxPayloadBytes);
+  auto f = testutil::reservedFrame();
+  auto g = testutil::reservedFrame();
+  auto buf = std::make_unique<uint8_t[]>(payloadBytesFor(cfg::kTofPixels));
   FrameDecoder dec;
+  ASSERT_EQ(dec.reserve(cfg::kTofPixels), Status::Ok);
   for (int level : {0, 1, 6}) {
     FrameEncoder enc(level);
+    ASSERT_EQ(enc.reserve(cfg::kTofPixels), Status::Ok);
     ASSERT_TRUE(enc.ok());
     for (uint32_t i = 0; i < 3; ++i) {
       syntheticFrame(i + 10, 40, 30, *f);
       hal::TofFrameView v = f->view();
       if (i == 1) v.amplitude = nullptr, v.grey = nullptr;  // a source without those planes
       if (i == 2) v.distance_m = nullptr;
-      const uint32_t n = enc.encode(v, 12345 + i, buf.get(), kMaxPayloadBytes);
+      const uint32_t n = enc.encode(v, 12345 + i, buf.get(), payloadBytesFor(cfg::kTofPixels));
       ASSERT_GT(n, kFrameHeaderBytes);
       FrameMeta m;
       fw::io::IoError e;
@@ -138,9 +141,10 @@ TEST(RecordCodec, FramesRoundTripBitForBitWithAndWithoutCompression) {
   }
   // Unusable views are refused.
   FrameEncoder enc(1);
+  ASSERT_EQ(enc.reserve(cfg::kTofPixels), Status::Ok);
   hal::TofFrameView v = f->view();
   v.z = nullptr;
-  EXPECT_EQ(enc.encode(v, 0, buf.get(), kMaxPayloadBytes), 0u);
+  EXPECT_EQ(enc.encode(v, 0, buf.get(), payloadBytesFor(cfg::kTofPixels)), 0u);
   v = f->view();
   EXPECT_EQ(enc.encode(v, 0, buf.get(), 100), 0u) << "a buffer too small is refused, not overrun";
 }
@@ -148,22 +152,24 @@ TEST(RecordCodec, FramesRoundTripBitForBitWithAndWithoutCompression) {
 TEST(RecordCodec, SimulatedFrameCompressesAndRoundTrips) {
   drv::ManualClock clock;
   auto cam = std::make_unique<drv::sim::SimTofCamera>(drv::sim::SimConfig{}, clock);
-  auto f = std::make_unique<hal::TofFrame>();
-  auto g = std::make_unique<hal::TofFrame>();
+  auto f = testutil::reservedFrame();
+  auto g = testutil::reservedFrame();
   cam->render(200, *f, nullptr);
-  auto buf = std::make_unique<uint8_t[]>(kMaxPayloadBytes);
+  auto buf = std::make_unique<uint8_t[]>(payloadBytesFor(cfg::kTofPixels));
   FrameEncoder enc(1);
+  ASSERT_EQ(enc.reserve(cfg::kTofPixels), Status::Ok);
   FrameDecoder dec;
-  const uint32_t n = enc.encode(f->view(), 0, buf.get(), kMaxPayloadBytes);
+  ASSERT_EQ(dec.reserve(cfg::kTofPixels), Status::Ok);
+  const uint32_t n = enc.encode(f->view(), 0, buf.get(), payloadBytesFor(cfg::kTofPixels));
   ASSERT_GT(n, 0u);
   FrameMeta m;
   fw::io::IoError e;
   ASSERT_EQ(dec.decode(buf.get(), n, *g, m, &e), Status::Ok) << e.text;
   EXPECT_TRUE(samePlanes(f->view(), g->view()));
   EXPECT_EQ(m.codec, kCodecDeflate);
-  EXPECT_LT(n, kMaxRawFrameBytes) << "compression must pay on a real frame";
-  std::printf("simulated 200x200 frame: %u raw bytes, %u stored (%.1f%%)\n", kMaxRawFrameBytes, n,
-              100.0 * n / kMaxRawFrameBytes);
+  EXPECT_LT(n, rawFrameBytes(cfg::kTofPixels)) << "compression must pay on a real frame";
+  std::printf("simulated 200x200 frame: %u raw bytes, %u stored (%.1f%%)\n", rawFrameBytes(cfg::kTofPixels), n,
+              100.0 * n / rawFrameBytes(cfg::kTofPixels));
   // A damaged zlib stream is caught by the decoder itself (the CRC normally catches it first).
   buf[kFrameHeaderBytes + n / 2] ^= 0x55;
   EXPECT_EQ(dec.decode(buf.get(), n, *g, m, &e), Status::BadData);
@@ -189,12 +195,13 @@ Written writeSynthetic(const std::string& path, uint32_t frames, bool end = true
   out.chunk_offsets.push_back(kFileHeaderBytes);
   // the CONF chunk's offset: INFO is fixed size
   out.chunk_offsets.push_back(kFileHeaderBytes + kChunkHeaderBytes + kInfoBytes);
-  auto f = std::make_unique<hal::TofFrame>();
-  auto buf = std::make_unique<uint8_t[]>(kMaxPayloadBytes);
+  auto f = testutil::reservedFrame();
+  auto buf = std::make_unique<uint8_t[]>(payloadBytesFor(cfg::kTofPixels));
   FrameEncoder enc(1);
+  EXPECT_EQ(enc.reserve(cfg::kTofPixels), Status::Ok);
   for (uint32_t i = 0; i < frames; ++i) {
     syntheticFrame(i, 16, 12, *f);
-    const uint32_t n = enc.encode(f->view(), 1000 + i, buf.get(), kMaxPayloadBytes);
+    const uint32_t n = enc.encode(f->view(), 1000 + i, buf.get(), payloadBytesFor(cfg::kTofPixels));
     out.chunk_offsets.push_back(w.bytes());
     out.chunk_types.push_back(kChunkFrame);
     EXPECT_EQ(w.chunk(kChunkFrame, buf.get(), n, &e), Status::Ok);
@@ -251,7 +258,7 @@ ReadBack readBack(const std::string& path) {
     r.error = e.text;
     return r;
   }
-  auto f = std::make_unique<hal::TofFrame>();
+  auto f = testutil::reservedFrame();
   ReadItem it;
   for (;;) {
     r.last = rd.next(it, &e);
@@ -453,11 +460,12 @@ TEST(RecordFile, UnknownChunkTypesAreSkipped) {
   ASSERT_EQ(w.writeStart(testInfo(), oddParams(), &e), Status::Ok);
   const uint8_t x[5] = {1, 2, 3, 4, 5};
   ASSERT_EQ(w.chunk(fourcc('X', 'T', 'R', 'A'), x, 5, &e), Status::Ok);
-  auto f = std::make_unique<hal::TofFrame>();
+  auto f = testutil::reservedFrame();
   syntheticFrame(0, 16, 12, *f);
-  auto buf = std::make_unique<uint8_t[]>(kMaxPayloadBytes);
+  auto buf = std::make_unique<uint8_t[]>(payloadBytesFor(cfg::kTofPixels));
   FrameEncoder enc(1);
-  const uint32_t n = enc.encode(f->view(), 1000, buf.get(), kMaxPayloadBytes);
+  ASSERT_EQ(enc.reserve(cfg::kTofPixels), Status::Ok);
+  const uint32_t n = enc.encode(f->view(), 1000, buf.get(), payloadBytesFor(cfg::kTofPixels));
   ASSERT_EQ(w.chunk(kChunkFrame, buf.get(), n, &e), Status::Ok);
   ASSERT_EQ(w.close(&e), Status::Ok);
   RecordingReader rd;
@@ -487,7 +495,7 @@ TEST(Recorder, RecordsEveryFrameAndObservation) {
   Recorder rec(c);
   fw::io::IoError e;
   ASSERT_EQ(rec.start(p.c_str(), testInfo(), oddParams(), &e), Status::Ok) << e.text;
-  auto f = std::make_unique<hal::TofFrame>();
+  auto f = testutil::reservedFrame();
   for (uint32_t i = 0; i < 30; ++i) {
     syntheticFrame(i, 16, 12, *f);
     pushWaiting(rec, *f, 1000 + i);
@@ -523,7 +531,7 @@ TEST(Recorder, AFullRingDropsAndCounts) {
   ASSERT_EQ(rec.start(p.c_str(), testInfo(200, 200), oddParams(), &e), Status::Ok) << e.text;
   drv::ManualClock clock;
   auto cam = std::make_unique<drv::sim::SimTofCamera>(drv::sim::SimConfig{}, clock);
-  auto f = std::make_unique<hal::TofFrame>();
+  auto f = testutil::reservedFrame();
   cam->render(150, *f, nullptr);
   uint32_t ok = 0, full = 0;
   for (uint32_t i = 0; i < 40; ++i) {
@@ -553,14 +561,14 @@ TEST(Recorder, StopsAtTheSizeCap) {
   TempDir d;
   const std::string p = d.path("r.brec");
   RecorderConfig c;
-  c.max_bytes = kMinRecordingBytes;
+  c.max_bytes = minRecordingBytes(cfg::kTofPixels);
   c.deflate_level = 0;  // raw frames: 16x12x20 bytes each, predictable sizes
   Recorder rec(c);
   fw::io::IoError e;
   ASSERT_EQ(rec.start(p.c_str(), testInfo(), oddParams(), &e), Status::Ok);
-  auto f = std::make_unique<hal::TofFrame>();
+  auto f = testutil::reservedFrame();
   const uint64_t per_frame = RecordingWriter::chunkBytes(kFrameHeaderBytes + 16 * 12 * 20);
-  const uint32_t frames = uint32_t(kMinRecordingBytes / per_frame) + 20;
+  const uint32_t frames = uint32_t(minRecordingBytes(cfg::kTofPixels) / per_frame) + 20;
   uint32_t pushed = 0;
   for (uint32_t i = 0; i < frames; ++i) {
     syntheticFrame(i, 16, 12, *f);
@@ -595,16 +603,16 @@ TEST(Recorder, RotatesIntoSelfContainedFiles) {
   TempDir d;
   const std::string p = d.path("r.brec");
   RecorderConfig c;
-  c.max_bytes = kMinRecordingBytes;
+  c.max_bytes = minRecordingBytes(cfg::kTofPixels);
   c.on_cap = CapPolicy::Rotate;
   c.max_files = 3;
   c.deflate_level = 0;
   Recorder rec(c);
   fw::io::IoError e;
   ASSERT_EQ(rec.start(p.c_str(), testInfo(), oddParams(), &e), Status::Ok);
-  auto f = std::make_unique<hal::TofFrame>();
+  auto f = testutil::reservedFrame();
   const uint64_t per_frame = RecordingWriter::chunkBytes(kFrameHeaderBytes + 16 * 12 * 20);
-  const uint32_t frames = uint32_t(4 * kMinRecordingBytes / per_frame);
+  const uint32_t frames = uint32_t(4 * minRecordingBytes(cfg::kTofPixels) / per_frame);
   for (uint32_t i = 0; i < frames; ++i) {
     syntheticFrame(i, 16, 12, *f);
     Status s;
@@ -646,7 +654,7 @@ TEST(Recorder, RefusesBadViewsAndReportsStartErrors) {
     fw::io::IoError e;
     EXPECT_EQ(rec.start(d.path("no/such/dir/r.brec").c_str(), testInfo(), oddParams(), &e), Status::IoError);
     EXPECT_NE(std::strstr(e.text, "cannot create"), nullptr) << e.text;
-    auto f = std::make_unique<hal::TofFrame>();
+    auto f = testutil::reservedFrame();
     EXPECT_EQ(rec.push(f->view(), 0), Status::NotReady) << "not started";
   }
   {
@@ -668,7 +676,7 @@ TEST(Recorder, RefusesBadViewsAndReportsStartErrors) {
     Recorder rec(c);
     fw::io::IoError e;
     ASSERT_EQ(rec.start(d.path("v.brec").c_str(), testInfo(), oddParams(), &e), Status::Ok);
-    auto f = std::make_unique<hal::TofFrame>();
+    auto f = testutil::reservedFrame();
     hal::TofFrameView v = f->view();
     v.z = nullptr;
     EXPECT_EQ(rec.push(v, 0), Status::InvalidArg);
@@ -695,7 +703,7 @@ std::vector<uint32_t> dumpFrames(const char* path, Mark* mark, bool* exact, bool
   EXPECT_EQ(rd.open(path, &e), Status::Ok) << e.text;
   *flagged = (rd.fileFlags() & kFileFlagBlackBox) != 0;
   *exact = true;
-  auto f = std::make_unique<hal::TofFrame>();
+  auto f = testutil::reservedFrame();
   ReadItem it;
   Status s;
   while ((s = rd.next(it, &e)) == Status::Ok) {
@@ -718,7 +726,7 @@ TEST(BlackBox, DumpsThePrefixTheLastSecondsAndThePostTriggerFrames) {
   BlackBox bb(c);
   fw::io::IoError e;
   ASSERT_EQ(bb.start(d.dir().c_str(), testInfo(), oddParams(), &e), Status::Ok) << e.text;
-  auto f = std::make_unique<hal::TofFrame>();
+  auto f = testutil::reservedFrame();
   for (uint32_t i = 0; i <= 20; ++i) pushBb(bb, i, *f);
   ASSERT_TRUE(bb.trigger(MarkReason::DeadlineMiss, 20, 20 * 45'000'000LL));
   EXPECT_FALSE(bb.trigger(MarkReason::TrackingLost, 20, 20 * 45'000'000LL)) << "coalesced into the pending one";
@@ -754,12 +762,12 @@ TEST(BlackBox, RefusesAfterMaxDumpsAndEvictsForSpace) {
   c.post_frames = 0;
   c.prefix_frames = 0;
   c.max_dumps = 1;
-  c.history_bytes = kMaxPayloadBytes;  // the smallest allowed
+  c.history_bytes = payloadBytesFor(cfg::kTofPixels);  // the smallest allowed
   c.deflate_level = 0;                 // raw 16x12 frames: 3896 bytes each, about 206 fit
   BlackBox bb(c);
   fw::io::IoError e;
   ASSERT_EQ(bb.start(d.dir().c_str(), testInfo(), oddParams(), &e), Status::Ok);
-  auto f = std::make_unique<hal::TofFrame>();
+  auto f = testutil::reservedFrame();
   for (uint32_t i = 0; i < 260; ++i) pushBb(bb, i, *f);
   const BlackBoxCounters before = bb.counters();
   EXPECT_GT(before.frames_evicted_space, 0u);
@@ -786,7 +794,7 @@ TEST(BlackBox, StopWritesAPendingDumpAndBadConfigsAreRefused) {
   BlackBox bb(c);
   fw::io::IoError e;
   ASSERT_EQ(bb.start(d.dir().c_str(), testInfo(), oddParams(), &e), Status::Ok);
-  auto f = std::make_unique<hal::TofFrame>();
+  auto f = testutil::reservedFrame();
   for (uint32_t i = 0; i < 6; ++i) pushBb(bb, i, *f);
   ASSERT_TRUE(bb.trigger(MarkReason::Manual, 5, 5 * 45'000'000LL));
   ASSERT_EQ(bb.stop(&e), Status::Ok);
@@ -825,7 +833,7 @@ LiveRun liveRun(const std::string& path, uint32_t frames, BlackBox* bb = nullptr
   LiveRun run;
   drv::ManualClock clock;
   auto cam = std::make_unique<drv::sim::SimTofCamera>(drv::sim::SimConfig{}, clock);
-  auto f = std::make_unique<hal::TofFrame>();
+  auto f = testutil::reservedFrame();
   const rt::PipelineParams p = simParams(*cam);
   drv::PosixClock timing;
   auto pl = std::make_unique<rt::Pipeline>(p, timing);

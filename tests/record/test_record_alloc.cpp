@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <memory>
 
+#include "tests/reserved_frame.hpp"
 #include "firmware/record/black_box.hpp"
 #include "firmware/record/recorder.hpp"
 #include "tests/alloc_counter/alloc_counter.hpp"
@@ -46,7 +47,7 @@ TEST(RecordNoAlloc, RecorderAndBlackBoxFeedingMakeNoHeapAllocation) {
   rectest::TempDir d;
   drv::ManualClock clock;
   auto cam = std::make_unique<drv::sim::SimTofCamera>(drv::sim::SimConfig{}, clock);
-  auto f = std::make_unique<hal::TofFrame>();
+  auto f = testutil::reservedFrame();
   rt::PipelineParams p;
   RecorderConfig rc;
   Recorder rec(rc);

@@ -5,6 +5,7 @@
 #include <memory>
 #include <vector>
 
+#include "tests/reserved_frame.hpp"
 #include "drivers/usb_tof/frame_assembler.hpp"
 
 namespace {
@@ -15,14 +16,14 @@ class Sink : public dp::FrameSink {
  public:
   hal::TofFrame& frameBuffer() override { return *f; }
   void frameComplete(const dp::FrameHeader&) override { ++done; }
-  std::unique_ptr<hal::TofFrame> f = std::make_unique<hal::TofFrame>();
+  std::unique_ptr<hal::TofFrame> f = testutil::reservedFrame();
   uint64_t done = 0;
 };
 
 void BM_AssembleFrame(benchmark::State& state) {
   const size_t chunk = static_cast<size_t>(state.range(0));
-  auto src = std::make_unique<hal::TofFrame>();
-  for (uint32_t i = 0; i < hal::TofFrame::kMaxPixels; ++i) src->z[i] = 0.5f + float(i % 97) * 1e-3f;
+  auto src = testutil::reservedFrame();
+  for (uint32_t i = 0; i < cfg::kTofPixels; ++i) src->z[i] = 0.5f + float(i % 97) * 1e-3f;
   const uint32_t n = dp::payloadBytes(dp::kPlanesAll, 200, 200);
   std::vector<uint8_t> wire(dp::kHeaderSize + n);
   (void)dp::encodePayload(*src, dp::kPlanesAll, wire.data() + dp::kHeaderSize, n);

@@ -17,6 +17,7 @@
 #include <ctime>
 #include <memory>
 
+#include "tests/reserved_frame.hpp"
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/usb_tof/usb_tof_camera.hpp"
 #include "tests/usb_tof/tof_emulator.hpp"
@@ -92,7 +93,7 @@ class Emulated : public ::testing::Test {
     ASSERT_NE(g_emu, nullptr);
     ASSERT_TRUE(g_emu->ok()) << g_emu->error();
     g_emu->resetFaults();
-    frame_ = std::make_unique<hal::TofFrame>();
+    frame_ = testutil::reservedFrame();
   }
 
   static dp::StreamerConfig streamerConfig() {

@@ -8,6 +8,7 @@
 #include <memory>
 #include <vector>
 
+#include "tests/reserved_frame.hpp"
 #include "drivers/usb_tof/frame_assembler.hpp"
 #include "drivers/usb_tof/tof_protocol.hpp"
 
@@ -17,8 +18,8 @@ namespace dp = drv::usbtof;
 
 // A frame whose every plane depends on `seed`: distinct frames have distinct content CRCs.
 std::unique_ptr<hal::TofFrame> patternFrame(uint32_t seed) {
-  auto f = std::make_unique<hal::TofFrame>();
-  for (uint32_t i = 0; i < hal::TofFrame::kMaxPixels; ++i) {
+  auto f = testutil::reservedFrame();
+  for (uint32_t i = 0; i < cfg::kTofPixels; ++i) {
     const uint32_t v = (i * 2654435761u) ^ (seed * 40503u);
     f->amplitude[i] = static_cast<uint16_t>(v);
     f->grey[i] = static_cast<uint16_t>(v >> 16);
@@ -50,7 +51,7 @@ std::vector<uint8_t> encodeFrame(const hal::TofFrame& f, uint32_t seq, uint32_t 
 // Keeps what reached it: the CRC of every completed frame, in order.
 class RecordingSink : public dp::FrameSink {
  public:
-  RecordingSink() : frame_(std::make_unique<hal::TofFrame>()) {}
+  RecordingSink() : frame_(testutil::reservedFrame()) {}
   hal::TofFrame& frameBuffer() override { return *frame_; }
   void frameComplete(const dp::FrameHeader& h) override {
     crcs.push_back(dp::frameContentCrc(*frame_));
@@ -137,12 +138,13 @@ TEST(UsbTofProtocol, ValidateRejectsEveryOutOfLimitField) {
             fw::Status::BadData);  // z missing
   EXPECT_EQ(bad([](dp::FrameHeader& h) { h.payload_length = 0xfffffff0u; }), fw::Status::BadData);
   EXPECT_EQ(bad([](dp::FrameHeader& h) { h.payload_length -= 1; }), fw::Status::BadData);
-  // A larger resolution than the HAL's capacity is refused even when the device claims it.
+  // A larger resolution than the HAL's ceiling (cfg::kMaxFramePixels) is refused even when the device claims it.
   dp::FrameHeader big = good;
-  big.width = 400;
-  big.height = 400;
-  big.payload_length = dp::payloadBytes(big.planes, 400, 400);
-  EXPECT_EQ(dp::validateHeader(big, 400, 400), fw::Status::BadData);
+  big.width = 1400;
+  big.height = 800;
+  big.payload_length = dp::payloadBytes(big.planes, 1400, 800);
+  static_assert(1400u * 800u > cfg::kMaxFramePixels);
+  EXPECT_EQ(dp::validateHeader(big, 1400, 800), fw::Status::BadData);
   // Required planes only is valid.
   dp::FrameHeader xyz = good;
   xyz.planes = dp::kPlanesRequired;
@@ -175,7 +177,8 @@ TEST(UsbTofProtocol, DeviceInfoRoundTripsAndBadBlocksAreRefused) {
   dp::encodeInfo(nan, c);
   EXPECT_EQ(dp::decodeInfo(c, dp::kInfoSize, out), fw::Status::BadData);
   hal::TofDeviceInfo huge = in;
-  huge.width = 1000;
+  huge.width = 2000;
+  huge.height = 1000;  // above cfg::kMaxFramePixels
   dp::encodeInfo(huge, c);
   EXPECT_EQ(dp::decodeInfo(c, dp::kInfoSize, out), fw::Status::BadData);
   EXPECT_STREQ(out.serial, "CAM-42");  // untouched by the refused blocks
@@ -337,7 +340,7 @@ TEST(UsbTofAssembler, PlanesTheDeviceDoesNotSendAreZero) {
   const hal::TofFrame& got = x.sink.last();
   EXPECT_EQ(got.z[777], x.f[1]->z[777]);
   uint64_t nonzero = 0;
-  for (uint32_t i = 0; i < hal::TofFrame::kMaxPixels; ++i) nonzero += (got.amplitude[i] != 0) + (got.grey[i] != 0);
+  for (uint32_t i = 0; i < cfg::kTofPixels; ++i) nonzero += (got.amplitude[i] != 0) + (got.grey[i] != 0);
   EXPECT_EQ(nonzero, 0u);
 }
 

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "tests/reserved_frame.hpp"
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/usb_tof/tof_streamer.hpp"
 #include "tests/alloc_counter/alloc_counter.hpp"
@@ -29,8 +30,8 @@ struct FakeDevice {
 class FakeLink : public dp::UsbLink {
  public:
   explicit FakeLink(drv::ManualClock& clock) : clock_(clock) {
-    frame_ = std::make_unique<hal::TofFrame>();
-    for (uint32_t i = 0; i < hal::TofFrame::kMaxPixels; ++i) frame_->z[i] = 0.5f + float(i % 7) * 0.01f;
+    frame_ = testutil::reservedFrame();
+    for (uint32_t i = 0; i < cfg::kTofPixels; ++i) frame_->z[i] = 0.5f + float(i % 7) * 0.01f;
     const uint32_t n = dp::payloadBytes(dp::kPlanesAll, 200, 200);
     wire_.resize(dp::kHeaderSize + n);
     (void)dp::encodePayload(*frame_, dp::kPlanesAll, wire_.data() + dp::kHeaderSize, n);
@@ -180,7 +181,7 @@ TEST(UsbTofStreamer, ConnectReadsInfoConfiguresStartsAndFramesReachTheConsumer) 
   const std::vector<std::string> want = {"open 0", "in 1", "out 2=800", "out 3=200", "out 4=30", "out 5=0", "start"};
   EXPECT_EQ(link.calls, want);
   EXPECT_STREQ(s.info().serial, "A1");
-  auto f = std::make_unique<hal::TofFrame>();
+  auto f = testutil::reservedFrame();
   EXPECT_EQ(s.poll(*f), fw::Status::NotReady);
   s.step();
   ASSERT_EQ(s.poll(*f), fw::Status::Ok);
@@ -220,6 +221,35 @@ TEST(UsbTofStreamer, SerialSelectsAmongSeveralMatchingDevices) {
   EXPECT_EQ(s2.counters().snapshot().open_failures, 1u);
 }
 
+TEST(UsbTofStreamer, ADeviceWithALargerModeThanReservedIsRefused) {
+  drv::ManualClock clock;
+  FakeLink link(clock);
+  link.devices.push_back(device("BIG"));
+  link.devices.back().info.width = 320;  // the frames were reserved for 200x200
+  link.devices.back().info.height = 240;
+  dp::TofStreamer s(link, clock, config());
+  EXPECT_EQ(s.start(), fw::Status::Unsupported);
+  EXPECT_EQ(s.state(), dp::LinkState::Backoff);
+  EXPECT_EQ(s.counters().snapshot().open_failures, 1u);
+  EXPECT_EQ(link.countCalls("start"), 0u) << "never streamed";
+  // Reserved for the larger mode, the same device streams.
+  dp::StreamerConfig c = config();
+  c.max_width = 320;
+  c.max_height = 240;
+  FakeLink link2(clock);
+  link2.devices.push_back(device("BIG"));
+  link2.devices.back().info.width = 320;
+  link2.devices.back().info.height = 240;
+  dp::TofStreamer s2(link2, clock, c);
+  EXPECT_EQ(s2.start(), fw::Status::Ok);
+  EXPECT_EQ(s2.info().width, 320);
+  c.max_width = 0;
+  EXPECT_EQ(dp::validateConfig(c), fw::Status::InvalidArg);
+  c.max_width = 1281;
+  c.max_height = 721;
+  EXPECT_EQ(dp::validateConfig(c), fw::Status::InvalidArg) << "above cfg::kMaxFramePixels";
+}
+
 TEST(UsbTofStreamer, AbsentDeviceIsRetriedWithCappedExponentialBackoff) {
   drv::ManualClock clock(0);
   FakeLink link(clock);
@@ -253,7 +283,7 @@ TEST(UsbTofStreamer, UnplugIsCountedPollSaysDisconnectedAndReplugReconnects) {
   link.devices.push_back(device("A1"));
   dp::TofStreamer s(link, clock, config());
   ASSERT_EQ(s.start(), fw::Status::Ok);
-  auto f = std::make_unique<hal::TofFrame>();
+  auto f = testutil::reservedFrame();
   s.step();
   ASSERT_EQ(s.poll(*f), fw::Status::Ok);
   link.devices[0].present = false;
@@ -294,7 +324,7 @@ TEST(UsbTofStreamer, StallResetsTheDeviceThenReopensAtOnce) {
   EXPECT_EQ(s.state(), dp::LinkState::Streaming);
   EXPECT_EQ(s.counters().snapshot().reconnects, 1u);
   s.step();
-  auto f = std::make_unique<hal::TofFrame>();
+  auto f = testutil::reservedFrame();
   EXPECT_EQ(s.poll(*f), fw::Status::Ok);
 }
 
@@ -342,7 +372,7 @@ TEST(UsbTofStreamer, ShutdownCancelsWithItsBoundStopsAndCloses) {
   const std::vector<std::string> want = {"stop 123", "out 6=0", "close"};
   EXPECT_EQ(link.calls, want);
   EXPECT_EQ(s.state(), dp::LinkState::Stopped);
-  auto f = std::make_unique<hal::TofFrame>();
+  auto f = testutil::reservedFrame();
   (void)s.poll(*f);  // the frame from before the shutdown may still be taken once
   EXPECT_EQ(s.poll(*f), fw::Status::NotReady);
 }
@@ -369,7 +399,7 @@ TEST(UsbTofStreamer, StreamingAndPollingMakeNoHeapAllocation) {
   link.devices.push_back(device("A1"));
   dp::TofStreamer s(link, clock, config());
   ASSERT_EQ(s.start(), fw::Status::Ok);
-  auto f = std::make_unique<hal::TofFrame>();
+  auto f = testutil::reservedFrame();
   s.step();
   (void)s.poll(*f);
   uint32_t got = 0;

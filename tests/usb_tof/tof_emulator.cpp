@@ -1,3 +1,4 @@
+#include "tests/reserved_frame.hpp"
 #include "tests/usb_tof/tof_emulator.hpp"
 
 #include <errno.h>
@@ -53,7 +54,7 @@ TofEmulator::TofEmulator(const EmulatorConfig& config) : config_(config) {
   info_ = sim->info();
   std::snprintf(info_.serial, sizeof info_.serial, "%s", config_.serial);
   std::snprintf(info_.firmware, sizeof info_.firmware, "%s", "emu-1.0");
-  auto frame = std::make_unique<hal::TofFrame>();
+  auto frame = testutil::reservedFrame();
   const uint32_t k = config_.cache_frames == 0 ? 1 : config_.cache_frames;
   const uint32_t payload = dp::payloadBytes(dp::kPlanesAll, info_.width, info_.height);
   for (uint32_t i = 0; i < k; ++i) {
