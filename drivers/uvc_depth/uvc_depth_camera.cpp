@@ -14,9 +14,6 @@
 namespace drv::uvc {
 namespace {
 
-// The largest frame the HAL frame holds (the mode ceiling).
-uint32_t frameCapacityPixels() { return hal::TofFrame::kMaxPixels; }
-
 uint32_t bytesPerPixel(uint32_t f) { return f == V4L2_PIX_FMT_GREY ? 1 : 2; }
 
 int64_t timestampNs(const v4l2_buffer& b) {
@@ -32,6 +29,7 @@ fw::Status validateConfig(const UvcDepthConfig& c, const char** why) {
   else if (!(c.depth_unit_mm > 0.0f && c.depth_unit_mm <= 100.0f)) w = "depth_unit_mm must be > 0 and at most 100";
   else if (!(c.intrinsics.fx > 0.0f) || !(c.intrinsics.fy > 0.0f)) w = "the depth intrinsics need fx, fy > 0";
   else if (!(c.intrinsics.cx >= 0.0f && c.intrinsics.cy >= 0.0f)) w = "the depth intrinsics need cx, cy >= 0";
+  else if (uint64_t{c.width} * c.height > cfg::kMaxFramePixels) w = "width x height above the frame ceiling (1280x720)";
   else if (c.buffers < 2 || c.buffers > kMaxBuffers) w = "buffers must be 2..4";
   else if (c.stall_timeout_ns <= 0 || c.backoff_initial_ns <= 0 || c.backoff_max_ns < c.backoff_initial_ns)
     w = "stall timeout and backoff must be positive (backoff_max >= backoff_initial)";
@@ -61,9 +59,12 @@ UvcDepthStreamer::UvcDepthStreamer(v4l2::V4l2Io& io, hal::Clock& clock, const Uv
       slot_(std::make_unique<fw::LatestSlot<hal::TofFrame>>()),
       modes_(std::make_unique<v4l2::ModeList>()) {
   FW_ASSERT(validateConfig(cfg_, nullptr) == fw::Status::Ok);
-  const uint32_t cap = frameCapacityPixels();
-  if (cfg_.max_pixels == 0 || cfg_.max_pixels > cap) cfg_.max_pixels = cap;
-  ir_stage_ = std::make_unique<uint16_t[]>(cfg_.max_pixels);
+  // Every frame is reserved here for the configured mode; the camera's mode is the nearest that fits.
+  max_pixels_ = cfg_.width * cfg_.height;
+  reserved_ = slot_->forEachBuffer([&](hal::TofFrame& f) {
+    return f.reserve(static_cast<uint16_t>(cfg_.width), static_cast<uint16_t>(cfg_.height));
+  });
+  ir_stage_ = std::make_unique<uint16_t[]>(max_pixels_);
   backoff_ns_ = cfg_.backoff_initial_ns;
 }
 
@@ -229,11 +230,11 @@ fw::Status UvcDepthStreamer::connectOnce() {
         off_n = std::min(off_n, sizeof offered - 1);
         if (depth_.fd < 0 && modes_->hasFormat(V4L2_PIX_FMT_Z16)) {
           uint32_t w = 0, h = 0, f = 0;
-          if (!v4l2::nearestMode(*modes_, V4L2_PIX_FMT_Z16, cfg_.width, cfg_.height, cfg_.fps, cfg_.max_pixels, &w, &h,
+          if (!v4l2::nearestMode(*modes_, V4L2_PIX_FMT_Z16, cfg_.width, cfg_.height, cfg_.fps, max_pixels_, &w, &h,
                                  &f)) {
             io_.close(fd);
-            setError("%s: every Z16 mode is larger than the frame capacity (%u pixels); it offers %s", nodes[i].name,
-                     cfg_.max_pixels, desc);
+            setError("%s: every Z16 mode is larger than the configured %ux%u (the frames are reserved for it); it "
+                     "offers %s", nodes[i].name, cfg_.width, cfg_.height, desc);
             return fw::Status::NoSpace;
           }
           depth_.fd = fd;
@@ -319,6 +320,10 @@ fw::Status UvcDepthStreamer::connectOnce() {
 fw::Status UvcDepthStreamer::start() {
   const UvcState st = state();
   if (st == UvcState::Streaming || st == UvcState::Backoff || st == UvcState::Connecting) return fw::Status::Ok;
+  if (reserved_ != fw::Status::Ok) {
+    setError("no memory for %ux%u frames", cfg_.width, cfg_.height);
+    return reserved_;
+  }
   setState(UvcState::Connecting);
   const fw::Status r = connectOnce();
   if (r != fw::Status::Ok) {
@@ -435,12 +440,13 @@ void UvcDepthStreamer::publishDepth(uint32_t index, int64_t t_ns) {
   // The infrared frame of the same exposure (within half a frame period), else none.
   const int64_t half = depth_.fps ? 500'000'000 / depth_.fps : 16'000'000;
   const bool matched = ir_valid_ && (ir_t_ns_ - t_ns <= half) && (t_ns - ir_t_ns_ <= half);
+  f.has_amplitude = matched;
   if (matched) {
     std::memcpy(f.amplitude.data(), ir_stage_.get(), n * sizeof(uint16_t));
     inc(c_.ir_frames);
   } else {
-    // No amplitude: every pixel passes (the board turns the threshold off for a camera without infrared).
-    std::fill(f.amplitude.data(), f.amplitude.data() + n, uint16_t{0xffff});
+    // No amplitude plane (the view's is null: the pipeline's amplitude threshold does not apply).
+    std::fill(f.amplitude.data(), f.amplitude.data() + n, uint16_t{0});
     if (ir_.fd >= 0) inc(c_.ir_unmatched);
   }
   std::fill(f.grey.data(), f.grey.data() + n, uint16_t{0});
@@ -533,6 +539,7 @@ void UvcDepthStreamer::shutdown() {
 
 fw::Status UvcDepthStreamer::poll(hal::TofFrame& out) {
   if (slot_->update()) {
+    if (out.capacity() < slot_->front().pixels()) return fw::Status::NoSpace;  // `out` reserved too small
     out = slot_->front();
     return fw::Status::Ok;
   }

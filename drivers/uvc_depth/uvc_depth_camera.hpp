@@ -55,14 +55,15 @@ struct UvcDepthConfig {
   uint16_t vid = kIntelVid;
   uint16_t pid = kSr305Pid;
   char serial[32] = {};          //!< "": the first matching camera (by USB port path)
-  uint32_t width = 640, height = 480, fps = 30;  //!< wanted; the nearest supported Z16 mode is used
+  //! Wanted mode; the frames are reserved for width x height at start-up (at most cfg::kMaxFramePixels), and
+  //! the camera's Z16 mode nearest to it that fits is used.
+  uint32_t width = 640, height = 480, fps = 30;
   float depth_unit_mm = 0.125f;  //!< one Z16 count: 1 mm on D4xx (depth scale 0.001), 1/8 mm on SR30x
   hal::TofIntrinsics intrinsics{};  //!< of the depth stream at the chosen mode (required: fx, fy > 0)
   Infrared infrared = Infrared::Auto;
   char sysfs_root[128] = "/sys";
   char dev_root[64] = "/dev";
   uint32_t buffers = 4;                       //!< 2..kMaxBuffers per stream
-  uint32_t max_pixels = 0;                    //!< largest mode accepted; 0: the frame's capacity
   int64_t stall_timeout_ns = 1'000'000'000;   //!< no depth frame this long while streaming: restart
   int64_t backoff_initial_ns = 100'000'000;   //!< first retry after a failure or an unplug
   int64_t backoff_max_ns = 2'000'000'000;     //!< cap of the doubling backoff (also the hotplug latency)
@@ -155,6 +156,8 @@ class UvcDepthStreamer {
   std::unique_ptr<fw::LatestSlot<hal::TofFrame>> slot_;
   std::unique_ptr<uint16_t[]> ir_stage_;  // the newest infrared frame, as amplitude
   std::unique_ptr<v4l2::ModeList> modes_;  // scratch for negotiation
+  fw::Status reserved_ = fw::Status::Ok;
+  uint32_t max_pixels_ = 0;
   int64_t ir_t_ns_ = 0;
   bool ir_valid_ = false;
   Stream depth_, ir_;

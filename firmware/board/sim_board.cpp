@@ -64,6 +64,10 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
     }
     usb_cam_ = std::make_unique<drv::usbtof::UsbTofCamera>(config_.usb, drv::usbtof::LibusbLinkParams{}, clock_);
     usb_frame_ = std::make_unique<hal::TofFrame>();
+    if (usb_frame_->reserve(config_.usb.max_width, config_.usb.max_height) != fw::Status::Ok) {
+      *what = "no memory for the USB camera's frame";
+      return fw::Status::NoSpace;
+    }
     kiosk_cam_ = usb_cam_.get();
   }
   if (config_.tof == SimBoardConfig::Tof::Uvc) {
@@ -76,6 +80,12 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
     uvc_cam_ = std::make_unique<drv::uvc::UvcDepthCamera>(config_.uvc_io ? *config_.uvc_io : *uvc_sys_io_, clock_,
                                                           config_.uvc);
     usb_frame_ = std::make_unique<hal::TofFrame>();
+    // Reserved once for the configured mode: the camera's chosen mode is the nearest one that fits.
+    if (usb_frame_->reserve(static_cast<uint16_t>(config_.uvc.width), static_cast<uint16_t>(config_.uvc.height)) !=
+        fw::Status::Ok) {
+      *what = "no memory for the UVC camera's frame";
+      return fw::Status::NoSpace;
+    }
     kiosk_cam_ = uvc_cam_.get();
   }
   if (!(config_.display_width_m >= 0.05f && config_.display_width_m <= 3.0f && config_.display_height_m >= 0.05f &&
@@ -127,6 +137,11 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
   const fw::Status v = rt::validate(config_.pipeline, what);
   if (v != fw::Status::Ok) return v;
   tof_slot_ = std::make_unique<fw::LatestSlot<hal::TofFrame>>();
+  const hal::TofDeviceInfo mode = camera_->info();  // the frames are reserved once, for the camera's mode
+  if (tof_slot_->forEachBuffer([&](hal::TofFrame& f) { return f.reserve(mode.width, mode.height); }) != fw::Status::Ok) {
+    *what = "no memory for the ToF camera's frames";
+    return fw::Status::NoSpace;
+  }
   scene_ = std::make_unique<fw::LatestSlot<rt::SceneSnapshot>>();
   pipeline_ = std::make_unique<rt::Pipeline>(config_.pipeline, clock_);
 

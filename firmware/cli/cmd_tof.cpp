@@ -178,6 +178,9 @@ int cmdTof(int argc, char** argv) {
   const char* why = nullptr;
   if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
   auto frame = std::make_unique<hal::TofFrame>();
+  const fw::Status rs = uvc ? frame->reserve(static_cast<uint16_t>(uc.width), static_cast<uint16_t>(uc.height))
+                           : frame->reserve(sc.max_width, sc.max_height);
+  if (rs != fw::Status::Ok) return a.fail("no memory for a frame"), 1;
   std::unique_ptr<drv::usbtof::UsbTofCamera> usb;
   drv::v4l2::SystemIo sys_io;
   std::unique_ptr<drv::uvc::UvcDepthCamera> uvc_cam;

@@ -54,11 +54,11 @@ class UvcDepthTest : public ::testing::Test {
     ASSERT_TRUE(emu_.setUp(fake_, &why)) << why;
     io_ = std::make_unique<uvctest::UvcTestIo>(fake_);
     frame_ = std::make_unique<hal::TofFrame>();
+    ASSERT_EQ(frame_->reserve(640, 480), fw::Status::Ok);
     cfg_.pid = drv::uvc::kSr305Pid;
     cfg_.width = 200, cfg_.height = 200, cfg_.fps = 30;
     cfg_.intrinsics = {238.0f, 238.5f, 99.5f, 101.25f};
     cfg_.depth_unit_mm = 0.125f;
-    cfg_.max_pixels = 200 * 200;
     std::snprintf(cfg_.sysfs_root, sizeof cfg_.sysfs_root, "%s", emu_.sysfsRoot().c_str());
   }
   void TearDown() override { s_.reset(); }
@@ -97,6 +97,7 @@ class UvcDepthTest : public ::testing::Test {
         if (f.z[i] != z || f.x[i] != x || f.y[i] != y) ++bad;
         if (std::fabs(f.distance_m[i] - std::sqrt(x * x + y * y + z * z)) > 1e-6f) ++bad;
         if (ir >= 0 && f.amplitude[i] != FakeUvcCamera::irValue(u, v, static_cast<uint64_t>(ir))) ++bad;
+        if (ir >= 0 && !f.has_amplitude) ++bad;
       }
     EXPECT_EQ(bad, 0u);
   }
@@ -136,29 +137,30 @@ TEST_F(UvcDepthTest, SysfsFindsTheCameraByIdsAndSerialNotByNodeOrder) {
 
 TEST_F(UvcDepthTest, NearestSupportedModeIsChosenAndReported) {
   emu_.plug(0x8086, 0x0b48, "S", "1-2", kDepthIr);
-  cfg_.width = 150, cfg_.height = 110, cfg_.fps = 29;
-  UvcDepthStreamer& s = make();
-  ASSERT_EQ(s.start(), fw::Status::Ok) << report();
-  EXPECT_EQ(s.info().width, 160);
-  EXPECT_EQ(s.info().height, 120);
-  EXPECT_NE(report().find("Z16 160x120@30 (asked 150x110@29)"), std::string::npos) << report();
-  s.shutdown();
-  // Larger than the frame holds: the nearest mode that fits.
-  cfg_.width = 640, cfg_.height = 480, cfg_.fps = 60;
-  UvcDepthStreamer& s2 = make();
-  ASSERT_EQ(s2.start(), fw::Status::Ok) << report();
-  EXPECT_EQ(s2.info().width, 200);
-  EXPECT_NE(report().find("Z16 200x200@30 (asked 640x480@60)"), std::string::npos) << report();
-  s2.shutdown();
-  cfg_.max_pixels = 0;  // the frame's capacity
-  cfg_.width = 330, cfg_.height = 250, cfg_.fps = 50;
-  UvcDepthStreamer& s3 = make();
-  ASSERT_EQ(s3.start(), fw::Status::Ok) << report();
-  if (hal::TofFrame::kMaxPixels >= 320u * 240u) {
-    EXPECT_NE(report().find("Z16 320x240@60 (asked 330x250@50)"), std::string::npos) << report();
-  } else {
-    EXPECT_NE(report().find("Z16 200x200@30 (asked 330x250@50)"), std::string::npos) << report();
+  struct Case {
+    uint32_t w, h, fps;
+    const char* want;
+  };
+  // The frames are reserved for the configured size: the nearest mode that fits in it.
+  const Case cases[] = {{330, 250, 50, "Z16 320x240@60 (asked 330x250@50)"},
+                        {330, 230, 29, "Z16 200x200@30 (asked 330x230@29)"},  // 320x240 would not fit
+                        {640, 480, 60, "Z16 640x480@60 (asked 640x480@60)"},
+                        {170, 130, 20, "Z16 160x120@30 (asked 170x130@20)"}};
+  for (const Case& k : cases) {
+    cfg_.width = k.w, cfg_.height = k.h, cfg_.fps = k.fps;
+    UvcDepthStreamer& s = make();
+    ASSERT_EQ(s.start(), fw::Status::Ok) << report();
+    EXPECT_NE(report().find(k.want), std::string::npos) << report();
+    ASSERT_EQ(next(), fw::Status::Ok);
+    EXPECT_EQ(frame_->pixels(), uint32_t{s.info().width} * s.info().height);
+    s.shutdown();
   }
+  // Smaller than every mode: refused, naming the modes.
+  cfg_.width = 150, cfg_.height = 110;
+  UvcDepthStreamer& s = make();
+  EXPECT_EQ(s.start(), fw::Status::NoSpace);
+  EXPECT_NE(report().find("every Z16 mode is larger than the configured 150x110"), std::string::npos) << report();
+  EXPECT_NE(report().find("Z16 160x120@30"), std::string::npos) << report();
 }
 
 TEST_F(UvcDepthTest, StreamsMetresAndInfraredWithBufferTimestamps) {
@@ -246,9 +248,8 @@ TEST_F(UvcDepthTest, ACameraWithoutInfraredStreamsWithoutAmplitude) {
   EXPECT_NE(report().find("no infrared stream"), std::string::npos) << report();
   ASSERT_EQ(next(), fw::Status::Ok);
   expectFrame(*frame_, planeImage(200, 200, 0), -1);
-  uint32_t not_open = 0;
-  for (uint32_t i = 0; i < 200u * 200u; ++i) not_open += frame_->amplitude[i] != 0xffff;
-  EXPECT_EQ(not_open, 0u);  // no weak pixels without an infrared stream
+  EXPECT_FALSE(frame_->has_amplitude);
+  EXPECT_EQ(frame_->view().amplitude, nullptr);  // the pipeline's amplitude threshold does not apply
   EXPECT_EQ(s.counters().ir_unmatched, 0u);
 }
 
