@@ -19,6 +19,7 @@
 #include "drivers/uvc_depth/uvc_depth_camera.hpp"
 #include "drivers/uvc_depth/uvc_sysfs.hpp"
 #include "firmware/io/depth_image.hpp"
+#include "rt_pipeline/pipeline.hpp"
 #include "tests/uvc_depth/fake_uvc.hpp"
 
 namespace {
@@ -375,6 +376,73 @@ TEST_F(UvcDepthTest, CameraThreadDeliversFrames) {
   cam.close();
   EXPECT_EQ(got, 5u);
   EXPECT_GE(cam.counters().frames, 5u);
+}
+
+}  // namespace
+
+namespace {
+
+// The eight real SR305 frames of ../shared/data/sr305-hands, streamed by the emulated camera at 640x480 as
+// Z16 in 1/8 mm with their intrinsics, through the driver into the pipeline: every frame's counts and box
+// equal the same pipeline on the PGM file as `backreach detect` reads it (whole millimetres, depth unit 1).
+TEST_F(UvcDepthTest, FullResolutionSr305FramesGiveTheBoxesOfDetectOnThePgms) {
+  const std::string dir = std::string(BACKREACH_DATA_DIR) + "/sr305-hands/20210326-230536/";
+  const char* names[] = {"30", "50", "70", "90", "110", "130", "150", "170"};
+  std::vector<fw::io::Image16> imgs(8);
+  std::vector<std::vector<uint16_t>> z16(8);
+  for (int i = 0; i < 8; ++i) {
+    fw::io::IoError err;
+    const std::string p = dir + names[i] + ".pgm";
+    if (fw::io::readDepthImage(p.c_str(), &imgs[i], &err) != fw::Status::Ok) GTEST_SKIP() << "no " << p << ": " << err.text;
+    ASSERT_EQ(imgs[i].width, 640u);
+    ASSERT_EQ(imgs[i].height, 480u);
+    z16[i].resize(imgs[i].pixels.size());
+    for (size_t k = 0; k < z16[i].size(); ++k) z16[i][k] = static_cast<uint16_t>(imgs[i].pixels[k] * 8);
+  }
+  // intrinsics.json of the data set.
+  cfg_.intrinsics = {476.007f, 476.007f, 313.683f, 242.755f};
+  cfg_.width = 640, cfg_.height = 480, cfg_.fps = 30;
+  cfg_.depth_unit_mm = 0.125f;
+  const int roles[uvctest::kSlots] = {0, -1, -1, -1};  // the data set has no infrared
+  emu_.plug(0x8086, 0x0b48, "SR305", "1-2", roles);
+  set([&](FakeUvcCamera& c) { c.depth_frames = z16; });
+  UvcDepthStreamer& s = make();
+  ASSERT_EQ(s.start(), fw::Status::Ok) << report();
+  EXPECT_NE(report().find("Z16 640x480@30"), std::string::npos) << report();
+
+  // `backreach detect`'s pipeline: one image, no background, no amplitude threshold without an amplitude.
+  rt::PipelineParams p;
+  p.background = false;
+  p.amplitude_min = 0;
+  drv::ManualClock pc(0);
+  auto streamed = std::make_unique<rt::Pipeline>(p, pc);
+  auto reference = std::make_unique<rt::Pipeline>(p, pc);
+  uint32_t hands = 0;
+  for (int i = 0; i < 8; ++i) {
+    ASSERT_EQ(next(), fw::Status::Ok) << i;
+    ASSERT_EQ(frame_->seq, uint32_t(i));
+    ASSERT_EQ(frame_->width, 640);
+    fw::io::DepthPlanes planes;
+    fw::io::IoError err;
+    ASSERT_EQ(fw::io::backProjectDepth(imgs[i], cfg_.intrinsics, 1.0f, &planes, &err), fw::Status::Ok);
+    hal::TofFrameView ref_view = planes.view();
+    ref_view.intrinsics = cfg_.intrinsics;
+    rt::FrameResult a, b;
+    streamed->resetTracking();
+    reference->resetTracking();
+    ASSERT_EQ(streamed->processFrame(frame_->view(), a), fw::Status::Ok) << i;
+    ASSERT_EQ(reference->processFrame(ref_view, b), fw::Status::Ok) << i;
+    EXPECT_EQ(std::memcmp(&a.counts, &b.counts, sizeof a.counts), 0) << names[i];
+    EXPECT_EQ(a.detected, b.detected) << names[i];
+    EXPECT_EQ(std::memcmp(&a.raw, &b.raw, sizeof a.raw), 0) << names[i];
+    EXPECT_EQ(a.counts.valid, b.counts.valid) << names[i];
+    hands += b.detected;
+    std::printf("[ figures  ] %s.pgm: %u valid, %u cloud (stride %u), %u clusters, box %u points, %.3f x %.3f x %.3f m\n",
+                names[i], b.counts.valid, b.counts.cloud, b.counts.downsample_stride, b.counts.clusters, b.raw.points,
+                double(b.raw.extents[0]), double(b.raw.extents[1]), double(b.raw.extents[2]));
+  }
+  EXPECT_EQ(hands, 8u);  // a box on every frame (hand, or hand and body: the data set's README)
+  EXPECT_EQ(s.counters().frames, 8u);
 }
 
 }  // namespace
