@@ -16,7 +16,7 @@ if(UVCTEST_UMOCKDEV_INCLUDE AND UVCTEST_UMOCKDEV_LIBRARY AND UVCTEST_GOBJECT_FOU
   add_executable(test_uvc_depth test_uvc_depth.cpp)
   target_include_directories(test_uvc_depth SYSTEM PRIVATE ${UVCTEST_UMOCKDEV_INCLUDE})
   target_compile_definitions(test_uvc_depth PRIVATE BACKREACH_DATA_DIR="${BACKREACH_DATA_DIR}")
-  target_link_libraries(test_uvc_depth PRIVATE drivers_uvc_depth drivers_posix fw_io rt_pipeline ${UVCTEST_UMOCKDEV_LIBRARY}
+  target_link_libraries(test_uvc_depth PRIVATE drivers_uvc_depth drivers_posix fw_io rt_pipeline test_alloc_counter ${UVCTEST_UMOCKDEV_LIBRARY}
                         PkgConfig::UVCTEST_GOBJECT GTest::gtest GTest::gtest_main fw_flags)
   gtest_discover_tests(test_uvc_depth DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120
                        PROPERTIES TIMEOUT 120 LABELS unit ENVIRONMENT "${_uvc_env}")

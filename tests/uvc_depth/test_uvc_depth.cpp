@@ -20,6 +20,7 @@
 #include "drivers/uvc_depth/uvc_sysfs.hpp"
 #include "firmware/io/depth_image.hpp"
 #include "rt_pipeline/pipeline.hpp"
+#include "tests/alloc_counter/alloc_counter.hpp"
 #include "tests/uvc_depth/fake_uvc.hpp"
 
 namespace {
@@ -187,6 +188,24 @@ TEST_F(UvcDepthTest, StreamsMetresAndInfraredWithBufferTimestamps) {
   EXPECT_EQ(c.non_monotonic, 0u);
   s.shutdown();
   EXPECT_EQ(io_->unmaps, 8);
+}
+
+TEST_F(UvcDepthTest, StreamingAllocatesNothing) {
+  emu_.plug(0x8086, 0x0b48, "S", "1-2", kDepthIr);
+  set([](FakeUvcCamera& c) { c.depth_frames = {planeImage(200, 200, 0), planeImage(200, 200, 1)}; });
+  UvcDepthStreamer& s = make();
+  ASSERT_EQ(s.start(), fw::Status::Ok) << report();
+  ASSERT_EQ(next(), fw::Status::Ok);
+  // This thread runs the driver's I/O steps and the consumer's polls (umockdev answers on its own thread).
+  alloc_counter::markThisThread();
+  alloc_counter::arm();
+  uint32_t got = 0;
+  for (int i = 0; i < 20; ++i) got += next() == fw::Status::Ok;
+  alloc_counter::disarm();
+  alloc_counter::markThisThread(false);
+  EXPECT_EQ(got, 20u);
+  EXPECT_EQ(alloc_counter::markedCount(), 0u);
+  EXPECT_EQ(s.counters().ir_frames, 21u);
 }
 
 TEST_F(UvcDepthTest, PlanesEqualTheDepthImageReaderOnRealSr305Data) {
