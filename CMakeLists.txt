@@ -19,8 +19,24 @@ option(BACKREACH_BENCHMARKS "Build the Google Benchmark targets (needs libbenchm
 set(BACKREACH_SKIP_AREAS "" CACHE STRING "Component folders not to build")
 set(BACKREACH_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Shared recorded test data")
 
+# Floating-point rules, the same for every architecture (README "Floating-point rules"): no contraction of
+# a*b+c into fused multiply-adds (GCC contracts by default in C++ and aarch64 has FMA in its base ISA;
+# x86-64 without -march has none), no -ffast-math or any of its parts (no reassociation, so loops that the
+# compiler vectorises keep their source order of additions). The firmware, Box2D (built from source with
+# these rules, rt_pipeline/physics) and the tests all get them; the toolchain file sets them too.
+set(BACKREACH_FP_FLAGS -ffp-contract=off -fno-fast-math)
+# The identifier of these rules that recordings carry: a replay built with other rules is refused.
+set(BACKREACH_FP_RULES "fp-contract=off,no-fast-math,box2d-2.4.1-src,det-sincos-1")
+string(LENGTH "${BACKREACH_FP_RULES}" _fp_rules_len)
+if(_fp_rules_len GREATER 63)
+  message(FATAL_ERROR "BACKREACH_FP_RULES must fit the recording's 63-character field")
+endif()
+add_library(fw_fp_rules INTERFACE)
+target_compile_options(fw_fp_rules INTERFACE ${BACKREACH_FP_FLAGS})
+
 # The rules of the house as compiler flags: every firmware target links fw_flags.
 add_library(fw_flags INTERFACE)
+target_link_libraries(fw_flags INTERFACE fw_fp_rules)
 # (A host-only benchmark that includes a throwing reference library sets BACKREACH_HOST_EXCEPTIONS.)
 target_compile_options(fw_flags INTERFACE
   $<IF:$<BOOL:$<TARGET_PROPERTY:BACKREACH_HOST_EXCEPTIONS>>,-fexceptions,-fno-exceptions> -fno-rtti
@@ -59,9 +75,10 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "aarch64|arm64")
 else()
   set(CPACK_DEBIAN_PACKAGE_ARCHITECTURE amd64)
 endif()
-# Run-time libraries of the firmware (Debian 12 package names; the same for both architectures).
+# Run-time libraries of the firmware (Debian 12 package names; the same for both architectures). Box2D is
+# not one: it is built from source with the firmware's floating-point rules and linked statically.
 set(CPACK_DEBIAN_PACKAGE_DEPENDS
-    "libc6 (>= 2.36), libstdc++6 (>= 12), zlib1g, libspng0, libsystemd0, libgpiod2, libusb-1.0-0, libbox2d2, libegl1, libgles2, libgbm1, libdrm2, libegl-mesa0, systemd")
+    "libc6 (>= 2.36), libstdc++6 (>= 12), zlib1g, libspng0, libsystemd0, libgpiod2, libusb-1.0-0, libegl1, libgles2, libgbm1, libdrm2, libegl-mesa0, systemd")
 set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
     "${CMAKE_BINARY_DIR}/firmware/dist/debian/postinst;${CMAKE_BINARY_DIR}/firmware/dist/debian/prerm;${CMAKE_BINARY_DIR}/firmware/dist/debian/conffiles")
 set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION ON)

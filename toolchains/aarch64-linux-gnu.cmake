@@ -7,6 +7,11 @@ set(CMAKE_SYSTEM_PROCESSOR aarch64)
 set(CMAKE_C_COMPILER aarch64-linux-gnu-gcc)
 set(CMAKE_CXX_COMPILER aarch64-linux-gnu-g++)
 set(CMAKE_LIBRARY_ARCHITECTURE aarch64-linux-gnu)
+# Floating-point rules (README "Floating-point rules"): aarch64 has fused multiply-add in its base ISA and
+# GCC contracts a*b+c into it by default; off for everything this tree compiles, so that a kiosk's results
+# are the bits an x86-64 desk gets (the fw_fp_rules target sets the same for each target).
+set(CMAKE_C_FLAGS_INIT "-ffp-contract=off")
+set(CMAKE_CXX_FLAGS_INIT "-ffp-contract=off")
 
 # Debian has no aarch64-linux-gnu-pkg-config: point pkg-config at the arm64 .pc files only.
 set(ENV{PKG_CONFIG_LIBDIR} "/usr/lib/aarch64-linux-gnu/pkgconfig:/usr/share/pkgconfig")

@@ -10,7 +10,7 @@ HOST_PKGS=(
   build-essential cmake pkg-config ninja-build file python3
   libeigen3-dev zlib1g-dev libspng-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev libnanoflann-dev
-  libbox2d-dev libsystemd-dev libgpiod-dev libusb-1.0-0-dev
+  libsystemd-dev libgpiod-dev libusb-1.0-0-dev dpkg-dev
   umockdev libumockdev-dev
   libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri libgbm-dev libdrm-dev
   opencv-data libtomlplusplus-dev systemd
@@ -18,7 +18,7 @@ HOST_PKGS=(
 CROSS_PKGS=(
   g++-aarch64-linux-gnu qemu-user-static
   zlib1g-dev:arm64 libspng-dev:arm64 libbenchmark-dev:arm64
-  libbox2d-dev:arm64 libsystemd-dev:arm64 libgpiod-dev:arm64 libusb-1.0-0-dev:arm64
+  libsystemd-dev:arm64 libgpiod-dev:arm64 libusb-1.0-0-dev:arm64
   libumockdev-dev:arm64 libumockdev0:arm64
   libegl-dev:arm64 libgles-dev:arm64 libegl-mesa0:arm64 libgl1-mesa-dri:arm64 libgbm-dev:arm64 libdrm-dev:arm64
 )
@@ -27,10 +27,32 @@ if ! dpkg --print-foreign-architectures | grep -qx arm64; then
   echo "[install] enabling the arm64 multiarch architecture"
   $SUDO dpkg --add-architecture arm64
 fi
+# Box2D is built from Debian's source package with the project's floating-point rules
+# (rt_pipeline/physics/box2d.cmake): a deb-src line for the same archive as the binary packages.
+SRC_LIST=/etc/apt/sources.list.d/backreach-src.sources
+if ! grep -rqs '^Types:.*deb-src\|^deb-src ' /etc/apt/sources.list /etc/apt/sources.list.d/; then
+  echo "[install] adding Debian source packages: $SRC_LIST"
+  $SUDO tee "$SRC_LIST" >/dev/null <<'EOF_SRC'
+# Source packages (deb-src) for the project's own builds of third-party code (toolchains/install-deps.sh).
+Types: deb-src
+URIs: http://deb.debian.org/debian
+Suites: bookworm
+Components: main
+Signed-By: /usr/share/keyrings/debian-archive-keyring.gpg
+EOF_SRC
+fi
 echo "[install] apt-get update"
 $SUDO apt-get update -qq
 echo "[install] host packages: ${HOST_PKGS[*]}"
 $SUDO apt-get install -y -qq --no-install-recommends "${HOST_PKGS[@]}" >/dev/null
+# The Box2D source, fetched once into a cache keyed by its source version (CMake builds it per build tree).
+BOX2D_SRC_VERSION=2.4.1-3
+BOX2D_CACHE=/var/cache/backreach/box2d-$BOX2D_SRC_VERSION
+if [ ! -f "$BOX2D_CACHE/box2d-2.4.1/include/box2d/b2_math.h" ]; then
+  echo "[install] Box2D source package $BOX2D_SRC_VERSION -> $BOX2D_CACHE"
+  $SUDO mkdir -p "$BOX2D_CACHE"
+  (cd "$BOX2D_CACHE" && $SUDO apt-get source -qq "box2d=$BOX2D_SRC_VERSION" >/dev/null)
+fi
 if [ "${BACKREACH_NO_CROSS:-0}" != "1" ]; then
   echo "[install] arm64 cross packages: ${CROSS_PKGS[*]}"
   $SUDO apt-get install -y -qq --no-install-recommends "${CROSS_PKGS[@]}" >/dev/null

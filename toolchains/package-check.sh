@@ -20,7 +20,8 @@ for f in ./usr/bin/backreach ./usr/lib/systemd/system/backreach.service ./usr/li
   check "package holds $f" "grep -q ' $f\$' <<<\"\$list\""
 done
 check "Architecture: $arch" "grep -q 'Architecture: $arch' <<<\"\$info\""
-check "depends on libbox2d2 and libusb" "grep -q 'Depends:.*libbox2d2' <<<\"\$info\" && grep -q 'Depends:.*libusb-1.0-0' <<<\"\$info\""
+# Box2D is built from source with the firmware's floating-point rules and linked in: no libbox2d2.
+check "depends on libusb, not on libbox2d2" "grep -q 'Depends:.*libusb-1.0-0' <<<\"\$info\" && ! grep -q 'Depends:.*libbox2d' <<<\"\$info\""
 check "postinst and prerm" "grep -q postinst <<<\"\$info\" && grep -q prerm <<<\"\$info\""
 check "the configuration is a conffile" "dpkg-deb --ctrl-tarfile \"$deb\" | tar -xO ./conffiles | grep -qx /etc/backreach/backreach.toml"
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT

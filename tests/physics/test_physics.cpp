@@ -346,10 +346,12 @@ TEST(PhysicsDeterminism, TwoSlabsInterleavedMatchOneAtATime) {
   EXPECT_EQ(a, b);
 }
 
-// Golden state hash of the scripted path with the default configuration (warm-up included), per
-// architecture: Box2D's float results differ between x86-64 (SSE, no fused multiply-add) and aarch64
-// (GCC fuses multiply-adds in Debian's libbox2d), and each is bit-exact on its own. A change here means the
-// simulation changed: review it, then update the value from this test's output.
+// Golden state hash of the scripted path with the default configuration (warm-up included): one value for
+// every architecture. Box2D is built from source with the project's floating-point rules (no fused
+// multiply-adds) and its rotations' sine and cosine come from fw::detSinCos, so x86-64 and aarch64 (this
+// test runs under qemu-aarch64 in the arm64 build, whose floating-point emulation is bit-exact) compute the
+// same bits. A change here means the simulation changed: review it, then update the value from this
+// test's output, which must then be the same in both builds.
 TEST(PhysicsDeterminism, GoldenHashForTheScriptedPath) {
   const PhysicsConfig c;  // defaults, the full warm-up
   auto s = makeStage(c);
@@ -357,13 +359,7 @@ TEST(PhysicsDeterminism, GoldenHashForTheScriptedPath) {
   const uint64_t h = s->stateHash();
   std::printf("scripted-path state hash: 0x%016llx (moved %u, fallen %u)\n", static_cast<unsigned long long>(h),
               s->movedCount(), s->fallenCount());
-#if defined(__x86_64__)
-  EXPECT_EQ(h, 0x37b5d6de4d394263ull);
-#elif defined(__aarch64__)
-  EXPECT_EQ(h, 0x4e9dca3376e4b3b5ull);  // recorded under qemu-aarch64 (bit-exact emulation of the FMAs)
-#else
-  GTEST_SKIP() << "no golden hash recorded for this architecture";
-#endif
+  EXPECT_EQ(h, 0x1f9ef3cfc0c1103full);
 }
 
 // ---- Snapshot ----------------------------------------------------------------------------------------

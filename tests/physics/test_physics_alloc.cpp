@@ -2,10 +2,10 @@
 //
 // This binary links test_alloc_counter_process (tests/alloc_counter), which interposes malloc/calloc/
 // realloc/free for the whole process (definitions in the executable take precedence over glibc's for every
-// shared library, libbox2d.so and libstdc++.so included; they forward to glibc's __libc_* entry points), so
+// shared library, libstdc++.so included; they forward to glibc's __libc_* entry points), so
 // a count here sees allocations that the linker's --wrap cannot: those made inside shared libraries. Box2D's
-// own allocations go through b2Alloc_Default, which box2d_arena.cpp defines for the executable; the tests
-// check that libbox2d.so really calls it.
+// own allocations go through b2Alloc_Default, which box2d_arena.cpp defines (the only definition: Box2D is built from source and linked statically); the tests
+// check that Box2D really calls it.
 #include <gtest/gtest.h>
 
 #include <box2d/box2d.h>
@@ -43,8 +43,8 @@ TEST(PhysicsAlloc, CounterSeesAllocationsInsideSharedLibraries) {
 }
 
 TEST(PhysicsAlloc, LibBox2dCallsTheExecutablesAllocationHooks) {
-  // b2World's constructor and destructor are compiled into libbox2d.so: every allocation they make must
-  // land in the arena (through the PLT), none in malloc.
+  // b2World's constructor and destructor are compiled into the Box2D library: every allocation they make must
+  // land in the arena, none in malloc.
   alignas(b2World) static unsigned char storage[sizeof(b2World)];
   const rt::phys::ArenaStats before = Box2dArena::stats();
   arm();
@@ -60,7 +60,7 @@ TEST(PhysicsAlloc, LibBox2dCallsTheExecutablesAllocationHooks) {
   const rt::phys::ArenaStats during = Box2dArena::stats();
   w->~b2World();
   const rt::phys::ArenaStats after = Box2dArena::stats();
-  EXPECT_GT(during.allocs, before.allocs) << "libbox2d.so did not call the executable's b2Alloc_Default";
+  EXPECT_GT(during.allocs, before.allocs) << "Box2D did not call the arena's b2Alloc_Default";
   EXPECT_GT(during.live_bytes, before.live_bytes);
   EXPECT_EQ(heap, 0u) << "Box2D allocated from the heap";
   EXPECT_EQ(after.frees - before.frees, during.allocs - before.allocs) << "every block came back";
