@@ -1,5 +1,8 @@
-add_library(fw_base STATIC base/status.cpp)
+add_library(fw_base STATIC base/status.cpp base/build_info.cpp)
 target_link_libraries(fw_base PUBLIC fw_flags)
+# The build's identity, carried by recordings (firmware/record/FORMAT.md, BILD): only this file sees it.
+set_source_files_properties(base/build_info.cpp PROPERTIES COMPILE_DEFINITIONS
+  "BACKREACH_VERSION=\"${PROJECT_VERSION}\";BACKREACH_ARCH=\"${CMAKE_SYSTEM_PROCESSOR}\";BACKREACH_FP_RULES=\"${BACKREACH_FP_RULES}\"")
 
 add_subdirectory(io)
 # Firmware services in their own folders (built when present).

@@ -8,6 +8,7 @@
 #include <memory>
 
 #include "drivers/posix/posix_clock.hpp"
+#include "firmware/base/build_info.hpp"
 #include "firmware/cli/commands.hpp"
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
@@ -23,14 +24,18 @@ const char* const kUsage =
     "  --quiet      no per-frame lines, only the summary\n"
     "  --no-physics do not step the wall of dice with the replayed hand\n"
     "  --no-timing  leave the per-stage timings out, so that two runs' outputs compare byte for byte\n"
-    "Exit status: 0 replayed to the end chunk; 1 damaged or truncated (the valid prefix was replayed).\n";
+    "  --accept-build-mismatch  replay a recording made with other floating-point rules anyway\n"
+    "The recording's build (firmware version, architecture, floating-point rules, configuration hash) is\n"
+    "compared with this one's: differences are reported on stderr and in the summary's \"build\" object.\n"
+    "Exit status: 0 replayed to the end chunk; 1 damaged or truncated (the valid prefix was replayed);\n"
+    "3 refused: recorded with other floating-point rules (the replay would not show what the kiosk did).\n";
 
 }  // namespace
 
 int cmdReplay(int argc, char** argv) {
   Args a("replay", argc, argv);
   const char* path = nullptr;
-  bool paced = false, quiet = false, timing = true, physics = true;
+  bool paced = false, quiet = false, timing = true, physics = true, accept_mismatch = false;
   while (!a.done()) {
     const char* o = a.next();
     bool ok = true;
@@ -41,6 +46,7 @@ int cmdReplay(int argc, char** argv) {
     else if (!std::strcmp(o, "--quiet")) quiet = true;
     else if (!std::strcmp(o, "--no-timing")) timing = false;
     else if (!std::strcmp(o, "--no-physics")) physics = false;
+    else if (!std::strcmp(o, "--accept-build-mismatch")) accept_mismatch = true;
     else if (o[0] == '-' && o[1] != 0) ok = a.fail("unknown option '%s' (see backreach replay --help)", o);
     else if (path) ok = a.fail("one recording at a time ('%s' and '%s')", path, o);
     else path = o;
@@ -53,6 +59,17 @@ int cmdReplay(int argc, char** argv) {
   if (rp->open(path, &err) != fw::Status::Ok) {
     std::fprintf(stderr, "backreach replay: %s\n", err.text);
     return 1;
+  }
+  const fw::rec::BuildCheck build = fw::rec::checkBuild(rp->reader());
+  for (uint32_t i = 0; i < build.count; ++i)
+    std::fprintf(stderr, "backreach replay: %s (%s): %s\n", fw::rec::buildNoteLevelName(build.notes[i].level),
+                 build.notes[i].what, build.notes[i].text);
+  if (build.refuse()) {
+    if (!accept_mismatch) {
+      std::fprintf(stderr, "backreach replay: refused (--accept-build-mismatch replays it anyway)\n");
+      return 3;
+    }
+    std::fprintf(stderr, "backreach replay: WARNING: replaying anyway; its results are not the kiosk's\n");
   }
   if (physics) {
     const char* why = nullptr;
@@ -165,6 +182,21 @@ int cmdReplay(int argc, char** argv) {
     j.beginObject("dice").kv("count", ph->dieCount()).kv("moved", ph->movedCount()).kv("fallen", ph->fallenCount());
     j.kv("state_hash", ph_hash).endObject();
   }
+  j.beginObject("build");
+  if (rd.hasBuild()) {
+    char ch[24];
+    std::snprintf(ch, sizeof ch, "%016" PRIx64, rd.build().config_hash);
+    j.beginObject("recorded").kv("firmware", rd.build().firmware_version).kv("arch", rd.build().arch);
+    j.kv("fp_rules", rd.build().fp_rules).kv("config_hash", ch).endObject();
+  }
+  j.beginObject("replay").kv("firmware", fw::buildInfo().firmware_version).kv("arch", fw::buildInfo().arch);
+  j.kv("fp_rules", fw::buildInfo().fp_rules).endObject();
+  j.beginArray("notes");
+  for (uint32_t i = 0; i < build.count; ++i)
+    j.beginObject().kv("level", fw::rec::buildNoteLevelName(build.notes[i].level)).kv("what", build.notes[i].what)
+        .kv("text", build.notes[i].text).endObject();
+  j.endArray();
+  j.endObject();
   j.kv("complete", complete);
   if (!complete) j.kv("error", err.text);
   if (rd.sawEnd()) {

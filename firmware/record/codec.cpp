@@ -1,5 +1,7 @@
 #include "firmware/record/codec.hpp"
 
+#include "firmware/base/build_info.hpp"
+
 #include <bit>
 #include <cerrno>
 #include <cstdarg>
@@ -126,6 +128,42 @@ void encodeEnd(const EndTotals& t, uint8_t out[kEndBytes]) {
   put32(out + 28, t.file_index);
   put32(out + 32, t.reserved);
   put32(out + 36, 0);
+}
+
+uint64_t configHash(const uint8_t* conf, uint32_t n) {
+  uint64_t h = 0xcbf29ce484222325ull;
+  for (uint32_t i = 0; i < n; ++i) h = (h ^ conf[i]) * 0x100000001b3ull;
+  return h;
+}
+
+BuildStamp ownBuildStamp(const uint8_t* conf, uint32_t conf_bytes) {
+  BuildStamp b;
+  const fw::BuildInfo& bi = fw::buildInfo();
+  std::snprintf(b.firmware_version, sizeof b.firmware_version, "%s", bi.firmware_version);
+  std::snprintf(b.arch, sizeof b.arch, "%s", bi.arch);
+  std::snprintf(b.fp_rules, sizeof b.fp_rules, "%s", bi.fp_rules);
+  b.config_hash = configHash(conf, conf_bytes);
+  return b;
+}
+
+void encodeBuild(const BuildStamp& b, uint8_t out[kBuildBytes]) {
+  std::memset(out, 0, kBuildBytes);
+  std::memcpy(out, b.firmware_version, sizeof b.firmware_version - 1);
+  std::memcpy(out + 16, b.arch, sizeof b.arch - 1);
+  std::memcpy(out + 32, b.fp_rules, sizeof b.fp_rules - 1);
+  put64(out + 96, b.config_hash);
+}
+
+Status decodeBuild(const uint8_t* p, uint32_t n, BuildStamp& b, io::IoError* err) {
+  if (n < kBuildBytes) return io::ioFail(err, Status::BadData, "BILD: %u bytes, expected at least %u", n, kBuildBytes);
+  b = {};
+  if (p[15] != 0 || p[16 + 15] != 0 || p[32 + 63] != 0)
+    return io::ioFail(err, Status::BadData, "BILD: a text field is not NUL-terminated");
+  std::memcpy(b.firmware_version, p, 16);
+  std::memcpy(b.arch, p + 16, 16);
+  std::memcpy(b.fp_rules, p + 32, 64);
+  b.config_hash = get64(p + 96);
+  return Status::Ok;
 }
 
 Status decodeEnd(const uint8_t* p, uint32_t n, EndTotals& t, io::IoError* err) {

@@ -54,6 +54,20 @@ struct EndTotals {
 void encodeEnd(const EndTotals& t, uint8_t out[kEndBytes]);
 Status decodeEnd(const uint8_t* p, uint32_t n, EndTotals& t, io::IoError* err);
 
+//! The identity of the build that wrote a recording (BILD): what a replay compares with its own.
+struct BuildStamp {
+  char firmware_version[16] = {};  //!< NUL-terminated
+  char arch[16] = {};              //!< "x86_64", "aarch64"
+  char fp_rules[64] = {};          //!< the floating-point build rules (BACKREACH_FP_RULES)
+  uint64_t config_hash = 0;        //!< configHash() of the CONF payload written with it
+};
+//! This build's stamp for a CONF payload.
+BuildStamp ownBuildStamp(const uint8_t* conf, uint32_t conf_bytes);
+void encodeBuild(const BuildStamp& b, uint8_t out[kBuildBytes]);
+Status decodeBuild(const uint8_t* p, uint32_t n, BuildStamp& b, io::IoError* err);
+//! FNV-1a (64-bit) over a CONF payload: the configuration's hash.
+uint64_t configHash(const uint8_t* conf, uint32_t n);
+
 // ---- configuration ------------------------------------------------------------------------------
 //! The pipeline parameters as "key=value\n" lines after a 4-byte version header. Floats are written with
 //! 9 significant digits, which reads back to the same float bit for bit. Returns the payload size, 0 when

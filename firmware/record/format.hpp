@@ -13,7 +13,9 @@ namespace fw::rec {
 
 inline constexpr uint8_t kFileMagic[8] = {'B', 'R', 'R', 'E', 'C', '\r', '\n', 0x1a};
 inline constexpr uint16_t kVersionMajor = 1;  //!< a reader refuses another major version
-inline constexpr uint16_t kVersionMinor = 0;  //!< added chunk types / trailing fields; readers skip what they do not know
+inline constexpr uint16_t kVersionMinor = 1;  //!< added chunk types / trailing fields; readers skip what they do not know
+//! First minor version whose files carry a BILD chunk (index 2) after CONF.
+inline constexpr uint16_t kMinorWithBuild = 1;
 inline constexpr uint32_t kFileHeaderBytes = 32;
 inline constexpr uint32_t kFileFlagBlackBox = 1u << 0;  //!< written by the black box around a trigger
 
@@ -26,6 +28,7 @@ constexpr uint32_t fourcc(char a, char b, char c, char d) {
 enum ChunkType : uint32_t {
   kChunkInfo = fourcc('I', 'N', 'F', 'O'),   //!< device info and intrinsics (first chunk, required)
   kChunkConfig = fourcc('C', 'O', 'N', 'F'), //!< pipeline parameters as key=value text (second chunk, required)
+  kChunkBuild = fourcc('B', 'I', 'L', 'D'),  //!< the writing build's identity (third chunk, from version 1.1)
   kChunkFrame = fourcc('F', 'R', 'A', 'M'),  //!< one ToF frame
   kChunkEyes = fourcc('E', 'Y', 'E', 'S'),   //!< one face-tracker observation (optional)
   kChunkMark = fourcc('M', 'A', 'R', 'K'),   //!< a black-box trigger (optional)
@@ -35,6 +38,7 @@ enum ChunkType : uint32_t {
 inline constexpr uint32_t kInfoBytes = 68;
 inline constexpr uint16_t kConfigVersion = 1;
 inline constexpr uint32_t kConfigMaxBytes = 8192;
+inline constexpr uint32_t kBuildBytes = 104;
 inline constexpr uint32_t kFrameHeaderBytes = 56;
 inline constexpr uint32_t kEyesBytes = 36;
 inline constexpr uint32_t kMarkBytes = 24;

@@ -47,6 +47,9 @@ Status RecordingReader::open(const char* path, io::IoError* err) {
   index_ = 0;
   ended_ = failed_ = false;
   skipped_ = missing_ = 0;
+  has_build_ = false;
+  build_ = {};
+  config_hash_ = 0;
   std::snprintf(path_, sizeof path_, "%s", path);
   f_ = std::fopen(path, "rb");
   if (!f_) return io::ioFail(err, Status::IoError, "%s: cannot open: %s", path, std::strerror(errno));
@@ -73,6 +76,13 @@ Status RecordingReader::open(const char* path, io::IoError* err) {
   FW_TRY(readChunk(type, n, err));
   if (type != kChunkConfig) return fail(err, "second chunk is not CONF");
   if (decodeConfig(payload_.get(), n, params_, &missing_, &e2) != Status::Ok) return fail(err, "%s", e2.text);
+  config_hash_ = configHash(payload_.get(), n);
+  if (minor_ >= kMinorWithBuild) {  // from 1.1 on, the writing build's identity follows
+    FW_TRY(readChunk(type, n, err));
+    if (type != kChunkBuild) return fail(err, "third chunk is not BILD (format %u.%u)", kVersionMajor, minor_);
+    if (decodeBuild(payload_.get(), n, build_, &e2) != Status::Ok) return fail(err, "%s", e2.text);
+    has_build_ = true;
+  }
   return Status::Ok;
 }
 
@@ -141,6 +151,7 @@ Status RecordingReader::next(ReadItem& item, io::IoError* err) {
         break;
       case kChunkInfo:
       case kChunkConfig:
+      case kChunkBuild:
         return fail(err, "chunk %u (%s) at byte %llu: repeated start chunk", item.index, chunkName(type, nm),
                     (unsigned long long)item.offset);
       default: ++skipped_; continue;  // a chunk type from a newer minor version: checked, then skipped

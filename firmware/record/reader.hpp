@@ -37,7 +37,7 @@ class RecordingReader {
   RecordingReader(const RecordingReader&) = delete;
   RecordingReader& operator=(const RecordingReader&) = delete;
 
-  //! Opens `path` and reads its header, INFO and CONF chunks. IoError (cannot open/read), BadData
+  //! Opens `path` and reads its header, INFO and CONF chunks (and BILD from format 1.1 on). IoError (cannot open/read), BadData
   //! (not a recording, damaged start), Unsupported (another major version).
   Status open(const char* path, io::IoError* err);
   //! The next chunk: Ok with `item`; NotReady after the end chunk (a cleanly closed recording). Any damage
@@ -47,6 +47,11 @@ class RecordingReader {
   const hal::TofDeviceInfo& info() const { return info_; }
   const rt::PipelineParams& params() const { return params_; }
   uint32_t configKeysMissing() const { return missing_; }
+  //! The writing build's identity; false for files older than format 1.1, which carry none.
+  bool hasBuild() const { return has_build_; }
+  const BuildStamp& build() const { return build_; }
+  //! configHash() of the CONF payload as read (the recorded stamp's config_hash names the one written).
+  uint64_t configHashRead() const { return config_hash_; }
   uint32_t fileFlags() const { return flags_; }
   uint16_t versionMinor() const { return minor_; }
   const hal::TofFrame& frame() const { return *frame_; }
@@ -72,6 +77,9 @@ class RecordingReader {
   uint32_t skipped_ = 0;
   bool ended_ = false;
   bool failed_ = false;
+  bool has_build_ = false;
+  BuildStamp build_{};
+  uint64_t config_hash_ = 0;
   hal::TofDeviceInfo info_{};
   rt::PipelineParams params_{};
   FrameMeta meta_{};

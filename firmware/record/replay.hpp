@@ -38,6 +38,27 @@ class ResultHash {
   uint32_t n_ = 0;
 };
 
+//! One finding of checkBuild(): how the recording's build differs from this one and what that means.
+struct BuildNote {
+  enum class Level : uint8_t { Note, Warning, Refuse };
+  Level level = Level::Note;
+  const char* what = "";  //!< "arch", "fp_rules", "firmware", "config", "stamp"
+  char text[256] = {};
+};
+struct BuildCheck {
+  static constexpr uint32_t kMaxNotes = 5;
+  BuildNote notes[kMaxNotes];
+  uint32_t count = 0;
+  bool refuse() const;  //!< a Refuse note: the replay would not show what the kiosk did
+};
+//! Compares the recording's BILD stamp with this build (its version, architecture, floating-point rules and
+//! its encoding of the recorded configuration). Different floating-point rules: Refuse. Another firmware
+//! version or configuration: Warning (the results may differ for that reason alone). Another architecture
+//! with the same rules: Warning, saying that the results are bit-identical (by construction and by test). No stamp (a file
+//! older than format 1.1): Warning (nothing to check against).
+BuildCheck checkBuild(const RecordingReader& rd);
+const char* buildNoteLevelName(BuildNote::Level l);
+
 class Replayer {
  public:
   Replayer();

@@ -36,7 +36,10 @@ Status RecordingWriter::writeStart(const hal::TofDeviceInfo& info, const rt::Pip
   uint8_t conf[kConfigMaxBytes];
   const uint32_t n = encodeConfig(params, conf, sizeof conf);
   if (n == 0) return io::ioFail(err, Status::NoSpace, "%s: configuration does not fit %u bytes", path_, kConfigMaxBytes);
-  return chunk(kChunkConfig, conf, n, err);
+  FW_TRY(chunk(kChunkConfig, conf, n, err));
+  uint8_t bld[kBuildBytes];
+  encodeBuild(ownBuildStamp(conf, n), bld);
+  return chunk(kChunkBuild, bld, kBuildBytes, err);
 }
 
 Status RecordingWriter::chunk(uint32_t type, const uint8_t* payload, uint32_t n, io::IoError* err) {

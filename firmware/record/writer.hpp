@@ -22,7 +22,7 @@ class RecordingWriter {
 
   //! Creates (or truncates) `path` and writes the file header. IoError with strerror in `err`.
   Status create(const char* path, uint32_t file_flags, io::IoError* err);
-  //! Writes the INFO and CONF chunks every recording starts with.
+  //! Writes the INFO, CONF and BILD chunks every recording starts with.
   Status writeStart(const hal::TofDeviceInfo& info, const rt::PipelineParams& params, io::IoError* err);
   //! Appends one chunk (header with both CRCs, then the payload). IoError on a failed write (disk full).
   Status chunk(uint32_t type, const uint8_t* payload, uint32_t n, io::IoError* err);

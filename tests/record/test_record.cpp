@@ -1,11 +1,14 @@
 // Recording format, recorder, black box and deterministic replay.
 #include <gtest/gtest.h>
 
+#include <cstdio>
+#include <cstring>
 #include <memory>
 #include <set>
 #include <string>
 #include <vector>
 
+#include "firmware/base/build_info.hpp"
 #include "firmware/record/black_box.hpp"
 #include "firmware/record/codec.hpp"
 #include "firmware/record/reader.hpp"
@@ -184,11 +187,12 @@ Written writeSynthetic(const std::string& path, uint32_t frames, bool end = true
   EXPECT_EQ(w.create(path.c_str(), 0, &e), Status::Ok) << e.text;
   out.chunk_offsets.push_back(w.bytes());
   EXPECT_EQ(w.writeStart(testInfo(), oddParams(), &e), Status::Ok);
-  out.chunk_types = {kChunkInfo, kChunkConfig};
+  out.chunk_types = {kChunkInfo, kChunkConfig, kChunkBuild};
   out.chunk_offsets.clear();
   out.chunk_offsets.push_back(kFileHeaderBytes);
-  // the CONF chunk's offset: INFO is fixed size
+  // the CONF chunk's offset: INFO is fixed size; so is BILD, the last of the start
   out.chunk_offsets.push_back(kFileHeaderBytes + kChunkHeaderBytes + kInfoBytes);
+  out.chunk_offsets.push_back(w.bytes() - kChunkHeaderBytes - kBuildBytes);
   auto f = std::make_unique<hal::TofFrame>();
   auto buf = std::make_unique<uint8_t[]>(kMaxPayloadBytes);
   FrameEncoder enc(1);
@@ -333,7 +337,7 @@ TEST(RecordFile, TruncatedAtManyOffsetsGivesTheValidPrefixAndAClearError) {
     uint32_t whole = 0;
     for (size_t c = 0; c + 1 < w.chunk_offsets.size(); ++c)
       if (w.chunk_types[c] == kChunkFrame && w.chunk_offsets[c + 1] <= o) ++whole;
-    const bool start_whole = o >= w.chunk_offsets[2];  // file header, INFO and CONF complete
+    const bool start_whole = o >= w.chunk_offsets[3];  // file header, INFO, CONF and BILD complete
     if (o == bytes.size()) {
       EXPECT_EQ(r.last, Status::NotReady);
       EXPECT_EQ(r.frames, 10u);
@@ -367,7 +371,7 @@ TEST(RecordFile, FlippedBytesAreCaughtAtTheDamagedChunk) {
     const ReadBack r = readBack(bad);
     size_t c = 0;  // the chunk holding byte o (c = 0: the file header)
     while (c < w.chunk_offsets.size() && w.chunk_offsets[c] <= o) ++c;
-    if (o < w.chunk_offsets[2] + 0 || c <= 2) {  // file header, INFO or CONF
+    if (o < w.chunk_offsets[3] + 0 || c <= 3) {  // file header, INFO, CONF or BILD
       EXPECT_NE(r.open, Status::Ok) << "flip at " << o;
       EXPECT_FALSE(r.error.empty());
       continue;
@@ -399,16 +403,16 @@ TEST(RecordFile, ForgedChunksGetSpecificErrors) {
   // A length beyond the format's limit, with a correct header CRC (a reader must not trust it).
   {
     std::vector<uint8_t> b = bytes;
-    uint8_t* h = b.data() + w.chunk_offsets[3];
+    uint8_t* h = b.data() + w.chunk_offsets[4];
     put32(h + 12, 0x7fffffffu);
     put32(h + 20, crc32Of(h, 20));
     expectError(b, "exceeds the", 1);
   }
   // A missing chunk: the index sequence has a gap.
   {
-    std::vector<uint8_t> b(bytes.begin(), bytes.begin() + long(w.chunk_offsets[3]));
-    b.insert(b.end(), bytes.begin() + long(w.chunk_offsets[4]), bytes.end());
-    expectError(b, "expected 3", 1);
+    std::vector<uint8_t> b(bytes.begin(), bytes.begin() + long(w.chunk_offsets[4]));
+    b.insert(b.end(), bytes.begin() + long(w.chunk_offsets[5]), bytes.end());
+    expectError(b, "expected 4", 1);
   }
   // Bytes after the end chunk.
   {
@@ -419,7 +423,7 @@ TEST(RecordFile, ForgedChunksGetSpecificErrors) {
   // Frame fields inconsistent with a valid CRC: an absurd resolution.
   {
     std::vector<uint8_t> b = bytes;
-    uint8_t* h = b.data() + w.chunk_offsets[3];
+    uint8_t* h = b.data() + w.chunk_offsets[4];
     const uint32_t n = get32(h + 12);
     put16(h + kChunkHeaderBytes + 24, 60000);
     put32(h + 16, crc32Of(h + kChunkHeaderBytes, n));
@@ -468,6 +472,131 @@ TEST(RecordFile, UnknownChunkTypesAreSkipped) {
   EXPECT_EQ(rd.chunksSkipped(), 1u);
   EXPECT_EQ(rd.next(it, &e), Status::BadData) << "no end chunk: reported as not closed";
   EXPECT_NE(std::strstr(e.text, "no end chunk"), nullptr) << e.text;
+}
+
+// ---- the writing build's identity (BILD) --------------------------------------------------------
+// Writes INFO, CONF, an optional BILD made from `stamp` and one frame; `minor` goes into the file header.
+void writeWithStamp(const std::string& p, uint16_t minor, const BuildStamp* stamp) {
+  RecordingWriter w;
+  fw::io::IoError e;
+  ASSERT_EQ(w.create(p.c_str(), 0, &e), Status::Ok);
+  uint8_t inf[kInfoBytes];
+  encodeInfo(testInfo(), inf);
+  ASSERT_EQ(w.chunk(kChunkInfo, inf, kInfoBytes, &e), Status::Ok);
+  uint8_t conf[kConfigMaxBytes];
+  const uint32_t n = encodeConfig(oddParams(), conf, sizeof conf);
+  ASSERT_GT(n, 0u);
+  ASSERT_EQ(w.chunk(kChunkConfig, conf, n, &e), Status::Ok);
+  if (stamp) {
+    uint8_t b[kBuildBytes];
+    encodeBuild(*stamp, b);
+    ASSERT_EQ(w.chunk(kChunkBuild, b, kBuildBytes, &e), Status::Ok);
+  }
+  auto f = std::make_unique<hal::TofFrame>();
+  syntheticFrame(0, 16, 12, *f);
+  auto buf = std::make_unique<uint8_t[]>(kMaxPayloadBytes);
+  FrameEncoder enc(1);
+  const uint32_t fn = enc.encode(f->view(), 1000, buf.get(), kMaxPayloadBytes);
+  ASSERT_EQ(w.chunk(kChunkFrame, buf.get(), fn, &e), Status::Ok);
+  ASSERT_EQ(w.close(&e), Status::Ok);
+  std::vector<uint8_t> bytes = readAll(p);
+  put16(bytes.data() + 10, minor);
+  put32(bytes.data() + 28, crc32Of(bytes.data(), 28));
+  writeAll(p, bytes.data(), bytes.size());
+}
+
+BuildStamp ownStamp() {
+  uint8_t conf[kConfigMaxBytes];
+  const uint32_t n = encodeConfig(oddParams(), conf, sizeof conf);
+  return ownBuildStamp(conf, n);
+}
+
+bool hasNote(const BuildCheck& c, const char* what, BuildNote::Level level) {
+  for (uint32_t i = 0; i < c.count; ++i)
+    if (!std::strcmp(c.notes[i].what, what) && c.notes[i].level == level) return true;
+  return false;
+}
+
+TEST(RecordBuild, EveryRecordingCarriesTheWritingBuild) {
+  TempDir d;
+  const std::string p = d.path("a.brec");
+  writeSynthetic(p, 2);
+  RecordingReader rd;
+  fw::io::IoError e;
+  ASSERT_EQ(rd.open(p.c_str(), &e), Status::Ok) << e.text;
+  EXPECT_EQ(rd.versionMinor(), kVersionMinor);
+  ASSERT_TRUE(rd.hasBuild());
+  const BuildStamp own = ownStamp();
+  EXPECT_STREQ(rd.build().firmware_version, fw::buildInfo().firmware_version);
+  EXPECT_STREQ(rd.build().arch, fw::buildInfo().arch);
+  EXPECT_STREQ(rd.build().fp_rules, fw::buildInfo().fp_rules);
+  EXPECT_NE(std::strstr(rd.build().fp_rules, "fp-contract=off"), nullptr);
+  EXPECT_EQ(rd.build().config_hash, own.config_hash);
+  EXPECT_EQ(rd.configHashRead(), own.config_hash);
+  const BuildCheck c = checkBuild(rd);
+  EXPECT_EQ(c.count, 0u) << (c.count ? c.notes[0].text : "");
+  EXPECT_FALSE(c.refuse());
+  // The frames still follow.
+  ReadItem it;
+  ASSERT_EQ(rd.next(it, &e), Status::Ok) << e.text;
+  EXPECT_EQ(it.type, uint32_t{kChunkFrame});
+}
+
+TEST(RecordBuild, ReplayFlagsEachMismatchForWhatItMeans) {
+  TempDir d;
+  const std::string p = d.path("a.brec");
+  RecordingReader rd;
+  fw::io::IoError e;
+  // Another architecture, the same rules: a warning that says the results are bit-identical.
+  BuildStamp b = ownStamp();
+  std::snprintf(b.arch, sizeof b.arch, "%s", std::strcmp(fw::buildInfo().arch, "aarch64") ? "aarch64" : "x86_64");
+  writeWithStamp(p, kVersionMinor, &b);
+  ASSERT_EQ(rd.open(p.c_str(), &e), Status::Ok) << e.text;
+  BuildCheck c = checkBuild(rd);
+  EXPECT_TRUE(hasNote(c, "arch", BuildNote::Level::Warning));
+  EXPECT_NE(std::strstr(c.notes[0].text, "bit-identical"), nullptr) << c.notes[0].text;
+  EXPECT_FALSE(c.refuse());
+  EXPECT_EQ(c.count, 1u);
+  // Other floating-point rules: refused.
+  b = ownStamp();
+  std::snprintf(b.fp_rules, sizeof b.fp_rules, "%s", "ieee754,fp-contract=fast");
+  writeWithStamp(p, kVersionMinor, &b);
+  ASSERT_EQ(rd.open(p.c_str(), &e), Status::Ok) << e.text;
+  c = checkBuild(rd);
+  EXPECT_TRUE(hasNote(c, "fp_rules", BuildNote::Level::Refuse));
+  EXPECT_TRUE(c.refuse());
+  // Another firmware version and a configuration that is not the one recorded: warnings.
+  b = ownStamp();
+  std::snprintf(b.firmware_version, sizeof b.firmware_version, "%s", "0.0.9");
+  b.config_hash ^= 1;
+  writeWithStamp(p, kVersionMinor, &b);
+  ASSERT_EQ(rd.open(p.c_str(), &e), Status::Ok) << e.text;
+  c = checkBuild(rd);
+  EXPECT_TRUE(hasNote(c, "firmware", BuildNote::Level::Warning));
+  EXPECT_TRUE(hasNote(c, "config", BuildNote::Level::Warning));
+  EXPECT_FALSE(c.refuse());
+  // A 1.1 file must have BILD third.
+  writeWithStamp(p, kVersionMinor, nullptr);
+  EXPECT_EQ(rd.open(p.c_str(), &e), Status::BadData);
+  EXPECT_NE(std::strstr(e.text, "BILD"), nullptr) << e.text;
+}
+
+TEST(RecordBuild, RecordingsFromBeforeTheStampStillRead) {
+  // Format 1.0: INFO, CONF, then the frames, no BILD.
+  TempDir d;
+  const std::string p = d.path("old.brec");
+  writeWithStamp(p, 0, nullptr);
+  RecordingReader rd;
+  fw::io::IoError e;
+  ASSERT_EQ(rd.open(p.c_str(), &e), Status::Ok) << e.text;
+  EXPECT_EQ(rd.versionMinor(), 0u);
+  EXPECT_FALSE(rd.hasBuild());
+  const BuildCheck c = checkBuild(rd);
+  EXPECT_TRUE(hasNote(c, "stamp", BuildNote::Level::Warning));
+  EXPECT_FALSE(c.refuse());
+  ReadItem it;
+  ASSERT_EQ(rd.next(it, &e), Status::Ok) << e.text;
+  EXPECT_EQ(it.type, uint32_t{kChunkFrame});
 }
 
 // ---- recorder -----------------------------------------------------------------------------------
