@@ -13,13 +13,15 @@ step() { printf '\n==== %s\n' "$*"; }
 step "host: configure and build"
 cmake -S . -B build "${GEN[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo
 cmake --build build -j "$JOBS"
-step "host: tests"
-(cd build && ctest --output-on-failure -j "$JOBS")
 
 step "arm64: configure and build (toolchains/aarch64-linux-gnu.cmake)"
 cmake -S . -B build-arm64 "${GEN[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo --toolchain toolchains/aarch64-linux-gnu.cmake
 cmake --build build-arm64 -j "$JOBS"
 file build-arm64/bin/backreach
+
+# The host suite includes cross_arch_replay, which needs both builds: here it must run, not skip.
+step "host: tests (cross_arch_replay: recordings and black-box dumps replayed across x86-64 and arm64)"
+(cd build && BACKREACH_CROSS_REQUIRED=1 ctest --output-on-failure -j "$JOBS")
 step "arm64: tests under qemu-aarch64"
 (cd build-arm64 && ctest --output-on-failure -j "$JOBS")
 step "arm64: Debian package (contents, control, systemd unit)"
