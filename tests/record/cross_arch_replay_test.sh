@@ -10,8 +10,11 @@
 # of CPU time under qemu in all).
 host_bin="$1" arm_bin="$2" qemu="$3"
 if [ ! -x "$arm_bin" ] || [ ! -x "$qemu" ]; then
+  if [ "${BACKREACH_CROSS_REQUIRED:-0}" = "1" ]; then
+    echo "FAIL: needs the arm64 build ($arm_bin) and qemu-aarch64 ($qemu) (BACKREACH_CROSS_REQUIRED=1)"
+    exit 1
+  fi
   echo "skipped: needs the arm64 build ($arm_bin) and qemu-aarch64 ($qemu)"
-  [ "${BACKREACH_CROSS_REQUIRED:-0}" = "1" ] && exit 1
   exit 77
 fi
 tmp="$(mktemp -d)"; trap 'rm -rf "$tmp"' EXIT
