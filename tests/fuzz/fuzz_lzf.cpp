@@ -10,7 +10,8 @@
 FUZZ_ENTRY(fuzzLzf) {
   if (size > (1u << 16)) return 0;
   constexpr size_t kOut = 1u << 17;
-  std::vector<uint8_t> out(kOut), again(kOut), packed(fw::io::lzfMaxCompressedSize(kOut));
+  // Allocated once (zeroing 400 kB per input would be most of the time).
+  static std::vector<uint8_t> out(kOut), again(kOut), packed(fw::io::lzfMaxCompressedSize(kOut));
   const auto d = fw::io::lzfDecompress(data, size, out.data(), out.size());
   if (d.ok()) {
     FUZZ_CHECK(d.value() <= out.size());

@@ -19,8 +19,15 @@ namespace {
 
 using namespace drv::usbtof;
 
+// One frame buffer for the whole process (a TofFrame is about 1 MB: zeroing one per input would be most
+// of the time); the assembler writes every byte of a frame it hands over.
+hal::TofFrame& frameBuffer() {
+  static const std::unique_ptr<hal::TofFrame> f = std::make_unique<hal::TofFrame>();
+  return *f;
+}
+
 struct Sink final : FrameSink {
-  std::unique_ptr<hal::TofFrame> frame = std::make_unique<hal::TofFrame>();
+  hal::TofFrame* frame = &::frameBuffer();
   uint32_t frames = 0;
   uint16_t w = 0, h = 0;
   bool have_seq = false;
