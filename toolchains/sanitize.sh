@@ -16,9 +16,12 @@ WHAT="${2:-all}"
 JOBS="${JOBS:-$(nproc)}"
 source toolchains/sanitize-common.sh
 
+# test_health (the supervisor) is not among them: it links the process-wide allocation counter, which
+# replaces malloc and cannot coexist with the sanitizers' allocators (it aborts in munmap_chunk under ASan and
+# crashes under TSan); the supervisor still runs inside the executive and board paths below.
 ASAN_TESTS=(test_base test_io test_config test_miss_log test_executive test_record test_usb_tof_protocol
-            test_usb_tof_streamer test_health test_pipeline test_fuzz_corpus)
-TSAN_TESTS=(test_base test_executive test_miss_log test_health test_record)
+            test_usb_tof_streamer test_pipeline test_fuzz_corpus)
+TSAN_TESTS=(test_base test_executive test_miss_log test_record)
 # Within the TSan binaries, the tests that start threads (a sanitizer build is slow: the rest ran under ASan).
 TSAN_FILTER='LatestSlot.*:SpscRing*:*Concurrent*:Executive*:MissLogWriter.*:Supervisor*:Health*:BlackBox*:Recorder*'
 
@@ -27,8 +30,9 @@ run_tests() {  # DIR FILTER TEST...
   local t
   for t in "$@"; do
     printf -- '---- %s %s\n' "$(basename "$dir")" "$t"
-    "$dir/bin/$t" --gtest_filter="$filter" --gtest_brief=1 2>&1 | tail -n 25
-    local rc="${PIPESTATUS[0]}"
+    local rc=0
+    "$dir/bin/$t" --gtest_filter="$filter" --gtest_brief=1 > "$dir/$t.log" 2>&1 || rc=$?
+    tail -n 25 "$dir/$t.log"
     if [ "$rc" -ne 0 ]; then echo "sanitize: $t failed under $(basename "$dir") (exit $rc)"; return 1; fi
   done
 }
