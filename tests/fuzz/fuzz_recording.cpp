@@ -10,6 +10,7 @@
 
 #include "firmware/record/format.hpp"
 #include "firmware/record/reader.hpp"
+#include "firmware/config/capacities.hpp"
 #include "tests/fuzz/fuzz_target.hpp"
 
 namespace {
@@ -35,7 +36,7 @@ Trace readAll(const char* path, size_t size) {
     t.items.push_back(uint64_t{item.type} << 40 | item.offset);
     if (item.type == fw::rec::kChunkFrame) {
       const hal::TofFrame& f = reader->frame();
-      FUZZ_CHECK(uint32_t{f.width} * f.height <= hal::TofFrame::kMaxPixels);
+      FUZZ_CHECK(uint32_t{f.width} * f.height <= cfg::kMaxFramePixels);
       FUZZ_CHECK(f.width == info.width && f.height == info.height);
       t.items.push_back(uint64_t{f.seq} << 32 | uint64_t{f.width} << 16 | f.height);
     }

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "drivers/usb_tof/frame_assembler.hpp"
+#include "firmware/config/capacities.hpp"
 #include "drivers/usb_tof/tof_protocol.hpp"
 #include "tests/fuzz/fuzz_target.hpp"
 
@@ -19,10 +20,14 @@ namespace {
 
 using namespace drv::usbtof;
 
-// One frame buffer for the whole process (a TofFrame is about 1 MB: zeroing one per input would be most
-// of the time); the assembler writes every byte of a frame it hands over.
+// One frame buffer for the whole process, reserved for the largest resolution an input can pick (16x8);
+// the assembler writes every byte of a frame it hands over.
 hal::TofFrame& frameBuffer() {
-  static const std::unique_ptr<hal::TofFrame> f = std::make_unique<hal::TofFrame>();
+  static const std::unique_ptr<hal::TofFrame> f = [] {
+    auto fr = std::make_unique<hal::TofFrame>();
+    if (fr->reserve(16, 8) != fw::Status::Ok) std::abort();
+    return fr;
+  }();
   return *f;
 }
 
@@ -65,7 +70,7 @@ FUZZ_ENTRY(fuzzUsbTof) {
       uint8_t b2[kInfoSize];
       encodeInfo(back, b2);
       FUZZ_CHECK(std::memcmp(b, b2, kInfoSize) == 0);
-      FUZZ_CHECK(uint32_t{back.width} * back.height <= hal::TofFrame::kMaxPixels);
+      FUZZ_CHECK(uint32_t{back.width} * back.height <= cfg::kMaxFramePixels);
     }
   }
   Sink sink;
