@@ -14,9 +14,17 @@ uint32_t Clusterer::find(uint32_t i) {
   return i;
 }
 
+fw::Status Clusterer::reserve(uint32_t max_points) {
+  if (max_points == 0 || max_points > cfg::kMaxFramePixels) return fw::Status::InvalidArg;
+  FW_TRY(parent_.reserve(max_points));
+  FW_TRY(label_.reserve(max_points));
+  return size_.reserve(max_points);
+}
+
 void Clusterer::run(std::span<const Point> points, const NeighbourView& knn, const uint8_t* inlier, float tolerance_m,
                     uint32_t min_points, const Volume& volume, const hal::Pose& to_display) {
   const uint32_t n = static_cast<uint32_t>(points.size());
+  FW_ASSERT(n <= parent_.size());  // the owner reserved for its largest cloud
   clusters_.clear();
   small_ = 0;
   for (uint32_t i = 0; i < n; ++i) parent_[i] = i;

@@ -10,6 +10,7 @@
 #include <span>
 
 #include "firmware/base/fixed_vector.hpp"
+#include "firmware/base/reserved_array.hpp"
 #include "firmware/config/capacities.hpp"
 #include "rt_pipeline/voxel_knn.hpp"
 
@@ -26,7 +27,9 @@ struct ClusterInfo {
 class Clusterer {
  public:
   static constexpr uint32_t kNone = 0xFFFFFFFFu;
-  //! `inlier` may be null (all points). `volume`/`to_display` feed ClusterInfo::in_volume.
+  //! Start-up only: buffers for up to `max_points` points. InvalidArg for 0 or above the ceiling.
+  fw::Status reserve(uint32_t max_points);
+  //! `inlier` may be null (all points); at most the reserved points (asserted). `volume`/`to_display` feed ClusterInfo::in_volume.
   void run(std::span<const Point> points, const NeighbourView& knn, const uint8_t* inlier, float tolerance_m,
            uint32_t min_points, const Volume& volume, const hal::Pose& to_display);
   std::span<const ClusterInfo> clusters() const { return clusters_.view(); }
@@ -38,9 +41,9 @@ class Clusterer {
 
  private:
   uint32_t find(uint32_t i);
-  std::array<uint32_t, cfg::kMaxPoints> parent_{};
-  std::array<uint32_t, cfg::kMaxPoints> label_{};
-  std::array<uint32_t, cfg::kMaxPoints> size_{};
+  fw::ReservedArray<uint32_t> parent_;
+  fw::ReservedArray<uint32_t> label_;
+  fw::ReservedArray<uint32_t> size_;
   fw::FixedVector<ClusterInfo, cfg::kMaxClusters> clusters_;
   std::array<double, cfg::kMaxClusters * 3> sums_{};
   uint32_t small_ = 0;

@@ -31,9 +31,16 @@ uint32_t buildNetwork(uint32_t n, std::array<std::array<uint8_t, 2>, OutlierFilt
 }  // namespace
 
 void OutlierFilter::keepAll(uint32_t n) {
+  FW_ASSERT(n <= keep_.size());  // the owner reserved for its largest cloud
   for (uint32_t i = 0; i < n; ++i) keep_[i] = 1;
   stats_ = {};
   stats_.kept = n;
+}
+
+fw::Status OutlierFilter::reserve(uint32_t max_points) {
+  if (max_points == 0 || max_points > cfg::kMaxFramePixels) return fw::Status::InvalidArg;
+  FW_TRY(dist_.reserve(max_points));
+  return keep_.reserve(max_points);
 }
 
 fw::Status OutlierFilter::run(const NeighbourView& knn, uint32_t k0, float alpha) {
@@ -41,6 +48,7 @@ fw::Status OutlierFilter::run(const NeighbourView& knn, uint32_t k0, float alpha
   const uint32_t k = knn.k;
   stats_ = {};
   if (n == 0) return fw::Status::Ok;
+  if (n > keep_.size()) return fw::Status::NoSpace;
   if (k0 >= k) return fw::Status::InvalidArg;
   double sum = 0, sq_sum = 0;
   const double inv = 1.0 / double(k - k0);

@@ -11,6 +11,7 @@
 #include <array>
 #include <cstdint>
 
+#include "firmware/base/reserved_array.hpp"
 #include "firmware/base/status.hpp"
 #include "firmware/config/capacities.hpp"
 #include "rt_pipeline/voxel_knn.hpp"
@@ -24,7 +25,9 @@ class OutlierFilter {
     double mean = 0, stddev = 0, threshold = 0;
     uint32_t kept = 0;
   };
-  //! Marks inliers. InvalidArg when k0 >= the neighbour count.
+  //! Start-up only: buffers for up to `max_points` points. InvalidArg for 0 or above the ceiling.
+  fw::Status reserve(uint32_t max_points);
+  //! Marks inliers. InvalidArg when k0 >= the neighbour count, NoSpace above the reserved points.
   fw::Status run(const NeighbourView& knn, uint32_t k0, float alpha);
   //! Keeps every point (step disabled).
   void keepAll(uint32_t n);
@@ -34,8 +37,8 @@ class OutlierFilter {
   const Stats& stats() const { return stats_; }
 
  private:
-  std::array<float, cfg::kMaxPoints> dist_{};
-  std::array<uint8_t, cfg::kMaxPoints> keep_{};
+  fw::ReservedArray<float> dist_;
+  fw::ReservedArray<uint8_t> keep_;
   Stats stats_{};
   std::array<std::array<uint8_t, 2>, kMaxNetwork> net_{};  //!< sorting network for lists of net_width_
   uint32_t net_size_ = 0;

@@ -1,5 +1,6 @@
 #include "rt_pipeline/pipeline.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "rt_pipeline/hand_box.hpp"
@@ -58,7 +59,7 @@ fw::Status validate(const PipelineParams& p, const char** what) {
   if (p.background_frames < 1 || p.background_frames > 1000) return bad("background_frames: 1..1000");
   if (!finite(p.background_margin_m) || p.background_margin_m < 0 || p.background_margin_m > 1)
     return bad("background_margin_m: 0..1");
-  if (p.point_budget < 100 || p.point_budget > cfg::kMaxPoints) return bad("point_budget: 100..40000");
+  if (p.point_budget < 100 || p.point_budget > cfg::kMaxPointBudget) return bad("point_budget: 100..40000");
   if (p.k < 1 || p.k > cfg::kMaxK) return bad("k: 1..64");
   if (p.k0 >= p.k) return bad("k0: 0..k-1");
   if (!finite(p.alpha) || p.alpha < -10 || p.alpha > 10) return bad("alpha: -10..10");
@@ -88,6 +89,34 @@ void Pipeline::configure(const PipelineParams& p) {
 
 void Pipeline::relearnBackground() { bg_.relearn(p_.background_frames); }
 
+fw::Status Pipeline::reserve(uint32_t max_pixels, uint32_t max_points) {
+  if (max_pixels > cfg::kMaxFramePixels || max_points == 0 || max_points > cfg::kMaxFramePixels)
+    return fw::Status::InvalidArg;
+  if (max_pixels > 0) {
+    FW_TRY(pixels_.reserve(max_pixels, max_points));
+    FW_TRY(bg_.reserve(max_pixels));
+    bg_.relearn(p_.background_frames);
+  }
+  FW_TRY(knn_.reserve(max_points, std::min(std::max(p_.k, cfg::kNeighbourEntriesPerPoint), cfg::kMaxK)));
+  FW_TRY(sor_.reserve(max_points));
+  return clusterer_.reserve(max_points);
+}
+
+uint32_t Pipeline::pointsFor(uint16_t w, uint16_t h, const PipelineParams& p) {
+  const uint32_t pixels = uint32_t{w} * h;
+  switch (p.downsample) {
+    case DownsampleMode::None: return pixels;
+    case DownsampleMode::TwoByTwo: return uint32_t{uint32_t(w + 1) / 2} * (uint32_t(h + 1) / 2);
+    case DownsampleMode::Adaptive: break;
+  }
+  return std::min(pixels, std::max(p.point_budget, 1u));
+}
+
+fw::Status Pipeline::reserveFor(uint16_t w, uint16_t h) {
+  if (w == 0 || h == 0) return fw::Status::InvalidArg;
+  return reserve(uint32_t{w} * h, pointsFor(w, h, p_));
+}
+
 fw::Status Pipeline::processFrame(const hal::TofFrameView& f, FrameResult& out) {
   out = {};
   out.seq = f.seq;
@@ -107,7 +136,7 @@ fw::Status Pipeline::processFrame(const hal::TofFrameView& f, FrameResult& out) 
 
 fw::Status Pipeline::processCloud(std::span<const Point> cloud, FrameResult& out) {
   out = {};
-  if (cloud.size() > cfg::kMaxPoints) return fw::Status::NoSpace;
+  if (cloud.size() > knn_.maxPoints()) return fw::Status::NoSpace;
   out.counts.input_pixels = out.counts.valid = out.counts.amplitude = out.counts.background = out.counts.cloud =
       static_cast<uint32_t>(cloud.size());
   cloud_ = cloud;

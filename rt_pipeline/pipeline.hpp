@@ -1,6 +1,7 @@
 // The per-frame hand detection: steps 1-8 of the method, the PCA box and the tracker, on buffers reserved
-// once (construct the Pipeline at start-up; it is large, so on the heap or in static storage, never on
-// a thread's stack). process*() make no heap allocation and run in bounded time.
+// once at start-up: construct the Pipeline (its voxel tables are large, so on the heap or in static
+// storage, never on a thread's stack), then reserveFor() the camera's mode (or reserve() for clouds).
+// process*() make no heap allocation and run in bounded time.
 #pragma once
 
 #include <span>
@@ -23,14 +24,26 @@ fw::Status validate(const PipelineParams& p, const char** what);
 class Pipeline {
  public:
   Pipeline(const PipelineParams& p, const hal::Clock& clock);
+  //! Start-up only: every buffer for frames of up to `max_pixels` pixels (0: clouds only) and clouds of
+  //! up to `max_points` points (both at most cfg::kMaxFramePixels), neighbour lists for the parameters'
+  //! k. InvalidArg out of range, NoSpace when memory ran out.
+  fw::Status reserve(uint32_t max_pixels, uint32_t max_points);
+  //! reserve() for a camera mode of w x h pixels and the parameters' down-sampling: the whole frame for
+  //! `none`, a quarter for `2x2`, the point budget for `adaptive`.
+  fw::Status reserveFor(uint16_t w, uint16_t h);
+  //! The cloud capacity reserveFor() reserves for a w x h mode under `p`.
+  static uint32_t pointsFor(uint16_t w, uint16_t h, const PipelineParams& p);
+  uint32_t maxPixels() const { return pixels_.maxPixels(); }
+  uint32_t maxPoints() const { return knn_.maxPoints(); }
   //! Replaces the parameters (validated by the caller); restarts background learning and tracking.
+  //! The buffers stay as reserved: a frame or cloud beyond them is refused (NoSpace).
   void configure(const PipelineParams& p);
   //! Forgets the background and learns it again from the next `background_frames` frames.
   void relearnBackground();
   void resetTracking() { tracker_.reset(); }
 
   //! A depth frame through steps 1-8. Ok with a result (which may say "no hand"); InvalidArg for a frame
-  //! the stages cannot hold.
+  //! larger than reserved, NoSpace for a `none`/`2x2` cloud larger than reserved.
   fw::Status processFrame(const hal::TofFrameView& f, FrameResult& out);
   //! A point cloud through steps 5-8 (no pixel stages). NoSpace above the point capacity.
   fw::Status processCloud(std::span<const Point> cloud, FrameResult& out);

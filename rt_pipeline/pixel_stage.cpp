@@ -9,6 +9,21 @@ namespace {
 enum : uint8_t { kInvalid = 0, kWeak = 1, kBackground = 2, kForeground = 3 };
 }
 
+fw::Status BackgroundModel::reserve(uint32_t max_pixels) {
+  if (max_pixels == 0 || max_pixels > cfg::kMaxFramePixels) return fw::Status::InvalidArg;
+  pixels_ = learned_ = 0;
+  return z_.reserve(max_pixels);
+}
+
+fw::Status PixelStage::reserve(uint32_t max_pixels, uint32_t max_points) {
+  n_ = 0;
+  if (max_pixels == 0 || max_pixels > cfg::kMaxFramePixels || max_points == 0 || max_points > cfg::kMaxFramePixels)
+    return fw::Status::InvalidArg;
+  FW_TRY(mask_.reserve(max_pixels));
+  FW_TRY(points_.reserve(max_points));
+  return pixel_.reserve(max_points);
+}
+
 void BackgroundModel::relearn(uint32_t frames) {
   target_ = frames;
   learned_ = 0;
@@ -32,7 +47,7 @@ void BackgroundModel::learn(const hal::TofFrameView& f, const uint8_t* mask) {
 fw::Status PixelStage::run(const hal::TofFrameView& f, const PipelineParams& p, BackgroundModel& bg, StageCounts& c) {
   n_ = 0;
   const uint32_t n = uint32_t{f.width} * f.height;
-  if (n > kMaxPixels || !f.x || !f.y || !f.z) return fw::Status::InvalidArg;
+  if (n > mask_.size() || n > bg.maxPixels() || !f.x || !f.y || !f.z) return fw::Status::InvalidArg;
   c.input_pixels = n;
   uint32_t valid = 0, strong = 0;
   for (uint32_t i = 0; i < n; ++i) {
@@ -68,16 +83,22 @@ fw::Status PixelStage::run(const hal::TofFrameView& f, const PipelineParams& p, 
   }
   c.background = fg;
 
-  // Step 3: the stride is the smallest that brings the cloud under the budget (and always under the
-  // fixed capacity); each stride x stride block contributes its first foreground pixel.
-  const uint32_t cap = cfg::kMaxPoints;
-  uint32_t stride = 1;
-  uint32_t budget = cap;
-  if (p.downsample == DownsampleMode::TwoByTwo) stride = 2;
-  if (p.downsample == DownsampleMode::Adaptive) {
-    budget = std::min(std::max(p.point_budget, 1u), cap);
-    while (stride < 8 && float(fg) > float(budget) * float(stride * stride)) ++stride;
+  // Step 3: each stride x stride block contributes its first foreground pixel. Adaptive: the stride is
+  // the smallest that brings the cloud under the budget (and always under the reserved capacity); the
+  // fixed modes keep their stride and refuse a cloud the capacity cannot hold.
+  const uint32_t cap = static_cast<uint32_t>(points_.size());
+  if (p.downsample != DownsampleMode::Adaptive) {
+    const uint32_t stride = p.downsample == DownsampleMode::TwoByTwo ? 2 : 1;
+    const uint32_t got = sample(f, stride, cap + 1);
+    c.downsample_stride = stride;
+    if (got > cap) return fw::Status::NoSpace;
+    n_ = got;
+    c.cloud = n_;
+    return fw::Status::Ok;
   }
+  uint32_t stride = 1;
+  const uint32_t budget = std::min(std::max(p.point_budget, 1u), cap);
+  while (stride < 8 && float(fg) > float(budget) * float(stride * stride)) ++stride;
   uint32_t got = sample(f, stride, cap + 1);
   while (got > budget && stride < 16) got = sample(f, ++stride, cap + 1);
   n_ = std::min(got, budget);  // only a pathological frame at stride 16 can still exceed it
@@ -97,7 +118,7 @@ uint32_t PixelStage::sample(const hal::TofFrameView& f, uint32_t stride, uint32_
         for (uint32_t u = bx; u < std::min(bx + stride, w); ++u) {
           const uint32_t i = v * w + u;
           if (mask_[i] != kForeground) continue;
-          if (n < cfg::kMaxPoints) {
+          if (n < points_.size()) {
             points_[n] = {f.x[i], f.y[i], f.z[i]};
             pixel_[n] = i;
           }

@@ -167,15 +167,36 @@ void VoxelKnn::buildLevel(uint32_t l) {
   levels_ = l + 1;
 }
 
+fw::Status VoxelKnn::reserve(uint32_t max_points, uint32_t max_k) {
+  n_ = k_ = 0;
+  max_points_ = 0;
+  max_entries_ = 0;
+  if (max_points == 0 || max_points > cfg::kMaxFramePixels || max_k == 0 || max_k > cfg::kMaxK)
+    return fw::Status::InvalidArg;
+  fw::ReservedArray<uint32_t>* u32[] = {&key_, &key_tmp_, &idx_tmp_, &order_, &skey_, &queue_, &next_, &sel_idx_};
+  fw::ReservedArray<float>* f32[] = {&sx_, &sy_, &sz_, &qbound_, &nbound_, &sel_, &dist_};
+  fw::ReservedArray<uint16_t>* u16[] = {&cix_, &ciy_, &ciz_};
+  for (auto* a : u32) FW_TRY(a->reserve(max_points));
+  for (auto* a : f32) FW_TRY(a->reserve(max_points));
+  for (auto* a : u16) FW_TRY(a->reserve(max_points));
+  FW_TRY(packed_.reserve(max_points));
+  const uint64_t entries = uint64_t{max_points} * max_k;
+  FW_TRY(nbr_.reserve(entries));
+  FW_TRY(d2_.reserve(entries));
+  max_points_ = max_points;
+  max_entries_ = entries;
+  return fw::Status::Ok;
+}
+
 fw::Status VoxelKnn::build(std::span<const Point> points, uint32_t k) {
   n_ = 0;
   k_ = 0;
   stats_ = {};
   if (k == 0 || k > cfg::kMaxK) return fw::Status::InvalidArg;
-  if (points.size() > kMaxPoints) return fw::Status::NoSpace;
+  if (points.size() > max_points_) return fw::Status::NoSpace;
   const uint32_t n = static_cast<uint32_t>(points.size());
   const uint32_t keff = n > 0 ? std::min(k, n - 1) : 0;
-  if (uint64_t{n} * keff > cfg::kMaxNeighbourEntries) return fw::Status::NoSpace;
+  if (uint64_t{n} * keff > max_entries_) return fw::Status::NoSpace;
   if (n == 0) return fw::Status::Ok;
 
   Point lo = points[0], hi = points[0];

@@ -22,8 +22,10 @@
 // The cell size is chosen from the data so that a cell holds a few points (the cloud is a surface,
 // so points per cell grow with the square of the cell size): most queries finish at the finest level.
 //
-// Memory: every buffer is a member (about 32 MB, of which 18 MB are the cell tables of all levels and
-// 10 MB the neighbour lists), reserved when the object is made. The 32-bit build stamp advances up to
+// Memory: the cell tables of all levels (18 MB) are members, reserved when the object is made; the
+// per-point buffers (74 bytes a point) and the neighbour lists (8 bytes an entry) are reserved once at
+// start-up by reserve() for the largest cloud and k the owner will search (about 14 MB for 10,000 points
+// at k 32 besides the tables). The 32-bit build stamp advances up to
 // four times per build; when it wraps (after 2^32 stamps, over a year at one build per 45 ms frame) the
 // tables are cleared once, in that one build.
 #pragma once
@@ -32,6 +34,7 @@
 #include <cstdint>
 #include <span>
 
+#include "firmware/base/reserved_array.hpp"
 #include "firmware/base/status.hpp"
 #include "firmware/config/capacities.hpp"
 #include "rt_pipeline/types.hpp"
@@ -52,7 +55,6 @@ struct NeighbourView {
 
 class VoxelKnn {
  public:
-  static constexpr uint32_t kMaxPoints = cfg::kMaxPoints;
   static constexpr uint32_t kMaxCells = cfg::kMaxVoxelCells;
 
   static constexpr float kMaxSpan = 1e6f;  //!< along any axis (clouds in millimetres too)
@@ -68,9 +70,14 @@ class VoxelKnn {
     uint32_t retries = 0;         //!< queries whose threshold let fewer than k through (widened)
   };
 
+  //! Start-up only: buffers for clouds of up to `max_points` points (cfg::kMaxFramePixels at most) and
+  //! neighbour lists of `max_points * max_k` entries (max_k <= cfg::kMaxK). InvalidArg out of range,
+  //! NoSpace when memory ran out.
+  fw::Status reserve(uint32_t max_points, uint32_t max_k);
+  uint32_t maxPoints() const { return max_points_; }
   //! Finds, for every point, its min(k, n - 1) nearest other points (unordered).
   //! InvalidArg: k is 0 or above cfg::kMaxK, a coordinate is not finite, or the cloud spans more than
-  //! kMaxSpan along an axis. NoSpace: n * k exceeds the neighbour storage or n exceeds kMaxPoints.
+  //! kMaxSpan along an axis. NoSpace: n * k exceeds the neighbour storage or n exceeds maxPoints().
   fw::Status build(std::span<const Point> points, uint32_t k);
 
   uint32_t size() const { return n_; }
@@ -114,6 +121,8 @@ class VoxelKnn {
 
   uint32_t n_ = 0;
   uint32_t k_ = 0;
+  uint32_t max_points_ = 0;
+  uint64_t max_entries_ = 0;
   float points_per_cell_ = 50.0f;  // tuned with bench_detect on the hand and whole-frame clouds
   Stats stats_{};
   // Grid geometry of the current frame.
@@ -126,21 +135,21 @@ class VoxelKnn {
   uint32_t gen_ = 0;
   std::array<Range, kTableCells> table_{};
 
-  std::array<uint32_t, kMaxPoints> key_{}, key_tmp_{}, idx_tmp_{};  //!< Morton keys and radix scratch
-  std::array<uint32_t, kMaxPoints> order_{};     //!< sorted slot -> input index
-  std::array<uint32_t, kMaxPoints> skey_{};      //!< Morton key per sorted slot
-  std::array<float, kMaxPoints> sx_{}, sy_{}, sz_{};  //!< coordinates in sorted order
-  std::array<uint16_t, kMaxPoints> cix_{}, ciy_{}, ciz_{};  //!< finest-level cell per sorted slot
+  fw::ReservedArray<uint32_t> key_, key_tmp_, idx_tmp_;  //!< Morton keys and radix scratch
+  fw::ReservedArray<uint32_t> order_;     //!< sorted slot -> input index
+  fw::ReservedArray<uint32_t> skey_;      //!< Morton key per sorted slot
+  fw::ReservedArray<float> sx_, sy_, sz_;  //!< coordinates in sorted order
+  fw::ReservedArray<uint16_t> cix_, ciy_, ciz_;  //!< finest-level cell per sorted slot
   // Open queries of the level being solved and of the next (sorted slots, k-th distance bounds).
-  std::array<uint32_t, kMaxPoints> queue_{}, next_{};
-  std::array<float, kMaxPoints> qbound_{}, nbound_{};
+  fw::ReservedArray<uint32_t> queue_, next_;
+  fw::ReservedArray<float> qbound_, nbound_;
   // One query's candidates under its threshold (squared distance, sorted slot) and selection scratch.
-  std::array<float, kMaxPoints> sel_{}, dist_{};
-  std::array<uint32_t, kMaxPoints> sel_idx_{};
-  std::array<uint64_t, kMaxPoints> packed_{};
+  fw::ReservedArray<float> sel_, dist_;
+  fw::ReservedArray<uint32_t> sel_idx_;
+  fw::ReservedArray<uint64_t> packed_;
   std::array<float, kMaxLevels> thresh_{};  //!< selection threshold carried from query to query
-  std::array<uint32_t, cfg::kMaxNeighbourEntries> nbr_{};
-  std::array<float, cfg::kMaxNeighbourEntries> d2_{};
+  fw::ReservedArray<uint32_t> nbr_;
+  fw::ReservedArray<float> d2_{};
 };
 
 }  // namespace rt

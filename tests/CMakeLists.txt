@@ -23,6 +23,12 @@ backreach_test(test_io SOURCES test_io.cpp LIBS fw_io)
 backreach_test(test_sim_tof SOURCES test_sim_tof.cpp LIBS drivers_sim drivers_posix)
 backreach_test(test_knn SOURCES test_knn.cpp LIBS rt_pipeline fw_io)
 backreach_test(test_pipeline SOURCES test_pipeline.cpp LIBS rt_pipeline fw_io drivers_sim drivers_posix)
+# detect at full resolution on a PCL-sized cloud against PCL's outlier removal (runs the tool).
+backreach_test(test_detect_pcl SOURCES test_detect_pcl.cpp LIBS fw_io)
+string(REPLACE ";" " " BACKREACH_EMULATOR_CMD "${CMAKE_CROSSCOMPILING_EMULATOR}")
+target_compile_definitions(test_detect_pcl PRIVATE BACKREACH_CLI="$<TARGET_FILE:backreach>"
+                                                   BACKREACH_EMULATOR="${BACKREACH_EMULATOR_CMD}")
+add_dependencies(test_detect_pcl backreach)
 backreach_test(test_alloc SOURCES test_alloc.cpp LIBS rt_pipeline drivers_sim drivers_posix test_alloc_counter)
 
 # Each component's tests in their own folder (built when present).

@@ -35,6 +35,7 @@ TEST(NoAlloc, DetectionFramePathMakesNoHeapAllocation) {
   p.camera_to_display = cam->cameraToDisplay();
   drv::PosixClock timing;
   auto pl = std::make_unique<rt::Pipeline>(p, timing);
+  ASSERT_EQ(pl->reserveFor(cfg::kTofWidth, cfg::kTofHeight), fw::Status::Ok);
   ASSERT_EQ(cam->startStream(), fw::Status::Ok);
   rt::FrameResult r;
   uint32_t hands = 0;
@@ -50,6 +51,34 @@ TEST(NoAlloc, DetectionFramePathMakesNoHeapAllocation) {
   alloc_counter::disarm();
   EXPECT_GT(hands, 200u);  // the measured frames did real work
   EXPECT_EQ(alloc_counter::count(), 0u) << "heap allocations on the frame path";
+}
+
+TEST(NoAlloc, DetectionOn640x480FramesMakesNoHeapAllocation) {
+  // A 640x480 depth camera (no amplitude plane), the whole frame in the foreground: the pipeline is
+  // reserved for that mode at start-up, and its frames then allocate nothing.
+  auto a = testutil::reservedFrame(640, 480);
+  auto b = testutil::reservedFrame(640, 480);
+  testutil::fillTiltedScene(*a, 640, 480, 0);
+  testutil::fillTiltedScene(*b, 640, 480, 20);
+  rt::PipelineParams p;
+  p.background = false;
+  p.amplitude_min = 0;
+  drv::PosixClock timing;
+  auto pl = std::make_unique<rt::Pipeline>(p, timing);
+  ASSERT_EQ(pl->reserveFor(640, 480), fw::Status::Ok);
+  rt::FrameResult r;
+  uint32_t hands = 0;
+  ASSERT_EQ(pl->processFrame(a->view(), r), fw::Status::Ok);  // warm-up
+  alloc_counter::arm();
+  for (uint32_t i = 0; i < 6; ++i) {
+    ASSERT_EQ(pl->processFrame((i % 2 ? b : a)->view(), r), fw::Status::Ok);
+    hands += r.detected;
+  }
+  alloc_counter::disarm();
+  EXPECT_EQ(hands, 6u);
+  EXPECT_LE(r.counts.cloud, p.point_budget) << "held to the point budget";
+  EXPECT_EQ(r.counts.background, 640u * 480u) << "the whole frame was foreground";
+  EXPECT_EQ(alloc_counter::count(), 0u) << "heap allocations on the 640x480 frame path";
 }
 
 TEST(NoAlloc, FrameHandOffCopiesIntoReservedPlanes) {

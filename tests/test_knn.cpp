@@ -29,6 +29,7 @@ float d2(Point a, Point b) {
 // agree except for points tied with the k-th distance.
 void expectExact(const std::vector<Point>& pts, uint32_t k, float points_per_cell = 0) {
   auto knn = std::make_unique<rt::VoxelKnn>();
+  ASSERT_EQ(knn->reserve(cfg::kTofPixels, cfg::kMaxK), fw::Status::Ok);
   if (points_per_cell > 0) knn->setPointsPerCell(points_per_cell);
   ASSERT_EQ(knn->build(pts, k), fw::Status::Ok);
   const uint32_t n = static_cast<uint32_t>(pts.size());
@@ -64,6 +65,7 @@ void expectExact(const std::vector<Point>& pts, uint32_t k, float points_per_cel
 // The same check for every stride-th query only (large real clouds; brute force is O(n) per query).
 void expectExactSampled(const std::vector<Point>& pts, uint32_t k, uint32_t stride) {
   auto knn = std::make_unique<rt::VoxelKnn>();
+  ASSERT_EQ(knn->reserve(cfg::kTofPixels, cfg::kMaxK), fw::Status::Ok);
   ASSERT_EQ(knn->build(pts, k), fw::Status::Ok);
   const uint32_t n = static_cast<uint32_t>(pts.size());
   ASSERT_EQ(knn->k(), std::min<uint32_t>(k, n - 1));
@@ -239,7 +241,7 @@ TEST(VoxelKnn, ExactOnARealDepthFrame) {
   for (uint32_t v = 0; v < planes.height; v += 2)
     for (uint32_t u = 0; u < planes.width; u += 2) {
       const size_t i = size_t{v} * planes.width + u;
-      if (planes.z[i] > 0 && p.size() < cfg::kMaxPoints) p.push_back({planes.x[i], planes.y[i], planes.z[i]});
+      if (planes.z[i] > 0 && p.size() < cfg::kTofPixels) p.push_back({planes.x[i], planes.y[i], planes.z[i]});
     }
   ASSERT_GT(p.size(), 5000u);
   expectExactSampled(p, 30, 61);
@@ -250,9 +252,11 @@ TEST(OutlierFilter, NetworkRanksMatchASort) {
   for (uint32_t k : {30u, 64u, 7u}) {
     const auto p = surfaceCloud(30, 15 + k);
     auto knn = std::make_unique<rt::VoxelKnn>();
+    ASSERT_EQ(knn->reserve(cfg::kTofPixels, cfg::kMaxK), fw::Status::Ok);
     ASSERT_EQ(knn->build(p, k), fw::Status::Ok);
     const uint32_t k0 = k / 3;
     auto sor = std::make_unique<rt::OutlierFilter>();
+    ASSERT_EQ(sor->reserve(cfg::kTofPixels), fw::Status::Ok);
     ASSERT_EQ(sor->run(knn->view(), k0, 0.1f), fw::Status::Ok);
     uint32_t kept = 0;
     for (uint32_t i = 0; i < knn->size(); ++i) {
@@ -273,7 +277,9 @@ TEST(VoxelKnn, DeterministicAcrossBuildsAndObjects) {
   // The same cloud gives bit-identical lists, in the same order, whatever was built before.
   const auto p = surfaceCloud(40, 16);
   auto a = std::make_unique<rt::VoxelKnn>();
+  ASSERT_EQ(a->reserve(cfg::kTofPixels, cfg::kMaxK), fw::Status::Ok);
   auto b = std::make_unique<rt::VoxelKnn>();
+  ASSERT_EQ(b->reserve(cfg::kTofPixels, cfg::kMaxK), fw::Status::Ok);
   ASSERT_EQ(a->build(p, 30), fw::Status::Ok);
   ASSERT_EQ(b->build(randomCloud(500, 17), 12), fw::Status::Ok);  // different history
   ASSERT_EQ(b->build(p, 30), fw::Status::Ok);
@@ -284,6 +290,7 @@ TEST(VoxelKnn, DeterministicAcrossBuildsAndObjects) {
 }
 TEST(VoxelKnn, RejectsBadInput) {
   auto knn = std::make_unique<rt::VoxelKnn>();
+  ASSERT_EQ(knn->reserve(cfg::kTofPixels, cfg::kMaxK), fw::Status::Ok);
   std::vector<Point> p = randomCloud(100, 6);
   EXPECT_EQ(knn->build(p, 0), fw::Status::InvalidArg);
   EXPECT_EQ(knn->build(p, cfg::kMaxK + 1), fw::Status::InvalidArg);
@@ -297,7 +304,7 @@ TEST(VoxelKnn, RejectsBadInput) {
   EXPECT_EQ(knn->build(p, 10), fw::Status::InvalidArg);
   p[7].y = 9e5f;  // a far speck within the span limit is fine
   EXPECT_EQ(knn->build(p, 10), fw::Status::Ok);
-  std::vector<Point> big(cfg::kMaxPoints + 1, Point{0, 0, 1});
+  std::vector<Point> big(cfg::kTofPixels + 1, Point{0, 0, 1});
   EXPECT_EQ(knn->build(big, 10), fw::Status::NoSpace);
   EXPECT_EQ(knn->build({}, 10), fw::Status::Ok);
   EXPECT_EQ(knn->size(), 0u);

@@ -42,8 +42,10 @@ TEST(OutlierFilter, MatchesPclStatisticalOutlierRemovalOnBun0) {
   ASSERT_EQ(fw::io::readPcd(path.c_str(), &pc, &err), fw::Status::Ok) << err.text;
   ASSERT_EQ(pc.points.size(), 397u);
   auto knn = std::make_unique<rt::VoxelKnn>();
+  ASSERT_EQ(knn->reserve(cfg::kTofPixels, cfg::kMaxK), fw::Status::Ok);
   ASSERT_EQ(knn->build(pc.points, 50), fw::Status::Ok);
   auto sor = std::make_unique<rt::OutlierFilter>();
+  ASSERT_EQ(sor->reserve(cfg::kTofPixels), fw::Status::Ok);
   ASSERT_EQ(sor->run(knn->view(), 0, 1.0f), fw::Status::Ok);  // PCL: setMeanK(50), setStddevMulThresh(1.0)
   EXPECT_EQ(sor->stats().kept, 352u);
   // The statistics PCL's arithmetic gives (shared/data/pcl/README.md).
@@ -66,8 +68,10 @@ TEST(OutlierFilter, IgnoresTheNearestK0) {
   p.push_back({0.3f, 0.3f, 1.0f});
   p.push_back({0.301f, 0.3f, 1.0f});
   auto knn = std::make_unique<rt::VoxelKnn>();
+  ASSERT_EQ(knn->reserve(cfg::kTofPixels, cfg::kMaxK), fw::Status::Ok);
   ASSERT_EQ(knn->build(p, 2), fw::Status::Ok);
   auto sor = std::make_unique<rt::OutlierFilter>();
+  ASSERT_EQ(sor->reserve(cfg::kTofPixels), fw::Status::Ok);
   ASSERT_EQ(sor->run(knn->view(), 1, 0.1f), fw::Status::Ok);
   EXPECT_FALSE(sor->inlier(100));
   EXPECT_FALSE(sor->inlier(101));
@@ -132,6 +136,7 @@ TEST(HandBox, TooFewPointsIsNoHand) {
   rt::PipelineParams p;
   p.outliers = false;
   auto pl = std::make_unique<rt::Pipeline>(p, clock);
+  ASSERT_EQ(pl->reserveFor(cfg::kTofWidth, cfg::kTofHeight), fw::Status::Ok);
   std::vector<rt::Point> few;  // one cluster (>= min_cluster_points) below min_hand_points
   for (int i = 0; i < 40; ++i) few.push_back({0.001f * float(i % 8), 0.001f * float(i / 8), 0.5f});
   rt::FrameResult r;
@@ -170,6 +175,7 @@ SeqStats runSequence(uint64_t seed, uint32_t frames) {
   p.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
   p.camera_to_display = cam->cameraToDisplay();
   auto pl = std::make_unique<rt::Pipeline>(p, clock);
+  EXPECT_EQ(pl->reserveFor(cfg::kTofWidth, cfg::kTofHeight), fw::Status::Ok);
   SeqStats s;
   uint32_t coast_run = 0;
   drv::sim::HandTruth truth;
@@ -226,6 +232,7 @@ TEST(SimSequence, BackgroundRelearnsOnRequest) {
   p.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
   p.background_frames = 5;
   auto pl = std::make_unique<rt::Pipeline>(p, clock);
+  ASSERT_EQ(pl->reserveFor(cfg::kTofWidth, cfg::kTofHeight), fw::Status::Ok);
   rt::FrameResult r;
   for (uint32_t i = 0; i < 6; ++i) {
     cam->render(i, *frame, nullptr);
@@ -261,6 +268,7 @@ TEST(Sr305, NearestClusterRulePutsTheBoxOnTheHandNotTheBody) {
   const char* frames[] = {"30", "50", "70", "90", "110", "130", "150", "170"};
   drv::PosixClock clock;
   auto pl = std::make_unique<rt::Pipeline>(sr305Params(rt::ClusterRule::Nearest), clock);
+  ASSERT_EQ(pl->reserveFor(640, 480), fw::Status::Ok);
   for (const char* f : frames) {
     const std::string path = kData + "/sr305-hands/20210326-230536/" + f + ".pgm";
     REQUIRE_DATA(path);
@@ -290,7 +298,9 @@ TEST(Sr305, LargestClusterRulePicksTheBodyOnFrame110) {
   ASSERT_TRUE(loadSr305(path, planes));
   drv::PosixClock clock;
   auto largest = std::make_unique<rt::Pipeline>(sr305Params(rt::ClusterRule::Largest), clock);
+  ASSERT_EQ(largest->reserveFor(640, 480), fw::Status::Ok);
   auto nearest = std::make_unique<rt::Pipeline>(sr305Params(rt::ClusterRule::Nearest), clock);
+  ASSERT_EQ(nearest->reserveFor(640, 480), fw::Status::Ok);
   rt::FrameResult a, b;
   ASSERT_EQ(largest->processFrame(planes.view(), a), fw::Status::Ok);
   ASSERT_EQ(nearest->processFrame(planes.view(), b), fw::Status::Ok);
@@ -310,10 +320,71 @@ TEST(Sr305, InteractionVolumeRuleSelectsTheHand) {
   p.volume.max = {0.5f, 0.5f, 0.65f};
   drv::PosixClock clock;
   auto pl = std::make_unique<rt::Pipeline>(p, clock);
+  ASSERT_EQ(pl->reserveFor(640, 480), fw::Status::Ok);
   rt::FrameResult r;
   ASSERT_EQ(pl->processFrame(planes.view(), r), fw::Status::Ok);
   ASSERT_TRUE(r.detected);
   EXPECT_LT(r.raw.centre.z, 0.6f);
+}
+
+// ---- Capacity from the camera's mode -------------------------------------------------------------------
+TEST(PipelineCapacity, NoneKeepsEveryPixelOrRefusesNeverDecimatesSilently) {
+  auto f = testutil::reservedFrame(160, 120);
+  testutil::fillTiltedScene(*f, 160, 120);
+  rt::PipelineParams p;
+  p.background = false;
+  p.amplitude_min = 0;
+  p.downsample = rt::DownsampleMode::None;
+  drv::PosixClock clock;
+  auto pl = std::make_unique<rt::Pipeline>(p, clock);
+  ASSERT_EQ(pl->reserveFor(160, 120), fw::Status::Ok);
+  EXPECT_EQ(pl->maxPoints(), 160u * 120u) << "none: the whole frame";
+  rt::FrameResult r;
+  ASSERT_EQ(pl->processFrame(f->view(), r), fw::Status::Ok);
+  EXPECT_EQ(r.counts.cloud, 160u * 120u);
+  EXPECT_EQ(r.counts.downsample_stride, 1u);
+  // Reserved for fewer points than the frame's foreground: refused, not run at another stride.
+  auto small = std::make_unique<rt::Pipeline>(p, clock);
+  ASSERT_EQ(small->reserve(160 * 120, 5000), fw::Status::Ok);
+  EXPECT_EQ(small->processFrame(f->view(), r), fw::Status::NoSpace);
+  // 2x2 keeps one pixel of each block, whatever the count.
+  p.downsample = rt::DownsampleMode::TwoByTwo;
+  auto two = std::make_unique<rt::Pipeline>(p, clock);
+  ASSERT_EQ(two->reserveFor(160, 120), fw::Status::Ok);
+  EXPECT_EQ(two->maxPoints(), 80u * 60u);
+  ASSERT_EQ(two->processFrame(f->view(), r), fw::Status::Ok);
+  EXPECT_EQ(r.counts.cloud, 80u * 60u);
+  EXPECT_EQ(r.counts.downsample_stride, 2u);
+  // A frame larger than the mode reserved for is refused.
+  auto big = testutil::reservedFrame(320, 240);
+  testutil::fillTiltedScene(*big, 320, 240);
+  EXPECT_EQ(two->processFrame(big->view(), r), fw::Status::InvalidArg);
+  // And so is a cloud larger than reserved.
+  std::vector<rt::Point> cloud(4801, rt::Point{0, 0, 1});
+  EXPECT_EQ(two->processCloud(cloud, r), fw::Status::NoSpace);
+  // The ceiling.
+  EXPECT_EQ(two->reserve(cfg::kMaxFramePixels + 1, 100), fw::Status::InvalidArg);
+}
+
+TEST(PipelineCapacity, AdaptiveBringsAWhole640x480FrameToThePointBudget) {
+  auto f = testutil::reservedFrame(640, 480);
+  testutil::fillTiltedScene(*f, 640, 480);
+  rt::PipelineParams p;
+  p.background = false;
+  p.amplitude_min = 0;
+  p.tracking = false;
+  drv::PosixClock clock;
+  auto pl = std::make_unique<rt::Pipeline>(p, clock);
+  ASSERT_EQ(pl->reserveFor(640, 480), fw::Status::Ok);
+  EXPECT_EQ(pl->maxPoints(), p.point_budget) << "adaptive reserves the budget, not the frame";
+  EXPECT_EQ(pl->maxPixels(), 640u * 480u);
+  rt::FrameResult r;
+  ASSERT_EQ(pl->processFrame(f->view(), r), fw::Status::Ok);
+  EXPECT_EQ(r.counts.background, 640u * 480u) << "the whole frame is foreground";
+  EXPECT_LE(r.counts.cloud, p.point_budget);
+  EXPECT_GT(r.counts.cloud, p.point_budget / 2) << "no more decimation than the budget needs";
+  EXPECT_GT(r.counts.downsample_stride, 1u);
+  EXPECT_TRUE(r.detected);
 }
 
 }  // namespace

@@ -82,14 +82,9 @@ class ReservedArray {
   T* end() { return data_.get() + size_; }
   const T* begin() const { return data_.get(); }
   const T* end() const { return data_.get() + size_; }
-  T& operator[](std::size_t i) {
-    FW_ASSERT(i < size_);
-    return data_[i];
-  }
-  const T& operator[](std::size_t i) const {
-    FW_ASSERT(i < size_);
-    return data_[i];
-  }
+  //! Unchecked, as std::array's (the hot loops of the pipeline index through it); i < size().
+  T& operator[](std::size_t i) { return data_[i]; }
+  const T& operator[](std::size_t i) const { return data_[i]; }
 
  private:
   std::unique_ptr<T[]> data_;

@@ -125,6 +125,13 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
   }
   scene_ = std::make_unique<fw::LatestSlot<rt::SceneSnapshot>>();
   pipeline_ = std::make_unique<rt::Pipeline>(config_.pipeline, clock_);
+  {
+    const uint16_t pw = usb_cam_ ? config_.usb.max_width : mode.width, ph = usb_cam_ ? config_.usb.max_height : mode.height;
+    if (pipeline_->reserveFor(pw, ph) != fw::Status::Ok) {
+      *what = "no memory for the pipeline's buffers";
+      return fw::Status::NoSpace;
+    }
+  }
 
   rt::exec::ExecutiveConfig ec;
   ec.paced = config_.paced;

@@ -86,12 +86,14 @@ int cmdDetect(int argc, char** argv) {
   float fx = 0, fy = 0, cx = NAN, cy = NAN, unit_mm = 1.0f;
   uint32_t repeat = 1;
   bool explicit_amp_min = false;
+  bool explicit_downsample = false;
   while (!a.done()) {
     const char* o = a.next();
     const int pr = parsePipelineOption(a, o, p);
     if (pr < 0) return 2;
     if (pr > 0) {
       explicit_amp_min |= std::strcmp(o, "--amplitude-min") == 0;
+      explicit_downsample |= std::strcmp(o, "--downsample") == 0;
       continue;
     }
     bool ok = true;
@@ -133,10 +135,16 @@ int cmdDetect(int argc, char** argv) {
     ro.skip_non_finite = true;
     if (fw::io::decodePcd(bytes.data(), bytes.size(), input, ro, &pcd, &err) != fw::Status::Ok)
       return a.fail("%s", err.text), 1;
-    if (pcd.points.size() > cfg::kMaxPoints)
+    if (pcd.points.empty()) return a.fail("%s has no finite points", input), 1;
+    if (pcd.points.size() > cfg::kMaxFramePixels)
       return a.fail("%s has %zu finite points; the pipeline holds at most %u (decimate the cloud first)", input,
-                    pcd.points.size(), cfg::kMaxPoints),
+                    pcd.points.size(), cfg::kMaxFramePixels),
              1;
+    // A cloud goes to the neighbour search whole: the pixel stages (and their down-sampling) are for
+    // depth images. Say so when another mode was asked for, rather than report a mode not run.
+    if (explicit_downsample && p.downsample != rt::DownsampleMode::None)
+      std::fprintf(stderr, "backreach detect: warning: --downsample %s applies to depth images; the cloud %s runs "
+                   "at full resolution (%zu points)\n", rt::downsampleName(p.downsample), input, pcd.points.size());
   } else {
     fw::io::Image16 img;
     if (fw::io::decodeDepthImage(bytes.data(), bytes.size(), input, &img, &err) != fw::Status::Ok)
@@ -159,9 +167,9 @@ int cmdDetect(int argc, char** argv) {
     }
     if (!(fx > 0) || !(fy > 0) || std::isnan(cx) || std::isnan(cy))
       return a.fail("a depth image needs intrinsics: --intrinsics FILE or --fx --fy --cx --cy"), 2;
-    if (uint64_t{img.width} * img.height > cfg::kMaxInputPixels)
+    if (uint64_t{img.width} * img.height > cfg::kMaxFramePixels)
       return a.fail("%s is %ux%u; the pixel stages hold at most %u pixels", input, img.width, img.height,
-                    cfg::kMaxInputPixels),
+                    cfg::kMaxFramePixels),
              1;
     if (fw::io::backProjectDepth(img, {fx, fy, cx, cy}, unit_mm, &planes, &err) != fw::Status::Ok)
       return a.fail("%s", err.text), 1;
@@ -178,6 +186,10 @@ int cmdDetect(int argc, char** argv) {
   // ---- Run ----------------------------------------------------------------------------------------
   drv::PosixClock clock;
   auto pipeline = std::make_unique<rt::Pipeline>(p, clock);
+  // Sized from the input: a depth image's mode (the whole frame for `none`), a cloud's points.
+  const fw::Status rs = is_image ? pipeline->reserveFor(planes.width, planes.height)
+                                 : pipeline->reserve(0, static_cast<uint32_t>(pcd.points.size()));
+  if (rs != fw::Status::Ok) return a.fail("pipeline: cannot reserve for %s (%s)", input, fw::statusName(rs)), 1;
   hal::TofFrameView view;
   if (is_image) {
     view = planes.view();
@@ -212,7 +224,8 @@ int cmdDetect(int argc, char** argv) {
   j.kv("alpha", p.alpha);
   j.kv("outliers", p.outliers);
   j.kv("amplitude_min", uint32_t{p.amplitude_min});
-  j.kv("downsample", rt::downsampleName(p.downsample));
+  // What ran: a cloud skips the pixel stages, so no down-sampling was applied to it.
+  j.kv("downsample", is_image ? rt::downsampleName(p.downsample) : "none");
   j.kv("point_budget", p.point_budget);
   j.kv("cluster_tolerance_m", p.cluster_tolerance_m);
   j.kv("rule", rt::clusterRuleName(p.rule));

@@ -90,6 +90,8 @@ int cmdRecord(int argc, char** argv) {
   const char* why = nullptr;
   if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
   auto pipeline = std::make_unique<rt::Pipeline>(p, wall);
+  if (pipeline->reserveFor(cam->info().width, cam->info().height) != fw::Status::Ok)
+    return a.fail("no memory for the pipeline"), 1;
 
   fw::rec::RecorderConfig rc;
   rc.slots = slots;

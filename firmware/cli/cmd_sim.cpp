@@ -96,6 +96,8 @@ int cmdSim(int argc, char** argv) {
   const char* why = nullptr;
   if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
   auto pipeline = std::make_unique<rt::Pipeline>(p, wall);
+  if (pipeline->reserveFor(cam->info().width, cam->info().height) != fw::Status::Ok)
+    return a.fail("no memory for the pipeline"), 1;
   if (cam->startStream() != fw::Status::Ok) return a.fail("simulated camera failed to start"), 1;
   auto phys = std::make_unique<rt::phys::PhysicsStage>();
   if (physics) {

@@ -117,6 +117,7 @@ int cmdTof(int argc, char** argv) {
   const char* why = nullptr;
   if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
   auto pipeline = std::make_unique<rt::Pipeline>(p, clock);
+  if (pipeline->reserveFor(sc.max_width, sc.max_height) != fw::Status::Ok) return a.fail("no memory for the pipeline"), 1;
   auto frame = std::make_unique<hal::TofFrame>();
   if (frame->reserve(sc.max_width, sc.max_height) != fw::Status::Ok) return a.fail("no memory for a frame"), 1;
   auto cam = std::make_unique<drv::usbtof::UsbTofCamera>(sc, drv::usbtof::LibusbLinkParams{}, clock);

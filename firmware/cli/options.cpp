@@ -116,7 +116,7 @@ int parsePipelineOption(Args& a, const char* o, rt::PipelineParams& p) {
     else return r(a.fail("--downsample: '%s' is not none, 2x2 or adaptive", s));
     return 1;
   }
-  if (is("--point-budget")) return r(a.u32(o, p.point_budget, 100, cfg::kMaxPoints));
+  if (is("--point-budget")) return r(a.u32(o, p.point_budget, 100, cfg::kMaxPointBudget));
   if (is("--k")) return r(a.u32(o, p.k, 1, cfg::kMaxK));
   if (is("--k0")) return r(a.u32(o, p.k0, 0, cfg::kMaxK - 1));
   if (is("--alpha")) return r(a.f32(o, p.alpha, -10.0f, 10.0f));
@@ -125,7 +125,7 @@ int parsePipelineOption(Args& a, const char* o, rt::PipelineParams& p) {
     return 1;
   }
   if (is("--cluster-tolerance")) return r(a.f32(o, p.cluster_tolerance_m, 1e-5f, 1.0f));
-  if (is("--min-cluster")) return r(a.u32(o, p.min_cluster_points, 1, cfg::kMaxPoints));
+  if (is("--min-cluster")) return r(a.u32(o, p.min_cluster_points, 1, cfg::kMaxPointBudget));
   if (is("--rule")) {
     const char* s = nullptr;
     if (!a.str(o, s)) return -1;
@@ -142,7 +142,7 @@ int parsePipelineOption(Args& a, const char* o, rt::PipelineParams& p) {
     p.volume.max = {v[3], v[4], v[5]};
     return 1;
   }
-  if (is("--min-hand-points")) return r(a.u32(o, p.min_hand_points, 3, cfg::kMaxPoints));
+  if (is("--min-hand-points")) return r(a.u32(o, p.min_hand_points, 3, cfg::kMaxPointBudget));
   if (is("--no-tracking")) {
     p.tracking = false;
     return 1;

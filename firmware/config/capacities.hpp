@@ -17,13 +17,16 @@ inline constexpr uint32_t kMaxFramePixels = 1280u * 720u;
 inline constexpr int64_t kFramePeriodNs = 45'000'000;  //!< one ToF frame every 45 ms
 
 // ---- Pipeline ---------------------------------------------------------------------------------
-//! Largest depth image the pixel stages accept (maintainer tools feed VGA depth images too).
-inline constexpr uint32_t kMaxInputPixels = 640u * 480u;
-//! Largest cloud after down-sampling: a whole 200x200 frame in the foreground.
-inline constexpr uint32_t kMaxPoints = kTofPixels;
-//! Largest k for the neighbour search, and the total neighbour-list storage (points x k).
+// The pixel stage and the neighbour search reserve their buffers at start-up from the camera's mode
+// (rt::Pipeline::reserveFor), up to kMaxFramePixels; these bound the parameters.
+//! Largest adaptive point budget (and cluster/hand point parameters): the cloud the neighbour search
+//! gets within its stage budget at k = 30.
+inline constexpr uint32_t kMaxPointBudget = 40'000;
+//! Largest k for the neighbour search.
 inline constexpr uint32_t kMaxK = 64;
-inline constexpr uint32_t kMaxNeighbourEntries = kMaxPoints * 32u;
+//! Neighbour-list entries reserved per point: k up to this for every reserved point (a larger k is
+//! reserved for when the parameters ask for it).
+inline constexpr uint32_t kNeighbourEntriesPerPoint = 32;
 //! Voxel grid: most cells a frame's bounding box may span (the cell size grows to respect it).
 inline constexpr uint32_t kMaxVoxelCells = 1u << 20;
 //! Most clusters reported per frame (the rest are counted, not described).

@@ -55,6 +55,9 @@ Status Replayer::open(const char* path, io::IoError* err) {
   if (rt::validate(reader_.params(), &why) != Status::Ok)
     return io::ioFail(err, Status::BadData, "%s: recorded configuration is invalid: %s", path, why);
   pipeline_ = std::make_unique<rt::Pipeline>(reader_.params(), clock_);
+  if (pipeline_->reserveFor(reader_.info().width, reader_.info().height) != Status::Ok)
+    return io::ioFail(err, Status::NoSpace, "%s: no memory for the pipeline at %ux%u", path, reader_.info().width,
+                      reader_.info().height);
   return Status::Ok;
 }
 

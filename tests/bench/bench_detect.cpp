@@ -10,6 +10,7 @@
 #pragma GCC diagnostic ignored "-Wnull-dereference"
 #include <benchmark/benchmark.h>
 
+#include <cmath>
 #include <memory>
 #include <nanoflann.hpp>
 #include <vector>
@@ -42,6 +43,7 @@ const Clouds& clouds() {
     p.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
     p.downsample = rt::DownsampleMode::None;
     auto pl = std::make_unique<rt::Pipeline>(p, clock);
+    (void)pl->reserveFor(cfg::kTofWidth, cfg::kTofHeight);
     rt::FrameResult r;
     constexpr uint32_t kFrame = 250;  // the sweep, palm about 0.3 m from the camera
     for (uint32_t i = 0; i <= kFrame; ++i) {
@@ -122,6 +124,7 @@ void setCounters(benchmark::State& st, size_t n) {
 void BM_KnnVoxel(benchmark::State& st) {
   const auto& pts = pick(int(st.range(0)));
   auto knn = std::make_unique<rt::VoxelKnn>();
+  (void)knn->reserve(cfg::kTofPixels, cfg::kMaxK);
   for (auto _ : st) benchmark::DoNotOptimize(knn->build(pts, kK));
   setCounters(st, pts.size());
   const auto& ks = knn->stats();
@@ -134,6 +137,7 @@ void BM_KnnVoxel(benchmark::State& st) {
 void BM_KnnVoxelCell(benchmark::State& st) {
   const auto& pts = pick(int(st.range(0)));
   auto knn = std::make_unique<rt::VoxelKnn>();
+  (void)knn->reserve(cfg::kTofPixels, cfg::kMaxK);
   knn->setPointsPerCell(float(st.range(1)) / 10.0f);
   for (auto _ : st) benchmark::DoNotOptimize(knn->build(pts, kK));
   const auto& ks = knn->stats();
@@ -152,6 +156,7 @@ void BM_KnnNanoflann(benchmark::State& st) {
 void BM_DetectVoxel(benchmark::State& st) {
   const auto& pts = pick(int(st.range(0)));
   auto knn = std::make_unique<rt::VoxelKnn>();
+  (void)knn->reserve(cfg::kTofPixels, cfg::kMaxK);
   auto ds = std::make_unique<Downstream>();
   rt::HandBox box;
   for (auto _ : st) {
@@ -179,6 +184,7 @@ void BM_PipelineStages(benchmark::State& st) {
   rt::PipelineParams p;
   p.tracking = false;
   auto pl = std::make_unique<rt::Pipeline>(p, clock);
+  (void)pl->reserve(0, uint32_t(pts.size()));  // a cloud, whole
   rt::FrameResult r;
   double ns[rt::kStageCount] = {};
   for (auto _ : st) {
@@ -199,6 +205,7 @@ void BM_FrameAdaptive(benchmark::State& st) {
   if (st.range(0) == 0) p.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
   else p.amplitude_min = 0;
   auto pl = std::make_unique<rt::Pipeline>(p, clock);
+  (void)pl->reserveFor(cfg::kTofWidth, cfg::kTofHeight);
   rt::FrameResult r;
   for (auto _ : st) benchmark::DoNotOptimize(pl->processFrame(clouds().frame->view(), r));
   st.counters["points"] = double(r.counts.cloud);
@@ -206,6 +213,81 @@ void BM_FrameAdaptive(benchmark::State& st) {
   st.SetLabel(st.range(0) == 0 ? "amplitude-gated frame" : "whole frame foreground");
 }
 
+// ---- A 640x480 camera (a UVC depth camera's VGA mode), the whole frame in the foreground ------------------
+// A tilted surface filling the view with a hand-sized bump, no amplitude plane and no background test, so
+// that every one of the 307,200 pixels is foreground: the worst frame such a camera can send. The
+// adaptive down-sampling brings it to the point budget before the neighbour search; the counters give
+// each stage's mean time and its share of the stage budget (cfg::kBudget*Us), which must stay below 1.
+struct Vga {
+  std::unique_ptr<hal::TofFrame> frame;
+  Vga() : frame(testutil::reservedFrame(640, 480)) {
+    hal::TofFrame& f = *frame;
+    f.has_amplitude = false;
+    f.intrinsics = {476.0f, 476.0f, 320.0f, 240.0f};
+    for (uint32_t v = 0; v < 480; ++v)
+      for (uint32_t u = 0; u < 640; ++u) {
+        const uint32_t i = v * 640 + u;
+        const float du = (float(u) - 300.0f) / 90.0f, dv = (float(v) - 220.0f) / 120.0f;
+        const float bump = du * du + dv * dv < 1 ? 0.15f * (1 - du * du - dv * dv) : 0.0f;
+        const float z = 0.55f + 0.35f * float(v) / 480.0f - bump + 0.002f * float((i * 2654435761u) >> 28) / 16.0f;
+        f.z[i] = z;
+        f.x[i] = (float(u) - 320.0f) * z / 476.0f;
+        f.y[i] = (float(v) - 240.0f) * z / 476.0f;
+        f.distance_m[i] = std::sqrt(f.x[i] * f.x[i] + f.y[i] * f.y[i] + z * z);
+      }
+  }
+};
+const Vga& vga() {
+  static Vga* v = new Vga;
+  return *v;
+}
+rt::PipelineParams vgaParams() {
+  rt::PipelineParams p;
+  p.tracking = false;
+  p.background = false;  // every valid pixel is foreground
+  p.amplitude_min = 0;
+  return p;
+}
+void BM_PixelStage640x480(benchmark::State& st) {
+  const rt::PipelineParams p = vgaParams();
+  auto ps = std::make_unique<rt::PixelStage>();
+  auto bg = std::make_unique<rt::BackgroundModel>();
+  (void)ps->reserve(640 * 480, rt::Pipeline::pointsFor(640, 480, p));
+  (void)bg->reserve(640 * 480);
+  rt::StageCounts c;
+  const hal::TofFrameView v = vga().frame->view();
+  for (auto _ : st) benchmark::DoNotOptimize(ps->run(v, p, *bg, c));
+  st.counters["foreground"] = double(c.background);
+  st.counters["points"] = double(c.cloud);
+  st.counters["stride"] = double(c.downsample_stride);
+  st.counters["budget_us"] = double(cfg::kBudgetPixelUs);
+  st.SetLabel("640x480, whole frame foreground");
+}
+void BM_Frame640x480(benchmark::State& st) {
+  drv::PosixClock clock;
+  auto pl = std::make_unique<rt::Pipeline>(vgaParams(), clock);
+  (void)pl->reserveFor(640, 480);
+  rt::FrameResult r;
+  double ns[rt::kStageCount] = {};
+  for (auto _ : st) {
+    benchmark::DoNotOptimize(pl->processFrame(vga().frame->view(), r));
+    for (int s = 0; s < rt::kStageCount; ++s) ns[s] += double(r.stage_ns[s]);
+  }
+  const uint32_t budget[rt::kStageCount] = {cfg::kBudgetPixelUs, cfg::kBudgetKnnUs, cfg::kBudgetOutlierUs,
+                                            cfg::kBudgetClusterUs, cfg::kBudgetHandBoxUs};
+  for (int s = 0; s < rt::kStageCount; ++s) {
+    const double us = ns[s] / double(st.iterations()) / 1e3;
+    st.counters[std::string(rt::stageName(uint8_t(s))) + "_us"] = us;
+    st.counters[std::string(rt::stageName(uint8_t(s))) + "_of_budget"] = us / double(budget[s]);
+  }
+  st.counters["points"] = double(r.counts.cloud);
+  st.counters["stride"] = double(r.counts.downsample_stride);
+  st.counters["hand"] = double(r.detected);
+  st.SetLabel("640x480, whole frame foreground, adaptive");
+}
+
+BENCHMARK(BM_PixelStage640x480)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Frame640x480)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_KnnVoxel)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_KnnVoxelCell)->ArgsProduct({{0, 1}, {100, 200, 300, 500, 800, 1200}})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_KnnNanoflann)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);

@@ -837,6 +837,7 @@ LiveRun liveRun(const std::string& path, uint32_t frames, BlackBox* bb = nullptr
   const rt::PipelineParams p = simParams(*cam);
   drv::PosixClock timing;
   auto pl = std::make_unique<rt::Pipeline>(p, timing);
+  EXPECT_EQ(pl->reserveFor(cfg::kTofWidth, cfg::kTofHeight), fw::Status::Ok);
   RecorderConfig rc;
   Recorder rec(rc);
   fw::io::IoError e;
