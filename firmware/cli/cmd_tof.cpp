@@ -205,6 +205,7 @@ int cmdTof(int argc, char** argv) {
     p.amplitude_min = 0;
   }
   auto pipeline = std::make_unique<rt::Pipeline>(p, clock);
+  if (pipeline->reserveFor(frame->width, frame->height) != fw::Status::Ok) return a.fail("no memory for the pipeline"), 1;
   if (cam->startStream() != fw::Status::Ok) return a.fail("the camera's I/O thread did not start"), 1;
 
   Json j(stdout);
