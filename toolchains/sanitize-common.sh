@@ -3,7 +3,8 @@
 # asan: AddressSanitizer + UndefinedBehaviorSanitizer, and -fsanitize=fuzzer-no-link so that the same tree
 # also builds the libFuzzer targets (BACKREACH_FUZZ=ON): sanitize.sh and fuzz.sh share build-asan.
 # (-fno-sanitize=vptr: the firmware is -fno-rtti, GoogleTest is not; the vptr check needs RTTI on both sides.)
-# tsan: ThreadSanitizer. Both at -O1 -g, every report fatal, warnings not errors (the tree is -Werror with
+# tsan: ThreadSanitizer. Both at -O1 with line tables only (reports name file and line; full debug
+# information would double the build time), every report fatal, warnings not errors (the tree is -Werror with
 # gcc; clang warns about other things). Benchmarks and the render/face areas are not needed here.
 configure_sanitized() {
   local dir="$1" kind="$2" flags
@@ -22,7 +23,7 @@ configure_sanitized() {
   mkdir -p "$dir"
   cmake -S . -B "$dir" "${gen[@]}" "${launcher[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ \
-    -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g" -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
+    -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only" -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only" \
     -DCMAKE_C_FLAGS="$flags" -DCMAKE_CXX_FLAGS="$flags" \
     -DCMAKE_EXE_LINKER_FLAGS="${flags/,fuzzer-no-link/}" \
     -DBACKREACH_WERROR=OFF -DBACKREACH_BENCHMARKS=OFF -DBACKREACH_FUZZ="$([ "$kind" = asan ] && echo ON || echo OFF)" \

@@ -145,7 +145,9 @@ fw::Status SimBoard::init(const SimBoardConfig& config, const char** what) {
   scene_ = std::make_unique<fw::LatestSlot<rt::SceneSnapshot>>();
   pipeline_ = std::make_unique<rt::Pipeline>(config_.pipeline, clock_);
   {
-    const uint16_t pw = usb_cam_ ? config_.usb.max_width : mode.width, ph = usb_cam_ ? config_.usb.max_height : mode.height;
+    // Sized for the camera the frames come from: the kiosk's (USB or UVC) frame as reserved above, else the
+    // simulated camera's mode.
+    const uint16_t pw = kiosk_cam_ ? usb_frame_->width : mode.width, ph = kiosk_cam_ ? usb_frame_->height : mode.height;
     if (pipeline_->reserveFor(pw, ph) != fw::Status::Ok) {
       *what = "no memory for the pipeline's buffers";
       return fw::Status::NoSpace;

@@ -80,6 +80,7 @@ TEST(BoardUvc, TheKioskRunsOnTheUvcCameraAndRecoversFromFaults) {
   rp.camera_to_display = c.tof_to_display;
   auto ref = std::make_unique<rt::Pipeline>(rp, clock);
   hal::TofFrameView view = planes.view();
+  ASSERT_EQ(ref->reserveFor(view.width, view.height), fw::Status::Ok);
   view.intrinsics = k;
   rt::FrameResult rr;
   ASSERT_EQ(ref->processFrame(view, rr), fw::Status::Ok);

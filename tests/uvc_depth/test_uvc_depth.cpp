@@ -436,6 +436,8 @@ TEST_F(UvcDepthTest, FullResolutionSr305FramesGiveTheBoxesOfDetectOnThePgms) {
   drv::ManualClock pc(0);
   auto streamed = std::make_unique<rt::Pipeline>(p, pc);
   auto reference = std::make_unique<rt::Pipeline>(p, pc);
+  ASSERT_EQ(streamed->reserveFor(640, 480), fw::Status::Ok);
+  ASSERT_EQ(reference->reserveFor(640, 480), fw::Status::Ok);
   uint32_t hands = 0;
   for (int i = 0; i < 8; ++i) {
     ASSERT_EQ(next(), fw::Status::Ok) << i;
