@@ -16,7 +16,9 @@ step() { printf '\n==== [%4ds] %s\n' "$(( $(date +%s) - T0 ))" "$*"; }
 CACHE_ARGS=()
 if [ "${BACKREACH_CCACHE:-1}" = "1" ] && command -v ccache >/dev/null; then
   export CCACHE_DIR="${CCACHE_DIR:-/var/cache/backreach/ccache}"
-  export CCACHE_BASEDIR="$PWD" CCACHE_MAXSIZE="${CCACHE_MAXSIZE:-5G}"
+  # BASEDIR and NOHASHDIR: paths relative to the checkout and the build directory left out of the key (it
+  # only names the directory in the debug information), so that a clone elsewhere hits the same entries.
+  export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=true CCACHE_MAXSIZE="${CCACHE_MAXSIZE:-5G}"
   mkdir -p "$CCACHE_DIR" 2>/dev/null || true
   if [ -w "$CCACHE_DIR" ]; then
     CACHE_ARGS=(-DCMAKE_C_COMPILER_LAUNCHER=ccache -DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
