@@ -146,6 +146,10 @@ void MissLogWriter::writeEvent(uint8_t kind, uint32_t count, uint8_t flags, int6
       return;
     }
   }
+  appendEvent(kind, count, flags, wall_ns);
+}
+
+void MissLogWriter::appendEvent(uint8_t kind, uint32_t count, uint8_t flags, int64_t wall_ns) {
   EventRecord e;
   e.kind = kind;
   e.flags = flags;
@@ -260,18 +264,7 @@ fw::Status MissLogWriter::rotate() {
   file_bytes_ = kHeaderSize;
   if (started_ && file_bytes_ + 2 * kRecordSize <= config_.max_bytes) {
     // Every file names its kiosk: an identity record heads each rotated-in file.
-    EventRecord e;
-    e.kind = EventRecord::kHourly;
-    e.t_wall_ns = header_.created_wall_ns;
-    e.t_mono_ns = monoNs();
-    e.frames = health_.frames > last_frame_ ? health_.frames : last_frame_;
-    e.misses = total_misses_;
-    e.config_hash = config_.config_hash;
-    e.firmware = firmware_;
-    e.serial = serial_;
-    uint8_t buf[kRecordSize];
-    encodeEvent(e, buf);
-    if (append(buf)) ++counters_.events;
+    appendEvent(EventRecord::kHourly, 1, 0, header_.created_wall_ns);
   }
   return fw::Status::Ok;
 }

@@ -135,6 +135,8 @@ class MissLogWriter final : public rt::exec::RecordSink {
   void writeRecord(const rt::exec::FrameRecord& r);
   void sampleSystem(int64_t now_ns);
   void writeEvent(uint8_t kind, uint32_t count, uint8_t flags, int64_t wall_ns);
+  //! Builds the event record (the writer's identity and counts so far) and appends it, with no rotation.
+  void appendEvent(uint8_t kind, uint32_t count, uint8_t flags, int64_t wall_ns);
   bool append(const uint8_t* rec);
 
   WriterConfig config_{};
