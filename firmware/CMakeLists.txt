@@ -11,7 +11,8 @@ foreach(area log record)
     add_subdirectory(${area})
   endif()
 endforeach()
-add_subdirectory(board)
+add_subdirectory(app)     # fw_app: the kiosk application (HAL only)
+add_subdirectory(boards)  # fw_boards: the sim and kiosk boards
 add_subdirectory(config)  # fw_config: the TOML configuration file
 add_subdirectory(cli)
 add_subdirectory(dist)

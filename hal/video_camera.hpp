@@ -48,6 +48,10 @@ class VideoCamera {
   //! Waits at most `timeout_ns` for the next frame and copies it into `out`. Timeout when none came,
   //! Disconnected while the device is gone (the driver keeps trying to get it back, with capped backoff).
   virtual fw::Status waitFrame(VideoFrame& out, int64_t timeout_ns) = 0;
+  //! Open and streaming (a camera that cannot tell says true).
+  virtual bool streaming() const { return true; }
+  //! The device is gone and the driver is trying to get it back.
+  virtual bool disconnected() const { return false; }
 };
 
 }  // namespace hal

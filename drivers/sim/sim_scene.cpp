@@ -12,8 +12,8 @@ using hal::Vec3;
 // down and away from the viewer. With the tilt both R and its inverse are the same symmetric matrix.
 // Literals rather than std::cos at static-initialisation time, so that a SimTofCamera constructed at namespace
 // scope in another translation unit never sees them zero.
-constexpr float kCosT = 0.57357644f;  // cos(55 deg)
-constexpr float kSinT = 0.81915204f;  // sin(55 deg)
+constexpr float kCosT = cfg::kDefaultCameraCosT;
+constexpr float kSinT = cfg::kDefaultCameraSinT;
 
 Vec3 camToDispDir(Vec3 d) { return {d.x, -kCosT * d.y - kSinT * d.z, -kSinT * d.y + kCosT * d.z}; }
 Vec3 dispToCamDir(Vec3 d) { return camToDispDir(d); }  // R is symmetric and orthogonal: R^-1 = R^T = R
@@ -159,20 +159,7 @@ Vec3 turn(Vec3 v, Vec3 w, float ang) { return std::cos(ang) * v + std::sin(ang) 
 
 hal::TofIntrinsics kioskIntrinsics() { return {kFx, kFy, kCx, kCy}; }
 
-hal::Pose kioskCameraToDisplay() {
-  hal::Pose p;
-  p.r[0][0] = 1;
-  p.r[0][1] = 0;
-  p.r[0][2] = 0;
-  p.r[1][0] = 0;
-  p.r[1][1] = -kCosT;
-  p.r[1][2] = -kSinT;
-  p.r[2][0] = 0;
-  p.r[2][1] = -kSinT;
-  p.r[2][2] = kCosT;
-  p.t = kCameraInDisplay;
-  return p;
-}
+hal::Pose kioskCameraToDisplay() { return cfg::defaultCameraToDisplay(); }
 
 hal::Pose kioskDisplayToCamera() {
   hal::Pose p = kioskCameraToDisplay();  // same rotation (symmetric), translation -R t

@@ -14,13 +14,14 @@
 #include "firmware/config/capacities.hpp"
 #include "hal/geometry.hpp"
 #include "hal/tof_frame.hpp"
+#include "firmware/config/kiosk_defaults.hpp"
 
 namespace drv::sim {
 
 // ---- Kiosk geometry (display coordinates) ---------------------------------------------------------------
-inline constexpr float kCameraTiltRad = 0.9599311f;             //!< optical axis 55 degrees below horizontal
-inline constexpr hal::Vec3 kCameraInDisplay{0.0f, 0.24f, 0.04f};  //!< on a bracket above the display's top edge
-inline constexpr float kTableY = -0.28f;        //!< table top: 0.52 m below the camera
+inline constexpr float kCameraTiltRad = cfg::kDefaultCameraTiltRad;  //!< the simulated kiosk is the nominal one
+inline constexpr hal::Vec3 kCameraInDisplay = cfg::kDefaultCameraInDisplay;
+inline constexpr float kTableY = cfg::kDefaultTableY;
 inline constexpr float kWallZ = 0.80f;          //!< back board, 0.80 m behind the display plane
 inline constexpr float kWallHalfWidth = 0.35f;  //!< the board spans x in [-0.35, 0.35]; beyond it, open room
 inline constexpr float kWallTopY = 0.60f;

@@ -66,8 +66,8 @@ class V4l2Camera final : public hal::VideoCamera {
   hal::VideoCameraCounters counters() const override { return counters_; }
   fw::Status waitFrame(hal::VideoFrame& out, int64_t timeout_ns) override;
 
-  bool streaming() const { return state_ == State::Streaming; }
-  bool disconnected() const { return state_ == State::Gone; }
+  bool streaming() const override { return state_ == State::Streaming; }
+  bool disconnected() const override { return state_ == State::Gone; }
   int64_t currentBackoffNs() const { return backoff_ns_; }
   uint32_t bufferCount() const { return nbuf_; }
 

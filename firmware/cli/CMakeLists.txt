@@ -1,5 +1,5 @@
 add_library(backreach_cli STATIC options.cpp report.cpp cmd_detect.cpp cmd_sim.cpp cmd_run.cpp cmd_log.cpp)
-target_link_libraries(backreach_cli PUBLIC fw_flags fw_base rt_pipeline fw_io drivers_sim drivers_posix fw_board fw_log)
+target_link_libraries(backreach_cli PUBLIC fw_flags fw_base rt_pipeline fw_io drivers_sim drivers_posix fw_boards fw_log)
 target_link_libraries(backreach_cli PUBLIC rt_physics)
 target_sources(backreach_cli PRIVATE cmd_render.cpp)
 target_link_libraries(backreach_cli PUBLIC render)

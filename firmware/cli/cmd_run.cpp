@@ -9,7 +9,7 @@
 #include <memory>
 #include <thread>
 
-#include "firmware/board/sim_board.hpp"
+#include "firmware/boards/system.hpp"
 #include "firmware/config/config_file.hpp"
 #include "firmware/config/last_good.hpp"
 #include "firmware/cli/commands.hpp"
@@ -64,9 +64,9 @@ const char* const kUsage =
     "  --webcam DEV       track the viewer's face on a V4L2 webcam (e.g. /dev/video0) instead of the scripted viewer\n"
     "  --quiet            no progress lines\n";
 
-std::atomic<board::SimBoard*> g_board{nullptr};
+std::atomic<boards::System*> g_board{nullptr};
 void onSignal(int) {
-  if (board::SimBoard* b = g_board.load()) b->requestStop();
+  if (boards::System* b = g_board.load()) b->requestStop();
 }
 
 struct Stall {
@@ -79,7 +79,7 @@ struct Stall {
 
 // Parses "stall:knn:30@500x3", "drop:5@300", "delay:20@400x10", "unplug:40@2000", "bad:4@900",
 // "face:60@300", each with an optional "/EVERY" (again every EVERY frames).
-bool parseFault(Args& a, const char* full_spec, board::SimBoardConfig& c, Stall* stalls, uint32_t& nstalls) {
+bool parseFault(Args& a, const char* full_spec, boards::BoardConfig& c, Stall* stalls, uint32_t& nstalls) {
   char kind[16] = {}, stage[16] = {};
   double ms = 0;
   unsigned long long frame = 0;
@@ -115,28 +115,28 @@ bool parseFault(Args& a, const char* full_spec, board::SimBoardConfig& c, Stall*
     char thread[16] = {};
     if (std::sscanf(rest, "%15[a-z_]@%llu", thread, &frame) != 2) return a.fail("bad hang fault '%s' (hang:THREAD@FRAME)", spec);
     if (c.hang_count >= 4) return a.fail("at most 4 hang faults");
-    board::ThreadHang& h = c.hangs[c.hang_count++];
+    boards::ThreadHang& h = c.hangs[c.hang_count++];
     std::snprintf(h.thread, sizeof h.thread, "%s", thread);
     h.frame = frame;
     return true;
   }
-  if (c.sensor_fault_count >= board::kMaxSensorFaults) return a.fail("at most %u sensor faults", board::kMaxSensorFaults);
-  board::SensorFault& f = c.sensor_faults[c.sensor_fault_count];
+  if (c.sensor_fault_count >= boards::kMaxSensorFaults) return a.fail("at most %u sensor faults", boards::kMaxSensorFaults);
+  boards::SensorFault& f = c.sensor_faults[c.sensor_fault_count];
   if (!std::strcmp(kind, "drop")) {
     unsigned n = 0;
     if (std::sscanf(rest, "%u@%llu", &n, &frame) != 2 || n == 0) return a.fail("bad drop fault '%s' (drop:N@FRAME)", spec);
-    f = {board::SensorFault::kDrop, frame, n, 0};
+    f = {boards::SensorFault::kDrop, frame, n, 0};
   } else if (!std::strcmp(kind, "delay")) {
     int n = 0;
     if (std::sscanf(rest, "%lf@%llu%n", &ms, &frame, &n) != 2) return a.fail("bad delay fault '%s' (delay:MS@FRAME[xN])", spec);
     if (rest[n] == 'x' && std::sscanf(rest + n + 1, "%u", &rep) != 1) return a.fail("bad repeat in '%s'", spec);
     if (ms < 0 || ms > 10'000 || rep == 0) return a.fail("delay fault out of range: '%s'", spec);
-    f = {board::SensorFault::kDelay, frame, rep, static_cast<int64_t>(ms * 1e6)};
+    f = {boards::SensorFault::kDelay, frame, rep, static_cast<int64_t>(ms * 1e6)};
   } else if (!std::strcmp(kind, "unplug") || !std::strcmp(kind, "bad") || !std::strcmp(kind, "face")) {
     unsigned n = 0;
     if (std::sscanf(rest, "%u@%llu", &n, &frame) != 2 || n == 0) return a.fail("bad %s fault '%s' (%s:N@FRAME)", kind, spec, kind);
-    const board::SensorFault::Kind k = kind[0] == 'u' ? board::SensorFault::kUnplug
-                                       : kind[0] == 'b' ? board::SensorFault::kBad : board::SensorFault::kFaceLost;
+    const boards::SensorFault::Kind k = kind[0] == 'u' ? boards::SensorFault::kUnplug
+                                       : kind[0] == 'b' ? boards::SensorFault::kBad : boards::SensorFault::kFaceLost;
     f = {k, frame, n, 0};
   } else {
     return a.fail("unknown fault kind '%s' (stall, drop, delay, hang, unplug, bad, face)", kind);
@@ -175,7 +175,7 @@ void histJson(Json& j, const char* key, const rt::exec::TimeHistogram& h) {
 
 // The hash the deadline log's identity records carry: FNV-1a 64 of the effective configuration as
 // `backreach config show` would print it (the paths are the file's; they do not change behaviour).
-uint64_t configHash(const fw::config::LoadedConfig& file, const board::SimBoardConfig& c, uint32_t frames, const char* board_name) {
+uint64_t configHash(const fw::config::LoadedConfig& file, const boards::BoardConfig& c, uint32_t frames, const char* board_name) {
   auto eff = std::make_unique<fw::config::LoadedConfig>(file);
   eff->board = c;  // bind() below points its paths back at the copy's buffers
   eff->frames = frames;
@@ -222,7 +222,7 @@ int cmdRun(int argc, char** argv) {
     file->board.pipeline.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
   }
   Args a("run", argc, argv);
-  board::SimBoardConfig c = file->board;  // its paths point into *file, which lives until the run ends
+  boards::BoardConfig c = file->board;  // its paths point into *file, which lives until the run ends
   const char* board_name = file->board_name;
   const char* tof_driver = nullptr;  // --tof-driver: overrides the file's tof.driver
   uint32_t frames = file->frames, seed = static_cast<uint32_t>(c.sim.seed), prio = static_cast<uint32_t>(c.rt_priority);
@@ -267,9 +267,9 @@ int cmdRun(int argc, char** argv) {
     else if (!std::strcmp(o, "--dubois")) c.render.anaglyph = render::AnaglyphMode::Dubois;
     else if (!std::strcmp(o, "--display")) {
       ok = a.str(o, v);
-      if (ok && !std::strcmp(v, "none")) c.display = board::DisplayOutput::None;
-      else if (ok && !std::strcmp(v, "headless")) c.display = board::DisplayOutput::Headless;
-      else if (ok && !std::strcmp(v, "kms")) c.display = board::DisplayOutput::Kms;
+      if (ok && !std::strcmp(v, "none")) c.display = boards::DisplayOutput::None;
+      else if (ok && !std::strcmp(v, "headless")) c.display = boards::DisplayOutput::Headless;
+      else if (ok && !std::strcmp(v, "kms")) c.display = boards::DisplayOutput::Kms;
       else if (ok) ok = a.fail("unknown display '%s' (none, headless, kms)", v);
     }
     else if (!std::strcmp(o, "--drm-device")) ok = a.str(o, c.kms.device);
@@ -290,10 +290,10 @@ int cmdRun(int argc, char** argv) {
     return 2;
   }
   if (!std::strcmp(board_name, "kiosk")) {
-    const bool uvc = tof_driver ? !std::strcmp(tof_driver, "uvc") : c.tof == board::SimBoardConfig::Tof::Uvc;
-    c.tof = uvc ? board::SimBoardConfig::Tof::Uvc : board::SimBoardConfig::Tof::Usb;
+    const bool uvc = tof_driver ? !std::strcmp(tof_driver, "uvc") : c.tof == boards::BoardConfig::Tof::Uvc;
+    c.tof = uvc ? boards::BoardConfig::Tof::Uvc : boards::BoardConfig::Tof::Usb;
   } else if (!std::strcmp(board_name, "sim")) {
-    c.tof = board::SimBoardConfig::Tof::Sim;
+    c.tof = boards::BoardConfig::Tof::Sim;
   } else {
     std::fprintf(stderr, "backreach run: unknown board '%s' (sim, kiosk)\n", board_name);
     return 2;
@@ -303,7 +303,7 @@ int cmdRun(int argc, char** argv) {
   c.config_hash = configHash(*file, c, frames, board_name);
   if (startup->notice[0]) c.status_notice = c.render.notice = startup->notice;
 
-  auto b = std::make_unique<board::SimBoard>();
+  auto b = std::make_unique<boards::System>();
   const char* what = "";
   const fw::Status st = b->init(c, &what);
   if (st != fw::Status::Ok) {
@@ -357,7 +357,7 @@ int cmdRun(int argc, char** argv) {
         std::fputs("; ", stderr);
         printUvc(*cam);
       }
-      if (c.tof == board::SimBoardConfig::Tof::Usb) {
+      if (c.tof == boards::BoardConfig::Tof::Usb) {
         const drv::usbtof::CounterSnapshot u = b->usbCounters();
         std::fprintf(stderr, "; usb camera: frames %llu, drops %llu, crc errors %llu, resyncs %llu, stalls %llu, reconnects %llu",
                      (unsigned long long)u.frames, (unsigned long long)u.drops, (unsigned long long)u.crc_errors,
@@ -422,7 +422,7 @@ int cmdRun(int argc, char** argv) {
     printUvc(*cam);
     std::fputc('\n', stderr);
   }
-  if (c.tof == board::SimBoardConfig::Tof::Usb) {
+  if (c.tof == boards::BoardConfig::Tof::Usb) {
     const drv::usbtof::CounterSnapshot u = b->usbCounters();
     std::fprintf(stderr, "  usb camera: frames %llu, drops %llu, crc errors %llu, bad headers %llu, partial %llu, resyncs %llu, "
                  "sequence gaps %llu, stalls %llu, disconnects %llu, reconnects %llu, open failures %llu\n",
@@ -432,7 +432,7 @@ int cmdRun(int argc, char** argv) {
                  (unsigned long long)u.reconnects, (unsigned long long)u.open_failures);
   }
   {
-    const board::SimCameraCounters cc = b->cameraCounters();
+    const boards::SimCameraCounters cc = b->cameraCounters();
     if (cc.disconnects || cc.bad_frames || cc.rejected_frames || cc.face_lost_frames)
       std::fprintf(stderr, "  camera faults: %llu unplugs (%llu frames lost), %llu reconnects (background relearned); %llu bad frames "
                    "handed over, %llu rejected by acquire; %llu rendered frames with the face lost\n",
@@ -454,7 +454,7 @@ int cmdRun(int argc, char** argv) {
                  c.record_path, (unsigned long long)rc.frames_written, (unsigned long long)rc.frames_dropped,
                  (unsigned long long)rc.frames_refused, rc.bytes_written / 1e6, c.record_path);
   }
-  if (c.video_path || c.snapshot_dir || c.contact_sheet_path || c.display != board::DisplayOutput::None) {
+  if (c.video_path || c.snapshot_dir || c.contact_sheet_path || c.display != boards::DisplayOutput::None) {
     const rt::exec::TimeHistogram& rh = b->renderTime();
     const render::RenderCounters* rcn = b->renderCounters();
     std::fprintf(stderr, "  render: %llu frames rendered (median %.1f ms, p99 %.1f ms%s), GL errors %llu, GPU waits timed out %llu "
@@ -466,6 +466,12 @@ int cmdRun(int argc, char** argv) {
                  (unsigned long long)(rcn ? rcn->gpu_busy_drops : 0),
                  c.video_path ? "; video " : "", c.video_path ? c.video_path : "", b->snapshotsWritten(),
                  c.snapshot_dir ? " in " : "", c.snapshot_dir ? c.snapshot_dir : "");
+    const app::RenderFaults rf = b->renderFaults();
+    std::fprintf(stderr, "  render faults: %llu frames failed (GL errors or the display's present), %llu late (bounded waits ran "
+                 "out); %llu readbacks, %llu video frames, %llu snapshots failed\n",
+                 (unsigned long long)rf.render_failures, (unsigned long long)rf.render_timeouts,
+                 (unsigned long long)rf.readback_failures, (unsigned long long)rf.video_failures,
+                 (unsigned long long)rf.snapshot_failures);
     if (c.contact_sheet_path)
       std::fprintf(stderr, "  contact sheet %s: %u frames\n", c.contact_sheet_path, b->contactSheetTiles());
   }
@@ -516,7 +522,7 @@ int cmdRun(int argc, char** argv) {
     j.kv("step_errors", b->physicsErrors()).kv("state_hash", ph_hash).endObject();
   }
   {
-    const board::SimCameraCounters cc = b->cameraCounters();
+    const boards::SimCameraCounters cc = b->cameraCounters();
     j.beginObject("camera_faults").kv("unplugs", cc.disconnects).kv("unplugged_frames", cc.unplugged_frames);
     j.kv("reconnects", cc.reconnects).kv("bad_frames", cc.bad_frames).kv("rejected_frames", cc.rejected_frames);
     j.kv("face_lost_frames", cc.face_lost_frames).endObject();
@@ -528,13 +534,17 @@ int cmdRun(int argc, char** argv) {
     j.kv("camera_errors", f.camera_errors).kv("disconnects", w.disconnects).kv("reconnects", w.reconnects);
     j.kv("open_failures", b->webcamOpenFailures()).endObject();
   }
-  if (c.video_path || c.snapshot_dir || c.contact_sheet_path || c.display != board::DisplayOutput::None) {
+  if (c.video_path || c.snapshot_dir || c.contact_sheet_path || c.display != boards::DisplayOutput::None) {
     const render::RenderCounters* rcn = b->renderCounters();
     const uint64_t gl_errors = rcn ? rcn->gl_errors : 0;
     j.beginObject("render").kv("frames", b->framesRendered()).kv("median_ms", b->renderTime().quantileNs(0.5) / 1e6);
     j.kv("p99_ms", b->renderTime().quantileNs(0.99) / 1e6).kv("snapshots", b->snapshotsWritten());
     j.kv("contact_sheet_tiles", b->contactSheetTiles());
-    j.kv("gl_errors", gl_errors).kv("gpu_timeouts", rcn ? rcn->gpu_timeouts : uint64_t{0}).kv("gpu_busy_drops", rcn ? rcn->gpu_busy_drops : uint64_t{0}).endObject();
+    j.kv("gl_errors", gl_errors).kv("gpu_timeouts", rcn ? rcn->gpu_timeouts : uint64_t{0}).kv("gpu_busy_drops", rcn ? rcn->gpu_busy_drops : uint64_t{0});
+    const app::RenderFaults rf = b->renderFaults();
+    j.kv("render_failures", rf.render_failures).kv("render_timeouts", rf.render_timeouts);
+    j.kv("readback_failures", rf.readback_failures).kv("video_failures", rf.video_failures);
+    j.kv("snapshot_failures", rf.snapshot_failures).endObject();
   }
   if (const drv::uvc::UvcDepthCamera* cam = b->uvcCamera()) {
     const drv::uvc::UvcCounters u = cam->counters();
@@ -544,7 +554,7 @@ int cmdRun(int argc, char** argv) {
     j.kv("reconnects", u.reconnects).kv("open_failures", u.open_failures).kv("ir_frames", u.ir_frames);
     j.kv("ir_unmatched", u.ir_unmatched).endObject();
   }
-  if (c.tof == board::SimBoardConfig::Tof::Usb) {
+  if (c.tof == boards::BoardConfig::Tof::Usb) {
     const drv::usbtof::CounterSnapshot u = b->usbCounters();
     j.beginObject("usb").kv("frames", u.frames).kv("drops", u.drops).kv("crc_errors", u.crc_errors);
     j.kv("bad_headers", u.bad_headers).kv("partial_frames", u.partial_frames).kv("resyncs", u.resyncs);

@@ -4,4 +4,4 @@
 find_path(TOMLPLUSPLUS_INCLUDE_DIR toml++/toml.h PATHS /usr/include NO_CMAKE_FIND_ROOT_PATH REQUIRED)
 add_library(fw_config STATIC config_file.cpp toml_syntax.cpp last_good.cpp)
 target_include_directories(fw_config SYSTEM PRIVATE ${TOMLPLUSPLUS_INCLUDE_DIR})
-target_link_libraries(fw_config PUBLIC fw_flags fw_base fw_board)
+target_link_libraries(fw_config PUBLIC fw_flags fw_base fw_boards)

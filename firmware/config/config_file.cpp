@@ -64,9 +64,9 @@ void LoadedConfig::bind() {
   board.record_path = opt(record_path);
   board.paced = paced;
   const bool kiosk = std::strcmp(board_name, "kiosk") == 0;
-  board.tof = !kiosk ? board::SimBoardConfig::Tof::Sim
-              : std::strcmp(tof_driver, "uvc") == 0 ? board::SimBoardConfig::Tof::Uvc
-                                                     : board::SimBoardConfig::Tof::Usb;
+  board.tof = !kiosk ? boards::BoardConfig::Tof::Sim
+              : std::strcmp(tof_driver, "uvc") == 0 ? boards::BoardConfig::Tof::Uvc
+                                                     : boards::BoardConfig::Tof::Usb;
 }
 
 // ---- Poses -----------------------------------------------------------------------------------------------
@@ -242,7 +242,7 @@ constexpr KeyDef kKeys[] = {
 constexpr const char* kBoardNames[] = {"sim", "kiosk"};
 constexpr const char* kTofDrivers[] = {"usb", "uvc"};
 constexpr const char* kInfraredNames[] = {"auto", "off"};  // drv::uvc::Infrared order
-constexpr const char* kOutputNames[] = {"none", "headless", "kms"};  // board::DisplayOutput order
+constexpr const char* kOutputNames[] = {"none", "headless", "kms"};  // boards::DisplayOutput order
 constexpr const char* kAnaglyphNames[] = {"masks", "dubois", "left", "right"};  // render::AnaglyphMode order
 constexpr const char* kDownsampleNames[] = {"none", "2x2", "adaptive"};       // rt::DownsampleMode order
 constexpr const char* kRuleNames[] = {"largest", "nearest", "volume"};        // rt::ClusterRule order
@@ -536,7 +536,7 @@ bool readPose(Reader& r, const char* sec, hal::Pose& pose) {
 }
 
 void readAll(Reader& r, LoadedConfig& c) {
-  board::SimBoardConfig& b = c.board;
+  boards::BoardConfig& b = c.board;
   uint32_t idx = 0;
   if (r.choice("board", "name", kBoardNames, idx)) std::snprintf(c.board_name, sizeof c.board_name, "%s", kBoardNames[idx]);
   r.uint("board", "frames", 0, 100'000'000, c.frames, "frames");
@@ -575,7 +575,7 @@ void readAll(Reader& r, LoadedConfig& c) {
 
   r.f32("display", "width_m", 0.05, 3.0, b.display_width_m, "m");
   r.f32("display", "height_m", 0.05, 3.0, b.display_height_m, "m");
-  if (r.choice("display", "output", kOutputNames, idx)) b.display = static_cast<board::DisplayOutput>(idx);
+  if (r.choice("display", "output", kOutputNames, idx)) b.display = static_cast<boards::DisplayOutput>(idx);
   r.path("display", "drm_device", c.drm_device);
   if (r.choice("display", "anaglyph", kAnaglyphNames, idx)) b.render.anaglyph = static_cast<render::AnaglyphMode>(idx);
 
@@ -629,7 +629,7 @@ void readAll(Reader& r, LoadedConfig& c) {
 // Pass 4: what no single key can say. Values here are the effective ones (file over the base).
 void crossCheck(Reader& r, const LoadedConfig& c) {
   Errors& e = r.errors();
-  const board::SimBoardConfig& b = c.board;
+  const boards::BoardConfig& b = c.board;
   const bool kiosk = std::strcmp(c.board_name, "kiosk") == 0;
   const Pos at_name = r.where("board", "name");
 
@@ -658,7 +658,7 @@ void crossCheck(Reader& r, const LoadedConfig& c) {
   }
 
   // A UVC depth camera streams depth only: its intrinsics and depth unit come from the installer.
-  if (kiosk && b.tof == board::SimBoardConfig::Tof::Uvc) {
+  if (kiosk && b.tof == boards::BoardConfig::Tof::Uvc) {
     const char* const keys[] = {"fx", "fy", "cx", "cy"};
     for (const char* k : keys)
       if (!r.has("camera.intrinsics", k))
@@ -694,10 +694,10 @@ void crossCheck(Reader& r, const LoadedConfig& c) {
   if (kiosk && !c.paced)
     e.add(r.where("board", "paced", at_name), "board.paced: the kiosk's USB camera runs paced only");
   const bool file_outputs = c.video_path[0] || c.snapshot_dir[0] || c.contact_sheet_path[0];
-  if (b.display == board::DisplayOutput::Kms && file_outputs)
+  if (b.display == boards::DisplayOutput::Kms && file_outputs)
     e.add(r.where("display", "output"), "display.output: \"kms\" has no readback; [output] video, snapshots and "
           "contact_sheet need \"headless\" (or \"none\")");
-  if (b.display == board::DisplayOutput::Kms && !c.drm_device[0])
+  if (b.display == boards::DisplayOutput::Kms && !c.drm_device[0])
     e.add(r.where("display", "drm_device"), "display.drm_device: needed with output = \"kms\"");
   if (std::strlen(c.webcam_device) >= sizeof b.webcam_v4l2.device)
     e.add(r.where("webcam", "device"), "webcam.device: at most %zu characters", sizeof b.webcam_v4l2.device - 1);
@@ -863,7 +863,7 @@ const char* nameOf(const char* const (&names)[N], uint32_t i) {
 }  // namespace
 
 void writeConfig(const LoadedConfig& c, FILE* f) {
-  const board::SimBoardConfig& b = c.board;
+  const boards::BoardConfig& b = c.board;
   const rt::PipelineParams& p = b.pipeline;
   std::fputs("# backreach configuration (effective values; every key: firmware/config/CONFIG.md)\n", f);
   std::fputs("\n[board]\n", f);

@@ -15,7 +15,7 @@
 #include <cstdio>
 
 #include "firmware/base/status.hpp"
-#include "firmware/board/sim_board.hpp"
+#include "firmware/boards/board_config.hpp"
 #include "hal/geometry.hpp"
 
 namespace fw::config {
@@ -30,7 +30,7 @@ inline constexpr uint32_t kMaxPathChars = 256;
 
 //! The values of a configuration, without the pointer bookkeeping (see LoadedConfig).
 struct ConfigValues {
-  board::SimBoardConfig board{};  //!< starts from the defaults, overridden by the file
+  boards::BoardConfig board{};  //!< starts from the defaults, overridden by the file
   char board_name[8] = "sim";     //!< "sim" | "kiosk"
   char tof_driver[8] = "usb";     //!< the kiosk's ToF camera: "usb" (the USB module) | "uvc" (a UVC depth camera)
   uint32_t frames = 444;          //!< executive frames to run; 0: until SIGTERM

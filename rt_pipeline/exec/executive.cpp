@@ -61,12 +61,19 @@ const FrameRecord& Executive::runFrame(int64_t t_release_ns) {
   // Run the table. Each executive-run stage's own slot gets its measured time minus what it reported for
   // the reported slots that follow it.
   uint32_t i = 0;
+  uint32_t frame_faults = 0;
   while (i < stage_count_) {
     const Stage& st = stages_[i];
     uint32_t end = i + 1;
     while (end < stage_count_ && !stages_[end].fn) ++end;
     const int64_t t0 = clock_.nowNs();
-    st.fn(st.ctx, fc);
+    const fw::Status status = st.fn(st.ctx, fc);
+    if (status != fw::Status::Ok) {
+      ++stats_[i].faults;
+      stats_[i].last_fault = status;
+      ++counters_.stage_faults;
+      ++frame_faults;
+    }
     (void)applyStalls(static_cast<uint8_t>(i), fc.frame);
     for (uint32_t j = i + 1; j < end; ++j) fc.report(static_cast<uint8_t>(j), applyStalls(static_cast<uint8_t>(j), fc.frame));
     const int64_t measured = clock_.nowNs() - t0;
@@ -79,6 +86,7 @@ const FrameRecord& Executive::runFrame(int64_t t_release_ns) {
     i = end;
   }
   r.t_end_ns = clock_.nowNs();
+  if (frame_faults) ++counters_.fault_frames;
 
   // Figures and blame.
   int64_t worst_over = 0;

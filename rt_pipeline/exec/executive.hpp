@@ -50,7 +50,10 @@ struct FrameContext {
   std::array<int64_t, kMaxStages> reported_ns{};
 };
 
-using StageFn = void (*)(void* ctx, FrameContext& fc);
+//! A stage of the table. Its status is counted: anything but Ok is a fault of that stage (StageStats::
+//! faults, ExecutiveCounters::stage_faults, the frame's record), and the frame goes on with the next stage
+//! (each stage copes with what the one before left).
+using StageFn = fw::Status (*)(void* ctx, FrameContext& fc);
 //! Unpaced runs only: produces the next input before a frame is released (a replay reads its next frame,
 //! the simulated board renders it), outside the frame's timing. False: the input is exhausted; run() ends.
 using FrameSourceFn = bool (*)(void* ctx, uint64_t frame);
@@ -105,6 +108,8 @@ struct ExecutiveCounters {
   uint64_t no_frame = 0;         //!< frames without a new sensor frame
   uint64_t records = 0;          //!< records handed to the sink
   uint64_t records_dropped = 0;  //!< records the sink refused (ring full)
+  uint64_t stage_faults = 0;     //!< stage runs that returned a status other than Ok
+  uint64_t fault_frames = 0;     //!< frames where some stage returned a fault
 };
 
 class Executive {

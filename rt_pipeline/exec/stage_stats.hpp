@@ -7,6 +7,8 @@
 #include <array>
 #include <cstdint>
 
+#include "firmware/base/status.hpp"
+
 namespace rt::exec {
 
 class TimeHistogram {
@@ -40,9 +42,13 @@ class TimeHistogram {
 struct StageStats {
   TimeHistogram time;
   uint64_t overruns = 0;
+  uint64_t faults = 0;  //!< runs that returned a status other than Ok
+  fw::Status last_fault = fw::Status::Ok;
   void reset() {
     time.reset();
     overruns = 0;
+    faults = 0;
+    last_fault = fw::Status::Ok;
   }
 };
 

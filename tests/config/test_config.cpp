@@ -98,14 +98,14 @@ TEST(ConfigFiles, ShippedKioskFileLoadsWithTheSimulatedKiosksCalibration) {
   ASSERT_EQ(o->status, Status::Ok) << o->all;
   EXPECT_EQ(o->n, 0u);
   EXPECT_STREQ(c->board_name, "kiosk");
-  EXPECT_EQ(c->board.tof, board::SimBoardConfig::Tof::Usb);
+  EXPECT_EQ(c->board.tof, boards::BoardConfig::Tof::Usb);
   EXPECT_EQ(c->frames, 0u);
   EXPECT_TRUE(c->board.paced);
   EXPECT_STREQ(c->board.log_path, "/var/lib/backreach/deadline.log");
   EXPECT_STREQ(c->board.blackbox_dir, "/var/lib/backreach/blackbox");
   EXPECT_STREQ(c->board.watchdog_device, "/dev/watchdog");
   EXPECT_STREQ(c->board.webcam_device, "/dev/video0");
-  EXPECT_EQ(c->board.display, board::DisplayOutput::Kms);
+  EXPECT_EQ(c->board.display, boards::DisplayOutput::Kms);
   EXPECT_STREQ(c->board.kms.device, "/dev/dri/card0");
   EXPECT_EQ(c->board.gpio_chip, nullptr);
   EXPECT_EQ(c->board.video_path, nullptr);
@@ -120,9 +120,9 @@ TEST(ConfigFiles, SimExampleLoads) {
   auto o = load(kDist + "sim.toml", *c);
   ASSERT_EQ(o->status, Status::Ok) << o->all;
   EXPECT_STREQ(c->board_name, "sim");
-  EXPECT_EQ(c->board.tof, board::SimBoardConfig::Tof::Sim);
+  EXPECT_EQ(c->board.tof, boards::BoardConfig::Tof::Sim);
   EXPECT_FALSE(c->board.paced);
-  EXPECT_EQ(c->board.display, board::DisplayOutput::Headless);
+  EXPECT_EQ(c->board.display, boards::DisplayOutput::Headless);
   EXPECT_EQ(c->board.render.anaglyph, render::AnaglyphMode::Dubois);
   EXPECT_EQ(c->board.watchdog_device, nullptr);
   expectPoseNear(c->board.tof_to_display, drv::sim::kioskCameraToDisplay());  // sim defaults
@@ -148,7 +148,7 @@ TEST(ConfigFiles, EmptyTextAndEmptyFileGiveTheDefaults) {
 
 TEST(ConfigFiles, DefaultsMatchTheBoardsAndRun) {
   LoadedConfig c;
-  board::SimBoardConfig b;
+  boards::BoardConfig b;
   EXPECT_EQ(c.frames, 444u);
   EXPECT_TRUE(c.paced);
   EXPECT_STREQ(c.board.log_path, "backreach-deadline.log");
@@ -347,7 +347,7 @@ TEST(ConfigUvc, AUvcDepthCameraIsConfiguredAndNeedsItsIntrinsics) {
   auto c = std::make_unique<LoadedConfig>();
   auto o2 = parse(full.c_str(), *c);
   ASSERT_EQ(o2->status, Status::Ok) << o2->all;
-  EXPECT_EQ(c->board.tof, board::SimBoardConfig::Tof::Uvc);
+  EXPECT_EQ(c->board.tof, boards::BoardConfig::Tof::Uvc);
   EXPECT_EQ(c->board.uvc.vid, 0x8086);
   EXPECT_EQ(c->board.uvc.pid, 0x0ad3);
   EXPECT_STREQ(c->board.uvc.serial, "817612070123");
@@ -364,11 +364,11 @@ TEST(ConfigUvc, AUvcDepthCameraIsConfiguredAndNeedsItsIntrinsics) {
   auto o3 = parse(text.c_str(), *d);
   ASSERT_EQ(o3->status, Status::Ok) << o3->all << text;
   EXPECT_EQ(written(*d), text);
-  EXPECT_EQ(d->board.tof, board::SimBoardConfig::Tof::Uvc);
+  EXPECT_EQ(d->board.tof, boards::BoardConfig::Tof::Uvc);
   // The USB driver is the default; a wrong driver name is named.
   auto u = std::make_unique<LoadedConfig>();
   ASSERT_EQ(parse("[board]\nname = \"sim\"\n[tof]\ndriver = \"usb\"\n", *u)->status, Status::Ok);
-  EXPECT_EQ(u->board.tof, board::SimBoardConfig::Tof::Sim);
+  EXPECT_EQ(u->board.tof, boards::BoardConfig::Tof::Sim);
   auto bad = parse("[tof]\ndriver = \"uvcc\"\n[tof.uvc]\ndepth_unit_mm = 0\nwidht = 3\n");
   EXPECT_TRUE(bad->hasError({"cfg.toml:2:", "tof.driver", "did you mean \"uvc\""})) << bad->all;
   EXPECT_TRUE(bad->hasError({"cfg.toml:4:", "tof.uvc.depth_unit_mm"})) << bad->all;

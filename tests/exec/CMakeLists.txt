@@ -5,8 +5,8 @@ target_compile_definitions(test_miss_log PRIVATE BACKREACH_V1_LOG="${CMAKE_CURRE
 # The HTML report: bins, blame, damage, the version 1 log, and a million records in bounded memory.
 backreach_test(test_html_report SOURCES test_html_report.cpp LIBS fw_log test_alloc_counter)
 target_compile_definitions(test_html_report PRIVATE BACKREACH_V1_LOG="${CMAKE_CURRENT_SOURCE_DIR}/data/v1-deadline.log")
-backreach_test(test_sim_board SOURCES test_sim_board.cpp LIBS fw_board fw_config)
-backreach_test(test_board_alloc SOURCES test_board_alloc.cpp LIBS fw_board test_alloc_counter)
+backreach_test(test_sim_board SOURCES test_sim_board.cpp LIBS fw_boards fw_config)
+backreach_test(test_board_alloc SOURCES test_board_alloc.cpp LIBS fw_boards test_alloc_counter)
 
 # backreach run and backreach log end to end: a stall blamed on its stage, the review's exports.
 add_test(NAME cli_run_log COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_run_log_test.sh $<TARGET_FILE:backreach>

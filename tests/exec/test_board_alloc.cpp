@@ -10,7 +10,7 @@
 #include <thread>
 #include <unistd.h>
 
-#include "firmware/board/sim_board.hpp"
+#include "firmware/boards/system.hpp"
 #include "tests/alloc_counter/alloc_counter.hpp"
 
 namespace {
@@ -20,8 +20,8 @@ void* volatile g_sink = nullptr;
 
 // Arms the counter once the board has done `warm` frames (background learnt, first hand frames seen).
 void runCounted(bool paced, uint64_t frames, uint64_t warm, uint64_t* allocs, uint64_t* armed_frames) {
-  auto b = std::make_unique<board::SimBoard>();
-  board::SimBoardConfig c;
+  auto b = std::make_unique<boards::System>();
+  boards::BoardConfig c;
   c.pipeline.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
   c.paced = paced;
   const std::string log = std::string("/tmp/backreach-alloc-") + (paced ? "paced" : "unpaced") + ".log";

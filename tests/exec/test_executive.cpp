@@ -27,7 +27,9 @@ struct Work {
   // For a stage that reports a sub-stage: the slot and the part of the cost it reports.
   uint8_t sub_slot = rt::exec::kNoStage;
   int64_t sub_ns = 0;
-  static void run(void* ctx, FrameContext& fc) {
+  // Frames on which the stage returns a fault (every `fail_every` frames from `fail_from`; 0: never).
+  uint64_t fail_from = 0, fail_every = 0;
+  static fw::Status run(void* ctx, FrameContext& fc) {
     auto* w = static_cast<Work*>(ctx);
     int64_t c = w->cost_ns;
     if (static_cast<int64_t>(fc.frame) == w->slow_frame) c += w->slow_ns;
@@ -36,15 +38,19 @@ struct Work {
     fc.have_frame = true;
     fc.t_capture_ns = fc.t_release_ns - 2 * kMs;
     fc.sensor_age_ns = 2 * kMs;
+    if (w->fail_every && fc.frame >= w->fail_from && (fc.frame - w->fail_from) % w->fail_every == 0)
+      return fw::Status::BadData;
+    return fw::Status::Ok;
   }
 };
 
 struct Publish {
   drv::ManualClock* clock;
-  static void run(void* ctx, FrameContext& fc) {
+  static fw::Status run(void* ctx, FrameContext& fc) {
     auto* p = static_cast<Publish*>(ctx);
     p->clock->advanceNs(kMs / 2);
     fc.t_publish_ns = p->clock->nowNs();
+    return fw::Status::Ok;
   }
 };
 
@@ -95,13 +101,35 @@ TEST(Executive, TimesEveryStageAndReportsSubStages) {
   EXPECT_EQ(f.exec.latency().quantileNs(0.5), 9 * kMs + kMs / 2);
 }
 
+TEST(Executive, EachStagesFaultsAreCountedAndTheFrameGoesOn) {
+  Fixture f;
+  f.detect.fail_from = 3;
+  f.detect.fail_every = 4;  // frames 3, 7, 11, 15, 19 of 20
+  f.exec.run(20);
+  EXPECT_EQ(f.exec.counters().frames, 20u);
+  EXPECT_EQ(f.exec.stageStats(f.s_det).faults, 5u);
+  EXPECT_EQ(f.exec.stageStats(f.s_det).last_fault, fw::Status::BadData);
+  EXPECT_EQ(f.exec.stageStats(f.s_acq).faults, 0u);
+  EXPECT_EQ(f.exec.stageStats(f.s_pub).faults, 0u);
+  EXPECT_EQ(f.exec.counters().stage_faults, 5u);
+  EXPECT_EQ(f.exec.counters().fault_frames, 5u);
+  // The stage after the faulty one still ran every frame.
+  EXPECT_EQ(f.exec.stageStats(f.s_pub).time.count(), 20u);
+  f.exec.resetStats();
+  EXPECT_EQ(f.exec.stageStats(f.s_det).faults, 0u);
+  EXPECT_EQ(f.exec.counters().stage_faults, 0u);
+}
+
 TEST(Executive, PacedFramesAreReleasedOnTheGrid) {
   Fixture f;
   const int64_t t0 = f.clock.nowNs();
   std::vector<int64_t> releases;
   struct Rec {
     std::vector<int64_t>* v;
-    static void run(void* ctx, FrameContext& fc) { static_cast<Rec*>(ctx)->v->push_back(fc.t_release_ns); }
+    static fw::Status run(void* ctx, FrameContext& fc) {
+      static_cast<Rec*>(ctx)->v->push_back(fc.t_release_ns);
+      return fw::Status::Ok;
+    }
   } rec{&releases};
   ASSERT_NE(f.exec.addStage("probe", kMs, &Rec::run, &rec), rt::exec::kNoStage);
   f.exec.run(5);
@@ -134,7 +162,10 @@ TEST(Executive, MissReanchorsOnTheGridWithoutBurst) {
   std::vector<int64_t> releases;
   struct Rec {
     std::vector<int64_t>* v;
-    static void run(void* ctx, FrameContext& fc) { static_cast<Rec*>(ctx)->v->push_back(fc.t_release_ns); }
+    static fw::Status run(void* ctx, FrameContext& fc) {
+      static_cast<Rec*>(ctx)->v->push_back(fc.t_release_ns);
+      return fw::Status::Ok;
+    }
   } rec{&releases};
   ASSERT_NE(f.exec.addStage("probe", kMs, &Rec::run, &rec), rt::exec::kNoStage);
   f.exec.run(6);

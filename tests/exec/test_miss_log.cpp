@@ -163,11 +163,12 @@ struct OneStage {
   drv::ManualClock clock{5'000 * kMs};
   int64_t cost = kMs;
   rt::exec::Executive exec{rt::exec::ExecutiveConfig{}, clock};
-  static void run(void* ctx, rt::exec::FrameContext& fc) {
+  static fw::Status run(void* ctx, rt::exec::FrameContext& fc) {
     auto* o = static_cast<OneStage*>(ctx);
     o->clock.advanceNs(o->cost);
     fc.have_frame = true;
     fc.t_capture_ns = fc.t_release_ns;
+    return fw::Status::Ok;
   }
   OneStage() { exec.addStage("work", 2 * kMs, &OneStage::run, this); }
 };

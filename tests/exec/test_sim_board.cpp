@@ -17,7 +17,7 @@
 #include <string>
 #include <vector>
 
-#include "firmware/board/sim_board.hpp"
+#include "firmware/boards/system.hpp"
 #include "firmware/config/last_good.hpp"
 #include "firmware/log/miss_log.hpp"
 
@@ -40,15 +40,15 @@ std::vector<uint8_t> readAll(const std::string& path) {
   return out;
 }
 
-board::SimBoardConfig baseConfig(const std::string& log) {
-  board::SimBoardConfig c;
+boards::BoardConfig baseConfig(const std::string& log) {
+  boards::BoardConfig c;
   c.pipeline.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
   c.log_path = log.empty() ? nullptr : log.c_str();
   c.journal = false;
   return c;
 }
 
-void printStats(const board::SimBoard& b, const char* what) {
+void printStats(const boards::System& b, const char* what) {
   const auto& e = b.executive();
   const auto& k = e.counters();
   std::printf("[ figures  ] %s: %llu frames, %llu misses, %llu frames over a stage budget, %llu periods skipped, "
@@ -68,8 +68,8 @@ void printStats(const board::SimBoard& b, const char* what) {
 // the log's counts per stage agree with the executive's.
 TEST(SimBoard, PacedRunLogAgreesWithTheStatistics) {
   const std::string log = tempPath("paced.log");
-  auto b = std::make_unique<board::SimBoard>();
-  board::SimBoardConfig c = baseConfig(log);
+  auto b = std::make_unique<boards::System>();
+  boards::BoardConfig c = baseConfig(log);
   const char* what = "";
   ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
   constexpr uint64_t kFrames = 2000;
@@ -119,8 +119,8 @@ TEST(SimBoard, PacedRunLogAgreesWithTheStatistics) {
 // even under emulation, so the blame is the stall's).
 TEST(SimBoard, InjectedStallProducesExactlyItsRecords) {
   const std::string log = tempPath("stall.log");
-  auto b = std::make_unique<board::SimBoard>();
-  board::SimBoardConfig c = baseConfig(log);
+  auto b = std::make_unique<boards::System>();
+  boards::BoardConfig c = baseConfig(log);
   c.paced = false;
   const char* what = "";
   ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
@@ -145,8 +145,8 @@ TEST(SimBoard, InjectedStallProducesExactlyItsRecords) {
 }
 
 uint64_t unpacedHash(uint64_t frames, uint64_t* hand_frames) {
-  auto b = std::make_unique<board::SimBoard>();
-  board::SimBoardConfig c = baseConfig("");
+  auto b = std::make_unique<boards::System>();
+  boards::BoardConfig c = baseConfig("");
   c.paced = false;
   const char* what = "";
   if (b->init(c, &what) != fw::Status::Ok) return 0;
@@ -167,8 +167,8 @@ TEST(SimBoard, APacedRunMatchesTheUnpacedRun) {
   uint64_t h1 = 0;
   const uint64_t a = unpacedHash(200, &h1);
   // Paced, the same frames reach the pipeline when no frame came late or went missing.
-  auto p = std::make_unique<board::SimBoard>();
-  board::SimBoardConfig c = baseConfig("");
+  auto p = std::make_unique<boards::System>();
+  boards::BoardConfig c = baseConfig("");
   const char* what = "";
   ASSERT_EQ(p->init(c, &what), fw::Status::Ok);
   EXPECT_EQ(p->run(200), fw::Status::Ok);
@@ -216,9 +216,9 @@ TEST(SimBoard, KicksStopWhenAThreadHangsAndContinueThroughASlowFrame) {
       else usleep(2000);
     }
   });
-  auto b = std::make_unique<board::SimBoard>();
+  auto b = std::make_unique<boards::System>();
   const std::string log = tempPath("kicks.log");
-  board::SimBoardConfig c = baseConfig(log);
+  boards::BoardConfig c = baseConfig(log);
   c.hang_count = 1;
   std::snprintf(c.hangs[0].thread, sizeof c.hangs[0].thread, "tof_io");
   c.hangs[0].frame = 100;
@@ -279,7 +279,7 @@ TEST(SimBoard, AWatchdogPeriodShorterThanTheFatalThresholdsIsRefused) {
   const std::string sock = tempPath("notify2.sock");
   setenv("NOTIFY_SOCKET", sock.c_str(), 1);
   setenv("WATCHDOG_USEC", "1000000", 1);  // 1 s: a hung sensor thread (2 s) would not be caught in time
-  auto b = std::make_unique<board::SimBoard>();
+  auto b = std::make_unique<boards::System>();
   const char* what = "";
   EXPECT_EQ(b->init(baseConfig(""), &what), fw::Status::InvalidArg);
   EXPECT_NE(std::string(what).find("watchdog period"), std::string::npos) << what;
@@ -322,11 +322,11 @@ TEST(SimBoard, StartedWithABadConfigurationItRunsOnTheLastGoodOneAndKeepsKicking
   ASSERT_EQ(bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
   setenv("NOTIFY_SOCKET", sock.c_str(), 1);
   setenv("WATCHDOG_USEC", "3000000", 1);  // kicks every 1.5 s; above tof_io's 2 s fatal threshold + a frame
-  board::SimBoardConfig c = st->config.board;
+  boards::BoardConfig c = st->config.board;
   c.journal = false;
   c.status_notice = c.render.notice = st->notice;
-  c.display = board::DisplayOutput::None;  // the supervision is what is under test (and qemu renders slowly)
-  auto b = std::make_unique<board::SimBoard>();
+  c.display = boards::DisplayOutput::None;  // the supervision is what is under test (and qemu renders slowly)
+  auto b = std::make_unique<boards::System>();
   const char* what = "";
   ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
   std::vector<std::string> msgs;

@@ -35,7 +35,7 @@ if(V4L2TEST_UMOCKDEV_INCLUDE AND V4L2TEST_UMOCKDEV_LIBRARY AND GOBJECT_FOUND)
   add_executable(test_board_webcam test_board_webcam.cpp)
   target_include_directories(test_board_webcam SYSTEM PRIVATE ${V4L2TEST_UMOCKDEV_INCLUDE})
   target_compile_definitions(test_board_webcam PRIVATE BACKREACH_DATA_DIR="${BACKREACH_DATA_DIR}")
-  target_link_libraries(test_board_webcam PRIVATE fw_board drivers_v4l2 drivers_posix rt_face fw_io
+  target_link_libraries(test_board_webcam PRIVATE fw_boards drivers_v4l2 drivers_posix rt_face fw_io
                         ${V4L2TEST_UMOCKDEV_LIBRARY} PkgConfig::GOBJECT GTest::gtest GTest::gtest_main fw_flags)
   if(CMAKE_CROSSCOMPILING)
     target_compile_definitions(test_board_webcam PRIVATE BACKREACH_EMULATED)  # shorter runs, see the test

@@ -22,7 +22,7 @@
 #include <string>
 #include <thread>
 
-#include "firmware/board/sim_board.hpp"
+#include "firmware/boards/system.hpp"
 #include "tests/face/face_data.hpp"
 #include "tests/face/fake_v4l2.hpp"
 
@@ -62,10 +62,10 @@ bool waitFor(const std::function<bool()>& pred, int timeout_ms) {
 
 //! The board as the task's tests run it: sim ToF camera, paced, headless renderer (small surface), no RT
 //! priority, no mlockall, no deadline log.
-board::SimBoardConfig boardConfig() {
-  board::SimBoardConfig c;
+boards::BoardConfig boardConfig() {
+  boards::BoardConfig c;
   c.pipeline.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
-  c.display = board::DisplayOutput::Headless;
+  c.display = boards::DisplayOutput::Headless;
   c.surface.width = 320;
   c.surface.height = 192;
   // The kiosk's bounded GPU wait (40 ms): on a loaded host llvmpipe then times out (counted) instead of
@@ -83,7 +83,7 @@ board::SimBoardConfig boardConfig() {
 }
 
 //! Runs `frames` executive frames on a thread while `during` runs on this one (it may requestStop()).
-fw::Status runBoard(board::SimBoard& b, uint64_t frames, const std::function<void()>& during = {}) {
+fw::Status runBoard(boards::System& b, uint64_t frames, const std::function<void()>& during = {}) {
   fw::Status s = fw::Status::Ok;
   std::thread t([&] { s = b.run(frames); });
   if (during) during();
@@ -92,11 +92,11 @@ fw::Status runBoard(board::SimBoard& b, uint64_t frames, const std::function<voi
 }
 
 //! True when the run failed only because this machine has no surfaceless EGL (the test then SKIPs).
-bool noEgl(const board::SimBoard& b, fw::Status s) {
+bool noEgl(const boards::System& b, fw::Status s) {
   return s == fw::Status::IoError && b.framesRendered() == 0 && std::strstr(b.renderError(), "EGL");
 }
 
-void printFigures(const board::SimBoard& b, const char* what) {
+void printFigures(const boards::System& b, const char* what) {
   const auto wc = b.webcamCounters();
   const auto fs = b.faceStats();
   const auto& hc = b.supervisor().counters();
@@ -127,7 +127,7 @@ void printFigures(const board::SimBoard& b, const char* what) {
 //! first frames (llvmpipe compiles its shader variants on first use) can stall it past its 2 s fatal
 //! threshold, which withholds the kicks for the rest of the run; that has nothing to do with the webcam,
 //! so a render-thread fatal is printed and the run-wide figures are then not asserted.
-void expectHealthy(const board::SimBoard& b) {
+void expectHealthy(const boards::System& b) {
   const auto cam = b.supervisor().findThread("cam_io");
   ASSERT_TRUE(cam.ok()) << "the board registers the face thread as cam_io";
   const rt::health::ThreadHealth th = b.supervisor().thread(cam.value());
@@ -188,14 +188,14 @@ class BoardWebcam : public ::testing::Test {
     fn(fake_);
   }
   void plug(bool in) { ASSERT_TRUE(v4l2test::plugEmulatedWebcam(node_, fake_, in)) << node_; }
-  board::SimBoard& makeBoard(const board::SimBoardConfig& c) {
-    board_ = std::make_unique<board::SimBoard>();
+  boards::System& makeBoard(const boards::BoardConfig& c) {
+    board_ = std::make_unique<boards::System>();
     const char* what = "";
     EXPECT_EQ(board_->init(c, &what), fw::Status::Ok) << what;
     return *board_;
   }
-  board::SimBoardConfig webcamConfig() {
-    board::SimBoardConfig c = boardConfig();
+  boards::BoardConfig webcamConfig() {
+    boards::BoardConfig c = boardConfig();
     c.webcam_device = "/dev/video0";  // umockdev's testbed serves it
     c.webcam_io = io_.get();
     return c;
@@ -207,13 +207,13 @@ class BoardWebcam : public ::testing::Test {
   UMockdevIoctlBase* handler_ = nullptr;
   FakeCamera fake_;
   std::unique_ptr<v4l2test::TestIo> io_;
-  std::unique_ptr<board::SimBoard> board_;
+  std::unique_ptr<boards::System> board_;
 };
 
 // 200 paced frames (9 s) with the emulated webcam streaming its pattern at 30 fps: the face thread gets
 // frames (no face in the pattern), cam_io beats, health stays ok, the renderer consumes the eyes.
 TEST_F(BoardWebcam, FaceThreadGetsFramesFromTheStreamingWebcam) {
-  board::SimBoard& b = makeBoard(webcamConfig());
+  boards::System& b = makeBoard(webcamConfig());
   ASSERT_TRUE(b.hasWebcam());
   const fw::Status s = runBoard(b, kFrames);
   if (noEgl(b, s)) GTEST_SKIP() << "no surfaceless Mesa EGL here: " << b.renderError();
@@ -243,7 +243,7 @@ TEST_F(BoardWebcam, AFaceShownToTheWebcamIsTracked) {
     f.picture_w = img.width;
     f.picture_h = img.height;
   });
-  board::SimBoard& b = makeBoard(webcamConfig());
+  boards::System& b = makeBoard(webcamConfig());
   const fw::Status s = runBoard(b, kFrames);
   if (noEgl(b, s)) GTEST_SKIP() << "no surfaceless Mesa EGL here: " << b.renderError();
   ASSERT_EQ(s, fw::Status::Ok) << b.renderError();
@@ -264,10 +264,10 @@ TEST_F(BoardWebcam, AFaceShownToTheWebcamIsTracked) {
 // disconnect, fails its re-opens while the node is gone (backoff 100..400 ms), reconnects, and the face
 // thread gets frames again; the ToF frame path and the renderer go on throughout, nothing goes fatal.
 TEST_F(BoardWebcam, UnplugMidRunIsCountedAndRecovered) {
-  board::SimBoardConfig c = webcamConfig();
+  boards::BoardConfig c = webcamConfig();
   c.webcam_v4l2.backoff_min_ns = 100'000'000;
   c.webcam_v4l2.backoff_max_ns = 400'000'000;
-  board::SimBoard& b = makeBoard(c);
+  boards::System& b = makeBoard(c);
   uint64_t exec_at_unplug = 0, exec_at_replug = 0, face_at_replug = 0, errors_at_replug = 0;
   bool streamed = false, noticed = false, back = false;
   const fw::Status s = runBoard(b, 400, [&] {  // at most 18 s; stopped once the webcam is back
@@ -313,7 +313,7 @@ TEST_F(BoardWebcam, UnplugMidRunIsCountedAndRecovered) {
 // (counted, retried every 2 s), then it opens the webcam and streams, within the same run.
 TEST_F(BoardWebcam, AWebcamPluggedInAfterStartIsPickedUp) {
   plug(false);
-  board::SimBoard& b = makeBoard(webcamConfig());
+  boards::System& b = makeBoard(webcamConfig());
   uint64_t failures_before = 0;
   bool picked_up = false;
   const fw::Status s = runBoard(b, 300, [&] {  // at most 13.5 s
@@ -342,9 +342,9 @@ TEST_F(BoardWebcam, AWebcamPluggedInAfterStartIsPickedUp) {
 // is left open but not streaming and answers NotReady from then on. The face thread must notice and start
 // over from the open, or the webcam would stay dead for the rest of the run with cam_io beating.
 TEST_F(BoardWebcam, AFailedWatchdogRestartIsRecovered) {
-  board::SimBoardConfig c = webcamConfig();
+  boards::BoardConfig c = webcamConfig();
   c.webcam_v4l2.watchdog_ns = 300'000'000;
-  board::SimBoard& b = makeBoard(c);
+  boards::System& b = makeBoard(c);
   uint64_t frames_at_stall = 0, frames_at_resume = 0;
   bool streamed = false, resumed = false;
   const fw::Status s = runBoard(b, 300, [&] {
@@ -379,7 +379,7 @@ TEST_F(BoardWebcam, AFailedWatchdogRestartIsRecovered) {
 // POLLERR at once and every dequeue fails at once with EIO. The face thread must back off (as
 // FaceService::loop does), not spin through failed dequeues and eye publications.
 TEST_F(BoardWebcam, AnErroringWebcamDoesNotSpinTheFaceThread) {
-  board::SimBoard& b = makeBoard(webcamConfig());
+  boards::System& b = makeBoard(webcamConfig());
   uint64_t errors_0 = 0, errors_1 = 0;
   int64_t t_0 = 0, t_1 = 0;
   bool streamed = false;
@@ -415,10 +415,10 @@ TEST_F(BoardWebcam, AnErroringWebcamDoesNotSpinTheFaceThread) {
 // counted (one every 2 s), health stays ok (cam_io beats while it retries), and the renderer draws from the
 // default viewing position.
 TEST(BoardNoWebcam, AMissingWebcamIsRetriedAndTheRunCompletes) {
-  board::SimBoardConfig c = boardConfig();
+  boards::BoardConfig c = boardConfig();
   c.webcam_device = "/dev/video9";
   c.webcam_io = nullptr;
-  auto b = std::make_unique<board::SimBoard>();
+  auto b = std::make_unique<boards::System>();
   const char* what = "";
   ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
   ASSERT_TRUE(b->hasWebcam());
@@ -438,9 +438,9 @@ TEST(BoardNoWebcam, AMissingWebcamIsRetriedAndTheRunCompletes) {
 
 // An empty webcam path is a configuration error.
 TEST(BoardNoWebcam, AnEmptyWebcamPathIsRefused) {
-  board::SimBoardConfig c = boardConfig();
+  boards::BoardConfig c = boardConfig();
   c.webcam_device = "";
-  auto b = std::make_unique<board::SimBoard>();
+  auto b = std::make_unique<boards::System>();
   const char* what = "";
   EXPECT_EQ(b->init(c, &what), fw::Status::InvalidArg);
   ASSERT_NE(what, nullptr);
@@ -449,7 +449,7 @@ TEST(BoardNoWebcam, AnEmptyWebcamPathIsRefused) {
   // Too long (the driver's path field holds 63 characters) is refused the same way.
   const std::string long_path = "/dev/" + std::string(80, 'v');
   c.webcam_device = long_path.c_str();
-  auto b2 = std::make_unique<board::SimBoard>();
+  auto b2 = std::make_unique<boards::System>();
   EXPECT_EQ(b2->init(c, &what), fw::Status::InvalidArg);
   EXPECT_NE(std::string(what).find("webcam"), std::string::npos) << what;
 }

@@ -74,7 +74,7 @@ if(TARGET test_usb_tof_emulated)
   set(_cli ${CMAKE_SOURCE_DIR}/firmware/cli)
   add_executable(test_run_kiosk test_run_kiosk.cpp tof_emulator.cpp ${_cli}/cmd_run.cpp ${_cli}/options.cpp)
   target_include_directories(test_run_kiosk SYSTEM PRIVATE ${USBTOF_UMOCKDEV_INCLUDE})
-  target_link_libraries(test_run_kiosk PRIVATE fw_board fw_config drivers_usb_tof drivers_sim drivers_posix rt_pipeline
+  target_link_libraries(test_run_kiosk PRIVATE fw_boards fw_config drivers_usb_tof drivers_sim drivers_posix rt_pipeline
                         ${USBTOF_UMOCKDEV_LIB} PkgConfig::USBTOF_GLIB GTest::gtest GTest::gtest_main fw_flags)
   if(CMAKE_CROSSCOMPILING AND USBTOF_UMOCKDEV_PRELOAD)
     add_test(NAME usb_run_kiosk COMMAND ${CMAKE_CROSSCOMPILING_EMULATOR} -E LD_PRELOAD=${USBTOF_UMOCKDEV_PRELOAD}

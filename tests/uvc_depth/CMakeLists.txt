@@ -24,7 +24,7 @@ if(UVCTEST_UMOCKDEV_INCLUDE AND UVCTEST_UMOCKDEV_LIBRARY AND UVCTEST_GOBJECT_FOU
   add_executable(test_board_uvc test_board_uvc.cpp)
   target_include_directories(test_board_uvc SYSTEM PRIVATE ${UVCTEST_UMOCKDEV_INCLUDE})
   target_compile_definitions(test_board_uvc PRIVATE BACKREACH_DATA_DIR="${BACKREACH_DATA_DIR}")
-  target_link_libraries(test_board_uvc PRIVATE fw_board drivers_uvc_depth drivers_posix fw_io rt_pipeline
+  target_link_libraries(test_board_uvc PRIVATE fw_boards drivers_uvc_depth drivers_posix fw_io rt_pipeline
                         ${UVCTEST_UMOCKDEV_LIBRARY} PkgConfig::UVCTEST_GOBJECT GTest::gtest GTest::gtest_main fw_flags)
   gtest_discover_tests(test_board_uvc DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120
                        PROPERTIES TIMEOUT 120 LABELS unit ENVIRONMENT "${_uvc_env}")

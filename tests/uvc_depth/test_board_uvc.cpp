@@ -17,7 +17,7 @@
 #include <vector>
 
 #include "drivers/posix/posix_clock.hpp"
-#include "firmware/board/sim_board.hpp"
+#include "firmware/boards/system.hpp"
 #include "firmware/io/depth_image.hpp"
 #include "rt_pipeline/pipeline.hpp"
 #include "tests/uvc_depth/fake_uvc.hpp"
@@ -54,8 +54,8 @@ TEST(BoardUvc, TheKioskRunsOnTheUvcCameraAndRecoversFromFaults) {
     }
   const hal::TofIntrinsics k{476.007f, 476.007f, 313.683f - float(u0), 242.755f - float(v0)};
 
-  board::SimBoardConfig c;
-  c.tof = board::SimBoardConfig::Tof::Uvc;
+  boards::BoardConfig c;
+  c.tof = boards::BoardConfig::Tof::Uvc;
   c.pipeline.background = false;
   c.pipeline.amplitude_min = 0;
   c.pipeline.rule = rt::ClusterRule::Nearest;
@@ -99,7 +99,7 @@ TEST(BoardUvc, TheKioskRunsOnTheUvcCameraAndRecoversFromFaults) {
   c.uvc_io = &io;
   std::snprintf(c.uvc.sysfs_root, sizeof c.uvc.sysfs_root, "%s", emu.sysfsRoot().c_str());
 
-  auto b = std::make_unique<board::SimBoard>();
+  auto b = std::make_unique<boards::System>();
   const char* what = "";
   ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
   std::atomic<bool> injected{false};
