@@ -97,6 +97,12 @@ void printText(const fw::log::Review& rv, const fw::log::EventRecord* id) {
     std::printf("  periods skipped after misses %llu, records lost to a full ring %llu, frames without a sensor frame %llu\n",
                 static_cast<unsigned long long>(rv.skipped_periods), static_cast<unsigned long long>(rv.dropped),
                 static_cast<unsigned long long>(rv.no_frame));
+    if (rv.fault_records) {
+      std::printf("  frames recorded with a stage fault %llu:", static_cast<unsigned long long>(rv.fault_records));
+      for (const fw::log::StageReview& st : rv.stages)
+        if (st.faulted) std::printf(" %s %llu", st.name.c_str(), static_cast<unsigned long long>(st.faulted));
+      std::printf("\n");
+    }
   }
   if (rv.bad_records || rv.trailing_bytes || rv.impossible_records)
     std::printf("  damaged: %llu bad record(s) skipped (%llu bytes), %llu record(s) with impossible values skipped, "
@@ -169,6 +175,7 @@ void printJson(const fw::log::Review& rv, const fw::log::EventRecord* id) {
     j.kv("kiosk_serial", id->serial.data()).kv("firmware", id->firmware.data()).kv("config_hash", hash);
   }
   j.kv("files", rv.files).kv("records", rv.records).kv("misses", rv.misses).kv("overruns_in_time", rv.overruns_only);
+  j.kv("stage_fault_records", rv.fault_records);
   j.kv("no_sensor_frame", rv.no_frame).kv("ring_drops", rv.dropped).kv("skipped_periods", rv.skipped_periods);
   j.kv("bad_records", rv.bad_records).kv("skipped_bytes", rv.skipped_bytes).kv("trailing_bytes", rv.trailing_bytes);
   j.kv("impossible_records", rv.impossible_records);
@@ -183,7 +190,7 @@ void printJson(const fw::log::Review& rv, const fw::log::EventRecord* id) {
   j.beginArray("stages");
   for (const auto& st : rv.stages) {
     j.beginObject().kv("name", st.name.c_str()).kv("budget_us", st.budget_us).kv("blamed", st.blamed);
-    j.kv("blamed_misses", st.blamed_misses).kv("over_budget", st.over_budget).kv("median_us", st.median_us).kv("max_us", st.max_us);
+    j.kv("blamed_misses", st.blamed_misses).kv("over_budget", st.over_budget).kv("faulted", st.faulted).kv("median_us", st.median_us).kv("max_us", st.max_us);
     j.beginArray("hist");
     for (uint64_t c : st.hist) j.value(double(c));
     j.endArray().endObject();

@@ -401,6 +401,19 @@ int cmdRun(int argc, char** argv) {
   std::fprintf(stderr, "  deadline misses %llu, frames with a stage over budget %llu, periods skipped %llu, frames without a new sensor frame %llu\n",
                static_cast<unsigned long long>(k.misses), static_cast<unsigned long long>(k.overrun_frames),
                static_cast<unsigned long long>(k.skipped_periods), static_cast<unsigned long long>(k.no_frame));
+  {
+    std::fprintf(stderr, "  stage faults %llu in %llu frames", static_cast<unsigned long long>(k.stage_faults),
+                 static_cast<unsigned long long>(k.fault_frames));
+    const char* sep = ":";
+    for (uint32_t s = 0; s < e.stageCount(); ++s) {
+      const rt::exec::StageStats& ss = e.stageStats(uint8_t(s));
+      if (!ss.faults) continue;
+      std::fprintf(stderr, "%s %s %llu (last %s)", sep, e.stageName(uint8_t(s)), static_cast<unsigned long long>(ss.faults),
+                   fw::statusName(ss.last_fault));
+      sep = ",";
+    }
+    std::fputc('\n', stderr);
+  }
   std::fprintf(stderr, "  sensor frames %llu (dropped by faults %llu); hand in %llu frames; result hash %016llx\n",
                static_cast<unsigned long long>(b->sensorFrames()), static_cast<unsigned long long>(b->sensorDropped()),
                static_cast<unsigned long long>(b->handFrames()), static_cast<unsigned long long>(b->resultHash()));
@@ -497,6 +510,7 @@ int cmdRun(int argc, char** argv) {
   j.kv("sched_fifo", b->realtime().fifo).kv("memory_locked", b->realtime().memory_locked);
   if (config_path) j.kv("config_source", fw::config::configSourceName(startup->source));
   j.kv("misses", k.misses).kv("overrun_frames", k.overrun_frames).kv("skipped_periods", k.skipped_periods);
+  j.kv("stage_faults", k.stage_faults).kv("fault_frames", k.fault_frames);
   j.kv("no_sensor_frame", k.no_frame).kv("records", k.records).kv("records_dropped", k.records_dropped);
   j.kv("records_written", log ? log->counters().written : uint64_t{0});
   j.kv("sensor_frames", b->sensorFrames()).kv("sensor_dropped", b->sensorDropped()).kv("hand_frames", b->handFrames());
@@ -508,7 +522,8 @@ int cmdRun(int argc, char** argv) {
     const auto& h = e.stageStats(uint8_t(s)).time;
     j.beginObject().kv("name", e.stageName(uint8_t(s))).kv("budget_us", e.stageBudgetNs(uint8_t(s)) / 1000);
     j.kv("min_us", h.minNs() / 1e3).kv("median_us", h.quantileNs(0.5) / 1e3).kv("p99_us", h.quantileNs(0.99) / 1e3);
-    j.kv("max_us", h.maxNs() / 1e3).kv("overruns", e.stageStats(uint8_t(s)).overruns).endObject();
+    j.kv("max_us", h.maxNs() / 1e3).kv("overruns", e.stageStats(uint8_t(s)).overruns);
+    j.kv("faults", e.stageStats(uint8_t(s)).faults).endObject();
   }
   j.endArray();
   histJson(j, "frame_time", e.frameTime());

@@ -72,6 +72,8 @@ Review review(const std::vector<LogScan>& scans, uint32_t worst_n) {
         ++rv.overruns_only;
       }
       if (r.flags & MissRecord::kNoFrame) ++rv.no_frame;
+      if (r.flags & MissRecord::kFault) ++rv.fault_records;
+      if (r.faulted < stage_count) ++rv.stages[r.faulted].faulted;
       rv.dropped += r.dropped_before;
       rv.skipped_periods += r.skipped_periods;
       if (r.blamed < stage_count) {

@@ -20,6 +20,7 @@ struct StageReview {
   uint64_t blamed = 0;        //!< records that blame this stage (largest overrun)
   uint64_t blamed_misses = 0; //!< ... of which the frame missed its deadline
   uint64_t over_budget = 0;   //!< records where this stage exceeded its budget
+  uint64_t faulted = 0;       //!< records where this stage was the first to return a fault
   uint32_t max_us = 0;
   uint32_t median_us = 0;     //!< over the recorded frames
   std::array<uint64_t, kHistEdgesMs.size() - 1> hist{};
@@ -28,6 +29,7 @@ struct StageReview {
 struct Review {
   uint64_t files = 0;
   uint64_t records = 0, misses = 0, overruns_only = 0, no_frame = 0;
+  uint64_t fault_records = 0;    //!< records of frames where a stage returned a fault
   uint64_t dropped = 0;          //!< records the RT ring dropped (from dropped_before)
   uint64_t skipped_periods = 0;
   uint64_t bad_records = 0, skipped_bytes = 0, trailing_bytes = 0;

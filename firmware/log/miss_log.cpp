@@ -69,7 +69,7 @@ bool decodeHeader(const uint8_t in[kHeaderSize], LogHeader& h) {
 void encodeRecord(const MissRecord& r, uint8_t out[kRecordSize]) {
   std::memset(out, 0, kRecordSize);
   put<uint32_t>(out + 0, kRecordMagic);
-  put<uint16_t>(out + 4, 1);
+  put<uint16_t>(out + 4, 2);
   put<uint16_t>(out + 6, kRecordSize);
   put<uint64_t>(out + 8, r.frame);
   put<int64_t>(out + 16, r.t_release_ns);
@@ -78,6 +78,7 @@ void encodeRecord(const MissRecord& r, uint8_t out[kRecordSize]) {
   out[40] = r.flags;
   out[41] = r.blamed;
   out[42] = r.stage_count;
+  out[43] = r.faulted;
   put<int32_t>(out + 44, r.wake_us);
   put<int32_t>(out + 48, r.sensor_age_us);
   put<int32_t>(out + 52, r.latency_us);
@@ -91,7 +92,8 @@ void encodeRecord(const MissRecord& r, uint8_t out[kRecordSize]) {
 }
 
 bool decodeRecord(const uint8_t in[kRecordSize], MissRecord& r) {
-  if (get<uint32_t>(in) != kRecordMagic || get<uint16_t>(in + 4) != 1 || get<uint16_t>(in + 6) != kRecordSize)
+  const uint16_t version = get<uint16_t>(in + 4);
+  if (get<uint32_t>(in) != kRecordMagic || (version != 1 && version != 2) || get<uint16_t>(in + 6) != kRecordSize)
     return false;
   if (get<uint32_t>(in + 124) != crc(in, 124)) return false;
   r.frame = get<uint64_t>(in + 8);
@@ -101,6 +103,7 @@ bool decodeRecord(const uint8_t in[kRecordSize], MissRecord& r) {
   r.flags = in[40];
   r.blamed = in[41];
   r.stage_count = in[42];
+  r.faulted = version >= 2 ? in[43] : kNoStage;  // version 1: a reserved byte
   if (r.stage_count > kMaxStages) return false;
   r.wake_us = get<int32_t>(in + 44);
   r.sensor_age_us = get<int32_t>(in + 48);
@@ -119,6 +122,7 @@ bool plausible(const MissRecord& r) {
   // Both are non-negative here, so the difference cannot overflow.
   if (r.t_end_ns - r.t_release_ns > kMaxPlausibleFrameNs) return false;
   if (r.blamed != kNoStage && r.blamed >= r.stage_count) return false;
+  if (r.faulted != kNoStage && r.faulted >= r.stage_count) return false;
   return true;
 }
 

@@ -6,9 +6,10 @@
 //     stage count u16, created (CLOCK_REALTIME ns) i64, frame period ns i64, stage budgets u32 us x 14,
 //     stage names 16 bytes (NUL-padded) x 14, reserved u32, CRC-32 of bytes 0..315 u32.
 //   record (128 bytes):
-//     0 magic u32 "BRDR" | 4 version u16 = 1 | 6 size u16 = 128 | 8 frame u64 | 16 release (monotonic ns) i64
+//     0 magic u32 "BRDR" | 4 version u16 = 2 (1 is read too) | 6 size u16 = 128 | 8 frame u64 | 16 release (monotonic ns) i64
 //     24 end (monotonic ns) i64 | 32 wall time of the end (CLOCK_REALTIME ns) i64 | 40 flags u8 (1 missed,
-//     2 overrun, 4 no sensor frame) | 41 blamed stage u8 (255 none) | 42 stage count u8 | 43 reserved u8
+//     2 overrun, 4 no sensor frame, 8 a stage returned a fault) | 41 blamed stage u8 (255 none) | 42 stage
+//     count u8 | 43 the first stage that returned a fault u8 (255 none; version 1: reserved, read as none)
 //     44 wake-up latency us i32 | 48 sensor frame age us i32 | 52 capture-to-publish latency us i32 (-1 none)
 //     56 periods skipped u16 | 58 CPU temperature 0.1 C i16 (-32768 unknown) | 60 load average x100 u16
 //     (65535 unknown) | 62 records dropped before this one u16 (saturating) | 64 stage times us u32 x 14
@@ -65,12 +66,14 @@ struct MissRecord {
   static constexpr uint8_t kMissed = 0x01;
   static constexpr uint8_t kOverrun = 0x02;
   static constexpr uint8_t kNoFrame = 0x04;
+  static constexpr uint8_t kFault = 0x08;
   uint64_t frame = 0;
   int64_t t_release_ns = 0;
   int64_t t_end_ns = 0;
   int64_t t_wall_ns = 0;
   uint8_t flags = 0;
   uint8_t blamed = kNoStage;
+  uint8_t faulted = kNoStage;  //!< the first stage that returned a fault (record version 2)
   uint8_t stage_count = 0;
   int32_t wake_us = 0;
   int32_t sensor_age_us = 0;

@@ -295,6 +295,7 @@ void MissLogWriter::writeRecord(const rt::exec::FrameRecord& r) {
   m.t_wall_ns = wallNs() - (mono - r.t_end_ns);
   m.flags = r.flags;
   m.blamed = r.blamed;
+  m.faulted = r.faulted;
   m.stage_count = r.stage_count;
   m.wake_us = toUs(r.t_start_ns - r.t_release_ns);
   m.sensor_age_us = toUs(r.sensor_age_ns);

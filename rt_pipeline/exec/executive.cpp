@@ -72,7 +72,7 @@ const FrameRecord& Executive::runFrame(int64_t t_release_ns) {
       ++stats_[i].faults;
       stats_[i].last_fault = status;
       ++counters_.stage_faults;
-      ++frame_faults;
+      if (frame_faults++ == 0) r.faulted = static_cast<uint8_t>(i);
     }
     (void)applyStalls(static_cast<uint8_t>(i), fc.frame);
     for (uint32_t j = i + 1; j < end; ++j) fc.report(static_cast<uint8_t>(j), applyStalls(static_cast<uint8_t>(j), fc.frame));
@@ -86,7 +86,10 @@ const FrameRecord& Executive::runFrame(int64_t t_release_ns) {
     i = end;
   }
   r.t_end_ns = clock_.nowNs();
-  if (frame_faults) ++counters_.fault_frames;
+  if (frame_faults) {
+    ++counters_.fault_frames;
+    r.flags |= FrameRecord::kFault;
+  }
 
   // Figures and blame.
   int64_t worst_over = 0;

@@ -63,6 +63,7 @@ struct FrameRecord {
   static constexpr uint8_t kMissed = 0x01;   //!< ended after its deadline
   static constexpr uint8_t kOverrun = 0x02;  //!< some stage exceeded its budget
   static constexpr uint8_t kNoFrame = 0x04;  //!< no new sensor frame was available
+  static constexpr uint8_t kFault = 0x08;    //!< some stage returned a fault (see `faulted`)
   uint64_t frame = 0;
   int64_t t_release_ns = 0;
   int64_t t_start_ns = 0;
@@ -75,6 +76,7 @@ struct FrameRecord {
   uint32_t dropped_before = 0;   //!< records the sink refused since the last one it took
   uint8_t flags = 0;
   uint8_t blamed = kNoStage;
+  uint8_t faulted = kNoStage;  //!< the first stage that returned a fault this frame
   uint8_t stage_count = 0;
   std::array<int64_t, kMaxStages> stage_ns{};
 };

@@ -32,3 +32,7 @@ if(NOT CMAKE_CROSSCOMPILING)
            bash ${CMAKE_SOURCE_DIR}/toolchains/soak.sh 3000 ${CMAKE_CURRENT_BINARY_DIR}/soak_smoke $<TARGET_FILE:backreach>)
   set_tests_properties(soak_smoke PROPERTIES TIMEOUT 900 LABELS soak)
 endif()
+# The application on a display that fails (render status counted, health unhealthy).
+if(TARGET render)
+  backreach_test(test_app_display SOURCES test_app_display.cpp LIBS fw_app drivers_sim drivers_posix render)
+endif()

@@ -2,6 +2,7 @@
 // garbage, the writer's rotation and crash repair, a writer killed with SIGKILL mid-stream, the summary's
 // rate limit, and the review's blame and histograms.
 #include <gtest/gtest.h>
+#include <zlib.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -77,6 +78,33 @@ std::vector<uint8_t> image(uint32_t n) {
   fw::log::encodeHeader(h, out.data());
   for (uint32_t i = 0; i < n; ++i) fw::log::encodeRecord(sample(i), out.data() + kHeaderSize + size_t{i} * kRecordSize);
   return out;
+}
+
+TEST(MissLog, AStageFaultRoundTripsAndAVersion1RecordReadsAsNone) {
+  uint8_t buf[kRecordSize];
+  MissRecord a = sample(12);
+  a.flags |= MissRecord::kFault;
+  a.faulted = 1;
+  fw::log::encodeRecord(a, buf);
+  MissRecord b;
+  ASSERT_TRUE(fw::log::decodeRecord(buf, b));
+  EXPECT_EQ(b.faulted, 1);
+  EXPECT_TRUE(b.flags & MissRecord::kFault);
+  // The same bytes as a version 1 writer left them: byte 43 reserved (0), version 1, its own CRC. The
+  // reader takes it, with no faulted stage (0 would otherwise read as the first stage).
+  buf[4] = 1;
+  buf[5] = 0;
+  buf[43] = 0;
+  const uint32_t c = static_cast<uint32_t>(crc32(crc32(0L, Z_NULL, 0), buf, 124));
+  std::memcpy(buf + 124, &c, 4);  // little-endian hosts and targets (x86-64, aarch64)
+  ASSERT_TRUE(fw::log::decodeRecord(buf, b));
+  EXPECT_EQ(b.faulted, fw::log::kNoStage);
+  EXPECT_EQ(b.frame, 12u);
+  // A faulted stage beyond the record's stages is impossible.
+  a.faulted = static_cast<uint8_t>(a.stage_count);
+  fw::log::encodeRecord(a, buf);
+  ASSERT_TRUE(fw::log::decodeRecord(buf, b));
+  EXPECT_FALSE(fw::log::plausible(b));
 }
 
 TEST(MissLog, RecordsRoundTripBitForBit) {
