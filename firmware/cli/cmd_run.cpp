@@ -52,7 +52,7 @@ const char* const kUsage =
     "  --gpio-chip CHIP   heartbeat line 0 and status LED line 1 on CHIP (e.g. /dev/gpiochip0)\n"
     "  (with NOTIFY_SOCKET set, READY=1, STATUS= and WATCHDOG=1 go to the service manager)\n"
     "  --no-physics       no wall of dice\n"
-    "  --record FILE      record every sensor frame (from the I/O side, never blocking the executive)\n"
+    "  --record FILE      record every sensor frame handed over (never blocking the executive)\n"
     "  --blackbox DIR     keep the last 4 s of frames in memory; write them to DIR on a deadline miss or lost tracking\n"
     "  --video FILE.y4m   render the anaglyph scene (headless, 800x480) from the scripted viewer into a video\n"
     "  --snapshots DIR    ... and PNG snapshots every --snapshot-every N frames (default 45)\n"
