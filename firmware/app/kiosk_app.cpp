@@ -508,16 +508,19 @@ void KioskApp::renderThread() {
     const int64_t t0 = clock_.nowNs();
     next_render_ns = t0 + cfg::kFramePeriodNs;
     render::FrameStats fs;
-    // Timeout: the GPU (or the display's bounded wait) was late; the renderer counts it and the frame
-    // stands. Any other failure (GL errors, a present that failed) is the display failing: counted here.
+    // Timeout: a bounded wait ran out (the GPU, or the display's); the renderer counts it. The frame was
+    // drawn unless it was dropped because the one before was still on the GPU. Any other failure (GL
+    // errors, a present that failed) is the display failing: counted here.
+    const uint64_t busy_before = renderer_->counters().gpu_busy_drops;
     const fw::Status rs = renderer_->render(sc, eyes, &fs);
-    const bool drawn = rs == fw::Status::Ok || rs == fw::Status::Timeout;
-    if (rs == fw::Status::Timeout) render_timeouts_.fetch_add(1, std::memory_order_relaxed);
-    if (!drawn) {
+    const bool late = rs == fw::Status::Timeout;
+    const bool drawn = rs == fw::Status::Ok || (late && renderer_->counters().gpu_busy_drops == busy_before);
+    if (late) render_timeouts_.fetch_add(1, std::memory_order_relaxed);
+    if (!drawn && !late) {
       render_failures_.fetch_add(1, std::memory_order_relaxed);
       consecutive_render_failures_.fetch_add(1, std::memory_order_relaxed);
-    } else {
-      consecutive_render_failures_.store(0, std::memory_order_relaxed);
+    } else if (drawn) {
+      consecutive_render_failures_.store(0, std::memory_order_relaxed);  // a frame dropped late changes nothing
     }
     if (drawn && fileOutputs()) {
       if (surface->readRgb(img.pixels.data(), rgb_bytes, &render_error_) != fw::Status::Ok) {
