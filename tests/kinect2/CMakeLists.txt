@@ -1,0 +1,29 @@
+# Kinect v2 driver: the data formats and the depth decoder against a forward model of the sensor (ground
+# truth) and against the reference's CPU decoder (compiled from the shared reference sources when present).
+add_library(kinect2_test_scene STATIC kinect2_scene.cpp)
+target_link_libraries(kinect2_test_scene PUBLIC drivers_kinect2_core fw_flags)
+
+set(BACKREACH_REFERENCE_DIR "${CMAKE_SOURCE_DIR}/../shared/reference" CACHE PATH "Third-party reference sources")
+set(_lf2 ${BACKREACH_REFERENCE_DIR}/libfreenect2)
+if(EXISTS ${_lf2}/src/cpu_depth_packet_processor.cpp AND EXISTS ${_lf2}/include/libfreenect2/config.h.in)
+  # The reference's generated headers, for a CPU-only build with the standard library's threads.
+  set(_gen ${CMAKE_CURRENT_BINARY_DIR}/lf2_gen/libfreenect2)
+  file(WRITE ${_gen}/export.h "#pragma once\n#define LIBFREENECT2_EXPORT\n")
+  file(WRITE ${_gen}/config.h "#pragma once\n#define LIBFREENECT2_VERSION \"ref\"\n#define LIBFREENECT2_API_VERSION 0\n#define LIBFREENECT2_PACK(D) D __attribute__((__packed__))\n#include <libfreenect2/export.h>\n#define LIBFREENECT2_API LIBFREENECT2_EXPORT\n#define LIBFREENECT2_THREADING_STDLIB\n#define LIBFREENECT2_WITH_CXX11_SUPPORT\n")
+  add_library(kinect2_reference_oracle STATIC ${_lf2}/src/cpu_depth_packet_processor.cpp
+              ${_lf2}/src/depth_packet_processor.cpp ${_lf2}/src/allocator.cpp ${_lf2}/src/logging.cpp ${_lf2}/src/frame_listener_impl.cpp
+              reference_oracle.cpp)
+  target_include_directories(kinect2_reference_oracle SYSTEM PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/lf2_gen
+                             ${_lf2}/include ${_lf2}/include/internal)
+  target_include_directories(kinect2_reference_oracle PRIVATE ${CMAKE_SOURCE_DIR})
+  target_compile_options(kinect2_reference_oracle PRIVATE -w ${BACKREACH_FP_FLAGS})
+  find_package(Threads REQUIRED)
+  target_link_libraries(kinect2_reference_oracle PUBLIC Threads::Threads)
+else()
+  message(STATUS "kinect2: reference sources not found under ${_lf2}; the oracle test will skip")
+  add_library(kinect2_reference_oracle STATIC reference_absent.cpp)
+  target_include_directories(kinect2_reference_oracle PRIVATE ${CMAKE_SOURCE_DIR})
+endif()
+
+backreach_test(test_kinect2_decoder SOURCES test_kinect2_decoder.cpp
+               LIBS drivers_kinect2_core kinect2_test_scene kinect2_reference_oracle test_alloc_counter)
