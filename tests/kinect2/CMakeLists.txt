@@ -27,3 +27,4 @@ endif()
 
 backreach_test(test_kinect2_decoder SOURCES test_kinect2_decoder.cpp
                LIBS drivers_kinect2_core kinect2_test_scene kinect2_reference_oracle test_alloc_counter)
+backreach_test(test_kinect2_assembler SOURCES test_kinect2_assembler.cpp LIBS drivers_kinect2_core test_alloc_counter)
