@@ -15,7 +15,7 @@ LONG=0
 if [ "${1:-}" = "--long" ]; then LONG=1; shift; fi
 BASE="${1:-.}"; [ $# -gt 0 ] && shift
 TARGETS=("$@")
-[ ${#TARGETS[@]} -eq 0 ] && TARGETS=(pcd image lzf recording misslog config usb_tof)
+[ ${#TARGETS[@]} -eq 0 ] && TARGETS=(pcd image lzf recording misslog config usb_tof kinect2)
 JOBS="${JOBS:-$(nproc)}"
 SECONDS_EACH="${FUZZ_SECONDS:-10}"
 RUNS="${FUZZ_RUNS:-1000000}"

@@ -49,6 +49,7 @@ fw::Status IsoFrameAssembler::reserve() {
 
 void IsoFrameAssembler::restart() {
   work_len_ = 0;
+  max_packet_ = 0;
   discarding_ = false;
   have_cur_ = false;
   cur_done_ = false;

@@ -64,7 +64,8 @@ class IsoFrameAssembler {
   bool feed(const uint8_t* p, std::size_t len);
   //! A packet the transport reported failed: the sub-packet it belonged to cannot be whole.
   void packetLost();
-  //! Forgets the partial sub-packet and frame (stream restart); keeps the counters and the last frame.
+  //! Forgets the partial sub-packet and frame and the packet size learnt (stream restart); keeps the
+  //! counters and the last frame.
   void restart();
 
   //! The last whole frame (kFrameBytes), null before the first.

@@ -4,7 +4,7 @@
 #  - with BACKREACH_FUZZ=ON (clang; toolchains/fuzz.sh configures it with AddressSanitizer,
 #    UndefinedBehaviorSanitizer and -fsanitize=fuzzer-no-link for the whole tree): fuzz_TARGET, libFuzzer
 #    binaries, run over their corpus and for a bounded time by toolchains/fuzz.sh.
-set(fuzz_targets pcd image lzf recording misslog config usb_tof)
+set(fuzz_targets pcd image lzf recording misslog config usb_tof kinect2)
 set(fuzz_libs_pcd fw_io)
 set(fuzz_libs_image fw_io)
 set(fuzz_libs_lzf fw_io)
@@ -12,6 +12,7 @@ set(fuzz_libs_recording fw_record)
 set(fuzz_libs_misslog fw_log)
 set(fuzz_libs_config fw_config drivers_sim rt_face)
 set(fuzz_libs_usb_tof drivers_usb_tof_core)
+set(fuzz_libs_kinect2 drivers_kinect2_core)
 
 set(replay_sources replay_corpus.cpp)
 set(replay_libs)

@@ -18,6 +18,7 @@ int fuzzRecording(const uint8_t* data, size_t size);
 int fuzzMissLog(const uint8_t* data, size_t size);
 int fuzzConfig(const uint8_t* data, size_t size);
 int fuzzUsbTof(const uint8_t* data, size_t size);
+int fuzzKinect2(const uint8_t* data, size_t size);
 
 namespace {
 
@@ -75,3 +76,4 @@ TEST(FuzzCorpus, Recording) { replay("recording", fuzzRecording, 2); }
 TEST(FuzzCorpus, MissLog) { replay("misslog", fuzzMissLog, 2); }
 TEST(FuzzCorpus, Config) { replay("config", fuzzConfig, 10); }
 TEST(FuzzCorpus, UsbTof) { replay("usb_tof", fuzzUsbTof, 2); }
+TEST(FuzzCorpus, Kinect2) { replay("kinect2", fuzzKinect2, 3); }
