@@ -28,3 +28,10 @@ endif()
 backreach_test(test_kinect2_decoder SOURCES test_kinect2_decoder.cpp
                LIBS drivers_kinect2_core kinect2_test_scene kinect2_reference_oracle test_alloc_counter)
 backreach_test(test_kinect2_assembler SOURCES test_kinect2_assembler.cpp LIBS drivers_kinect2_core test_alloc_counter)
+
+if(BACKREACH_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_executable(bench_kinect2 bench_kinect2.cpp)
+  target_link_libraries(bench_kinect2 PRIVATE drivers_kinect2_core kinect2_test_scene benchmark::benchmark fw_flags)
+endif()
+backreach_test(test_kinect2_commands SOURCES test_kinect2_commands.cpp LIBS drivers_kinect2_core kinect2_test_scene)
