@@ -35,3 +35,5 @@ if(BACKREACH_BENCHMARKS)
   target_link_libraries(bench_kinect2 PRIVATE drivers_kinect2_core kinect2_test_scene benchmark::benchmark fw_flags)
 endif()
 backreach_test(test_kinect2_commands SOURCES test_kinect2_commands.cpp LIBS drivers_kinect2_core kinect2_test_scene)
+backreach_test(test_kinect2_stream SOURCES test_kinect2_stream.cpp
+               LIBS drivers_kinect2_core kinect2_test_scene test_alloc_counter)

@@ -1,0 +1,93 @@
+// Kinect v2 frame path: isochronous packets through the assembler and the decoder to the newest whole
+// frame the executive polls; an incomplete frame never published; nothing allocated after start.
+#include <gtest/gtest.h>
+
+#include <vector>
+
+#include "drivers/kinect2/depth_stream.hpp"
+#include "tests/alloc_counter/alloc_counter.hpp"
+#include "tests/kinect2/kinect2_scene.hpp"
+#include "tests/kinect2/kinect2_stream.hpp"
+
+using namespace kinect2;
+
+namespace {
+
+struct World {
+  DepthParams cam = kinect2_test::typicalParams();
+  kinect2_test::Rays rays = kinect2_test::makeRays(cam);
+  std::vector<uint8_t> p0 = kinect2_test::makeP0Answer(5);
+  kinect2_test::Scene scene = kinect2_test::makeTestScene(rays);
+  std::vector<uint8_t> raw = kinect2_test::renderRaw(scene, rays, p0, kinect2_test::SensorModel{});
+};
+
+// The sub-packets of frame `seq` (built before the allocation-free part of the test).
+using Frame = std::vector<std::vector<uint8_t>>;
+Frame subPackets(const std::vector<uint8_t>& raw, uint32_t seq) {
+  Frame f;
+  for (uint32_t k = 0; k < kImagesPerFrame; ++k) f.push_back(kinect2_test::subPacket(raw.data(), seq, k, seq * 100));
+  return f;
+}
+
+// Feeds a frame (all images but `skip`) packet by packet.
+void feedFrame(DepthStream& s, const Frame& frame, int64_t t, int skip = -1) {
+  for (uint32_t k = 0; k < kImagesPerFrame; ++k) {
+    if (static_cast<int>(k) == skip) continue;
+    const std::vector<uint8_t>& sp = frame[k];
+    for (std::size_t off = 0; off < sp.size(); off += kinect2_test::kIsoPacketBytes) {
+      const std::size_t n = std::min<std::size_t>(kinect2_test::kIsoPacketBytes, sp.size() - off);
+      s.onPacket(sp.data() + off, n, t);
+    }
+  }
+}
+
+}  // namespace
+
+TEST(Kinect2Stream, NewestWholeFrameOnly) {
+  const World w;
+  DecoderOptions opt;
+  opt.decimate = true;
+  DepthStream s;
+  ASSERT_EQ(s.start(w.cam, w.p0.data(), w.p0.size(), opt), fw::Status::Ok);
+  hal::TofFrame out;
+  ASSERT_EQ(out.reserve(s.width(), s.height()), fw::Status::Ok);
+  EXPECT_EQ(s.poll(out), fw::Status::NotReady);
+
+  // The same raw frame decoded directly: what the stream must hand on.
+  DepthDecoder dec;
+  hal::TofFrame expect;
+  ASSERT_EQ(dec.start(w.cam, w.p0.data(), w.p0.size(), opt, expect), fw::Status::Ok);
+  ASSERT_EQ(dec.decode(w.raw.data(), w.raw.size(), expect), fw::Status::Ok);
+
+  const Frame f1 = subPackets(w.raw, 1), f2 = subPackets(w.raw, 2), f3 = subPackets(w.raw, 3),
+              f4 = subPackets(w.raw, 4), f5 = subPackets(w.raw, 5);
+  feedFrame(s, f1, 1000);
+  ASSERT_EQ(s.poll(out), fw::Status::Ok);
+  EXPECT_EQ(out.seq, 1u);
+  EXPECT_EQ(out.t_capture_ns, 1000);
+  EXPECT_EQ(out.width, 256);
+  EXPECT_EQ(out.height, 212);
+  for (uint32_t i = 0; i < out.pixels(); ++i) ASSERT_EQ(out.z[i], expect.z[i]) << i;
+  EXPECT_EQ(s.poll(out), fw::Status::NotReady);  // nothing newer
+
+  // Frames 2 and 3 arrive before the next poll (the camera at 30 Hz, the executive slower): 3 is handed on.
+  // Frame 4 lacks an image: never published.
+  alloc_counter::arm();
+  feedFrame(s, f2, 2000);
+  feedFrame(s, f3, 3000);
+  const fw::Status p3 = s.poll(out);
+  feedFrame(s, f4, 4000, 7);
+  const fw::Status p4 = s.poll(out);
+  alloc_counter::disarm();
+  EXPECT_EQ(alloc_counter::count(), 0u);
+  EXPECT_EQ(p3, fw::Status::Ok);
+  EXPECT_EQ(p4, fw::Status::NotReady);
+  EXPECT_EQ(out.seq, 3u);
+  EXPECT_EQ(out.t_capture_ns, 3000);
+  EXPECT_EQ(s.counters().decoded, 3u);
+  feedFrame(s, f5, 5000);
+  ASSERT_EQ(s.poll(out), fw::Status::Ok);
+  EXPECT_EQ(out.seq, 5u);
+  EXPECT_EQ(s.assemblerCounters().incomplete, 1u);
+  EXPECT_EQ(s.assemblerCounters().frames, 4u);
+}
