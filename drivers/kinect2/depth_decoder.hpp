@@ -66,8 +66,9 @@ class DepthDecoder {
   //! answer, NoSpace when memory ran out. The only call that allocates.
   [[nodiscard]] fw::Status start(const DepthParams& cam, const uint8_t* p0_answer, std::size_t p0_len,
                                  const DecoderOptions& opt, hal::TofFrame& frame);
-  //! Decodes one raw frame (kFrameBytes or more; the bytes after the nine phase images are unused) into
-  //! `out` (reserved by start()). InvalidArg for a short frame, NotReady before start(). No allocation.
+  //! Decodes one raw frame into `out` (reserved by start()): the nine phase images (`len` at least
+  //! 9 x kImageBytes; a whole kFrameBytes frame's tenth image is not used). InvalidArg for a shorter
+  //! buffer, NotReady before start(). No allocation.
   [[nodiscard]] fw::Status decode(const uint8_t* raw, std::size_t len, hal::TofFrame& out);
 
   bool started() const { return started_; }
