@@ -13,5 +13,6 @@ foreach(area log record)
 endforeach()
 add_subdirectory(board)
 add_subdirectory(config)  # fw_config: the TOML configuration file
+add_subdirectory(calib)   # fw_calib: the installer's ToF camera calibration
 add_subdirectory(cli)
 add_subdirectory(dist)

@@ -32,7 +32,7 @@ add_dependencies(test_detect_pcl backreach)
 backreach_test(test_alloc SOURCES test_alloc.cpp LIBS rt_pipeline drivers_sim drivers_posix test_alloc_counter)
 
 # Each component's tests in their own folder (built when present).
-foreach(area physics render usb_tof uvc_depth face exec health record)
+foreach(area physics render usb_tof uvc_depth face exec health record calib)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt AND NOT area IN_LIST BACKREACH_SKIP_AREAS)
     add_subdirectory(${area})
   endif()

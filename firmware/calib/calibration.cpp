@@ -1,0 +1,390 @@
+#include "firmware/calib/calibration.hpp"
+
+#include <Eigen/Dense>
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+namespace fw::calib {
+namespace {
+
+using hal::Vec3;
+constexpr double kRadToDeg = 57.29577951308232;
+
+// Columns up to kMaxTargets, no heap.
+using Points3 = Eigen::Matrix<double, 3, Eigen::Dynamic, 0, 3, kMaxTargets>;
+
+Points3 toMatrix(std::span<const Vec3> v) {
+  Points3 m(3, static_cast<Eigen::Index>(v.size()));
+  for (size_t i = 0; i < v.size(); ++i) m.col(static_cast<Eigen::Index>(i)) << v[i].x, v[i].y, v[i].z;
+  return m;
+}
+
+// Largest distance between two points, and the ratio of the centred points' second to first singular value.
+void spreadOf(std::span<const Vec3> v, float& spread, float& planarity) {
+  spread = 0;
+  for (size_t i = 0; i < v.size(); ++i)
+    for (size_t j = i + 1; j < v.size(); ++j) spread = std::max(spread, hal::norm(v[i] - v[j]));
+  const Points3 m = toMatrix(v);
+  const Eigen::Vector3d mean = m.rowwise().mean();
+  const Points3 c = m.colwise() - mean;
+  const Eigen::Matrix3d s = c * c.transpose();  // scatter: eigenvalues are the squared singular values
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(s, Eigen::EigenvaluesOnly);
+  const Eigen::Vector3d ev = es.eigenvalues();  // ascending
+  const double s1 = std::sqrt(std::max(ev(2), 0.0)), s2 = std::sqrt(std::max(ev(1), 0.0));
+  planarity = s1 > 0 ? static_cast<float>(s2 / s1) : 0.0f;
+}
+
+float medianOf(float* v, uint32_t n) {
+  if (n == 0) return 0;
+  std::sort(v, v + n);
+  return n % 2 ? v[n / 2] : 0.5f * (v[n / 2 - 1] + v[n / 2]);
+}
+
+}  // namespace
+
+const char* refusalName(Refusal r) {
+  switch (r) {
+    case Refusal::None: return "none";
+    case Refusal::TooFewTargets: return "too_few_targets";
+    case Refusal::TooClose: return "too_close";
+    case Refusal::Collinear: return "collinear";
+    case Refusal::HandLost: return "hand_lost";
+    case Refusal::HandMoved: return "hand_moved";
+    case Refusal::ResidualTooLarge: return "residual_too_large";
+    case Refusal::NotConverged: return "not_converged";
+  }
+  return "?";
+}
+
+uint32_t layoutTargets(const LayoutParams& p, std::span<Vec3> out) {
+  if (!(p.width_m > 0) || !(p.height_m > 0) || p.columns < 2 || p.rows < 2 || !(p.margin >= 0 && p.margin < 0.5f))
+    return 0;
+  const uint32_t per_depth = p.columns * p.rows;
+  const uint32_t n = p.depth_guide ? 2 * per_depth : per_depth;
+  if (n > out.size()) return 0;
+  const float x0 = -0.5f * p.width_m * (1 - 2 * p.margin), y0 = 0.5f * p.height_m * (1 - 2 * p.margin);
+  const float dx = -2 * x0 / static_cast<float>(p.columns - 1), dy = -2 * y0 / static_cast<float>(p.rows - 1);
+  uint32_t k = 0;
+  const uint32_t depths = p.depth_guide ? 2 : 1;
+  for (uint32_t d = 0; d < depths; ++d) {
+    const float z = !p.depth_guide ? p.glass_z_m : (d == 0 ? p.depth_near_m : p.depth_far_m);
+    for (uint32_t r = 0; r < p.rows; ++r)
+      for (uint32_t c = 0; c < p.columns; ++c)
+        out[k++] = {x0 + dx * static_cast<float>(c), y0 + dy * static_cast<float>(r), z};
+  }
+  return k;
+}
+
+bool fingertipOf(std::span<const rt::Point> cloud, const uint32_t* labels, uint32_t which, const rt::HandBox& box,
+                 Vec3 reach, float band_m, Vec3& tip) {
+  Vec3 axis = box.axes[0];
+  if (hal::dot(axis, reach) < 0) axis = -1.0f * axis;
+  float best = -1e30f;
+  bool any = false;
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    if (labels != nullptr && labels[i] != which) continue;
+    const float s = hal::dot(cloud[i] - box.centre, axis);
+    if (s > best) best = s;
+    any = true;
+  }
+  if (!any) return false;
+  double sx = 0, sy = 0, sz = 0;
+  uint32_t n = 0;
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    if (labels != nullptr && labels[i] != which) continue;
+    if (hal::dot(cloud[i] - box.centre, axis) < best - band_m) continue;
+    sx += cloud[i].x;
+    sy += cloud[i].y;
+    sz += cloud[i].z;
+    ++n;
+  }
+  tip = {static_cast<float>(sx / n), static_cast<float>(sy / n), static_cast<float>(sz / n)};
+  return true;
+}
+
+StillnessDetector::Event StillnessDetector::add(int64_t t_ns, Vec3 p) {
+  if (n_ == 0) {
+    n_ = 1;
+    sx_ = p.x, sy_ = p.y, sz_ = p.z;
+    t0_ = t_ns;
+    return Event::Started;
+  }
+  if (hal::norm(p - mean()) > radius_m_) {
+    n_ = 1;
+    sx_ = p.x, sy_ = p.y, sz_ = p.z;
+    t0_ = t_ns;
+    return Event::Moved;
+  }
+  ++n_;
+  sx_ += p.x, sy_ += p.y, sz_ += p.z;
+  if (t_ns - t0_ >= hold_ns_ && n_ >= min_samples_) return Event::Still;
+  return Event::None;
+}
+
+Vec3 StillnessDetector::mean() const {
+  if (n_ == 0) return {};
+  const double inv = 1.0 / n_;
+  return {static_cast<float>(sx_ * inv), static_cast<float>(sy_ * inv), static_cast<float>(sz_ * inv)};
+}
+
+float StillnessDetector::progress(int64_t t_ns) const {
+  if (n_ == 0 || hold_ns_ <= 0) return 0;
+  return std::clamp(static_cast<float>(t_ns - t0_) / static_cast<float>(hold_ns_), 0.0f, 1.0f);
+}
+
+fw::Status fitRigid(std::span<const Vec3> cam, std::span<const Vec3> disp, const FitLimits& lim, Fit& out,
+                    Refusal& refusal, char (&message)[kMessageChars]) {
+  refusal = Refusal::None;
+  message[0] = 0;
+  const uint32_t n = static_cast<uint32_t>(std::min(cam.size(), disp.size()));
+  if (n < std::max<uint32_t>(lim.min_pairs, 3) || n > kMaxTargets || cam.size() != disp.size()) {
+    refusal = Refusal::TooFewTargets;
+    std::snprintf(message, kMessageChars,
+                  "too few targets: %u taken, at least %u are needed; lay out more targets (a wider grid, or a "
+                  "depth guide for a second depth)",
+                  n, std::max<uint32_t>(lim.min_pairs, 3));
+    return fw::Status::InvalidArg;
+  }
+  const std::span<const Vec3> sides[2] = {disp, cam};
+  const char* names[2] = {"the targets", "the fingertip points the camera saw"};
+  for (int s = 0; s < 2; ++s) {
+    float spread = 0, planarity = 0;
+    spreadOf(sides[s], spread, planarity);
+    if (spread < lim.min_spread_m) {
+      refusal = Refusal::TooClose;
+      std::snprintf(message, kMessageChars,
+                    "%s are too close together: they span %.0f mm, at least %.0f mm are needed; spread the "
+                    "targets over the display (a smaller margin) and touch each one where it is shown",
+                    names[s], spread * 1e3, lim.min_spread_m * 1e3);
+      return fw::Status::InvalidArg;
+    }
+    if (planarity < lim.min_planarity) {
+      refusal = Refusal::Collinear;
+      std::snprintf(message, kMessageChars,
+                    "%s lie nearly on one line (spread ratio %.3f, at least %.3f is needed); use at least two "
+                    "rows and two columns of targets and touch each one where it is shown",
+                    names[s], planarity, lim.min_planarity);
+      return fw::Status::InvalidArg;
+    }
+  }
+
+  // Camera points in the upright frame (y up): the fit is then a proper rotation.
+  Points3 src = toMatrix(cam.first(n));
+  src.row(1) *= -1.0;
+  const Points3 dst = toMatrix(disp.first(n));
+  const Eigen::Matrix4d rt = Eigen::umeyama(src, dst, false);
+  const Eigen::Matrix3d r_up = rt.topLeftCorner<3, 3>();
+  if (!r_up.allFinite() || std::fabs(r_up.determinant() - 1.0) > 1e-6) {
+    refusal = Refusal::NotConverged;
+    std::snprintf(message, kMessageChars,
+                  "the fit found no unique rotation; touch the targets again, each where it is shown");
+    return fw::Status::InvalidArg;
+  }
+  Eigen::Matrix3d r = r_up;
+  r.col(1) *= -1.0;  // R = R_up * diag(1, -1, 1)
+  Fit f{};
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) f.camera_to_display.r[i][j] = static_cast<float>(r(i, j));
+  f.camera_to_display.t = {static_cast<float>(rt(0, 3)), static_cast<float>(rt(1, 3)), static_cast<float>(rt(2, 3))};
+  double ss = 0;
+  for (uint32_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d c(cam[i].x, cam[i].y, cam[i].z), d(disp[i].x, disp[i].y, disp[i].z);
+    const double e = (r * c + rt.topRightCorner<3, 1>() - d).norm() * 1e3;
+    f.residual_mm[i] = static_cast<float>(e);
+    ss += e * e;
+    if (e > f.worst_mm) f.worst_mm = static_cast<float>(e), f.worst_index = i;
+  }
+  f.rms_mm = static_cast<float>(std::sqrt(ss / n));
+  f.pairs = n;
+  out = f;
+  return fw::Status::Ok;
+}
+
+PoseDelta poseDelta(const hal::Pose& a, const hal::Pose& b) {
+  PoseDelta d;
+  d.translation_mm = 1e3f * (a.t - b.t);
+  d.distance_mm = hal::norm(d.translation_mm);
+  // |Ra - Rb|_F = 2 sqrt(2) sin(angle / 2) for the angle of Ra Rb^T: well conditioned at small angles, where
+  // acos((trace - 1) / 2) loses everything below about 0.03 degrees in float.
+  double ss = 0;
+  for (int i = 0; i < 3; ++i)
+    for (int k = 0; k < 3; ++k) ss += (double(a.r[i][k]) - b.r[i][k]) * (double(a.r[i][k]) - b.r[i][k]);
+  d.angle_deg = static_cast<float>(2.0 * std::asin(std::min(1.0, std::sqrt(ss) / (2.0 * std::sqrt(2.0)))) * kRadToDeg);
+  return d;
+}
+
+// ---- Procedure ------------------------------------------------------------------------------------------
+
+Procedure::Procedure(const ProcedureParams& p, std::span<const Vec3> targets, const hal::Pose& prior)
+    : p_(p),
+      prior_(prior),
+      still_(p.still_radius_m, static_cast<int64_t>(double(p.hold_s) * 1e9), p.min_samples) {
+  n_ = static_cast<uint32_t>(std::min<size_t>(targets.size(), kMaxTargets));
+  for (uint32_t i = 0; i < n_; ++i) targets_[i] = targets[i];
+}
+
+fw::Status Procedure::checkLayout() {
+  if (n_ < std::max<uint32_t>(p_.limits.min_pairs, 3)) {
+    refuse(Refusal::TooFewTargets);
+    std::snprintf(message_, kMessageChars,
+                  "too few targets: the layout has %u, at least %u are needed; use more columns or rows, or a "
+                  "depth guide for a second depth",
+                  n_, std::max<uint32_t>(p_.limits.min_pairs, 3));
+    return fw::Status::InvalidArg;
+  }
+  float spread = 0, planarity = 0;
+  spreadOf({targets_, n_}, spread, planarity);
+  if (spread < p_.limits.min_spread_m) {
+    refuse(Refusal::TooClose);
+    std::snprintf(message_, kMessageChars,
+                  "the targets are too close together: they span %.0f mm, at least %.0f mm are needed; spread "
+                  "them over the display (check the display size and the margin)",
+                  spread * 1e3, p_.limits.min_spread_m * 1e3);
+    return fw::Status::InvalidArg;
+  }
+  if (planarity < p_.limits.min_planarity) {
+    refuse(Refusal::Collinear);
+    std::snprintf(message_, kMessageChars,
+                  "the targets lie nearly on one line (spread ratio %.3f, at least %.3f is needed); use at least "
+                  "two rows and two columns",
+                  planarity, p_.limits.min_planarity);
+    return fw::Status::InvalidArg;
+  }
+  return fw::Status::Ok;
+}
+
+uint32_t Procedure::takenCount() const {
+  uint32_t k = 0;
+  for (uint32_t i = 0; i < n_; ++i) k += taken_[i] ? 1 : 0;
+  return k;
+}
+
+Procedure::Event Procedure::refuse(Refusal r) {
+  state_ = State::Refused;
+  refusal_ = r;
+  return Event::Refused;
+}
+
+void Procedure::startTarget(uint32_t i, int64_t t_ns) {
+  current_ = i;
+  attempts_ = 0;
+  target_started_ = true;
+  target_t0_ = t_ns;
+  ever_seen_ = false;
+  moved_ = false;
+  far_mm_ = 0;
+  still_.reset();
+}
+
+Procedure::Event Procedure::feed(int64_t t_ns, bool hand, Vec3 tip) {
+  if (state_ != State::Collecting) return state_ == State::Done ? Event::Done : Event::Refused;
+  if (!target_started_) startTarget(current_, t_ns);
+
+  if (t_ns - target_t0_ > static_cast<int64_t>(double(p_.target_timeout_s) * 1e9)) {
+    if (ever_seen_ && far_mm_ > 0) {
+      refuse(Refusal::HandMoved);
+      std::snprintf(message_, kMessageChars,
+                    "the fingertip was held %.0f mm from where the configured pose puts target %u: hold it at the "
+                    "target shown; if it was there, the configured pose is far off (measure it again, or turn the "
+                    "gate off)",
+                    double(far_mm_), current_ + 1);
+    } else if (!ever_seen_ || !moved_) {
+      refuse(Refusal::HandLost);
+      std::snprintf(message_, kMessageChars,
+                    "hand lost at target %u: the camera did not see a hand held at it for %.0f s; reach in behind "
+                    "the display so the camera sees the hand and the forearm, and hold the fingertip on the target",
+                    current_ + 1, double(p_.target_timeout_s));
+    } else {
+      refuse(Refusal::HandMoved);
+      std::snprintf(message_, kMessageChars,
+                    "the hand kept moving at target %u: no still hold of %.1f s within %.0f mm in %.0f s; rest the "
+                    "fingertip on the target (or against the depth guide) and hold it still",
+                    current_ + 1, double(p_.hold_s), double(p_.still_radius_m) * 1e3, double(p_.target_timeout_s));
+    }
+    return Event::Refused;
+  }
+
+  if (!hand) {
+    if (still_.holding() && t_ns - last_seen_ > static_cast<int64_t>(double(p_.lost_s) * 1e9)) {
+      still_.reset();
+      if (++attempts_ >= p_.max_attempts) {
+        refuse(Refusal::HandLost);
+        std::snprintf(message_, kMessageChars,
+                      "hand lost during target %u, %u times: keep the whole hand and the forearm in the camera's "
+                      "view while holding the fingertip on the target (not too close to the camera, nothing else "
+                      "in the space behind the display)",
+                      current_ + 1, attempts_);
+        return Event::Refused;
+      }
+      return Event::Lost;
+    }
+    return Event::None;
+  }
+  ever_seen_ = true;
+  last_seen_ = t_ns;
+  const StillnessDetector::Event e = still_.add(t_ns, tip);
+  if (e == StillnessDetector::Event::Started) return Event::HoldStarted;
+  if (e == StillnessDetector::Event::Moved) {
+    moved_ = true;
+    return Event::Moved;
+  }
+  if (e != StillnessDetector::Event::Still) return Event::None;
+
+  const Vec3 held = still_.mean();
+  still_.reset();
+  const float off = hal::norm(prior_.apply(held) - targets_[current_]);
+  if (p_.prior_gate_m > 0 && off > p_.prior_gate_m) {
+    far_mm_ = off * 1e3f;
+    return Event::FarFromTarget;
+  }
+  measured_[current_] = held;
+  taken_[current_] = true;
+  last_taken_ = current_;
+  // The next target not yet taken, in order.
+  for (uint32_t k = 1; k <= n_; ++k) {
+    const uint32_t j = (current_ + k) % n_;
+    if (!taken_[j]) {
+      startTarget(j, t_ns);
+      return Event::Taken;
+    }
+  }
+  const Event s = solve();  // Done, Retake or Refused
+  if (s == Event::Retake) target_t0_ = t_ns;
+  return s;
+}
+
+Procedure::Event Procedure::solve() {
+  Fit f{};
+  Refusal r = Refusal::None;
+  if (fitRigid({measured_, n_}, {targets_, n_}, p_.limits, f, r, message_) != fw::Status::Ok) return refuse(r);
+  fit_ = f;
+  // Outlier: the worst residual far above the median of the others.
+  float others[kMaxTargets];
+  uint32_t k = 0;
+  for (uint32_t i = 0; i < n_; ++i)
+    if (i != f.worst_index) others[k++] = f.residual_mm[i];
+  const float med = medianOf(others, k);
+  const bool outlier = f.worst_mm > p_.outlier_min_mm && f.worst_mm > p_.outlier_factor * med;
+  if (outlier || f.rms_mm > p_.max_rms_mm) {
+    if (retakes_ >= p_.max_retakes) {
+      refuse(Refusal::ResidualTooLarge);
+      std::snprintf(message_, kMessageChars,
+                    "the residual stays too large after %u retakes: RMS %.1f mm (limit %.1f), worst %.1f mm at "
+                    "target %u; check that the camera is rigidly mounted and the display size and depth guide in "
+                    "the configuration are right, then calibrate again",
+                    retakes_, double(f.rms_mm), double(p_.max_rms_mm), double(f.worst_mm), f.worst_index + 1);
+      return Event::Refused;
+    }
+    ++retakes_;
+    taken_[f.worst_index] = false;
+    startTarget(f.worst_index, target_t0_);
+    state_ = State::Collecting;
+    return Event::Retake;
+  }
+  state_ = State::Done;
+  return Event::Done;
+}
+
+}  // namespace fw::calib
