@@ -155,6 +155,37 @@ PixelRect unite(const PixelRect& a, const PixelRect& b) {
 // Rotates unit vector `v` by angle `ang` toward the unit vector `w` (perpendicular to v).
 Vec3 turn(Vec3 v, Vec3 w, float ang) { return std::cos(ang) * v + std::sin(ang) * w; }
 
+// Hand frame in display coordinates: f along the forearm, s to the right (little finger, right hand, palm
+// down), n out of the palm (down); then rolled about f.
+void handFrame(const HandPose& pose, Vec3& f, Vec3& s, Vec3& n) {
+  f = {std::sin(pose.yaw_rad) * std::cos(pose.pitch_rad), std::sin(pose.pitch_rad),
+       std::cos(pose.yaw_rad) * std::cos(pose.pitch_rad)};
+  const Vec3 s0 = hal::normalized({f.z, 0.0f, -f.x});
+  const Vec3 up{0, 1, 0};
+  const Vec3 n0 = -1.0f * hal::normalized(up - hal::dot(up, f) * f);
+  const float cr = std::cos(pose.roll_rad), sr = std::sin(pose.roll_rad);
+  s = cr * s0 + sr * n0;
+  n = cr * n0 - sr * s0;
+}
+
+// Fingers: base on the palm's distal edge (index..little), spread about f, slightly curled toward n.
+struct Finger {
+  float s_off, spread, len, r;
+  uint8_t id;
+};
+constexpr Finger kFingers[4] = {{-0.027f, -0.10f, 0.070f, 0.0090f, kSurfIndex},
+                                {-0.009f, 0.00f, 0.078f, 0.0095f, kSurfMiddle},
+                                {0.009f, 0.09f, 0.072f, 0.0090f, kSurfRing},
+                                {0.026f, 0.20f, 0.058f, 0.0080f, kSurfLittle}};
+constexpr float kCurl = 0.15f;
+// A finger's capsule ends (display coordinates) for a hand frame and wrist.
+void fingerEnds(const Finger& fg, Vec3 w, Vec3 f, Vec3 s, Vec3 n, Vec3& base, Vec3& end) {
+  const Vec3 palm = w + 0.045f * f;
+  base = palm + 0.036f * f + fg.s_off * s;
+  const Vec3 dir = hal::normalized(turn(hal::normalized(turn(f, s, fg.spread)), n, kCurl));
+  end = base + fg.len * dir;
+}
+
 }  // namespace
 
 hal::TofIntrinsics kioskIntrinsics() { return {kFx, kFy, kCx, kCy}; }
@@ -219,6 +250,20 @@ HandPose scriptedHandPose(uint32_t frame_index) {
   return p;
 }
 
+Vec3 fingertipInDisplay(const HandPose& pose) {
+  Vec3 f, s, n, base, end;
+  handFrame(pose, f, s, n);
+  fingerEnds(kFingers[1], pose.wrist, f, s, n, base, end);
+  return end + kFingers[1].r * f;  // the capsule's cap is a sphere: its extreme along f
+}
+
+HandPose placeFingertip(const HandPose& orient, Vec3 tip) {
+  HandPose p = orient;
+  p.wrist = {0, 0, 0};
+  p.wrist = tip - fingertipInDisplay(p);  // the tip is rigid in the hand frame: shift the wrist
+  return p;
+}
+
 const char* scriptPhaseName(uint32_t frame_index) { return kKeys[segmentOf(frame_index % kScriptLoopFrames)].phase; }
 
 // ---- Hand model -----------------------------------------------------------------------------------------------
@@ -238,41 +283,20 @@ void HandModel::setCapsule(int i, Vec3 a, Vec3 b, float r, uint8_t id) {
 }
 
 void HandModel::build(const HandPose& pose) {
-  // Hand frame in display coordinates: f along the forearm, s to the right (little finger, right hand, palm
-  // down), n out of the palm (down); then rolled about f.
-  const Vec3 f{std::sin(pose.yaw_rad) * std::cos(pose.pitch_rad), std::sin(pose.pitch_rad),
-               std::cos(pose.yaw_rad) * std::cos(pose.pitch_rad)};
-  const Vec3 s0 = hal::normalized({f.z, 0.0f, -f.x});
-  const Vec3 up{0, 1, 0};
-  const Vec3 n0 = -1.0f * hal::normalized(up - hal::dot(up, f) * f);
-  const float cr = std::cos(pose.roll_rad), sr = std::sin(pose.roll_rad);
-  const Vec3 s = cr * s0 + sr * n0;
-  const Vec3 n = cr * n0 - sr * s0;
-
+  Vec3 f, s, n;
+  handFrame(pose, f, s, n);
   const Vec3 w = pose.wrist;
   const Vec3 palm = w + 0.045f * f;
   const Vec3 elbow = w - 0.27f * f;
-
-  // Fingers: base on the palm's distal edge (index..little), spread about f, slightly curled toward n.
-  struct Finger {
-    float s_off, spread, len, r;
-    uint8_t id;
-  };
-  constexpr Finger kFingers[4] = {{-0.027f, -0.10f, 0.070f, 0.0090f, kSurfIndex},
-                                  {-0.009f, 0.00f, 0.078f, 0.0095f, kSurfMiddle},
-                                  {0.009f, 0.09f, 0.072f, 0.0090f, kSurfRing},
-                                  {0.026f, 0.20f, 0.058f, 0.0080f, kSurfLittle}};
-  constexpr float kCurl = 0.15f;
 
   // Capsules in camera coordinates.
   const Vec3 thumb_base = palm - 0.025f * f - 0.030f * s;
   const Vec3 thumb_dir = hal::normalized(turn(hal::normalized(turn(f, -1.0f * s, 0.9f)), n, 0.35f));
   setCapsule(0, dispToCamPoint(thumb_base), dispToCamPoint(thumb_base + 0.060f * thumb_dir), 0.0100f, kSurfThumb);
   for (int i = 0; i < 4; ++i) {
-    const Finger& fg = kFingers[i];
-    const Vec3 base = palm + 0.036f * f + fg.s_off * s;
-    const Vec3 dir = hal::normalized(turn(hal::normalized(turn(f, s, fg.spread)), n, kCurl));
-    setCapsule(1 + i, dispToCamPoint(base), dispToCamPoint(base + fg.len * dir), fg.r, fg.id);
+    Vec3 base, end;
+    fingerEnds(kFingers[i], w, f, s, n, base, end);
+    setCapsule(1 + i, dispToCamPoint(base), dispToCamPoint(end), kFingers[i].r, kFingers[i].id);
   }
   setCapsule(5, dispToCamPoint(w - 0.025f * f), dispToCamPoint(w + 0.010f * f), 0.024f, kSurfWrist);
   setCapsule(6, dispToCamPoint(elbow), dispToCamPoint(w - 0.030f * f), 0.030f, kSurfForearm);

@@ -88,6 +88,21 @@ HandPose scriptedHandPose(uint32_t frame_index);
 //! "withdraw"), for logs and tools.
 const char* scriptPhaseName(uint32_t frame_index);
 
+//! A hand script other than the built-in one (SimTofCamera::setHandScript): the pose at a frame, or false
+//! when no hand is in the scene then. Called from render(), so it must be deterministic in the frame index
+//! and make no heap allocation.
+class HandScript {
+ public:
+  virtual ~HandScript() = default;
+  virtual bool pose(uint32_t frame_index, HandPose& out) const = 0;
+};
+
+//! The middle fingertip of the hand model at `pose` (display coordinates): the extreme point of the middle
+//! finger along the forearm axis, which is where the hand's extreme point along its long axis lies.
+hal::Vec3 fingertipInDisplay(const HandPose& pose);
+//! The pose with the orientation of `orient` whose fingertip (fingertipInDisplay) is at `tip`.
+HandPose placeFingertip(const HandPose& orient, hal::Vec3 tip);
+
 //! An inclusive pixel rectangle; empty when u0 > u1.
 struct PixelRect {
   int16_t u0 = 1, v0 = 1, u1 = 0, v1 = 0;

@@ -109,7 +109,8 @@ fw::Status SimTofCamera::poll(hal::TofFrame& out) {
 }
 
 void SimTofCamera::render(uint32_t frame_index, hal::TofFrame& out, HandTruth* truth, PixelLabels* labels) const {
-  const HandPose pose = scriptedHandPose(frame_index);
+  HandPose pose = scriptedHandPose(frame_index);
+  if (script_ != nullptr && !script_->pose(frame_index, pose)) pose = scriptedHandPose(0);  // 0: out of view
   HandModel model;
   model.build(pose);
   const PixelRect hb = model.bounds();

@@ -96,6 +96,10 @@ class SimTofCamera final : public hal::TofCamera {
   //! (config, frame_index); no heap allocation. `out` must be reserved for info()'s mode (asserted).
   void render(uint32_t frame_index, hal::TofFrame& out, HandTruth* truth, PixelLabels* labels = nullptr) const;
 
+  //! Replaces the built-in hand script (null: back to it). `script` must outlive the camera's use of it; it is
+  //! called from render() and poll() on the caller's thread.
+  void setHandScript(const HandScript* script) { script_ = script; }
+
   //! Truth of the frame poll() returned last (a default HandTruth before the first).
   HandTruth lastTruth() const { return last_truth_; }
   //! Frames in one loop of the hand script (27.9 s); frame i shows the script at i % kLoopFrames.
@@ -116,6 +120,7 @@ class SimTofCamera final : public hal::TofCamera {
   int64_t t0_ns_ = 0;
   int64_t next_index_ = 0;  // the first frame index poll() may still return
   HandTruth last_truth_{};
+  const HandScript* script_ = nullptr;
 
   // Static background, noise-free: per sub-ray distance (0 = no return) and amplitude, and the surface hit;
   // per pixel the central ray's distance and surface (for truth and labels).

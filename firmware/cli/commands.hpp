@@ -13,4 +13,5 @@ int cmdReplay(int argc, char** argv);
 int cmdFace(int argc, char** argv);
 int cmdTof(int argc, char** argv);
 int cmdConfig(int argc, char** argv);
+int cmdCalibrate(int argc, char** argv);
 }  // namespace cli

@@ -19,6 +19,7 @@ const char* const kUsage =
     "  face     face detection and head position on 8-bit grey images or a folder of frames; JSON with --json\n"
     "  tof      stream N frames from the USB ToF camera through the pipeline; per-frame JSON and driver counters\n"
     "  config   check a configuration file (every error, with its line) or show the effective configuration\n"
+    "  calibrate  register the ToF camera to the display: touch the targets shown; writes a new configuration\n"
     "  help     this text\n"
     "`backreach COMMAND --help` describes a command's options.\n";
 
@@ -40,6 +41,7 @@ int main(int argc, char** argv) {
   if (!std::strcmp(cmd, "face")) return cli::cmdFace(argc - 2, argv + 2);
   if (!std::strcmp(cmd, "tof")) return cli::cmdTof(argc - 2, argv + 2);
   if (!std::strcmp(cmd, "config")) return cli::cmdConfig(argc - 2, argv + 2);
+  if (!std::strcmp(cmd, "calibrate")) return cli::cmdCalibrate(argc - 2, argv + 2);
   std::fprintf(stderr, "backreach: unknown command '%s'\n%s", cmd, kUsage);
   return 2;
 }

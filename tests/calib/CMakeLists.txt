@@ -1,2 +1,7 @@
 # The installer's calibration library (firmware/calib): layout, fingertip, stillness, fit, procedure.
 backreach_test(test_calib SOURCES test_calib.cpp LIBS fw_calib)
+if(TARGET backreach)
+  add_test(NAME calibrate_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/calibrate_cli_test.sh $<TARGET_FILE:backreach>
+                                      ${CMAKE_CROSSCOMPILING_EMULATOR})
+  set_tests_properties(calibrate_cli PROPERTIES TIMEOUT 300 LABELS cli)
+endif()

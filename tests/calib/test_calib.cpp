@@ -234,14 +234,14 @@ TEST(CalibFingertip, ExtremeAlongTheLongAxisOnTheReachSide) {
   box.centre = {0, 0, 0.4f};
   box.axes[0] = {-1, 0, 0};  // the sign of the PCA axis is arbitrary: the reach direction decides
   Vec3 tip;
-  ASSERT_TRUE(fw::calib::fingertipOf(cloud, labels, 0, box, {1, 0, 0}, 0.0f, tip));
+  ASSERT_TRUE(fw::calib::fingertipOf(cloud, labels, 0, box, {1, 0, 0}, 0.0f, 0.0f, tip));
   EXPECT_NEAR(tip.x, 0.1f, 1e-5f);  // the other label's far point is ignored
-  ASSERT_TRUE(fw::calib::fingertipOf(cloud, labels, 0, box, {-1, 0, 0.2f}, 0.0f, tip));
+  ASSERT_TRUE(fw::calib::fingertipOf(cloud, labels, 0, box, {-1, 0, 0.2f}, 0.0f, 0.0f, tip));
   EXPECT_NEAR(tip.x, -0.1f, 1e-5f);
   // A band of 4 mm: the mean of the 5 points from 0.096 to 0.100.
-  ASSERT_TRUE(fw::calib::fingertipOf(cloud, labels, 0, box, {1, 0, 0}, 0.0045f, tip));
+  ASSERT_TRUE(fw::calib::fingertipOf(cloud, labels, 0, box, {1, 0, 0}, 0.0045f, 0.0f, tip));
   EXPECT_NEAR(tip.x, 0.098f, 1e-4f);
-  EXPECT_FALSE(fw::calib::fingertipOf(cloud, labels, 7, box, {1, 0, 0}, 0.0f, tip));
+  EXPECT_FALSE(fw::calib::fingertipOf(cloud, labels, 7, box, {1, 0, 0}, 0.0f, 0.0f, tip));
 }
 
 TEST(CalibStillness, TakesAHeldPointAfterTheHoldTime) {

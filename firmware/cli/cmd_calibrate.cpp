@@ -1,0 +1,500 @@
+// backreach calibrate: the installer's registration of the ToF camera to the display by touching targets
+// (firmware/calib). The display shows one target at a time (the anaglyph renderer draws it at its depth);
+// the installer holds a fingertip at it until it is taken; the pose is fitted from all pairs and written to
+// a NEW configuration file (atomically: a temporary file in the same folder, then rename), which replaces
+// an existing file only after the installer confirms it (or with --yes).
+//
+// Boards: `sim` (the simulated ToF camera; a simulated installer touches each target, the camera's true
+// pose being the simulated kiosk's, so the recovered pose can be checked against the truth and the contact
+// error of the hand spheres measured before and after). Progress goes to stderr, the result as one JSON
+// object to stdout.
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <memory>
+#include <vector>
+
+#include "drivers/posix/posix_clock.hpp"
+#include "drivers/sim/sim_tof_camera.hpp"
+#include "firmware/calib/calib_scene.hpp"
+#include "firmware/calib/calibration.hpp"
+#include "firmware/cli/commands.hpp"
+#include "firmware/cli/json.hpp"
+#include "firmware/cli/options.hpp"
+#include "firmware/config/config_file.hpp"
+#include "firmware/io/png.hpp"
+#include "render/egl_headless.hpp"
+#include "render/renderer.hpp"
+#include "rt_pipeline/pipeline.hpp"
+
+namespace cli {
+namespace {
+
+const char* const kUsage =
+    "usage: backreach calibrate [options]\n"
+    "Registers the ToF camera to the display: hold a fingertip still at each target shown until it is taken.\n"
+    "  --config FILE       the configuration to start from (its camera.pose is the starting guess; default:\n"
+    "                      the built-in defaults)\n"
+    "  --out FILE          write the calibrated configuration here (default FILE.calibrated with --config,\n"
+    "                      else backreach-calibrated.toml); an existing file is replaced only after a yes on\n"
+    "                      stdin or with --yes\n"
+    "  --yes               replace an existing --out file without asking\n"
+    "  --board sim         the board whose ToF camera is calibrated (this build: sim)\n"
+    "  --grid C,R          targets per depth (default 3,3)\n"
+    "  --area W,H          the targets' area on the display, metres (default: the display's size)\n"
+    "  --margin F          fraction of each side of the area left free (default 0.15)\n"
+    "  --depth-guide N,F   a depth guide is mounted: targets at N and F metres behind the glass (default: none,\n"
+    "                      targets on the glass)\n"
+    "  --hold S            seconds a fingertip must be held still (default 1.0)\n"
+    "  --still-mm R        ...within R mm (default 10)\n"
+    "  --finger-radius-mm R  the fingertip's rounding, corrected for as the camera sees it (default 9; 0: off)\n"
+    "  --timeout S         seconds per target before the procedure gives up (default 20)\n"
+    "  --max-rms MM        largest RMS residual accepted (default 5)\n"
+    "  --no-gate           take a held fingertip however far the configured pose puts it from the target\n"
+    "  --png DIR           render the display (headless) into DIR at each target and when it is taken\n"
+    "  --quiet             no progress lines\n"
+    "simulated board:\n"
+    "  --sim-seed S        sensor noise seed (default 1); --sim-no-noise: no sensor noise\n"
+    "  --sim-miss K,DX,DY,DZ   the first touch of target K (1-based) is off by (DX, DY, DZ) metres\n"
+    "  --sim-miss-always   ...and so is every retake of it\n"
+    "  --sim-shake K       the hand never holds still at target K\n"
+    "  --sim-away K        the hand leaves the view every 0.9 s at target K\n"
+    "  --sim-verify N      frames of the built-in hand script after calibrating, to measure the contact error\n"
+    "                      of the hand spheres before and after (default 120)\n";
+
+constexpr int64_t kPeriod = cfg::kFramePeriodNs;
+
+// The simulated installer: out of view for `gap` frames after each new target, then the fingertip at the
+// target (display coordinates), optionally off by a miss, shaking, or leaving the view.
+class SimInstaller final : public drv::sim::HandScript {
+ public:
+  bool pose(uint32_t f, drv::sim::HandPose& out) const override {
+    if (verify_) {  // the built-in script's sweep and rotation, for the contact error
+      out = drv::sim::scriptedHandPose(130 + (f - from_));
+      return true;
+    }
+    if (!active_ || f < from_ + gap_) return false;
+    hal::Vec3 tip = target_ + miss_;
+    const uint32_t k = f - from_ - gap_;
+    if (shake_) tip = tip + hal::Vec3{0.02f * std::cos(0.7f * float(k)), 0.02f * std::sin(0.7f * float(k)), 0.0f};
+    if (away_ && k % 20 >= 10) return false;
+    out = drv::sim::placeFingertip(orient_, tip);
+    return true;
+  }
+  void aim(uint32_t from, hal::Vec3 target, hal::Vec3 miss, bool shake, bool away) {
+    active_ = true;
+    from_ = from;
+    target_ = target;
+    miss_ = miss;
+    shake_ = shake;
+    away_ = away;
+  }
+  void verify(uint32_t from) {
+    verify_ = true;
+    from_ = from;
+  }
+  uint32_t gap_ = 4;
+  drv::sim::HandPose orient_{{0, 0, 0}, 0.0f, 0.14f, 0.0f};  // palm down, fingers away from the viewer
+
+ private:
+  bool active_ = false, verify_ = false, shake_ = false, away_ = false;
+  uint32_t from_ = 0;
+  hal::Vec3 target_{}, miss_{};
+};
+
+hal::Pose inversePose(const hal::Pose& p) {
+  hal::Pose q;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) q.r[i][j] = p.r[j][i];
+  q.t = -1.0f * q.rotate(p.t);
+  return q;
+}
+
+// Writes `c` to `path` atomically: a temporary file next to it, flushed, then renamed over it.
+bool writeAtomically(const fw::config::LoadedConfig& c, const char* path, char* why, size_t why_chars) {
+  char tmp[600];
+  std::snprintf(tmp, sizeof tmp, "%s.tmp.XXXXXX", path);
+  const int fd = mkstemp(tmp);
+  if (fd < 0) return std::snprintf(why, why_chars, "%s: cannot create: %s", tmp, std::strerror(errno)), false;
+  FILE* f = fdopen(fd, "w");
+  if (f == nullptr) {
+    close(fd);
+    unlink(tmp);
+    return std::snprintf(why, why_chars, "%s: %s", tmp, std::strerror(errno)), false;
+  }
+  std::fprintf(f, "# Written by backreach calibrate (the ToF camera's pose from touched targets).\n");
+  fw::config::writeConfig(c, f);
+  const bool ok = std::fflush(f) == 0 && fsync(fileno(f)) == 0;
+  const int e = errno;
+  if (std::fclose(f) != 0 || !ok) {
+    unlink(tmp);
+    return std::snprintf(why, why_chars, "%s: write failed: %s", tmp, std::strerror(ok ? errno : e)), false;
+  }
+  (void)chmod(tmp, 0644);
+  if (std::rename(tmp, path) != 0) {
+    const int re = errno;
+    unlink(tmp);
+    return std::snprintf(why, why_chars, "%s: cannot rename to %s: %s", tmp, path, std::strerror(re)), false;
+  }
+  return true;
+}
+
+struct Display {
+  std::unique_ptr<render::HeadlessSurface> surface;
+  std::unique_ptr<render::Renderer> renderer;
+  fw::io::ImageRgb8 img;
+  char notice[64] = {};
+  uint32_t written = 0;
+};
+
+}  // namespace
+
+int cmdCalibrate(int argc, char** argv) {
+  Args a("calibrate", argc, argv);
+  const char* config_path = nullptr;
+  const char* out_path = nullptr;
+  const char* png_dir = nullptr;
+  bool yes = false, quiet = false, gate = true, sim_noise = true, miss_always = false;
+  uint32_t sim_seed = 1, shake_k = 0, away_k = 0, miss_k = 0, verify_frames = 120;
+  float miss[3] = {0, 0, 0};
+  float grid[2] = {3, 3}, area[2] = {0, 0}, guide[2] = {0, 0};
+  fw::calib::LayoutParams lp;
+  fw::calib::ProcedureParams pp;
+  float still_mm = pp.still_radius_m * 1e3f;
+  float finger_mm = 9.0f;
+  while (!a.done()) {
+    const char* o = a.next();
+    bool ok = true;
+    if (!std::strcmp(o, "--help") || !std::strcmp(o, "-h")) {
+      std::fputs(kUsage, stdout);
+      return 0;
+    } else if (!std::strcmp(o, "--config")) ok = a.str(o, config_path);
+    else if (!std::strcmp(o, "--out")) ok = a.str(o, out_path);
+    else if (!std::strcmp(o, "--yes")) yes = true;
+    else if (!std::strcmp(o, "--board")) {
+      const char* b = nullptr;
+      ok = a.str(o, b);
+      if (ok && std::strcmp(b, "sim") != 0)
+        ok = a.fail("--board %s: this build calibrates the simulated board's ToF camera only (--board sim)", b);
+    } else if (!std::strcmp(o, "--grid")) {
+      ok = a.floats(o, grid, 2);
+      if (ok && (grid[0] != std::floor(grid[0]) || grid[1] != std::floor(grid[1]) || grid[0] < 2 || grid[1] < 2 ||
+                 grid[0] > 8 || grid[1] > 8))
+        ok = a.fail("--grid: columns and rows are whole numbers 2..8");
+    } else if (!std::strcmp(o, "--area")) {
+      ok = a.floats(o, area, 2);
+      if (ok && (!(area[0] > 0 && area[0] <= 5) || !(area[1] > 0 && area[1] <= 5)))
+        ok = a.fail("--area: each side must be in (0, 5] m");
+    } else if (!std::strcmp(o, "--margin")) ok = a.f32(o, lp.margin, 0.0f, 0.45f);
+    else if (!std::strcmp(o, "--depth-guide")) {
+      ok = a.floats(o, guide, 2);
+      if (ok && (!(guide[0] > 0 && guide[0] < 3) || !(guide[1] > guide[0] && guide[1] < 3)))
+        ok = a.fail("--depth-guide: 0 < NEAR < FAR < 3 m");
+      lp.depth_guide = ok;
+    } else if (!std::strcmp(o, "--hold")) ok = a.f32(o, pp.hold_s, 0.1f, 10.0f);
+    else if (!std::strcmp(o, "--still-mm")) ok = a.f32(o, still_mm, 1.0f, 100.0f);
+    else if (!std::strcmp(o, "--finger-radius-mm")) ok = a.f32(o, finger_mm, 0.0f, 30.0f);
+    else if (!std::strcmp(o, "--timeout")) ok = a.f32(o, pp.target_timeout_s, 1.0f, 600.0f);
+    else if (!std::strcmp(o, "--max-rms")) ok = a.f32(o, pp.max_rms_mm, 0.1f, 100.0f);
+    else if (!std::strcmp(o, "--no-gate")) gate = false;
+    else if (!std::strcmp(o, "--png")) ok = a.str(o, png_dir);
+    else if (!std::strcmp(o, "--quiet")) quiet = true;
+    else if (!std::strcmp(o, "--sim-seed")) ok = a.u32(o, sim_seed, 0, 0xFFFFFFFFu);
+    else if (!std::strcmp(o, "--sim-no-noise")) sim_noise = false;
+    else if (!std::strcmp(o, "--sim-miss")) {
+      float v[4];
+      ok = a.floats(o, v, 4);
+      if (ok && (v[0] < 1 || v[0] > 64 || v[0] != std::floor(v[0]))) ok = a.fail("--sim-miss: K is a target number");
+      miss_k = ok ? uint32_t(v[0]) : 0;
+      miss[0] = v[1], miss[1] = v[2], miss[2] = v[3];
+    } else if (!std::strcmp(o, "--sim-miss-always")) miss_always = true;
+    else if (!std::strcmp(o, "--sim-shake")) ok = a.u32(o, shake_k, 1, 64);
+    else if (!std::strcmp(o, "--sim-away")) ok = a.u32(o, away_k, 1, 64);
+    else if (!std::strcmp(o, "--sim-verify")) ok = a.u32(o, verify_frames, 0, 10000);
+    else ok = a.fail("unknown option '%s' (see backreach calibrate --help)", o);
+    if (!ok) return 2;
+  }
+  pp.still_radius_m = still_mm * 1e-3f;
+  if (!gate) pp.prior_gate_m = 0;
+
+  // The configuration to start from.
+  auto conf = std::make_unique<fw::config::LoadedConfig>();
+  if (config_path != nullptr) {
+    fw::config::ConfigError errs[8];
+    uint32_t n_err = 0;
+    if (fw::config::loadConfig(config_path, *conf, errs, 8, &n_err) != fw::Status::Ok) {
+      for (uint32_t i = 0; i < n_err; ++i) std::fprintf(stderr, "%s\n", errs[i].text);
+      return a.fail("%s: fix the configuration first (backreach config check)", config_path), 1;
+    }
+  }
+  char default_out[600];
+  if (out_path == nullptr) {
+    if (config_path != nullptr) std::snprintf(default_out, sizeof default_out, "%s.calibrated", config_path);
+    else std::snprintf(default_out, sizeof default_out, "backreach-calibrated.toml");
+    out_path = default_out;
+  }
+  const hal::Pose prior = conf->board.tof_to_display;
+
+  // Never over an existing file without a yes: asked before the procedure, so a no costs nothing.
+  {
+    struct stat st;
+    if (stat(out_path, &st) == 0 && !yes) {
+      std::fprintf(stderr, "calibrate: %s exists; replace it with the calibration? [y/N] ", out_path);
+      char line[16] = {};
+      const bool y = std::fgets(line, sizeof line, stdin) != nullptr && (line[0] == 'y' || line[0] == 'Y');
+      if (!y) {
+        std::fprintf(stderr, "\ncalibrate: %s not replaced; nothing done (use --out for another file)\n", out_path);
+        return 1;
+      }
+    }
+  }
+
+  // The targets.
+  lp.columns = uint32_t(grid[0]);
+  lp.rows = uint32_t(grid[1]);
+  lp.width_m = area[0] > 0 ? area[0] : conf->board.display_width_m;
+  lp.height_m = area[1] > 0 ? area[1] : conf->board.display_height_m;
+  if (lp.depth_guide) lp.depth_near_m = guide[0], lp.depth_far_m = guide[1];
+  hal::Vec3 targets[fw::calib::kMaxTargets];
+  const uint32_t n_targets = fw::calib::layoutTargets(lp, targets);
+  if (n_targets == 0) return a.fail("the layout does not fit: at most %u targets in all", fw::calib::kMaxTargets), 2;
+  auto proc = std::make_unique<fw::calib::Procedure>(pp, std::span<const hal::Vec3>(targets, n_targets), prior);
+  Json j(stdout);
+  auto refused = [&](const char* why, const char* code) {
+    std::fprintf(stderr, "backreach calibrate: refused: %s\n", why);
+    j.beginObject().kv("ok", false).kv("refusal", code).kv("message", why).kv("targets", n_targets)
+        .kv("taken", proc->takenCount()).endObject();
+    std::fputc('\n', stdout);
+    return 1;
+  };
+  if (proc->checkLayout() != fw::Status::Ok) return refused(proc->message(), fw::calib::refusalName(proc->refusal()));
+
+  // Start-up: the camera, the pipeline, the display.
+  drv::ManualClock clock;
+  drv::sim::SimConfig sc;
+  sc.seed = sim_seed;
+  sc.noise = sim_noise;
+  hal::TofDeviceInfo info;
+  info.width = cfg::kTofWidth;
+  info.height = cfg::kTofHeight;
+  info.intrinsics = drv::sim::kioskIntrinsics();
+  // Every target must be in the camera's view (as configured), with room for the hand around it.
+  const hal::Pose disp_to_cam = inversePose(prior);
+  for (uint32_t i = 0; i < n_targets; ++i) {
+    const hal::Vec3 c = disp_to_cam.apply(targets[i]);
+    const float u = c.z > 0 ? info.intrinsics.fx * c.x / c.z + info.intrinsics.cx : -1;
+    const float v = c.z > 0 ? info.intrinsics.fy * c.y / c.z + info.intrinsics.cy : -1;
+    const float m = 0.08f * float(info.width);
+    if (!(u >= m && u <= float(info.width) - m && v >= m && v <= float(info.height) - m)) {
+      char why[fw::calib::kMessageChars];
+      std::snprintf(why, sizeof why,
+                    "target %u (%.3f, %.3f, %.3f m) is outside the ToF camera's view as configured; %s", i + 1,
+                    double(targets[i].x), double(targets[i].y), double(targets[i].z),
+                    lp.depth_guide ? "use a smaller --area or other depths"
+                                   : "mount a depth guide behind the display (--depth-guide NEAR,FAR) or use a "
+                                     "smaller --area");
+      return refused(why, "not_in_view");
+    }
+  }
+  auto cam = std::make_unique<drv::sim::SimTofCamera>(sc, clock);
+  auto installer = std::make_unique<SimInstaller>();
+  cam->setHandScript(installer.get());
+  info = cam->info();
+  auto frame = std::make_unique<hal::TofFrame>();
+  if (frame->reserve(info.width, info.height) != fw::Status::Ok) return a.fail("no memory for a frame"), 1;
+  rt::PipelineParams p = conf->board.pipeline;
+  p.camera_to_display = prior;
+  const char* why = nullptr;
+  if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("pipeline: %s", why), 2;
+  auto pipeline = std::make_unique<rt::Pipeline>(p, clock);
+  if (pipeline->reserveFor(info.width, info.height) != fw::Status::Ok) return a.fail("no memory for the pipeline"), 1;
+
+  Display disp;
+  auto scene = std::make_unique<rt::SceneSnapshot>();
+  scene->table_y = -0.28f;
+  if (png_dir != nullptr) {
+    if (mkdir(png_dir, 0755) != 0 && errno != EEXIST)
+      return a.fail("%s: cannot create: %s", png_dir, std::strerror(errno)), 1;
+    render::Error err;
+    render::HeadlessConfig hc;
+    disp.surface = std::make_unique<render::HeadlessSurface>();
+    if (disp.surface->open(hc, &err) != fw::Status::Ok) return a.fail("display: %s", err.text), 1;
+    render::RenderConfig rc;
+    rc.screen = render::centredPanel(conf->board.display_width_m, conf->board.display_height_m);
+    rc.points = false;
+    rc.notice = disp.notice;
+    disp.renderer = std::make_unique<render::Renderer>(clock);
+    if (disp.renderer->init(rc, *disp.surface, &err) != fw::Status::Ok) return a.fail("display: %s", err.text), 1;
+    disp.img.width = hc.width;
+    disp.img.height = hc.height;
+    disp.img.pixels.assign(size_t{hc.width} * hc.height * 3, 0);
+  }
+  bool hand = false;
+  rt::FrameResult res;
+  auto show = [&](const char* tag, uint32_t k) -> bool {
+    fw::calib::calibrationScene(*proc, clock.nowNs(), hand, res.box_display, *scene, disp.notice, sizeof disp.notice);
+    if (png_dir == nullptr) return true;
+    render::Error err;
+    if (disp.renderer->render(*scene, rt::EyePositions{}, nullptr) != fw::Status::Ok) return false;
+    if (disp.surface->readRgb(disp.img.pixels.data(), disp.img.pixels.size(), &err) != fw::Status::Ok) return false;
+    char path[700];
+    std::snprintf(path, sizeof path, "%s/%s_%02u.png", png_dir, tag, k);
+    fw::io::IoError ioe;
+    if (fw::io::writePng(path, disp.img, &ioe) != fw::Status::Ok) return false;
+    ++disp.written;
+    return true;
+  };
+
+  const hal::Vec3 reach = disp_to_cam.rotate({0, 0, 1});  // the hand reaches into the space behind the display
+  if (cam->startStream() != fw::Status::Ok) return a.fail("the ToF camera did not start"), 1;
+  auto aim = [&](uint32_t frame_index) {
+    const uint32_t k = proc->current() + 1;
+    const bool off = miss_k == k && (miss_always || (!proc->isTaken(k - 1) && proc->retakes() == 0));
+    installer->aim(frame_index, proc->target(proc->current()),
+                   off ? hal::Vec3{miss[0], miss[1], miss[2]} : hal::Vec3{}, shake_k == k, away_k == k);
+  };
+
+  if (!quiet) std::fprintf(stderr, "calibrate: learning the background: keep the hand out of the camera's view\n");
+  // The background: the simulated installer stays out of view until it is learned.
+  uint32_t fi = 0;
+  const uint32_t max_frames = 200'000;
+  for (; fi < max_frames; ++fi, clock.advanceNs(kPeriod)) {
+    if (cam->poll(*frame) != fw::Status::Ok) continue;
+    if (pipeline->processFrame(frame->view(), res) != fw::Status::Ok) return a.fail("pipeline failed"), 1;
+    if (res.reason != rt::NoHandReason::LearningBackground) break;
+  }
+  aim(fi + 1);
+  if (!quiet)
+    std::fprintf(stderr, "calibrate: %u targets%s; hold a fingertip still at each for %.1f s\n", n_targets,
+                 lp.depth_guide ? " at two depths" : " on the glass", double(pp.hold_s));
+  if (!show("target", 1)) return a.fail("display: rendering failed"), 1;
+  bool told = false;  // one "moved / lost / away" line per target
+  for (++fi, clock.advanceNs(kPeriod); fi < max_frames && !proc->finished(); ++fi, clock.advanceNs(kPeriod)) {
+    if (cam->poll(*frame) != fw::Status::Ok) continue;
+    if (pipeline->processFrame(frame->view(), res) != fw::Status::Ok) return a.fail("pipeline failed"), 1;
+    hal::Vec3 tip{};
+    hand = res.detected && fw::calib::fingertipOf(pipeline->cloud(), pipeline->clusters().labels(),
+                                                  static_cast<uint32_t>(res.cluster_index), res.raw, reach, 0.0f, finger_mm * 1e-3f, tip);
+    const fw::calib::Procedure::Event ev = proc->feed(clock.nowNs(), hand, tip);
+    using E = fw::calib::Procedure::Event;
+    if (ev == E::Taken || ev == E::Retake || ev == E::Done) {
+      const uint32_t t = proc->lastTaken();
+      const hal::Vec3 m = proc->measured(t);
+      if (!quiet) std::fprintf(stderr, "calibrate: target %2u taken (camera %.3f %.3f %.3f m)\n", t + 1, double(m.x), double(m.y), double(m.z));
+      if (!show("taken", t + 1)) return a.fail("display: rendering failed"), 1;
+    }
+    if (ev == E::Retake && !quiet)
+      std::fprintf(stderr, "calibrate: target %u is far off the others (residual %.1f mm): touch it again\n",
+                   proc->current() + 1, double(proc->fit().worst_mm));
+    if ((ev == E::Moved || ev == E::Lost || ev == E::FarFromTarget) && !quiet && !told)
+      told = true,
+      std::fprintf(stderr, "calibrate: target %u: %s\n", proc->current() + 1,
+                   ev == E::Moved ? "moved, hold still" : ev == E::Lost ? "hand lost, keep it in view"
+                                                                         : "held away from the target");
+    if (ev == E::Taken || ev == E::Retake) {
+      told = false;
+      aim(fi + 1);
+      if (!show("target", proc->current() + 1)) return a.fail("display: rendering failed"), 1;
+    }
+  }
+  if (!proc->finished()) return refused("the camera delivered no more frames", "no_frames");
+  if (proc->refusal() != fw::calib::Refusal::None) {
+    (void)show("refused", proc->current() + 1);
+    return refused(proc->message(), fw::calib::refusalName(proc->refusal()));
+  }
+  (void)show("done", n_targets);
+
+  const fw::calib::Fit& fit = proc->fit();
+  const fw::calib::PoseDelta change = fw::calib::poseDelta(fit.camera_to_display, prior);
+  const hal::Pose truth = cam->cameraToDisplay();
+  const fw::calib::PoseDelta err_after = fw::calib::poseDelta(fit.camera_to_display, truth);
+  const fw::calib::PoseDelta err_before = fw::calib::poseDelta(prior, truth);
+
+  // Contact error: where the hand's fingertip sphere lands in the scene (display coordinates through a pose)
+  // against where the real hand is (the same sphere through the true pose), over the built-in hand script.
+  double sum_b = 0, sum_a = 0, max_b = 0, max_a = 0;
+  uint32_t contact_frames = 0;
+  if (verify_frames > 0) {
+    installer->verify(fi);
+    pipeline->resetTracking();
+    for (uint32_t k = 0; k < verify_frames; ++k, ++fi, clock.advanceNs(kPeriod)) {
+      if (cam->poll(*frame) != fw::Status::Ok) continue;
+      if (pipeline->processFrame(frame->view(), res) != fw::Status::Ok) return a.fail("pipeline failed"), 1;
+      if (!res.hand) continue;
+      const hal::Vec3 s0 = res.box.sphere_centres[0], s1 = res.box.sphere_centres[1];
+      const hal::Vec3 s = hal::dot(s1 - s0, reach) > 0 ? s1 : s0;  // the sphere at the fingertip end
+      const hal::Vec3 real = truth.apply(s);
+      const double eb = hal::norm(prior.apply(s) - real) * 1e3, ea = hal::norm(fit.camera_to_display.apply(s) - real) * 1e3;
+      sum_b += eb, sum_a += ea, max_b = std::max(max_b, eb), max_a = std::max(max_a, ea);
+      ++contact_frames;
+    }
+  }
+
+  const fw::config::PoseSpec spec = fw::config::specFromPose(fit.camera_to_display);
+  const fw::config::PoseSpec was = fw::config::specFromPose(prior);
+  if (!quiet) {
+    std::fprintf(stderr, "calibrate: %u targets, RMS residual %.2f mm, worst %.2f mm (target %u), %u retakes\n",
+                 fit.pairs, double(fit.rms_mm), double(fit.worst_mm), fit.worst_index + 1, proc->retakes());
+    std::fprintf(stderr, "calibrate: camera.pose position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]\n",
+                 double(spec.position_m[0]), double(spec.position_m[1]), double(spec.position_m[2]),
+                 double(spec.rotation_deg[0]), double(spec.rotation_deg[1]), double(spec.rotation_deg[2]));
+    std::fprintf(stderr, "calibrate: was      position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]"
+                 "  (moved %.1f mm, turned %.2f deg)\n",
+                 double(was.position_m[0]), double(was.position_m[1]), double(was.position_m[2]),
+                 double(was.rotation_deg[0]), double(was.rotation_deg[1]), double(was.rotation_deg[2]),
+                 double(change.distance_mm), double(change.angle_deg));
+    if (contact_frames > 0)
+      std::fprintf(stderr, "calibrate: hand-sphere contact error over %u frames: before mean %.1f max %.1f mm, "
+                   "after mean %.1f max %.1f mm\n", contact_frames, sum_b / contact_frames, max_b,
+                   sum_a / contact_frames, max_a);
+  }
+
+  conf->board.tof_to_display = fit.camera_to_display;
+  char werr[800] = {};
+  bool written = false;
+  {
+    written = writeAtomically(*conf, out_path, werr, sizeof werr);
+    if (written) {
+      // The file must load as the kiosk would load it (what `backreach config check` does).
+      auto check = std::make_unique<fw::config::LoadedConfig>();
+      fw::config::ConfigError errs[4];
+      uint32_t n_err = 0;
+      if (fw::config::loadConfig(out_path, *check, errs, 4, &n_err) != fw::Status::Ok) {
+        written = false;
+        std::snprintf(werr, sizeof werr, "%s does not load back: %s", out_path, n_err ? errs[0].text : "?");
+      }
+    }
+    if (!written) std::fprintf(stderr, "backreach calibrate: %s\n", werr);
+    else if (!quiet) std::fprintf(stderr, "calibrate: wrote %s\n", out_path);
+  }
+
+  j.beginObject().kv("ok", written).kv("board", "sim").kv("targets", n_targets).kv("retakes", proc->retakes());
+  j.kv("rms_mm", fit.rms_mm).kv("worst_mm", fit.worst_mm).kv("worst_target", fit.worst_index + 1);
+  j.beginArray("residual_mm");
+  for (uint32_t i = 0; i < fit.pairs; ++i) j.value(double(fit.residual_mm[i]));
+  j.endArray();
+  j.beginArray("position_m");
+  for (float v : spec.position_m) j.value(double(v));
+  j.endArray().beginArray("rotation_deg");
+  for (float v : spec.rotation_deg) j.value(double(v));
+  j.endArray();
+  j.kv("change_mm", change.distance_mm).kv("change_deg", change.angle_deg).kv("change_translation_mm", change.translation_mm);
+  j.kv("truth_error_mm", err_after.distance_mm).kv("truth_error_deg", err_after.angle_deg);
+  j.kv("prior_error_mm", err_before.distance_mm).kv("prior_error_deg", err_before.angle_deg);
+  j.kv("contact_frames", contact_frames);
+  j.kv("contact_before_mean_mm", contact_frames ? sum_b / contact_frames : 0.0).kv("contact_before_max_mm", max_b);
+  j.kv("contact_after_mean_mm", contact_frames ? sum_a / contact_frames : 0.0).kv("contact_after_max_mm", max_a);
+  j.kv("frames", fi).kv("images", disp.written).kv("out", written ? out_path : "");
+  j.endObject();
+  std::fputc('\n', stdout);
+  if (disp.renderer) disp.renderer->shutdown();
+  return written ? 0 : 1;
+}
+
+}  // namespace cli
