@@ -78,7 +78,7 @@ uint32_t layoutTargets(const LayoutParams& p, std::span<Vec3> out) {
 }
 
 bool fingertipOf(std::span<const rt::Point> cloud, const uint32_t* labels, uint32_t which, const rt::HandBox& box,
-                 Vec3 reach, float band_m, Vec3& tip) {
+                 Vec3 reach, float band_m, float finger_radius_m, Vec3& tip) {
   Vec3 axis = box.axes[0];
   if (hal::dot(axis, reach) < 0) axis = -1.0f * axis;
   float best = -1e30f;
@@ -101,6 +101,13 @@ bool fingertipOf(std::span<const rt::Point> cloud, const uint32_t* labels, uint3
     ++n;
   }
   tip = {static_cast<float>(sx / n), static_cast<float>(sy / n), static_cast<float>(sz / n)};
+  if (finger_radius_m > 0) {
+    // The finger ends in a cap of about this radius. The camera sees its silhouette, whose extreme point along
+    // the axis lies short of the true tip by r (u - axis), u being the axis made perpendicular to the ray.
+    const Vec3 d = hal::normalized(tip);
+    const Vec3 perp = axis - hal::dot(axis, d) * d;
+    if (hal::norm(perp) > 1e-3f) tip = tip + finger_radius_m * (axis - hal::normalized(perp));
+  }
   return true;
 }
 

@@ -68,9 +68,12 @@ const char* refusalName(Refusal r);
 //! null): the extreme point along the box's long axis on the side where the axis points along `reach`
 //! (camera coordinates; the direction the hand reaches in, e.g. the display's +z as the configured pose
 //! sees it). To damp the noise of the single extreme point, it is the mean of the points whose projection
-//! is within `band_m` of the extreme one (at least one point). False when no point matches.
+//! is within `band_m` of the extreme one (at least one point). With `finger_radius_m` > 0 the point is
+//! corrected for the finger's rounded end as the camera (at the origin) sees it: the extreme visible point of
+//! a cap of that radius lies on its silhouette, short of the cap's extreme along the axis; the correction
+//! moves it there. False when no point matches.
 bool fingertipOf(std::span<const rt::Point> cloud, const uint32_t* labels, uint32_t which, const rt::HandBox& box,
-                 hal::Vec3 reach, float band_m, hal::Vec3& tip);
+                 hal::Vec3 reach, float band_m, float finger_radius_m, hal::Vec3& tip);
 
 // ---- Stillness --------------------------------------------------------------------------------------------
 //! Decides when a fingertip has been held still: every sample within radius_m of the hold's running mean for

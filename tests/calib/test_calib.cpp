@@ -244,6 +244,28 @@ TEST(CalibFingertip, ExtremeAlongTheLongAxisOnTheReachSide) {
   EXPECT_FALSE(fw::calib::fingertipOf(cloud, labels, 7, box, {1, 0, 0}, 0.0f, 0.0f, tip));
 }
 
+TEST(CalibFingertip, CorrectsForTheRoundedEndTheCameraSees) {
+  // A finger of radius 9 mm ending in a sphere at c, pointing along f, seen from the camera at the origin:
+  // the visible extreme along f is on the silhouette, c + r u (u: f made perpendicular to the ray).
+  const float r = 0.009f;
+  const Vec3 c{0.02f, 0.1f, 0.4f};
+  const Vec3 f = hal::normalized({0.0f, -0.5f, 1.0f});
+  const Vec3 d = hal::normalized(c);
+  const Vec3 u = hal::normalized(f - hal::dot(f, d) * d);
+  rt::Point cloud[41];
+  for (int i = 0; i < 40; ++i) cloud[i] = c - (0.004f * float(i + 1)) * f;  // the finger's body behind the end
+  cloud[40] = c + r * u;
+  rt::HandBox box;
+  box.centre = c - 0.08f * f;
+  box.axes[0] = f;
+  Vec3 tip;
+  ASSERT_TRUE(fw::calib::fingertipOf(cloud, nullptr, 0, box, f, 0.0f, 0.0f, tip));
+  const Vec3 truth = c + r * f;
+  EXPECT_GT(hal::norm(tip - truth), 0.003f);  // uncorrected: the silhouette point, millimetres short
+  ASSERT_TRUE(fw::calib::fingertipOf(cloud, nullptr, 0, box, f, 0.0f, r, tip));
+  EXPECT_LT(hal::norm(tip - truth), 0.0005f);
+}
+
 TEST(CalibStillness, TakesAHeldPointAfterTheHoldTime) {
   fw::calib::StillnessDetector s(0.01f, 1'000'000'000, 8);
   using E = fw::calib::StillnessDetector::Event;
