@@ -5,3 +5,5 @@ if(TARGET backreach)
                                       ${CMAKE_CROSSCOMPILING_EMULATOR})
   set_tests_properties(calibrate_cli PROPERTIES TIMEOUT 300 LABELS cli)
 endif()
+# The calibration's display through the anaglyph renderer (headless EGL; skipped without it).
+backreach_test(test_calib_render SOURCES test_calib_render.cpp LIBS fw_calib render drivers_posix)
