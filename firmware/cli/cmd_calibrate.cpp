@@ -99,7 +99,7 @@ class SimInstaller final : public drv::sim::HandScript {
     verify_ = true;
     from_ = from;
   }
-  uint32_t gap_ = 4;
+  uint32_t gap_ = 2;  // frames out of view between targets (the installer moving on)
   drv::sim::HandPose orient_{{0, 0, 0}, 0.0f, 0.14f, 0.0f};  // palm down, fingers away from the viewer
 
  private:
@@ -329,6 +329,7 @@ int cmdCalibrate(int argc, char** argv) {
     rc.screen = render::centredPanel(conf->board.display_width_m, conf->board.display_height_m);
     rc.points = false;
     rc.notice = disp.notice;
+    rc.gpu_wait_ns = 1'000'000'000;  // a snapshot per event, not the kiosk's frame budget
     disp.renderer = std::make_unique<render::Renderer>(clock);
     if (disp.renderer->init(rc, *disp.surface, &err) != fw::Status::Ok) return a.fail("display: %s", err.text), 1;
     disp.img.width = hc.width;

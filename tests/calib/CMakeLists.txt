@@ -7,3 +7,8 @@ if(TARGET backreach)
 endif()
 # The calibration's display through the anaglyph renderer (headless EGL; skipped without it).
 backreach_test(test_calib_render SOURCES test_calib_render.cpp LIBS fw_calib render drivers_posix)
+if(TARGET backreach)
+  add_test(NAME calibrate_e2e COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/calibrate_e2e_test.sh $<TARGET_FILE:backreach>
+                                      ${CMAKE_CROSSCOMPILING_EMULATOR})
+  set_tests_properties(calibrate_e2e PROPERTIES TIMEOUT 300 LABELS cli)
+endif()

@@ -3,7 +3,7 @@
 # kiosk's true one by a known offset (20 mm / 20 mm / 20 mm and 3, 2, 1.5 degrees), the simulated installer
 # holds a fingertip at each target (sensor noise on), and the recovered pose, the hand spheres' contact error
 # before and after, the written file (config check) and the refusals are checked.
-# Usage: calibrate_cli_test.sh BACKREACH [EMULATOR...]
+# Usage: calibrate_cli_test.sh BACKREACH [EMULATOR...]  (usage, refusals, the confirmation)
 set -u
 bin="$1"; shift
 source "$(dirname "$0")/../cli_lib.sh" "$bin" "$@"
@@ -13,6 +13,8 @@ cat > "$tmp/off.toml" <<'TOML'
 [camera.pose]
 position_m = [0.02, 0.26, 0.02]
 rotation_deg = [58.0, 2.0, -1.5]
+[pipeline]
+background_frames = 20  # fewer frames under emulation; the hand is out of view while they are learned
 TOML
 cp "$tmp/off.toml" "$tmp/orig.toml"
 
@@ -28,35 +30,5 @@ expect "targets on the glass the camera cannot see: mount a depth guide" 1 \
 out="$(echo n | "${run[@]}" calibrate --config "$tmp/off.toml" --out "$tmp/off.toml" 2>&1)"; rc=$?
 if [ "$rc" -eq 1 ] && grep -q "not replaced" <<<"$out" && cmp -s "$tmp/off.toml" "$tmp/orig.toml"; then
   ok "an existing file is kept on a no"; else bad "an existing file is kept on a no (exit $rc: $(head -c 400 <<<"$out"))"; fi
-
-# The calibration itself: 8 targets at two depths (a depth guide at 0.25 and 0.35 m), replacing the file on a yes.
-out="$(echo y | "${run[@]}" calibrate --config "$tmp/off.toml" --out "$tmp/off.toml" --depth-guide 0.25,0.35 \
-       --area 0.2,0.14 --grid 2,2 --hold 0.5 --sim-verify 20 2>"$tmp/err.txt")"; rc=$?
-if [ "$rc" -eq 0 ] && grep -q '"ok":true' <<<"$out"; then ok "calibrates (exit 0)"; else
-  bad "calibrates (exit $rc: $(head -c 600 "$tmp/err.txt") $(head -c 600 <<<"$out"))"; fi
-num() { grep -oE "\"$1\":-?[0-9.e+-]+" <<<"$out" | head -1 | cut -d: -f2; }
-check() {  # NAME EXPR (awk, with the value as v)
-  local v; v="$(num "$1")"
-  if [ -n "$v" ] && awk -v v="$v" "BEGIN { exit !($2) }"; then ok "$1 = $v ($2)"; else bad "$1 = ${v:-missing} ($2)"; fi
-}
-# The starting pose really was off: about 35 mm and 4 degrees.
-check prior_error_mm "v > 30"
-check prior_error_deg "v > 3"
-# Recovered against the truth. The stated tolerance (10 mm, 1 degree) is what the simulated hand allows: the
-# extreme point of its cloud along the box's long axis lies a few millimetres off the touching fingertip,
-# by an amount that varies over the targets (README, "Installer calibration").
-check truth_error_mm "v < 10"
-check truth_error_deg "v < 1.0"
-check rms_mm "v < 5"
-# The hand spheres: far off the hand before, within a few millimetres after.
-check contact_before_mean_mm "v > 25"
-check contact_after_mean_mm "v < 8"
-check contact_frames "v >= 10"
-grep -q "RMS residual" "$tmp/err.txt" && ok "console: the report" || bad "console: the report"
-grep -q "target  8 taken" "$tmp/err.txt" && ok "console: progress per target" || bad "console: progress per target"
-grep -q "replace it with the calibration" "$tmp/err.txt" && ok "asked before replacing" || bad "asked before replacing"
-expect "the written file passes config check" 0 "off.toml: ok" -- config check "$tmp/off.toml"
-expect "and holds the new pose" 0 "rotation_deg = \[55\.[0-9]+" -- config show "$tmp/off.toml"
-ls "$tmp"/off.toml.tmp.* >/dev/null 2>&1 && bad "no temporary file is left" || ok "no temporary file is left"
 
 finish calibrate_cli

@@ -55,6 +55,7 @@ TEST(CalibScene, TheCurrentTargetIsDrawnWhereTheViewerSeesIt) {
   rc.overlay = false;
   rc.points = false;
   rc.table = false;
+  rc.gpu_wait_ns = 1'000'000'000;  // llvmpipe under emulation needs longer than the kiosk's bound
   auto renderer = std::make_unique<render::Renderer>(clock);
   ASSERT_EQ(renderer->init(rc, *surface, &err), fw::Status::Ok) << err.text;
 
