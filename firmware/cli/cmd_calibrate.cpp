@@ -43,7 +43,7 @@ const char* const kUsage =
     "                      the built-in defaults)\n"
     "  --out FILE          write the calibrated configuration here (default FILE.calibrated with --config,\n"
     "                      else backreach-calibrated.toml); an existing file is replaced only after a yes on\n"
-    "                      stdin or with --yes\n"
+    "                      stdin (asked before the first target) or with --yes\n"
     "  --yes               replace an existing --out file without asking\n"
     "  --board sim         the board whose ToF camera is calibrated (this build: sim)\n"
     "  --grid C,R          targets per depth (default 3,3)\n"
@@ -137,6 +137,18 @@ bool writeAtomically(const fw::config::LoadedConfig& c, const char* path, char* 
     return std::snprintf(why, why_chars, "%s: write failed: %s", tmp, std::strerror(ok ? errno : e)), false;
   }
   (void)chmod(tmp, 0644);
+  {
+    // The file must load as the kiosk would load it (what `backreach config check` does) before it takes
+    // the name: a replaced file is never worse than the one it replaced.
+    auto check = std::make_unique<fw::config::LoadedConfig>();
+    fw::config::ConfigError errs[2];
+    uint32_t n_err = 0;
+    if (fw::config::loadConfig(tmp, *check, errs, 2, &n_err) != fw::Status::Ok) {
+      unlink(tmp);
+      return std::snprintf(why, why_chars, "the new configuration does not load back: %s", n_err ? errs[0].text : "?"),
+             false;
+    }
+  }
   if (std::rename(tmp, path) != 0) {
     const int re = errno;
     unlink(tmp);
@@ -461,16 +473,6 @@ int cmdCalibrate(int argc, char** argv) {
   bool written = false;
   {
     written = writeAtomically(*conf, out_path, werr, sizeof werr);
-    if (written) {
-      // The file must load as the kiosk would load it (what `backreach config check` does).
-      auto check = std::make_unique<fw::config::LoadedConfig>();
-      fw::config::ConfigError errs[4];
-      uint32_t n_err = 0;
-      if (fw::config::loadConfig(out_path, *check, errs, 4, &n_err) != fw::Status::Ok) {
-        written = false;
-        std::snprintf(werr, sizeof werr, "%s does not load back: %s", out_path, n_err ? errs[0].text : "?");
-      }
-    }
     if (!written) std::fprintf(stderr, "backreach calibrate: %s\n", werr);
     else if (!quiet) std::fprintf(stderr, "calibrate: wrote %s\n", out_path);
   }
