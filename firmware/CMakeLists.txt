@@ -14,5 +14,6 @@ endforeach()
 add_subdirectory(app)     # fw_app: the kiosk application (HAL only)
 add_subdirectory(boards)  # fw_boards: the sim and kiosk boards
 add_subdirectory(config)  # fw_config: the TOML configuration file
+add_subdirectory(calib)   # fw_calib: the installer's ToF camera calibration
 add_subdirectory(cli)
 add_subdirectory(dist)

@@ -1,0 +1,14 @@
+# The installer's calibration library (firmware/calib): layout, fingertip, stillness, fit, procedure.
+backreach_test(test_calib SOURCES test_calib.cpp LIBS fw_calib)
+if(TARGET backreach)
+  add_test(NAME calibrate_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/calibrate_cli_test.sh $<TARGET_FILE:backreach>
+                                      ${CMAKE_CROSSCOMPILING_EMULATOR})
+  set_tests_properties(calibrate_cli PROPERTIES TIMEOUT 300 LABELS cli)
+endif()
+# The calibration's display through the anaglyph renderer (headless EGL; skipped without it).
+backreach_test(test_calib_render SOURCES test_calib_render.cpp LIBS fw_calib render drivers_posix)
+if(TARGET backreach)
+  add_test(NAME calibrate_e2e COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/calibrate_e2e_test.sh $<TARGET_FILE:backreach>
+                                      ${CMAKE_CROSSCOMPILING_EMULATOR})
+  set_tests_properties(calibrate_e2e PROPERTIES TIMEOUT 300 LABELS cli)
+endif()

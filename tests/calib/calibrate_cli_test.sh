@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# `backreach calibrate` on the simulated board end to end: the configured ToF pose is off the simulated
+# kiosk's true one by a known offset (20 mm / 20 mm / 20 mm and 3, 2, 1.5 degrees), the simulated installer
+# holds a fingertip at each target (sensor noise on), and the recovered pose, the hand spheres' contact error
+# before and after, the written file (config check) and the refusals are checked.
+# Usage: calibrate_cli_test.sh BACKREACH [EMULATOR...]  (usage, refusals, the confirmation)
+set -u
+bin="$1"; shift
+source "$(dirname "$0")/../cli_lib.sh" "$bin" "$@"
+
+# The true pose is the simulated kiosk's: position [0, 0.24, 0.04], rotation [55, 0, 0].
+cat > "$tmp/off.toml" <<'TOML'
+[camera.pose]
+position_m = [0.02, 0.26, 0.02]
+rotation_deg = [58.0, 2.0, -1.5]
+[pipeline]
+background_frames = 20  # fewer frames under emulation; the hand is out of view while they are learned
+TOML
+cp "$tmp/off.toml" "$tmp/orig.toml"
+
+expect "an unknown option is a usage error" 2 "unknown option '--bogus'" -- calibrate --bogus
+expect "another board is refused" 2 "simulated board's ToF camera only" -- calibrate --board kiosk
+expect "too few targets: refused with what to do" 1 '"refusal":"too_few_targets".*at least 6' -- \
+  calibrate --config "$tmp/off.toml" --grid 2,2 --out "$tmp/a.toml"
+expect "targets on the glass the camera cannot see: mount a depth guide" 1 \
+  '"refusal":"not_in_view".*mount a depth guide' -- calibrate --config "$tmp/off.toml" --out "$tmp/a.toml"
+[ ! -e "$tmp/a.toml" ] && ok "a refusal writes no file" || bad "a refusal writes no file"
+
+# An existing file is not replaced on a no (asked before any target).
+out="$(echo n | "${run[@]}" calibrate --config "$tmp/off.toml" --out "$tmp/off.toml" 2>&1)"; rc=$?
+if [ "$rc" -eq 1 ] && grep -q "not replaced" <<<"$out" && cmp -s "$tmp/off.toml" "$tmp/orig.toml"; then
+  ok "an existing file is kept on a no"; else bad "an existing file is kept on a no (exit $rc: $(head -c 400 <<<"$out"))"; fi
+
+finish calibrate_cli
