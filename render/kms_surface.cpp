@@ -104,6 +104,7 @@ KmsSurface::~KmsSurface() { close(); }
 
 fw::Status KmsSurface::open(const KmsConfig& cfg, Error* err) {
   close();
+  counters_ = KmsCounters{};
   Impl& d = *impl_;
   const char* dev = cfg.device != nullptr ? cfg.device : "(null)";
   if (cfg.device == nullptr || cfg.flip_wait_ns <= 0 || cfg.flip_wait_ns > 1'000'000'000)
@@ -320,7 +321,7 @@ fw::Status KmsSurface::present(PresentStats* stats, Error* err) {
     if (drmModeSetCrtc(d.fd, d.crtc_id, fb, 0, 0, &d.connector_id, 1, &d.mode) != 0) {
       const int e = errno;
       gbm_surface_release_buffer(d.gsurf, bo);
-      ++counters_.flip_errors;
+      ++counters_.mode_set_errors;
       return fail(err, e == EACCES || e == EPERM ? fw::Status::Busy : fw::Status::IoError,
                   "KMS: drmModeSetCrtc failed: %s%s", std::strerror(e),
                   e == EACCES || e == EPERM ? " (another process is DRM master)" : "");
@@ -328,6 +329,8 @@ fw::Status KmsSurface::present(PresentStats* stats, Error* err) {
     d.crtc_set = true;
     if (d.front != nullptr) gbm_surface_release_buffer(d.gsurf, d.front);
     d.front = bo;
+    st.flipped = true;
+    ++counters_.flips;
   } else {
     if (drmModePageFlip(d.fd, d.crtc_id, fb, DRM_MODE_PAGE_FLIP_EVENT, &d) != 0) {
       const int e = errno;

@@ -6,7 +6,8 @@
 // The GPU side is bounded by the renderer's own fence wait (renderer.hpp).
 //
 // Not exercised on the development hosts (no DRM in their kernels): the tests cover the start-up failures
-// that can be produced anywhere (missing device node, a node that is not a KMS device). See render/README.md.
+// that can be produced anywhere (missing device node, a node that is not a KMS device); the virtual kiosk
+// (image/) runs it on a real DRM driver (virtio-gpu) and checks the screen. See render/README.md.
 #pragma once
 
 #include <cstdint>
@@ -26,11 +27,8 @@ struct KmsConfig {
   int64_t flip_wait_ns = 34'000'000;     //!< bound on the wait for the previous page flip (two 60 Hz periods)
 };
 
-struct KmsCounters {
-  uint64_t flips = 0;
-  uint64_t flip_timeouts = 0;  //!< frames dropped because the previous flip was still pending
-  uint64_t flip_errors = 0;
-};
+//! The KMS presenter's counters (surface.hpp): flips, flip timeouts, flip errors, mode-set errors.
+using KmsCounters = PresentCounters;
 
 class KmsSurface final : public Surface {
  public:
@@ -54,6 +52,7 @@ class KmsSurface final : public Surface {
 
   const char* modeName() const { return mode_name_; }
   const KmsCounters& counters() const { return counters_; }
+  PresentCounters presentCounters() const override { return counters_; }
 
  private:
   struct Impl;

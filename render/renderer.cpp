@@ -865,12 +865,18 @@ fw::Status Renderer::render(const rt::SceneSnapshot& s, const rt::EyePositions& 
     ++d.counters.gl_errors;
     d.counters.last_gl_error = e;
   }
+  // Hand the frame to the display (KMS: swap and page flip, with its own bounded wait). A frame that is not
+  // presented is counted and reported, never taken for one on the screen.
+  fs.present = d.surface->present(&fs.present_stats, nullptr);
+  if (fs.present != fw::Status::Ok) ++d.counters.present_failures;
+  d.counters.display = d.surface->presentCounters();
   fs.total_ns = d.clock.nowNs() - t0;
   fs.draw_calls = d.draw_calls;
   d.last_total_ns = fs.total_ns;
   ++d.counters.frames;
   if (stats != nullptr) *stats = fs;
   if (fs.gl_errors > 0) return fw::Status::IoError;
+  if (fs.present != fw::Status::Ok) return fs.present;
   return fs.gpu_timeout ? fw::Status::Timeout : fw::Status::Ok;
 }
 

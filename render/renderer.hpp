@@ -58,6 +58,8 @@ struct FrameStats {
   uint32_t draw_calls = 0;
   uint32_t gl_errors = 0; //!< GL errors seen this frame (each is also counted in Counters)
   bool gpu_timeout = false;
+  fw::Status present = fw::Status::Ok;  //!< what the surface's present() said about this frame
+  PresentStats present_stats{};
 };
 
 //! Running counters since init(): what a maintainer looks at when the picture looks wrong.
@@ -70,6 +72,8 @@ struct RenderCounters {
   uint64_t bad_items = 0;     //!< dice / circles / points skipped for non-finite values
   uint64_t clamped_counts = 0;//!< snapshots whose counts exceeded the capacities (clamped)
   uint32_t last_gl_error = 0;
+  uint64_t present_failures = 0;  //!< frames the surface did not present (timeouts and errors)
+  PresentCounters display{};      //!< the surface's own counters (KMS: flips, flip/mode-set errors)
 };
 
 class Renderer {
@@ -85,7 +89,9 @@ class Renderer {
   //! Releases the GL objects (the context must still be current).
   void shutdown();
 
-  //! Draws one anaglyph frame of `scene` for `eyes` into the surface's framebuffer (not presented).
+  //! Draws one anaglyph frame of `scene` for `eyes` into the surface's framebuffer and presents it (the
+  //! surface's present(): a page flip on KMS). Not Ok when a GL error was seen, the GPU wait ran out or the
+  //! surface did not present the frame (its status; counted in counters().present_failures).
   fw::Status render(const rt::SceneSnapshot& scene, const rt::EyePositions& eyes, FrameStats* stats);
 
   //! Switches the anaglyph mode (all modes' resources exist after init()).

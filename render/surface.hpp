@@ -22,6 +22,15 @@ struct PresentStats {
   bool timed_out = false;//!< a bounded wait ran out (the frame was dropped, nothing blocked)
 };
 
+//! What a surface has presented since it was opened (all zero for an offscreen surface). A display that
+//! shows nothing says so here: frames drawn but never flipped are timeouts or errors, never silence.
+struct PresentCounters {
+  uint64_t flips = 0;            //!< frames put on the screen (the first mode-set counts as one)
+  uint64_t flip_timeouts = 0;    //!< frames dropped because the previous flip was still pending
+  uint64_t flip_errors = 0;      //!< page flips (or their framebuffers, buffer swaps) that failed
+  uint64_t mode_set_errors = 0;  //!< mode-sets (drmModeSetCrtc) that failed
+};
+
 class Surface {
  public:
   virtual ~Surface() = default;
@@ -34,6 +43,8 @@ class Surface {
   //! Reads the last drawn frame back as 8-bit RGB, rows top to bottom, `bytes` >= 3 * width * height.
   //! Unsupported where there is no readback (the kiosk's scan-out).
   virtual fw::Status readRgb(uint8_t* rgb, std::size_t bytes, Error* err) = 0;
+  //! Presentation counters since open (KMS: flips, flip timeouts, flip and mode-set errors).
+  virtual PresentCounters presentCounters() const { return PresentCounters{}; }
 };
 
 }  // namespace render

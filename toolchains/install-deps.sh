@@ -69,4 +69,19 @@ if [ "${BACKREACH_NO_CROSS:-0}" != "1" ]; then
     rm -rf "$tmp"
   fi
 fi
+# The flashable image and the virtual kiosk (image/): mmdebstrap runs the arm64 maintainer scripts through
+# qemu-user, which binfmt_misc must know; qemu-system-aarch64 boots the image.
+IMAGE_PKGS=(mmdebstrap arch-test qemu-system-arm qemu-user-static binfmt-support e2fsprogs fdisk)
+if [ "${BACKREACH_NO_IMAGE:-0}" != "1" ]; then
+  echo "[install] image packages: ${IMAGE_PKGS[*]}"
+  $SUDO apt-get install -y -qq --no-install-recommends "${IMAGE_PKGS[@]}" >/dev/null
+  if [ ! -e /proc/sys/fs/binfmt_misc/status ]; then
+    echo "[install] mounting binfmt_misc"
+    $SUDO mount -t binfmt_misc binfmt_misc /proc/sys/fs/binfmt_misc || true
+  fi
+  if [ ! -e /proc/sys/fs/binfmt_misc/qemu-aarch64 ]; then
+    echo "[install] registering qemu-aarch64 with binfmt_misc"
+    $SUDO update-binfmts --enable qemu-aarch64 || true
+  fi
+fi
 echo "[install] done"

@@ -48,5 +48,13 @@ step "arm64: tests under qemu-aarch64"
 (cd build-arm64 && ctest --output-on-failure -j "$JOBS")
 step "arm64: Debian package (contents, control, systemd unit)"
 toolchains/package-check.sh build-arm64 arm64
+# The appliance: the arm64 disk image with this package installed by apt, booted in qemu-system-aarch64
+# (TCG) against the real kernel's drivers and systemd (image/README section in README.md).
+step "arm64: the virtual kiosk (image/system-test.sh: disk image, boot to READY=1, system checks)"
+if [ "$(id -u)" -ne 0 ]; then
+  echo "skipped: the image build needs root (mmdebstrap --mode=root, chroot)"
+else
+  image/system-test.sh build-arm64
+fi
 step "all tests passed (host and arm64)"
 [ -n "${CACHE_ARGS[*]}" ] && ccache --show-stats 2>/dev/null | grep -Ei "hit|miss" | head -4 || true

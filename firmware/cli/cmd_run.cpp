@@ -466,6 +466,11 @@ int cmdRun(int argc, char** argv) {
                  (unsigned long long)(rcn ? rcn->gpu_busy_drops : 0),
                  c.video_path ? "; video " : "", c.video_path ? c.video_path : "", b->snapshotsWritten(),
                  c.snapshot_dir ? " in " : "", c.snapshot_dir ? c.snapshot_dir : "");
+    if (c.display == board::DisplayOutput::Kms && rcn)
+      std::fprintf(stderr, "  display (KMS): %llu flips, %llu flip timeouts, %llu flip errors, %llu mode-set errors, %llu frames not presented\n",
+                   (unsigned long long)rcn->display.flips, (unsigned long long)rcn->display.flip_timeouts,
+                   (unsigned long long)rcn->display.flip_errors, (unsigned long long)rcn->display.mode_set_errors,
+                   (unsigned long long)rcn->present_failures);
     if (c.contact_sheet_path)
       std::fprintf(stderr, "  contact sheet %s: %u frames\n", c.contact_sheet_path, b->contactSheetTiles());
   }

@@ -399,3 +399,73 @@ TEST_F(RenderRobustness, ReadbackChecksTheBufferSize) {
 }
 
 }  // namespace
+
+namespace {
+
+// A presenter in front of the shared headless surface: draws into it, and presents as a display would that
+// flips, times out or fails, as the test says (a KMS display that never receives the frames is the failure
+// this guards against: every frame drawn must be handed to present()).
+class ScriptedPresenter final : public render::Surface {
+ public:
+  explicit ScriptedPresenter(render::Surface& inner) : inner_(inner) {}
+  uint32_t width() const override { return inner_.width(); }
+  uint32_t height() const override { return inner_.height(); }
+  unsigned framebuffer() const override { return inner_.framebuffer(); }
+  fw::Status present(render::PresentStats* stats, render::Error* err) override {
+    ++calls;
+    render::PresentStats st{};
+    if (next == fw::Status::Ok) {
+      st.flipped = true;
+      ++counters.flips;
+    } else if (next == fw::Status::Timeout) {
+      st.timed_out = true;
+      ++counters.flip_timeouts;
+    } else {
+      ++counters.flip_errors;
+    }
+    if (stats) *stats = st;
+    (void)err;
+    return next;
+  }
+  fw::Status readRgb(uint8_t* rgb, std::size_t bytes, render::Error* err) override {
+    return inner_.readRgb(rgb, bytes, err);
+  }
+  render::PresentCounters presentCounters() const override { return counters; }
+
+  render::Surface& inner_;
+  fw::Status next = fw::Status::Ok;
+  int calls = 0;
+  render::PresentCounters counters{};
+};
+
+}  // namespace
+
+TEST_F(RenderRobustness, EveryFrameIsPresentedAndPresentingFailuresAreReported) {
+  ScriptedPresenter presenter(*surface_);
+  render::Renderer r(clock_);
+  render::RenderConfig c;
+  c.gpu_wait_ns = 1'000'000'000;
+  render::Error err;
+  ASSERT_EQ(r.init(c, presenter, &err), fw::Status::Ok) << err.text;
+  auto scene = standIn(120);
+  render::FrameStats fs;
+  for (int i = 0; i < 3; ++i) ASSERT_EQ(r.render(*scene, render::scriptedEyes(120), &fs), fw::Status::Ok);
+  EXPECT_EQ(presenter.calls, 3);
+  EXPECT_TRUE(fs.present_stats.flipped);
+  EXPECT_EQ(r.counters().display.flips, 3u);
+  EXPECT_EQ(r.counters().present_failures, 0u);
+  // A display that stops taking frames: the renderer says so, frame by frame and in its counters.
+  presenter.next = fw::Status::Timeout;
+  EXPECT_EQ(r.render(*scene, render::scriptedEyes(120), &fs), fw::Status::Timeout);
+  EXPECT_EQ(fs.present, fw::Status::Timeout);
+  EXPECT_TRUE(fs.present_stats.timed_out);
+  presenter.next = fw::Status::IoError;
+  EXPECT_EQ(r.render(*scene, render::scriptedEyes(120), &fs), fw::Status::IoError);
+  EXPECT_EQ(fs.gl_errors, 0u);
+  EXPECT_EQ(presenter.calls, 5);
+  EXPECT_EQ(r.counters().present_failures, 2u);
+  EXPECT_EQ(r.counters().display.flip_timeouts, 1u);
+  EXPECT_EQ(r.counters().display.flip_errors, 1u);
+  EXPECT_EQ(r.counters().display.flips, 3u);
+  r.shutdown();
+}

@@ -1,0 +1,108 @@
+#!/bin/bash
+# The virtual kiosk's system checks, run in the guest after the firmware's READY=1 (backreach-vm-agent.service).
+# Reports to the host over /dev/virtio-ports/br.ctl, one line each:
+#   BR READY <s>                the unit's READY=1, seconds since the kernel started
+#   BR CHECK ok|FAIL <name> <detail>
+#   BR SCREEN                   asks the host for a screendump; the host answers "SHOT ok|FAIL <detail>"
+#   BR LOG <text>               the guest journal's tail after a failed check
+#   BR DONE <failures>
+# Every wait is bounded; the host bounds the whole run as well.
+set -u
+PORT=/dev/virtio-ports/br.ctl
+exec 3<>"$PORT"
+fails=0
+say() { echo "BR $*" >&3; echo "BR $*"; }
+journal_tail() {
+  journalctl -b --no-pager -n 40 -u backreach | sed 's/^/BR LOG /' >&3
+  journalctl -b --no-pager -n 15 -p warning | sed 's/^/BR LOG /' >&3
+}
+check() {  # check NAME DETAIL CONDITION...
+  local name="$1" detail="$2"; shift 2
+  if "$@"; then say CHECK ok "$name" "$detail"; else say CHECK FAIL "$name" "$detail"; fails=$((fails + 1)); journal_tail; fi
+}
+prop() { systemctl show -p "$1" --value backreach; }
+wait_for() {  # wait_for SECONDS CONDITION...: polls every second
+  local t=$1; shift
+  for ((i = 0; i < t; i++)); do "$@" && return 0; sleep 1; done
+  return 1
+}
+active() { [ "$(systemctl is-active backreach)" = active ]; }
+
+# 1. READY=1: the unit is ordered after backreach.service, so this runs once it is active (or has failed).
+ready_us=$(prop ActiveEnterTimestampMonotonic)
+say READY "$(awk -v u="${ready_us:-0}" 'BEGIN { printf "%.1f", u / 1e6 }')"
+check "backreach is active" "$(systemctl is-active backreach)" active
+failed=$(systemctl list-units --state=failed --no-legend --plain | awk '{print $1}' | paste -sd' ')
+check "no failed units" "${failed:-none}" test -z "$failed"
+
+# 2. The service user and the devices its udev rules give it (and nothing else).
+pid=$(prop MainPID)
+user=$(ps -o user= -p "$pid" 2>/dev/null | tr -d ' ')
+check "firmware runs as the service user" "pid $pid user ${user:-?}" test "$user" = backreach
+groups=$(id -nG backreach 2>/dev/null)
+check "service user groups" "$groups" bash -c '[[ " $0 " == *" video "* && " $0 " != *" root "* ]]' "$groups"
+as_user() { runuser -u backreach -- "$@"; }
+for dev in /dev/dri/card0 /dev/gpiochip0; do
+  check "service user may open $dev" "$(stat -c '%G %a' "$dev" 2>&1)" as_user test -r "$dev" -a -w "$dev"
+done
+check "udev rule: /dev/watchdog for the service group" "$(stat -c '%G %a' /dev/watchdog 2>&1)" \
+  test "$(stat -c '%G %a' /dev/watchdog 2>/dev/null)" = "backreach 660"
+for dev in /dev/vda /dev/mem /dev/watchdog0; do
+  check "service user may not open $dev" "$(stat -c '%G %a' "$dev" 2>&1)" bash -c '! runuser -u backreach -- test -r "$0" -o -w "$0"' "$dev"
+done
+gpio_lines=$(gpioinfo gpiochip0 2>/dev/null | grep -E '^\s+line\s+[01]:' | tr -s ' \t' ' ')
+gpio_used=$(grep -c '\[used\]' <<<"$gpio_lines")
+check "the firmware holds its GPIO lines (heartbeat 0, LED 1)" "$(paste -sd';' <<<"$gpio_lines")" test "$gpio_used" -eq 2
+check "systemd holds the hardware watchdog" "$(journalctl -b -o cat _PID=1 | grep -m1 -i 'hardware watchdog')" \
+  bash -c 'journalctl -b -o cat _PID=1 | grep -qi "hardware watchdog"'
+
+# 3. The display: the KMS presenter mode-set on virtio-gpu; the host takes a screendump of the scan-out.
+# The firmware (its main pid) is the DRM master of card0 and a connector is lit (debugfs: systemd mounts it).
+pid=$(prop MainPID)
+drm_master() { awk -v p="$pid" '$2 == p && $4 == "y"' /sys/kernel/debug/dri/0/clients 2>/dev/null | grep -q .; }
+wait_for 20 drm_master
+check "KMS: the firmware is DRM master of virtio-gpu" \
+  "$(awk -v p="$pid" '$2 == p' /sys/kernel/debug/dri/0/clients 2>/dev/null | tr -s ' ' | head -1); connectors: $(cat /sys/class/drm/card0-*/enabled 2>/dev/null | paste -sd,)" \
+  drm_master
+sleep 5
+say SCREEN
+shot=""
+read -r -t 60 shot <&3
+check "screendump shows the dice wall" "${shot:-no answer}" test "${shot%% *}" = "SHOT" -a "$(cut -d' ' -f2 <<<"$shot")" = ok
+
+# 4. The journal: deadline-miss summaries with their MESSAGE_ID; the deadline log read by `backreach log`.
+MID=9c2f0e5b8a4d4c71b3e61f0d2a7b5c38
+has_summary() { [ -n "$(journalctl -b -u backreach MESSAGE_ID=$MID -o cat -n 1 2>/dev/null)" ]; }
+wait_for 60 has_summary
+check "journal: deadline-miss summary (MESSAGE_ID=$MID)" "$(journalctl -b -u backreach MESSAGE_ID=$MID -o cat -n 1 2>/dev/null | cut -c1-160)" has_summary
+has_log() { [ -s /var/lib/backreach/deadline.log ]; }
+wait_for 30 has_log
+out=$(backreach log /var/lib/backreach/deadline.log 2>&1); rc=$?
+check "backreach log reads the deadline log" "rc $rc: $(head -2 <<<"$out" | paste -sd' ' | cut -c1-160)" test $rc -eq 0 -a -n "$out"
+
+# 5. The firmware stopped (SIGSTOP): systemd's watchdog (WatchdogSec) kills it and the unit restarts.
+pid0=$(prop MainPID); n0=$(prop NRestarts)
+kill -STOP "$pid0"
+restarted() { [ "$(prop NRestarts)" -gt "$n0" ] && active && [ "$(prop MainPID)" != "$pid0" ]; }
+wait_for 150 restarted
+check "SIGSTOP: the watchdog restarted the unit" "NRestarts $n0 -> $(prop NRestarts), pid $pid0 -> $(prop MainPID)" restarted
+check "SIGSTOP: the watchdog timeout is logged" "$(journalctl -b -u backreach -o cat | grep -m1 -i 'watchdog timeout')" \
+  bash -c 'journalctl -b -u backreach -o cat | grep -qi "watchdog timeout"'
+
+# 6. A bad configuration file: the kiosk starts on the last good one (STATE_DIR/last-good.toml).
+cp /etc/backreach/backreach.toml /run/backreach-good.toml
+printf '[board]\nname = "sim"\nframes = "many"\n[display\n' > /etc/backreach/backreach.toml
+since=$(date '+%Y-%m-%d %H:%M:%S')
+systemctl restart backreach --no-block
+sleep 2
+wait_for 150 active
+check "bad configuration: the unit is active" "$(systemctl is-active backreach)" active
+check "bad configuration: started on the last good one" "$(journalctl -u backreach --since "$since" -o cat | grep -m1 'starting on the' | cut -c1-200)" \
+  bash -c 'journalctl -u backreach --since "$0" -o cat | grep -q "starting on the last good"' "$since"
+cp /run/backreach-good.toml /etc/backreach/backreach.toml
+systemctl restart backreach --no-block
+sleep 2
+wait_for 150 active
+check "good configuration again: the unit is active" "$(systemctl is-active backreach)" active
+
+say DONE "$fails"
