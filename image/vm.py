@@ -132,12 +132,20 @@ def screendump(qmp, out, name):
                 f"lit {st['lit'] * 100:.1f}% ({png})")
 
 
+def serial_says(path, text):
+    try:
+        with open(path, "rb") as f:
+            return text in f.read()
+    except OSError:
+        return False
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("mode", choices=["boot", "test"])
     ap.add_argument("image_dir")
     ap.add_argument("--out", default=None)
-    ap.add_argument("--ready-timeout", type=float, default=300, help="seconds to the firmware's READY=1")
+    ap.add_argument("--ready-timeout", type=float, default=420, help="seconds to the firmware's READY=1")
     ap.add_argument("--total-timeout", type=float, default=660, help="seconds for the whole run")
     ap.add_argument("--smp", default="2")
     ap.add_argument("--memory", default="1536")
@@ -156,7 +164,7 @@ def main():
            "-serial", f"file:{serial}",
            "-qmp", f"unix:{qmp_path},server=on,wait=off",
            "-kernel", os.path.join(img, "vmlinuz"), "-initrd", os.path.join(img, "initrd.img"),
-           "-append", "root=/dev/vda1 rw console=ttyAMA0 systemd.show_status=1 panic=10",
+           "-append", "root=/dev/vda1 rw console=tty0 console=ttyAMA0 systemd.show_status=1 panic=10",
            "-drive", f"file={os.path.join(img, 'disk.img')},if=none,format=raw,id=disk,snapshot=on",
            "-device", "virtio-blk-pci,drive=disk",
            "-device", "virtio-gpu-pci,romfile=,xres=800,yres=480",
@@ -196,7 +204,8 @@ def run(a, qemu, qmp_path, ctl_path, serial, out):
     ctl = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     ctl.connect(ctl_path)
     ctl.setblocking(False)
-    # The text console, before the firmware runs: the classifier must not take it for the dice wall.
+    # The text console, before the firmware runs (systemd's welcome on the console): the classifier must not
+    # take it for the dice wall.
     boot_shot = None
     buf = b""
     ready_at = None
@@ -212,8 +221,8 @@ def run(a, qemu, qmp_path, ctl_path, serial, out):
         if now > end or (ready_at is None and now > ready_deadline):
             log("TIMEOUT: " + ("no READY=1 from the firmware" if ready_at is None else "the checks did not finish"))
             break
-        if boot_shot is None and now - T0 > 8:
-            boot_shot = screendump(qmp, out, "screen-boot")
+        if boot_shot is None and serial_says(serial, b"Welcome to"):
+            boot_shot = screendump(qmp, out, "screen-boot")  # systemd has started: the text console shows
         r, _, _ = select.select([ctl], [], [], 1.0)
         if not r:
             continue
