@@ -69,14 +69,15 @@ fi
 [ "$base_only" = 1 ] && exit 0
 
 work=$(mktemp -d /var/tmp/backreach-image.XXXXXX)
-trap 'rm -rf "$work"' EXIT
 root="$work/root"
 mkdir -p "$root"
+trap 'umount "$root/proc" 2>/dev/null; rm -rf --one-file-system "$work"' EXIT
 ti=$(date +%s)
 tar --numeric-owner -xpf "$base" -C "$root"
 log "base unpacked ($(( $(date +%s) - ti )) s)"
 
 # The firmware, by apt: the package's maintainer scripts create the service user and its udev rules apply.
+mount -t proc proc "$root/proc"
 cp "$deb" "$root/tmp/backreach.deb"
 chroot "$root" apt-get install -y -qq --no-download /tmp/backreach.deb >"$work/apt.log" 2>&1 || { cat "$work/apt.log"; exit 1; }
 rm -f "$root/tmp/backreach.deb"
@@ -94,6 +95,7 @@ install -D -m 0644 "$here/guest/backreach-vm-agent.service" "$root/etc/systemd/s
 chroot "$root" systemctl enable backreach-vm-agent.service >/dev/null 2>&1
 # The configuration passes the firmware's own check (the arm64 binary, through qemu-user).
 chroot "$root" /usr/bin/backreach config check /etc/backreach/backreach.toml >/dev/null
+umount "$root/proc"
 
 kver=$(basename "$(ls "$root"/boot/vmlinuz-* | head -1)" | sed 's/^vmlinuz-//')
 cp "$root/boot/vmlinuz-$kver" "$out/vmlinuz"
