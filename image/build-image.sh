@@ -54,6 +54,7 @@ else
     --dpkgopt='path-exclude=/usr/share/man/*' --dpkgopt='path-exclude=/usr/share/locale/*' \
     --dpkgopt='path-exclude=/usr/share/doc/*' --dpkgopt='path-include=/usr/share/doc/backreach/*' \
     --essential-hook='mkdir -p "$1/etc/initramfs-tools/conf.d" && echo "COMPRESS=gzip" > "$1/etc/initramfs-tools/conf.d/compress"' \
+    --essential-hook='echo "MODULES=list" > "$1/etc/initramfs-tools/conf.d/modules" && mkdir -p "$1/usr/share/initramfs-tools/modules.d" && printf "virtio_pci\nvirtio_blk\next4\n" > "$1/usr/share/initramfs-tools/modules.d/kiosk"' \
     --customize-hook='echo kiosk > "$1/etc/hostname"' \
     --customize-hook='printf "LABEL=kiosk-root / ext4 defaults,errors=remount-ro 0 1\n" > "$1/etc/fstab"' \
     --customize-hook='mkdir -p "$1/var/log/journal" "$1/etc/systemd/journald.conf.d" && printf "[Journal]\nStorage=persistent\n" > "$1/etc/systemd/journald.conf.d/kiosk.conf"' \
