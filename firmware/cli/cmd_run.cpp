@@ -485,6 +485,11 @@ int cmdRun(int argc, char** argv) {
                  (unsigned long long)rf.render_failures, (unsigned long long)rf.render_timeouts,
                  (unsigned long long)rf.readback_failures, (unsigned long long)rf.video_failures,
                  (unsigned long long)rf.snapshot_failures);
+    if (c.display == boards::DisplayOutput::Kms && rcn)
+      std::fprintf(stderr, "  display (KMS): %llu flips, %llu flip timeouts, %llu flip errors, %llu mode-set errors, %llu frames not presented\n",
+                   (unsigned long long)rcn->display.flips, (unsigned long long)rcn->display.flip_timeouts,
+                   (unsigned long long)rcn->display.flip_errors, (unsigned long long)rcn->display.mode_set_errors,
+                   (unsigned long long)rcn->present_failures);
     if (c.contact_sheet_path)
       std::fprintf(stderr, "  contact sheet %s: %u frames\n", c.contact_sheet_path, b->contactSheetTiles());
   }
