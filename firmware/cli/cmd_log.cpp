@@ -291,8 +291,8 @@ void findDumps(const fs::path& dir, const fs::path& page_dir, std::vector<fw::lo
   }
 }
 
-// Reads `files` (oldest first) into `b`; false when none could be read.
-bool readInto(fw::log::ReportBuilder& b, const std::vector<std::string>& files) {
+// Reads `files` (oldest first) into `b`; false when none could be read. `unread` counts those that could not.
+bool readInto(fw::log::ReportBuilder& b, const std::vector<std::string>& files, size_t& unread) {
   bool any = false;
   for (const std::string& f : files) {
     Progress pr;
@@ -305,6 +305,7 @@ bool readInto(fw::log::ReportBuilder& b, const std::vector<std::string>& files) 
       std::fprintf(stderr, "backreach log: %s\n", why.c_str());
       b.files.pop_back();
       b.fileError(f.c_str(), why.c_str());
+      ++unread;
       continue;
     }
     b.endFile(sc);
@@ -364,6 +365,14 @@ std::vector<std::string> logsIn(const fs::path& dir) {
   return out;
 }
 
+// The exit status once the report is out: 1 (with the count on stderr) when some inputs were left out of it.
+int reportUnread(size_t unread, size_t total, const char* what) {
+  if (!unread) return 0;
+  std::fprintf(stderr, "backreach log: %zu of %zu %s could not be read (in full); the report leaves out what was not\n",
+               unread, total, what);
+  return 1;
+}
+
 int htmlReport(const char* out, const std::vector<const char*>& args, uint32_t worst) {
   const double t0 = monoS();
   size_t dirs = 0;
@@ -376,10 +385,11 @@ int htmlReport(const char* out, const std::vector<const char*>& args, uint32_t w
     return 2;
   }
   const fs::path page_dir = dirOf(out);
+  size_t unread = 0;  // log files (or kiosk folders) left out of the report: the command then exits 1
   if (!dirs) {
     auto b = std::make_unique<fw::log::ReportBuilder>(worst);
     std::vector<std::string> files(args.begin(), args.end());
-    if (!readInto(*b, files)) return 1;
+    if (!readInto(*b, files, unread)) return 1;
     fw::log::KioskPage page;
     page.title = b->serial().empty() ? fs::path(files.back()).filename().string() : b->serial();
     std::vector<fs::path> seen;
@@ -394,7 +404,7 @@ int htmlReport(const char* out, const std::vector<const char*>& args, uint32_t w
     if (!writeText(out, html)) return 1;
     std::fprintf(stderr, "backreach log: wrote %s (%.0f kB) from %llu records in %.2f s\n", out, html.size() / 1e3,
                  (unsigned long long)b->records, monoS() - t0);
-    return 0;
+    return reportUnread(unread, files.size(), "log files");
   }
   // The fleet: one page per kiosk, then the fleet page.
   std::vector<fw::log::FleetRow> rows;
@@ -406,10 +416,14 @@ int htmlReport(const char* out, const std::vector<const char*>& args, uint32_t w
     const std::vector<std::string> files = logsIn(dir);
     if (files.empty()) {
       std::fprintf(stderr, "backreach log: %s: no logs (*.log, *.log.N) in it\n", a);
+      ++unread;
       continue;
     }
     auto b = std::make_unique<fw::log::ReportBuilder>(worst);
-    if (!readInto(*b, files)) continue;
+    size_t unread_here = 0;
+    const bool any = readInto(*b, files, unread_here);
+    if (unread_here) ++unread;  // a kiosk's page without some of its logs
+    if (!any) continue;
     std::string safe = name;
     for (char& c : safe)
       if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.')) c = '_';
@@ -429,7 +443,7 @@ int htmlReport(const char* out, const std::vector<const char*>& args, uint32_t w
   const std::string html = fw::log::renderFleetHtml(std::move(rows), "Deadline misses: fleet of " + std::to_string(n));
   if (!writeText(out, html)) return 1;
   std::fprintf(stderr, "backreach log: wrote %s (%.0f kB) and %zu kiosk page(s) in %.2f s\n", out, html.size() / 1e3, n, monoS() - t0);
-  return 0;
+  return reportUnread(unread, args.size(), "kiosk folders");
 }
 
 }  // namespace
@@ -465,11 +479,13 @@ int cmdLog(int argc, char** argv) {
   }
   if (html) return htmlReport(html, files, worst_given ? std::min<uint32_t>(worst, 1000) : 20);
   std::vector<fw::log::LogScan> scans;
+  size_t unread = 0;
   for (const char* f : files) {
     std::vector<uint8_t> bytes;
     fw::io::IoError err;
     if (fw::io::readFileBytes(f, &bytes, &err) != fw::Status::Ok) {
       std::fprintf(stderr, "backreach log: %s\n", err.text);
+      ++unread;
       continue;
     }
     fw::log::LogScan s = fw::log::scanLog(bytes);
@@ -484,7 +500,7 @@ int cmdLog(int argc, char** argv) {
   if (json) printJson(rv, identity(scans));
   else if (csv) printCsv(rv);
   else printText(rv, identity(scans));
-  return 0;
+  return reportUnread(unread, files.size(), "log files");
 }
 
 }  // namespace cli

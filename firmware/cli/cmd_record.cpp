@@ -121,7 +121,7 @@ int cmdRecord(int argc, char** argv) {
   if (cam->startStream() != fw::Status::Ok) return a.fail("simulated camera failed to start"), 1;
 
   fw::rec::ResultHash hash;
-  uint32_t hands = 0, lost = 0, misses = 0, waits = 0;
+  uint32_t hands = 0, lost = 0, misses = 0, waits = 0, camera_misses = 0;
   rt::TrackState prev = rt::TrackState::NoHand;
   int64_t next = cam_clock.nowNs();
   const int64_t t_start = wall.nowNs();
@@ -148,6 +148,7 @@ int cmdRecord(int argc, char** argv) {
     }
     if (s != fw::Status::Ok) {
       std::fprintf(stderr, "backreach record: frame %u: camera: %s\n", i, fw::statusName(s));
+      ++camera_misses;
       continue;
     }
     // The I/O side's hand-off: the recorder (and black box) get the frame before the pipeline does.
@@ -224,6 +225,11 @@ int cmdRecord(int argc, char** argv) {
                k.frames_written, k.bytes_written,
                k.frames_written ? double(k.bytes_written) / double(k.frames_written) : 0.0,
                k.raw_bytes ? 100.0 * double(k.bytes_written) / double(k.raw_bytes) : 0.0, hx);
+  if (camera_misses) {
+    std::fprintf(stderr, "backreach record: %u of %u frames not delivered by the camera: the recording lacks them\n",
+                 camera_misses, frames);
+    return 1;
+  }
   return (rs == fw::Status::Ok && bs == fw::Status::Ok) ? 0 : 1;
 }
 

@@ -111,7 +111,7 @@ int cmdSim(int argc, char** argv) {
   std::vector<double> err_raw, err_tracked, axis_raw, phys_us, phys_hand_us;
   phys_us.reserve(frames);
   phys_hand_us.reserve(frames);
-  uint32_t max_moved = 0, max_fallen = 0, phys_errors = 0;
+  uint32_t max_moved = 0, max_fallen = 0, phys_errors = 0, camera_misses = 0;
   uint32_t present = 0, detected_present = 0, within = 0, within_tracked = 0, absent = 0, false_raw = 0,
            false_tracked = 0;
   int64_t next = cam_clock.nowNs();
@@ -130,6 +130,7 @@ int cmdSim(int argc, char** argv) {
     }
     if (s != fw::Status::Ok) {
       std::fprintf(stderr, "backreach sim: frame %u: camera: %s\n", i, fw::statusName(s));
+      ++camera_misses;
       continue;
     }
     const drv::sim::HandTruth truth = cam->lastTruth();
@@ -294,6 +295,12 @@ int cmdSim(int argc, char** argv) {
                  phys->movedCount(), phys->dieCount(), phys->fallenCount(), max_moved, max_fallen,
                  static_cast<unsigned long long>(phys->counters().rebuilds_idle), percentile(phys_us, 0.5),
                  percentile(phys_hand_us, 0.5), percentile(phys_us, 0.99));
+  // Frames the camera did not deliver or the physics could not step: the run is not the one asked for.
+  if (camera_misses || phys_errors) {
+    std::fprintf(stderr, "backreach sim: %u of %u frames without a camera frame, %u physics errors\n", camera_misses,
+                 frames, phys_errors);
+    return 1;
+  }
   return 0;
 }
 

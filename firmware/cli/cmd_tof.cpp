@@ -286,13 +286,18 @@ int cmdTof(int argc, char** argv) {
                  got, frames, (unsigned long long)uvcc.seq_gaps, (unsigned long long)uvcc.error_buffers,
                  (unsigned long long)uvcc.short_buffers, (unsigned long long)uvcc.stalls,
                  (unsigned long long)uvcc.disconnects, (unsigned long long)uvcc.reconnects);
-    return got == frames ? 0 : 1;
+  } else {
+    std::fprintf(stderr,
+                 "backreach tof: %u/%u frames; drops %llu, crc errors %llu, resyncs %llu, stalls %llu, reconnects %llu\n",
+                 got, frames, (unsigned long long)c.drops, (unsigned long long)c.crc_errors,
+                 (unsigned long long)c.resyncs, (unsigned long long)c.stalls, (unsigned long long)c.reconnects);
   }
-  std::fprintf(stderr,
-               "backreach tof: %u/%u frames; drops %llu, crc errors %llu, resyncs %llu, stalls %llu, reconnects %llu\n",
-               got, frames, (unsigned long long)c.drops, (unsigned long long)c.crc_errors,
-               (unsigned long long)c.resyncs, (unsigned long long)c.stalls, (unsigned long long)c.reconnects);
-  return got == frames ? 0 : 1;
+  if (got < frames) {
+    std::fprintf(stderr, "backreach tof: %u of the %u frames asked for within --timeout %u s%s\n", got, frames,
+                 timeout_s, announced ? "" : " (no camera streamed)");
+    return 1;
+  }
+  return 0;
 }
 
 }  // namespace cli

@@ -1,5 +1,6 @@
-// The backreach tool's subcommands. Each returns the process exit status: 0 ok, 1 failure (bad file,
-// failed run), 2 usage error.
+// The backreach tool's subcommands. Each returns the process exit status: 0 it did what was asked, 1 it did
+// not (bad file, write failure, fewer frames than asked; the reason on stderr), 2 usage error (replay: 3
+// refused). main() turns a 0 into 1 when stdout could not be written.
 #pragma once
 
 namespace cli {

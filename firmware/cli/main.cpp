@@ -1,4 +1,5 @@
 // backreach: the kiosk firmware's command-line tool (firmware runs and maintainer commands).
+#include <cerrno>
 #include <cstdio>
 #include <cstring>
 
@@ -22,6 +23,21 @@ const char* const kUsage =
     "  help     this text\n"
     "`backreach COMMAND --help` describes a command's options.\n";
 
+// The command's exit status, or -1 when `cmd` names none.
+int runCommand(const char* cmd, int argc, char** argv) {
+  if (!std::strcmp(cmd, "detect")) return cli::cmdDetect(argc, argv);
+  if (!std::strcmp(cmd, "sim")) return cli::cmdSim(argc, argv);
+  if (!std::strcmp(cmd, "run")) return cli::cmdRun(argc, argv);
+  if (!std::strcmp(cmd, "log")) return cli::cmdLog(argc, argv);
+  if (!std::strcmp(cmd, "record")) return cli::cmdRecord(argc, argv);
+  if (!std::strcmp(cmd, "replay")) return cli::cmdReplay(argc, argv);
+  if (!std::strcmp(cmd, "render")) return cli::cmdRender(argc, argv);
+  if (!std::strcmp(cmd, "face")) return cli::cmdFace(argc, argv);
+  if (!std::strcmp(cmd, "tof")) return cli::cmdTof(argc, argv);
+  if (!std::strcmp(cmd, "config")) return cli::cmdConfig(argc, argv);
+  return -1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -30,16 +46,16 @@ int main(int argc, char** argv) {
     return argc < 2 ? 2 : 0;
   }
   const char* cmd = argv[1];
-  if (!std::strcmp(cmd, "detect")) return cli::cmdDetect(argc - 2, argv + 2);
-  if (!std::strcmp(cmd, "sim")) return cli::cmdSim(argc - 2, argv + 2);
-  if (!std::strcmp(cmd, "run")) return cli::cmdRun(argc - 2, argv + 2);
-  if (!std::strcmp(cmd, "log")) return cli::cmdLog(argc - 2, argv + 2);
-  if (!std::strcmp(cmd, "record")) return cli::cmdRecord(argc - 2, argv + 2);
-  if (!std::strcmp(cmd, "replay")) return cli::cmdReplay(argc - 2, argv + 2);
-  if (!std::strcmp(cmd, "render")) return cli::cmdRender(argc - 2, argv + 2);
-  if (!std::strcmp(cmd, "face")) return cli::cmdFace(argc - 2, argv + 2);
-  if (!std::strcmp(cmd, "tof")) return cli::cmdTof(argc - 2, argv + 2);
-  if (!std::strcmp(cmd, "config")) return cli::cmdConfig(argc - 2, argv + 2);
-  std::fprintf(stderr, "backreach: unknown command '%s'\n%s", cmd, kUsage);
-  return 2;
+  const int rc = runCommand(cmd, argc - 2, argv + 2);
+  if (rc < 0) {
+    std::fprintf(stderr, "backreach: unknown command '%s'\n%s", cmd, kUsage);
+    return 2;
+  }
+  // Output that did not reach its file (a full disk, a write error) is a failure of any command.
+  errno = 0;
+  if (std::fflush(stdout) != 0 || std::ferror(stdout)) {
+    std::fprintf(stderr, "backreach %s: cannot write the output: %s\n", cmd, errno ? std::strerror(errno) : "write error");
+    return rc == 0 ? 1 : rc;
+  }
+  return rc;
 }

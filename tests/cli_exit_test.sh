@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# Exit codes say what happened: every command driven into a failure of what it was asked to do (no camera,
+# an unreadable input, a file it cannot write, output that does not reach stdout) exits 1 with the reason on
+# stderr; a usage error exits 2. Usage: cli_exit_test.sh BACKREACH [EMULATOR...]
+set -u
+bin="$1"; shift
+source "$(dirname "$0")/cli_lib.sh" "$bin" "$@"
+expect_chars=400
+
+# Like expect, with stdout sent to /dev/full (every write fails): the command must not report success.
+expect_full() {
+  local name="$1" rc="$2" pat="$3"; shift 4
+  local out; out="$("${run[@]}" "$@" 2>&1 >/dev/full)"; local got=$?
+  if [ "$got" -eq "$rc" ] && grep -qE -- "$pat" <<<"$out"; then ok "$name"; else
+    bad "$name (exit $got, want $rc; output: $(head -c "$expect_chars" <<<"$out"))"; fi
+}
+
+head -c 3000 /dev/urandom > "$tmp/noise.bin"
+printf 'not a configuration\n[[[\n' > "$tmp/bad.toml"
+mkdir -p "$tmp/empty-sysfs" "$tmp/no-logs" "$tmp/kiosk-a"
+cp "$tmp/noise.bin" "$tmp/kiosk-a/deadline.log"
+
+# tof: no camera attached (an empty sysfs for the UVC driver; no USB ToF module on a build machine): the
+# frames asked for never come, the command gives up after --timeout and says so.
+expect "tof uvc without a camera: exit 1" 1 '0 of the 5 frames asked for within --timeout 1 s' -- \
+  tof --driver uvc --sysfs "$tmp/empty-sysfs" --fx 400 --fy 400 --cx 320 --cy 240 --frames 5 --timeout 1 --quiet
+expect "tof usb without a camera: exit 1" 1 '0 of the 3 frames asked for within --timeout 1 s' -- \
+  tof --frames 3 --timeout 1 --quiet
+expect "tof bad option: exit 2" 2 "unknown option '--frobnicate'" -- tof --frobnicate
+
+expect "detect unreadable input: exit 1" 1 'nope.pcd' -- detect "$tmp/nope.pcd"
+expect "detect garbage input: exit 1" 1 'noise.bin' -- detect "$tmp/noise.bin"
+expect "detect --dump where no folder can be made: exit 1" 1 'cannot create' -- \
+  detect "$tmp/nope.pcd" --dump /nonexistent/dump
+expect "record to an unwritable file: exit 1" 1 'backreach record: .*nonexistent' -- \
+  record --frames 2 --out /nonexistent/x.rec
+expect "replay of a missing recording: exit 1" 1 'backreach replay: .*nope.rec' -- replay "$tmp/nope.rec"
+expect "replay of garbage: exit 1" 1 'backreach replay: ' -- replay "$tmp/noise.bin"
+expect "render PNGs where no folder can be made: exit 1" 1 'cannot create' -- \
+  render --frames 1 --size 32x32 --png /nonexistent/png --quiet
+expect "face on a missing image: exit 1" 1 'nope.pgm' -- face "$tmp/nope.pgm"
+expect "face on a folder without frames: exit 1" 1 'no .pgm or .png frames' -- face "$tmp/no-logs"
+expect "log of a missing file: exit 1" 1 'nope.log' -- log "$tmp/nope.log"
+expect "log with one of two files unreadable: reviewed, exit 1" 1 '1 of 2 log files could not be read' -- \
+  log "$tmp/noise.bin" "$tmp/nope.log"
+expect "log --html with one file unreadable: exit 1" 1 '1 of 2 log files could not be read' -- \
+  log --html "$tmp/page.html" "$tmp/noise.bin" "$tmp/nope.log"
+expect "log --html fleet with a folder without logs: exit 1" 1 '1 of 2 kiosk folders could not be read' -- \
+  log --html "$tmp/fleet.html" "$tmp/kiosk-a" "$tmp/no-logs"
+expect "config check of a bad file: exit 1" 1 'bad.toml' -- config check "$tmp/bad.toml"
+expect "config check of a missing file: exit 1" 1 'nope.toml' -- config check "$tmp/nope.toml"
+expect "run with an unwritable log: exit 1" 1 'cannot open the deadline log' -- run --log /nonexistent/x.log --frames 1
+
+# Output that cannot be written is a failure of any command (checked once, for all, when the command ends).
+expect_full "config show to a full disk: exit 1" 1 'backreach config: cannot write the output' -- config show
+expect_full "sim to a full disk: exit 1" 1 'backreach sim: cannot write the output' -- \
+  sim --frames 2 --quiet --no-physics
+expect_full "log to a full disk: exit 1" 1 'backreach log: cannot write the output' -- log "$tmp/noise.bin"
+finish "exit codes"
