@@ -17,21 +17,25 @@ expect_full() {
 
 head -c 3000 /dev/urandom > "$tmp/noise.bin"
 printf 'not a configuration\n[[[\n' > "$tmp/bad.toml"
+# A small valid cloud: a 10 x 10 grid of points half a metre away.
+{ printf 'VERSION .7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 100\nHEIGHT 1\nPOINTS 100\nDATA ascii\n'
+  for i in 0 1 2 3 4 5 6 7 8 9; do for k in 0 1 2 3 4 5 6 7 8 9; do echo "0.0$i 0.0$k 0.5"; done; done; } > "$tmp/grid.pcd"
 mkdir -p "$tmp/empty-sysfs" "$tmp/no-logs" "$tmp/kiosk-a"
 cp "$tmp/noise.bin" "$tmp/kiosk-a/deadline.log"
 
-# tof: no camera attached (an empty sysfs for the UVC driver; no USB ToF module on a build machine): the
+# tof: no camera attached (an empty sysfs for the UVC driver; a USB id no device has): the
 # frames asked for never come, the command gives up after --timeout and says so.
 expect "tof uvc without a camera: exit 1" 1 '0 of the 5 frames asked for within --timeout 1 s' -- \
   tof --driver uvc --sysfs "$tmp/empty-sysfs" --fx 400 --fy 400 --cx 320 --cy 240 --frames 5 --timeout 1 --quiet
 expect "tof usb without a camera: exit 1" 1 '0 of the 3 frames asked for within --timeout 1 s' -- \
-  tof --frames 3 --timeout 1 --quiet
+  tof --vid 0001 --pid 0001 --frames 3 --timeout 1 --quiet
 expect "tof bad option: exit 2" 2 "unknown option '--frobnicate'" -- tof --frobnicate
 
 expect "detect unreadable input: exit 1" 1 'nope.pcd' -- detect "$tmp/nope.pcd"
 expect "detect garbage input: exit 1" 1 'noise.bin' -- detect "$tmp/noise.bin"
+expect "detect of a valid cloud: exit 0 (the control for the next check)" 0 '"kind":"pcd"' -- detect "$tmp/grid.pcd"
 expect "detect --dump where no folder can be made: exit 1" 1 'cannot create' -- \
-  detect "$tmp/nope.pcd" --dump /nonexistent/dump
+  detect "$tmp/grid.pcd" --dump /nonexistent/dump
 expect "record to an unwritable file: exit 1" 1 'backreach record: .*nonexistent' -- \
   record --frames 2 --out /nonexistent/x.rec
 expect "replay of a missing recording: exit 1" 1 'backreach replay: .*nope.rec' -- replay "$tmp/nope.rec"
