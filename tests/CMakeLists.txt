@@ -30,6 +30,9 @@ target_compile_definitions(test_detect_pcl PRIVATE BACKREACH_CLI="$<TARGET_FILE:
                                                    BACKREACH_EMULATOR="${BACKREACH_EMULATOR_CMD}")
 add_dependencies(test_detect_pcl backreach)
 backreach_test(test_alloc SOURCES test_alloc.cpp LIBS rt_pipeline drivers_sim drivers_posix test_alloc_counter)
+if(CMAKE_CROSSCOMPILING)
+  target_compile_definitions(test_alloc PRIVATE BACKREACH_EMULATED)  # a sampled frame span under qemu (see the test)
+endif()
 
 # Each component's tests in their own folder (built when present).
 foreach(area physics render usb_tof uvc_depth face exec health record)
