@@ -32,6 +32,8 @@ constexpr uint8_t kMinus[7] = {0, 0, 0, 0x1F, 0, 0, 0};
 constexpr uint8_t kSlash[7] = {0, 0x01, 0x02, 0x04, 0x08, 0x10, 0};
 constexpr uint8_t kPercent[7] = {0x18, 0x19, 0x02, 0x04, 0x08, 0x13, 0x03};
 constexpr uint8_t kUnderscore[7] = {0, 0, 0, 0, 0, 0, 0x1F};
+constexpr uint8_t kOpen[7] = {0x02, 0x04, 0x08, 0x08, 0x08, 0x04, 0x02};
+constexpr uint8_t kClose[7] = {0x08, 0x04, 0x02, 0x02, 0x02, 0x04, 0x08};
 constexpr uint8_t kQuestion[7] = {0x0E, 0x11, 0x01, 0x02, 0x04, 0x00, 0x04};
 
 }  // namespace
@@ -48,6 +50,8 @@ const uint8_t* glyph(char c) {
     case '/': return kSlash;
     case '%': return kPercent;
     case '_': return kUnderscore;
+    case '(': return kOpen;
+    case ')': return kClose;
     default: return kQuestion;
   }
 }

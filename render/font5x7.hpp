@@ -1,5 +1,5 @@
 // A 5x7 bitmap font for the maintainer overlay: digits, upper-case letters (lower case maps to upper) and
-// " .:-/%_?". Row r of a glyph is one byte whose bits 4..0 are the columns from left to right.
+// " .:-/%_?()". Row r of a glyph is one byte whose bits 4..0 are the columns from left to right.
 #pragma once
 
 #include <cstdint>

@@ -277,9 +277,9 @@ bool finite(hal::Vec3 v) { return finite(v.x) && finite(v.y) && finite(v.z); }
 
 // Overlay capacity: characters per frame and one quad (6 vertices, 2 floats each) per lit font pixel,
 // plus the backing rectangle.
-constexpr uint32_t kOverlayMaxChars = 192;
+constexpr uint32_t kOverlayMaxChars = 256;
 constexpr uint32_t kOverlayMaxQuads = kOverlayMaxChars * kGlyphWidth * kGlyphHeight + 1;
-constexpr uint32_t kOverlayLines = 4;  // the fourth: RenderConfig::notice, when there is one
+constexpr uint32_t kOverlayLines = 5;  // the fourth and fifth: RenderConfig::notice, when there is one
 constexpr uint32_t kOverlayLineChars = 64;
 
 constexpr float kTableDepthM = 0.80f;  // from the panel to the back board
@@ -661,9 +661,25 @@ uint32_t Renderer::Impl::buildOverlay(const rt::SceneSnapshot& s) {
                 rt::trackStateName(s.track_state), static_cast<unsigned long long>(s.frame));
   std::snprintf(lines[2], kOverlayLineChars, "%s  GL ERR %llu  DICE %u/%u", anaglyphName(cfg.anaglyph),
                 static_cast<unsigned long long>(counters.gl_errors), s.dice_fallen, s.die_count);
-  std::snprintf(lines[3], kOverlayLineChars, "%s", cfg.notice ? cfg.notice : "");
   const float px = static_cast<float>(cfg.overlay_scale);
   const float x0 = 6 * px, y0 = 6 * px, line_h = (kGlyphHeight + 3) * px, adv = (kGlyphWidth + 1) * px;
+  // The notice on the fourth line, wrapped onto the fifth at a space when it is wider than the screen (or
+  // than a line holds); what does not fit there is cut.
+  uint32_t fit = kOverlayLineChars - 1;
+  const float room = (static_cast<float>(surface->width()) - x0 - 3 * px) / adv;
+  if (room < static_cast<float>(fit)) fit = room < 8.0f ? 8u : static_cast<uint32_t>(room);
+  const char* notice = cfg.notice ? cfg.notice : "";
+  const std::size_t len = std::strlen(notice);
+  std::size_t cut = len;
+  if (len > fit) {
+    cut = fit;
+    while (cut > fit / 2 && notice[cut] != ' ') --cut;
+    if (notice[cut] != ' ') cut = fit;
+  }
+  std::snprintf(lines[3], kOverlayLineChars, "%.*s", static_cast<int>(cut), notice);
+  const char* rest = notice + cut;
+  while (*rest == ' ') ++rest;
+  std::snprintf(lines[4], kOverlayLineChars, "%.*s", static_cast<int>(fit), rest);
   uint32_t quads = 0, widest = 0;
   auto quad = [&](float ax, float ay, float bx, float by) {
     if (quads >= kOverlayMaxQuads) return;
@@ -689,7 +705,7 @@ uint32_t Renderer::Impl::buildOverlay(const rt::SceneSnapshot& s) {
     }
     widest = col > widest ? col : widest;
   }
-  const uint32_t shown = lines[3][0] ? kOverlayLines : kOverlayLines - 1;
+  const uint32_t shown = lines[4][0] ? 5 : lines[3][0] ? 4 : 3;
   const float bw = x0 + static_cast<float>(widest) * adv + 3 * px, bh = y0 + static_cast<float>(shown) * line_h;
   const float bg[12] = {0, 0, bw, 0, bw, bh, 0, 0, bw, bh, 0, bh};
   std::memcpy(&overlay[0], bg, sizeof bg);

@@ -44,8 +44,9 @@ struct RenderConfig {
   uint32_t overlay_scale = 2;  //!< screen pixels per font pixel
   float clear_rgb[3] = {0.0f, 0.0f, 0.0f};
   int64_t gpu_wait_ns = 40'000'000;  //!< bound on the wait for the frame's GPU fence
-  //! A standing notice shown as the overlay's last line (e.g. the kiosk runs on its last good
-  //! configuration); null or "" for none. The string must outlive the renderer.
+  //! A standing notice shown as the overlay's fourth line, wrapped at a space onto a fifth when wider than
+  //! the screen (e.g. the kiosk runs on its last good configuration); null or "" for none. The string
+  //! must outlive the renderer.
   const char* notice = nullptr;
 };
 

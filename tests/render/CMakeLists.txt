@@ -1,7 +1,7 @@
 # The renderer's tests (GoogleTest) and its benchmark.
 backreach_test(test_render_math SOURCES test_render_math.cpp LIBS render)
 backreach_test(test_contact_sheet SOURCES test_contact_sheet.cpp LIBS render fw_io test_alloc_counter_process)
-backreach_test(test_render_gl SOURCES test_render_gl.cpp LIBS render fw_io drivers_posix PkgConfig::SPNG)
+backreach_test(test_render_gl SOURCES test_render_gl.cpp LIBS render fw_io fw_config drivers_posix PkgConfig::SPNG)
 target_compile_definitions(test_render_gl PRIVATE BACKREACH_RENDER_GOLDEN_DIR="${CMAKE_CURRENT_SOURCE_DIR}/golden")
 backreach_test(test_render_startup SOURCES test_render_startup.cpp LIBS render PkgConfig::SPNG)
 backreach_test(test_render_alloc SOURCES test_render_alloc.cpp alloc_hooks.cpp LIBS render drivers_posix PkgConfig::SPNG)

@@ -12,15 +12,24 @@
 // arm64 code that qemu translates; about 40 s for this file on a busy 2-core host), against the same goldens.
 #include <gtest/gtest.h>
 
+#include <cctype>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
 #include <cstdlib>
 #include <memory>
 #include <string>
 #include <vector>
 
+#include <stdlib.h>
+#include <unistd.h>
+
 #include "drivers/posix/posix_clock.hpp"
+#include "firmware/config/last_good.hpp"
 #include "firmware/io/png.hpp"
 #include "render/egl_headless.hpp"
+#include "render/font5x7.hpp"
 #include "render/renderer.hpp"
 #include "render/standin.hpp"
 #include "tests/render/render_test_util.hpp"
@@ -399,3 +408,116 @@ TEST_F(RenderRobustness, ReadbackChecksTheBufferSize) {
 }
 
 }  // namespace
+
+// ---- The overlay's notice (the fourth line) -------------------------------------------------------
+// The kiosk's own notice for a configuration that does not load (firmware/config/last_good), on a
+// kiosk-sized surface at the kiosk's overlay scale, read back from the pixels glyph by glyph against the
+// font: what a person in front of the display reads.
+namespace {
+constexpr uint32_t kKioskW = 800, kKioskH = 480;
+
+//! The characters drawn in one overlay line, decoded from an RGB image (top row first): each font pixel
+//! sampled at its centre, lit when white; a cell no glyph matches reads as '#'.
+std::string readOverlayLine(const std::vector<uint8_t>& rgb, uint32_t w, uint32_t scale, uint32_t line) {
+  const uint32_t px = scale, x0 = 6 * px, y0 = 6 * px, line_h = (render::kGlyphHeight + 3) * px,
+                 adv = (render::kGlyphWidth + 1) * px;
+  static const char kAlphabet[] = " 0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZ.:-/%_?()";
+  std::string out;
+  for (uint32_t col = 0; x0 + col * adv + render::kGlyphWidth * px <= w; ++col) {
+    uint8_t cell[render::kGlyphHeight] = {};
+    for (int row = 0; row < render::kGlyphHeight; ++row) {
+      for (int bit = 0; bit < render::kGlyphWidth; ++bit) {
+        const uint32_t x = x0 + col * adv + uint32_t(bit) * px + px / 2;
+        const uint32_t y = y0 + line * line_h + uint32_t(row) * px + px / 2;
+        const uint8_t* p = &rgb[(std::size_t{y} * w + x) * 3];
+        if (p[0] > 200 && p[1] > 200 && p[2] > 200) cell[row] |= uint8_t(0x10 >> bit);
+      }
+    }
+    char got = '#';
+    for (const char* a = kAlphabet; *a; ++a) {
+      if (std::memcmp(render::glyph(*a), cell, sizeof cell) == 0) {
+        got = *a;
+        break;
+      }
+    }
+    out += got;
+  }
+  while (!out.empty() && out.back() == ' ') out.pop_back();
+  return out;
+}
+
+std::string upper(std::string s) {
+  for (char& c : s) c = char(std::toupper(static_cast<unsigned char>(c)));
+  return s;
+}
+}  // namespace
+
+TEST(RenderOverlayNotice, FourthLineShowsTheLastGoodConfigurationNotice) {
+  // A configuration that does not load, beside a last good copy: the notice the kiosk starts with.
+  char tmpl[] = "/tmp/overlay-notice-XXXXXX";
+  ASSERT_NE(mkdtemp(tmpl), nullptr);
+  const std::string dir = tmpl, good = dir + "/good.toml", bad = dir + "/backreach.toml";
+  { std::ofstream(good) << "[board]\nframes = 10\n"; }
+  { std::ofstream(bad) << "frames = [\n"; }
+  const char* why = "";
+  ASSERT_EQ(fw::config::saveLastGood(good.c_str(), dir.c_str(), &why), fw::Status::Ok) << why;
+  auto startup = std::make_unique<fw::config::StartupConfig>();
+  ASSERT_EQ(fw::config::loadForStartup(bad.c_str(), dir.c_str(), (dir + "/none.toml").c_str(), *startup),
+            fw::Status::Ok);
+  ASSERT_EQ(startup->source, fw::config::ConfigSource::LastGood);
+  const std::string notice = startup->notice;
+  ASSERT_NE(notice.find("LAST GOOD"), std::string::npos) << notice;
+
+  render::HeadlessSurface surface;
+  render::HeadlessConfig hc;
+  hc.width = kKioskW;
+  hc.height = kKioskH;
+  render::Error err;
+  const fw::Status os = surface.open(hc, &err);
+  if (os == fw::Status::Unsupported) GTEST_SKIP() << "SKIPPED: no surfaceless Mesa EGL here: " << err.text;
+  ASSERT_EQ(os, fw::Status::Ok) << err.text;
+  auto scene = std::make_unique<rt::SceneSnapshot>();  // nothing but the overlay
+  std::vector<uint8_t> rgb(std::size_t{kKioskW} * kKioskH * 3);
+  auto renderWith = [&](const char* text, uint32_t scale) {
+    render::RenderConfig c = bareConfig(render::AnaglyphMode::ColourMask);
+    c.overlay = true;
+    c.overlay_scale = scale;
+    c.notice = text;
+    c.gpu_wait_ns = 1'000'000'000;
+    drv::ManualClock clock;
+    render::Renderer r(clock);
+    ASSERT_EQ(r.init(c, surface, &err), fw::Status::Ok) << err.text;
+    render::FrameStats fs;
+    ASSERT_EQ(r.render(*scene, rt::EyePositions{}, &fs), fw::Status::Ok);
+    EXPECT_EQ(fs.gl_errors, 0u);
+    ASSERT_EQ(surface.readRgb(rgb.data(), rgb.size(), &err), fw::Status::Ok) << err.text;
+    r.shutdown();
+  };
+
+  // At the kiosk's scale (2) the notice is wider than the 800-pixel panel (65 characters): it wraps at a
+  // space onto the fifth line, and the two lines read back as the whole notice.
+  renderWith(startup->notice, 2);
+  ASSERT_FALSE(HasFatalFailure());
+  EXPECT_EQ(readOverlayLine(rgb, kKioskW, 2, 0).rfind("RENDER", 0), 0u) << "the reader reads the first line";
+  const std::string l4 = readOverlayLine(rgb, kKioskW, 2, 3), l5 = readOverlayLine(rgb, kKioskW, 2, 4);
+  EXPECT_FALSE(l4.empty());
+  EXPECT_FALSE(l5.empty()) << "the notice (" << notice.size() << " characters) wraps";
+  EXPECT_EQ(l4 + " " + l5, upper(notice)) << "line 4: " << l4 << "\nline 5: " << l5;
+  EXPECT_EQ(readOverlayLine(rgb, kKioskW, 2, 5), "") << "nothing below the notice";
+
+  // At scale 1 the panel has room for more, but a line holds at most 63 characters: the two lines still
+  // read back as the whole notice. Without a notice the fourth line is empty.
+  renderWith(startup->notice, 1);
+  ASSERT_FALSE(HasFatalFailure());
+  const std::string s4 = readOverlayLine(rgb, kKioskW, 1, 3), s5 = readOverlayLine(rgb, kKioskW, 1, 4);
+  EXPECT_LE(s4.size(), 63u);
+  EXPECT_EQ(s5.empty() ? s4 : s4 + " " + s5, upper(notice)) << "line 4: " << s4 << "\nline 5: " << s5;
+  renderWith(nullptr, 2);
+  ASSERT_FALSE(HasFatalFailure());
+  EXPECT_EQ(readOverlayLine(rgb, kKioskW, 2, 3), "");
+  EXPECT_FALSE(readOverlayLine(rgb, kKioskW, 2, 2).empty()) << "the third line is still drawn";
+  std::remove(bad.c_str());
+  std::remove(good.c_str());
+  std::remove((dir + "/last-good.toml").c_str());
+  rmdir(dir.c_str());
+}
