@@ -43,6 +43,63 @@ fw::Status OutlierFilter::reserve(uint32_t max_points) {
   return keep_.reserve(max_points);
 }
 
+void OutlierFilter::distances(const NeighbourView& knn, uint32_t k0, uint32_t begin, uint32_t end) {
+  const uint32_t k = knn.k;
+  const uint32_t n = knn.size();
+  const double inv = 1.0 / double(k - k0);
+  if (k0 == 0) {
+    // PCL's arithmetic: every neighbour's distance in double, in list order.
+    for (uint32_t i = begin; i < end; ++i) {
+      const auto d2 = knn.sqDistances(i);
+      double s = 0;
+      for (uint32_t j = 0; j < k; ++j) s += std::sqrt(double(d2[j]));
+      dist_[i] = static_cast<float>(s * inv);
+    }
+    return;
+  }
+  // The lists are unordered: sort each one (a sorting network over the next power of two, padded
+  // with +inf, kLanes lists at a time) and average the distances of ranks k0 .. k-1.
+  const uint32_t width = net_width_;
+  alignas(32) float buf[cfg::kMaxK][kLanes];
+  for (uint32_t i0 = begin; i0 < end; i0 += kLanes) {
+    const uint32_t lanes = std::min(kLanes, end - i0);
+    for (uint32_t l = 0; l < kLanes; ++l) {
+      const float* d2 = knn.d2 + size_t{std::min(i0 + std::min(l, lanes - 1), n - 1)} * k;
+      for (uint32_t j = 0; j < k; ++j) buf[j][l] = d2[j];
+      for (uint32_t j = k; j < width; ++j) buf[j][l] = INFINITY;
+    }
+    for (uint32_t c = 0; c < net_size_; ++c) {
+      float* a = buf[net_[c][0]];
+      float* b = buf[net_[c][1]];
+      for (uint32_t h = 0; h < kLanes; h += 4) {
+        F4 x, y;
+        std::memcpy(&x, a + h, sizeof x);
+        std::memcpy(&y, b + h, sizeof y);
+        const F4 lo = x < y ? x : y, hi = x < y ? y : x;
+        std::memcpy(a + h, &lo, sizeof lo);
+        std::memcpy(b + h, &hi, sizeof hi);
+      }
+    }
+    double acc[kLanes] = {};
+    for (uint32_t j = k0; j < k; ++j)
+      for (uint32_t l = 0; l < kLanes; ++l) acc[l] += std::sqrt(double(buf[j][l]));
+    for (uint32_t l = 0; l < lanes; ++l) dist_[i0 + l] = static_cast<float>(acc[l] * inv);
+  }
+}
+
+namespace {
+struct DistanceJob {
+  OutlierFilter* self;
+  const NeighbourView* knn;
+  uint32_t k0;
+};
+}  // namespace
+
+void OutlierFilter::distanceJob(void* ctx, uint32_t begin, uint32_t end) {
+  const auto* j = static_cast<const DistanceJob*>(ctx);
+  j->self->distances(*j->knn, j->k0, begin, end);
+}
+
 fw::Status OutlierFilter::run(const NeighbourView& knn, uint32_t k0, float alpha) {
   const uint32_t n = knn.size();
   const uint32_t k = knn.k;
@@ -50,58 +107,27 @@ fw::Status OutlierFilter::run(const NeighbourView& knn, uint32_t k0, float alpha
   if (n == 0) return fw::Status::Ok;
   if (n > keep_.size()) return fw::Status::NoSpace;
   if (k0 >= k) return fw::Status::InvalidArg;
-  double sum = 0, sq_sum = 0;
-  const double inv = 1.0 / double(k - k0);
-  if (k0 == 0) {
-    // PCL's arithmetic: every neighbour's distance in double, in list order.
-    for (uint32_t i = 0; i < n; ++i) {
-      const auto d2 = knn.sqDistances(i);
-      double s = 0;
-      for (uint32_t j = 0; j < k; ++j) s += std::sqrt(double(d2[j]));
-      const float di = static_cast<float>(s * inv);
-      dist_[i] = di;
-      sum += di;
-      sq_sum += di * di;  // float product, as PCL forms it
-    }
-  } else {
-    // The lists are unordered: sort each one (a sorting network over the next power of two, padded
-    // with +inf, kLanes lists at a time) and average the distances of ranks k0 .. k-1.
+  if (k0 > 0) {
     uint32_t width = 1;
     while (width < k) width <<= 1;
     if (width != net_width_) {
       net_size_ = buildNetwork(width, net_);
       net_width_ = width;
     }
-    alignas(32) float buf[cfg::kMaxK][kLanes];
-    for (uint32_t i0 = 0; i0 < n; i0 += kLanes) {
-      const uint32_t lanes = std::min(kLanes, n - i0);
-      for (uint32_t l = 0; l < kLanes; ++l) {
-        const float* d2 = knn.d2 + size_t{i0 + std::min(l, lanes - 1)} * k;
-        for (uint32_t j = 0; j < k; ++j) buf[j][l] = d2[j];
-        for (uint32_t j = k; j < width; ++j) buf[j][l] = INFINITY;
-      }
-      for (uint32_t c = 0; c < net_size_; ++c) {
-        float* a = buf[net_[c][0]];
-        float* b = buf[net_[c][1]];
-        for (uint32_t h = 0; h < kLanes; h += 4) {
-          F4 x, y;
-          std::memcpy(&x, a + h, sizeof x);
-          std::memcpy(&y, b + h, sizeof y);
-          const F4 lo = x < y ? x : y, hi = x < y ? y : x;
-          std::memcpy(a + h, &lo, sizeof lo);
-          std::memcpy(b + h, &hi, sizeof hi);
-        }
-      }
-      double acc[kLanes] = {};
-      for (uint32_t j = k0; j < k; ++j)
-        for (uint32_t l = 0; l < kLanes; ++l) acc[l] += std::sqrt(double(buf[j][l]));
-      for (uint32_t l = 0; l < lanes; ++l) {
-        const float di = static_cast<float>(acc[l] * inv);
-        dist_[i0 + l] = di;
-        sum += di;
-        sq_sum += di * di;
-      }
-    }
+  }
+  // D_i per point, over the pool's fixed ranges (each a multiple of kLanes points, so that every point
+  // is sorted in the same lane group as on one thread); then the sums in index order on this thread.
+  if (pool_ != nullptr) {
+    DistanceJob job{this, &knn, k0};
+    FW_TRY(pool_->run(&OutlierFilter::distanceJob, &job, n, kLanes, pool_timeout_ns_));
+  } else {
+    distances(knn, k0, 0, n);
+  }
+  double sum = 0, sq_sum = 0;
+  for (uint32_t i = 0; i < n; ++i) {
+    const float di = dist_[i];
+    sum += di;
+    sq_sum += di * di;  // float product, as PCL forms it
   }
   const double mean = sum / n;
   const double var = n > 1 ? (sq_sum - sum * sum / n) / (n - 1) : 0.0;

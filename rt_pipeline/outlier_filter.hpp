@@ -15,6 +15,7 @@
 #include "firmware/base/status.hpp"
 #include "firmware/config/capacities.hpp"
 #include "rt_pipeline/voxel_knn.hpp"
+#include "rt_pipeline/worker_pool.hpp"
 
 namespace rt {
 
@@ -35,8 +36,19 @@ class OutlierFilter {
   const uint8_t* mask() const { return keep_.data(); }
   float meanDistance(uint32_t i) const { return dist_[i]; }
   const Stats& stats() const { return stats_; }
+  //! Start-up only: the per-point statistics split over `pool` (null: this thread only), each run waiting
+  //! at most `timeout_ns` for the workers (run() then returns Timeout, the stage fault). The results are
+  //! bit-identical whatever the pool's size.
+  void setPool(WorkerPool* pool, int64_t timeout_ns) {
+    pool_ = pool;
+    pool_timeout_ns_ = timeout_ns;
+  }
 
  private:
+  void distances(const NeighbourView& knn, uint32_t k0, uint32_t begin, uint32_t end);
+  static void distanceJob(void* ctx, uint32_t begin, uint32_t end);
+  WorkerPool* pool_ = nullptr;
+  int64_t pool_timeout_ns_ = 0;
   fw::ReservedArray<float> dist_;
   fw::ReservedArray<uint8_t> keep_;
   Stats stats_{};

@@ -72,6 +72,8 @@ fw::Status validate(const PipelineParams& p, const char** what) {
   if (!finite(p.smooth_min_cutoff_hz) || p.smooth_min_cutoff_hz <= 0 || !finite(p.smooth_beta) || p.smooth_beta < 0 ||
       !finite(p.smooth_dcutoff_hz) || p.smooth_dcutoff_hz <= 0)
     return bad("smoothing: min_cutoff_hz > 0, beta >= 0, dcutoff_hz > 0");
+  if (p.workers < 1 || p.workers > WorkerPool::kMaxWorkers) return bad("workers: 1..8");
+  if (p.worker_timeout_ns < 1'000'000 || p.worker_timeout_ns > 10'000'000'000) return bad("worker_timeout_ns: 1 ms..10 s");
   if (!(p.volume.min.x < p.volume.max.x && p.volume.min.y < p.volume.max.y && p.volume.min.z < p.volume.max.z))
     return bad("volume: min < max on every axis");
   return fw::Status::Ok;
@@ -99,6 +101,10 @@ fw::Status Pipeline::reserve(uint32_t max_pixels, uint32_t max_points) {
   }
   FW_TRY(knn_.reserve(max_points, std::min(std::max(p_.k, cfg::kNeighbourEntriesPerPoint), cfg::kMaxK)));
   FW_TRY(sor_.reserve(max_points));
+  if (p_.workers > 1 && pool_.workers() == 1) {  // start-up: the pool's threads, once
+    FW_TRY(pool_.start(p_.workers));
+    sor_.setPool(&pool_, p_.worker_timeout_ns);
+  }
   return clusterer_.reserve(max_points);
 }
 

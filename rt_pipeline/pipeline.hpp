@@ -36,6 +36,7 @@ class Pipeline {
   uint32_t maxPixels() const { return pixels_.maxPixels(); }
   uint32_t maxPoints() const { return knn_.maxPoints(); }
   //! Replaces the parameters (validated by the caller); restarts background learning and tracking.
+  //! The worker count stays as reserve() started it.
   //! The buffers stay as reserved: a frame or cloud beyond them is refused (NoSpace).
   void configure(const PipelineParams& p);
   //! Forgets the background and learns it again from the next `background_frames` frames.
@@ -55,6 +56,9 @@ class Pipeline {
   const VoxelKnn& knn() const { return knn_; }
   const OutlierFilter& outliers() const { return sor_; }
   const Clusterer& clusters() const { return clusterer_; }
+  //! The worker pool (heartbeats for the supervisor; workers() is 1 when none was started).
+  const WorkerPool& workers() const { return pool_; }
+  WorkerPool& workers() { return pool_; }
 
  private:
   fw::Status detect(FrameResult& out);
@@ -68,6 +72,7 @@ class Pipeline {
   OutlierFilter sor_;
   Clusterer clusterer_;
   HandTracker tracker_;
+  WorkerPool pool_;
   std::span<const Point> cloud_;
 };
 

@@ -1,0 +1,189 @@
+// The worker pool of the per-point statistics (rt_pipeline/worker_pool): fixed ranges, results
+// bit-identical to one thread on the shared data clouds (PCL's bun0, an SR305 frame of a hand before a
+// body), no allocation per run, and a stalled worker is a stage fault (Timeout), not a hang.
+#include <gtest/gtest.h>
+
+#include <sys/stat.h>
+
+#include <chrono>
+#include <cstring>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "drivers/posix/posix_clock.hpp"
+#include "firmware/io/depth_image.hpp"
+#include "firmware/io/pcd.hpp"
+#include "firmware/io/pgm.hpp"
+#include "rt_pipeline/outlier_filter.hpp"
+#include "rt_pipeline/pipeline.hpp"
+#include "rt_pipeline/voxel_knn.hpp"
+#include "rt_pipeline/worker_pool.hpp"
+#include "tests/alloc_counter/alloc_counter.hpp"
+
+namespace {
+
+using rt::Point;
+constexpr int64_t kGenerousNs = 10'000'000'000;  // the bit-identity runs: no timeout even under emulation
+
+bool exists(const std::string& p) {
+  struct stat st;
+  return stat(p.c_str(), &st) == 0;
+}
+
+//! The shared clouds: bun0 (PCL's parity cloud) and every second pixel of an SR305 hand frame.
+std::vector<std::vector<Point>> sharedClouds() {
+  std::vector<std::vector<Point>> out;
+  const std::string bun = std::string(BACKREACH_DATA_DIR) + "/pcl/bun0.pcd";
+  if (exists(bun)) {
+    fw::io::PointCloud pc;
+    fw::io::IoError err;
+    if (fw::io::readPcd(bun.c_str(), &pc, &err) == fw::Status::Ok) out.push_back(pc.points);
+  }
+  const std::string pgm = std::string(BACKREACH_DATA_DIR) + "/sr305-hands/20210326-230536/110.pgm";
+  if (exists(pgm)) {
+    fw::io::Image16 img;
+    fw::io::IoError err;
+    fw::io::DepthPlanes planes;
+    if (fw::io::readPgm(pgm.c_str(), &img, &err) == fw::Status::Ok &&
+        fw::io::backProjectDepth(img, {476.007f, 476.007f, 313.683f, 242.755f}, 1.0f, &planes, &err) ==
+            fw::Status::Ok) {
+      std::vector<Point> p;
+      for (uint32_t v = 0; v < planes.height; v += 2)
+        for (uint32_t u = 0; u < planes.width; u += 2) {
+          const size_t i = size_t{v} * planes.width + u;
+          if (planes.z[i] > 0 && p.size() < cfg::kTofPixels) p.push_back({planes.x[i], planes.y[i], planes.z[i]});
+        }
+      out.push_back(p);
+    }
+  }
+  return out;
+}
+
+TEST(WorkerPool, RangesAreFixedContiguousAndAligned) {
+  for (uint32_t workers = 1; workers <= rt::WorkerPool::kMaxWorkers; ++workers)
+    for (uint32_t n : {0u, 1u, 7u, 8u, 9u, 1000u, 8220u, 40000u}) {
+      uint32_t next = 0;
+      for (uint32_t w = 0; w < workers; ++w) {
+        uint32_t b = 0, e = 0;
+        rt::WorkerPool::rangeOf(w, workers, n, 8, &b, &e);
+        EXPECT_EQ(b, next) << "workers " << workers << " n " << n << " w " << w;
+        EXPECT_LE(b, e);
+        if (e < n) {
+          EXPECT_EQ(e % 8, 0u);
+        }
+        next = e;
+      }
+      EXPECT_EQ(next, n);
+    }
+  EXPECT_EQ(rt::WorkerPool::defaultWorkers(4, 2), 2u);
+  EXPECT_EQ(rt::WorkerPool::defaultWorkers(2, 2), 1u);
+  EXPECT_EQ(rt::WorkerPool::defaultWorkers(64, 2), rt::WorkerPool::kMaxWorkers);
+}
+
+TEST(WorkerPool, OutlierStatisticsBitIdenticalForOneTwoAndThreeWorkers) {
+  const auto clouds = sharedClouds();
+  if (clouds.empty()) GTEST_SKIP() << "skipped: shared data missing under " << BACKREACH_DATA_DIR;
+  for (const auto& cloud : clouds) {
+    auto knn = std::make_unique<rt::VoxelKnn>();
+    ASSERT_EQ(knn->reserve(cfg::kTofPixels, cfg::kMaxK), fw::Status::Ok);
+    ASSERT_EQ(knn->build(cloud, 30), fw::Status::Ok);
+    const uint32_t n = knn->size();
+    for (uint32_t k0 : {0u, 10u}) {
+      auto one = std::make_unique<rt::OutlierFilter>();
+      ASSERT_EQ(one->reserve(cfg::kTofPixels), fw::Status::Ok);
+      ASSERT_EQ(one->run(knn->view(), k0, 0.1f), fw::Status::Ok);
+      for (uint32_t workers : {1u, 2u, 3u}) {
+        rt::WorkerPool pool;
+        ASSERT_EQ(pool.start(workers), fw::Status::Ok);
+        auto par = std::make_unique<rt::OutlierFilter>();
+        ASSERT_EQ(par->reserve(cfg::kTofPixels), fw::Status::Ok);
+        par->setPool(&pool, kGenerousNs);
+        ASSERT_EQ(par->run(knn->view(), k0, 0.1f), fw::Status::Ok);
+        uint32_t differ = 0;
+        for (uint32_t i = 0; i < n; ++i) {
+          const float a = one->meanDistance(i), b = par->meanDistance(i);
+          differ += std::memcmp(&a, &b, sizeof a) != 0 || one->inlier(i) != par->inlier(i);
+        }
+        EXPECT_EQ(differ, 0u) << n << " points, k0 " << k0 << ", " << workers << " workers";
+        EXPECT_EQ(std::memcmp(&one->stats(), &par->stats(), sizeof(rt::OutlierFilter::Stats)), 0);
+        EXPECT_GT(one->stats().kept, 0u);
+        EXPECT_LT(one->stats().kept, n) << "some points are outliers";
+        for (uint32_t w = 0; w < workers; ++w) EXPECT_EQ(pool.heartbeat(w).jobs, 1u) << "worker " << w;
+      }
+    }
+  }
+}
+
+TEST(WorkerPool, PipelineBoxBitIdenticalForOneTwoAndThreeWorkers) {
+  const auto clouds = sharedClouds();
+  if (clouds.empty()) GTEST_SKIP() << "skipped: shared data missing under " << BACKREACH_DATA_DIR;
+  drv::ManualClock clock;
+  for (const auto& cloud : clouds) {
+    rt::FrameResult ref;
+    for (uint32_t workers : {1u, 2u, 3u}) {
+      rt::PipelineParams p;
+      p.downsample = rt::DownsampleMode::None;
+      p.tracking = false;
+      p.workers = workers;
+      p.worker_timeout_ns = kGenerousNs;
+      ASSERT_EQ(rt::validate(p, nullptr), fw::Status::Ok);
+      auto pl = std::make_unique<rt::Pipeline>(p, clock);
+      ASSERT_EQ(pl->reserve(0, cfg::kTofPixels), fw::Status::Ok);
+      EXPECT_EQ(pl->workers().workers(), workers);
+      rt::FrameResult r;
+      ASSERT_EQ(pl->processCloud(cloud, r), fw::Status::Ok);
+      ASSERT_TRUE(r.detected);
+      if (workers == 1) {
+        ref = r;
+        continue;
+      }
+      EXPECT_EQ(std::memcmp(&r.counts, &ref.counts, sizeof r.counts), 0) << workers << " workers";
+      EXPECT_EQ(std::memcmp(&r.raw, &ref.raw, sizeof r.raw), 0) << workers << " workers: the same box";
+    }
+  }
+}
+
+TEST(WorkerPool, RunsMakeNoHeapAllocation) {
+  const auto clouds = sharedClouds();
+  if (clouds.empty()) GTEST_SKIP() << "skipped: shared data missing under " << BACKREACH_DATA_DIR;
+  auto knn = std::make_unique<rt::VoxelKnn>();
+  ASSERT_EQ(knn->reserve(cfg::kTofPixels, cfg::kMaxK), fw::Status::Ok);
+  ASSERT_EQ(knn->build(clouds.front(), 30), fw::Status::Ok);
+  rt::WorkerPool pool;
+  ASSERT_EQ(pool.start(3), fw::Status::Ok);
+  auto sor = std::make_unique<rt::OutlierFilter>();
+  ASSERT_EQ(sor->reserve(cfg::kTofPixels), fw::Status::Ok);
+  sor->setPool(&pool, kGenerousNs);
+  ASSERT_EQ(sor->run(knn->view(), 10, 0.1f), fw::Status::Ok);  // warm-up
+  alloc_counter::arm();
+  for (int i = 0; i < 10; ++i) ASSERT_EQ(sor->run(knn->view(), 10, 0.1f), fw::Status::Ok);
+  alloc_counter::disarm();
+  EXPECT_EQ(alloc_counter::count(), 0u) << "heap allocations in the pool's runs (all threads)";
+  EXPECT_EQ(pool.heartbeat(2).jobs, 11u);
+}
+
+void noop(void*, uint32_t, uint32_t) {}
+
+TEST(WorkerPool, AStalledWorkerIsAStageFaultNotAHang) {
+  rt::WorkerPool pool;
+  ASSERT_EQ(pool.start(2), fw::Status::Ok);
+  ASSERT_EQ(pool.run(&noop, nullptr, 100, 8, kGenerousNs), fw::Status::Ok);
+  // Worker 1 sleeps 3 s before its next range; the caller waits 50 ms (the stall dominates even under
+  // emulation) and reports the fault.
+  pool.injectStall(1, 3'000'000'000, 1);
+  EXPECT_EQ(pool.run(&noop, nullptr, 100, 8, 50'000'000), fw::Status::Timeout);
+  EXPECT_TRUE(pool.faulted());
+  EXPECT_NE(pool.heartbeat(1).busy_since_ns, 0) << "the supervisor sees the worker busy on its range";
+  // While it still owns its range, further runs are refused at once.
+  EXPECT_EQ(pool.run(&noop, nullptr, 100, 8, kGenerousNs), fw::Status::Timeout);
+  EXPECT_EQ(pool.timeouts(), 2u);
+  // Once it has finished, the pool is usable again.
+  for (int i = 0; i < 200 && pool.faulted(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  EXPECT_FALSE(pool.faulted());
+  EXPECT_EQ(pool.heartbeat(1).busy_since_ns, 0);
+  EXPECT_EQ(pool.run(&noop, nullptr, 100, 8, kGenerousNs), fw::Status::Ok);
+}
+
+}  // namespace
