@@ -195,6 +195,28 @@ void BM_PipelineStages(benchmark::State& st) {
     st.counters[std::string(rt::stageName(uint8_t(s))) + "_us"] = ns[s] / double(st.iterations()) / 1e3;
   setCounters(st, pts.size());
 }
+// The detection on a cloud (processCloud, no down-sampling) with the per-point statistics on 1 or 2
+// workers (second argument); the outliers_us counter is the stage the pool splits.
+void BM_PipelineWorkers(benchmark::State& st) {
+  const auto& pts = pick(int(st.range(0)));
+  drv::PosixClock clock;
+  rt::PipelineParams p;
+  p.tracking = false;
+  p.downsample = rt::DownsampleMode::None;
+  p.workers = uint32_t(st.range(1));
+  p.worker_timeout_ns = 1'000'000'000;
+  auto pl = std::make_unique<rt::Pipeline>(p, clock);
+  (void)pl->reserve(0, uint32_t(pts.size()));
+  rt::FrameResult r;
+  double out_ns = 0;
+  for (auto _ : st) {
+    benchmark::DoNotOptimize(pl->processCloud(pts, r));
+    out_ns += double(r.stage_ns[rt::kStageOutliers]);
+  }
+  st.counters["outliers_us"] = out_ns / double(st.iterations()) / 1e3;
+  st.counters["workers"] = double(pl->workers().workers());
+  setCounters(st, pts.size());
+}
 void BM_FrameAdaptive(benchmark::State& st) {
   // The worst case through the real frame path: no amplitude or background test, so the whole frame is
   // foreground; adaptive down-sampling holds it to the point budget.
@@ -295,6 +317,7 @@ BENCHMARK(BM_DetectVoxel)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_DetectNanoflann)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineStages)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FrameAdaptive)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PipelineWorkers)->ArgsProduct({{0, 1}, {1, 2}})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 
