@@ -33,7 +33,12 @@ TEST(NoAlloc, CounterSeesAllocations) {
 // same as on the host) is sampled every kStride-th frame, so that the frame path still runs every stage on
 // frames of every phase of the hand script (approach, sweep, rotation) in a fraction of the time. The host
 // learns from 50 frames and measures every frame.
-#if defined(BACKREACH_EMULATED)
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+#define NOALLOC_SAMPLED 1  // a sanitizer build is as slow: the same sampled span
+#endif
+#endif
+#if defined(BACKREACH_EMULATED) || defined(NOALLOC_SAMPLED)
 constexpr uint32_t kStride = 17;
 constexpr uint32_t kLearnFrames = 20;
 #else

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# The host unit tests that matter for memory and threading bugs, built with clang and run once with
-#  - AddressSanitizer + UndefinedBehaviorSanitizer (build dir BASE/build-asan): the parsers (PCD, PGM/PNG,
-#    LZF, recordings, deadline log, configuration, the USB ToF protocol and stream), the fuzz corpora, the
-#    pipeline, the base rings, the executive, the supervisor/health and the black box / recorder;
+# The host unit tests built with clang and run once with
+#  - AddressSanitizer + UndefinedBehaviorSanitizer (build dir BASE/build-asan): every host unit test binary
+#    (the parsers, the fuzz corpora, the pipeline, physics, renderer on Mesa's surfaceless EGL, face, the
+#    board, the supervisor, the allocation-count tests); Mesa's own leaks are suppressed
+#    (toolchains/lsan-mesa.supp, one reason per entry);
 #  - ThreadSanitizer (BASE/build-tsan): the threaded tests (rings, executive, logger, supervisor, black box,
 #    recorder).
 # Only these test targets (and what they link) are built: the whole tree is not. Every report is fatal
@@ -16,22 +17,33 @@ WHAT="${2:-all}"
 JOBS="${JOBS:-$(nproc)}"
 source toolchains/sanitize-common.sh
 
-# test_health (the supervisor) is not among them: it links the process-wide allocation counter, which
-# replaces malloc and cannot coexist with the sanitizers' allocators (it aborts in munmap_chunk under ASan and
-# crashes under TSan); the supervisor still runs inside the executive and board paths below.
-ASAN_TESTS=(test_base test_io test_config test_miss_log test_executive test_record test_usb_tof_protocol
-            test_usb_tof_streamer test_pipeline test_fuzz_corpus)
+# Every host unit test binary (each backreach_test() of tests/, found in the CMake files so that a new one is
+# covered without editing this list). The allocation counters detect a sanitizer build and count through
+# the sanitizer's allocation hooks instead of replacing malloc (tests/alloc_counter, tests/render).
+# Left out, with the reason: test_render_alloc (its instrument check, which tells the renderer's own
+# allocations from libc's and Mesa's, sees 2 of its 3 allocations through the sanitizer's hooks; its frame
+# test passes under ASan, so the counting path, not the renderer, is what remains to be fixed).
+ASAN_EXCLUDED=" test_render_alloc "
+mapfile -t ASAN_TESTS < <(grep -rhoE '^\s*backreach_test\(\w+' --include=CMakeLists.txt tests | sed -E 's/.*\(//' | sort -u |
+                          while read -r t; do case "$ASAN_EXCLUDED" in *" $t "*) ;; *) echo "$t";; esac; done)
 TSAN_TESTS=(test_base test_executive test_miss_log test_record)
 # Within the TSan binaries, the tests that start threads (a sanitizer build is slow: the rest ran under ASan).
 TSAN_FILTER='LatestSlot.*:SpscRing*:*Concurrent*:Executive*:MissLogWriter.*:Supervisor*:Health*:BlackBox*:Recorder*'
+
+# The tests that run Mesa's llvmpipe (the renderer on the surfaceless EGL platform) run without leak
+# detection: llvmpipe's JIT-compiled shader code allocates from frames no unwinder can name (LeakSanitizer
+# reports "<unknown module>", which no suppression can match, and the slow unwinder makes the run take
+# minutes). Every other check of AddressSanitizer and UndefinedBehaviorSanitizer stays on for them.
+NO_LEAK_CHECK=" test_render_gl test_render_startup "
 
 run_tests() {  # DIR FILTER TEST...
   local dir="$1" filter="$2"; shift 2
   local t
   for t in "$@"; do
     printf -- '---- %s %s\n' "$(basename "$dir")" "$t"
-    local rc=0
-    "$dir/bin/$t" --gtest_filter="$filter" --gtest_brief=1 > "$dir/$t.log" 2>&1 || rc=$?
+    local rc=0 extra=""
+    case "$NO_LEAK_CHECK" in *" $t "*) extra=":detect_leaks=0"; echo "sanitize: $t without leak detection (Mesa's JIT code)";; esac
+    ASAN_OPTIONS="${ASAN_OPTIONS:-}$extra" "$dir/bin/$t" --gtest_filter="$filter" --gtest_brief=1 > "$dir/$t.log" 2>&1 || rc=$?
     tail -n 25 "$dir/$t.log"
     if [ "$rc" -ne 0 ]; then echo "sanitize: $t failed under $(basename "$dir") (exit $rc)"; return 1; fi
   done
@@ -46,6 +58,7 @@ if [ "$WHAT" = all ] || [ "$WHAT" = asan ]; then
   echo "sanitize: asan build $((SECONDS - step_t)) s"
   step_t=$SECONDS
   ASAN_OPTIONS="halt_on_error=1:abort_on_error=1:detect_leaks=1:strict_string_checks=1" \
+  LSAN_OPTIONS="suppressions=$PWD/toolchains/lsan-mesa.supp:print_suppressions=0" \
   UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1" \
     run_tests "$dir" '*' "${ASAN_TESTS[@]}"
   echo "sanitize: asan tests $((SECONDS - step_t)) s"

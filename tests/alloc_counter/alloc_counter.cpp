@@ -26,7 +26,7 @@ void count() {
   if (t_marked) g_marked.fetch_add(1, std::memory_order_relaxed);
 }
 // Bytes held (the blocks' usable sizes): + on allocation, - on free, while armed.
-void held(void* p, bool alloc) {
+[[maybe_unused]] void held(void* p, bool alloc) {
   if (!p || !g_armed.load(std::memory_order_relaxed)) return;
   const int64_t n = static_cast<int64_t>(malloc_usable_size(p));
   if (!alloc) {
@@ -61,7 +61,42 @@ void markThisThread(bool on) { t_marked = on; }
 bool thisThreadMarked() { return t_marked; }
 }  // namespace alloc_counter
 
-#if defined(ALLOC_COUNTER_WHOLE_PROCESS)
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || __has_feature(memory_sanitizer)
+#define ALLOC_COUNTER_SANITIZER 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define ALLOC_COUNTER_SANITIZER 1
+#endif
+
+#if defined(ALLOC_COUNTER_WHOLE_PROCESS) && defined(ALLOC_COUNTER_SANITIZER)
+// ---- test_alloc_counter_process in a sanitizer build ------------------------------------------------------
+// AddressSanitizer and ThreadSanitizer bring their own allocator: replacing malloc with glibc's __libc_*
+// would hand the sanitizer blocks it never made (ASan aborts in munmap_chunk). Instead the counter rides on
+// the sanitizer's allocation hooks (sanitizer/allocator_interface.h), which see every malloc, calloc,
+// realloc, aligned allocation and operator new of the process, shared libraries included: the same counts
+// as the replaced allocators below (a realloc is one allocation and one free).
+#include <sanitizer/allocator_interface.h>
+
+namespace {
+void onAlloc(const volatile void* p, size_t n) {
+  if (!g_armed.load(std::memory_order_relaxed)) return;
+  count();
+  if (!p) return;
+  const int64_t now = g_held.fetch_add(static_cast<int64_t>(n), std::memory_order_relaxed) + static_cast<int64_t>(n);
+  int64_t peak = g_peak.load(std::memory_order_relaxed);
+  while (now > peak && !g_peak.compare_exchange_weak(peak, now, std::memory_order_relaxed)) {
+  }
+}
+void onFree(const volatile void* p) {
+  if (!p || !g_armed.load(std::memory_order_relaxed)) return;
+  g_held.fetch_sub(static_cast<int64_t>(__sanitizer_get_allocated_size(p)), std::memory_order_relaxed);
+}
+// Installed before main (and before any test starts a thread), as the hooks' contract asks.
+__attribute__((constructor)) void installHooks() { __sanitizer_install_malloc_and_free_hooks(onAlloc, onFree); }
+}  // namespace
+#elif defined(ALLOC_COUNTER_WHOLE_PROCESS)
 // ---- test_alloc_counter_process: the C allocators of the whole process ------------------------------------
 // This executable defines malloc and friends itself (glibc supports replacing them; they forward to its
 // __libc_* entry points). A definition in the executable takes precedence for every shared library too, so

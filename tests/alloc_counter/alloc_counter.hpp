@@ -12,6 +12,11 @@
 // __libc_* entry points), which interposes them for every shared library in the process too (libc's own
 // strdup, libstdc++'s operator new, which is not replaced in this form, libsystemd, libbox2d). No --wrap.
 //
+// In a sanitizer build (AddressSanitizer, ThreadSanitizer) the whole-process form counts through the
+// sanitizer's allocation hooks instead of replacing malloc (the sanitizer's allocator must own every block):
+// the same counts, every allocation of the process. The --wrap form is unchanged there (its wrappers and
+// operator new call the sanitizer's malloc).
+//
 // The replacement operators live in alloc_counter.cpp, their own translation unit (never inlined into the
 // code they measure), and the library is an OBJECT library so that they are always linked in: one of the two
 // per test executable, which must not replace operator new or malloc, or wrap malloc, itself.

@@ -26,6 +26,72 @@ void noteOurs(const void* caller) {
 }
 }  // namespace
 
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+#define ALLOC_HOOKS_SANITIZER 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define ALLOC_HOOKS_SANITIZER 1
+#endif
+
+#if defined(ALLOC_HOOKS_SANITIZER)
+// A sanitizer build: the sanitizer's allocator must own every block, so malloc is not replaced; "all" counts
+// through the sanitizer's allocation hooks (every allocation of the process, Mesa's included), "ours" through
+// --wrap as below, and operator new takes its memory from the sanitizer's malloc (__real_malloc).
+#include <sanitizer/allocator_interface.h>
+
+extern "C" {
+void* __real_malloc(size_t);
+void* __real_calloc(size_t, size_t);
+void* __real_realloc(void*, size_t);
+extern char __executable_start;
+extern char etext;
+}
+namespace {
+void onAlloc(const volatile void*, size_t n) {
+  if (g_armed.load(std::memory_order_relaxed)) {
+    g_all.fetch_add(1, std::memory_order_relaxed);
+    g_all_bytes.fetch_add(n, std::memory_order_relaxed);
+  }
+}
+void onFree(const volatile void*) {}
+__attribute__((constructor)) void installHooks() { __sanitizer_install_malloc_and_free_hooks(onAlloc, onFree); }
+}  // namespace
+extern "C" {
+void* __wrap_malloc(size_t n) {
+  if (g_armed.load(std::memory_order_relaxed)) noteOurs(__builtin_return_address(0));
+  return __real_malloc(n);
+}
+void* __wrap_calloc(size_t a, size_t b) {
+  if (g_armed.load(std::memory_order_relaxed)) noteOurs(__builtin_return_address(0));
+  return __real_calloc(a, b);
+}
+void* __wrap_realloc(void* p, size_t n) {
+  if (g_armed.load(std::memory_order_relaxed)) noteOurs(__builtin_return_address(0));
+  return __real_realloc(p, n);
+}
+}
+__attribute__((noinline)) void* operator new(size_t n) {
+  if (g_armed.load(std::memory_order_relaxed)) {
+    const char* caller = static_cast<const char*>(__builtin_return_address(0));
+    if (caller >= &__executable_start && caller < &etext) noteOurs(caller);
+  }
+  void* p = __real_malloc(n ? n : 1);  // counted in "all" by the hook
+  if (!p) std::abort();
+  return p;
+}
+void* operator new[](size_t n) { return operator new(n); }
+// The nothrow forms too: a sanitizer's own nothrow new would not match the delete below.
+void* operator new(size_t n, const std::nothrow_t&) noexcept { return __real_malloc(n ? n : 1); }
+void* operator new[](size_t n, const std::nothrow_t&) noexcept { return __real_malloc(n ? n : 1); }
+void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
+void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, size_t) noexcept { std::free(p); }
+void operator delete[](void* p, size_t) noexcept { std::free(p); }
+#else
 extern "C" {
 void* __libc_malloc(size_t);
 void* __libc_calloc(size_t, size_t);
@@ -90,6 +156,7 @@ void operator delete(void* p) noexcept { __libc_free(p); }
 void operator delete[](void* p) noexcept { __libc_free(p); }
 void operator delete(void* p, size_t) noexcept { __libc_free(p); }
 void operator delete[](void* p, size_t) noexcept { __libc_free(p); }
+#endif  // ALLOC_HOOKS_SANITIZER
 
 
 const void* executableStart() { return &__executable_start; }
