@@ -477,6 +477,7 @@ TEST_F(RenderRobustness, EveryFrameIsPresentedAndPresentingFailuresAreReported) 
   EXPECT_EQ(r.counters().display.flip_errors, 1u);
   EXPECT_EQ(r.counters().display.flips, 3u);
   r.shutdown();
+}
 
 // ---- The overlay's notice (the fourth line) -------------------------------------------------------
 // The kiosk's own notice for a configuration that does not load (firmware/config/last_good), on a
