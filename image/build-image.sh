@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Builds the kiosk's flashable arm64 disk image from Debian packages (mmdebstrap) with the firmware's .deb
-# installed by apt. Usage: image/build-image.sh DEB OUT_DIR
+# installed by dpkg. Usage: image/build-image.sh DEB OUT_DIR
 #   DEB      the arm64 package (cmake --build build-arm64 && cpack -G DEB, as toolchains/package-check.sh)
 #   OUT_DIR  receives disk.img (GPT, one ext4 root partition: what is written to the SD card / eMMC),
 #            vmlinuz and initrd.img (the kernel and initramfs the virtual kiosk boots with -kernel), and
@@ -77,14 +77,14 @@ ti=$(date +%s)
 tar --numeric-owner -xpf "$base" -C "$root"
 log "base unpacked ($(( $(date +%s) - ti )) s)"
 
-# The firmware, by apt: the package's maintainer scripts create the service user and its udev rules apply.
+# The firmware, by dpkg (its dependencies are in the base): the package's maintainer scripts create the service user and its udev rules apply.
 mount -t proc proc "$root/proc"
 cp "$deb" "$root/tmp/backreach.deb"
-chroot "$root" apt-get install -y -qq --no-download /tmp/backreach.deb >"$work/apt.log" 2>&1 || { cat "$work/apt.log"; exit 1; }
+chroot "$root" dpkg -i /tmp/backreach.deb >"$work/apt.log" 2>&1 || { cat "$work/apt.log"; exit 1; }
 rm -f "$root/tmp/backreach.deb"
 chroot "$root" systemd-sysusers >/dev/null 2>&1 || true
 chroot "$root" systemctl enable backreach.service >/dev/null 2>&1
-log "firmware installed by apt: $(chroot "$root" dpkg-query -W -f '${Package} ${Version} ${Architecture}' backreach)"
+log "firmware installed by dpkg: $(chroot "$root" dpkg-query -W -f '${Package} ${Version} ${Architecture}' backreach)"
 
 # The kiosk configuration of this image (image/guest/README-style comments in each file say why).
 install -D -m 0644 "$here/guest/backreach.toml" "$root/etc/backreach/backreach.toml"
