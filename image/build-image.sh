@@ -48,13 +48,15 @@ else
   mkdir -p "$cache"
   tb=$(date +%s)
   # SOURCE_DATE_EPOCH: the same packages give the same tarball.
+  # The initramfs holds only what the root file system and PID 1 need: virtio PCI and block, ext4, and the
+  # hardware watchdog's driver (systemd opens the watchdog when it starts, before modules-load.d runs).
   SOURCE_DATE_EPOCH="${SOURCE_DATE_EPOCH:-1700000000}" mmdebstrap --mode=root --format=tar --variant=apt --architectures=arm64 \
     --include="$pkgs" \
     --aptopt='Acquire::Languages "none"' \
     --dpkgopt='path-exclude=/usr/share/man/*' --dpkgopt='path-exclude=/usr/share/locale/*' \
     --dpkgopt='path-exclude=/usr/share/doc/*' --dpkgopt='path-include=/usr/share/doc/backreach/*' \
     --essential-hook='mkdir -p "$1/etc/initramfs-tools/conf.d" && echo "COMPRESS=gzip" > "$1/etc/initramfs-tools/conf.d/compress"' \
-    --essential-hook='echo "MODULES=list" > "$1/etc/initramfs-tools/conf.d/modules" && mkdir -p "$1/usr/share/initramfs-tools/modules.d" && printf "virtio_pci\nvirtio_blk\next4\n" > "$1/usr/share/initramfs-tools/modules.d/kiosk"' \
+    --essential-hook='echo "MODULES=list" > "$1/etc/initramfs-tools/conf.d/modules" && mkdir -p "$1/usr/share/initramfs-tools/modules.d" && printf "virtio_pci\nvirtio_blk\next4\ni6300esb\n" > "$1/usr/share/initramfs-tools/modules.d/kiosk"' \
     --customize-hook='echo kiosk > "$1/etc/hostname"' \
     --customize-hook='printf "LABEL=kiosk-root / ext4 defaults,errors=remount-ro 0 1\n" > "$1/etc/fstab"' \
     --customize-hook='mkdir -p "$1/var/log/journal" "$1/etc/systemd/journald.conf.d" && printf "[Journal]\nStorage=persistent\n" > "$1/etc/systemd/journald.conf.d/kiosk.conf"' \

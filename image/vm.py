@@ -108,14 +108,16 @@ def classify(w, h, rgb):
 
 
 # The dice wall in red/cyan colour masks: both eyes' dice must be on the screen, each covering at least 0.5 %
-# of it (the 36 dice cover several percent at every frame of the simulated scene), and the colours must
-# outweigh grey (a text console is grey on black and has neither).
+# of it (the dice's red and cyan fringes cover several percent at every frame of the simulated scene; where
+# both eyes overlap the faces are grey), and at least a tenth of the screen lit (the scene, not a few lines of
+# text). A text console is grey on black and has no red or cyan at all.
 MIN_EYE_FRACTION = 0.005
+MIN_LIT_FRACTION = 0.10
 
 
 def is_dice_wall(stats):
     return (stats["red"] >= MIN_EYE_FRACTION and stats["cyan"] >= MIN_EYE_FRACTION
-            and stats["red"] + stats["cyan"] > stats["grey"])
+            and stats["lit"] >= MIN_LIT_FRACTION)
 
 
 def screendump(qmp, out, name):
