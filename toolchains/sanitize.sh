@@ -33,11 +33,12 @@ TSAN_TESTS=(test_base test_executive test_miss_log test_record)
 # Within the TSan binaries, the tests that start threads (a sanitizer build is slow: the rest ran under ASan).
 TSAN_FILTER='LatestSlot.*:SpscRing*:*Concurrent*:Executive*:MissLogWriter.*:Supervisor*:Health*:BlackBox*:Recorder*'
 
-# The tests that run Mesa's llvmpipe (the renderer on the surfaceless EGL platform) run without leak
-# detection: llvmpipe's JIT-compiled shader code allocates from frames no unwinder can name (LeakSanitizer
-# reports "<unknown module>", which no suppression can match, and the slow unwinder makes the run take
-# minutes). Every other check of AddressSanitizer and UndefinedBehaviorSanitizer stays on for them.
-NO_LEAK_CHECK=" test_render_gl test_render_startup "
+# The tests that run Mesa's llvmpipe (they render: the renderer on the surfaceless EGL platform, the
+# application's display thread, the calibration's display) run without leak detection: llvmpipe's
+# JIT-compiled shader code allocates from frames no unwinder can name (LeakSanitizer reports "<unknown
+# module>", which no suppression can match, and the slow unwinder makes the run take minutes). Every other
+# check of AddressSanitizer and UndefinedBehaviorSanitizer stays on for them. A new test that renders goes here.
+NO_LEAK_CHECK=" test_render_gl test_render_startup test_app_display test_calib_render "
 
 run_tests() {  # DIR FILTER TEST...
   local dir="$1" filter="$2"; shift 2
