@@ -17,6 +17,13 @@ if(EXISTS ${_lf2}/src/cpu_depth_packet_processor.cpp AND EXISTS ${_lf2}/include/
                              ${_lf2}/include ${_lf2}/include/internal)
   target_include_directories(kinect2_reference_oracle PRIVATE ${CMAKE_SOURCE_DIR})
   target_compile_options(kinect2_reference_oracle PRIVATE -w ${BACKREACH_FP_FLAGS})
+  # The reference is the oracle, not under test: its own sources are built without the sanitizers in the
+  # sanitizer run (its Mat's default constructor leaves the owns-buffer flag unset, with a null buffer, so
+  # its first deallocate() reads an indeterminate bool: UndefinedBehaviorSanitizer stops there; harmless,
+  # since the buffer is null). Our side of the oracle (reference_oracle.cpp) stays instrumented.
+  set_source_files_properties(${_lf2}/src/cpu_depth_packet_processor.cpp ${_lf2}/src/depth_packet_processor.cpp
+                              ${_lf2}/src/allocator.cpp ${_lf2}/src/logging.cpp ${_lf2}/src/frame_listener_impl.cpp
+                              PROPERTIES COMPILE_OPTIONS "-fno-sanitize=all")
   find_package(Threads REQUIRED)
   target_link_libraries(kinect2_reference_oracle PUBLIC Threads::Threads)
 else()
