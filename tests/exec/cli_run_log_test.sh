@@ -15,10 +15,11 @@ if grep -qE '"no_sensor_frame":[4-9]' <<<"$out"; then ok "frames without a senso
 if grep -q 'cluster' "$tmp/run.err" && grep -q 'deadline misses' "$tmp/run.err"; then ok "per-stage statistics printed at exit"; else bad "stats table"; fi
 
 # Stage faults: two damaged sensor frames (a torn header, a stale time) are refused by acquire, a counted
-# fault of that stage; the first is also stalled past its deadline, so its record carries the fault.
+# fault of that stage; both are also stalled past their deadline, so both records carry the fault on any
+# machine (an emulated CPU misses other deadlines too, but only these two frames fault).
 flog="$tmp/fault.log"
 out="$("${run[@]}" run --board sim --unpaced --frames 80 --quiet --no-journal --log "$flog" --rt-priority 0 --no-mlock \
-       --fault bad:2@50 --fault stall:acquire:60@50 2>"$tmp/fault.err")"; rc=$?
+       --fault bad:2@50 --fault stall:acquire:60@50x2 2>"$tmp/fault.err")"; rc=$?
 if [ $rc -eq 0 ] && grep -q '"stage_faults":2,"fault_frames":2' <<<"$out"; then ok "run counts the stage faults"; else bad "stage faults (exit $rc): $(head -c 400 <<<"$out")"; fi
 if grep -q 'stage faults 2 in 2 frames: acquire 2 (last bad_data)' "$tmp/fault.err"; then ok "the summary names the stage that faulted"; else bad "summary: $(grep 'stage faults' "$tmp/fault.err")"; fi
 if python3 - "$out" <<'PY'
@@ -28,13 +29,13 @@ st = {s["name"]: s for s in j["stages"]}
 sys.exit(0 if st["acquire"]["faults"] == 2 and st["detect"]["faults"] == 0 else 1)
 PY
 then ok "the JSON's stages carry their faults"; else bad "stages json: $(head -c 400 <<<"$out")"; fi
-expect "log text shows the frames recorded with a stage fault" 0 'frames recorded with a stage fault 1: acquire 1' -- log "$flog"
+expect "log text shows the frames recorded with a stage fault" 0 'frames recorded with a stage fault 2: acquire 2' -- log "$flog"
 json="$("${run[@]}" log --json "$flog" 2>&1)"
 if python3 - "$json" <<'PY'
 import json, sys
 j = json.loads(sys.argv[1])
 st = {s["name"]: s for s in j["stages"]}
-sys.exit(0 if j["stage_fault_records"] == 1 and st["acquire"]["faulted"] == 1 else 1)
+sys.exit(0 if j["stage_fault_records"] == 2 and st["acquire"]["faulted"] == 2 else 1)
 PY
 then ok "log --json counts the faulted records per stage"; else bad "log --json faults: $(head -c 400 <<<"$json")"; fi
 
