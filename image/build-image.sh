@@ -74,7 +74,7 @@ fi
 work=$(mktemp -d /var/tmp/backreach-image.XXXXXX)
 root="$work/root"
 mkdir -p "$root"
-trap 'umount "$root/proc" 2>/dev/null; rm -rf --one-file-system "$work"' EXIT
+trap 'umount "$root/proc" 2>/dev/null || true; rm -rf --one-file-system "$work"' EXIT
 ti=$(date +%s)
 tar --numeric-owner -xpf "$base" -C "$root"
 log "base unpacked ($(( $(date +%s) - ti )) s)"
