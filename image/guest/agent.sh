@@ -53,8 +53,10 @@ done
 gpio_lines=$(gpioinfo gpiochip0 2>/dev/null | grep -E '^\s+line\s+[01]:' | tr -s ' \t' ' ')
 gpio_used=$(grep -c '\[used\]' <<<"$gpio_lines")
 check "the firmware holds its GPIO lines (heartbeat 0, LED 1)" "$(paste -sd';' <<<"$gpio_lines")" test "$gpio_used" -eq 2
-check "systemd holds the hardware watchdog" "$(journalctl -b -o cat _PID=1 | grep -m1 -i 'hardware watchdog')" \
-  bash -c 'journalctl -b -o cat _PID=1 | grep -qi "hardware watchdog"'
+# PID 1 holds the watchdog device open (its "Using hardware watchdog" line is logged before journald runs, so
+# it is in the kernel's ring buffer, not under _PID=1).
+check "systemd holds the hardware watchdog" "$(ls -l /proc/1/fd 2>/dev/null | grep -o '/dev/watchdog[0-9]*' | head -1) $(dmesg 2>/dev/null | grep -m1 -i 'hardware watchdog' | cut -c1-120)" \
+  bash -c 'ls -l /proc/1/fd 2>/dev/null | grep -q /dev/watchdog'
 
 # 3. The display: the KMS presenter mode-set on virtio-gpu; the host takes a screendump of the scan-out.
 # The firmware (its main pid) is the DRM master of card0 and a connector is lit (debugfs: systemd mounts it).
