@@ -14,6 +14,10 @@
 #include "drivers/posix/posix_clock.hpp"
 #include "firmware/boards/board_config.hpp"
 
+namespace drv::sim {
+class FaultyTofCamera;
+}
+
 namespace boards {
 
 //! The simulated camera's fault figures (sensor side) and what the frame path did about them.
@@ -24,6 +28,9 @@ struct SimCameraCounters {
   uint64_t rejected_frames = 0;              //!< frames the acquire stage refused (geometry, time, intrinsics)
   uint64_t face_lost_frames = 0;             //!< rendered frames whose eyes fell back because the face was lost
 };
+
+//! The sensor-side figures of the fault script in front of a board's camera (none: all zero).
+SimCameraCounters cameraCountersOf(const drv::sim::FaultyTofCamera* faults);
 
 //! The display both boards drive: headless (Mesa surfaceless, with readback) or KMS (scan-out).
 class BoardDisplay final : public app::Display {

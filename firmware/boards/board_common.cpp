@@ -4,6 +4,8 @@
 
 #include "firmware/boards/board.hpp"
 
+#include "drivers/sim/fault_script.hpp"
+
 namespace boards {
 
 fw::Status BoardDisplay::open(render::Error* err) {
@@ -96,6 +98,17 @@ fw::Status Board::initCommon(const BoardConfig& config, hal::TofCamera& tof, uin
     hal.status_led = &led_line_;
   }
   return fw::Status::Ok;
+}
+
+SimCameraCounters cameraCountersOf(const drv::sim::FaultyTofCamera* faults) {
+  if (faults == nullptr) return {};
+  const drv::sim::FaultCounters c = faults->counters();
+  SimCameraCounters s;
+  s.disconnects = c.disconnects;
+  s.reconnects = c.reconnects;
+  s.unplugged_frames = c.unplugged_frames;
+  s.bad_frames = c.bad_frames;
+  return s;
 }
 
 }  // namespace boards

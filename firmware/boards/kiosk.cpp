@@ -123,16 +123,7 @@ class KioskBoard final : public Board {
   drv::usbtof::CounterSnapshot usbCounters() const override { return usb_ ? usb_->counters() : drv::usbtof::CounterSnapshot{}; }
   const drv::uvc::UvcDepthCamera* uvcCamera() const override { return uvc_; }
   uint64_t sensorFrames() const override { return 0; }
-  SimCameraCounters cameraCounters() const override {
-    if (!faults_) return {};
-    const drv::sim::FaultCounters c = faults_->counters();
-    SimCameraCounters s;
-    s.disconnects = c.disconnects;
-    s.reconnects = c.reconnects;
-    s.unplugged_frames = c.unplugged_frames;
-    s.bad_frames = c.bad_frames;
-    return s;
-  }
+  SimCameraCounters cameraCounters() const override { return cameraCountersOf(faults_.get()); }
 
  private:
   std::unique_ptr<TofDriver> driver_;

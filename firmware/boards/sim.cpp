@@ -51,16 +51,7 @@ class SimBoard final : public Board {
 
   uint64_t sensorFrames() const override { return faults_ ? faults_->counters().handed_over : 0; }
   uint64_t sensorDropped() const override { return faults_ ? faults_->counters().dropped : 0; }
-  SimCameraCounters cameraCounters() const override {
-    if (!faults_) return {};
-    const drv::sim::FaultCounters c = faults_->counters();
-    SimCameraCounters s;
-    s.disconnects = c.disconnects;
-    s.reconnects = c.reconnects;
-    s.unplugged_frames = c.unplugged_frames;
-    s.bad_frames = c.bad_frames;
-    return s;
-  }
+  SimCameraCounters cameraCounters() const override { return cameraCountersOf(faults_.get()); }
 
  private:
   std::unique_ptr<drv::sim::SimStreamCamera> camera_;
