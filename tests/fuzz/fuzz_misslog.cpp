@@ -1,5 +1,5 @@
 // The deadline-miss log reader (firmware/log/miss_log): every byte is accounted for (header, whole
-// records, impossible records, skipped and trailing bytes), every record handed out is plausible and
+// records, impossible records, health events, skipped and trailing bytes), every record handed out is plausible and
 // re-encodes to a record that decodes the same, and the review of it never overflows.
 #include <cstring>
 #include <span>
@@ -12,7 +12,7 @@ FUZZ_ENTRY(fuzzMissLog) {
   if (size > (1u << 18)) return 0;
   const fw::log::LogScan s = fw::log::scanLog(std::span<const uint8_t>(data, size));
   const uint64_t accounted = (s.header_ok ? fw::log::kHeaderSize : 0) +
-                             (s.records.size() + s.impossible_records) * uint64_t{fw::log::kRecordSize} +
+                             (s.records.size() + s.impossible_records + s.events.size()) * uint64_t{fw::log::kRecordSize} +
                              s.skipped_bytes + s.trailing_bytes;
   // Bytes before the first record of a headerless file are skipped too: everything adds up exactly.
   FUZZ_CHECK(accounted == size);
