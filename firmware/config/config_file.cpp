@@ -13,6 +13,7 @@
 // SimBoard::init would refuse). All passes work on a copy of the output; it is copied back only when no
 // error was found.
 #include "firmware/config/config_file.hpp"
+#include "firmware/config/schema.hpp"
 #include "firmware/config/toml_syntax.hpp"
 
 #define TOML_HEADER_ONLY 1
@@ -29,6 +30,8 @@
 #include <memory>
 #include <string>
 #include <string_view>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "drivers/usb_tof/tof_protocol.hpp"
@@ -200,45 +203,6 @@ class Errors {
 
 // ---- Schema ----------------------------------------------------------------------------------------------
 
-constexpr const char* kSections[] = {"board",     "camera",    "camera.pose", "camera.intrinsics", "tof", "tof.uvc",
-                                     "webcam",  "webcam.pose",
-                                     "webcam.intrinsics", "display", "executive", "pipeline", "physics",
-                                     "log",       "health",    "output"};
-
-struct KeyDef {
-  const char* section;
-  const char* key;
-};
-constexpr KeyDef kKeys[] = {
-    {"board", "name"}, {"board", "frames"}, {"board", "paced"},
-    {"camera", "serial"},
-    {"camera.pose", "position_m"}, {"camera.pose", "rotation_deg"},
-    {"camera.intrinsics", "fx"}, {"camera.intrinsics", "fy"}, {"camera.intrinsics", "cx"}, {"camera.intrinsics", "cy"},
-    {"tof", "driver"},
-    {"tof.uvc", "vid"}, {"tof.uvc", "pid"}, {"tof.uvc", "serial"}, {"tof.uvc", "width"}, {"tof.uvc", "height"},
-    {"tof.uvc", "fps"}, {"tof.uvc", "depth_unit_mm"}, {"tof.uvc", "infrared"},
-    {"webcam", "device"},
-    {"webcam.pose", "position_m"}, {"webcam.pose", "rotation_deg"},
-    {"webcam.intrinsics", "width"}, {"webcam.intrinsics", "height"}, {"webcam.intrinsics", "fx"},
-    {"webcam.intrinsics", "fy"}, {"webcam.intrinsics", "cx"}, {"webcam.intrinsics", "cy"},
-    {"display", "width_m"}, {"display", "height_m"}, {"display", "output"}, {"display", "drm_device"},
-    {"display", "anaglyph"},
-    {"executive", "rt_priority"}, {"executive", "lock_memory"},
-    {"pipeline", "amplitude_min"}, {"pipeline", "min_range_m"}, {"pipeline", "max_range_m"},
-    {"pipeline", "background"}, {"pipeline", "background_frames"}, {"pipeline", "background_margin_m"},
-    {"pipeline", "downsample"}, {"pipeline", "point_budget"}, {"pipeline", "k"}, {"pipeline", "k0"},
-    {"pipeline", "alpha"}, {"pipeline", "cluster_tolerance_m"}, {"pipeline", "min_cluster_points"},
-    {"pipeline", "rule"}, {"pipeline", "volume_min_m"}, {"pipeline", "volume_max_m"},
-    {"pipeline", "min_hand_points"}, {"pipeline", "tracking"}, {"pipeline", "gate_m"},
-    {"pipeline", "lost_after_frames"},
-    {"physics", "enabled"},
-    {"log", "deadline_log"}, {"log", "journal"}, {"log", "journal_interval_s"}, {"log", "blackbox_dir"},
-    {"health", "watchdog_device"}, {"health", "watchdog_timeout_s"}, {"health", "gpio_chip"},
-    {"health", "heartbeat_line"}, {"health", "led_line"},
-    {"output", "video"}, {"output", "snapshots"}, {"output", "snapshot_every"}, {"output", "contact_sheet"},
-    {"output", "record"},
-};
-
 constexpr const char* kBoardNames[] = {"sim", "kiosk"};
 constexpr const char* kTofDrivers[] = {"usb", "uvc"};
 constexpr const char* kInfraredNames[] = {"auto", "off"};  // drv::uvc::Infrared order
@@ -247,14 +211,144 @@ constexpr const char* kAnaglyphNames[] = {"masks", "dubois", "left", "right"};  
 constexpr const char* kDownsampleNames[] = {"none", "2x2", "adaptive"};       // rt::DownsampleMode order
 constexpr const char* kRuleNames[] = {"largest", "nearest", "volume"};        // rt::ClusterRule order
 
+// How a key's field is held: the reader and writer convert through this.
+enum class Store : uint8_t { Bool, Int, F32, Chars, Vec3, Pose };
+struct Storage {
+  Store kind;
+  uint8_t bytes_int;    // Int: 1, 2, 4 or 8 bytes
+  bool is_signed;       // Int
+  uint32_t bytes;       // Chars: the buffer's capacity
+};
+template <typename T>
+constexpr Storage storageOf() {
+  using U = std::remove_cv_t<T>;
+  if constexpr (std::is_same_v<U, bool>) return {Store::Bool, 0, false, 0};
+  else if constexpr (std::is_same_v<U, float>) return {Store::F32, 0, false, 0};
+  else if constexpr (std::is_enum_v<U>) {
+    using I = std::underlying_type_t<U>;
+    return {Store::Int, sizeof(I), std::is_signed_v<I>, 0};
+  } else if constexpr (std::is_integral_v<U>) return {Store::Int, sizeof(U), std::is_signed_v<U>, 0};
+  else if constexpr (std::is_array_v<U> && std::is_same_v<std::remove_extent_t<U>, char>)
+    return {Store::Chars, 0, false, static_cast<uint32_t>(std::extent_v<U>)};
+  else if constexpr (std::is_same_v<U, hal::Vec3>) return {Store::Vec3, 0, false, 0};
+  else {
+    static_assert(std::is_same_v<U, hal::Pose>, "a configuration field of a type the schema does not hold");
+    return {Store::Pose, 0, false, 0};
+  }
+}
+
+struct Names {
+  const char* const* names;
+  uint32_t n;
+};
+template <size_t N>
+constexpr Names namesOf(const char* const (&a)[N]) {
+  return {a, static_cast<uint32_t>(N)};
+}
+constexpr Names namesOf(std::nullptr_t) { return {nullptr, 0}; }
+
+struct Key {
+  KeyInfo info;
+  Storage store;
+  void* (*field)(ConfigValues&);
+  const void* fieldOf(const ConfigValues& c) const { return field(const_cast<ConfigValues&>(c)); }
+};
+
+// One key: section, key, type, lo, hi, unit (as the errors say it), allowed names (Choice; else nullptr), the
+// field of ConfigValues that holds it, one line of documentation (CONFIG.md has the full text).
+#define FW_KEY(SEC, KEY, TYPE, LO, HI, UNIT, NAMES, FIELD, DOC)                                                  \
+  Key{KeyInfo{SEC, KEY, KeyType::TYPE, double(LO), double(HI), UNIT, namesOf(NAMES).names, namesOf(NAMES).n, DOC}, \
+      storageOf<std::remove_reference_t<decltype(std::declval<ConfigValues&>().FIELD)>>(),                        \
+      [](ConfigValues& c) -> void* { return &c.FIELD; }}
+
+// Every key, in file order (the order `config show` prints them). Keep one key a line.
+// clang-format off
+const Key kSchema[] = {
+  FW_KEY("board", "name", Choice, 0, 0, "", kBoardNames, board_name, "sim: the simulated ToF camera; kiosk: the camera tof.driver names"),
+  FW_KEY("board", "frames", Int, 0, 100'000'000, "frames", nullptr, frames, "executive frames to run; 0: until SIGTERM/SIGINT"),
+  FW_KEY("board", "paced", Bool, 0, 0, "", nullptr, paced, "every 45 ms; false: as fast as possible (sim only)"),
+  FW_KEY("camera", "serial", String, 0, drv::usbtof::kSerialBytes, "", nullptr, board.usb.serial, "the USB ToF module to open; \"\": the first one found"),
+  FW_KEY("camera.pose", "position_m", PosePosition, 0, 100, "m", nullptr, board.tof_to_display, "the ToF camera's optical centre in display coordinates"),
+  FW_KEY("camera.pose", "rotation_deg", PoseRotation, 0, 360, "degrees", nullptr, board.tof_to_display, "the ToF camera's orientation (x, then y, then z)"),
+  FW_KEY("camera.intrinsics", "fx", Number, 0, 100'000, "pixels", nullptr, board.uvc.intrinsics.fx, "depth stream focal length x; 0: not given (the USB module reports its own)"),
+  FW_KEY("camera.intrinsics", "fy", Number, 0, 100'000, "pixels", nullptr, board.uvc.intrinsics.fy, "depth stream focal length y"),
+  FW_KEY("camera.intrinsics", "cx", Number, 0, 8192, "pixels", nullptr, board.uvc.intrinsics.cx, "depth stream principal point x"),
+  FW_KEY("camera.intrinsics", "cy", Number, 0, 8192, "pixels", nullptr, board.uvc.intrinsics.cy, "depth stream principal point y"),
+  FW_KEY("tof", "driver", Choice, 0, 0, "", kTofDrivers, tof_driver, "the kiosk's ToF camera: the USB ToF module or a UVC depth camera"),
+  FW_KEY("tof.uvc", "vid", Hex, 0, 0xffff, "", nullptr, board.uvc.vid, "the UVC camera's USB vendor id"),
+  FW_KEY("tof.uvc", "pid", Hex, 0, 0xffff, "", nullptr, board.uvc.pid, "the UVC camera's USB product id"),
+  FW_KEY("tof.uvc", "serial", String, 0, sizeof(drv::uvc::UvcDepthConfig::serial) - 1, "", nullptr, board.uvc.serial, "the UVC camera's USB serial; \"\": the first matching camera"),
+  FW_KEY("tof.uvc", "width", Int, 16, 8192, "pixels", nullptr, board.uvc.width, "wanted depth mode width (the nearest offered is used)"),
+  FW_KEY("tof.uvc", "height", Int, 16, 8192, "pixels", nullptr, board.uvc.height, "wanted depth mode height"),
+  FW_KEY("tof.uvc", "fps", Int, 1, 1000, "fps", nullptr, board.uvc.fps, "wanted frame rate (the nearest offered)"),
+  FW_KEY("tof.uvc", "depth_unit_mm", Number, 0.001, 100.0, "mm", nullptr, board.uvc.depth_unit_mm, "one Z16 count in millimetres"),
+  FW_KEY("tof.uvc", "infrared", Choice, 0, 0, "", kInfraredNames, board.uvc.infrared, "the camera's infrared stream as the amplitude plane"),
+  FW_KEY("webcam", "device", Path, 0, 0, "", nullptr, webcam_device, "the viewer-facing V4L2 webcam; \"\": none"),
+  FW_KEY("webcam.pose", "position_m", PosePosition, 0, 100, "m", nullptr, board.webcam.cam_to_display, "the webcam's optical centre in display coordinates"),
+  FW_KEY("webcam.pose", "rotation_deg", PoseRotation, 0, 360, "degrees", nullptr, board.webcam.cam_to_display, "the webcam's orientation"),
+  FW_KEY("webcam.intrinsics", "width", Int, 16, 8192, "pixels", nullptr, board.webcam.intrinsics.width, "the webcam intrinsics' image width"),
+  FW_KEY("webcam.intrinsics", "height", Int, 16, 8192, "pixels", nullptr, board.webcam.intrinsics.height, "the webcam intrinsics' image height"),
+  FW_KEY("webcam.intrinsics", "fx", Number, 1, 100'000, "pixels", nullptr, board.webcam.intrinsics.fx, "webcam focal length x"),
+  FW_KEY("webcam.intrinsics", "fy", Number, 1, 100'000, "pixels", nullptr, board.webcam.intrinsics.fy, "webcam focal length y"),
+  FW_KEY("webcam.intrinsics", "cx", Number, 0, 8192, "pixels", nullptr, board.webcam.intrinsics.cx, "webcam principal point x"),
+  FW_KEY("webcam.intrinsics", "cy", Number, 0, 8192, "pixels", nullptr, board.webcam.intrinsics.cy, "webcam principal point y"),
+  FW_KEY("display", "width_m", Number, 0.05, 3.0, "m", nullptr, board.display_width_m, "the display's visible width"),
+  FW_KEY("display", "height_m", Number, 0.05, 3.0, "m", nullptr, board.display_height_m, "the display's visible height"),
+  FW_KEY("display", "output", Choice, 0, 0, "", kOutputNames, board.display, "where rendered frames go"),
+  FW_KEY("display", "drm_device", Path, 0, 0, "", nullptr, drm_device, "the DRM card for output = \"kms\""),
+  FW_KEY("display", "anaglyph", Choice, 0, 0, "", kAnaglyphNames, board.render.anaglyph, "red/cyan colour masks or Dubois' matrices"),
+  FW_KEY("executive", "rt_priority", Int, 0, 99, "", nullptr, board.rt_priority, "SCHED_FIFO priority of the executive; 0: normal scheduling"),
+  FW_KEY("executive", "lock_memory", Bool, 0, 0, "", nullptr, board.lock_memory, "mlockall at start"),
+  FW_KEY("pipeline", "amplitude_min", Int, 0, 65535, "", nullptr, board.pipeline.amplitude_min, "weak-pixel threshold"),
+  FW_KEY("pipeline", "min_range_m", Number, 0.0, 10.0, "m", nullptr, board.pipeline.min_range_m, "range gate on z: nearest"),
+  FW_KEY("pipeline", "max_range_m", Number, 0.1, 10.0, "m", nullptr, board.pipeline.max_range_m, "range gate on z: farthest"),
+  FW_KEY("pipeline", "background", Bool, 0, 0, "", nullptr, board.pipeline.background, "z-test against the learned static background"),
+  FW_KEY("pipeline", "background_frames", Int, 1, 1000, "frames", nullptr, board.pipeline.background_frames, "frames accumulated for the background"),
+  FW_KEY("pipeline", "background_margin_m", Number, 0.0, 1.0, "m", nullptr, board.pipeline.background_margin_m, "foreground iff z < background - margin"),
+  FW_KEY("pipeline", "downsample", Choice, 0, 0, "", kDownsampleNames, board.pipeline.downsample, "down-sampling of the pixel stage"),
+  FW_KEY("pipeline", "point_budget", Int, 100, cfg::kMaxPointBudget, "points", nullptr, board.pipeline.point_budget, "most points handed to the neighbour search"),
+  FW_KEY("pipeline", "k", Int, 1, cfg::kMaxK, "", nullptr, board.pipeline.k, "neighbours per point"),
+  FW_KEY("pipeline", "k0", Int, 0, cfg::kMaxK - 1, "", nullptr, board.pipeline.k0, "nearest neighbours ignored by the outlier removal"),
+  FW_KEY("pipeline", "alpha", Number, -10.0, 10.0, "", nullptr, board.pipeline.alpha, "discard if D_i > mean(D) + alpha * std(D)"),
+  FW_KEY("pipeline", "cluster_tolerance_m", Number, 0.001, 1.0, "m", nullptr, board.pipeline.cluster_tolerance_m, "clustering distance"),
+  FW_KEY("pipeline", "min_cluster_points", Int, 1, cfg::kMaxPointBudget, "points", nullptr, board.pipeline.min_cluster_points, "smaller clusters are counted, not reported"),
+  FW_KEY("pipeline", "rule", Choice, 0, 0, "", kRuleNames, board.pipeline.rule, "which cluster is the hand"),
+  FW_KEY("pipeline", "volume_min_m", Vec3, 0, 10.0, "m", nullptr, board.pipeline.volume.min, "the interaction volume's low corner (display coordinates)"),
+  FW_KEY("pipeline", "volume_max_m", Vec3, 0, 10.0, "m", nullptr, board.pipeline.volume.max, "the interaction volume's high corner"),
+  FW_KEY("pipeline", "min_hand_points", Int, 3, cfg::kMaxPointBudget, "points", nullptr, board.pipeline.min_hand_points, "fewer: no hand"),
+  FW_KEY("pipeline", "tracking", Bool, 0, 0, "", nullptr, board.pipeline.tracking, "tracking by detection"),
+  FW_KEY("pipeline", "gate_m", Number, 0.001, 10.0, "m", nullptr, board.pipeline.gate_m, "clusters this far from the last hand are not preferred"),
+  FW_KEY("pipeline", "lost_after_frames", Int, 1, 1000, "frames", nullptr, board.pipeline.lost_after_frames, "frames without a detection before the track is lost"),
+  FW_KEY("physics", "enabled", Bool, 0, 0, "", nullptr, board.physics, "the wall of dice"),
+  FW_KEY("log", "deadline_log", Path, 0, 0, "", nullptr, deadline_log, "deadline-miss records; \"\": none"),
+  FW_KEY("log", "journal", Bool, 0, 0, "", nullptr, board.journal, "aggregated summaries to the journal"),
+  FW_KEY("log", "journal_interval_s", Seconds, 1.0, 86'400.0, "s", nullptr, board.journal_interval_ns, "between journal summaries"),
+  FW_KEY("log", "blackbox_dir", Path, 0, 0, "", nullptr, blackbox_dir, "the black box's folder; \"\": off"),
+  FW_KEY("health", "watchdog_device", Path, 0, 0, "", nullptr, watchdog_device, "the hardware watchdog to kick; \"\": none"),
+  FW_KEY("health", "watchdog_timeout_s", Int, 1, 600, "s", nullptr, board.watchdog_timeout_s, "the hardware watchdog's timeout"),
+  FW_KEY("health", "gpio_chip", Path, 0, 0, "", nullptr, gpio_chip, "the GPIO chip of the heartbeat and LED lines; \"\": none"),
+  FW_KEY("health", "heartbeat_line", Int, 0, 1023, "", nullptr, board.heartbeat_offset, "toggled after every healthy frame"),
+  FW_KEY("health", "led_line", Int, 0, 1023, "", nullptr, board.led_offset, "the status LED"),
+  FW_KEY("output", "video", Path, 0, 0, "", nullptr, video_path, "Y4M of every rendered frame"),
+  FW_KEY("output", "snapshots", Path, 0, 0, "", nullptr, snapshot_dir, "PNG snapshots folder"),
+  FW_KEY("output", "snapshot_every", Int, 1, 100'000, "frames", nullptr, board.snapshot_every, "one snapshot every N frames"),
+  FW_KEY("output", "contact_sheet", Path, 0, 0, "", nullptr, contact_sheet_path, "a PNG grid of the snapshot frames"),
+  FW_KEY("output", "record", Path, 0, 0, "", nullptr, record_path, "record every sensor frame for backreach replay"),
+};
+// clang-format on
+#undef FW_KEY
+
+// A section is a table that holds keys, or one that holds such a table ("camera" for "camera.pose").
 bool isSection(std::string_view s) {
-  for (const char* x : kSections)
-    if (s == x) return true;
+  for (const Key& k : kSchema) {
+    const std::string_view sec = k.info.section;
+    if (sec == s || (sec.size() > s.size() && sec.substr(0, s.size()) == s && sec[s.size()] == '.')) return true;
+  }
   return false;
 }
 bool isKey(std::string_view section, std::string_view key) {
-  for (const KeyDef& k : kKeys)
-    if (section == k.section && key == k.key) return true;
+  for (const Key& k : kSchema)
+    if (section == k.info.section && key == k.info.key) return true;
   return false;
 }
 
@@ -282,19 +376,24 @@ bool nearMiss(std::string_view typo, std::string_view name) {
 std::string suggestKey(std::string_view section, std::string_view key) {
   const char* best = nullptr;
   uint32_t best_d = 99;
-  for (const KeyDef& k : kKeys)
+  for (const Key& sk : kSchema) {
+    const KeyInfo& k = sk.info;
     if (section == k.section && nearMiss(key, k.key) && editDistance(key, k.key) < best_d)
       best = k.key, best_d = editDistance(key, k.key);
+  }
   if (best) return std::string(" (did you mean '") + best + "'?)";
-  for (const KeyDef& k : kKeys)  // the right key in the wrong table
-    if (key == k.key) return std::string(" (it belongs in [") + k.section + "])";
+  for (const Key& sk : kSchema)  // the right key in the wrong table
+    if (const KeyInfo& k = sk.info; key == k.key) return std::string(" (it belongs in [") + k.section + "])";
   return "";
 }
 std::string suggestSection(std::string_view path) {
   const char* best = nullptr;
   uint32_t best_d = 99;
-  for (const char* s : kSections)
+  for (const Key& k : kSchema) {  // each section once, at its first key
+    const char* s = k.info.section;
+    if (&k != kSchema && !std::strcmp(s, (&k - 1)->info.section)) continue;
     if (nearMiss(path, s) && editDistance(path, s) < best_d) best = s, best_d = editDistance(path, s);
+  }
   return best ? std::string(" (did you mean [") + best + "]?)" : std::string();
 }
 
@@ -439,8 +538,7 @@ class Reader {
   }
 
   //! One of `names`; out gets its index.
-  template <size_t N>
-  bool choice(const char* sec, const char* key, const char* const (&names)[N], uint32_t& out) {
+  bool choice(const char* sec, const char* key, const char* const* names, size_t N, uint32_t& out) {
     const toml::node* n = node(sec, key);
     if (!n) return false;
     const auto* s = n->as_string();
@@ -524,106 +622,76 @@ class Reader {
   Errors& e_;
 };
 
-// A pose table: either key may be given alone (the other keeps its current value); returns true when the
-// pose was changed.
-bool readPose(Reader& r, const char* sec, hal::Pose& pose) {
-  PoseSpec s = specFromPose(pose);
-  const bool hp = r.vec3(sec, "position_m", 100.0, s.position_m, "an array of 3 numbers [x, y, z]", "m");
-  const bool hr = r.vec3(sec, "rotation_deg", 360.0, s.rotation_deg, "an array of 3 numbers [rx, ry, rz]", "degrees");
-  if (!hp && !hr) return false;
-  pose = poseFromSpec(s);
-  return true;
+// A field's integer, whatever its width and signedness.
+int64_t getInt(const Storage& st, const void* f) {
+  switch (st.bytes_int) {
+    case 1: return st.is_signed ? int64_t{*static_cast<const int8_t*>(f)} : int64_t{*static_cast<const uint8_t*>(f)};
+    case 2: return st.is_signed ? int64_t{*static_cast<const int16_t*>(f)} : int64_t{*static_cast<const uint16_t*>(f)};
+    case 4: return st.is_signed ? int64_t{*static_cast<const int32_t*>(f)} : int64_t{*static_cast<const uint32_t*>(f)};
+    default: return *static_cast<const int64_t*>(f);
+  }
+}
+void setInt(const Storage& st, void* f, int64_t v) {
+  switch (st.bytes_int) {
+    case 1: st.is_signed ? void(*static_cast<int8_t*>(f) = static_cast<int8_t>(v)) : void(*static_cast<uint8_t*>(f) = static_cast<uint8_t>(v)); break;
+    case 2: st.is_signed ? void(*static_cast<int16_t*>(f) = static_cast<int16_t>(v)) : void(*static_cast<uint16_t*>(f) = static_cast<uint16_t>(v)); break;
+    case 4: st.is_signed ? void(*static_cast<int32_t*>(f) = static_cast<int32_t>(v)) : void(*static_cast<uint32_t*>(f) = static_cast<uint32_t>(v)); break;
+    default: *static_cast<int64_t*>(f) = v; break;
+  }
+}
+
+// The file's value of one key, checked against its schema entry, into its field (left as it was when the
+// key is absent or wrong). A pose's position_m and rotation_deg are each read over the pose's current
+// value, so a table that gives one keeps the other.
+void readKey(Reader& r, const Key& k, ConfigValues& c) {
+  const KeyInfo& i = k.info;
+  const char* sec = i.section;
+  const char* key = i.key;
+  void* f = k.field(c);
+  switch (i.type) {
+    case KeyType::Bool: r.boolean(sec, key, *static_cast<bool*>(f)); break;
+    case KeyType::Int:
+    case KeyType::Hex: {
+      int64_t v = 0;
+      if (r.integer(sec, key, static_cast<int64_t>(i.lo), static_cast<int64_t>(i.hi), v, i.unit)) setInt(k.store, f, v);
+      break;
+    }
+    case KeyType::Number: r.f32(sec, key, i.lo, i.hi, *static_cast<float*>(f), i.unit); break;
+    case KeyType::Seconds: {
+      double s = 0;
+      if (r.number(sec, key, i.lo, i.hi, s, i.unit)) *static_cast<int64_t*>(f) = std::llround(s * 1e9);
+      break;
+    }
+    case KeyType::String: r.string(sec, key, static_cast<char*>(f), static_cast<size_t>(i.hi)); break;
+    case KeyType::Path: r.string(sec, key, static_cast<char*>(f), k.store.bytes - 1); break;
+    case KeyType::Choice: {
+      uint32_t idx = 0;
+      if (!r.choice(sec, key, i.names, i.n_names, idx)) break;
+      if (k.store.kind == Store::Chars) std::snprintf(static_cast<char*>(f), k.store.bytes, "%s", i.names[idx]);
+      else setInt(k.store, f, idx);
+      break;
+    }
+    case KeyType::Vec3: {
+      float v[3];
+      if (r.vec3(sec, key, i.hi, v, "an array of 3 numbers [x, y, z]", i.unit))
+        *static_cast<hal::Vec3*>(f) = hal::Vec3{v[0], v[1], v[2]};
+      break;
+    }
+    case KeyType::PosePosition:
+    case KeyType::PoseRotation: {
+      hal::Pose& pose = *static_cast<hal::Pose*>(f);
+      PoseSpec s = specFromPose(pose);
+      const bool position = i.type == KeyType::PosePosition;
+      if (r.vec3(sec, key, i.hi, position ? s.position_m : s.rotation_deg,
+                 position ? "an array of 3 numbers [x, y, z]" : "an array of 3 numbers [rx, ry, rz]", i.unit))
+        pose = poseFromSpec(s);
+      break;
+    }
+  }
 }
 
 void readAll(Reader& r, LoadedConfig& c) {
-  boards::BoardConfig& b = c.board;
-  uint32_t idx = 0;
-  if (r.choice("board", "name", kBoardNames, idx)) std::snprintf(c.board_name, sizeof c.board_name, "%s", kBoardNames[idx]);
-  r.uint("board", "frames", 0, 100'000'000, c.frames, "frames");
-  r.boolean("board", "paced", c.paced);
-
-  r.string("camera", "serial", b.usb.serial, drv::usbtof::kSerialBytes);
-  readPose(r, "camera.pose", b.tof_to_display);
-  hal::TofIntrinsics& ti = b.uvc.intrinsics;
-  r.f32("camera.intrinsics", "fx", 0, 100'000, ti.fx, "pixels");  // 0: not given (the USB module reports its own)
-  r.f32("camera.intrinsics", "fy", 0, 100'000, ti.fy, "pixels");
-  r.f32("camera.intrinsics", "cx", 0, 8192, ti.cx, "pixels");
-  r.f32("camera.intrinsics", "cy", 0, 8192, ti.cy, "pixels");
-
-  if (r.choice("tof", "driver", kTofDrivers, idx)) std::snprintf(c.tof_driver, sizeof c.tof_driver, "%s", kTofDrivers[idx]);
-  drv::uvc::UvcDepthConfig& u = b.uvc;
-  uint32_t id = u.vid;
-  if (r.uint("tof.uvc", "vid", 0, 0xffff, id)) u.vid = static_cast<uint16_t>(id);
-  id = u.pid;
-  if (r.uint("tof.uvc", "pid", 0, 0xffff, id)) u.pid = static_cast<uint16_t>(id);
-  r.string("tof.uvc", "serial", u.serial, sizeof u.serial - 1);
-  r.uint("tof.uvc", "width", 16, 8192, u.width, "pixels");
-  r.uint("tof.uvc", "height", 16, 8192, u.height, "pixels");
-  r.uint("tof.uvc", "fps", 1, 1000, u.fps, "fps");
-  r.f32("tof.uvc", "depth_unit_mm", 0.001, 100.0, u.depth_unit_mm, "mm");
-  if (r.choice("tof.uvc", "infrared", kInfraredNames, idx)) u.infrared = static_cast<drv::uvc::Infrared>(idx);
-
-  r.path("webcam", "device", c.webcam_device);
-  readPose(r, "webcam.pose", b.webcam.cam_to_display);
-  rt::face::WebcamIntrinsics& k = b.webcam.intrinsics;
-  r.uint("webcam.intrinsics", "width", 16, 8192, k.width, "pixels");
-  r.uint("webcam.intrinsics", "height", 16, 8192, k.height, "pixels");
-  r.f32("webcam.intrinsics", "fx", 1, 100'000, k.fx, "pixels");
-  r.f32("webcam.intrinsics", "fy", 1, 100'000, k.fy, "pixels");
-  r.f32("webcam.intrinsics", "cx", 0, 8192, k.cx, "pixels");
-  r.f32("webcam.intrinsics", "cy", 0, 8192, k.cy, "pixels");
-
-  r.f32("display", "width_m", 0.05, 3.0, b.display_width_m, "m");
-  r.f32("display", "height_m", 0.05, 3.0, b.display_height_m, "m");
-  if (r.choice("display", "output", kOutputNames, idx)) b.display = static_cast<boards::DisplayOutput>(idx);
-  r.path("display", "drm_device", c.drm_device);
-  if (r.choice("display", "anaglyph", kAnaglyphNames, idx)) b.render.anaglyph = static_cast<render::AnaglyphMode>(idx);
-
-  r.uint("executive", "rt_priority", 0, 99, b.rt_priority);
-  r.boolean("executive", "lock_memory", b.lock_memory);
-
-  rt::PipelineParams& p = b.pipeline;
-  r.uint("pipeline", "amplitude_min", 0, 65535, p.amplitude_min);
-  r.f32("pipeline", "min_range_m", 0.0, 10.0, p.min_range_m, "m");
-  r.f32("pipeline", "max_range_m", 0.1, 10.0, p.max_range_m, "m");
-  r.boolean("pipeline", "background", p.background);
-  r.uint("pipeline", "background_frames", 1, 1000, p.background_frames, "frames");
-  r.f32("pipeline", "background_margin_m", 0.0, 1.0, p.background_margin_m, "m");
-  if (r.choice("pipeline", "downsample", kDownsampleNames, idx)) p.downsample = static_cast<rt::DownsampleMode>(idx);
-  r.uint("pipeline", "point_budget", 100, cfg::kMaxPointBudget, p.point_budget, "points");
-  r.uint("pipeline", "k", 1, cfg::kMaxK, p.k);
-  r.uint("pipeline", "k0", 0, cfg::kMaxK - 1, p.k0);
-  r.f32("pipeline", "alpha", -10.0, 10.0, p.alpha);
-  r.f32("pipeline", "cluster_tolerance_m", 0.001, 1.0, p.cluster_tolerance_m, "m");
-  r.uint("pipeline", "min_cluster_points", 1, cfg::kMaxPointBudget, p.min_cluster_points, "points");
-  if (r.choice("pipeline", "rule", kRuleNames, idx)) p.rule = static_cast<rt::ClusterRule>(idx);
-  float v[3];
-  if (r.vec3("pipeline", "volume_min_m", 10.0, v, "an array of 3 numbers [x, y, z]", "m")) p.volume.min = {v[0], v[1], v[2]};
-  if (r.vec3("pipeline", "volume_max_m", 10.0, v, "an array of 3 numbers [x, y, z]", "m")) p.volume.max = {v[0], v[1], v[2]};
-  r.uint("pipeline", "min_hand_points", 3, cfg::kMaxPointBudget, p.min_hand_points, "points");
-  r.boolean("pipeline", "tracking", p.tracking);
-  r.f32("pipeline", "gate_m", 0.001, 10.0, p.gate_m, "m");
-  r.uint("pipeline", "lost_after_frames", 1, 1000, p.lost_after_frames, "frames");
-
-  r.boolean("physics", "enabled", b.physics);
-
-  r.path("log", "deadline_log", c.deadline_log);
-  r.boolean("log", "journal", b.journal);
-  double s = 0;
-  if (r.number("log", "journal_interval_s", 1.0, 86'400.0, s, "s")) b.journal_interval_ns = std::llround(s * 1e9);
-  r.path("log", "blackbox_dir", c.blackbox_dir);
-
-  r.path("health", "watchdog_device", c.watchdog_device);
-  r.uint("health", "watchdog_timeout_s", 1, 600, b.watchdog_timeout_s, "s");
-  r.path("health", "gpio_chip", c.gpio_chip);
-  r.uint("health", "heartbeat_line", 0, 1023, b.heartbeat_offset);
-  r.uint("health", "led_line", 0, 1023, b.led_offset);
-
-  r.path("output", "video", c.video_path);
-  r.path("output", "snapshots", c.snapshot_dir);
-  r.uint("output", "snapshot_every", 1, 100'000, b.snapshot_every, "frames");
-  r.path("output", "contact_sheet", c.contact_sheet_path);
-  r.path("output", "record", c.record_path);
+  for (const Key& k : kSchema) readKey(r, k, c);
 }
 
 // Pass 4: what no single key can say. Values here are the effective ones (file over the base).
@@ -849,120 +917,72 @@ void kvVec(FILE* f, const char* k, const float* v, bool pose) {
   }
   std::fputs("]\n", f);
 }
-void pose(FILE* f, const char* sec, const hal::Pose& p) {
-  const PoseSpec s = specFromPose(p);
-  std::fprintf(f, "\n[%s]\n", sec);
-  kvVec(f, "position_m", s.position_m, true);
-  kvVec(f, "rotation_deg", s.rotation_deg, true);
+const char* nameOf(const KeyInfo& i, int64_t idx) {
+  return idx >= 0 && idx < static_cast<int64_t>(i.n_names) ? i.names[idx] : i.names[0];
 }
-template <size_t N>
-const char* nameOf(const char* const (&names)[N], uint32_t i) {
-  return i < N ? names[i] : names[0];
+
+void writeKey(FILE* f, const Key& k, const ConfigValues& c) {
+  const KeyInfo& i = k.info;
+  const void* v = k.fieldOf(c);
+  switch (i.type) {
+    case KeyType::Bool: kvBool(f, i.key, *static_cast<const bool*>(v)); break;
+    case KeyType::Int: kvInt(f, i.key, getInt(k.store, v)); break;
+    case KeyType::Hex: std::fprintf(f, "%s = 0x%04llx\n", i.key, static_cast<unsigned long long>(getInt(k.store, v))); break;
+    case KeyType::Number: kvFloat(f, i.key, static_cast<double>(*static_cast<const float*>(v))); break;
+    case KeyType::Seconds: kvFloat(f, i.key, static_cast<double>(*static_cast<const int64_t*>(v)) / 1e9); break;
+    case KeyType::String:
+    case KeyType::Path: {  // a field need not be NUL-terminated (the USB module's serial)
+      std::string s(static_cast<const char*>(v), strnlen(static_cast<const char*>(v), k.store.bytes));
+      kvStr(f, i.key, s.c_str());
+      break;
+    }
+    case KeyType::Choice:
+      kvStr(f, i.key, k.store.kind == Store::Chars ? static_cast<const char*>(v) : nameOf(i, getInt(k.store, v)));
+      break;
+    case KeyType::Vec3: {
+      const hal::Vec3& p = *static_cast<const hal::Vec3*>(v);
+      const float a[3] = {p.x, p.y, p.z};
+      kvVec(f, i.key, a, false);
+      break;
+    }
+    case KeyType::PosePosition:
+    case KeyType::PoseRotation: {
+      const PoseSpec s = specFromPose(*static_cast<const hal::Pose*>(v));
+      kvVec(f, i.key, i.type == KeyType::PosePosition ? s.position_m : s.rotation_deg, true);
+      break;
+    }
+  }
 }
 
 }  // namespace
 
 void writeConfig(const LoadedConfig& c, FILE* f) {
-  const boards::BoardConfig& b = c.board;
-  const rt::PipelineParams& p = b.pipeline;
   std::fputs("# backreach configuration (effective values; every key: firmware/config/CONFIG.md)\n", f);
-  std::fputs("\n[board]\n", f);
-  kvStr(f, "name", c.board_name);
-  kvInt(f, "frames", c.frames);
-  kvBool(f, "paced", c.paced);
-
-  std::fputs("\n[camera]\n", f);
-  char serial[sizeof b.usb.serial + 1] = {};  // the board's field need not be NUL-terminated
-  std::memcpy(serial, b.usb.serial, sizeof b.usb.serial);
-  kvStr(f, "serial", serial);
-  pose(f, "camera.pose", b.tof_to_display);
-  std::fputs("\n[camera.intrinsics]\n", f);
-  kvFloat(f, "fx", static_cast<double>(b.uvc.intrinsics.fx));
-  kvFloat(f, "fy", static_cast<double>(b.uvc.intrinsics.fy));
-  kvFloat(f, "cx", static_cast<double>(b.uvc.intrinsics.cx));
-  kvFloat(f, "cy", static_cast<double>(b.uvc.intrinsics.cy));
-
-  std::fputs("\n[tof]\n", f);
-  kvStr(f, "driver", c.tof_driver);
-  std::fputs("\n[tof.uvc]\n", f);
-  std::fprintf(f, "vid = 0x%04x\n", b.uvc.vid);
-  std::fprintf(f, "pid = 0x%04x\n", b.uvc.pid);
-  kvStr(f, "serial", b.uvc.serial);
-  kvInt(f, "width", b.uvc.width);
-  kvInt(f, "height", b.uvc.height);
-  kvInt(f, "fps", b.uvc.fps);
-  kvFloat(f, "depth_unit_mm", static_cast<double>(b.uvc.depth_unit_mm));
-  kvStr(f, "infrared", nameOf(kInfraredNames, static_cast<uint32_t>(b.uvc.infrared)));
-
-  std::fputs("\n[webcam]\n", f);
-  kvStr(f, "device", c.webcam_device);
-  pose(f, "webcam.pose", b.webcam.cam_to_display);
-  const rt::face::WebcamIntrinsics& k = b.webcam.intrinsics;
-  std::fputs("\n[webcam.intrinsics]\n", f);
-  kvInt(f, "width", k.width);
-  kvInt(f, "height", k.height);
-  kvFloat(f, "fx", static_cast<double>(k.fx));
-  kvFloat(f, "fy", static_cast<double>(k.fy));
-  kvFloat(f, "cx", static_cast<double>(k.cx));
-  kvFloat(f, "cy", static_cast<double>(k.cy));
-
-  std::fputs("\n[display]\n", f);
-  kvFloat(f, "width_m", static_cast<double>(b.display_width_m));
-  kvFloat(f, "height_m", static_cast<double>(b.display_height_m));
-  kvStr(f, "output", nameOf(kOutputNames, static_cast<uint32_t>(b.display)));
-  kvStr(f, "drm_device", c.drm_device);
-  kvStr(f, "anaglyph", nameOf(kAnaglyphNames, static_cast<uint32_t>(b.render.anaglyph)));
-
-  std::fputs("\n[executive]\n", f);
-  kvInt(f, "rt_priority", b.rt_priority);
-  kvBool(f, "lock_memory", b.lock_memory);
-
-  std::fputs("\n[pipeline]\n", f);
-  kvInt(f, "amplitude_min", p.amplitude_min);
-  kvFloat(f, "min_range_m", static_cast<double>(p.min_range_m));
-  kvFloat(f, "max_range_m", static_cast<double>(p.max_range_m));
-  kvBool(f, "background", p.background);
-  kvInt(f, "background_frames", p.background_frames);
-  kvFloat(f, "background_margin_m", static_cast<double>(p.background_margin_m));
-  kvStr(f, "downsample", nameOf(kDownsampleNames, static_cast<uint32_t>(p.downsample)));
-  kvInt(f, "point_budget", p.point_budget);
-  kvInt(f, "k", p.k);
-  kvInt(f, "k0", p.k0);
-  kvFloat(f, "alpha", static_cast<double>(p.alpha));
-  kvFloat(f, "cluster_tolerance_m", static_cast<double>(p.cluster_tolerance_m));
-  kvInt(f, "min_cluster_points", p.min_cluster_points);
-  kvStr(f, "rule", nameOf(kRuleNames, static_cast<uint32_t>(p.rule)));
-  const float vmin[3] = {p.volume.min.x, p.volume.min.y, p.volume.min.z};
-  const float vmax[3] = {p.volume.max.x, p.volume.max.y, p.volume.max.z};
-  kvVec(f, "volume_min_m", vmin, false);
-  kvVec(f, "volume_max_m", vmax, false);
-  kvInt(f, "min_hand_points", p.min_hand_points);
-  kvBool(f, "tracking", p.tracking);
-  kvFloat(f, "gate_m", static_cast<double>(p.gate_m));
-  kvInt(f, "lost_after_frames", p.lost_after_frames);
-
-  std::fputs("\n[physics]\n", f);
-  kvBool(f, "enabled", b.physics);
-
-  std::fputs("\n[log]\n", f);
-  kvStr(f, "deadline_log", c.deadline_log);
-  kvBool(f, "journal", b.journal);
-  kvFloat(f, "journal_interval_s", static_cast<double>(b.journal_interval_ns) / 1e9);
-  kvStr(f, "blackbox_dir", c.blackbox_dir);
-
-  std::fputs("\n[health]\n", f);
-  kvStr(f, "watchdog_device", c.watchdog_device);
-  kvInt(f, "watchdog_timeout_s", b.watchdog_timeout_s);
-  kvStr(f, "gpio_chip", c.gpio_chip);
-  kvInt(f, "heartbeat_line", b.heartbeat_offset);
-  kvInt(f, "led_line", b.led_offset);
-
-  std::fputs("\n[output]\n", f);
-  kvStr(f, "video", c.video_path);
-  kvStr(f, "snapshots", c.snapshot_dir);
-  kvInt(f, "snapshot_every", b.snapshot_every);
-  kvStr(f, "contact_sheet", c.contact_sheet_path);
-  kvStr(f, "record", c.record_path);
+  const char* section = "";
+  for (const Key& k : kSchema) {
+    if (std::strcmp(section, k.info.section) != 0) std::fprintf(f, "\n[%s]\n", section = k.info.section);
+    writeKey(f, k, c);
+  }
 }
+
+const char* keyTypeName(KeyType t) {
+  switch (t) {
+    case KeyType::Bool: return "bool";
+    case KeyType::Int: return "integer";
+    case KeyType::Hex: return "integer (hex)";
+    case KeyType::Number: return "number";
+    case KeyType::Seconds: return "number (seconds)";
+    case KeyType::String: return "string";
+    case KeyType::Path: return "string (path)";
+    case KeyType::Choice: return "string (one of)";
+    case KeyType::Vec3: return "[x, y, z]";
+    case KeyType::PosePosition: return "[x, y, z]";
+    case KeyType::PoseRotation: return "[rx, ry, rz]";
+  }
+  return "?";
+}
+
+uint32_t schemaKeyCount() { return static_cast<uint32_t>(sizeof kSchema / sizeof kSchema[0]); }
+const KeyInfo& schemaKey(uint32_t i) { return kSchema[i < schemaKeyCount() ? i : 0].info; }
 
 }  // namespace fw::config
