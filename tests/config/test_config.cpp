@@ -7,6 +7,10 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <utility>
 
 #include <cerrno>
 #include <cmath>
@@ -20,6 +24,7 @@
 #include "drivers/sim/sim_scene.hpp"
 #include "firmware/config/config_file.hpp"
 #include "firmware/config/last_good.hpp"
+#include "firmware/config/schema.hpp"
 #include "firmware/config/toml_syntax.hpp"
 #include "rt_pipeline/face/head_pose.hpp"
 
@@ -692,6 +697,184 @@ TEST(ConfigMalformed, TheRecogniserRefusesWithThePosition) {
   for (int i = 0; i < 32; ++i) ok += "]";
   EXPECT_TRUE(fw::config::checkTomlSyntax(ok, e)) << e.what;
   EXPECT_FALSE(fw::config::checkTomlSyntax("a = " + std::string(65, '1'), e));
+}
+
+// ---- The schema (firmware/config/schema.hpp): one table drives the parse, `config show` and CONFIG.md ----------
+
+using SectionKey = std::pair<std::string, std::string>;
+
+std::set<SectionKey> schemaKeys() {
+  std::set<SectionKey> keys;
+  for (uint32_t i = 0; i < fw::config::schemaKeyCount(); ++i)
+    keys.insert({fw::config::schemaKey(i).section, fw::config::schemaKey(i).key});
+  return keys;
+}
+
+// The keys CONFIG.md documents: the first column of the tables under each "### [section]" heading, where a
+// cell may name several keys ("`fx`, `fy`").
+std::set<SectionKey> documentedKeys(const std::string& path, std::vector<std::string>* repeated) {
+  std::ifstream in(path);
+  std::set<SectionKey> keys;
+  std::string line, section;
+  while (std::getline(in, line)) {
+    if (line.rfind("#", 0) == 0) {
+      section.clear();
+      if (line.rfind("### [", 0) == 0) section = line.substr(5, line.find(']') - 5);
+      continue;
+    }
+    if (section.empty() || line.rfind("| `", 0) != 0) continue;
+    const std::string cell = line.substr(2, line.find('|', 2) - 2);
+    for (size_t a = cell.find('`'); a != std::string::npos; a = cell.find('`', a)) {
+      const size_t b = cell.find('`', a + 1);
+      if (b == std::string::npos) break;
+      if (!keys.insert({section, cell.substr(a + 1, b - a - 1)}).second && repeated)
+        repeated->push_back(section + "." + cell.substr(a + 1, b - a - 1));
+      a = b + 1;
+    }
+  }
+  return keys;
+}
+
+// The (section, key) -> value lines of a TOML text as writeConfig prints it: "[section]" headers and
+// "key = value" lines. Every line that is neither (but blank lines and comments) is reported in `other`.
+std::vector<std::pair<SectionKey, std::string>> shownKeys(const std::string& text, std::vector<std::string>& other) {
+  std::vector<std::pair<SectionKey, std::string>> out;
+  std::istringstream in(text);
+  std::string line, section;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    if (line[0] == '[' && line.back() == ']') {
+      section = line.substr(1, line.size() - 2);
+      continue;
+    }
+    const size_t eq = line.find(" = ");
+    if (eq == std::string::npos || section.empty()) {
+      other.push_back(line);
+      continue;
+    }
+    out.push_back({{section, line.substr(0, eq)}, line.substr(eq + 3)});
+  }
+  return out;
+}
+
+TEST(ConfigSchema, TheTableIsWellFormed) {
+  const uint32_t n = fw::config::schemaKeyCount();
+  ASSERT_GT(n, 60u);
+  std::set<SectionKey> seen;
+  std::set<std::string> closed;  // sections whose run of keys has ended
+  std::string prev;
+  for (uint32_t i = 0; i < n; ++i) {
+    const fw::config::KeyInfo& k = fw::config::schemaKey(i);
+    const std::string name = std::string(k.section) + "." + k.key;
+    EXPECT_TRUE(seen.insert({k.section, k.key}).second) << name << " appears twice";
+    // writeConfig starts a table at each change of section: a section's keys must be one run.
+    if (prev != k.section) {
+      EXPECT_EQ(closed.count(k.section), 0u) << name << ": [" << k.section << "] already ended; keep a section's keys together";
+      if (!prev.empty()) closed.insert(prev);
+      prev = k.section;
+    }
+    EXPECT_TRUE(k.doc && k.doc[0]) << name << " has no documentation";
+    EXPECT_LE(k.lo, k.hi) << name;
+    const bool is_choice = k.type == fw::config::KeyType::Choice;
+    EXPECT_EQ(is_choice, k.names != nullptr && k.n_names > 0) << name << ": names belong to choices only";
+  }
+}
+
+TEST(ConfigSchema, ConfigMdDocumentsEveryKeyOfTheTableAndNoOther) {
+  const std::string md = std::string(BACKREACH_SOURCE_DIR) + "/firmware/config/CONFIG.md";
+  std::vector<std::string> repeated;
+  const std::set<SectionKey> doc = documentedKeys(md, &repeated);
+  ASSERT_FALSE(doc.empty()) << "no key tables found in " << md;
+  const std::set<SectionKey> schema = schemaKeys();
+  for (const SectionKey& k : schema)
+    EXPECT_EQ(doc.count(k), 1u) << "CONFIG.md does not document " << k.first << "." << k.second
+                                << " (a row under \"### [" << k.first << "]\")";
+  for (const SectionKey& k : doc)
+    EXPECT_EQ(schema.count(k), 1u) << "CONFIG.md documents " << k.first << "." << k.second
+                                   << ", which is not a key of the schema";
+  EXPECT_TRUE(repeated.empty()) << "documented twice: " << repeated.front();
+}
+
+TEST(ConfigSchema, ShowPrintsEveryKeyOnceAndLoadsBackToTheSameValues) {
+  // The defaults, the shipped files and a file that changes every kind of key.
+  std::vector<std::unique_ptr<LoadedConfig>> configs;
+  configs.push_back(std::make_unique<LoadedConfig>());
+  for (const char* f : {"backreach.toml", "sim.toml"}) {
+    configs.push_back(std::make_unique<LoadedConfig>());
+    auto o = load(kDist + f, *configs.back());
+    ASSERT_EQ(o->status, Status::Ok) << f << "\n" << o->all;
+  }
+  configs.push_back(std::make_unique<LoadedConfig>());
+  auto o = parse("[board]\nname = \"kiosk\"\nframes = 7\n[camera]\nserial = \"SN-1\"\n"
+                 "[camera.pose]\nposition_m = [0.01, 0.2, 0.05]\nrotation_deg = [50, 1, -2]\n"
+                 "[camera.intrinsics]\nfx = 385.5\nfy = 385.25\ncx = 320.5\ncy = 240.75\n"
+                 "[tof]\ndriver = \"uvc\"\n[tof.uvc]\nvid = 0x8086\npid = 0x0b07\nserial = \"123\"\nwidth = 848\n"
+                 "height = 480\nfps = 15\ndepth_unit_mm = 1\ninfrared = \"off\"\n"
+                 "[display]\nwidth_m = 0.5\nheight_m = 0.3\nanaglyph = \"right\"\n"
+                 "[log]\njournal_interval_s = 12.5\n[pipeline]\nvolume_max_m = [0.4, 0.45, 0.55]\n",
+                 *configs.back());
+  ASSERT_EQ(o->status, Status::Ok) << o->all;
+
+  const std::set<SectionKey> schema = schemaKeys();
+  for (size_t i = 0; i < configs.size(); ++i) {
+    SCOPED_TRACE("configuration " + std::to_string(i));
+    const std::string text = written(*configs[i]);
+    std::vector<std::string> other;
+    const auto shown = shownKeys(text, other);
+    EXPECT_TRUE(other.empty()) << "not a key line: " << other.front();
+    std::set<SectionKey> keys;
+    for (const auto& kv : shown)
+      EXPECT_TRUE(keys.insert(kv.first).second) << kv.first.first << "." << kv.first.second << " printed twice";
+    EXPECT_EQ(keys, schema);
+    EXPECT_EQ(shown.size(), schema.size());
+    // Loaded back over a configuration that differs in every key the files above change, the text gives
+    // the same values: the same text again, key by key.
+    auto back = std::make_unique<LoadedConfig>(*configs[(i + 1) % configs.size()]);
+    auto ob = parse(text.c_str(), *back);
+    ASSERT_EQ(ob->status, Status::Ok) << ob->all << text;
+    std::vector<std::string> other2;
+    const auto again = shownKeys(written(*back), other2);
+    ASSERT_EQ(again.size(), shown.size());
+    for (size_t k = 0; k < shown.size(); ++k)
+      EXPECT_EQ(again[k], shown[k]) << shown[k].first.first << "." << shown[k].first.second;
+  }
+}
+
+// Every key's type and range from the table is what the parse enforces, with the key's name and position.
+TEST(ConfigSchema, EveryKeyRefusesAValueOutsideItsTypeOrRange) {
+  using fw::config::KeyType;
+  for (uint32_t i = 0; i < fw::config::schemaKeyCount(); ++i) {
+    const fw::config::KeyInfo& k = fw::config::schemaKey(i);
+    const std::string name = std::string(k.section) + "." + k.key;
+    char hi[64];
+    std::snprintf(hi, sizeof hi, "%.17g", k.hi + 1.0 + std::fabs(k.hi) * 0.01);
+    std::string value, want;
+    switch (k.type) {
+      case KeyType::Bool: value = "3", want = "expected true or false, got an integer"; break;
+      case KeyType::Int:
+      case KeyType::Hex: value = std::to_string(static_cast<long long>(k.hi) + 1), want = "is out of range"; break;
+      case KeyType::Number:
+      case KeyType::Seconds: value = hi, want = "is out of range"; break;
+      case KeyType::String: value = "\"" + std::string(static_cast<size_t>(k.hi) + 1, 'x') + "\"", want = "characters, at most"; break;
+      case KeyType::Path: value = "\"" + std::string(fw::config::kMaxPathChars, 'x') + "\"", want = "characters, at most"; break;
+      case KeyType::Choice: value = "\"no-such-value\"", want = "is not one of"; break;
+      case KeyType::Vec3:
+      case KeyType::PosePosition:
+      case KeyType::PoseRotation: value = std::string("[0, ") + hi + ", 0]", want = "element 2 = "; break;
+    }
+    const std::string text = std::string("[") + k.section + "]\n" + k.key + " = " + value + "\n";
+    auto o = parse(text.c_str());
+    EXPECT_EQ(o->status, Status::InvalidArg) << name << ": " << text;
+    EXPECT_TRUE(o->hasError({"cfg.toml:2:", (name + ":").c_str(), want.c_str()})) << name << ": " << text << o->all;
+    if (k.type == KeyType::Int || k.type == KeyType::Hex || k.type == KeyType::Number || k.type == KeyType::Seconds) {
+      char lo[64];  // the low end too
+      const bool integer = k.type == KeyType::Int || k.type == KeyType::Hex;
+      std::snprintf(lo, sizeof lo, "%.17g", integer ? k.lo - 1.0 : k.lo - 1.0 - std::fabs(k.lo) * 0.01);
+      const std::string t2 = std::string("[") + k.section + "]\n" + k.key + " = " + lo + "\n";
+      auto o2 = parse(t2.c_str());
+      EXPECT_TRUE(o2->hasError({"cfg.toml:2:", (name + ":").c_str(), "is out of range"})) << name << ": " << t2 << o2->all;
+    }
+  }
 }
 
 // ---- The last good configuration (firmware/config/last_good.hpp) -------------------------------------------
