@@ -225,7 +225,8 @@ fw::Status KioskApp::init(const AppConfig& config, const char** what) {
 fw::Status KioskApp::initHealth(const char** what) {
   health_ = std::make_unique<rt::health::Supervisor>();
   health_->setNotice(config_.status_notice);
-  const auto e = health_->registerThread(rt::health::kExecutiveThread);
+  const auto e = health_->registerThread(rt::health::kExecutiveThread.name, rt::health::kExecutiveThread.warn_ns,
+                                       int64_t{config_.executive_fatal_ms} * rt::health::kMs);
   const auto io = health_->registerThread(rt::health::kTofIoThread);
   // The logger thread is supervised only when there is a log to write.
   const auto lg = config_.log_path ? health_->registerThread(rt::health::kLoggerThread) : fw::Result<rt::health::ThreadId>(rt::health::ThreadId{0xff});

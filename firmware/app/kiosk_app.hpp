@@ -152,6 +152,9 @@ struct AppConfig {
   bool journal = true;                    //!< aggregated summaries to the journal
   int64_t journal_interval_ns = 60'000'000'000;
   uint32_t watchdog_timeout_s = rt::health::kDefaultHwWatchdogTimeoutS;
+  //! The executive thread's fatal heartbeat threshold (health.executive_fatal_ms): a frame slower than this
+  //! is taken for a hang, and the fault latches (kicks withheld). Emulated CPUs need more than the default.
+  uint32_t executive_fatal_ms = static_cast<uint32_t>(rt::health::kExecutiveThread.fatal_ns / rt::health::kMs);
   uint32_t hang_count = 0;
   ThreadHang hangs[4]{};
   //! The viewer's face lost for these executive frames (the renderer's eyes fall back to the default).

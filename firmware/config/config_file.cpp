@@ -234,7 +234,7 @@ constexpr KeyDef kKeys[] = {
     {"physics", "enabled"},
     {"log", "deadline_log"}, {"log", "journal"}, {"log", "journal_interval_s"}, {"log", "blackbox_dir"},
     {"health", "watchdog_device"}, {"health", "watchdog_timeout_s"}, {"health", "gpio_chip"},
-    {"health", "heartbeat_line"}, {"health", "led_line"},
+    {"health", "heartbeat_line"}, {"health", "led_line"}, {"health", "executive_fatal_ms"},
     {"output", "video"}, {"output", "snapshots"}, {"output", "snapshot_every"}, {"output", "contact_sheet"},
     {"output", "record"},
 };
@@ -618,6 +618,7 @@ void readAll(Reader& r, LoadedConfig& c) {
   r.path("health", "gpio_chip", c.gpio_chip);
   r.uint("health", "heartbeat_line", 0, 1023, b.heartbeat_offset);
   r.uint("health", "led_line", 0, 1023, b.led_offset);
+  r.uint("health", "executive_fatal_ms", 100, 60'000, b.executive_fatal_ms, "ms");
 
   r.path("output", "video", c.video_path);
   r.path("output", "snapshots", c.snapshot_dir);
@@ -956,6 +957,7 @@ void writeConfig(const LoadedConfig& c, FILE* f) {
   kvStr(f, "gpio_chip", c.gpio_chip);
   kvInt(f, "heartbeat_line", b.heartbeat_offset);
   kvInt(f, "led_line", b.led_offset);
+  kvInt(f, "executive_fatal_ms", b.executive_fatal_ms);
 
   std::fputs("\n[output]\n", f);
   kvStr(f, "video", c.video_path);

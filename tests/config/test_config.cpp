@@ -156,6 +156,7 @@ TEST(ConfigFiles, DefaultsMatchTheBoardsAndRun) {
   EXPECT_EQ(c.board.pipeline.amplitude_min, drv::sim::kRecommendedAmplitudeThreshold);
   EXPECT_EQ(c.board.rt_priority, b.rt_priority);
   EXPECT_EQ(c.board.watchdog_timeout_s, b.watchdog_timeout_s);
+  EXPECT_EQ(c.board.executive_fatal_ms, 1000u);
   expectPoseNear(c.board.tof_to_display, b.tof_to_display, 0);
 }
 
@@ -285,14 +286,16 @@ TEST(ConfigErrors, OutOfRangeValuesGiveTheRange) {
       "[board]\nframes = -1\n"               // 4
       "[executive]\nrt_priority = 120\n"     // 6
       "[pipeline]\nmax_range_m = 0.01\n"     // 8
-      "[health]\nwatchdog_timeout_s = 0\n"); // 10
+      "[health]\nwatchdog_timeout_s = 0\n"   // 10
+      "executive_fatal_ms = 50\n");          // 11
   EXPECT_EQ(o->status, Status::InvalidArg);
-  EXPECT_EQ(o->n, 5u) << o->all;
+  EXPECT_EQ(o->n, 6u) << o->all;
   EXPECT_TRUE(o->hasError({"cfg.toml:2:", "display.width_m", "0.05..3 m"})) << o->all;
   EXPECT_TRUE(o->hasError({"cfg.toml:4:", "board.frames", "0..100000000"})) << o->all;
   EXPECT_TRUE(o->hasError({"cfg.toml:6:", "executive.rt_priority", "0..99"})) << o->all;
   EXPECT_TRUE(o->hasError({"cfg.toml:8:", "pipeline.max_range_m", "0.1..10"})) << o->all;
   EXPECT_TRUE(o->hasError({"cfg.toml:10:", "health.watchdog_timeout_s", "1..600"})) << o->all;
+  EXPECT_TRUE(o->hasError({"cfg.toml:11:", "health.executive_fatal_ms", "100..60000"})) << o->all;
 }
 
 TEST(ConfigErrors, PipelineCrossChecksComeFromRtValidate) {
@@ -476,7 +479,7 @@ TEST(ConfigRoundTrip, WriteThenParseGivesTheSameValues) {
       "[log]\ndeadline_log = \"/var/log/with \\\"quotes\\\" and \\\\ backslash.log\"\njournal = false\n"
       "journal_interval_s = 2.5\nblackbox_dir = \"/var/bb\"\n"
       "[health]\nwatchdog_device = \"/dev/watchdog1\"\nwatchdog_timeout_s = 30\ngpio_chip = \"/dev/gpiochip2\"\n"
-      "heartbeat_line = 7\nled_line = 8\n"
+      "heartbeat_line = 7\nled_line = 8\nexecutive_fatal_ms = 6000\n"
       "[output]\nvideo = \"v.y4m\"\nsnapshots = \"snaps\"\nsnapshot_every = 9\ncontact_sheet = \"sheet.png\"\n"
       "record = \"r.brec\"\n",
       *a);
@@ -499,6 +502,7 @@ TEST(ConfigRoundTrip, WriteThenParseGivesTheSameValues) {
   EXPECT_FLOAT_EQ(b->board.pipeline.background_margin_m, a->board.pipeline.background_margin_m);
   EXPECT_EQ(b->board.journal_interval_ns, 2'500'000'000);
   EXPECT_EQ(b->board.heartbeat_offset, 7u);
+  EXPECT_EQ(b->board.executive_fatal_ms, 6000u);
   EXPECT_STREQ(b->board.record_path, "r.brec");
   EXPECT_STREQ(b->board.kms.device, "/dev/dri/card1");
   expectPoseNear(b->board.tof_to_display, a->board.tof_to_display);

@@ -360,4 +360,33 @@ TEST(SimBoard, StartedWithABadConfigurationItRunsOnTheLastGoodOneAndKeepsKicking
   EXPECT_EQ(b->executive().counters().frames, 77u);
 }
 
+// health.executive_fatal_ms: one frame stalled 1.2 s is a hang for the default 1 s threshold (the fault latches)
+// and not for 3 s (an emulated CPU's slow frames). The stall dominates any frame time, host or qemu.
+TEST(SimBoard, TheExecutiveFatalThresholdIsConfigurable) {
+  for (const uint32_t fatal_ms : {1000u, 3000u}) {
+    boards::BoardConfig c = baseConfig("");
+    c.paced = false;
+    c.display = boards::DisplayOutput::None;
+    c.executive_fatal_ms = fatal_ms;
+    auto b = std::make_unique<boards::System>();
+    const char* what = "";
+    ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+    ASSERT_EQ(b->injectStall("knn", 20, 1'200'000'000, 1), fw::Status::Ok);
+    EXPECT_EQ(b->run(40), fw::Status::Ok);
+    const auto& h = b->supervisor();
+    const auto exec = h.findThread(rt::health::kExecutiveThread.name);
+    ASSERT_TRUE(exec.ok());
+    EXPECT_EQ(h.thread(exec.value()).fatal_ns, int64_t{fatal_ms} * rt::health::kMs);
+    std::printf("[ figures  ] executive_fatal_ms %u: fatals %llu, state %s\n", fatal_ms,
+                (unsigned long long)h.counters().fatals, rt::health::stateName(b->lastHealth().state));
+    if (fatal_ms == 1000u) {
+      EXPECT_EQ(b->lastHealth().state, rt::health::State::Fault);
+      EXPECT_GE(h.counters().fatals, 1u);
+    } else {
+      EXPECT_NE(b->lastHealth().state, rt::health::State::Fault);
+      EXPECT_EQ(h.counters().fatals, 0u);
+    }
+  }
+}
+
 }  // namespace
