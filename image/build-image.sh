@@ -35,8 +35,13 @@ if [ ! -e /proc/sys/fs/binfmt_misc/qemu-aarch64 ]; then
 fi
 
 pkgs=$(grep -v '^\s*#' "$here/packages.list" | grep -v '^\s*$' | paste -sd, -)
-# The key: the package list and the base recipe (the lines between the two markers below).
-key=$( (cat "$here/packages.list"; sed -n '/^# --- base recipe/,/^# --- end of the base recipe/p' "$0") | sha256sum | cut -c1-16)
+# SOURCE_DATE_EPOCH: the same packages give the same tarball.
+EPOCH="${SOURCE_DATE_EPOCH:-1700000000}"
+# The key: every input of the base, i.e. the package list, the base recipe (the lines between the two markers
+# below) and the values it uses from outside them (suite, epoch). Not in it: the mirror's own updates (a
+# point release); delete the cache folder to take them.
+key=$( (cat "$here/packages.list"; sed -n '/^# --- base recipe/,/^# --- end of the base recipe/p' "$0"
+        echo "suite $SUITE epoch $EPOCH") | sha256sum | cut -c1-16)
 cache_root="${BACKREACH_IMAGE_CACHE:-/var/cache/backreach}"
 cache="$cache_root/image-$key"
 base="$cache/base.tar"
@@ -47,10 +52,9 @@ else
   log "base: building (cache miss, key $key): mmdebstrap $SUITE arm64"
   mkdir -p "$cache"
   tb=$(date +%s)
-  # SOURCE_DATE_EPOCH: the same packages give the same tarball.
   # The initramfs holds only what the root file system and PID 1 need: virtio PCI and block, ext4, and the
   # hardware watchdog's driver (systemd opens the watchdog when it starts, before modules-load.d runs).
-  SOURCE_DATE_EPOCH="${SOURCE_DATE_EPOCH:-1700000000}" mmdebstrap --mode=root --format=tar --variant=apt --architectures=arm64 \
+  SOURCE_DATE_EPOCH="$EPOCH" mmdebstrap --mode=root --format=tar --variant=apt --architectures=arm64 \
     --include="$pkgs" \
     --aptopt='Acquire::Languages "none"' \
     --dpkgopt='path-exclude=/usr/share/man/*' --dpkgopt='path-exclude=/usr/share/locale/*' \
@@ -95,6 +99,7 @@ install -D -m 0644 "$here/guest/modules.conf" "$root/etc/modules-load.d/kiosk.co
 # The virtual kiosk's test agent (runs the system checks in the guest and talks to image/vm.py).
 install -D -m 0755 "$here/guest/agent.sh" "$root/usr/lib/backreach-vm/agent.sh"
 install -D -m 0644 "$here/guest/backreach-vm-agent.service" "$root/etc/systemd/system/backreach-vm-agent.service"
+install -D -m 0644 "$here/guest/backreach-vm.conf" "$root/etc/systemd/system/backreach.service.d/virtual-kiosk.conf"
 chroot "$root" systemctl enable backreach-vm-agent.service >/dev/null 2>&1
 # The configuration passes the firmware's own check (the arm64 binary, through qemu-user).
 chroot "$root" /usr/bin/backreach config check /etc/backreach/backreach.toml >/dev/null
