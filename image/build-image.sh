@@ -100,6 +100,7 @@ install -D -m 0644 "$here/guest/modules.conf" "$root/etc/modules-load.d/kiosk.co
 install -D -m 0755 "$here/guest/agent.sh" "$root/usr/lib/backreach-vm/agent.sh"
 install -D -m 0644 "$here/guest/backreach-vm-agent.service" "$root/etc/systemd/system/backreach-vm-agent.service"
 install -D -m 0644 "$here/guest/backreach-vm.conf" "$root/etc/systemd/system/backreach.service.d/virtual-kiosk.conf"
+install -D -m 0644 "$here/guest/watchdog-vm.conf" "$root/etc/systemd/system.conf.d/zz-virtual-kiosk-watchdog.conf"
 chroot "$root" systemctl enable backreach-vm-agent.service >/dev/null 2>&1
 # The configuration passes the firmware's own check (the arm64 binary, through qemu-user).
 chroot "$root" /usr/bin/backreach config check /etc/backreach/backreach.toml >/dev/null
