@@ -59,12 +59,22 @@ check "systemd holds the hardware watchdog" "$(ls -l /proc/1/fd 2>/dev/null | gr
   bash -c 'ls -l /proc/1/fd 2>/dev/null | grep -q /dev/watchdog'
 
 # 3. The display: the KMS presenter mode-set on virtio-gpu; the host takes a screendump of the scan-out.
-# The firmware (its main pid) is the DRM master of card0 and a connector is lit (debugfs: systemd mounts it).
+# The firmware is the DRM master of card0 and a connector is lit. debugfs's client list (systemd mounts
+# debugfs) has one line per open file: command pid dev master a uid magic. Up to Linux 6.3 (Debian 12 has
+# 6.1) pid and command are those of the thread that opened the device, here the render thread, not the main
+# pid (the thread group's id came in 6.4): a line is the firmware's when its pid is one of the firmware's
+# threads, and the fields are counted from the end (a thread's name may hold spaces).
 pid=$(prop MainPID)
-drm_master() { awk -v p="$pid" '$2 == p && $4 == "y"' /sys/kernel/debug/dri/0/clients 2>/dev/null | grep -q .; }
+clients=/sys/kernel/debug/dri/0/clients
+drm_clients() {  # the client lines whose pid is one of the firmware's threads: "tid master"
+  local tids; tids=" $(ls /proc/"$pid"/task 2>/dev/null | paste -sd' ') "
+  awk 'NR > 1 && NF >= 7 { print $(NF-5), $(NF-3) }' "$clients" 2>/dev/null |
+    while read -r t m; do [[ "$tids" == *" $t "* ]] && echo "$t $m"; done
+}
+drm_master() { drm_clients | grep -q ' y$'; }
 wait_for 20 drm_master
 check "KMS: the firmware is DRM master of virtio-gpu" \
-  "$(awk -v p="$pid" '$2 == p' /sys/kernel/debug/dri/0/clients 2>/dev/null | tr -s ' ' | head -1); connectors: $(cat /sys/class/drm/card0-*/enabled 2>/dev/null | paste -sd,)" \
+  "debugfs $(mountpoint -q /sys/kernel/debug && echo mounted || echo 'not mounted'); firmware pid $pid, its clients (tid master): $(drm_clients | paste -sd,); all: $(tail -n +2 "$clients" 2>/dev/null | tr -s ' ' | paste -sd';'); connectors enabled: $(cat /sys/class/drm/card0-*/enabled 2>/dev/null | paste -sd,)" \
   drm_master
 sleep 5
 say SCREEN
