@@ -14,6 +14,7 @@
 namespace drv::uvc {
 namespace {
 
+// Bytes per pixel of one row (INZI: of one of its two planes).
 uint32_t bytesPerPixel(uint32_t f) { return f == V4L2_PIX_FMT_GREY ? 1 : 2; }
 
 int64_t timestampNs(const v4l2_buffer& b) {
@@ -124,6 +125,9 @@ fw::Status UvcDepthStreamer::setupStream(Stream& s, uint32_t fourcc, uint32_t w,
   s.height = h;
   s.bytesperline = std::max(f.fmt.pix.bytesperline, w * bytesPerPixel(fourcc));
   s.sizeimage = std::max(f.fmt.pix.sizeimage, s.bytesperline * h);
+  // INZI: the infrared plane (Y10 in 16-bit cells) and then the Z16 plane, each w x h, contiguous.
+  s.min_bytes = fourcc == V4L2_PIX_FMT_INZI ? w * h * 4 : s.bytesperline * h;
+  s.sizeimage = std::max(s.sizeimage, s.min_bytes);
   v4l2_streamparm parm{};
   parm.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
   parm.parm.capture.timeperframe.numerator = 1;
@@ -228,20 +232,22 @@ fw::Status UvcDepthStreamer::connectOnce() {
           off_n += static_cast<size_t>(std::snprintf(offered + off_n, sizeof offered - off_n, "%s%s: %s",
                                                      off_n ? "; " : "", nodes[i].name, desc));
         off_n = std::min(off_n, sizeof offered - 1);
-        if (depth_.fd < 0 && modes_->hasFormat(V4L2_PIX_FMT_Z16)) {
+        const bool z16 = modes_->hasFormat(V4L2_PIX_FMT_Z16), inzi = modes_->hasFormat(V4L2_PIX_FMT_INZI);
+        if (depth_.fd < 0 && (z16 || inzi)) {
+          const uint32_t fmt = z16 ? V4L2_PIX_FMT_Z16 : V4L2_PIX_FMT_INZI;
           uint32_t w = 0, h = 0, f = 0;
-          if (!v4l2::nearestMode(*modes_, V4L2_PIX_FMT_Z16, cfg_.width, cfg_.height, cfg_.fps, max_pixels_, &w, &h,
-                                 &f)) {
+          if (!v4l2::nearestMode(*modes_, fmt, cfg_.width, cfg_.height, cfg_.fps, max_pixels_, &w, &h, &f)) {
             io_.close(fd);
-            setError("%s: every Z16 mode is larger than the configured %ux%u (the frames are reserved for it); it "
-                     "offers %s", nodes[i].name, cfg_.width, cfg_.height, desc);
+            setError("%s: every %s mode is larger than the configured %ux%u (the frames are reserved for it); it "
+                     "offers %s", nodes[i].name, z16 ? "Z16" : "INZI", cfg_.width, cfg_.height, desc);
             return fw::Status::NoSpace;
           }
           depth_.fd = fd;
+          depth_.fourcc = fmt;
           std::snprintf(depth_.name, sizeof depth_.name, "%s", nodes[i].name);
           depth_.width = w, depth_.height = h, depth_.fps = f;
           keep = true;
-        } else if (ir_index < 0 && cfg_.infrared == Infrared::Auto && !modes_->hasFormat(V4L2_PIX_FMT_Z16) &&
+        } else if (ir_index < 0 && cfg_.infrared == Infrared::Auto && !z16 && !inzi &&
                    (modes_->hasFormat(V4L2_PIX_FMT_Y16) || modes_->hasFormat(V4L2_PIX_FMT_GREY) ||
                     modes_->hasFormat(V4L2_PIX_FMT_Y8I))) {
           ir_index = static_cast<int>(i);  // its format is chosen once the depth mode is known (below)
@@ -251,20 +257,25 @@ fw::Status UvcDepthStreamer::connectOnce() {
     if (!keep) io_.close(fd);
   }
   if (depth_.fd < 0) {
-    setError("%04x:%04x: no Z16 depth mode; it offers %s", cfg_.vid, cfg_.pid, off_n ? offered : "no capture node");
+    setError("%04x:%04x: no Z16 depth mode (nor INZI); it offers %s", cfg_.vid, cfg_.pid,
+             off_n ? offered : "no capture node");
     return fw::Status::Unsupported;
   }
   const uint32_t w = depth_.width, h = depth_.height, fps = depth_.fps;
-  fw::Status s = setupStream(depth_, V4L2_PIX_FMT_Z16, w, h, fps);
+  const bool inzi = depth_.fourcc == V4L2_PIX_FMT_INZI;
+  char depth_fmt[5];
+  v4l2::fourccName(depth_.fourcc, depth_fmt);
+  fw::Status s = setupStream(depth_, depth_.fourcc, w, h, fps);
   if (s != fw::Status::Ok) {
-    setError("%s: Z16 %ux%u@%u refused (%s)", depth_.name, w, h, fps, fw::statusName(s));
+    setError("%s: %s %ux%u@%u refused (%s)", depth_.name, depth_fmt, w, h, fps, fw::statusName(s));
     teardown();
     return s == fw::Status::Unsupported ? fw::Status::IoError : s;
   }
   // The infrared node: the same size as the depth stream, else none (with the reason in the report).
   char ir_note[96] = "no infrared stream: amplitude absent, the pipeline's amplitude threshold is off";
   if (cfg_.infrared == Infrared::Off) std::snprintf(ir_note, sizeof ir_note, "infrared off (configured)");
-  if (ir_index >= 0) {
+  else if (inzi) std::snprintf(ir_note, sizeof ir_note, "infrared in the depth buffer (INZI, 10-bit)");
+  if (ir_index >= 0 && !inzi) {
     char path[96];
     std::snprintf(path, sizeof path, "%s/%s", cfg_.dev_root, nodes[ir_index].name);
     const int fd = io_.open(path, O_RDWR | O_NONBLOCK);
@@ -301,7 +312,7 @@ fw::Status UvcDepthStreamer::connectOnce() {
     teardown();
     return s;
   }
-  has_ir_.store(ir_.fd >= 0, std::memory_order_relaxed);
+  has_ir_.store(ir_.fd >= 0 || (inzi && cfg_.infrared == Infrared::Auto), std::memory_order_relaxed);
   {
     std::lock_guard<std::mutex> lock(info_mutex_);
     info_ = hal::TofDeviceInfo{};
@@ -310,7 +321,7 @@ fw::Status UvcDepthStreamer::connectOnce() {
     info_.width = static_cast<uint16_t>(w);
     info_.height = static_cast<uint16_t>(h);
     info_.intrinsics = cfg_.intrinsics;
-    std::snprintf(report_, sizeof report_, "%s Z16 %ux%u@%u (asked %ux%u@%u), %s", depth_.name, w, h, depth_.fps,
+    std::snprintf(report_, sizeof report_, "%s %s %ux%u@%u (asked %ux%u@%u), %s", depth_.name, depth_fmt, w, h, depth_.fps,
                   cfg_.width, cfg_.height, cfg_.fps, ir_note);
   }
   last_frame_ns_ = clock_.nowNs();
@@ -381,7 +392,7 @@ int UvcDepthStreamer::dequeue(Stream& s, bool ir, uint32_t* index, int64_t* t_ns
   if (r == -ENODEV || r == -ENXIO) return lose(), -1;
   if (r < 0 || b.index >= s.nbuf) return inc(c_.ioctl_errors), 0;
   const bool error = (b.flags & V4L2_BUF_FLAG_ERROR) != 0;
-  const bool shrt = b.bytesused < s.bytesperline * s.height;
+  const bool shrt = b.bytesused < s.min_bytes;
   // Sequence numbers count every frame the device produced, damaged ones too.
   if (!ir) {
     if (s.have_seq && b.sequence > s.last_seq + 1) inc(c_.seq_gaps, b.sequence - s.last_seq - 1);
@@ -426,22 +437,31 @@ void UvcDepthStreamer::publishDepth(uint32_t index, int64_t t_ns) {
   f.seq = depth_.last_seq;
   f.t_capture_ns = t_ns;
   f.intrinsics = cfg_.intrinsics;
-  const uint8_t* src = static_cast<const uint8_t*>(depth_.map[index]);
+  const bool inzi = depth_.fourcc == V4L2_PIX_FMT_INZI;
+  const uint8_t* buf = static_cast<const uint8_t*>(depth_.map[index]);
+  // INZI: the Z16 plane follows the infrared plane, its rows w values apart.
+  const uint8_t* src = inzi ? buf + size_t{w} * h * 2 : buf;
+  const size_t stride = inzi ? size_t{w} * 2 : depth_.bytesperline;
   const float scale = fw::depthScaleM(cfg_.depth_unit_mm);
   const hal::TofIntrinsics& k = cfg_.intrinsics;
   for (uint32_t v = 0; v < h; ++v) {
     const size_t o = size_t{v} * w;
-    const uint16_t* row = reinterpret_cast<const uint16_t*>(src + size_t{v} * depth_.bytesperline);
+    const uint16_t* row = reinterpret_cast<const uint16_t*>(src + size_t{v} * stride);
     fw::backProjectRow(row, w, v, k.fx, k.fy, k.cx, k.cy, scale, f.x.data() + o, f.y.data() + o, f.z.data() + o,
                        f.distance_m.data() + o);
   }
-  requeue(depth_, index);
   const size_t n = size_t{w} * h;
-  // The infrared frame of the same exposure (within half a frame period), else none.
+  // INZI: the infrared plane of this very buffer (10-bit values as they are). Otherwise the infrared frame
+  // of the same exposure (within half a frame period), else none.
+  const bool own_ir = inzi && cfg_.infrared == Infrared::Auto;
+  if (own_ir) std::memcpy(f.amplitude.data(), buf, n * sizeof(uint16_t));
+  requeue(depth_, index);
   const int64_t half = depth_.fps ? 500'000'000 / depth_.fps : 16'000'000;
-  const bool matched = ir_valid_ && (ir_t_ns_ - t_ns <= half) && (t_ns - ir_t_ns_ <= half);
+  const bool matched = own_ir || (ir_valid_ && (ir_t_ns_ - t_ns <= half) && (t_ns - ir_t_ns_ <= half));
   f.has_amplitude = matched;
-  if (matched) {
+  if (own_ir) {
+    inc(c_.ir_frames);
+  } else if (matched) {
     std::memcpy(f.amplitude.data(), ir_stage_.get(), n * sizeof(uint16_t));
     inc(c_.ir_frames);
   } else {

@@ -6,7 +6,9 @@
 //             the node offering Z16 is the depth node, another node of the same USB device offering GREY,
 //             Y16 or Y8I is the infrared node (the amplitude plane). The Z16 mode nearest to the
 //             configured width x height @ fps is chosen (ENUM_FMT / ENUM_FRAMESIZES / ENUM_FRAMEINTERVALS)
-//             and reported; a camera with no Z16 mode is refused with the modes it has in the message.
+//             and reported. A node with no Z16 mode but INZI (SR300/SR305: a 10-bit infrared plane and the
+//             Z16 plane in one buffer) is the depth node and its own infrared stream. A camera with
+//             neither is refused with the modes it has in the message.
 //             MMAP streaming, buffers mapped at connect time.
 //   stream    Z16 counts -> metres through depth_unit_mm, back-projected with the configured intrinsics
 //             (fw::backProjectRow, the same arithmetic as `backreach detect` on a depth image) into x, y, z
@@ -127,6 +129,7 @@ class UvcDepthStreamer {
     int fd = -1;
     char name[16] = {};
     uint32_t fourcc = 0, width = 0, height = 0, fps = 0, bytesperline = 0, sizeimage = 0, nbuf = 0;
+    uint32_t min_bytes = 0;  //!< a buffer with fewer bytes used is short (rejected)
     void* map[kMaxBuffers] = {};
     size_t map_len[kMaxBuffers] = {};
     uint32_t last_seq = 0;

@@ -90,25 +90,41 @@ struct FakeUvcCamera {
   //! Infrared value of pixel (u, v) in frame i (8-bit range; Y16 shifts it up by 8).
   static uint16_t irValue(uint32_t u, uint32_t v, uint64_t i) { return static_cast<uint16_t>((u * 3 + v * 5 + i * 7) & 0xff); }
 
+  //! Z16 count of pixel k in depth frame i (0 past the image).
+  uint16_t depthValue(size_t k, uint64_t i) const {
+    if (depth_frames.empty()) return 0;
+    const auto& img = depth_frames[i % depth_frames.size()];
+    return k < img.size() ? img[k] : 0;
+  }
+  //! INZI's infrared value of pixel (u, v) in frame i: 10 bits.
+  static uint16_t irValue10(uint32_t u, uint32_t v, uint64_t i) {
+    return static_cast<uint16_t>((irValue(u, v, i) << 2) | ((u + v) & 3));
+  }
+
   void fill(int n, uint8_t* dst, uint64_t i) {
     FakeNode& f = node[n];
+    if (f.fourcc == V4L2_PIX_FMT_INZI) {  // the infrared plane, then the depth plane
+      const size_t plane = size_t{f.bytesperline} * f.height;
+      for (uint32_t v = 0; v < f.height; ++v)
+        for (uint32_t u = 0; u < f.width; ++u) {
+          const uint16_t a = irValue10(u, v, i), z = depthValue(size_t{v} * f.width + u, i);
+          std::memcpy(dst + size_t{v} * f.bytesperline + 2 * u, &a, 2);
+          std::memcpy(dst + plane + size_t{v} * f.bytesperline + 2 * u, &z, 2);
+        }
+      return;
+    }
     for (uint32_t v = 0; v < f.height; ++v) {
       uint8_t* row = dst + size_t{v} * f.bytesperline;
       for (uint32_t u = 0; u < f.width; ++u) {
         if (f.fourcc == V4L2_PIX_FMT_Z16) {
-          uint16_t z = 0;
-          if (!depth_frames.empty()) {
-            const auto& img = depth_frames[i % depth_frames.size()];
-            const size_t k = size_t{v} * f.width + u;
-            if (k < img.size()) z = img[k];
-          }
+          const uint16_t z = depthValue(size_t{v} * f.width + u, i);
           std::memcpy(row + 2 * u, &z, 2);
         } else if (f.fourcc == V4L2_PIX_FMT_Y16) {
           const uint16_t a = static_cast<uint16_t>(irValue(u, v, i) << 8);
           std::memcpy(row + 2 * u, &a, 2);
         } else if (f.fourcc == V4L2_PIX_FMT_Y8I) {
-          row[2 * u] = static_cast<uint8_t>(irValue(u, v, i));
-          row[2 * u + 1] = 0;
+          row[2 * u] = static_cast<uint8_t>(irValue(u, v, i));        // left imager
+          row[2 * u + 1] = static_cast<uint8_t>(~irValue(u, v, i));  // right imager: another value
         } else {
           row[u] = static_cast<uint8_t>(irValue(u, v, i));
         }
@@ -209,7 +225,8 @@ inline gboolean handleUvcIoctl(UMockdevIoctlBase*, UMockdevIoctlClient* client, 
           pick = &m;
       f.width = pick->width, f.height = pick->height, f.fourcc = pick->fourcc;
       f.bytesperline = f.width * (f.fourcc == V4L2_PIX_FMT_GREY ? 1 : 2);
-      f.sizeimage = f.bytesperline * f.height;
+      // INZI: two planes of 16-bit cells (infrared, then depth), each of bytesperline x height.
+      f.sizeimage = f.bytesperline * f.height * (f.fourcc == V4L2_PIX_FMT_INZI ? 2 : 1);
       fm->fmt.pix.width = f.width, fm->fmt.pix.height = f.height, fm->fmt.pix.pixelformat = f.fourcc;
       fm->fmt.pix.bytesperline = f.bytesperline, fm->fmt.pix.sizeimage = f.sizeimage;
       fm->fmt.pix.field = V4L2_FIELD_NONE;
@@ -269,7 +286,9 @@ inline gboolean handleUvcIoctl(UMockdevIoctlBase*, UMockdevIoctlClient* client, 
       b->bytesused = f.sizeimage;
       b->flags = V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC;
       if (n == 0 && c->error_flag_next > 0) --c->error_flag_next, b->flags |= V4L2_BUF_FLAG_ERROR;
-      else if (n == 0 && c->short_next > 0) --c->short_next, b->bytesused = f.sizeimage / 3;
+      // A short INZI buffer holds its infrared plane only (the depth plane is what is missing).
+      else if (n == 0 && c->short_next > 0)
+        --c->short_next, b->bytesused = f.fourcc == V4L2_PIX_FMT_INZI ? f.sizeimage / 2 : f.sizeimage / 3;
       b->sequence = f.sequence;
       b->timestamp.tv_sec = t / 1'000'000'000;
       b->timestamp.tv_usec = (t % 1'000'000'000) / 1000;

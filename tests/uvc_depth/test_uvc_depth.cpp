@@ -242,6 +242,67 @@ TEST_F(UvcDepthTest, PlanesEqualTheDepthImageReaderOnRealSr305Data) {
   EXPECT_GT(valid, 1000u);  // the window holds part of the hand or body
 }
 
+TEST_F(UvcDepthTest, Y8iInfraredIsTheLeftImager) {
+  // A D4xx-like infrared node: Y8I only (left and right 8-bit images interleaved; the fake's right bytes
+  // differ from its left ones).
+  set([](FakeUvcCamera& c) {
+    c.node[1].modes = {{V4L2_PIX_FMT_Y8I, 640, 480, {30}}, {V4L2_PIX_FMT_Y8I, 200, 200, {30}}};
+    c.depth_frames = {planeImage(200, 200, 0), planeImage(200, 200, 1)};
+  });
+  emu_.plug(0x8086, 0x0b48, "S", "1-2", kDepthIr);
+  UvcDepthStreamer& s = make();
+  ASSERT_EQ(s.start(), fw::Status::Ok) << report();
+  EXPECT_TRUE(s.hasInfrared());
+  EXPECT_NE(report().find("infrared video1 Y8I"), std::string::npos) << report();
+  for (uint32_t i = 0; i < 3; ++i) {
+    ASSERT_EQ(next(), fw::Status::Ok) << i;
+    expectFrame(*frame_, planeImage(200, 200, i % 2), i);  // amplitude: the left byte of each pixel
+  }
+  EXPECT_EQ(s.counters().ir_frames, 3u);
+}
+
+TEST_F(UvcDepthTest, InziCarriesDepthAndInfraredInOneBuffer) {
+  // An SR300-like depth node offering INZI only (a 10-bit infrared plane, then the Z16 plane), no
+  // infrared node: depth and amplitude both come from each buffer.
+  const int roles[uvctest::kSlots] = {0, -1, -1, -1};
+  set([](FakeUvcCamera& c) {
+    c.node[0].modes = {{V4L2_PIX_FMT_INZI, 640, 480, {30}}, {V4L2_PIX_FMT_INZI, 200, 200, {30}}};
+    c.depth_frames = {planeImage(200, 200, 0), planeImage(200, 200, 1), planeImage(200, 200, 2)};
+  });
+  emu_.plug(0x8086, 0x0aa5, "S", "1-2", roles);
+  cfg_.pid = drv::uvc::kSr300Pid;
+  UvcDepthStreamer& s = make();
+  ASSERT_EQ(s.start(), fw::Status::Ok) << report();
+  EXPECT_TRUE(s.hasInfrared());
+  EXPECT_NE(report().find("video0 INZI 200x200@30"), std::string::npos) << report();
+  EXPECT_NE(report().find("infrared in the depth buffer"), std::string::npos) << report();
+  EXPECT_EQ(io_->maps, 4);  // one stream
+  auto expectIr = [&](uint64_t i) {
+    uint32_t bad = 0;
+    for (uint32_t v = 0; v < 200; ++v)
+      for (uint32_t u = 0; u < 200; ++u) bad += frame_->amplitude[size_t{v} * 200 + u] != FakeUvcCamera::irValue10(u, v, i);
+    EXPECT_TRUE(frame_->has_amplitude);
+    EXPECT_EQ(bad, 0u) << "frame " << i;
+  };
+  for (uint32_t i = 0; i < 3; ++i) {
+    ASSERT_EQ(next(), fw::Status::Ok) << i;
+    EXPECT_EQ(frame_->seq, i);
+    expectFrame(*frame_, planeImage(200, 200, i % 3), -1);
+    expectIr(i);
+  }
+  // A buffer holding only its infrared plane is short: rejected, never handed over.
+  set([](FakeUvcCamera& c) { c.short_next = 1; });
+  ASSERT_EQ(next(), fw::Status::Ok);
+  EXPECT_EQ(frame_->seq, 4u);
+  expectFrame(*frame_, planeImage(200, 200, 4 % 3), -1);
+  expectIr(4);
+  const drv::uvc::UvcCounters c = s.counters();
+  EXPECT_EQ(c.short_buffers, 1u);
+  EXPECT_EQ(c.frames, 4u);
+  EXPECT_EQ(c.ir_frames, 4u);
+  EXPECT_EQ(c.ir_unmatched, 0u);
+}
+
 TEST_F(UvcDepthTest, ACameraWithoutZ16IsRefusedNamingItsModes) {
   set([](FakeUvcCamera& c) {
     c.node[0].modes = {{V4L2_PIX_FMT_YUYV, 640, 480, {30, 15}}, {V4L2_PIX_FMT_GREY, 320, 240, {30}}};
