@@ -382,6 +382,7 @@ fw::Status KioskApp::detectStage(void* ctx, rt::exec::FrameContext& fc) {
   const fw::Status ps = b->pipeline_->processFrame(b->current_->view(), b->result_);
   if (ps != fw::Status::Ok) return ps;  // counted by the executive as the stage's fault; the last result stands
   b->have_result_ = true;
+  b->frames_hash_.add(b->result_);
   const auto& ns = b->result_.stage_ns;
   fc.report(b->slots_.pixels, ns[rt::kStagePixels]);
   fc.report(b->slots_.knn, ns[rt::kStageKnn]);
@@ -710,12 +711,41 @@ void KioskApp::stopThreads(uint32_t started) {
     if (started & (1u << i)) kThreads[i].stop(this);
 }
 
+BlackBoxPlan planBlackBox(const fw::rec::BlackBoxConfig& c, uint32_t pixels, int64_t period_ns, uint64_t cap_bytes) {
+  BlackBoxPlan p;
+  if (pixels == 0 || period_ns <= 0) return p;
+  const uint64_t frame = fw::rec::payloadBytesFor(pixels);
+  const double per_s = 1e9 / double(period_ns);
+  const uint64_t hist_frames = uint64_t(std::ceil(double(c.seconds) * per_s)) + c.post_frames + 1;
+  // Face observations share the history: a few per frame at most.
+  const uint64_t need_hist = hist_frames * (frame + 4 * fw::rec::kEyesBytes);
+  const uint64_t need_prefix = uint64_t{c.prefix_frames} * frame;
+  p.frame_bytes = frame;
+  p.history_bytes = need_hist;
+  p.prefix_bytes = need_prefix;
+  if (need_hist + need_prefix > cap_bytes) {
+    p.capped = true;
+    const double f = double(cap_bytes) / double(need_hist + need_prefix);
+    p.history_bytes = std::max<uint64_t>(uint64_t(double(need_hist) * f), 2 * frame);
+    p.prefix_bytes = uint64_t(double(need_prefix) * f);
+  }
+  const double kept = double(p.history_bytes) / double(frame + 4 * fw::rec::kEyesBytes) - 1.0 - double(c.post_frames);
+  p.seconds = kept > 0 ? float(std::min(double(c.seconds), kept / per_s)) : 0.0f;
+  return p;
+}
+
 fw::Status KioskApp::run(uint64_t frames) {
   stop_.store(false, std::memory_order_relaxed);
   abort_run_.store(false);
   run_frames_ = frames;
   first_release_ = -1;
-  const hal::TofDeviceInfo mode = hal_.tof.info();
+  hal::TofDeviceInfo mode = hal_.tof.info();
+  // A camera that connects on its own I/O thread (UVC, USB) reports its mode once it streams: recordings and
+  // the black box are then made for the mode the frames were reserved for (any mode it chooses fits).
+  if (mode.width == 0 || mode.height == 0) {
+    mode.width = hal_.tof_width;
+    mode.height = hal_.tof_height;
+  }
   if (config_.record_path) {
     recorder_ = std::make_unique<fw::rec::Recorder>(config_.recorder);
     if (recorder_->start(config_.record_path, mode, config_.pipeline, &record_error_) != fw::Status::Ok)
@@ -726,7 +756,13 @@ fw::Status KioskApp::run(uint64_t frames) {
       std::snprintf(record_error_.text, sizeof record_error_.text, "%s: cannot create: %s", config_.blackbox_dir, std::strerror(errno));
       return fw::Status::IoError;
     }
-    bb_ = std::make_unique<fw::rec::BlackBox>(config_.blackbox);
+    // Memory follows the mode: the history and prefix for this camera's frames, within the cap.
+    bb_plan_ = planBlackBox(config_.blackbox, uint32_t{mode.width} * mode.height, cfg::kFramePeriodNs,
+                            config_.blackbox_memory_bytes);
+    fw::rec::BlackBoxConfig bc = config_.blackbox;
+    bc.history_bytes = bb_plan_.history_bytes;
+    bc.prefix_bytes = bb_plan_.prefix_bytes;
+    bb_ = std::make_unique<fw::rec::BlackBox>(bc);
     if (bb_->start(config_.blackbox_dir, mode, config_.pipeline, &record_error_) != fw::Status::Ok)
       return fw::Status::IoError;
   }

@@ -29,6 +29,7 @@
 #include "firmware/log/miss_log_writer.hpp"
 #include "firmware/record/black_box.hpp"
 #include "firmware/record/recorder.hpp"
+#include "firmware/record/replay.hpp"
 #include "hal/clock.hpp"
 #include "hal/geometry.hpp"
 #include "hal/gpio.hpp"
@@ -115,6 +116,9 @@ struct Hal {
   bool display_readback = false;            //!< the display can read frames back (videos, snapshots)
 };
 
+//! The black box's memory cap by default (AppConfig::blackbox_memory_bytes).
+inline constexpr uint64_t kDefaultBlackBoxMemoryBytes = 256ull << 20;
+
 struct AppConfig {
   rt::PipelineParams pipeline{};  //!< its camera_to_display is replaced by `tof_to_display`
   // Calibration, in display coordinates (metres; origin at the display's centre, x right, y up, z towards
@@ -133,7 +137,9 @@ struct AppConfig {
   //! Keep the last seconds of sensor frames in memory and write them to this folder as a recording when a
   //! deadline is missed or tracking is lost (fw::rec::BlackBox).
   const char* blackbox_dir = nullptr;
-  fw::rec::BlackBoxConfig blackbox{};
+  fw::rec::BlackBoxConfig blackbox{};  //!< its history_bytes and prefix_bytes are set from the mode (planBlackBox)
+  //! The black box's memory cap (history and prefix together); see planBlackBox().
+  uint64_t blackbox_memory_bytes = kDefaultBlackBoxMemoryBytes;
   // The renderer on its own thread, viewed from the tracked (or scripted) viewer's eyes. Rendering is on
   // when a display, a video or a snapshot folder is named.
   const char* video_path = nullptr;   //!< Y4M (4:2:0) of every rendered frame
@@ -171,6 +177,21 @@ struct Slots {
 };
 
 //! What the frame path did with the camera's frames.
+//! The black box's memory for one camera mode, as run() reserves it at start-up.
+struct BlackBoxPlan {
+  uint64_t history_bytes = 0;  //!< the history ring
+  uint64_t prefix_bytes = 0;   //!< the background-learning frames
+  uint64_t frame_bytes = 0;    //!< one frame stored raw (the codec's worst case)
+  float seconds = 0;           //!< history guaranteed even when every frame is stored raw
+  bool capped = false;         //!< the memory cap made the history shorter than asked (or the prefix smaller)
+};
+//! Sizes the black box from the camera's mode: the history holds `c.seconds` of frames at `period_ns`
+//! plus `c.post_frames` (and one frame of slack for the ring's wrap), the prefix `c.prefix_frames`, each
+//! frame at its raw size (what the codec stores when compression does not help), so the seconds hold
+//! whatever the scene. Within `cap_bytes`: when both do not fit, both shrink in proportion (the history
+//! never below two frames) and `seconds` says what is kept.
+BlackBoxPlan planBlackBox(const fw::rec::BlackBoxConfig& c, uint32_t pixels, int64_t period_ns, uint64_t cap_bytes);
+
 struct FramePathCounters {
   uint64_t rejected_frames = 0;   //!< frames the acquire stage refused (geometry, time, intrinsics)
   uint64_t face_lost_frames = 0;  //!< rendered frames whose eyes fell back because the face was lost
@@ -225,6 +246,8 @@ class KioskApp {
   fw::rec::RecorderCounters recorderCounters() const { return recorder_ ? recorder_->counters() : fw::rec::RecorderCounters{}; }
   const char* recorderError() const { return record_error_.text; }
   fw::rec::BlackBoxCounters blackBoxCounters() const { return bb_ ? bb_->counters() : fw::rec::BlackBoxCounters{}; }
+  //! The black box's memory as run() reserved it for the camera's mode (zero without a black box).
+  const BlackBoxPlan& blackBoxPlan() const { return bb_plan_; }
   void lastBlackBoxDump(char* out, uint32_t cap) const {
     if (cap) out[0] = 0;
     if (bb_) bb_->lastDump(out, cap);
@@ -242,6 +265,9 @@ class KioskApp {
   const rt::health::HealthReport& lastHealth() const { return last_health_; }
   int64_t hangInjectedAtNs() const { return hang_at_ns_; }
   uint64_t resultHash() const { return hash_; }
+  //! Every frame result of the run, hashed as `backreach replay` hashes a recording's (fw::rec::ResultHash):
+  //! a recording of every frame of this run replays to this value (read it after run()).
+  const fw::rec::ResultHash& framesHash() const { return frames_hash_; }
 
  private:
   static fw::Status acquireStage(void* ctx, rt::exec::FrameContext& fc);
@@ -292,6 +318,7 @@ class KioskApp {
   std::unique_ptr<rt::phys::PhysicsStage> physics_;
   std::unique_ptr<fw::rec::Recorder> recorder_;
   std::unique_ptr<fw::rec::BlackBox> bb_;
+  BlackBoxPlan bb_plan_{};
   uint64_t bb_misses_seen_ = 0;
   rt::TrackState bb_last_state_ = rt::TrackState::NoHand;
   int64_t last_capture_ns_ = 0;
@@ -332,6 +359,7 @@ class KioskApp {
   bool have_result_ = false;
   int64_t delivered_ns_ = 0;  // unpaced: when the frame source handed the current frame over
   uint64_t hash_ = 0xcbf29ce484222325ull;
+  fw::rec::ResultHash frames_hash_{};
   std::atomic<bool> stop_{false};
   std::atomic<uint64_t> frames_done_{0}, hand_frames_{0};
   std::atomic<uint64_t> kicks_withheld_{0};

@@ -45,6 +45,7 @@ class System {
   fw::rec::RecorderCounters recorderCounters() const { return app_->recorderCounters(); }
   const char* recorderError() const { return app_->recorderError(); }
   fw::rec::BlackBoxCounters blackBoxCounters() const { return app_->blackBoxCounters(); }
+  const app::BlackBoxPlan& blackBoxPlan() const { return app_->blackBoxPlan(); }
   void lastBlackBoxDump(char* out, uint32_t cap) const { app_->lastBlackBoxDump(out, cap); }
   uint64_t scenesCovered() const { return app_->scenesCovered(); }
   uint64_t framesRendered() const { return app_->framesRendered(); }
@@ -57,6 +58,7 @@ class System {
   const rt::health::HealthReport& lastHealth() const { return app_->lastHealth(); }
   int64_t hangInjectedAtNs() const { return app_->hangInjectedAtNs(); }
   uint64_t resultHash() const { return app_->resultHash(); }
+  const fw::rec::ResultHash& framesHash() const { return app_->framesHash(); }
 
   // The board's figures.
   uint64_t sensorFrames() const { return board_->sensorFrames(); }

@@ -30,6 +30,7 @@ const char* const kUsage =
     "  --tof-driver D     kiosk: usb (the USB ToF module) or uvc (a UVC depth camera, [tof.uvc] in the config;\n"
     "                     default: the file's tof.driver, else usb)\n"
     "  --serial SN        kiosk: the camera module's serial (default: the first one found)\n"
+    "  --uvc-sysfs DIR    kiosk, uvc: look for the camera under DIR instead of /sys (tests)\n"
     "  --frames N         executive frames to run (default 444: 20 s; 0 runs until SIGINT/SIGTERM)\n"
     "  --unpaced          as fast as possible instead of every 45 ms (same results)\n"
     "  --seed S           simulation noise seed (default 1)\n"
@@ -53,6 +54,7 @@ const char* const kUsage =
     "  (with NOTIFY_SOCKET set, READY=1, STATUS= and WATCHDOG=1 go to the service manager)\n"
     "  --no-physics       no wall of dice\n"
     "  --record FILE      record every sensor frame handed over (never blocking the executive)\n"
+    "  --record-level L   zlib level of the recorded frames, 0 (stored raw: least CPU) to 9 (default 1)\n"
     "  --blackbox DIR     keep the last 4 s of frames in memory; write them to DIR on a deadline miss or lost tracking\n"
     "  --video FILE.y4m   render the anaglyph scene (headless, 800x480) from the scripted viewer into a video\n"
     "  --snapshots DIR    ... and PNG snapshots every --snapshot-every N frames (default 45)\n"
@@ -65,6 +67,7 @@ const char* const kUsage =
     "  --quiet            no progress lines\n";
 
 std::atomic<boards::System*> g_board{nullptr};
+drv::v4l2::V4l2Io* g_uvc_io = nullptr;  // setRunUvcIo()
 void onSignal(int) {
   if (boards::System* b = g_board.load()) b->requestStop();
 }
@@ -196,6 +199,29 @@ uint64_t configHash(const fw::config::LoadedConfig& file, const boards::BoardCon
 
 }  // namespace
 
+void setRunUvcIo(drv::v4l2::V4l2Io* io) { g_uvc_io = io; }
+
+namespace {
+// The process's resident memory now and at its peak (VmRSS, VmHWM in /proc/self/status), in KiB; 0 when
+// unknown. Read once at exit.
+struct Resident {
+  uint64_t rss_kb = 0, hwm_kb = 0;
+};
+Resident residentMemory() {
+  Resident r;
+  FILE* f = std::fopen("/proc/self/status", "r");
+  if (!f) return r;
+  char line[256];
+  while (std::fgets(line, sizeof line, f)) {
+    unsigned long long v = 0;
+    if (std::sscanf(line, "VmRSS: %llu kB", &v) == 1) r.rss_kb = v;
+    else if (std::sscanf(line, "VmHWM: %llu kB", &v) == 1) r.hwm_kb = v;
+  }
+  std::fclose(f);
+  return r;
+}
+}  // namespace
+
 int cmdRun(int argc, char** argv) {
   // A configuration file first (wherever --config stands); the other options override it.
   auto file = std::make_unique<fw::config::LoadedConfig>();
@@ -260,6 +286,17 @@ int cmdRun(int argc, char** argv) {
     else if (!std::strcmp(o, "--quiet")) quiet = true;
     else if (!std::strcmp(o, "--no-physics")) c.physics = false;
     else if (!std::strcmp(o, "--record")) ok = a.str(o, c.record_path);
+    else if (!std::strcmp(o, "--record-level")) {
+      uint32_t level = 1;
+      ok = a.u32(o, level, 0, 9);
+      if (ok) c.recorder.deflate_level = static_cast<int>(level);
+    }
+    else if (!std::strcmp(o, "--uvc-sysfs")) {
+      const char* d = nullptr;
+      ok = a.str(o, d);
+      if (ok && std::strlen(d) >= sizeof c.uvc.sysfs_root) ok = a.fail("--uvc-sysfs: path too long");
+      if (ok) std::snprintf(c.uvc.sysfs_root, sizeof c.uvc.sysfs_root, "%s", d);
+    }
     else if (!std::strcmp(o, "--blackbox")) ok = a.str(o, c.blackbox_dir);
     else if (!std::strcmp(o, "--video")) ok = a.str(o, c.video_path);
     else if (!std::strcmp(o, "--snapshots")) ok = a.str(o, c.snapshot_dir);
@@ -300,6 +337,7 @@ int cmdRun(int argc, char** argv) {
   }
   c.sim.seed = seed;
   c.rt_priority = static_cast<int>(prio);
+  if (g_uvc_io) c.uvc_io = g_uvc_io;
   c.config_hash = configHash(*file, c, frames, board_name);
   if (startup->notice[0]) c.status_notice = c.render.notice = startup->notice;
 
@@ -414,6 +452,10 @@ int cmdRun(int argc, char** argv) {
     }
     std::fputc('\n', stderr);
   }
+  const Resident mem = residentMemory();
+  const app::Hal& hal = b->board().hal();
+  std::fprintf(stderr, "  resident memory at exit %.1f MiB, peak %.1f MiB (frames reserved for %ux%u)\n", mem.rss_kb / 1024.0,
+               mem.hwm_kb / 1024.0, hal.tof_width, hal.tof_height);
   std::fprintf(stderr, "  sensor frames %llu (dropped by faults %llu); hand in %llu frames; result hash %016llx\n",
                static_cast<unsigned long long>(b->sensorFrames()), static_cast<unsigned long long>(b->sensorDropped()),
                static_cast<unsigned long long>(b->handFrames()), static_cast<unsigned long long>(b->resultHash()));
@@ -500,6 +542,10 @@ int cmdRun(int argc, char** argv) {
     std::fprintf(stderr, "  black box %s: %u triggers (%u coalesced, %u refused), %u dumps%s%s; frames kept %u, dropped %llu\n",
                  c.blackbox_dir, bc.triggers, bc.coalesced, bc.refused, bc.dumps, last_dump[0] ? ", last " : "", last_dump,
                  bc.history_frames, (unsigned long long)bc.frames_dropped);
+    const app::BlackBoxPlan& bp = b->blackBoxPlan();
+    std::fprintf(stderr, "  black box memory: %.1f s of %ux%u frames guaranteed (%.1f MiB history + %.1f MiB prefix%s)\n",
+                 double(bp.seconds), hal.tof_width, hal.tof_height, bp.history_bytes / 1048576.0,
+                 bp.prefix_bytes / 1048576.0, bp.capped ? ", cut to the memory cap" : "");
   }
   const rt::health::Supervisor& hs = b->supervisor();
   const rt::health::HealthCounters& hc = hs.counters();
@@ -522,6 +568,16 @@ int cmdRun(int argc, char** argv) {
   char hash[24];
   std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(b->resultHash()));
   j.kv("result_hash", hash);
+  // The frame results as `backreach replay` hashes them: a recording that holds every frame replays to it.
+  std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(b->framesHash().value()));
+  j.beginObject("memory").kv("width", hal.tof_width).kv("height", hal.tof_height).kv("vm_rss_kb", mem.rss_kb);
+  j.kv("vm_hwm_kb", mem.hwm_kb).endObject();
+  j.beginObject("frames_hash").kv("frames", b->framesHash().frames()).kv("hash", hash).endObject();
+  if (c.record_path) {
+    const fw::rec::RecorderCounters rc = b->recorderCounters();
+    j.beginObject("recording").kv("frames_written", rc.frames_written).kv("frames_dropped", rc.frames_dropped);
+    j.kv("frames_refused", rc.frames_refused).kv("bytes", rc.bytes_written).endObject();
+  }
   j.beginArray("stages");
   for (uint32_t s = 0; s < e.stageCount(); ++s) {
     const auto& h = e.stageStats(uint8_t(s)).time;
@@ -586,7 +642,9 @@ int cmdRun(int argc, char** argv) {
     char last_dump[256];
     b->lastBlackBoxDump(last_dump, sizeof last_dump);
     j.beginObject("black_box").kv("triggers", bc.triggers).kv("coalesced", bc.coalesced).kv("dumps", bc.dumps);
-    j.kv("last_dump", last_dump).kv("frames_dropped", bc.frames_dropped).endObject();
+    const app::BlackBoxPlan& bp = b->blackBoxPlan();
+    j.kv("last_dump", last_dump).kv("frames_dropped", bc.frames_dropped).kv("seconds", double(bp.seconds));
+    j.kv("history_bytes", bp.history_bytes).kv("prefix_bytes", bp.prefix_bytes).kv("capped", bp.capped).endObject();
   }
   j.beginObject("health").kv("state", rt::health::stateName(b->lastHealth().state)).kv("checks", hc.checks);
   j.kv("kicks_withheld", hc.kicks_withheld).kv("systemd_kicks", hc.systemd_kicks).kv("watchdog_kicks", hc.watchdog_kicks);

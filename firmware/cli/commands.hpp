@@ -3,10 +3,17 @@
 // refused). main() turns a 0 into 1 when stdout could not be written.
 #pragma once
 
+namespace drv::v4l2 {
+class V4l2Io;
+}
+
 namespace cli {
 int cmdDetect(int argc, char** argv);
 int cmdSim(int argc, char** argv);
 int cmdRun(int argc, char** argv);
+//! The system calls `run` gives a UVC depth camera (null, the default: the real ones). Tests of the kiosk
+//! board against an emulated camera set theirs before calling cmdRun().
+void setRunUvcIo(drv::v4l2::V4l2Io* io);
 int cmdLog(int argc, char** argv);
 int cmdRender(int argc, char** argv);
 int cmdRecord(int argc, char** argv);

@@ -7,6 +7,7 @@ backreach_test(test_html_report SOURCES test_html_report.cpp LIBS fw_log test_al
 target_compile_definitions(test_html_report PRIVATE BACKREACH_V1_LOG="${CMAKE_CURRENT_SOURCE_DIR}/data/v1-deadline.log")
 backreach_test(test_sim_board SOURCES test_sim_board.cpp LIBS fw_boards fw_config)
 backreach_test(test_board_alloc SOURCES test_board_alloc.cpp LIBS fw_boards test_alloc_counter)
+backreach_test(test_blackbox_plan SOURCES test_blackbox_plan.cpp LIBS fw_app)
 
 # backreach run and backreach log end to end: a stall blamed on its stage, the review's exports.
 add_test(NAME cli_run_log COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_run_log_test.sh $<TARGET_FILE:backreach>

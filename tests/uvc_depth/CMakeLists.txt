@@ -28,6 +28,14 @@ if(UVCTEST_UMOCKDEV_INCLUDE AND UVCTEST_UMOCKDEV_LIBRARY AND UVCTEST_GOBJECT_FOU
                         ${UVCTEST_UMOCKDEV_LIBRARY} PkgConfig::UVCTEST_GOBJECT GTest::gtest GTest::gtest_main fw_flags)
   gtest_discover_tests(test_board_uvc DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120
                        PROPERTIES TIMEOUT 120 LABELS unit ENVIRONMENT "${_uvc_env}")
+  # `backreach run --board kiosk` (tof.driver = "uvc") --record, then `backreach replay`: the same results.
+  add_executable(test_run_uvc_record test_run_uvc_record.cpp)
+  target_include_directories(test_run_uvc_record SYSTEM PRIVATE ${UVCTEST_UMOCKDEV_INCLUDE})
+  target_compile_definitions(test_run_uvc_record PRIVATE BACKREACH_DATA_DIR="${BACKREACH_DATA_DIR}")
+  target_link_libraries(test_run_uvc_record PRIVATE backreach_cli ${UVCTEST_UMOCKDEV_LIBRARY} PkgConfig::UVCTEST_GOBJECT
+                        GTest::gtest GTest::gtest_main fw_flags)
+  gtest_discover_tests(test_run_uvc_record DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120
+                       PROPERTIES TIMEOUT 120 LABELS "unit;cli" ENVIRONMENT "${_uvc_env}")
 else()
   message(STATUS "test_uvc_depth: umockdev or gobject not found, the UVC depth driver tests are not built")
 endif()
