@@ -233,6 +233,7 @@ constexpr KeyDef kKeys[] = {
     {"pipeline", "lost_after_frames"},
     {"physics", "enabled"},
     {"log", "deadline_log"}, {"log", "journal"}, {"log", "journal_interval_s"}, {"log", "blackbox_dir"},
+    {"log", "blackbox_memory_mb"},
     {"health", "watchdog_device"}, {"health", "watchdog_timeout_s"}, {"health", "gpio_chip"},
     {"health", "heartbeat_line"}, {"health", "led_line"},
     {"output", "video"}, {"output", "snapshots"}, {"output", "snapshot_every"}, {"output", "contact_sheet"},
@@ -612,6 +613,8 @@ void readAll(Reader& r, LoadedConfig& c) {
   double s = 0;
   if (r.number("log", "journal_interval_s", 1.0, 86'400.0, s, "s")) b.journal_interval_ns = std::llround(s * 1e9);
   r.path("log", "blackbox_dir", c.blackbox_dir);
+  uint32_t bb_mb = static_cast<uint32_t>(b.blackbox_memory_bytes >> 20);
+  if (r.uint("log", "blackbox_memory_mb", 16, 65'536, bb_mb, "MiB")) b.blackbox_memory_bytes = uint64_t{bb_mb} << 20;
 
   r.path("health", "watchdog_device", c.watchdog_device);
   r.uint("health", "watchdog_timeout_s", 1, 600, b.watchdog_timeout_s, "s");
@@ -949,6 +952,7 @@ void writeConfig(const LoadedConfig& c, FILE* f) {
   kvBool(f, "journal", b.journal);
   kvFloat(f, "journal_interval_s", static_cast<double>(b.journal_interval_ns) / 1e9);
   kvStr(f, "blackbox_dir", c.blackbox_dir);
+  kvInt(f, "blackbox_memory_mb", static_cast<uint32_t>(b.blackbox_memory_bytes >> 20));
 
   std::fputs("\n[health]\n", f);
   kvStr(f, "watchdog_device", c.watchdog_device);
