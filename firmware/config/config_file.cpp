@@ -324,6 +324,7 @@ const Key kSchema[] = {
   FW_KEY("log", "journal", Bool, 0, 0, "", nullptr, board.journal, "aggregated summaries to the journal"),
   FW_KEY("log", "journal_interval_s", Seconds, 1.0, 86'400.0, "s", nullptr, board.journal_interval_ns, "between journal summaries"),
   FW_KEY("log", "blackbox_dir", Path, 0, 0, "", nullptr, blackbox_dir, "the black box's folder; \"\": off"),
+  FW_KEY("log", "blackbox_memory_mb", Int, 16, 65'536, "MiB", nullptr, board.blackbox_memory_mb, "the black box's memory cap; the seconds kept follow the camera's mode"),
   FW_KEY("health", "watchdog_device", Path, 0, 0, "", nullptr, watchdog_device, "the hardware watchdog to kick; \"\": none"),
   FW_KEY("health", "watchdog_timeout_s", Int, 1, 600, "s", nullptr, board.watchdog_timeout_s, "the hardware watchdog's timeout"),
   FW_KEY("health", "gpio_chip", Path, 0, 0, "", nullptr, gpio_chip, "the GPIO chip of the heartbeat and LED lines; \"\": none"),
