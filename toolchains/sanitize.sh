@@ -20,15 +20,7 @@ source toolchains/sanitize-common.sh
 # Every host unit test binary (each backreach_test() of tests/, found in the CMake files so that a new one is
 # covered without editing this list). The allocation counters detect a sanitizer build and count through
 # the sanitizer's allocation hooks instead of replacing malloc (tests/alloc_counter, tests/render).
-# Left out, with the reason: test_render_alloc (its instrument check, which tells the renderer's own
-# allocations from libc's and Mesa's, sees 2 of its 3 allocations through the sanitizer's hooks; its frame
-# test passes under ASan, so the counting path, not the renderer, is what remains to be fixed).
-# test_board_alloc: under ASan the board's start fails (status 5) and its destructor then crashes in
-# GpiodLine::close() (gpiod_line_release on a line never requested: a real fault of the board/GPIO code,
-# being reworked with the board refactor).
-ASAN_EXCLUDED=" test_render_alloc test_board_alloc "
-mapfile -t ASAN_TESTS < <(grep -rhoE '^\s*backreach_test\(\w+' --include=CMakeLists.txt tests | sed -E 's/.*\(//' | sort -u |
-                          while read -r t; do case "$ASAN_EXCLUDED" in *" $t "*) ;; *) echo "$t";; esac; done)
+mapfile -t ASAN_TESTS < <(grep -rhoE '^\s*backreach_test\(\w+' --include=CMakeLists.txt tests | sed -E 's/.*\(//' | sort -u)
 TSAN_TESTS=(test_base test_executive test_miss_log test_record)
 # Within the TSan binaries, the tests that start threads (a sanitizer build is slow: the rest ran under ASan).
 TSAN_FILTER='LatestSlot.*:SpscRing*:*Concurrent*:Executive*:MissLogWriter.*:Supervisor*:Health*:BlackBox*:Recorder*'
@@ -38,7 +30,7 @@ TSAN_FILTER='LatestSlot.*:SpscRing*:*Concurrent*:Executive*:MissLogWriter.*:Supe
 # JIT-compiled shader code allocates from frames no unwinder can name (LeakSanitizer reports "<unknown
 # module>", which no suppression can match, and the slow unwinder makes the run take minutes). Every other
 # check of AddressSanitizer and UndefinedBehaviorSanitizer stays on for them. A new test that renders goes here.
-NO_LEAK_CHECK=" test_render_gl test_render_startup test_app_display test_calib_render "
+NO_LEAK_CHECK=" test_render_gl test_render_startup test_render_alloc test_app_display test_calib_render "
 
 run_tests() {  # DIR FILTER TEST...
   local dir="$1" filter="$2"; shift 2

@@ -67,6 +67,35 @@ TEST(BoardAlloc, CounterSeesRtThreadAllocations) {
   EXPECT_EQ(alloc_counter::markedCount(), 1u);
 }
 
+// A board whose start fails is torn down cleanly: its GPIO lines, never opened or opened and failed, are
+// not released (a sanitizer build sees any release of a line never requested, or of freed memory).
+TEST(BoardAlloc, AFailedStartIsTornDownCleanly) {
+  {
+    auto b = std::make_unique<boards::System>();
+    boards::BoardConfig c;
+    c.journal = false;
+    c.log_path = nullptr;
+    c.gpio_chip = "/nonexistent/gpiochip0";  // the heartbeat line's open fails; the LED line is never tried
+    const char* what = "";
+    EXPECT_EQ(b->init(c, &what), fw::Status::IoError);
+    EXPECT_NE(std::string(what).find("/nonexistent/gpiochip0"), std::string::npos) << what;
+  }
+  {
+    auto b = std::make_unique<boards::System>();
+    boards::BoardConfig c;
+    c.journal = false;
+    c.log_path = nullptr;
+    c.sensor_fault_count = app::kMaxFaceLost + 1;  // one face-lost fault too many: refused at start
+    for (uint32_t f = 0; f < c.sensor_fault_count; ++f) {
+      c.sensor_faults[f].kind = drv::sim::SensorFault::kFaceLost;
+      c.sensor_faults[f].first_frame = 10 * f;
+    }
+    const char* what = "";
+    EXPECT_EQ(b->init(c, &what), fw::Status::InvalidArg);
+    EXPECT_NE(std::string(what).find("face-lost"), std::string::npos) << what;
+  }
+}
+
 TEST(BoardAlloc, UnpacedSteadyStateMakesNoHeapAllocationOnTheRtThread) {
   uint64_t allocs = 1, frames = 0;
   runCounted(false, 400, 80, &allocs, &frames);

@@ -25,9 +25,13 @@ namespace {
 TEST(RenderAlloc, CountersSeeOursAndTheLibrariesApart) {
   g_ours = g_all = 0;
   g_armed = true;
+  // Each allocation is pinned inside the counted window by an empty asm that takes its result: the compiler
+  // may otherwise elide a malloc/free pair, or move a call it knows touches no other memory (clang does so
+  // with strdup) past the store that disarms the counter.
   void* a = std::malloc(32);         // ours (this executable) and all
-  asm volatile("" : : "g"(a) : "memory");  // keep the compiler from eliding the malloc/free pair
+  asm volatile("" : : "g"(a) : "memory");
   char* b = strdup("inside libc");   // libc's own malloc: all only
+  asm volatile("" : : "g"(b) : "memory");
   int* c = new int(5);               // ours
   asm volatile("" : : "g"(c) : "memory");
   g_armed = false;
