@@ -54,6 +54,30 @@ expect "log --html fleet with a folder without logs: exit 1" 1 '1 of 2 kiosk fol
 expect "config check of a bad file: exit 1" 1 'bad.toml' -- config check "$tmp/bad.toml"
 expect "config check of a missing file: exit 1" 1 'nope.toml' -- config check "$tmp/nope.toml"
 expect "run with an unwritable log: exit 1" 1 'cannot open the deadline log' -- run --log /nonexistent/x.log --frames 1
+# A deadline log that stops growing after 1 kB (RLIMIT_FSIZE; SIGXFSZ ignored, so each write past it fails
+# with EFBIG): the header and four records fit, the stalled frames' records do not.
+out="$( (trap '' XFSZ; ulimit -f 1; exec "${run[@]}" run --frames 20 --unpaced --no-physics --quiet \
+          --log "$tmp/small.log" --fault 'stall:knn:60@2x12') 2>&1 >/dev/null)"; got=$?
+if [ "$got" -eq 1 ] && grep -qE 'backreach run: [0-9]+ writes failed' <<<"$out" &&
+   grep -qE 'deadline log .*, [1-9][0-9]* write errors' <<<"$out"; then ok "run whose deadline log cannot be written: exit 1"
+else bad "run whose deadline log cannot be written: exit 1 (exit $got; output: $(head -c "$expect_chars" <<<"$out"))"; fi
+
+# A run stopped by SIGTERM: short of its --frames it did not do what was asked (exit 1); an endless run
+# (--frames 0) ends on the signal by design (exit 0). The signal is sent once the first frame has run.
+run_until_term() {  # NAME RC PATTERN FRAMES
+  local name="$1" want="$2" pat="$3" frames="$4" log="$tmp/term-$4.txt"
+  "${run[@]}" run --frames "$frames" --no-log --no-physics > /dev/null 2> "$log" &
+  local pid=$! waited=0
+  while ! grep -q 'executive thread:' "$log" && [ "$waited" -lt 600 ] && kill -0 "$pid" 2>/dev/null; do
+    sleep 0.1; waited=$((waited + 1)); done
+  kill -TERM "$pid" 2>/dev/null
+  wait "$pid"; local got=$?
+  if [ "$got" -eq "$want" ] && grep -qE -- "$pat" "$log"; then ok "$name"; else
+    bad "$name (exit $got, want $want; output: $(head -c "$expect_chars" "$log"))"; fi
+}
+run_until_term "run stopped by SIGTERM short of its frames: exit 1" 1 \
+  'of the 100000 frames asked for ran \(Terminated\)' 100000
+run_until_term "run --frames 0 ended by SIGTERM: exit 0 (the control)" 0 'backreach run: [0-9]+ frames in' 0
 
 # Output that cannot be written is a failure of any command (checked once, for all, when the command ends).
 expect_full "config show to a full disk: exit 1" 1 'backreach config: cannot write the output' -- config show

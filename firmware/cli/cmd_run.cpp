@@ -65,7 +65,9 @@ const char* const kUsage =
     "  --quiet            no progress lines\n";
 
 std::atomic<boards::System*> g_board{nullptr};
-void onSignal(int) {
+std::atomic<int> g_stop_signal{0};  // the signal that ended the run (0: none)
+void onSignal(int sig) {
+  g_stop_signal.store(sig);
   if (boards::System* b = g_board.load()) b->requestStop();
 }
 
@@ -601,7 +603,29 @@ int cmdRun(int argc, char** argv) {
   j.endArray().endObject();
   j.endObject();
   j.line();
-  return 0;
+
+  // A maintainer tool that did not do what was asked exits 1: a fixed-length run that ended early (a signal),
+  // or output the run was asked to write that did not reach its file. An endless run (--frames 0) ends on a
+  // signal by design.
+  int rc = 0;
+  if (frames > 0 && k.frames < frames) {
+    const int sig = g_stop_signal.load();
+    std::fprintf(stderr, "backreach run: %llu of the %u frames asked for ran (%s)\n", static_cast<unsigned long long>(k.frames),
+                 frames, sig ? strsignal(sig) : "stopped early");
+    rc = 1;
+  }
+  uint64_t failed_writes = 0;
+  if (log) failed_writes += log->counters().write_errors + log->counters().summary_errors;
+  if (c.record_path) failed_writes += b->recorderCounters().write_errors;
+  if (c.blackbox_dir) failed_writes += b->blackBoxCounters().dump_failures;
+  const app::RenderFaults render_faults = b->renderFaults();
+  failed_writes += render_faults.video_failures + render_faults.snapshot_failures;
+  if (failed_writes > 0) {
+    std::fprintf(stderr, "backreach run: %llu writes failed (deadline log, recording, black box, video or snapshots: see above)\n",
+                 static_cast<unsigned long long>(failed_writes));
+    rc = 1;
+  }
+  return rc;
 }
 
 }  // namespace cli
