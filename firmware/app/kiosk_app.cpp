@@ -31,12 +31,6 @@ constexpr int64_t kRenderDrainNs = 2'000'000'000;
 //! not healthy (the supervisor grades the thread late, then dead, and the kiosk is restarted).
 constexpr uint64_t kRenderFailuresUnhealthy = 3;
 
-uint64_t fnv(uint64_t h, const void* p, size_t n) {
-  const auto* b = static_cast<const uint8_t*>(p);
-  for (size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 0x100000001b3ull;
-  return h;
-}
-
 void sleepNs(int64_t ns) {
   struct timespec ts{static_cast<time_t>(ns / 1'000'000'000), static_cast<long>(ns % 1'000'000'000)};
   nanosleep(&ts, nullptr);
@@ -382,6 +376,7 @@ fw::Status KioskApp::detectStage(void* ctx, rt::exec::FrameContext& fc) {
   const fw::Status ps = b->pipeline_->processFrame(b->current_->view(), b->result_);
   if (ps != fw::Status::Ok) return ps;  // counted by the executive as the stage's fault; the last result stands
   b->have_result_ = true;
+  b->hash_.add(b->result_);
   const auto& ns = b->result_.stage_ns;
   fc.report(b->slots_.pixels, ns[rt::kStagePixels]);
   fc.report(b->slots_.knn, ns[rt::kStageKnn]);
@@ -436,11 +431,7 @@ fw::Status KioskApp::publishStage(void* ctx, rt::exec::FrameContext& fc) {
   s.t_publish_ns = fc.t_publish_ns;
   b->scene_->publish();
   b->published_.fetch_add(1, std::memory_order_release);
-  if (r.hand) {
-    b->hash_ = fnv(b->hash_, &r.seq, sizeof r.seq);
-    b->hash_ = fnv(b->hash_, &r.box_display, sizeof r.box_display);
-    b->hand_frames_.fetch_add(1, std::memory_order_relaxed);
-  }
+  if (r.hand) b->hand_frames_.fetch_add(1, std::memory_order_relaxed);
   return fw::Status::Ok;
 }
 

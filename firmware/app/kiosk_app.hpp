@@ -50,6 +50,7 @@
 #include "rt_pipeline/health/supervisor.hpp"
 #include "rt_pipeline/physics/physics_stage.hpp"
 #include "rt_pipeline/pipeline.hpp"
+#include "rt_pipeline/result_hash.hpp"
 #include "rt_pipeline/scene.hpp"
 
 namespace app {
@@ -241,7 +242,8 @@ class KioskApp {
   const char* renderError() const { return render_error_.text; }
   const rt::health::HealthReport& lastHealth() const { return last_health_; }
   int64_t hangInjectedAtNs() const { return hang_at_ns_; }
-  uint64_t resultHash() const { return hash_; }
+  //! rt::ResultHash over every frame the pipeline processed (the figure a replay of the run's recording prints).
+  uint64_t resultHash() const { return hash_.value(); }
 
  private:
   static fw::Status acquireStage(void* ctx, rt::exec::FrameContext& fc);
@@ -331,7 +333,7 @@ class KioskApp {
   uint32_t last_seq_ = 0xffffffffu;
   bool have_result_ = false;
   int64_t delivered_ns_ = 0;  // unpaced: when the frame source handed the current frame over
-  uint64_t hash_ = 0xcbf29ce484222325ull;
+  rt::ResultHash hash_;
   std::atomic<bool> stop_{false};
   std::atomic<uint64_t> frames_done_{0}, hand_frames_{0};
   std::atomic<uint64_t> kicks_withheld_{0};

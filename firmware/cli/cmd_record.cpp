@@ -120,7 +120,7 @@ int cmdRecord(int argc, char** argv) {
   }
   if (cam->startStream() != fw::Status::Ok) return a.fail("simulated camera failed to start"), 1;
 
-  fw::rec::ResultHash hash;
+  rt::ResultHash hash;
   uint32_t hands = 0, lost = 0, misses = 0, waits = 0, camera_misses = 0;
   rt::TrackState prev = rt::TrackState::NoHand;
   int64_t next = cam_clock.nowNs();
@@ -194,7 +194,7 @@ int cmdRecord(int argc, char** argv) {
   j.kv("file", out);
   j.kv("frames", frames);
   j.kv("frames_with_hand", hands);
-  j.kv("hash", hx);
+  j.kv("result_hash", hx);
   j.kv("frames_written", k.frames_written);
   j.kv("frames_dropped", k.frames_dropped);
   j.kv("frames_refused", k.frames_refused);
@@ -221,7 +221,7 @@ int cmdRecord(int argc, char** argv) {
   j.endObject();
   j.endObject();
   j.line();
-  std::fprintf(stderr, "record: %" PRIu64 " frames, %" PRIu64 " bytes (%.0f per frame, %.1f%% of raw), hash %s\n",
+  std::fprintf(stderr, "record: %" PRIu64 " frames, %" PRIu64 " bytes (%.0f per frame, %.1f%% of raw), result hash %s\n",
                k.frames_written, k.bytes_written,
                k.frames_written ? double(k.bytes_written) / double(k.frames_written) : 0.0,
                k.raw_bytes ? 100.0 * double(k.bytes_written) / double(k.raw_bytes) : 0.0, hx);

@@ -175,7 +175,7 @@ int cmdReplay(int argc, char** argv) {
   j.kv("frames_with_hand", hands);
   j.kv("eyes", eyes);
   j.kv("marks", marks);
-  j.kv("hash", hash);
+  j.kv("result_hash", hash);
   if (const rt::phys::PhysicsStage* ph = rp->physics()) {
     char ph_hash[24];
     std::snprintf(ph_hash, sizeof ph_hash, "%016" PRIx64, ph->stateHash());

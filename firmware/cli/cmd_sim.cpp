@@ -17,6 +17,7 @@
 #include "firmware/cli/report.hpp"
 #include "rt_pipeline/physics/physics_stage.hpp"
 #include "rt_pipeline/pipeline.hpp"
+#include "rt_pipeline/result_hash.hpp"
 
 namespace cli {
 namespace {
@@ -108,6 +109,7 @@ int cmdSim(int argc, char** argv) {
 
   Json j(stdout);
   StageTimes times;
+  rt::ResultHash result_hash;  // every frame the pipeline processed, as run, record and replay print it
   std::vector<double> err_raw, err_tracked, axis_raw, phys_us, phys_hand_us;
   phys_us.reserve(frames);
   phys_hand_us.reserve(frames);
@@ -139,6 +141,7 @@ int cmdSim(int argc, char** argv) {
       std::fprintf(stderr, "backreach sim: frame %u: pipeline rejected the frame\n", i);
       return 1;
     }
+    result_hash.add(r);
     if (r.reason != rt::NoHandReason::LearningBackground) times.add(r);
     int64_t phys_ns = 0;
     bool circle_active = false;
@@ -233,6 +236,9 @@ int cmdSim(int argc, char** argv) {
   j.kv("frames", frames);
   j.kv("seed", seed);
   j.kv("frames_with_hand", present);
+  char result_hex[24];
+  std::snprintf(result_hex, sizeof result_hex, "%016llx", static_cast<unsigned long long>(result_hash.value()));
+  j.kv("result_hash", result_hex);
   j.kv("detected_with_hand", detected_present);
   j.kv("within_tolerance", within);
   j.kv("within_tolerance_fraction", frac);

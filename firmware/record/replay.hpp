@@ -3,8 +3,7 @@
 // clock feeds the stage timings alone), so the same recording gives bit-identical hand boxes on every run
 // of the same build, and a recording of a live run reproduces that run's hand boxes.
 //
-// ResultHash folds every frame's results (sequence, state, reasons, counts and all hand-box fields, floats by
-// their bit patterns, never the timings) into a 64-bit FNV-1a hash: the figure two runs compare.
+// rt::ResultHash (rt_pipeline/result_hash.hpp) folds every frame's results into the figure two runs compare.
 //
 // Physics: with enablePhysics(), every frame's result also steps the physics stage (the wall of dice), as the
 // firmware does; its state hash is reported beside the pipeline's (ResultHash stays the pipeline's alone, so
@@ -20,23 +19,9 @@
 #include "firmware/record/reader.hpp"
 #include "rt_pipeline/physics/physics_stage.hpp"
 #include "rt_pipeline/pipeline.hpp"
+#include "rt_pipeline/result_hash.hpp"
 
 namespace fw::rec {
-
-class ResultHash {
- public:
-  void add(const rt::FrameResult& r);
-  uint64_t value() const { return h_; }
-  uint32_t frames() const { return n_; }
-
- private:
-  void bytes(const void* p, uint32_t n);
-  void f(float v);
-  void u(uint32_t v) { bytes(&v, 4); }
-  void box(const rt::HandBox& b);
-  uint64_t h_ = 0xcbf29ce484222325ull;
-  uint32_t n_ = 0;
-};
 
 //! One finding of checkBuild(): how the recording's build differs from this one and what that means.
 struct BuildNote {
@@ -77,14 +62,14 @@ class Replayer {
   const rt::phys::PhysicsStage* physics() const { return physics_.get(); }
 
   const RecordingReader& reader() const { return reader_; }
-  const ResultHash& hash() const { return hash_; }
+  const rt::ResultHash& hash() const { return hash_; }
 
  private:
   RecordingReader reader_;
   drv::PosixClock clock_;
   std::unique_ptr<rt::Pipeline> pipeline_;
   std::unique_ptr<rt::phys::PhysicsStage> physics_;
-  ResultHash hash_;
+  rt::ResultHash hash_;
 };
 
 }  // namespace fw::rec

@@ -40,7 +40,7 @@ compare() {
     return
   fi
   local ha hb pa pb
-  ha="$(field "$a" hash)" hb="$(field "$b" hash)" pa="$(field "$a" state_hash)" pb="$(field "$b" state_hash)"
+  ha="$(field "$a" result_hash)" hb="$(field "$b" result_hash)" pa="$(field "$a" state_hash)" pb="$(field "$b" state_hash)"
   local na nb
   na="$(grep -c '"frame":' "$a.json")" nb="$(grep -c '"frame":' "$b.json")"
   if [ -n "$ha" ] && [ "$ha" = "$hb" ] && [ -n "$pa" ] && [ "$pa" = "$pb" ] && [ "$na" -gt 0 ] &&

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# backreach record / replay as a maintainer runs them: the live run's hash is reproduced by the replay, two
-# replays print the same bytes, a cut or damaged recording replays its prefix and exits 1 with the reason,
-# black-box dumps replay. Usage: record_cli_test.sh BACKREACH [EMULATOR...]
+# backreach record / replay as a maintainer runs them: the live run's result hash (that of `record` and that
+# of `run --record`) is reproduced by the replay, two replays print the same bytes, a cut or damaged
+# recording replays its prefix and exits 1 with the reason, black-box dumps replay.
+# Usage: record_cli_test.sh BACKREACH [EMULATOR...]
 set -u
 bin="$1"; shift
 source "$(dirname "$0")/../cli_lib.sh" "$bin" "$@"
@@ -9,19 +10,30 @@ field() { grep -o "\"$1\":[^,}]*" <<<"$2" | tail -1 | cut -d: -f2- | tr -d '"'; 
 
 # A live run (hand in view from frame ~99) while recording.
 out="$("${run[@]}" record --out "$tmp/a.brec" --frames 112 --background-frames 10 2>/dev/null)"; rc=$?
-live="$(field hash "$out")"
+live="$(field result_hash "$out")"
 if [ $rc -eq 0 ] && [ -n "$live" ] && [ "$(field frames_written "$out")" = 112 ]; then ok "record: 112 frames written, live hash $live"
 else bad "record (exit $rc): $out"; fi
 hands="$(field frames_with_hand "$out")"
 if [ "${hands:-0}" -gt 5 ]; then ok "the live run tracked a hand on $hands frames"; else bad "no hand in the live run ($hands)"; fi
 
 "${run[@]}" replay "$tmp/a.brec" --no-timing >"$tmp/r1.json" 2>/dev/null; rc=$?
-rep="$(field hash "$(tail -1 "$tmp/r1.json")")"
+rep="$(field result_hash "$(tail -1 "$tmp/r1.json")")"
 if [ $rc -eq 0 ] && [ "$rep" = "$live" ]; then ok "replay reproduces the live hash"; else bad "replay hash '$rep' (exit $rc) vs live '$live'"; fi
 lines="$(grep -c '"frame":' "$tmp/r1.json")"
 if [ "$lines" -eq 112 ]; then ok "one JSON line per frame"; else bad "$lines frame lines"; fi
 "${run[@]}" replay "$tmp/a.brec" --no-timing >"$tmp/r2.json" 2>/dev/null
 if cmp -s "$tmp/r1.json" "$tmp/r2.json"; then ok "two replays print identical bytes"; else bad "replays differ"; fi
+
+# The kiosk's own run (the sim board, unpaced: the frame source waits for the recorder, so every frame is
+# recorded) prints the same result hash as the replay of its recording: one definition, every frame.
+out="$("${run[@]}" run --frames 112 --unpaced --background-frames 10 --no-log --no-physics --quiet \
+        --record "$tmp/run.brec" 2>/dev/null)"; rc=$?
+run_hash="$(field result_hash "$out")" run_hands="$(field hand_frames "$out")"
+rep_out="$("${run[@]}" replay "$tmp/run.brec" --no-timing 2>/dev/null | tail -1)"
+rep_hash="$(field result_hash "$rep_out")" rep_hands="$(field frames_with_hand "$rep_out")"
+if [ $rc -eq 0 ] && [ -n "$run_hash" ] && [ "$run_hash" = "$rep_hash" ] && [ "${run_hands:-0}" -gt 5 ] &&
+   [ "$run_hands" = "$rep_hands" ]; then ok "run and the replay of its recording: result hash $run_hash, $run_hands frames with a hand"
+else bad "run (exit $rc) result hash '$run_hash' ($run_hands hand frames) vs its replay '$rep_hash' ($rep_hands)"; fi
 
 # Cut in the middle: the prefix is replayed, the error is named, exit 1.
 size=$(stat -c %s "$tmp/a.brec")

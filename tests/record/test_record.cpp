@@ -974,7 +974,7 @@ LiveRun liveRun(const std::string& path, uint32_t frames, BlackBox* bb = nullptr
   EXPECT_EQ(rec.start(path.c_str(), cam->info(), p, &e), Status::Ok) << e.text;
   if (bb) { EXPECT_EQ(bb->start(std::string(path + ".d").c_str(), cam->info(), p, &e), Status::Ok) << e.text; }
   EXPECT_EQ(cam->startStream(), Status::Ok);
-  ResultHash h;
+  rt::ResultHash h;
   int64_t t0 = clock.nowNs();
   for (uint32_t i = 0; i < frames; ++i) {
     clock.sleepUntilNs(t0 + int64_t{simFrameIndex(i, p.background_frames)} * cfg::kFramePeriodNs);
