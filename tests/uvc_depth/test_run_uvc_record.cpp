@@ -1,7 +1,7 @@
 // `backreach run --board kiosk` with tof.driver = "uvc" (from a configuration file) against the emulated
 // SR305 streaming real frames in real time, with `--record FILE`; then `backreach replay FILE`. The replay
 // must give the live run's results: the same frames, and the same hash over every frame's result (states,
-// counts, every hand-box float by its bits), which the run prints as `frames_hash`. The tracker is on, so
+// counts, every hand-box float by its bits), which the run prints as `result_hash` (over `result_frames` frames). The tracker is on, so
 // the hash also holds the order of the frames. Both commands run in this process (umockdev's ioctl handler
 // lives here; cmd_run and cmd_replay are compiled in). Runs only under umockdev's preload library (ctest
 // sets LD_PRELOAD); otherwise it SKIPs.
@@ -133,13 +133,13 @@ TEST(RunUvcRecord, TheKioskRecordingOfTheUvcCameraReplaysToTheSameResults) {
   const std::string& live = out.back();
   std::printf("[ live     ] board %s, frames %s, hand frames %s, frames hashed %s, hash %s; recording %s written, %s dropped; uvc frames %s\n",
               field(live, nullptr, "board").c_str(), field(live, nullptr, "frames").c_str(),
-              field(live, nullptr, "hand_frames").c_str(), field(live, "frames_hash", "frames").c_str(),
-              field(live, "frames_hash", "hash").c_str(), field(live, "recording", "frames_written").c_str(),
+              field(live, nullptr, "hand_frames").c_str(), field(live, nullptr, "result_frames").c_str(),
+              field(live, nullptr, "result_hash").c_str(), field(live, "recording", "frames_written").c_str(),
               field(live, "recording", "frames_dropped").c_str(), field(live, "uvc", "frames").c_str());
   ASSERT_EQ(field(live, nullptr, "config_source"), "file") << live;
   ASSERT_EQ(field(live, nullptr, "board"), "kiosk");
   ASSERT_NE(field(live, "uvc", "frames"), "") << "not the UVC camera: " << live;
-  const long hashed = std::atol(field(live, "frames_hash", "frames").c_str());
+  const long hashed = std::atol(field(live, nullptr, "result_frames").c_str());
   EXPECT_GT(hashed, 10);
   EXPECT_GT(std::atol(field(live, nullptr, "hand_frames").c_str()), 5);
   ASSERT_EQ(field(live, "recording", "frames_dropped"), "0") << "the recorder dropped frames: the replay cannot hold them";
@@ -154,7 +154,7 @@ TEST(RunUvcRecord, TheKioskRecordingOfTheUvcCameraReplaysToTheSameResults) {
   for (const std::string& l : rep) boxes += l.find("\"box_display\":") != std::string::npos;
   EXPECT_EQ(std::atol(field(sum, nullptr, "frames").c_str()), hashed);
   EXPECT_EQ(boxes, std::atol(field(live, nullptr, "hand_frames").c_str()));
-  EXPECT_EQ(field(sum, nullptr, "hash"), field(live, "frames_hash", "hash"));
+  EXPECT_EQ(field(sum, nullptr, "result_hash"), field(live, nullptr, "result_hash"));
 
   unlink(rec.c_str());
   unlink(cfg.c_str());
