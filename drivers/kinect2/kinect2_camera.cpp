@@ -1,0 +1,518 @@
+#include "drivers/kinect2/kinect2_camera.hpp"
+
+#include <libusb.h>
+
+#include <cstring>
+#include <ctime>
+#include <new>
+
+namespace kinect2 {
+
+namespace {
+
+// libusb error codes -> fw::Status, at the driver's edge.
+fw::Status mapError(int r) {
+  switch (r) {
+    case LIBUSB_SUCCESS: return fw::Status::Ok;
+    case LIBUSB_ERROR_NO_DEVICE:
+    case LIBUSB_ERROR_NOT_FOUND: return fw::Status::Disconnected;
+    case LIBUSB_ERROR_BUSY:
+    case LIBUSB_ERROR_ACCESS: return fw::Status::Busy;
+    case LIBUSB_ERROR_TIMEOUT: return fw::Status::Timeout;
+    case LIBUSB_ERROR_INVALID_PARAM: return fw::Status::InvalidArg;
+    case LIBUSB_ERROR_NO_MEM: return fw::Status::NoSpace;
+    case LIBUSB_ERROR_NOT_SUPPORTED: return fw::Status::Unsupported;
+    default: return fw::Status::IoError;  // PIPE (a stall), IO, OVERFLOW ...
+  }
+}
+
+int64_t monotonicMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1000 + ts.tv_nsec / 1'000'000;
+}
+
+bool isSensor(const libusb_device_descriptor& d) {
+  if (d.idVendor != kVendorId) return false;
+  for (uint16_t pid : kProductIds)
+    if (d.idProduct == pid) return true;
+  return false;
+}
+
+constexpr std::size_t kScratchBytes = 4096;
+constexpr std::size_t kP0BufferBytes = kP0TablesBytes + 64;  // a longer answer is cut, not overrun
+constexpr uint32_t kMaxIsoTransfers = 64;
+constexpr uint32_t kMaxIsoPackets = 128;  // usbfs: packets per isochronous URB
+
+}  // namespace
+
+// The command endpoints as the command channel uses them: synchronous bulk transfers with a timeout.
+class Kinect2Camera::Pipe final : public BulkPipe {
+ public:
+  explicit Pipe(Kinect2Camera& cam) : cam_(cam) {}
+  fw::Status bulkOut(const uint8_t* data, std::size_t len, uint32_t timeout_ms) override {
+    if (cam_.handle_ == nullptr) return fw::Status::NotReady;
+    int done = 0;
+    const int r = libusb_bulk_transfer(cam_.handle_, kCommandOutEndpoint, const_cast<uint8_t*>(data),
+                                       static_cast<int>(len), &done, timeout_ms);
+    if (r != LIBUSB_SUCCESS) return mapError(r);
+    return static_cast<std::size_t>(done) == len ? fw::Status::Ok : fw::Status::IoError;
+  }
+  fw::Status bulkIn(uint8_t* data, std::size_t cap, std::size_t& got, uint32_t timeout_ms) override {
+    got = 0;
+    if (cam_.handle_ == nullptr) return fw::Status::NotReady;
+    int done = 0;
+    const int r = libusb_bulk_transfer(cam_.handle_, kCommandInEndpoint, data, static_cast<int>(cap), &done,
+                                       timeout_ms);
+    if (r != LIBUSB_SUCCESS) return mapError(r);
+    got = static_cast<std::size_t>(done);
+    return fw::Status::Ok;
+  }
+
+ private:
+  Kinect2Camera& cam_;
+};
+
+fw::Status validateConfig(const CameraConfig& c) {
+  if (c.iso_transfers == 0 || c.iso_transfers > kMaxIsoTransfers) return fw::Status::InvalidArg;
+  if (c.packets_per_transfer == 0 || c.packets_per_transfer > kMaxIsoPackets) return fw::Status::InvalidArg;
+  if (c.packet_bytes == 0 || c.packet_bytes > 0x10000) return fw::Status::InvalidArg;
+  if (c.commands.timeout_ms == 0 || c.commands.attempts == 0) return fw::Status::InvalidArg;
+  if (c.stall_timeout_ns <= 0 || c.backoff_initial_ns <= 0 || c.backoff_max_ns < c.backoff_initial_ns)
+    return fw::Status::InvalidArg;
+  if (c.pump_timeout_ms == 0 || c.cancel_bound_ms == 0 || c.max_devices == 0) return fw::Status::InvalidArg;
+  if (c.serial[sizeof(c.serial) - 1] != 0) return fw::Status::InvalidArg;
+  return fw::Status::Ok;
+}
+
+const char* cameraStateName(CameraState s) {
+  switch (s) {
+    case CameraState::Idle: return "idle";
+    case CameraState::Connecting: return "connecting";
+    case CameraState::Streaming: return "streaming";
+    case CameraState::Backoff: return "backoff";
+    case CameraState::Stopped: return "stopped";
+  }
+  return "unknown";
+}
+
+Kinect2Camera::Kinect2Camera(const CameraConfig& config, hal::Clock& clock)
+    : config_(config), clock_(clock), pipe_(std::make_unique<Pipe>(*this)) {
+  FW_ASSERT(validateConfig(config_) == fw::Status::Ok);
+  channel_ = std::make_unique<CommandChannel>(*pipe_, config_.commands);
+  backoff_ns_ = config_.backoff_initial_ns;
+}
+
+Kinect2Camera::~Kinect2Camera() {
+  close();
+  if (slots_) {
+    for (uint32_t i = 0; i < config_.iso_transfers; ++i)
+      if (slots_[i].xfer != nullptr && !slots_[i].in_flight) libusb_free_transfer(slots_[i].xfer);
+  }
+  if (ctx_ != nullptr) libusb_exit(ctx_);
+}
+
+fw::Status Kinect2Camera::open() {
+  if (opened_) return fw::Status::Ok;
+  if (!ring_ok_) {
+    // Start-up reservations: the ring, the P0 answers, the command scratch.
+    const std::size_t per = std::size_t{config_.packets_per_transfer} * config_.packet_bytes;
+    ring_mem_.reset(new (std::nothrow) uint8_t[per * config_.iso_transfers]);
+    slots_.reset(new (std::nothrow) Slot[config_.iso_transfers]);
+    p0_.reset(new (std::nothrow) uint8_t[kP0BufferBytes]);
+    p0_first_.reset(new (std::nothrow) uint8_t[kP0BufferBytes]);
+    scratch_.reset(new (std::nothrow) uint8_t[kScratchBytes]);
+    if (!ring_mem_ || !slots_ || !p0_ || !p0_first_ || !scratch_) return fw::Status::NoSpace;
+    for (uint32_t i = 0; i < config_.iso_transfers; ++i) {
+      slots_[i].owner = this;
+      slots_[i].buf = ring_mem_.get() + per * i;
+      slots_[i].xfer = libusb_alloc_transfer(static_cast<int>(config_.packets_per_transfer));
+      if (slots_[i].xfer == nullptr) return fw::Status::NoSpace;
+    }
+    ring_ok_ = true;
+  }
+  if (ctx_ == nullptr) {
+    if (libusb_init(&ctx_) != LIBUSB_SUCCESS) {
+      ctx_ = nullptr;
+      return fw::Status::IoError;
+    }
+  }
+  opened_ = true;
+  setState(CameraState::Connecting);
+  const fw::Status r = connectOnce();
+  if (r != fw::Status::Ok) failedAttempt();
+  publishCounters();
+  return r;
+}
+
+fw::Status Kinect2Camera::startStream() {
+  if (!opened_) {
+    const fw::Status s = open();
+    if (s != fw::Status::Ok && !opened_) return s;  // not found yet is fine: the thread retries
+  }
+  if (thread_.joinable()) return fw::Status::Ok;
+  stop_.store(false, std::memory_order_relaxed);
+  thread_ = std::thread([this] { run(); });
+  return fw::Status::Ok;
+}
+
+void Kinect2Camera::run() {
+  while (!stop_.load(std::memory_order_relaxed)) {
+    if (heartbeat_) heartbeat_(heartbeat_ctx_);
+    step();
+  }
+}
+
+void Kinect2Camera::stopStream() {
+  if (!thread_.joinable()) return;
+  stop_.store(true, std::memory_order_relaxed);
+  thread_.join();
+}
+
+void Kinect2Camera::close() {
+  stopStream();
+  if (!opened_) return;
+  const CameraState s = state();
+  if (s == CameraState::Streaming) teardown(true);
+  closeDevice();
+  publishCounters();
+  setState(CameraState::Stopped);
+  opened_ = false;
+}
+
+hal::TofDeviceInfo Kinect2Camera::info() const {
+  std::lock_guard<std::mutex> lock(info_mutex_);
+  return info_;
+}
+
+fw::Status Kinect2Camera::poll(hal::TofFrame& out) {
+  if (stream_ready_.load(std::memory_order_acquire)) {
+    const fw::Status s = stream_.poll(out);
+    if (s != fw::Status::NotReady) return s;
+  }
+  const CameraState st = state();
+  const bool gone = (st == CameraState::Backoff || st == CameraState::Connecting) &&
+                    ever_connected_.load(std::memory_order_relaxed);
+  return gone ? fw::Status::Disconnected : fw::Status::NotReady;
+}
+
+CameraCounters Kinect2Camera::counters() const {
+  CameraCounters s;
+  auto ld = [](const std::atomic<uint64_t>& a) { return a.load(std::memory_order_relaxed); };
+  s.frames = ld(c_.frames);
+  s.incomplete = ld(c_.incomplete);
+  s.lost = ld(c_.lost);
+  s.bad_footer = ld(c_.bad_footer);
+  s.short_subpackets = ld(c_.short_subpackets);
+  s.overflows = ld(c_.overflows);
+  s.packet_errors = ld(c_.packet_errors);
+  s.transfer_errors = ld(c_.transfer_errors);
+  s.decode_errors = ld(c_.decode_errors);
+  s.command_timeouts = ld(c_.command_timeouts);
+  s.command_attempts = ld(c_.command_attempts);
+  s.disconnects = ld(c_.disconnects);
+  s.stalls = ld(c_.stalls);
+  s.open_failures = ld(c_.open_failures);
+  s.foreign_camera = ld(c_.foreign_camera);
+  s.reconnects = ld(c_.reconnects);
+  s.cancel_timeouts = ld(c_.cancel_timeouts);
+  s.resubmit_failures = ld(c_.resubmit_failures);
+  return s;
+}
+
+void Kinect2Camera::publishCounters() {
+  auto st = [](std::atomic<uint64_t>& a, uint64_t v) { a.store(v, std::memory_order_relaxed); };
+  const AssemblerCounters& a = stream_.assemblerCounters();
+  st(c_.frames, stream_.counters().decoded);
+  st(c_.decode_errors, stream_.counters().decode_errors);
+  st(c_.incomplete, a.incomplete);
+  st(c_.lost, a.lost);
+  st(c_.bad_footer, a.bad_footer);
+  st(c_.short_subpackets, a.short_subpackets);
+  st(c_.overflows, a.overflows);
+  st(c_.packet_errors, packet_errors_);
+  st(c_.transfer_errors, transfer_errors_);
+  st(c_.resubmit_failures, resubmit_failures_);
+  st(c_.command_timeouts, channel_->counters().timeouts);
+  st(c_.command_attempts, channel_->counters().attempts);
+}
+
+fw::Status Kinect2Camera::openDevice(void* devp) {
+  auto* dev = static_cast<libusb_device*>(devp);
+  libusb_device_handle* h = nullptr;
+  int r = libusb_open(dev, &h);
+  if (r != LIBUSB_SUCCESS) return mapError(r);
+  handle_ = h;
+  gone_ = false;
+  for (uint8_t i : {kCommandInterface, kDepthInterface}) {
+    r = libusb_claim_interface(h, i);
+    if (r != LIBUSB_SUCCESS) {
+      closeDevice();
+      return mapError(r);
+    }
+    claimed_[i] = true;
+  }
+  // No isochronous bandwidth while the commands run (a stream left on by an earlier session stays quiet).
+  r = libusb_set_interface_alt_setting(h, kDepthInterface, kDepthAltIdle);
+  if (r != LIBUSB_SUCCESS) {
+    closeDevice();
+    return mapError(r);
+  }
+  return fw::Status::Ok;
+}
+
+void Kinect2Camera::closeDevice() {
+  if (handle_ == nullptr) return;
+  for (uint8_t i : {kCommandInterface, kDepthInterface})
+    if (claimed_[i]) (void)libusb_release_interface(handle_, i);
+  claimed_[0] = claimed_[1] = false;
+  libusb_close(handle_);
+  handle_ = nullptr;
+  if (in_flight_ != 0) {
+    // libusb dropped the transfers it still tracked for this handle; they will not call back.
+    for (uint32_t i = 0; i < config_.iso_transfers; ++i) slots_[i].in_flight = false;
+    in_flight_ = 0;
+  }
+}
+
+fw::Status Kinect2Camera::connectOnce() {
+  libusb_device** list = nullptr;
+  const ssize_t n = libusb_get_device_list(ctx_, &list);
+  if (n < 0) {
+    c_.open_failures.fetch_add(1, std::memory_order_relaxed);
+    return mapError(static_cast<int>(n));
+  }
+  fw::Status last = fw::Status::NotReady;  // no sensor attached
+  uint32_t examined = 0;
+  bool connected = false;
+  for (ssize_t i = 0; i < n && examined < config_.max_devices && !connected; ++i) {
+    libusb_device_descriptor d{};
+    if (libusb_get_device_descriptor(list[i], &d) != LIBUSB_SUCCESS || !isSensor(d)) continue;
+    ++examined;
+    fw::Status s = openDevice(list[i]);
+    if (s != fw::Status::Ok) {
+      last = s;
+      continue;
+    }
+    StartupInfo su;
+    s = runStartup(*channel_, p0_.get(), kP0BufferBytes, scratch_.get(), kScratchBytes, su);
+    last_failed_step_.store(su.failed, std::memory_order_relaxed);
+    if (s == fw::Status::Ok && config_.serial[0] != 0 &&
+        std::strncmp(su.serial, config_.serial, sizeof su.serial) != 0) {
+      runStop(*channel_, scratch_.get(), kScratchBytes);  // someone else's sensor: leave it as it was
+      closeDevice();
+      last = fw::Status::NotReady;
+      continue;
+    }
+    if (s == fw::Status::Ok) {
+      if (!stream_ready_.load(std::memory_order_relaxed)) {
+        // First connect: the decoder's tables and the frame slot, once.
+        DecoderOptions opt;
+        opt.decimate = config_.decimate;
+        s = stream_.start(su.params, p0_.get(), su.p0_bytes, opt);
+        if (s == fw::Status::Ok) {
+          std::memcpy(p0_first_.get(), p0_.get(), su.p0_bytes);
+          p0_len_ = su.p0_bytes;
+          params_first_ = su.params;
+          stream_ready_.store(true, std::memory_order_release);
+        }
+      } else if (su.p0_bytes != p0_len_ || std::memcmp(p0_.get(), p0_first_.get(), p0_len_) != 0 ||
+                 std::memcmp(&su.params, &params_first_, sizeof su.params) != 0) {
+        c_.foreign_camera.fetch_add(1, std::memory_order_relaxed);
+        s = fw::Status::Unsupported;
+      }
+    }
+    if (s == fw::Status::Ok) {
+      stream_.restart();
+      s = startRing();
+    }
+    if (s != fw::Status::Ok) {
+      if (s != fw::Status::Disconnected) runStop(*channel_, scratch_.get(), kScratchBytes);
+      stopRing();
+      closeDevice();
+      last = s;
+      continue;
+    }
+    {
+      std::lock_guard<std::mutex> lock(info_mutex_);
+      std::memcpy(info_.serial, su.serial, sizeof info_.serial);
+      std::strncpy(info_.firmware, su.firmware, sizeof info_.firmware - 1);
+      info_.firmware[sizeof info_.firmware - 1] = 0;
+      info_.width = stream_.width();
+      info_.height = stream_.height();
+      info_.intrinsics = stream_.intrinsics();
+    }
+    connected = true;
+  }
+  libusb_free_device_list(list, 1);
+  if (!connected) {
+    c_.open_failures.fetch_add(1, std::memory_order_relaxed);
+    return last;
+  }
+  if (ever_connected_.load(std::memory_order_relaxed)) c_.reconnects.fetch_add(1, std::memory_order_relaxed);
+  ever_connected_.store(true, std::memory_order_relaxed);
+  backoff_ns_ = config_.backoff_initial_ns;
+  last_frame_ns_ = clock_.nowNs();
+  last_frames_ = stream_.counters().decoded;
+  setState(CameraState::Streaming);
+  return fw::Status::Ok;
+}
+
+void Kinect2Camera::isoCallback(libusb_transfer* t) {
+  Slot* slot = static_cast<Slot*>(t->user_data);
+  slot->owner->onIso(*slot);
+}
+
+void Kinect2Camera::onIso(Slot& slot) {
+  slot.in_flight = false;
+  --in_flight_;
+  libusb_transfer* t = slot.xfer;
+  switch (t->status) {
+    case LIBUSB_TRANSFER_COMPLETED: {
+      if (!streaming_) return;
+      const int64_t now = clock_.nowNs();
+      // Each packet sits at its own fixed place in the buffer (usbfs keeps the packets' offsets).
+      for (int i = 0; i < t->num_iso_packets; ++i) {
+        const libusb_iso_packet_descriptor& d = t->iso_packet_desc[i];
+        if (d.status == LIBUSB_TRANSFER_COMPLETED) {
+          stream_.onPacket(slot.buf + std::size_t{config_.packet_bytes} * static_cast<uint32_t>(i), d.actual_length,
+                           now);
+        } else {
+          ++packet_errors_;
+          stream_.onPacketError();
+        }
+      }
+      if (!submit(slot)) ++resubmit_failures_;  // step() refills later
+      return;
+    }
+    case LIBUSB_TRANSFER_CANCELLED: return;
+    case LIBUSB_TRANSFER_NO_DEVICE: gone_ = true; return;
+    default:  // ERROR, STALL, OVERFLOW, TIMED_OUT: the packets of this transfer are lost
+      ++transfer_errors_;
+      if (streaming_) {
+        stream_.onPacketError();
+        if (!submit(slot)) ++resubmit_failures_;
+      }
+      return;
+  }
+}
+
+bool Kinect2Camera::submit(Slot& slot) {
+  if (slot.in_flight || gone_ || handle_ == nullptr || !streaming_) return false;
+  const int per = static_cast<int>(config_.packets_per_transfer * config_.packet_bytes);
+  libusb_fill_iso_transfer(slot.xfer, handle_, kDepthIsoEndpoint, slot.buf, per,
+                           static_cast<int>(config_.packets_per_transfer), &Kinect2Camera::isoCallback, &slot, 0);
+  libusb_set_iso_packet_lengths(slot.xfer, config_.packet_bytes);
+  submits_.fetch_add(1, std::memory_order_relaxed);
+  const int r = libusb_submit_transfer(slot.xfer);
+  if (r == LIBUSB_SUCCESS) {
+    slot.in_flight = true;
+    ++in_flight_;
+    return true;
+  }
+  if (r == LIBUSB_ERROR_NO_DEVICE) gone_ = true;
+  return false;
+}
+
+fw::Status Kinect2Camera::startRing() {
+  if (in_flight_ != 0) return fw::Status::Busy;  // an earlier cancel never completed
+  const int r = libusb_set_interface_alt_setting(handle_, kDepthInterface, kDepthAltStreaming);
+  if (r != LIBUSB_SUCCESS) return mapError(r);
+  streaming_ = true;
+  for (uint32_t i = 0; i < config_.iso_transfers; ++i) (void)submit(slots_[i]);
+  if (gone_) return fw::Status::Disconnected;
+  if (in_flight_ == 0) {
+    streaming_ = false;
+    return fw::Status::IoError;
+  }
+  return fw::Status::Ok;
+}
+
+void Kinect2Camera::stopRing() {
+  streaming_ = false;
+  if (ctx_ == nullptr || !slots_) return;
+  for (uint32_t i = 0; i < config_.iso_transfers; ++i)
+    if (slots_[i].in_flight) (void)libusb_cancel_transfer(slots_[i].xfer);
+  // Bounded: transfers that do not come back in time are abandoned to the close that follows.
+  const int64_t deadline = monotonicMs() + config_.cancel_bound_ms;
+  while (in_flight_ > 0) {
+    const int64_t left = deadline - monotonicMs();
+    if (left <= 0) break;
+    timeval tv{0, static_cast<suseconds_t>((left < 10 ? left : 10) * 1000)};
+    (void)libusb_handle_events_timeout_completed(ctx_, &tv, nullptr);
+  }
+  if (in_flight_ > 0) c_.cancel_timeouts.fetch_add(1, std::memory_order_relaxed);
+}
+
+void Kinect2Camera::teardown(bool device_present) {
+  stopRing();
+  if (device_present && handle_ != nullptr) {
+    (void)libusb_set_interface_alt_setting(handle_, kDepthInterface, kDepthAltIdle);
+    runStop(*channel_, scratch_.get(), kScratchBytes);
+  }
+  closeDevice();
+}
+
+void Kinect2Camera::failedAttempt() {
+  // Wait the current delay, and double it (up to the cap) for the attempt after.
+  next_attempt_ns_ = clock_.nowNs() + backoff_ns_;
+  setState(CameraState::Backoff);
+  backoff_ns_ = (backoff_ns_ > config_.backoff_max_ns / 2) ? config_.backoff_max_ns : backoff_ns_ * 2;
+}
+
+void Kinect2Camera::step() {
+  switch (state()) {
+    case CameraState::Idle:
+    case CameraState::Stopped:
+      clock_.sleepUntilNs(clock_.nowNs() + int64_t{config_.pump_timeout_ms} * 1'000'000);
+      return;
+    case CameraState::Connecting:
+    case CameraState::Backoff: {
+      const int64_t now = clock_.nowNs();
+      if (state() == CameraState::Backoff && now < next_attempt_ns_) {
+        const int64_t wake = now + int64_t{config_.pump_timeout_ms} * 1'000'000;
+        clock_.sleepUntilNs(wake < next_attempt_ns_ ? wake : next_attempt_ns_);
+        return;
+      }
+      setState(CameraState::Connecting);
+      if (connectOnce() != fw::Status::Ok) failedAttempt();
+      publishCounters();
+      return;
+    }
+    case CameraState::Streaming: {
+      timeval tv{static_cast<time_t>(config_.pump_timeout_ms / 1000),
+                 static_cast<suseconds_t>((config_.pump_timeout_ms % 1000) * 1000)};
+      const int r = libusb_handle_events_timeout_completed(ctx_, &tv, nullptr);
+      if (r == LIBUSB_ERROR_NO_DEVICE) gone_ = true;
+      // Transfers whose resubmit failed (not for an unplug) go back into the ring.
+      if (!gone_ && streaming_)
+        for (uint32_t i = 0; i < config_.iso_transfers; ++i)
+          if (!slots_[i].in_flight) (void)submit(slots_[i]);
+      const int64_t now = clock_.nowNs();
+      publishCounters();
+      if (gone_) {
+        c_.disconnects.fetch_add(1, std::memory_order_relaxed);
+        teardown(false);
+        backoff_ns_ = config_.backoff_initial_ns;
+        failedAttempt();
+        return;
+      }
+      const uint64_t frames = stream_.counters().decoded;
+      if (frames != last_frames_) {
+        last_frames_ = frames;
+        last_frame_ns_ = now;
+      } else if (now - last_frame_ns_ > config_.stall_timeout_ns) {
+        // A stalled stream: port reset, then reopen at once (backoff only when that fails).
+        c_.stalls.fetch_add(1, std::memory_order_relaxed);
+        stopRing();
+        if (handle_ != nullptr) (void)libusb_reset_device(handle_);
+        closeDevice();
+        backoff_ns_ = config_.backoff_initial_ns;
+        setState(CameraState::Connecting);
+      }
+      return;
+    }
+  }
+}
+
+}  // namespace kinect2

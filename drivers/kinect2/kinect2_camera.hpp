@@ -1,0 +1,206 @@
+// hal::TofCamera over a Kinect v2 through libusb-1.0 (Linux usbfs backend). libusb types stay in
+// kinect2_camera.cpp.
+//
+//   Idle --open--> Connecting --ok--> Streaming --unplug--> Backoff --timer--> Connecting ...
+//                     | fail              | no whole frame for stall_timeout: port reset, close
+//                     v                   v
+//                  Backoff (capped exponential)    Connecting (at once)
+//
+// Connecting enumerates the devices with vendor 0x045e and one of the sensor's product ids (0x02c4,
+// 0x02d8, 0x02d9), opens each in turn, claims interfaces 0 (commands) and 1 (depth), puts the depth
+// interface in its zero-bandwidth alternate setting, runs the start-up command transactions on bulk
+// OUT 0x02 / IN 0x81 (kinect2::runStartup: firmware version, serial, depth parameters, P0 tables, stream
+// initialisation, depth stream on), skips a device whose serial is not the configured one, selects the
+// depth interface's streaming alternate setting and submits the ring of isochronous transfers on 0x84.
+// Completed packets feed kinect2::DepthStream (assembler -> decoder -> latest-frame slot) on the I/O
+// thread; poll() copies the newest whole frame, never blocking.
+//
+// Memory: the constructor reserves the ring (libusb_alloc_transfer structs and one contiguous buffer), the
+// P0 answer buffers and the command scratch. The decoder's tables and the frame slot are reserved by the
+// first successful connect (they depend on the device's parameters); a later connect must report the same
+// parameters and P0 tables (the same camera), otherwise it is refused (open failure, `foreign_camera`):
+// nothing is reserved again after the first frame. libusb itself allocates on the I/O thread: the device
+// list and the handle on each connect attempt and one URB per libusb_submit_transfer (libusb 1.0.26).
+//
+// Threads: open() before startStream(), then the I/O thread owns every libusb call; poll(), counters(),
+// state() and info() from the consumer's thread.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <thread>
+
+#include "drivers/kinect2/command_channel.hpp"
+#include "drivers/kinect2/depth_stream.hpp"
+#include "hal/clock.hpp"
+#include "hal/tof_camera.hpp"
+
+struct libusb_context;
+struct libusb_device_handle;
+struct libusb_transfer;
+
+namespace kinect2 {
+
+inline constexpr uint16_t kVendorId = 0x045e;
+inline constexpr uint16_t kProductIds[] = {0x02c4, 0x02d8, 0x02d9};
+inline constexpr uint8_t kCommandInterface = 0;
+inline constexpr uint8_t kDepthInterface = 1;
+inline constexpr uint8_t kDepthAltIdle = 0;       //!< no isochronous bandwidth
+inline constexpr uint8_t kDepthAltStreaming = 1;  //!< 0x84 with its packets
+
+struct CameraConfig {
+  char serial[32] = {};  //!< empty: the first sensor that starts
+  bool decimate = false;  //!< decode every second row and column (256 x 212)
+  uint32_t iso_transfers = 16;         //!< isochronous transfers in flight
+  uint32_t packets_per_transfer = 8;   //!< packets of each
+  uint32_t packet_bytes = 0x8400;      //!< bytes reserved per packet (the endpoint's packet size)
+  CommandPolicy commands{1000, 3};     //!< per command transfer timeout and attempts
+  int64_t stall_timeout_ns = 1'000'000'000;  //!< no whole frame this long while streaming: a stall
+  int64_t backoff_initial_ns = 50'000'000;
+  int64_t backoff_max_ns = 2'000'000'000;
+  uint32_t pump_timeout_ms = 10;   //!< longest single wait of the I/O thread
+  uint32_t cancel_bound_ms = 250;  //!< longest wait for the ring to come back on stop
+  uint32_t max_devices = 8;        //!< sensors examined per connect attempt
+};
+
+//! InvalidArg for ring sizes out of range, non-positive times, an unterminated serial.
+fw::Status validateConfig(const CameraConfig& c);
+
+enum class CameraState : uint8_t { Idle, Connecting, Streaming, Backoff, Stopped };
+const char* cameraStateName(CameraState s);
+
+//! Counters of the driver (a snapshot; each field read atomically).
+struct CameraCounters {
+  uint64_t frames = 0;            //!< whole frames decoded and published
+  uint64_t incomplete = 0;        //!< frames begun but missing an image (dropped)
+  uint64_t lost = 0;              //!< frame sequences of which nothing arrived
+  uint64_t bad_footer = 0;        //!< sub-packets with a wrong footer
+  uint64_t short_subpackets = 0;  //!< sub-packets cut short
+  uint64_t overflows = 0;         //!< sub-packets that ran past their length
+  uint64_t packet_errors = 0;     //!< isochronous packets the host controller reported failed
+  uint64_t transfer_errors = 0;   //!< isochronous transfers that completed with an error
+  uint64_t decode_errors = 0;
+  uint64_t command_timeouts = 0;  //!< command transfers that timed out (retried within the budget)
+  uint64_t command_attempts = 0;  //!< command attempts (a transaction's first try and its retries)
+  uint64_t disconnects = 0;       //!< the device went away while streaming
+  uint64_t stalls = 0;            //!< no whole frame for the stall timeout: reset and reopen
+  uint64_t open_failures = 0;     //!< failed connect attempts
+  uint64_t foreign_camera = 0;    //!< sensors refused: other parameters than the first one (restart to swap)
+  uint64_t reconnects = 0;        //!< successful connects after the first
+  uint64_t cancel_timeouts = 0;   //!< ring cancels that did not complete within their bound
+  uint64_t resubmit_failures = 0; //!< transfers that could not be resubmitted
+};
+
+class Kinect2Camera final : public hal::TofCamera {
+ public:
+  //! `clock` must outlive the camera. The config must pass validateConfig(). Reserves the ring.
+  Kinect2Camera(const CameraConfig& config, hal::Clock& clock);
+  ~Kinect2Camera() override;
+  Kinect2Camera(const Kinect2Camera&) = delete;
+  Kinect2Camera& operator=(const Kinect2Camera&) = delete;
+
+  //! libusb up and one connect attempt. Ok, or that attempt's Status (the I/O thread keeps retrying with
+  //! backoff once startStream() runs); NoSpace/IoError when the ring or libusb could not be set up.
+  fw::Status open() override;
+  void close() override;
+  //! Starts the I/O thread.
+  fw::Status startStream() override;
+  void stopStream() override;
+  hal::TofDeviceInfo info() const override;
+  //! Newest whole decoded frame: Ok, NotReady, Disconnected (backing off after a loss), InvalidArg
+  //! (`out` reserved smaller than the decoder's grid).
+  fw::Status poll(hal::TofFrame& out) override;
+
+  CameraCounters counters() const;
+  CameraState state() const { return state_.load(std::memory_order_acquire); }
+  //! The failed start-up step of the last failed connect (StartStep::None when none).
+  StartStep lastFailedStep() const { return last_failed_step_.load(std::memory_order_relaxed); }
+  //! libusb_submit_transfer calls for the ring so far.
+  uint64_t submits() const { return submits_.load(std::memory_order_relaxed); }
+
+  //! Called by the I/O thread on every pass of its loop (each pass bounded by the pump and command
+  //! timeouts): the thread's heartbeat. Set before startStream().
+  void setHeartbeat(void (*fn)(void* ctx), void* ctx) {
+    heartbeat_ = fn;
+    heartbeat_ctx_ = ctx;
+  }
+
+  //! One bounded unit of the I/O thread's work (public for tests that drive it without the thread).
+  void step();
+
+ private:
+  struct Slot {
+    Kinect2Camera* owner = nullptr;
+    libusb_transfer* xfer = nullptr;
+    uint8_t* buf = nullptr;
+    bool in_flight = false;
+  };
+  class Pipe;
+  static void isoCallback(libusb_transfer* t);
+  void onIso(Slot& s);
+  bool submit(Slot& s);
+  fw::Status connectOnce();
+  fw::Status openDevice(void* dev);  // libusb_device*
+  fw::Status startRing();
+  void stopRing();
+  void closeDevice();
+  void failedAttempt();
+  void teardown(bool device_present);
+  void publishCounters();
+  void run();
+  void setState(CameraState s) { state_.store(s, std::memory_order_release); }
+
+  CameraConfig config_;
+  hal::Clock& clock_;
+  libusb_context* ctx_ = nullptr;
+  libusb_device_handle* handle_ = nullptr;
+  bool claimed_[2] = {false, false};
+  std::unique_ptr<Pipe> pipe_;
+  std::unique_ptr<CommandChannel> channel_;
+
+  std::unique_ptr<uint8_t[]> ring_mem_;
+  std::unique_ptr<Slot[]> slots_;
+  uint32_t in_flight_ = 0;
+  bool streaming_ = false;
+  bool gone_ = false;
+  bool ring_ok_ = false;
+
+  std::unique_ptr<uint8_t[]> p0_;        // the P0 answer of this connect
+  std::unique_ptr<uint8_t[]> p0_first_;  // the one the decoder's tables were built from
+  std::size_t p0_len_ = 0;
+  std::unique_ptr<uint8_t[]> scratch_;
+  DepthParams params_first_{};
+  DepthStream stream_;
+  std::atomic<bool> stream_ready_{false};
+
+  std::atomic<CameraState> state_{CameraState::Idle};
+  std::atomic<bool> ever_connected_{false};
+  std::atomic<StartStep> last_failed_step_{StartStep::None};
+  int64_t next_attempt_ns_ = 0;
+  int64_t backoff_ns_ = 0;
+  int64_t last_frame_ns_ = 0;
+  uint64_t last_frames_ = 0;
+
+  // I/O-thread totals, published into the atomics below after each step.
+  uint64_t packet_errors_ = 0, transfer_errors_ = 0, resubmit_failures_ = 0;
+  struct Shared {
+    std::atomic<uint64_t> frames{0}, incomplete{0}, lost{0}, bad_footer{0}, short_subpackets{0}, overflows{0},
+        packet_errors{0}, transfer_errors{0}, decode_errors{0}, command_timeouts{0}, command_attempts{0},
+        disconnects{0}, stalls{0}, open_failures{0}, foreign_camera{0}, reconnects{0}, cancel_timeouts{0},
+        resubmit_failures{0};
+  } c_;
+  std::atomic<uint64_t> submits_{0};
+
+  mutable std::mutex info_mutex_;  // guards info_ (never taken on the frame path)
+  hal::TofDeviceInfo info_{};
+
+  bool opened_ = false;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+  void (*heartbeat_)(void* ctx) = nullptr;
+  void* heartbeat_ctx_ = nullptr;
+};
+
+}  // namespace kinect2
