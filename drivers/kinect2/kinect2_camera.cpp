@@ -383,6 +383,7 @@ void Kinect2Camera::onIso(Slot& slot) {
         }
       }
       if (!submit(slot)) ++resubmit_failures_;  // step() refills later
+      publishCounters();  // one event-handling pass can complete several transfers and frames
       return;
     }
     case LIBUSB_TRANSFER_CANCELLED: return;

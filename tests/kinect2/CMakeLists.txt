@@ -44,3 +44,35 @@ endif()
 backreach_test(test_kinect2_commands SOURCES test_kinect2_commands.cpp LIBS drivers_kinect2_core kinect2_test_scene)
 backreach_test(test_kinect2_stream SOURCES test_kinect2_stream.cpp
                LIBS drivers_kinect2_core kinect2_test_scene test_alloc_counter)
+
+# The driver with the real libusb against the emulated sensor under umockdev (commands, isochronous stream,
+# faults). Same umockdev lookup as tests/usb_tof (the host's unversioned libumockdev.so may be absent).
+pkg_check_modules(KINECT2_GLIB IMPORTED_TARGET gobject-2.0 glib-2.0)
+find_path(KINECT2_UMOCKDEV_INCLUDE umockdev.h PATH_SUFFIXES umockdev-1.0)
+find_library(KINECT2_UMOCKDEV_LIB NAMES umockdev libumockdev.so.0)
+if(CMAKE_CROSSCOMPILING)
+  find_file(KINECT2_UMOCKDEV_PRELOAD libumockdev-preload.so.0 PATHS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE} NO_DEFAULT_PATH)
+else()
+  find_program(KINECT2_UMOCKDEV_WRAPPER umockdev-wrapper)
+endif()
+if(KINECT2_GLIB_FOUND AND KINECT2_UMOCKDEV_INCLUDE AND KINECT2_UMOCKDEV_LIB)
+  add_executable(test_kinect2_emulated test_kinect2_emulated.cpp kinect2_emulator.cpp)
+  target_include_directories(test_kinect2_emulated SYSTEM PRIVATE ${KINECT2_UMOCKDEV_INCLUDE})
+  target_link_libraries(test_kinect2_emulated PRIVATE drivers_kinect2 kinect2_test_scene drivers_posix
+                        ${KINECT2_UMOCKDEV_LIB} PkgConfig::KINECT2_GLIB GTest::gtest GTest::gtest_main fw_flags)
+  # One ctest entry: the preload must be in the process's environment from its start.
+  if(CMAKE_CROSSCOMPILING AND KINECT2_UMOCKDEV_PRELOAD)
+    add_test(NAME kinect2_emulated COMMAND ${CMAKE_CROSSCOMPILING_EMULATOR} -E LD_PRELOAD=${KINECT2_UMOCKDEV_PRELOAD}
+                                           $<TARGET_FILE:test_kinect2_emulated>)
+  elseif(CMAKE_CROSSCOMPILING)
+    add_test(NAME kinect2_emulated COMMAND ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:test_kinect2_emulated>)
+  elseif(KINECT2_UMOCKDEV_WRAPPER)
+    add_test(NAME kinect2_emulated COMMAND ${KINECT2_UMOCKDEV_WRAPPER} $<TARGET_FILE:test_kinect2_emulated>)
+  else()
+    add_test(NAME kinect2_emulated COMMAND $<TARGET_FILE:test_kinect2_emulated>)
+  endif()
+  set_tests_properties(kinect2_emulated PROPERTIES TIMEOUT 300 LABELS "unit;usb"
+                       SKIP_REGULAR_EXPRESSION "KINECT2_EMULATION_UNAVAILABLE")
+else()
+  message(STATUS "kinect2: libumockdev/GLib not found; the emulated-sensor test is not built")
+endif()

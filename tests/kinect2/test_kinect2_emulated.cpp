@@ -1,0 +1,335 @@
+// The Kinect v2 driver end to end: the real driver and the real libusb (Linux usbfs backend, its
+// isochronous URBs included) against the emulated sensor (kinect2_emulator) under umockdev. The driver
+// must bring the sensor up through its command transactions, stream whole frames decoded exactly as the
+// decoder decodes the same raw data, count every injected fault, never hand on a partial frame, and
+// recover from a command timeout, a stall and an unplug.
+//
+// Needs umockdev's preload in the process (ctest runs this binary under umockdev-wrapper, or under qemu
+// with the arm64 preload); without it every test is SKIPPED with the reason.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <ctime>
+#include <memory>
+
+#include "drivers/kinect2/depth_decoder.hpp"
+#include "drivers/kinect2/kinect2_camera.hpp"
+#include "drivers/posix/posix_clock.hpp"
+#include "tests/kinect2/kinect2_emulator.hpp"
+
+// ---- Heap accounting of this thread (the consumer's), including calls from shared libraries ---------------
+extern "C" {
+void* __libc_malloc(size_t);
+void* __libc_calloc(size_t, size_t);
+void* __libc_realloc(void*, size_t);
+void __libc_free(void*);
+}
+namespace {
+thread_local bool t_counting = false;
+thread_local uint64_t t_allocs = 0;
+}  // namespace
+#if !defined(__SANITIZE_ADDRESS__)
+extern "C" {
+void* malloc(size_t n) {
+  if (t_counting) ++t_allocs;
+  return __libc_malloc(n);
+}
+void* calloc(size_t a, size_t b) {
+  if (t_counting) ++t_allocs;
+  return __libc_calloc(a, b);
+}
+void* realloc(void* p, size_t n) {
+  if (t_counting) ++t_allocs;
+  return __libc_realloc(p, n);
+}
+void free(void* p) { __libc_free(p); }
+}
+#define KINECT2_COUNTS_ALLOCATIONS 1
+#endif
+
+namespace {
+
+using kinect2::CameraCounters;
+using kinect2::CameraState;
+using kinect2::Kinect2Camera;
+
+int64_t nowMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return int64_t{ts.tv_sec} * 1000 + ts.tv_nsec / 1'000'000;
+}
+void sleepMs(int ms) {
+  timespec ts{ms / 1000, (ms % 1000) * 1'000'000L};
+  nanosleep(&ts, nullptr);
+}
+
+// Generous real-time limits: under qemu the emulated stack and the decoder are many times slower.
+constexpr int64_t kWaitMs = 60'000;
+
+emu::Kinect2Emulator* g_emu = nullptr;
+
+bool preloadActive() {
+  const char* p = std::getenv("LD_PRELOAD");
+  return p != nullptr && std::strstr(p, "libumockdev-preload") != nullptr;
+}
+
+class Kinect2Emulated : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    if (!preloadActive()) return;
+    static emu::Kinect2Emulator emulator{emu::Kinect2EmulatorConfig{}};
+    g_emu = &emulator;
+    // What the driver must hand on: the decoder's own output on the raw frames the device sends.
+    kinect2::DecoderOptions opt;
+    opt.decimate = true;
+    for (int i = 0; i < 2; ++i) {
+      kinect2::DepthDecoder dec;
+      expected_[i] = std::make_unique<hal::TofFrame>();
+      if (dec.start(emulator.params(), emulator.p0Answer().data(), emulator.p0Answer().size(), opt,
+                    *expected_[i]) != fw::Status::Ok ||
+          dec.decode(emulator.rawFrame(static_cast<uint32_t>(i)).data(), kinect2::kFrameBytes, *expected_[i]) !=
+              fw::Status::Ok)
+        expected_[i].reset();
+      else
+        valid_[i] = dec.lastStats().valid;
+    }
+  }
+  void SetUp() override {
+    if (!preloadActive()) {
+      std::printf("KINECT2_EMULATION_UNAVAILABLE: not running under umockdev's preload\n");
+      GTEST_SKIP() << "needs umockdev's LD_PRELOAD library (run under umockdev-wrapper, or for arm64 with "
+                      "qemu -E LD_PRELOAD=.../aarch64-linux-gnu/libumockdev-preload.so.0)";
+    }
+    ASSERT_NE(g_emu, nullptr);
+    ASSERT_TRUE(g_emu->ok()) << g_emu->error();
+    ASSERT_TRUE(expected_[0] && expected_[1]);
+    g_emu->resetFaults();
+    frame_ = std::make_unique<hal::TofFrame>();
+    ASSERT_EQ(frame_->reserve(256, 212), fw::Status::Ok);
+  }
+
+  static kinect2::CameraConfig config() {
+    kinect2::CameraConfig c;
+    c.decimate = true;
+    c.iso_transfers = 8;
+    c.commands.timeout_ms = 200;
+    c.stall_timeout_ns = 2'000'000'000;
+    c.backoff_initial_ns = 20'000'000;
+    c.backoff_max_ns = 160'000'000;
+    return c;
+  }
+
+  // Polls until `want` more frames arrived; each must equal the decoder's output for its sequence.
+  uint32_t receive(Kinect2Camera& cam, uint32_t want, bool* saw_disconnected = nullptr) {
+    uint32_t got = 0;
+    const int64_t deadline = nowMs() + kWaitMs;
+    while (got < want && nowMs() < deadline) {
+      t_counting = true;
+      const fw::Status s = cam.poll(*frame_);
+      t_counting = false;
+      if (s == fw::Status::Ok) {
+        ++got;
+        const hal::TofFrame& e = *expected_[frame_->seq % 2];
+        if (frame_->width != e.width || frame_->height != e.height) {
+          ++mismatched_;
+          continue;
+        }
+        for (uint32_t i = 0; i < e.pixels(); ++i)
+          if (frame_->z[i] != e.z[i] || frame_->x[i] != e.x[i] || frame_->y[i] != e.y[i]) {
+            ++mismatched_;
+            break;
+          }
+      } else {
+        if (s == fw::Status::Disconnected && saw_disconnected) *saw_disconnected = true;
+        sleepMs(2);
+      }
+    }
+    return got;
+  }
+
+  template <typename Pred>
+  static bool waitFor(Pred p) {
+    const int64_t deadline = nowMs() + kWaitMs;
+    while (nowMs() < deadline) {
+      if (p()) return true;
+      sleepMs(5);
+    }
+    return p();
+  }
+
+  static void print(const char* what, const CameraCounters& c) {
+    std::printf(
+        "[counters] %-14s frames=%llu incomplete=%llu lost=%llu bad_footer=%llu short=%llu overflows=%llu "
+        "packet_errors=%llu transfer_errors=%llu cmd_timeouts=%llu cmd_attempts=%llu disconnects=%llu stalls=%llu "
+        "open_failures=%llu reconnects=%llu cancel_timeouts=%llu\n",
+        what, (unsigned long long)c.frames, (unsigned long long)c.incomplete, (unsigned long long)c.lost,
+        (unsigned long long)c.bad_footer, (unsigned long long)c.short_subpackets, (unsigned long long)c.overflows,
+        (unsigned long long)c.packet_errors, (unsigned long long)c.transfer_errors,
+        (unsigned long long)c.command_timeouts, (unsigned long long)c.command_attempts,
+        (unsigned long long)c.disconnects, (unsigned long long)c.stalls, (unsigned long long)c.open_failures,
+        (unsigned long long)c.reconnects, (unsigned long long)c.cancel_timeouts);
+  }
+
+  static std::unique_ptr<hal::TofFrame> expected_[2];
+  static uint32_t valid_[2];
+  std::unique_ptr<hal::TofFrame> frame_;
+  uint64_t mismatched_ = 0;
+};
+std::unique_ptr<hal::TofFrame> Kinect2Emulated::expected_[2];
+uint32_t Kinect2Emulated::valid_[2] = {0, 0};
+
+}  // namespace
+
+TEST_F(Kinect2Emulated, BringsTheSensorUpAndStreamsDecodedFrames) {
+  drv::PosixClock clock;
+  Kinect2Camera cam(config(), clock);
+  ASSERT_EQ(cam.open(), fw::Status::Ok);
+  EXPECT_EQ(cam.state(), CameraState::Streaming);
+  EXPECT_STREQ(cam.info().serial, "000123456789");
+  EXPECT_STREQ(cam.info().firmware, "2.3.4.5");
+  EXPECT_EQ(cam.info().width, 256);
+  EXPECT_EQ(cam.info().height, 212);
+  emu::Kinect2EmulatorStats st = g_emu->stats();
+  EXPECT_EQ(st.claims, 2u);          // commands and depth interfaces
+  EXPECT_EQ(st.depth_alt, 1);        // streaming alternate setting selected
+  EXPECT_EQ(st.stream_starts, 1u);
+  EXPECT_GE(st.iso_urbs, 8u);        // the whole ring submitted
+  ASSERT_EQ(cam.startStream(), fw::Status::Ok);
+  EXPECT_EQ(receive(cam, 4), 4u);
+  EXPECT_EQ(mismatched_, 0u);
+  EXPECT_GT(valid_[0], 40'000u);  // the comparison covers a mostly valid frame
+  // The counters are published just after the frame they count.
+  EXPECT_TRUE(waitFor([&] { return cam.counters().frames >= 4; }));
+  const CameraCounters c = cam.counters();
+  print("clean", c);
+  EXPECT_GE(c.frames, 4u);
+  EXPECT_EQ(c.incomplete + c.bad_footer + c.short_subpackets + c.packet_errors + c.transfer_errors + c.disconnects +
+                c.stalls + c.command_timeouts,
+            0u);
+  EXPECT_EQ(c.command_attempts, 6u);  // the six start-up transactions, once each
+#if KINECT2_COUNTS_ALLOCATIONS
+  EXPECT_EQ(t_allocs, 0u) << "the consumer's poll() allocated";
+#endif
+  cam.close();
+  st = g_emu->stats();
+  EXPECT_GE(st.iso_discards, 1u);  // the ring was cancelled
+  EXPECT_EQ(st.stream_stops, 1u);  // and the stream switched off
+  EXPECT_EQ(st.depth_alt, 0);
+}
+
+TEST_F(Kinect2Emulated, AnotherSerialIsNotStarted) {
+  drv::PosixClock clock;
+  kinect2::CameraConfig c = config();
+  std::snprintf(c.serial, sizeof c.serial, "%s", "SOMEONE-ELSE");
+  Kinect2Camera cam(c, clock);
+  EXPECT_EQ(cam.open(), fw::Status::NotReady);
+  EXPECT_EQ(cam.state(), CameraState::Backoff);
+  EXPECT_EQ(cam.counters().open_failures, 1u);
+  EXPECT_EQ(g_emu->stats().stream_stops, 1u);  // left switched off
+  cam.close();
+  std::snprintf(c.serial, sizeof c.serial, "%s", "000123456789");
+  Kinect2Camera cam2(c, clock);
+  EXPECT_EQ(cam2.open(), fw::Status::Ok);
+}
+
+TEST_F(Kinect2Emulated, CommandTimeoutsAreRetriedThenNamed) {
+  drv::PosixClock clock;
+  {
+    g_emu->timeoutCommands(1);
+    Kinect2Camera cam(config(), clock);
+    EXPECT_EQ(cam.open(), fw::Status::Ok);
+    EXPECT_EQ(cam.counters().command_timeouts, 1u);
+    EXPECT_EQ(cam.counters().command_attempts, 7u);
+  }
+  g_emu->resetFaults();
+  g_emu->timeoutCommands(3);  // the whole budget of the first step
+  Kinect2Camera cam(config(), clock);
+  EXPECT_EQ(cam.open(), fw::Status::Timeout);
+  EXPECT_EQ(cam.lastFailedStep(), kinect2::StartStep::FirmwareVersion);
+  EXPECT_EQ(cam.state(), CameraState::Backoff);
+  EXPECT_EQ(cam.counters().command_timeouts, 3u);
+  // The I/O thread's next attempt brings it up.
+  ASSERT_EQ(cam.startStream(), fw::Status::Ok);
+  EXPECT_EQ(receive(cam, 2), 2u);
+  EXPECT_EQ(mismatched_, 0u);
+  EXPECT_EQ(cam.counters().reconnects, 0u);  // the first connect that worked
+}
+
+TEST_F(Kinect2Emulated, StreamFaultsAreCountedAndNoPartialFrameGetsThrough) {
+  drv::PosixClock clock;
+  Kinect2Camera cam(config(), clock);
+  ASSERT_EQ(cam.open(), fw::Status::Ok);
+  ASSERT_EQ(cam.startStream(), fw::Status::Ok);
+  ASSERT_EQ(receive(cam, 2), 2u);
+  struct Case {
+    const char* name;
+    void (emu::Kinect2Emulator::*inject)();
+    uint64_t CameraCounters::*counter;
+  };
+  const Case cases[] = {
+      {"dropped packet", &emu::Kinect2Emulator::dropPacket, &CameraCounters::packet_errors},
+      {"short packet", &emu::Kinect2Emulator::shortPacket, &CameraCounters::short_subpackets},
+      {"missing image", &emu::Kinect2Emulator::missSubPacket, &CameraCounters::incomplete},
+      {"bad footer", &emu::Kinect2Emulator::corruptFooter, &CameraCounters::bad_footer},
+  };
+  for (const Case& k : cases) {
+    const CameraCounters before = cam.counters();
+    (g_emu->*k.inject)();
+    EXPECT_TRUE(waitFor([&] { return cam.counters().*k.counter > before.*k.counter; })) << k.name;
+    EXPECT_TRUE(waitFor([&] { return cam.counters().incomplete > before.incomplete; })) << k.name << ": dropped";
+    EXPECT_EQ(receive(cam, 2), 2u) << k.name;
+    print(k.name, cam.counters());
+  }
+  EXPECT_EQ(mismatched_, 0u);
+  const CameraCounters c = cam.counters();
+  EXPECT_EQ(c.disconnects + c.stalls, 0u);
+}
+
+TEST_F(Kinect2Emulated, StallIsResetAndReopened) {
+  drv::PosixClock clock;
+  Kinect2Camera cam(config(), clock);
+  ASSERT_EQ(cam.open(), fw::Status::Ok);
+  ASSERT_EQ(cam.startStream(), fw::Status::Ok);
+  ASSERT_EQ(receive(cam, 2), 2u);
+  g_emu->stall();
+  EXPECT_TRUE(waitFor([&] { return cam.counters().stalls == 1; }));
+  EXPECT_EQ(receive(cam, 2), 2u);
+  EXPECT_EQ(mismatched_, 0u);
+  const CameraCounters c = cam.counters();
+  print("stall", c);
+  EXPECT_GE(g_emu->stats().port_resets, 1u);
+  EXPECT_EQ(g_emu->stats().stream_starts, 2u);
+  EXPECT_EQ(c.reconnects, 1u);
+  EXPECT_EQ(c.disconnects, 0u);
+}
+
+TEST_F(Kinect2Emulated, UnplugAndReplugRecoverWithCappedBackoff) {
+  drv::PosixClock clock;
+  Kinect2Camera cam(config(), clock);
+  ASSERT_EQ(cam.open(), fw::Status::Ok);
+  ASSERT_EQ(cam.startStream(), fw::Status::Ok);
+  ASSERT_EQ(receive(cam, 2), 2u);
+  g_emu->unplug();
+  EXPECT_TRUE(waitFor([&] { return cam.counters().disconnects == 1; }));
+  bool disconnected = false;
+  const int64_t t0 = nowMs();
+  while (nowMs() - t0 < 1000) {
+    if (cam.poll(*frame_) == fw::Status::Disconnected) disconnected = true;
+    sleepMs(5);
+  }
+  EXPECT_TRUE(disconnected);
+  const uint64_t failures = cam.counters().open_failures;
+  // 1 s away with backoff 20, 40, 80, then 160 ms: about 9 attempts; a spinning driver would make hundreds.
+  EXPECT_GE(failures, 2u);
+  EXPECT_LE(failures, 14u);
+  g_emu->replug();
+  EXPECT_EQ(receive(cam, 3), 3u);
+  EXPECT_EQ(mismatched_, 0u);
+  const CameraCounters c = cam.counters();
+  print("unplug", c);
+  EXPECT_EQ(c.reconnects, 1u);
+  EXPECT_EQ(c.disconnects, 1u);
+  EXPECT_EQ(c.stalls, 0u);
+}
