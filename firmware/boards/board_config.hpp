@@ -7,6 +7,7 @@
 #include "drivers/sim/fault_script.hpp"
 #include "drivers/sim/sim_tof_camera.hpp"
 #include "drivers/sim/sim_viewer.hpp"
+#include "drivers/kinect2/kinect2_camera.hpp"
 #include "drivers/usb_tof/usb_tof_camera.hpp"
 #include "drivers/uvc_depth/uvc_depth_camera.hpp"
 #include "drivers/v4l2/v4l2_camera.hpp"
@@ -27,9 +28,10 @@ struct BoardConfig : app::AppConfig {
   //! Where the ToF frames come from: the simulated camera (board sim), or the kiosk's camera through the
   //! driver `tof.driver` names (board kiosk; paced only): the USB camera module through libusb, or a UVC
   //! depth camera (Z16 over V4L2).
-  enum class Tof : uint8_t { Sim, Usb, Uvc } tof = Tof::Sim;
+  enum class Tof : uint8_t { Sim, Usb, Uvc, Kinect2 } tof = Tof::Sim;
   drv::usbtof::StreamerConfig usb{};
   drv::uvc::UvcDepthConfig uvc{};
+  kinect2::CameraConfig kinect2{};  //!< tof.driver = "kinect2"
   drv::v4l2::V4l2Io* uvc_io = nullptr;  //!< the UVC camera's system calls (null: the real ones; tests: emulated)
   drv::sim::SimConfig sim{};
   drv::sim::SimViewerConfig viewer{};   //!< the simulated board's scripted viewer (when there is no webcam)

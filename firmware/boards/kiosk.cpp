@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <memory>
 
+#include "drivers/kinect2/kinect2_camera.hpp"
 #include "drivers/sim/fault_script.hpp"
 #include "drivers/usb_tof/usb_tof_camera.hpp"
 #include "drivers/uvc_depth/uvc_depth_camera.hpp"
@@ -56,6 +57,32 @@ class UvcDriver final : public TofDriver {
   drv::uvc::UvcDepthCamera cam_;
 };
 
+class Kinect2Driver final : public TofDriver {
+ public:
+  Kinect2Driver(const BoardConfig& c, hal::Clock& clock) : cam_(c.kinect2, clock) {
+    // The decoder's grid: 512 x 424, or 256 x 212 decimated.
+    width = c.kinect2.decimate ? kinect2::kWidth / 2 : kinect2::kWidth;
+    height = c.kinect2.decimate ? kinect2::kHeight / 2 : kinect2::kHeight;
+  }
+  hal::TofCamera& camera() override { return cam_; }
+  void setHeartbeat(void (*beat)(void*), void* ctx) override { cam_.setHeartbeat(beat, ctx); }
+  void link(uint64_t* lost, uint64_t* back) const override {
+    const kinect2::CameraCounters k = cam_.counters();
+    *lost = k.disconnects + k.stalls;
+    *back = k.reconnects;
+  }
+  kinect2::Kinect2Camera cam_;
+};
+
+fw::Status makeKinect2(const BoardConfig& c, hal::Clock& clock, std::unique_ptr<TofDriver>* out, const char** what) {
+  if (kinect2::validateConfig(c.kinect2) != fw::Status::Ok) {
+    *what = "Kinect v2 settings out of range (drivers/kinect2/README.md)";
+    return fw::Status::InvalidArg;
+  }
+  *out = std::make_unique<Kinect2Driver>(c, clock);
+  return fw::Status::Ok;
+}
+
 fw::Status makeUsb(const BoardConfig& c, hal::Clock& clock, std::unique_ptr<TofDriver>* out, const char** what) {
   if (drv::usbtof::validateConfig(c.usb) != fw::Status::Ok) {
     *what = "USB camera settings out of the protocol's limits (drivers/usb_tof/PROTOCOL.md)";
@@ -80,6 +107,7 @@ struct TofDriverEntry {
 constexpr TofDriverEntry kTofDrivers[] = {
     {BoardConfig::Tof::Usb, "usb", &makeUsb},
     {BoardConfig::Tof::Uvc, "uvc", &makeUvc},
+    {BoardConfig::Tof::Kinect2, "kinect2", &makeKinect2},
 };
 
 class KioskBoard final : public Board {
