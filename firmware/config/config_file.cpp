@@ -66,6 +66,7 @@ void LoadedConfig::bind() {
   const bool kiosk = std::strcmp(board_name, "kiosk") == 0;
   board.tof = !kiosk ? boards::BoardConfig::Tof::Sim
               : std::strcmp(tof_driver, "uvc") == 0 ? boards::BoardConfig::Tof::Uvc
+              : std::strcmp(tof_driver, "kinect2") == 0 ? boards::BoardConfig::Tof::Kinect2
                                                      : boards::BoardConfig::Tof::Usb;
 }
 
@@ -200,7 +201,7 @@ class Errors {
 
 // ---- Schema ----------------------------------------------------------------------------------------------
 
-constexpr const char* kSections[] = {"board",     "camera",    "camera.pose", "camera.intrinsics", "tof", "tof.uvc",
+constexpr const char* kSections[] = {"board",     "camera",    "camera.pose", "camera.intrinsics", "tof", "tof.uvc", "tof.kinect2",
                                      "webcam",  "webcam.pose",
                                      "webcam.intrinsics", "display", "executive", "pipeline", "physics",
                                      "log",       "health",    "output"};
@@ -217,6 +218,7 @@ constexpr KeyDef kKeys[] = {
     {"tof", "driver"},
     {"tof.uvc", "vid"}, {"tof.uvc", "pid"}, {"tof.uvc", "serial"}, {"tof.uvc", "width"}, {"tof.uvc", "height"},
     {"tof.uvc", "fps"}, {"tof.uvc", "depth_unit_mm"}, {"tof.uvc", "infrared"},
+    {"tof.kinect2", "decimate"},
     {"webcam", "device"},
     {"webcam.pose", "position_m"}, {"webcam.pose", "rotation_deg"},
     {"webcam.intrinsics", "width"}, {"webcam.intrinsics", "height"}, {"webcam.intrinsics", "fx"},
@@ -240,7 +242,7 @@ constexpr KeyDef kKeys[] = {
 };
 
 constexpr const char* kBoardNames[] = {"sim", "kiosk"};
-constexpr const char* kTofDrivers[] = {"usb", "uvc"};
+constexpr const char* kTofDrivers[] = {"usb", "uvc", "kinect2"};
 constexpr const char* kInfraredNames[] = {"auto", "off"};  // drv::uvc::Infrared order
 constexpr const char* kOutputNames[] = {"none", "headless", "kms"};  // boards::DisplayOutput order
 constexpr const char* kAnaglyphNames[] = {"masks", "dubois", "left", "right"};  // render::AnaglyphMode order
@@ -557,6 +559,9 @@ void readAll(Reader& r, LoadedConfig& c) {
   id = u.pid;
   if (r.uint("tof.uvc", "pid", 0, 0xffff, id)) u.pid = static_cast<uint16_t>(id);
   r.string("tof.uvc", "serial", u.serial, sizeof u.serial - 1);
+  r.boolean("tof.kinect2", "decimate", b.kinect2.decimate);
+  // The Kinect v2 is picked by camera.serial, as the USB module is (its serial comes from its commands).
+  std::memcpy(b.kinect2.serial, b.usb.serial, std::min(sizeof b.kinect2.serial - 1, sizeof b.usb.serial));
   r.uint("tof.uvc", "width", 16, 8192, u.width, "pixels");
   r.uint("tof.uvc", "height", 16, 8192, u.height, "pixels");
   r.uint("tof.uvc", "fps", 1, 1000, u.fps, "fps");
@@ -893,6 +898,8 @@ void writeConfig(const LoadedConfig& c, FILE* f) {
   kvInt(f, "fps", b.uvc.fps);
   kvFloat(f, "depth_unit_mm", static_cast<double>(b.uvc.depth_unit_mm));
   kvStr(f, "infrared", nameOf(kInfraredNames, static_cast<uint32_t>(b.uvc.infrared)));
+  std::fputs("\n[tof.kinect2]\n", f);
+  kvBool(f, "decimate", b.kinect2.decimate);
 
   std::fputs("\n[webcam]\n", f);
   kvStr(f, "device", c.webcam_device);

@@ -32,7 +32,7 @@ inline constexpr uint32_t kMaxPathChars = 256;
 struct ConfigValues {
   boards::BoardConfig board{};  //!< starts from the defaults, overridden by the file
   char board_name[8] = "sim";     //!< "sim" | "kiosk"
-  char tof_driver[8] = "usb";     //!< the kiosk's ToF camera: "usb" (the USB module) | "uvc" (a UVC depth camera)
+  char tof_driver[8] = "usb";     //!< the kiosk's ToF camera: "usb" (the USB module) | "uvc" (a UVC depth camera) | "kinect2"
   uint32_t frames = 444;          //!< executive frames to run; 0: until SIGTERM
   bool paced = true;              //!< mirrored into board.paced
   // Owned storage of every path the board points at ("" = none: the board's pointer is null).

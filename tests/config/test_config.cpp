@@ -326,6 +326,36 @@ TEST(ConfigErrors, KioskNeedsItsCalibration) {
   EXPECT_EQ(parse("[board]\nname = \"sim\"\n[webcam]\ndevice = \"/dev/video0\"\n")->status, Status::Ok);
 }
 
+TEST(ConfigKinect2, AKinect2IsPickedBySerialWithItsDecimation) {
+  const std::string kiosk =
+      "[board]\nname = \"kiosk\"\n"
+      "[camera]\nserial = \"012345614712\"\n"
+      "[camera.pose]\nposition_m = [0, 0.24, 0.04]\nrotation_deg = [55, 0, 0]\n"
+      "[display]\nwidth_m = 0.48\nheight_m = 0.288\n"
+      "[tof]\ndriver = \"kinect2\"\n";
+  // No intrinsics needed (the sensor reports its own); full grid by default.
+  auto c = std::make_unique<LoadedConfig>();
+  auto o = parse(kiosk.c_str(), *c);
+  ASSERT_EQ(o->status, Status::Ok) << o->all;
+  EXPECT_EQ(c->board.tof, boards::BoardConfig::Tof::Kinect2);
+  EXPECT_STREQ(c->board.kinect2.serial, "012345614712");
+  EXPECT_FALSE(c->board.kinect2.decimate);
+  // Decimated, written back and read again: the same values.
+  auto d = std::make_unique<LoadedConfig>();
+  ASSERT_EQ(parse((kiosk + "[tof.kinect2]\ndecimate = true\n").c_str(), *d)->status, Status::Ok);
+  EXPECT_TRUE(d->board.kinect2.decimate);
+  const std::string text = written(*d);
+  EXPECT_NE(text.find("driver = \"kinect2\""), std::string::npos) << text;
+  auto e = std::make_unique<LoadedConfig>();
+  ASSERT_EQ(parse(text.c_str(), *e)->status, Status::Ok) << text;
+  EXPECT_EQ(e->board.tof, boards::BoardConfig::Tof::Kinect2);
+  EXPECT_TRUE(e->board.kinect2.decimate);
+  EXPECT_EQ(written(*e), text);
+  // A misspelt key of the section is named.
+  auto bad = parse((kiosk + "[tof.kinect2]\ndecimat = true\n").c_str());
+  EXPECT_TRUE(bad->hasError({"decimat", "did you mean 'decimate'"})) << bad->all;
+}
+
 TEST(ConfigUvc, AUvcDepthCameraIsConfiguredAndNeedsItsIntrinsics) {
   const char* kiosk =
       "[board]\nname = \"kiosk\"\n"
