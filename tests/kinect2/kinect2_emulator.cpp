@@ -63,11 +63,21 @@ Kinect2Emulator::Kinect2Emulator(const Kinect2EmulatorConfig& config) : config_(
   const kinect2_test::Rays rays = kinect2_test::makeRays(params_);
   p0_ = kinect2_test::makeP0Answer(11);
   const kinect2_test::Scene scene = kinect2_test::makeTestScene(rays);
+  // One rendering of the forward model (the expensive part, above all under qemu); the other cached frames
+  // are that frame with a different block of pixels blanked in every image (codes 0: no signal), so that
+  // frames of different sequences decode differently and a mixed-up or stale frame is seen.
+  kinect2_test::SensorModel m;
+  m.seed = 100;
+  raw_.push_back(kinect2_test::renderRaw(scene, rays, p0_, m));
   const uint32_t k = config_.cache_frames == 0 ? 1 : config_.cache_frames;
-  for (uint32_t i = 0; i < k; ++i) {
-    kinect2_test::SensorModel m;
-    m.seed = 100 + i;
-    raw_.push_back(kinect2_test::renderRaw(scene, rays, p0_, m));
+  for (uint32_t i = 1; i < k; ++i) {
+    std::vector<uint8_t> r = raw_[0];
+    const uint32_t x0 = (i * 96u) % (k2::kWidth - 64u), y0 = (i * 80u) % (k2::kHeight - 64u);
+    for (uint32_t img = 0; img < k2::kImagesPerFrame; ++img)
+      for (uint32_t y = y0; y < y0 + 64u; ++y)
+        for (uint32_t x = x0; x < x0 + 64u; ++x)
+          k2::writeCode(r.data() + std::size_t{img} * k2::kImageBytes, k2::rawSampleBit(x, y), 0);
+    raw_.push_back(std::move(r));
   }
   tx_.reserve(std::size_t{k2::kSubPacketBytes} * k2::kImagesPerFrame);
 

@@ -3,9 +3,9 @@
 // that the real driver and the real libusb (Linux usbfs backend, isochronous URBs included) run against it
 // unchanged. The process must run with umockdev's preload; create the emulator before libusb_init.
 //
-// Raw frames come from the sensor's forward model (kinect2_scene): `cache_frames` frames of the test scene
-// rendered at construction with different noise seeds; frame sequence s carries cached frame
-// s % cache_frames, so a test can decode rawFrame(s) itself and compare. The device reports the model's
+// Raw frames come from the sensor's forward model (kinect2_scene): the test scene rendered once at
+// construction, and `cache_frames` - 1 variants of it with a block of pixels blanked; frame sequence s
+// carries cached frame s % cache_frames, so a test can decode rawFrame(s) itself and compare. The device reports the model's
 // P0 tables and camera parameters.
 //
 // Faults are requested from the test's thread and applied by the handler thread at the next frame (or at

@@ -30,7 +30,15 @@ namespace {
 thread_local bool t_counting = false;
 thread_local uint64_t t_allocs = 0;
 }  // namespace
-#if !defined(__SANITIZE_ADDRESS__)
+// A sanitizer build brings its own allocator: leave malloc alone there (the count is then not checked).
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define KINECT2_SANITIZED 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+#define KINECT2_SANITIZED 1
+#endif
+#endif
+#if !defined(KINECT2_SANITIZED)
 extern "C" {
 void* malloc(size_t n) {
   if (t_counting) ++t_allocs;
@@ -115,7 +123,9 @@ class Kinect2Emulated : public ::testing::Test {
     c.decimate = true;
     c.iso_transfers = 8;
     c.commands.timeout_ms = 200;
-    c.stall_timeout_ns = 2'000'000'000;
+    // Long enough that a loaded machine under qemu (one decoded frame can take a second there) never
+    // trips it; the stall test shortens it.
+    c.stall_timeout_ns = 10'000'000'000;
     c.backoff_initial_ns = 20'000'000;
     c.backoff_max_ns = 160'000'000;
     return c;
@@ -200,6 +210,7 @@ TEST_F(Kinect2Emulated, BringsTheSensorUpAndStreamsDecodedFrames) {
   EXPECT_EQ(receive(cam, 4), 4u);
   EXPECT_EQ(mismatched_, 0u);
   EXPECT_GT(valid_[0], 40'000u);  // the comparison covers a mostly valid frame
+  EXPECT_GT(valid_[0], valid_[1] + 500);  // and the two frames the device alternates differ
   // The counters are published just after the frame they count.
   EXPECT_TRUE(waitFor([&] { return cam.counters().frames >= 4; }));
   const CameraCounters c = cam.counters();
@@ -289,7 +300,9 @@ TEST_F(Kinect2Emulated, StreamFaultsAreCountedAndNoPartialFrameGetsThrough) {
 
 TEST_F(Kinect2Emulated, StallIsResetAndReopened) {
   drv::PosixClock clock;
-  Kinect2Camera cam(config(), clock);
+  kinect2::CameraConfig c0 = config();
+  c0.stall_timeout_ns = 3'000'000'000;
+  Kinect2Camera cam(c0, clock);
   ASSERT_EQ(cam.open(), fw::Status::Ok);
   ASSERT_EQ(cam.startStream(), fw::Status::Ok);
   ASSERT_EQ(receive(cam, 2), 2u);
