@@ -40,6 +40,10 @@ TSAN_FILTER='LatestSlot.*:SpscRing*:*Concurrent*:Executive*:MissLogWriter.*:Supe
 # check of AddressSanitizer and UndefinedBehaviorSanitizer stays on for them. A new test that renders goes here.
 NO_LEAK_CHECK=" test_render_gl test_render_startup test_app_display test_calib_render "
 
+# Emulated-device tests that need umockdev's preload in the process (run under umockdev-wrapper; the
+# sanitizer's runtime then is not first in the library list, which it accepts with verify_asan_link_order=0).
+UMOCKDEV_TESTS=(test_kinect2_emulated)
+
 run_tests() {  # DIR FILTER TEST...
   local dir="$1" filter="$2"; shift 2
   local t
@@ -65,6 +69,20 @@ if [ "$WHAT" = all ] || [ "$WHAT" = asan ]; then
   LSAN_OPTIONS="suppressions=$PWD/toolchains/lsan-mesa.supp:print_suppressions=0" \
   UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1" \
     run_tests "$dir" '*' "${ASAN_TESTS[@]}"
+  if command -v umockdev-wrapper >/dev/null; then
+    cmake --build "$dir" -j "$JOBS" --target "${UMOCKDEV_TESTS[@]}"
+    for t in "${UMOCKDEV_TESTS[@]}"; do
+      printf -- '---- %s %s (umockdev-wrapper)\n' "$(basename "$dir")" "$t"
+      rc=0
+      ASAN_OPTIONS="verify_asan_link_order=0:halt_on_error=1:abort_on_error=1:detect_leaks=1:strict_string_checks=1" \
+      UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1" \
+        umockdev-wrapper "$dir/bin/$t" --gtest_brief=1 > "$dir/$t.log" 2>&1 || rc=$?
+      tail -n 25 "$dir/$t.log"
+      if [ "$rc" -ne 0 ]; then echo "sanitize: $t failed under $(basename "$dir") (exit $rc)"; exit 1; fi
+    done
+  else
+    echo "sanitize: skipped ${UMOCKDEV_TESTS[*]}: umockdev-wrapper not installed"
+  fi
   echo "sanitize: asan tests $((SECONDS - step_t)) s"
 fi
 if [ "$WHAT" = all ] || [ "$WHAT" = tsan ]; then

@@ -28,7 +28,7 @@ void __libc_free(void*);
 }
 namespace {
 thread_local bool t_counting = false;
-thread_local uint64_t t_allocs = 0;
+[[maybe_unused]] thread_local uint64_t t_allocs = 0;
 }  // namespace
 // A sanitizer build brings its own allocator: leave malloc alone there (the count is then not checked).
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
