@@ -27,8 +27,8 @@ const char* const kUsage =
     "  --state-dir DIR    where the last good configuration is kept (default $BACKREACH_STATE_DIR, else\n"
     "                     /var/lib/backreach when it exists; otherwise none is kept)\n"
     "  --board sim|kiosk  the board to run (default sim: the simulated ToF camera; kiosk: the USB ToF camera)\n"
-    "  --tof-driver D     kiosk: usb (the USB ToF module) or uvc (a UVC depth camera, [tof.uvc] in the config;\n"
-    "                     default: the file's tof.driver, else usb)\n"
+    "  --tof-driver D     kiosk: usb (the USB ToF module), uvc (a UVC depth camera, [tof.uvc] in the config)\n"
+    "                     or kinect2 (a Kinect v2); default: the file's tof.driver, else usb\n"
     "  --serial SN        kiosk: the camera module's serial (default: the first one found)\n"
     "  --frames N         executive frames to run (default 444: 20 s; 0 runs until SIGINT/SIGTERM)\n"
     "  --unpaced          as fast as possible instead of every 45 ms (same results)\n"
@@ -279,19 +279,23 @@ int cmdRun(int argc, char** argv) {
       const char* sn = nullptr;
       ok = a.str(o, sn);
       if (ok) std::snprintf(c.usb.serial, sizeof c.usb.serial, "%s", sn);
+      if (ok) std::snprintf(c.kinect2.serial, sizeof c.kinect2.serial, "%s", sn);
     }
     else if (!std::strcmp(o, "--watchdog")) ok = a.str(o, c.watchdog_device);
     else if (!std::strcmp(o, "--gpio-chip")) ok = a.str(o, c.gpio_chip);
     else ok = a.fail("unknown option '%s' (see backreach run --help)", o);
     if (!ok) return 2;
   }
-  if (tof_driver && std::strcmp(tof_driver, "usb") && std::strcmp(tof_driver, "uvc")) {
-    std::fprintf(stderr, "backreach run: unknown ToF driver '%s' (usb, uvc)\n", tof_driver);
+  if (tof_driver && std::strcmp(tof_driver, "usb") && std::strcmp(tof_driver, "uvc") && std::strcmp(tof_driver, "kinect2")) {
+    std::fprintf(stderr, "backreach run: unknown ToF driver '%s' (usb, uvc, kinect2)\n", tof_driver);
     return 2;
   }
   if (!std::strcmp(board_name, "kiosk")) {
-    const bool uvc = tof_driver ? !std::strcmp(tof_driver, "uvc") : c.tof == boards::BoardConfig::Tof::Uvc;
-    c.tof = uvc ? boards::BoardConfig::Tof::Uvc : boards::BoardConfig::Tof::Usb;
+    using Tof = boards::BoardConfig::Tof;
+    if (tof_driver)
+      c.tof = !std::strcmp(tof_driver, "uvc") ? Tof::Uvc : !std::strcmp(tof_driver, "kinect2") ? Tof::Kinect2 : Tof::Usb;
+    else if (c.tof == Tof::Sim)
+      c.tof = Tof::Usb;  // the file named the sim board: the kiosk's default camera
   } else if (!std::strcmp(board_name, "sim")) {
     c.tof = boards::BoardConfig::Tof::Sim;
   } else {
