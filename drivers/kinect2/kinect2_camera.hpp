@@ -53,7 +53,10 @@ inline constexpr uint8_t kDepthAltStreaming = 1;  //!< 0x84 with its packets
 struct CameraConfig {
   char serial[32] = {};  //!< empty: the first sensor that starts
   bool decimate = false;  //!< decode every second row and column (256 x 212)
-  uint32_t iso_transfers = 16;         //!< isochronous transfers in flight
+  //! Isochronous transfers in flight. Each holds 8 packets, 1 ms of the SuperSpeed endpoint's time, and
+  //! frames are decoded on the I/O thread inside the transfer callback (about 30 ms for the full grid on
+  //! the kiosk-class CPU measured in this README): the ring must outlast one decode, or packets are lost.
+  uint32_t iso_transfers = 40;
   uint32_t packets_per_transfer = 8;   //!< packets of each
   uint32_t packet_bytes = 0x8400;      //!< bytes reserved per packet (the endpoint's packet size)
   CommandPolicy commands{1000, 3};     //!< per command transfer timeout and attempts
