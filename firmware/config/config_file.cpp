@@ -69,7 +69,10 @@ void LoadedConfig::bind() {
   const bool kiosk = std::strcmp(board_name, "kiosk") == 0;
   board.tof = !kiosk ? boards::BoardConfig::Tof::Sim
               : std::strcmp(tof_driver, "uvc") == 0 ? boards::BoardConfig::Tof::Uvc
+              : std::strcmp(tof_driver, "kinect2") == 0 ? boards::BoardConfig::Tof::Kinect2
                                                      : boards::BoardConfig::Tof::Usb;
+  // The Kinect v2 is picked by camera.serial, as the USB module is (its serial comes from its commands).
+  std::memcpy(board.kinect2.serial, board.usb.serial, std::min(sizeof board.kinect2.serial - 1, sizeof board.usb.serial));
 }
 
 // ---- Poses -----------------------------------------------------------------------------------------------
@@ -204,7 +207,7 @@ class Errors {
 // ---- Schema ----------------------------------------------------------------------------------------------
 
 constexpr const char* kBoardNames[] = {"sim", "kiosk"};
-constexpr const char* kTofDrivers[] = {"usb", "uvc"};
+constexpr const char* kTofDrivers[] = {"usb", "uvc", "kinect2"};
 constexpr const char* kInfraredNames[] = {"auto", "off"};  // drv::uvc::Infrared order
 constexpr const char* kOutputNames[] = {"none", "headless", "kms"};  // boards::DisplayOutput order
 constexpr const char* kAnaglyphNames[] = {"masks", "dubois", "left", "right"};  // render::AnaglyphMode order
@@ -274,7 +277,7 @@ const Key kSchema[] = {
   FW_KEY("camera.intrinsics", "fy", Number, 0, 100'000, "pixels", nullptr, board.uvc.intrinsics.fy, "depth stream focal length y"),
   FW_KEY("camera.intrinsics", "cx", Number, 0, 8192, "pixels", nullptr, board.uvc.intrinsics.cx, "depth stream principal point x"),
   FW_KEY("camera.intrinsics", "cy", Number, 0, 8192, "pixels", nullptr, board.uvc.intrinsics.cy, "depth stream principal point y"),
-  FW_KEY("tof", "driver", Choice, 0, 0, "", kTofDrivers, tof_driver, "the kiosk's ToF camera: the USB ToF module or a UVC depth camera"),
+  FW_KEY("tof", "driver", Choice, 0, 0, "", kTofDrivers, tof_driver, "the kiosk's ToF camera: the USB ToF module, a UVC depth camera or a Kinect v2"),
   FW_KEY("tof.uvc", "vid", Hex, 0, 0xffff, "", nullptr, board.uvc.vid, "the UVC camera's USB vendor id"),
   FW_KEY("tof.uvc", "pid", Hex, 0, 0xffff, "", nullptr, board.uvc.pid, "the UVC camera's USB product id"),
   FW_KEY("tof.uvc", "serial", String, 0, sizeof(drv::uvc::UvcDepthConfig::serial) - 1, "", nullptr, board.uvc.serial, "the UVC camera's USB serial; \"\": the first matching camera"),
@@ -283,6 +286,7 @@ const Key kSchema[] = {
   FW_KEY("tof.uvc", "fps", Int, 1, 1000, "fps", nullptr, board.uvc.fps, "wanted frame rate (the nearest offered)"),
   FW_KEY("tof.uvc", "depth_unit_mm", Number, 0.001, 100.0, "mm", nullptr, board.uvc.depth_unit_mm, "one Z16 count in millimetres"),
   FW_KEY("tof.uvc", "infrared", Choice, 0, 0, "", kInfraredNames, board.uvc.infrared, "the camera's infrared stream as the amplitude plane"),
+  FW_KEY("tof.kinect2", "decimate", Bool, 0, 0, "", nullptr, board.kinect2.decimate, "decode every second row and column (256x212 instead of 512x424)"),
   FW_KEY("webcam", "device", Path, 0, 0, "", nullptr, webcam_device, "the viewer-facing V4L2 webcam; \"\": none"),
   FW_KEY("webcam.pose", "position_m", PosePosition, 0, 100, "m", nullptr, board.webcam.cam_to_display, "the webcam's optical centre in display coordinates"),
   FW_KEY("webcam.pose", "rotation_deg", PoseRotation, 0, 360, "degrees", nullptr, board.webcam.cam_to_display, "the webcam's orientation"),
