@@ -99,11 +99,13 @@ fw::Status Pipeline::reserve(uint32_t max_pixels, uint32_t max_points) {
     FW_TRY(bg_.reserve(max_pixels));
     bg_.relearn(p_.background_frames);
   }
-  FW_TRY(knn_.reserve(max_points, std::min(std::max(p_.k, cfg::kNeighbourEntriesPerPoint), cfg::kMaxK)));
+  const uint32_t workers = std::max(p_.workers, pool_.workers());
+  FW_TRY(knn_.reserve(max_points, std::min(std::max(p_.k, cfg::kNeighbourEntriesPerPoint), cfg::kMaxK), workers));
   FW_TRY(sor_.reserve(max_points));
   if (p_.workers > 1 && pool_.workers() == 1) {  // start-up: the pool's threads, once
     FW_TRY(pool_.start(p_.workers));
     sor_.setPool(&pool_, p_.worker_timeout_ns);
+    knn_.setPool(&pool_, p_.worker_timeout_ns);
   }
   return clusterer_.reserve(max_points);
 }

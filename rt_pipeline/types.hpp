@@ -59,9 +59,9 @@ struct PipelineParams {
   float smooth_min_cutoff_hz = 1.5f;//!< One Euro filter on the box centre and axes
   float smooth_beta = 30.0f;        //!< larger: less lag for a fast hand
   float smooth_dcutoff_hz = 1.0f;
-  // Worker threads for the per-point statistics (rt::WorkerPool, started by Pipeline::reserve(), the
-  // calling thread included; 1: no thread). Results are bit-identical for any count. A run whose workers
-  // do not finish within worker_timeout_ns is a stage fault (Timeout).
+  // Worker threads for the neighbour search and the per-point statistics (rt::WorkerPool, started by
+  // Pipeline::reserve(), the calling thread included; 1: no thread). Results are bit-identical for any
+  // count. A run whose workers do not finish within worker_timeout_ns is a stage fault (Timeout).
   uint32_t workers = 1;
   int64_t worker_timeout_ns = 40'000'000;
   // Camera pose relative to the display (identity: results stay in camera coordinates).

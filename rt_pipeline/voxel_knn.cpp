@@ -167,19 +167,28 @@ void VoxelKnn::buildLevel(uint32_t l) {
   levels_ = l + 1;
 }
 
-fw::Status VoxelKnn::reserve(uint32_t max_points, uint32_t max_k) {
+fw::Status VoxelKnn::reserve(uint32_t max_points, uint32_t max_k, uint32_t workers) {
   n_ = k_ = 0;
   max_points_ = 0;
   max_entries_ = 0;
   if (max_points == 0 || max_points > cfg::kMaxFramePixels || max_k == 0 || max_k > cfg::kMaxK)
     return fw::Status::InvalidArg;
-  fw::ReservedArray<uint32_t>* u32[] = {&key_, &key_tmp_, &idx_tmp_, &order_, &skey_, &queue_, &next_, &sel_idx_};
-  fw::ReservedArray<float>* f32[] = {&sx_, &sy_, &sz_, &qbound_, &nbound_, &sel_, &dist_};
+  if (workers < 1 || workers > WorkerPool::kMaxWorkers) return fw::Status::InvalidArg;
+  fw::ReservedArray<uint32_t>* u32[] = {&key_, &key_tmp_, &idx_tmp_, &order_, &skey_, &queue_, &next_};
+  fw::ReservedArray<float>* f32[] = {&sx_, &sy_, &sz_, &qbound_, &nbound_};
   fw::ReservedArray<uint16_t>* u16[] = {&cix_, &ciy_, &ciz_};
   for (auto* a : u32) FW_TRY(a->reserve(max_points));
   for (auto* a : f32) FW_TRY(a->reserve(max_points));
   for (auto* a : u16) FW_TRY(a->reserve(max_points));
-  FW_TRY(packed_.reserve(max_points));
+  reserved_workers_ = 0;
+  for (uint32_t w = 0; w < workers; ++w) {
+    Worker& wk = workers_[w];
+    FW_TRY(wk.sel.reserve(max_points));
+    FW_TRY(wk.dist.reserve(max_points));
+    FW_TRY(wk.sel_idx.reserve(max_points));
+    FW_TRY(wk.packed.reserve(max_points));
+  }
+  reserved_workers_ = workers;
   const uint64_t entries = uint64_t{max_points} * max_k;
   FW_TRY(nbr_.reserve(entries));
   FW_TRY(d2_.reserve(entries));
@@ -194,6 +203,8 @@ fw::Status VoxelKnn::build(std::span<const Point> points, uint32_t k) {
   stats_ = {};
   if (k == 0 || k > cfg::kMaxK) return fw::Status::InvalidArg;
   if (points.size() > max_points_) return fw::Status::NoSpace;
+  // A worker that stalled in an earlier build may still write its range: touch nothing until it is done.
+  if (pool_ != nullptr && pool_->faulted()) return fw::Status::Timeout;
   const uint32_t n = static_cast<uint32_t>(points.size());
   const uint32_t keff = n > 0 ? std::min(k, n - 1) : 0;
   if (uint64_t{n} * keff > max_entries_) return fw::Status::NoSpace;
@@ -245,7 +256,12 @@ fw::Status VoxelKnn::build(std::span<const Point> points, uint32_t k) {
   sortPoints(points);
   newStamp();
   levels_ = 0;
-  for (uint32_t l = 0; l <= top_level_; ++l) thresh_[l] = level_[l].cell * level_[l].cell;
+  for (uint32_t w = 0; w < reserved_workers_; ++w) {
+    Worker& wk = workers_[w];
+    wk.candidates = 0;
+    wk.retries = 0;
+    wk.answered = {};
+  }
   // Level 0 takes every point, in Z-order; each level hands its open queries to the next.
   for (uint32_t s = 0; s < n_; ++s) {
     queue_[s] = s;
@@ -255,24 +271,79 @@ fw::Status VoxelKnn::build(std::span<const Point> points, uint32_t k) {
   for (uint32_t l = 0; open > 0; ++l) {
     FW_ASSERT(l <= top_level_);  // the top level's blocks cover the whole grid: nothing stays open
     buildLevel(l);
-    open = solveLevel(l, open);
+    const fw::Status st = solveLevel(l, open, &open);
+    if (st != fw::Status::Ok) {
+      n_ = k_ = 0;  // no valid lists
+      return st;
+    }
     std::copy_n(next_.data(), open, queue_.data());
     std::copy_n(nbound_.data(), open, qbound_.data());
   }
   stats_.levels = levels_;
+  // Integer sums over the workers: the same whatever the split.
+  for (uint32_t w = 0; w < reserved_workers_; ++w) {
+    const Worker& wk = workers_[w];
+    stats_.candidates += wk.candidates;
+    stats_.retries += wk.retries;
+    for (uint32_t l = 0; l < kMaxLevels; ++l) stats_.answered[l] += wk.answered[l];
+  }
   return fw::Status::Ok;
 }
 
-uint32_t VoxelKnn::solveLevel(uint32_t l, uint32_t count) {
+void VoxelKnn::levelJob(void* ctx, uint32_t begin, uint32_t end) {
+  const LevelJob& job = *static_cast<const LevelJob*>(ctx);
+  // Which worker's range this is: non-empty ranges have distinct beginnings.
+  uint32_t w = 0;
+  for (uint32_t v = 0; v < job.workers; ++v) {
+    uint32_t b = 0, e = 0;
+    WorkerPool::rangeOf(v, job.workers, job.count, kChunk, &b, &e);
+    if (b == begin && b < e) {
+      w = v;
+      break;
+    }
+  }
+  job.self->solveRange(job.level, begin, end, job.self->workers_[w]);
+}
+
+fw::Status VoxelKnn::solveLevel(uint32_t l, uint32_t count, uint32_t* open_out) {
+  const uint32_t workers = pool_ != nullptr ? pool_->workers() : 1;
+  FW_ASSERT(workers <= reserved_workers_);
+  for (uint32_t w = 0; w < workers; ++w) workers_[w].open = 0;
+  if (workers <= 1) {
+    solveRange(l, 0, count, workers_[0]);
+    *open_out = workers_[0].open;
+    return fw::Status::Ok;
+  }
+  LevelJob job{this, l, count, workers};
+  FW_TRY(pool_->run(&VoxelKnn::levelJob, &job, count, kChunk, pool_timeout_ns_));
+  // Each range left its open queries at the front of its own part of next_: close the gaps, in range
+  // order (Z-order is kept; the destination never passes the source).
+  uint32_t open = 0;
+  for (uint32_t w = 0; w < workers; ++w) {
+    uint32_t b = 0, e = 0;
+    WorkerPool::rangeOf(w, workers, count, kChunk, &b, &e);
+    const uint32_t m = workers_[w].open;
+    if (m > 0 && b != open) {
+      std::copy_n(next_.data() + b, m, next_.data() + open);
+      std::copy_n(nbound_.data() + b, m, nbound_.data() + open);
+    }
+    open += m;
+  }
+  *open_out = open;
+  return fw::Status::Ok;
+}
+
+void VoxelKnn::solveRange(uint32_t l, uint32_t begin, uint32_t end, Worker& w) {
   const Level& L = level_[l];
   const uint32_t shift = 3 * l;
-  uint32_t open = 0;
+  uint32_t open = begin;
   Block blk;
-  for (uint32_t i = 0; i < count;) {
-    // The open queries are in Z-order: those of one level-l cell are consecutive.
+  for (uint32_t i = begin; i < end;) {
+    // The open queries are in Z-order: those of one level-l cell are consecutive (a range may begin or
+    // end inside a cell's queries: the other part looks the same block up).
     const uint32_t key = skey_[queue_[i]] >> shift;
     uint32_t e = i + 1;
-    while (e < count && (skey_[queue_[e]] >> shift) == key) ++e;
+    while (e < end && (skey_[queue_[e]] >> shift) == key) ++e;
     const uint32_t s0 = queue_[i];
     const int32_t cx = cix_[s0] >> l, cy = ciy_[s0] >> l, cz = ciz_[s0] >> l;
     const int32_t x0 = std::max(cx - 1, 0), x1 = std::min(cx + 1, L.nx - 1);
@@ -317,20 +388,21 @@ uint32_t VoxelKnn::solveLevel(uint32_t l, uint32_t count) {
         z1 < L.nz - 1 ? origin_.z + float(z1 + 1) * L.cell - face_eps_ : kInf,
     };
     for (uint32_t q = i; q < e; ++q) {
+      if (q % kChunk == 0) w.thresh = L.cell * L.cell;  // a chunk starts afresh, whoever solves it
       const uint32_t s = queue_[q];
       float kth = kInf;
-      if (!solveInBlock(s, blk, face, qbound_[q], l, &kth)) {
+      if (!solveInBlock(s, blk, face, qbound_[q], l, w, &kth)) {
         next_[open] = s;
         nbound_[open++] = kth;  // the block's k-th: an upper bound of the true one
       }
     }
     i = e;
   }
-  return open;
+  w.open = open - begin;
 }
 
 bool VoxelKnn::solveInBlock(uint32_t s, const Block& blk, const float (&face)[6], float bound, uint32_t level,
-                            float* kth_out) {
+                            Worker& w, float* kth_out) {
   const float px = sx_[s], py = sy_[s], pz = sz_[s];
   // Candidates under a threshold on the squared distance, starting from the previous query's k-th
   // distance with some headroom: neighbouring queries have similar k-th distances, so only a few more
@@ -338,11 +410,11 @@ bool VoxelKnn::solveInBlock(uint32_t s, const Block& blk, const float (&face)[6]
   // the bound a finer level proved (at least k candidates lie within it), then without limit (the block
   // holds at least k others).
   const uint32_t k = k_;
-  float t = std::min(thresh_[level], bound);
+  float t = std::min(w.thresh, bound);
   uint32_t cnt = 0;
-  float* __restrict sv = sel_.data();
-  uint32_t* __restrict si = sel_idx_.data();
-  float* __restrict ds = dist_.data();
+  float* __restrict sv = w.sel.data();
+  uint32_t* __restrict si = w.sel_idx.data();
+  float* __restrict ds = w.dist.data();
   // Squared distance from the query to each cell's box (vectorised over the block's cells).
   float box2[27];
   for (uint32_t c = 0; c < blk.n; ++c) {
@@ -383,10 +455,10 @@ bool VoxelKnn::solveInBlock(uint32_t s, const Block& blk, const float (&face)[6]
         si[cnt] = b + j;
         cnt += (ds[j] <= t) ? 1u : 0u;
       }
-      stats_.candidates += len;
+      w.candidates += len;
     }
     if (cnt >= k) break;
-    ++stats_.retries;
+    ++w.retries;
     t = t >= bound ? kInf : std::min(t * 1.6f, bound);
   }
   FW_ASSERT(cnt >= k);  // the block holds at least k others within the bound (or any, unbounded)
@@ -426,7 +498,7 @@ bool VoxelKnn::solveInBlock(uint32_t s, const Block& blk, const float (&face)[6]
   } else {
     // Squared distances are non-negative, so their bit patterns order as integers: select on
     // (distance, candidate) packed in one word, ties broken by candidate position.
-    uint64_t* packed = packed_.data();
+    uint64_t* packed = w.packed.data();
     for (uint32_t q = 0; q < cnt; ++q) packed[q] = (uint64_t(std::bit_cast<uint32_t>(sv[q])) << 32) | si[q];
     std::nth_element(packed, packed + (k - 1), packed + cnt);
     for (uint32_t q = 0; q < k; ++q) {
@@ -437,7 +509,7 @@ bool VoxelKnn::solveInBlock(uint32_t s, const Block& blk, const float (&face)[6]
   }
   float kth = sv[0];
   for (uint32_t q = 1; q < k; ++q) kth = std::max(kth, sv[q]);
-  thresh_[level] = kth * 1.4f;
+  w.thresh = kth * 1.4f;
   const float g = std::min({px - face[0], face[1] - px, py - face[2], face[3] - py, pz - face[4], face[5] - pz});
   if (!(g > 0 && kth <= g * g)) {
     *kth_out = kth;  // the k-th nearest may lie outside the block
@@ -450,7 +522,7 @@ bool VoxelKnn::solveInBlock(uint32_t s, const Block& blk, const float (&face)[6]
     out[q] = order_[si[q]];
     outd[q] = sv[q];
   }
-  ++stats_.answered[level];
+  ++w.answered[level];
   return true;
 }
 

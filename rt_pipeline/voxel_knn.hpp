@@ -19,6 +19,12 @@
 // guaranteed threshold. At the coarsest level a block covers the whole grid, so every query ends there
 // at the latest: work per query is bounded by the cloud size.
 //
+// The queries of a level can be split over a WorkerPool (setPool()): the open queries are cut into
+// chunks of kChunk consecutive queries, the threshold carried from query to query starts afresh at each
+// chunk, and a worker's range is a whole number of chunks. So every query sees the same threshold, the
+// same candidates and the same selection whatever the worker count: the neighbour lists (their order
+// too), the queries left for the next level and the statistics are bit-identical to one thread's.
+//
 // The cell size is chosen from the data so that a cell holds a few points (the cloud is a surface,
 // so points per cell grow with the square of the cell size): most queries finish at the finest level.
 //
@@ -38,6 +44,7 @@
 #include "firmware/base/status.hpp"
 #include "firmware/config/capacities.hpp"
 #include "rt_pipeline/types.hpp"
+#include "rt_pipeline/worker_pool.hpp"
 
 namespace rt {
 
@@ -59,6 +66,7 @@ class VoxelKnn {
 
   static constexpr float kMaxSpan = 1e6f;  //!< along any axis (clouds in millimetres too)
   static constexpr uint32_t kMaxLevels = 11;  //!< finest grid up to 1024 cells a side, then halvings
+  static constexpr uint32_t kChunk = 64;      //!< queries per chunk (the carried threshold restarts)
 
   struct Stats {
     float cell_m = 0;             //!< cell size of the finest level
@@ -71,13 +79,22 @@ class VoxelKnn {
   };
 
   //! Start-up only: buffers for clouds of up to `max_points` points (cfg::kMaxFramePixels at most) and
-  //! neighbour lists of `max_points * max_k` entries (max_k <= cfg::kMaxK). InvalidArg out of range,
-  //! NoSpace when memory ran out.
-  fw::Status reserve(uint32_t max_points, uint32_t max_k);
+  //! neighbour lists of `max_points * max_k` entries (max_k <= cfg::kMaxK), with query scratch for
+  //! `workers` threads (1..WorkerPool::kMaxWorkers). InvalidArg out of range, NoSpace when memory ran out.
+  fw::Status reserve(uint32_t max_points, uint32_t max_k, uint32_t workers = 1);
+  //! Start-up only: the queries split over `pool` (null: this thread only; the pool's size at most the
+  //! `workers` reserved), each level waiting at most `timeout_ns` for the workers. build() then returns
+  //! Timeout (the stage fault) when a worker did not finish, and while the pool is still faulted.
+  //! The results are bit-identical whatever the pool's size.
+  void setPool(WorkerPool* pool, int64_t timeout_ns) {
+    pool_ = pool;
+    pool_timeout_ns_ = timeout_ns;
+  }
   uint32_t maxPoints() const { return max_points_; }
   //! Finds, for every point, its min(k, n - 1) nearest other points (unordered).
   //! InvalidArg: k is 0 or above cfg::kMaxK, a coordinate is not finite, or the cloud spans more than
   //! kMaxSpan along an axis. NoSpace: n * k exceeds the neighbour storage or n exceeds maxPoints().
+  //! Timeout: the pool's workers did not finish (or the pool is faulted; nothing was touched then).
   fw::Status build(std::span<const Point> points, uint32_t k);
 
   uint32_t size() const { return n_; }
@@ -107,7 +124,25 @@ class VoxelKnn {
   float occupancy(std::span<const Point> points);
   void sortPoints(std::span<const Point> points);
   void buildLevel(uint32_t level);
-  uint32_t solveLevel(uint32_t level, uint32_t count);
+  //! One thread's query scratch, carried threshold and counters.
+  struct Worker {
+    fw::ReservedArray<float> sel, dist;
+    fw::ReservedArray<uint32_t> sel_idx;
+    fw::ReservedArray<uint64_t> packed;
+    float thresh = 0;
+    uint32_t open = 0;  //!< queries of its range left for the next level (at next_[begin...])
+    uint64_t candidates = 0;
+    uint32_t retries = 0;
+    std::array<uint32_t, kMaxLevels> answered{};
+  };
+  struct LevelJob {
+    VoxelKnn* self;
+    uint32_t level, count, workers;
+  };
+  static void levelJob(void* ctx, uint32_t begin, uint32_t end);
+  //! Solves open queries [begin, end) of the level; those left open go to next_[begin...] (w.open).
+  void solveRange(uint32_t level, uint32_t begin, uint32_t end, Worker& w);
+  fw::Status solveLevel(uint32_t level, uint32_t count, uint32_t* open);
   //! The occupied cells of one 3x3x3 block: their runs of slots and boxes (arrays, so that a query
   //! tests all boxes in one vectorised loop).
   struct Block {
@@ -116,7 +151,7 @@ class VoxelKnn {
     float lox[27], loy[27], loz[27], hix[27], hiy[27], hiz[27];
   };
   bool solveInBlock(uint32_t s, const Block& blk, const float (&face)[6], float bound, uint32_t level,
-                    float* kth_out);
+                    Worker& w, float* kth_out);
   uint32_t newStamp();
 
   uint32_t n_ = 0;
@@ -143,11 +178,12 @@ class VoxelKnn {
   // Open queries of the level being solved and of the next (sorted slots, k-th distance bounds).
   fw::ReservedArray<uint32_t> queue_, next_;
   fw::ReservedArray<float> qbound_, nbound_;
-  // One query's candidates under its threshold (squared distance, sorted slot) and selection scratch.
-  fw::ReservedArray<float> sel_, dist_;
-  fw::ReservedArray<uint32_t> sel_idx_;
-  fw::ReservedArray<uint64_t> packed_;
-  std::array<float, kMaxLevels> thresh_{};  //!< selection threshold carried from query to query
+  // Per thread: one query's candidates under its threshold (squared distance, sorted slot), selection
+  // scratch, the threshold carried from query to query within a chunk.
+  std::array<Worker, WorkerPool::kMaxWorkers> workers_{};
+  uint32_t reserved_workers_ = 1;
+  WorkerPool* pool_ = nullptr;
+  int64_t pool_timeout_ns_ = 0;
   fw::ReservedArray<uint32_t> nbr_;
   fw::ReservedArray<float> d2_{};
 };

@@ -1,5 +1,5 @@
-// A fixed pool of worker threads for the per-point work of a frame (the outlier statistics; the neighbour
-// search next). Created at start-up, with a count from the configuration (defaultWorkers(): the board's
+// A fixed pool of worker threads for the per-point work of a frame (the neighbour search, the outlier
+// statistics). Created at start-up, with a count from the configuration (defaultWorkers(): the board's
 // cores less those given to I/O and rendering); the threads then never allocate and never go away.
 //
 // run() splits [0, n) into workers() contiguous ranges, fixed by n, the worker count and an alignment

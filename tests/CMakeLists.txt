@@ -29,8 +29,10 @@ string(REPLACE ";" " " BACKREACH_EMULATOR_CMD "${CMAKE_CROSSCOMPILING_EMULATOR}"
 target_compile_definitions(test_detect_pcl PRIVATE BACKREACH_CLI="$<TARGET_FILE:backreach>"
                                                    BACKREACH_EMULATOR="${BACKREACH_EMULATOR_CMD}")
 add_dependencies(test_detect_pcl backreach)
-# The per-point statistics' worker pool: bit-identical results for 1-3 workers, no allocation, stalls.
-backreach_test(test_workers SOURCES test_workers.cpp LIBS rt_pipeline fw_io drivers_posix test_alloc_counter)
+# The worker pool of the search and the statistics: bit-identical results (and physics) for 1-3 workers,
+# no allocation, stalls.
+backreach_test(test_workers SOURCES test_workers.cpp LIBS rt_pipeline rt_physics fw_io drivers_sim drivers_posix
+               test_alloc_counter)
 backreach_test(test_alloc SOURCES test_alloc.cpp LIBS rt_pipeline drivers_sim drivers_posix test_alloc_counter)
 if(CMAKE_CROSSCOMPILING)
   target_compile_definitions(test_alloc PRIVATE BACKREACH_EMULATED)  # a sampled frame span under qemu (see the test)

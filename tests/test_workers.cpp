@@ -1,11 +1,14 @@
-// The worker pool of the per-point statistics (rt_pipeline/worker_pool): fixed ranges, results
-// bit-identical to one thread on the shared data clouds (PCL's bun0, an SR305 frame of a hand before a
-// body), no allocation per run, and a stalled worker is a stage fault (Timeout), not a hang.
+// The worker pool of the neighbour search and the per-point statistics (rt_pipeline/worker_pool): fixed
+// ranges, results bit-identical to one thread on the shared data clouds (PCL's bun0, an SR305 frame of a
+// hand before a body) and on a simulated run with physics, no allocation per run, and a stalled worker is
+// a stage fault (Timeout), not a hang.
 #include <gtest/gtest.h>
 
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <cstring>
 #include <memory>
 #include <string>
@@ -13,10 +16,12 @@
 #include <vector>
 
 #include "drivers/posix/posix_clock.hpp"
+#include "drivers/sim/sim_tof_camera.hpp"
 #include "firmware/io/depth_image.hpp"
 #include "firmware/io/pcd.hpp"
 #include "firmware/io/pgm.hpp"
 #include "rt_pipeline/outlier_filter.hpp"
+#include "rt_pipeline/physics/physics_stage.hpp"
 #include "rt_pipeline/pipeline.hpp"
 #include "rt_pipeline/voxel_knn.hpp"
 #include "rt_pipeline/worker_pool.hpp"
@@ -116,6 +121,155 @@ TEST(WorkerPool, OutlierStatisticsBitIdenticalForOneTwoAndThreeWorkers) {
   }
 }
 
+TEST(WorkerPool, NeighbourSearchBitIdenticalForOneTwoAndThreeWorkers) {
+  const auto clouds = sharedClouds();
+  if (clouds.empty()) GTEST_SKIP() << "skipped: shared data missing under " << BACKREACH_DATA_DIR;
+  for (const auto& cloud : clouds) {
+    const uint32_t n = uint32_t(cloud.size());
+    std::vector<uint32_t> ref_idx;
+    std::vector<float> ref_d2;
+    rt::VoxelKnn::Stats ref_stats;
+    for (uint32_t workers : {1u, 2u, 3u}) {
+      auto knn = std::make_unique<rt::VoxelKnn>();
+      ASSERT_EQ(knn->reserve(cfg::kTofPixels, cfg::kMaxK, 3), fw::Status::Ok);
+      rt::WorkerPool pool;
+      ASSERT_EQ(pool.start(workers), fw::Status::Ok);
+      knn->setPool(&pool, kGenerousNs);
+      ASSERT_EQ(knn->build(cloud, 30), fw::Status::Ok);
+      ASSERT_EQ(knn->k(), 30u);
+      const rt::NeighbourView v = knn->view();
+      std::vector<uint32_t> idx(v.idx, v.idx + size_t{n} * v.k);
+      std::vector<float> d2(v.d2, v.d2 + size_t{n} * v.k);
+      if (workers == 1) {
+        ref_idx = idx;
+        ref_d2 = d2;
+        ref_stats = knn->stats();
+        // The split is real: more than one chunk of queries at the finest level.
+        ASSERT_GT(n, 4 * rt::VoxelKnn::kChunk);
+        continue;
+      }
+      EXPECT_TRUE(idx == ref_idx) << n << " points, " << workers << " workers: the same neighbours in the same order";
+      EXPECT_EQ(std::memcmp(d2.data(), ref_d2.data(), d2.size() * sizeof(float)), 0) << workers << " workers";
+      EXPECT_EQ(knn->stats().candidates, ref_stats.candidates) << workers << " workers";
+      EXPECT_EQ(knn->stats().retries, ref_stats.retries) << workers << " workers";
+      EXPECT_TRUE(knn->stats().answered == ref_stats.answered) << workers << " workers";
+      for (uint32_t w = 0; w < workers; ++w) EXPECT_GE(pool.heartbeat(w).jobs, 1u) << "worker " << w;
+    }
+  }
+}
+
+TEST(WorkerPool, NeighbourSearchMatchesBruteForce) {
+  // The split search is still exact: the neighbour sets of a sample of points against brute force.
+  const auto clouds = sharedClouds();
+  if (clouds.empty()) GTEST_SKIP() << "skipped: shared data missing under " << BACKREACH_DATA_DIR;
+  const auto& cloud = clouds.front();
+  auto knn = std::make_unique<rt::VoxelKnn>();
+  ASSERT_EQ(knn->reserve(cfg::kTofPixels, cfg::kMaxK, 3), fw::Status::Ok);
+  rt::WorkerPool pool;
+  ASSERT_EQ(pool.start(3), fw::Status::Ok);
+  knn->setPool(&pool, kGenerousNs);
+  ASSERT_EQ(knn->build(cloud, 30), fw::Status::Ok);
+  const uint32_t n = uint32_t(cloud.size());
+  uint32_t wrong = 0;
+  for (uint32_t i = 0; i < n; i += 37) {
+    std::vector<float> all;
+    for (uint32_t j = 0; j < n; ++j) {
+      if (j == i) continue;
+      const float dx = cloud[j].x - cloud[i].x, dy = cloud[j].y - cloud[i].y, dz = cloud[j].z - cloud[i].z;
+      all.push_back(dx * dx + dy * dy + dz * dz);
+    }
+    std::nth_element(all.begin(), all.begin() + 29, all.end());
+    const float kth = all[29];
+    float got = 0;
+    for (float d : knn->sqDistances(i)) got = std::max(got, d);
+    wrong += got != kth;
+  }
+  EXPECT_EQ(wrong, 0u) << "points whose 30th neighbour distance differs from brute force";
+}
+
+TEST(WorkerPool, AStalledSearchWorkerIsAStageFault) {
+  const auto clouds = sharedClouds();
+  if (clouds.empty()) GTEST_SKIP() << "skipped: shared data missing under " << BACKREACH_DATA_DIR;
+  auto knn = std::make_unique<rt::VoxelKnn>();
+  ASSERT_EQ(knn->reserve(cfg::kTofPixels, cfg::kMaxK, 2), fw::Status::Ok);
+  rt::WorkerPool pool;
+  ASSERT_EQ(pool.start(2), fw::Status::Ok);
+  knn->setPool(&pool, 50'000'000);
+  // Worker 1 sleeps 3 s before its next range, far longer than the 50 ms wait even under emulation.
+  pool.injectStall(1, 3'000'000'000, 1);
+  EXPECT_EQ(knn->build(clouds.front(), 30), fw::Status::Timeout);
+  EXPECT_EQ(knn->size(), 0u) << "no lists are offered after a fault";
+  EXPECT_EQ(knn->build(clouds.front(), 30), fw::Status::Timeout) << "refused while the worker owns its range";
+  for (int i = 0; i < 200 && pool.faulted(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  ASSERT_FALSE(pool.faulted());
+  knn->setPool(&pool, kGenerousNs);
+  EXPECT_EQ(knn->build(clouds.front(), 30), fw::Status::Ok);
+}
+
+//! A simulated run (camera, detection, physics) with `workers` threads: every frame's result bytes and
+//! the physics state hash at the end.
+struct SimRun {
+  std::vector<rt::FrameResult> results;
+  uint64_t state_hash = 0;
+  uint32_t hand_frames = 0;
+  uint32_t moved = 0;
+};
+
+SimRun simRun(uint32_t workers, uint32_t frames) {
+  SimRun out;
+  drv::ManualClock clock;
+  drv::sim::SimConfig sc;
+  auto cam = std::make_unique<drv::sim::SimTofCamera>(sc, clock);
+  auto frame = std::make_unique<hal::TofFrame>();
+  EXPECT_EQ(frame->reserve(cam->info().width, cam->info().height), fw::Status::Ok);
+  rt::PipelineParams p;
+  p.camera_to_display = cam->cameraToDisplay();
+  p.workers = workers;
+  p.worker_timeout_ns = kGenerousNs;
+  EXPECT_EQ(rt::validate(p, nullptr), fw::Status::Ok);
+  auto pl = std::make_unique<rt::Pipeline>(p, clock);
+  EXPECT_EQ(pl->reserveFor(cam->info().width, cam->info().height), fw::Status::Ok);
+  EXPECT_EQ(pl->workers().workers(), workers);
+  EXPECT_EQ(cam->startStream(), fw::Status::Ok);
+  auto phys = std::make_unique<rt::phys::PhysicsStage>();
+  EXPECT_EQ(phys->init(rt::phys::PhysicsConfig{}), fw::Status::Ok);
+  for (uint32_t i = 0; i < frames; ++i) {
+    if (i > 0) clock.advanceNs(cfg::kFramePeriodNs);
+    EXPECT_EQ(cam->poll(*frame), fw::Status::Ok);
+    rt::FrameResult r;
+    EXPECT_EQ(pl->processFrame(frame->view(), r), fw::Status::Ok);
+    r.stage_ns = {};  // timings differ; everything else must not
+    out.hand_frames += r.hand;
+    out.results.push_back(r);
+    EXPECT_EQ(phys->step(r), fw::Status::Ok);
+  }
+  out.state_hash = phys->stateHash();
+  out.moved = phys->movedCount();
+  return out;
+}
+
+TEST(WorkerPool, SimulatedRunWithPhysicsBitIdenticalForOneTwoAndThreeWorkers) {
+  // Background learning (50 frames), then the scripted hand reaches into the wall of dice.
+  constexpr uint32_t kFrames = 130;
+  const SimRun ref = simRun(1, kFrames);
+  ASSERT_GT(ref.hand_frames, 20u) << "the run must track a hand to compare anything";
+  for (uint32_t workers : {2u, 3u}) {
+    const SimRun r = simRun(workers, kFrames);
+    ASSERT_EQ(r.results.size(), ref.results.size());
+    uint32_t differ = 0;
+    for (size_t i = 0; i < r.results.size(); ++i) {
+      const rt::FrameResult &a = r.results[i], &b = ref.results[i];
+      differ += std::memcmp(&a.counts, &b.counts, sizeof a.counts) != 0 || std::memcmp(&a.raw, &b.raw, sizeof a.raw) != 0 ||
+                std::memcmp(&a.box, &b.box, sizeof a.box) != 0 ||
+                std::memcmp(&a.box_display, &b.box_display, sizeof a.box_display) != 0 || a.state != b.state;
+    }
+    EXPECT_EQ(differ, 0u) << workers << " workers: frames whose result differs from one thread's";
+    EXPECT_EQ(r.state_hash, ref.state_hash) << workers << " workers: the physics state";
+  }
+  std::printf("sim run: %u frames, %u with a tracked hand, %u dice moved, state hash %016llx\n", kFrames,
+              ref.hand_frames, ref.moved, static_cast<unsigned long long>(ref.state_hash));
+}
+
 TEST(WorkerPool, PipelineBoxBitIdenticalForOneTwoAndThreeWorkers) {
   const auto clouds = sharedClouds();
   if (clouds.empty()) GTEST_SKIP() << "skipped: shared data missing under " << BACKREACH_DATA_DIR;
@@ -162,6 +316,16 @@ TEST(WorkerPool, RunsMakeNoHeapAllocation) {
   alloc_counter::disarm();
   EXPECT_EQ(alloc_counter::count(), 0u) << "heap allocations in the pool's runs (all threads)";
   EXPECT_EQ(pool.heartbeat(2).jobs, 11u);
+  // The neighbour search on the same pool.
+  knn->setPool(&pool, kGenerousNs);
+  ASSERT_EQ(knn->reserve(cfg::kTofPixels, cfg::kMaxK, 3), fw::Status::Ok);
+  ASSERT_EQ(knn->build(clouds.front(), 30), fw::Status::Ok);  // warm-up
+  const uint64_t jobs = pool.heartbeat(2).jobs;
+  alloc_counter::arm();
+  for (int i = 0; i < 5; ++i) ASSERT_EQ(knn->build(clouds.front(), 30), fw::Status::Ok);
+  alloc_counter::disarm();
+  EXPECT_EQ(alloc_counter::count(), 0u) << "heap allocations in the split neighbour search (all threads)";
+  EXPECT_GT(pool.heartbeat(2).jobs, jobs) << "worker 2 took part";
 }
 
 void noop(void*, uint32_t, uint32_t) {}
