@@ -68,8 +68,11 @@ bool decodeHeader(const uint8_t in[kHeaderSize], LogHeader& h) {
 
 void encodeRecord(const MissRecord& r, uint8_t out[kRecordSize]) {
   std::memset(out, 0, kRecordSize);
+  // Version 3 only where its budget field is free (the fourteenth stage unused) and there is a budget:
+  // every other record stays version 2, byte for byte.
+  const bool v3 = r.point_budget != 0 && r.stage_count < kMaxStages;
   put<uint32_t>(out + 0, kRecordMagic);
-  put<uint16_t>(out + 4, 2);
+  put<uint16_t>(out + 4, v3 ? 3 : 2);
   put<uint16_t>(out + 6, kRecordSize);
   put<uint64_t>(out + 8, r.frame);
   put<int64_t>(out + 16, r.t_release_ns);
@@ -87,13 +90,14 @@ void encodeRecord(const MissRecord& r, uint8_t out[kRecordSize]) {
   put<uint16_t>(out + 60, r.load_x100);
   put<uint16_t>(out + 62, r.dropped_before);
   for (uint32_t i = 0; i < kMaxStages; ++i) put<uint32_t>(out + 64 + 4 * i, r.stage_us[i]);
+  if (v3) put<uint32_t>(out + 64 + 4 * (kMaxStages - 1), r.point_budget);
   put<uint32_t>(out + 120, r.period_us);
   put<uint32_t>(out + 124, crc(out, 124));
 }
 
 bool decodeRecord(const uint8_t in[kRecordSize], MissRecord& r) {
   const uint16_t version = get<uint16_t>(in + 4);
-  if (get<uint32_t>(in) != kRecordMagic || (version != 1 && version != 2) || get<uint16_t>(in + 6) != kRecordSize)
+  if (get<uint32_t>(in) != kRecordMagic || (version < 1 || version > 3) || get<uint16_t>(in + 6) != kRecordSize)
     return false;
   if (get<uint32_t>(in + 124) != crc(in, 124)) return false;
   r.frame = get<uint64_t>(in + 8);
@@ -104,7 +108,7 @@ bool decodeRecord(const uint8_t in[kRecordSize], MissRecord& r) {
   r.blamed = in[41];
   r.stage_count = in[42];
   r.faulted = version >= 2 ? in[43] : kNoStage;  // version 1: a reserved byte
-  if (r.stage_count > kMaxStages) return false;
+  if (r.stage_count > kMaxStages || (version == 3 && r.stage_count >= kMaxStages)) return false;
   r.wake_us = get<int32_t>(in + 44);
   r.sensor_age_us = get<int32_t>(in + 48);
   r.latency_us = get<int32_t>(in + 52);
@@ -113,6 +117,11 @@ bool decodeRecord(const uint8_t in[kRecordSize], MissRecord& r) {
   r.load_x100 = get<uint16_t>(in + 60);
   r.dropped_before = get<uint16_t>(in + 62);
   for (uint32_t i = 0; i < kMaxStages; ++i) r.stage_us[i] = get<uint32_t>(in + 64 + 4 * i);
+  r.point_budget = 0;
+  if (version == 3) {
+    r.point_budget = r.stage_us[kMaxStages - 1];
+    r.stage_us[kMaxStages - 1] = 0;
+  }
   r.period_us = get<uint32_t>(in + 120);
   return true;
 }

@@ -6,7 +6,7 @@
 //     stage count u16, created (CLOCK_REALTIME ns) i64, frame period ns i64, stage budgets u32 us x 14,
 //     stage names 16 bytes (NUL-padded) x 14, reserved u32, CRC-32 of bytes 0..315 u32.
 //   record (128 bytes):
-//     0 magic u32 "BRDR" | 4 version u16 = 2 (1 is read too) | 6 size u16 = 128 | 8 frame u64 | 16 release (monotonic ns) i64
+//     0 magic u32 "BRDR" | 4 version u16 = 3 or 2 (1 is read too) | 6 size u16 = 128 | 8 frame u64 | 16 release (monotonic ns) i64
 //     24 end (monotonic ns) i64 | 32 wall time of the end (CLOCK_REALTIME ns) i64 | 40 flags u8 (1 missed,
 //     2 overrun, 4 no sensor frame, 8 a stage returned a fault) | 41 blamed stage u8 (255 none) | 42 stage
 //     count u8 | 43 the first stage that returned a fault u8 (255 none; version 1: reserved, read as none)
@@ -14,6 +14,9 @@
 //     56 periods skipped u16 | 58 CPU temperature 0.1 C i16 (-32768 unknown) | 60 load average x100 u16
 //     (65535 unknown) | 62 records dropped before this one u16 (saturating) | 64 stage times us u32 x 14
 //     120 frame period us u32 | 124 CRC-32 of bytes 0..123 u32
+//   Version 3 is version 2 with the frame's point budget (the adaptive down-sampling's limit, points) u32
+//   at 116 in place of the fourteenth stage time: it is written when the record has a budget and at most
+//   13 stages (a version 3 record with 14 stages does not decode); otherwise version 2 (budget unknown, 0).
 //
 //   event record (128 bytes, version 2 logs; same size, its own magic, same CRC rule): the kiosk's identity
 //   and health events, written by the logger thread (never the RT thread):
@@ -84,6 +87,7 @@ struct MissRecord {
   uint16_t dropped_before = 0;
   std::array<uint32_t, kMaxStages> stage_us{};
   uint32_t period_us = 0;
+  uint32_t point_budget = 0;  //!< the frame's point budget (record version 3; 0: unknown)
   //! End minus release in microseconds, saturated at the int64 range (a damaged record's times may be
   //! anything; a record that scanLog accepts is plausible(), so its frame time is a real one).
   int64_t frameTimeUs() const {

@@ -107,6 +107,38 @@ TEST(MissLog, AStageFaultRoundTripsAndAVersion1RecordReadsAsNone) {
   EXPECT_FALSE(fw::log::plausible(b));
 }
 
+TEST(MissLog, ThePointBudgetRoundTripsInVersion3AndOlderRecordsReadAsUnknown) {
+  uint8_t buf[kRecordSize];
+  MissRecord a = sample(5);
+  a.point_budget = 4'321;
+  fw::log::encodeRecord(a, buf);
+  EXPECT_EQ(buf[4], 3) << "version 3: a record with a point budget";
+  MissRecord b;
+  ASSERT_TRUE(fw::log::decodeRecord(buf, b));
+  EXPECT_EQ(b.point_budget, 4'321u);
+  EXPECT_EQ(b.stage_us, a.stage_us) << "the stages before the fourteenth are untouched";
+  // Without a budget the record is version 2, byte for byte what an older writer wrote.
+  a.point_budget = 0;
+  fw::log::encodeRecord(a, buf);
+  EXPECT_EQ(buf[4], 2);
+  ASSERT_TRUE(fw::log::decodeRecord(buf, b));
+  EXPECT_EQ(b.point_budget, 0u);
+  // A version 2 record of 14 stages keeps its fourteenth stage time (nothing is read as a budget).
+  a.stage_count = fw::log::kMaxStages;
+  a.stage_us[fw::log::kMaxStages - 1] = 777;
+  a.point_budget = 5'000;  // no room: written as version 2, the budget is lost, never misread
+  fw::log::encodeRecord(a, buf);
+  EXPECT_EQ(buf[4], 2);
+  ASSERT_TRUE(fw::log::decodeRecord(buf, b));
+  EXPECT_EQ(b.stage_us[fw::log::kMaxStages - 1], 777u);
+  EXPECT_EQ(b.point_budget, 0u);
+  // A version 3 record claiming 14 stages does not decode.
+  buf[4] = 3;
+  const uint32_t c = static_cast<uint32_t>(crc32(crc32(0L, Z_NULL, 0), buf, 124));
+  std::memcpy(buf + 124, &c, 4);
+  EXPECT_FALSE(fw::log::decodeRecord(buf, b));
+}
+
 TEST(MissLog, RecordsRoundTripBitForBit) {
   uint8_t buf[kRecordSize];
   const MissRecord a = sample(77);
