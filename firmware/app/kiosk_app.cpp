@@ -9,6 +9,7 @@
 #include <cstring>
 #include <ctime>
 #include <mutex>
+#include <thread>
 #include <vector>
 
 #include <sys/stat.h>
@@ -145,6 +146,9 @@ fw::Status KioskApp::init(const AppConfig& config, const char** what) {
     }
   }
   config_.pipeline.camera_to_display = config_.tof_to_display;
+  config_.pipeline.workers =
+      config_.workers != 0 ? config_.workers
+                           : rt::WorkerPool::defaultWorkers(std::thread::hardware_concurrency(), cfg::kCoresForIoAndRender);
   const fw::Status v = rt::validate(config_.pipeline, what);
   if (v != fw::Status::Ok) return v;
   // The frame and the pipeline are reserved once, for the camera's mode.

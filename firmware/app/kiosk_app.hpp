@@ -117,6 +117,9 @@ struct Hal {
 
 struct AppConfig {
   rt::PipelineParams pipeline{};  //!< its camera_to_display is replaced by `tof_to_display`
+  //! The detection's threads (pipeline.workers; replaces pipeline.workers at init): 1..8, or 0 for the
+  //! board's cores less cfg::kCoresForIoAndRender (at least 1).
+  uint32_t workers = 0;
   // Calibration, in display coordinates (metres; origin at the display's centre, x right, y up, z towards
   // the hand behind the display; see firmware/config/CONFIG.md). The defaults are the kiosk's.
   hal::Pose tof_to_display = cfg::defaultCameraToDisplay();  //!< ToF camera -> display

@@ -52,6 +52,7 @@ const char* const kUsage =
     "  --gpio-chip CHIP   heartbeat line 0 and status LED line 1 on CHIP (e.g. /dev/gpiochip0)\n"
     "  (with NOTIFY_SOCKET set, READY=1, STATUS= and WATCHDOG=1 go to the service manager)\n"
     "  --no-physics       no wall of dice\n"
+    "  --workers N        threads of the detection (1..8, the executive's included; 0: the board's cores less 2)\n"
     "  --record FILE      record every sensor frame handed over (never blocking the executive)\n"
     "  --blackbox DIR     keep the last 4 s of frames in memory; write them to DIR on a deadline miss or lost tracking\n"
     "  --video FILE.y4m   render the anaglyph scene (headless, 800x480) from the scripted viewer into a video\n"
@@ -234,6 +235,10 @@ int cmdRun(int argc, char** argv) {
     if (!std::strcmp(o, "--config") || !std::strcmp(o, "--state-dir")) {
       const char* ignored = nullptr;
       if (!a.str(o, ignored)) return 2;
+      continue;
+    }
+    if (!std::strcmp(o, "--workers")) {  // the app's setting (0: the board's cores less I/O and rendering)
+      if (!a.u32(o, c.workers, 0, rt::WorkerPool::kMaxWorkers)) return 2;
       continue;
     }
     const int pr = parsePipelineOption(a, o, c.pipeline);

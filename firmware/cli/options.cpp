@@ -1,6 +1,7 @@
 #include "firmware/cli/options.hpp"
 
 #include "firmware/config/capacities.hpp"
+#include "rt_pipeline/worker_pool.hpp"
 
 #include <cerrno>
 #include <cmath>
@@ -79,6 +80,8 @@ const char* const kPipelineOptionsHelp =
     "  --background-margin M  foreground iff z < background - M (default 0.03)\n"
     "  --downsample MODE      none | 2x2 | adaptive (default adaptive)\n"
     "  --point-budget N       adaptive: most points for the neighbour search (default 10000)\n"
+    "  --workers N            threads of the neighbour search and outlier statistics (1..8, default 1;\n"
+    "                         the results are the same for any count)\n"
     "  --k K                  neighbours per point (default 30)\n"
     "  --k0 K0                nearest neighbours ignored by the outlier test (default 10; 0 = PCL's SOR)\n"
     "  --alpha A              discard if D > mean + A * std (default 0.1)\n"
@@ -117,6 +120,7 @@ int parsePipelineOption(Args& a, const char* o, rt::PipelineParams& p) {
     return 1;
   }
   if (is("--point-budget")) return r(a.u32(o, p.point_budget, 100, cfg::kMaxPointBudget));
+  if (is("--workers")) return r(a.u32(o, p.workers, 1, rt::WorkerPool::kMaxWorkers));
   if (is("--k")) return r(a.u32(o, p.k, 1, cfg::kMaxK));
   if (is("--k0")) return r(a.u32(o, p.k0, 0, cfg::kMaxK - 1));
   if (is("--alpha")) return r(a.f32(o, p.alpha, -10.0f, 10.0f));

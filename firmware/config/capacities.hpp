@@ -22,6 +22,9 @@ inline constexpr int64_t kFramePeriodNs = 45'000'000;  //!< one ToF frame every 
 //! Largest adaptive point budget (and cluster/hand point parameters): the cloud the neighbour search
 //! gets within its stage budget at k = 30.
 inline constexpr uint32_t kMaxPointBudget = 40'000;
+//! Cores the detection's worker pool leaves to the other busy threads by default (pipeline.workers = 0):
+//! the ToF camera's I/O thread and the renderer.
+inline constexpr uint32_t kCoresForIoAndRender = 2;
 //! Largest k for the neighbour search.
 inline constexpr uint32_t kMaxK = 64;
 //! Neighbour-list entries reserved per point: k up to this for every reserved point (a larger k is

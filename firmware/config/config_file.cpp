@@ -32,6 +32,7 @@
 #include <vector>
 
 #include "drivers/usb_tof/tof_protocol.hpp"
+#include "rt_pipeline/worker_pool.hpp"
 
 namespace fw::config {
 
@@ -230,7 +231,7 @@ constexpr KeyDef kKeys[] = {
     {"pipeline", "alpha"}, {"pipeline", "cluster_tolerance_m"}, {"pipeline", "min_cluster_points"},
     {"pipeline", "rule"}, {"pipeline", "volume_min_m"}, {"pipeline", "volume_max_m"},
     {"pipeline", "min_hand_points"}, {"pipeline", "tracking"}, {"pipeline", "gate_m"},
-    {"pipeline", "lost_after_frames"},
+    {"pipeline", "lost_after_frames"}, {"pipeline", "workers"},
     {"physics", "enabled"},
     {"log", "deadline_log"}, {"log", "journal"}, {"log", "journal_interval_s"}, {"log", "blackbox_dir"},
     {"health", "watchdog_device"}, {"health", "watchdog_timeout_s"}, {"health", "gpio_chip"},
@@ -604,6 +605,7 @@ void readAll(Reader& r, LoadedConfig& c) {
   r.boolean("pipeline", "tracking", p.tracking);
   r.f32("pipeline", "gate_m", 0.001, 10.0, p.gate_m, "m");
   r.uint("pipeline", "lost_after_frames", 1, 1000, p.lost_after_frames, "frames");
+  r.uint("pipeline", "workers", 0, rt::WorkerPool::kMaxWorkers, b.workers, "threads");
 
   r.boolean("physics", "enabled", b.physics);
 
@@ -940,6 +942,7 @@ void writeConfig(const LoadedConfig& c, FILE* f) {
   kvBool(f, "tracking", p.tracking);
   kvFloat(f, "gate_m", static_cast<double>(p.gate_m));
   kvInt(f, "lost_after_frames", p.lost_after_frames);
+  kvInt(f, "workers", b.workers);
 
   std::fputs("\n[physics]\n", f);
   kvBool(f, "enabled", b.physics);

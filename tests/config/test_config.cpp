@@ -387,6 +387,15 @@ TEST(ConfigErrors, NonFiniteRotationAndImplausiblePose) {
   EXPECT_TRUE(o2->hasError({"cfg.toml:2:", "camera.pose.position_m", "out of range"})) << o2->all;
 }
 
+TEST(ConfigErrors, PipelineWorkers) {
+  auto d = std::make_unique<LoadedConfig>();
+  ASSERT_EQ(parse("[pipeline]\nk = 30\n", *d)->status, Status::Ok);
+  EXPECT_EQ(d->board.workers, 0u) << "default: the board's cores less those of I/O and rendering";
+  auto o = parse("[pipeline]\nworkers = 9\n");
+  EXPECT_EQ(o->status, Status::InvalidArg);
+  EXPECT_TRUE(o->hasError({"cfg.toml:2:", "pipeline.workers"})) << o->all;
+}
+
 TEST(ConfigErrors, BoardLevelConflicts) {
   auto o = parse(
       "[display]\noutput = \"kms\"\n"
@@ -471,7 +480,7 @@ TEST(ConfigRoundTrip, WriteThenParseGivesTheSameValues) {
       "background_frames = 30\nbackground_margin_m = 0.02\ndownsample = \"2x2\"\npoint_budget = 8000\nk = 24\n"
       "k0 = 8\nalpha = 0.3\ncluster_tolerance_m = 0.02\nmin_cluster_points = 40\nrule = \"volume\"\n"
       "volume_min_m = [-0.3, -0.25, 0.05]\nvolume_max_m = [0.3, 0.2, 0.7]\nmin_hand_points = 60\n"
-      "tracking = false\ngate_m = 0.2\nlost_after_frames = 5\n"
+      "tracking = false\ngate_m = 0.2\nlost_after_frames = 5\nworkers = 3\n"
       "[physics]\nenabled = false\n"
       "[log]\ndeadline_log = \"/var/log/with \\\"quotes\\\" and \\\\ backslash.log\"\njournal = false\n"
       "journal_interval_s = 2.5\nblackbox_dir = \"/var/bb\"\n"
@@ -493,6 +502,7 @@ TEST(ConfigRoundTrip, WriteThenParseGivesTheSameValues) {
   EXPECT_EQ(b->board.webcam.intrinsics.width, 1280u);
   EXPECT_FLOAT_EQ(b->board.webcam.intrinsics.fy, 999.25f);
   EXPECT_EQ(b->board.pipeline.rule, rt::ClusterRule::InVolume);
+  EXPECT_EQ(b->board.workers, 3u);
   EXPECT_EQ(b->board.pipeline.downsample, rt::DownsampleMode::TwoByTwo);
   EXPECT_FLOAT_EQ(b->board.pipeline.volume.min.y, -0.25f);
   EXPECT_FLOAT_EQ(b->board.pipeline.alpha, a->board.pipeline.alpha);
