@@ -256,6 +256,17 @@ fw::Status KioskApp::initHealth(const char** what) {
     }
     hb_cam_ = c.value();
   }
+  // The detection's pool workers (the executive is worker 0).
+  for (uint32_t w = 1; w < pipeline_->workers().workers(); ++w) {
+    char name[24];  // "worker1".."worker7"
+    std::snprintf(name, sizeof name, "%s%u", rt::health::kWorkerThread.name, w);
+    const auto id = health_->registerThread(name, rt::health::kWorkerThread.warn_ns, rt::health::kWorkerThread.fatal_ns);
+    if (!id.ok()) {
+      *what = "health supervisor: cannot register the detection's workers";
+      return fw::Status::NoSpace;
+    }
+    hb_workers_[w] = id.value();
+  }
   if (hal_.service) FW_TRY(health_->setNotifier(*hal_.service));
   if (hal_.watchdog) FW_TRY(health_->addWatchdog(*hal_.watchdog, config_.watchdog_timeout_s));
   if (hal_.heartbeat_line) FW_TRY(health_->setHeartbeatLine(*hal_.heartbeat_line));
@@ -271,7 +282,7 @@ fw::Status KioskApp::initHealth(const char** what) {
   }
   for (uint32_t i = 0; i < config_.hang_count && i < 4; ++i)
     if (!health_->findThread(config_.hangs[i].thread).ok()) {
-      *what = "unknown thread in a hang fault (executive, tof_io, logger)";
+      *what = "unknown thread in a hang fault (executive, tof_io, logger, worker1...)";
       return fw::Status::InvalidArg;
     }
   return fw::Status::Ok;
@@ -284,6 +295,11 @@ fw::Status KioskApp::healthStage(void* ctx, rt::exec::FrameContext& fc) {
       b->health_->hangThread(b->health_->findThread(b->config_.hangs[i].thread).value());
       b->hang_at_ns_ = b->clock_.nowNs();
     }
+  // A pool worker is alive when it is idle again once the detection is over; one still on its range has
+  // stalled (the stage that waited for it already reported Timeout) and gets no beat.
+  const rt::WorkerPool& pool = b->pipeline_->workers();
+  for (uint32_t w = 1; w < pool.workers(); ++w)
+    if (pool.heartbeat(w).busy_since_ns == 0) b->health_->beat(b->hb_workers_[w], b->clock_.nowNs());
   // Unpaced there is no sensor thread: the frame source stands in for it.
   b->last_health_ = b->health_->check(b->clock_.nowNs());
   b->kicks_withheld_.store(b->health_->counters().kicks_withheld, std::memory_order_relaxed);

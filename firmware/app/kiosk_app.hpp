@@ -326,6 +326,7 @@ class KioskApp {
   fw::log::JournalSummarySink journal_;
   std::unique_ptr<rt::health::Supervisor> health_;
   rt::health::ThreadId hb_exec_ = 0, hb_io_ = 0, hb_logger_ = 0;
+  std::array<rt::health::ThreadId, rt::WorkerPool::kMaxWorkers> hb_workers_{};  //!< [1..workers)
   rt::health::HealthReport last_health_{};
   int64_t hang_at_ns_ = 0;
   Slots slots_{};

@@ -43,7 +43,7 @@ const char* const kUsage =
     "                       stall:STAGE:MS@FRAME[xN]  stage STAGE takes MS ms longer at executive frame FRAME (N frames)\n"
     "                       drop:N@FRAME              the sensor delivers no frame for N frames from sensor frame FRAME\n"
     "                       delay:MS@FRAME[xN]        sensor frames handed over MS ms late\n"
-    "                       hang:THREAD@FRAME         THREAD (executive, tof_io, logger) stops its heartbeat\n"
+    "                       hang:THREAD@FRAME         THREAD (executive, tof_io, logger, worker1...) stops its heartbeat\n"
     "                       unplug:N@FRAME            the camera is unplugged for N sensor frames (then relearns the background)\n"
     "                       bad:N@FRAME               N damaged sensor frames (torn header, stale time, all invalid, noise)\n"
     "                       face:N@FRAME              the viewer's face is lost for N frames (default viewing position)\n"
@@ -114,7 +114,7 @@ bool parseFault(Args& a, const char* full_spec, boards::BoardConfig& c, Stall* s
   if (!std::strcmp(kind, "hang")) {
     if (every) return a.fail("a hang cannot repeat: '%s'", full_spec);
     char thread[16] = {};
-    if (std::sscanf(rest, "%15[a-z_]@%llu", thread, &frame) != 2) return a.fail("bad hang fault '%s' (hang:THREAD@FRAME)", spec);
+    if (std::sscanf(rest, "%15[a-z_0-9]@%llu", thread, &frame) != 2) return a.fail("bad hang fault '%s' (hang:THREAD@FRAME)", spec);
     if (c.hang_count >= 4) return a.fail("at most 4 hang faults");
     boards::ThreadHang& h = c.hangs[c.hang_count++];
     std::snprintf(h.thread, sizeof h.thread, "%s", thread);

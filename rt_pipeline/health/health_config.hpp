@@ -9,8 +9,9 @@ namespace rt::health {
 
 inline constexpr int64_t kMs = 1'000'000;
 
-//! Most supervised threads, and the most hardware watchdogs one supervisor kicks.
-inline constexpr uint32_t kMaxThreads = 8;
+//! Most supervised threads (the five named below and up to seven pool workers), and the most hardware
+//! watchdogs one supervisor kicks.
+inline constexpr uint32_t kMaxThreads = 12;
 inline constexpr uint32_t kMaxWatchdogs = 2;
 //! Longest thread name kept (longer names are truncated).
 inline constexpr uint32_t kThreadNameChars = 15;
@@ -30,6 +31,9 @@ inline constexpr ThreadThresholds kTofIoThread{"tof_io", 250 * kMs, 2'000 * kMs}
 inline constexpr ThreadThresholds kCamIoThread{"cam_io", 250 * kMs, 2'000 * kMs};
 inline constexpr ThreadThresholds kRenderThread{"render", 100 * kMs, 2'000 * kMs};
 inline constexpr ThreadThresholds kLoggerThread{"logger", 1'000 * kMs, 5'000 * kMs};
+//! The detection's pool workers ("worker1", ...): the executive beats for each one that is idle after the
+//! detection (a worker still busy on its range then has stalled; its stage already faulted).
+inline constexpr ThreadThresholds kWorkerThread{"worker", 2 * cfg::kFramePeriodNs, 1'000 * kMs};
 
 //! Timeout requested from /dev/watchdog (the driver may grant another; the supervisor uses the granted one).
 inline constexpr uint32_t kDefaultHwWatchdogTimeoutS = 10;
