@@ -337,6 +337,7 @@ void VoxelKnn::solveRange(uint32_t l, uint32_t begin, uint32_t end, Worker& w) {
   const Level& L = level_[l];
   const uint32_t shift = 3 * l;
   uint32_t open = begin;
+  uint32_t chunk = UINT32_MAX;  // the chunk of the last query solved here
   Block blk;
   for (uint32_t i = begin; i < end;) {
     // The open queries are in Z-order: those of one level-l cell are consecutive (a range may begin or
@@ -388,7 +389,12 @@ void VoxelKnn::solveRange(uint32_t l, uint32_t begin, uint32_t end, Worker& w) {
         z1 < L.nz - 1 ? origin_.z + float(z1 + 1) * L.cell - face_eps_ : kInf,
     };
     for (uint32_t q = i; q < e; ++q) {
-      if (q % kChunk == 0) w.thresh = L.cell * L.cell;  // a chunk starts afresh, whoever solves it
+      // Each chunk starts afresh, whoever solves it, at its first query solved here (the queries of a
+      // cell sent on to the next level as too sparse use no threshold).
+      if (q / kChunk != chunk) {
+        chunk = q / kChunk;
+        w.thresh = L.cell * L.cell;
+      }
       const uint32_t s = queue_[q];
       float kth = kInf;
       if (!solveInBlock(s, blk, face, qbound_[q], l, w, &kth)) {
