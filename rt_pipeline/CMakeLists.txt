@@ -1,5 +1,6 @@
 add_library(rt_pipeline STATIC
   pixel_stage.cpp voxel_knn.cpp outlier_filter.cpp clusterer.cpp hand_box.cpp hand_tracker.cpp pipeline.cpp
+  point_budget.cpp
   worker_pool.cpp)
 find_package(Threads REQUIRED)
 target_link_libraries(rt_pipeline PUBLIC hal fw_base Eigen3::Eigen Threads::Threads)

@@ -89,6 +89,10 @@ void Pipeline::configure(const PipelineParams& p) {
   tracker_.reset();
 }
 
+void Pipeline::setPointBudget(uint32_t points) {
+  p_.point_budget = std::clamp(points, 100u, std::max(knn_.maxPoints(), 100u));
+}
+
 void Pipeline::relearnBackground() { bg_.relearn(p_.background_frames); }
 
 fw::Status Pipeline::reserve(uint32_t max_pixels, uint32_t max_points) {
@@ -130,6 +134,7 @@ fw::Status Pipeline::processFrame(const hal::TofFrameView& f, FrameResult& out) 
   out.seq = f.seq;
   out.t_capture_ns = f.t_capture_ns;
   const int64_t t0 = clock_.nowNs();
+  out.counts.point_budget = p_.downsample == DownsampleMode::Adaptive ? p_.point_budget : 0;
   const fw::Status s = pixels_.run(f, p_, bg_, out.counts);
   out.stage_ns[kStagePixels] = clock_.nowNs() - t0;
   if (s == fw::Status::NotReady) {

@@ -42,6 +42,9 @@ class Pipeline {
   //! Forgets the background and learns it again from the next `background_frames` frames.
   void relearnBackground();
   void resetTracking() { tracker_.reset(); }
+  //! The adaptive down-sampling's point budget from the next frame on (rt::PointBudget's value), within
+  //! 100 and the reserved points; the configured point_budget is the ceiling a caller should keep to.
+  void setPointBudget(uint32_t points);
 
   //! A depth frame through steps 1-8. Ok with a result (which may say "no hand"); InvalidArg for a frame
   //! larger than reserved, NoSpace for a `none`/`2x2` cloud larger than reserved.

@@ -94,6 +94,7 @@ struct StageCounts {
   uint32_t amplitude = 0;      //!< after step 1
   uint32_t background = 0;     //!< after step 2
   uint32_t cloud = 0;          //!< after step 3/4
+  uint32_t point_budget = 0;   //!< the adaptive down-sampling's limit this frame ran under
   uint32_t downsample_stride = 1;
   uint32_t inliers = 0;        //!< after step 6
   uint32_t clusters = 0;       //!< clusters of at least min_cluster_points

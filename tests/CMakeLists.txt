@@ -33,6 +33,8 @@ add_dependencies(test_detect_pcl backreach)
 # no allocation, stalls.
 backreach_test(test_workers SOURCES test_workers.cpp LIBS rt_pipeline rt_physics fw_io drivers_sim drivers_posix
                test_alloc_counter)
+# The adaptive point budget's controller on injected measurements (no clock: the same under emulation).
+backreach_test(test_point_budget SOURCES test_point_budget.cpp LIBS rt_pipeline)
 backreach_test(test_alloc SOURCES test_alloc.cpp LIBS rt_pipeline drivers_sim drivers_posix test_alloc_counter)
 if(CMAKE_CROSSCOMPILING)
   target_compile_definitions(test_alloc PRIVATE BACKREACH_EMULATED)  # a sampled frame span under qemu (see the test)

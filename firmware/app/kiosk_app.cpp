@@ -163,6 +163,15 @@ fw::Status KioskApp::init(const AppConfig& config, const char** what) {
     *what = "no memory for the pipeline's buffers";
     return fw::Status::NoSpace;
   }
+  rt::PointBudgetParams bp = config_.point_budget;
+  bp.max_points = config_.pipeline.point_budget;
+  bp.min_points = std::min(bp.min_points, bp.max_points);
+  bp.adaptive = bp.adaptive && config_.pipeline.downsample == rt::DownsampleMode::Adaptive;
+  bp.stage_budget_ns = int64_t{cfg::kBudgetDetectionUs + cfg::kBudgetDetectOtherUs} * kUs;
+  if (!budget_.configure(bp) || !(config_.detect_slowdown >= 1.0f && config_.detect_slowdown <= 64.0f)) {
+    *what = "point budget: min_points 1..point_budget; slowdown 1..64";
+    return fw::Status::InvalidArg;
+  }
 
   rt::exec::ExecutiveConfig ec;
   ec.paced = config_.paced;
@@ -399,15 +408,33 @@ fw::Status KioskApp::acquireStage(void* ctx, rt::exec::FrameContext& fc) {
 fw::Status KioskApp::detectStage(void* ctx, rt::exec::FrameContext& fc) {
   auto* b = static_cast<KioskApp*>(ctx);
   if (!fc.have_frame) return fw::Status::Ok;
+  const uint32_t budget = b->budget_.budget();
+  b->pipeline_->setPointBudget(budget);
+  fc.point_budget = budget;
+  const int64_t t0 = b->clock_.nowNs();
   const fw::Status ps = b->pipeline_->processFrame(b->current_->view(), b->result_);
+  const int64_t t1 = b->clock_.nowNs();
+  // A slower board (fault injection): the same work takes `slowdown` times as long. Bounded: the extra
+  // time is a multiple of the measured time (none on a clock that did not move).
+  const float slow = b->config_.detect_slowdown;
+  int64_t t_end = t1;
+  if (slow > 1.0f && t1 > t0) {
+    const int64_t until = t1 + int64_t(double(slow - 1.0f) * double(t1 - t0));
+    while ((t_end = b->clock_.nowNs()) < until) {
+    }
+  }
   if (ps != fw::Status::Ok) return ps;  // counted by the executive as the stage's fault; the last result stands
   b->have_result_ = true;
+  // Scaled like the work: the stage times of a board that much slower.
   const auto& ns = b->result_.stage_ns;
-  fc.report(b->slots_.pixels, ns[rt::kStagePixels]);
-  fc.report(b->slots_.knn, ns[rt::kStageKnn]);
-  fc.report(b->slots_.outliers, ns[rt::kStageOutliers]);
-  fc.report(b->slots_.cluster, ns[rt::kStageCluster]);
-  fc.report(b->slots_.hand_box, ns[rt::kStageHandBox]);
+  auto scaled = [slow](int64_t v) { return slow > 1.0f ? int64_t(double(v) * slow) : v; };
+  fc.report(b->slots_.pixels, scaled(ns[rt::kStagePixels]));
+  fc.report(b->slots_.knn, scaled(ns[rt::kStageKnn]));
+  fc.report(b->slots_.outliers, scaled(ns[rt::kStageOutliers]));
+  fc.report(b->slots_.cluster, scaled(ns[rt::kStageCluster]));
+  fc.report(b->slots_.hand_box, scaled(ns[rt::kStageHandBox]));
+  if (b->result_.reason != rt::NoHandReason::LearningBackground) b->budget_.update(t_end - t0, b->result_.counts.cloud);
+  if (b->config_.on_result) b->config_.on_result(b->config_.on_result_ctx, fc.frame, b->result_);
   return fw::Status::Ok;
 }
 

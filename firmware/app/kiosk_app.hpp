@@ -50,6 +50,7 @@
 #include "rt_pipeline/health/supervisor.hpp"
 #include "rt_pipeline/physics/physics_stage.hpp"
 #include "rt_pipeline/pipeline.hpp"
+#include "rt_pipeline/point_budget.hpp"
 #include "rt_pipeline/scene.hpp"
 
 namespace app {
@@ -155,6 +156,11 @@ struct AppConfig {
   bool journal = true;                    //!< aggregated summaries to the journal
   int64_t journal_interval_ns = 60'000'000'000;
   uint32_t watchdog_timeout_s = rt::health::kDefaultHwWatchdogTimeoutS;
+  //! The adaptive point budget (rt::PointBudget): its max_points and stage budget are set at init from
+  //! pipeline.point_budget and the detection's stage budgets.
+  rt::PointBudgetParams point_budget{};
+  //! Fault injection: the detection's work multiplied by this (>= 1; it spins for the extra time).
+  float detect_slowdown = 1.0f;
   uint32_t hang_count = 0;
   ThreadHang hangs[4]{};
   //! The viewer's face lost for these executive frames (the renderer's eyes fall back to the default).
@@ -166,6 +172,10 @@ struct AppConfig {
   //! Called on the executive's thread once it is set up, before the first frame (tests mark the thread).
   void (*on_rt_thread)(void* ctx) = nullptr;
   void* on_rt_thread_ctx = nullptr;
+  //! Called on the executive's thread with each frame's detection result (tests compare runs; must not
+  //! allocate or block).
+  void (*on_result)(void* ctx, uint64_t frame, const rt::FrameResult& r) = nullptr;
+  void* on_result_ctx = nullptr;
 };
 
 //! Stage slots of the application's table.
@@ -245,6 +255,8 @@ class KioskApp {
   const rt::health::HealthReport& lastHealth() const { return last_health_; }
   int64_t hangInjectedAtNs() const { return hang_at_ns_; }
   uint64_t resultHash() const { return hash_; }
+  //! The adaptive point budget (its value now, lowest, changes).
+  const rt::PointBudget& pointBudget() const { return budget_; }
 
  private:
   static fw::Status acquireStage(void* ctx, rt::exec::FrameContext& fc);
@@ -292,6 +304,7 @@ class KioskApp {
   const hal::TofFrame* current_ = nullptr;
   bool camera_gone_ = false;
   std::unique_ptr<rt::Pipeline> pipeline_;
+  rt::PointBudget budget_;
   std::unique_ptr<rt::phys::PhysicsStage> physics_;
   std::unique_ptr<fw::rec::Recorder> recorder_;
   std::unique_ptr<fw::rec::BlackBox> bb_;

@@ -140,14 +140,15 @@ void printText(const fw::log::Review& rv, const fw::log::EventRecord* id) {
   }
   std::printf("\nworst %zu frames:\n  %-8s %-24s %-11s %9s %-10s", rv.worst.size(), "frame", "time (UTC)", "kind", "frame_us", "blamed");
   for (const auto& st : rv.stages) std::printf(" %10.10s", st.name.c_str());
-  std::printf("\n");
+  std::printf(" %7s\n", "points");
   for (const auto& r : rv.worst) {
     char f[32];
     flags(r, f, sizeof f);
     std::printf("  %-8llu %-24s %-11s %9lld %-10s", static_cast<unsigned long long>(r.frame), isoTime(r.t_wall_ns).c_str(),
                 f, static_cast<long long>(r.frameTimeUs()), stageName(rv, r.blamed).c_str());
     for (size_t i = 0; i < rv.stages.size(); ++i) std::printf(" %10u", i < r.stage_count ? r.stage_us[i] : 0u);
-    std::printf("\n");
+    if (r.point_budget) std::printf(" %7u\n", r.point_budget);
+    else std::printf(" %7s\n", "-");
   }
 }
 
@@ -160,6 +161,7 @@ void recordJson(Json& j, const fw::log::Review& rv, const fw::log::MissRecord& r
   j.kv("skipped_periods", uint32_t{r.skipped_periods});
   if (r.cpu_temp_dc != -32768) j.kv("cpu_temp_c", r.cpu_temp_dc / 10.0);
   if (r.load_x100 != 0xffff) j.kv("load", r.load_x100 / 100.0);
+  if (r.point_budget) j.kv("point_budget", r.point_budget);  // the adaptive down-sampling's limit
   j.beginObject("stage_us");
   for (size_t i = 0; i < rv.stages.size() && i < r.stage_count; ++i) j.kv(rv.stages[i].name.c_str(), r.stage_us[i]);
   j.endObject();
@@ -214,7 +216,7 @@ void printJson(const fw::log::Review& rv, const fw::log::EventRecord* id) {
 void printCsv(const fw::log::Review& rv) {
   std::printf("frame,wall,missed,no_sensor_frame,frame_us,blamed,wake_us,sensor_age_us,latency_us,skipped_periods,cpu_temp_c,load");
   for (const auto& st : rv.stages) std::printf(",%s_us", st.name.c_str());
-  std::printf("\n");
+  std::printf(",point_budget\n");
   for (const auto& r : rv.all) {
     std::printf("%llu,%s,%d,%d,%lld,%s,%d,%d,%d,%u,", static_cast<unsigned long long>(r.frame), isoTime(r.t_wall_ns).c_str(),
                 (r.flags & fw::log::MissRecord::kMissed) ? 1 : 0, (r.flags & fw::log::MissRecord::kNoFrame) ? 1 : 0,
@@ -224,6 +226,8 @@ void printCsv(const fw::log::Review& rv) {
     std::printf(",");
     if (r.load_x100 != 0xffff) std::printf("%.2f", r.load_x100 / 100.0);
     for (size_t i = 0; i < rv.stages.size(); ++i) std::printf(",%u", i < r.stage_count ? r.stage_us[i] : 0u);
+    std::printf(",");
+    if (r.point_budget) std::printf("%u", r.point_budget);  // empty: unknown (records before version 3)
     std::printf("\n");
   }
 }

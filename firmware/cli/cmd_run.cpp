@@ -44,10 +44,12 @@ const char* const kUsage =
     "                       drop:N@FRAME              the sensor delivers no frame for N frames from sensor frame FRAME\n"
     "                       delay:MS@FRAME[xN]        sensor frames handed over MS ms late\n"
     "                       hang:THREAD@FRAME         THREAD (executive, tof_io, logger, worker1...) stops its heartbeat\n"
+    "                       slow:detect:xF            a board F times slower: the detection spins for (F-1) x its\n"
+    "                                                 measured time (paced runs; the point budget then adapts)\n"
     "                       unplug:N@FRAME            the camera is unplugged for N sensor frames (then relearns the background)\n"
     "                       bad:N@FRAME               N damaged sensor frames (torn header, stale time, all invalid, noise)\n"
     "                       face:N@FRAME              the viewer's face is lost for N frames (default viewing position)\n"
-    "                     any but hang may end in /EVERY: again every EVERY frames (e.g. unplug:40@2000/9000)\n"
+    "                     any but hang and slow may end in /EVERY: again every EVERY frames (e.g. unplug:40@2000/9000)\n"
     "  --watchdog DEV     kick a hardware watchdog (e.g. /dev/watchdog; magic close at exit)\n"
     "  --gpio-chip CHIP   heartbeat line 0 and status LED line 1 on CHIP (e.g. /dev/gpiochip0)\n"
     "  (with NOTIFY_SOCKET set, READY=1, STATUS= and WATCHDOG=1 go to the service manager)\n"
@@ -109,6 +111,14 @@ bool parseFault(Args& a, const char* full_spec, boards::BoardConfig& c, Stall* s
     s.repeat = rep;
     s.every = every;
     if (every && every < rep) return a.fail("the period must be at least the repeat count: '%s'", full_spec);
+    return true;
+  }
+  if (!std::strcmp(kind, "slow")) {
+    // A slower board: the detection's work multiplied (the stage spins for (F - 1) x its measured time).
+    double f = 0;
+    if (every || std::sscanf(rest, "detect:x%lf", &f) != 1 || !(f >= 1.0 && f <= 64.0))
+      return a.fail("bad slow fault '%s' (slow:detect:xF, F 1..64)", full_spec);
+    c.detect_slowdown = float(f);
     return true;
   }
   if (!std::strcmp(kind, "hang")) {
@@ -407,6 +417,13 @@ int cmdRun(int argc, char** argv) {
                static_cast<unsigned long long>(k.misses), static_cast<unsigned long long>(k.overrun_frames),
                static_cast<unsigned long long>(k.skipped_periods), static_cast<unsigned long long>(k.no_frame));
   {
+    const rt::PointBudget& pb = b->app().pointBudget();
+    std::fprintf(stderr, "  point budget (%s): last %u, lowest %u, lowered %llu times, raised %llu times (limits %u..%u)\n",
+                 pb.params().adaptive ? "adaptive" : "fixed", pb.budget(), pb.lowest(),
+                 static_cast<unsigned long long>(pb.lowered()), static_cast<unsigned long long>(pb.raised()),
+                 pb.params().min_points, pb.params().max_points);
+  }
+  {
     std::fprintf(stderr, "  stage faults %llu in %llu frames", static_cast<unsigned long long>(k.stage_faults),
                  static_cast<unsigned long long>(k.fault_frames));
     const char* sep = ":";
@@ -527,6 +544,10 @@ int cmdRun(int argc, char** argv) {
   char hash[24];
   std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(b->resultHash()));
   j.kv("result_hash", hash);
+  const rt::PointBudget& pb = b->app().pointBudget();
+  j.beginObject("point_budget").kv("adaptive", pb.params().adaptive).kv("max", pb.params().max_points);
+  j.kv("min", pb.params().min_points).kv("last", pb.budget()).kv("lowest", pb.lowest());
+  j.kv("lowered", pb.lowered()).kv("raised", pb.raised()).endObject();
   j.beginArray("stages");
   for (uint32_t s = 0; s < e.stageCount(); ++s) {
     const auto& h = e.stageStats(uint8_t(s)).time;

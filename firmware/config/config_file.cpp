@@ -231,7 +231,8 @@ constexpr KeyDef kKeys[] = {
     {"pipeline", "alpha"}, {"pipeline", "cluster_tolerance_m"}, {"pipeline", "min_cluster_points"},
     {"pipeline", "rule"}, {"pipeline", "volume_min_m"}, {"pipeline", "volume_max_m"},
     {"pipeline", "min_hand_points"}, {"pipeline", "tracking"}, {"pipeline", "gate_m"},
-    {"pipeline", "lost_after_frames"}, {"pipeline", "workers"},
+    {"pipeline", "lost_after_frames"}, {"pipeline", "workers"}, {"pipeline", "adaptive_budget"},
+    {"pipeline", "min_points"},
     {"physics", "enabled"},
     {"log", "deadline_log"}, {"log", "journal"}, {"log", "journal_interval_s"}, {"log", "blackbox_dir"},
     {"health", "watchdog_device"}, {"health", "watchdog_timeout_s"}, {"health", "gpio_chip"},
@@ -606,6 +607,8 @@ void readAll(Reader& r, LoadedConfig& c) {
   r.f32("pipeline", "gate_m", 0.001, 10.0, p.gate_m, "m");
   r.uint("pipeline", "lost_after_frames", 1, 1000, p.lost_after_frames, "frames");
   r.uint("pipeline", "workers", 0, rt::WorkerPool::kMaxWorkers, b.workers, "threads");
+  r.boolean("pipeline", "adaptive_budget", b.point_budget.adaptive);
+  r.uint("pipeline", "min_points", 100, cfg::kMaxPointBudget, b.point_budget.min_points, "points");
 
   r.boolean("physics", "enabled", b.physics);
 
@@ -943,6 +946,8 @@ void writeConfig(const LoadedConfig& c, FILE* f) {
   kvFloat(f, "gate_m", static_cast<double>(p.gate_m));
   kvInt(f, "lost_after_frames", p.lost_after_frames);
   kvInt(f, "workers", b.workers);
+  kvBool(f, "adaptive_budget", b.point_budget.adaptive);
+  kvInt(f, "min_points", b.point_budget.min_points);
 
   std::fputs("\n[physics]\n", f);
   kvBool(f, "enabled", b.physics);

@@ -306,6 +306,7 @@ void MissLogWriter::writeRecord(const rt::exec::FrameRecord& r) {
   m.dropped_before = static_cast<uint16_t>(r.dropped_before > 0xffff ? 0xffff : r.dropped_before);
   for (uint32_t i = 0; i < kMaxStages; ++i) m.stage_us[i] = static_cast<uint32_t>(r.stage_ns[i] > 0 ? r.stage_ns[i] / 1000 : 0);
   m.period_us = static_cast<uint32_t>(header_.period_ns / 1000);
+  m.point_budget = r.point_budget;
 
   if (fd_ < 0 || file_bytes_ + kRecordSize > config_.max_bytes) {
     if (rotate() != fw::Status::Ok) {

@@ -107,6 +107,7 @@ const FrameRecord& Executive::runFrame(int64_t t_release_ns) {
   }
   if (r.t_end_ns > r.t_deadline_ns) r.flags |= FrameRecord::kMissed;
   r.t_capture_ns = fc.have_frame ? fc.t_capture_ns : 0;
+  r.point_budget = fc.point_budget;
   r.sensor_age_ns = fc.have_frame ? fc.sensor_age_ns : 0;
   if (!fc.have_frame) {
     r.flags |= FrameRecord::kNoFrame;

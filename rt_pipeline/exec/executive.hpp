@@ -43,6 +43,8 @@ struct FrameContext {
   int64_t sensor_age_ns = 0;
   //! Set by the publish stage: when the scene was published.
   int64_t t_publish_ns = 0;
+  //! Set by a detection stage: the point budget the frame ran under (0: none).
+  uint32_t point_budget = 0;
   //! A stage reports a sub-stage's time here (see Executive::addReportedStage).
   void report(uint8_t slot, int64_t ns) {
     if (slot < kMaxStages) reported_ns[slot] += ns;
@@ -78,6 +80,7 @@ struct FrameRecord {
   uint8_t blamed = kNoStage;
   uint8_t faulted = kNoStage;  //!< the first stage that returned a fault this frame
   uint8_t stage_count = 0;
+  uint32_t point_budget = 0;  //!< FrameContext::point_budget
   std::array<int64_t, kMaxStages> stage_ns{};
 };
 

@@ -7,6 +7,7 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdlib>
 #include <ctime>
@@ -20,6 +21,7 @@
 #include "firmware/boards/system.hpp"
 #include "firmware/config/last_good.hpp"
 #include "firmware/log/miss_log.hpp"
+#include "rt_pipeline/types.hpp"
 
 namespace {
 
@@ -358,6 +360,161 @@ TEST(SimBoard, StartedWithABadConfigurationItRunsOnTheLastGoodOneAndKeepsKicking
   EXPECT_GE(kicks, 2u);
   EXPECT_NE(b->lastHealth().state, rt::health::State::Fault);  // (a slow frame under qemu may leave it degraded)
   EXPECT_EQ(b->executive().counters().frames, 77u);
+}
+
+
+
+// ---- A slower board: the adaptive point budget -----------------------------------------------------------
+
+//! Per sensor frame of a run: whether a hand was tracked, and its box centre (display coordinates).
+struct Tracked {
+  std::vector<int8_t> hand;
+  std::vector<hal::Vec3> centre;
+  std::vector<uint32_t> budget;
+  uint32_t first_hand = UINT32_MAX;
+};
+void recordResult(void* ctx, uint64_t, const rt::FrameResult& r) {
+  auto* t = static_cast<Tracked*>(ctx);
+  if (r.seq >= t->hand.size()) return;  // reserved beforehand: no allocation on the executive's thread
+  t->hand[r.seq] = r.hand;
+  t->centre[r.seq] = r.box_display.centre;
+  t->budget[r.seq] = r.counts.point_budget;
+  if (r.hand && r.seq < t->first_hand) t->first_hand = r.seq;
+}
+
+struct SlowRun {
+  Tracked t;
+  uint64_t misses = 0, late_misses = 0, detect_overruns = 0, frames = 0;
+  uint32_t lowest = 0;
+};
+
+SlowRun slowRun(uint32_t frames, bool paced, float slowdown, bool adaptive) {
+  SlowRun out;
+  out.t.hand.assign(frames + 64, -1);
+  out.t.centre.assign(frames + 64, {});
+  out.t.budget.assign(frames + 64, 0);
+  const std::string log = tempPath("slow.log");
+  auto b = std::make_unique<boards::System>();
+  boards::BoardConfig c = baseConfig(paced ? log : std::string());
+  c.paced = paced;
+  c.detect_slowdown = slowdown;
+  c.point_budget.adaptive = adaptive;
+  c.on_result = &recordResult;
+  c.on_result_ctx = &out.t;
+  const char* what = "";
+  EXPECT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+  EXPECT_EQ(b->run(frames), fw::Status::Ok);
+  printStats(*b, slowdown <= 1 ? "fast, unpaced" : adaptive ? "slow x4, adaptive budget" : "slow x4, fixed budget");
+  const auto& e = b->executive();
+  out.misses = e.counters().misses;
+  out.frames = e.counters().frames;
+  out.lowest = b->app().pointBudget().lowest();
+  if (paced) {
+    // Misses after the first second with a hand (the controller's time to react), from the log.
+    const fw::log::LogScan s = fw::log::scanLog(readAll(log));
+    const uint64_t settle = uint64_t(out.t.first_hand == UINT32_MAX ? 0 : out.t.first_hand) + 22;
+    for (const auto& r : s.records) {
+      if ((r.flags & fw::log::MissRecord::kMissed) && r.frame >= settle) ++out.late_misses;
+      if (r.blamed != fw::log::kNoStage && r.frame >= settle) {
+        const std::string n = s.header.names[r.blamed].data();
+        out.detect_overruns +=
+            n == "detect" || n == "knn" || n == "outliers" || n == "cluster" || n == "pixels" || n == "hand_box";
+      }
+    }
+    std::printf("[ figures  ] first hand at sensor frame %u; misses after its first second %llu; detection stages "
+                "blamed after it %llu; lowest budget %u\n",
+                out.t.first_hand, (unsigned long long)out.late_misses, (unsigned long long)out.detect_overruns,
+                out.lowest);
+  }
+  return out;
+}
+
+bool emulatedOrArm() {
+#if defined(__aarch64__) || defined(BACKREACH_EMULATED)
+  return true;
+#else
+  return false;
+#endif
+}
+
+// A board four times slower (slow:detect:x4: the detection spins for three times its measured time) on a
+// paced run with the hand. The fixed budget overruns the detection's budget on the hand frames; the
+// adaptive one brings it under within the first second with a hand and then holds: no deadline miss, the
+// hand tracked on every frame the fast run tracked it, the box within 1 cm of the fast run's. It measures
+// wall-clock time, so it runs on x86-64 hosts only: under qemu (or on a slower arm64 board) the emulated
+// board is already far slower than the x4 it models, and the comparison would say nothing.
+TEST(SimBoard, ASlowBoardHoldsItsDeadlineWithTheAdaptiveBudget) {
+  if (emulatedOrArm())
+    GTEST_SKIP() << "skipped: wall-clock timing of a paced run (host only; under emulation every frame is slower "
+                    "than the x4 board it models). PointBudget's own tests use injected measurements.";
+  constexpr uint32_t kFrames = 240;  // 10.8 s paced: 50 frames of background, then the hand at about 100
+  const SlowRun fast = slowRun(kFrames, false, 1.0f, true);
+  ASSERT_NE(fast.t.first_hand, UINT32_MAX) << "the fast run must see the hand";
+  ASSERT_GT(fast.lowest, 9'999u) << "a fast board stays at the ceiling";
+  const SlowRun slow = slowRun(kFrames, true, 4.0f, true);
+  ASSERT_NE(slow.t.first_hand, UINT32_MAX);
+  EXPECT_LT(slow.lowest, 10'000u) << "the budget must come down on a board four times slower";
+  EXPECT_EQ(slow.late_misses, 0u) << "deadline misses after the first second with a hand";
+  const uint32_t settle = slow.t.first_hand + 22;
+  uint32_t untracked = 0, far = 0, compared = 0;
+  float worst = 0;
+  for (uint32_t s = settle; s < kFrames; ++s) {
+    if (fast.t.hand[s] != 1 || slow.t.hand[s] < 0) continue;
+    ++compared;
+    if (slow.t.hand[s] != 1) {
+      ++untracked;
+      continue;
+    }
+    const float d = hal::norm(slow.t.centre[s] - fast.t.centre[s]);
+    worst = std::max(worst, d);
+    far += d > 0.01f;
+  }
+  std::printf("[ figures  ] %u frames compared after the first second: %u untracked, %u with the box over 1 cm "
+              "from the fast run's (worst %.1f mm)\n", compared, untracked, far, worst * 1e3);
+  EXPECT_GT(compared, 100u);
+  EXPECT_EQ(untracked, 0u);
+  EXPECT_EQ(far, 0u);
+}
+
+// The same board with the budget fixed at 10,000 points: the detection overruns its budget on the hand
+// frames (a detection stage is blamed). Whether the frame also misses its 45 ms deadline depends on the
+// machine: on the 2-core x86-64 build machine four times its detection still ends within the period, so
+// misses are reported, not asserted.
+TEST(SimBoard, ASlowBoardOverrunsWithTheFixedBudget) {
+  if (emulatedOrArm()) GTEST_SKIP() << "skipped: wall-clock timing of a paced run (host only; see above)";
+  const SlowRun slow = slowRun(200, true, 4.0f, false);
+  EXPECT_EQ(slow.lowest, 10'000u);
+  EXPECT_GT(slow.detect_overruns, 40u) << "frames after the first second whose detection overran its budget";
+  EXPECT_EQ(slow.lowest, 10'000u) << "fixed";
+  std::printf("[ figures  ] fixed budget on the x4 board: %llu misses in %llu frames\n",
+              (unsigned long long)slow.misses, (unsigned long long)slow.frames);
+}
+
+}  // namespace
+
+namespace {
+
+// The detection's pool workers are supervised like the other threads: registered as worker1, worker2, beaten
+// for by the executive while they are idle after the detection, and graded Fatal when their beats stop.
+TEST(SimBoard, PoolWorkersAreSupervisedThreads) {
+  auto b = std::make_unique<boards::System>();
+  boards::BoardConfig c = baseConfig("");
+  c.workers = 3;
+  c.hang_count = 1;
+  std::snprintf(c.hangs[0].thread, sizeof c.hangs[0].thread, "worker2");
+  c.hangs[0].frame = 20;
+  const char* what = "";
+  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+  EXPECT_EQ(b->run(80), fw::Status::Ok);  // 3.6 s paced: the hang's 1 s fatal threshold passes
+  const auto& s = b->supervisor();
+  const auto w1 = s.findThread("worker1"), w2 = s.findThread("worker2");
+  ASSERT_TRUE(w1.ok());
+  ASSERT_TRUE(w2.ok());
+  EXPECT_FALSE(s.findThread("worker3").ok()) << "three workers: the executive and two threads";
+  EXPECT_GT(s.thread(w1.value()).beats, 40u) << "beaten for every frame it was idle";
+  EXPECT_NE(s.thread(w1.value()).level, rt::health::Level::Fatal);
+  EXPECT_EQ(s.thread(w2.value()).level, rt::health::Level::Fatal) << "its beats stopped at frame 20";
+  EXPECT_EQ(b->lastHealth().state, rt::health::State::Fault);
 }
 
 }  // namespace
