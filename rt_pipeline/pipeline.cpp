@@ -89,6 +89,10 @@ void Pipeline::configure(const PipelineParams& p) {
   tracker_.reset();
 }
 
+void Pipeline::setPointBudget(uint32_t points) {
+  p_.point_budget = std::clamp(points, 100u, std::max(knn_.maxPoints(), 100u));
+}
+
 void Pipeline::relearnBackground() { bg_.relearn(p_.background_frames); }
 
 fw::Status Pipeline::reserve(uint32_t max_pixels, uint32_t max_points) {
@@ -99,11 +103,13 @@ fw::Status Pipeline::reserve(uint32_t max_pixels, uint32_t max_points) {
     FW_TRY(bg_.reserve(max_pixels));
     bg_.relearn(p_.background_frames);
   }
-  FW_TRY(knn_.reserve(max_points, std::min(std::max(p_.k, cfg::kNeighbourEntriesPerPoint), cfg::kMaxK)));
+  const uint32_t workers = std::max(p_.workers, pool_.workers());
+  FW_TRY(knn_.reserve(max_points, std::min(std::max(p_.k, cfg::kNeighbourEntriesPerPoint), cfg::kMaxK), workers));
   FW_TRY(sor_.reserve(max_points));
   if (p_.workers > 1 && pool_.workers() == 1) {  // start-up: the pool's threads, once
     FW_TRY(pool_.start(p_.workers));
     sor_.setPool(&pool_, p_.worker_timeout_ns);
+    knn_.setPool(&pool_, p_.worker_timeout_ns);
   }
   return clusterer_.reserve(max_points);
 }
@@ -128,6 +134,7 @@ fw::Status Pipeline::processFrame(const hal::TofFrameView& f, FrameResult& out) 
   out.seq = f.seq;
   out.t_capture_ns = f.t_capture_ns;
   const int64_t t0 = clock_.nowNs();
+  out.counts.point_budget = p_.downsample == DownsampleMode::Adaptive ? p_.point_budget : 0;
   const fw::Status s = pixels_.run(f, p_, bg_, out.counts);
   out.stage_ns[kStagePixels] = clock_.nowNs() - t0;
   if (s == fw::Status::NotReady) {

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <ctime>
 #include <mutex>
+#include <thread>
 #include <vector>
 
 #include <sys/stat.h>
@@ -139,6 +140,9 @@ fw::Status KioskApp::init(const AppConfig& config, const char** what) {
     }
   }
   config_.pipeline.camera_to_display = config_.tof_to_display;
+  config_.pipeline.workers =
+      config_.workers != 0 ? config_.workers
+                           : rt::WorkerPool::defaultWorkers(std::thread::hardware_concurrency(), cfg::kCoresForIoAndRender);
   const fw::Status v = rt::validate(config_.pipeline, what);
   if (v != fw::Status::Ok) return v;
   // The frame and the pipeline are reserved once, for the camera's mode.
@@ -152,6 +156,15 @@ fw::Status KioskApp::init(const AppConfig& config, const char** what) {
   if (pipeline_->reserveFor(hal_.tof_width, hal_.tof_height) != fw::Status::Ok) {
     *what = "no memory for the pipeline's buffers";
     return fw::Status::NoSpace;
+  }
+  rt::PointBudgetParams bp = config_.point_budget;
+  bp.max_points = config_.pipeline.point_budget;
+  bp.min_points = std::min(bp.min_points, bp.max_points);
+  bp.adaptive = bp.adaptive && config_.pipeline.downsample == rt::DownsampleMode::Adaptive;
+  bp.stage_budget_ns = int64_t{cfg::kBudgetDetectionUs + cfg::kBudgetDetectOtherUs} * kUs;
+  if (!budget_.configure(bp) || !(config_.detect_slowdown >= 1.0f && config_.detect_slowdown <= 64.0f)) {
+    *what = "point budget: min_points 1..point_budget; slowdown 1..64";
+    return fw::Status::InvalidArg;
   }
 
   rt::exec::ExecutiveConfig ec;
@@ -247,6 +260,17 @@ fw::Status KioskApp::initHealth(const char** what) {
     }
     hb_cam_ = c.value();
   }
+  // The detection's pool workers (the executive is worker 0).
+  for (uint32_t w = 1; w < pipeline_->workers().workers(); ++w) {
+    char name[24];  // "worker1".."worker7"
+    std::snprintf(name, sizeof name, "%s%u", rt::health::kWorkerThread.name, w);
+    const auto id = health_->registerThread(name, rt::health::kWorkerThread.warn_ns, rt::health::kWorkerThread.fatal_ns);
+    if (!id.ok()) {
+      *what = "health supervisor: cannot register the detection's workers";
+      return fw::Status::NoSpace;
+    }
+    hb_workers_[w] = id.value();
+  }
   if (hal_.service) FW_TRY(health_->setNotifier(*hal_.service));
   if (hal_.watchdog) FW_TRY(health_->addWatchdog(*hal_.watchdog, config_.watchdog_timeout_s));
   if (hal_.heartbeat_line) FW_TRY(health_->setHeartbeatLine(*hal_.heartbeat_line));
@@ -262,7 +286,7 @@ fw::Status KioskApp::initHealth(const char** what) {
   }
   for (uint32_t i = 0; i < config_.hang_count && i < 4; ++i)
     if (!health_->findThread(config_.hangs[i].thread).ok()) {
-      *what = "unknown thread in a hang fault (executive, tof_io, logger)";
+      *what = "unknown thread in a hang fault (executive, tof_io, logger, worker1...)";
       return fw::Status::InvalidArg;
     }
   return fw::Status::Ok;
@@ -275,6 +299,11 @@ fw::Status KioskApp::healthStage(void* ctx, rt::exec::FrameContext& fc) {
       b->health_->hangThread(b->health_->findThread(b->config_.hangs[i].thread).value());
       b->hang_at_ns_ = b->clock_.nowNs();
     }
+  // A pool worker is alive when it is idle again once the detection is over; one still on its range has
+  // stalled (the stage that waited for it already reported Timeout) and gets no beat.
+  const rt::WorkerPool& pool = b->pipeline_->workers();
+  for (uint32_t w = 1; w < pool.workers(); ++w)
+    if (pool.heartbeat(w).busy_since_ns == 0) b->health_->beat(b->hb_workers_[w], b->clock_.nowNs());
   // Unpaced there is no sensor thread: the frame source stands in for it.
   b->last_health_ = b->health_->check(b->clock_.nowNs());
   b->kicks_withheld_.store(b->health_->counters().kicks_withheld, std::memory_order_relaxed);
@@ -374,16 +403,34 @@ fw::Status KioskApp::acquireStage(void* ctx, rt::exec::FrameContext& fc) {
 fw::Status KioskApp::detectStage(void* ctx, rt::exec::FrameContext& fc) {
   auto* b = static_cast<KioskApp*>(ctx);
   if (!fc.have_frame) return fw::Status::Ok;
+  const uint32_t budget = b->budget_.budget();
+  b->pipeline_->setPointBudget(budget);
+  fc.point_budget = budget;
+  const int64_t t0 = b->clock_.nowNs();
   const fw::Status ps = b->pipeline_->processFrame(b->current_->view(), b->result_);
+  const int64_t t1 = b->clock_.nowNs();
+  // A slower board (fault injection): the same work takes `slowdown` times as long. Bounded: the extra
+  // time is a multiple of the measured time (none on a clock that did not move).
+  const float slow = b->config_.detect_slowdown;
+  int64_t t_end = t1;
+  if (slow > 1.0f && t1 > t0) {
+    const int64_t until = t1 + int64_t(double(slow - 1.0f) * double(t1 - t0));
+    while ((t_end = b->clock_.nowNs()) < until) {
+    }
+  }
   if (ps != fw::Status::Ok) return ps;  // counted by the executive as the stage's fault; the last result stands
   b->have_result_ = true;
   b->hash_.add(b->result_);
+  // Scaled like the work: the stage times of a board that much slower.
   const auto& ns = b->result_.stage_ns;
-  fc.report(b->slots_.pixels, ns[rt::kStagePixels]);
-  fc.report(b->slots_.knn, ns[rt::kStageKnn]);
-  fc.report(b->slots_.outliers, ns[rt::kStageOutliers]);
-  fc.report(b->slots_.cluster, ns[rt::kStageCluster]);
-  fc.report(b->slots_.hand_box, ns[rt::kStageHandBox]);
+  auto scaled = [slow](int64_t v) { return slow > 1.0f ? int64_t(double(v) * slow) : v; };
+  fc.report(b->slots_.pixels, scaled(ns[rt::kStagePixels]));
+  fc.report(b->slots_.knn, scaled(ns[rt::kStageKnn]));
+  fc.report(b->slots_.outliers, scaled(ns[rt::kStageOutliers]));
+  fc.report(b->slots_.cluster, scaled(ns[rt::kStageCluster]));
+  fc.report(b->slots_.hand_box, scaled(ns[rt::kStageHandBox]));
+  if (b->result_.reason != rt::NoHandReason::LearningBackground) b->budget_.update(t_end - t0, b->result_.counts.cloud);
+  if (b->config_.on_result) b->config_.on_result(b->config_.on_result_ctx, fc.frame, b->result_);
   return fw::Status::Ok;
 }
 

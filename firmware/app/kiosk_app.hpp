@@ -52,6 +52,7 @@
 #include "rt_pipeline/physics/physics_stage.hpp"
 #include "rt_pipeline/pipeline.hpp"
 #include "rt_pipeline/result_hash.hpp"
+#include "rt_pipeline/point_budget.hpp"
 #include "rt_pipeline/scene.hpp"
 
 namespace app {
@@ -123,6 +124,9 @@ inline constexpr uint64_t kDefaultBlackBoxMemoryBytes = uint64_t{kDefaultBlackBo
 
 struct AppConfig {
   rt::PipelineParams pipeline{};  //!< its camera_to_display is replaced by `tof_to_display`
+  //! The detection's threads (pipeline.workers; replaces pipeline.workers at init): 1..8, or 0 for the
+  //! board's cores less cfg::kCoresForIoAndRender (at least 1).
+  uint32_t workers = 0;
   // Calibration, in display coordinates (metres; origin at the display's centre, x right, y up, z towards
   // the hand behind the display; see firmware/config/CONFIG.md). The defaults are the kiosk's.
   hal::Pose tof_to_display = cfg::defaultCameraToDisplay();  //!< ToF camera -> display
@@ -163,6 +167,11 @@ struct AppConfig {
   //! The executive thread's fatal heartbeat threshold (health.executive_fatal_ms): a frame slower than this
   //! is taken for a hang, and the fault latches (kicks withheld). Emulated CPUs need more than the default.
   uint32_t executive_fatal_ms = static_cast<uint32_t>(rt::health::kExecutiveThread.fatal_ns / rt::health::kMs);
+  //! The adaptive point budget (rt::PointBudget): its max_points and stage budget are set at init from
+  //! pipeline.point_budget and the detection's stage budgets.
+  rt::PointBudgetParams point_budget{};
+  //! Fault injection: the detection's work multiplied by this (>= 1; it spins for the extra time).
+  float detect_slowdown = 1.0f;
   uint32_t hang_count = 0;
   ThreadHang hangs[4]{};
   //! The viewer's face lost for these executive frames (the renderer's eyes fall back to the default).
@@ -174,6 +183,10 @@ struct AppConfig {
   //! Called on the executive's thread once it is set up, before the first frame (tests mark the thread).
   void (*on_rt_thread)(void* ctx) = nullptr;
   void* on_rt_thread_ctx = nullptr;
+  //! Called on the executive's thread with each frame's detection result (tests compare runs; must not
+  //! allocate or block).
+  void (*on_result)(void* ctx, uint64_t frame, const rt::FrameResult& r) = nullptr;
+  void* on_result_ctx = nullptr;
 };
 
 //! Stage slots of the application's table.
@@ -272,6 +285,8 @@ class KioskApp {
   //! rt::ResultHash over every frame the pipeline processed (the figure a replay of the run's recording prints).
   uint64_t resultHash() const { return hash_.value(); }
   uint32_t resultFrames() const { return hash_.frames(); }  //!< the frames resultHash() covers
+  //! The adaptive point budget (its value now, lowest, changes).
+  const rt::PointBudget& pointBudget() const { return budget_; }
 
  private:
   static fw::Status acquireStage(void* ctx, rt::exec::FrameContext& fc);
@@ -319,6 +334,7 @@ class KioskApp {
   const hal::TofFrame* current_ = nullptr;
   bool camera_gone_ = false;
   std::unique_ptr<rt::Pipeline> pipeline_;
+  rt::PointBudget budget_;
   std::unique_ptr<rt::phys::PhysicsStage> physics_;
   std::unique_ptr<fw::rec::Recorder> recorder_;
   std::unique_ptr<fw::rec::BlackBox> bb_;
@@ -354,6 +370,7 @@ class KioskApp {
   fw::log::JournalSummarySink journal_;
   std::unique_ptr<rt::health::Supervisor> health_;
   rt::health::ThreadId hb_exec_ = 0, hb_io_ = 0, hb_logger_ = 0;
+  std::array<rt::health::ThreadId, rt::WorkerPool::kMaxWorkers> hb_workers_{};  //!< [1..workers)
   rt::health::HealthReport last_health_{};
   int64_t hang_at_ns_ = 0;
   Slots slots_{};

@@ -35,6 +35,7 @@
 #include <vector>
 
 #include "drivers/usb_tof/tof_protocol.hpp"
+#include "rt_pipeline/worker_pool.hpp"
 
 namespace fw::config {
 
@@ -323,6 +324,9 @@ const Key kSchema[] = {
   FW_KEY("pipeline", "tracking", Bool, 0, 0, "", nullptr, board.pipeline.tracking, "tracking by detection"),
   FW_KEY("pipeline", "gate_m", Number, 0.001, 10.0, "m", nullptr, board.pipeline.gate_m, "clusters this far from the last hand are not preferred"),
   FW_KEY("pipeline", "lost_after_frames", Int, 1, 1000, "frames", nullptr, board.pipeline.lost_after_frames, "frames without a detection before the track is lost"),
+  FW_KEY("pipeline", "workers", Int, 0, rt::WorkerPool::kMaxWorkers, "threads", nullptr, board.workers, "detection worker threads; 0: the board's cores minus I/O and rendering"),
+  FW_KEY("pipeline", "adaptive_budget", Bool, 0, 0, "", nullptr, board.point_budget.adaptive, "the point budget follows the detection's measured time"),
+  FW_KEY("pipeline", "min_points", Int, 100, cfg::kMaxPointBudget, "points", nullptr, board.point_budget.min_points, "the adaptive budget's floor"),
   FW_KEY("physics", "enabled", Bool, 0, 0, "", nullptr, board.physics, "the wall of dice"),
   FW_KEY("log", "deadline_log", Path, 0, 0, "", nullptr, deadline_log, "deadline-miss records; \"\": none"),
   FW_KEY("log", "journal", Bool, 0, 0, "", nullptr, board.journal, "aggregated summaries to the journal"),
