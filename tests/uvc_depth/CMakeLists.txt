@@ -35,7 +35,7 @@ if(UVCTEST_UMOCKDEV_INCLUDE AND UVCTEST_UMOCKDEV_LIBRARY AND UVCTEST_GOBJECT_FOU
   target_link_libraries(test_run_uvc_record PRIVATE backreach_cli ${UVCTEST_UMOCKDEV_LIBRARY} PkgConfig::UVCTEST_GOBJECT
                         GTest::gtest GTest::gtest_main fw_flags)
   gtest_discover_tests(test_run_uvc_record DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120
-                       PROPERTIES TIMEOUT 120 LABELS "unit;cli" ENVIRONMENT "${_uvc_env}")
+                       PROPERTIES TIMEOUT 120 LABELS unit ENVIRONMENT "${_uvc_env}")
 else()
   message(STATUS "test_uvc_depth: umockdev or gobject not found, the UVC depth driver tests are not built")
 endif()
