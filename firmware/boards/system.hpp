@@ -58,7 +58,7 @@ class System {
   const rt::health::HealthReport& lastHealth() const { return app_->lastHealth(); }
   int64_t hangInjectedAtNs() const { return app_->hangInjectedAtNs(); }
   uint64_t resultHash() const { return app_->resultHash(); }
-  const fw::rec::ResultHash& framesHash() const { return app_->framesHash(); }
+  uint32_t resultFrames() const { return app_->resultFrames(); }
 
   // The board's figures.
   uint64_t sensorFrames() const { return board_->sensorFrames(); }
