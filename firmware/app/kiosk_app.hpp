@@ -169,7 +169,13 @@ struct AppConfig {
   uint32_t executive_fatal_ms = static_cast<uint32_t>(rt::health::kExecutiveThread.fatal_ns / rt::health::kMs);
   //! The adaptive point budget (rt::PointBudget): its max_points and stage budget are set at init from
   //! pipeline.point_budget and the detection's stage budgets.
-  rt::PointBudgetParams point_budget{};
+  //! Off by default (pipeline.adaptive_budget): the results then depend on the input alone, not on the
+  //! machine's speed, so a run equals the replay of its recording on any machine and under emulation.
+  rt::PointBudgetParams point_budget = [] {
+    rt::PointBudgetParams p;
+    p.adaptive = false;
+    return p;
+  }();
   //! Fault injection: the detection's work multiplied by this (>= 1; it spins for the extra time).
   float detect_slowdown = 1.0f;
   uint32_t hang_count = 0;

@@ -473,8 +473,16 @@ SlowRun slowRun(uint32_t frames, bool paced, float slowdown, bool adaptive) {
   return out;
 }
 
+// Under the sanitizers every frame is several times slower too, so the "fast" run is not fast.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define BACKREACH_SANITIZED 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || __has_feature(undefined_behavior_sanitizer)
+#define BACKREACH_SANITIZED 1
+#endif
+#endif
 bool emulatedOrArm() {
-#if defined(__aarch64__) || defined(BACKREACH_EMULATED)
+#if defined(__aarch64__) || defined(BACKREACH_EMULATED) || defined(BACKREACH_SANITIZED)
   return true;
 #else
   return false;
@@ -489,8 +497,9 @@ bool emulatedOrArm() {
 // board is already far slower than the x4 it models, and the comparison would say nothing.
 TEST(SimBoard, ASlowBoardHoldsItsDeadlineWithTheAdaptiveBudget) {
   if (emulatedOrArm())
-    GTEST_SKIP() << "skipped: wall-clock timing of a paced run (host only; under emulation every frame is slower "
-                    "than the x4 board it models). PointBudget's own tests use injected measurements.";
+    GTEST_SKIP() << "skipped: wall-clock timing of a paced run (plain host builds only; under emulation or the "
+                    "sanitizers every frame is slower than the x4 board it models). PointBudget's own tests use "
+                    "injected measurements.";
   constexpr uint32_t kFrames = 240;  // 10.8 s paced: 50 frames of background, then the hand at about 100
   const SlowRun fast = slowRun(kFrames, false, 1.0f, true);
   ASSERT_NE(fast.t.first_hand, UINT32_MAX) << "the fast run must see the hand";
@@ -525,7 +534,7 @@ TEST(SimBoard, ASlowBoardHoldsItsDeadlineWithTheAdaptiveBudget) {
 // machine: on the 2-core x86-64 build machine four times its detection still ends within the period, so
 // misses are reported, not asserted.
 TEST(SimBoard, ASlowBoardOverrunsWithTheFixedBudget) {
-  if (emulatedOrArm()) GTEST_SKIP() << "skipped: wall-clock timing of a paced run (host only; see above)";
+  if (emulatedOrArm()) GTEST_SKIP() << "skipped: wall-clock timing of a paced run (plain host builds only; see above)";
   const SlowRun slow = slowRun(200, true, 4.0f, false);
   EXPECT_EQ(slow.lowest, 10'000u);
   EXPECT_GT(slow.detect_overruns, 40u) << "frames after the first second whose detection overran its budget";
