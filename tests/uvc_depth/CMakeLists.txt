@@ -34,8 +34,9 @@ if(UVCTEST_UMOCKDEV_INCLUDE AND UVCTEST_UMOCKDEV_LIBRARY AND UVCTEST_GOBJECT_FOU
   target_compile_definitions(test_run_uvc_record PRIVATE BACKREACH_DATA_DIR="${BACKREACH_DATA_DIR}")
   target_link_libraries(test_run_uvc_record PRIVATE backreach_cli ${UVCTEST_UMOCKDEV_LIBRARY} PkgConfig::UVCTEST_GOBJECT
                         GTest::gtest GTest::gtest_main fw_flags)
+  # The whole kiosk at 640x480 and 1280x720: minutes under qemu.
   gtest_discover_tests(test_run_uvc_record DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120
-                       PROPERTIES TIMEOUT 120 LABELS unit ENVIRONMENT "${_uvc_env}")
+                       PROPERTIES TIMEOUT 600 LABELS unit ENVIRONMENT "${_uvc_env}")
 else()
   message(STATUS "test_uvc_depth: umockdev or gobject not found, the UVC depth driver tests are not built")
 endif()
