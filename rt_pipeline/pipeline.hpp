@@ -12,14 +12,12 @@
 #include "rt_pipeline/clusterer.hpp"
 #include "rt_pipeline/hand_tracker.hpp"
 #include "rt_pipeline/outlier_filter.hpp"
+#include "rt_pipeline/params.hpp"
 #include "rt_pipeline/pixel_stage.hpp"
 #include "rt_pipeline/types.hpp"
 #include "rt_pipeline/voxel_knn.hpp"
 
 namespace rt {
-
-//! Checks every parameter against its documented range. InvalidArg with `what` naming the first bad one.
-fw::Status validate(const PipelineParams& p, const char** what);
 
 class Pipeline {
  public:

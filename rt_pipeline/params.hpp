@@ -1,0 +1,14 @@
+// The detection's parameters checked against their documented ranges, and the names of its enums: the
+// dependency-free part of rt_pipeline (library rt_params), which the configuration loader links without
+// the pipeline itself.
+#pragma once
+
+#include "firmware/base/status.hpp"
+#include "rt_pipeline/types.hpp"
+
+namespace rt {
+
+//! Checks every parameter against its documented range. InvalidArg with `what` naming the first bad one.
+fw::Status validate(const PipelineParams& p, const char** what);
+
+}  // namespace rt
