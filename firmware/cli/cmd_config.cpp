@@ -31,7 +31,7 @@ bool load(const char* path, fw::config::LoadedConfig& c) {
 const char* orNone(const char* s) { return s && s[0] ? s : "none"; }
 
 void summary(const fw::config::LoadedConfig& c) {
-  const boards::BoardConfig& b = c.board;
+  const fw::config::BoardSettings& b = c.board;
   static constexpr const char* kOutputs[] = {"none", "headless", "kms"};
   const uint32_t out = static_cast<uint32_t>(b.display);
   char frames[32];

@@ -9,6 +9,7 @@
 #include <memory>
 #include <thread>
 
+#include "firmware/boards/config_binding.hpp"
 #include "firmware/boards/system.hpp"
 #include "firmware/config/config_file.hpp"
 #include "firmware/config/last_good.hpp"
@@ -193,11 +194,10 @@ void histJson(Json& j, const char* key, const rt::exec::TimeHistogram& h) {
 // `backreach config show` would print it (the paths are the file's; they do not change behaviour).
 uint64_t configHash(const fw::config::LoadedConfig& file, const boards::BoardConfig& c, uint32_t frames, const char* board_name) {
   auto eff = std::make_unique<fw::config::LoadedConfig>(file);
-  eff->board = c;  // bind() below points its paths back at the copy's buffers
+  eff->board = boards::settingsOf(c);  // the paths stay the file's
   eff->frames = frames;
   eff->paced = c.paced;
   std::snprintf(eff->board_name, sizeof eff->board_name, "%s", board_name);
-  eff->bind();
   char* text = nullptr;
   size_t len = 0;
   FILE* f = open_memstream(&text, &len);
@@ -258,10 +258,10 @@ int cmdRun(int argc, char** argv) {
                    fw::config::configSourceName(startup->source), startup->used_path[0] ? " " : "", startup->used_path);
     }
   } else {
-    file->board.pipeline.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
+    file->board.pipeline.amplitude_min = fw::config::kSimAmplitudeThreshold;
   }
   Args a("run", argc, argv);
-  boards::BoardConfig c = file->board;  // its paths point into *file, which lives until the run ends
+  boards::BoardConfig c = boards::boardConfigOf(*file);  // its paths point into *file, which lives until the run ends
   const char* board_name = file->board_name;
   const char* tof_driver = nullptr;  // --tof-driver: overrides the file's tof.driver
   uint32_t frames = file->frames, seed = static_cast<uint32_t>(c.sim.seed), prio = static_cast<uint32_t>(c.rt_priority);

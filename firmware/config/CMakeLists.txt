@@ -4,4 +4,6 @@
 find_path(TOMLPLUSPLUS_INCLUDE_DIR toml++/toml.h PATHS /usr/include NO_CMAKE_FIND_ROOT_PATH REQUIRED)
 add_library(fw_config STATIC config_file.cpp toml_syntax.cpp last_good.cpp)
 target_include_directories(fw_config SYSTEM PRIVATE ${TOMLPLUSPLUS_INCLUDE_DIR})
-target_link_libraries(fw_config PUBLIC fw_flags fw_base fw_boards)
+# The settings are plain values (config_file.hpp): the loader links the pipeline's parameter check only, no
+# board, driver or renderer (tests/config checks that test_config needs no libEGL and no libusb).
+target_link_libraries(fw_config PUBLIC fw_flags fw_base hal rt_params)

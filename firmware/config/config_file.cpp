@@ -34,47 +34,10 @@
 #include <utility>
 #include <vector>
 
-#include "drivers/usb_tof/tof_protocol.hpp"
+#include "rt_pipeline/params.hpp"
 #include "rt_pipeline/worker_pool.hpp"
 
 namespace fw::config {
-
-// ---- LoadedConfig ----------------------------------------------------------------------------------------
-
-LoadedConfig::LoadedConfig() {
-  board.pipeline.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;  // as `backreach run` uses
-  bind();
-}
-
-LoadedConfig::LoadedConfig(const LoadedConfig& o) : ConfigValues(o) { bind(); }
-
-LoadedConfig& LoadedConfig::operator=(const LoadedConfig& o) {
-  ConfigValues::operator=(o);
-  bind();
-  return *this;
-}
-
-void LoadedConfig::bind() {
-  auto opt = [](const char* s) -> const char* { return s[0] ? s : nullptr; };
-  board.log_path = opt(deadline_log);
-  board.blackbox_dir = opt(blackbox_dir);
-  board.webcam_device = opt(webcam_device);
-  board.watchdog_device = opt(watchdog_device);
-  board.gpio_chip = opt(gpio_chip);
-  board.kms.device = drm_device;
-  board.video_path = opt(video_path);
-  board.snapshot_dir = opt(snapshot_dir);
-  board.contact_sheet_path = opt(contact_sheet_path);
-  board.record_path = opt(record_path);
-  board.paced = paced;
-  const bool kiosk = std::strcmp(board_name, "kiosk") == 0;
-  board.tof = !kiosk ? boards::BoardConfig::Tof::Sim
-              : std::strcmp(tof_driver, "uvc") == 0 ? boards::BoardConfig::Tof::Uvc
-              : std::strcmp(tof_driver, "kinect2") == 0 ? boards::BoardConfig::Tof::Kinect2
-                                                     : boards::BoardConfig::Tof::Usb;
-  // The Kinect v2 is picked by camera.serial, as the USB module is (its serial comes from its commands).
-  std::memcpy(board.kinect2.serial, board.usb.serial, std::min(sizeof board.kinect2.serial - 1, sizeof board.usb.serial));
-}
 
 // ---- Poses -----------------------------------------------------------------------------------------------
 
@@ -209,9 +172,9 @@ class Errors {
 
 constexpr const char* kBoardNames[] = {"sim", "kiosk"};
 constexpr const char* kTofDrivers[] = {"usb", "uvc", "kinect2"};
-constexpr const char* kInfraredNames[] = {"auto", "off"};  // drv::uvc::Infrared order
-constexpr const char* kOutputNames[] = {"none", "headless", "kms"};  // boards::DisplayOutput order
-constexpr const char* kAnaglyphNames[] = {"masks", "dubois", "left", "right"};  // render::AnaglyphMode order
+constexpr const char* kInfraredNames[] = {"auto", "off"};  // BoardSettings::Uvc::Infrared order
+constexpr const char* kOutputNames[] = {"none", "headless", "kms"};  // BoardSettings::Display order
+constexpr const char* kAnaglyphNames[] = {"masks", "dubois", "left", "right"};  // BoardSettings::Render::Anaglyph order
 constexpr const char* kDownsampleNames[] = {"none", "2x2", "adaptive"};       // rt::DownsampleMode order
 constexpr const char* kRuleNames[] = {"largest", "nearest", "volume"};        // rt::ClusterRule order
 
@@ -271,7 +234,7 @@ const Key kSchema[] = {
   FW_KEY("board", "name", Choice, 0, 0, "", kBoardNames, board_name, "sim: the simulated ToF camera; kiosk: the camera tof.driver names"),
   FW_KEY("board", "frames", Int, 0, 100'000'000, "frames", nullptr, frames, "executive frames to run; 0: until SIGTERM/SIGINT"),
   FW_KEY("board", "paced", Bool, 0, 0, "", nullptr, paced, "every 45 ms; false: as fast as possible (sim only)"),
-  FW_KEY("camera", "serial", String, 0, drv::usbtof::kSerialBytes, "", nullptr, board.usb.serial, "the USB ToF module to open; \"\": the first one found"),
+  FW_KEY("camera", "serial", String, 0, kUsbSerialChars, "", nullptr, board.usb.serial, "the USB ToF module to open; \"\": the first one found"),
   FW_KEY("camera.pose", "position_m", PosePosition, 0, 100, "m", nullptr, board.tof_to_display, "the ToF camera's optical centre in display coordinates"),
   FW_KEY("camera.pose", "rotation_deg", PoseRotation, 0, 360, "degrees", nullptr, board.tof_to_display, "the ToF camera's orientation (x, then y, then z)"),
   FW_KEY("camera.intrinsics", "fx", Number, 0, 100'000, "pixels", nullptr, board.uvc.intrinsics.fx, "depth stream focal length x; 0: not given (the USB module reports its own)"),
@@ -281,7 +244,7 @@ const Key kSchema[] = {
   FW_KEY("tof", "driver", Choice, 0, 0, "", kTofDrivers, tof_driver, "the kiosk's ToF camera: the USB ToF module, a UVC depth camera or a Kinect v2"),
   FW_KEY("tof.uvc", "vid", Hex, 0, 0xffff, "", nullptr, board.uvc.vid, "the UVC camera's USB vendor id"),
   FW_KEY("tof.uvc", "pid", Hex, 0, 0xffff, "", nullptr, board.uvc.pid, "the UVC camera's USB product id"),
-  FW_KEY("tof.uvc", "serial", String, 0, sizeof(drv::uvc::UvcDepthConfig::serial) - 1, "", nullptr, board.uvc.serial, "the UVC camera's USB serial; \"\": the first matching camera"),
+  FW_KEY("tof.uvc", "serial", String, 0, sizeof(BoardSettings::Uvc::serial) - 1, "", nullptr, board.uvc.serial, "the UVC camera's USB serial; \"\": the first matching camera"),
   FW_KEY("tof.uvc", "width", Int, 16, 8192, "pixels", nullptr, board.uvc.width, "wanted depth mode width (the nearest offered is used)"),
   FW_KEY("tof.uvc", "height", Int, 16, 8192, "pixels", nullptr, board.uvc.height, "wanted depth mode height"),
   FW_KEY("tof.uvc", "fps", Int, 1, 1000, "fps", nullptr, board.uvc.fps, "wanted frame rate (the nearest offered)"),
@@ -707,7 +670,7 @@ void readAll(Reader& r, LoadedConfig& c) {
 // Pass 4: what no single key can say. Values here are the effective ones (file over the base).
 void crossCheck(Reader& r, const LoadedConfig& c) {
   Errors& e = r.errors();
-  const boards::BoardConfig& b = c.board;
+  const BoardSettings& b = c.board;
   const bool kiosk = std::strcmp(c.board_name, "kiosk") == 0;
   const Pos at_name = r.where("board", "name");
 
@@ -736,7 +699,7 @@ void crossCheck(Reader& r, const LoadedConfig& c) {
   }
 
   // A UVC depth camera streams depth only: its intrinsics and depth unit come from the installer.
-  if (kiosk && b.tof == boards::BoardConfig::Tof::Uvc) {
+  if (kiosk && std::strcmp(c.tof_driver, "uvc") == 0) {
     const char* const keys[] = {"fx", "fy", "cx", "cy"};
     for (const char* k : keys)
       if (!r.has("camera.intrinsics", k))
@@ -772,14 +735,14 @@ void crossCheck(Reader& r, const LoadedConfig& c) {
   if (kiosk && !c.paced)
     e.add(r.where("board", "paced", at_name), "board.paced: the kiosk's USB camera runs paced only");
   const bool file_outputs = c.video_path[0] || c.snapshot_dir[0] || c.contact_sheet_path[0];
-  if (b.display == boards::DisplayOutput::Kms && file_outputs)
+  if (b.display == BoardSettings::Display::Kms && file_outputs)
     e.add(r.where("display", "output"), "display.output: \"kms\" has no readback; [output] video, snapshots and "
           "contact_sheet need \"headless\" (or \"none\")");
-  if (b.display == boards::DisplayOutput::Kms && !c.drm_device[0])
+  if (b.display == BoardSettings::Display::Kms && !c.drm_device[0])
     e.add(r.where("display", "drm_device"), "display.drm_device: needed with output = \"kms\"");
-  if (std::strlen(c.webcam_device) >= sizeof b.webcam_v4l2.device)
-    e.add(r.where("webcam", "device"), "webcam.device: at most %zu characters", sizeof b.webcam_v4l2.device - 1);
-  const rt::face::WebcamIntrinsics& k = b.webcam.intrinsics;
+  if (std::strlen(c.webcam_device) > kMaxWebcamDeviceChars)
+    e.add(r.where("webcam", "device"), "webcam.device: at most %u characters", kMaxWebcamDeviceChars);
+  const BoardSettings::Webcam::Intrinsics& k = b.webcam.intrinsics;
   if (!(k.cx <= static_cast<float>(k.width) && k.cy <= static_cast<float>(k.height)))
     e.add(r.where("webcam.intrinsics", "cx"), "webcam.intrinsics: the principal point (%g, %g) lies outside the "
           "%ux%u image", static_cast<double>(k.cx), static_cast<double>(k.cy), k.width, k.height);
@@ -814,7 +777,6 @@ fw::Status parseText(std::string_view text, const char* name, LoadedConfig& out,
   auto tmp = std::make_unique<LoadedConfig>(out);  // start-up only: the heap is fine here
   Reader r(root, e);
   readAll(r, *tmp);
-  tmp->bind();
   crossCheck(r, *tmp);
   e.finish(n_errors);
   if (e.found() > 0) return fw::Status::InvalidArg;

@@ -1,5 +1,8 @@
-// The kiosk's configuration file: a TOML file (firmware/config/CONFIG.md documents every key) that fills
-// the board's configuration for `backreach run`, checked completely before anything starts.
+// The kiosk's configuration file: a TOML file (firmware/config/CONFIG.md documents every key) that holds
+// the board's settings for `backreach run`, checked completely before anything starts. The settings are
+// plain values (BoardSettings: no driver, renderer or board type), so this library links fw_base and the
+// pipeline's parameter check (rt_params) only; the boards turn a loaded configuration into their own
+// (boards::boardConfigOf, firmware/boards/config_binding.hpp).
 //
 // A file is read whole, parsed with toml++ (header-only, TOML_EXCEPTIONS=0, confined to config_file.cpp so
 // no other translation unit sees it) and checked against the schema: unknown tables and keys (with a "did
@@ -15,8 +18,11 @@
 #include <cstdio>
 
 #include "firmware/base/status.hpp"
-#include "firmware/boards/board_config.hpp"
+#include "firmware/config/capacities.hpp"
+#include "firmware/config/kiosk_defaults.hpp"
 #include "hal/geometry.hpp"
+#include "hal/tof_frame.hpp"
+#include "rt_pipeline/types.hpp"
 
 namespace fw::config {
 
@@ -28,14 +34,92 @@ struct ConfigError {
 //! Capacity of every path the configuration owns (including the terminating NUL).
 inline constexpr uint32_t kMaxPathChars = 256;
 
-//! The values of a configuration, without the pointer bookkeeping (see LoadedConfig).
+//! Longest webcam device path the V4L2 webcam driver holds (its V4l2Config::device, NUL excluded).
+inline constexpr uint32_t kMaxWebcamDeviceChars = 63;
+//! Longest USB ToF module serial (its protocol's NUL-padded field).
+inline constexpr uint32_t kUsbSerialChars = 20;
+//! The simulated ToF camera's recommended amplitude threshold (`backreach run`'s default).
+inline constexpr uint16_t kSimAmplitudeThreshold = 230;
+
+// The parts of the board's settings (BoardSettings names each as a member type: BoardSettings::Uvc, ...).
+struct WebcamIntrinsicsSettings {
+  uint32_t width = 640, height = 480;
+  float fx = 554.3f, fy = 554.3f;
+  float cx = 319.5f, cy = 239.5f;
+};
+struct WebcamSettings {
+  using Intrinsics = WebcamIntrinsicsSettings;
+  Intrinsics intrinsics{};
+  hal::Pose cam_to_display = cfg::defaultWebcamToDisplay();
+};
+struct RenderSettings {
+  enum class Anaglyph : uint8_t { ColourMask, Dubois, LeftOnly, RightOnly };  //!< render::AnaglyphMode order
+  Anaglyph anaglyph = Anaglyph::ColourMask;
+};
+struct PointBudgetSettings {
+  bool adaptive = true;
+  uint32_t min_points = 2'000;
+};
+struct UsbSettings {
+  char serial[32] = {};  //!< "": the first module found
+};
+struct UvcSettings {
+  uint16_t vid = 0x8086;  //!< Intel
+  uint16_t pid = 0x0b48;  //!< SR305
+  char serial[32] = {};
+  uint32_t width = 640, height = 480, fps = 30;
+  float depth_unit_mm = 0.125f;
+  hal::TofIntrinsics intrinsics{};
+  enum class Infrared : uint8_t { Auto = 0, Off = 1 } infrared = Infrared::Auto;  //!< drv::uvc::Infrared order
+};
+struct Kinect2Settings {
+  bool decimate = false;
+};
+
+//! The board's settings a file holds: the same names and defaults as the board's configuration
+//! (boards::BoardConfig; a boards test checks the defaults field by field), as plain values.
+struct BoardSettings {
+  using Webcam = WebcamSettings;
+  using Render = RenderSettings;
+  using PointBudget = PointBudgetSettings;
+  using Usb = UsbSettings;
+  using Uvc = UvcSettings;
+  using Kinect2 = Kinect2Settings;
+  enum class Display : uint8_t { None, Headless, Kms };  //!< app::DisplayOutput order
+
+  rt::PipelineParams pipeline{};  //!< its camera_to_display is the board's (tof_to_display)
+  uint32_t workers = 0;           //!< detection threads; 0: the board's cores less I/O and rendering
+  hal::Pose tof_to_display = cfg::defaultCameraToDisplay();  //!< ToF camera -> display
+  Webcam webcam{};
+  float display_width_m = cfg::kDefaultDisplayWidthM;
+  float display_height_m = cfg::kDefaultDisplayHeightM;
+  Display display = Display::None;
+  Render render{};
+  int rt_priority = 50;
+  bool lock_memory = true;
+  PointBudget point_budget{};
+  bool physics = true;
+  bool journal = true;
+  int64_t journal_interval_ns = 60'000'000'000;
+  uint32_t blackbox_memory_mb = 256;
+  uint32_t watchdog_timeout_s = 10;
+  uint32_t executive_fatal_ms = 1'000;
+  uint32_t heartbeat_offset = 0;
+  uint32_t led_offset = 1;
+  uint32_t snapshot_every = 45;
+  Usb usb{};
+  Uvc uvc{};
+  Kinect2 kinect2{};
+};
+
+//! The values of a configuration.
 struct ConfigValues {
-  boards::BoardConfig board{};  //!< starts from the defaults, overridden by the file
+  BoardSettings board{};          //!< starts from the defaults, overridden by the file
   char board_name[8] = "sim";     //!< "sim" | "kiosk"
   char tof_driver[8] = "usb";     //!< the kiosk's ToF camera: "usb" (the USB module) | "uvc" (a UVC depth camera) | "kinect2"
   uint32_t frames = 444;          //!< executive frames to run; 0: until SIGTERM
-  bool paced = true;              //!< mirrored into board.paced
-  // Owned storage of every path the board points at ("" = none: the board's pointer is null).
+  bool paced = true;              //!< the board's paced
+  // Every path the board's configuration points at ("" = none: the board's pointer is null).
   char deadline_log[kMaxPathChars] = "backreach-deadline.log";
   char blackbox_dir[kMaxPathChars] = "";
   char webcam_device[kMaxPathChars] = "";
@@ -48,18 +132,12 @@ struct ConfigValues {
   char record_path[kMaxPathChars] = "";
 };
 
-//! A configuration whose board points into its own buffers. Copying re-points the copy's board at the
-//! copy's buffers, so a LoadedConfig can be copied and assigned freely. Change a path by writing its
-//! buffer and calling bind().
+//! A loaded configuration: plain values, copied and assigned freely.
 //!
-//! Defaults (a default-constructed LoadedConfig): SimBoardConfig's, except the pipeline's amplitude
-//! threshold, which is the simulated sensor's recommended one (as `backreach run` uses).
+//! Defaults (a default-constructed LoadedConfig): the board's, except the pipeline's amplitude threshold,
+//! which is the simulated sensor's recommended one (as `backreach run` uses).
 struct LoadedConfig : ConfigValues {
-  LoadedConfig();
-  LoadedConfig(const LoadedConfig& o);
-  LoadedConfig& operator=(const LoadedConfig& o);
-  //! Points board's path fields at the buffers (null for "") and mirrors paced and the board name (tof).
-  void bind();
+  LoadedConfig() { board.pipeline.amplitude_min = kSimAmplitudeThreshold; }
 };
 
 // ---- Poses: the file's (position_m, rotation_deg) <-> hal::Pose --------------------------------------------

@@ -13,6 +13,9 @@ inline constexpr float kDefaultCameraCosT = 0.57357644f;    //!< cos(55 deg)
 inline constexpr float kDefaultCameraSinT = 0.81915204f;    //!< sin(55 deg)
 inline constexpr hal::Vec3 kDefaultCameraInDisplay{0.0f, 0.24f, 0.04f};  //!< on a bracket above the top edge
 inline constexpr float kDefaultTableY = -0.28f;  //!< table top: 0.52 m below the camera
+//! The display's visible area (render::kDefaultPanelWidthM, kDefaultPanelHeightM: a 22" 16:10 panel).
+inline constexpr float kDefaultDisplayWidthM = 0.480f;
+inline constexpr float kDefaultDisplayHeightM = 0.288f;
 
 //! ToF camera -> display for the nominal mounting (the display frame is left-handed: determinant -1).
 inline hal::Pose defaultCameraToDisplay() {
@@ -27,6 +30,15 @@ inline hal::Pose defaultCameraToDisplay() {
   p.r[2][1] = -kDefaultCameraSinT;
   p.r[2][2] = kDefaultCameraCosT;
   p.t = kDefaultCameraInDisplay;
+  return p;
+}
+
+//! Webcam -> display for the nominal mounting (rt::face::defaultWebcamPose): centred 0.20 m above the
+//! display's centre, looking at the viewer.
+inline hal::Pose defaultWebcamToDisplay() {
+  hal::Pose p;
+  p.r[0][0] = -1, p.r[1][1] = -1, p.r[2][2] = -1;
+  p.t = hal::Vec3{0.0f, 0.20f, 0.0f};
   return p;
 }
 

@@ -21,16 +21,16 @@
 #include <string>
 #include <vector>
 
-#include "drivers/sim/sim_scene.hpp"
 #include "firmware/config/config_file.hpp"
+#include "firmware/config/kiosk_defaults.hpp"
 #include "firmware/config/last_good.hpp"
 #include "firmware/config/schema.hpp"
 #include "firmware/config/toml_syntax.hpp"
-#include "rt_pipeline/face/head_pose.hpp"
 
 namespace {
 
 using fw::Status;
+using fw::config::BoardSettings;
 using fw::config::ConfigError;
 using fw::config::LoadedConfig;
 using fw::config::PoseSpec;
@@ -103,21 +103,21 @@ TEST(ConfigFiles, ShippedKioskFileLoadsWithTheSimulatedKiosksCalibration) {
   ASSERT_EQ(o->status, Status::Ok) << o->all;
   EXPECT_EQ(o->n, 0u);
   EXPECT_STREQ(c->board_name, "kiosk");
-  EXPECT_EQ(c->board.tof, boards::BoardConfig::Tof::Usb);
+  EXPECT_STREQ(c->tof_driver, "usb");
   EXPECT_EQ(c->frames, 0u);
-  EXPECT_TRUE(c->board.paced);
-  EXPECT_STREQ(c->board.log_path, "/var/lib/backreach/deadline.log");
-  EXPECT_STREQ(c->board.blackbox_dir, "/var/lib/backreach/blackbox");
-  EXPECT_STREQ(c->board.watchdog_device, "/dev/watchdog");
-  EXPECT_STREQ(c->board.webcam_device, "/dev/video0");
-  EXPECT_EQ(c->board.display, boards::DisplayOutput::Kms);
-  EXPECT_STREQ(c->board.kms.device, "/dev/dri/card0");
-  EXPECT_EQ(c->board.gpio_chip, nullptr);
-  EXPECT_EQ(c->board.video_path, nullptr);
-  EXPECT_FLOAT_EQ(c->board.display_width_m, render::kDefaultPanelWidthM);
-  EXPECT_FLOAT_EQ(c->board.display_height_m, render::kDefaultPanelHeightM);
-  expectPoseNear(c->board.tof_to_display, drv::sim::kioskCameraToDisplay());
-  expectPoseNear(c->board.webcam.cam_to_display, rt::face::defaultWebcamPose());
+  EXPECT_TRUE(c->paced);
+  EXPECT_STREQ(c->deadline_log, "/var/lib/backreach/deadline.log");
+  EXPECT_STREQ(c->blackbox_dir, "/var/lib/backreach/blackbox");
+  EXPECT_STREQ(c->watchdog_device, "/dev/watchdog");
+  EXPECT_STREQ(c->webcam_device, "/dev/video0");
+  EXPECT_EQ(c->board.display, BoardSettings::Display::Kms);
+  EXPECT_STREQ(c->drm_device, "/dev/dri/card0");
+  EXPECT_STREQ(c->gpio_chip, "");
+  EXPECT_STREQ(c->video_path, "");
+  EXPECT_FLOAT_EQ(c->board.display_width_m, cfg::kDefaultDisplayWidthM);
+  EXPECT_FLOAT_EQ(c->board.display_height_m, cfg::kDefaultDisplayHeightM);
+  expectPoseNear(c->board.tof_to_display, cfg::defaultCameraToDisplay());
+  expectPoseNear(c->board.webcam.cam_to_display, cfg::defaultWebcamToDisplay());
 }
 
 TEST(ConfigFiles, SimExampleLoads) {
@@ -125,12 +125,11 @@ TEST(ConfigFiles, SimExampleLoads) {
   auto o = load(kDist + "sim.toml", *c);
   ASSERT_EQ(o->status, Status::Ok) << o->all;
   EXPECT_STREQ(c->board_name, "sim");
-  EXPECT_EQ(c->board.tof, boards::BoardConfig::Tof::Sim);
-  EXPECT_FALSE(c->board.paced);
-  EXPECT_EQ(c->board.display, boards::DisplayOutput::Headless);
-  EXPECT_EQ(c->board.render.anaglyph, render::AnaglyphMode::Dubois);
-  EXPECT_EQ(c->board.watchdog_device, nullptr);
-  expectPoseNear(c->board.tof_to_display, drv::sim::kioskCameraToDisplay());  // sim defaults
+  EXPECT_FALSE(c->paced);
+  EXPECT_EQ(c->board.display, BoardSettings::Display::Headless);
+  EXPECT_EQ(c->board.render.anaglyph, BoardSettings::Render::Anaglyph::Dubois);
+  EXPECT_STREQ(c->watchdog_device, "");
+  expectPoseNear(c->board.tof_to_display, cfg::defaultCameraToDisplay());  // sim defaults
 }
 
 TEST(ConfigFiles, EmptyTextAndEmptyFileGiveTheDefaults) {
@@ -151,24 +150,24 @@ TEST(ConfigFiles, EmptyTextAndEmptyFileGiveTheDefaults) {
   EXPECT_EQ(parse("# nothing here\n\n   # still nothing\n", *c)->status, Status::Ok);
 }
 
-TEST(ConfigFiles, DefaultsMatchTheBoardsAndRun) {
+// The board's defaults field by field: tests/exec/test_config_binding.cpp (the boards' side).
+TEST(ConfigFiles, DefaultsAreRunsDefaults) {
   LoadedConfig c;
-  boards::BoardConfig b;
+  EXPECT_STREQ(c.board_name, "sim");
   EXPECT_EQ(c.frames, 444u);
   EXPECT_TRUE(c.paced);
-  EXPECT_STREQ(c.board.log_path, "backreach-deadline.log");
-  EXPECT_EQ(c.board.webcam_device, nullptr);
-  EXPECT_EQ(c.board.pipeline.amplitude_min, drv::sim::kRecommendedAmplitudeThreshold);
-  EXPECT_EQ(c.board.rt_priority, b.rt_priority);
-  EXPECT_EQ(c.board.watchdog_timeout_s, b.watchdog_timeout_s);
+  EXPECT_STREQ(c.deadline_log, "backreach-deadline.log");
+  EXPECT_STREQ(c.webcam_device, "");
+  EXPECT_EQ(c.board.pipeline.amplitude_min, fw::config::kSimAmplitudeThreshold);
+  EXPECT_NE(BoardSettings{}.pipeline.amplitude_min, fw::config::kSimAmplitudeThreshold) << "only run's default differs";
   EXPECT_EQ(c.board.executive_fatal_ms, 1000u);
-  expectPoseNear(c.board.tof_to_display, b.tof_to_display, 0);
+  expectPoseNear(c.board.tof_to_display, cfg::defaultCameraToDisplay(), 0);
 }
 
 // ---- Poses ------------------------------------------------------------------------------------------------
 
 TEST(ConfigPose, DefaultPosesConvertBackAndForth) {
-  const hal::Pose tof = drv::sim::kioskCameraToDisplay();
+  const hal::Pose tof = cfg::defaultCameraToDisplay();
   const PoseSpec ts = fw::config::specFromPose(tof);
   EXPECT_NEAR(ts.rotation_deg[0], 55.0f, 1e-4f);
   EXPECT_NEAR(ts.rotation_deg[1], 0.0f, 1e-4f);
@@ -178,7 +177,7 @@ TEST(ConfigPose, DefaultPosesConvertBackAndForth) {
   expectPoseNear(fw::config::poseFromSpec(ts), tof);
   expectPoseNear(fw::config::poseFromSpec({{0.0f, 0.24f, 0.04f}, {55.0f, 0.0f, 0.0f}}), tof);
 
-  const hal::Pose web = rt::face::defaultWebcamPose();
+  const hal::Pose web = cfg::defaultWebcamToDisplay();
   const PoseSpec ws = fw::config::specFromPose(web);
   EXPECT_NEAR(ws.rotation_deg[0], 0.0f, 1e-4f);
   EXPECT_NEAR(std::fabs(ws.rotation_deg[1]), 180.0f, 1e-4f);
@@ -345,8 +344,8 @@ TEST(ConfigKinect2, AKinect2IsPickedBySerialWithItsDecimation) {
   auto c = std::make_unique<LoadedConfig>();
   auto o = parse(kiosk.c_str(), *c);
   ASSERT_EQ(o->status, Status::Ok) << o->all;
-  EXPECT_EQ(c->board.tof, boards::BoardConfig::Tof::Kinect2);
-  EXPECT_STREQ(c->board.kinect2.serial, "012345614712");
+  EXPECT_STREQ(c->tof_driver, "kinect2");
+  EXPECT_STREQ(c->board.usb.serial, "012345614712");  // the board picks the Kinect v2 by it
   EXPECT_FALSE(c->board.kinect2.decimate);
   // Decimated, written back and read again: the same values.
   auto d = std::make_unique<LoadedConfig>();
@@ -356,7 +355,7 @@ TEST(ConfigKinect2, AKinect2IsPickedBySerialWithItsDecimation) {
   EXPECT_NE(text.find("driver = \"kinect2\""), std::string::npos) << text;
   auto e = std::make_unique<LoadedConfig>();
   ASSERT_EQ(parse(text.c_str(), *e)->status, Status::Ok) << text;
-  EXPECT_EQ(e->board.tof, boards::BoardConfig::Tof::Kinect2);
+  EXPECT_STREQ(e->tof_driver, "kinect2");
   EXPECT_TRUE(e->board.kinect2.decimate);
   EXPECT_EQ(written(*e), text);
   // A misspelt key of the section is named.
@@ -385,14 +384,14 @@ TEST(ConfigUvc, AUvcDepthCameraIsConfiguredAndNeedsItsIntrinsics) {
   auto c = std::make_unique<LoadedConfig>();
   auto o2 = parse(full.c_str(), *c);
   ASSERT_EQ(o2->status, Status::Ok) << o2->all;
-  EXPECT_EQ(c->board.tof, boards::BoardConfig::Tof::Uvc);
+  EXPECT_STREQ(c->tof_driver, "uvc");
   EXPECT_EQ(c->board.uvc.vid, 0x8086);
   EXPECT_EQ(c->board.uvc.pid, 0x0ad3);
   EXPECT_STREQ(c->board.uvc.serial, "817612070123");
   EXPECT_EQ(c->board.uvc.width, 848u);
   EXPECT_EQ(c->board.uvc.fps, 60u);
   EXPECT_FLOAT_EQ(c->board.uvc.depth_unit_mm, 1.0f);
-  EXPECT_EQ(c->board.uvc.infrared, drv::uvc::Infrared::Off);
+  EXPECT_EQ(c->board.uvc.infrared, BoardSettings::Uvc::Infrared::Off);
   EXPECT_FLOAT_EQ(c->board.uvc.intrinsics.fy, 421.25f);
   EXPECT_FLOAT_EQ(c->board.uvc.intrinsics.cx, 424.0f);
   // Written back and read again: the same values (a fixed point).
@@ -402,11 +401,12 @@ TEST(ConfigUvc, AUvcDepthCameraIsConfiguredAndNeedsItsIntrinsics) {
   auto o3 = parse(text.c_str(), *d);
   ASSERT_EQ(o3->status, Status::Ok) << o3->all << text;
   EXPECT_EQ(written(*d), text);
-  EXPECT_EQ(d->board.tof, boards::BoardConfig::Tof::Uvc);
+  EXPECT_STREQ(d->tof_driver, "uvc");
   // The USB driver is the default; a wrong driver name is named.
   auto u = std::make_unique<LoadedConfig>();
   ASSERT_EQ(parse("[board]\nname = \"sim\"\n[tof]\ndriver = \"usb\"\n", *u)->status, Status::Ok);
-  EXPECT_EQ(u->board.tof, boards::BoardConfig::Tof::Sim);
+  EXPECT_STREQ(u->board_name, "sim");
+  EXPECT_STREQ(u->tof_driver, "usb");
   auto bad = parse("[tof]\ndriver = \"uvcc\"\n[tof.uvc]\ndepth_unit_mm = 0\nwidht = 3\n");
   EXPECT_TRUE(bad->hasError({"cfg.toml:2:", "tof.driver", "did you mean \"uvc\""})) << bad->all;
   EXPECT_TRUE(bad->hasError({"cfg.toml:4:", "tof.uvc.depth_unit_mm"})) << bad->all;
@@ -492,7 +492,7 @@ TEST(ConfigErrors, AFailedLoadLeavesTheOutputUntouched) {
   auto o2 = parse("[board]\nframes = 99\npaced = false\n[log]\ndeadline_log = \"/tmp/b.log\"\n[pipeline]\nk = 999\n", *c);
   EXPECT_EQ(o2->status, Status::InvalidArg);
   EXPECT_EQ(c->frames, 12u);
-  EXPECT_STREQ(c->board.log_path, "/tmp/a.log");
+  EXPECT_STREQ(c->deadline_log, "/tmp/a.log");
   EXPECT_EQ(written(*c), before);
   EXPECT_EQ(parse("[board\n", *c)->status, Status::BadData);
   EXPECT_EQ(written(*c), before);
@@ -536,7 +536,7 @@ TEST(ConfigRoundTrip, WriteThenParseGivesTheSameValues) {
   EXPECT_STREQ(b->board_name, "kiosk");
   EXPECT_EQ(b->frames, 1234u);
   EXPECT_STREQ(b->board.usb.serial, "SN-0042");
-  EXPECT_STREQ(b->board.log_path, "/var/log/with \"quotes\" and \\ backslash.log");
+  EXPECT_STREQ(b->deadline_log, "/var/log/with \"quotes\" and \\ backslash.log");
   EXPECT_EQ(b->board.webcam.intrinsics.width, 1280u);
   EXPECT_FLOAT_EQ(b->board.webcam.intrinsics.fy, 999.25f);
   EXPECT_EQ(b->board.pipeline.rule, rt::ClusterRule::InVolume);
@@ -548,8 +548,8 @@ TEST(ConfigRoundTrip, WriteThenParseGivesTheSameValues) {
   EXPECT_EQ(b->board.journal_interval_ns, 2'500'000'000);
   EXPECT_EQ(b->board.heartbeat_offset, 7u);
   EXPECT_EQ(b->board.executive_fatal_ms, 6000u);
-  EXPECT_STREQ(b->board.record_path, "r.brec");
-  EXPECT_STREQ(b->board.kms.device, "/dev/dri/card1");
+  EXPECT_STREQ(b->record_path, "r.brec");
+  EXPECT_STREQ(b->drm_device, "/dev/dri/card1");
   expectPoseNear(b->board.tof_to_display, a->board.tof_to_display);
   expectPoseNear(b->board.webcam.cam_to_display, a->board.webcam.cam_to_display);
   const PoseSpec s = fw::config::specFromPose(b->board.tof_to_display);
@@ -569,29 +569,12 @@ TEST(ConfigRoundTrip, DefaultsWrittenBackReproduceTheDefaultPoses) {
   b->board.webcam.cam_to_display = hal::Pose{};
   auto o = parse(text.c_str(), *b);
   ASSERT_EQ(o->status, Status::Ok) << o->all;
-  expectPoseNear(b->board.tof_to_display, drv::sim::kioskCameraToDisplay());
-  expectPoseNear(b->board.webcam.cam_to_display, rt::face::defaultWebcamPose());
+  expectPoseNear(b->board.tof_to_display, cfg::defaultCameraToDisplay());
+  expectPoseNear(b->board.webcam.cam_to_display, cfg::defaultWebcamToDisplay());
   EXPECT_EQ(written(*b), text);
 }
 
-TEST(ConfigRoundTrip, CopiesPointAtTheirOwnBuffers) {
-  LoadedConfig a;
-  std::snprintf(a.deadline_log, sizeof a.deadline_log, "%s", "/tmp/x.log");
-  std::snprintf(a.webcam_device, sizeof a.webcam_device, "%s", "/dev/video1");
-  a.bind();
-  LoadedConfig b = a;
-  EXPECT_EQ(b.board.log_path, b.deadline_log);
-  EXPECT_EQ(b.board.webcam_device, b.webcam_device);
-  EXPECT_EQ(b.board.kms.device, b.drm_device);
-  EXPECT_STREQ(b.board.log_path, "/tmp/x.log");
-  LoadedConfig c;
-  c = a;
-  EXPECT_EQ(c.board.log_path, c.deadline_log);
-  c.deadline_log[0] = 0;
-  c.bind();
-  EXPECT_EQ(c.board.log_path, nullptr);  // "" = no deadline log
-  EXPECT_STREQ(a.board.log_path, "/tmp/x.log");
-}
+// A board's paths point into the configuration's buffers: tests/exec/test_config_binding.cpp.
 
 TEST(ConfigRoundTrip, TheFileLayersOverTheBase) {
   auto c = std::make_unique<LoadedConfig>();
@@ -603,7 +586,7 @@ TEST(ConfigRoundTrip, TheFileLayersOverTheBase) {
   // A key given alone keeps the other half of its pose.
   auto o2 = parse("[camera.pose]\nposition_m = [0.1, 0.3, 0.0]\n", *c);
   ASSERT_EQ(o2->status, Status::Ok) << o2->all;
-  const hal::Pose def = drv::sim::kioskCameraToDisplay();
+  const hal::Pose def = cfg::defaultCameraToDisplay();
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) EXPECT_NEAR(c->board.tof_to_display.r[i][j], def.r[i][j], 1e-5f);
   EXPECT_FLOAT_EQ(c->board.tof_to_display.t.y, 0.3f);

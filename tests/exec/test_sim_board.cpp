@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "firmware/boards/config_binding.hpp"
 #include "firmware/boards/system.hpp"
 #include "firmware/config/last_good.hpp"
 #include "firmware/log/miss_log.hpp"
@@ -324,7 +325,7 @@ TEST(SimBoard, StartedWithABadConfigurationItRunsOnTheLastGoodOneAndKeepsKicking
   ASSERT_EQ(bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr), 0);
   setenv("NOTIFY_SOCKET", sock.c_str(), 1);
   setenv("WATCHDOG_USEC", "3000000", 1);  // kicks every 1.5 s; above tof_io's 2 s fatal threshold + a frame
-  boards::BoardConfig c = st->config.board;
+  boards::BoardConfig c = boards::boardConfigOf(st->config);  // st outlives the board: c points into it
   c.journal = false;
   c.status_notice = c.render.notice = st->notice;
   c.display = boards::DisplayOutput::None;  // the supervision is what is under test (and qemu renders slowly)

@@ -10,7 +10,7 @@ set(fuzz_libs_image fw_io)
 set(fuzz_libs_lzf fw_io)
 set(fuzz_libs_recording fw_record)
 set(fuzz_libs_misslog fw_log)
-set(fuzz_libs_config fw_config drivers_sim rt_face)
+set(fuzz_libs_config fw_config)
 set(fuzz_libs_usb_tof drivers_usb_tof_core)
 set(fuzz_libs_kinect2 drivers_kinect2_core)
 
