@@ -6,6 +6,8 @@ target_compile_definitions(test_miss_log PRIVATE BACKREACH_V1_LOG="${CMAKE_CURRE
 backreach_test(test_html_report SOURCES test_html_report.cpp LIBS fw_log test_alloc_counter)
 target_compile_definitions(test_html_report PRIVATE BACKREACH_V1_LOG="${CMAKE_CURRENT_SOURCE_DIR}/data/v1-deadline.log")
 backreach_test(test_sim_board SOURCES test_sim_board.cpp LIBS fw_boards fw_config)
+# A loaded configuration as the boards' configuration and back (defaults field by field, every key).
+backreach_test(test_config_binding SOURCES test_config_binding.cpp LIBS fw_boards)
 backreach_test(test_board_alloc SOURCES test_board_alloc.cpp LIBS fw_boards test_alloc_counter)
 backreach_test(test_blackbox_plan SOURCES test_blackbox_plan.cpp LIBS fw_app)
 
