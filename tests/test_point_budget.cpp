@@ -33,6 +33,7 @@ constexpr Board kSlow4{4 * 400'000, 4 * 800.0};
 
 rt::PointBudgetParams params() {
   rt::PointBudgetParams p;
+  p.adaptive = true;  // these tests exercise the controller; the parameters default to a fixed budget
   p.stage_budget_ns = kStageBudgetNs;
   return p;
 }

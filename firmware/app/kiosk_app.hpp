@@ -171,11 +171,7 @@ struct AppConfig {
   //! pipeline.point_budget and the detection's stage budgets.
   //! Off by default (pipeline.adaptive_budget): the results then depend on the input alone, not on the
   //! machine's speed, so a run equals the replay of its recording on any machine and under emulation.
-  rt::PointBudgetParams point_budget = [] {
-    rt::PointBudgetParams p;
-    p.adaptive = false;
-    return p;
-  }();
+  rt::PointBudgetParams point_budget{};
   //! Fault injection: the detection's work multiplied by this (>= 1; it spins for the extra time).
   float detect_slowdown = 1.0f;
   uint32_t hang_count = 0;

@@ -57,7 +57,7 @@ struct RenderSettings {
   Anaglyph anaglyph = Anaglyph::ColourMask;
 };
 struct PointBudgetSettings {
-  bool adaptive = true;
+  bool adaptive = false;
   uint32_t min_points = 2'000;
 };
 struct UsbSettings {

@@ -182,7 +182,7 @@ TEST(ConfigBinding, EveryKeySurvivesTheBoardAndBack) {
       "background_frames = 30\nbackground_margin_m = 0.02\ndownsample = \"2x2\"\npoint_budget = 8000\nk = 24\n"
       "k0 = 8\nalpha = 0.3\ncluster_tolerance_m = 0.02\nmin_cluster_points = 40\nrule = \"volume\"\n"
       "volume_min_m = [-0.3, -0.25, 0.05]\nvolume_max_m = [0.3, 0.2, 0.7]\nmin_hand_points = 60\n"
-      "tracking = false\ngate_m = 0.2\nlost_after_frames = 5\nworkers = 3\nadaptive_budget = false\n"
+      "tracking = false\ngate_m = 0.2\nlost_after_frames = 5\nworkers = 3\nadaptive_budget = true\n"
       "min_points = 1500\n"
       "[physics]\nenabled = false\n"
       "[log]\ndeadline_log = \"/var/log/d.log\"\njournal = false\njournal_interval_s = 2.5\n"
@@ -222,7 +222,7 @@ TEST(ConfigBinding, EveryKeySurvivesTheBoardAndBack) {
   EXPECT_EQ(b.uvc.infrared, drv::uvc::Infrared::Off);
   EXPECT_EQ(b.display, boards::DisplayOutput::Headless);
   EXPECT_EQ(b.render.anaglyph, render::AnaglyphMode::Dubois);
-  EXPECT_FALSE(b.point_budget.adaptive);
+  EXPECT_TRUE(b.point_budget.adaptive);
   EXPECT_EQ(b.point_budget.min_points, 1500u);
   EXPECT_EQ(b.blackbox_memory_mb, 64u);
   EXPECT_TRUE(b.kinect2.decimate);
