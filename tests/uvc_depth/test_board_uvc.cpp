@@ -102,22 +102,30 @@ TEST(BoardUvc, TheKioskRunsOnTheUvcCameraAndRecoversFromFaults) {
   auto b = std::make_unique<boards::System>();
   const char* what = "";
   ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
-  std::atomic<bool> injected{false};
+  // An endless run, stopped once each phase has been seen (every wait bounded): on a loaded machine or
+  // under emulation a fixed frame count could end before the faults were injected or the replug found.
   fw::Status rs = fw::Status::Ok;
-  std::thread runner([&] { rs = b->run(110); });  // 5 s at 45 ms
-  auto framesSoFar = [&] { return b->uvcCamera()->counters().frames; };
-  for (int i = 0; i < 400 && framesSoFar() < 15; ++i) sleepMs(10);
+  std::thread runner([&] { rs = b->run(0); });
+  auto counters = [&] { return b->uvcCamera()->counters(); };
+  auto waitFor = [&](auto done) {
+    for (int i = 0; i < 6000 && !done(); ++i) sleepMs(10);  // at most 60 s per phase
+  };
+  waitFor([&] { return counters().frames >= 15; });
   {
     std::lock_guard<std::mutex> lock(fake.m);
     fake.error_flag_next = 3;
     fake.short_next = 2;
   }
-  for (int i = 0; i < 400 && framesSoFar() < 25; ++i) sleepMs(10);
+  waitFor([&] { return counters().frames >= 25; });
   emu.unplug();
+  waitFor([&] { return counters().disconnects >= 1; });
   sleepMs(300);
   const int second[uvctest::kSlots] = {-1, -1, 0, 1};
   emu.plug(0x8086, 0x0b48, "SR305-K", "1-4", second);
-  injected = true;
+  waitFor([&] { return counters().reconnects >= 1; });
+  const uint64_t at_replug = counters().frames;
+  waitFor([&] { return counters().frames >= at_replug + 15 && b->handFrames() > 20; });
+  b->requestStop();
   runner.join();
   ASSERT_EQ(rs, fw::Status::Ok);
   const drv::uvc::UvcCounters u = b->uvcCamera()->counters();
