@@ -111,6 +111,98 @@ bool fingertipOf(std::span<const rt::Point> cloud, const uint32_t* labels, uint3
   return true;
 }
 
+bool fingertipCap(std::span<const rt::Point> cloud, const uint32_t* labels, uint32_t which, const rt::HandBox& box,
+                  Vec3 reach, const FingertipParams& p, Vec3& tip, uint32_t* cap_points) {
+  if (cap_points != nullptr) *cap_points = 0;
+  Vec3 axis = box.axes[0];
+  if (hal::dot(axis, reach) < 0) axis = -1.0f * axis;
+  // The (skip_extreme + 1)-th largest projection: a few flying points do not define the end.
+  constexpr uint32_t kTop = 8;
+  const uint32_t keep = std::min<uint32_t>(p.skip_extreme + 1, kTop);
+  float top[kTop];
+  uint32_t top_i[kTop];
+  uint32_t n_top = 0;
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    if (labels != nullptr && labels[i] != which) continue;
+    const float s = hal::dot(cloud[i] - box.centre, axis);
+    if (n_top < keep) {
+      top[n_top] = s, top_i[n_top] = static_cast<uint32_t>(i), ++n_top;
+    } else if (s > top[keep - 1]) {
+      top[keep - 1] = s, top_i[keep - 1] = static_cast<uint32_t>(i);
+    } else {
+      continue;
+    }
+    for (uint32_t k = n_top - 1; k > 0 && top[k] > top[k - 1]; --k) std::swap(top[k], top[k - 1]), std::swap(top_i[k], top_i[k - 1]);
+  }
+  if (n_top == 0) return false;
+  const float s_ext = top[n_top - 1];
+  const Vec3 p_ext = cloud[top_i[n_top - 1]];
+  Vec3 cap[kMaxCapPoints];
+  uint32_t n = 0;
+  for (size_t i = 0; i < cloud.size() && n < kMaxCapPoints; ++i) {
+    if (labels != nullptr && labels[i] != which) continue;
+    const Vec3 d = cloud[i] - p_ext;
+    const float along = hal::dot(cloud[i] - box.centre, axis) - s_ext;
+    if (along < -2 * p.band_m) continue;  // wider than the first fit's band: the later ones choose by the centre
+    if (hal::norm(d - hal::dot(d, axis) * axis) > p.lateral_m) continue;
+    cap[n++] = cloud[i];
+  }
+  if (n < std::max<uint32_t>(p.min_points, 4)) return false;
+  const double r = p.finger_radius_m;
+  // Start behind the visible surface: the cap's mean pushed away from the camera (at the origin) by r / 2.
+  const Eigen::Vector3d ax(axis.x, axis.y, axis.z);
+  bool use[kMaxCapPoints];
+  uint32_t used = 0;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (uint32_t i = 0; i < n; ++i) {
+    use[i] = hal::dot(cap[i] - box.centre, axis) >= s_ext - p.band_m;
+    if (use[i]) mean += Eigen::Vector3d(cap[i].x, cap[i].y, cap[i].z), ++used;
+  }
+  if (used < std::max<uint32_t>(p.min_points, 4)) return false;
+  mean /= double(used);
+  Eigen::Vector3d c = mean + 0.5 * r * mean.normalized();
+  for (int it = 0; it < 16; ++it) {
+    if (it == 4 || it == 8 || it == 12) {
+      // Once the centre is roughly right: the cap is the points beyond the centre along the axis (the
+      // finger's cylinder behind it would pull the centre back), without the mixed pixels and specks.
+      // The trim follows the noise: 2.5 times the RMS residual of the points used so far, at least trim_m.
+      double ss = 0;
+      for (uint32_t i = 0; i < n; ++i)
+        if (use[i]) ss += std::pow((Eigen::Vector3d(cap[i].x, cap[i].y, cap[i].z) - c).norm() - r, 2);
+      const double trim = std::max<double>(p.trim_m, 2.5 * std::sqrt(ss / std::max<uint32_t>(used, 1)));
+      used = 0;
+      for (uint32_t i = 0; i < n; ++i) {
+        const Eigen::Vector3d d = Eigen::Vector3d(cap[i].x, cap[i].y, cap[i].z) - c;
+        use[i] = d.dot(ax) >= -0.25 * r && std::fabs(d.norm() - r) <= trim;
+        used += use[i] ? 1 : 0;
+      }
+      if (used < std::max<uint32_t>(p.min_points, 4)) return false;
+    }
+    Eigen::Matrix3d jtj = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d jte = Eigen::Vector3d::Zero();
+    for (uint32_t i = 0; i < n; ++i) {
+      if (!use[i]) continue;
+      const Eigen::Vector3d d = Eigen::Vector3d(cap[i].x, cap[i].y, cap[i].z) - c;
+      const double dn = d.norm();
+      if (dn < 1e-9) continue;
+      const Eigen::Vector3d j = -d / dn;  // d(|p - c| - r) / dc
+      jtj += j * j.transpose();
+      jte += j * (dn - r);
+    }
+    // A small damping keeps the step bounded where the cap constrains the centre weakly.
+    jtj += 1e-6 * double(used) * Eigen::Matrix3d::Identity();
+    const Eigen::Vector3d step = jtj.ldlt().solve(-jte);
+    if (!step.allFinite()) return false;
+    c += step;
+
+  }
+  if (!c.allFinite() || (c - mean).norm() > 3 * r) return false;
+  tip = Vec3{static_cast<float>(c.x()), static_cast<float>(c.y()), static_cast<float>(c.z())} +
+        static_cast<float>(r) * axis;
+  if (cap_points != nullptr) *cap_points = used;
+  return true;
+}
+
 StillnessDetector::Event StillnessDetector::add(int64_t t_ns, Vec3 p) {
   if (n_ == 0) {
     n_ = 1;

@@ -75,6 +75,29 @@ const char* refusalName(Refusal r);
 bool fingertipOf(std::span<const rt::Point> cloud, const uint32_t* labels, uint32_t which, const rt::HandBox& box,
                  hal::Vec3 reach, float band_m, float finger_radius_m, hal::Vec3& tip);
 
+//! The robust fingertip: the finger's rounded end fitted as a sphere of known radius to the points of its cap.
+//! A single extreme point is noisy (depth noise, mixed pixels at the silhouette, the outlier removal eroding
+//! the thin end unevenly from frame to frame) and it lies on the camera-facing side of the cap, millimetres
+//! short of the tip and towards the camera by an amount that changes with the viewing angle. Here:
+//! the extreme along the long axis (reach side) is taken after skipping the `skip_extreme` farthest points;
+//! the cap is the points within `band_m` of it along the axis and `lateral_m` of it across (the neighbouring
+//! fingers end a few millimetres short but 18 mm or more to the side); a sphere of radius `finger_radius_m` is
+//! fitted to them (Gauss-Newton on |p - c| - r, points whose residual exceeds `trim_m` dropped after the first
+//! iterations); the tip is the centre plus the radius along the axis.
+struct FingertipParams {
+  float finger_radius_m = 0.009f;
+  float band_m = 0.009f;
+  float lateral_m = 0.013f;
+  uint32_t skip_extreme = 2;
+  float trim_m = 0.003f;
+  uint32_t min_points = 6;   //!< fewer cap points: no fingertip this frame
+};
+inline constexpr uint32_t kMaxCapPoints = 512;
+//! False when there are fewer than min_points cap points or the fit does not converge. `cap_points` (may be
+//! null) receives the points the fit kept.
+bool fingertipCap(std::span<const rt::Point> cloud, const uint32_t* labels, uint32_t which, const rt::HandBox& box,
+                  hal::Vec3 reach, const FingertipParams& p, hal::Vec3& tip, uint32_t* cap_points = nullptr);
+
 // ---- Stillness --------------------------------------------------------------------------------------------
 //! Decides when a fingertip has been held still: every sample within radius_m of the hold's running mean for
 //! hold_ns. O(1) memory (a sum and a count); the mean of the hold is the taken point.

@@ -53,7 +53,9 @@ const char* const kUsage =
     "                      targets on the glass)\n"
     "  --hold S            seconds a fingertip must be held still (default 1.0)\n"
     "  --still-mm R        ...within R mm (default 10)\n"
-    "  --finger-radius-mm R  the fingertip's rounding, corrected for as the camera sees it (default 9; 0: off)\n"
+    "  --finger-radius-mm R  the fingertip's radius: the finger's end is fitted as a sphere of it (default 9)\n"
+    "  --outlier-alpha A   the calibration pipeline's outlier removal (pipeline.alpha; default 0.5: the kiosk's\n"
+    "                      0.1 erodes the thin end of the finger by an amount that varies from frame to frame)\n"
     "  --timeout S         seconds per target before the procedure gives up (default 20)\n"
     "  --max-rms MM        largest RMS residual accepted (default 5)\n"
     "  --no-gate           take a held fingertip however far the configured pose puts it from the target\n"
@@ -180,6 +182,7 @@ int cmdCalibrate(int argc, char** argv) {
   fw::calib::ProcedureParams pp;
   float still_mm = pp.still_radius_m * 1e3f;
   float finger_mm = 9.0f;
+  float outlier_alpha = 0.5f;
   while (!a.done()) {
     const char* o = a.next();
     bool ok = true;
@@ -211,7 +214,8 @@ int cmdCalibrate(int argc, char** argv) {
       lp.depth_guide = ok;
     } else if (!std::strcmp(o, "--hold")) ok = a.f32(o, pp.hold_s, 0.1f, 10.0f);
     else if (!std::strcmp(o, "--still-mm")) ok = a.f32(o, still_mm, 1.0f, 100.0f);
-    else if (!std::strcmp(o, "--finger-radius-mm")) ok = a.f32(o, finger_mm, 0.0f, 30.0f);
+    else if (!std::strcmp(o, "--finger-radius-mm")) ok = a.f32(o, finger_mm, 4.0f, 30.0f);
+    else if (!std::strcmp(o, "--outlier-alpha")) ok = a.f32(o, outlier_alpha, -10.0f, 10.0f);
     else if (!std::strcmp(o, "--timeout")) ok = a.f32(o, pp.target_timeout_s, 1.0f, 600.0f);
     else if (!std::strcmp(o, "--max-rms")) ok = a.f32(o, pp.max_rms_mm, 0.1f, 100.0f);
     else if (!std::strcmp(o, "--no-gate")) gate = false;
@@ -322,6 +326,7 @@ int cmdCalibrate(int argc, char** argv) {
   if (frame->reserve(info.width, info.height) != fw::Status::Ok) return a.fail("no memory for a frame"), 1;
   rt::PipelineParams p = conf->board.pipeline;
   p.camera_to_display = prior;
+  p.alpha = outlier_alpha;
   const char* why = nullptr;
   if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("pipeline: %s", why), 2;
   auto pipeline = std::make_unique<rt::Pipeline>(p, clock);
@@ -364,6 +369,9 @@ int cmdCalibrate(int argc, char** argv) {
     return true;
   };
 
+  fw::calib::FingertipParams fp;
+  fp.finger_radius_m = finger_mm * 1e-3f;
+  fp.band_m = finger_mm * 1e-3f;
   const hal::Vec3 reach = disp_to_cam.rotate({0, 0, 1});  // the hand reaches into the space behind the display
   if (cam->startStream() != fw::Status::Ok) return a.fail("the ToF camera did not start"), 1;
   auto aim = [&](uint32_t frame_index) {
@@ -392,14 +400,18 @@ int cmdCalibrate(int argc, char** argv) {
     if (cam->poll(*frame) != fw::Status::Ok) continue;
     if (pipeline->processFrame(frame->view(), res) != fw::Status::Ok) return a.fail("pipeline failed"), 1;
     hal::Vec3 tip{};
-    hand = res.detected && fw::calib::fingertipOf(pipeline->cloud(), pipeline->clusters().labels(),
-                                                  static_cast<uint32_t>(res.cluster_index), res.raw, reach, 0.0f, finger_mm * 1e-3f, tip);
+    hand = res.detected && fw::calib::fingertipCap(pipeline->cloud(), pipeline->clusters().labels(),
+                                                   static_cast<uint32_t>(res.cluster_index), res.raw, reach, fp, tip);
     const fw::calib::Procedure::Event ev = proc->feed(clock.nowNs(), hand, tip);
     using E = fw::calib::Procedure::Event;
     if (ev == E::Taken || ev == E::Retake || ev == E::Done) {
       const uint32_t t = proc->lastTaken();
       const hal::Vec3 m = proc->measured(t);
-      if (!quiet) std::fprintf(stderr, "calibrate: target %2u taken (camera %.3f %.3f %.3f m)\n", t + 1, double(m.x), double(m.y), double(m.z));
+      // The simulated board knows where the fingertip really was: the target through the true pose.
+      const hal::Vec3 e = 1e3f * (m - inversePose(cam->cameraToDisplay()).apply(proc->target(t)));
+      if (!quiet)
+        std::fprintf(stderr, "calibrate: target %2u taken (camera %.3f %.3f %.3f m; sim: %+.1f %+.1f %+.1f mm from the "
+                     "true fingertip)\n", t + 1, double(m.x), double(m.y), double(m.z), double(e.x), double(e.y), double(e.z));
       if (!show("taken", t + 1)) return a.fail("display: rendering failed"), 1;
     }
     if (ev == E::Retake && !quiet)

@@ -12,3 +12,9 @@ if(TARGET backreach)
                                       ${CMAKE_CROSSCOMPILING_EMULATOR})
   set_tests_properties(calibrate_e2e PROPERTIES TIMEOUT 300 LABELS cli)
 endif()
+if(TARGET backreach)
+  # Host only: about 1,000 pipeline frames (skipped, exit 77, under the emulator).
+  add_test(NAME calibrate_accuracy COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/calibrate_accuracy_test.sh
+                                          $<TARGET_FILE:backreach> ${CMAKE_CROSSCOMPILING_EMULATOR})
+  set_tests_properties(calibrate_accuracy PROPERTIES TIMEOUT 300 LABELS cli SKIP_RETURN_CODE 77)
+endif()

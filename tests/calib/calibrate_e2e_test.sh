@@ -30,21 +30,20 @@ check() {  # NAME EXPR (awk, with the value as v)
 # The starting pose really was off: about 35 mm and 4 degrees.
 check prior_error_mm "v > 30"
 check prior_error_deg "v > 3"
-# Recovered against the truth. The stated tolerance (10 mm, 1 degree) is what the simulated hand allows: the
-# extreme point of its cloud along the box's long axis lies a few millimetres off the touching fingertip,
-# by an amount that varies over the targets (README, "Installer calibration").
-check truth_error_mm "v < 10"
+# Recovered against the truth. 8 targets of 0.4 s each keep this run short enough for emulation; its bounds
+# are what 8 short holds allow (the 18-target procedure reaches 3 mm and 0.5 degrees: calibrate_accuracy).
+check truth_error_mm "v < 4"
 check truth_error_deg "v < 1.0"
 check rms_mm "v < 5"
 # The hand spheres: far off the hand before, within a few millimetres after.
 check contact_before_mean_mm "v > 25"
-check contact_after_mean_mm "v < 8"
+check contact_after_mean_mm "v < 4"
 check contact_frames "v >= 10"
 grep -q "RMS residual" "$tmp/err.txt" && ok "console: the report" || bad "console: the report"
 grep -q "target  8 taken" "$tmp/err.txt" && ok "console: progress per target" || bad "console: progress per target"
 grep -q "replace it with the calibration" "$tmp/err.txt" && ok "asked before replacing" || bad "asked before replacing"
 expect "the written file passes config check" 0 "off.toml: ok" -- config check "$tmp/off.toml"
-expect "and holds the new pose" 0 "rotation_deg = \[55\.[0-9]+" -- config show "$tmp/off.toml"
+expect "and holds the new pose" 0 "rotation_deg = \[5[45]\.[0-9]+" -- config show "$tmp/off.toml"
 ls "$tmp"/off.toml.tmp.* >/dev/null 2>&1 && bad "no temporary file is left" || ok "no temporary file is left"
 
 finish calibrate_e2e

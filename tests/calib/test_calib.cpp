@@ -266,6 +266,68 @@ TEST(CalibFingertip, CorrectsForTheRoundedEndTheCameraSees) {
   EXPECT_LT(hal::norm(tip - truth), 0.0005f);
 }
 
+// A finger of radius r pointing along f, its end a sphere at c, as a camera at the origin sees it (the visible
+// side of the cap and of the cylinder behind it, on a grid of rays), a shorter neighbouring finger 19 mm to the
+// side, a few flying pixels beyond the tip, and depth noise.
+struct FingerCloud {
+  rt::Point pts[4000];
+  uint32_t n = 0;
+  void add(Vec3 p) { if (n < 4000) pts[n++] = p; }
+};
+void addFinger(FingerCloud& fc, Vec3 c, Vec3 f, float r, float length, std::mt19937& rng, float sigma) {
+  std::normal_distribution<float> g(0.0f, sigma);
+  Vec3 s = hal::normalized(hal::cross(f, {0, 0, 1}));
+  for (float along = -length; along <= r; along += 0.0015f)
+    for (float across = -r; across <= r; across += 0.0015f)
+      for (float up = -r; up <= r; up += 0.0015f) {
+        // Sample the capsule's surface and keep the points that face the camera.
+        Vec3 q, nrm;
+        if (along <= 0) {
+          if (std::fabs(across * across + up * up - r * r) > 0.0022f * r) continue;
+          nrm = hal::normalized(across * s + up * hal::cross(f, s));
+          q = c + along * f + r * nrm;
+        } else {
+          const float rr = along * along + across * across + up * up;
+          if (std::fabs(rr - r * r) > 0.0022f * r) continue;
+          nrm = hal::normalized(along * f + across * s + up * hal::cross(f, s));
+          q = c + r * nrm;
+        }
+        if (hal::dot(nrm, q) >= 0) continue;  // facing away from the camera
+        fc.add(q + g(rng) * hal::normalized(q));  // depth noise along the ray
+      }
+}
+
+TEST(CalibFingertip, TheCapFitFindsTheTipThatTheExtremePointMisses) {
+  const float r = 0.009f;
+  const Vec3 c{0.01f, 0.05f, 0.32f};
+  const Vec3 f = hal::normalized({0.0f, -0.85f, 0.53f});  // the hand reaches away and down, as in the kiosk
+  const Vec3 truth = c + r * f;
+  std::mt19937 rng(7);
+  FingerCloud fc;
+  addFinger(fc, c, f, r, 0.05f, rng, 0.0015f);
+  const Vec3 side = hal::normalized(hal::cross(f, {0, 0, 1}));
+  addFinger(fc, c + 0.019f * side - 0.006f * f, f, r, 0.05f, rng, 0.0015f);
+  for (int k = 1; k <= 2; ++k) fc.add(truth + (0.01f * float(k)) * hal::normalized(truth));  // flying pixels
+  ASSERT_GT(fc.n, 200u);
+  rt::HandBox box;
+  box.centre = c - 0.1f * f;
+  box.axes[0] = -1.0f * f;  // either sign: the reach decides
+  Vec3 tip;
+  ASSERT_TRUE(fw::calib::fingertipOf({fc.pts, fc.n}, nullptr, 0, box, f, 0.0f, 0.0f, tip));
+  const float extreme_err = hal::norm(tip - truth);
+  fw::calib::FingertipParams fp;
+  fp.finger_radius_m = r;
+  fp.band_m = r;
+  uint32_t used = 0;
+  ASSERT_TRUE(fw::calib::fingertipCap({fc.pts, fc.n}, nullptr, 0, box, f, fp, tip, &used));
+  const float cap_err = hal::norm(tip - truth);
+  EXPECT_GT(extreme_err, 0.004f);  // the extreme single point: a flying pixel, centimetres off
+  EXPECT_LT(cap_err, 0.0015f) << "cap fit " << cap_err * 1e3f << " mm, extreme point " << extreme_err * 1e3f << " mm";
+  EXPECT_GE(used, 20u);
+  // Too few points: no fingertip.
+  EXPECT_FALSE(fw::calib::fingertipCap({fc.pts, 3}, nullptr, 0, box, f, fp, tip));
+}
+
 TEST(CalibStillness, TakesAHeldPointAfterTheHoldTime) {
   fw::calib::StillnessDetector s(0.01f, 1'000'000'000, 8);
   using E = fw::calib::StillnessDetector::Event;
