@@ -27,7 +27,7 @@ expect "targets on the glass the camera cannot see: mount a depth guide" 1 \
 # The simulated installer's hand never holds still at target 1 (a 2 cm circle): refused after the timeout.
 expect "a hand that keeps moving: refused with what to do" 1 '"refusal":"hand_moved".*hold it still' -- \
   calibrate --config "$tmp/off.toml" --out "$tmp/a.toml" --depth-guide 0.25,0.35 --area 0.2,0.14 --grid 2,2 \
-  --hold 0.4 --sim-shake 1 --timeout 2
+  --hold 0.4 --sim-shake 1 --timeout 1
 [ ! -e "$tmp/a.toml" ] && ok "a refusal writes no file" || bad "a refusal writes no file"
 
 # An existing file is not replaced on a no (asked before any target).
