@@ -232,11 +232,17 @@ fw::Status KioskApp::init(const AppConfig& config, const char** what) {
 fw::Status KioskApp::initHealth(const char** what) {
   health_ = std::make_unique<rt::health::Supervisor>();
   health_->setNotice(config_.status_notice);
-  const auto e = health_->registerThread(rt::health::kExecutiveThread.name, rt::health::kExecutiveThread.warn_ns,
-                                       int64_t{config_.executive_fatal_ms} * rt::health::kMs);
-  const auto io = health_->registerThread(rt::health::kTofIoThread);
+  // health.min_fatal_ms raises every thread's fatal threshold (an emulated CPU is slow everywhere).
+  const int64_t min_fatal_ns = int64_t{config_.min_fatal_ms} * rt::health::kMs;
+  const auto reg = [&](const char* name, int64_t warn_ns, int64_t fatal_ns) {
+    return health_->registerThread(name, warn_ns, std::max(fatal_ns, min_fatal_ns));
+  };
+  const auto regT = [&](const rt::health::ThreadThresholds& t) { return reg(t.name, t.warn_ns, t.fatal_ns); };
+  const int64_t exec_fatal_ns = std::max(int64_t{config_.executive_fatal_ms} * rt::health::kMs, min_fatal_ns);
+  const auto e = reg(rt::health::kExecutiveThread.name, rt::health::kExecutiveThread.warn_ns, exec_fatal_ns);
+  const auto io = regT(rt::health::kTofIoThread);
   // The logger thread is supervised only when there is a log to write.
-  const auto lg = config_.log_path ? health_->registerThread(rt::health::kLoggerThread) : fw::Result<rt::health::ThreadId>(rt::health::ThreadId{0xff});
+  const auto lg = config_.log_path ? regT(rt::health::kLoggerThread) : fw::Result<rt::health::ThreadId>(rt::health::ThreadId{0xff});
   if (!e.ok() || !io.ok() || !lg.ok()) {
     *what = "health supervisor: cannot register the threads";
     return fw::Status::NoSpace;
@@ -245,7 +251,7 @@ fw::Status KioskApp::initHealth(const char** what) {
   hb_io_ = io.value();
   hb_logger_ = lg.value();
   if (rendering()) {
-    const auto r = health_->registerThread(rt::health::kRenderThread);
+    const auto r = regT(rt::health::kRenderThread);
     if (!r.ok()) {
       *what = "health supervisor: cannot register the render thread";
       return fw::Status::NoSpace;
@@ -253,18 +259,21 @@ fw::Status KioskApp::initHealth(const char** what) {
     hb_render_ = r.value();
   }
   if (hal_.webcam) {
-    const auto c = health_->registerThread(rt::health::kCamIoThread);
+    const auto c = regT(rt::health::kCamIoThread);
     if (!c.ok()) {
       *what = "health supervisor: cannot register the webcam thread";
       return fw::Status::NoSpace;
     }
     hb_cam_ = c.value();
   }
-  // The detection's pool workers (the executive is worker 0).
+  // The detection's pool workers (the executive is worker 0). The executive beats for them from its health
+  // stage, so a worker's heartbeat is never fresher than the executive's frame: a slow frame ages both
+  // alike, and a worker's thresholds are the executive's (health.executive_fatal_ms included), or a slow
+  // frame that the executive's allowance accepts would grade every idle worker as hung.
   for (uint32_t w = 1; w < pipeline_->workers().workers(); ++w) {
     char name[24];  // "worker1".."worker7"
     std::snprintf(name, sizeof name, "%s%u", rt::health::kWorkerThread.name, w);
-    const auto id = health_->registerThread(name, rt::health::kWorkerThread.warn_ns, rt::health::kWorkerThread.fatal_ns);
+    const auto id = reg(name, rt::health::kWorkerThread.warn_ns, std::max(rt::health::kWorkerThread.fatal_ns, exec_fatal_ns));
     if (!id.ok()) {
       *what = "health supervisor: cannot register the detection's workers";
       return fw::Status::NoSpace;

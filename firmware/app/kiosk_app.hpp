@@ -167,6 +167,9 @@ struct AppConfig {
   //! The executive thread's fatal heartbeat threshold (health.executive_fatal_ms): a frame slower than this
   //! is taken for a hang, and the fault latches (kicks withheld). Emulated CPUs need more than the default.
   uint32_t executive_fatal_ms = static_cast<uint32_t>(rt::health::kExecutiveThread.fatal_ns / rt::health::kMs);
+  //! Every supervised thread's fatal threshold is at least this (health.min_fatal_ms; 0: each its own). An
+  //! emulated or much slower CPU starves the sensor I/O and render threads as well as the executive.
+  uint32_t min_fatal_ms = 0;
   //! The adaptive point budget (rt::PointBudget): its max_points and stage budget are set at init from
   //! pipeline.point_budget and the detection's stage budgets.
   //! Off by default (pipeline.adaptive_budget): the results then depend on the input alone, not on the

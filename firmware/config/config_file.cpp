@@ -339,6 +339,7 @@ const Key kSchema[] = {
   FW_KEY("health", "heartbeat_line", Int, 0, 1023, "", nullptr, board.heartbeat_offset, "toggled after every healthy frame"),
   FW_KEY("health", "led_line", Int, 0, 1023, "", nullptr, board.led_offset, "the status LED"),
   FW_KEY("health", "executive_fatal_ms", Int, 100, 60'000, "ms", nullptr, board.executive_fatal_ms, "the frame executive's heartbeat older than this: hung"),
+  FW_KEY("health", "min_fatal_ms", Int, 0, 60'000, "ms", nullptr, board.min_fatal_ms, "every supervised thread's fatal threshold at least this; 0: their own"),
   FW_KEY("output", "video", Path, 0, 0, "", nullptr, video_path, "Y4M of every rendered frame"),
   FW_KEY("output", "snapshots", Path, 0, 0, "", nullptr, snapshot_dir, "PNG snapshots folder"),
   FW_KEY("output", "snapshot_every", Int, 1, 100'000, "frames", nullptr, board.snapshot_every, "one snapshot every N frames"),

@@ -32,7 +32,9 @@ inline constexpr ThreadThresholds kCamIoThread{"cam_io", 250 * kMs, 2'000 * kMs}
 inline constexpr ThreadThresholds kRenderThread{"render", 100 * kMs, 2'000 * kMs};
 inline constexpr ThreadThresholds kLoggerThread{"logger", 1'000 * kMs, 5'000 * kMs};
 //! The detection's pool workers ("worker1", ...): the executive beats for each one that is idle after the
-//! detection (a worker still busy on its range then has stalled; its stage already faulted).
+//! detection (a worker still busy on its range then has stalled; its stage already faulted). Their fatal
+//! threshold follows the executive's when that is raised (health.executive_fatal_ms): the beats come from
+//! the executive's frame.
 inline constexpr ThreadThresholds kWorkerThread{"worker", 2 * cfg::kFramePeriodNs, 1'000 * kMs};
 
 //! Timeout requested from /dev/watchdog (the driver may grant another; the supervisor uses the granted one).

@@ -391,6 +391,116 @@ TEST(SimBoard, TheExecutiveFatalThresholdIsConfigurable) {
   }
 }
 
+// The pool workers are beaten for by the executive's frame, so a slow frame that the executive's allowance
+// accepts must not grade them as hung: a 1.2 s frame with executive_fatal_ms 3000 leaves two workers
+// healthy (they once kept their own 1 s threshold, and the fault latched). A worker whose beats really stop
+// still faults, within the raised threshold. The stalls dominate any frame time, host or qemu.
+TEST(SimBoard, PoolWorkersFollowTheExecutivesFatalThreshold) {
+  for (const bool hang : {false, true}) {
+    boards::BoardConfig c = baseConfig("");
+    c.paced = false;
+    c.display = boards::DisplayOutput::None;
+    c.workers = 3;
+    c.executive_fatal_ms = 3000;
+    if (hang) {
+      c.hang_count = 1;
+      std::snprintf(c.hangs[0].thread, sizeof c.hangs[0].thread, "worker2");
+      c.hangs[0].frame = 10;
+    }
+    auto b = std::make_unique<boards::System>();
+    const char* what = "";
+    ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+    ASSERT_EQ(b->injectStall("knn", 20, 1'200'000'000, 1), fw::Status::Ok);
+    // Three frames of 1.2 s: each within the executive's 3 s, together past 3 s since worker2's last beat.
+    if (hang) {
+      ASSERT_EQ(b->injectStall("physics", 25, 1'200'000'000, 3), fw::Status::Ok);
+    }
+    EXPECT_EQ(b->run(40), fw::Status::Ok);
+    const auto& h = b->supervisor();
+    const auto w1 = h.findThread("worker1"), w2 = h.findThread("worker2");
+    ASSERT_TRUE(w1.ok());
+    ASSERT_TRUE(w2.ok());
+    EXPECT_EQ(h.thread(w1.value()).fatal_ns, 3000 * rt::health::kMs);
+    std::printf("[ figures  ] %s: fatals %llu, state %s, worker2 %s\n", hang ? "worker2 hung" : "slow frame",
+                (unsigned long long)h.counters().fatals, rt::health::stateName(b->lastHealth().state),
+                rt::health::levelName(h.thread(w2.value()).level));
+    if (hang) {
+      EXPECT_EQ(b->lastHealth().state, rt::health::State::Fault);
+      EXPECT_EQ(h.thread(w2.value()).level, rt::health::Level::Fatal);
+      EXPECT_EQ(h.thread(w1.value()).fatals, 0u) << "worker1 kept beating";
+    } else {
+      EXPECT_NE(b->lastHealth().state, rt::health::State::Fault);
+      EXPECT_EQ(h.counters().fatals, 0u);
+    }
+  }
+}
+
+// health.min_fatal_ms: an emulated CPU starves every thread, not only the executive. Unpaced, the frame
+// source beats for the sensor I/O thread, so a 2.5 s frame silences tof_io past its own 2 s threshold: with
+// only the executive's allowance raised the fault latches; with min_fatal_ms 5000 it does not (the margin
+// covers a frame's own time under qemu). The stall dominates any frame time, host or qemu.
+struct MinFatalRun {
+  rt::health::State state;
+  rt::health::ThreadHealth io, exec;
+  uint64_t fatals;
+};
+MinFatalRun minFatalRun(uint32_t exec_ms, uint32_t min_ms, bool hang) {
+  boards::BoardConfig c = baseConfig("");
+  c.paced = false;
+  c.display = boards::DisplayOutput::None;
+  c.executive_fatal_ms = exec_ms;
+  c.min_fatal_ms = min_ms;
+  if (hang) {
+    c.hang_count = 1;
+    std::snprintf(c.hangs[0].thread, sizeof c.hangs[0].thread, "tof_io");
+    c.hangs[0].frame = 22;
+  }
+  auto b = std::make_unique<boards::System>();
+  const char* what = "";
+  MinFatalRun r{};
+  EXPECT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+  if (hang) {
+    // Three frames of 2 s: each within every threshold, together past 5 s since tof_io's last beat.
+    EXPECT_EQ(b->injectStall("physics", 25, 2'000'000'000, 3), fw::Status::Ok);
+  } else {
+    EXPECT_EQ(b->injectStall("knn", 20, 2'500'000'000, 1), fw::Status::Ok);
+  }
+  EXPECT_EQ(b->run(hang ? 30 : 25), fw::Status::Ok);
+  const auto& h = b->supervisor();
+  const auto io = h.findThread(rt::health::kTofIoThread.name), ex = h.findThread(rt::health::kExecutiveThread.name);
+  EXPECT_TRUE(io.ok() && ex.ok());
+  r.state = b->lastHealth().state;
+  r.io = h.thread(io.value());
+  r.exec = h.thread(ex.value());
+  r.fatals = h.counters().fatals;
+  std::printf("[ figures  ] executive_fatal_ms %u, min_fatal_ms %u%s: tof_io fatal at %lld ms (%u fatals), executive "
+              "at %lld ms, state %s\n", exec_ms, min_ms, hang ? ", tof_io hung" : "",
+              (long long)(r.io.fatal_ns / rt::health::kMs), r.io.fatals, (long long)(r.exec.fatal_ns / rt::health::kMs),
+              rt::health::stateName(r.state));
+  return r;
+}
+
+TEST(SimBoard, TheMinimumFatalThresholdCoversEveryThread) {
+  const MinFatalRun only_exec = minFatalRun(5000, 0, false);
+  EXPECT_EQ(only_exec.io.fatal_ns, rt::health::kTofIoThread.fatal_ns);
+  EXPECT_EQ(only_exec.state, rt::health::State::Fault);
+  EXPECT_GE(only_exec.io.fatals, 1u) << "the sensor I/O thread kept its 2 s";
+  EXPECT_EQ(only_exec.exec.fatals, 0u);
+
+  const MinFatalRun all = minFatalRun(1000, 5000, false);
+  EXPECT_EQ(all.io.fatal_ns, 5000 * rt::health::kMs);
+  EXPECT_EQ(all.exec.fatal_ns, 5000 * rt::health::kMs) << "the executive's 1 s raised too";
+  EXPECT_NE(all.state, rt::health::State::Fault);
+  EXPECT_EQ(all.fatals, 0u);
+}
+
+// ... and a thread that really hangs still stops the kicks once the raised threshold has passed.
+TEST(SimBoard, AHungThreadFaultsPastTheMinimumFatalThreshold) {
+  const MinFatalRun hung = minFatalRun(1000, 5000, true);
+  EXPECT_EQ(hung.state, rt::health::State::Fault);
+  EXPECT_EQ(hung.io.level, rt::health::Level::Fatal);
+  EXPECT_EQ(hung.exec.fatals, 0u) << "each frame within the executive's threshold";
+}
 
 // ---- A slower board: the adaptive point budget -----------------------------------------------------------
 
