@@ -254,6 +254,8 @@ def run(a, qemu, qmp_path, ctl_path, serial, out):
                 ok, name_detail = rest.split(" ", 1)
                 results.append((ok == "ok", name_detail))
                 log(f"{'ok  ' if ok == 'ok' else 'FAIL'} {name_detail}")
+            elif kind == "STATUS":
+                log(f"firmware STATUS= {rest}")
             elif kind == "LOG":
                 log_lines.append(rest)
                 print("    journal| " + rest, flush=True)

@@ -5,6 +5,7 @@
 #   BR CHECK ok|FAIL <name> <detail>
 #   BR SCREEN                   asks the host for a screendump; the host answers "SHOT ok|FAIL <detail>"
 #   BR LOG <text>               the guest journal's tail after a failed check
+#   BR STATUS <text>            the firmware's STATUS= to systemd, on every change
 #   BR DONE <failures>
 # Every wait is bounded; the host bounds the whole run as well.
 set -u
@@ -13,6 +14,7 @@ exec 3<>"$PORT"
 fails=0
 say() { echo "BR $*" >&3; echo "BR $*"; }
 journal_tail() {
+  echo "BR LOG backreach STATUS=: $(systemctl show -p StatusText --value backreach)" >&3
   journalctl -b --no-pager -n 40 -u backreach | sed 's/^/BR LOG /' >&3
   journalctl -b --no-pager -n 15 -p warning | sed 's/^/BR LOG /' >&3
 }
@@ -27,6 +29,18 @@ wait_for() {  # wait_for SECONDS CONDITION...: polls every second
   return 1
 }
 active() { [ "$(systemctl is-active backreach)" = active ]; }
+
+# The firmware's health as it tells systemd (STATUS=: the thread that is late or silent), on every change,
+# for the host's log: a watchdog restart then says which thread stopped the kicks.
+(
+  last=""
+  while :; do
+    st=$(systemctl show -p StatusText --value backreach 2>/dev/null)
+    [ "$st" != "$last" ] && { echo "BR STATUS $st" >&3; last=$st; }
+    sleep 1
+  done
+) &
+status_watch=$!
 
 # 1. READY=1: the unit is ordered after backreach.service, so this runs once it is active (or has failed).
 ready_us=$(prop ActiveEnterTimestampMonotonic)
@@ -67,6 +81,7 @@ check "systemd holds the hardware watchdog" "$(ls -l /proc/1/fd 2>/dev/null | gr
 pid=$(prop MainPID)
 clients=/sys/kernel/debug/dri/0/clients
 drm_clients() {  # the client lines whose pid is one of the firmware's threads: "tid master"
+  pid=$(prop MainPID)  # read again on every try: a restart changes it
   local tids; tids=" $(ls /proc/"$pid"/task 2>/dev/null | paste -sd' ') "
   awk 'NR > 1 && NF >= 7 { print $(NF-5), $(NF-3) }' "$clients" 2>/dev/null |
     while read -r t m; do [[ "$tids" == *" $t "* ]] && echo "$t $m"; done
@@ -74,7 +89,7 @@ drm_clients() {  # the client lines whose pid is one of the firmware's threads: 
 drm_master() { drm_clients | grep -q ' y$'; }
 wait_for 20 drm_master
 check "KMS: the firmware is DRM master of virtio-gpu" \
-  "debugfs $(mountpoint -q /sys/kernel/debug && echo mounted || echo 'not mounted'); firmware pid $pid, its clients (tid master): $(drm_clients | paste -sd,); all: $(tail -n +2 "$clients" 2>/dev/null | tr -s ' ' | paste -sd';'); connectors enabled: $(cat /sys/class/drm/card0-*/enabled 2>/dev/null | paste -sd,)" \
+  "debugfs $(mountpoint -q /sys/kernel/debug && echo mounted || echo 'not mounted'); firmware pid $(prop MainPID), its clients (tid master): $(drm_clients | paste -sd,); all: $(tail -n +2 "$clients" 2>/dev/null | tr -s ' ' | paste -sd';'); connectors enabled: $(cat /sys/class/drm/card0-*/enabled 2>/dev/null | paste -sd,)" \
   drm_master
 sleep 5
 say SCREEN
@@ -117,4 +132,5 @@ sleep 2
 wait_for 150 active
 check "good configuration again: the unit is active" "$(systemctl is-active backreach)" active
 
+kill "$status_watch" 2>/dev/null
 say DONE "$fails"
