@@ -23,7 +23,6 @@ namespace {
 constexpr int64_t kUs = 1000;
 //! The longest any start-up hand-over waits (the executive thread's set-up, the renderer's first frame,
 //! which compiles the shaders: seconds on a loaded software renderer, more under emulation).
-constexpr int64_t kStartWaitNs = 120'000'000'000;
 //! Unpaced runs with file outputs wait this long at most for the renderer to catch up before a frame.
 constexpr int64_t kRenderCatchUpNs = 10'000'000'000;
 //! At the end, the renderer gets this long to finish the last scene.
@@ -649,12 +648,12 @@ fw::Status KioskApp::startExec(KioskApp* a) {
     a->rt_outcome_ = rt::exec::becomeRealtime(a->config_.rt_priority, a->config_.lock_memory);
     if (a->config_.on_rt_thread) a->config_.on_rt_thread(a->config_.on_rt_thread_ctx);
     a->phase_.store(1);
-    if (!waitBounded(a->clock_, kStartWaitNs, 1'000'000, [a] { return a->phase_.load() >= 2; }))
+    if (!waitBounded(a->clock_, a->config_.start_timeout_ns, 1'000'000, [a] { return a->phase_.load() >= 2; }))
       a->abort_run_.store(true);
     if (!a->abort_run_.load()) a->exec_->run(a->run_frames_, a->first_release_);
     a->phase_.store(3);
   });
-  if (!waitBounded(a->clock_, kStartWaitNs, 1'000'000, [a] { return a->phase_.load() >= 1; })) {
+  if (!waitBounded(a->clock_, a->config_.start_timeout_ns, 1'000'000, [a] { return a->phase_.load() >= 1; })) {
     std::snprintf(a->render_error_.text, sizeof a->render_error_.text, "the executive thread did not set up in time");
     return fw::Status::Timeout;
   }
@@ -676,9 +675,9 @@ fw::Status KioskApp::startRender(KioskApp* a) {
   }
   a->render_running_.store(true);
   a->render_thread_ = std::thread([a] { a->renderThread(); });
-  if (!waitBounded(a->clock_, kStartWaitNs, 1'000'000, [a] { return a->render_ready_.load(); })) {
+  if (!waitBounded(a->clock_, a->config_.start_timeout_ns, 1'000'000, [a] { return a->render_ready_.load(); })) {
     std::snprintf(a->render_error_.text, sizeof a->render_error_.text, "the renderer did not start within %lld s",
-                  (long long)(kStartWaitNs / 1'000'000'000));
+                  (long long)(a->config_.start_timeout_ns / 1'000'000'000));
     return fw::Status::Timeout;
   }
   return a->render_failed_.load() ? fw::Status::IoError : fw::Status::Ok;

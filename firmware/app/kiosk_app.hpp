@@ -163,6 +163,9 @@ struct AppConfig {
   uint64_t config_hash = 0;               //!< of the effective configuration, for the log's identity records
   bool journal = true;                    //!< aggregated summaries to the journal
   int64_t journal_interval_ns = 60'000'000'000;
+  //! Start-up's bounded waits (executive.start_timeout_s): the renderer's EGL set-up and first frame (its
+  //! shaders compile then: minutes on an emulated CPU), the executive's first frame.
+  int64_t start_timeout_ns = 120'000'000'000;
   uint32_t watchdog_timeout_s = rt::health::kDefaultHwWatchdogTimeoutS;
   //! The executive thread's fatal heartbeat threshold (health.executive_fatal_ms): a frame slower than this
   //! is taken for a hang, and the fault latches (kicks withheld). Emulated CPUs need more than the default.

@@ -304,6 +304,7 @@ const Key kSchema[] = {
   FW_KEY("display", "anaglyph", Choice, 0, 0, "", kAnaglyphNames, board.render.anaglyph, "red/cyan colour masks or Dubois' matrices"),
   FW_KEY("executive", "rt_priority", Int, 0, 99, "", nullptr, board.rt_priority, "SCHED_FIFO priority of the executive; 0: normal scheduling"),
   FW_KEY("executive", "lock_memory", Bool, 0, 0, "", nullptr, board.lock_memory, "mlockall at start"),
+  FW_KEY("executive", "start_timeout_s", Seconds, 10.0, 3'600.0, "s", nullptr, board.start_timeout_ns, "start-up (the renderer's first frame, the executive's) must end within this"),
   FW_KEY("pipeline", "amplitude_min", Int, 0, 65535, "", nullptr, board.pipeline.amplitude_min, "weak-pixel threshold"),
   FW_KEY("pipeline", "min_range_m", Number, 0.0, 10.0, "m", nullptr, board.pipeline.min_range_m, "range gate on z: nearest"),
   FW_KEY("pipeline", "max_range_m", Number, 0.1, 10.0, "m", nullptr, board.pipeline.max_range_m, "range gate on z: farthest"),

@@ -162,6 +162,8 @@ TEST(ConfigFiles, DefaultsMatchTheBoardsAndRun) {
   EXPECT_EQ(c.board.rt_priority, b.rt_priority);
   EXPECT_EQ(c.board.watchdog_timeout_s, b.watchdog_timeout_s);
   EXPECT_EQ(c.board.executive_fatal_ms, 1000u);
+  EXPECT_EQ(c.board.min_fatal_ms, 0u);
+  EXPECT_EQ(c.board.start_timeout_ns, 120'000'000'000);
   expectPoseNear(c.board.tof_to_display, b.tof_to_display, 0);
 }
 
@@ -513,7 +515,7 @@ TEST(ConfigRoundTrip, WriteThenParseGivesTheSameValues) {
       "[webcam.intrinsics]\nwidth = 1280\nheight = 720\nfx = 1000.5\nfy = 999.25\ncx = 640\ncy = 360.5\n"
       "[display]\nwidth_m = 0.5\nheight_m = 0.3\noutput = \"headless\"\ndrm_device = \"/dev/dri/card1\"\n"
       "anaglyph = \"dubois\"\n"
-      "[executive]\nrt_priority = 10\nlock_memory = false\n"
+      "[executive]\nrt_priority = 10\nlock_memory = false\nstart_timeout_s = 280\n"
       "[pipeline]\namplitude_min = 180\nmin_range_m = 0.1\nmax_range_m = 1.2\nbackground = false\n"
       "background_frames = 30\nbackground_margin_m = 0.02\ndownsample = \"2x2\"\npoint_budget = 8000\nk = 24\n"
       "k0 = 8\nalpha = 0.3\ncluster_tolerance_m = 0.02\nmin_cluster_points = 40\nrule = \"volume\"\n"
@@ -523,7 +525,7 @@ TEST(ConfigRoundTrip, WriteThenParseGivesTheSameValues) {
       "[log]\ndeadline_log = \"/var/log/with \\\"quotes\\\" and \\\\ backslash.log\"\njournal = false\n"
       "journal_interval_s = 2.5\nblackbox_dir = \"/var/bb\"\n"
       "[health]\nwatchdog_device = \"/dev/watchdog1\"\nwatchdog_timeout_s = 30\ngpio_chip = \"/dev/gpiochip2\"\n"
-      "heartbeat_line = 7\nled_line = 8\nexecutive_fatal_ms = 6000\n"
+      "heartbeat_line = 7\nled_line = 8\nexecutive_fatal_ms = 6000\nmin_fatal_ms = 4000\n"
       "[output]\nvideo = \"v.y4m\"\nsnapshots = \"snaps\"\nsnapshot_every = 9\ncontact_sheet = \"sheet.png\"\n"
       "record = \"r.brec\"\n",
       *a);
@@ -548,6 +550,8 @@ TEST(ConfigRoundTrip, WriteThenParseGivesTheSameValues) {
   EXPECT_EQ(b->board.journal_interval_ns, 2'500'000'000);
   EXPECT_EQ(b->board.heartbeat_offset, 7u);
   EXPECT_EQ(b->board.executive_fatal_ms, 6000u);
+  EXPECT_EQ(b->board.min_fatal_ms, 4000u);
+  EXPECT_EQ(b->board.start_timeout_ns, 280'000'000'000);
   EXPECT_STREQ(b->board.record_path, "r.brec");
   EXPECT_STREQ(b->board.kms.device, "/dev/dri/card1");
   expectPoseNear(b->board.tof_to_display, a->board.tof_to_display);
