@@ -67,6 +67,8 @@ BoardConfig boardConfigOf(const fw::config::LoadedConfig& c) {
   b.blackbox_memory_mb = s.blackbox_memory_mb;
   b.watchdog_timeout_s = s.watchdog_timeout_s;
   b.executive_fatal_ms = s.executive_fatal_ms;
+  b.min_fatal_ms = s.min_fatal_ms;
+  b.start_timeout_ns = s.start_timeout_ns;
   b.heartbeat_offset = s.heartbeat_offset;
   b.led_offset = s.led_offset;
   b.snapshot_every = s.snapshot_every;
@@ -125,6 +127,8 @@ BoardSettings settingsOf(const BoardConfig& b) {
   s.blackbox_memory_mb = b.blackbox_memory_mb;
   s.watchdog_timeout_s = b.watchdog_timeout_s;
   s.executive_fatal_ms = b.executive_fatal_ms;
+  s.min_fatal_ms = b.min_fatal_ms;
+  s.start_timeout_ns = b.start_timeout_ns;
   s.heartbeat_offset = b.heartbeat_offset;
   s.led_offset = b.led_offset;
   s.snapshot_every = b.snapshot_every;

@@ -104,6 +104,8 @@ struct BoardSettings {
   uint32_t blackbox_memory_mb = 256;
   uint32_t watchdog_timeout_s = 10;
   uint32_t executive_fatal_ms = 1'000;
+  uint32_t min_fatal_ms = 0;                      //!< health.min_fatal_ms (0: each thread its own)
+  int64_t start_timeout_ns = 120'000'000'000;   //!< executive.start_timeout_s
   uint32_t heartbeat_offset = 0;
   uint32_t led_offset = 1;
   uint32_t snapshot_every = 45;

@@ -99,6 +99,8 @@ void expectBoardFieldsEq(const BoardConfig& a, const BoardConfig& b) {
   EXPECT_EQ(a.blackbox_memory_mb, b.blackbox_memory_mb);
   EXPECT_EQ(a.watchdog_timeout_s, b.watchdog_timeout_s);
   EXPECT_EQ(a.executive_fatal_ms, b.executive_fatal_ms);
+  EXPECT_EQ(a.min_fatal_ms, b.min_fatal_ms);
+  EXPECT_EQ(a.start_timeout_ns, b.start_timeout_ns);
   EXPECT_EQ(a.heartbeat_offset, b.heartbeat_offset);
   EXPECT_EQ(a.led_offset, b.led_offset);
   EXPECT_EQ(a.snapshot_every, b.snapshot_every);
@@ -177,7 +179,7 @@ TEST(ConfigBinding, EveryKeySurvivesTheBoardAndBack) {
       "[webcam.intrinsics]\nwidth = 1280\nheight = 720\nfx = 1000.5\nfy = 999.25\ncx = 640\ncy = 360.5\n"
       "[display]\nwidth_m = 0.5\nheight_m = 0.3\noutput = \"headless\"\ndrm_device = \"/dev/dri/card1\"\n"
       "anaglyph = \"dubois\"\n"
-      "[executive]\nrt_priority = 10\nlock_memory = false\n"
+      "[executive]\nrt_priority = 10\nlock_memory = false\nstart_timeout_s = 280.0\n"
       "[pipeline]\namplitude_min = 180\nmin_range_m = 0.1\nmax_range_m = 1.2\nbackground = false\n"
       "background_frames = 30\nbackground_margin_m = 0.02\ndownsample = \"2x2\"\npoint_budget = 8000\nk = 24\n"
       "k0 = 8\nalpha = 0.3\ncluster_tolerance_m = 0.02\nmin_cluster_points = 40\nrule = \"volume\"\n"
@@ -188,7 +190,7 @@ TEST(ConfigBinding, EveryKeySurvivesTheBoardAndBack) {
       "[log]\ndeadline_log = \"/var/log/d.log\"\njournal = false\njournal_interval_s = 2.5\n"
       "blackbox_dir = \"/var/bb\"\nblackbox_memory_mb = 64\n"
       "[health]\nwatchdog_device = \"/dev/watchdog1\"\nwatchdog_timeout_s = 30\ngpio_chip = \"/dev/gpiochip2\"\n"
-      "heartbeat_line = 7\nled_line = 8\nexecutive_fatal_ms = 6000\n"
+      "heartbeat_line = 7\nled_line = 8\nexecutive_fatal_ms = 6000\nmin_fatal_ms = 4000\n"
       "[output]\nvideo = \"v.y4m\"\nsnapshots = \"snaps\"\nsnapshot_every = 9\ncontact_sheet = \"sheet.png\"\n"
       "record = \"r.brec\"\n";
   ASSERT_EQ(fw::config::parseConfig(text, "cfg.toml", *a, errors, 8, &n), fw::Status::Ok) << (n ? errors[0].text : "");
