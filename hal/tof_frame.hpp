@@ -26,6 +26,12 @@ struct TofFrameView {
   const float* distance_m = nullptr;   //!< radial distance
   const uint16_t* amplitude = nullptr; //!< modulated-light amplitude (signal strength)
   const uint16_t* grey = nullptr;      //!< grey-value intensity (ambient + active)
+  //! The camera's native depth counts (Z16), when the driver made x, y, z and distance from them through
+  //! fw::backProjectImage with `depth_unit_mm` and `intrinsics`; null for a camera whose native planes are
+  //! the float ones. A recording stores these counts instead of the float planes.
+  const uint16_t* depth = nullptr;
+  float depth_unit_mm = 0;
+  uint8_t amplitude_bits = 16;         //!< 8: every amplitude value came as one byte (GREY, Y8I infrared)
   uint16_t width = 0;
   uint16_t height = 0;
   uint32_t seq = 0;           //!< sensor sequence number
@@ -42,6 +48,10 @@ struct TofFrame {
   uint16_t width = 0;
   uint16_t height = 0;
   bool has_amplitude = true;  //!< false for a camera without an amplitude (infrared) stream
+  bool has_grey = true;       //!< false for a camera without a grey-value plane
+  bool has_depth = false;     //!< `depth` holds the native Z16 counts x, y, z and distance were made from
+  float depth_unit_mm = 0;    //!< of `depth`
+  uint8_t amplitude_bits = 16;  //!< 8 when the amplitude came as one byte per pixel
   uint32_t seq = 0;
   int64_t t_capture_ns = 0;
   TofIntrinsics intrinsics{};
@@ -51,6 +61,7 @@ struct TofFrame {
   fw::ReservedArray<float> y;
   fw::ReservedArray<float> z;
   fw::ReservedArray<uint16_t> grey;
+  fw::ReservedArray<uint16_t> depth;  //!< native depth counts (Z16), valid when has_depth
 
   TofFrame() = default;
   TofFrame(const TofFrame&) = delete;
@@ -63,6 +74,10 @@ struct TofFrame {
     width = o.width;
     height = o.height;
     has_amplitude = o.has_amplitude;
+    has_grey = o.has_grey;
+    has_depth = o.has_depth;
+    depth_unit_mm = o.depth_unit_mm;
+    amplitude_bits = o.amplitude_bits;
     seq = o.seq;
     t_capture_ns = o.t_capture_ns;
     intrinsics = o.intrinsics;
@@ -73,6 +88,7 @@ struct TofFrame {
       std::memcpy(y.data(), o.y.data(), n * sizeof(float));
       std::memcpy(z.data(), o.z.data(), n * sizeof(float));
       std::memcpy(grey.data(), o.grey.data(), n * sizeof(uint16_t));
+      if (o.has_depth) std::memcpy(depth.data(), o.depth.data(), n * sizeof(uint16_t));
     }
     return *this;
   }
@@ -82,7 +98,7 @@ struct TofFrame {
   [[nodiscard]] fw::Status reserve(uint16_t w, uint16_t h) {
     const uint32_t n = uint32_t{w} * h;
     if (n == 0 || n > cfg::kMaxFramePixels) return fw::Status::InvalidArg;
-    fw::ReservedArray<uint16_t>* u16[] = {&amplitude, &grey};
+    fw::ReservedArray<uint16_t>* u16[] = {&amplitude, &grey, &depth};
     fw::ReservedArray<float>* f32[] = {&distance_m, &x, &y, &z};
     for (auto* p : u16)
       if (p->reserve(n) != fw::Status::Ok) return release(), fw::Status::NoSpace;
@@ -100,6 +116,7 @@ struct TofFrame {
     y.clear();
     z.clear();
     grey.clear();
+    depth.clear();
     seq = 0;
     t_capture_ns = 0;
     intrinsics = {};
@@ -109,7 +126,7 @@ struct TofFrame {
   //! Pixels of the frame now held.
   uint32_t pixels() const { return uint32_t{width} * height; }
   //! Bytes reserved for the planes.
-  uint64_t reservedBytes() const { return uint64_t{capacity()} * (2 + 4 + 4 + 4 + 4 + 2); }
+  uint64_t reservedBytes() const { return uint64_t{capacity()} * (2 + 4 + 4 + 4 + 4 + 2 + 2); }
 
   TofFrameView view() const {
     TofFrameView v;
@@ -118,7 +135,10 @@ struct TofFrame {
     v.z = z.data();
     v.distance_m = distance_m.data();
     v.amplitude = has_amplitude ? amplitude.data() : nullptr;
-    v.grey = grey.data();
+    v.grey = has_grey ? grey.data() : nullptr;
+    v.depth = has_depth ? depth.data() : nullptr;
+    v.depth_unit_mm = depth_unit_mm;
+    v.amplitude_bits = amplitude_bits;
     v.width = width;
     v.height = height;
     v.seq = seq;
@@ -131,6 +151,7 @@ struct TofFrame {
   void release() {
     (void)amplitude.reserve(0);
     (void)grey.reserve(0);
+    (void)depth.reserve(0);
     (void)distance_m.reserve(0);
     (void)x.reserve(0);
     (void)y.reserve(0);

@@ -142,7 +142,7 @@ TEST(TofFrame, ReservedFromTheModeUpToTheCeiling) {
   EXPECT_EQ(f.capacity(), 640u * 480u);
   EXPECT_EQ(f.x.size(), 640u * 480u);
   EXPECT_EQ(f.amplitude.size(), 640u * 480u);
-  EXPECT_EQ(f.reservedBytes(), 640u * 480u * 20u);
+  EXPECT_EQ(f.reservedBytes(), 640u * 480u * 22u);  // six planes and the native depth counts
   // A camera without an amplitude stream: the view says so with a null plane.
   EXPECT_NE(f.view().amplitude, nullptr);
   f.has_amplitude = false;

@@ -442,19 +442,20 @@ void UvcDepthStreamer::publishDepth(uint32_t index, int64_t t_ns) {
   // INZI: the Z16 plane follows the infrared plane, its rows w values apart.
   const uint8_t* src = inzi ? buf + size_t{w} * h * 2 : buf;
   const size_t stride = inzi ? size_t{w} * 2 : depth_.bytesperline;
-  const float scale = fw::depthScaleM(cfg_.depth_unit_mm);
+  // The Z16 counts as they came (the recordings store these), then x, y, z and distance made from them.
+  for (uint32_t v = 0; v < h; ++v) std::memcpy(f.depth.data() + size_t{v} * w, src + size_t{v} * stride, size_t{w} * 2);
   const hal::TofIntrinsics& k = cfg_.intrinsics;
-  for (uint32_t v = 0; v < h; ++v) {
-    const size_t o = size_t{v} * w;
-    const uint16_t* row = reinterpret_cast<const uint16_t*>(src + size_t{v} * stride);
-    fw::backProjectRow(row, w, v, k.fx, k.fy, k.cx, k.cy, scale, f.x.data() + o, f.y.data() + o, f.z.data() + o,
-                       f.distance_m.data() + o);
-  }
+  fw::backProjectImage(f.depth.data(), w, h, k.fx, k.fy, k.cx, k.cy, cfg_.depth_unit_mm, f.x.data(), f.y.data(),
+                       f.z.data(), f.distance_m.data());
+  f.has_depth = true;
+  f.depth_unit_mm = cfg_.depth_unit_mm;
+  f.has_grey = false;
   const size_t n = size_t{w} * h;
   // INZI: the infrared plane of this very buffer (10-bit values as they are). Otherwise the infrared frame
   // of the same exposure (within half a frame period), else none.
   const bool own_ir = inzi && cfg_.infrared == Infrared::Auto;
   if (own_ir) std::memcpy(f.amplitude.data(), buf, n * sizeof(uint16_t));
+  f.amplitude_bits = (own_ir || ir_.fourcc == V4L2_PIX_FMT_Y16) ? 16 : 8;  // GREY, Y8I: one byte a pixel
   requeue(depth_, index);
   const int64_t half = depth_.fps ? 500'000'000 / depth_.fps : 16'000'000;
   const bool matched = own_ir || (ir_valid_ && (ir_t_ns_ - t_ns <= half) && (t_ns - ir_t_ns_ <= half));
@@ -469,7 +470,7 @@ void UvcDepthStreamer::publishDepth(uint32_t index, int64_t t_ns) {
     std::fill(f.amplitude.data(), f.amplitude.data() + n, uint16_t{0});
     if (ir_.fd >= 0) inc(c_.ir_unmatched);
   }
-  std::fill(f.grey.data(), f.grey.data() + n, uint16_t{0});
+  std::fill(f.grey.data(), f.grey.data() + n, uint16_t{0});  // none (the view's is null)
   slot_->publish();
   inc(c_.frames);
   last_frame_ns_ = clock_.nowNs();

@@ -189,7 +189,11 @@ class UvcDepthCamera final : public hal::TofCamera {
   //! Starts the I/O thread, which keeps reconnecting with backoff.
   fw::Status startStream() override;
   void stopStream() override;
-  hal::TofDeviceInfo info() const override { return s_.info(); }
+  hal::TofDeviceInfo info() const override {
+    hal::TofDeviceInfo i = s_.info();
+    i.depth_counts = true;  // Z16: every frame carries its counts
+    return i;
+  }
   fw::Status poll(hal::TofFrame& out) override { return s_.poll(out); }
 
   UvcCounters counters() const { return s_.counters(); }

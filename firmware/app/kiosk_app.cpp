@@ -749,10 +749,11 @@ void KioskApp::stopThreads(uint32_t started) {
     if (started & (1u << i)) kThreads[i].stop(this);
 }
 
-BlackBoxPlan planBlackBox(const fw::rec::BlackBoxConfig& c, uint32_t pixels, int64_t period_ns, uint64_t cap_bytes) {
+BlackBoxPlan planBlackBox(const fw::rec::BlackBoxConfig& c, uint32_t pixels, int64_t period_ns, uint64_t cap_bytes,
+                          bool depth_counts) {
   BlackBoxPlan p;
   if (pixels == 0 || period_ns <= 0) return p;
-  const uint64_t frame = fw::rec::payloadBytesFor(pixels);
+  const uint64_t frame = depth_counts ? fw::rec::nativePayloadBytesFor(pixels) : fw::rec::payloadBytesFor(pixels);
   const double per_s = 1e9 / double(period_ns);
   const uint64_t hist_frames = uint64_t(std::ceil(double(c.seconds) * per_s)) + c.post_frames + 1;
   // Face observations share the history: a few per frame at most.
@@ -796,7 +797,7 @@ fw::Status KioskApp::run(uint64_t frames) {
     }
     // Memory follows the mode: the history and prefix for this camera's frames, within the cap.
     bb_plan_ = planBlackBox(config_.blackbox, uint32_t{mode.width} * mode.height, cfg::kFramePeriodNs,
-                            uint64_t{config_.blackbox_memory_mb} << 20);
+                            uint64_t{config_.blackbox_memory_mb} << 20, mode.depth_counts);
     fw::rec::BlackBoxConfig bc = config_.blackbox;
     bc.history_bytes = bb_plan_.history_bytes;
     bc.prefix_bytes = bb_plan_.prefix_bytes;

@@ -214,7 +214,10 @@ struct BlackBoxPlan {
 //! frame at its raw size (what the codec stores when compression does not help), so the seconds hold
 //! whatever the scene. Within `cap_bytes`: when both do not fit, both shrink in proportion (the history
 //! never below two frames) and `seconds` says what is kept.
-BlackBoxPlan planBlackBox(const fw::rec::BlackBoxConfig& c, uint32_t pixels, int64_t period_ns, uint64_t cap_bytes);
+//! `depth_counts`: the camera records its native planes (hal::TofDeviceInfo::depth_counts), so a frame needs
+//! fw::rec::nativePayloadBytesFor() at most instead of payloadBytesFor().
+BlackBoxPlan planBlackBox(const fw::rec::BlackBoxConfig& c, uint32_t pixels, int64_t period_ns, uint64_t cap_bytes,
+                          bool depth_counts = false);
 
 struct FramePathCounters {
   uint64_t rejected_frames = 0;   //!< frames the acquire stage refused (geometry, time, intrinsics)

@@ -1,6 +1,7 @@
 // Pinhole back-projection of one row of a 16-bit depth image into camera coordinates, shared by the depth
-// image reader of the maintainer tools (fw::io::backProjectDepth) and the UVC depth camera driver, so that
-// a frame streamed by a camera and the same frame read from a file give bit-identical points.
+// image reader of the maintainer tools (fw::io::backProjectDepth), the UVC depth camera driver and the
+// recording's frame decoder (a recording stores the camera's Z16 counts), so that a frame streamed by a
+// camera, the same frame read from a file and its recording replayed give bit-identical points.
 //
 //   z = value * unit_mm / 1000,  x = (u - cx) z / fx,  y = (v - cy) z / fy
 //
@@ -26,6 +27,17 @@ inline void backProjectRow(const uint16_t* depth, uint32_t width, uint32_t v, fl
     x[u] = xx;
     y[u] = yy;
     if (distance) distance[u] = std::sqrt(xx * xx + yy * yy + zz * zz);
+  }
+}
+
+//! Back-projects a whole `width` x `height` depth image (rows contiguous) into x, y, z and the radial
+//! distance (`distance` may be null): the conversion a Z16 camera's frame and its recording share.
+inline void backProjectImage(const uint16_t* depth, uint32_t width, uint32_t height, float fx, float fy, float cx,
+                             float cy, float unit_mm, float* x, float* y, float* z, float* distance) {
+  const float scale = depthScaleM(unit_mm);
+  for (uint32_t v = 0; v < height; ++v) {
+    const uint32_t o = v * width;
+    backProjectRow(depth + o, width, v, fx, fy, cx, cy, scale, x + o, y + o, z + o, distance ? distance + o : nullptr);
   }
 }
 

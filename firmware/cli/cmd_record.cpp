@@ -95,7 +95,7 @@ int cmdRecord(int argc, char** argv) {
 
   fw::rec::RecorderConfig rc;
   rc.slots = slots;
-  rc.deflate_level = int(level);
+  rc.level = int(level);
   rc.max_bytes = uint64_t{max_mb} << 20;
   if (rotate) rc.on_cap = fw::rec::CapPolicy::Rotate, rc.max_files = rotate;
   auto rec = std::make_unique<fw::rec::Recorder>(rc);
@@ -111,7 +111,7 @@ int cmdRecord(int argc, char** argv) {
     bc.seconds = bb_seconds;
     bc.post_frames = bb_post;
     bc.prefix_frames = p.background ? p.background_frames : 0;
-    bc.deflate_level = int(level);
+    bc.level = int(level);
     bb = std::make_unique<fw::rec::BlackBox>(bc);
     if (bb->start(bb_dir, cam->info(), p, &err) != fw::Status::Ok) {
       std::fprintf(stderr, "backreach record: %s\n", err.text);

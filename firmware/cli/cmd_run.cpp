@@ -306,7 +306,7 @@ int cmdRun(int argc, char** argv) {
     else if (!std::strcmp(o, "--record-level")) {
       uint32_t level = 1;
       ok = a.u32(o, level, 0, 9);
-      if (ok) c.recorder.deflate_level = static_cast<int>(level);
+      if (ok) c.recorder.level = static_cast<int>(level);
     }
     else if (!std::strcmp(o, "--uvc-sysfs")) {
       const char* d = nullptr;

@@ -13,7 +13,7 @@ BlackBox::BlackBox(const BlackBoxConfig& c)
     : cfg_(c),
       frames_(c.slots),
       eyes_(c.eye_slots),
-      enc_(c.deflate_level),
+      enc_(c.level, c.codec),
       hist_(std::make_unique_for_overwrite<uint8_t[]>(c.history_bytes)),
       entries_(std::make_unique<Entry[]>(kMaxEntries)),
       prefix_(std::make_unique_for_overwrite<uint8_t[]>(c.prefix_bytes ? c.prefix_bytes : 1)),
@@ -31,10 +31,11 @@ Status BlackBox::start(const char* dir, const hal::TofDeviceInfo& info, const rt
   if (pixels == 0 || pixels > cfg::kMaxFramePixels)
     return io::ioFail(err, Status::InvalidArg, "black box: camera mode %ux%u outside 1..%u pixels", info.width,
                       info.height, cfg::kMaxFramePixels);
-  if (cfg_.history_bytes < payloadBytesFor(pixels))
+  const uint32_t one = info.depth_counts ? nativePayloadBytesFor(pixels) : payloadBytesFor(pixels);
+  if (cfg_.history_bytes < one)
     return io::ioFail(err, Status::InvalidArg, "black box: history_bytes %llu below one raw frame (%u)",
-                      (unsigned long long)cfg_.history_bytes, payloadBytesFor(pixels));
-  if (!enc_.ok()) return io::ioFail(err, Status::NoSpace, "zlib could not be initialised");
+                      (unsigned long long)cfg_.history_bytes, one);
+  if (!enc_.ok()) return io::ioFail(err, Status::NoSpace, "the compressor could not be initialised");
   struct stat st {};
   if (::stat(dir, &st) != 0 || !S_ISDIR(st.st_mode))
     return io::ioFail(err, Status::InvalidArg, "black box: '%s' is not a directory", dir);

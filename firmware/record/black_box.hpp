@@ -42,7 +42,8 @@ struct BlackBoxConfig {
   uint32_t prefix_frames = cfg::kDefaultBackgroundFrames;
   uint64_t prefix_bytes = 32ull << 20;
   uint32_t max_dumps = 16;
-  int deflate_level = 1;
+  Codec codec = kDefaultCodec;  //!< kCodecZstd or kCodecDeflate
+  int level = 1;                //!< the codec's level; 0: store frames raw
 };
 
 struct BlackBoxCounters {

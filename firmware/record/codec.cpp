@@ -2,6 +2,7 @@
 
 #include <new>
 
+#include "firmware/base/back_project.hpp"
 #include "firmware/base/build_info.hpp"
 
 #include <bit>
@@ -374,7 +375,14 @@ uint32_t planeBytes(uint8_t mask, uint32_t pixels) {
   return b;
 }
 
+bool planeMaskValid(uint8_t m) {
+  const bool depth = m & (1u << kPlaneDepth);
+  if (depth ? (m & kPlanesDerived) != 0 : (m & kPlanesRequired) != kPlanesRequired) return false;
+  return !((m & (1u << kPlaneAmplitude)) && (m & (1u << kPlaneAmplitude8)));
+}
+
 namespace {
+//! The source values of plane i in a view (amplitude for both amplitude planes) and their size.
 const void* planePtr(const hal::TofFrameView& f, int i) {
   switch (i) {
     case kPlaneAmplitude: return f.amplitude;
@@ -383,6 +391,8 @@ const void* planePtr(const hal::TofFrameView& f, int i) {
     case kPlaneY: return f.y;
     case kPlaneZ: return f.z;
     case kPlaneGrey: return f.grey;
+    case kPlaneDepth: return f.depth;
+    case kPlaneAmplitude8: return f.amplitude;
   }
   return nullptr;
 }
@@ -394,23 +404,46 @@ void* planePtr(hal::TofFrame& f, int i) {
     case kPlaneY: return f.y.data();
     case kPlaneZ: return f.z.data();
     case kPlaneGrey: return f.grey.data();
+    case kPlaneDepth: return f.depth.data();
+    case kPlaneAmplitude8: return f.amplitude.data();
   }
   return nullptr;
+}
+//! Bytes of one value of plane i in memory (the u8 amplitude is held as u16).
+uint32_t memBytes(int i) { return i == kPlaneAmplitude8 ? 2 : kPlaneBytes[i]; }
+
+bool fitsInByte(const uint16_t* a, uint32_t n) {
+  uint16_t m = 0;
+  for (uint32_t k = 0; k < n; ++k) m |= a[k];
+  return m < 256;
 }
 }  // namespace
 
 uint8_t planesOf(const hal::TofFrameView& f) {
+  if (f.depth != nullptr) {
+    uint8_t m = uint8_t(1u << kPlaneDepth);
+    if (f.amplitude) {
+      const bool narrow = f.amplitude_bits == 8 && fitsInByte(f.amplitude, uint32_t{f.width} * f.height);
+      m |= uint8_t(1u << (narrow ? kPlaneAmplitude8 : kPlaneAmplitude));
+    }
+    if (f.grey) m |= uint8_t(1u << kPlaneGrey);
+    return m;
+  }
   uint8_t m = 0;
-  for (int i = 0; i < kPlaneCount; ++i)
+  for (int i = 0; i < kPlaneDepth; ++i)
     if (planePtr(f, i) != nullptr) m |= uint8_t(1u << i);
   return m;
 }
 
 hal::TofFrameView viewOf(const hal::TofFrame& f, uint8_t planes) {
   hal::TofFrameView v = f.view();
-  if (!(planes & (1u << kPlaneAmplitude))) v.amplitude = nullptr;
-  if (!(planes & (1u << kPlaneDistance))) v.distance_m = nullptr;
-  if (!(planes & (1u << kPlaneGrey))) v.grey = nullptr;
+  const bool depth = planes & (1u << kPlaneDepth);
+  const bool amp = planes & ((1u << kPlaneAmplitude) | (1u << kPlaneAmplitude8));
+  if (!depth && !(planes & (1u << kPlaneDistance))) v.distance_m = nullptr;  // a native frame derives it
+  v.grey = (planes & (1u << kPlaneGrey)) ? f.grey.data() : nullptr;
+  v.depth = depth ? f.depth.data() : nullptr;
+  v.amplitude = amp ? f.amplitude.data() : nullptr;
+  v.amplitude_bits = (planes & (1u << kPlaneAmplitude8)) ? 8 : f.amplitude_bits;
   return v;
 }
 
@@ -426,24 +459,35 @@ Status reserveShuffle(uint32_t max_pixels, std::unique_ptr<uint8_t[]>& buf, uint
 Status FrameEncoder::reserve(uint32_t max_pixels) { return reserveShuffle(max_pixels, shuffled_, max_pixels_); }
 Status FrameDecoder::reserve(uint32_t max_pixels) { return reserveShuffle(max_pixels, shuffled_, max_pixels_); }
 
-FrameEncoder::FrameEncoder(int level) : level_(level < 0 ? 0 : (level > 9 ? 9 : level)) {
-  if (level_ > 0) {
+FrameEncoder::FrameEncoder(int level, Codec codec) : codec_(codec == kCodecDeflate ? kCodecDeflate : kCodecZstd) {
+  const int top = codec_ == kCodecDeflate ? 9 : ZSTD_maxCLevel();
+  level_ = level < 0 ? 0 : (level > top ? top : level);
+  if (level_ == 0) {
+    ok_ = true;
+  } else if (codec_ == kCodecDeflate) {
     // windowBits 15, memLevel 8: zlib's defaults. The state is allocated here, once.
     ok_ = deflateInit2(&zs_, level_, Z_DEFLATED, 15, 8, Z_DEFAULT_STRATEGY) == Z_OK;
   } else {
-    ok_ = true;
+    // A static context: its workspace (the largest this level needs for any input) is allocated here and
+    // zstd never grows or shrinks it, so compressing makes no allocation.
+    const size_t ws = ZSTD_estimateCCtxSize(level_);
+    zc_mem_.reset(new (std::nothrow) uint8_t[ws]);
+    zc_ = zc_mem_ ? ZSTD_initStaticCCtx(zc_mem_.get(), ws) : nullptr;
+    ok_ = zc_ != nullptr && !ZSTD_isError(ZSTD_CCtx_setParameter(zc_, ZSTD_c_compressionLevel, level_)) &&
+          !ZSTD_isError(ZSTD_CCtx_setParameter(zc_, ZSTD_c_checksumFlag, 1));  // self-checking, as zlib's adler32
   }
 }
 
 FrameEncoder::~FrameEncoder() {
-  if (level_ > 0 && ok_) deflateEnd(&zs_);
+  if (level_ > 0 && codec_ == kCodecDeflate && ok_) deflateEnd(&zs_);
 }
 
 namespace {
 void writeFrameHeader(const hal::TofFrameView& f, int64_t t_receive_ns, uint8_t planes, uint8_t codec,
                       uint32_t raw, uint32_t coded, uint8_t* out) {
   put32(out, f.seq);
-  put32(out + 4, 0);
+  if (planes & (1u << kPlaneDepth)) putF32(out + 4, f.depth_unit_mm);
+  else put32(out + 4, 0);
   put64(out + 8, uint64_t(f.t_capture_ns));
   put64(out + 16, uint64_t(t_receive_ns));
   put16(out + 24, f.width);
@@ -460,39 +504,52 @@ void writeFrameHeader(const hal::TofFrameView& f, int64_t t_receive_ns, uint8_t 
 }
 }  // namespace
 
-uint32_t FrameEncoder::encode(const hal::TofFrameView& f, int64_t t_receive_ns, uint8_t* out, uint32_t cap) {
-  const uint32_t pixels = uint32_t{f.width} * f.height;
-  const uint8_t planes = planesOf(f);
-  if (!ok_ || pixels == 0 || pixels > max_pixels_ || (planes & kPlanesRequired) != kPlanesRequired) return 0;
-  const uint32_t raw = planeBytes(planes, pixels);
-  if (cap < kFrameHeaderBytes + raw) return 0;
-  uint8_t* data = out + kFrameHeaderBytes;
-  if (level_ > 0) {
-    // Byte-shuffle: floats of a smooth depth map share their high bytes, which deflate then finds.
-    uint8_t* s = shuffled_.get();
-    for (int i = 0; i < kPlaneCount; ++i) {
-      if (!(planes & (1u << i))) continue;
-      const uint8_t* src = static_cast<const uint8_t*>(planePtr(f, i));
-      const uint32_t eb = kPlaneBytes[i];
-      for (uint32_t b = 0; b < eb; ++b)
-        for (uint32_t k = 0; k < pixels; ++k) *s++ = src[k * eb + b];
-    }
+uint32_t FrameEncoder::compress(uint32_t raw, uint8_t* data) {
+  // Anything not smaller than raw is stored raw instead: the output is capped at raw - 1 bytes.
+  if (codec_ == kCodecDeflate) {
     deflateReset(&zs_);
     zs_.next_in = shuffled_.get();
     zs_.avail_in = raw;
     zs_.next_out = data;
-    zs_.avail_out = raw;  // anything not smaller than raw is stored raw instead
+    zs_.avail_out = raw;
     const int r = deflate(&zs_, Z_FINISH);
-    if (r == Z_STREAM_END && zs_.total_out < raw) {
-      const uint32_t coded = uint32_t(zs_.total_out);
-      writeFrameHeader(f, t_receive_ns, planes, kCodecDeflate, raw, coded, out);
+    return r == Z_STREAM_END && zs_.total_out < raw ? uint32_t(zs_.total_out) : 0;
+  }
+  const size_t r = ZSTD_compress2(zc_, data, raw - 1, shuffled_.get(), raw);
+  return ZSTD_isError(r) ? 0 : uint32_t(r);
+}
+
+uint32_t FrameEncoder::encode(const hal::TofFrameView& f, int64_t t_receive_ns, uint8_t* out, uint32_t cap) {
+  const uint32_t pixels = uint32_t{f.width} * f.height;
+  const uint8_t planes = planesOf(f);
+  if (!ok_ || pixels == 0 || pixels > max_pixels_ || !planeMaskValid(planes)) return 0;
+  const uint32_t raw = planeBytes(planes, pixels);
+  if (cap < kFrameHeaderBytes + raw) return 0;
+  uint8_t* data = out + kFrameHeaderBytes;
+  if (level_ > 0 && raw > 1) {
+    // Byte-shuffle: floats of a smooth depth map share their high bytes, which the compressor then finds.
+    uint8_t* s = shuffled_.get();
+    for (int i = 0; i < kPlaneCount; ++i) {
+      if (!(planes & (1u << i))) continue;
+      const uint8_t* src = static_cast<const uint8_t*>(planePtr(f, i));
+      const uint32_t eb = kPlaneBytes[i], mb = memBytes(i);
+      for (uint32_t b = 0; b < eb; ++b)
+        for (uint32_t k = 0; k < pixels; ++k) *s++ = src[k * mb + b];
+    }
+    const uint32_t coded = compress(raw, data);
+    if (coded > 0) {
+      writeFrameHeader(f, t_receive_ns, planes, codec_, raw, coded, out);
       return kFrameHeaderBytes + coded;
     }
   }
   for (int i = 0; i < kPlaneCount; ++i) {
     if (!(planes & (1u << i))) continue;
     const uint32_t nb = kPlaneBytes[i] * pixels;
-    std::memcpy(data, planePtr(f, i), nb);
+    if (i == kPlaneAmplitude8) {
+      for (uint32_t k = 0; k < pixels; ++k) data[k] = uint8_t(f.amplitude[k]);
+    } else {
+      std::memcpy(data, planePtr(f, i), nb);
+    }
     data += nb;
   }
   writeFrameHeader(f, t_receive_ns, planes, kCodecRaw, raw, raw, out);
@@ -501,6 +558,13 @@ uint32_t FrameEncoder::encode(const hal::TofFrameView& f, int64_t t_receive_ns, 
 
 FrameDecoder::FrameDecoder() {
   ok_ = inflateInit(&zs_) == Z_OK;
+  const size_t ws = ZSTD_estimateDCtxSize();
+  zd_mem_.reset(new (std::nothrow) uint8_t[ws]);
+  zd_ = zd_mem_ ? ZSTD_initStaticDCtx(zd_mem_.get(), ws) : nullptr;
+  if (zd_ == nullptr) {
+    if (ok_) inflateEnd(&zs_);
+    ok_ = false;
+  }
 }
 
 FrameDecoder::~FrameDecoder() {
@@ -508,7 +572,7 @@ FrameDecoder::~FrameDecoder() {
 }
 
 Status FrameDecoder::decode(const uint8_t* p, uint32_t n, hal::TofFrame& out, FrameMeta& m, io::IoError* err) {
-  if (!ok_) return io::ioFail(err, Status::NoSpace, "FRAM chunk: zlib could not be initialised");
+  if (!ok_) return io::ioFail(err, Status::NoSpace, "FRAM chunk: zlib or zstd could not be initialised");
   FW_TRY(sizeIs("FRAM", n, kFrameHeaderBytes, err));
   m.seq = get32(p);
   m.t_capture_ns = int64_t(get64(p + 8));
@@ -520,14 +584,20 @@ Status FrameDecoder::decode(const uint8_t* p, uint32_t n, hal::TofFrame& out, Fr
   m.intrinsics = {getF32(p + 32), getF32(p + 36), getF32(p + 40), getF32(p + 44)};
   m.raw_bytes = get32(p + 48);
   m.coded_bytes = get32(p + 52);
+  const bool native = m.planes & (1u << kPlaneDepth);
+  m.depth_unit_mm = native ? getF32(p + 4) : 0.0f;
   const uint32_t pixels = uint32_t{m.width} * m.height;
   const uint32_t room = max_pixels_ < out.capacity() ? max_pixels_ : out.capacity();
   if (pixels == 0 || pixels > room)
     return io::ioFail(err, Status::BadData, "FRAM seq %u: resolution %ux%u outside 1..%u pixels (the recording's mode)",
                       m.seq, m.width, m.height, room);
-  if ((m.planes & ~kPlanesAll) || (m.planes & kPlanesRequired) != kPlanesRequired)
-    return io::ioFail(err, Status::BadData, "FRAM seq %u: plane mask 0x%02x lacks x/y/z or has unknown planes", m.seq,
-                      m.planes);
+  if (!planeMaskValid(m.planes))
+    return io::ioFail(err, Status::BadData,
+                      "FRAM seq %u: plane mask 0x%02x is neither x/y/z nor depth counts (or has two amplitudes)",
+                      m.seq, m.planes);
+  if (native && !(m.depth_unit_mm > 0.0f && m.depth_unit_mm <= 100.0f))
+    return io::ioFail(err, Status::BadData, "FRAM seq %u: depth unit %g mm outside (0, 100]", m.seq,
+                      double(m.depth_unit_mm));
   const uint32_t raw = planeBytes(m.planes, pixels);
   if (m.raw_bytes != raw)
     return io::ioFail(err, Status::BadData, "FRAM seq %u: %u plane bytes declared, %ux%u with mask 0x%02x needs %u",
@@ -549,6 +619,11 @@ Status FrameDecoder::decode(const uint8_t* p, uint32_t n, hal::TofFrame& out, Fr
     if (r != Z_STREAM_END || zs_.total_out != raw || zs_.avail_in != 0)
       return io::ioFail(err, Status::BadData, "FRAM seq %u: zlib stream does not inflate to %u bytes (%s)", m.seq, raw,
                         zs_.msg ? zs_.msg : (r == Z_STREAM_END ? "size mismatch" : "incomplete"));
+  } else if (m.codec == kCodecZstd) {
+    const size_t r = ZSTD_decompressDCtx(zd_, shuffled_.get(), raw, data, m.coded_bytes);
+    if (ZSTD_isError(r) || r != raw)
+      return io::ioFail(err, Status::BadData, "FRAM seq %u: zstd frame does not decompress to %u bytes (%s)", m.seq,
+                        raw, ZSTD_isError(r) ? ZSTD_getErrorName(r) : "size mismatch");
   } else {
     return io::ioFail(err, Status::BadData, "FRAM seq %u: unknown codec %u", m.seq, m.codec);
   }
@@ -557,21 +632,39 @@ Status FrameDecoder::decode(const uint8_t* p, uint32_t n, hal::TofFrame& out, Fr
   out.seq = m.seq;
   out.t_capture_ns = m.t_capture_ns;
   out.intrinsics = m.intrinsics;
+  out.has_depth = native;
+  out.depth_unit_mm = m.depth_unit_mm;
+  out.amplitude_bits = (m.planes & (1u << kPlaneAmplitude8)) ? 8 : 16;
+  out.has_amplitude = m.planes & ((1u << kPlaneAmplitude) | (1u << kPlaneAmplitude8));
+  out.has_grey = m.planes & (1u << kPlaneGrey);
   const uint8_t* s = m.codec == kCodecRaw ? data : shuffled_.get();
+  const bool amp8 = m.planes & (1u << kPlaneAmplitude8);
   for (int i = 0; i < kPlaneCount; ++i) {
+    if (i == kPlaneAmplitude8 && !amp8) continue;       // the amplitude's storage is zeroed by plane 0
+    if (i == kPlaneAmplitude && amp8) continue;         // filled by plane 7
+    if (native && ((kPlanesDerived >> i) & 1u)) continue;  // made below
     uint8_t* dst = static_cast<uint8_t*>(planePtr(out, i));
-    const uint32_t eb = kPlaneBytes[i];
+    const uint32_t eb = kPlaneBytes[i], mb = memBytes(i);
     if (!(m.planes & (1u << i))) {
-      std::memset(dst, 0, eb * pixels);
+      std::memset(dst, 0, mb * pixels);
       continue;
     }
-    if (m.codec == kCodecRaw) {
+    if (i == kPlaneAmplitude8) {
+      uint16_t* a = out.amplitude.data();
+      for (uint32_t k = 0; k < pixels; ++k) a[k] = s[k];
+    } else if (m.codec == kCodecRaw) {
       std::memcpy(dst, s, eb * pixels);
     } else {
       for (uint32_t b = 0; b < eb; ++b)
         for (uint32_t k = 0; k < pixels; ++k) dst[k * eb + b] = s[b * pixels + k];
     }
     s += eb * pixels;
+  }
+  if (native) {
+    // The driver's own conversion (drivers/uvc_depth): the same function, so the same bits.
+    const hal::TofIntrinsics& k = m.intrinsics;
+    fw::backProjectImage(out.depth.data(), m.width, m.height, k.fx, k.fy, k.cx, k.cy, m.depth_unit_mm, out.x.data(),
+                         out.y.data(), out.z.data(), out.distance_m.data());
   }
   return Status::Ok;
 }

@@ -1,10 +1,15 @@
 // Encoding and decoding of the recording's chunk payloads (FORMAT.md): device info, configuration,
-// frames (byte-shuffled planes in one zlib stream, or raw when that is not smaller), eye positions,
-// trigger marks and the end totals. The zlib states are created once (start-up); encode() and decode()
-// then make no heap allocation and do bounded work (one frame, output capped at the buffer given).
+// frames (byte-shuffled planes in one zstd frame or zlib stream, or raw when that is not smaller), eye
+// positions, trigger marks and the end totals. The zlib and zstd states are created once (start-up; zstd's
+// in a fixed workspace it never grows); encode() and decode() then make no heap allocation and do bounded
+// work (one frame, output capped at the buffer given).
 #pragma once
 
 #include <zlib.h>
+// The static-context calls (ZSTD_initStaticCCtx, ZSTD_estimateCCtxSize) are in the experimental section;
+// Debian's libzstd exports them, and the package pins the library version it was built with.
+#define ZSTD_STATIC_LINKING_ONLY
+#include <zstd.h>
 
 #include <cstddef>
 #include <cstdint>
@@ -87,19 +92,25 @@ struct FrameMeta {
   uint8_t planes = 0;        //!< bit i: Plane i present
   uint8_t codec = kCodecRaw;
   hal::TofIntrinsics intrinsics{};
+  float depth_unit_mm = 0;   //!< of the depth counts (native frames)
   uint32_t raw_bytes = 0;
   uint32_t coded_bytes = 0;
 };
 
 //! Bytes of the planes in `mask` for `pixels` pixels.
 uint32_t planeBytes(uint8_t mask, uint32_t pixels);
-//! The planes present in a view (x, y and z must be; the others may be null).
+//! The planes a recording stores for a view: its native ones (depth counts, amplitude as u16 or u8, grey)
+//! when the view has depth counts, else the float planes present (x, y and z must be; the others may be null).
 uint8_t planesOf(const hal::TofFrameView& f);
+//! Whether a plane mask is one a frame chunk may carry: x, y, z without depth counts, or depth counts
+//! without the planes made from them; one amplitude plane at most.
+bool planeMaskValid(uint8_t mask);
 
 class FrameEncoder {
  public:
-  //! `level`: zlib level 0..9; 0 stores every frame raw. Allocates zlib's state.
-  explicit FrameEncoder(int level);
+  //! `codec`: kCodecZstd or kCodecDeflate; `level`: its level (zlib 1..9, zstd 1..19); 0 stores every frame
+  //! raw. Allocates the compressor's state (zstd's whole workspace for that level, once).
+  explicit FrameEncoder(int level, Codec codec = kDefaultCodec);
   //! Start-up only: the shuffle buffer for frames of up to `max_pixels` pixels (cfg::kMaxFramePixels at
   //! most). InvalidArg beyond the ceiling, NoSpace when memory ran out.
   Status reserve(uint32_t max_pixels);
@@ -113,9 +124,13 @@ class FrameEncoder {
   uint32_t encode(const hal::TofFrameView& f, int64_t t_receive_ns, uint8_t* out, uint32_t cap);
 
  private:
+  uint32_t compress(uint32_t raw, uint8_t* data);
   z_stream zs_{};
+  ZSTD_CCtx* zc_ = nullptr;  // in zc_mem_, never resized
+  std::unique_ptr<uint8_t[]> zc_mem_;
   bool ok_ = false;
   int level_;
+  Codec codec_;
   uint32_t max_pixels_ = 0;
   std::unique_ptr<uint8_t[]> shuffled_;
 };
@@ -133,10 +148,13 @@ class FrameDecoder {
   //! Decodes a frame chunk's payload into `out` (planes absent from the chunk are zeroed) and `meta`.
   //! BadData naming the field for anything inconsistent: sizes, plane mask, codec, a zlib stream that does
   //! not inflate to exactly the declared size, a frame larger than reserve() allowed or `out` holds.
+  //! A native frame (depth counts) gets its x, y, z and distance from fw::backProjectImage, as its driver's.
   Status decode(const uint8_t* p, uint32_t n, hal::TofFrame& out, FrameMeta& meta, io::IoError* err);
 
  private:
   z_stream zs_{};
+  ZSTD_DCtx* zd_ = nullptr;  // in zd_mem_
+  std::unique_ptr<uint8_t[]> zd_mem_;
   bool ok_ = false;
   uint32_t max_pixels_ = 0;
   std::unique_ptr<uint8_t[]> shuffled_;

@@ -13,9 +13,11 @@ namespace fw::rec {
 
 inline constexpr uint8_t kFileMagic[8] = {'B', 'R', 'R', 'E', 'C', '\r', '\n', 0x1a};
 inline constexpr uint16_t kVersionMajor = 1;  //!< a reader refuses another major version
-inline constexpr uint16_t kVersionMinor = 1;  //!< added chunk types / trailing fields; readers skip what they do not know
+inline constexpr uint16_t kVersionMinor = 2;  //!< added chunk types / trailing fields; readers skip what they do not know
 //! First minor version whose files carry a BILD chunk (index 2) after CONF.
 inline constexpr uint16_t kMinorWithBuild = 1;
+//! First minor version whose frames may carry the camera's native planes (Z16 depth, 8-bit amplitude).
+inline constexpr uint16_t kMinorWithNative = 2;
 inline constexpr uint32_t kFileHeaderBytes = 32;
 inline constexpr uint32_t kFileFlagBlackBox = 1u << 0;  //!< written by the black box around a trigger
 
@@ -45,22 +47,40 @@ inline constexpr uint32_t kMarkBytes = 24;
 inline constexpr uint32_t kEndBytes = 40;
 
 // Frame planes, in the order they are stored; bit i of the plane mask says plane i is present.
-enum Plane : uint8_t { kPlaneAmplitude = 0, kPlaneDistance, kPlaneX, kPlaneY, kPlaneZ, kPlaneGrey, kPlaneCount };
-inline constexpr uint8_t kPlaneBytes[kPlaneCount] = {2, 4, 4, 4, 4, 2};
+// A frame holds either x, y, z (float planes, the camera's own or derived) or the native depth counts (Z16,
+// from version 1.2) from which the reader makes x, y, z and distance through fw::backProjectImage, as the
+// driver did. The amplitude is stored as u16 (plane 0) or, when every value came as one byte, u8 (plane 7).
+enum Plane : uint8_t {
+  kPlaneAmplitude = 0, kPlaneDistance, kPlaneX, kPlaneY, kPlaneZ, kPlaneGrey, kPlaneDepth, kPlaneAmplitude8, kPlaneCount
+};
+inline constexpr uint8_t kPlaneBytes[kPlaneCount] = {2, 4, 4, 4, 4, 2, 2, 1};
 inline constexpr uint8_t kPlanesRequired = (1u << kPlaneX) | (1u << kPlaneY) | (1u << kPlaneZ);
-inline constexpr uint8_t kPlanesAll = (1u << kPlaneCount) - 1;
-//! Bytes of all six planes of a frame of `pixels` pixels.
+//! Planes a native (Z16) frame derives instead of storing.
+inline constexpr uint8_t kPlanesDerived = kPlanesRequired | (1u << kPlaneDistance);
+inline constexpr uint8_t kPlanesAll = 0xff;
+//! Bytes of the largest plane set of a frame of `pixels` pixels (the float planes with amplitude and grey;
+//! a native frame is at most depth + amplitude + grey, 6 bytes a pixel).
 constexpr uint32_t rawFrameBytes(uint32_t pixels) { return pixels * (2 + 4 + 4 + 4 + 4 + 2); }
+//! Bytes a frame of `pixels` pixels needs at most when its camera records native planes.
+constexpr uint32_t nativeFrameBytes(uint32_t pixels) { return pixels * (2 + 2 + 2); }
 
 enum Codec : uint8_t {
   kCodecRaw = 0,      //!< the planes as they are
   kCodecDeflate = 1,  //!< each plane byte-shuffled (byte 0 of every value, then byte 1, ...), then one zlib stream
+  kCodecZstd = 2,     //!< the same byte shuffle, then one zstd frame (from version 1.2)
 };
+//! What the writers use unless told otherwise (README, "Recordings": the measurement that chose it).
+inline constexpr Codec kDefaultCodec = kCodecZstd;
 
 //! Largest chunk payload for frames of `pixels` pixels: a frame's header plus its planes stored raw, with
 //! room to spare (and never below the largest non-frame payload, the configuration).
 constexpr uint32_t payloadBytesFor(uint32_t pixels) {
   const uint32_t f = kFrameHeaderBytes + rawFrameBytes(pixels) + 4096;
+  return f > kConfigMaxBytes + 4096 ? f : kConfigMaxBytes + 4096;
+}
+//! The same bound for a camera that records native planes (what the black box plans its memory by).
+constexpr uint32_t nativePayloadBytesFor(uint32_t pixels) {
+  const uint32_t f = kFrameHeaderBytes + nativeFrameBytes(pixels) + 4096;
   return f > kConfigMaxBytes + 4096 ? f : kConfigMaxBytes + 4096;
 }
 //! Largest payload any reader accepts: a frame of the ceiling mode (cfg::kMaxFramePixels). A reader

@@ -9,7 +9,7 @@ Recorder::Recorder(const RecorderConfig& c)
     : cfg_(c),
       frames_(c.slots),
       eyes_(c.eye_slots),
-      enc_(c.deflate_level) {}
+      enc_(c.level, c.codec) {}
 
 Recorder::~Recorder() { (void)stop(nullptr); }
 
@@ -25,7 +25,7 @@ Status Recorder::start(const char* path, const hal::TofDeviceInfo& info, const r
                       (unsigned long long)cfg_.max_bytes, (unsigned long long)minRecordingBytes(pixels));
   if (cfg_.on_cap == CapPolicy::Rotate && (cfg_.max_files < 1 || cfg_.max_files > 1000))
     return io::ioFail(err, Status::InvalidArg, "max_files %u outside 1..1000", cfg_.max_files);
-  if (!enc_.ok()) return io::ioFail(err, Status::NoSpace, "zlib could not be initialised");
+  if (!enc_.ok()) return io::ioFail(err, Status::NoSpace, "the compressor could not be initialised");
   if (std::snprintf(path_, sizeof path_, "%s", path) >= int(sizeof path_))
     return io::ioFail(err, Status::InvalidArg, "recording path longer than %zu bytes", sizeof path_ - 8);
   if (frames_.forEachSlot([&](FrameSlot& s) { return s.frame.reserve(info.width, info.height); }) != Status::Ok ||

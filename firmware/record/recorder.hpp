@@ -35,7 +35,8 @@ struct RecorderConfig {
   uint64_t max_bytes = 1ull << 30;    //!< cap per file, including its end chunk
   CapPolicy on_cap = CapPolicy::Stop;
   uint32_t max_files = 4;             //!< Rotate: files in the series before the recorder stops
-  int deflate_level = 1;              //!< 0: store frames raw
+  Codec codec = kDefaultCodec;  //!< kCodecZstd or kCodecDeflate
+  int level = 1;                //!< the codec's level; 0: store frames raw
 };
 //! Smallest max_bytes accepted for frames of `pixels` pixels: the start chunks, one raw frame and the end chunk.
 constexpr uint64_t minRecordingBytes(uint32_t pixels) { return 64 * 1024 + uint64_t{payloadBytesFor(pixels)}; }

@@ -4,6 +4,7 @@ if(BACKREACH_BENCHMARKS)
   find_package(benchmark REQUIRED)
   add_executable(bench_record bench_record.cpp)
   target_link_libraries(bench_record PRIVATE fw_record drivers_sim drivers_posix benchmark::benchmark fw_flags)
+  target_compile_definitions(bench_record PRIVATE BACKREACH_DATA_DIR="${BACKREACH_DATA_DIR}")
 endif()
 # The record/replay commands end to end (through qemu for the arm64 build).
 if(TARGET backreach)

@@ -14,6 +14,7 @@
 
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/sim/sim_tof_camera.hpp"
+#include "firmware/base/back_project.hpp"
 #include "firmware/io/io_error.hpp"
 #include "hal/tof_frame.hpp"
 
@@ -38,6 +39,29 @@ inline void syntheticFrame(uint32_t index, uint16_t w, uint16_t h, hal::TofFrame
   }
 }
 
+//! A frame as a Z16 camera's driver makes it: depth counts (a ramp with a hashed ripple and a few zero
+//! pixels), an infrared amplitude of `amp_bits` bits (0: none), no grey, x/y/z/distance by fw::backProjectImage.
+inline void syntheticNativeFrame(uint32_t index, uint16_t w, uint16_t h, int amp_bits, hal::TofFrame& f) {
+  f.width = w;
+  f.height = h;
+  f.seq = index;
+  f.t_capture_ns = int64_t{index} * 33'333'333;
+  f.intrinsics = {476.007f, 476.007f, w * 0.49f, h * 0.51f};
+  f.has_depth = true;
+  f.depth_unit_mm = 0.125f;
+  f.has_grey = false;
+  f.has_amplitude = amp_bits != 0;
+  f.amplitude_bits = uint8_t(amp_bits == 8 ? 8 : 16);
+  for (uint32_t i = 0; i < uint32_t{w} * h; ++i) {
+    const uint32_t x = (i * 2654435761u) ^ (index * 40503u);
+    f.depth[i] = (x % 97 == 0) ? 0 : uint16_t(3200 + 7 * (i % w) + (x % 50));
+    f.amplitude[i] = amp_bits == 0 ? 0 : uint16_t(amp_bits == 8 ? (x >> 5) & 0xff : (x >> 3) & 0x3ff);
+    f.grey[i] = 0;
+  }
+  fw::backProjectImage(f.depth.data(), w, h, f.intrinsics.fx, f.intrinsics.fy, f.intrinsics.cx, f.intrinsics.cy,
+                       f.depth_unit_mm, f.x.data(), f.y.data(), f.z.data(), f.distance_m.data());
+}
+
 inline bool samePlanes(const hal::TofFrameView& a, const hal::TofFrameView& b) {
   if (a.width != b.width || a.height != b.height || a.seq != b.seq || a.t_capture_ns != b.t_capture_ns) return false;
   if (std::memcmp(&a.intrinsics, &b.intrinsics, sizeof a.intrinsics) != 0) return false;
@@ -47,7 +71,8 @@ inline bool samePlanes(const hal::TofFrameView& a, const hal::TofFrameView& b) {
     return std::memcmp(p, q, n * e) == 0;
   };
   return same(a.x, b.x, 4) && same(a.y, b.y, 4) && same(a.z, b.z, 4) && same(a.distance_m, b.distance_m, 4) &&
-         same(a.amplitude, b.amplitude, 2) && same(a.grey, b.grey, 2);
+         same(a.amplitude, b.amplitude, 2) && same(a.grey, b.grey, 2) && same(a.depth, b.depth, 2) &&
+         (a.depth == nullptr || std::memcmp(&a.depth_unit_mm, &b.depth_unit_mm, 4) == 0);
 }
 
 //! A path under a fresh temporary directory, removed with everything in it at destruction.

@@ -1,6 +1,7 @@
 // Recording format, recorder, black box and deterministic replay.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <memory>
@@ -123,8 +124,9 @@ TEST(RecordCodec, FramesRoundTripBitForBitWithAndWithoutCompression) {
   auto buf = std::make_unique<uint8_t[]>(payloadBytesFor(cfg::kTofPixels));
   FrameDecoder dec;
   ASSERT_EQ(dec.reserve(cfg::kTofPixels), Status::Ok);
-  for (int level : {0, 1, 6}) {
-    FrameEncoder enc(level);
+  for (int level : {0, 1, 6})
+  for (Codec codec : {kCodecDeflate, kCodecZstd}) {
+    FrameEncoder enc(level, codec);
     ASSERT_EQ(enc.reserve(cfg::kTofPixels), Status::Ok);
     ASSERT_TRUE(enc.ok());
     for (uint32_t i = 0; i < 3; ++i) {
@@ -137,7 +139,7 @@ TEST(RecordCodec, FramesRoundTripBitForBitWithAndWithoutCompression) {
       FrameMeta m;
       fw::io::IoError e;
       ASSERT_EQ(dec.decode(buf.get(), n, *g, m, &e), Status::Ok) << e.text;
-      EXPECT_EQ(m.codec, level == 0 ? kCodecRaw : kCodecDeflate);
+      EXPECT_EQ(m.codec, level == 0 ? kCodecRaw : codec);
       EXPECT_EQ(m.t_receive_ns, 12345 + i);
       EXPECT_TRUE(samePlanes(v, viewOf(*g, m.planes))) << "level " << level << " frame " << i;
     }
@@ -169,13 +171,99 @@ TEST(RecordCodec, SimulatedFrameCompressesAndRoundTrips) {
   fw::io::IoError e;
   ASSERT_EQ(dec.decode(buf.get(), n, *g, m, &e), Status::Ok) << e.text;
   EXPECT_TRUE(samePlanes(f->view(), g->view()));
-  EXPECT_EQ(m.codec, kCodecDeflate);
+  EXPECT_EQ(m.codec, kDefaultCodec);
   EXPECT_LT(n, rawFrameBytes(cfg::kTofPixels)) << "compression must pay on a real frame";
   std::printf("simulated 200x200 frame: %u raw bytes, %u stored (%.1f%%)\n", rawFrameBytes(cfg::kTofPixels), n,
               100.0 * n / rawFrameBytes(cfg::kTofPixels));
-  // A damaged zlib stream is caught by the decoder itself (the CRC normally catches it first).
+  // A damaged stream is caught by the decoder itself (zlib's adler32, zstd's checksum; the chunk CRC normally
+  // catches it first).
   buf[kFrameHeaderBytes + n / 2] ^= 0x55;
   EXPECT_EQ(dec.decode(buf.get(), n, *g, m, &e), Status::BadData);
+}
+
+// ---- native planes (a Z16 camera's counts) -------------------------------------------------------
+TEST(RecordCodec, NativeFramesStoreTheCountsAndReplayTheDriversPoints) {
+  auto f = testutil::reservedFrame();
+  auto g = testutil::reservedFrame();
+  auto buf = std::make_unique<uint8_t[]>(payloadBytesFor(cfg::kTofPixels));
+  FrameDecoder dec;
+  ASSERT_EQ(dec.reserve(cfg::kTofPixels), Status::Ok);
+  const uint16_t w = 64, h = 48;
+  for (int level : {0, 1, 3})
+  for (Codec codec : {kCodecDeflate, kCodecZstd})
+  for (int bits : {0, 8, 16}) {
+    FrameEncoder enc(level, codec);
+    ASSERT_EQ(enc.reserve(cfg::kTofPixels), Status::Ok);
+    syntheticNativeFrame(uint32_t(7 + bits), w, h, bits, *f);
+    const hal::TofFrameView v = f->view();
+    ASSERT_NE(v.depth, nullptr);
+    ASSERT_EQ(v.grey, nullptr);
+    const uint32_t n = enc.encode(v, 99, buf.get(), payloadBytesFor(cfg::kTofPixels));
+    ASSERT_GT(n, kFrameHeaderBytes);
+    const uint8_t want = uint8_t(1u << kPlaneDepth) |
+                         (bits == 8 ? uint8_t(1u << kPlaneAmplitude8) : bits == 16 ? uint8_t(1u << kPlaneAmplitude) : 0);
+    // The counts and the infrared as they came: 2 + 1 (or 2) bytes a pixel before compression, not 20.
+    EXPECT_EQ(get32(buf.get() + 48), uint32_t(w) * h * (2 + bits / 8));
+    EXPECT_LE(n, kFrameHeaderBytes + uint32_t(w) * h * (2 + bits / 8));
+    FrameMeta m;
+    fw::io::IoError e;
+    ASSERT_EQ(dec.decode(buf.get(), n, *g, m, &e), Status::Ok) << e.text;
+    EXPECT_EQ(m.planes, want);
+    EXPECT_EQ(m.codec, level == 0 ? kCodecRaw : codec);
+    EXPECT_EQ(m.depth_unit_mm, 0.125f);
+    const hal::TofFrameView r = viewOf(*g, m.planes);
+    // x, y, z and distance remade by the driver's conversion: the same bits as the live frame's.
+    EXPECT_TRUE(samePlanes(v, r)) << "level " << level << " codec " << int(codec) << " amplitude bits " << bits;
+    EXPECT_EQ(r.amplitude_bits, bits == 8 ? 8 : 16);
+  }
+}
+
+TEST(RecordCodec, AnAmplitudeThatDoesNotFitAByteIsKeptWhole) {
+  auto f = testutil::reservedFrame();
+  auto g = testutil::reservedFrame();
+  auto buf = std::make_unique<uint8_t[]>(payloadBytesFor(cfg::kTofPixels));
+  syntheticNativeFrame(3, 16, 12, 8, *f);
+  f->amplitude[5] = 300;  // a driver that said 8 bits and was wrong loses nothing
+  FrameEncoder enc(1);
+  ASSERT_EQ(enc.reserve(cfg::kTofPixels), Status::Ok);
+  FrameDecoder dec;
+  ASSERT_EQ(dec.reserve(cfg::kTofPixels), Status::Ok);
+  const uint32_t n = enc.encode(f->view(), 0, buf.get(), payloadBytesFor(cfg::kTofPixels));
+  FrameMeta m;
+  fw::io::IoError e;
+  ASSERT_EQ(dec.decode(buf.get(), n, *g, m, &e), Status::Ok) << e.text;
+  EXPECT_EQ(m.planes, uint8_t((1u << kPlaneDepth) | (1u << kPlaneAmplitude)));
+  EXPECT_EQ(g->amplitude[5], 300);
+}
+
+TEST(RecordCodec, NativeFramesWithBadMasksOrUnitsAreRefused) {
+  auto f = testutil::reservedFrame();
+  auto g = testutil::reservedFrame();
+  auto buf = std::make_unique<uint8_t[]>(payloadBytesFor(cfg::kTofPixels));
+  syntheticNativeFrame(1, 16, 12, 8, *f);
+  FrameEncoder enc(0);  // raw: the fields can be edited in place
+  ASSERT_EQ(enc.reserve(cfg::kTofPixels), Status::Ok);
+  FrameDecoder dec;
+  ASSERT_EQ(dec.reserve(cfg::kTofPixels), Status::Ok);
+  const uint32_t n = enc.encode(f->view(), 0, buf.get(), payloadBytesFor(cfg::kTofPixels));
+  ASSERT_GT(n, 0u);
+  uint8_t c[1024];
+  ASSERT_LE(n, sizeof c);
+  FrameMeta m;
+  fw::io::IoError e;
+  auto edited = [&](auto&& edit) {
+    std::memcpy(c, buf.get(), n);
+    edit(c);
+    e = {};
+    return dec.decode(c, n, *g, m, &e);
+  };
+  EXPECT_EQ(edited([](uint8_t*) {}), Status::Ok) << e.text;
+  EXPECT_EQ(edited([](uint8_t* p) { p[28] |= 1u << kPlaneZ; }), Status::BadData) << "depth counts with a z plane";
+  EXPECT_NE(std::strstr(e.text, "plane mask"), nullptr) << e.text;
+  EXPECT_EQ(edited([](uint8_t* p) { p[28] |= 1u << kPlaneAmplitude; }), Status::BadData) << "two amplitude planes";
+  EXPECT_EQ(edited([](uint8_t* p) { putF32(p + 4, 0.0f); }), Status::BadData);
+  EXPECT_NE(std::strstr(e.text, "depth unit"), nullptr) << e.text;
+  EXPECT_EQ(edited([](uint8_t* p) { putF32(p + 4, std::nanf("")); }), Status::BadData);
 }
 
 // ---- writer and reader --------------------------------------------------------------------------
@@ -655,7 +743,7 @@ TEST(Recorder, AFullRingDropsAndCounts) {
   const std::string p = d.path("r.brec");
   RecorderConfig c;
   c.slots = 2;
-  c.deflate_level = 9;  // slow writer
+  c.level = 9;  // slow writer
   Recorder rec(c);
   fw::io::IoError e;
   ASSERT_EQ(rec.start(p.c_str(), testInfo(200, 200), oddParams(), &e), Status::Ok) << e.text;
@@ -692,7 +780,7 @@ TEST(Recorder, StopsAtTheSizeCap) {
   const std::string p = d.path("r.brec");
   RecorderConfig c;
   c.max_bytes = minRecordingBytes(cfg::kTofPixels);
-  c.deflate_level = 0;  // raw frames: 16x12x20 bytes each, predictable sizes
+  c.level = 0;  // raw frames: 16x12x20 bytes each, predictable sizes
   Recorder rec(c);
   fw::io::IoError e;
   ASSERT_EQ(rec.start(p.c_str(), testInfo(), oddParams(), &e), Status::Ok);
@@ -736,7 +824,7 @@ TEST(Recorder, RotatesIntoSelfContainedFiles) {
   c.max_bytes = minRecordingBytes(cfg::kTofPixels);
   c.on_cap = CapPolicy::Rotate;
   c.max_files = 3;
-  c.deflate_level = 0;
+  c.level = 0;
   Recorder rec(c);
   fw::io::IoError e;
   ASSERT_EQ(rec.start(p.c_str(), testInfo(), oddParams(), &e), Status::Ok);
@@ -893,7 +981,7 @@ TEST(BlackBox, RefusesAfterMaxDumpsAndEvictsForSpace) {
   c.prefix_frames = 0;
   c.max_dumps = 1;
   c.history_bytes = payloadBytesFor(cfg::kTofPixels);  // the smallest allowed
-  c.deflate_level = 0;                 // raw 16x12 frames: 3896 bytes each, about 206 fit
+  c.level = 0;                 // raw 16x12 frames: 3896 bytes each, about 206 fit
   BlackBox bb(c);
   fw::io::IoError e;
   ASSERT_EQ(bb.start(d.dir().c_str(), testInfo(), oddParams(), &e), Status::Ok);

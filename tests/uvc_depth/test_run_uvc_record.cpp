@@ -225,7 +225,8 @@ TEST(RunUvcRecord, TheKioskReservesItsMemoryForTheCamerasMode) {
     EXPECT_EQ(field(live, "memory", "width"), std::to_string(m.w));
     EXPECT_EQ(field(live, "memory", "height"), std::to_string(m.h));
     const app::BlackBoxPlan want =
-        app::planBlackBox(fw::rec::BlackBoxConfig{}, m.w * m.h, cfg::kFramePeriodNs, app::kDefaultBlackBoxMemoryBytes);
+        app::planBlackBox(fw::rec::BlackBoxConfig{}, m.w * m.h, cfg::kFramePeriodNs, app::kDefaultBlackBoxMemoryBytes,
+                          /*depth_counts=*/true);  // the UVC camera records its Z16 counts
     EXPECT_EQ(field(live, "black_box", "history_bytes"), std::to_string(want.history_bytes));
     EXPECT_EQ(field(live, "black_box", "prefix_bytes"), std::to_string(want.prefix_bytes));
     EXPECT_GT(std::atoll(field(live, "uvc", "frames").c_str()), 0) << live;
