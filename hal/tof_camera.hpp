@@ -13,7 +13,7 @@ struct TofDeviceInfo {
   uint16_t height = 0;
   TofIntrinsics intrinsics{};
   //! The camera's frames carry its native depth counts (TofFrame::depth, Z16): recordings and the black
-  //! box store those (at most 6 bytes a pixel) instead of the float planes (20).
+  //! box store those (4 bytes a pixel at most: counts and infrared) instead of the float planes (20).
   bool depth_counts = false;
 };
 

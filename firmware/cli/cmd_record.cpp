@@ -28,7 +28,7 @@ const char* const kUsage =
     "  --seed S         noise seed of the simulated camera (default 1)\n"
     "  --paced          one frame every 45 ms, fed like the firmware (a full ring drops and counts);\n"
     "                   unpaced (default) the tool waits for the writer instead, so nothing is dropped\n"
-    "  --level L        zlib level 0..9 (default 1; 0 stores frames raw)\n"
+    "  --level L        zstd level 0..9 (default 1; 0 stores frames raw)\n"
     "  --slots N        frame ring slots (default 8)\n"
     "  --max-mb M       size cap per file in MiB (default 1024)\n"
     "  --rotate K       at the cap, continue in FILE.1 .. FILE.K-1 (default: stop at the cap)\n"

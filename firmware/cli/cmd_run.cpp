@@ -57,7 +57,7 @@ const char* const kUsage =
     "  --no-physics       no wall of dice\n"
     "  --workers N        threads of the detection (1..8, the executive's included; 0: the board's cores less 2)\n"
     "  --record FILE      record every sensor frame handed over (never blocking the executive)\n"
-    "  --record-level L   zlib level of the recorded frames, 0 (stored raw: least CPU) to 9 (default 1)\n"
+    "  --record-level L   zstd level of the recorded frames, 0 (stored raw: least CPU) to 9 (default 1)\n"
     "  --blackbox DIR     keep the last 4 s of frames in memory; write them to DIR on a deadline miss or lost tracking\n"
     "  --video FILE.y4m   render the anaglyph scene (headless, 800x480) from the scripted viewer into a video\n"
     "  --snapshots DIR    ... and PNG snapshots every --snapshot-every N frames (default 45)\n"

@@ -58,11 +58,12 @@ inline constexpr uint8_t kPlanesRequired = (1u << kPlaneX) | (1u << kPlaneY) | (
 //! Planes a native (Z16) frame derives instead of storing.
 inline constexpr uint8_t kPlanesDerived = kPlanesRequired | (1u << kPlaneDistance);
 inline constexpr uint8_t kPlanesAll = 0xff;
-//! Bytes of the largest plane set of a frame of `pixels` pixels (the float planes with amplitude and grey;
-//! a native frame is at most depth + amplitude + grey, 6 bytes a pixel).
+//! Bytes of the largest plane set of a frame of `pixels` pixels (the float planes with amplitude and grey).
 constexpr uint32_t rawFrameBytes(uint32_t pixels) { return pixels * (2 + 4 + 4 + 4 + 4 + 2); }
-//! Bytes a frame of `pixels` pixels needs at most when its camera records native planes.
-constexpr uint32_t nativeFrameBytes(uint32_t pixels) { return pixels * (2 + 2 + 2); }
+//! Bytes a Z16 camera's frame of `pixels` pixels needs at most: depth counts and a 16-bit infrared (such a
+//! camera has no grey plane; a native frame that had one would be 6 bytes a pixel, and the black box would
+//! make room for it by evicting older frames).
+constexpr uint32_t nativeFrameBytes(uint32_t pixels) { return pixels * (2 + 2); }
 
 enum Codec : uint8_t {
   kCodecRaw = 0,      //!< the planes as they are

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 #include "firmware/app/kiosk_app.hpp"
 
@@ -53,6 +54,28 @@ TEST(BlackBoxPlan, MemoryGrowsWithTheModeUntilTheCapThenTheSecondsShrink) {
   const app::BlackBoxPlan tiny = app::planBlackBox(c, cfg::kMaxFramePixels, kPeriod, 16ull << 20);
   EXPECT_GE(tiny.history_bytes, 2 * tiny.frame_bytes);
   EXPECT_EQ(tiny.seconds, 0.0f);
+}
+
+// A camera that records its Z16 counts and infrared (4 bytes a pixel, not 20) keeps its whole seconds at
+// 640x480 under the default cap, and more seconds than float planes would at the ceiling.
+TEST(BlackBoxPlan, NativePlanesKeepTheSecondsAtVgaUnderTheDefaultCap) {
+  const fw::rec::BlackBoxConfig c{};
+  const uint64_t cap = app::kDefaultBlackBoxMemoryBytes;
+  const app::BlackBoxPlan vga = app::planBlackBox(c, 640 * 480, kPeriod, cap, /*depth_counts=*/true);
+  EXPECT_EQ(vga.frame_bytes, fw::rec::nativePayloadBytesFor(640 * 480));
+  EXPECT_LT(vga.frame_bytes, fw::rec::payloadBytesFor(640 * 480) / 4);
+  EXPECT_FALSE(vga.capped);
+  EXPECT_FLOAT_EQ(vga.seconds, c.seconds);
+  EXPECT_GE(vga.history_bytes, framesFor(c, c.seconds) * vga.frame_bytes);
+  EXPECT_LE(vga.history_bytes + vga.prefix_bytes, cap);
+  const app::BlackBoxPlan hd_float = app::planBlackBox(c, cfg::kMaxFramePixels, kPeriod, cap);
+  const app::BlackBoxPlan hd = app::planBlackBox(c, cfg::kMaxFramePixels, kPeriod, cap, true);
+  EXPECT_TRUE(hd.capped);
+  EXPECT_LE(hd.history_bytes + hd.prefix_bytes, cap);
+  EXPECT_GT(hd.seconds, 1.0f);
+  EXPECT_GT(hd.seconds, hd_float.seconds);
+  std::printf("default cap, native planes: 640x480 keeps %.2f s, 1280x720 %.2f s (float planes: %.2f s)\n",
+              double(vga.seconds), double(hd.seconds), double(hd_float.seconds));
 }
 
 }  // namespace

@@ -1,13 +1,15 @@
 // Recordings (firmware/record/reader): any file opens or is refused, then yields chunks until the end chunk
 // or a BadData; reading the same file twice gives the same chunks and frames (the reader keeps no state
 // across files), no more chunks than the file has room for, and frames within the HAL's capacity and of the
-// recording's resolution.
+// recording's resolution; a native frame (depth counts, format 1.2) has exactly the x, y, z and distance
+// that fw::backProjectImage makes from its counts, intrinsics and depth unit (the driver's conversion).
 #include <unistd.h>
 
 #include <cstdio>
 #include <cstring>
 #include <vector>
 
+#include "firmware/base/back_project.hpp"
 #include "firmware/record/format.hpp"
 #include "firmware/record/reader.hpp"
 #include "firmware/config/capacities.hpp"
@@ -39,6 +41,16 @@ Trace readAll(const char* path, size_t size) {
       FUZZ_CHECK(uint32_t{f.width} * f.height <= cfg::kMaxFramePixels);
       FUZZ_CHECK(f.width == info.width && f.height == info.height);
       t.items.push_back(uint64_t{f.seq} << 32 | uint64_t{f.width} << 16 | f.height);
+      if (f.has_depth) {
+        FUZZ_CHECK(f.depth_unit_mm > 0.0f && f.depth_unit_mm <= 100.0f);
+        static float x[cfg::kMaxFramePixels], y[cfg::kMaxFramePixels], z[cfg::kMaxFramePixels], d[cfg::kMaxFramePixels];
+        const hal::TofIntrinsics& k = f.intrinsics;
+        fw::backProjectImage(f.depth.data(), f.width, f.height, k.fx, k.fy, k.cx, k.cy, f.depth_unit_mm, x, y, z, d);
+        const size_t n = size_t{f.width} * f.height;
+        FUZZ_CHECK(std::memcmp(x, f.x.data(), n * 4) == 0 && std::memcmp(y, f.y.data(), n * 4) == 0 &&
+                   std::memcmp(z, f.z.data(), n * 4) == 0 && std::memcmp(d, f.distance_m.data(), n * 4) == 0);
+        t.items.push_back(uint64_t{0x4e} << 56 | (f.has_amplitude ? 1u : 0u) | uint32_t{f.amplitude_bits} << 8);
+      }
     }
   }
   return t;

@@ -1,4 +1,5 @@
 backreach_test(test_record SOURCES test_record.cpp LIBS fw_record drivers_sim drivers_posix)
+target_compile_definitions(test_record PRIVATE BACKREACH_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 backreach_test(test_record_alloc SOURCES test_record_alloc.cpp LIBS fw_record drivers_sim drivers_posix test_alloc_counter)
 if(BACKREACH_BENCHMARKS)
   find_package(benchmark REQUIRED)

@@ -266,6 +266,76 @@ TEST(RecordCodec, NativeFramesWithBadMasksOrUnitsAreRefused) {
   EXPECT_EQ(edited([](uint8_t* p) { putF32(p + 4, std::nanf("")); }), Status::BadData);
 }
 
+// A recording of native frames through the writer and the reader: three 8x6 frames (zstd, zlib, raw) with
+// 8-bit, 16-bit and no infrared. BACKREACH_WRITE_NATIVE_SEED=PATH also leaves a copy there (how the fuzz
+// corpus's seed-native-3-frames-8x6.brec was made).
+TEST(RecordNative, ARecordingOfNativeFramesReadsBackWithTheDriversPoints) {
+  TempDir dir;
+  const std::string path = dir.path("native.brec");
+  RecordingWriter w;
+  fw::io::IoError e;
+  ASSERT_EQ(w.create(path.c_str(), 0, &e), Status::Ok) << e.text;
+  hal::TofDeviceInfo info = testInfo(8, 6);
+  info.depth_counts = true;
+  ASSERT_EQ(w.writeStart(info, oddParams(), &e), Status::Ok) << e.text;
+  std::vector<std::unique_ptr<hal::TofFrame>> live;
+  auto buf = std::make_unique<uint8_t[]>(payloadBytesFor(cfg::kTofPixels));
+  const Codec codecs[3] = {kCodecZstd, kCodecDeflate, kCodecZstd};
+  const int levels[3] = {1, 1, 0}, bits[3] = {8, 16, 0};
+  for (uint32_t i = 0; i < 3; ++i) {
+    live.push_back(testutil::reservedFrame());
+    syntheticNativeFrame(i, 8, 6, bits[i], *live.back());
+    FrameEncoder enc(levels[i], codecs[i]);
+    ASSERT_EQ(enc.reserve(cfg::kTofPixels), Status::Ok);
+    const uint32_t n = enc.encode(live.back()->view(), 500 + i, buf.get(), payloadBytesFor(cfg::kTofPixels));
+    ASSERT_GT(n, 0u);
+    ASSERT_EQ(w.chunk(kChunkFrame, buf.get(), n, &e), Status::Ok) << e.text;
+  }
+  EndTotals t;
+  t.frames = 3;
+  uint8_t end[kEndBytes];
+  t.bytes = w.bytes() + RecordingWriter::chunkBytes(kEndBytes);
+  encodeEnd(t, end);
+  ASSERT_EQ(w.chunk(kChunkEnd, end, kEndBytes, &e), Status::Ok);
+  ASSERT_EQ(w.close(&e), Status::Ok);
+  if (const char* seed = std::getenv("BACKREACH_WRITE_NATIVE_SEED")) {
+    const std::string cmd = "cp '" + path + "' '" + seed + "'";
+    ASSERT_EQ(std::system(cmd.c_str()), 0);
+  }
+  RecordingReader rd;
+  ASSERT_EQ(rd.open(path.c_str(), &e), Status::Ok) << e.text;
+  EXPECT_EQ(rd.versionMinor(), kVersionMinor);
+  ReadItem item;
+  uint32_t frames = 0;
+  while (rd.next(item, &e) == Status::Ok) {
+    if (item.type != kChunkFrame) continue;
+    ASSERT_LT(frames, 3u);
+    EXPECT_TRUE(samePlanes(live[frames]->view(), rd.view())) << "frame " << frames;
+    EXPECT_EQ(rd.view().amplitude == nullptr, bits[frames] == 0);
+    ++frames;
+  }
+  EXPECT_EQ(frames, 3u) << e.text;
+}
+
+// The corpus's format 1.0 recording (float planes, zlib) still reads, every frame of it.
+TEST(RecordNative, OldRecordingsStillRead) {
+  const std::string path = std::string(BACKREACH_SOURCE_DIR) + "/tests/fuzz/corpus/recording/seed-3-frames-4x3.brec";
+  RecordingReader rd;
+  fw::io::IoError e;
+  ASSERT_EQ(rd.open(path.c_str(), &e), Status::Ok) << e.text;
+  EXPECT_EQ(rd.versionMinor(), 0u);
+  ReadItem item;
+  uint32_t frames = 0;
+  Status s;
+  while ((s = rd.next(item, &e)) == Status::Ok) {
+    if (item.type != kChunkFrame) continue;
+    EXPECT_EQ(rd.view().depth, nullptr);
+    EXPECT_NE(rd.view().z, nullptr);
+    ++frames;
+  }
+  EXPECT_EQ(frames, 3u) << e.text;
+}
+
 // ---- writer and reader --------------------------------------------------------------------------
 struct Written {
   std::vector<uint64_t> chunk_offsets;  // header offset of every chunk, then the file size

@@ -100,8 +100,13 @@ class UvcDepthTest : public ::testing::Test {
         if (std::fabs(f.distance_m[i] - std::sqrt(x * x + y * y + z * z)) > 1e-6f) ++bad;
         if (ir >= 0 && f.amplitude[i] != FakeUvcCamera::irValue(u, v, static_cast<uint64_t>(ir))) ++bad;
         if (ir >= 0 && !f.has_amplitude) ++bad;
+        if (f.depth[i] != z16[i]) ++bad;  // the counts as they came, which recordings store
       }
     EXPECT_EQ(bad, 0u);
+    EXPECT_TRUE(f.has_depth);
+    EXPECT_EQ(f.depth_unit_mm, cfg_.depth_unit_mm);
+    EXPECT_EQ(f.view().grey, nullptr) << "a Z16 camera has no grey plane";
+    EXPECT_NE(f.view().depth, nullptr);
   }
 
   FakeUvcCamera fake_;
