@@ -43,7 +43,8 @@ TEST(RecordNoAlloc, CountersSeeAllocations) {
 
 hal::TofDeviceInfo simInfo(const drv::sim::SimTofCamera& cam) { return cam.info(); }
 
-TEST(RecordNoAlloc, RecorderAndBlackBoxFeedingMakeNoHeapAllocation) {
+//! `native`: the frames are a Z16 camera's (depth counts, 8-bit infrared), recorded as such.
+void feedsWithoutAllocation(bool native) {
   rectest::TempDir d;
   drv::ManualClock clock;
   auto cam = std::make_unique<drv::sim::SimTofCamera>(drv::sim::SimConfig{}, clock);
@@ -57,8 +58,10 @@ TEST(RecordNoAlloc, RecorderAndBlackBoxFeedingMakeNoHeapAllocation) {
   bc.prefix_frames = 5;
   BlackBox bb(bc);
   fw::io::IoError e;
-  ASSERT_EQ(rec.start(d.path("r.brec").c_str(), simInfo(*cam), p, &e), Status::Ok) << e.text;
-  ASSERT_EQ(bb.start(d.dir().c_str(), simInfo(*cam), p, &e), Status::Ok) << e.text;
+  hal::TofDeviceInfo info = simInfo(*cam);
+  info.depth_counts = native;
+  ASSERT_EQ(rec.start(d.path("r.brec").c_str(), info, p, &e), Status::Ok) << e.text;
+  ASSERT_EQ(bb.start(d.dir().c_str(), info, p, &e), Status::Ok) << e.text;
   ASSERT_EQ(cam->startStream(), Status::Ok);
   uint32_t pushed = 0, full = 0;
   rt::EyePositions eyes;
@@ -68,6 +71,8 @@ TEST(RecordNoAlloc, RecorderAndBlackBoxFeedingMakeNoHeapAllocation) {
     if (i == 40) arm();
     if (i > 0) clock.advanceNs(cfg::kFramePeriodNs);
     ASSERT_EQ(cam->poll(*f), Status::Ok);
+    if (native) rectest::syntheticNativeFrame(i, f->width, f->height, 8, *f);
+    ASSERT_EQ(f->view().depth != nullptr, native);
     for (Status s = rec.push(f->view(), clock.nowNs()); s != Status::Ok; s = rec.push(f->view(), clock.nowNs())) {
       ASSERT_EQ(s, Status::NoSpace);
       ++full;
@@ -98,5 +103,8 @@ TEST(RecordNoAlloc, RecorderAndBlackBoxFeedingMakeNoHeapAllocation) {
   EXPECT_EQ(feeder, 0u) << "push/pushEyes/trigger allocated";
   EXPECT_EQ(all, 0u) << "the writer threads allocated in steady state (frames, observations, a dump)";
 }
+
+TEST(RecordNoAlloc, RecorderAndBlackBoxFeedingMakeNoHeapAllocation) { feedsWithoutAllocation(false); }
+TEST(RecordNoAlloc, NativeFramesAreFedAndCompressedWithoutHeapAllocation) { feedsWithoutAllocation(true); }
 
 }  // namespace
