@@ -46,9 +46,9 @@ Trace readAll(const char* path, size_t size) {
         static float x[cfg::kMaxFramePixels], y[cfg::kMaxFramePixels], z[cfg::kMaxFramePixels], d[cfg::kMaxFramePixels];
         const hal::TofIntrinsics& k = f.intrinsics;
         fw::backProjectImage(f.depth.data(), f.width, f.height, k.fx, k.fy, k.cx, k.cy, f.depth_unit_mm, x, y, z, d);
-        const size_t n = size_t{f.width} * f.height;
-        FUZZ_CHECK(std::memcmp(x, f.x.data(), n * 4) == 0 && std::memcmp(y, f.y.data(), n * 4) == 0 &&
-                   std::memcmp(z, f.z.data(), n * 4) == 0 && std::memcmp(d, f.distance_m.data(), n * 4) == 0);
+        const size_t px = size_t{f.width} * f.height;
+        FUZZ_CHECK(std::memcmp(x, f.x.data(), px * 4) == 0 && std::memcmp(y, f.y.data(), px * 4) == 0 &&
+                   std::memcmp(z, f.z.data(), px * 4) == 0 && std::memcmp(d, f.distance_m.data(), px * 4) == 0);
         t.items.push_back(uint64_t{0x4e} << 56 | (f.has_amplitude ? 1u : 0u) | uint32_t{f.amplitude_bits} << 8);
       }
     }
