@@ -28,7 +28,7 @@ const char* const kUsage =
     "  --seed S         noise seed of the simulated camera (default 1)\n"
     "  --paced          one frame every 45 ms, fed like the firmware (a full ring drops and counts);\n"
     "                   unpaced (default) the tool waits for the writer instead, so nothing is dropped\n"
-    "  --level L        zlib level 0..9 (default 1; 0 stores frames raw)\n"
+    "  --level L        zstd level 0..9 (default 1; 0 stores frames raw)\n"
     "  --slots N        frame ring slots (default 8)\n"
     "  --max-mb M       size cap per file in MiB (default 1024)\n"
     "  --rotate K       at the cap, continue in FILE.1 .. FILE.K-1 (default: stop at the cap)\n"
@@ -95,7 +95,7 @@ int cmdRecord(int argc, char** argv) {
 
   fw::rec::RecorderConfig rc;
   rc.slots = slots;
-  rc.deflate_level = int(level);
+  rc.level = int(level);
   rc.max_bytes = uint64_t{max_mb} << 20;
   if (rotate) rc.on_cap = fw::rec::CapPolicy::Rotate, rc.max_files = rotate;
   auto rec = std::make_unique<fw::rec::Recorder>(rc);
@@ -111,7 +111,7 @@ int cmdRecord(int argc, char** argv) {
     bc.seconds = bb_seconds;
     bc.post_frames = bb_post;
     bc.prefix_frames = p.background ? p.background_frames : 0;
-    bc.deflate_level = int(level);
+    bc.level = int(level);
     bb = std::make_unique<fw::rec::BlackBox>(bc);
     if (bb->start(bb_dir, cam->info(), p, &err) != fw::Status::Ok) {
       std::fprintf(stderr, "backreach record: %s\n", err.text);

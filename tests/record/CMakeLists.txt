@@ -1,9 +1,11 @@
 backreach_test(test_record SOURCES test_record.cpp LIBS fw_record drivers_sim drivers_posix)
+target_compile_definitions(test_record PRIVATE BACKREACH_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 backreach_test(test_record_alloc SOURCES test_record_alloc.cpp LIBS fw_record drivers_sim drivers_posix test_alloc_counter)
 if(BACKREACH_BENCHMARKS)
   find_package(benchmark REQUIRED)
   add_executable(bench_record bench_record.cpp)
   target_link_libraries(bench_record PRIVATE fw_record drivers_sim drivers_posix benchmark::benchmark fw_flags)
+  target_compile_definitions(bench_record PRIVATE BACKREACH_DATA_DIR="${BACKREACH_DATA_DIR}")
 endif()
 # The record/replay commands end to end (through qemu for the arm64 build).
 if(TARGET backreach)
