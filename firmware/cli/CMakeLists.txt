@@ -11,7 +11,7 @@ target_sources(backreach_cli PRIVATE cmd_face.cpp)
 target_link_libraries(backreach_cli PUBLIC rt_face)
 
 target_sources(backreach_cli PRIVATE cmd_tof.cpp)
-target_link_libraries(backreach_cli PUBLIC drivers_usb_tof drivers_uvc_depth)
+target_link_libraries(backreach_cli PUBLIC drivers_usb_tof drivers_uvc_depth drivers_kinect2)
 
 target_sources(backreach_cli PRIVATE cmd_config.cpp)
 target_link_libraries(backreach_cli PUBLIC fw_config)

@@ -1,5 +1,6 @@
-// backreach tof: opens the USB ToF module (libusb, drivers/usb_tof) or, with --driver uvc, a UVC depth camera
-// (Z16 over V4L2, drivers/uvc_depth) by VID/PID and optional serial, streams N frames through the detection
+// backreach tof: opens the USB ToF module (libusb, drivers/usb_tof), with --driver uvc a UVC depth camera
+// (Z16 over V4L2, drivers/uvc_depth) by VID/PID and optional serial, or with --driver kinect2 a Kinect v2
+// (libusb, drivers/kinect2) by optional serial; streams N frames through the detection
 // pipeline and prints one JSON line per frame, then the driver's counters (frames, drops, CRC errors or
 // rejected buffers, sequence gaps, reconnects, stalls...) in a summary line. For bring-up and for a
 // maintainer checking a camera in the field; the firmware run uses the same drivers.
@@ -9,6 +10,7 @@
 #include <cstring>
 #include <memory>
 
+#include "drivers/kinect2/kinect2_camera.hpp"
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/sim/sim_scene.hpp"
 #include "drivers/usb_tof/usb_tof_camera.hpp"
@@ -25,7 +27,8 @@ namespace {
 
 const char* const kUsage =
     "usage: backreach tof [options]\n"
-    "  --driver D       usb (the USB ToF module, default) or uvc (a UVC depth camera: RealSense D4xx, SR30x...)\n"
+    "  --driver D       usb (the USB ToF module, default), uvc (a UVC depth camera: RealSense D4xx, SR30x...)\n"
+    "                   or kinect2 (a Kinect v2, 045e:02c4/02d8/02d9; --vid/--pid do not apply)\n"
     "  --vid V          USB vendor id, hex (default 1209; uvc: 8086)\n"
     "  --pid P          USB product id, hex (default b7c0; uvc: 0b48, the SR305)\n"
     "  --serial S       only the camera with this serial number (default: the first one found)\n"
@@ -41,7 +44,9 @@ const char* const kUsage =
     "  --depth-unit-mm U  one Z16 count in mm (default 0.125: SR30x; RealSense D4xx: 1)\n"
     "  --fx F --fy F --cx C --cy C    the depth stream's intrinsics at that mode (required)\n"
     "  --no-infrared    do not use the infrared stream as amplitude\n"
-    "  --sysfs DIR      look for the camera under DIR instead of /sys (tests)\n";
+    "  --sysfs DIR      look for the camera under DIR instead of /sys (tests)\n"
+    "  kinect2 only:\n"
+    "  --decimate       decode every second row and column (256x212 instead of 512x424)\n";
 
 bool parseHex16(Args& a, const char* opt, uint16_t& out) {
   const char* s = nullptr;
@@ -93,6 +98,29 @@ void writeCounters(Json& j, const drv::usbtof::CounterSnapshot& c) {
   j.endObject();
 }
 
+void writeKinect2Counters(Json& j, const kinect2::CameraCounters& c) {
+  j.beginObject("counters");
+  j.kv("frames", c.frames);
+  j.kv("incomplete", c.incomplete);
+  j.kv("lost", c.lost);
+  j.kv("bad_footer", c.bad_footer);
+  j.kv("short_subpackets", c.short_subpackets);
+  j.kv("overflows", c.overflows);
+  j.kv("packet_errors", c.packet_errors);
+  j.kv("transfer_errors", c.transfer_errors);
+  j.kv("decode_errors", c.decode_errors);
+  j.kv("command_timeouts", c.command_timeouts);
+  j.kv("command_attempts", c.command_attempts);
+  j.kv("stalls", c.stalls);
+  j.kv("disconnects", c.disconnects);
+  j.kv("reconnects", c.reconnects);
+  j.kv("open_failures", c.open_failures);
+  j.kv("foreign_camera", c.foreign_camera);
+  j.kv("cancel_timeouts", c.cancel_timeouts);
+  j.kv("resubmit_failures", c.resubmit_failures);
+  j.endObject();
+}
+
 }  // namespace
 
 int cmdTof(int argc, char** argv) {
@@ -104,6 +132,7 @@ int cmdTof(int argc, char** argv) {
   bool quiet = false;
   const char* driver = "usb";
   drv::uvc::UvcDepthConfig uc;
+  kinect2::CameraConfig kc;
   bool vid_set = false, pid_set = false;
   while (!a.done()) {
     const char* o = a.next();
@@ -117,7 +146,8 @@ int cmdTof(int argc, char** argv) {
       return 0;
     } else if (!std::strcmp(o, "--driver")) {
       ok = a.str(o, driver);
-      if (ok && std::strcmp(driver, "usb") && std::strcmp(driver, "uvc")) ok = a.fail("--driver: '%s' is not usb or uvc", driver);
+      if (ok && std::strcmp(driver, "usb") && std::strcmp(driver, "uvc") && std::strcmp(driver, "kinect2"))
+        ok = a.fail("--driver: '%s' is not usb, uvc or kinect2", driver);
     } else if (!std::strcmp(o, "--vid")) ok = parseHex16(a, o, sc.vid), vid_set = true;
     else if (!std::strcmp(o, "--pid")) ok = parseHex16(a, o, sc.pid), pid_set = true;
     else if (!std::strcmp(o, "--width")) ok = a.u32(o, uc.width, 16, 8192);
@@ -128,6 +158,7 @@ int cmdTof(int argc, char** argv) {
     else if (!std::strcmp(o, "--fy")) ok = a.f32(o, uc.intrinsics.fy, 1.0f, 1e5f);
     else if (!std::strcmp(o, "--cx")) ok = a.f32(o, uc.intrinsics.cx, 0.0f, 8192.0f);
     else if (!std::strcmp(o, "--cy")) ok = a.f32(o, uc.intrinsics.cy, 0.0f, 8192.0f);
+    else if (!std::strcmp(o, "--decimate")) kc.decimate = true;
     else if (!std::strcmp(o, "--no-infrared")) uc.infrared = drv::uvc::Infrared::Off;
     else if (!std::strcmp(o, "--sysfs")) {
       const char* d = nullptr;
@@ -159,7 +190,14 @@ int cmdTof(int argc, char** argv) {
   sc.frame_period_ms = static_cast<uint16_t>(period);
   sc.stall_timeout_ns = int64_t{stall_ms} * 1'000'000;
   const bool uvc = !std::strcmp(driver, "uvc");
-  if (uvc) {
+  const bool kinect = !std::strcmp(driver, "kinect2");
+  if (kinect) {
+    if (vid_set || pid_set) return a.fail("--driver kinect2 finds the sensor by its own ids: no --vid/--pid"), 2;
+    if (std::strlen(sc.serial) >= sizeof kc.serial) return a.fail("--serial: longer than %zu characters", sizeof kc.serial - 1), 2;
+    std::snprintf(kc.serial, sizeof kc.serial, "%s", sc.serial);
+    kc.stall_timeout_ns = sc.stall_timeout_ns;
+    if (kinect2::validateConfig(kc) != fw::Status::Ok) return a.fail("Kinect v2 settings out of range"), 2;
+  } else if (uvc) {
     uc.vid = vid_set ? sc.vid : drv::uvc::kIntelVid;
     uc.pid = pid_set ? sc.pid : drv::uvc::kSr305Pid;
     std::snprintf(uc.serial, sizeof uc.serial, "%s", sc.serial);
@@ -178,14 +216,21 @@ int cmdTof(int argc, char** argv) {
   const char* why = nullptr;
   if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
   auto frame = std::make_unique<hal::TofFrame>();
-  const fw::Status rs = uvc ? frame->reserve(static_cast<uint16_t>(uc.width), static_cast<uint16_t>(uc.height))
-                           : frame->reserve(sc.max_width, sc.max_height);
+  const fw::Status rs =
+      uvc ? frame->reserve(static_cast<uint16_t>(uc.width), static_cast<uint16_t>(uc.height))
+      : kinect ? frame->reserve(static_cast<uint16_t>(kc.decimate ? kinect2::kWidth / 2 : kinect2::kWidth),
+                                static_cast<uint16_t>(kc.decimate ? kinect2::kHeight / 2 : kinect2::kHeight))
+               : frame->reserve(sc.max_width, sc.max_height);
   if (rs != fw::Status::Ok) return a.fail("no memory for a frame"), 1;
   std::unique_ptr<drv::usbtof::UsbTofCamera> usb;
   drv::v4l2::SystemIo sys_io;
   std::unique_ptr<drv::uvc::UvcDepthCamera> uvc_cam;
+  std::unique_ptr<kinect2::Kinect2Camera> k2;
   hal::TofCamera* cam = nullptr;
-  if (uvc) {
+  if (kinect) {
+    k2 = std::make_unique<kinect2::Kinect2Camera>(kc, clock);
+    cam = k2.get();
+  } else if (uvc) {
     uvc_cam = std::make_unique<drv::uvc::UvcDepthCamera>(sys_io, clock, uc);
     cam = uvc_cam.get();
   } else {
@@ -195,9 +240,16 @@ int cmdTof(int argc, char** argv) {
   const fw::Status os = cam->open();
   char rep[512] = {};
   if (uvc_cam) uvc_cam->report(rep, sizeof rep);
+  if (k2 && os != fw::Status::Ok && k2->lastFailedStep() != kinect2::StartStep::None)
+    std::snprintf(rep, sizeof rep, "start-up step '%s' failed", kinect2::startStepName(k2->lastFailedStep()));
+  char id[32];
+  if (kinect)
+    std::snprintf(id, sizeof id, "Kinect v2 %04x", kinect2::kVendorId);
+  else
+    std::snprintf(id, sizeof id, "%04x:%04x", uvc ? uc.vid : sc.vid, uvc ? uc.pid : sc.pid);
   if (os != fw::Status::Ok)
-    std::fprintf(stderr, "backreach tof: camera %04x:%04x not ready (%s%s%s); retrying until --timeout\n",
-                 uvc ? uc.vid : sc.vid, uvc ? uc.pid : sc.pid, fw::statusName(os), rep[0] ? ": " : "", rep);
+    std::fprintf(stderr, "backreach tof: camera %s not ready (%s%s%s); retrying until --timeout\n", id,
+                 fw::statusName(os), rep[0] ? ": " : "", rep);
   else if (uvc_cam)
     std::fprintf(stderr, "backreach tof: %s\n", rep);
   if (uvc_cam && os == fw::Status::Ok && !uvc_cam->hasInfrared()) {
@@ -222,8 +274,8 @@ int cmdTof(int argc, char** argv) {
     }
     if (!announced) {
       const hal::TofDeviceInfo info = cam->info();
-      std::fprintf(stderr, "backreach tof: streaming from %04x:%04x serial %s firmware %s, %ux%u\n",
-                   uvc ? uc.vid : sc.vid, uvc ? uc.pid : sc.pid, info.serial, info.firmware, info.width, info.height);
+      std::fprintf(stderr, "backreach tof: streaming from %s serial %s firmware %s, %ux%u\n", id, info.serial,
+                   info.firmware, info.width, info.height);
       announced = true;
     }
     ++got;
@@ -252,6 +304,7 @@ int cmdTof(int argc, char** argv) {
   cam->stopStream();
   const drv::usbtof::CounterSnapshot c = usb ? usb->counters() : drv::usbtof::CounterSnapshot{};
   const drv::uvc::UvcCounters uvcc = uvc_cam ? uvc_cam->counters() : drv::uvc::UvcCounters{};
+  const kinect2::CameraCounters kcc = k2 ? k2->counters() : kinect2::CameraCounters{};
   const hal::TofDeviceInfo info = cam->info();
   if (uvc_cam) uvc_cam->report(rep, sizeof rep);
   cam->close();
@@ -268,6 +321,11 @@ int cmdTof(int argc, char** argv) {
   if (usb) {
     j.kv("hotplug", usb->hotplugSupported());
     writeCounters(j, c);
+  } else if (k2) {
+    j.kv("width", uint32_t{info.width});
+    j.kv("height", uint32_t{info.height});
+    j.kv("state", kinect2::cameraStateName(k2->state()));
+    writeKinect2Counters(j, kcc);
   } else {
     j.kv("width", uint32_t{info.width});
     j.kv("height", uint32_t{info.height});
@@ -279,7 +337,15 @@ int cmdTof(int argc, char** argv) {
   j.endObject();
   j.endObject();
   j.line();
-  if (uvc_cam) {
+  if (k2) {
+    std::fprintf(stderr,
+                 "backreach tof: %u/%u frames; incomplete %llu, lost %llu, bad footers %llu, packet errors %llu, "
+                 "command timeouts %llu, stalls %llu, disconnects %llu, reconnects %llu\n",
+                 got, frames, (unsigned long long)kcc.incomplete, (unsigned long long)kcc.lost,
+                 (unsigned long long)kcc.bad_footer, (unsigned long long)kcc.packet_errors,
+                 (unsigned long long)kcc.command_timeouts, (unsigned long long)kcc.stalls,
+                 (unsigned long long)kcc.disconnects, (unsigned long long)kcc.reconnects);
+  } else if (uvc_cam) {
     std::fprintf(stderr,
                  "backreach tof: %u/%u frames; sequence gaps %llu, error buffers %llu, short buffers %llu, stalls %llu, "
                  "disconnects %llu, reconnects %llu\n",

@@ -73,6 +73,27 @@ if(KINECT2_GLIB_FOUND AND KINECT2_UMOCKDEV_INCLUDE AND KINECT2_UMOCKDEV_LIB)
   endif()
   set_tests_properties(kinect2_emulated PROPERTIES TIMEOUT 300 LABELS "unit;usb"
                        SKIP_REGULAR_EXPRESSION "KINECT2_EMULATION_UNAVAILABLE")
+
+  # `backreach tof --driver kinect2` against the emulated sensor, in-process (the command's sources compiled in).
+  set(_cli ${CMAKE_SOURCE_DIR}/firmware/cli)
+  add_executable(test_kinect2_cli test_kinect2_cli.cpp kinect2_emulator.cpp ${_cli}/cmd_tof.cpp ${_cli}/options.cpp
+                                  ${_cli}/report.cpp)
+  target_include_directories(test_kinect2_cli SYSTEM PRIVATE ${KINECT2_UMOCKDEV_INCLUDE})
+  target_link_libraries(test_kinect2_cli PRIVATE drivers_kinect2 drivers_usb_tof drivers_uvc_depth drivers_sim drivers_posix
+                        rt_pipeline kinect2_test_scene ${KINECT2_UMOCKDEV_LIB} PkgConfig::KINECT2_GLIB GTest::gtest
+                        GTest::gtest_main fw_flags)
+  if(CMAKE_CROSSCOMPILING AND KINECT2_UMOCKDEV_PRELOAD)
+    add_test(NAME kinect2_cli COMMAND ${CMAKE_CROSSCOMPILING_EMULATOR} -E LD_PRELOAD=${KINECT2_UMOCKDEV_PRELOAD}
+                                      $<TARGET_FILE:test_kinect2_cli>)
+  elseif(CMAKE_CROSSCOMPILING)
+    add_test(NAME kinect2_cli COMMAND ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:test_kinect2_cli>)
+  elseif(KINECT2_UMOCKDEV_WRAPPER)
+    add_test(NAME kinect2_cli COMMAND ${KINECT2_UMOCKDEV_WRAPPER} $<TARGET_FILE:test_kinect2_cli>)
+  else()
+    add_test(NAME kinect2_cli COMMAND $<TARGET_FILE:test_kinect2_cli>)
+  endif()
+  set_tests_properties(kinect2_cli PROPERTIES TIMEOUT 300 LABELS "cli;usb" SKIP_REGULAR_EXPRESSION "KINECT2_EMULATION_UNAVAILABLE")
+
 else()
   message(STATUS "kinect2: libumockdev/GLib not found; the emulated-sensor test is not built")
 endif()

@@ -48,7 +48,7 @@ if(TARGET test_usb_tof_emulated)
   add_executable(test_usb_tof_cli test_usb_tof_cli.cpp tof_emulator.cpp ${_cli}/cmd_tof.cpp ${_cli}/options.cpp
                                   ${_cli}/report.cpp)
   target_include_directories(test_usb_tof_cli SYSTEM PRIVATE ${USBTOF_UMOCKDEV_INCLUDE})
-  target_link_libraries(test_usb_tof_cli PRIVATE drivers_usb_tof drivers_uvc_depth drivers_sim drivers_posix rt_pipeline
+  target_link_libraries(test_usb_tof_cli PRIVATE drivers_usb_tof drivers_uvc_depth drivers_kinect2 drivers_sim drivers_posix rt_pipeline
                         ${USBTOF_UMOCKDEV_LIB} PkgConfig::USBTOF_GLIB GTest::gtest GTest::gtest_main fw_flags)
   if(CMAKE_CROSSCOMPILING AND USBTOF_UMOCKDEV_PRELOAD)
     add_test(NAME usb_tof_cli COMMAND ${CMAKE_CROSSCOMPILING_EMULATOR} -E LD_PRELOAD=${USBTOF_UMOCKDEV_PRELOAD}

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "firmware/cli/commands.hpp"
+#include "tests/cli_capture.hpp"
 #include "tests/usb_tof/tof_emulator.hpp"
 
 namespace {
@@ -31,24 +32,9 @@ emu::TofEmulator* emulator() {
 
 // Runs `backreach run ARGS` with stdout captured; returns the exit status and the last line (the summary).
 int runRun(std::vector<const char*> args, std::string& summary) {
-  char path[] = "/tmp/backreach_run_kiosk_XXXXXX";
-  const int fd = mkstemp(path);
-  if (fd < 0) return -1;
-  std::fflush(stdout);
-  const int saved = dup(STDOUT_FILENO);
-  dup2(fd, STDOUT_FILENO);
-  std::vector<char*> argv;
-  for (const char* a : args) argv.push_back(const_cast<char*>(a));
-  const int rc = cli::cmdRun(static_cast<int>(argv.size()), argv.data());
-  std::fflush(stdout);
-  dup2(saved, STDOUT_FILENO);
-  close(saved);
-  close(fd);
-  FILE* f = std::fopen(path, "r");
-  static char buf[1 << 17];
-  while (f && std::fgets(buf, sizeof buf, f)) summary = buf;
-  if (f) std::fclose(f);
-  unlink(path);
+  std::vector<std::string> lines;
+  const int rc = clitest::captureStdout(cli::cmdRun, std::vector<std::string>(args.begin(), args.end()), lines);
+  if (!lines.empty()) summary = lines.back();
   return rc;
 }
 

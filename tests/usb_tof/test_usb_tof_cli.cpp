@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "firmware/cli/commands.hpp"
+#include "tests/cli_capture.hpp"
 #include "tests/usb_tof/tof_emulator.hpp"
 
 namespace {
@@ -33,25 +34,7 @@ emu::TofEmulator* emulator() {
 
 // Runs `backreach tof ARGS` with stdout captured; returns the exit status and the output lines.
 int runTof(std::vector<const char*> args, std::vector<std::string>& lines) {
-  char path[] = "/tmp/backreach_tof_cli_XXXXXX";
-  const int fd = mkstemp(path);
-  if (fd < 0) return -1;
-  std::fflush(stdout);
-  const int saved = dup(STDOUT_FILENO);
-  dup2(fd, STDOUT_FILENO);
-  std::vector<char*> argv;
-  for (const char* a : args) argv.push_back(const_cast<char*>(a));
-  const int rc = cli::cmdTof(static_cast<int>(argv.size()), argv.data());
-  std::fflush(stdout);
-  dup2(saved, STDOUT_FILENO);
-  close(saved);
-  close(fd);
-  FILE* f = std::fopen(path, "r");
-  char buf[1 << 16];
-  while (f && std::fgets(buf, sizeof buf, f)) lines.emplace_back(buf);
-  if (f) std::fclose(f);
-  unlink(path);
-  return rc;
+  return clitest::captureStdout(cli::cmdTof, std::vector<std::string>(args.begin(), args.end()), lines);
 }
 
 // The integer after "key": in a JSON line (our own writer's output: no spaces).

@@ -18,6 +18,7 @@
 #include "firmware/cli/commands.hpp"
 #include "firmware/config/last_good.hpp"
 #include "firmware/io/depth_image.hpp"
+#include "tests/cli_capture.hpp"
 #include "tests/uvc_depth/fake_uvc.hpp"
 
 namespace {
@@ -27,30 +28,7 @@ bool preloadActive() {
   return p && std::strstr(p, "libumockdev-preload");
 }
 
-// Runs a command with stdout captured into `lines`; returns its exit status.
-int capture(int (*cmd)(int, char**), std::vector<std::string> args, std::vector<std::string>& lines) {
-  char path[] = "/tmp/backreach_run_uvc_XXXXXX";
-  const int fd = mkstemp(path);
-  if (fd < 0) return -1;
-  std::fflush(stdout);
-  const int saved = dup(STDOUT_FILENO);
-  dup2(fd, STDOUT_FILENO);
-  std::vector<char*> argv;
-  for (std::string& a : args) argv.push_back(a.data());
-  const int rc = cmd(static_cast<int>(argv.size()), argv.data());
-  std::fflush(stdout);
-  dup2(saved, STDOUT_FILENO);
-  close(saved);
-  close(fd);
-  lines.clear();
-  if (FILE* f = std::fopen(path, "r")) {
-    static char buf[1 << 17];
-    while (std::fgets(buf, sizeof buf, f)) lines.emplace_back(buf);
-    std::fclose(f);
-  }
-  unlink(path);
-  return rc;
-}
+using clitest::captureStdout;
 
 // The text after "key": up to the next , or } (inside the object that follows "object":, when given).
 std::string field(const std::string& line, const char* object, const char* key) {
@@ -122,7 +100,7 @@ TEST(RunUvcRecord, TheKioskRecordingOfTheUvcCameraReplaysToTheSameResults) {
   // Stored raw (--record-level 0), so that the recorder keeps up under emulation too: a frame it drops
   // would be missing from the replay.
   std::vector<std::string> out;
-  const int rc = capture(cli::cmdRun,
+  const int rc = captureStdout(cli::cmdRun,
                          {"--config", cfg, "--frames", "60", "--no-log", "--no-journal", "--no-physics", "--quiet",
                           "--rt-priority", "0", "--no-mlock", "--record", rec, "--record-level", "0", "--uvc-sysfs",
                           emu.sysfsRoot(), "--state-dir", dir},
@@ -146,7 +124,7 @@ TEST(RunUvcRecord, TheKioskRecordingOfTheUvcCameraReplaysToTheSameResults) {
   EXPECT_EQ(std::atol(field(live, "recording", "frames_written").c_str()), hashed);
 
   std::vector<std::string> rep;
-  ASSERT_EQ(capture(cli::cmdReplay, {rec, "--no-physics"}, rep), 0);
+  ASSERT_EQ(captureStdout(cli::cmdReplay, {rec, "--no-physics"}, rep), 0);
   ASSERT_FALSE(rep.empty());
   const std::string& sum = rep.back();
   std::printf("[ replay   ] %s", sum.c_str());
@@ -207,7 +185,7 @@ TEST(RunUvcRecord, TheKioskReservesItsMemoryForTheCamerasMode) {
                  kGeometry, m.w, m.h);
     std::fclose(f);
     std::vector<std::string> out;
-    const int rc = capture(cli::cmdRun,
+    const int rc = captureStdout(cli::cmdRun,
                            {"--config", cfg, "--frames", "8", "--no-log", "--no-journal", "--no-physics", "--quiet",
                             "--rt-priority", "0", "--no-mlock", "--blackbox", bb, "--uvc-sysfs", emu.sysfsRoot(),
                             "--state-dir", dir},
