@@ -30,11 +30,11 @@ TSAN_FILTER='LatestSlot.*:SpscRing*:*Concurrent*:Executive*:MissLogWriter.*:Supe
 # JIT-compiled shader code allocates from frames no unwinder can name (LeakSanitizer reports "<unknown
 # module>", which no suppression can match, and the slow unwinder makes the run take minutes). Every other
 # check of AddressSanitizer and UndefinedBehaviorSanitizer stays on for them. A new test that renders goes here.
-NO_LEAK_CHECK=" test_render_gl test_render_startup test_render_alloc test_app_display test_calib_render "
+NO_LEAK_CHECK=" test_render_gl test_render_startup test_render_alloc test_app_display test_calib_render test_run_kinect2_kiosk "
 
 # Emulated-device tests that need umockdev's preload in the process (run under umockdev-wrapper; the
 # sanitizer's runtime then is not first in the library list, which it accepts with verify_asan_link_order=0).
-UMOCKDEV_TESTS=(test_kinect2_emulated)
+UMOCKDEV_TESTS=(test_kinect2_emulated test_kinect2_cli test_run_kinect2_kiosk)
 
 run_tests() {  # DIR FILTER TEST...
   local dir="$1" filter="$2"; shift 2
@@ -65,8 +65,9 @@ if [ "$WHAT" = all ] || [ "$WHAT" = asan ]; then
     cmake --build "$dir" -j "$JOBS" --target "${UMOCKDEV_TESTS[@]}"
     for t in "${UMOCKDEV_TESTS[@]}"; do
       printf -- '---- %s %s (umockdev-wrapper)\n' "$(basename "$dir")" "$t"
-      rc=0
-      ASAN_OPTIONS="verify_asan_link_order=0:halt_on_error=1:abort_on_error=1:detect_leaks=1:strict_string_checks=1" \
+      rc=0 leaks=1
+      case "$NO_LEAK_CHECK" in *" $t "*) leaks=0; echo "sanitize: $t without leak detection (Mesa's JIT code)";; esac
+      ASAN_OPTIONS="verify_asan_link_order=0:halt_on_error=1:abort_on_error=1:detect_leaks=$leaks:strict_string_checks=1" \
       UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1" \
         umockdev-wrapper "$dir/bin/$t" --gtest_brief=1 > "$dir/$t.log" 2>&1 || rc=$?
       tail -n 25 "$dir/$t.log"

@@ -66,6 +66,7 @@ class Board {
   virtual SimCameraCounters cameraCounters() const { return {}; }
   virtual drv::usbtof::CounterSnapshot usbCounters() const { return {}; }
   virtual const drv::uvc::UvcDepthCamera* uvcCamera() const { return nullptr; }
+  virtual const kinect2::Kinect2Camera* kinect2Camera() const { return nullptr; }
   bool hasWebcam() const { return webcam_ != nullptr; }
   hal::VideoCameraCounters webcamCounters() const { return webcam_ ? webcam_->counters() : hal::VideoCameraCounters{}; }
 

@@ -130,6 +130,7 @@ class KioskBoard final : public Board {
     FW_TRY(entry->make(config, clock_, &driver_, what));
     uvc_ = config.tof == BoardConfig::Tof::Uvc ? &static_cast<UvcDriver*>(driver_.get())->cam_ : nullptr;
     usb_ = config.tof == BoardConfig::Tof::Usb ? &static_cast<UsbDriver*>(driver_.get())->cam_ : nullptr;
+    kinect2_ = config.tof == BoardConfig::Tof::Kinect2 ? &static_cast<Kinect2Driver*>(driver_.get())->cam_ : nullptr;
     faults_ = std::make_unique<drv::sim::FaultyTofCamera>(driver_->camera(), nullptr, clock_, config.sim.seed);
     FW_TRY(faults_->init(config.sensor_faults, config.sensor_fault_count, driver_->width, driver_->height, what));
     FW_TRY(initCommon(config, *faults_, driver_->width, driver_->height, what));
@@ -150,6 +151,7 @@ class KioskBoard final : public Board {
 
   drv::usbtof::CounterSnapshot usbCounters() const override { return usb_ ? usb_->counters() : drv::usbtof::CounterSnapshot{}; }
   const drv::uvc::UvcDepthCamera* uvcCamera() const override { return uvc_; }
+  const kinect2::Kinect2Camera* kinect2Camera() const override { return kinect2_; }
   uint64_t sensorFrames() const override { return 0; }
   SimCameraCounters cameraCounters() const override { return cameraCountersOf(faults_.get()); }
 
@@ -158,6 +160,7 @@ class KioskBoard final : public Board {
   std::unique_ptr<drv::sim::FaultyTofCamera> faults_;
   drv::usbtof::UsbTofCamera* usb_ = nullptr;
   drv::uvc::UvcDepthCamera* uvc_ = nullptr;
+  kinect2::Kinect2Camera* kinect2_ = nullptr;
 };
 
 }  // namespace

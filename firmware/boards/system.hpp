@@ -72,6 +72,7 @@ class System {
   }
   drv::usbtof::CounterSnapshot usbCounters() const { return board_->usbCounters(); }
   const drv::uvc::UvcDepthCamera* uvcCamera() const { return board_->uvcCamera(); }
+  const kinect2::Kinect2Camera* kinect2Camera() const { return board_->kinect2Camera(); }
   bool hasWebcam() const { return board_ && board_->hasWebcam(); }
   hal::VideoCameraCounters webcamCounters() const { return board_->webcamCounters(); }
 

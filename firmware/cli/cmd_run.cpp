@@ -184,6 +184,17 @@ void printUvc(const drv::uvc::UvcDepthCamera& cam) {
                (unsigned long long)u.ir_frames, (unsigned long long)u.ir_unmatched);
 }
 
+// The Kinect v2's counters, one line (progress lines and the exit summary).
+void printKinect2(const kinect2::Kinect2Camera& cam) {
+  const kinect2::CameraCounters k = cam.counters();
+  std::fprintf(stderr, "kinect2 camera: %s, frames %llu, incomplete %llu, lost %llu, bad footers %llu, packet errors %llu, "
+               "command timeouts %llu, stalls %llu, disconnects %llu, reconnects %llu, open failures %llu",
+               kinect2::cameraStateName(cam.state()), (unsigned long long)k.frames, (unsigned long long)k.incomplete,
+               (unsigned long long)k.lost, (unsigned long long)k.bad_footer, (unsigned long long)k.packet_errors,
+               (unsigned long long)k.command_timeouts, (unsigned long long)k.stalls, (unsigned long long)k.disconnects,
+               (unsigned long long)k.reconnects, (unsigned long long)k.open_failures);
+}
+
 void histJson(Json& j, const char* key, const rt::exec::TimeHistogram& h) {
   j.beginObject(key).kv("min_us", h.minNs() / 1e3).kv("median_us", h.quantileNs(0.5) / 1e3);
   j.kv("p99_us", h.quantileNs(0.99) / 1e3).kv("max_us", h.maxNs() / 1e3).kv("count", h.count()).endObject();
@@ -416,6 +427,10 @@ int cmdRun(int argc, char** argv) {
         std::fputs("; ", stderr);
         printUvc(*cam);
       }
+      if (const kinect2::Kinect2Camera* cam = b->kinect2Camera()) {
+        std::fputs("; ", stderr);
+        printKinect2(*cam);
+      }
       if (c.tof == boards::BoardConfig::Tof::Usb) {
         const drv::usbtof::CounterSnapshot u = b->usbCounters();
         std::fprintf(stderr, "; usb camera: frames %llu, drops %llu, crc errors %llu, resyncs %llu, stalls %llu, reconnects %llu",
@@ -503,6 +518,13 @@ int cmdRun(int argc, char** argv) {
     cam->report(rep, sizeof rep);
     std::fprintf(stderr, "  uvc camera: %s\n  ", rep);
     printUvc(*cam);
+    std::fputc('\n', stderr);
+  }
+  if (const kinect2::Kinect2Camera* cam = b->kinect2Camera()) {
+    const hal::TofDeviceInfo info = cam->info();
+    std::fprintf(stderr, "  kinect2 camera: serial %s, firmware %s, %ux%u\n  ", info.serial, info.firmware, info.width,
+                 info.height);
+    printKinect2(*cam);
     std::fputc('\n', stderr);
   }
   if (c.tof == boards::BoardConfig::Tof::Usb) {
@@ -658,6 +680,17 @@ int cmdRun(int argc, char** argv) {
     j.kv("short_buffers", u.short_buffers).kv("stalls", u.stalls).kv("disconnects", u.disconnects);
     j.kv("reconnects", u.reconnects).kv("open_failures", u.open_failures).kv("ir_frames", u.ir_frames);
     j.kv("ir_unmatched", u.ir_unmatched).endObject();
+  }
+  if (const kinect2::Kinect2Camera* cam = b->kinect2Camera()) {
+    const kinect2::CameraCounters kc = cam->counters();
+    const hal::TofDeviceInfo info = cam->info();
+    j.beginObject("kinect2").kv("state", kinect2::cameraStateName(cam->state())).kv("serial", info.serial);
+    j.kv("width", uint32_t{info.width}).kv("height", uint32_t{info.height});
+    j.kv("frames", kc.frames).kv("incomplete", kc.incomplete).kv("lost", kc.lost).kv("bad_footer", kc.bad_footer);
+    j.kv("short_subpackets", kc.short_subpackets).kv("packet_errors", kc.packet_errors);
+    j.kv("transfer_errors", kc.transfer_errors).kv("command_timeouts", kc.command_timeouts).kv("stalls", kc.stalls);
+    j.kv("disconnects", kc.disconnects).kv("reconnects", kc.reconnects).kv("open_failures", kc.open_failures);
+    j.kv("foreign_camera", kc.foreign_camera).endObject();
   }
   if (c.tof == boards::BoardConfig::Tof::Usb) {
     const drv::usbtof::CounterSnapshot u = b->usbCounters();

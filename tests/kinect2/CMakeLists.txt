@@ -94,6 +94,22 @@ if(KINECT2_GLIB_FOUND AND KINECT2_UMOCKDEV_INCLUDE AND KINECT2_UMOCKDEV_LIB)
   endif()
   set_tests_properties(kinect2_cli PROPERTIES TIMEOUT 300 LABELS "cli;usb" SKIP_REGULAR_EXPRESSION "KINECT2_EMULATION_UNAVAILABLE")
 
+  # `backreach run --board kiosk` (tof.driver = "kinect2") against the emulated sensor, then --record / replay.
+  add_executable(test_run_kinect2_kiosk test_run_kinect2_kiosk.cpp kinect2_emulator.cpp)
+  target_include_directories(test_run_kinect2_kiosk SYSTEM PRIVATE ${KINECT2_UMOCKDEV_INCLUDE})
+  target_link_libraries(test_run_kinect2_kiosk PRIVATE backreach_cli kinect2_test_scene ${KINECT2_UMOCKDEV_LIB}
+                        PkgConfig::KINECT2_GLIB GTest::gtest GTest::gtest_main fw_flags)
+  if(CMAKE_CROSSCOMPILING AND KINECT2_UMOCKDEV_PRELOAD)
+    add_test(NAME kinect2_run_kiosk COMMAND ${CMAKE_CROSSCOMPILING_EMULATOR} -E LD_PRELOAD=${KINECT2_UMOCKDEV_PRELOAD}
+                                            $<TARGET_FILE:test_run_kinect2_kiosk>)
+  elseif(CMAKE_CROSSCOMPILING)
+    add_test(NAME kinect2_run_kiosk COMMAND ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:test_run_kinect2_kiosk>)
+  elseif(KINECT2_UMOCKDEV_WRAPPER)
+    add_test(NAME kinect2_run_kiosk COMMAND ${KINECT2_UMOCKDEV_WRAPPER} $<TARGET_FILE:test_run_kinect2_kiosk>)
+  else()
+    add_test(NAME kinect2_run_kiosk COMMAND $<TARGET_FILE:test_run_kinect2_kiosk>)
+  endif()
+  set_tests_properties(kinect2_run_kiosk PROPERTIES TIMEOUT 300 LABELS "cli;usb" SKIP_REGULAR_EXPRESSION "KINECT2_EMULATION_UNAVAILABLE")
 else()
   message(STATUS "kinect2: libumockdev/GLib not found; the emulated-sensor test is not built")
 endif()

@@ -1,0 +1,200 @@
+// `backreach run --board kiosk` with tof.driver = "kinect2" (from a configuration file) against the emulated
+// Kinect v2 under umockdev: the whole kiosk (the executive and the detection, the wall of dice, the renderer
+// headless, the health supervisor with the camera's I/O thread as tof_io) on the sensor's decoded frames,
+// with stream faults and an unplug/replug injected while it runs; the run's JSON summary must show each in
+// the driver's counters, frames must flow again after the replug, and no thread may have gone fatal. Then a
+// clean run with `--record FILE`, and `backreach replay FILE`: the same frames and result hash. The commands
+// run in this process (umockdev's ioctl handler lives here). Without umockdev's preload every test SKIPs.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <ctime>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "firmware/cli/commands.hpp"
+#include "firmware/config/last_good.hpp"
+#include "tests/cli_capture.hpp"
+#include "tests/kinect2/kinect2_emulator.hpp"
+
+namespace {
+
+bool preloadActive() {
+  const char* p = std::getenv("LD_PRELOAD");
+  return p != nullptr && std::strstr(p, "libumockdev-preload") != nullptr;
+}
+
+emu::Kinect2Emulator* emulator() {
+  static emu::Kinect2Emulator e{emu::Kinect2EmulatorConfig{}};
+  return &e;
+}
+
+// The text after "key": up to the next , or } (inside the object that follows "object":, when given).
+std::string field(const std::string& line, const char* object, const char* key) {
+  size_t at = 0;
+  if (object) {
+    at = line.find(std::string("\"") + object + "\":{");
+    if (at == std::string::npos) return "";
+  }
+  const std::string k = std::string("\"") + key + "\":";
+  at = line.find(k, at);
+  if (at == std::string::npos) return "";
+  at += k.size();
+  const size_t end = line.find_first_of(",}", at);
+  std::string v = line.substr(at, end - at);
+  if (v.size() >= 2 && v.front() == '"') v = v.substr(1, v.size() - 2);
+  return v;
+}
+long long num(const std::string& line, const char* object, const char* key) {
+  const std::string v = field(line, object, key);
+  return v.empty() ? -1 : std::atoll(v.c_str());
+}
+
+void waitSent(uint64_t n) {
+  for (int i = 0; i < 60'000 && emulator()->stats().frames_sent < n; ++i) {
+    timespec ts{0, 2'000'000};
+    nanosleep(&ts, nullptr);
+  }
+}
+
+// A kiosk configuration for the emulated sensor (its serial; decimated grid) in a fresh directory.
+struct KioskDir {
+  char dir[64] = "/tmp/backreach_run_kinect2_XXXXXX";
+  std::string cfg;
+  bool make() {
+    if (mkdtemp(dir) == nullptr) return false;
+    cfg = std::string(dir) + "/kiosk.toml";
+    FILE* f = std::fopen(cfg.c_str(), "w");
+    if (!f) return false;
+    std::fprintf(f,
+                 "[board]\nname = \"kiosk\"\n\n"
+                 "[camera]\nserial = \"000123456789\"\n\n"
+                 "[camera.pose]\nposition_m = [0.0, 0.24, 0.04]\nrotation_deg = [55.0, 0.0, 0.0]\n\n"
+                 "[display]\nwidth_m = 0.480\nheight_m = 0.288\n\n"
+                 "[tof]\ndriver = \"kinect2\"\n\n[tof.kinect2]\ndecimate = true\n");
+    std::fclose(f);
+    return true;
+  }
+  void remove(const std::vector<std::string>& files) {
+    for (const std::string& n : files) unlink((std::string(dir) + "/" + n).c_str());
+    unlink(cfg.c_str());
+    unlink((std::string(dir) + "/" + fw::config::kLastGoodName).c_str());
+    rmdir(dir);
+  }
+};
+
+class RunKinect2Kiosk : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!preloadActive()) {
+      std::printf("KINECT2_EMULATION_UNAVAILABLE: not running under umockdev's preload\n");
+      GTEST_SKIP() << "needs umockdev's LD_PRELOAD library (umockdev-wrapper, or qemu -E LD_PRELOAD=...)";
+    }
+    ASSERT_TRUE(emulator()->ok()) << emulator()->error();
+    emulator()->resetFaults();
+  }
+};
+
+TEST_F(RunKinect2Kiosk, TheWholeKioskRunsOnTheSensorAndRecoversFromFaults) {
+  KioskDir d;
+  ASSERT_TRUE(d.make());
+  const uint64_t sent0 = emulator()->stats().frames_sent;
+  std::atomic<bool> done{false};
+  std::thread injector([&] {
+    waitSent(sent0 + 4);
+    emulator()->dropPacket();
+    waitSent(sent0 + 6);
+    emulator()->missSubPacket();
+    waitSent(sent0 + 8);
+    emulator()->unplug();
+    timespec ts{0, 300'000'000};
+    nanosleep(&ts, nullptr);
+    emulator()->replug();
+    done = true;
+  });
+  std::vector<std::string> out;
+  // 120 frames at 45 ms: 5.4 s, about 4 s of it after the replug.
+  const int rc = clitest::captureStdout(cli::cmdRun,
+                                        {"--config", d.cfg, "--frames", "120", "--no-log", "--no-journal", "--quiet",
+                                         "--rt-priority", "0", "--no-mlock", "--display", "headless", "--state-dir", d.dir},
+                                        out);
+  injector.join();
+  d.remove({});
+  ASSERT_TRUE(done.load());
+  ASSERT_EQ(rc, 0);
+  ASSERT_FALSE(out.empty());
+  const std::string& s = out.back();
+  std::printf("[ figures  ] kinect2 frames %s, incomplete %s, packet errors %s, disconnects %s, reconnects %s, open failures "
+              "%s; executive frames %s, no sensor frame %s, hand frames %s; rendered %s; dice %s; health %s\n",
+              field(s, "kinect2", "frames").c_str(), field(s, "kinect2", "incomplete").c_str(),
+              field(s, "kinect2", "packet_errors").c_str(), field(s, "kinect2", "disconnects").c_str(),
+              field(s, "kinect2", "reconnects").c_str(), field(s, "kinect2", "open_failures").c_str(),
+              field(s, nullptr, "frames").c_str(), field(s, nullptr, "no_sensor_frame").c_str(),
+              field(s, nullptr, "hand_frames").c_str(), field(s, "render", "frames").c_str(),
+              field(s, "physics", "dice").c_str(), field(s, "health", "state").c_str());
+  ASSERT_EQ(field(s, nullptr, "config_source"), "file") << s;
+  ASSERT_EQ(field(s, nullptr, "board"), "kiosk");
+  ASSERT_NE(field(s, "kinect2", "frames"), "") << "not the Kinect v2: " << s;
+  EXPECT_EQ(num(s, nullptr, "frames"), 120);
+  EXPECT_EQ(field(s, "kinect2", "serial"), "000123456789");
+  EXPECT_EQ(num(s, "kinect2", "width"), 256);
+  EXPECT_EQ(num(s, "memory", "width"), 256);  // the frames reserved for the decimated grid
+  EXPECT_GE(num(s, "kinect2", "packet_errors"), 1);
+  EXPECT_GE(num(s, "kinect2", "incomplete"), 2);
+  EXPECT_EQ(num(s, "kinect2", "disconnects"), 1);
+  EXPECT_EQ(num(s, "kinect2", "reconnects"), 1);
+  EXPECT_EQ(num(s, "kinect2", "stalls"), 0);
+  // Frames flowed after the replug (8 before the unplug) and reached the executive.
+  EXPECT_GT(num(s, "kinect2", "frames"), 12);
+  EXPECT_LT(num(s, nullptr, "no_sensor_frame"), 120 - 12);
+  // The rest of the kiosk ran: the dice, the renderer, the supervisor with the camera's thread.
+  EXPECT_GT(num(s, "physics", "dice"), 0);
+  EXPECT_GT(num(s, "render", "frames"), 0);
+  EXPECT_EQ(num(s, "health", "fatals"), 0);
+  const size_t tof = s.find("\"name\":\"tof_io\"");
+  ASSERT_NE(tof, std::string::npos) << s;
+  EXPECT_GT(std::atoll(s.c_str() + s.find("\"beats\":", tof) + 8), 0);
+}
+
+TEST_F(RunKinect2Kiosk, ItsRecordingReplaysToTheSameResults) {
+  KioskDir d;
+  ASSERT_TRUE(d.make());
+  const std::string rec = std::string(d.dir) + "/run.brec";
+  std::vector<std::string> out;
+  // Stored raw (--record-level 0) so that the recorder keeps up under emulation: a dropped frame would be
+  // missing from the replay.
+  const int rc = clitest::captureStdout(cli::cmdRun,
+                                        {"--config", d.cfg, "--frames", "40", "--no-log", "--no-journal", "--no-physics",
+                                         "--quiet", "--rt-priority", "0", "--no-mlock", "--record", rec, "--record-level",
+                                         "0", "--state-dir", d.dir},
+                                        out);
+  ASSERT_EQ(rc, 0);
+  ASSERT_FALSE(out.empty());
+  const std::string live = out.back();
+  std::printf("[ live     ] frames %s, kinect2 frames %s, result frames %s, hash %s; recording %s written, %s dropped\n",
+              field(live, nullptr, "frames").c_str(), field(live, "kinect2", "frames").c_str(),
+              field(live, nullptr, "result_frames").c_str(), field(live, nullptr, "result_hash").c_str(),
+              field(live, "recording", "frames_written").c_str(), field(live, "recording", "frames_dropped").c_str());
+  ASSERT_NE(field(live, "kinect2", "frames"), "") << live;
+  const long long hashed = num(live, nullptr, "result_frames");
+  EXPECT_GT(hashed, 3);
+  ASSERT_EQ(field(live, "recording", "frames_dropped"), "0") << "the recorder dropped frames: the replay cannot hold them";
+  EXPECT_EQ(num(live, "recording", "frames_written"), hashed);
+  std::vector<std::string> rep;
+  ASSERT_EQ(clitest::captureStdout(cli::cmdReplay, {rec, "--no-physics"}, rep), 0);
+  ASSERT_FALSE(rep.empty());
+  const std::string& sum = rep.back();
+  long long boxes = 0;
+  for (const std::string& l : rep) boxes += l.find("\"box_display\":") != std::string::npos;
+  EXPECT_EQ(num(sum, nullptr, "frames"), hashed);
+  EXPECT_EQ(boxes, num(live, nullptr, "hand_frames"));
+  EXPECT_EQ(field(sum, nullptr, "result_hash"), field(live, nullptr, "result_hash"));
+  d.remove({"run.brec"});
+}
+
+}  // namespace
