@@ -1,11 +1,17 @@
 #include "drivers/kinect2/depth_stream.hpp"
 
+#include <cstring>
+
 namespace kinect2 {
 
 fw::Status DepthStream::start(const DepthParams& cam, const uint8_t* p0_answer, std::size_t p0_len,
                               const DecoderOptions& opt) {
   started_ = false;
   FW_TRY(asm_.reserve());
+  if (raw_.size() != std::size_t{kRawRingFrames} * kFrameBytes)
+    FW_TRY(raw_.reserve(std::size_t{kRawRingFrames} * kFrameBytes));
+  head_.store(0, std::memory_order_relaxed);
+  tail_.store(0, std::memory_order_relaxed);
   // The decoder reserves the frame it is given; the slot's other two buffers get the same mode.
   FW_TRY(dec_.start(cam, p0_answer, p0_len, opt, slot_.back()));
   const uint16_t w = dec_.width(), h = dec_.height();
@@ -23,18 +29,45 @@ fw::Status DepthStream::start(const DepthParams& cam, const uint8_t* p0_answer, 
   return fw::Status::Ok;
 }
 
-void DepthStream::onPacket(const uint8_t* p, std::size_t len, int64_t now_ns) {
-  if (!started_) return;
-  if (!asm_.feed(p, len)) return;
-  hal::TofFrame& f = slot_.back();
-  if (dec_.decode(asm_.frame(), kFrameBytes, f) != fw::Status::Ok) {
-    ++c_.decode_errors;
-    return;
+bool DepthStream::onPacket(const uint8_t* p, std::size_t len, int64_t now_ns) {
+  if (!started_) return false;
+  if (!asm_.feed(p, len)) return false;
+  const uint32_t head = head_.load(std::memory_order_relaxed);
+  if (head - tail_.load(std::memory_order_acquire) >= kRawRingFrames) {
+    ring_full_.fetch_add(1, std::memory_order_relaxed);
+    return false;
   }
-  f.seq = asm_.frameSequence();
-  f.t_capture_ns = now_ns;
+  const uint32_t i = head % kRawRingFrames;
+  std::memcpy(raw_.data() + std::size_t{i} * kFrameBytes, asm_.frame(), kFrameBytes);
+  meta_[i] = {asm_.frameSequence(), now_ns};
+  head_.store(head + 1, std::memory_order_release);
+  return true;
+}
+
+bool DepthStream::decodePending() {
+  if (!started_) return false;
+  uint32_t tail = tail_.load(std::memory_order_relaxed);
+  const uint32_t head = head_.load(std::memory_order_acquire);
+  if (tail == head) return false;
+  if (head - tail > 1) {
+    // Behind: only the newest queued frame is decoded; the older ones are skipped (and counted).
+    skipped_.fetch_add(head - 1 - tail, std::memory_order_relaxed);
+    tail = head - 1;
+  }
+  const uint32_t i = tail % kRawRingFrames;
+  hal::TofFrame& f = slot_.back();
+  const fw::Status s = dec_.decode(raw_.data() + std::size_t{i} * kFrameBytes, kFrameBytes, f);
+  const RawMeta m = meta_[i];
+  tail_.store(tail + 1, std::memory_order_release);  // the slot is free again
+  if (s != fw::Status::Ok) {
+    decode_errors_.fetch_add(1, std::memory_order_relaxed);
+    return true;
+  }
+  f.seq = m.seq;
+  f.t_capture_ns = m.t_ns;
   slot_.publish();
-  ++c_.decoded;
+  decoded_.fetch_add(1, std::memory_order_relaxed);
+  return true;
 }
 
 fw::Status DepthStream::poll(hal::TofFrame& out) {

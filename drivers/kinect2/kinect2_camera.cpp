@@ -2,6 +2,7 @@
 
 #include <libusb.h>
 
+#include <chrono>
 #include <cstring>
 #include <ctime>
 #include <new>
@@ -152,21 +153,39 @@ fw::Status Kinect2Camera::startStream() {
   }
   if (thread_.joinable()) return fw::Status::Ok;
   stop_.store(false, std::memory_order_relaxed);
+  decode_beat_ns_.store(clock_.nowNs(), std::memory_order_relaxed);
+  decode_thread_ = std::thread([this] { decodeLoop(); });
   thread_ = std::thread([this] { run(); });
   return fw::Status::Ok;
 }
 
 void Kinect2Camera::run() {
   while (!stop_.load(std::memory_order_relaxed)) {
-    if (heartbeat_) heartbeat_(heartbeat_ctx_);
+    // The I/O thread beats for both: a decode thread that has not come round for twice the stall timeout
+    // (a hung decoder) withholds the beat.
+    const bool decoder_alive =
+        clock_.nowNs() - decode_beat_ns_.load(std::memory_order_relaxed) <= 2 * config_.stall_timeout_ns;
+    if (heartbeat_ && decoder_alive) heartbeat_(heartbeat_ctx_);
     step();
+  }
+}
+
+void Kinect2Camera::decodeLoop() {
+  while (!stop_.load(std::memory_order_relaxed)) {
+    decode_beat_ns_.store(clock_.nowNs(), std::memory_order_relaxed);
+    if (stream_ready_.load(std::memory_order_acquire) && stream_.decodePending()) continue;
+    // Bounded wait: woken by the transfer callback when it queued a frame, else after the pump timeout.
+    std::unique_lock<std::mutex> lock(decode_mutex_);
+    decode_cv_.wait_for(lock, std::chrono::milliseconds(config_.pump_timeout_ms));
   }
 }
 
 void Kinect2Camera::stopStream() {
   if (!thread_.joinable()) return;
   stop_.store(true, std::memory_order_relaxed);
+  decode_cv_.notify_one();
   thread_.join();
+  decode_thread_.join();
 }
 
 void Kinect2Camera::close() {
@@ -199,7 +218,11 @@ fw::Status Kinect2Camera::poll(hal::TofFrame& out) {
 CameraCounters Kinect2Camera::counters() const {
   CameraCounters s;
   auto ld = [](const std::atomic<uint64_t>& a) { return a.load(std::memory_order_relaxed); };
-  s.frames = ld(c_.frames);
+  const StreamCounters sc = stream_.counters();  // the decode side's own atomics
+  s.frames = sc.decoded;
+  s.decode_errors = sc.decode_errors;
+  s.ring_full = sc.ring_full;
+  s.decode_skipped = sc.skipped;
   s.incomplete = ld(c_.incomplete);
   s.lost = ld(c_.lost);
   s.bad_footer = ld(c_.bad_footer);
@@ -207,7 +230,6 @@ CameraCounters Kinect2Camera::counters() const {
   s.overflows = ld(c_.overflows);
   s.packet_errors = ld(c_.packet_errors);
   s.transfer_errors = ld(c_.transfer_errors);
-  s.decode_errors = ld(c_.decode_errors);
   s.command_timeouts = ld(c_.command_timeouts);
   s.command_attempts = ld(c_.command_attempts);
   s.disconnects = ld(c_.disconnects);
@@ -223,8 +245,6 @@ CameraCounters Kinect2Camera::counters() const {
 void Kinect2Camera::publishCounters() {
   auto st = [](std::atomic<uint64_t>& a, uint64_t v) { a.store(v, std::memory_order_relaxed); };
   const AssemblerCounters& a = stream_.assemblerCounters();
-  st(c_.frames, stream_.counters().decoded);
-  st(c_.decode_errors, stream_.counters().decode_errors);
   st(c_.incomplete, a.incomplete);
   st(c_.lost, a.lost);
   st(c_.bad_footer, a.bad_footer);
@@ -353,7 +373,7 @@ fw::Status Kinect2Camera::connectOnce() {
   ever_connected_.store(true, std::memory_order_relaxed);
   backoff_ns_ = config_.backoff_initial_ns;
   last_frame_ns_ = clock_.nowNs();
-  last_frames_ = stream_.counters().decoded;
+  last_frames_ = stream_.assemblerCounters().frames;
   setState(CameraState::Streaming);
   return fw::Status::Ok;
 }
@@ -375,8 +395,9 @@ void Kinect2Camera::onIso(Slot& slot) {
       for (int i = 0; i < t->num_iso_packets; ++i) {
         const libusb_iso_packet_descriptor& d = t->iso_packet_desc[i];
         if (d.status == LIBUSB_TRANSFER_COMPLETED) {
-          stream_.onPacket(slot.buf + std::size_t{config_.packet_bytes} * static_cast<uint32_t>(i), d.actual_length,
-                           now);
+          if (stream_.onPacket(slot.buf + std::size_t{config_.packet_bytes} * static_cast<uint32_t>(i),
+                               d.actual_length, now))
+            decode_cv_.notify_one();
         } else {
           ++packet_errors_;
           stream_.onPacketError();
@@ -498,7 +519,8 @@ void Kinect2Camera::step() {
         failedAttempt();
         return;
       }
-      const uint64_t frames = stream_.counters().decoded;
+      // Whole frames assembled (decoded or not): the USB stream's own progress.
+      const uint64_t frames = stream_.assemblerCounters().frames;
       if (frames != last_frames_) {
         last_frames_ = frames;
         last_frame_ns_ = now;

@@ -12,8 +12,11 @@
 // OUT 0x02 / IN 0x81 (kinect2::runStartup: firmware version, serial, depth parameters, P0 tables, stream
 // initialisation, depth stream on), skips a device whose serial is not the configured one, selects the
 // depth interface's streaming alternate setting and submits the ring of isochronous transfers on 0x84.
-// Completed packets feed kinect2::DepthStream (assembler -> decoder -> latest-frame slot) on the I/O
-// thread; poll() copies the newest whole frame, never blocking.
+// Completed packets feed kinect2::DepthStream's assembler in the transfer callback, which only queues each
+// whole raw frame into the stream's fixed ring (a full ring drops the frame: `ring_full`); the camera's
+// decode thread (started with the I/O thread) decodes them into the latest-frame slot; poll() copies the
+// newest whole frame, never blocking. The I/O thread's heartbeat stops when the decode thread has not come
+// round for twice the stall timeout, so the supervisor sees a hung decoder as a hung tof_io.
 //
 // Memory: the constructor reserves the ring (libusb_alloc_transfer structs and one contiguous buffer), the
 // P0 answer buffers and the command scratch. The decoder's tables and the frame slot are reserved by the
@@ -22,11 +25,12 @@
 // nothing is reserved again after the first frame. libusb itself allocates on the I/O thread: the device
 // list and the handle on each connect attempt and one URB per libusb_submit_transfer (libusb 1.0.26).
 //
-// Threads: open() before startStream(), then the I/O thread owns every libusb call; poll(), counters(),
-// state() and info() from the consumer's thread.
+// Threads: open() before startStream(), then the I/O thread owns every libusb call and the decode thread
+// the decoder; poll(), counters(), state() and info() from the consumer's thread.
 #pragma once
 
 #include <atomic>
+#include <condition_variable>
 #include <cstdint>
 #include <memory>
 #include <mutex>
@@ -53,9 +57,9 @@ inline constexpr uint8_t kDepthAltStreaming = 1;  //!< 0x84 with its packets
 struct CameraConfig {
   char serial[32] = {};  //!< empty: the first sensor that starts
   bool decimate = false;  //!< decode every second row and column (256 x 212)
-  //! Isochronous transfers in flight. Each holds 8 packets, 1 ms of the SuperSpeed endpoint's time, and
-  //! frames are decoded on the I/O thread inside the transfer callback (about 30 ms for the full grid on
-  //! the kiosk-class CPU measured in this README): the ring must outlast one decode, or packets are lost.
+  //! Isochronous transfers in flight. Each holds 8 packets, 1 ms of the SuperSpeed endpoint's time; the
+  //! callback only assembles (decoding runs on the decode thread), so the ring covers scheduling delays of
+  //! the I/O thread.
   uint32_t iso_transfers = 40;
   uint32_t packets_per_transfer = 8;   //!< packets of each
   uint32_t packet_bytes = 0x8400;      //!< bytes reserved per packet (the endpoint's packet size)
@@ -94,6 +98,8 @@ struct CameraCounters {
   uint64_t reconnects = 0;        //!< successful connects after the first
   uint64_t cancel_timeouts = 0;   //!< ring cancels that did not complete within their bound
   uint64_t resubmit_failures = 0; //!< transfers that could not be resubmitted
+  uint64_t ring_full = 0;         //!< whole raw frames dropped: the raw ring was full (one decode outlasted it)
+  uint64_t decode_skipped = 0;    //!< whole raw frames not decoded: the decoder was behind and took a newer one
 };
 
 class Kinect2Camera final : public hal::TofCamera {
@@ -108,7 +114,7 @@ class Kinect2Camera final : public hal::TofCamera {
   //! backoff once startStream() runs); NoSpace/IoError when the ring or libusb could not be set up.
   fw::Status open() override;
   void close() override;
-  //! Starts the I/O thread.
+  //! Starts the I/O thread and the decode thread.
   fw::Status startStream() override;
   void stopStream() override;
   hal::TofDeviceInfo info() const override;
@@ -153,6 +159,7 @@ class Kinect2Camera final : public hal::TofCamera {
   void teardown(bool device_present);
   void publishCounters();
   void run();
+  void decodeLoop();
   void setState(CameraState s) { state_.store(s, std::memory_order_release); }
 
   CameraConfig config_;
@@ -189,8 +196,8 @@ class Kinect2Camera final : public hal::TofCamera {
   // I/O-thread totals, published into the atomics below after each step.
   uint64_t packet_errors_ = 0, transfer_errors_ = 0, resubmit_failures_ = 0;
   struct Shared {
-    std::atomic<uint64_t> frames{0}, incomplete{0}, lost{0}, bad_footer{0}, short_subpackets{0}, overflows{0},
-        packet_errors{0}, transfer_errors{0}, decode_errors{0}, command_timeouts{0}, command_attempts{0},
+    std::atomic<uint64_t> incomplete{0}, lost{0}, bad_footer{0}, short_subpackets{0}, overflows{0},
+        packet_errors{0}, transfer_errors{0}, command_timeouts{0}, command_attempts{0},
         disconnects{0}, stalls{0}, open_failures{0}, foreign_camera{0}, reconnects{0}, cancel_timeouts{0},
         resubmit_failures{0};
   } c_;
@@ -202,6 +209,10 @@ class Kinect2Camera final : public hal::TofCamera {
   bool opened_ = false;
   std::atomic<bool> stop_{false};
   std::thread thread_;
+  std::thread decode_thread_;
+  std::mutex decode_mutex_;  // only for decode_cv_'s waits (never held by the I/O thread)
+  std::condition_variable decode_cv_;
+  std::atomic<int64_t> decode_beat_ns_{0};
   void (*heartbeat_)(void* ctx) = nullptr;
   void* heartbeat_ctx_ = nullptr;
 };

@@ -690,7 +690,8 @@ int cmdRun(int argc, char** argv) {
     j.kv("short_subpackets", kc.short_subpackets).kv("packet_errors", kc.packet_errors);
     j.kv("transfer_errors", kc.transfer_errors).kv("command_timeouts", kc.command_timeouts).kv("stalls", kc.stalls);
     j.kv("disconnects", kc.disconnects).kv("reconnects", kc.reconnects).kv("open_failures", kc.open_failures);
-    j.kv("foreign_camera", kc.foreign_camera).endObject();
+    j.kv("foreign_camera", kc.foreign_camera).kv("ring_full", kc.ring_full);
+    j.kv("decode_skipped", kc.decode_skipped).endObject();
   }
   if (c.tof == boards::BoardConfig::Tof::Usb) {
     const drv::usbtof::CounterSnapshot u = b->usbCounters();

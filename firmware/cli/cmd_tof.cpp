@@ -118,6 +118,8 @@ void writeKinect2Counters(Json& j, const kinect2::CameraCounters& c) {
   j.kv("foreign_camera", c.foreign_camera);
   j.kv("cancel_timeouts", c.cancel_timeouts);
   j.kv("resubmit_failures", c.resubmit_failures);
+  j.kv("ring_full", c.ring_full);
+  j.kv("decode_skipped", c.decode_skipped);
   j.endObject();
 }
 

@@ -103,7 +103,8 @@ TEST_F(Kinect2Cli, FaultsAndAnUnplugDuringTheRunShowInItsCounters) {
     emulator()->dropPacket();
     waitSent(sent0 + 5);
     emulator()->corruptFooter();
-    waitSent(sent0 + 7);
+    // Frames to spare before the unplug: a broken frame is counted when the next one begins.
+    waitSent(sent0 + 10);
     emulator()->unplug();
     timespec ts{0, 300'000'000};
     nanosleep(&ts, nullptr);
@@ -111,15 +112,15 @@ TEST_F(Kinect2Cli, FaultsAndAnUnplugDuringTheRunShowInItsCounters) {
     done = true;
   });
   std::vector<std::string> lines;
-  // Enough frames that the run outlasts the replug: 12 frames at 30 Hz after it.
-  const int rc = runTof({"--frames", "20", "--timeout", "120", "--decimate", "--quiet"}, lines);
+  // Enough frames that the run outlasts the replug: at least 12 of them after it.
+  const int rc = runTof({"--frames", "24", "--timeout", "120", "--decimate", "--quiet"}, lines);
   injector.join();
   ASSERT_TRUE(done.load());
   EXPECT_EQ(rc, 0);
   ASSERT_EQ(lines.size(), 1u);
   const std::string& s = lines[0];
   std::printf("[ summary  ] %s", s.c_str());
-  EXPECT_EQ(field(s, nullptr, "frames"), 20);
+  EXPECT_EQ(field(s, nullptr, "frames"), 24);
   EXPECT_GE(field(s, "counters", "packet_errors"), 1);
   EXPECT_GE(field(s, "counters", "bad_footer"), 1);
   EXPECT_GE(field(s, "counters", "incomplete"), 2);  // both frames dropped, not handed on

@@ -1,5 +1,6 @@
-// Kinect v2 frame path: isochronous packets through the assembler and the decoder to the newest whole
-// frame the executive polls; an incomplete frame never published; nothing allocated after start.
+// Kinect v2 frame path: isochronous packets through the assembler into the raw ring, the decode side to the
+// newest whole frame the executive polls; an incomplete frame never published; a full ring drops (and
+// counts) the frame and never blocks the feeder; nothing allocated after start.
 #include <gtest/gtest.h>
 
 #include <vector>
@@ -62,6 +63,10 @@ TEST(Kinect2Stream, NewestWholeFrameOnly) {
   const Frame f1 = subPackets(w.raw, 1), f2 = subPackets(w.raw, 2), f3 = subPackets(w.raw, 3),
               f4 = subPackets(w.raw, 4), f5 = subPackets(w.raw, 5);
   feedFrame(s, f1, 1000);
+  EXPECT_EQ(s.poll(out), fw::Status::NotReady);  // assembled, not yet decoded: the feeder never decodes
+  EXPECT_EQ(s.queued(), 1u);
+  EXPECT_TRUE(s.decodePending());
+  EXPECT_FALSE(s.decodePending());
   ASSERT_EQ(s.poll(out), fw::Status::Ok);
   EXPECT_EQ(out.seq, 1u);
   EXPECT_EQ(out.t_capture_ns, 1000);
@@ -75,19 +80,63 @@ TEST(Kinect2Stream, NewestWholeFrameOnly) {
   alloc_counter::arm();
   feedFrame(s, f2, 2000);
   feedFrame(s, f3, 3000);
+  const bool decoded3 = s.decodePending();  // the newest of the two
+  const bool more = s.decodePending();
   const fw::Status p3 = s.poll(out);
   feedFrame(s, f4, 4000, 7);
+  const bool decoded4 = s.decodePending();
   const fw::Status p4 = s.poll(out);
   alloc_counter::disarm();
   EXPECT_EQ(alloc_counter::count(), 0u);
   EXPECT_EQ(p3, fw::Status::Ok);
   EXPECT_EQ(p4, fw::Status::NotReady);
+  EXPECT_FALSE(decoded4);  // nothing was queued
+  EXPECT_TRUE(decoded3);
+  EXPECT_FALSE(more);
   EXPECT_EQ(out.seq, 3u);
   EXPECT_EQ(out.t_capture_ns, 3000);
-  EXPECT_EQ(s.counters().decoded, 3u);
+  EXPECT_EQ(s.counters().decoded, 2u);  // 1 and 3
+  EXPECT_EQ(s.counters().skipped, 1u);  // 2: a newer frame was queued behind it
   feedFrame(s, f5, 5000);
+  EXPECT_TRUE(s.decodePending());
   ASSERT_EQ(s.poll(out), fw::Status::Ok);
   EXPECT_EQ(out.seq, 5u);
   EXPECT_EQ(s.assemblerCounters().incomplete, 1u);
   EXPECT_EQ(s.assemblerCounters().frames, 4u);
+}
+
+TEST(Kinect2Stream, AFullRawRingDropsAndCountsWithoutBlocking) {
+  const World w;
+  DecoderOptions opt;
+  opt.decimate = true;
+  DepthStream s;
+  ASSERT_EQ(s.start(w.cam, w.p0.data(), w.p0.size(), opt), fw::Status::Ok);
+  hal::TofFrame out;
+  ASSERT_EQ(out.reserve(s.width(), s.height()), fw::Status::Ok);
+  std::vector<Frame> frames;
+  for (uint32_t q = 1; q <= kRawRingFrames + 2; ++q) frames.push_back(subPackets(w.raw, q));
+  // The decoder stalls: the feeder fills the ring, then drops the frames that do not fit.
+  alloc_counter::arm();
+  for (uint32_t q = 0; q < frames.size(); ++q) feedFrame(s, frames[q], 1000 * (q + 1));
+  const uint32_t queued = s.queued();
+  uint32_t decoded = 0;
+  while (s.decodePending()) ++decoded;
+  const fw::Status p = s.poll(out);
+  alloc_counter::disarm();
+  EXPECT_EQ(alloc_counter::count(), 0u);
+  EXPECT_EQ(queued, kRawRingFrames);
+  EXPECT_EQ(decoded, 1u);  // the newest queued
+  EXPECT_EQ(s.counters().ring_full, 2u);
+  EXPECT_EQ(s.counters().skipped, kRawRingFrames - 1);
+  EXPECT_EQ(s.counters().decoded, 1u);
+  EXPECT_EQ(s.assemblerCounters().frames, kRawRingFrames + 2);
+  ASSERT_EQ(p, fw::Status::Ok);
+  EXPECT_EQ(out.seq, kRawRingFrames);  // the newest one that fitted
+  // The ring has room again.
+  const Frame next = subPackets(w.raw, kRawRingFrames + 3);
+  feedFrame(s, next, 99'000);
+  EXPECT_TRUE(s.decodePending());
+  ASSERT_EQ(s.poll(out), fw::Status::Ok);
+  EXPECT_EQ(out.seq, kRawRingFrames + 3);
+  EXPECT_EQ(s.counters().ring_full, 2u);
 }

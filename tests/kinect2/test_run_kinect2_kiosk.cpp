@@ -110,7 +110,8 @@ TEST_F(RunKinect2Kiosk, TheWholeKioskRunsOnTheSensorAndRecoversFromFaults) {
     emulator()->dropPacket();
     waitSent(sent0 + 6);
     emulator()->missSubPacket();
-    waitSent(sent0 + 8);
+    // Frames to spare before the unplug: a frame missing an image is counted when the next one begins.
+    waitSent(sent0 + 14);
     emulator()->unplug();
     timespec ts{0, 300'000'000};
     nanosleep(&ts, nullptr);
@@ -149,9 +150,9 @@ TEST_F(RunKinect2Kiosk, TheWholeKioskRunsOnTheSensorAndRecoversFromFaults) {
   EXPECT_EQ(num(s, "kinect2", "disconnects"), 1);
   EXPECT_EQ(num(s, "kinect2", "reconnects"), 1);
   EXPECT_EQ(num(s, "kinect2", "stalls"), 0);
-  // Frames flowed after the replug (8 before the unplug) and reached the executive.
-  EXPECT_GT(num(s, "kinect2", "frames"), 12);
-  EXPECT_LT(num(s, nullptr, "no_sensor_frame"), 120 - 12);
+  // Frames flowed after the replug (at most 14 before the unplug) and reached the executive.
+  EXPECT_GT(num(s, "kinect2", "frames"), 20);
+  EXPECT_LT(num(s, nullptr, "no_sensor_frame"), 120 - 20);
   // The rest of the kiosk ran: the dice, the renderer, the supervisor with the camera's thread.
   EXPECT_GT(num(s, "physics", "dice"), 0);
   EXPECT_GT(num(s, "render", "frames"), 0);
