@@ -7,6 +7,8 @@
 #include <ctime>
 #include <new>
 
+#include "drivers/libusb/libusb_events.hpp"
+
 namespace kinect2 {
 
 namespace {
@@ -25,12 +27,6 @@ fw::Status mapError(int r) {
     case LIBUSB_ERROR_NOT_SUPPORTED: return fw::Status::Unsupported;
     default: return fw::Status::IoError;  // PIPE (a stall), IO, OVERFLOW ...
   }
-}
-
-int64_t monotonicMs() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<int64_t>(ts.tv_sec) * 1000 + ts.tv_nsec / 1'000'000;
 }
 
 bool isSensor(const libusb_device_descriptor& d) {
@@ -456,14 +452,8 @@ void Kinect2Camera::stopRing() {
   for (uint32_t i = 0; i < config_.iso_transfers; ++i)
     if (slots_[i].in_flight) (void)libusb_cancel_transfer(slots_[i].xfer);
   // Bounded: transfers that do not come back in time are abandoned to the close that follows.
-  const int64_t deadline = monotonicMs() + config_.cancel_bound_ms;
-  while (in_flight_ > 0) {
-    const int64_t left = deadline - monotonicMs();
-    if (left <= 0) break;
-    timeval tv{0, static_cast<suseconds_t>((left < 10 ? left : 10) * 1000)};
-    (void)libusb_handle_events_timeout_completed(ctx_, &tv, nullptr);
-  }
-  if (in_flight_ > 0) c_.cancel_timeouts.fetch_add(1, std::memory_order_relaxed);
+  if (!drv::libusb::drainTransfers(ctx_, &in_flight_, config_.cancel_bound_ms))
+    c_.cancel_timeouts.fetch_add(1, std::memory_order_relaxed);
 }
 
 void Kinect2Camera::teardown(bool device_present) {
@@ -502,9 +492,7 @@ void Kinect2Camera::step() {
       return;
     }
     case CameraState::Streaming: {
-      timeval tv{static_cast<time_t>(config_.pump_timeout_ms / 1000),
-                 static_cast<suseconds_t>((config_.pump_timeout_ms % 1000) * 1000)};
-      const int r = libusb_handle_events_timeout_completed(ctx_, &tv, nullptr);
+      const int r = drv::libusb::handleEventsFor(ctx_, config_.pump_timeout_ms);
       if (r == LIBUSB_ERROR_NO_DEVICE) gone_ = true;
       // Transfers whose resubmit failed (not for an unplug) go back into the ring.
       if (!gone_ && streaming_)

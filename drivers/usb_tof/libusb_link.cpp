@@ -5,6 +5,8 @@
 #include <ctime>
 #include <new>
 
+#include "drivers/libusb/libusb_events.hpp"
+
 namespace drv::usbtof {
 
 namespace {
@@ -24,12 +26,6 @@ fw::Status mapError(int r) {
     case LIBUSB_ERROR_ACCESS: return fw::Status::Busy;
     default: return fw::Status::IoError;
   }
-}
-
-int64_t monotonicMs() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<int64_t>(ts.tv_sec) * 1000 + ts.tv_nsec / 1'000'000;
 }
 
 }  // namespace
@@ -227,8 +223,7 @@ fw::Status LibusbLink::startStreaming(ChunkSink& sink) {
 
 fw::Status LibusbLink::pump(uint32_t timeout_ms) {
   if (ctx_ == nullptr) return fw::Status::NotReady;
-  timeval tv{static_cast<time_t>(timeout_ms / 1000), static_cast<suseconds_t>((timeout_ms % 1000) * 1000)};
-  const int r = libusb_handle_events_timeout_completed(ctx_, &tv, nullptr);
+  const int r = drv::libusb::handleEventsFor(ctx_, timeout_ms);
   if (r == LIBUSB_ERROR_NO_DEVICE) gone_ = true;
   refill();
   return gone_ ? fw::Status::Disconnected : fw::Status::Ok;
@@ -239,14 +234,7 @@ fw::Status LibusbLink::stopStreaming(uint32_t bound_ms) {
   if (ctx_ == nullptr) return fw::Status::Ok;
   for (uint32_t i = 0; i < params_.transfers; ++i)
     if (slots_[i].in_flight) (void)libusb_cancel_transfer(slots_[i].xfer);
-  const int64_t deadline = monotonicMs() + bound_ms;
-  while (in_flight_ > 0) {
-    const int64_t left = deadline - monotonicMs();
-    if (left <= 0) break;
-    const int64_t wait = left < 10 ? left : 10;
-    timeval tv{0, static_cast<suseconds_t>(wait * 1000)};
-    (void)libusb_handle_events_timeout_completed(ctx_, &tv, nullptr);
-  }
+  (void)drv::libusb::drainTransfers(ctx_, &in_flight_, bound_ms);
   sink_ = nullptr;
   return in_flight_ == 0 ? fw::Status::Ok : fw::Status::Timeout;
 }
