@@ -2,9 +2,12 @@
 
 #include <libusb.h>
 
+#include <chrono>
 #include <cstring>
 #include <ctime>
 #include <new>
+
+#include "drivers/libusb/libusb_events.hpp"
 
 namespace kinect2 {
 
@@ -24,12 +27,6 @@ fw::Status mapError(int r) {
     case LIBUSB_ERROR_NOT_SUPPORTED: return fw::Status::Unsupported;
     default: return fw::Status::IoError;  // PIPE (a stall), IO, OVERFLOW ...
   }
-}
-
-int64_t monotonicMs() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<int64_t>(ts.tv_sec) * 1000 + ts.tv_nsec / 1'000'000;
 }
 
 bool isSensor(const libusb_device_descriptor& d) {
@@ -152,21 +149,39 @@ fw::Status Kinect2Camera::startStream() {
   }
   if (thread_.joinable()) return fw::Status::Ok;
   stop_.store(false, std::memory_order_relaxed);
+  decode_beat_ns_.store(clock_.nowNs(), std::memory_order_relaxed);
+  decode_thread_ = std::thread([this] { decodeLoop(); });
   thread_ = std::thread([this] { run(); });
   return fw::Status::Ok;
 }
 
 void Kinect2Camera::run() {
   while (!stop_.load(std::memory_order_relaxed)) {
-    if (heartbeat_) heartbeat_(heartbeat_ctx_);
+    // The I/O thread beats for both: a decode thread that has not come round for twice the stall timeout
+    // (a hung decoder) withholds the beat.
+    const bool decoder_alive =
+        clock_.nowNs() - decode_beat_ns_.load(std::memory_order_relaxed) <= 2 * config_.stall_timeout_ns;
+    if (heartbeat_ && decoder_alive) heartbeat_(heartbeat_ctx_);
     step();
+  }
+}
+
+void Kinect2Camera::decodeLoop() {
+  while (!stop_.load(std::memory_order_relaxed)) {
+    decode_beat_ns_.store(clock_.nowNs(), std::memory_order_relaxed);
+    if (stream_ready_.load(std::memory_order_acquire) && stream_.decodePending()) continue;
+    // Bounded wait: woken by the transfer callback when it queued a frame, else after the pump timeout.
+    std::unique_lock<std::mutex> lock(decode_mutex_);
+    decode_cv_.wait_for(lock, std::chrono::milliseconds(config_.pump_timeout_ms));
   }
 }
 
 void Kinect2Camera::stopStream() {
   if (!thread_.joinable()) return;
   stop_.store(true, std::memory_order_relaxed);
+  decode_cv_.notify_one();
   thread_.join();
+  decode_thread_.join();
 }
 
 void Kinect2Camera::close() {
@@ -199,7 +214,11 @@ fw::Status Kinect2Camera::poll(hal::TofFrame& out) {
 CameraCounters Kinect2Camera::counters() const {
   CameraCounters s;
   auto ld = [](const std::atomic<uint64_t>& a) { return a.load(std::memory_order_relaxed); };
-  s.frames = ld(c_.frames);
+  const StreamCounters sc = stream_.counters();  // the decode side's own atomics
+  s.frames = sc.decoded;
+  s.decode_errors = sc.decode_errors;
+  s.ring_full = sc.ring_full;
+  s.decode_skipped = sc.skipped;
   s.incomplete = ld(c_.incomplete);
   s.lost = ld(c_.lost);
   s.bad_footer = ld(c_.bad_footer);
@@ -207,7 +226,6 @@ CameraCounters Kinect2Camera::counters() const {
   s.overflows = ld(c_.overflows);
   s.packet_errors = ld(c_.packet_errors);
   s.transfer_errors = ld(c_.transfer_errors);
-  s.decode_errors = ld(c_.decode_errors);
   s.command_timeouts = ld(c_.command_timeouts);
   s.command_attempts = ld(c_.command_attempts);
   s.disconnects = ld(c_.disconnects);
@@ -223,8 +241,6 @@ CameraCounters Kinect2Camera::counters() const {
 void Kinect2Camera::publishCounters() {
   auto st = [](std::atomic<uint64_t>& a, uint64_t v) { a.store(v, std::memory_order_relaxed); };
   const AssemblerCounters& a = stream_.assemblerCounters();
-  st(c_.frames, stream_.counters().decoded);
-  st(c_.decode_errors, stream_.counters().decode_errors);
   st(c_.incomplete, a.incomplete);
   st(c_.lost, a.lost);
   st(c_.bad_footer, a.bad_footer);
@@ -353,7 +369,7 @@ fw::Status Kinect2Camera::connectOnce() {
   ever_connected_.store(true, std::memory_order_relaxed);
   backoff_ns_ = config_.backoff_initial_ns;
   last_frame_ns_ = clock_.nowNs();
-  last_frames_ = stream_.counters().decoded;
+  last_frames_ = stream_.assemblerCounters().frames;
   setState(CameraState::Streaming);
   return fw::Status::Ok;
 }
@@ -375,8 +391,9 @@ void Kinect2Camera::onIso(Slot& slot) {
       for (int i = 0; i < t->num_iso_packets; ++i) {
         const libusb_iso_packet_descriptor& d = t->iso_packet_desc[i];
         if (d.status == LIBUSB_TRANSFER_COMPLETED) {
-          stream_.onPacket(slot.buf + std::size_t{config_.packet_bytes} * static_cast<uint32_t>(i), d.actual_length,
-                           now);
+          if (stream_.onPacket(slot.buf + std::size_t{config_.packet_bytes} * static_cast<uint32_t>(i),
+                               d.actual_length, now))
+            decode_cv_.notify_one();
         } else {
           ++packet_errors_;
           stream_.onPacketError();
@@ -435,14 +452,8 @@ void Kinect2Camera::stopRing() {
   for (uint32_t i = 0; i < config_.iso_transfers; ++i)
     if (slots_[i].in_flight) (void)libusb_cancel_transfer(slots_[i].xfer);
   // Bounded: transfers that do not come back in time are abandoned to the close that follows.
-  const int64_t deadline = monotonicMs() + config_.cancel_bound_ms;
-  while (in_flight_ > 0) {
-    const int64_t left = deadline - monotonicMs();
-    if (left <= 0) break;
-    timeval tv{0, static_cast<suseconds_t>((left < 10 ? left : 10) * 1000)};
-    (void)libusb_handle_events_timeout_completed(ctx_, &tv, nullptr);
-  }
-  if (in_flight_ > 0) c_.cancel_timeouts.fetch_add(1, std::memory_order_relaxed);
+  if (!drv::libusb::drainTransfers(ctx_, &in_flight_, config_.cancel_bound_ms))
+    c_.cancel_timeouts.fetch_add(1, std::memory_order_relaxed);
 }
 
 void Kinect2Camera::teardown(bool device_present) {
@@ -481,9 +492,7 @@ void Kinect2Camera::step() {
       return;
     }
     case CameraState::Streaming: {
-      timeval tv{static_cast<time_t>(config_.pump_timeout_ms / 1000),
-                 static_cast<suseconds_t>((config_.pump_timeout_ms % 1000) * 1000)};
-      const int r = libusb_handle_events_timeout_completed(ctx_, &tv, nullptr);
+      const int r = drv::libusb::handleEventsFor(ctx_, config_.pump_timeout_ms);
       if (r == LIBUSB_ERROR_NO_DEVICE) gone_ = true;
       // Transfers whose resubmit failed (not for an unplug) go back into the ring.
       if (!gone_ && streaming_)
@@ -498,7 +507,8 @@ void Kinect2Camera::step() {
         failedAttempt();
         return;
       }
-      const uint64_t frames = stream_.counters().decoded;
+      // Whole frames assembled (decoded or not): the USB stream's own progress.
+      const uint64_t frames = stream_.assemblerCounters().frames;
       if (frames != last_frames_) {
         last_frames_ = frames;
         last_frame_ns_ = now;
