@@ -3,14 +3,64 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "firmware/base/fw_assert.hpp"
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#elif defined(__ARM_NEON)
+#include <arm_neon.h>
+#endif
 
 namespace rt {
 namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
+
+// Four lanes of IEEE single precision (GCC/clang vector extensions: SSE2 on x86-64, NEON on arm64, plain
+// scalar code elsewhere). Only exactly rounded lane-wise operations are used (subtract, multiply, add,
+// compare; the build forbids contraction into fused multiply-adds), each lane in the same order as the
+// scalar expression, so the distances are bit-identical on every architecture.
+typedef float V4f __attribute__((vector_size(16)));
+typedef int32_t V4i __attribute__((vector_size(16)));
+
+inline V4f load4(const float* p) {
+  V4f v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+inline V4f splat4(float x) { return V4f{x, x, x, x}; }
+
+// Bit u set when lane u of the comparison mask is true.
+inline uint32_t laneBits(V4i m) {
+#if defined(__SSE2__)
+  return uint32_t(_mm_movemask_ps(reinterpret_cast<__m128>(m)));
+#elif defined(__ARM_NEON)
+  const uint32x4_t w = {1u, 2u, 4u, 8u};
+  return vaddvq_u32(vandq_u32(reinterpret_cast<uint32x4_t>(m), w));
+#else
+  return uint32_t(m[0] & 1) | uint32_t(m[1] & 2) | uint32_t(m[2] & 4) | uint32_t(m[3] & 8);
+#endif
+}
+
+// The largest of v[0..n) (n >= 1, no NaN): exact whatever the order of comparison.
+inline float maxOf(const float* v, uint32_t n) {
+  uint32_t q = 0;
+  float m = v[0];
+  if (n >= 4) {
+    V4f mv = load4(v);
+    for (q = 4; q + 4 <= n; q += 4) {
+      const V4f x = load4(v + q);
+      const V4i gt = x > mv;
+      mv = reinterpret_cast<V4f>((reinterpret_cast<V4i>(x) & gt) | (reinterpret_cast<V4i>(mv) & ~gt));
+    }
+    m = std::max(std::max(mv[0], mv[1]), std::max(mv[2], mv[3]));
+  }
+  for (; q < n; ++q) m = std::max(m, v[q]);
+  return m;
+}
 
 // Spreads the low 10 bits of v to every third bit (Morton interleave).
 inline uint32_t spread3(uint32_t v) {
@@ -184,7 +234,6 @@ fw::Status VoxelKnn::reserve(uint32_t max_points, uint32_t max_k, uint32_t worke
   for (uint32_t w = 0; w < workers; ++w) {
     Worker& wk = workers_[w];
     FW_TRY(wk.sel.reserve(max_points));
-    FW_TRY(wk.dist.reserve(max_points));
     FW_TRY(wk.sel_idx.reserve(max_points));
     FW_TRY(wk.packed.reserve(max_points));
   }
@@ -420,7 +469,6 @@ bool VoxelKnn::solveInBlock(uint32_t s, const Block& blk, const float (&face)[6]
   uint32_t cnt = 0;
   float* __restrict sv = w.sel.data();
   uint32_t* __restrict si = w.sel_idx.data();
-  float* __restrict ds = w.dist.data();
   // Squared distance from the query to each cell's box (vectorised over the block's cells).
   float box2[27];
   for (uint32_t c = 0; c < blk.n; ++c) {
@@ -429,8 +477,10 @@ bool VoxelKnn::solveInBlock(uint32_t s, const Block& blk, const float (&face)[6]
     const float gz = std::max(std::max(blk.loz[c] - pz, pz - blk.hiz[c]), 0.0f);
     box2[c] = gx * gx + gy * gy + gz * gz;
   }
+  const V4f pxv = splat4(px), pyv = splat4(py), pzv = splat4(pz);
   for (int attempt = 0;; ++attempt) {
     if (attempt >= 3) t = bound;
+    const V4f tv = splat4(t);
     cnt = 0;
     for (uint32_t c = 0; c < blk.n; ++c) {
       if (box2[c] > t) continue;  // the whole cell lies beyond the threshold
@@ -438,28 +488,29 @@ bool VoxelKnn::solveInBlock(uint32_t s, const Block& blk, const float (&face)[6]
       const float* __restrict xs = sx_.data() + b;
       const float* __restrict ys = sy_.data() + b;
       const float* __restrict zs = sz_.data() + b;
-      // Branch-free distances over the cell's run (the compiler vectorises this loop).
-      for (uint32_t j = 0; j < len; ++j) {
-        const float dx = xs[j] - px, dy = ys[j] - py, dz = zs[j] - pz;
-        ds[j] = dx * dx + dy * dy + dz * dz;
-      }
-      if (s >= b && s < b + len) ds[s - b] = std::numeric_limits<float>::quiet_NaN();  // not its own neighbour
+      // The query's own slot, if in this run, is never its own neighbour.
+      const uint32_t self_at = s - b;  // >= len (wrapped) when s lies outside the run
+      // Distances four at a time, compared with the threshold in the same pass; most groups hold no
+      // candidate under it. Those that do append theirs in slot order, branch-free.
       uint32_t j = 0;
-      for (; j + 8 <= len; j += 8) {
-        // Most groups of eight hold no candidate under the threshold: test them together first.
-        bool any = false;
-        for (uint32_t u = 0; u < 8; ++u) any |= ds[j + u] <= t;
-        if (!any) continue;
-        for (uint32_t u = 0; u < 8; ++u) {
-          sv[cnt] = ds[j + u];
+      for (; j + 4 <= len; j += 4) {
+        const V4f dx = load4(xs + j) - pxv, dy = load4(ys + j) - pyv, dz = load4(zs + j) - pzv;
+        const V4f d = dx * dx + dy * dy + dz * dz;
+        uint32_t bits = laneBits(d <= tv);
+        if (bits == 0) continue;
+        if (self_at - j < 4) bits &= ~(1u << (self_at - j));
+        for (uint32_t u = 0; u < 4; ++u) {
+          sv[cnt] = d[u];
           si[cnt] = b + j + u;
-          cnt += (ds[j + u] <= t) ? 1u : 0u;
+          cnt += (bits >> u) & 1u;
         }
       }
       for (; j < len; ++j) {
-        sv[cnt] = ds[j];
+        const float dx = xs[j] - px, dy = ys[j] - py, dz = zs[j] - pz;
+        const float d = dx * dx + dy * dy + dz * dz;
+        sv[cnt] = d;
         si[cnt] = b + j;
-        cnt += (ds[j] <= t) ? 1u : 0u;
+        cnt += (d <= t && j != self_at) ? 1u : 0u;
       }
       w.candidates += len;
     }
@@ -490,14 +541,11 @@ bool VoxelKnn::solveInBlock(uint32_t s, const Block& blk, const float (&face)[6]
   }
   if (cnt - k <= 8) {
     // A few too many: drop the largest one at a time.
+    // (The first of the largest: its value found four lanes at a time, then its place.)
     for (; cnt > k; --cnt) {
+      const float worst = maxOf(sv, cnt);
       uint32_t at = 0;
-      float worst = sv[0];
-      for (uint32_t q = 1; q < cnt; ++q) {
-        const bool more = sv[q] > worst;
-        worst = more ? sv[q] : worst;
-        at = more ? q : at;
-      }
+      while (sv[at] != worst) ++at;
       sv[at] = sv[cnt - 1];
       si[at] = si[cnt - 1];
     }

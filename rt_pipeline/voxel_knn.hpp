@@ -29,7 +29,7 @@
 // so points per cell grow with the square of the cell size): most queries finish at the finest level.
 //
 // Memory: the cell tables of all levels (18 MB) are members, reserved when the object is made; the
-// per-point buffers (74 bytes a point) and the neighbour lists (8 bytes an entry) are reserved once at
+// per-point buffers (70 bytes a point) and the neighbour lists (8 bytes an entry) are reserved once at
 // start-up by reserve() for the largest cloud and k the owner will search (about 14 MB for 10,000 points
 // at k 32 besides the tables). The 32-bit build stamp advances up to
 // four times per build; when it wraps (after 2^32 stamps, over a year at one build per 45 ms frame) the
@@ -126,7 +126,7 @@ class VoxelKnn {
   void buildLevel(uint32_t level);
   //! One thread's query scratch, carried threshold and counters.
   struct Worker {
-    fw::ReservedArray<float> sel, dist;
+    fw::ReservedArray<float> sel;
     fw::ReservedArray<uint32_t> sel_idx;
     fw::ReservedArray<uint64_t> packed;
     float thresh = 0;
