@@ -24,7 +24,7 @@
 namespace rt {
 
 struct PointBudgetParams {
-  bool adaptive = true;           //!< false: the budget stays at max_points
+  bool adaptive = false;          //!< false (the default, as pipeline.adaptive_budget): stays at max_points
   uint32_t min_points = 2'000;    //!< floor
   uint32_t max_points = 10'000;   //!< ceiling (PipelineParams::point_budget)
   int64_t stage_budget_ns = 0;    //!< the detection's budget

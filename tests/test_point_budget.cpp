@@ -33,6 +33,7 @@ constexpr Board kSlow4{4 * 400'000, 4 * 800.0};
 
 rt::PointBudgetParams params() {
   rt::PointBudgetParams p;
+  p.adaptive = true;  // the controller under test (off by default)
   p.stage_budget_ns = kStageBudgetNs;
   return p;
 }
@@ -151,6 +152,18 @@ TEST(PointBudget, FixedWhenNotAdaptive) {
   EXPECT_EQ(r.changes, 0u);
   EXPECT_EQ(c.budget(), 10'000u);
   EXPECT_GT(r.over_high, 400u);
+}
+
+TEST(PointBudget, OffByDefaultAsTheConfiguration) {
+  // One default for one setting: pipeline.adaptive_budget is off unless a configuration turns it on.
+  rt::PointBudget c;
+  rt::PointBudgetParams p;
+  EXPECT_FALSE(p.adaptive);
+  p.stage_budget_ns = kStageBudgetNs;
+  ASSERT_TRUE(c.configure(p));
+  const Outcome r = run(c, kSlow4, 200);
+  EXPECT_EQ(r.changes, 0u);
+  EXPECT_EQ(c.budget(), p.max_points);
 }
 
 }  // namespace
