@@ -6,6 +6,11 @@
 // On a shared (loaded) machine compare the CPU column: wall time then includes other processes' slices.
 // BM_KnnVoxelCell sweeps the grid's points-per-cell target (second argument / 10) that VoxelKnn's default
 // was tuned with; the counters show how many queries the finest level answers.
+// Instruction counts (a steadier figure than time on a loaded machine): run one iteration under callgrind
+// with instrumentation off until the timed loop, e.g.
+//   valgrind --tool=callgrind --instr-atstart=no build/bin/bench_detect --benchmark_filter='BM_KnnVoxel/0'
+//     --benchmark_min_time=0
+// (the timed loops switch it on and off; without valgrind the requests do nothing).
 // GCC 12 reports a false null dereference inside std::vector::resize at -O3 here.
 #pragma GCC diagnostic ignored "-Wnull-dereference"
 #include <benchmark/benchmark.h>
@@ -14,6 +19,14 @@
 #include <memory>
 #include <nanoflann.hpp>
 #include <vector>
+#if __has_include(<valgrind/callgrind.h>)
+#include <valgrind/callgrind.h>
+#define BENCH_COUNT_ON() CALLGRIND_START_INSTRUMENTATION
+#define BENCH_COUNT_OFF() CALLGRIND_STOP_INSTRUMENTATION
+#else
+#define BENCH_COUNT_ON() ((void)0)
+#define BENCH_COUNT_OFF() ((void)0)
+#endif
 
 #include "tests/reserved_frame.hpp"
 #include "drivers/posix/posix_clock.hpp"
@@ -125,7 +138,9 @@ void BM_KnnVoxel(benchmark::State& st) {
   const auto& pts = pick(int(st.range(0)));
   auto knn = std::make_unique<rt::VoxelKnn>();
   (void)knn->reserve(cfg::kTofPixels, cfg::kMaxK);
+  BENCH_COUNT_ON();
   for (auto _ : st) benchmark::DoNotOptimize(knn->build(pts, kK));
+  BENCH_COUNT_OFF();
   setCounters(st, pts.size());
   const auto& ks = knn->stats();
   st.counters["candidates_per_point"] = double(ks.candidates) / double(pts.size());
@@ -147,10 +162,12 @@ void BM_KnnVoxelCell(benchmark::State& st) {
 void BM_KnnNanoflann(benchmark::State& st) {
   const auto& pts = pick(int(st.range(0)));
   NanoLists nl;
+  BENCH_COUNT_ON();
   for (auto _ : st) {
     nl.build(pts);
     benchmark::DoNotOptimize(nl.idx.data());
   }
+  BENCH_COUNT_OFF();
   setCounters(st, pts.size());
 }
 void BM_DetectVoxel(benchmark::State& st) {
@@ -159,10 +176,12 @@ void BM_DetectVoxel(benchmark::State& st) {
   (void)knn->reserve(cfg::kTofPixels, cfg::kMaxK);
   auto ds = std::make_unique<Downstream>();
   rt::HandBox box;
+  BENCH_COUNT_ON();
   for (auto _ : st) {
     (void)knn->build(pts, kK);
     benchmark::DoNotOptimize(ds->run(pts, knn->view(), box));
   }
+  BENCH_COUNT_OFF();
   setCounters(st, pts.size());
 }
 void BM_DetectNanoflann(benchmark::State& st) {
@@ -170,10 +189,12 @@ void BM_DetectNanoflann(benchmark::State& st) {
   NanoLists nl;
   auto ds = std::make_unique<Downstream>();
   rt::HandBox box;
+  BENCH_COUNT_ON();
   for (auto _ : st) {
     nl.build(pts);
     benchmark::DoNotOptimize(ds->run(pts, nl.view, box));
   }
+  BENCH_COUNT_OFF();
   setCounters(st, pts.size());
 }
 // Per-stage times of the product's own pipeline (Pipeline::processCloud) and the whole frame path
