@@ -119,6 +119,10 @@ struct Downstream {
   rt::OutlierFilter sor;
   rt::Clusterer clusterer;
   rt::PipelineParams p;
+  Downstream() {
+    (void)sor.reserve(cfg::kTofPixels);
+    (void)clusterer.reserve(cfg::kTofPixels);
+  }
   bool run(const std::vector<rt::Point>& pts, const rt::NeighbourView& nb, rt::HandBox& box) {
     (void)sor.run(nb, p.k0, p.alpha);
     clusterer.run(pts, nb, sor.mask(), p.cluster_tolerance_m, p.min_cluster_points, p.volume, clouds().pose);
