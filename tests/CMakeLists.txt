@@ -3,6 +3,7 @@
 set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
 add_subdirectory(/usr/src/googletest ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL)
 include(GoogleTest)
+include(Umockdev)  # backreach_umockdev_test(): the emulated-device tests
 
 # The heap allocation counter of the zero-allocation tests (an OBJECT library: link it, once per test).
 add_subdirectory(alloc_counter)
