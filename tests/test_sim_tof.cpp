@@ -1,54 +1,19 @@
 // Tests of the simulated kiosk ToF camera (drivers/sim): determinism, the script, ground truth, the noise
-// model, poll() pacing and the no-heap rule of render()/poll().
+// model, poll() pacing and the no-heap rule of render()/poll() (counted by tests/alloc_counter: malloc and
+// operator new).
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <memory>
-#include <new>
 #include <string>
 
 #include "tests/reserved_frame.hpp"
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/sim/sim_tof_camera.hpp"
-
-// ---- Heap accounting: every operator new while g_count_allocs is set is counted ---------------------------
-namespace {
-std::atomic<bool> g_count_allocs{false};
-std::atomic<uint64_t> g_allocs{0};
-
-void* countedAlloc(std::size_t n) {
-  if (g_count_allocs.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-  void* p = std::malloc(n != 0 ? n : 1);
-  if (p == nullptr) std::abort();  // no exceptions in this code base
-  return p;
-}
-void* countedAlignedAlloc(std::size_t n, std::align_val_t al) {
-  if (g_count_allocs.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
-  const std::size_t a = static_cast<std::size_t>(al);
-  void* p = std::aligned_alloc(a, (n + a - 1) / a * a);
-  if (p == nullptr) std::abort();
-  return p;
-}
-}  // namespace
-
-void* operator new(std::size_t n) { return countedAlloc(n); }
-void* operator new[](std::size_t n) { return countedAlloc(n); }
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept { return countedAlloc(n); }
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept { return countedAlloc(n); }
-void* operator new(std::size_t n, std::align_val_t a) { return countedAlignedAlloc(n, a); }
-void* operator new[](std::size_t n, std::align_val_t a) { return countedAlignedAlloc(n, a); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+#include "tests/alloc_counter/alloc_counter.hpp"
 
 namespace {
 
@@ -455,12 +420,13 @@ TEST_F(SimTof, PollPacesFramesByTheClockAndSkipsWhenLate) {
 
 TEST(SimTofHeapCounter, CountsAllocations) {
   // The counter itself must see allocations, or the zero below proves nothing.
-  g_allocs = 0;
-  g_count_allocs = true;
+  alloc_counter::arm();
   int* volatile p = new int(7);  // volatile: the compiler may not elide the pair
-  g_count_allocs = false;
+  void* volatile q = std::malloc(16);
+  alloc_counter::disarm();
   delete p;
-  EXPECT_GE(g_allocs.load(), 1u);
+  std::free(q);
+  EXPECT_EQ(alloc_counter::count(), 2u);
 }
 
 TEST_F(SimTof, RenderAndPollMakeNoHeapAllocation) {
@@ -470,8 +436,7 @@ TEST_F(SimTof, RenderAndPollMakeNoHeapAllocation) {
   ASSERT_EQ(cam->poll(*fa_), fw::Status::Ok);  // first calls: any lazy initialisation happens here
   cam->render(kFrameClose, *fb_, &t, la_.get());
 
-  g_allocs = 0;
-  g_count_allocs = true;
+  alloc_counter::arm();
   for (uint32_t i = 0; i < 3; ++i) {
     cam->render(kFrameMid + i, *fb_, &t, la_.get());
     cam->render(10 + i, *fb_, nullptr);
@@ -480,8 +445,8 @@ TEST_F(SimTof, RenderAndPollMakeNoHeapAllocation) {
     (void)cam->poll(*fa_);  // NotReady path
     t = cam->lastTruth();
   }
-  g_count_allocs = false;
-  EXPECT_EQ(g_allocs.load(), 0u);
+  alloc_counter::disarm();
+  EXPECT_EQ(alloc_counter::count(), 0u);
 }
 
 }  // namespace

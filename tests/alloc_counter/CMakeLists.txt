@@ -16,3 +16,12 @@ add_library(test_alloc_counter_process OBJECT alloc_counter.cpp)
 target_compile_definitions(test_alloc_counter_process PRIVATE ALLOC_COUNTER_WHOLE_PROCESS)
 target_link_libraries(test_alloc_counter_process PRIVATE fw_flags)
 target_include_directories(test_alloc_counter_process INTERFACE ${CMAKE_SOURCE_DIR})
+
+# The whole-process counter with the executable's own calls told apart (test_alloc_counter_own): the
+# executable's objects are linked with --wrap=malloc/calloc/realloc (its own calls), malloc and friends are
+# replaced for the whole process (every call), operator new counts as own when called from the executable.
+add_library(test_alloc_counter_own OBJECT alloc_counter.cpp)
+target_compile_definitions(test_alloc_counter_own PRIVATE ALLOC_COUNTER_WHOLE_PROCESS ALLOC_COUNTER_OWN)
+target_link_libraries(test_alloc_counter_own PRIVATE fw_flags)
+target_include_directories(test_alloc_counter_own INTERFACE ${CMAKE_SOURCE_DIR})
+target_link_options(test_alloc_counter_own INTERFACE -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc)

@@ -17,6 +17,12 @@
 // the same counts, every allocation of the process. The --wrap form is unchanged there (its wrappers and
 // operator new call the sanitizer's malloc).
 //
+// The split form, test_alloc_counter_own: the whole-process counts, and the executable's own allocations
+// apart (ownCount(): calls from this executable's objects, which it links with --wrap=malloc/calloc/realloc,
+// and operator new called from its text), with the first callers' addresses for the report. For a test whose
+// code under test calls into a library that allocates on its own (Mesa): "our code allocates nothing" is
+// ownCount() == 0, while count() says what the process did in total.
+//
 // The replacement operators live in alloc_counter.cpp, their own translation unit (never inlined into the
 // code they measure), and the library is an OBJECT library so that they are always linked in: one of the two
 // per test executable, which must not replace operator new or malloc, or wrap malloc, itself.
@@ -26,18 +32,28 @@
 
 namespace alloc_counter {
 
-//! Resets both counts to zero and starts counting.
+//! Resets every count to zero and starts counting.
 void arm();
 //! Stops counting; the counts keep their values until the next arm() or reset().
 void disarm();
 bool armed();
-//! Sets both counts to zero (armed or not).
+//! Sets every count to zero (armed or not).
 void reset();
 
 //! Allocations on every thread while armed.
 uint64_t count();
 //! Allocations on the marked threads only while armed.
 uint64_t markedCount();
+//! Bytes asked for by the allocations counted in count() (a realloc counts its new size).
+uint64_t bytesAllocated();
+
+//! test_alloc_counter_own only: allocations made by this executable's own code while armed, the return
+//! addresses of the first kOwnCallerSlots of them, and where the executable is loaded (an address less this
+//! is what addr2line -e <test> takes).
+inline constexpr uint32_t kOwnCallerSlots = 8;
+uint64_t ownCount();
+const void* ownCaller(uint32_t i);
+const void* executableStart();
 
 //! Bytes held: the usable size of every block allocated while armed, less that of every block freed while
 //! armed (malloc_usable_size), on every thread. A block allocated before arm() and freed after it counts

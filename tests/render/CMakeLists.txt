@@ -4,9 +4,9 @@ backreach_test(test_contact_sheet SOURCES test_contact_sheet.cpp LIBS render fw_
 backreach_test(test_render_gl SOURCES test_render_gl.cpp LIBS render fw_io fw_config drivers_posix PkgConfig::SPNG)
 target_compile_definitions(test_render_gl PRIVATE BACKREACH_RENDER_GOLDEN_DIR="${CMAKE_CURRENT_SOURCE_DIR}/golden")
 backreach_test(test_render_startup SOURCES test_render_startup.cpp LIBS render PkgConfig::SPNG)
-backreach_test(test_render_alloc SOURCES test_render_alloc.cpp alloc_hooks.cpp LIBS render drivers_posix PkgConfig::SPNG)
-# Our objects' malloc calls go through __wrap_malloc; the test binary's own malloc interposes for the rest.
-target_link_options(test_render_alloc PRIVATE -Wl,--wrap=malloc -Wl,--wrap=calloc -Wl,--wrap=realloc)
+# Our code's allocations apart from Mesa's (tests/alloc_counter, the split form).
+backreach_test(test_render_alloc SOURCES test_render_alloc.cpp LIBS render drivers_posix PkgConfig::SPNG
+               test_alloc_counter_own)
 
 if(BACKREACH_BENCHMARKS)
   find_package(benchmark REQUIRED)

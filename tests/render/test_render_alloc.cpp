@@ -1,6 +1,6 @@
 // The renderer's frame path makes no heap allocation in this code, counted; Mesa's own allocations inside
-// GL calls are measured and printed (render/README.md records the figures). The counters are in
-// alloc_hooks.cpp.
+// GL calls are measured and printed (render/README.md records the figures). The counters are
+// tests/alloc_counter's split form (test_alloc_counter_own): our code's calls apart from the process's.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -18,13 +18,12 @@
 #include "render/y4m_writer.hpp"
 #include "tests/render/render_test_util.hpp"
 
-#include "tests/render/alloc_hooks.hpp"
+#include "tests/alloc_counter/alloc_counter.hpp"
 
 namespace {
 
 TEST(RenderAlloc, CountersSeeOursAndTheLibrariesApart) {
-  g_ours = g_all = 0;
-  g_armed = true;
+  alloc_counter::arm();
   // Each allocation is pinned inside the counted window by an empty asm that takes its result: the compiler
   // may otherwise elide a malloc/free pair, or move a call it knows touches no other memory (clang does so
   // with strdup) past the store that disarms the counter.
@@ -34,12 +33,12 @@ TEST(RenderAlloc, CountersSeeOursAndTheLibrariesApart) {
   asm volatile("" : : "g"(b) : "memory");
   int* c = new int(5);               // ours
   asm volatile("" : : "g"(c) : "memory");
-  g_armed = false;
+  alloc_counter::disarm();
   std::free(a);
   std::free(b);
   delete c;
-  EXPECT_EQ(g_ours.load(), 2u);
-  EXPECT_EQ(g_all.load(), 3u);
+  EXPECT_EQ(alloc_counter::ownCount(), 2u);
+  EXPECT_EQ(alloc_counter::count(), 3u);
 }
 
 TEST(RenderAlloc, FramePathMakesNoHeapAllocationInOurCode) {
@@ -76,22 +75,22 @@ TEST(RenderAlloc, FramePathMakesNoHeapAllocationInOurCode) {
   // readback, Y4M conversion and write.
   uint64_t part_n[4] = {}, part_bytes[4] = {};
   auto account = [&](int part, uint64_t n0, uint64_t b0) {
-    part_n[part] += g_all - n0;
-    part_bytes[part] += g_all_bytes - b0;
+    part_n[part] += alloc_counter::count() - n0;
+    part_bytes[part] += alloc_counter::bytesAllocated() - b0;
   };
   auto frame = [&](uint32_t f, render::AnaglyphMode m) {
     gen->step(scene.get());
     r->setMode(m);
     render::FrameStats fs;
-    uint64_t n0 = g_all, b0 = g_all_bytes;
+    uint64_t n0 = alloc_counter::count(), b0 = alloc_counter::bytesAllocated();
     const fw::Status rs = r->render(*scene, render::scriptedEyes(f), &fs);
     account(m == render::AnaglyphMode::ColourMask ? 0 : 1, n0, b0);
     if (rs != fw::Status::Ok) std::snprintf(err.text, sizeof err.text, "frame %u: render: %s", f, fw::statusName(rs));
     failures += rs != fw::Status::Ok;
-    n0 = g_all, b0 = g_all_bytes;
+    n0 = alloc_counter::count(), b0 = alloc_counter::bytesAllocated();
     failures += surface->readRgb(rgb.data(), rgb.size(), &err) != fw::Status::Ok;
     account(2, n0, b0);
-    n0 = g_all, b0 = g_all_bytes;
+    n0 = alloc_counter::count(), b0 = alloc_counter::bytesAllocated();
     failures += y4m.writeFrame(rgb.data(), rgb.size(), &err) != fw::Status::Ok;
     account(3, n0, b0);
   };
@@ -119,19 +118,18 @@ TEST(RenderAlloc, FramePathMakesNoHeapAllocationInOurCode) {
   const uint32_t first = emulated ? 100 : 16;  // the hand's entry into the wall is at frames 100..
   for (uint32_t f = 16; f < first; ++f) gen->step(scene.get());
   for (uint32_t f = first; f < first + kFrames; ++f) {
-    g_ours = g_all = g_all_bytes = 0;
-    g_armed = true;
+    alloc_counter::arm();
     frame(f, modes[f % 2]);
-    g_armed = false;
-    if (g_ours > 0 && first_caller == nullptr) first_caller = g_ours_callers[0].load();
-    ours += g_ours;
-    all += g_all;
-    bytes += g_all_bytes;
+    alloc_counter::disarm();
+    if (alloc_counter::ownCount() > 0 && first_caller == nullptr) first_caller = alloc_counter::ownCaller(0);
+    ours += alloc_counter::ownCount();
+    all += alloc_counter::count();
+    bytes += alloc_counter::bytesAllocated();
   }
   ASSERT_EQ(failures, 0u) << err.text;
   EXPECT_EQ(ours, 0u) << "the renderer, readback and video writer allocated in the frame path; first caller "
                        << "at offset 0x" << std::hex
-                       << (static_cast<const char*>(first_caller) - static_cast<const char*>(executableStart()))
+                       << (static_cast<const char*>(first_caller) - static_cast<const char*>(alloc_counter::executableStart()))
                        << " (addr2line -f -C -e test_render_alloc OFFSET)";
   std::printf("measured: over %u frames at %ux%u (colour-mask and Dubois alternating, overlay on, readback, Y4M): "
               "our code %llu allocations; the process in total (Mesa/llvmpipe inside GL calls) %llu allocations, "
