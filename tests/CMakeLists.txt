@@ -50,6 +50,10 @@ endforeach()
 add_subdirectory(config)  # the configuration file (firmware/config)
 add_subdirectory(fuzz)    # the fuzz targets' corpora as regression tests (and, with BACKREACH_FUZZ, libFuzzer)
 
+# The layer rules on every #include of the firmware (tests/layers): the tree, and a copy with injected breaks.
+add_test(NAME layers COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layers/layers_test.sh ${CMAKE_SOURCE_DIR})
+set_tests_properties(layers PROPERTIES TIMEOUT 60 LABELS unit)
+
 # The command-line tool end to end (through qemu for the arm64 build).
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:backreach> ${BACKREACH_DATA_DIR}
                           ${CMAKE_CROSSCOMPILING_EMULATOR})
