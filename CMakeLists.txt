@@ -81,7 +81,7 @@ endif()
 # Run-time libraries of the firmware (Debian 12 package names; the same for both architectures). Box2D is
 # not one: it is built from source with the firmware's floating-point rules and linked statically.
 set(CPACK_DEBIAN_PACKAGE_DEPENDS
-    "libc6 (>= 2.36), libstdc++6 (>= 12), zlib1g, libspng0, libsystemd0, libgpiod2, libusb-1.0-0, libegl1, libgles2, libgbm1, libdrm2, libegl-mesa0, systemd")
+    "libc6 (>= 2.36), libstdc++6 (>= 12), zlib1g, libspng0, liblzf1, libsystemd0, libgpiod2, libusb-1.0-0, libegl1, libgles2, libgbm1, libdrm2, libegl-mesa0, systemd")
 set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
     "${CMAKE_BINARY_DIR}/firmware/dist/debian/postinst;${CMAKE_BINARY_DIR}/firmware/dist/debian/prerm;${CMAKE_BINARY_DIR}/firmware/dist/debian/conffiles")
 set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION ON)

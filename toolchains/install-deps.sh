@@ -8,7 +8,7 @@ export DEBIAN_FRONTEND=noninteractive
 
 HOST_PKGS=(
   build-essential cmake pkg-config ninja-build ccache file python3
-  libeigen3-dev zlib1g-dev libspng-dev
+  libeigen3-dev zlib1g-dev libspng-dev liblzf-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev libnanoflann-dev
   libsystemd-dev libgpiod-dev libusb-1.0-0-dev dpkg-dev
   umockdev libumockdev-dev
@@ -19,7 +19,7 @@ HOST_PKGS=(
 )
 CROSS_PKGS=(
   g++-aarch64-linux-gnu qemu-user-static
-  zlib1g-dev:arm64 libspng-dev:arm64 libbenchmark-dev:arm64
+  zlib1g-dev:arm64 libspng-dev:arm64 liblzf-dev:arm64 libbenchmark-dev:arm64
   libsystemd-dev:arm64 libgpiod-dev:arm64 libusb-1.0-0-dev:arm64
   libumockdev-dev:arm64 libumockdev0:arm64
   libegl-dev:arm64 libgles-dev:arm64 libegl-mesa0:arm64 libgl1-mesa-dri:arm64 libgbm-dev:arm64 libdrm-dev:arm64

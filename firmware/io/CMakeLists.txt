@@ -7,4 +7,6 @@ add_library(fw_io STATIC
   pgm.cpp
   png.cpp
   depth_image.cpp)
-target_link_libraries(fw_io PUBLIC fw_flags fw_base ZLIB::ZLIB PkgConfig::SPNG)
+# LZF (PCD's binary_compressed) is Debian's liblzf (liblzf-dev); lzf.cpp maps its errors.
+pkg_check_modules(LZF REQUIRED IMPORTED_TARGET liblzf)
+target_link_libraries(fw_io PUBLIC fw_flags fw_base ZLIB::ZLIB PkgConfig::SPNG PRIVATE PkgConfig::LZF)
