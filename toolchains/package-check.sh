@@ -43,8 +43,10 @@ if [ -x "$repo/build/bin/backreach" ]; then
   check "backreach config check on the packaged configuration" \
     "\"$repo/build/bin/backreach\" config check \"$tmp/root/etc/backreach/backreach.toml\" >/dev/null"
 fi
-out=$(systemd-analyze verify "$tmp/backreach.service" 2>&1); rc=$?
+# (set -e: the status is taken with `|| rc=$?`, so that a failing verify is reported below, not the end.)
+rc=0
+out=$(systemd-analyze verify "$tmp/backreach.service" 2>&1) || rc=$?
 check "systemd-analyze verify: clean (rc $rc)" "[ $rc -eq 0 ] && [ -z \"\$out\" ]"
-[ -n "$out" ] && echo "$out"
+if [ -n "$out" ]; then echo "$out"; fi
 echo "package $build/$deb: $fails problem(s)"
 [ "$fails" -eq 0 ]
