@@ -5,12 +5,9 @@ set_source_files_properties(base/build_info.cpp PROPERTIES COMPILE_DEFINITIONS
   "BACKREACH_VERSION=\"${PROJECT_VERSION}\";BACKREACH_ARCH=\"${CMAKE_SYSTEM_PROCESSOR}\";BACKREACH_FP_RULES=\"${BACKREACH_FP_RULES}\"")
 
 add_subdirectory(io)
-# Firmware services in their own folders (built when present).
-foreach(area log record)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt AND NOT area IN_LIST BACKREACH_SKIP_AREAS)
-    add_subdirectory(${area})
-  endif()
-endforeach()
+# Firmware services in their own folders.
+add_subdirectory(log)
+add_subdirectory(record)
 add_subdirectory(app)     # fw_app: the kiosk application (HAL only)
 add_subdirectory(boards)  # fw_boards: the sim and kiosk boards
 add_subdirectory(config)  # fw_config: the TOML configuration file

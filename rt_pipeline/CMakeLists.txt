@@ -7,9 +7,8 @@ target_link_libraries(rt_pipeline PUBLIC hal fw_base Eigen3::Eigen Threads::Thre
 # Eigen asserts (and aborts) if anything in the frame path would allocate: fixed sizes only.
 target_compile_definitions(rt_pipeline PRIVATE EIGEN_NO_MALLOC)
 
-# Further per-frame stages in their own folders (built when present).
-foreach(area physics exec health face)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt AND NOT area IN_LIST BACKREACH_SKIP_AREAS)
-    add_subdirectory(${area})
-  endif()
-endforeach()
+# Further per-frame stages in their own folders.
+add_subdirectory(physics)
+add_subdirectory(exec)
+add_subdirectory(health)
+add_subdirectory(face)

@@ -41,12 +41,17 @@ if(CMAKE_CROSSCOMPILING)
   target_compile_definitions(test_alloc PRIVATE BACKREACH_EMULATED)  # a sampled frame span under qemu (see the test)
 endif()
 
-# Each component's tests in their own folder (built when present).
-foreach(area physics render usb_tof uvc_depth kinect2 face exec health record calib)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt AND NOT area IN_LIST BACKREACH_SKIP_AREAS)
-    add_subdirectory(${area})
-  endif()
-endforeach()
+# Each component's tests in their own folder.
+add_subdirectory(physics)
+add_subdirectory(render)
+add_subdirectory(usb_tof)
+add_subdirectory(uvc_depth)
+add_subdirectory(kinect2)
+add_subdirectory(face)
+add_subdirectory(exec)
+add_subdirectory(health)
+add_subdirectory(record)
+add_subdirectory(calib)
 add_subdirectory(config)  # the configuration file (firmware/config)
 add_subdirectory(fuzz)    # the fuzz targets' corpora as regression tests (and, with BACKREACH_FUZZ, libFuzzer)
 

@@ -22,4 +22,11 @@ set(ENV{PKG_CONFIG_PATH} "")
 find_program(BACKREACH_QEMU_AARCH64 NAMES qemu-aarch64-static qemu-aarch64 REQUIRED)
 set(CMAKE_CROSSCOMPILING_EMULATOR "${BACKREACH_QEMU_AARCH64}")
 
+# Programs (the compilers' helpers, qemu, bash) are the build machine's; libraries, headers and CMake
+# packages only the target's. With multiarch (no sysroot, no CMAKE_FIND_ROOT_PATH) ONLY re-roots nothing and
+# the searches take the aarch64-linux-gnu multiarch directories first (CMAKE_LIBRARY_ARCHITECTURE); with
+# -DCMAKE_SYSROOT every library, header and package comes from the sysroot and never from the build host.
 set(CMAKE_FIND_ROOT_PATH_MODE_PROGRAM NEVER)
+set(CMAKE_FIND_ROOT_PATH_MODE_LIBRARY ONLY)
+set(CMAKE_FIND_ROOT_PATH_MODE_INCLUDE ONLY)
+set(CMAKE_FIND_ROOT_PATH_MODE_PACKAGE ONLY)
