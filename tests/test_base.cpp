@@ -6,6 +6,7 @@
 #include "firmware/base/fixed_vector.hpp"
 #include "firmware/base/latest_slot.hpp"
 #include "firmware/base/reserved_array.hpp"
+#include "firmware/base/spsc_ring.hpp"
 #include "firmware/base/status.hpp"
 #include "hal/tof_frame.hpp"
 
@@ -180,6 +181,76 @@ TEST(LatestSlot, ForEachBufferReservesEveryBufferOrStopsAtTheFirstFailure) {
   EXPECT_EQ(slot->forEachBuffer([&](hal::TofFrame&) { return ++calls == 2 ? fw::Status::NoSpace : fw::Status::Ok; }),
             fw::Status::NoSpace);
   EXPECT_EQ(calls, 2);
+}
+
+// ---- fw::SpscRing ------------------------------------------------------------------------------------------
+
+TEST(SpscRing, FifoUpToCapacityThenRefusesAndCountsTheDrop) {
+  fw::SpscRing<uint32_t, 4> ring;
+  EXPECT_EQ(ring.capacity(), 4u);
+  uint32_t v = 0;
+  EXPECT_FALSE(ring.pop(v));  // empty
+  for (uint32_t i = 0; i < 4; ++i) EXPECT_TRUE(ring.push(10 + i));
+  EXPECT_EQ(ring.size(), 4u);
+  EXPECT_FALSE(ring.push(99));  // full: refused, counted, nothing overwritten
+  EXPECT_FALSE(ring.push(98));
+  EXPECT_EQ(ring.drops(), 2u);
+  for (uint32_t i = 0; i < 4; ++i) {
+    ASSERT_TRUE(ring.pop(v));
+    EXPECT_EQ(v, 10 + i);
+  }
+  EXPECT_FALSE(ring.pop(v));
+  EXPECT_EQ(ring.size(), 0u);
+  EXPECT_TRUE(ring.push(7));  // room again after the pops
+  EXPECT_EQ(ring.drops(), 2u);
+}
+
+TEST(SpscRing, OrderSurvivesManyTripsRoundTheStorage) {
+  // 3 in, 3 out, 5000 times on 4 slots: every index of the storage is reused, at every phase.
+  fw::SpscRing<uint32_t, 4> ring;
+  uint32_t next_in = 0, next_out = 0, v = 0;
+  for (int round = 0; round < 5000; ++round) {
+    for (int i = 0; i < 3; ++i) ASSERT_TRUE(ring.push(next_in++));
+    for (int i = 0; i < 3; ++i) {
+      ASSERT_TRUE(ring.pop(v));
+      ASSERT_EQ(v, next_out++);
+    }
+  }
+  EXPECT_EQ(ring.drops(), 0u);
+}
+
+TEST(SpscRing, ConcurrentProducerAndConsumerLoseNothingAndKeepOrder) {
+  // The producer retries a refused value (counting each refusal); the consumer must see 0, 1, 2, ... with
+  // no gap and no repeat, and the ring's drop count must equal the producer's refusals.
+  // Few values and a small ring: refusals happen, and the run stays short even on a loaded machine or
+  // under emulation (each refusal or empty poll yields the core).
+  constexpr uint32_t kValues = 3000;
+  fw::SpscRing<uint32_t, 16> ring;
+  uint64_t refused = 0;
+  std::thread producer([&] {
+    for (uint32_t i = 0; i < kValues;) {
+      if (ring.push(i)) {
+        ++i;
+      } else {
+        ++refused;
+        std::this_thread::yield();
+      }
+    }
+  });
+  uint32_t expect = 0, v = 0;
+  bool in_order = true;
+  while (expect < kValues) {
+    if (!ring.pop(v)) {
+      std::this_thread::yield();
+      continue;
+    }
+    in_order = in_order && v == expect;
+    ++expect;
+  }
+  producer.join();
+  EXPECT_TRUE(in_order);
+  EXPECT_FALSE(ring.pop(v));
+  EXPECT_EQ(ring.drops(), refused);
 }
 
 }  // namespace
