@@ -12,11 +12,10 @@ endif()
 string(REPLACE "-DNDEBUG" "" CMAKE_CXX_FLAGS_RELWITHDEBINFO "${CMAKE_CXX_FLAGS_RELWITHDEBINFO}")
 string(REPLACE "-O2" "-O3" CMAKE_CXX_FLAGS_RELWITHDEBINFO "${CMAKE_CXX_FLAGS_RELWITHDEBINFO}")
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
 
 option(BACKREACH_TESTS "Build the test suite" ON)
 option(BACKREACH_BENCHMARKS "Build the Google Benchmark targets (needs libbenchmark-dev, libnanoflann-dev)" ON)
-# Component folders to leave out of this build tree (e.g. "face;render" while they are being worked on).
-set(BACKREACH_SKIP_AREAS "" CACHE STRING "Component folders not to build")
 option(BACKREACH_FUZZ "Build the libFuzzer targets (clang; toolchains/fuzz.sh)" OFF)
 option(BACKREACH_WERROR "Warnings are errors (the sanitizer and fuzz builds with clang turn it off)" ON)
 set(BACKREACH_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Shared recorded test data")
@@ -56,9 +55,7 @@ add_subdirectory(firmware)
 add_subdirectory(hal)
 add_subdirectory(drivers)
 add_subdirectory(rt_pipeline)
-if(EXISTS ${CMAKE_SOURCE_DIR}/render/CMakeLists.txt AND NOT "render" IN_LIST BACKREACH_SKIP_AREAS)
-  add_subdirectory(render)
-endif()
+add_subdirectory(render)
 
 if(BACKREACH_TESTS)
   enable_testing()
@@ -81,7 +78,7 @@ endif()
 # Run-time libraries of the firmware (Debian 12 package names; the same for both architectures). Box2D is
 # not one: it is built from source with the firmware's floating-point rules and linked statically.
 set(CPACK_DEBIAN_PACKAGE_DEPENDS
-    "libc6 (>= 2.36), libstdc++6 (>= 12), zlib1g, libzstd1, libspng0, libsystemd0, libgpiod2, libusb-1.0-0, libegl1, libgles2, libgbm1, libdrm2, libegl-mesa0, systemd")
+    "libc6 (>= 2.36), libstdc++6 (>= 12), zlib1g, libzstd1, libspng0, liblzf1, libsystemd0, libgpiod2, libusb-1.0-0, libegl1, libgles2, libgbm1, libdrm2, libegl-mesa0, systemd")
 set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA
     "${CMAKE_BINARY_DIR}/firmware/dist/debian/postinst;${CMAKE_BINARY_DIR}/firmware/dist/debian/prerm;${CMAKE_BINARY_DIR}/firmware/dist/debian/conffiles")
 set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION ON)

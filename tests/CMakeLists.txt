@@ -3,6 +3,7 @@
 set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
 add_subdirectory(/usr/src/googletest ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL)
 include(GoogleTest)
+include(Umockdev)  # backreach_umockdev_test(): the emulated-device tests
 
 # The heap allocation counter of the zero-allocation tests (an OBJECT library: link it, once per test).
 add_subdirectory(alloc_counter)
@@ -20,8 +21,9 @@ endfunction()
 
 backreach_test(test_base SOURCES test_base.cpp LIBS fw_base)
 backreach_test(test_io SOURCES test_io.cpp LIBS fw_io)
-backreach_test(test_sim_tof SOURCES test_sim_tof.cpp LIBS drivers_sim drivers_posix)
+backreach_test(test_sim_tof SOURCES test_sim_tof.cpp LIBS drivers_sim drivers_posix test_alloc_counter)
 backreach_test(test_knn SOURCES test_knn.cpp LIBS rt_pipeline fw_io)
+backreach_test(test_clusterer SOURCES test_clusterer.cpp LIBS rt_pipeline)
 backreach_test(test_pipeline SOURCES test_pipeline.cpp LIBS rt_pipeline fw_io drivers_sim drivers_posix)
 # detect at full resolution on a PCL-sized cloud against PCL's outlier removal (runs the tool).
 backreach_test(test_detect_pcl SOURCES test_detect_pcl.cpp LIBS fw_io)
@@ -40,14 +42,23 @@ if(CMAKE_CROSSCOMPILING)
   target_compile_definitions(test_alloc PRIVATE BACKREACH_EMULATED)  # a sampled frame span under qemu (see the test)
 endif()
 
-# Each component's tests in their own folder (built when present).
-foreach(area physics render usb_tof uvc_depth kinect2 face exec health record calib)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt AND NOT area IN_LIST BACKREACH_SKIP_AREAS)
-    add_subdirectory(${area})
-  endif()
-endforeach()
+# Each component's tests in their own folder.
+add_subdirectory(physics)
+add_subdirectory(render)
+add_subdirectory(usb_tof)
+add_subdirectory(uvc_depth)
+add_subdirectory(kinect2)
+add_subdirectory(face)
+add_subdirectory(exec)
+add_subdirectory(health)
+add_subdirectory(record)
+add_subdirectory(calib)
 add_subdirectory(config)  # the configuration file (firmware/config)
 add_subdirectory(fuzz)    # the fuzz targets' corpora as regression tests (and, with BACKREACH_FUZZ, libFuzzer)
+
+# The layer rules on every #include of the firmware (tests/layers): the tree, and a copy with injected breaks.
+add_test(NAME layers COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layers/layers_test.sh ${CMAKE_SOURCE_DIR})
+set_tests_properties(layers PROPERTIES TIMEOUT 60 LABELS unit)
 
 # The command-line tool end to end (through qemu for the arm64 build).
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:backreach> ${BACKREACH_DATA_DIR}
