@@ -90,14 +90,14 @@ void OutlierFilter::distances(const NeighbourView& knn, uint32_t k0, uint32_t be
 namespace {
 struct DistanceJob {
   OutlierFilter* self;
-  const NeighbourView* knn;
+  NeighbourView knn;  // a copy: the pool keeps the context beyond a timed-out call
   uint32_t k0;
 };
 }  // namespace
 
 void OutlierFilter::distanceJob(void* ctx, uint32_t begin, uint32_t end) {
   const auto* j = static_cast<const DistanceJob*>(ctx);
-  j->self->distances(*j->knn, j->k0, begin, end);
+  j->self->distances(j->knn, j->k0, begin, end);
 }
 
 fw::Status OutlierFilter::run(const NeighbourView& knn, uint32_t k0, float alpha) {
@@ -118,8 +118,8 @@ fw::Status OutlierFilter::run(const NeighbourView& knn, uint32_t k0, float alpha
   // D_i per point, over the pool's fixed ranges (each a multiple of kLanes points, so that every point
   // is sorted in the same lane group as on one thread); then the sums in index order on this thread.
   if (pool_ != nullptr) {
-    DistanceJob job{this, &knn, k0};
-    FW_TRY(pool_->run(&OutlierFilter::distanceJob, &job, n, kLanes, pool_timeout_ns_));
+    const DistanceJob job{this, knn, k0};
+    FW_TRY(pool_->run(&OutlierFilter::distanceJob, job, n, kLanes, pool_timeout_ns_));
   } else {
     distances(knn, k0, 0, n);
   }

@@ -61,6 +61,9 @@ fw::Status Pipeline::processFrame(const hal::TofFrameView& f, FrameResult& out) 
   out = {};
   out.seq = f.seq;
   out.t_capture_ns = f.t_capture_ns;
+  // A pool worker that timed out is still on its range of an earlier frame, reading the cloud, the grid and
+  // the neighbour lists: nothing of those may be rewritten until it is idle again (a stage fault, counted).
+  if (pool_.faulted()) return fw::Status::Timeout;
   const int64_t t0 = clock_.nowNs();
   out.counts.point_budget = p_.downsample == DownsampleMode::Adaptive ? p_.point_budget : 0;
   const fw::Status s = pixels_.run(f, p_, bg_, out.counts);

@@ -363,8 +363,8 @@ fw::Status VoxelKnn::solveLevel(uint32_t l, uint32_t count, uint32_t* open_out) 
     *open_out = workers_[0].open;
     return fw::Status::Ok;
   }
-  LevelJob job{this, l, count, workers};
-  FW_TRY(pool_->run(&VoxelKnn::levelJob, &job, count, kChunk, pool_timeout_ns_));
+  const LevelJob job{this, l, count, workers};
+  FW_TRY(pool_->run(&VoxelKnn::levelJob, job, count, kChunk, pool_timeout_ns_));
   // Each range left its open queries at the front of its own part of next_: close the gaps, in range
   // order (Z-order is kept; the destination never passes the source).
   uint32_t open = 0;

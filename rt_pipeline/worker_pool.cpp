@@ -103,11 +103,12 @@ void WorkerPool::workerMain(uint32_t w) {
   }
 }
 
-fw::Status WorkerPool::run(Job job, void* ctx, uint32_t n, uint32_t align, int64_t timeout_ns) {
+fw::Status WorkerPool::runCopy(Job job, const void* ctx_in, size_t ctx_bytes, uint32_t n, uint32_t align,
+                               int64_t timeout_ns) {
   Slot& me = slots_[0];
   if (workers_ <= 1) {
     me.busy_since_ns.store(nowNs(), std::memory_order_relaxed);
-    if (n > 0) job(ctx, 0, n);
+    if (n > 0) job(const_cast<void*>(ctx_in), 0, n);
     me.last_done_ns.store(nowNs(), std::memory_order_relaxed);
     me.jobs.fetch_add(1, std::memory_order_relaxed);
     me.busy_since_ns.store(0, std::memory_order_relaxed);
@@ -118,6 +119,10 @@ fw::Status WorkerPool::run(Job job, void* ctx, uint32_t n, uint32_t align, int64
     ++timeouts_;
     return fw::Status::Timeout;  // a stalled worker still owns memory of an earlier run
   }
+  // No worker is on a range now (not faulted: every range of the last run is done), so the copy of the
+  // last context may be overwritten.
+  std::memcpy(ctx_buf_, ctx_in, ctx_bytes);
+  void* const ctx = ctx_buf_;
   job_ = job;
   ctx_ = ctx;
   n_ = n;

@@ -14,7 +14,10 @@
 #include <array>
 #include <atomic>
 #include <condition_variable>
+#include <cstddef>
 #include <cstdint>
+#include <cstring>
+#include <type_traits>
 #include <mutex>
 #include <thread>
 
@@ -45,10 +48,21 @@ class WorkerPool {
   void stop();
   uint32_t workers() const { return workers_; }
 
-  //! Runs `job` over [0, n) in rangeOf() ranges. Ok when every range is done; Timeout when another
-  //! worker's range was not done within timeout_ns (or the pool is still faulted from such a run).
-  //! Never allocates. Not re-entrant: one caller thread.
-  fw::Status run(Job job, void* ctx, uint32_t n, uint32_t align, int64_t timeout_ns);
+  //! Largest job context: the pool keeps its own copy (see run()).
+  static constexpr size_t kMaxContextBytes = 64;
+
+  //! Runs `job` over [0, n) in rangeOf() ranges, each call given a pointer to the pool's copy of `ctx`.
+  //! Ok when every range is done; Timeout when another worker's range was not done within timeout_ns (or
+  //! the pool is still faulted from such a run). The context is copied because a stalled worker outlives
+  //! the call that timed out: it must never read the caller's stack frame after run() has returned (what
+  //! the context points at must outlive the pool's use: the stage's own buffers). Never allocates. Not
+  //! re-entrant: one caller thread.
+  template <typename Ctx>
+  fw::Status run(Job job, const Ctx& ctx, uint32_t n, uint32_t align, int64_t timeout_ns) {
+    static_assert(std::is_trivially_copyable_v<Ctx>, "the pool copies the job's context");
+    static_assert(sizeof(Ctx) <= kMaxContextBytes && alignof(Ctx) <= alignof(std::max_align_t), "context too large");
+    return runCopy(job, &ctx, sizeof(Ctx), n, align, timeout_ns);
+  }
   //! The range of worker w of `workers` over [0, n): contiguous, boundaries multiples of `align` (the last
   //! one ends at n).
   static void rangeOf(uint32_t w, uint32_t workers, uint32_t n, uint32_t align, uint32_t* begin, uint32_t* end);
@@ -74,6 +88,7 @@ class WorkerPool {
     std::atomic<uint32_t> stall_times{0};
     uint64_t seen_gen = 0;  // worker's own
   };
+  fw::Status runCopy(Job job, const void* ctx, size_t ctx_bytes, uint32_t n, uint32_t align, int64_t timeout_ns);
   void workerMain(uint32_t w);
   static int64_t nowNs();
 
@@ -84,7 +99,8 @@ class WorkerPool {
   std::condition_variable go_cv_, done_cv_;
   // Guarded by mu_: the posted job.
   Job job_ = nullptr;
-  void* ctx_ = nullptr;
+  void* ctx_ = nullptr;  // ctx_buf_ once a job is posted
+  alignas(std::max_align_t) unsigned char ctx_buf_[kMaxContextBytes] = {};
   uint32_t n_ = 0, align_ = 1;
   uint64_t gen_ = 0;
   uint32_t pending_ = 0;  // ranges of the current generation not yet done by the workers

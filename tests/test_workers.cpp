@@ -7,6 +7,7 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -348,6 +349,46 @@ TEST(WorkerPool, AStalledWorkerIsAStageFaultNotAHang) {
   EXPECT_FALSE(pool.faulted());
   EXPECT_EQ(pool.heartbeat(1).busy_since_ns, 0);
   EXPECT_EQ(pool.run(&noop, nullptr, 100, 8, kGenerousNs), fw::Status::Ok);
+}
+
+
+// What a stalled worker reads after the call that timed out has returned: the pool's copy of the context,
+// not the caller's stack (which the next frame's stages reuse). The caller's context is overwritten after
+// the timeout; the late worker must still see the values it was given.
+struct Seen {
+  std::atomic<uint32_t> value{0};
+};
+Seen g_seen;
+struct TagJob {
+  uint32_t tag;
+  uint32_t pad[7];
+};
+void recordTag(void* ctx, uint32_t begin, uint32_t) {
+  if (begin > 0) g_seen.value.store(static_cast<const TagJob*>(ctx)->tag);
+}
+
+fw::Status runTagged(rt::WorkerPool& pool, uint32_t tag, int64_t timeout_ns) {
+  const TagJob job{tag, {}};  // on this call's stack, gone when it returns
+  return pool.run(&recordTag, job, 100, 8, timeout_ns);
+}
+
+void scribbleOnTheStack() {
+  volatile unsigned char junk[512];
+  for (unsigned i = 0; i < sizeof junk; ++i) junk[i] = 0xA5;
+}
+
+TEST(WorkerPool, ALateWorkerReadsThePoolsCopyOfTheContext) {
+  rt::WorkerPool pool;
+  ASSERT_EQ(pool.start(2), fw::Status::Ok);
+  pool.injectStall(1, 1'000'000'000, 1);
+  EXPECT_EQ(runTagged(pool, 0x1234u, 50'000'000), fw::Status::Timeout);
+  scribbleOnTheStack();
+  for (int i = 0; i < 200 && pool.faulted(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  ASSERT_FALSE(pool.faulted());
+  EXPECT_EQ(g_seen.value.load(), 0x1234u) << "the late worker read a context the caller no longer owned";
+  // The next run gets its own context.
+  EXPECT_EQ(runTagged(pool, 0x5678u, kGenerousNs), fw::Status::Ok);
+  EXPECT_EQ(g_seen.value.load(), 0x5678u);
 }
 
 }  // namespace
