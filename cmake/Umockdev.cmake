@@ -1,9 +1,12 @@
 # Tests against devices emulated with umockdev: one lookup, one function.
 #
-#   backreach_umockdev_test(<target> SOURCES ... LIBS ... [TIMEOUT <s>])
+#   backreach_umockdev_test(<target> SOURCES ... LIBS ... [TIMEOUT <s>]
+#                           [ONE_ENTRY <ctest name> [LABELS <label>...] [SKIP_REGEX <text>]])
 #
 # builds the gtest executable <target> with umockdev's library (and GObject) and registers its tests
-# (discovered at test time, LABELS unit, TIMEOUT 120 unless given). Every test's ENVIRONMENT carries
+# (discovered at test time, LABELS unit, TIMEOUT 120 unless given). With ONE_ENTRY the whole executable is
+# one ctest entry of that name instead (for suites whose emulated device is set up once per process), with
+# its LABELS (default unit) and SKIP_REGEX (the line the executable prints when it cannot emulate). Every test's ENVIRONMENT carries
 # LD_PRELOAD=<umockdev's preload library for the target architecture>: umockdev intercepts open/ioctl only
 # with it in the process from its start. Under qemu the static emulator ignores LD_PRELOAD and passes it to
 # the guest, whose loader applies the arm64 build (toolchains/install-deps.sh unpacks umockdev:arm64's
@@ -38,7 +41,7 @@ else()
 endif()
 
 function(backreach_umockdev_test name)
-  cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(T "" "TIMEOUT;ONE_ENTRY;SKIP_REGEX" "SOURCES;LIBS;LABELS" ${ARGN})
   if(NOT BACKREACH_UMOCKDEV_FOUND)
     return()
   endif()
@@ -50,6 +53,19 @@ function(backreach_umockdev_test name)
   target_compile_definitions(${name} PRIVATE BACKREACH_DATA_DIR="${BACKREACH_DATA_DIR}")
   target_link_libraries(${name} PRIVATE ${T_LIBS} ${BACKREACH_UMOCKDEV_LIBRARY} PkgConfig::BACKREACH_UMOCKDEV_GOBJECT
                         GTest::gtest GTest::gtest_main fw_flags)
+  if(T_ONE_ENTRY)
+    if(NOT T_LABELS)
+      set(T_LABELS unit)
+    endif()
+    # COMMAND names the target: under cross-compilation ctest runs it through CMAKE_CROSSCOMPILING_EMULATOR.
+    add_test(NAME ${T_ONE_ENTRY} COMMAND ${name})
+    set_tests_properties(${T_ONE_ENTRY} PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS "${T_LABELS}"
+                         ENVIRONMENT "${BACKREACH_UMOCKDEV_ENV}")
+    if(T_SKIP_REGEX)
+      set_tests_properties(${T_ONE_ENTRY} PROPERTIES SKIP_REGULAR_EXPRESSION "${T_SKIP_REGEX}")
+    endif()
+    return()
+  endif()
   # One label (a quoted "a;b" list here would split PROPERTIES and lose ENVIRONMENT).
   gtest_discover_tests(${name} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 120
                        PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS unit ENVIRONMENT "${BACKREACH_UMOCKDEV_ENV}")

@@ -46,70 +46,17 @@ backreach_test(test_kinect2_stream SOURCES test_kinect2_stream.cpp
                LIBS drivers_kinect2_core kinect2_test_scene test_alloc_counter)
 
 # The driver with the real libusb against the emulated sensor under umockdev (commands, isochronous stream,
-# faults). Same umockdev lookup as tests/usb_tof (the host's unversioned libumockdev.so may be absent).
-pkg_check_modules(KINECT2_GLIB IMPORTED_TARGET gobject-2.0 glib-2.0)
-find_path(KINECT2_UMOCKDEV_INCLUDE umockdev.h PATH_SUFFIXES umockdev-1.0)
-find_library(KINECT2_UMOCKDEV_LIB NAMES umockdev libumockdev.so.0)
-if(CMAKE_CROSSCOMPILING)
-  find_file(KINECT2_UMOCKDEV_PRELOAD libumockdev-preload.so.0 PATHS /usr/lib/${CMAKE_LIBRARY_ARCHITECTURE} NO_DEFAULT_PATH)
-else()
-  find_program(KINECT2_UMOCKDEV_WRAPPER umockdev-wrapper)
-endif()
-if(KINECT2_GLIB_FOUND AND KINECT2_UMOCKDEV_INCLUDE AND KINECT2_UMOCKDEV_LIB)
-  add_executable(test_kinect2_emulated test_kinect2_emulated.cpp kinect2_emulator.cpp)
-  target_include_directories(test_kinect2_emulated SYSTEM PRIVATE ${KINECT2_UMOCKDEV_INCLUDE})
-  target_link_libraries(test_kinect2_emulated PRIVATE drivers_kinect2 kinect2_test_scene drivers_posix
-                        ${KINECT2_UMOCKDEV_LIB} PkgConfig::KINECT2_GLIB GTest::gtest GTest::gtest_main fw_flags)
-  # One ctest entry: the preload must be in the process's environment from its start.
-  if(CMAKE_CROSSCOMPILING AND KINECT2_UMOCKDEV_PRELOAD)
-    add_test(NAME kinect2_emulated COMMAND ${CMAKE_CROSSCOMPILING_EMULATOR} -E LD_PRELOAD=${KINECT2_UMOCKDEV_PRELOAD}
-                                           $<TARGET_FILE:test_kinect2_emulated>)
-  elseif(CMAKE_CROSSCOMPILING)
-    add_test(NAME kinect2_emulated COMMAND ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:test_kinect2_emulated>)
-  elseif(KINECT2_UMOCKDEV_WRAPPER)
-    add_test(NAME kinect2_emulated COMMAND ${KINECT2_UMOCKDEV_WRAPPER} $<TARGET_FILE:test_kinect2_emulated>)
-  else()
-    add_test(NAME kinect2_emulated COMMAND $<TARGET_FILE:test_kinect2_emulated>)
-  endif()
-  set_tests_properties(kinect2_emulated PROPERTIES TIMEOUT 300 LABELS "unit;usb"
-                       SKIP_REGULAR_EXPRESSION "KINECT2_EMULATION_UNAVAILABLE")
-
-  # `backreach tof --driver kinect2` against the emulated sensor, in-process (the command's sources compiled in).
-  set(_cli ${CMAKE_SOURCE_DIR}/firmware/cli)
-  add_executable(test_kinect2_cli test_kinect2_cli.cpp kinect2_emulator.cpp ${_cli}/cmd_tof.cpp ${_cli}/options.cpp
-                                  ${_cli}/report.cpp)
-  target_include_directories(test_kinect2_cli SYSTEM PRIVATE ${KINECT2_UMOCKDEV_INCLUDE})
-  target_link_libraries(test_kinect2_cli PRIVATE drivers_kinect2 drivers_usb_tof drivers_uvc_depth drivers_sim drivers_posix
-                        rt_pipeline kinect2_test_scene ${KINECT2_UMOCKDEV_LIB} PkgConfig::KINECT2_GLIB GTest::gtest
-                        GTest::gtest_main fw_flags)
-  if(CMAKE_CROSSCOMPILING AND KINECT2_UMOCKDEV_PRELOAD)
-    add_test(NAME kinect2_cli COMMAND ${CMAKE_CROSSCOMPILING_EMULATOR} -E LD_PRELOAD=${KINECT2_UMOCKDEV_PRELOAD}
-                                      $<TARGET_FILE:test_kinect2_cli>)
-  elseif(CMAKE_CROSSCOMPILING)
-    add_test(NAME kinect2_cli COMMAND ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:test_kinect2_cli>)
-  elseif(KINECT2_UMOCKDEV_WRAPPER)
-    add_test(NAME kinect2_cli COMMAND ${KINECT2_UMOCKDEV_WRAPPER} $<TARGET_FILE:test_kinect2_cli>)
-  else()
-    add_test(NAME kinect2_cli COMMAND $<TARGET_FILE:test_kinect2_cli>)
-  endif()
-  set_tests_properties(kinect2_cli PROPERTIES TIMEOUT 300 LABELS "cli;usb" SKIP_REGULAR_EXPRESSION "KINECT2_EMULATION_UNAVAILABLE")
-
-  # `backreach run --board kiosk` (tof.driver = "kinect2") against the emulated sensor, then --record / replay.
-  add_executable(test_run_kinect2_kiosk test_run_kinect2_kiosk.cpp kinect2_emulator.cpp)
-  target_include_directories(test_run_kinect2_kiosk SYSTEM PRIVATE ${KINECT2_UMOCKDEV_INCLUDE})
-  target_link_libraries(test_run_kinect2_kiosk PRIVATE backreach_cli kinect2_test_scene ${KINECT2_UMOCKDEV_LIB}
-                        PkgConfig::KINECT2_GLIB GTest::gtest GTest::gtest_main fw_flags)
-  if(CMAKE_CROSSCOMPILING AND KINECT2_UMOCKDEV_PRELOAD)
-    add_test(NAME kinect2_run_kiosk COMMAND ${CMAKE_CROSSCOMPILING_EMULATOR} -E LD_PRELOAD=${KINECT2_UMOCKDEV_PRELOAD}
-                                            $<TARGET_FILE:test_run_kinect2_kiosk>)
-  elseif(CMAKE_CROSSCOMPILING)
-    add_test(NAME kinect2_run_kiosk COMMAND ${CMAKE_CROSSCOMPILING_EMULATOR} $<TARGET_FILE:test_run_kinect2_kiosk>)
-  elseif(KINECT2_UMOCKDEV_WRAPPER)
-    add_test(NAME kinect2_run_kiosk COMMAND ${KINECT2_UMOCKDEV_WRAPPER} $<TARGET_FILE:test_run_kinect2_kiosk>)
-  else()
-    add_test(NAME kinect2_run_kiosk COMMAND $<TARGET_FILE:test_run_kinect2_kiosk>)
-  endif()
-  set_tests_properties(kinect2_run_kiosk PROPERTIES TIMEOUT 300 LABELS "cli;usb" SKIP_REGULAR_EXPRESSION "KINECT2_EMULATION_UNAVAILABLE")
-else()
-  message(STATUS "kinect2: libumockdev/GLib not found; the emulated-sensor test is not built")
-endif()
+# faults; cmake/Umockdev.cmake), each executable one ctest entry (the emulated bus is set up once a process).
+set(_cli ${CMAKE_SOURCE_DIR}/firmware/cli)
+backreach_umockdev_test(test_kinect2_emulated SOURCES test_kinect2_emulated.cpp kinect2_emulator.cpp
+                        LIBS drivers_kinect2 kinect2_test_scene drivers_posix
+                        TIMEOUT 300 ONE_ENTRY kinect2_emulated LABELS unit usb SKIP_REGEX KINECT2_EMULATION_UNAVAILABLE)
+# `backreach tof --driver kinect2` against the emulated sensor, in-process (the command's sources compiled in).
+backreach_umockdev_test(test_kinect2_cli
+                        SOURCES test_kinect2_cli.cpp kinect2_emulator.cpp ${_cli}/cmd_tof.cpp ${_cli}/options.cpp ${_cli}/report.cpp
+                        LIBS drivers_kinect2 drivers_usb_tof drivers_uvc_depth drivers_sim drivers_posix rt_pipeline kinect2_test_scene
+                        TIMEOUT 300 ONE_ENTRY kinect2_cli LABELS cli usb SKIP_REGEX KINECT2_EMULATION_UNAVAILABLE)
+# `backreach run --board kiosk` (tof.driver = "kinect2") against the emulated sensor, then --record / replay.
+backreach_umockdev_test(test_run_kinect2_kiosk SOURCES test_run_kinect2_kiosk.cpp kinect2_emulator.cpp
+                        LIBS backreach_cli kinect2_test_scene
+                        TIMEOUT 300 ONE_ENTRY kinect2_run_kiosk LABELS cli usb SKIP_REGEX KINECT2_EMULATION_UNAVAILABLE)
