@@ -661,12 +661,6 @@ namespace {
 // The detection's pool workers are supervised like the other threads: registered as worker1, worker2, beaten
 // for by the executive while they are idle after the detection, and graded Fatal when their beats stop.
 TEST(SimBoard, PoolWorkersAreSupervisedThreads) {
-#if defined(__aarch64__)
-  // Known defect, open: under qemu-aarch64, in the parallel arm64 ctest run, this run (three pool workers,
-  // worker2's heartbeat hung at frame 20) ended in a segmentation fault once in the README's test command;
-  // alone it passes (7.9 s). Until its cause is found it runs on the host only (there under ASan+UBSan too).
-  GTEST_SKIP() << "skipped on arm64: a segmentation fault seen under qemu-aarch64, under investigation";
-#endif
   auto b = std::make_unique<boards::System>();
   boards::BoardConfig c = baseConfig("");
   c.workers = 3;
