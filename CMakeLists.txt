@@ -56,6 +56,7 @@ add_subdirectory(hal)
 add_subdirectory(drivers)
 add_subdirectory(rt_pipeline)
 add_subdirectory(render)
+add_subdirectory(image/gadget)
 
 if(BACKREACH_TESTS)
   enable_testing()

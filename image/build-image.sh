@@ -2,6 +2,7 @@
 # Builds the kiosk's flashable arm64 disk image from Debian packages (mmdebstrap) with the firmware's .deb
 # installed by dpkg. Usage: image/build-image.sh DEB OUT_DIR
 #   DEB      the arm64 package (cmake --build build-arm64 && cpack -G DEB, as toolchains/package-check.sh)
+#   BACKREACH_TOF_GADGET (environment): the virtual kiosk's USB ToF gadget program to install with its unit
 #   OUT_DIR  receives disk.img (GPT, one ext4 root partition: what is written to the SD card / eMMC),
 #            vmlinuz and initrd.img (the kernel and initramfs the virtual kiosk boots with -kernel), and
 #            build.txt (package versions, times).
@@ -102,6 +103,14 @@ install -D -m 0644 "$here/guest/backreach-vm-agent.service" "$root/etc/systemd/s
 install -D -m 0644 "$here/guest/backreach-vm.conf" "$root/etc/systemd/system/backreach.service.d/virtual-kiosk.conf"
 install -D -m 0644 "$here/guest/watchdog-vm.conf" "$root/etc/systemd/system.conf.d/zz-virtual-kiosk-watchdog.conf"
 chroot "$root" systemctl enable backreach-vm-agent.service >/dev/null 2>&1
+# The USB ToF module as a gadget of the guest (BACKREACH_TOF_GADGET: the arm64 build's backreach-tof-gadget).
+if [ -n "${BACKREACH_TOF_GADGET:-}" ]; then
+  install -D -m 0755 "$BACKREACH_TOF_GADGET" "$root/usr/lib/backreach-vm/backreach-tof-gadget"
+  install -D -m 0755 "$here/guest/tof-gadget.sh" "$root/usr/lib/backreach-vm/tof-gadget.sh"
+  install -D -m 0644 "$here/guest/backreach-tof-gadget.service" "$root/etc/systemd/system/backreach-tof-gadget.service"
+  chroot "$root" systemctl enable backreach-tof-gadget.service >/dev/null 2>&1
+  log "USB ToF gadget: $BACKREACH_TOF_GADGET"
+fi
 # The configuration passes the firmware's own check (the arm64 binary, through qemu-user).
 chroot "$root" /usr/bin/backreach config check /etc/backreach/backreach.toml >/dev/null
 umount "$root/proc"

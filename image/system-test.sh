@@ -22,7 +22,9 @@ tb=$(date +%s)
 base_s=$(( $(date +%s) - tb ))
 out="$build/image"
 ti=$(date +%s)
-"$repo/image/build-image.sh" "$deb" "$out"
+gadget="$build/bin/backreach-tof-gadget"
+[ -x "$gadget" ] || { echo "system-test: $gadget missing (the arm64 build makes it)"; exit 1; }
+BACKREACH_TOF_GADGET="$gadget" "$repo/image/build-image.sh" "$deb" "$out"
 image_s=$(( $(date +%s) - ti ))
 left=$(( budget - ( $(date +%s) - T0 - base_s ) ))
 [ "$left" -gt 120 ] || { echo "system-test: no time left for the virtual kiosk ($left s of $budget s)"; exit 1; }

@@ -212,6 +212,7 @@ def run(a, qemu, qmp_path, ctl_path, serial, out):
     buf = b""
     ready_at = None
     results = []
+    skipped = []
     done = None
     log_lines = []
     ready_deadline = T0 + a.ready_timeout
@@ -252,6 +253,10 @@ def run(a, qemu, qmp_path, ctl_path, serial, out):
                     done = 0
             elif kind == "CHECK":
                 ok, name_detail = rest.split(" ", 1)
+                if ok == "skip":  # a check this image cannot run, with its reason: neither passed nor failed
+                    skipped.append(name_detail)
+                    log(f"skip {name_detail}")
+                    continue
                 results.append((ok == "ok", name_detail))
                 log(f"{'ok  ' if ok == 'ok' else 'FAIL'} {name_detail}")
             elif kind == "STATUS":
@@ -289,7 +294,7 @@ def run(a, qemu, qmp_path, ctl_path, serial, out):
         except OSError:
             pass
         return 1
-    log(f"{len(results)} checks, {fails} failed; READY=1 at {ready_at:.1f} s; total {time.monotonic() - T0:.1f} s")
+    log(f"{len(results)} checks, {fails} failed, {len(skipped)} skipped; READY=1 at {ready_at:.1f} s; total {time.monotonic() - T0:.1f} s")
     return 0 if fails == 0 and done == 0 else 1
 
 

@@ -2,7 +2,7 @@
 # The virtual kiosk's system checks, run in the guest after the firmware's READY=1 (backreach-vm-agent.service).
 # Reports to the host over /dev/virtio-ports/br.ctl, one line each:
 #   BR READY <s>                the unit's READY=1, seconds since the kernel started
-#   BR CHECK ok|FAIL <name> <detail>
+#   BR CHECK ok|FAIL|skip <name> <detail>   (skip: a check this image cannot run, the detail says why)
 #   BR SCREEN                   asks the host for a screendump; the host answers "SHOT ok|FAIL <detail>"
 #   BR LOG <text>               the guest journal's tail after a failed check
 #   BR STATUS <text>            the firmware's STATUS= to systemd, on every change
@@ -131,6 +131,42 @@ systemctl restart backreach --no-block
 sleep 2
 wait_for 150 active
 check "good configuration again: the unit is active" "$(systemctl is-active backreach)" active
+
+# 7. The USB ToF module as a real USB device: a FunctionFS gadget on dummy_hcd (backreach-tof-gadget.service),
+# enumerated by the guest's own USB host side; `backreach tof` runs the libusb driver over usbfs as the
+# service user (the udev rule's group), then again while the cable is pulled and put back (UDC unbind/bind).
+if [ -x /usr/lib/backreach-vm/tof-gadget.sh ]; then
+  gadget_dev() { lsusb -d 1209:b7c0 2>/dev/null | awk '{ sub(":", "", $4); printf "/dev/bus/usb/%s/%s", $2, $4 }'; }
+  wait_for 90 bash -c '[ -n "$(lsusb -d 1209:b7c0 2>/dev/null)" ]'
+  check "USB ToF gadget enumerated (1209:b7c0)" "$(lsusb -d 1209:b7c0 2>&1 | head -1); gadget unit $(systemctl is-active backreach-tof-gadget)" \
+    bash -c '[ -n "$(lsusb -d 1209:b7c0 2>/dev/null)" ]'
+  node=$(gadget_dev)
+  check "udev rule: the ToF module's usbfs node for the service group" "$node $(stat -c '%G %a' "$node" 2>&1)" \
+    test "$(stat -c '%G %a' "$node" 2>/dev/null)" = "backreach 660"
+  tof_err=/run/tof1.err
+  as_user timeout 200 backreach tof --driver usb --frames 15 --timeout 180 --quiet >/run/tof1.json 2>"$tof_err"; rc=$?
+  check "backreach tof over usbfs: 15 frames from the gadget" "rc $rc: $(tail -2 "$tof_err" | paste -sd' ' | cut -c1-220)" test $rc -eq 0
+  # Unplugged and replugged while streaming: the driver must see the disconnect, find the module again and
+  # go on to the frames asked for.
+  rm -f /run/tof2.rc
+  ( as_user timeout 280 backreach tof --driver usb --frames 40 --timeout 260 --quiet >/run/tof2.json 2>/run/tof2.err
+    echo $? > /run/tof2.rc ) &
+  gadget_sent() { journalctl -b -u backreach-tof-gadget -o cat | grep -c 'stream started'; }
+  s0=$(gadget_sent)
+  wait_for 120 bash -c "[ \$(journalctl -b -u backreach-tof-gadget -o cat | grep -c 'stream started') -gt $s0 ]"
+  sleep 4
+  /usr/lib/backreach-vm/tof-gadget.sh unplug
+  sleep 3
+  /usr/lib/backreach-vm/tof-gadget.sh replug
+  wait_for 290 test -e /run/tof2.rc
+  rc=$(cat /run/tof2.rc 2>/dev/null || echo none)
+  reconnects=$(grep -o 'reconnects [0-9]*' /run/tof2.err | tail -1 | cut -d' ' -f2)
+  check "ToF module unplugged and replugged: the driver recovers" "rc $rc, reconnects ${reconnects:-?}: $(tail -2 /run/tof2.err | paste -sd' ' | cut -c1-220)" \
+    test "$rc" = 0 -a "${reconnects:-0}" -ge 1
+  [ "$rc" = 0 ] || journalctl -b --no-pager -n 25 -u backreach-tof-gadget | sed 's/^/BR LOG /' >&3
+else
+  say CHECK skip "USB ToF gadget" "skipped: no gadget in this image (BACKREACH_TOF_GADGET unset at build)"
+fi
 
 kill "$status_watch" 2>/dev/null
 say DONE "$fails"
