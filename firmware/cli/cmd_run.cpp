@@ -8,11 +8,13 @@
 #include <ctime>
 #include <memory>
 #include <thread>
+#include <unistd.h>
 
 #include "firmware/boards/config_binding.hpp"
 #include "firmware/boards/system.hpp"
 #include "firmware/config/config_file.hpp"
 #include "firmware/config/last_good.hpp"
+#include "firmware/config/start_cause.hpp"
 #include "firmware/cli/commands.hpp"
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
@@ -385,6 +387,13 @@ int cmdRun(int argc, char** argv) {
     if (fw::config::saveLastGood(config_path, state_dir, &why) != fw::Status::Ok)
       std::fprintf(stderr, "backreach run: warning: the last good configuration is not kept: %s\n", why);
   }
+  // Why this start (the previous run's end, the hardware watchdogs' boot status): one line for the journal.
+  {
+    fw::config::StartCause cause;
+    if (fw::config::recordStart(state_dir, static_cast<uint32_t>(getpid()), cause) != fw::Status::Ok)
+      std::fprintf(stderr, "backreach run: warning: the run state is not recorded in %s\n", state_dir);
+    std::fprintf(stderr, "backreach run: %s\n", cause.text);
+  }
   for (uint32_t i = 0; i < nstalls; ++i)
     if (b->injectStall(stalls[i].stage, stalls[i].frame, stalls[i].ns, stalls[i].repeat, stalls[i].every) != fw::Status::Ok) {
       std::fprintf(stderr, "backreach run: unknown stage '%s' in a stall fault; stages:", stalls[i].stage);
@@ -451,6 +460,8 @@ int cmdRun(int argc, char** argv) {
   }
   runner.join();
   g_board.store(nullptr);
+  if (fw::config::recordCleanStop(state_dir) != fw::Status::Ok)
+    std::fprintf(stderr, "backreach run: warning: the clean stop is not recorded in %s\n", state_dir);
   clock_gettime(CLOCK_MONOTONIC, &w1);
   const double wall = double(w1.tv_sec - w0.tv_sec) + double(w1.tv_nsec - w0.tv_nsec) / 1e9;
 

@@ -115,6 +115,9 @@ wait_for 150 restarted
 check "SIGSTOP: the watchdog restarted the unit" "NRestarts $n0 -> $(prop NRestarts), pid $pid0 -> $(prop MainPID)" restarted
 check "SIGSTOP: the watchdog timeout is logged" "$(journalctl -b -u backreach -o cat | grep -m1 -i 'watchdog timeout')" \
   bash -c 'journalctl -b -u backreach -o cat | grep -qi "watchdog timeout"'
+# The restarted firmware says why it starts: the previous run (the stopped pid) ended without a clean stop.
+check "SIGSTOP: the restart logs its start cause" "$(journalctl -b -u backreach -o cat | grep 'start cause:' | tail -1 | cut -c1-200)" \
+  bash -c 'journalctl -b -u backreach -o cat | grep -q "start cause: the previous run (pid $0, this boot) ended without a clean stop"' "$pid0"
 
 # 6. A bad configuration file: the kiosk starts on the last good one (STATE_DIR/last-good.toml).
 cp /etc/backreach/backreach.toml /run/backreach-good.toml
@@ -149,21 +152,20 @@ if [ -x /usr/lib/backreach-vm/tof-gadget.sh ]; then
   # Unplugged and replugged while streaming: the driver must see the disconnect, find the module again and
   # go on to the frames asked for.
   rm -f /run/tof2.rc
-  ( as_user timeout 280 backreach tof --driver usb --frames 40 --timeout 260 --quiet >/run/tof2.json 2>/run/tof2.err
+  ( as_user timeout 280 backreach tof --driver usb --frames 200 --timeout 260 >/run/tof2.json 2>/run/tof2.err
     echo $? > /run/tof2.rc ) &
-  gadget_sent() { journalctl -b -u backreach-tof-gadget -o cat | grep -c 'stream started'; }
-  s0=$(gadget_sent)
-  wait_for 120 bash -c "[ \$(journalctl -b -u backreach-tof-gadget -o cat | grep -c 'stream started') -gt $s0 ]"
-  sleep 4
+  # Pulled once frames are flowing (the per-frame lines on stdout), put back 3 s later.
+  wait_for 120 bash -c '[ "$(grep -c "\"seq\"" /run/tof2.json 2>/dev/null)" -ge 10 ]'
+  before=$(grep -c '"seq"' /run/tof2.json 2>/dev/null)
   /usr/lib/backreach-vm/tof-gadget.sh unplug
   sleep 3
   /usr/lib/backreach-vm/tof-gadget.sh replug
   wait_for 290 test -e /run/tof2.rc
   rc=$(cat /run/tof2.rc 2>/dev/null || echo none)
   reconnects=$(grep -o 'reconnects [0-9]*' /run/tof2.err | tail -1 | cut -d' ' -f2)
-  check "ToF module unplugged and replugged: the driver recovers" "rc $rc, reconnects ${reconnects:-?}: $(tail -2 /run/tof2.err | paste -sd' ' | cut -c1-220)" \
+  check "ToF module unplugged and replugged: the driver recovers" "rc $rc, unplugged after $before frames, reconnects ${reconnects:-?}: $(tail -2 /run/tof2.err | paste -sd' ' | cut -c1-220)" \
     test "$rc" = 0 -a "${reconnects:-0}" -ge 1
-  [ "$rc" = 0 ] || journalctl -b --no-pager -n 25 -u backreach-tof-gadget | sed 's/^/BR LOG /' >&3
+  [ "$rc" = 0 ] && [ "${reconnects:-0}" -ge 1 ] || journalctl -b --no-pager -n 25 -u backreach-tof-gadget | sed 's/^/BR LOG /' >&3
 else
   say CHECK skip "USB ToF gadget" "skipped: no gadget in this image (BACKREACH_TOF_GADGET unset at build)"
 fi

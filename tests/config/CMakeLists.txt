@@ -2,6 +2,8 @@
 # `backreach config` end to end (config_cli, through qemu for the arm64 build).
 backreach_test(test_config SOURCES test_config.cpp LIBS fw_config)
 target_compile_definitions(test_config PRIVATE BACKREACH_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+# Why the firmware is starting: the run-state record and the watchdogs' sysfs boot status.
+backreach_test(test_start_cause SOURCES test_start_cause.cpp LIBS fw_config)
 if(TARGET backreach)
   add_test(NAME config_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/config_cli_test.sh $<TARGET_FILE:backreach>
                                    ${CMAKE_SOURCE_DIR}/firmware/dist ${CMAKE_CROSSCOMPILING_EMULATOR})
