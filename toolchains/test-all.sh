@@ -51,13 +51,12 @@ toolchains/package-check.sh build-arm64 arm64
 # The appliance: the arm64 disk image with this package installed by apt, booted in qemu-system-aarch64
 # (TCG) against the real kernel's drivers and systemd (image/README section in README.md).
 step "arm64: the virtual kiosk (image/system-test.sh: disk image, boot to READY=1, system checks)"
-# Opt-in (BACKREACH_SYSTEM_TESTS=1) until it has passed here end to end twice in a row: on a busy 2-core host
-# the emulated kiosk starves (start-up past minutes, a hardware watchdog reset during boot). With the base
-# cached it takes about 3 min on an idle host; a cold cache first builds the base (~11 min).
-if [ "${BACKREACH_SYSTEM_TESTS:-0}" != "1" ]; then
-  echo "skipped: the virtual kiosk runs with BACKREACH_SYSTEM_TESTS=1 (image/system-test.sh build-arm64; not yet passed end to end twice in a row)"
+# About 5 min with the Debian base cached (image/build-image.sh keys it by its inputs); a cold cache first
+# builds the base from the Debian mirror (about 10 min). BACKREACH_SYSTEM_TESTS=0 leaves it out (said so).
+if [ "${BACKREACH_SYSTEM_TESTS:-1}" = "0" ]; then
+  echo "skipped: the virtual kiosk, BACKREACH_SYSTEM_TESTS=0"
 elif [ "$(id -u)" -ne 0 ]; then
-  echo "skipped: the image build needs root (mmdebstrap --mode=root, chroot)"
+  echo "skipped: the virtual kiosk's image build needs root (mmdebstrap --mode=root, chroot)"
 else
   image/system-test.sh build-arm64
 fi

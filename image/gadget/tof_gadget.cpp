@@ -26,6 +26,7 @@
 #include <fcntl.h>
 #include <memory>
 #include <mutex>
+#include <poll.h>
 #include <pthread.h>
 #include <thread>
 #include <unistd.h>
@@ -300,6 +301,15 @@ int main(int argc, char** argv) {
   std::thread streamer([&] { streamLoop(*d); });
   d->streamer = streamer.native_handle();
   for (;;) {
+    // Poll first, read only when events are there: a read of ep0 that waits holds the function's lock,
+    // and unbinding the UDC (the cable pulled) takes the same lock before it posts UNBIND.
+    pollfd pfd{d->ep0, POLLIN, 0};
+    const int pr = poll(&pfd, 1, 500);
+    if (pr < 0 && errno != EINTR) {
+      std::fprintf(stderr, "tof-gadget: poll on ep0: %s\n", std::strerror(errno));
+      break;
+    }
+    if (pr <= 0 || (pfd.revents & POLLIN) == 0) continue;
     usb_functionfs_event ev[4];
     const ssize_t n = read(d->ep0, ev, sizeof ev);
     if (n < 0) {

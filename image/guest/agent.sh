@@ -152,15 +152,23 @@ if [ -x /usr/lib/backreach-vm/tof-gadget.sh ]; then
   # Unplugged and replugged while streaming: the driver must see the disconnect, find the module again and
   # go on to the frames asked for.
   rm -f /run/tof2.rc
-  ( as_user timeout 280 backreach tof --driver usb --frames 200 --timeout 260 >/run/tof2.json 2>/run/tof2.err
+  ( as_user timeout 170 backreach tof --driver usb --frames 120 --timeout 150 >/run/tof2.json 2>/run/tof2.err
     echo $? > /run/tof2.rc ) &
   # Pulled once frames are flowing (the per-frame lines on stdout), put back 3 s later.
   wait_for 120 bash -c '[ "$(grep -c "\"seq\"" /run/tof2.json 2>/dev/null)" -ge 10 ]'
   before=$(grep -c '"seq"' /run/tof2.json 2>/dev/null)
-  /usr/lib/backreach-vm/tof-gadget.sh unplug
+  # Each bounded: a UDC write that never returns (a gadget that holds its lock) fails the check, not the run.
+  bounded() {  # bounded SECONDS COMMAND...: 124 when it has not returned by then (left behind)
+    local t=$1; shift
+    "$@" & local p=$!
+    for ((i = 0; i < t * 2; i++)); do kill -0 $p 2>/dev/null || { wait $p; return; }; sleep 0.5; done
+    return 124
+  }
+  bounded 30 /usr/lib/backreach-vm/tof-gadget.sh unplug; unplug_rc=$?
   sleep 3
-  /usr/lib/backreach-vm/tof-gadget.sh replug
-  wait_for 290 test -e /run/tof2.rc
+  bounded 30 /usr/lib/backreach-vm/tof-gadget.sh replug; replug_rc=$?
+  check "ToF module: the UDC unbound and bound again" "unbind rc $unplug_rc, bind rc $replug_rc" test $unplug_rc -eq 0 -a $replug_rc -eq 0
+  wait_for 180 test -e /run/tof2.rc
   rc=$(cat /run/tof2.rc 2>/dev/null || echo none)
   reconnects=$(grep -o 'reconnects [0-9]*' /run/tof2.err | tail -1 | cut -d' ' -f2)
   check "ToF module unplugged and replugged: the driver recovers" "rc $rc, unplugged after $before frames, reconnects ${reconnects:-?}: $(tail -2 /run/tof2.err | paste -sd' ' | cut -c1-220)" \
