@@ -149,6 +149,11 @@ void BM_KnnVoxel(benchmark::State& st) {
   const auto& ks = knn->stats();
   st.counters["candidates_per_point"] = double(ks.candidates) / double(pts.size());
   st.counters["level0_pct"] = 100.0 * double(ks.answered[0]) / double(pts.size());
+  st.counters["L1"] = double(ks.answered[1]);
+  st.counters["L2"] = double(ks.answered[2]);
+  st.counters["L3"] = double(ks.answered[3]);
+  st.counters["L4"] = double(ks.answered[4]);
+  st.counters["cells"] = double(ks.cells);
   st.counters["retries_pct"] = 100.0 * double(ks.retries) / double(pts.size());
   st.counters["levels"] = double(ks.levels);
 }
