@@ -82,6 +82,10 @@ fw::Status CommandChannel::execute(uint32_t command, const uint32_t* params, int
 const char* startStepName(StartStep s) {
   switch (s) {
     case StartStep::None: return "none";
+    case StartStep::IsochDelay: return "set isochronous delay";
+    case StartStep::DepthIdle: return "depth interface idle";
+    case StartStep::U1Enable: return "enable U1 link state";
+    case StartStep::U2Enable: return "enable U2 link state";
     case StartStep::FirmwareVersion: return "read firmware version";
     case StartStep::Serial: return "read serial number";
     case StartStep::DepthParams: return "read depth camera parameters";

@@ -83,8 +83,20 @@ class CommandChannel {
   CommandCounters c_{};
 };
 
-//! The start-up steps, in order.
-enum class StartStep : uint8_t { None, FirmwareVersion, Serial, DepthParams, P0Tables, InitStreams, StartStream };
+//! The start-up steps, in order: the USB 3 link settings (usb3_link.hpp), then the command transactions.
+enum class StartStep : uint8_t {
+  None,
+  IsochDelay,
+  DepthIdle,
+  U1Enable,
+  U2Enable,
+  FirmwareVersion,
+  Serial,
+  DepthParams,
+  P0Tables,
+  InitStreams,
+  StartStream
+};
 const char* startStepName(StartStep s);
 
 struct StartupInfo {

@@ -43,9 +43,20 @@ constexpr uint32_t kMaxIsoPackets = 128;  // usbfs: packets per isochronous URB
 
 }  // namespace
 
-// The command endpoints as the command channel uses them: synchronous bulk transfers with a timeout.
-class Kinect2Camera::Pipe final : public BulkPipe {
+// The command endpoints as the command channel uses them (synchronous bulk transfers with a timeout), and
+// the default control pipe as the link set-up uses it.
+class Kinect2Camera::Pipe final : public BulkPipe, public ControlPipe {
  public:
+  fw::Status controlOut(uint8_t request_type, uint8_t request, uint16_t value, uint16_t index,
+                        uint32_t timeout_ms) override {
+    if (cam_.handle_ == nullptr) return fw::Status::NotReady;
+    const int r = libusb_control_transfer(cam_.handle_, request_type, request, value, index, nullptr, 0, timeout_ms);
+    return r < 0 ? mapError(r) : fw::Status::Ok;
+  }
+  fw::Status setAltSetting(uint8_t interface, uint8_t alt) override {
+    if (cam_.handle_ == nullptr) return fw::Status::NotReady;
+    return mapError(libusb_set_interface_alt_setting(cam_.handle_, interface, alt));
+  }
   explicit Pipe(Kinect2Camera& cam) : cam_(cam) {}
   fw::Status bulkOut(const uint8_t* data, std::size_t len, uint32_t timeout_ms) override {
     if (cam_.handle_ == nullptr) return fw::Status::NotReady;
@@ -235,6 +246,8 @@ CameraCounters Kinect2Camera::counters() const {
   s.reconnects = ld(c_.reconnects);
   s.cancel_timeouts = ld(c_.cancel_timeouts);
   s.resubmit_failures = ld(c_.resubmit_failures);
+  s.link_attempts = ld(c_.link_attempts);
+  s.link_timeouts = ld(c_.link_timeouts);
   return s;
 }
 
@@ -268,11 +281,16 @@ fw::Status Kinect2Camera::openDevice(void* devp) {
     }
     claimed_[i] = true;
   }
-  // No isochronous bandwidth while the commands run (a stream left on by an earlier session stays quiet).
-  r = libusb_set_interface_alt_setting(h, kDepthInterface, kDepthAltIdle);
-  if (r != LIBUSB_SUCCESS) {
+  // The USB 3 link settings, and no isochronous bandwidth while the commands run (a stream left on by an
+  // earlier session stays quiet).
+  LinkResult link;
+  const fw::Status s = runLinkSetup(*pipe_, config_.commands, kDepthInterface, kDepthAltIdle, link);
+  c_.link_attempts.fetch_add(link.attempts, std::memory_order_relaxed);
+  c_.link_timeouts.fetch_add(link.timeouts, std::memory_order_relaxed);
+  if (s != fw::Status::Ok) {
+    last_failed_step_.store(link.failed, std::memory_order_relaxed);
     closeDevice();
-    return mapError(r);
+    return s;
   }
   return fw::Status::Ok;
 }

@@ -7,8 +7,9 @@
 //                  Backoff (capped exponential)    Connecting (at once)
 //
 // Connecting enumerates the devices with vendor 0x045e and one of the sensor's product ids (0x02c4,
-// 0x02d8, 0x02d9), opens each in turn, claims interfaces 0 (commands) and 1 (depth), puts the depth
-// interface in its zero-bandwidth alternate setting, runs the start-up command transactions on bulk
+// 0x02d8, 0x02d9), opens each in turn, claims interfaces 0 (commands) and 1 (depth), runs the USB 3
+// link settings (kinect2::runLinkSetup: isochronous delay, the depth interface in its zero-bandwidth
+// alternate setting, U1 and U2 enabled), runs the start-up command transactions on bulk
 // OUT 0x02 / IN 0x81 (kinect2::runStartup: firmware version, serial, depth parameters, P0 tables, stream
 // initialisation, depth stream on), skips a device whose serial is not the configured one, selects the
 // depth interface's streaming alternate setting and submits the ring of isochronous transfers on 0x84.
@@ -38,6 +39,7 @@
 
 #include "drivers/kinect2/command_channel.hpp"
 #include "drivers/kinect2/depth_stream.hpp"
+#include "drivers/kinect2/usb3_link.hpp"
 #include "hal/clock.hpp"
 #include "hal/tof_camera.hpp"
 
@@ -100,6 +102,8 @@ struct CameraCounters {
   uint64_t resubmit_failures = 0; //!< transfers that could not be resubmitted
   uint64_t ring_full = 0;         //!< whole raw frames dropped: the raw ring was full (one decode outlasted it)
   uint64_t decode_skipped = 0;    //!< whole raw frames not decoded: the decoder was behind and took a newer one
+  uint64_t link_attempts = 0;     //!< USB 3 link set-up requests (usb3_link.hpp; first tries and retries)
+  uint64_t link_timeouts = 0;     //!< of those, the ones that timed out
 };
 
 class Kinect2Camera final : public hal::TofCamera {
@@ -199,7 +203,7 @@ class Kinect2Camera final : public hal::TofCamera {
     std::atomic<uint64_t> incomplete{0}, lost{0}, bad_footer{0}, short_subpackets{0}, overflows{0},
         packet_errors{0}, transfer_errors{0}, command_timeouts{0}, command_attempts{0},
         disconnects{0}, stalls{0}, open_failures{0}, foreign_camera{0}, reconnects{0}, cancel_timeouts{0},
-        resubmit_failures{0};
+        resubmit_failures{0}, link_attempts{0}, link_timeouts{0};
   } c_;
   std::atomic<uint64_t> submits_{0};
 

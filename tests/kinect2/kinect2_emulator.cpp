@@ -12,6 +12,7 @@
 
 #include "drivers/kinect2/command_channel.hpp"
 #include "drivers/kinect2/iso_assembler.hpp"
+#include "drivers/kinect2/usb3_link.hpp"
 #include "tests/kinect2/kinect2_scene.hpp"
 
 namespace emu {
@@ -110,9 +111,11 @@ Kinect2Emulator::~Kinect2Emulator() {
     for (Urb& u : done_) umockdev_ioctl_data_unref(u.data);
     for (Urb& u : bulk_in_) umockdev_ioctl_data_unref(u.data);
     for (Urb& u : iso_) umockdev_ioctl_data_unref(u.data);
+    for (Urb& u : control_) umockdev_ioctl_data_unref(u.data);
     done_.clear();
     bulk_in_.clear();
     iso_.clear();
+    control_.clear();
   }
   if (testbed_ != nullptr) (void)umockdev_testbed_detach_ioctl(testbed_, kDevNode, nullptr);
   if (handler_ != nullptr) g_object_unref(handler_);
@@ -123,6 +126,17 @@ int64_t Kinect2Emulator::nowNs() const {
   timespec ts{};
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return int64_t{ts.tv_sec} * 1'000'000'000 + ts.tv_nsec;
+}
+
+void Kinect2Emulator::clearLink() {
+  stats_.isoch_delay_ns = -1;
+  stats_.u1_enabled = stats_.u2_enabled = false;
+  link_log_.clear();
+}
+
+std::vector<uint32_t> Kinect2Emulator::linkLog() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return link_log_;
 }
 
 Kinect2EmulatorStats Kinect2Emulator::stats() const {
@@ -152,7 +166,7 @@ void Kinect2Emulator::unplug() {
   std::lock_guard<std::mutex> lock(mutex_);
   present_ = false;
   streaming_ = false;
-  for (std::deque<Urb>* q : {&bulk_in_, &iso_}) {
+  for (std::deque<Urb>* q : {&bulk_in_, &iso_, &control_}) {
     for (Urb& u : *q) {
       u.status = -ESHUTDOWN;
       u.actual = 0;
@@ -168,6 +182,7 @@ void Kinect2Emulator::unplug() {
 
 void Kinect2Emulator::replug() {
   std::lock_guard<std::mutex> lock(mutex_);
+  clearLink();
   present_ = true;
   streaming_ = false;
   stalled_ = false;
@@ -189,9 +204,14 @@ void Kinect2Emulator::resetFaults() {
   for (Urb& u : done_) umockdev_ioctl_data_unref(u.data);
   for (Urb& u : bulk_in_) umockdev_ioctl_data_unref(u.data);
   for (Urb& u : iso_) umockdev_ioctl_data_unref(u.data);
+  for (Urb& u : control_) umockdev_ioctl_data_unref(u.data);
   done_.clear();
   bulk_in_.clear();
   iso_.clear();
+  control_.clear();
+  clearLink();
+  pending_ctl_timeouts_ = 0;
+  pending_ctl_stalls_ = 0;
   answers_.clear();
   packets_.clear();
   next_packet_ = 0;
@@ -255,12 +275,14 @@ bool Kinect2Emulator::handleIoctl(UMockdevIoctlClient* client) {
       }
       alt_ = static_cast<uint8_t>(si.altsetting);
       ++stats_.alt_settings;
+      link_log_.push_back(0x100u << 16 | alt_);
       umockdev_ioctl_client_complete(client, 0, 0);
       return true;
     }
     case USBDEVFS_RESET:
       if (!present_) return gone();
       ++stats_.port_resets;
+      clearLink();  // a port reset takes the link back to its defaults
       streaming_ = false;
       stalled_ = false;
       alt_ = 0;
@@ -285,6 +307,8 @@ bool Kinect2Emulator::handleIoctl(UMockdevIoctlClient* client) {
         done_.push_back(u);
       } else if (urb->type == USBDEVFS_URB_TYPE_BULK && urb->endpoint == k2::kCommandInEndpoint) {
         bulk_in_.push_back(u);
+      } else if (urb->type == USBDEVFS_URB_TYPE_CONTROL && urb->endpoint == 0 && urb->buffer_length >= 8) {
+        handleControl(u);
       } else if (urb->type == USBDEVFS_URB_TYPE_ISO && urb->endpoint == k2::kDepthIsoEndpoint && alt_ == 1 &&
                  urb->number_of_packets > 0) {
         ++stats_.iso_urbs;
@@ -322,7 +346,7 @@ bool Kinect2Emulator::handleIoctl(UMockdevIoctlClient* client) {
     }
     case USBDEVFS_DISCARDURB: {
       const unsigned long addr = reinterpret_cast<unsigned long>(*reinterpret_cast<void**>(arg->data));
-      for (std::deque<Urb>* q : {&bulk_in_, &iso_}) {
+      for (std::deque<Urb>* q : {&bulk_in_, &iso_, &control_}) {
         for (auto it = q->begin(); it != q->end(); ++it) {
           if (it->data->client_addr != addr) continue;
           Urb u = *it;
@@ -383,7 +407,9 @@ void Kinect2Emulator::handleCommand(const uint8_t* d, std::size_t n) {
       }
       break;
     case k2::kCmdSetStreaming:
-      if (param != 0) {
+      if (param != 0 && !(stats_.isoch_delay_ns >= 0 && stats_.u1_enabled && stats_.u2_enabled)) {
+        ++stats_.link_missing;  // answered, but no stream without the link settings
+      } else if (param != 0) {
         ++stats_.stream_starts;
         streaming_ = true;
         stalled_ = false;
@@ -406,6 +432,40 @@ void Kinect2Emulator::handleCommand(const uint8_t* d, std::size_t n) {
   std::vector<uint8_t> done(k2::kCompletionBytes);
   k2::encodeCompletion(seq, done.data());
   answers_.push_back(std::move(done));
+}
+
+// A standard request without a data stage on the default pipe: SET_ISOCH_DELAY and SET_FEATURE (U1/U2
+// enable) are what the sensor's start-up sends; anything else stalls, as a device does with a request it
+// does not know.
+void Kinect2Emulator::handleControl(Urb& u) {
+  const auto* urb = reinterpret_cast<const usbdevfs_urb*>(u.data->data);
+  const auto* setup = static_cast<const uint8_t*>(urb->buffer);
+  const uint8_t type = setup[0], request = setup[1];
+  const uint16_t value = static_cast<uint16_t>(setup[2] | (setup[3] << 8));
+  const uint16_t index = static_cast<uint16_t>(setup[4] | (setup[5] << 8));
+  const uint16_t length = static_cast<uint16_t>(setup[6] | (setup[7] << 8));
+  if (pending_ctl_timeouts_.load() > 0) {
+    pending_ctl_timeouts_.fetch_sub(1);
+    control_.push_back(u);  // never completed: the host cancels it at its timeout
+    return;
+  }
+  u.actual = 0;
+  u.status = -EPIPE;
+  if (pending_ctl_stalls_.load() > 0) {
+    pending_ctl_stalls_.fetch_sub(1);
+  } else if (type == 0x00 && index == 0 && length == 0 && request == k2::kRequestSetIsochDelay) {
+    stats_.isoch_delay_ns = value;
+    u.status = 0;
+  } else if (type == 0x00 && index == 0 && length == 0 && request == k2::kRequestSetFeature &&
+             (value == k2::kFeatureU1Enable || value == k2::kFeatureU2Enable)) {
+    (value == k2::kFeatureU1Enable ? stats_.u1_enabled : stats_.u2_enabled) = true;
+    u.status = 0;
+  }
+  if (u.status == 0) {
+    ++stats_.controls;
+    link_log_.push_back(uint32_t{request} << 16 | value);
+  }
+  done_.push_back(u);
 }
 
 bool Kinect2Emulator::fillBulkIn(Urb& u) {

@@ -8,6 +8,9 @@
 // carries cached frame s % cache_frames, so a test can decode rawFrame(s) itself and compare. The device reports the model's
 // P0 tables and camera parameters.
 //
+// The device checks the USB 3 link settings: a stream start before SET_ISOCH_DELAY, U1_ENABLE and
+// U2_ENABLE (since the last port reset or replug) is refused (counted, the stream stays off).
+//
 // Faults are requested from the test's thread and applied by the handler thread at the next frame (or at
 // once for unplug/replug/stall).
 #pragma once
@@ -40,6 +43,11 @@ struct Kinect2EmulatorStats {
   uint64_t commands = 0, stream_starts = 0, stream_stops = 0, port_resets = 0, claims = 0, alt_settings = 0;
   uint64_t iso_urbs = 0, iso_discards = 0, bulk_discards = 0;
   uint8_t depth_alt = 0;
+  // The USB 3 link settings (default control pipe) since the last reset or replug.
+  uint64_t controls = 0;              //!< control requests answered
+  int32_t isoch_delay_ns = -1;        //!< SET_ISOCH_DELAY's value (-1: not set)
+  bool u1_enabled = false, u2_enabled = false;
+  uint64_t link_missing = 0;          //!< stream starts refused: the link settings were not all made
 };
 
 class Kinect2Emulator {
@@ -66,7 +74,12 @@ class Kinect2Emulator {
   void shortPacket() { pending_short_.fetch_add(1); }       //!< next frame: one packet cut short
   void missSubPacket() { pending_miss_.fetch_add(1); }      //!< next frame: one image never sent
   void corruptFooter() { pending_footer_.fetch_add(1); }    //!< next frame: one footer's length wrong
+  void timeoutControls(uint32_t n) { pending_ctl_timeouts_.fetch_add(n); }  //!< the next n control requests go unanswered
+  void stallControls(uint32_t n) { pending_ctl_stalls_.fetch_add(n); }      //!< the next n control requests stall
   void resetFaults();
+  //! The link requests in the order received since the last reset: (request << 16 | value) for a control
+  //! request, (0x100 << 16 | alt) for an alternate setting of the depth interface.
+  std::vector<uint32_t> linkLog() const;
 
   Kinect2EmulatorStats stats() const;
 
@@ -85,6 +98,8 @@ class Kinect2Emulator {
   void handleCommand(const uint8_t* d, std::size_t n);
   bool fillIso(Urb& u);
   bool fillBulkIn(Urb& u);
+  void handleControl(Urb& u);
+  void clearLink();
   void nextFrame();
   void completeReap(UMockdevIoctlClient* client, UMockdevIoctlData* arg, Urb& u);
   int64_t nowNs() const;
@@ -106,6 +121,8 @@ class Kinect2Emulator {
   std::deque<Urb> done_;
   std::deque<Urb> bulk_in_;
   std::deque<Urb> iso_;
+  std::deque<Urb> control_;  // control requests left unanswered (a timeout fault)
+  std::vector<uint32_t> link_log_;
   std::deque<std::vector<uint8_t>> answers_;
   std::vector<uint8_t> tx_;     // the frame's sub-packets
   std::vector<Packet> packets_;
@@ -114,7 +131,7 @@ class Kinect2Emulator {
   int64_t next_frame_ns_ = 0;
   Kinect2EmulatorStats stats_{};
   std::atomic<uint32_t> pending_cmd_timeouts_{0}, pending_drop_{0}, pending_short_{0}, pending_miss_{0},
-      pending_footer_{0};
+      pending_footer_{0}, pending_ctl_timeouts_{0}, pending_ctl_stalls_{0};
 };
 
 }  // namespace emu

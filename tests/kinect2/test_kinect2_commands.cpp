@@ -1,6 +1,7 @@
 // Kinect v2 command transactions and the start-up sequence against a scripted device on the bulk pipe:
 // the encoding, the answers parsed, each step's retry budget (a timeout recovered within it, one that
-// outlasts it naming the step), a wrong completion, a disconnect not retried.
+// outlasts it naming the step), a wrong completion, a disconnect not retried; the USB 3 link settings on
+// the control pipe, in their order and with their values, under the same policy.
 #include <gtest/gtest.h>
 
 #include <cstring>
@@ -8,6 +9,7 @@
 #include <vector>
 
 #include "drivers/kinect2/command_channel.hpp"
+#include "drivers/kinect2/usb3_link.hpp"
 #include "tests/kinect2/kinect2_scene.hpp"
 
 using namespace kinect2;
@@ -202,4 +204,125 @@ TEST(Kinect2Commands, DisconnectIsNotRetried) {
             fw::Status::Disconnected);
   EXPECT_EQ(info.failed, StartStep::FirmwareVersion);
   EXPECT_EQ(ch.counters().attempts, 1u);
+}
+
+namespace {
+
+// The default control pipe: records each request as (request, value) or (alt setting: 0x100 | alt); faults
+// per request: timeouts, stalls (IoError), a disconnect.
+class ScriptedControl final : public ControlPipe {
+ public:
+  std::vector<std::pair<uint32_t, uint16_t>> seen;
+  std::map<uint32_t, int> timeouts, stalls;
+  bool unplugged = false;
+  uint8_t interface = 0xff;
+  uint8_t request_type = 0xff;
+  uint32_t timeout_ms = 0;
+
+  fw::Status controlOut(uint8_t type, uint8_t request, uint16_t value, uint16_t index, uint32_t t) override {
+    request_type = type;
+    timeout_ms = t;
+    EXPECT_EQ(index, 0);
+    return answer(request, value);
+  }
+  fw::Status setAltSetting(uint8_t i, uint8_t alt) override {
+    interface = i;
+    return answer(0x100, alt);
+  }
+
+ private:
+  fw::Status answer(uint32_t key, uint16_t value) {
+    seen.emplace_back(key, value);
+    if (unplugged) return fw::Status::Disconnected;
+    if (timeouts[key] > 0) {
+      --timeouts[key];
+      return fw::Status::Timeout;
+    }
+    if (stalls[key] > 0) {
+      --stalls[key];
+      return fw::Status::IoError;
+    }
+    return fw::Status::Ok;
+  }
+};
+
+}  // namespace
+
+TEST(Kinect2Link, SettingsInOrderWithTheirValues) {
+  ScriptedControl pipe;
+  LinkResult r;
+  ASSERT_EQ(runLinkSetup(pipe, CommandPolicy{250, 3}, 1, 0, r), fw::Status::Ok);
+  // Isochronous delay 40 ns (request 0x31), the depth interface idle, then U1 (48) and U2 (49) enabled.
+  const std::vector<std::pair<uint32_t, uint16_t>> order = {{0x31, 40}, {0x100, 0}, {0x03, 48}, {0x03, 49}};
+  EXPECT_EQ(pipe.seen, order);
+  EXPECT_EQ(pipe.interface, 1);
+  EXPECT_EQ(pipe.request_type, 0x00);  // standard request to the device
+  EXPECT_EQ(pipe.timeout_ms, 250u);
+  EXPECT_EQ(r.failed, StartStep::None);
+  EXPECT_EQ(r.attempts, 4u);
+  EXPECT_EQ(r.timeouts, 0u);
+}
+
+TEST(Kinect2Link, TimeoutsAndStallsWithinTheBudgetAreRetried) {
+  ScriptedControl pipe;
+  pipe.timeouts[0x31] = 2;
+  pipe.stalls[0x03] = 1;  // the first SET_FEATURE (U1)
+  LinkResult r;
+  ASSERT_EQ(runLinkSetup(pipe, CommandPolicy{10, 3}, 1, 0, r), fw::Status::Ok);
+  EXPECT_EQ(r.attempts, 7u);
+  EXPECT_EQ(r.timeouts, 2u);
+  ASSERT_EQ(pipe.seen.size(), 7u);
+  EXPECT_EQ(pipe.seen[4], (std::pair<uint32_t, uint16_t>{0x03, 48}));  // U1 again after its stall
+  EXPECT_EQ(pipe.seen[6], (std::pair<uint32_t, uint16_t>{0x03, 49}));
+}
+
+TEST(Kinect2Link, AStepOutlastingItsBudgetNamesItselfAndStops) {
+  struct Case {
+    uint32_t key;
+    bool stall;
+    StartStep step;
+    fw::Status status;
+    std::size_t requests;  // requests sent in all before it gave up
+  };
+  const Case cases[] = {
+      {0x31, false, StartStep::IsochDelay, fw::Status::Timeout, 3},
+      {0x100, true, StartStep::DepthIdle, fw::Status::IoError, 4},
+      {0x03, false, StartStep::U1Enable, fw::Status::Timeout, 5},
+  };
+  for (const Case& c : cases) {
+    ScriptedControl pipe;
+    (c.stall ? pipe.stalls : pipe.timeouts)[c.key] = 3;
+    LinkResult r;
+    EXPECT_EQ(runLinkSetup(pipe, CommandPolicy{10, 3}, 1, 0, r), c.status) << startStepName(c.step);
+    EXPECT_EQ(r.failed, c.step) << startStepName(c.step);
+    EXPECT_EQ(r.failed_status, c.status);
+    EXPECT_EQ(pipe.seen.size(), c.requests) << startStepName(c.step);
+  }
+  // U2 alone: U1 passes (one SET_FEATURE), then U2's three attempts.
+  LinkResult r;
+  class U2Fails final : public ControlPipe {
+   public:
+    int u2 = 0;
+    fw::Status controlOut(uint8_t, uint8_t request, uint16_t value, uint16_t, uint32_t) override {
+      if (request == kRequestSetFeature && value == kFeatureU2Enable) {
+        ++u2;
+        return fw::Status::Timeout;
+      }
+      return fw::Status::Ok;
+    }
+    fw::Status setAltSetting(uint8_t, uint8_t) override { return fw::Status::Ok; }
+  } u2;
+  EXPECT_EQ(runLinkSetup(u2, CommandPolicy{10, 3}, 1, 0, r), fw::Status::Timeout);
+  EXPECT_EQ(r.failed, StartStep::U2Enable);
+  EXPECT_EQ(u2.u2, 3);
+  EXPECT_STREQ(startStepName(StartStep::U2Enable), "enable U2 link state");
+}
+
+TEST(Kinect2Link, DisconnectIsNotRetried) {
+  ScriptedControl pipe;
+  pipe.unplugged = true;
+  LinkResult r;
+  EXPECT_EQ(runLinkSetup(pipe, CommandPolicy{10, 5}, 1, 0, r), fw::Status::Disconnected);
+  EXPECT_EQ(r.failed, StartStep::IsochDelay);
+  EXPECT_EQ(r.attempts, 1u);
 }

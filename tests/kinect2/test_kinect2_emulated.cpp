@@ -13,6 +13,7 @@
 #include <cstring>
 #include <ctime>
 #include <memory>
+#include <vector>
 
 #include "drivers/kinect2/depth_decoder.hpp"
 #include "drivers/kinect2/kinect2_camera.hpp"
@@ -206,6 +207,13 @@ TEST_F(Kinect2Emulated, BringsTheSensorUpAndStreamsDecodedFrames) {
   EXPECT_EQ(st.depth_alt, 1);        // streaming alternate setting selected
   EXPECT_EQ(st.stream_starts, 1u);
   EXPECT_GE(st.iso_urbs, 8u);        // the whole ring submitted
+  // The USB 3 link settings, in the sensor's order, before the streaming alternate setting.
+  EXPECT_EQ(st.isoch_delay_ns, 40);
+  EXPECT_TRUE(st.u1_enabled && st.u2_enabled);
+  EXPECT_EQ(st.link_missing, 0u);
+  const std::vector<uint32_t> link = {0x31u << 16 | 40, 0x100u << 16 | 0, 0x03u << 16 | 48, 0x03u << 16 | 49,
+                                      0x100u << 16 | 1};
+  EXPECT_EQ(g_emu->linkLog(), link);
   ASSERT_EQ(cam.startStream(), fw::Status::Ok);
   EXPECT_EQ(receive(cam, 4), 4u);
   EXPECT_EQ(mismatched_, 0u);
@@ -220,6 +228,8 @@ TEST_F(Kinect2Emulated, BringsTheSensorUpAndStreamsDecodedFrames) {
                 c.stalls + c.command_timeouts,
             0u);
   EXPECT_EQ(c.command_attempts, 6u);  // the six start-up transactions, once each
+  EXPECT_EQ(c.link_attempts, 4u);     // and the four link steps
+  EXPECT_EQ(c.link_timeouts, 0u);
 #if KINECT2_COUNTS_ALLOCATIONS
   EXPECT_EQ(t_allocs, 0u) << "the consumer's poll() allocated";
 #endif
@@ -268,6 +278,34 @@ TEST_F(Kinect2Emulated, CommandTimeoutsAreRetriedThenNamed) {
   EXPECT_EQ(cam.counters().reconnects, 0u);  // the first connect that worked
 }
 
+TEST_F(Kinect2Emulated, LinkSettingsAreRetriedThenNamed) {
+  drv::PosixClock clock;
+  {
+    g_emu->timeoutControls(1);  // SET_ISOCH_DELAY's first try goes unanswered
+    g_emu->stallControls(1);    // and its second stalls
+    Kinect2Camera cam(config(), clock);
+    EXPECT_EQ(cam.open(), fw::Status::Ok);
+    EXPECT_EQ(cam.counters().link_timeouts, 1u);
+    EXPECT_EQ(cam.counters().link_attempts, 6u);
+    EXPECT_EQ(g_emu->stats().isoch_delay_ns, 40);
+  }
+  g_emu->resetFaults();
+  g_emu->stallControls(4);  // the isochronous delay's whole budget, then U1's first try
+  Kinect2Camera cam(config(), clock);
+  EXPECT_EQ(cam.open(), fw::Status::IoError);
+  EXPECT_EQ(cam.lastFailedStep(), kinect2::StartStep::IsochDelay);
+  EXPECT_EQ(cam.state(), CameraState::Backoff);
+  EXPECT_EQ(g_emu->stats().stream_starts, 0u);
+  EXPECT_EQ(cam.counters().command_attempts, 0u);  // no command ran on a link that was not set up
+  // The I/O thread's next attempt: U1's first try stalls and is retried, then the stream runs.
+  ASSERT_EQ(cam.startStream(), fw::Status::Ok);
+  EXPECT_EQ(receive(cam, 2), 2u);
+  EXPECT_EQ(mismatched_, 0u);
+  EXPECT_EQ(cam.lastFailedStep(), kinect2::StartStep::None);
+  EXPECT_EQ(cam.counters().link_attempts, 3u + 5u);
+  EXPECT_EQ(g_emu->stats().link_missing, 0u);
+}
+
 TEST_F(Kinect2Emulated, StreamFaultsAreCountedAndNoPartialFrameGetsThrough) {
   drv::PosixClock clock;
   Kinect2Camera cam(config(), clock);
@@ -314,6 +352,7 @@ TEST_F(Kinect2Emulated, StallIsResetAndReopened) {
   print("stall", c);
   EXPECT_GE(g_emu->stats().port_resets, 1u);
   EXPECT_EQ(g_emu->stats().stream_starts, 2u);
+  EXPECT_EQ(g_emu->stats().link_missing, 0u);  // the link was set up again after the port reset
   EXPECT_EQ(c.reconnects, 1u);
   EXPECT_EQ(c.disconnects, 0u);
 }
