@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstring>
 #include <ctime>
+#include <iterator>
 #include <new>
 
 #include "drivers/libusb/libusb_events.hpp"
@@ -117,6 +118,7 @@ Kinect2Camera::~Kinect2Camera() {
     for (uint32_t i = 0; i < config_.iso_transfers; ++i)
       if (slots_[i].xfer != nullptr && !slots_[i].in_flight) libusb_free_transfer(slots_[i].xfer);
   }
+  hotplug_.stop();
   if (ctx_ != nullptr) libusb_exit(ctx_);
 }
 
@@ -144,6 +146,9 @@ fw::Status Kinect2Camera::open() {
       ctx_ = nullptr;
       return fw::Status::IoError;
     }
+    if (config_.hotplug)
+      hotplug_active_.store(hotplug_.start(ctx_, kVendorId, kProductIds, static_cast<int>(std::size(kProductIds))),
+                            std::memory_order_relaxed);
   }
   opened_ = true;
   setState(CameraState::Connecting);
@@ -248,6 +253,9 @@ CameraCounters Kinect2Camera::counters() const {
   s.resubmit_failures = ld(c_.resubmit_failures);
   s.link_attempts = ld(c_.link_attempts);
   s.link_timeouts = ld(c_.link_timeouts);
+  s.hotplug_arrivals = ld(c_.hotplug_arrivals);
+  s.found_by_hotplug = ld(c_.found_by_hotplug);
+  s.found_by_backoff = ld(c_.found_by_backoff);
   return s;
 }
 
@@ -383,7 +391,11 @@ fw::Status Kinect2Camera::connectOnce() {
     c_.open_failures.fetch_add(1, std::memory_order_relaxed);
     return last;
   }
-  if (ever_connected_.load(std::memory_order_relaxed)) c_.reconnects.fetch_add(1, std::memory_order_relaxed);
+  if (ever_connected_.load(std::memory_order_relaxed)) {
+    c_.reconnects.fetch_add(1, std::memory_order_relaxed);
+    if (attempt_by_hotplug_) c_.found_by_hotplug.fetch_add(1, std::memory_order_relaxed);
+    if (attempt_by_timer_) c_.found_by_backoff.fetch_add(1, std::memory_order_relaxed);
+  }
   ever_connected_.store(true, std::memory_order_relaxed);
   backoff_ns_ = config_.backoff_initial_ns;
   last_frame_ns_ = clock_.nowNs();
@@ -499,11 +511,17 @@ void Kinect2Camera::step() {
     case CameraState::Connecting:
     case CameraState::Backoff: {
       const int64_t now = clock_.nowNs();
-      if (state() == CameraState::Backoff && now < next_attempt_ns_) {
+      const bool backing_off = state() == CameraState::Backoff;
+      // A hotplug arrival ends the wait at once (looked for on each pass: one pump timeout at the most).
+      const bool arrived = backing_off && hotplug_.takeArrival();
+      if (arrived) c_.hotplug_arrivals.fetch_add(1, std::memory_order_relaxed);
+      if (backing_off && now < next_attempt_ns_ && !arrived) {
         const int64_t wake = now + int64_t{config_.pump_timeout_ms} * 1'000'000;
         clock_.sleepUntilNs(wake < next_attempt_ns_ ? wake : next_attempt_ns_);
         return;
       }
+      attempt_by_hotplug_ = arrived;
+      attempt_by_timer_ = backing_off && !arrived;  // a stall's reopen is neither
       setState(CameraState::Connecting);
       if (connectOnce() != fw::Status::Ok) failedAttempt();
       publishCounters();

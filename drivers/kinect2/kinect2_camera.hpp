@@ -1,7 +1,7 @@
 // hal::TofCamera over a Kinect v2 through libusb-1.0 (Linux usbfs backend). libusb types stay in
 // kinect2_camera.cpp.
 //
-//   Idle --open--> Connecting --ok--> Streaming --unplug--> Backoff --timer--> Connecting ...
+//   Idle --open--> Connecting --ok--> Streaming --unplug--> Backoff --timer or hotplug--> Connecting ...
 //                     | fail              | no whole frame for stall_timeout: port reset, close
 //                     v                   v
 //                  Backoff (capped exponential)    Connecting (at once)
@@ -40,6 +40,7 @@
 #include "drivers/kinect2/command_channel.hpp"
 #include "drivers/kinect2/depth_stream.hpp"
 #include "drivers/kinect2/usb3_link.hpp"
+#include "drivers/libusb/libusb_hotplug.hpp"
 #include "hal/clock.hpp"
 #include "hal/tof_camera.hpp"
 
@@ -72,6 +73,9 @@ struct CameraConfig {
   uint32_t pump_timeout_ms = 10;   //!< longest single wait of the I/O thread
   uint32_t cancel_bound_ms = 250;  //!< longest wait for the ring to come back on stop
   uint32_t max_devices = 8;        //!< sensors examined per connect attempt
+  //! Register libusb hotplug arrivals for the sensor's product ids (where libusb supports hotplug): a
+  //! replugged sensor is connected at once; the backoff timer stays the way back without them.
+  bool hotplug = true;
 };
 
 //! InvalidArg for ring sizes out of range, non-positive times, an unterminated serial.
@@ -104,6 +108,9 @@ struct CameraCounters {
   uint64_t decode_skipped = 0;    //!< whole raw frames not decoded: the decoder was behind and took a newer one
   uint64_t link_attempts = 0;     //!< USB 3 link set-up requests (usb3_link.hpp; first tries and retries)
   uint64_t link_timeouts = 0;     //!< of those, the ones that timed out
+  uint64_t hotplug_arrivals = 0;  //!< hotplug arrivals of a sensor seen while backing off
+  uint64_t found_by_hotplug = 0;  //!< reconnects whose attempt a hotplug arrival started
+  uint64_t found_by_backoff = 0;  //!< reconnects whose attempt the backoff timer started (a stall's reopen: neither)
 };
 
 class Kinect2Camera final : public hal::TofCamera {
@@ -130,6 +137,8 @@ class Kinect2Camera final : public hal::TofCamera {
   CameraState state() const { return state_.load(std::memory_order_acquire); }
   //! The failed start-up step of the last failed connect (StartStep::None when none).
   StartStep lastFailedStep() const { return last_failed_step_.load(std::memory_order_relaxed); }
+  //! True when hotplug arrivals are registered (config.hotplug and libusb's LIBUSB_CAP_HAS_HOTPLUG).
+  bool hotplugActive() const { return hotplug_active_.load(std::memory_order_relaxed); }
   //! libusb_submit_transfer calls for the ring so far.
   uint64_t submits() const { return submits_.load(std::memory_order_relaxed); }
 
@@ -169,6 +178,9 @@ class Kinect2Camera final : public hal::TofCamera {
   CameraConfig config_;
   hal::Clock& clock_;
   libusb_context* ctx_ = nullptr;
+  drv::libusb::HotplugWatch hotplug_;  // I/O thread (open() before it starts)
+  std::atomic<bool> hotplug_active_{false};
+  bool attempt_by_hotplug_ = false, attempt_by_timer_ = false;  // what started the current connect attempt
   libusb_device_handle* handle_ = nullptr;
   bool claimed_[2] = {false, false};
   std::unique_ptr<Pipe> pipe_;
@@ -203,7 +215,8 @@ class Kinect2Camera final : public hal::TofCamera {
     std::atomic<uint64_t> incomplete{0}, lost{0}, bad_footer{0}, short_subpackets{0}, overflows{0},
         packet_errors{0}, transfer_errors{0}, command_timeouts{0}, command_attempts{0},
         disconnects{0}, stalls{0}, open_failures{0}, foreign_camera{0}, reconnects{0}, cancel_timeouts{0},
-        resubmit_failures{0}, link_attempts{0}, link_timeouts{0};
+        resubmit_failures{0}, link_attempts{0}, link_timeouts{0}, hotplug_arrivals{0}, found_by_hotplug{0},
+        found_by_backoff{0};
   } c_;
   std::atomic<uint64_t> submits_{0};
 

@@ -36,7 +36,7 @@ LibusbLink::~LibusbLink() {
   if (ctx_ != nullptr) {
     (void)stopStreaming(250);
     close();
-    if (hotplug_registered_) libusb_hotplug_deregister_callback(ctx_, hotplug_handle_);
+    hotplug_.stop();
   }
   for (Slot& s : slots_)
     if (s.xfer != nullptr && !s.in_flight) libusb_free_transfer(s.xfer);
@@ -62,35 +62,11 @@ fw::Status LibusbLink::init() {
     ctx_ = nullptr;
     return fw::Status::IoError;
   }
-  if (libusb_has_capability(LIBUSB_CAP_HAS_HOTPLUG)) {
-    libusb_hotplug_callback_handle h = 0;
-    const int hr = libusb_hotplug_register_callback(
-        ctx_, LIBUSB_HOTPLUG_EVENT_DEVICE_ARRIVED, LIBUSB_HOTPLUG_NO_FLAGS, params_.hotplug_vid,
-        params_.hotplug_pid, LIBUSB_HOTPLUG_MATCH_ANY,
-        [](libusb_context* c, libusb_device* d, libusb_hotplug_event e, void* u) {
-          return LibusbLink::hotplugCallback(c, d, static_cast<int>(e), u);
-        },
-        this, &h);
-    hotplug_registered_ = (hr == LIBUSB_SUCCESS);
-    hotplug_handle_ = h;
-  }
+  (void)hotplug_.start(ctx_, params_.hotplug_vid, &params_.hotplug_pid, 1);
   return fw::Status::Ok;
 }
 
-int LibusbLink::hotplugCallback(libusb_context*, libusb_device*, int, void* user) {
-  static_cast<LibusbLink*>(user)->arrival_ = true;
-  return 0;  // stay registered
-}
-
-bool LibusbLink::takeArrival() {
-  if (ctx_ == nullptr || !hotplug_registered_) return false;
-  // Hotplug callbacks are delivered by event handling: give libusb a non-blocking turn.
-  timeval zero{0, 0};
-  (void)libusb_handle_events_timeout_completed(ctx_, &zero, nullptr);
-  const bool a = arrival_;
-  arrival_ = false;
-  return a;
-}
+bool LibusbLink::takeArrival() { return hotplug_.takeArrival(); }
 
 fw::Status LibusbLink::open(uint16_t vid, uint16_t pid, uint32_t index) {
   if (ctx_ == nullptr) return fw::Status::NotReady;

@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <memory>
 
+#include "drivers/libusb/libusb_hotplug.hpp"
 #include "drivers/usb_tof/tof_protocol.hpp"
 #include "drivers/usb_tof/usb_link.hpp"
 
@@ -39,7 +40,7 @@ class LibusbLink final : public UsbLink {
   //! libusb_init, the ring's reservation, and a hotplug arrival callback where libusb supports hotplug.
   //! InvalidArg for ring sizes out of range, IoError when libusb cannot start.
   fw::Status init();
-  bool hotplugSupported() const { return hotplug_registered_; }
+  bool hotplugSupported() const { return hotplug_.active(); }
 
   fw::Status open(uint16_t vid, uint16_t pid, uint32_t index) override;
   fw::Status controlIn(uint8_t request, uint16_t value, uint8_t* data, uint16_t len, uint16_t& got,
@@ -64,7 +65,6 @@ class LibusbLink final : public UsbLink {
     bool in_flight = false;
   };
   static void transferCallback(libusb_transfer* t);
-  static int hotplugCallback(libusb_context* ctx, libusb_device* dev, int event, void* user);
   void onTransfer(Slot& slot);
   bool submit(Slot& slot);
   void refill();
@@ -73,9 +73,7 @@ class LibusbLink final : public UsbLink {
   libusb_context* ctx_ = nullptr;
   libusb_device_handle* handle_ = nullptr;
   bool claimed_ = false;
-  bool hotplug_registered_ = false;
-  int hotplug_handle_ = 0;
-  bool arrival_ = false;
+  drv::libusb::HotplugWatch hotplug_;
 
   std::unique_ptr<uint8_t[]> ring_mem_;
   Slot slots_[kMaxTransfers];

@@ -109,7 +109,11 @@ fw::Status TofStreamer::connectOnce() {
       std::lock_guard<std::mutex> lock(info_mutex_);
       info_shared_ = info;
     }
-    if (ever_connected_.load(std::memory_order_relaxed)) Counters::inc(counters_.reconnects);
+    if (ever_connected_.load(std::memory_order_relaxed)) {
+      Counters::inc(counters_.reconnects);
+      if (attempt_by_hotplug_) Counters::inc(counters_.found_by_hotplug);
+      if (attempt_by_timer_) Counters::inc(counters_.found_by_backoff);
+    }
     ever_connected_.store(true, std::memory_order_relaxed);
     backoff_ns_ = config_.backoff_initial_ns;
     last_frame_ns_ = clock_.nowNs();
@@ -148,11 +152,16 @@ void TofStreamer::step() {
     case LinkState::Connecting:
     case LinkState::Backoff: {
       const int64_t now = clock_.nowNs();
-      if (state() == LinkState::Backoff && now < next_attempt_ns_ && !link_.takeArrival()) {
+      const bool backing_off = state() == LinkState::Backoff;
+      const bool arrived = backing_off && link_.takeArrival();
+      if (arrived) Counters::inc(counters_.hotplug_arrivals);
+      if (backing_off && now < next_attempt_ns_ && !arrived) {
         const int64_t wake = now + int64_t{config_.pump_timeout_ms} * 1'000'000;
         clock_.sleepUntilNs(wake < next_attempt_ns_ ? wake : next_attempt_ns_);
         return;
       }
+      attempt_by_hotplug_ = arrived;
+      attempt_by_timer_ = backing_off && !arrived;  // a stall's reopen is neither
       setState(LinkState::Connecting);
       if (connectOnce() != fw::Status::Ok) failedAttempt();
       return;

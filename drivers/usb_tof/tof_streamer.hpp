@@ -111,6 +111,7 @@ class TofStreamer final : private ChunkSink, private FrameSink {
   std::atomic<LinkState> state_{LinkState::Idle};
   std::atomic<bool> ever_connected_{false};  // read by poll() on the consumer thread
   int64_t next_attempt_ns_ = 0;
+  bool attempt_by_hotplug_ = false, attempt_by_timer_ = false;  // what started the current connect attempt
   int64_t backoff_ns_ = 0;
   int64_t last_frame_ns_ = 0;
   uint64_t last_frames_ = 0;

@@ -23,13 +23,17 @@ struct CounterSnapshot {
   uint64_t open_failures = 0;   //!< failed connect attempts (not found, claim, info, configure)
   uint64_t reconnects = 0;      //!< successful connects after the first one
   uint64_t cancel_timeouts = 0; //!< stops whose transfer cancel did not complete within its bound
+  uint64_t hotplug_arrivals = 0; //!< libusb hotplug arrivals of the device seen while backing off
+  uint64_t found_by_hotplug = 0; //!< reconnects whose attempt a hotplug arrival started
+  uint64_t found_by_backoff = 0; //!< reconnects whose attempt the backoff timer started (a stall's reopen: neither)
 };
 
 class Counters {
  public:
   std::atomic<uint64_t> frames{0}, drops{0}, crc_errors{0}, bad_headers{0}, partial_frames{0}, resyncs{0},
       garbage_bytes{0}, seq_gaps{0}, seq_stale{0}, transfer_errors{0}, disconnects{0}, stalls{0},
-      open_failures{0}, reconnects{0}, cancel_timeouts{0};
+      open_failures{0}, reconnects{0}, cancel_timeouts{0}, hotplug_arrivals{0}, found_by_hotplug{0},
+      found_by_backoff{0};
 
   static void inc(std::atomic<uint64_t>& c, uint64_t n = 1) { c.fetch_add(n, std::memory_order_relaxed); }
 
@@ -50,6 +54,9 @@ class Counters {
     s.open_failures = open_failures.load(std::memory_order_relaxed);
     s.reconnects = reconnects.load(std::memory_order_relaxed);
     s.cancel_timeouts = cancel_timeouts.load(std::memory_order_relaxed);
+    s.hotplug_arrivals = hotplug_arrivals.load(std::memory_order_relaxed);
+    s.found_by_hotplug = found_by_hotplug.load(std::memory_order_relaxed);
+    s.found_by_backoff = found_by_backoff.load(std::memory_order_relaxed);
     return s;
   }
 };

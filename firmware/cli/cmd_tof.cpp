@@ -94,6 +94,9 @@ void writeCounters(Json& j, const drv::usbtof::CounterSnapshot& c) {
   j.kv("stalls", c.stalls);
   j.kv("open_failures", c.open_failures);
   j.kv("reconnects", c.reconnects);
+  j.kv("found_by_hotplug", c.found_by_hotplug);
+  j.kv("found_by_backoff", c.found_by_backoff);
+  j.kv("hotplug_arrivals", c.hotplug_arrivals);
   j.kv("cancel_timeouts", c.cancel_timeouts);
   j.endObject();
 }
@@ -114,6 +117,11 @@ void writeKinect2Counters(Json& j, const kinect2::CameraCounters& c) {
   j.kv("stalls", c.stalls);
   j.kv("disconnects", c.disconnects);
   j.kv("reconnects", c.reconnects);
+  j.kv("found_by_hotplug", c.found_by_hotplug);
+  j.kv("found_by_backoff", c.found_by_backoff);
+  j.kv("hotplug_arrivals", c.hotplug_arrivals);
+  j.kv("link_attempts", c.link_attempts);
+  j.kv("link_timeouts", c.link_timeouts);
   j.kv("open_failures", c.open_failures);
   j.kv("foreign_camera", c.foreign_camera);
   j.kv("cancel_timeouts", c.cancel_timeouts);
@@ -327,6 +335,7 @@ int cmdTof(int argc, char** argv) {
     j.kv("width", uint32_t{info.width});
     j.kv("height", uint32_t{info.height});
     j.kv("state", kinect2::cameraStateName(k2->state()));
+    j.kv("hotplug", k2->hotplugActive());
     writeKinect2Counters(j, kcc);
   } else {
     j.kv("width", uint32_t{info.width});
@@ -342,11 +351,14 @@ int cmdTof(int argc, char** argv) {
   if (k2) {
     std::fprintf(stderr,
                  "backreach tof: %u/%u frames; incomplete %llu, lost %llu, bad footers %llu, packet errors %llu, "
-                 "command timeouts %llu, stalls %llu, disconnects %llu, reconnects %llu\n",
+                 "command timeouts %llu, link timeouts %llu, stalls %llu, disconnects %llu, reconnects %llu "
+                 "(hotplug %llu, backoff %llu)\n",
                  got, frames, (unsigned long long)kcc.incomplete, (unsigned long long)kcc.lost,
                  (unsigned long long)kcc.bad_footer, (unsigned long long)kcc.packet_errors,
-                 (unsigned long long)kcc.command_timeouts, (unsigned long long)kcc.stalls,
-                 (unsigned long long)kcc.disconnects, (unsigned long long)kcc.reconnects);
+                 (unsigned long long)kcc.command_timeouts, (unsigned long long)kcc.link_timeouts,
+                 (unsigned long long)kcc.stalls, (unsigned long long)kcc.disconnects,
+                 (unsigned long long)kcc.reconnects, (unsigned long long)kcc.found_by_hotplug,
+                 (unsigned long long)kcc.found_by_backoff);
   } else if (uvc_cam) {
     std::fprintf(stderr,
                  "backreach tof: %u/%u frames; sequence gaps %llu, error buffers %llu, short buffers %llu, stalls %llu, "

@@ -22,6 +22,7 @@ namespace k2 = kinect2;
 namespace {
 
 constexpr const char* kDevNode = "/dev/bus/usb/001/001";
+constexpr const char* kSysPath = "/sys/devices/usb1";
 
 // The sysfs record libusb enumerates: a SuperSpeed device 045e:pppp with one configuration of two vendor
 // interfaces, as the sensor has them: 0 with bulk IN 0x81, bulk OUT 0x02 (commands) and bulk IN 0x83
@@ -162,6 +163,17 @@ void failIso(UMockdevIoctlData* d, int status) {
 }
 }  // namespace
 
+void Kinect2Emulator::unplugAndRemove() {
+  unplug();
+  // The kernel's uevent, as libusb's hotplug monitor sees it (umockdev's netlink emulation).
+  if (ok_) umockdev_testbed_uevent(testbed_, kSysPath, "remove");
+}
+
+void Kinect2Emulator::replugAndAdd() {
+  replug();
+  if (ok_) umockdev_testbed_uevent(testbed_, kSysPath, "add");
+}
+
 void Kinect2Emulator::unplug() {
   std::lock_guard<std::mutex> lock(mutex_);
   present_ = false;
@@ -181,12 +193,14 @@ void Kinect2Emulator::unplug() {
 }
 
 void Kinect2Emulator::replug() {
-  std::lock_guard<std::mutex> lock(mutex_);
-  clearLink();
-  present_ = true;
-  streaming_ = false;
-  stalled_ = false;
-  alt_ = 0;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    clearLink();
+    present_ = true;
+    streaming_ = false;
+    stalled_ = false;
+    alt_ = 0;
+  }
 }
 
 void Kinect2Emulator::stall() {

@@ -66,8 +66,15 @@ class Kinect2Emulator {
   const kinect2::DepthParams& params() const { return params_; }
 
   // ---- Faults ----------------------------------------------------------------------------------------
-  void unplug();   //!< URBs in flight complete with -ESHUTDOWN, later requests fail with ENODEV
-  void replug();   //!< back, idle (stream off)
+  //! URBs in flight complete with -ESHUTDOWN, later requests fail with ENODEV (no uevent: only the
+  //! transfers see it).
+  void unplug();
+  //! Back, idle (stream off, link settings at their defaults).
+  void replug();
+  //! unplug() / replug() with the kernel's "remove" / "add" uevents, which libusb's hotplug monitor sees
+  //! through umockdev's netlink emulation (the sysfs record stays).
+  void unplugAndRemove();
+  void replugAndAdd();
   void stall();    //!< the depth stream stops completing URBs until a port reset or a stream start
   void timeoutCommands(uint32_t n) { pending_cmd_timeouts_.fetch_add(n); }  //!< the next n commands go unanswered
   void dropPacket() { pending_drop_.fetch_add(1); }         //!< next frame: one packet reported failed (-EXDEV)

@@ -88,6 +88,8 @@ TEST_F(Kinect2Cli, StreamsDecodedFramesThroughThePipelineAndReportsCounters) {
   EXPECT_EQ(field(s, nullptr, "height"), 212);
   EXPECT_GE(field(s, "counters", "frames"), 6);
   EXPECT_EQ(field(s, "counters", "command_attempts"), 6);  // the six start-up transactions, once each
+  EXPECT_EQ(field(s, "counters", "link_attempts"), 4);     // and the four USB 3 link steps
+  EXPECT_EQ(field(s, "counters", "link_timeouts"), 0);
   EXPECT_EQ(field(s, "counters", "disconnects"), 0);
   EXPECT_EQ(field(s, "counters", "stalls"), 0);
   EXPECT_EQ(field(s, "counters", "reconnects"), 0);
@@ -126,6 +128,8 @@ TEST_F(Kinect2Cli, FaultsAndAnUnplugDuringTheRunShowInItsCounters) {
   EXPECT_GE(field(s, "counters", "incomplete"), 2);  // both frames dropped, not handed on
   EXPECT_EQ(field(s, "counters", "disconnects"), 1);
   EXPECT_EQ(field(s, "counters", "reconnects"), 1);
+  // Whichever came first after the replug (the hotplug arrival or the backoff timer) is named once.
+  EXPECT_EQ(field(s, "counters", "found_by_hotplug") + field(s, "counters", "found_by_backoff"), 1);
 }
 
 TEST_F(Kinect2Cli, NoMatchingSensorFailsAfterTheTimeout) {

@@ -174,13 +174,14 @@ class Kinect2Emulated : public ::testing::Test {
     std::printf(
         "[counters] %-14s frames=%llu incomplete=%llu lost=%llu bad_footer=%llu short=%llu overflows=%llu "
         "packet_errors=%llu transfer_errors=%llu cmd_timeouts=%llu cmd_attempts=%llu disconnects=%llu stalls=%llu "
-        "open_failures=%llu reconnects=%llu cancel_timeouts=%llu\n",
+        "open_failures=%llu reconnects=%llu (hotplug %llu, backoff %llu) cancel_timeouts=%llu\n",
         what, (unsigned long long)c.frames, (unsigned long long)c.incomplete, (unsigned long long)c.lost,
         (unsigned long long)c.bad_footer, (unsigned long long)c.short_subpackets, (unsigned long long)c.overflows,
         (unsigned long long)c.packet_errors, (unsigned long long)c.transfer_errors,
         (unsigned long long)c.command_timeouts, (unsigned long long)c.command_attempts,
         (unsigned long long)c.disconnects, (unsigned long long)c.stalls, (unsigned long long)c.open_failures,
-        (unsigned long long)c.reconnects, (unsigned long long)c.cancel_timeouts);
+        (unsigned long long)c.reconnects, (unsigned long long)c.found_by_hotplug,
+        (unsigned long long)c.found_by_backoff, (unsigned long long)c.cancel_timeouts);
   }
 
   static std::unique_ptr<hal::TofFrame> expected_[2];
@@ -359,7 +360,10 @@ TEST_F(Kinect2Emulated, StallIsResetAndReopened) {
 
 TEST_F(Kinect2Emulated, UnplugAndReplugRecoverWithCappedBackoff) {
   drv::PosixClock clock;
-  Kinect2Camera cam(config(), clock);
+  kinect2::CameraConfig cfg = config();
+  cfg.hotplug = false;  // the fallback where libusb has no hotplug: the backoff timer alone finds it
+  Kinect2Camera cam(cfg, clock);
+  EXPECT_FALSE(cam.hotplugActive());
   ASSERT_EQ(cam.open(), fw::Status::Ok);
   ASSERT_EQ(cam.startStream(), fw::Status::Ok);
   ASSERT_EQ(receive(cam, 2), 2u);
@@ -382,6 +386,40 @@ TEST_F(Kinect2Emulated, UnplugAndReplugRecoverWithCappedBackoff) {
   const CameraCounters c = cam.counters();
   print("unplug", c);
   EXPECT_EQ(c.reconnects, 1u);
+  EXPECT_EQ(c.found_by_backoff, 1u);
+  EXPECT_EQ(c.found_by_hotplug + c.hotplug_arrivals, 0u);
   EXPECT_EQ(c.disconnects, 1u);
   EXPECT_EQ(c.stalls, 0u);
+}
+
+TEST_F(Kinect2Emulated, ReplugIsFoundByHotplug) {
+  drv::PosixClock clock;
+  kinect2::CameraConfig cfg = config();
+  // A backoff longer than every wait below: only the hotplug arrival can bring the sensor back in time.
+  cfg.backoff_initial_ns = 600'000'000'000;
+  cfg.backoff_max_ns = 600'000'000'000;
+  Kinect2Camera cam(cfg, clock);
+  ASSERT_EQ(cam.open(), fw::Status::Ok);
+  if (!cam.hotplugActive()) {
+    std::printf("skipped: this libusb reports no hotplug support (LIBUSB_CAP_HAS_HOTPLUG)\n");
+    GTEST_SKIP() << "libusb without hotplug support: the backoff test covers the fallback";
+  }
+  ASSERT_EQ(cam.startStream(), fw::Status::Ok);
+  ASSERT_EQ(receive(cam, 2), 2u);
+  g_emu->unplugAndRemove();
+  EXPECT_TRUE(waitFor([&] { return cam.counters().disconnects == 1; }));
+  EXPECT_TRUE(waitFor([&] { return cam.state() == CameraState::Backoff; }));
+  sleepMs(200);
+  EXPECT_EQ(cam.counters().open_failures, 0u);  // nothing tried while the backoff runs
+  g_emu->replugAndAdd();
+  EXPECT_EQ(receive(cam, 3), 3u);
+  EXPECT_EQ(mismatched_, 0u);
+  const CameraCounters c = cam.counters();
+  print("hotplug", c);
+  EXPECT_EQ(c.reconnects, 1u);
+  EXPECT_EQ(c.found_by_hotplug, 1u);
+  EXPECT_EQ(c.found_by_backoff, 0u);
+  EXPECT_GE(c.hotplug_arrivals, 1u);
+  EXPECT_EQ(c.disconnects, 1u);
+  EXPECT_EQ(g_emu->stats().link_missing, 0u);
 }

@@ -321,6 +321,9 @@ TEST_F(Emulated, HotplugArrivalReconnectsBeforeTheBackoffTimer) {
   print("hotplug", k);
   EXPECT_EQ(k.reconnects, 1u);
   EXPECT_EQ(k.open_failures, 0u);  // no timer-driven attempt happened: the arrival triggered the only one
+  EXPECT_EQ(k.found_by_hotplug, 1u);
+  EXPECT_EQ(k.found_by_backoff, 0u);
+  EXPECT_GE(k.hotplug_arrivals, 1u);
   EXPECT_EQ(corrupted_, 0u);
   cam.close();
 }

@@ -298,6 +298,8 @@ TEST(UsbTofStreamer, UnplugIsCountedPollSaysDisconnectedAndReplugReconnects) {
   link.devices[0].present = true;
   ASSERT_GE(stepUntil(s, [&] { return s.state() == dp::LinkState::Streaming; }), 0);
   EXPECT_EQ(s.counters().snapshot().reconnects, 1u);
+  EXPECT_EQ(s.counters().snapshot().found_by_backoff, 1u);  // no hotplug here: the timer found it
+  EXPECT_EQ(s.counters().snapshot().found_by_hotplug, 0u);
   s.step();
   ASSERT_EQ(s.poll(*f), fw::Status::Ok);
   EXPECT_EQ(f->seq, 0u);  // the device restarted its numbering; not counted as stale
@@ -343,6 +345,7 @@ TEST(UsbTofStreamer, HotplugArrivalCutsTheBackoffShort) {
   s.step();
   EXPECT_EQ(s.state(), dp::LinkState::Streaming);
   EXPECT_LT(clock.nowNs(), 1'000 * kMs);
+  EXPECT_EQ(s.counters().snapshot().hotplug_arrivals, 1u);
 }
 
 TEST(UsbTofStreamer, RefusedConfigurationIsAFailedAttemptAndTheDeviceIsReleased) {
