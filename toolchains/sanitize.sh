@@ -34,7 +34,7 @@ NO_LEAK_CHECK=" test_render_gl test_render_startup test_render_alloc test_app_di
 
 # Emulated-device tests that need umockdev's preload in the process (run under umockdev-wrapper; the
 # sanitizer's runtime then is not first in the library list, which it accepts with verify_asan_link_order=0).
-UMOCKDEV_TESTS=(test_kinect2_emulated test_kinect2_cli test_run_kinect2_kiosk)
+UMOCKDEV_TESTS=(test_kinect2_emulated test_kinect2_cli test_run_kinect2_kiosk test_usb_tof_emulated)
 
 run_tests() {  # DIR FILTER TEST...
   local dir="$1" filter="$2"; shift 2

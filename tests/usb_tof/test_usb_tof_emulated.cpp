@@ -33,8 +33,18 @@ void __libc_free(void*);
 }
 namespace {
 thread_local bool t_counting = false;
-thread_local uint64_t t_allocs = 0;
+[[maybe_unused]] thread_local uint64_t t_allocs = 0;
 }  // namespace
+// A sanitizer build brings its own allocator: the malloc family is left alone there (glibc's __libc_*
+// entry points would then free and grow the sanitizer's blocks), and the counting tests skip.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define USB_TOF_SANITIZED 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+#define USB_TOF_SANITIZED 1
+#endif
+#endif
+#if !defined(USB_TOF_SANITIZED)
 extern "C" {
 void* malloc(size_t n) {
   if (t_counting) ++t_allocs;
@@ -50,6 +60,7 @@ void* realloc(void* p, size_t n) {
 }
 void free(void* p) { __libc_free(p); }
 }
+#endif
 
 namespace {
 
@@ -350,6 +361,10 @@ TEST_F(Emulated, ShutdownCancelIsBoundedWhenTransfersNeverComeBack) {
 }
 
 TEST_F(Emulated, ConsumerPollMakesNoHeapAllocation) {
+#if defined(USB_TOF_SANITIZED)
+  std::printf("skipped: the sanitizer's allocator is not counted\n");
+  GTEST_SKIP() << "sanitizer build: malloc is the sanitizer's, not counted here";
+#endif
   drv::PosixClock clock;
   dp::UsbTofCamera cam(streamerConfig(), linkParams(), clock);
   ASSERT_EQ(cam.open(), fw::Status::Ok);
@@ -374,6 +389,10 @@ TEST_F(Emulated, ConsumerPollMakesNoHeapAllocation) {
 // allocations of libusb_submit_transfer minus those of one plain usbfs ioctl through the same path
 // (libusb_clear_halt: one ioctl, no allocation of libusb's own), so the preload's share is taken out.
 TEST_F(Emulated, LibusbAllocationsPerSubmitAreMeasured) {
+#if defined(USB_TOF_SANITIZED)
+  std::printf("skipped: the sanitizer's allocator is not counted\n");
+  GTEST_SKIP() << "sanitizer build: malloc is the sanitizer's, not counted here";
+#endif
   libusb_context* ctx = nullptr;
   ASSERT_EQ(libusb_init(&ctx), 0);
   libusb_device_handle* h = libusb_open_device_with_vid_pid(ctx, dp::kDefaultVid, dp::kDefaultPid);
