@@ -211,11 +211,17 @@ StillnessDetector::Event StillnessDetector::add(int64_t t_ns, Vec3 p) {
     return Event::Started;
   }
   if (hal::norm(p - mean()) > radius_m_) {
+    if (strays_ < max_strays_ && n_ > 1) {  // a single wrong fingertip (another finger's end, a mixed pixel): dropped
+      ++strays_;
+      return Event::None;
+    }
+    strays_ = 0;
     n_ = 1;
     sx_ = p.x, sy_ = p.y, sz_ = p.z;
     t0_ = t_ns;
     return Event::Moved;
   }
+  strays_ = 0;
   ++n_;
   sx_ += p.x, sy_ += p.y, sz_ += p.z;
   if (t_ns - t0_ >= hold_ns_ && n_ >= min_samples_) return Event::Still;
@@ -319,7 +325,7 @@ PoseDelta poseDelta(const hal::Pose& a, const hal::Pose& b) {
 Procedure::Procedure(const ProcedureParams& p, std::span<const Vec3> targets, const hal::Pose& prior)
     : p_(p),
       prior_(prior),
-      still_(p.still_radius_m, static_cast<int64_t>(double(p.hold_s) * 1e9), p.min_samples) {
+      still_(p.still_radius_m, static_cast<int64_t>(double(p.hold_s) * 1e9), p.min_samples, p.max_strays) {
   n_ = static_cast<uint32_t>(std::min<size_t>(targets.size(), kMaxTargets));
   for (uint32_t i = 0; i < n_; ++i) targets_[i] = targets[i];
 }

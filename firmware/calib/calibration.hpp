@@ -100,17 +100,19 @@ bool fingertipCap(std::span<const rt::Point> cloud, const uint32_t* labels, uint
 
 // ---- Stillness --------------------------------------------------------------------------------------------
 //! Decides when a fingertip has been held still: every sample within radius_m of the hold's running mean for
-//! hold_ns. O(1) memory (a sum and a count); the mean of the hold is the taken point.
+//! hold_ns. O(1) memory (a sum and a count); the mean of the hold is the taken point. Up to `max_strays`
+//! consecutive samples outside the radius are dropped without ending the hold (a frame whose fingertip
+//! estimate jumped to another finger's end); one more is a move.
 class StillnessDetector {
  public:
   enum class Event : uint8_t { None, Started, Moved, Still };
-  StillnessDetector(float radius_m, int64_t hold_ns, uint32_t min_samples)
-      : radius_m_(radius_m), hold_ns_(hold_ns), min_samples_(min_samples) {}
+  StillnessDetector(float radius_m, int64_t hold_ns, uint32_t min_samples, uint32_t max_strays = 0)
+      : radius_m_(radius_m), hold_ns_(hold_ns), min_samples_(min_samples), max_strays_(max_strays) {}
   //! One fingertip sample at time t_ns. Started: a new hold began (first sample, or after reset());
   //! Moved: the sample left the radius, a new hold began from it; Still: the hold lasted hold_ns with at
   //! least min_samples samples (mean() is the held point; the detector then starts over on the next sample).
   Event add(int64_t t_ns, hal::Vec3 p);
-  void reset() { n_ = 0; }
+  void reset() { n_ = 0, strays_ = 0; }
   bool holding() const { return n_ > 0; }
   uint32_t samples() const { return n_; }
   hal::Vec3 mean() const;
@@ -121,6 +123,8 @@ class StillnessDetector {
   float radius_m_;
   int64_t hold_ns_;
   uint32_t min_samples_;
+  uint32_t max_strays_;
+  uint32_t strays_ = 0;
   uint32_t n_ = 0;
   double sx_ = 0, sy_ = 0, sz_ = 0;
   int64_t t0_ = 0;
@@ -162,6 +166,7 @@ struct ProcedureParams {
   float still_radius_m = 0.010f;   //!< the fingertip stays within this of its mean...
   float hold_s = 1.0f;             //!< ...for this long
   uint32_t min_samples = 8;        //!< and at least this many frames
+  uint32_t max_strays = 0;         //!< consecutive samples outside the radius dropped without ending the hold
   float lost_s = 0.5f;             //!< a hand missing this long during a hold: the hold is lost
   uint32_t max_attempts = 4;       //!< holds lost per target before HandLost
   float target_timeout_s = 20.0f;  //!< no still hold at a target within this: HandMoved (or HandLost)

@@ -21,9 +21,11 @@
 #include <vector>
 
 #include "drivers/posix/posix_clock.hpp"
+#include "drivers/sim/sim_installer.hpp"
 #include "drivers/sim/sim_tof_camera.hpp"
 #include "firmware/calib/calib_scene.hpp"
 #include "firmware/calib/calibration.hpp"
+#include "firmware/calib/runner.hpp"
 #include "firmware/cli/commands.hpp"
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
@@ -53,6 +55,8 @@ const char* const kUsage =
     "                      targets on the glass)\n"
     "  --hold S            seconds a fingertip must be held still (default 1.0)\n"
     "  --still-mm R        ...within R mm (default 10)\n"
+    "  --strays N          up to N frames in a row whose fingertip jumps out of that radius (another finger's\n"
+    "                      end) are dropped without starting the hold over (default 0)\n"
     "  --finger-radius-mm R  the fingertip's radius: the finger's end is fitted as a sphere of it (default 9)\n"
     "  --outlier-alpha A   the calibration pipeline's outlier removal (pipeline.alpha; default 0.5: the kiosk's\n"
     "                      0.1 erodes the thin end of the finger by an amount that varies from frame to frame)\n"
@@ -72,51 +76,8 @@ const char* const kUsage =
 
 constexpr int64_t kPeriod = cfg::kFramePeriodNs;
 
-// The simulated installer: out of view for `gap` frames after each new target, then the fingertip at the
-// target (display coordinates), optionally off by a miss, shaking, or leaving the view.
-class SimInstaller final : public drv::sim::HandScript {
- public:
-  bool pose(uint32_t f, drv::sim::HandPose& out) const override {
-    if (verify_) {  // the built-in script's sweep and rotation, for the contact error
-      out = drv::sim::scriptedHandPose(130 + (f - from_));
-      return true;
-    }
-    if (!active_ || f < from_ + gap_) return false;
-    hal::Vec3 tip = target_ + miss_;
-    const uint32_t k = f - from_ - gap_;
-    if (shake_) tip = tip + hal::Vec3{0.02f * std::cos(0.7f * float(k)), 0.02f * std::sin(0.7f * float(k)), 0.0f};
-    if (away_ && k % 20 >= 10) return false;
-    out = drv::sim::placeFingertip(orient_, tip);
-    return true;
-  }
-  void aim(uint32_t from, hal::Vec3 target, hal::Vec3 miss, bool shake, bool away) {
-    active_ = true;
-    from_ = from;
-    target_ = target;
-    miss_ = miss;
-    shake_ = shake;
-    away_ = away;
-  }
-  void verify(uint32_t from) {
-    verify_ = true;
-    from_ = from;
-  }
-  uint32_t gap_ = 2;  // frames out of view between targets (the installer moving on)
-  drv::sim::HandPose orient_{{0, 0, 0}, 0.0f, 0.14f, 0.0f};  // palm down, fingers away from the viewer
-
- private:
-  bool active_ = false, verify_ = false, shake_ = false, away_ = false;
-  uint32_t from_ = 0;
-  hal::Vec3 target_{}, miss_{};
-};
-
-hal::Pose inversePose(const hal::Pose& p) {
-  hal::Pose q;
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) q.r[i][j] = p.r[j][i];
-  q.t = -1.0f * q.rotate(p.t);
-  return q;
-}
+using drv::sim::SimInstaller;
+using fw::calib::inversePose;
 
 // Writes `c` to `path` atomically: a temporary file next to it, flushed, then renamed over it.
 bool writeAtomically(const fw::config::LoadedConfig& c, const char* path, char* why, size_t why_chars) {
@@ -214,6 +175,7 @@ int cmdCalibrate(int argc, char** argv) {
       lp.depth_guide = ok;
     } else if (!std::strcmp(o, "--hold")) ok = a.f32(o, pp.hold_s, 0.1f, 10.0f);
     else if (!std::strcmp(o, "--still-mm")) ok = a.f32(o, still_mm, 1.0f, 100.0f);
+    else if (!std::strcmp(o, "--strays")) ok = a.u32(o, pp.max_strays, 0, 8);
     else if (!std::strcmp(o, "--finger-radius-mm")) ok = a.f32(o, finger_mm, 4.0f, 30.0f);
     else if (!std::strcmp(o, "--outlier-alpha")) ok = a.f32(o, outlier_alpha, -10.0f, 10.0f);
     else if (!std::strcmp(o, "--timeout")) ok = a.f32(o, pp.target_timeout_s, 1.0f, 600.0f);
@@ -354,7 +316,11 @@ int cmdCalibrate(int argc, char** argv) {
     disp.img.pixels.assign(size_t{hc.width} * hc.height * 3, 0);
   }
   bool hand = false;
-  rt::FrameResult res;
+  fw::calib::FingertipParams fp;
+  fp.finger_radius_m = finger_mm * 1e-3f;
+  fp.band_m = finger_mm * 1e-3f;
+  fw::calib::Runner runner(*pipeline, *proc, fp, prior);
+  const rt::FrameResult& res = runner.result();
   auto show = [&](const char* tag, uint32_t k) -> bool {
     fw::calib::calibrationScene(*proc, clock.nowNs(), hand, res.box_display, *scene, disp.notice, sizeof disp.notice);
     if (png_dir == nullptr) return true;
@@ -369,10 +335,7 @@ int cmdCalibrate(int argc, char** argv) {
     return true;
   };
 
-  fw::calib::FingertipParams fp;
-  fp.finger_radius_m = finger_mm * 1e-3f;
-  fp.band_m = finger_mm * 1e-3f;
-  const hal::Vec3 reach = disp_to_cam.rotate({0, 0, 1});  // the hand reaches into the space behind the display
+  const hal::Vec3 reach = runner.reach();  // the hand reaches into the space behind the display
   if (cam->startStream() != fw::Status::Ok) return a.fail("the ToF camera did not start"), 1;
   auto aim = [&](uint32_t frame_index) {
     const uint32_t k = proc->current() + 1;
@@ -385,10 +348,11 @@ int cmdCalibrate(int argc, char** argv) {
   // The background: the simulated installer stays out of view until it is learned.
   uint32_t fi = 0;
   const uint32_t max_frames = 200'000;
+  fw::calib::RunStep st;
   for (; fi < max_frames; ++fi, clock.advanceNs(kPeriod)) {
     if (cam->poll(*frame) != fw::Status::Ok) continue;
-    if (pipeline->processFrame(frame->view(), res) != fw::Status::Ok) return a.fail("pipeline failed"), 1;
-    if (res.reason != rt::NoHandReason::LearningBackground) break;
+    if (runner.step(frame->view(), clock.nowNs(), st) != fw::Status::Ok) return a.fail("pipeline failed"), 1;
+    if (st.learned) break;
   }
   aim(fi + 1);
   if (!quiet)
@@ -398,11 +362,9 @@ int cmdCalibrate(int argc, char** argv) {
   bool told = false;  // one "moved / lost / away" line per target
   for (++fi, clock.advanceNs(kPeriod); fi < max_frames && !proc->finished(); ++fi, clock.advanceNs(kPeriod)) {
     if (cam->poll(*frame) != fw::Status::Ok) continue;
-    if (pipeline->processFrame(frame->view(), res) != fw::Status::Ok) return a.fail("pipeline failed"), 1;
-    hal::Vec3 tip{};
-    hand = res.detected && fw::calib::fingertipCap(pipeline->cloud(), pipeline->clusters().labels(),
-                                                   static_cast<uint32_t>(res.cluster_index), res.raw, reach, fp, tip);
-    const fw::calib::Procedure::Event ev = proc->feed(clock.nowNs(), hand, tip);
+    if (runner.step(frame->view(), clock.nowNs(), st) != fw::Status::Ok) return a.fail("pipeline failed"), 1;
+    hand = st.hand;
+    const fw::calib::Procedure::Event ev = st.event;
     using E = fw::calib::Procedure::Event;
     if (ev == E::Taken || ev == E::Retake || ev == E::Done) {
       const uint32_t t = proc->lastTaken();
@@ -450,9 +412,10 @@ int cmdCalibrate(int argc, char** argv) {
     pipeline->resetTracking();
     for (uint32_t k = 0; k < verify_frames; ++k, ++fi, clock.advanceNs(kPeriod)) {
       if (cam->poll(*frame) != fw::Status::Ok) continue;
-      if (pipeline->processFrame(frame->view(), res) != fw::Status::Ok) return a.fail("pipeline failed"), 1;
-      if (!res.hand) continue;
-      const hal::Vec3 s0 = res.box.sphere_centres[0], s1 = res.box.sphere_centres[1];
+      rt::FrameResult vr;
+      if (pipeline->processFrame(frame->view(), vr) != fw::Status::Ok) return a.fail("pipeline failed"), 1;
+      if (!vr.hand) continue;
+      const hal::Vec3 s0 = vr.box.sphere_centres[0], s1 = vr.box.sphere_centres[1];
       const hal::Vec3 s = hal::dot(s1 - s0, reach) > 0 ? s1 : s0;  // the sphere at the fingertip end
       const hal::Vec3 real = truth.apply(s);
       const double eb = hal::norm(prior.apply(s) - real) * 1e3, ea = hal::norm(fit.camera_to_display.apply(s) - real) * 1e3;

@@ -18,3 +18,6 @@ if(TARGET backreach)
                                           $<TARGET_FILE:backreach> ${CMAKE_CROSSCOMPILING_EMULATOR})
   set_tests_properties(calibrate_accuracy PROPERTIES TIMEOUT 300 LABELS cli SKIP_RETURN_CODE 77)
 endif()
+# The procedure's library on the simulated kiosk (camera, noise, pipeline, installer): the accuracy goal on
+# every architecture (232 frames: sized for emulation).
+backreach_test(test_calib_sim SOURCES test_calib_sim.cpp LIBS fw_calib fw_config drivers_sim)

@@ -362,6 +362,30 @@ TEST(CalibStillness, NeedsTheMinimumOfSamples) {
   EXPECT_EQ(s.add(2'000'000'000, {0, 0, 0.4f}), E::None);  // held long enough, but only 2 samples
 }
 
+TEST(CalibStillness, DropsASingleStraySampleWithoutEndingTheHold) {
+  fw::calib::StillnessDetector s(0.01f, 1'000'000'000, 3, 1);  // one stray allowed
+  using E = fw::calib::StillnessDetector::Event;
+  EXPECT_EQ(s.add(0, {0, 0, 0.4f}), E::Started);
+  EXPECT_EQ(s.add(100'000'000, {0.001f, 0, 0.4f}), E::None);
+  EXPECT_EQ(s.add(200'000'000, {0.025f, 0, 0.4f}), E::None);  // another finger's end: dropped
+  EXPECT_EQ(s.samples(), 2u);
+  EXPECT_EQ(s.add(300'000'000, {-0.001f, 0, 0.4f}), E::None);
+  EXPECT_EQ(s.add(1'000'000'000, {0, 0, 0.4f}), E::Still);
+  EXPECT_LT(std::fabs(s.mean().x), 1e-6f);  // the stray is not in the mean
+  // Two strays in a row are a move; the hold starts over from the second.
+  s.reset();
+  EXPECT_EQ(s.add(0, {0, 0, 0.4f}), E::Started);
+  EXPECT_EQ(s.add(100'000'000, {0, 0, 0.4f}), E::None);
+  EXPECT_EQ(s.add(200'000'000, {0.03f, 0, 0.4f}), E::None);
+  EXPECT_EQ(s.add(300'000'000, {0.03f, 0, 0.4f}), E::Moved);
+  EXPECT_EQ(s.samples(), 1u);
+  // Without strays allowed the first one is a move.
+  fw::calib::StillnessDetector strict(0.01f, 1'000'000'000, 3);
+  EXPECT_EQ(strict.add(0, {0, 0, 0.4f}), E::Started);
+  EXPECT_EQ(strict.add(100'000'000, {0, 0, 0.4f}), E::None);
+  EXPECT_EQ(strict.add(200'000'000, {0.03f, 0, 0.4f}), E::Moved);
+}
+
 // ---- The procedure -------------------------------------------------------------------------------------------
 
 struct DriveResult {

@@ -1,0 +1,34 @@
+#include "firmware/calib/runner.hpp"
+
+namespace fw::calib {
+
+hal::Pose inversePose(const hal::Pose& p) {
+  hal::Pose q;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) q.r[i][j] = p.r[j][i];
+  q.t = -1.0f * q.rotate(p.t);
+  return q;
+}
+
+Runner::Runner(rt::Pipeline& pipeline, Procedure& procedure, const FingertipParams& fp, const hal::Pose& prior)
+    : pipeline_(pipeline), procedure_(procedure), fp_(fp), reach_(inversePose(prior).rotate({0, 0, 1})) {}
+
+fw::Status Runner::step(const hal::TofFrameView& frame, int64_t t_ns, RunStep& out) {
+  out = RunStep{};
+  if (const fw::Status s = pipeline_.processFrame(frame, res_); s != fw::Status::Ok) return s;
+  if (learning_) {
+    if (res_.reason == rt::NoHandReason::LearningBackground) {
+      out.learning = true;
+      return fw::Status::Ok;
+    }
+    learning_ = false;
+    out.learned = true;
+    return fw::Status::Ok;
+  }
+  out.hand = res_.detected && fingertipCap(pipeline_.cloud(), pipeline_.clusters().labels(),
+                                           static_cast<uint32_t>(res_.cluster_index), res_.raw, reach_, fp_, out.tip);
+  out.event = procedure_.feed(t_ns, out.hand, out.tip);
+  return fw::Status::Ok;
+}
+
+}  // namespace fw::calib
