@@ -14,12 +14,13 @@ cat > "$tmp/off.toml" <<'TOML'
 position_m = [0.02, 0.26, 0.02]
 rotation_deg = [58.0, 2.0, -1.5]
 [pipeline]
-background_frames = 20  # fewer frames under emulation; the hand is out of view while they are learned
+background_frames = 10  # fewer frames under emulation; the hand is out of view while they are learned
 TOML
 
-# The calibration itself: 8 targets at two depths (a depth guide at 0.25 and 0.35 m), replacing the file on a yes.
+# The calibration itself: 8 targets at two depths (a depth guide at 0.25 and 0.35 m), 0.3 s holds with one stray
+# frame dropped, the model hand's finger radius (9.5 mm), replacing the file on a yes: 139 frames in all.
 out="$(echo y | "${run[@]}" calibrate --config "$tmp/off.toml" --out "$tmp/off.toml" --depth-guide 0.25,0.35 \
-       --area 0.2,0.14 --grid 2,2 --hold 0.4 --sim-verify 12 2>"$tmp/err.txt")"; rc=$?
+       --area 0.2,0.14 --grid 2,2 --hold 0.3 --strays 1 --finger-radius-mm 9.5 --sim-verify 12 2>"$tmp/err.txt")"; rc=$?
 if [ "$rc" -eq 0 ] && grep -q '"ok":true' <<<"$out"; then ok "calibrates (exit 0)"; else
   bad "calibrates (exit $rc: $(head -c 600 "$tmp/err.txt") $(head -c 600 <<<"$out"))"; fi
 num() { grep -oE "\"$1\":-?[0-9.e+-]+" <<<"$out" | head -1 | cut -d: -f2; }
@@ -30,8 +31,9 @@ check() {  # NAME EXPR (awk, with the value as v)
 # The starting pose really was off: about 35 mm and 4 degrees.
 check prior_error_mm "v > 30"
 check prior_error_deg "v > 3"
-# Recovered against the truth. 8 targets of 0.4 s each keep this run short enough for emulation; its bounds
-# are what 8 short holds allow (the 18-target procedure reaches 3 mm and 0.5 degrees: calibrate_accuracy).
+# Recovered against the truth. 8 short holds keep this run short for emulation (seed 1: 2.4 mm, 0.30 deg; seeds
+# 2 and 3: 1.0 mm 0.46 deg, 1.7 mm 0.58 deg), so its bounds are looser than the goal; test_calib_sim asserts
+# 3 mm and 0.5 degrees on every architecture with 12 targets, calibrate_accuracy on the host with 18.
 check truth_error_mm "v < 4"
 check truth_error_deg "v < 1.0"
 check rms_mm "v < 5"
