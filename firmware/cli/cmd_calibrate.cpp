@@ -171,10 +171,9 @@ struct Display {
 
 int cmdCalibrate(int argc, char** argv) {
   Args a("calibrate", argc, argv);
-  const char* config_path = nullptr;
   const char* out_path = nullptr;
   const char* png_dir = nullptr;
-  bool yes = false, quiet = false, gate = true, sim_noise = true, miss_always = false;
+  bool yes = false, gate = true, sim_noise = true, miss_always = false;
   uint32_t sim_seed = 1, shake_k = 0, away_k = 0, miss_k = 0, verify_frames = 120;
   float miss[3] = {0, 0, 0};
   float grid[2] = {3, 3}, area[2] = {0, 0}, guide[2] = {0, 0};
@@ -183,21 +182,14 @@ int cmdCalibrate(int argc, char** argv) {
   float still_mm = pp.still_radius_m * 1e3f;
   float finger_mm = 9.0f;
   float outlier_alpha = 0.5f;
-  while (!a.done()) {
-    const char* o = a.next();
+  CommonOptions opt;
+  opt.accepts = CommonOptions::kConfig | CommonOptions::kBoard | CommonOptions::kQuiet;
+  opt.board = "sim";
+  const int prc = parseOptions(a, opt, nullptr, kUsage, [&](const char* o) {
     bool ok = true;
-    if (!std::strcmp(o, "--help") || !std::strcmp(o, "-h")) {
-      std::fputs(kUsage, stdout);
-      return 0;
-    } else if (!std::strcmp(o, "--config")) ok = a.str(o, config_path);
-    else if (!std::strcmp(o, "--out")) ok = a.str(o, out_path);
+    if (!std::strcmp(o, "--out")) ok = a.str(o, out_path);
     else if (!std::strcmp(o, "--yes")) yes = true;
-    else if (!std::strcmp(o, "--board")) {
-      const char* b = nullptr;
-      ok = a.str(o, b);
-      if (ok && std::strcmp(b, "sim") != 0)
-        ok = a.fail("--board %s: this build calibrates the simulated board's ToF camera only (--board sim)", b);
-    } else if (!std::strcmp(o, "--grid")) {
+    else if (!std::strcmp(o, "--grid")) {
       ok = a.floats(o, grid, 2);
       if (ok && (grid[0] != std::floor(grid[0]) || grid[1] != std::floor(grid[1]) || grid[0] < 2 || grid[1] < 2 ||
                  grid[0] > 8 || grid[1] > 8))
@@ -220,7 +212,6 @@ int cmdCalibrate(int argc, char** argv) {
     else if (!std::strcmp(o, "--max-rms")) ok = a.f32(o, pp.max_rms_mm, 0.1f, 100.0f);
     else if (!std::strcmp(o, "--no-gate")) gate = false;
     else if (!std::strcmp(o, "--png")) ok = a.str(o, png_dir);
-    else if (!std::strcmp(o, "--quiet")) quiet = true;
     else if (!std::strcmp(o, "--sim-seed")) ok = a.u32(o, sim_seed, 0, 0xFFFFFFFFu);
     else if (!std::strcmp(o, "--sim-no-noise")) sim_noise = false;
     else if (!std::strcmp(o, "--sim-miss")) {
@@ -233,9 +224,14 @@ int cmdCalibrate(int argc, char** argv) {
     else if (!std::strcmp(o, "--sim-shake")) ok = a.u32(o, shake_k, 1, 64);
     else if (!std::strcmp(o, "--sim-away")) ok = a.u32(o, away_k, 1, 64);
     else if (!std::strcmp(o, "--sim-verify")) ok = a.u32(o, verify_frames, 0, 10000);
-    else ok = a.fail("unknown option '%s' (see backreach calibrate --help)", o);
-    if (!ok) return 2;
-  }
+    else return 0;
+    return ok ? 1 : -1;
+  });
+  if (prc >= 0) return prc;
+  if (std::strcmp(opt.board, "sim") != 0)
+    return a.fail("--board %s: this build calibrates the simulated board's ToF camera only (--board sim)", opt.board), 2;
+  const char* config_path = opt.config;
+  const bool quiet = opt.quiet;
   pp.still_radius_m = still_mm * 1e-3f;
   if (!gate) pp.prior_gate_m = 0;
 

@@ -102,22 +102,17 @@ void writeFaceBox(Json& j, const char* key, const rt::face::FaceBox& b, int s) {
 int cmdFace(int argc, char** argv) {
   Args a("face", argc, argv);
   const char* input = nullptr;
-  bool json = false;
   const rt::face::Cascade* cascade = &rt::face::kHaarFrontalFaceAlt;
   uint32_t min_size = 0, min_neighbors = 3, repeat = 1;
   float hfov = 60.0f, face_width = rt::face::HeadModel{}.face_width_m;
-  while (!a.done()) {
-    const char* o = a.next();
+  CommonOptions opt;
+  opt.accepts = CommonOptions::kJson;
+  const int prc = parseOptions(a, opt, nullptr, kUsage, [&](const char* o) {
     bool ok = true;
-    if (!std::strcmp(o, "--help") || !std::strcmp(o, "-h")) {
-      std::fputs(kUsage, stdout);
-      return 0;
-    } else if (!std::strcmp(o, "--json")) {
-      json = true;
-    } else if (!std::strcmp(o, "--cascade")) {
+    if (!std::strcmp(o, "--cascade")) {
       const char* n = nullptr;
       ok = a.str(o, n);
-      if (ok && !(cascade = cascadeByName(n))) return a.fail("--cascade: '%s' is not alt, default or lbp", n), 2;
+      if (ok && !(cascade = cascadeByName(n))) return a.fail("--cascade: '%s' is not alt, default or lbp", n), -1;
     } else if (!std::strcmp(o, "--min-size")) {
       ok = a.u32(o, min_size, 20, 640);
     } else if (!std::strcmp(o, "--min-neighbors")) {
@@ -129,14 +124,16 @@ int cmdFace(int argc, char** argv) {
     } else if (!std::strcmp(o, "--repeat")) {
       ok = a.u32(o, repeat, 1, 10000);
     } else if (o[0] == '-') {
-      return a.fail("unknown option '%s'\n%s", o, kUsage), 2;
+      return a.fail("unknown option '%s'\n%s", o, kUsage), -1;
     } else if (!input) {
       input = o;
     } else {
-      return a.fail("one IMAGE or DIR only ('%s')", o), 2;
+      return a.fail("one IMAGE or DIR only ('%s')", o), -1;
     }
-    if (!ok) return 2;
-  }
+    return ok ? 1 : -1;
+  });
+  if (prc >= 0) return prc;
+  const bool json = opt.json;
   if (!input) return a.fail("no IMAGE or DIR\n%s", kUsage), 2;
 
   std::vector<std::string> files;

@@ -463,23 +463,22 @@ int cmdLog(int argc, char** argv) {
   Args a("log", argc, argv);
   uint32_t worst = 10;
   bool worst_given = false;
-  bool json = false, csv = false;
+  bool csv = false;
   const char* html = nullptr;
   std::vector<const char*> files;
-  while (!a.done()) {
-    const char* o = a.next();
+  CommonOptions opt;
+  opt.accepts = CommonOptions::kJson;
+  const int prc = parseOptions(a, opt, nullptr, kUsage, [&](const char* o) {
     bool ok = true;
-    if (!std::strcmp(o, "--help") || !std::strcmp(o, "-h")) {
-      std::fputs(kUsage, stdout);
-      return 0;
-    } else if (!std::strcmp(o, "--worst")) ok = worst_given = a.u32(o, worst, 0, 100000);
-    else if (!std::strcmp(o, "--json")) json = true;
+    if (!std::strcmp(o, "--worst")) ok = worst_given = a.u32(o, worst, 0, 100000);
     else if (!std::strcmp(o, "--csv")) csv = true;
     else if (!std::strcmp(o, "--html")) ok = a.str(o, html);
     else if (o[0] == '-' && o[1]) ok = a.fail("unknown option '%s'", o);
     else files.push_back(o);
-    if (!ok) return 2;
-  }
+    return ok ? 1 : -1;
+  });
+  if (prc >= 0) return prc;
+  const bool json = opt.json;
   if (files.empty()) {
     std::fputs(kUsage, stderr);
     return 2;

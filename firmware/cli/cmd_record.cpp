@@ -13,6 +13,7 @@
 #include "firmware/cli/commands.hpp"
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
+#include "firmware/cli/pacing.hpp"
 #include "firmware/record/black_box.hpp"
 #include "firmware/record/recorder.hpp"
 #include "firmware/record/replay.hpp"
@@ -44,26 +45,16 @@ int cmdRecord(int argc, char** argv) {
   Args a("record", argc, argv);
   rt::PipelineParams p;
   p.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
-  uint32_t frames = drv::sim::SimTofCamera::kLoopFrames, seed = 1, level = 1, slots = 8, max_mb = 1024, rotate = 0,
-           bb_post = 22;
+  CommonOptions opt;
+  opt.accepts = CommonOptions::kFrames | CommonOptions::kSeed | CommonOptions::kPaced;
+  opt.frames = drv::sim::SimTofCamera::kLoopFrames;
+  uint32_t level = 1, slots = 8, max_mb = 1024, rotate = 0, bb_post = 22;
   float bb_seconds = 4.0f, miss_ms = 45.0f;
-  bool paced = false;
   const char* out = nullptr;
   const char* bb_dir = nullptr;
-  while (!a.done()) {
-    const char* o = a.next();
-    const int pr = parsePipelineOption(a, o, p);
-    if (pr < 0) return 2;
-    if (pr > 0) continue;
+  const int prc = parseOptions(a, opt, &p, kUsage, [&](const char* o) {
     bool ok = true;
-    if (!std::strcmp(o, "--help") || !std::strcmp(o, "-h")) {
-      std::fputs(kUsage, stdout);
-      std::fputs(kPipelineOptionsHelp, stdout);
-      return 0;
-    } else if (!std::strcmp(o, "--out")) ok = a.str(o, out);
-    else if (!std::strcmp(o, "--frames")) ok = a.u32(o, frames, 1, 100'000'000);
-    else if (!std::strcmp(o, "--seed")) ok = a.u32(o, seed, 0, 0xFFFFFFFFu);
-    else if (!std::strcmp(o, "--paced")) paced = true;
+    if (!std::strcmp(o, "--out")) ok = a.str(o, out);
     else if (!std::strcmp(o, "--level")) ok = a.u32(o, level, 0, 9);
     else if (!std::strcmp(o, "--slots")) ok = a.u32(o, slots, 1, 256);
     else if (!std::strcmp(o, "--max-mb")) ok = a.u32(o, max_mb, 2, 1'000'000);
@@ -72,26 +63,23 @@ int cmdRecord(int argc, char** argv) {
     else if (!std::strcmp(o, "--bb-seconds")) ok = a.f32(o, bb_seconds, 0.1f, 600.0f);
     else if (!std::strcmp(o, "--bb-post")) ok = a.u32(o, bb_post, 0, 100'000);
     else if (!std::strcmp(o, "--miss-ms")) ok = a.f32(o, miss_ms, 0.0f, 10'000.0f);
-    else ok = a.fail("unknown option '%s' (see backreach record --help)", o);
-    if (!ok) return 2;
-  }
+    else return 0;
+    return ok ? 1 : -1;
+  });
+  if (prc >= 0) return prc;
+  const uint32_t frames = opt.frames;
+  const bool paced = opt.paced;
   if (!out) return a.fail("--out FILE is required (see backreach record --help)"), 2;
 
-  drv::PosixClock wall;
-  drv::ManualClock sim_clock;
-  hal::Clock& cam_clock = paced ? static_cast<hal::Clock&>(wall) : static_cast<hal::Clock&>(sim_clock);
-  drv::sim::SimConfig sc;
-  sc.seed = seed;
+  FramePacer pacer(paced);
+  drv::PosixClock& wall = pacer.wall();
+  hal::Clock& cam_clock = pacer.cameraClock();
   // Start-up: every large buffer is reserved here, before the first frame.
-  auto cam = std::make_unique<drv::sim::SimTofCamera>(sc, cam_clock);
-  auto frame = std::make_unique<hal::TofFrame>();
-  if (frame->reserve(cam->info().width, cam->info().height) != fw::Status::Ok) return a.fail("no memory for a frame"), 1;
-  p.camera_to_display = cam->cameraToDisplay();
-  const char* why = nullptr;
-  if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
-  auto pipeline = std::make_unique<rt::Pipeline>(p, wall);
-  if (pipeline->reserveFor(cam->info().width, cam->info().height) != fw::Status::Ok)
-    return a.fail("no memory for the pipeline"), 1;
+  SimRig rig;
+  if (const int rc = rig.start(a, opt.seed, pacer, p)) return rc;
+  drv::sim::SimTofCamera* cam = rig.cam.get();
+  hal::TofFrame* frame = rig.frame.get();
+  rt::Pipeline* pipeline = rig.pipeline.get();
 
   fw::rec::RecorderConfig rc;
   rc.slots = slots;
@@ -123,7 +111,6 @@ int cmdRecord(int argc, char** argv) {
   rt::ResultHash hash;
   uint32_t hands = 0, lost = 0, misses = 0, waits = 0, camera_misses = 0;
   rt::TrackState prev = rt::TrackState::NoHand;
-  int64_t next = cam_clock.nowNs();
   const int64_t t_start = wall.nowNs();
   auto feed = [&](auto& sink, const hal::TofFrameView& v, int64_t t) {
     // Unpaced, the tool is not an RT thread: it waits for a free slot so that the recording is complete.
@@ -135,17 +122,7 @@ int cmdRecord(int argc, char** argv) {
     (void)sink.push(v, t);
   };
   for (uint32_t i = 0; i < frames; ++i) {
-    if (paced) {
-      wall.sleepUntilNs(next);
-      next += cfg::kFramePeriodNs;
-    } else if (i > 0) {
-      sim_clock.advanceNs(cfg::kFramePeriodNs);
-    }
-    fw::Status s = cam->poll(*frame);
-    for (int tries = 0; s == fw::Status::NotReady && tries < 100 && paced; ++tries) {
-      wall.sleepUntilNs(wall.nowNs() + 1'000'000);
-      s = cam->poll(*frame);
-    }
+    const fw::Status s = pacer.next(i, *cam, *frame);
     if (s != fw::Status::Ok) {
       std::fprintf(stderr, "backreach record: frame %u: camera: %s\n", i, fw::statusName(s));
       ++camera_misses;

@@ -12,6 +12,7 @@
 #include "firmware/cli/commands.hpp"
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
+#include "firmware/cli/pacing.hpp"
 #include "firmware/cli/report.hpp"
 #include "firmware/record/replay.hpp"
 
@@ -35,23 +36,21 @@ const char* const kUsage =
 int cmdReplay(int argc, char** argv) {
   Args a("replay", argc, argv);
   const char* path = nullptr;
-  bool paced = false, quiet = false, timing = true, physics = true, accept_mismatch = false;
-  while (!a.done()) {
-    const char* o = a.next();
+  CommonOptions opt;
+  opt.accepts = CommonOptions::kPaced | CommonOptions::kQuiet;
+  bool timing = true, physics = true, accept_mismatch = false;
+  const int prc = parseOptions(a, opt, nullptr, kUsage, [&](const char* o) {
     bool ok = true;
-    if (!std::strcmp(o, "--help") || !std::strcmp(o, "-h")) {
-      std::fputs(kUsage, stdout);
-      return 0;
-    } else if (!std::strcmp(o, "--paced")) paced = true;
-    else if (!std::strcmp(o, "--quiet")) quiet = true;
-    else if (!std::strcmp(o, "--no-timing")) timing = false;
+    if (!std::strcmp(o, "--no-timing")) timing = false;
     else if (!std::strcmp(o, "--no-physics")) physics = false;
     else if (!std::strcmp(o, "--accept-build-mismatch")) accept_mismatch = true;
-    else if (o[0] == '-' && o[1] != 0) ok = a.fail("unknown option '%s' (see backreach replay --help)", o);
+    else if (o[0] == '-' && o[1] != 0) return 0;
     else if (path) ok = a.fail("one recording at a time ('%s' and '%s')", path, o);
     else path = o;
-    if (!ok) return 2;
-  }
+    return ok ? 1 : -1;
+  });
+  if (prc >= 0) return prc;
+  const bool quiet = opt.quiet;
   if (!path) return a.fail("no recording given (see backreach replay --help)"), 2;
 
   auto rp = std::make_unique<fw::rec::Replayer>();
@@ -84,11 +83,10 @@ int cmdReplay(int argc, char** argv) {
                  rd.configKeysMissing());
 
   Json j(stdout);
-  drv::PosixClock wall;
+  FramePacer pacer(opt.paced);
+  drv::PosixClock& wall = pacer.wall();
   StageTimes times;
   uint32_t frames = 0, eyes = 0, marks = 0, hands = 0;
-  bool have_t0 = false;
-  int64_t t0_rec = 0, t0_wall = 0;
   fw::rec::ReadItem it;
   fw::rec::EndTotals end{};
   bool is_frame = false;
@@ -127,37 +125,15 @@ int cmdReplay(int argc, char** argv) {
       }
     }
     if (!is_frame) continue;
-    if (paced) {
-      if (!have_t0) {
-        have_t0 = true;
-        t0_rec = r.t_capture_ns;
-        t0_wall = wall.nowNs();
-      } else {
-        wall.sleepUntilNs(t0_wall + (r.t_capture_ns - t0_rec));
-      }
-    }
+    if (pacer.paced()) pacer.keepRecordedPace(r.t_capture_ns);
     ++frames;
     hands += r.hand;
     if (r.reason != rt::NoHandReason::LearningBackground) times.add(r);
     if (quiet) continue;
     j.beginObject();
-    j.kv("frame", r.seq);
-    j.kv("t_ms", double(r.t_capture_ns) * 1e-6);
-    j.kv("state", rt::trackStateName(r.state));
-    if (!r.detected) j.kv("reason", rt::noHandReasonName(r.reason));
-    writeCounts(j, r.counts);
-    if (r.hand) {
-      writeBox(j, "box", r.box);
-      writeBox(j, "box_display", r.box_display);
-    }
+    writeFrameHead(j, "frame", r);
     if (timing) {
-      j.beginObject("time_us");
-      int64_t total = 0;
-      for (int st = 0; st < rt::kStageCount; ++st) {
-        j.kv(rt::stageName(uint8_t(st)), double(r.stage_ns[st]) * 1e-3);
-        total += r.stage_ns[st];
-      }
-      j.kv("total", double(total) * 1e-3);
+      beginFrameTimes(j, r);
       j.endObject();
     }
     j.endObject();

@@ -13,9 +13,11 @@
 #include "firmware/boards/system.hpp"
 #include "firmware/config/config_file.hpp"
 #include "firmware/config/last_good.hpp"
+#include "firmware/cli/camera_counters.hpp"
 #include "firmware/cli/commands.hpp"
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
+#include "firmware/cli/report.hpp"
 
 namespace cli {
 namespace {
@@ -174,26 +176,14 @@ void statsRow(const char* name, int64_t budget_ns, const rt::exec::TimeHistogram
                h.quantileNs(0.99) / 1e3, h.maxNs() / 1e3, over);
 }
 
-// The UVC depth camera's counters, one line (progress lines and the exit summary).
-void printUvc(const drv::uvc::UvcDepthCamera& cam) {
-  const drv::uvc::UvcCounters u = cam.counters();
-  std::fprintf(stderr, "uvc camera: %s, frames %llu, sequence gaps %llu, error buffers %llu, short buffers %llu, stalls %llu, "
-               "disconnects %llu, reconnects %llu, open failures %llu, infrared %llu (unmatched %llu)",
-               drv::uvc::uvcStateName(cam.state()), (unsigned long long)u.frames, (unsigned long long)u.seq_gaps,
-               (unsigned long long)u.error_buffers, (unsigned long long)u.short_buffers, (unsigned long long)u.stalls,
-               (unsigned long long)u.disconnects, (unsigned long long)u.reconnects, (unsigned long long)u.open_failures,
-               (unsigned long long)u.ir_frames, (unsigned long long)u.ir_unmatched);
+// A camera's counters, one line (progress lines and the exit summary): "NAME camera: " and its table's text.
+void printCamera(const char* name, const Counters& t, uint8_t view) {
+  std::fprintf(stderr, "%s camera: ", name);
+  t.writeText(stderr, view);
 }
 
-// The Kinect v2's counters, one line (progress lines and the exit summary).
-void printKinect2(const kinect2::Kinect2Camera& cam) {
-  const kinect2::CameraCounters k = cam.counters();
-  std::fprintf(stderr, "kinect2 camera: %s, frames %llu, incomplete %llu, lost %llu, bad footers %llu, packet errors %llu, "
-               "command timeouts %llu, stalls %llu, disconnects %llu, reconnects %llu, open failures %llu",
-               kinect2::cameraStateName(cam.state()), (unsigned long long)k.frames, (unsigned long long)k.incomplete,
-               (unsigned long long)k.lost, (unsigned long long)k.bad_footer, (unsigned long long)k.packet_errors,
-               (unsigned long long)k.command_timeouts, (unsigned long long)k.stalls, (unsigned long long)k.disconnects,
-               (unsigned long long)k.reconnects, (unsigned long long)k.open_failures);
+Counters uvcTable(const drv::uvc::UvcDepthCamera& cam) {
+  return uvcCounters(cam.counters(), drv::uvc::uvcStateName(cam.state()), cam.hasInfrared());
 }
 
 void histJson(Json& j, const char* key, const rt::exec::TimeHistogram& h) {
@@ -273,37 +263,26 @@ int cmdRun(int argc, char** argv) {
   }
   Args a("run", argc, argv);
   boards::BoardConfig c = boards::boardConfigOf(*file);  // its paths point into *file, which lives until the run ends
-  const char* board_name = file->board_name;
   const char* tof_driver = nullptr;  // --tof-driver: overrides the file's tof.driver
-  uint32_t frames = file->frames, seed = static_cast<uint32_t>(c.sim.seed), prio = static_cast<uint32_t>(c.rt_priority);
-  bool quiet = false;
+  uint32_t prio = static_cast<uint32_t>(c.rt_priority);
+  CommonOptions opt;
+  opt.accepts = CommonOptions::kFrames | CommonOptions::kSeed | CommonOptions::kUnpaced | CommonOptions::kQuiet |
+                CommonOptions::kBoard | CommonOptions::kConfig;
+  opt.frames = file->frames;
+  opt.frames_min = 0;
+  opt.frames_max = 1'000'000'000;
+  opt.seed = static_cast<uint32_t>(c.sim.seed);
+  opt.paced = c.paced;
+  opt.board = file->board_name;
   Stall stalls[8];
   uint32_t nstalls = 0;
-  while (!a.done()) {
-    const char* o = a.next();
-    if (!std::strcmp(o, "--config") || !std::strcmp(o, "--state-dir")) {
-      const char* ignored = nullptr;
-      if (!a.str(o, ignored)) return 2;
-      continue;
-    }
-    if (!std::strcmp(o, "--workers")) {  // the app's setting (0: the board's cores less I/O and rendering)
-      if (!a.u32(o, c.workers, 0, rt::WorkerPool::kMaxWorkers)) return 2;
-      continue;
-    }
-    const int pr = parsePipelineOption(a, o, c.pipeline);
-    if (pr < 0) return 2;
-    if (pr > 0) continue;
+  const int prc = parseOptions(a, opt, &c.pipeline, kUsage, [&](const char* o) {
     bool ok = true;
     const char* v = nullptr;
-    if (!std::strcmp(o, "--help") || !std::strcmp(o, "-h")) {
-      std::fputs(kUsage, stdout);
-      std::fputs(kPipelineOptionsHelp, stdout);
-      return 0;
-    } else if (!std::strcmp(o, "--board")) ok = a.str(o, board_name);
+    if (!std::strcmp(o, "--state-dir")) ok = a.str(o, v);  // read before the file (above)
+    // The app's setting (0: the board's cores less I/O and rendering), before the pipeline's --workers.
+    else if (!std::strcmp(o, "--workers")) ok = a.u32(o, c.workers, 0, rt::WorkerPool::kMaxWorkers);
     else if (!std::strcmp(o, "--tof-driver")) ok = a.str(o, tof_driver);
-    else if (!std::strcmp(o, "--frames")) ok = a.u32(o, frames, 0, 1'000'000'000);
-    else if (!std::strcmp(o, "--unpaced")) c.paced = false;
-    else if (!std::strcmp(o, "--seed")) ok = a.u32(o, seed, 0, 0xffffffffu);
     else if (!std::strcmp(o, "--log")) ok = a.str(o, c.log_path);
     else if (!std::strcmp(o, "--no-log")) c.log_path = nullptr;
     else if (!std::strcmp(o, "--no-journal")) c.journal = false;
@@ -311,21 +290,17 @@ int cmdRun(int argc, char** argv) {
     else if (!std::strcmp(o, "--rt-priority")) ok = a.u32(o, prio, 0, 99);
     else if (!std::strcmp(o, "--no-mlock")) c.lock_memory = false;
     else if (!std::strcmp(o, "--fault")) ok = a.str(o, v) && parseFault(a, v, c, stalls, nstalls);
-    else if (!std::strcmp(o, "--quiet")) quiet = true;
     else if (!std::strcmp(o, "--no-physics")) c.physics = false;
     else if (!std::strcmp(o, "--record")) ok = a.str(o, c.record_path);
     else if (!std::strcmp(o, "--record-level")) {
       uint32_t level = 1;
       ok = a.u32(o, level, 0, 9);
       if (ok) c.recorder.level = static_cast<int>(level);
-    }
-    else if (!std::strcmp(o, "--uvc-sysfs")) {
-      const char* d = nullptr;
-      ok = a.str(o, d);
-      if (ok && std::strlen(d) >= sizeof c.uvc.sysfs_root) ok = a.fail("--uvc-sysfs: path too long");
-      if (ok) std::snprintf(c.uvc.sysfs_root, sizeof c.uvc.sysfs_root, "%s", d);
-    }
-    else if (!std::strcmp(o, "--blackbox")) ok = a.str(o, c.blackbox_dir);
+    } else if (!std::strcmp(o, "--uvc-sysfs")) {
+      ok = a.str(o, v);
+      if (ok && std::strlen(v) >= sizeof c.uvc.sysfs_root) ok = a.fail("--uvc-sysfs: path too long");
+      if (ok) std::snprintf(c.uvc.sysfs_root, sizeof c.uvc.sysfs_root, "%s", v);
+    } else if (!std::strcmp(o, "--blackbox")) ok = a.str(o, c.blackbox_dir);
     else if (!std::strcmp(o, "--video")) ok = a.str(o, c.video_path);
     else if (!std::strcmp(o, "--snapshots")) ok = a.str(o, c.snapshot_dir);
     else if (!std::strcmp(o, "--snapshot-every")) ok = a.u32(o, c.snapshot_every, 1, 100000);
@@ -336,21 +311,23 @@ int cmdRun(int argc, char** argv) {
       else if (ok && !std::strcmp(v, "headless")) c.display = boards::DisplayOutput::Headless;
       else if (ok && !std::strcmp(v, "kms")) c.display = boards::DisplayOutput::Kms;
       else if (ok) ok = a.fail("unknown display '%s' (none, headless, kms)", v);
-    }
-    else if (!std::strcmp(o, "--drm-device")) ok = a.str(o, c.kms.device);
+    } else if (!std::strcmp(o, "--drm-device")) ok = a.str(o, c.kms.device);
     else if (!std::strcmp(o, "--webcam")) ok = a.str(o, c.webcam_device);
     else if (!std::strcmp(o, "--contact-sheet")) ok = a.str(o, c.contact_sheet_path);
     else if (!std::strcmp(o, "--serial")) {
-      const char* sn = nullptr;
-      ok = a.str(o, sn);
-      if (ok) std::snprintf(c.usb.serial, sizeof c.usb.serial, "%s", sn);
-      if (ok) std::snprintf(c.kinect2.serial, sizeof c.kinect2.serial, "%s", sn);
-    }
-    else if (!std::strcmp(o, "--watchdog")) ok = a.str(o, c.watchdog_device);
+      ok = a.str(o, v);
+      if (ok) std::snprintf(c.usb.serial, sizeof c.usb.serial, "%s", v);
+      if (ok) std::snprintf(c.kinect2.serial, sizeof c.kinect2.serial, "%s", v);
+    } else if (!std::strcmp(o, "--watchdog")) ok = a.str(o, c.watchdog_device);
     else if (!std::strcmp(o, "--gpio-chip")) ok = a.str(o, c.gpio_chip);
-    else ok = a.fail("unknown option '%s' (see backreach run --help)", o);
-    if (!ok) return 2;
-  }
+    else return 0;
+    return ok ? 1 : -1;
+  });
+  if (prc >= 0) return prc;
+  const char* board_name = opt.board;
+  const uint32_t frames = opt.frames;
+  const bool quiet = opt.quiet;
+  c.paced = opt.paced;
   if (tof_driver && std::strcmp(tof_driver, "usb") && std::strcmp(tof_driver, "uvc") && std::strcmp(tof_driver, "kinect2")) {
     std::fprintf(stderr, "backreach run: unknown ToF driver '%s' (usb, uvc, kinect2)\n", tof_driver);
     return 2;
@@ -367,7 +344,7 @@ int cmdRun(int argc, char** argv) {
     std::fprintf(stderr, "backreach run: unknown board '%s' (sim, kiosk)\n", board_name);
     return 2;
   }
-  c.sim.seed = seed;
+  c.sim.seed = opt.seed;
   c.rt_priority = static_cast<int>(prio);
   if (g_uvc_io) c.uvc_io = g_uvc_io;
   c.config_hash = configHash(*file, c, frames, board_name);
@@ -425,17 +402,16 @@ int cmdRun(int argc, char** argv) {
                    static_cast<unsigned long long>(b->handFrames()));
       if (const drv::uvc::UvcDepthCamera* cam = b->uvcCamera()) {
         std::fputs("; ", stderr);
-        printUvc(*cam);
+        printCamera("uvc", uvcTable(*cam), Counters::kText);
       }
       if (const kinect2::Kinect2Camera* cam = b->kinect2Camera()) {
         std::fputs("; ", stderr);
-        printKinect2(*cam);
+        const hal::TofDeviceInfo info = cam->info();
+        printCamera("kinect2", kinect2Counters(cam->counters(), kinect2::cameraStateName(cam->state()), info), Counters::kText);
       }
       if (c.tof == boards::BoardConfig::Tof::Usb) {
-        const drv::usbtof::CounterSnapshot u = b->usbCounters();
-        std::fprintf(stderr, "; usb camera: frames %llu, drops %llu, crc errors %llu, resyncs %llu, stalls %llu, reconnects %llu",
-                     (unsigned long long)u.frames, (unsigned long long)u.drops, (unsigned long long)u.crc_errors,
-                     (unsigned long long)u.resyncs, (unsigned long long)u.stalls, (unsigned long long)u.reconnects);
+        std::fputs("; ", stderr);
+        printCamera("usb", usbCounters(b->usbCounters()), Counters::kProgress);
       }
       std::fputc('\n', stderr);
       last_shown = done;
@@ -507,57 +483,89 @@ int cmdRun(int argc, char** argv) {
                  log->path(), static_cast<unsigned long long>(log->counters().written),
                  static_cast<unsigned long long>(k.records_dropped), static_cast<unsigned long long>(log->counters().write_errors), log->path());
 
-  if (const rt::phys::PhysicsStage* ph = b->physics()) {
-    std::fprintf(stderr, "  physics: %u dice, %u moved, %u fallen; %llu idle rebuilds, %llu arena exhaustions, %llu step errors; state hash %016llx\n",
-                 ph->dieCount(), ph->movedCount(), ph->fallenCount(), (unsigned long long)ph->counters().rebuilds_idle,
-                 (unsigned long long)ph->counters().arena_exhausted, (unsigned long long)b->physicsErrors(),
-                 (unsigned long long)ph->stateHash());
+  // The summary's counter groups, each counter named once: its text line below, its JSON object further on.
+  const rt::phys::PhysicsStage* ph = b->physics();
+  char ph_hash[24] = {};
+  Counters physics;
+  if (ph) {
+    std::snprintf(ph_hash, sizeof ph_hash, "%016llx", (unsigned long long)ph->stateHash());
+    physics.u(Counters::kAll, "dice", "%llu dice", ph->dieCount())
+        .u(Counters::kAll, "moved", "%llu moved", ph->movedCount())
+        .u(Counters::kAll, "fallen", "%llu fallen", ph->fallenCount())
+        .u(Counters::kAll, "rebuilds_idle", "%llu idle rebuilds", ph->counters().rebuilds_idle, "; ")
+        .u(Counters::kAll, "arena_exhausted", "%llu arena exhaustions", ph->counters().arena_exhausted)
+        .u(Counters::kAll, "step_errors", "%llu step errors", b->physicsErrors())
+        .s(Counters::kAll, "state_hash", "state hash %s", ph_hash, "; ");
   }
-  if (const drv::uvc::UvcDepthCamera* cam = b->uvcCamera()) {
-    char rep[512];
-    cam->report(rep, sizeof rep);
-    std::fprintf(stderr, "  uvc camera: %s\n  ", rep);
-    printUvc(*cam);
+  const drv::uvc::UvcDepthCamera* uvc_cam = b->uvcCamera();
+  const Counters uvc = uvc_cam ? uvcTable(*uvc_cam) : Counters{};
+  const kinect2::Kinect2Camera* k2_cam = b->kinect2Camera();
+  const hal::TofDeviceInfo k2_info = k2_cam ? k2_cam->info() : hal::TofDeviceInfo{};
+  const Counters k2 = k2_cam ? kinect2Counters(k2_cam->counters(), kinect2::cameraStateName(k2_cam->state()), k2_info) : Counters{};
+  const Counters usb = usbCounters(b->usbCounters());
+  const boards::SimCameraCounters cc = b->cameraCounters();
+  Counters camera_faults;
+  camera_faults.u(Counters::kAll, "unplugs", "%llu unplugs", cc.disconnects)
+      .u(Counters::kAll, "unplugged_frames", "(%llu frames lost)", cc.unplugged_frames, " ")
+      .u(Counters::kAll, "reconnects", "%llu reconnects (background relearned)", cc.reconnects)
+      .u(Counters::kAll, "bad_frames", "%llu bad frames handed over", cc.bad_frames, "; ")
+      .u(Counters::kAll, "rejected_frames", "%llu rejected by acquire", cc.rejected_frames)
+      .u(Counters::kAll, "face_lost_frames", "%llu rendered frames with the face lost", cc.face_lost_frames, "; ");
+  const hal::VideoCameraCounters wc = b->webcamCounters();
+  const rt::face::FaceServiceStats fs = b->faceStats();
+  Counters webcam;
+  webcam.u(Counters::kAll, "frames", "%llu frames", wc.frames)
+      .u(Counters::kAll, "faces", "%llu faces", fs.faces)
+      .u(Counters::kText, nullptr, "%llu full-frame searches", fs.full_frame)
+      .u(Counters::kAll, "timeouts", "%llu timeouts", fs.timeouts)
+      .u(Counters::kAll, "camera_errors", "%llu camera errors", fs.camera_errors)
+      .u(Counters::kAll, "disconnects", "%llu disconnects", wc.disconnects)
+      .u(Counters::kAll, "reconnects", "%llu reconnects", wc.reconnects)
+      .u(Counters::kAll, "open_failures", "%llu failed opens", b->webcamOpenFailures());
+  const fw::rec::RecorderCounters rec = b->recorderCounters();
+  Counters recording;
+  recording.u(Counters::kAll, "frames_written", "%llu frames written", rec.frames_written)
+      .u(Counters::kAll, "frames_dropped", "%llu dropped (ring full)", rec.frames_dropped)
+      .u(Counters::kAll, "frames_refused", "%llu refused (cap)", rec.frames_refused)
+      .scaled(Counters::kAll, "bytes", "%.1f MB", rec.bytes_written, 1e-6);
+
+  if (ph) {
+    std::fputs("  physics: ", stderr);
+    physics.writeText(stderr, Counters::kText);
     std::fputc('\n', stderr);
   }
-  if (const kinect2::Kinect2Camera* cam = b->kinect2Camera()) {
-    const hal::TofDeviceInfo info = cam->info();
-    std::fprintf(stderr, "  kinect2 camera: serial %s, firmware %s, %ux%u\n  ", info.serial, info.firmware, info.width,
-                 info.height);
-    printKinect2(*cam);
+  if (uvc_cam) {
+    char rep[512];
+    uvc_cam->report(rep, sizeof rep);
+    std::fprintf(stderr, "  uvc camera: %s\n  ", rep);
+    printCamera("uvc", uvc, Counters::kText);
+    std::fputc('\n', stderr);
+  }
+  if (k2_cam) {
+    std::fprintf(stderr, "  kinect2 camera: serial %s, firmware %s, %ux%u\n  ", k2_info.serial, k2_info.firmware,
+                 k2_info.width, k2_info.height);
+    printCamera("kinect2", k2, Counters::kText);
     std::fputc('\n', stderr);
   }
   if (c.tof == boards::BoardConfig::Tof::Usb) {
-    const drv::usbtof::CounterSnapshot u = b->usbCounters();
-    std::fprintf(stderr, "  usb camera: frames %llu, drops %llu, crc errors %llu, bad headers %llu, partial %llu, resyncs %llu, "
-                 "sequence gaps %llu, stalls %llu, disconnects %llu, reconnects %llu, open failures %llu\n",
-                 (unsigned long long)u.frames, (unsigned long long)u.drops, (unsigned long long)u.crc_errors,
-                 (unsigned long long)u.bad_headers, (unsigned long long)u.partial_frames, (unsigned long long)u.resyncs,
-                 (unsigned long long)u.seq_gaps, (unsigned long long)u.stalls, (unsigned long long)u.disconnects,
-                 (unsigned long long)u.reconnects, (unsigned long long)u.open_failures);
+    std::fputs("  ", stderr);
+    printCamera("usb", usb, Counters::kText);
+    std::fputc('\n', stderr);
   }
-  {
-    const boards::SimCameraCounters cc = b->cameraCounters();
-    if (cc.disconnects || cc.bad_frames || cc.rejected_frames || cc.face_lost_frames)
-      std::fprintf(stderr, "  camera faults: %llu unplugs (%llu frames lost), %llu reconnects (background relearned); %llu bad frames "
-                   "handed over, %llu rejected by acquire; %llu rendered frames with the face lost\n",
-                   (unsigned long long)cc.disconnects, (unsigned long long)cc.unplugged_frames, (unsigned long long)cc.reconnects,
-                   (unsigned long long)cc.bad_frames, (unsigned long long)cc.rejected_frames, (unsigned long long)cc.face_lost_frames);
+  if (cc.disconnects || cc.bad_frames || cc.rejected_frames || cc.face_lost_frames) {
+    std::fputs("  camera faults: ", stderr);
+    camera_faults.writeText(stderr, Counters::kText);
+    std::fputc('\n', stderr);
   }
   if (b->hasWebcam()) {
-    const hal::VideoCameraCounters w = b->webcamCounters();
-    const rt::face::FaceServiceStats f = b->faceStats();
-    std::fprintf(stderr, "  webcam %s: %llu frames, %llu faces, %llu full-frame searches, %llu timeouts, %llu camera errors, "
-                 "%llu disconnects, %llu reconnects, %llu failed opens\n",
-                 c.webcam_device, (unsigned long long)w.frames, (unsigned long long)f.faces, (unsigned long long)f.full_frame,
-                 (unsigned long long)f.timeouts, (unsigned long long)f.camera_errors, (unsigned long long)w.disconnects,
-                 (unsigned long long)w.reconnects, (unsigned long long)b->webcamOpenFailures());
+    std::fprintf(stderr, "  webcam %s: ", c.webcam_device);
+    webcam.writeText(stderr, Counters::kText);
+    std::fputc('\n', stderr);
   }
   if (c.record_path) {
-    const fw::rec::RecorderCounters rc = b->recorderCounters();
-    std::fprintf(stderr, "  recording %s: %llu frames written, %llu dropped (ring full), %llu refused (cap), %.1f MB; replay: backreach replay %s\n",
-                 c.record_path, (unsigned long long)rc.frames_written, (unsigned long long)rc.frames_dropped,
-                 (unsigned long long)rc.frames_refused, rc.bytes_written / 1e6, c.record_path);
+    std::fprintf(stderr, "  recording %s: ", c.record_path);
+    recording.writeText(stderr, Counters::kText);
+    std::fprintf(stderr, "; replay: backreach replay %s\n", c.record_path);
   }
   if (c.video_path || c.snapshot_dir || c.contact_sheet_path || c.display != boards::DisplayOutput::None) {
     const rt::exec::TimeHistogram& rh = b->renderTime();
@@ -585,25 +593,46 @@ int cmdRun(int argc, char** argv) {
     if (c.contact_sheet_path)
       std::fprintf(stderr, "  contact sheet %s: %u frames\n", c.contact_sheet_path, b->contactSheetTiles());
   }
+  const fw::rec::BlackBoxCounters bc = b->blackBoxCounters();
+  const app::BlackBoxPlan& bp = b->blackBoxPlan();
+  char last_dump[256] = {};
+  if (c.blackbox_dir) b->lastBlackBoxDump(last_dump, sizeof last_dump);
+  Counters black_box;
+  black_box.u(Counters::kAll, "triggers", "%llu triggers", bc.triggers)
+      .u(Counters::kAll, "coalesced", "(%llu coalesced", bc.coalesced, " ")
+      .u(Counters::kText, nullptr, "%llu refused)", bc.refused)
+      .u(Counters::kAll, "dumps", "%llu dumps", bc.dumps)
+      .s(Counters::kRunJson | (last_dump[0] ? Counters::kText : 0), "last_dump", "last %s", last_dump)
+      .u(Counters::kText, nullptr, "frames kept %llu", bc.history_frames, "; ")
+      .u(Counters::kAll, "frames_dropped", "dropped %llu", bc.frames_dropped)
+      .f(Counters::kRunJson, "seconds", nullptr, double(bp.seconds))
+      .u(Counters::kRunJson, "history_bytes", nullptr, bp.history_bytes)
+      .u(Counters::kRunJson, "prefix_bytes", nullptr, bp.prefix_bytes)
+      .b(Counters::kRunJson, "capped", bp.capped);
   if (c.blackbox_dir) {
-    const fw::rec::BlackBoxCounters bc = b->blackBoxCounters();
-    char last_dump[256];
-    b->lastBlackBoxDump(last_dump, sizeof last_dump);
-    std::fprintf(stderr, "  black box %s: %u triggers (%u coalesced, %u refused), %u dumps%s%s; frames kept %u, dropped %llu\n",
-                 c.blackbox_dir, bc.triggers, bc.coalesced, bc.refused, bc.dumps, last_dump[0] ? ", last " : "", last_dump,
-                 bc.history_frames, (unsigned long long)bc.frames_dropped);
-    const app::BlackBoxPlan& bp = b->blackBoxPlan();
+    std::fprintf(stderr, "  black box %s: ", c.blackbox_dir);
+    black_box.writeText(stderr, Counters::kText);
+    std::fputc('\n', stderr);
     std::fprintf(stderr, "  black box memory: %.1f s of %ux%u frames guaranteed (%.1f MiB history + %.1f MiB prefix%s)\n",
                  double(bp.seconds), hal.tof_width, hal.tof_height, bp.history_bytes / 1048576.0,
                  bp.prefix_bytes / 1048576.0, bp.capped ? ", cut to the memory cap" : "");
   }
   const rt::health::Supervisor& hs = b->supervisor();
   const rt::health::HealthCounters& hc = hs.counters();
-  std::fprintf(stderr, "  health: %s; checks %llu, kicks withheld %llu, WATCHDOG=1 sent %llu, hardware keepalives %llu, "
-               "heartbeat toggles %llu, warnings %llu, fatals %llu, output errors %llu\n",
-               rt::health::stateName(b->lastHealth().state), (unsigned long long)hc.checks, (unsigned long long)hc.kicks_withheld,
-               (unsigned long long)hc.systemd_kicks, (unsigned long long)hc.watchdog_kicks, (unsigned long long)hc.heartbeat_toggles,
-               (unsigned long long)hc.warnings, (unsigned long long)hc.fatals, (unsigned long long)hc.output_errors);
+  Counters health;
+  health.s(Counters::kAll, "state", "%s", rt::health::stateName(b->lastHealth().state))
+      .u(Counters::kAll, "checks", "checks %llu", hc.checks, "; ")
+      .u(Counters::kAll, "kicks_withheld", "kicks withheld %llu", hc.kicks_withheld)
+      .u(Counters::kAll, "systemd_kicks", "WATCHDOG=1 sent %llu", hc.systemd_kicks)
+      .u(Counters::kAll, "watchdog_kicks", "hardware keepalives %llu", hc.watchdog_kicks)
+      .u(Counters::kAll, "heartbeat_toggles", "heartbeat toggles %llu", hc.heartbeat_toggles)
+      .u(Counters::kAll, "warnings", "warnings %llu", hc.warnings)
+      .u(Counters::kAll, "fatals", "fatals %llu", hc.fatals)
+      .u(Counters::kAll, "output_errors", "output errors %llu", hc.output_errors)
+      .b(Counters::kRunJson, "previous_boot_watchdog_reset", hs.previousBootWasWatchdogReset());
+  std::fputs("  health: ", stderr);
+  health.writeText(stderr, Counters::kText);
+  std::fputc('\n', stderr);
   if (hs.previousBootWasWatchdogReset()) std::fputs("  health: the previous boot ended in a watchdog reset\n", stderr);
 
   Json j(stdout);
@@ -620,11 +649,7 @@ int cmdRun(int argc, char** argv) {
   j.kv("result_hash", hash).kv("result_frames", b->resultFrames());
   j.beginObject("memory").kv("width", hal.tof_width).kv("height", hal.tof_height).kv("vm_rss_kb", mem.rss_kb);
   j.kv("vm_hwm_kb", mem.hwm_kb).endObject();
-  if (c.record_path) {
-    const fw::rec::RecorderCounters rc = b->recorderCounters();
-    j.beginObject("recording").kv("frames_written", rc.frames_written).kv("frames_dropped", rc.frames_dropped);
-    j.kv("frames_refused", rc.frames_refused).kv("bytes", rc.bytes_written).endObject();
-  }
+  if (c.record_path) recording.writeJson(j, Counters::kRunJson, "recording");
   const rt::PointBudget& pb = b->app().pointBudget();
   j.beginObject("point_budget").kv("adaptive", pb.params().adaptive).kv("max", pb.params().max_points);
   j.kv("min", pb.params().min_points).kv("last", pb.budget()).kv("lowest", pb.lowest());
@@ -641,26 +666,9 @@ int cmdRun(int argc, char** argv) {
   histJson(j, "frame_time", e.frameTime());
   histJson(j, "wake_latency", e.wakeLatency());
   histJson(j, "sensor_to_publish", e.latency());
-  if (const rt::phys::PhysicsStage* ph = b->physics()) {
-    char ph_hash[24];
-    std::snprintf(ph_hash, sizeof ph_hash, "%016llx", (unsigned long long)ph->stateHash());
-    j.beginObject("physics").kv("dice", ph->dieCount()).kv("moved", ph->movedCount()).kv("fallen", ph->fallenCount());
-    j.kv("rebuilds_idle", ph->counters().rebuilds_idle).kv("arena_exhausted", ph->counters().arena_exhausted);
-    j.kv("step_errors", b->physicsErrors()).kv("state_hash", ph_hash).endObject();
-  }
-  {
-    const boards::SimCameraCounters cc = b->cameraCounters();
-    j.beginObject("camera_faults").kv("unplugs", cc.disconnects).kv("unplugged_frames", cc.unplugged_frames);
-    j.kv("reconnects", cc.reconnects).kv("bad_frames", cc.bad_frames).kv("rejected_frames", cc.rejected_frames);
-    j.kv("face_lost_frames", cc.face_lost_frames).endObject();
-  }
-  if (b->hasWebcam()) {
-    const hal::VideoCameraCounters w = b->webcamCounters();
-    const rt::face::FaceServiceStats f = b->faceStats();
-    j.beginObject("webcam").kv("frames", w.frames).kv("faces", f.faces).kv("timeouts", f.timeouts);
-    j.kv("camera_errors", f.camera_errors).kv("disconnects", w.disconnects).kv("reconnects", w.reconnects);
-    j.kv("open_failures", b->webcamOpenFailures()).endObject();
-  }
+  if (ph) physics.writeJson(j, Counters::kRunJson, "physics");
+  camera_faults.writeJson(j, Counters::kRunJson, "camera_faults");
+  if (b->hasWebcam()) webcam.writeJson(j, Counters::kRunJson, "webcam");
   if (c.video_path || c.snapshot_dir || c.contact_sheet_path || c.display != boards::DisplayOutput::None) {
     const render::RenderCounters* rcn = b->renderCounters();
     const uint64_t gl_errors = rcn ? rcn->gl_errors : 0;
@@ -673,46 +681,12 @@ int cmdRun(int argc, char** argv) {
     j.kv("readback_failures", rf.readback_failures).kv("video_failures", rf.video_failures);
     j.kv("snapshot_failures", rf.snapshot_failures).endObject();
   }
-  if (const drv::uvc::UvcDepthCamera* cam = b->uvcCamera()) {
-    const drv::uvc::UvcCounters u = cam->counters();
-    j.beginObject("uvc").kv("state", drv::uvc::uvcStateName(cam->state())).kv("infrared", cam->hasInfrared());
-    j.kv("frames", u.frames).kv("seq_gaps", u.seq_gaps).kv("error_buffers", u.error_buffers);
-    j.kv("short_buffers", u.short_buffers).kv("stalls", u.stalls).kv("disconnects", u.disconnects);
-    j.kv("reconnects", u.reconnects).kv("open_failures", u.open_failures).kv("ir_frames", u.ir_frames);
-    j.kv("ir_unmatched", u.ir_unmatched).endObject();
-  }
-  if (const kinect2::Kinect2Camera* cam = b->kinect2Camera()) {
-    const kinect2::CameraCounters kc = cam->counters();
-    const hal::TofDeviceInfo info = cam->info();
-    j.beginObject("kinect2").kv("state", kinect2::cameraStateName(cam->state())).kv("serial", info.serial);
-    j.kv("width", uint32_t{info.width}).kv("height", uint32_t{info.height});
-    j.kv("frames", kc.frames).kv("incomplete", kc.incomplete).kv("lost", kc.lost).kv("bad_footer", kc.bad_footer);
-    j.kv("short_subpackets", kc.short_subpackets).kv("packet_errors", kc.packet_errors);
-    j.kv("transfer_errors", kc.transfer_errors).kv("command_timeouts", kc.command_timeouts).kv("stalls", kc.stalls);
-    j.kv("disconnects", kc.disconnects).kv("reconnects", kc.reconnects).kv("open_failures", kc.open_failures);
-    j.kv("foreign_camera", kc.foreign_camera).kv("ring_full", kc.ring_full);
-    j.kv("decode_skipped", kc.decode_skipped).endObject();
-  }
-  if (c.tof == boards::BoardConfig::Tof::Usb) {
-    const drv::usbtof::CounterSnapshot u = b->usbCounters();
-    j.beginObject("usb").kv("frames", u.frames).kv("drops", u.drops).kv("crc_errors", u.crc_errors);
-    j.kv("bad_headers", u.bad_headers).kv("partial_frames", u.partial_frames).kv("resyncs", u.resyncs);
-    j.kv("garbage_bytes", u.garbage_bytes).kv("seq_gaps", u.seq_gaps).kv("stalls", u.stalls);
-    j.kv("disconnects", u.disconnects).kv("reconnects", u.reconnects).kv("open_failures", u.open_failures).endObject();
-  }
-  if (c.blackbox_dir) {
-    const fw::rec::BlackBoxCounters bc = b->blackBoxCounters();
-    char last_dump[256];
-    b->lastBlackBoxDump(last_dump, sizeof last_dump);
-    j.beginObject("black_box").kv("triggers", bc.triggers).kv("coalesced", bc.coalesced).kv("dumps", bc.dumps);
-    const app::BlackBoxPlan& bp = b->blackBoxPlan();
-    j.kv("last_dump", last_dump).kv("frames_dropped", bc.frames_dropped).kv("seconds", double(bp.seconds));
-    j.kv("history_bytes", bp.history_bytes).kv("prefix_bytes", bp.prefix_bytes).kv("capped", bp.capped).endObject();
-  }
-  j.beginObject("health").kv("state", rt::health::stateName(b->lastHealth().state)).kv("checks", hc.checks);
-  j.kv("kicks_withheld", hc.kicks_withheld).kv("systemd_kicks", hc.systemd_kicks).kv("watchdog_kicks", hc.watchdog_kicks);
-  j.kv("heartbeat_toggles", hc.heartbeat_toggles).kv("warnings", hc.warnings).kv("fatals", hc.fatals);
-  j.kv("output_errors", hc.output_errors).kv("previous_boot_watchdog_reset", hs.previousBootWasWatchdogReset());
+  if (uvc_cam) uvc.writeJson(j, Counters::kRunJson, "uvc");
+  if (k2_cam) k2.writeJson(j, Counters::kRunJson, "kinect2");
+  if (c.tof == boards::BoardConfig::Tof::Usb) usb.writeJson(j, Counters::kRunJson, "usb");
+  if (c.blackbox_dir) black_box.writeJson(j, Counters::kRunJson, "black_box");
+  j.beginObject("health");
+  health.writeJson(j, Counters::kRunJson);
   j.beginArray("threads");
   for (uint32_t t = 0; t < hs.threadCount(); ++t) {
     const rt::health::ThreadHealth th = hs.thread(static_cast<rt::health::ThreadId>(t));

@@ -14,6 +14,7 @@
 #include "firmware/cli/commands.hpp"
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
+#include "firmware/cli/pacing.hpp"
 #include "firmware/cli/report.hpp"
 #include "rt_pipeline/physics/physics_stage.hpp"
 #include "rt_pipeline/pipeline.hpp"
@@ -48,26 +49,15 @@ int cmdSim(int argc, char** argv) {
   Args a("sim", argc, argv);
   rt::PipelineParams p;
   p.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
-  uint32_t frames = drv::sim::SimTofCamera::kLoopFrames, seed = 1;
-  bool paced = false, quiet = false;
+  CommonOptions opt;
+  opt.accepts = CommonOptions::kFrames | CommonOptions::kSeed | CommonOptions::kPaced | CommonOptions::kQuiet;
+  opt.frames = drv::sim::SimTofCamera::kLoopFrames;
   float centre_tol = 0.015f, axis_tol = 15.0f;
   bool physics = true;
   rt::phys::PhysicsConfig pc;
-  while (!a.done()) {
-    const char* o = a.next();
-    const int pr = parsePipelineOption(a, o, p);
-    if (pr < 0) return 2;
-    if (pr > 0) continue;
+  const int prc = parseOptions(a, opt, &p, kUsage, [&](const char* o) {
     bool ok = true;
-    if (!std::strcmp(o, "--help") || !std::strcmp(o, "-h")) {
-      std::fputs(kUsage, stdout);
-      std::fputs(kPipelineOptionsHelp, stdout);
-      return 0;
-    } else if (!std::strcmp(o, "--frames")) ok = a.u32(o, frames, 1, 100'000'000);
-    else if (!std::strcmp(o, "--seed")) ok = a.u32(o, seed, 0, 0xFFFFFFFFu);
-    else if (!std::strcmp(o, "--paced")) paced = true;
-    else if (!std::strcmp(o, "--quiet")) quiet = true;
-    else if (!std::strcmp(o, "--centre-tol")) ok = a.f32(o, centre_tol, 0.0f, 10.0f);
+    if (!std::strcmp(o, "--centre-tol")) ok = a.f32(o, centre_tol, 0.0f, 10.0f);
     else if (!std::strcmp(o, "--axis-tol")) ok = a.f32(o, axis_tol, 0.0f, 90.0f);
     else if (!std::strcmp(o, "--no-physics")) physics = false;
     else if (!std::strcmp(o, "--slab-z")) ok = a.f32(o, pc.slabs[0].z, 0.0f, 3.0f);
@@ -79,28 +69,24 @@ int cmdSim(int argc, char** argv) {
                  cr[1] != std::floor(cr[1])))
         ok = a.fail("--dice: columns and rows are whole numbers 1..64");
       if (ok) pc.slabs[0].columns = uint16_t(cr[0]), pc.slabs[0].rows = uint16_t(cr[1]);
-    }
-    else ok = a.fail("unknown option '%s' (see backreach sim --help)", o);
-    if (!ok) return 2;
-  }
+    } else return 0;
+    return ok ? 1 : -1;
+  });
+  if (prc >= 0) return prc;
+  const uint32_t frames = opt.frames, seed = opt.seed;
+  const bool quiet = opt.quiet;
 
-  drv::PosixClock wall;
-  drv::ManualClock sim_clock;
-  hal::Clock& cam_clock = paced ? static_cast<hal::Clock&>(wall) : static_cast<hal::Clock&>(sim_clock);
-  drv::sim::SimConfig sc;
-  sc.seed = seed;
+  FramePacer pacer(opt.paced);
+  drv::PosixClock& wall = pacer.wall();
   // Start-up: every large buffer is reserved here, before the first frame.
-  auto cam = std::make_unique<drv::sim::SimTofCamera>(sc, cam_clock);
-  auto frame = std::make_unique<hal::TofFrame>();
-  if (frame->reserve(cam->info().width, cam->info().height) != fw::Status::Ok) return a.fail("no memory for a frame"), 1;
-  p.camera_to_display = cam->cameraToDisplay();
-  const char* why = nullptr;
-  if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
-  auto pipeline = std::make_unique<rt::Pipeline>(p, wall);
-  if (pipeline->reserveFor(cam->info().width, cam->info().height) != fw::Status::Ok)
-    return a.fail("no memory for the pipeline"), 1;
+  SimRig rig;
+  if (const int rc = rig.start(a, opt.seed, pacer, p)) return rc;
+  drv::sim::SimTofCamera* cam = rig.cam.get();
+  hal::TofFrame* frame = rig.frame.get();
+  rt::Pipeline* pipeline = rig.pipeline.get();
   if (cam->startStream() != fw::Status::Ok) return a.fail("simulated camera failed to start"), 1;
   auto phys = std::make_unique<rt::phys::PhysicsStage>();
+  const char* why = nullptr;
   if (physics) {
     const fw::Status ps = phys->init(pc, &why);
     if (ps == fw::Status::InvalidArg) return a.fail("physics: %s", why), 2;
@@ -116,20 +102,9 @@ int cmdSim(int argc, char** argv) {
   uint32_t max_moved = 0, max_fallen = 0, phys_errors = 0, camera_misses = 0;
   uint32_t present = 0, detected_present = 0, within = 0, within_tracked = 0, absent = 0, false_raw = 0,
            false_tracked = 0;
-  int64_t next = cam_clock.nowNs();
   const int64_t t_start = wall.nowNs();
   for (uint32_t i = 0; i < frames; ++i) {
-    if (paced) {
-      wall.sleepUntilNs(next);
-      next += cfg::kFramePeriodNs;
-    } else if (i > 0) {
-      sim_clock.advanceNs(cfg::kFramePeriodNs);
-    }
-    fw::Status s = cam->poll(*frame);
-    for (int tries = 0; s == fw::Status::NotReady && tries < 100 && paced; ++tries) {
-      wall.sleepUntilNs(wall.nowNs() + 1'000'000);
-      s = cam->poll(*frame);
-    }
+    const fw::Status s = pacer.next(i, *cam, *frame);
     if (s != fw::Status::Ok) {
       std::fprintf(stderr, "backreach sim: frame %u: camera: %s\n", i, fw::statusName(s));
       ++camera_misses;
@@ -182,15 +157,7 @@ int cmdSim(int argc, char** argv) {
     }
     if (!quiet) {
       j.beginObject();
-      j.kv("frame", r.seq);
-      j.kv("t_ms", double(r.t_capture_ns) * 1e-6);
-      j.kv("state", rt::trackStateName(r.state));
-      if (!r.detected) j.kv("reason", rt::noHandReasonName(r.reason));
-      writeCounts(j, r.counts);
-      if (r.hand) {
-        writeBox(j, "box", r.box);
-        writeBox(j, "box_display", r.box_display);
-      }
+      writeFrameHead(j, "frame", r);
       j.beginObject("truth");
       j.kv("present", truth.present);
       if (truth.present) {
@@ -203,13 +170,7 @@ int cmdSim(int argc, char** argv) {
       j.kv("tracked_centre_m", e_tr);
       j.kv("axis_deg", ax);
       j.endObject();
-      j.beginObject("time_us");
-      int64_t total = 0;
-      for (int st = 0; st < rt::kStageCount; ++st) {
-        j.kv(rt::stageName(uint8_t(st)), double(r.stage_ns[st]) * 1e-3);
-        total += r.stage_ns[st];
-      }
-      j.kv("total", double(total) * 1e-3);
+      beginFrameTimes(j, r);
       if (physics) j.kv("physics", double(phys_ns) * 1e-3);
       j.endObject();
       if (physics) {

@@ -16,9 +16,11 @@
 #include "drivers/usb_tof/usb_tof_camera.hpp"
 #include "drivers/uvc_depth/uvc_depth_camera.hpp"
 #include "drivers/v4l2/v4l2_io.hpp"
+#include "firmware/cli/camera_counters.hpp"
 #include "firmware/cli/commands.hpp"
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
+#include "firmware/cli/pacing.hpp"
 #include "firmware/cli/report.hpp"
 #include "rt_pipeline/pipeline.hpp"
 
@@ -60,93 +62,24 @@ bool parseHex16(Args& a, const char* opt, uint16_t& out) {
   return true;
 }
 
-void writeUvcCounters(Json& j, const drv::uvc::UvcCounters& c) {
-  j.beginObject("counters");
-  j.kv("frames", c.frames);
-  j.kv("seq_gaps", c.seq_gaps);
-  j.kv("error_buffers", c.error_buffers);
-  j.kv("short_buffers", c.short_buffers);
-  j.kv("stalls", c.stalls);
-  j.kv("disconnects", c.disconnects);
-  j.kv("reconnects", c.reconnects);
-  j.kv("open_failures", c.open_failures);
-  j.kv("ioctl_errors", c.ioctl_errors);
-  j.kv("non_monotonic", c.non_monotonic);
-  j.kv("ir_frames", c.ir_frames);
-  j.kv("ir_unmatched", c.ir_unmatched);
-  j.kv("ir_bad_buffers", c.ir_bad_buffers);
-  j.endObject();
-}
-
-void writeCounters(Json& j, const drv::usbtof::CounterSnapshot& c) {
-  j.beginObject("counters");
-  j.kv("frames", c.frames);
-  j.kv("drops", c.drops);
-  j.kv("crc_errors", c.crc_errors);
-  j.kv("bad_headers", c.bad_headers);
-  j.kv("partial_frames", c.partial_frames);
-  j.kv("resyncs", c.resyncs);
-  j.kv("garbage_bytes", c.garbage_bytes);
-  j.kv("seq_gaps", c.seq_gaps);
-  j.kv("seq_stale", c.seq_stale);
-  j.kv("transfer_errors", c.transfer_errors);
-  j.kv("disconnects", c.disconnects);
-  j.kv("stalls", c.stalls);
-  j.kv("open_failures", c.open_failures);
-  j.kv("reconnects", c.reconnects);
-  j.kv("cancel_timeouts", c.cancel_timeouts);
-  j.endObject();
-}
-
-void writeKinect2Counters(Json& j, const kinect2::CameraCounters& c) {
-  j.beginObject("counters");
-  j.kv("frames", c.frames);
-  j.kv("incomplete", c.incomplete);
-  j.kv("lost", c.lost);
-  j.kv("bad_footer", c.bad_footer);
-  j.kv("short_subpackets", c.short_subpackets);
-  j.kv("overflows", c.overflows);
-  j.kv("packet_errors", c.packet_errors);
-  j.kv("transfer_errors", c.transfer_errors);
-  j.kv("decode_errors", c.decode_errors);
-  j.kv("command_timeouts", c.command_timeouts);
-  j.kv("command_attempts", c.command_attempts);
-  j.kv("stalls", c.stalls);
-  j.kv("disconnects", c.disconnects);
-  j.kv("reconnects", c.reconnects);
-  j.kv("open_failures", c.open_failures);
-  j.kv("foreign_camera", c.foreign_camera);
-  j.kv("cancel_timeouts", c.cancel_timeouts);
-  j.kv("resubmit_failures", c.resubmit_failures);
-  j.kv("ring_full", c.ring_full);
-  j.kv("decode_skipped", c.decode_skipped);
-  j.endObject();
-}
-
 }  // namespace
 
 int cmdTof(int argc, char** argv) {
   Args a("tof", argc, argv);
   rt::PipelineParams p;
   drv::usbtof::StreamerConfig sc;
-  uint32_t frames = 100, timeout_s = 30, integration = sc.integration_us, modulation = sc.modulation_100khz,
+  CommonOptions opt;
+  opt.accepts = CommonOptions::kFrames | CommonOptions::kQuiet;
+  opt.frames = 100;
+  uint32_t timeout_s = 30, integration = sc.integration_us, modulation = sc.modulation_100khz,
            period = sc.frame_period_ms, stall_ms = 500;
-  bool quiet = false;
   const char* driver = "usb";
   drv::uvc::UvcDepthConfig uc;
   kinect2::CameraConfig kc;
   bool vid_set = false, pid_set = false;
-  while (!a.done()) {
-    const char* o = a.next();
-    const int pr = parsePipelineOption(a, o, p);
-    if (pr < 0) return 2;
-    if (pr > 0) continue;
+  const int prc = parseOptions(a, opt, &p, kUsage, [&](const char* o) {
     bool ok = true;
-    if (!std::strcmp(o, "--help") || !std::strcmp(o, "-h")) {
-      std::fputs(kUsage, stdout);
-      std::fputs(kPipelineOptionsHelp, stdout);
-      return 0;
-    } else if (!std::strcmp(o, "--driver")) {
+    if (!std::strcmp(o, "--driver")) {
       ok = a.str(o, driver);
       if (ok && std::strcmp(driver, "usb") && std::strcmp(driver, "uvc") && std::strcmp(driver, "kinect2"))
         ok = a.fail("--driver: '%s' is not usb, uvc or kinect2", driver);
@@ -167,15 +100,13 @@ int cmdTof(int argc, char** argv) {
       ok = a.str(o, d);
       if (ok && std::strlen(d) >= sizeof uc.sysfs_root) ok = a.fail("--sysfs: path too long");
       if (ok) std::snprintf(uc.sysfs_root, sizeof uc.sysfs_root, "%s", d);
-    }
-    else if (!std::strcmp(o, "--serial")) {
-      const char* s = nullptr;
-      ok = a.str(o, s);
-      if (ok && std::strlen(s) >= sizeof sc.serial)
+    } else if (!std::strcmp(o, "--serial")) {
+      const char* sn = nullptr;
+      ok = a.str(o, sn);
+      if (ok && std::strlen(sn) >= sizeof sc.serial)
         ok = a.fail("--serial: longer than %zu characters", sizeof sc.serial - 1);
-      if (ok) std::snprintf(sc.serial, sizeof sc.serial, "%s", s);
-    } else if (!std::strcmp(o, "--frames")) ok = a.u32(o, frames, 1, 100'000'000);
-    else if (!std::strcmp(o, "--timeout")) ok = a.u32(o, timeout_s, 1, 86'400);
+      if (ok) std::snprintf(sc.serial, sizeof sc.serial, "%s", sn);
+    } else if (!std::strcmp(o, "--timeout")) ok = a.u32(o, timeout_s, 1, 86'400);
     else if (!std::strcmp(o, "--integration"))
       ok = a.u32(o, integration, drv::usbtof::kIntegrationUsMin, drv::usbtof::kIntegrationUsMax);
     else if (!std::strcmp(o, "--modulation"))
@@ -183,10 +114,12 @@ int cmdTof(int argc, char** argv) {
     else if (!std::strcmp(o, "--period"))
       ok = a.u32(o, period, drv::usbtof::kFramePeriodMsMin, drv::usbtof::kFramePeriodMsMax);
     else if (!std::strcmp(o, "--stall-ms")) ok = a.u32(o, stall_ms, 10, 60'000);
-    else if (!std::strcmp(o, "--quiet")) quiet = true;
-    else ok = a.fail("unknown option '%s' (see backreach tof --help)", o);
-    if (!ok) return 2;
-  }
+    else return 0;
+    return ok ? 1 : -1;
+  });
+  if (prc >= 0) return prc;
+  const uint32_t frames = opt.frames;
+  const bool quiet = opt.quiet;
   sc.integration_us = static_cast<uint16_t>(integration);
   sc.modulation_100khz = static_cast<uint16_t>(modulation);
   sc.frame_period_ms = static_cast<uint16_t>(period);
@@ -269,11 +202,8 @@ int cmdTof(int argc, char** argv) {
   const int64_t deadline = t_start + int64_t{timeout_s} * 1'000'000'000;
   bool announced = false;
   while (got < frames && clock.nowNs() < deadline) {
-    const fw::Status s = cam->poll(*frame);
-    if (s != fw::Status::Ok) {
-      clock.sleepUntilNs(clock.nowNs() + 2'000'000);
-      continue;
-    }
+    // Any failure is retried until --timeout: the drivers reconnect on their own.
+    if (pollFrame(*cam, *frame, clock, deadline, 2'000'000, true) != fw::Status::Ok) break;
     if (!announced) {
       const hal::TofDeviceInfo info = cam->info();
       std::fprintf(stderr, "backreach tof: streaming from %s serial %s firmware %s, %ux%u\n", id, info.serial,
@@ -290,15 +220,7 @@ int cmdTof(int argc, char** argv) {
     hands += r.hand;
     if (!quiet) {
       j.beginObject();
-      j.kv("seq", frame->seq);
-      j.kv("t_ms", double(r.t_capture_ns) * 1e-6);
-      j.kv("state", rt::trackStateName(r.state));
-      if (!r.detected) j.kv("reason", rt::noHandReasonName(r.reason));
-      writeCounts(j, r.counts);
-      if (r.hand) {
-        writeBox(j, "box", r.box);
-        writeBox(j, "box_display", r.box_display);
-      }
+      writeFrameHead(j, "seq", r);
       j.endObject();
       j.line();
     }
@@ -322,44 +244,27 @@ int cmdTof(int argc, char** argv) {
   j.kv("driver", driver);
   if (usb) {
     j.kv("hotplug", usb->hotplugSupported());
-    writeCounters(j, c);
+    usbCounters(c).writeJson(j, Counters::kJson, "counters");
   } else if (k2) {
     j.kv("width", uint32_t{info.width});
     j.kv("height", uint32_t{info.height});
     j.kv("state", kinect2::cameraStateName(k2->state()));
-    writeKinect2Counters(j, kcc);
+    kinect2Counters(kcc, "", info).writeJson(j, Counters::kJson, "counters");
   } else {
     j.kv("width", uint32_t{info.width});
     j.kv("height", uint32_t{info.height});
     j.kv("mode", rep);
     j.kv("infrared", uvc_cam->hasInfrared());
-    writeUvcCounters(j, uvcc);
+    uvcCounters(uvcc, "", false).writeJson(j, Counters::kJson, "counters");
   }
   times.write(j, "time_us");
   j.endObject();
   j.endObject();
   j.line();
-  if (k2) {
-    std::fprintf(stderr,
-                 "backreach tof: %u/%u frames; incomplete %llu, lost %llu, bad footers %llu, packet errors %llu, "
-                 "command timeouts %llu, stalls %llu, disconnects %llu, reconnects %llu\n",
-                 got, frames, (unsigned long long)kcc.incomplete, (unsigned long long)kcc.lost,
-                 (unsigned long long)kcc.bad_footer, (unsigned long long)kcc.packet_errors,
-                 (unsigned long long)kcc.command_timeouts, (unsigned long long)kcc.stalls,
-                 (unsigned long long)kcc.disconnects, (unsigned long long)kcc.reconnects);
-  } else if (uvc_cam) {
-    std::fprintf(stderr,
-                 "backreach tof: %u/%u frames; sequence gaps %llu, error buffers %llu, short buffers %llu, stalls %llu, "
-                 "disconnects %llu, reconnects %llu\n",
-                 got, frames, (unsigned long long)uvcc.seq_gaps, (unsigned long long)uvcc.error_buffers,
-                 (unsigned long long)uvcc.short_buffers, (unsigned long long)uvcc.stalls,
-                 (unsigned long long)uvcc.disconnects, (unsigned long long)uvcc.reconnects);
-  } else {
-    std::fprintf(stderr,
-                 "backreach tof: %u/%u frames; drops %llu, crc errors %llu, resyncs %llu, stalls %llu, reconnects %llu\n",
-                 got, frames, (unsigned long long)c.drops, (unsigned long long)c.crc_errors,
-                 (unsigned long long)c.resyncs, (unsigned long long)c.stalls, (unsigned long long)c.reconnects);
-  }
+  std::fprintf(stderr, "backreach tof: %u/%u frames; ", got, frames);
+  const Counters summary = k2 ? kinect2Counters(kcc, "", info) : uvc_cam ? uvcCounters(uvcc, "", false) : usbCounters(c);
+  summary.writeText(stderr, Counters::kShort);
+  std::fputc('\n', stderr);
   if (got < frames) {
     std::fprintf(stderr, "backreach tof: %u of the %u frames asked for within --timeout %u s%s\n", got, frames,
                  timeout_s, announced ? "" : " (no camera streamed)");

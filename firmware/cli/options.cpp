@@ -93,6 +93,20 @@ const char* const kPipelineOptionsHelp =
     "  --min-hand-points N    fewer points: no hand (default 80)\n"
     "  --no-tracking          no gating, sign continuity or smoothing between frames\n";
 
+int parseCommonOption(Args& a, const char* o, CommonOptions& c) {
+  auto is = [&](const char* name, uint32_t bit) { return (c.accepts & bit) && std::strcmp(o, name) == 0; };
+  auto r = [](bool ok) { return ok ? 1 : -1; };
+  if (is("--frames", CommonOptions::kFrames)) return r(a.u32(o, c.frames, c.frames_min, c.frames_max));
+  if (is("--seed", CommonOptions::kSeed)) return r(a.u32(o, c.seed, 0, 0xFFFFFFFFu));
+  if (is("--paced", CommonOptions::kPaced)) return c.paced = true, 1;
+  if (is("--unpaced", CommonOptions::kUnpaced)) return c.paced = false, 1;
+  if (is("--quiet", CommonOptions::kQuiet)) return c.quiet = true, 1;
+  if (is("--board", CommonOptions::kBoard)) return r(a.str(o, c.board));
+  if (is("--config", CommonOptions::kConfig)) return r(a.str(o, c.config));
+  if (is("--json", CommonOptions::kJson)) return c.json = true, 1;
+  return 0;
+}
+
 int parsePipelineOption(Args& a, const char* o, rt::PipelineParams& p) {
   auto is = [&](const char* name) { return std::strcmp(o, name) == 0; };
   auto r = [](bool ok) { return ok ? 1 : -1; };

@@ -41,6 +41,81 @@ void writeCounts(Json& j, const rt::StageCounts& c) {
   j.endObject();
 }
 
+void writeFrameHead(Json& j, const char* seq_key, const rt::FrameResult& r) {
+  j.kv(seq_key, r.seq);
+  j.kv("t_ms", double(r.t_capture_ns) * 1e-6);
+  j.kv("state", rt::trackStateName(r.state));
+  if (!r.detected) j.kv("reason", rt::noHandReasonName(r.reason));
+  writeCounts(j, r.counts);
+  if (r.hand) {
+    writeBox(j, "box", r.box);
+    writeBox(j, "box_display", r.box_display);
+  }
+}
+
+void beginFrameTimes(Json& j, const rt::FrameResult& r) {
+  j.beginObject("time_us");
+  int64_t total = 0;
+  for (int st = 0; st < rt::kStageCount; ++st) {
+    j.kv(rt::stageName(uint8_t(st)), double(r.stage_ns[st]) * 1e-3);
+    total += r.stage_ns[st];
+  }
+  j.kv("total", double(total) * 1e-3);
+}
+
+Counters& Counters::add(const Entry& e) {
+  if (n_ < kMax) e_[n_++] = e;  // a table is written in the source: kMax is checked by its tests' output
+  return *this;
+}
+Counters& Counters::u(uint8_t views, const char* key, const char* text, uint64_t v, const char* sep) {
+  return add({views, Kind::U64, key, text, sep, v, 0, nullptr});
+}
+Counters& Counters::scaled(uint8_t views, const char* key, const char* text, uint64_t v, double scale, const char* sep) {
+  return add({views, Kind::Scaled, key, text, sep, v, scale, nullptr});
+}
+Counters& Counters::f(uint8_t views, const char* key, const char* text, double v, const char* sep) {
+  return add({views, Kind::F64, key, text, sep, 0, v, nullptr});
+}
+Counters& Counters::s(uint8_t views, const char* key, const char* text, const char* v, const char* sep) {
+  return add({views, Kind::Str, key, text, sep, 0, 0, v});
+}
+Counters& Counters::b(uint8_t views, const char* key, bool v) {
+  return add({views, Kind::Bool, key, nullptr, nullptr, v ? 1u : 0u, 0, nullptr});
+}
+
+void Counters::writeJson(Json& j, uint8_t view, const char* object) const {
+  if (object) j.beginObject(object);
+  for (uint32_t i = 0; i < n_; ++i) {
+    const Entry& e = e_[i];
+    if (!(e.views & view) || !e.key) continue;
+    switch (e.kind) {
+      case Kind::U64:
+      case Kind::Scaled: j.kv(e.key, e.u); break;
+      case Kind::F64: j.kv(e.key, e.f); break;
+      case Kind::Str: j.kv(e.key, e.s); break;
+      case Kind::Bool: j.kv(e.key, e.u != 0); break;
+    }
+  }
+  if (object) j.endObject();
+}
+
+void Counters::writeText(FILE* f, uint8_t view) const {
+  bool first = true;
+  for (uint32_t i = 0; i < n_; ++i) {
+    const Entry& e = e_[i];
+    if (!(e.views & view) || !e.text) continue;
+    if (!first) std::fputs(e.sep, f);
+    first = false;
+    switch (e.kind) {
+      case Kind::U64: std::fprintf(f, e.text, static_cast<unsigned long long>(e.u)); break;
+      case Kind::Scaled: std::fprintf(f, e.text, double(e.u) * e.f); break;
+      case Kind::F64: std::fprintf(f, e.text, e.f); break;
+      case Kind::Str: std::fprintf(f, e.text, e.s); break;
+      case Kind::Bool: std::fputs(e.text, f); break;
+    }
+  }
+}
+
 void StageTimes::add(const rt::FrameResult& r) {
   int64_t t = 0;
   for (int s = 0; s < rt::kStageCount; ++s) {

@@ -11,6 +11,52 @@ namespace cli {
 
 void writeBox(Json& j, const char* key, const rt::HandBox& b);
 void writeCounts(Json& j, const rt::StageCounts& c);
+//! The head of a frame's JSON line as sim, replay and tof print it: `seq_key` with the frame's number, t_ms,
+//! state, the reason when no hand was detected, the stage counts, the boxes when a hand is reported. The
+//! caller has begun the line's object and ends it.
+void writeFrameHead(Json& j, const char* seq_key, const rt::FrameResult& r);
+//! Opens "time_us" with each stage's time and the total in microseconds; the caller may add to it, and ends it.
+void beginFrameTimes(Json& j, const rt::FrameResult& r);
+
+//! A group of counters, each named once with its JSON key and its words in the text line, written by two
+//! formatters (JSON, text). A counter shows in the views its mask names, so one table serves every report
+//! of the same counters (a command's JSON summary, its text summary, a progress line).
+class Counters {
+ public:
+  //! The views: the full JSON (every counter the driver keeps), the firmware run's JSON, its text, a progress
+  //! line, a short text line. A command picks the one it writes.
+  enum View : uint8_t { kJson = 1, kRunJson = 2, kText = 4, kProgress = 8, kShort = 16 };
+  static constexpr uint8_t kAll = 0xff;
+  //! `text`: a printf format with one conversion for the value (%llu, %s, %.1f...; a text-scaled count is a
+  //! double); null: JSON only. `key` null: text only. `sep`: what stands before it in the text line.
+  Counters& u(uint8_t views, const char* key, const char* text, uint64_t v, const char* sep = ", ");
+  //! A count shown in the text as a double, v * scale (bytes as MB...).
+  Counters& scaled(uint8_t views, const char* key, const char* text, uint64_t v, double scale, const char* sep = ", ");
+  Counters& f(uint8_t views, const char* key, const char* text, double v, const char* sep = ", ");
+  Counters& s(uint8_t views, const char* key, const char* text, const char* v, const char* sep = ", ");
+  Counters& b(uint8_t views, const char* key, bool v);
+  //! The counters of `view` as key/value pairs of the current object (`object` null) or of a new one.
+  void writeJson(Json& j, uint8_t view, const char* object = nullptr) const;
+  //! The counters of `view` as one run of text (no newline).
+  void writeText(FILE* f, uint8_t view) const;
+
+ private:
+  enum class Kind : uint8_t { U64, Scaled, F64, Str, Bool };
+  struct Entry {
+    uint8_t views;
+    Kind kind;
+    const char* key;
+    const char* text;
+    const char* sep;
+    uint64_t u;
+    double f;
+    const char* s;
+  };
+  Counters& add(const Entry& e);
+  static constexpr uint32_t kMax = 32;
+  Entry e_[kMax];
+  uint32_t n_ = 0;
+};
 
 //! Per-stage timing samples over repeated runs or frames; reports median, p99 and max in microseconds.
 class StageTimes {

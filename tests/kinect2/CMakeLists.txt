@@ -54,6 +54,7 @@ backreach_umockdev_test(test_kinect2_emulated SOURCES test_kinect2_emulated.cpp 
 # `backreach tof --driver kinect2` against the emulated sensor, in-process (the command's sources compiled in).
 backreach_umockdev_test(test_kinect2_cli
                         SOURCES test_kinect2_cli.cpp kinect2_emulator.cpp ${_cli}/cmd_tof.cpp ${_cli}/options.cpp ${_cli}/report.cpp
+                        ${_cli}/pacing.cpp ${_cli}/camera_counters.cpp
                         LIBS drivers_kinect2 drivers_usb_tof drivers_uvc_depth drivers_sim drivers_posix rt_pipeline kinect2_test_scene
                         TIMEOUT 300 ONE_ENTRY kinect2_cli LABELS cli usb SKIP_REGEX KINECT2_EMULATION_UNAVAILABLE)
 # `backreach run --board kiosk` (tof.driver = "kinect2") against the emulated sensor, then --record / replay.

@@ -14,10 +14,12 @@ backreach_umockdev_test(test_usb_tof_emulated SOURCES test_usb_tof_emulated.cpp 
 # not depend on every other subcommand of the tool).
 backreach_umockdev_test(test_usb_tof_cli
                         SOURCES test_usb_tof_cli.cpp tof_emulator.cpp ${_cli}/cmd_tof.cpp ${_cli}/options.cpp ${_cli}/report.cpp
+                        ${_cli}/pacing.cpp ${_cli}/camera_counters.cpp
                         LIBS drivers_usb_tof drivers_uvc_depth drivers_kinect2 drivers_sim drivers_posix rt_pipeline
                         TIMEOUT 300 ONE_ENTRY usb_tof_cli LABELS cli usb SKIP_REGEX USB_TOF_EMULATION_UNAVAILABLE)
 # `backreach run --board kiosk` against the emulator, in-process (cmd_run and the board, with faults).
 backreach_umockdev_test(test_run_kiosk SOURCES test_run_kiosk.cpp tof_emulator.cpp ${_cli}/cmd_run.cpp ${_cli}/options.cpp
+                        ${_cli}/report.cpp ${_cli}/camera_counters.cpp
                         LIBS fw_boards fw_config drivers_usb_tof drivers_sim drivers_posix rt_pipeline
                         TIMEOUT 400 ONE_ENTRY usb_run_kiosk LABELS cli usb SKIP_REGEX USB_TOF_EMULATION_UNAVAILABLE)
 
