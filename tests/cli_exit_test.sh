@@ -29,6 +29,8 @@ expect "tof uvc without a camera: exit 1" 1 '0 of the 5 frames asked for within 
   tof --driver uvc --sysfs "$tmp/empty-sysfs" --fx 400 --fy 400 --cx 320 --cy 240 --frames 5 --timeout 1 --quiet
 expect "tof usb without a camera: exit 1" 1 '0 of the 3 frames asked for within --timeout 1 s' -- \
   tof --vid 0001 --pid 0001 --frames 3 --timeout 1 --quiet
+expect "tof kinect2 without a camera: exit 1" 1 '0 of the 2 frames asked for within --timeout 1 s' -- \
+  tof --driver kinect2 --frames 2 --timeout 1 --quiet
 expect "tof bad option: exit 2" 2 "unknown option '--frobnicate'" -- tof --frobnicate
 
 expect "detect unreadable input: exit 1" 1 'nope.pcd' -- detect "$tmp/nope.pcd"
@@ -38,10 +40,14 @@ expect "detect --dump where no folder can be made: exit 1" 1 'cannot create' -- 
   detect "$tmp/grid.pcd" --dump /nonexistent/dump
 expect "record to an unwritable file: exit 1" 1 'backreach record: .*nonexistent' -- \
   record --frames 2 --out /nonexistent/x.rec
+expect "record with a black box where no folder is: exit 1" 1 "black box: '/nonexistent/bb' is not a directory" -- \
+  record --frames 2 --out "$tmp/bb.rec" --black-box /nonexistent/bb
 expect "replay of a missing recording: exit 1" 1 'backreach replay: .*nope.rec' -- replay "$tmp/nope.rec"
 expect "replay of garbage: exit 1" 1 'backreach replay: ' -- replay "$tmp/noise.bin"
 expect "render PNGs where no folder can be made: exit 1" 1 'cannot create' -- \
   render --frames 1 --size 32x32 --png /nonexistent/png --quiet
+expect "render a video to an unwritable file: exit 1" 1 'v.y4m: cannot create' -- \
+  render --frames 1 --size 32x32 --video /nonexistent/v.y4m --quiet
 expect "face on a missing image: exit 1" 1 'nope.pgm' -- face "$tmp/nope.pgm"
 expect "face on a folder without frames: exit 1" 1 'no .pgm or .png frames' -- face "$tmp/no-logs"
 expect "log of a missing file: exit 1" 1 'nope.log' -- log "$tmp/nope.log"
@@ -53,6 +59,9 @@ expect "log --html fleet with a folder without logs: exit 1" 1 '1 of 2 kiosk fol
   log --html "$tmp/fleet.html" "$tmp/kiosk-a" "$tmp/no-logs"
 expect "config check of a bad file: exit 1" 1 'bad.toml' -- config check "$tmp/bad.toml"
 expect "config check of a missing file: exit 1" 1 'nope.toml' -- config check "$tmp/nope.toml"
+expect "config show of a bad file: exit 1" 1 'bad.toml' -- config show "$tmp/bad.toml"
+expect "calibrate from a bad configuration: exit 1" 1 'fix the configuration first' -- \
+  calibrate --config "$tmp/bad.toml" --quiet
 expect "run with an unwritable log: exit 1" 1 'cannot open the deadline log' -- run --log /nonexistent/x.log --frames 1
 # A deadline log that stops growing after 1 kB (RLIMIT_FSIZE; SIGXFSZ ignored, so each write past it fails
 # with EFBIG): the header and four records fit, the stalled frames' records do not.
