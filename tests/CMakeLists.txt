@@ -24,6 +24,8 @@ backreach_test(test_io SOURCES test_io.cpp LIBS fw_io)
 backreach_test(test_sim_tof SOURCES test_sim_tof.cpp LIBS drivers_sim drivers_posix test_alloc_counter)
 backreach_test(test_knn SOURCES test_knn.cpp LIBS rt_pipeline fw_io)
 backreach_test(test_clusterer SOURCES test_clusterer.cpp LIBS rt_pipeline)
+backreach_test(test_pixel_stage SOURCES test_pixel_stage.cpp LIBS rt_pipeline)
+backreach_test(test_hand_tracker SOURCES test_hand_tracker.cpp LIBS rt_pipeline)
 backreach_test(test_pipeline SOURCES test_pipeline.cpp LIBS rt_pipeline fw_io drivers_sim drivers_posix)
 # detect at full resolution on a PCL-sized cloud against PCL's outlier removal (runs the tool).
 backreach_test(test_detect_pcl SOURCES test_detect_pcl.cpp LIBS fw_io)
