@@ -60,7 +60,11 @@ void Clusterer::run(std::span<const Point> points, const NeighbourView& knn, con
   }
   const uint32_t m = static_cast<uint32_t>(clusters_.size());
   std::fill(sums_.begin(), sums_.begin() + m * 3, 0.0);
-  for (uint32_t c = 0; c < m; ++c) clusters_[c].min_z = INFINITY;
+  for (uint32_t c = 0; c < m; ++c) {
+    clusters_[c].min_z = INFINITY;
+    clusters_[c].lo = {INFINITY, INFINITY, INFINITY};
+    clusters_[c].hi = {-INFINITY, -INFINITY, -INFINITY};
+  }
   for (uint32_t i = 0; i < n; ++i) {
     if (inlier && !inlier[i]) continue;
     const uint32_t root = find(i);
@@ -74,6 +78,8 @@ void Clusterer::run(std::span<const Point> points, const NeighbourView& knn, con
     sums_[c * 3 + 1] += p.y;
     sums_[c * 3 + 2] += p.z;
     ci.min_z = std::min(ci.min_z, p.z);
+    ci.lo = {std::min(ci.lo.x, p.x), std::min(ci.lo.y, p.y), std::min(ci.lo.z, p.z)};
+    ci.hi = {std::max(ci.hi.x, p.x), std::max(ci.hi.y, p.y), std::max(ci.hi.z, p.z)};
     ci.in_volume += volume.contains(to_display.apply(p)) ? 1u : 0u;
   }
   for (uint32_t c = 0; c < m; ++c) {

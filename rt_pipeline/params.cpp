@@ -34,6 +34,14 @@ const char* noHandReasonName(NoHandReason r) {
   }
   return "?";
 }
+const char* rejectReasonName(RejectReason r) {
+  switch (r) {
+    case RejectReason::TooFewPoints: return "too_few_points";
+    case RejectReason::TooSmall: return "smaller_than_a_hand";
+    case RejectReason::OutsideVolume: return "outside_volume";
+  }
+  return "?";
+}
 const char* trackStateName(TrackState s) {
   switch (s) {
     case TrackState::NoHand: return "no_hand";
@@ -68,6 +76,7 @@ fw::Status validate(const PipelineParams& p, const char** what) {
     return bad("cluster_tolerance_m: (0, 1]");
   if (p.min_cluster_points < 1) return bad("min_cluster_points: >= 1");
   if (p.min_hand_points < 3) return bad("min_hand_points: >= 3");
+  if (!(p.min_hand_size_m >= 0.0f && p.min_hand_size_m <= 1.0f)) return bad("min_hand_size_m: 0..1");
   if (!finite(p.gate_m) || p.gate_m <= 0) return bad("gate_m: > 0");
   if (p.lost_after_frames < 1 || p.lost_after_frames > 1000) return bad("lost_after_frames: 1..1000");
   if (!finite(p.smooth_min_cutoff_hz) || p.smooth_min_cutoff_hz <= 0 || !finite(p.smooth_beta) || p.smooth_beta < 0 ||

@@ -87,7 +87,7 @@ fw::Status Pipeline::processCloud(std::span<const Point> cloud, FrameResult& out
   return detect(out);
 }
 
-uint32_t Pipeline::choose(bool& gated) const {
+uint32_t Pipeline::choose(bool& gated, FrameResult& out) const {
   const auto cl = clusterer_.clusters();
   Point g{};
   const bool use_gate = tracker_.gate(g);
@@ -95,15 +95,33 @@ uint32_t Pipeline::choose(bool& gated) const {
   for (int pass = use_gate ? 0 : 1; pass < 2; ++pass) {
     uint32_t best = Clusterer::kNone;
     float best_score = 0;
+    out.rejected_count = 0;
+    auto reject = [&](uint32_t c, RejectReason why) {
+      if (out.rejected_count < kMaxRejected)
+        out.rejected[out.rejected_count] = {c, cl[c].points, cl[c].sizeM(), cl[c].centroid_range_m, why};
+      ++out.rejected_count;
+    };
     for (uint32_t c = 0; c < cl.size(); ++c) {
       if (pass == 0 && hal::norm(cl[c].centroid - g) > p_.gate_m) continue;
-      if (cl[c].points < p_.min_hand_points) continue;
+      // Hand-sized: enough points for the box fit, and physically large enough (a speck in front of the
+      // hand can have as many points as a hand at a coarser stride).
+      if (cl[c].points < p_.min_hand_points) {
+        reject(c, RejectReason::TooFewPoints);
+        continue;
+      }
+      if (cl[c].sizeM() < p_.min_hand_size_m) {
+        reject(c, RejectReason::TooSmall);
+        continue;
+      }
       float score = 0;
       switch (p_.rule) {
         case ClusterRule::Largest: score = float(cl[c].points); break;
         case ClusterRule::Nearest: score = -cl[c].centroid_range_m; break;
         case ClusterRule::InVolume:
-          if (cl[c].in_volume < p_.min_hand_points) continue;
+          if (cl[c].in_volume < p_.min_hand_points) {
+            reject(c, RejectReason::OutsideVolume);
+            continue;
+          }
           score = float(cl[c].in_volume);
           break;
       }
@@ -152,7 +170,7 @@ fw::Status Pipeline::detect(FrameResult& out) {
   lap(kStageCluster);
 
   bool gated = false;
-  const uint32_t chosen = c.clusters ? choose(gated) : Clusterer::kNone;
+  const uint32_t chosen = c.clusters ? choose(gated, out) : Clusterer::kNone;
   HandBox raw{};
   bool ok = false;
   NoHandReason reason = NoHandReason::NoCluster;

@@ -63,7 +63,7 @@ class Pipeline {
 
  private:
   fw::Status detect(FrameResult& out);
-  uint32_t choose(bool& gated) const;
+  uint32_t choose(bool& gated, FrameResult& out) const;
 
   PipelineParams p_;
   const hal::Clock& clock_;

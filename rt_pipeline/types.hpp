@@ -50,8 +50,11 @@ struct PipelineParams {
   // Step 8: which cluster is the hand.
   ClusterRule rule = ClusterRule::Largest;
   Volume volume{};                  //!< for ClusterRule::InVolume
-  // Hand box.
-  uint32_t min_hand_points = 80;    //!< fewer points than this: "no hand"
+  // Hand box. A cluster is a hand candidate when it has enough points for the box fit and is physically
+  // hand-sized: the point count depends on the down-sampling stride (a 3 cm speck at stride 2 can have as
+  // many points as a hand at stride 3), the size does not.
+  uint32_t min_hand_points = 80;    //!< fewer points (in the down-sampled cloud) than this: "no hand"
+  float min_hand_size_m = 0.05f;    //!< a bounding-box diagonal below this: too small for a hand (0: any)
   // Tracking by detection.
   bool tracking = true;
   float gate_m = 0.15f;             //!< clusters whose centroid is this far from the last hand are not preferred
@@ -80,6 +83,19 @@ struct HandBox {
 };
 
 enum class NoHandReason : uint8_t { None, LearningBackground, NoForeground, NoCluster, TooFewPoints };
+
+//! Why the cluster choice passed over a cluster the rule would otherwise have weighed.
+enum class RejectReason : uint8_t { TooFewPoints, TooSmall, OutsideVolume };
+const char* rejectReasonName(RejectReason r);
+//! A cluster the choice passed over (FrameResult::rejected).
+struct RejectedCluster {
+  uint32_t cluster = 0;  //!< index into the frame's clusters
+  uint32_t points = 0;
+  float size_m = 0;      //!< bounding-box diagonal
+  float range_m = 0;     //!< centroid distance from the camera
+  RejectReason why = RejectReason::TooFewPoints;
+};
+inline constexpr uint32_t kMaxRejected = 4;  //!< the first ones, in cluster order; the rest are counted
 enum class TrackState : uint8_t { NoHand, Acquired, Tracking, Coasting, Lost };
 const char* noHandReasonName(NoHandReason r);
 const char* trackStateName(TrackState s);
@@ -116,6 +132,9 @@ struct FrameResult {
   HandBox box_display{};       //!< the same in display coordinates
   int32_t cluster_index = -1;
   bool gated = false;          //!< the chosen cluster came from inside the tracking gate
+  //! Clusters the choice passed over in the pass that made it (too few points, too small for a hand...).
+  std::array<RejectedCluster, kMaxRejected> rejected{};
+  uint32_t rejected_count = 0;  //!< all of them (rejected holds the first kMaxRejected)
 };
 
 }  // namespace rt

@@ -2,6 +2,7 @@
 // simulated kiosk sequence against its ground truth, and real depth frames of a hand before a body.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -288,6 +289,83 @@ TEST(Sr305, NearestClusterRulePutsTheBoxOnTheHandNotTheBody) {
       }
     // A hand-and-forearm-sized box, not a torso (about 34 x 16 x 6 cm on frame 110).
     EXPECT_LT(r.raw.extents[1], 0.25f) << "frame " << f;
+  }
+}
+
+// A 3 cm speck nearer than the hand with more points than min_hand_points (as a speck at stride 2 has,
+// against a hand at stride 3): the nearest rule must pass over it for its size, and say so.
+TEST(Pipeline, NearestRulePassesOverASpeckSmallerThanAHand) {
+  std::vector<rt::Point> cloud;
+  for (int v = 0; v < 24; ++v)  // the hand: 12 x 16 cm at 0.55 m, 5 mm apart (768 points)
+    for (int u = 0; u < 32; ++u) cloud.push_back({-0.06f + 0.005f * float(v), -0.08f + 0.005f * float(u), 0.55f});
+  const uint32_t hand_points = static_cast<uint32_t>(cloud.size());
+  for (int v = 0; v < 10; ++v)  // the speck: 2.7 x 2.7 cm at 0.40 m, 3 mm apart (100 points), 10 cm to the side
+    for (int u = 0; u < 10; ++u) cloud.push_back({0.10f + 0.003f * float(v), 0.003f * float(u), 0.40f});
+  drv::ManualClock clock;
+  rt::PipelineParams p;
+  p.outliers = false;
+  p.rule = rt::ClusterRule::Nearest;
+  p.tracking = false;
+  ASSERT_GT(100u, p.min_hand_points);  // the speck passes the point count: only its size can reject it
+  // The control: without the size rule the speck is chosen.
+  p.min_hand_size_m = 0;
+  auto any = std::make_unique<rt::Pipeline>(p, clock);
+  ASSERT_EQ(any->reserve(0, 2000), fw::Status::Ok);
+  rt::FrameResult r;
+  ASSERT_EQ(any->processCloud(cloud, r), fw::Status::Ok);
+  ASSERT_TRUE(r.detected);
+  EXPECT_EQ(r.counts.selected, 100u);
+  EXPECT_EQ(r.rejected_count, 0u);
+  p.min_hand_size_m = rt::PipelineParams{}.min_hand_size_m;
+  auto sized = std::make_unique<rt::Pipeline>(p, clock);
+  ASSERT_EQ(sized->reserve(0, 2000), fw::Status::Ok);
+  ASSERT_EQ(sized->processCloud(cloud, r), fw::Status::Ok);
+  ASSERT_TRUE(r.detected);
+  EXPECT_EQ(r.counts.selected, hand_points);
+  EXPECT_NEAR(r.raw.centre.z, 0.55f, 1e-3f);
+  ASSERT_EQ(r.rejected_count, 1u);
+  EXPECT_EQ(r.rejected[0].why, rt::RejectReason::TooSmall);
+  EXPECT_EQ(r.rejected[0].points, 100u);
+  EXPECT_NEAR(r.rejected[0].size_m, 0.027f * std::sqrt(2.0f), 1e-3f);
+  EXPECT_NEAR(r.rejected[0].range_m, 0.41f, 0.01f);
+  EXPECT_NE(int32_t(r.rejected[0].cluster), r.cluster_index);
+}
+
+// Every real SR305 frame in the shared data, at stride 2 (where the point count let a speck pass) and at the
+// adaptive budget's (stride 3): the nearest rule chooses the hand (0.36-0.65 m, hand-and-forearm sized), and
+// every cluster it passed over for its size is smaller than a hand. (Stride 1, 50-80k points a frame, is
+// left to `backreach detect --downsample none`: too slow for the emulated arm64 run.)
+TEST(Sr305, NearestRuleChoosesTheHandOnEveryFrameAtStrides2And3) {
+  const std::string dir = kData + "/sr305-hands/20210326-230536/";
+  REQUIRE_DATA(dir + "110.pgm");
+  std::vector<std::string> frames;
+  for (int f = 0; f <= 1000; ++f)
+    if (exists(dir + std::to_string(f) + ".pgm")) frames.push_back(std::to_string(f));
+  ASSERT_GE(frames.size(), 8u);  // the data's README lists 8 frames of this sequence
+  drv::PosixClock clock;
+  for (rt::DownsampleMode mode : {rt::DownsampleMode::TwoByTwo, rt::DownsampleMode::Adaptive}) {
+    auto p = sr305Params(rt::ClusterRule::Nearest);
+    p.downsample = mode;
+    auto pl = std::make_unique<rt::Pipeline>(p, clock);
+    ASSERT_EQ(pl->reserve(640 * 480, 320 * 240), fw::Status::Ok);
+    for (const std::string& f : frames) {
+      fw::io::DepthPlanes planes;
+      ASSERT_TRUE(loadSr305(dir + f + ".pgm", planes)) << f;
+      rt::FrameResult r;
+      ASSERT_EQ(pl->processFrame(planes.view(), r), fw::Status::Ok);
+      const std::string at = "frame " + f + ", " + rt::downsampleName(mode) + " (stride " +
+                             std::to_string(r.counts.downsample_stride) + ")";
+      ASSERT_TRUE(r.detected) << at;
+      EXPECT_GT(r.raw.centre.z, 0.36f) << at;
+      EXPECT_LT(r.raw.centre.z, 0.65f) << at;
+      EXPECT_GE(r.raw.extents[0], 0.2f) << at;  // a hand and forearm, not a speck (3 cm) ...
+      EXPECT_LT(r.raw.extents[1], 0.25f) << at;  // ... nor a torso
+      for (uint32_t i = 0; i < std::min(r.rejected_count, rt::kMaxRejected); ++i) {
+        if (r.rejected[i].why == rt::RejectReason::TooSmall) {
+          EXPECT_LT(r.rejected[i].size_m, p.min_hand_size_m) << at;
+        }
+      }
+    }
   }
 }
 

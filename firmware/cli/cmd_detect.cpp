@@ -229,6 +229,8 @@ int cmdDetect(int argc, char** argv) {
   j.kv("point_budget", p.point_budget);
   j.kv("cluster_tolerance_m", p.cluster_tolerance_m);
   j.kv("rule", rt::clusterRuleName(p.rule));
+  j.kv("min_hand_points", p.min_hand_points);
+  j.kv("min_hand_size_m", p.min_hand_size_m);
   j.endObject();
   writeCounts(j, r.counts);
   const auto& so = pipeline->outliers().stats();
@@ -243,9 +245,11 @@ int cmdDetect(int argc, char** argv) {
     j.kv("points", c.points);
     j.kv("centroid", c.centroid);
     j.kv("range_m", c.centroid_range_m);
+    j.kv("size_m", c.sizeM());
     j.endObject();
   }
   j.endArray();
+  writeRejected(j, r);
   j.kv("hand", r.detected);
   if (r.detected) {
     writeBox(j, "box", r.raw);

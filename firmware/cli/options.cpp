@@ -90,7 +90,9 @@ const char* const kPipelineOptionsHelp =
     "  --min-cluster N        smallest cluster reported (default 30)\n"
     "  --rule R               largest | nearest | volume (default largest)\n"
     "  --volume x0,y0,z0,x1,y1,z1  interaction volume for --rule volume (display coordinates, metres)\n"
-    "  --min-hand-points N    fewer points: no hand (default 80)\n"
+    "  --min-hand-points N    fewer points: no hand (default 80; counted in the down-sampled cloud)\n"
+    "  --min-hand-size M      a cluster smaller than M metres across (bounding-box diagonal) is not a hand\n"
+    "                         (default 0.05; the same at any down-sampling stride; 0: any)\n"
     "  --no-tracking          no gating, sign continuity or smoothing between frames\n";
 
 int parseCommonOption(Args& a, const char* o, CommonOptions& c) {
@@ -161,6 +163,7 @@ int parsePipelineOption(Args& a, const char* o, rt::PipelineParams& p) {
     return 1;
   }
   if (is("--min-hand-points")) return r(a.u32(o, p.min_hand_points, 3, cfg::kMaxPointBudget));
+  if (is("--min-hand-size")) return r(a.f32(o, p.min_hand_size_m, 0.0f, 1.0f));
   if (is("--no-tracking")) {
     p.tracking = false;
     return 1;

@@ -47,10 +47,23 @@ void writeFrameHead(Json& j, const char* seq_key, const rt::FrameResult& r) {
   j.kv("state", rt::trackStateName(r.state));
   if (!r.detected) j.kv("reason", rt::noHandReasonName(r.reason));
   writeCounts(j, r.counts);
+  writeRejected(j, r);
   if (r.hand) {
     writeBox(j, "box", r.box);
     writeBox(j, "box_display", r.box_display);
   }
+}
+
+void writeRejected(Json& j, const rt::FrameResult& r) {
+  if (r.rejected_count == 0) return;
+  j.beginArray("rejected");
+  for (uint32_t i = 0; i < std::min(r.rejected_count, rt::kMaxRejected); ++i) {
+    const rt::RejectedCluster& c = r.rejected[i];
+    j.beginObject().kv("cluster", c.cluster).kv("points", c.points).kv("size_m", c.size_m).kv("range_m", c.range_m);
+    j.kv("why", rt::rejectReasonName(c.why)).endObject();
+  }
+  j.endArray();
+  if (r.rejected_count > rt::kMaxRejected) j.kv("rejected_more", r.rejected_count - rt::kMaxRejected);
 }
 
 void beginFrameTimes(Json& j, const rt::FrameResult& r) {

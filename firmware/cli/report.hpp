@@ -15,6 +15,8 @@ void writeCounts(Json& j, const rt::StageCounts& c);
 //! state, the reason when no hand was detected, the stage counts, the boxes when a hand is reported. The
 //! caller has begun the line's object and ends it.
 void writeFrameHead(Json& j, const char* seq_key, const rt::FrameResult& r);
+//! "rejected": the clusters the choice passed over and why (nothing when there were none).
+void writeRejected(Json& j, const rt::FrameResult& r);
 //! Opens "time_us" with each stage's time and the total in microseconds; the caller may add to it, and ends it.
 void beginFrameTimes(Json& j, const rt::FrameResult& r);
 

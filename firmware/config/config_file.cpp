@@ -285,6 +285,7 @@ const Key kSchema[] = {
   FW_KEY("pipeline", "volume_min_m", Vec3, 0, 10.0, "m", nullptr, board.pipeline.volume.min, "the interaction volume's low corner (display coordinates)"),
   FW_KEY("pipeline", "volume_max_m", Vec3, 0, 10.0, "m", nullptr, board.pipeline.volume.max, "the interaction volume's high corner"),
   FW_KEY("pipeline", "min_hand_points", Int, 3, cfg::kMaxPointBudget, "points", nullptr, board.pipeline.min_hand_points, "fewer: no hand"),
+  FW_KEY("pipeline", "min_hand_size_m", Number, 0.0, 1.0, "m", nullptr, board.pipeline.min_hand_size_m, "a smaller cluster (bounding-box diagonal) is not a hand"),
   FW_KEY("pipeline", "tracking", Bool, 0, 0, "", nullptr, board.pipeline.tracking, "tracking by detection"),
   FW_KEY("pipeline", "gate_m", Number, 0.001, 10.0, "m", nullptr, board.pipeline.gate_m, "clusters this far from the last hand are not preferred"),
   FW_KEY("pipeline", "lost_after_frames", Int, 1, 1000, "frames", nullptr, board.pipeline.lost_after_frames, "frames without a detection before the track is lost"),

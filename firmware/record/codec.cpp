@@ -210,6 +210,7 @@ void visitParams(P& p, F&& f) {
   f("volume.max.y", p.volume.max.y);
   f("volume.max.z", p.volume.max.z);
   f("min_hand_points", p.min_hand_points);
+  f("min_hand_size_m", p.min_hand_size_m);
   f("tracking", p.tracking);
   f("gate_m", p.gate_m);
   f("lost_after_frames", p.lost_after_frames);

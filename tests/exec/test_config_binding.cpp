@@ -67,6 +67,7 @@ void expectPipelineEq(const rt::PipelineParams& a, const rt::PipelineParams& b) 
   EXPECT_EQ(a.volume.max.y, b.volume.max.y);
   EXPECT_EQ(a.volume.max.z, b.volume.max.z);
   EXPECT_EQ(a.min_hand_points, b.min_hand_points);
+  EXPECT_EQ(a.min_hand_size_m, b.min_hand_size_m);
   EXPECT_EQ(a.tracking, b.tracking);
   EXPECT_EQ(a.gate_m, b.gate_m);
   EXPECT_EQ(a.lost_after_frames, b.lost_after_frames);
@@ -184,7 +185,7 @@ TEST(ConfigBinding, EveryKeySurvivesTheBoardAndBack) {
       "background_frames = 30\nbackground_margin_m = 0.02\ndownsample = \"2x2\"\npoint_budget = 8000\nk = 24\n"
       "k0 = 8\nalpha = 0.3\ncluster_tolerance_m = 0.02\nmin_cluster_points = 40\nrule = \"volume\"\n"
       "volume_min_m = [-0.3, -0.25, 0.05]\nvolume_max_m = [0.3, 0.2, 0.7]\nmin_hand_points = 60\n"
-      "tracking = false\ngate_m = 0.2\nlost_after_frames = 5\nworkers = 3\nadaptive_budget = true\n"
+      "min_hand_size_m = 0.07\ntracking = false\ngate_m = 0.2\nlost_after_frames = 5\nworkers = 3\nadaptive_budget = true\n"
       "min_points = 1500\n"
       "[physics]\nenabled = false\n"
       "[log]\ndeadline_log = \"/var/log/d.log\"\njournal = false\njournal_interval_s = 2.5\n"
