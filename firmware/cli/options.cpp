@@ -90,8 +90,24 @@ const char* const kPipelineOptionsHelp =
     "  --min-cluster N        smallest cluster reported (default 30)\n"
     "  --rule R               largest | nearest | volume (default largest)\n"
     "  --volume x0,y0,z0,x1,y1,z1  interaction volume for --rule volume (display coordinates, metres)\n"
-    "  --min-hand-points N    fewer points: no hand (default 80)\n"
+    "  --min-hand-points N    fewer points: no hand (default 80; counted in the down-sampled cloud)\n"
+    "  --min-hand-size M      a cluster smaller than M metres across (bounding-box diagonal) is not a hand\n"
+    "                         (default 0.05; the same at any down-sampling stride; 0: any)\n"
     "  --no-tracking          no gating, sign continuity or smoothing between frames\n";
+
+int parseCommonOption(Args& a, const char* o, CommonOptions& c) {
+  auto is = [&](const char* name, uint32_t bit) { return (c.accepts & bit) && std::strcmp(o, name) == 0; };
+  auto r = [](bool ok) { return ok ? 1 : -1; };
+  if (is("--frames", CommonOptions::kFrames)) return r(a.u32(o, c.frames, c.frames_min, c.frames_max));
+  if (is("--seed", CommonOptions::kSeed)) return r(a.u32(o, c.seed, 0, 0xFFFFFFFFu));
+  if (is("--paced", CommonOptions::kPaced)) return c.paced = true, 1;
+  if (is("--unpaced", CommonOptions::kUnpaced)) return c.paced = false, 1;
+  if (is("--quiet", CommonOptions::kQuiet)) return c.quiet = true, 1;
+  if (is("--board", CommonOptions::kBoard)) return r(a.str(o, c.board));
+  if (is("--config", CommonOptions::kConfig)) return r(a.str(o, c.config));
+  if (is("--json", CommonOptions::kJson)) return c.json = true, 1;
+  return 0;
+}
 
 int parsePipelineOption(Args& a, const char* o, rt::PipelineParams& p) {
   auto is = [&](const char* name) { return std::strcmp(o, name) == 0; };
@@ -147,6 +163,7 @@ int parsePipelineOption(Args& a, const char* o, rt::PipelineParams& p) {
     return 1;
   }
   if (is("--min-hand-points")) return r(a.u32(o, p.min_hand_points, 3, cfg::kMaxPointBudget));
+  if (is("--min-hand-size")) return r(a.f32(o, p.min_hand_size_m, 0.0f, 1.0f));
   if (is("--no-tracking")) {
     p.tracking = false;
     return 1;
