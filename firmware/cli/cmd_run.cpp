@@ -73,6 +73,8 @@ const char* const kUsage =
 std::atomic<boards::System*> g_board{nullptr};
 drv::v4l2::V4l2Io* g_uvc_io = nullptr;  // setRunUvcIo()
 std::atomic<int> g_stop_signal{0};  // the signal that ended the run (0: none)
+std::atomic<bool> g_stop_requested{false};  // requestRunStop()
+std::atomic<uint64_t> g_frames_done{0};      // runFramesDone()
 void onSignal(int sig) {
   g_stop_signal.store(sig);
   if (boards::System* b = g_board.load()) b->requestStop();
@@ -224,6 +226,8 @@ uint64_t configHash(const fw::config::LoadedConfig& file, const boards::BoardCon
 }  // namespace
 
 void setRunUvcIo(drv::v4l2::V4l2Io* io) { g_uvc_io = io; }
+void requestRunStop() { g_stop_requested.store(true); }
+unsigned long long runFramesDone() { return g_frames_done.load(); }
 
 namespace {
 // The process's resident memory now and at its peak (VmRSS, VmHWM in /proc/self/status), in KiB; 0 when
@@ -396,6 +400,7 @@ int cmdRun(int argc, char** argv) {
   g_board.store(b.get());
   std::signal(SIGINT, onSignal);
   std::signal(SIGTERM, onSignal);
+  g_stop_requested.store(false);  // one left from before this run is not for it
   timespec w0{}, w1{};
   clock_gettime(CLOCK_MONOTONIC, &w0);
   if (!quiet)
@@ -416,7 +421,9 @@ int cmdRun(int argc, char** argv) {
   for (;;) {
     timespec ts{0, 100'000'000};
     nanosleep(&ts, nullptr);
+    if (g_stop_requested.exchange(false)) b->requestStop();
     const uint64_t done = b->framesDone();
+    g_frames_done.store(done);
     timespec now{};
     clock_gettime(CLOCK_MONOTONIC, &now);
     // Every 2 s on a fixed-length run; once a minute on an endless one (a service: stderr is the journal).
@@ -451,6 +458,7 @@ int cmdRun(int argc, char** argv) {
   }
   runner.join();
   g_board.store(nullptr);
+  g_frames_done.store(0);
   clock_gettime(CLOCK_MONOTONIC, &w1);
   const double wall = double(w1.tv_sec - w0.tv_sec) + double(w1.tv_nsec - w0.tv_nsec) / 1e9;
 

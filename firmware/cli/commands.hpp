@@ -14,6 +14,13 @@ int cmdRun(int argc, char** argv);
 //! The system calls `run` gives a UVC depth camera (null, the default: the real ones). Tests of the kiosk
 //! board against an emulated camera set theirs before calling cmdRun().
 void setRunUvcIo(drv::v4l2::V4l2Io* io);
+//! Ends the `run` in progress in this process as SIGTERM does (its watcher sees it within 100 ms), for tests
+//! that run an endless one (--frames 0) in their own process. A request made before a run starts its board
+//! is dropped: call it again until cmdRun() has returned.
+void requestRunStop();
+//! The executive frames done by the `run` in progress in this process (0 when none), as its watcher last saw
+//! them (every 100 ms): how such a test knows that the run has gone on long enough.
+unsigned long long runFramesDone();
 int cmdLog(int argc, char** argv);
 int cmdRender(int argc, char** argv);
 int cmdRecord(int argc, char** argv);

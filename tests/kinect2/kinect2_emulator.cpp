@@ -340,6 +340,7 @@ bool Kinect2Emulator::handleIoctl(UMockdevIoctlClient* client) {
       if (!done_.empty()) {
         Urb u = done_.front();
         done_.pop_front();
+        if (u.status == -ESHUTDOWN) ++stats_.unplugged_reaps;
         completeReap(client, arg, u);
         return true;
       }
@@ -355,6 +356,7 @@ bool Kinect2Emulator::handleIoctl(UMockdevIoctlClient* client) {
         completeReap(client, arg, u);
         return true;
       }
+      if (!present_) ++stats_.unplugged_reaps;
       umockdev_ioctl_client_complete(client, -1, present_ ? EAGAIN : ENODEV);
       return true;
     }

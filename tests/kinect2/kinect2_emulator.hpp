@@ -42,6 +42,7 @@ struct Kinect2EmulatorStats {
   uint64_t frames_sent = 0;
   uint64_t commands = 0, stream_starts = 0, stream_stops = 0, port_resets = 0, claims = 0, alt_settings = 0;
   uint64_t iso_urbs = 0, iso_discards = 0, bulk_discards = 0;
+  uint64_t unplugged_reaps = 0;  //!< reaps that told the driver the device is gone (an URB ended -ESHUTDOWN, or ENODEV)
   uint8_t depth_alt = 0;
   // The USB 3 link settings (default control pipe) since the last reset or replug.
   uint64_t controls = 0;              //!< control requests answered

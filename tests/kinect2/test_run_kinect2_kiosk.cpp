@@ -55,12 +55,34 @@ long long num(const std::string& line, const char* object, const char* key) {
   return v.empty() ? -1 : std::atoll(v.c_str());
 }
 
-void waitSent(uint64_t n) {
-  for (int i = 0; i < 60'000 && emulator()->stats().frames_sent < n; ++i) {
-    timespec ts{0, 2'000'000};
-    nanosleep(&ts, nullptr);
-  }
+void sleepMs(int ms) {
+  timespec ts{ms / 1000, (ms % 1000) * 1'000'000L};
+  nanosleep(&ts, nullptr);
 }
+uint64_t sent() { return emulator()->stats().frames_sent; }
+
+// The phases of an endless run (--frames 0), each waited for at most 60 s, then the run is stopped: on a
+// loaded machine or under emulation a fixed frame count could end before the faults were injected or the
+// replug found. The first phase that did not come is kept (the later ones are not waited for); a run that
+// ended by itself ends every wait.
+struct Phases {
+  std::atomic<bool> returned{false};  // cmdRun() came back
+  std::string missing;                // the phase that did not come (empty: all came)
+  template <class Done>
+  bool waitFor(const char* phase, Done done) {
+    if (!missing.empty()) return false;
+    for (int i = 0; i < 6000 && !done() && !returned.load(); ++i) sleepMs(10);
+    if (done()) return true;
+    missing = returned.load() ? std::string(phase) + " (the run had ended)" : std::string(phase) + " (waited 60 s)";
+    return false;
+  }
+  void stopRun() {
+    while (!returned.load()) {
+      cli::requestRunStop();
+      sleepMs(10);
+    }
+  }
+};
 
 // A kiosk configuration for the emulated sensor (its serial; decimated grid) in a fresh directory.
 struct KioskDir {
@@ -103,45 +125,63 @@ class RunKinect2Kiosk : public ::testing::Test {
 TEST_F(RunKinect2Kiosk, TheWholeKioskRunsOnTheSensorAndRecoversFromFaults) {
   KioskDir d;
   ASSERT_TRUE(d.make());
-  const uint64_t sent0 = emulator()->stats().frames_sent;
+  const uint64_t sent0 = sent();
+  Phases ph;
   std::atomic<bool> done{false};
+  unsigned long long seen_frames = 0;  // executive frames done when the run was stopped (as its watcher saw them)
   std::thread injector([&] {
-    waitSent(sent0 + 4);
-    emulator()->dropPacket();
-    waitSent(sent0 + 6);
-    emulator()->missSubPacket();
+    if (ph.waitFor("4 frames before the faults", [&] { return sent() >= sent0 + 4; })) emulator()->dropPacket();
+    if (ph.waitFor("6 frames", [&] { return sent() >= sent0 + 6; })) emulator()->missSubPacket();
     // Frames to spare before the unplug: a frame missing an image is counted when the next one begins.
-    waitSent(sent0 + 14);
-    emulator()->unplug();
-    timespec ts{0, 300'000'000};
-    nanosleep(&ts, nullptr);
-    emulator()->replug();
-    done = true;
+    if (ph.waitFor("14 frames before the unplug", [&] { return sent() >= sent0 + 14; })) {
+      const emu::Kinect2EmulatorStats at_unplug = emulator()->stats();
+      emulator()->unplug();
+      if (ph.waitFor("the unplug seen by the driver",
+                     [&] { return emulator()->stats().unplugged_reaps > at_unplug.unplugged_reaps; })) {
+        sleepMs(300);
+        emulator()->replug();
+        done = true;
+      }
+      if (ph.waitFor("the reconnect (the stream started again)",
+                     [&] { return emulator()->stats().stream_starts > at_unplug.stream_starts; })) {
+        const uint64_t sent_then = sent();
+        const unsigned long long frames_then = cli::runFramesDone();
+        // About as long as the fixed run of 120 frames went on after its reconnect (80 executive frames), and
+        // sensor frames to spare: an executive frame takes at most one, and under load they come slower.
+        if (ph.waitFor("40 frames after the reconnect, 80 executive frames",
+                       [&] { return sent() >= sent_then + 40 && cli::runFramesDone() >= frames_then + 80; }))
+          seen_frames = cli::runFramesDone();
+      }
+    }
+    ph.stopRun();
   });
   std::vector<std::string> out;
-  // 120 frames at 45 ms: 5.4 s, about 4 s of it after the replug.
   const int rc = clitest::captureStdout(cli::cmdRun,
-                                        {"--config", d.cfg, "--frames", "120", "--no-log", "--no-journal", "--quiet",
+                                        {"--config", d.cfg, "--frames", "0", "--no-log", "--no-journal", "--quiet",
                                          "--rt-priority", "0", "--no-mlock", "--display", "headless", "--state-dir", d.dir},
                                         out);
+  ph.returned = true;
   injector.join();
   d.remove({});
+  ASSERT_EQ(ph.missing, "") << "a phase of the run did not come";
   ASSERT_TRUE(done.load());
   ASSERT_EQ(rc, 0);
   ASSERT_FALSE(out.empty());
   const std::string& s = out.back();
   std::printf("[ figures  ] kinect2 frames %s, incomplete %s, packet errors %s, disconnects %s, reconnects %s, open failures "
-              "%s; executive frames %s, no sensor frame %s, hand frames %s; rendered %s; dice %s; health %s\n",
+              "%s; executive frames %s (%llu seen when stopped), no sensor frame %s, hand frames %s; rendered %s; dice %s; "
+              "health %s\n",
               field(s, "kinect2", "frames").c_str(), field(s, "kinect2", "incomplete").c_str(),
               field(s, "kinect2", "packet_errors").c_str(), field(s, "kinect2", "disconnects").c_str(),
               field(s, "kinect2", "reconnects").c_str(), field(s, "kinect2", "open_failures").c_str(),
-              field(s, nullptr, "frames").c_str(), field(s, nullptr, "no_sensor_frame").c_str(),
+              field(s, nullptr, "frames").c_str(), seen_frames, field(s, nullptr, "no_sensor_frame").c_str(),
               field(s, nullptr, "hand_frames").c_str(), field(s, "render", "frames").c_str(),
               field(s, "physics", "dice").c_str(), field(s, "health", "state").c_str());
   ASSERT_EQ(field(s, nullptr, "config_source"), "file") << s;
   ASSERT_EQ(field(s, nullptr, "board"), "kiosk");
   ASSERT_NE(field(s, "kinect2", "frames"), "") << "not the Kinect v2: " << s;
-  EXPECT_EQ(num(s, nullptr, "frames"), 120);
+  const long long frames = num(s, nullptr, "frames");
+  EXPECT_GE(frames, static_cast<long long>(seen_frames));
   EXPECT_EQ(field(s, "kinect2", "serial"), "000123456789");
   EXPECT_EQ(num(s, "kinect2", "width"), 256);
   EXPECT_EQ(num(s, "memory", "width"), 256);  // the frames reserved for the decimated grid
@@ -152,7 +192,7 @@ TEST_F(RunKinect2Kiosk, TheWholeKioskRunsOnTheSensorAndRecoversFromFaults) {
   EXPECT_EQ(num(s, "kinect2", "stalls"), 0);
   // Frames flowed after the replug (at most 14 before the unplug) and reached the executive.
   EXPECT_GT(num(s, "kinect2", "frames"), 20);
-  EXPECT_LT(num(s, nullptr, "no_sensor_frame"), 120 - 20);
+  EXPECT_LT(num(s, nullptr, "no_sensor_frame"), frames - 20);
   // The rest of the kiosk ran: the dice, the renderer, the supervisor with the camera's thread.
   EXPECT_GT(num(s, "physics", "dice"), 0);
   EXPECT_GT(num(s, "render", "frames"), 0);
@@ -162,30 +202,53 @@ TEST_F(RunKinect2Kiosk, TheWholeKioskRunsOnTheSensorAndRecoversFromFaults) {
   EXPECT_GT(std::atoll(s.c_str() + s.find("\"beats\":", tof) + 8), 0);
 }
 
+// A recording of an endless run stopped once the sensor's frames have reached the executive, replayed. The
+// recorder never blocks the executive: on a starved machine its ring can fill and drop frames, which the
+// replay cannot hold; such a run is retried (at most 3 runs, each printed), the property is checked on one
+// without drops.
 TEST_F(RunKinect2Kiosk, ItsRecordingReplaysToTheSameResults) {
   KioskDir d;
   ASSERT_TRUE(d.make());
   const std::string rec = std::string(d.dir) + "/run.brec";
-  std::vector<std::string> out;
-  // Stored raw (--record-level 0) so that the recorder keeps up under emulation: a dropped frame would be
-  // missing from the replay.
-  const int rc = clitest::captureStdout(cli::cmdRun,
-                                        {"--config", d.cfg, "--frames", "60", "--no-log", "--no-journal", "--no-physics",
-                                         "--quiet", "--rt-priority", "0", "--no-mlock", "--record", rec, "--record-level",
-                                         "0", "--state-dir", d.dir},
-                                        out);
-  ASSERT_EQ(rc, 0);
-  ASSERT_FALSE(out.empty());
-  const std::string live = out.back();
-  std::printf("[ live     ] frames %s, kinect2 frames %s, result frames %s, hash %s; recording %s written, %s dropped\n",
-              field(live, nullptr, "frames").c_str(), field(live, "kinect2", "frames").c_str(),
-              field(live, nullptr, "result_frames").c_str(), field(live, nullptr, "result_hash").c_str(),
-              field(live, "recording", "frames_written").c_str(), field(live, "recording", "frames_dropped").c_str());
+  std::string live;
+  for (int attempt = 1; attempt <= 3; ++attempt) {
+    Phases ph;
+    std::thread stopper([&] {
+      const uint64_t sent0 = sent();
+      unsigned long long f1 = 0;
+      uint64_t s1 = 0;
+      if (ph.waitFor("the sensor's first frame", [&] { return sent() > sent0; })) {
+        f1 = cli::runFramesDone();
+        s1 = sent();
+      }
+      ph.waitFor("20 sensor frames and 20 executive frames more",
+                 [&] { return sent() >= s1 + 20 && cli::runFramesDone() >= f1 + 20; });
+      ph.stopRun();
+    });
+    std::vector<std::string> out;
+    // Stored raw (--record-level 0) so that the recorder keeps up under emulation.
+    const int rc = clitest::captureStdout(cli::cmdRun,
+                                          {"--config", d.cfg, "--frames", "0", "--no-log", "--no-journal", "--no-physics",
+                                           "--quiet", "--rt-priority", "0", "--no-mlock", "--record", rec, "--record-level",
+                                           "0", "--state-dir", d.dir},
+                                          out);
+    ph.returned = true;
+    stopper.join();
+    ASSERT_EQ(ph.missing, "") << "a phase of the run did not come";
+    ASSERT_EQ(rc, 0);
+    ASSERT_FALSE(out.empty());
+    live = out.back();
+    std::printf("[ live     ] run %d: frames %s, kinect2 frames %s, result frames %s, hash %s; recording %s written, %s dropped\n",
+                attempt, field(live, nullptr, "frames").c_str(), field(live, "kinect2", "frames").c_str(),
+                field(live, nullptr, "result_frames").c_str(), field(live, nullptr, "result_hash").c_str(),
+                field(live, "recording", "frames_written").c_str(), field(live, "recording", "frames_dropped").c_str());
+    if (field(live, "recording", "frames_dropped") == "0") break;
+  }
   ASSERT_NE(field(live, "kinect2", "frames"), "") << live;
   const long long hashed = num(live, nullptr, "result_frames");
-  // Under qemu the sensor's start-up takes most of the run: a few frames (4 of 40 executive frames seen).
   EXPECT_GT(hashed, 0);
-  ASSERT_EQ(field(live, "recording", "frames_dropped"), "0") << "the recorder dropped frames: the replay cannot hold them";
+  ASSERT_EQ(field(live, "recording", "frames_dropped"), "0")
+      << "the recorder dropped frames in 3 runs: the replay cannot hold them";
   EXPECT_EQ(num(live, "recording", "frames_written"), hashed);
   std::vector<std::string> rep;
   ASSERT_EQ(clitest::captureStdout(cli::cmdReplay, {rec, "--no-physics"}, rep), 0);

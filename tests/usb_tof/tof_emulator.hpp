@@ -43,6 +43,7 @@ struct EmulatorStats {
   uint64_t starts = 0, stops = 0, vendor_resets = 0, port_resets = 0, claims = 0, clear_halts = 0;
   uint64_t stalled_requests = 0;  //!< control requests answered with a STALL (value out of range)
   uint64_t discards = 0;
+  uint64_t unplugged_reaps = 0;  //!< reaps that told the driver the device is gone (an URB ended -ESHUTDOWN, or ENODEV)
   uint16_t integration_us = 0, modulation_100khz = 0, frame_period_ms = 0;
 };
 
