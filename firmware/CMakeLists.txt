@@ -1,4 +1,4 @@
-add_library(fw_base STATIC base/status.cpp base/build_info.cpp)
+add_library(fw_base STATIC base/status.cpp base/build_info.cpp base/error_text.cpp)
 target_link_libraries(fw_base PUBLIC fw_flags)
 # The build's identity, carried by recordings (firmware/record/FORMAT.md, BILD): only this file sees it.
 set_source_files_properties(base/build_info.cpp PROPERTIES COMPILE_DEFINITIONS

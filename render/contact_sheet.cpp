@@ -210,11 +210,11 @@ fw::Status ContactSheet::add(const uint8_t* rgb, uint32_t width, uint32_t height
   return fw::Status::Ok;
 }
 
-fw::Status ContactSheet::write(const char* path, fw::io::IoError* err) const {
+fw::Status ContactSheet::write(const char* path, fw::ErrorText* err) const {
   const char* name = path != nullptr ? path : "(null)";
   if (!ready_ || path == nullptr)
-    return fw::io::ioFail(err, fw::Status::InvalidArg, "%s: contact sheet: not initialised or no path", name);
-  if (tiles_ == 0) return fw::io::ioFail(err, fw::Status::NotReady, "%s: contact sheet: no frames added", name);
+    return fw::fail(err, fw::Status::InvalidArg, "%s: contact sheet: not initialised or no path", name);
+  if (tiles_ == 0) return fw::fail(err, fw::Status::NotReady, "%s: contact sheet: no frames added", name);
   const uint32_t rows_used = (tiles_ + cfg_.columns - 1) / cfg_.columns;
   const uint32_t h = cfg_.margin + rows_used * (cfg_.tile_height + band_ + cfg_.margin);
   if (h >= canvas_.height) return fw::io::writePng(path, canvas_, err);

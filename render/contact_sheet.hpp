@@ -29,9 +29,10 @@
 #include <cstdint>
 #include <vector>
 
+#include "firmware/base/error_text.hpp"
 #include "firmware/base/status.hpp"
 #include "firmware/io/image.hpp"
-#include "firmware/io/io_error.hpp"
+#include "firmware/io/file_bytes.hpp"
 
 namespace render {
 
@@ -91,7 +92,7 @@ class ContactSheet {
   //! Writes the sheet as an 8-bit RGB PNG, cropped to the rows of cells in use (the full width always).
   //! InvalidArg before init(), NotReady when no frame has been added, IoError (PNG encoding or the file)
   //! with the reason in `err`.
-  fw::Status write(const char* path, fw::io::IoError* err) const;
+  fw::Status write(const char* path, fw::ErrorText* err) const;
 
  private:
   struct Slot {

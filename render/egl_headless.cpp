@@ -33,7 +33,7 @@ bool hasExtension(const char* list, const char* name) {
 
 }  // namespace
 
-fw::Status HeadlessSurface::open(const HeadlessConfig& cfg, Error* err) {
+fw::Status HeadlessSurface::open(const HeadlessConfig& cfg, fw::ErrorText* err) {
   close();
   if (cfg.width == 0 || cfg.height == 0 || cfg.width > kMaxSurfaceSide || cfg.height > kMaxSurfaceSide) {
     return fail(err, fw::Status::InvalidArg, "headless surface: size %ux%u is outside 1..%u per side", cfg.width,
@@ -149,14 +149,14 @@ void HeadlessSurface::close() {
   renderer_name_[0] = 0;
 }
 
-fw::Status HeadlessSurface::present(PresentStats* stats, Error* /*err*/) {
+fw::Status HeadlessSurface::present(PresentStats* stats, fw::ErrorText* /*err*/) {
   if (stats != nullptr) *stats = PresentStats{};
   if (!isOpen()) return fw::Status::NotReady;
   glFlush();
   return fw::Status::Ok;
 }
 
-fw::Status HeadlessSurface::readRgb(uint8_t* rgb, std::size_t bytes, Error* err) {
+fw::Status HeadlessSurface::readRgb(uint8_t* rgb, std::size_t bytes, fw::ErrorText* err) {
   if (!isOpen()) return fail(err, fw::Status::NotReady, "headless surface: not open");
   const std::size_t w = width_, h = height_;
   if (rgb == nullptr || bytes < 3 * w * h) {

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <memory>
 
+#include "firmware/base/error_text.hpp"
 #include "render/surface.hpp"
 
 namespace render {
@@ -33,15 +34,15 @@ class HeadlessSurface final : public Surface {
   //! `err` says which step failed and the EGL/GL error, everything created so far is released, and the
   //! Status is Unsupported (no such platform/extension), NotReady (EGL/driver could not initialise),
   //! InvalidArg (bad size) or IoError (GL object creation failed).
-  fw::Status open(const HeadlessConfig& cfg, Error* err);
+  fw::Status open(const HeadlessConfig& cfg, fw::ErrorText* err);
   void close();
   bool isOpen() const;
 
   uint32_t width() const override { return width_; }
   uint32_t height() const override { return height_; }
   unsigned framebuffer() const override { return fbo_; }
-  fw::Status present(PresentStats* stats, Error* err) override;
-  fw::Status readRgb(uint8_t* rgb, std::size_t bytes, Error* err) override;
+  fw::Status present(PresentStats* stats, fw::ErrorText* err) override;
+  fw::Status readRgb(uint8_t* rgb, std::size_t bytes, fw::ErrorText* err) override;
 
   //! The GL_RENDERER string (e.g. "llvmpipe (LLVM 15.0.6, 256 bits)"), empty before open().
   const char* rendererName() const { return renderer_name_; }

@@ -3,20 +3,7 @@
 #include <EGL/egl.h>
 #include <GLES3/gl3.h>
 
-#include <cstdarg>
-#include <cstdio>
-
 namespace render {
-
-fw::Status fail(Error* err, fw::Status s, const char* fmt, ...) {
-  if (err != nullptr) {
-    va_list args;
-    va_start(args, fmt);
-    std::vsnprintf(err->text, sizeof err->text, fmt, args);
-    va_end(args);
-  }
-  return s;
-}
 
 const char* eglErrorName(int code) {
   switch (code) {

@@ -102,7 +102,7 @@ struct KmsSurface::Impl {
 KmsSurface::KmsSurface() : impl_(std::make_unique<Impl>()) {}
 KmsSurface::~KmsSurface() { close(); }
 
-fw::Status KmsSurface::open(const KmsConfig& cfg, Error* err) {
+fw::Status KmsSurface::open(const KmsConfig& cfg, fw::ErrorText* err) {
   close();
   counters_ = KmsCounters{};
   Impl& d = *impl_;
@@ -290,7 +290,7 @@ void KmsSurface::close() {
   mode_name_[0] = 0;
 }
 
-fw::Status KmsSurface::present(PresentStats* stats, Error* err) {
+fw::Status KmsSurface::present(PresentStats* stats, fw::ErrorText* err) {
   Impl& d = *impl_;
   PresentStats st{};
   if (d.esurf == EGL_NO_SURFACE) return fail(err, fw::Status::NotReady, "KMS: surface not open");
@@ -347,7 +347,7 @@ fw::Status KmsSurface::present(PresentStats* stats, Error* err) {
   return fw::Status::Ok;
 }
 
-fw::Status KmsSurface::readRgb(uint8_t*, std::size_t, Error* err) {
+fw::Status KmsSurface::readRgb(uint8_t*, std::size_t, fw::ErrorText* err) {
   return fail(err, fw::Status::Unsupported, "KMS: no readback from the scan-out surface (use the headless surface)");
 }
 

@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <memory>
 
+#include "firmware/base/error_text.hpp"
 #include "render/surface.hpp"
 
 namespace render {
@@ -41,14 +42,14 @@ class KmsSurface final : public Surface {
   //! context current. Errors name the device and the failing step: Disconnected (no such device node, or
   //! no connected connector), Unsupported (not a KMS device, no GBM/EGL support), Busy (not DRM master),
   //! IoError (permissions, other errno).
-  fw::Status open(const KmsConfig& cfg, Error* err);
+  fw::Status open(const KmsConfig& cfg, fw::ErrorText* err);
   void close();
 
   uint32_t width() const override { return width_; }
   uint32_t height() const override { return height_; }
   unsigned framebuffer() const override { return 0; }
-  fw::Status present(PresentStats* stats, Error* err) override;
-  fw::Status readRgb(uint8_t* rgb, std::size_t bytes, Error* err) override;
+  fw::Status present(PresentStats* stats, fw::ErrorText* err) override;
+  fw::Status readRgb(uint8_t* rgb, std::size_t bytes, fw::ErrorText* err) override;
 
   const char* modeName() const { return mode_name_; }
   const KmsCounters& counters() const { return counters_; }

@@ -26,16 +26,15 @@ ScreenCorners centredPanel(float width_m, float height_m) {
   return {{-hw, -hh, 0.0f}, {hw, -hh, 0.0f}, {-hw, hh, 0.0f}};
 }
 
-fw::Status validate(const ScreenCorners& s, const char** why) {
+fw::Status validate(const ScreenCorners& s, fw::ErrorText* why) {
   const hal::Vec3 r = s.pb - s.pa, u = s.pc - s.pa;
   const float lr = hal::norm(r), lu = hal::norm(u);
   if (!(lr >= 1e-3f) || !(lu >= 1e-3f)) {
-    if (why) *why = "screen corners are degenerate (a side is shorter than 1 mm)";
-    return fw::Status::InvalidArg;
+    return fw::fail(why, fw::Status::InvalidArg, "screen corners are degenerate (a side is shorter than 1 mm)");
   }
   if (std::fabs(hal::dot(r, u)) / (lr * lu) > std::sin(1.0f * 3.14159265f / 180.0f)) {
-    if (why) *why = "screen corners: lower-right - lower-left and upper-left - lower-left are not perpendicular";
-    return fw::Status::InvalidArg;
+    return fw::fail(why, fw::Status::InvalidArg,
+                    "screen corners: lower-right - lower-left and upper-left - lower-left are not perpendicular");
   }
   return fw::Status::Ok;
 }

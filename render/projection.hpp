@@ -12,6 +12,7 @@
 
 #include <array>
 
+#include "firmware/base/error_text.hpp"
 #include "firmware/base/status.hpp"
 #include "hal/geometry.hpp"
 
@@ -43,7 +44,7 @@ ScreenCorners centredPanel(float width_m, float height_m);
 
 //! InvalidArg when the corners are degenerate (a side shorter than 1 mm) or pb - pa and pc - pa are not
 //! perpendicular within 1 degree. `why` (optional) gets a static explanation.
-fw::Status validate(const ScreenCorners& s, const char** why);
+fw::Status validate(const ScreenCorners& s, fw::ErrorText* why);
 
 //! Clip distances along the screen normal (metres from the eye).
 struct ClipRange {

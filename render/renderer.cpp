@@ -292,12 +292,9 @@ constexpr float kPointColour[3] = {0.95f, 0.85f, 0.30f};
 
 }  // namespace
 
-fw::Status validate(const RenderConfig& c, const char** why) {
+fw::Status validate(const RenderConfig& c, fw::ErrorText* why) {
   if (validate(c.screen, why) != fw::Status::Ok) return fw::Status::InvalidArg;
-  auto bad = [&](const char* w) {
-    if (why) *why = w;
-    return fw::Status::InvalidArg;
-  };
+  auto bad = [&](const char* w) { return fw::fail(why, fw::Status::InvalidArg, "%s", w); };
   if (!(c.clip.near_m > 0.0f) || !(c.clip.far_m > c.clip.near_m) || c.clip.far_m > 100.0f)
     return bad("clip range must satisfy 0 < near < far <= 100 m");
   if (!(c.eye_separation_m >= 0.0f) || c.eye_separation_m > 0.2f) return bad("eye separation must be 0..0.2 m");
@@ -346,8 +343,8 @@ struct Renderer::Impl {
   char lines[kOverlayLines][kOverlayLineChars] = {};
   uint32_t draw_calls = 0;
 
-  fw::Status compile(GLuint* prog, const char* vs, const char* fs, const char* name, Error* err);
-  fw::Status createEyeTargets(Error* err);
+  fw::Status compile(GLuint* prog, const char* vs, const char* fs, const char* name, fw::ErrorText* err);
+  fw::Status createEyeTargets(fw::ErrorText* err);
   void release();
   void resolveEyes(const rt::EyePositions& in, Mat4 vp[2]);
   void drawEye(const Mat4& vp, const rt::SceneSnapshot& s);
@@ -368,7 +365,7 @@ struct Renderer::Impl {
 Renderer::Renderer(hal::Clock& clock) : impl_(std::make_unique<Impl>(clock)) {}
 Renderer::~Renderer() = default;  // GL objects go with the context; call shutdown() while it is current.
 
-fw::Status Renderer::Impl::compile(GLuint* prog, const char* vs, const char* fs, const char* name, Error* err) {
+fw::Status Renderer::Impl::compile(GLuint* prog, const char* vs, const char* fs, const char* name, fw::ErrorText* err) {
   GLuint sh[2] = {glCreateShader(GL_VERTEX_SHADER), glCreateShader(GL_FRAGMENT_SHADER)};
   const char* src[2] = {vs, fs};
   for (int k = 0; k < 2; ++k) {
@@ -401,7 +398,7 @@ fw::Status Renderer::Impl::compile(GLuint* prog, const char* vs, const char* fs,
   return fw::Status::Ok;
 }
 
-fw::Status Renderer::Impl::createEyeTargets(Error* err) {
+fw::Status Renderer::Impl::createEyeTargets(fw::ErrorText* err) {
   const auto w = static_cast<GLsizei>(surface->width()), h = static_cast<GLsizei>(surface->height());
   glGenFramebuffers(2, eye_fbo);
   glGenTextures(2, eye_tex);
@@ -425,11 +422,11 @@ fw::Status Renderer::Impl::createEyeTargets(Error* err) {
   return fw::Status::Ok;
 }
 
-fw::Status Renderer::init(const RenderConfig& cfg, Surface& surface, Error* err) {
+fw::Status Renderer::init(const RenderConfig& cfg, Surface& surface, fw::ErrorText* err) {
   shutdown();
   Impl& d = *impl_;
-  const char* why = nullptr;
-  if (validate(cfg, &why) != fw::Status::Ok) return fail(err, fw::Status::InvalidArg, "render config: %s", why);
+  fw::ErrorText why;
+  if (validate(cfg, &why) != fw::Status::Ok) return fail(err, fw::Status::InvalidArg, "render config: %s", why.text);
   if (surface.width() == 0 || surface.height() == 0) return fail(err, fw::Status::NotReady, "render: surface not open");
   d.cfg = cfg;
   d.surface = &surface;

@@ -21,6 +21,7 @@
 #include <cstdint>
 #include <memory>
 
+#include "firmware/base/error_text.hpp"
 #include "hal/clock.hpp"
 #include "render/anaglyph.hpp"
 #include "render/projection.hpp"
@@ -51,7 +52,7 @@ struct RenderConfig {
 };
 
 //! InvalidArg with a static explanation for a configuration render() could not honour.
-fw::Status validate(const RenderConfig& c, const char** why);
+fw::Status validate(const RenderConfig& c, fw::ErrorText* why);
 
 struct FrameStats {
   int64_t submit_ns = 0;  //!< CPU time issuing the frame's GL commands
@@ -86,7 +87,7 @@ class Renderer {
 
   //! Compiles the shaders and creates meshes, buffers and (Dubois) eye targets for `surface`, whose GL
   //! context must be current. The surface must outlive the renderer.
-  fw::Status init(const RenderConfig& cfg, Surface& surface, Error* err);
+  fw::Status init(const RenderConfig& cfg, Surface& surface, fw::ErrorText* err);
   //! Releases the GL objects (the context must still be current).
   void shutdown();
 

@@ -10,6 +10,7 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "firmware/base/error_text.hpp"
 #include "firmware/base/status.hpp"
 #include "render/error.hpp"
 
@@ -39,10 +40,10 @@ class Surface {
   //! The GL framebuffer object the frame is drawn into (0 for a window surface).
   virtual unsigned framebuffer() const = 0;
   //! Hands the finished frame on (page flip, or nothing for an offscreen surface).
-  virtual fw::Status present(PresentStats* stats, Error* err) = 0;
+  virtual fw::Status present(PresentStats* stats, fw::ErrorText* err) = 0;
   //! Reads the last drawn frame back as 8-bit RGB, rows top to bottom, `bytes` >= 3 * width * height.
   //! Unsupported where there is no readback (the kiosk's scan-out).
-  virtual fw::Status readRgb(uint8_t* rgb, std::size_t bytes, Error* err) = 0;
+  virtual fw::Status readRgb(uint8_t* rgb, std::size_t bytes, fw::ErrorText* err) = 0;
   //! Presentation counters since open (KMS: flips, flip timeouts, flip and mode-set errors).
   virtual PresentCounters presentCounters() const { return PresentCounters{}; }
 };

@@ -25,7 +25,7 @@ Y4mWriter::~Y4mWriter() {
 }
 
 fw::Status Y4mWriter::open(const char* path, uint32_t width, uint32_t height, uint32_t fps_num, uint32_t fps_den,
-                           Chroma chroma, Error* err) {
+                           Chroma chroma, fw::ErrorText* err) {
   if (f_ != nullptr) {
     std::fclose(f_);
     f_ = nullptr;
@@ -57,7 +57,7 @@ fw::Status Y4mWriter::open(const char* path, uint32_t width, uint32_t height, ui
   return fw::Status::Ok;
 }
 
-fw::Status Y4mWriter::writeFrame(const uint8_t* rgb, std::size_t bytes, Error* err) {
+fw::Status Y4mWriter::writeFrame(const uint8_t* rgb, std::size_t bytes, fw::ErrorText* err) {
   if (f_ == nullptr) return fail(err, fw::Status::NotReady, "y4m writer: not open");
   const std::size_t w = width_, h = height_;
   if (rgb == nullptr || bytes < 3 * w * h)
@@ -89,7 +89,7 @@ fw::Status Y4mWriter::writeFrame(const uint8_t* rgb, std::size_t bytes, Error* e
   return fw::Status::Ok;
 }
 
-fw::Status Y4mWriter::close(Error* err) {
+fw::Status Y4mWriter::close(fw::ErrorText* err) {
   if (f_ == nullptr) return fw::Status::Ok;
   const bool ok = std::fclose(f_) == 0;
   f_ = nullptr;

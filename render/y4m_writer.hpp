@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <memory>
 
+#include "firmware/base/error_text.hpp"
 #include "render/error.hpp"
 
 namespace render {
@@ -28,11 +29,11 @@ class Y4mWriter {
   //! (the executive's 1 / 45 ms is 200/9). InvalidArg for a zero or oversized side, an odd side with
   //! C420, or a zero rate; IoError (with strerror) when the file cannot be created or written.
   fw::Status open(const char* path, uint32_t width, uint32_t height, uint32_t fps_num, uint32_t fps_den, Chroma chroma,
-                  Error* err);
+                  fw::ErrorText* err);
   //! Appends one frame of 8-bit RGB (rows top to bottom, 3 * width * height bytes).
-  fw::Status writeFrame(const uint8_t* rgb, std::size_t bytes, Error* err);
+  fw::Status writeFrame(const uint8_t* rgb, std::size_t bytes, fw::ErrorText* err);
   //! Flushes and closes; IoError when the final flush fails (a full disk shows up here).
-  fw::Status close(Error* err);
+  fw::Status close(fw::ErrorText* err);
   uint32_t frames() const { return frames_; }
 
  private:

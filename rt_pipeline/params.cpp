@@ -49,11 +49,8 @@ const char* stageName(uint8_t s) {
   return s < kStageCount ? kNames[s] : "?";
 }
 
-fw::Status validate(const PipelineParams& p, const char** what) {
-  auto bad = [&](const char* w) {
-    if (what) *what = w;
-    return fw::Status::InvalidArg;
-  };
+fw::Status validate(const PipelineParams& p, fw::ErrorText* what) {
+  auto bad = [&](const char* w) { return fw::fail(what, fw::Status::InvalidArg, "%s", w); };
   auto finite = [](float v) { return std::isfinite(v); };
   if (!finite(p.min_range_m) || !finite(p.max_range_m) || p.min_range_m < 0 || p.max_range_m <= p.min_range_m)
     return bad("range: need 0 <= min_range_m < max_range_m");

@@ -3,12 +3,13 @@
 // the pipeline itself.
 #pragma once
 
+#include "firmware/base/error_text.hpp"
 #include "firmware/base/status.hpp"
 #include "rt_pipeline/types.hpp"
 
 namespace rt {
 
 //! Checks every parameter against its documented range. InvalidArg with `what` naming the first bad one.
-fw::Status validate(const PipelineParams& p, const char** what);
+fw::Status validate(const PipelineParams& p, fw::ErrorText* what);
 
 }  // namespace rt

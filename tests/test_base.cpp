@@ -1,8 +1,11 @@
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <memory>
+#include <string>
 #include <thread>
 
+#include "firmware/base/error_text.hpp"
 #include "firmware/base/fixed_vector.hpp"
 #include "firmware/base/latest_slot.hpp"
 #include "firmware/base/reserved_array.hpp"
@@ -251,6 +254,37 @@ TEST(SpscRing, ConcurrentProducerAndConsumerLoseNothingAndKeepOrder) {
   EXPECT_TRUE(in_order);
   EXPECT_FALSE(ring.pop(v));
   EXPECT_EQ(ring.drops(), refused);
+}
+
+// ---- fw::ErrorText ---------------------------------------------------------------------------------------
+
+TEST(ErrorText, FailFormatsTheLineRecordsTheStatusAndReturnsIt) {
+  fw::ErrorText e;
+  EXPECT_TRUE(e.empty());
+  EXPECT_EQ(e.status, fw::Status::Ok);
+  EXPECT_EQ(fw::fail(&e, fw::Status::BadData, "%s:%d: bad %s", "a.pcd", 11, "DATA"), fw::Status::BadData);
+  EXPECT_STREQ(e.c_str(), "a.pcd:11: bad DATA");
+  EXPECT_EQ(e.status, fw::Status::BadData);
+  EXPECT_EQ(fw::fail(nullptr, fw::Status::IoError, "nobody asked"), fw::Status::IoError);  // no carrier: fine
+  e.clear();
+  EXPECT_TRUE(e.empty());
+  EXPECT_EQ(e.status, fw::Status::Ok);
+}
+
+TEST(ErrorText, PrefixAndAppendKeepTheStatusAndALongLineIsCutSafely) {
+  fw::ErrorText e;
+  (void)e.set(fw::Status::InvalidArg, "line 3: %s", "no value");
+  e.prefix("%s: ", "kiosk.toml");
+  e.append(" (%d)", 7);
+  EXPECT_STREQ(e.text, "kiosk.toml: line 3: no value (7)");
+  EXPECT_EQ(e.status, fw::Status::InvalidArg);
+  const std::string long_line(1000, 'x');
+  (void)e.set(fw::Status::NoSpace, "%s", long_line.c_str());
+  EXPECT_EQ(std::strlen(e.text), fw::ErrorText::kCapacity - 1);  // cut, still NUL-terminated
+  e.append("more");                                              // a full text takes nothing more
+  e.prefix("p: ");
+  EXPECT_EQ(std::strlen(e.text), fw::ErrorText::kCapacity - 1);
+  EXPECT_EQ(std::strncmp(e.text, "p: xxx", 6), 0);
 }
 
 }  // namespace

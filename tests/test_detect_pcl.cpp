@@ -162,7 +162,7 @@ TEST(DetectPcl, FullResolutionCloudKeepsPclsStatisticalOutlierRemovalInliers) {
   pc.points = cloud;
   pc.width = uint32_t(cloud.size());
   pc.height = 1;
-  fw::io::IoError err;
+  fw::ErrorText err;
   ASSERT_EQ(fw::io::writePcd(in.c_str(), pc, fw::io::PcdEncoding::Binary, &err), fw::Status::Ok) << err.text;
 
   const std::string cmd = (emulator.empty() ? "" : emulator + " ") + std::string(BACKREACH_CLI) + " detect " + in +

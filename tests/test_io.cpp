@@ -77,7 +77,7 @@ std::vector<uint8_t> lzfRoundTrip(const std::vector<uint8_t>& in, std::size_t* c
   if (!c.ok()) return {};
   *compressed_size = c.value();
   std::vector<uint8_t> out(in.size());
-  IoError err;
+  fw::ErrorText err;
   const fw::Result<std::size_t> d = lzfDecompress(packed.data(), c.value(), out.data(), out.size(), &err);
   EXPECT_TRUE(d.ok()) << err.text;
   if (!d.ok()) return {};
@@ -140,7 +140,7 @@ TEST(IoLzf, DecodesStreamFromDebianLiblzf) {
                                        0xe0, 0x09, 0x09, 0x06, 0x21, 0x20, 0x78, 0x20, 0x79, 0x20, 0x7a, 0xe0,
                                        0x04, 0x05, 0x00, 0x30, 0xe0, 0x24, 0x00, 0x03, 0x20, 0x65, 0x6e, 0x64};
   std::vector<uint8_t> out(std::strlen(text));
-  IoError err;
+  fw::ErrorText err;
   const fw::Result<std::size_t> d = lzfDecompress(stream.data(), stream.size(), out.data(), out.size(), &err);
   ASSERT_TRUE(d.ok()) << err.text;
   EXPECT_EQ(std::string(out.begin(), out.begin() + static_cast<long>(d.value())), text);
@@ -148,7 +148,7 @@ TEST(IoLzf, DecodesStreamFromDebianLiblzf) {
 
 TEST(IoLzf, RejectsMalformed) {
   std::vector<uint8_t> out(16);
-  IoError err;
+  fw::ErrorText err;
   // Back-reference before the start of the output.
   const std::vector<uint8_t> before = {0x20, 0x00};
   fw::Result<std::size_t> d = lzfDecompress(before.data(), before.size(), out.data(), out.size(), &err);
@@ -219,7 +219,7 @@ TEST(IoPcd, ReadsPclBun0) {
   const std::string path = dataPath("/pcl/bun0.pcd");
   SKIP_IF_MISSING(path);
   PointCloud c;
-  IoError err;
+  fw::ErrorText err;
   ASSERT_EQ(readPcd(path.c_str(), &c, &err), Status::Ok) << err.text;
   ASSERT_EQ(c.points.size(), 397u);
   EXPECT_EQ(c.width, 397u);
@@ -242,7 +242,7 @@ TEST(IoPcd, Bun0RoundTripsInAllEncodings) {
   const std::string path = dataPath("/pcl/bun0.pcd");
   SKIP_IF_MISSING(path);
   PointCloud c;
-  IoError err;
+  fw::ErrorText err;
   ASSERT_EQ(readPcd(path.c_str(), &c, &err), Status::Ok) << err.text;
   for (const PcdEncoding e : {PcdEncoding::Ascii, PcdEncoding::Binary, PcdEncoding::BinaryCompressed}) {
     const std::string out = tempPath("bun0_rt.pcd");
@@ -258,7 +258,7 @@ TEST(IoPcd, OrganizedWithNanRoundTrips) {
   const PointCloud c = randomCloud(40, 30, 11, true);
   for (const PcdEncoding e : {PcdEncoding::Ascii, PcdEncoding::Binary, PcdEncoding::BinaryCompressed}) {
     std::vector<uint8_t> bytes;
-    IoError err;
+    fw::ErrorText err;
     ASSERT_EQ(encodePcd(c, e, &bytes, &err), Status::Ok) << err.text;
     PointCloud back;
     ASSERT_EQ(decodePcd(bytes.data(), bytes.size(), "mem.pcd", {}, &back, &err), Status::Ok)
@@ -279,7 +279,7 @@ TEST(IoPcd, CompressedIsPclFieldMajorLayout) {
   PointCloud c;
   c.points = {{1, 2, 3}, {4, 5, 6}};
   std::vector<uint8_t> bytes;
-  IoError err;
+  fw::ErrorText err;
   ASSERT_EQ(encodePcd(c, PcdEncoding::BinaryCompressed, &bytes, &err), Status::Ok);
   const std::string text(bytes.begin(), bytes.end());
   const std::size_t data = text.find("DATA binary_compressed\n");
@@ -304,7 +304,7 @@ TEST(IoPcd, CompressedIsPclFieldMajorLayout) {
 TEST(IoPcd, EmptyCloudRoundTrips) {
   for (const PcdEncoding e : {PcdEncoding::Ascii, PcdEncoding::Binary, PcdEncoding::BinaryCompressed}) {
     std::vector<uint8_t> bytes;
-    IoError err;
+    fw::ErrorText err;
     ASSERT_EQ(encodePcd(PointCloud{}, e, &bytes, &err), Status::Ok);
     PointCloud back;
     ASSERT_EQ(decodePcd(bytes.data(), bytes.size(), "empty.pcd", {}, &back, &err), Status::Ok) << err.text;
@@ -386,7 +386,7 @@ std::vector<uint8_t> mixedAscii() {
 }
 
 TEST(IoPcd, ReadsMixedFieldLayouts) {
-  IoError err;
+  fw::ErrorText err;
   for (const std::vector<uint8_t>& b : {mixedBinary(), mixedCompressed(), mixedAscii()}) {
     PointCloud c;
     ASSERT_EQ(decodePcd(b.data(), b.size(), "mixed.pcd", {}, &c, &err), Status::Ok) << err.text;
@@ -397,7 +397,7 @@ TEST(IoPcd, ReadsMixedFieldLayouts) {
 }
 
 TEST(IoPcd, ReadsOldStyleHeaders) {
-  IoError err;
+  fw::ErrorText err;
   PointCloud c;
   // 0.6 style: no VERSION, no TYPE/COUNT (default F/1), no WIDTH/HEIGHT (POINTS x 1).
   const std::vector<uint8_t> old = bytesOf("COLUMNS x y z\nSIZE 4 4 4\nPOINTS 2\nDATA ascii\n1 2 3\n4 5 6\n");
@@ -468,7 +468,7 @@ TEST(IoPcd, RejectsMalformedHeadersWithMessages) {
   for (const BadPcd& b : cases) {
     const std::vector<uint8_t> bytes = bytesOf(b.text);
     PointCloud c;
-    IoError err;
+    fw::ErrorText err;
     EXPECT_EQ(decodePcd(bytes.data(), bytes.size(), "bad.pcd", {}, &c, &err), Status::BadData) << b.text;
     EXPECT_NE(std::strstr(err.text, b.expect), nullptr) << "message: " << err.text << "\nexpected: " << b.expect;
     EXPECT_EQ(std::strncmp(err.text, "bad.pcd", 7), 0) << err.text;
@@ -499,13 +499,13 @@ TEST(IoPcd, RejectsBadCompressedSizes) {
   };
   for (const Case& c : cases) {
     PointCloud cloud;
-    IoError err;
+    fw::ErrorText err;
     EXPECT_EQ(decodePcd(c.bytes.data(), c.bytes.size(), "z.pcd", {}, &cloud, &err), Status::BadData);
     EXPECT_NE(std::strstr(err.text, c.expect), nullptr) << err.text << " / expected " << c.expect;
   }
   // And the valid one decodes.
   PointCloud cloud;
-  IoError err;
+  fw::ErrorText err;
   const std::vector<uint8_t> ok = make(25, 24, lit24);
   EXPECT_EQ(decodePcd(ok.data(), ok.size(), "z.pcd", {}, &cloud, &err), Status::Ok) << err.text;
   EXPECT_EQ(cloud.points.size(), 2u);
@@ -514,7 +514,7 @@ TEST(IoPcd, RejectsBadCompressedSizes) {
 TEST(IoPcd, WriterValidatesAndReportsPath) {
   PointCloud c = randomCloud(4, 3, 5, false);
   c.width = 5;
-  IoError err;
+  fw::ErrorText err;
   std::vector<uint8_t> bytes;
   EXPECT_EQ(encodePcd(c, PcdEncoding::Binary, &bytes, &err), Status::InvalidArg);
   EXPECT_NE(std::strstr(err.text, "width 5 x height 3 != 12 points"), nullptr) << err.text;
@@ -552,7 +552,7 @@ TEST(IoPgm, RoundTrips8And16Bit) {
     for (const PgmEncoding e : {PgmEncoding::Binary, PgmEncoding::Ascii}) {
       const Image16 img = rampImage(37, 11, maxval);
       std::vector<uint8_t> bytes;
-      IoError err;
+      fw::ErrorText err;
       ASSERT_EQ(encodePgm(img, e, &bytes, &err), Status::Ok) << err.text;
       Image16 back;
       ASSERT_EQ(decodePgm(bytes.data(), bytes.size(), "mem.pgm", &back, &err), Status::Ok) << err.text;
@@ -564,7 +564,7 @@ TEST(IoPgm, RoundTrips8And16Bit) {
   g.height = 2;
   g.pixels = {0, 1, 2, 253, 254, 255};
   const std::string path = tempPath("g8.pgm");
-  IoError err;
+  fw::ErrorText err;
   ASSERT_EQ(writePgm(path.c_str(), g, &err), Status::Ok) << err.text;
   Image8 back;
   ASSERT_EQ(readPgm(path.c_str(), &back, &err), Status::Ok) << err.text;
@@ -579,7 +579,7 @@ TEST(IoPgm, SixteenBitIsBigEndian) {
   img.maxval = 65535;
   img.pixels = {0x0102, 0xfffe};
   std::vector<uint8_t> bytes;
-  IoError err;
+  fw::ErrorText err;
   ASSERT_EQ(encodePgm(img, PgmEncoding::Binary, &bytes, &err), Status::Ok);
   const std::string head = "P5\n2 1\n65535\n";
   ASSERT_EQ(bytes.size(), head.size() + 4);
@@ -593,7 +593,7 @@ TEST(IoPgm, SixteenBitIsBigEndian) {
 TEST(IoPgm, AcceptsHeaderComments) {
   const std::vector<uint8_t> b = bytesOf("P5\n# made by hand\n2 # width\n# height next\n 2\n255\nABCD");
   Image16 img;
-  IoError err;
+  fw::ErrorText err;
   ASSERT_EQ(decodePgm(b.data(), b.size(), "c.pgm", &img, &err), Status::Ok) << err.text;
   EXPECT_EQ(img.width, 2u);
   EXPECT_EQ(img.maxval, 255u);
@@ -607,7 +607,7 @@ TEST(IoPgm, ReadsSr305DepthFrame) {
   const std::string path = dataPath("/sr305-hands/20210326-230536/110.pgm");
   SKIP_IF_MISSING(path);
   Image16 img;
-  IoError err;
+  fw::ErrorText err;
   ASSERT_EQ(readPgm(path.c_str(), &img, &err), Status::Ok) << err.text;
   EXPECT_EQ(img.width, 640u);
   EXPECT_EQ(img.height, 480u);
@@ -648,7 +648,7 @@ TEST(IoPgm, ReadsFaceImages) {
     const std::string name = e->d_name;
     if (name.size() < 4 || name.substr(name.size() - 4) != ".pgm") continue;
     Image8 img;
-    IoError err;
+    fw::ErrorText err;
     EXPECT_EQ(readPgm((dir + "/" + name).c_str(), &img, &err), Status::Ok) << err.text;
     EXPECT_GT(img.width, 0u);
     EXPECT_EQ(img.pixels.size(), std::size_t{img.width} * img.height);
@@ -667,7 +667,7 @@ TEST(IoPgm, ReadsAzureKinectDepth) {
   const std::string path = dataPath("/azure-kinect/depth_mm.pgm");
   SKIP_IF_MISSING(path);
   Image16 img;
-  IoError err;
+  fw::ErrorText err;
   ASSERT_EQ(readDepthImage(path.c_str(), &img, &err), Status::Ok) << err.text;
   EXPECT_EQ(img.pixels.size(), std::size_t{img.width} * img.height);
 }
@@ -697,7 +697,7 @@ TEST(IoPgm, RejectsMalformedWithMessages) {
   for (const auto& c : cases) {
     const std::vector<uint8_t> b = bytesOf(c.text);
     Image16 img;
-    IoError err;
+    fw::ErrorText err;
     EXPECT_EQ(decodePgm(b.data(), b.size(), "bad.pgm", &img, &err), Status::BadData) << c.text;
     EXPECT_NE(std::strstr(err.text, c.expect), nullptr) << "message: " << err.text << "\nexpected: " << c.expect;
     EXPECT_EQ(std::strncmp(err.text, "bad.pgm", 7), 0);
@@ -706,7 +706,7 @@ TEST(IoPgm, RejectsMalformedWithMessages) {
   Image16 bad = rampImage(4, 4, 100);
   bad.pixels[5] = 101;
   std::vector<uint8_t> out;
-  IoError err;
+  fw::ErrorText err;
   EXPECT_EQ(encodePgm(bad, PgmEncoding::Binary, &out, &err), Status::InvalidArg);
   EXPECT_NE(std::strstr(err.text, "pixel (1, 1) = 101 is above maxval 100"), nullptr) << err.text;
   bad.pixels.pop_back();
@@ -759,7 +759,7 @@ void fixPngCrcs(std::vector<uint8_t>* png) {
 }
 
 TEST(IoPng, ReadsHandBuiltGreyPngs) {
-  IoError err;
+  fw::ErrorText err;
   Image16 img;
   // 16-bit, 3x2: samples big-endian in the file.
   const std::vector<uint8_t> rows16 = {0, 0x01, 0x02, 0xff, 0xff, 0x00, 0x00,  //
@@ -787,7 +787,7 @@ TEST(IoPng, ReadsHandBuiltGreyPngs) {
 }
 
 TEST(IoPng, RoundTrips8And16BitGrey) {
-  IoError err;
+  fw::ErrorText err;
   Image8 g8;
   g8.width = 33;
   g8.height = 7;
@@ -816,7 +816,7 @@ TEST(IoPng, WritesRgb) {
   rgb.height = 4;
   for (uint32_t i = 0; i < 3 * rgb.width * rgb.height; ++i) rgb.pixels.push_back(static_cast<uint8_t>(i * 7 + 1));
   std::vector<uint8_t> png;
-  IoError err;
+  fw::ErrorText err;
   ASSERT_EQ(encodePng(rgb, &png, &err), Status::Ok) << err.text;
   // Decode with libspng directly (our reader only takes grey).
   spng_ctx* ctx = spng_ctx_new(0);
@@ -843,7 +843,7 @@ TEST(IoPng, WritesRgb) {
 }
 
 TEST(IoPng, RejectsMalformed) {
-  IoError err;
+  fw::ErrorText err;
   Image16 img;
   const std::vector<uint8_t> good = handPng(2, 2, 8, 0, {0, 1, 2, 0, 3, 4});
   std::vector<uint8_t> bad_crc = handPng(2, 2, 8, 0, {0, 1, 2, 0, 3, 4});
@@ -867,7 +867,7 @@ TEST(IoPng, RejectsMalformed) {
 TEST(IoDepth, SniffsFormatByMagic) {
   Image16 img = rampImage(3, 3, 65535);
   std::vector<uint8_t> pgm, png;
-  IoError err;
+  fw::ErrorText err;
   ASSERT_EQ(encodePgm(img, PgmEncoding::Binary, &pgm, &err), Status::Ok);
   ASSERT_EQ(encodePng(img, &png, &err), Status::Ok);
   EXPECT_EQ(sniffImageFormat(pgm.data(), pgm.size()), ImageFormat::Pgm);
@@ -893,7 +893,7 @@ using Decoder = Status (*)(const std::vector<uint8_t>&, std::string* why);
 
 Status fuzzPcd(const std::vector<uint8_t>& b, std::string* why) {
   PointCloud c;
-  IoError err;
+  fw::ErrorText err;
   const Status s = decodePcd(b.data(), b.size(), "f.pcd", {}, &c, &err);
   if (s == Status::Ok) {
     if (std::size_t{c.width} * c.height != c.points.size()) *why = "width x height != points";
@@ -905,7 +905,7 @@ Status fuzzPcd(const std::vector<uint8_t>& b, std::string* why) {
 
 Status fuzzPgm(const std::vector<uint8_t>& b, std::string* why) {
   Image16 img;
-  IoError err;
+  fw::ErrorText err;
   const Status s = decodePgm(b.data(), b.size(), "f.pgm", &img, &err);
   if (s == Status::Ok) {
     if (std::size_t{img.width} * img.height != img.pixels.size()) *why = "size mismatch";
@@ -919,7 +919,7 @@ Status fuzzPgm(const std::vector<uint8_t>& b, std::string* why) {
 
 Status fuzzDepth(const std::vector<uint8_t>& b, std::string* why) {
   Image16 img;
-  IoError err;
+  fw::ErrorText err;
   const Status s = decodeDepthImage(b.data(), b.size(), "f.img", &img, &err);
   if (s == Status::Ok) {
     if (std::size_t{img.width} * img.height != img.pixels.size()) *why = "size mismatch";
@@ -972,7 +972,7 @@ FuzzStats fuzz(const char* label, const std::vector<uint8_t>& valid, Decoder dec
 
 std::vector<uint8_t> smallCloudBytes(PcdEncoding e) {
   std::vector<uint8_t> b;
-  IoError err;
+  fw::ErrorText err;
   EXPECT_EQ(encodePcd(randomCloud(6, 4, 21, true), e, &b, &err), Status::Ok);
   return b;
 }
@@ -989,7 +989,7 @@ TEST(IoFuzz, PcdReaderSurvivesTruncationAndMutation) {
   const std::string path = dataPath("/pcl/bun0.pcd");
   if (exists(path)) {
     std::vector<uint8_t> bun;
-    IoError err;
+    fw::ErrorText err;
     ASSERT_EQ(readFileBytes(path.c_str(), &bun, &err), Status::Ok);
     fuzz("bun0.pcd", bun, fuzzPcd, 10, 500);
   }
@@ -999,7 +999,7 @@ TEST(IoFuzz, PgmReaderSurvivesTruncationAndMutation) {
   for (const uint32_t maxval : {255u, 65535u, 1000u}) {
     for (const PgmEncoding e : {PgmEncoding::Binary, PgmEncoding::Ascii}) {
       std::vector<uint8_t> b;
-      IoError err;
+      fw::ErrorText err;
       ASSERT_EQ(encodePgm(rampImage(9, 5, maxval), e, &b, &err), Status::Ok);
       std::vector<uint8_t> commented = bytesOf("P5\n# c\n");
       b.insert(b.begin() + 3, commented.begin() + 3, commented.end());  // a comment after the magic
@@ -1013,7 +1013,7 @@ TEST(IoFuzz, PgmReaderSurvivesTruncationAndMutation) {
 TEST(IoFuzz, PngReaderSurvivesTruncationAndMutation) {
   for (const bool wide : {false, true}) {
     std::vector<uint8_t> b;
-    IoError err;
+    fw::ErrorText err;
     if (wide) {
       ASSERT_EQ(encodePng(rampImage(17, 9, 65535), &b, &err), Status::Ok);
     } else {

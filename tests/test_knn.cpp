@@ -221,7 +221,7 @@ TEST(VoxelKnn, ExactOnBun0) {
   const std::string path = std::string(BACKREACH_DATA_DIR) + "/pcl/bun0.pcd";
   if (!exists(path)) GTEST_SKIP() << "shared data missing: " << path;
   fw::io::PointCloud pc;
-  fw::io::IoError err;
+  fw::ErrorText err;
   ASSERT_EQ(fw::io::readPcd(path.c_str(), &pc, &err), fw::Status::Ok) << err.text;
   expectExact(pc.points, 30);
   expectExact(pc.points, 50);
@@ -230,7 +230,7 @@ TEST(VoxelKnn, ExactOnARealDepthFrame) {
   const std::string path = std::string(BACKREACH_DATA_DIR) + "/sr305-hands/20210326-230536/110.pgm";
   if (!exists(path)) GTEST_SKIP() << "shared data missing: " << path;
   fw::io::Image16 img;
-  fw::io::IoError err;
+  fw::ErrorText err;
   ASSERT_EQ(fw::io::readPgm(path.c_str(), &img, &err), fw::Status::Ok) << err.text;
   fw::io::DepthPlanes planes;
   // shared/data/sr305-hands/intrinsics.json: whole millimetres.

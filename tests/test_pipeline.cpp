@@ -38,7 +38,7 @@ TEST(OutlierFilter, MatchesPclStatisticalOutlierRemovalOnBun0) {
   const std::string path = kData + "/pcl/bun0.pcd";
   REQUIRE_DATA(path);
   fw::io::PointCloud pc;
-  fw::io::IoError err;
+  fw::ErrorText err;
   ASSERT_EQ(fw::io::readPcd(path.c_str(), &pc, &err), fw::Status::Ok) << err.text;
   ASSERT_EQ(pc.points.size(), 397u);
   auto knn = std::make_unique<rt::VoxelKnn>();
@@ -149,15 +149,15 @@ TEST(HandBox, TooFewPointsIsNoHand) {
 
 TEST(Pipeline, ValidateNamesTheBadParameter) {
   rt::PipelineParams p;
-  const char* what = nullptr;
+  fw::ErrorText what;
   EXPECT_EQ(rt::validate(p, &what), fw::Status::Ok);
   p.k0 = p.k;
   EXPECT_EQ(rt::validate(p, &what), fw::Status::InvalidArg);
-  EXPECT_NE(std::string(what).find("k0"), std::string::npos);
+  EXPECT_NE(std::string(what.text).find("k0"), std::string::npos);
   p = {};
   p.cluster_tolerance_m = NAN;
   EXPECT_EQ(rt::validate(p, &what), fw::Status::InvalidArg);
-  EXPECT_NE(std::string(what).find("cluster_tolerance"), std::string::npos);
+  EXPECT_NE(std::string(what.text).find("cluster_tolerance"), std::string::npos);
 }
 
 // ---- The simulated kiosk sequence against ground truth ----------------------------------------------------
@@ -249,7 +249,7 @@ TEST(SimSequence, BackgroundRelearnsOnRequest) {
 // ---- Real depth frames: a hand in front of a body (Intel RealSense SR305) ----------------------------------
 bool loadSr305(const std::string& path, fw::io::DepthPlanes& out) {
   fw::io::Image16 img;
-  fw::io::IoError err;
+  fw::ErrorText err;
   // shared/data/sr305-hands/intrinsics.json: whole millimetres.
   return fw::io::readPgm(path.c_str(), &img, &err) == fw::Status::Ok &&
          fw::io::backProjectDepth(img, {476.007f, 476.007f, 313.683f, 242.755f}, 1.0f, &out, &err) == fw::Status::Ok;

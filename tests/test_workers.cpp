@@ -44,13 +44,13 @@ std::vector<std::vector<Point>> sharedClouds() {
   const std::string bun = std::string(BACKREACH_DATA_DIR) + "/pcl/bun0.pcd";
   if (exists(bun)) {
     fw::io::PointCloud pc;
-    fw::io::IoError err;
+    fw::ErrorText err;
     if (fw::io::readPcd(bun.c_str(), &pc, &err) == fw::Status::Ok) out.push_back(pc.points);
   }
   const std::string pgm = std::string(BACKREACH_DATA_DIR) + "/sr305-hands/20210326-230536/110.pgm";
   if (exists(pgm)) {
     fw::io::Image16 img;
-    fw::io::IoError err;
+    fw::ErrorText err;
     fw::io::DepthPlanes planes;
     if (fw::io::readPgm(pgm.c_str(), &img, &err) == fw::Status::Ok &&
         fw::io::backProjectDepth(img, {476.007f, 476.007f, 313.683f, 242.755f}, 1.0f, &planes, &err) ==

@@ -19,23 +19,21 @@ FaultyTofCamera::FaultyTofCamera(hal::TofCamera& inner, hal::TofTrigger* inner_t
                                  uint64_t noise_seed)
     : inner_(inner), inner_trigger_(inner_trigger), clock_(clock), seed_(noise_seed) {}
 
-fw::Status FaultyTofCamera::init(const SensorFault* faults, uint32_t n, uint16_t w, uint16_t h, const char** what) {
+fw::Status FaultyTofCamera::init(const SensorFault* faults, uint32_t n, uint16_t w, uint16_t h, fw::ErrorText* what) {
   if (n > kMaxSensorFaults) {
-    *what = "too many sensor faults (at most 32)";
-    return fw::Status::InvalidArg;
+    return fw::fail(what, fw::Status::InvalidArg, "too many sensor faults (at most 32)");
   }
   for (uint32_t f = 0; f < n; ++f)
     if (faults[f].count == 0 || (faults[f].every != 0 && faults[f].every < faults[f].count)) {
-      *what = "a sensor fault needs a count of at least 1 and a period of at least its count";
-      return fw::Status::InvalidArg;
+      return fw::fail(what, fw::Status::InvalidArg,
+                      "a sensor fault needs a count of at least 1 and a period of at least its count");
     }
   n_ = n;
   for (uint32_t f = 0; f < n; ++f) faults_[f] = faults[f];
   bool delays = false;
   for (uint32_t f = 0; f < n; ++f) delays = delays || faults_[f].kind == SensorFault::kDelay;
   if (delays && held_.reserve(w, h) != fw::Status::Ok) {
-    *what = "no memory for the fault script's held frame";
-    return fw::Status::NoSpace;
+    return fw::fail(what, fw::Status::NoSpace, "no memory for the fault script's held frame");
   }
   return fw::Status::Ok;
 }

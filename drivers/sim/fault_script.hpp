@@ -15,6 +15,7 @@
 #include <atomic>
 #include <cstdint>
 
+#include "firmware/base/error_text.hpp"
 #include "hal/clock.hpp"
 #include "hal/tof_camera.hpp"
 #include "hal/tof_trigger.hpp"
@@ -52,7 +53,7 @@ class FaultyTofCamera final : public hal::TofCamera, public hal::TofTrigger {
 
   //! Start-up: the script (copied) and the held frame for delays, reserved for `w` x `h`. InvalidArg for a
   //! bad script (more than kMaxSensorFaults, a count of 0, a period shorter than its count), NoSpace.
-  fw::Status init(const SensorFault* faults, uint32_t n, uint16_t w, uint16_t h, const char** what);
+  fw::Status init(const SensorFault* faults, uint32_t n, uint16_t w, uint16_t h, fw::ErrorText* what);
 
   fw::Status open() override { return inner_.open(); }
   void close() override { inner_.close(); }

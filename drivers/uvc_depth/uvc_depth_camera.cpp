@@ -23,7 +23,7 @@ int64_t timestampNs(const v4l2_buffer& b) {
 
 }  // namespace
 
-fw::Status validateConfig(const UvcDepthConfig& c, const char** why) {
+fw::Status validateConfig(const UvcDepthConfig& c, fw::ErrorText* why) {
   const char* w = nullptr;
   if (c.width == 0 || c.height == 0 || c.width > 8192 || c.height > 8192) w = "width and height must be 1..8192";
   else if (c.fps == 0 || c.fps > 1000) w = "fps must be 1..1000";
@@ -38,8 +38,8 @@ fw::Status validateConfig(const UvcDepthConfig& c, const char** why) {
   else if (c.serial[sizeof c.serial - 1] != 0 || c.sysfs_root[sizeof c.sysfs_root - 1] != 0 ||
            c.dev_root[sizeof c.dev_root - 1] != 0)
     w = "serial or paths not terminated";
-  if (why) *why = w;
-  return w ? fw::Status::InvalidArg : fw::Status::Ok;
+  if (w != nullptr) return fw::fail(why, fw::Status::InvalidArg, "%s", w);
+  return fw::Status::Ok;
 }
 
 const char* uvcStateName(UvcState s) {

@@ -34,6 +34,7 @@
 #include "drivers/uvc_depth/uvc_sysfs.hpp"
 #include "drivers/v4l2/v4l2_io.hpp"
 #include "drivers/v4l2/v4l2_modes.hpp"
+#include "firmware/base/error_text.hpp"
 #include "firmware/base/latest_slot.hpp"
 #include "hal/clock.hpp"
 #include "hal/tof_camera.hpp"
@@ -74,7 +75,7 @@ struct UvcDepthConfig {
 };
 
 //! InvalidArg when a value is out of range (why in `why`).
-fw::Status validateConfig(const UvcDepthConfig& c, const char** why);
+fw::Status validateConfig(const UvcDepthConfig& c, fw::ErrorText* why);
 
 struct UvcCounters {
   uint64_t frames = 0;           //!< depth frames handed over

@@ -83,59 +83,50 @@ bool KioskApp::faceLost(uint64_t frame) const {
   return false;
 }
 
-fw::Status KioskApp::init(const AppConfig& config, const char** what) {
+fw::Status KioskApp::init(const AppConfig& config, fw::ErrorText* what) {
   config_ = config;
-  *what = "";
+  if (what) what->clear();
   if (config_.release_offset_ns < 0 || config_.release_offset_ns >= cfg::kFramePeriodNs) {
-    *what = "release offset must lie within one frame period";
-    return fw::Status::InvalidArg;
+    return fw::fail(what, fw::Status::InvalidArg, "release offset must lie within one frame period");
   }
   if (!config_.paced && !hal_.tof_trigger) {
-    *what = "this camera runs paced only";
-    return fw::Status::InvalidArg;
+    return fw::fail(what, fw::Status::InvalidArg, "this camera runs paced only");
   }
   if (config_.face_lost_count > kMaxFaceLost) {
-    *what = "too many face-lost faults (at most 8)";
-    return fw::Status::InvalidArg;
+    return fw::fail(what, fw::Status::InvalidArg, "too many face-lost faults (at most 8)");
   }
   if (hal_.tof_width == 0 || hal_.tof_height == 0) {
-    *what = "the board gave no ToF frame mode";
-    return fw::Status::InvalidArg;
+    return fw::fail(what, fw::Status::InvalidArg, "the board gave no ToF frame mode");
   }
   if (!(config_.display_width_m >= 0.05f && config_.display_width_m <= 3.0f && config_.display_height_m >= 0.05f &&
         config_.display_height_m <= 3.0f)) {
-    *what = "the display's width and height must lie in 0.05..3 m";
-    return fw::Status::InvalidArg;
+    return fw::fail(what, fw::Status::InvalidArg, "the display's width and height must lie in 0.05..3 m");
   }
   config_.render.screen = render::centredPanel(config_.display_width_m, config_.display_height_m);
   if (fileOutputs() && (!hal_.display || !hal_.display_readback)) {
-    *what = "the KMS display has no readback: a video, snapshots or a contact sheet need the headless display";
-    return fw::Status::InvalidArg;
+    return fw::fail(what, fw::Status::InvalidArg,
+                    "the KMS display has no readback: a video, snapshots or a contact sheet need the headless display");
   }
   if (rendering()) {
-    const char* why = nullptr;
-    if (render::validate(config_.render, &why) != fw::Status::Ok) {
-      *what = why ? why : "render settings out of range";
+    if (render::validate(config_.render, what) != fw::Status::Ok) {
+      if (what && what->empty()) (void)what->set(fw::Status::InvalidArg, "render settings out of range");
       return fw::Status::InvalidArg;
     }
   }
   if (config_.snapshot_every == 0) {
-    *what = "snapshot_every must be at least 1";
-    return fw::Status::InvalidArg;
+    return fw::fail(what, fw::Status::InvalidArg, "snapshot_every must be at least 1");
   }
   if (config_.contact_sheet_path) {
     sheet_ = std::make_unique<render::ContactSheet>();
     if (sheet_->init(config_.contact_sheet) != fw::Status::Ok) {
-      *what = "contact sheet: bad grid or tile size";
-      return fw::Status::InvalidArg;
+      return fw::fail(what, fw::Status::InvalidArg, "contact sheet: bad grid or tile size");
     }
   }
   if (hal_.webcam) {
     config_.face.calibration = config_.webcam;
     face_ = std::make_unique<rt::face::FaceService>(*hal_.webcam, clock_, eyes_);
     if (face_->init(config_.face) != fw::Status::Ok) {
-      *what = "face tracker: bad parameters or webcam calibration";
-      return fw::Status::InvalidArg;
+      return fw::fail(what, fw::Status::InvalidArg, "face tracker: bad parameters or webcam calibration");
     }
   }
   config_.pipeline.camera_to_display = config_.tof_to_display;
@@ -147,14 +138,12 @@ fw::Status KioskApp::init(const AppConfig& config, const char** what) {
   // The frame and the pipeline are reserved once, for the camera's mode.
   frame_ = std::make_unique<hal::TofFrame>();
   if (frame_->reserve(hal_.tof_width, hal_.tof_height) != fw::Status::Ok) {
-    *what = "no memory for the ToF camera's frames";
-    return fw::Status::NoSpace;
+    return fw::fail(what, fw::Status::NoSpace, "no memory for the ToF camera's frames");
   }
   scene_ = std::make_unique<fw::LatestSlot<rt::SceneSnapshot>>();
   pipeline_ = std::make_unique<rt::Pipeline>(config_.pipeline, clock_);
   if (pipeline_->reserveFor(hal_.tof_width, hal_.tof_height) != fw::Status::Ok) {
-    *what = "no memory for the pipeline's buffers";
-    return fw::Status::NoSpace;
+    return fw::fail(what, fw::Status::NoSpace, "no memory for the pipeline's buffers");
   }
   rt::PointBudgetParams bp = config_.point_budget;
   bp.max_points = config_.pipeline.point_budget;
@@ -162,8 +151,7 @@ fw::Status KioskApp::init(const AppConfig& config, const char** what) {
   bp.adaptive = bp.adaptive && config_.pipeline.downsample == rt::DownsampleMode::Adaptive;
   bp.stage_budget_ns = int64_t{cfg::kBudgetDetectionUs + cfg::kBudgetDetectOtherUs} * kUs;
   if (!budget_.configure(bp) || !(config_.detect_slowdown >= 1.0f && config_.detect_slowdown <= 64.0f)) {
-    *what = "point budget: min_points 1..point_budget; slowdown 1..64";
-    return fw::Status::InvalidArg;
+    return fw::fail(what, fw::Status::InvalidArg, "point budget: min_points 1..point_budget; slowdown 1..64");
   }
 
   rt::exec::ExecutiveConfig ec;
@@ -179,10 +167,9 @@ fw::Status KioskApp::init(const AppConfig& config, const char** what) {
   slots_.physics = rt::exec::kNoStage;
   if (config_.physics) {
     physics_ = std::make_unique<rt::phys::PhysicsStage>();
-    const char* why = nullptr;
-    const fw::Status ps = physics_->init(config_.physics_config, &why);
+    const fw::Status ps = physics_->init(config_.physics_config, what);
     if (ps != fw::Status::Ok) {
-      *what = why ? why : "physics: init failed";
+      if (what && what->empty()) (void)what->set(ps, "physics: init failed");
       return ps;
     }
     slots_.physics = exec_->addStage("physics", cfg::kBudgetPhysicsUs * kUs, &KioskApp::physicsStage, this);
@@ -218,17 +205,15 @@ fw::Status KioskApp::init(const AppConfig& config, const char** what) {
     wc.health_ctx = this;
     const fw::Status s = log_->open(wc, *exec_);
     if (s != fw::Status::Ok) {
-      std::snprintf(what_buf_, sizeof what_buf_, "cannot open the deadline log %s: %s", config_.log_path,
-                    std::strerror(log_->lastErrno()));
-      *what = what_buf_;
-      return s;
+      return fw::fail(what, s, "cannot open the deadline log %s: %s", config_.log_path,
+                      std::strerror(log_->lastErrno()));
     }
     exec_->setSink(log_.get());
   }
   return fw::Status::Ok;
 }
 
-fw::Status KioskApp::initHealth(const char** what) {
+fw::Status KioskApp::initHealth(fw::ErrorText* what) {
   health_ = std::make_unique<rt::health::Supervisor>();
   health_->setNotice(config_.status_notice);
   // health.min_fatal_ms raises every thread's fatal threshold (an emulated CPU is slow everywhere).
@@ -243,8 +228,7 @@ fw::Status KioskApp::initHealth(const char** what) {
   // The logger thread is supervised only when there is a log to write.
   const auto lg = config_.log_path ? regT(rt::health::kLoggerThread) : fw::Result<rt::health::ThreadId>(rt::health::ThreadId{0xff});
   if (!e.ok() || !io.ok() || !lg.ok()) {
-    *what = "health supervisor: cannot register the threads";
-    return fw::Status::NoSpace;
+    return fw::fail(what, fw::Status::NoSpace, "health supervisor: cannot register the threads");
   }
   hb_exec_ = e.value();
   hb_io_ = io.value();
@@ -252,16 +236,14 @@ fw::Status KioskApp::initHealth(const char** what) {
   if (rendering()) {
     const auto r = regT(rt::health::kRenderThread);
     if (!r.ok()) {
-      *what = "health supervisor: cannot register the render thread";
-      return fw::Status::NoSpace;
+      return fw::fail(what, fw::Status::NoSpace, "health supervisor: cannot register the render thread");
     }
     hb_render_ = r.value();
   }
   if (hal_.webcam) {
     const auto c = regT(rt::health::kCamIoThread);
     if (!c.ok()) {
-      *what = "health supervisor: cannot register the webcam thread";
-      return fw::Status::NoSpace;
+      return fw::fail(what, fw::Status::NoSpace, "health supervisor: cannot register the webcam thread");
     }
     hb_cam_ = c.value();
   }
@@ -274,8 +256,7 @@ fw::Status KioskApp::initHealth(const char** what) {
     std::snprintf(name, sizeof name, "%s%u", rt::health::kWorkerThread.name, w);
     const auto id = reg(name, rt::health::kWorkerThread.warn_ns, std::max(rt::health::kWorkerThread.fatal_ns, exec_fatal_ns));
     if (!id.ok()) {
-      *what = "health supervisor: cannot register the detection's workers";
-      return fw::Status::NoSpace;
+      return fw::fail(what, fw::Status::NoSpace, "health supervisor: cannot register the detection's workers");
     }
     hb_workers_[w] = id.value();
   }
@@ -288,14 +269,14 @@ fw::Status KioskApp::initHealth(const char** what) {
     max_fatal = std::max(max_fatal, health_->thread(static_cast<rt::health::ThreadId>(t)).fatal_ns);
   const int64_t window = health_->supervisionWindowNs();
   if (window > 0 && max_fatal + cfg::kFramePeriodNs >= window) {
-    *what = "the watchdog period (WATCHDOG_USEC, or the hardware watchdog's timeout) must exceed the slowest "
-            "thread's fatal threshold plus one frame";
-    return fw::Status::InvalidArg;
+    return fw::fail(what, fw::Status::InvalidArg,
+                    "the watchdog period (WATCHDOG_USEC, or the hardware watchdog's timeout) must exceed the slowest "
+                    "thread's fatal threshold plus one frame");
   }
   for (uint32_t i = 0; i < config_.hang_count && i < 4; ++i)
     if (!health_->findThread(config_.hangs[i].thread).ok()) {
-      *what = "unknown thread in a hang fault (executive, tof_io, logger, worker1...)";
-      return fw::Status::InvalidArg;
+      return fw::fail(what, fw::Status::InvalidArg,
+                      "unknown thread in a hang fault (executive, tof_io, logger, worker1...)");
     }
   return fw::Status::Ok;
 }
@@ -583,7 +564,7 @@ void KioskApp::renderThread() {
         if (config_.snapshot_dir && snap) {
           char path[512];
           std::snprintf(path, sizeof path, "%s/frame_%05llu.png", config_.snapshot_dir, (unsigned long long)sc.frame);
-          fw::io::IoError ioe;
+          fw::ErrorText ioe;
           if (fw::io::writePng(path, img, &ioe) == fw::Status::Ok) ++snapshots_;
           else snapshot_failures_.fetch_add(1, std::memory_order_relaxed);
         }
@@ -654,8 +635,7 @@ fw::Status KioskApp::startExec(KioskApp* a) {
     a->phase_.store(3);
   });
   if (!waitBounded(a->clock_, a->config_.start_timeout_ns, 1'000'000, [a] { return a->phase_.load() >= 1; })) {
-    std::snprintf(a->render_error_.text, sizeof a->render_error_.text, "the executive thread did not set up in time");
-    return fw::Status::Timeout;
+    return a->render_error_.set(fw::Status::Timeout, "the executive thread did not set up in time");
   }
   return fw::Status::Ok;
 }
@@ -669,16 +649,14 @@ void KioskApp::stopExec(KioskApp* a) {
 
 fw::Status KioskApp::startRender(KioskApp* a) {
   if (a->config_.snapshot_dir && mkdir(a->config_.snapshot_dir, 0755) != 0 && errno != EEXIST) {
-    std::snprintf(a->render_error_.text, sizeof a->render_error_.text, "%s: cannot create: %s", a->config_.snapshot_dir,
-                  std::strerror(errno));
-    return fw::Status::IoError;
+    return a->render_error_.set(fw::Status::IoError, "%s: cannot create: %s", a->config_.snapshot_dir,
+                                std::strerror(errno));
   }
   a->render_running_.store(true);
   a->render_thread_ = std::thread([a] { a->renderThread(); });
   if (!waitBounded(a->clock_, a->config_.start_timeout_ns, 1'000'000, [a] { return a->render_ready_.load(); })) {
-    std::snprintf(a->render_error_.text, sizeof a->render_error_.text, "the renderer did not start within %lld s",
-                  (long long)(a->config_.start_timeout_ns / 1'000'000'000));
-    return fw::Status::Timeout;
+    return a->render_error_.set(fw::Status::Timeout, "the renderer did not start within %lld s",
+                                (long long)(a->config_.start_timeout_ns / 1'000'000'000));
   }
   return a->render_failed_.load() ? fw::Status::IoError : fw::Status::Ok;
 }
@@ -714,8 +692,7 @@ fw::Status KioskApp::startTof(KioskApp* a) {
       self->health_->beat(self->hb_io_, self->clock_.nowNs());
     }, a);
   if (a->hal_.tof.startStream() != fw::Status::Ok) {
-    std::snprintf(a->render_error_.text, sizeof a->render_error_.text, "the ToF camera's I/O thread did not start");
-    return fw::Status::IoError;
+    return a->render_error_.set(fw::Status::IoError, "the ToF camera's I/O thread did not start");
   }
   return fw::Status::Ok;
 }
@@ -800,8 +777,8 @@ fw::Status KioskApp::run(uint64_t frames) {
   }
   if (config_.blackbox_dir) {
     if (mkdir(config_.blackbox_dir, 0755) != 0 && errno != EEXIST) {
-      std::snprintf(record_error_.text, sizeof record_error_.text, "%s: cannot create: %s", config_.blackbox_dir, std::strerror(errno));
-      return fw::Status::IoError;
+      return record_error_.set(fw::Status::IoError, "%s: cannot create: %s", config_.blackbox_dir,
+                               std::strerror(errno));
     }
     // Memory follows the mode: the history and prefix for this camera's frames, within the cap.
     bb_plan_ = planBlackBox(config_.blackbox, uint32_t{mode.width} * mode.height, cfg::kFramePeriodNs,
@@ -837,10 +814,9 @@ fw::Status KioskApp::run(uint64_t frames) {
   stopThreads(started);
   fw::Status sheet_status = fw::Status::Ok;
   if (sheet_ && sheet_->tiles() > 0) {
-    fw::io::IoError ioe;
+    fw::ErrorText ioe;
     sheet_status = sheet_->write(config_.contact_sheet_path, &ioe);
-    if (sheet_status != fw::Status::Ok)
-      std::snprintf(render_error_.text, sizeof render_error_.text, "contact sheet: %s", ioe.text);
+    if (sheet_status != fw::Status::Ok) (void)render_error_.set(sheet_status, "contact sheet: %s", ioe.text);
   }
   if (log_) log_->stop();
   health_->shutdown();  // STOPPING=1, magic close of the hardware watchdog, LED off

@@ -24,6 +24,7 @@
 #include <memory>
 #include <thread>
 
+#include "firmware/base/error_text.hpp"
 #include "firmware/base/latest_slot.hpp"
 #include "firmware/base/status.hpp"
 #include "firmware/log/miss_log_writer.hpp"
@@ -84,7 +85,7 @@ class Display {
  public:
   virtual ~Display() = default;
   //! Opens the surface and makes its context current on the calling thread.
-  virtual fw::Status open(render::Error* err) = 0;
+  virtual fw::Status open(fw::ErrorText* err) = 0;
   //! The open surface (valid between open() and close()).
   virtual render::Surface& surface() = 0;
   virtual void close() = 0;
@@ -247,7 +248,7 @@ class KioskApp {
 
   //! Builds every component and the stage table. InvalidArg (with `what`) for a bad configuration,
   //! IoError when the deadline log cannot be opened.
-  fw::Status init(const AppConfig& config, const char** what);
+  fw::Status init(const AppConfig& config, fw::ErrorText* what);
   //! Stalls a stage by name (see rt::exec::StageStall). InvalidArg for an unknown stage.
   fw::Status injectStall(const char* stage, uint64_t frame, int64_t duration_ns, uint32_t repeat, uint64_t every = 0);
   //! Runs `frames` executive frames (on an RT thread when permitted) and stops every thread. Returns once
@@ -305,7 +306,7 @@ class KioskApp {
   static fw::Status publishStage(void* ctx, rt::exec::FrameContext& fc);
   static fw::Status healthStage(void* ctx, rt::exec::FrameContext& fc);
   static fw::Status physicsStage(void* ctx, rt::exec::FrameContext& fc);
-  fw::Status initHealth(const char** what);
+  fw::Status initHealth(fw::ErrorText* what);
   static bool unpacedSource(void* ctx, uint64_t frame);
   void renderThread();
   void faceThread();
@@ -340,7 +341,6 @@ class KioskApp {
   Hal hal_;
   hal::Clock& clock_;
   AppConfig config_{};
-  char what_buf_[320] = {};
   std::unique_ptr<hal::TofFrame> frame_;  // the camera's frame this period
   const hal::TofFrame* current_ = nullptr;
   bool camera_gone_ = false;
@@ -363,7 +363,7 @@ class KioskApp {
   std::unique_ptr<render::ContactSheet> sheet_;
   std::unique_ptr<render::Renderer> renderer_;
   render::Y4mWriter y4m_;
-  render::Error render_error_{};
+  fw::ErrorText render_error_{};
   fw::LatestSlot<rt::EyePositions> eyes_;
   std::atomic<uint64_t> rendered_{0}, published_{0}, frames_drawn_{0};
   std::atomic<uint64_t> render_failures_{0}, render_timeouts_{0}, readback_failures_{0}, video_failures_{0}, snapshot_failures_{0},
@@ -373,7 +373,7 @@ class KioskApp {
   uint32_t snapshots_ = 0;
   uint64_t next_snapshot_frame_ = 0;
   rt::health::ThreadId hb_render_ = 0xff;
-  fw::io::IoError record_error_{};
+  fw::ErrorText record_error_{};
   uint64_t physics_errors_ = 0;
   std::unique_ptr<rt::exec::Executive> exec_;
   std::unique_ptr<fw::LatestSlot<rt::SceneSnapshot>> scene_;

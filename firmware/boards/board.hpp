@@ -12,6 +12,7 @@
 #include "drivers/linux/linux_watchdog.hpp"
 #include "drivers/linux/systemd_notifier.hpp"
 #include "drivers/posix/posix_clock.hpp"
+#include "firmware/base/error_text.hpp"
 #include "firmware/boards/board_config.hpp"
 
 namespace drv::sim {
@@ -37,7 +38,7 @@ class BoardDisplay final : public app::Display {
  public:
   BoardDisplay(DisplayOutput kind, const render::HeadlessConfig& headless, const render::KmsConfig& kms)
       : kind_(kind), headless_cfg_(headless), kms_cfg_(kms) {}
-  fw::Status open(render::Error* err) override;
+  fw::Status open(fw::ErrorText* err) override;
   render::Surface& surface() override;
   void close() override;
   bool readback() const { return kind_ != DisplayOutput::Kms; }
@@ -54,7 +55,7 @@ class Board {
  public:
   virtual ~Board() = default;
   //! Opens and builds the board's drivers. InvalidArg / IoError with `what` (a message naming the device).
-  virtual fw::Status init(const BoardConfig& config, const char** what) = 0;
+  virtual fw::Status init(const BoardConfig& config, fw::ErrorText* what) = 0;
   //! The HAL the application runs on (valid after init()).
   const app::Hal& hal() const { return *hal_; }
   //! The application's part of the configuration, as this board adjusts it.
@@ -73,10 +74,9 @@ class Board {
  protected:
   //! The shared part of init(): service manager, watchdog, GPIO, webcam, display; then `hal_` is built
   //! around `tof` (and the board's hooks, set by the caller afterwards).
-  fw::Status initCommon(const BoardConfig& config, hal::TofCamera& tof, uint16_t w, uint16_t h, const char** what);
+  fw::Status initCommon(const BoardConfig& config, hal::TofCamera& tof, uint16_t w, uint16_t h, fw::ErrorText* what);
 
   drv::PosixClock clock_;
-  char what_buf_[320] = {};
   std::unique_ptr<app::Hal> hal_;
   drv::lnx::SystemdNotifier notifier_;
   drv::lnx::LinuxWatchdog watchdog_;

@@ -8,7 +8,7 @@
 
 namespace boards {
 
-fw::Status BoardDisplay::open(render::Error* err) {
+fw::Status BoardDisplay::open(fw::ErrorText* err) {
   if (kind_ == DisplayOutput::Kms) {
     kms_ = std::make_unique<render::KmsSurface>();
     return kms_->open(kms_cfg_, err);
@@ -39,7 +39,7 @@ app::AppConfig Board::appConfig(const BoardConfig& config) const {
 }
 
 fw::Status Board::initCommon(const BoardConfig& config, hal::TofCamera& tof, uint16_t w, uint16_t h,
-                             const char** what) {
+                             fw::ErrorText* what) {
   hal_ = std::make_unique<app::Hal>(app::Hal{clock_, tof});
   app::Hal& hal = *hal_;
   hal.tof_width = w;
@@ -48,14 +48,12 @@ fw::Status Board::initCommon(const BoardConfig& config, hal::TofCamera& tof, uin
   for (uint32_t f = 0; f < config.sensor_fault_count && f < kMaxSensorFaults; ++f)
     face_lost += config.sensor_faults[f].kind == SensorFault::kFaceLost;
   if (face_lost > app::kMaxFaceLost) {
-    *what = "too many face-lost faults (at most 8)";
-    return fw::Status::InvalidArg;
+    return fw::fail(what, fw::Status::InvalidArg, "too many face-lost faults (at most 8)");
   }
   if (config.webcam_device) {
     drv::v4l2::V4l2Config v = config.webcam_v4l2;
     if (!config.webcam_device[0] || std::strlen(config.webcam_device) >= sizeof v.device) {
-      *what = "the webcam's device path is empty or too long";
-      return fw::Status::InvalidArg;
+      return fw::fail(what, fw::Status::InvalidArg, "the webcam's device path is empty or too long");
     }
     std::snprintf(v.device, sizeof v.device, "%s", config.webcam_device);
     v4l2_io_ = std::make_unique<drv::v4l2::SystemIo>();
@@ -72,16 +70,13 @@ fw::Status Board::initCommon(const BoardConfig& config, hal::TofCamera& tof, uin
     hal.display_readback = display_->readback();
   }
   if (notifier_.init() != fw::Status::Ok) {
-    *what = "NOTIFY_SOCKET/WATCHDOG_USEC from the service manager are malformed";
-    return fw::Status::InvalidArg;
+    return fw::fail(what, fw::Status::InvalidArg, "NOTIFY_SOCKET/WATCHDOG_USEC from the service manager are malformed");
   }
   if (notifier_.active()) hal.service = &notifier_;
   if (config.watchdog_device) {
     if (watchdog_.open(config.watchdog_device) != fw::Status::Ok) {
-      std::snprintf(what_buf_, sizeof what_buf_, "cannot open the hardware watchdog %s: %s", config.watchdog_device,
-                    std::strerror(watchdog_.lastErrno()));
-      *what = what_buf_;
-      return fw::Status::IoError;
+      return fw::fail(what, fw::Status::IoError, "cannot open the hardware watchdog %s: %s", config.watchdog_device,
+                      std::strerror(watchdog_.lastErrno()));
     }
     hal.watchdog = &watchdog_;
   }
@@ -89,10 +84,9 @@ fw::Status Board::initCommon(const BoardConfig& config, hal::TofCamera& tof, uin
     if (heartbeat_line_.open(config.gpio_chip, config.heartbeat_offset, "backreach-heartbeat", false) != fw::Status::Ok ||
         led_line_.open(config.gpio_chip, config.led_offset, "backreach-status", false) != fw::Status::Ok) {
       const int err = heartbeat_line_.lastErrno() ? heartbeat_line_.lastErrno() : led_line_.lastErrno();
-      std::snprintf(what_buf_, sizeof what_buf_, "cannot request the heartbeat and status LED lines %u and %u on %s: %s",
-                    config.heartbeat_offset, config.led_offset, config.gpio_chip, std::strerror(err));
-      *what = what_buf_;
-      return fw::Status::IoError;
+      return fw::fail(what, fw::Status::IoError,
+                      "cannot request the heartbeat and status LED lines %u and %u on %s: %s", config.heartbeat_offset,
+                      config.led_offset, config.gpio_chip, std::strerror(err));
     }
     hal.heartbeat_line = &heartbeat_line_;
     hal.status_led = &led_line_;

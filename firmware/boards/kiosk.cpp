@@ -74,25 +74,24 @@ class Kinect2Driver final : public TofDriver {
   kinect2::Kinect2Camera cam_;
 };
 
-fw::Status makeKinect2(const BoardConfig& c, hal::Clock& clock, std::unique_ptr<TofDriver>* out, const char** what) {
+fw::Status makeKinect2(const BoardConfig& c, hal::Clock& clock, std::unique_ptr<TofDriver>* out, fw::ErrorText* what) {
   if (kinect2::validateConfig(c.kinect2) != fw::Status::Ok) {
-    *what = "Kinect v2 settings out of range (drivers/kinect2/README.md)";
-    return fw::Status::InvalidArg;
+    return fw::fail(what, fw::Status::InvalidArg, "Kinect v2 settings out of range (drivers/kinect2/README.md)");
   }
   *out = std::make_unique<Kinect2Driver>(c, clock);
   return fw::Status::Ok;
 }
 
-fw::Status makeUsb(const BoardConfig& c, hal::Clock& clock, std::unique_ptr<TofDriver>* out, const char** what) {
+fw::Status makeUsb(const BoardConfig& c, hal::Clock& clock, std::unique_ptr<TofDriver>* out, fw::ErrorText* what) {
   if (drv::usbtof::validateConfig(c.usb) != fw::Status::Ok) {
-    *what = "USB camera settings out of the protocol's limits (drivers/usb_tof/PROTOCOL.md)";
-    return fw::Status::InvalidArg;
+    return fw::fail(what, fw::Status::InvalidArg,
+                    "USB camera settings out of the protocol's limits (drivers/usb_tof/PROTOCOL.md)");
   }
   *out = std::make_unique<UsbDriver>(c, clock);
   return fw::Status::Ok;
 }
 
-fw::Status makeUvc(const BoardConfig& c, hal::Clock& clock, std::unique_ptr<TofDriver>* out, const char** what) {
+fw::Status makeUvc(const BoardConfig& c, hal::Clock& clock, std::unique_ptr<TofDriver>* out, fw::ErrorText* what) {
   if (drv::uvc::validateConfig(c.uvc, what) != fw::Status::Ok) return fw::Status::InvalidArg;
   *out = std::make_unique<UvcDriver>(c, clock);
   return fw::Status::Ok;
@@ -101,7 +100,7 @@ fw::Status makeUvc(const BoardConfig& c, hal::Clock& clock, std::unique_ptr<TofD
 struct TofDriverEntry {
   BoardConfig::Tof kind;
   const char* name;  //!< as tof.driver names it
-  fw::Status (*make)(const BoardConfig& c, hal::Clock& clock, std::unique_ptr<TofDriver>* out, const char** what);
+  fw::Status (*make)(const BoardConfig& c, hal::Clock& clock, std::unique_ptr<TofDriver>* out, fw::ErrorText* what);
 };
 
 constexpr TofDriverEntry kTofDrivers[] = {
@@ -112,20 +111,19 @@ constexpr TofDriverEntry kTofDrivers[] = {
 
 class KioskBoard final : public Board {
  public:
-  fw::Status init(const BoardConfig& config, const char** what) override {
-    *what = "";
+  fw::Status init(const BoardConfig& config, fw::ErrorText* what) override {
+    if (what) what->clear();
     const TofDriverEntry* entry = nullptr;
     for (const TofDriverEntry& e : kTofDrivers)
       if (e.kind == config.tof) entry = &e;
     if (!entry) {
-      *what = "the kiosk has no such ToF driver";
-      return fw::Status::InvalidArg;
+      return fw::fail(what, fw::Status::InvalidArg, "the kiosk has no such ToF driver");
     }
     if (!config.paced) {
-      std::snprintf(what_buf_, sizeof what_buf_, "the %s camera runs paced only",
-                    config.tof == BoardConfig::Tof::Usb ? "USB" : config.tof == BoardConfig::Tof::Uvc ? "UVC depth" : entry->name);
-      *what = what_buf_;
-      return fw::Status::InvalidArg;
+      return fw::fail(what, fw::Status::InvalidArg, "the %s camera runs paced only",
+                      config.tof == BoardConfig::Tof::Usb   ? "USB"
+                      : config.tof == BoardConfig::Tof::Uvc ? "UVC depth"
+                                                            : entry->name);
     }
     FW_TRY(entry->make(config, clock_, &driver_, what));
     uvc_ = config.tof == BoardConfig::Tof::Uvc ? &static_cast<UvcDriver*>(driver_.get())->cam_ : nullptr;

@@ -14,12 +14,11 @@ namespace {
 
 class SimBoard final : public Board {
  public:
-  fw::Status init(const BoardConfig& config, const char** what) override {
-    *what = "";
+  fw::Status init(const BoardConfig& config, fw::ErrorText* what) override {
+    if (what) what->clear();
     camera_ = std::make_unique<drv::sim::SimStreamCamera>(config.sim, clock_);
     if (camera_->reserve() != fw::Status::Ok) {
-      *what = "no memory for the ToF camera's frames";
-      return fw::Status::NoSpace;
+      return fw::fail(what, fw::Status::NoSpace, "no memory for the ToF camera's frames");
     }
     // The sensor side runs just below the executive, as the kiosk's USB I/O thread does.
     io_priority_ = config.rt_priority > 1 ? config.rt_priority - 1 : 0;

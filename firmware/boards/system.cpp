@@ -2,8 +2,8 @@
 
 namespace boards {
 
-fw::Status System::init(const BoardConfig& config, const char** what) {
-  *what = "";
+fw::Status System::init(const BoardConfig& config, fw::ErrorText* what) {
+  if (what) what->clear();
   app_.reset();
   board_ = config.tof == BoardConfig::Tof::Sim ? makeSimBoard() : makeKioskBoard();
   FW_TRY(board_->init(config, what));

@@ -5,6 +5,7 @@
 
 #include <memory>
 
+#include "firmware/base/error_text.hpp"
 #include "firmware/boards/board.hpp"
 
 namespace boards {
@@ -16,7 +17,7 @@ class System {
   System& operator=(const System&) = delete;
 
   //! The board for `config.tof` (Sim: the simulated board; others: the kiosk), then the application.
-  fw::Status init(const BoardConfig& config, const char** what);
+  fw::Status init(const BoardConfig& config, fw::ErrorText* what);
   fw::Status injectStall(const char* stage, uint64_t frame, int64_t duration_ns, uint32_t repeat, uint64_t every = 0) {
     return app_ ? app_->injectStall(stage, frame, duration_ns, repeat, every) : fw::Status::InvalidArg;
   }

@@ -143,7 +143,7 @@ bool writeAtomically(const fw::config::LoadedConfig& c, const char* path, char* 
     // The file must load as the kiosk would load it (what `backreach config check` does) before it takes
     // the name: a replaced file is never worse than the one it replaced.
     auto check = std::make_unique<fw::config::LoadedConfig>();
-    fw::config::ConfigError errs[2];
+    fw::ErrorText errs[2];
     uint32_t n_err = 0;
     if (fw::config::loadConfig(tmp, *check, errs, 2, &n_err) != fw::Status::Ok) {
       unlink(tmp);
@@ -242,7 +242,7 @@ int cmdCalibrate(int argc, char** argv) {
   // The configuration to start from.
   auto conf = std::make_unique<fw::config::LoadedConfig>();
   if (config_path != nullptr) {
-    fw::config::ConfigError errs[8];
+    fw::ErrorText errs[8];
     uint32_t n_err = 0;
     if (fw::config::loadConfig(config_path, *conf, errs, 8, &n_err) != fw::Status::Ok) {
       for (uint32_t i = 0; i < n_err; ++i) std::fprintf(stderr, "%s\n", errs[i].text);
@@ -327,8 +327,8 @@ int cmdCalibrate(int argc, char** argv) {
   rt::PipelineParams p = conf->board.pipeline;
   p.camera_to_display = prior;
   p.alpha = outlier_alpha;
-  const char* why = nullptr;
-  if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("pipeline: %s", why), 2;
+  fw::ErrorText why;
+  if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("pipeline: %s", why.text), 2;
   auto pipeline = std::make_unique<rt::Pipeline>(p, clock);
   if (pipeline->reserveFor(info.width, info.height) != fw::Status::Ok) return a.fail("no memory for the pipeline"), 1;
 
@@ -338,7 +338,7 @@ int cmdCalibrate(int argc, char** argv) {
   if (png_dir != nullptr) {
     if (mkdir(png_dir, 0755) != 0 && errno != EEXIST)
       return a.fail("%s: cannot create: %s", png_dir, std::strerror(errno)), 1;
-    render::Error err;
+    fw::ErrorText err;
     render::HeadlessConfig hc;
     disp.surface = std::make_unique<render::HeadlessSurface>();
     if (disp.surface->open(hc, &err) != fw::Status::Ok) return a.fail("display: %s", err.text), 1;
@@ -358,12 +358,12 @@ int cmdCalibrate(int argc, char** argv) {
   auto show = [&](const char* tag, uint32_t k) -> bool {
     fw::calib::calibrationScene(*proc, clock.nowNs(), hand, res.box_display, *scene, disp.notice, sizeof disp.notice);
     if (png_dir == nullptr) return true;
-    render::Error err;
+    fw::ErrorText err;
     if (disp.renderer->render(*scene, rt::EyePositions{}, nullptr) != fw::Status::Ok) return false;
     if (disp.surface->readRgb(disp.img.pixels.data(), disp.img.pixels.size(), &err) != fw::Status::Ok) return false;
     char path[700];
     std::snprintf(path, sizeof path, "%s/%s_%02u.png", png_dir, tag, k);
-    fw::io::IoError ioe;
+    fw::ErrorText ioe;
     if (fw::io::writePng(path, disp.img, &ioe) != fw::Status::Ok) return false;
     ++disp.written;
     return true;

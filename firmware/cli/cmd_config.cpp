@@ -19,7 +19,7 @@ constexpr uint32_t kMaxErrors = 64;
 
 // Loads `path` into `c`, printing every error to stderr; false on failure.
 bool load(const char* path, fw::config::LoadedConfig& c) {
-  auto errors = std::make_unique<fw::config::ConfigError[]>(kMaxErrors);
+  auto errors = std::make_unique<fw::ErrorText[]>(kMaxErrors);
   uint32_t n = 0;
   const fw::Status s = fw::config::loadConfig(path, c, errors.get(), kMaxErrors, &n);
   if (s == fw::Status::Ok) return true;

@@ -16,7 +16,7 @@
 #include "firmware/cli/options.hpp"
 #include "firmware/cli/report.hpp"
 #include "firmware/io/depth_image.hpp"
-#include "firmware/io/io_error.hpp"
+#include "firmware/io/file_bytes.hpp"
 #include "firmware/io/pcd.hpp"
 #include "rt_pipeline/pipeline.hpp"
 
@@ -49,7 +49,7 @@ bool jsonNumber(const std::string& text, const char* key, double& out) {
 bool dumpCloud(const std::string& dir, const char* name, const std::vector<hal::Vec3>& pts) {
   fw::io::PointCloud c;
   c.points = pts;
-  fw::io::IoError err;
+  fw::ErrorText err;
   const std::string path = dir + "/" + name;
   if (fw::io::writePcd(path.c_str(), c, fw::io::PcdEncoding::Binary, &err) != fw::Status::Ok) {
     std::fprintf(stderr, "backreach detect: --dump: %s\n", err.text);
@@ -119,12 +119,12 @@ int cmdDetect(int argc, char** argv) {
     std::fputs(kUsage, stderr);
     return 2;
   }
-  const char* why = nullptr;
-  if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
+  fw::ErrorText why;
+  if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why.text), 2;
 
   // ---- Load the input -----------------------------------------------------------------------------
   std::vector<uint8_t> bytes;
-  fw::io::IoError err;
+  fw::ErrorText err;
   if (fw::io::readFileBytes(input, &bytes, &err) != fw::Status::Ok) return a.fail("%s", err.text), 1;
   const bool is_image = fw::io::sniffImageFormat(bytes.data(), bytes.size()) != fw::io::ImageFormat::Unknown;
   fw::io::PointCloud pcd;

@@ -19,7 +19,7 @@
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
 #include "firmware/cli/report.hpp"
-#include "firmware/io/io_error.hpp"
+#include "firmware/io/file_bytes.hpp"
 #include "firmware/io/pgm.hpp"
 #include "firmware/io/png.hpp"
 #include "rt_pipeline/face/face_tracker.hpp"
@@ -55,14 +55,13 @@ bool endsWith(const std::string& s, const char* suf) {
 }
 
 // Reads an 8-bit grey PGM or PNG. Unsupported for 16-bit images.
-fw::Status readGrey(const std::string& path, fw::io::Image8* out, fw::io::IoError* err) {
+fw::Status readGrey(const std::string& path, fw::io::Image8* out, fw::ErrorText* err) {
   if (endsWith(path, ".png")) {
     fw::io::Image16 img;
     FW_TRY(fw::io::readPng(path.c_str(), &img, err));
     if (img.maxval > 255) {
-      std::snprintf(err->text, sizeof err->text, "%s: a 16-bit PNG; the face detector takes 8-bit grey",
-                    path.c_str());
-      return fw::Status::Unsupported;
+      return fw::fail(err, fw::Status::Unsupported, "%s: a 16-bit PNG; the face detector takes 8-bit grey",
+                      path.c_str());
     }
     out->width = img.width;
     out->height = img.height;
@@ -174,7 +173,7 @@ int cmdFace(int argc, char** argv) {
   for (size_t fi = 0; fi < files.size(); ++fi) {
     const std::string& path = files[fi];
     fw::io::Image8 img;
-    fw::io::IoError err;
+    fw::ErrorText err;
     if (readGrey(path, &img, &err) != fw::Status::Ok) {
       std::fprintf(stderr, "backreach face: %s\n", err.text);
       ++failures;

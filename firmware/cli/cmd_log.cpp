@@ -22,7 +22,7 @@
 #include "firmware/cli/commands.hpp"
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
-#include "firmware/io/io_error.hpp"
+#include "firmware/io/file_bytes.hpp"
 #include "firmware/log/html_report.hpp"
 #include "firmware/log/log_review.hpp"
 #include "firmware/record/reader.hpp"
@@ -281,7 +281,7 @@ void findDumps(const fs::path& dir, const fs::path& page_dir, std::vector<fw::lo
   std::sort(cands.begin(), cands.end());
   auto reader = std::make_unique<fw::rec::RecordingReader>();
   for (const fs::path& p : cands) {
-    fw::io::IoError err;
+    fw::ErrorText err;
     if (reader->open(p.c_str(), &err) != fw::Status::Ok) continue;
     fw::rec::ReadItem item;
     while (reader->next(item, &err) == fw::Status::Ok) {
@@ -493,7 +493,7 @@ int cmdLog(int argc, char** argv) {
   size_t unread = 0;
   for (const char* f : files) {
     std::vector<uint8_t> bytes;
-    fw::io::IoError err;
+    fw::ErrorText err;
     if (fw::io::readFileBytes(f, &bytes, &err) != fw::Status::Ok) {
       std::fprintf(stderr, "backreach log: %s\n", err.text);
       ++unread;

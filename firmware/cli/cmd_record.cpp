@@ -87,8 +87,8 @@ int cmdRecord(int argc, char** argv) {
   auto frame = std::make_unique<hal::TofFrame>();
   if (frame->reserve(cam->info().width, cam->info().height) != fw::Status::Ok) return a.fail("no memory for a frame"), 1;
   p.camera_to_display = cam->cameraToDisplay();
-  const char* why = nullptr;
-  if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
+  fw::ErrorText why;
+  if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why.text), 2;
   auto pipeline = std::make_unique<rt::Pipeline>(p, wall);
   if (pipeline->reserveFor(cam->info().width, cam->info().height) != fw::Status::Ok)
     return a.fail("no memory for the pipeline"), 1;
@@ -100,7 +100,7 @@ int cmdRecord(int argc, char** argv) {
   if (rotate) rc.on_cap = fw::rec::CapPolicy::Rotate, rc.max_files = rotate;
   auto rec = std::make_unique<fw::rec::Recorder>(rc);
   std::unique_ptr<fw::rec::BlackBox> bb;
-  fw::io::IoError err;
+  fw::ErrorText err;
   if (rec->start(out, cam->info(), p, &err) != fw::Status::Ok) {
     std::fprintf(stderr, "backreach record: %s\n", err.text);
     return 1;
@@ -181,7 +181,7 @@ int cmdRecord(int argc, char** argv) {
   std::fputc('\n', stderr);
   const fw::Status rs = rec->stop(&err);
   if (rs != fw::Status::Ok) std::fprintf(stderr, "backreach record: %s\n", err.text);
-  fw::io::IoError berr;
+  fw::ErrorText berr;
   const fw::Status bs = bb ? bb->stop(&berr) : fw::Status::Ok;
   if (bs != fw::Status::Ok) std::fprintf(stderr, "backreach record: black box: %s\n", berr.text);
   const double wall_s = double(wall.nowNs() - t_start) * 1e-9;

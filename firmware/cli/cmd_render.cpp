@@ -115,7 +115,7 @@ int cmdRender(int argc, char** argv) {
     return a.fail("%s: cannot create: %s", png_dir, std::strerror(errno)), 1;
 
   // Start-up: the EGL context, the renderer's GL objects and every buffer.
-  render::Error err;
+  fw::ErrorText err;
   auto surface = std::make_unique<render::HeadlessSurface>();
   if (surface->open(hc, &err) != fw::Status::Ok) return a.fail("%s", err.text), 1;
   drv::PosixClock clock;
@@ -158,7 +158,7 @@ int cmdRender(int argc, char** argv) {
       if (png_dir != nullptr && i % png_every == 0) {
         char path[512];
         std::snprintf(path, sizeof path, "%s/frame_%05u.png", png_dir, i);
-        fw::io::IoError ioe;
+        fw::ErrorText ioe;
         if (fw::io::writePng(path, img, &ioe) != fw::Status::Ok) return a.fail("%s", ioe.text), 1;
         ++snapshots;
       }

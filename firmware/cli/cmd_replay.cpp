@@ -55,7 +55,7 @@ int cmdReplay(int argc, char** argv) {
   if (!path) return a.fail("no recording given (see backreach replay --help)"), 2;
 
   auto rp = std::make_unique<fw::rec::Replayer>();
-  fw::io::IoError err;
+  fw::ErrorText err;
   if (rp->open(path, &err) != fw::Status::Ok) {
     std::fprintf(stderr, "backreach replay: %s\n", err.text);
     return 1;
@@ -72,9 +72,9 @@ int cmdReplay(int argc, char** argv) {
     std::fprintf(stderr, "backreach replay: WARNING: replaying anyway; its results are not the kiosk's\n");
   }
   if (physics) {
-    const char* why = nullptr;
+    fw::ErrorText why;
     if (rp->enablePhysics(rt::phys::PhysicsConfig{}, &why) != fw::Status::Ok) {
-      std::fprintf(stderr, "backreach replay: physics: %s\n", why ? why : "init failed");
+      std::fprintf(stderr, "backreach replay: physics: %s\n", !why.empty() ? why.text : "init failed");
       return 1;
     }
   }

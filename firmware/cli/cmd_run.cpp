@@ -374,16 +374,16 @@ int cmdRun(int argc, char** argv) {
   if (startup->notice[0]) c.status_notice = c.render.notice = startup->notice;
 
   auto b = std::make_unique<boards::System>();
-  const char* what = "";
+  fw::ErrorText what;
   const fw::Status st = b->init(c, &what);
   if (st != fw::Status::Ok) {
-    std::fprintf(stderr, "backreach run: %s (%s); nothing started\n", what, fw::statusName(st));
+    std::fprintf(stderr, "backreach run: %s (%s); nothing started\n", what.text, fw::statusName(st));
     return 1;
   }
   if (config_path && startup->source == fw::config::ConfigSource::File && state_dir) {
-    const char* why = "";
+    fw::ErrorText why;
     if (fw::config::saveLastGood(config_path, state_dir, &why) != fw::Status::Ok)
-      std::fprintf(stderr, "backreach run: warning: the last good configuration is not kept: %s\n", why);
+      std::fprintf(stderr, "backreach run: warning: the last good configuration is not kept: %s\n", why.text);
   }
   for (uint32_t i = 0; i < nstalls; ++i)
     if (b->injectStall(stalls[i].stage, stalls[i].frame, stalls[i].ns, stalls[i].repeat, stalls[i].every) != fw::Status::Ok) {

@@ -94,8 +94,8 @@ int cmdSim(int argc, char** argv) {
   auto frame = std::make_unique<hal::TofFrame>();
   if (frame->reserve(cam->info().width, cam->info().height) != fw::Status::Ok) return a.fail("no memory for a frame"), 1;
   p.camera_to_display = cam->cameraToDisplay();
-  const char* why = nullptr;
-  if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
+  fw::ErrorText why;
+  if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why.text), 2;
   auto pipeline = std::make_unique<rt::Pipeline>(p, wall);
   if (pipeline->reserveFor(cam->info().width, cam->info().height) != fw::Status::Ok)
     return a.fail("no memory for the pipeline"), 1;
@@ -103,8 +103,9 @@ int cmdSim(int argc, char** argv) {
   auto phys = std::make_unique<rt::phys::PhysicsStage>();
   if (physics) {
     const fw::Status ps = phys->init(pc, &why);
-    if (ps == fw::Status::InvalidArg) return a.fail("physics: %s", why), 2;
-    if (ps != fw::Status::Ok) return a.fail("physics: %s (%s)", why ? why : "init failed", fw::statusName(ps)), 1;
+    if (ps == fw::Status::InvalidArg) return a.fail("physics: %s", why.text), 2;
+    if (ps != fw::Status::Ok)
+      return a.fail("physics: %s (%s)", !why.empty() ? why.text : "init failed", fw::statusName(ps)), 1;
   }
 
   Json j(stdout);

@@ -204,10 +204,10 @@ int cmdTof(int argc, char** argv) {
     uc.pid = pid_set ? sc.pid : drv::uvc::kSr305Pid;
     std::snprintf(uc.serial, sizeof uc.serial, "%s", sc.serial);
     uc.stall_timeout_ns = sc.stall_timeout_ns;
-    const char* why = nullptr;
+    fw::ErrorText why;
     if (!(uc.intrinsics.fx > 0) || !(uc.intrinsics.fy > 0))
       return a.fail("--driver uvc needs the depth intrinsics: --fx --fy --cx --cy (CONFIG.md says where to read them)"), 2;
-    if (drv::uvc::validateConfig(uc, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
+    if (drv::uvc::validateConfig(uc, &why) != fw::Status::Ok) return a.fail("%s", why.text), 2;
   } else if (drv::usbtof::validateConfig(sc) != fw::Status::Ok) {
     return a.fail("camera configuration out of range"), 2;
   }
@@ -215,8 +215,8 @@ int cmdTof(int argc, char** argv) {
   // Start-up: every large buffer is reserved here, before the first frame.
   drv::PosixClock clock;
   p.camera_to_display = drv::sim::kioskCameraToDisplay();  // the kiosk's camera mounting
-  const char* why = nullptr;
-  if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
+  fw::ErrorText why;
+  if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why.text), 2;
   auto frame = std::make_unique<hal::TofFrame>();
   const fw::Status rs =
       uvc ? frame->reserve(static_cast<uint16_t>(uc.width), static_cast<uint16_t>(uc.height))

@@ -122,24 +122,24 @@ Pos posOf(const toml::source_region& r) { return {r.begin.line, r.begin.column};
 // reads them top to bottom; the passes find them in another order (toml++ keeps a table's keys sorted).
 class Errors {
  public:
-  Errors(const char* name, ConfigError* out, uint32_t cap) : name_(name), out_(out), cap_(out ? cap : 0) {}
+  Errors(const char* name, fw::ErrorText* out, uint32_t cap) : name_(name), out_(out), cap_(out ? cap : 0) {}
 
   void add(Pos p, const char* fmt, ...) __attribute__((format(printf, 3, 4))) {
     Entry e;
     e.pos = p;
-    const size_t cap = sizeof e.text;
-    int n = p.known() ? std::snprintf(e.text, cap, "%s:%u:%u: ", name_, p.line, p.col) : std::snprintf(e.text, cap, "%s: ", name_);
-    if (n < 0) n = 0;
-    if (static_cast<size_t>(n) < cap) {
-      va_list ap;
-      va_start(ap, fmt);
-      std::vsnprintf(e.text + n, cap - static_cast<size_t>(n), fmt, ap);
-      va_end(ap);
-    }
+    if (p.known())
+      e.error.append("%s:%u:%u: ", name_, p.line, p.col);
+    else
+      e.error.append("%s: ", name_);
+    va_list ap;
+    va_start(ap, fmt);
+    e.error.vappend(fmt, ap);
+    va_end(ap);
     entries_.push_back(e);
   }
-  //! Writes the errors out, sorted; when there are more than fit, the last slot says how many were left out.
-  void finish(uint32_t* n_errors) {
+  //! Writes the errors out, sorted, each with the load's Status `s`, and returns `s`; when there are more
+  //! than fit, the last slot says how many were left out.
+  fw::Status finish(fw::Status s, uint32_t* n_errors) {
     std::stable_sort(entries_.begin(), entries_.end(), [](const Entry& a, const Entry& b) {
       const uint64_t ka = a.pos.known() ? (uint64_t{a.pos.line} << 32 | a.pos.col) : ~uint64_t{0};
       const uint64_t kb = b.pos.known() ? (uint64_t{b.pos.line} << 32 | b.pos.col) : ~uint64_t{0};
@@ -147,23 +147,26 @@ class Errors {
     });
     const uint32_t found = found_count();
     uint32_t stored = found < cap_ ? found : cap_;
-    for (uint32_t i = 0; i < stored; ++i) std::memcpy(out_[i].text, entries_[i].text, sizeof(ConfigError::text));
+    for (uint32_t i = 0; i < stored; ++i) {
+      out_[i] = entries_[i].error;
+      out_[i].status = s;
+    }
     if (found > stored && stored > 0)
-      std::snprintf(out_[stored - 1].text, sizeof(ConfigError::text), "%s: %u more errors not shown", name_,
-                    found - stored + 1);
+      (void)out_[stored - 1].set(s, "%s: %u more errors not shown", name_, found - stored + 1);
     if (n_errors) *n_errors = stored;
+    return s;
   }
   uint32_t found() const { return found_count(); }
 
  private:
   struct Entry {
     Pos pos;
-    char text[sizeof(ConfigError::text)];
+    fw::ErrorText error;
   };
   uint32_t found_count() const { return static_cast<uint32_t>(entries_.size()); }
 
   const char* name_;
-  ConfigError* out_;
+  fw::ErrorText* out_;
   uint32_t cap_;
   std::vector<Entry> entries_;  // start-up only
 };
@@ -751,12 +754,12 @@ void crossCheck(Reader& r, const LoadedConfig& c) {
   if (c.gpio_chip[0] && b.heartbeat_offset == b.led_offset)
     e.add(r.where("health", "led_line"), "health.led_line: the heartbeat and LED lines must differ (both %u)",
           b.led_offset);
-  const char* what = nullptr;
+  fw::ErrorText what;
   if (rt::validate(b.pipeline, &what) != fw::Status::Ok)
-    e.add(r.where("pipeline", nullptr), "pipeline: %s", what ? what : "parameters out of range");
+    e.add(r.where("pipeline", nullptr), "pipeline: %s", !what.empty() ? what.text : "parameters out of range");
 }
 
-fw::Status parseText(std::string_view text, const char* name, LoadedConfig& out, ConfigError* errors,
+fw::Status parseText(std::string_view text, const char* name, LoadedConfig& out, fw::ErrorText* errors,
                      uint32_t max_errors, uint32_t* n_errors) {
   Errors e(name ? name : "config", errors, max_errors);
   // toml++ 3.3.0 asserts (or, with NDEBUG, assumes) on some malformed input: only text that the strict
@@ -764,15 +767,13 @@ fw::Status parseText(std::string_view text, const char* name, LoadedConfig& out,
   TomlSyntaxError se;
   if (!checkTomlSyntax(text, se)) {
     e.add(Pos{se.line, se.col}, "syntax error: %s", se.what);
-    e.finish(n_errors);
-    return fw::Status::BadData;
+    return e.finish(fw::Status::BadData, n_errors);
   }
   toml::parse_result res = toml::parse(text, std::string_view(name ? name : "config"));
   if (!res) {
     const toml::parse_error& pe = res.error();
     e.add(posOf(pe.source()), "syntax error: %.*s", static_cast<int>(pe.description().size()), pe.description().data());
-    e.finish(n_errors);
-    return fw::Status::BadData;
+    return e.finish(fw::Status::BadData, n_errors);
   }
   const toml::table& root = res.table();
   checkUnknown(root, "", e);
@@ -780,37 +781,35 @@ fw::Status parseText(std::string_view text, const char* name, LoadedConfig& out,
   Reader r(root, e);
   readAll(r, *tmp);
   crossCheck(r, *tmp);
-  e.finish(n_errors);
-  if (e.found() > 0) return fw::Status::InvalidArg;
+  if (e.found() > 0) return e.finish(fw::Status::InvalidArg, n_errors);
+  (void)e.finish(fw::Status::Ok, n_errors);
   out = *tmp;
   return fw::Status::Ok;
 }
 
 }  // namespace
 
-fw::Status parseConfig(const char* text, const char* name, LoadedConfig& out, ConfigError* errors,
+fw::Status parseConfig(const char* text, const char* name, LoadedConfig& out, fw::ErrorText* errors,
                        uint32_t max_errors, uint32_t* n_errors) {
   if (n_errors) *n_errors = 0;
   if (!text) return fw::Status::InvalidArg;
   return parseText(std::string_view(text), name, out, errors, max_errors, n_errors);
 }
 
-fw::Status loadConfig(const char* path, LoadedConfig& out, ConfigError* errors, uint32_t max_errors,
+fw::Status loadConfig(const char* path, LoadedConfig& out, fw::ErrorText* errors, uint32_t max_errors,
                       uint32_t* n_errors) {
   if (n_errors) *n_errors = 0;
   Errors e(path ? path : "(null)", errors, max_errors);
   if (!path) {
     e.add(Pos{}, "no configuration file named");
-    e.finish(n_errors);
-    return fw::Status::InvalidArg;
+    return e.finish(fw::Status::InvalidArg, n_errors);
   }
   constexpr long kMaxBytes = 1 << 20;  // a configuration is a few kB; refuse to slurp a wrong file
   FILE* f = std::fopen(path, "rb");
   if (!f) {
     const int err = errno;
     e.add(Pos{}, "cannot open: %s", std::strerror(err));
-    e.finish(n_errors);
-    return fw::Status::IoError;
+    return e.finish(fw::Status::IoError, n_errors);
   }
   std::string text;
   char buf[4096];
@@ -828,13 +827,11 @@ fw::Status loadConfig(const char* path, LoadedConfig& out, ConfigError* errors, 
   std::fclose(f);
   if (read_error) {
     e.add(Pos{}, "cannot read: %s", std::strerror(err));
-    e.finish(n_errors);
-    return fw::Status::IoError;
+    return e.finish(fw::Status::IoError, n_errors);
   }
   if (too_big) {
     e.add(Pos{}, "larger than %ld bytes: not a configuration file", kMaxBytes);
-    e.finish(n_errors);
-    return fw::Status::BadData;
+    return e.finish(fw::Status::BadData, n_errors);
   }
   return parseText(text, path, out, errors, max_errors, n_errors);
 }

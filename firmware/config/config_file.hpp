@@ -17,6 +17,7 @@
 #include <cstdint>
 #include <cstdio>
 
+#include "firmware/base/error_text.hpp"
 #include "firmware/base/status.hpp"
 #include "firmware/config/capacities.hpp"
 #include "firmware/config/kiosk_defaults.hpp"
@@ -25,11 +26,6 @@
 #include "rt_pipeline/types.hpp"
 
 namespace fw::config {
-
-//! One error, "FILE:LINE:COL: message" (or "FILE: message" where there is no position).
-struct ConfigError {
-  char text[256];
-};
 
 //! Capacity of every path the configuration owns (including the terminating NUL).
 inline constexpr uint32_t kMaxPathChars = 256;
@@ -167,10 +163,10 @@ PoseSpec specFromPose(const hal::Pose& p);
 //! unknown or missing. Up to `max_errors` errors are written to `errors` (when more are found, the last one
 //! says how many were left out); `n_errors` (optional) gets how many were written. On failure `out` is
 //! untouched.
-fw::Status loadConfig(const char* path, LoadedConfig& out, ConfigError* errors, uint32_t max_errors,
+fw::Status loadConfig(const char* path, LoadedConfig& out, fw::ErrorText* errors, uint32_t max_errors,
                       uint32_t* n_errors);
 //! The same from a NUL-terminated string; `name` stands for the file name in the errors (tests).
-fw::Status parseConfig(const char* text, const char* name, LoadedConfig& out, ConfigError* errors,
+fw::Status parseConfig(const char* text, const char* name, LoadedConfig& out, fw::ErrorText* errors,
                        uint32_t max_errors, uint32_t* n_errors);
 //! Writes the effective configuration as TOML, every key of the schema (what `backreach config show`
 //! prints); parsing the text back gives the same values.

@@ -30,7 +30,7 @@ bool slurp(const char* path, std::string& out) {
 
 bool tryLoad(const char* path, StartupConfig& out, ConfigSource source) {
   auto c = std::make_unique<LoadedConfig>();
-  ConfigError errors[4];
+  fw::ErrorText errors[4];
   uint32_t n = 0;
   if (loadConfig(path, *c, errors, 4, &n) != Status::Ok) {
     for (uint32_t i = 0; i < n; ++i) std::fprintf(stderr, "backreach: fallback %s\n", errors[i].text);
@@ -82,15 +82,12 @@ Status loadForStartup(const char* path, const char* state_dir, const char* packa
   return Status::Ok;
 }
 
-Status saveLastGood(const char* path, const char* state_dir, const char** why) {
-  static char why_buf[320];
-  *why = "";
+Status saveLastGood(const char* path, const char* state_dir, fw::ErrorText* why) {
+  if (why) why->clear();
   if (!path || !state_dir || !state_dir[0]) return Status::InvalidArg;
   std::string bytes, old;
   if (!slurp(path, bytes)) {
-    std::snprintf(why_buf, sizeof why_buf, "cannot read %s: %s", path, std::strerror(errno));
-    *why = why_buf;
-    return Status::IoError;
+    return fw::fail(why, Status::IoError, "cannot read %s: %s", path, std::strerror(errno));
   }
   const std::string dst = std::string(state_dir) + "/" + kLastGoodName;
   if (slurp(dst.c_str(), old) && old == bytes) return Status::Ok;  // already kept
@@ -102,10 +99,9 @@ Status saveLastGood(const char* path, const char* state_dir, const char** why) {
   if (f && std::fclose(f) != 0) ok = false;
   if (ok) ok = std::rename(tmp.c_str(), dst.c_str()) == 0;
   if (!ok) {
-    std::snprintf(why_buf, sizeof why_buf, "cannot write %s: %s", dst.c_str(), std::strerror(errno));
-    *why = why_buf;
+    const int e = errno;
     (void)std::remove(tmp.c_str());
-    return Status::IoError;
+    return fw::fail(why, Status::IoError, "cannot write %s: %s", dst.c_str(), std::strerror(e));
   }
   return Status::Ok;
 }

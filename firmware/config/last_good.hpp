@@ -28,7 +28,7 @@ struct StartupConfig {
   LoadedConfig config{};
   ConfigSource source = ConfigSource::BuiltIn;
   char used_path[kMaxPathChars] = "";  //!< the file the configuration came from ("" for the built-in defaults)
-  ConfigError errors[16]{};             //!< the configured file's errors when it did not load
+  fw::ErrorText errors[16]{};          //!< the configured file's errors when it did not load
   uint32_t n_errors = 0;
   Status file_status = Status::Ok;      //!< what loading the configured file gave
   //! One line for STATUS= and the overlay when the configured file did not load ("" otherwise).
@@ -42,7 +42,7 @@ Status loadForStartup(const char* path, const char* state_dir, const char* packa
 
 //! Keeps the bytes of `path` (a file that loaded and started) as STATE_DIR/last-good.toml, unless the
 //! copy already holds the same bytes. IoError (with `why`) when the directory cannot be written.
-Status saveLastGood(const char* path, const char* state_dir, const char** why);
+Status saveLastGood(const char* path, const char* state_dir, fw::ErrorText* why);
 
 //! The state directory to use: `option` when given, else $BACKREACH_STATE_DIR, else kDefaultStateDir
 //! when that directory exists (the package creates it), else null (no last good copy is kept).

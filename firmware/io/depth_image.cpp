@@ -17,7 +17,7 @@ ImageFormat sniffImageFormat(const uint8_t* data, std::size_t size) {
   return ImageFormat::Unknown;
 }
 
-Status decodeDepthImage(const uint8_t* data, std::size_t size, const char* name, Image16* image, IoError* err) {
+Status decodeDepthImage(const uint8_t* data, std::size_t size, const char* name, Image16* image, fw::ErrorText* err) {
   *image = Image16{};
   switch (sniffImageFormat(data, size)) {
     case ImageFormat::Pgm: return decodePgm(data, size, name, image, err);
@@ -31,13 +31,13 @@ Status decodeDepthImage(const uint8_t* data, std::size_t size, const char* name,
   const char* dot = std::strrchr(name, '.');
   const char* slash = std::strrchr(name, '/');
   const char* ext = dot != nullptr && (slash == nullptr || dot > slash) ? dot : "(none)";
-  return ioFail(err, Status::Unsupported,
-                "%s: not a depth image: first bytes %s (extension %s); expected a 16-bit PGM (P5/P2) or a "
-                "greyscale PNG",
-                name, size == 0 ? "(empty file)" : magic, ext);
+  return fw::fail(err, Status::Unsupported,
+                  "%s: not a depth image: first bytes %s (extension %s); expected a 16-bit PGM (P5/P2) or a "
+                  "greyscale PNG",
+                  name, size == 0 ? "(empty file)" : magic, ext);
 }
 
-Status readDepthImage(const char* path, Image16* image, IoError* err) {
+Status readDepthImage(const char* path, Image16* image, fw::ErrorText* err) {
   *image = Image16{};
   std::vector<uint8_t> bytes;
   FW_TRY(readFileBytes(path, &bytes, err));
@@ -55,11 +55,12 @@ hal::TofFrameView DepthPlanes::view() const {
 }
 
 Status backProjectDepth(const Image16& depth, const hal::TofIntrinsics& k, float unit_mm, DepthPlanes* out,
-                        IoError* err) {
+                        fw::ErrorText* err) {
   if (!(k.fx > 0) || !(k.fy > 0) || !(unit_mm > 0))
-    return ioFail(err, Status::InvalidArg, "intrinsics: fx, fy and the depth unit must be > 0");
+    return fw::fail(err, Status::InvalidArg, "intrinsics: fx, fy and the depth unit must be > 0");
   if (depth.width > 65535 || depth.height > 65535)
-    return ioFail(err, Status::InvalidArg, "depth image %ux%u is larger than a frame holds", depth.width, depth.height);
+    return fw::fail(err, Status::InvalidArg, "depth image %ux%u is larger than a frame holds", depth.width,
+                    depth.height);
   out->width = depth.width;
   out->height = depth.height;
   const std::size_t n = std::size_t{depth.width} * depth.height;

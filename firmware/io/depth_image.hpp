@@ -8,7 +8,7 @@
 
 #include "firmware/base/status.hpp"
 #include "firmware/io/image.hpp"
-#include "firmware/io/io_error.hpp"
+#include "firmware/io/file_bytes.hpp"
 #include "hal/tof_frame.hpp"
 
 namespace fw::io {
@@ -20,10 +20,10 @@ ImageFormat sniffImageFormat(const uint8_t* data, std::size_t size);
 
 //! Decodes a PGM or PNG held in memory into a 16-bit image (8-bit files keep maxval <= 255).
 //! Unsupported for any other format, with the magic and the file name's extension in the message.
-Status decodeDepthImage(const uint8_t* data, std::size_t size, const char* name, Image16* image, IoError* err);
+Status decodeDepthImage(const uint8_t* data, std::size_t size, const char* name, Image16* image, fw::ErrorText* err);
 
 //! Reads a depth image file (PGM or PNG).
-Status readDepthImage(const char* path, Image16* image, IoError* err);
+Status readDepthImage(const char* path, Image16* image, fw::ErrorText* err);
 
 //! A depth image back-projected to camera coordinates, one x/y/z plane each (metres, row-major).
 struct DepthPlanes {
@@ -37,6 +37,6 @@ struct DepthPlanes {
 //! value of 0 stays z = 0 (invalid). InvalidArg for non-positive fx, fy or unit, or an image wider or
 //! taller than a frame view holds (65535).
 Status backProjectDepth(const Image16& depth, const hal::TofIntrinsics& k, float unit_mm, DepthPlanes* out,
-                        IoError* err);
+                        fw::ErrorText* err);
 
 }  // namespace fw::io

@@ -23,21 +23,22 @@ Result<std::size_t> lzfCompress(const uint8_t* in, std::size_t in_size, uint8_t*
 }
 
 Result<std::size_t> lzfDecompress(const uint8_t* in, std::size_t in_size, uint8_t* out, std::size_t out_cap,
-                                  IoError* err) {
+                                  fw::ErrorText* err) {
   if (in_size == 0) return std::size_t{0};
-  if (in_size > UINT_MAX) return ioFail(err, Status::BadData, "LZF: a %zu-byte stream is past liblzf's limit", in_size);
+  if (in_size > UINT_MAX)
+    return fw::fail(err, Status::BadData, "LZF: a %zu-byte stream is past liblzf's limit", in_size);
   const unsigned cap = out_cap > UINT_MAX ? UINT_MAX : static_cast<unsigned>(out_cap);
   errno = 0;
   const unsigned n = lzf_decompress(in, static_cast<unsigned>(in_size), out, cap);
   if (n != 0) return std::size_t{n};
   if (errno == E2BIG) {
-    return ioFail(err, Status::NoSpace, "LZF: the %zu-byte stream decompresses to more than the expected %zu bytes",
-                  in_size, out_cap);
+    return fw::fail(err, Status::NoSpace, "LZF: the %zu-byte stream decompresses to more than the expected %zu bytes",
+                    in_size, out_cap);
   }
-  return ioFail(err, Status::BadData,
-                "LZF: malformed %zu-byte stream (a truncated literal run or back-reference, or a back-reference "
-                "before the start of the output)",
-                in_size);
+  return fw::fail(err, Status::BadData,
+                  "LZF: malformed %zu-byte stream (a truncated literal run or back-reference, or a back-reference "
+                  "before the start of the output)",
+                  in_size);
 }
 
 }  // namespace fw::io

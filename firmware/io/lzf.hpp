@@ -14,7 +14,7 @@
 #include <cstdint>
 
 #include "firmware/base/status.hpp"
-#include "firmware/io/io_error.hpp"
+#include "firmware/io/file_bytes.hpp"
 
 namespace fw::io {
 
@@ -32,6 +32,6 @@ Result<std::size_t> lzfCompress(const uint8_t* in, std::size_t in_size, uint8_t*
 //! BadData for a truncated stream or a back-reference before the start of the output, NoSpace when the
 //! output would exceed `out_cap`. `err` (may be null) gets the reason (liblzf does not say where).
 Result<std::size_t> lzfDecompress(const uint8_t* in, std::size_t in_size, uint8_t* out, std::size_t out_cap,
-                                  IoError* err = nullptr);
+                                  fw::ErrorText* err = nullptr);
 
 }  // namespace fw::io

@@ -96,30 +96,30 @@ bool validTypeSize(char type, uint32_t size) {
 
 // Parses a per-field list line (SIZE, TYPE, COUNT) after checking it matches FIELDS.
 Status checkListLine(const char* name, uint32_t line, std::string_view key, const Header& h,
-                     const std::vector<std::string_view>& tok, uint32_t* seen_line, IoError* err) {
+                     const std::vector<std::string_view>& tok, uint32_t* seen_line, fw::ErrorText* err) {
   if (h.fields_line == 0) {
-    return ioFail(err, Status::BadData, "%s:%u: %s before FIELDS", name, line, quote(key).s);
+    return fw::fail(err, Status::BadData, "%s:%u: %s before FIELDS", name, line, quote(key).s);
   }
   if (*seen_line != 0) {
-    return ioFail(err, Status::BadData, "%s:%u: second %s line (first at line %u)", name, line, quote(key).s,
-                  *seen_line);
+    return fw::fail(err, Status::BadData, "%s:%u: second %s line (first at line %u)", name, line, quote(key).s,
+                    *seen_line);
   }
   if (tok.size() - 1 != h.fields.size()) {
-    return ioFail(err, Status::BadData, "%s:%u: %s has %zu entries, FIELDS has %zu", name, line, quote(key).s,
-                  tok.size() - 1, h.fields.size());
+    return fw::fail(err, Status::BadData, "%s:%u: %s has %zu entries, FIELDS has %zu", name, line, quote(key).s,
+                    tok.size() - 1, h.fields.size());
   }
   *seen_line = line;
   return Status::Ok;
 }
 
-Status parseHeader(const uint8_t* data, std::size_t size, const char* name, Header* h, IoError* err) {
+Status parseHeader(const uint8_t* data, std::size_t size, const char* name, Header* h, fw::ErrorText* err) {
   std::vector<std::string_view> tok;
   std::size_t pos = 0;
   uint32_t line = 0;
   uint32_t width_line = 0, height_line = 0, points_line = 0;
   for (;;) {
     if (pos >= size) {
-      return ioFail(err, Status::BadData, "%s:%u: end of file before the DATA line (not a PCD file?)", name, line);
+      return fw::fail(err, Status::BadData, "%s:%u: end of file before the DATA line (not a PCD file?)", name, line);
     }
     const std::string_view text = detail::nextLine(data, size, &pos);
     ++line;
@@ -128,19 +128,19 @@ Status parseHeader(const uint8_t* data, std::size_t size, const char* name, Head
     const std::string_view key = tok[0];
 
     if (key == "VERSION") {
-      if (h->have_version) return ioFail(err, Status::BadData, "%s:%u: second VERSION line", name, line);
+      if (h->have_version) return fw::fail(err, Status::BadData, "%s:%u: second VERSION line", name, line);
       h->have_version = true;
       continue;
     }
     if (key == "FIELDS" || key == "COLUMNS") {
       if (h->fields_line != 0) {
-        return ioFail(err, Status::BadData, "%s:%u: second FIELDS line (first at line %u)", name, line,
-                      h->fields_line);
+        return fw::fail(err, Status::BadData, "%s:%u: second FIELDS line (first at line %u)", name, line,
+                        h->fields_line);
       }
-      if (tok.size() < 2) return ioFail(err, Status::BadData, "%s:%u: FIELDS lists no fields", name, line);
+      if (tok.size() < 2) return fw::fail(err, Status::BadData, "%s:%u: FIELDS lists no fields", name, line);
       if (tok.size() - 1 > kMaxPcdFields) {
-        return ioFail(err, Status::BadData, "%s:%u: %zu FIELDS, more than the limit of %u", name, line,
-                      tok.size() - 1, kMaxPcdFields);
+        return fw::fail(err, Status::BadData, "%s:%u: %zu FIELDS, more than the limit of %u", name, line,
+                        tok.size() - 1, kMaxPcdFields);
       }
       h->fields_line = line;
       h->fields.resize(tok.size() - 1);
@@ -152,8 +152,8 @@ Status parseHeader(const uint8_t* data, std::size_t size, const char* name, Head
       for (std::size_t i = 1; i < tok.size(); ++i) {
         uint64_t v = 0;
         if (!detail::parseUint(tok[i], 8, &v) || (v != 1 && v != 2 && v != 4 && v != 8)) {
-          return ioFail(err, Status::BadData, "%s:%u: SIZE '%s' of field '%s' is not 1, 2, 4 or 8", name, line,
-                        quote(tok[i]).s, quote(h->fields[i - 1].name).s);
+          return fw::fail(err, Status::BadData, "%s:%u: SIZE '%s' of field '%s' is not 1, 2, 4 or 8", name, line,
+                          quote(tok[i]).s, quote(h->fields[i - 1].name).s);
         }
         h->fields[i - 1].size = static_cast<uint32_t>(v);
       }
@@ -163,8 +163,8 @@ Status parseHeader(const uint8_t* data, std::size_t size, const char* name, Head
       FW_TRY(checkListLine(name, line, key, *h, tok, &h->type_line, err));
       for (std::size_t i = 1; i < tok.size(); ++i) {
         if (tok[i].size() != 1 || (tok[i][0] != 'F' && tok[i][0] != 'I' && tok[i][0] != 'U')) {
-          return ioFail(err, Status::BadData, "%s:%u: TYPE '%s' of field '%s' is not F, I or U", name, line,
-                        quote(tok[i]).s, quote(h->fields[i - 1].name).s);
+          return fw::fail(err, Status::BadData, "%s:%u: TYPE '%s' of field '%s' is not F, I or U", name, line,
+                          quote(tok[i]).s, quote(h->fields[i - 1].name).s);
         }
         h->fields[i - 1].type = tok[i][0];
       }
@@ -175,8 +175,8 @@ Status parseHeader(const uint8_t* data, std::size_t size, const char* name, Head
       for (std::size_t i = 1; i < tok.size(); ++i) {
         uint64_t v = 0;
         if (!detail::parseUint(tok[i], kMaxPcdValuesPerPoint, &v) || v == 0) {
-          return ioFail(err, Status::BadData, "%s:%u: COUNT '%s' of field '%s' is not a number in 1..%u", name,
-                        line, quote(tok[i]).s, quote(h->fields[i - 1].name).s, kMaxPcdValuesPerPoint);
+          return fw::fail(err, Status::BadData, "%s:%u: COUNT '%s' of field '%s' is not a number in 1..%u", name, line,
+                          quote(tok[i]).s, quote(h->fields[i - 1].name).s, kMaxPcdValuesPerPoint);
         }
         h->fields[i - 1].count = static_cast<uint32_t>(v);
       }
@@ -186,31 +186,31 @@ Status parseHeader(const uint8_t* data, std::size_t size, const char* name, Head
       uint32_t* seen = key == "WIDTH" ? &width_line : key == "HEIGHT" ? &height_line : &points_line;
       uint64_t* value = key == "WIDTH" ? &h->width : key == "HEIGHT" ? &h->height : &h->points;
       if (*seen != 0) {
-        return ioFail(err, Status::BadData, "%s:%u: second %s line (first at line %u)", name, line,
-                      quote(key).s, *seen);
+        return fw::fail(err, Status::BadData, "%s:%u: second %s line (first at line %u)", name, line, quote(key).s,
+                        *seen);
       }
       if (tok.size() != 2) {
-        return ioFail(err, Status::BadData, "%s:%u: %s needs one number, got %zu", name, line, quote(key).s,
-                      tok.size() - 1);
+        return fw::fail(err, Status::BadData, "%s:%u: %s needs one number, got %zu", name, line, quote(key).s,
+                        tok.size() - 1);
       }
       if (!detail::parseUint(tok[1], kMaxPcdPoints, value)) {
-        return ioFail(err, Status::BadData, "%s:%u: %s '%s' is not a whole number in 0..%llu", name, line,
-                      quote(key).s, quote(tok[1]).s, static_cast<unsigned long long>(kMaxPcdPoints));
+        return fw::fail(err, Status::BadData, "%s:%u: %s '%s' is not a whole number in 0..%llu", name, line,
+                        quote(key).s, quote(tok[1]).s, static_cast<unsigned long long>(kMaxPcdPoints));
       }
       *seen = line;
       continue;
     }
     if (key == "VIEWPOINT") {
-      if (h->have_viewpoint) return ioFail(err, Status::BadData, "%s:%u: second VIEWPOINT line", name, line);
+      if (h->have_viewpoint) return fw::fail(err, Status::BadData, "%s:%u: second VIEWPOINT line", name, line);
       if (tok.size() != 8) {
-        return ioFail(err, Status::BadData, "%s:%u: VIEWPOINT needs 7 numbers (tx ty tz qw qx qy qz), got %zu",
-                      name, line, tok.size() - 1);
+        return fw::fail(err, Status::BadData, "%s:%u: VIEWPOINT needs 7 numbers (tx ty tz qw qx qy qz), got %zu", name,
+                        line, tok.size() - 1);
       }
       for (std::size_t i = 1; i < tok.size(); ++i) {
         double v = 0;
         if (!detail::parseReal(tok[i], &v)) {
-          return ioFail(err, Status::BadData, "%s:%u: VIEWPOINT value '%s' is not a number", name, line,
-                        quote(tok[i]).s);
+          return fw::fail(err, Status::BadData, "%s:%u: VIEWPOINT value '%s' is not a number", name, line,
+                          quote(tok[i]).s);
         }
       }
       h->have_viewpoint = true;
@@ -218,8 +218,7 @@ Status parseHeader(const uint8_t* data, std::size_t size, const char* name, Head
     }
     if (key == "DATA") {
       if (tok.size() != 2) {
-        return ioFail(err, Status::BadData, "%s:%u: DATA needs one of ascii, binary, binary_compressed", name,
-                      line);
+        return fw::fail(err, Status::BadData, "%s:%u: DATA needs one of ascii, binary, binary_compressed", name, line);
       }
       if (tok[1] == "ascii") {
         h->encoding = PcdEncoding::Ascii;
@@ -228,38 +227,37 @@ Status parseHeader(const uint8_t* data, std::size_t size, const char* name, Head
       } else if (tok[1] == "binary_compressed") {
         h->encoding = PcdEncoding::BinaryCompressed;
       } else {
-        return ioFail(err, Status::BadData, "%s:%u: DATA '%s' is not ascii, binary or binary_compressed", name,
-                      line, quote(tok[1]).s);
+        return fw::fail(err, Status::BadData, "%s:%u: DATA '%s' is not ascii, binary or binary_compressed", name, line,
+                        quote(tok[1]).s);
       }
       h->data_offset = pos;
       h->data_line = line + 1;
       break;
     }
-    return ioFail(err, Status::BadData,
-                  "%s:%u: unknown header keyword '%s' (expected VERSION, FIELDS, SIZE, TYPE, COUNT, WIDTH, "
-                  "HEIGHT, VIEWPOINT, POINTS or DATA)",
-                  name, line, quote(key).s);
+    return fw::fail(err, Status::BadData,
+                    "%s:%u: unknown header keyword '%s' (expected VERSION, FIELDS, SIZE, TYPE, COUNT, WIDTH, "
+                    "HEIGHT, VIEWPOINT, POINTS or DATA)",
+                    name, line, quote(key).s);
   }
   const uint32_t data_line = h->data_line - 1;
 
   // Fields: types, x/y/z, layout.
-  if (h->fields_line == 0) return ioFail(err, Status::BadData, "%s:%u: no FIELDS line before DATA", name, data_line);
+  if (h->fields_line == 0) return fw::fail(err, Status::BadData, "%s:%u: no FIELDS line before DATA", name, data_line);
   uint64_t offset = 0, packed = 0, values = 0;
   for (std::size_t i = 0; i < h->fields.size(); ++i) {
     Field& f = h->fields[i];
     if (!validTypeSize(f.type, f.size)) {
-      return ioFail(err, Status::BadData, "%s:%u: field '%s' has TYPE %c with SIZE %u (F takes 4 or 8)", name,
-                    h->type_line != 0 ? h->type_line : h->size_line, quote(f.name).s, f.type, f.size);
+      return fw::fail(err, Status::BadData, "%s:%u: field '%s' has TYPE %c with SIZE %u (F takes 4 or 8)", name,
+                      h->type_line != 0 ? h->type_line : h->size_line, quote(f.name).s, f.type, f.size);
     }
     int* slot = f.name == "x" ? &h->ix : f.name == "y" ? &h->iy : f.name == "z" ? &h->iz : nullptr;
     if (slot != nullptr) {
       if (*slot >= 0) {
-        return ioFail(err, Status::BadData, "%s:%u: field '%s' appears twice", name, h->fields_line,
-                      quote(f.name).s);
+        return fw::fail(err, Status::BadData, "%s:%u: field '%s' appears twice", name, h->fields_line, quote(f.name).s);
       }
       if (f.count != 1) {
-        return ioFail(err, Status::BadData, "%s:%u: field '%s' has COUNT %u, expected 1", name, h->count_line,
-                      quote(f.name).s, f.count);
+        return fw::fail(err, Status::BadData, "%s:%u: field '%s' has COUNT %u, expected 1", name, h->count_line,
+                        quote(f.name).s, f.count);
       }
       *slot = static_cast<int>(i);
     }
@@ -269,13 +267,13 @@ Status parseHeader(const uint8_t* data, std::size_t size, const char* name, Head
     values += f.count;
   }
   if (values > kMaxPcdValuesPerPoint) {
-    return ioFail(err, Status::BadData, "%s:%u: %llu values per point, more than the limit of %u", name,
-                  h->count_line, static_cast<unsigned long long>(values), kMaxPcdValuesPerPoint);
+    return fw::fail(err, Status::BadData, "%s:%u: %llu values per point, more than the limit of %u", name,
+                    h->count_line, static_cast<unsigned long long>(values), kMaxPcdValuesPerPoint);
   }
   if (h->ix < 0 || h->iy < 0 || h->iz < 0) {
     const char* missing = h->ix < 0 ? "x" : h->iy < 0 ? "y" : "z";
-    return ioFail(err, Status::BadData, "%s:%u: no field '%s' (x, y and z are required)", name, h->fields_line,
-                  missing);
+    return fw::fail(err, Status::BadData, "%s:%u: no field '%s' (x, y and z are required)", name, h->fields_line,
+                    missing);
   }
   h->values_per_point = values;
   h->point_bytes = offset;
@@ -284,25 +282,25 @@ Status parseHeader(const uint8_t* data, std::size_t size, const char* name, Head
   // Dimensions, as PCL reconciles them (WIDTH/HEIGHT/POINTS are each <= kMaxPcdPoints, so products fit).
   if (width_line == 0 && height_line == 0) {
     if (points_line == 0) {
-      return ioFail(err, Status::BadData, "%s:%u: no WIDTH, HEIGHT or POINTS before DATA", name, data_line);
+      return fw::fail(err, Status::BadData, "%s:%u: no WIDTH, HEIGHT or POINTS before DATA", name, data_line);
     }
     h->width = h->points;
     h->height = 1;
   } else if (height_line == 0) {
     h->height = 1;
   } else if (width_line == 0) {
-    return ioFail(err, Status::BadData, "%s:%u: HEIGHT given but no WIDTH", name, height_line);
+    return fw::fail(err, Status::BadData, "%s:%u: HEIGHT given but no WIDTH", name, height_line);
   }
   if (points_line == 0) h->points = h->width * h->height;
   if (h->width * h->height != h->points) {
-    return ioFail(err, Status::BadData, "%s:%u: WIDTH %llu x HEIGHT %llu != POINTS %llu", name,
-                  points_line != 0 ? points_line : data_line, static_cast<unsigned long long>(h->width),
-                  static_cast<unsigned long long>(h->height), static_cast<unsigned long long>(h->points));
+    return fw::fail(err, Status::BadData, "%s:%u: WIDTH %llu x HEIGHT %llu != POINTS %llu", name,
+                    points_line != 0 ? points_line : data_line, static_cast<unsigned long long>(h->width),
+                    static_cast<unsigned long long>(h->height), static_cast<unsigned long long>(h->points));
   }
   if (h->points > kMaxPcdPoints) {
-    return ioFail(err, Status::BadData, "%s:%u: WIDTH x HEIGHT = %llu points, more than the limit of %llu", name,
-                  data_line, static_cast<unsigned long long>(h->points),
-                  static_cast<unsigned long long>(kMaxPcdPoints));
+    return fw::fail(err, Status::BadData, "%s:%u: WIDTH x HEIGHT = %llu points, more than the limit of %llu", name,
+                    data_line, static_cast<unsigned long long>(h->points),
+                    static_cast<unsigned long long>(kMaxPcdPoints));
   }
   return Status::Ok;
 }
@@ -318,16 +316,16 @@ inline void addPoint(PointCloud* cloud, const PcdReadOptions& options, hal::Vec3
 }
 
 Status readAscii(const uint8_t* data, std::size_t size, const char* name, const Header& h,
-                 const PcdReadOptions& options, PointCloud* cloud, IoError* err) {
+                 const PcdReadOptions& options, PointCloud* cloud, fw::ErrorText* err) {
   const std::size_t avail = size - h.data_offset;
   // Each value needs at least one character and one separator: refuse absurd POINTS before allocating.
   const uint64_t min_bytes = h.points * h.values_per_point * 2;
   if (h.points > 0 && min_bytes - 1 > avail) {
-    return ioFail(err, Status::BadData,
-                  "%s:%u: ascii data truncated: %llu points of %llu values need at least %llu bytes, %zu left",
-                  name, h.data_line, static_cast<unsigned long long>(h.points),
-                  static_cast<unsigned long long>(h.values_per_point), static_cast<unsigned long long>(min_bytes - 1),
-                  avail);
+    return fw::fail(err, Status::BadData,
+                    "%s:%u: ascii data truncated: %llu points of %llu values need at least %llu bytes, %zu left", name,
+                    h.data_line, static_cast<unsigned long long>(h.points),
+                    static_cast<unsigned long long>(h.values_per_point), static_cast<unsigned long long>(min_bytes - 1),
+                    avail);
   }
   cloud->points.reserve(static_cast<std::size_t>(h.points));
   // For each token position: which coordinate it feeds (0, 1, 2) or -1, and whether it is an F4 value.
@@ -355,12 +353,12 @@ Status readAscii(const uint8_t* data, std::size_t size, const char* name, const 
     detail::tokenize(text, &tok);
     if (tok.empty()) continue;
     if (read == h.points) {
-      return ioFail(err, Status::BadData, "%s:%u: data beyond the %llu points the header declares", name, line,
-                    static_cast<unsigned long long>(h.points));
+      return fw::fail(err, Status::BadData, "%s:%u: data beyond the %llu points the header declares", name, line,
+                      static_cast<unsigned long long>(h.points));
     }
     if (tok.size() != coord.size()) {
-      return ioFail(err, Status::BadData, "%s:%u: %zu values, expected %zu (one per FIELDS value)", name, line,
-                    tok.size(), coord.size());
+      return fw::fail(err, Status::BadData, "%s:%u: %zu values, expected %zu (one per FIELDS value)", name, line,
+                      tok.size(), coord.size());
     }
     float xyz[3] = {0, 0, 0};
     for (std::size_t t = 0; t < tok.size(); ++t) {
@@ -374,8 +372,8 @@ Status readAscii(const uint8_t* data, std::size_t size, const char* name, const 
         fv = toFloat(dv);
       }
       if (!ok) {
-        return ioFail(err, Status::BadData, "%s:%u: value %zu '%s' is not a number (or out of range)", name, line,
-                      t + 1, quote(tok[t]).s);
+        return fw::fail(err, Status::BadData, "%s:%u: value %zu '%s' is not a number (or out of range)", name, line,
+                        t + 1, quote(tok[t]).s);
       }
       if (coord[t] >= 0) xyz[coord[t]] = fv;
     }
@@ -383,21 +381,21 @@ Status readAscii(const uint8_t* data, std::size_t size, const char* name, const 
     ++read;
   }
   if (read != h.points) {
-    return ioFail(err, Status::BadData, "%s:%u: end of file after %llu of %llu points", name, line,
-                  static_cast<unsigned long long>(read), static_cast<unsigned long long>(h.points));
+    return fw::fail(err, Status::BadData, "%s:%u: end of file after %llu of %llu points", name, line,
+                    static_cast<unsigned long long>(read), static_cast<unsigned long long>(h.points));
   }
   return Status::Ok;
 }
 
 Status readBinary(const uint8_t* data, std::size_t size, const char* name, const Header& h,
-                  const PcdReadOptions& options, PointCloud* cloud, IoError* err) {
+                  const PcdReadOptions& options, PointCloud* cloud, fw::ErrorText* err) {
   const std::size_t avail = size - h.data_offset;
   const uint64_t need = h.points * h.point_bytes;
   if (need > avail) {
-    return ioFail(err, Status::BadData,
-                  "%s: offset %zu: binary data truncated: %llu points x %llu bytes = %llu bytes, %zu in the file",
-                  name, h.data_offset, static_cast<unsigned long long>(h.points),
-                  static_cast<unsigned long long>(h.point_bytes), static_cast<unsigned long long>(need), avail);
+    return fw::fail(err, Status::BadData,
+                    "%s: offset %zu: binary data truncated: %llu points x %llu bytes = %llu bytes, %zu in the file",
+                    name, h.data_offset, static_cast<unsigned long long>(h.points),
+                    static_cast<unsigned long long>(h.point_bytes), static_cast<unsigned long long>(need), avail);
   }
   cloud->points.reserve(static_cast<std::size_t>(h.points));
   const Field& fx = h.fields[h.ix];
@@ -413,43 +411,43 @@ Status readBinary(const uint8_t* data, std::size_t size, const char* name, const
   return Status::Ok;
 }
 
-Status readCompressed(const uint8_t* data, std::size_t size, const char* name, Header* h,
-                      const PcdReadOptions& options, PointCloud* cloud, IoError* err) {
+Status readCompressed(const uint8_t* data, std::size_t size, const char* name, Header* h, const PcdReadOptions& options,
+                      PointCloud* cloud, fw::ErrorText* err) {
   const std::size_t avail = size - h->data_offset;
   if (avail < 8) {
-    return ioFail(err, Status::BadData, "%s: offset %zu: binary_compressed data truncated: %zu of the 8 size bytes",
-                  name, h->data_offset, avail);
+    return fw::fail(err, Status::BadData, "%s: offset %zu: binary_compressed data truncated: %zu of the 8 size bytes",
+                    name, h->data_offset, avail);
   }
   uint32_t csize = 0, usize = 0;
   std::memcpy(&csize, data + h->data_offset, 4);
   std::memcpy(&usize, data + h->data_offset + 4, 4);
   if (csize > avail - 8) {
-    return ioFail(err, Status::BadData, "%s: offset %zu: compressed size %u, only %zu bytes follow", name,
-                  h->data_offset, csize, avail - 8);
+    return fw::fail(err, Status::BadData, "%s: offset %zu: compressed size %u, only %zu bytes follow", name,
+                    h->data_offset, csize, avail - 8);
   }
   const uint64_t need = h->points * h->packed_bytes;
   if (usize < need) {
-    return ioFail(err, Status::BadData,
-                  "%s: offset %zu: uncompressed size %u, expected %llu (%llu points x %llu bytes)", name,
-                  h->data_offset + 4, usize, static_cast<unsigned long long>(need),
-                  static_cast<unsigned long long>(h->points), static_cast<unsigned long long>(h->packed_bytes));
+    return fw::fail(err, Status::BadData,
+                    "%s: offset %zu: uncompressed size %u, expected %llu (%llu points x %llu bytes)", name,
+                    h->data_offset + 4, usize, static_cast<unsigned long long>(need),
+                    static_cast<unsigned long long>(h->points), static_cast<unsigned long long>(h->packed_bytes));
   }
   // A 3-byte LZF back-reference yields at most 264 bytes: anything more cannot be genuine.
   const uint64_t max_out = (uint64_t{csize} / 3 + 1) * 264;
   if (usize > max_out) {
-    return ioFail(err, Status::BadData, "%s: offset %zu: uncompressed size %u is impossible from %u LZF bytes", name,
-                  h->data_offset + 4, usize, csize);
+    return fw::fail(err, Status::BadData, "%s: offset %zu: uncompressed size %u is impossible from %u LZF bytes", name,
+                    h->data_offset + 4, usize, csize);
   }
   std::vector<uint8_t> buf(usize);
-  IoError lzf_err;
+  fw::ErrorText lzf_err;
   const Result<std::size_t> got = lzfDecompress(data + h->data_offset + 8, csize, buf.data(), buf.size(), &lzf_err);
   if (!got.ok()) {
-    return ioFail(err, Status::BadData, "%s: binary_compressed data at offset %zu: %s", name, h->data_offset + 8,
-                  lzf_err.text);
+    return fw::fail(err, Status::BadData, "%s: binary_compressed data at offset %zu: %s", name, h->data_offset + 8,
+                    lzf_err.text);
   }
   if (got.value() != usize) {
-    return ioFail(err, Status::BadData, "%s: offset %zu: LZF data gives %zu bytes, the header says %u", name,
-                  h->data_offset + 8, got.value(), usize);
+    return fw::fail(err, Status::BadData, "%s: offset %zu: LZF data gives %zu bytes, the header says %u", name,
+                    h->data_offset + 8, got.value(), usize);
   }
   uint64_t soa = 0;
   for (Field& f : h->fields) {
@@ -507,7 +505,7 @@ void appendAsciiFloat(std::vector<uint8_t>* out, float v) {
 }  // namespace
 
 Status decodePcd(const uint8_t* data, std::size_t size, const char* name, const PcdReadOptions& options,
-                 PointCloud* cloud, IoError* err) {
+                 PointCloud* cloud, fw::ErrorText* err) {
   *cloud = PointCloud{};
   Header h;
   FW_TRY(parseHeader(data, size, name, &h, err));
@@ -531,14 +529,14 @@ Status decodePcd(const uint8_t* data, std::size_t size, const char* name, const 
   return Status::Ok;
 }
 
-Status readPcd(const char* path, PointCloud* cloud, IoError* err, const PcdReadOptions& options) {
+Status readPcd(const char* path, PointCloud* cloud, fw::ErrorText* err, const PcdReadOptions& options) {
   *cloud = PointCloud{};
   std::vector<uint8_t> bytes;
   FW_TRY(readFileBytes(path, &bytes, err));
   return decodePcd(bytes.data(), bytes.size(), path, options, cloud, err);
 }
 
-Status encodePcd(const PointCloud& cloud, PcdEncoding encoding, std::vector<uint8_t>* out, IoError* err) {
+Status encodePcd(const PointCloud& cloud, PcdEncoding encoding, std::vector<uint8_t>* out, fw::ErrorText* err) {
   out->clear();
   const std::size_t n = cloud.points.size();
   uint64_t width = cloud.width, height = cloud.height;
@@ -547,12 +545,12 @@ Status encodePcd(const PointCloud& cloud, PcdEncoding encoding, std::vector<uint
     height = 1;
   }
   if (n > kMaxPcdPoints) {
-    return ioFail(err, Status::InvalidArg, "PCD: %zu points, more than the limit of %llu", n,
-                  static_cast<unsigned long long>(kMaxPcdPoints));
+    return fw::fail(err, Status::InvalidArg, "PCD: %zu points, more than the limit of %llu", n,
+                    static_cast<unsigned long long>(kMaxPcdPoints));
   }
   if (width * height != n) {
-    return ioFail(err, Status::InvalidArg, "PCD: width %llu x height %llu != %zu points",
-                  static_cast<unsigned long long>(width), static_cast<unsigned long long>(height), n);
+    return fw::fail(err, Status::InvalidArg, "PCD: width %llu x height %llu != %zu points",
+                    static_cast<unsigned long long>(width), static_cast<unsigned long long>(height), n);
   }
   appendf(out,
           "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\n"
@@ -590,7 +588,7 @@ Status encodePcd(const PointCloud& cloud, PcdEncoding encoding, std::vector<uint
       std::vector<uint8_t> packed(lzfMaxCompressedSize(raw));
       const Result<std::size_t> c =
           lzfCompress(reinterpret_cast<const uint8_t*>(soa.data()), raw, packed.data(), packed.size());
-      if (!c.ok()) return ioFail(err, c.status(), "PCD: LZF compression of %zu bytes failed", raw);
+      if (!c.ok()) return fw::fail(err, c.status(), "PCD: LZF compression of %zu bytes failed", raw);
       const uint32_t sizes[2] = {static_cast<uint32_t>(c.value()), static_cast<uint32_t>(raw)};
       appendBytes(out, sizes, sizeof sizes);
       appendBytes(out, packed.data(), c.value());
@@ -600,7 +598,7 @@ Status encodePcd(const PointCloud& cloud, PcdEncoding encoding, std::vector<uint
   return Status::Ok;
 }
 
-Status writePcd(const char* path, const PointCloud& cloud, PcdEncoding encoding, IoError* err) {
+Status writePcd(const char* path, const PointCloud& cloud, PcdEncoding encoding, fw::ErrorText* err) {
   std::vector<uint8_t> bytes;
   const Status s = encodePcd(cloud, encoding, &bytes, err);
   return writeEncoded(path, s, bytes, err);

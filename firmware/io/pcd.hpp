@@ -26,7 +26,7 @@
 #include <vector>
 
 #include "firmware/base/status.hpp"
-#include "firmware/io/io_error.hpp"
+#include "firmware/io/file_bytes.hpp"
 #include "hal/geometry.hpp"
 
 namespace fw::io {
@@ -58,17 +58,17 @@ struct PcdReadOptions {
 
 //! Parses a PCD held in memory. `name` is used in error messages (normally the path).
 Status decodePcd(const uint8_t* data, std::size_t size, const char* name, const PcdReadOptions& options,
-                 PointCloud* cloud, IoError* err);
+                 PointCloud* cloud, fw::ErrorText* err);
 
 //! Reads the PCD file at `path`.
-Status readPcd(const char* path, PointCloud* cloud, IoError* err, const PcdReadOptions& options = {});
+Status readPcd(const char* path, PointCloud* cloud, fw::ErrorText* err, const PcdReadOptions& options = {});
 
 //! Serializes `cloud` as FIELDS x y z, SIZE 4, TYPE F, in `encoding` (PCL's header, VIEWPOINT identity).
 //! width x height must equal the point count; width = height = 0 means unorganized (N x 1).
 //! InvalidArg otherwise or beyond kMaxPcdPoints. Ascii writes %.9g (exact for float) and "nan".
-Status encodePcd(const PointCloud& cloud, PcdEncoding encoding, std::vector<uint8_t>* out, IoError* err);
+Status encodePcd(const PointCloud& cloud, PcdEncoding encoding, std::vector<uint8_t>* out, fw::ErrorText* err);
 
 //! encodePcd, then writes the file at `path`.
-Status writePcd(const char* path, const PointCloud& cloud, PcdEncoding encoding, IoError* err);
+Status writePcd(const char* path, const PointCloud& cloud, PcdEncoding encoding, fw::ErrorText* err);
 
 }  // namespace fw::io

@@ -28,13 +28,14 @@ void skipSpace(Cursor* c) {
 }
 
 // Reads an unsigned decimal number at the cursor (no sign), at most `max`.
-Status readNumber(Cursor* c, const char* name, const char* what, uint32_t max, uint32_t* v, IoError* err) {
+Status readNumber(Cursor* c, const char* name, const char* what, uint32_t max, uint32_t* v, fw::ErrorText* err) {
   const std::size_t start = c->pos;
-  if (start >= c->n) return ioFail(err, Status::BadData, "%s: offset %zu: end of file, expected %s", name, start, what);
+  if (start >= c->n)
+    return fw::fail(err, Status::BadData, "%s: offset %zu: end of file, expected %s", name, start, what);
   if (c->d[start] < '0' || c->d[start] > '9') {
     const uint8_t b = c->d[start];
-    return ioFail(err, Status::BadData, "%s: offset %zu: expected %s (a number), got '%c'", name, start, what,
-                  b >= 0x20 && b < 0x7f ? static_cast<char>(b) : '?');
+    return fw::fail(err, Status::BadData, "%s: offset %zu: expected %s (a number), got '%c'", name, start, what,
+                    b >= 0x20 && b < 0x7f ? static_cast<char>(b) : '?');
   }
   uint64_t x = 0;
   while (c->pos < c->n && c->d[c->pos] >= '0' && c->d[c->pos] <= '9') {
@@ -42,9 +43,9 @@ Status readNumber(Cursor* c, const char* name, const char* what, uint32_t max, u
     ++c->pos;
     if (x > max) {
       while (c->pos < c->n && c->d[c->pos] >= '0' && c->d[c->pos] <= '9') ++c->pos;
-      return ioFail(err, Status::BadData, "%s: offset %zu: %s %.*s is above the limit of %u", name, start, what,
-                    static_cast<int>(c->pos - start < 20 ? c->pos - start : 20),
-                    reinterpret_cast<const char*>(c->d + start), max);
+      return fw::fail(err, Status::BadData, "%s: offset %zu: %s %.*s is above the limit of %u", name, start, what,
+                      static_cast<int>(c->pos - start < 20 ? c->pos - start : 20),
+                      reinterpret_cast<const char*>(c->d + start), max);
     }
   }
   *v = static_cast<uint32_t>(x);
@@ -52,13 +53,13 @@ Status readNumber(Cursor* c, const char* name, const char* what, uint32_t max, u
 }
 
 Status checkImage(const char* fmt, uint32_t width, uint32_t height, std::size_t pixels, std::size_t per_pixel,
-                  IoError* err) {
+                  fw::ErrorText* err) {
   if (width == 0 || height == 0 || width > kMaxImageSide || height > kMaxImageSide) {
-    return ioFail(err, Status::InvalidArg, "%s: image %ux%u: sides must be 1..%u", fmt, width, height, kMaxImageSide);
+    return fw::fail(err, Status::InvalidArg, "%s: image %ux%u: sides must be 1..%u", fmt, width, height, kMaxImageSide);
   }
   if (pixels != std::size_t{width} * height * per_pixel) {
-    return ioFail(err, Status::InvalidArg, "%s: image %ux%u has %zu values, expected %zu", fmt, width, height, pixels,
-                  std::size_t{width} * height * per_pixel);
+    return fw::fail(err, Status::InvalidArg, "%s: image %ux%u has %zu values, expected %zu", fmt, width, height, pixels,
+                    std::size_t{width} * height * per_pixel);
   }
   return Status::Ok;
 }
@@ -67,15 +68,15 @@ void appendText(std::vector<uint8_t>* out, const char* s) { out->insert(out->end
 
 template <typename Pixel>
 Status encodePgmT(const char* fmt, uint32_t width, uint32_t height, uint32_t maxval, const std::vector<Pixel>& px,
-                  PgmEncoding encoding, std::vector<uint8_t>* out, IoError* err) {
+                  PgmEncoding encoding, std::vector<uint8_t>* out, fw::ErrorText* err) {
   out->clear();
   FW_TRY(checkImage(fmt, width, height, px.size(), 1, err));
   if (maxval == 0) maxval = 65535;
-  if (maxval > 65535) return ioFail(err, Status::InvalidArg, "%s: maxval %u is above 65535", fmt, maxval);
+  if (maxval > 65535) return fw::fail(err, Status::InvalidArg, "%s: maxval %u is above 65535", fmt, maxval);
   for (std::size_t i = 0; i < px.size(); ++i) {
     if (px[i] > maxval) {
-      return ioFail(err, Status::InvalidArg, "%s: pixel (%zu, %zu) = %u is above maxval %u", fmt, i % width,
-                    i / width, static_cast<unsigned>(px[i]), maxval);
+      return fw::fail(err, Status::InvalidArg, "%s: pixel (%zu, %zu) = %u is above maxval %u", fmt, i % width,
+                      i / width, static_cast<unsigned>(px[i]), maxval);
     }
   }
   char head[64];
@@ -118,10 +119,10 @@ Status encodePgmT(const char* fmt, uint32_t width, uint32_t height, uint32_t max
 
 }  // namespace
 
-Status decodePgm(const uint8_t* data, std::size_t size, const char* name, Image16* image, IoError* err) {
+Status decodePgm(const uint8_t* data, std::size_t size, const char* name, Image16* image, fw::ErrorText* err) {
   *image = Image16{};
   if (size < 2 || data[0] != 'P') {
-    return ioFail(err, Status::BadData, "%s: not a PGM file (expected magic P5 or P2)", name);
+    return fw::fail(err, Status::BadData, "%s: not a PGM file (expected magic P5 or P2)", name);
   }
   const uint8_t kind = data[1];
   if (kind != '5' && kind != '2') {
@@ -129,13 +130,13 @@ Status decodePgm(const uint8_t* data, std::size_t size, const char* name, Image1
                        : (kind == '3' || kind == '6') ? "a PPM (colour)"
                        : kind == '7'                  ? "a PAM"
                                                       : "not a PGM";
-    return ioFail(err, Status::BadData, "%s: magic P%c: %s file, expected greyscale PGM (P5 or P2)", name,
-                  kind >= 0x20 && kind < 0x7f ? static_cast<char>(kind) : '?', what);
+    return fw::fail(err, Status::BadData, "%s: magic P%c: %s file, expected greyscale PGM (P5 or P2)", name,
+                    kind >= 0x20 && kind < 0x7f ? static_cast<char>(kind) : '?', what);
   }
   const bool plain = kind == '2';
   Cursor c{data, size, 2};
   if (c.pos < c.n && !isWs(c.d[c.pos]) && c.d[c.pos] != '#') {
-    return ioFail(err, Status::BadData, "%s: offset 2: expected whitespace after the magic P%c", name, kind);
+    return fw::fail(err, Status::BadData, "%s: offset 2: expected whitespace after the magic P%c", name, kind);
   }
   uint32_t width = 0, height = 0, maxval = 0;
   skipSpace(&c);
@@ -146,11 +147,12 @@ Status decodePgm(const uint8_t* data, std::size_t size, const char* name, Image1
   const std::size_t maxval_at = c.pos;
   FW_TRY(readNumber(&c, name, "maxval", 65535, &maxval, err));
   if (width == 0 || height == 0) {
-    return ioFail(err, Status::BadData, "%s: size %ux%u: width and height must be at least 1", name, width, height);
+    return fw::fail(err, Status::BadData, "%s: size %ux%u: width and height must be at least 1", name, width, height);
   }
-  if (maxval == 0) return ioFail(err, Status::BadData, "%s: offset %zu: maxval 0 (must be 1..65535)", name, maxval_at);
+  if (maxval == 0)
+    return fw::fail(err, Status::BadData, "%s: offset %zu: maxval 0 (must be 1..65535)", name, maxval_at);
   if (c.pos >= c.n || !isWs(c.d[c.pos])) {
-    return ioFail(err, Status::BadData, "%s: offset %zu: expected one whitespace byte after maxval", name, c.pos);
+    return fw::fail(err, Status::BadData, "%s: offset %zu: expected one whitespace byte after maxval", name, c.pos);
   }
   ++c.pos;  // the single whitespace byte that ends the header
 
@@ -159,8 +161,9 @@ Status decodePgm(const uint8_t* data, std::size_t size, const char* name, Image1
     const std::size_t bps = maxval < 256 ? 1 : 2;
     const std::size_t need = count * bps;
     if (c.n - c.pos < need) {
-      return ioFail(err, Status::BadData, "%s: offset %zu: raster truncated: %ux%u x %zu bytes = %zu needed, %zu left",
-                    name, c.pos, width, height, bps, need, c.n - c.pos);
+      return fw::fail(err, Status::BadData,
+                      "%s: offset %zu: raster truncated: %ux%u x %zu bytes = %zu needed, %zu left", name, c.pos, width,
+                      height, bps, need, c.n - c.pos);
     }
     image->pixels.resize(count);
     const uint8_t* r = c.d + c.pos;
@@ -168,16 +171,17 @@ Status decodePgm(const uint8_t* data, std::size_t size, const char* name, Image1
       const uint32_t v = bps == 1 ? r[i] : (uint32_t{r[2 * i]} << 8) | r[2 * i + 1];
       if (v > maxval) {
         *image = Image16{};
-        return ioFail(err, Status::BadData, "%s: offset %zu: pixel (%zu, %zu) = %u is above maxval %u", name,
-                      c.pos + i * bps, i % width, i / width, v, maxval);
+        return fw::fail(err, Status::BadData, "%s: offset %zu: pixel (%zu, %zu) = %u is above maxval %u", name,
+                        c.pos + i * bps, i % width, i / width, v, maxval);
       }
       image->pixels[i] = static_cast<uint16_t>(v);
     }
   } else {
     // Each sample needs at least one digit and one separator: refuse an absurd size before allocating.
     if ((c.n - c.pos) / 2 + 1 < count) {
-      return ioFail(err, Status::BadData, "%s: offset %zu: plain raster truncated: %zu samples cannot fit in %zu bytes",
-                    name, c.pos, count, c.n - c.pos);
+      return fw::fail(err, Status::BadData,
+                      "%s: offset %zu: plain raster truncated: %zu samples cannot fit in %zu bytes", name, c.pos, count,
+                      c.n - c.pos);
     }
     image->pixels.resize(count);
     for (std::size_t i = 0; i < count; ++i) {
@@ -187,14 +191,14 @@ Status decodePgm(const uint8_t* data, std::size_t size, const char* name, Image1
       if (const Status s = readNumber(&c, name, "a sample", maxval, &v, err); s != Status::Ok) {
         *image = Image16{};
         if (at >= c.n) {
-          return ioFail(err, Status::BadData, "%s: offset %zu: end of file after %zu of %zu samples", name, at, i,
-                        count);
+          return fw::fail(err, Status::BadData, "%s: offset %zu: end of file after %zu of %zu samples", name, at, i,
+                          count);
         }
         return s;
       }
       if (c.pos < c.n && !isWs(c.d[c.pos])) {
         *image = Image16{};
-        return ioFail(err, Status::BadData, "%s: offset %zu: garbage after sample %zu", name, c.pos, i);
+        return fw::fail(err, Status::BadData, "%s: offset %zu: garbage after sample %zu", name, c.pos, i);
       }
       image->pixels[i] = static_cast<uint16_t>(v);
     }
@@ -205,20 +209,20 @@ Status decodePgm(const uint8_t* data, std::size_t size, const char* name, Image1
   return Status::Ok;
 }
 
-Status readPgm(const char* path, Image16* image, IoError* err) {
+Status readPgm(const char* path, Image16* image, fw::ErrorText* err) {
   *image = Image16{};
   std::vector<uint8_t> bytes;
   FW_TRY(readFileBytes(path, &bytes, err));
   return decodePgm(bytes.data(), bytes.size(), path, image, err);
 }
 
-Status readPgm(const char* path, Image8* image, IoError* err) {
+Status readPgm(const char* path, Image8* image, fw::ErrorText* err) {
   *image = Image8{};
   Image16 wide;
   FW_TRY(readPgm(path, &wide, err));
   if (wide.maxval > 255) {
-    return ioFail(err, Status::Unsupported, "%s: maxval %u: a 16-bit PGM, expected 8-bit (maxval <= 255)", path,
-                  wide.maxval);
+    return fw::fail(err, Status::Unsupported, "%s: maxval %u: a 16-bit PGM, expected 8-bit (maxval <= 255)", path,
+                    wide.maxval);
   }
   image->width = wide.width;
   image->height = wide.height;
@@ -226,27 +230,27 @@ Status readPgm(const char* path, Image8* image, IoError* err) {
   return Status::Ok;
 }
 
-Status encodePgm(const Image16& image, PgmEncoding encoding, std::vector<uint8_t>* out, IoError* err) {
+Status encodePgm(const Image16& image, PgmEncoding encoding, std::vector<uint8_t>* out, fw::ErrorText* err) {
   return encodePgmT("PGM", image.width, image.height, image.maxval, image.pixels, encoding, out, err);
 }
 
-Status encodePgm(const Image8& image, PgmEncoding encoding, std::vector<uint8_t>* out, IoError* err) {
+Status encodePgm(const Image8& image, PgmEncoding encoding, std::vector<uint8_t>* out, fw::ErrorText* err) {
   return encodePgmT("PGM", image.width, image.height, 255, image.pixels, encoding, out, err);
 }
 
 namespace {
 template <typename Image>
-Status writePgmT(const char* path, const Image& image, IoError* err, PgmEncoding encoding) {
+Status writePgmT(const char* path, const Image& image, fw::ErrorText* err, PgmEncoding encoding) {
   std::vector<uint8_t> bytes;
   const Status s = encodePgm(image, encoding, &bytes, err);
   return writeEncoded(path, s, bytes, err);
 }
 }  // namespace
 
-Status writePgm(const char* path, const Image16& image, IoError* err, PgmEncoding encoding) {
+Status writePgm(const char* path, const Image16& image, fw::ErrorText* err, PgmEncoding encoding) {
   return writePgmT(path, image, err, encoding);
 }
-Status writePgm(const char* path, const Image8& image, IoError* err, PgmEncoding encoding) {
+Status writePgm(const char* path, const Image8& image, fw::ErrorText* err, PgmEncoding encoding) {
   return writePgmT(path, image, err, encoding);
 }
 

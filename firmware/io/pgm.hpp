@@ -13,7 +13,7 @@
 
 #include "firmware/base/status.hpp"
 #include "firmware/io/image.hpp"
-#include "firmware/io/io_error.hpp"
+#include "firmware/io/file_bytes.hpp"
 
 namespace fw::io {
 
@@ -22,20 +22,20 @@ enum class PgmEncoding : uint8_t { Binary /*!< P5 */, Ascii /*!< P2 */ };
 //! Parses a PGM held in memory into `image` (maxval as in the file). `name` is used in error messages.
 //! BadData for a wrong magic, truncated data, maxval 0 or > 65535, a sample above maxval (P2),
 //! sides of 0 or above kMaxImageSide.
-Status decodePgm(const uint8_t* data, std::size_t size, const char* name, Image16* image, IoError* err);
+Status decodePgm(const uint8_t* data, std::size_t size, const char* name, Image16* image, fw::ErrorText* err);
 
 //! Reads the PGM file at `path`.
-Status readPgm(const char* path, Image16* image, IoError* err);
+Status readPgm(const char* path, Image16* image, fw::ErrorText* err);
 
 //! Reads an 8-bit PGM (maxval <= 255; Unsupported for 16-bit files).
-Status readPgm(const char* path, Image8* image, IoError* err);
+Status readPgm(const char* path, Image8* image, fw::ErrorText* err);
 
 //! Serializes `image` with its maxval (0 means 65535). InvalidArg for bad sizes or a pixel > maxval.
-Status encodePgm(const Image16& image, PgmEncoding encoding, std::vector<uint8_t>* out, IoError* err);
-Status encodePgm(const Image8& image, PgmEncoding encoding, std::vector<uint8_t>* out, IoError* err);
+Status encodePgm(const Image16& image, PgmEncoding encoding, std::vector<uint8_t>* out, fw::ErrorText* err);
+Status encodePgm(const Image8& image, PgmEncoding encoding, std::vector<uint8_t>* out, fw::ErrorText* err);
 
 //! encodePgm, then writes the file at `path`.
-Status writePgm(const char* path, const Image16& image, IoError* err, PgmEncoding encoding = PgmEncoding::Binary);
-Status writePgm(const char* path, const Image8& image, IoError* err, PgmEncoding encoding = PgmEncoding::Binary);
+Status writePgm(const char* path, const Image16& image, fw::ErrorText* err, PgmEncoding encoding = PgmEncoding::Binary);
+Status writePgm(const char* path, const Image8& image, fw::ErrorText* err, PgmEncoding encoding = PgmEncoding::Binary);
 
 }  // namespace fw::io

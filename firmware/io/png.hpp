@@ -14,25 +14,25 @@
 
 #include "firmware/base/status.hpp"
 #include "firmware/io/image.hpp"
-#include "firmware/io/io_error.hpp"
+#include "firmware/io/file_bytes.hpp"
 
 namespace fw::io {
 
 //! Decodes a greyscale PNG held in memory. `name` is used in error messages.
-Status decodePng(const uint8_t* data, std::size_t size, const char* name, Image16* image, IoError* err);
+Status decodePng(const uint8_t* data, std::size_t size, const char* name, Image16* image, fw::ErrorText* err);
 
 //! Reads the greyscale PNG file at `path`.
-Status readPng(const char* path, Image16* image, IoError* err);
+Status readPng(const char* path, Image16* image, fw::ErrorText* err);
 
 //! Encodes an 8-bit grey, 16-bit grey (whatever its maxval) or 8-bit RGB PNG. InvalidArg for sides of 0 or
 //! above kMaxImageSide or a pixel vector of the wrong size.
-Status encodePng(const Image8& image, std::vector<uint8_t>* out, IoError* err);
-Status encodePng(const Image16& image, std::vector<uint8_t>* out, IoError* err);
-Status encodePng(const ImageRgb8& image, std::vector<uint8_t>* out, IoError* err);
+Status encodePng(const Image8& image, std::vector<uint8_t>* out, fw::ErrorText* err);
+Status encodePng(const Image16& image, std::vector<uint8_t>* out, fw::ErrorText* err);
+Status encodePng(const ImageRgb8& image, std::vector<uint8_t>* out, fw::ErrorText* err);
 
 //! encodePng, then writes the file at `path`.
-Status writePng(const char* path, const Image8& image, IoError* err);
-Status writePng(const char* path, const Image16& image, IoError* err);
-Status writePng(const char* path, const ImageRgb8& image, IoError* err);
+Status writePng(const char* path, const Image8& image, fw::ErrorText* err);
+Status writePng(const char* path, const Image16& image, fw::ErrorText* err);
+Status writePng(const char* path, const ImageRgb8& image, fw::ErrorText* err);
 
 }  // namespace fw::io

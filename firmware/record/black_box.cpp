@@ -22,32 +22,32 @@ BlackBox::BlackBox(const BlackBoxConfig& c)
 BlackBox::~BlackBox() { (void)stop(nullptr); }
 
 Status BlackBox::start(const char* dir, const hal::TofDeviceInfo& info, const rt::PipelineParams& params,
-                       io::IoError* err) {
-  if (thread_.joinable()) return io::ioFail(err, Status::Busy, "the black box is already running");
+                       fw::ErrorText* err) {
+  if (thread_.joinable()) return fw::fail(err, Status::Busy, "the black box is already running");
   if (!(cfg_.seconds > 0 && cfg_.seconds <= 600) || cfg_.post_frames > 100'000 || cfg_.max_dumps > 100'000 ||
       cfg_.prefix_frames > 1000)
-    return io::ioFail(err, Status::InvalidArg, "black box: seconds 0..600, post_frames, prefix_frames 0..1000");
+    return fw::fail(err, Status::InvalidArg, "black box: seconds 0..600, post_frames, prefix_frames 0..1000");
   const uint32_t pixels = uint32_t{info.width} * info.height;
   if (pixels == 0 || pixels > cfg::kMaxFramePixels)
-    return io::ioFail(err, Status::InvalidArg, "black box: camera mode %ux%u outside 1..%u pixels", info.width,
-                      info.height, cfg::kMaxFramePixels);
+    return fw::fail(err, Status::InvalidArg, "black box: camera mode %ux%u outside 1..%u pixels", info.width,
+                    info.height, cfg::kMaxFramePixels);
   const uint32_t one = info.depth_counts ? nativePayloadBytesFor(pixels) : payloadBytesFor(pixels);
   if (cfg_.history_bytes < one)
-    return io::ioFail(err, Status::InvalidArg, "black box: history_bytes %llu below one raw frame (%u)",
-                      (unsigned long long)cfg_.history_bytes, one);
-  if (!enc_.ok()) return io::ioFail(err, Status::NoSpace, "the compressor could not be initialised");
+    return fw::fail(err, Status::InvalidArg, "black box: history_bytes %llu below one raw frame (%u)",
+                    (unsigned long long)cfg_.history_bytes, one);
+  if (!enc_.ok()) return fw::fail(err, Status::NoSpace, "the compressor could not be initialised");
   struct stat st {};
   if (::stat(dir, &st) != 0 || !S_ISDIR(st.st_mode))
-    return io::ioFail(err, Status::InvalidArg, "black box: '%s' is not a directory", dir);
+    return fw::fail(err, Status::InvalidArg, "black box: '%s' is not a directory", dir);
   if (std::snprintf(dir_, sizeof dir_, "%s", dir) >= int(sizeof dir_))
-    return io::ioFail(err, Status::InvalidArg, "black box: directory path too long");
+    return fw::fail(err, Status::InvalidArg, "black box: directory path too long");
   if (frames_.forEachSlot([&](FrameSlot& s) { return s.frame.reserve(info.width, info.height); }) != Status::Ok ||
       enc_.reserve(pixels) != Status::Ok)
-    return io::ioFail(err, Status::NoSpace, "black box: no memory for %u frames of %ux%u", frames_.capacity(),
-                      info.width, info.height);
+    return fw::fail(err, Status::NoSpace, "black box: no memory for %u frames of %ux%u", frames_.capacity(), info.width,
+                    info.height);
   buf_bytes_ = payloadBytesFor(pixels);
   buf_.reset(new (std::nothrow) uint8_t[buf_bytes_]);
-  if (!buf_) return io::ioFail(err, Status::NoSpace, "black box: no memory for a %u-byte frame buffer", buf_bytes_);
+  if (!buf_) return fw::fail(err, Status::NoSpace, "black box: no memory for a %u-byte frame buffer", buf_bytes_);
   info_ = info;
   params_ = params;
   stop_.store(false);
@@ -265,7 +265,7 @@ void BlackBox::run() {
   }
 }
 
-Status BlackBox::stop(io::IoError* err) {
+Status BlackBox::stop(fw::ErrorText* err) {
   if (!thread_.joinable()) return Status::Ok;
   accepting_.store(false, std::memory_order_release);
   stop_.store(true, std::memory_order_release);

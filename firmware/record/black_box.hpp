@@ -22,8 +22,9 @@
 #include <memory>
 #include <thread>
 
+#include "firmware/base/error_text.hpp"
 #include "firmware/base/status.hpp"
-#include "firmware/io/io_error.hpp"
+#include "firmware/io/file_bytes.hpp"
 #include "firmware/record/codec.hpp"
 #include "firmware/record/spsc_ring.hpp"
 #include "firmware/record/writer.hpp"
@@ -70,7 +71,7 @@ class BlackBox {
 
   //! Reserves the ring's frames for `info`'s mode and starts the thread; dumps go to directory `dir`
   //! (must exist). InvalidArg for a bad config or mode, NoSpace when memory ran out.
-  Status start(const char* dir, const hal::TofDeviceInfo& info, const rt::PipelineParams& params, io::IoError* err);
+  Status start(const char* dir, const hal::TofDeviceInfo& info, const rt::PipelineParams& params, fw::ErrorText* err);
   //! I/O side, one thread. Ok, NoSpace (ring full, counted), NotReady (not running), InvalidArg (counted).
   Status push(const hal::TofFrameView& f, int64_t t_receive_ns);
   //! Face tracker side, one thread.
@@ -79,7 +80,7 @@ class BlackBox {
   //! coalesced into one in progress, refused (max_dumps) or not running.
   bool trigger(MarkReason why, uint32_t seq, int64_t t_capture_ns);
   //! Writes a pending dump (with the post-trigger frames it has), then stops the thread.
-  Status stop(io::IoError* err);
+  Status stop(fw::ErrorText* err);
 
   BlackBoxCounters counters() const;
   //! Path of the newest dump (empty before the first).
@@ -125,7 +126,7 @@ class BlackBox {
   char dir_[160] = {};
   hal::TofDeviceInfo info_{};
   rt::PipelineParams params_{};
-  io::IoError error_{};
+  fw::ErrorText error_{};
 
   // History byte ring and its entry ring (black-box thread only).
   uint32_t e_head_ = 0, e_count_ = 0;

@@ -47,9 +47,8 @@ uint32_t crc32Of(const uint8_t* p, size_t n) {
 }
 
 namespace {
-Status sizeIs(const char* what, uint32_t n, uint32_t want, io::IoError* err) {
-  if (n < want)
-    return io::ioFail(err, Status::BadData, "%s chunk: %u bytes, needs at least %u", what, n, want);
+Status sizeIs(const char* what, uint32_t n, uint32_t want, fw::ErrorText* err) {
+  if (n < want) return fw::fail(err, Status::BadData, "%s chunk: %u bytes, needs at least %u", what, n, want);
   return Status::Ok;
 }
 }  // namespace
@@ -69,7 +68,7 @@ void encodeInfo(const hal::TofDeviceInfo& info, uint8_t out[kInfoBytes]) {
   putF32(out + 64, info.intrinsics.cy);
 }
 
-Status decodeInfo(const uint8_t* p, uint32_t n, hal::TofDeviceInfo& info, io::IoError* err) {
+Status decodeInfo(const uint8_t* p, uint32_t n, hal::TofDeviceInfo& info, fw::ErrorText* err) {
   FW_TRY(sizeIs("INFO", n, kInfoBytes, err));
   info = {};
   std::memcpy(info.serial, p, sizeof info.serial);
@@ -80,8 +79,8 @@ Status decodeInfo(const uint8_t* p, uint32_t n, hal::TofDeviceInfo& info, io::Io
   info.height = get16(p + 50);
   info.intrinsics = {getF32(p + 52), getF32(p + 56), getF32(p + 60), getF32(p + 64)};
   if (info.width == 0 || info.height == 0 || uint32_t{info.width} * info.height > cfg::kMaxFramePixels)
-    return io::ioFail(err, Status::BadData, "INFO chunk: resolution %ux%u outside 1..%u pixels", info.width,
-                      info.height, cfg::kMaxFramePixels);
+    return fw::fail(err, Status::BadData, "INFO chunk: resolution %ux%u outside 1..%u pixels", info.width, info.height,
+                    cfg::kMaxFramePixels);
   return Status::Ok;
 }
 
@@ -94,7 +93,7 @@ void encodeEyes(const rt::EyePositions& e, uint8_t out[kEyesBytes]) {
   out[32] = e.tracked;
 }
 
-Status decodeEyes(const uint8_t* p, uint32_t n, rt::EyePositions& e, io::IoError* err) {
+Status decodeEyes(const uint8_t* p, uint32_t n, rt::EyePositions& e, fw::ErrorText* err) {
   FW_TRY(sizeIs("EYES", n, kEyesBytes, err));
   e.left = {getF32(p), getF32(p + 4), getF32(p + 8)};
   e.right = {getF32(p + 12), getF32(p + 16), getF32(p + 20)};
@@ -111,7 +110,7 @@ void encodeMark(const Mark& m, uint8_t out[kMarkBytes]) {
   put32(out + 20, m.post_frames);
 }
 
-Status decodeMark(const uint8_t* p, uint32_t n, Mark& m, io::IoError* err) {
+Status decodeMark(const uint8_t* p, uint32_t n, Mark& m, fw::ErrorText* err) {
   FW_TRY(sizeIs("MARK", n, kMarkBytes, err));
   m.reason = MarkReason(get32(p));
   m.seq = get32(p + 4);
@@ -157,11 +156,11 @@ void encodeBuild(const BuildStamp& b, uint8_t out[kBuildBytes]) {
   put64(out + 96, b.config_hash);
 }
 
-Status decodeBuild(const uint8_t* p, uint32_t n, BuildStamp& b, io::IoError* err) {
-  if (n < kBuildBytes) return io::ioFail(err, Status::BadData, "BILD: %u bytes, expected at least %u", n, kBuildBytes);
+Status decodeBuild(const uint8_t* p, uint32_t n, BuildStamp& b, fw::ErrorText* err) {
+  if (n < kBuildBytes) return fw::fail(err, Status::BadData, "BILD: %u bytes, expected at least %u", n, kBuildBytes);
   b = {};
   if (p[15] != 0 || p[16 + 15] != 0 || p[32 + 63] != 0)
-    return io::ioFail(err, Status::BadData, "BILD: a text field is not NUL-terminated");
+    return fw::fail(err, Status::BadData, "BILD: a text field is not NUL-terminated");
   std::memcpy(b.firmware_version, p, 16);
   std::memcpy(b.arch, p + 16, 16);
   std::memcpy(b.fp_rules, p + 32, 64);
@@ -169,7 +168,7 @@ Status decodeBuild(const uint8_t* p, uint32_t n, BuildStamp& b, io::IoError* err
   return Status::Ok;
 }
 
-Status decodeEnd(const uint8_t* p, uint32_t n, EndTotals& t, io::IoError* err) {
+Status decodeEnd(const uint8_t* p, uint32_t n, EndTotals& t, fw::ErrorText* err) {
   FW_TRY(sizeIs("ENDS", n, kEndBytes, err));
   t.frames = get32(p);
   t.eyes = get32(p + 4);
@@ -320,13 +319,13 @@ uint32_t encodeConfig(const rt::PipelineParams& p, uint8_t* out, uint32_t cap) {
   return t.full ? 0 : 4 + t.n;
 }
 
-Status decodeConfig(const uint8_t* p, uint32_t n, rt::PipelineParams& out, uint32_t* missing, io::IoError* err) {
+Status decodeConfig(const uint8_t* p, uint32_t n, rt::PipelineParams& out, uint32_t* missing, fw::ErrorText* err) {
   FW_TRY(sizeIs("CONF", n, 4, err));
   const uint16_t version = get16(p);
   if (version != kConfigVersion)
-    return io::ioFail(err, Status::BadData, "CONF chunk: config version %u, this build reads version %u", version,
-                      kConfigVersion);
-  if (n > kConfigMaxBytes) return io::ioFail(err, Status::BadData, "CONF chunk: %u bytes, limit %u", n, kConfigMaxBytes);
+    return fw::fail(err, Status::BadData, "CONF chunk: config version %u, this build reads version %u", version,
+                    kConfigVersion);
+  if (n > kConfigMaxBytes) return fw::fail(err, Status::BadData, "CONF chunk: %u bytes, limit %u", n, kConfigMaxBytes);
   rt::PipelineParams q;
   bool seen[kParamCount] = {};
   uint32_t line = 0;
@@ -336,27 +335,28 @@ Status decodeConfig(const uint8_t* p, uint32_t n, rt::PipelineParams& out, uint3
     char buf[160];
     uint32_t len = 0;
     while (i < n && p[i] != '\n') {
-      if (len + 1 >= sizeof buf) return io::ioFail(err, Status::BadData, "CONF line %u: longer than %zu bytes", line, sizeof buf - 1);
+      if (len + 1 >= sizeof buf)
+        return fw::fail(err, Status::BadData, "CONF line %u: longer than %zu bytes", line, sizeof buf - 1);
       buf[len++] = char(p[i++]);
     }
-    if (i >= n) return io::ioFail(err, Status::BadData, "CONF line %u: not terminated by a newline", line);
+    if (i >= n) return fw::fail(err, Status::BadData, "CONF line %u: not terminated by a newline", line);
     ++i;
     buf[len] = 0;
     if (len == 0) continue;
     char* eq = std::strchr(buf, '=');
-    if (eq == nullptr) return io::ioFail(err, Status::BadData, "CONF line %u: '%s' is not key=value", line, buf);
+    if (eq == nullptr) return fw::fail(err, Status::BadData, "CONF line %u: '%s' is not key=value", line, buf);
     *eq = 0;
     ValueIn v{buf, eq + 1};
     visitParams(q, v);
-    if (!v.matched) return io::ioFail(err, Status::BadData, "CONF line %u: unknown key '%s'", line, buf);
-    if (v.bad) return io::ioFail(err, Status::BadData, "CONF line %u: key '%s': bad value '%s'", line, buf, eq + 1);
+    if (!v.matched) return fw::fail(err, Status::BadData, "CONF line %u: unknown key '%s'", line, buf);
+    if (v.bad) return fw::fail(err, Status::BadData, "CONF line %u: key '%s': bad value '%s'", line, buf, eq + 1);
     uint32_t idx = 0, hit = kParamCount;
     visitParams(q, [&](const char* k, auto&) {
       if (!std::strcmp(k, buf)) hit = idx;
       ++idx;
     });
     if (hit < kParamCount) {
-      if (seen[hit]) return io::ioFail(err, Status::BadData, "CONF line %u: key '%s' given twice", line, buf);
+      if (seen[hit]) return fw::fail(err, Status::BadData, "CONF line %u: key '%s' given twice", line, buf);
       seen[hit] = true;
     }
   }
@@ -571,8 +571,8 @@ FrameDecoder::~FrameDecoder() {
   if (ok_) inflateEnd(&zs_);
 }
 
-Status FrameDecoder::decode(const uint8_t* p, uint32_t n, hal::TofFrame& out, FrameMeta& m, io::IoError* err) {
-  if (!ok_) return io::ioFail(err, Status::NoSpace, "FRAM chunk: zlib or zstd could not be initialised");
+Status FrameDecoder::decode(const uint8_t* p, uint32_t n, hal::TofFrame& out, FrameMeta& m, fw::ErrorText* err) {
+  if (!ok_) return fw::fail(err, Status::NoSpace, "FRAM chunk: zlib or zstd could not be initialised");
   FW_TRY(sizeIs("FRAM", n, kFrameHeaderBytes, err));
   m.seq = get32(p);
   m.t_capture_ns = int64_t(get64(p + 8));
@@ -589,26 +589,26 @@ Status FrameDecoder::decode(const uint8_t* p, uint32_t n, hal::TofFrame& out, Fr
   const uint32_t pixels = uint32_t{m.width} * m.height;
   const uint32_t room = max_pixels_ < out.capacity() ? max_pixels_ : out.capacity();
   if (pixels == 0 || pixels > room)
-    return io::ioFail(err, Status::BadData, "FRAM seq %u: resolution %ux%u outside 1..%u pixels (the recording's mode)",
-                      m.seq, m.width, m.height, room);
+    return fw::fail(err, Status::BadData, "FRAM seq %u: resolution %ux%u outside 1..%u pixels (the recording's mode)",
+                    m.seq, m.width, m.height, room);
   if (!planeMaskValid(m.planes))
-    return io::ioFail(err, Status::BadData,
-                      "FRAM seq %u: plane mask 0x%02x is neither x/y/z nor depth counts (or has two amplitudes)",
-                      m.seq, m.planes);
+    return fw::fail(err, Status::BadData,
+                    "FRAM seq %u: plane mask 0x%02x is neither x/y/z nor depth counts (or has two amplitudes)", m.seq,
+                    m.planes);
   if (native && !(m.depth_unit_mm > 0.0f && m.depth_unit_mm <= 100.0f))
-    return io::ioFail(err, Status::BadData, "FRAM seq %u: depth unit %g mm outside (0, 100]", m.seq,
-                      double(m.depth_unit_mm));
+    return fw::fail(err, Status::BadData, "FRAM seq %u: depth unit %g mm outside (0, 100]", m.seq,
+                    double(m.depth_unit_mm));
   const uint32_t raw = planeBytes(m.planes, pixels);
   if (m.raw_bytes != raw)
-    return io::ioFail(err, Status::BadData, "FRAM seq %u: %u plane bytes declared, %ux%u with mask 0x%02x needs %u",
-                      m.seq, m.raw_bytes, m.width, m.height, m.planes, raw);
+    return fw::fail(err, Status::BadData, "FRAM seq %u: %u plane bytes declared, %ux%u with mask 0x%02x needs %u",
+                    m.seq, m.raw_bytes, m.width, m.height, m.planes, raw);
   if (m.coded_bytes != n - kFrameHeaderBytes)
-    return io::ioFail(err, Status::BadData, "FRAM seq %u: %u coded bytes declared, chunk holds %u", m.seq,
-                      m.coded_bytes, n - kFrameHeaderBytes);
+    return fw::fail(err, Status::BadData, "FRAM seq %u: %u coded bytes declared, chunk holds %u", m.seq, m.coded_bytes,
+                    n - kFrameHeaderBytes);
   const uint8_t* data = p + kFrameHeaderBytes;
   if (m.codec == kCodecRaw) {
     if (m.coded_bytes != raw)
-      return io::ioFail(err, Status::BadData, "FRAM seq %u: raw frame of %u bytes, needs %u", m.seq, m.coded_bytes, raw);
+      return fw::fail(err, Status::BadData, "FRAM seq %u: raw frame of %u bytes, needs %u", m.seq, m.coded_bytes, raw);
   } else if (m.codec == kCodecDeflate) {
     inflateReset(&zs_);
     zs_.next_in = const_cast<uint8_t*>(data);
@@ -617,15 +617,15 @@ Status FrameDecoder::decode(const uint8_t* p, uint32_t n, hal::TofFrame& out, Fr
     zs_.avail_out = raw;
     const int r = inflate(&zs_, Z_FINISH);
     if (r != Z_STREAM_END || zs_.total_out != raw || zs_.avail_in != 0)
-      return io::ioFail(err, Status::BadData, "FRAM seq %u: zlib stream does not inflate to %u bytes (%s)", m.seq, raw,
-                        zs_.msg ? zs_.msg : (r == Z_STREAM_END ? "size mismatch" : "incomplete"));
+      return fw::fail(err, Status::BadData, "FRAM seq %u: zlib stream does not inflate to %u bytes (%s)", m.seq, raw,
+                      zs_.msg ? zs_.msg : (r == Z_STREAM_END ? "size mismatch" : "incomplete"));
   } else if (m.codec == kCodecZstd) {
     const size_t r = ZSTD_decompressDCtx(zd_, shuffled_.get(), raw, data, m.coded_bytes);
     if (ZSTD_isError(r) || r != raw)
-      return io::ioFail(err, Status::BadData, "FRAM seq %u: zstd frame does not decompress to %u bytes (%s)", m.seq,
-                        raw, ZSTD_isError(r) ? ZSTD_getErrorName(r) : "size mismatch");
+      return fw::fail(err, Status::BadData, "FRAM seq %u: zstd frame does not decompress to %u bytes (%s)", m.seq, raw,
+                      ZSTD_isError(r) ? ZSTD_getErrorName(r) : "size mismatch");
   } else {
-    return io::ioFail(err, Status::BadData, "FRAM seq %u: unknown codec %u", m.seq, m.codec);
+    return fw::fail(err, Status::BadData, "FRAM seq %u: unknown codec %u", m.seq, m.codec);
   }
   out.width = m.width;
   out.height = m.height;

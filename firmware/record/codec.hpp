@@ -16,7 +16,7 @@
 #include <memory>
 
 #include "firmware/base/status.hpp"
-#include "firmware/io/io_error.hpp"
+#include "firmware/io/file_bytes.hpp"
 #include "firmware/record/format.hpp"
 #include "hal/tof_camera.hpp"
 #include "hal/tof_frame.hpp"
@@ -30,10 +30,10 @@ uint32_t crc32Of(const uint8_t* p, size_t n);
 
 // ---- small fixed-size payloads ------------------------------------------------------------------
 void encodeInfo(const hal::TofDeviceInfo& info, uint8_t out[kInfoBytes]);
-Status decodeInfo(const uint8_t* p, uint32_t n, hal::TofDeviceInfo& info, io::IoError* err);
+Status decodeInfo(const uint8_t* p, uint32_t n, hal::TofDeviceInfo& info, fw::ErrorText* err);
 
 void encodeEyes(const rt::EyePositions& e, uint8_t out[kEyesBytes]);
-Status decodeEyes(const uint8_t* p, uint32_t n, rt::EyePositions& e, io::IoError* err);
+Status decodeEyes(const uint8_t* p, uint32_t n, rt::EyePositions& e, fw::ErrorText* err);
 
 struct Mark {
   MarkReason reason = MarkReason::Manual;
@@ -43,7 +43,7 @@ struct Mark {
   uint32_t post_frames = 0;
 };
 void encodeMark(const Mark& m, uint8_t out[kMarkBytes]);
-Status decodeMark(const uint8_t* p, uint32_t n, Mark& m, io::IoError* err);
+Status decodeMark(const uint8_t* p, uint32_t n, Mark& m, fw::ErrorText* err);
 
 //! Totals of a recording, as its writer counted them.
 struct EndTotals {
@@ -57,7 +57,7 @@ struct EndTotals {
   uint32_t reserved = 0;
 };
 void encodeEnd(const EndTotals& t, uint8_t out[kEndBytes]);
-Status decodeEnd(const uint8_t* p, uint32_t n, EndTotals& t, io::IoError* err);
+Status decodeEnd(const uint8_t* p, uint32_t n, EndTotals& t, fw::ErrorText* err);
 
 //! The identity of the build that wrote a recording (BILD): what a replay compares with its own.
 struct BuildStamp {
@@ -69,7 +69,7 @@ struct BuildStamp {
 //! This build's stamp for a CONF payload.
 BuildStamp ownBuildStamp(const uint8_t* conf, uint32_t conf_bytes);
 void encodeBuild(const BuildStamp& b, uint8_t out[kBuildBytes]);
-Status decodeBuild(const uint8_t* p, uint32_t n, BuildStamp& b, io::IoError* err);
+Status decodeBuild(const uint8_t* p, uint32_t n, BuildStamp& b, fw::ErrorText* err);
 //! FNV-1a (64-bit) over a CONF payload: the configuration's hash.
 uint64_t configHash(const uint8_t* conf, uint32_t n);
 
@@ -80,7 +80,7 @@ uint64_t configHash(const uint8_t* conf, uint32_t n);
 uint32_t encodeConfig(const rt::PipelineParams& p, uint8_t* out, uint32_t cap);
 //! Strict: an unknown key, a malformed or out-of-type value, or another config version is BadData naming
 //! the line and key; keys absent from the text keep this build's defaults and are counted in `missing`.
-Status decodeConfig(const uint8_t* p, uint32_t n, rt::PipelineParams& out, uint32_t* missing, io::IoError* err);
+Status decodeConfig(const uint8_t* p, uint32_t n, rt::PipelineParams& out, uint32_t* missing, fw::ErrorText* err);
 
 // ---- frames -------------------------------------------------------------------------------------
 //! Fields of a frame chunk besides its planes.
@@ -149,7 +149,7 @@ class FrameDecoder {
   //! BadData naming the field for anything inconsistent: sizes, plane mask, codec, a zlib stream that does
   //! not inflate to exactly the declared size, a frame larger than reserve() allowed or `out` holds.
   //! A native frame (depth counts) gets its x, y, z and distance from fw::backProjectImage, as its driver's.
-  Status decode(const uint8_t* p, uint32_t n, hal::TofFrame& out, FrameMeta& meta, io::IoError* err);
+  Status decode(const uint8_t* p, uint32_t n, hal::TofFrame& out, FrameMeta& meta, fw::ErrorText* err);
 
  private:
   z_stream zs_{};

@@ -25,13 +25,13 @@ RecordingReader::~RecordingReader() {
   if (f_) std::fclose(f_);
 }
 
-Status RecordingReader::fail(io::IoError* err, const char* fmt, ...) {
+Status RecordingReader::fail(fw::ErrorText* err, const char* fmt, ...) {
   failed_ = true;
   if (err) {
-    const int n = std::snprintf(err->text, sizeof err->text, "%s: ", path_);
+    (void)err->set(Status::BadData, "%s: ", path_);
     va_list a;
     va_start(a, fmt);
-    if (n > 0 && size_t(n) < sizeof err->text) std::vsnprintf(err->text + n, sizeof err->text - size_t(n), fmt, a);
+    err->vappend(fmt, a);
     va_end(a);
   }
   return Status::BadData;
@@ -43,7 +43,7 @@ uint32_t RecordingReader::readUpTo(uint8_t* p, uint32_t n) {
   return uint32_t(got);
 }
 
-Status RecordingReader::open(const char* path, io::IoError* err) {
+Status RecordingReader::open(const char* path, fw::ErrorText* err) {
   if (f_) std::fclose(f_);
   offset_ = 0;
   index_ = 0;
@@ -54,7 +54,7 @@ Status RecordingReader::open(const char* path, io::IoError* err) {
   config_hash_ = 0;
   std::snprintf(path_, sizeof path_, "%s", path);
   f_ = std::fopen(path, "rb");
-  if (!f_) return io::ioFail(err, Status::IoError, "%s: cannot open: %s", path, std::strerror(errno));
+  if (!f_) return fw::fail(err, Status::IoError, "%s: cannot open: %s", path, std::strerror(errno));
   uint8_t h[kFileHeaderBytes];
   const uint32_t got = readUpTo(h, sizeof h);
   if (got < 8 || std::memcmp(h, kFileMagic, sizeof kFileMagic) != 0)
@@ -65,22 +65,22 @@ Status RecordingReader::open(const char* path, io::IoError* err) {
   minor_ = get16(h + 10);
   if (major != kVersionMajor) {
     failed_ = true;
-    return io::ioFail(err, Status::Unsupported, "%s: format version %u.%u, this build reads %u.x", path, major, minor_,
-                      kVersionMajor);
+    return fw::fail(err, Status::Unsupported, "%s: format version %u.%u, this build reads %u.x", path, major, minor_,
+                    kVersionMajor);
   }
   if (get32(h + 12) != kFileHeaderBytes) return fail(err, "file header size %u, expected %u", get32(h + 12), kFileHeaderBytes);
   flags_ = get32(h + 16);
   uint32_t type = 0, n = 0;
   FW_TRY(readChunk(type, n, err));
   if (type != kChunkInfo) return fail(err, "first chunk is not INFO");
-  io::IoError e2;
+  fw::ErrorText e2;
   if (decodeInfo(payload_.get(), n, info_, &e2) != Status::Ok) return fail(err, "%s", e2.text);
   // Sized from the recording's own mode (INFO): a frame chunk larger than that mode needs is refused.
   const uint32_t pixels = uint32_t{info_.width} * info_.height;
   if (frame_->capacity() != pixels) {
     if (frame_->reserve(info_.width, info_.height) != Status::Ok || decoder_.reserve(pixels) != Status::Ok) {
       failed_ = true;
-      return io::ioFail(err, Status::NoSpace, "%s: no memory for frames of %ux%u", path, info_.width, info_.height);
+      return fw::fail(err, Status::NoSpace, "%s: no memory for frames of %ux%u", path, info_.width, info_.height);
     }
   }
   frame_->width = info_.width;
@@ -92,7 +92,7 @@ Status RecordingReader::open(const char* path, io::IoError* err) {
     if (!payload_) {
       payload_cap_ = 0;
       failed_ = true;
-      return io::ioFail(err, Status::NoSpace, "%s: no memory for %u-byte chunks", path, payloadBytesFor(pixels));
+      return fw::fail(err, Status::NoSpace, "%s: no memory for %u-byte chunks", path, payloadBytesFor(pixels));
     }
   }
   FW_TRY(readChunk(type, n, err));
@@ -108,7 +108,7 @@ Status RecordingReader::open(const char* path, io::IoError* err) {
   return Status::Ok;
 }
 
-Status RecordingReader::readChunk(uint32_t& type, uint32_t& n, io::IoError* err) {
+Status RecordingReader::readChunk(uint32_t& type, uint32_t& n, fw::ErrorText* err) {
   const uint64_t at = offset_;
   uint8_t h[kChunkHeaderBytes];
   const uint32_t got = readUpTo(h, sizeof h);
@@ -144,8 +144,8 @@ Status RecordingReader::readChunk(uint32_t& type, uint32_t& n, io::IoError* err)
   return Status::Ok;
 }
 
-Status RecordingReader::next(ReadItem& item, io::IoError* err) {
-  if (!f_) return io::ioFail(err, Status::NotReady, "no recording open");
+Status RecordingReader::next(ReadItem& item, fw::ErrorText* err) {
+  if (!f_) return fw::fail(err, Status::NotReady, "no recording open");
   if (failed_) return Status::BadData;
   if (ended_) return Status::NotReady;
   for (;;) {
@@ -155,7 +155,7 @@ Status RecordingReader::next(ReadItem& item, io::IoError* err) {
     uint32_t type = 0, n = 0;
     FW_TRY(readChunk(type, n, err));
     item.type = type;
-    io::IoError e2;
+    fw::ErrorText e2;
     char nm[5];
     Status s = Status::Ok;
     switch (type) {

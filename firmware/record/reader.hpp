@@ -9,8 +9,9 @@
 #include <cstdio>
 #include <memory>
 
+#include "firmware/base/error_text.hpp"
 #include "firmware/base/status.hpp"
-#include "firmware/io/io_error.hpp"
+#include "firmware/io/file_bytes.hpp"
 #include "firmware/record/codec.hpp"
 #include "firmware/record/format.hpp"
 #include "hal/tof_camera.hpp"
@@ -39,10 +40,10 @@ class RecordingReader {
 
   //! Opens `path` and reads its header, INFO and CONF chunks (and BILD from format 1.1 on). IoError (cannot open/read), BadData
   //! (not a recording, damaged start), Unsupported (another major version).
-  Status open(const char* path, io::IoError* err);
+  Status open(const char* path, fw::ErrorText* err);
   //! The next chunk: Ok with `item`; NotReady after the end chunk (a cleanly closed recording). Any damage
   //! or truncation: BadData with the reason in `err` (and nothing more is read).
-  Status next(ReadItem& item, io::IoError* err);
+  Status next(ReadItem& item, fw::ErrorText* err);
 
   const hal::TofDeviceInfo& info() const { return info_; }
   const rt::PipelineParams& params() const { return params_; }
@@ -63,9 +64,9 @@ class RecordingReader {
   bool sawEnd() const { return ended_; }
 
  private:
-  Status fail(io::IoError* err, const char* fmt, ...) __attribute__((format(printf, 3, 4)));
+  Status fail(fw::ErrorText* err, const char* fmt, ...) __attribute__((format(printf, 3, 4)));
   uint32_t readUpTo(uint8_t* p, uint32_t n);
-  Status readChunk(uint32_t& type, uint32_t& n, io::IoError* err);
+  Status readChunk(uint32_t& type, uint32_t& n, fw::ErrorText* err);
 
   std::FILE* f_ = nullptr;
   char path_[192] = {};

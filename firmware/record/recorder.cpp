@@ -14,27 +14,27 @@ Recorder::Recorder(const RecorderConfig& c)
 Recorder::~Recorder() { (void)stop(nullptr); }
 
 Status Recorder::start(const char* path, const hal::TofDeviceInfo& info, const rt::PipelineParams& params,
-                       io::IoError* err) {
-  if (thread_.joinable()) return io::ioFail(err, Status::Busy, "%s: the recorder is already running", path);
+                       fw::ErrorText* err) {
+  if (thread_.joinable()) return fw::fail(err, Status::Busy, "%s: the recorder is already running", path);
   const uint32_t pixels = uint32_t{info.width} * info.height;
   if (pixels == 0 || pixels > cfg::kMaxFramePixels)
-    return io::ioFail(err, Status::InvalidArg, "recording: camera mode %ux%u outside 1..%u pixels", info.width,
-                      info.height, cfg::kMaxFramePixels);
+    return fw::fail(err, Status::InvalidArg, "recording: camera mode %ux%u outside 1..%u pixels", info.width,
+                    info.height, cfg::kMaxFramePixels);
   if (cfg_.max_bytes < minRecordingBytes(pixels))
-    return io::ioFail(err, Status::InvalidArg, "recording cap %llu bytes is below the minimum %llu",
-                      (unsigned long long)cfg_.max_bytes, (unsigned long long)minRecordingBytes(pixels));
+    return fw::fail(err, Status::InvalidArg, "recording cap %llu bytes is below the minimum %llu",
+                    (unsigned long long)cfg_.max_bytes, (unsigned long long)minRecordingBytes(pixels));
   if (cfg_.on_cap == CapPolicy::Rotate && (cfg_.max_files < 1 || cfg_.max_files > 1000))
-    return io::ioFail(err, Status::InvalidArg, "max_files %u outside 1..1000", cfg_.max_files);
-  if (!enc_.ok()) return io::ioFail(err, Status::NoSpace, "the compressor could not be initialised");
+    return fw::fail(err, Status::InvalidArg, "max_files %u outside 1..1000", cfg_.max_files);
+  if (!enc_.ok()) return fw::fail(err, Status::NoSpace, "the compressor could not be initialised");
   if (std::snprintf(path_, sizeof path_, "%s", path) >= int(sizeof path_))
-    return io::ioFail(err, Status::InvalidArg, "recording path longer than %zu bytes", sizeof path_ - 8);
+    return fw::fail(err, Status::InvalidArg, "recording path longer than %zu bytes", sizeof path_ - 8);
   if (frames_.forEachSlot([&](FrameSlot& s) { return s.frame.reserve(info.width, info.height); }) != Status::Ok ||
       enc_.reserve(pixels) != Status::Ok)
-    return io::ioFail(err, Status::NoSpace, "recording: no memory for %u frames of %ux%u", frames_.capacity(),
-                      info.width, info.height);
+    return fw::fail(err, Status::NoSpace, "recording: no memory for %u frames of %ux%u", frames_.capacity(), info.width,
+                    info.height);
   buf_bytes_ = payloadBytesFor(pixels);
   buf_.reset(new (std::nothrow) uint8_t[buf_bytes_]);
-  if (!buf_) return io::ioFail(err, Status::NoSpace, "recording: no memory for a %u-byte frame buffer", buf_bytes_);
+  if (!buf_) return fw::fail(err, Status::NoSpace, "recording: no memory for a %u-byte frame buffer", buf_bytes_);
   info_ = info;
   params_ = params;
   error_ = {};
@@ -185,7 +185,7 @@ void Recorder::run() {
   if (w_.isOpen()) (void)finishFile(StopReason::Closed);
 }
 
-Status Recorder::stop(io::IoError* err) {
+Status Recorder::stop(fw::ErrorText* err) {
   if (!thread_.joinable()) return Status::Ok;
   accepting_.store(false, std::memory_order_release);
   stop_.store(true, std::memory_order_release);

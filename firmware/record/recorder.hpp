@@ -16,8 +16,9 @@
 #include <memory>
 #include <thread>
 
+#include "firmware/base/error_text.hpp"
 #include "firmware/base/status.hpp"
-#include "firmware/io/io_error.hpp"
+#include "firmware/io/file_bytes.hpp"
 #include "firmware/record/codec.hpp"
 #include "firmware/record/spsc_ring.hpp"
 #include "firmware/record/writer.hpp"
@@ -66,7 +67,7 @@ class Recorder {
 
   //! Reserves the ring's frames for `info`'s mode, creates `path`, writes its start chunks and starts the
   //! writer thread. InvalidArg for a bad config or mode, NoSpace when memory ran out.
-  Status start(const char* path, const hal::TofDeviceInfo& info, const rt::PipelineParams& params, io::IoError* err);
+  Status start(const char* path, const hal::TofDeviceInfo& info, const rt::PipelineParams& params, fw::ErrorText* err);
   //! I/O side, one thread: Ok (queued), NoSpace (ring full: dropped, counted), NotReady (not recording:
   //! not started, stopped, capped or failed: counted as refused), InvalidArg (unusable view, counted).
   Status push(const hal::TofFrameView& f, int64_t t_receive_ns);
@@ -74,7 +75,7 @@ class Recorder {
   Status pushEyes(const rt::EyePositions& e);
   //! Writes what is queued, the end chunk, closes the file and joins the thread. IoError when a write failed.
   //! Call it once the feeding threads have stopped pushing.
-  Status stop(io::IoError* err);
+  Status stop(fw::ErrorText* err);
 
   RecorderCounters counters() const;
   bool recording() const { return accepting_.load(std::memory_order_acquire); }
@@ -100,7 +101,7 @@ class Recorder {
   char path_[176] = {};
   hal::TofDeviceInfo info_{};
   rt::PipelineParams params_{};
-  io::IoError error_{};
+  fw::ErrorText error_{};
 
   std::atomic<bool> accepting_{false};
   std::atomic<bool> stop_{false};

@@ -78,36 +78,36 @@ BuildCheck checkBuild(const RecordingReader& rd) {
 Replayer::Replayer() = default;
 Replayer::~Replayer() = default;
 
-Status Replayer::open(const char* path, io::IoError* err) {
+Status Replayer::open(const char* path, fw::ErrorText* err) {
   hash_ = {};
   FW_TRY(reader_.open(path, err));
-  const char* why = nullptr;
+  fw::ErrorText why;
   if (rt::validate(reader_.params(), &why) != Status::Ok)
-    return io::ioFail(err, Status::BadData, "%s: recorded configuration is invalid: %s", path, why);
+    return fw::fail(err, Status::BadData, "%s: recorded configuration is invalid: %s", path, why.text);
   pipeline_ = std::make_unique<rt::Pipeline>(reader_.params(), clock_);
   if (pipeline_->reserveFor(reader_.info().width, reader_.info().height) != Status::Ok)
-    return io::ioFail(err, Status::NoSpace, "%s: no memory for the pipeline at %ux%u", path, reader_.info().width,
-                      reader_.info().height);
+    return fw::fail(err, Status::NoSpace, "%s: no memory for the pipeline at %ux%u", path, reader_.info().width,
+                    reader_.info().height);
   return Status::Ok;
 }
 
-Status Replayer::enablePhysics(const rt::phys::PhysicsConfig& c, const char** why) {
+Status Replayer::enablePhysics(const rt::phys::PhysicsConfig& c, fw::ErrorText* why) {
   physics_ = std::make_unique<rt::phys::PhysicsStage>();
   return physics_->init(c, why);
 }
 
-Status Replayer::step(ReadItem& item, rt::FrameResult& r, bool& is_frame, io::IoError* err) {
+Status Replayer::step(ReadItem& item, rt::FrameResult& r, bool& is_frame, fw::ErrorText* err) {
   is_frame = false;
-  if (!pipeline_) return io::ioFail(err, Status::NotReady, "no recording open");
+  if (!pipeline_) return fw::fail(err, Status::NotReady, "no recording open");
   FW_TRY(reader_.next(item, err));
   if (item.type != kChunkFrame) return Status::Ok;
   r = {};
   if (pipeline_->processFrame(reader_.view(), r) != Status::Ok)
-    return io::ioFail(err, Status::BadData, "chunk %u at byte %llu: the pipeline rejected frame %u", item.index,
-                      (unsigned long long)item.offset, reader_.meta().seq);
+    return fw::fail(err, Status::BadData, "chunk %u at byte %llu: the pipeline rejected frame %u", item.index,
+                    (unsigned long long)item.offset, reader_.meta().seq);
   if (physics_ && physics_->step(r) != Status::Ok)
-    return io::ioFail(err, Status::NoSpace, "frame %u: the physics stage failed (arena exhausted; the scene was reset)",
-                      reader_.meta().seq);
+    return fw::fail(err, Status::NoSpace, "frame %u: the physics stage failed (arena exhausted; the scene was reset)",
+                    reader_.meta().seq);
   hash_.add(r);
   is_frame = true;
   return Status::Ok;

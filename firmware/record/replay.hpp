@@ -14,8 +14,9 @@
 #include <memory>
 
 #include "drivers/posix/posix_clock.hpp"
+#include "firmware/base/error_text.hpp"
 #include "firmware/base/status.hpp"
-#include "firmware/io/io_error.hpp"
+#include "firmware/io/file_bytes.hpp"
 #include "firmware/record/reader.hpp"
 #include "rt_pipeline/physics/physics_stage.hpp"
 #include "rt_pipeline/pipeline.hpp"
@@ -50,14 +51,14 @@ class Replayer {
   ~Replayer();
   //! Opens the recording and builds the pipeline from its configuration (BadData when the recorded
   //! configuration does not validate, with the parameter named).
-  Status open(const char* path, io::IoError* err);
+  Status open(const char* path, fw::ErrorText* err);
   //! Reads the next chunk. A frame runs through the pipeline: `is_frame` true and `r` its result (folded
   //! into hash()). NotReady at the clean end; BadData/IoError for damage (err says where; the frames before
   //! it were all replayed).
-  Status step(ReadItem& item, rt::FrameResult& r, bool& is_frame, io::IoError* err);
+  Status step(ReadItem& item, rt::FrameResult& r, bool& is_frame, fw::ErrorText* err);
 
   //! Steps the physics stage with every replayed frame (call after open()). InvalidArg for a bad config.
-  Status enablePhysics(const rt::phys::PhysicsConfig& c, const char** why);
+  Status enablePhysics(const rt::phys::PhysicsConfig& c, fw::ErrorText* why);
   //! Null when physics is not enabled.
   const rt::phys::PhysicsStage* physics() const { return physics_.get(); }
 

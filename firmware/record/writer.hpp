@@ -5,8 +5,9 @@
 
 #include <cstdint>
 
+#include "firmware/base/error_text.hpp"
 #include "firmware/base/status.hpp"
-#include "firmware/io/io_error.hpp"
+#include "firmware/io/file_bytes.hpp"
 #include "firmware/record/format.hpp"
 #include "hal/tof_camera.hpp"
 #include "rt_pipeline/types.hpp"
@@ -21,13 +22,13 @@ class RecordingWriter {
   RecordingWriter& operator=(const RecordingWriter&) = delete;
 
   //! Creates (or truncates) `path` and writes the file header. IoError with strerror in `err`.
-  Status create(const char* path, uint32_t file_flags, io::IoError* err);
+  Status create(const char* path, uint32_t file_flags, fw::ErrorText* err);
   //! Writes the INFO, CONF and BILD chunks every recording starts with.
-  Status writeStart(const hal::TofDeviceInfo& info, const rt::PipelineParams& params, io::IoError* err);
+  Status writeStart(const hal::TofDeviceInfo& info, const rt::PipelineParams& params, fw::ErrorText* err);
   //! Appends one chunk (header with both CRCs, then the payload). IoError on a failed write (disk full).
-  Status chunk(uint32_t type, const uint8_t* payload, uint32_t n, io::IoError* err);
+  Status chunk(uint32_t type, const uint8_t* payload, uint32_t n, fw::ErrorText* err);
   //! Closes the descriptor (idempotent). IoError when close reports a failed delayed write.
-  Status close(io::IoError* err = nullptr);
+  Status close(fw::ErrorText* err = nullptr);
 
   bool isOpen() const { return fd_ >= 0; }
   uint64_t bytes() const { return bytes_; }
@@ -36,7 +37,7 @@ class RecordingWriter {
   static constexpr uint64_t chunkBytes(uint32_t n) { return uint64_t{kChunkHeaderBytes} + n; }
 
  private:
-  Status writeAll(const uint8_t* p, uint32_t n, io::IoError* err);
+  Status writeAll(const uint8_t* p, uint32_t n, fw::ErrorText* err);
   int fd_ = -1;
   uint64_t bytes_ = 0;
   uint32_t index_ = 0;

@@ -11,11 +11,8 @@ uint32_t diceOf(const PhysicsConfig& c) {
   return n;
 }
 
-fw::Status validate(const PhysicsConfig& c, const char** what) {
-  auto bad = [&](const char* w) {
-    if (what) *what = w;
-    return fw::Status::InvalidArg;
-  };
+fw::Status validate(const PhysicsConfig& c, fw::ErrorText* what) {
+  auto bad = [&](const char* w) { return fw::fail(what, fw::Status::InvalidArg, "%s", w); };
   auto in = [](float v, float lo, float hi) { return std::isfinite(v) && v >= lo && v <= hi; };
   if (c.slab_count < 1 || c.slab_count > kMaxSlabs) return bad("slab_count: 1..4");
   if (!in(c.die_size_m, 0.01f, 0.2f)) return bad("die_size_m: 0.01..0.2");

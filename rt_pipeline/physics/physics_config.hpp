@@ -6,6 +6,7 @@
 #include <array>
 #include <cstdint>
 
+#include "firmware/base/error_text.hpp"
 #include "firmware/base/status.hpp"
 #include "firmware/config/capacities.hpp"
 #include "rt_pipeline/scene.hpp"
@@ -79,7 +80,7 @@ struct PhysicsConfig {
 };
 
 //! Checks every field against its range. InvalidArg with `what` naming the first bad one and its range.
-fw::Status validate(const PhysicsConfig& c, const char** what);
+fw::Status validate(const PhysicsConfig& c, fw::ErrorText* what);
 
 //! Dice in a configuration (valid or not, clamped to the fields as given).
 uint32_t diceOf(const PhysicsConfig& c);

@@ -170,7 +170,7 @@ fw::Status PhysicsStage::buildWorlds() {
   return Box2dArena::exhausted() ? fw::Status::NoSpace : fw::Status::Ok;
 }
 
-fw::Status PhysicsStage::init(const PhysicsConfig& c, const char** what) {
+fw::Status PhysicsStage::init(const PhysicsConfig& c, fw::ErrorText* what) {
   ready_ = false;
   FW_TRY(validate(c, what));
   cfg_ = c;
@@ -183,8 +183,7 @@ fw::Status PhysicsStage::init(const PhysicsConfig& c, const char** what) {
   auto noSpace = [&](const char* w) {
     destroyWorlds();
     Box2dArena::clearExhausted();
-    if (what) *what = w;
-    return fw::Status::NoSpace;
+    return fw::fail(what, fw::Status::NoSpace, "%s", w);
   };
   if (buildWorlds() != fw::Status::Ok) return noSpace("arena_bytes: the walls do not fit the arena limit");
 

@@ -17,6 +17,7 @@
 #include <array>
 #include <cstdint>
 
+#include "firmware/base/error_text.hpp"
 #include "firmware/base/status.hpp"
 #include "rt_pipeline/physics/physics_config.hpp"
 #include "rt_pipeline/scene.hpp"
@@ -65,7 +66,7 @@ class PhysicsStage {
 
   //! Validates `c` (InvalidArg, `what` names the field), builds the walls, runs the warm-up sweep and
   //! rebuilds. NoSpace when the walls or the warm-up do not fit the arena limit.
-  fw::Status init(const PhysicsConfig& c, const char** what = nullptr);
+  fw::Status init(const PhysicsConfig& c, fw::ErrorText* what = nullptr);
   bool ready() const { return ready_; }
 
   //! One frame: couples the hand of `r` (FrameResult::hand, box_display) and advances every world by

@@ -46,7 +46,7 @@ TEST(CalibScene, TheCurrentTargetIsDrawnWhereTheViewerSeesIt) {
   render::HeadlessConfig hc;
   hc.width = 480;
   hc.height = 288;
-  render::Error err;
+  fw::ErrorText err;
   auto surface = std::make_unique<render::HeadlessSurface>();
   const fw::Status os = surface->open(hc, &err);
   if (os != fw::Status::Ok) GTEST_SKIP() << "skipped: no surfaceless Mesa EGL here: " << err.text;

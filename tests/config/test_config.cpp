@@ -29,9 +29,9 @@
 
 namespace {
 
+using fw::ErrorText;
 using fw::Status;
 using fw::config::BoardSettings;
-using fw::config::ConfigError;
 using fw::config::LoadedConfig;
 using fw::config::PoseSpec;
 
@@ -40,7 +40,7 @@ const std::string kDist = std::string(BACKREACH_SOURCE_DIR) + "/firmware/dist/";
 struct Outcome {
   Status status = Status::Ok;
   uint32_t n = 0;
-  ConfigError errors[32]{};
+  fw::ErrorText errors[32]{};
   std::string all;  // every error, one a line
   bool has(const char* s) const { return all.find(s) != std::string::npos; }
   //! An error that contains every one of the given strings.
@@ -929,8 +929,8 @@ std::unique_ptr<fw::config::StartupConfig> start(const std::string& file, const 
   auto s = std::make_unique<fw::config::StartupConfig>();
   EXPECT_EQ(fw::config::loadForStartup(file.c_str(), state.c_str(), packaged.c_str(), *s), Status::Ok);
   if (s->source == fw::config::ConfigSource::File) {
-    const char* why = "";
-    EXPECT_EQ(fw::config::saveLastGood(file.c_str(), state.c_str(), &why), Status::Ok) << why;
+    fw::ErrorText why;
+    EXPECT_EQ(fw::config::saveLastGood(file.c_str(), state.c_str(), &why), Status::Ok) << why.text;
   }
   return s;
 }
@@ -994,11 +994,11 @@ TEST(LastGood, AFileThatBecomesBadAfterAnUpdateRunsOnTheUpdatedGoodOne) {
 }
 
 TEST(LastGood, NoStateDirectoryKeepsNothing) {
-  const char* why = "";
+  fw::ErrorText why;
   EXPECT_EQ(fw::config::saveLastGood("/nonexistent.toml", "", &why), Status::InvalidArg);
   const std::string dir = lastgood::tempDir(), cfg = dir + "/c.toml";
   lastgood::writeFile(cfg, "");
   EXPECT_EQ(fw::config::saveLastGood(cfg.c_str(), (dir + "/missing-dir").c_str(), &why), Status::IoError);
-  EXPECT_NE(std::strstr(why, "missing-dir"), nullptr) << why;
+  EXPECT_NE(std::strstr(why.text, "missing-dir"), nullptr) << why.text;
   EXPECT_STREQ(fw::config::stateDir("/x"), "/x");
 }

@@ -25,11 +25,13 @@ class FailingSurface final : public render::Surface {
   uint32_t width() const override { return inner_.width(); }
   uint32_t height() const override { return inner_.height(); }
   unsigned framebuffer() const override { return armed.load() ? 0xdead0u : inner_.framebuffer(); }
-  fw::Status present(render::PresentStats* stats, render::Error* err) override {
+  fw::Status present(render::PresentStats* stats, fw::ErrorText* err) override {
     if (armed.load()) return fw::Status::IoError;
     return inner_.present(stats, err);
   }
-  fw::Status readRgb(uint8_t* rgb, std::size_t bytes, render::Error* err) override { return inner_.readRgb(rgb, bytes, err); }
+  fw::Status readRgb(uint8_t* rgb, std::size_t bytes, fw::ErrorText* err) override {
+    return inner_.readRgb(rgb, bytes, err);
+  }
   std::atomic<bool> armed{false};
 
  private:
@@ -38,7 +40,7 @@ class FailingSurface final : public render::Surface {
 
 class FailingDisplay final : public app::Display {
  public:
-  fw::Status open(render::Error* err) override {
+  fw::Status open(fw::ErrorText* err) override {
     const fw::Status s = headless_.open(render::HeadlessConfig{}, err);
     opened = s == fw::Status::Ok;
     return s;
@@ -73,8 +75,8 @@ TEST(AppDisplay, AFailingDisplayIsCountedAndMakesTheKioskUnhealthy) {
   c.lock_memory = false;
   c.physics = false;
   auto a = std::make_unique<app::KioskApp>(hal);
-  const char* what = "";
-  ASSERT_EQ(a->init(c, &what), fw::Status::Ok) << what;
+  fw::ErrorText what;
+  ASSERT_EQ(a->init(c, &what), fw::Status::Ok) << what.text;
   // Paced: 100 frames are 4.5 s of wall time on any machine, more than the render thread's 2 s fatal
   // threshold after the display starts to fail.
   uint64_t rendered_before = 0, failures_before = 0;

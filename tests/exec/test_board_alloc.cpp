@@ -30,8 +30,8 @@ void runCounted(bool paced, uint64_t frames, uint64_t warm, uint64_t* allocs, ui
   c.journal = false;
   c.on_rt_thread = &markRt;
   ASSERT_EQ(b->injectStall("knn", 0, 0, 1), fw::Status::InvalidArg);  // not initialised: no stages yet
-  const char* what = "";
-  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+  fw::ErrorText what;
+  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what.text;
   ASSERT_EQ(b->injectStall("knn", warm + 20, 50'000'000, 1), fw::Status::Ok);  // a miss record on the way
   alloc_counter::reset();
   std::thread arm([&] {
@@ -76,9 +76,9 @@ TEST(BoardAlloc, AFailedStartIsTornDownCleanly) {
     c.journal = false;
     c.log_path = nullptr;
     c.gpio_chip = "/nonexistent/gpiochip0";  // the heartbeat line's open fails; the LED line is never tried
-    const char* what = "";
+    fw::ErrorText what;
     EXPECT_EQ(b->init(c, &what), fw::Status::IoError);
-    EXPECT_NE(std::string(what).find("/nonexistent/gpiochip0"), std::string::npos) << what;
+    EXPECT_NE(std::string(what.text).find("/nonexistent/gpiochip0"), std::string::npos) << what.text;
   }
   {
     auto b = std::make_unique<boards::System>();
@@ -90,9 +90,9 @@ TEST(BoardAlloc, AFailedStartIsTornDownCleanly) {
       c.sensor_faults[f].kind = drv::sim::SensorFault::kFaceLost;
       c.sensor_faults[f].first_frame = 10 * f;
     }
-    const char* what = "";
+    fw::ErrorText what;
     EXPECT_EQ(b->init(c, &what), fw::Status::InvalidArg);
-    EXPECT_NE(std::string(what).find("face-lost"), std::string::npos) << what;
+    EXPECT_NE(std::string(what.text).find("face-lost"), std::string::npos) << what.text;
   }
 }
 

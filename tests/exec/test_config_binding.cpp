@@ -163,7 +163,7 @@ TEST(ConfigBinding, TheConfigurationsNominalKioskIsTheDriversAndRenderers) {
 // Every key set away from its default: through the board's configuration and back, the same file.
 TEST(ConfigBinding, EveryKeySurvivesTheBoardAndBack) {
   auto a = std::make_unique<LoadedConfig>();
-  fw::config::ConfigError errors[8];
+  fw::ErrorText errors[8];
   uint32_t n = 0;
   const char* text =
       "[board]\nname = \"kiosk\"\nframes = 1234\n"

@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "drivers/posix/posix_clock.hpp"
-#include "firmware/io/io_error.hpp"
+#include "firmware/io/file_bytes.hpp"
 #include "firmware/log/log_review.hpp"
 #include "firmware/log/miss_log.hpp"
 #include "firmware/log/miss_log_writer.hpp"

@@ -73,8 +73,8 @@ TEST(SimBoard, PacedRunLogAgreesWithTheStatistics) {
   const std::string log = tempPath("paced.log");
   auto b = std::make_unique<boards::System>();
   boards::BoardConfig c = baseConfig(log);
-  const char* what = "";
-  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+  fw::ErrorText what;
+  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what.text;
   constexpr uint64_t kFrames = 2000;
   EXPECT_EQ(b->run(kFrames), fw::Status::Ok);
   const auto& e = b->executive();
@@ -125,8 +125,8 @@ TEST(SimBoard, InjectedStallProducesExactlyItsRecords) {
   auto b = std::make_unique<boards::System>();
   boards::BoardConfig c = baseConfig(log);
   c.paced = false;
-  const char* what = "";
-  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+  fw::ErrorText what;
+  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what.text;
   ASSERT_EQ(b->injectStall("cluster", 120, 400'000'000, 2), fw::Status::Ok);
   EXPECT_EQ(b->injectStall("no_such_stage", 1, 1, 1), fw::Status::InvalidArg);
   EXPECT_EQ(b->run(160), fw::Status::Ok);
@@ -151,7 +151,7 @@ uint64_t unpacedHash(uint64_t frames, uint64_t* hand_frames) {
   auto b = std::make_unique<boards::System>();
   boards::BoardConfig c = baseConfig("");
   c.paced = false;
-  const char* what = "";
+  fw::ErrorText what;
   if (b->init(c, &what) != fw::Status::Ok) return 0;
   EXPECT_EQ(b->run(frames), fw::Status::Ok);
   *hand_frames = b->handFrames();
@@ -172,7 +172,7 @@ TEST(SimBoard, APacedRunMatchesTheUnpacedRun) {
   // Paced, the same frames reach the pipeline when no frame came late or went missing.
   auto p = std::make_unique<boards::System>();
   boards::BoardConfig c = baseConfig("");
-  const char* what = "";
+  fw::ErrorText what;
   ASSERT_EQ(p->init(c, &what), fw::Status::Ok);
   EXPECT_EQ(p->run(200), fw::Status::Ok);
   printStats(*p, "paced 200 frames");
@@ -225,8 +225,8 @@ TEST(SimBoard, KicksStopWhenAThreadHangsAndContinueThroughASlowFrame) {
   c.hang_count = 1;
   std::snprintf(c.hangs[0].thread, sizeof c.hangs[0].thread, "tof_io");
   c.hangs[0].frame = 100;
-  const char* what = "";
-  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+  fw::ErrorText what;
+  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what.text;
   ASSERT_EQ(b->injectStall("knn", 30, 300'000'000, 1), fw::Status::Ok);
   const int64_t t0 = monoNs();
   EXPECT_EQ(b->run(240), fw::Status::Ok);  // 10.8 s
@@ -283,9 +283,9 @@ TEST(SimBoard, AWatchdogPeriodShorterThanTheFatalThresholdsIsRefused) {
   setenv("NOTIFY_SOCKET", sock.c_str(), 1);
   setenv("WATCHDOG_USEC", "1000000", 1);  // 1 s: a hung sensor thread (2 s) would not be caught in time
   auto b = std::make_unique<boards::System>();
-  const char* what = "";
+  fw::ErrorText what;
   EXPECT_EQ(b->init(baseConfig(""), &what), fw::Status::InvalidArg);
-  EXPECT_NE(std::string(what).find("watchdog period"), std::string::npos) << what;
+  EXPECT_NE(std::string(what.text).find("watchdog period"), std::string::npos) << what.text;
   unsetenv("NOTIFY_SOCKET");
   unsetenv("WATCHDOG_USEC");
 }
@@ -302,8 +302,8 @@ TEST(SimBoard, StartedWithABadConfigurationItRunsOnTheLastGoodOneAndKeepsKicking
     std::fputs("[board]\nframes = 77\n[log]\ndeadline_log = \"\"\n", f);
     std::fclose(f);
   }
-  const char* why = "";
-  ASSERT_EQ(fw::config::saveLastGood(cfg.c_str(), state.c_str(), &why), fw::Status::Ok) << why;
+  fw::ErrorText why;
+  ASSERT_EQ(fw::config::saveLastGood(cfg.c_str(), state.c_str(), &why), fw::Status::Ok) << why.text;
   {
     FILE* f = std::fopen(cfg.c_str(), "wb");  // the file then becomes one of the reproducers
     ASSERT_NE(f, nullptr);
@@ -330,8 +330,8 @@ TEST(SimBoard, StartedWithABadConfigurationItRunsOnTheLastGoodOneAndKeepsKicking
   c.status_notice = c.render.notice = st->notice;
   c.display = boards::DisplayOutput::None;  // the supervision is what is under test (and qemu renders slowly)
   auto b = std::make_unique<boards::System>();
-  const char* what = "";
-  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+  fw::ErrorText what;
+  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what.text;
   std::vector<std::string> msgs;
   std::atomic<bool> listening{true};
   std::thread listener([&] {
@@ -372,8 +372,8 @@ TEST(SimBoard, TheExecutiveFatalThresholdIsConfigurable) {
     c.display = boards::DisplayOutput::None;
     c.executive_fatal_ms = fatal_ms;
     auto b = std::make_unique<boards::System>();
-    const char* what = "";
-    ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+    fw::ErrorText what;
+    ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what.text;
     ASSERT_EQ(b->injectStall("knn", 20, 1'200'000'000, 1), fw::Status::Ok);
     EXPECT_EQ(b->run(40), fw::Status::Ok);
     const auto& h = b->supervisor();
@@ -409,8 +409,8 @@ TEST(SimBoard, PoolWorkersFollowTheExecutivesFatalThreshold) {
       c.hangs[0].frame = 10;
     }
     auto b = std::make_unique<boards::System>();
-    const char* what = "";
-    ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+    fw::ErrorText what;
+    ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what.text;
     ASSERT_EQ(b->injectStall("knn", 20, 1'200'000'000, 1), fw::Status::Ok);
     // Three frames of 1.2 s: each within the executive's 3 s, together past 3 s since worker2's last beat.
     if (hang) {
@@ -457,9 +457,9 @@ MinFatalRun minFatalRun(uint32_t exec_ms, uint32_t min_ms, bool hang) {
     c.hangs[0].frame = 22;
   }
   auto b = std::make_unique<boards::System>();
-  const char* what = "";
+  fw::ErrorText what;
   MinFatalRun r{};
-  EXPECT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+  EXPECT_EQ(b->init(c, &what), fw::Status::Ok) << what.text;
   if (hang) {
     // Three frames of 2 s: each within every threshold, together past 5 s since tof_io's last beat.
     EXPECT_EQ(b->injectStall("physics", 25, 2'000'000'000, 3), fw::Status::Ok);
@@ -540,8 +540,8 @@ SlowRun slowRun(uint32_t frames, bool paced, float slowdown, bool adaptive) {
   c.point_budget.adaptive = adaptive;
   c.on_result = &recordResult;
   c.on_result_ctx = &out.t;
-  const char* what = "";
-  EXPECT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+  fw::ErrorText what;
+  EXPECT_EQ(b->init(c, &what), fw::Status::Ok) << what.text;
   EXPECT_EQ(b->run(frames), fw::Status::Ok);
   printStats(*b, slowdown <= 1 ? "fast, unpaced" : adaptive ? "slow x4, adaptive budget" : "slow x4, fixed budget");
   const auto& e = b->executive();
@@ -667,8 +667,8 @@ TEST(SimBoard, PoolWorkersAreSupervisedThreads) {
   c.hang_count = 1;
   std::snprintf(c.hangs[0].thread, sizeof c.hangs[0].thread, "worker2");
   c.hangs[0].frame = 20;
-  const char* what = "";
-  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+  fw::ErrorText what;
+  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what.text;
   EXPECT_EQ(b->run(80), fw::Status::Ok);  // 3.6 s paced: the hang's 1 s fatal threshold passes
   const auto& s = b->supervisor();
   const auto w1 = s.findThread("worker1"), w2 = s.findThread("worker2");

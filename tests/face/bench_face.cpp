@@ -22,7 +22,7 @@ const std::vector<uint8_t>& frame(int half) {
   if (!loaded) {
     loaded = true;
     fw::io::Image8 img;
-    fw::io::IoError err;
+    fw::ErrorText err;
     const std::string path = std::string(BACKREACH_DATA_DIR) + "/faces/pgm/2008_001322.pgm";
     if (fw::io::readPgm(path.c_str(), &img, &err) == fw::Status::Ok && img.width <= 640 && img.height <= 480) {
       f[0].assign(640 * 480, 110);

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "firmware/base/error_text.hpp"
 #include "firmware/io/pgm.hpp"
 #include "rt_pipeline/face/cascade_detector.hpp"
 
@@ -49,7 +50,7 @@ inline std::vector<Label> readLabels() {
 }
 
 inline bool loadPgm(const std::string& name, fw::io::Image8* img) {
-  fw::io::IoError err;
+  fw::ErrorText err;
   return fw::io::readPgm((facesDir() + "/pgm/" + name).c_str(), img, &err) == fw::Status::Ok;
 }
 

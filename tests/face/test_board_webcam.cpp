@@ -169,7 +169,7 @@ class BoardWebcam : public ::testing::Test {
     tb_ = umockdev_testbed_new();
     ASSERT_NE(tb_, nullptr);
     std::string why;
-    ASSERT_TRUE(v4l2test::addEmulatedWebcam(tb_, fake_, &syspath_, &handler_, &node_, &why)) << why;
+    ASSERT_TRUE(v4l2test::addEmulatedWebcam(tb_, fake_, &syspath_, &handler_, &node_, &why)) << why.text;
     io_ = std::make_unique<v4l2test::TestIo>(fake_);
     // A real webcam's behaviour: 30 fps, CLOCK_MONOTONIC buffer timestamps.
     set([](FakeCamera& f) {
@@ -190,8 +190,8 @@ class BoardWebcam : public ::testing::Test {
   void plug(bool in) { ASSERT_TRUE(v4l2test::plugEmulatedWebcam(node_, fake_, in)) << node_; }
   boards::System& makeBoard(const boards::BoardConfig& c) {
     board_ = std::make_unique<boards::System>();
-    const char* what = "";
-    EXPECT_EQ(board_->init(c, &what), fw::Status::Ok) << what;
+    fw::ErrorText what;
+    EXPECT_EQ(board_->init(c, &what), fw::Status::Ok) << what.text;
     return *board_;
   }
   boards::BoardConfig webcamConfig() {
@@ -419,8 +419,8 @@ TEST(BoardNoWebcam, AMissingWebcamIsRetriedAndTheRunCompletes) {
   c.webcam_device = "/dev/video9";
   c.webcam_io = nullptr;
   auto b = std::make_unique<boards::System>();
-  const char* what = "";
-  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+  fw::ErrorText what;
+  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what.text;
   ASSERT_TRUE(b->hasWebcam());
   const fw::Status s = runBoard(*b, kFrames);  // 9 s on the host
   if (noEgl(*b, s)) GTEST_SKIP() << "no surfaceless Mesa EGL here: " << b->renderError();
@@ -441,17 +441,17 @@ TEST(BoardNoWebcam, AnEmptyWebcamPathIsRefused) {
   boards::BoardConfig c = boardConfig();
   c.webcam_device = "";
   auto b = std::make_unique<boards::System>();
-  const char* what = "";
+  fw::ErrorText what;
   EXPECT_EQ(b->init(c, &what), fw::Status::InvalidArg);
-  ASSERT_NE(what, nullptr);
-  EXPECT_NE(std::string(what).find("webcam"), std::string::npos) << what;
+  ASSERT_FALSE(what.empty());
+  EXPECT_NE(std::string(what.text).find("webcam"), std::string::npos) << what.text;
   EXPECT_FALSE(b->hasWebcam());
   // Too long (the driver's path field holds 63 characters) is refused the same way.
   const std::string long_path = "/dev/" + std::string(80, 'v');
   c.webcam_device = long_path.c_str();
   auto b2 = std::make_unique<boards::System>();
   EXPECT_EQ(b2->init(c, &what), fw::Status::InvalidArg);
-  EXPECT_NE(std::string(what).find("webcam"), std::string::npos) << what;
+  EXPECT_NE(std::string(what.text).find("webcam"), std::string::npos) << what.text;
 }
 
 }  // namespace

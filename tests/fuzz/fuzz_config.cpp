@@ -38,7 +38,7 @@ FUZZ_ENTRY(fuzzConfig) {
   std::fclose(f);
   if (!wrote) return 0;
   auto c = std::make_unique<fw::config::LoadedConfig>();
-  fw::config::ConfigError errors[8];
+  fw::ErrorText errors[8];
   uint32_t n = 0;
   const fw::Status s = fw::config::loadConfig(path, *c, errors, 8, &n);
   std::remove(path);

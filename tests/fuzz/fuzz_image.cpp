@@ -10,7 +10,7 @@
 FUZZ_ENTRY(fuzzImage) {
   if (size > (1u << 20)) return 0;
   fw::io::Image16 img;
-  fw::io::IoError err;
+  fw::ErrorText err;
   if (fw::io::decodeDepthImage(data, size, "fuzz.img", &img, &err) != fw::Status::Ok) return 0;
   FUZZ_CHECK(uint64_t{img.width} * img.height == img.pixels.size());
   if (img.pixels.empty() || uint64_t{img.width} * img.height > (1u << 22)) return 0;

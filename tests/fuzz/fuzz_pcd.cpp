@@ -14,7 +14,7 @@ bool samePoint(float a, float b) { return (std::isnan(a) && std::isnan(b)) || st
 FUZZ_ENTRY(fuzzPcd) {
   if (size > (1u << 20)) return 0;
   fw::io::PointCloud cloud;
-  fw::io::IoError err;
+  fw::ErrorText err;
   if (fw::io::decodePcd(data, size, "fuzz.pcd", {}, &cloud, &err) != fw::Status::Ok) return 0;
   FUZZ_CHECK(uint64_t{cloud.width} * cloud.height == cloud.points.size());
   for (fw::io::PcdEncoding enc : {fw::io::PcdEncoding::Ascii, fw::io::PcdEncoding::Binary,

@@ -26,7 +26,7 @@ struct Trace {
 Trace readAll(const char* path, size_t size) {
   Trace t;
   auto reader = std::make_unique<fw::rec::RecordingReader>();
-  fw::io::IoError err;
+  fw::ErrorText err;
   t.open = reader->open(path, &err);
   if (t.open != fw::Status::Ok) return t;
   const hal::TofDeviceInfo& info = reader->info();

@@ -27,16 +27,16 @@ PhysicsConfig fastConfig() {
 
 std::unique_ptr<PhysicsStage> makeStage(const PhysicsConfig& c) {
   auto s = std::make_unique<PhysicsStage>();
-  const char* why = nullptr;
-  EXPECT_EQ(s->init(c, &why), fw::Status::Ok) << (why ? why : "");
+  fw::ErrorText why;
+  EXPECT_EQ(s->init(c, &why), fw::Status::Ok) << (!why.empty() ? why.text : "");
   return s;
 }
 
 // ---- Configuration ----------------------------------------------------------------------------------
 
 TEST(PhysicsConfig, DefaultsAreValid) {
-  const char* why = nullptr;
-  EXPECT_EQ(rt::phys::validate(PhysicsConfig{}, &why), fw::Status::Ok) << (why ? why : "");
+  fw::ErrorText why;
+  EXPECT_EQ(rt::phys::validate(PhysicsConfig{}, &why), fw::Status::Ok) << (!why.empty() ? why.text : "");
 }
 
 TEST(PhysicsConfig, EveryRangeIsChecked) {
@@ -87,13 +87,13 @@ TEST(PhysicsConfig, EveryRangeIsChecked) {
   for (const Case& k : cases) {
     PhysicsConfig c;
     k.mutate(c);
-    const char* why = nullptr;
+    fw::ErrorText why;
     EXPECT_EQ(rt::phys::validate(c, &why), fw::Status::InvalidArg) << k.field;
-    ASSERT_NE(why, nullptr) << k.field;
-    EXPECT_NE(std::string(why).find(k.field), std::string::npos) << k.field << " -> " << why;
+    ASSERT_FALSE(why.empty()) << k.field;
+    EXPECT_NE(std::string(why.text).find(k.field), std::string::npos) << k.field << " -> " << why.text;
     // init() refuses it the same way and leaves the stage not ready.
     PhysicsStage s;
-    const char* why2 = nullptr;
+    fw::ErrorText why2;
     EXPECT_EQ(s.init(c, &why2), fw::Status::InvalidArg) << k.field;
     EXPECT_FALSE(s.ready());
     EXPECT_EQ(s.step(noHand()), fw::Status::NotReady);
@@ -425,10 +425,10 @@ TEST(PhysicsFaults, TinyArenaFailsInitCleanly) {
   PhysicsConfig c = fastConfig();
   c.arena_bytes = 4096;
   PhysicsStage s;
-  const char* why = nullptr;
+  fw::ErrorText why;
   EXPECT_EQ(s.init(c, &why), fw::Status::NoSpace);
-  ASSERT_NE(why, nullptr);
-  EXPECT_NE(std::string(why).find("arena_bytes"), std::string::npos) << why;
+  ASSERT_FALSE(why.empty());
+  EXPECT_NE(std::string(why.text).find("arena_bytes"), std::string::npos) << why.text;
   EXPECT_FALSE(s.ready());
   EXPECT_EQ(s.step(noHand()), fw::Status::NotReady);
   EXPECT_EQ(rt::phys::Box2dArena::stats().live_bytes, 0u) << "the failed build gave everything back";

@@ -71,8 +71,8 @@ TEST(PhysicsAlloc, SteadyStateMakesNoHeapAllocation) {
   PhysicsConfig c;  // defaults: the full warm-up sweep
   c.rebuild_idle_s = 1.0f;
   auto s = std::make_unique<PhysicsStage>();
-  const char* why = nullptr;
-  ASSERT_EQ(s->init(c, &why), fw::Status::Ok) << (why ? why : "");
+  fw::ErrorText why;
+  ASSERT_EQ(s->init(c, &why), fw::Status::Ok) << (!why.empty() ? why.text : "");
   const uint64_t arena_allocs0 = Box2dArena::stats().allocs;
   rt::SceneSnapshot* snap = new rt::SceneSnapshot();
   // Measured: the scripted sweep (engage, topple, release), an idle rebuild, a second sweep into the

@@ -75,7 +75,7 @@ const FrameSet& sr305Frames() {
     const hal::TofIntrinsics k{476.007f, 476.007f, 313.683f, 242.755f};
     for (const std::string& p : files) {
       fw::io::Image16 img;
-      fw::io::IoError e;
+      fw::ErrorText e;
       if (fw::io::readDepthImage(p.c_str(), &img, &e) != fw::Status::Ok || img.width != 640 || img.height != 480) continue;
       auto f = std::make_unique<hal::TofFrame>();
       if (f->reserve(640, 480) != fw::Status::Ok) continue;
@@ -173,7 +173,7 @@ void BM_RecorderPush(benchmark::State& st) {
   if (fd >= 0) close(fd);
   RecorderConfig c;
   Recorder rec(c);
-  fw::io::IoError e;
+  fw::ErrorText e;
   hal::TofDeviceInfo info;
   if (rec.start(path, info, rt::PipelineParams{}, &e) != fw::Status::Ok) {
     st.SkipWithError(e.text);
@@ -198,7 +198,7 @@ void BM_RecorderThroughput(benchmark::State& st) {
   RecorderConfig c;
   c.level = int(st.range(0));
   Recorder rec(c);
-  fw::io::IoError e;
+  fw::ErrorText e;
   hal::TofDeviceInfo info;
   if (rec.start(path, info, rt::PipelineParams{}, &e) != fw::Status::Ok) {
     st.SkipWithError(e.text);

@@ -15,7 +15,7 @@
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/sim/sim_tof_camera.hpp"
 #include "firmware/base/back_project.hpp"
-#include "firmware/io/io_error.hpp"
+#include "firmware/io/file_bytes.hpp"
 #include "hal/tof_frame.hpp"
 
 namespace rectest {

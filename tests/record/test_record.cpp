@@ -62,7 +62,7 @@ TEST(RecordConfig, RoundTripsEveryParameterBitForBit) {
   ASSERT_GT(n, 4u);
   rt::PipelineParams q;
   uint32_t missing = 99;
-  fw::io::IoError e;
+  fw::ErrorText e;
   ASSERT_EQ(decodeConfig(buf, n, q, &missing, &e), Status::Ok) << e.text;
   EXPECT_EQ(missing, 0u);
   // PipelineParams has no padding-sensitive fields that differ: compare field by field through a re-encode.
@@ -90,7 +90,7 @@ std::vector<uint8_t> confText(const char* text) {
 
 TEST(RecordConfig, RejectsUnknownKeysBadValuesAndOtherVersions) {
   rt::PipelineParams q;
-  fw::io::IoError e;
+  fw::ErrorText e;
   uint32_t missing = 0;
   auto dec = [&](const char* t) {
     e = {};
@@ -137,7 +137,7 @@ TEST(RecordCodec, FramesRoundTripBitForBitWithAndWithoutCompression) {
       const uint32_t n = enc.encode(v, 12345 + i, buf.get(), payloadBytesFor(cfg::kTofPixels));
       ASSERT_GT(n, kFrameHeaderBytes);
       FrameMeta m;
-      fw::io::IoError e;
+      fw::ErrorText e;
       ASSERT_EQ(dec.decode(buf.get(), n, *g, m, &e), Status::Ok) << e.text;
       EXPECT_EQ(m.codec, level == 0 ? kCodecRaw : codec);
       EXPECT_EQ(m.t_receive_ns, 12345 + i);
@@ -168,7 +168,7 @@ TEST(RecordCodec, SimulatedFrameCompressesAndRoundTrips) {
   const uint32_t n = enc.encode(f->view(), 0, buf.get(), payloadBytesFor(cfg::kTofPixels));
   ASSERT_GT(n, 0u);
   FrameMeta m;
-  fw::io::IoError e;
+  fw::ErrorText e;
   ASSERT_EQ(dec.decode(buf.get(), n, *g, m, &e), Status::Ok) << e.text;
   EXPECT_TRUE(samePlanes(f->view(), g->view()));
   EXPECT_EQ(m.codec, kDefaultCodec);
@@ -206,7 +206,7 @@ TEST(RecordCodec, NativeFramesStoreTheCountsAndReplayTheDriversPoints) {
     EXPECT_EQ(get32(buf.get() + 48), uint32_t(w) * h * (2 + bits / 8));
     EXPECT_LE(n, kFrameHeaderBytes + uint32_t(w) * h * (2 + bits / 8));
     FrameMeta m;
-    fw::io::IoError e;
+    fw::ErrorText e;
     ASSERT_EQ(dec.decode(buf.get(), n, *g, m, &e), Status::Ok) << e.text;
     EXPECT_EQ(m.planes, want);
     EXPECT_EQ(m.codec, level == 0 ? kCodecRaw : codec);
@@ -230,7 +230,7 @@ TEST(RecordCodec, AnAmplitudeThatDoesNotFitAByteIsKeptWhole) {
   ASSERT_EQ(dec.reserve(cfg::kTofPixels), Status::Ok);
   const uint32_t n = enc.encode(f->view(), 0, buf.get(), payloadBytesFor(cfg::kTofPixels));
   FrameMeta m;
-  fw::io::IoError e;
+  fw::ErrorText e;
   ASSERT_EQ(dec.decode(buf.get(), n, *g, m, &e), Status::Ok) << e.text;
   EXPECT_EQ(m.planes, uint8_t((1u << kPlaneDepth) | (1u << kPlaneAmplitude)));
   EXPECT_EQ(g->amplitude[5], 300);
@@ -250,7 +250,7 @@ TEST(RecordCodec, NativeFramesWithBadMasksOrUnitsAreRefused) {
   uint8_t c[1024];
   ASSERT_LE(n, sizeof c);
   FrameMeta m;
-  fw::io::IoError e;
+  fw::ErrorText e;
   auto edited = [&](auto&& edit) {
     std::memcpy(c, buf.get(), n);
     edit(c);
@@ -273,7 +273,7 @@ TEST(RecordNative, ARecordingOfNativeFramesReadsBackWithTheDriversPoints) {
   TempDir dir;
   const std::string path = dir.path("native.brec");
   RecordingWriter w;
-  fw::io::IoError e;
+  fw::ErrorText e;
   ASSERT_EQ(w.create(path.c_str(), 0, &e), Status::Ok) << e.text;
   hal::TofDeviceInfo info = testInfo(8, 6);
   info.depth_counts = true;
@@ -321,7 +321,7 @@ TEST(RecordNative, ARecordingOfNativeFramesReadsBackWithTheDriversPoints) {
 TEST(RecordNative, OldRecordingsStillRead) {
   const std::string path = std::string(BACKREACH_SOURCE_DIR) + "/tests/fuzz/corpus/recording/seed-3-frames-4x3.brec";
   RecordingReader rd;
-  fw::io::IoError e;
+  fw::ErrorText e;
   ASSERT_EQ(rd.open(path.c_str(), &e), Status::Ok) << e.text;
   EXPECT_EQ(rd.versionMinor(), 0u);
   ReadItem item;
@@ -347,7 +347,7 @@ struct Written {
 Written writeSynthetic(const std::string& path, uint32_t frames, bool end = true) {
   Written out;
   RecordingWriter w;
-  fw::io::IoError e;
+  fw::ErrorText e;
   EXPECT_EQ(w.create(path.c_str(), 0, &e), Status::Ok) << e.text;
   out.chunk_offsets.push_back(w.bytes());
   EXPECT_EQ(w.writeStart(testInfo(), oddParams(), &e), Status::Ok);
@@ -414,7 +414,7 @@ struct ReadBack {
 ReadBack readBack(const std::string& path) {
   ReadBack r;
   RecordingReader rd;
-  fw::io::IoError e;
+  fw::ErrorText e;
   r.open = rd.open(path.c_str(), &e);
   if (r.open != Status::Ok) {
     r.error = e.text;
@@ -443,7 +443,7 @@ TEST(RecordFile, WritesAndReadsEveryChunkType) {
   const std::string p = d.path("a.brec");
   writeSynthetic(p, 8);
   RecordingReader rd;
-  fw::io::IoError e;
+  fw::ErrorText e;
   ASSERT_EQ(rd.open(p.c_str(), &e), Status::Ok) << e.text;
   EXPECT_STREQ(rd.info().serial, "TEST-0042");
   EXPECT_STREQ(rd.info().firmware, "fw-3.1");
@@ -608,7 +608,7 @@ TEST(RecordFile, ForgedChunksGetSpecificErrors) {
   }
   // A missing file.
   RecordingReader rd;
-  fw::io::IoError e;
+  fw::ErrorText e;
   EXPECT_EQ(rd.open(d.path("nope.brec").c_str(), &e), Status::IoError);
   EXPECT_NE(std::strstr(e.text, "cannot open"), nullptr);
 }
@@ -617,7 +617,7 @@ TEST(RecordFile, UnknownChunkTypesAreSkipped) {
   TempDir d;
   const std::string p = d.path("a.brec");
   RecordingWriter w;
-  fw::io::IoError e;
+  fw::ErrorText e;
   ASSERT_EQ(w.create(p.c_str(), 0, &e), Status::Ok);
   ASSERT_EQ(w.writeStart(testInfo(), oddParams(), &e), Status::Ok);
   const uint8_t x[5] = {1, 2, 3, 4, 5};
@@ -644,7 +644,7 @@ TEST(RecordFile, UnknownChunkTypesAreSkipped) {
 // Writes INFO, CONF, an optional BILD made from `stamp` and one frame; `minor` goes into the file header.
 void writeWithStamp(const std::string& p, uint16_t minor, const BuildStamp* stamp) {
   RecordingWriter w;
-  fw::io::IoError e;
+  fw::ErrorText e;
   ASSERT_EQ(w.create(p.c_str(), 0, &e), Status::Ok);
   uint8_t inf[kInfoBytes];
   encodeInfo(testInfo(), inf);
@@ -689,7 +689,7 @@ TEST(RecordBuild, EveryRecordingCarriesTheWritingBuild) {
   const std::string p = d.path("a.brec");
   writeSynthetic(p, 2);
   RecordingReader rd;
-  fw::io::IoError e;
+  fw::ErrorText e;
   ASSERT_EQ(rd.open(p.c_str(), &e), Status::Ok) << e.text;
   EXPECT_EQ(rd.versionMinor(), kVersionMinor);
   ASSERT_TRUE(rd.hasBuild());
@@ -713,7 +713,7 @@ TEST(RecordBuild, ReplayFlagsEachMismatchForWhatItMeans) {
   TempDir d;
   const std::string p = d.path("a.brec");
   RecordingReader rd;
-  fw::io::IoError e;
+  fw::ErrorText e;
   // Another architecture, the same rules: a warning that says the results are bit-identical.
   BuildStamp b = ownStamp();
   std::snprintf(b.arch, sizeof b.arch, "%s", std::strcmp(fw::buildInfo().arch, "aarch64") ? "aarch64" : "x86_64");
@@ -754,7 +754,7 @@ TEST(RecordBuild, RecordingsFromBeforeTheStampStillRead) {
   const std::string p = d.path("old.brec");
   writeWithStamp(p, 0, nullptr);
   RecordingReader rd;
-  fw::io::IoError e;
+  fw::ErrorText e;
   ASSERT_EQ(rd.open(p.c_str(), &e), Status::Ok) << e.text;
   EXPECT_EQ(rd.versionMinor(), 0u);
   EXPECT_FALSE(rd.hasBuild());
@@ -781,7 +781,7 @@ TEST(Recorder, RecordsEveryFrameAndObservation) {
   RecorderConfig c;
   c.slots = 3;
   Recorder rec(c);
-  fw::io::IoError e;
+  fw::ErrorText e;
   ASSERT_EQ(rec.start(p.c_str(), testInfo(), oddParams(), &e), Status::Ok) << e.text;
   auto f = testutil::reservedFrame();
   for (uint32_t i = 0; i < 30; ++i) {
@@ -815,7 +815,7 @@ TEST(Recorder, AFullRingDropsAndCounts) {
   c.slots = 2;
   c.level = 9;  // slow writer
   Recorder rec(c);
-  fw::io::IoError e;
+  fw::ErrorText e;
   ASSERT_EQ(rec.start(p.c_str(), testInfo(200, 200), oddParams(), &e), Status::Ok) << e.text;
   drv::ManualClock clock;
   auto cam = std::make_unique<drv::sim::SimTofCamera>(drv::sim::SimConfig{}, clock);
@@ -852,7 +852,7 @@ TEST(Recorder, StopsAtTheSizeCap) {
   c.max_bytes = minRecordingBytes(cfg::kTofPixels);
   c.level = 0;  // raw frames: 16x12x20 bytes each, predictable sizes
   Recorder rec(c);
-  fw::io::IoError e;
+  fw::ErrorText e;
   ASSERT_EQ(rec.start(p.c_str(), testInfo(), oddParams(), &e), Status::Ok);
   auto f = testutil::reservedFrame();
   const uint64_t per_frame = RecordingWriter::chunkBytes(kFrameHeaderBytes + 16 * 12 * 20);
@@ -896,7 +896,7 @@ TEST(Recorder, RotatesIntoSelfContainedFiles) {
   c.max_files = 3;
   c.level = 0;
   Recorder rec(c);
-  fw::io::IoError e;
+  fw::ErrorText e;
   ASSERT_EQ(rec.start(p.c_str(), testInfo(), oddParams(), &e), Status::Ok);
   auto f = testutil::reservedFrame();
   const uint64_t per_frame = RecordingWriter::chunkBytes(kFrameHeaderBytes + 16 * 12 * 20);
@@ -939,7 +939,7 @@ TEST(Recorder, RefusesBadViewsAndReportsStartErrors) {
   RecorderConfig c;
   {
     Recorder rec(c);
-    fw::io::IoError e;
+    fw::ErrorText e;
     EXPECT_EQ(rec.start(d.path("no/such/dir/r.brec").c_str(), testInfo(), oddParams(), &e), Status::IoError);
     EXPECT_NE(std::strstr(e.text, "cannot create"), nullptr) << e.text;
     auto f = testutil::reservedFrame();
@@ -949,12 +949,12 @@ TEST(Recorder, RefusesBadViewsAndReportsStartErrors) {
     RecorderConfig small = c;
     small.max_bytes = 1000;
     Recorder rec(small);
-    fw::io::IoError e;
+    fw::ErrorText e;
     EXPECT_EQ(rec.start(d.path("r.brec").c_str(), testInfo(), oddParams(), &e), Status::InvalidArg);
   }
   if (access("/dev/full", W_OK) == 0) {
     Recorder rec(c);
-    fw::io::IoError e;
+    fw::ErrorText e;
     EXPECT_EQ(rec.start("/dev/full", testInfo(), oddParams(), &e), Status::IoError);
     EXPECT_NE(std::strstr(e.text, "write failed"), nullptr) << e.text;
   } else {
@@ -962,7 +962,7 @@ TEST(Recorder, RefusesBadViewsAndReportsStartErrors) {
   }
   {
     Recorder rec(c);
-    fw::io::IoError e;
+    fw::ErrorText e;
     ASSERT_EQ(rec.start(d.path("v.brec").c_str(), testInfo(), oddParams(), &e), Status::Ok);
     auto f = testutil::reservedFrame();
     hal::TofFrameView v = f->view();
@@ -987,7 +987,7 @@ void pushBb(BlackBox& bb, uint32_t i, hal::TofFrame& f) {
 std::vector<uint32_t> dumpFrames(const char* path, Mark* mark, bool* exact, bool* flagged) {
   std::vector<uint32_t> seqs;
   RecordingReader rd;
-  fw::io::IoError e;
+  fw::ErrorText e;
   EXPECT_EQ(rd.open(path, &e), Status::Ok) << e.text;
   *flagged = (rd.fileFlags() & kFileFlagBlackBox) != 0;
   *exact = true;
@@ -1012,7 +1012,7 @@ TEST(BlackBox, DumpsThePrefixTheLastSecondsAndThePostTriggerFrames) {
   c.post_frames = 3;
   c.prefix_frames = 4;
   BlackBox bb(c);
-  fw::io::IoError e;
+  fw::ErrorText e;
   ASSERT_EQ(bb.start(d.dir().c_str(), testInfo(), oddParams(), &e), Status::Ok) << e.text;
   auto f = testutil::reservedFrame();
   for (uint32_t i = 0; i <= 20; ++i) pushBb(bb, i, *f);
@@ -1053,7 +1053,7 @@ TEST(BlackBox, RefusesAfterMaxDumpsAndEvictsForSpace) {
   c.history_bytes = payloadBytesFor(cfg::kTofPixels);  // the smallest allowed
   c.level = 0;                 // raw 16x12 frames: 3896 bytes each, about 206 fit
   BlackBox bb(c);
-  fw::io::IoError e;
+  fw::ErrorText e;
   ASSERT_EQ(bb.start(d.dir().c_str(), testInfo(), oddParams(), &e), Status::Ok);
   auto f = testutil::reservedFrame();
   for (uint32_t i = 0; i < 260; ++i) pushBb(bb, i, *f);
@@ -1080,7 +1080,7 @@ TEST(BlackBox, StopWritesAPendingDumpAndBadConfigsAreRefused) {
   c.post_frames = 100;  // never reached
   c.prefix_frames = 2;
   BlackBox bb(c);
-  fw::io::IoError e;
+  fw::ErrorText e;
   ASSERT_EQ(bb.start(d.dir().c_str(), testInfo(), oddParams(), &e), Status::Ok);
   auto f = testutil::reservedFrame();
   for (uint32_t i = 0; i < 6; ++i) pushBb(bb, i, *f);
@@ -1128,7 +1128,7 @@ LiveRun liveRun(const std::string& path, uint32_t frames, BlackBox* bb = nullptr
   EXPECT_EQ(pl->reserveFor(cfg::kTofWidth, cfg::kTofHeight), fw::Status::Ok);
   RecorderConfig rc;
   Recorder rec(rc);
-  fw::io::IoError e;
+  fw::ErrorText e;
   EXPECT_EQ(rec.start(path.c_str(), cam->info(), p, &e), Status::Ok) << e.text;
   if (bb) { EXPECT_EQ(bb->start(std::string(path + ".d").c_str(), cam->info(), p, &e), Status::Ok) << e.text; }
   EXPECT_EQ(cam->startStream(), Status::Ok);
@@ -1167,7 +1167,7 @@ struct ReplayRun {
 ReplayRun replay(const std::string& path) {
   ReplayRun out;
   Replayer rp;
-  fw::io::IoError e;
+  fw::ErrorText e;
   out.last = rp.open(path.c_str(), &e);
   if (out.last != Status::Ok) {
     out.error = e.text;
@@ -1226,7 +1226,7 @@ TEST(Replay, ATruncatedRecordingReplaysItsPrefixExactly) {
   std::vector<uint64_t> frame_end;  // byte offset just past each frame chunk
   {
     RecordingReader rd;
-    fw::io::IoError e;
+    fw::ErrorText e;
     ASSERT_EQ(rd.open(p.c_str(), &e), Status::Ok);
     ReadItem it;
     while (rd.next(it, &e) == Status::Ok)
@@ -1289,7 +1289,7 @@ TEST(Replay, RefusesARecordedConfigurationThatDoesNotValidate) {
   TempDir d;
   const std::string p = d.path("a.brec");
   RecordingWriter w;
-  fw::io::IoError e;
+  fw::ErrorText e;
   ASSERT_EQ(w.create(p.c_str(), 0, &e), Status::Ok);
   rt::PipelineParams bad;
   bad.k = 0;

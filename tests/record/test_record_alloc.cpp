@@ -57,7 +57,7 @@ void feedsWithoutAllocation(bool native) {
   bc.post_frames = 5;
   bc.prefix_frames = 5;
   BlackBox bb(bc);
-  fw::io::IoError e;
+  fw::ErrorText e;
   hal::TofDeviceInfo info = simInfo(*cam);
   info.depth_counts = native;
   ASSERT_EQ(rec.start(d.path("r.brec").c_str(), info, p, &e), Status::Ok) << e.text;

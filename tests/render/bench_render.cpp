@@ -29,7 +29,7 @@ struct Fixture {
     render::HeadlessConfig hc;
     hc.width = kW;
     hc.height = kH;
-    render::Error err;
+    fw::ErrorText err;
     if (surface.open(hc, &err) != fw::Status::Ok) {
       std::fprintf(stderr, "bench_render: %s\n", err.text);
       return;
@@ -68,7 +68,7 @@ void BM_Frame(benchmark::State& state, render::AnaglyphMode mode, bool readback)
     if (fx.renderer->render(*fx.scene, eyes, &fs) != fw::Status::Ok) state.SkipWithError("render failed");
     submit += static_cast<double>(fs.submit_ns);
     if (readback) {
-      render::Error err;
+      fw::ErrorText err;
       if (fx.surface.readRgb(rgb.data(), rgb.size(), &err) != fw::Status::Ok) state.SkipWithError(err.text);
       benchmark::DoNotOptimize(rgb.data());
     }
@@ -81,7 +81,7 @@ void BM_Y4mFrame(benchmark::State& state, render::Chroma chroma) {
   std::vector<uint8_t> rgb(std::size_t{kW} * kH * 3);
   for (std::size_t i = 0; i < rgb.size(); ++i) rgb[i] = static_cast<uint8_t>(i * 31);
   render::Y4mWriter w;
-  render::Error err;
+  fw::ErrorText err;
   if (w.open("/dev/null", kW, kH, 200, 9, chroma, &err) != fw::Status::Ok) {
     state.SkipWithError(err.text);
     return;

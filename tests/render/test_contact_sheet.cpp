@@ -127,7 +127,7 @@ TEST(ContactSheet, InitRejectsBadGeometry) {
   ContactSheet none;
   const uint8_t px[3] = {1, 2, 3};
   EXPECT_EQ(none.add(px, 1, 1, 0, 0), fw::Status::InvalidArg);
-  fw::io::IoError err;
+  fw::ErrorText err;
   EXPECT_EQ(none.write(tempPath("none.png").c_str(), &err), fw::Status::InvalidArg);
   EXPECT_NE(err.text[0], 0);
 }
@@ -494,7 +494,7 @@ TEST(ContactSheet, WriteGivesAReadablePng) {
   ContactSheetConfig c;
   ContactSheet s;
   ASSERT_EQ(s.init(c), fw::Status::Ok);
-  fw::io::IoError err;
+  fw::ErrorText err;
   const std::string path = tempPath("sheet.png");
   EXPECT_EQ(s.write(path.c_str(), &err), fw::Status::NotReady);
   EXPECT_NE(std::strstr(err.text, "no frames"), nullptr) << err.text;

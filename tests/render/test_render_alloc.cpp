@@ -52,7 +52,7 @@ TEST(RenderAlloc, FramePathMakesNoHeapAllocationInOurCode) {
   render::HeadlessConfig hc;
   hc.width = kW;
   hc.height = kH;
-  render::Error err;
+  fw::ErrorText err;
   const fw::Status os = surface->open(hc, &err);
   if (os == fw::Status::Unsupported) GTEST_SKIP() << "SKIPPED: no surfaceless Mesa EGL here: " << err.text;
   ASSERT_EQ(os, fw::Status::Ok) << err.text;
@@ -85,7 +85,7 @@ TEST(RenderAlloc, FramePathMakesNoHeapAllocationInOurCode) {
     uint64_t n0 = alloc_counter::count(), b0 = alloc_counter::bytesAllocated();
     const fw::Status rs = r->render(*scene, render::scriptedEyes(f), &fs);
     account(m == render::AnaglyphMode::ColourMask ? 0 : 1, n0, b0);
-    if (rs != fw::Status::Ok) std::snprintf(err.text, sizeof err.text, "frame %u: render: %s", f, fw::statusName(rs));
+    if (rs != fw::Status::Ok) (void)err.set(rs, "frame %u: render: %s", f, fw::statusName(rs));
     failures += rs != fw::Status::Ok;
     n0 = alloc_counter::count(), b0 = alloc_counter::bytesAllocated();
     failures += surface->readRgb(rgb.data(), rgb.size(), &err) != fw::Status::Ok;

@@ -45,7 +45,7 @@ class RenderGl : public ::testing::Test {
     render::HeadlessConfig hc;
     hc.width = kW;
     hc.height = kH;
-    render::Error err;
+    fw::ErrorText err;
     open_status_ = surface_->open(hc, &err);
     open_error_ = err.text;
     if (open_status_ == fw::Status::Unsupported) {
@@ -66,13 +66,13 @@ class RenderGl : public ::testing::Test {
     auto r = std::make_unique<render::Renderer>(clock_);
     render::RenderConfig c = cfg;
     c.gpu_wait_ns = 1'000'000'000;  // a loaded host's llvmpipe may need longer than the kiosk's bound
-    render::Error err;
+    fw::ErrorText err;
     EXPECT_EQ(r->init(c, *surface_, &err), fw::Status::Ok) << err.text;
     return r;
   }
   std::vector<uint8_t> grab() {
     std::vector<uint8_t> rgb(std::size_t{kW} * kH * 3, 0);
-    render::Error err;
+    fw::ErrorText err;
     EXPECT_EQ(surface_->readRgb(rgb.data(), rgb.size(), &err), fw::Status::Ok) << err.text;
     return rgb;
   }
@@ -315,7 +315,7 @@ TEST_F(RenderGolden, StandInFramesMatchTheReviewedGoldens) {
     r->shutdown();
     if (out_dir != nullptr) {
       fw::io::ImageRgb8 png{kW, kH, img};
-      fw::io::IoError ioe;
+      fw::ErrorText ioe;
       const std::string path = std::string(out_dir) + "/" + g.name + ".png";
       ASSERT_EQ(fw::io::writePng(path.c_str(), png, &ioe), fw::Status::Ok) << ioe.text;
     }
@@ -324,7 +324,7 @@ TEST_F(RenderGolden, StandInFramesMatchTheReviewedGoldens) {
     std::vector<uint8_t> want;
     std::string why;
     if (!rtest::readPngRgb(golden, &gw, &gh, &want, &why)) {
-      ADD_FAILURE() << why << " (see this file's header for how to generate the goldens)";
+      ADD_FAILURE() << why.text << " (see this file's header for how to generate the goldens)";
       continue;
     }
     EXPECT_EQ(gw, kW);
@@ -387,7 +387,7 @@ TEST_F(RenderRobustness, BadConfigurationIsRefusedWithAReason) {
   render::RenderConfig c;
   c.eye_separation_m = -1;
   render::Renderer r(clock_);
-  render::Error err;
+  fw::ErrorText err;
   EXPECT_EQ(r.init(c, *surface_, &err), fw::Status::InvalidArg);
   EXPECT_NE(std::strstr(err.text, "eye separation"), nullptr) << err.text;
   c = render::RenderConfig{};
@@ -402,7 +402,7 @@ TEST_F(RenderRobustness, BadConfigurationIsRefusedWithAReason) {
 
 TEST_F(RenderRobustness, ReadbackChecksTheBufferSize) {
   std::vector<uint8_t> small(10);
-  render::Error err;
+  fw::ErrorText err;
   EXPECT_EQ(surface_->readRgb(small.data(), small.size(), &err), fw::Status::InvalidArg);
   EXPECT_NE(std::strstr(err.text, "needed"), nullptr) << err.text;
 }
@@ -420,7 +420,7 @@ class ScriptedPresenter final : public render::Surface {
   uint32_t width() const override { return inner_.width(); }
   uint32_t height() const override { return inner_.height(); }
   unsigned framebuffer() const override { return inner_.framebuffer(); }
-  fw::Status present(render::PresentStats* stats, render::Error* err) override {
+  fw::Status present(render::PresentStats* stats, fw::ErrorText* err) override {
     ++calls;
     render::PresentStats st{};
     if (next == fw::Status::Ok) {
@@ -436,7 +436,7 @@ class ScriptedPresenter final : public render::Surface {
     (void)err;
     return next;
   }
-  fw::Status readRgb(uint8_t* rgb, std::size_t bytes, render::Error* err) override {
+  fw::Status readRgb(uint8_t* rgb, std::size_t bytes, fw::ErrorText* err) override {
     return inner_.readRgb(rgb, bytes, err);
   }
   render::PresentCounters presentCounters() const override { return counters; }
@@ -454,7 +454,7 @@ TEST_F(RenderRobustness, EveryFrameIsPresentedAndPresentingFailuresAreReported) 
   render::Renderer r(clock_);
   render::RenderConfig c;
   c.gpu_wait_ns = 1'000'000'000;
-  render::Error err;
+  fw::ErrorText err;
   ASSERT_EQ(r.init(c, presenter, &err), fw::Status::Ok) << err.text;
   auto scene = standIn(120);
   render::FrameStats fs;
@@ -529,8 +529,8 @@ TEST(RenderOverlayNotice, FourthLineShowsTheLastGoodConfigurationNotice) {
   const std::string dir = tmpl, good = dir + "/good.toml", bad = dir + "/backreach.toml";
   { std::ofstream(good) << "[board]\nframes = 10\n"; }
   { std::ofstream(bad) << "frames = [\n"; }
-  const char* why = "";
-  ASSERT_EQ(fw::config::saveLastGood(good.c_str(), dir.c_str(), &why), fw::Status::Ok) << why;
+  fw::ErrorText why;
+  ASSERT_EQ(fw::config::saveLastGood(good.c_str(), dir.c_str(), &why), fw::Status::Ok) << why.text;
   auto startup = std::make_unique<fw::config::StartupConfig>();
   ASSERT_EQ(fw::config::loadForStartup(bad.c_str(), dir.c_str(), (dir + "/none.toml").c_str(), *startup),
             fw::Status::Ok);
@@ -542,7 +542,7 @@ TEST(RenderOverlayNotice, FourthLineShowsTheLastGoodConfigurationNotice) {
   render::HeadlessConfig hc;
   hc.width = kKioskW;
   hc.height = kKioskH;
-  render::Error err;
+  fw::ErrorText err;
   const fw::Status os = surface.open(hc, &err);
   if (os == fw::Status::Unsupported) GTEST_SKIP() << "SKIPPED: no surfaceless Mesa EGL here: " << err.text;
   ASSERT_EQ(os, fw::Status::Ok) << err.text;

@@ -112,14 +112,14 @@ TEST(RenderProjection, RejectsBadInput) {
   EXPECT_EQ(render::viewProjection(s, {0, 0, -0.6f}, {0.5f, 0.1f}, &m), fw::Status::InvalidArg);  // far < near
   ScreenCorners bad = s;
   bad.pc = bad.pa;
-  const char* why = nullptr;
+  fw::ErrorText why;
   EXPECT_EQ(render::validate(bad, &why), fw::Status::InvalidArg);
-  ASSERT_NE(why, nullptr);
-  EXPECT_NE(std::strstr(why, "degenerate"), nullptr);
+  ASSERT_FALSE(why.empty());
+  EXPECT_NE(std::strstr(why.text, "degenerate"), nullptr);
   bad = s;
   bad.pc = bad.pa + hal::Vec3{0.1f, 0.3f, 0};  // sheared
   EXPECT_EQ(render::validate(bad, &why), fw::Status::InvalidArg);
-  EXPECT_NE(std::strstr(why, "perpendicular"), nullptr);
+  EXPECT_NE(std::strstr(why.text, "perpendicular"), nullptr);
   EXPECT_EQ(render::viewProjection(bad, {0, 0, -0.6f}, {}, &m), fw::Status::InvalidArg);
 }
 
@@ -193,7 +193,7 @@ TEST(RenderY4m, FourFourFourRoundTripsColours) {
   std::vector<uint8_t> rgb(w * h * 3);
   for (std::size_t i = 0; i < rgb.size(); ++i) rgb[i] = static_cast<uint8_t>((i * 37 + 11) % 256);
   render::Y4mWriter y4m;
-  render::Error err;
+  fw::ErrorText err;
   ASSERT_EQ(y4m.open(path.c_str(), w, h, 200, 9, render::Chroma::C444, &err), fw::Status::Ok) << err.text;
   ASSERT_EQ(y4m.writeFrame(rgb.data(), rgb.size(), &err), fw::Status::Ok);
   ASSERT_EQ(y4m.writeFrame(rgb.data(), rgb.size(), &err), fw::Status::Ok);
@@ -226,7 +226,7 @@ TEST(RenderY4m, FourTwoZeroAveragesChromaOverTwoByTwoBlocks) {
   for (uint32_t y = 0; y < h; ++y)
     for (uint32_t x = 0; x < w; ++x) rgb[3 * (y * w + x) + (x < 2 ? 0 : 2)] = 255;
   render::Y4mWriter y4m;
-  render::Error err;
+  fw::ErrorText err;
   ASSERT_EQ(y4m.open(path.c_str(), w, h, 30, 1, render::Chroma::C420, &err), fw::Status::Ok);
   ASSERT_EQ(y4m.writeFrame(rgb.data(), rgb.size(), &err), fw::Status::Ok);
   ASSERT_EQ(y4m.close(&err), fw::Status::Ok);
@@ -247,7 +247,7 @@ TEST(RenderY4m, FourTwoZeroAveragesChromaOverTwoByTwoBlocks) {
 
 TEST(RenderY4m, ErrorsAreClear) {
   render::Y4mWriter y4m;
-  render::Error err;
+  fw::ErrorText err;
   EXPECT_EQ(y4m.open("/nonexistent-dir/x.y4m", 8, 8, 1, 1, render::Chroma::C444, &err), fw::Status::IoError);
   EXPECT_NE(std::strstr(err.text, "/nonexistent-dir/x.y4m"), nullptr) << err.text;
   EXPECT_EQ(y4m.open(tempPath("c.y4m").c_str(), 7, 8, 1, 1, render::Chroma::C420, &err), fw::Status::InvalidArg);
@@ -263,7 +263,7 @@ TEST(RenderY4m, ErrorsAreClear) {
 TEST(RenderY4m, FullDiskIsReported) {
   if (access("/dev/full", W_OK) != 0) GTEST_SKIP() << "SKIPPED: /dev/full is not available here";
   render::Y4mWriter y4m;
-  render::Error err;
+  fw::ErrorText err;
   ASSERT_EQ(y4m.open("/dev/full", 64, 64, 1, 1, render::Chroma::C444, &err), fw::Status::Ok);
   std::vector<uint8_t> rgb(64 * 64 * 3, 128);
   fw::Status s = fw::Status::Ok;

@@ -19,7 +19,7 @@ TEST(RenderStartup, EglDisplayUnavailableIsAClearError) {
   render::HeadlessSurface s;
   render::HeadlessConfig hc;
   hc.egl_platform = 0x7FFF;
-  render::Error err;
+  fw::ErrorText err;
   const fw::Status st = s.open(hc, &err);
   EXPECT_NE(st, fw::Status::Ok);
   EXPECT_EQ(st, fw::Status::Unsupported);
@@ -34,7 +34,7 @@ TEST(RenderStartup, MissingMesaDriverIsAClearErrorAndTheSurfaceRecovers) {
   // Mesa finds its DRI drivers (llvmpipe's swrast_dri.so) through LIBGL_DRIVERS_PATH.
   ASSERT_EQ(setenv("LIBGL_DRIVERS_PATH", "/nonexistent-dri-drivers", 1), 0);
   setenv("EGL_LOG_LEVEL", "fatal", 1);
-  render::Error err;
+  fw::ErrorText err;
   {
     render::HeadlessSurface s;
     const fw::Status st = s.open(hc, &err);
@@ -61,7 +61,7 @@ TEST(RenderStartup, BadSurfaceSizeIsRefused) {
   render::HeadlessSurface s;
   render::HeadlessConfig hc;
   hc.width = 0;
-  render::Error err;
+  fw::ErrorText err;
   EXPECT_EQ(s.open(hc, &err), fw::Status::InvalidArg);
   EXPECT_NE(std::strstr(err.text, "size"), nullptr) << err.text;
   hc.width = render::kMaxSurfaceSide + 1;
@@ -73,7 +73,7 @@ TEST(RenderStartup, KmsMissingDeviceNodeIsAClearError) {
   render::KmsSurface k;
   render::KmsConfig kc;
   kc.device = "/nonexistent/dri/card0";
-  render::Error err;
+  fw::ErrorText err;
   EXPECT_EQ(k.open(kc, &err), fw::Status::Disconnected);
   EXPECT_NE(std::strstr(err.text, "/nonexistent/dri/card0"), nullptr) << err.text;
   EXPECT_NE(std::strstr(err.text, "No such file"), nullptr) << err.text;
@@ -88,7 +88,7 @@ TEST(RenderStartup, KmsDefaultCardAbsentOnThisHost) {
   if (access("/dev/dri/card0", F_OK) == 0)
     GTEST_SKIP() << "SKIPPED: /dev/dri/card0 exists here; opening it would take over a real display";
   render::KmsSurface k;
-  render::Error err;
+  fw::ErrorText err;
   EXPECT_EQ(k.open(render::KmsConfig{}, &err), fw::Status::Disconnected);
   EXPECT_NE(std::strstr(err.text, "/dev/dri/card0"), nullptr) << err.text;
 }
@@ -97,7 +97,7 @@ TEST(RenderStartup, KmsNodeThatIsNotADisplayIsAClearError) {
   render::KmsSurface k;
   render::KmsConfig kc;
   kc.device = "/dev/null";
-  render::Error err;
+  fw::ErrorText err;
   EXPECT_EQ(k.open(kc, &err), fw::Status::Unsupported);
   EXPECT_NE(std::strstr(err.text, "not a KMS display device"), nullptr) << err.text;
   kc.flip_wait_ns = 0;

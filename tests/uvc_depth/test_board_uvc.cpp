@@ -39,7 +39,7 @@ TEST(BoardUvc, TheKioskRunsOnTheUvcCameraAndRecoversFromFaults) {
   // A 200x200 window of a real SR305 frame: hand and body.
   const std::string path = std::string(BACKREACH_DATA_DIR) + "/sr305-hands/20210326-230536/110.pgm";
   fw::io::Image16 img;
-  fw::io::IoError err;
+  fw::ErrorText err;
   if (fw::io::readDepthImage(path.c_str(), &img, &err) != fw::Status::Ok) GTEST_SKIP() << "no " << path << ": " << err.text;
   const uint32_t u0 = 220, v0 = 140;
   fw::io::Image16 crop;
@@ -92,7 +92,7 @@ TEST(BoardUvc, TheKioskRunsOnTheUvcCameraAndRecoversFromFaults) {
   fake.depth_frames = {z16};
   uvctest::EmulatedUvc emu;
   std::string why;
-  ASSERT_TRUE(emu.setUp(fake, &why)) << why;
+  ASSERT_TRUE(emu.setUp(fake, &why)) << why.text;
   const int first[uvctest::kSlots] = {0, 1, -1, -1};
   emu.plug(0x8086, 0x0b48, "SR305-K", "1-4", first);
   uvctest::UvcTestIo io(fake);
@@ -100,8 +100,8 @@ TEST(BoardUvc, TheKioskRunsOnTheUvcCameraAndRecoversFromFaults) {
   std::snprintf(c.uvc.sysfs_root, sizeof c.uvc.sysfs_root, "%s", emu.sysfsRoot().c_str());
 
   auto b = std::make_unique<boards::System>();
-  const char* what = "";
-  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what;
+  fw::ErrorText what;
+  ASSERT_EQ(b->init(c, &what), fw::Status::Ok) << what.text;
   // An endless run, stopped once each phase has been seen (every wait bounded): on a loaded machine or
   // under emulation a fixed frame count could end before the faults were injected or the replug found.
   fw::Status rs = fw::Status::Ok;

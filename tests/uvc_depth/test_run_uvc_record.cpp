@@ -61,7 +61,7 @@ TEST(RunUvcRecord, TheKioskRecordingOfTheUvcCameraReplaysToTheSameResults) {
   for (const char* name : files) {
     const std::string path = std::string(BACKREACH_DATA_DIR) + "/sr305-hands/20210326-230536/" + name;
     fw::io::Image16 img;
-    fw::io::IoError err;
+    fw::ErrorText err;
     if (fw::io::readDepthImage(path.c_str(), &img, &err) != fw::Status::Ok) GTEST_SKIP() << "no " << path << ": " << err.text;
     std::vector<uint16_t> z(200 * 200);
     for (uint32_t v = 0; v < 200; ++v)
@@ -148,7 +148,7 @@ TEST(RunUvcRecord, TheKioskReservesItsMemoryForTheCamerasMode) {
   if (!preloadActive()) GTEST_SKIP() << "not under umockdev's preload library (run through ctest)";
   const std::string path = std::string(BACKREACH_DATA_DIR) + "/sr305-hands/20210326-230536/110.pgm";
   fw::io::Image16 img;
-  fw::io::IoError err;
+  fw::ErrorText err;
   if (fw::io::readDepthImage(path.c_str(), &img, &err) != fw::Status::Ok) GTEST_SKIP() << "no " << path << ": " << err.text;
   ASSERT_EQ(img.width, 640u);
   ASSERT_EQ(img.height, 480u);

@@ -217,7 +217,7 @@ TEST_F(UvcDepthTest, PlanesEqualTheDepthImageReaderOnRealSr305Data) {
   // A 200x200 window of a real SR305 frame (whole millimetres in the PGM; 1/8 mm counts on the wire).
   const std::string path = std::string(BACKREACH_DATA_DIR) + "/sr305-hands/20210326-230536/110.pgm";
   fw::io::Image16 img;
-  fw::io::IoError err;
+  fw::ErrorText err;
   if (fw::io::readDepthImage(path.c_str(), &img, &err) != fw::Status::Ok) GTEST_SKIP() << "no " << path << ": " << err.text;
   const uint32_t u0 = 220, v0 = 140;
   fw::io::Image16 crop;
@@ -476,7 +476,7 @@ TEST_F(UvcDepthTest, FullResolutionSr305FramesGiveTheBoxesOfDetectOnThePgms) {
   std::vector<fw::io::Image16> imgs(8);
   std::vector<std::vector<uint16_t>> z16(8);
   for (int i = 0; i < 8; ++i) {
-    fw::io::IoError err;
+    fw::ErrorText err;
     const std::string p = dir + names[i] + ".pgm";
     if (fw::io::readDepthImage(p.c_str(), &imgs[i], &err) != fw::Status::Ok) GTEST_SKIP() << "no " << p << ": " << err.text;
     ASSERT_EQ(imgs[i].width, 640u);
@@ -510,7 +510,7 @@ TEST_F(UvcDepthTest, FullResolutionSr305FramesGiveTheBoxesOfDetectOnThePgms) {
     ASSERT_EQ(frame_->seq, uint32_t(i));
     ASSERT_EQ(frame_->width, 640);
     fw::io::DepthPlanes planes;
-    fw::io::IoError err;
+    fw::ErrorText err;
     ASSERT_EQ(fw::io::backProjectDepth(imgs[i], cfg_.intrinsics, 1.0f, &planes, &err), fw::Status::Ok);
     hal::TofFrameView ref_view = planes.view();
     ref_view.intrinsics = cfg_.intrinsics;
