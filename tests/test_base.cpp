@@ -9,6 +9,7 @@
 #include "firmware/base/fixed_vector.hpp"
 #include "firmware/base/latest_slot.hpp"
 #include "firmware/base/reserved_array.hpp"
+#include "firmware/base/slot_ring.hpp"
 #include "firmware/base/spsc_ring.hpp"
 #include "firmware/base/status.hpp"
 #include "hal/tof_frame.hpp"
@@ -285,6 +286,46 @@ TEST(ErrorText, PrefixAndAppendKeepTheStatusAndALongLineIsCutSafely) {
   e.prefix("p: ");
   EXPECT_EQ(std::strlen(e.text), fw::ErrorText::kCapacity - 1);
   EXPECT_EQ(std::strncmp(e.text, "p: xxx", 6), 0);
+}
+
+// ---- fw::SlotRing ------------------------------------------------------------------------------------------
+
+TEST(SlotRing, SlotsAreFilledAndReadInPlaceInOrderAndAFullRingRefuses) {
+  fw::SlotRing<uint32_t> ring(3);
+  EXPECT_EQ(ring.capacity(), 3u);
+  EXPECT_EQ(ring.peek(), nullptr);  // empty
+  uint32_t* slots[3] = {};
+  for (uint32_t i = 0; i < 3; ++i) {
+    slots[i] = ring.tryAcquire();
+    ASSERT_NE(slots[i], nullptr);
+    *slots[i] = 20 + i;
+    ring.commit();
+  }
+  EXPECT_EQ(ring.size(), 3u);
+  EXPECT_EQ(ring.tryAcquire(), nullptr);  // full
+  for (uint32_t i = 0; i < 3; ++i) {
+    uint32_t* s = ring.peek();
+    ASSERT_EQ(s, slots[i]);  // the very slot the producer filled: nothing was copied
+    EXPECT_EQ(*s, 20 + i);
+    ring.release();
+  }
+  EXPECT_EQ(ring.peek(), nullptr);
+  EXPECT_EQ(ring.tryAcquire(), slots[0]);  // capacity 3 (not a power of two): the storage wraps round
+}
+
+TEST(SlotRing, ForEachSlotVisitsEverySlotAndStopsAtTheFirstFailure) {
+  fw::SlotRing<uint32_t> ring(4);
+  uint32_t n = 0;
+  EXPECT_EQ(ring.forEachSlot([&](uint32_t& v) {
+    v = ++n;
+    return fw::Status::Ok;
+  }),
+            fw::Status::Ok);
+  EXPECT_EQ(n, 4u);
+  n = 0;
+  EXPECT_EQ(ring.forEachSlot([&](uint32_t&) { return ++n == 2 ? fw::Status::NoSpace : fw::Status::Ok; }),
+            fw::Status::NoSpace);
+  EXPECT_EQ(n, 2u);
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // SpscRing<T, N>: a bounded lock-free single-producer / single-consumer queue with storage inside the
 // object. push() never blocks: on a full ring it refuses the value and counts the drop, so a real-time
-// producer is never held up by a slow consumer. N must be a power of two.
+// producer is never held up by a slow consumer. N must be a power of two. Values too large to
+// copy (frames) go through a SlotRing (slot_ring.hpp) instead, filled and read in place.
 #pragma once
 
 #include <atomic>

@@ -17,10 +17,11 @@
 #include <thread>
 
 #include "firmware/base/error_text.hpp"
+#include "firmware/base/slot_ring.hpp"
 #include "firmware/base/status.hpp"
 #include "firmware/io/file_bytes.hpp"
 #include "firmware/record/codec.hpp"
-#include "firmware/record/spsc_ring.hpp"
+#include "firmware/record/frame_slot.hpp"
 #include "firmware/record/writer.hpp"
 #include "hal/tof_camera.hpp"
 #include "rt_pipeline/scene.hpp"
@@ -91,8 +92,8 @@ class Recorder {
   void wake();
 
   RecorderConfig cfg_;
-  SpscRing<FrameSlot> frames_;
-  SpscRing<rt::EyePositions> eyes_;
+  SlotRing<FrameSlot> frames_;
+  SlotRing<rt::EyePositions> eyes_;
   FrameEncoder enc_;
   RecordingWriter w_;
   std::unique_ptr<uint8_t[]> buf_;

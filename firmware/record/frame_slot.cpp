@@ -1,6 +1,8 @@
-#include "firmware/record/spsc_ring.hpp"
+#include "firmware/record/frame_slot.hpp"
 
 #include <cstring>
+
+#include "firmware/record/codec.hpp"
 
 namespace fw::rec {
 

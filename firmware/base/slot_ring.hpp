@@ -1,7 +1,9 @@
-// SpscRing<T>: a lock-free single-producer / single-consumer ring of slots allocated once by the
-// constructor. The producer fills a slot in place (tryAcquire, then commit) and never waits: a full ring
-// returns null, and the caller counts the drop. The consumer reads the oldest slot in place (peek, then
-// release). Indices are free-running 32-bit counters; each side writes only its own.
+// SlotRing<T>: a lock-free single-producer / single-consumer ring of slots allocated once by the
+// constructor, for values too large to copy through a queue (the recorder's frames). Unlike SpscRing<T, N>
+// (spsc_ring.hpp: values copied in and out, capacity fixed at compile time) the capacity is chosen at
+// start-up and each side works on its slot in place. The producer fills a slot (tryAcquire, then commit)
+// and never waits: a full ring returns null, and the caller counts the drop. The consumer reads the oldest
+// slot (peek, then release). Indices are free-running 32-bit counters; each side writes only its own.
 #pragma once
 
 #include <atomic>
@@ -9,17 +11,16 @@
 #include <memory>
 
 #include "firmware/base/fw_assert.hpp"
-#include "firmware/record/codec.hpp"
-#include "hal/tof_frame.hpp"
+#include "firmware/base/status.hpp"
 
-namespace fw::rec {
+namespace fw {
 
 template <typename T>
-class SpscRing {
+class SlotRing {
  public:
-  explicit SpscRing(uint32_t capacity) : cap_(capacity < 1 ? 1 : capacity), slots_(std::make_unique<T[]>(cap_)) {}
-  SpscRing(const SpscRing&) = delete;
-  SpscRing& operator=(const SpscRing&) = delete;
+  explicit SlotRing(uint32_t capacity) : cap_(capacity < 1 ? 1 : capacity), slots_(std::make_unique<T[]>(cap_)) {}
+  SlotRing(const SlotRing&) = delete;
+  SlotRing& operator=(const SlotRing&) = delete;
 
   //! Producer: the slot to fill, or null when the ring is full.
   T* tryAcquire() {
@@ -56,16 +57,4 @@ class SpscRing {
   alignas(64) std::atomic<uint32_t> tail_{0};
 };
 
-//! A frame as the feeding side handed it over: its planes, which of them it had, and when it arrived.
-struct FrameSlot {
-  hal::TofFrame frame;
-  uint8_t planes = 0;
-  int64_t t_receive_ns = 0;
-};
-
-//! Copies the view's planes (width * height entries each) into `slot`. False for a view the recording
-//! cannot hold (no x/y/z, no pixels, more pixels than the slot's frame was reserved for). Bounded: at most
-//! one frame's bytes.
-bool copyFrame(const hal::TofFrameView& f, int64_t t_receive_ns, FrameSlot& slot);
-
-}  // namespace fw::rec
+}  // namespace fw
