@@ -6,10 +6,12 @@
 #include <array>
 #include <cstdint>
 
+#include "firmware/config/capacities.hpp"
+
 namespace hal {
 
-inline constexpr uint32_t kMaxVideoWidth = 640;
-inline constexpr uint32_t kMaxVideoHeight = 480;
+inline constexpr uint32_t kMaxVideoWidth = cfg::kMaxVideoWidth;  // firmware/config/capacities.hpp
+inline constexpr uint32_t kMaxVideoHeight = cfg::kMaxVideoHeight;
 
 //! The device's pixel format the frame was converted from.
 enum class VideoPixelFormat : uint8_t { Grey8 = 0, Yuyv = 1 };

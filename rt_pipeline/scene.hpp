@@ -7,14 +7,16 @@
 #include <array>
 #include <cstdint>
 
+#include "firmware/config/capacities.hpp"
 #include "hal/geometry.hpp"
 #include "rt_pipeline/types.hpp"
 
 namespace rt {
 
-inline constexpr uint32_t kMaxDice = 256;         //!< over all physics slabs
-inline constexpr uint32_t kMaxHandCircles = 8;    //!< hand-sphere cross-sections over all slabs
-inline constexpr uint32_t kMaxScenePoints = 4096; //!< filtered points kept for the debug view
+// The snapshot's capacities (firmware/config/capacities.hpp).
+inline constexpr uint32_t kMaxDice = cfg::kMaxDice;
+inline constexpr uint32_t kMaxHandCircles = cfg::kMaxHandCircles;
+inline constexpr uint32_t kMaxScenePoints = cfg::kMaxScenePoints;
 
 //! One die: a cube of edge `size` whose centre is (x, y, z); it turns by `angle` (radians, counter-clockwise
 //! seen from the viewer) about the display's z axis, because each physics slab is a plane of constant z.

@@ -24,6 +24,7 @@
 #include <cstdint>
 
 #include "drivers/v4l2/v4l2_io.hpp"
+#include "firmware/config/capacities.hpp"
 #include "hal/clock.hpp"
 #include "hal/video_camera.hpp"
 
@@ -31,8 +32,8 @@ namespace drv::v4l2 {
 
 enum class IoMethod : uint8_t { Mmap = 0, UserPtr = 1 };
 
-inline constexpr uint32_t kMaxBuffers = 4;
-inline constexpr uint32_t kMaxModes = 4;
+inline constexpr uint32_t kMaxBuffers = cfg::kMaxV4l2Buffers;  // firmware/config/capacities.hpp
+inline constexpr uint32_t kMaxModes = cfg::kMaxV4l2Modes;
 inline constexpr size_t kMaxBufferBytes = size_t{hal::kMaxVideoWidth} * hal::kMaxVideoHeight * 2;  // YUYV
 
 struct V4l2Config {

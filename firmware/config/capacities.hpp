@@ -1,4 +1,18 @@
-// Every capacity and budget of the firmware in one place, so that a review can check them.
+// Every capacity and budget of the firmware in one place, so that a review can check them: how much the
+// frame loop's buffers hold (reserved at start-up or fixed in the objects), how many of a thing an area
+// keeps, and how long each stage of the 45 ms frame may take. An area may give a number a local name
+// (rt::phys::kMaxSlabs = cfg::kMaxPhysicsSlabs), never a second value.
+//
+// What stays beside its code, and why:
+//  - an area's thresholds and defaults (the health supervisor's warn/fatal times, health_config.hpp; the
+//    physics' ranges, physics_config.hpp): settings a configuration file may change, not capacities;
+//  - limits that follow from an algorithm's encoding or are derived from the numbers here (the voxel
+//    grid's 10 bits per axis of its Morton key and its level count, voxel_knn.hpp; the outlier filter's
+//    sorting-network size; a V4L2 buffer's bytes from the webcam frame's size; the worker pool's context
+//    bytes): changing them here would not change the code that they describe;
+//  - a maintainer tool's argument ranges (contact sheet, headless surface sides, render/): checked when
+//    the tool starts, no frame-loop buffer is sized by them;
+//  - a device's protocol limits (USB ToF, Kinect v2: drivers/*/): the device's, not the firmware's.
 #pragma once
 
 #include <cstdint>
@@ -60,6 +74,39 @@ inline constexpr uint32_t kFrameSlackUs = static_cast<uint32_t>(kFramePeriodNs /
 static_assert(kBudgetFrameUs + 10'000 <= kFramePeriodNs / 1000, "the stage budgets must leave at least 10 ms of slack");
 //! Most stages in the executive's table (and in a deadline-miss record).
 inline constexpr uint32_t kMaxExecStages = 14;
+
+// ---- Scene handed to the renderer (rt::SceneSnapshot) ------------------------------------------
+inline constexpr uint32_t kMaxDice = 256;          //!< over all physics slabs
+inline constexpr uint32_t kMaxHandCircles = 8;     //!< hand-sphere cross-sections over all slabs
+inline constexpr uint32_t kMaxScenePoints = 4096;  //!< filtered points kept for the debug view
+
+// ---- Physics (rt::phys) -------------------------------------------------------------------------
+//! Most slabs (Box2D worlds); two hand circles each must fit kMaxHandCircles.
+inline constexpr uint32_t kMaxPhysicsSlabs = 4;
+//! Static storage for Box2D's own allocations (block-allocator chunks, broad-phase trees, solver scratch
+//! above its 100 KiB stack); the usable part is PhysicsConfig::arena_bytes. kPhysicsArenaReserveBytes more
+//! serve the step that runs past that limit, so that it completes before the stage resets the scene.
+inline constexpr uint32_t kPhysicsArenaBytes = 2u << 20;
+inline constexpr uint32_t kPhysicsArenaReserveBytes = 512u << 10;
+
+// ---- Health supervisor (rt::health) -------------------------------------------------------------
+//! Most supervised threads (the five named threads and up to seven pool workers), and the most hardware
+//! watchdogs one supervisor kicks.
+inline constexpr uint32_t kMaxSupervisedThreads = 12;
+inline constexpr uint32_t kMaxWatchdogs = 2;
+
+// ---- Webcam and face detection (hal::VideoFrame, drv::v4l2, rt::face) ---------------------------
+inline constexpr uint32_t kMaxVideoWidth = 640;  //!< a webcam frame's luma plane (hal::VideoFrame)
+inline constexpr uint32_t kMaxVideoHeight = 480;
+inline constexpr uint32_t kMaxV4l2Buffers = 4;         //!< device buffers the V4L2 webcam driver maps
+inline constexpr uint32_t kMaxV4l2Modes = 4;           //!< modes the driver tries in order
+inline constexpr uint32_t kMaxFaceImageWidth = 640;    //!< largest image the face detector accepts (webcam 640x480)
+inline constexpr uint32_t kMaxFaceImageHeight = 640;   //!< portrait photos up to 640x640 too
+inline constexpr uint32_t kMaxFaceRawHits = 2048;      //!< windows accepted by the cascade, per call
+inline constexpr uint32_t kMaxFaces = 32;              //!< grouped faces returned
+inline constexpr uint32_t kMaxFacePyramidLevels = 48;  //!< pyramid levels per call
+inline constexpr uint32_t kMaxHaarFeatures = 3072;     //!< a compiled-in Haar cascade's features
+inline constexpr uint32_t kMaxLbpFeatures = 512;       //!< a compiled-in LBP cascade's features
 
 // ---- Deadline-miss log --------------------------------------------------------------------------
 inline constexpr uint32_t kMissRingRecords = 512;          //!< RT thread -> logger thread ring

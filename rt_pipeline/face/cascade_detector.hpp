@@ -34,17 +34,19 @@
 
 #include "firmware/base/fixed_vector.hpp"
 #include "firmware/base/status.hpp"
+#include "firmware/config/capacities.hpp"
 #include "rt_pipeline/face/cascade_data.hpp"
 
 namespace rt::face {
 
-inline constexpr uint32_t kMaxFrameWidth = 640;   //!< largest image the detector accepts (webcam 640x480)
-inline constexpr uint32_t kMaxFrameHeight = 640;  // portrait photos up to 640x640 too
-inline constexpr uint32_t kMaxRawHits = 2048;     //!< windows accepted by the cascade, per call
-inline constexpr uint32_t kMaxFaces = 32;         //!< grouped faces returned
-inline constexpr uint32_t kMaxLevels = 48;        //!< pyramid levels per call
-inline constexpr uint32_t kMaxHaarFeatures = 3072;
-inline constexpr uint32_t kMaxLbpFeatures = 512;
+// The detector's capacities (firmware/config/capacities.hpp).
+inline constexpr uint32_t kMaxFrameWidth = cfg::kMaxFaceImageWidth;
+inline constexpr uint32_t kMaxFrameHeight = cfg::kMaxFaceImageHeight;
+inline constexpr uint32_t kMaxRawHits = cfg::kMaxFaceRawHits;
+inline constexpr uint32_t kMaxFaces = cfg::kMaxFaces;
+inline constexpr uint32_t kMaxLevels = cfg::kMaxFacePyramidLevels;
+inline constexpr uint32_t kMaxHaarFeatures = cfg::kMaxHaarFeatures;
+inline constexpr uint32_t kMaxLbpFeatures = cfg::kMaxLbpFeatures;
 
 //! A view of 8-bit grey pixels (not owned).
 struct GrayView {

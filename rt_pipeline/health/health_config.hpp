@@ -9,10 +9,9 @@ namespace rt::health {
 
 inline constexpr int64_t kMs = 1'000'000;
 
-//! Most supervised threads (the five named below and up to seven pool workers), and the most hardware
-//! watchdogs one supervisor kicks.
-inline constexpr uint32_t kMaxThreads = 12;
-inline constexpr uint32_t kMaxWatchdogs = 2;
+//! Most supervised threads and hardware watchdogs (firmware/config/capacities.hpp).
+inline constexpr uint32_t kMaxThreads = cfg::kMaxSupervisedThreads;
+inline constexpr uint32_t kMaxWatchdogs = cfg::kMaxWatchdogs;
 //! Longest thread name kept (longer names are truncated).
 inline constexpr uint32_t kThreadNameChars = 15;
 

@@ -13,8 +13,8 @@
 
 namespace rt::phys {
 
-//! Most slabs (Box2D worlds); two hand circles each must fit rt::kMaxHandCircles.
-inline constexpr uint32_t kMaxSlabs = 4;
+//! Most slabs (Box2D worlds; firmware/config/capacities.hpp); two hand circles each must fit rt::kMaxHandCircles.
+inline constexpr uint32_t kMaxSlabs = cfg::kMaxPhysicsSlabs;
 inline constexpr uint32_t kCirclesPerSlab = 2;  //!< one per hand sphere
 static_assert(kMaxSlabs * kCirclesPerSlab <= rt::kMaxHandCircles, "hand circles must fit the scene snapshot");
 
@@ -22,11 +22,9 @@ static_assert(kMaxSlabs * kCirclesPerSlab <= rt::kMaxHandCircles, "hand circles 
 //! the worlds run at this many units per metre, so that centimetre dice rest with a millimetre skin.
 inline constexpr float kUnitsPerMetre = 10.0f;
 
-//! Static storage for Box2D's own allocations (block-allocator chunks, broad-phase trees, solver scratch
-//! above its 100 KiB stack); the usable part is PhysicsConfig::arena_bytes. kArenaReserveBytes more serve
-//! the step that runs past that limit, so that it completes before the stage resets the scene.
-inline constexpr uint32_t kArenaBytes = 2u << 20;
-inline constexpr uint32_t kArenaReserveBytes = 512u << 10;
+//! Static storage for Box2D's own allocations and its reserve (firmware/config/capacities.hpp).
+inline constexpr uint32_t kArenaBytes = cfg::kPhysicsArenaBytes;
+inline constexpr uint32_t kArenaReserveBytes = cfg::kPhysicsArenaReserveBytes;
 
 //! One wall of dice standing on the table in the slab of constant depth `z`.
 struct SlabConfig {
