@@ -169,7 +169,7 @@ class BoardWebcam : public ::testing::Test {
     tb_ = umockdev_testbed_new();
     ASSERT_NE(tb_, nullptr);
     std::string why;
-    ASSERT_TRUE(v4l2test::addEmulatedWebcam(tb_, fake_, &syspath_, &handler_, &node_, &why)) << why.text;
+    ASSERT_TRUE(v4l2test::addEmulatedWebcam(tb_, fake_, &syspath_, &handler_, &node_, &why)) << why;
     io_ = std::make_unique<v4l2test::TestIo>(fake_);
     // A real webcam's behaviour: 30 fps, CLOCK_MONOTONIC buffer timestamps.
     set([](FakeCamera& f) {

@@ -324,7 +324,7 @@ TEST_F(RenderGolden, StandInFramesMatchTheReviewedGoldens) {
     std::vector<uint8_t> want;
     std::string why;
     if (!rtest::readPngRgb(golden, &gw, &gh, &want, &why)) {
-      ADD_FAILURE() << why.text << " (see this file's header for how to generate the goldens)";
+      ADD_FAILURE() << why << " (see this file's header for how to generate the goldens)";
       continue;
     }
     EXPECT_EQ(gw, kW);

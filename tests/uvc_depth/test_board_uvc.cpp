@@ -92,7 +92,7 @@ TEST(BoardUvc, TheKioskRunsOnTheUvcCameraAndRecoversFromFaults) {
   fake.depth_frames = {z16};
   uvctest::EmulatedUvc emu;
   std::string why;
-  ASSERT_TRUE(emu.setUp(fake, &why)) << why.text;
+  ASSERT_TRUE(emu.setUp(fake, &why)) << why;
   const int first[uvctest::kSlots] = {0, 1, -1, -1};
   emu.plug(0x8086, 0x0b48, "SR305-K", "1-4", first);
   uvctest::UvcTestIo io(fake);
