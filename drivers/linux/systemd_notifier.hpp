@@ -4,7 +4,7 @@
 // send) and WATCHDOG_USEC / WATCHDOG_PID (sd_watchdog_enabled: the interval WatchdogSec= grants, only when
 // it is meant for this process). Without NOTIFY_SOCKET (a run from a shell) every message is a no-op that
 // returns Ok and is counted in unsent(). Each message is one sendmsg() of a fixed-size buffer; sd_notify
-// makes no heap allocation (measured in tests/health). The datagram send is blocking in libsystemd: it
+// makes no heap allocation (measured in tests/drivers/linux). The datagram send is blocking in libsystemd: it
 // returns at once unless the service manager's receive queue is full, which only a stuck PID 1 causes.
 #pragma once
 

@@ -1,6 +1,6 @@
 // A loaded configuration file (fw::config::LoadedConfig: plain values) as the boards' configuration, and
 // back. The configuration library knows no board, driver or renderer type; this is where its settings meet
-// them (tests/exec/test_config_binding.cpp checks that the defaults agree field by field).
+// them (tests/firmware/boards/test_config_binding.cpp checks that the defaults agree field by field).
 #pragma once
 
 #include "firmware/boards/board_config.hpp"

@@ -150,7 +150,7 @@ TEST(ConfigFiles, EmptyTextAndEmptyFileGiveTheDefaults) {
   EXPECT_EQ(parse("# nothing here\n\n   # still nothing\n", *c)->status, Status::Ok);
 }
 
-// The board's defaults field by field: tests/exec/test_config_binding.cpp (the boards' side).
+// The board's defaults field by field: tests/firmware/boards/test_config_binding.cpp (the boards' side).
 TEST(ConfigFiles, DefaultsAreRunsDefaults) {
   LoadedConfig c;
   EXPECT_STREQ(c.board_name, "sim");
@@ -578,7 +578,7 @@ TEST(ConfigRoundTrip, DefaultsWrittenBackReproduceTheDefaultPoses) {
   EXPECT_EQ(written(*b), text);
 }
 
-// A board's paths point into the configuration's buffers: tests/exec/test_config_binding.cpp.
+// A board's paths point into the configuration's buffers: tests/firmware/boards/test_config_binding.cpp.
 
 TEST(ConfigRoundTrip, TheFileLayersOverTheBase) {
   auto c = std::make_unique<LoadedConfig>();

@@ -1,4 +1,4 @@
-# Face detection, tracking and head position; the V4L2 webcam driver.
+# Face detection, tracking and head position (the V4L2 webcam driver: tests/drivers/v4l2).
 backreach_test(test_face_detect SOURCES test_face_detect.cpp LIBS rt_face fw_io)
 backreach_test(test_face_track SOURCES test_face_track.cpp LIBS rt_face fw_io drivers_sim drivers_posix test_alloc_counter)
 if(CMAKE_CROSSCOMPILING)
@@ -8,15 +8,6 @@ if(CMAKE_CROSSCOMPILING)
   target_compile_definitions(test_face_track PRIVATE BACKREACH_EMULATED)
 endif()
 
-# The V4L2 driver against an emulated /dev/video0 (cmake/Umockdev.cmake: umockdev's library in the test, its
-# preload library around the test process).
-backreach_umockdev_test(test_v4l2 SOURCES test_v4l2.cpp LIBS drivers_v4l2 drivers_posix TIMEOUT 300)
-# The simulated board's webcam path (face thread, cam_io supervision, renderer) against the same emulated webcam.
-backreach_umockdev_test(test_board_webcam SOURCES test_board_webcam.cpp
-                        LIBS fw_boards drivers_v4l2 drivers_posix rt_face fw_io TIMEOUT 300)
-if(TARGET test_board_webcam AND CMAKE_CROSSCOMPILING)
-  target_compile_definitions(test_board_webcam PRIVATE BACKREACH_EMULATED)  # shorter runs, see the test
-endif()
 
 # Time per webcam frame, full-frame and tracking, 640x480 and 320x240 (Google Benchmark).
 if(BACKREACH_BENCHMARKS)

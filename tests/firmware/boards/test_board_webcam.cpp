@@ -1,5 +1,5 @@
 // The simulated board's webcam path end to end: the face thread (SimBoard::faceThread) against an emulated
-// V4L2 webcam (umockdev, tests/face/fake_v4l2.hpp), next to the sim ToF camera's frame path and the headless
+// V4L2 webcam (umockdev, tests/drivers/v4l2/fake_v4l2.hpp), next to the sim ToF camera's frame path and the headless
 // renderer that consumes the eyes. Streaming (the face thread gets frames, cam_io beats, health stays ok), a
 // face photo shown by the emulated webcam (the eyes are tracked), an unplug mid-run (counted, the run goes
 // on), a webcam missing at start (the board retries and renders from the default viewing position; plugged
@@ -24,7 +24,7 @@
 
 #include "firmware/boards/system.hpp"
 #include "tests/face/face_data.hpp"
-#include "tests/face/fake_v4l2.hpp"
+#include "tests/drivers/v4l2/fake_v4l2.hpp"
 
 namespace {
 

@@ -567,7 +567,7 @@ TEST(MissLogWriter, IdentityAndHealthEventRecords) {
 }
 
 // A log written by the firmware before the event records existed (version 1: header and miss records
-// only, kept as tests/exec/data/v1-deadline.log, written by backreach run of that firmware with
+// only, kept as tests/firmware/log/data/v1-deadline.log, written by backreach run of that firmware with
 // --fault stall:knn:60@10x2/20) still reads.
 TEST(MissLog, VersionOneLogStillReads) {
   const auto s = fw::log::scanLog(readAll(BACKREACH_V1_LOG));

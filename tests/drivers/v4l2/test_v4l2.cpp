@@ -12,7 +12,7 @@
 
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/v4l2/v4l2_camera.hpp"
-#include "tests/face/fake_v4l2.hpp"
+#include "tests/drivers/v4l2/fake_v4l2.hpp"
 
 namespace {
 
