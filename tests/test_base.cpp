@@ -1,11 +1,15 @@
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <memory>
+#include <string>
 #include <thread>
 
+#include "firmware/base/error_text.hpp"
 #include "firmware/base/fixed_vector.hpp"
 #include "firmware/base/latest_slot.hpp"
 #include "firmware/base/reserved_array.hpp"
+#include "firmware/base/slot_ring.hpp"
 #include "firmware/base/spsc_ring.hpp"
 #include "firmware/base/status.hpp"
 #include "hal/tof_frame.hpp"
@@ -251,6 +255,77 @@ TEST(SpscRing, ConcurrentProducerAndConsumerLoseNothingAndKeepOrder) {
   EXPECT_TRUE(in_order);
   EXPECT_FALSE(ring.pop(v));
   EXPECT_EQ(ring.drops(), refused);
+}
+
+// ---- fw::ErrorText ---------------------------------------------------------------------------------------
+
+TEST(ErrorText, FailFormatsTheLineRecordsTheStatusAndReturnsIt) {
+  fw::ErrorText e;
+  EXPECT_TRUE(e.empty());
+  EXPECT_EQ(e.status, fw::Status::Ok);
+  EXPECT_EQ(fw::fail(&e, fw::Status::BadData, "%s:%d: bad %s", "a.pcd", 11, "DATA"), fw::Status::BadData);
+  EXPECT_STREQ(e.c_str(), "a.pcd:11: bad DATA");
+  EXPECT_EQ(e.status, fw::Status::BadData);
+  EXPECT_EQ(fw::fail(nullptr, fw::Status::IoError, "nobody asked"), fw::Status::IoError);  // no carrier: fine
+  e.clear();
+  EXPECT_TRUE(e.empty());
+  EXPECT_EQ(e.status, fw::Status::Ok);
+}
+
+TEST(ErrorText, PrefixAndAppendKeepTheStatusAndALongLineIsCutSafely) {
+  fw::ErrorText e;
+  (void)e.set(fw::Status::InvalidArg, "line 3: %s", "no value");
+  e.prefix("%s: ", "kiosk.toml");
+  e.append(" (%d)", 7);
+  EXPECT_STREQ(e.text, "kiosk.toml: line 3: no value (7)");
+  EXPECT_EQ(e.status, fw::Status::InvalidArg);
+  const std::string long_line(1000, 'x');
+  (void)e.set(fw::Status::NoSpace, "%s", long_line.c_str());
+  EXPECT_EQ(std::strlen(e.text), fw::ErrorText::kCapacity - 1);  // cut, still NUL-terminated
+  e.append("more");                                              // a full text takes nothing more
+  e.prefix("p: ");
+  EXPECT_EQ(std::strlen(e.text), fw::ErrorText::kCapacity - 1);
+  EXPECT_EQ(std::strncmp(e.text, "p: xxx", 6), 0);
+}
+
+// ---- fw::SlotRing ------------------------------------------------------------------------------------------
+
+TEST(SlotRing, SlotsAreFilledAndReadInPlaceInOrderAndAFullRingRefuses) {
+  fw::SlotRing<uint32_t> ring(3);
+  EXPECT_EQ(ring.capacity(), 3u);
+  EXPECT_EQ(ring.peek(), nullptr);  // empty
+  uint32_t* slots[3] = {};
+  for (uint32_t i = 0; i < 3; ++i) {
+    slots[i] = ring.tryAcquire();
+    ASSERT_NE(slots[i], nullptr);
+    *slots[i] = 20 + i;
+    ring.commit();
+  }
+  EXPECT_EQ(ring.size(), 3u);
+  EXPECT_EQ(ring.tryAcquire(), nullptr);  // full
+  for (uint32_t i = 0; i < 3; ++i) {
+    uint32_t* s = ring.peek();
+    ASSERT_EQ(s, slots[i]);  // the very slot the producer filled: nothing was copied
+    EXPECT_EQ(*s, 20 + i);
+    ring.release();
+  }
+  EXPECT_EQ(ring.peek(), nullptr);
+  EXPECT_EQ(ring.tryAcquire(), slots[0]);  // capacity 3 (not a power of two): the storage wraps round
+}
+
+TEST(SlotRing, ForEachSlotVisitsEverySlotAndStopsAtTheFirstFailure) {
+  fw::SlotRing<uint32_t> ring(4);
+  uint32_t n = 0;
+  EXPECT_EQ(ring.forEachSlot([&](uint32_t& v) {
+    v = ++n;
+    return fw::Status::Ok;
+  }),
+            fw::Status::Ok);
+  EXPECT_EQ(n, 4u);
+  n = 0;
+  EXPECT_EQ(ring.forEachSlot([&](uint32_t&) { return ++n == 2 ? fw::Status::NoSpace : fw::Status::Ok; }),
+            fw::Status::NoSpace);
+  EXPECT_EQ(n, 2u);
 }
 
 }  // namespace

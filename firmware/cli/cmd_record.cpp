@@ -88,7 +88,7 @@ int cmdRecord(int argc, char** argv) {
   if (rotate) rc.on_cap = fw::rec::CapPolicy::Rotate, rc.max_files = rotate;
   auto rec = std::make_unique<fw::rec::Recorder>(rc);
   std::unique_ptr<fw::rec::BlackBox> bb;
-  fw::io::IoError err;
+  fw::ErrorText err;
   if (rec->start(out, cam->info(), p, &err) != fw::Status::Ok) {
     std::fprintf(stderr, "backreach record: %s\n", err.text);
     return 1;
@@ -158,7 +158,7 @@ int cmdRecord(int argc, char** argv) {
   std::fputc('\n', stderr);
   const fw::Status rs = rec->stop(&err);
   if (rs != fw::Status::Ok) std::fprintf(stderr, "backreach record: %s\n", err.text);
-  fw::io::IoError berr;
+  fw::ErrorText berr;
   const fw::Status bs = bb ? bb->stop(&berr) : fw::Status::Ok;
   if (bs != fw::Status::Ok) std::fprintf(stderr, "backreach record: black box: %s\n", berr.text);
   const double wall_s = double(wall.nowNs() - t_start) * 1e-9;

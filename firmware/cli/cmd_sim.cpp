@@ -86,11 +86,12 @@ int cmdSim(int argc, char** argv) {
   rt::Pipeline* pipeline = rig.pipeline.get();
   if (cam->startStream() != fw::Status::Ok) return a.fail("simulated camera failed to start"), 1;
   auto phys = std::make_unique<rt::phys::PhysicsStage>();
-  const char* why = nullptr;
+  fw::ErrorText why;
   if (physics) {
     const fw::Status ps = phys->init(pc, &why);
-    if (ps == fw::Status::InvalidArg) return a.fail("physics: %s", why), 2;
-    if (ps != fw::Status::Ok) return a.fail("physics: %s (%s)", why ? why : "init failed", fw::statusName(ps)), 1;
+    if (ps == fw::Status::InvalidArg) return a.fail("physics: %s", why.text), 2;
+    if (ps != fw::Status::Ok)
+      return a.fail("physics: %s (%s)", !why.empty() ? why.text : "init failed", fw::statusName(ps)), 1;
   }
 
   Json j(stdout);

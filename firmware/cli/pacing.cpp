@@ -42,8 +42,8 @@ int SimRig::start(Args& a, uint32_t seed, FramePacer& pacer, rt::PipelineParams&
   frame = std::make_unique<hal::TofFrame>();
   if (frame->reserve(cam->info().width, cam->info().height) != fw::Status::Ok) return a.fail("no memory for a frame"), 1;
   p.camera_to_display = cam->cameraToDisplay();
-  const char* why = nullptr;
-  if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why), 2;
+  fw::ErrorText why;
+  if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why.text), 2;
   pipeline = std::make_unique<rt::Pipeline>(p, pacer.wall());
   if (pipeline->reserveFor(cam->info().width, cam->info().height) != fw::Status::Ok)
     return a.fail("no memory for the pipeline"), 1;
