@@ -21,3 +21,5 @@ endif()
 # The procedure's library on the simulated kiosk (camera, noise, pipeline, installer): the accuracy goal on
 # every architecture (232 frames: sized for emulation).
 backreach_test(test_calib_sim SOURCES test_calib_sim.cpp LIBS fw_calib fw_config drivers_sim)
+# The webcam's pose from head readings at marked stations (synthetic face boxes through the tracker's model).
+backreach_test(test_webcam_pose SOURCES test_webcam_pose.cpp LIBS fw_calib fw_config rt_face drivers_sim)
