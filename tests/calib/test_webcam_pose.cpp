@@ -304,3 +304,28 @@ TEST(WebcamPose, RefusesTheSameReadingsAtEveryStation) {
 }
 
 }  // namespace
+
+namespace {
+
+// Position only, with a configured rotation that looks the wrong way (ry = 0: into the space behind the
+// display): the readings run against the stations, refused rather than fitted with a negative scale.
+TEST(WebcamPose, RefusesPositionOnlyWithAWebcamConfiguredTheWrongWay) {
+  Fixture f;
+  drv::sim::SplitMix64 rng(3);
+  const hal::Vec3 marks[2] = {{0, 0, -0.5f}, {0, 0, -1.2f}};
+  const std::vector<hal::Vec3> sets[2] = {readings(f.truth, marks[0], 45, f.v, rng, f.cal),
+                                          readings(f.truth, marks[1], 45, f.v, rng, f.cal)};
+  std::vector<fw::calib::WebcamStation> st(2);
+  for (uint32_t i = 0; i < 2; ++i) st[i].display_point = marks[i], st[i].head_camera = sets[i];
+  fw::calib::WebcamPoseParams p;
+  p.fit_rotation = false;
+  Solved r;
+  r.st = fw::calib::solveWebcamPose(st, spec(0.0f, 0.20f, 0.0f, 0.0f, 0.0f, 0.0f), p, r.fit, r.why, r.msg);
+  EXPECT_EQ(r.st, fw::Status::InvalidArg);
+  EXPECT_EQ(r.why, WebcamRefusal::Degenerate);
+  EXPECT_NE(std::strstr(r.msg, "ry = 180"), nullptr) << r.msg;
+  // The same readings with the configured pose facing the viewer are accepted.
+  EXPECT_EQ(fw::calib::solveWebcamPose(st, kConfigured, p, r.fit, r.why, r.msg), fw::Status::Ok) << r.msg;
+}
+
+}  // namespace
