@@ -40,6 +40,7 @@ const char* webcamRefusalName(WebcamRefusal r) {
     case WebcamRefusal::ResidualTooLarge: return "residual too large";
     case WebcamRefusal::ScaleOff: return "distances off";
     case WebcamRefusal::Degenerate: return "degenerate readings";
+    case WebcamRefusal::FarFromConfigured: return "far from the configured rotation";
   }
   return "?";
 }
@@ -179,6 +180,11 @@ fw::Status solveWebcamPose(std::span<const WebcamStation> stations, const hal::P
                   "the head readings scatter %.3f m RMS about the fit (at most %.3f m): stand still at each mark, "
                   "facing the display, alone in the webcam's view, and take the readings again",
                   rms, double(p.max_rms_m));
+  if (out.turned_deg > p.max_turn_deg)
+    return refuse(WebcamRefusal::FarFromConfigured, refusal, message,
+                  "the fit turns the webcam %.0f degrees from [webcam.pose] rotation_deg (at most %.0f): measure "
+                  "the rotation again (a webcam on the top edge facing the viewer has ry = 180)",
+                  double(out.turned_deg), double(p.max_turn_deg));
   return fw::Status::Ok;
 }
 

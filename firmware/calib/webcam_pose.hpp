@@ -43,6 +43,7 @@ struct WebcamPoseParams {
   //! stations 0.4 m apart give the tilt and yaw only as well as the head was placed (1 cm across: 2 degrees,
   //! which the 0.8 m from the stations to the webcam turns into 3 cm of position).
   bool fit_rotation = true;
+  float max_turn_deg = 20.0f;     //!< the fitted rotation at most this far from the configured one
 };
 
 enum class WebcamRefusal : uint8_t {
@@ -52,6 +53,7 @@ enum class WebcamRefusal : uint8_t {
   ResidualTooLarge, //!< the readings scatter too much about the fit (the viewer moved, another face)
   ScaleOff,         //!< the tracker's distances are far from the stations' (intrinsics, face model)
   Degenerate,       //!< the readings collapse to a point or a line where the stations do not
+  FarFromConfigured,//!< the fitted rotation is far from the configured one (a wrong rotation_deg)
 };
 const char* webcamRefusalName(WebcamRefusal r);
 

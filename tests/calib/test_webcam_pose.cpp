@@ -326,6 +326,12 @@ TEST(WebcamPose, RefusesPositionOnlyWithAWebcamConfiguredTheWrongWay) {
   EXPECT_NE(std::strstr(r.msg, "ry = 180"), nullptr) << r.msg;
   // The same readings with the configured pose facing the viewer are accepted.
   EXPECT_EQ(fw::calib::solveWebcamPose(st, kConfigured, p, r.fit, r.why, r.msg), fw::Status::Ok) << r.msg;
+  // Fitting the tilt and yaw from that wrong pose would turn it by about 180 degrees: refused too.
+  r.st = fw::calib::solveWebcamPose(st, spec(0.0f, 0.20f, 0.0f, 0.0f, 0.0f, 0.0f), {}, r.fit, r.why, r.msg);
+  EXPECT_EQ(r.st, fw::Status::InvalidArg);
+  EXPECT_EQ(r.why, WebcamRefusal::FarFromConfigured);
+  EXPECT_GT(r.fit.turned_deg, 150.0f);
+  EXPECT_NE(std::strstr(r.msg, "measure the rotation again"), nullptr) << r.msg;
 }
 
 }  // namespace
