@@ -59,7 +59,7 @@ fw::Status solveWebcamPose(std::span<const WebcamStation> stations, const hal::P
   const uint32_t n = static_cast<uint32_t>(stations.size());
   if (n < 2 || n > kMaxWebcamStations)
     return refuse(WebcamRefusal::TooFewReadings, refusal, message,
-                  "%.0f stations: stand at 2 to %.0f marked points (e.g. 0.6 m and 1.0 m on the display's axis)",
+                  "%.0f stations: stand at 2 to %.0f marked points (e.g. 0.5 m and 1.2 m on the display's axis)",
                   double(n), double(kMaxWebcamStations));
   Eigen::Vector3d mean_c[kMaxWebcamStations], disp[kMaxWebcamStations];
   uint32_t total = 0;
@@ -87,7 +87,7 @@ fw::Status solveWebcamPose(std::span<const WebcamStation> stations, const hal::P
   if (sep < p.min_separation_m)
     return refuse(WebcamRefusal::TooClose, refusal, message,
                   "the stations are %.2f m apart, at least %.2f m needed: mark them farther apart "
-                  "(e.g. 0.6 m and 1.0 m from the glass)",
+                  "(e.g. 0.5 m and 1.2 m from the glass)",
                   sep, double(p.min_separation_m));
 
   Eigen::Vector3d cbar = Eigen::Vector3d::Zero(), pbar = Eigen::Vector3d::Zero();

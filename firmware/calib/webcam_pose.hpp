@@ -1,7 +1,7 @@
 // The webcam's pose in display coordinates from the face tracker's head positions at known stations.
 //
 // The installer (the viewer) stands at two or more marked points in front of the display, e.g. on its
-// axis at 0.6 m and 1.0 m from the glass with the point between the eyes level with the display's centre,
+// axis at 0.5 m and 1.2 m from the glass with the point between the eyes level with the display's centre,
 // and looks at the display; at each the face tracker's head positions (camera coordinates, as
 // rt::face::headInCamera reports them: x right, y down, z out of the lens) are collected for a second or
 // two. solveWebcamPose() finds the webcam -> display pose that maps the readings onto the stations by least
