@@ -51,6 +51,17 @@ struct BoardConfig : app::AppConfig {
   const char* gpio_chip = nullptr;        //!< e.g. /dev/gpiochip0, for the heartbeat and LED lines
   uint32_t heartbeat_offset = 0;
   uint32_t led_offset = 1;
+  //! The installer's calibration before the game (start_calibration.hpp; `[calibration]` in the file).
+  struct StartCalibration {
+    bool on_start = false;
+    uint32_t columns = 3, rows = 2;               //!< targets per depth
+    float depth_near_m = 0.0f, depth_far_m = 0.0f;  //!< a depth guide; both 0: on the glass
+    float hold_s = 1.0f;
+    float width_m = 0.0f, height_m = 0.0f;        //!< the targets' area; 0: the display's
+    uint32_t strays = 0;
+    float finger_radius_mm = 9.0f;
+    const char* output = nullptr;                 //!< the calibrated file; null: CONFIG.calibrated
+  } calibration{};
 };
 
 }  // namespace boards

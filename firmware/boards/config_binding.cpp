@@ -83,6 +83,17 @@ BoardConfig boardConfigOf(const fw::config::LoadedConfig& c) {
   b.uvc.intrinsics = s.uvc.intrinsics;
   b.uvc.infrared = static_cast<drv::uvc::Infrared>(s.uvc.infrared);
   b.kinect2.decimate = s.kinect2.decimate;
+  b.calibration.on_start = s.calibration.on_start;
+  b.calibration.columns = s.calibration.columns;
+  b.calibration.rows = s.calibration.rows;
+  b.calibration.depth_near_m = s.calibration.depth_near_m;
+  b.calibration.depth_far_m = s.calibration.depth_far_m;
+  b.calibration.hold_s = s.calibration.hold_s;
+  b.calibration.width_m = s.calibration.width_m;
+  b.calibration.height_m = s.calibration.height_m;
+  b.calibration.strays = s.calibration.strays;
+  b.calibration.finger_radius_mm = s.calibration.finger_radius_mm;
+  b.calibration.output = opt(c.calibration_output);
   // The Kinect v2 is picked by camera.serial, as the USB module is (its serial comes from its commands).
   std::memcpy(b.kinect2.serial, s.usb.serial, std::min(sizeof b.kinect2.serial - 1, sizeof s.usb.serial));
   // Paths: the file's buffers ("" = none).
@@ -143,6 +154,16 @@ BoardSettings settingsOf(const BoardConfig& b) {
   s.uvc.intrinsics = b.uvc.intrinsics;
   s.uvc.infrared = static_cast<BoardSettings::Uvc::Infrared>(b.uvc.infrared);
   s.kinect2.decimate = b.kinect2.decimate;
+  s.calibration.on_start = b.calibration.on_start;
+  s.calibration.columns = b.calibration.columns;
+  s.calibration.rows = b.calibration.rows;
+  s.calibration.depth_near_m = b.calibration.depth_near_m;
+  s.calibration.depth_far_m = b.calibration.depth_far_m;
+  s.calibration.hold_s = b.calibration.hold_s;
+  s.calibration.width_m = b.calibration.width_m;
+  s.calibration.height_m = b.calibration.height_m;
+  s.calibration.strays = b.calibration.strays;
+  s.calibration.finger_radius_mm = b.calibration.finger_radius_mm;
   return s;
 }
 

@@ -79,47 +79,6 @@ constexpr int64_t kPeriod = cfg::kFramePeriodNs;
 using drv::sim::SimInstaller;
 using fw::calib::inversePose;
 
-// Writes `c` to `path` atomically: a temporary file next to it, flushed, then renamed over it.
-bool writeAtomically(const fw::config::LoadedConfig& c, const char* path, char* why, size_t why_chars) {
-  char tmp[600];
-  std::snprintf(tmp, sizeof tmp, "%s.tmp.XXXXXX", path);
-  const int fd = mkstemp(tmp);
-  if (fd < 0) return std::snprintf(why, why_chars, "%s: cannot create: %s", tmp, std::strerror(errno)), false;
-  FILE* f = fdopen(fd, "w");
-  if (f == nullptr) {
-    close(fd);
-    unlink(tmp);
-    return std::snprintf(why, why_chars, "%s: %s", tmp, std::strerror(errno)), false;
-  }
-  std::fprintf(f, "# Written by backreach calibrate (the ToF camera's pose from touched targets).\n");
-  fw::config::writeConfig(c, f);
-  const bool ok = std::fflush(f) == 0 && fsync(fileno(f)) == 0;
-  const int e = errno;
-  if (std::fclose(f) != 0 || !ok) {
-    unlink(tmp);
-    return std::snprintf(why, why_chars, "%s: write failed: %s", tmp, std::strerror(ok ? errno : e)), false;
-  }
-  (void)chmod(tmp, 0644);
-  {
-    // The file must load as the kiosk would load it (what `backreach config check` does) before it takes
-    // the name: a replaced file is never worse than the one it replaced.
-    auto check = std::make_unique<fw::config::LoadedConfig>();
-    fw::config::ConfigError errs[2];
-    uint32_t n_err = 0;
-    if (fw::config::loadConfig(tmp, *check, errs, 2, &n_err) != fw::Status::Ok) {
-      unlink(tmp);
-      return std::snprintf(why, why_chars, "the new configuration does not load back: %s", n_err ? errs[0].text : "?"),
-             false;
-    }
-  }
-  if (std::rename(tmp, path) != 0) {
-    const int re = errno;
-    unlink(tmp);
-    return std::snprintf(why, why_chars, "%s: cannot rename to %s: %s", tmp, path, std::strerror(re)), false;
-  }
-  return true;
-}
-
 struct Display {
   std::unique_ptr<render::HeadlessSurface> surface;
   std::unique_ptr<render::Renderer> renderer;
@@ -447,7 +406,7 @@ int cmdCalibrate(int argc, char** argv) {
   char werr[800] = {};
   bool written = false;
   {
-    written = writeAtomically(*conf, out_path, werr, sizeof werr);
+    written = fw::config::writeConfigAtomically(*conf, out_path, "Written by backreach calibrate (the ToF camera's pose from touched targets).", werr, sizeof werr);
     if (!written) std::fprintf(stderr, "backreach calibrate: %s\n", werr);
     else if (!quiet) std::fprintf(stderr, "calibrate: wrote %s\n", out_path);
   }

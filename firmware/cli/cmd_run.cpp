@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include "firmware/boards/config_binding.hpp"
+#include "firmware/boards/start_calibration.hpp"
 #include "firmware/boards/system.hpp"
 #include "firmware/config/config_file.hpp"
 #include "firmware/config/last_good.hpp"
@@ -375,6 +376,8 @@ int cmdRun(int argc, char** argv) {
   c.config_hash = configHash(*file, c, frames, board_name);
   if (startup->notice[0]) c.status_notice = c.render.notice = startup->notice;
 
+  // [calibration] on_start: the installer's calibration before the game (the game keeps the configured pose).
+  (void)boards::startupCalibration(*file, c, config_path);
   auto b = std::make_unique<boards::System>();
   const char* what = "";
   const fw::Status st = b->init(c, &what);

@@ -20,6 +20,9 @@
 #define TOML_EXCEPTIONS 0
 #define TOML_ENABLE_FORMATTERS 0  // writeConfig prints its own TOML
 #include <toml++/toml.h>
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
@@ -309,6 +312,17 @@ const Key kSchema[] = {
   FW_KEY("output", "snapshot_every", Int, 1, 100'000, "frames", nullptr, board.snapshot_every, "one snapshot every N frames"),
   FW_KEY("output", "contact_sheet", Path, 0, 0, "", nullptr, contact_sheet_path, "a PNG grid of the snapshot frames"),
   FW_KEY("output", "record", Path, 0, 0, "", nullptr, record_path, "record every sensor frame for backreach replay"),
+  FW_KEY("calibration", "on_start", Bool, 0, 0, "", nullptr, board.calibration.on_start, "calibrate the ToF camera's pose before the game (touched targets)"),
+  FW_KEY("calibration", "output", Path, 0, 0, "", nullptr, calibration_output, "the calibrated configuration's file; \"\": FILE.calibrated"),
+  FW_KEY("calibration", "columns", Int, 2, 8, "", nullptr, board.calibration.columns, "targets per depth: columns"),
+  FW_KEY("calibration", "rows", Int, 2, 8, "", nullptr, board.calibration.rows, "targets per depth: rows"),
+  FW_KEY("calibration", "depth_near_m", Number, 0.0, 3.0, "m", nullptr, board.calibration.depth_near_m, "a depth guide's near depth; 0 (both): targets on the glass"),
+  FW_KEY("calibration", "depth_far_m", Number, 0.0, 3.0, "m", nullptr, board.calibration.depth_far_m, "a depth guide's far depth"),
+  FW_KEY("calibration", "hold_s", Number, 0.1, 10.0, "s", nullptr, board.calibration.hold_s, "a fingertip held still this long is taken"),
+  FW_KEY("calibration", "width_m", Number, 0.0, 5.0, "m", nullptr, board.calibration.width_m, "the targets' area; 0: the display's width"),
+  FW_KEY("calibration", "height_m", Number, 0.0, 5.0, "m", nullptr, board.calibration.height_m, "the targets' area; 0: the display's height"),
+  FW_KEY("calibration", "strays", Int, 0, 8, "frames", nullptr, board.calibration.strays, "frames in a row whose fingertip jumps away, dropped without starting the hold over"),
+  FW_KEY("calibration", "finger_radius_mm", Number, 4.0, 30.0, "mm", nullptr, board.calibration.finger_radius_mm, "the fingertip's radius (its end is fitted as a sphere of it)"),
 };
 // clang-format on
 #undef FW_KEY
@@ -751,6 +765,10 @@ void crossCheck(Reader& r, const LoadedConfig& c) {
   if (c.gpio_chip[0] && b.heartbeat_offset == b.led_offset)
     e.add(r.where("health", "led_line"), "health.led_line: the heartbeat and LED lines must differ (both %u)",
           b.led_offset);
+  const BoardSettings::Calibration& cal = b.calibration;
+  if ((cal.depth_near_m > 0 || cal.depth_far_m > 0) && !(cal.depth_near_m > 0 && cal.depth_far_m > cal.depth_near_m))
+    e.add(r.where("calibration", "depth_far_m"), "calibration: a depth guide needs 0 < depth_near_m < depth_far_m "
+          "(both 0: targets on the glass)");
   const char* what = nullptr;
   if (rt::validate(b.pipeline, &what) != fw::Status::Ok)
     e.add(r.where("pipeline", nullptr), "pipeline: %s", what ? what : "parameters out of range");
@@ -954,6 +972,47 @@ const char* keyTypeName(KeyType t) {
     case KeyType::PoseRotation: return "[rx, ry, rz]";
   }
   return "?";
+}
+
+bool writeConfigAtomically(const LoadedConfig& c, const char* path, const char* header, char* why, size_t why_chars) {
+  char tmp[kMaxPathChars + 32];
+  std::snprintf(tmp, sizeof tmp, "%s.tmp.XXXXXX", path);
+  const int fd = mkstemp(tmp);
+  if (fd < 0) return std::snprintf(why, why_chars, "%s: cannot create: %s", tmp, std::strerror(errno)), false;
+  FILE* f = fdopen(fd, "w");
+  if (f == nullptr) {
+    const int e = errno;
+    close(fd);
+    unlink(tmp);
+    return std::snprintf(why, why_chars, "%s: %s", tmp, std::strerror(e)), false;
+  }
+  if (header != nullptr) std::fprintf(f, "# %s\n", header);
+  writeConfig(c, f);
+  const bool ok = std::fflush(f) == 0 && fsync(fileno(f)) == 0;
+  const int e = errno;
+  if (std::fclose(f) != 0 || !ok) {
+    unlink(tmp);
+    return std::snprintf(why, why_chars, "%s: write failed: %s", tmp, std::strerror(ok ? errno : e)), false;
+  }
+  (void)chmod(tmp, 0644);
+  {
+    // The file must load as the kiosk would load it (what `backreach config check` does) before it takes
+    // the name: a replaced file is never worse than the one it replaced.
+    auto check = std::make_unique<LoadedConfig>();
+    ConfigError errs[2];
+    uint32_t n_err = 0;
+    if (loadConfig(tmp, *check, errs, 2, &n_err) != fw::Status::Ok) {
+      unlink(tmp);
+      return std::snprintf(why, why_chars, "the new configuration does not load back: %s", n_err ? errs[0].text : "?"),
+             false;
+    }
+  }
+  if (std::rename(tmp, path) != 0) {
+    const int re = errno;
+    unlink(tmp);
+    return std::snprintf(why, why_chars, "%s: cannot rename to %s: %s", tmp, path, std::strerror(re)), false;
+  }
+  return true;
 }
 
 uint32_t schemaKeyCount() { return static_cast<uint32_t>(sizeof kSchema / sizeof kSchema[0]); }

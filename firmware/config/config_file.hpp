@@ -75,6 +75,19 @@ struct UvcSettings {
 struct Kinect2Settings {
   bool decimate = false;
 };
+//! [calibration]: the installer's calibration at start-up (boards/start_calibration.hpp).
+struct CalibrationSettings {
+  bool on_start = false;      //!< calibrate the ToF camera before the game
+  uint32_t columns = 3;       //!< targets per depth: columns x rows
+  uint32_t rows = 2;
+  float depth_near_m = 0.0f;  //!< a depth guide's two depths behind the glass; both 0: targets on the glass
+  float depth_far_m = 0.0f;
+  float hold_s = 1.0f;        //!< a fingertip held still this long is taken
+  float width_m = 0.0f;       //!< the targets' area; 0: the display's size
+  float height_m = 0.0f;
+  uint32_t strays = 0;        //!< frames in a row whose fingertip jumps away, dropped without a new hold
+  float finger_radius_mm = 9.0f;
+};
 
 //! The board's settings a file holds: the same names and defaults as the board's configuration
 //! (boards::BoardConfig; a boards test checks the defaults field by field), as plain values.
@@ -85,6 +98,7 @@ struct BoardSettings {
   using Usb = UsbSettings;
   using Uvc = UvcSettings;
   using Kinect2 = Kinect2Settings;
+  using Calibration = CalibrationSettings;
   enum class Display : uint8_t { None, Headless, Kms };  //!< app::DisplayOutput order
 
   rt::PipelineParams pipeline{};  //!< its camera_to_display is the board's (tof_to_display)
@@ -112,6 +126,7 @@ struct BoardSettings {
   Usb usb{};
   Uvc uvc{};
   Kinect2 kinect2{};
+  Calibration calibration{};
 };
 
 //! The values of a configuration.
@@ -132,6 +147,7 @@ struct ConfigValues {
   char snapshot_dir[kMaxPathChars] = "";
   char contact_sheet_path[kMaxPathChars] = "";
   char record_path[kMaxPathChars] = "";
+  char calibration_output[kMaxPathChars] = "";  //!< "": FILE.calibrated next to the configuration
 };
 
 //! A loaded configuration: plain values, copied and assigned freely.
@@ -175,5 +191,9 @@ fw::Status parseConfig(const char* text, const char* name, LoadedConfig& out, Co
 //! Writes the effective configuration as TOML, every key of the schema (what `backreach config show`
 //! prints); parsing the text back gives the same values.
 void writeConfig(const LoadedConfig& c, FILE* out);
+//! Writes `c` (every key, after the comment line `header`, which may be null) to `path` atomically: a
+//! temporary file next to it, flushed and synced, loaded back as `backreach config check` loads it, then
+//! renamed over `path`. False with the reason in `why` (the temporary file removed).
+bool writeConfigAtomically(const LoadedConfig& c, const char* path, const char* header, char* why, size_t why_chars);
 
 }  // namespace fw::config

@@ -121,6 +121,16 @@ void expectBoardFieldsEq(const BoardConfig& a, const BoardConfig& b) {
   EXPECT_EQ(a.uvc.infrared, b.uvc.infrared);
   EXPECT_EQ(a.kinect2.decimate, b.kinect2.decimate);
   EXPECT_STREQ(a.kinect2.serial, b.kinect2.serial);
+  EXPECT_EQ(a.calibration.on_start, b.calibration.on_start);
+  EXPECT_EQ(a.calibration.columns, b.calibration.columns);
+  EXPECT_EQ(a.calibration.rows, b.calibration.rows);
+  EXPECT_EQ(a.calibration.depth_near_m, b.calibration.depth_near_m);
+  EXPECT_EQ(a.calibration.depth_far_m, b.calibration.depth_far_m);
+  EXPECT_EQ(a.calibration.hold_s, b.calibration.hold_s);
+  EXPECT_EQ(a.calibration.width_m, b.calibration.width_m);
+  EXPECT_EQ(a.calibration.height_m, b.calibration.height_m);
+  EXPECT_EQ(a.calibration.strays, b.calibration.strays);
+  EXPECT_EQ(a.calibration.finger_radius_mm, b.calibration.finger_radius_mm);
 }
 
 void expectPathEq(const char* a, const char* b, const char* what) {
@@ -145,6 +155,7 @@ TEST(ConfigBinding, TheConfigurationsDefaultsAreTheBoardsFieldByField) {
   expectPathEq(b.snapshot_dir, d.snapshot_dir, "snapshot_dir");
   expectPathEq(b.contact_sheet_path, d.contact_sheet_path, "contact_sheet_path");
   expectPathEq(b.record_path, d.record_path, "record_path");
+  expectPathEq(b.calibration.output, d.calibration.output, "calibration.output");
   // The other way: the board's defaults are the configuration's, written key by key.
   auto e = std::make_unique<LoadedConfig>();
   e->board = boards::settingsOf(d);
@@ -192,7 +203,10 @@ TEST(ConfigBinding, EveryKeySurvivesTheBoardAndBack) {
       "[health]\nwatchdog_device = \"/dev/watchdog1\"\nwatchdog_timeout_s = 30\ngpio_chip = \"/dev/gpiochip2\"\n"
       "heartbeat_line = 7\nled_line = 8\nexecutive_fatal_ms = 6000\nmin_fatal_ms = 4000\n"
       "[output]\nvideo = \"v.y4m\"\nsnapshots = \"snaps\"\nsnapshot_every = 9\ncontact_sheet = \"sheet.png\"\n"
-      "record = \"r.brec\"\n";
+      "record = \"r.brec\"\n"
+      "[calibration]\non_start = true\noutput = \"/var/lib/backreach/calibrated.toml\"\ncolumns = 2\nrows = 3\n"
+      "depth_near_m = 0.2\ndepth_far_m = 0.3\nhold_s = 0.5\nwidth_m = 0.2\n"
+      "height_m = 0.14\nstrays = 1\nfinger_radius_mm = 9.5\n";
   ASSERT_EQ(fw::config::parseConfig(text, "cfg.toml", *a, errors, 8, &n), fw::Status::Ok) << (n ? errors[0].text : "");
   const std::string before = written(*a);
   // Every key of the schema differs from its default (so a key that one direction drops is seen).

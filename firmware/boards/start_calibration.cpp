@@ -1,0 +1,186 @@
+#include "firmware/boards/start_calibration.hpp"
+
+#include <sys/stat.h>
+
+#include <cstdarg>
+#include <cstdio>
+#include <cstring>
+#include <memory>
+
+#include "drivers/posix/posix_clock.hpp"
+#include "drivers/sim/sim_installer.hpp"
+#include "drivers/sim/sim_tof_camera.hpp"
+#include "firmware/calib/calibration.hpp"
+#include "firmware/calib/runner.hpp"
+#include "rt_pipeline/pipeline.hpp"
+
+namespace boards {
+namespace {
+
+constexpr int64_t kPeriod = cfg::kFramePeriodNs;
+// Frames before the procedure gives up whatever happens (its own timeouts end it long before: 20 s per
+// target at most, a few targets).
+constexpr uint32_t kMaxFrames = 40'000;
+
+void log(const char* fmt, ...) __attribute__((format(printf, 1, 2)));
+void log(const char* fmt, ...) {
+  va_list ap;
+  va_start(ap, fmt);
+  std::fputs("backreach run: calibration: ", stderr);
+  std::vfprintf(stderr, fmt, ap);
+  std::fputc('\n', stderr);
+  va_end(ap);
+}
+
+StartCalibrationResult refused(const char* why) {
+  log("refused: %s", why);
+  log("the game starts with the configured camera.pose");
+  return StartCalibrationResult::Refused;
+}
+
+// The same file (same device and inode), or the same name.
+bool sameFile(const char* a, const char* b) {
+  if (a == nullptr || b == nullptr) return false;
+  if (!std::strcmp(a, b)) return true;
+  struct stat sa, sb;
+  return stat(a, &sa) == 0 && stat(b, &sb) == 0 && sa.st_dev == sb.st_dev && sa.st_ino == sb.st_ino;
+}
+
+}  // namespace
+
+StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, const BoardConfig& c,
+                                          const char* config_path) {
+  const BoardConfig::StartCalibration& sc = c.calibration;
+  if (!sc.on_start) return StartCalibrationResult::Off;
+  if (c.tof != BoardConfig::Tof::Sim) {
+    log("not available on this board's camera in this build (run backreach calibrate); the game starts with "
+        "the configured camera.pose");
+    return StartCalibrationResult::Unavailable;
+  }
+  char out_buf[fw::config::kMaxPathChars + 16];
+  const char* out = sc.output;
+  if (out == nullptr) {
+    std::snprintf(out_buf, sizeof out_buf, "%s.calibrated", config_path ? config_path : "backreach");
+    out = out_buf;
+  }
+  if (sameFile(out, config_path)) {
+    log("calibration.output %s is the configuration itself: it is never overwritten; name another file", out);
+    log("the game starts with the configured camera.pose");
+    return StartCalibrationResult::Unavailable;
+  }
+
+  // The targets, checked before any frame.
+  const hal::Pose prior = c.tof_to_display;
+  fw::calib::LayoutParams lp;
+  lp.columns = sc.columns;
+  lp.rows = sc.rows;
+  lp.width_m = sc.width_m > 0 ? sc.width_m : c.display_width_m;
+  lp.height_m = sc.height_m > 0 ? sc.height_m : c.display_height_m;
+  lp.depth_guide = sc.depth_near_m > 0 && sc.depth_far_m > sc.depth_near_m;
+  if (lp.depth_guide) lp.depth_near_m = sc.depth_near_m, lp.depth_far_m = sc.depth_far_m;
+  hal::Vec3 targets[fw::calib::kMaxTargets];
+  const uint32_t n_targets = fw::calib::layoutTargets(lp, targets);
+  if (n_targets == 0) return refused("the target layout does not fit: fewer calibration.columns or rows");
+  fw::calib::ProcedureParams pp;
+  pp.hold_s = sc.hold_s;
+  pp.max_strays = sc.strays;
+  auto proc = std::make_unique<fw::calib::Procedure>(pp, std::span<const hal::Vec3>(targets, n_targets), prior);
+  if (proc->checkLayout() != fw::Status::Ok) return refused(proc->message());
+
+  // The simulated board's camera (the board's noise seed) with the simulated installer's hand.
+  drv::ManualClock clock;
+  auto cam = std::make_unique<drv::sim::SimTofCamera>(c.sim, clock);
+  const hal::TofDeviceInfo info = cam->info();
+  // Every target must be in the camera's view as configured, with room for the hand around it.
+  const hal::Pose disp_to_cam = fw::calib::inversePose(prior);
+  for (uint32_t i = 0; i < n_targets; ++i) {
+    const hal::Vec3 p = disp_to_cam.apply(targets[i]);
+    const float u = p.z > 0 ? info.intrinsics.fx * p.x / p.z + info.intrinsics.cx : -1;
+    const float v = p.z > 0 ? info.intrinsics.fy * p.y / p.z + info.intrinsics.cy : -1;
+    const float m = 0.08f * float(info.width);
+    if (!(u >= m && u <= float(info.width) - m && v >= m && v <= float(info.height) - m)) {
+      char why[fw::calib::kMessageChars];
+      std::snprintf(why, sizeof why, "target %u (%.3f, %.3f, %.3f m) is outside the ToF camera's view as "
+                    "configured; %s", i + 1, double(targets[i].x), double(targets[i].y), double(targets[i].z),
+                    lp.depth_guide ? "use a smaller calibration.width_m / height_m or other depths" : "mount a depth guide behind the display "
+                    "(calibration.depth_near_m, depth_far_m)");
+      return refused(why);
+    }
+  }
+  auto installer = std::make_unique<drv::sim::SimInstaller>();
+  cam->setHandScript(installer.get());
+  auto frame = std::make_unique<hal::TofFrame>();
+  if (frame->reserve(info.width, info.height) != fw::Status::Ok) return refused("no memory for a frame");
+  rt::PipelineParams p = c.pipeline;
+  p.camera_to_display = prior;
+  p.alpha = 0.5f;  // as backreach calibrate: the kiosk's 0.1 erodes the thin end of the finger
+  const char* bad = nullptr;
+  if (rt::validate(p, &bad) != fw::Status::Ok) return refused(bad ? bad : "pipeline parameters");
+  auto pipeline = std::make_unique<rt::Pipeline>(p, clock);
+  if (pipeline->reserveFor(info.width, info.height) != fw::Status::Ok) return refused("no memory for the pipeline");
+  fw::calib::FingertipParams fp;
+  fp.finger_radius_m = fp.band_m = sc.finger_radius_mm * 1e-3f;  // as backreach calibrate --finger-radius-mm
+  fw::calib::Runner runner(*pipeline, *proc, fp, prior);
+  if (cam->startStream() != fw::Status::Ok) return refused("the ToF camera did not start");
+
+  log("%u targets%s; learning the background: keep the hand out of the camera's view", n_targets,
+      lp.depth_guide ? " at two depths" : " on the glass");
+  uint32_t fi = 0;
+  fw::calib::RunStep st;
+  for (; fi < kMaxFrames; ++fi, clock.advanceNs(kPeriod)) {
+    if (cam->poll(*frame) != fw::Status::Ok) continue;
+    if (runner.step(frame->view(), clock.nowNs(), st) != fw::Status::Ok) return refused("the pipeline failed");
+    if (st.learned) break;
+  }
+  installer->aim(fi + 1, proc->target(proc->current()));
+  log("hold a fingertip still at each target for %.1f s", double(pp.hold_s));
+  using E = fw::calib::Procedure::Event;
+  for (++fi, clock.advanceNs(kPeriod); fi < kMaxFrames && !proc->finished(); ++fi, clock.advanceNs(kPeriod)) {
+    if (cam->poll(*frame) != fw::Status::Ok) continue;
+    if (runner.step(frame->view(), clock.nowNs(), st) != fw::Status::Ok) return refused("the pipeline failed");
+    const E ev = st.event;
+    if (ev == E::Taken || ev == E::Retake || ev == E::Done) {
+      const hal::Vec3 m = proc->measured(proc->lastTaken());
+      log("target %u/%u taken (camera %.3f %.3f %.3f m)", proc->lastTaken() + 1, n_targets, double(m.x),
+          double(m.y), double(m.z));
+    }
+    if (ev == E::Retake)
+      log("target %u is far off the others (residual %.1f mm): touch it again", proc->current() + 1,
+          double(proc->fit().worst_mm));
+    if (ev == E::Taken || ev == E::Retake) installer->aim(fi + 1, proc->target(proc->current()));
+  }
+  installer->leave();
+  if (!proc->finished()) return refused("the camera delivered no more frames");
+  if (proc->refusal() != fw::calib::Refusal::None) return refused(proc->message());
+
+  const fw::calib::Fit& fit = proc->fit();
+  const fw::calib::PoseDelta change = fw::calib::poseDelta(fit.camera_to_display, prior);
+  const fw::config::PoseSpec spec = fw::config::specFromPose(fit.camera_to_display);
+  const fw::config::PoseSpec was = fw::config::specFromPose(prior);
+  log("%u targets, RMS residual %.2f mm, worst %.2f mm (target %u), %u retakes, %u frames", fit.pairs,
+      double(fit.rms_mm), double(fit.worst_mm), fit.worst_index + 1, proc->retakes(), fi);
+  log("camera.pose position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]", double(spec.position_m[0]),
+      double(spec.position_m[1]), double(spec.position_m[2]), double(spec.rotation_deg[0]),
+      double(spec.rotation_deg[1]), double(spec.rotation_deg[2]));
+  log("configured  position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]  (moved %.1f mm, turned "
+      "%.2f deg)", double(was.position_m[0]), double(was.position_m[1]), double(was.position_m[2]),
+      double(was.rotation_deg[0]), double(was.rotation_deg[1]), double(was.rotation_deg[2]),
+      double(change.distance_mm), double(change.angle_deg));
+
+  // The written file: the configuration as loaded, the new pose, and no calibration at the next start.
+  auto result = std::make_unique<fw::config::LoadedConfig>(file);
+  result->board.tof_to_display = fit.camera_to_display;
+  result->board.calibration.on_start = false;
+  char why[fw::config::kMaxPathChars * 2 + 128] = {};
+  if (!fw::config::writeConfigAtomically(*result, out, "Written by backreach run's start-up calibration (the ToF "
+                                         "camera's pose from touched targets).", why, sizeof why)) {
+    log("%s", why);
+    log("the game starts with the configured camera.pose");
+    return StartCalibrationResult::Unavailable;
+  }
+  log("wrote %s (calibration.on_start = false there); copy it over the configuration to use the new pose", out);
+  log("the game starts with the configured camera.pose");
+  return StartCalibrationResult::Written;
+}
+
+}  // namespace boards
