@@ -975,8 +975,9 @@ const char* keyTypeName(KeyType t) {
 }
 
 bool writeConfigAtomically(const LoadedConfig& c, const char* path, const char* header, char* why, size_t why_chars) {
-  char tmp[kMaxPathChars + 32];
-  std::snprintf(tmp, sizeof tmp, "%s.tmp.XXXXXX", path);
+  char tmp[1024];
+  if (std::snprintf(tmp, sizeof tmp, "%s.tmp.XXXXXX", path) >= static_cast<int>(sizeof tmp))
+    return std::snprintf(why, why_chars, "%s: the path is too long", path), false;
   const int fd = mkstemp(tmp);
   if (fd < 0) return std::snprintf(why, why_chars, "%s: cannot create: %s", tmp, std::strerror(errno)), false;
   FILE* f = fdopen(fd, "w");
