@@ -22,7 +22,7 @@ endif()
 # every architecture (232 frames: sized for emulation).
 backreach_test(test_calib_sim SOURCES test_calib_sim.cpp LIBS fw_calib fw_config drivers_sim)
 # The start-up calibration (`[calibration] on_start`) of `backreach run` on the simulated board: the written
-# file, config check, the game after it, two refusals (about 110 calibration frames: sized for emulation).
+# file, config check, the game after it, two refusals (127 calibration frames: sized for emulation).
 if(TARGET backreach)
   add_test(NAME start_calibration COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/start_calibration_test.sh
                                           $<TARGET_FILE:backreach> ${CMAKE_CROSSCOMPILING_EMULATOR})

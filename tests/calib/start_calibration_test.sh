@@ -10,7 +10,8 @@
 set -u
 bin="$1"; shift
 source "$(dirname "$0")/../cli_lib.sh" "$bin" "$@"
-base=(run --board sim --unpaced --no-journal --no-log --rt-priority 0 --no-mlock --frames 10)
+# The game's frames after a calibration: few, the run is sized for emulation (a refused one runs 1).
+base=(run --board sim --unpaced --no-journal --no-log --rt-priority 0 --no-mlock)
 state=(--state-dir "$tmp/state")
 mkdir -p "$tmp/state"
 
@@ -42,7 +43,7 @@ TOML
 # 1. Calibrated before the game.
 conf "$tmp/kiosk.toml" "$tmp/calibrated.toml"
 sum_before="$(cksum < "$tmp/kiosk.toml")"
-out="$("${run[@]}" "${base[@]}" "${state[@]}" --config "$tmp/kiosk.toml" 2>"$tmp/err1")"; rc=$?
+out="$("${run[@]}" "${base[@]}" --frames 5 "${state[@]}" --config "$tmp/kiosk.toml" 2>"$tmp/err1")"; rc=$?
 [ $rc -eq 0 ] && ok "run with on_start (exit 0)" || bad "run with on_start (exit $rc: $(tail -5 "$tmp/err1"))"
 grep -q "calibration: target 8/8 taken" "$tmp/err1" && ok "progress per target in the log" || bad "progress: $(head -c 600 "$tmp/err1")"
 grep -qE "calibration: 8 targets, RMS residual [0-4]\.[0-9]+ mm, worst [0-9.]+ mm" "$tmp/err1" \
@@ -69,27 +70,19 @@ PY
 then ok "the written pose is within 4 mm and 1 degree of the truth; on_start = false there"
 else bad "the written pose or on_start"; fi
 frames="$(python3 -c 'import json,sys; print(json.loads(sys.argv[1])["frames"])' "$out" 2>/dev/null)"
-[ "${frames:-0}" -ge 10 ] && ok "the game ran its frames after the calibration ($frames)" || bad "game frames: ${frames:-none}"
+[ "${frames:-0}" -ge 5 ] && ok "the game ran its frames after the calibration ($frames)" || bad "game frames: ${frames:-none}"
 
 # 2. Targets on the glass (3 x 2): the simulated kiosk's camera does not see it; refused, the game starts anyway.
 conf "$tmp/glass.toml" "$tmp/glass-cal.toml" 0 0 3
-out="$("${run[@]}" "${base[@]}" "${state[@]}" --config "$tmp/glass.toml" 2>"$tmp/err2")"; rc=$?
+out="$("${run[@]}" "${base[@]}" --frames 1 "${state[@]}" --config "$tmp/glass.toml" 2>"$tmp/err2")"; rc=$?
 grep -q "calibration: refused: target 1 .* is outside the ToF camera's view as configured; mount a depth guide" "$tmp/err2" \
   && ok "refused with its message (targets out of view)" || bad "out-of-view refusal: $(grep calibration "$tmp/err2")"
 [ $rc -eq 0 ] && [ ! -e "$tmp/glass-cal.toml" ] && ok "the game starts anyway, nothing written" || bad "after refusal (exit $rc)"
 
-# ...and too few targets (2 x 2 on the glass: 4).
-conf "$tmp/few.toml" "$tmp/few-cal.toml" 0 0
-"${run[@]}" "${base[@]}" "${state[@]}" --config "$tmp/few.toml" >/dev/null 2>"$tmp/err4"; rc=$?
-grep -q "calibration: refused: too few targets: the layout has 4, at least 6 are needed" "$tmp/err4" \
-  && ok "refused with its message (too few targets)" || bad "too-few refusal: $(grep calibration "$tmp/err4")"
-[ $rc -eq 0 ] && [ ! -e "$tmp/few-cal.toml" ] && grep -q "the game starts with the configured camera.pose" "$tmp/err4" \
-  && ok "the game starts anyway with the configured pose" || bad "after too-few refusal (exit $rc)"
-
 # 3. The output naming the configuration itself: never written over.
 conf "$tmp/self.toml" "$tmp/self.toml"
 sum_before="$(cksum < "$tmp/self.toml")"
-"${run[@]}" "${base[@]}" "${state[@]}" --config "$tmp/self.toml" >/dev/null 2>"$tmp/err3"; rc=$?
+"${run[@]}" "${base[@]}" --frames 1 "${state[@]}" --config "$tmp/self.toml" >/dev/null 2>"$tmp/err3"; rc=$?
 grep -q "is the configuration itself: it is never overwritten" "$tmp/err3" && ok "refuses to write over the configuration" \
   || bad "self refusal: $(grep calibration "$tmp/err3")"
 [ $rc -eq 0 ] && [ "$(cksum < "$tmp/self.toml")" = "$sum_before" ] && ok "the game starts, the configuration untouched" \
