@@ -23,3 +23,10 @@ endif()
 backreach_test(test_calib_sim SOURCES test_calib_sim.cpp LIBS fw_calib fw_config drivers_sim)
 # The webcam's pose from head readings at marked stations (synthetic face boxes through the tracker's model).
 backreach_test(test_webcam_pose SOURCES test_webcam_pose.cpp LIBS fw_calib fw_config rt_face drivers_sim)
+# The start-up calibration (`[calibration] on_start`) of `backreach run` on the simulated board: the written
+# file, config check, the game after it, two refusals (127 calibration frames: sized for emulation).
+if(TARGET backreach)
+  add_test(NAME start_calibration COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/start_calibration_test.sh
+                                          $<TARGET_FILE:backreach> ${CMAKE_CROSSCOMPILING_EMULATOR})
+  set_tests_properties(start_calibration PROPERTIES TIMEOUT 300 LABELS cli)
+endif()
