@@ -114,8 +114,8 @@ StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, 
   rt::PipelineParams p = c.pipeline;
   p.camera_to_display = prior;
   p.alpha = 0.5f;  // as backreach calibrate: the kiosk's 0.1 erodes the thin end of the finger
-  const char* bad = nullptr;
-  if (rt::validate(p, &bad) != fw::Status::Ok) return refused(bad ? bad : "pipeline parameters");
+  fw::ErrorText bad;
+  if (rt::validate(p, &bad) != fw::Status::Ok) return refused(!bad.empty() ? bad.text : "pipeline parameters");
   auto pipeline = std::make_unique<rt::Pipeline>(p, clock);
   if (pipeline->reserveFor(info.width, info.height) != fw::Status::Ok) return refused("no memory for the pipeline");
   fw::calib::FingertipParams fp;
