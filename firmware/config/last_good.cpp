@@ -91,19 +91,25 @@ Status saveLastGood(const char* path, const char* state_dir, fw::ErrorText* why)
   }
   const std::string dst = std::string(state_dir) + "/" + kLastGoodName;
   if (slurp(dst.c_str(), old) && old == bytes) return Status::Ok;  // already kept
-  const std::string tmp = dst + ".tmp";
+  if (!writeFileAtomically(dst.c_str(), bytes.data(), bytes.size()))
+    return fw::fail(why, Status::IoError, "cannot write %s: %s", dst.c_str(), std::strerror(errno));
+  return Status::Ok;
+}
+
+bool writeFileAtomically(const char* path, const void* data, size_t n) {
+  const std::string tmp = std::string(path) + ".tmp";
   FILE* f = std::fopen(tmp.c_str(), "wb");
   bool ok = f != nullptr;
-  if (ok) ok = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
+  if (ok) ok = std::fwrite(data, 1, n, f) == n;
   if (f) ok = (std::fflush(f) == 0) && ok && fsync(fileno(f)) == 0;
   if (f && std::fclose(f) != 0) ok = false;
-  if (ok) ok = std::rename(tmp.c_str(), dst.c_str()) == 0;
+  if (ok) ok = std::rename(tmp.c_str(), path) == 0;
   if (!ok) {
     const int e = errno;
     (void)std::remove(tmp.c_str());
-    return fw::fail(why, Status::IoError, "cannot write %s: %s", dst.c_str(), std::strerror(e));
+    errno = e;
   }
-  return Status::Ok;
+  return ok;
 }
 
 const char* stateDir(const char* option) {

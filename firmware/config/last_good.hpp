@@ -10,6 +10,7 @@
 // and the start is not a failed one. `backreach config check` still fails on the file.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 
 #include "firmware/base/status.hpp"
@@ -43,6 +44,11 @@ Status loadForStartup(const char* path, const char* state_dir, const char* packa
 //! Keeps the bytes of `path` (a file that loaded and started) as STATE_DIR/last-good.toml, unless the
 //! copy already holds the same bytes. IoError (with `why`) when the directory cannot be written.
 Status saveLastGood(const char* path, const char* state_dir, fw::ErrorText* why);
+
+//! Writes `n` bytes to `path` atomically: PATH.tmp written, flushed and synced, then renamed over `path`, so
+//! a power cut leaves the old file or the new one. False on failure (errno says why; no temporary file is
+//! left). The state directory's files (the last good copy, the run-state record) are written with it.
+bool writeFileAtomically(const char* path, const void* data, size_t n);
 
 //! The state directory to use: `option` when given, else $BACKREACH_STATE_DIR, else kDefaultStateDir
 //! when that directory exists (the package creates it), else null (no last good copy is kept).

@@ -7,6 +7,8 @@
 #include <cstdlib>
 #include <cstring>
 
+#include "firmware/config/last_good.hpp"
+
 namespace fw::config {
 namespace {
 
@@ -23,16 +25,11 @@ bool readLine(const char* path, char* buf, size_t n) {
   return true;
 }
 
-bool writeAtomically(const char* dir, const char* name, const char* text) {
-  char path[512], tmp[520];
-  if (std::snprintf(path, sizeof path, "%s/%s", dir, name) >= static_cast<int>(sizeof path)) return false;
-  std::snprintf(tmp, sizeof tmp, "%s.tmp", path);
-  FILE* f = std::fopen(tmp, "w");
-  if (f == nullptr) return false;
-  const bool ok = std::fputs(text, f) >= 0 && std::fflush(f) == 0;
-  if (std::fclose(f) != 0 || !ok) return std::remove(tmp), false;
-  if (std::rename(tmp, path) != 0) return std::remove(tmp), false;
-  return true;
+// STATE_DIR/run-state := text, atomically (last_good.hpp's writer).
+bool writeRecord(const char* dir, const char* text) {
+  char path[512];
+  if (std::snprintf(path, sizeof path, "%s/%s", dir, kRunStateName) >= static_cast<int>(sizeof path)) return false;
+  return writeFileAtomically(path, text, std::strlen(text));
 }
 
 // The first watchdog under `root` whose bootstatus has WDIOF_CARDRESET.
@@ -107,12 +104,12 @@ Status recordStart(const char* state_dir, uint32_t pid, StartCause& out, const S
   if (!have_dir) return Status::Ok;
   char rec[128];
   std::snprintf(rec, sizeof rec, "running %s %u\n", boot[0] ? boot : "unknown-boot", pid);
-  return writeAtomically(state_dir, kRunStateName, rec) ? Status::Ok : Status::IoError;
+  return writeRecord(state_dir, rec) ? Status::Ok : Status::IoError;
 }
 
 Status recordCleanStop(const char* state_dir) {
   if (state_dir == nullptr || state_dir[0] == '\0') return Status::Ok;
-  return writeAtomically(state_dir, kRunStateName, "stopped\n") ? Status::Ok : Status::IoError;
+  return writeRecord(state_dir, "stopped\n") ? Status::Ok : Status::IoError;
 }
 
 }  // namespace fw::config

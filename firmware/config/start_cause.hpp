@@ -4,7 +4,7 @@
 // hardware watchdogs report (sysfs `bootstatus`, readable while systemd holds the device).
 //
 // The record is one line in STATE_DIR/run-state ("running BOOT_ID PID" while the firmware runs, "stopped"
-// after a clean stop), written to a temporary file and renamed. Start-up and shutdown only: plain stdio.
+// after a clean stop), written to a temporary file, synced and renamed. Start-up and shutdown only: plain stdio.
 #pragma once
 
 #include <cstdint>
