@@ -24,7 +24,17 @@ out="$build/image"
 ti=$(date +%s)
 gadget="$build/bin/backreach-tof-gadget"
 [ -x "$gadget" ] || { echo "system-test: $gadget missing (the arm64 build makes it)"; exit 1; }
-BACKREACH_TOF_GADGET="$gadget" "$repo/image/build-image.sh" "$deb" "$out"
+# The UVC depth camera streams the shared SR305 frames; without them the image has no UVC camera and the
+# agent says the checks are skipped.
+frames="${BACKREACH_DATA_DIR:-$repo/../shared/data}/sr305-hands/20210326-230536"
+uvc=()
+if ls "$frames"/*.pgm >/dev/null 2>&1; then
+  [ -x "$build/bin/backreach-uvc-gadget" ] || { echo "system-test: $build/bin/backreach-uvc-gadget missing"; exit 1; }
+  uvc=(BACKREACH_UVC_GADGET="$build/bin/backreach-uvc-gadget" BACKREACH_UVC_FRAMES="$frames")
+else
+  echo "system-test: no SR305 frames at $frames: the image gets no UVC depth camera (its checks are skipped)"
+fi
+env BACKREACH_TOF_GADGET="$gadget" "${uvc[@]}" "$repo/image/build-image.sh" "$deb" "$out"
 image_s=$(( $(date +%s) - ti ))
 left=$(( budget - ( $(date +%s) - T0 - base_s ) ))
 [ "$left" -gt 120 ] || { echo "system-test: no time left for the virtual kiosk ($left s of $budget s)"; exit 1; }
