@@ -331,6 +331,8 @@ void onSetup(Device& d, const usb_ctrlrequest& r) {
     return stall(d, r);
   }
   if (type != USB_TYPE_CLASS) return stall(d, r);
+  std::printf("uvc-gadget: request %02x %02x value %04x index %04x length %u\n", r.bRequestType, r.bRequest, value,
+              index, length);
   const uint8_t intf = index & 0xff, selector = value >> 8;
   if (intf == kVcIntf && selector == kVcErrorCode && r.bRequest == kGetCur && !(index >> 8)) {
     const uint8_t code = 0x06;  // invalid control: the only control request this device stalls is an unknown one
@@ -427,12 +429,24 @@ int main(int argc, char** argv) {
   }
   std::thread streamer([&] { streamLoop(*d); });
   d->streamer = streamer.native_handle();
+  // ep0 at a real-time priority (the streamer keeps the default one): gadgetfs keeps the data of a control OUT
+  // request (SET_CUR) until this thread reads it, and dummy_hcd completes that request at once, so the host's
+  // next request (GET_CUR) may arrive before the read; it is then stalled. A camera's controller answers within
+  // the bus's timing; so must this thread, on an emulated machine whose firmware keeps the CPU busy.
+  sched_param sp{};
+  sp.sched_priority = 90;
+  if (const int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp))
+    std::printf("uvc-gadget: no real-time priority for ep0 (%s): control requests may be stalled\n", std::strerror(e));
 
   usb_gadgetfs_event events[5];
   for (;;) {
     const ssize_t n = read(d->ep0, events, sizeof events);
     if (n < 0) {
-      if (errno == EINTR || errno == EIDRM || errno == EAGAIN) continue;
+      // EIDRM: a request was replaced by the host's next one; EL2HLT: one left unanswered was stalled.
+      if (errno == EINTR || errno == EIDRM || errno == EAGAIN || errno == EL2HLT) {
+        if (errno != EINTR) std::printf("uvc-gadget: ep0: %s\n", std::strerror(errno));
+        continue;
+      }
       std::printf("uvc-gadget: ep0 read: %s\n", std::strerror(errno));
       break;
     }

@@ -194,6 +194,7 @@ if [ -x /usr/lib/backreach-vm/uvc-gadget.sh ]; then
   vnode=$(uvc_node)
   check "UVC depth camera enumerated, bound by uvcvideo" "$(lsusb -d 1209:b7c1 2>&1 | head -1); node ${vnode:-none}; gadget unit $(systemctl is-active backreach-uvc-gadget); $(dmesg | grep -i 'uvcvideo' | tail -2 | cut -c1-120 | paste -sd';')" \
     test -n "$vnode"
+  [ -n "$vnode" ] || journalctl -b --no-pager -n 30 -u backreach-uvc-gadget | sed 's/^/BR LOG /' >&3
   if [ -n "$vnode" ]; then
     check "service user may open $vnode" "$(stat -c '%G %a' "$vnode" 2>&1)" as_user test -r "$vnode" -a -w "$vnode"
   fi
@@ -202,6 +203,7 @@ if [ -x /usr/lib/backreach-vm/uvc-gadget.sh ]; then
   hands=$(grep -o '"frames_with_hand": *[0-9]*' /run/uvc1.json | grep -o '[0-9]*$')
   check "backreach tof over uvcvideo: 15 Z16 frames" "rc $rc, frames with a hand ${hands:-?}: $(grep -v '^{"seq"' /run/uvc1.err | tail -3 | paste -sd' ' | cut -c1-260)" \
     test $rc -eq 0
+  [ $rc -eq 0 ] || journalctl -b --no-pager -n 30 -u backreach-uvc-gadget | sed 's/^/BR LOG /' >&3
   # Unplugged and replugged while streaming: the gadget's unit stopped (the device leaves the bus) and started.
   rm -f /run/uvc2.rc
   ( as_user timeout 200 backreach tof "${uvc_args[@]}" --frames 40 --timeout 180 >/run/uvc2.json 2>/run/uvc2.err
