@@ -3,11 +3,11 @@
 # package installed by apt (image/build-image.sh; the Debian base comes from its cache), boots it in
 # qemu-system-aarch64 and runs the checks (image/vm.py test). Usage: image/system-test.sh [BUILD_DIR]
 # (default build-arm64, already built). The whole run is bounded by BACKREACH_SYSTEM_TEST_BUDGET seconds
-# (default 720); a cold base cache adds its build time, reported separately.
+# (default 960); a cold base cache adds its build time, reported separately.
 set -euo pipefail
 repo="$(cd "$(dirname "$0")/.." && pwd)"
 build="$(realpath "${1:-$repo/build-arm64}")"
-budget="${BACKREACH_SYSTEM_TEST_BUDGET:-720}"
+budget="${BACKREACH_SYSTEM_TEST_BUDGET:-960}"
 T0=$(date +%s)
 for tool in mmdebstrap qemu-system-aarch64 sfdisk mkfs.ext4; do
   command -v "$tool" >/dev/null || { echo "system-test: $tool missing (toolchains/install-deps.sh)"; exit 1; }

@@ -42,6 +42,7 @@ class Qmp:
                 time.sleep(0.2)
         self.s.settimeout(30)
         self.buf = b""
+        self.events = []  # asynchronous events (WATCHDOG, RESET...), read while waiting for a command's answer
         self._read()  # greeting
         self.cmd("qmp_capabilities")
 
@@ -60,6 +61,8 @@ class Qmp:
             r = self._read()
             if "return" in r or "error" in r:
                 return r
+            if "event" in r:
+                self.events.append(r)
 
 
 def read_ppm(path):
@@ -216,8 +219,25 @@ def run(a, qemu, qmp_path, ctl_path, serial, out):
     done = None
     log_lines = []
     ready_deadline = T0 + a.ready_timeout
+    reset_at = None  # the agent hung the machine for the hardware watchdog (BR RESET)
+    watchdog_seen = None
+    last_poll = 0.0
     while True:
         now = time.monotonic()
+        if reset_at is not None and watchdog_seen is None and now - last_poll > 2:
+            last_poll = now
+            try:
+                qmp.cmd("query-status")  # collects the events sent meanwhile
+            except OSError:
+                pass
+            for e in qmp.events:
+                if e.get("event") == "WATCHDOG":
+                    watchdog_seen = now - reset_at
+                    act = e.get("data", {}).get("action", "?")
+                    ok = act == "reset"
+                    results.append((ok, f"hardware watchdog: QEMU's i6300esb fired (QMP WATCHDOG action {act}) {watchdog_seen:.1f} s after the hang"))
+                    log(f"{'ok  ' if ok else 'FAIL'} {results[-1][1]}")
+                    break
         if qemu.poll() is not None:
             log(f"qemu exited ({qemu.returncode})")
             break
@@ -270,9 +290,15 @@ def run(a, qemu, qmp_path, ctl_path, serial, out):
                 ctl.setblocking(True)
                 ctl.sendall(f"SHOT {'ok' if ok else 'FAIL'} {desc}\n".encode())
                 ctl.setblocking(False)
+            elif kind == "RESET":
+                reset_at = time.monotonic()
+                log(f"the agent hangs the machine for the hardware watchdog: {rest}")
             elif kind == "DONE":
                 done = int(rest or "1")
         if done is not None:
+            if reset_at is not None and watchdog_seen is None:
+                results.append((False, "hardware watchdog: no QMP WATCHDOG event after the hang"))
+                log("FAIL " + results[-1][1])
             break
     try:
         qmp.cmd("quit")

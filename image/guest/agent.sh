@@ -49,6 +49,27 @@ check "backreach is active" "$(systemctl is-active backreach)" active
 failed=$(systemctl list-units --state=failed --no-legend --plain | awk '{print $1}' | paste -sd' ')
 check "no failed units" "${failed:-none}" test -z "$failed"
 
+# After the hardware watchdog's reset (check 10 of the boot before): what the boot after it must show, then done.
+MARK=/var/lib/backreach-vm/reset-check
+if [ -e "$MARK" ]; then
+  fails=$(( fails + $(cat "$MARK" 2>/dev/null || echo 1) ))
+  rm -f "$MARK"
+  bs=$(cat /sys/class/watchdog/watchdog0/bootstatus 2>/dev/null)
+  check "hardware watchdog: this boot reports the card's reset" "watchdog0 $(cat /sys/class/watchdog/watchdog0/identity 2>/dev/null) bootstatus ${bs:-?}" \
+    test $(( ${bs:-0} & 32 )) -ne 0
+  has_cause() { journalctl -b -u backreach -o cat | grep -q 'start cause:'; }
+  wait_for 60 has_cause
+  cause=$(journalctl -b -u backreach -o cat | grep -m1 'start cause:' | cut -c1-260)
+  check "hardware watchdog: the firmware logs the start cause after the reset" "$cause" \
+    bash -c '[[ "$0" == *"previous boot"* && "$0" == *"watchdog reset"* ]]' "$cause"
+  boots=$(journalctl --list-boots --no-pager 2>/dev/null | wc -l)
+  check "persistent journal: the boot that hung is kept" "$boots boots; its last firmware line: $(journalctl -b -1 -u backreach -o cat -n 1 --no-pager 2>/dev/null | cut -c1-120)" \
+    bash -c '[ "$0" -ge 2 ] && [ -n "$(journalctl -b -1 -u backreach -o cat -n 1 --no-pager 2>/dev/null)" ]' "$boots"
+  kill "$status_watch" 2>/dev/null
+  say DONE "$fails"
+  exit 0
+fi
+
 # 2. The service user and the devices its udev rules give it (and nothing else).
 pid=$(prop MainPID)
 user=$(ps -o user= -p "$pid" 2>/dev/null | tr -d ' ')
@@ -221,6 +242,53 @@ if [ -x /usr/lib/backreach-vm/uvc-gadget.sh ]; then
   [ "$rc" = 0 ] && [ "${reconnects:-0}" -ge 1 ] || journalctl -b --no-pager -n 25 -u backreach-uvc-gadget | sed 's/^/BR LOG /' >&3
 else
   say CHECK skip "UVC depth camera gadget" "skipped: no UVC gadget in this image (no SR305 frames at build)"
+fi
+
+# 9. The webcam on a real V4L2 driver: vivid (the kernel's virtual video test driver) as the viewer-facing
+# camera; `backreach run --webcam` opens it by V4L2 as the service user (its own state folder, no log, no
+# journal, normal priority, beside the running service), streams it through the face tracker and counts it.
+# vivid shows a test pattern: frames, no face (the tracker keeps the default viewing position).
+if modprobe vivid n_devs=1 node_types=0x1 2>/dev/null; then
+  vivid_node() {
+    local n
+    for n in /sys/class/video4linux/video*; do
+      [ "$(cat "$n/name" 2>/dev/null)" = vivid-000-vid-cap ] && { echo "/dev/$(basename "$n")"; return 0; }
+    done
+    return 1
+  }
+  wait_for 30 vivid_node
+  cam=$(vivid_node)
+  install -d -o backreach -g backreach /run/webcam-check
+  as_user timeout 300 backreach run --board sim --webcam "${cam:-/dev/null}" --frames 100 --unpaced --no-log --no-journal \
+    --rt-priority 0 --no-mlock --no-physics --state-dir /run/webcam-check --quiet >/run/webcam.out 2>/run/webcam.err; rc=$?
+  line=$(grep -m1 "webcam ${cam:-none}:" /run/webcam.err)
+  wframes=$(grep -o '[0-9]* frames' <<<"$line" | head -1 | cut -d' ' -f1)
+  check "webcam: backreach run streams vivid over V4L2" "${cam:-no vivid capture node}; rc $rc: ${line:-$(tail -2 /run/webcam.err | paste -sd' ' | cut -c1-200)}" \
+    test $rc -eq 0 -a "${wframes:-0}" -ge 10
+else
+  say CHECK skip "webcam on vivid" "skipped: the kernel has no vivid module"
+fi
+
+# 10. The hardware watchdog: the whole machine hangs (a kernel crash, with the kernel's own reboot on panic
+# turned off), so nothing kicks the i6300esb that systemd holds, and it resets the machine. Its timeout is
+# first lowered through systemd (RuntimeWatchdogUSec) so the reset comes within a bounded wait. The boot after
+# it runs this agent again, which finds the mark and makes the checks above; the host sees QEMU's WATCHDOG event.
+if [ -e /sys/class/watchdog/watchdog0 ] && ls -l /proc/1/fd 2>/dev/null | grep -q /dev/watchdog0; then
+  busctl set-property org.freedesktop.systemd1 /org/freedesktop/systemd1 org.freedesktop.systemd1.Manager \
+    RuntimeWatchdogUSec t 10000000; rc=$?
+  sleep 2
+  wd_timeout=$(cat /sys/class/watchdog/watchdog0/timeout 2>/dev/null)
+  check "hardware watchdog: systemd sets its timeout to 10 s" "busctl rc $rc, watchdog0 timeout ${wd_timeout:-?} s" \
+    test $rc -eq 0 -a "${wd_timeout:-0}" -le 20
+  mkdir -p "$(dirname "$MARK")"
+  echo "$fails" > "$MARK"
+  kill "$status_watch" 2>/dev/null
+  say RESET "a kernel crash with the reboot on panic off; watchdog0 timeout ${wd_timeout:-?} s"
+  journalctl --sync 2>/dev/null
+  sync
+  sysctl -qw kernel.panic=0
+  echo c > /proc/sysrq-trigger
+  sleep 600  # not reached: the machine is reset
 fi
 
 kill "$status_watch" 2>/dev/null
