@@ -288,7 +288,8 @@ bool configureEndpoint(Device& d, bool on) {
 }
 
 void reply(Device& d, const void* p, size_t n, uint16_t w_length) {
-  if (write(d.ep0, p, n < w_length ? n : w_length) < 0) std::printf("uvc-gadget: ep0 reply: %s\n", std::strerror(errno));
+  const ssize_t w = write(d.ep0, p, n < w_length ? n : w_length);
+  std::printf("uvc-gadget:   reply %zu of %zu bytes: %s\n", w < 0 ? size_t{0} : size_t(w), n, w < 0 ? std::strerror(errno) : "ok");
 }
 void ack(Device& d) {
   if (read(d.ep0, nullptr, 0) < 0) std::printf("uvc-gadget: ep0 ack: %s\n", std::strerror(errno));
@@ -302,6 +303,8 @@ void stall(Device& d, const usb_ctrlrequest& r) {
 void onSetup(Device& d, const usb_ctrlrequest& r) {
   const uint16_t value = r.wValue, index = r.wIndex, length = r.wLength;
   const uint8_t type = r.bRequestType & USB_TYPE_MASK;
+  std::printf("uvc-gadget: request %02x %02x value %04x index %04x length %u\n", r.bRequestType, r.bRequest, value,
+              index, length);
   if (type == USB_TYPE_STANDARD) {
     if (r.bRequest == USB_REQ_GET_DESCRIPTOR && (value >> 8) == USB_DT_STRING) {
       const unsigned i = value & 0xff;
@@ -331,8 +334,6 @@ void onSetup(Device& d, const usb_ctrlrequest& r) {
     return stall(d, r);
   }
   if (type != USB_TYPE_CLASS) return stall(d, r);
-  std::printf("uvc-gadget: request %02x %02x value %04x index %04x length %u\n", r.bRequestType, r.bRequest, value,
-              index, length);
   const uint8_t intf = index & 0xff, selector = value >> 8;
   if (intf == kVcIntf && selector == kVcErrorCode && r.bRequest == kGetCur && !(index >> 8)) {
     const uint8_t code = 0x06;  // invalid control: the only control request this device stalls is an unknown one
@@ -343,7 +344,8 @@ void onSetup(Device& d, const usb_ctrlrequest& r) {
     case kSetCur: {
       uint8_t in[64] = {};
       const ssize_t n = read(d.ep0, in, length < sizeof in ? length : sizeof in);  // the data stage, acked
-      if (n < 0) return (void)std::printf("uvc-gadget: SET_CUR data: %s\n", std::strerror(errno));
+      std::printf("uvc-gadget:   SET_CUR data %zd bytes%s%s\n", n, n < 0 ? ": " : "", n < 0 ? std::strerror(errno) : "");
+      if (n < 0) return;
       normalise(d, d.probe);
       if (selector == kVsCommit) startStream(d);
       return;

@@ -213,7 +213,7 @@ if [ -x /usr/lib/backreach-vm/uvc-gadget.sh ]; then
   }
   wait_for 90 uvc_node
   vnode=$(uvc_node)
-  check "UVC depth camera enumerated, bound by uvcvideo" "$(lsusb -d 1209:b7c1 2>&1 | head -1); node ${vnode:-none}; gadget unit $(systemctl is-active backreach-uvc-gadget); $(dmesg | grep -i 'uvcvideo' | tail -2 | cut -c1-120 | paste -sd';')" \
+  check "UVC depth camera enumerated, bound by uvcvideo" "$(timeout 20 lsusb -d 1209:b7c1 2>&1 | head -1); node ${vnode:-none}; gadget unit $(systemctl is-active backreach-uvc-gadget); $(dmesg | grep -i 'uvcvideo' | tail -2 | cut -c1-120 | paste -sd';')" \
     test -n "$vnode"
   [ -n "$vnode" ] || journalctl -b --no-pager -n 30 -u backreach-uvc-gadget | sed 's/^/BR LOG /' >&3
   if [ -n "$vnode" ]; then
