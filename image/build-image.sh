@@ -111,17 +111,17 @@ if [ -n "${BACKREACH_TOF_GADGET:-}" ]; then
   chroot "$root" systemctl enable backreach-tof-gadget.service >/dev/null 2>&1
   log "USB ToF gadget: $BACKREACH_TOF_GADGET"
 fi
-# The UVC depth camera as a gadget of the guest (BACKREACH_UVC_GADGET: the arm64 build's backreach-uvc-gadget;
+# The UVC depth camera as a USB/IP device of the guest (BACKREACH_UVC_CAMERA: the arm64 build's backreach-uvc-camera;
 # BACKREACH_UVC_FRAMES: a folder of 16-bit PGM depth frames in millimetres, the shared SR305 recordings).
-if [ -n "${BACKREACH_UVC_GADGET:-}" ]; then
-  ls "${BACKREACH_UVC_FRAMES:?BACKREACH_UVC_GADGET needs BACKREACH_UVC_FRAMES}"/*.pgm >/dev/null
-  install -D -m 0755 "$BACKREACH_UVC_GADGET" "$root/usr/lib/backreach-vm/backreach-uvc-gadget"
-  install -D -m 0755 "$here/guest/uvc-gadget.sh" "$root/usr/lib/backreach-vm/uvc-gadget.sh"
+if [ -n "${BACKREACH_UVC_CAMERA:-}" ]; then
+  ls "${BACKREACH_UVC_FRAMES:?BACKREACH_UVC_CAMERA needs BACKREACH_UVC_FRAMES}"/*.pgm >/dev/null
+  install -D -m 0755 "$BACKREACH_UVC_CAMERA" "$root/usr/lib/backreach-vm/backreach-uvc-camera"
+  install -D -m 0755 "$here/guest/uvc-camera.sh" "$root/usr/lib/backreach-vm/uvc-camera.sh"
   install -d "$root/usr/lib/backreach-vm/sr305"
   install -m 0644 "$BACKREACH_UVC_FRAMES"/*.pgm "$root/usr/lib/backreach-vm/sr305/"
-  install -D -m 0644 "$here/guest/backreach-uvc-gadget.service" "$root/etc/systemd/system/backreach-uvc-gadget.service"
-  chroot "$root" systemctl enable backreach-uvc-gadget.service >/dev/null 2>&1
-  log "UVC depth camera gadget: $BACKREACH_UVC_GADGET, $(ls "$BACKREACH_UVC_FRAMES"/*.pgm | wc -l) frames from $BACKREACH_UVC_FRAMES"
+  install -D -m 0644 "$here/guest/backreach-uvc-camera.service" "$root/etc/systemd/system/backreach-uvc-camera.service"
+  chroot "$root" systemctl enable backreach-uvc-camera.service >/dev/null 2>&1
+  log "UVC depth camera: $BACKREACH_UVC_CAMERA, $(ls "$BACKREACH_UVC_FRAMES"/*.pgm | wc -l) frames from $BACKREACH_UVC_FRAMES"
 fi
 # The configuration passes the firmware's own check (the arm64 binary, through qemu-user).
 chroot "$root" /usr/bin/backreach config check /etc/backreach/backreach.toml >/dev/null

@@ -29,8 +29,8 @@ gadget="$build/bin/backreach-tof-gadget"
 frames="${BACKREACH_DATA_DIR:-$repo/../shared/data}/sr305-hands/20210326-230536"
 uvc=()
 if ls "$frames"/*.pgm >/dev/null 2>&1; then
-  [ -x "$build/bin/backreach-uvc-gadget" ] || { echo "system-test: $build/bin/backreach-uvc-gadget missing"; exit 1; }
-  uvc=(BACKREACH_UVC_GADGET="$build/bin/backreach-uvc-gadget" BACKREACH_UVC_FRAMES="$frames")
+  [ -x "$build/bin/backreach-uvc-camera" ] || { echo "system-test: $build/bin/backreach-uvc-camera missing"; exit 1; }
+  uvc=(BACKREACH_UVC_CAMERA="$build/bin/backreach-uvc-camera" BACKREACH_UVC_FRAMES="$frames")
 else
   echo "system-test: no SR305 frames at $frames: the image gets no UVC depth camera (its checks are skipped)"
 fi

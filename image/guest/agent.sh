@@ -199,10 +199,10 @@ else
   say CHECK skip "USB ToF gadget" "skipped: no gadget in this image (BACKREACH_TOF_GADGET unset at build)"
 fi
 
-# 8. A UVC depth camera as a real USB device: a gadgetfs device on dummy_hcd's second UDC
-# (backreach-uvc-gadget.service) streaming the shared SR305 frames as Z16 over bulk; the guest's own uvcvideo
+# 8. A UVC depth camera as a real USB device: a USB/IP device on the guest's vhci_hcd
+# (backreach-uvc-camera.service) streaming the shared SR305 frames as Z16 over bulk; the guest's own uvcvideo
 # binds to it and the firmware's UVC driver finds its V4L2 node by USB ids in sysfs, as the service user.
-if [ -x /usr/lib/backreach-vm/uvc-gadget.sh ]; then
+if [ -x /usr/lib/backreach-vm/uvc-camera.sh ]; then
   uvc_node() {  # the capture node uvcvideo made for 1209:b7c1 (the first of its nodes; the other is metadata)
     local n
     for n in $(ls -d /sys/class/video4linux/video* 2>/dev/null | sort -V); do
@@ -213,9 +213,9 @@ if [ -x /usr/lib/backreach-vm/uvc-gadget.sh ]; then
   }
   wait_for 90 uvc_node
   vnode=$(uvc_node)
-  check "UVC depth camera enumerated, bound by uvcvideo" "$(timeout 20 lsusb -d 1209:b7c1 2>&1 | head -1); node ${vnode:-none}; gadget unit $(systemctl is-active backreach-uvc-gadget); $(dmesg | grep -i 'uvcvideo' | tail -2 | cut -c1-120 | paste -sd';')" \
+  check "UVC depth camera enumerated, bound by uvcvideo" "$(timeout 20 lsusb -d 1209:b7c1 2>&1 | head -1); node ${vnode:-none}; camera unit $(systemctl is-active backreach-uvc-camera); $(dmesg | grep -i 'uvcvideo' | tail -2 | cut -c1-120 | paste -sd';')" \
     test -n "$vnode"
-  [ -n "$vnode" ] || journalctl -b --no-pager -n 30 -u backreach-uvc-gadget | sed 's/^/BR LOG /' >&3
+  [ -n "$vnode" ] || journalctl -b --no-pager -n 30 -u backreach-uvc-camera | sed 's/^/BR LOG /' >&3
   if [ -n "$vnode" ]; then
     check "service user may open $vnode" "$(stat -c '%G %a' "$vnode" 2>&1)" as_user test -r "$vnode" -a -w "$vnode"
   fi
@@ -224,24 +224,24 @@ if [ -x /usr/lib/backreach-vm/uvc-gadget.sh ]; then
   hands=$(grep -o '"frames_with_hand": *[0-9]*' /run/uvc1.json | grep -o '[0-9]*$')
   check "backreach tof over uvcvideo: 15 Z16 frames" "rc $rc, frames with a hand ${hands:-?}: $(grep -v '^{"seq"' /run/uvc1.err | tail -3 | paste -sd' ' | cut -c1-260)" \
     test $rc -eq 0
-  [ $rc -eq 0 ] || journalctl -b --no-pager -n 30 -u backreach-uvc-gadget | sed 's/^/BR LOG /' >&3
-  # Unplugged and replugged while streaming: the gadget's unit stopped (the device leaves the bus) and started.
+  [ $rc -eq 0 ] || journalctl -b --no-pager -n 30 -u backreach-uvc-camera | sed 's/^/BR LOG /' >&3
+  # Unplugged and replugged while streaming: the camera's unit stopped (the device leaves the bus) and started.
   rm -f /run/uvc2.rc
   ( as_user timeout 200 backreach tof "${uvc_args[@]}" --frames 40 --timeout 180 >/run/uvc2.json 2>/run/uvc2.err
     echo $? > /run/uvc2.rc ) &
   wait_for 120 bash -c '[ "$(grep -c "\"seq\"" /run/uvc2.json 2>/dev/null)" -ge 5 ]'
   before=$(grep -c '"seq"' /run/uvc2.json 2>/dev/null)
-  systemctl stop backreach-uvc-gadget
+  systemctl stop backreach-uvc-camera
   sleep 3
-  systemctl start backreach-uvc-gadget
+  systemctl start backreach-uvc-camera
   wait_for 200 test -e /run/uvc2.rc
   rc=$(cat /run/uvc2.rc 2>/dev/null || echo none)
   reconnects=$(grep -o 'reconnects [0-9]*' /run/uvc2.err | tail -1 | cut -d' ' -f2)
   check "UVC camera unplugged and replugged: the driver recovers" "rc $rc, unplugged after $before frames, reconnects ${reconnects:-?}: $(tail -2 /run/uvc2.err | paste -sd' ' | cut -c1-220)" \
     test "$rc" = 0 -a "${reconnects:-0}" -ge 1
-  [ "$rc" = 0 ] && [ "${reconnects:-0}" -ge 1 ] || journalctl -b --no-pager -n 25 -u backreach-uvc-gadget | sed 's/^/BR LOG /' >&3
+  [ "$rc" = 0 ] && [ "${reconnects:-0}" -ge 1 ] || journalctl -b --no-pager -n 25 -u backreach-uvc-camera | sed 's/^/BR LOG /' >&3
 else
-  say CHECK skip "UVC depth camera gadget" "skipped: no UVC gadget in this image (no SR305 frames at build)"
+  say CHECK skip "UVC depth camera" "skipped: no UVC camera in this image (no SR305 frames at build)"
 fi
 
 # 9. The webcam on a real V4L2 driver: vivid (the kernel's virtual video test driver) as the viewer-facing

@@ -6,14 +6,14 @@
 set -eu
 G=/sys/kernel/config/usb_gadget/tof
 FFS=/dev/usb-ffs/tof
-udc() { ls /sys/class/udc | head -1; }  # dummy_udc.0
+udc() { ls /sys/class/udc | head -1; }
 case "${1:-run}" in
   unplug) echo "" > "$G/UDC"; exit 0 ;;
   replug) udc > "$G/UDC"; exit 0 ;;
   run) ;;
   *) echo "usage: $0 [run|unplug|replug]" >&2; exit 2 ;;
 esac
-modprobe dummy_hcd num=2  # two UDCs: this gadget on the first, the UVC depth camera (uvc-gadget.sh) on the second
+modprobe dummy_hcd
 modprobe libcomposite
 modprobe usb_f_fs
 mountpoint -q /sys/kernel/config || mount -t configfs none /sys/kernel/config
