@@ -263,8 +263,11 @@ if modprobe vivid n_devs=1 node_types=0x1 2>/dev/null; then
     --rt-priority 0 --no-mlock --no-physics --state-dir /run/webcam-check --quiet >/run/webcam.out 2>/run/webcam.err; rc=$?
   line=$(grep -m1 "webcam ${cam:-none}:" /run/webcam.err)
   wframes=$(grep -o '[0-9]* frames' <<<"$line" | head -1 | cut -d' ' -f1)
+  werrors=$(grep -o '[0-9]* camera errors' <<<"$line" | cut -d' ' -f1)
+  wfailed=$(grep -o '[0-9]* failed opens' <<<"$line" | cut -d' ' -f1)
+  # An unpaced run of 100 frames lasts a few seconds under emulation: a handful of webcam frames at its 30 fps.
   check "webcam: backreach run streams vivid over V4L2" "${cam:-no vivid capture node}; rc $rc: ${line:-$(tail -2 /run/webcam.err | paste -sd' ' | cut -c1-200)}" \
-    test $rc -eq 0 -a "${wframes:-0}" -ge 10
+    test $rc -eq 0 -a "${wframes:-0}" -ge 3 -a "${werrors:-1}" -eq 0 -a "${wfailed:-1}" -eq 0
 else
   say CHECK skip "webcam on vivid" "skipped: the kernel has no vivid module"
 fi
