@@ -265,7 +265,8 @@ void startStream(Device& d) {
 // The answer to a control transfer: its IN data, or a stall (status -EPIPE).
 struct Answer {
   bool stall = false;
-  std::vector<uint8_t> data;
+  uint8_t data[512] = {};  // the longest answer is the configuration (about 150 bytes)
+  size_t n = 0;
 };
 
 Answer control(Device& d, const uint8_t* setup, const uint8_t* out, size_t out_n) {
@@ -273,7 +274,11 @@ Answer control(Device& d, const uint8_t* setup, const uint8_t* out, size_t out_n
   const uint16_t value = static_cast<uint16_t>(setup[2] | setup[3] << 8), index = static_cast<uint16_t>(setup[4] | setup[5] << 8),
                  length = static_cast<uint16_t>(setup[6] | setup[7] << 8);
   Answer a;
-  auto give = [&](const uint8_t* p, size_t n) { a.data.assign(p, p + (n < length ? n : length)); };
+  auto give = [&](const uint8_t* p, size_t n) {
+    a.n = n < length ? n : length;
+    if (a.n > sizeof a.data) a.n = sizeof a.data;
+    std::memcpy(a.data, p, a.n);
+  };
   std::printf("uvc-camera: request %02x %02x value %04x index %04x length %u\n", type, req, value, index, length);
   if ((type & USB_TYPE_MASK) == USB_TYPE_STANDARD) {
     switch (req) {
@@ -436,8 +441,8 @@ bool serve(Device& d) {
           const Answer a = control(d, h.setup, out.data(), out.size());
           if (a.stall) std::printf("uvc-camera:   stalled\n");
           const bool in = dir == 1;
-          const size_t n = a.stall || !in ? 0 : a.data.size();
-          if (!retSubmit(d, seq, a.stall ? -EPIPE : 0, a.data.data(), n, a.stall ? 0 : in ? n : out.size())) return false;
+          const size_t n = a.stall || !in ? 0 : a.n;
+          if (!retSubmit(d, seq, a.stall ? -EPIPE : 0, a.data, n, a.stall ? 0 : in ? n : out.size())) return false;
         } else if (ep == (kEpIn & 0x0f) && dir == 1) {
           d.bulk.push_back({seq, len});
         } else {
