@@ -227,7 +227,7 @@ if [ -x /usr/lib/backreach-vm/uvc-camera.sh ]; then
   [ $rc -eq 0 ] || journalctl -b --no-pager -n 30 -u backreach-uvc-camera | sed 's/^/BR LOG /' >&3
   # Unplugged and replugged while streaming: the camera's unit stopped (the device leaves the bus) and started.
   rm -f /run/uvc2.rc
-  ( as_user timeout 200 backreach tof "${uvc_args[@]}" --frames 40 --timeout 180 >/run/uvc2.json 2>/run/uvc2.err
+  ( as_user timeout 200 backreach tof "${uvc_args[@]}" --frames 200 --timeout 180 >/run/uvc2.json 2>/run/uvc2.err
     echo $? > /run/uvc2.rc ) &
   wait_for 120 bash -c '[ "$(grep -c "\"seq\"" /run/uvc2.json 2>/dev/null)" -ge 5 ]'
   before=$(grep -c '"seq"' /run/uvc2.json 2>/dev/null)
