@@ -3,7 +3,7 @@
 // Memory: init() reserves the ring (libusb_alloc_transfer structs and one contiguous buffer carved into
 // `transfers` pieces); nothing of ours is allocated afterwards. libusb itself allocates on the I/O thread:
 // libusb_get_device_list/open on each connect attempt, and (libusb 1.0.26) one calloc of the usbfs URB per
-// libusb_submit_transfer; tests/usb_tof measures it. The consumer's thread never enters libusb.
+// libusb_submit_transfer; tests/drivers/usb_tof measures it. The consumer's thread never enters libusb.
 //
 // Threads: every method on the driver's I/O thread; transfer callbacks run inside pump()/stopStreaming().
 #pragma once

@@ -1,6 +1,6 @@
 // The USB ToF module's vendor protocol (PROTOCOL.md in this folder is the reference): control requests,
 // the device-info block and the frame header on the bulk IN stream. Encoders are here too: the device side
-// (the emulator in tests/usb_tof) and the host side share one definition of every byte.
+// (the emulator in tests/drivers/usb_tof) and the host side share one definition of every byte.
 //
 // All multi-byte fields are little-endian on the wire. The decoders copy field by field from the byte
 // buffer (no casts of packed structs), so they are correct on any host; the plane payload is copied

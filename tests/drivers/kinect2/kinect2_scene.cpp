@@ -1,4 +1,4 @@
-#include "tests/kinect2/kinect2_scene.hpp"
+#include "tests/drivers/kinect2/kinect2_scene.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,5 +1,5 @@
 // Glue to the reference decoder: only its public processor interface is used.
-#include "tests/kinect2/reference_oracle.hpp"
+#include "tests/drivers/kinect2/reference_oracle.hpp"
 
 #include <cstring>
 

@@ -18,7 +18,7 @@
 #include "drivers/kinect2/depth_decoder.hpp"
 #include "drivers/kinect2/kinect2_camera.hpp"
 #include "drivers/posix/posix_clock.hpp"
-#include "tests/kinect2/kinect2_emulator.hpp"
+#include "tests/drivers/kinect2/kinect2_emulator.hpp"
 
 // ---- Heap accounting of this thread (the consumer's), including calls from shared libraries ---------------
 extern "C" {

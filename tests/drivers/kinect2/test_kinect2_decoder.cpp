@@ -10,8 +10,8 @@
 
 #include "drivers/kinect2/depth_decoder.hpp"
 #include "tests/alloc_counter/alloc_counter.hpp"
-#include "tests/kinect2/kinect2_scene.hpp"
-#include "tests/kinect2/reference_oracle.hpp"
+#include "tests/drivers/kinect2/kinect2_scene.hpp"
+#include "tests/drivers/kinect2/reference_oracle.hpp"
 
 using namespace kinect2;
 using kinect2_test::Scene;

@@ -1,4 +1,4 @@
-#include "tests/kinect2/kinect2_emulator.hpp"
+#include "tests/drivers/kinect2/kinect2_emulator.hpp"
 
 #include <errno.h>
 #include <linux/ioctl.h>
@@ -13,7 +13,7 @@
 #include "drivers/kinect2/command_channel.hpp"
 #include "drivers/kinect2/iso_assembler.hpp"
 #include "drivers/kinect2/usb3_link.hpp"
-#include "tests/kinect2/kinect2_scene.hpp"
+#include "tests/drivers/kinect2/kinect2_scene.hpp"
 
 namespace emu {
 

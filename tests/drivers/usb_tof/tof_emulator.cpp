@@ -1,5 +1,5 @@
 #include "tests/reserved_frame.hpp"
-#include "tests/usb_tof/tof_emulator.hpp"
+#include "tests/drivers/usb_tof/tof_emulator.hpp"
 
 #include <errno.h>
 #include <linux/ioctl.h>

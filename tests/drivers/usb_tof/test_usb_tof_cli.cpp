@@ -18,7 +18,7 @@
 
 #include "firmware/cli/commands.hpp"
 #include "tests/cli_capture.hpp"
-#include "tests/usb_tof/tof_emulator.hpp"
+#include "tests/drivers/usb_tof/tof_emulator.hpp"
 
 namespace {
 

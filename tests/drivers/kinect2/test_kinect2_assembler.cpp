@@ -9,7 +9,7 @@
 
 #include "drivers/kinect2/iso_assembler.hpp"
 #include "tests/alloc_counter/alloc_counter.hpp"
-#include "tests/kinect2/kinect2_stream.hpp"
+#include "tests/drivers/kinect2/kinect2_stream.hpp"
 
 using namespace kinect2;
 using kinect2_test::feedSubPacket;

@@ -7,8 +7,8 @@
 
 #include "drivers/kinect2/depth_stream.hpp"
 #include "tests/alloc_counter/alloc_counter.hpp"
-#include "tests/kinect2/kinect2_scene.hpp"
-#include "tests/kinect2/kinect2_stream.hpp"
+#include "tests/drivers/kinect2/kinect2_scene.hpp"
+#include "tests/drivers/kinect2/kinect2_stream.hpp"
 
 using namespace kinect2;
 

@@ -7,8 +7,8 @@
 
 #include "drivers/kinect2/depth_decoder.hpp"
 #include "drivers/kinect2/iso_assembler.hpp"
-#include "tests/kinect2/kinect2_scene.hpp"
-#include "tests/kinect2/kinect2_stream.hpp"
+#include "tests/drivers/kinect2/kinect2_scene.hpp"
+#include "tests/drivers/kinect2/kinect2_stream.hpp"
 
 namespace {
 

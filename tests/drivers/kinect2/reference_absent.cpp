@@ -1,5 +1,5 @@
 // Built when the reference sources are absent: the oracle reports itself unavailable.
-#include "tests/kinect2/reference_oracle.hpp"
+#include "tests/drivers/kinect2/reference_oracle.hpp"
 
 namespace kinect2_oracle {
 bool available() { return false; }

@@ -20,7 +20,7 @@
 #include "tests/reserved_frame.hpp"
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/usb_tof/usb_tof_camera.hpp"
-#include "tests/usb_tof/tof_emulator.hpp"
+#include "tests/drivers/usb_tof/tof_emulator.hpp"
 
 // ---- Heap accounting of this thread, including calls from shared libraries (libusb, the preload) ---------
 // The executable's malloc family interposes the C library's for every shared object; the real allocator is

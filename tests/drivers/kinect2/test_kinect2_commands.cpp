@@ -10,7 +10,7 @@
 
 #include "drivers/kinect2/command_channel.hpp"
 #include "drivers/kinect2/usb3_link.hpp"
-#include "tests/kinect2/kinect2_scene.hpp"
+#include "tests/drivers/kinect2/kinect2_scene.hpp"
 
 using namespace kinect2;
 
