@@ -48,16 +48,16 @@ backreach_test(test_kinect2_stream SOURCES test_kinect2_stream.cpp
 # The driver with the real libusb against the emulated sensor under umockdev (commands, isochronous stream,
 # faults; cmake/Umockdev.cmake), each executable one ctest entry (the emulated bus is set up once a process).
 set(_cli ${CMAKE_SOURCE_DIR}/firmware/cli)
-backreach_umockdev_test(test_kinect2_emulated SOURCES test_kinect2_emulated.cpp kinect2_emulator.cpp
+backreach_umockdev_test(test_kinect2_emulated SOURCES test_kinect2_emulated.cpp kinect2_emulator.cpp ../usbfs_emulator.cpp
                         LIBS drivers_kinect2 kinect2_test_scene drivers_posix
                         TIMEOUT 300 ONE_ENTRY kinect2_emulated LABELS unit usb SKIP_REGEX KINECT2_EMULATION_UNAVAILABLE)
 # `backreach tof --driver kinect2` against the emulated sensor, in-process (the command's sources compiled in).
 backreach_umockdev_test(test_kinect2_cli
-                        SOURCES test_kinect2_cli.cpp kinect2_emulator.cpp ${_cli}/cmd_tof.cpp ${_cli}/options.cpp ${_cli}/report.cpp
+                        SOURCES test_kinect2_cli.cpp kinect2_emulator.cpp ../usbfs_emulator.cpp ${_cli}/cmd_tof.cpp ${_cli}/options.cpp ${_cli}/report.cpp
                         ${_cli}/pacing.cpp ${_cli}/camera_counters.cpp
                         LIBS drivers_kinect2 drivers_usb_tof drivers_uvc_depth drivers_sim drivers_posix rt_pipeline kinect2_test_scene
                         TIMEOUT 300 ONE_ENTRY kinect2_cli LABELS cli usb SKIP_REGEX KINECT2_EMULATION_UNAVAILABLE)
 # `backreach run --board kiosk` (tof.driver = "kinect2") against the emulated sensor, then --record / replay.
-backreach_umockdev_test(test_run_kinect2_kiosk SOURCES test_run_kinect2_kiosk.cpp kinect2_emulator.cpp
+backreach_umockdev_test(test_run_kinect2_kiosk SOURCES test_run_kinect2_kiosk.cpp kinect2_emulator.cpp ../usbfs_emulator.cpp
                         LIBS backreach_cli kinect2_test_scene
                         TIMEOUT 300 ONE_ENTRY kinect2_run_kiosk LABELS cli usb SKIP_REGEX KINECT2_EMULATION_UNAVAILABLE)

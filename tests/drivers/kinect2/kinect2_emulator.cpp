@@ -1,10 +1,7 @@
 #include "tests/drivers/kinect2/kinect2_emulator.hpp"
 
 #include <errno.h>
-#include <linux/ioctl.h>
 #include <linux/usbdevice_fs.h>
-#include <time.h>
-#include <umockdev.h>
 
 #include <cstdint>
 #include <cstdio>
@@ -20,9 +17,6 @@ namespace emu {
 namespace k2 = kinect2;
 
 namespace {
-
-constexpr const char* kDevNode = "/dev/bus/usb/001/001";
-constexpr const char* kSysPath = "/sys/devices/usb1";
 
 // The sysfs record libusb enumerates: a SuperSpeed device 045e:pppp with one configuration of two vendor
 // interfaces, as the sensor has them: 0 with bulk IN 0x81, bulk OUT 0x02 (commands) and bulk IN 0x83
@@ -60,7 +54,8 @@ uint32_t rd32(const uint8_t* p) { return p[0] | (uint32_t{p[1]} << 8) | (uint32_
 
 }  // namespace
 
-Kinect2Emulator::Kinect2Emulator(const Kinect2EmulatorConfig& config) : config_(config) {
+Kinect2Emulator::Kinect2Emulator(const Kinect2EmulatorConfig& config)
+    : UsbfsEmulator(RemoveRecord::No), config_(config) {
   params_ = kinect2_test::typicalParams();
   const kinect2_test::Rays rays = kinect2_test::makeRays(params_);
   p0_ = kinect2_test::makeP0Answer(11);
@@ -83,56 +78,29 @@ Kinect2Emulator::Kinect2Emulator(const Kinect2EmulatorConfig& config) : config_(
   }
   tx_.reserve(std::size_t{k2::kSubPacketBytes} * k2::kImagesPerFrame);
 
-  testbed_ = umockdev_testbed_new();
-  if (testbed_ == nullptr) {
-    std::snprintf(error_, sizeof error_, "umockdev_testbed_new failed");
-    return;
-  }
-  handler_ = umockdev_ioctl_base_new();
-  g_signal_connect_after(handler_, "handle-ioctl", G_CALLBACK(&Kinect2Emulator::handleIoctlThunk), this);
-  GError* err = nullptr;
-  if (!umockdev_testbed_attach_ioctl(testbed_, kDevNode, handler_, &err)) {
-    std::snprintf(error_, sizeof error_, "attach_ioctl: %s", err ? err->message : "?");
-    if (err) g_error_free(err);
-    return;
-  }
   char rec[2048];
   sysfsRecord(config_.product_id, rec, sizeof rec);
-  if (!umockdev_testbed_add_from_string(testbed_, rec, &err)) {
-    std::snprintf(error_, sizeof error_, "add_from_string: %s", err ? err->message : "?");
-    if (err) g_error_free(err);
-    return;
-  }
-  ok_ = true;
+  attach(rec);
 }
 
 Kinect2Emulator::~Kinect2Emulator() {
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    for (Urb& u : done_) umockdev_ioctl_data_unref(u.data);
-    for (Urb& u : bulk_in_) umockdev_ioctl_data_unref(u.data);
-    for (Urb& u : iso_) umockdev_ioctl_data_unref(u.data);
-    for (Urb& u : control_) umockdev_ioctl_data_unref(u.data);
-    done_.clear();
-    bulk_in_.clear();
-    iso_.clear();
-    control_.clear();
-  }
-  if (testbed_ != nullptr) (void)umockdev_testbed_detach_ioctl(testbed_, kDevNode, nullptr);
-  if (handler_ != nullptr) g_object_unref(handler_);
-  if (testbed_ != nullptr) g_object_unref(testbed_);
-}
-
-int64_t Kinect2Emulator::nowNs() const {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return int64_t{ts.tv_sec} * 1'000'000'000 + ts.tv_nsec;
+  detach();
+  std::lock_guard<std::mutex> lock(mutex_);
+  release(bulk_in_);
+  release(iso_);
+  release(control_);
 }
 
 void Kinect2Emulator::clearLink() {
   stats_.isoch_delay_ns = -1;
   stats_.u1_enabled = stats_.u2_enabled = false;
   link_log_.clear();
+}
+
+void Kinect2Emulator::clearStream() {
+  answers_.clear();
+  packets_.clear();
+  next_packet_ = 0;
 }
 
 std::vector<uint32_t> Kinect2Emulator::linkLog() const {
@@ -144,248 +112,106 @@ Kinect2EmulatorStats Kinect2Emulator::stats() const {
   std::lock_guard<std::mutex> lock(mutex_);
   Kinect2EmulatorStats s = stats_;
   s.depth_alt = alt_;
+  s.claims = counters_.claims;
+  s.port_resets = counters_.port_resets;
+  s.unplugged_reaps = counters_.unplugged_reaps;
   return s;
 }
 
-namespace {
-// The isochronous packet descriptors follow the URB in the client's memory (same process: written in place).
-usbdevfs_iso_packet_desc* isoDescs(UMockdevIoctlData* d) {
-  auto* client = reinterpret_cast<usbdevfs_urb*>(static_cast<uintptr_t>(d->client_addr));
-  return client->iso_frame_desc;
-}
-void failIso(UMockdevIoctlData* d, int status) {
-  const auto* urb = reinterpret_cast<const usbdevfs_urb*>(d->data);
-  usbdevfs_iso_packet_desc* desc = isoDescs(d);
-  for (int i = 0; i < urb->number_of_packets; ++i) {
-    desc[i].actual_length = 0;
-    desc[i].status = static_cast<unsigned int>(status);
-  }
-}
-}  // namespace
-
-void Kinect2Emulator::unplugAndRemove() {
-  unplug();
-  // The kernel's uevent, as libusb's hotplug monitor sees it (umockdev's netlink emulation).
-  if (ok_) umockdev_testbed_uevent(testbed_, kSysPath, "remove");
+void Kinect2Emulator::onUnplug() {
+  endAll(bulk_in_, -ESHUTDOWN);
+  endAll(iso_, -ESHUTDOWN);
+  endAll(control_, -ESHUTDOWN);
+  clearStream();
 }
 
-void Kinect2Emulator::replugAndAdd() {
-  replug();
-  if (ok_) umockdev_testbed_uevent(testbed_, kSysPath, "add");
+void Kinect2Emulator::onReplug() {
+  clearLink();
+  alt_ = 0;
 }
 
-void Kinect2Emulator::unplug() {
-  std::lock_guard<std::mutex> lock(mutex_);
-  present_ = false;
-  streaming_ = false;
-  for (std::deque<Urb>* q : {&bulk_in_, &iso_, &control_}) {
-    for (Urb& u : *q) {
-      u.status = -ESHUTDOWN;
-      u.actual = 0;
-      if (q == &iso_) failIso(u.data, -ESHUTDOWN);
-      done_.push_back(u);
-    }
-    q->clear();
-  }
-  answers_.clear();
-  packets_.clear();
-  next_packet_ = 0;
-}
-
-void Kinect2Emulator::replug() {
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    clearLink();
-    present_ = true;
-    streaming_ = false;
-    stalled_ = false;
-    alt_ = 0;
-  }
-}
-
-void Kinect2Emulator::stall() {
-  std::lock_guard<std::mutex> lock(mutex_);
-  stalled_ = true;
+void Kinect2Emulator::onPortReset() {
+  clearLink();  // a port reset takes the link back to its defaults
+  alt_ = 0;
+  clearStream();
 }
 
 void Kinect2Emulator::resetFaults() {
-  pending_cmd_timeouts_ = 0;
-  pending_drop_ = 0;
-  pending_short_ = 0;
-  pending_miss_ = 0;
-  pending_footer_ = 0;
+  pending_cmd_timeouts_.clear();
+  pending_drop_.clear();
+  pending_short_.clear();
+  pending_miss_.clear();
+  pending_footer_.clear();
   std::lock_guard<std::mutex> lock(mutex_);
-  for (Urb& u : done_) umockdev_ioctl_data_unref(u.data);
-  for (Urb& u : bulk_in_) umockdev_ioctl_data_unref(u.data);
-  for (Urb& u : iso_) umockdev_ioctl_data_unref(u.data);
-  for (Urb& u : control_) umockdev_ioctl_data_unref(u.data);
-  done_.clear();
-  bulk_in_.clear();
-  iso_.clear();
-  control_.clear();
+  resetBase();
+  release(bulk_in_);
+  release(iso_);
+  release(control_);
   clearLink();
-  pending_ctl_timeouts_ = 0;
-  pending_ctl_stalls_ = 0;
-  answers_.clear();
-  packets_.clear();
-  next_packet_ = 0;
-  present_ = true;
-  streaming_ = false;
-  stalled_ = false;
+  pending_ctl_timeouts_.clear();
+  pending_ctl_stalls_.clear();
+  clearStream();
   alt_ = 0;
   stats_ = Kinect2EmulatorStats{};
 }
 
-int Kinect2Emulator::handleIoctlThunk(UMockdevIoctlBase*, UMockdevIoctlClient* client, void* self) {
-  return static_cast<Kinect2Emulator*>(self)->handleIoctl(client) ? TRUE : FALSE;
+bool Kinect2Emulator::onSetInterface(const usbdevfs_setinterface& si) {
+  if (si.interface != 1 || si.altsetting > 1) return false;
+  alt_ = static_cast<uint8_t>(si.altsetting);
+  ++stats_.alt_settings;
+  link_log_.push_back(0x100u << 16 | alt_);
+  return true;
 }
 
-void Kinect2Emulator::completeReap(UMockdevIoctlClient* client, UMockdevIoctlData* arg, Urb& u) {
-  auto* urb = reinterpret_cast<usbdevfs_urb*>(u.data->data);
-  urb->status = u.status;
-  urb->actual_length = u.actual;
-  UMockdevIoctlData* ptr = umockdev_ioctl_data_resolve(arg, 0, sizeof(void*), nullptr);
-  umockdev_ioctl_data_set_ptr(ptr, 0, u.data);
-  umockdev_ioctl_client_complete(client, 0, 0);
-  umockdev_ioctl_data_unref(ptr);
-  umockdev_ioctl_data_unref(u.data);
-}
-
-bool Kinect2Emulator::handleIoctl(UMockdevIoctlClient* client) {
-  const unsigned long request = umockdev_ioctl_client_get_request(client);
-  UMockdevIoctlData* arg = umockdev_ioctl_client_get_arg(client);
-  std::lock_guard<std::mutex> lock(mutex_);
-  auto gone = [&] {
-    umockdev_ioctl_client_complete(client, -1, ENODEV);
-    return true;
-  };
-  switch (request) {
-    case USBDEVFS_GET_CAPABILITIES: {
-      if (!present_) return gone();
-      UMockdevIoctlData* d = umockdev_ioctl_data_resolve(arg, 0, sizeof(uint32_t), nullptr);
-      const uint32_t caps = USBDEVFS_CAP_NO_PACKET_SIZE_LIM | USBDEVFS_CAP_REAP_AFTER_DISCONNECT;
-      std::memcpy(d->data, &caps, sizeof caps);
-      umockdev_ioctl_client_complete(client, 0, 0);
-      umockdev_ioctl_data_unref(d);
-      return true;
-    }
-    case USBDEVFS_CLAIMINTERFACE:
-    case USBDEVFS_RELEASEINTERFACE:
-    case USBDEVFS_CLEAR_HALT:
-    case USBDEVFS_RESETEP:
-      if (!present_) return gone();
-      if (request == USBDEVFS_CLAIMINTERFACE) ++stats_.claims;
-      umockdev_ioctl_client_complete(client, 0, 0);
-      return true;
-    case USBDEVFS_SETINTERFACE: {
-      if (!present_) return gone();
-      UMockdevIoctlData* d = umockdev_ioctl_data_resolve(arg, 0, sizeof(usbdevfs_setinterface), nullptr);
-      usbdevfs_setinterface si{};
-      std::memcpy(&si, d->data, sizeof si);
-      umockdev_ioctl_data_unref(d);
-      if (si.interface != 1 || si.altsetting > 1) {
-        umockdev_ioctl_client_complete(client, -1, EINVAL);
-        return true;
-      }
-      alt_ = static_cast<uint8_t>(si.altsetting);
-      ++stats_.alt_settings;
-      link_log_.push_back(0x100u << 16 | alt_);
-      umockdev_ioctl_client_complete(client, 0, 0);
-      return true;
-    }
-    case USBDEVFS_RESET:
-      if (!present_) return gone();
-      ++stats_.port_resets;
-      clearLink();  // a port reset takes the link back to its defaults
-      streaming_ = false;
-      stalled_ = false;
-      alt_ = 0;
-      answers_.clear();
-      packets_.clear();
-      next_packet_ = 0;
-      umockdev_ioctl_client_complete(client, 0, 0);
-      return true;
-    case USBDEVFS_SUBMITURB: {
-      if (!present_) return gone();
-      Urb u;
-      u.data = umockdev_ioctl_data_resolve(arg, 0, sizeof(usbdevfs_urb), nullptr);
-      if (u.data == nullptr) {
-        umockdev_ioctl_client_complete(client, -1, EFAULT);
-        return true;
-      }
-      const auto* urb = reinterpret_cast<const usbdevfs_urb*>(u.data->data);
-      if (urb->type == USBDEVFS_URB_TYPE_BULK && urb->endpoint == k2::kCommandOutEndpoint) {
-        handleCommand(static_cast<const uint8_t*>(urb->buffer), static_cast<std::size_t>(urb->buffer_length));
-        u.status = 0;
-        u.actual = urb->buffer_length;
-        done_.push_back(u);
-      } else if (urb->type == USBDEVFS_URB_TYPE_BULK && urb->endpoint == k2::kCommandInEndpoint) {
-        bulk_in_.push_back(u);
-      } else if (urb->type == USBDEVFS_URB_TYPE_CONTROL && urb->endpoint == 0 && urb->buffer_length >= 8) {
-        handleControl(u);
-      } else if (urb->type == USBDEVFS_URB_TYPE_ISO && urb->endpoint == k2::kDepthIsoEndpoint && alt_ == 1 &&
-                 urb->number_of_packets > 0) {
-        ++stats_.iso_urbs;
-        iso_.push_back(u);
-      } else {
-        umockdev_ioctl_data_unref(u.data);
-        umockdev_ioctl_client_complete(client, -1, EINVAL);
-        return true;
-      }
-      umockdev_ioctl_client_complete(client, 0, 0);
-      return true;
-    }
-    case USBDEVFS_REAPURB:
-    case USBDEVFS_REAPURBNDELAY: {
-      if (!done_.empty()) {
-        Urb u = done_.front();
-        done_.pop_front();
-        if (u.status == -ESHUTDOWN) ++stats_.unplugged_reaps;
-        completeReap(client, arg, u);
-        return true;
-      }
-      if (present_ && !bulk_in_.empty() && fillBulkIn(bulk_in_.front())) {
-        Urb u = bulk_in_.front();
-        bulk_in_.pop_front();
-        completeReap(client, arg, u);
-        return true;
-      }
-      if (present_ && !iso_.empty() && fillIso(iso_.front())) {
-        Urb u = iso_.front();
-        iso_.pop_front();
-        completeReap(client, arg, u);
-        return true;
-      }
-      if (!present_) ++stats_.unplugged_reaps;
-      umockdev_ioctl_client_complete(client, -1, present_ ? EAGAIN : ENODEV);
-      return true;
-    }
-    case USBDEVFS_DISCARDURB: {
-      const unsigned long addr = reinterpret_cast<unsigned long>(*reinterpret_cast<void**>(arg->data));
-      for (std::deque<Urb>* q : {&bulk_in_, &iso_, &control_}) {
-        for (auto it = q->begin(); it != q->end(); ++it) {
-          if (it->data->client_addr != addr) continue;
-          Urb u = *it;
-          q->erase(it);
-          u.status = -ENOENT;
-          u.actual = 0;
-          if (q == &iso_) {
-            failIso(u.data, -ENOENT);
-            ++stats_.iso_discards;
-          } else {
-            ++stats_.bulk_discards;
-          }
-          done_.push_back(u);
-          umockdev_ioctl_client_complete(client, 0, 0);
-          return true;
-        }
-      }
-      umockdev_ioctl_client_complete(client, -1, EINVAL);
-      return true;
-    }
-    default:
-      return false;  // unknown to this device: umockdev answers ENOTTY
+bool Kinect2Emulator::onSubmit(Urb& u) {
+  const usbdevfs_urb* urb = u.urb();
+  if (urb->type == USBDEVFS_URB_TYPE_BULK && urb->endpoint == k2::kCommandOutEndpoint) {
+    handleCommand(static_cast<const uint8_t*>(urb->buffer), static_cast<std::size_t>(urb->buffer_length));
+    u.status = 0;
+    u.actual = urb->buffer_length;
+    done_.push_back(u);
+  } else if (urb->type == USBDEVFS_URB_TYPE_BULK && urb->endpoint == k2::kCommandInEndpoint) {
+    bulk_in_.push_back(u);
+  } else if (urb->type == USBDEVFS_URB_TYPE_CONTROL && urb->endpoint == 0 && urb->buffer_length >= 8) {
+    handleControl(u);
+  } else if (urb->type == USBDEVFS_URB_TYPE_ISO && urb->endpoint == k2::kDepthIsoEndpoint && alt_ == 1 &&
+             urb->number_of_packets > 0) {
+    ++stats_.iso_urbs;
+    iso_.push_back(u);
+  } else {
+    return false;
   }
+  return true;
+}
+
+bool Kinect2Emulator::reapPending(Urb& out) {
+  std::deque<Urb>* q = nullptr;
+  if (!bulk_in_.empty() && fillBulkIn(bulk_in_.front())) {
+    q = &bulk_in_;
+  } else if (!iso_.empty() && fillIso(iso_.front())) {
+    q = &iso_;
+  } else {
+    return false;
+  }
+  out = q->front();
+  q->pop_front();
+  return true;
+}
+
+UsbfsEmulator::Discard Kinect2Emulator::onDiscard(unsigned long client_addr) {
+  Urb u;
+  if (take(iso_, client_addr, u)) {
+    failIsoPackets(u, -ENOENT);
+    ++stats_.iso_discards;
+  } else if (take(bulk_in_, client_addr, u) || take(control_, client_addr, u)) {
+    ++stats_.bulk_discards;
+  } else {
+    return Discard::NotFound;
+  }
+  u.status = -ENOENT;
+  u.actual = 0;
+  done_.push_back(u);
+  return Discard::Ended;
 }
 
 void Kinect2Emulator::handleCommand(const uint8_t* d, std::size_t n) {
@@ -395,8 +221,7 @@ void Kinect2Emulator::handleCommand(const uint8_t* d, std::size_t n) {
   ++stats_.commands;
   const uint32_t seq = rd32(d + 4), max_answer = rd32(d + 8), cmd = rd32(d + 12);
   const uint32_t param = n >= k2::kCommandHeaderBytes + 4 ? rd32(d + 20) : 0;
-  if (pending_cmd_timeouts_.load() > 0) {
-    pending_cmd_timeouts_.fetch_sub(1);
+  if (pending_cmd_timeouts_.take()) {
     return;  // never answered: the host's transfer times out
   }
   std::vector<uint8_t> ans;
@@ -454,21 +279,19 @@ void Kinect2Emulator::handleCommand(const uint8_t* d, std::size_t n) {
 // enable) are what the sensor's start-up sends; anything else stalls, as a device does with a request it
 // does not know.
 void Kinect2Emulator::handleControl(Urb& u) {
-  const auto* urb = reinterpret_cast<const usbdevfs_urb*>(u.data->data);
+  const usbdevfs_urb* urb = u.urb();
   const auto* setup = static_cast<const uint8_t*>(urb->buffer);
   const uint8_t type = setup[0], request = setup[1];
   const uint16_t value = static_cast<uint16_t>(setup[2] | (setup[3] << 8));
   const uint16_t index = static_cast<uint16_t>(setup[4] | (setup[5] << 8));
   const uint16_t length = static_cast<uint16_t>(setup[6] | (setup[7] << 8));
-  if (pending_ctl_timeouts_.load() > 0) {
-    pending_ctl_timeouts_.fetch_sub(1);
+  if (pending_ctl_timeouts_.take()) {
     control_.push_back(u);  // never completed: the host cancels it at its timeout
     return;
   }
   u.actual = 0;
   u.status = -EPIPE;
-  if (pending_ctl_stalls_.load() > 0) {
-    pending_ctl_stalls_.fetch_sub(1);
+  if (pending_ctl_stalls_.take()) {
   } else if (type == 0x00 && index == 0 && length == 0 && request == k2::kRequestSetIsochDelay) {
     stats_.isoch_delay_ns = value;
     u.status = 0;
@@ -486,7 +309,7 @@ void Kinect2Emulator::handleControl(Urb& u) {
 
 bool Kinect2Emulator::fillBulkIn(Urb& u) {
   if (answers_.empty()) return false;
-  const auto* urb = reinterpret_cast<const usbdevfs_urb*>(u.data->data);
+  const usbdevfs_urb* urb = u.urb();
   const std::vector<uint8_t>& m = answers_.front();
   const std::size_t cap = urb->buffer_length > 0 ? static_cast<std::size_t>(urb->buffer_length) : 0;
   const std::size_t n = m.size() < cap ? m.size() : cap;
@@ -502,10 +325,10 @@ void Kinect2Emulator::nextFrame() {
   packets_.clear();
   next_packet_ = 0;
   const std::vector<uint8_t>& raw = rawFrame(seq_);
-  const int miss = pending_miss_.load() > 0 ? (pending_miss_.fetch_sub(1), 5) : -1;
-  const int bad_footer = pending_footer_.load() > 0 ? (pending_footer_.fetch_sub(1), 6) : -1;
-  const bool drop = pending_drop_.load() > 0 && (pending_drop_.fetch_sub(1), true);
-  const bool cut = pending_short_.load() > 0 && (pending_short_.fetch_sub(1), true);
+  const int miss = pending_miss_.take() ? 5 : -1;
+  const int bad_footer = pending_footer_.take() ? 6 : -1;
+  const bool drop = pending_drop_.take();
+  const bool cut = pending_short_.take();
   const uint32_t pb = config_.packet_bytes;
   for (uint32_t k = 0; k < k2::kImagesPerFrame; ++k) {
     if (static_cast<int>(k) == miss) continue;
@@ -546,8 +369,8 @@ bool Kinect2Emulator::fillIso(Urb& u) {
     if (nowNs() < next_frame_ns_) return false;  // nothing to send yet: the URB stays pending
     nextFrame();
   }
-  const auto* urb = reinterpret_cast<const usbdevfs_urb*>(u.data->data);
-  usbdevfs_iso_packet_desc* desc = isoDescs(u.data);
+  const usbdevfs_urb* urb = u.urb();
+  usbdevfs_iso_packet_desc* desc = u.isoPackets();
   auto* buf = static_cast<uint8_t*>(urb->buffer);
   std::size_t off = 0;
   int total = 0;

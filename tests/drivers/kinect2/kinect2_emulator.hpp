@@ -1,12 +1,12 @@
 // The Kinect v2 emulated for tests: the device side of the command transactions (bulk OUT 0x02 / IN 0x81)
-// and of the isochronous depth stream (0x84), as a umockdev ioctl handler behind /dev/bus/usb/001/002, so
-// that the real driver and the real libusb (Linux usbfs backend, isochronous URBs included) run against it
-// unchanged. The process must run with umockdev's preload; create the emulator before libusb_init.
+// and of the isochronous depth stream (0x84), on the usbfs emulation base (tests/drivers/usbfs_emulator.hpp:
+// umockdev's ioctl handler behind /dev/bus/usb/001/001, the URB queues, plug and unplug), so that the real
+// driver and the real libusb (isochronous URBs included) run against it unchanged.
 //
 // Raw frames come from the sensor's forward model (kinect2_scene): the test scene rendered once at
 // construction, and `cache_frames` - 1 variants of it with a block of pixels blanked; frame sequence s
-// carries cached frame s % cache_frames, so a test can decode rawFrame(s) itself and compare. The device reports the model's
-// P0 tables and camera parameters.
+// carries cached frame s % cache_frames, so a test can decode rawFrame(s) itself and compare. The device reports the
+// model's P0 tables and camera parameters.
 //
 // The device checks the USB 3 link settings: a stream start before SET_ISOCH_DELAY, U1_ENABLE and
 // U2_ENABLE (since the last port reset or replug) is refused (counted, the stream stays off).
@@ -15,18 +15,12 @@
 // once for unplug/replug/stall).
 #pragma once
 
-#include <atomic>
 #include <cstdint>
 #include <deque>
-#include <mutex>
 #include <vector>
 
 #include "drivers/kinect2/kinect2_format.hpp"
-
-typedef struct _UMockdevTestbed UMockdevTestbed;
-typedef struct _UMockdevIoctlBase UMockdevIoctlBase;
-typedef struct _UMockdevIoctlClient UMockdevIoctlClient;
-typedef struct _UMockdevIoctlData UMockdevIoctlData;
+#include "tests/drivers/usbfs_emulator.hpp"
 
 namespace emu {
 
@@ -51,15 +45,12 @@ struct Kinect2EmulatorStats {
   uint64_t link_missing = 0;          //!< stream starts refused: the link settings were not all made
 };
 
-class Kinect2Emulator {
+// unplug(), replug(), stall() and unplugAndRemove() / replugAndAdd() (the uevents only: the sysfs record
+// stays) are the base's; a replug or a port reset takes the link settings back to their defaults.
+class Kinect2Emulator : public UsbfsEmulator {
  public:
   explicit Kinect2Emulator(const Kinect2EmulatorConfig& config);
-  ~Kinect2Emulator();
-  Kinect2Emulator(const Kinect2Emulator&) = delete;
-  Kinect2Emulator& operator=(const Kinect2Emulator&) = delete;
-
-  bool ok() const { return ok_; }
-  const char* error() const { return error_; }
+  ~Kinect2Emulator() override;
 
   //! The raw frame (kinect2::kFrameBytes) sent with sequence `seq`.
   const std::vector<uint8_t>& rawFrame(uint32_t seq) const { return raw_[seq % raw_.size()]; }
@@ -67,23 +58,13 @@ class Kinect2Emulator {
   const kinect2::DepthParams& params() const { return params_; }
 
   // ---- Faults ----------------------------------------------------------------------------------------
-  //! URBs in flight complete with -ESHUTDOWN, later requests fail with ENODEV (no uevent: only the
-  //! transfers see it).
-  void unplug();
-  //! Back, idle (stream off, link settings at their defaults).
-  void replug();
-  //! unplug() / replug() with the kernel's "remove" / "add" uevents, which libusb's hotplug monitor sees
-  //! through umockdev's netlink emulation (the sysfs record stays).
-  void unplugAndRemove();
-  void replugAndAdd();
-  void stall();    //!< the depth stream stops completing URBs until a port reset or a stream start
-  void timeoutCommands(uint32_t n) { pending_cmd_timeouts_.fetch_add(n); }  //!< the next n commands go unanswered
-  void dropPacket() { pending_drop_.fetch_add(1); }         //!< next frame: one packet reported failed (-EXDEV)
-  void shortPacket() { pending_short_.fetch_add(1); }       //!< next frame: one packet cut short
-  void missSubPacket() { pending_miss_.fetch_add(1); }      //!< next frame: one image never sent
-  void corruptFooter() { pending_footer_.fetch_add(1); }    //!< next frame: one footer's length wrong
-  void timeoutControls(uint32_t n) { pending_ctl_timeouts_.fetch_add(n); }  //!< the next n control requests go unanswered
-  void stallControls(uint32_t n) { pending_ctl_stalls_.fetch_add(n); }      //!< the next n control requests stall
+  void timeoutCommands(uint32_t n) { pending_cmd_timeouts_.add(n); }  //!< the next n commands go unanswered
+  void dropPacket() { pending_drop_.add(); }       //!< next frame: one packet reported failed (-EXDEV)
+  void shortPacket() { pending_short_.add(); }     //!< next frame: one packet cut short
+  void missSubPacket() { pending_miss_.add(); }    //!< next frame: one image never sent
+  void corruptFooter() { pending_footer_.add(); }  //!< next frame: one footer's length wrong
+  void timeoutControls(uint32_t n) { pending_ctl_timeouts_.add(n); }  //!< the next n control requests go unanswered
+  void stallControls(uint32_t n) { pending_ctl_stalls_.add(n); }      //!< the next n control requests stall
   void resetFaults();
   //! The link requests in the order received since the last reset: (request << 16 | value) for a control
   //! request, (0x100 << 16 | alt) for an alternate setting of the depth interface.
@@ -92,54 +73,46 @@ class Kinect2Emulator {
   Kinect2EmulatorStats stats() const;
 
  private:
-  struct Urb {
-    UMockdevIoctlData* data = nullptr;
-    int status = 0;
-    int actual = 0;
-  };
   struct Packet {
     uint32_t off = 0, len = 0;
     int status = 0;
   };
-  static int handleIoctlThunk(UMockdevIoctlBase* handler, UMockdevIoctlClient* client, void* self);
-  bool handleIoctl(UMockdevIoctlClient* client);
+  bool onSubmit(Urb& u) override;
+  bool reapPending(Urb& out) override;
+  Discard onDiscard(unsigned long client_addr) override;
+  void onPortReset() override;
+  void onUnplug() override;
+  void onReplug() override;
+  bool hasAltSettings() const override { return true; }
+  bool onSetInterface(const usbdevfs_setinterface& si) override;
   void handleCommand(const uint8_t* d, std::size_t n);
   bool fillIso(Urb& u);
   bool fillBulkIn(Urb& u);
   void handleControl(Urb& u);
   void clearLink();
+  void clearStream();
   void nextFrame();
-  void completeReap(UMockdevIoctlClient* client, UMockdevIoctlData* arg, Urb& u);
-  int64_t nowNs() const;
 
   Kinect2EmulatorConfig config_;
-  bool ok_ = false;
-  char error_[160] = {};
-  UMockdevTestbed* testbed_ = nullptr;
-  UMockdevIoctlBase* handler_ = nullptr;
   std::vector<std::vector<uint8_t>> raw_;
   std::vector<uint8_t> p0_;
   kinect2::DepthParams params_{};
 
-  mutable std::mutex mutex_;
-  bool present_ = true;
-  bool streaming_ = false;
-  bool stalled_ = false;
+  // Under the base's mutex_:
   uint8_t alt_ = 0;
-  std::deque<Urb> done_;
   std::deque<Urb> bulk_in_;
   std::deque<Urb> iso_;
   std::deque<Urb> control_;  // control requests left unanswered (a timeout fault)
   std::vector<uint32_t> link_log_;
   std::deque<std::vector<uint8_t>> answers_;
-  std::vector<uint8_t> tx_;     // the frame's sub-packets
+  std::vector<uint8_t> tx_;  // the frame's sub-packets
   std::vector<Packet> packets_;
   std::size_t next_packet_ = 0;
   uint32_t seq_ = 0;
   int64_t next_frame_ns_ = 0;
   Kinect2EmulatorStats stats_{};
-  std::atomic<uint32_t> pending_cmd_timeouts_{0}, pending_drop_{0}, pending_short_{0}, pending_miss_{0},
-      pending_footer_{0}, pending_ctl_timeouts_{0}, pending_ctl_stalls_{0};
+  PendingFault pending_cmd_timeouts_, pending_drop_, pending_short_, pending_miss_, pending_footer_,
+      pending_ctl_timeouts_, pending_ctl_stalls_;
 };
 
 }  // namespace emu

@@ -9,80 +9,29 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
-#include <cstring>
-#include <ctime>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "firmware/cli/commands.hpp"
 #include "firmware/config/last_good.hpp"
-#include "tests/cli_capture.hpp"
+#include "tests/drivers/emulated_run.hpp"
 #include "tests/drivers/kinect2/kinect2_emulator.hpp"
 
 namespace {
 
-bool preloadActive() {
-  const char* p = std::getenv("LD_PRELOAD");
-  return p != nullptr && std::strstr(p, "libumockdev-preload") != nullptr;
-}
+using emutest::field;
+using emutest::num;
+using emutest::preloadActive;
+using emutest::sleepMs;
 
 emu::Kinect2Emulator* emulator() {
   static emu::Kinect2Emulator e{emu::Kinect2EmulatorConfig{}};
   return &e;
 }
-
-// The text after "key": up to the next , or } (inside the object that follows "object":, when given).
-std::string field(const std::string& line, const char* object, const char* key) {
-  size_t at = 0;
-  if (object) {
-    at = line.find(std::string("\"") + object + "\":{");
-    if (at == std::string::npos) return "";
-  }
-  const std::string k = std::string("\"") + key + "\":";
-  at = line.find(k, at);
-  if (at == std::string::npos) return "";
-  at += k.size();
-  const size_t end = line.find_first_of(",}", at);
-  std::string v = line.substr(at, end - at);
-  if (v.size() >= 2 && v.front() == '"') v = v.substr(1, v.size() - 2);
-  return v;
-}
-long long num(const std::string& line, const char* object, const char* key) {
-  const std::string v = field(line, object, key);
-  return v.empty() ? -1 : std::atoll(v.c_str());
-}
-
-void sleepMs(int ms) {
-  timespec ts{ms / 1000, (ms % 1000) * 1'000'000L};
-  nanosleep(&ts, nullptr);
-}
 uint64_t sent() { return emulator()->stats().frames_sent; }
-
-// The phases of an endless run (--frames 0), each waited for at most 60 s, then the run is stopped: on a
-// loaded machine or under emulation a fixed frame count could end before the faults were injected or the
-// replug found. The first phase that did not come is kept (the later ones are not waited for); a run that
-// ended by itself ends every wait.
-struct Phases {
-  std::atomic<bool> returned{false};  // cmdRun() came back
-  std::string missing;                // the phase that did not come (empty: all came)
-  template <class Done>
-  bool waitFor(const char* phase, Done done) {
-    if (!missing.empty()) return false;
-    for (int i = 0; i < 6000 && !done() && !returned.load(); ++i) sleepMs(10);
-    if (done()) return true;
-    missing = returned.load() ? std::string(phase) + " (the run had ended)" : std::string(phase) + " (waited 60 s)";
-    return false;
-  }
-  void stopRun() {
-    while (!returned.load()) {
-      cli::requestRunStop();
-      sleepMs(10);
-    }
-  }
-};
 
 // A kiosk configuration for the emulated sensor (its serial; decimated grid) in a fresh directory.
 struct KioskDir {
@@ -126,42 +75,38 @@ TEST_F(RunKinect2Kiosk, TheWholeKioskRunsOnTheSensorAndRecoversFromFaults) {
   KioskDir d;
   ASSERT_TRUE(d.make());
   const uint64_t sent0 = sent();
-  Phases ph;
+  emutest::Phases ph;
   std::atomic<bool> done{false};
   unsigned long long seen_frames = 0;  // executive frames done when the run was stopped (as its watcher saw them)
-  std::thread injector([&] {
-    if (ph.waitFor("4 frames before the faults", [&] { return sent() >= sent0 + 4; })) emulator()->dropPacket();
-    if (ph.waitFor("6 frames", [&] { return sent() >= sent0 + 6; })) emulator()->missSubPacket();
-    // Frames to spare before the unplug: a frame missing an image is counted when the next one begins.
-    if (ph.waitFor("14 frames before the unplug", [&] { return sent() >= sent0 + 14; })) {
-      const emu::Kinect2EmulatorStats at_unplug = emulator()->stats();
-      emulator()->unplug();
-      if (ph.waitFor("the unplug seen by the driver",
-                     [&] { return emulator()->stats().unplugged_reaps > at_unplug.unplugged_reaps; })) {
-        sleepMs(300);
-        emulator()->replug();
-        done = true;
-      }
-      if (ph.waitFor("the reconnect (the stream started again)",
-                     [&] { return emulator()->stats().stream_starts > at_unplug.stream_starts; })) {
-        const uint64_t sent_then = sent();
-        const unsigned long long frames_then = cli::runFramesDone();
-        // About as long as the fixed run of 120 frames went on after its reconnect (80 executive frames), and
-        // sensor frames to spare: an executive frame takes at most one, and under load they come slower.
-        if (ph.waitFor("40 frames after the reconnect, 80 executive frames",
-                       [&] { return sent() >= sent_then + 40 && cli::runFramesDone() >= frames_then + 80; }))
-          seen_frames = cli::runFramesDone();
-      }
-    }
-    ph.stopRun();
-  });
   std::vector<std::string> out;
-  const int rc = clitest::captureStdout(cli::cmdRun,
-                                        {"--config", d.cfg, "--frames", "0", "--no-log", "--no-journal", "--quiet",
-                                         "--rt-priority", "0", "--no-mlock", "--display", "headless", "--state-dir", d.dir},
-                                        out);
-  ph.returned = true;
-  injector.join();
+  const int rc = emutest::runInPhases(
+      {"--config", d.cfg, "--frames", "0", "--no-log", "--no-journal", "--quiet", "--rt-priority", "0", "--no-mlock",
+       "--display", "headless", "--state-dir", d.dir},
+      out, ph, [&] {
+        if (ph.waitFor("4 frames before the faults", [&] { return sent() >= sent0 + 4; })) emulator()->dropPacket();
+        if (ph.waitFor("6 frames", [&] { return sent() >= sent0 + 6; })) emulator()->missSubPacket();
+        // Frames to spare before the unplug: a frame missing an image is counted when the next one begins.
+        if (ph.waitFor("14 frames before the unplug", [&] { return sent() >= sent0 + 14; })) {
+          const emu::Kinect2EmulatorStats at_unplug = emulator()->stats();
+          emulator()->unplug();
+          if (ph.waitFor("the unplug seen by the driver",
+                         [&] { return emulator()->stats().unplugged_reaps > at_unplug.unplugged_reaps; })) {
+            sleepMs(300);
+            emulator()->replug();
+            done = true;
+          }
+          if (ph.waitFor("the reconnect (the stream started again)",
+                         [&] { return emulator()->stats().stream_starts > at_unplug.stream_starts; })) {
+            const uint64_t sent_then = sent();
+            const unsigned long long frames_then = cli::runFramesDone();
+            // About as long as the fixed run of 120 frames went on after its reconnect (80 executive frames), and
+            // sensor frames to spare: an executive frame takes at most one, and under load they come slower.
+            if (ph.waitFor("40 frames after the reconnect, 80 executive frames",
+                           [&] { return sent() >= sent_then + 40 && cli::runFramesDone() >= frames_then + 80; }))
+              seen_frames = cli::runFramesDone();
+          }
+        }
+      });
   d.remove({});
   ASSERT_EQ(ph.missing, "") << "a phase of the run did not come";
   ASSERT_TRUE(done.load());
@@ -212,28 +157,23 @@ TEST_F(RunKinect2Kiosk, ItsRecordingReplaysToTheSameResults) {
   const std::string rec = std::string(d.dir) + "/run.brec";
   std::string live;
   for (int attempt = 1; attempt <= 3; ++attempt) {
-    Phases ph;
-    std::thread stopper([&] {
-      const uint64_t sent0 = sent();
-      unsigned long long f1 = 0;
-      uint64_t s1 = 0;
-      if (ph.waitFor("the sensor's first frame", [&] { return sent() > sent0; })) {
-        f1 = cli::runFramesDone();
-        s1 = sent();
-      }
-      ph.waitFor("20 sensor frames and 20 executive frames more",
-                 [&] { return sent() >= s1 + 20 && cli::runFramesDone() >= f1 + 20; });
-      ph.stopRun();
-    });
+    emutest::Phases ph;
     std::vector<std::string> out;
     // Stored raw (--record-level 0) so that the recorder keeps up under emulation.
-    const int rc = clitest::captureStdout(cli::cmdRun,
-                                          {"--config", d.cfg, "--frames", "0", "--no-log", "--no-journal", "--no-physics",
-                                           "--quiet", "--rt-priority", "0", "--no-mlock", "--record", rec, "--record-level",
-                                           "0", "--state-dir", d.dir},
-                                          out);
-    ph.returned = true;
-    stopper.join();
+    const int rc = emutest::runInPhases(
+        {"--config", d.cfg, "--frames", "0", "--no-log", "--no-journal", "--no-physics", "--quiet", "--rt-priority",
+         "0", "--no-mlock", "--record", rec, "--record-level", "0", "--state-dir", d.dir},
+        out, ph, [&] {
+          const uint64_t sent0 = sent();
+          unsigned long long f1 = 0;
+          uint64_t s1 = 0;
+          if (ph.waitFor("the sensor's first frame", [&] { return sent() > sent0; })) {
+            f1 = cli::runFramesDone();
+            s1 = sent();
+          }
+          ph.waitFor("20 sensor frames and 20 executive frames more",
+                     [&] { return sent() >= s1 + 20 && cli::runFramesDone() >= f1 + 20; });
+        });
     ASSERT_EQ(ph.missing, "") << "a phase of the run did not come";
     ASSERT_EQ(rc, 0);
     ASSERT_FALSE(out.empty());

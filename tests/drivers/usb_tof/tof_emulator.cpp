@@ -2,14 +2,12 @@
 #include "tests/drivers/usb_tof/tof_emulator.hpp"
 
 #include <errno.h>
-#include <linux/ioctl.h>
 #include <linux/usbdevice_fs.h>
-#include <time.h>
-#include <umockdev.h>
 
 #include <cstddef>
 #include <cstdio>
 #include <cstring>
+#include <memory>
 
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/sim/sim_tof_camera.hpp"
@@ -20,7 +18,6 @@ namespace dp = drv::usbtof;
 
 namespace {
 
-constexpr const char* kDevNode = "/dev/bus/usb/001/001";
 constexpr uint32_t kMaxGarbage = 64 * 1024;
 constexpr uint32_t kAbsurdJunk = 100;
 
@@ -47,7 +44,7 @@ constexpr const char* kSysfs =
 
 }  // namespace
 
-TofEmulator::TofEmulator(const EmulatorConfig& config) : config_(config) {
+TofEmulator::TofEmulator(const EmulatorConfig& config) : UsbfsEmulator(RemoveRecord::Yes), config_(config) {
   // Render the frame cache with the simulated scene (start-up work; the sim object is large: heap).
   drv::ManualClock clock;
   auto sim = std::make_unique<drv::sim::SimTofCamera>(drv::sim::SimConfig{}, clock);
@@ -69,111 +66,52 @@ TofEmulator::TofEmulator(const EmulatorConfig& config) : config_(config) {
   }
   tx_.reserve(kMaxGarbage + 2 * dp::kHeaderSize + kAbsurdJunk + payload);
 
-  testbed_ = umockdev_testbed_new();
-  if (testbed_ == nullptr) {
-    std::snprintf(error_, sizeof error_, "umockdev_testbed_new failed");
-    return;
-  }
-  handler_ = umockdev_ioctl_base_new();
-  g_signal_connect_after(handler_, "handle-ioctl", G_CALLBACK(&TofEmulator::handleIoctlThunk), this);
-  GError* err = nullptr;
-  if (!umockdev_testbed_attach_ioctl(testbed_, kDevNode, handler_, &err)) {
-    std::snprintf(error_, sizeof error_, "attach_ioctl: %s", err ? err->message : "?");
-    if (err) g_error_free(err);
-    return;
-  }
-  if (!umockdev_testbed_add_from_string(testbed_, kSysfs, &err)) {
-    std::snprintf(error_, sizeof error_, "add_from_string: %s", err ? err->message : "?");
-    if (err) g_error_free(err);
-    return;
-  }
-  ok_ = true;
+  attach(kSysfs);
 }
 
 TofEmulator::~TofEmulator() {
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    for (Urb& u : done_) umockdev_ioctl_data_unref(u.data);
-    for (Urb& u : bulk_) umockdev_ioctl_data_unref(u.data);
-    done_.clear();
-    bulk_.clear();
-  }
-  if (testbed_ != nullptr) (void)umockdev_testbed_detach_ioctl(testbed_, kDevNode, nullptr);
-  if (handler_ != nullptr) g_object_unref(handler_);
-  if (testbed_ != nullptr) g_object_unref(testbed_);
-}
-
-int64_t TofEmulator::nowNs() const {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return int64_t{ts.tv_sec} * 1'000'000'000 + ts.tv_nsec;
+  detach();
+  std::lock_guard<std::mutex> lock(mutex_);
+  release(bulk_);
 }
 
 EmulatorStats TofEmulator::stats() const {
   std::lock_guard<std::mutex> lock(mutex_);
-  return stats_;
+  EmulatorStats s = stats_;
+  s.claims = counters_.claims;
+  s.clear_halts = counters_.clear_halts;
+  s.port_resets = counters_.port_resets;
+  s.unplugged_reaps = counters_.unplugged_reaps;
+  return s;
 }
 
-void TofEmulator::unplug() {
-  std::lock_guard<std::mutex> lock(mutex_);
-  present_ = false;
-  streaming_ = false;
-  for (Urb& u : bulk_) {
-    u.status = -ESHUTDOWN;
-    u.actual = 0;
-    done_.push_back(u);
-  }
-  bulk_.clear();
+void TofEmulator::clearTx() {
   tx_.clear();
   tx_pos_ = 0;
   zlp_due_ = false;
 }
 
-void TofEmulator::replug() {
-  std::lock_guard<std::mutex> lock(mutex_);
-  present_ = true;
-  streaming_ = false;
-  stalled_ = false;
+void TofEmulator::onUnplug() {
+  endAll(bulk_, -ESHUTDOWN);
+  clearTx();
 }
+
+void TofEmulator::onPortReset() { clearTx(); }
 
 void TofEmulator::resetFaults() {
-  pending_short_ = 0;
-  pending_crc_ = 0;
-  pending_header_ = 0;
-  pending_garbage_ = 0;
-  pending_absurd_ = 0;
-  pending_jump_ = 0;
+  pending_short_.clear();
+  pending_crc_.clear();
+  pending_header_.clear();
+  pending_garbage_.clear();
+  pending_absurd_.clear();
+  pending_jump_.clear();
   std::lock_guard<std::mutex> lock(mutex_);
   // URBs of an earlier client (a cancel that was never answered) must never be filled: their memory is gone.
-  for (Urb& u : done_) umockdev_ioctl_data_unref(u.data);
-  for (Urb& u : bulk_) umockdev_ioctl_data_unref(u.data);
-  done_.clear();
-  bulk_.clear();
-  tx_.clear();
-  tx_pos_ = 0;
-  zlp_due_ = false;
-  present_ = true;
-  streaming_ = false;
-  stalled_ = false;
+  resetBase();
+  release(bulk_);
+  clearTx();
   ignore_discards_ = false;
   stats_ = EmulatorStats{};
-}
-
-void TofEmulator::unplugAndRemove() {
-  unplug();
-  umockdev_testbed_uevent(testbed_, "/sys/devices/usb1", "remove");
-  umockdev_testbed_remove_device(testbed_, "/sys/devices/usb1");
-}
-
-void TofEmulator::replugAndAdd() {
-  replug();
-  GError* err = nullptr;
-  if (!umockdev_testbed_add_from_string(testbed_, kSysfs, &err)) {
-    std::fprintf(stderr, "emulator: re-adding the device failed: %s\n", err ? err->message : "?");
-    if (err) g_error_free(err);
-    return;
-  }
-  umockdev_testbed_uevent(testbed_, "/sys/devices/usb1", "add");
 }
 
 void TofEmulator::ignoreDiscards(bool on) {
@@ -181,140 +119,40 @@ void TofEmulator::ignoreDiscards(bool on) {
   ignore_discards_ = on;
 }
 
-void TofEmulator::stall() {
-  std::lock_guard<std::mutex> lock(mutex_);
-  stalled_ = true;
-}
-
-int TofEmulator::handleIoctlThunk(UMockdevIoctlBase*, UMockdevIoctlClient* client, void* self) {
-  return static_cast<TofEmulator*>(self)->handleIoctl(client) ? TRUE : FALSE;
-}
-
-void TofEmulator::completeReap(UMockdevIoctlClient* client, UMockdevIoctlData* arg, Urb& u) {
-  auto* urb = reinterpret_cast<usbdevfs_urb*>(u.data->data);
-  urb->status = u.status;
-  urb->actual_length = u.actual;
-  UMockdevIoctlData* ptr = umockdev_ioctl_data_resolve(arg, 0, sizeof(void*), nullptr);
-  umockdev_ioctl_data_set_ptr(ptr, 0, u.data);
-  umockdev_ioctl_client_complete(client, 0, 0);
-  umockdev_ioctl_data_unref(ptr);
-  umockdev_ioctl_data_unref(u.data);
-}
-
-bool TofEmulator::handleIoctl(UMockdevIoctlClient* client) {
-  const unsigned long request = umockdev_ioctl_client_get_request(client);
-  UMockdevIoctlData* arg = umockdev_ioctl_client_get_arg(client);
-  std::lock_guard<std::mutex> lock(mutex_);
-  switch (request) {
-    case USBDEVFS_GET_CAPABILITIES: {
-      if (!present_) {
-        umockdev_ioctl_client_complete(client, -1, ENODEV);
-        return true;
-      }
-      UMockdevIoctlData* d = umockdev_ioctl_data_resolve(arg, 0, sizeof(uint32_t), nullptr);
-      const uint32_t caps = USBDEVFS_CAP_NO_PACKET_SIZE_LIM | USBDEVFS_CAP_REAP_AFTER_DISCONNECT;
-      std::memcpy(d->data, &caps, sizeof caps);
-      umockdev_ioctl_client_complete(client, 0, 0);
-      umockdev_ioctl_data_unref(d);
-      return true;
-    }
-    case USBDEVFS_CLAIMINTERFACE:
-    case USBDEVFS_RELEASEINTERFACE:
-    case USBDEVFS_CLEAR_HALT:
-    case USBDEVFS_RESETEP:
-      if (!present_) {
-        umockdev_ioctl_client_complete(client, -1, ENODEV);
-        return true;
-      }
-      if (request == USBDEVFS_CLAIMINTERFACE) ++stats_.claims;
-      if (request == USBDEVFS_CLEAR_HALT) ++stats_.clear_halts;
-      umockdev_ioctl_client_complete(client, 0, 0);
-      return true;
-    case USBDEVFS_RESET:
-      if (!present_) {
-        umockdev_ioctl_client_complete(client, -1, ENODEV);
-        return true;
-      }
-      ++stats_.port_resets;
-      streaming_ = false;
-      stalled_ = false;
-      tx_.clear();
-      tx_pos_ = 0;
-      zlp_due_ = false;
-      umockdev_ioctl_client_complete(client, 0, 0);
-      return true;
-    case USBDEVFS_SUBMITURB: {
-      if (!present_) {
-        umockdev_ioctl_client_complete(client, -1, ENODEV);
-        return true;
-      }
-      Urb u;
-      u.data = umockdev_ioctl_data_resolve(arg, 0, sizeof(usbdevfs_urb), nullptr);
-      if (u.data == nullptr) {
-        umockdev_ioctl_client_complete(client, -1, EFAULT);
-        return true;
-      }
-      const auto* urb = reinterpret_cast<const usbdevfs_urb*>(u.data->data);
-      if (urb->type == USBDEVFS_URB_TYPE_CONTROL && urb->buffer_length >= 8) {
-        handleControl(u);
-        done_.push_back(u);
-      } else if (urb->type == USBDEVFS_URB_TYPE_BULK && urb->endpoint == dp::kBulkInEndpoint) {
-        bulk_.push_back(u);
-      } else {
-        umockdev_ioctl_data_unref(u.data);
-        umockdev_ioctl_client_complete(client, -1, EINVAL);
-        return true;
-      }
-      umockdev_ioctl_client_complete(client, 0, 0);
-      return true;
-    }
-    case USBDEVFS_REAPURB:
-    case USBDEVFS_REAPURBNDELAY: {
-      if (!done_.empty()) {
-        Urb u = done_.front();
-        done_.pop_front();
-        if (u.status == -ESHUTDOWN) ++stats_.unplugged_reaps;
-        completeReap(client, arg, u);
-        return true;
-      }
-      if (present_ && !bulk_.empty() && fillBulk(bulk_.front())) {
-        Urb u = bulk_.front();
-        bulk_.pop_front();
-        completeReap(client, arg, u);
-        return true;
-      }
-      if (!present_) ++stats_.unplugged_reaps;
-      umockdev_ioctl_client_complete(client, -1, present_ ? EAGAIN : ENODEV);
-      return true;
-    }
-    case USBDEVFS_DISCARDURB: {
-      const unsigned long addr = reinterpret_cast<unsigned long>(*reinterpret_cast<void**>(arg->data));
-      for (auto it = bulk_.begin(); it != bulk_.end(); ++it) {
-        if (it->data->client_addr == addr && ignore_discards_) {
-          umockdev_ioctl_client_complete(client, 0, 0);  // accepted, never completed
-          return true;
-        }
-        if (it->data->client_addr == addr) {
-          Urb u = *it;
-          bulk_.erase(it);
-          u.status = -ENOENT;
-          u.actual = 0;
-          done_.push_back(u);
-          ++stats_.discards;
-          umockdev_ioctl_client_complete(client, 0, 0);
-          return true;
-        }
-      }
-      umockdev_ioctl_client_complete(client, -1, EINVAL);
-      return true;
-    }
-    default:
-      return false;  // unknown to this device: umockdev answers ENOTTY
+bool TofEmulator::onSubmit(Urb& u) {
+  const usbdevfs_urb* urb = u.urb();
+  if (urb->type == USBDEVFS_URB_TYPE_CONTROL && urb->buffer_length >= 8) {
+    handleControl(u);
+    done_.push_back(u);
+  } else if (urb->type == USBDEVFS_URB_TYPE_BULK && urb->endpoint == dp::kBulkInEndpoint) {
+    bulk_.push_back(u);
+  } else {
+    return false;
   }
+  return true;
+}
+
+bool TofEmulator::reapPending(Urb& out) {
+  if (bulk_.empty() || !fillBulk(bulk_.front())) return false;
+  out = bulk_.front();
+  bulk_.pop_front();
+  return true;
+}
+
+UsbfsEmulator::Discard TofEmulator::onDiscard(unsigned long client_addr) {
+  for (const Urb& u : bulk_)
+    if (u.clientAddr() == client_addr && ignore_discards_) return Discard::Ignored;  // never completed
+  Urb u;
+  if (!take(bulk_, client_addr, u)) return Discard::NotFound;
+  u.status = -ENOENT;
+  u.actual = 0;
+  done_.push_back(u);
+  ++stats_.discards;
+  return Discard::Ended;
 }
 
 void TofEmulator::handleControl(Urb& u) {
-  const auto* urb = reinterpret_cast<const usbdevfs_urb*>(u.data->data);
+  const usbdevfs_urb* urb = u.urb();
   // Same address space as the client: the setup packet and data stage are read and written in place.
   auto* buf = static_cast<uint8_t*>(urb->buffer);
   const uint8_t type = buf[0];
@@ -353,9 +191,7 @@ void TofEmulator::handleControl(Urb& u) {
       streaming_ = true;
       stalled_ = false;
       seq_ = 0;
-      tx_.clear();
-      tx_pos_ = 0;
-      zlp_due_ = false;
+      clearTx();
       t_start_ns_ = nowNs();
       next_frame_ns_ = t_start_ns_;
       return;
@@ -375,7 +211,7 @@ void TofEmulator::handleControl(Urb& u) {
 
 bool TofEmulator::fillBulk(Urb& u) {
   if (!streaming_ || stalled_) return false;
-  const auto* urb = reinterpret_cast<const usbdevfs_urb*>(u.data->data);
+  const usbdevfs_urb* urb = u.urb();
   if (zlp_due_) {
     zlp_due_ = false;
     u.status = 0;
@@ -407,7 +243,7 @@ void TofEmulator::nextFrame() {
   };
   tx_.clear();
   tx_pos_ = 0;
-  uint32_t garbage = pending_garbage_.exchange(0);
+  uint32_t garbage = pending_garbage_.takeAll();
   if (garbage > kMaxGarbage) garbage = kMaxGarbage;
   for (uint32_t i = 0; i < garbage; ++i) {
     uint8_t b = rnd();
@@ -415,8 +251,7 @@ void TofEmulator::nextFrame() {
     tx_.push_back(b);
   }
   uint8_t hdr[dp::kHeaderSize];
-  if (pending_absurd_.load() > 0) {
-    pending_absurd_.fetch_sub(1);
+  if (pending_absurd_.take()) {
     dp::FrameHeader bad;
     bad.sequence = seq_;
     bad.width = info_.width;
@@ -431,7 +266,7 @@ void TofEmulator::nextFrame() {
       tx_.push_back(b);
     }
   }
-  seq_ += pending_jump_.exchange(0);
+  seq_ += pending_jump_.takeAll();
   const std::vector<uint8_t>& payload = cache_payload_[seq_ % cache_payload_.size()];
   dp::FrameHeader h;
   h.sequence = seq_;
@@ -442,19 +277,16 @@ void TofEmulator::nextFrame() {
   h.payload_length = static_cast<uint32_t>(payload.size());
   h.payload_crc = dp::crc32Update(0, payload.data(), payload.size());
   dp::encodeHeader(h, hdr);
-  if (pending_header_.load() > 0) {
-    pending_header_.fetch_sub(1);
+  if (pending_header_.take()) {
     hdr[10] ^= 0x01;  // in the sequence field: only the header CRC can tell
   }
   const size_t frame_start = tx_.size();
   tx_.insert(tx_.end(), hdr, hdr + sizeof hdr);
   tx_.insert(tx_.end(), payload.begin(), payload.end());
-  if (pending_crc_.load() > 0) {
-    pending_crc_.fetch_sub(1);
+  if (pending_crc_.take()) {
     tx_[frame_start + dp::kHeaderSize + payload.size() / 2] ^= 0x10;
   }
-  if (pending_short_.load() > 0) {
-    pending_short_.fetch_sub(1);
+  if (pending_short_.take()) {
     tx_.resize(frame_start + dp::kHeaderSize + payload.size() / 3 + 7);  // ends in a short packet
   }
   ++seq_;
