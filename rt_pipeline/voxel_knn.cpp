@@ -8,7 +8,10 @@
 
 #include "firmware/base/fw_assert.hpp"
 
-#if defined(__SSE2__)
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define BACKREACH_KNN_AVX 1
+#elif defined(__SSE2__)
 #include <emmintrin.h>
 #elif defined(__ARM_NEON)
 #include <arm_neon.h>
@@ -71,6 +74,44 @@ inline uint32_t spread3(uint32_t v) {
   v = (v | (v << 2)) & 0x09249249u;
   return v;
 }
+
+typedef float V8f __attribute__((vector_size(32)));
+
+// One query's view of its block for the candidate pass.
+struct GatherBlock {
+  uint32_t n;
+  const uint32_t* begin;
+  const uint32_t* end;
+  const float* box2;  //!< squared distance from the query to each cell's box
+  const float* x;
+  const float* y;
+  const float* z;
+};
+
+namespace base {
+#include "rt_pipeline/voxel_knn_gather.inc"
+}  // namespace base
+
+#if defined(BACKREACH_KNN_AVX)
+#pragma GCC push_options
+#pragma GCC target("avx")
+#define BACKREACH_GATHER_AVX 1  // the C++ front end does not set __AVX__ for a target pragma
+namespace avx {
+#include "rt_pipeline/voxel_knn_gather.inc"
+}  // namespace avx
+#undef BACKREACH_GATHER_AVX
+#pragma GCC pop_options
+#endif
+
+using GatherFn = uint32_t (*)(const GatherBlock&, float, float, float, uint32_t, float, float*, uint32_t*, uint64_t*);
+GatherFn pickGather() {
+#if defined(BACKREACH_KNN_AVX)
+  if (__builtin_cpu_supports("avx")) return &avx::gather;
+#endif
+  return &base::gather;
+}
+// Chosen once at start-up (static initialisation): the same results either way.
+const GatherFn kGather = pickGather();
 
 }  // namespace
 
@@ -418,6 +459,10 @@ void VoxelKnn::solveRange(uint32_t l, uint32_t begin, uint32_t end, Worker& w) {
           blk.hiz[b] = iz == L.nz - 1 ? kInf : blk.loz[b] + L.cell + 2 * face_eps_;
           m += r.end - r.begin;
         }
+    for (uint32_t b = blk.n; b % 4 != 0; ++b) {  // padding: boxes that no query reads
+      blk.lox[b] = blk.loy[b] = blk.loz[b] = 0;
+      blk.hix[b] = blk.hiy[b] = blk.hiz[b] = 0;
+    }
     const bool whole = x0 == 0 && y0 == 0 && z0 == 0 && x1 == L.nx - 1 && y1 == L.ny - 1 && z1 == L.nz - 1;
     if (m < k_ + 1 && !whole) {
       for (uint32_t q = i; q < e; ++q) {  // too sparse here: the next level
@@ -469,51 +514,27 @@ bool VoxelKnn::solveInBlock(uint32_t s, const Block& blk, const float (&face)[6]
   uint32_t cnt = 0;
   float* __restrict sv = w.sel.data();
   uint32_t* __restrict si = w.sel_idx.data();
-  // Squared distance from the query to each cell's box (vectorised over the block's cells).
-  float box2[27];
-  for (uint32_t c = 0; c < blk.n; ++c) {
-    const float gx = std::max(std::max(blk.lox[c] - px, px - blk.hix[c]), 0.0f);
-    const float gy = std::max(std::max(blk.loy[c] - py, py - blk.hiy[c]), 0.0f);
-    const float gz = std::max(std::max(blk.loz[c] - pz, pz - blk.hiz[c]), 0.0f);
-    box2[c] = gx * gx + gy * gy + gz * gz;
+  // Squared distance from the query to each cell's box, four cells at a time (the block's arrays are
+  // padded to a multiple of four).
+  float box2[Block::kCap];
+  {
+    const V4f pxv = splat4(px), pyv = splat4(py), pzv = splat4(pz), zero = splat4(0.0f);
+    auto vmax = [](V4f a, V4f b) {
+      const V4i gt = a > b;
+      return reinterpret_cast<V4f>((reinterpret_cast<V4i>(a) & gt) | (reinterpret_cast<V4i>(b) & ~gt));
+    };
+    for (uint32_t c = 0; c < blk.n; c += 4) {
+      const V4f gx = vmax(vmax(load4(blk.lox + c) - pxv, pxv - load4(blk.hix + c)), zero);
+      const V4f gy = vmax(vmax(load4(blk.loy + c) - pyv, pyv - load4(blk.hiy + c)), zero);
+      const V4f gz = vmax(vmax(load4(blk.loz + c) - pzv, pzv - load4(blk.hiz + c)), zero);
+      const V4f d = gx * gx + gy * gy + gz * gz;
+      std::memcpy(box2 + c, &d, sizeof d);
+    }
   }
-  const V4f pxv = splat4(px), pyv = splat4(py), pzv = splat4(pz);
+  const GatherBlock gb{blk.n, blk.begin, blk.end, box2, sx_.data(), sy_.data(), sz_.data()};
   for (int attempt = 0;; ++attempt) {
     if (attempt >= 3) t = bound;
-    const V4f tv = splat4(t);
-    cnt = 0;
-    for (uint32_t c = 0; c < blk.n; ++c) {
-      if (box2[c] > t) continue;  // the whole cell lies beyond the threshold
-      const uint32_t b = blk.begin[c], len = blk.end[c] - b;
-      const float* __restrict xs = sx_.data() + b;
-      const float* __restrict ys = sy_.data() + b;
-      const float* __restrict zs = sz_.data() + b;
-      // The query's own slot, if in this run, is never its own neighbour.
-      const uint32_t self_at = s - b;  // >= len (wrapped) when s lies outside the run
-      // Distances four at a time, compared with the threshold in the same pass; most groups hold no
-      // candidate under it. Those that do append theirs in slot order, branch-free.
-      uint32_t j = 0;
-      for (; j + 4 <= len; j += 4) {
-        const V4f dx = load4(xs + j) - pxv, dy = load4(ys + j) - pyv, dz = load4(zs + j) - pzv;
-        const V4f d = dx * dx + dy * dy + dz * dz;
-        uint32_t bits = laneBits(d <= tv);
-        if (bits == 0) continue;
-        if (self_at - j < 4) bits &= ~(1u << (self_at - j));
-        for (uint32_t u = 0; u < 4; ++u) {
-          sv[cnt] = d[u];
-          si[cnt] = b + j + u;
-          cnt += (bits >> u) & 1u;
-        }
-      }
-      for (; j < len; ++j) {
-        const float dx = xs[j] - px, dy = ys[j] - py, dz = zs[j] - pz;
-        const float d = dx * dx + dy * dy + dz * dz;
-        sv[cnt] = d;
-        si[cnt] = b + j;
-        cnt += (d <= t && j != self_at) ? 1u : 0u;
-      }
-      w.candidates += len;
-    }
+    cnt = kGather(gb, px, py, pz, s, t, sv, si, &w.candidates);
     if (cnt >= k) break;
     ++w.retries;
     t = t >= bound ? kInf : std::min(t * 1.6f, bound);

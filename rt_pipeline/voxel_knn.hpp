@@ -143,12 +143,13 @@ class VoxelKnn {
   //! Solves open queries [begin, end) of the level; those left open go to next_[begin...] (w.open).
   void solveRange(uint32_t level, uint32_t begin, uint32_t end, Worker& w);
   fw::Status solveLevel(uint32_t level, uint32_t count, uint32_t* open);
-  //! The occupied cells of one 3x3x3 block: their runs of slots and boxes (arrays, so that a query
-  //! tests all boxes in one vectorised loop).
+  //! The occupied cells of one 3x3x3 block: their runs of slots and boxes (arrays, padded to a multiple
+  //! of four, so that a query tests all boxes four at a time).
   struct Block {
+    static constexpr uint32_t kCap = 28;
     uint32_t n;
     uint32_t begin[27], end[27];
-    float lox[27], loy[27], loz[27], hix[27], hiy[27], hiz[27];
+    float lox[kCap], loy[kCap], loz[kCap], hix[kCap], hiy[kCap], hiz[kCap];
   };
   bool solveInBlock(uint32_t s, const Block& blk, const float (&face)[6], float bound, uint32_t level,
                     Worker& w, float* kth_out);
