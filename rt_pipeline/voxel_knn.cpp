@@ -8,7 +8,8 @@
 
 #include "firmware/base/fw_assert.hpp"
 
-#if defined(__x86_64__) && defined(__GNUC__)
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+// GCC: an AVX copy of the candidate pass beside the SSE2 one (the target pragma below is GCC's).
 #include <immintrin.h>
 #define BACKREACH_KNN_AVX 1
 #elif defined(__SSE2__)
