@@ -59,7 +59,7 @@ add_subdirectory(firmware/boards)
 add_subdirectory(firmware/log)
 add_subdirectory(firmware/app)
 add_subdirectory(record)
-add_subdirectory(calib)
+add_subdirectory(firmware/calib)
 add_subdirectory(config)  # the configuration file (firmware/config)
 add_subdirectory(fuzz)    # the fuzz targets' corpora as regression tests (and, with BACKREACH_FUZZ, libFuzzer)
 
