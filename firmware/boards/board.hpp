@@ -14,6 +14,7 @@
 #include "drivers/posix/posix_clock.hpp"
 #include "firmware/base/error_text.hpp"
 #include "firmware/boards/board_config.hpp"
+#include "firmware/boards/start_calibration.hpp"
 
 namespace drv::sim {
 class FaultyTofCamera;
@@ -60,6 +61,11 @@ class Board {
   const app::Hal& hal() const { return *hal_; }
   //! The application's part of the configuration, as this board adjusts it.
   virtual app::AppConfig appConfig(const BoardConfig& config) const;
+  //! The start-up calibration (`[calibration] on_start`; firmware/boards/start_calibration.hpp), after
+  //! init() and before the application runs: by default on the board's ToF camera through the HAL, on the
+  //! board's clock, feeding the watchdogs.
+  virtual StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, const BoardConfig& config,
+                                                    const char* config_path);
 
   // Figures of the board's own drivers (zero where it has none).
   virtual uint64_t sensorFrames() const { return 0; }

@@ -94,6 +94,54 @@ fw::Status Board::initCommon(const BoardConfig& config, hal::TofCamera& tof, uin
   return fw::Status::Ok;
 }
 
+namespace {
+
+// A board's ToF camera through the HAL for the start-up calibration: its frames as they come, polled every
+// 5 ms on the board's clock; the hardware watchdog and the service manager's fed once a second meanwhile
+// (the application is not running yet). The installer's hand touches the targets (each new one is handed to
+// config.calibration_target).
+class HalCalibrationCamera final : public CalibrationCamera {
+ public:
+  HalCalibrationCamera(const app::Hal& h, const BoardConfig& c) : hal_(h), c_(c) {
+    width = h.tof_width;
+    height = h.tof_height;
+    max_idle_polls = 2'000;  // 10 s without a frame
+  }
+  hal::TofCamera& camera() override { return hal_.tof; }
+  int64_t nowNs() const override { return hal_.clock.nowNs(); }
+  void wait() override {
+    const int64_t now = hal_.clock.nowNs();
+    if (now - fed_ns_ >= 1'000'000'000) {
+      fed_ns_ = now;
+      if (hal_.watchdog) (void)hal_.watchdog->keepalive();
+      if (hal_.service) (void)hal_.service->watchdog();
+    }
+    hal_.clock.sleepUntilNs(now + kPollNs);
+  }
+  void aim(hal::Vec3 target) override {
+    if (c_.calibration_target) c_.calibration_target(c_.calibration_target_ctx, index_++, target);
+  }
+  void leave() override {
+    if (c_.calibration_target) c_.calibration_target(c_.calibration_target_ctx, -1, {});
+  }
+
+ private:
+  static constexpr int64_t kPollNs = 5'000'000;
+  const app::Hal& hal_;
+  const BoardConfig& c_;
+  int64_t fed_ns_ = 0;
+  int index_ = 0;
+};
+
+}  // namespace
+
+StartCalibrationResult Board::startupCalibration(const fw::config::LoadedConfig& file, const BoardConfig& config,
+                                                 const char* config_path) {
+  if (!config.calibration.on_start) return StartCalibrationResult::Off;
+  HalCalibrationCamera cam(*hal_, config);
+  return boards::startupCalibration(file, config, config_path, cam);
+}
+
 SimCameraCounters cameraCountersOf(const drv::sim::FaultyTofCamera* faults) {
   if (faults == nullptr) return {};
   const drv::sim::FaultCounters c = faults->counters();

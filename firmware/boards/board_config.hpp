@@ -33,6 +33,10 @@ struct BoardConfig : app::AppConfig {
   drv::uvc::UvcDepthConfig uvc{};
   kinect2::CameraConfig kinect2{};  //!< tof.driver = "kinect2"
   drv::v4l2::V4l2Io* uvc_io = nullptr;  //!< the UVC camera's system calls (null: the real ones; tests: emulated)
+  //! The start-up calibration's current target (display coordinates) each time it changes, and -1 when the
+  //! procedure is over, on the calibrating thread (null: none; tests: an emulated installer's hand).
+  void (*calibration_target)(void* ctx, int index, hal::Vec3 target) = nullptr;
+  void* calibration_target_ctx = nullptr;
   drv::sim::SimConfig sim{};
   drv::sim::SimViewerConfig viewer{};   //!< the simulated board's scripted viewer (when there is no webcam)
   //! The webcam and face tracker: a V4L2 device; null: the scripted viewer (sim) or the default viewing

@@ -48,6 +48,12 @@ class SimBoard final : public Board {
     return fw::Status::Ok;
   }
 
+  //! Its own simulated camera with the simulated installer's hand (the board's camera runs the game).
+  StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, const BoardConfig& config,
+                                            const char* config_path) override {
+    return simStartupCalibration(file, config, config_path);
+  }
+
   uint64_t sensorFrames() const override { return faults_ ? faults_->counters().handed_over : 0; }
   uint64_t sensorDropped() const override { return faults_ ? faults_->counters().dropped : 0; }
   SimCameraCounters cameraCounters() const override { return cameraCountersOf(faults_.get()); }

@@ -46,17 +46,45 @@ bool sameFile(const char* a, const char* b) {
   return stat(a, &sa) == 0 && stat(b, &sb) == 0 && sa.st_dev == sb.st_dev && sa.st_ino == sb.st_ino;
 }
 
+// The simulated board's: its own simulated ToF camera (the board's noise seed) on a manual clock, one frame
+// period per poll, with the simulated installer's hand going to each target.
+class SimCalibrationCamera final : public CalibrationCamera {
+ public:
+  explicit SimCalibrationCamera(const drv::sim::SimConfig& sim) : cam_(sim, clock_) {
+    cam_.setHandScript(&installer_);
+    const hal::TofDeviceInfo info = cam_.info();
+    width = info.width;
+    height = info.height;
+  }
+  hal::TofCamera& camera() override { return cam_; }
+  int64_t nowNs() const override { return clock_.nowNs(); }
+  void wait() override {
+    ++frame_;
+    clock_.advanceNs(kPeriod);
+  }
+  void aim(hal::Vec3 target) override { installer_.aim(frame_ + 1, target); }
+  void leave() override { installer_.leave(); }
+
+ private:
+  drv::ManualClock clock_;
+  drv::sim::SimTofCamera cam_;  // after clock_, which it holds
+  drv::sim::SimInstaller installer_;
+  uint32_t frame_ = 0;
+};
+
 }  // namespace
 
+StartCalibrationResult simStartupCalibration(const fw::config::LoadedConfig& file, const BoardConfig& c,
+                                             const char* config_path) {
+  if (!c.calibration.on_start) return StartCalibrationResult::Off;
+  auto cam = std::make_unique<SimCalibrationCamera>(c.sim);
+  return startupCalibration(file, c, config_path, *cam);
+}
+
 StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, const BoardConfig& c,
-                                          const char* config_path) {
+                                          const char* config_path, CalibrationCamera& cam) {
   const BoardConfig::StartCalibration& sc = c.calibration;
   if (!sc.on_start) return StartCalibrationResult::Off;
-  if (c.tof != BoardConfig::Tof::Sim) {
-    log("not available on this board's camera in this build (run backreach calibrate); the game starts with "
-        "the configured camera.pose");
-    return StartCalibrationResult::Unavailable;
-  }
   char out_buf[fw::config::kMaxPathChars + 16];
   const char* out = sc.output;
   if (out == nullptr) {
@@ -87,57 +115,84 @@ StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, 
   auto proc = std::make_unique<fw::calib::Procedure>(pp, std::span<const hal::Vec3>(targets, n_targets), prior);
   if (proc->checkLayout() != fw::Status::Ok) return refused(proc->message());
 
-  // The simulated board's camera (the board's noise seed) with the simulated installer's hand.
-  drv::ManualClock clock;
-  auto cam = std::make_unique<drv::sim::SimTofCamera>(c.sim, clock);
-  const hal::TofDeviceInfo info = cam->info();
-  // Every target must be in the camera's view as configured, with room for the hand around it.
-  const hal::Pose disp_to_cam = fw::calib::inversePose(prior);
-  for (uint32_t i = 0; i < n_targets; ++i) {
-    const hal::Vec3 p = disp_to_cam.apply(targets[i]);
-    const float u = p.z > 0 ? info.intrinsics.fx * p.x / p.z + info.intrinsics.cx : -1;
-    const float v = p.z > 0 ? info.intrinsics.fy * p.y / p.z + info.intrinsics.cy : -1;
-    const float m = 0.08f * float(info.width);
-    if (!(u >= m && u <= float(info.width) - m && v >= m && v <= float(info.height) - m)) {
-      char why[fw::calib::kMessageChars];
-      std::snprintf(why, sizeof why, "target %u (%.3f, %.3f, %.3f m) is outside the ToF camera's view as "
-                    "configured; %s", i + 1, double(targets[i].x), double(targets[i].y), double(targets[i].z),
-                    lp.depth_guide ? "use a smaller calibration.width_m / height_m or other depths" : "mount a depth guide behind the display "
-                    "(calibration.depth_near_m, depth_far_m)");
-      return refused(why);
-    }
-  }
-  auto installer = std::make_unique<drv::sim::SimInstaller>();
-  cam->setHandScript(installer.get());
   auto frame = std::make_unique<hal::TofFrame>();
-  if (frame->reserve(info.width, info.height) != fw::Status::Ok) return refused("no memory for a frame");
+  if (frame->reserve(cam.width, cam.height) != fw::Status::Ok) return refused("no memory for a frame");
   rt::PipelineParams p = c.pipeline;
   p.camera_to_display = prior;
   p.alpha = 0.5f;  // as backreach calibrate: the kiosk's 0.1 erodes the thin end of the finger
   fw::ErrorText bad;
   if (rt::validate(p, &bad) != fw::Status::Ok) return refused(!bad.empty() ? bad.text : "pipeline parameters");
-  auto pipeline = std::make_unique<rt::Pipeline>(p, clock);
-  if (pipeline->reserveFor(info.width, info.height) != fw::Status::Ok) return refused("no memory for the pipeline");
+  drv::ManualClock pipeline_clock;  // the pipeline's stage times only; the procedure runs on the frames' times
+  auto pipeline = std::make_unique<rt::Pipeline>(p, pipeline_clock);
+  if (pipeline->reserveFor(cam.width, cam.height) != fw::Status::Ok) return refused("no memory for the pipeline");
   fw::calib::FingertipParams fp;
   fp.finger_radius_m = fp.band_m = sc.finger_radius_mm * 1e-3f;  // as backreach calibrate --finger-radius-mm
   fw::calib::Runner runner(*pipeline, *proc, fp, prior);
-  if (cam->startStream() != fw::Status::Ok) return refused("the ToF camera did not start");
+  hal::TofCamera& tof = cam.camera();
+  if (tof.startStream() != fw::Status::Ok) return refused("the ToF camera did not start");
+  // Stopped and closed on every way out: the game starts the stream again.
+  struct Stop {
+    hal::TofCamera& t;
+    ~Stop() {
+      t.stopStream();
+      t.close();
+    }
+  } stop{tof};
 
   log("%u targets%s; learning the background: keep the hand out of the camera's view", n_targets,
       lp.depth_guide ? " at two depths" : " on the glass");
-  uint32_t fi = 0;
+  uint32_t fi = 0, idle = 0;
   fw::calib::RunStep st;
-  for (; fi < kMaxFrames; ++fi, clock.advanceNs(kPeriod)) {
-    if (cam->poll(*frame) != fw::Status::Ok) continue;
-    if (runner.step(frame->view(), clock.nowNs(), st) != fw::Status::Ok) return refused("the pipeline failed");
+  // The next frame (false: none within max_idle_polls). Its time is the frame's capture time when the
+  // camera gives one, else the board's clock.
+  int64_t t_frame = 0;
+  auto next = [&]() -> bool {
+    for (;;) {
+      if (tof.poll(*frame) == fw::Status::Ok) {
+        idle = 0;
+        const int64_t t = frame->view().t_capture_ns;
+        t_frame = t > 0 ? t : cam.nowNs();
+        return true;
+      }
+      if (++idle > cam.max_idle_polls) return false;
+      cam.wait();
+    }
+  };
+  bool viewed = false;
+  for (; fi < kMaxFrames; ++fi, cam.wait()) {
+    if (!next()) return refused("the ToF camera delivered no frames: check its cable and tof.driver");
+    if (!viewed) {
+      // Every target must be in the camera's view as configured, with room for the hand around it (the
+      // first frame's intrinsics and mode).
+      viewed = true;
+      const hal::TofFrameView fv = frame->view();
+      const hal::Pose disp_to_cam = fw::calib::inversePose(prior);
+      for (uint32_t i = 0; i < n_targets; ++i) {
+        const hal::Vec3 q = disp_to_cam.apply(targets[i]);
+        const float u = q.z > 0 ? fv.intrinsics.fx * q.x / q.z + fv.intrinsics.cx : -1;
+        const float v = q.z > 0 ? fv.intrinsics.fy * q.y / q.z + fv.intrinsics.cy : -1;
+        const float m = 0.08f * float(fv.width);
+        if (!(u >= m && u <= float(fv.width) - m && v >= m && v <= float(fv.height) - m)) {
+          char why[fw::calib::kMessageChars];
+          std::snprintf(why, sizeof why,
+                        "target %u (%.3f, %.3f, %.3f m) is outside the ToF camera's view as configured; %s", i + 1,
+                        double(targets[i].x), double(targets[i].y), double(targets[i].z),
+                        lp.depth_guide ? "use a smaller calibration.width_m / height_m or other depths"
+                                       : "mount a depth guide behind the display (calibration.depth_near_m, "
+                                         "depth_far_m)");
+          return refused(why);
+        }
+      }
+    }
+    if (runner.step(frame->view(), t_frame, st) != fw::Status::Ok) return refused("the pipeline failed");
     if (st.learned) break;
   }
-  installer->aim(fi + 1, proc->target(proc->current()));
+  cam.aim(proc->target(proc->current()));
   log("hold a fingertip still at each target for %.1f s", double(pp.hold_s));
   using E = fw::calib::Procedure::Event;
-  for (++fi, clock.advanceNs(kPeriod); fi < kMaxFrames && !proc->finished(); ++fi, clock.advanceNs(kPeriod)) {
-    if (cam->poll(*frame) != fw::Status::Ok) continue;
-    if (runner.step(frame->view(), clock.nowNs(), st) != fw::Status::Ok) return refused("the pipeline failed");
+  for (++fi, cam.wait(); fi < kMaxFrames && !proc->finished(); ++fi, cam.wait()) {
+    if (!next()) break;
+    if (runner.step(frame->view(), t_frame, st) != fw::Status::Ok) return refused("the pipeline failed");
     const E ev = st.event;
     if (ev == E::Taken || ev == E::Retake || ev == E::Done) {
       const hal::Vec3 m = proc->measured(proc->lastTaken());
@@ -147,9 +202,9 @@ StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, 
     if (ev == E::Retake)
       log("target %u is far off the others (residual %.1f mm): touch it again", proc->current() + 1,
           double(proc->fit().worst_mm));
-    if (ev == E::Taken || ev == E::Retake) installer->aim(fi + 1, proc->target(proc->current()));
+    if (ev == E::Taken || ev == E::Retake) cam.aim(proc->target(proc->current()));
   }
-  installer->leave();
+  cam.leave();
   if (!proc->finished()) return refused("the camera delivered no more frames");
   if (proc->refusal() != fw::calib::Refusal::None) return refused(proc->message());
 

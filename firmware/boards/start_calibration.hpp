@@ -8,13 +8,15 @@
 // calibration"). A refusal (too few targets, the hand lost, ...) is logged with its message; the game starts
 // anyway.
 //
-// Boards: sim (the simulated ToF camera with the simulated installer's hand touching the targets). The
-// kiosk's cameras are not driven outside the board's frame path in this build: the start-up calibration
-// says so and the game starts (`backreach calibrate` is the procedure there).
+// Boards: sim (its own simulated ToF camera with the simulated installer's hand touching the targets) and the
+// kiosk (the board's ToF camera through the HAL, whichever driver it is, with the installer's hand; the
+// watchdogs are fed while it runs). Each board hands the procedure a CalibrationCamera; the procedure
+// starts its stream, and stops and closes it again before the game starts it.
 #pragma once
 
 #include "firmware/boards/board_config.hpp"
 #include "firmware/config/config_file.hpp"
+#include "hal/tof_camera.hpp"
 
 namespace boards {
 
@@ -25,10 +27,34 @@ enum class StartCalibrationResult : uint8_t {
   Unavailable,  //!< not on this board, or the output could not be written (logged)
 };
 
-//! Runs the start-up calibration when `c.calibration.on_start` is set. `file` is the loaded configuration
-//! (the written file is it with the new camera.pose and on_start = false); `config_path` the file it came
-//! from (null: none). `c` is only read: the game keeps the configured pose.
+//! What a board gives the start-up calibration: its ToF camera (the procedure starts, stops and closes its
+//! stream), the time its frames are taken on, and the frame mode to reserve.
+class CalibrationCamera {
+ public:
+  virtual ~CalibrationCamera() = default;
+  virtual hal::TofCamera& camera() = 0;
+  virtual int64_t nowNs() const = 0;
+  //! Between two polls: the simulated board advances its clock by a frame period; the kiosk sleeps a few
+  //! milliseconds (and feeds its watchdogs).
+  virtual void wait() = 0;
+  //! The installer is asked for `target` (display coordinates) from the next frame on (the simulated hand
+  //! goes there; on the kiosk, the installer's own).
+  virtual void aim(hal::Vec3 target) { (void)target; }
+  //! The procedure is over: the simulated hand leaves the view.
+  virtual void leave() {}
+  uint16_t width = 0, height = 0;  //!< the frame mode reserved for the camera
+  //! Polls without a frame before the procedure gives up (the camera is gone): at the wait()'s period.
+  uint32_t max_idle_polls = 2'000;
+};
+
+//! Runs the start-up calibration when `c.calibration.on_start` is set, on `cam`. `file` is the loaded
+//! configuration (the written file is it with the new camera.pose and on_start = false); `config_path` the
+//! file it came from (null: none). `c` is only read: the game keeps the configured pose.
 StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, const BoardConfig& c,
-                                          const char* config_path);
+                                          const char* config_path, CalibrationCamera& cam);
+
+//! The simulated board's: its own simulated ToF camera (`c.sim`) with the simulated installer's hand.
+StartCalibrationResult simStartupCalibration(const fw::config::LoadedConfig& file, const BoardConfig& c,
+                                             const char* config_path);
 
 }  // namespace boards

@@ -21,6 +21,11 @@ class System {
   fw::Status injectStall(const char* stage, uint64_t frame, int64_t duration_ns, uint32_t repeat, uint64_t every = 0) {
     return app_ ? app_->injectStall(stage, frame, duration_ns, repeat, every) : fw::Status::InvalidArg;
   }
+  //! The board's start-up calibration (after init(), before run()).
+  StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, const BoardConfig& config,
+                                            const char* config_path) {
+    return board_->startupCalibration(file, config, config_path);
+  }
   fw::Status run(uint64_t frames) { return app_->run(frames); }
   void requestStop() {
     if (app_) app_->requestStop();

@@ -77,6 +77,8 @@ const char* const kUsage =
 
 std::atomic<boards::System*> g_board{nullptr};
 drv::v4l2::V4l2Io* g_uvc_io = nullptr;  // setRunUvcIo()
+void (*g_calibration_target)(void*, int, hal::Vec3) = nullptr;  // setRunCalibrationTarget()
+void* g_calibration_target_ctx = nullptr;
 std::atomic<int> g_stop_signal{0};  // the signal that ended the run (0: none)
 std::atomic<bool> g_stop_requested{false};  // requestRunStop()
 std::atomic<uint64_t> g_frames_done{0};      // runFramesDone()
@@ -219,6 +221,10 @@ uint64_t configHash(const fw::config::LoadedConfig& file, const boards::BoardCon
 }  // namespace
 
 void setRunUvcIo(drv::v4l2::V4l2Io* io) { g_uvc_io = io; }
+void setRunCalibrationTarget(void (*hook)(void* ctx, int index, hal::Vec3 target), void* ctx) {
+  g_calibration_target = hook;
+  g_calibration_target_ctx = ctx;
+}
 void requestRunStop() { g_stop_requested.store(true); }
 unsigned long long runFramesDone() { return g_frames_done.load(); }
 
@@ -354,11 +360,11 @@ int cmdRun(int argc, char** argv) {
   c.sim.seed = opt.seed;
   c.rt_priority = static_cast<int>(prio);
   if (g_uvc_io) c.uvc_io = g_uvc_io;
+  c.calibration_target = g_calibration_target;
+  c.calibration_target_ctx = g_calibration_target_ctx;
   c.config_hash = configHash(*file, c, frames, board_name);
   if (startup->notice[0]) c.status_notice = c.render.notice = startup->notice;
 
-  // [calibration] on_start: the installer's calibration before the game (the game keeps the configured pose).
-  (void)boards::startupCalibration(*file, c, config_path);
   auto b = std::make_unique<boards::System>();
   fw::ErrorText what;
   const fw::Status st = b->init(c, &what);
@@ -366,6 +372,9 @@ int cmdRun(int argc, char** argv) {
     std::fprintf(stderr, "backreach run: %s (%s); nothing started\n", what.text, fw::statusName(st));
     return 1;
   }
+  // [calibration] on_start: the installer's calibration on the board's camera before the game (the game
+  // keeps the configured pose).
+  (void)b->startupCalibration(*file, c, config_path);
   if (config_path && startup->source == fw::config::ConfigSource::File && state_dir) {
     fw::ErrorText why;
     if (fw::config::saveLastGood(config_path, state_dir, &why) != fw::Status::Ok)

@@ -3,6 +3,8 @@
 // refused). main() turns a 0 into 1 when stdout could not be written.
 #pragma once
 
+#include "hal/geometry.hpp"
+
 namespace drv::v4l2 {
 class V4l2Io;
 }
@@ -14,6 +16,9 @@ int cmdRun(int argc, char** argv);
 //! The system calls `run` gives a UVC depth camera (null, the default: the real ones). Tests of the kiosk
 //! board against an emulated camera set theirs before calling cmdRun().
 void setRunUvcIo(drv::v4l2::V4l2Io* io);
+//! Called by `run`'s start-up calibration on the kiosk board with each new target (index 0, 1, ...; -1 at
+//! the end; null, the default: none). Tests of the kiosk against an emulated camera set theirs (its hand).
+void setRunCalibrationTarget(void (*hook)(void* ctx, int index, hal::Vec3 target), void* ctx);
 //! Ends the `run` in progress in this process as SIGTERM does (its watcher sees it within 100 ms), for tests
 //! that run an endless one (--frames 0) in their own process. A request made before a run starts its board
 //! is dropped: call it again until cmdRun() has returned.

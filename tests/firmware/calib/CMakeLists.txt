@@ -30,3 +30,8 @@ if(TARGET backreach)
                                           $<TARGET_FILE:backreach> ${CMAKE_CROSSCOMPILING_EMULATOR})
   set_tests_properties(start_calibration PROPERTIES TIMEOUT 300 LABELS cli)
 endif()
+# The start-up calibration on the kiosk board (`backreach run`, tof.driver = "uvc"): the UVC depth camera
+# emulated under umockdev, its frames the simulated camera's with the simulated installer's hand at each
+# target shown; the pose and the file, and a refusal (skipped without umockdev's preload library).
+backreach_umockdev_test(test_kiosk_calibration SOURCES test_kiosk_calibration.cpp LIBS backreach_cli drivers_sim
+                        TIMEOUT 300)
