@@ -30,7 +30,7 @@ TSAN_FILTER='LatestSlot.*:SpscRing*:*Concurrent*:Executive*:MissLogWriter.*:Supe
 # JIT-compiled shader code allocates from frames no unwinder can name (LeakSanitizer reports "<unknown
 # module>", which no suppression can match, and the slow unwinder makes the run take minutes). Every other
 # check of AddressSanitizer and UndefinedBehaviorSanitizer stays on for them. A new test that renders goes here.
-NO_LEAK_CHECK=" test_render_gl test_render_startup test_render_alloc test_app_display test_calib_render test_run_kinect2_kiosk "
+NO_LEAK_CHECK=" test_render_gl test_render_startup test_render_alloc test_app_display test_calib_render test_start_calibration_display test_run_kinect2_kiosk "
 
 # Emulated-device tests that need umockdev's preload in the process (run under umockdev-wrapper; the
 # sanitizer's runtime then is not first in the library list, which it accepts with verify_asan_link_order=0).

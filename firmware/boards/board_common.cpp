@@ -105,6 +105,8 @@ class HalCalibrationCamera final : public CalibrationCamera {
   HalCalibrationCamera(const app::Hal& h, const BoardConfig& c) : hal_(h), c_(c) {
     width = h.tof_width;
     height = h.tof_height;
+    display = h.display;
+    readback = h.display_readback;
     max_idle_polls = 2'000;  // 10 s without a frame
   }
   hal::TofCamera& camera() override { return hal_.tof; }

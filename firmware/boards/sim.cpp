@@ -51,7 +51,7 @@ class SimBoard final : public Board {
   //! Its own simulated camera with the simulated installer's hand (the board's camera runs the game).
   StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, const BoardConfig& config,
                                             const char* config_path) override {
-    return simStartupCalibration(file, config, config_path);
+    return simStartupCalibration(file, config, config_path, hal_->display, hal_->display_readback);
   }
 
   uint64_t sensorFrames() const override { return faults_ ? faults_->counters().handed_over : 0; }

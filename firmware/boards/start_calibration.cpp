@@ -2,6 +2,7 @@
 
 #include <sys/stat.h>
 
+#include <cerrno>
 #include <cstdarg>
 #include <cstdio>
 #include <cstring>
@@ -10,8 +11,11 @@
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/sim/sim_installer.hpp"
 #include "drivers/sim/sim_tof_camera.hpp"
+#include "firmware/calib/calib_scene.hpp"
 #include "firmware/calib/calibration.hpp"
 #include "firmware/calib/runner.hpp"
+#include "firmware/io/png.hpp"
+#include "render/renderer.hpp"
 #include "rt_pipeline/pipeline.hpp"
 
 namespace boards {
@@ -46,6 +50,84 @@ bool sameFile(const char* a, const char* b) {
   return stat(a, &sa) == 0 && stat(b, &sb) == 0 && sa.st_dev == sb.st_dev && sa.st_ino == sb.st_ino;
 }
 
+// The installer's display during the procedure (see the header): the renderer on the board's display, on
+// the calibrating thread (EGL binds the context to it), closed again before the game's render thread opens it.
+class CalibrationDisplay {
+ public:
+  ~CalibrationDisplay() { close(); }
+  //! False (logged) when the display or the renderer does not start: the procedure goes on without it.
+  bool open(app::Display* d, bool readback, const BoardConfig& c) {
+    if (d == nullptr) return false;
+    fw::ErrorText err;
+    if (d->open(&err) != fw::Status::Ok) {
+      log("the display did not open (%s): the targets are not shown", err.text);
+      return false;
+    }
+    d_ = d;
+    render::RenderConfig rc = c.render;
+    rc.points = false;
+    rc.notice = notice_;
+    rc.gpu_wait_ns = 1'000'000'000;  // a scene per event, not the game's frame budget
+    renderer_ = std::make_unique<render::Renderer>(clock_);
+    if (renderer_->init(rc, d->surface(), &err) != fw::Status::Ok) {
+      log("the renderer did not start (%s): the targets are not shown", err.text);
+      close();
+      return false;
+    }
+    scene_ = std::make_unique<rt::SceneSnapshot>();
+    scene_->table_y = c.table_y;
+    dir_ = readback ? c.snapshot_dir : nullptr;
+    if (dir_ && mkdir(dir_, 0755) != 0 && errno != EEXIST) {
+      log("%s: cannot create (%s): no snapshots of the targets", dir_, std::strerror(errno));
+      dir_ = nullptr;
+    }
+    if (dir_) {
+      img_.width = d->surface().width();
+      img_.height = d->surface().height();
+      img_.pixels.assign(size_t{img_.width} * img_.height * 3, 0);
+    }
+    return true;
+  }
+  bool active() const { return renderer_ != nullptr; }
+  //! The procedure's state at `t_ns`; `tag` (with target `k`, 1-based) also writes it as a snapshot.
+  void show(const fw::calib::Procedure& pr, int64_t t_ns, bool hand, const rt::HandBox& box, const char* tag = nullptr,
+            uint32_t k = 0) {
+    if (!renderer_) return;
+    last_ns_ = t_ns;
+    fw::calib::calibrationScene(pr, t_ns, hand, box, *scene_, notice_, sizeof notice_);
+    if (renderer_->render(*scene_, rt::EyePositions{}, nullptr) != fw::Status::Ok) {
+      log("rendering failed: the targets are no longer shown");
+      close();
+      return;
+    }
+    if (!tag || !dir_) return;
+    fw::ErrorText err;
+    char path[fw::config::kMaxPathChars + 48];
+    std::snprintf(path, sizeof path, "%s/calibration_%s_%02u.png", dir_, tag, k);
+    if (d_->surface().readRgb(img_.pixels.data(), img_.pixels.size(), &err) != fw::Status::Ok ||
+        fw::io::writePng(path, img_, &err) != fw::Status::Ok)
+      log("%s: not written (%s)", path, err.text);
+  }
+  //! Between events: every 0.25 s of frame time (the hold's progress).
+  bool due(int64_t t_ns) const { return renderer_ && t_ns - last_ns_ >= 250'000'000; }
+  void close() {
+    if (renderer_) renderer_->shutdown();
+    renderer_.reset();
+    if (d_) d_->close();
+    d_ = nullptr;
+  }
+
+ private:
+  app::Display* d_ = nullptr;
+  drv::PosixClock clock_;
+  std::unique_ptr<render::Renderer> renderer_;
+  std::unique_ptr<rt::SceneSnapshot> scene_;
+  fw::io::ImageRgb8 img_;
+  const char* dir_ = nullptr;
+  int64_t last_ns_ = 0;
+  char notice_[64] = {};
+};
+
 // The simulated board's: its own simulated ToF camera (the board's noise seed) on a manual clock, one frame
 // period per poll, with the simulated installer's hand going to each target.
 class SimCalibrationCamera final : public CalibrationCamera {
@@ -75,9 +157,11 @@ class SimCalibrationCamera final : public CalibrationCamera {
 }  // namespace
 
 StartCalibrationResult simStartupCalibration(const fw::config::LoadedConfig& file, const BoardConfig& c,
-                                             const char* config_path) {
+                                             const char* config_path, app::Display* display, bool readback) {
   if (!c.calibration.on_start) return StartCalibrationResult::Off;
   auto cam = std::make_unique<SimCalibrationCamera>(c.sim);
+  cam->display = display;
+  cam->readback = readback;
   return startupCalibration(file, c, config_path, *cam);
 }
 
@@ -138,6 +222,9 @@ StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, 
       t.close();
     }
   } stop{tof};
+  auto disp = std::make_unique<CalibrationDisplay>();  // closed before the camera is stopped
+  disp->open(cam.display, cam.readback, c);
+  const rt::HandBox no_hand{};
 
   log("%u targets%s; learning the background: keep the hand out of the camera's view", n_targets,
       lp.depth_guide ? " at two depths" : " on the glass");
@@ -186,8 +273,10 @@ StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, 
     }
     if (runner.step(frame->view(), t_frame, st) != fw::Status::Ok) return refused("the pipeline failed");
     if (st.learned) break;
+    if (fi == 0 || disp->due(t_frame)) disp->show(*proc, t_frame, false, no_hand);
   }
   cam.aim(proc->target(proc->current()));
+  disp->show(*proc, t_frame, false, no_hand, "target", proc->current() + 1);
   log("hold a fingertip still at each target for %.1f s", double(pp.hold_s));
   using E = fw::calib::Procedure::Event;
   for (++fi, cam.wait(); fi < kMaxFrames && !proc->finished(); ++fi, cam.wait()) {
@@ -202,9 +291,17 @@ StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, 
     if (ev == E::Retake)
       log("target %u is far off the others (residual %.1f mm): touch it again", proc->current() + 1,
           double(proc->fit().worst_mm));
-    if (ev == E::Taken || ev == E::Retake) cam.aim(proc->target(proc->current()));
+    if (ev == E::Done) {
+      disp->show(*proc, t_frame, st.hand, runner.result().box_display, "done", n_targets);
+    } else if (ev == E::Taken || ev == E::Retake) {
+      cam.aim(proc->target(proc->current()));
+      disp->show(*proc, t_frame, st.hand, runner.result().box_display, "target", proc->current() + 1);
+    } else if (ev != E::None || disp->due(t_frame)) {
+      disp->show(*proc, t_frame, st.hand, runner.result().box_display);
+    }
   }
   cam.leave();
+  disp->close();
   if (!proc->finished()) return refused("the camera delivered no more frames");
   if (proc->refusal() != fw::calib::Refusal::None) return refused(proc->message());
 

@@ -12,6 +12,12 @@
 // kiosk (the board's ToF camera through the HAL, whichever driver it is, with the installer's hand; the
 // watchdogs are fed while it runs). Each board hands the procedure a CalibrationCamera; the procedure
 // starts its stream, and stops and closes it again before the game starts it.
+//
+// The display: with one (`--display`, or files asked for), the procedure shows the calibration scene there
+// (fw::calib::calibrationScene through the anaglyph renderer: the current target large at its depth, the
+// taken ones small, the pending ones tiny, the progress line) at each event and every 0.25 s of a hold;
+// with `snapshot_dir` the scene at each target shown (a retake too) and at the end is also written there as
+// calibration_target_NN.png and calibration_done_NN.png. The display is closed again before the game.
 #pragma once
 
 #include "firmware/boards/board_config.hpp"
@@ -43,6 +49,10 @@ class CalibrationCamera {
   //! The procedure is over: the simulated hand leaves the view.
   virtual void leave() {}
   uint16_t width = 0, height = 0;  //!< the frame mode reserved for the camera
+  //! The board's display (null: none): the procedure shows its targets there (opened and closed again
+  //! before the game opens it); `readback`: it can read frames back (the snapshots below).
+  app::Display* display = nullptr;
+  bool readback = false;
   //! Polls without a frame before the procedure gives up (the camera is gone): at the wait()'s period.
   uint32_t max_idle_polls = 2'000;
 };
@@ -53,8 +63,9 @@ class CalibrationCamera {
 StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, const BoardConfig& c,
                                           const char* config_path, CalibrationCamera& cam);
 
-//! The simulated board's: its own simulated ToF camera (`c.sim`) with the simulated installer's hand.
+//! The simulated board's: its own simulated ToF camera (`c.sim`) with the simulated installer's hand, the
+//! targets on the board's `display` (null: none).
 StartCalibrationResult simStartupCalibration(const fw::config::LoadedConfig& file, const BoardConfig& c,
-                                             const char* config_path);
+                                             const char* config_path, app::Display* display, bool readback);
 
 }  // namespace boards

@@ -35,3 +35,9 @@ endif()
 # target shown; the pose and the file, and a refusal (skipped without umockdev's preload library).
 backreach_umockdev_test(test_kiosk_calibration SOURCES test_kiosk_calibration.cpp LIBS backreach_cli drivers_sim
                         TIMEOUT 300)
+# The start-up calibration's targets on the simulated board's (headless) display: the snapshots at each
+# target show it where the viewer sees it; the game runs after (skipped without surfaceless Mesa EGL).
+if(TARGET backreach)
+  backreach_test(test_start_calibration_display SOURCES test_start_calibration_display.cpp
+                 LIBS backreach_cli PkgConfig::SPNG)
+endif()
