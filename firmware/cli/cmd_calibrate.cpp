@@ -65,6 +65,7 @@ const char* const kUsage =
     "  --no-gate           take a held fingertip however far the configured pose puts it from the target\n"
     "  --png DIR           render the display (headless) into DIR at each target and when it is taken\n"
     "  --quiet             no progress lines\n"
+    "  --webcam            the webcam's pose instead (backreach calibrate --webcam --help)\n"
     "simulated board:\n"
     "  --sim-seed S        sensor noise seed (default 1); --sim-no-noise: no sensor noise\n"
     "  --sim-miss K,DX,DY,DZ   the first touch of target K (1-based) is off by (DX, DY, DZ) metres\n"
@@ -89,7 +90,12 @@ struct Display {
 
 }  // namespace
 
+//! `calibrate --webcam` (cmd_calibrate_webcam.cpp): the webcam's pose from head readings at stations.
+int cmdCalibrateWebcam(int argc, char** argv);
+
 int cmdCalibrate(int argc, char** argv) {
+  for (int i = 0; i < argc; ++i)
+    if (!std::strcmp(argv[i], "--webcam")) return cmdCalibrateWebcam(argc, argv);
   Args a("calibrate", argc, argv);
   const char* out_path = nullptr;
   const char* png_dir = nullptr;

@@ -41,3 +41,9 @@ if(TARGET backreach)
   backreach_test(test_start_calibration_display SOURCES test_start_calibration_display.cpp
                  LIBS backreach_cli PkgConfig::SPNG)
 endif()
+# `backreach calibrate --webcam` on recorded stations (frames synthesised from the data set's faces).
+if(TARGET backreach)
+  add_test(NAME calibrate_webcam COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/calibrate_webcam_test.sh
+                                         $<TARGET_FILE:backreach> ${BACKREACH_DATA_DIR} ${CMAKE_CROSSCOMPILING_EMULATOR})
+  set_tests_properties(calibrate_webcam PROPERTIES TIMEOUT 300 LABELS cli SKIP_RETURN_CODE 77)
+endif()
