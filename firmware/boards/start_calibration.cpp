@@ -296,7 +296,8 @@ StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, 
     } else if (ev == E::Taken || ev == E::Retake) {
       cam.aim(proc->target(proc->current()));
       disp->show(*proc, t_frame, st.hand, runner.result().box_display, "target", proc->current() + 1);
-    } else if (ev != E::None || disp->due(t_frame)) {
+    } else if (ev == E::HoldStarted || ev == E::Lost || ev == E::FarFromTarget || ev == E::Refused ||
+               disp->due(t_frame)) {
       disp->show(*proc, t_frame, st.hand, runner.result().box_display);
     }
   }

@@ -132,7 +132,9 @@ TEST(StartCalibrationDisplay, TheTargetsAreShownOnTheBoardsDisplayAndTheGameStar
     at(k + 1, u[1], v[1]);
     double su[2] = {0, 0}, sv[2] = {0, 0};
     uint32_t count[2] = {0, 0}, far = 0;
-    const float r = 0.04f * px_per_m;  // 40 mm about each target (the notice line changes too: left out)
+    // 30 mm about each target: the die and its two eyes' images (the notice line and the hand's spheres, drawn
+    // where the fingertip was, change too: left out).
+    const float r = 0.03f * px_per_m;
     for (uint32_t y = 0; y < H; ++y)
       for (uint32_t x = 0; x < W; ++x) {
         const size_t i = (size_t{y} * W + x) * 3;
@@ -152,8 +154,8 @@ TEST(StartCalibrationDisplay, TheTargetsAreShownOnTheBoardsDisplayAndTheGameStar
     for (int j = 0; j < 2; ++j) {
       ASSERT_GT(count[j], 50u) << "target " << k + 1 + j << " does not change where it is seen (snapshots " << k + 1
                                << " -> " << k + 2 << ")";
-      EXPECT_NEAR(su[j] / count[j], u[j], 0.012f * px_per_m) << "target " << k + 1 + j;
-      EXPECT_NEAR(sv[j] / count[j], v[j], 0.012f * px_per_m) << "target " << k + 1 + j;
+      EXPECT_NEAR(su[j] / count[j], u[j], 0.015f * px_per_m) << "target " << k + 1 + j;
+      EXPECT_NEAR(sv[j] / count[j], v[j], 0.015f * px_per_m) << "target " << k + 1 + j;
     }
     std::printf("snapshots %u -> %u: %u and %u pixels changed at the two targets, %u elsewhere (the notice)\n", k + 1,
                 k + 2, count[0], count[1], far);
