@@ -67,7 +67,7 @@ class CalibrationDisplay {
     render::RenderConfig rc = c.render;
     rc.points = false;
     rc.notice = notice_;
-    rc.gpu_wait_ns = 1'000'000'000;  // a scene per event, not the game's frame budget
+    rc.gpu_wait_ns = 1'000'000'000;  // a scene per event, not the game's frame budget (the renderer's most)
     renderer_ = std::make_unique<render::Renderer>(clock_);
     if (renderer_->init(rc, d->surface(), &err) != fw::Status::Ok) {
       log("the renderer did not start (%s): the targets are not shown", err.text);
@@ -96,8 +96,8 @@ class CalibrationDisplay {
     last_ns_ = t_ns;
     fw::calib::calibrationScene(pr, t_ns, hand, box, *scene_, notice_, sizeof notice_);
     if (renderer_->render(*scene_, rt::EyePositions{}, nullptr) != fw::Status::Ok) {
-      log("rendering failed: the targets are no longer shown");
-      close();
+      // A scene not presented in time (llvmpipe under emulation): the next one is tried; logged once.
+      if (render_failures_++ == 0) log("a scene of the targets was not presented in time");
       return;
     }
     if (!tag || !dir_) return;
@@ -108,8 +108,8 @@ class CalibrationDisplay {
         fw::io::writePng(path, img_, &err) != fw::Status::Ok)
       log("%s: not written (%s)", path, err.text);
   }
-  //! Between events: every 0.25 s of frame time (the hold's progress).
-  bool due(int64_t t_ns) const { return renderer_ && t_ns - last_ns_ >= 250'000'000; }
+  //! Between events: every 0.5 s of frame time (the hold's progress).
+  bool due(int64_t t_ns) const { return renderer_ && t_ns - last_ns_ >= 500'000'000; }
   void close() {
     if (renderer_) renderer_->shutdown();
     renderer_.reset();
@@ -125,6 +125,7 @@ class CalibrationDisplay {
   fw::io::ImageRgb8 img_;
   const char* dir_ = nullptr;
   int64_t last_ns_ = 0;
+  uint32_t render_failures_ = 0;
   char notice_[64] = {};
 };
 

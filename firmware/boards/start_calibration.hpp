@@ -15,7 +15,7 @@
 //
 // The display: with one (`--display`, or files asked for), the procedure shows the calibration scene there
 // (fw::calib::calibrationScene through the anaglyph renderer: the current target large at its depth, the
-// taken ones small, the pending ones tiny, the progress line) at each event and every 0.25 s of a hold;
+// taken ones small, the pending ones tiny, the progress line) at each event and every 0.5 s of a hold;
 // with `snapshot_dir` the scene at each target shown (a retake too) and at the end is also written there as
 // calibration_target_NN.png and calibration_done_NN.png. The display is closed again before the game.
 #pragma once
