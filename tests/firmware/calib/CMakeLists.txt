@@ -30,3 +30,20 @@ if(TARGET backreach)
                                           $<TARGET_FILE:backreach> ${CMAKE_CROSSCOMPILING_EMULATOR})
   set_tests_properties(start_calibration PROPERTIES TIMEOUT 300 LABELS cli)
 endif()
+# The start-up calibration on the kiosk board (`backreach run`, tof.driver = "uvc"): the UVC depth camera
+# emulated under umockdev, its frames the simulated camera's with the simulated installer's hand at each
+# target shown; the pose and the file, and a refusal (skipped without umockdev's preload library).
+backreach_umockdev_test(test_kiosk_calibration SOURCES test_kiosk_calibration.cpp LIBS backreach_cli drivers_sim
+                        TIMEOUT 300)
+# The start-up calibration's targets on the simulated board's (headless) display: the snapshots at each
+# target show it where the viewer sees it; the game runs after (skipped without surfaceless Mesa EGL).
+if(TARGET backreach)
+  backreach_test(test_start_calibration_display SOURCES test_start_calibration_display.cpp
+                 LIBS backreach_cli PkgConfig::SPNG)
+endif()
+# `backreach calibrate --webcam` on recorded stations (frames synthesised from the data set's faces).
+if(TARGET backreach)
+  add_test(NAME calibrate_webcam COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/calibrate_webcam_test.sh
+                                         $<TARGET_FILE:backreach> ${BACKREACH_DATA_DIR} ${CMAKE_CROSSCOMPILING_EMULATOR})
+  set_tests_properties(calibrate_webcam PROPERTIES TIMEOUT 300 LABELS cli SKIP_RETURN_CODE 77)
+endif()
