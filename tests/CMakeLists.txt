@@ -19,48 +19,28 @@ function(backreach_test name)
                        PROPERTIES TIMEOUT 600 LABELS unit)
 endfunction()
 
-backreach_test(test_base SOURCES test_base.cpp LIBS fw_base)
-backreach_test(test_io SOURCES test_io.cpp LIBS fw_io)
-backreach_test(test_sim_tof SOURCES test_sim_tof.cpp LIBS drivers_sim drivers_posix test_alloc_counter)
-backreach_test(test_knn SOURCES test_knn.cpp LIBS rt_pipeline fw_io)
-backreach_test(test_clusterer SOURCES test_clusterer.cpp LIBS rt_pipeline)
-backreach_test(test_pixel_stage SOURCES test_pixel_stage.cpp LIBS rt_pipeline)
-backreach_test(test_hand_tracker SOURCES test_hand_tracker.cpp LIBS rt_pipeline)
-backreach_test(test_pipeline SOURCES test_pipeline.cpp LIBS rt_pipeline fw_io drivers_sim drivers_posix)
-# detect at full resolution on a PCL-sized cloud against PCL's outlier removal (runs the tool).
-backreach_test(test_detect_pcl SOURCES test_detect_pcl.cpp LIBS fw_io)
-string(REPLACE ";" " " BACKREACH_EMULATOR_CMD "${CMAKE_CROSSCOMPILING_EMULATOR}")
-target_compile_definitions(test_detect_pcl PRIVATE BACKREACH_CLI="$<TARGET_FILE:backreach>"
-                                                   BACKREACH_EMULATOR="${BACKREACH_EMULATOR_CMD}")
-add_dependencies(test_detect_pcl backreach)
-# The worker pool of the search and the statistics: bit-identical results (and physics) for 1-3 workers,
-# no allocation, stalls.
-backreach_test(test_workers SOURCES test_workers.cpp LIBS rt_pipeline rt_physics fw_io drivers_sim drivers_posix
-               test_alloc_counter)
-# The adaptive point budget's controller on injected measurements (no clock: the same under emulation).
-backreach_test(test_point_budget SOURCES test_point_budget.cpp LIBS rt_pipeline)
-backreach_test(test_alloc SOURCES test_alloc.cpp LIBS rt_pipeline drivers_sim drivers_posix test_alloc_counter)
-if(CMAKE_CROSSCOMPILING)
-  target_compile_definitions(test_alloc PRIVATE BACKREACH_EMULATED)  # a sampled frame span under qemu (see the test)
-endif()
-
-# Each component's tests in their own folder, named like the source (tests/drivers/v4l2 tests drivers/v4l2).
-add_subdirectory(physics)
+# Each component's tests in the folder named like its source: tests/<path> tests <path>/ (tests/README.md).
+add_subdirectory(firmware/base)
+add_subdirectory(firmware/io)
+add_subdirectory(drivers/sim)
+add_subdirectory(rt_pipeline)  # the pipeline's core
+add_subdirectory(rt_pipeline/physics)
 add_subdirectory(render)
 add_subdirectory(usb_tof)
-add_subdirectory(uvc_depth)
+add_subdirectory(drivers/uvc_depth)
 add_subdirectory(kinect2)
-add_subdirectory(face)
-add_subdirectory(exec)
-add_subdirectory(health)
+add_subdirectory(rt_pipeline/face)
+add_subdirectory(rt_pipeline/exec)
+add_subdirectory(exec)  # the run command end to end
+add_subdirectory(rt_pipeline/health)
 add_subdirectory(drivers/v4l2)
 add_subdirectory(drivers/linux)
 add_subdirectory(firmware/boards)
 add_subdirectory(firmware/log)
 add_subdirectory(firmware/app)
-add_subdirectory(record)
+add_subdirectory(firmware/record)
 add_subdirectory(calib)
-add_subdirectory(config)  # the configuration file (firmware/config)
+add_subdirectory(firmware/config)  # the configuration file
 add_subdirectory(fuzz)    # the fuzz targets' corpora as regression tests (and, with BACKREACH_FUZZ, libFuzzer)
 
 # The layer rules on every #include of the firmware (tests/layers): the tree, and a copy with injected breaks.

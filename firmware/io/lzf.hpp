@@ -4,8 +4,9 @@
 //   ctrl >= 32:  a back-reference: len = ctrl >> 5 (7 means "add the next byte"), then one more byte;
 //                offset = ((ctrl & 31) << 8 | that byte) + 1 bytes back; copy len + 2 bytes (may overlap).
 // The decoder checks every read and write against its bounds, so a malformed stream gives BadData or
-// NoSpace, never an out-of-bounds access. Tested (tests/test_io.cpp, IoLzf*) by round trips, streams made
-// by hand and by liblzf 3.6, malformed streams, and through PCD files; fuzzed (tests/fuzz, target lzf).
+// NoSpace, never an out-of-bounds access. Tested (tests/firmware/io/test_io.cpp, IoLzf*) by round trips,
+// streams made by hand and by liblzf 3.6, malformed streams, and through PCD files; fuzzed (tests/fuzz,
+// target lzf).
 // liblzf's compressor keeps its 64 Ki-entry hash table on the stack (256 kB on a 64-bit machine): call it
 // from a thread with an ordinary stack (the maintainer tools do), not a small real-time one.
 #pragma once

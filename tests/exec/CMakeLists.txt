@@ -1,5 +1,3 @@
-backreach_test(test_executive SOURCES test_executive.cpp LIBS rt_exec drivers_posix)
-
 # backreach run and backreach log end to end: a stall blamed on its stage, the review's exports.
 add_test(NAME cli_run_log COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_run_log_test.sh $<TARGET_FILE:backreach>
                                   ${CMAKE_CROSSCOMPILING_EMULATOR})

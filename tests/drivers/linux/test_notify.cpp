@@ -14,7 +14,7 @@
 
 #include "drivers/linux/systemd_notifier.hpp"
 #include "rt_pipeline/health/supervisor.hpp"
-#include "tests/health/alloc_counter.hpp"
+#include "tests/rt_pipeline/health/alloc_counter.hpp"
 
 namespace {
 

@@ -23,7 +23,7 @@
 #include <thread>
 
 #include "firmware/boards/system.hpp"
-#include "tests/face/face_data.hpp"
+#include "tests/rt_pipeline/face/face_data.hpp"
 #include "tests/drivers/v4l2/fake_v4l2.hpp"
 
 namespace {

@@ -18,7 +18,7 @@
 #include "rt_pipeline/physics/box2d_arena.hpp"
 #include "rt_pipeline/physics/physics_stage.hpp"
 #include "tests/alloc_counter/alloc_counter.hpp"
-#include "tests/physics/physics_test_util.hpp"
+#include "tests/rt_pipeline/physics/physics_test_util.hpp"
 
 namespace {
 

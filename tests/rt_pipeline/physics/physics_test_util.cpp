@@ -1,4 +1,4 @@
-#include "tests/physics/physics_test_util.hpp"
+#include "tests/rt_pipeline/physics/physics_test_util.hpp"
 
 namespace phys_test {
 namespace {

@@ -3,7 +3,7 @@
 #include <benchmark/benchmark.h>
 
 #include "rt_pipeline/health/supervisor.hpp"
-#include "tests/health/fakes.hpp"
+#include "tests/rt_pipeline/health/fakes.hpp"
 
 namespace {
 

@@ -14,9 +14,9 @@
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/sim/sim_viewer.hpp"
 #include "rt_pipeline/face/face_service.hpp"
-#include "tests/face/face_data.hpp"
+#include "tests/rt_pipeline/face/face_data.hpp"
 
-#include "tests/face/alloc_count.hpp"
+#include "tests/rt_pipeline/face/alloc_count.hpp"
 
 namespace {
 

@@ -4,7 +4,7 @@
 # Usage: config_cli_test.sh BACKREACH DIST_DIR [EMULATOR...]
 set -u
 bin="$1"; dist="$2"; shift 2
-source "$(dirname "$0")/../cli_lib.sh" "$bin" "$@"
+source "$(dirname "$0")/../../cli_lib.sh" "$bin" "$@"
 
 expect "the shipped kiosk file checks ok" 0 "backreach.toml: ok" -- config check "$dist/backreach.toml"
 expect "with a one-line summary" 0 "board kiosk, until stopped, paced; display kms" -- config check "$dist/backreach.toml"
@@ -44,8 +44,8 @@ expect "an empty file is fine (defaults)" 0 "empty.toml: ok" -- config check "$t
 # Files that made toml++ 3.3.0 abort (or reach undefined behaviour): each is a syntax error with its line and
 # column and exit 1, never a signal. The checked-in corpus, and the shared inputs where they are beside the
 # checkout.
-corpus="$(dirname "$0")/../fuzz/corpus/config"
-shared="$(dirname "$0")/../../../shared/fuzz/config"
+corpus="$(dirname "$0")/../../fuzz/corpus/config"
+shared="$(dirname "$0")/../../../../shared/fuzz/config"
 n_min=0
 for f in "$corpus"/*.min "$shared"/*.min; do
   [ -f "$f" ] || continue

@@ -19,7 +19,7 @@
 #include "firmware/config/last_good.hpp"
 #include "firmware/io/depth_image.hpp"
 #include "tests/cli_capture.hpp"
-#include "tests/uvc_depth/fake_uvc.hpp"
+#include "tests/drivers/uvc_depth/fake_uvc.hpp"
 
 namespace {
 

@@ -17,7 +17,7 @@
 #include "firmware/record/recorder.hpp"
 #include "firmware/record/replay.hpp"
 #include "firmware/record/writer.hpp"
-#include "tests/record/record_test_util.hpp"
+#include "tests/firmware/record/record_test_util.hpp"
 
 namespace {
 

@@ -20,7 +20,7 @@
 #include "firmware/boards/system.hpp"
 #include "firmware/io/depth_image.hpp"
 #include "rt_pipeline/pipeline.hpp"
-#include "tests/uvc_depth/fake_uvc.hpp"
+#include "tests/drivers/uvc_depth/fake_uvc.hpp"
 
 namespace {
 

@@ -7,7 +7,7 @@
 #include <memory>
 
 #include "rt_pipeline/physics/physics_stage.hpp"
-#include "tests/physics/physics_test_util.hpp"
+#include "tests/rt_pipeline/physics/physics_test_util.hpp"
 
 namespace {
 

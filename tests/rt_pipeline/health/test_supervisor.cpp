@@ -7,8 +7,8 @@
 #include <vector>
 
 #include "rt_pipeline/health/supervisor.hpp"
-#include "tests/health/alloc_counter.hpp"
-#include "tests/health/fakes.hpp"
+#include "tests/rt_pipeline/health/alloc_counter.hpp"
+#include "tests/rt_pipeline/health/fakes.hpp"
 
 namespace {
 

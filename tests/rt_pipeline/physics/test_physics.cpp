@@ -10,7 +10,7 @@
 #include "firmware/base/latest_slot.hpp"
 #include "rt_pipeline/physics/box2d_arena.hpp"
 #include "rt_pipeline/physics/physics_stage.hpp"
-#include "tests/physics/physics_test_util.hpp"
+#include "tests/rt_pipeline/physics/physics_test_util.hpp"
 
 namespace {
 

@@ -12,7 +12,7 @@
 #include "firmware/record/black_box.hpp"
 #include "firmware/record/recorder.hpp"
 #include "tests/alloc_counter/alloc_counter.hpp"
-#include "tests/record/record_test_util.hpp"
+#include "tests/firmware/record/record_test_util.hpp"
 
 namespace {
 

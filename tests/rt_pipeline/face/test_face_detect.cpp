@@ -10,7 +10,7 @@
 #include <cmath>
 
 #include "rt_pipeline/face/head_pose.hpp"
-#include "tests/face/face_data.hpp"
+#include "tests/rt_pipeline/face/face_data.hpp"
 
 namespace {
 

@@ -21,7 +21,7 @@
 #include "firmware/io/depth_image.hpp"
 #include "rt_pipeline/pipeline.hpp"
 #include "tests/alloc_counter/alloc_counter.hpp"
-#include "tests/uvc_depth/fake_uvc.hpp"
+#include "tests/drivers/uvc_depth/fake_uvc.hpp"
 
 namespace {
 

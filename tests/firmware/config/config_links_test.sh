@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The configuration loader links no board: config_links_test.sh TEST_CONFIG TEST_CONFIG.links CONTROL CONTROL.links
-# A .links file is a test binary's link closure (tests/config/CMakeLists.txt); the binaries' NEEDED entries are
+# A .links file is a test binary's link closure (tests/firmware/config/CMakeLists.txt); the binaries' NEEDED entries are
 # read with readelf. TEST_CONFIG must name no board, driver, renderer, EGL, libusb or Box2D; CONTROL (a test
 # that links the boards) must be flagged, so the check is seen to fail where it should.
 set -u
