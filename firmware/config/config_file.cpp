@@ -13,6 +13,7 @@
 // SimBoard::init would refuse). All passes work on a copy of the output; it is copied back only when no
 // error was found.
 #include "firmware/config/config_file.hpp"
+#include "firmware/config/last_good.hpp"
 #include "firmware/config/schema.hpp"
 #include "firmware/config/toml_syntax.hpp"
 
@@ -815,6 +816,10 @@ fw::Status parseConfig(const char* text, const char* name, LoadedConfig& out, fw
   return parseText(std::string_view(text), name, out, errors, max_errors, n_errors);
 }
 
+namespace {
+constexpr long kMaxConfigBytes = 1 << 20;  // a configuration is a few kB; refuse to slurp a wrong file
+}  // namespace
+
 fw::Status loadConfig(const char* path, LoadedConfig& out, fw::ErrorText* errors, uint32_t max_errors,
                       uint32_t* n_errors) {
   if (n_errors) *n_errors = 0;
@@ -823,7 +828,6 @@ fw::Status loadConfig(const char* path, LoadedConfig& out, fw::ErrorText* errors
     e.add(Pos{}, "no configuration file named");
     return e.finish(fw::Status::InvalidArg, n_errors);
   }
-  constexpr long kMaxBytes = 1 << 20;  // a configuration is a few kB; refuse to slurp a wrong file
   FILE* f = std::fopen(path, "rb");
   if (!f) {
     const int err = errno;
@@ -836,7 +840,7 @@ fw::Status loadConfig(const char* path, LoadedConfig& out, fw::ErrorText* errors
   bool too_big = false;
   while ((got = std::fread(buf, 1, sizeof buf, f)) > 0) {
     text.append(buf, got);
-    if (text.size() > static_cast<size_t>(kMaxBytes)) {
+    if (text.size() > static_cast<size_t>(kMaxConfigBytes)) {
       too_big = true;
       break;
     }
@@ -849,7 +853,7 @@ fw::Status loadConfig(const char* path, LoadedConfig& out, fw::ErrorText* errors
     return e.finish(fw::Status::IoError, n_errors);
   }
   if (too_big) {
-    e.add(Pos{}, "larger than %ld bytes: not a configuration file", kMaxBytes);
+    e.add(Pos{}, "larger than %ld bytes: not a configuration file", kMaxConfigBytes);
     return e.finish(fw::Status::BadData, n_errors);
   }
   return parseText(text, path, out, errors, max_errors, n_errors);
@@ -973,44 +977,31 @@ const char* keyTypeName(KeyType t) {
 }
 
 bool writeConfigAtomically(const LoadedConfig& c, const char* path, const char* header, char* why, size_t why_chars) {
-  char tmp[1024];
-  if (std::snprintf(tmp, sizeof tmp, "%s.tmp.XXXXXX", path) >= static_cast<int>(sizeof tmp))
-    return std::snprintf(why, why_chars, "%s: the path is too long", path), false;
-  const int fd = mkstemp(tmp);
-  if (fd < 0) return std::snprintf(why, why_chars, "%s: cannot create: %s", tmp, std::strerror(errno)), false;
-  FILE* f = fdopen(fd, "w");
-  if (f == nullptr) {
-    const int e = errno;
-    close(fd);
-    unlink(tmp);
-    return std::snprintf(why, why_chars, "%s: %s", tmp, std::strerror(e)), false;
-  }
+  // The text in memory first: it must load as the kiosk would load it (what `backreach config check` does)
+  // before it takes the name, so a replaced file is never worse than the one it replaced.
+  char* text = nullptr;
+  size_t n = 0;
+  FILE* f = open_memstream(&text, &n);
+  if (f == nullptr) return std::snprintf(why, why_chars, "%s: cannot serialise: %s", path, std::strerror(errno)), false;
   if (header != nullptr) std::fprintf(f, "# %s\n", header);
   writeConfig(c, f);
-  const bool ok = std::fflush(f) == 0 && fsync(fileno(f)) == 0;
-  const int e = errno;
-  if (std::fclose(f) != 0 || !ok) {
-    unlink(tmp);
-    return std::snprintf(why, why_chars, "%s: write failed: %s", tmp, std::strerror(ok ? errno : e)), false;
-  }
-  (void)chmod(tmp, 0644);
+  const bool serialised = std::fclose(f) == 0 && text != nullptr;
+  const std::unique_ptr<char, void (*)(void*)> owned(text, std::free);
+  if (!serialised) return std::snprintf(why, why_chars, "%s: cannot serialise the configuration", path), false;
   {
-    // The file must load as the kiosk would load it (what `backreach config check` does) before it takes
-    // the name: a replaced file is never worse than the one it replaced.
     auto check = std::make_unique<LoadedConfig>();
     fw::ErrorText errs[2];
     uint32_t n_err = 0;
-    if (loadConfig(tmp, *check, errs, 2, &n_err) != fw::Status::Ok) {
-      unlink(tmp);
-      return std::snprintf(why, why_chars, "the new configuration does not load back: %s", n_err ? errs[0].text : "?"),
+    if (n > static_cast<size_t>(kMaxConfigBytes) ||
+        parseText(std::string_view(text, n), path, *check, errs, 2, &n_err) != fw::Status::Ok) {
+      return std::snprintf(why, why_chars, "the new configuration does not load back: %s",
+                           n_err ? errs[0].text : "too large"),
              false;
     }
   }
-  if (std::rename(tmp, path) != 0) {
-    const int re = errno;
-    unlink(tmp);
-    return std::snprintf(why, why_chars, "%s: cannot rename to %s: %s", tmp, path, std::strerror(re)), false;
-  }
+  // PATH.tmp written, flushed and synced, then renamed over `path` (the state directory's writer).
+  if (!writeFileAtomically(path, text, n))
+    return std::snprintf(why, why_chars, "%s: cannot write: %s", path, std::strerror(errno)), false;
   return true;
 }
 

@@ -46,6 +46,6 @@ grep -q "target  8 taken" "$tmp/err.txt" && ok "console: progress per target" ||
 grep -q "replace it with the calibration" "$tmp/err.txt" && ok "asked before replacing" || bad "asked before replacing"
 expect "the written file passes config check" 0 "off.toml: ok" -- config check "$tmp/off.toml"
 expect "and holds the new pose" 0 "rotation_deg = \[5[45]\.[0-9]+" -- config show "$tmp/off.toml"
-ls "$tmp"/off.toml.tmp.* >/dev/null 2>&1 && bad "no temporary file is left" || ok "no temporary file is left"
+ls "$tmp"/off.toml.tmp* >/dev/null 2>&1 && bad "no temporary file is left" || ok "no temporary file is left"
 
 finish calibrate_e2e

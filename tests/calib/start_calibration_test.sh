@@ -54,7 +54,7 @@ grep -q "calibration: wrote $tmp/calibrated.toml" "$tmp/err1" && ok "the log nam
 grep -q "the game starts with the configured camera.pose" "$tmp/err1" && ok "the log says which pose the game uses" \
   || bad "pose notice"
 [ "$(cksum < "$tmp/kiosk.toml")" = "$sum_before" ] && ok "the configuration itself is untouched" || bad "configuration changed"
-ls "$tmp"/calibrated.toml.tmp.* >/dev/null 2>&1 && bad "a temporary file is left" || ok "no temporary file is left"
+ls "$tmp"/calibrated.toml.tmp* >/dev/null 2>&1 && bad "a temporary file is left" || ok "no temporary file is left"
 expect "config check accepts the written file" 0 "calibrated.toml: ok" -- config check "$tmp/calibrated.toml"
 # The written pose against the truth: 8 short holds (seed 1 of calibrate_e2e_test.sh: 2.4 mm, 0.30 deg), so
 # the bounds are that test's (4 mm, 1 degree), far inside the configured pose's 35 mm and 4 degrees.

@@ -177,7 +177,11 @@ TEST(ConfigPose, DefaultPosesConvertBackAndForth) {
   EXPECT_NEAR(ts.position_m[1], 0.24f, 1e-7f);
   EXPECT_NEAR(ts.position_m[2], 0.04f, 1e-7f);
   expectPoseNear(fw::config::poseFromSpec(ts), tof);
-  expectPoseNear(fw::config::poseFromSpec({{0.0f, 0.24f, 0.04f}, {55.0f, 0.0f, 0.0f}}), tof);
+  expectPoseNear(fw::config::poseFromSpec({
+                     {0.0f,  0.24f, 0.04f},
+                     {55.0f, 0.0f,  0.0f }
+  }),
+                 tof);
 
   const hal::Pose web = cfg::defaultWebcamToDisplay();
   const PoseSpec ws = fw::config::specFromPose(web);
@@ -185,33 +189,64 @@ TEST(ConfigPose, DefaultPosesConvertBackAndForth) {
   EXPECT_NEAR(std::fabs(ws.rotation_deg[1]), 180.0f, 1e-4f);
   EXPECT_NEAR(ws.rotation_deg[2], 0.0f, 1e-4f);
   expectPoseNear(fw::config::poseFromSpec(ws), web);
-  expectPoseNear(fw::config::poseFromSpec({{0.0f, 0.20f, 0.0f}, {0.0f, 180.0f, 0.0f}}), web);
+  expectPoseNear(fw::config::poseFromSpec({
+                     {0.0f, 0.20f,  0.0f},
+                     {0.0f, 180.0f, 0.0f}
+  }),
+                 web);
 }
 
 TEST(ConfigPose, NinetyDegreeExamplesFollowTheDocumentedConvention) {
   using fw::config::poseFromSpec;
   const hal::Vec3 optical{0, 0, 1}, image_down{0, 1, 0}, image_right{1, 0, 0};
   // Zero angles: upright, looking into the space behind the display; image down = display down.
-  const hal::Pose z = poseFromSpec({{0, 0, 0}, {0, 0, 0}});
+  const hal::Pose z = poseFromSpec({
+      {0, 0, 0},
+      {0, 0, 0}
+  });
   expectVecNear(z.rotate(optical), {0, 0, 1});
   expectVecNear(z.rotate(image_down), {0, -1, 0});
   expectVecNear(z.rotate(image_right), {1, 0, 0});
   // rx = 90: looking straight down; the image's top points away from the viewer.
-  const hal::Pose rx = poseFromSpec({{0, 0, 0}, {90, 0, 0}});
+  const hal::Pose rx = poseFromSpec({
+      {0,  0, 0},
+      {90, 0, 0}
+  });
   expectVecNear(rx.rotate(optical), {0, -1, 0});
   expectVecNear(rx.rotate(image_down), {0, 0, -1});
   // ry = 90: looking to the right (+x).
-  expectVecNear(poseFromSpec({{0, 0, 0}, {0, 90, 0}}).rotate(optical), {1, 0, 0});
+  expectVecNear(poseFromSpec({
+                                 {0, 0,  0},
+                                 {0, 90, 0}
+  })
+                    .rotate(optical),
+                {1, 0, 0});
   // rz = 90: the image's right points up.
-  expectVecNear(poseFromSpec({{0, 0, 0}, {0, 0, 90}}).rotate(image_right), {0, 1, 0});
+  expectVecNear(poseFromSpec({
+                                 {0, 0, 0 },
+                                 {0, 0, 90}
+  })
+                    .rotate(image_right),
+                {0, 1, 0});
   // Order: Rz * Ry * Rx (x first). rx = 90 then rz = 90 turns the downward axis to +x; the other order
   // would leave it pointing down.
-  expectVecNear(poseFromSpec({{0, 0, 0}, {90, 0, 90}}).rotate(optical), {1, 0, 0});
+  expectVecNear(poseFromSpec({
+                                 {0,  0, 0 },
+                                 {90, 0, 90}
+  })
+                    .rotate(optical),
+                {1, 0, 0});
   // p_display = R p_camera + t.
-  const hal::Pose t = poseFromSpec({{0.1f, 0.2f, 0.3f}, {90, 0, 0}});
+  const hal::Pose t = poseFromSpec({
+      {0.1f, 0.2f, 0.3f},
+      {90,   0,    0   }
+  });
   expectVecNear(t.apply({0, 0, 1}), {0.1f, -0.8f, 0.3f});
   // Every pose from the file is a reflection (camera frames are right-handed, display coordinates not).
-  const hal::Pose g = poseFromSpec({{0, 0, 0}, {12, -34, 56}});
+  const hal::Pose g = poseFromSpec({
+      {0,  0,   0 },
+      {12, -34, 56}
+  });
   const float det = g.r[0][0] * (g.r[1][1] * g.r[2][2] - g.r[1][2] * g.r[2][1]) -
                     g.r[0][1] * (g.r[1][0] * g.r[2][2] - g.r[1][2] * g.r[2][0]) +
                     g.r[0][2] * (g.r[1][0] * g.r[2][1] - g.r[1][1] * g.r[2][0]);
@@ -222,12 +257,18 @@ TEST(ConfigPose, SpecFromPoseInvertsPoseFromSpecEverywhere) {
   for (float rx = -170; rx <= 180; rx += 37)
     for (float ry = -89; ry <= 89; ry += 22)
       for (float rz = -175; rz <= 180; rz += 41) {
-        const hal::Pose p = fw::config::poseFromSpec({{0.1f, -0.2f, 0.3f}, {rx, ry, rz}});
+        const hal::Pose p = fw::config::poseFromSpec({
+            {0.1f, -0.2f, 0.3f},
+            {rx,   ry,    rz  }
+        });
         expectPoseNear(fw::config::poseFromSpec(fw::config::specFromPose(p)), p);
       }
   // Gimbal lock (ry = +-90) still reproduces the matrix.
   for (float ry : {90.0f, -90.0f}) {
-    const hal::Pose p = fw::config::poseFromSpec({{0, 0, 0}, {30, ry, 20}});
+    const hal::Pose p = fw::config::poseFromSpec({
+        {0,  0,  0 },
+        {30, ry, 20}
+    });
     expectPoseNear(fw::config::poseFromSpec(fw::config::specFromPose(p)), p);
   }
 }
@@ -264,17 +305,17 @@ TEST(ConfigErrors, UnknownTablesAndKeysWithDidYouMean) {
 TEST(ConfigErrors, WrongTypesAndLengths) {
   auto o = parse(
       "[pipeline]\n"
-      "k = \"thirty\"\n"                // 2
+      "k = \"thirty\"\n"  // 2
       "[camera.pose]\n"
       "position_m = [0, 1]\n"           // 4
       "rotation_deg = [0, \"x\", 0]\n"  // 5
       "[board]\n"
-      "paced = 1\n"                     // 7
+      "paced = 1\n"  // 7
       "[camera]\n"
       "serial = \"0123456789012345678901234\"\n"  // 9: longer than the module's 20
       "[display]\n"
-      "output = \"kmss\"\n"             // 11
-      "width_m = \"wide\"\n");          // 12
+      "output = \"kmss\"\n"     // 11
+      "width_m = \"wide\"\n");  // 12
   EXPECT_EQ(o->status, Status::InvalidArg);
   EXPECT_EQ(o->n, 7u) << o->all;
   EXPECT_TRUE(o->hasError({"cfg.toml:2:", "pipeline.k", "expected an integer, got a string"})) << o->all;
@@ -288,12 +329,12 @@ TEST(ConfigErrors, WrongTypesAndLengths) {
 
 TEST(ConfigErrors, OutOfRangeValuesGiveTheRange) {
   auto o = parse(
-      "[display]\nwidth_m = 5.0\n"           // 2
-      "[board]\nframes = -1\n"               // 4
-      "[executive]\nrt_priority = 120\n"     // 6
-      "[pipeline]\nmax_range_m = 0.01\n"     // 8
-      "[health]\nwatchdog_timeout_s = 0\n"   // 10
-      "executive_fatal_ms = 50\n");          // 11
+      "[display]\nwidth_m = 5.0\n"          // 2
+      "[board]\nframes = -1\n"              // 4
+      "[executive]\nrt_priority = 120\n"    // 6
+      "[pipeline]\nmax_range_m = 0.01\n"    // 8
+      "[health]\nwatchdog_timeout_s = 0\n"  // 10
+      "executive_fatal_ms = 50\n");         // 11
   EXPECT_EQ(o->status, Status::InvalidArg);
   EXPECT_EQ(o->n, 6u) << o->all;
   EXPECT_TRUE(o->hasError({"cfg.toml:2:", "display.width_m", "0.05..3 m"})) << o->all;
@@ -458,11 +499,11 @@ TEST(ConfigErrors, UnreadableFileIsAnIoErrorWithStrerror) {
 
 TEST(ConfigErrors, EveryErrorIsReportedAndTheOverflowIsCounted) {
   const char* text =
-      "[board]\nframes = -5\n"          // 2
-      "[pipeline]\nk = 0\n"             // 4
-      "[pipline]\n"                     // 5
-      "[display]\nheight_m = 9\n"       // 7
-      "[log]\njournal = \"yes\"\n";     // 9
+      "[board]\nframes = -5\n"       // 2
+      "[pipeline]\nk = 0\n"          // 4
+      "[pipline]\n"                  // 5
+      "[display]\nheight_m = 9\n"    // 7
+      "[log]\njournal = \"yes\"\n";  // 9
   auto o = parse(text);
   EXPECT_EQ(o->n, 5u) << o->all;
   for (const char* line : {"cfg.toml:2:", "cfg.toml:4:", "cfg.toml:5:", "cfg.toml:7:", "cfg.toml:9:"})
@@ -491,7 +532,8 @@ TEST(ConfigErrors, AFailedLoadLeavesTheOutputUntouched) {
   ASSERT_EQ(o->status, Status::Ok) << o->all;
   const std::string before = written(*c);
   // Valid values next to a bad one: none of them is applied.
-  auto o2 = parse("[board]\nframes = 99\npaced = false\n[log]\ndeadline_log = \"/tmp/b.log\"\n[pipeline]\nk = 999\n", *c);
+  auto o2 =
+      parse("[board]\nframes = 99\npaced = false\n[log]\ndeadline_log = \"/tmp/b.log\"\n[pipeline]\nk = 999\n", *c);
   EXPECT_EQ(o2->status, Status::InvalidArg);
   EXPECT_EQ(c->frames, 12u);
   EXPECT_STREQ(c->deadline_log, "/tmp/a.log");
@@ -682,13 +724,32 @@ TEST(ConfigMalformed, TheRecogniserAcceptsEveryTomlFileOfTheProject) {
 
 TEST(ConfigMalformed, TheRecogniserAcceptsTomlsValueForms) {
   const char* good[] = {
-      "", "\n\n", "# c\n", "a=1", "a = 1 # c\r\n", "\"\" = 1", "'k' = 2", "a.b . c = 3", "[t]\n[t.u]\n",
-      "[ t . \"x y\" ]", "[[arr]]\n[[arr]]\n", "s = \"\\u00e9\\U0001F600\\t\\\"\"", "s = 'C:\\p'",
-      "s = \"\"\"\nx \"\" y\\\n   z\"\"\"\"\"", "s = '''a\n''b'''''", "i = [+1, -0, 0, 1_000, 0xdead_BEEF, 0o7, 0b1]",
-      "f = [1.0, -3.5e+2, 5E22, 1e-3, inf, -inf, +nan, 9_224.617_445]", "b = [true, false,]",
+      "",
+      "\n\n",
+      "# c\n",
+      "a=1",
+      "a = 1 # c\r\n",
+      "\"\" = 1",
+      "'k' = 2",
+      "a.b . c = 3",
+      "[t]\n[t.u]\n",
+      "[ t . \"x y\" ]",
+      "[[arr]]\n[[arr]]\n",
+      "s = \"\\u00e9\\U0001F600\\t\\\"\"",
+      "s = 'C:\\p'",
+      "s = \"\"\"\nx \"\" y\\\n   z\"\"\"\"\"",
+      "s = '''a\n''b'''''",
+      "i = [+1, -0, 0, 1_000, 0xdead_BEEF, 0o7, 0b1]",
+      "f = [1.0, -3.5e+2, 5E22, 1e-3, inf, -inf, +nan, 9_224.617_445]",
+      "b = [true, false,]",
       "d = [1979-05-27T07:32:00Z, 1979-05-27 07:32:00.5-07:00, 1979-05-27t07:32:00, 2024-02-29, 07:32:00.999]",
-      "a = [ [1, 2], [\"x\", 'y'], [ { p = 1, q.r = 2 } ] ]", "a = [\n 1, # one\n 2\n]", "t = {}",
-      "s = \"caf\xc3\xa9\" # \xc2\xb0" "C", "\xef\xbb\xbf" "a = 1",
+      "a = [ [1, 2], [\"x\", 'y'], [ { p = 1, q.r = 2 } ] ]",
+      "a = [\n 1, # one\n 2\n]",
+      "t = {}",
+      "s = \"caf\xc3\xa9\" # \xc2\xb0"
+      "C",
+      "\xef\xbb\xbf"
+      "a = 1",
   };
   for (const char* t : good) {
     fw::config::TomlSyntaxError e;
@@ -701,15 +762,38 @@ TEST(ConfigMalformed, TheRecogniserRefusesWithThePosition) {
     const char* text;
     uint32_t line, col;
   } bad[] = {
-      {"[\n", 1, 2},           {"[.pose]\n", 1, 2},        {"a=[}", 1, 4},          {"i=1979-05-27T:", 1, 14},
-      {"a=1978-05-27 2\n", 1, 14}, {"\xd0\xa2", 1, 1},     {"a = 1\nb = 01\n", 2, 6}, {"a = 1_\n", 1, 6},
-      {"a = 1.\n", 1, 7},      {"a = .5\n", 1, 5},          {"a = 0x\n", 1, 7},       {"a = 1979-13-01\n", 1, 10},
-      {"a = 2023-02-29\n", 1, 13}, {"a = 24:00:00\n", 1, 5}, {"a = 07:32\n", 1, 10}, {"a = \"x\n", 1, 7},
-      {"a = \"\\q\"\n", 1, 7},  {"a = \"\\uD800\"\n", 1, 6}, {"a = {b = 1,}\n", 1, 12}, {"a = {b = 1\n", 1, 11},
-      {"a = 1 b\n", 1, 7},      {"a = 1\r\n\r", 2, 1},       {"a = \"\x01\"", 1, 6},   {"# \x7f\n", 1, 3},
-      {"a = \"\xc0\xaf\"", 1, 6}, {"a = \"\xed\xa0\x80\"", 1, 6}, {"\"\"\"k\"\"\" = 1", 1, 1},
-      {"a = \"\"\"\\\n\xe3\x80\x81\"\"\"\n", 2, 1}, {"a = \"\"\"\\ x\n\"\"\"", 1, 10}, {"[[a] ]\n", 1, 5},
-      {"a = truex\n", 1, 9},    {"a = \"\"\"\"\"\"\"\"\"\n", 1, 8},
+      {"[\n",                                1, 2 },
+      {"[.pose]\n",                          1, 2 },
+      {"a=[}",                               1, 4 },
+      {"i=1979-05-27T:",                     1, 14},
+      {"a=1978-05-27 2\n",                   1, 14},
+      {"\xd0\xa2",                           1, 1 },
+      {"a = 1\nb = 01\n",                    2, 6 },
+      {"a = 1_\n",                           1, 6 },
+      {"a = 1.\n",                           1, 7 },
+      {"a = .5\n",                           1, 5 },
+      {"a = 0x\n",                           1, 7 },
+      {"a = 1979-13-01\n",                   1, 10},
+      {"a = 2023-02-29\n",                   1, 13},
+      {"a = 24:00:00\n",                     1, 5 },
+      {"a = 07:32\n",                        1, 10},
+      {"a = \"x\n",                          1, 7 },
+      {"a = \"\\q\"\n",                      1, 7 },
+      {"a = \"\\uD800\"\n",                  1, 6 },
+      {"a = {b = 1,}\n",                     1, 12},
+      {"a = {b = 1\n",                       1, 11},
+      {"a = 1 b\n",                          1, 7 },
+      {"a = 1\r\n\r",                        2, 1 },
+      {"a = \"\x01\"",                       1, 6 },
+      {"# \x7f\n",                           1, 3 },
+      {"a = \"\xc0\xaf\"",                   1, 6 },
+      {"a = \"\xed\xa0\x80\"",               1, 6 },
+      {"\"\"\"k\"\"\" = 1",                  1, 1 },
+      {"a = \"\"\"\\\n\xe3\x80\x81\"\"\"\n", 2, 1 },
+      {"a = \"\"\"\\ x\n\"\"\"",             1, 10},
+      {"[[a] ]\n",                           1, 5 },
+      {"a = truex\n",                        1, 9 },
+      {"a = \"\"\"\"\"\"\"\"\"\n",           1, 8 },
   };
   for (const Bad& b : bad) {
     fw::config::TomlSyntaxError e;
@@ -783,7 +867,10 @@ std::vector<std::pair<SectionKey, std::string>> shownKeys(const std::string& tex
       other.push_back(line);
       continue;
     }
-    out.push_back({{section, line.substr(0, eq)}, line.substr(eq + 3)});
+    out.push_back({
+        {section, line.substr(0, eq)},
+        line.substr(eq + 3)
+    });
   }
   return out;
 }
@@ -800,7 +887,8 @@ TEST(ConfigSchema, TheTableIsWellFormed) {
     EXPECT_TRUE(seen.insert({k.section, k.key}).second) << name << " appears twice";
     // writeConfig starts a table at each change of section: a section's keys must be one run.
     if (prev != k.section) {
-      EXPECT_EQ(closed.count(k.section), 0u) << name << ": [" << k.section << "] already ended; keep a section's keys together";
+      EXPECT_EQ(closed.count(k.section), 0u)
+          << name << ": [" << k.section << "] already ended; keep a section's keys together";
       if (!prev.empty()) closed.insert(prev);
       prev = k.section;
     }
@@ -836,14 +924,15 @@ TEST(ConfigSchema, ShowPrintsEveryKeyOnceAndLoadsBackToTheSameValues) {
     ASSERT_EQ(o->status, Status::Ok) << f << "\n" << o->all;
   }
   configs.push_back(std::make_unique<LoadedConfig>());
-  auto o = parse("[board]\nname = \"kiosk\"\nframes = 7\n[camera]\nserial = \"SN-1\"\n"
-                 "[camera.pose]\nposition_m = [0.01, 0.2, 0.05]\nrotation_deg = [50, 1, -2]\n"
-                 "[camera.intrinsics]\nfx = 385.5\nfy = 385.25\ncx = 320.5\ncy = 240.75\n"
-                 "[tof]\ndriver = \"uvc\"\n[tof.uvc]\nvid = 0x8086\npid = 0x0b07\nserial = \"123\"\nwidth = 848\n"
-                 "height = 480\nfps = 15\ndepth_unit_mm = 1\ninfrared = \"off\"\n"
-                 "[display]\nwidth_m = 0.5\nheight_m = 0.3\nanaglyph = \"right\"\n"
-                 "[log]\njournal_interval_s = 12.5\n[pipeline]\nvolume_max_m = [0.4, 0.45, 0.55]\n",
-                 *configs.back());
+  auto o = parse(
+      "[board]\nname = \"kiosk\"\nframes = 7\n[camera]\nserial = \"SN-1\"\n"
+      "[camera.pose]\nposition_m = [0.01, 0.2, 0.05]\nrotation_deg = [50, 1, -2]\n"
+      "[camera.intrinsics]\nfx = 385.5\nfy = 385.25\ncx = 320.5\ncy = 240.75\n"
+      "[tof]\ndriver = \"uvc\"\n[tof.uvc]\nvid = 0x8086\npid = 0x0b07\nserial = \"123\"\nwidth = 848\n"
+      "height = 480\nfps = 15\ndepth_unit_mm = 1\ninfrared = \"off\"\n"
+      "[display]\nwidth_m = 0.5\nheight_m = 0.3\nanaglyph = \"right\"\n"
+      "[log]\njournal_interval_s = 12.5\n[pipeline]\nvolume_max_m = [0.4, 0.45, 0.55]\n",
+      *configs.back());
   ASSERT_EQ(o->status, Status::Ok) << o->all;
 
   const std::set<SectionKey> schema = schemaKeys();
@@ -886,8 +975,12 @@ TEST(ConfigSchema, EveryKeyRefusesAValueOutsideItsTypeOrRange) {
       case KeyType::Hex: value = std::to_string(static_cast<long long>(k.hi) + 1), want = "is out of range"; break;
       case KeyType::Number:
       case KeyType::Seconds: value = hi, want = "is out of range"; break;
-      case KeyType::String: value = "\"" + std::string(static_cast<size_t>(k.hi) + 1, 'x') + "\"", want = "characters, at most"; break;
-      case KeyType::Path: value = "\"" + std::string(fw::config::kMaxPathChars, 'x') + "\"", want = "characters, at most"; break;
+      case KeyType::String:
+        value = "\"" + std::string(static_cast<size_t>(k.hi) + 1, 'x') + "\"", want = "characters, at most";
+        break;
+      case KeyType::Path:
+        value = "\"" + std::string(fw::config::kMaxPathChars, 'x') + "\"", want = "characters, at most";
+        break;
       case KeyType::Choice: value = "\"no-such-value\"", want = "is not one of"; break;
       case KeyType::Vec3:
       case KeyType::PosePosition:
@@ -903,7 +996,8 @@ TEST(ConfigSchema, EveryKeyRefusesAValueOutsideItsTypeOrRange) {
       std::snprintf(lo, sizeof lo, "%.17g", integer ? k.lo - 1.0 : k.lo - 1.0 - std::fabs(k.lo) * 0.01);
       const std::string t2 = std::string("[") + k.section + "]\n" + k.key + " = " + lo + "\n";
       auto o2 = parse(t2.c_str());
-      EXPECT_TRUE(o2->hasError({"cfg.toml:2:", (name + ":").c_str(), "is out of range"})) << name << ": " << t2 << o2->all;
+      EXPECT_TRUE(o2->hasError({"cfg.toml:2:", (name + ":").c_str(), "is out of range"}))
+          << name << ": " << t2 << o2->all;
     }
   }
 }
@@ -1001,4 +1095,40 @@ TEST(LastGood, NoStateDirectoryKeepsNothing) {
   EXPECT_EQ(fw::config::saveLastGood(cfg.c_str(), (dir + "/missing-dir").c_str(), &why), Status::IoError);
   EXPECT_NE(std::strstr(why.text, "missing-dir"), nullptr) << why.text;
   EXPECT_STREQ(fw::config::stateDir("/x"), "/x");
+}
+
+// ---- Writing a configuration atomically (writeConfigAtomically: checked in memory, then one atomic writer) ----
+
+TEST(ConfigWrite, ReplacesTheFileWithOneThatLoadsBackAndLeavesNoTemporaryFile) {
+  const std::string dir = lastgood::tempDir(), cfg = dir + "/out.toml";
+  lastgood::writeFile(cfg, "[board]\nframes = 1\n");
+  auto c = std::make_unique<LoadedConfig>();
+  c->frames = 4321;
+  char why[320] = "";
+  ASSERT_TRUE(fw::config::writeConfigAtomically(*c, cfg.c_str(), "a header line", why, sizeof why)) << why;
+  const std::string text = fuzzcorpus::slurp(cfg);
+  EXPECT_EQ(text.rfind("# a header line\n", 0), 0u) << text;
+  auto back = std::make_unique<LoadedConfig>();
+  ASSERT_EQ(load(cfg, *back)->status, Status::Ok);
+  EXPECT_EQ(back->frames, 4321u);
+  EXPECT_NE(access(cfg.c_str(), F_OK), -1);
+  EXPECT_EQ(access((cfg + ".tmp").c_str(), F_OK), -1) << "a temporary file is left";
+}
+
+TEST(ConfigWrite, AConfigurationThatDoesNotLoadBackLeavesTheFileAsItWas) {
+  const std::string dir = lastgood::tempDir(), cfg = dir + "/out.toml";
+  lastgood::writeFile(cfg, "[board]\nframes = 7\n");
+  auto c = std::make_unique<LoadedConfig>();
+  c->frames = 200000000;  // outside board.frames' range (0..100000000): written, it would not load
+  char why[320] = "";
+  EXPECT_FALSE(fw::config::writeConfigAtomically(*c, cfg.c_str(), nullptr, why, sizeof why));
+  EXPECT_NE(std::strstr(why, "does not load back"), nullptr) << why;
+  EXPECT_NE(std::strstr(why, "board.frames"), nullptr) << why;
+  EXPECT_EQ(fuzzcorpus::slurp(cfg), "[board]\nframes = 7\n");
+  EXPECT_EQ(access((cfg + ".tmp").c_str(), F_OK), -1) << "a temporary file is left";
+  // A directory that cannot be written: the reason names the file.
+  c->frames = 5;
+  EXPECT_FALSE(fw::config::writeConfigAtomically(*c, (dir + "/missing/out.toml").c_str(), nullptr, why, sizeof why));
+  EXPECT_NE(std::strstr(why, "cannot write"), nullptr) << why;
+  EXPECT_NE(std::strstr(why, "missing/out.toml"), nullptr) << why;
 }
