@@ -221,7 +221,8 @@ fw::Status ContactSheet::write(const char* path, fw::ErrorText* err) const {
   fw::io::ImageRgb8 crop;
   crop.width = canvas_.width;
   crop.height = h;
-  crop.pixels.assign(canvas_.pixels.begin(), canvas_.pixels.begin() + static_cast<std::ptrdiff_t>(size_t{h} * canvas_.width * 3));
+  crop.pixels.assign(canvas_.pixels.begin(),
+                     canvas_.pixels.begin() + static_cast<std::ptrdiff_t>(size_t{h} * canvas_.width * 3));
   return fw::io::writePng(path, crop, err);
 }
 

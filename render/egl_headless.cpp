@@ -48,8 +48,7 @@ fw::Status HeadlessSurface::open(const HeadlessConfig& cfg, fw::ErrorText* err) 
     return fail(err, fw::Status::Unsupported,
                 "EGL: the surfaceless Mesa platform is not offered (is libegl-mesa0 installed?)");
   }
-  auto get_display =
-      reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(eglGetProcAddress("eglGetPlatformDisplayEXT"));
+  auto get_display = reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(eglGetProcAddress("eglGetPlatformDisplayEXT"));
   if (get_display == nullptr) return fail(err, fw::Status::Unsupported, "EGL: no eglGetPlatformDisplayEXT");
   egl_->display = get_display(static_cast<EGLenum>(cfg.egl_platform), EGL_DEFAULT_DISPLAY, nullptr);
   if (egl_->display == EGL_NO_DISPLAY) {
@@ -77,9 +76,17 @@ fw::Status HeadlessSurface::open(const HeadlessConfig& cfg, fw::ErrorText* err) 
     close();
     return fail(err, fw::Status::Unsupported, "EGL: eglBindAPI(OpenGL ES) failed: %s", eglErrorName(e));
   }
-  const EGLint config_attribs[] = {EGL_SURFACE_TYPE, EGL_PBUFFER_BIT, EGL_RENDERABLE_TYPE, EGL_OPENGL_ES3_BIT,
-                                   EGL_RED_SIZE,     8,               EGL_GREEN_SIZE,      8,
-                                   EGL_BLUE_SIZE,    8,               EGL_NONE};
+  const EGLint config_attribs[] = {EGL_SURFACE_TYPE,
+                                   EGL_PBUFFER_BIT,
+                                   EGL_RENDERABLE_TYPE,
+                                   EGL_OPENGL_ES3_BIT,
+                                   EGL_RED_SIZE,
+                                   8,
+                                   EGL_GREEN_SIZE,
+                                   8,
+                                   EGL_BLUE_SIZE,
+                                   8,
+                                   EGL_NONE};
   EGLConfig config = nullptr;
   EGLint n_configs = 0;
   if (eglChooseConfig(egl_->display, config_attribs, &config, 1, &n_configs) != EGL_TRUE || n_configs < 1) {
@@ -121,8 +128,8 @@ fw::Status HeadlessSurface::open(const HeadlessConfig& cfg, fw::ErrorText* err) 
   const GLenum gl_err = glGetError();
   if (fb_status != GL_FRAMEBUFFER_COMPLETE || gl_err != GL_NO_ERROR) {
     close();
-    return fail(err, fw::Status::IoError, "GL: offscreen framebuffer %ux%u incomplete (status 0x%04X, %s)",
-                cfg.width, cfg.height, fb_status, glErrorName(gl_err));
+    return fail(err, fw::Status::IoError, "GL: offscreen framebuffer %ux%u incomplete (status 0x%04X, %s)", cfg.width,
+                cfg.height, fb_status, glErrorName(gl_err));
   }
   rgba_ = std::make_unique<uint8_t[]>(std::size_t{width_} * height_ * 4);
   return fw::Status::Ok;

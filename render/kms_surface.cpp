@@ -48,9 +48,7 @@ struct KmsSurface::Impl {
   bool crtc_set = false;
   int64_t flip_wait_ns = 34'000'000;
 
-  static void onFlip(int, unsigned, unsigned, unsigned, void* data) {
-    static_cast<Impl*>(data)->flip_pending = false;
-  }
+  static void onFlip(int, unsigned, unsigned, unsigned, void* data) { static_cast<Impl*>(data)->flip_pending = false; }
   //! The framebuffer id for `bo`, adding it on first use.
   uint32_t fbFor(gbm_bo* bo) {
     for (Slot& s : slots) {
@@ -192,8 +190,7 @@ fw::Status KmsSurface::open(const KmsConfig& cfg, fw::ErrorText* err) {
     close();
     return fail(err, fw::Status::Unsupported, "KMS: %s: cannot create a %s XRGB8888 scan-out surface", dev, mode_name_);
   }
-  auto get_display =
-      reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(eglGetProcAddress("eglGetPlatformDisplayEXT"));
+  auto get_display = reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(eglGetProcAddress("eglGetPlatformDisplayEXT"));
   auto create_window = reinterpret_cast<PFNEGLCREATEPLATFORMWINDOWSURFACEEXTPROC>(
       eglGetProcAddress("eglCreatePlatformWindowSurfaceEXT"));
   if (get_display == nullptr || create_window == nullptr) {
@@ -211,9 +208,18 @@ fw::Status KmsSurface::open(const KmsConfig& cfg, fw::ErrorText* err) {
     close();
     return fail(err, fw::Status::Unsupported, "EGL: eglBindAPI(OpenGL ES) failed");
   }
-  const EGLint attribs[] = {EGL_SURFACE_TYPE, EGL_WINDOW_BIT, EGL_RENDERABLE_TYPE, EGL_OPENGL_ES3_BIT,
-                            EGL_RED_SIZE,     8,              EGL_GREEN_SIZE,      8,
-                            EGL_BLUE_SIZE,    8,              EGL_DEPTH_SIZE,      24,
+  const EGLint attribs[] = {EGL_SURFACE_TYPE,
+                            EGL_WINDOW_BIT,
+                            EGL_RENDERABLE_TYPE,
+                            EGL_OPENGL_ES3_BIT,
+                            EGL_RED_SIZE,
+                            8,
+                            EGL_GREEN_SIZE,
+                            8,
+                            EGL_BLUE_SIZE,
+                            8,
+                            EGL_DEPTH_SIZE,
+                            24,
                             EGL_NONE};
   EGLConfig configs[32];
   EGLint n = 0;

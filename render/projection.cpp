@@ -23,7 +23,11 @@ Mat4 operator*(const Mat4& a, const Mat4& b) {
 
 ScreenCorners centredPanel(float width_m, float height_m) {
   const float hw = 0.5f * width_m, hh = 0.5f * height_m;
-  return {{-hw, -hh, 0.0f}, {hw, -hh, 0.0f}, {-hw, hh, 0.0f}};
+  return {
+      {-hw, -hh, 0.0f},
+      {hw,  -hh, 0.0f},
+      {-hw, hh,  0.0f}
+  };
 }
 
 fw::Status validate(const ScreenCorners& s, fw::ErrorText* why) {

@@ -102,7 +102,10 @@ struct MeshBuilder {
       overflow = true;
       return 0;
     }
-    v[nv] = Vertex{{p.x, p.y, p.z}, {n.x, n.y, n.z}};
+    v[nv] = Vertex{
+        {p.x, p.y, p.z},
+        {n.x, n.y, n.z}
+    };
     return static_cast<uint16_t>(nv++);
   }
   void index(uint16_t a) {
@@ -126,9 +129,12 @@ struct Face {
   int value;
 };
 constexpr Face kFaces[6] = {
-    {{0, 0, -1}, {1, 0, 0}, {0, 1, 0}, 1}, {{0, 0, 1}, {-1, 0, 0}, {0, 1, 0}, 6},
-    {{0, 1, 0}, {1, 0, 0}, {0, 0, 1}, 2},  {{0, -1, 0}, {1, 0, 0}, {0, 0, -1}, 5},
-    {{1, 0, 0}, {0, 0, 1}, {0, 1, 0}, 3},  {{-1, 0, 0}, {0, 0, -1}, {0, 1, 0}, 4},
+    {{0, 0, -1}, {1, 0, 0},  {0, 1, 0},  1},
+    {{0, 0, 1},  {-1, 0, 0}, {0, 1, 0},  6},
+    {{0, 1, 0},  {1, 0, 0},  {0, 0, 1},  2},
+    {{0, -1, 0}, {1, 0, 0},  {0, 0, -1}, 5},
+    {{1, 0, 0},  {0, 0, 1},  {0, 1, 0},  3},
+    {{-1, 0, 0}, {0, 0, -1}, {0, 1, 0},  4},
 };
 
 Range buildCube(MeshBuilder& b) {
@@ -478,8 +484,7 @@ fw::Status Renderer::init(const RenderConfig& cfg, Surface& surface, fw::ErrorTe
   glEnableVertexAttribArray(0);
   glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, sizeof(Vertex), reinterpret_cast<const void*>(0));
   glEnableVertexAttribArray(1);
-  glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, sizeof(Vertex),
-                        reinterpret_cast<const void*>(offsetof(Vertex, n)));
+  glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, sizeof(Vertex), reinterpret_cast<const void*>(offsetof(Vertex, n)));
   // Per-die model matrices (one instance each), streamed once per frame.
   glGenBuffers(1, &d.inst_vbo);
   glBindBuffer(GL_ARRAY_BUFFER, d.inst_vbo);
@@ -569,7 +574,8 @@ void Renderer::Impl::resolveEyes(const rt::EyePositions& in, Mat4 vp[2]) {
     return out;
   };
   rt::EyePositions e = place(in);
-  bool ok = finite(e.left) && finite(e.right) && viewProjection(cfg.screen, e.left, cfg.clip, &vp[0]) == fw::Status::Ok &&
+  bool ok = finite(e.left) && finite(e.right) &&
+            viewProjection(cfg.screen, e.left, cfg.clip, &vp[0]) == fw::Status::Ok &&
             viewProjection(cfg.screen, e.right, cfg.clip, &vp[1]) == fw::Status::Ok;
   if (!ok) {
     ++counters.bad_eyes;

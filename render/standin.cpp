@@ -18,8 +18,14 @@ struct Key {
 };
 // The hand enters from the right low over the table, sweeps left through the lower rows, rises, comes
 // back over the wall and withdraws to the right.
-constexpr Key kKeys[] = {{100, 0.40f, -0.19f, 0.0f},  {180, 0.20f, -0.19f, 0.0f},   {300, -0.28f, -0.19f, 0.0f},
-                         {360, -0.28f, -0.04f, -0.03f}, {450, 0.05f, 0.00f, -0.05f}, {545, 0.42f, 0.02f, -0.08f}};
+constexpr Key kKeys[] = {
+    {100, 0.40f,  -0.19f, 0.0f  },
+    {180, 0.20f,  -0.19f, 0.0f  },
+    {300, -0.28f, -0.19f, 0.0f  },
+    {360, -0.28f, -0.04f, -0.03f},
+    {450, 0.05f,  0.00f,  -0.05f},
+    {545, 0.42f,  0.02f,  -0.08f}
+};
 
 float hashUnit(uint32_t v) {  // deterministic jitter in [-1, 1]
   v ^= v >> 16;
@@ -163,8 +169,8 @@ void StandInScene::step(rt::SceneSnapshot* out) {
   o.t_publish_ns = o.t_capture_ns + 12'000'000;
   o.table_y = cfg_.table_y;
   o.hand = present ? 1 : 0;
-  o.track_state = !present ? rt::TrackState::NoHand
-                           : (hand_frames_ <= 2 ? rt::TrackState::Acquired : rt::TrackState::Tracking);
+  o.track_state =
+      !present ? rt::TrackState::NoHand : (hand_frames_ <= 2 ? rt::TrackState::Acquired : rt::TrackState::Tracking);
   o.hand_box = rt::HandBox{};
   o.circle_count = 0;
   o.point_count = 0;
@@ -192,8 +198,8 @@ void StandInScene::step(rt::SceneSnapshot* out) {
       const float t = (static_cast<float>(i) + 0.5f) / kPoints;
       const float zc = 1 - 2 * t, rr = std::sqrt(1 - zc * zc), ph = 2.39996323f * static_cast<float>(i);
       const hal::Vec3 u{rr * std::cos(ph), rr * std::sin(ph), zc};
-      o.points[o.point_count++] = hand + (0.5f * b.extents[0] * u.x) * b.axes[0] + (0.5f * b.extents[1] * u.y) * b.axes[1] +
-                                  (0.5f * b.extents[2] * u.z) * b.axes[2];
+      o.points[o.point_count++] = hand + (0.5f * b.extents[0] * u.x) * b.axes[0] +
+                                  (0.5f * b.extents[1] * u.y) * b.axes[1] + (0.5f * b.extents[2] * u.z) * b.axes[2];
     }
   }
   o.die_count = count_;

@@ -33,8 +33,10 @@ fw::Status Y4mWriter::open(const char* path, uint32_t width, uint32_t height, ui
   if (width == 0 || height == 0 || width > kMaxSide || height > kMaxSide)
     return fail(err, fw::Status::InvalidArg, "%s: y4m size %ux%u outside 1..%u", path, width, height, kMaxSide);
   if (chroma == Chroma::C420 && ((width | height) & 1u))
-    return fail(err, fw::Status::InvalidArg, "%s: 4:2:0 needs an even width and height (got %ux%u)", path, width, height);
-  if (fps_num == 0 || fps_den == 0) return fail(err, fw::Status::InvalidArg, "%s: frame rate %u/%u", path, fps_num, fps_den);
+    return fail(err, fw::Status::InvalidArg, "%s: 4:2:0 needs an even width and height (got %ux%u)", path, width,
+                height);
+  if (fps_num == 0 || fps_den == 0)
+    return fail(err, fw::Status::InvalidArg, "%s: frame rate %u/%u", path, fps_num, fps_den);
   f_ = std::fopen(path, "wb");
   if (f_ == nullptr) return fail(err, fw::Status::IoError, "%s: cannot create: %s", path, std::strerror(errno));
   std::snprintf(path_, sizeof path_, "%s", path);
@@ -63,7 +65,8 @@ fw::Status Y4mWriter::writeFrame(const uint8_t* rgb, std::size_t bytes, fw::Erro
   if (rgb == nullptr || bytes < 3 * w * h)
     return fail(err, fw::Status::InvalidArg, "%s: frame of %zu bytes, %zu needed", path_, bytes, 3 * w * h);
   if (chroma_ == Chroma::C444) {
-    for (std::size_t i = 0; i < w * h; ++i) rgbToYcbcr(rgb[3 * i], rgb[3 * i + 1], rgb[3 * i + 2], &y_[i], &cb_[i], &cr_[i]);
+    for (std::size_t i = 0; i < w * h; ++i)
+      rgbToYcbcr(rgb[3 * i], rgb[3 * i + 1], rgb[3 * i + 2], &y_[i], &cb_[i], &cr_[i]);
   } else {
     for (std::size_t by = 0; by < h; by += 2) {
       for (std::size_t bx = 0; bx < w; bx += 2) {
@@ -84,7 +87,8 @@ fw::Status Y4mWriter::writeFrame(const uint8_t* rgb, std::size_t bytes, fw::Erro
   const bool ok = std::fputs("FRAME\n", f_) >= 0 && std::fwrite(y_.get(), 1, w * h, f_) == w * h &&
                   std::fwrite(cb_.get(), 1, chroma_bytes_, f_) == chroma_bytes_ &&
                   std::fwrite(cr_.get(), 1, chroma_bytes_, f_) == chroma_bytes_;
-  if (!ok) return fail(err, fw::Status::IoError, "%s: write failed at frame %u: %s", path_, frames_, std::strerror(errno));
+  if (!ok)
+    return fail(err, fw::Status::IoError, "%s: write failed at frame %u: %s", path_, frames_, std::strerror(errno));
   ++frames_;
   return fw::Status::Ok;
 }

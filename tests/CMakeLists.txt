@@ -47,6 +47,11 @@ add_subdirectory(fuzz)    # the fuzz targets' corpora as regression tests (and, 
 add_test(NAME layers COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layers/layers_test.sh ${CMAKE_SOURCE_DIR})
 set_tests_properties(layers PROPERTIES TIMEOUT 60 LABELS unit)
 
+# The layout of the C++ sources (clang-format 14, .clang-format) but the listed remainder (tests/format);
+# skipped without clang-format-14 or git.
+add_test(NAME format COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/format/format_test.sh ${CMAKE_SOURCE_DIR})
+set_tests_properties(format PROPERTIES TIMEOUT 120 LABELS unit SKIP_RETURN_CODE 77)
+
 # The command-line tool end to end (through qemu for the arm64 build).
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:backreach> ${BACKREACH_DATA_DIR}
                           ${CMAKE_CROSSCOMPILING_EMULATOR})

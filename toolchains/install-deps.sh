@@ -16,6 +16,7 @@ HOST_PKGS=(
   opencv-data libtomlplusplus-dev systemd
   chromium fonts-dejavu-core fonts-liberation
   clang llvm libclang-rt-14-dev ccache
+  clang-format-14 git
 )
 CROSS_PKGS=(
   g++-aarch64-linux-gnu qemu-user-static

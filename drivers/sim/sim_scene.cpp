@@ -35,19 +35,19 @@ constexpr Vec3 kCentre{0.00f, -0.02f, 0.20f};
 constexpr Vec3 kClose{0.00f, 0.06f, 0.12f};
 
 constexpr Key kKeys[] = {
-    {0, kRest, 0, 6, 0, "absent"},
-    {70, kRest, 0, 6, 0, "approach"},
-    {130, kCentre, 0, 8, 0, "sweep"},
-    {175, {-0.13f, -0.02f, 0.22f}, -12, 8, 0, "sweep"},
-    {265, {0.13f, 0.00f, 0.22f}, 12, 8, 0, "sweep"},
-    {310, {0.00f, -0.01f, 0.21f}, 0, 8, 0, "rotate"},
-    {355, {0.00f, -0.01f, 0.21f}, 20, 8, 70, "rotate"},
-    {420, {0.00f, -0.01f, 0.21f}, -20, 8, -50, "rotate"},
-    {455, {0.00f, -0.01f, 0.21f}, 0, 8, 0, "approach"},
-    {480, kClose, 0, 14, 0, "pause"},
-    {520, kClose, 0, 14, 0, "withdraw"},
-    {575, kRest, 0, 6, 0, "absent"},
-    {kScriptLoopFrames, kRest, 0, 6, 0, "absent"},
+    {0,                 kRest,                   0,   6,  0,   "absent"  },
+    {70,                kRest,                   0,   6,  0,   "approach"},
+    {130,               kCentre,                 0,   8,  0,   "sweep"   },
+    {175,               {-0.13f, -0.02f, 0.22f}, -12, 8,  0,   "sweep"   },
+    {265,               {0.13f, 0.00f, 0.22f},   12,  8,  0,   "sweep"   },
+    {310,               {0.00f, -0.01f, 0.21f},  0,   8,  0,   "rotate"  },
+    {355,               {0.00f, -0.01f, 0.21f},  20,  8,  70,  "rotate"  },
+    {420,               {0.00f, -0.01f, 0.21f},  -20, 8,  -50, "rotate"  },
+    {455,               {0.00f, -0.01f, 0.21f},  0,   8,  0,   "approach"},
+    {480,               kClose,                  0,   14, 0,   "pause"   },
+    {520,               kClose,                  0,   14, 0,   "withdraw"},
+    {575,               kRest,                   0,   6,  0,   "absent"  },
+    {kScriptLoopFrames, kRest,                   0,   6,  0,   "absent"  },
 };
 constexpr int kNumKeys = sizeof(kKeys) / sizeof(kKeys[0]);
 static_assert(kKeys[kNumKeys - 1].frame == kScriptLoopFrames, "the script must end at its loop length");
@@ -173,10 +173,12 @@ struct Finger {
   float s_off, spread, len, r;
   uint8_t id;
 };
-constexpr Finger kFingers[4] = {{-0.027f, -0.10f, 0.070f, 0.0090f, kSurfIndex},
-                                {-0.009f, 0.00f, 0.078f, 0.0095f, kSurfMiddle},
-                                {0.009f, 0.09f, 0.072f, 0.0090f, kSurfRing},
-                                {0.026f, 0.20f, 0.058f, 0.0080f, kSurfLittle}};
+constexpr Finger kFingers[4] = {
+    {-0.027f, -0.10f, 0.070f, 0.0090f, kSurfIndex },
+    {-0.009f, 0.00f,  0.078f, 0.0095f, kSurfMiddle},
+    {0.009f,  0.09f,  0.072f, 0.0090f, kSurfRing  },
+    {0.026f,  0.20f,  0.058f, 0.0080f, kSurfLittle}
+};
 constexpr float kCurl = 0.15f;
 // A finger's capsule ends (display coordinates) for a hand frame and wrist.
 void fingerEnds(const Finger& fg, Vec3 w, Vec3 f, Vec3 s, Vec3 n, Vec3& base, Vec3& end) {

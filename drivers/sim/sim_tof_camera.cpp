@@ -52,11 +52,13 @@ SimTofCamera::SimTofCamera(const SimConfig& config, hal::Clock& clock) : config_
     for (uint32_t u = 0; u < cfg::kTofWidth; ++u) {
       const uint32_t p = v * cfg::kTofWidth + u;
       for (uint32_t s = 0; s < kSubRays; ++s) {
-        const BackgroundHit h = castBackground(pixelRay(static_cast<float>(u) + kSubU[s], static_cast<float>(v) + kSubV[s]));
+        const BackgroundHit h =
+            castBackground(pixelRay(static_cast<float>(u) + kSubU[s], static_cast<float>(v) + kSubV[s]));
         bg_dist_[p * kSubRays + s] = h.dist;
         bg_id_[p * kSubRays + s] = h.id;
         bg_amp_[p * kSubRays + s] =
-            h.id == kSurfNone ? 0.0f : config_.amplitude_scale * kReflectivity[h.id] * h.cos_incidence / (h.dist * h.dist);
+            h.id == kSurfNone ? 0.0f
+                              : config_.amplitude_scale * kReflectivity[h.id] * h.cos_incidence / (h.dist * h.dist);
       }
       const BackgroundHit c = castBackground(pixelRay(static_cast<float>(u), static_cast<float>(v)));
       bg_centre_dist_[p] = c.dist;
@@ -116,12 +118,17 @@ void SimTofCamera::render(uint32_t frame_index, hal::TofFrame& out, HandTruth* t
   const PixelRect hb = model.bounds();
 
   const SimConfig& c = config_;
-  const float skin_k[kSurfCount] = {
-      0, 0, 0,
-      c.amplitude_scale * kReflectivity[kSurfPalm], c.amplitude_scale * kReflectivity[kSurfThumb],
-      c.amplitude_scale * kReflectivity[kSurfIndex], c.amplitude_scale * kReflectivity[kSurfMiddle],
-      c.amplitude_scale * kReflectivity[kSurfRing], c.amplitude_scale * kReflectivity[kSurfLittle],
-      c.amplitude_scale * kReflectivity[kSurfWrist], c.amplitude_scale * kReflectivity[kSurfForearm]};
+  const float skin_k[kSurfCount] = {0,
+                                    0,
+                                    0,
+                                    c.amplitude_scale * kReflectivity[kSurfPalm],
+                                    c.amplitude_scale * kReflectivity[kSurfThumb],
+                                    c.amplitude_scale * kReflectivity[kSurfIndex],
+                                    c.amplitude_scale * kReflectivity[kSurfMiddle],
+                                    c.amplitude_scale * kReflectivity[kSurfRing],
+                                    c.amplitude_scale * kReflectivity[kSurfLittle],
+                                    c.amplitude_scale * kReflectivity[kSurfWrist],
+                                    c.amplitude_scale * kReflectivity[kSurfForearm]};
   const float floor2 = c.amplitude_noise_floor * c.amplitude_noise_floor;
   const uint64_t speck_cut = static_cast<uint64_t>(static_cast<double>(c.speck_probability) * 16777216.0);
   SplitMix64 rng(frameSeed(c.seed, frame_index));
@@ -221,8 +228,8 @@ void SimTofCamera::render(uint32_t frame_index, hal::TofFrame& out, HandTruth* t
         out.z[p] = dist * dir0.z;
       }
       if (labels != nullptr) {
-        labels->label[p] = static_cast<uint8_t>(centre_id | (mixed ? PixelLabels::kMixed : 0) |
-                                                (speck ? PixelLabels::kSpeck : 0));
+        labels->label[p] =
+            static_cast<uint8_t>(centre_id | (mixed ? PixelLabels::kMixed : 0) | (speck ? PixelLabels::kSpeck : 0));
       }
     }
   }

@@ -238,8 +238,10 @@ fw::Status UvcDepthStreamer::connectOnce() {
           uint32_t w = 0, h = 0, f = 0;
           if (!v4l2::nearestMode(*modes_, fmt, cfg_.width, cfg_.height, cfg_.fps, max_pixels_, &w, &h, &f)) {
             io_.close(fd);
-            setError("%s: every %s mode is larger than the configured %ux%u (the frames are reserved for it); it "
-                     "offers %s", nodes[i].name, z16 ? "Z16" : "INZI", cfg_.width, cfg_.height, desc);
+            setError(
+                "%s: every %s mode is larger than the configured %ux%u (the frames are reserved for it); it "
+                "offers %s",
+                nodes[i].name, z16 ? "Z16" : "INZI", cfg_.width, cfg_.height, desc);
             return fw::Status::NoSpace;
           }
           depth_.fd = fd;
@@ -285,7 +287,8 @@ fw::Status UvcDepthStreamer::connectOnce() {
       const uint32_t prefs[3] = {V4L2_PIX_FMT_Y16, V4L2_PIX_FMT_GREY, V4L2_PIX_FMT_Y8I};
       for (uint32_t p : prefs)
         for (uint32_t m = 0; m < modes_->count && !ir_fourcc; ++m)
-          if (modes_->modes[m].fourcc == p && modes_->modes[m].width == w && modes_->modes[m].height == h) ir_fourcc = p;
+          if (modes_->modes[m].fourcc == p && modes_->modes[m].width == w && modes_->modes[m].height == h)
+            ir_fourcc = p;
     }
     if (fd >= 0) {
       ir_.fd = fd;
@@ -321,8 +324,8 @@ fw::Status UvcDepthStreamer::connectOnce() {
     info_.width = static_cast<uint16_t>(w);
     info_.height = static_cast<uint16_t>(h);
     info_.intrinsics = cfg_.intrinsics;
-    std::snprintf(report_, sizeof report_, "%s %s %ux%u@%u (asked %ux%u@%u), %s", depth_.name, depth_fmt, w, h, depth_.fps,
-                  cfg_.width, cfg_.height, cfg_.fps, ir_note);
+    std::snprintf(report_, sizeof report_, "%s %s %ux%u@%u (asked %ux%u@%u), %s", depth_.name, depth_fmt, w, h,
+                  depth_.fps, cfg_.width, cfg_.height, cfg_.fps, ir_note);
   }
   last_frame_ns_ = clock_.nowNs();
   return fw::Status::Ok;
@@ -421,8 +424,10 @@ void UvcDepthStreamer::takeInfrared(uint32_t index, int64_t t_ns) {
     const uint8_t* row = src + size_t{v} * ir_.bytesperline;
     uint16_t* dst = ir_stage_.get() + size_t{v} * w;
     if (ir_.fourcc == V4L2_PIX_FMT_Y16) std::memcpy(dst, row, size_t{w} * 2);
-    else if (ir_.fourcc == V4L2_PIX_FMT_GREY) for (uint32_t u = 0; u < w; ++u) dst[u] = row[u];
-    else for (uint32_t u = 0; u < w; ++u) dst[u] = row[2 * u];  // Y8I: the left imager's byte
+    else if (ir_.fourcc == V4L2_PIX_FMT_GREY)
+      for (uint32_t u = 0; u < w; ++u) dst[u] = row[u];
+    else
+      for (uint32_t u = 0; u < w; ++u) dst[u] = row[2 * u];  // Y8I: the left imager's byte
   }
   ir_t_ns_ = t_ns;
   ir_valid_ = true;
@@ -479,9 +484,7 @@ void UvcDepthStreamer::publishDepth(uint32_t index, int64_t t_ns) {
 void UvcDepthStreamer::step() {
   switch (state()) {
     case UvcState::Idle:
-    case UvcState::Stopped:
-      clock_.sleepUntilNs(clock_.nowNs() + int64_t{cfg_.pump_timeout_ms} * 1'000'000);
-      return;
+    case UvcState::Stopped: clock_.sleepUntilNs(clock_.nowNs() + int64_t{cfg_.pump_timeout_ms} * 1'000'000); return;
     case UvcState::Connecting:
     case UvcState::Backoff: {
       const int64_t now = clock_.nowNs();
@@ -502,8 +505,7 @@ void UvcDepthStreamer::step() {
       setState(UvcState::Streaming);
       return;
     }
-    case UvcState::Streaming:
-      break;
+    case UvcState::Streaming: break;
   }
   // Infrared frames that are ready: keep the newest.
   uint32_t idx = 0;
@@ -565,7 +567,8 @@ fw::Status UvcDepthStreamer::poll(hal::TofFrame& out) {
     return fw::Status::Ok;
   }
   const UvcState s = state();
-  const bool gone = (s == UvcState::Backoff || s == UvcState::Connecting) && ever_connected_.load(std::memory_order_relaxed);
+  const bool gone =
+      (s == UvcState::Backoff || s == UvcState::Connecting) && ever_connected_.load(std::memory_order_relaxed);
   return gone ? fw::Status::Disconnected : fw::Status::NotReady;
 }
 

@@ -23,8 +23,7 @@ void copyName(char (&dst)[N], const uint8_t* src, size_t src_len) {
 
 }  // namespace
 
-V4l2Camera::V4l2Camera(V4l2Io& io, hal::Clock& clock, const V4l2Config& config)
-    : io_(io), clock_(clock), cfg_(config) {
+V4l2Camera::V4l2Camera(V4l2Io& io, hal::Clock& clock, const V4l2Config& config) : io_(io), clock_(clock), cfg_(config) {
   cfg_.device[sizeof cfg_.device - 1] = '\0';
   cfg_.mode_count = std::clamp<uint32_t>(cfg_.mode_count, 1, kMaxModes);
   cfg_.buffers = std::clamp<uint32_t>(cfg_.buffers, 2, kMaxBuffers);
@@ -40,12 +39,9 @@ fw::Status V4l2Camera::mapErrno(int e, bool count_ioctl) {
   switch (-e) {
     case ENODEV:
     case ENXIO:
-    case ENOENT:
-      return fw::Status::Disconnected;
-    case EBUSY:
-      return fw::Status::Busy;
-    case EAGAIN:
-      return fw::Status::NotReady;
+    case ENOENT: return fw::Status::Disconnected;
+    case EBUSY: return fw::Status::Busy;
+    case EAGAIN: return fw::Status::NotReady;
     case EINVAL:
     case ENOTTY:
       if (count_ioctl) ++counters_.ioctl_errors;
@@ -104,7 +100,8 @@ fw::Status V4l2Camera::negotiate() {
       if (last == fw::Status::Disconnected || last == fw::Status::Busy) return last;
       continue;
     }
-    if (f.fmt.pix.width != want.width || f.fmt.pix.height != want.height || f.fmt.pix.pixelformat != fourccOf(want.format))
+    if (f.fmt.pix.width != want.width || f.fmt.pix.height != want.height ||
+        f.fmt.pix.pixelformat != fourccOf(want.format))
       continue;  // the device substituted another mode: try the next one
     const uint32_t bpp = want.format == hal::VideoPixelFormat::Yuyv ? 2 : 1;
     bytesperline_ = std::max(f.fmt.pix.bytesperline, want.width * bpp);

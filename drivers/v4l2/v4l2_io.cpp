@@ -32,7 +32,6 @@ int SystemIo::pollReadable(int fd, int timeout_ms) {
   if (r == 0) return 0;
   if (p.revents & POLLNVAL) return -EBADF;
   return 1;  // readable, or POLLERR/POLLHUP: the dequeue that follows says which errno
-
 }
 
 void* SystemIo::mmap(size_t length, int fd, off_t offset) {

@@ -32,7 +32,9 @@ constexpr int64_t kRenderDrainNs = 2'000'000'000;
 constexpr uint64_t kRenderFailuresUnhealthy = 3;
 
 void sleepNs(int64_t ns) {
-  struct timespec ts{static_cast<time_t>(ns / 1'000'000'000), static_cast<long>(ns % 1'000'000'000)};
+  struct timespec ts {
+    static_cast<time_t>(ns / 1'000'000'000), static_cast<long>(ns % 1'000'000'000)
+  };
   nanosleep(&ts, nullptr);
 }
 
@@ -130,9 +132,9 @@ fw::Status KioskApp::init(const AppConfig& config, fw::ErrorText* what) {
     }
   }
   config_.pipeline.camera_to_display = config_.tof_to_display;
-  config_.pipeline.workers =
-      config_.workers != 0 ? config_.workers
-                           : rt::WorkerPool::defaultWorkers(std::thread::hardware_concurrency(), cfg::kCoresForIoAndRender);
+  config_.pipeline.workers = config_.workers != 0 ? config_.workers
+                                                  : rt::WorkerPool::defaultWorkers(std::thread::hardware_concurrency(),
+                                                                                   cfg::kCoresForIoAndRender);
   const fw::Status v = rt::validate(config_.pipeline, what);
   if (v != fw::Status::Ok) return v;
   // The frame and the pipeline are reserved once, for the camera's mode.
@@ -226,7 +228,8 @@ fw::Status KioskApp::initHealth(fw::ErrorText* what) {
   const auto e = reg(rt::health::kExecutiveThread.name, rt::health::kExecutiveThread.warn_ns, exec_fatal_ns);
   const auto io = regT(rt::health::kTofIoThread);
   // The logger thread is supervised only when there is a log to write.
-  const auto lg = config_.log_path ? regT(rt::health::kLoggerThread) : fw::Result<rt::health::ThreadId>(rt::health::ThreadId{0xff});
+  const auto lg =
+      config_.log_path ? regT(rt::health::kLoggerThread) : fw::Result<rt::health::ThreadId>(rt::health::ThreadId{0xff});
   if (!e.ok() || !io.ok() || !lg.ok()) {
     return fw::fail(what, fw::Status::NoSpace, "health supervisor: cannot register the threads");
   }
@@ -254,7 +257,8 @@ fw::Status KioskApp::initHealth(fw::ErrorText* what) {
   for (uint32_t w = 1; w < pipeline_->workers().workers(); ++w) {
     char name[24];  // "worker1".."worker7"
     std::snprintf(name, sizeof name, "%s%u", rt::health::kWorkerThread.name, w);
-    const auto id = reg(name, rt::health::kWorkerThread.warn_ns, std::max(rt::health::kWorkerThread.fatal_ns, exec_fatal_ns));
+    const auto id =
+        reg(name, rt::health::kWorkerThread.warn_ns, std::max(rt::health::kWorkerThread.fatal_ns, exec_fatal_ns));
     if (!id.ok()) {
       return fw::fail(what, fw::Status::NoSpace, "health supervisor: cannot register the detection's workers");
     }
@@ -300,7 +304,8 @@ fw::Status KioskApp::healthStage(void* ctx, rt::exec::FrameContext& fc) {
   return fw::Status::Ok;
 }
 
-fw::Status KioskApp::injectStall(const char* stage, uint64_t frame, int64_t duration_ns, uint32_t repeat, uint64_t every) {
+fw::Status KioskApp::injectStall(const char* stage, uint64_t frame, int64_t duration_ns, uint32_t repeat,
+                                 uint64_t every) {
   if (!exec_ || !stage) return fw::Status::InvalidArg;
   for (uint32_t s = 0; s < exec_->stageCount(); ++s)
     if (!std::strcmp(exec_->stageName(static_cast<uint8_t>(s)), stage))
@@ -308,13 +313,11 @@ fw::Status KioskApp::injectStall(const char* stage, uint64_t frame, int64_t dura
   return fw::Status::InvalidArg;
 }
 
-
 bool KioskApp::acceptable(const hal::TofFrame& f) {
   const hal::TofIntrinsics& k = f.intrinsics;
   const bool ok = f.width > 0 && f.height > 0 && f.width <= hal_.tof_width && f.height <= hal_.tof_height &&
-                  std::isfinite(k.fx) &&
-                  std::isfinite(k.fy) && k.fx > 0 && k.fy > 0 && std::isfinite(k.cx) && std::isfinite(k.cy) &&
-                  f.t_capture_ns > last_accepted_capture_ns_;
+                  std::isfinite(k.fx) && std::isfinite(k.fy) && k.fx > 0 && k.fy > 0 && std::isfinite(k.cx) &&
+                  std::isfinite(k.cy) && f.t_capture_ns > last_accepted_capture_ns_;
   if (!ok) {
     rejected_.fetch_add(1, std::memory_order_relaxed);
     return false;
@@ -369,7 +372,7 @@ fw::Status KioskApp::acquireStage(void* ctx, rt::exec::FrameContext& fc) {
     return s;  // counted as the stage's fault while the camera is gone
   }
   if (s == fw::Status::NotReady) return fw::Status::Ok;  // nothing new since the last frame: the scene stands
-  if (s != fw::Status::Ok) return s;                      // the driver's error: counted, the scene stands
+  if (s != fw::Status::Ok) return s;                     // the driver's error: counted, the scene stands
   if (b->camera_gone_) {
     b->camera_gone_ = false;
     b->pipeline_->relearnBackground();
@@ -601,7 +604,9 @@ void KioskApp::faceThread() {
         webcam_open_failures_.fetch_add(1, std::memory_order_relaxed);
         next_try_ns = now + kRetryNs;
       }
-      struct timespec ts{0, 50'000'000};
+      struct timespec ts {
+        0, 50'000'000
+      };
       nanosleep(&ts, nullptr);
       continue;
     }
@@ -615,13 +620,14 @@ void KioskApp::faceThread() {
       continue;
     }
     // Unplugged (the driver re-opens it with backoff), I/O errors, bad buffers: never spin.
-    struct timespec ts{0, 20'000'000};
+    struct timespec ts {
+      0, 20'000'000
+    };
     nanosleep(&ts, nullptr);
   }
   hal_.webcam->stopStream();
   hal_.webcam->close();
 }
-
 
 fw::Status KioskApp::startExec(KioskApp* a) {
   a->phase_.store(0);
@@ -687,10 +693,13 @@ fw::Status KioskApp::startTof(KioskApp* a) {
   // source triggers the frames instead.
   if (!a->config_.paced) return fw::Status::Ok;
   if (a->hal_.set_tof_heartbeat)
-    a->hal_.set_tof_heartbeat(a->hal_.board, [](void* ctx) {
-      auto* self = static_cast<KioskApp*>(ctx);
-      self->health_->beat(self->hb_io_, self->clock_.nowNs());
-    }, a);
+    a->hal_.set_tof_heartbeat(
+        a->hal_.board,
+        [](void* ctx) {
+          auto* self = static_cast<KioskApp*>(ctx);
+          self->health_->beat(self->hb_io_, self->clock_.nowNs());
+        },
+        a);
   if (a->hal_.tof.startStream() != fw::Status::Ok) {
     return a->render_error_.set(fw::Status::IoError, "the ToF camera's I/O thread did not start");
   }
@@ -712,10 +721,10 @@ bool KioskApp::wantFace(KioskApp* a) { return a->face_ != nullptr; }
 // the face thread, and the camera's stream last, so that the first frames are not late because of the
 // set-up. Stopped in reverse.
 const KioskApp::ThreadEntry KioskApp::kThreads[KioskApp::kThreadCount] = {
-    {"executive", &KioskApp::wantAlways, &KioskApp::startExec, &KioskApp::stopExec},
-    {"render", &KioskApp::wantRender, &KioskApp::startRender, &KioskApp::stopRender},
-    {"cam_io", &KioskApp::wantFace, &KioskApp::startFace, &KioskApp::stopFace},
-    {"tof_io", &KioskApp::wantAlways, &KioskApp::startTof, &KioskApp::stopTof},
+    {"executive", &KioskApp::wantAlways, &KioskApp::startExec,   &KioskApp::stopExec  },
+    {"render",    &KioskApp::wantRender, &KioskApp::startRender, &KioskApp::stopRender},
+    {"cam_io",    &KioskApp::wantFace,   &KioskApp::startFace,   &KioskApp::stopFace  },
+    {"tof_io",    &KioskApp::wantAlways, &KioskApp::startTof,    &KioskApp::stopTof   },
 };
 
 fw::Status KioskApp::startThreads(uint32_t* started) {

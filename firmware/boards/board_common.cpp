@@ -81,7 +81,8 @@ fw::Status Board::initCommon(const BoardConfig& config, hal::TofCamera& tof, uin
     hal.watchdog = &watchdog_;
   }
   if (config.gpio_chip) {
-    if (heartbeat_line_.open(config.gpio_chip, config.heartbeat_offset, "backreach-heartbeat", false) != fw::Status::Ok ||
+    if (heartbeat_line_.open(config.gpio_chip, config.heartbeat_offset, "backreach-heartbeat", false) !=
+            fw::Status::Ok ||
         led_line_.open(config.gpio_chip, config.led_offset, "backreach-status", false) != fw::Status::Ok) {
       const int err = heartbeat_line_.lastErrno() ? heartbeat_line_.lastErrno() : led_line_.lastErrno();
       return fw::fail(what, fw::Status::IoError,

@@ -104,8 +104,8 @@ struct TofDriverEntry {
 };
 
 constexpr TofDriverEntry kTofDrivers[] = {
-    {BoardConfig::Tof::Usb, "usb", &makeUsb},
-    {BoardConfig::Tof::Uvc, "uvc", &makeUvc},
+    {BoardConfig::Tof::Usb,     "usb",     &makeUsb    },
+    {BoardConfig::Tof::Uvc,     "uvc",     &makeUvc    },
     {BoardConfig::Tof::Kinect2, "kinect2", &makeKinect2},
 };
 
@@ -147,7 +147,9 @@ class KioskBoard final : public Board {
     return fw::Status::Ok;
   }
 
-  drv::usbtof::CounterSnapshot usbCounters() const override { return usb_ ? usb_->counters() : drv::usbtof::CounterSnapshot{}; }
+  drv::usbtof::CounterSnapshot usbCounters() const override {
+    return usb_ ? usb_->counters() : drv::usbtof::CounterSnapshot{};
+  }
   const drv::uvc::UvcDepthCamera* uvcCamera() const override { return uvc_; }
   const kinect2::Kinect2Camera* kinect2Camera() const override { return kinect2_; }
   uint64_t sensorFrames() const override { return 0; }

@@ -22,10 +22,12 @@ class SimBoard final : public Board {
     }
     // The sensor side runs just below the executive, as the kiosk's USB I/O thread does.
     io_priority_ = config.rt_priority > 1 ? config.rt_priority - 1 : 0;
-    camera_->setThreadSetup([](void* ctx) {
-      auto* self = static_cast<SimBoard*>(ctx);
-      if (self->io_priority_ > 0) (void)rt::exec::becomeRealtime(self->io_priority_, false);
-    }, this);
+    camera_->setThreadSetup(
+        [](void* ctx) {
+          auto* self = static_cast<SimBoard*>(ctx);
+          if (self->io_priority_ > 0) (void)rt::exec::becomeRealtime(self->io_priority_, false);
+        },
+        this);
     const hal::TofDeviceInfo mode = camera_->info();
     faults_ = std::make_unique<drv::sim::FaultyTofCamera>(*camera_, camera_.get(), clock_, config.sim.seed);
     FW_TRY(faults_->init(config.sensor_faults, config.sensor_fault_count, mode.width, mode.height, what));

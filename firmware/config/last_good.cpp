@@ -116,7 +116,7 @@ const char* stateDir(const char* option) {
   if (option && option[0]) return option;
   const char* env = std::getenv("BACKREACH_STATE_DIR");
   if (env && env[0]) return env;
-  struct stat st{};
+  struct stat st {};
   if (stat(kDefaultStateDir, &st) == 0 && S_ISDIR(st.st_mode)) return kDefaultStateDir;
   return nullptr;
 }

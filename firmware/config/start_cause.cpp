@@ -90,13 +90,20 @@ Status recordStart(const char* state_dir, uint32_t pid, StartCause& out, const S
   const char* what = "";
   char buf[120] = "";
   switch (out.previous) {
-    case PreviousRun::None: what = have_dir ? "first start (no record of a previous run)" : "no state directory: previous run unknown"; break;
+    case PreviousRun::None:
+      what = have_dir ? "first start (no record of a previous run)" : "no state directory: previous run unknown";
+      break;
     case PreviousRun::Clean: what = "restart after a clean stop"; break;
     case PreviousRun::Unclean:
-      std::snprintf(buf, sizeof buf, "the previous run (pid %u, this boot) ended without a clean stop: killed, crashed or stopped by the watchdog", out.previous_pid);
+      std::snprintf(
+          buf, sizeof buf,
+          "the previous run (pid %u, this boot) ended without a clean stop: killed, crashed or stopped by the watchdog",
+          out.previous_pid);
       what = buf;
       break;
-    case PreviousRun::UncleanBoot: what = "the previous boot ended while the firmware ran (power cut, panic or reset)"; break;
+    case PreviousRun::UncleanBoot:
+      what = "the previous boot ended while the firmware ran (power cut, panic or reset)";
+      break;
   }
   std::snprintf(out.text, sizeof out.text, "start cause: %s%s%s%s", what,
                 out.watchdog_reset ? "; hardware watchdog " : "", out.watchdog,

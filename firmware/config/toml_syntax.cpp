@@ -12,8 +12,7 @@ namespace {
 
 class Recogniser {
  public:
-  explicit Recogniser(std::string_view t)
-      : p_(reinterpret_cast<const unsigned char*>(t.data())), end_(p_ + t.size()) {}
+  explicit Recogniser(std::string_view t) : p_(reinterpret_cast<const unsigned char*>(t.data())), end_(p_ + t.size()) {}
 
   bool run(TomlSyntaxError& err) {
     if (!checkUtf8()) return report(err);
@@ -202,7 +201,8 @@ class Recogniser {
     skipWs();
     if (!key()) return false;
     skipWs();
-    if (peek() != ']') return fail(array ? "expected ']]' after the table's key" : "expected ']' after the table's key");
+    if (peek() != ']')
+      return fail(array ? "expected ']]' after the table's key" : "expected ']' after the table's key");
     step();
     if (array) {
       if (peek() != ']') return fail("expected ']]' after the table's key");
@@ -223,22 +223,14 @@ class Recogniser {
   bool value(uint32_t depth) {
     const int c = peek();
     switch (c) {
-      case '"':
-        return peek(1) == '"' && peek(2) == '"' ? mlBasicString() : basicString();
-      case '\'':
-        return peek(1) == '\'' && peek(2) == '\'' ? mlLiteralString() : literalString();
-      case 't':
-        return word("true");
-      case 'f':
-        return word("false");
-      case 'i':
-        return word("inf");
-      case 'n':
-        return word("nan");
-      case '[':
-        return array(depth + 1);
-      case '{':
-        return inlineTable(depth + 1);
+      case '"': return peek(1) == '"' && peek(2) == '"' ? mlBasicString() : basicString();
+      case '\'': return peek(1) == '\'' && peek(2) == '\'' ? mlLiteralString() : literalString();
+      case 't': return word("true");
+      case 'f': return word("false");
+      case 'i': return word("inf");
+      case 'n': return word("nan");
+      case '[': return array(depth + 1);
+      case '{': return inlineTable(depth + 1);
       case '+':
       case '-':
         step();
@@ -272,8 +264,9 @@ class Recogniser {
     }
   }
   bool tokenLength(const unsigned char* start) {
-    return static_cast<uint64_t>(p_ - start) <= kMaxTomlTokenChars ? true
-                                                                  : fail("a number or date-time longer than 64 characters");
+    return static_cast<uint64_t>(p_ - start) <= kMaxTomlTokenChars
+               ? true
+               : fail("a number or date-time longer than 64 characters");
   }
   // An integer or float in decimal; `start` is its first character (the sign, if any).
   bool decimal(const unsigned char* start) {
@@ -343,8 +336,8 @@ class Recogniser {
       }
       return decimal(start);
     }
-    const uint32_t year = static_cast<uint32_t>((peek() - '0') * 1000 + (peek(1) - '0') * 100 + (peek(2) - '0') * 10 +
-                                                (peek(3) - '0'));
+    const uint32_t year =
+        static_cast<uint32_t>((peek() - '0') * 1000 + (peek(1) - '0') * 100 + (peek(2) - '0') * 10 + (peek(3) - '0'));
     step(), step(), step(), step(), step();  // YYYY-
     uint32_t month = 0, day = 0;
     const uint32_t mcol = col_;
@@ -355,7 +348,7 @@ class Recogniser {
     if (day < 1 || day > daysIn(year, month)) return failAt(mcol + 3, "the day is out of range for its month");
     const bool t = peek() == 'T' || peek() == 't';
     if (!t && !(peek() == ' ' && isDigit(peek(1)))) return tokenLength(start);  // a local date
-    step();                                                                      // 'T' or the space
+    step();                                                                     // 'T' or the space
     if (!time()) return false;
     if (peek() == 'Z' || peek() == 'z') {
       step();
@@ -417,17 +410,16 @@ class Recogniser {
     step();  // '\'
     const int c = peek();
     switch (c) {
-      case 'b': case 't': case 'n': case 'f': case 'r': case '"': case '\\':
-        step();
-        return true;
-      case 'u':
-        step();
-        return hexEscape(4, col);
-      case 'U':
-        step();
-        return hexEscape(8, col);
-      default:
-        break;
+      case 'b':
+      case 't':
+      case 'n':
+      case 'f':
+      case 'r':
+      case '"':
+      case '\\': step(); return true;
+      case 'u': step(); return hexEscape(4, col);
+      case 'U': step(); return hexEscape(8, col);
+      default: break;
     }
     if (multi_line && (c == ' ' || c == '\t' || c == '\n' || c == '\r')) {  // a line-ending backslash
       skipWs();

@@ -30,10 +30,10 @@ using detail::quote;
 
 struct Field {
   std::string_view name;
-  uint32_t size = 4;   // bytes per value
-  char type = 'F';     // F, I or U
-  uint32_t count = 1;  // values per point
-  uint64_t offset = 0; // byte offset inside a binary record
+  uint32_t size = 4;        // bytes per value
+  char type = 'F';          // F, I or U
+  uint32_t count = 1;       // values per point
+  uint64_t offset = 0;      // byte offset inside a binary record
   uint64_t soa_offset = 0;  // byte offset of this field's block in binary_compressed data
   bool padding() const { return name == "_"; }
   uint64_t bytes() const { return uint64_t{size} * count; }
@@ -49,8 +49,8 @@ struct Header {
   uint32_t data_line = 0;       // line number of that byte (for ascii messages)
   int ix = -1, iy = -1, iz = -1;
   uint64_t values_per_point = 0;
-  uint64_t point_bytes = 0;     // binary record size
-  uint64_t packed_bytes = 0;    // per point in binary_compressed (padding fields excluded)
+  uint64_t point_bytes = 0;   // binary record size
+  uint64_t packed_bytes = 0;  // per point in binary_compressed (padding fields excluded)
 };
 
 // Reads one stored value of field `f` at `p` (little-endian) as double.
@@ -68,17 +68,45 @@ double readValue(const Field& f, const uint8_t* p) {
       }
     case 'I':
       switch (f.size) {
-        case 1: { int8_t v; std::memcpy(&v, p, 1); return v; }
-        case 2: { int16_t v; std::memcpy(&v, p, 2); return v; }
-        case 4: { int32_t v; std::memcpy(&v, p, 4); return v; }
-        default: { int64_t v; std::memcpy(&v, p, 8); return static_cast<double>(v); }
+        case 1: {
+          int8_t v;
+          std::memcpy(&v, p, 1);
+          return v;
+        }
+        case 2: {
+          int16_t v;
+          std::memcpy(&v, p, 2);
+          return v;
+        }
+        case 4: {
+          int32_t v;
+          std::memcpy(&v, p, 4);
+          return v;
+        }
+        default: {
+          int64_t v;
+          std::memcpy(&v, p, 8);
+          return static_cast<double>(v);
+        }
       }
     default:
       switch (f.size) {
         case 1: return p[0];
-        case 2: { uint16_t v; std::memcpy(&v, p, 2); return v; }
-        case 4: { uint32_t v; std::memcpy(&v, p, 4); return v; }
-        default: { uint64_t v; std::memcpy(&v, p, 8); return static_cast<double>(v); }
+        case 2: {
+          uint16_t v;
+          std::memcpy(&v, p, 2);
+          return v;
+        }
+        case 4: {
+          uint32_t v;
+          std::memcpy(&v, p, 4);
+          return v;
+        }
+        default: {
+          uint64_t v;
+          std::memcpy(&v, p, 8);
+          return static_cast<double>(v);
+        }
       }
   }
 }

@@ -126,7 +126,7 @@ Status decodePgm(const uint8_t* data, std::size_t size, const char* name, Image1
   }
   const uint8_t kind = data[1];
   if (kind != '5' && kind != '2') {
-    const char* what = (kind == '1' || kind == '4') ? "a PBM (bitmap)"
+    const char* what = (kind == '1' || kind == '4')   ? "a PBM (bitmap)"
                        : (kind == '3' || kind == '6') ? "a PPM (colour)"
                        : kind == '7'                  ? "a PAM"
                                                       : "not a PGM";

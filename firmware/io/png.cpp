@@ -156,8 +156,8 @@ Status readPng(const char* path, Image16* image, fw::ErrorText* err) {
 Status encodePng(const Image8& image, std::vector<uint8_t>* out, fw::ErrorText* err) {
   out->clear();
   FW_TRY(checkSize(image.width, image.height, image.pixels.size(), 1, err));
-  return encode(image.pixels.data(), image.pixels.size(), image.width, image.height, 8, SPNG_COLOR_TYPE_GRAYSCALE,
-                out, err);
+  return encode(image.pixels.data(), image.pixels.size(), image.width, image.height, 8, SPNG_COLOR_TYPE_GRAYSCALE, out,
+                err);
 }
 
 Status encodePng(const Image16& image, std::vector<uint8_t>* out, fw::ErrorText* err) {
@@ -166,15 +166,15 @@ Status encodePng(const Image16& image, std::vector<uint8_t>* out, fw::ErrorText*
   // libspng 0.7's encoder takes SPNG_FMT_PNG 16-bit samples in host byte order and writes them
   // big-endian (checked by IoPng.RoundTrips8And16BitGrey against the reader, which IoPng.ReadsHandBuiltGreyPngs
   // checks against a PNG assembled with zlib).
-  return encode(image.pixels.data(), image.pixels.size() * 2, image.width, image.height, 16,
-                SPNG_COLOR_TYPE_GRAYSCALE, out, err);
+  return encode(image.pixels.data(), image.pixels.size() * 2, image.width, image.height, 16, SPNG_COLOR_TYPE_GRAYSCALE,
+                out, err);
 }
 
 Status encodePng(const ImageRgb8& image, std::vector<uint8_t>* out, fw::ErrorText* err) {
   out->clear();
   FW_TRY(checkSize(image.width, image.height, image.pixels.size(), 3, err));
-  return encode(image.pixels.data(), image.pixels.size(), image.width, image.height, 8, SPNG_COLOR_TYPE_TRUECOLOR,
-                out, err);
+  return encode(image.pixels.data(), image.pixels.size(), image.width, image.height, 8, SPNG_COLOR_TYPE_TRUECOLOR, out,
+                err);
 }
 
 Status writePng(const char* path, const Image8& image, fw::ErrorText* err) { return writePngT(path, image, err); }

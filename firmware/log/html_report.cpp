@@ -65,7 +65,8 @@ std::string ReportBuilder::stageName(uint32_t s) const {
 uint8_t ReportBuilder::worstStage() const {
   uint8_t best = kNoStage;
   for (uint32_t s = 0; s < stage_count; ++s)
-    if (blamed_misses[s] > 0 && (best == kNoStage || blamed_misses[s] > blamed_misses[best])) best = static_cast<uint8_t>(s);
+    if (blamed_misses[s] > 0 && (best == kNoStage || blamed_misses[s] > blamed_misses[best]))
+      best = static_cast<uint8_t>(s);
   return best;
 }
 
@@ -340,7 +341,8 @@ const char* eventColour(uint8_t kind) {
 
 // A histogram drawn on a log time axis from `lo_us` to `hi_us`, bars on a log count scale, with a vertical
 // line at `mark_us` (the budget or the deadline).
-void histSvg(Out& o, const TimeHist& h, uint32_t mark_us, const char* mark_label, int w, int ht, const char* css_class) {
+void histSvg(Out& o, const TimeHist& h, uint32_t mark_us, const char* mark_label, int w, int ht,
+             const char* css_class) {
   const int left = 36, right = 26, top = 14, bottom = 20;
   const int pw = w - left - right, ph = ht - top - bottom;
   o.f("<svg class=\"%s\" width=\"%d\" height=\"%d\" viewBox=\"0 0 %d %d\">", css_class, w, ht, w, ht);
@@ -374,9 +376,10 @@ void histSvg(Out& o, const TimeHist& h, uint32_t mark_us, const char* mark_label
     const double x0 = x(double(std::max<uint64_t>(TimeHist::lowerUs(b0), 1))), x1 = x(double(TimeHist::upperUs(b1)));
     const double bh = std::max(1.0, ph * std::log10(double(d[g]) + 1) / lpeak);
     const bool over = mark_us && TimeHist::lowerUs(b0) >= mark_us;
-    o.f("<rect x=\"%.1f\" y=\"%.1f\" width=\"%.1f\" height=\"%.1f\" fill=\"%s\"><title>%s to %s: %llu</title></rect>", x0,
-        top + ph - bh, std::max(1.0, x1 - x0 - 0.5), bh, over ? "#d33" : "#4a7fc0", ms(double(TimeHist::lowerUs(b0))).c_str(),
-        ms(double(TimeHist::upperUs(b1))).c_str(), static_cast<unsigned long long>(d[g]));
+    o.f("<rect x=\"%.1f\" y=\"%.1f\" width=\"%.1f\" height=\"%.1f\" fill=\"%s\"><title>%s to %s: %llu</title></rect>",
+        x0, top + ph - bh, std::max(1.0, x1 - x0 - 0.5), bh, over ? "#d33" : "#4a7fc0",
+        ms(double(TimeHist::lowerUs(b0))).c_str(), ms(double(TimeHist::upperUs(b1))).c_str(),
+        static_cast<unsigned long long>(d[g]));
   }
   for (double dec = llo; dec <= lhi; dec += 1) {
     const double us = std::pow(10.0, dec);
@@ -384,7 +387,8 @@ void histSvg(Out& o, const TimeHist& h, uint32_t mark_us, const char* mark_label
     o.f("<line x1=\"%.1f\" y1=\"%d\" x2=\"%.1f\" y2=\"%d\" stroke=\"#bbb\"/>", xx, top + ph, xx, top + ph + 4);
     o.f("<text x=\"%.1f\" y=\"%d\" text-anchor=\"middle\">%s</text>", xx, ht - 4, ms(us).c_str());
   }
-  o.f("<text x=\"2\" y=\"%d\">%llu</text><text x=\"2\" y=\"%d\">0</text>", top + 9, static_cast<unsigned long long>(peak), top + ph);
+  o.f("<text x=\"2\" y=\"%d\">%llu</text><text x=\"2\" y=\"%d\">0</text>", top + 9,
+      static_cast<unsigned long long>(peak), top + ph);
   if (mark_us) {
     const double xm = x(double(mark_us));
     o.f("<line class=\"mark\" x1=\"%.1f\" y1=\"%d\" x2=\"%.1f\" y2=\"%d\" stroke=\"#c00\" stroke-width=\"2\" stroke-dasharray=\"4 3\"/>",
@@ -401,12 +405,14 @@ struct TimelineBin {
 };
 
 // Misses per bin over the span, bins of whole hours (at most `max_bins`).
-std::vector<TimelineBin> binHours(const ReportBuilder& b, size_t max_bins, int64_t* first_hour, int64_t* hours_per_bin) {
+std::vector<TimelineBin> binHours(const ReportBuilder& b, size_t max_bins, int64_t* first_hour,
+                                  int64_t* hours_per_bin) {
   std::vector<TimelineBin> out;
   if (b.hours.empty()) return out;
   const int64_t h0 = b.hours.begin()->first, h1 = b.hours.rbegin()->first;
   const int64_t span = h1 - h0 + 1;
-  const int64_t per = std::max<int64_t>(1, (span + static_cast<int64_t>(max_bins) - 1) / static_cast<int64_t>(max_bins));
+  const int64_t per =
+      std::max<int64_t>(1, (span + static_cast<int64_t>(max_bins) - 1) / static_cast<int64_t>(max_bins));
   out.resize(static_cast<size_t>((span + per - 1) / per));
   for (const auto& [h, hb] : b.hours) {
     TimelineBin& t = out[static_cast<size_t>((h - h0) / per)];
@@ -451,17 +457,22 @@ void timelineSvg(Out& o, const ReportBuilder& b) {
     }
     for (uint8_t k = 1; k < 8; ++k) {
       if (!(t.kinds & (1u << k))) continue;
-      const int row = k == EventRecord::kStart ? 0 : k == EventRecord::kKicksWithheld ? 1 : k == EventRecord::kStop ? 0 : 2;
-      o.f("<circle class=\"event\" cx=\"%.1f\" cy=\"%d\" r=\"3.5\" fill=\"%s\"><title>%s UTC: %s</title></circle>", x + bw / 2,
-          top + 6 + row * 8, eventColour(k), utc(hs).c_str(), eventKindName(k));
+      const int row = k == EventRecord::kStart           ? 0
+                      : k == EventRecord::kKicksWithheld ? 1
+                      : k == EventRecord::kStop          ? 0
+                                                         : 2;
+      o.f("<circle class=\"event\" cx=\"%.1f\" cy=\"%d\" r=\"3.5\" fill=\"%s\"><title>%s UTC: %s</title></circle>",
+          x + bw / 2, top + 6 + row * 8, eventColour(k), utc(hs).c_str(), eventKindName(k));
     }
   }
   // Firmware versions: where each was first seen (an update), dashed.
   for (size_t v = 1; v < b.versions.size(); ++v) {
     const double hx = double(b.versions[v].first_wall_ns / 3'600'000'000'000 - h0) / double(per);
     const double x = left + bw * hx;
-    o.f("<line x1=\"%.1f\" y1=\"%d\" x2=\"%.1f\" y2=\"%d\" stroke=\"#7a3fbf\" stroke-dasharray=\"5 3\"/>", x, top, x, top + ph);
-    o.f("<text x=\"%.1f\" y=\"%d\" fill=\"#7a3fbf\">firmware %s</text>", x + 3, top - 6, esc(b.versions[v].name).c_str());
+    o.f("<line x1=\"%.1f\" y1=\"%d\" x2=\"%.1f\" y2=\"%d\" stroke=\"#7a3fbf\" stroke-dasharray=\"5 3\"/>", x, top, x,
+        top + ph);
+    o.f("<text x=\"%.1f\" y=\"%d\" fill=\"#7a3fbf\">firmware %s</text>", x + 3, top - 6,
+        esc(b.versions[v].name).c_str());
   }
   // Axes: the peak, and about eight time labels.
   o.f("<text x=\"4\" y=\"%d\">%u</text><text x=\"4\" y=\"%d\">0</text>", top + 10, peak, top + ph);
@@ -471,10 +482,11 @@ void timelineSvg(Out& o, const ReportBuilder& b) {
     const double x = left + bw * (double(i) + 0.5);
     const int64_t hs = (h0 + static_cast<int64_t>(i) * per) * 3'600'000'000'000;
     o.f("<line x1=\"%.1f\" y1=\"%d\" x2=\"%.1f\" y2=\"%d\" stroke=\"#999\"/>", x, top + ph, x, top + ph + 4);
-    o.f("<text x=\"%.1f\" y=\"%d\" text-anchor=\"middle\">%s</text>", x, top + ph + 16, utc(hs, per >= 24 ? "%Y-%m-%d" : "%m-%d %H:00").c_str());
+    o.f("<text x=\"%.1f\" y=\"%d\" text-anchor=\"middle\">%s</text>", x, top + ph + 16,
+        utc(hs, per >= 24 ? "%Y-%m-%d" : "%m-%d %H:00").c_str());
   }
-  o.f("<text x=\"%d\" y=\"%d\">misses per %lld h (UTC); grey: no records%s</text>", left, ht - 3, static_cast<long long>(per),
-      identity ? " (the kiosk was off)" : "");
+  o.f("<text x=\"%d\" y=\"%d\">misses per %lld h (UTC); grey: no records%s</text>", left, ht - 3,
+      static_cast<long long>(per), identity ? " (the kiosk was off)" : "");
   o.raw("</svg>");
 }
 
@@ -523,16 +535,21 @@ std::string renderKioskHtml(const ReportBuilder& b, const KioskPage& page) {
   o.raw("</td></tr><tr><th class=\"l\">firmware</th><td class=\"l\">");
   if (b.versions.empty()) o.raw("not in the records");
   for (size_t i = 0; i < b.versions.size(); ++i)
-    o.raw(i ? "; " : "").text(b.versions[i].name).f(" (%s to %s)", utc(b.versions[i].first_wall_ns).c_str(), utc(b.versions[i].last_wall_ns).c_str());
+    o.raw(i ? "; " : "")
+        .text(b.versions[i].name)
+        .f(" (%s to %s)", utc(b.versions[i].first_wall_ns).c_str(), utc(b.versions[i].last_wall_ns).c_str());
   o.raw("</td></tr><tr><th class=\"l\">configuration hash</th><td class=\"l\">");
   if (b.config_hashes.empty()) o.raw("not in the records");
-  for (size_t i = 0; i < b.config_hashes.size(); ++i) o.f("%s%016llx", i ? ", " : "", static_cast<unsigned long long>(b.config_hashes[i]));
+  for (size_t i = 0; i < b.config_hashes.size(); ++i)
+    o.f("%s%016llx", i ? ", " : "", static_cast<unsigned long long>(b.config_hashes[i]));
   o.raw("</td></tr>");
   o.f("<tr><th class=\"l\">files</th><td class=\"l\">%zu</td></tr>", b.files.size());
   if (b.records + b.event_records)
-    o.f("<tr><th class=\"l\">span (UTC)</th><td class=\"l\">%s to %s</td></tr>", utc(b.first_wall_ns).c_str(), utc(b.last_wall_ns).c_str());
+    o.f("<tr><th class=\"l\">span (UTC)</th><td class=\"l\">%s to %s</td></tr>", utc(b.first_wall_ns).c_str(),
+        utc(b.last_wall_ns).c_str());
   o.f("<tr><th class=\"l\">records</th><td class=\"l\">%llu (deadline misses %llu, stage overruns in time %llu, no sensor frame %llu)</td></tr>",
-      (unsigned long long)b.records, (unsigned long long)b.misses, (unsigned long long)(b.records - b.misses), (unsigned long long)b.no_frame);
+      (unsigned long long)b.records, (unsigned long long)b.misses, (unsigned long long)(b.records - b.misses),
+      (unsigned long long)b.no_frame);
   o.f("<tr><th class=\"l\">frames run</th><td class=\"l\">%llu%s; miss rate %s</td></tr>", (unsigned long long)frames,
       b.identity_records ? " (from the identity records)" : " (at least: from the records' frame numbers)",
       frames ? pct(double(b.misses) / double(frames)).c_str() : "unknown");
@@ -555,24 +572,30 @@ std::string renderKioskHtml(const ReportBuilder& b, const KioskPage& page) {
     o.raw("<p class=\"ok\">No damage: every file read whole, every record passed its checksum.</p>");
   } else {
     o.raw("<p class=\"bad\">This log is damaged:");
-    if (bad) o.f(" %llu bad record(s) skipped (%llu bytes unreadable; the reader resynchronised after each run).",
-                 (unsigned long long)bad, (unsigned long long)skipped);
-    if (trailing) o.f(" %llu trailing byte(s) of an incomplete record (the file was cut, or the kiosk lost power mid-write).",
-                      (unsigned long long)trailing);
-    if (no_header) o.f(" %llu file(s) without a valid header (stage names and budgets unknown for them).", (unsigned long long)no_header);
+    if (bad)
+      o.f(" %llu bad record(s) skipped (%llu bytes unreadable; the reader resynchronised after each run).",
+          (unsigned long long)bad, (unsigned long long)skipped);
+    if (trailing)
+      o.f(" %llu trailing byte(s) of an incomplete record (the file was cut, or the kiosk lost power mid-write).",
+          (unsigned long long)trailing);
+    if (no_header)
+      o.f(" %llu file(s) without a valid header (stage names and budgets unknown for them).",
+          (unsigned long long)no_header);
     if (unreadable) o.f(" %llu file(s) could not be read.", (unsigned long long)unreadable);
     o.raw(" Everything else below was read from the whole records.</p>");
   }
-  o.raw("<table><tr><th class=\"l\">file</th><th>bytes</th><th>version</th><th>records</th><th>events</th><th>bad records</th><th>trailing bytes</th><th class=\"l\">problems</th></tr>");
+  o.raw(
+      "<table><tr><th class=\"l\">file</th><th>bytes</th><th>version</th><th>records</th><th>events</th><th>bad records</th><th>trailing bytes</th><th class=\"l\">problems</th></tr>");
   for (const FileNote& f : b.files) {
     o.raw("<tr><td class=\"l\">").text(f.path).raw("</td>");
     if (!f.read_error.empty()) {
       o.raw("<td colspan=\"6\"></td><td class=\"l bad\">").text(f.read_error).raw("</td></tr>");
       continue;
     }
-    o.f("<td>%llu</td><td>%s</td><td>%llu</td><td>%llu</td><td%s>%llu</td><td%s>%llu</td><td class=\"l\">", (unsigned long long)f.bytes,
-        f.header_ok ? (f.version >= 2 ? "2" : "1 (no identity)") : "no header", (unsigned long long)f.records, (unsigned long long)f.events,
-        f.bad_records ? " class=\"bad\"" : "", (unsigned long long)f.bad_records, f.trailing_bytes ? " class=\"bad\"" : "",
+    o.f("<td>%llu</td><td>%s</td><td>%llu</td><td>%llu</td><td%s>%llu</td><td%s>%llu</td><td class=\"l\">",
+        (unsigned long long)f.bytes, f.header_ok ? (f.version >= 2 ? "2" : "1 (no identity)") : "no header",
+        (unsigned long long)f.records, (unsigned long long)f.events, f.bad_records ? " class=\"bad\"" : "",
+        (unsigned long long)f.bad_records, f.trailing_bytes ? " class=\"bad\"" : "",
         (unsigned long long)f.trailing_bytes);
     for (size_t i = 0; i < f.problems.size(); ++i) o.raw(i ? "<br>" : "").text(f.problems[i]);
     if (f.problems_left_out) o.f("<br>... and %llu more", (unsigned long long)f.problems_left_out);
@@ -583,34 +606,43 @@ std::string renderKioskHtml(const ReportBuilder& b, const KioskPage& page) {
   // The timeline.
   o.raw("<section id=\"timeline\"><h2>Misses per hour</h2>");
   timelineSvg(o, b);
-  o.raw("<p class=\"note\">Red: deadline misses. Dots: <span style=\"color:#2a8f2a\">&#9679; start</span> "
-        "<span style=\"color:#e07b00\">&#9679; watchdog kicks withheld</span> <span style=\"color:#1f5fbf\">&#9679; camera lost</span> "
-        "<span style=\"color:#6aa6ff\">&#9679; camera back</span> <span style=\"color:#777\">&#9679; stop</span>. "
-        "Dashed purple: a firmware version first seen.");
+  o.raw(
+      "<p class=\"note\">Red: deadline misses. Dots: <span style=\"color:#2a8f2a\">&#9679; start</span> "
+      "<span style=\"color:#e07b00\">&#9679; watchdog kicks withheld</span> <span style=\"color:#1f5fbf\">&#9679; camera lost</span> "
+      "<span style=\"color:#6aa6ff\">&#9679; camera back</span> <span style=\"color:#777\">&#9679; stop</span>. "
+      "Dashed purple: a firmware version first seen.");
   if (!b.identity_records)
-    o.raw(" This log has no identity records (an older firmware wrote it): an hour without a miss cannot be told from an hour the kiosk was off.");
-  if (b.hours_left_out) o.f(" %llu records lay beyond %zu distinct hours and are not on the timeline.", (unsigned long long)b.hours_left_out, ReportBuilder::kMaxHours);
+    o.raw(
+        " This log has no identity records (an older firmware wrote it): an hour without a miss cannot be told from an hour the kiosk was off.");
+  if (b.hours_left_out)
+    o.f(" %llu records lay beyond %zu distinct hours and are not on the timeline.",
+        (unsigned long long)b.hours_left_out, ReportBuilder::kMaxHours);
   o.raw("</p></section>\n");
 
   // Health events.
   o.raw("<section id=\"health\"><h2>Health events</h2>");
   if (!b.event_records) {
-    o.raw("<p>This log holds no event records: the firmware that wrote it (log version 1) did not log restarts, watchdog kicks "
-          "withheld or camera reconnects. Look in the journal for them.</p>");
+    o.raw(
+        "<p>This log holds no event records: the firmware that wrote it (log version 1) did not log restarts, watchdog kicks "
+        "withheld or camera reconnects. Look in the journal for them.</p>");
   } else {
     o.f("<p>Starts %llu (restarts %llu, %llu after a watchdog reset); clean stops %llu; watchdog kicks withheld in %llu record(s) "
         "(%llu checks); camera lost %llu time(s), back %llu time(s).</p>",
-        (unsigned long long)b.starts, (unsigned long long)(b.starts ? b.starts - 1 : 0), (unsigned long long)b.after_watchdog_reset,
-        (unsigned long long)b.stops, (unsigned long long)b.event_counts[EventRecord::kKicksWithheld],
-        (unsigned long long)b.event_sums[EventRecord::kKicksWithheld], (unsigned long long)b.event_sums[EventRecord::kCameraLost],
+        (unsigned long long)b.starts, (unsigned long long)(b.starts ? b.starts - 1 : 0),
+        (unsigned long long)b.after_watchdog_reset, (unsigned long long)b.stops,
+        (unsigned long long)b.event_counts[EventRecord::kKicksWithheld],
+        (unsigned long long)b.event_sums[EventRecord::kKicksWithheld],
+        (unsigned long long)b.event_sums[EventRecord::kCameraLost],
         (unsigned long long)b.event_sums[EventRecord::kCameraBack]);
     if (!b.events.empty()) {
-      o.raw("<table><tr><th class=\"l\">time (UTC)</th><th class=\"l\">event</th><th>count</th><th>frames run</th><th class=\"l\">firmware</th></tr>");
+      o.raw(
+          "<table><tr><th class=\"l\">time (UTC)</th><th class=\"l\">event</th><th>count</th><th>frames run</th><th class=\"l\">firmware</th></tr>");
       size_t shown = 0;
       for (const EventNote& n : b.events) {
         if (++shown > 50) break;
-        o.f("<tr><td class=\"l\">%s</td><td class=\"l\">%s%s</td><td>%u</td><td>%llu</td><td class=\"l\">", utc(n.e.t_wall_ns, "%Y-%m-%d %H:%M:%S").c_str(),
-            eventKindName(n.e.kind), (n.e.flags & EventRecord::kAfterWatchdogReset) ? " (after a watchdog reset)" : "", n.e.count,
+        o.f("<tr><td class=\"l\">%s</td><td class=\"l\">%s%s</td><td>%u</td><td>%llu</td><td class=\"l\">",
+            utc(n.e.t_wall_ns, "%Y-%m-%d %H:%M:%S").c_str(), eventKindName(n.e.kind),
+            (n.e.flags & EventRecord::kAfterWatchdogReset) ? " (after a watchdog reset)" : "", n.e.count,
             (unsigned long long)n.e.frames);
         o.text(n.e.firmware.data()).raw("</td></tr>");
       }
@@ -621,8 +653,9 @@ std::string renderKioskHtml(const ReportBuilder& b, const KioskPage& page) {
   o.raw("</section>\n");
 
   // Blame per stage, most blamed first.
-  o.raw("<section id=\"blame\"><h2>Blame per stage</h2><p class=\"note\">A miss is blamed on the stage with the largest overrun "
-        "of its budget; a miss with no stage over budget lost its slack to wake-up or preemption.</p>");
+  o.raw(
+      "<section id=\"blame\"><h2>Blame per stage</h2><p class=\"note\">A miss is blamed on the stage with the largest overrun "
+      "of its budget; a miss with no stage over budget lost its slack to wake-up or preemption.</p>");
   {
     struct Row {
       std::string name;
@@ -651,54 +684,62 @@ std::string renderKioskHtml(const ReportBuilder& b, const KioskPage& page) {
       o.f("<rect x=\"%d\" y=\"%d\" width=\"%.1f\" height=\"16\" fill=\"#f3c0c0\"/>", left, y + 1, rw);
       o.f("<rect x=\"%d\" y=\"%d\" width=\"%.1f\" height=\"16\" fill=\"#d33\"/>", left, y + 1, bw);
       o.f("<text x=\"%.1f\" y=\"%d\">%llu misses (%s) / %llu records</text></g>", left + std::max(bw, rw) + 6, y + 14,
-          (unsigned long long)r.misses, pct(b.misses ? double(r.misses) / double(b.misses) : 0).c_str(), (unsigned long long)r.records);
+          (unsigned long long)r.misses, pct(b.misses ? double(r.misses) / double(b.misses) : 0).c_str(),
+          (unsigned long long)r.records);
     }
-    o.raw("</svg><p class=\"note\">Dark: misses blamed on the stage; light: every record blamed on it (misses and overruns in time).</p>");
+    o.raw(
+        "</svg><p class=\"note\">Dark: misses blamed on the stage; light: every record blamed on it (misses and overruns in time).</p>");
   }
   o.raw("</section>\n");
 
   // Frame time.
   o.raw("<section id=\"frame-time\"><h2>Frame time of the recorded frames</h2>");
   histSvg(o, b.frame_hist, static_cast<uint32_t>(b.period_ns / 1000), "deadline", 760, 180, "frame-hist");
-  o.raw("<p class=\"note\">Release to end, log time axis, log count axis; red bars lie beyond the deadline. The log records only frames "
-        "that missed or had a stage over budget.</p></section>\n");
+  o.raw(
+      "<p class=\"note\">Release to end, log time axis, log count axis; red bars lie beyond the deadline. The log records only frames "
+      "that missed or had a stage over budget.</p></section>\n");
 
   // Stage times against budgets.
   o.raw("<section id=\"stage-times\"><h2>Stage times against their budgets</h2>");
   for (uint32_t i = 0; i < b.stage_count; ++i) {
-    o.raw("<div class=\"small\"><b>").text(b.stageName(i)).f("</b> <span class=\"note\">budget %s, over it %llu</span>",
-                                                              ms(b.budget_us[i]).c_str(), (unsigned long long)b.over_budget[i]);
+    o.raw("<div class=\"small\"><b>")
+        .text(b.stageName(i))
+        .f("</b> <span class=\"note\">budget %s, over it %llu</span>", ms(b.budget_us[i]).c_str(),
+           (unsigned long long)b.over_budget[i]);
     histSvg(o, b.stage_hist[i], b.budget_us[i], "budget", 320, 110, "stage-hist");
     o.raw("</div>");
   }
   o.raw("</section>\n");
 
   // Quantiles.
-  o.raw("<section id=\"percentiles\"><h2>p50, p99, max</h2><table><tr><th class=\"l\">of the recorded frames</th><th>budget</th><th>p50</th>"
-        "<th>p99</th><th>max</th><th>over budget</th><th>blamed misses</th></tr>");
+  o.raw(
+      "<section id=\"percentiles\"><h2>p50, p99, max</h2><table><tr><th class=\"l\">of the recorded frames</th><th>budget</th><th>p50</th>"
+      "<th>p99</th><th>max</th><th>over budget</th><th>blamed misses</th></tr>");
   for (uint32_t i = 0; i < b.stage_count; ++i) {
     const TimeHist& h = b.stage_hist[i];
     o.raw("<tr><td class=\"l\">").text(b.stageName(i)).raw("</td>");
     o.f("<td>%s</td><td>%s</td><td%s>%s</td><td%s>%s</td><td>%llu</td><td>%llu</td></tr>", ms(b.budget_us[i]).c_str(),
         ms(h.quantileUs(0.5)).c_str(), h.quantileUs(0.99) > b.budget_us[i] && b.budget_us[i] ? " class=\"over\"" : "",
-        ms(h.quantileUs(0.99)).c_str(), h.max_us > b.budget_us[i] && b.budget_us[i] ? " class=\"over\"" : "", ms(h.max_us).c_str(),
-        (unsigned long long)b.over_budget[i], (unsigned long long)b.blamed_misses[i]);
+        ms(h.quantileUs(0.99)).c_str(), h.max_us > b.budget_us[i] && b.budget_us[i] ? " class=\"over\"" : "",
+        ms(h.max_us).c_str(), (unsigned long long)b.over_budget[i], (unsigned long long)b.blamed_misses[i]);
   }
   o.f("<tr><th class=\"l\">frame (release to end)</th><td>%s</td><td>%s</td><td>%s</td><td>%s</td><td>%llu</td><td>%llu</td></tr>",
-      ms(b.period_ns / 1000.0).c_str(), ms(b.frame_hist.quantileUs(0.5)).c_str(), ms(b.frame_hist.quantileUs(0.99)).c_str(),
-      ms(b.frame_hist.max_us).c_str(), (unsigned long long)b.misses, (unsigned long long)b.misses);
+      ms(b.period_ns / 1000.0).c_str(), ms(b.frame_hist.quantileUs(0.5)).c_str(),
+      ms(b.frame_hist.quantileUs(0.99)).c_str(), ms(b.frame_hist.max_us).c_str(), (unsigned long long)b.misses,
+      (unsigned long long)b.misses);
   o.raw("</table><p class=\"note\">p50 and p99 to within one histogram bin (about 6%); max exact.</p></section>\n");
 
   // The worst frames.
   o.f("<section id=\"worst\"><h2>The worst %zu frames</h2><table><tr><th>#</th><th>frame</th><th class=\"l\">time (UTC)</th>"
-      "<th>frame time</th><th class=\"l\">blamed</th>", b.worst.size());
+      "<th>frame time</th><th class=\"l\">blamed</th>",
+      b.worst.size());
   for (uint32_t i = 0; i < b.stage_count; ++i) o.raw("<th>").text(b.stageName(i)).raw("</th>");
   o.raw("<th class=\"l\">black box</th></tr>");
   for (size_t k = 0; k < b.worst.size(); ++k) {
     const MissRecord& r = b.worst[k].r;
-    o.f("<tr><td>%zu</td><td>%llu</td><td class=\"l\">%s</td><td%s>%s</td><td class=\"l\">", k + 1, (unsigned long long)r.frame,
-        utc(r.t_wall_ns, "%Y-%m-%d %H:%M:%S").c_str(), (r.flags & MissRecord::kMissed) ? " class=\"over\"" : "",
-        ms(double(r.frameTimeUs())).c_str());
+    o.f("<tr><td>%zu</td><td>%llu</td><td class=\"l\">%s</td><td%s>%s</td><td class=\"l\">", k + 1,
+        (unsigned long long)r.frame, utc(r.t_wall_ns, "%Y-%m-%d %H:%M:%S").c_str(),
+        (r.flags & MissRecord::kMissed) ? " class=\"over\"" : "", ms(double(r.frameTimeUs())).c_str());
     o.text(r.blamed < kMaxStages ? b.stageName(r.blamed) : std::string("none")).raw("</td>");
     for (uint32_t i = 0; i < b.stage_count; ++i) {
       const uint32_t us = i < r.stage_count ? r.stage_us[i] : 0;
@@ -718,8 +759,10 @@ std::string renderKioskHtml(const ReportBuilder& b, const KioskPage& page) {
   }
   o.raw("</table>");
   if (page.dumps.empty()) o.raw("<p class=\"note\">No black-box dumps (blackbox-NNN.brec) beside the log.</p>");
-  else o.f("<p class=\"note\">%zu black-box dump(s) beside the log; a frame links to the dump whose frames include it "
-           "(replay it: backreach replay DUMP).</p>", page.dumps.size());
+  else
+    o.f("<p class=\"note\">%zu black-box dump(s) beside the log; a frame links to the dump whose frames include it "
+        "(replay it: backreach replay DUMP).</p>",
+        page.dumps.size());
   o.raw("</section>\n");
   o.f("<p class=\"note\">Made by backreach log --html from %llu records and %llu event records in %.2f s.</p>",
       (unsigned long long)b.records, (unsigned long long)b.event_records, page.read_seconds);
@@ -763,11 +806,17 @@ std::string renderFleetHtml(std::vector<FleetRow> rows, const std::string& title
   });
   std::string s;
   Out o(s);
-  o.raw("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>").text(title).raw("</title><style>").raw(kStyle);
-  o.raw("</style></head><body>\n<h1>").text(title).f("</h1><p>%zu kiosk(s), worst first (misses per frame run).</p>\n", rows.size());
-  o.raw("<section id=\"fleet\"><table><tr><th>#</th><th class=\"l\">kiosk</th><th class=\"l\">serial</th><th class=\"l\">firmware</th>"
-        "<th class=\"l\">span (UTC)</th><th>frames run</th><th>misses</th><th>miss rate</th><th class=\"l\">worst stage</th>"
-        "<th>health events</th><th>damage</th><th class=\"l\">misses over the span</th></tr>");
+  o.raw("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>")
+      .text(title)
+      .raw("</title><style>")
+      .raw(kStyle);
+  o.raw("</style></head><body>\n<h1>")
+      .text(title)
+      .f("</h1><p>%zu kiosk(s), worst first (misses per frame run).</p>\n", rows.size());
+  o.raw(
+      "<section id=\"fleet\"><table><tr><th>#</th><th class=\"l\">kiosk</th><th class=\"l\">serial</th><th class=\"l\">firmware</th>"
+      "<th class=\"l\">span (UTC)</th><th>frames run</th><th>misses</th><th>miss rate</th><th class=\"l\">worst stage</th>"
+      "<th>health events</th><th>damage</th><th class=\"l\">misses over the span</th></tr>");
   for (size_t i = 0; i < rows.size(); ++i) {
     const FleetRow& r = rows[i];
     o.f("<tr class=\"kiosk\"><td>%zu</td><td class=\"l\"><a href=\"", i + 1);
@@ -778,18 +827,20 @@ std::string renderFleetHtml(std::vector<FleetRow> rows, const std::string& title
     for (size_t v = 0; v < r.versions.size(); ++v) o.raw(v ? ", " : "").text(r.versions[v]);
     o.raw("</td><td class=\"l\">");
     if (r.records || r.first_wall_ns) o.f("%s to %s", utc(r.first_wall_ns).c_str(), utc(r.last_wall_ns).c_str());
-    o.f("</td><td>%llu</td><td>%llu</td><td>%s</td><td class=\"l\">", (unsigned long long)r.frames, (unsigned long long)r.misses,
-        pct(r.miss_rate).c_str());
+    o.f("</td><td>%llu</td><td>%llu</td><td>%s</td><td class=\"l\">", (unsigned long long)r.frames,
+        (unsigned long long)r.misses, pct(r.miss_rate).c_str());
     o.text(r.worst_stage).f("</td><td>%llu</td>", (unsigned long long)r.health_events);
     if (r.bad_records || r.trailing_bytes)
-      o.f("<td class=\"bad\">%llu bad, %llu cut bytes</td>", (unsigned long long)r.bad_records, (unsigned long long)r.trailing_bytes);
+      o.f("<td class=\"bad\">%llu bad, %llu cut bytes</td>", (unsigned long long)r.bad_records,
+          (unsigned long long)r.trailing_bytes);
     else o.raw("<td class=\"ok\">none</td>");
     o.raw("<td class=\"l\">");
     sparkSvg(o, r.spark);
     o.raw("</td></tr>\n");
   }
-  o.raw("</table></section><p class=\"note\">Made by backreach log --html. Each kiosk's page holds its timeline, blame, "
-        "histograms and worst frames.</p></body></html>\n");
+  o.raw(
+      "</table></section><p class=\"note\">Made by backreach log --html. Each kiosk's page holds its timeline, blame, "
+      "histograms and worst frames.</p></body></html>\n");
   return s;
 }
 

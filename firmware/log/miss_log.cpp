@@ -11,9 +11,7 @@ namespace {
 
 constexpr char kHeaderMagic[8] = {'B', 'R', 'D', 'L', 'O', 'G', '1', '\0'};
 
-uint32_t crc(const uint8_t* p, uint32_t n) {
-  return static_cast<uint32_t>(crc32(crc32(0L, Z_NULL, 0), p, n));
-}
+uint32_t crc(const uint8_t* p, uint32_t n) { return static_cast<uint32_t>(crc32(crc32(0L, Z_NULL, 0), p, n)); }
 
 template <typename T>
 void put(uint8_t* p, T v) {

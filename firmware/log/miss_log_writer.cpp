@@ -84,12 +84,11 @@ bool JournalSummarySink::send(const Summary& s) {
       "since start; ring drops %llu; most blamed stage %s (%u); slowest frame %u us",
       static_cast<unsigned long long>(s.new_records), static_cast<unsigned long long>(s.new_misses),
       static_cast<unsigned long long>(s.total_records), static_cast<unsigned long long>(s.total_misses),
-      static_cast<unsigned long long>(s.dropped), s.worst_stage, s.worst_stage_count, s.worst_frame_us,
-      "MESSAGE_ID=%s", kMissSummaryMessageId, "PRIORITY=%d", s.new_misses ? 4 : 5,
-      "BACKREACH_NEW_MISSES=%llu", static_cast<unsigned long long>(s.new_misses),
-      "BACKREACH_TOTAL_MISSES=%llu", static_cast<unsigned long long>(s.total_misses),
-      "BACKREACH_RING_DROPS=%llu", static_cast<unsigned long long>(s.dropped),
-      "BACKREACH_BLAMED_STAGE=%s", s.worst_stage, nullptr);
+      static_cast<unsigned long long>(s.dropped), s.worst_stage, s.worst_stage_count, s.worst_frame_us, "MESSAGE_ID=%s",
+      kMissSummaryMessageId, "PRIORITY=%d", s.new_misses ? 4 : 5, "BACKREACH_NEW_MISSES=%llu",
+      static_cast<unsigned long long>(s.new_misses), "BACKREACH_TOTAL_MISSES=%llu",
+      static_cast<unsigned long long>(s.total_misses), "BACKREACH_RING_DROPS=%llu",
+      static_cast<unsigned long long>(s.dropped), "BACKREACH_BLAMED_STAGE=%s", s.worst_stage, nullptr);
   return rc >= 0;
 }
 
@@ -111,7 +110,8 @@ fw::Status MissLogWriter::open(const WriterConfig& config, const rt::exec::Execu
   firmware_.fill(0);
   if (config_.kiosk_serial) std::snprintf(serial_.data(), kIdentityBytes, "%s", config_.kiosk_serial);
   else systemSerial(serial_.data(), kIdentityBytes);
-  std::snprintf(firmware_.data(), kIdentityBytes, "%s", config_.firmware_version ? config_.firmware_version : firmwareVersion());
+  std::snprintf(firmware_.data(), kIdentityBytes, "%s",
+                config_.firmware_version ? config_.firmware_version : firmwareVersion());
   started_ = false;
   health_ = HealthSample{};
   kicks_pending_ = 0;
@@ -171,14 +171,19 @@ void MissLogWriter::maybeIdentity(int64_t wall_ns, bool flush) {
   if (config_.health) {
     HealthSample now;
     config_.health(config_.health_ctx, &now);
-    auto rise = [](uint64_t a, uint64_t b) { return b > a ? static_cast<uint32_t>(b - a > 0xffffffffu ? 0xffffffffu : b - a) : 0u; };
-    if (const uint32_t n = rise(health_.camera_lost, now.camera_lost)) writeEvent(EventRecord::kCameraLost, n, 0, wall_ns);
-    if (const uint32_t n = rise(health_.camera_back, now.camera_back)) writeEvent(EventRecord::kCameraBack, n, 0, wall_ns);
+    auto rise = [](uint64_t a, uint64_t b) {
+      return b > a ? static_cast<uint32_t>(b - a > 0xffffffffu ? 0xffffffffu : b - a) : 0u;
+    };
+    if (const uint32_t n = rise(health_.camera_lost, now.camera_lost))
+      writeEvent(EventRecord::kCameraLost, n, 0, wall_ns);
+    if (const uint32_t n = rise(health_.camera_back, now.camera_back))
+      writeEvent(EventRecord::kCameraBack, n, 0, wall_ns);
     kicks_pending_ += rise(health_.kicks_withheld, now.kicks_withheld);
     health_ = now;
     // Kicks are withheld on every check while a thread is faulted: one record a second at most.
     if (kicks_pending_ && (flush || kicks_written_ns_ == INT64_MIN || wall_ns - kicks_written_ns_ >= 1'000'000'000)) {
-      writeEvent(EventRecord::kKicksWithheld, static_cast<uint32_t>(kicks_pending_ > 0xffffffffu ? 0xffffffffu : kicks_pending_), 0, wall_ns);
+      writeEvent(EventRecord::kKicksWithheld,
+                 static_cast<uint32_t>(kicks_pending_ > 0xffffffffu ? 0xffffffffu : kicks_pending_), 0, wall_ns);
       kicks_pending_ = 0;
       kicks_written_ns_ = wall_ns;
     }
@@ -209,8 +214,7 @@ fw::Status MissLogWriter::openFile() {
     LogHeader existing;
     const bool read_ok = ::pread(fd_, hb, kHeaderSize, 0) == static_cast<ssize_t>(kHeaderSize);
     bool same = read_ok && decodeHeader(hb, existing) && existing.version == header_.version &&
-                existing.stage_count == header_.stage_count &&
-                existing.period_ns == header_.period_ns;
+                existing.stage_count == header_.stage_count && existing.period_ns == header_.period_ns;
     for (uint32_t i = 0; same && i < header_.stage_count; ++i)
       same = std::strncmp(existing.names[i].data(), header_.names[i].data(), kStageNameBytes) == 0;
     if (same) {
@@ -304,7 +308,8 @@ void MissLogWriter::writeRecord(const rt::exec::FrameRecord& r) {
   m.cpu_temp_dc = temp_dc_;
   m.load_x100 = load_x100_;
   m.dropped_before = static_cast<uint16_t>(r.dropped_before > 0xffff ? 0xffff : r.dropped_before);
-  for (uint32_t i = 0; i < kMaxStages; ++i) m.stage_us[i] = static_cast<uint32_t>(r.stage_ns[i] > 0 ? r.stage_ns[i] / 1000 : 0);
+  for (uint32_t i = 0; i < kMaxStages; ++i)
+    m.stage_us[i] = static_cast<uint32_t>(r.stage_ns[i] > 0 ? r.stage_ns[i] / 1000 : 0);
   m.period_us = static_cast<uint32_t>(header_.period_ns / 1000);
   m.point_budget = r.point_budget;
 

@@ -201,8 +201,8 @@ void BlackBox::dump() {
     const Entry& e = entries_[(e_head_ + kMaxEntries - e_count_ + i) % kMaxEntries];
     if (e.type == kChunkFrame) (e.t_ns <= m.t_ns ? m.pre_frames : m.post_frames) += 1;
   }
-  bool ok = w_.create(path, kFileFlagBlackBox, &error_) == Status::Ok &&
-            w_.writeStart(info_, params_, &error_) == Status::Ok;
+  bool ok =
+      w_.create(path, kFileFlagBlackBox, &error_) == Status::Ok && w_.writeStart(info_, params_, &error_) == Status::Ok;
   uint8_t mk[kMarkBytes];
   encodeMark(m, mk);
   ok = ok && w_.chunk(kChunkMark, mk, kMarkBytes, &error_) == Status::Ok;

@@ -216,9 +216,11 @@ void visitParams(P& p, F&& f) {
   f("smooth_min_cutoff_hz", p.smooth_min_cutoff_hz);
   f("smooth_beta", p.smooth_beta);
   f("smooth_dcutoff_hz", p.smooth_dcutoff_hz);
-  static constexpr const char* kR[3][3] = {{"camera_to_display.r00", "camera_to_display.r01", "camera_to_display.r02"},
-                                           {"camera_to_display.r10", "camera_to_display.r11", "camera_to_display.r12"},
-                                           {"camera_to_display.r20", "camera_to_display.r21", "camera_to_display.r22"}};
+  static constexpr const char* kR[3][3] = {
+      {"camera_to_display.r00", "camera_to_display.r01", "camera_to_display.r02"},
+      {"camera_to_display.r10", "camera_to_display.r11", "camera_to_display.r12"},
+      {"camera_to_display.r20", "camera_to_display.r21", "camera_to_display.r22"}
+  };
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) f(kR[r][c], p.camera_to_display.r[r][c]);
   f("camera_to_display.tx", p.camera_to_display.t.x);
@@ -484,8 +486,8 @@ FrameEncoder::~FrameEncoder() {
 }
 
 namespace {
-void writeFrameHeader(const hal::TofFrameView& f, int64_t t_receive_ns, uint8_t planes, uint8_t codec,
-                      uint32_t raw, uint32_t coded, uint8_t* out) {
+void writeFrameHeader(const hal::TofFrameView& f, int64_t t_receive_ns, uint8_t planes, uint8_t codec, uint32_t raw,
+                      uint32_t coded, uint8_t* out) {
   put32(out, f.seq);
   if (planes & (1u << kPlaneDepth)) putF32(out + 4, f.depth_unit_mm);
   else put32(out + 4, 0);
@@ -641,8 +643,8 @@ Status FrameDecoder::decode(const uint8_t* p, uint32_t n, hal::TofFrame& out, Fr
   const uint8_t* s = m.codec == kCodecRaw ? data : shuffled_.get();
   const bool amp8 = m.planes & (1u << kPlaneAmplitude8);
   for (int i = 0; i < kPlaneCount; ++i) {
-    if (i == kPlaneAmplitude8 && !amp8) continue;       // the amplitude's storage is zeroed by plane 0
-    if (i == kPlaneAmplitude && amp8) continue;         // filled by plane 7
+    if (i == kPlaneAmplitude8 && !amp8) continue;          // the amplitude's storage is zeroed by plane 0
+    if (i == kPlaneAmplitude && amp8) continue;            // filled by plane 7
     if (native && ((kPlanesDerived >> i) & 1u)) continue;  // made below
     uint8_t* dst = static_cast<uint8_t*>(planePtr(out, i));
     const uint32_t eb = kPlaneBytes[i], mb = memBytes(i);

@@ -68,7 +68,8 @@ Status RecordingReader::open(const char* path, fw::ErrorText* err) {
     return fw::fail(err, Status::Unsupported, "%s: format version %u.%u, this build reads %u.x", path, major, minor_,
                     kVersionMajor);
   }
-  if (get32(h + 12) != kFileHeaderBytes) return fail(err, "file header size %u, expected %u", get32(h + 12), kFileHeaderBytes);
+  if (get32(h + 12) != kFileHeaderBytes)
+    return fail(err, "file header size %u, expected %u", get32(h + 12), kFileHeaderBytes);
   flags_ = get32(h + 16);
   uint32_t type = 0, n = 0;
   FW_TRY(readChunk(type, n, err));

@@ -5,11 +5,7 @@
 
 namespace fw::rec {
 
-Recorder::Recorder(const RecorderConfig& c)
-    : cfg_(c),
-      frames_(c.slots),
-      eyes_(c.eye_slots),
-      enc_(c.level, c.codec) {}
+Recorder::Recorder(const RecorderConfig& c) : cfg_(c), frames_(c.slots), eyes_(c.eye_slots), enc_(c.level, c.codec) {}
 
 Recorder::~Recorder() { (void)stop(nullptr); }
 

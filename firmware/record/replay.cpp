@@ -4,7 +4,6 @@
 #include <cstdio>
 #include <cstring>
 
-
 namespace fw::rec {
 
 namespace {
@@ -54,18 +53,20 @@ BuildCheck checkBuild(const RecordingReader& rd) {
   if (std::strcmp(b.fp_rules, own.fp_rules) != 0)
     note(c, L::Refuse, "fp_rules",
          "recorded with floating-point rules '%s', this build has '%s': the replay would compute other bits "
-         "than the kiosk did and the physics would diverge", b.fp_rules, own.fp_rules);
+         "than the kiosk did and the physics would diverge",
+         b.fp_rules, own.fp_rules);
   if (std::strcmp(b.firmware_version, own.firmware_version) != 0)
     note(c, L::Warning, "firmware",
-         "recorded by firmware %s, replayed by %s: results may differ where the two versions differ", b.firmware_version,
-         own.firmware_version);
+         "recorded by firmware %s, replayed by %s: results may differ where the two versions differ",
+         b.firmware_version, own.firmware_version);
   if (b.config_hash != rd.configHashRead())
     note(c, L::Warning, "config", "the configuration read (hash %016llx) is not the one recorded (%016llx)",
          static_cast<unsigned long long>(rd.configHashRead()), static_cast<unsigned long long>(b.config_hash));
   else if (n == 0 || own.config_hash != b.config_hash)
     note(c, L::Warning, "config",
          "this build's configuration differs from the recorded one (%u keys absent from the recording take this "
-         "build's defaults): results may differ for that reason", rd.configKeysMissing());
+         "build's defaults): results may differ for that reason",
+         rd.configKeysMissing());
   if (std::strcmp(b.arch, own.arch) != 0 && !c.refuse())
     note(c, L::Warning, "arch",
          "recorded on %s, replayed on %s with the same floating-point rules: the results are bit-identical", b.arch,

@@ -130,7 +130,8 @@ void streamLoop(Device& d) {
     uint16_t period = 0;
     {
       std::unique_lock<std::mutex> lock(d.mutex);
-      d.wake.wait_for(lock, std::chrono::milliseconds(200), [&] { return d.quit.load() || (d.streaming && d.enabled); });
+      d.wake.wait_for(lock, std::chrono::milliseconds(200),
+                      [&] { return d.quit.load() || (d.streaming && d.enabled); });
       if (!(d.streaming && d.enabled)) continue;
       if (d.generation != gen) {
         gen = d.generation;
@@ -213,8 +214,7 @@ void handleSetup(Device& d, const usb_ctrlrequest& r) {
       lock.unlock();
       stopStream(d, "Reset request");
       break;
-    default:
-      return lock.unlock(), stall(d, in);
+    default: return lock.unlock(), stall(d, in);
   }
   if (lock.owns_lock()) lock.unlock();
   ack(d);

@@ -75,7 +75,8 @@ const FrameRecord& Executive::runFrame(int64_t t_release_ns) {
       if (frame_faults++ == 0) r.faulted = static_cast<uint8_t>(i);
     }
     (void)applyStalls(static_cast<uint8_t>(i), fc.frame);
-    for (uint32_t j = i + 1; j < end; ++j) fc.report(static_cast<uint8_t>(j), applyStalls(static_cast<uint8_t>(j), fc.frame));
+    for (uint32_t j = i + 1; j < end; ++j)
+      fc.report(static_cast<uint8_t>(j), applyStalls(static_cast<uint8_t>(j), fc.frame));
     const int64_t measured = clock_.nowNs() - t0;
     int64_t reported = 0;
     for (uint32_t j = i + 1; j < end; ++j) {

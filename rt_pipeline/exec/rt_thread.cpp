@@ -35,10 +35,15 @@ void describe(const RealtimeOutcome& o, char* buf, uint32_t size) {
   if (!buf || size == 0) return;
   char lock[96], fifo[128];
   if (o.memory_locked) std::snprintf(lock, sizeof lock, "memory locked");
-  else if (o.lock_errno) std::snprintf(lock, sizeof lock, "WARNING mlockall refused (%s; needs CAP_IPC_LOCK or LimitMEMLOCK)", std::strerror(o.lock_errno));
+  else if (o.lock_errno)
+    std::snprintf(lock, sizeof lock, "WARNING mlockall refused (%s; needs CAP_IPC_LOCK or LimitMEMLOCK)",
+                  std::strerror(o.lock_errno));
   else std::snprintf(lock, sizeof lock, "memory not locked (not requested)");
   if (o.fifo) std::snprintf(fifo, sizeof fifo, "SCHED_FIFO priority %d", o.priority);
-  else if (o.sched_errno) std::snprintf(fifo, sizeof fifo, "WARNING SCHED_FIFO refused (%s; needs CAP_SYS_NICE or LimitRTPRIO): normal priority", std::strerror(o.sched_errno));
+  else if (o.sched_errno)
+    std::snprintf(fifo, sizeof fifo,
+                  "WARNING SCHED_FIFO refused (%s; needs CAP_SYS_NICE or LimitRTPRIO): normal priority",
+                  std::strerror(o.sched_errno));
   else std::snprintf(fifo, sizeof fifo, "normal priority (real-time not requested)");
   std::snprintf(buf, size, "%s, %s", fifo, lock);
 }

@@ -84,8 +84,8 @@ void CascadeDetector::prepareOffsets(uint32_t stride) {
   }
 }
 
-void CascadeDetector::resizeAndIntegrate(const GrayView& img, float sx, float sy, int32_t px0, int32_t py0,
-                                         uint32_t pw, uint32_t ph) {
+void CascadeDetector::resizeAndIntegrate(const GrayView& img, float sx, float sy, int32_t px0, int32_t py0, uint32_t pw,
+                                         uint32_t ph) {
   const int32_t wmax = static_cast<int32_t>(img.width) - 1, hmax = static_cast<int32_t>(img.height) - 1;
   for (uint32_t x = 0; x < pw; ++x) {
     const float fx = (static_cast<float>(px0 + static_cast<int32_t>(x)) + 0.5f) * sx - 0.5f;
@@ -139,8 +139,8 @@ int32_t CascadeDetector::evalWindow(uint32_t base) const {
   if (c.type == CascadeType::Haar) {
     const uint32_t* q = sqsum_ + base;
     const float vs = static_cast<float>(rectSum(s, norm_ofs_));
-    const double vq = static_cast<double>(static_cast<uint32_t>(q[norm_ofs_[0]] - q[norm_ofs_[1]] - q[norm_ofs_[2]] +
-                                                                q[norm_ofs_[3]]));
+    const double vq = static_cast<double>(
+        static_cast<uint32_t>(q[norm_ofs_[0]] - q[norm_ofs_[1]] - q[norm_ofs_[2]] + q[norm_ofs_[3]]));
     double nf = static_cast<double>(norm_area_) * vq - static_cast<double>(vs) * vs;
     nf = nf > 0.0 ? std::sqrt(nf) : 1.0;
     const float inv = static_cast<float>(1.0 / nf);
@@ -313,8 +313,9 @@ void CascadeDetector::group(const DetectParams& p, FaceList* out) {
   }
   for (uint32_t k = 0; k < nclusters; ++k) {
     const float s = 1.0f / static_cast<float>(acc_[k].count);
-    boxes_[k] = FaceBox{roundi(static_cast<float>(acc_[k].x) * s), roundi(static_cast<float>(acc_[k].y) * s),
-                       roundi(static_cast<float>(acc_[k].w) * s), roundi(static_cast<float>(acc_[k].h) * s), acc_[k].count};
+    boxes_[k] =
+        FaceBox{roundi(static_cast<float>(acc_[k].x) * s), roundi(static_cast<float>(acc_[k].y) * s),
+                roundi(static_cast<float>(acc_[k].w) * s), roundi(static_cast<float>(acc_[k].h) * s), acc_[k].count};
   }
   // Keep clusters above the threshold that are not inside a stronger cluster (OpenCV's second pass).
   for (uint32_t i = 0; i < nclusters; ++i) {

@@ -6,8 +6,7 @@
 namespace rt::face {
 
 fw::Status FaceTracker::init(const Cascade& cascade, const FaceTrackerParams& params) {
-  if (params.region_margin < 0.0f || params.region_margin > 4.0f || params.track_levels > 8 ||
-      params.lost_after == 0)
+  if (params.region_margin < 0.0f || params.region_margin > 4.0f || params.track_levels > 8 || params.lost_after == 0)
     return fw::Status::InvalidArg;
   FW_TRY(det_.init(cascade));
   p_ = params;
@@ -89,8 +88,7 @@ void HeadTracker::reset() {
   velocity_ = hal::Vec3{};
 }
 
-rt::EyePositions HeadTracker::update(bool found, hal::Vec3 head, int64_t t_capture_ns, int64_t t_show_ns,
-                                     float ipd_m) {
+rt::EyePositions HeadTracker::update(bool found, hal::Vec3 head, int64_t t_capture_ns, int64_t t_show_ns, float ipd_m) {
   found = found && std::isfinite(head.x) && std::isfinite(head.y) && std::isfinite(head.z);
   if (found) {
     // Re-acquired after the hold ran out: start the filter afresh at the new position.
@@ -115,9 +113,9 @@ rt::EyePositions HeadTracker::update(bool found, hal::Vec3 head, int64_t t_captu
   if (!have_) return eyesAround(p_.default_head, ipd_m, t_show_ns, 0);
   const int64_t since = t_show_ns - last_seen_ns_;
   if (since <= p_.hold_ns) return eyesAround(filtered_, ipd_m, t_show_ns, 1);
-  const float u = p_.ease_ns > 0 ? std::clamp(static_cast<float>(since - p_.hold_ns) / static_cast<float>(p_.ease_ns),
-                                              0.0f, 1.0f)
-                                 : 1.0f;
+  const float u = p_.ease_ns > 0
+                      ? std::clamp(static_cast<float>(since - p_.hold_ns) / static_cast<float>(p_.ease_ns), 0.0f, 1.0f)
+                      : 1.0f;
   const float s = u * u * (3.0f - 2.0f * u);
   const hal::Vec3 pos = filtered_ + s * (p_.default_head - filtered_);
   return eyesAround(pos, ipd_m, t_show_ns, 0);

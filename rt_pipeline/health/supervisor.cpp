@@ -307,15 +307,11 @@ void Supervisor::describe(const HealthReport& r) {
         std::snprintf(status_text_, sizeof status_text_, "fault: latched, watchdog kicks stopped");
       }
       break;
-    case State::Stopped:
-      std::snprintf(status_text_, sizeof status_text_, "stopped");
-      break;
+    case State::Stopped: std::snprintf(status_text_, sizeof status_text_, "stopped"); break;
   }
 }
 
-void Supervisor::setNotice(const char* text) {
-  std::snprintf(notice_, sizeof notice_, "%s", text ? text : "");
-}
+void Supervisor::setNotice(const char* text) { std::snprintf(notice_, sizeof notice_, "%s", text ? text : ""); }
 
 void Supervisor::publishStatus() {
   if (sm_ == nullptr) return;

@@ -30,9 +30,9 @@ struct FreeLinks {
 constexpr uint32_t kMinBlock = sizeof(Header) + kAlign;
 
 alignas(kAlign) unsigned char g_mem[kCapacity];
-uint32_t g_top = 0;             // end of the tiled region
-uint32_t g_last_size = 0;       // size of the block that ends at g_top (0: none)
-uint32_t g_free_head = kNone;   // lowest free block
+uint32_t g_top = 0;            // end of the tiled region
+uint32_t g_last_size = 0;      // size of the block that ends at g_top (0: none)
+uint32_t g_free_head = kNone;  // lowest free block
 size_t g_limit = kArenaBytes;
 bool g_exhausted = false;
 ArenaStats g_stats;

@@ -19,9 +19,9 @@ static_assert(sizeof(b2World) <= 112u << 10, "world storage too small for this B
 constexpr float kSkin = b2_polygonRadius;
 
 struct CircleInput {
-  bool hand = false;  // a hand is reported this frame
-  float x = 0, y = 0; // sphere centre in the slab's plane, metres
-  float radius = 0;   // cross-section radius, metres (0: the sphere misses the slab)
+  bool hand = false;   // a hand is reported this frame
+  float x = 0, y = 0;  // sphere centre in the slab's plane, metres
+  float radius = 0;    // cross-section radius, metres (0: the sphere misses the slab)
 };
 
 uint64_t fnv(uint64_t h, const void* p, size_t n) {

@@ -68,13 +68,18 @@ TEST_F(SimTof, SameSeedGivesIdenticalFramesDifferentSeedDiffers) {
   c.seed = 43;
   auto cam3 = makeCamera(c);
   cam3->render(kFrameMid, *fb_, nullptr);
-  EXPECT_NE(std::memcmp(fa_->amplitude.data(), fb_->amplitude.data(), fa_->amplitude.size() * sizeof(fa_->amplitude[0])), 0);
-  EXPECT_NE(std::memcmp(fa_->distance_m.data(), fb_->distance_m.data(), fa_->distance_m.size() * sizeof(fa_->distance_m[0])), 0);
+  EXPECT_NE(
+      std::memcmp(fa_->amplitude.data(), fb_->amplitude.data(), fa_->amplitude.size() * sizeof(fa_->amplitude[0])), 0);
+  EXPECT_NE(
+      std::memcmp(fa_->distance_m.data(), fb_->distance_m.data(), fa_->distance_m.size() * sizeof(fa_->distance_m[0])),
+      0);
 
   // Consecutive frames of one seed differ too (fresh noise each frame), even on a still scene.
   cam1->render(kFrameClose, *fa_, nullptr);
   cam1->render(kFrameClose + 1, *fb_, nullptr);
-  EXPECT_NE(std::memcmp(fa_->distance_m.data(), fb_->distance_m.data(), fa_->distance_m.size() * sizeof(fa_->distance_m[0])), 0);
+  EXPECT_NE(
+      std::memcmp(fa_->distance_m.data(), fb_->distance_m.data(), fa_->distance_m.size() * sizeof(fa_->distance_m[0])),
+      0);
 }
 
 TEST_F(SimTof, NoiseFreeRenderingIgnoresTheSeed) {
@@ -108,8 +113,8 @@ TEST_F(SimTof, ScriptStartsAbsentThenShowsTheHandThenLeaves) {
     if (t.present) ++present;
     if (!t.present && f > SimTofCamera::kLoopFrames / 2) ++absent_late;
   }
-  EXPECT_GE(present, 60u);      // most of the loop shows the hand
-  EXPECT_GE(absent_late, 6u);   // an absent spell before the loop repeats
+  EXPECT_GE(present, 60u);     // most of the loop shows the hand
+  EXPECT_GE(absent_late, 6u);  // an absent spell before the loop repeats
 
   // The script loops: frame i and i + kLoopFrames show the same pose.
   HandTruth t2;
@@ -168,7 +173,8 @@ TEST_F(SimTof, CameraToDisplayMatchesTheScene) {
   const hal::Pose c2d = cam->cameraToDisplay();
   // Orthogonal with determinant -1: the display frame (x right, y up, z away from the viewer) is left-handed.
   const auto& r = c2d.r;
-  const float det = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1]) - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0]) +
+  const float det = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1]) -
+                    r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0]) +
                     r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
   EXPECT_NEAR(det, -1.0f, 1e-5f);
   const hal::Vec3 cam_pos = c2d.apply({0, 0, 0});

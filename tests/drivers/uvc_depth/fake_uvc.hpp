@@ -49,8 +49,8 @@ struct FakeNode {
   uint32_t width = 0, height = 0, fourcc = 0, bytesperline = 0, sizeimage = 0, fps = 30, nbuf = 0;
   bool streaming = false;
   std::deque<uint32_t> queued;
-  uint32_t sequence = 0;   // of the last dequeued buffer (the first is 0, as uvcvideo counts)
-  uint64_t produced = 0;   // frames produced since STREAMON
+  uint32_t sequence = 0;  // of the last dequeued buffer (the first is 0, as uvcvideo counts)
+  uint64_t produced = 0;  // frames produced since STREAMON
   std::vector<uint8_t> bufs[4];
   uint32_t streamons = 0, streamoffs = 0;
   int64_t t_on_ns = 0;  // real_time: CLOCK_MONOTONIC at STREAMON
@@ -58,7 +58,7 @@ struct FakeNode {
 
 struct FakeUvcCamera {
   std::mutex m;
-  FakeNode node[2];        // 0: depth, 1: infrared
+  FakeNode node[2];                   // 0: depth, 1: infrared
   int role[kSlots] = {0, 1, -1, -1};  // slot (videoN) -> node, -1: no such node
   bool unplugged = false;
   bool stalled = false;
@@ -88,7 +88,9 @@ struct FakeUvcCamera {
   }
 
   //! Infrared value of pixel (u, v) in frame i (8-bit range; Y16 shifts it up by 8).
-  static uint16_t irValue(uint32_t u, uint32_t v, uint64_t i) { return static_cast<uint16_t>((u * 3 + v * 5 + i * 7) & 0xff); }
+  static uint16_t irValue(uint32_t u, uint32_t v, uint64_t i) {
+    return static_cast<uint16_t>((u * 3 + v * 5 + i * 7) & 0xff);
+  }
 
   //! Z16 count of pixel k in depth frame i (0 past the image).
   uint16_t depthValue(size_t k, uint64_t i) const {
@@ -123,7 +125,7 @@ struct FakeUvcCamera {
           const uint16_t a = static_cast<uint16_t>(irValue(u, v, i) << 8);
           std::memcpy(row + 2 * u, &a, 2);
         } else if (f.fourcc == V4L2_PIX_FMT_Y8I) {
-          row[2 * u] = static_cast<uint8_t>(irValue(u, v, i));        // left imager
+          row[2 * u] = static_cast<uint8_t>(irValue(u, v, i));       // left imager
           row[2 * u + 1] = static_cast<uint8_t>(~irValue(u, v, i));  // right imager: another value
         } else {
           row[u] = static_cast<uint8_t>(irValue(u, v, i));
@@ -136,13 +138,19 @@ struct FakeUvcCamera {
 //! RealSense SR305-like modes: Z16 640x480 and 320x240 at 30/60 fps, and 160x120 at 30 (and, with
 //! `others`, a YUYV and an INVI-like mode beside it); infrared GREY/Y16 at the same sizes.
 inline void sr305Modes(FakeUvcCamera& c) {
-  c.node[0].modes = {{V4L2_PIX_FMT_Z16, 640, 480, {60, 30}},
-                     {V4L2_PIX_FMT_Z16, 320, 240, {60, 30}},
-                     {V4L2_PIX_FMT_Z16, 200, 200, {30}},
-                     {V4L2_PIX_FMT_Z16, 160, 120, {30}}};
-  c.node[1].modes = {{V4L2_PIX_FMT_GREY, 640, 480, {60, 30}}, {V4L2_PIX_FMT_GREY, 320, 240, {60, 30}},
-                     {V4L2_PIX_FMT_GREY, 200, 200, {30}},      {V4L2_PIX_FMT_GREY, 160, 120, {30}},
-                     {V4L2_PIX_FMT_Y16, 640, 480, {30}}};
+  c.node[0].modes = {
+      {V4L2_PIX_FMT_Z16, 640, 480, {60, 30}},
+      {V4L2_PIX_FMT_Z16, 320, 240, {60, 30}},
+      {V4L2_PIX_FMT_Z16, 200, 200, {30}    },
+      {V4L2_PIX_FMT_Z16, 160, 120, {30}    }
+  };
+  c.node[1].modes = {
+      {V4L2_PIX_FMT_GREY, 640, 480, {60, 30}},
+      {V4L2_PIX_FMT_GREY, 320, 240, {60, 30}},
+      {V4L2_PIX_FMT_GREY, 200, 200, {30}    },
+      {V4L2_PIX_FMT_GREY, 160, 120, {30}    },
+      {V4L2_PIX_FMT_Y16,  640, 480, {30}    }
+  };
   c.node[1].card = "Intel(R) RealSense(TM) 305 IR";
 }
 
@@ -308,8 +316,7 @@ inline gboolean handleUvcIoctl(UMockdevIoctlBase*, UMockdevIoctlClient* client, 
       f.queued.clear();
       ++f.streamoffs;
       return done(0, 0);
-    default:
-      return done(-1, ENOTTY);
+    default: return done(-1, ENOTTY);
   }
 }
 
@@ -451,7 +458,8 @@ class EmulatedUvc {
     if (serial) writeFile(usb + "/serial", serial);
     const std::string cls = sysfs_ + "/class/video4linux/video" + std::to_string(slot);
     mkdirs(cls);
-    (void)symlink(("../../../devices/usb1/" + std::string(port) + "/" + port + ":1.0").c_str(), (cls + "/device").c_str());
+    (void)symlink(("../../../devices/usb1/" + std::string(port) + "/" + port + ":1.0").c_str(),
+                  (cls + "/device").c_str());
   }
   //! Pulls the camera out: open descriptors fail with ENODEV, nodes and sysfs entries are gone.
   void unplug() {

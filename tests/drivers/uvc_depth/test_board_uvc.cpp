@@ -40,7 +40,8 @@ TEST(BoardUvc, TheKioskRunsOnTheUvcCameraAndRecoversFromFaults) {
   const std::string path = std::string(BACKREACH_DATA_DIR) + "/sr305-hands/20210326-230536/110.pgm";
   fw::io::Image16 img;
   fw::ErrorText err;
-  if (fw::io::readDepthImage(path.c_str(), &img, &err) != fw::Status::Ok) GTEST_SKIP() << "no " << path << ": " << err.text;
+  if (fw::io::readDepthImage(path.c_str(), &img, &err) != fw::Status::Ok)
+    GTEST_SKIP() << "no " << path << ": " << err.text;
   const uint32_t u0 = 220, v0 = 140;
   fw::io::Image16 crop;
   crop.width = crop.height = 200;
@@ -131,12 +132,13 @@ TEST(BoardUvc, TheKioskRunsOnTheUvcCameraAndRecoversFromFaults) {
   const drv::uvc::UvcCounters u = b->uvcCamera()->counters();
   char rep[512];
   b->uvcCamera()->report(rep, sizeof rep);
-  std::printf("[ figures  ] %s; frames %llu, error buffers %llu, short %llu, disconnects %llu, reconnects %llu, "
-              "open failures %llu, ir %llu (unmatched %llu); executive frames %llu, hand frames %llu\n",
-              rep, (unsigned long long)u.frames, (unsigned long long)u.error_buffers,
-              (unsigned long long)u.short_buffers, (unsigned long long)u.disconnects, (unsigned long long)u.reconnects,
-              (unsigned long long)u.open_failures, (unsigned long long)u.ir_frames, (unsigned long long)u.ir_unmatched,
-              (unsigned long long)b->executive().counters().frames, (unsigned long long)b->handFrames());
+  std::printf(
+      "[ figures  ] %s; frames %llu, error buffers %llu, short %llu, disconnects %llu, reconnects %llu, "
+      "open failures %llu, ir %llu (unmatched %llu); executive frames %llu, hand frames %llu\n",
+      rep, (unsigned long long)u.frames, (unsigned long long)u.error_buffers, (unsigned long long)u.short_buffers,
+      (unsigned long long)u.disconnects, (unsigned long long)u.reconnects, (unsigned long long)u.open_failures,
+      (unsigned long long)u.ir_frames, (unsigned long long)u.ir_unmatched,
+      (unsigned long long)b->executive().counters().frames, (unsigned long long)b->handFrames());
   EXPECT_EQ(u.error_buffers, 3u);
   EXPECT_EQ(u.short_buffers, 2u);
   EXPECT_EQ(u.disconnects, 1u);

@@ -62,7 +62,8 @@ TEST(RunUvcRecord, TheKioskRecordingOfTheUvcCameraReplaysToTheSameResults) {
     const std::string path = std::string(BACKREACH_DATA_DIR) + "/sr305-hands/20210326-230536/" + name;
     fw::io::Image16 img;
     fw::ErrorText err;
-    if (fw::io::readDepthImage(path.c_str(), &img, &err) != fw::Status::Ok) GTEST_SKIP() << "no " << path << ": " << err.text;
+    if (fw::io::readDepthImage(path.c_str(), &img, &err) != fw::Status::Ok)
+      GTEST_SKIP() << "no " << path << ": " << err.text;
     std::vector<uint16_t> z(200 * 200);
     for (uint32_t v = 0; v < 200; ++v)
       for (uint32_t u = 0; u < 200; ++u)
@@ -100,27 +101,29 @@ TEST(RunUvcRecord, TheKioskRecordingOfTheUvcCameraReplaysToTheSameResults) {
   // Stored raw (--record-level 0), so that the recorder keeps up under emulation too: a frame it drops
   // would be missing from the replay.
   std::vector<std::string> out;
-  const int rc = captureStdout(cli::cmdRun,
-                         {"--config", cfg, "--frames", "60", "--no-log", "--no-journal", "--no-physics", "--quiet",
-                          "--rt-priority", "0", "--no-mlock", "--record", rec, "--record-level", "0", "--uvc-sysfs",
-                          emu.sysfsRoot(), "--state-dir", dir},
-                         out);
+  const int rc = captureStdout(
+      cli::cmdRun,
+      {"--config", cfg, "--frames", "60", "--no-log", "--no-journal", "--no-physics", "--quiet", "--rt-priority", "0",
+       "--no-mlock", "--record", rec, "--record-level", "0", "--uvc-sysfs", emu.sysfsRoot(), "--state-dir", dir},
+      out);
   cli::setRunUvcIo(nullptr);
   ASSERT_EQ(rc, 0);
   ASSERT_FALSE(out.empty());
   const std::string& live = out.back();
-  std::printf("[ live     ] board %s, frames %s, hand frames %s, frames hashed %s, hash %s; recording %s written, %s dropped; uvc frames %s\n",
-              field(live, nullptr, "board").c_str(), field(live, nullptr, "frames").c_str(),
-              field(live, nullptr, "hand_frames").c_str(), field(live, nullptr, "result_frames").c_str(),
-              field(live, nullptr, "result_hash").c_str(), field(live, "recording", "frames_written").c_str(),
-              field(live, "recording", "frames_dropped").c_str(), field(live, "uvc", "frames").c_str());
+  std::printf(
+      "[ live     ] board %s, frames %s, hand frames %s, frames hashed %s, hash %s; recording %s written, %s dropped; uvc frames %s\n",
+      field(live, nullptr, "board").c_str(), field(live, nullptr, "frames").c_str(),
+      field(live, nullptr, "hand_frames").c_str(), field(live, nullptr, "result_frames").c_str(),
+      field(live, nullptr, "result_hash").c_str(), field(live, "recording", "frames_written").c_str(),
+      field(live, "recording", "frames_dropped").c_str(), field(live, "uvc", "frames").c_str());
   ASSERT_EQ(field(live, nullptr, "config_source"), "file") << live;
   ASSERT_EQ(field(live, nullptr, "board"), "kiosk");
   ASSERT_NE(field(live, "uvc", "frames"), "") << "not the UVC camera: " << live;
   const long hashed = std::atol(field(live, nullptr, "result_frames").c_str());
   EXPECT_GT(hashed, 10);
   EXPECT_GT(std::atol(field(live, nullptr, "hand_frames").c_str()), 5);
-  ASSERT_EQ(field(live, "recording", "frames_dropped"), "0") << "the recorder dropped frames: the replay cannot hold them";
+  ASSERT_EQ(field(live, "recording", "frames_dropped"), "0")
+      << "the recorder dropped frames: the replay cannot hold them";
   EXPECT_EQ(std::atol(field(live, "recording", "frames_written").c_str()), hashed);
 
   std::vector<std::string> rep;
@@ -149,17 +152,22 @@ TEST(RunUvcRecord, TheKioskReservesItsMemoryForTheCamerasMode) {
   const std::string path = std::string(BACKREACH_DATA_DIR) + "/sr305-hands/20210326-230536/110.pgm";
   fw::io::Image16 img;
   fw::ErrorText err;
-  if (fw::io::readDepthImage(path.c_str(), &img, &err) != fw::Status::Ok) GTEST_SKIP() << "no " << path << ": " << err.text;
+  if (fw::io::readDepthImage(path.c_str(), &img, &err) != fw::Status::Ok)
+    GTEST_SKIP() << "no " << path << ": " << err.text;
   ASSERT_EQ(img.width, 640u);
   ASSERT_EQ(img.height, 480u);
   struct Mode {
     uint32_t w, h;
   };
-  for (const Mode m : {Mode{640, 480}, Mode{1280, 720}}) {
+  for (const Mode m : {
+           Mode{640,  480},
+           Mode{1280, 720}
+  }) {
     // The 640x480 frame in the top-left corner of the mode's image.
     std::vector<uint16_t> z(size_t{m.w} * m.h, 0);
     for (uint32_t v = 0; v < 480; ++v)
-      for (uint32_t u = 0; u < 640; ++u) z[size_t{v} * m.w + u] = static_cast<uint16_t>(img.pixels[size_t{v} * 640 + u] * 8);
+      for (uint32_t u = 0; u < 640; ++u)
+        z[size_t{v} * m.w + u] = static_cast<uint16_t>(img.pixels[size_t{v} * 640 + u] * 8);
     uvctest::FakeUvcCamera fake;
     uvctest::sr305Modes(fake);
     fake.node[0].modes.push_back({V4L2_PIX_FMT_Z16, 1280, 720, {30}});
@@ -178,27 +186,29 @@ TEST(RunUvcRecord, TheKioskReservesItsMemoryForTheCamerasMode) {
     const std::string cfg = std::string(dir) + "/kiosk.toml", bb = std::string(dir) + "/bb";
     FILE* f = std::fopen(cfg.c_str(), "w");
     ASSERT_NE(f, nullptr);
-    std::fprintf(f,
-                 "[board]\nname = \"kiosk\"\n\n%s[camera.intrinsics]\nfx = 476.007\nfy = 476.007\ncx = 313.683\ncy = 242.755\n\n"
-                 "[tof]\ndriver = \"uvc\"\n\n[tof.uvc]\nwidth = %u\nheight = %u\nfps = 30\ndepth_unit_mm = 0.125\n\n"
-                 "[pipeline]\namplitude_min = 0\n",
-                 kGeometry, m.w, m.h);
+    std::fprintf(
+        f,
+        "[board]\nname = \"kiosk\"\n\n%s[camera.intrinsics]\nfx = 476.007\nfy = 476.007\ncx = 313.683\ncy = 242.755\n\n"
+        "[tof]\ndriver = \"uvc\"\n\n[tof.uvc]\nwidth = %u\nheight = %u\nfps = 30\ndepth_unit_mm = 0.125\n\n"
+        "[pipeline]\namplitude_min = 0\n",
+        kGeometry, m.w, m.h);
     std::fclose(f);
     std::vector<std::string> out;
-    const int rc = captureStdout(cli::cmdRun,
-                           {"--config", cfg, "--frames", "8", "--no-log", "--no-journal", "--no-physics", "--quiet",
-                            "--rt-priority", "0", "--no-mlock", "--blackbox", bb, "--uvc-sysfs", emu.sysfsRoot(),
-                            "--state-dir", dir},
-                           out);
+    const int rc = captureStdout(
+        cli::cmdRun,
+        {"--config", cfg, "--frames", "8", "--no-log", "--no-journal", "--no-physics", "--quiet", "--rt-priority", "0",
+         "--no-mlock", "--blackbox", bb, "--uvc-sysfs", emu.sysfsRoot(), "--state-dir", dir},
+        out);
     cli::setRunUvcIo(nullptr);
     ASSERT_EQ(rc, 0);
     ASSERT_FALSE(out.empty());
     const std::string& live = out.back();
-    std::printf("[ memory   ] %ux%u: VmRSS %s kB, VmHWM %s kB at the end of the run; black box %s s, history %s + prefix %s bytes%s\n",
-                m.w, m.h, field(live, "memory", "vm_rss_kb").c_str(), field(live, "memory", "vm_hwm_kb").c_str(),
-                field(live, "black_box", "seconds").c_str(), field(live, "black_box", "history_bytes").c_str(),
-                field(live, "black_box", "prefix_bytes").c_str(),
-                field(live, "black_box", "capped") == "true" ? " (cut to the cap)" : "");
+    std::printf(
+        "[ memory   ] %ux%u: VmRSS %s kB, VmHWM %s kB at the end of the run; black box %s s, history %s + prefix %s bytes%s\n",
+        m.w, m.h, field(live, "memory", "vm_rss_kb").c_str(), field(live, "memory", "vm_hwm_kb").c_str(),
+        field(live, "black_box", "seconds").c_str(), field(live, "black_box", "history_bytes").c_str(),
+        field(live, "black_box", "prefix_bytes").c_str(),
+        field(live, "black_box", "capped") == "true" ? " (cut to the cap)" : "");
     ASSERT_EQ(field(live, nullptr, "config_source"), "file") << live;
     EXPECT_EQ(field(live, "memory", "width"), std::to_string(m.w));
     EXPECT_EQ(field(live, "memory", "height"), std::to_string(m.h));

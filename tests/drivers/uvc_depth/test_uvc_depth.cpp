@@ -41,7 +41,8 @@ constexpr int kDepthIr[uvctest::kSlots] = {0, 1, -1, -1};
 std::vector<uint16_t> planeImage(uint32_t w, uint32_t h, uint32_t k) {
   std::vector<uint16_t> z(size_t{w} * h);
   for (uint32_t v = 0; v < h; ++v)
-    for (uint32_t u = 0; u < w; ++u) z[size_t{v} * w + u] = (u % 17 == 3) ? 0 : static_cast<uint16_t>(4000 + 3 * u + 5 * v + 11 * k);
+    for (uint32_t u = 0; u < w; ++u)
+      z[size_t{v} * w + u] = (u % 17 == 3) ? 0 : static_cast<uint16_t>(4000 + 3 * u + 5 * v + 11 * k);
   return z;
 }
 
@@ -119,10 +120,10 @@ class UvcDepthTest : public ::testing::Test {
 };
 
 TEST_F(UvcDepthTest, SysfsFindsTheCameraByIdsAndSerialNotByNodeOrder) {
-  emu_.plugOther(0x046d, 0x0825, "WEBCAM", "1-1", 0);         // a webcam at video0
-  emu_.plugOther(0x8086, 0x0b48, "OTHER305", "1-2", 1);       // another SR305 at video1
+  emu_.plugOther(0x046d, 0x0825, "WEBCAM", "1-1", 0);    // a webcam at video0
+  emu_.plugOther(0x8086, 0x0b48, "OTHER305", "1-2", 1);  // another SR305 at video1
   const int roles[uvctest::kSlots] = {-1, -1, 0, 1};
-  emu_.plug(0x8086, 0x0b48, "SR305-A", "1-3", roles);         // ours at video2 (depth) and video3
+  emu_.plug(0x8086, 0x0b48, "SR305-A", "1-3", roles);  // ours at video2 (depth) and video3
   drv::uvc::VideoNode nodes[8];
   ASSERT_EQ(drv::uvc::findNodes(emu_.sysfsRoot().c_str(), 0x8086, 0x0b48, "SR305-A", nodes, 8), 2u);
   EXPECT_STREQ(nodes[0].name, "video2");
@@ -149,10 +150,12 @@ TEST_F(UvcDepthTest, NearestSupportedModeIsChosenAndReported) {
     const char* want;
   };
   // The frames are reserved for the configured size: the nearest mode that fits in it.
-  const Case cases[] = {{330, 250, 50, "Z16 320x240@60 (asked 330x250@50)"},
-                        {330, 230, 29, "Z16 200x200@30 (asked 330x230@29)"},  // 320x240 would not fit
-                        {640, 480, 60, "Z16 640x480@60 (asked 640x480@60)"},
-                        {170, 130, 20, "Z16 160x120@30 (asked 170x130@20)"}};
+  const Case cases[] = {
+      {330, 250, 50, "Z16 320x240@60 (asked 330x250@50)"},
+      {330, 230, 29, "Z16 200x200@30 (asked 330x230@29)"}, // 320x240 would not fit
+      {640, 480, 60, "Z16 640x480@60 (asked 640x480@60)"},
+      {170, 130, 20, "Z16 160x120@30 (asked 170x130@20)"}
+  };
   for (const Case& k : cases) {
     cfg_.width = k.w, cfg_.height = k.h, cfg_.fps = k.fps;
     UvcDepthStreamer& s = make();
@@ -172,7 +175,9 @@ TEST_F(UvcDepthTest, NearestSupportedModeIsChosenAndReported) {
 
 TEST_F(UvcDepthTest, StreamsMetresAndInfraredWithBufferTimestamps) {
   emu_.plug(0x8086, 0x0b48, "S", "1-2", kDepthIr);
-  set([](FakeUvcCamera& c) { c.depth_frames = {planeImage(200, 200, 0), planeImage(200, 200, 1), planeImage(200, 200, 2)}; });
+  set([](FakeUvcCamera& c) {
+    c.depth_frames = {planeImage(200, 200, 0), planeImage(200, 200, 1), planeImage(200, 200, 2)};
+  });
   UvcDepthStreamer& s = make();
   ASSERT_EQ(s.start(), fw::Status::Ok) << report();
   EXPECT_TRUE(s.hasInfrared());
@@ -218,7 +223,8 @@ TEST_F(UvcDepthTest, PlanesEqualTheDepthImageReaderOnRealSr305Data) {
   const std::string path = std::string(BACKREACH_DATA_DIR) + "/sr305-hands/20210326-230536/110.pgm";
   fw::io::Image16 img;
   fw::ErrorText err;
-  if (fw::io::readDepthImage(path.c_str(), &img, &err) != fw::Status::Ok) GTEST_SKIP() << "no " << path << ": " << err.text;
+  if (fw::io::readDepthImage(path.c_str(), &img, &err) != fw::Status::Ok)
+    GTEST_SKIP() << "no " << path << ": " << err.text;
   const uint32_t u0 = 220, v0 = 140;
   fw::io::Image16 crop;
   crop.width = 200, crop.height = 200;
@@ -251,7 +257,10 @@ TEST_F(UvcDepthTest, Y8iInfraredIsTheLeftImager) {
   // A D4xx-like infrared node: Y8I only (left and right 8-bit images interleaved; the fake's right bytes
   // differ from its left ones).
   set([](FakeUvcCamera& c) {
-    c.node[1].modes = {{V4L2_PIX_FMT_Y8I, 640, 480, {30}}, {V4L2_PIX_FMT_Y8I, 200, 200, {30}}};
+    c.node[1].modes = {
+        {V4L2_PIX_FMT_Y8I, 640, 480, {30}},
+        {V4L2_PIX_FMT_Y8I, 200, 200, {30}}
+    };
     c.depth_frames = {planeImage(200, 200, 0), planeImage(200, 200, 1)};
   });
   emu_.plug(0x8086, 0x0b48, "S", "1-2", kDepthIr);
@@ -271,7 +280,10 @@ TEST_F(UvcDepthTest, InziCarriesDepthAndInfraredInOneBuffer) {
   // infrared node: depth and amplitude both come from each buffer.
   const int roles[uvctest::kSlots] = {0, -1, -1, -1};
   set([](FakeUvcCamera& c) {
-    c.node[0].modes = {{V4L2_PIX_FMT_INZI, 640, 480, {30}}, {V4L2_PIX_FMT_INZI, 200, 200, {30}}};
+    c.node[0].modes = {
+        {V4L2_PIX_FMT_INZI, 640, 480, {30}},
+        {V4L2_PIX_FMT_INZI, 200, 200, {30}}
+    };
     c.depth_frames = {planeImage(200, 200, 0), planeImage(200, 200, 1), planeImage(200, 200, 2)};
   });
   emu_.plug(0x8086, 0x0aa5, "S", "1-2", roles);
@@ -285,7 +297,8 @@ TEST_F(UvcDepthTest, InziCarriesDepthAndInfraredInOneBuffer) {
   auto expectIr = [&](uint64_t i) {
     uint32_t bad = 0;
     for (uint32_t v = 0; v < 200; ++v)
-      for (uint32_t u = 0; u < 200; ++u) bad += frame_->amplitude[size_t{v} * 200 + u] != FakeUvcCamera::irValue10(u, v, i);
+      for (uint32_t u = 0; u < 200; ++u)
+        bad += frame_->amplitude[size_t{v} * 200 + u] != FakeUvcCamera::irValue10(u, v, i);
     EXPECT_TRUE(frame_->has_amplitude);
     EXPECT_EQ(bad, 0u) << "frame " << i;
   };
@@ -310,8 +323,13 @@ TEST_F(UvcDepthTest, InziCarriesDepthAndInfraredInOneBuffer) {
 
 TEST_F(UvcDepthTest, ACameraWithoutZ16IsRefusedNamingItsModes) {
   set([](FakeUvcCamera& c) {
-    c.node[0].modes = {{V4L2_PIX_FMT_YUYV, 640, 480, {30, 15}}, {V4L2_PIX_FMT_GREY, 320, 240, {30}}};
-    c.node[1].modes = {{V4L2_PIX_FMT_MJPEG, 1280, 720, {30}}};
+    c.node[0].modes = {
+        {V4L2_PIX_FMT_YUYV, 640, 480, {30, 15}},
+        {V4L2_PIX_FMT_GREY, 320, 240, {30}    }
+    };
+    c.node[1].modes = {
+        {V4L2_PIX_FMT_MJPEG, 1280, 720, {30}}
+    };
   });
   emu_.plug(0x8086, 0x0b48, "S", "1-2", kDepthIr);
   UvcDepthStreamer& s = make();
@@ -368,8 +386,8 @@ TEST_F(UvcDepthTest, SequenceGapsCountDroppedFrames) {
   UvcDepthStreamer& s = make();
   ASSERT_EQ(s.start(), fw::Status::Ok) << report();
   for (int i = 0; i < 4; ++i) ASSERT_EQ(next(), fw::Status::Ok);
-  EXPECT_EQ(frame_->seq, 9u);                 // 0, 3, 6, 9
-  EXPECT_EQ(s.counters().seq_gaps, 6u);       // two missing before each of 3, 6, 9
+  EXPECT_EQ(frame_->seq, 9u);            // 0, 3, 6, 9
+  EXPECT_EQ(s.counters().seq_gaps, 6u);  // two missing before each of 3, 6, 9
 }
 
 TEST_F(UvcDepthTest, AStalledStreamIsRestartedByTheWatchdog) {
@@ -455,7 +473,9 @@ TEST_F(UvcDepthTest, CameraThreadDeliversFrames) {
   uint32_t got = 0;
   for (int i = 0; i < 5000 && got < 5; ++i) {
     if (cam.poll(*frame_) == fw::Status::Ok) ++got;
-    struct timespec ts{0, 1'000'000};
+    struct timespec ts {
+      0, 1'000'000
+    };
     nanosleep(&ts, nullptr);
   }
   cam.close();
@@ -478,7 +498,8 @@ TEST_F(UvcDepthTest, FullResolutionSr305FramesGiveTheBoxesOfDetectOnThePgms) {
   for (int i = 0; i < 8; ++i) {
     fw::ErrorText err;
     const std::string p = dir + names[i] + ".pgm";
-    if (fw::io::readDepthImage(p.c_str(), &imgs[i], &err) != fw::Status::Ok) GTEST_SKIP() << "no " << p << ": " << err.text;
+    if (fw::io::readDepthImage(p.c_str(), &imgs[i], &err) != fw::Status::Ok)
+      GTEST_SKIP() << "no " << p << ": " << err.text;
     ASSERT_EQ(imgs[i].width, 640u);
     ASSERT_EQ(imgs[i].height, 480u);
     z16[i].resize(imgs[i].pixels.size());
@@ -524,9 +545,10 @@ TEST_F(UvcDepthTest, FullResolutionSr305FramesGiveTheBoxesOfDetectOnThePgms) {
     EXPECT_EQ(std::memcmp(&a.raw, &b.raw, sizeof a.raw), 0) << names[i];
     EXPECT_EQ(a.counts.valid, b.counts.valid) << names[i];
     hands += b.detected;
-    std::printf("[ figures  ] %s.pgm: %u valid, %u cloud (stride %u), %u clusters, box %u points, %.3f x %.3f x %.3f m\n",
-                names[i], b.counts.valid, b.counts.cloud, b.counts.downsample_stride, b.counts.clusters, b.raw.points,
-                double(b.raw.extents[0]), double(b.raw.extents[1]), double(b.raw.extents[2]));
+    std::printf(
+        "[ figures  ] %s.pgm: %u valid, %u cloud (stride %u), %u clusters, box %u points, %.3f x %.3f x %.3f m\n",
+        names[i], b.counts.valid, b.counts.cloud, b.counts.downsample_stride, b.counts.clusters, b.raw.points,
+        double(b.raw.extents[0]), double(b.raw.extents[1]), double(b.raw.extents[2]));
   }
   EXPECT_EQ(hands, 8u);  // a box on every frame (hand, or hand and body: the data set's README)
   EXPECT_EQ(s.counters().frames, 8u);

@@ -83,7 +83,10 @@ TEST(LatestSlot, ReaderSeesNothingBeforePublishThenTheNewest) {
 // A writer and a reader on two threads: every value read is whole (its two halves agree) and the sequence
 // the reader sees never goes backwards; the last value read is the last one published.
 TEST(LatestSlot, ConcurrentValuesAreWholeAndMonotonic) {
-  struct Pair { uint64_t a = 0, b = 0; uint64_t pad[6]{}; };
+  struct Pair {
+    uint64_t a = 0, b = 0;
+    uint64_t pad[6]{};
+  };
   fw::LatestSlot<Pair> slot;
   constexpr uint64_t kN = 200000;
   std::thread writer([&] {

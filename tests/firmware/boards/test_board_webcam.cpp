@@ -35,9 +35,9 @@ constexpr bool kEmulated = true;
 #else
 constexpr bool kEmulated = false;
 #endif
-constexpr uint64_t kFrames = kEmulated ? 60 : 200;       // paced: 9 s on the host
-constexpr uint64_t kEnoughFrames = kEmulated ? 3 : 15;   // webcam frames that show it streams
-constexpr int kWaitMs = kEmulated ? 90'000 : 8'000;      // bound on waiting for the face thread
+constexpr uint64_t kFrames = kEmulated ? 60 : 200;      // paced: 9 s on the host
+constexpr uint64_t kEnoughFrames = kEmulated ? 3 : 15;  // webcam frames that show it streams
+constexpr int kWaitMs = kEmulated ? 90'000 : 8'000;     // bound on waiting for the face thread
 
 bool preloadActive() {
   const char* p = std::getenv("LD_PRELOAD");
@@ -100,20 +100,21 @@ void printFigures(const boards::System& b, const char* what) {
   const auto wc = b.webcamCounters();
   const auto fs = b.faceStats();
   const auto& hc = b.supervisor().counters();
-  std::printf("[ figures  ] %s: %llu executive frames, %llu rendered, %llu misses; webcam: %llu frames, %llu timeouts, "
-              "%llu bad, %llu disconnects, %llu reconnects, %llu reconnect failures, %llu watchdog restarts, "
-              "%llu open failures (board); face: %llu frames, %llu faces, %llu full-frame, %llu timeouts, "
-              "%llu camera errors, %llu published, max %.1f ms/frame; health: %s, %llu warnings, %llu fatals, "
-              "%llu kicks withheld\n",
-              what, (unsigned long long)b.executive().counters().frames, (unsigned long long)b.framesRendered(),
-              (unsigned long long)b.executive().counters().misses, (unsigned long long)wc.frames,
-              (unsigned long long)wc.timeouts, (unsigned long long)wc.bad_frames, (unsigned long long)wc.disconnects,
-              (unsigned long long)wc.reconnects, (unsigned long long)wc.reconnect_failures,
-              (unsigned long long)wc.watchdog_restarts, (unsigned long long)b.webcamOpenFailures(),
-              (unsigned long long)fs.frames, (unsigned long long)fs.faces, (unsigned long long)fs.full_frame,
-              (unsigned long long)fs.timeouts, (unsigned long long)fs.camera_errors, (unsigned long long)fs.published,
-              fs.max_process_ns / 1e6, rt::health::stateName(b.lastHealth().state), (unsigned long long)hc.warnings,
-              (unsigned long long)hc.fatals, (unsigned long long)hc.kicks_withheld);
+  std::printf(
+      "[ figures  ] %s: %llu executive frames, %llu rendered, %llu misses; webcam: %llu frames, %llu timeouts, "
+      "%llu bad, %llu disconnects, %llu reconnects, %llu reconnect failures, %llu watchdog restarts, "
+      "%llu open failures (board); face: %llu frames, %llu faces, %llu full-frame, %llu timeouts, "
+      "%llu camera errors, %llu published, max %.1f ms/frame; health: %s, %llu warnings, %llu fatals, "
+      "%llu kicks withheld\n",
+      what, (unsigned long long)b.executive().counters().frames, (unsigned long long)b.framesRendered(),
+      (unsigned long long)b.executive().counters().misses, (unsigned long long)wc.frames,
+      (unsigned long long)wc.timeouts, (unsigned long long)wc.bad_frames, (unsigned long long)wc.disconnects,
+      (unsigned long long)wc.reconnects, (unsigned long long)wc.reconnect_failures,
+      (unsigned long long)wc.watchdog_restarts, (unsigned long long)b.webcamOpenFailures(),
+      (unsigned long long)fs.frames, (unsigned long long)fs.faces, (unsigned long long)fs.full_frame,
+      (unsigned long long)fs.timeouts, (unsigned long long)fs.camera_errors, (unsigned long long)fs.published,
+      fs.max_process_ns / 1e6, rt::health::stateName(b.lastHealth().state), (unsigned long long)hc.warnings,
+      (unsigned long long)hc.fatals, (unsigned long long)hc.kicks_withheld);
   for (uint32_t t = 0; t < b.supervisor().threadCount(); ++t) {
     const rt::health::ThreadHealth th = b.supervisor().thread(static_cast<rt::health::ThreadId>(t));
     std::printf("[ figures  ]   thread %-9s %s, %llu beats, %u warnings, %u fatals\n", th.name,
@@ -147,8 +148,9 @@ void expectHealthy(const boards::System& b) {
     EXPECT_EQ(h.fatals, 0u) << h.name;
   }
   if (render_fatal) {
-    std::printf("[ figures  ] the render thread (llvmpipe) went fatal on this loaded host: run-wide health not "
-                "asserted\n");
+    std::printf(
+        "[ figures  ] the render thread (llvmpipe) went fatal on this loaded host: run-wide health not "
+        "asserted\n");
     return;
   }
   const auto& hc = b.supervisor().counters();
@@ -288,11 +290,12 @@ TEST_F(BoardWebcam, UnplugMidRunIsCountedAndRecovered) {
   if (noEgl(b, s)) GTEST_SKIP() << "no surfaceless Mesa EGL here: " << b.renderError();
   ASSERT_EQ(s, fw::Status::Ok) << b.renderError();
   printFigures(b, "unplug for 1 s mid-run");
-  std::printf("[ figures  ] executive frame %llu at the unplug, %llu at the replug, %llu at the end; face frames %llu "
-              "at the replug, %llu at the end; %llu camera errors while unplugged\n",
-              (unsigned long long)exec_at_unplug, (unsigned long long)exec_at_replug,
-              (unsigned long long)b.framesDone(), (unsigned long long)face_at_replug,
-              (unsigned long long)b.faceStats().frames, (unsigned long long)errors_at_replug);
+  std::printf(
+      "[ figures  ] executive frame %llu at the unplug, %llu at the replug, %llu at the end; face frames %llu "
+      "at the replug, %llu at the end; %llu camera errors while unplugged\n",
+      (unsigned long long)exec_at_unplug, (unsigned long long)exec_at_replug, (unsigned long long)b.framesDone(),
+      (unsigned long long)face_at_replug, (unsigned long long)b.faceStats().frames,
+      (unsigned long long)errors_at_replug);
   ASSERT_TRUE(streamed) << "the webcam streamed before the unplug";
   EXPECT_TRUE(noticed) << "the face thread saw the webcam go";
   EXPECT_TRUE(back) << "the face thread got frames again after the replug";
