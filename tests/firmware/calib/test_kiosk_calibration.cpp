@@ -1,5 +1,5 @@
 // The start-up calibration (`[calibration] on_start`) on the kiosk board: `backreach run --board kiosk` with
-// tof.driver = "uvc" against the emulated UVC depth camera (tests/uvc_depth/fake_uvc.hpp, under umockdev),
+// tof.driver = "uvc" against the emulated UVC depth camera (tests/drivers/uvc_depth/fake_uvc.hpp, under umockdev),
 // whose Z16 frames are synthesised from the simulated ToF camera: the simulated kiosk's scene, its sensor
 // noise, and the simulated installer's hand holding the fingertip at the target the procedure shows (the
 // run's calibration-target hook moves it, as an installer follows the display). The board knows only its
@@ -27,7 +27,7 @@
 #include "firmware/config/config_file.hpp"
 #include "firmware/config/last_good.hpp"
 #include "tests/cli_capture.hpp"
-#include "tests/uvc_depth/fake_uvc.hpp"
+#include "tests/drivers/uvc_depth/fake_uvc.hpp"
 
 namespace {
 
