@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "firmware/cli/commands.hpp"
+#include "firmware/cli/options.hpp"
 #include "firmware/config/config_file.hpp"
 
 namespace cli {
@@ -46,32 +47,45 @@ void summary(const fw::config::LoadedConfig& c) {
 }  // namespace
 
 int cmdConfig(int argc, char** argv) {
-  if (argc < 1 || !std::strcmp(argv[0], "--help") || !std::strcmp(argv[0], "-h")) {
-    std::fputs(kUsage, argc < 1 ? stderr : stdout);
-    return argc < 1 ? 2 : 0;
+  // The words after `config`: the subcommand and its FILE (a third is counted, to be refused).
+  const char* words[2] = {nullptr, nullptr};
+  uint32_t n = 0;
+  Args a("config", argc, argv);
+  CommonOptions common;  // config takes none of the common options
+  const int prc = parseOptions(a, common, nullptr, kUsage, [&](const char* o) {
+    if (o[0] == '-' && o[1] != '\0') return 0;  // an unknown option
+    if (n < 2) words[n] = o;
+    ++n;
+    return 1;
+  });
+  if (prc >= 0) return prc;
+  if (n == 0) {
+    std::fputs(kUsage, stderr);
+    return 2;
   }
+  const char* file = n >= 2 ? words[1] : nullptr;
   // The configuration is a few kB: on the heap, once.
   auto c = std::make_unique<fw::config::LoadedConfig>();
-  if (!std::strcmp(argv[0], "check")) {
-    if (argc != 2) {
+  if (!std::strcmp(words[0], "check")) {
+    if (n != 2) {
       std::fprintf(stderr, "backreach config: check takes one FILE\n%s", kUsage);
       return 2;
     }
-    if (!load(argv[1], *c)) return 1;
-    std::printf("%s: ok\n", argv[1]);
+    if (!load(file, *c)) return 1;
+    std::printf("%s: ok\n", file);
     summary(*c);
     return 0;
   }
-  if (!std::strcmp(argv[0], "show")) {
-    if (argc > 2) {
+  if (!std::strcmp(words[0], "show")) {
+    if (n > 2) {
       std::fprintf(stderr, "backreach config: show takes at most one FILE\n%s", kUsage);
       return 2;
     }
-    if (argc == 2 && !load(argv[1], *c)) return 1;
+    if (file && !load(file, *c)) return 1;
     fw::config::writeConfig(*c, stdout);
     return std::fflush(stdout) == 0 ? 0 : 1;
   }
-  std::fprintf(stderr, "backreach config: unknown subcommand '%s'\n%s", argv[0], kUsage);
+  std::fprintf(stderr, "backreach config: unknown subcommand '%s'\n%s", words[0], kUsage);
   return 2;
 }
 

@@ -87,34 +87,39 @@ int cmdDetect(int argc, char** argv) {
   uint32_t repeat = 1;
   bool explicit_amp_min = false;
   bool explicit_downsample = false;
-  while (!a.done()) {
-    const char* o = a.next();
-    const int pr = parsePipelineOption(a, o, p);
-    if (pr < 0) return 2;
-    if (pr > 0) {
-      explicit_amp_min |= std::strcmp(o, "--amplitude-min") == 0;
-      explicit_downsample |= std::strcmp(o, "--downsample") == 0;
-      continue;
-    }
+  CommonOptions common;  // detect takes none of the common options
+  const int prc = parseOptions(a, common, &p, kUsage, [&](const char* o) {
+    // A pipeline option the input's kind would otherwise set: noted, then read by the pipeline's parser.
+    explicit_amp_min |= std::strcmp(o, "--amplitude-min") == 0;
+    explicit_downsample |= std::strcmp(o, "--downsample") == 0;
     bool ok = true;
-    if (!std::strcmp(o, "--help") || !std::strcmp(o, "-h")) {
-      std::fputs(kUsage, stdout);
-      std::fputs(kPipelineOptionsHelp, stdout);
-      return 0;
-    } else if (!std::strcmp(o, "--intrinsics")) ok = a.str(o, intr_path);
-    else if (!std::strcmp(o, "--fx")) ok = a.f32(o, fx, 1e-3f, 1e6f);
-    else if (!std::strcmp(o, "--fy")) ok = a.f32(o, fy, 1e-3f, 1e6f);
-    else if (!std::strcmp(o, "--cx")) ok = a.f32(o, cx, -1e6f, 1e6f);
-    else if (!std::strcmp(o, "--cy")) ok = a.f32(o, cy, -1e6f, 1e6f);
-    else if (!std::strcmp(o, "--depth-unit-mm")) ok = a.f32(o, unit_mm, 1e-6f, 1e6f);
-    else if (!std::strcmp(o, "--amplitude")) ok = a.str(o, amp_path);
-    else if (!std::strcmp(o, "--repeat")) ok = a.u32(o, repeat, 1, 100000);
-    else if (!std::strcmp(o, "--dump")) ok = a.str(o, dump);
-    else if (o[0] == '-' && o[1] != '\0') ok = a.fail("unknown option '%s' (see backreach detect --help)", o);
-    else if (input) ok = a.fail("one input only ('%s' and '%s')", input, o);
-    else input = o;
-    if (!ok) return 2;
-  }
+    if (!std::strcmp(o, "--intrinsics"))
+      ok = a.str(o, intr_path);
+    else if (!std::strcmp(o, "--fx"))
+      ok = a.f32(o, fx, 1e-3f, 1e6f);
+    else if (!std::strcmp(o, "--fy"))
+      ok = a.f32(o, fy, 1e-3f, 1e6f);
+    else if (!std::strcmp(o, "--cx"))
+      ok = a.f32(o, cx, -1e6f, 1e6f);
+    else if (!std::strcmp(o, "--cy"))
+      ok = a.f32(o, cy, -1e6f, 1e6f);
+    else if (!std::strcmp(o, "--depth-unit-mm"))
+      ok = a.f32(o, unit_mm, 1e-6f, 1e6f);
+    else if (!std::strcmp(o, "--amplitude"))
+      ok = a.str(o, amp_path);
+    else if (!std::strcmp(o, "--repeat"))
+      ok = a.u32(o, repeat, 1, 100000);
+    else if (!std::strcmp(o, "--dump"))
+      ok = a.str(o, dump);
+    else if (o[0] == '-' && o[1] != '\0')
+      return 0;  // a pipeline option, else unknown
+    else if (input)
+      ok = a.fail("one input only ('%s' and '%s')", input, o);
+    else
+      input = o;
+    return ok ? 1 : -1;
+  });
+  if (prc >= 0) return prc;
   if (!input) {
     std::fputs(kUsage, stderr);
     return 2;

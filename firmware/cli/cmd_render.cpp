@@ -55,23 +55,21 @@ void writeStats(Json& j, const char* key, const std::vector<double>& v) {
 
 int cmdRender(int argc, char** argv) {
   Args a("render", argc, argv);
-  uint32_t frames = 620, png_every = 60;
+  uint32_t png_every = 60;
   render::HeadlessConfig hc;
   render::RenderConfig rc;
   rc.gpu_wait_ns = 1'000'000'000;  // headless: llvmpipe on a busy host may take longer than the kiosk's bound
   const char* video = nullptr;
   const char* png_dir = nullptr;
   render::Chroma chroma = render::Chroma::C420;
-  bool quiet = false;
-  while (!a.done()) {
-    const char* o = a.next();
+  CommonOptions common;
+  common.accepts = CommonOptions::kFrames | CommonOptions::kQuiet;
+  common.frames = 620;
+  common.frames_max = 1'000'000;
+  const int prc = parseOptions(a, common, nullptr, kUsage, [&](const char* o) {
     bool ok = true;
     const char* s = nullptr;
-    if (!std::strcmp(o, "--help") || !std::strcmp(o, "-h")) {
-      std::fputs(kUsage, stdout);
-      return 0;
-    } else if (!std::strcmp(o, "--frames")) ok = a.u32(o, frames, 1, 1'000'000);
-    else if (!std::strcmp(o, "--size")) {
+    if (!std::strcmp(o, "--size")) {
       ok = a.str(o, s);
       unsigned w = 0, h = 0;
       char tail = 0;
@@ -79,36 +77,54 @@ int cmdRender(int argc, char** argv) {
         ok = a.fail("--size: '%s' is not WxH with 16..4096 per side", s);
       hc.width = w;
       hc.height = h;
-    } else if (!std::strcmp(o, "--video")) ok = a.str(o, video);
+    } else if (!std::strcmp(o, "--video"))
+      ok = a.str(o, video);
     else if (!std::strcmp(o, "--chroma")) {
       ok = a.str(o, s);
-      if (ok && !std::strcmp(s, "420")) chroma = render::Chroma::C420;
-      else if (ok && !std::strcmp(s, "444")) chroma = render::Chroma::C444;
-      else if (ok) ok = a.fail("--chroma: '%s' is not 420 or 444", s);
-    } else if (!std::strcmp(o, "--png")) ok = a.str(o, png_dir);
-    else if (!std::strcmp(o, "--png-every")) ok = a.u32(o, png_every, 1, 1'000'000);
+      if (ok && !std::strcmp(s, "420"))
+        chroma = render::Chroma::C420;
+      else if (ok && !std::strcmp(s, "444"))
+        chroma = render::Chroma::C444;
+      else if (ok)
+        ok = a.fail("--chroma: '%s' is not 420 or 444", s);
+    } else if (!std::strcmp(o, "--png"))
+      ok = a.str(o, png_dir);
+    else if (!std::strcmp(o, "--png-every"))
+      ok = a.u32(o, png_every, 1, 1'000'000);
     else if (!std::strcmp(o, "--anaglyph")) {
       ok = a.str(o, s);
       if (!ok) {
-      } else if (!std::strcmp(s, "mask")) rc.anaglyph = render::AnaglyphMode::ColourMask;
-      else if (!std::strcmp(s, "dubois")) rc.anaglyph = render::AnaglyphMode::Dubois;
-      else if (!std::strcmp(s, "left")) rc.anaglyph = render::AnaglyphMode::LeftOnly;
-      else if (!std::strcmp(s, "right")) rc.anaglyph = render::AnaglyphMode::RightOnly;
-      else ok = a.fail("--anaglyph: '%s' is not mask, dubois, left or right", s);
-    } else if (!std::strcmp(o, "--eye-sep")) ok = a.f32(o, rc.eye_separation_m, 0.0f, 0.2f);
+      } else if (!std::strcmp(s, "mask"))
+        rc.anaglyph = render::AnaglyphMode::ColourMask;
+      else if (!std::strcmp(s, "dubois"))
+        rc.anaglyph = render::AnaglyphMode::Dubois;
+      else if (!std::strcmp(s, "left"))
+        rc.anaglyph = render::AnaglyphMode::LeftOnly;
+      else if (!std::strcmp(s, "right"))
+        rc.anaglyph = render::AnaglyphMode::RightOnly;
+      else
+        ok = a.fail("--anaglyph: '%s' is not mask, dubois, left or right", s);
+    } else if (!std::strcmp(o, "--eye-sep"))
+      ok = a.f32(o, rc.eye_separation_m, 0.0f, 0.2f);
     else if (!std::strcmp(o, "--panel")) {
       float wh[2] = {0, 0};
       ok = a.floats(o, wh, 2);
       if (ok && (!(wh[0] >= 0.01f && wh[0] <= 5.0f) || !(wh[1] >= 0.01f && wh[1] <= 5.0f)))
         ok = a.fail("--panel: each side must be 0.01..5 m");
       rc.screen = render::centredPanel(wh[0], wh[1]);
-    } else if (!std::strcmp(o, "--no-overlay")) rc.overlay = false;
-    else if (!std::strcmp(o, "--no-box")) rc.hand_box = false;
-    else if (!std::strcmp(o, "--no-points")) rc.points = false;
-    else if (!std::strcmp(o, "--quiet")) quiet = true;
-    else ok = a.fail("unknown option '%s' (see backreach render --help)", o);
-    if (!ok) return 2;
-  }
+    } else if (!std::strcmp(o, "--no-overlay"))
+      rc.overlay = false;
+    else if (!std::strcmp(o, "--no-box"))
+      rc.hand_box = false;
+    else if (!std::strcmp(o, "--no-points"))
+      rc.points = false;
+    else
+      return 0;
+    return ok ? 1 : -1;
+  });
+  if (prc >= 0) return prc;
+  const uint32_t frames = common.frames;
+  const bool quiet = common.quiet;
   if (video != nullptr && chroma == render::Chroma::C420 && ((hc.width | hc.height) & 1u))
     return a.fail("--chroma 420 needs an even width and height"), 2;
   if (png_dir != nullptr && mkdir(png_dir, 0755) != 0 && errno != EEXIST)
