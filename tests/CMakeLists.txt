@@ -58,6 +58,7 @@ add_subdirectory(drivers/linux)
 add_subdirectory(firmware/boards)
 add_subdirectory(firmware/log)
 add_subdirectory(firmware/app)
+add_subdirectory(firmware/cli)  # the command-line tool end to end
 add_subdirectory(record)
 add_subdirectory(calib)
 add_subdirectory(config)  # the configuration file (firmware/config)
@@ -67,14 +68,6 @@ add_subdirectory(fuzz)    # the fuzz targets' corpora as regression tests (and, 
 add_test(NAME layers COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layers/layers_test.sh ${CMAKE_SOURCE_DIR})
 set_tests_properties(layers PROPERTIES TIMEOUT 60 LABELS unit)
 
-# The command-line tool end to end (through qemu for the arm64 build).
-add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:backreach> ${BACKREACH_DATA_DIR}
-                          ${CMAKE_CROSSCOMPILING_EMULATOR})
-set_tests_properties(cli PROPERTIES TIMEOUT 600 LABELS cli)
-# Every command driven into a failure: exit 1 (2 for usage), the reason on stderr.
-add_test(NAME cli_exit COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_exit_test.sh $<TARGET_FILE:backreach>
-                               ${CMAKE_CROSSCOMPILING_EMULATOR})
-set_tests_properties(cli_exit PROPERTIES TIMEOUT 120 LABELS cli)
 
 # Benchmarks (Google Benchmark; nanoflann is a benchmark-only dependency, the reference k-d tree).
 if(BACKREACH_BENCHMARKS)

@@ -14,7 +14,7 @@ if [ $# -gt 0 ] && [ -n "$1" ]; then
   echo "skipped: the 18-target calibration runs about 1,000 frames of the pipeline, many minutes under $1"
   exit 77
 fi
-source "$(dirname "$0")/../cli_lib.sh" "$bin" "$@"
+source "$(dirname "$0")/../firmware/cli/cli_lib.sh" "$bin" "$@"
 
 # The true pose is the simulated kiosk's: position [0, 0.24, 0.04], rotation [55, 0, 0].
 cat > "$tmp/off.toml" <<'TOML'

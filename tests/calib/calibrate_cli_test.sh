@@ -6,7 +6,7 @@
 # Usage: calibrate_cli_test.sh BACKREACH [EMULATOR...]  (usage, refusals, the confirmation)
 set -u
 bin="$1"; shift
-source "$(dirname "$0")/../cli_lib.sh" "$bin" "$@"
+source "$(dirname "$0")/../firmware/cli/cli_lib.sh" "$bin" "$@"
 
 # The true pose is the simulated kiosk's: position [0, 0.24, 0.04], rotation [55, 0, 0].
 cat > "$tmp/off.toml" <<'TOML'

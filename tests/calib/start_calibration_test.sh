@@ -9,7 +9,7 @@
 # Usage: start_calibration_test.sh BACKREACH [EMULATOR...]
 set -u
 bin="$1"; shift
-source "$(dirname "$0")/../cli_lib.sh" "$bin" "$@"
+source "$(dirname "$0")/../firmware/cli/cli_lib.sh" "$bin" "$@"
 # The game's frames after a calibration: few, the run is sized for emulation (a refused one runs 1).
 base=(run --board sim --unpaced --no-journal --no-log --rt-priority 0 --no-mlock)
 state=(--state-dir "$tmp/state")

@@ -4,7 +4,7 @@
 # Usage: config_cli_test.sh BACKREACH DIST_DIR [EMULATOR...]
 set -u
 bin="$1"; dist="$2"; shift 2
-source "$(dirname "$0")/../cli_lib.sh" "$bin" "$@"
+source "$(dirname "$0")/../firmware/cli/cli_lib.sh" "$bin" "$@"
 
 expect "the shipped kiosk file checks ok" 0 "backreach.toml: ok" -- config check "$dist/backreach.toml"
 expect "with a one-line summary" 0 "board kiosk, until stopped, paced; display kms" -- config check "$dist/backreach.toml"

@@ -1,15 +1,5 @@
 backreach_test(test_executive SOURCES test_executive.cpp LIBS rt_exec drivers_posix)
 
-# backreach run and backreach log end to end: a stall blamed on its stage, the review's exports.
-add_test(NAME cli_run_log COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_run_log_test.sh $<TARGET_FILE:backreach>
-                                  ${CMAKE_CROSSCOMPILING_EMULATOR})
-set_tests_properties(cli_run_log PROPERTIES TIMEOUT 600 LABELS cli)
-
-# backreach run's video, snapshots and contact sheet; the board's fault kinds; display and webcam errors.
-add_test(NAME cli_run_outputs COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_run_outputs_test.sh $<TARGET_FILE:backreach>
-                                      ${CMAKE_CROSSCOMPILING_EMULATOR})
-set_tests_properties(cli_run_outputs PROPERTIES TIMEOUT 600 LABELS cli)
-
 # The soak script itself, short (host only: under qemu it would take too long): every fault kind seen and
 # answered, the deadline log agreeing with the counters. Resident memory over 3,000 frames is still
 # warming up (Mesa's caches), so its limit here is wide; the 100,000-frame soak is the memory check.

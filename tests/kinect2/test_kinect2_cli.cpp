@@ -15,7 +15,7 @@
 #include <vector>
 
 #include "firmware/cli/commands.hpp"
-#include "tests/cli_capture.hpp"
+#include "tests/firmware/cli/cli_capture.hpp"
 #include "tests/kinect2/kinect2_emulator.hpp"
 
 namespace {

@@ -19,7 +19,7 @@
 
 #include "firmware/cli/commands.hpp"
 #include "firmware/config/last_good.hpp"
-#include "tests/cli_capture.hpp"
+#include "tests/firmware/cli/cli_capture.hpp"
 #include "tests/kinect2/kinect2_emulator.hpp"
 
 namespace {

@@ -5,7 +5,7 @@
 # Usage: record_cli_test.sh BACKREACH [EMULATOR...]
 set -u
 bin="$1"; shift
-source "$(dirname "$0")/../cli_lib.sh" "$bin" "$@"
+source "$(dirname "$0")/../firmware/cli/cli_lib.sh" "$bin" "$@"
 field() { grep -o "\"$1\":[^,}]*" <<<"$2" | tail -1 | cut -d: -f2- | tr -d '"'; }
 
 # A live run (hand in view from frame ~99) while recording.

@@ -4,7 +4,7 @@
 # Usage: render_cli_test.sh BACKREACH [EMULATOR...] (small images, so that it also runs under qemu).
 set -u
 bin="$1"; shift
-source "$(dirname "$0")/../cli_lib.sh" "$bin" "$@"
+source "$(dirname "$0")/../firmware/cli/cli_lib.sh" "$bin" "$@"
 expect_chars=400
 
 expect "short run: per-frame lines and a summary" 0 '"summary":\{"frames":12,' -- \

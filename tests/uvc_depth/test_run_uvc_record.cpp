@@ -18,7 +18,7 @@
 #include "firmware/cli/commands.hpp"
 #include "firmware/config/last_good.hpp"
 #include "firmware/io/depth_image.hpp"
-#include "tests/cli_capture.hpp"
+#include "tests/firmware/cli/cli_capture.hpp"
 #include "tests/uvc_depth/fake_uvc.hpp"
 
 namespace {

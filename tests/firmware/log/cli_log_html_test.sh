@@ -10,7 +10,7 @@
 set -u
 bin="$1"; shift
 here="$(cd "$(dirname "$0")" && pwd)"
-source "$here/../../cli_lib.sh" "$bin" "$@"
+source "$here/../cli/cli_lib.sh" "$bin" "$@"
 emulated=0; [ $# -gt 0 ] && emulated=1
 
 # BACKREACH_CHROMIUM names the browser (set and empty: none, to see the skip).

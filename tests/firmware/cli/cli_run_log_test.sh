@@ -4,7 +4,7 @@
 # give a clear message. Usage: cli_run_log_test.sh BACKREACH [EMULATOR...]
 set -u
 bin="$1"; shift
-source "$(dirname "$0")/../cli_lib.sh" "$bin" "$@"
+source "$(dirname "$0")/cli_lib.sh" "$bin" "$@"
 
 log="$tmp/deadline.log"
 out="$("${run[@]}" run --board sim --unpaced --frames 140 --quiet --no-journal --log "$log" \
@@ -87,8 +87,8 @@ if grep -q '"black_box":true' <<<"$rep" && grep -qE '"marks":[1-9]' <<<"$rep" &&
 
 # A CRC-valid record with impossible times (the fuzzing reproducer, checked in and shared): reviewed cleanly
 # (exit 0, no signal), counted as damaged, never printed as a frame.
-for f in "$(dirname "$0")/../fuzz/corpus/misslog/signed-overflow-frameTimeUs.log" \
-         "$(dirname "$0")/../../../shared/fuzz/misslog/signed-overflow-frameTimeUs.log"; do
+for f in "$(dirname "$0")/../../fuzz/corpus/misslog/signed-overflow-frameTimeUs.log" \
+         "$(dirname "$0")/../../../../shared/fuzz/misslog/signed-overflow-frameTimeUs.log"; do
   [ -f "$f" ] || { echo "skipped: $f is absent"; continue; }
   expect "log on $(basename "$f"): exit 0, the record counted as impossible" 0 \
     "damaged: 0 bad record\(s\) skipped \(0 bytes\), 1 record\(s\) with impossible values" -- log "$f"

@@ -5,7 +5,7 @@
 # Usage: cli_run_outputs_test.sh BACKREACH [EMULATOR...]
 set -u
 bin="$1"; shift
-source "$(dirname "$0")/../cli_lib.sh" "$bin" "$@"
+source "$(dirname "$0")/cli_lib.sh" "$bin" "$@"
 base=(run --board sim --unpaced --quiet --no-journal --no-log --rt-priority 0 --no-mlock)
 # jget JSON KEY.PATH: one value of the run's summary.
 jget() { python3 -c 'import json,sys; v=json.loads(sys.argv[1])
