@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
+#include <deque>
 #include <memory>
 #include <thread>
 #include <unistd.h>
@@ -171,16 +172,6 @@ bool parseFault(Args& a, const char* full_spec, boards::BoardConfig& c, Stall* s
   return true;
 }
 
-void statsRow(const char* name, int64_t budget_ns, const rt::exec::TimeHistogram& h, uint64_t overruns, bool has_budget) {
-  char budget[24] = "-", over[24] = "-";
-  if (has_budget) {
-    std::snprintf(budget, sizeof budget, "%lld", static_cast<long long>(budget_ns / 1000));
-    std::snprintf(over, sizeof over, "%llu", static_cast<unsigned long long>(overruns));
-  }
-  std::fprintf(stderr, "  %-22s %9s %9.0f %9.0f %9.0f %9.0f %9s\n", name, budget, h.minNs() / 1e3, h.quantileNs(0.5) / 1e3,
-               h.quantileNs(0.99) / 1e3, h.maxNs() / 1e3, over);
-}
-
 // A camera's counters, one line (progress lines and the exit summary): "NAME camera: " and its table's text.
 void printCamera(const char* name, const Counters& t, uint8_t view) {
   std::fprintf(stderr, "%s camera: ", name);
@@ -189,11 +180,6 @@ void printCamera(const char* name, const Counters& t, uint8_t view) {
 
 Counters uvcTable(const drv::uvc::UvcDepthCamera& cam) {
   return uvcCounters(cam.counters(), drv::uvc::uvcStateName(cam.state()), cam.hasInfrared());
-}
-
-void histJson(Json& j, const char* key, const rt::exec::TimeHistogram& h) {
-  j.beginObject(key).kv("min_us", h.minNs() / 1e3).kv("median_us", h.quantileNs(0.5) / 1e3);
-  j.kv("p99_us", h.quantileNs(0.99) / 1e3).kv("max_us", h.maxNs() / 1e3).kv("count", h.count()).endObject();
 }
 
 // The hash the deadline log's identity records carry: FNV-1a 64 of the effective configuration as
@@ -243,164 +229,241 @@ Resident residentMemory() {
 }
 }  // namespace
 
-int cmdRun(int argc, char** argv) {
-  // A configuration file first (wherever --config stands); the other options override it.
-  auto file = std::make_unique<fw::config::LoadedConfig>();
-  const char* config_path = nullptr;
-  const char* state_dir_opt = nullptr;
-  for (int i = 0; i + 1 < argc; ++i) {
-    if (!std::strcmp(argv[i], "--config")) config_path = argv[i + 1];
-    if (!std::strcmp(argv[i], "--state-dir")) state_dir_opt = argv[i + 1];
-  }
+namespace {
+
+// What a run needs once its options are read: the configuration file it loaded (the board configuration's
+// paths point into it), where its state is kept, the board configuration and the faults to inject.
+struct RunSetup {
+  std::unique_ptr<fw::config::LoadedConfig> file = std::make_unique<fw::config::LoadedConfig>();
   // A file that does not load starts the last good configuration instead (last_good.hpp); the notice
   // lives as long as the board (STATUS= and the overlay point at it).
-  auto startup = std::make_unique<fw::config::StartupConfig>();
-  const char* state_dir = fw::config::stateDir(state_dir_opt);
-  if (config_path) {
-    (void)fw::config::loadForStartup(config_path, state_dir, fw::config::packagedConfig(), *startup);
-    *file = startup->config;
-    if (startup->source != fw::config::ConfigSource::File) {
-      for (uint32_t i = 0; i < startup->n_errors; ++i) std::fprintf(stderr, "%s\n", startup->errors[i].text);
-      std::fprintf(stderr, "backreach run: %s: %u error%s (check it with: backreach config check FILE); starting on the %s%s%s\n",
-                   config_path, startup->n_errors, startup->n_errors == 1 ? "" : "s",
-                   fw::config::configSourceName(startup->source), startup->used_path[0] ? " " : "", startup->used_path);
-    }
-  } else {
-    file->board.pipeline.amplitude_min = fw::config::kSimAmplitudeThreshold;
+  std::unique_ptr<fw::config::StartupConfig> startup = std::make_unique<fw::config::StartupConfig>();
+  const char* config_path = nullptr;
+  const char* state_dir = nullptr;
+  boards::BoardConfig c;
+  const char* board_name = nullptr;
+  uint32_t frames = 0;
+  bool quiet = false;
+  Stall stalls[8];
+  uint32_t nstalls = 0;
+};
+
+// The configuration file first (wherever --config stands); the other options override it.
+void loadRunConfig(int argc, char** argv, RunSetup& s) {
+  const char* state_dir_opt = nullptr;
+  for (int i = 0; i + 1 < argc; ++i) {
+    if (!std::strcmp(argv[i], "--config")) s.config_path = argv[i + 1];
+    if (!std::strcmp(argv[i], "--state-dir")) state_dir_opt = argv[i + 1];
   }
+  s.state_dir = fw::config::stateDir(state_dir_opt);
+  if (!s.config_path) {
+    s.file->board.pipeline.amplitude_min = fw::config::kSimAmplitudeThreshold;
+    return;
+  }
+  fw::config::StartupConfig& st = *s.startup;
+  (void)fw::config::loadForStartup(s.config_path, s.state_dir, fw::config::packagedConfig(), st);
+  *s.file = st.config;
+  if (st.source == fw::config::ConfigSource::File) return;
+  for (uint32_t i = 0; i < st.n_errors; ++i) std::fprintf(stderr, "%s\n", st.errors[i].text);
+  std::fprintf(stderr,
+               "backreach run: %s: %u error%s (check it with: backreach config check FILE); starting on the %s%s%s\n",
+               s.config_path, st.n_errors, st.n_errors == 1 ? "" : "s", fw::config::configSourceName(st.source),
+               st.used_path[0] ? " " : "", st.used_path);
+}
+
+// `run`'s own options (the common and the pipeline's are parseOptions'): 1 consumed, 0 not one, -1 bad.
+int parseRunOption(Args& a, const char* o, RunSetup& s, const char*& tof_driver, uint32_t& prio) {
+  boards::BoardConfig& c = s.c;
+  bool ok = true;
+  const char* v = nullptr;
+  if (!std::strcmp(o, "--state-dir")) ok = a.str(o, v);  // read before the file (loadRunConfig)
+  // The app's setting (0: the board's cores less I/O and rendering), before the pipeline's --workers.
+  else if (!std::strcmp(o, "--workers"))
+    ok = a.u32(o, c.workers, 0, rt::WorkerPool::kMaxWorkers);
+  else if (!std::strcmp(o, "--tof-driver"))
+    ok = a.str(o, tof_driver);
+  else if (!std::strcmp(o, "--log"))
+    ok = a.str(o, c.log_path);
+  else if (!std::strcmp(o, "--no-log"))
+    c.log_path = nullptr;
+  else if (!std::strcmp(o, "--no-journal"))
+    c.journal = false;
+  else if (!std::strcmp(o, "--kiosk-serial"))
+    ok = a.str(o, c.kiosk_serial);
+  else if (!std::strcmp(o, "--rt-priority"))
+    ok = a.u32(o, prio, 0, 99);
+  else if (!std::strcmp(o, "--no-mlock"))
+    c.lock_memory = false;
+  else if (!std::strcmp(o, "--fault"))
+    ok = a.str(o, v) && parseFault(a, v, c, s.stalls, s.nstalls);
+  else if (!std::strcmp(o, "--no-physics"))
+    c.physics = false;
+  else if (!std::strcmp(o, "--record"))
+    ok = a.str(o, c.record_path);
+  else if (!std::strcmp(o, "--record-level")) {
+    uint32_t level = 1;
+    ok = a.u32(o, level, 0, 9);
+    if (ok) c.recorder.level = static_cast<int>(level);
+  } else if (!std::strcmp(o, "--uvc-sysfs")) {
+    ok = a.str(o, v);
+    if (ok && std::strlen(v) >= sizeof c.uvc.sysfs_root) ok = a.fail("--uvc-sysfs: path too long");
+    if (ok) std::snprintf(c.uvc.sysfs_root, sizeof c.uvc.sysfs_root, "%s", v);
+  } else if (!std::strcmp(o, "--blackbox"))
+    ok = a.str(o, c.blackbox_dir);
+  else if (!std::strcmp(o, "--video"))
+    ok = a.str(o, c.video_path);
+  else if (!std::strcmp(o, "--snapshots"))
+    ok = a.str(o, c.snapshot_dir);
+  else if (!std::strcmp(o, "--snapshot-every"))
+    ok = a.u32(o, c.snapshot_every, 1, 100000);
+  else if (!std::strcmp(o, "--dubois"))
+    c.render.anaglyph = render::AnaglyphMode::Dubois;
+  else if (!std::strcmp(o, "--display")) {
+    ok = a.str(o, v);
+    if (ok && !std::strcmp(v, "none"))
+      c.display = boards::DisplayOutput::None;
+    else if (ok && !std::strcmp(v, "headless"))
+      c.display = boards::DisplayOutput::Headless;
+    else if (ok && !std::strcmp(v, "kms"))
+      c.display = boards::DisplayOutput::Kms;
+    else if (ok)
+      ok = a.fail("unknown display '%s' (none, headless, kms)", v);
+  } else if (!std::strcmp(o, "--drm-device"))
+    ok = a.str(o, c.kms.device);
+  else if (!std::strcmp(o, "--webcam"))
+    ok = a.str(o, c.webcam_device);
+  else if (!std::strcmp(o, "--contact-sheet"))
+    ok = a.str(o, c.contact_sheet_path);
+  else if (!std::strcmp(o, "--serial")) {
+    ok = a.str(o, v);
+    if (ok) std::snprintf(c.usb.serial, sizeof c.usb.serial, "%s", v);
+    if (ok) std::snprintf(c.kinect2.serial, sizeof c.kinect2.serial, "%s", v);
+  } else if (!std::strcmp(o, "--watchdog"))
+    ok = a.str(o, c.watchdog_device);
+  else if (!std::strcmp(o, "--gpio-chip"))
+    ok = a.str(o, c.gpio_chip);
+  else
+    return 0;
+  return ok ? 1 : -1;
+}
+
+// The options over the file's settings, then the board and its camera. -1 when the run may start, else
+// the exit status (0 after --help, 2 on a usage error).
+int parseRunOptions(int argc, char** argv, RunSetup& s) {
   Args a("run", argc, argv);
-  boards::BoardConfig c = boards::boardConfigOf(*file);  // its paths point into *file, which lives until the run ends
-  const char* tof_driver = nullptr;  // --tof-driver: overrides the file's tof.driver
+  boards::BoardConfig& c = s.c;
+  c = boards::boardConfigOf(*s.file);  // its paths point into *s.file, which lives until the run ends
+  const char* tof_driver = nullptr;    // --tof-driver: overrides the file's tof.driver
   uint32_t prio = static_cast<uint32_t>(c.rt_priority);
   CommonOptions opt;
   opt.accepts = CommonOptions::kFrames | CommonOptions::kSeed | CommonOptions::kUnpaced | CommonOptions::kQuiet |
                 CommonOptions::kBoard | CommonOptions::kConfig;
-  opt.frames = file->frames;
+  opt.frames = s.file->frames;
   opt.frames_min = 0;
   opt.frames_max = 1'000'000'000;
   opt.seed = static_cast<uint32_t>(c.sim.seed);
   opt.paced = c.paced;
-  opt.board = file->board_name;
-  Stall stalls[8];
-  uint32_t nstalls = 0;
-  const int prc = parseOptions(a, opt, &c.pipeline, kUsage, [&](const char* o) {
-    bool ok = true;
-    const char* v = nullptr;
-    if (!std::strcmp(o, "--state-dir")) ok = a.str(o, v);  // read before the file (above)
-    // The app's setting (0: the board's cores less I/O and rendering), before the pipeline's --workers.
-    else if (!std::strcmp(o, "--workers")) ok = a.u32(o, c.workers, 0, rt::WorkerPool::kMaxWorkers);
-    else if (!std::strcmp(o, "--tof-driver")) ok = a.str(o, tof_driver);
-    else if (!std::strcmp(o, "--log")) ok = a.str(o, c.log_path);
-    else if (!std::strcmp(o, "--no-log")) c.log_path = nullptr;
-    else if (!std::strcmp(o, "--no-journal")) c.journal = false;
-    else if (!std::strcmp(o, "--kiosk-serial")) ok = a.str(o, c.kiosk_serial);
-    else if (!std::strcmp(o, "--rt-priority")) ok = a.u32(o, prio, 0, 99);
-    else if (!std::strcmp(o, "--no-mlock")) c.lock_memory = false;
-    else if (!std::strcmp(o, "--fault")) ok = a.str(o, v) && parseFault(a, v, c, stalls, nstalls);
-    else if (!std::strcmp(o, "--no-physics")) c.physics = false;
-    else if (!std::strcmp(o, "--record")) ok = a.str(o, c.record_path);
-    else if (!std::strcmp(o, "--record-level")) {
-      uint32_t level = 1;
-      ok = a.u32(o, level, 0, 9);
-      if (ok) c.recorder.level = static_cast<int>(level);
-    } else if (!std::strcmp(o, "--uvc-sysfs")) {
-      ok = a.str(o, v);
-      if (ok && std::strlen(v) >= sizeof c.uvc.sysfs_root) ok = a.fail("--uvc-sysfs: path too long");
-      if (ok) std::snprintf(c.uvc.sysfs_root, sizeof c.uvc.sysfs_root, "%s", v);
-    } else if (!std::strcmp(o, "--blackbox")) ok = a.str(o, c.blackbox_dir);
-    else if (!std::strcmp(o, "--video")) ok = a.str(o, c.video_path);
-    else if (!std::strcmp(o, "--snapshots")) ok = a.str(o, c.snapshot_dir);
-    else if (!std::strcmp(o, "--snapshot-every")) ok = a.u32(o, c.snapshot_every, 1, 100000);
-    else if (!std::strcmp(o, "--dubois")) c.render.anaglyph = render::AnaglyphMode::Dubois;
-    else if (!std::strcmp(o, "--display")) {
-      ok = a.str(o, v);
-      if (ok && !std::strcmp(v, "none")) c.display = boards::DisplayOutput::None;
-      else if (ok && !std::strcmp(v, "headless")) c.display = boards::DisplayOutput::Headless;
-      else if (ok && !std::strcmp(v, "kms")) c.display = boards::DisplayOutput::Kms;
-      else if (ok) ok = a.fail("unknown display '%s' (none, headless, kms)", v);
-    } else if (!std::strcmp(o, "--drm-device")) ok = a.str(o, c.kms.device);
-    else if (!std::strcmp(o, "--webcam")) ok = a.str(o, c.webcam_device);
-    else if (!std::strcmp(o, "--contact-sheet")) ok = a.str(o, c.contact_sheet_path);
-    else if (!std::strcmp(o, "--serial")) {
-      ok = a.str(o, v);
-      if (ok) std::snprintf(c.usb.serial, sizeof c.usb.serial, "%s", v);
-      if (ok) std::snprintf(c.kinect2.serial, sizeof c.kinect2.serial, "%s", v);
-    } else if (!std::strcmp(o, "--watchdog")) ok = a.str(o, c.watchdog_device);
-    else if (!std::strcmp(o, "--gpio-chip")) ok = a.str(o, c.gpio_chip);
-    else return 0;
-    return ok ? 1 : -1;
-  });
+  opt.board = s.file->board_name;
+  const int prc = parseOptions(a, opt, &c.pipeline, kUsage,
+                               [&](const char* o) { return parseRunOption(a, o, s, tof_driver, prio); });
   if (prc >= 0) return prc;
-  const char* board_name = opt.board;
-  const uint32_t frames = opt.frames;
-  const bool quiet = opt.quiet;
+  s.board_name = opt.board;
+  s.frames = opt.frames;
+  s.quiet = opt.quiet;
   c.paced = opt.paced;
   if (tof_driver && std::strcmp(tof_driver, "usb") && std::strcmp(tof_driver, "uvc") && std::strcmp(tof_driver, "kinect2")) {
     std::fprintf(stderr, "backreach run: unknown ToF driver '%s' (usb, uvc, kinect2)\n", tof_driver);
     return 2;
   }
-  if (!std::strcmp(board_name, "kiosk")) {
+  if (!std::strcmp(s.board_name, "kiosk")) {
     using Tof = boards::BoardConfig::Tof;
     if (tof_driver)
       c.tof = !std::strcmp(tof_driver, "uvc") ? Tof::Uvc : !std::strcmp(tof_driver, "kinect2") ? Tof::Kinect2 : Tof::Usb;
     else if (c.tof == Tof::Sim)
       c.tof = Tof::Usb;  // the file named the sim board: the kiosk's default camera
-  } else if (!std::strcmp(board_name, "sim")) {
+  } else if (!std::strcmp(s.board_name, "sim")) {
     c.tof = boards::BoardConfig::Tof::Sim;
   } else {
-    std::fprintf(stderr, "backreach run: unknown board '%s' (sim, kiosk)\n", board_name);
+    std::fprintf(stderr, "backreach run: unknown board '%s' (sim, kiosk)\n", s.board_name);
     return 2;
   }
   c.sim.seed = opt.seed;
   c.rt_priority = static_cast<int>(prio);
   if (g_uvc_io) c.uvc_io = g_uvc_io;
-  c.config_hash = configHash(*file, c, frames, board_name);
-  if (startup->notice[0]) c.status_notice = c.render.notice = startup->notice;
+  c.config_hash = configHash(*s.file, c, s.frames, s.board_name);
+  if (s.startup->notice[0]) c.status_notice = c.render.notice = s.startup->notice;
+  return -1;
+}
 
-  // [calibration] on_start: the installer's calibration before the game (the game keeps the configured pose).
-  (void)boards::startupCalibration(*file, c, config_path);
-  auto b = std::make_unique<boards::System>();
+// The board up: its start, the last good configuration kept, why this start, the stall faults placed. -1
+// when it may run, else the exit status.
+int startBoard(const RunSetup& s, boards::System& b) {
   fw::ErrorText what;
-  const fw::Status st = b->init(c, &what);
+  const fw::Status st = b.init(s.c, &what);
   if (st != fw::Status::Ok) {
     std::fprintf(stderr, "backreach run: %s (%s); nothing started\n", what.text, fw::statusName(st));
     return 1;
   }
-  if (config_path && startup->source == fw::config::ConfigSource::File && state_dir) {
+  if (s.config_path && s.startup->source == fw::config::ConfigSource::File && s.state_dir) {
     fw::ErrorText why;
-    if (fw::config::saveLastGood(config_path, state_dir, &why) != fw::Status::Ok)
+    if (fw::config::saveLastGood(s.config_path, s.state_dir, &why) != fw::Status::Ok)
       std::fprintf(stderr, "backreach run: warning: the last good configuration is not kept: %s\n", why.text);
   }
   // Why this start (the previous run's end, the hardware watchdogs' boot status): one line for the journal.
-  {
-    fw::config::StartCause cause;
-    if (fw::config::recordStart(state_dir, static_cast<uint32_t>(getpid()), cause) != fw::Status::Ok)
-      std::fprintf(stderr, "backreach run: warning: the run state is not recorded in %s\n", state_dir);
-    std::fprintf(stderr, "backreach run: %s\n", cause.text);
+  fw::config::StartCause cause;
+  if (fw::config::recordStart(s.state_dir, static_cast<uint32_t>(getpid()), cause) != fw::Status::Ok)
+    std::fprintf(stderr, "backreach run: warning: the run state is not recorded in %s\n", s.state_dir);
+  std::fprintf(stderr, "backreach run: %s\n", cause.text);
+  for (uint32_t i = 0; i < s.nstalls; ++i) {
+    const Stall& t = s.stalls[i];
+    if (b.injectStall(t.stage, t.frame, t.ns, t.repeat, t.every) == fw::Status::Ok) continue;
+    std::fprintf(stderr, "backreach run: unknown stage '%s' in a stall fault; stages:", t.stage);
+    for (uint32_t k = 0; k < b.executive().stageCount(); ++k)
+      std::fprintf(stderr, " %s", b.executive().stageName(uint8_t(k)));
+    std::fputc('\n', stderr);
+    return 2;
   }
-  for (uint32_t i = 0; i < nstalls; ++i)
-    if (b->injectStall(stalls[i].stage, stalls[i].frame, stalls[i].ns, stalls[i].repeat, stalls[i].every) != fw::Status::Ok) {
-      std::fprintf(stderr, "backreach run: unknown stage '%s' in a stall fault; stages:", stalls[i].stage);
-      for (uint32_t s = 0; s < b->executive().stageCount(); ++s) std::fprintf(stderr, " %s", b->executive().stageName(uint8_t(s)));
-      std::fputc('\n', stderr);
-      return 2;
-    }
+  return -1;
+}
 
-  g_board.store(b.get());
+// One progress line: frames, hands, the camera's counters.
+void printProgress(const RunSetup& s, boards::System& b, uint64_t done) {
+  std::fprintf(stderr, "  frame %llu/%u, hand in %llu", static_cast<unsigned long long>(done), s.frames,
+               static_cast<unsigned long long>(b.handFrames()));
+  if (const drv::uvc::UvcDepthCamera* cam = b.uvcCamera()) {
+    std::fputs("; ", stderr);
+    printCamera("uvc", uvcTable(*cam), Counters::kText);
+  }
+  if (const kinect2::Kinect2Camera* cam = b.kinect2Camera()) {
+    std::fputs("; ", stderr);
+    const hal::TofDeviceInfo info = cam->info();
+    printCamera("kinect2", kinect2Counters(cam->counters(), kinect2::cameraStateName(cam->state()), info),
+                Counters::kText);
+  }
+  if (s.c.tof == boards::BoardConfig::Tof::Usb) {
+    std::fputs("; ", stderr);
+    printCamera("usb", usbCounters(b.usbCounters()), Counters::kProgress);
+  }
+  std::fputc('\n', stderr);
+}
+
+// The run itself: the board's threads run it; this thread watches (signals, progress lines) until it ends.
+// `wall`: its length in seconds.
+fw::Status watchRun(const RunSetup& s, boards::System& b, double& wall) {
+  g_board.store(&b);
   std::signal(SIGINT, onSignal);
   std::signal(SIGTERM, onSignal);
   g_stop_requested.store(false);  // one left from before this run is not for it
   timespec w0{}, w1{};
   clock_gettime(CLOCK_MONOTONIC, &w0);
-  if (!quiet)
-    std::fprintf(stderr, "backreach run: board %s%s%s, %u frames %s, deadline log %s\n", board_name,
-                 config_path ? ", configuration " : "", config_path ? config_path : "", frames,
-                 c.paced ? "paced at 45 ms" : "unpaced", c.log_path ? c.log_path : "(none)");
-  // Progress while it runs (the board runs its own threads; this thread only watches).
+  if (!s.quiet)
+    std::fprintf(stderr, "backreach run: board %s%s%s, %u frames %s, deadline log %s\n", s.board_name,
+                 s.config_path ? ", configuration " : "", s.config_path ? s.config_path : "", s.frames,
+                 s.c.paced ? "paced at 45 ms" : "unpaced", s.c.log_path ? s.c.log_path : "(none)");
   std::atomic<bool> finished{false};
   fw::Status run_status = fw::Status::Ok;
   std::thread runner([&] {
-    run_status = b->run(frames);
+    run_status = b.run(s.frames);
     finished.store(true);
   });
   uint64_t last_shown = 0;
@@ -410,35 +473,20 @@ int cmdRun(int argc, char** argv) {
   for (;;) {
     timespec ts{0, 100'000'000};
     nanosleep(&ts, nullptr);
-    if (g_stop_requested.exchange(false)) b->requestStop();
-    const uint64_t done = b->framesDone();
+    if (g_stop_requested.exchange(false)) b.requestStop();
+    const uint64_t done = b.framesDone();
     g_frames_done.store(done);
     timespec now{};
     clock_gettime(CLOCK_MONOTONIC, &now);
     // Every 2 s on a fixed-length run; once a minute on an endless one (a service: stderr is the journal).
-    if (!quiet && now.tv_sec - last.tv_sec >= (frames ? 2 : 60) && done != last_shown) {
-      std::fprintf(stderr, "  frame %llu/%u, hand in %llu", static_cast<unsigned long long>(done), frames,
-                   static_cast<unsigned long long>(b->handFrames()));
-      if (const drv::uvc::UvcDepthCamera* cam = b->uvcCamera()) {
-        std::fputs("; ", stderr);
-        printCamera("uvc", uvcTable(*cam), Counters::kText);
-      }
-      if (const kinect2::Kinect2Camera* cam = b->kinect2Camera()) {
-        std::fputs("; ", stderr);
-        const hal::TofDeviceInfo info = cam->info();
-        printCamera("kinect2", kinect2Counters(cam->counters(), kinect2::cameraStateName(cam->state()), info), Counters::kText);
-      }
-      if (c.tof == boards::BoardConfig::Tof::Usb) {
-        std::fputs("; ", stderr);
-        printCamera("usb", usbCounters(b->usbCounters()), Counters::kProgress);
-      }
-      std::fputc('\n', stderr);
+    if (!s.quiet && now.tv_sec - last.tv_sec >= (s.frames ? 2 : 60) && done != last_shown) {
+      printProgress(s, b, done);
       last_shown = done;
       last = now;
     }
     if (!rt_reported && done > 0) {
       char d[256];
-      rt::exec::describe(b->realtime(), d, sizeof d);
+      rt::exec::describe(b.realtime(), d, sizeof d);
       std::fprintf(stderr, "backreach run: executive thread: %s\n", d);
       rt_reported = true;
     }
@@ -447,268 +495,405 @@ int cmdRun(int argc, char** argv) {
   runner.join();
   g_board.store(nullptr);
   g_frames_done.store(0);
-  if (fw::config::recordCleanStop(state_dir) != fw::Status::Ok)
-    std::fprintf(stderr, "backreach run: warning: the clean stop is not recorded in %s\n", state_dir);
+  if (fw::config::recordCleanStop(s.state_dir) != fw::Status::Ok)
+    std::fprintf(stderr, "backreach run: warning: the clean stop is not recorded in %s\n", s.state_dir);
   clock_gettime(CLOCK_MONOTONIC, &w1);
-  const double wall = double(w1.tv_sec - w0.tv_sec) + double(w1.tv_nsec - w0.tv_nsec) / 1e9;
+  wall = double(w1.tv_sec - w0.tv_sec) + double(w1.tv_nsec - w0.tv_nsec) / 1e9;
+  return run_status;
+}
 
-  if (run_status != fw::Status::Ok) {
-    if (b->renderError()[0]) std::fprintf(stderr, "backreach run: %s\n", b->renderError());
-    else std::fprintf(stderr, "backreach run: recording: %s\n", b->recorderError());
-    return 1;
+// The views of the run's own summary tables: its JSON object and its text lines.
+constexpr uint8_t R = Counters::kRunJson, T = Counters::kText;
+
+// One part of the exit summary: a table of counters, one text line (its lead and tail around the table's
+// text) and its place in the JSON object (the top level, an object, or an element of an array; parts in a
+// row with the same name share it). A part may show in one of the two only.
+struct Part {
+  enum Place : uint8_t { kTop, kObject, kArrayItem };
+  Counters rows;
+  Place place = kTop;
+  const char* name = nullptr;
+  bool text = true, json = true;
+  char lead[640] = "  ";
+  char tail[320] = "";
+};
+
+// The summary, in the order of its text lines; the JSON lists the same parts in the same order.
+class Summary {
+ public:
+  Part& add(Part::Place place = Part::kTop, const char* name = nullptr) {
+    parts_.emplace_back();
+    parts_.back().place = place;
+    parts_.back().name = name;
+    return parts_.back();
   }
-  const rt::exec::Executive& e = b->executive();
-  const rt::exec::ExecutiveCounters& k = e.counters();
+  void writeText(FILE* f) const {
+    for (const Part& p : parts_) {
+      if (!p.text) continue;
+      std::fputs(p.lead, f);
+      p.rows.writeText(f, T);
+      std::fputs(p.tail, f);
+      std::fputc('\n', f);
+    }
+  }
+  // The parts' JSON into the current object.
+  void writeJson(Json& j) const {
+    const Part* open = nullptr;  // the part whose object or array is open
+    auto close = [&] {
+      if (open && open->place == Part::kObject) j.endObject();
+      if (open && open->place == Part::kArrayItem) j.endArray();
+      open = nullptr;
+    };
+    for (const Part& p : parts_) {
+      if (!p.json) continue;
+      if (open && (p.place != open->place || std::strcmp(p.name, open->name) != 0)) close();
+      if (p.place == Part::kTop) {
+        p.rows.writeJson(j, R);
+        continue;
+      }
+      if (!open) {
+        if (p.place == Part::kObject)
+          j.beginObject(p.name);
+        else
+          j.beginArray(p.name);
+        open = &p;
+      }
+      if (p.place == Part::kArrayItem) j.beginObject();
+      p.rows.writeJson(j, R);
+      if (p.place == Part::kArrayItem) j.endObject();
+    }
+    close();
+  }
+
+ private:
+  std::deque<Part> parts_;  // a part added keeps its place (the tables are filled after add)
+};
+
+// A row of the stage table (a stage, `stage` true: in the JSON's "stages"; else a time histogram).
+Counters timeRow(const char* name, bool stage, bool has_budget, int64_t budget_ns, const rt::exec::TimeHistogram& h,
+                 uint64_t overruns, uint64_t faults, char (&budget)[24], char (&over)[24]) {
+  std::snprintf(budget, sizeof budget, "-");
+  std::snprintf(over, sizeof over, "-");
+  if (has_budget) {
+    std::snprintf(budget, sizeof budget, "%lld", static_cast<long long>(budget_ns / 1000));
+    std::snprintf(over, sizeof over, "%llu", static_cast<unsigned long long>(overruns));
+  }
+  const uint8_t S = stage ? R : 0;  // the stages' own keys
+  Counters t;
+  t.s(stage ? R | T : T, "name", "%-22s", name, "")
+      .u(S, "budget_us", nullptr, static_cast<uint64_t>(budget_ns / 1000))
+      .s(T, nullptr, "%9s", budget, " ")
+      .f(R | T, "min_us", "%9.0f", h.minNs() / 1e3, " ")
+      .f(R | T, "median_us", "%9.0f", h.quantileNs(0.5) / 1e3, " ")
+      .f(R | T, "p99_us", "%9.0f", h.quantileNs(0.99) / 1e3, " ")
+      .f(R | T, "max_us", "%9.0f", h.maxNs() / 1e3, " ")
+      .s(T, nullptr, "%9s", over, " ")
+      .u(S, "overruns", nullptr, overruns)
+      .u(S, "faults", nullptr, faults)
+      .u(stage ? 0 : R, "count", nullptr, h.count());
+  return t;
+}
+
+// The strings a summary's tables point at, alive until the summary is written.
+struct SummaryText {
   char rtdesc[256];
-  rt::exec::describe(b->realtime(), rtdesc, sizeof rtdesc);
-  std::fprintf(stderr, "backreach run: %llu frames in %.1f s (%s); %s\n", static_cast<unsigned long long>(k.frames), wall,
-               c.paced ? "paced, 45 ms period" : "unpaced", rtdesc);
-  std::fprintf(stderr, "  %-22s %9s %9s %9s %9s %9s %9s\n", "stage (us)", "budget", "min", "median", "p99", "max", "overruns");
-  for (uint32_t s = 0; s < e.stageCount(); ++s)
-    statsRow(e.stageName(uint8_t(s)), e.stageBudgetNs(uint8_t(s)), e.stageStats(uint8_t(s)).time, e.stageStats(uint8_t(s)).overruns, true);
-  statsRow("frame (release->end)", e.config().period_ns, e.frameTime(), k.misses, true);
-  statsRow("wake-up latency", 0, e.wakeLatency(), 0, false);
-  statsRow("sensor->publish", 0, e.latency(), 0, false);
-  const fw::log::MissLogWriter* log = b->log();
-  std::fprintf(stderr, "  deadline misses %llu, frames with a stage over budget %llu, periods skipped %llu, frames without a new sensor frame %llu\n",
-               static_cast<unsigned long long>(k.misses), static_cast<unsigned long long>(k.overrun_frames),
-               static_cast<unsigned long long>(k.skipped_periods), static_cast<unsigned long long>(k.no_frame));
+  char result_hash[24];
+  char ph_hash[24];
+  char last_dump[256];
+  char budgets[rt::exec::kMaxStages + 3][24];
+  char overs[rt::exec::kMaxStages + 3][24];
+  char video[300];
+  char snapshots[300];
+};
+
+// The run, its stage table, deadline misses, point budget and stage faults.
+void addTimingParts(Summary& sum, SummaryText& txt, const RunSetup& s, boards::System& b, double wall) {
+  const boards::BoardConfig& c = s.c;
+  const rt::exec::Executive& e = b.executive();
+  const rt::exec::ExecutiveCounters& k = e.counters();
   {
-    const rt::PointBudget& pb = b->app().pointBudget();
-    std::fprintf(stderr, "  point budget (%s): last %u, lowest %u, lowered %llu times, raised %llu times (limits %u..%u)\n",
-                 pb.params().adaptive ? "adaptive" : "fixed", pb.budget(), pb.lowest(),
-                 static_cast<unsigned long long>(pb.lowered()), static_cast<unsigned long long>(pb.raised()),
-                 pb.params().min_points, pb.params().max_points);
+    rt::exec::describe(b.realtime(), txt.rtdesc, sizeof txt.rtdesc);
+    Part& p = sum.add();
+    std::snprintf(p.lead, sizeof p.lead, "backreach run: ");
+    p.rows.b(R, "summary", true)
+        .s(R, "board", nullptr, s.board_name)
+        .u(R | T, "frames", "%llu frames", k.frames)
+        .f(R | T, "wall_s", "in %.1f s", wall, " ")
+        .b(R, "paced", c.paced)
+        .s(T, nullptr, "(%s)", c.paced ? "paced, 45 ms period" : "unpaced", " ")
+        .s(T, nullptr, "%s", txt.rtdesc, "; ")
+        .b(R, "sched_fifo", b.realtime().fifo)
+        .b(R, "memory_locked", b.realtime().memory_locked)
+        .s(s.config_path ? R : 0, "config_source", nullptr, fw::config::configSourceName(s.startup->source));
   }
   {
-    std::fprintf(stderr, "  stage faults %llu in %llu frames", static_cast<unsigned long long>(k.stage_faults),
-                 static_cast<unsigned long long>(k.fault_frames));
+    Part& head = sum.add();
+    head.json = false;
+    std::snprintf(head.lead, sizeof head.lead, "  %-22s %9s %9s %9s %9s %9s %9s", "stage (us)", "budget", "min",
+                  "median", "p99", "max", "overruns");
+    uint32_t row = 0;
+    for (uint32_t st = 0; st < e.stageCount(); ++st, ++row) {
+      const rt::exec::StageStats& ss = e.stageStats(uint8_t(st));
+      sum.add(Part::kArrayItem, "stages").rows =
+          timeRow(e.stageName(uint8_t(st)), true, true, e.stageBudgetNs(uint8_t(st)), ss.time, ss.overruns, ss.faults,
+                  txt.budgets[row], txt.overs[row]);
+    }
+    sum.add(Part::kObject, "frame_time").rows = timeRow("frame (release->end)", false, true, e.config().period_ns,
+                                                        e.frameTime(), k.misses, 0, txt.budgets[row], txt.overs[row]);
+    ++row;
+    sum.add(Part::kObject, "wake_latency").rows =
+        timeRow("wake-up latency", false, false, 0, e.wakeLatency(), 0, 0, txt.budgets[row], txt.overs[row]);
+    ++row;
+    sum.add(Part::kObject, "sensor_to_publish").rows =
+        timeRow("sensor->publish", false, false, 0, e.latency(), 0, 0, txt.budgets[row], txt.overs[row]);
+  }
+  sum.add()
+      .rows.u(R | T, "misses", "deadline misses %llu", k.misses)
+      .u(R | T, "overrun_frames", "frames with a stage over budget %llu", k.overrun_frames)
+      .u(R | T, "skipped_periods", "periods skipped %llu", k.skipped_periods)
+      .u(R | T, "no_sensor_frame", "frames without a new sensor frame %llu", k.no_frame);
+  {
+    const rt::PointBudget& pb = b.app().pointBudget();
+    Part& p = sum.add(Part::kObject, "point_budget");
+    std::snprintf(p.lead, sizeof p.lead, "  point budget ");
+    p.rows.s(T, nullptr, "(%s):", pb.params().adaptive ? "adaptive" : "fixed")
+        .b(R, "adaptive", pb.params().adaptive)
+        .u(R | T, "last", "last %llu", pb.budget(), " ")
+        .u(R | T, "lowest", "lowest %llu", pb.lowest())
+        .u(R | T, "lowered", "lowered %llu times", pb.lowered())
+        .u(R | T, "raised", "raised %llu times", pb.raised())
+        .u(R | T, "min", "(limits %llu", pb.params().min_points, " ")
+        .u(R | T, "max", "..%llu)", pb.params().max_points, "");
+  }
+  {
+    Part& p = sum.add();
+    p.rows.u(R | T, "stage_faults", "stage faults %llu", k.stage_faults)
+        .u(R | T, "fault_frames", "in %llu frames", k.fault_frames, " ");
+    // Which stages faulted: the stage rows' "faults" in the JSON.
+    size_t n = 0;
     const char* sep = ":";
-    for (uint32_t s = 0; s < e.stageCount(); ++s) {
-      const rt::exec::StageStats& ss = e.stageStats(uint8_t(s));
+    for (uint32_t st = 0; st < e.stageCount() && n < sizeof p.tail; ++st) {
+      const rt::exec::StageStats& ss = e.stageStats(uint8_t(st));
       if (!ss.faults) continue;
-      std::fprintf(stderr, "%s %s %llu (last %s)", sep, e.stageName(uint8_t(s)), static_cast<unsigned long long>(ss.faults),
-                   fw::statusName(ss.last_fault));
+      n += size_t(std::snprintf(p.tail + n, sizeof p.tail - n, "%s %s %llu (last %s)", sep, e.stageName(uint8_t(st)),
+                                static_cast<unsigned long long>(ss.faults), fw::statusName(ss.last_fault)));
       sep = ",";
     }
-    std::fputc('\n', stderr);
   }
+}
+
+// Memory, sensor frames and the result, the deadline log, the physics.
+void addResultParts(Summary& sum, SummaryText& txt, boards::System& b) {
+  const rt::exec::ExecutiveCounters& k = b.executive().counters();
   const Resident mem = residentMemory();
-  const app::Hal& hal = b->board().hal();
-  std::fprintf(stderr, "  resident memory at exit %.1f MiB, peak %.1f MiB (frames reserved for %ux%u)\n", mem.rss_kb / 1024.0,
-               mem.hwm_kb / 1024.0, hal.tof_width, hal.tof_height);
-  std::fprintf(stderr, "  sensor frames %llu (dropped by faults %llu); hand in %llu frames; result hash %016llx\n",
-               static_cast<unsigned long long>(b->sensorFrames()), static_cast<unsigned long long>(b->sensorDropped()),
-               static_cast<unsigned long long>(b->handFrames()), static_cast<unsigned long long>(b->resultHash()));
-  if (log)
-    std::fprintf(stderr, "  deadline log %s: %llu records written, %llu dropped (ring full), %llu write errors; review: backreach log %s\n",
-                 log->path(), static_cast<unsigned long long>(log->counters().written),
-                 static_cast<unsigned long long>(k.records_dropped), static_cast<unsigned long long>(log->counters().write_errors), log->path());
-
-  // The summary's counter groups, each counter named once: its text line below, its JSON object further on.
-  const rt::phys::PhysicsStage* ph = b->physics();
-  char ph_hash[24] = {};
-  Counters physics;
-  if (ph) {
-    std::snprintf(ph_hash, sizeof ph_hash, "%016llx", (unsigned long long)ph->stateHash());
-    physics.u(Counters::kAll, "dice", "%llu dice", ph->dieCount())
-        .u(Counters::kAll, "moved", "%llu moved", ph->movedCount())
-        .u(Counters::kAll, "fallen", "%llu fallen", ph->fallenCount())
-        .u(Counters::kAll, "rebuilds_idle", "%llu idle rebuilds", ph->counters().rebuilds_idle, "; ")
-        .u(Counters::kAll, "arena_exhausted", "%llu arena exhaustions", ph->counters().arena_exhausted)
-        .u(Counters::kAll, "step_errors", "%llu step errors", b->physicsErrors())
-        .s(Counters::kAll, "state_hash", "state hash %s", ph_hash, "; ");
+  const app::Hal& hal = b.board().hal();
+  sum.add(Part::kObject, "memory")
+      .rows.scaled(R | T, "vm_rss_kb", "resident memory at exit %.1f MiB", mem.rss_kb, 1 / 1024.0)
+      .scaled(R | T, "vm_hwm_kb", "peak %.1f MiB", mem.hwm_kb, 1 / 1024.0)
+      .u(R | T, "width", "(frames reserved for %llu", hal.tof_width, " ")
+      .u(R | T, "height", "x%llu)", hal.tof_height, "");
+  std::snprintf(txt.result_hash, sizeof txt.result_hash, "%016llx", static_cast<unsigned long long>(b.resultHash()));
+  sum.add()
+      .rows.u(R | T, "sensor_frames", "sensor frames %llu", b.sensorFrames())
+      .u(R | T, "sensor_dropped", "(dropped by faults %llu)", b.sensorDropped(), " ")
+      .u(R | T, "hand_frames", "hand in %llu frames", b.handFrames(), "; ")
+      .s(R | T, "result_hash", "result hash %s", txt.result_hash, "; ")
+      .u(R, "result_frames", nullptr, b.resultFrames());
+  {
+    const fw::log::MissLogWriter* log = b.log();
+    Part& p = sum.add();
+    p.text = log != nullptr;
+    if (log) {
+      std::snprintf(p.lead, sizeof p.lead, "  deadline log %s: ", log->path());
+      std::snprintf(p.tail, sizeof p.tail, "; review: backreach log %s", log->path());
+    }
+    p.rows.u(R, "records", nullptr, k.records)
+        .u(R | T, "records_written", "%llu records written", log ? log->counters().written : uint64_t{0})
+        .u(R | T, "records_dropped", "%llu dropped (ring full)", k.records_dropped)
+        .u(T, nullptr, "%llu write errors", log ? log->counters().write_errors : uint64_t{0});
   }
-  const drv::uvc::UvcDepthCamera* uvc_cam = b->uvcCamera();
-  const Counters uvc = uvc_cam ? uvcTable(*uvc_cam) : Counters{};
-  const kinect2::Kinect2Camera* k2_cam = b->kinect2Camera();
-  const hal::TofDeviceInfo k2_info = k2_cam ? k2_cam->info() : hal::TofDeviceInfo{};
-  const Counters k2 = k2_cam ? kinect2Counters(k2_cam->counters(), kinect2::cameraStateName(k2_cam->state()), k2_info) : Counters{};
-  const Counters usb = usbCounters(b->usbCounters());
-  const boards::SimCameraCounters cc = b->cameraCounters();
-  Counters camera_faults;
-  camera_faults.u(Counters::kAll, "unplugs", "%llu unplugs", cc.disconnects)
-      .u(Counters::kAll, "unplugged_frames", "(%llu frames lost)", cc.unplugged_frames, " ")
-      .u(Counters::kAll, "reconnects", "%llu reconnects (background relearned)", cc.reconnects)
-      .u(Counters::kAll, "bad_frames", "%llu bad frames handed over", cc.bad_frames, "; ")
-      .u(Counters::kAll, "rejected_frames", "%llu rejected by acquire", cc.rejected_frames)
-      .u(Counters::kAll, "face_lost_frames", "%llu rendered frames with the face lost", cc.face_lost_frames, "; ");
-  const hal::VideoCameraCounters wc = b->webcamCounters();
-  const rt::face::FaceServiceStats fs = b->faceStats();
-  Counters webcam;
-  webcam.u(Counters::kAll, "frames", "%llu frames", wc.frames)
-      .u(Counters::kAll, "faces", "%llu faces", fs.faces)
-      .u(Counters::kText, nullptr, "%llu full-frame searches", fs.full_frame)
-      .u(Counters::kAll, "timeouts", "%llu timeouts", fs.timeouts)
-      .u(Counters::kAll, "camera_errors", "%llu camera errors", fs.camera_errors)
-      .u(Counters::kAll, "disconnects", "%llu disconnects", wc.disconnects)
-      .u(Counters::kAll, "reconnects", "%llu reconnects", wc.reconnects)
-      .u(Counters::kAll, "open_failures", "%llu failed opens", b->webcamOpenFailures());
-  const fw::rec::RecorderCounters rec = b->recorderCounters();
-  Counters recording;
-  recording.u(Counters::kAll, "frames_written", "%llu frames written", rec.frames_written)
-      .u(Counters::kAll, "frames_dropped", "%llu dropped (ring full)", rec.frames_dropped)
-      .u(Counters::kAll, "frames_refused", "%llu refused (cap)", rec.frames_refused)
-      .scaled(Counters::kAll, "bytes", "%.1f MB", rec.bytes_written, 1e-6);
-
-  if (ph) {
-    std::fputs("  physics: ", stderr);
-    physics.writeText(stderr, Counters::kText);
-    std::fputc('\n', stderr);
+  if (const rt::phys::PhysicsStage* ph = b.physics()) {
+    std::snprintf(txt.ph_hash, sizeof txt.ph_hash, "%016llx", (unsigned long long)ph->stateHash());
+    Part& p = sum.add(Part::kObject, "physics");
+    std::snprintf(p.lead, sizeof p.lead, "  physics: ");
+    p.rows.u(R | T, "dice", "%llu dice", ph->dieCount())
+        .u(R | T, "moved", "%llu moved", ph->movedCount())
+        .u(R | T, "fallen", "%llu fallen", ph->fallenCount())
+        .u(R | T, "rebuilds_idle", "%llu idle rebuilds", ph->counters().rebuilds_idle, "; ")
+        .u(R | T, "arena_exhausted", "%llu arena exhaustions", ph->counters().arena_exhausted)
+        .u(R | T, "step_errors", "%llu step errors", b.physicsErrors())
+        .s(R | T, "state_hash", "state hash %s", txt.ph_hash, "; ");
   }
-  if (uvc_cam) {
+}
+
+// The cameras (depth, faults injected, webcam).
+void addDeviceParts(Summary& sum, const RunSetup& s, boards::System& b) {
+  const boards::BoardConfig& c = s.c;
+  if (const drv::uvc::UvcDepthCamera* cam = b.uvcCamera()) {
+    Part& p = sum.add(Part::kObject, "uvc");
     char rep[512];
-    uvc_cam->report(rep, sizeof rep);
-    std::fprintf(stderr, "  uvc camera: %s\n  ", rep);
-    printCamera("uvc", uvc, Counters::kText);
-    std::fputc('\n', stderr);
+    cam->report(rep, sizeof rep);
+    std::snprintf(p.lead, sizeof p.lead, "  uvc camera: %s\n  uvc camera: ", rep);
+    p.rows = uvcTable(*cam);
   }
-  if (k2_cam) {
-    std::fprintf(stderr, "  kinect2 camera: serial %s, firmware %s, %ux%u\n  ", k2_info.serial, k2_info.firmware,
-                 k2_info.width, k2_info.height);
-    printCamera("kinect2", k2, Counters::kText);
-    std::fputc('\n', stderr);
+  if (const kinect2::Kinect2Camera* cam = b.kinect2Camera()) {
+    const hal::TofDeviceInfo info = cam->info();
+    Part& p = sum.add(Part::kObject, "kinect2");
+    std::snprintf(p.lead, sizeof p.lead,
+                  "  kinect2 camera: serial %s, firmware %s, %ux%u\n  kinect2 camera: ", info.serial, info.firmware,
+                  info.width, info.height);
+    p.rows = kinect2Counters(cam->counters(), kinect2::cameraStateName(cam->state()), info);
   }
   if (c.tof == boards::BoardConfig::Tof::Usb) {
-    std::fputs("  ", stderr);
-    printCamera("usb", usb, Counters::kText);
-    std::fputc('\n', stderr);
+    Part& p = sum.add(Part::kObject, "usb");
+    std::snprintf(p.lead, sizeof p.lead, "  usb camera: ");
+    p.rows = usbCounters(b.usbCounters());
   }
-  if (cc.disconnects || cc.bad_frames || cc.rejected_frames || cc.face_lost_frames) {
-    std::fputs("  camera faults: ", stderr);
-    camera_faults.writeText(stderr, Counters::kText);
-    std::fputc('\n', stderr);
+  {
+    const boards::SimCameraCounters cc = b.cameraCounters();
+    Part& p = sum.add(Part::kObject, "camera_faults");
+    p.text = cc.disconnects || cc.bad_frames || cc.rejected_frames || cc.face_lost_frames;
+    std::snprintf(p.lead, sizeof p.lead, "  camera faults: ");
+    p.rows.u(R | T, "unplugs", "%llu unplugs", cc.disconnects)
+        .u(R | T, "unplugged_frames", "(%llu frames lost)", cc.unplugged_frames, " ")
+        .u(R | T, "reconnects", "%llu reconnects (background relearned)", cc.reconnects)
+        .u(R | T, "bad_frames", "%llu bad frames handed over", cc.bad_frames, "; ")
+        .u(R | T, "rejected_frames", "%llu rejected by acquire", cc.rejected_frames)
+        .u(R | T, "face_lost_frames", "%llu rendered frames with the face lost", cc.face_lost_frames, "; ");
   }
-  if (b->hasWebcam()) {
-    std::fprintf(stderr, "  webcam %s: ", c.webcam_device);
-    webcam.writeText(stderr, Counters::kText);
-    std::fputc('\n', stderr);
+  if (b.hasWebcam()) {
+    const hal::VideoCameraCounters wc = b.webcamCounters();
+    const rt::face::FaceServiceStats fs = b.faceStats();
+    Part& p = sum.add(Part::kObject, "webcam");
+    std::snprintf(p.lead, sizeof p.lead, "  webcam %s: ", c.webcam_device);
+    p.rows.u(R | T, "frames", "%llu frames", wc.frames)
+        .u(R | T, "faces", "%llu faces", fs.faces)
+        .u(T, nullptr, "%llu full-frame searches", fs.full_frame)
+        .u(R | T, "timeouts", "%llu timeouts", fs.timeouts)
+        .u(R | T, "camera_errors", "%llu camera errors", fs.camera_errors)
+        .u(R | T, "disconnects", "%llu disconnects", wc.disconnects)
+        .u(R | T, "reconnects", "%llu reconnects", wc.reconnects)
+        .u(R | T, "open_failures", "%llu failed opens", b.webcamOpenFailures());
   }
-  if (c.record_path) {
-    std::fprintf(stderr, "  recording %s: ", c.record_path);
-    recording.writeText(stderr, Counters::kText);
-    std::fprintf(stderr, "; replay: backreach replay %s\n", c.record_path);
-  }
-  if (c.video_path || c.snapshot_dir || c.contact_sheet_path || c.display != boards::DisplayOutput::None) {
-    const rt::exec::TimeHistogram& rh = b->renderTime();
-    const render::RenderCounters* rcn = b->renderCounters();
-    std::fprintf(stderr, "  render: %llu frames rendered (median %.1f ms, p99 %.1f ms%s), GL errors %llu, GPU waits timed out %llu "
-                 "(frames dropped while the GPU was busy %llu)%s%s; "
-                 "%u snapshots%s%s\n",
-                 (unsigned long long)b->framesRendered(), rh.quantileNs(0.5) / 1e6, rh.quantileNs(0.99) / 1e6,
-                 c.video_path || c.snapshot_dir || c.contact_sheet_path ? " incl. readback" : "",
-                 (unsigned long long)(rcn ? rcn->gl_errors : 0), (unsigned long long)(rcn ? rcn->gpu_timeouts : 0),
-                 (unsigned long long)(rcn ? rcn->gpu_busy_drops : 0),
-                 c.video_path ? "; video " : "", c.video_path ? c.video_path : "", b->snapshotsWritten(),
-                 c.snapshot_dir ? " in " : "", c.snapshot_dir ? c.snapshot_dir : "");
-    const app::RenderFaults rf = b->renderFaults();
-    std::fprintf(stderr, "  render faults: %llu frames failed (GL errors or the display's present), %llu late (bounded waits ran "
-                 "out); %llu readbacks, %llu video frames, %llu snapshots failed\n",
-                 (unsigned long long)rf.render_failures, (unsigned long long)rf.render_timeouts,
-                 (unsigned long long)rf.readback_failures, (unsigned long long)rf.video_failures,
-                 (unsigned long long)rf.snapshot_failures);
-    if (c.display == boards::DisplayOutput::Kms && rcn)
-      std::fprintf(stderr, "  display (KMS): %llu flips, %llu flip timeouts, %llu flip errors, %llu mode-set errors, %llu frames not presented\n",
-                   (unsigned long long)rcn->display.flips, (unsigned long long)rcn->display.flip_timeouts,
-                   (unsigned long long)rcn->display.flip_errors, (unsigned long long)rcn->display.mode_set_errors,
-                   (unsigned long long)rcn->present_failures);
-    if (c.contact_sheet_path)
-      std::fprintf(stderr, "  contact sheet %s: %u frames\n", c.contact_sheet_path, b->contactSheetTiles());
-  }
-  const fw::rec::BlackBoxCounters bc = b->blackBoxCounters();
-  const app::BlackBoxPlan& bp = b->blackBoxPlan();
-  char last_dump[256] = {};
-  if (c.blackbox_dir) b->lastBlackBoxDump(last_dump, sizeof last_dump);
-  Counters black_box;
-  black_box.u(Counters::kAll, "triggers", "%llu triggers", bc.triggers)
-      .u(Counters::kAll, "coalesced", "(%llu coalesced", bc.coalesced, " ")
-      .u(Counters::kText, nullptr, "%llu refused)", bc.refused)
-      .u(Counters::kAll, "dumps", "%llu dumps", bc.dumps)
-      .s(Counters::kRunJson | (last_dump[0] ? Counters::kText : 0), "last_dump", "last %s", last_dump)
-      .u(Counters::kText, nullptr, "frames kept %llu", bc.history_frames, "; ")
-      .u(Counters::kAll, "frames_dropped", "dropped %llu", bc.frames_dropped)
-      .f(Counters::kRunJson, "seconds", nullptr, double(bp.seconds))
-      .u(Counters::kRunJson, "history_bytes", nullptr, bp.history_bytes)
-      .u(Counters::kRunJson, "prefix_bytes", nullptr, bp.prefix_bytes)
-      .b(Counters::kRunJson, "capped", bp.capped);
-  if (c.blackbox_dir) {
-    std::fprintf(stderr, "  black box %s: ", c.blackbox_dir);
-    black_box.writeText(stderr, Counters::kText);
-    std::fputc('\n', stderr);
-    std::fprintf(stderr, "  black box memory: %.1f s of %ux%u frames guaranteed (%.1f MiB history + %.1f MiB prefix%s)\n",
-                 double(bp.seconds), hal.tof_width, hal.tof_height, bp.history_bytes / 1048576.0,
-                 bp.prefix_bytes / 1048576.0, bp.capped ? ", cut to the memory cap" : "");
-  }
-  const rt::health::Supervisor& hs = b->supervisor();
-  const rt::health::HealthCounters& hc = hs.counters();
-  Counters health;
-  health.s(Counters::kAll, "state", "%s", rt::health::stateName(b->lastHealth().state))
-      .u(Counters::kAll, "checks", "checks %llu", hc.checks, "; ")
-      .u(Counters::kAll, "kicks_withheld", "kicks withheld %llu", hc.kicks_withheld)
-      .u(Counters::kAll, "systemd_kicks", "WATCHDOG=1 sent %llu", hc.systemd_kicks)
-      .u(Counters::kAll, "watchdog_kicks", "hardware keepalives %llu", hc.watchdog_kicks)
-      .u(Counters::kAll, "heartbeat_toggles", "heartbeat toggles %llu", hc.heartbeat_toggles)
-      .u(Counters::kAll, "warnings", "warnings %llu", hc.warnings)
-      .u(Counters::kAll, "fatals", "fatals %llu", hc.fatals)
-      .u(Counters::kAll, "output_errors", "output errors %llu", hc.output_errors)
-      .b(Counters::kRunJson, "previous_boot_watchdog_reset", hs.previousBootWasWatchdogReset());
-  std::fputs("  health: ", stderr);
-  health.writeText(stderr, Counters::kText);
-  std::fputc('\n', stderr);
-  if (hs.previousBootWasWatchdogReset()) std::fputs("  health: the previous boot ended in a watchdog reset\n", stderr);
+}
 
-  Json j(stdout);
-  j.beginObject().kv("summary", true).kv("board", board_name).kv("paced", c.paced).kv("frames", k.frames).kv("wall_s", wall);
-  j.kv("sched_fifo", b->realtime().fifo).kv("memory_locked", b->realtime().memory_locked);
-  if (config_path) j.kv("config_source", fw::config::configSourceName(startup->source));
-  j.kv("misses", k.misses).kv("overrun_frames", k.overrun_frames).kv("skipped_periods", k.skipped_periods);
-  j.kv("stage_faults", k.stage_faults).kv("fault_frames", k.fault_frames);
-  j.kv("no_sensor_frame", k.no_frame).kv("records", k.records).kv("records_dropped", k.records_dropped);
-  j.kv("records_written", log ? log->counters().written : uint64_t{0});
-  j.kv("sensor_frames", b->sensorFrames()).kv("sensor_dropped", b->sensorDropped()).kv("hand_frames", b->handFrames());
-  char hash[24];
-  std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(b->resultHash()));
-  j.kv("result_hash", hash).kv("result_frames", b->resultFrames());
-  j.beginObject("memory").kv("width", hal.tof_width).kv("height", hal.tof_height).kv("vm_rss_kb", mem.rss_kb);
-  j.kv("vm_hwm_kb", mem.hwm_kb).endObject();
-  if (c.record_path) recording.writeJson(j, Counters::kRunJson, "recording");
-  const rt::PointBudget& pb = b->app().pointBudget();
-  j.beginObject("point_budget").kv("adaptive", pb.params().adaptive).kv("max", pb.params().max_points);
-  j.kv("min", pb.params().min_points).kv("last", pb.budget()).kv("lowest", pb.lowest());
-  j.kv("lowered", pb.lowered()).kv("raised", pb.raised()).endObject();
-  j.beginArray("stages");
-  for (uint32_t s = 0; s < e.stageCount(); ++s) {
-    const auto& h = e.stageStats(uint8_t(s)).time;
-    j.beginObject().kv("name", e.stageName(uint8_t(s))).kv("budget_us", e.stageBudgetNs(uint8_t(s)) / 1000);
-    j.kv("min_us", h.minNs() / 1e3).kv("median_us", h.quantileNs(0.5) / 1e3).kv("p99_us", h.quantileNs(0.99) / 1e3);
-    j.kv("max_us", h.maxNs() / 1e3).kv("overruns", e.stageStats(uint8_t(s)).overruns);
-    j.kv("faults", e.stageStats(uint8_t(s)).faults).endObject();
+// What the run wrote: the recording, the rendered frames, the black box.
+void addOutputParts(Summary& sum, SummaryText& txt, const RunSetup& s, boards::System& b) {
+  const boards::BoardConfig& c = s.c;
+  const app::Hal& hal = b.board().hal();
+  if (c.record_path) {
+    const fw::rec::RecorderCounters rec = b.recorderCounters();
+    Part& p = sum.add(Part::kObject, "recording");
+    std::snprintf(p.lead, sizeof p.lead, "  recording %s: ", c.record_path);
+    std::snprintf(p.tail, sizeof p.tail, "; replay: backreach replay %s", c.record_path);
+    p.rows.u(R | T, "frames_written", "%llu frames written", rec.frames_written)
+        .u(R | T, "frames_dropped", "%llu dropped (ring full)", rec.frames_dropped)
+        .u(R | T, "frames_refused", "%llu refused (cap)", rec.frames_refused)
+        .scaled(R | T, "bytes", "%.1f MB", rec.bytes_written, 1e-6);
   }
-  j.endArray();
-  histJson(j, "frame_time", e.frameTime());
-  histJson(j, "wake_latency", e.wakeLatency());
-  histJson(j, "sensor_to_publish", e.latency());
-  if (ph) physics.writeJson(j, Counters::kRunJson, "physics");
-  camera_faults.writeJson(j, Counters::kRunJson, "camera_faults");
-  if (b->hasWebcam()) webcam.writeJson(j, Counters::kRunJson, "webcam");
   if (c.video_path || c.snapshot_dir || c.contact_sheet_path || c.display != boards::DisplayOutput::None) {
-    const render::RenderCounters* rcn = b->renderCounters();
-    const uint64_t gl_errors = rcn ? rcn->gl_errors : 0;
-    j.beginObject("render").kv("frames", b->framesRendered()).kv("median_ms", b->renderTime().quantileNs(0.5) / 1e6);
-    j.kv("p99_ms", b->renderTime().quantileNs(0.99) / 1e6).kv("snapshots", b->snapshotsWritten());
-    j.kv("contact_sheet_tiles", b->contactSheetTiles());
-    j.kv("gl_errors", gl_errors).kv("gpu_timeouts", rcn ? rcn->gpu_timeouts : uint64_t{0}).kv("gpu_busy_drops", rcn ? rcn->gpu_busy_drops : uint64_t{0});
-    const app::RenderFaults rf = b->renderFaults();
-    j.kv("render_failures", rf.render_failures).kv("render_timeouts", rf.render_timeouts);
-    j.kv("readback_failures", rf.readback_failures).kv("video_failures", rf.video_failures);
-    j.kv("snapshot_failures", rf.snapshot_failures).endObject();
+    const rt::exec::TimeHistogram& rh = b.renderTime();
+    const render::RenderCounters* rcn = b.renderCounters();
+    const render::RenderCounters none{};
+    const render::RenderCounters& rc = rcn ? *rcn : none;
+    std::snprintf(txt.video, sizeof txt.video, "%s%s", c.video_path ? "; video " : "",
+                  c.video_path ? c.video_path : "");
+    std::snprintf(txt.snapshots, sizeof txt.snapshots, "%s%s", c.snapshot_dir ? " in " : "",
+                  c.snapshot_dir ? c.snapshot_dir : "");
+    Part& p = sum.add(Part::kObject, "render");
+    std::snprintf(p.lead, sizeof p.lead, "  render: ");
+    p.rows.u(R | T, "frames", "%llu frames rendered", b.framesRendered())
+        .f(R | T, "median_ms", "(median %.1f ms", rh.quantileNs(0.5) / 1e6, " ")
+        .f(R | T, "p99_ms", "p99 %.1f ms", rh.quantileNs(0.99) / 1e6)
+        .s(T, nullptr, "%s)", c.video_path || c.snapshot_dir || c.contact_sheet_path ? " incl. readback" : "", "")
+        .u(R | T, "gl_errors", "GL errors %llu", rc.gl_errors)
+        .u(R | T, "gpu_timeouts", "GPU waits timed out %llu", rc.gpu_timeouts)
+        .u(R | T, "gpu_busy_drops", "(frames dropped while the GPU was busy %llu)", rc.gpu_busy_drops, " ")
+        .s(T, nullptr, "%s", txt.video, "")
+        .u(R | T, "snapshots", "%llu snapshots", b.snapshotsWritten(), "; ")
+        .s(T, nullptr, "%s", txt.snapshots, "");
+    const app::RenderFaults rf = b.renderFaults();
+    Part& f = sum.add(Part::kObject, "render");
+    std::snprintf(f.lead, sizeof f.lead, "  render faults: ");
+    f.rows.u(R | T, "render_failures", "%llu frames failed (GL errors or the display's present)", rf.render_failures)
+        .u(R | T, "render_timeouts", "%llu late (bounded waits ran out)", rf.render_timeouts)
+        .u(R | T, "readback_failures", "%llu readbacks", rf.readback_failures, "; ")
+        .u(R | T, "video_failures", "%llu video frames", rf.video_failures)
+        .u(R | T, "snapshot_failures", "%llu snapshots failed", rf.snapshot_failures);
+    if (c.display == boards::DisplayOutput::Kms && rcn) {
+      Part& d = sum.add(Part::kObject, "render");
+      d.json = false;  // the display's counters are the text's only
+      std::snprintf(d.lead, sizeof d.lead, "  display (KMS): ");
+      d.rows.u(T, nullptr, "%llu flips", rc.display.flips)
+          .u(T, nullptr, "%llu flip timeouts", rc.display.flip_timeouts)
+          .u(T, nullptr, "%llu flip errors", rc.display.flip_errors)
+          .u(T, nullptr, "%llu mode-set errors", rc.display.mode_set_errors)
+          .u(T, nullptr, "%llu frames not presented", rc.present_failures);
+    }
+    Part& sheet = sum.add(Part::kObject, "render");
+    sheet.text = c.contact_sheet_path != nullptr;
+    if (c.contact_sheet_path)
+      std::snprintf(sheet.lead, sizeof sheet.lead, "  contact sheet %s: ", c.contact_sheet_path);
+    sheet.rows.u(R | T, "contact_sheet_tiles", "%llu frames", b.contactSheetTiles());
   }
-  if (uvc_cam) uvc.writeJson(j, Counters::kRunJson, "uvc");
-  if (k2_cam) k2.writeJson(j, Counters::kRunJson, "kinect2");
-  if (c.tof == boards::BoardConfig::Tof::Usb) usb.writeJson(j, Counters::kRunJson, "usb");
-  if (c.blackbox_dir) black_box.writeJson(j, Counters::kRunJson, "black_box");
+  if (c.blackbox_dir) {
+    const fw::rec::BlackBoxCounters bc = b.blackBoxCounters();
+    const app::BlackBoxPlan& bp = b.blackBoxPlan();
+    b.lastBlackBoxDump(txt.last_dump, sizeof txt.last_dump);
+    Part& p = sum.add(Part::kObject, "black_box");
+    std::snprintf(p.lead, sizeof p.lead, "  black box %s: ", c.blackbox_dir);
+    p.rows.u(R | T, "triggers", "%llu triggers", bc.triggers)
+        .u(R | T, "coalesced", "(%llu coalesced", bc.coalesced, " ")
+        .u(T, nullptr, "%llu refused)", bc.refused)
+        .u(R | T, "dumps", "%llu dumps", bc.dumps)
+        .s(R | (txt.last_dump[0] ? T : 0), "last_dump", "last %s", txt.last_dump)
+        .u(T, nullptr, "frames kept %llu", bc.history_frames, "; ")
+        .u(R | T, "frames_dropped", "dropped %llu", bc.frames_dropped);
+    Part& m = sum.add(Part::kObject, "black_box");
+    std::snprintf(m.lead, sizeof m.lead, "  black box memory: ");
+    m.rows.f(R | T, "seconds", "%.1f s", double(bp.seconds))
+        .u(T, nullptr, "of %llu", hal.tof_width, " ")
+        .u(T, nullptr, "x%llu frames guaranteed", hal.tof_height, "")
+        .scaled(R | T, "history_bytes", "(%.1f MiB history", bp.history_bytes, 1 / 1048576.0, " ")
+        .scaled(R | T, "prefix_bytes", "+ %.1f MiB prefix", bp.prefix_bytes, 1 / 1048576.0, " ")
+        .s(T, nullptr, "%s)", bp.capped ? ", cut to the memory cap" : "", "")
+        .b(R, "capped", bp.capped);
+  }
+}
+
+// The exit summary: each counter named once, in one table per text line; the text on stderr and the same
+// tables, in the same order, as one JSON object on stdout.
+void reportRun(const RunSetup& s, boards::System& b, double wall) {
+  auto txt = std::make_unique<SummaryText>();
+  Summary sum;
+  addTimingParts(sum, *txt, s, b, wall);
+  addResultParts(sum, *txt, b);
+  addDeviceParts(sum, s, b);
+  addOutputParts(sum, *txt, s, b);
+  // The health last: its JSON object also lists the threads.
+  const rt::health::Supervisor& hs = b.supervisor();
+  const rt::health::HealthCounters& hc = hs.counters();
+  Part& health = sum.add(Part::kObject, "health");
+  health.json = false;  // written below, with the threads
+  std::snprintf(health.lead, sizeof health.lead, "  health: ");
+  health.rows.s(R | T, "state", "%s", rt::health::stateName(b.lastHealth().state))
+      .u(R | T, "checks", "checks %llu", hc.checks, "; ")
+      .u(R | T, "kicks_withheld", "kicks withheld %llu", hc.kicks_withheld)
+      .u(R | T, "systemd_kicks", "WATCHDOG=1 sent %llu", hc.systemd_kicks)
+      .u(R | T, "watchdog_kicks", "hardware keepalives %llu", hc.watchdog_kicks)
+      .u(R | T, "heartbeat_toggles", "heartbeat toggles %llu", hc.heartbeat_toggles)
+      .u(R | T, "warnings", "warnings %llu", hc.warnings)
+      .u(R | T, "fatals", "fatals %llu", hc.fatals)
+      .u(R | T, "output_errors", "output errors %llu", hc.output_errors)
+      .b(R, "previous_boot_watchdog_reset", hs.previousBootWasWatchdogReset());
+
+  sum.writeText(stderr);
+  if (hs.previousBootWasWatchdogReset()) std::fputs("  health: the previous boot ended in a watchdog reset\n", stderr);
+  Json j(stdout);
+  j.beginObject();
+  sum.writeJson(j);
   j.beginObject("health");
-  health.writeJson(j, Counters::kRunJson);
+  health.rows.writeJson(j, R);
   j.beginArray("threads");
   for (uint32_t t = 0; t < hs.threadCount(); ++t) {
     const rt::health::ThreadHealth th = hs.thread(static_cast<rt::health::ThreadId>(t));
@@ -718,22 +903,26 @@ int cmdRun(int argc, char** argv) {
   j.endArray().endObject();
   j.endObject();
   j.line();
+}
 
-  // A maintainer tool that did not do what was asked exits 1: a fixed-length run that ended early (a signal),
-  // or output the run was asked to write that did not reach its file. An endless run (--frames 0) ends on a
-  // signal by design.
+// A maintainer tool that did not do what was asked exits 1: a fixed-length run that ended early (a signal),
+// or output the run was asked to write that did not reach its file. An endless run (--frames 0) ends on a
+// signal by design.
+int runExitCode(const RunSetup& s, boards::System& b) {
   int rc = 0;
-  if (frames > 0 && k.frames < frames) {
+  const uint64_t ran = b.executive().counters().frames;
+  if (s.frames > 0 && ran < s.frames) {
     const int sig = g_stop_signal.load();
-    std::fprintf(stderr, "backreach run: %llu of the %u frames asked for ran (%s)\n", static_cast<unsigned long long>(k.frames),
-                 frames, sig ? strsignal(sig) : "stopped early");
+    std::fprintf(stderr, "backreach run: %llu of the %u frames asked for ran (%s)\n",
+                 static_cast<unsigned long long>(ran), s.frames, sig ? strsignal(sig) : "stopped early");
     rc = 1;
   }
   uint64_t failed_writes = 0;
-  if (log) failed_writes += log->counters().write_errors + log->counters().summary_errors;
-  if (c.record_path) failed_writes += b->recorderCounters().write_errors;
-  if (c.blackbox_dir) failed_writes += b->blackBoxCounters().dump_failures;
-  const app::RenderFaults render_faults = b->renderFaults();
+  if (const fw::log::MissLogWriter* log = b.log())
+    failed_writes += log->counters().write_errors + log->counters().summary_errors;
+  if (s.c.record_path) failed_writes += b.recorderCounters().write_errors;
+  if (s.c.blackbox_dir) failed_writes += b.blackBoxCounters().dump_failures;
+  const app::RenderFaults render_faults = b.renderFaults();
   failed_writes += render_faults.video_failures + render_faults.snapshot_failures;
   if (failed_writes > 0) {
     std::fprintf(stderr, "backreach run: %llu writes failed (deadline log, recording, black box, video or snapshots: see above)\n",
@@ -741,6 +930,30 @@ int cmdRun(int argc, char** argv) {
     rc = 1;
   }
   return rc;
+}
+
+}  // namespace
+
+int cmdRun(int argc, char** argv) {
+  auto s = std::make_unique<RunSetup>();
+  loadRunConfig(argc, argv, *s);
+  const int prc = parseRunOptions(argc, argv, *s);
+  if (prc >= 0) return prc;
+  // [calibration] on_start: the installer's calibration before the game (the game keeps the configured pose).
+  (void)boards::startupCalibration(*s->file, s->c, s->config_path);
+  auto b = std::make_unique<boards::System>();
+  const int src = startBoard(*s, *b);
+  if (src >= 0) return src;
+  double wall = 0;
+  if (watchRun(*s, *b, wall) != fw::Status::Ok) {
+    if (b->renderError()[0])
+      std::fprintf(stderr, "backreach run: %s\n", b->renderError());
+    else
+      std::fprintf(stderr, "backreach run: recording: %s\n", b->recorderError());
+    return 1;
+  }
+  reportRun(*s, *b, wall);
+  return runExitCode(*s, *b);
 }
 
 }  // namespace cli
