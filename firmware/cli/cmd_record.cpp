@@ -41,136 +41,96 @@ const char* const kUsage =
 
 }  // namespace
 
-int cmdRecord(int argc, char** argv) {
-  Args a("record", argc, argv);
-  rt::PipelineParams p;
-  p.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
-  CommonOptions opt;
-  opt.accepts = CommonOptions::kFrames | CommonOptions::kSeed | CommonOptions::kPaced;
-  opt.frames = drv::sim::SimTofCamera::kLoopFrames;
+namespace {
+
+// The command's own options (the frame count, seed and pacing are the common ones).
+struct RecordOptions {
+  CommonOptions common;
   uint32_t level = 1, slots = 8, max_mb = 1024, rotate = 0, bb_post = 22;
   float bb_seconds = 4.0f, miss_ms = 45.0f;
   const char* out = nullptr;
   const char* bb_dir = nullptr;
-  const int prc = parseOptions(a, opt, &p, kUsage, [&](const char* o) {
+};
+
+// -1 when the recording may start, else the exit status (0 after --help, 2 on a usage error).
+int parseRecordOptions(Args& a, RecordOptions& o, rt::PipelineParams& p) {
+  o.common.accepts = CommonOptions::kFrames | CommonOptions::kSeed | CommonOptions::kPaced;
+  o.common.frames = drv::sim::SimTofCamera::kLoopFrames;
+  const int prc = parseOptions(a, o.common, &p, kUsage, [&](const char* opt) {
     bool ok = true;
-    if (!std::strcmp(o, "--out")) ok = a.str(o, out);
-    else if (!std::strcmp(o, "--level")) ok = a.u32(o, level, 0, 9);
-    else if (!std::strcmp(o, "--slots")) ok = a.u32(o, slots, 1, 256);
-    else if (!std::strcmp(o, "--max-mb")) ok = a.u32(o, max_mb, 2, 1'000'000);
-    else if (!std::strcmp(o, "--rotate")) ok = a.u32(o, rotate, 2, 1000);
-    else if (!std::strcmp(o, "--black-box")) ok = a.str(o, bb_dir);
-    else if (!std::strcmp(o, "--bb-seconds")) ok = a.f32(o, bb_seconds, 0.1f, 600.0f);
-    else if (!std::strcmp(o, "--bb-post")) ok = a.u32(o, bb_post, 0, 100'000);
-    else if (!std::strcmp(o, "--miss-ms")) ok = a.f32(o, miss_ms, 0.0f, 10'000.0f);
-    else return 0;
+    if (!std::strcmp(opt, "--out"))
+      ok = a.str(opt, o.out);
+    else if (!std::strcmp(opt, "--level"))
+      ok = a.u32(opt, o.level, 0, 9);
+    else if (!std::strcmp(opt, "--slots"))
+      ok = a.u32(opt, o.slots, 1, 256);
+    else if (!std::strcmp(opt, "--max-mb"))
+      ok = a.u32(opt, o.max_mb, 2, 1'000'000);
+    else if (!std::strcmp(opt, "--rotate"))
+      ok = a.u32(opt, o.rotate, 2, 1000);
+    else if (!std::strcmp(opt, "--black-box"))
+      ok = a.str(opt, o.bb_dir);
+    else if (!std::strcmp(opt, "--bb-seconds"))
+      ok = a.f32(opt, o.bb_seconds, 0.1f, 600.0f);
+    else if (!std::strcmp(opt, "--bb-post"))
+      ok = a.u32(opt, o.bb_post, 0, 100'000);
+    else if (!std::strcmp(opt, "--miss-ms"))
+      ok = a.f32(opt, o.miss_ms, 0.0f, 10'000.0f);
+    else
+      return 0;
     return ok ? 1 : -1;
   });
   if (prc >= 0) return prc;
-  const uint32_t frames = opt.frames;
-  const bool paced = opt.paced;
-  if (!out) return a.fail("--out FILE is required (see backreach record --help)"), 2;
+  if (!o.out) return a.fail("--out FILE is required (see backreach record --help)"), 2;
+  return -1;
+}
 
-  FramePacer pacer(paced);
-  drv::PosixClock& wall = pacer.wall();
-  hal::Clock& cam_clock = pacer.cameraClock();
-  // Start-up: every large buffer is reserved here, before the first frame.
-  SimRig rig;
-  if (const int rc = rig.start(a, opt.seed, pacer, p)) return rc;
-  drv::sim::SimTofCamera* cam = rig.cam.get();
-  hal::TofFrame* frame = rig.frame.get();
-  rt::Pipeline* pipeline = rig.pipeline.get();
-
+// The recorder and, with --black-box, the black box, started on the camera's stream. false: reported.
+bool startWriters(const RecordOptions& o, const hal::TofDeviceInfo& info, const rt::PipelineParams& p,
+                  std::unique_ptr<fw::rec::Recorder>& rec, std::unique_ptr<fw::rec::BlackBox>& bb) {
   fw::rec::RecorderConfig rc;
-  rc.slots = slots;
-  rc.level = int(level);
-  rc.max_bytes = uint64_t{max_mb} << 20;
-  if (rotate) rc.on_cap = fw::rec::CapPolicy::Rotate, rc.max_files = rotate;
-  auto rec = std::make_unique<fw::rec::Recorder>(rc);
-  std::unique_ptr<fw::rec::BlackBox> bb;
+  rc.slots = o.slots;
+  rc.level = int(o.level);
+  rc.max_bytes = uint64_t{o.max_mb} << 20;
+  if (o.rotate) rc.on_cap = fw::rec::CapPolicy::Rotate, rc.max_files = o.rotate;
+  rec = std::make_unique<fw::rec::Recorder>(rc);
   fw::ErrorText err;
-  if (rec->start(out, cam->info(), p, &err) != fw::Status::Ok) {
+  if (rec->start(o.out, info, p, &err) != fw::Status::Ok) {
     std::fprintf(stderr, "backreach record: %s\n", err.text);
-    return 1;
+    return false;
   }
-  if (bb_dir) {
-    fw::rec::BlackBoxConfig bc;
-    bc.slots = slots;
-    bc.seconds = bb_seconds;
-    bc.post_frames = bb_post;
-    bc.prefix_frames = p.background ? p.background_frames : 0;
-    bc.level = int(level);
-    bb = std::make_unique<fw::rec::BlackBox>(bc);
-    if (bb->start(bb_dir, cam->info(), p, &err) != fw::Status::Ok) {
-      std::fprintf(stderr, "backreach record: %s\n", err.text);
-      return 1;
-    }
+  if (!o.bb_dir) return true;
+  fw::rec::BlackBoxConfig bc;
+  bc.slots = o.slots;
+  bc.seconds = o.bb_seconds;
+  bc.post_frames = o.bb_post;
+  bc.prefix_frames = p.background ? p.background_frames : 0;
+  bc.level = int(o.level);
+  bb = std::make_unique<fw::rec::BlackBox>(bc);
+  if (bb->start(o.bb_dir, info, p, &err) != fw::Status::Ok) {
+    std::fprintf(stderr, "backreach record: %s\n", err.text);
+    return false;
   }
-  if (cam->startStream() != fw::Status::Ok) return a.fail("simulated camera failed to start"), 1;
+  return true;
+}
 
+// What the frames of a recording came to.
+struct RecordTally {
   rt::ResultHash hash;
   uint32_t hands = 0, lost = 0, misses = 0, waits = 0, camera_misses = 0;
-  rt::TrackState prev = rt::TrackState::NoHand;
-  const int64_t t_start = wall.nowNs();
-  auto feed = [&](auto& sink, const hal::TofFrameView& v, int64_t t) {
-    // Unpaced, the tool is not an RT thread: it waits for a free slot so that the recording is complete.
-    // Paced, it feeds like the firmware's I/O side: a full ring drops the frame (counted).
-    while (!paced && sink.queued() >= slots) {
-      ++waits;
-      std::this_thread::sleep_for(std::chrono::microseconds(500));
-    }
-    (void)sink.push(v, t);
-  };
-  for (uint32_t i = 0; i < frames; ++i) {
-    const fw::Status s = pacer.next(i, *cam, *frame);
-    if (s != fw::Status::Ok) {
-      std::fprintf(stderr, "backreach record: frame %u: camera: %s\n", i, fw::statusName(s));
-      ++camera_misses;
-      continue;
-    }
-    // The I/O side's hand-off: the recorder (and black box) get the frame before the pipeline does.
-    const int64_t t_rx = cam_clock.nowNs();
-    feed(*rec, frame->view(), t_rx);
-    if (bb) feed(*bb, frame->view(), t_rx);
-    rt::FrameResult r;
-    if (pipeline->processFrame(frame->view(), r) != fw::Status::Ok) {
-      std::fprintf(stderr, "backreach record: frame %u: pipeline rejected the frame\n", i);
-      return 1;
-    }
-    hash.add(r);
-    hands += r.hand;
-    int64_t total_ns = 0;
-    for (int64_t t : r.stage_ns) total_ns += t;
-    if (bb) {
-      if (r.state == rt::TrackState::Lost && prev != rt::TrackState::Lost) {
-        ++lost;
-        (void)bb->trigger(fw::rec::MarkReason::TrackingLost, r.seq, r.t_capture_ns);
-      } else if (double(total_ns) * 1e-6 > double(miss_ms)) {
-        ++misses;
-        (void)bb->trigger(fw::rec::MarkReason::DeadlineMiss, r.seq, r.t_capture_ns);
-      }
-    }
-    prev = r.state;
-    if ((i + 1) % 100 == 0 || i + 1 == frames)
-      std::fprintf(stderr, "\rbackreach record: frame %u/%u, %" PRIu64 " bytes   ", i + 1, frames,
-                   rec->counters().bytes_written);
-  }
-  std::fputc('\n', stderr);
-  const fw::Status rs = rec->stop(&err);
-  if (rs != fw::Status::Ok) std::fprintf(stderr, "backreach record: %s\n", err.text);
-  fw::ErrorText berr;
-  const fw::Status bs = bb ? bb->stop(&berr) : fw::Status::Ok;
-  if (bs != fw::Status::Ok) std::fprintf(stderr, "backreach record: black box: %s\n", berr.text);
-  const double wall_s = double(wall.nowNs() - t_start) * 1e-9;
-  const fw::rec::RecorderCounters k = rec->counters();
+};
+
+// The summary: one JSON line on stdout, one text line on stderr.
+void writeRecordSummary(const RecordOptions& o, const RecordTally& t, const fw::rec::RecorderCounters& k,
+                        const fw::rec::BlackBox* bb, double wall_s) {
   char hx[24];
-  std::snprintf(hx, sizeof hx, "%016" PRIx64, hash.value());
+  std::snprintf(hx, sizeof hx, "%016" PRIx64, t.hash.value());
   Json j(stdout);
   j.beginObject();
   j.beginObject("summary");
-  j.kv("file", out);
-  j.kv("frames", frames);
-  j.kv("frames_with_hand", hands);
+  j.kv("file", o.out);
+  j.kv("frames", o.common.frames);
+  j.kv("frames_with_hand", t.hands);
   j.kv("result_hash", hx);
   j.kv("frames_written", k.frames_written);
   j.kv("frames_dropped", k.frames_dropped);
@@ -180,13 +140,13 @@ int cmdRecord(int argc, char** argv) {
   j.kv("capped", k.capped);
   j.kv("bytes_per_frame", k.frames_written ? double(k.bytes_written) / double(k.frames_written) : 0.0);
   j.kv("compression_ratio", k.raw_bytes ? double(k.bytes_written) / double(k.raw_bytes) : 0.0);
-  j.kv("writer_waits", waits);
+  j.kv("writer_waits", t.waits);
   if (bb) {
     const fw::rec::BlackBoxCounters b = bb->counters();
     j.beginObject("black_box");
     j.kv("triggers", b.triggers);
-    j.kv("tracking_lost", lost);
-    j.kv("deadline_misses", misses);
+    j.kv("tracking_lost", t.lost);
+    j.kv("deadline_misses", t.misses);
     j.kv("coalesced", b.coalesced);
     j.kv("refused", b.refused);
     j.kv("dumps", b.dumps);
@@ -198,13 +158,95 @@ int cmdRecord(int argc, char** argv) {
   j.endObject();
   j.endObject();
   j.line();
-  std::fprintf(stderr, "record: %" PRIu64 " frames, %" PRIu64 " bytes (%.0f per frame, %.1f%% of raw), result hash %s\n",
-               k.frames_written, k.bytes_written,
-               k.frames_written ? double(k.bytes_written) / double(k.frames_written) : 0.0,
-               k.raw_bytes ? 100.0 * double(k.bytes_written) / double(k.raw_bytes) : 0.0, hx);
-  if (camera_misses) {
+  std::fprintf(
+      stderr, "record: %" PRIu64 " frames, %" PRIu64 " bytes (%.0f per frame, %.1f%% of raw), result hash %s\n",
+      k.frames_written, k.bytes_written, k.frames_written ? double(k.bytes_written) / double(k.frames_written) : 0.0,
+      k.raw_bytes ? 100.0 * double(k.bytes_written) / double(k.raw_bytes) : 0.0, hx);
+}
+
+}  // namespace
+
+int cmdRecord(int argc, char** argv) {
+  Args a("record", argc, argv);
+  rt::PipelineParams p;
+  p.amplitude_min = drv::sim::kRecommendedAmplitudeThreshold;
+  RecordOptions o;
+  if (const int prc = parseRecordOptions(a, o, p); prc >= 0) return prc;
+  const uint32_t frames = o.common.frames;
+  const bool paced = o.common.paced;
+  const uint32_t slots = o.slots;
+
+  FramePacer pacer(paced);
+  drv::PosixClock& wall = pacer.wall();
+  hal::Clock& cam_clock = pacer.cameraClock();
+  // Start-up: every large buffer is reserved here, before the first frame.
+  SimRig rig;
+  if (const int rc = rig.start(a, o.common.seed, pacer, p)) return rc;
+  drv::sim::SimTofCamera* cam = rig.cam.get();
+  hal::TofFrame* frame = rig.frame.get();
+  rt::Pipeline* pipeline = rig.pipeline.get();
+  std::unique_ptr<fw::rec::Recorder> rec;
+  std::unique_ptr<fw::rec::BlackBox> bb;
+  if (!startWriters(o, cam->info(), p, rec, bb)) return 1;
+  if (cam->startStream() != fw::Status::Ok) return a.fail("simulated camera failed to start"), 1;
+
+  RecordTally t;
+  rt::TrackState prev = rt::TrackState::NoHand;
+  const int64_t t_start = wall.nowNs();
+  auto feed = [&](auto& sink, const hal::TofFrameView& v, int64_t ts) {
+    // Unpaced, the tool is not an RT thread: it waits for a free slot so that the recording is complete.
+    // Paced, it feeds like the firmware's I/O side: a full ring drops the frame (counted).
+    while (!paced && sink.queued() >= slots) {
+      ++t.waits;
+      std::this_thread::sleep_for(std::chrono::microseconds(500));
+    }
+    (void)sink.push(v, ts);
+  };
+  for (uint32_t i = 0; i < frames; ++i) {
+    const fw::Status s = pacer.next(i, *cam, *frame);
+    if (s != fw::Status::Ok) {
+      std::fprintf(stderr, "backreach record: frame %u: camera: %s\n", i, fw::statusName(s));
+      ++t.camera_misses;
+      continue;
+    }
+    // The I/O side's hand-off: the recorder (and black box) get the frame before the pipeline does.
+    const int64_t t_rx = cam_clock.nowNs();
+    feed(*rec, frame->view(), t_rx);
+    if (bb) feed(*bb, frame->view(), t_rx);
+    rt::FrameResult r;
+    if (pipeline->processFrame(frame->view(), r) != fw::Status::Ok) {
+      std::fprintf(stderr, "backreach record: frame %u: pipeline rejected the frame\n", i);
+      return 1;
+    }
+    t.hash.add(r);
+    t.hands += r.hand;
+    int64_t total_ns = 0;
+    for (int64_t ns : r.stage_ns) total_ns += ns;
+    if (bb) {
+      if (r.state == rt::TrackState::Lost && prev != rt::TrackState::Lost) {
+        ++t.lost;
+        (void)bb->trigger(fw::rec::MarkReason::TrackingLost, r.seq, r.t_capture_ns);
+      } else if (double(total_ns) * 1e-6 > double(o.miss_ms)) {
+        ++t.misses;
+        (void)bb->trigger(fw::rec::MarkReason::DeadlineMiss, r.seq, r.t_capture_ns);
+      }
+    }
+    prev = r.state;
+    if ((i + 1) % 100 == 0 || i + 1 == frames)
+      std::fprintf(stderr, "\rbackreach record: frame %u/%u, %" PRIu64 " bytes   ", i + 1, frames,
+                   rec->counters().bytes_written);
+  }
+  std::fputc('\n', stderr);
+  fw::ErrorText err;
+  const fw::Status rs = rec->stop(&err);
+  if (rs != fw::Status::Ok) std::fprintf(stderr, "backreach record: %s\n", err.text);
+  fw::ErrorText berr;
+  const fw::Status bs = bb ? bb->stop(&berr) : fw::Status::Ok;
+  if (bs != fw::Status::Ok) std::fprintf(stderr, "backreach record: black box: %s\n", berr.text);
+  writeRecordSummary(o, t, rec->counters(), bb.get(), double(wall.nowNs() - t_start) * 1e-9);
+  if (t.camera_misses) {
     std::fprintf(stderr, "backreach record: %u of %u frames not delivered by the camera: the recording lacks them\n",
-                 camera_misses, frames);
+                 t.camera_misses, frames);
     return 1;
   }
   return (rs == fw::Status::Ok && bs == fw::Status::Ok) ? 0 : 1;
