@@ -38,6 +38,7 @@ add_subdirectory(drivers/linux)
 add_subdirectory(firmware/boards)
 add_subdirectory(firmware/log)
 add_subdirectory(firmware/app)
+add_subdirectory(firmware/cli)  # the command-line tool end to end
 add_subdirectory(firmware/record)
 add_subdirectory(firmware/calib)
 add_subdirectory(firmware/config)  # the configuration file
@@ -52,14 +53,6 @@ set_tests_properties(layers PROPERTIES TIMEOUT 60 LABELS unit)
 add_test(NAME format COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/format/format_test.sh ${CMAKE_SOURCE_DIR})
 set_tests_properties(format PROPERTIES TIMEOUT 120 LABELS unit SKIP_RETURN_CODE 77)
 
-# The command-line tool end to end (through qemu for the arm64 build).
-add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:backreach> ${BACKREACH_DATA_DIR}
-                          ${CMAKE_CROSSCOMPILING_EMULATOR})
-set_tests_properties(cli PROPERTIES TIMEOUT 600 LABELS cli)
-# Every command driven into a failure: exit 1 (2 for usage), the reason on stderr.
-add_test(NAME cli_exit COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_exit_test.sh $<TARGET_FILE:backreach>
-                               ${CMAKE_CROSSCOMPILING_EMULATOR})
-set_tests_properties(cli_exit PROPERTIES TIMEOUT 120 LABELS cli)
 
 # Benchmarks (Google Benchmark; nanoflann is a benchmark-only dependency, the reference k-d tree).
 if(BACKREACH_BENCHMARKS)

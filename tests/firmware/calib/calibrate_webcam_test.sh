@@ -9,7 +9,7 @@
 # Usage: calibrate_webcam_test.sh BACKREACH DATA_DIR [EMULATOR...]
 set -u
 bin="$1"; data="$2"; shift 2
-source "$(dirname "$0")/../../cli_lib.sh" "$bin" "$@"
+source "$(dirname "$0")/../cli/cli_lib.sh" "$bin" "$@"
 face="$data/faces/pgm/2008_002506.pgm"
 [ -r "$face" ] || { echo "skipped: no $face (the data set's faces)"; exit 77; }
 here="$(dirname "$0")"

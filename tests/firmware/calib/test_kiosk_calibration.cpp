@@ -26,7 +26,7 @@
 #include "firmware/cli/commands.hpp"
 #include "firmware/config/config_file.hpp"
 #include "firmware/config/last_good.hpp"
-#include "tests/cli_capture.hpp"
+#include "tests/firmware/cli/cli_capture.hpp"
 #include "tests/drivers/uvc_depth/fake_uvc.hpp"
 
 namespace {

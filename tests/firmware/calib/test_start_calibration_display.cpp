@@ -22,7 +22,7 @@
 #include "firmware/config/config_file.hpp"
 #include "firmware/config/last_good.hpp"
 #include "render/egl_headless.hpp"
-#include "tests/cli_capture.hpp"
+#include "tests/firmware/cli/cli_capture.hpp"
 
 namespace {
 
