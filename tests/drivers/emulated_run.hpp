@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "firmware/cli/commands.hpp"
-#include "tests/cli_capture.hpp"
+#include "tests/firmware/cli/cli_capture.hpp"
 
 namespace emutest {
 
