@@ -97,24 +97,15 @@ int cmdCalibrateWebcam(int argc, char** argv) {
   const int prc = parseOptions(a, opt, nullptr, kUsage, [&](const char* o) {
     bool ok = true;
     if (!std::strcmp(o, "--webcam")) return 1;
-    if (!std::strcmp(o, "--out"))
-      ok = a.str(o, out_path);
-    else if (!std::strcmp(o, "--yes"))
-      yes = true;
-    else if (!std::strcmp(o, "--stations"))
-      ok = a.str(o, stations_arg);
-    else if (!std::strcmp(o, "--readings"))
-      ok = a.u32(o, per_station, 1, 10'000);
-    else if (!std::strcmp(o, "--device"))
-      ok = a.str(o, device);
-    else if (!std::strcmp(o, "--frames"))
-      ok = a.str(o, frames_dir);
-    else if (!std::strcmp(o, "--timeout"))
-      ok = a.f32(o, timeout_s, 1.0f, 600.0f);
-    else if (!std::strcmp(o, "--no-rotation"))
-      wp.fit_rotation = false;
-    else
-      return 0;
+    if (!std::strcmp(o, "--out")) ok = a.str(o, out_path);
+    else if (!std::strcmp(o, "--yes")) yes = true;
+    else if (!std::strcmp(o, "--stations")) ok = a.str(o, stations_arg);
+    else if (!std::strcmp(o, "--readings")) ok = a.u32(o, per_station, 1, 10'000);
+    else if (!std::strcmp(o, "--device")) ok = a.str(o, device);
+    else if (!std::strcmp(o, "--frames")) ok = a.str(o, frames_dir);
+    else if (!std::strcmp(o, "--timeout")) ok = a.f32(o, timeout_s, 1.0f, 600.0f);
+    else if (!std::strcmp(o, "--no-rotation")) wp.fit_rotation = false;
+    else return 0;
     return ok ? 1 : -1;
   });
   if (prc >= 0) return prc;
@@ -154,10 +145,8 @@ int cmdCalibrateWebcam(int argc, char** argv) {
   }
   char default_out[600];
   if (out_path == nullptr) {
-    if (config_path != nullptr)
-      std::snprintf(default_out, sizeof default_out, "%s.calibrated", config_path);
-    else
-      std::snprintf(default_out, sizeof default_out, "backreach-calibrated.toml");
+    if (config_path != nullptr) std::snprintf(default_out, sizeof default_out, "%s.calibrated", config_path);
+    else std::snprintf(default_out, sizeof default_out, "backreach-calibrated.toml");
     out_path = default_out;
   }
   if (sameFile(out_path, config_path))
@@ -306,10 +295,8 @@ int cmdCalibrateWebcam(int argc, char** argv) {
   const bool written = fw::config::writeConfigAtomically(
       *conf, out_path, "Written by backreach calibrate --webcam (the webcam's pose from head readings at stations).",
       werr, sizeof werr);
-  if (!written)
-    std::fprintf(stderr, "backreach calibrate: %s\n", werr);
-  else if (!quiet)
-    std::fprintf(stderr, "calibrate: wrote %s\n", out_path);
+  if (!written) std::fprintf(stderr, "backreach calibrate: %s\n", werr);
+  else if (!quiet) std::fprintf(stderr, "calibrate: wrote %s\n", out_path);
   j.beginObject().kv("ok", written).kv("stations", fit.stations).kv("readings", fit.readings);
   j.kv("rms_mm", double(fit.rms_m) * 1e3).kv("worst_mm", double(fit.worst_m) * 1e3).kv("scale", fit.scale);
   j.kv("full_rotation", fit.full_rotation);

@@ -75,7 +75,7 @@ enum : uint8_t {
   kVcErrorCode = 0x02,
 };
 // The SR300/SR305's depth GUID ("INVZ"), which uvcvideo reports as V4L2_PIX_FMT_Z16.
-constexpr uint8_t kGuidInvz[16] = {'I', 'N', 'V', 'Z', 0x90, 0x2d, 0x58, 0x4a,
+constexpr uint8_t kGuidInvz[16] = {'I',  'N',  'V',  'Z',  0x90, 0x2d, 0x58, 0x4a,
                                    0x92, 0x0b, 0x77, 0x3f, 0x1f, 0x2c, 0x55, 0x6b};
 
 struct Bytes {
@@ -99,8 +99,8 @@ std::vector<uint8_t> configuration(bool high_speed, uint16_t w, uint16_t h) {
       c.u8(0), c.u8(0);
   const size_t vc = c.b.size();
   c.u8(13), c.u8(kCsInterface), c.u8(kVcHeader), c.u16(0x0100), c.u16(0), c.u32(48000000), c.u8(1), c.u8(kVsIntf);
-  c.u8(18), c.u8(kCsInterface), c.u8(kVcInputTerminal), c.u8(1), c.u16(0x0201), c.u8(0), c.u8(0), c.u16(0),
-      c.u16(0), c.u16(0), c.u8(3), c.u8(0), c.u8(0), c.u8(0);
+  c.u8(18), c.u8(kCsInterface), c.u8(kVcInputTerminal), c.u8(1), c.u16(0x0201), c.u8(0), c.u8(0), c.u16(0), c.u16(0),
+      c.u16(0), c.u8(3), c.u8(0), c.u8(0), c.u8(0);
   c.u8(9), c.u8(kCsInterface), c.u8(kVcOutputTerminal), c.u8(2), c.u16(0x0101), c.u8(0), c.u8(1), c.u8(0);
   c.set16(vc + 5, static_cast<uint32_t>(c.b.size() - vc));
   // VideoStreaming: alternate setting 0 carries the bulk endpoint; input header, format, frame.
@@ -156,7 +156,6 @@ std::vector<uint8_t> loadPgm(const char* path, uint16_t* w, uint16_t* h) {
   std::fclose(f);
   return out;
 }
-
 
 struct Device {
   uint16_t width = 0, height = 0;
@@ -271,7 +270,8 @@ struct Answer {
 
 Answer control(Device& d, const uint8_t* setup, const uint8_t* out, size_t out_n) {
   const uint8_t type = setup[0], req = setup[1];
-  const uint16_t value = static_cast<uint16_t>(setup[2] | setup[3] << 8), index = static_cast<uint16_t>(setup[4] | setup[5] << 8),
+  const uint16_t value = static_cast<uint16_t>(setup[2] | setup[3] << 8),
+                 index = static_cast<uint16_t>(setup[4] | setup[5] << 8),
                  length = static_cast<uint16_t>(setup[6] | setup[7] << 8);
   Answer a;
   auto give = [&](const uint8_t* p, size_t n) {
@@ -338,12 +338,11 @@ Answer control(Device& d, const uint8_t* setup, const uint8_t* out, size_t out_n
         break;
       }
       case USB_REQ_CLEAR_FEATURE:
-        if ((type & USB_RECIP_MASK) == USB_RECIP_ENDPOINT && (index & 0xff) == kEpIn) stopStream(d, "endpoint halt cleared");
+        if ((type & USB_RECIP_MASK) == USB_RECIP_ENDPOINT && (index & 0xff) == kEpIn)
+          stopStream(d, "endpoint halt cleared");
         break;
-      case USB_REQ_SET_FEATURE:
-        break;
-      default:
-        a.stall = true;
+      case USB_REQ_SET_FEATURE: break;
+      default: a.stall = true;
     }
     return a;
   }
@@ -381,8 +380,7 @@ Answer control(Device& d, const uint8_t* setup, const uint8_t* out, size_t out_n
       give(&info, 1);
       break;
     }
-    default:
-      a.stall = true;
+    default: a.stall = true;
   }
   return a;
 }
@@ -420,7 +418,8 @@ bool serve(Device& d) {
   for (;;) {
     int timeout_ms = -1;
     if (d.streaming && !d.bulk.empty()) {
-      const auto wait = std::chrono::duration_cast<std::chrono::milliseconds>(d.next_frame - std::chrono::steady_clock::now());
+      const auto wait =
+          std::chrono::duration_cast<std::chrono::milliseconds>(d.next_frame - std::chrono::steady_clock::now());
       timeout_ms = wait.count() < 0 ? 0 : static_cast<int>(wait.count()) + 1;
     }
     pollfd p{d.sock, POLLIN, 0};
@@ -493,14 +492,16 @@ int main(int argc, char** argv) {
   normalise(*d, d->probe);
   d->payloads = payloadSizes(d->frames[0].size());
   int sv[2];
-  if (socketpair(AF_UNIX, SOCK_STREAM, 0, sv) != 0) return std::fprintf(stderr, "uvc-camera: socketpair: %s\n", std::strerror(errno)), 1;
+  if (socketpair(AF_UNIX, SOCK_STREAM, 0, sv) != 0)
+    return std::fprintf(stderr, "uvc-camera: socketpair: %s\n", std::strerror(errno)), 1;
   d->sock = sv[0];
   // Attach the other end to the first free high-speed port: "port sockfd devid speed" (USB_SPEED_HIGH = 3).
   const std::string attach = vhci + "/attach";
   int port = -1;
   for (int p = 0; p < 8 && port < 0; ++p) {
     const int fd = open(attach.c_str(), O_WRONLY);
-    if (fd < 0) return std::fprintf(stderr, "uvc-camera: %s: %s (vhci_hcd loaded?)\n", attach.c_str(), std::strerror(errno)), 1;
+    if (fd < 0)
+      return std::fprintf(stderr, "uvc-camera: %s: %s (vhci_hcd loaded?)\n", attach.c_str(), std::strerror(errno)), 1;
     char line[64];
     const int n = std::snprintf(line, sizeof line, "%d %d %u %d", p, sv[1], (1u << 16) | 2u, 3);
     if (write(fd, line, static_cast<size_t>(n)) == n) port = p;
@@ -508,8 +509,9 @@ int main(int argc, char** argv) {
   }
   if (port < 0) return std::fprintf(stderr, "uvc-camera: no free high-speed port on %s\n", vhci.c_str()), 1;
   close(sv[1]);  // the kernel holds its own reference
-  std::printf("uvc-camera: %04x:%04x attached to %s port %d: %ux%u Z16 (INVZ) at 30 fps, %zu frames, %zu-byte payloads\n",
-              kVid, kPid, vhci.c_str(), port, d->width, d->height, d->frames.size(), size_t{kMaxPayload});
+  std::printf(
+      "uvc-camera: %04x:%04x attached to %s port %d: %ux%u Z16 (INVZ) at 30 fps, %zu frames, %zu-byte payloads\n", kVid,
+      kPid, vhci.c_str(), port, d->width, d->height, d->frames.size(), size_t{kMaxPayload});
   if (ready) {
     if (FILE* f = std::fopen(ready, "w")) std::fclose(f);
   }

@@ -255,8 +255,7 @@ bool UsbfsEmulator::handleIoctl(UMockdevIoctlClient* client) {
       umockdev_ioctl_client_complete(client, 0, 0);
       return true;
     }
-    default:
-      return false;  // unknown to this device: umockdev answers ENOTTY
+    default: return false;  // unknown to this device: umockdev answers ENOTTY
   }
 }
 

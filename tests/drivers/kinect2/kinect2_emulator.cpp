@@ -50,7 +50,9 @@ void sysfsRecord(uint16_t pid, char* out, std::size_t cap) {
                 pid & 0xff, pid >> 8);
 }
 
-uint32_t rd32(const uint8_t* p) { return p[0] | (uint32_t{p[1]} << 8) | (uint32_t{p[2]} << 16) | (uint32_t{p[3]} << 24); }
+uint32_t rd32(const uint8_t* p) {
+  return p[0] | (uint32_t{p[1]} << 8) | (uint32_t{p[2]} << 16) | (uint32_t{p[3]} << 24);
+}
 
 }  // namespace
 
@@ -262,11 +264,8 @@ void Kinect2Emulator::handleCommand(const uint8_t* d, std::size_t n) {
         streaming_ = false;
       }
       break;
-    case k2::kCmdStop:
-      streaming_ = false;
-      break;
-    default:
-      break;
+    case k2::kCmdStop: streaming_ = false; break;
+    default: break;
   }
   if (ans.size() > max_answer) ans.resize(max_answer);
   if (!ans.empty()) answers_.push_back(std::move(ans));

@@ -39,10 +39,10 @@ struct Kinect2EmulatorStats {
   uint64_t unplugged_reaps = 0;  //!< reaps that told the driver the device is gone (an URB ended -ESHUTDOWN, or ENODEV)
   uint8_t depth_alt = 0;
   // The USB 3 link settings (default control pipe) since the last reset or replug.
-  uint64_t controls = 0;              //!< control requests answered
-  int32_t isoch_delay_ns = -1;        //!< SET_ISOCH_DELAY's value (-1: not set)
+  uint64_t controls = 0;        //!< control requests answered
+  int32_t isoch_delay_ns = -1;  //!< SET_ISOCH_DELAY's value (-1: not set)
   bool u1_enabled = false, u2_enabled = false;
-  uint64_t link_missing = 0;          //!< stream starts refused: the link settings were not all made
+  uint64_t link_missing = 0;  //!< stream starts refused: the link settings were not all made
 };
 
 // unplug(), replug(), stall() and unplugAndRemove() / replugAndAdd() (the uevents only: the sysfs record

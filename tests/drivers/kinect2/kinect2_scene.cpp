@@ -33,7 +33,8 @@ Rays makeRays(const DepthParams& cam) {
   r.xu.resize(kPixels);
   r.yu.resize(kPixels);
   for (int row = 0; row < kHeight; ++row)
-    for (int col = 0; col < kWidth; ++col) undistortPixel(cam, col, row, r.xu[row * kWidth + col], r.yu[row * kWidth + col]);
+    for (int col = 0; col < kWidth; ++col)
+      undistortPixel(cam, col, row, r.xu[row * kWidth + col], r.yu[row * kWidth + col]);
   return r;
 }
 
@@ -95,7 +96,7 @@ Scene makeTestScene(const Rays& rays) {
           }
         }
       }
-      if (col < kWidth / 4) z = 3000.0;  // far wall, beyond the 0.5-2 m band
+      if (col < kWidth / 4) z = 3000.0;                                     // far wall, beyond the 0.5-2 m band
       if (col >= 300 && col < 330 && row >= 100 && row < 130) refl = 0.0f;  // black patch
       if (col >= 400 && col < 420 && row >= 300 && row < 320) s.saturate[i] = 1;
       s.depth_mm[i] = static_cast<float>(z);

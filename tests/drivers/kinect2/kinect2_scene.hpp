@@ -44,7 +44,7 @@ struct SensorModel {
   uint32_t seed = 1;
 };
 //! Raw frame (kinect2::kFrameBytes) of `scene` as the sensor with `p0_answer` would send it.
-std::vector<uint8_t> renderRaw(const Scene& scene, const Rays& rays,
-                               const std::vector<uint8_t>& p0_answer, const SensorModel& model);
+std::vector<uint8_t> renderRaw(const Scene& scene, const Rays& rays, const std::vector<uint8_t>& p0_answer,
+                               const SensorModel& model);
 
 }  // namespace kinect2_test

@@ -35,8 +35,8 @@ namespace kinect2_oracle {
 
 bool available() { return true; }
 
-bool decode(const uint8_t* p0_answer, std::size_t p0_len, const float* xtable, const float* ztable,
-            const int16_t* lut, const uint8_t* raw, std::size_t raw_len, float* depth_mm, float* ir) {
+bool decode(const uint8_t* p0_answer, std::size_t p0_len, const float* xtable, const float* ztable, const int16_t* lut,
+            const uint8_t* raw, std::size_t raw_len, float* depth_mm, float* ir) {
   libfreenect2::CpuDepthPacketProcessor proc;
   libfreenect2::DepthPacketProcessor::Config cfg;
   cfg.EnableBilateralFilter = false;

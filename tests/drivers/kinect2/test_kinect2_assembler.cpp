@@ -29,8 +29,8 @@ std::vector<uint8_t> randomFrame(uint32_t seed) {
 }
 
 // Feeds frame `raw` as sequence `seq`; `skip` (0..9) leaves one image out. True when a frame completed.
-bool feedFrame(IsoFrameAssembler& a, const std::vector<uint8_t>& raw, uint32_t seq, std::size_t packet,
-               bool boundary, int skip = -1) {
+bool feedFrame(IsoFrameAssembler& a, const std::vector<uint8_t>& raw, uint32_t seq, std::size_t packet, bool boundary,
+               int skip = -1) {
   bool done = false;
   for (uint32_t s = 0; s < kImagesPerFrame; ++s) {
     if (static_cast<int>(s) == skip) continue;

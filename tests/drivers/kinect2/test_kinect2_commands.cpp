@@ -16,7 +16,9 @@ using namespace kinect2;
 
 namespace {
 
-uint32_t rd32(const uint8_t* p) { return p[0] | (uint32_t{p[1]} << 8) | (uint32_t{p[2]} << 16) | (uint32_t{p[3]} << 24); }
+uint32_t rd32(const uint8_t* p) {
+  return p[0] | (uint32_t{p[1]} << 8) | (uint32_t{p[2]} << 16) | (uint32_t{p[3]} << 24);
+}
 
 // A device that answers the start-up commands; faults are injected per (command, page) key.
 class ScriptedDevice final : public BulkPipe {
@@ -148,7 +150,8 @@ TEST(Kinect2Commands, StartupReadsEverythingInOrder) {
                                        ScriptedDevice::key(kCmdReadDataPage, kPageSerial),
                                        ScriptedDevice::key(kCmdReadDataPage, kPageDepthParams),
                                        ScriptedDevice::key(kCmdReadDataPage, kPageP0Tables),
-                                       ScriptedDevice::key(kCmdInitStreams), ScriptedDevice::key(kCmdSetStreaming)};
+                                       ScriptedDevice::key(kCmdInitStreams),
+                                       ScriptedDevice::key(kCmdSetStreaming)};
   EXPECT_EQ(dev.seen, order);
   EXPECT_EQ(ch.counters().transactions, 6u);
   EXPECT_EQ(ch.counters().attempts, 6u);
@@ -173,9 +176,9 @@ TEST(Kinect2Commands, AStepOutlastingItsBudgetNamesItself) {
     fw::Status status;
   };
   const Case cases[] = {
-      {ScriptedDevice::key(kCmdReadDataPage, kPageDepthParams), false, StartStep::DepthParams, fw::Status::Timeout},
-      {ScriptedDevice::key(kCmdInitStreams), false, StartStep::InitStreams, fw::Status::Timeout},
-      {ScriptedDevice::key(kCmdSetStreaming), true, StartStep::StartStream, fw::Status::BadData},
+      {ScriptedDevice::key(kCmdReadDataPage, kPageDepthParams), false,                   StartStep::DepthParams,                  fw::Status::Timeout},
+      {ScriptedDevice::key(kCmdInitStreams),                                    false,                  StartStep::InitStreams, fw::Status::Timeout},
+      {ScriptedDevice::key(kCmdSetStreaming),                                    true,                 StartStep::StartStream, fw::Status::BadData },
   };
   for (const Case& c : cases) {
     ScriptedDevice dev;
@@ -253,7 +256,12 @@ TEST(Kinect2Link, SettingsInOrderWithTheirValues) {
   LinkResult r;
   ASSERT_EQ(runLinkSetup(pipe, CommandPolicy{250, 3}, 1, 0, r), fw::Status::Ok);
   // Isochronous delay 40 ns (request 0x31), the depth interface idle, then U1 (48) and U2 (49) enabled.
-  const std::vector<std::pair<uint32_t, uint16_t>> order = {{0x31, 40}, {0x100, 0}, {0x03, 48}, {0x03, 49}};
+  const std::vector<std::pair<uint32_t, uint16_t>> order = {
+      {0x31,  40},
+      {0x100, 0 },
+      {0x03,  48},
+      {0x03,  49}
+  };
   EXPECT_EQ(pipe.seen, order);
   EXPECT_EQ(pipe.interface, 1);
   EXPECT_EQ(pipe.request_type, 0x00);  // standard request to the device
@@ -285,9 +293,9 @@ TEST(Kinect2Link, AStepOutlastingItsBudgetNamesItselfAndStops) {
     std::size_t requests;  // requests sent in all before it gave up
   };
   const Case cases[] = {
-      {0x31, false, StartStep::IsochDelay, fw::Status::Timeout, 3},
-      {0x100, true, StartStep::DepthIdle, fw::Status::IoError, 4},
-      {0x03, false, StartStep::U1Enable, fw::Status::Timeout, 5},
+      {0x31,  false, StartStep::IsochDelay, fw::Status::Timeout, 3},
+      {0x100, true,  StartStep::DepthIdle,  fw::Status::IoError, 4},
+      {0x03,  false, StartStep::U1Enable,   fw::Status::Timeout, 5},
   };
   for (const Case& c : cases) {
     ScriptedControl pipe;

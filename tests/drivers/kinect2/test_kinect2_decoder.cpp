@@ -62,8 +62,7 @@ TEST(Kinect2Format, CompandingCurveAndItsInverse) {
   EXPECT_EQ(compressValue(100000), 1023u);  // saturates at the largest magnitude, never at the mark
   EXPECT_EQ(compressValue(-100000), 2047u);
   // Nearest code: 16320 - 31 rounds to 1023's neighbour or itself, never further than half a step.
-  for (int32_t v = -16320; v <= 16320; v += 7)
-    ASSERT_LE(std::abs(expandCode(compressValue(v)) - v), 32) << v;
+  for (int32_t v = -16320; v <= 16320; v += 7) ASSERT_LE(std::abs(expandCode(compressValue(v)) - v), 32) << v;
 }
 
 TEST(Kinect2Format, SampleLayoutCoversEveryPixelOnce) {
@@ -79,7 +78,8 @@ TEST(Kinect2Format, SampleLayoutCoversEveryPixelOnce) {
   for (uint32_t y = 0; y < kHeight; y += 37)
     for (uint32_t x = 1; x < kWidth - 1u; ++x) writeCode(img.data(), rawSampleBit(x, y), (x * 13 + y) & 0x7ff);
   for (uint32_t y = 0; y < kHeight; y += 37)
-    for (uint32_t x = 1; x < kWidth - 1u; ++x) ASSERT_EQ(readCode(img.data(), rawSampleBit(x, y)), (x * 13 + y) & 0x7ffu);
+    for (uint32_t x = 1; x < kWidth - 1u; ++x)
+      ASSERT_EQ(readCode(img.data(), rawSampleBit(x, y)), (x * 13 + y) & 0x7ffu);
 }
 
 TEST(Kinect2Format, DepthParamsRoundTripAndRejects) {
@@ -281,10 +281,11 @@ TEST(Kinect2Decoder, AgreesWithTheReferenceDecoder) {
       }
     }
   }
-  std::printf("kinect2 vs reference: %llu pixels valid in both, %llu valid in one only (%.4f%%), max |depth "
-              "difference| %.4f mm, %llu over 1 mm\n",
-              static_cast<unsigned long long>(both), static_cast<unsigned long long>(only_one),
-              100.0 * only_one / total, max_diff, static_cast<unsigned long long>(over_1mm));
+  std::printf(
+      "kinect2 vs reference: %llu pixels valid in both, %llu valid in one only (%.4f%%), max |depth "
+      "difference| %.4f mm, %llu over 1 mm\n",
+      static_cast<unsigned long long>(both), static_cast<unsigned long long>(only_one), 100.0 * only_one / total,
+      max_diff, static_cast<unsigned long long>(over_1mm));
   EXPECT_GT(both, total / 2);
   EXPECT_LE(only_one * 1000, total);  // same valid pixels within 0.1%
   EXPECT_LE(max_diff, 1.0);

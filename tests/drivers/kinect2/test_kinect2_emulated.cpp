@@ -96,13 +96,12 @@ class Kinect2Emulated : public ::testing::Test {
     for (int i = 0; i < 2; ++i) {
       kinect2::DepthDecoder dec;
       expected_[i] = std::make_unique<hal::TofFrame>();
-      if (dec.start(emulator.params(), emulator.p0Answer().data(), emulator.p0Answer().size(), opt,
-                    *expected_[i]) != fw::Status::Ok ||
+      if (dec.start(emulator.params(), emulator.p0Answer().data(), emulator.p0Answer().size(), opt, *expected_[i]) !=
+              fw::Status::Ok ||
           dec.decode(emulator.rawFrame(static_cast<uint32_t>(i)).data(), kinect2::kFrameBytes, *expected_[i]) !=
               fw::Status::Ok)
         expected_[i].reset();
-      else
-        valid_[i] = dec.lastStats().valid;
+      else valid_[i] = dec.lastStats().valid;
     }
   }
   void SetUp() override {
@@ -204,10 +203,10 @@ TEST_F(Kinect2Emulated, BringsTheSensorUpAndStreamsDecodedFrames) {
   EXPECT_EQ(cam.info().width, 256);
   EXPECT_EQ(cam.info().height, 212);
   emu::Kinect2EmulatorStats st = g_emu->stats();
-  EXPECT_EQ(st.claims, 2u);          // commands and depth interfaces
-  EXPECT_EQ(st.depth_alt, 1);        // streaming alternate setting selected
+  EXPECT_EQ(st.claims, 2u);    // commands and depth interfaces
+  EXPECT_EQ(st.depth_alt, 1);  // streaming alternate setting selected
   EXPECT_EQ(st.stream_starts, 1u);
-  EXPECT_GE(st.iso_urbs, 8u);        // the whole ring submitted
+  EXPECT_GE(st.iso_urbs, 8u);  // the whole ring submitted
   // The USB 3 link settings, in the sensor's order, before the streaming alternate setting.
   EXPECT_EQ(st.isoch_delay_ns, 40);
   EXPECT_TRUE(st.u1_enabled && st.u2_enabled);
@@ -218,7 +217,7 @@ TEST_F(Kinect2Emulated, BringsTheSensorUpAndStreamsDecodedFrames) {
   ASSERT_EQ(cam.startStream(), fw::Status::Ok);
   EXPECT_EQ(receive(cam, 4), 4u);
   EXPECT_EQ(mismatched_, 0u);
-  EXPECT_GT(valid_[0], 40'000u);  // the comparison covers a mostly valid frame
+  EXPECT_GT(valid_[0], 40'000u);          // the comparison covers a mostly valid frame
   EXPECT_GT(valid_[0], valid_[1] + 500);  // and the two frames the device alternates differ
   // The counters are published just after the frame they count.
   EXPECT_TRUE(waitFor([&] { return cam.counters().frames >= 4; }));
@@ -319,10 +318,10 @@ TEST_F(Kinect2Emulated, StreamFaultsAreCountedAndNoPartialFrameGetsThrough) {
     uint64_t CameraCounters::*counter;
   };
   const Case cases[] = {
-      {"dropped packet", &emu::Kinect2Emulator::dropPacket, &CameraCounters::packet_errors},
-      {"short packet", &emu::Kinect2Emulator::shortPacket, &CameraCounters::short_subpackets},
-      {"missing image", &emu::Kinect2Emulator::missSubPacket, &CameraCounters::incomplete},
-      {"bad footer", &emu::Kinect2Emulator::corruptFooter, &CameraCounters::bad_footer},
+      {"dropped packet", &emu::Kinect2Emulator::dropPacket,    &CameraCounters::packet_errors   },
+      {"short packet",   &emu::Kinect2Emulator::shortPacket,   &CameraCounters::short_subpackets},
+      {"missing image",  &emu::Kinect2Emulator::missSubPacket, &CameraCounters::incomplete      },
+      {"bad footer",     &emu::Kinect2Emulator::corruptFooter, &CameraCounters::bad_footer      },
   };
   for (const Case& k : cases) {
     const CameraCounters before = cam.counters();

@@ -113,15 +113,16 @@ TEST_F(RunKinect2Kiosk, TheWholeKioskRunsOnTheSensorAndRecoversFromFaults) {
   ASSERT_EQ(rc, 0);
   ASSERT_FALSE(out.empty());
   const std::string& s = out.back();
-  std::printf("[ figures  ] kinect2 frames %s, incomplete %s, packet errors %s, disconnects %s, reconnects %s, open failures "
-              "%s; executive frames %s (%llu seen when stopped), no sensor frame %s, hand frames %s; rendered %s; dice %s; "
-              "health %s\n",
-              field(s, "kinect2", "frames").c_str(), field(s, "kinect2", "incomplete").c_str(),
-              field(s, "kinect2", "packet_errors").c_str(), field(s, "kinect2", "disconnects").c_str(),
-              field(s, "kinect2", "reconnects").c_str(), field(s, "kinect2", "open_failures").c_str(),
-              field(s, nullptr, "frames").c_str(), seen_frames, field(s, nullptr, "no_sensor_frame").c_str(),
-              field(s, nullptr, "hand_frames").c_str(), field(s, "render", "frames").c_str(),
-              field(s, "physics", "dice").c_str(), field(s, "health", "state").c_str());
+  std::printf(
+      "[ figures  ] kinect2 frames %s, incomplete %s, packet errors %s, disconnects %s, reconnects %s, open failures "
+      "%s; executive frames %s (%llu seen when stopped), no sensor frame %s, hand frames %s; rendered %s; dice %s; "
+      "health %s\n",
+      field(s, "kinect2", "frames").c_str(), field(s, "kinect2", "incomplete").c_str(),
+      field(s, "kinect2", "packet_errors").c_str(), field(s, "kinect2", "disconnects").c_str(),
+      field(s, "kinect2", "reconnects").c_str(), field(s, "kinect2", "open_failures").c_str(),
+      field(s, nullptr, "frames").c_str(), seen_frames, field(s, nullptr, "no_sensor_frame").c_str(),
+      field(s, nullptr, "hand_frames").c_str(), field(s, "render", "frames").c_str(),
+      field(s, "physics", "dice").c_str(), field(s, "health", "state").c_str());
   ASSERT_EQ(field(s, nullptr, "config_source"), "file") << s;
   ASSERT_EQ(field(s, nullptr, "board"), "kiosk");
   ASSERT_NE(field(s, "kinect2", "frames"), "") << "not the Kinect v2: " << s;
@@ -178,10 +179,11 @@ TEST_F(RunKinect2Kiosk, ItsRecordingReplaysToTheSameResults) {
     ASSERT_EQ(rc, 0);
     ASSERT_FALSE(out.empty());
     live = out.back();
-    std::printf("[ live     ] run %d: frames %s, kinect2 frames %s, result frames %s, hash %s; recording %s written, %s dropped\n",
-                attempt, field(live, nullptr, "frames").c_str(), field(live, "kinect2", "frames").c_str(),
-                field(live, nullptr, "result_frames").c_str(), field(live, nullptr, "result_hash").c_str(),
-                field(live, "recording", "frames_written").c_str(), field(live, "recording", "frames_dropped").c_str());
+    std::printf(
+        "[ live     ] run %d: frames %s, kinect2 frames %s, result frames %s, hash %s; recording %s written, %s dropped\n",
+        attempt, field(live, nullptr, "frames").c_str(), field(live, "kinect2", "frames").c_str(),
+        field(live, nullptr, "result_frames").c_str(), field(live, nullptr, "result_hash").c_str(),
+        field(live, "recording", "frames_written").c_str(), field(live, "recording", "frames_dropped").c_str());
     if (field(live, "recording", "frames_dropped") == "0") break;
   }
   ASSERT_NE(field(live, "kinect2", "frames"), "") << live;

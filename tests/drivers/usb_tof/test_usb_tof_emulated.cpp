@@ -136,8 +136,7 @@ class Emulated : public ::testing::Test {
         ++total_;
         const uint32_t crc = dp::frameContentCrc(*frame_);
         if (crc != g_emu->expectedContentCrc(frame_->seq)) ++corrupted_;
-        if (frame_->width != g_emu->info().width || frame_->intrinsics.fx != g_emu->info().intrinsics.fx)
-          ++corrupted_;
+        if (frame_->width != g_emu->info().width || frame_->intrinsics.fx != g_emu->info().intrinsics.fx) ++corrupted_;
       } else {
         if (s == fw::Status::Disconnected && saw_disconnected) *saw_disconnected = true;
         sleepMs(2);
@@ -348,7 +347,7 @@ TEST_F(Emulated, ShutdownCancelIsBoundedWhenTransfersNeverComeBack) {
   ASSERT_EQ(cam.open(), fw::Status::Ok);
   ASSERT_EQ(cam.startStream(), fw::Status::Ok);
   ASSERT_EQ(receive(cam, 3), 3u);
-  g_emu->stall();  // pending URBs are no longer completed with data...
+  g_emu->stall();               // pending URBs are no longer completed with data...
   g_emu->ignoreDiscards(true);  // ...nor given back when cancelled
   const int64_t t0 = nowMs();
   cam.close();
@@ -356,7 +355,7 @@ TEST_F(Emulated, ShutdownCancelIsBoundedWhenTransfersNeverComeBack) {
   std::printf("[shutdown] close() with unanswered cancels took %lld ms (bound 200 ms + the Stop request)\n",
               (long long)took);
   EXPECT_EQ(cam.counters().cancel_timeouts, 1u);
-  EXPECT_EQ(g_emu->stats().stops, 1u);  // the device was still told to stop
+  EXPECT_EQ(g_emu->stats().stops, 1u);                     // the device was still told to stop
   EXPECT_LT(took, 20'000) << "close() did not come back";  // a hang guard, not a performance figure
 }
 
@@ -398,9 +397,9 @@ TEST_F(Emulated, LibusbAllocationsPerSubmitAreMeasured) {
   libusb_device_handle* h = libusb_open_device_with_vid_pid(ctx, dp::kDefaultVid, dp::kDefaultPid);
   ASSERT_NE(h, nullptr);
   ASSERT_EQ(libusb_claim_interface(h, 0), 0);
-  ASSERT_EQ(libusb_control_transfer(h, dp::kRequestTypeOut, static_cast<uint8_t>(dp::Request::Start), 0, 0, nullptr, 0,
-                                    1000),
-            0);
+  ASSERT_EQ(
+      libusb_control_transfer(h, dp::kRequestTypeOut, static_cast<uint8_t>(dp::Request::Start), 0, 0, nullptr, 0, 1000),
+      0);
   constexpr int kRounds = 20;
   static uint8_t buf[64 * 1024];
   libusb_transfer* t = libusb_alloc_transfer(0);
@@ -433,9 +432,10 @@ TEST_F(Emulated, LibusbAllocationsPerSubmitAreMeasured) {
   }
   const double per_submit = double(submit_allocs) / kRounds;
   const double per_ioctl = double(ioctl_allocs) / kRounds;
-  std::printf("[alloc] libusb_submit_transfer: %.2f allocations per call (umockdev path); one usbfs ioctl: %.2f; "
-              "libusb's own: %.2f per submit\n",
-              per_submit, per_ioctl, per_submit - per_ioctl);
+  std::printf(
+      "[alloc] libusb_submit_transfer: %.2f allocations per call (umockdev path); one usbfs ioctl: %.2f; "
+      "libusb's own: %.2f per submit\n",
+      per_submit, per_ioctl, per_submit - per_ioctl);
   // libusb 1.0.26 allocates the usbfs URB once per submit; the figure is documented in drivers/usb_tof.
   EXPECT_GE(per_submit - per_ioctl, 0.99);
   EXPECT_LE(per_submit - per_ioctl, 1.01);

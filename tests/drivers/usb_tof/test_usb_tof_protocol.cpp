@@ -264,7 +264,7 @@ TEST(UsbTofAssembler, PayloadCrcErrorDropsTheFrameAndTheConsumerNeverSeesIt) {
   EXPECT_EQ(x.sink.crcs[1], x.crc(2));
   const dp::CounterSnapshot c = x.counters.snapshot();
   EXPECT_EQ(c.crc_errors, 1u);
-  EXPECT_EQ(c.drops, 1u);      // counted once: not again as a sequence gap
+  EXPECT_EQ(c.drops, 1u);  // counted once: not again as a sequence gap
   EXPECT_EQ(c.seq_gaps, 0u);
 }
 
@@ -367,7 +367,7 @@ TEST(UsbTofAssembler, RandomDamageNeverLetsACorruptedFrameThrough) {
     const uint32_t kind = rnd() % 6;
     if (kind == 1) b[rnd() % b.size()] ^= static_cast<uint8_t>(1u << (rnd() % 8));  // bit flip anywhere
     if (kind == 2) b.resize(rnd() % b.size());                                      // truncated
-    if (kind == 3) {                                                               // garbage in front
+    if (kind == 3) {                                                                // garbage in front
       std::vector<uint8_t> g(rnd() % 3000);
       for (auto& v : g) v = static_cast<uint8_t>(rnd());
       b.insert(b.begin(), g.begin(), g.end());

@@ -189,7 +189,7 @@ TEST(UsbTofStreamer, ConnectReadsInfoConfiguresStartsAndFramesReachTheConsumer) 
   EXPECT_FLOAT_EQ(f->intrinsics.fx, 180.f);
   EXPECT_FLOAT_EQ(f->z[8], 0.51f);
   const int64_t t0 = f->t_capture_ns;
-  EXPECT_EQ(t0, clock.nowNs());  // the first frame anchors the sensor clock to the monotonic clock
+  EXPECT_EQ(t0, clock.nowNs());                 // the first frame anchors the sensor clock to the monotonic clock
   EXPECT_EQ(s.poll(*f), fw::Status::NotReady);  // nothing new
   s.step();
   s.step();

@@ -204,8 +204,7 @@ void TofEmulator::handleControl(Urb& u) {
       streaming_ = false;
       stalled_ = false;
       return;
-    default:
-      return stallIt();
+    default: return stallIt();
   }
 }
 

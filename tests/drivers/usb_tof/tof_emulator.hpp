@@ -23,9 +23,9 @@ namespace emu {
 
 struct EmulatorConfig {
   const char* serial = "BRT-EMU-0001";
-  uint32_t cache_frames = 4;      //!< distinct rendered frames cycled through
-  uint32_t first_scene_frame = 150;  //!< scene frame of cache slot 0 (the hand is present from ~99)
-  uint32_t scene_frame_step = 40;    //!< scene frames between cache slots
+  uint32_t cache_frames = 4;                  //!< distinct rendered frames cycled through
+  uint32_t first_scene_frame = 150;           //!< scene frame of cache slot 0 (the hand is present from ~99)
+  uint32_t scene_frame_step = 40;             //!< scene frames between cache slots
   int64_t min_frame_interval_ns = 5'000'000;  //!< fastest frame rate (the configured period is not waited)
 };
 

@@ -145,8 +145,12 @@ class KioskCalibration : public ::testing::Test {
     ASSERT_TRUE(installer_->ok());
     const hal::TofDeviceInfo& info = installer_->info();
     // The simulated camera's mode as the UVC camera's only one.
-    fake_.node[0].modes = {{V4L2_PIX_FMT_Z16, info.width, info.height, {30}}};
-    fake_.node[1].modes = {{V4L2_PIX_FMT_GREY, info.width, info.height, {30}}};
+    fake_.node[0].modes = {
+        {V4L2_PIX_FMT_Z16, info.width, info.height, {30}}
+    };
+    fake_.node[1].modes = {
+        {V4L2_PIX_FMT_GREY, info.width, info.height, {30}}
+    };
     fake_.real_time = true;
     std::string why;
     ASSERT_TRUE(emu_.setUp(fake_, &why)) << why;
