@@ -19,5 +19,5 @@ target_link_libraries(backreach_cli PUBLIC fw_config)
 add_executable(backreach main.cpp)
 target_link_libraries(backreach PRIVATE backreach_cli)
 
-target_sources(backreach_cli PRIVATE cmd_calibrate.cpp cmd_calibrate_webcam.cpp)
+target_sources(backreach_cli PRIVATE calibration_output.cpp cmd_calibrate.cpp cmd_calibrate_webcam.cpp)
 target_link_libraries(backreach_cli PUBLIC fw_calib)

@@ -26,6 +26,7 @@
 #include "firmware/calib/calib_scene.hpp"
 #include "firmware/calib/calibration.hpp"
 #include "firmware/calib/runner.hpp"
+#include "firmware/cli/calibration_output.hpp"
 #include "firmware/cli/commands.hpp"
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
@@ -164,35 +165,13 @@ int cmdCalibrate(int argc, char** argv) {
 
   // The configuration to start from.
   auto conf = std::make_unique<fw::config::LoadedConfig>();
-  if (config_path != nullptr) {
-    fw::ErrorText errs[8];
-    uint32_t n_err = 0;
-    if (fw::config::loadConfig(config_path, *conf, errs, 8, &n_err) != fw::Status::Ok) {
-      for (uint32_t i = 0; i < n_err; ++i) std::fprintf(stderr, "%s\n", errs[i].text);
-      return a.fail("%s: fix the configuration first (backreach config check)", config_path), 1;
-    }
-  }
   char default_out[600];
-  if (out_path == nullptr) {
-    if (config_path != nullptr) std::snprintf(default_out, sizeof default_out, "%s.calibrated", config_path);
-    else std::snprintf(default_out, sizeof default_out, "backreach-calibrated.toml");
-    out_path = default_out;
-  }
+  if (const int rc = loadCalibrationConfig(a, config_path, *conf, out_path, default_out, sizeof default_out); rc >= 0)
+    return rc;
   const hal::Pose prior = conf->board.tof_to_display;
 
   // Never over an existing file without a yes: asked before the procedure, so a no costs nothing.
-  {
-    struct stat st;
-    if (stat(out_path, &st) == 0 && !yes) {
-      std::fprintf(stderr, "calibrate: %s exists; replace it with the calibration? [y/N] ", out_path);
-      char line[16] = {};
-      const bool y = std::fgets(line, sizeof line, stdin) != nullptr && (line[0] == 'y' || line[0] == 'Y');
-      if (!y) {
-        std::fprintf(stderr, "\ncalibrate: %s not replaced; nothing done (use --out for another file)\n", out_path);
-        return 1;
-      }
-    }
-  }
+  if (!confirmReplace(out_path, yes)) return 1;
 
   // The targets.
   lp.columns = uint32_t(grid[0]);

@@ -25,6 +25,7 @@
 #include "drivers/v4l2/v4l2_camera.hpp"
 #include "drivers/v4l2/v4l2_io.hpp"
 #include "firmware/calib/webcam_pose.hpp"
+#include "firmware/cli/calibration_output.hpp"
 #include "firmware/cli/commands.hpp"
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
@@ -135,34 +136,12 @@ int cmdCalibrateWebcam(int argc, char** argv) {
   fw::calib::webcamStationsOnAxis(std::span<const float>(dist, n_st), std::span<hal::Vec3>(points, n_st));
 
   auto conf = std::make_unique<fw::config::LoadedConfig>();
-  if (config_path != nullptr) {
-    fw::ErrorText errs[8];
-    uint32_t n_err = 0;
-    if (fw::config::loadConfig(config_path, *conf, errs, 8, &n_err) != fw::Status::Ok) {
-      for (uint32_t i = 0; i < n_err; ++i) std::fprintf(stderr, "%s\n", errs[i].text);
-      return a.fail("%s: fix the configuration first (backreach config check)", config_path), 1;
-    }
-  }
   char default_out[600];
-  if (out_path == nullptr) {
-    if (config_path != nullptr) std::snprintf(default_out, sizeof default_out, "%s.calibrated", config_path);
-    else std::snprintf(default_out, sizeof default_out, "backreach-calibrated.toml");
-    out_path = default_out;
-  }
+  if (const int rc = loadCalibrationConfig(a, config_path, *conf, out_path, default_out, sizeof default_out); rc >= 0)
+    return rc;
   if (sameFile(out_path, config_path))
     return a.fail("--out %s is the configuration itself: it is never overwritten; name another file", out_path), 1;
-  {
-    struct stat st;
-    if (stat(out_path, &st) == 0 && !yes) {
-      std::fprintf(stderr, "calibrate: %s exists; replace it with the calibration? [y/N] ", out_path);
-      char line[16] = {};
-      const bool y = std::fgets(line, sizeof line, stdin) != nullptr && (line[0] == 'y' || line[0] == 'Y');
-      if (!y) {
-        std::fprintf(stderr, "\ncalibrate: %s not replaced; nothing done (use --out for another file)\n", out_path);
-        return 1;
-      }
-    }
-  }
+  if (!confirmReplace(out_path, yes)) return 1;
 
   // The face tracker, as the kiosk runs it on the webcam.
   rt::face::FaceTrackerParams tp;
