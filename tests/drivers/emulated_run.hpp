@@ -1,8 +1,9 @@
 // The common steps of the tests that run a command against an emulated USB device (tests/drivers/usb_tof,
-// tests/drivers/kinect2): whether umockdev's preload is in the process, the fields of the commands' JSON
-// summary lines, and `backreach run` phase by phase: an endless run (--frames 0) stopped from the test once
-// each phase has been seen, every wait bounded. On a loaded machine or under emulation a fixed frame count
-// could end before the faults were injected or the replug found.
+// tests/drivers/kinect2, tests/drivers/uvc_depth, the kiosk's calibration): whether umockdev's preload is in
+// the process, the fields of the commands' JSON summary lines, and `backreach run` phase by phase: an endless
+// run (--frames 0) stopped from the test once each phase has been seen, every wait bounded. On a loaded
+// machine or under emulation a fixed frame count could end before the faults were injected or the replug
+// found.
 #pragma once
 
 #include <atomic>

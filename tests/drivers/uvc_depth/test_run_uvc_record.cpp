@@ -18,34 +18,15 @@
 #include "firmware/cli/commands.hpp"
 #include "firmware/config/last_good.hpp"
 #include "firmware/io/depth_image.hpp"
+#include "tests/drivers/emulated_run.hpp"
 #include "tests/firmware/cli/cli_capture.hpp"
 #include "tests/drivers/uvc_depth/fake_uvc.hpp"
 
 namespace {
 
-bool preloadActive() {
-  const char* p = std::getenv("LD_PRELOAD");
-  return p && std::strstr(p, "libumockdev-preload");
-}
-
 using clitest::captureStdout;
-
-// The text after "key": up to the next , or } (inside the object that follows "object":, when given).
-std::string field(const std::string& line, const char* object, const char* key) {
-  size_t at = 0;
-  if (object) {
-    at = line.find(std::string("\"") + object + "\":{");
-    if (at == std::string::npos) return "";
-  }
-  const std::string k = std::string("\"") + key + "\":";
-  at = line.find(k, at);
-  if (at == std::string::npos) return "";
-  at += k.size();
-  const size_t end = line.find_first_of(",}", at);
-  std::string v = line.substr(at, end - at);
-  if (v.size() >= 2 && v.front() == '"') v = v.substr(1, v.size() - 2);
-  return v;
-}
+using emutest::field;
+using emutest::preloadActive;
 
 // The kiosk's installer-measured geometry (the packaged configuration's nominal values).
 constexpr const char* kGeometry =

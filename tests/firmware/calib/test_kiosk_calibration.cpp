@@ -27,14 +27,12 @@
 #include "firmware/config/config_file.hpp"
 #include "firmware/config/last_good.hpp"
 #include "tests/firmware/cli/cli_capture.hpp"
+#include "tests/drivers/emulated_run.hpp"
 #include "tests/drivers/uvc_depth/fake_uvc.hpp"
 
 namespace {
 
-bool preloadActive() {
-  const char* p = std::getenv("LD_PRELOAD");
-  return p && std::strstr(p, "libumockdev-preload");
-}
+using emutest::preloadActive;
 
 constexpr float kDepthUnitMm = 0.125f;   // tof.uvc.depth_unit_mm: Z16 counts of 1/8 mm
 constexpr uint32_t kFramesPerScene = 3;  // noisy frames cycled per scene (the background; the hand at a target)
