@@ -168,7 +168,7 @@ struct Device {
   uint8_t fid = 0;
   std::chrono::steady_clock::time_point next_frame{};
   uint64_t sent = 0;
-  uint8_t probe[kProbeSize] = {};
+  std::vector<uint8_t> payload_buf = std::vector<uint8_t>(kMaxPayload);  // one payload header and its data
   struct Urb {
     uint32_t seqnum, length;
   };
@@ -268,7 +268,7 @@ struct Answer {
   size_t n = 0;
 };
 
-Answer control(Device& d, const uint8_t* setup, const uint8_t* out, size_t out_n) {
+Answer control(Device& d, const uint8_t* setup) {
   const uint8_t type = setup[0], req = setup[1];
   const uint16_t value = static_cast<uint16_t>(setup[2] | setup[3] << 8),
                  index = static_cast<uint16_t>(setup[4] | setup[5] << 8),
@@ -356,8 +356,7 @@ Answer control(Device& d, const uint8_t* setup, const uint8_t* out, size_t out_n
   if (intf != kVsIntf || (selector != kVsProbe && selector != kVsCommit)) return a.stall = true, a;
   switch (req) {
     case kSetCur:
-      (void)out, (void)out_n;  // whatever was asked, the one mode (normalise)
-      normalise(d, d.probe);
+      // Whatever was asked, the answers are the one mode (normalise): nothing to keep.
       if (selector == kVsCommit) startStream(d);
       break;
     case kGetCur:
@@ -387,7 +386,7 @@ Answer control(Device& d, const uint8_t* setup, const uint8_t* out, size_t out_n
 
 // Fills the waiting bulk URBs with the stream's payloads while a frame is due.
 bool pump(Device& d) {
-  std::vector<uint8_t> buf(kMaxPayload);
+  std::vector<uint8_t>& buf = d.payload_buf;
   while (d.streaming && !d.bulk.empty() && std::chrono::steady_clock::now() >= d.next_frame) {
     const Device::Urb u = d.bulk.front();
     d.bulk.pop_front();
@@ -437,7 +436,7 @@ bool serve(Device& d) {
           if (!readAll(d.sock, out.data(), len)) return false;
         }
         if (ep == 0) {
-          const Answer a = control(d, h.setup, out.data(), out.size());
+          const Answer a = control(d, h.setup);
           if (a.stall) std::printf("uvc-camera:   stalled\n");
           const bool in = dir == 1;
           const size_t n = a.stall || !in ? 0 : a.n;
@@ -489,7 +488,6 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: backreach-uvc-camera FRAME.pgm... [--ready FILE] [--vhci DIR]\n");
     return 2;
   }
-  normalise(*d, d->probe);
   d->payloads = payloadSizes(d->frames[0].size());
   int sv[2];
   if (socketpair(AF_UNIX, SOCK_STREAM, 0, sv) != 0)
