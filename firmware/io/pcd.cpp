@@ -568,7 +568,8 @@ Status encodePcd(const PointCloud& cloud, PcdEncoding encoding, std::vector<uint
   out->clear();
   const std::size_t n = cloud.points.size();
   uint64_t width = cloud.width, height = cloud.height;
-  if (width == 0 && height == 0) {
+  // A cloud with no shape is written unorganised (n x 1); an empty 0 x 0 cloud keeps its shape.
+  if (width == 0 && height == 0 && n > 0) {
     width = n;
     height = 1;
   }

@@ -309,6 +309,30 @@ TEST(IoPcd, EmptyCloudRoundTrips) {
     PointCloud back;
     ASSERT_EQ(decodePcd(bytes.data(), bytes.size(), "empty.pcd", {}, &back, &err), Status::Ok) << err.text;
     EXPECT_TRUE(back.points.empty());
+    EXPECT_EQ(back.width, 0u);
+    EXPECT_EQ(back.height, 0u);
+  }
+}
+
+// An empty cloud read from a file keeps the shape the file gave it (WIDTH 0 x HEIGHT 0, 0 x 1, 0 x 5) through
+// a write and a read in every encoding (the fuzzer found 0 x 0 coming back as 0 x 1).
+TEST(IoPcd, EmptyCloudKeepsItsShape) {
+  for (const char* dims : {"WIDTH 0\nHEIGHT 0\n", "WIDTH 0\n", "WIDTH 0\nHEIGHT 5\n", "POINTS 0\n"}) {
+    const std::string text = std::string("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\n") + dims + "DATA binary\n";
+    PointCloud cloud;
+    fw::ErrorText err;
+    ASSERT_EQ(decodePcd(reinterpret_cast<const uint8_t*>(text.data()), text.size(), "dims.pcd", {}, &cloud, &err),
+              Status::Ok)
+        << dims << err.text;
+    for (const PcdEncoding e : {PcdEncoding::Ascii, PcdEncoding::Binary, PcdEncoding::BinaryCompressed}) {
+      std::vector<uint8_t> bytes;
+      ASSERT_EQ(encodePcd(cloud, e, &bytes, &err), Status::Ok) << err.text;
+      PointCloud back;
+      ASSERT_EQ(decodePcd(bytes.data(), bytes.size(), "re.pcd", {}, &back, &err), Status::Ok) << err.text;
+      EXPECT_EQ(back.width, cloud.width) << dims;
+      EXPECT_EQ(back.height, cloud.height) << dims;
+      EXPECT_TRUE(back.points.empty());
+    }
   }
 }
 
