@@ -41,7 +41,7 @@ const char* const kUsage =
     "  --no-points      no debug points\n"
     "  --quiet          no per-frame lines, only the summary\n";
 
-struct Summary {
+struct RenderTimes {  // each frame's times in ms
   std::vector<double> total, submit, readback;
 };
 
@@ -150,7 +150,7 @@ int cmdRender(int argc, char** argv) {
   const bool readback = video != nullptr || png_dir != nullptr;
 
   Json j(stdout);
-  Summary sum;
+  RenderTimes sum;
   sum.total.reserve(frames);
   sum.submit.reserve(frames);
   uint32_t snapshots = 0, failures = 0;

@@ -31,6 +31,31 @@ const char* const kUsage =
     "Exit status: 0 replayed to the end chunk; 1 damaged or truncated (the valid prefix was replayed);\n"
     "3 refused: recorded with other floating-point rules (the replay would not show what the kiosk did).\n";
 
+// The views of the summary's tables: its JSON object and its text lines.
+constexpr uint8_t R = Counters::kRunJson, T = Counters::kText;
+
+// "build": the recording's build and this one's, and what differs (the notes).
+void writeBuild(Json& j, const fw::rec::RecordingReader& rd, const fw::rec::BuildCheck& build) {
+  j.beginObject("build");
+  if (rd.hasBuild()) {
+    char ch[24];
+    std::snprintf(ch, sizeof ch, "%016" PRIx64, rd.build().config_hash);
+    j.beginObject("recorded").kv("firmware", rd.build().firmware_version).kv("arch", rd.build().arch);
+    j.kv("fp_rules", rd.build().fp_rules).kv("config_hash", ch).endObject();
+  }
+  j.beginObject("replay").kv("firmware", fw::buildInfo().firmware_version).kv("arch", fw::buildInfo().arch);
+  j.kv("fp_rules", fw::buildInfo().fp_rules).endObject();
+  j.beginArray("notes");
+  for (uint32_t i = 0; i < build.count; ++i)
+    j.beginObject()
+        .kv("level", fw::rec::buildNoteLevelName(build.notes[i].level))
+        .kv("what", build.notes[i].what)
+        .kv("text", build.notes[i].text)
+        .endObject();
+  j.endArray();
+  j.endObject();
+}
+
 }  // namespace
 
 int cmdReplay(int argc, char** argv) {
@@ -140,61 +165,60 @@ int cmdReplay(int argc, char** argv) {
     j.line();
   }
   const bool complete = s == fw::Status::NotReady;
-  char hash[24];
+  const double wall_s = double(wall.nowNs() - t_start) * 1e-9;
+  char hash[24], ph_hash[24];
   std::snprintf(hash, sizeof hash, "%016" PRIx64, rp->hash().value());
-  j.beginObject();
-  j.beginObject("summary");
-  j.kv("file", path);
-  j.kv("serial", rd.info().serial);
-  j.kv("black_box", (rd.fileFlags() & fw::rec::kFileFlagBlackBox) != 0);
-  j.kv("frames", frames);
-  j.kv("frames_with_hand", hands);
-  j.kv("eyes", eyes);
-  j.kv("marks", marks);
-  j.kv("result_hash", hash);
+  Summary sum;
   if (const rt::phys::PhysicsStage* ph = rp->physics()) {
-    char ph_hash[24];
     std::snprintf(ph_hash, sizeof ph_hash, "%016" PRIx64, ph->stateHash());
-    j.beginObject("dice").kv("count", ph->dieCount()).kv("moved", ph->movedCount()).kv("fallen", ph->fallenCount());
-    j.kv("state_hash", ph_hash).endObject();
+    SummaryPart& d = sum.add(SummaryPart::kObject, "dice");
+    std::snprintf(d.lead, sizeof d.lead, "replay: dice ");
+    d.rows.u(R | T, "moved", "%llu moved", ph->movedCount(), "")
+        .u(R | T, "fallen", "%llu fallen", ph->fallenCount())
+        .u(R | T, "count", "of %llu", ph->dieCount(), " ")
+        .s(R | T, "state_hash", "physics state hash %s", ph_hash, "; ");
   }
-  j.beginObject("build");
-  if (rd.hasBuild()) {
-    char ch[24];
-    std::snprintf(ch, sizeof ch, "%016" PRIx64, rd.build().config_hash);
-    j.beginObject("recorded").kv("firmware", rd.build().firmware_version).kv("arch", rd.build().arch);
-    j.kv("fp_rules", rd.build().fp_rules).kv("config_hash", ch).endObject();
+  {
+    SummaryPart& p = sum.add();
+    std::snprintf(p.lead, sizeof p.lead, "replay: ");
+    p.rows.s(R, "file", nullptr, path)
+        .s(R, "serial", nullptr, rd.info().serial)
+        .b(R, "black_box", (rd.fileFlags() & fw::rec::kFileFlagBlackBox) != 0)
+        .u(R | T, "frames", "%llu frames", frames, "")
+        .u(R | T, "frames_with_hand", "(%llu with a hand)", hands, " ")
+        .u(R, "eyes", nullptr, eyes)
+        .u(R, "marks", nullptr, marks)
+        .s(R | T, "result_hash", "hash %s", hash, ", ")
+        .b(R, "complete", complete);
   }
-  j.beginObject("replay").kv("firmware", fw::buildInfo().firmware_version).kv("arch", fw::buildInfo().arch);
-  j.kv("fp_rules", fw::buildInfo().fp_rules).endObject();
-  j.beginArray("notes");
-  for (uint32_t i = 0; i < build.count; ++i)
-    j.beginObject().kv("level", fw::rec::buildNoteLevelName(build.notes[i].level)).kv("what", build.notes[i].what)
-        .kv("text", build.notes[i].text).endObject();
-  j.endArray();
-  j.endObject();
-  j.kv("complete", complete);
-  if (!complete) j.kv("error", err.text);
+  {
+    SummaryPart& p = sum.add();
+    p.text = p.json = !complete;
+    std::snprintf(p.lead, sizeof p.lead, "backreach replay: ");
+    p.rows.s(R | T, "error", "%s", err.text);
+  }
   if (rd.sawEnd()) {
-    j.beginObject("recorded");
-    j.kv("frames", end.frames);
-    j.kv("dropped", end.dropped);
-    j.kv("stop", fw::rec::stopReasonName(end.stop));
-    j.kv("bytes", end.bytes);
-    j.endObject();
+    SummaryPart& p = sum.add(SummaryPart::kObject, "recorded");
+    p.text = false;
+    p.rows.u(R, "frames", nullptr, end.frames)
+        .u(R, "dropped", nullptr, end.dropped)
+        .s(R, "stop", nullptr, fw::rec::stopReasonName(end.stop))
+        .u(R, "bytes", nullptr, end.bytes);
   }
   if (timing) {
-    times.write(j, "time_us");
-    j.kv("wall_s", double(wall.nowNs() - t_start) * 1e-9);
+    SummaryPart& p = sum.add();
+    p.text = false;
+    p.rows.f(R, "wall_s", nullptr, wall_s);
   }
+  j.beginObject();
+  j.beginObject("summary");
+  sum.writeJson(j);
+  writeBuild(j, rd, build);
+  if (timing) times.write(j, "time_us");
   j.endObject();
   j.endObject();
   j.line();
-  if (const rt::phys::PhysicsStage* ph = rp->physics())
-    std::fprintf(stderr, "replay: dice %u moved, %u fallen of %u; physics state hash %016" PRIx64 "\n", ph->movedCount(),
-                 ph->fallenCount(), ph->dieCount(), ph->stateHash());
-  std::fprintf(stderr, "replay: %u frames (%u with a hand), hash %s%s%s\n", frames, hands, hash,
-               complete ? "" : "\nbackreach replay: ", complete ? "" : err.text);
+  sum.writeText(stderr);
   return complete ? 0 : 1;
 }
 

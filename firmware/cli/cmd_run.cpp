@@ -516,70 +516,6 @@ fw::Status watchRun(const RunSetup& s, boards::System& b, double& wall) {
 // The views of the run's own summary tables: its JSON object and its text lines.
 constexpr uint8_t R = Counters::kRunJson, T = Counters::kText;
 
-// One part of the exit summary: a table of counters, one text line (its lead and tail around the table's
-// text) and its place in the JSON object (the top level, an object, or an element of an array; parts in a
-// row with the same name share it). A part may show in one of the two only.
-struct Part {
-  enum Place : uint8_t { kTop, kObject, kArrayItem };
-  Counters rows;
-  Place place = kTop;
-  const char* name = nullptr;
-  bool text = true, json = true;
-  char lead[640] = "  ";
-  char tail[320] = "";
-};
-
-// The summary, in the order of its text lines; the JSON lists the same parts in the same order.
-class Summary {
- public:
-  Part& add(Part::Place place = Part::kTop, const char* name = nullptr) {
-    parts_.emplace_back();
-    parts_.back().place = place;
-    parts_.back().name = name;
-    return parts_.back();
-  }
-  void writeText(FILE* f) const {
-    for (const Part& p : parts_) {
-      if (!p.text) continue;
-      std::fputs(p.lead, f);
-      p.rows.writeText(f, T);
-      std::fputs(p.tail, f);
-      std::fputc('\n', f);
-    }
-  }
-  // The parts' JSON into the current object.
-  void writeJson(Json& j) const {
-    const Part* open = nullptr;  // the part whose object or array is open
-    auto close = [&] {
-      if (open && open->place == Part::kObject) j.endObject();
-      if (open && open->place == Part::kArrayItem) j.endArray();
-      open = nullptr;
-    };
-    for (const Part& p : parts_) {
-      if (!p.json) continue;
-      if (open && (p.place != open->place || std::strcmp(p.name, open->name) != 0)) close();
-      if (p.place == Part::kTop) {
-        p.rows.writeJson(j, R);
-        continue;
-      }
-      if (!open) {
-        if (p.place == Part::kObject)
-          j.beginObject(p.name);
-        else
-          j.beginArray(p.name);
-        open = &p;
-      }
-      if (p.place == Part::kArrayItem) j.beginObject();
-      p.rows.writeJson(j, R);
-      if (p.place == Part::kArrayItem) j.endObject();
-    }
-    close();
-  }
-
- private:
-  std::deque<Part> parts_;  // a part added keeps its place (the tables are filled after add)
-};
-
 // A row of the stage table (a stage, `stage` true: in the JSON's "stages"; else a time histogram).
 Counters timeRow(const char* name, bool stage, bool has_budget, int64_t budget_ns, const rt::exec::TimeHistogram& h,
                  uint64_t overruns, uint64_t faults, char (&budget)[24], char (&over)[24]) {
@@ -624,7 +560,7 @@ void addTimingParts(Summary& sum, SummaryText& txt, const RunSetup& s, boards::S
   const rt::exec::ExecutiveCounters& k = e.counters();
   {
     rt::exec::describe(b.realtime(), txt.rtdesc, sizeof txt.rtdesc);
-    Part& p = sum.add();
+    SummaryPart& p = sum.add();
     std::snprintf(p.lead, sizeof p.lead, "backreach run: ");
     p.rows.b(R, "summary", true)
         .s(R, "board", nullptr, s.board_name)
@@ -638,24 +574,25 @@ void addTimingParts(Summary& sum, SummaryText& txt, const RunSetup& s, boards::S
         .s(s.config_path ? R : 0, "config_source", nullptr, fw::config::configSourceName(s.startup->source));
   }
   {
-    Part& head = sum.add();
+    SummaryPart& head = sum.add();
     head.json = false;
     std::snprintf(head.lead, sizeof head.lead, "  %-22s %9s %9s %9s %9s %9s %9s", "stage (us)", "budget", "min",
                   "median", "p99", "max", "overruns");
     uint32_t row = 0;
     for (uint32_t st = 0; st < e.stageCount(); ++st, ++row) {
       const rt::exec::StageStats& ss = e.stageStats(uint8_t(st));
-      sum.add(Part::kArrayItem, "stages").rows =
+      sum.add(SummaryPart::kArrayItem, "stages").rows =
           timeRow(e.stageName(uint8_t(st)), true, true, e.stageBudgetNs(uint8_t(st)), ss.time, ss.overruns, ss.faults,
                   txt.budgets[row], txt.overs[row]);
     }
-    sum.add(Part::kObject, "frame_time").rows = timeRow("frame (release->end)", false, true, e.config().period_ns,
-                                                        e.frameTime(), k.misses, 0, txt.budgets[row], txt.overs[row]);
+    sum.add(SummaryPart::kObject, "frame_time").rows =
+        timeRow("frame (release->end)", false, true, e.config().period_ns, e.frameTime(), k.misses, 0, txt.budgets[row],
+                txt.overs[row]);
     ++row;
-    sum.add(Part::kObject, "wake_latency").rows =
+    sum.add(SummaryPart::kObject, "wake_latency").rows =
         timeRow("wake-up latency", false, false, 0, e.wakeLatency(), 0, 0, txt.budgets[row], txt.overs[row]);
     ++row;
-    sum.add(Part::kObject, "sensor_to_publish").rows =
+    sum.add(SummaryPart::kObject, "sensor_to_publish").rows =
         timeRow("sensor->publish", false, false, 0, e.latency(), 0, 0, txt.budgets[row], txt.overs[row]);
   }
   sum.add()
@@ -665,7 +602,7 @@ void addTimingParts(Summary& sum, SummaryText& txt, const RunSetup& s, boards::S
       .u(R | T, "no_sensor_frame", "frames without a new sensor frame %llu", k.no_frame);
   {
     const rt::PointBudget& pb = b.app().pointBudget();
-    Part& p = sum.add(Part::kObject, "point_budget");
+    SummaryPart& p = sum.add(SummaryPart::kObject, "point_budget");
     std::snprintf(p.lead, sizeof p.lead, "  point budget ");
     p.rows.s(T, nullptr, "(%s):", pb.params().adaptive ? "adaptive" : "fixed")
         .b(R, "adaptive", pb.params().adaptive)
@@ -677,7 +614,7 @@ void addTimingParts(Summary& sum, SummaryText& txt, const RunSetup& s, boards::S
         .u(R | T, "max", "..%llu)", pb.params().max_points, "");
   }
   {
-    Part& p = sum.add();
+    SummaryPart& p = sum.add();
     p.rows.u(R | T, "stage_faults", "stage faults %llu", k.stage_faults)
         .u(R | T, "fault_frames", "in %llu frames", k.fault_frames, " ");
     // Which stages faulted: the stage rows' "faults" in the JSON.
@@ -698,7 +635,7 @@ void addResultParts(Summary& sum, SummaryText& txt, boards::System& b) {
   const rt::exec::ExecutiveCounters& k = b.executive().counters();
   const Resident mem = residentMemory();
   const app::Hal& hal = b.board().hal();
-  sum.add(Part::kObject, "memory")
+  sum.add(SummaryPart::kObject, "memory")
       .rows.scaled(R | T, "vm_rss_kb", "resident memory at exit %.1f MiB", mem.rss_kb, 1 / 1024.0)
       .scaled(R | T, "vm_hwm_kb", "peak %.1f MiB", mem.hwm_kb, 1 / 1024.0)
       .u(R | T, "width", "(frames reserved for %llu", hal.tof_width, " ")
@@ -712,7 +649,7 @@ void addResultParts(Summary& sum, SummaryText& txt, boards::System& b) {
       .u(R, "result_frames", nullptr, b.resultFrames());
   {
     const fw::log::MissLogWriter* log = b.log();
-    Part& p = sum.add();
+    SummaryPart& p = sum.add();
     p.text = log != nullptr;
     if (log) {
       std::snprintf(p.lead, sizeof p.lead, "  deadline log %s: ", log->path());
@@ -725,7 +662,7 @@ void addResultParts(Summary& sum, SummaryText& txt, boards::System& b) {
   }
   if (const rt::phys::PhysicsStage* ph = b.physics()) {
     std::snprintf(txt.ph_hash, sizeof txt.ph_hash, "%016llx", (unsigned long long)ph->stateHash());
-    Part& p = sum.add(Part::kObject, "physics");
+    SummaryPart& p = sum.add(SummaryPart::kObject, "physics");
     std::snprintf(p.lead, sizeof p.lead, "  physics: ");
     p.rows.u(R | T, "dice", "%llu dice", ph->dieCount())
         .u(R | T, "moved", "%llu moved", ph->movedCount())
@@ -741,7 +678,7 @@ void addResultParts(Summary& sum, SummaryText& txt, boards::System& b) {
 void addDeviceParts(Summary& sum, const RunSetup& s, boards::System& b) {
   const boards::BoardConfig& c = s.c;
   if (const drv::uvc::UvcDepthCamera* cam = b.uvcCamera()) {
-    Part& p = sum.add(Part::kObject, "uvc");
+    SummaryPart& p = sum.add(SummaryPart::kObject, "uvc");
     char rep[512];
     cam->report(rep, sizeof rep);
     std::snprintf(p.lead, sizeof p.lead, "  uvc camera: %s\n  uvc camera: ", rep);
@@ -749,20 +686,20 @@ void addDeviceParts(Summary& sum, const RunSetup& s, boards::System& b) {
   }
   if (const kinect2::Kinect2Camera* cam = b.kinect2Camera()) {
     const hal::TofDeviceInfo info = cam->info();
-    Part& p = sum.add(Part::kObject, "kinect2");
+    SummaryPart& p = sum.add(SummaryPart::kObject, "kinect2");
     std::snprintf(p.lead, sizeof p.lead,
                   "  kinect2 camera: serial %s, firmware %s, %ux%u\n  kinect2 camera: ", info.serial, info.firmware,
                   info.width, info.height);
     p.rows = kinect2Counters(cam->counters(), kinect2::cameraStateName(cam->state()), info);
   }
   if (c.tof == boards::BoardConfig::Tof::Usb) {
-    Part& p = sum.add(Part::kObject, "usb");
+    SummaryPart& p = sum.add(SummaryPart::kObject, "usb");
     std::snprintf(p.lead, sizeof p.lead, "  usb camera: ");
     p.rows = usbCounters(b.usbCounters());
   }
   {
     const boards::SimCameraCounters cc = b.cameraCounters();
-    Part& p = sum.add(Part::kObject, "camera_faults");
+    SummaryPart& p = sum.add(SummaryPart::kObject, "camera_faults");
     p.text = cc.disconnects || cc.bad_frames || cc.rejected_frames || cc.face_lost_frames;
     std::snprintf(p.lead, sizeof p.lead, "  camera faults: ");
     p.rows.u(R | T, "unplugs", "%llu unplugs", cc.disconnects)
@@ -775,7 +712,7 @@ void addDeviceParts(Summary& sum, const RunSetup& s, boards::System& b) {
   if (b.hasWebcam()) {
     const hal::VideoCameraCounters wc = b.webcamCounters();
     const rt::face::FaceServiceStats fs = b.faceStats();
-    Part& p = sum.add(Part::kObject, "webcam");
+    SummaryPart& p = sum.add(SummaryPart::kObject, "webcam");
     std::snprintf(p.lead, sizeof p.lead, "  webcam %s: ", c.webcam_device);
     p.rows.u(R | T, "frames", "%llu frames", wc.frames)
         .u(R | T, "faces", "%llu faces", fs.faces)
@@ -794,7 +731,7 @@ void addOutputParts(Summary& sum, SummaryText& txt, const RunSetup& s, boards::S
   const app::Hal& hal = b.board().hal();
   if (c.record_path) {
     const fw::rec::RecorderCounters rec = b.recorderCounters();
-    Part& p = sum.add(Part::kObject, "recording");
+    SummaryPart& p = sum.add(SummaryPart::kObject, "recording");
     std::snprintf(p.lead, sizeof p.lead, "  recording %s: ", c.record_path);
     std::snprintf(p.tail, sizeof p.tail, "; replay: backreach replay %s", c.record_path);
     p.rows.u(R | T, "frames_written", "%llu frames written", rec.frames_written)
@@ -811,7 +748,7 @@ void addOutputParts(Summary& sum, SummaryText& txt, const RunSetup& s, boards::S
                   c.video_path ? c.video_path : "");
     std::snprintf(txt.snapshots, sizeof txt.snapshots, "%s%s", c.snapshot_dir ? " in " : "",
                   c.snapshot_dir ? c.snapshot_dir : "");
-    Part& p = sum.add(Part::kObject, "render");
+    SummaryPart& p = sum.add(SummaryPart::kObject, "render");
     std::snprintf(p.lead, sizeof p.lead, "  render: ");
     p.rows.u(R | T, "frames", "%llu frames rendered", b.framesRendered())
         .f(R | T, "median_ms", "(median %.1f ms", rh.quantileNs(0.5) / 1e6, " ")
@@ -824,7 +761,7 @@ void addOutputParts(Summary& sum, SummaryText& txt, const RunSetup& s, boards::S
         .u(R | T, "snapshots", "%llu snapshots", b.snapshotsWritten(), "; ")
         .s(T, nullptr, "%s", txt.snapshots, "");
     const app::RenderFaults rf = b.renderFaults();
-    Part& f = sum.add(Part::kObject, "render");
+    SummaryPart& f = sum.add(SummaryPart::kObject, "render");
     std::snprintf(f.lead, sizeof f.lead, "  render faults: ");
     f.rows.u(R | T, "render_failures", "%llu frames failed (GL errors or the display's present)", rf.render_failures)
         .u(R | T, "render_timeouts", "%llu late (bounded waits ran out)", rf.render_timeouts)
@@ -832,7 +769,7 @@ void addOutputParts(Summary& sum, SummaryText& txt, const RunSetup& s, boards::S
         .u(R | T, "video_failures", "%llu video frames", rf.video_failures)
         .u(R | T, "snapshot_failures", "%llu snapshots failed", rf.snapshot_failures);
     if (c.display == boards::DisplayOutput::Kms && rcn) {
-      Part& d = sum.add(Part::kObject, "render");
+      SummaryPart& d = sum.add(SummaryPart::kObject, "render");
       d.json = false;  // the display's counters are the text's only
       std::snprintf(d.lead, sizeof d.lead, "  display (KMS): ");
       d.rows.u(T, nullptr, "%llu flips", rc.display.flips)
@@ -841,7 +778,7 @@ void addOutputParts(Summary& sum, SummaryText& txt, const RunSetup& s, boards::S
           .u(T, nullptr, "%llu mode-set errors", rc.display.mode_set_errors)
           .u(T, nullptr, "%llu frames not presented", rc.present_failures);
     }
-    Part& sheet = sum.add(Part::kObject, "render");
+    SummaryPart& sheet = sum.add(SummaryPart::kObject, "render");
     sheet.text = c.contact_sheet_path != nullptr;
     if (c.contact_sheet_path)
       std::snprintf(sheet.lead, sizeof sheet.lead, "  contact sheet %s: ", c.contact_sheet_path);
@@ -851,7 +788,7 @@ void addOutputParts(Summary& sum, SummaryText& txt, const RunSetup& s, boards::S
     const fw::rec::BlackBoxCounters bc = b.blackBoxCounters();
     const app::BlackBoxPlan& bp = b.blackBoxPlan();
     b.lastBlackBoxDump(txt.last_dump, sizeof txt.last_dump);
-    Part& p = sum.add(Part::kObject, "black_box");
+    SummaryPart& p = sum.add(SummaryPart::kObject, "black_box");
     std::snprintf(p.lead, sizeof p.lead, "  black box %s: ", c.blackbox_dir);
     p.rows.u(R | T, "triggers", "%llu triggers", bc.triggers)
         .u(R | T, "coalesced", "(%llu coalesced", bc.coalesced, " ")
@@ -860,7 +797,7 @@ void addOutputParts(Summary& sum, SummaryText& txt, const RunSetup& s, boards::S
         .s(R | (txt.last_dump[0] ? T : 0), "last_dump", "last %s", txt.last_dump)
         .u(T, nullptr, "frames kept %llu", bc.history_frames, "; ")
         .u(R | T, "frames_dropped", "dropped %llu", bc.frames_dropped);
-    Part& m = sum.add(Part::kObject, "black_box");
+    SummaryPart& m = sum.add(SummaryPart::kObject, "black_box");
     std::snprintf(m.lead, sizeof m.lead, "  black box memory: ");
     m.rows.f(R | T, "seconds", "%.1f s", double(bp.seconds))
         .u(T, nullptr, "of %llu", hal.tof_width, " ")
@@ -884,7 +821,7 @@ void reportRun(const RunSetup& s, boards::System& b, double wall) {
   // The health last: its JSON object also lists the threads.
   const rt::health::Supervisor& hs = b.supervisor();
   const rt::health::HealthCounters& hc = hs.counters();
-  Part& health = sum.add(Part::kObject, "health");
+  SummaryPart& health = sum.add(SummaryPart::kObject, "health");
   health.json = false;  // written below, with the threads
   std::snprintf(health.lead, sizeof health.lead, "  health: ");
   health.rows.s(R | T, "state", "%s", rt::health::stateName(b.lastHealth().state))

@@ -36,6 +36,9 @@ const char* const kUsage =
     "  --dice C,R     the wall's columns and rows (default 12,7)\n"
     "  --rebuild-idle S  rebuild the wall after S seconds without a hand (default 5; 0: never)\n";
 
+// The views of the summary's tables: its JSON object and its text lines.
+constexpr uint8_t R = Counters::kRunJson, T = Counters::kText;
+
 constexpr double kRadToDeg = 57.29577951308232;
 
 double axisErrorDeg(hal::Vec3 a, hal::Vec3 b) {
@@ -193,76 +196,83 @@ int cmdSim(int argc, char** argv) {
   const double wall_s = double(wall.nowNs() - t_start) * 1e-9;
   const double frac = present ? double(within) / present : NAN;
   const double frac_tr = present ? double(within_tracked) / present : NAN;
-  j.beginObject();
-  j.beginObject("summary");
-  j.kv("frames", frames);
-  j.kv("seed", seed);
-  j.kv("frames_with_hand", present);
-  char result_hex[24];
+  char result_hex[24], state_hex[24];
   std::snprintf(result_hex, sizeof result_hex, "%016llx", static_cast<unsigned long long>(result_hash.value()));
-  j.kv("result_hash", result_hex);
-  j.kv("detected_with_hand", detected_present);
-  j.kv("within_tolerance", within);
-  j.kv("within_tolerance_fraction", frac);
-  j.kv("tracked_within_tolerance_fraction", frac_tr);
-  j.kv("frames_without_hand", absent);
-  j.kv("false_detections", false_raw);
-  j.kv("false_tracked", false_tracked);
-  j.kv("centre_error_median_m", percentile(err_raw, 0.5));
-  j.kv("centre_error_p95_m", percentile(err_raw, 0.95));
-  j.kv("tracked_centre_error_median_m", percentile(err_tracked, 0.5));
-  j.kv("axis_error_median_deg", percentile(axis_raw, 0.5));
-  j.kv("axis_error_p95_deg", percentile(axis_raw, 0.95));
-  times.write(j, "time_us");
+  Summary sum;
+  {
+    SummaryPart& head = sum.add();
+    std::snprintf(head.lead, sizeof head.lead, "summary: ");
+    head.rows.u(R | T, "frames", "%llu frames", frames, "")
+        .u(R, "seed", nullptr, seed)
+        .scaled(T, nullptr, "(%.1f s of sensor time", frames, 0.045, " ")
+        .f(R | T, "wall_s", "%.1f s wall)", wall_s)
+        .u(R | T, "frames_with_hand", "%llu with a hand", present)
+        .u(R | T, "frames_without_hand", "%llu without", absent)
+        .s(R, "result_hash", nullptr, result_hex);
+  }
+  sum.add()
+      .rows.u(R | T, "detected_with_hand", "detected on %llu", detected_present, "")
+      .u(T, nullptr, "of %llu hand frames", present, " ")
+      .f(T, nullptr, "within %.1f cm", centre_tol, Counters::kCenti, "; ")
+      .f(T, nullptr, "and %.0f deg:", axis_tol, " ")
+      .u(R, "within_tolerance", nullptr, within)
+      .f(R | T, "within_tolerance_fraction", "%.1f%%", frac, Counters::kPercent, " ")
+      .f(R | T, "tracked_within_tolerance_fraction", "(tracked: %.1f%%)", frac_tr, Counters::kPercent, " ");
+  sum.add()
+      .rows
+      .f(R | T, "centre_error_median_m", "centre error median %.1f mm", percentile(err_raw, 0.5), Counters::kMilli, "")
+      .f(R | T, "centre_error_p95_m", "p95 %.1f mm", percentile(err_raw, 0.95), Counters::kMilli)
+      .f(R, "tracked_centre_error_median_m", nullptr, percentile(err_tracked, 0.5))
+      .f(R | T, "axis_error_median_deg", "long-axis error median %.1f deg", percentile(axis_raw, 0.5), "; ")
+      .f(R | T, "axis_error_p95_deg", "p95 %.1f deg", percentile(axis_raw, 0.95));
+  sum.add()
+      .rows.u(R | T, "false_detections", "false detections on hand-free frames: %llu", false_raw, "")
+      .u(R | T, "false_tracked", "(tracked: %llu)", false_tracked, " ");
+  {
+    SummaryPart& st = sum.add();
+    st.json = false;  // the JSON has every stage's median, p99 and max ("time_us")
+    std::snprintf(st.lead, sizeof st.lead, "  stage medians (us): ");
+    st.rows.f(T, nullptr, "pixels %.0f", times.medianUs(0), "")
+        .f(T, nullptr, "knn %.0f", times.medianUs(1))
+        .f(T, nullptr, "outliers %.0f", times.medianUs(2))
+        .f(T, nullptr, "cluster %.0f", times.medianUs(3))
+        .f(T, nullptr, "hand_box %.0f", times.medianUs(4))
+        .f(T, nullptr, "total %.0f", times.medianUs(rt::kStageCount), "; ");
+  }
   if (physics) {
     const rt::phys::PhysicsCounters& k = phys->counters();
-    j.beginObject("dice");
-    j.kv("count", phys->dieCount());
-    j.kv("moved", phys->movedCount());
-    j.kv("fallen", phys->fallenCount());
-    j.kv("max_moved", max_moved);
-    j.kv("max_fallen", max_fallen);
-    j.kv("engagements", k.engagements);
-    j.kv("rebuilds_idle", k.rebuilds_idle);
-    j.kv("rebuilds_command", k.rebuilds_command);
-    j.kv("arena_exhausted", k.arena_exhausted);
-    j.kv("heap_fallbacks", k.heap_fallbacks);
-    j.kv("bad_input", k.bad_input);
-    j.kv("step_errors", phys_errors);
-    j.kv("max_contacts", k.max_contacts);
-    j.kv("arena_high_water_bytes", k.arena_high_water);
-    j.kv("arena_limit_bytes", k.arena_limit);
-    char hash[24];
-    std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(phys->stateHash()));
-    j.kv("state_hash", hash);
-    j.kv("step_median_us", percentile(phys_us, 0.5));
-    j.kv("step_p99_us", percentile(phys_us, 0.99));
-    j.kv("step_hand_in_wall_median_us", percentile(phys_hand_us, 0.5));
-    j.endObject();
+    std::snprintf(state_hex, sizeof state_hex, "%016llx", static_cast<unsigned long long>(phys->stateHash()));
+    SummaryPart& d = sum.add(SummaryPart::kObject, "dice");
+    std::snprintf(d.lead, sizeof d.lead, "  dice: ");
+    d.rows.u(R | T, "moved", "%llu", phys->movedCount(), "")
+        .u(R | T, "count", "of %llu moved", phys->dieCount(), " ")
+        .u(R | T, "fallen", "%llu fallen at the end", phys->fallenCount())
+        .u(R | T, "max_moved", "(most %llu moved", max_moved, " ")
+        .u(R | T, "max_fallen", "%llu fallen)", max_fallen)
+        .u(R | T, "rebuilds_idle", "%llu idle rebuilds;", k.rebuilds_idle, "; ")
+        .u(R, "engagements", nullptr, k.engagements)
+        .u(R, "rebuilds_command", nullptr, k.rebuilds_command)
+        .u(R, "arena_exhausted", nullptr, k.arena_exhausted)
+        .u(R, "heap_fallbacks", nullptr, k.heap_fallbacks)
+        .u(R, "bad_input", nullptr, k.bad_input)
+        .u(R, "step_errors", nullptr, phys_errors)
+        .u(R, "max_contacts", nullptr, k.max_contacts)
+        .u(R, "arena_high_water_bytes", nullptr, k.arena_high_water)
+        .u(R, "arena_limit_bytes", nullptr, k.arena_limit)
+        .s(R, "state_hash", nullptr, state_hex);
+    sum.add(SummaryPart::kObject, "dice")
+        .rows.f(R | T, "step_median_us", "physics step median %.0f us", percentile(phys_us, 0.5), "")
+        .f(R | T, "step_hand_in_wall_median_us", "(hand in the wall %.0f us)", percentile(phys_hand_us, 0.5), " ")
+        .f(R | T, "step_p99_us", "p99 %.0f us", percentile(phys_us, 0.99));
   }
-  j.kv("wall_s", wall_s);
+  j.beginObject();
+  j.beginObject("summary");
+  sum.writeJson(j);
+  times.write(j, "time_us");
   j.endObject();
   j.endObject();
   j.line();
-
-  std::fprintf(stderr,
-               "summary: %u frames (%.1f s of sensor time, %.1f s wall), %u with a hand, %u without\n"
-               "  detected on %u of %u hand frames; within %.1f cm and %.0f deg: %.1f%% (tracked: %.1f%%)\n"
-               "  centre error median %.1f mm, p95 %.1f mm; long-axis error median %.1f deg, p95 %.1f deg\n"
-               "  false detections on hand-free frames: %u (tracked: %u)\n"
-               "  stage medians (us): pixels %.0f, knn %.0f, outliers %.0f, cluster %.0f, hand_box %.0f; total %.0f\n",
-               frames, frames * 0.045, wall_s, present, absent, detected_present, present, centre_tol * 100.0,
-               double(axis_tol), frac * 100, frac_tr * 100, percentile(err_raw, 0.5) * 1e3,
-               percentile(err_raw, 0.95) * 1e3, percentile(axis_raw, 0.5), percentile(axis_raw, 0.95), false_raw,
-               false_tracked, times.medianUs(0), times.medianUs(1), times.medianUs(2), times.medianUs(3),
-               times.medianUs(4), times.medianUs(rt::kStageCount));
-  if (physics)
-    std::fprintf(stderr,
-                 "  dice: %u of %u moved, %u fallen at the end (most %u moved, %u fallen); %llu idle rebuilds;\n"
-                 "  physics step median %.0f us (hand in the wall %.0f us), p99 %.0f us\n",
-                 phys->movedCount(), phys->dieCount(), phys->fallenCount(), max_moved, max_fallen,
-                 static_cast<unsigned long long>(phys->counters().rebuilds_idle), percentile(phys_us, 0.5),
-                 percentile(phys_hand_us, 0.5), percentile(phys_us, 0.99));
+  sum.writeText(stderr);
   // Frames the camera did not deliver or the physics could not step: the run is not the one asked for.
   if (camera_misses || phys_errors) {
     std::fprintf(stderr, "backreach sim: %u of %u frames without a camera frame, %u physics errors\n", camera_misses,

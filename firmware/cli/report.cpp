@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 namespace cli {
 
@@ -81,19 +82,23 @@ Counters& Counters::add(const Entry& e) {
   return *this;
 }
 Counters& Counters::u(uint8_t views, const char* key, const char* text, uint64_t v, const char* sep) {
-  return add({views, Kind::U64, key, text, sep, v, 0, nullptr});
+  return add({views, Kind::U64, key, text, sep, v, 0, nullptr, 1});
 }
-Counters& Counters::scaled(uint8_t views, const char* key, const char* text, uint64_t v, double scale, const char* sep) {
-  return add({views, Kind::Scaled, key, text, sep, v, scale, nullptr});
+Counters& Counters::scaled(uint8_t views, const char* key, const char* text, uint64_t v, double scale,
+                           const char* sep) {
+  return add({views, Kind::Scaled, key, text, sep, v, 0, nullptr, scale});
 }
 Counters& Counters::f(uint8_t views, const char* key, const char* text, double v, const char* sep) {
-  return add({views, Kind::F64, key, text, sep, 0, v, nullptr});
+  return add({views, Kind::F64, key, text, sep, 0, v, nullptr, 1});
+}
+Counters& Counters::f(uint8_t views, const char* key, const char* text, double v, Unit unit, const char* sep) {
+  return add({views, Kind::F64, key, text, sep, 0, v, nullptr, unit.scale});
 }
 Counters& Counters::s(uint8_t views, const char* key, const char* text, const char* v, const char* sep) {
-  return add({views, Kind::Str, key, text, sep, 0, 0, v});
+  return add({views, Kind::Str, key, text, sep, 0, 0, v, 1});
 }
 Counters& Counters::b(uint8_t views, const char* key, bool v) {
-  return add({views, Kind::Bool, key, nullptr, nullptr, v ? 1u : 0u, 0, nullptr});
+  return add({views, Kind::Bool, key, nullptr, nullptr, v ? 1u : 0u, 0, nullptr, 1});
 }
 
 void Counters::writeJson(Json& j, uint8_t view, const char* object) const {
@@ -121,12 +126,55 @@ void Counters::writeText(FILE* f, uint8_t view) const {
     first = false;
     switch (e.kind) {
       case Kind::U64: std::fprintf(f, e.text, static_cast<unsigned long long>(e.u)); break;
-      case Kind::Scaled: std::fprintf(f, e.text, double(e.u) * e.f); break;
-      case Kind::F64: std::fprintf(f, e.text, e.f); break;
+      case Kind::Scaled: std::fprintf(f, e.text, double(e.u) * e.scale); break;
+      case Kind::F64: std::fprintf(f, e.text, e.f * e.scale); break;
       case Kind::Str: std::fprintf(f, e.text, e.s); break;
       case Kind::Bool: std::fputs(e.text, f); break;
     }
   }
+}
+
+SummaryPart& Summary::add(SummaryPart::Place place, const char* name) {
+  parts_.emplace_back();
+  parts_.back().place = place;
+  parts_.back().name = name;
+  return parts_.back();
+}
+
+void Summary::writeText(FILE* f) const {
+  for (const SummaryPart& p : parts_) {
+    if (!p.text) continue;
+    std::fputs(p.lead, f);
+    p.rows.writeText(f, Counters::kText);
+    std::fputs(p.tail, f);
+    std::fputc('\n', f);
+  }
+}
+
+void Summary::writeJson(Json& j) const {
+  const SummaryPart* open = nullptr;  // the part whose object or array is open
+  auto close = [&] {
+    if (open && open->place == SummaryPart::kObject) j.endObject();
+    if (open && open->place == SummaryPart::kArrayItem) j.endArray();
+    open = nullptr;
+  };
+  for (const SummaryPart& p : parts_) {
+    if (!p.json) continue;
+    if (open && (p.place != open->place || std::strcmp(p.name, open->name) != 0)) close();
+    if (p.place == SummaryPart::kTop) {
+      p.rows.writeJson(j, Counters::kRunJson);
+      continue;
+    }
+    if (!open) {
+      if (p.place == SummaryPart::kObject) j.beginObject(p.name);
+      else j.beginArray(p.name);
+      open = &p;
+    }
+    if (p.place == SummaryPart::kArrayItem) j.beginObject();
+    p.rows.writeJson(j, Counters::kRunJson);
+    if (p.place == SummaryPart::kArrayItem) j.endObject();
+  }
+  close();
 }
 
 void StageTimes::add(const rt::FrameResult& r) {

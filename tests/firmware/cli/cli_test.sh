@@ -40,8 +40,10 @@ expect "sim runs and summarises" 0 '"summary":\{"frames":80' -- sim --frames 80 
 expect "sim streams one JSON line per frame" 0 '"frame":79,' -- sim --frames 80
 # The physics stage in the sim: per-frame dice counts, the hand toppling the wall, option checks.
 expect "sim frames carry the dice counts" 0 '"dice":\{"moved":0,"fallen":0,' -- sim --frames 20
-expect "sim: the hand topples dice" 0 '"dice":\{"count":84,"moved":[1-9][0-9]*,"fallen":[1-9]' -- sim --frames 160 --quiet
-expect "sim --no-physics has no dice" 0 '\}\},"wall_s"' -- sim --frames 20 --quiet --no-physics
+expect "sim: the hand topples dice" 0 '"dice":\{"moved":[1-9][0-9]*,"count":84,"fallen":[1-9]' -- sim --frames 160 --quiet
+out="$("${run[@]}" sim --frames 20 --quiet --no-physics 2>/dev/null)"; rc=$?
+if [ $rc -eq 0 ] && grep -q '"summary":{' <<<"$out" && ! grep -q '"dice"' <<<"$out"; then ok "sim --no-physics has no dice"
+else bad "sim --no-physics (exit $rc): $(head -c 600 <<<"$out")"; fi
 expect "sim --slab-z out of range" 2 '--slab-z: 9 is out of range' -- sim --slab-z 9
 expect "sim --dice needs whole numbers" 2 'whole numbers' -- sim --dice 0,3
 expect "sim: a wall too wide for the table" 2 'physics: slab x_centre' -- sim --dice 64,2
