@@ -56,120 +56,145 @@ void writeBuild(Json& j, const fw::rec::RecordingReader& rd, const fw::rec::Buil
   j.endObject();
 }
 
-}  // namespace
-
-int cmdReplay(int argc, char** argv) {
-  Args a("replay", argc, argv);
+// The command's options: the recording and how to replay it.
+struct ReplayOptions {
   const char* path = nullptr;
   CommonOptions opt;
-  opt.accepts = CommonOptions::kPaced | CommonOptions::kQuiet;
   bool timing = true, physics = true, accept_mismatch = false;
-  const int prc = parseOptions(a, opt, nullptr, kUsage, [&](const char* o) {
+};
+
+// Returns -1 to go on, else the exit status (help, or a usage error already reported).
+int parseReplayOptions(Args& a, ReplayOptions& o) {
+  o.opt.accepts = CommonOptions::kPaced | CommonOptions::kQuiet;
+  const int prc = parseOptions(a, o.opt, nullptr, kUsage, [&](const char* opt) {
     bool ok = true;
-    if (!std::strcmp(o, "--no-timing")) timing = false;
-    else if (!std::strcmp(o, "--no-physics")) physics = false;
-    else if (!std::strcmp(o, "--accept-build-mismatch")) accept_mismatch = true;
-    else if (o[0] == '-' && o[1] != 0) return 0;
-    else if (path) ok = a.fail("one recording at a time ('%s' and '%s')", path, o);
-    else path = o;
+    if (!std::strcmp(opt, "--no-timing")) o.timing = false;
+    else if (!std::strcmp(opt, "--no-physics")) o.physics = false;
+    else if (!std::strcmp(opt, "--accept-build-mismatch")) o.accept_mismatch = true;
+    else if (opt[0] == '-' && opt[1] != 0) return 0;
+    else if (o.path) ok = a.fail("one recording at a time ('%s' and '%s')", o.path, opt);
+    else o.path = opt;
     return ok ? 1 : -1;
   });
   if (prc >= 0) return prc;
-  const bool quiet = opt.quiet;
-  if (!path) return a.fail("no recording given (see backreach replay --help)"), 2;
+  if (!o.path) return a.fail("no recording given (see backreach replay --help)"), 2;
+  return -1;
+}
 
-  auto rp = std::make_unique<fw::rec::Replayer>();
+// Opens the recording and compares its build with this one's (the notes on stderr); the physics when asked.
+// Returns -1 to go on, else the exit status (1 unreadable, 3 refused).
+int openRecording(const ReplayOptions& o, fw::rec::Replayer& rp, fw::rec::BuildCheck& build) {
   fw::ErrorText err;
-  if (rp->open(path, &err) != fw::Status::Ok) {
+  if (rp.open(o.path, &err) != fw::Status::Ok) {
     std::fprintf(stderr, "backreach replay: %s\n", err.text);
     return 1;
   }
-  const fw::rec::BuildCheck build = fw::rec::checkBuild(rp->reader());
+  build = fw::rec::checkBuild(rp.reader());
   for (uint32_t i = 0; i < build.count; ++i)
     std::fprintf(stderr, "backreach replay: %s (%s): %s\n", fw::rec::buildNoteLevelName(build.notes[i].level),
                  build.notes[i].what, build.notes[i].text);
   if (build.refuse()) {
-    if (!accept_mismatch) {
+    if (!o.accept_mismatch) {
       std::fprintf(stderr, "backreach replay: refused (--accept-build-mismatch replays it anyway)\n");
       return 3;
     }
     std::fprintf(stderr, "backreach replay: WARNING: replaying anyway; its results are not the kiosk's\n");
   }
-  if (physics) {
+  if (o.physics) {
     fw::ErrorText why;
-    if (rp->enablePhysics(rt::phys::PhysicsConfig{}, &why) != fw::Status::Ok) {
+    if (rp.enablePhysics(rt::phys::PhysicsConfig{}, &why) != fw::Status::Ok) {
       std::fprintf(stderr, "backreach replay: physics: %s\n", !why.empty() ? why.text : "init failed");
       return 1;
     }
   }
-  const fw::rec::RecordingReader& rd = rp->reader();
+  const fw::rec::RecordingReader& rd = rp.reader();
   if (rd.configKeysMissing() > 0)
     std::fprintf(stderr, "backreach replay: %u configuration keys absent from the recording; using defaults\n",
                  rd.configKeysMissing());
+  return -1;
+}
 
-  Json j(stdout);
-  FramePacer pacer(opt.paced);
-  drv::PosixClock& wall = pacer.wall();
+// What the replay counted; `complete`: it reached the end chunk, else `err` says why it stopped.
+struct ReplayTally {
   StageTimes times;
   uint32_t frames = 0, eyes = 0, marks = 0, hands = 0;
-  fw::rec::ReadItem it;
   fw::rec::EndTotals end{};
+  bool complete = false;
+  fw::ErrorText err;
+  double wall_s = 0;
+};
+
+void writeEyesLine(Json& j, const fw::rec::ReadItem& it) {
+  j.beginObject();
+  j.beginObject("eyes");
+  j.kv("t_ms", double(it.eyes.t_ns) * 1e-6);
+  j.kv("left", it.eyes.left);
+  j.kv("right", it.eyes.right);
+  j.kv("tracked", it.eyes.tracked != 0);
+  j.endObject();
+  j.endObject();
+  j.line();
+}
+
+void writeMarkLine(Json& j, const fw::rec::ReadItem& it) {
+  j.beginObject();
+  j.beginObject("mark");
+  j.kv("reason", fw::rec::markReasonName(it.mark.reason));
+  j.kv("frame", it.mark.seq);
+  j.kv("t_ms", double(it.mark.t_ns) * 1e-6);
+  j.kv("frames_before", it.mark.pre_frames);
+  j.kv("frames_after", it.mark.post_frames);
+  j.endObject();
+  j.endObject();
+  j.line();
+}
+
+// Every chunk of the recording, in order: a line per frame, eye observation and mark unless --quiet.
+void replayChunks(const ReplayOptions& o, fw::rec::Replayer& rp, Json& j, ReplayTally& t) {
+  FramePacer pacer(o.opt.paced);
+  drv::PosixClock& wall = pacer.wall();
+  fw::rec::ReadItem it;
   bool is_frame = false;
   rt::FrameResult r;
   fw::Status s;
   const int64_t t_start = wall.nowNs();
-  while ((s = rp->step(it, r, is_frame, &err)) == fw::Status::Ok) {
-    if (it.type == fw::rec::kChunkEnd) end = it.end;
+  while ((s = rp.step(it, r, is_frame, &t.err)) == fw::Status::Ok) {
+    if (it.type == fw::rec::kChunkEnd) t.end = it.end;
     if (it.type == fw::rec::kChunkEyes) {
-      ++eyes;
-      if (!quiet) {
-        j.beginObject();
-        j.beginObject("eyes");
-        j.kv("t_ms", double(it.eyes.t_ns) * 1e-6);
-        j.kv("left", it.eyes.left);
-        j.kv("right", it.eyes.right);
-        j.kv("tracked", it.eyes.tracked != 0);
-        j.endObject();
-        j.endObject();
-        j.line();
-      }
+      ++t.eyes;
+      if (!o.opt.quiet) writeEyesLine(j, it);
     }
     if (it.type == fw::rec::kChunkMark) {
-      ++marks;
-      if (!quiet) {
-        j.beginObject();
-        j.beginObject("mark");
-        j.kv("reason", fw::rec::markReasonName(it.mark.reason));
-        j.kv("frame", it.mark.seq);
-        j.kv("t_ms", double(it.mark.t_ns) * 1e-6);
-        j.kv("frames_before", it.mark.pre_frames);
-        j.kv("frames_after", it.mark.post_frames);
-        j.endObject();
-        j.endObject();
-        j.line();
-      }
+      ++t.marks;
+      if (!o.opt.quiet) writeMarkLine(j, it);
     }
     if (!is_frame) continue;
     if (pacer.paced()) pacer.keepRecordedPace(r.t_capture_ns);
-    ++frames;
-    hands += r.hand;
-    if (r.reason != rt::NoHandReason::LearningBackground) times.add(r);
-    if (quiet) continue;
+    ++t.frames;
+    t.hands += r.hand;
+    if (r.reason != rt::NoHandReason::LearningBackground) t.times.add(r);
+    if (o.opt.quiet) continue;
     j.beginObject();
     writeFrameHead(j, "frame", r);
-    if (timing) {
+    if (o.timing) {
       beginFrameTimes(j, r);
       j.endObject();
     }
     j.endObject();
     j.line();
   }
-  const bool complete = s == fw::Status::NotReady;
-  const double wall_s = double(wall.nowNs() - t_start) * 1e-9;
+  t.complete = s == fw::Status::NotReady;
+  t.wall_s = double(wall.nowNs() - t_start) * 1e-9;
+}
+
+// The exit summary: one JSON line on stdout ("build" and "time_us" beside the tables) and the text on stderr.
+void reportReplay(const ReplayOptions& o, const fw::rec::Replayer& rp, const fw::rec::BuildCheck& build,
+                  const ReplayTally& t, Json& j) {
+  const fw::rec::RecordingReader& rd = rp.reader();
   char hash[24], ph_hash[24];
-  std::snprintf(hash, sizeof hash, "%016" PRIx64, rp->hash().value());
+  std::snprintf(hash, sizeof hash, "%016" PRIx64, rp.hash().value());
   Summary sum;
-  if (const rt::phys::PhysicsStage* ph = rp->physics()) {
+  if (const rt::phys::PhysicsStage* ph = rp.physics()) {
     std::snprintf(ph_hash, sizeof ph_hash, "%016" PRIx64, ph->stateHash());
     SummaryPart& d = sum.add(SummaryPart::kObject, "dice");
     std::snprintf(d.lead, sizeof d.lead, "replay: dice ");
@@ -181,45 +206,60 @@ int cmdReplay(int argc, char** argv) {
   {
     SummaryPart& p = sum.add();
     std::snprintf(p.lead, sizeof p.lead, "replay: ");
-    p.rows.s(R, "file", nullptr, path)
+    p.rows.s(R, "file", nullptr, o.path)
         .s(R, "serial", nullptr, rd.info().serial)
         .b(R, "black_box", (rd.fileFlags() & fw::rec::kFileFlagBlackBox) != 0)
-        .u(R | T, "frames", "%llu frames", frames, "")
-        .u(R | T, "frames_with_hand", "(%llu with a hand)", hands, " ")
-        .u(R, "eyes", nullptr, eyes)
-        .u(R, "marks", nullptr, marks)
+        .u(R | T, "frames", "%llu frames", t.frames, "")
+        .u(R | T, "frames_with_hand", "(%llu with a hand)", t.hands, " ")
+        .u(R, "eyes", nullptr, t.eyes)
+        .u(R, "marks", nullptr, t.marks)
         .s(R | T, "result_hash", "hash %s", hash, ", ")
-        .b(R, "complete", complete);
+        .b(R, "complete", t.complete);
   }
   {
     SummaryPart& p = sum.add();
-    p.text = p.json = !complete;
+    p.text = p.json = !t.complete;
     std::snprintf(p.lead, sizeof p.lead, "backreach replay: ");
-    p.rows.s(R | T, "error", "%s", err.text);
+    p.rows.s(R | T, "error", "%s", t.err.text);
   }
   if (rd.sawEnd()) {
     SummaryPart& p = sum.add(SummaryPart::kObject, "recorded");
     p.text = false;
-    p.rows.u(R, "frames", nullptr, end.frames)
-        .u(R, "dropped", nullptr, end.dropped)
-        .s(R, "stop", nullptr, fw::rec::stopReasonName(end.stop))
-        .u(R, "bytes", nullptr, end.bytes);
+    p.rows.u(R, "frames", nullptr, t.end.frames)
+        .u(R, "dropped", nullptr, t.end.dropped)
+        .s(R, "stop", nullptr, fw::rec::stopReasonName(t.end.stop))
+        .u(R, "bytes", nullptr, t.end.bytes);
   }
-  if (timing) {
+  if (o.timing) {
     SummaryPart& p = sum.add();
     p.text = false;
-    p.rows.f(R, "wall_s", nullptr, wall_s);
+    p.rows.f(R, "wall_s", nullptr, t.wall_s);
   }
   j.beginObject();
   j.beginObject("summary");
   sum.writeJson(j);
   writeBuild(j, rd, build);
-  if (timing) times.write(j, "time_us");
+  if (o.timing) t.times.write(j, "time_us");
   j.endObject();
   j.endObject();
   j.line();
   sum.writeText(stderr);
-  return complete ? 0 : 1;
+}
+
+}  // namespace
+
+int cmdReplay(int argc, char** argv) {
+  Args a("replay", argc, argv);
+  ReplayOptions o;
+  if (const int prc = parseReplayOptions(a, o); prc >= 0) return prc;
+  auto rp = std::make_unique<fw::rec::Replayer>();
+  fw::rec::BuildCheck build;
+  if (const int orc = openRecording(o, *rp, build); orc >= 0) return orc;
+  Json j(stdout);
+  auto t = std::make_unique<ReplayTally>();
+  replayChunks(o, *rp, j, *t);
+  reportReplay(o, *rp, build, *t, j);
+  return t->complete ? 0 : 1;
 }
 
 }  // namespace cli
