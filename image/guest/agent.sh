@@ -29,6 +29,28 @@ wait_for() {  # wait_for SECONDS CONDITION...: polls every second
   return 1
 }
 active() { [ "$(systemctl is-active backreach)" = active ]; }
+# replug_check NAME TAG UNIT FIRST WAIT UNPLUG REPLUG LIMIT TOF_ARGS...: a camera pulled and put back while
+# streaming. `backreach tof TOF_ARGS` runs as the service user (at most LIMIT s; stdout /run/TAG.json, stderr
+# /run/TAG.err); once FIRST frames are out, UNPLUG, 3 s, REPLUG (commands); the run (waited for up to WAIT s)
+# must exit 0 having reconnected. Otherwise the tail of the camera's UNIT joins the log.
+replug_check() {
+  local name=$1 tag=$2 unit=$3 first=$4 wait_s=$5 unplug=$6 replug=$7 limit=$8; shift 8
+  local out=/run/$tag.json err=/run/$tag.err rcf=/run/$tag.rc before rc reconnects
+  rm -f "$rcf"
+  ( as_user timeout "$limit" backreach tof "$@" >"$out" 2>"$err"
+    echo $? > "$rcf" ) &
+  wait_for 120 bash -c '[ "$(grep -c "\"seq\"" "$0" 2>/dev/null)" -ge "$1" ]' "$out" "$first"
+  before=$(grep -c '"seq"' "$out" 2>/dev/null)
+  "$unplug"
+  sleep 3
+  "$replug"
+  wait_for "$wait_s" test -e "$rcf"
+  rc=$(cat "$rcf" 2>/dev/null || echo none)
+  reconnects=$(grep -o 'reconnects [0-9]*' "$err" | tail -1 | cut -d' ' -f2)
+  check "$name unplugged and replugged: the driver recovers" "rc $rc, unplugged after $before frames, reconnects ${reconnects:-?}: $(tail -2 "$err" | paste -sd' ' | cut -c1-220)" \
+    test "$rc" = 0 -a "${reconnects:-0}" -ge 1
+  [ "$rc" = 0 ] && [ "${reconnects:-0}" -ge 1 ] || journalctl -b --no-pager -n 25 -u "$unit" | sed 's/^/BR LOG /' >&3
+}
 
 # The firmware's health as it tells systemd (STATUS=: the thread that is late or silent), on every change,
 # for the host's log: a watchdog restart then says which thread stopped the kicks.
@@ -171,30 +193,20 @@ if [ -x /usr/lib/backreach-vm/tof-gadget.sh ]; then
   as_user timeout 200 backreach tof --driver usb --frames 15 --timeout 180 --quiet >/run/tof1.json 2>"$tof_err"; rc=$?
   check "backreach tof over usbfs: 15 frames from the gadget" "rc $rc: $(tail -2 "$tof_err" | paste -sd' ' | cut -c1-220)" test $rc -eq 0
   # Unplugged and replugged while streaming: the driver must see the disconnect, find the module again and
-  # go on to the frames asked for.
-  rm -f /run/tof2.rc
-  ( as_user timeout 170 backreach tof --driver usb --frames 120 --timeout 150 >/run/tof2.json 2>/run/tof2.err
-    echo $? > /run/tof2.rc ) &
-  # Pulled once frames are flowing (the per-frame lines on stdout), put back 3 s later.
-  wait_for 120 bash -c '[ "$(grep -c "\"seq\"" /run/tof2.json 2>/dev/null)" -ge 10 ]'
-  before=$(grep -c '"seq"' /run/tof2.json 2>/dev/null)
-  # Each bounded: a UDC write that never returns (a gadget that holds its lock) fails the check, not the run.
+  # go on to the frames asked for. Pulled once frames are flowing, each UDC write bounded: a write that never
+  # returns (a gadget that holds its lock) fails the check, not the run.
   bounded() {  # bounded SECONDS COMMAND...: 124 when it has not returned by then (left behind)
     local t=$1; shift
     "$@" & local p=$!
     for ((i = 0; i < t * 2; i++)); do kill -0 $p 2>/dev/null || { wait $p; return; }; sleep 0.5; done
     return 124
   }
-  bounded 30 /usr/lib/backreach-vm/tof-gadget.sh unplug; unplug_rc=$?
-  sleep 3
-  bounded 30 /usr/lib/backreach-vm/tof-gadget.sh replug; replug_rc=$?
-  check "ToF module: the UDC unbound and bound again" "unbind rc $unplug_rc, bind rc $replug_rc" test $unplug_rc -eq 0 -a $replug_rc -eq 0
-  wait_for 180 test -e /run/tof2.rc
-  rc=$(cat /run/tof2.rc 2>/dev/null || echo none)
-  reconnects=$(grep -o 'reconnects [0-9]*' /run/tof2.err | tail -1 | cut -d' ' -f2)
-  check "ToF module unplugged and replugged: the driver recovers" "rc $rc, unplugged after $before frames, reconnects ${reconnects:-?}: $(tail -2 /run/tof2.err | paste -sd' ' | cut -c1-220)" \
-    test "$rc" = 0 -a "${reconnects:-0}" -ge 1
-  [ "$rc" = 0 ] && [ "${reconnects:-0}" -ge 1 ] || journalctl -b --no-pager -n 25 -u backreach-tof-gadget | sed 's/^/BR LOG /' >&3
+  tof_unplug() { bounded 30 /usr/lib/backreach-vm/tof-gadget.sh unplug; unplug_rc=$?; }
+  tof_replug() {
+    bounded 30 /usr/lib/backreach-vm/tof-gadget.sh replug; local replug_rc=$?
+    check "ToF module: the UDC unbound and bound again" "unbind rc $unplug_rc, bind rc $replug_rc" test "$unplug_rc" -eq 0 -a "$replug_rc" -eq 0
+  }
+  replug_check "ToF module" tof2 backreach-tof-gadget 10 180 tof_unplug tof_replug 170 --driver usb --frames 120 --timeout 150
 else
   say CHECK skip "USB ToF gadget" "skipped: no gadget in this image (BACKREACH_TOF_GADGET unset at build)"
 fi
@@ -226,20 +238,9 @@ if [ -x /usr/lib/backreach-vm/uvc-camera.sh ]; then
     test $rc -eq 0
   [ $rc -eq 0 ] || journalctl -b --no-pager -n 30 -u backreach-uvc-camera | sed 's/^/BR LOG /' >&3
   # Unplugged and replugged while streaming: the camera's unit stopped (the device leaves the bus) and started.
-  rm -f /run/uvc2.rc
-  ( as_user timeout 200 backreach tof "${uvc_args[@]}" --frames 200 --timeout 180 >/run/uvc2.json 2>/run/uvc2.err
-    echo $? > /run/uvc2.rc ) &
-  wait_for 120 bash -c '[ "$(grep -c "\"seq\"" /run/uvc2.json 2>/dev/null)" -ge 5 ]'
-  before=$(grep -c '"seq"' /run/uvc2.json 2>/dev/null)
-  systemctl stop backreach-uvc-camera
-  sleep 3
-  systemctl start backreach-uvc-camera
-  wait_for 200 test -e /run/uvc2.rc
-  rc=$(cat /run/uvc2.rc 2>/dev/null || echo none)
-  reconnects=$(grep -o 'reconnects [0-9]*' /run/uvc2.err | tail -1 | cut -d' ' -f2)
-  check "UVC camera unplugged and replugged: the driver recovers" "rc $rc, unplugged after $before frames, reconnects ${reconnects:-?}: $(tail -2 /run/uvc2.err | paste -sd' ' | cut -c1-220)" \
-    test "$rc" = 0 -a "${reconnects:-0}" -ge 1
-  [ "$rc" = 0 ] && [ "${reconnects:-0}" -ge 1 ] || journalctl -b --no-pager -n 25 -u backreach-uvc-camera | sed 's/^/BR LOG /' >&3
+  uvc_unplug() { systemctl stop backreach-uvc-camera; }
+  uvc_replug() { systemctl start backreach-uvc-camera; }
+  replug_check "UVC camera" uvc2 backreach-uvc-camera 5 200 uvc_unplug uvc_replug 200 "${uvc_args[@]}" --frames 200 --timeout 180
 else
   say CHECK skip "UVC depth camera" "skipped: no UVC camera in this image (no SR305 frames at build)"
 fi
