@@ -14,6 +14,7 @@
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
 #include "firmware/cli/pacing.hpp"
+#include "firmware/cli/report.hpp"
 #include "firmware/record/black_box.hpp"
 #include "firmware/record/recorder.hpp"
 #include "firmware/record/replay.hpp"
@@ -58,26 +59,16 @@ int parseRecordOptions(Args& a, RecordOptions& o, rt::PipelineParams& p) {
   o.common.frames = drv::sim::SimTofCamera::kLoopFrames;
   const int prc = parseOptions(a, o.common, &p, kUsage, [&](const char* opt) {
     bool ok = true;
-    if (!std::strcmp(opt, "--out"))
-      ok = a.str(opt, o.out);
-    else if (!std::strcmp(opt, "--level"))
-      ok = a.u32(opt, o.level, 0, 9);
-    else if (!std::strcmp(opt, "--slots"))
-      ok = a.u32(opt, o.slots, 1, 256);
-    else if (!std::strcmp(opt, "--max-mb"))
-      ok = a.u32(opt, o.max_mb, 2, 1'000'000);
-    else if (!std::strcmp(opt, "--rotate"))
-      ok = a.u32(opt, o.rotate, 2, 1000);
-    else if (!std::strcmp(opt, "--black-box"))
-      ok = a.str(opt, o.bb_dir);
-    else if (!std::strcmp(opt, "--bb-seconds"))
-      ok = a.f32(opt, o.bb_seconds, 0.1f, 600.0f);
-    else if (!std::strcmp(opt, "--bb-post"))
-      ok = a.u32(opt, o.bb_post, 0, 100'000);
-    else if (!std::strcmp(opt, "--miss-ms"))
-      ok = a.f32(opt, o.miss_ms, 0.0f, 10'000.0f);
-    else
-      return 0;
+    if (!std::strcmp(opt, "--out")) ok = a.str(opt, o.out);
+    else if (!std::strcmp(opt, "--level")) ok = a.u32(opt, o.level, 0, 9);
+    else if (!std::strcmp(opt, "--slots")) ok = a.u32(opt, o.slots, 1, 256);
+    else if (!std::strcmp(opt, "--max-mb")) ok = a.u32(opt, o.max_mb, 2, 1'000'000);
+    else if (!std::strcmp(opt, "--rotate")) ok = a.u32(opt, o.rotate, 2, 1000);
+    else if (!std::strcmp(opt, "--black-box")) ok = a.str(opt, o.bb_dir);
+    else if (!std::strcmp(opt, "--bb-seconds")) ok = a.f32(opt, o.bb_seconds, 0.1f, 600.0f);
+    else if (!std::strcmp(opt, "--bb-post")) ok = a.u32(opt, o.bb_post, 0, 100'000);
+    else if (!std::strcmp(opt, "--miss-ms")) ok = a.f32(opt, o.miss_ms, 0.0f, 10'000.0f);
+    else return 0;
     return ok ? 1 : -1;
   });
   if (prc >= 0) return prc;
@@ -120,48 +111,56 @@ struct RecordTally {
   uint32_t hands = 0, lost = 0, misses = 0, waits = 0, camera_misses = 0;
 };
 
-// The summary: one JSON line on stdout, one text line on stderr.
+// The views of the summary's tables: its JSON object and its text line.
+constexpr uint8_t R = Counters::kRunJson, T = Counters::kText;
+
+// The summary: one JSON line on stdout, one text line on stderr, from one list of tables.
 void writeRecordSummary(const RecordOptions& o, const RecordTally& t, const fw::rec::RecorderCounters& k,
                         const fw::rec::BlackBox* bb, double wall_s) {
   char hx[24];
   std::snprintf(hx, sizeof hx, "%016" PRIx64, t.hash.value());
+  Summary sum;
+  SummaryPart& p = sum.add();
+  std::snprintf(p.lead, sizeof p.lead, "record: ");
+  p.rows.s(R, "file", nullptr, o.out)
+      .u(R, "frames", nullptr, o.common.frames)
+      .u(R, "frames_with_hand", nullptr, t.hands)
+      .u(R | T, "frames_written", "%llu frames", k.frames_written, "")
+      .u(R | T, "bytes", "%llu bytes", k.bytes_written)
+      .f(R | T, "bytes_per_frame", "(%.0f per frame",
+         k.frames_written ? double(k.bytes_written) / double(k.frames_written) : 0.0, " ")
+      .f(R | T, "compression_ratio", "%.1f%% of raw)",
+         k.raw_bytes ? double(k.bytes_written) / double(k.raw_bytes) : 0.0, Counters::kPercent)
+      .s(R | T, "result_hash", "result hash %s", hx)
+      .u(R, "frames_dropped", nullptr, k.frames_dropped)
+      .u(R, "frames_refused", nullptr, k.frames_refused)
+      .u(R, "files", nullptr, k.files)
+      .b(R, "capped", k.capped)
+      .u(R, "writer_waits", nullptr, t.waits);
+  if (bb) {
+    const fw::rec::BlackBoxCounters b = bb->counters();
+    SummaryPart& m = sum.add(SummaryPart::kObject, "black_box");
+    m.text = false;
+    m.rows.u(R, "triggers", nullptr, b.triggers)
+        .u(R, "tracking_lost", nullptr, t.lost)
+        .u(R, "deadline_misses", nullptr, t.misses)
+        .u(R, "coalesced", nullptr, b.coalesced)
+        .u(R, "refused", nullptr, b.refused)
+        .u(R, "dumps", nullptr, b.dumps)
+        .u(R, "dump_failures", nullptr, b.dump_failures)
+        .u(R, "frames_dropped", nullptr, b.frames_dropped);
+  }
+  SummaryPart& w = sum.add();
+  w.text = false;
+  w.rows.f(R, "wall_s", nullptr, wall_s);
   Json j(stdout);
   j.beginObject();
   j.beginObject("summary");
-  j.kv("file", o.out);
-  j.kv("frames", o.common.frames);
-  j.kv("frames_with_hand", t.hands);
-  j.kv("result_hash", hx);
-  j.kv("frames_written", k.frames_written);
-  j.kv("frames_dropped", k.frames_dropped);
-  j.kv("frames_refused", k.frames_refused);
-  j.kv("bytes", k.bytes_written);
-  j.kv("files", k.files);
-  j.kv("capped", k.capped);
-  j.kv("bytes_per_frame", k.frames_written ? double(k.bytes_written) / double(k.frames_written) : 0.0);
-  j.kv("compression_ratio", k.raw_bytes ? double(k.bytes_written) / double(k.raw_bytes) : 0.0);
-  j.kv("writer_waits", t.waits);
-  if (bb) {
-    const fw::rec::BlackBoxCounters b = bb->counters();
-    j.beginObject("black_box");
-    j.kv("triggers", b.triggers);
-    j.kv("tracking_lost", t.lost);
-    j.kv("deadline_misses", t.misses);
-    j.kv("coalesced", b.coalesced);
-    j.kv("refused", b.refused);
-    j.kv("dumps", b.dumps);
-    j.kv("dump_failures", b.dump_failures);
-    j.kv("frames_dropped", b.frames_dropped);
-    j.endObject();
-  }
-  j.kv("wall_s", wall_s);
+  sum.writeJson(j);
   j.endObject();
   j.endObject();
   j.line();
-  std::fprintf(
-      stderr, "record: %" PRIu64 " frames, %" PRIu64 " bytes (%.0f per frame, %.1f%% of raw), result hash %s\n",
-      k.frames_written, k.bytes_written, k.frames_written ? double(k.bytes_written) / double(k.frames_written) : 0.0,
-      k.raw_bytes ? 100.0 * double(k.bytes_written) / double(k.raw_bytes) : 0.0, hx);
+  sum.writeText(stderr);
 }
 
 }  // namespace
