@@ -89,15 +89,9 @@ struct Display {
   uint32_t written = 0;
 };
 
-}  // namespace
-
-//! `calibrate --webcam` (cmd_calibrate_webcam.cpp): the webcam's pose from head readings at stations.
-int cmdCalibrateWebcam(int argc, char** argv);
-
-int cmdCalibrate(int argc, char** argv) {
-  for (int i = 0; i < argc; ++i)
-    if (!std::strcmp(argv[i], "--webcam")) return cmdCalibrateWebcam(argc, argv);
-  Args a("calibrate", argc, argv);
+// The command's options: the output, the layout of the targets, the procedure's and the fingertip's
+// parameters, the display's snapshots, and the simulated installer's faults.
+struct CalibrateOptions {
   const char* out_path = nullptr;
   const char* png_dir = nullptr;
   bool yes = false, gate = true, sim_noise = true, miss_always = false;
@@ -110,289 +104,356 @@ int cmdCalibrate(int argc, char** argv) {
   float finger_mm = 9.0f;
   float outlier_alpha = 0.5f;
   CommonOptions opt;
-  opt.accepts = CommonOptions::kConfig | CommonOptions::kBoard | CommonOptions::kQuiet;
-  opt.board = "sim";
-  const int prc = parseOptions(a, opt, nullptr, kUsage, [&](const char* o) {
-    bool ok = true;
-    if (!std::strcmp(o, "--out")) ok = a.str(o, out_path);
-    else if (!std::strcmp(o, "--yes")) yes = true;
-    else if (!std::strcmp(o, "--grid")) {
-      ok = a.floats(o, grid, 2);
-      if (ok && (grid[0] != std::floor(grid[0]) || grid[1] != std::floor(grid[1]) || grid[0] < 2 || grid[1] < 2 ||
-                 grid[0] > 8 || grid[1] > 8))
-        ok = a.fail("--grid: columns and rows are whole numbers 2..8");
-    } else if (!std::strcmp(o, "--area")) {
-      ok = a.floats(o, area, 2);
-      if (ok && (!(area[0] > 0 && area[0] <= 5) || !(area[1] > 0 && area[1] <= 5)))
-        ok = a.fail("--area: each side must be in (0, 5] m");
-    } else if (!std::strcmp(o, "--margin")) ok = a.f32(o, lp.margin, 0.0f, 0.45f);
-    else if (!std::strcmp(o, "--depth-guide")) {
-      ok = a.floats(o, guide, 2);
-      if (ok && (!(guide[0] > 0 && guide[0] < 3) || !(guide[1] > guide[0] && guide[1] < 3)))
-        ok = a.fail("--depth-guide: 0 < NEAR < FAR < 3 m");
-      lp.depth_guide = ok;
-    } else if (!std::strcmp(o, "--hold")) ok = a.f32(o, pp.hold_s, 0.1f, 10.0f);
-    else if (!std::strcmp(o, "--still-mm")) ok = a.f32(o, still_mm, 1.0f, 100.0f);
-    else if (!std::strcmp(o, "--strays")) ok = a.u32(o, pp.max_strays, 0, 8);
-    else if (!std::strcmp(o, "--finger-radius-mm")) ok = a.f32(o, finger_mm, 4.0f, 30.0f);
-    else if (!std::strcmp(o, "--outlier-alpha")) ok = a.f32(o, outlier_alpha, -10.0f, 10.0f);
-    else if (!std::strcmp(o, "--timeout")) ok = a.f32(o, pp.target_timeout_s, 1.0f, 600.0f);
-    else if (!std::strcmp(o, "--max-rms")) ok = a.f32(o, pp.max_rms_mm, 0.1f, 100.0f);
-    else if (!std::strcmp(o, "--no-gate")) gate = false;
-    else if (!std::strcmp(o, "--png")) ok = a.str(o, png_dir);
-    else if (!std::strcmp(o, "--sim-seed")) ok = a.u32(o, sim_seed, 0, 0xFFFFFFFFu);
-    else if (!std::strcmp(o, "--sim-no-noise")) sim_noise = false;
-    else if (!std::strcmp(o, "--sim-miss")) {
-      float v[4];
-      ok = a.floats(o, v, 4);
-      if (ok && (v[0] < 1 || v[0] > 64 || v[0] != std::floor(v[0]))) ok = a.fail("--sim-miss: K is a target number");
-      miss_k = ok ? uint32_t(v[0]) : 0;
-      miss[0] = v[1], miss[1] = v[2], miss[2] = v[3];
-    } else if (!std::strcmp(o, "--sim-miss-always")) miss_always = true;
-    else if (!std::strcmp(o, "--sim-shake")) ok = a.u32(o, shake_k, 1, 64);
-    else if (!std::strcmp(o, "--sim-away")) ok = a.u32(o, away_k, 1, 64);
-    else if (!std::strcmp(o, "--sim-verify")) ok = a.u32(o, verify_frames, 0, 10000);
-    else return 0;
-    return ok ? 1 : -1;
-  });
+};
+
+// One of calibrate's own options at `o` (see kUsage): 1 consumed, 0 not one of them, -1 a bad value
+// (reported).
+int parseCalibrateOption(Args& a, const char* o, CalibrateOptions& c) {
+  fw::calib::LayoutParams& lp = c.lp;
+  fw::calib::ProcedureParams& pp = c.pp;
+  bool ok = true;
+  if (!std::strcmp(o, "--out")) ok = a.str(o, c.out_path);
+  else if (!std::strcmp(o, "--yes")) c.yes = true;
+  else if (!std::strcmp(o, "--grid")) {
+    ok = a.floats(o, c.grid, 2);
+    if (ok && (c.grid[0] != std::floor(c.grid[0]) || c.grid[1] != std::floor(c.grid[1]) || c.grid[0] < 2 ||
+               c.grid[1] < 2 || c.grid[0] > 8 || c.grid[1] > 8))
+      ok = a.fail("--grid: columns and rows are whole numbers 2..8");
+  } else if (!std::strcmp(o, "--area")) {
+    ok = a.floats(o, c.area, 2);
+    if (ok && (!(c.area[0] > 0 && c.area[0] <= 5) || !(c.area[1] > 0 && c.area[1] <= 5)))
+      ok = a.fail("--area: each side must be in (0, 5] m");
+  } else if (!std::strcmp(o, "--margin")) ok = a.f32(o, lp.margin, 0.0f, 0.45f);
+  else if (!std::strcmp(o, "--depth-guide")) {
+    ok = a.floats(o, c.guide, 2);
+    if (ok && (!(c.guide[0] > 0 && c.guide[0] < 3) || !(c.guide[1] > c.guide[0] && c.guide[1] < 3)))
+      ok = a.fail("--depth-guide: 0 < NEAR < FAR < 3 m");
+    lp.depth_guide = ok;
+  } else if (!std::strcmp(o, "--hold")) ok = a.f32(o, pp.hold_s, 0.1f, 10.0f);
+  else if (!std::strcmp(o, "--still-mm")) ok = a.f32(o, c.still_mm, 1.0f, 100.0f);
+  else if (!std::strcmp(o, "--strays")) ok = a.u32(o, pp.max_strays, 0, 8);
+  else if (!std::strcmp(o, "--finger-radius-mm")) ok = a.f32(o, c.finger_mm, 4.0f, 30.0f);
+  else if (!std::strcmp(o, "--outlier-alpha")) ok = a.f32(o, c.outlier_alpha, -10.0f, 10.0f);
+  else if (!std::strcmp(o, "--timeout")) ok = a.f32(o, pp.target_timeout_s, 1.0f, 600.0f);
+  else if (!std::strcmp(o, "--max-rms")) ok = a.f32(o, pp.max_rms_mm, 0.1f, 100.0f);
+  else if (!std::strcmp(o, "--no-gate")) c.gate = false;
+  else if (!std::strcmp(o, "--png")) ok = a.str(o, c.png_dir);
+  else if (!std::strcmp(o, "--sim-seed")) ok = a.u32(o, c.sim_seed, 0, 0xFFFFFFFFu);
+  else if (!std::strcmp(o, "--sim-no-noise")) c.sim_noise = false;
+  else if (!std::strcmp(o, "--sim-miss")) {
+    float v[4];
+    ok = a.floats(o, v, 4);
+    if (ok && (v[0] < 1 || v[0] > 64 || v[0] != std::floor(v[0]))) ok = a.fail("--sim-miss: K is a target number");
+    c.miss_k = ok ? uint32_t(v[0]) : 0;
+    c.miss[0] = v[1], c.miss[1] = v[2], c.miss[2] = v[3];
+  } else if (!std::strcmp(o, "--sim-miss-always")) c.miss_always = true;
+  else if (!std::strcmp(o, "--sim-shake")) ok = a.u32(o, c.shake_k, 1, 64);
+  else if (!std::strcmp(o, "--sim-away")) ok = a.u32(o, c.away_k, 1, 64);
+  else if (!std::strcmp(o, "--sim-verify")) ok = a.u32(o, c.verify_frames, 0, 10000);
+  else return 0;
+  return ok ? 1 : -1;
+}
+
+// Returns -1 to go on, else the exit status (help, or a usage error already reported).
+int parseCalibrateOptions(Args& a, CalibrateOptions& c) {
+  c.opt.accepts = CommonOptions::kConfig | CommonOptions::kBoard | CommonOptions::kQuiet;
+  c.opt.board = "sim";
+  const int prc = parseOptions(a, c.opt, nullptr, kUsage, [&](const char* o) { return parseCalibrateOption(a, o, c); });
   if (prc >= 0) return prc;
-  if (std::strcmp(opt.board, "sim") != 0)
-    return a.fail("--board %s: this build calibrates the simulated board's ToF camera only (--board sim)", opt.board), 2;
-  const char* config_path = opt.config;
-  const bool quiet = opt.quiet;
-  pp.still_radius_m = still_mm * 1e-3f;
-  if (!gate) pp.prior_gate_m = 0;
+  if (std::strcmp(c.opt.board, "sim") != 0)
+    return a.fail("--board %s: this build calibrates the simulated board's ToF camera only (--board sim)", c.opt.board),
+           2;
+  c.pp.still_radius_m = c.still_mm * 1e-3f;
+  if (!c.gate) c.pp.prior_gate_m = 0;
+  return -1;
+}
 
-  // The configuration to start from.
-  auto conf = std::make_unique<fw::config::LoadedConfig>();
-  char default_out[600];
-  if (const int rc = loadCalibrationConfig(a, config_path, *conf, out_path, default_out, sizeof default_out); rc >= 0)
-    return rc;
-  const hal::Pose prior = conf->board.tof_to_display;
-
-  // Never over an existing file without a yes: asked before the procedure, so a no costs nothing.
-  if (!confirmReplace(out_path, yes)) return 1;
-
-  // The targets.
-  lp.columns = uint32_t(grid[0]);
-  lp.rows = uint32_t(grid[1]);
-  lp.width_m = area[0] > 0 ? area[0] : conf->board.display_width_m;
-  lp.height_m = area[1] > 0 ? area[1] : conf->board.display_height_m;
-  if (lp.depth_guide) lp.depth_near_m = guide[0], lp.depth_far_m = guide[1];
+// Everything the procedure works with: the starting configuration, the targets, the procedure, the
+// simulated camera and installer, the pipeline, the display and the JSON result.
+struct CalibrationRun {
+  std::unique_ptr<fw::config::LoadedConfig> conf = std::make_unique<fw::config::LoadedConfig>();
+  hal::Pose prior;  // the configured camera -> display pose
   hal::Vec3 targets[fw::calib::kMaxTargets];
-  const uint32_t n_targets = fw::calib::layoutTargets(lp, targets);
-  if (n_targets == 0) return a.fail("the layout does not fit: at most %u targets in all", fw::calib::kMaxTargets), 2;
-  auto proc = std::make_unique<fw::calib::Procedure>(pp, std::span<const hal::Vec3>(targets, n_targets), prior);
-  Json j(stdout);
-  auto refused = [&](const char* why, const char* code) {
-    std::fprintf(stderr, "backreach calibrate: refused: %s\n", why);
-    j.beginObject().kv("ok", false).kv("refusal", code).kv("message", why).kv("targets", n_targets)
-        .kv("taken", proc->takenCount()).endObject();
-    std::fputc('\n', stdout);
-    return 1;
-  };
-  if (proc->checkLayout() != fw::Status::Ok) return refused(proc->message(), fw::calib::refusalName(proc->refusal()));
-
-  // Start-up: the camera, the pipeline, the display.
+  uint32_t n_targets = 0;
+  std::unique_ptr<fw::calib::Procedure> proc;
+  Json j{stdout};
   drv::ManualClock clock;
-  drv::sim::SimConfig sc;
-  sc.seed = sim_seed;
-  sc.noise = sim_noise;
-  hal::TofDeviceInfo info;
+  std::unique_ptr<drv::sim::SimTofCamera> cam;
+  std::unique_ptr<SimInstaller> installer;
+  std::unique_ptr<hal::TofFrame> frame;
+  std::unique_ptr<rt::Pipeline> pipeline;
+  Display disp;
+  std::unique_ptr<rt::SceneSnapshot> scene;
+  std::unique_ptr<fw::calib::Runner> runner;
+  bool hand = false;
+  uint32_t fi = 0;  // frames run
+};
+
+// A refusal: said on stderr and as the JSON result. Returns the exit status, 1.
+int refused(CalibrationRun& run, const char* why, const char* code) {
+  std::fprintf(stderr, "backreach calibrate: refused: %s\n", why);
+  run.j.beginObject()
+      .kv("ok", false)
+      .kv("refusal", code)
+      .kv("message", why)
+      .kv("targets", run.n_targets)
+      .kv("taken", run.proc->takenCount())
+      .endObject();
+  std::fputc('\n', stdout);
+  return 1;
+}
+
+// The targets laid out and checked (the layout, each in the camera's view as configured, with room for the
+// hand around it). Returns -1 to go on, else the exit status.
+int layOutTargets(Args& a, CalibrateOptions& c, CalibrationRun& run, hal::TofDeviceInfo& info) {
+  fw::calib::LayoutParams& lp = c.lp;
+  lp.columns = uint32_t(c.grid[0]);
+  lp.rows = uint32_t(c.grid[1]);
+  lp.width_m = c.area[0] > 0 ? c.area[0] : run.conf->board.display_width_m;
+  lp.height_m = c.area[1] > 0 ? c.area[1] : run.conf->board.display_height_m;
+  if (lp.depth_guide) lp.depth_near_m = c.guide[0], lp.depth_far_m = c.guide[1];
+  run.n_targets = fw::calib::layoutTargets(lp, run.targets);
+  if (run.n_targets == 0)
+    return a.fail("the layout does not fit: at most %u targets in all", fw::calib::kMaxTargets), 2;
+  run.proc =
+      std::make_unique<fw::calib::Procedure>(c.pp, std::span<const hal::Vec3>(run.targets, run.n_targets), run.prior);
+  if (run.proc->checkLayout() != fw::Status::Ok)
+    return refused(run, run.proc->message(), fw::calib::refusalName(run.proc->refusal()));
   info.width = cfg::kTofWidth;
   info.height = cfg::kTofHeight;
   info.intrinsics = drv::sim::kioskIntrinsics();
-  // Every target must be in the camera's view (as configured), with room for the hand around it.
-  const hal::Pose disp_to_cam = inversePose(prior);
-  for (uint32_t i = 0; i < n_targets; ++i) {
-    const hal::Vec3 c = disp_to_cam.apply(targets[i]);
-    const float u = c.z > 0 ? info.intrinsics.fx * c.x / c.z + info.intrinsics.cx : -1;
-    const float v = c.z > 0 ? info.intrinsics.fy * c.y / c.z + info.intrinsics.cy : -1;
+  const hal::Pose disp_to_cam = inversePose(run.prior);
+  for (uint32_t i = 0; i < run.n_targets; ++i) {
+    const hal::Vec3 t = disp_to_cam.apply(run.targets[i]);
+    const float u = t.z > 0 ? info.intrinsics.fx * t.x / t.z + info.intrinsics.cx : -1;
+    const float v = t.z > 0 ? info.intrinsics.fy * t.y / t.z + info.intrinsics.cy : -1;
     const float m = 0.08f * float(info.width);
     if (!(u >= m && u <= float(info.width) - m && v >= m && v <= float(info.height) - m)) {
       char why[fw::calib::kMessageChars];
       std::snprintf(why, sizeof why,
                     "target %u (%.3f, %.3f, %.3f m) is outside the ToF camera's view as configured; %s", i + 1,
-                    double(targets[i].x), double(targets[i].y), double(targets[i].z),
+                    double(run.targets[i].x), double(run.targets[i].y), double(run.targets[i].z),
                     lp.depth_guide ? "use a smaller --area or other depths"
                                    : "mount a depth guide behind the display (--depth-guide NEAR,FAR) or use a "
                                      "smaller --area");
-      return refused(why, "not_in_view");
+      return refused(run, why, "not_in_view");
     }
   }
-  auto cam = std::make_unique<drv::sim::SimTofCamera>(sc, clock);
-  auto installer = std::make_unique<SimInstaller>();
-  cam->setHandScript(installer.get());
-  info = cam->info();
-  auto frame = std::make_unique<hal::TofFrame>();
-  if (frame->reserve(info.width, info.height) != fw::Status::Ok) return a.fail("no memory for a frame"), 1;
-  rt::PipelineParams p = conf->board.pipeline;
-  p.camera_to_display = prior;
-  p.alpha = outlier_alpha;
+  return -1;
+}
+
+// Start-up: the simulated camera with its installer, the frame, the pipeline, the display (with --png) and
+// the procedure's runner. Returns -1 to go on, else the exit status.
+int startCalibration(Args& a, const CalibrateOptions& c, CalibrationRun& run, hal::TofDeviceInfo& info) {
+  drv::sim::SimConfig sc;
+  sc.seed = c.sim_seed;
+  sc.noise = c.sim_noise;
+  run.cam = std::make_unique<drv::sim::SimTofCamera>(sc, run.clock);
+  run.installer = std::make_unique<SimInstaller>();
+  run.cam->setHandScript(run.installer.get());
+  info = run.cam->info();
+  run.frame = std::make_unique<hal::TofFrame>();
+  if (run.frame->reserve(info.width, info.height) != fw::Status::Ok) return a.fail("no memory for a frame"), 1;
+  rt::PipelineParams p = run.conf->board.pipeline;
+  p.camera_to_display = run.prior;
+  p.alpha = c.outlier_alpha;
   fw::ErrorText why;
   if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("pipeline: %s", why.text), 2;
-  auto pipeline = std::make_unique<rt::Pipeline>(p, clock);
-  if (pipeline->reserveFor(info.width, info.height) != fw::Status::Ok) return a.fail("no memory for the pipeline"), 1;
+  run.pipeline = std::make_unique<rt::Pipeline>(p, run.clock);
+  if (run.pipeline->reserveFor(info.width, info.height) != fw::Status::Ok)
+    return a.fail("no memory for the pipeline"), 1;
 
-  Display disp;
-  auto scene = std::make_unique<rt::SceneSnapshot>();
-  scene->table_y = -0.28f;
-  if (png_dir != nullptr) {
-    if (mkdir(png_dir, 0755) != 0 && errno != EEXIST)
-      return a.fail("%s: cannot create: %s", png_dir, std::strerror(errno)), 1;
+  Display& disp = run.disp;
+  run.scene = std::make_unique<rt::SceneSnapshot>();
+  run.scene->table_y = -0.28f;
+  if (c.png_dir != nullptr) {
+    if (mkdir(c.png_dir, 0755) != 0 && errno != EEXIST)
+      return a.fail("%s: cannot create: %s", c.png_dir, std::strerror(errno)), 1;
     fw::ErrorText err;
     render::HeadlessConfig hc;
     disp.surface = std::make_unique<render::HeadlessSurface>();
     if (disp.surface->open(hc, &err) != fw::Status::Ok) return a.fail("display: %s", err.text), 1;
     render::RenderConfig rc;
-    rc.screen = render::centredPanel(conf->board.display_width_m, conf->board.display_height_m);
+    rc.screen = render::centredPanel(run.conf->board.display_width_m, run.conf->board.display_height_m);
     rc.points = false;
     rc.notice = disp.notice;
     rc.gpu_wait_ns = 1'000'000'000;  // a snapshot per event, not the kiosk's frame budget
-    disp.renderer = std::make_unique<render::Renderer>(clock);
+    disp.renderer = std::make_unique<render::Renderer>(run.clock);
     if (disp.renderer->init(rc, *disp.surface, &err) != fw::Status::Ok) return a.fail("display: %s", err.text), 1;
     disp.img.width = hc.width;
     disp.img.height = hc.height;
     disp.img.pixels.assign(size_t{hc.width} * hc.height * 3, 0);
   }
-  bool hand = false;
   fw::calib::FingertipParams fp;
-  fp.finger_radius_m = finger_mm * 1e-3f;
-  fp.band_m = finger_mm * 1e-3f;
-  fw::calib::Runner runner(*pipeline, *proc, fp, prior);
-  const rt::FrameResult& res = runner.result();
-  auto show = [&](const char* tag, uint32_t k) -> bool {
-    fw::calib::calibrationScene(*proc, clock.nowNs(), hand, res.box_display, *scene, disp.notice, sizeof disp.notice);
-    if (png_dir == nullptr) return true;
-    fw::ErrorText err;
-    if (disp.renderer->render(*scene, rt::EyePositions{}, nullptr) != fw::Status::Ok) return false;
-    if (disp.surface->readRgb(disp.img.pixels.data(), disp.img.pixels.size(), &err) != fw::Status::Ok) return false;
-    char path[700];
-    std::snprintf(path, sizeof path, "%s/%s_%02u.png", png_dir, tag, k);
-    fw::ErrorText ioe;
-    if (fw::io::writePng(path, disp.img, &ioe) != fw::Status::Ok) return false;
-    ++disp.written;
-    return true;
-  };
+  fp.finger_radius_m = c.finger_mm * 1e-3f;
+  fp.band_m = c.finger_mm * 1e-3f;
+  run.runner = std::make_unique<fw::calib::Runner>(*run.pipeline, *run.proc, fp, run.prior);
+  return -1;
+}
 
-  const hal::Vec3 reach = runner.reach();  // the hand reaches into the space behind the display
-  if (cam->startStream() != fw::Status::Ok) return a.fail("the ToF camera did not start"), 1;
-  auto aim = [&](uint32_t frame_index) {
-    const uint32_t k = proc->current() + 1;
-    const bool off = miss_k == k && (miss_always || (!proc->isTaken(k - 1) && proc->retakes() == 0));
-    installer->aim(frame_index, proc->target(proc->current()),
-                   off ? hal::Vec3{miss[0], miss[1], miss[2]} : hal::Vec3{}, shake_k == k, away_k == k);
-  };
+// The procedure's scene for the display; with --png, also rendered and written as PNG_DIR/TAG_K.png.
+bool show(const CalibrateOptions& c, CalibrationRun& run, const char* tag, uint32_t k) {
+  Display& disp = run.disp;
+  fw::calib::calibrationScene(*run.proc, run.clock.nowNs(), run.hand, run.runner->result().box_display, *run.scene,
+                              disp.notice, sizeof disp.notice);
+  if (c.png_dir == nullptr) return true;
+  fw::ErrorText err;
+  if (disp.renderer->render(*run.scene, rt::EyePositions{}, nullptr) != fw::Status::Ok) return false;
+  if (disp.surface->readRgb(disp.img.pixels.data(), disp.img.pixels.size(), &err) != fw::Status::Ok) return false;
+  char path[700];
+  std::snprintf(path, sizeof path, "%s/%s_%02u.png", c.png_dir, tag, k);
+  fw::ErrorText ioe;
+  if (fw::io::writePng(path, disp.img, &ioe) != fw::Status::Ok) return false;
+  ++disp.written;
+  return true;
+}
 
+// The simulated installer aimed at the current target from frame `frame_index` (with the faults asked for).
+void aim(const CalibrateOptions& c, CalibrationRun& run, uint32_t frame_index) {
+  const fw::calib::Procedure& proc = *run.proc;
+  const uint32_t k = proc.current() + 1;
+  const bool off = c.miss_k == k && (c.miss_always || (!proc.isTaken(k - 1) && proc.retakes() == 0));
+  run.installer->aim(frame_index, proc.target(proc.current()),
+                     off ? hal::Vec3{c.miss[0], c.miss[1], c.miss[2]} : hal::Vec3{}, c.shake_k == k, c.away_k == k);
+}
+
+constexpr uint32_t kMaxFrames = 200'000;
+
+// The background learned (the simulated installer stays out of view until then), then each target touched
+// and held, as the procedure takes, retakes or refuses them. Returns -1 to go on, else the exit status.
+int touchTargets(Args& a, const CalibrateOptions& c, CalibrationRun& run) {
+  const bool quiet = c.opt.quiet;
+  fw::calib::Procedure& proc = *run.proc;
   if (!quiet) std::fprintf(stderr, "calibrate: learning the background: keep the hand out of the camera's view\n");
-  // The background: the simulated installer stays out of view until it is learned.
-  uint32_t fi = 0;
-  const uint32_t max_frames = 200'000;
+  uint32_t& fi = run.fi;
   fw::calib::RunStep st;
-  for (; fi < max_frames; ++fi, clock.advanceNs(kPeriod)) {
-    if (cam->poll(*frame) != fw::Status::Ok) continue;
-    if (runner.step(frame->view(), clock.nowNs(), st) != fw::Status::Ok) return a.fail("pipeline failed"), 1;
+  for (; fi < kMaxFrames; ++fi, run.clock.advanceNs(kPeriod)) {
+    if (run.cam->poll(*run.frame) != fw::Status::Ok) continue;
+    if (run.runner->step(run.frame->view(), run.clock.nowNs(), st) != fw::Status::Ok)
+      return a.fail("pipeline failed"), 1;
     if (st.learned) break;
   }
-  aim(fi + 1);
+  aim(c, run, fi + 1);
   if (!quiet)
-    std::fprintf(stderr, "calibrate: %u targets%s; hold a fingertip still at each for %.1f s\n", n_targets,
-                 lp.depth_guide ? " at two depths" : " on the glass", double(pp.hold_s));
-  if (!show("target", 1)) return a.fail("display: rendering failed"), 1;
+    std::fprintf(stderr, "calibrate: %u targets%s; hold a fingertip still at each for %.1f s\n", run.n_targets,
+                 c.lp.depth_guide ? " at two depths" : " on the glass", double(c.pp.hold_s));
+  if (!show(c, run, "target", 1)) return a.fail("display: rendering failed"), 1;
   bool told = false;  // one "moved / lost / away" line per target
-  for (++fi, clock.advanceNs(kPeriod); fi < max_frames && !proc->finished(); ++fi, clock.advanceNs(kPeriod)) {
-    if (cam->poll(*frame) != fw::Status::Ok) continue;
-    if (runner.step(frame->view(), clock.nowNs(), st) != fw::Status::Ok) return a.fail("pipeline failed"), 1;
-    hand = st.hand;
+  for (++fi, run.clock.advanceNs(kPeriod); fi < kMaxFrames && !proc.finished(); ++fi, run.clock.advanceNs(kPeriod)) {
+    if (run.cam->poll(*run.frame) != fw::Status::Ok) continue;
+    if (run.runner->step(run.frame->view(), run.clock.nowNs(), st) != fw::Status::Ok)
+      return a.fail("pipeline failed"), 1;
+    run.hand = st.hand;
     const fw::calib::Procedure::Event ev = st.event;
     using E = fw::calib::Procedure::Event;
     if (ev == E::Taken || ev == E::Retake || ev == E::Done) {
-      const uint32_t t = proc->lastTaken();
-      const hal::Vec3 m = proc->measured(t);
+      const uint32_t t = proc.lastTaken();
+      const hal::Vec3 m = proc.measured(t);
       // The simulated board knows where the fingertip really was: the target through the true pose.
-      const hal::Vec3 e = 1e3f * (m - inversePose(cam->cameraToDisplay()).apply(proc->target(t)));
+      const hal::Vec3 e = 1e3f * (m - inversePose(run.cam->cameraToDisplay()).apply(proc.target(t)));
       if (!quiet)
-        std::fprintf(stderr, "calibrate: target %2u taken (camera %.3f %.3f %.3f m; sim: %+.1f %+.1f %+.1f mm from the "
-                     "true fingertip)\n", t + 1, double(m.x), double(m.y), double(m.z), double(e.x), double(e.y), double(e.z));
-      if (!show("taken", t + 1)) return a.fail("display: rendering failed"), 1;
+        std::fprintf(stderr,
+                     "calibrate: target %2u taken (camera %.3f %.3f %.3f m; sim: %+.1f %+.1f %+.1f mm from the "
+                     "true fingertip)\n",
+                     t + 1, double(m.x), double(m.y), double(m.z), double(e.x), double(e.y), double(e.z));
+      if (!show(c, run, "taken", t + 1)) return a.fail("display: rendering failed"), 1;
     }
     if (ev == E::Retake && !quiet)
       std::fprintf(stderr, "calibrate: target %u is far off the others (residual %.1f mm): touch it again\n",
-                   proc->current() + 1, double(proc->fit().worst_mm));
+                   proc.current() + 1, double(proc.fit().worst_mm));
     if ((ev == E::Moved || ev == E::Lost || ev == E::FarFromTarget) && !quiet && !told)
-      told = true,
-      std::fprintf(stderr, "calibrate: target %u: %s\n", proc->current() + 1,
-                   ev == E::Moved ? "moved, hold still" : ev == E::Lost ? "hand lost, keep it in view"
-                                                                         : "held away from the target");
+      told = true, std::fprintf(stderr, "calibrate: target %u: %s\n", proc.current() + 1,
+                                ev == E::Moved  ? "moved, hold still"
+                                : ev == E::Lost ? "hand lost, keep it in view"
+                                                : "held away from the target");
     if (ev == E::Taken || ev == E::Retake) {
       told = false;
-      aim(fi + 1);
-      if (!show("target", proc->current() + 1)) return a.fail("display: rendering failed"), 1;
+      aim(c, run, fi + 1);
+      if (!show(c, run, "target", proc.current() + 1)) return a.fail("display: rendering failed"), 1;
     }
   }
-  if (!proc->finished()) return refused("the camera delivered no more frames", "no_frames");
-  if (proc->refusal() != fw::calib::Refusal::None) {
-    (void)show("refused", proc->current() + 1);
-    return refused(proc->message(), fw::calib::refusalName(proc->refusal()));
+  if (!proc.finished()) return refused(run, "the camera delivered no more frames", "no_frames");
+  if (proc.refusal() != fw::calib::Refusal::None) {
+    (void)show(c, run, "refused", proc.current() + 1);
+    return refused(run, proc.message(), fw::calib::refusalName(proc.refusal()));
   }
-  (void)show("done", n_targets);
+  (void)show(c, run, "done", run.n_targets);
+  return -1;
+}
 
-  const fw::calib::Fit& fit = proc->fit();
-  const fw::calib::PoseDelta change = fw::calib::poseDelta(fit.camera_to_display, prior);
-  const hal::Pose truth = cam->cameraToDisplay();
+// Contact error: where the hand's fingertip sphere lands in the scene (display coordinates through a pose)
+// against where the real hand is (the same sphere through the true pose), over the built-in hand script.
+struct ContactError {
+  double sum_b = 0, sum_a = 0, max_b = 0, max_a = 0;  // before (the prior) and after (the fit), mm
+  uint32_t frames = 0;
+};
+
+// Returns -1 to go on, else the exit status.
+int measureContact(Args& a, const CalibrateOptions& c, CalibrationRun& run, const hal::Vec3& reach, ContactError& ce) {
+  if (c.verify_frames == 0) return -1;
+  const hal::Pose& fitted = run.proc->fit().camera_to_display;
+  const hal::Pose truth = run.cam->cameraToDisplay();
+  run.installer->verify(run.fi);
+  run.pipeline->resetTracking();
+  for (uint32_t k = 0; k < c.verify_frames; ++k, ++run.fi, run.clock.advanceNs(kPeriod)) {
+    if (run.cam->poll(*run.frame) != fw::Status::Ok) continue;
+    rt::FrameResult vr;
+    if (run.pipeline->processFrame(run.frame->view(), vr) != fw::Status::Ok) return a.fail("pipeline failed"), 1;
+    if (!vr.hand) continue;
+    const hal::Vec3 s0 = vr.box.sphere_centres[0], s1 = vr.box.sphere_centres[1];
+    const hal::Vec3 s = hal::dot(s1 - s0, reach) > 0 ? s1 : s0;  // the sphere at the fingertip end
+    const hal::Vec3 real = truth.apply(s);
+    const double eb = hal::norm(run.prior.apply(s) - real) * 1e3, ea = hal::norm(fitted.apply(s) - real) * 1e3;
+    ce.sum_b += eb, ce.sum_a += ea, ce.max_b = std::max(ce.max_b, eb), ce.max_a = std::max(ce.max_a, ea);
+    ++ce.frames;
+  }
+  return -1;
+}
+
+// The fit's lines on stderr: the residuals, the new pose and the configured one, the contact error.
+void printFit(const CalibrationRun& run, const fw::config::PoseSpec& spec, const fw::config::PoseSpec& was,
+              const fw::calib::PoseDelta& change, const ContactError& ce) {
+  const fw::calib::Fit& fit = run.proc->fit();
+  std::fprintf(stderr, "calibrate: %u targets, RMS residual %.2f mm, worst %.2f mm (target %u), %u retakes\n",
+               fit.pairs, double(fit.rms_mm), double(fit.worst_mm), fit.worst_index + 1, run.proc->retakes());
+  std::fprintf(stderr, "calibrate: camera.pose position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]\n",
+               double(spec.position_m[0]), double(spec.position_m[1]), double(spec.position_m[2]),
+               double(spec.rotation_deg[0]), double(spec.rotation_deg[1]), double(spec.rotation_deg[2]));
+  std::fprintf(stderr,
+               "calibrate: was      position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]"
+               "  (moved %.1f mm, turned %.2f deg)\n",
+               double(was.position_m[0]), double(was.position_m[1]), double(was.position_m[2]),
+               double(was.rotation_deg[0]), double(was.rotation_deg[1]), double(was.rotation_deg[2]),
+               double(change.distance_mm), double(change.angle_deg));
+  if (ce.frames > 0)
+    std::fprintf(stderr,
+                 "calibrate: hand-sphere contact error over %u frames: before mean %.1f max %.1f mm, "
+                 "after mean %.1f max %.1f mm\n",
+                 ce.frames, ce.sum_b / ce.frames, ce.max_b, ce.sum_a / ce.frames, ce.max_a);
+}
+
+// The fitted pose written into a copy of the configuration at --out, and the result as one JSON line.
+// Returns the exit status (1 not written).
+int writeResult(const CalibrateOptions& c, CalibrationRun& run, const ContactError& ce) {
+  const fw::calib::Fit& fit = run.proc->fit();
+  const fw::calib::PoseDelta change = fw::calib::poseDelta(fit.camera_to_display, run.prior);
+  const hal::Pose truth = run.cam->cameraToDisplay();
   const fw::calib::PoseDelta err_after = fw::calib::poseDelta(fit.camera_to_display, truth);
-  const fw::calib::PoseDelta err_before = fw::calib::poseDelta(prior, truth);
-
-  // Contact error: where the hand's fingertip sphere lands in the scene (display coordinates through a pose)
-  // against where the real hand is (the same sphere through the true pose), over the built-in hand script.
-  double sum_b = 0, sum_a = 0, max_b = 0, max_a = 0;
-  uint32_t contact_frames = 0;
-  if (verify_frames > 0) {
-    installer->verify(fi);
-    pipeline->resetTracking();
-    for (uint32_t k = 0; k < verify_frames; ++k, ++fi, clock.advanceNs(kPeriod)) {
-      if (cam->poll(*frame) != fw::Status::Ok) continue;
-      rt::FrameResult vr;
-      if (pipeline->processFrame(frame->view(), vr) != fw::Status::Ok) return a.fail("pipeline failed"), 1;
-      if (!vr.hand) continue;
-      const hal::Vec3 s0 = vr.box.sphere_centres[0], s1 = vr.box.sphere_centres[1];
-      const hal::Vec3 s = hal::dot(s1 - s0, reach) > 0 ? s1 : s0;  // the sphere at the fingertip end
-      const hal::Vec3 real = truth.apply(s);
-      const double eb = hal::norm(prior.apply(s) - real) * 1e3, ea = hal::norm(fit.camera_to_display.apply(s) - real) * 1e3;
-      sum_b += eb, sum_a += ea, max_b = std::max(max_b, eb), max_a = std::max(max_a, ea);
-      ++contact_frames;
-    }
-  }
-
+  const fw::calib::PoseDelta err_before = fw::calib::poseDelta(run.prior, truth);
   const fw::config::PoseSpec spec = fw::config::specFromPose(fit.camera_to_display);
-  const fw::config::PoseSpec was = fw::config::specFromPose(prior);
-  if (!quiet) {
-    std::fprintf(stderr, "calibrate: %u targets, RMS residual %.2f mm, worst %.2f mm (target %u), %u retakes\n",
-                 fit.pairs, double(fit.rms_mm), double(fit.worst_mm), fit.worst_index + 1, proc->retakes());
-    std::fprintf(stderr, "calibrate: camera.pose position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]\n",
-                 double(spec.position_m[0]), double(spec.position_m[1]), double(spec.position_m[2]),
-                 double(spec.rotation_deg[0]), double(spec.rotation_deg[1]), double(spec.rotation_deg[2]));
-    std::fprintf(stderr, "calibrate: was      position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]"
-                 "  (moved %.1f mm, turned %.2f deg)\n",
-                 double(was.position_m[0]), double(was.position_m[1]), double(was.position_m[2]),
-                 double(was.rotation_deg[0]), double(was.rotation_deg[1]), double(was.rotation_deg[2]),
-                 double(change.distance_mm), double(change.angle_deg));
-    if (contact_frames > 0)
-      std::fprintf(stderr, "calibrate: hand-sphere contact error over %u frames: before mean %.1f max %.1f mm, "
-                   "after mean %.1f max %.1f mm\n", contact_frames, sum_b / contact_frames, max_b,
-                   sum_a / contact_frames, max_a);
-  }
+  const fw::config::PoseSpec was = fw::config::specFromPose(run.prior);
+  if (!c.opt.quiet) printFit(run, spec, was, change, ce);
 
-  conf->board.tof_to_display = fit.camera_to_display;
+  run.conf->board.tof_to_display = fit.camera_to_display;
   char werr[800] = {};
-  bool written = false;
-  {
-    written = fw::config::writeConfigAtomically(*conf, out_path, "Written by backreach calibrate (the ToF camera's pose from touched targets).", werr, sizeof werr);
-    if (!written) std::fprintf(stderr, "backreach calibrate: %s\n", werr);
-    else if (!quiet) std::fprintf(stderr, "calibrate: wrote %s\n", out_path);
-  }
+  const bool written = fw::config::writeConfigAtomically(
+      *run.conf, c.out_path, "Written by backreach calibrate (the ToF camera's pose from touched targets).", werr,
+      sizeof werr);
+  if (!written) std::fprintf(stderr, "backreach calibrate: %s\n", werr);
+  else if (!c.opt.quiet) std::fprintf(stderr, "calibrate: wrote %s\n", c.out_path);
 
-  j.beginObject().kv("ok", written).kv("board", "sim").kv("targets", n_targets).kv("retakes", proc->retakes());
+  Json& j = run.j;
+  j.beginObject().kv("ok", written).kv("board", "sim").kv("targets", run.n_targets).kv("retakes", run.proc->retakes());
   j.kv("rms_mm", fit.rms_mm).kv("worst_mm", fit.worst_mm).kv("worst_target", fit.worst_index + 1);
   j.beginArray("residual_mm");
   for (uint32_t i = 0; i < fit.pairs; ++i) j.value(double(fit.residual_mm[i]));
@@ -402,17 +463,50 @@ int cmdCalibrate(int argc, char** argv) {
   j.endArray().beginArray("rotation_deg");
   for (float v : spec.rotation_deg) j.value(double(v));
   j.endArray();
-  j.kv("change_mm", change.distance_mm).kv("change_deg", change.angle_deg).kv("change_translation_mm", change.translation_mm);
+  j.kv("change_mm", change.distance_mm)
+      .kv("change_deg", change.angle_deg)
+      .kv("change_translation_mm", change.translation_mm);
   j.kv("truth_error_mm", err_after.distance_mm).kv("truth_error_deg", err_after.angle_deg);
   j.kv("prior_error_mm", err_before.distance_mm).kv("prior_error_deg", err_before.angle_deg);
-  j.kv("contact_frames", contact_frames);
-  j.kv("contact_before_mean_mm", contact_frames ? sum_b / contact_frames : 0.0).kv("contact_before_max_mm", max_b);
-  j.kv("contact_after_mean_mm", contact_frames ? sum_a / contact_frames : 0.0).kv("contact_after_max_mm", max_a);
-  j.kv("frames", fi).kv("images", disp.written).kv("out", written ? out_path : "");
+  j.kv("contact_frames", ce.frames);
+  j.kv("contact_before_mean_mm", ce.frames ? ce.sum_b / ce.frames : 0.0).kv("contact_before_max_mm", ce.max_b);
+  j.kv("contact_after_mean_mm", ce.frames ? ce.sum_a / ce.frames : 0.0).kv("contact_after_max_mm", ce.max_a);
+  j.kv("frames", run.fi).kv("images", run.disp.written).kv("out", written ? c.out_path : "");
   j.endObject();
   std::fputc('\n', stdout);
-  if (disp.renderer) disp.renderer->shutdown();
+  if (run.disp.renderer) run.disp.renderer->shutdown();
   return written ? 0 : 1;
+}
+
+}  // namespace
+
+//! `calibrate --webcam` (cmd_calibrate_webcam.cpp): the webcam's pose from head readings at stations.
+int cmdCalibrateWebcam(int argc, char** argv);
+
+int cmdCalibrate(int argc, char** argv) {
+  for (int i = 0; i < argc; ++i)
+    if (!std::strcmp(argv[i], "--webcam")) return cmdCalibrateWebcam(argc, argv);
+  Args a("calibrate", argc, argv);
+  auto c = std::make_unique<CalibrateOptions>();
+  if (const int prc = parseCalibrateOptions(a, *c); prc >= 0) return prc;
+  // The configuration to start from.
+  auto run = std::make_unique<CalibrationRun>();
+  char default_out[600];
+  if (const int rc = loadCalibrationConfig(a, c->opt.config, *run->conf, c->out_path, default_out, sizeof default_out);
+      rc >= 0)
+    return rc;
+  run->prior = run->conf->board.tof_to_display;
+  // Never over an existing file without a yes: asked before the procedure, so a no costs nothing.
+  if (!confirmReplace(c->out_path, c->yes)) return 1;
+  hal::TofDeviceInfo info;
+  if (const int rc = layOutTargets(a, *c, *run, info); rc >= 0) return rc;
+  if (const int rc = startCalibration(a, *c, *run, info); rc >= 0) return rc;
+  const hal::Vec3 reach = run->runner->reach();  // the hand reaches into the space behind the display
+  if (run->cam->startStream() != fw::Status::Ok) return a.fail("the ToF camera did not start"), 1;
+  if (const int rc = touchTargets(a, *c, *run); rc >= 0) return rc;
+  ContactError ce;
+  if (const int rc = measureContact(a, *c, *run, reach, ce); rc >= 0) return rc;
+  return writeResult(*c, *run, ce);
 }
 
 }  // namespace cli
