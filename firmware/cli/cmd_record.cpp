@@ -163,6 +163,33 @@ void writeRecordSummary(const RecordOptions& o, const RecordTally& t, const fw::
   sum.writeText(stderr);
 }
 
+// The black box's triggers on frame `r`: tracking lost (on the frame it is lost), else a detection slower
+// than --miss-ms.
+void triggerBlackBox(fw::rec::BlackBox& bb, const RecordOptions& o, const rt::FrameResult& r, rt::TrackState prev,
+                     RecordTally& t) {
+  int64_t total_ns = 0;
+  for (int64_t ns : r.stage_ns) total_ns += ns;
+  if (r.state == rt::TrackState::Lost && prev != rt::TrackState::Lost) {
+    ++t.lost;
+    (void)bb.trigger(fw::rec::MarkReason::TrackingLost, r.seq, r.t_capture_ns);
+  } else if (double(total_ns) * 1e-6 > double(o.miss_ms)) {
+    ++t.misses;
+    (void)bb.trigger(fw::rec::MarkReason::DeadlineMiss, r.seq, r.t_capture_ns);
+  }
+}
+
+// The recorder and the black box stopped (their files closed); false, the reasons on stderr, when either
+// failed.
+bool stopWriters(fw::rec::Recorder& rec, fw::rec::BlackBox* bb) {
+  fw::ErrorText err;
+  const fw::Status rs = rec.stop(&err);
+  if (rs != fw::Status::Ok) std::fprintf(stderr, "backreach record: %s\n", err.text);
+  fw::ErrorText berr;
+  const fw::Status bs = bb ? bb->stop(&berr) : fw::Status::Ok;
+  if (bs != fw::Status::Ok) std::fprintf(stderr, "backreach record: black box: %s\n", berr.text);
+  return rs == fw::Status::Ok && bs == fw::Status::Ok;
+}
+
 }  // namespace
 
 int cmdRecord(int argc, char** argv) {
@@ -219,36 +246,21 @@ int cmdRecord(int argc, char** argv) {
     }
     t.hash.add(r);
     t.hands += r.hand;
-    int64_t total_ns = 0;
-    for (int64_t ns : r.stage_ns) total_ns += ns;
-    if (bb) {
-      if (r.state == rt::TrackState::Lost && prev != rt::TrackState::Lost) {
-        ++t.lost;
-        (void)bb->trigger(fw::rec::MarkReason::TrackingLost, r.seq, r.t_capture_ns);
-      } else if (double(total_ns) * 1e-6 > double(o.miss_ms)) {
-        ++t.misses;
-        (void)bb->trigger(fw::rec::MarkReason::DeadlineMiss, r.seq, r.t_capture_ns);
-      }
-    }
+    if (bb) triggerBlackBox(*bb, o, r, prev, t);
     prev = r.state;
     if ((i + 1) % 100 == 0 || i + 1 == frames)
       std::fprintf(stderr, "\rbackreach record: frame %u/%u, %" PRIu64 " bytes   ", i + 1, frames,
                    rec->counters().bytes_written);
   }
   std::fputc('\n', stderr);
-  fw::ErrorText err;
-  const fw::Status rs = rec->stop(&err);
-  if (rs != fw::Status::Ok) std::fprintf(stderr, "backreach record: %s\n", err.text);
-  fw::ErrorText berr;
-  const fw::Status bs = bb ? bb->stop(&berr) : fw::Status::Ok;
-  if (bs != fw::Status::Ok) std::fprintf(stderr, "backreach record: black box: %s\n", berr.text);
+  const bool stopped = stopWriters(*rec, bb.get());
   writeRecordSummary(o, t, rec->counters(), bb.get(), double(wall.nowNs() - t_start) * 1e-9);
   if (t.camera_misses) {
     std::fprintf(stderr, "backreach record: %u of %u frames not delivered by the camera: the recording lacks them\n",
                  t.camera_misses, frames);
     return 1;
   }
-  return (rs == fw::Status::Ok && bs == fw::Status::Ok) ? 0 : 1;
+  return stopped ? 0 : 1;
 }
 
 }  // namespace cli
