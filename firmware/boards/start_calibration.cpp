@@ -14,6 +14,7 @@
 #include "firmware/calib/calib_scene.hpp"
 #include "firmware/calib/calibration.hpp"
 #include "firmware/calib/runner.hpp"
+#include "firmware/config/last_good.hpp"
 #include "firmware/io/png.hpp"
 #include "render/renderer.hpp"
 #include "rt_pipeline/pipeline.hpp"
@@ -40,14 +41,6 @@ StartCalibrationResult refused(const char* why) {
   log("refused: %s", why);
   log("the game starts with the configured camera.pose");
   return StartCalibrationResult::Refused;
-}
-
-// The same file (same device and inode), or the same name.
-bool sameFile(const char* a, const char* b) {
-  if (a == nullptr || b == nullptr) return false;
-  if (!std::strcmp(a, b)) return true;
-  struct stat sa, sb;
-  return stat(a, &sa) == 0 && stat(b, &sb) == 0 && sa.st_dev == sb.st_dev && sa.st_ino == sb.st_ino;
 }
 
 // The installer's display during the procedure (see the header): the renderer on the board's display, on
@@ -176,7 +169,7 @@ StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, 
     std::snprintf(out_buf, sizeof out_buf, "%s.calibrated", config_path ? config_path : "backreach");
     out = out_buf;
   }
-  if (sameFile(out, config_path)) {
+  if (fw::config::sameFile(out, config_path)) {
     log("calibration.output %s is the configuration itself: it is never overwritten; name another file", out);
     log("the game starts with the configured camera.pose");
     return StartCalibrationResult::Unavailable;

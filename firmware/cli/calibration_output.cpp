@@ -34,4 +34,17 @@ bool confirmReplace(const char* out_path, bool yes) {
   return false;
 }
 
+void printPoseChange(const char* pose_key, const char* was_label, const fw::config::PoseSpec& fitted,
+                     const fw::config::PoseSpec& was, const fw::calib::PoseDelta& change) {
+  std::fprintf(stderr, "calibrate: %s position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]\n", pose_key,
+               double(fitted.position_m[0]), double(fitted.position_m[1]), double(fitted.position_m[2]),
+               double(fitted.rotation_deg[0]), double(fitted.rotation_deg[1]), double(fitted.rotation_deg[2]));
+  std::fprintf(stderr,
+               "calibrate: %s position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]"
+               "  (moved %.1f mm, turned %.2f deg)\n",
+               was_label, double(was.position_m[0]), double(was.position_m[1]), double(was.position_m[2]),
+               double(was.rotation_deg[0]), double(was.rotation_deg[1]), double(was.rotation_deg[2]),
+               double(change.distance_mm), double(change.angle_deg));
+}
+
 }  // namespace cli

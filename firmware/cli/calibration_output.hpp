@@ -6,6 +6,7 @@
 
 #include <cstddef>
 
+#include "firmware/calib/calibration.hpp"
 #include "firmware/cli/options.hpp"
 #include "firmware/config/config_file.hpp"
 
@@ -19,5 +20,10 @@ int loadCalibrationConfig(Args& a, const char* config_path, fw::config::LoadedCo
 //! True when `out_path` may be written: it does not exist, `yes` is set, or the installer answers y on stdin.
 //! False (said on stderr: nothing done) otherwise.
 bool confirmReplace(const char* out_path, bool yes);
+
+//! The fitted pose and the configured one on stderr, two lines ("calibrate: POSE_KEY position_m = ...",
+//! "calibrate: WAS_LABEL position_m = ... (moved, turned)"); the labels pad the columns.
+void printPoseChange(const char* pose_key, const char* was_label, const fw::config::PoseSpec& fitted,
+                     const fw::config::PoseSpec& was, const fw::calib::PoseDelta& change);
 
 }  // namespace cli

@@ -416,15 +416,7 @@ void printFit(const CalibrationRun& run, const fw::config::PoseSpec& spec, const
   const fw::calib::Fit& fit = run.proc->fit();
   std::fprintf(stderr, "calibrate: %u targets, RMS residual %.2f mm, worst %.2f mm (target %u), %u retakes\n",
                fit.pairs, double(fit.rms_mm), double(fit.worst_mm), fit.worst_index + 1, run.proc->retakes());
-  std::fprintf(stderr, "calibrate: camera.pose position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]\n",
-               double(spec.position_m[0]), double(spec.position_m[1]), double(spec.position_m[2]),
-               double(spec.rotation_deg[0]), double(spec.rotation_deg[1]), double(spec.rotation_deg[2]));
-  std::fprintf(stderr,
-               "calibrate: was      position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]"
-               "  (moved %.1f mm, turned %.2f deg)\n",
-               double(was.position_m[0]), double(was.position_m[1]), double(was.position_m[2]),
-               double(was.rotation_deg[0]), double(was.rotation_deg[1]), double(was.rotation_deg[2]),
-               double(change.distance_mm), double(change.angle_deg));
+  printPoseChange("camera.pose", "was     ", spec, was, change);
   if (ce.frames > 0)
     std::fprintf(stderr,
                  "calibrate: hand-sphere contact error over %u frames: before mean %.1f max %.1f mm, "

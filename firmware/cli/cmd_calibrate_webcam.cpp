@@ -9,7 +9,6 @@
 // `config check` accepts. A refusal (too few readings, stations too close, the readings scattered, a scale or
 // rotation far off) exits 1 with the message that says what to do.
 #include <dirent.h>
-#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -30,6 +29,7 @@
 #include "firmware/cli/json.hpp"
 #include "firmware/cli/options.hpp"
 #include "firmware/config/config_file.hpp"
+#include "firmware/config/last_good.hpp"
 #include "firmware/io/pgm.hpp"
 #include "firmware/io/png.hpp"
 #include "rt_pipeline/face/face_tracker.hpp"
@@ -71,14 +71,6 @@ fw::Status readGrey(const std::string& path, fw::io::Image8* out, fw::ErrorText*
     return fw::Status::Ok;
   }
   return fw::io::readPgm(path.c_str(), out, err);
-}
-
-// The same file (device and inode), or the same name.
-bool sameFile(const char* a, const char* b) {
-  if (a == nullptr || b == nullptr) return false;
-  if (!std::strcmp(a, b)) return true;
-  struct stat sa, sb;
-  return stat(a, &sa) == 0 && stat(b, &sb) == 0 && sa.st_dev == sb.st_dev && sa.st_ino == sb.st_ino;
 }
 
 // The command's options: the output, the source (a live webcam or recorded frames), the stations.
@@ -256,15 +248,7 @@ void printWebcamFit(const fw::calib::WebcamPoseFit& fit, const fw::config::PoseS
   std::fprintf(stderr, "calibrate: %u readings at %u stations, RMS %.1f mm, worst %.1f mm, face scale %.3f%s\n",
                fit.readings, fit.stations, double(fit.rms_m) * 1e3, double(fit.worst_m) * 1e3, double(fit.scale),
                fit.full_rotation ? "" : " (roll about the stations' line kept from the configured pose)");
-  std::fprintf(stderr, "calibrate: webcam.pose position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]\n",
-               double(spec.position_m[0]), double(spec.position_m[1]), double(spec.position_m[2]),
-               double(spec.rotation_deg[0]), double(spec.rotation_deg[1]), double(spec.rotation_deg[2]));
-  std::fprintf(stderr,
-               "calibrate: was         position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]"
-               "  (moved %.1f mm, turned %.2f deg)\n",
-               double(was.position_m[0]), double(was.position_m[1]), double(was.position_m[2]),
-               double(was.rotation_deg[0]), double(was.rotation_deg[1]), double(was.rotation_deg[2]),
-               double(change.distance_mm), double(change.angle_deg));
+  printPoseChange("webcam.pose", "was        ", spec, was, change);
 }
 
 // The pose fitted from the stations' readings, written into a copy of the configuration at --out, and the
@@ -327,7 +311,7 @@ int cmdCalibrateWebcam(int argc, char** argv) {
   if (const int rc = loadCalibrationConfig(a, w.opt.config, *conf, w.out_path, default_out, sizeof default_out);
       rc >= 0)
     return rc;
-  if (sameFile(w.out_path, w.opt.config))
+  if (fw::config::sameFile(w.out_path, w.opt.config))
     return a.fail("--out %s is the configuration itself: it is never overwritten; name another file", w.out_path), 1;
   if (!confirmReplace(w.out_path, w.yes)) return 1;
 

@@ -96,6 +96,13 @@ Status saveLastGood(const char* path, const char* state_dir, fw::ErrorText* why)
   return Status::Ok;
 }
 
+bool sameFile(const char* a, const char* b) {
+  if (a == nullptr || b == nullptr) return false;
+  if (!std::strcmp(a, b)) return true;
+  struct stat sa, sb;
+  return stat(a, &sa) == 0 && stat(b, &sb) == 0 && sa.st_dev == sb.st_dev && sa.st_ino == sb.st_ino;
+}
+
 bool writeFileAtomically(const char* path, const void* data, size_t n) {
   const std::string tmp = std::string(path) + ".tmp";
   FILE* f = std::fopen(tmp.c_str(), "wb");

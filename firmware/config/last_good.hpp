@@ -50,6 +50,10 @@ Status saveLastGood(const char* path, const char* state_dir, fw::ErrorText* why)
 //! left). The state directory's files (the last good copy, the run-state record) are written with it.
 bool writeFileAtomically(const char* path, const void* data, size_t n);
 
+//! True when `a` and `b` are the same file (the same device and inode) or the same name; false when either is
+//! null. The calibrations write their result beside the configuration, never over it.
+bool sameFile(const char* a, const char* b);
+
 //! The state directory to use: `option` when given, else $BACKREACH_STATE_DIR, else kDefaultStateDir
 //! when that directory exists (the package creates it), else null (no last good copy is kept).
 const char* stateDir(const char* option);
