@@ -247,22 +247,17 @@ StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, 
       // first frame's intrinsics and mode).
       viewed = true;
       const hal::TofFrameView fv = frame->view();
-      const hal::Pose disp_to_cam = fw::calib::inversePose(prior);
-      for (uint32_t i = 0; i < n_targets; ++i) {
-        const hal::Vec3 q = disp_to_cam.apply(targets[i]);
-        const float u = q.z > 0 ? fv.intrinsics.fx * q.x / q.z + fv.intrinsics.cx : -1;
-        const float v = q.z > 0 ? fv.intrinsics.fy * q.y / q.z + fv.intrinsics.cy : -1;
-        const float m = 0.08f * float(fv.width);
-        if (!(u >= m && u <= float(fv.width) - m && v >= m && v <= float(fv.height) - m)) {
-          char why[fw::calib::kMessageChars];
-          std::snprintf(why, sizeof why,
-                        "target %u (%.3f, %.3f, %.3f m) is outside the ToF camera's view as configured; %s", i + 1,
-                        double(targets[i].x), double(targets[i].y), double(targets[i].z),
-                        lp.depth_guide ? "use a smaller calibration.width_m / height_m or other depths"
-                                       : "mount a depth guide behind the display (calibration.depth_near_m, "
-                                         "depth_far_m)");
-          return refused(why);
-        }
+      const uint32_t i = fw::calib::firstTargetOutOfView(std::span<const hal::Vec3>(targets, n_targets), prior,
+                                                         fv.intrinsics, fv.width, fv.height);
+      if (i < n_targets) {
+        char why[fw::calib::kMessageChars];
+        std::snprintf(why, sizeof why,
+                      "target %u (%.3f, %.3f, %.3f m) is outside the ToF camera's view as configured; %s", i + 1,
+                      double(targets[i].x), double(targets[i].y), double(targets[i].z),
+                      lp.depth_guide ? "use a smaller calibration.width_m / height_m or other depths"
+                                     : "mount a depth guide behind the display (calibration.depth_near_m, "
+                                       "depth_far_m)");
+        return refused(why);
       }
     }
     if (runner.step(frame->view(), t_frame, st) != fw::Status::Ok) return refused("the pipeline failed");

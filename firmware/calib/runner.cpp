@@ -10,6 +10,19 @@ hal::Pose inversePose(const hal::Pose& p) {
   return q;
 }
 
+uint32_t firstTargetOutOfView(std::span<const hal::Vec3> targets, const hal::Pose& prior,
+                              const hal::TofIntrinsics& intr, uint32_t width, uint32_t height) {
+  const hal::Pose disp_to_cam = inversePose(prior);
+  const float m = 0.08f * float(width);
+  for (uint32_t i = 0; i < targets.size(); ++i) {
+    const hal::Vec3 q = disp_to_cam.apply(targets[i]);
+    const float u = q.z > 0 ? intr.fx * q.x / q.z + intr.cx : -1;
+    const float v = q.z > 0 ? intr.fy * q.y / q.z + intr.cy : -1;
+    if (!(u >= m && u <= float(width) - m && v >= m && v <= float(height) - m)) return i;
+  }
+  return uint32_t(targets.size());
+}
+
 Runner::Runner(rt::Pipeline& pipeline, Procedure& procedure, const FingertipParams& fp, const hal::Pose& prior)
     : pipeline_(pipeline), procedure_(procedure), fp_(fp), reach_(inversePose(prior).rotate({0, 0, 1})) {}
 

@@ -22,6 +22,12 @@ struct RunStep {
 //! The pose's inverse (display -> camera for a camera -> display pose).
 hal::Pose inversePose(const hal::Pose& p);
 
+//! The first of `targets` (display coordinates) outside the view of the camera at `prior` (camera -> display)
+//! with `intr` and a `width` x `height` image, with 8 % of the width clear around it for the hand;
+//! targets.size() when every target is in view.
+uint32_t firstTargetOutOfView(std::span<const hal::Vec3> targets, const hal::Pose& prior,
+                              const hal::TofIntrinsics& intr, uint32_t width, uint32_t height);
+
 class Runner {
  public:
   //! `prior` is the configured camera -> display pose (the procedure's); `pipeline` must have been reserved.

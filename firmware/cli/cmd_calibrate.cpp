@@ -222,22 +222,16 @@ int layOutTargets(Args& a, CalibrateOptions& c, CalibrationRun& run, hal::TofDev
   info.width = cfg::kTofWidth;
   info.height = cfg::kTofHeight;
   info.intrinsics = drv::sim::kioskIntrinsics();
-  const hal::Pose disp_to_cam = inversePose(run.prior);
-  for (uint32_t i = 0; i < run.n_targets; ++i) {
-    const hal::Vec3 t = disp_to_cam.apply(run.targets[i]);
-    const float u = t.z > 0 ? info.intrinsics.fx * t.x / t.z + info.intrinsics.cx : -1;
-    const float v = t.z > 0 ? info.intrinsics.fy * t.y / t.z + info.intrinsics.cy : -1;
-    const float m = 0.08f * float(info.width);
-    if (!(u >= m && u <= float(info.width) - m && v >= m && v <= float(info.height) - m)) {
-      char why[fw::calib::kMessageChars];
-      std::snprintf(why, sizeof why,
-                    "target %u (%.3f, %.3f, %.3f m) is outside the ToF camera's view as configured; %s", i + 1,
-                    double(run.targets[i].x), double(run.targets[i].y), double(run.targets[i].z),
-                    lp.depth_guide ? "use a smaller --area or other depths"
-                                   : "mount a depth guide behind the display (--depth-guide NEAR,FAR) or use a "
-                                     "smaller --area");
-      return refused(run, why, "not_in_view");
-    }
+  const uint32_t i = fw::calib::firstTargetOutOfView(std::span<const hal::Vec3>(run.targets, run.n_targets), run.prior,
+                                                     info.intrinsics, info.width, info.height);
+  if (i < run.n_targets) {
+    char why[fw::calib::kMessageChars];
+    std::snprintf(why, sizeof why, "target %u (%.3f, %.3f, %.3f m) is outside the ToF camera's view as configured; %s",
+                  i + 1, double(run.targets[i].x), double(run.targets[i].y), double(run.targets[i].z),
+                  lp.depth_guide ? "use a smaller --area or other depths"
+                                 : "mount a depth guide behind the display (--depth-guide NEAR,FAR) or use a "
+                                   "smaller --area");
+    return refused(run, why, "not_in_view");
   }
   return -1;
 }
