@@ -23,9 +23,24 @@ for f in "${tracked[@]}"; do is_tracked[$f]=1; done
 checked=()
 for f in "${tracked[@]}"; do [ -z "${is_listed[$f]:-}" ] && checked+=("$f"); done
 
-# The files clang-format would change (one line each: --ferror-limit=1 stops at a file's first difference).
-differing() { [ "$#" -eq 0 ] || "$fmt" --dry-run -Werror --ferror-limit=1 --style=file "$@" 2>&1 |
-  sed -nE 's/^([^:]+):[0-9]+:[0-9]+: error: code should be clang-formatted.*/\1/p' | sort -u; }
+# The files clang-format would change, one path per line (--ferror-limit=1 stops at a file's first difference).
+# One clang-format per file: a crash of clang-format (it has crashed on some array initialisers) must not end
+# the check of the files after it. A file it cannot lay out is printed as "crashed: FILE" on stderr, counted
+# as not formatted, and fails the test unless it is listed.
+differing() {
+  local f out rc
+  for f in "$@"; do
+    out=$("$fmt" --dry-run -Werror --ferror-limit=1 --style=file "$f" 2>&1)
+    rc=$?
+    if [ "$rc" -eq 0 ]; then continue; fi
+    if grep -q 'error: code should be clang-formatted' <<< "$out"; then
+      echo "$f"
+    else
+      echo "crashed: $f ($fmt exit status $rc; listed files may be ones it cannot lay out)" >&2
+      echo "$f"
+    fi
+  done
+}
 mapfile -t bad < <(differing "${checked[@]}")
 listed_tracked=()
 for f in "${listed[@]}"; do [ -n "${is_tracked[$f]:-}" ] && listed_tracked+=("$f"); done
