@@ -9,7 +9,7 @@
 #include "firmware/base/fw_assert.hpp"
 
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-// GCC: an AVX copy of the candidate pass beside the SSE2 one (the target pragma below is GCC's).
+// GCC: AVX and AVX2 copies of the candidate pass beside the SSE2 one (the target pragmas below are GCC's).
 #include <immintrin.h>
 #define BACKREACH_KNN_AVX 1
 #elif defined(__SSE2__)
@@ -102,17 +102,52 @@ namespace avx {
 }  // namespace avx
 #undef BACKREACH_GATHER_AVX
 #pragma GCC pop_options
+
+// For each 8-lane mask, the lanes set, in order, as byte indices (then zeros): the permutation that
+// moves a group's candidates to the front.
+constexpr std::array<uint64_t, 256> compressTable() {
+  std::array<uint64_t, 256> t{};
+  for (uint32_t m = 0; m < 256; ++m) {
+    uint32_t at = 0;
+    for (uint32_t u = 0; u < 8; ++u)
+      if ((m >> u) & 1u) t[m] |= uint64_t{u} << (8 * at++);
+  }
+  return t;
+}
+constexpr std::array<uint64_t, 256> kCompress8 = compressTable();
+
+#pragma GCC push_options
+#pragma GCC target("avx2,popcnt")
+#define BACKREACH_GATHER_AVX2 1
+namespace avx2 {
+#include "rt_pipeline/voxel_knn_gather.inc"
+}  // namespace avx2
+#undef BACKREACH_GATHER_AVX2
+#pragma GCC pop_options
 #endif
 
 using GatherFn = uint32_t (*)(const GatherBlock&, float, float, float, uint32_t, float, float*, uint32_t*, uint64_t*);
+using SelectFn = float (*)(float*, uint32_t*, uint32_t, uint32_t, float, uint64_t*);
+#if defined(BACKREACH_KNN_AVX)
+bool hasAvx2() { return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("popcnt"); }
+#endif
 GatherFn pickGather() {
 #if defined(BACKREACH_KNN_AVX)
+  if (hasAvx2()) return &avx2::gather;
   if (__builtin_cpu_supports("avx")) return &avx::gather;
 #endif
   return &base::gather;
 }
+SelectFn pickSelect() {
+#if defined(BACKREACH_KNN_AVX)
+  if (hasAvx2()) return &avx2::selectK;
+  if (__builtin_cpu_supports("avx")) return &avx::selectK;
+#endif
+  return &base::selectK;
+}
 // Chosen once at start-up (static initialisation): the same results either way.
 const GatherFn kGather = pickGather();
+const SelectFn kSelect = pickSelect();
 
 }  // namespace
 
@@ -267,16 +302,20 @@ fw::Status VoxelKnn::reserve(uint32_t max_points, uint32_t max_k, uint32_t worke
     return fw::Status::InvalidArg;
   if (workers < 1 || workers > WorkerPool::kMaxWorkers) return fw::Status::InvalidArg;
   fw::ReservedArray<uint32_t>* u32[] = {&key_, &key_tmp_, &idx_tmp_, &order_, &skey_, &queue_, &next_};
-  fw::ReservedArray<float>* f32[] = {&sx_, &sy_, &sz_, &qbound_, &nbound_};
+  fw::ReservedArray<float>* f32[] = {&qbound_, &nbound_};
   fw::ReservedArray<uint16_t>* u16[] = {&cix_, &ciy_, &ciz_};
   for (auto* a : u32) FW_TRY(a->reserve(max_points));
   for (auto* a : f32) FW_TRY(a->reserve(max_points));
+  // Eight slots of slack after the sorted coordinates: the candidate pass may read a whole group of eight
+  // from the last run (the lanes past it are masked).
+  for (auto* a : {&sx_, &sy_, &sz_}) FW_TRY(a->reserve(max_points + 8));
   for (auto* a : u16) FW_TRY(a->reserve(max_points));
   reserved_workers_ = 0;
   for (uint32_t w = 0; w < workers; ++w) {
     Worker& wk = workers_[w];
-    FW_TRY(wk.sel.reserve(max_points));
-    FW_TRY(wk.sel_idx.reserve(max_points));
+    // Eight more: the candidate pass may store a whole group of eight past the last candidate.
+    FW_TRY(wk.sel.reserve(max_points + 8));
+    FW_TRY(wk.sel_idx.reserve(max_points + 8));
     FW_TRY(wk.packed.reserve(max_points));
   }
   reserved_workers_ = workers;
@@ -541,50 +580,7 @@ bool VoxelKnn::solveInBlock(uint32_t s, const Block& blk, const float (&face)[6]
     t = t >= bound ? kInf : std::min(t * 1.6f, bound);
   }
   FW_ASSERT(cnt >= k);  // the block holds at least k others within the bound (or any, unbounded)
-  // Tighten the threshold on the few that passed: the count under a radius grows at most with its cube
-  // (a volume; a surface grows slower), so this cut keeps about k + 2 and never fewer than k on a
-  // surface. A cut that keeps fewer than k is not taken. Branch-free, in place.
-  for (int pass = 0; pass < 2 && cnt > k + 3; ++pass) {
-    const float x = float(k + 2) / float(cnt);
-    const float t2 = t * 0.5f * (x + std::sqrt(x));  // about x^(2/3), without a cube root
-    uint32_t c2 = 0;
-    for (uint32_t q = 0; q < cnt; ++q) c2 += sv[q] <= t2 ? 1u : 0u;
-    if (c2 < k) break;
-    c2 = 0;
-    for (uint32_t q = 0; q < cnt; ++q) {
-      const float v = sv[q];
-      const uint32_t id = si[q];
-      sv[c2] = v;
-      si[c2] = id;
-      c2 += v <= t2 ? 1u : 0u;
-    }
-    cnt = c2;
-    t = t2;
-  }
-  if (cnt - k <= 8) {
-    // A few too many: drop the largest one at a time.
-    // (The first of the largest: its value found four lanes at a time, then its place.)
-    for (; cnt > k; --cnt) {
-      const float worst = maxOf(sv, cnt);
-      uint32_t at = 0;
-      while (sv[at] != worst) ++at;
-      sv[at] = sv[cnt - 1];
-      si[at] = si[cnt - 1];
-    }
-  } else {
-    // Squared distances are non-negative, so their bit patterns order as integers: select on
-    // (distance, candidate) packed in one word, ties broken by candidate position.
-    uint64_t* packed = w.packed.data();
-    for (uint32_t q = 0; q < cnt; ++q) packed[q] = (uint64_t(std::bit_cast<uint32_t>(sv[q])) << 32) | si[q];
-    std::nth_element(packed, packed + (k - 1), packed + cnt);
-    for (uint32_t q = 0; q < k; ++q) {
-      sv[q] = std::bit_cast<float>(uint32_t(packed[q] >> 32));
-      si[q] = uint32_t(packed[q]);
-    }
-    cnt = k;
-  }
-  float kth = sv[0];
-  for (uint32_t q = 1; q < k; ++q) kth = std::max(kth, sv[q]);
+  const float kth = kSelect(sv, si, cnt, k, t, w.packed.data());
   w.thresh = kth * 1.4f;
   const float g = std::min({px - face[0], face[1] - px, py - face[2], face[3] - py, pz - face[4], face[5] - pz});
   if (!(g > 0 && kth <= g * g)) {
