@@ -37,7 +37,7 @@ void Clusterer::run(std::span<const Point> points, const NeighbourView& knn, con
     uint32_t a = find(i);  // the root of i's set, kept current across its links
     for (uint32_t j = 0; j < k; ++j) {
       const uint32_t o = nb[j];
-      if (d2[j] > tol2 || (inlier && !inlier[o])) continue;
+      if (d2[j] > tol2 || parent_[o] == a || (inlier && !inlier[o])) continue;  // a is a root: o is linked
       const uint32_t b = find(o);
       if (a == b) continue;
       const uint32_t lo = std::min(a, b);

@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "firmware/base/fw_assert.hpp"
 
@@ -75,7 +78,14 @@ void OutlierFilter::distances(const NeighbourView& knn, uint32_t k0, uint32_t be
         F4 x, y;
         std::memcpy(&x, a + h, sizeof x);
         std::memcpy(&y, b + h, sizeof y);
+#if defined(__SSE2__)
+        // minps(x, y) is x < y ? x : y and maxps(y, x) is y > x ? y : x, lane by lane, exactly (NaN
+        // included): the same as the generic line below, in two instructions instead of a mask and blends.
+        const F4 lo = reinterpret_cast<F4>(_mm_min_ps(reinterpret_cast<__m128>(x), reinterpret_cast<__m128>(y)));
+        const F4 hi = reinterpret_cast<F4>(_mm_max_ps(reinterpret_cast<__m128>(y), reinterpret_cast<__m128>(x)));
+#else
         const F4 lo = x < y ? x : y, hi = x < y ? y : x;
+#endif
         std::memcpy(a + h, &lo, sizeof lo);
         std::memcpy(b + h, &hi, sizeof hi);
       }
