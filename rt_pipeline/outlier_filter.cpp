@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#if defined(__SSE2__)
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#include <immintrin.h>
+#elif defined(__SSE2__)
 #include <emmintrin.h>
 #endif
 
@@ -30,6 +32,53 @@ uint32_t buildNetwork(uint32_t n, std::array<std::array<uint8_t, 2>, OutlierFilt
           }
   return m;
 }
+
+// The network over kLanes lists side by side (buf[rank][lane]). Each compare-exchange is lane by lane
+// lo = x < y ? x : y, hi = x < y ? y : x (exactly minps(x, y) / maxps(y, x) on x86-64, NaN included).
+using Buf = float[cfg::kMaxK][kLanes];
+using Pair = std::array<uint8_t, 2>;
+void network(Buf& buf, const Pair* net, uint32_t size) {
+  for (uint32_t c = 0; c < size; ++c) {
+    float* a = buf[net[c][0]];
+    float* b = buf[net[c][1]];
+    for (uint32_t h = 0; h < kLanes; h += 4) {
+      F4 x, y;
+      std::memcpy(&x, a + h, sizeof x);
+      std::memcpy(&y, b + h, sizeof y);
+#if defined(__SSE2__)
+      // minps(x, y) is x < y ? x : y and maxps(y, x) is y > x ? y : x, lane by lane, exactly (NaN
+      // included): the same as the generic line below, in two instructions instead of a mask and blends.
+      const F4 lo = reinterpret_cast<F4>(_mm_min_ps(reinterpret_cast<__m128>(x), reinterpret_cast<__m128>(y)));
+      const F4 hi = reinterpret_cast<F4>(_mm_max_ps(reinterpret_cast<__m128>(y), reinterpret_cast<__m128>(x)));
+#else
+      const F4 lo = x < y ? x : y, hi = x < y ? y : x;
+#endif
+      std::memcpy(a + h, &lo, sizeof lo);
+      std::memcpy(b + h, &hi, sizeof hi);
+    }
+  }
+}
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+// The same compare-exchanges eight lanes at a time (AVX, chosen at start-up when the processor has it).
+__attribute__((target("avx"))) void networkAvx(Buf& buf, const Pair* net, uint32_t size) {
+  for (uint32_t c = 0; c < size; ++c) {
+    float* a = buf[net[c][0]];
+    float* b = buf[net[c][1]];
+    const __m256 x = _mm256_loadu_ps(a), y = _mm256_loadu_ps(b);
+    _mm256_storeu_ps(a, _mm256_min_ps(x, y));
+    _mm256_storeu_ps(b, _mm256_max_ps(y, x));
+  }
+}
+#endif
+using NetworkFn = void (*)(Buf&, const Pair*, uint32_t);
+NetworkFn pickNetwork() {
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+  static_assert(kLanes == 8, "one AVX register of lanes");
+  if (__builtin_cpu_supports("avx")) return &networkAvx;
+#endif
+  return &network;
+}
+const NetworkFn kNetwork = pickNetwork();  // the same results either way
 
 }  // namespace
 
@@ -71,25 +120,7 @@ void OutlierFilter::distances(const NeighbourView& knn, uint32_t k0, uint32_t be
       for (uint32_t j = 0; j < k; ++j) buf[j][l] = d2[j];
       for (uint32_t j = k; j < width; ++j) buf[j][l] = INFINITY;
     }
-    for (uint32_t c = 0; c < net_size_; ++c) {
-      float* a = buf[net_[c][0]];
-      float* b = buf[net_[c][1]];
-      for (uint32_t h = 0; h < kLanes; h += 4) {
-        F4 x, y;
-        std::memcpy(&x, a + h, sizeof x);
-        std::memcpy(&y, b + h, sizeof y);
-#if defined(__SSE2__)
-        // minps(x, y) is x < y ? x : y and maxps(y, x) is y > x ? y : x, lane by lane, exactly (NaN
-        // included): the same as the generic line below, in two instructions instead of a mask and blends.
-        const F4 lo = reinterpret_cast<F4>(_mm_min_ps(reinterpret_cast<__m128>(x), reinterpret_cast<__m128>(y)));
-        const F4 hi = reinterpret_cast<F4>(_mm_max_ps(reinterpret_cast<__m128>(y), reinterpret_cast<__m128>(x)));
-#else
-        const F4 lo = x < y ? x : y, hi = x < y ? y : x;
-#endif
-        std::memcpy(a + h, &lo, sizeof lo);
-        std::memcpy(b + h, &hi, sizeof hi);
-      }
-    }
+    kNetwork(buf, net_.data(), net_size_);
     double acc[kLanes] = {};
     for (uint32_t j = k0; j < k; ++j)
       for (uint32_t l = 0; l < kLanes; ++l) acc[l] += std::sqrt(double(buf[j][l]));
