@@ -157,6 +157,28 @@ class SimCalibrationCamera final : public CalibrationCamera {
 
 }  // namespace
 
+void calibrationReport(const fw::calib::Fit& fit, uint32_t retakes, int64_t frames, const hal::Pose& prior,
+                       const char* was_label, CalibrationReport& out) {
+  const fw::calib::PoseDelta change = fw::calib::poseDelta(fit.camera_to_display, prior);
+  const fw::config::PoseSpec spec = fw::config::specFromPose(fit.camera_to_display);
+  const fw::config::PoseSpec was = fw::config::specFromPose(prior);
+  const int n =
+      std::snprintf(out.fit, sizeof out.fit, "%u targets, RMS residual %.2f mm, worst %.2f mm (target %u), %u retakes",
+                    fit.pairs, double(fit.rms_mm), double(fit.worst_mm), fit.worst_index + 1, retakes);
+  if (frames >= 0 && n > 0 && size_t(n) < sizeof out.fit)
+    std::snprintf(out.fit + n, sizeof out.fit - size_t(n), ", %lld frames", static_cast<long long>(frames));
+  std::snprintf(out.pose, sizeof out.pose,
+                "camera.pose position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]",
+                double(spec.position_m[0]), double(spec.position_m[1]), double(spec.position_m[2]),
+                double(spec.rotation_deg[0]), double(spec.rotation_deg[1]), double(spec.rotation_deg[2]));
+  std::snprintf(
+      out.was, sizeof out.was,
+      "%s position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]  (moved %.1f mm, turned %.2f deg)",
+      was_label, double(was.position_m[0]), double(was.position_m[1]), double(was.position_m[2]),
+      double(was.rotation_deg[0]), double(was.rotation_deg[1]), double(was.rotation_deg[2]), double(change.distance_mm),
+      double(change.angle_deg));
+}
+
 StartCalibrationResult simStartupCalibration(const fw::config::LoadedConfig& file, const BoardConfig& c,
                                              const char* config_path, app::Display* display, bool readback) {
   if (!c.calibration.on_start) return StartCalibrationResult::Off;
@@ -308,18 +330,11 @@ StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, 
   if (proc->refusal() != fw::calib::Refusal::None) return refused(proc->message());
 
   const fw::calib::Fit& fit = proc->fit();
-  const fw::calib::PoseDelta change = fw::calib::poseDelta(fit.camera_to_display, prior);
-  const fw::config::PoseSpec spec = fw::config::specFromPose(fit.camera_to_display);
-  const fw::config::PoseSpec was = fw::config::specFromPose(prior);
-  log("%u targets, RMS residual %.2f mm, worst %.2f mm (target %u), %u retakes, %u frames", fit.pairs,
-      double(fit.rms_mm), double(fit.worst_mm), fit.worst_index + 1, proc->retakes(), fi);
-  log("camera.pose position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]", double(spec.position_m[0]),
-      double(spec.position_m[1]), double(spec.position_m[2]), double(spec.rotation_deg[0]),
-      double(spec.rotation_deg[1]), double(spec.rotation_deg[2]));
-  log("configured  position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]  (moved %.1f mm, turned "
-      "%.2f deg)", double(was.position_m[0]), double(was.position_m[1]), double(was.position_m[2]),
-      double(was.rotation_deg[0]), double(was.rotation_deg[1]), double(was.rotation_deg[2]),
-      double(change.distance_mm), double(change.angle_deg));
+  CalibrationReport report;
+  calibrationReport(fit, proc->retakes(), fi, prior, "configured ", report);
+  log("%s", report.fit);
+  log("%s", report.pose);
+  log("%s", report.was);
 
   // The written file: the configuration as loaded, the new pose, and no calibration at the next start.
   auto result = std::make_unique<fw::config::LoadedConfig>(file);

@@ -21,6 +21,7 @@
 #pragma once
 
 #include "firmware/boards/board_config.hpp"
+#include "firmware/calib/calibration.hpp"
 #include "firmware/config/config_file.hpp"
 #include "hal/tof_camera.hpp"
 
@@ -60,6 +61,18 @@ class CalibrationCamera {
 //! Runs the start-up calibration when `c.calibration.on_start` is set, on `cam`. `file` is the loaded
 //! configuration (the written file is it with the new camera.pose and on_start = false); `config_path` the
 //! file it came from (null: none). `c` is only read: the game keeps the configured pose.
+//! The calibration's report lines, the same for `backreach calibrate` and the start-up calibration (each
+//! line without a prefix or newline): the fit (targets, RMS and worst residual, retakes, and the frames when
+//! `frames` >= 0), the new camera.pose, and the configured pose, labelled `was_label`, with how far the
+//! new one moved and turned from it.
+struct CalibrationReport {
+  char fit[160];
+  char pose[128];
+  char was[192];
+};
+void calibrationReport(const fw::calib::Fit& fit, uint32_t retakes, int64_t frames, const hal::Pose& prior,
+                       const char* was_label, CalibrationReport& out);
+
 StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, const BoardConfig& c,
                                           const char* config_path, CalibrationCamera& cam);
 

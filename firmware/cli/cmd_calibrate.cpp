@@ -23,6 +23,7 @@
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/sim/sim_installer.hpp"
 #include "drivers/sim/sim_tof_camera.hpp"
+#include "firmware/boards/start_calibration.hpp"
 #include "firmware/calib/calib_scene.hpp"
 #include "firmware/calib/calibration.hpp"
 #include "firmware/calib/runner.hpp"
@@ -365,18 +366,10 @@ int cmdCalibrate(int argc, char** argv) {
   }
 
   const fw::config::PoseSpec spec = fw::config::specFromPose(fit.camera_to_display);
-  const fw::config::PoseSpec was = fw::config::specFromPose(prior);
   if (!quiet) {
-    std::fprintf(stderr, "calibrate: %u targets, RMS residual %.2f mm, worst %.2f mm (target %u), %u retakes\n",
-                 fit.pairs, double(fit.rms_mm), double(fit.worst_mm), fit.worst_index + 1, proc->retakes());
-    std::fprintf(stderr, "calibrate: camera.pose position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]\n",
-                 double(spec.position_m[0]), double(spec.position_m[1]), double(spec.position_m[2]),
-                 double(spec.rotation_deg[0]), double(spec.rotation_deg[1]), double(spec.rotation_deg[2]));
-    std::fprintf(stderr, "calibrate: was      position_m = [%.4f, %.4f, %.4f]  rotation_deg = [%.2f, %.2f, %.2f]"
-                 "  (moved %.1f mm, turned %.2f deg)\n",
-                 double(was.position_m[0]), double(was.position_m[1]), double(was.position_m[2]),
-                 double(was.rotation_deg[0]), double(was.rotation_deg[1]), double(was.rotation_deg[2]),
-                 double(change.distance_mm), double(change.angle_deg));
+    boards::CalibrationReport report;
+    boards::calibrationReport(fit, proc->retakes(), -1, prior, "was     ", report);
+    std::fprintf(stderr, "calibrate: %s\ncalibrate: %s\ncalibrate: %s\n", report.fit, report.pose, report.was);
     if (contact_frames > 0)
       std::fprintf(stderr, "calibrate: hand-sphere contact error over %u frames: before mean %.1f max %.1f mm, "
                    "after mean %.1f max %.1f mm\n", contact_frames, sum_b / contact_frames, max_b,
