@@ -54,6 +54,8 @@ class Pipeline {
   const BackgroundModel& background() const { return bg_; }
   // Per-stage intermediate results of the last frame (maintainer dumps, tests).
   std::span<const Point> cloud() const { return cloud_; }
+  //! The pixel stage of the last frame: each cloud point's pixel and the foreground mask.
+  const PixelStage& pixels() const { return pixels_; }
   const VoxelKnn& knn() const { return knn_; }
   const OutlierFilter& outliers() const { return sor_; }
   const Clusterer& clusters() const { return clusterer_; }

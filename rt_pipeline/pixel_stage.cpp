@@ -107,6 +107,8 @@ fw::Status PixelStage::run(const hal::TofFrameView& f, const PipelineParams& p, 
   return fw::Status::Ok;
 }
 
+bool PixelStage::foreground(uint32_t i) const { return i < mask_.size() && mask_[i] == kForeground; }
+
 uint32_t PixelStage::sample(const hal::TofFrameView& f, uint32_t stride, uint32_t cap) {
   uint32_t n = 0;
   const uint32_t w = f.width, h = f.height;

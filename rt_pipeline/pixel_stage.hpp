@@ -53,6 +53,8 @@ class PixelStage {
   fw::Status run(const hal::TofFrameView& f, const PipelineParams& p, BackgroundModel& bg, StageCounts& counts);
   std::span<const Point> cloud() const { return {points_.data(), n_}; }
   uint32_t pixelOf(uint32_t i) const { return pixel_[i]; }
+  //! Whether pixel `i` of the last frame is foreground (steps 1-2, before the down-sampling kept some).
+  bool foreground(uint32_t i) const;
 
  private:
   uint32_t sample(const hal::TofFrameView& f, uint32_t stride, uint32_t cap);

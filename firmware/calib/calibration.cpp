@@ -6,6 +6,8 @@
 #include <cmath>
 #include <cstdio>
 
+#include "rt_pipeline/pixel_stage.hpp"
+
 namespace fw::calib {
 namespace {
 
@@ -112,7 +114,7 @@ bool fingertipOf(std::span<const rt::Point> cloud, const uint32_t* labels, uint3
 }
 
 bool fingertipCap(std::span<const rt::Point> cloud, const uint32_t* labels, uint32_t which, const rt::HandBox& box,
-                  Vec3 reach, const FingertipParams& p, Vec3& tip, uint32_t* cap_points) {
+                  Vec3 reach, const FingertipParams& p, Vec3& tip, uint32_t* cap_points, const CapSource* source) {
   if (cap_points != nullptr) *cap_points = 0;
   Vec3 axis = box.axes[0];
   if (hal::dot(axis, reach) < 0) axis = -1.0f * axis;
@@ -135,21 +137,80 @@ bool fingertipCap(std::span<const rt::Point> cloud, const uint32_t* labels, uint
     for (uint32_t k = n_top - 1; k > 0 && top[k] > top[k - 1]; --k) std::swap(top[k], top[k - 1]), std::swap(top_i[k], top_i[k - 1]);
   }
   if (n_top == 0) return false;
-  const float s_ext = top[n_top - 1];
-  const Vec3 p_ext = cloud[top_i[n_top - 1]];
+  // The finger: the ends of two fingers, a speck or a mixed pixel can all lie within the band of the extreme,
+  // and which of them is the farthest changes with the noise from frame to frame. Of the points within
+  // band_m of it, the one with the most of them within lateral_m across the axis is on the finger that
+  // reaches farthest with a body (ties: the farther one); its neighbours give the end and the cap's line.
+  uint32_t band_i[kMaxCapPoints];
+  uint32_t n_band = 0;
+  for (size_t i = 0; i < cloud.size() && n_band < kMaxCapPoints; ++i) {
+    if (labels != nullptr && labels[i] != which) continue;
+    if (hal::dot(cloud[i] - box.centre, axis) >= top[n_top - 1] - p.band_m) band_i[n_band++] = static_cast<uint32_t>(i);
+  }
+  auto across = [&](Vec3 d) { return hal::norm(d - hal::dot(d, axis) * axis); };
+  uint32_t seed = top_i[n_top - 1], seed_count = 0;
+  float seed_s = -1e30f;
+  for (uint32_t a = 0; a < n_band; ++a) {
+    uint32_t count = 0;
+    for (uint32_t b = 0; b < n_band; ++b) count += across(cloud[band_i[b]] - cloud[band_i[a]]) <= p.lateral_m ? 1 : 0;
+    const float s = hal::dot(cloud[band_i[a]] - box.centre, axis);
+    if (count > seed_count || (count == seed_count && s > seed_s)) seed = band_i[a], seed_count = count, seed_s = s;
+  }
+  float s_ext = -1e30f;
+  Vec3 p_ext{};
+  uint32_t n_seed = 0;
+  for (uint32_t b = 0; b < n_band; ++b) {
+    const Vec3 q = cloud[band_i[b]];
+    if (across(q - cloud[seed]) > p.lateral_m) continue;
+    s_ext = std::max(s_ext, hal::dot(q - box.centre, axis));
+    p_ext = p_ext + q;
+    ++n_seed;
+  }
+  if (n_seed == 0) return false;
+  s_ext = std::min(s_ext, top[n_top - 1]);  // the skipped farthest points still do not define the end
+  p_ext = (1.0f / static_cast<float>(n_seed)) * p_ext;
   Vec3 cap[kMaxCapPoints];
   uint32_t n = 0;
-  for (size_t i = 0; i < cloud.size() && n < kMaxCapPoints; ++i) {
-    if (labels != nullptr && labels[i] != which) continue;
-    const Vec3 d = cloud[i] - p_ext;
-    const float along = hal::dot(cloud[i] - box.centre, axis) - s_ext;
-    if (along < -2 * p.band_m) continue;  // wider than the first fit's band: the later ones choose by the centre
-    if (hal::norm(d - hal::dot(d, axis) * axis) > p.lateral_m) continue;
-    cap[n++] = cloud[i];
+  // Wider than the first fit's band along the axis: the later ones choose by the centre.
+  auto inCap = [&](Vec3 q) {
+    const Vec3 d = q - p_ext;
+    return hal::dot(q - box.centre, axis) - s_ext >= -2 * p.band_m &&
+           hal::norm(d - hal::dot(d, axis) * axis) <= p.lateral_m;
+  };
+  const hal::TofFrameView* f = source != nullptr ? &source->frame : nullptr;
+  if (f != nullptr && source->stride > 1 && source->pixels != nullptr && f->x && f->y && f->z && f->width > 0 &&
+      p_ext.z > 0) {
+    // Every foreground pixel of a window that holds the cap at the extreme's depth.
+    const uint32_t w = f->width, h = f->height;
+    const uint32_t pe = source->pixels->pixelOf(seed);
+    const int u0 = static_cast<int>(pe % w), v0 = static_cast<int>(pe / w);
+    const float reach_m = 2 * p.band_m + p.lateral_m;
+    auto half = [&](float focal) {
+      return std::clamp(static_cast<int>(std::ceil(focal * reach_m / p_ext.z)) + 1, 1, kMaxCapWindowPx);
+    };
+    const int hu = half(f->intrinsics.fx), hv = half(f->intrinsics.fy);
+    for (int v = std::max(v0 - hv, 0); v <= std::min(v0 + hv, static_cast<int>(h) - 1); ++v) {
+      for (int u = std::max(u0 - hu, 0); u <= std::min(u0 + hu, static_cast<int>(w) - 1) && n < kMaxCapPoints; ++u) {
+        const uint32_t i = static_cast<uint32_t>(v) * w + static_cast<uint32_t>(u);
+        if (!source->pixels->foreground(i)) continue;
+        const Vec3 q{f->x[i], f->y[i], f->z[i]};
+        if (inCap(q)) cap[n++] = q;
+      }
+    }
+  } else {
+    for (size_t i = 0; i < cloud.size() && n < kMaxCapPoints; ++i) {
+      if (labels != nullptr && labels[i] != which) continue;
+      if (inCap(cloud[i])) cap[n++] = cloud[i];
+    }
   }
   if (n < std::max<uint32_t>(p.min_points, 4)) return false;
   const double r = p.finger_radius_m;
-  // Start behind the visible surface: the cap's mean pushed away from the camera (at the origin) by r / 2.
+  // The finger's end as a capsule of radius r whose axis runs along `axis` and ends at the centre c: a point
+  // beyond c along the axis lies on the end's sphere, one behind it on the cylinder (its distance to the
+  // axis' line is r). Seen from behind (the camera looks along the reach, most of the sphere is hidden behind
+  // the finger), the visible points are mostly the cylinder's: a sphere fitted to them alone puts its centre
+  // r behind them along the view, millimetres beyond the end. The cylinder's points fix c across the axis,
+  // the few visible points of the end its place along it.
   const Eigen::Vector3d ax(axis.x, axis.y, axis.z);
   bool use[kMaxCapPoints];
   uint32_t used = 0;
@@ -160,20 +221,32 @@ bool fingertipCap(std::span<const rt::Point> cloud, const uint32_t* labels, uint
   }
   if (used < std::max<uint32_t>(p.min_points, 4)) return false;
   mean /= double(used);
-  Eigen::Vector3d c = mean + 0.5 * r * mean.normalized();
+  for (uint32_t i = 0; i < n; ++i) use[i] = true;
+  used = n;
+  // Start on the axis' line, r behind the visible surface along the view; along the axis where the end's
+  // farthest visible point is for this view (r sin(angle between the axis and the view) beyond c).
+  const Eigen::Vector3d view = mean.normalized();
+  const double sin_view = std::sqrt(std::max(0.0, 1.0 - std::pow(view.dot(ax), 2)));
+  Eigen::Vector3d c = mean + r * view;
+  const Eigen::Vector3d centre(box.centre.x, box.centre.y, box.centre.z);
+  c += ((double(s_ext) - r * sin_view) - (c - centre).dot(ax)) * ax;
+  // |p - c| - r beyond c, the distance to the axis' line - r behind it; d: p's offset from its nearest axis point.
+  auto offset = [&](uint32_t i) {
+    const Eigen::Vector3d d = Eigen::Vector3d(cap[i].x, cap[i].y, cap[i].z) - c;
+    const double a = d.dot(ax);
+    return a >= 0 ? d : Eigen::Vector3d(d - a * ax);
+  };
   for (int it = 0; it < 16; ++it) {
     if (it == 4 || it == 8 || it == 12) {
-      // Once the centre is roughly right: the cap is the points beyond the centre along the axis (the
-      // finger's cylinder behind it would pull the centre back), without the mixed pixels and specks.
-      // The trim follows the noise: 2.5 times the RMS residual of the points used so far, at least trim_m.
+      // Once c is roughly right: without the mixed pixels and specks. The trim follows the noise: 2.5 times
+      // the RMS residual of the points used so far, at least trim_m.
       double ss = 0;
       for (uint32_t i = 0; i < n; ++i)
-        if (use[i]) ss += std::pow((Eigen::Vector3d(cap[i].x, cap[i].y, cap[i].z) - c).norm() - r, 2);
+        if (use[i]) ss += std::pow(offset(i).norm() - r, 2);
       const double trim = std::max<double>(p.trim_m, 2.5 * std::sqrt(ss / std::max<uint32_t>(used, 1)));
       used = 0;
       for (uint32_t i = 0; i < n; ++i) {
-        const Eigen::Vector3d d = Eigen::Vector3d(cap[i].x, cap[i].y, cap[i].z) - c;
-        use[i] = d.dot(ax) >= -0.25 * r && std::fabs(d.norm() - r) <= trim;
+        use[i] = std::fabs(offset(i).norm() - r) <= trim;
         used += use[i] ? 1 : 0;
       }
       if (used < std::max<uint32_t>(p.min_points, 4)) return false;
@@ -182,19 +255,18 @@ bool fingertipCap(std::span<const rt::Point> cloud, const uint32_t* labels, uint
     Eigen::Vector3d jte = Eigen::Vector3d::Zero();
     for (uint32_t i = 0; i < n; ++i) {
       if (!use[i]) continue;
-      const Eigen::Vector3d d = Eigen::Vector3d(cap[i].x, cap[i].y, cap[i].z) - c;
+      const Eigen::Vector3d d = offset(i);
       const double dn = d.norm();
       if (dn < 1e-9) continue;
-      const Eigen::Vector3d j = -d / dn;  // d(|p - c| - r) / dc
+      const Eigen::Vector3d j = -d / dn;  // d(|d| - r) / dc (across the axis only behind c)
       jtj += j * j.transpose();
       jte += j * (dn - r);
     }
-    // A small damping keeps the step bounded where the cap constrains the centre weakly.
+    // A small damping keeps the step bounded where the points constrain c weakly (along the axis: the end).
     jtj += 1e-6 * double(used) * Eigen::Matrix3d::Identity();
     const Eigen::Vector3d step = jtj.ldlt().solve(-jte);
     if (!step.allFinite()) return false;
     c += step;
-
   }
   if (!c.allFinite() || (c - mean).norm() > 3 * r) return false;
   tip = Vec3{static_cast<float>(c.x()), static_cast<float>(c.y()), static_cast<float>(c.z())} +

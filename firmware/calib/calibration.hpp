@@ -23,7 +23,12 @@
 
 #include "firmware/base/status.hpp"
 #include "hal/geometry.hpp"
+#include "hal/tof_frame.hpp"
 #include "rt_pipeline/types.hpp"
+
+namespace rt {
+class PixelStage;
+}
 
 namespace fw::calib {
 
@@ -93,10 +98,24 @@ struct FingertipParams {
   uint32_t min_points = 6;   //!< fewer cap points: no fingertip this frame
 };
 inline constexpr uint32_t kMaxCapPoints = 512;
+//! The frame a down-sampled cloud came from. The cap is a few square centimetres of a finger seen mostly
+//! from behind: at 0.33 m a 173-pixel focal length gives a 1.9 mm pixel, and the part of the cap beyond the
+//! sphere's centre that the camera sees is some 70 mm^2, about 19 pixels; at the cloud's stride of 2 (a hand
+//! and forearm near the camera cover more pixels than the point budget) a point stands for 14 mm^2 and only
+//! 4 or 5 are left, too few for the fit. With a source whose stride is above 1, the cap is gathered from the
+//! frame's foreground pixels around the extreme point's pixel instead (a window of the cap's size at its
+//! depth), every pixel, as the camera sampled it. The extreme and the box still come from the cloud.
+struct CapSource {
+  hal::TofFrameView frame{};               //!< the frame the cloud was sampled from (x, y, z, intrinsics)
+  const rt::PixelStage* pixels = nullptr;  //!< its pixel stage: each cloud point's pixel, the foreground
+  uint32_t stride = 1;                     //!< the cloud's down-sampling stride (1: the cloud is used)
+};
+inline constexpr int kMaxCapWindowPx = 64;  //!< most pixels from the extreme's pixel to the window's edge
 //! False when there are fewer than min_points cap points or the fit does not converge. `cap_points` (may be
-//! null) receives the points the fit kept.
+//! null) receives the points the fit kept. `source` (may be null): the cap at the frame's full resolution.
 bool fingertipCap(std::span<const rt::Point> cloud, const uint32_t* labels, uint32_t which, const rt::HandBox& box,
-                  hal::Vec3 reach, const FingertipParams& p, hal::Vec3& tip, uint32_t* cap_points = nullptr);
+                  hal::Vec3 reach, const FingertipParams& p, hal::Vec3& tip, uint32_t* cap_points = nullptr,
+                  const CapSource* source = nullptr);
 
 // ---- Stillness --------------------------------------------------------------------------------------------
 //! Decides when a fingertip has been held still: every sample within radius_m of the hold's running mean for

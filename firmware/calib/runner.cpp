@@ -25,8 +25,11 @@ fw::Status Runner::step(const hal::TofFrameView& frame, int64_t t_ns, RunStep& o
     out.learned = true;
     return fw::Status::Ok;
   }
-  out.hand = res_.detected && fingertipCap(pipeline_.cloud(), pipeline_.clusters().labels(),
-                                           static_cast<uint32_t>(res_.cluster_index), res_.raw, reach_, fp_, out.tip);
+  // A down-sampled cloud leaves too few points on the fingertip: its cap at the frame's resolution.
+  const CapSource source{frame, &pipeline_.pixels(), res_.counts.downsample_stride};
+  out.hand = res_.detected &&
+             fingertipCap(pipeline_.cloud(), pipeline_.clusters().labels(), static_cast<uint32_t>(res_.cluster_index),
+                          res_.raw, reach_, fp_, out.tip, nullptr, &source);
   out.event = procedure_.feed(t_ns, out.hand, out.tip);
   return fw::Status::Ok;
 }
