@@ -212,9 +212,9 @@ class KioskCalibration : public ::testing::Test {
   bool made_dir_ = false;
 };
 
-// Disabled: through the emulated UVC camera the kiosk takes the first 5 of the 8 targets (the procedure,
-// the hook and the camera work), then the pipeline no longer finds the emulated hand at target 6 and the
-// procedure refuses after 20 s (hand lost). Not understood yet; run it with --gtest_also_run_disabled_tests.
+// Disabled: through the emulated UVC camera the kiosk takes all 8 targets and writes the file, but the pose
+// is 5.9 mm and 1.2 degrees from the truth (each fingertip up to 4-5 mm off along the finger, which the
+// camera sees from behind); run it with --gtest_also_run_disabled_tests.
 TEST_F(KioskCalibration, DISABLED_TheKiosksUvcCameraGivesThePoseAndTheFile) {
   const std::string out = path("calibrated.toml");
   const std::string conf = writeConfig("kiosk.toml", out, 0.25f, 0.35f, 2);
