@@ -103,7 +103,7 @@ inline constexpr uint32_t kMaxCapPoints = 512;
 //! sphere's centre that the camera sees is some 70 mm^2, about 19 pixels; at the cloud's stride of 2 (a hand
 //! and forearm near the camera cover more pixels than the point budget) a point stands for 14 mm^2 and only
 //! 4 or 5 are left, too few for the fit. With a source whose stride is above 1, the cap is gathered from the
-//! frame's foreground pixels around the extreme point's pixel instead (a window of the cap's size at its
+//! frame's foreground pixels around the finger end's pixel instead (a window of the cap's size at its
 //! depth), every pixel, as the camera sampled it. The extreme and the box still come from the cloud.
 struct CapSource {
   hal::TofFrameView frame{};               //!< the frame the cloud was sampled from (x, y, z, intrinsics)

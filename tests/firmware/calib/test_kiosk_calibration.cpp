@@ -35,7 +35,10 @@ namespace {
 using emutest::preloadActive;
 
 constexpr float kDepthUnitMm = 0.125f;   // tof.uvc.depth_unit_mm: Z16 counts of 1/8 mm
-constexpr uint32_t kFramesPerScene = 3;  // noisy frames cycled per scene (the background; the hand at a target)
+// Noisy frames cycled per scene (the background; the hand at a target). A camera's noise is new in every frame
+// and a 0.3 s hold averages about 9 of them; with 3 cycled frames each target was the mean of 3 noise draws
+// (the fingertip's own noise along the finger, 3-4 mm at 0.3-0.4 m, stayed in the pose: 6-8 mm, 1.2-1.5 deg).
+constexpr uint32_t kFramesPerScene = 10;
 
 // The simulated camera's frames as the UVC camera's Z16 images, with the simulated installer's hand going to
 // the target the calibration shows (calibration-target hook, on the calibrating thread).
@@ -212,10 +215,7 @@ class KioskCalibration : public ::testing::Test {
   bool made_dir_ = false;
 };
 
-// Disabled: through the emulated UVC camera the kiosk takes all 8 targets and writes the file, but the pose
-// is 5.9 mm and 1.2 degrees from the truth (each fingertip up to 4-5 mm off along the finger, which the
-// camera sees from behind); run it with --gtest_also_run_disabled_tests.
-TEST_F(KioskCalibration, DISABLED_TheKiosksUvcCameraGivesThePoseAndTheFile) {
+TEST_F(KioskCalibration, TheKiosksUvcCameraGivesThePoseAndTheFile) {
   const std::string out = path("calibrated.toml");
   const std::string conf = writeConfig("kiosk.toml", out, 0.25f, 0.35f, 2);
   const std::string before = readFile(conf);
