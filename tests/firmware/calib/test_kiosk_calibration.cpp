@@ -34,7 +34,7 @@ namespace {
 
 using emutest::preloadActive;
 
-constexpr float kDepthUnitMm = 0.125f;   // tof.uvc.depth_unit_mm: Z16 counts of 1/8 mm
+constexpr float kDepthUnitMm = 0.125f;  // tof.uvc.depth_unit_mm: Z16 counts of 1/8 mm
 // Noisy frames cycled per scene (the background; the hand at a target). A camera's noise is new in every frame
 // and a 0.3 s hold averages about 9 of them; with 3 cycled frames each target was the mean of 3 noise draws
 // (the fingertip's own noise along the finger, 3-4 mm at 0.3-0.4 m, stayed in the pose: 6-8 mm, 1.2-1.5 deg).
