@@ -34,7 +34,10 @@ NO_LEAK_CHECK=" test_render_gl test_render_startup test_render_alloc test_app_di
 
 # Emulated-device tests that need umockdev's preload in the process (run under umockdev-wrapper; the
 # sanitizer's runtime then is not first in the library list, which it accepts with verify_asan_link_order=0).
-UMOCKDEV_TESTS=(test_kinect2_emulated test_kinect2_cli test_run_kinect2_kiosk test_usb_tof_emulated)
+UMOCKDEV_TESTS=(test_kinect2_emulated test_kinect2_cli test_run_kinect2_kiosk test_usb_tof_emulated test_kiosk_calibration)
+# Of those, the ones whose run leaves GLib allocations (umockdev's testbed; LeakSanitizer's trace ends in
+# g_malloc) for LeakSanitizer to report: without leak detection, every other check on.
+UMOCKDEV_NO_LEAK_CHECK=" test_kiosk_calibration "
 
 run_tests() {  # DIR FILTER TEST...
   local dir="$1" filter="$2"; shift 2
@@ -67,6 +70,7 @@ if [ "$WHAT" = all ] || [ "$WHAT" = asan ]; then
       printf -- '---- %s %s (umockdev-wrapper)\n' "$(basename "$dir")" "$t"
       rc=0 leaks=1
       case "$NO_LEAK_CHECK" in *" $t "*) leaks=0; echo "sanitize: $t without leak detection (Mesa's JIT code)";; esac
+      case "$UMOCKDEV_NO_LEAK_CHECK" in *" $t "*) leaks=0; echo "sanitize: $t without leak detection (umockdev's GLib)";; esac
       ASAN_OPTIONS="verify_asan_link_order=0:halt_on_error=1:abort_on_error=1:detect_leaks=$leaks:strict_string_checks=1" \
       UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1" \
         umockdev-wrapper "$dir/bin/$t" --gtest_brief=1 > "$dir/$t.log" 2>&1 || rc=$?
