@@ -23,6 +23,7 @@
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/sim/sim_installer.hpp"
 #include "drivers/sim/sim_tof_camera.hpp"
+#include "firmware/boards/start_calibration.hpp"
 #include "firmware/calib/calib_scene.hpp"
 #include "firmware/calib/calibration.hpp"
 #include "firmware/calib/runner.hpp"
@@ -405,12 +406,10 @@ int measureContact(Args& a, const CalibrateOptions& c, CalibrationRun& run, cons
 }
 
 // The fit's lines on stderr: the residuals, the new pose and the configured one, the contact error.
-void printFit(const CalibrationRun& run, const fw::config::PoseSpec& spec, const fw::config::PoseSpec& was,
-              const fw::calib::PoseDelta& change, const ContactError& ce) {
-  const fw::calib::Fit& fit = run.proc->fit();
-  std::fprintf(stderr, "calibrate: %u targets, RMS residual %.2f mm, worst %.2f mm (target %u), %u retakes\n",
-               fit.pairs, double(fit.rms_mm), double(fit.worst_mm), fit.worst_index + 1, run.proc->retakes());
-  printPoseChange("camera.pose", "was     ", spec, was, change);
+void printFit(const CalibrationRun& run, const ContactError& ce) {
+  boards::CalibrationReport report;
+  boards::calibrationReport(run.proc->fit(), run.proc->retakes(), -1, run.prior, "was     ", report);
+  std::fprintf(stderr, "calibrate: %s\ncalibrate: %s\ncalibrate: %s\n", report.fit, report.pose, report.was);
   if (ce.frames > 0)
     std::fprintf(stderr,
                  "calibrate: hand-sphere contact error over %u frames: before mean %.1f max %.1f mm, "
@@ -428,7 +427,7 @@ int writeResult(const CalibrateOptions& c, CalibrationRun& run, const ContactErr
   const fw::calib::PoseDelta err_before = fw::calib::poseDelta(run.prior, truth);
   const fw::config::PoseSpec spec = fw::config::specFromPose(fit.camera_to_display);
   const fw::config::PoseSpec was = fw::config::specFromPose(run.prior);
-  if (!c.opt.quiet) printFit(run, spec, was, change, ce);
+  if (!c.opt.quiet) printFit(run, ce);
 
   run.conf->board.tof_to_display = fit.camera_to_display;
   char werr[800] = {};

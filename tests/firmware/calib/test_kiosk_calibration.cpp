@@ -34,8 +34,11 @@ namespace {
 
 using emutest::preloadActive;
 
-constexpr float kDepthUnitMm = 0.125f;   // tof.uvc.depth_unit_mm: Z16 counts of 1/8 mm
-constexpr uint32_t kFramesPerScene = 3;  // noisy frames cycled per scene (the background; the hand at a target)
+constexpr float kDepthUnitMm = 0.125f;  // tof.uvc.depth_unit_mm: Z16 counts of 1/8 mm
+// Noisy frames cycled per scene (the background; the hand at a target). A camera's noise is new in every frame
+// and a 0.3 s hold averages about 9 of them; with 3 cycled frames each target was the mean of 3 noise draws
+// (the fingertip's own noise along the finger, 3-4 mm at 0.3-0.4 m, stayed in the pose: 6-8 mm, 1.2-1.5 deg).
+constexpr uint32_t kFramesPerScene = 10;
 
 // The simulated camera's frames as the UVC camera's Z16 images, with the simulated installer's hand going to
 // the target the calibration shows (calibration-target hook, on the calibrating thread).
@@ -212,10 +215,7 @@ class KioskCalibration : public ::testing::Test {
   bool made_dir_ = false;
 };
 
-// Disabled: through the emulated UVC camera the kiosk takes the first 5 of the 8 targets (the procedure,
-// the hook and the camera work), then the pipeline no longer finds the emulated hand at target 6 and the
-// procedure refuses after 20 s (hand lost). Not understood yet; run it with --gtest_also_run_disabled_tests.
-TEST_F(KioskCalibration, DISABLED_TheKiosksUvcCameraGivesThePoseAndTheFile) {
+TEST_F(KioskCalibration, TheKiosksUvcCameraGivesThePoseAndTheFile) {
   const std::string out = path("calibrated.toml");
   const std::string conf = writeConfig("kiosk.toml", out, 0.25f, 0.35f, 2);
   const std::string before = readFile(conf);
