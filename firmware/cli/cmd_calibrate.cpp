@@ -426,7 +426,6 @@ int writeResult(const CalibrateOptions& c, CalibrationRun& run, const ContactErr
   const fw::calib::PoseDelta err_after = fw::calib::poseDelta(fit.camera_to_display, truth);
   const fw::calib::PoseDelta err_before = fw::calib::poseDelta(run.prior, truth);
   const fw::config::PoseSpec spec = fw::config::specFromPose(fit.camera_to_display);
-  const fw::config::PoseSpec was = fw::config::specFromPose(run.prior);
   if (!c.opt.quiet) printFit(run, ce);
 
   run.conf->board.tof_to_display = fit.camera_to_display;
