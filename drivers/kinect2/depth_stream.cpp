@@ -1,8 +1,20 @@
 #include "drivers/kinect2/depth_stream.hpp"
 
 #include <cstring>
+#include <ctime>
 
 namespace kinect2 {
+
+namespace {
+
+// CPU time of the calling thread (no allocation, no system call on Linux's vDSO clocks).
+int64_t threadCpuNs() {
+  timespec ts{};
+  if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts) != 0) return 0;
+  return int64_t{ts.tv_sec} * 1'000'000'000 + ts.tv_nsec;
+}
+
+}  // namespace
 
 fw::Status DepthStream::start(const DepthParams& cam, const uint8_t* p0_answer, std::size_t p0_len,
                               const DecoderOptions& opt) {
@@ -56,7 +68,10 @@ bool DepthStream::decodePending() {
   }
   const uint32_t i = tail % kRawRingFrames;
   hal::TofFrame& f = slot_.back();
+  const int64_t cpu0 = threadCpuNs();
   const fw::Status s = dec_.decode(raw_.data() + std::size_t{i} * kFrameBytes, kFrameBytes, f);
+  const int64_t cpu = threadCpuNs() - cpu0;
+  if (cpu > 0) decode_cpu_ns_.fetch_add(static_cast<uint64_t>(cpu), std::memory_order_relaxed);
   const RawMeta m = meta_[i];
   tail_.store(tail + 1, std::memory_order_release);  // the slot is free again
   if (s != fw::Status::Ok) {

@@ -26,6 +26,7 @@ struct StreamCounters {
   uint64_t decode_errors = 0;  //!< whole frames the decoder refused
   uint64_t ring_full = 0;      //!< whole frames dropped: the raw ring was full (one decode outlasted the ring)
   uint64_t skipped = 0;        //!< whole frames not decoded: a newer one was queued behind them
+  uint64_t decode_cpu_ns = 0;  //!< CPU time of the decode side's thread in decode(), all frames together
 };
 
 inline constexpr uint32_t kRawRingFrames = 4;  //!< raw frames between the I/O thread and the decoder (power of two)
@@ -65,7 +66,8 @@ class DepthStream {
   //! A snapshot (any thread).
   StreamCounters counters() const {
     return {decoded_.load(std::memory_order_relaxed), decode_errors_.load(std::memory_order_relaxed),
-            ring_full_.load(std::memory_order_relaxed), skipped_.load(std::memory_order_relaxed)};
+            ring_full_.load(std::memory_order_relaxed), skipped_.load(std::memory_order_relaxed),
+            decode_cpu_ns_.load(std::memory_order_relaxed)};
   }
   //! Decode side.
   const DecodeStats& lastDecodeStats() const { return dec_.lastStats(); }
@@ -81,7 +83,7 @@ class DepthStream {
   fw::ReservedArray<uint8_t> raw_;  // kRawRingFrames x kFrameBytes
   RawMeta meta_[kRawRingFrames];
   std::atomic<uint32_t> head_{0}, tail_{0};  // written by the I/O thread / the decode side
-  std::atomic<uint64_t> decoded_{0}, decode_errors_{0}, ring_full_{0}, skipped_{0};
+  std::atomic<uint64_t> decoded_{0}, decode_errors_{0}, ring_full_{0}, skipped_{0}, decode_cpu_ns_{0};
   bool started_ = false;
 };
 

@@ -235,6 +235,7 @@ CameraCounters Kinect2Camera::counters() const {
   s.decode_errors = sc.decode_errors;
   s.ring_full = sc.ring_full;
   s.decode_skipped = sc.skipped;
+  s.decode_cpu_ns = sc.decode_cpu_ns;
   s.incomplete = ld(c_.incomplete);
   s.lost = ld(c_.lost);
   s.bad_footer = ld(c_.bad_footer);

@@ -106,6 +106,7 @@ struct CameraCounters {
   uint64_t resubmit_failures = 0; //!< transfers that could not be resubmitted
   uint64_t ring_full = 0;         //!< whole raw frames dropped: the raw ring was full (one decode outlasted it)
   uint64_t decode_skipped = 0;    //!< whole raw frames not decoded: the decoder was behind and took a newer one
+  uint64_t decode_cpu_ns = 0;     //!< the decode thread's CPU time in the decoder, all frames together
   uint64_t link_attempts = 0;     //!< USB 3 link set-up requests (usb3_link.hpp; first tries and retries)
   uint64_t link_timeouts = 0;     //!< of those, the ones that timed out
   uint64_t hotplug_arrivals = 0;  //!< hotplug arrivals of a sensor seen while backing off

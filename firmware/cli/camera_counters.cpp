@@ -80,7 +80,8 @@ Counters kinect2Counters(const kinect2::CameraCounters& c, const char* state, co
       .u(J, "cancel_timeouts", nullptr, c.cancel_timeouts)
       .u(J, "resubmit_failures", nullptr, c.resubmit_failures)
       .u(J | R, "ring_full", nullptr, c.ring_full)
-      .u(J | R, "decode_skipped", nullptr, c.decode_skipped);
+      .u(J | R, "decode_skipped", nullptr, c.decode_skipped)
+      .u(J | R, "decode_cpu_us", nullptr, c.decode_cpu_ns / 1000);
   return t;
 }
 

@@ -65,8 +65,12 @@ TEST(Kinect2Stream, NewestWholeFrameOnly) {
   feedFrame(s, f1, 1000);
   EXPECT_EQ(s.poll(out), fw::Status::NotReady);  // assembled, not yet decoded: the feeder never decodes
   EXPECT_EQ(s.queued(), 1u);
+  EXPECT_EQ(s.counters().decode_cpu_ns, 0u);
   EXPECT_TRUE(s.decodePending());
+  const uint64_t cpu1 = s.counters().decode_cpu_ns;
+  EXPECT_GT(cpu1, 0u);  // the decode thread's CPU time of that decode
   EXPECT_FALSE(s.decodePending());
+  EXPECT_EQ(s.counters().decode_cpu_ns, cpu1);  // nothing decoded: no time added
   ASSERT_EQ(s.poll(out), fw::Status::Ok);
   EXPECT_EQ(out.seq, 1u);
   EXPECT_EQ(out.t_capture_ns, 1000);

@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -37,7 +38,7 @@ uint64_t sent() { return emulator()->stats().frames_sent; }
 struct KioskDir {
   char dir[64] = "/tmp/backreach_run_kinect2_XXXXXX";
   std::string cfg;
-  bool make() {
+  bool make(bool decimate = true) {
     if (mkdtemp(dir) == nullptr) return false;
     cfg = std::string(dir) + "/kiosk.toml";
     FILE* f = std::fopen(cfg.c_str(), "w");
@@ -47,7 +48,8 @@ struct KioskDir {
                  "[camera]\nserial = \"000123456789\"\n\n"
                  "[camera.pose]\nposition_m = [0.0, 0.24, 0.04]\nrotation_deg = [55.0, 0.0, 0.0]\n\n"
                  "[display]\nwidth_m = 0.480\nheight_m = 0.288\n\n"
-                 "[tof]\ndriver = \"kinect2\"\n\n[tof.kinect2]\ndecimate = true\n");
+                 "[tof]\ndriver = \"kinect2\"\n\n[tof.kinect2]\ndecimate = %s\n",
+                 decimate ? "true" : "false");
     std::fclose(f);
     return true;
   }
@@ -202,6 +204,94 @@ TEST_F(RunKinect2Kiosk, ItsRecordingReplaysToTheSameResults) {
   EXPECT_EQ(boxes, num(live, nullptr, "hand_frames"));
   EXPECT_EQ(field(sum, nullptr, "result_hash"), field(live, nullptr, "result_hash"));
   d.remove({"run.brec"});
+}
+
+// One stage row of a run's JSON summary.
+struct StageTime {
+  std::string name;
+  double median_us = -1, p99_us = -1;
+};
+// The "stages" array of a summary, in the executive's order.
+std::vector<StageTime> stageTimes(const std::string& s) {
+  std::vector<StageTime> v;
+  size_t at = s.find("\"stages\":[");
+  if (at == std::string::npos) return v;
+  const size_t end = s.find(']', at);
+  for (at = s.find('{', at); at != std::string::npos && at < end; at = s.find('{', at + 1)) {
+    const std::string row = s.substr(at, s.find('}', at) + 1 - at);
+    StageTime t;
+    t.name = field(row, nullptr, "name");
+    t.median_us = std::atof(field(row, nullptr, "median_us").c_str());
+    t.p99_us = std::atof(field(row, nullptr, "p99_us").c_str());
+    v.push_back(t);
+  }
+  return v;
+}
+
+// The executive's stage times with the sensor's decode thread running (decimated and full grid) beside the same
+// run on the simulated camera (`--board sim`), and the decoder's CPU time per frame against the camera's 33 ms
+// period. Figures only (printed for the README; medians over repeated runs there): no time is asserted. What
+// is asserted: each run ran its frames, the Kinect v2 runs decoded frames that reached the executive and
+// counted the decode thread's CPU time, and all runs have the same stages. KINECT2_BUDGET_FRAMES sets the
+// executive frames of each run (default 60).
+TEST_F(RunKinect2Kiosk, ExecutiveStageTimesWithTheDecodeThreadBesideTheSimulatedCamera) {
+  const char* env = std::getenv("KINECT2_BUDGET_FRAMES");
+  const long long n = env && std::atoll(env) > 0 ? std::atoll(env) : 60;
+  const std::string frames = std::to_string(n);
+  struct Run {
+    const char* label;
+    std::string summary;
+  } runs[] = {
+      {"sim",               ""},
+      {"kinect2 decimated", ""},
+      {"kinect2 full",      ""}
+  };
+  for (Run& r : runs) {
+    KioskDir d;
+    ASSERT_TRUE(d.make(std::strcmp(r.label, "kinect2 full") != 0));
+    std::vector<std::string> args = {"--frames",  frames,          "--no-log",    "--no-journal",
+                                     "--quiet",   "--rt-priority", "0",           "--no-mlock",
+                                     "--display", "headless",      "--state-dir", d.dir};
+    if (std::strcmp(r.label, "sim") == 0) {
+      args.insert(args.begin(), {"--board", "sim"});
+    } else {
+      args.insert(args.begin(), {"--config", d.cfg});
+    }
+    std::vector<std::string> out;
+    const int rc = clitest::captureStdout(cli::cmdRun, args, out);
+    d.remove({});
+    ASSERT_EQ(rc, 0) << r.label;
+    ASSERT_FALSE(out.empty()) << r.label;
+    r.summary = out.back();
+    ASSERT_EQ(num(r.summary, nullptr, "frames"), n) << r.label << ": " << r.summary;
+  }
+  const std::string& sim = runs[0].summary;
+  const std::vector<StageTime> base = stageTimes(sim);
+  ASSERT_FALSE(base.empty()) << sim;
+  EXPECT_EQ(field(sim, "kinect2", "frames"), "") << "the sim board ran the Kinect v2";
+  for (int i = 1; i < 3; ++i) {
+    const std::string& s = runs[i].summary;
+    const long long decoded = num(s, "kinect2", "frames");
+    ASSERT_GT(decoded, 0) << runs[i].label << ": " << s;
+    EXPECT_EQ(num(s, "kinect2", "width"), i == 1 ? 256 : 512);
+    EXPECT_LT(num(s, nullptr, "no_sensor_frame"), n) << "no sensor frame reached the executive";
+    const long long cpu_us = num(s, "kinect2", "decode_cpu_us");
+    EXPECT_GT(cpu_us, 0) << "the decode thread's CPU time was not counted";
+    const std::vector<StageTime> st = stageTimes(s);
+    ASSERT_EQ(st.size(), base.size()) << s;
+    std::printf(
+        "[ budget   ] %s: %lld frames decoded, decoder CPU %.2f ms per frame (camera period 33 ms); deadline "
+        "misses %s (sim %s); frame median %s us p99 %s us (sim %s / %s)\n",
+        runs[i].label, decoded, cpu_us / 1e3 / static_cast<double>(decoded), field(s, nullptr, "misses").c_str(),
+        field(sim, nullptr, "misses").c_str(), field(s, "frame_time", "median_us").c_str(),
+        field(s, "frame_time", "p99_us").c_str(), field(sim, "frame_time", "median_us").c_str(),
+        field(sim, "frame_time", "p99_us").c_str());
+    for (size_t k = 0; k < st.size(); ++k) {
+      EXPECT_EQ(st[k].name, base[k].name);
+      std::printf("[ budget   ]   %-16s median %8.0f us p99 %8.0f us   (sim: %8.0f / %8.0f)\n", st[k].name.c_str(),
+                  st[k].median_us, st[k].p99_us, base[k].median_us, base[k].p99_us);
+    }
+  }
 }
 
 }  // namespace
