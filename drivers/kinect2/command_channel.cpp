@@ -83,9 +83,12 @@ const char* startStepName(StartStep s) {
   switch (s) {
     case StartStep::None: return "none";
     case StartStep::IsochDelay: return "set isochronous delay";
+    case StartStep::SetSel: return "set U1/U2 exit latencies";
     case StartStep::DepthIdle: return "depth interface idle";
     case StartStep::U1Enable: return "enable U1 link state";
     case StartStep::U2Enable: return "enable U2 link state";
+    case StartStep::FunctionSuspend: return "suspend the video function";
+    case StartStep::FunctionResume: return "resume the video function";
     case StartStep::FirmwareVersion: return "read firmware version";
     case StartStep::Serial: return "read serial number";
     case StartStep::DepthParams: return "read depth camera parameters";

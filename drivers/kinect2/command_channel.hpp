@@ -87,9 +87,12 @@ class CommandChannel {
 enum class StartStep : uint8_t {
   None,
   IsochDelay,
+  SetSel,
   DepthIdle,
   U1Enable,
   U2Enable,
+  FunctionSuspend,
+  FunctionResume,
   FirmwareVersion,
   Serial,
   DepthParams,

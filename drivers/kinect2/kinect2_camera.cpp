@@ -48,11 +48,16 @@ constexpr uint32_t kMaxIsoPackets = 128;  // usbfs: packets per isochronous URB
 // the default control pipe as the link set-up uses it.
 class Kinect2Camera::Pipe final : public BulkPipe, public ControlPipe {
  public:
-  fw::Status controlOut(uint8_t request_type, uint8_t request, uint16_t value, uint16_t index,
-                        uint32_t timeout_ms) override {
+  fw::Status controlOut(uint8_t request_type, uint8_t request, uint16_t value, uint16_t index, const uint8_t* data,
+                        uint16_t length, uint32_t timeout_ms) override {
     if (cam_.handle_ == nullptr) return fw::Status::NotReady;
-    const int r = libusb_control_transfer(cam_.handle_, request_type, request, value, index, nullptr, 0, timeout_ms);
-    return r < 0 ? mapError(r) : fw::Status::Ok;
+    uint8_t stage[16];  // libusb takes a mutable buffer, also for a request from the host
+    if (length > sizeof stage) return fw::Status::InvalidArg;
+    if (length != 0) std::memcpy(stage, data, length);
+    const int r = libusb_control_transfer(cam_.handle_, request_type, request, value, index, length ? stage : nullptr,
+                                          length, timeout_ms);
+    if (r < 0) return mapError(r);
+    return r == length ? fw::Status::Ok : fw::Status::IoError;
   }
   fw::Status setAltSetting(uint8_t interface, uint8_t alt) override {
     if (cam_.handle_ == nullptr) return fw::Status::NotReady;
@@ -254,6 +259,7 @@ CameraCounters Kinect2Camera::counters() const {
   s.resubmit_failures = ld(c_.resubmit_failures);
   s.link_attempts = ld(c_.link_attempts);
   s.link_timeouts = ld(c_.link_timeouts);
+  s.link_refused = ld(c_.link_refused);
   s.hotplug_arrivals = ld(c_.hotplug_arrivals);
   s.found_by_hotplug = ld(c_.found_by_hotplug);
   s.found_by_backoff = ld(c_.found_by_backoff);
@@ -292,10 +298,13 @@ fw::Status Kinect2Camera::openDevice(void* devp) {
   }
   // The USB 3 link settings, and no isochronous bandwidth while the commands run (a stream left on by an
   // earlier session stays quiet).
+  // Then the video function resumed for the command transactions and the stream.
   LinkResult link;
-  const fw::Status s = runLinkSetup(*pipe_, config_.commands, kDepthInterface, kDepthAltIdle, link);
+  fw::Status s = runLinkSetup(*pipe_, config_.commands, kDepthInterface, kDepthAltIdle, link);
+  if (s == fw::Status::Ok) s = setFunctionSuspended(*pipe_, config_.commands, false, link);
   c_.link_attempts.fetch_add(link.attempts, std::memory_order_relaxed);
   c_.link_timeouts.fetch_add(link.timeouts, std::memory_order_relaxed);
+  c_.link_refused.fetch_add(link.refused, std::memory_order_relaxed);
   if (s != fw::Status::Ok) {
     last_failed_step_.store(link.failed, std::memory_order_relaxed);
     closeDevice();
@@ -343,6 +352,7 @@ fw::Status Kinect2Camera::connectOnce() {
     if (s == fw::Status::Ok && config_.serial[0] != 0 &&
         std::strncmp(su.serial, config_.serial, sizeof su.serial) != 0) {
       runStop(*channel_, scratch_.get(), kScratchBytes);  // someone else's sensor: leave it as it was
+      suspendFunction();
       closeDevice();
       last = fw::Status::NotReady;
       continue;
@@ -492,8 +502,16 @@ void Kinect2Camera::teardown(bool device_present) {
   if (device_present && handle_ != nullptr) {
     (void)libusb_set_interface_alt_setting(handle_, kDepthInterface, kDepthAltIdle);
     runStop(*channel_, scratch_.get(), kScratchBytes);
+    suspendFunction();
   }
   closeDevice();
+}
+
+void Kinect2Camera::suspendFunction() {
+  LinkResult link;
+  (void)setFunctionSuspended(*pipe_, CommandPolicy{config_.commands.timeout_ms, 1}, true, link);
+  c_.link_attempts.fetch_add(link.attempts, std::memory_order_relaxed);
+  c_.link_timeouts.fetch_add(link.timeouts, std::memory_order_relaxed);
 }
 
 void Kinect2Camera::failedAttempt() {

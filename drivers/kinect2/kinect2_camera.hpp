@@ -8,8 +8,9 @@
 //
 // Connecting enumerates the devices with vendor 0x045e and one of the sensor's product ids (0x02c4,
 // 0x02d8, 0x02d9), opens each in turn, claims interfaces 0 (commands) and 1 (depth), runs the USB 3
-// link settings (kinect2::runLinkSetup: isochronous delay, the depth interface in its zero-bandwidth
-// alternate setting, U1 and U2 enabled), runs the start-up command transactions on bulk
+// link settings (kinect2::runLinkSetup: isochronous delay, exit latencies (SET_SEL), the depth interface in
+// its zero-bandwidth alternate setting, U1 and U2 enabled, the video function suspended), resumes the video
+// function, runs the start-up command transactions on bulk
 // OUT 0x02 / IN 0x81 (kinect2::runStartup: firmware version, serial, depth parameters, P0 tables, stream
 // initialisation, depth stream on), skips a device whose serial is not the configured one, selects the
 // depth interface's streaming alternate setting and submits the ring of isochronous transfers on 0x84.
@@ -109,6 +110,7 @@ struct CameraCounters {
   uint64_t decode_cpu_ns = 0;     //!< the decode thread's CPU time in the decoder, all frames together
   uint64_t link_attempts = 0;     //!< USB 3 link set-up requests (usb3_link.hpp; first tries and retries)
   uint64_t link_timeouts = 0;     //!< of those, the ones that timed out
+  uint64_t link_refused = 0;      //!< SET_SEL requests the sensor stalled (it keeps its own exit latencies)
   uint64_t hotplug_arrivals = 0;  //!< hotplug arrivals of a sensor seen while backing off
   uint64_t found_by_hotplug = 0;  //!< reconnects whose attempt a hotplug arrival started
   uint64_t found_by_backoff = 0;  //!< reconnects whose attempt the backoff timer started (a stall's reopen: neither)
@@ -171,6 +173,7 @@ class Kinect2Camera final : public hal::TofCamera {
   void closeDevice();
   void failedAttempt();
   void teardown(bool device_present);
+  void suspendFunction();  // FUNCTION_SUSPEND on the way out (best effort, one attempt)
   void publishCounters();
   void run();
   void decodeLoop();
@@ -213,11 +216,10 @@ class Kinect2Camera final : public hal::TofCamera {
   // I/O-thread totals, published into the atomics below after each step.
   uint64_t packet_errors_ = 0, transfer_errors_ = 0, resubmit_failures_ = 0;
   struct Shared {
-    std::atomic<uint64_t> incomplete{0}, lost{0}, bad_footer{0}, short_subpackets{0}, overflows{0},
-        packet_errors{0}, transfer_errors{0}, command_timeouts{0}, command_attempts{0},
-        disconnects{0}, stalls{0}, open_failures{0}, foreign_camera{0}, reconnects{0}, cancel_timeouts{0},
-        resubmit_failures{0}, link_attempts{0}, link_timeouts{0}, hotplug_arrivals{0}, found_by_hotplug{0},
-        found_by_backoff{0};
+    std::atomic<uint64_t> incomplete{0}, lost{0}, bad_footer{0}, short_subpackets{0}, overflows{0}, packet_errors{0},
+        transfer_errors{0}, command_timeouts{0}, command_attempts{0}, disconnects{0}, stalls{0}, open_failures{0},
+        foreign_camera{0}, reconnects{0}, cancel_timeouts{0}, resubmit_failures{0}, link_attempts{0}, link_timeouts{0},
+        link_refused{0}, hotplug_arrivals{0}, found_by_hotplug{0}, found_by_backoff{0};
   } c_;
   std::atomic<uint64_t> submits_{0};
 

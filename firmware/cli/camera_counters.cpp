@@ -69,6 +69,7 @@ Counters kinect2Counters(const kinect2::CameraCounters& c, const char* state, co
       .u(J, "command_attempts", nullptr, c.command_attempts)
       .u(J | R | T | S, "link_timeouts", "link timeouts %llu", c.link_timeouts)
       .u(J, "link_attempts", nullptr, c.link_attempts)
+      .u(J | R, "link_refused", nullptr, c.link_refused)
       .u(J | R | T | S, "stalls", "stalls %llu", c.stalls)
       .u(J | R | T | S, "disconnects", "disconnects %llu", c.disconnects)
       .u(J | R | T | S, "reconnects", "reconnects %llu", c.reconnects)

@@ -96,6 +96,9 @@ Kinect2Emulator::~Kinect2Emulator() {
 void Kinect2Emulator::clearLink() {
   stats_.isoch_delay_ns = -1;
   stats_.u1_enabled = stats_.u2_enabled = false;
+  stats_.sel_u1_us = stats_.sel_u2_us = stats_.sel_u1_pel = stats_.sel_u2_pel = -1;
+  stats_.function_suspends = stats_.function_resumes = 0;
+  stats_.function_suspended = false;
   link_log_.clear();
 }
 
@@ -105,7 +108,7 @@ void Kinect2Emulator::clearStream() {
   next_packet_ = 0;
 }
 
-std::vector<uint32_t> Kinect2Emulator::linkLog() const {
+std::vector<LinkRequest> Kinect2Emulator::linkLog() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return link_log_;
 }
@@ -152,6 +155,7 @@ void Kinect2Emulator::resetFaults() {
   clearLink();
   pending_ctl_timeouts_.clear();
   pending_ctl_stalls_.clear();
+  refuse_sel_.store(false);
   clearStream();
   alt_ = 0;
   stats_ = Kinect2EmulatorStats{};
@@ -161,7 +165,7 @@ bool Kinect2Emulator::onSetInterface(const usbdevfs_setinterface& si) {
   if (si.interface != 1 || si.altsetting > 1) return false;
   alt_ = static_cast<uint8_t>(si.altsetting);
   ++stats_.alt_settings;
-  link_log_.push_back(0x100u << 16 | alt_);
+  link_log_.push_back({0x01, k2::kRequestSetInterface, alt_, 1});
   return true;
 }
 
@@ -221,6 +225,7 @@ void Kinect2Emulator::handleCommand(const uint8_t* d, std::size_t n) {
   answers_.clear();
   if (n < k2::kCommandHeaderBytes || rd32(d) != k2::kCommandMagic) return;
   ++stats_.commands;
+  if (stats_.function_suspended) ++stats_.commands_while_suspended;
   const uint32_t seq = rd32(d + 4), max_answer = rd32(d + 8), cmd = rd32(d + 12);
   const uint32_t param = n >= k2::kCommandHeaderBytes + 4 ? rd32(d + 20) : 0;
   if (pending_cmd_timeouts_.take()) {
@@ -250,8 +255,9 @@ void Kinect2Emulator::handleCommand(const uint8_t* d, std::size_t n) {
       }
       break;
     case k2::kCmdSetStreaming:
-      if (param != 0 && !(stats_.isoch_delay_ns >= 0 && stats_.u1_enabled && stats_.u2_enabled)) {
+      if (param != 0 && missingLinkStep() != nullptr) {
         ++stats_.link_missing;  // answered, but no stream without the link settings
+        stats_.missing_step = missingLinkStep();
       } else if (param != 0) {
         ++stats_.stream_starts;
         streaming_ = true;
@@ -274,16 +280,37 @@ void Kinect2Emulator::handleCommand(const uint8_t* d, std::size_t n) {
   answers_.push_back(std::move(done));
 }
 
-// A standard request without a data stage on the default pipe: SET_ISOCH_DELAY and SET_FEATURE (U1/U2
-// enable) are what the sensor's start-up sends; anything else stalls, as a device does with a request it
-// does not know.
+const char* Kinect2Emulator::missingLinkStep() const {
+  if (stats_.isoch_delay_ns < 0) return "SET_ISOCH_DELAY";
+  if (stats_.sel_u1_us < 0) return "SET_SEL";
+  if (!stats_.u1_enabled) return "SET_FEATURE U1_ENABLE";
+  if (!stats_.u2_enabled) return "SET_FEATURE U2_ENABLE";
+  if (stats_.function_suspends == 0) return "SET_FEATURE FUNCTION_SUSPEND (suspend)";
+  if (stats_.function_suspended) return "SET_FEATURE FUNCTION_SUSPEND (resume)";
+  return nullptr;
+}
+
+// The standard requests of the sensor's start-up on the default pipe: SET_ISOCH_DELAY, SET_SEL (its 6-byte
+// data stage after the setup packet), SET_FEATURE U1/U2 enable to the device and FUNCTION_SUSPEND to the
+// video function's interface 0; anything else stalls, as a device does with a request it does not know.
 void Kinect2Emulator::handleControl(Urb& u) {
   const usbdevfs_urb* urb = u.urb();
   const auto* setup = static_cast<const uint8_t*>(urb->buffer);
+  const uint8_t* data = setup + 8;
+  const int data_len = urb->buffer_length - 8;
   const uint8_t type = setup[0], request = setup[1];
   const uint16_t value = static_cast<uint16_t>(setup[2] | (setup[3] << 8));
   const uint16_t index = static_cast<uint16_t>(setup[4] | (setup[5] << 8));
   const uint16_t length = static_cast<uint16_t>(setup[6] | (setup[7] << 8));
+  const bool sel = type == 0x00 && value == 0 && index == 0 && request == k2::kRequestSetSel &&
+                   length == k2::kSelBytes && data_len >= static_cast<int>(k2::kSelBytes);
+  if (sel) {
+    // The device has the latencies once the request came, whatever it answers.
+    stats_.sel_u1_us = data[0];
+    stats_.sel_u1_pel = data[1];
+    stats_.sel_u2_us = data[2] | (data[3] << 8);
+    stats_.sel_u2_pel = data[4] | (data[5] << 8);
+  }
   if (pending_ctl_timeouts_.take()) {
     control_.push_back(u);  // never completed: the host cancels it at its timeout
     return;
@@ -298,10 +325,20 @@ void Kinect2Emulator::handleControl(Urb& u) {
              (value == k2::kFeatureU1Enable || value == k2::kFeatureU2Enable)) {
     (value == k2::kFeatureU1Enable ? stats_.u1_enabled : stats_.u2_enabled) = true;
     u.status = 0;
+  } else if (sel) {
+    u.status = refuse_sel_.load() ? -EPIPE : 0;
+    u.actual = u.status == 0 ? static_cast<int>(k2::kSelBytes) : 0;
+    if (u.status != 0) link_log_.push_back({type, request, value, index});  // refused, but it came
+  } else if (type == 0x01 && request == k2::kRequestSetFeature && value == k2::kFeatureFunctionSuspend &&
+             (index & 0xff) == k2::kVideoFunctionInterface && length == 0 && ((index >> 8) & ~0x03) == 0) {
+    const bool suspend = (index >> 8) & k2::kSuspendLowPower;
+    ++(suspend ? stats_.function_suspends : stats_.function_resumes);
+    stats_.function_suspended = suspend;
+    u.status = 0;
   }
   if (u.status == 0) {
     ++stats_.controls;
-    link_log_.push_back(uint32_t{request} << 16 | value);
+    link_log_.push_back({type, request, value, index});
   }
   done_.push_back(u);
 }

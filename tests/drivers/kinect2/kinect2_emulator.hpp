@@ -8,15 +8,20 @@
 // carries cached frame s % cache_frames, so a test can decode rawFrame(s) itself and compare. The device reports the
 // model's P0 tables and camera parameters.
 //
-// The device checks the USB 3 link settings: a stream start before SET_ISOCH_DELAY, U1_ENABLE and
-// U2_ENABLE (since the last port reset or replug) is refused (counted, the stream stays off).
+// The device records and checks the USB 3 link and power requests (drivers/kinect2/usb3_link.hpp): a
+// stream start before SET_ISOCH_DELAY, SET_SEL, U1_ENABLE, U2_ENABLE and the video function's suspend and
+// resume (since the last port reset or replug) is refused: counted, the stream stays off, and
+// `missing_step` names the first request that was not made. A command while the video function is
+// suspended is counted (answered all the same).
 //
 // Faults are requested from the test's thread and applied by the handler thread at the next frame (or at
 // once for unplug/replug/stall).
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <deque>
+#include <ostream>
 #include <vector>
 
 #include "drivers/kinect2/kinect2_format.hpp"
@@ -32,6 +37,20 @@ struct Kinect2EmulatorConfig {
   int64_t frame_interval_ns = 33'000'000;
 };
 
+//! A request of the link set-up as it came over the default pipe; an alternate setting is logged as the
+//! SET_INTERFACE request it is on the wire (type 0x01, request 0x0B, value alt, index interface).
+struct LinkRequest {
+  uint8_t type = 0, request = 0;
+  uint16_t value = 0, index = 0;
+  bool operator==(const LinkRequest& o) const {
+    return type == o.type && request == o.request && value == o.value && index == o.index;
+  }
+};
+inline std::ostream& operator<<(std::ostream& os, const LinkRequest& r) {
+  return os << "{type " << int{r.type} << ", request " << int{r.request} << ", value " << r.value << ", index "
+            << r.index << "}";
+}
+
 struct Kinect2EmulatorStats {
   uint64_t frames_sent = 0;
   uint64_t commands = 0, stream_starts = 0, stream_stops = 0, port_resets = 0, claims = 0, alt_settings = 0;
@@ -42,7 +61,13 @@ struct Kinect2EmulatorStats {
   uint64_t controls = 0;        //!< control requests answered
   int32_t isoch_delay_ns = -1;  //!< SET_ISOCH_DELAY's value (-1: not set)
   bool u1_enabled = false, u2_enabled = false;
-  uint64_t link_missing = 0;  //!< stream starts refused: the link settings were not all made
+  int32_t sel_u1_us = -1, sel_u2_us = -1;                //!< SET_SEL's system exit latencies (-1: no SET_SEL received)
+  int32_t sel_u1_pel = -1, sel_u2_pel = -1;              //!< and its path exit latencies
+  uint64_t function_suspends = 0, function_resumes = 0;  //!< FUNCTION_SUSPEND with options 0x03 / 0x00
+  bool function_suspended = false;
+  uint64_t commands_while_suspended = 0;  //!< commands that came while the video function was suspended
+  uint64_t link_missing = 0;              //!< stream starts refused: the link settings were not all made
+  const char* missing_step = "";          //!< the first request missing at the last refused stream start
 };
 
 // unplug(), replug(), stall() and unplugAndRemove() / replugAndAdd() (the uevents only: the sysfs record
@@ -65,10 +90,11 @@ class Kinect2Emulator : public UsbfsEmulator {
   void corruptFooter() { pending_footer_.add(); }  //!< next frame: one footer's length wrong
   void timeoutControls(uint32_t n) { pending_ctl_timeouts_.add(n); }  //!< the next n control requests go unanswered
   void stallControls(uint32_t n) { pending_ctl_stalls_.add(n); }      //!< the next n control requests stall
+  //! Every SET_SEL stalls (received and recorded, then refused), as some sensors do; until resetFaults().
+  void refuseSel(bool on) { refuse_sel_.store(on); }
   void resetFaults();
-  //! The link requests in the order received since the last reset: (request << 16 | value) for a control
-  //! request, (0x100 << 16 | alt) for an alternate setting of the depth interface.
-  std::vector<uint32_t> linkLog() const;
+  //! The link requests answered (or refused by refuseSel) in the order received since the last reset.
+  std::vector<LinkRequest> linkLog() const;
 
   Kinect2EmulatorStats stats() const;
 
@@ -89,6 +115,7 @@ class Kinect2Emulator : public UsbfsEmulator {
   bool fillIso(Urb& u);
   bool fillBulkIn(Urb& u);
   void handleControl(Urb& u);
+  const char* missingLinkStep() const;  // nullptr: every link request made
   void clearLink();
   void clearStream();
   void nextFrame();
@@ -103,7 +130,8 @@ class Kinect2Emulator : public UsbfsEmulator {
   std::deque<Urb> bulk_in_;
   std::deque<Urb> iso_;
   std::deque<Urb> control_;  // control requests left unanswered (a timeout fault)
-  std::vector<uint32_t> link_log_;
+  std::vector<LinkRequest> link_log_;
+  std::atomic<bool> refuse_sel_{false};
   std::deque<std::vector<uint8_t>> answers_;
   std::vector<uint8_t> tx_;  // the frame's sub-packets
   std::vector<Packet> packets_;

@@ -88,8 +88,9 @@ TEST_F(Kinect2Cli, StreamsDecodedFramesThroughThePipelineAndReportsCounters) {
   EXPECT_EQ(field(s, nullptr, "height"), 212);
   EXPECT_GE(field(s, "counters", "frames"), 6);
   EXPECT_EQ(field(s, "counters", "command_attempts"), 6);  // the six start-up transactions, once each
-  EXPECT_EQ(field(s, "counters", "link_attempts"), 4);     // and the four USB 3 link steps
+  EXPECT_EQ(field(s, "counters", "link_attempts"), 7);     // and the six USB 3 link steps and the resume
   EXPECT_EQ(field(s, "counters", "link_timeouts"), 0);
+  EXPECT_EQ(field(s, "counters", "link_refused"), 0);
   EXPECT_EQ(field(s, "counters", "disconnects"), 0);
   EXPECT_EQ(field(s, "counters", "stalls"), 0);
   EXPECT_EQ(field(s, "counters", "reconnects"), 0);

@@ -1,11 +1,12 @@
 // Kinect v2 command transactions and the start-up sequence against a scripted device on the bulk pipe:
 // the encoding, the answers parsed, each step's retry budget (a timeout recovered within it, one that
-// outlasts it naming the step), a wrong completion, a disconnect not retried; the USB 3 link settings on
-// the control pipe, in their order and with their values, under the same policy.
+// outlasts it naming the step), a wrong completion, a disconnect not retried; the USB 3 link and power
+// requests on the control pipe, in their order and with their values, under the same policy.
 #include <gtest/gtest.h>
 
 #include <cstring>
 #include <map>
+#include <ostream>
 #include <vector>
 
 #include "drivers/kinect2/command_channel.hpp"
@@ -211,40 +212,59 @@ TEST(Kinect2Commands, DisconnectIsNotRetried) {
 
 namespace {
 
-// The default control pipe: records each request as (request, value) or (alt setting: 0x100 | alt); faults
-// per request: timeouts, stalls (IoError), a disconnect.
+// A request of the link set-up as the scripted pipe saw it: an alternate setting as (0x01, 0x0B, alt, interface),
+// what it sends on the wire.
+struct Req {
+  uint8_t type, request;
+  uint16_t value, index;
+  bool operator==(const Req& o) const {
+    return type == o.type && request == o.request && value == o.value && index == o.index;
+  }
+};
+std::ostream& operator<<(std::ostream& os, const Req& r) {
+  return os << "{" << int{r.type} << ", " << int{r.request} << ", " << r.value << ", " << r.index << "}";
+}
+constexpr Req kIsoch{0x00, 0x31, 40, 0}, kSel{0x00, 0x30, 0, 0}, kIdle{0x01, 0x0B, 0, 1}, kU1{0x00, 0x03, 48, 0},
+    kU2{0x00, 0x03, 49, 0}, kSuspend{0x01, 0x03, 0, 0x0300}, kResume{0x01, 0x03, 0, 0x0000};
+
+// The default control pipe: records each request; faults per request: timeouts, stalls (IoError), a
+// disconnect.
 class ScriptedControl final : public ControlPipe {
  public:
-  std::vector<std::pair<uint32_t, uint16_t>> seen;
-  std::map<uint32_t, int> timeouts, stalls;
+  std::vector<Req> seen;
+  std::vector<std::vector<uint8_t>> data;  // each request's data stage
+  std::vector<std::pair<Req, int>> timeouts, stalls;
   bool unplugged = false;
-  uint8_t interface = 0xff;
-  uint8_t request_type = 0xff;
+  void timeoutOn(const Req& r, int n) { timeouts.emplace_back(r, n); }
+  void stallOn(const Req& r, int n) { stalls.emplace_back(r, n); }
   uint32_t timeout_ms = 0;
 
-  fw::Status controlOut(uint8_t type, uint8_t request, uint16_t value, uint16_t index, uint32_t t) override {
-    request_type = type;
+  fw::Status controlOut(uint8_t type, uint8_t request, uint16_t value, uint16_t index, const uint8_t* d,
+                        uint16_t length, uint32_t t) override {
     timeout_ms = t;
-    EXPECT_EQ(index, 0);
-    return answer(request, value);
+    data.emplace_back(d, d + length);
+    return answer({type, request, value, index});
   }
   fw::Status setAltSetting(uint8_t i, uint8_t alt) override {
-    interface = i;
-    return answer(0x100, alt);
+    data.emplace_back();
+    return answer({0x01, kRequestSetInterface, alt, i});
   }
 
  private:
-  fw::Status answer(uint32_t key, uint16_t value) {
-    seen.emplace_back(key, value);
+  static bool take(std::vector<std::pair<Req, int>>& v, const Req& r) {
+    for (auto& [q, n] : v) {
+      if (q == r && n > 0) {
+        --n;
+        return true;
+      }
+    }
+    return false;
+  }
+  fw::Status answer(const Req& r) {
+    seen.push_back(r);
     if (unplugged) return fw::Status::Disconnected;
-    if (timeouts[key] > 0) {
-      --timeouts[key];
-      return fw::Status::Timeout;
-    }
-    if (stalls[key] > 0) {
-      --stalls[key];
-      return fw::Status::IoError;
-    }
+    if (take(timeouts, r)) return fw::Status::Timeout;
+    if (take(stalls, r)) return fw::Status::IoError;
     return fw::Status::Ok;
   }
 };
@@ -255,75 +275,99 @@ TEST(Kinect2Link, SettingsInOrderWithTheirValues) {
   ScriptedControl pipe;
   LinkResult r;
   ASSERT_EQ(runLinkSetup(pipe, CommandPolicy{250, 3}, 1, 0, r), fw::Status::Ok);
-  // Isochronous delay 40 ns (request 0x31), the depth interface idle, then U1 (48) and U2 (49) enabled.
-  const std::vector<std::pair<uint32_t, uint16_t>> order = {
-      {0x31,  40},
-      {0x100, 0 },
-      {0x03,  48},
-      {0x03,  49}
-  };
-  EXPECT_EQ(pipe.seen, order);
-  EXPECT_EQ(pipe.interface, 1);
-  EXPECT_EQ(pipe.request_type, 0x00);  // standard request to the device
+  // Isochronous delay 40 ns, the exit latencies, the depth interface idle, U1 (48) and U2 (49) enabled to the
+  // device, the video function (interface 0) suspended with low-power suspend and remote wake.
+  EXPECT_EQ(pipe.seen, (std::vector<Req>{kIsoch, kSel, kIdle, kU1, kU2, kSuspend}));
+  // SET_SEL's data stage: U1 system exit latency 85 us, U1 path 0, U2 system 85 us (16 bits), U2 path 0.
+  ASSERT_EQ(pipe.data.size(), 6u);
+  EXPECT_EQ(pipe.data[1], (std::vector<uint8_t>{85, 0, 85, 0, 0, 0}));
+  for (size_t i = 0; i < pipe.data.size(); ++i) {
+    if (i != 1) {
+      EXPECT_TRUE(pipe.data[i].empty()) << i;
+    }
+  }
   EXPECT_EQ(pipe.timeout_ms, 250u);
   EXPECT_EQ(r.failed, StartStep::None);
-  EXPECT_EQ(r.attempts, 4u);
+  EXPECT_EQ(r.attempts, 6u);
   EXPECT_EQ(r.timeouts, 0u);
+  EXPECT_EQ(r.refused, 0u);
+  // Resumed before the commands, and suspended again on the way out.
+  ASSERT_EQ(setFunctionSuspended(pipe, CommandPolicy{250, 3}, false, r), fw::Status::Ok);
+  ASSERT_EQ(setFunctionSuspended(pipe, CommandPolicy{250, 1}, true, r), fw::Status::Ok);
+  EXPECT_EQ(pipe.seen.back(), kSuspend);
+  EXPECT_EQ(pipe.seen[pipe.seen.size() - 2], kResume);
+  EXPECT_EQ(r.attempts, 8u);
 }
 
 TEST(Kinect2Link, TimeoutsAndStallsWithinTheBudgetAreRetried) {
   ScriptedControl pipe;
-  pipe.timeouts[0x31] = 2;
-  pipe.stalls[0x03] = 1;  // the first SET_FEATURE (U1)
+  pipe.timeoutOn(kIsoch, 2);
+  pipe.stallOn(kU1, 1);
+  pipe.stallOn(kSuspend, 1);
   LinkResult r;
   ASSERT_EQ(runLinkSetup(pipe, CommandPolicy{10, 3}, 1, 0, r), fw::Status::Ok);
-  EXPECT_EQ(r.attempts, 7u);
+  EXPECT_EQ(r.attempts, 10u);
   EXPECT_EQ(r.timeouts, 2u);
-  ASSERT_EQ(pipe.seen.size(), 7u);
-  EXPECT_EQ(pipe.seen[4], (std::pair<uint32_t, uint16_t>{0x03, 48}));  // U1 again after its stall
-  EXPECT_EQ(pipe.seen[6], (std::pair<uint32_t, uint16_t>{0x03, 49}));
+  EXPECT_EQ(pipe.seen, (std::vector<Req>{kIsoch, kIsoch, kIsoch, kSel, kIdle, kU1, kU1, kU2, kSuspend, kSuspend}));
+  // The resume's timeouts are retried the same way.
+  pipe.timeoutOn(kResume, 2);
+  ASSERT_EQ(setFunctionSuspended(pipe, CommandPolicy{10, 3}, false, r), fw::Status::Ok);
+  EXPECT_EQ(r.timeouts, 4u);
+}
+
+TEST(Kinect2Link, ARefusedSelIsCountedAndTheSetUpGoesOn) {
+  ScriptedControl pipe;
+  pipe.stallOn(kSel, 5);
+  LinkResult r;
+  ASSERT_EQ(runLinkSetup(pipe, CommandPolicy{10, 3}, 1, 0, r), fw::Status::Ok);
+  EXPECT_EQ(r.refused, 1u);  // not retried: the device keeps its own exit latencies
+  EXPECT_EQ(pipe.seen, (std::vector<Req>{kIsoch, kSel, kIdle, kU1, kU2, kSuspend}));
+  // A SET_SEL that times out is retried, and names itself when it outlasts the budget.
+  ScriptedControl slow;
+  slow.timeoutOn(kSel, 3);
+  EXPECT_EQ(runLinkSetup(slow, CommandPolicy{10, 3}, 1, 0, r), fw::Status::Timeout);
+  EXPECT_EQ(r.failed, StartStep::SetSel);
+  EXPECT_EQ(slow.seen, (std::vector<Req>{kIsoch, kSel, kSel, kSel}));
 }
 
 TEST(Kinect2Link, AStepOutlastingItsBudgetNamesItselfAndStops) {
   struct Case {
-    uint32_t key;
+    Req req;
     bool stall;
     StartStep step;
     fw::Status status;
     std::size_t requests;  // requests sent in all before it gave up
   };
   const Case cases[] = {
-      {0x31,  false, StartStep::IsochDelay, fw::Status::Timeout, 3},
-      {0x100, true,  StartStep::DepthIdle,  fw::Status::IoError, 4},
-      {0x03,  false, StartStep::U1Enable,   fw::Status::Timeout, 5},
+      {kIsoch,   false, StartStep::IsochDelay,      fw::Status::Timeout, 3},
+      {kIdle,    true,  StartStep::DepthIdle,       fw::Status::IoError, 5},
+      {kU1,      false, StartStep::U1Enable,        fw::Status::Timeout, 6},
+      {kU2,      true,  StartStep::U2Enable,        fw::Status::IoError, 7},
+      {kSuspend, false, StartStep::FunctionSuspend, fw::Status::Timeout, 8},
   };
   for (const Case& c : cases) {
     ScriptedControl pipe;
-    (c.stall ? pipe.stalls : pipe.timeouts)[c.key] = 3;
+    if (c.stall) {
+      pipe.stallOn(c.req, 3);
+    } else {
+      pipe.timeoutOn(c.req, 3);
+    }
     LinkResult r;
     EXPECT_EQ(runLinkSetup(pipe, CommandPolicy{10, 3}, 1, 0, r), c.status) << startStepName(c.step);
     EXPECT_EQ(r.failed, c.step) << startStepName(c.step);
     EXPECT_EQ(r.failed_status, c.status);
     EXPECT_EQ(pipe.seen.size(), c.requests) << startStepName(c.step);
+    EXPECT_EQ(pipe.seen.back(), c.req) << "a later step was sent after " << startStepName(c.step);
   }
-  // U2 alone: U1 passes (one SET_FEATURE), then U2's three attempts.
+  ScriptedControl pipe;
+  pipe.timeoutOn(kResume, 3);
   LinkResult r;
-  class U2Fails final : public ControlPipe {
-   public:
-    int u2 = 0;
-    fw::Status controlOut(uint8_t, uint8_t request, uint16_t value, uint16_t, uint32_t) override {
-      if (request == kRequestSetFeature && value == kFeatureU2Enable) {
-        ++u2;
-        return fw::Status::Timeout;
-      }
-      return fw::Status::Ok;
-    }
-    fw::Status setAltSetting(uint8_t, uint8_t) override { return fw::Status::Ok; }
-  } u2;
-  EXPECT_EQ(runLinkSetup(u2, CommandPolicy{10, 3}, 1, 0, r), fw::Status::Timeout);
-  EXPECT_EQ(r.failed, StartStep::U2Enable);
-  EXPECT_EQ(u2.u2, 3);
+  EXPECT_EQ(setFunctionSuspended(pipe, CommandPolicy{10, 3}, false, r), fw::Status::Timeout);
+  EXPECT_EQ(r.failed, StartStep::FunctionResume);
   EXPECT_STREQ(startStepName(StartStep::U2Enable), "enable U2 link state");
+  EXPECT_STREQ(startStepName(StartStep::SetSel), "set U1/U2 exit latencies");
+  EXPECT_STREQ(startStepName(StartStep::FunctionSuspend), "suspend the video function");
+  EXPECT_STREQ(startStepName(StartStep::FunctionResume), "resume the video function");
 }
 
 TEST(Kinect2Link, DisconnectIsNotRetried) {

@@ -207,12 +207,31 @@ TEST_F(Kinect2Emulated, BringsTheSensorUpAndStreamsDecodedFrames) {
   EXPECT_EQ(st.depth_alt, 1);  // streaming alternate setting selected
   EXPECT_EQ(st.stream_starts, 1u);
   EXPECT_GE(st.iso_urbs, 8u);  // the whole ring submitted
-  // The USB 3 link settings, in the sensor's order, before the streaming alternate setting.
+  // The USB 3 link and power requests, in the sensor's order, the video function resumed before the commands,
+  // then the streaming alternate setting.
+  EXPECT_EQ(st.link_missing, 0u) << "the driver skipped " << st.missing_step;
   EXPECT_EQ(st.isoch_delay_ns, 40);
+  EXPECT_EQ(st.sel_u1_us, 85);
+  EXPECT_EQ(st.sel_u1_pel, 0);
+  EXPECT_EQ(st.sel_u2_us, 85);
+  EXPECT_EQ(st.sel_u2_pel, 0);
   EXPECT_TRUE(st.u1_enabled && st.u2_enabled);
-  EXPECT_EQ(st.link_missing, 0u);
-  const std::vector<uint32_t> link = {0x31u << 16 | 40, 0x100u << 16 | 0, 0x03u << 16 | 48, 0x03u << 16 | 49,
-                                      0x100u << 16 | 1};
+  EXPECT_EQ(st.function_suspends, 1u);
+  EXPECT_EQ(st.function_resumes, 1u);
+  EXPECT_FALSE(st.function_suspended);
+  EXPECT_EQ(st.commands_while_suspended, 0u);
+  using emu::LinkRequest;
+  const LinkRequest suspend{0x01, 0x03, 0, 0x0300};
+  const std::vector<LinkRequest> link = {
+      {0x00, 0x31, 40, 0},
+      {0x00, 0x30, 0,  0},
+      {0x01, 0x0B, 0,  1},
+      {0x00, 0x03, 48, 0},
+      {0x00, 0x03, 49, 0},
+      suspend,
+      {0x01, 0x03, 0,  0}, // resumed
+      {0x01, 0x0B, 1,  1}  // streaming
+  };
   EXPECT_EQ(g_emu->linkLog(), link);
   ASSERT_EQ(cam.startStream(), fw::Status::Ok);
   EXPECT_EQ(receive(cam, 4), 4u);
@@ -228,8 +247,9 @@ TEST_F(Kinect2Emulated, BringsTheSensorUpAndStreamsDecodedFrames) {
                 c.stalls + c.command_timeouts,
             0u);
   EXPECT_EQ(c.command_attempts, 6u);  // the six start-up transactions, once each
-  EXPECT_EQ(c.link_attempts, 4u);     // and the four link steps
+  EXPECT_EQ(c.link_attempts, 7u);     // and the six link steps and the resume
   EXPECT_EQ(c.link_timeouts, 0u);
+  EXPECT_EQ(c.link_refused, 0u);
 #if KINECT2_COUNTS_ALLOCATIONS
   EXPECT_EQ(t_allocs, 0u) << "the consumer's poll() allocated";
 #endif
@@ -238,6 +258,26 @@ TEST_F(Kinect2Emulated, BringsTheSensorUpAndStreamsDecodedFrames) {
   EXPECT_GE(st.iso_discards, 1u);  // the ring was cancelled
   EXPECT_EQ(st.stream_stops, 1u);  // and the stream switched off
   EXPECT_EQ(st.depth_alt, 0);
+  EXPECT_TRUE(st.function_suspended);  // and the video function suspended again
+  ASSERT_FALSE(g_emu->linkLog().empty());
+  EXPECT_EQ(g_emu->linkLog().back(), suspend);
+}
+
+// The sensor refuses SET_SEL (as some do): counted, the start-up goes on and the stream runs. A driver that
+// skipped a request would not get the stream: the device names the missing one.
+TEST_F(Kinect2Emulated, ARefusedSelIsCountedAndTheStreamRuns) {
+  drv::PosixClock clock;
+  g_emu->refuseSel(true);
+  Kinect2Camera cam(config(), clock);
+  ASSERT_EQ(cam.open(), fw::Status::Ok);
+  EXPECT_EQ(cam.counters().link_refused, 1u);
+  EXPECT_EQ(cam.counters().link_attempts, 7u);  // not retried
+  const emu::Kinect2EmulatorStats st = g_emu->stats();
+  EXPECT_EQ(st.link_missing, 0u) << "the driver skipped " << st.missing_step;
+  EXPECT_EQ(st.sel_u1_us, 85);  // the request came
+  ASSERT_EQ(cam.startStream(), fw::Status::Ok);
+  EXPECT_EQ(receive(cam, 2), 2u);
+  EXPECT_EQ(mismatched_, 0u);
 }
 
 TEST_F(Kinect2Emulated, AnotherSerialIsNotStarted) {
@@ -286,23 +326,23 @@ TEST_F(Kinect2Emulated, LinkSettingsAreRetriedThenNamed) {
     Kinect2Camera cam(config(), clock);
     EXPECT_EQ(cam.open(), fw::Status::Ok);
     EXPECT_EQ(cam.counters().link_timeouts, 1u);
-    EXPECT_EQ(cam.counters().link_attempts, 6u);
+    EXPECT_EQ(cam.counters().link_attempts, 9u);
     EXPECT_EQ(g_emu->stats().isoch_delay_ns, 40);
   }
   g_emu->resetFaults();
-  g_emu->stallControls(4);  // the isochronous delay's whole budget, then U1's first try
+  g_emu->stallControls(4);  // the isochronous delay's whole budget, then its first try of the next attempt
   Kinect2Camera cam(config(), clock);
   EXPECT_EQ(cam.open(), fw::Status::IoError);
   EXPECT_EQ(cam.lastFailedStep(), kinect2::StartStep::IsochDelay);
   EXPECT_EQ(cam.state(), CameraState::Backoff);
   EXPECT_EQ(g_emu->stats().stream_starts, 0u);
   EXPECT_EQ(cam.counters().command_attempts, 0u);  // no command ran on a link that was not set up
-  // The I/O thread's next attempt: U1's first try stalls and is retried, then the stream runs.
+  // The I/O thread's next attempt: the isochronous delay's first try stalls and is retried, then the stream runs.
   ASSERT_EQ(cam.startStream(), fw::Status::Ok);
   EXPECT_EQ(receive(cam, 2), 2u);
   EXPECT_EQ(mismatched_, 0u);
   EXPECT_EQ(cam.lastFailedStep(), kinect2::StartStep::None);
-  EXPECT_EQ(cam.counters().link_attempts, 3u + 5u);
+  EXPECT_EQ(cam.counters().link_attempts, 3u + 8u);
   EXPECT_EQ(g_emu->stats().link_missing, 0u);
 }
 
