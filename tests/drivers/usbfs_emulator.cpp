@@ -111,7 +111,9 @@ void UsbfsEmulator::endAll(std::deque<Urb>& q, int status) {
   for (Urb& u : q) {
     u.status = status;
     u.actual = 0;
-    if (u.urb()->type == USBDEVFS_URB_TYPE_ISO) failIsoPackets(u, status);
+    // Written into the client's memory at the reap, by the file that owns it (no other thread's request is
+    // running then, and the file is open).
+    if (u.urb()->type == USBDEVFS_URB_TYPE_ISO) u.fail_packets = status;
     done_.push_back(u);
   }
   q.clear();
@@ -119,7 +121,7 @@ void UsbfsEmulator::endAll(std::deque<Urb>& q, int status) {
 
 bool UsbfsEmulator::take(std::deque<Urb>& q, unsigned long client_addr, Urb& out) {
   for (auto it = q.begin(); it != q.end(); ++it) {
-    if (it->clientAddr() != client_addr) continue;
+    if (it->clientAddr() != client_addr || !owned(*it)) continue;
     out = *it;
     q.erase(it);
     return true;
@@ -127,8 +129,24 @@ bool UsbfsEmulator::take(std::deque<Urb>& q, unsigned long client_addr, Urb& out
   return false;
 }
 
+void UsbfsEmulator::dropClosed(std::deque<Urb>& q) {
+  for (auto it = q.begin(); it != q.end();) {
+    if (it->file == nullptr || umockdev_ioctl_client_get_connected(it->file)) {
+      ++it;
+      continue;
+    }
+    umockdev_ioctl_data_unref(it->data);
+    g_object_unref(it->file);
+    it = q.erase(it);
+    ++counters_.closed_drops;
+  }
+}
+
 void UsbfsEmulator::release(std::deque<Urb>& q) {
-  for (Urb& u : q) umockdev_ioctl_data_unref(u.data);
+  for (Urb& u : q) {
+    umockdev_ioctl_data_unref(u.data);
+    if (u.file != nullptr) g_object_unref(u.file);
+  }
   q.clear();
 }
 
@@ -153,6 +171,7 @@ int UsbfsEmulator::handleIoctlThunk(UMockdevIoctlBase*, UMockdevIoctlClient* cli
 }
 
 void UsbfsEmulator::completeReap(UMockdevIoctlClient* client, UMockdevIoctlData* arg, Urb& u) {
+  if (u.fail_packets != 0) failIsoPackets(u, u.fail_packets);
   usbdevfs_urb* urb = u.urb();
   urb->status = u.status;
   urb->actual_length = u.actual;
@@ -161,12 +180,16 @@ void UsbfsEmulator::completeReap(UMockdevIoctlClient* client, UMockdevIoctlData*
   umockdev_ioctl_client_complete(client, 0, 0);
   umockdev_ioctl_data_unref(ptr);
   umockdev_ioctl_data_unref(u.data);
+  if (u.file != nullptr) g_object_unref(u.file);
 }
 
 bool UsbfsEmulator::handleIoctl(UMockdevIoctlClient* client) {
   const unsigned long request = umockdev_ioctl_client_get_request(client);
   UMockdevIoctlData* arg = umockdev_ioctl_client_get_arg(client);
   std::lock_guard<std::mutex> lock(mutex_);
+  caller_ = client;
+  dropClosed(done_);
+  onDropClosed();
   auto gone = [&] {
     umockdev_ioctl_client_complete(client, -1, ENODEV);
     return true;
@@ -220,8 +243,10 @@ bool UsbfsEmulator::handleIoctl(UMockdevIoctlClient* client) {
         umockdev_ioctl_client_complete(client, -1, EFAULT);
         return true;
       }
+      u.file = static_cast<UMockdevIoctlClient*>(g_object_ref(client));
       if (!onSubmit(u)) {
         umockdev_ioctl_data_unref(u.data);
+        g_object_unref(u.file);
         umockdev_ioctl_client_complete(client, -1, EINVAL);
         return true;
       }
@@ -231,9 +256,10 @@ bool UsbfsEmulator::handleIoctl(UMockdevIoctlClient* client) {
     case USBDEVFS_REAPURB:
     case USBDEVFS_REAPURBNDELAY: {
       Urb u;
-      if (!done_.empty()) {
-        u = done_.front();
-        done_.pop_front();
+      for (auto it = done_.begin(); it != done_.end(); ++it) {
+        if (!owned(*it)) continue;  // another file's (closed, its drop not yet seen)
+        u = *it;
+        done_.erase(it);
         if (u.status == -ESHUTDOWN) ++counters_.unplugged_reaps;
         completeReap(client, arg, u);
         return true;

@@ -48,11 +48,17 @@ class PendingFault {
   std::atomic<uint32_t> n_{0};
 };
 
-//! A submitted URB (the resolved usbdevfs_urb, a reference held until it is reaped or released).
+//! A submitted URB (the resolved usbdevfs_urb, a reference held until it is reaped or released), and the
+//! open file (umockdev's client connection) that submitted it, also referenced: only that file reaps or
+//! discards it, and a file's URBs go when it is closed, as the kernel kills them on close. (A closed file's
+//! URB handed to the next file's reap made umockdev write the answer through the closed connection: the
+//! reap never returned.)
 struct Urb {
   UMockdevIoctlData* data = nullptr;
+  UMockdevIoctlClient* file = nullptr;
   int status = 0;
   int actual = 0;
+  int fail_packets = 0;  //!< non-zero: every isochronous packet gets this status when it is reaped
   usbdevfs_urb* urb() const;
   unsigned long clientAddr() const;  //!< the URB's address in the client (the key of a discard)
   //! The isochronous packet descriptors, after the URB in the client's memory (same process: written in place).
@@ -63,6 +69,7 @@ struct Urb {
 struct UsbfsCounters {
   uint64_t claims = 0, clear_halts = 0, port_resets = 0;
   uint64_t unplugged_reaps = 0;  //!< reaps that told the driver the device is gone (an URB ended -ESHUTDOWN, or ENODEV)
+  uint64_t closed_drops = 0;     //!< URBs dropped because the file that submitted them was closed first
 };
 
 class UsbfsEmulator {
@@ -114,15 +121,29 @@ class UsbfsEmulator {
   virtual void onUnplug() = 0;
   //! Replug: the device's state at its defaults.
   virtual void onReplug() {}
+  //! Before each request: the URBs of closed files dropped from the device's queues (dropClosed(q) on each).
+  virtual void onDropClosed() {}
   //! SET_INTERFACE: false refuses it (EINVAL). Not overridden: the request is unknown to the device.
   virtual bool hasAltSettings() const { return false; }
   virtual bool onSetInterface(const usbdevfs_setinterface&) { return false; }
 
   // ---- Helpers for the device ----------------------------------------------------------------------------
-  //! Every URB of `q` to done_ with `status`, nothing transferred.
+  //! Every URB of `q` to done_ with `status`, nothing transferred (isochronous packets: when reaped).
   void endAll(std::deque<Urb>& q, int status);
-  //! The URB of `q` at `client_addr` taken off it (false: not there).
-  static bool take(std::deque<Urb>& q, unsigned long client_addr, Urb& out);
+  //! The URB of `q` at `client_addr` submitted by the file of the request being handled, taken off it
+  //! (false: not there).
+  bool take(std::deque<Urb>& q, unsigned long client_addr, Urb& out);
+  //! True when `u` was submitted by the file of the request being handled (the only one that may reap it:
+  //! a pending URB is filled only for its own file).
+  bool owned(const Urb& u) const { return u.file == caller_; }
+  //! The oldest URB of `q` that is owned().
+  std::deque<Urb>::iterator firstOwned(std::deque<Urb>& q) {
+    auto it = q.begin();
+    while (it != q.end() && !owned(*it)) ++it;
+    return it;
+  }
+  //! The URBs of `q` whose file was closed, released (counted in closed_drops).
+  void dropClosed(std::deque<Urb>& q);
   //! Every reference of `q` dropped (URBs that must never be filled: their client may be gone).
   static void release(std::deque<Urb>& q);
   //! The isochronous packets of an URB all failed with `status`.
@@ -134,7 +155,8 @@ class UsbfsEmulator {
   bool present_ = true;
   bool streaming_ = false;
   bool stalled_ = false;
-  std::deque<Urb> done_;  // completed (answered, discarded, unplugged), reaped first
+  std::deque<Urb> done_;                   // completed (answered, discarded, unplugged), reaped first
+  UMockdevIoctlClient* caller_ = nullptr;  // the file of the request being handled
   UsbfsCounters counters_{};
   char error_[160] = {};
 

@@ -120,6 +120,7 @@ Kinect2EmulatorStats Kinect2Emulator::stats() const {
   s.claims = counters_.claims;
   s.port_resets = counters_.port_resets;
   s.unplugged_reaps = counters_.unplugged_reaps;
+  s.closed_drops = counters_.closed_drops;
   return s;
 }
 
@@ -191,17 +192,20 @@ bool Kinect2Emulator::onSubmit(Urb& u) {
 }
 
 bool Kinect2Emulator::reapPending(Urb& out) {
-  std::deque<Urb>* q = nullptr;
-  if (!bulk_in_.empty() && fillBulkIn(bulk_in_.front())) {
-    q = &bulk_in_;
-  } else if (!iso_.empty() && fillIso(iso_.front())) {
-    q = &iso_;
-  } else {
-    return false;
+  // The oldest URB of the reaping file (another file's is a closed one's, not yet dropped): bulk first.
+  auto bulk = firstOwned(bulk_in_);
+  if (bulk != bulk_in_.end() && fillBulkIn(*bulk)) {
+    out = *bulk;
+    bulk_in_.erase(bulk);
+    return true;
   }
-  out = q->front();
-  q->pop_front();
-  return true;
+  auto iso = firstOwned(iso_);
+  if (iso != iso_.end() && fillIso(*iso)) {
+    out = *iso;
+    iso_.erase(iso);
+    return true;
+  }
+  return false;
 }
 
 UsbfsEmulator::Discard Kinect2Emulator::onDiscard(unsigned long client_addr) {

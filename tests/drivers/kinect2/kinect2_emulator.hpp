@@ -56,6 +56,7 @@ struct Kinect2EmulatorStats {
   uint64_t commands = 0, stream_starts = 0, stream_stops = 0, port_resets = 0, claims = 0, alt_settings = 0;
   uint64_t iso_urbs = 0, iso_discards = 0, bulk_discards = 0;
   uint64_t unplugged_reaps = 0;  //!< reaps that told the driver the device is gone (an URB ended -ESHUTDOWN, or ENODEV)
+  uint64_t closed_drops = 0;     //!< URBs dropped because the file that submitted them was closed first
   uint8_t depth_alt = 0;
   // The USB 3 link settings (default control pipe) since the last reset or replug.
   uint64_t controls = 0;        //!< control requests answered
@@ -109,6 +110,11 @@ class Kinect2Emulator : public UsbfsEmulator {
   void onPortReset() override;
   void onUnplug() override;
   void onReplug() override;
+  void onDropClosed() override {
+    dropClosed(bulk_in_);
+    dropClosed(iso_);
+    dropClosed(control_);
+  }
   bool hasAltSettings() const override { return true; }
   bool onSetInterface(const usbdevfs_setinterface& si) override;
   void handleCommand(const uint8_t* d, std::size_t n);

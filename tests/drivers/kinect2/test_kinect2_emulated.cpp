@@ -7,6 +7,7 @@
 // Needs umockdev's preload in the process (ctest runs this binary under umockdev-wrapper, or under qemu
 // with the arm64 preload); without it every test is SKIPPED with the reason.
 #include <gtest/gtest.h>
+#include <libusb.h>
 
 #include <cstdio>
 #include <cstdlib>
@@ -278,6 +279,37 @@ TEST_F(Kinect2Emulated, ARefusedSelIsCountedAndTheStreamRuns) {
   ASSERT_EQ(cam.startStream(), fw::Status::Ok);
   EXPECT_EQ(receive(cam, 2), 2u);
   EXPECT_EQ(mismatched_, 0u);
+}
+
+// A file closed with an URB still pending (libusb leaves a transfer in flight to the close): that URB never
+// reaches the next file's requests, as the kernel kills a file's URBs when it is closed. Handing it to the
+// next file's reap made umockdev write the answer through the closed connection: that reap never returned.
+TEST_F(Kinect2Emulated, AnUrbLeftPendingByAClosedFileNeverReachesTheNextOne) {
+  libusb_context* ctx = nullptr;
+  ASSERT_EQ(libusb_init(&ctx), LIBUSB_SUCCESS);
+  libusb_device_handle* h = libusb_open_device_with_vid_pid(ctx, kinect2::kVendorId, 0x02d8);
+  ASSERT_NE(h, nullptr);
+  ASSERT_EQ(libusb_claim_interface(h, kinect2::kCommandInterface), LIBUSB_SUCCESS);
+  static uint8_t answer[512];
+  libusb_transfer* t = libusb_alloc_transfer(0);
+  ASSERT_NE(t, nullptr);
+  libusb_fill_bulk_transfer(
+      t, h, kinect2::kCommandInEndpoint, answer, sizeof answer, [](libusb_transfer*) {}, nullptr, 0);
+  ASSERT_EQ(libusb_submit_transfer(t), LIBUSB_SUCCESS);  // no command sent: it stays pending
+  libusb_close(h);                                       // with the transfer in flight
+  // A new file: the sensor starts, every command answered to it, and streams.
+  {
+    drv::PosixClock clock;
+    Kinect2Camera cam(config(), clock);
+    ASSERT_EQ(cam.open(), fw::Status::Ok);
+    EXPECT_EQ(cam.counters().command_timeouts, 0u);
+    ASSERT_EQ(cam.startStream(), fw::Status::Ok);
+    EXPECT_EQ(receive(cam, 2), 2u);
+    EXPECT_EQ(mismatched_, 0u);
+  }
+  EXPECT_EQ(g_emu->stats().closed_drops, 1u);  // the left URB, dropped
+  libusb_free_transfer(t);
+  libusb_exit(ctx);
 }
 
 TEST_F(Kinect2Emulated, AnotherSerialIsNotStarted) {

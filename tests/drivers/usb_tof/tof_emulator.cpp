@@ -133,15 +133,16 @@ bool TofEmulator::onSubmit(Urb& u) {
 }
 
 bool TofEmulator::reapPending(Urb& out) {
-  if (bulk_.empty() || !fillBulk(bulk_.front())) return false;
-  out = bulk_.front();
-  bulk_.pop_front();
+  auto it = firstOwned(bulk_);  // the oldest of the reaping file (another file's is a closed one's)
+  if (it == bulk_.end() || !fillBulk(*it)) return false;
+  out = *it;
+  bulk_.erase(it);
   return true;
 }
 
 UsbfsEmulator::Discard TofEmulator::onDiscard(unsigned long client_addr) {
   for (const Urb& u : bulk_)
-    if (u.clientAddr() == client_addr && ignore_discards_) return Discard::Ignored;  // never completed
+    if (u.clientAddr() == client_addr && owned(u) && ignore_discards_) return Discard::Ignored;  // never completed
   Urb u;
   if (!take(bulk_, client_addr, u)) return Discard::NotFound;
   u.status = -ENOENT;

@@ -74,6 +74,7 @@ class TofEmulator : public UsbfsEmulator {
  private:
   bool onSubmit(Urb& u) override;
   bool reapPending(Urb& out) override;
+  void onDropClosed() override { dropClosed(bulk_); }
   Discard onDiscard(unsigned long client_addr) override;
   void onPortReset() override;
   void onUnplug() override;
