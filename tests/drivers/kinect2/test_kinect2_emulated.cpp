@@ -6,8 +6,13 @@
 //
 // Needs umockdev's preload in the process (ctest runs this binary under umockdev-wrapper, or under qemu
 // with the arm64 preload); without it every test is SKIPPED with the reason.
+#include <fcntl.h>
 #include <gtest/gtest.h>
-#include <libusb.h>
+#include <linux/usbdevice_fs.h>
+#include <sys/ioctl.h>
+#include <unistd.h>
+
+#include <cerrno>
 
 #include <cstdio>
 #include <cstdlib>
@@ -281,22 +286,23 @@ TEST_F(Kinect2Emulated, ARefusedSelIsCountedAndTheStreamRuns) {
   EXPECT_EQ(mismatched_, 0u);
 }
 
-// A file closed with an URB still pending (libusb leaves a transfer in flight to the close): that URB never
-// reaches the next file's requests, as the kernel kills a file's URBs when it is closed. Handing it to the
-// next file's reap made umockdev write the answer through the closed connection: that reap never returned.
+// A file closed with an URB still pending (as libusb_close leaves a transfer in flight): that URB never reaches
+// the next file's requests, as the kernel kills a file's URBs when it is closed. Handing it to the next file's
+// reap made umockdev write the answer through the closed connection: that reap never returned. The first
+// file is the usbfs interface itself (its URB in static memory: nothing of libusb's left behind).
 TEST_F(Kinect2Emulated, AnUrbLeftPendingByAClosedFileNeverReachesTheNextOne) {
-  libusb_context* ctx = nullptr;
-  ASSERT_EQ(libusb_init(&ctx), LIBUSB_SUCCESS);
-  libusb_device_handle* h = libusb_open_device_with_vid_pid(ctx, kinect2::kVendorId, 0x02d8);
-  ASSERT_NE(h, nullptr);
-  ASSERT_EQ(libusb_claim_interface(h, kinect2::kCommandInterface), LIBUSB_SUCCESS);
+  const int fd = ::open("/dev/bus/usb/001/001", O_RDWR | O_CLOEXEC);
+  ASSERT_GE(fd, 0) << std::strerror(errno);
+  unsigned int interface = kinect2::kCommandInterface;
+  ASSERT_EQ(ioctl(fd, USBDEVFS_CLAIMINTERFACE, &interface), 0) << std::strerror(errno);
   static uint8_t answer[512];
-  libusb_transfer* t = libusb_alloc_transfer(0);
-  ASSERT_NE(t, nullptr);
-  libusb_fill_bulk_transfer(
-      t, h, kinect2::kCommandInEndpoint, answer, sizeof answer, [](libusb_transfer*) {}, nullptr, 0);
-  ASSERT_EQ(libusb_submit_transfer(t), LIBUSB_SUCCESS);  // no command sent: it stays pending
-  libusb_close(h);                                       // with the transfer in flight
+  static usbdevfs_urb urb{};
+  urb.type = USBDEVFS_URB_TYPE_BULK;
+  urb.endpoint = kinect2::kCommandInEndpoint;
+  urb.buffer = answer;
+  urb.buffer_length = sizeof answer;
+  ASSERT_EQ(ioctl(fd, USBDEVFS_SUBMITURB, &urb), 0) << std::strerror(errno);  // no command sent: it stays pending
+  ::close(fd);
   // A new file: the sensor starts, every command answered to it, and streams.
   {
     drv::PosixClock clock;
@@ -308,8 +314,6 @@ TEST_F(Kinect2Emulated, AnUrbLeftPendingByAClosedFileNeverReachesTheNextOne) {
     EXPECT_EQ(mismatched_, 0u);
   }
   EXPECT_EQ(g_emu->stats().closed_drops, 1u);  // the left URB, dropped
-  libusb_free_transfer(t);
-  libusb_exit(ctx);
 }
 
 TEST_F(Kinect2Emulated, AnotherSerialIsNotStarted) {
