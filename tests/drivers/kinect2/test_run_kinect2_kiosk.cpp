@@ -233,10 +233,16 @@ std::vector<StageTime> stageTimes(const std::string& s) {
 // period. Figures only (printed for the README; medians over repeated runs there): no time is asserted. What
 // is asserted: each run ran its frames, the Kinect v2 runs decoded frames that reached the executive and
 // counted the decode thread's CPU time, and all runs have the same stages. KINECT2_BUDGET_FRAMES sets the
-// executive frames of each run (default 60).
+// executive frames of each run (default 20). The arm64 build runs here under qemu, where the figures mean
+// nothing and time is dear: there the full grid's run is left out (said so) and nothing is rendered.
+#if defined(__aarch64__)
+constexpr bool kArm64 = true;
+#else
+constexpr bool kArm64 = false;
+#endif
 TEST_F(RunKinect2Kiosk, ExecutiveStageTimesWithTheDecodeThreadBesideTheSimulatedCamera) {
   const char* env = std::getenv("KINECT2_BUDGET_FRAMES");
-  const long long n = env && std::atoll(env) > 0 ? std::atoll(env) : 60;
+  const long long n = env && std::atoll(env) > 0 ? std::atoll(env) : 20;
   const std::string frames = std::to_string(n);
   struct Run {
     const char* label;
@@ -246,12 +252,16 @@ TEST_F(RunKinect2Kiosk, ExecutiveStageTimesWithTheDecodeThreadBesideTheSimulated
       {"kinect2 decimated", ""},
       {"kinect2 full",      ""}
   };
-  for (Run& r : runs) {
+  const int nruns = kArm64 ? 2 : 3;
+  if (kArm64) std::printf("[ budget   ] kinect2 full: skipped on arm64 (under qemu; the host runs it)\n");
+  for (int ri = 0; ri < nruns; ++ri) {
+    Run& r = runs[ri];
     KioskDir d;
     ASSERT_TRUE(d.make(std::strcmp(r.label, "kinect2 full") != 0));
-    std::vector<std::string> args = {"--frames",  frames,          "--no-log",    "--no-journal",
-                                     "--quiet",   "--rt-priority", "0",           "--no-mlock",
-                                     "--display", "headless",      "--state-dir", d.dir};
+    std::vector<std::string> args = {
+        "--frames",      frames, "--no-log",   "--no-journal", "--quiet",
+        "--rt-priority", "0",    "--no-mlock", "--display",    kArm64 ? "none" : "headless",
+        "--state-dir",   d.dir};
     if (std::strcmp(r.label, "sim") == 0) {
       args.insert(args.begin(), {"--board", "sim"});
     } else {
@@ -269,7 +279,7 @@ TEST_F(RunKinect2Kiosk, ExecutiveStageTimesWithTheDecodeThreadBesideTheSimulated
   const std::vector<StageTime> base = stageTimes(sim);
   ASSERT_FALSE(base.empty()) << sim;
   EXPECT_EQ(field(sim, "kinect2", "frames"), "") << "the sim board ran the Kinect v2";
-  for (int i = 1; i < 3; ++i) {
+  for (int i = 1; i < nruns; ++i) {
     const std::string& s = runs[i].summary;
     const long long decoded = num(s, "kinect2", "frames");
     ASSERT_GT(decoded, 0) << runs[i].label << ": " << s;
@@ -280,10 +290,14 @@ TEST_F(RunKinect2Kiosk, ExecutiveStageTimesWithTheDecodeThreadBesideTheSimulated
     const std::vector<StageTime> st = stageTimes(s);
     ASSERT_EQ(st.size(), base.size()) << s;
     std::printf(
-        "[ budget   ] %s: %lld frames decoded, decoder CPU %.2f ms per frame (camera period 33 ms); deadline "
-        "misses %s (sim %s); frame median %s us p99 %s us (sim %s / %s)\n",
-        runs[i].label, decoded, cpu_us / 1e3 / static_cast<double>(decoded), field(s, nullptr, "misses").c_str(),
-        field(sim, nullptr, "misses").c_str(), field(s, "frame_time", "median_us").c_str(),
+        "[ budget   ] %s: %lld frames decoded (%s skipped, %s ring full), decoder CPU %.2f ms per frame (camera "
+        "period 33 ms); executive: deadline misses %s (sim %s), frames without a new sensor frame %s (sim %s), "
+        "hand frames %s (sim %s); frame median %s us p99 %s us (sim %s / %s)\n",
+        runs[i].label, decoded, field(s, "kinect2", "decode_skipped").c_str(), field(s, "kinect2", "ring_full").c_str(),
+        cpu_us / 1e3 / static_cast<double>(decoded), field(s, nullptr, "misses").c_str(),
+        field(sim, nullptr, "misses").c_str(), field(s, nullptr, "no_sensor_frame").c_str(),
+        field(sim, nullptr, "no_sensor_frame").c_str(), field(s, nullptr, "hand_frames").c_str(),
+        field(sim, nullptr, "hand_frames").c_str(), field(s, "frame_time", "median_us").c_str(),
         field(s, "frame_time", "p99_us").c_str(), field(sim, "frame_time", "median_us").c_str(),
         field(sim, "frame_time", "p99_us").c_str());
     for (size_t k = 0; k < st.size(); ++k) {
