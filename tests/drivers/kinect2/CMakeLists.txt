@@ -2,6 +2,9 @@
 # truth) and against the reference's CPU decoder (compiled from the shared reference sources when present).
 add_library(kinect2_test_scene STATIC kinect2_scene.cpp)
 target_link_libraries(kinect2_test_scene PUBLIC drivers_kinect2_core fw_flags)
+# The simulated kiosk's scene (drivers/sim) seen by the Kinect, for the kiosk's run on the emulated sensor.
+add_library(kinect2_kiosk_scene STATIC kinect2_kiosk_scene.cpp)
+target_link_libraries(kinect2_kiosk_scene PUBLIC kinect2_test_scene drivers_sim drivers_posix fw_flags)
 
 set(BACKREACH_REFERENCE_DIR "${CMAKE_SOURCE_DIR}/../shared/reference" CACHE PATH "Third-party reference sources")
 set(_lf2 ${BACKREACH_REFERENCE_DIR}/libfreenect2)
@@ -59,5 +62,5 @@ backreach_umockdev_test(test_kinect2_cli
                         TIMEOUT 300 ONE_ENTRY kinect2_cli LABELS cli usb SKIP_REGEX KINECT2_EMULATION_UNAVAILABLE)
 # `backreach run --board kiosk` (tof.driver = "kinect2") against the emulated sensor, then --record / replay.
 backreach_umockdev_test(test_run_kinect2_kiosk SOURCES test_run_kinect2_kiosk.cpp kinect2_emulator.cpp ../usbfs_emulator.cpp
-                        LIBS backreach_cli kinect2_test_scene
+                        LIBS backreach_cli kinect2_kiosk_scene
                         TIMEOUT 300 ONE_ENTRY kinect2_run_kiosk LABELS cli usb SKIP_REGEX KINECT2_EMULATION_UNAVAILABLE)

@@ -61,6 +61,27 @@ Kinect2Emulator::Kinect2Emulator(const Kinect2EmulatorConfig& config)
   params_ = kinect2_test::typicalParams();
   const kinect2_test::Rays rays = kinect2_test::makeRays(params_);
   p0_ = kinect2_test::makeP0Answer(11);
+  if (!config_.scenes.empty()) {
+    uint32_t seed = 100;
+    for (const kinect2_test::Scene& sc : config_.scenes) {
+      kinect2_test::SensorModel m;
+      m.seed = seed++;
+      raw_.push_back(kinect2_test::renderRaw(sc, rays, p0_, m));
+    }
+    scene_mode_ = raw_.size() >= 2;
+    config_.scenes.clear();
+    config_.scenes.shrink_to_fit();
+  } else {
+    renderTestScene(rays);
+  }
+  tx_.reserve(std::size_t{k2::kSubPacketBytes} * k2::kImagesPerFrame);
+
+  char rec[2048];
+  sysfsRecord(config_.product_id, rec, sizeof rec);
+  attach(rec);
+}
+
+void Kinect2Emulator::renderTestScene(const kinect2_test::Rays& rays) {
   const kinect2_test::Scene scene = kinect2_test::makeTestScene(rays);
   // One rendering of the forward model (the expensive part, above all under qemu); the other cached frames
   // are that frame with a different block of pixels blanked in every image (codes 0: no signal), so that
@@ -78,11 +99,6 @@ Kinect2Emulator::Kinect2Emulator(const Kinect2EmulatorConfig& config)
           k2::writeCode(r.data() + std::size_t{img} * k2::kImageBytes, k2::rawSampleBit(x, y), 0);
     raw_.push_back(std::move(r));
   }
-  tx_.reserve(std::size_t{k2::kSubPacketBytes} * k2::kImagesPerFrame);
-
-  char rec[2048];
-  sysfsRecord(config_.product_id, rec, sizeof rec);
-  attach(rec);
 }
 
 Kinect2Emulator::~Kinect2Emulator() {
@@ -265,6 +281,7 @@ void Kinect2Emulator::handleCommand(const uint8_t* d, std::size_t n) {
       } else if (param != 0) {
         ++stats_.stream_starts;
         streaming_ = true;
+        stream_frame_ = 0;
         stalled_ = false;
         packets_.clear();
         next_packet_ = 0;
@@ -364,7 +381,11 @@ void Kinect2Emulator::nextFrame() {
   tx_.clear();
   packets_.clear();
   next_packet_ = 0;
-  const std::vector<uint8_t>& raw = rawFrame(seq_);
+  const std::vector<uint8_t>& raw =
+      !scene_mode_
+          ? rawFrame(seq_)
+          : raw_[stream_frame_ < config_.lead_frames ? 0
+                                                     : 1 + (stream_frame_ - config_.lead_frames) % (raw_.size() - 1)];
   const int miss = pending_miss_.take() ? 5 : -1;
   const int bad_footer = pending_footer_.take() ? 6 : -1;
   const bool drop = pending_drop_.take();
@@ -399,6 +420,7 @@ void Kinect2Emulator::nextFrame() {
     }
   }
   ++seq_;
+  ++stream_frame_;
   ++stats_.frames_sent;
   next_frame_ns_ = nowNs() + config_.frame_interval_ns;
 }

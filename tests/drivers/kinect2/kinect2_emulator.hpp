@@ -4,8 +4,8 @@
 // driver and the real libusb (isochronous URBs included) run against it unchanged.
 //
 // Raw frames come from the sensor's forward model (kinect2_scene): the test scene rendered once at
-// construction, and `cache_frames` - 1 variants of it with a block of pixels blanked; frame sequence s
-// carries cached frame s % cache_frames, so a test can decode rawFrame(s) itself and compare. The device reports the
+// construction, and `cache_frames` - 1 variants of it with a block of pixels blanked (or, when the config
+// lists scenes, each of those rendered); frame sequence s carries cached frame s % (number cached), so a test can decode rawFrame(s) itself and compare. The device reports the
 // model's P0 tables and camera parameters.
 //
 // The device records and checks the USB 3 link and power requests (drivers/kinect2/usb3_link.hpp): a
@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "drivers/kinect2/kinect2_format.hpp"
+#include "tests/drivers/kinect2/kinect2_scene.hpp"
 #include "tests/drivers/usbfs_emulator.hpp"
 
 namespace emu {
@@ -35,6 +36,12 @@ struct Kinect2EmulatorConfig {
   uint32_t cache_frames = 2;
   uint32_t packet_bytes = 0x8400;  //!< payload of a full isochronous packet
   int64_t frame_interval_ns = 33'000'000;
+  //! Not empty: the cached frames are these scenes, each rendered by the forward model, instead of the test
+  //! scene and its blanked variants (cache_frames is then unused). The first scene is the empty room: after
+  //! each stream start it is sent for `lead_frames` frames (time for the firmware to learn its background),
+  //! then the others in turn. Needs two scenes at least.
+  std::vector<kinect2_test::Scene> scenes;
+  uint32_t lead_frames = 0;
 };
 
 //! A request of the link set-up as it came over the default pipe; an alternate setting is logged as the
@@ -78,7 +85,7 @@ class Kinect2Emulator : public UsbfsEmulator {
   explicit Kinect2Emulator(const Kinect2EmulatorConfig& config);
   ~Kinect2Emulator() override;
 
-  //! The raw frame (kinect2::kFrameBytes) sent with sequence `seq`.
+  //! The raw frame (kinect2::kFrameBytes) sent with sequence `seq` (without scenes in the config).
   const std::vector<uint8_t>& rawFrame(uint32_t seq) const { return raw_[seq % raw_.size()]; }
   const std::vector<uint8_t>& p0Answer() const { return p0_; }
   const kinect2::DepthParams& params() const { return params_; }
@@ -117,6 +124,7 @@ class Kinect2Emulator : public UsbfsEmulator {
   }
   bool hasAltSettings() const override { return true; }
   bool onSetInterface(const usbdevfs_setinterface& si) override;
+  void renderTestScene(const kinect2_test::Rays& rays);
   void handleCommand(const uint8_t* d, std::size_t n);
   bool fillIso(Urb& u);
   bool fillBulkIn(Urb& u);
@@ -143,6 +151,8 @@ class Kinect2Emulator : public UsbfsEmulator {
   std::vector<Packet> packets_;
   std::size_t next_packet_ = 0;
   uint32_t seq_ = 0;
+  uint32_t stream_frame_ = 0;  //!< frames sent since the last stream start
+  bool scene_mode_ = false;    //!< the config's scenes: a lead of the empty room, then the others
   int64_t next_frame_ns_ = 0;
   Kinect2EmulatorStats stats_{};
   PendingFault pending_cmd_timeouts_, pending_drop_, pending_short_, pending_miss_, pending_footer_,

@@ -20,6 +20,7 @@
 #include "firmware/config/last_good.hpp"
 #include "tests/drivers/emulated_run.hpp"
 #include "tests/drivers/kinect2/kinect2_emulator.hpp"
+#include "tests/drivers/kinect2/kinect2_kiosk_scene.hpp"
 
 namespace {
 
@@ -28,8 +29,38 @@ using emutest::num;
 using emutest::preloadActive;
 using emutest::sleepMs;
 
+#if defined(__aarch64__)
+constexpr bool kArm64 = true;
+#else
+constexpr bool kArm64 = false;
+#endif
+
+// The background the kiosk configuration below learns (executive frames) and the sensor frames of the empty
+// room the emulator sends after each stream start: a lead long enough for it (an executive frame of 45 ms
+// takes at most one sensor frame of 33 ms), with frames to spare for a slower executive under load.
+constexpr int kBackgroundFrames = 8;
+constexpr uint32_t kLeadFrames = 24;
+
+// The simulated kiosk's scene as the Kinect mounted above the simulated camera sees it
+// (kinect2_kiosk_scene.hpp): the empty room (script frame 0: the hand rests out of view), then the hand and
+// arm at frames of the script's sweep (in view and moving). Under qemu (arm64) two frames of the sweep are
+// rendered instead of four: the forward model is the dear part there.
+emu::Kinect2EmulatorConfig kioskEmulatorConfig() {
+  emu::Kinect2EmulatorConfig c;
+  c.lead_frames = kLeadFrames;
+  const kinect2::DepthParams cam = kinect2_test::typicalParams();
+  const uint32_t host_frames[] = {0, 150, 190, 230, 270}, arm64_frames[] = {0, 170, 250};
+  for (uint32_t f : kArm64 ? std::vector<uint32_t>(arm64_frames, arm64_frames + 3)
+                           : std::vector<uint32_t>(host_frames, host_frames + 5)) {
+    uint32_t hand = 0;
+    c.scenes.push_back(kinect2_test::makeKioskScene(cam, f, kinect2_test::kKioskLiftM, &hand));
+    std::printf("[ scene    ] simulated frame %u: %u Kinect pixels show the hand or the arm\n", f, hand);
+  }
+  return c;
+}
+
 emu::Kinect2Emulator* emulator() {
-  static emu::Kinect2Emulator e{emu::Kinect2EmulatorConfig{}};
+  static emu::Kinect2Emulator e{kioskEmulatorConfig()};
   return &e;
 }
 uint64_t sent() { return emulator()->stats().frames_sent; }
@@ -43,13 +74,15 @@ struct KioskDir {
     cfg = std::string(dir) + "/kiosk.toml";
     FILE* f = std::fopen(cfg.c_str(), "w");
     if (!f) return false;
+    const hal::Vec3 kinect_at = kinect2_test::kioskKinectPosition();
     std::fprintf(f,
                  "[board]\nname = \"kiosk\"\n\n"
                  "[camera]\nserial = \"000123456789\"\n\n"
-                 "[camera.pose]\nposition_m = [0.0, 0.24, 0.04]\nrotation_deg = [55.0, 0.0, 0.0]\n\n"
+                 "[camera.pose]\nposition_m = [%.3f, %.3f, %.3f]\nrotation_deg = [55.0, 0.0, 0.0]\n\n"
                  "[display]\nwidth_m = 0.480\nheight_m = 0.288\n\n"
+                 "[pipeline]\nbackground_frames = %d\n\n"
                  "[tof]\ndriver = \"kinect2\"\n\n[tof.kinect2]\ndecimate = %s\n",
-                 decimate ? "true" : "false");
+                 kinect_at.x, kinect_at.y, kinect_at.z, kBackgroundFrames, decimate ? "true" : "false");
     std::fclose(f);
     return true;
   }
@@ -235,11 +268,6 @@ std::vector<StageTime> stageTimes(const std::string& s) {
 // counted the decode thread's CPU time, and all runs have the same stages. KINECT2_BUDGET_FRAMES sets the
 // executive frames of each run (default 20). The arm64 build runs here under qemu, where the figures mean
 // nothing and time is dear: there the full grid's run is left out (said so) and nothing is rendered.
-#if defined(__aarch64__)
-constexpr bool kArm64 = true;
-#else
-constexpr bool kArm64 = false;
-#endif
 TEST_F(RunKinect2Kiosk, ExecutiveStageTimesWithTheDecodeThreadBesideTheSimulatedCamera) {
   const char* env = std::getenv("KINECT2_BUDGET_FRAMES");
   const long long n = env && std::atoll(env) > 0 ? std::atoll(env) : 20;
