@@ -178,6 +178,9 @@ TEST_F(RunKinect2Kiosk, TheWholeKioskRunsOnTheSensorAndRecoversFromFaults) {
   EXPECT_GT(num(s, "physics", "dice"), 0);
   EXPECT_GT(num(s, "render", "frames"), 0);
   EXPECT_EQ(num(s, "health", "fatals"), 0);
+  // The detection tracked the hand on the sensor's frames: in a real share of them (the hand is in view from
+  // the end of each lead of the empty room on, the faults' frames and a reconnect's lead aside).
+  EXPECT_GE(num(s, nullptr, "hand_frames"), frames / 4) << s;
   const size_t tof = s.find("\"name\":\"tof_io\"");
   ASSERT_NE(tof, std::string::npos) << s;
   EXPECT_GT(std::atoll(s.c_str() + s.find("\"beats\":", tof) + 8), 0);
@@ -207,8 +210,10 @@ TEST_F(RunKinect2Kiosk, ItsRecordingReplaysToTheSameResults) {
             f1 = cli::runFramesDone();
             s1 = sent();
           }
-          ph.waitFor("20 sensor frames and 20 executive frames more",
-                     [&] { return sent() >= s1 + 20 && cli::runFramesDone() >= f1 + 20; });
+          // The lead of the empty room (the background), then 20 frames of the hand.
+          ph.waitFor("the lead and 20 sensor frames, and as many executive frames more", [&] {
+            return sent() >= s1 + kLeadFrames + 20 && cli::runFramesDone() >= f1 + (kLeadFrames + 20) * 3 / 4;
+          });
         });
     ASSERT_EQ(ph.missing, "") << "a phase of the run did not come";
     ASSERT_EQ(rc, 0);
@@ -234,6 +239,9 @@ TEST_F(RunKinect2Kiosk, ItsRecordingReplaysToTheSameResults) {
   long long boxes = 0;
   for (const std::string& l : rep) boxes += l.find("\"box_display\":") != std::string::npos;
   EXPECT_EQ(num(sum, nullptr, "frames"), hashed);
+  // Every frame with a hand in the run is a box in the replay, and there are such frames (20 sensor frames of
+  // the hand, of which the executive takes about 3 in 4).
+  EXPECT_GE(num(live, nullptr, "hand_frames"), 8) << live;
   EXPECT_EQ(boxes, num(live, nullptr, "hand_frames"));
   EXPECT_EQ(field(sum, nullptr, "result_hash"), field(live, nullptr, "result_hash"));
   d.remove({"run.brec"});
@@ -261,35 +269,41 @@ std::vector<StageTime> stageTimes(const std::string& s) {
   return v;
 }
 
-// The executive's stage times with the sensor's decode thread running (decimated and full grid) beside the same
-// run on the simulated camera (`--board sim`), and the decoder's CPU time per frame against the camera's 33 ms
-// period. Figures only (printed for the README; medians over repeated runs there): no time is asserted. What
-// is asserted: each run ran its frames, the Kinect v2 runs decoded frames that reached the executive and
-// counted the decode thread's CPU time, and all runs have the same stages. KINECT2_BUDGET_FRAMES sets the
-// executive frames of each run (default 20). The arm64 build runs here under qemu, where the figures mean
-// nothing and time is dear: there the full grid's run is left out (said so) and nothing is rendered.
+// The executive's stage times with the sensor's decode thread running (decimated and full grid) beside the
+// simulated camera's run (`--board sim`), and the decoder's CPU time per frame against the camera's 33 ms
+// period, with the hand in view: the detection's stages run on the hand's frames. Figures only (printed for
+// the README; medians over repeated runs there): no time is asserted. What is asserted: each run ran its
+// frames, the Kinect v2 runs decoded frames that reached the executive, tracked the hand (host) and counted
+// the decode thread's CPU time, and all runs have the same stages. KINECT2_BUDGET_FRAMES sets the executive
+// frames of each Kinect v2 run (default 40); the simulated camera's run is 80 frames longer, as its script's
+// hand comes into view about frame 85 (the sensor's after its lead, about frame 18). The arm64 build runs
+// here under qemu, where the figures mean nothing and time is dear: there only the decimated grid runs, 20
+// frames by default, without the simulated camera's run, nothing rendered, and no hand asserted (said so).
 TEST_F(RunKinect2Kiosk, ExecutiveStageTimesWithTheDecodeThreadBesideTheSimulatedCamera) {
   const char* env = std::getenv("KINECT2_BUDGET_FRAMES");
-  const long long n = env && std::atoll(env) > 0 ? std::atoll(env) : 20;
-  const std::string frames = std::to_string(n);
+  const long long n = env && std::atoll(env) > 0 ? std::atoll(env) : (kArm64 ? 20 : 40);
   struct Run {
     const char* label;
+    long long frames;
     std::string summary;
-  } runs[] = {
-      {"sim",               ""},
-      {"kinect2 decimated", ""},
-      {"kinect2 full",      ""}
   };
-  const int nruns = kArm64 ? 2 : 3;
-  if (kArm64) std::printf("[ budget   ] kinect2 full: skipped on arm64 (under qemu; the host runs it)\n");
-  for (int ri = 0; ri < nruns; ++ri) {
-    Run& r = runs[ri];
+  std::vector<Run> runs;
+  if (!kArm64) runs.push_back({"sim", n + 80, ""});
+  runs.push_back({"kinect2 decimated", n, ""});
+  if (!kArm64) runs.push_back({"kinect2 full", n, ""});
+  if (kArm64)
+    std::printf(
+        "[ budget   ] sim and kinect2 full: skipped on arm64 (under qemu; the host runs them); hand frames not "
+        "asserted; the rows' \"sim\" column is the run itself\n");
+  for (Run& r : runs) {
     KioskDir d;
     ASSERT_TRUE(d.make(std::strcmp(r.label, "kinect2 full") != 0));
-    std::vector<std::string> args = {
-        "--frames",      frames, "--no-log",   "--no-journal", "--quiet",
-        "--rt-priority", "0",    "--no-mlock", "--display",    kArm64 ? "none" : "headless",
-        "--state-dir",   d.dir};
+    std::vector<std::string> args = {"--frames",    std::to_string(r.frames),
+                                     "--no-log",    "--no-journal",
+                                     "--quiet",     "--rt-priority",
+                                     "0",           "--no-mlock",
+                                     "--display",   kArm64 ? "none" : "headless",
+                                     "--state-dir", d.dir};
     if (std::strcmp(r.label, "sim") == 0) {
       args.insert(args.begin(), {"--board", "sim"});
     } else {
@@ -301,18 +315,24 @@ TEST_F(RunKinect2Kiosk, ExecutiveStageTimesWithTheDecodeThreadBesideTheSimulated
     ASSERT_EQ(rc, 0) << r.label;
     ASSERT_FALSE(out.empty()) << r.label;
     r.summary = out.back();
-    ASSERT_EQ(num(r.summary, nullptr, "frames"), n) << r.label << ": " << r.summary;
+    ASSERT_EQ(num(r.summary, nullptr, "frames"), r.frames) << r.label << ": " << r.summary;
   }
-  const std::string& sim = runs[0].summary;
+  const std::string& sim = runs[0].summary;  // on arm64 the decimated run: its stages are the base
   const std::vector<StageTime> base = stageTimes(sim);
   ASSERT_FALSE(base.empty()) << sim;
-  EXPECT_EQ(field(sim, "kinect2", "frames"), "") << "the sim board ran the Kinect v2";
-  for (int i = 1; i < nruns; ++i) {
+  if (!kArm64) {
+    EXPECT_EQ(field(sim, "kinect2", "frames"), "") << "the sim board ran the Kinect v2";
+  }
+  for (size_t i = kArm64 ? 0 : 1; i < runs.size(); ++i) {
     const std::string& s = runs[i].summary;
+    const bool full = std::strcmp(runs[i].label, "kinect2 full") == 0;
     const long long decoded = num(s, "kinect2", "frames");
     ASSERT_GT(decoded, 0) << runs[i].label << ": " << s;
-    EXPECT_EQ(num(s, "kinect2", "width"), i == 1 ? 256 : 512);
+    EXPECT_EQ(num(s, "kinect2", "width"), full ? 512 : 256);
     EXPECT_LT(num(s, nullptr, "no_sensor_frame"), n) << "no sensor frame reached the executive";
+    if (!kArm64) {
+      EXPECT_GT(num(s, nullptr, "hand_frames"), 0) << runs[i].label << ": the hand was not tracked";
+    }
     const long long cpu_us = num(s, "kinect2", "decode_cpu_us");
     EXPECT_GT(cpu_us, 0) << "the decode thread's CPU time was not counted";
     const std::vector<StageTime> st = stageTimes(s);
