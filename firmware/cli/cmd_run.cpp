@@ -83,6 +83,7 @@ void* g_calibration_target_ctx = nullptr;
 std::atomic<int> g_stop_signal{0};  // the signal that ended the run (0: none)
 std::atomic<bool> g_stop_requested{false};  // requestRunStop()
 std::atomic<uint64_t> g_frames_done{0};      // runFramesDone()
+std::atomic<uint64_t> g_hand_frames{0};      // runHandFrames()
 void onSignal(int sig) {
   g_stop_signal.store(sig);
   if (boards::System* b = g_board.load()) b->requestStop();
@@ -213,6 +214,7 @@ void setRunCalibrationTarget(void (*hook)(void* ctx, int index, hal::Vec3 target
 }
 void requestRunStop() { g_stop_requested.store(true); }
 unsigned long long runFramesDone() { return g_frames_done.load(); }
+unsigned long long runHandFrames() { return g_hand_frames.load(); }
 
 namespace {
 // The process's resident memory now and at its peak (VmRSS, VmHWM in /proc/self/status), in KiB; 0 when
@@ -487,6 +489,7 @@ fw::Status watchRun(const RunSetup& s, boards::System& b, double& wall) {
     if (g_stop_requested.exchange(false)) b.requestStop();
     const uint64_t done = b.framesDone();
     g_frames_done.store(done);
+    g_hand_frames.store(done > 0 ? b.handFrames() : 0);  // done > 0: the application is there
     timespec now{};
     clock_gettime(CLOCK_MONOTONIC, &now);
     // Every 2 s on a fixed-length run; once a minute on an endless one (a service: stderr is the journal).
@@ -506,6 +509,7 @@ fw::Status watchRun(const RunSetup& s, boards::System& b, double& wall) {
   runner.join();
   g_board.store(nullptr);
   g_frames_done.store(0);
+  g_hand_frames.store(0);
   if (fw::config::recordCleanStop(s.state_dir) != fw::Status::Ok)
     std::fprintf(stderr, "backreach run: warning: the clean stop is not recorded in %s\n", s.state_dir);
   clock_gettime(CLOCK_MONOTONIC, &w1);

@@ -26,6 +26,8 @@ void requestRunStop();
 //! The executive frames done by the `run` in progress in this process (0 when none), as its watcher last saw
 //! them (every 100 ms): how such a test knows that the run has gone on long enough.
 unsigned long long runFramesDone();
+//! The frames with a hand of the `run` in progress in this process (0 when none), seen as runFramesDone().
+unsigned long long runHandFrames();
 int cmdLog(int argc, char** argv);
 int cmdRender(int argc, char** argv);
 int cmdRecord(int argc, char** argv);

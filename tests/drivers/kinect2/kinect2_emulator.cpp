@@ -69,6 +69,7 @@ Kinect2Emulator::Kinect2Emulator(const Kinect2EmulatorConfig& config)
       raw_.push_back(kinect2_test::renderRaw(sc, rays, p0_, m));
     }
     scene_mode_ = raw_.size() >= 2;
+    lead_left_ = config_.lead_frames;
     config_.scenes.clear();
     config_.scenes.shrink_to_fit();
   } else {
@@ -281,7 +282,6 @@ void Kinect2Emulator::handleCommand(const uint8_t* d, std::size_t n) {
       } else if (param != 0) {
         ++stats_.stream_starts;
         streaming_ = true;
-        stream_frame_ = 0;
         stalled_ = false;
         packets_.clear();
         next_packet_ = 0;
@@ -381,11 +381,11 @@ void Kinect2Emulator::nextFrame() {
   tx_.clear();
   packets_.clear();
   next_packet_ = 0;
+  if (restart_lead_.exchange(false)) lead_left_ = config_.lead_frames;
+  const bool lead = lead_left_ > 0;
+  if (scene_mode_ && lead) --lead_left_;
   const std::vector<uint8_t>& raw =
-      !scene_mode_
-          ? rawFrame(seq_)
-          : raw_[stream_frame_ < config_.lead_frames ? 0
-                                                     : 1 + (stream_frame_ - config_.lead_frames) % (raw_.size() - 1)];
+      !scene_mode_ ? rawFrame(seq_) : raw_[lead ? 0 : 1 + scene_frame_++ % (raw_.size() - 1)];
   const int miss = pending_miss_.take() ? 5 : -1;
   const int bad_footer = pending_footer_.take() ? 6 : -1;
   const bool drop = pending_drop_.take();
@@ -420,7 +420,6 @@ void Kinect2Emulator::nextFrame() {
     }
   }
   ++seq_;
-  ++stream_frame_;
   ++stats_.frames_sent;
   next_frame_ns_ = nowNs() + config_.frame_interval_ns;
 }

@@ -37,9 +37,9 @@ struct Kinect2EmulatorConfig {
   uint32_t packet_bytes = 0x8400;  //!< payload of a full isochronous packet
   int64_t frame_interval_ns = 33'000'000;
   //! Not empty: the cached frames are these scenes, each rendered by the forward model, instead of the test
-  //! scene and its blanked variants (cache_frames is then unused). The first scene is the empty room: after
-  //! each stream start it is sent for `lead_frames` frames (time for the firmware to learn its background),
-  //! then the others in turn. Needs two scenes at least.
+  //! scene and its blanked variants (cache_frames is then unused). The first scene is the empty room: it is
+  //! sent for the first `lead_frames` frames (time for the firmware to learn its background) after the
+  //! construction and after each restartLead(), the others in turn otherwise. Needs two scenes at least.
   std::vector<kinect2_test::Scene> scenes;
   uint32_t lead_frames = 0;
 };
@@ -101,6 +101,8 @@ class Kinect2Emulator : public UsbfsEmulator {
   //! Every SET_SEL stalls (received and recorded, then refused), as some sensors do; until resetFaults().
   void refuseSel(bool on) { refuse_sel_.store(on); }
   void resetFaults();
+  //! The config's scenes: the empty room again for its lead_frames frames (a new run learns its background).
+  void restartLead() { restart_lead_.store(true); }
   //! The link requests answered (or refused by refuseSel) in the order received since the last reset.
   std::vector<LinkRequest> linkLog() const;
 
@@ -151,8 +153,10 @@ class Kinect2Emulator : public UsbfsEmulator {
   std::vector<Packet> packets_;
   std::size_t next_packet_ = 0;
   uint32_t seq_ = 0;
-  uint32_t stream_frame_ = 0;  //!< frames sent since the last stream start
-  bool scene_mode_ = false;    //!< the config's scenes: a lead of the empty room, then the others
+  uint32_t lead_left_ = 0;    //!< frames of the empty room still to send before the others
+  uint32_t scene_frame_ = 0;  //!< frames of the other scenes sent
+  std::atomic<bool> restart_lead_{false};
+  bool scene_mode_ = false;  //!< the config's scenes: a lead of the empty room, then the others
   int64_t next_frame_ns_ = 0;
   Kinect2EmulatorStats stats_{};
   PendingFault pending_cmd_timeouts_, pending_drop_, pending_short_, pending_miss_, pending_footer_,
