@@ -69,6 +69,7 @@ Counters kinect2Counters(const kinect2::CameraCounters& c, const char* state, co
       .u(J, "command_attempts", nullptr, c.command_attempts)
       .u(J | R | T | S, "link_timeouts", "link timeouts %llu", c.link_timeouts)
       .u(J, "link_attempts", nullptr, c.link_attempts)
+      .u(J | R, "link_refused", nullptr, c.link_refused)
       .u(J | R | T | S, "stalls", "stalls %llu", c.stalls)
       .u(J | R | T | S, "disconnects", "disconnects %llu", c.disconnects)
       .u(J | R | T | S, "reconnects", "reconnects %llu", c.reconnects)
@@ -80,7 +81,8 @@ Counters kinect2Counters(const kinect2::CameraCounters& c, const char* state, co
       .u(J, "cancel_timeouts", nullptr, c.cancel_timeouts)
       .u(J, "resubmit_failures", nullptr, c.resubmit_failures)
       .u(J | R, "ring_full", nullptr, c.ring_full)
-      .u(J | R, "decode_skipped", nullptr, c.decode_skipped);
+      .u(J | R, "decode_skipped", nullptr, c.decode_skipped)
+      .u(J | R, "decode_cpu_us", nullptr, c.decode_cpu_ns / 1000);
   return t;
 }
 
