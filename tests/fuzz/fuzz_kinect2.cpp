@@ -134,15 +134,9 @@ FUZZ_ENTRY(fuzzKinect2) {
         build(seq, y % 10, -1, 0);
         send(a, packet, -1, x % 10, size_t{y} + 1, t);
         break;
-      case 5:
-        feed(a, nullptr, 0, t);
-        break;
-      case 6:
-        feed(a, kFiller, size_t{x} * 4, t);
-        break;
-      case 7:
-        a.restart();
-        break;
+      case 5: feed(a, nullptr, 0, t); break;
+      case 6: feed(a, kFiller, size_t{x} * 4, t); break;
+      case 7: a.restart(); break;
     }
   }
   const AssemblerCounters& c = a.counters();

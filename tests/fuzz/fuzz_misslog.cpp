@@ -11,9 +11,10 @@
 FUZZ_ENTRY(fuzzMissLog) {
   if (size > (1u << 18)) return 0;
   const fw::log::LogScan s = fw::log::scanLog(std::span<const uint8_t>(data, size));
-  const uint64_t accounted = (s.header_ok ? fw::log::kHeaderSize : 0) +
-                             (s.records.size() + s.impossible_records + s.events.size()) * uint64_t{fw::log::kRecordSize} +
-                             s.skipped_bytes + s.trailing_bytes;
+  const uint64_t accounted =
+      (s.header_ok ? fw::log::kHeaderSize : 0) +
+      (s.records.size() + s.impossible_records + s.events.size()) * uint64_t{fw::log::kRecordSize} + s.skipped_bytes +
+      s.trailing_bytes;
   // Bytes before the first record of a headerless file are skipped too: everything adds up exactly.
   FUZZ_CHECK(accounted == size);
   for (const fw::log::MissRecord& r : s.records) {

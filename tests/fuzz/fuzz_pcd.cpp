@@ -17,8 +17,8 @@ FUZZ_ENTRY(fuzzPcd) {
   fw::ErrorText err;
   if (fw::io::decodePcd(data, size, "fuzz.pcd", {}, &cloud, &err) != fw::Status::Ok) return 0;
   FUZZ_CHECK(uint64_t{cloud.width} * cloud.height == cloud.points.size());
-  for (fw::io::PcdEncoding enc : {fw::io::PcdEncoding::Ascii, fw::io::PcdEncoding::Binary,
-                                  fw::io::PcdEncoding::BinaryCompressed}) {
+  for (fw::io::PcdEncoding enc :
+       {fw::io::PcdEncoding::Ascii, fw::io::PcdEncoding::Binary, fw::io::PcdEncoding::BinaryCompressed}) {
     std::vector<uint8_t> bytes;
     FUZZ_CHECK(fw::io::encodePcd(cloud, enc, &bytes, &err) == fw::Status::Ok);
     fw::io::PointCloud back;

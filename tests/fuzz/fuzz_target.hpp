@@ -24,7 +24,7 @@ inline void fuzzPropertyFailed(const char* file, int line, const char* what) {
 }
 #endif
 
-#define FUZZ_CHECK(cond)                                                        \
-  do {                                                                          \
-    if (!(cond)) fuzzPropertyFailed(__FILE__, __LINE__, #cond);                 \
+#define FUZZ_CHECK(cond)                                        \
+  do {                                                          \
+    if (!(cond)) fuzzPropertyFailed(__FILE__, __LINE__, #cond); \
   } while (0)

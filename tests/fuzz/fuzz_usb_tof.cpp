@@ -104,7 +104,8 @@ FUZZ_ENTRY(fuzzUsbTof) {
     hd.payload_length = payloadBytes(hd.planes, hd.width, hd.height);
     std::vector<uint8_t> payload(hd.payload_length);
     for (size_t i = 0; i < payload.size(); ++i) payload[i] = pos < size ? data[pos++] : static_cast<uint8_t>(i);
-    hd.payload_crc = static_cast<uint32_t>(crc32(crc32(0L, Z_NULL, 0), payload.data(), static_cast<uInt>(payload.size())));
+    hd.payload_crc =
+        static_cast<uint32_t>(crc32(crc32(0L, Z_NULL, 0), payload.data(), static_cast<uInt>(payload.size())));
     uint8_t hb[kHeaderSize];
     encodeHeader(hd, hb);
     ++built;

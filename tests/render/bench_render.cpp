@@ -94,9 +94,13 @@ void BM_Y4mFrame(benchmark::State& state, render::Chroma chroma) {
 
 }  // namespace
 
-BENCHMARK_CAPTURE(BM_Frame, colour_mask, render::AnaglyphMode::ColourMask, false)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Frame, colour_mask, render::AnaglyphMode::ColourMask, false)
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Frame, dubois, render::AnaglyphMode::Dubois, false)->UseRealTime()->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_Frame, colour_mask_readback, render::AnaglyphMode::ColourMask, true)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Frame, colour_mask_readback, render::AnaglyphMode::ColourMask, true)
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Y4mFrame, c420, render::Chroma::C420)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Y4mFrame, c444, render::Chroma::C444)->Unit(benchmark::kMillisecond);
 

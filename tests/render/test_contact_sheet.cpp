@@ -215,7 +215,8 @@ TEST(ContactSheet, LetterboxKeepsTheAspectRatio) {
 }
 
 // Reference: exact area average in double precision, with the class's fitted size.
-std::vector<double> referenceAverage(const std::vector<uint8_t>& src, uint32_t sw, uint32_t sh, uint32_t dw, uint32_t dh) {
+std::vector<double> referenceAverage(const std::vector<uint8_t>& src, uint32_t sw, uint32_t sh, uint32_t dw,
+                                     uint32_t dh) {
   std::vector<double> out(size_t{dw} * dh * 3, 0.0);
   const double fx = double(sw) / dw, fy = double(sh) / dh;
   for (uint32_t y = 0; y < dh; ++y) {
@@ -269,8 +270,8 @@ TEST(ContactSheet, DownscaleIsAnAreaAverage) {
   ASSERT_EQ(s2.add(three, 3, 1, 0, 0), fw::Status::Ok);
   cell(c2, 0, &x0, &y0);
   // 3 x 1 into 2 x 4: 2 x round(1 * 2 / 3) = 2 x 1, centred at row (4 - 1) / 2 = 1.
-  EXPECT_EQ(at(s2.canvas(), x0 + 0, y0 + 1).r, (2 * 0 + 90 + 1) / 3);        // 30
-  EXPECT_EQ(at(s2.canvas(), x0 + 1, y0 + 1).r, (90 + 2 * 255 + 1) / 3);      // 200
+  EXPECT_EQ(at(s2.canvas(), x0 + 0, y0 + 1).r, (2 * 0 + 90 + 1) / 3);    // 30
+  EXPECT_EQ(at(s2.canvas(), x0 + 1, y0 + 1).r, (90 + 2 * 255 + 1) / 3);  // 200
   EXPECT_EQ(at(s2.canvas(), x0 + 0, y0 + 0), rgbOf(c2.letterbox));
 
   // A two-way gradient at the snapshot size (800 x 480 -> 266 x 160, a non-integer 3.0075:1 / 3:1) against
@@ -304,7 +305,8 @@ TEST(ContactSheet, DownscaleIsAnAreaAverage) {
   // The red ramp runs from 0 to 255 across the thumbnail, monotonically.
   EXPECT_LE(at(s3.canvas(), x0, y0 + 80).r, 2);
   EXPECT_GE(at(s3.canvas(), x0 + 265, y0 + 80).r, 253);
-  for (uint32_t x = 1; x < 266; ++x) EXPECT_GE(at(s3.canvas(), x0 + x, y0 + 10).r, at(s3.canvas(), x0 + x - 1, y0 + 10).r);
+  for (uint32_t x = 1; x < 266; ++x)
+    EXPECT_GE(at(s3.canvas(), x0 + x, y0 + 10).r, at(s3.canvas(), x0 + x - 1, y0 + 10).r);
 }
 
 // The label's expected pixels: text drawn at (x0 + px, band + px), advance 6 * px.
@@ -346,10 +348,10 @@ TEST(ContactSheet, LabelsShowFrameAndTime) {
   ContactSheet s;
   ASSERT_EQ(s.init(c), fw::Status::Ok);
   const auto f = solid(800, 480, {0, 0, 255});
-  ASSERT_EQ(s.add(f.data(), 800, 480, 0, 3'000'000'000), fw::Status::Ok);              // t0 = 3.0 s
+  ASSERT_EQ(s.add(f.data(), 800, 480, 0, 3'000'000'000), fw::Status::Ok);  // t0 = 3.0 s
   ASSERT_EQ(s.add(f.data(), 800, 480, 240, 3'000'000'000 + 10'800'000'000), fw::Status::Ok);
   ASSERT_EQ(s.add(f.data(), 800, 480, 1234567, 3'000'000'000 + 99'949'999'999), fw::Status::Ok);  // rounds down
-  ASSERT_EQ(s.add(f.data(), 800, 480, 7, 3'000'000'000 - 1'250'000'000), fw::Status::Ok);        // before t0
+  ASSERT_EQ(s.add(f.data(), 800, 480, 7, 3'000'000'000 - 1'250'000'000), fw::Status::Ok);         // before t0
   expectLabel(s, c, 0, "#0 0.0s");
   expectLabel(s, c, 1, "#240 10.8s");
   expectLabel(s, c, 2, "#1234567 99.9s");
@@ -476,7 +478,8 @@ TEST(ContactSheet, AddMakesNoAllocation) {
 
   ContactSheet s;
   ASSERT_EQ(s.init(ContactSheetConfig{}), fw::Status::Ok);
-  std::vector<uint8_t> frames[3] = {solid(800, 480, {255, 0, 0}), solid(800, 480, {0, 255, 0}), solid(640, 640, {0, 0, 255})};
+  std::vector<uint8_t> frames[3] = {solid(800, 480, {255, 0, 0}), solid(800, 480, {0, 255, 0}),
+                                    solid(640, 640, {0, 0, 255})};
   alloc_counter::arm();
   // 200 calls: fills the grid, re-packs five times (strides 2 .. 32), labels with growing frame numbers and times.
   for (uint64_t k = 0; k < 200; ++k) {

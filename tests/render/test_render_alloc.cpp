@@ -27,11 +27,11 @@ TEST(RenderAlloc, CountersSeeOursAndTheLibrariesApart) {
   // Each allocation is pinned inside the counted window by an empty asm that takes its result: the compiler
   // may otherwise elide a malloc/free pair, or move a call it knows touches no other memory (clang does so
   // with strdup) past the store that disarms the counter.
-  void* a = std::malloc(32);         // ours (this executable) and all
+  void* a = std::malloc(32);  // ours (this executable) and all
   asm volatile("" : : "g"(a) : "memory");
-  char* b = strdup("inside libc");   // libc's own malloc: all only
+  char* b = strdup("inside libc");  // libc's own malloc: all only
   asm volatile("" : : "g"(b) : "memory");
-  int* c = new int(5);               // ours
+  int* c = new int(5);  // ours
   asm volatile("" : : "g"(c) : "memory");
   alloc_counter::disarm();
   std::free(a);
@@ -128,14 +128,16 @@ TEST(RenderAlloc, FramePathMakesNoHeapAllocationInOurCode) {
   }
   ASSERT_EQ(failures, 0u) << err.text;
   EXPECT_EQ(ours, 0u) << "the renderer, readback and video writer allocated in the frame path; first caller "
-                       << "at offset 0x" << std::hex
-                       << (static_cast<const char*>(first_caller) - static_cast<const char*>(alloc_counter::executableStart()))
-                       << " (addr2line -f -C -e test_render_alloc OFFSET)";
-  std::printf("measured: over %u frames at %ux%u (colour-mask and Dubois alternating, overlay on, readback, Y4M): "
-              "our code %llu allocations; the process in total (Mesa/llvmpipe inside GL calls) %llu allocations, "
-              "%.1f per frame, %llu bytes\n",
-              kFrames, kW, kH, static_cast<unsigned long long>(ours), static_cast<unsigned long long>(all), static_cast<double>(all) / kFrames,
-              static_cast<unsigned long long>(bytes));
+                      << "at offset 0x" << std::hex
+                      << (static_cast<const char*>(first_caller) -
+                          static_cast<const char*>(alloc_counter::executableStart()))
+                      << " (addr2line -f -C -e test_render_alloc OFFSET)";
+  std::printf(
+      "measured: over %u frames at %ux%u (colour-mask and Dubois alternating, overlay on, readback, Y4M): "
+      "our code %llu allocations; the process in total (Mesa/llvmpipe inside GL calls) %llu allocations, "
+      "%.1f per frame, %llu bytes\n",
+      kFrames, kW, kH, static_cast<unsigned long long>(ours), static_cast<unsigned long long>(all),
+      static_cast<double>(all) / kFrames, static_cast<unsigned long long>(bytes));
   const char* parts[4] = {"render colour-mask", "render Dubois", "readback", "Y4M"};
   for (int k = 0; k < 4; ++k) {
     const double frames_in_part = k < 2 ? kFrames / 2.0 : static_cast<double>(kFrames);

@@ -136,9 +136,19 @@ bool litCentroid(const std::vector<uint8_t>& rgb, float* cx, float* cy, int* cou
 }
 
 TEST_F(RenderGeometry, KnownPointsLandOnThePredictedPixelsForSeveralEyePositions) {
-  const hal::Vec3 eyes[] = {{0, 0, -0.6f}, {0.15f, 0.08f, -0.5f}, {-0.18f, -0.04f, -0.8f}, {0.05f, 0.2f, -0.4f}};
-  const hal::Vec3 points[] = {{0, 0, 0.3f}, {0.1f, -0.1f, 0.6f}, {-0.12f, 0.05f, 0.2f}, {0.05f, -0.2f, 0.5f},
-                              {-0.05f, 0.08f, -0.1f}};
+  const hal::Vec3 eyes[] = {
+      {0,      0,      -0.6f},
+      {0.15f,  0.08f,  -0.5f},
+      {-0.18f, -0.04f, -0.8f},
+      {0.05f,  0.2f,   -0.4f}
+  };
+  const hal::Vec3 points[] = {
+      {0,      0,     0.3f },
+      {0.1f,   -0.1f, 0.6f },
+      {-0.12f, 0.05f, 0.2f },
+      {0.05f,  -0.2f, 0.5f },
+      {-0.05f, 0.08f, -0.1f}
+  };
   auto scene = std::make_unique<rt::SceneSnapshot>();
   scene->point_count = 1;
   int checked = 0;
@@ -204,7 +214,8 @@ TEST_F(RenderAnaglyphGl, LeftAndRightViewsSitInSeparateChannels) {
   for (std::size_t i = 0; i < ana.size(); i += 3) {
     views_differ += std::abs(int(left[i]) - int(right[i])) > 8;
     red_mismatch += std::abs(int(ana[i]) - int(left[i])) > 1;
-    cyan_mismatch += std::abs(int(ana[i + 1]) - int(right[i + 1])) > 1 || std::abs(int(ana[i + 2]) - int(right[i + 2])) > 1;
+    cyan_mismatch +=
+        std::abs(int(ana[i + 1]) - int(right[i + 1])) > 1 || std::abs(int(ana[i + 2]) - int(right[i + 2])) > 1;
   }
   EXPECT_GT(views_differ, uint64_t{kW} * kH / 50) << "the two eyes must see different images";
   EXPECT_EQ(red_mismatch, 0u) << "red must be the left view's red";
@@ -293,9 +304,9 @@ struct GoldenCase {
   bool overlay;
 };
 constexpr GoldenCase kGoldens[] = {
-    {"standin_f000_mask_overlay", 0, render::AnaglyphMode::ColourMask, true},
-    {"standin_f250_mask", 250, render::AnaglyphMode::ColourMask, false},
-    {"standin_f330_dubois", 330, render::AnaglyphMode::Dubois, false},
+    {"standin_f000_mask_overlay", 0,   render::AnaglyphMode::ColourMask, true },
+    {"standin_f250_mask",         250, render::AnaglyphMode::ColourMask, false},
+    {"standin_f330_dubois",       330, render::AnaglyphMode::Dubois,     false},
 };
 
 bool withinTolerance(const rtest::Diff& d) {

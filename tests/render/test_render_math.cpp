@@ -33,9 +33,20 @@ bool matrixPixel(const render::Mat4& m, hal::Vec3 p, int w, int h, float* px, fl
 
 TEST(RenderProjection, MatrixAgreesWithRayPlaneGeometryForManyEyes) {
   const ScreenCorners s = render::centredPanel(render::kDefaultPanelWidthM, render::kDefaultPanelHeightM);
-  const hal::Vec3 eyes[] = {{0, 0, -0.6f}, {0.15f, 0.1f, -0.5f}, {-0.2f, -0.05f, -0.9f}, {0.3f, 0.25f, -0.35f}};
-  const hal::Vec3 pts[] = {{0, 0, 0.4f},       {0.1f, -0.28f, 0.5f}, {-0.25f, 0.1f, 0.8f},
-                           {0.05f, 0.05f, -0.1f}, {0.24f, 0.144f, 0}, {-0.3f, -0.2f, 1.5f}};
+  const hal::Vec3 eyes[] = {
+      {0,     0,      -0.6f },
+      {0.15f, 0.1f,   -0.5f },
+      {-0.2f, -0.05f, -0.9f },
+      {0.3f,  0.25f,  -0.35f}
+  };
+  const hal::Vec3 pts[] = {
+      {0,      0,      0.4f },
+      {0.1f,   -0.28f, 0.5f },
+      {-0.25f, 0.1f,   0.8f },
+      {0.05f,  0.05f,  -0.1f},
+      {0.24f,  0.144f, 0    },
+      {-0.3f,  -0.2f,  1.5f }
+  };
   for (const hal::Vec3& e : eyes) {
     render::Mat4 m;
     ASSERT_EQ(render::viewProjection(s, e, {}, &m), fw::Status::Ok);
@@ -43,7 +54,8 @@ TEST(RenderProjection, MatrixAgreesWithRayPlaneGeometryForManyEyes) {
       float ex = 0, ey = 0, mx = 0, my = 0, z = 0;
       ASSERT_TRUE(render::predictPixel(s, e, p, 800, 480, &ex, &ey));
       ASSERT_TRUE(matrixPixel(m, p, 800, 480, &mx, &my, &z));
-      EXPECT_NEAR(mx, ex, 0.02f) << "eye " << e.x << "," << e.y << "," << e.z << " point " << p.x << "," << p.y << "," << p.z;
+      EXPECT_NEAR(mx, ex, 0.02f) << "eye " << e.x << "," << e.y << "," << e.z << " point " << p.x << "," << p.y << ","
+                                 << p.z;
       EXPECT_NEAR(my, ey, 0.02f);
       EXPECT_GT(z, -1.0f);
       EXPECT_LT(z, 1.0f);
@@ -82,7 +94,10 @@ TEST(RenderProjection, CalibratedRotatedOffsetPanel) {
   const hal::Vec3 eye{-0.1f, 0.12f, -0.7f};
   render::Mat4 m;
   ASSERT_EQ(render::viewProjection(s, eye, {}, &m), fw::Status::Ok);
-  for (const hal::Vec3 p : {hal::Vec3{0.1f, -0.2f, 0.5f}, hal::Vec3{-0.2f, 0.1f, 0.3f}}) {
+  for (const hal::Vec3 p : {
+           hal::Vec3{0.1f,  -0.2f, 0.5f},
+           hal::Vec3{-0.2f, 0.1f,  0.3f}
+  }) {
     float ex = 0, ey = 0, mx = 0, my = 0, z = 0;
     ASSERT_TRUE(render::predictPixel(s, eye, p, 640, 384, &ex, &ey));
     ASSERT_TRUE(matrixPixel(m, p, 640, 384, &mx, &my, &z));
@@ -107,8 +122,8 @@ TEST(RenderProjection, MotionParallaxMovesDeepPointsWithTheViewer) {
 TEST(RenderProjection, RejectsBadInput) {
   const ScreenCorners s = render::centredPanel(0.48f, 0.288f);
   render::Mat4 m;
-  EXPECT_EQ(render::viewProjection(s, {0, 0, 0.3f}, {}, &m), fw::Status::InvalidArg);     // behind the panel
-  EXPECT_EQ(render::viewProjection(s, {0, 0, 0.0f}, {}, &m), fw::Status::InvalidArg);     // in its plane
+  EXPECT_EQ(render::viewProjection(s, {0, 0, 0.3f}, {}, &m), fw::Status::InvalidArg);             // behind the panel
+  EXPECT_EQ(render::viewProjection(s, {0, 0, 0.0f}, {}, &m), fw::Status::InvalidArg);             // in its plane
   EXPECT_EQ(render::viewProjection(s, {0, 0, -0.6f}, {0.5f, 0.1f}, &m), fw::Status::InvalidArg);  // far < near
   ScreenCorners bad = s;
   bad.pc = bad.pa;
@@ -178,7 +193,8 @@ TEST(RenderY4m, FixedPointConversionIsWithinOneLevelOfBt601) {
         uint8_t y = 0, cb = 0, cr = 0;
         render::rgbToYcbcr(static_cast<uint8_t>(r), static_cast<uint8_t>(g), static_cast<uint8_t>(b), &y, &cb, &cr);
         const double ey = (0.299 * r + 0.587 * g + 0.114 * b) / 255.0;
-        const double want[3] = {16 + 219 * ey, 128 + 224 * (b / 255.0 - ey) / 1.772, 128 + 224 * (r / 255.0 - ey) / 1.402};
+        const double want[3] = {16 + 219 * ey, 128 + 224 * (b / 255.0 - ey) / 1.772,
+                                128 + 224 * (r / 255.0 - ey) / 1.402};
         const uint8_t got[3] = {y, cb, cr};
         for (int k = 0; k < 3; ++k) worst = std::max(worst, static_cast<int>(std::lround(std::fabs(got[k] - want[k]))));
       }
@@ -299,8 +315,8 @@ TEST(RenderStandIn, ScriptIsDeterministicAndTheHandTopplesTheWall) {
     }
   }
   EXPECT_EQ(sa->die_count, 24u);
-  EXPECT_EQ(fallen_at_start, 0u);        // the wall stands until the hand arrives
-  EXPECT_GE(max_fallen, 12u);            // and the hand knocks at least half of it over
+  EXPECT_EQ(fallen_at_start, 0u);  // the wall stands until the hand arrives
+  EXPECT_GE(max_fallen, 12u);      // and the hand knocks at least half of it over
   EXPECT_GT(hand_frames, 400u);
   EXPECT_LT(hand_frames, 460u);
 }

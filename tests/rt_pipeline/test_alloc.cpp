@@ -87,7 +87,8 @@ TEST(NoAlloc, DetectionFramePathMakesNoHeapAllocation) {
   EXPECT_GT(sweep, 0u);
   EXPECT_GT(rotate, 0u);
   EXPECT_GT(outliers_run, 0u);
-  std::printf("measured %u frames (every %u), %u with a hand, largest cloud %u points\n", measured, kStride, hands, max_cloud);
+  std::printf("measured %u frames (every %u), %u with a hand, largest cloud %u points\n", measured, kStride, hands,
+              max_cloud);
   EXPECT_EQ(alloc_counter::count(), 0u) << "heap allocations on the frame path";
 }
 

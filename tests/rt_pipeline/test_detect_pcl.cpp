@@ -51,12 +51,12 @@ std::vector<Vec3> makeTableScene(uint32_t w, uint32_t h, uint64_t seed) {
   for (uint32_t v = 0; v < h; ++v) {
     for (uint32_t u = 0; u < w; ++u) {
       const double un = double(u) / w, vn = double(v) / h;
-      if (rng.uniform() < 0.18) continue;  // stereo holes: no depth there (PCL's NaN points)
-      double z = 0.9 + 0.5 * vn;           // the table, tilted away from the camera
+      if (rng.uniform() < 0.18) continue;                             // stereo holes: no depth there (PCL's NaN points)
+      double z = 0.9 + 0.5 * vn;                                      // the table, tilted away from the camera
       const double mu = (un - 0.42) / 0.08, mv = (vn - 0.45) / 0.12;  // the mug: a cylinder's front
       if (mu * mu < 1 && std::fabs(mv) < 1) z -= 0.06 * std::sqrt(1 - mu * mu) + 0.05;
       if (un > 0.62 && un < 0.8 && vn > 0.3 && vn < 0.55) z -= 0.08;  // a box
-      z += 0.0015 * z * z * rng.gauss();                               // depth noise ~ z^2
+      z += 0.0015 * z * z * rng.gauss();                              // depth noise ~ z^2
       if (rng.uniform() < 0.004) z = 0.5 + 1.5 * rng.uniform();       // an outlier speck
       const float zf = float(z);
       pts.push_back({(float(u) - cx) * zf / fx, (float(v) - cy) * zf / fy, zf});

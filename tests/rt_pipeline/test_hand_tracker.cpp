@@ -18,7 +18,11 @@ constexpr int64_t kPeriod = 45'000'000;
 rt::HandBox box(rt::Point c) {
   rt::HandBox b;
   b.centre = c;
-  b.axes = {rt::Point{0, 0, 1}, rt::Point{1, 0, 0}, rt::Point{0, 1, 0}};  // right-handed: z x x = y
+  b.axes = {
+      rt::Point{0, 0, 1},
+      rt::Point{1, 0, 0},
+      rt::Point{0, 1, 0}
+  };  // right-handed: z x x = y
   b.extents = {0.18f, 0.09f, 0.03f};
   b.eigenvalues = {0.0009f, 0.000225f, 0.000025f};
   b.points = 400;
@@ -155,7 +159,11 @@ TEST(HandTracker, TheAxesKeepTheirSignsFromFrameToFrame) {
   ASSERT_GT(r.box.axes[0].z, 0.99f);
   // PCA hands the next frame's axes with arbitrary signs: the long and middle axes flipped.
   rt::HandBox flipped = box({0, 0, 0.5f});
-  flipped.axes = {rt::Point{0, 0, -1}, rt::Point{-1, 0, 0}, rt::Point{0, 1, 0}};
+  flipped.axes = {
+      rt::Point{0,  0, -1},
+      rt::Point{-1, 0, 0 },
+      rt::Point{0,  1, 0 }
+  };
   r = k.step(true, flipped);
   EXPECT_GT(r.raw.axes[0].z, 0.99f);
   EXPECT_GT(r.raw.axes[1].x, 0.99f);
@@ -168,7 +176,11 @@ TEST(HandTracker, TheAxesKeepTheirSignsFromFrameToFrame) {
 TEST(HandTracker, AFreshTrackPointsItsLongAxisIntoTheDisplayAndItsMiddleAxisToTheRight) {
   Tracker k;
   rt::HandBox b = box({0, 0, 0.5f});
-  b.axes = {rt::Point{0, 0, -1}, rt::Point{-1, 0, 0}, rt::Point{0, 1, 0}};
+  b.axes = {
+      rt::Point{0,  0, -1},
+      rt::Point{-1, 0, 0 },
+      rt::Point{0,  1, 0 }
+  };
   const rt::FrameResult r = k.step(true, b);
   EXPECT_EQ(r.state, rt::TrackState::Acquired);
   EXPECT_GT(r.raw.axes[0].z, 0.99f);

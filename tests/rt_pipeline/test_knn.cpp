@@ -132,8 +132,19 @@ TEST(VoxelKnn, HandlesDuplicatesAndTinyClouds) {
   std::vector<Point> p(50, Point{0.1f, 0.2f, 0.3f});
   for (int i = 0; i < 10; ++i) p.push_back({0.1f + 0.01f * float(i), 0.2f, 0.3f});
   expectExact(p, 30);
-  expectExact({{0, 0, 1}, {0, 0, 2}}, 30);  // k capped at n - 1
-  expectExact({{0, 0, 1}, {0, 0, 2}, {5, 5, 5}}, 2);
+  expectExact(
+      {
+          {0, 0, 1},
+          {0, 0, 2}
+  },
+      30);  // k capped at n - 1
+  expectExact(
+      {
+          {0, 0, 1},
+          {0, 0, 2},
+          {5, 5, 5}
+  },
+      2);
 }
 TEST(VoxelKnn, FarApartClustersNeedWideRings) {
   // Two tight blobs 2 m apart: queries in the small blob must reach across the empty grid.

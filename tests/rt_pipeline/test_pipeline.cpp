@@ -29,8 +29,8 @@ bool exists(const std::string& p) {
   return f != nullptr;
 }
 
-#define REQUIRE_DATA(path)                                                                 \
-  if (!exists(path)) {                                                                     \
+#define REQUIRE_DATA(path)                                                               \
+  if (!exists(path)) {                                                                   \
     GTEST_SKIP() << "shared data missing: " << (path) << " (tests read ../shared/data)"; \
   }
 
@@ -95,10 +95,13 @@ TEST(HandBox, RecoversOrientationAndSizeOfRotatedBoxes) {
   for (int trial = 0; trial < 20; ++trial) {
     // A random rotation from three Euler angles.
     const double a = ang(rng), b = ang(rng), c = ang(rng);
-    const double ca = std::cos(a), sa = std::sin(a), cb = std::cos(b), sb = std::sin(b), cc = std::cos(c), sc = std::sin(c);
-    const double R[3][3] = {{ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc},
-                            {sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc},
-                            {-sb, cb * sc, cb * cc}};
+    const double ca = std::cos(a), sa = std::sin(a), cb = std::cos(b), sb = std::sin(b), cc = std::cos(c),
+                 sc = std::sin(c);
+    const double R[3][3] = {
+        {ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc},
+        {sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc},
+        {-sb,     cb * sc,                cb * cc               }
+    };
     std::vector<rt::Point> pts;
     const int n[3] = {60, 24, 8};
     const hal::Vec3 centre{0.05f, -0.02f, 0.4f};
@@ -130,7 +133,10 @@ TEST(HandBox, RecoversOrientationAndSizeOfRotatedBoxes) {
 }
 
 TEST(HandBox, TooFewPointsIsNoHand) {
-  std::vector<rt::Point> two{{0, 0, 1}, {0.1f, 0, 1}};
+  std::vector<rt::Point> two{
+      {0,    0, 1},
+      {0.1f, 0, 1}
+  };
   rt::HandBox box;
   EXPECT_FALSE(rt::fitHandBox(two, nullptr, 0, box));
   drv::ManualClock clock;
@@ -211,9 +217,10 @@ TEST(SimSequence, BoxFollowsTheTrueHandOnOneScriptLoop) {
   ASSERT_GT(s.present, 300u);
   ASSERT_GT(s.absent, 100u);
   const double frac = double(s.within) / s.present;
-  std::printf("[ sim seq  ] %u hand frames, %.1f%% within 1.5 cm and 15 deg; %u hand-free frames, %u raw false, "
-              "%u tracked (coasting)\n",
-              s.present, 100.0 * frac, s.absent, s.raw_false, s.tracked_false);
+  std::printf(
+      "[ sim seq  ] %u hand frames, %.1f%% within 1.5 cm and 15 deg; %u hand-free frames, %u raw false, "
+      "%u tracked (coasting)\n",
+      s.present, 100.0 * frac, s.absent, s.raw_false, s.tracked_false);
   EXPECT_GE(frac, 0.95);
   EXPECT_EQ(s.raw_false, 0u);      // "no hand" on every frame without one
   EXPECT_LE(s.max_coast_run, 2u);  // the track coasts at most lost_after_frames - 1 frames after it leaves
@@ -358,7 +365,7 @@ TEST(Sr305, NearestRuleChoosesTheHandOnEveryFrameAtStrides2And3) {
       ASSERT_TRUE(r.detected) << at;
       EXPECT_GT(r.raw.centre.z, 0.36f) << at;
       EXPECT_LT(r.raw.centre.z, 0.65f) << at;
-      EXPECT_GE(r.raw.extents[0], 0.2f) << at;  // a hand and forearm, not a speck (3 cm) ...
+      EXPECT_GE(r.raw.extents[0], 0.2f) << at;   // a hand and forearm, not a speck (3 cm) ...
       EXPECT_LT(r.raw.extents[1], 0.25f) << at;  // ... nor a torso
       for (uint32_t i = 0; i < std::min(r.rejected_count, rt::kMaxRejected); ++i) {
         if (r.rejected[i].why == rt::RejectReason::TooSmall) {

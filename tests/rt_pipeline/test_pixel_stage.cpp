@@ -65,10 +65,10 @@ TEST(PixelStage, InvalidPixelsAndTheRangeGateAreCountedAndDropped) {
   Planes f(8, 4, 1.0f);
   f.at(0, 0) = NAN;
   f.at(1, 0) = INFINITY;
-  f.at(2, 0) = 0.0f;      // a camera's "no depth"
-  f.at(3, 0) = 0.05f;     // at min_range_m: outside (the gate is z > min)
-  f.at(4, 0) = 3.0f;      // at max_range_m: inside (z <= max)
-  f.at(5, 0) = 3.01f;     // beyond
+  f.at(2, 0) = 0.0f;   // a camera's "no depth"
+  f.at(3, 0) = 0.05f;  // at min_range_m: outside (the gate is z > min)
+  f.at(4, 0) = 3.0f;   // at max_range_m: inside (z <= max)
+  f.at(5, 0) = 3.01f;  // beyond
   rt::StageCounts c;
   ASSERT_EQ(s.px.run(f.view(), noBackground(), s.bg, c), fw::Status::Ok);
   EXPECT_EQ(c.input_pixels, 32u);
@@ -88,7 +88,7 @@ TEST(PixelStage, WeakPixelsFallBelowTheAmplitudeThresholdOnlyWhenThereIsAnAmplit
   Stage s;
   Planes f(8, 4, 1.0f);
   for (uint32_t i = 0; i < 10; ++i) f.amp[i] = 199;  // just below the default 200
-  f.amp[10] = 200;                                    // at it: kept
+  f.amp[10] = 200;                                   // at it: kept
   rt::StageCounts c;
   ASSERT_EQ(s.px.run(f.view(), noBackground(), s.bg, c), fw::Status::Ok);
   EXPECT_EQ(c.valid, 32u);
@@ -114,9 +114,9 @@ TEST(PixelStage, TheBackgroundIsLearnedThenOnlyNearerPixelsAreForeground) {
   }
   EXPECT_TRUE(s.bg.ready());
   EXPECT_FLOAT_EQ(s.bg.depth(7 * 8 + 7), 1.8f);
-  f.at(7, 7) = 1.78f;  // nearer than its background, but within the margin
-  f.at(0, 0) = 1.96f;  // nearer than 2.0 by more than the margin
-  f.at(1, 0) = 1.975f; // by less
+  f.at(7, 7) = 1.78f;   // nearer than its background, but within the margin
+  f.at(0, 0) = 1.96f;   // nearer than 2.0 by more than the margin
+  f.at(1, 0) = 1.975f;  // by less
   ASSERT_EQ(s.px.run(f.view(), p, s.bg, c), fw::Status::Ok);
   EXPECT_EQ(c.valid, 64u);
   EXPECT_EQ(c.background, 1u);
@@ -191,7 +191,15 @@ TEST(PixelStage, AdaptiveTakesTheSmallestStrideWithinThePointBudget) {
   rt::StageCounts c;
   struct Case {
     uint32_t budget, stride, points;
-  } cases[] = {{3600, 1, 3600}, {3599, 2, 900}, {900, 2, 900}, {899, 3, 400}, {400, 3, 400}, {100, 6, 100}, {99, 7, 81}};
+  } cases[] = {
+      {3600, 1, 3600},
+      {3599, 2, 900 },
+      {900,  2, 900 },
+      {899,  3, 400 },
+      {400,  3, 400 },
+      {100,  6, 100 },
+      {99,   7, 81  }
+  };
   for (const Case& k : cases) {
     p.point_budget = k.budget;
     ASSERT_EQ(s.px.run(f.view(), p, s.bg, c), fw::Status::Ok) << k.budget;

@@ -260,8 +260,8 @@ TEST(WorkerPool, SimulatedRunWithPhysicsBitIdenticalForOneTwoAndThreeWorkers) {
     uint32_t differ = 0;
     for (size_t i = 0; i < r.results.size(); ++i) {
       const rt::FrameResult &a = r.results[i], &b = ref.results[i];
-      differ += std::memcmp(&a.counts, &b.counts, sizeof a.counts) != 0 || std::memcmp(&a.raw, &b.raw, sizeof a.raw) != 0 ||
-                std::memcmp(&a.box, &b.box, sizeof a.box) != 0 ||
+      differ += std::memcmp(&a.counts, &b.counts, sizeof a.counts) != 0 ||
+                std::memcmp(&a.raw, &b.raw, sizeof a.raw) != 0 || std::memcmp(&a.box, &b.box, sizeof a.box) != 0 ||
                 std::memcmp(&a.box_display, &b.box_display, sizeof a.box_display) != 0 || a.state != b.state;
     }
     EXPECT_EQ(differ, 0u) << workers << " workers: frames whose result differs from one thread's";
@@ -350,7 +350,6 @@ TEST(WorkerPool, AStalledWorkerIsAStageFaultNotAHang) {
   EXPECT_EQ(pool.heartbeat(1).busy_since_ns, 0);
   EXPECT_EQ(pool.run(&noop, nullptr, 100, 8, kGenerousNs), fw::Status::Ok);
 }
-
 
 // What a stalled worker reads after the call that timed out has returned: the pool's copy of the context,
 // not the caller's stack (which the next frame's stages reuse). The caller's context is overwritten after

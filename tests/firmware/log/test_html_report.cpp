@@ -165,7 +165,8 @@ TEST(HtmlReport, CountsBlameHoursFramesAndIdentity) {
   EXPECT_EQ(b.versions[0].name, "2.0.0");
   fw::log::KioskPage page;
   page.title = "KSN-0001";
-  page.dumps.push_back({"bb/blackbox-000.brec", b.worst[0].r.frame - 50, b.worst[0].r.frame + 22, b.worst[0].r.frame, "deadline miss"});
+  page.dumps.push_back(
+      {"bb/blackbox-000.brec", b.worst[0].r.frame - 50, b.worst[0].r.frame + 22, b.worst[0].r.frame, "deadline miss"});
   const std::string html = fw::log::renderKioskHtml(b, page);
   // Blame: the stage blamed for most misses is the first bar; here that is knn (41) before cluster (20).
   EXPECT_EQ(firstBlameBar(html), "knn");
@@ -173,7 +174,7 @@ TEST(HtmlReport, CountsBlameHoursFramesAndIdentity) {
   EXPECT_NE(html.find("after a watchdog reset"), std::string::npos);
   EXPECT_NE(html.find("camera lost"), std::string::npos);
   EXPECT_EQ(count(html, "class=\"dump\""), 1u);  // only the frame the dump holds links to it
-  EXPECT_EQ(count(html, "class=\"off\""), 13u);   // the hours without records (11..23) are drawn as gaps
+  EXPECT_EQ(count(html, "class=\"off\""), 13u);  // the hours without records (11..23) are drawn as gaps
   EXPECT_EQ(html.find("<script"), std::string::npos);
   EXPECT_EQ(html.find("http"), std::string::npos);  // nothing fetched
 }
@@ -305,8 +306,9 @@ TEST(HtmlReport, AMillionRecordsInBoundedMemory) {
   EXPECT_LT(m.peak_bytes, 4 << 20) << "bytes held at the peak";
   EXPECT_LT(m.peak_bytes, s.peak_bytes + (256 << 10)) << "ten times the records should not need more memory";
   EXPECT_LT(m.html_bytes, 400'000u);
-  std::printf("[ figures  ] 1,000,000 records: peak %lld bytes held, page %zu bytes; 100,000 records: peak %lld bytes\n",
-              static_cast<long long>(m.peak_bytes), m.html_bytes, static_cast<long long>(s.peak_bytes));
+  std::printf(
+      "[ figures  ] 1,000,000 records: peak %lld bytes held, page %zu bytes; 100,000 records: peak %lld bytes\n",
+      static_cast<long long>(m.peak_bytes), m.html_bytes, static_cast<long long>(s.peak_bytes));
 }
 
 }  // namespace

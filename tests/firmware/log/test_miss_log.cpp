@@ -243,7 +243,7 @@ TEST(MissLogWriter, WritesRotatesAndRepairsACrashTail) {
   wc.max_bytes = kHeaderSize + 10 * kRecordSize;  // ten records per file
   wc.keep_files = 2;
   wc.identity_records = false;  // (identity records take their room too: MissLogWriter.IdentityRecords)
-  wc.thermal_path = "";  // unknown on purpose
+  wc.thermal_path = "";         // unknown on purpose
   {
     fw::log::MissLogWriter w;
     ASSERT_EQ(w.open(wc, o.exec), fw::Status::Ok);
@@ -441,9 +441,9 @@ TEST(LogScanner, AnyChunkingGivesTheSameResult) {
   std::snprintf(e.serial.data(), e.serial.size(), "KSN-7");
   uint8_t b[kRecordSize];
   fw::log::encodeEvent(e, b);
-  f.insert(f.begin() + kHeaderSize, b, b + kRecordSize);  // a start record first
+  f.insert(f.begin() + kHeaderSize, b, b + kRecordSize);                               // a start record first
   for (size_t i = 0; i < 300; ++i) f[kHeaderSize + 5 * kRecordSize + 17 + i] ^= 0x5a;  // corrupt ~3 records
-  f.resize(f.size() - 70);                                                               // cut the last one
+  f.resize(f.size() - 70);                                                             // cut the last one
   const auto whole = fw::log::scanLog(f);
   ASSERT_EQ(whole.events.size(), 1u);
   EXPECT_STREQ(whole.events[0].serial.data(), "KSN-7");
@@ -498,7 +498,7 @@ TEST(MissLog, EventRecordsRoundTripAndFailTheirChecks) {
   MissRecord r;
   EXPECT_FALSE(fw::log::decodeRecord(b, r));  // another magic
   b[60] ^= 1;
-  EXPECT_FALSE(fw::log::decodeEvent(b, d));   // CRC
+  EXPECT_FALSE(fw::log::decodeEvent(b, d));  // CRC
 }
 
 struct FakeHealth {
@@ -532,15 +532,15 @@ TEST(MissLogWriter, IdentityAndHealthEventRecords) {
     w.drain();
     const int64_t now = (1'800'000'000'000'000'000 / hour + 1) * hour;  // another hour than the start's
     fh.s = {3, 0, 1, 0};
-    w.maybeIdentity(now);                                  // camera lost, hourly identity
+    w.maybeIdentity(now);  // camera lost, hourly identity
     fh.s = {4, 5, 1, 1};
-    w.maybeIdentity(now + 1000);                           // kicks withheld (5), camera back
+    w.maybeIdentity(now + 1000);  // kicks withheld (5), camera back
     fh.s = {5, 9, 1, 1};
-    w.maybeIdentity(now + 2000);                           // 4 more kicks: within the second, held back
-    w.maybeIdentity(now + 1'500'000'000);                  // ... now written
+    w.maybeIdentity(now + 2000);           // 4 more kicks: within the second, held back
+    w.maybeIdentity(now + 1'500'000'000);  // ... now written
     fh.s = {5, 11, 1, 1};
-    w.maybeIdentity(now + 1'600'000'000);                  // 2 more, held back ...
-    w.stop();                                              // ... and flushed at the stop
+    w.maybeIdentity(now + 1'600'000'000);  // 2 more, held back ...
+    w.stop();                              // ... and flushed at the stop
   }
   const auto s = fw::log::scanLog(readAll(path));
   ASSERT_TRUE(s.header_ok);
@@ -554,8 +554,15 @@ TEST(MissLogWriter, IdentityAndHealthEventRecords) {
     EXPECT_STREQ(e.firmware.data(), "9.8.7");
     EXPECT_EQ(e.config_hash, 0xfeedull);
   }
-  const std::vector<std::string> want = {"start", "camera lost", "identity", "camera back", "watchdog kicks withheld",
-                                         "watchdog kicks withheld", "watchdog kicks withheld", "identity", "stop"};
+  const std::vector<std::string> want = {"start",
+                                         "camera lost",
+                                         "identity",
+                                         "camera back",
+                                         "watchdog kicks withheld",
+                                         "watchdog kicks withheld",
+                                         "watchdog kicks withheld",
+                                         "identity",
+                                         "stop"};
   EXPECT_EQ(kinds, want);
   ASSERT_EQ(s.events.size(), want.size());
   EXPECT_EQ(s.events[0].flags, fw::log::EventRecord::kAfterWatchdogReset);
@@ -621,10 +628,10 @@ TEST(MissLogDamage, FrameTimeSaturatesInsteadOfOverflowing) {
 
 TEST(MissLogDamage, ImpossibleRecordsAreCountedAsDamagedNotData) {
   std::vector<MissRecord> rs(5, plausibleRecord());
-  rs[1].t_end_ns = rs[1].t_release_ns - 1;                              // ends before its release
-  rs[2].t_release_ns = -5;                                              // before the monotonic clock's start
+  rs[1].t_end_ns = rs[1].t_release_ns - 1;                                  // ends before its release
+  rs[2].t_release_ns = -5;                                                  // before the monotonic clock's start
   rs[3].t_end_ns = rs[3].t_release_ns + fw::log::kMaxPlausibleFrameNs + 1;  // a frame of more than a day
-  rs[4].blamed = 3;                                                     // past its stage count
+  rs[4].blamed = 3;                                                         // past its stage count
   for (size_t i = 0; i < rs.size(); ++i) rs[i].frame = i;
   const auto s = fw::log::scanLog(encodeAll(rs));
   ASSERT_EQ(s.records.size(), 1u);
@@ -646,7 +653,8 @@ TEST(MissLogDamage, ImpossibleRecordsAreCountedAsDamagedNotData) {
 // The checked-in reproducer (and the shared one where it is beside the checkout): one whole record whose
 // end is far from its release, which `backreach log` used to print as a frame of thousands of years.
 TEST(MissLogDamage, TheFuzzReproducerIsOneImpossibleRecord) {
-  const std::string checked_in = std::string(BACKREACH_SOURCE_DIR) + "/tests/fuzz/corpus/misslog/signed-overflow-frameTimeUs.log";
+  const std::string checked_in =
+      std::string(BACKREACH_SOURCE_DIR) + "/tests/fuzz/corpus/misslog/signed-overflow-frameTimeUs.log";
   const std::string shared = std::string(BACKREACH_DATA_DIR) + "/../fuzz/misslog/signed-overflow-frameTimeUs.log";
   for (const std::string& path : {checked_in, shared}) {
     const std::vector<uint8_t> bytes = readAll(path);

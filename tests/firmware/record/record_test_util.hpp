@@ -105,7 +105,9 @@ inline std::vector<uint8_t> readAll(const std::string& p) {
 inline void writeAll(const std::string& p, const uint8_t* d, size_t n) {
   std::FILE* f = std::fopen(p.c_str(), "wb");
   ASSERT_NE(f, nullptr);
-  if (n) { ASSERT_EQ(std::fwrite(d, 1, n, f), n); }
+  if (n) {
+    ASSERT_EQ(std::fwrite(d, 1, n, f), n);
+  }
   std::fclose(f);
 }
 

@@ -125,25 +125,25 @@ TEST(RecordCodec, FramesRoundTripBitForBitWithAndWithoutCompression) {
   FrameDecoder dec;
   ASSERT_EQ(dec.reserve(cfg::kTofPixels), Status::Ok);
   for (int level : {0, 1, 6})
-  for (Codec codec : {kCodecDeflate, kCodecZstd}) {
-    FrameEncoder enc(level, codec);
-    ASSERT_EQ(enc.reserve(cfg::kTofPixels), Status::Ok);
-    ASSERT_TRUE(enc.ok());
-    for (uint32_t i = 0; i < 3; ++i) {
-      syntheticFrame(i + 10, 40, 30, *f);
-      hal::TofFrameView v = f->view();
-      if (i == 1) v.amplitude = nullptr, v.grey = nullptr;  // a source without those planes
-      if (i == 2) v.distance_m = nullptr;
-      const uint32_t n = enc.encode(v, 12345 + i, buf.get(), payloadBytesFor(cfg::kTofPixels));
-      ASSERT_GT(n, kFrameHeaderBytes);
-      FrameMeta m;
-      fw::ErrorText e;
-      ASSERT_EQ(dec.decode(buf.get(), n, *g, m, &e), Status::Ok) << e.text;
-      EXPECT_EQ(m.codec, level == 0 ? kCodecRaw : codec);
-      EXPECT_EQ(m.t_receive_ns, 12345 + i);
-      EXPECT_TRUE(samePlanes(v, viewOf(*g, m.planes))) << "level " << level << " frame " << i;
+    for (Codec codec : {kCodecDeflate, kCodecZstd}) {
+      FrameEncoder enc(level, codec);
+      ASSERT_EQ(enc.reserve(cfg::kTofPixels), Status::Ok);
+      ASSERT_TRUE(enc.ok());
+      for (uint32_t i = 0; i < 3; ++i) {
+        syntheticFrame(i + 10, 40, 30, *f);
+        hal::TofFrameView v = f->view();
+        if (i == 1) v.amplitude = nullptr, v.grey = nullptr;  // a source without those planes
+        if (i == 2) v.distance_m = nullptr;
+        const uint32_t n = enc.encode(v, 12345 + i, buf.get(), payloadBytesFor(cfg::kTofPixels));
+        ASSERT_GT(n, kFrameHeaderBytes);
+        FrameMeta m;
+        fw::ErrorText e;
+        ASSERT_EQ(dec.decode(buf.get(), n, *g, m, &e), Status::Ok) << e.text;
+        EXPECT_EQ(m.codec, level == 0 ? kCodecRaw : codec);
+        EXPECT_EQ(m.t_receive_ns, 12345 + i);
+        EXPECT_TRUE(samePlanes(v, viewOf(*g, m.planes))) << "level " << level << " frame " << i;
+      }
     }
-  }
   // Unusable views are refused.
   FrameEncoder enc(1);
   ASSERT_EQ(enc.reserve(cfg::kTofPixels), Status::Ok);
@@ -190,32 +190,33 @@ TEST(RecordCodec, NativeFramesStoreTheCountsAndReplayTheDriversPoints) {
   ASSERT_EQ(dec.reserve(cfg::kTofPixels), Status::Ok);
   const uint16_t w = 64, h = 48;
   for (int level : {0, 1, 3})
-  for (Codec codec : {kCodecDeflate, kCodecZstd})
-  for (int bits : {0, 8, 16}) {
-    FrameEncoder enc(level, codec);
-    ASSERT_EQ(enc.reserve(cfg::kTofPixels), Status::Ok);
-    syntheticNativeFrame(uint32_t(7 + bits), w, h, bits, *f);
-    const hal::TofFrameView v = f->view();
-    ASSERT_NE(v.depth, nullptr);
-    ASSERT_EQ(v.grey, nullptr);
-    const uint32_t n = enc.encode(v, 99, buf.get(), payloadBytesFor(cfg::kTofPixels));
-    ASSERT_GT(n, kFrameHeaderBytes);
-    const uint8_t want = uint8_t(1u << kPlaneDepth) |
-                         (bits == 8 ? uint8_t(1u << kPlaneAmplitude8) : bits == 16 ? uint8_t(1u << kPlaneAmplitude) : 0);
-    // The counts and the infrared as they came: 2 + 1 (or 2) bytes a pixel before compression, not 20.
-    EXPECT_EQ(get32(buf.get() + 48), uint32_t(w) * h * (2 + bits / 8));
-    EXPECT_LE(n, kFrameHeaderBytes + uint32_t(w) * h * (2 + bits / 8));
-    FrameMeta m;
-    fw::ErrorText e;
-    ASSERT_EQ(dec.decode(buf.get(), n, *g, m, &e), Status::Ok) << e.text;
-    EXPECT_EQ(m.planes, want);
-    EXPECT_EQ(m.codec, level == 0 ? kCodecRaw : codec);
-    EXPECT_EQ(m.depth_unit_mm, 0.125f);
-    const hal::TofFrameView r = viewOf(*g, m.planes);
-    // x, y, z and distance remade by the driver's conversion: the same bits as the live frame's.
-    EXPECT_TRUE(samePlanes(v, r)) << "level " << level << " codec " << int(codec) << " amplitude bits " << bits;
-    EXPECT_EQ(r.amplitude_bits, bits == 8 ? 8 : 16);
-  }
+    for (Codec codec : {kCodecDeflate, kCodecZstd})
+      for (int bits : {0, 8, 16}) {
+        FrameEncoder enc(level, codec);
+        ASSERT_EQ(enc.reserve(cfg::kTofPixels), Status::Ok);
+        syntheticNativeFrame(uint32_t(7 + bits), w, h, bits, *f);
+        const hal::TofFrameView v = f->view();
+        ASSERT_NE(v.depth, nullptr);
+        ASSERT_EQ(v.grey, nullptr);
+        const uint32_t n = enc.encode(v, 99, buf.get(), payloadBytesFor(cfg::kTofPixels));
+        ASSERT_GT(n, kFrameHeaderBytes);
+        const uint8_t want = uint8_t(1u << kPlaneDepth) | (bits == 8    ? uint8_t(1u << kPlaneAmplitude8)
+                                                           : bits == 16 ? uint8_t(1u << kPlaneAmplitude)
+                                                                        : 0);
+        // The counts and the infrared as they came: 2 + 1 (or 2) bytes a pixel before compression, not 20.
+        EXPECT_EQ(get32(buf.get() + 48), uint32_t(w) * h * (2 + bits / 8));
+        EXPECT_LE(n, kFrameHeaderBytes + uint32_t(w) * h * (2 + bits / 8));
+        FrameMeta m;
+        fw::ErrorText e;
+        ASSERT_EQ(dec.decode(buf.get(), n, *g, m, &e), Status::Ok) << e.text;
+        EXPECT_EQ(m.planes, want);
+        EXPECT_EQ(m.codec, level == 0 ? kCodecRaw : codec);
+        EXPECT_EQ(m.depth_unit_mm, 0.125f);
+        const hal::TofFrameView r = viewOf(*g, m.planes);
+        // x, y, z and distance remade by the driver's conversion: the same bits as the live frame's.
+        EXPECT_TRUE(samePlanes(v, r)) << "level " << level << " codec " << int(codec) << " amplitude bits " << bits;
+        EXPECT_EQ(r.amplitude_bits, bits == 8 ? 8 : 16);
+      }
 }
 
 TEST(RecordCodec, AnAmplitudeThatDoesNotFitAByteIsKeptWhole) {
@@ -491,7 +492,8 @@ TEST(RecordFile, TruncatedAtManyOffsetsGivesTheValidPrefixAndAClearError) {
   std::set<uint64_t> offsets;
   for (uint64_t o : w.chunk_offsets)
     for (int64_t dlt : {-25, -1, 0, 1, 8, 23, 24, 25, 60})
-      if (int64_t(o) + dlt >= 0 && uint64_t(int64_t(o) + dlt) <= bytes.size()) offsets.insert(uint64_t(int64_t(o) + dlt));
+      if (int64_t(o) + dlt >= 0 && uint64_t(int64_t(o) + dlt) <= bytes.size())
+        offsets.insert(uint64_t(int64_t(o) + dlt));
   for (uint64_t o = 0; o < bytes.size(); o += 97) offsets.insert(o);
   for (uint64_t o = 0; o < 40; ++o) offsets.insert(o);
   uint32_t checked = 0;
@@ -840,7 +842,9 @@ TEST(Recorder, AFullRingDropsAndCounts) {
   uint32_t frames = 0;
   while (rd.next(it, &e) == Status::Ok) {
     frames += it.type == kChunkFrame;
-    if (it.type == kChunkEnd) { EXPECT_EQ(it.end.dropped, full); }
+    if (it.type == kChunkEnd) {
+      EXPECT_EQ(it.end.dropped, full);
+    }
   }
   EXPECT_EQ(frames, ok);
 }
@@ -880,7 +884,9 @@ TEST(Recorder, StopsAtTheSizeCap) {
   Status s;
   while ((s = rd.next(it, &e)) == Status::Ok) {
     n += it.type == kChunkFrame;
-    if (it.type == kChunkEnd) { EXPECT_EQ(it.end.stop, StopReason::SizeCap); }
+    if (it.type == kChunkEnd) {
+      EXPECT_EQ(it.end.stop, StopReason::SizeCap);
+    }
   }
   EXPECT_EQ(s, Status::NotReady) << e.text;
   EXPECT_EQ(n, k.frames_written);
@@ -1008,7 +1014,7 @@ std::vector<uint32_t> dumpFrames(const char* path, Mark* mark, bool* exact, bool
 TEST(BlackBox, DumpsThePrefixTheLastSecondsAndThePostTriggerFrames) {
   TempDir d;
   BlackBoxConfig c;
-  c.seconds = 0.5f;     // frames at 45 ms: the trigger frame and the 11 before it
+  c.seconds = 0.5f;  // frames at 45 ms: the trigger frame and the 11 before it
   c.post_frames = 3;
   c.prefix_frames = 4;
   BlackBox bb(c);
@@ -1051,7 +1057,7 @@ TEST(BlackBox, RefusesAfterMaxDumpsAndEvictsForSpace) {
   c.prefix_frames = 0;
   c.max_dumps = 1;
   c.history_bytes = payloadBytesFor(cfg::kTofPixels);  // the smallest allowed
-  c.level = 0;                 // raw 16x12 frames: 3896 bytes each, about 206 fit
+  c.level = 0;                                         // raw 16x12 frames: 3896 bytes each, about 206 fit
   BlackBox bb(c);
   fw::ErrorText e;
   ASSERT_EQ(bb.start(d.dir().c_str(), testInfo(), oddParams(), &e), Status::Ok);
@@ -1130,7 +1136,9 @@ LiveRun liveRun(const std::string& path, uint32_t frames, BlackBox* bb = nullptr
   Recorder rec(rc);
   fw::ErrorText e;
   EXPECT_EQ(rec.start(path.c_str(), cam->info(), p, &e), Status::Ok) << e.text;
-  if (bb) { EXPECT_EQ(bb->start(std::string(path + ".d").c_str(), cam->info(), p, &e), Status::Ok) << e.text; }
+  if (bb) {
+    EXPECT_EQ(bb->start(std::string(path + ".d").c_str(), cam->info(), p, &e), Status::Ok) << e.text;
+  }
   EXPECT_EQ(cam->startStream(), Status::Ok);
   rt::ResultHash h;
   int64_t t0 = clock.nowNs();
@@ -1145,14 +1153,18 @@ LiveRun liveRun(const std::string& path, uint32_t frames, BlackBox* bb = nullptr
     }
     rt::FrameResult r;
     EXPECT_EQ(pl->processFrame(f->view(), r), Status::Ok);
-    if (bb && i == trigger_at) { EXPECT_TRUE(bb->trigger(MarkReason::DeadlineMiss, r.seq, r.t_capture_ns)); }
+    if (bb && i == trigger_at) {
+      EXPECT_TRUE(bb->trigger(MarkReason::DeadlineMiss, r.seq, r.t_capture_ns));
+    }
     run.hands += r.hand;
     h.add(r);
     run.results.push_back(r);
     run.hash_after.push_back(h.value());
   }
   EXPECT_EQ(rec.stop(&e), Status::Ok) << e.text;
-  if (bb) { EXPECT_EQ(bb->stop(&e), Status::Ok) << e.text; }
+  if (bb) {
+    EXPECT_EQ(bb->stop(&e), Status::Ok) << e.text;
+  }
   EXPECT_EQ(rec.counters().frames_written, frames);
   return run;
 }
@@ -1187,7 +1199,8 @@ bool sameBox(const rt::HandBox& a, const rt::HandBox& b) {
   auto f = [](float x, float y) { return std::memcmp(&x, &y, 4) == 0; };
   auto v = [&](hal::Vec3 x, hal::Vec3 y) { return f(x.x, y.x) && f(x.y, y.y) && f(x.z, y.z); };
   bool ok = v(a.centre, b.centre) && f(a.sphere_radius, b.sphere_radius) && a.points == b.points;
-  for (int i = 0; i < 3; ++i) ok = ok && v(a.axes[i], b.axes[i]) && f(a.extents[i], b.extents[i]) && f(a.eigenvalues[i], b.eigenvalues[i]);
+  for (int i = 0; i < 3; ++i)
+    ok = ok && v(a.axes[i], b.axes[i]) && f(a.extents[i], b.extents[i]) && f(a.eigenvalues[i], b.eigenvalues[i]);
   for (int i = 0; i < 2; ++i) ok = ok && v(a.sphere_centres[i], b.sphere_centres[i]);
   return ok;
 }
@@ -1241,7 +1254,9 @@ TEST(Replay, ATruncatedRecordingReplaysItsPrefixExactly) {
     EXPECT_EQ(r.last, Status::BadData);
     EXPECT_NE(r.error.find("truncated"), std::string::npos) << r.error;
     ASSERT_EQ(r.results.size(), k);
-    if (k > 0) { EXPECT_EQ(r.hash, live.hash_after[k - 1]); }
+    if (k > 0) {
+      EXPECT_EQ(r.hash, live.hash_after[k - 1]);
+    }
     std::vector<uint8_t> flipped = bytes;
     flipped[start + (frame_end[k] - start) / 3] ^= 0x10;
     writeAll(cut, flipped.data(), flipped.size());
@@ -1249,7 +1264,9 @@ TEST(Replay, ATruncatedRecordingReplaysItsPrefixExactly) {
     EXPECT_EQ(r.last, Status::BadData);
     EXPECT_NE(r.error.find("CRC mismatch"), std::string::npos) << r.error;
     ASSERT_EQ(r.results.size(), k);
-    if (k > 0) { EXPECT_EQ(r.hash, live.hash_after[k - 1]); }
+    if (k > 0) {
+      EXPECT_EQ(r.hash, live.hash_after[k - 1]);
+    }
   }
 }
 

@@ -193,7 +193,7 @@ TEST(Executive, InjectedStallOnAReportedStageIsBlamedOnIt) {
     EXPECT_EQ(r.frame, 4u + static_cast<uint64_t>(i));
     EXPECT_EQ(r.blamed, f.s_knn);
     EXPECT_EQ(r.stage_ns[f.s_knn], 45 * kMs);
-    EXPECT_EQ(r.stage_ns[f.s_det], 1 * kMs);  // the caller's own time is unchanged
+    EXPECT_EQ(r.stage_ns[f.s_det], 1 * kMs);                          // the caller's own time is unchanged
     EXPECT_EQ(r.flags & FrameRecord::kMissed, FrameRecord::kMissed);  // 52.5 ms > 45 ms
   }
   EXPECT_EQ(f.exec.stageStats(f.s_knn).overruns, 2u);
@@ -208,7 +208,8 @@ TEST(Executive, BadStagesAndStallsAreRefused) {
   Work w{&clock, kMs};
   EXPECT_EQ(e.addStage("neg", -1, &Work::run, &w), rt::exec::kNoStage);
   EXPECT_EQ(e.injectStall({0, 0, kMs, 1}), fw::Status::InvalidArg);  // no such stage yet
-  for (uint32_t i = 0; i < rt::exec::kMaxStages; ++i) EXPECT_NE(e.addStage("s", kMs, &Work::run, &w), rt::exec::kNoStage);
+  for (uint32_t i = 0; i < rt::exec::kMaxStages; ++i)
+    EXPECT_NE(e.addStage("s", kMs, &Work::run, &w), rt::exec::kNoStage);
   EXPECT_EQ(e.addStage("one too many", kMs, &Work::run, &w), rt::exec::kNoStage);
   EXPECT_EQ(e.injectStall({0, 0, -5, 1}), fw::Status::InvalidArg);
   for (int i = 0; i < 8; ++i) EXPECT_EQ(e.injectStall({0, 0, kMs, 1}), fw::Status::Ok);
@@ -277,8 +278,8 @@ TEST(TimeHistogram, QuantilesMinMaxAndBuckets) {
   EXPECT_EQ(h.quantileNs(0.5), 50'000);
   EXPECT_EQ(h.quantileNs(0.99), 99'000);
   EXPECT_EQ(h.quantileNs(1.0), 100'000);
-  h.add(30 * kMs);   // 16 us buckets
-  h.add(500 * kMs);  // 256 us buckets
+  h.add(30 * kMs);     // 16 us buckets
+  h.add(500 * kMs);    // 256 us buckets
   h.add(5'000 * kMs);  // overflow
   EXPECT_EQ(h.maxNs(), 5'000 * kMs);
   EXPECT_EQ(rt::exec::TimeHistogram::bucketLowNs(rt::exec::TimeHistogram::bucketOf(30 * kMs)), 30 * kMs - 16'000 * 0);

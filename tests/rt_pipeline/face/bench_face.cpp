@@ -81,7 +81,11 @@ void BM_FaceFrame(benchmark::State& state) {
 }
 
 BENCHMARK(BM_FaceFrame)
-    ->ArgsProduct({{0, 1, 2}, {0, 1}, {0, 1}})
+    ->ArgsProduct({
+        {0, 1, 2},
+        {0, 1 },
+        {0, 1}
+})
     ->ArgNames({"cascade", "half", "track"})
     ->Unit(benchmark::kMillisecond);
 

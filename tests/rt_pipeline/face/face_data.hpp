@@ -69,8 +69,7 @@ struct Score {
   }
 };
 
-inline void score(const std::vector<rt::face::FaceBox>& truth, const rt::face::FaceList& dets, int min_side,
-                  Score* s) {
+inline void score(const std::vector<rt::face::FaceBox>& truth, const rt::face::FaceList& dets, int min_side, Score* s) {
   std::vector<bool> used(truth.size(), false);
   for (const auto& t : truth)
     if (t.w >= min_side) ++s->labels;

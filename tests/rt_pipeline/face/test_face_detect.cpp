@@ -54,9 +54,10 @@ facetest::Score evaluate(const rt::face::Cascade& cascade, const DetectParams& p
     ++images;
   }
   *ms_per_image = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / images;
-  std::printf("[ figures  ] %s: faces>=40px %d, hits %d, detections %d, false alarms %d: recall %.3f precision %.3f"
-              " (%.1f ms/image, informative only)\n",
-              cascade.name, s.labels, s.hits, s.detections, s.false_alarms, s.recall(), s.precision(), *ms_per_image);
+  std::printf(
+      "[ figures  ] %s: faces>=40px %d, hits %d, detections %d, false alarms %d: recall %.3f precision %.3f"
+      " (%.1f ms/image, informative only)\n",
+      cascade.name, s.labels, s.hits, s.detections, s.false_alarms, s.recall(), s.precision(), *ms_per_image);
   return s;
 }
 
@@ -80,9 +81,9 @@ struct Floor {
   double quick_recall, quick_precision;  // min_size 32
 };
 const Floor kFloors[] = {
-    {&rt::face::kHaarFrontalFaceAlt, 0.90, 0.86, 0.80, 0.94},
+    {&rt::face::kHaarFrontalFaceAlt,     0.90, 0.86, 0.80, 0.94},
     {&rt::face::kHaarFrontalFaceDefault, 0.85, 0.62, 0.76, 0.80},
-    {&rt::face::kLbpFrontalFace, 0.61, 0.66, 0.61, 0.73},
+    {&rt::face::kLbpFrontalFace,         0.61, 0.66, 0.61, 0.73},
 };
 
 class FaceAccuracy : public ::testing::TestWithParam<Floor> {};
@@ -90,7 +91,8 @@ class FaceAccuracy : public ::testing::TestWithParam<Floor> {};
 TEST_P(FaceAccuracy, RecallAndPrecisionAboveMeasuredFloors) {
   if (!haveData()) GTEST_SKIP() << "no labelled faces at " << facetest::facesDir();
 #ifdef BACKREACH_EMULATED
-  GTEST_SKIP() << GetParam().cascade->name << ": the full search is host only (too slow under qemu); "
+  GTEST_SKIP() << GetParam().cascade->name
+               << ": the full search is host only (too slow under qemu); "
                   "QuickSearch runs here";
 #endif
   DetectParams p;
@@ -141,8 +143,8 @@ TEST(FaceDetector, SearchRegionFindsTheFaceWithLessWork) {
     DetectParams p;
     p.min_size = 48;
     ASSERT_EQ(det->detect(facetest::view(img), p, nullptr, &full, &sf), fw::Status::Ok);
-    rt::face::SearchRegion r{l.box.x - l.box.w / 2, l.box.y - l.box.h / 2, l.box.w * 2, l.box.h * 2,
-                             l.box.w / 20.0f / 1.4f, l.box.w / 20.0f * 1.4f};
+    rt::face::SearchRegion r{l.box.x - l.box.w / 2, l.box.y - l.box.h / 2,  l.box.w * 2,
+                             l.box.h * 2,           l.box.w / 20.0f / 1.4f, l.box.w / 20.0f * 1.4f};
     p.min_neighbors = 1;
     ASSERT_EQ(det->detect(facetest::view(img), p, &r, &roi, &sr), fw::Status::Ok);
     ++tried;

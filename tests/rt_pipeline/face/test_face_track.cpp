@@ -98,7 +98,7 @@ TEST(HeadPose, DistanceFromBoxWidthAndAxes) {
   EXPECT_NEAR(cam.value().y, 0.0f, 3e-3f);
   const auto d = rt::face::headInDisplay(b, cal);
   ASSERT_TRUE(d.ok());
-  EXPECT_NEAR(d.value().z, -z, 1e-4f);  // in front of the display
+  EXPECT_NEAR(d.value().z, -z, 1e-4f);     // in front of the display
   EXPECT_NEAR(d.value().y, 0.20f, 3e-3f);  // at the webcam's height
   // Half the box width: twice as far.
   FaceBox far = b;
@@ -265,9 +265,10 @@ TEST(FaceTracking, StillFaceJitterWithAndWithoutTheFilter) {
   const int frames = 90;
 #endif
   const Jitter raw = stillFaceJitter(false, frames), filt = stillFaceJitter(true, frames);
-  std::printf("[ figures  ] still face, %d frames, noise +-12 grey levels: head jitter (std, mm) raw x %.2f y %.2f z %.2f;"
-              " One Euro x %.2f y %.2f z %.2f\n",
-              frames, raw.sx * 1e3, raw.sy * 1e3, raw.sz * 1e3, filt.sx * 1e3, filt.sy * 1e3, filt.sz * 1e3);
+  std::printf(
+      "[ figures  ] still face, %d frames, noise +-12 grey levels: head jitter (std, mm) raw x %.2f y %.2f z %.2f;"
+      " One Euro x %.2f y %.2f z %.2f\n",
+      frames, raw.sx * 1e3, raw.sy * 1e3, raw.sz * 1e3, filt.sx * 1e3, filt.sy * 1e3, filt.sz * 1e3);
   EXPECT_EQ(raw.found, frames);
   EXPECT_EQ(filt.found, frames);
   const double r = raw.sx + raw.sy + raw.sz, f = filt.sx + filt.sy + filt.sz;

@@ -48,8 +48,8 @@ class FakeWatchdog final : public hal::Watchdog {
     return fw::Status::Ok;
   }
 
-  uint32_t max_s = 60;        // the hardware's largest timeout: requests above are clamped
-  uint32_t timeout_s = 30;    // in force before setTimeout
+  uint32_t max_s = 60;      // the hardware's largest timeout: requests above are clamped
+  uint32_t timeout_s = 30;  // in force before setTimeout
   uint32_t requested_s = 0;
   fw::Status set_status = fw::Status::Ok;
   fw::Status get_status = fw::Status::Ok;

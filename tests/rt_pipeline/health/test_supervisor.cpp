@@ -447,7 +447,7 @@ TEST(Supervisor, StartingBlipsTheLed) {
   for (int i = 0; i < 90; ++i) ASSERT_EQ(k.frame(1u << 4).state, State::Starting);  // 4 s
   const Blink b = observe(k.led, 0, k.t.now_ns);
   EXPECT_GE(b.edges, 3u);
-  EXPECT_LE(b.max_on, kLedSlotNs + kFrame);   // short on
+  EXPECT_LE(b.max_on, kLedSlotNs + kFrame);              // short on
   EXPECT_GE(b.min_off, 2 * kSec - kLedSlotNs - kFrame);  // long off
 }
 

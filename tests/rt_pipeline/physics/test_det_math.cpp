@@ -55,8 +55,8 @@ TEST(DetMath, WithinOneUlpOfTheCLibraryInDouble) {
     if (ds > worst_s) worst_s = ds, at_s = x;
     if (dc > worst_c) worst_c = dc, at_c = x;
   };
-  sweep(7.0, 200000, check);     // the angles a die takes
-  sweep(1.0e5, 200000, check);   // far beyond them
+  sweep(7.0, 200000, check);                                         // the angles a die takes
+  sweep(1.0e5, 200000, check);                                       // far beyond them
   for (float x = 1e-30f; x < 1e-3f; x *= 1.7f) check(x), check(-x);  // tiny: sin x = x
   std::printf("max distance from libm: sin %lld ulp (at %.9g), cos %lld ulp (at %.9g)\n",
               static_cast<long long>(worst_s), double(at_s), static_cast<long long>(worst_c), double(at_c));

@@ -14,10 +14,10 @@
 
 namespace {
 
-using rt::phys::PhysicsConfig;
-using rt::phys::PhysicsStage;
 using phys_test::handAt;
 using phys_test::noHand;
+using rt::phys::PhysicsConfig;
+using rt::phys::PhysicsStage;
 
 PhysicsConfig fastConfig() {
   PhysicsConfig c;
@@ -45,44 +45,49 @@ TEST(PhysicsConfig, EveryRangeIsChecked) {
     void (*mutate)(PhysicsConfig&);
   };
   const Case cases[] = {
-      {"slab_count", [](PhysicsConfig& c) { c.slab_count = 0; }},
-      {"slab_count", [](PhysicsConfig& c) { c.slab_count = 5; }},
-      {"die_size_m", [](PhysicsConfig& c) { c.die_size_m = 0.001f; }},
-      {"die_size_m", [](PhysicsConfig& c) { c.die_size_m = NAN; }},
-      {"die_gap_m", [](PhysicsConfig& c) { c.die_gap_m = -0.001f; }},
-      {"density", [](PhysicsConfig& c) { c.density = 0.0f; }},
-      {"friction", [](PhysicsConfig& c) { c.friction = INFINITY; }},
-      {"restitution", [](PhysicsConfig& c) { c.restitution = 1.5f; }},
-      {"table_y", [](PhysicsConfig& c) { c.table_y = 7.0f; }},
-      {"table_half_width_m", [](PhysicsConfig& c) { c.table_half_width_m = 0.0f; }},
-      {"floor_drop_m", [](PhysicsConfig& c) { c.floor_drop_m = 0.0f; }},
-      {"gravity_mps2", [](PhysicsConfig& c) { c.gravity_mps2 = -9.81f; }},
-      {"frame_dt_s", [](PhysicsConfig& c) { c.frame_dt_s = 1.0f; }},
-      {"substeps", [](PhysicsConfig& c) { c.substeps = 0; }},
-      {"velocity_iterations", [](PhysicsConfig& c) { c.velocity_iterations = 0; }},
-      {"position_iterations", [](PhysicsConfig& c) { c.position_iterations = 99; }},
-      {"engage_radius_m", [](PhysicsConfig& c) { c.engage_radius_m = 0.0f; }},
-      {"release_radius_m", [](PhysicsConfig& c) { c.release_radius_m = c.engage_radius_m; }},
-      {"engage_frames", [](PhysicsConfig& c) { c.engage_frames = 0; }},
-      {"release_frames", [](PhysicsConfig& c) { c.release_frames = 101; }},
-      {"max_hand_speed_mps", [](PhysicsConfig& c) { c.max_hand_speed_mps = 0.0f; }},
-      // Faster than one die edge per Box2D step: could tunnel, so it is refused.
-      {"max_hand_speed_mps", [](PhysicsConfig& c) { c.substeps = 1; c.max_hand_speed_mps = 3.0f; }},
-      {"moved_fraction", [](PhysicsConfig& c) { c.moved_fraction = 0.0f; }},
-      {"moved_angle_rad", [](PhysicsConfig& c) { c.moved_angle_rad = 4.0f; }},
-      {"fallen_angle_rad", [](PhysicsConfig& c) { c.fallen_angle_rad = 0.5f * c.moved_angle_rad; }},
-      {"fallen_drop_fraction", [](PhysicsConfig& c) { c.fallen_drop_fraction = 0.0f; }},
-      {"rebuild_idle_s", [](PhysicsConfig& c) { c.rebuild_idle_s = 0.05f; }},
-      {"warmup_frames", [](PhysicsConfig& c) { c.warmup_frames = 5001; }},
-      {"arena_bytes", [](PhysicsConfig& c) { c.arena_bytes = 100; }},
-      {"arena_bytes", [](PhysicsConfig& c) { c.arena_bytes = rt::phys::kArenaBytes + 1; }},
-      {"slab z", [](PhysicsConfig& c) { c.slabs[0].z = -0.1f; }},
-      {"slab columns", [](PhysicsConfig& c) { c.slabs[0].columns = 0; }},
-      {"slab x_centre", [](PhysicsConfig& c) { c.slabs[0].x_centre = 0.9f; }},
-      {"dice", [](PhysicsConfig& c) {
+      {"slab_count",           [](PhysicsConfig& c) { c.slab_count = 0; }                             },
+      {"slab_count",           [](PhysicsConfig& c) { c.slab_count = 5; }                             },
+      {"die_size_m",           [](PhysicsConfig& c) { c.die_size_m = 0.001f; }                        },
+      {"die_size_m",           [](PhysicsConfig& c) { c.die_size_m = NAN; }                           },
+      {"die_gap_m",            [](PhysicsConfig& c) { c.die_gap_m = -0.001f; }                        },
+      {"density",              [](PhysicsConfig& c) { c.density = 0.0f; }                             },
+      {"friction",             [](PhysicsConfig& c) { c.friction = INFINITY; }                        },
+      {"restitution",          [](PhysicsConfig& c) { c.restitution = 1.5f; }                         },
+      {"table_y",              [](PhysicsConfig& c) { c.table_y = 7.0f; }                             },
+      {"table_half_width_m",   [](PhysicsConfig& c) { c.table_half_width_m = 0.0f; }                  },
+      {"floor_drop_m",         [](PhysicsConfig& c) { c.floor_drop_m = 0.0f; }                        },
+      {"gravity_mps2",         [](PhysicsConfig& c) { c.gravity_mps2 = -9.81f; }                      },
+      {"frame_dt_s",           [](PhysicsConfig& c) { c.frame_dt_s = 1.0f; }                          },
+      {"substeps",             [](PhysicsConfig& c) { c.substeps = 0; }                               },
+      {"velocity_iterations",  [](PhysicsConfig& c) { c.velocity_iterations = 0; }                    },
+      {"position_iterations",  [](PhysicsConfig& c) { c.position_iterations = 99; }                   },
+      {"engage_radius_m",      [](PhysicsConfig& c) { c.engage_radius_m = 0.0f; }                     },
+      {"release_radius_m",     [](PhysicsConfig& c) { c.release_radius_m = c.engage_radius_m; }       },
+      {"engage_frames",        [](PhysicsConfig& c) { c.engage_frames = 0; }                          },
+      {"release_frames",       [](PhysicsConfig& c) { c.release_frames = 101; }                       },
+      {"max_hand_speed_mps",   [](PhysicsConfig& c) { c.max_hand_speed_mps = 0.0f; }                  },
+ // Faster than one die edge per Box2D step: could tunnel, so it is refused.
+      {"max_hand_speed_mps",
+       [](PhysicsConfig& c) {
+         c.substeps = 1;
+         c.max_hand_speed_mps = 3.0f;
+       }                                                                                              },
+      {"moved_fraction",       [](PhysicsConfig& c) { c.moved_fraction = 0.0f; }                      },
+      {"moved_angle_rad",      [](PhysicsConfig& c) { c.moved_angle_rad = 4.0f; }                     },
+      {"fallen_angle_rad",     [](PhysicsConfig& c) { c.fallen_angle_rad = 0.5f * c.moved_angle_rad; }},
+      {"fallen_drop_fraction", [](PhysicsConfig& c) { c.fallen_drop_fraction = 0.0f; }                },
+      {"rebuild_idle_s",       [](PhysicsConfig& c) { c.rebuild_idle_s = 0.05f; }                     },
+      {"warmup_frames",        [](PhysicsConfig& c) { c.warmup_frames = 5001; }                       },
+      {"arena_bytes",          [](PhysicsConfig& c) { c.arena_bytes = 100; }                          },
+      {"arena_bytes",          [](PhysicsConfig& c) { c.arena_bytes = rt::phys::kArenaBytes + 1; }    },
+      {"slab z",               [](PhysicsConfig& c) { c.slabs[0].z = -0.1f; }                         },
+      {"slab columns",         [](PhysicsConfig& c) { c.slabs[0].columns = 0; }                       },
+      {"slab x_centre",        [](PhysicsConfig& c) { c.slabs[0].x_centre = 0.9f; }                   },
+      {"dice",
+       [](PhysicsConfig& c) {
          c.slab_count = 4;
          for (auto& s : c.slabs) s.columns = 10, s.rows = 8;
-       }},
+       }                                                                                              },
   };
   for (const Case& k : cases) {
     PhysicsConfig c;
@@ -292,7 +297,8 @@ TEST(PhysicsStage, HandPresenceHoldsOffTheIdleRebuild) {
   PhysicsConfig c = fastConfig();
   c.rebuild_idle_s = 1.0f;
   auto s = makeStage(c);
-  for (uint32_t f = 0; f < phys_test::kScriptSweepEnd; ++f) ASSERT_EQ(s->step(phys_test::scripted(f, c)), fw::Status::Ok);
+  for (uint32_t f = 0; f < phys_test::kScriptSweepEnd; ++f)
+    ASSERT_EQ(s->step(phys_test::scripted(f, c)), fw::Status::Ok);
   ASSERT_GT(s->movedCount(), 0u);
   // The hand stays in view (above the wall, touching nothing) for 3 s: no rebuild.
   for (uint32_t i = 0; i < 70; ++i) ASSERT_EQ(s->step(handAt({0.0f, 0.5f, 0.1f}, 0.05f)), fw::Status::Ok);
@@ -303,7 +309,8 @@ TEST(PhysicsStage, HandPresenceHoldsOffTheIdleRebuild) {
 TEST(PhysicsStage, RebuildsOnCommand) {
   const PhysicsConfig c = fastConfig();
   auto s = makeStage(c);
-  for (uint32_t f = 0; f < phys_test::kScriptHandEnd; ++f) ASSERT_EQ(s->step(phys_test::scripted(f, c)), fw::Status::Ok);
+  for (uint32_t f = 0; f < phys_test::kScriptHandEnd; ++f)
+    ASSERT_EQ(s->step(phys_test::scripted(f, c)), fw::Status::Ok);
   ASSERT_GT(s->movedCount(), 0u);
   s->requestRebuild();
   EXPECT_GT(s->movedCount(), 0u) << "the rebuild runs in the next step, not in the request";

@@ -99,10 +99,11 @@ TEST(PhysicsAlloc, SteadyStateMakesNoHeapAllocation) {
   EXPECT_EQ(k.heap_fallbacks, 0u);
   EXPECT_EQ(heap, 0u) << "heap allocations in the physics steady state";
   const rt::phys::ArenaStats st = Box2dArena::stats();
-  std::printf("arena: high water %zu of %zu bytes; %llu Box2D allocations over %u frames after init (all in the "
-              "arena); most contacts %u (warm-up %u)\n",
-              st.high_water, st.limit, static_cast<unsigned long long>(st.allocs - arena_allocs0), f, k.max_contacts,
-              k.warmup_contacts);
+  std::printf(
+      "arena: high water %zu of %zu bytes; %llu Box2D allocations over %u frames after init (all in the "
+      "arena); most contacts %u (warm-up %u)\n",
+      st.high_water, st.limit, static_cast<unsigned long long>(st.allocs - arena_allocs0), f, k.max_contacts,
+      k.warmup_contacts);
 }
 
 TEST(PhysicsAlloc, ArenaExhaustionAndResetMakeNoHeapAllocation) {
