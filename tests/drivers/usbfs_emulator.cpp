@@ -51,6 +51,19 @@ void UsbfsEmulator::detach() {
   handler_ = nullptr;
 }
 
+bool UsbfsEmulator::replaceRecord(const std::string& sysfs_record) {
+  if (!ok_) return false;
+  umockdev_testbed_remove_device(testbed_, kSysPath);
+  record_ = sysfs_record;
+  GError* err = nullptr;
+  if (!umockdev_testbed_add_from_string(testbed_, record_.c_str(), &err)) {
+    std::fprintf(stderr, "emulator: replacing the device's record failed: %s\n", err ? err->message : "?");
+    if (err) g_error_free(err);
+    return false;
+  }
+  return true;
+}
+
 UsbfsEmulator::~UsbfsEmulator() {
   detach();
   {

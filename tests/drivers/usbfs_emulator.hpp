@@ -103,6 +103,9 @@ class UsbfsEmulator {
   void attach(const std::string& sysfs_record);
   //! The handler detached (no hook is called afterwards): the device's destructor calls it first.
   void detach();
+  //! The device's sysfs record replaced by `sysfs_record` (removed, then added): what a later enumeration
+  //! (a new libusb context) reads, e.g. other descriptors. False (the reason on stderr) when it failed.
+  bool replaceRecord(const std::string& sysfs_record);
   int64_t nowNs() const;
 
   // ---- The device's protocol (every hook with mutex_ held) ---------------------------------------------

@@ -64,3 +64,6 @@ backreach_umockdev_test(test_kinect2_cli
 backreach_umockdev_test(test_run_kinect2_kiosk SOURCES test_run_kinect2_kiosk.cpp kinect2_emulator.cpp ../usbfs_emulator.cpp
                         LIBS backreach_cli kinect2_kiosk_scene
                         TIMEOUT 300 ONE_ENTRY kinect2_run_kiosk LABELS cli usb SKIP_REGEX KINECT2_EMULATION_UNAVAILABLE)
+# The package's udev rules name each product id the driver enumerates.
+backreach_test(test_kinect2_udev_rules SOURCES test_kinect2_udev_rules.cpp LIBS drivers_kinect2)
+target_compile_definitions(test_kinect2_udev_rules PRIVATE BACKREACH_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

@@ -82,6 +82,14 @@ Kinect2Emulator::Kinect2Emulator(const Kinect2EmulatorConfig& config)
   attach(rec);
 }
 
+bool Kinect2Emulator::presentAs(uint16_t pid) {
+  char rec[2048];
+  sysfsRecord(pid, rec, sizeof rec);
+  if (!replaceRecord(rec)) return false;
+  config_.product_id = pid;
+  return true;
+}
+
 void Kinect2Emulator::renderTestScene(const kinect2_test::Rays& rays) {
   const kinect2_test::Scene scene = kinect2_test::makeTestScene(rays);
   // One rendering of the forward model (the expensive part, above all under qemu); the other cached frames

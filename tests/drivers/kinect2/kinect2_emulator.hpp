@@ -101,6 +101,8 @@ class Kinect2Emulator : public UsbfsEmulator {
   //! Every SET_SEL stalls (received and recorded, then refused), as some sensors do; until resetFaults().
   void refuseSel(bool on) { refuse_sel_.store(on); }
   void resetFaults();
+  //! The device presents product id `pid` from the next enumeration on (its sysfs record rewritten).
+  bool presentAs(uint16_t pid);
   //! The config's scenes: the empty room again for its lead_frames frames (a new run learns its background).
   void restartLead() { restart_lead_.store(true); }
   //! The link requests answered (or refused by refuseSel) in the order received since the last reset.

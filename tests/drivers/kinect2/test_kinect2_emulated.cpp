@@ -498,3 +498,34 @@ TEST_F(Kinect2Emulated, ReplugIsFoundByHotplug) {
   EXPECT_EQ(c.disconnects, 1u);
   EXPECT_EQ(g_emu->stats().link_missing, 0u);
 }
+
+// Each of the three product ids the sensor is known under (0x02c4, 0x02d8, 0x02d9) is enumerated, brought up
+// and streamed; an id next to them is not opened, which shows the emulated record really changed between the
+// runs.
+TEST_F(Kinect2Emulated, EachProductIdIsBroughtUpAndStreams) {
+  struct BackToDefault {
+    ~BackToDefault() { (void)g_emu->presentAs(emu::Kinect2EmulatorConfig{}.product_id); }
+  } restore;
+  drv::PosixClock clock;
+  for (uint16_t pid : {uint16_t{0x02c4}, uint16_t{0x02d8}, uint16_t{0x02d9}}) {
+    SCOPED_TRACE(testing::Message() << "product id 0x" << std::hex << pid);
+    ASSERT_TRUE(g_emu->presentAs(pid));
+    g_emu->resetFaults();
+    Kinect2Camera cam(config(), clock);
+    ASSERT_EQ(cam.open(), fw::Status::Ok);
+    EXPECT_EQ(cam.state(), CameraState::Streaming);
+    EXPECT_STREQ(cam.info().serial, "000123456789");
+    EXPECT_EQ(g_emu->stats().claims, 2u);
+    ASSERT_EQ(cam.startStream(), fw::Status::Ok);
+    EXPECT_EQ(receive(cam, 2), 2u);
+    EXPECT_EQ(mismatched_, 0u);
+    cam.close();
+  }
+  ASSERT_TRUE(g_emu->presentAs(0x02c5));
+  g_emu->resetFaults();
+  Kinect2Camera other(config(), clock);
+  EXPECT_EQ(other.open(), fw::Status::NotReady);
+  EXPECT_EQ(other.state(), CameraState::Backoff);
+  EXPECT_EQ(g_emu->stats().claims, 0u);  // never opened
+  other.close();
+}
