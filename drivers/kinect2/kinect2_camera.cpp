@@ -170,6 +170,7 @@ fw::Status Kinect2Camera::startStream() {
   }
   if (thread_.joinable()) return fw::Status::Ok;
   stop_.store(false, std::memory_order_relaxed);
+  hang_decoder_.store(false, std::memory_order_relaxed);
   decode_beat_ns_.store(clock_.nowNs(), std::memory_order_relaxed);
   decode_thread_ = std::thread([this] { decodeLoop(); });
   thread_ = std::thread([this] { run(); });
@@ -189,6 +190,11 @@ void Kinect2Camera::run() {
 
 void Kinect2Camera::decodeLoop() {
   while (!stop_.load(std::memory_order_relaxed)) {
+    if (hang_decoder_.load(std::memory_order_relaxed)) {  // injected hang: neither decodes nor beats
+      std::unique_lock<std::mutex> lock(decode_mutex_);
+      decode_cv_.wait_for(lock, std::chrono::milliseconds(config_.pump_timeout_ms));
+      continue;
+    }
     decode_beat_ns_.store(clock_.nowNs(), std::memory_order_relaxed);
     if (stream_ready_.load(std::memory_order_acquire) && stream_.decodePending()) continue;
     // Bounded wait: woken by the transfer callback when it queued a frame, else after the pump timeout.

@@ -154,6 +154,9 @@ class Kinect2Camera final : public hal::TofCamera {
 
   //! One bounded unit of the I/O thread's work (public for tests that drive it without the thread).
   void step();
+  //! Fault injection: the decode thread stops coming round (no decode, no beat), as a decoder caught in a
+  //! loop would, until stopStream(); the next startStream() runs a healthy one.
+  void hangDecoder() { hang_decoder_.store(true, std::memory_order_relaxed); }
 
  private:
   struct Slot {
@@ -233,6 +236,7 @@ class Kinect2Camera final : public hal::TofCamera {
   std::mutex decode_mutex_;  // only for decode_cv_'s waits (never held by the I/O thread)
   std::condition_variable decode_cv_;
   std::atomic<int64_t> decode_beat_ns_{0};
+  std::atomic<bool> hang_decoder_{false};
   void (*heartbeat_)(void* ctx) = nullptr;
   void* heartbeat_ctx_ = nullptr;
 };

@@ -24,6 +24,7 @@
 #include "drivers/kinect2/depth_decoder.hpp"
 #include "drivers/kinect2/kinect2_camera.hpp"
 #include "drivers/posix/posix_clock.hpp"
+#include "rt_pipeline/health/supervisor.hpp"
 #include "tests/drivers/kinect2/kinect2_emulator.hpp"
 
 // ---- Heap accounting of this thread (the consumer's), including calls from shared libraries ---------------
@@ -528,4 +529,46 @@ TEST_F(Kinect2Emulated, EachProductIdIsBroughtUpAndStreams) {
   EXPECT_EQ(other.state(), CameraState::Backoff);
   EXPECT_EQ(g_emu->stats().claims, 0u);  // never opened
   other.close();
+}
+
+// A decode thread that stops coming round is seen by the supervision as a hung tof_io: the I/O thread, still
+// taking frames, withholds its beat once the decoder has been silent for twice the stall timeout, and the
+// supervisor (the kiosk's tof_io thresholds) grades the thread Fatal and withholds its kicks.
+TEST_F(Kinect2Emulated, AHungDecoderIsSeenByTheSupervisor) {
+  drv::PosixClock clock;
+  kinect2::CameraConfig c = config();
+  c.stall_timeout_ns = 1'000'000'000;  // the decoder's silence that withholds the beat: 2 s
+  rt::health::Supervisor sup;
+  const fw::Result<rt::health::ThreadId> id = sup.registerThread(rt::health::kTofIoThread);
+  ASSERT_TRUE(id.ok());
+  struct Beat {
+    rt::health::Supervisor* sup;
+    rt::health::ThreadId id;
+    drv::PosixClock* clock;
+  } beat{&sup, id.value(), &clock};
+  Kinect2Camera cam(c, clock);
+  cam.setHeartbeat(
+      [](void* p) {
+        Beat* b = static_cast<Beat*>(p);
+        b->sup->beat(b->id, b->clock->nowNs());
+      },
+      &beat);
+  ASSERT_EQ(sup.start(clock.nowNs()), fw::Status::Ok);
+  ASSERT_EQ(cam.open(), fw::Status::Ok);
+  ASSERT_EQ(cam.startStream(), fw::Status::Ok);
+  ASSERT_EQ(receive(cam, 2), 2u);
+  EXPECT_TRUE(waitFor([&] { return sup.check(clock.nowNs()).state == rt::health::State::Ok; }));
+  const uint64_t dropped = cam.counters().ring_full;
+  cam.hangDecoder();
+  EXPECT_TRUE(waitFor([&] { return sup.check(clock.nowNs()).state == rt::health::State::Fault; }));
+  const rt::health::ThreadHealth th = sup.thread(id.value());
+  std::printf("[health] tof_io level=%s age_ms=%lld beats=%llu fatals=%u\n", rt::health::levelName(th.level),
+              (long long)(th.age_ns / 1'000'000), (unsigned long long)th.beats, th.fatals);
+  EXPECT_EQ(th.level, rt::health::Level::Fatal);
+  EXPECT_EQ(th.fatals, 1u);
+  EXPECT_FALSE(th.hang_injected);  // the camera withheld the beats, not the supervisor's own hang fault
+  // The I/O thread kept taking whole frames meanwhile (they overflow the raw ring): the decoder alone hung.
+  EXPECT_TRUE(waitFor([&] { return cam.counters().ring_full > dropped; }));
+  cam.close();  // a hung decoder still ends at stop
+  EXPECT_EQ(cam.state(), CameraState::Stopped);
 }
