@@ -22,7 +22,11 @@ inline Vec3 normalized(Vec3 a) {
 
 //! A rigid transform: p' = R p + t, R row-major.
 struct Pose {
-  float r[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  float r[3][3] = {
+      {1, 0, 0},
+      {0, 1, 0},
+      {0, 0, 1}
+  };
   Vec3 t{};
   Vec3 apply(Vec3 p) const {
     return {r[0][0] * p.x + r[0][1] * p.y + r[0][2] * p.z + t.x, r[1][0] * p.x + r[1][1] * p.y + r[1][2] * p.z + t.y,

@@ -23,19 +23,19 @@ struct TofFrameView {
   const float* x = nullptr;
   const float* y = nullptr;
   const float* z = nullptr;
-  const float* distance_m = nullptr;   //!< radial distance
-  const uint16_t* amplitude = nullptr; //!< modulated-light amplitude (signal strength)
-  const uint16_t* grey = nullptr;      //!< grey-value intensity (ambient + active)
+  const float* distance_m = nullptr;    //!< radial distance
+  const uint16_t* amplitude = nullptr;  //!< modulated-light amplitude (signal strength)
+  const uint16_t* grey = nullptr;       //!< grey-value intensity (ambient + active)
   //! The camera's native depth counts (Z16), when the driver made x, y, z and distance from them through
   //! fw::backProjectImage with `depth_unit_mm` and `intrinsics`; null for a camera whose native planes are
   //! the float ones. A recording stores these counts instead of the float planes.
   const uint16_t* depth = nullptr;
   float depth_unit_mm = 0;
-  uint8_t amplitude_bits = 16;         //!< 8: every amplitude value came as one byte (GREY, Y8I infrared)
+  uint8_t amplitude_bits = 16;  //!< 8: every amplitude value came as one byte (GREY, Y8I infrared)
   uint16_t width = 0;
   uint16_t height = 0;
-  uint32_t seq = 0;           //!< sensor sequence number
-  int64_t t_capture_ns = 0;   //!< CLOCK_MONOTONIC time of the exposure's middle
+  uint32_t seq = 0;          //!< sensor sequence number
+  int64_t t_capture_ns = 0;  //!< CLOCK_MONOTONIC time of the exposure's middle
   TofIntrinsics intrinsics{};
 };
 
@@ -47,10 +47,10 @@ struct TofFrameView {
 struct TofFrame {
   uint16_t width = 0;
   uint16_t height = 0;
-  bool has_amplitude = true;  //!< false for a camera without an amplitude (infrared) stream
-  bool has_grey = true;       //!< false for a camera without a grey-value plane
-  bool has_depth = false;     //!< `depth` holds the native Z16 counts x, y, z and distance were made from
-  float depth_unit_mm = 0;    //!< of `depth`
+  bool has_amplitude = true;    //!< false for a camera without an amplitude (infrared) stream
+  bool has_grey = true;         //!< false for a camera without a grey-value plane
+  bool has_depth = false;       //!< `depth` holds the native Z16 counts x, y, z and distance were made from
+  float depth_unit_mm = 0;      //!< of `depth`
   uint8_t amplitude_bits = 16;  //!< 8 when the amplitude came as one byte per pixel
   uint32_t seq = 0;
   int64_t t_capture_ns = 0;

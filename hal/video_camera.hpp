@@ -23,15 +23,15 @@ struct VideoDeviceInfo {
 
 //! Counters a maintainer reads (monotonic since construction).
 struct VideoCameraCounters {
-  uint64_t frames = 0;           //!< frames delivered
-  uint64_t timeouts = 0;         //!< bounded waits that ran out
-  uint64_t watchdog_restarts = 0;//!< stream restarts after no frame for the watchdog period
-  uint64_t disconnects = 0;      //!< device went away (ENODEV and the like)
-  uint64_t reconnects = 0;       //!< successful re-opens after a disconnect
+  uint64_t frames = 0;             //!< frames delivered
+  uint64_t timeouts = 0;           //!< bounded waits that ran out
+  uint64_t watchdog_restarts = 0;  //!< stream restarts after no frame for the watchdog period
+  uint64_t disconnects = 0;        //!< device went away (ENODEV and the like)
+  uint64_t reconnects = 0;         //!< successful re-opens after a disconnect
   uint64_t reconnect_failures = 0;
-  uint64_t bad_frames = 0;       //!< short or error-flagged buffers dropped
-  uint64_t ioctl_errors = 0;     //!< unexpected ioctl failures
-  uint64_t sequence_gaps = 0;    //!< frames the device dropped (sequence jumps)
+  uint64_t bad_frames = 0;     //!< short or error-flagged buffers dropped
+  uint64_t ioctl_errors = 0;   //!< unexpected ioctl failures
+  uint64_t sequence_gaps = 0;  //!< frames the device dropped (sequence jumps)
   uint64_t non_monotonic_timestamps = 0;
 };
 

@@ -14,9 +14,15 @@ enum class AnaglyphMode : uint8_t { ColourMask, Dubois, LeftOnly, RightOnly };
 const char* anaglyphName(AnaglyphMode m);
 
 inline constexpr float kDuboisLeft[3][3] = {
-    {0.437f, 0.449f, 0.164f}, {-0.062f, -0.062f, -0.024f}, {-0.048f, -0.050f, -0.017f}};
+    {0.437f,  0.449f,  0.164f },
+    {-0.062f, -0.062f, -0.024f},
+    {-0.048f, -0.050f, -0.017f}
+};
 inline constexpr float kDuboisRight[3][3] = {
-    {-0.011f, -0.032f, -0.007f}, {0.377f, 0.761f, 0.009f}, {-0.026f, -0.093f, 1.234f}};
+    {-0.011f, -0.032f, -0.007f},
+    {0.377f,  0.761f,  0.009f },
+    {-0.026f, -0.093f, 1.234f }
+};
 
 //! The Dubois composition of one pixel on the CPU (8-bit in and out, rounded): the reference the GPU
 //! pass is tested against.

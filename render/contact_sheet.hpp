@@ -46,10 +46,10 @@ inline constexpr uint32_t kMaxContactSheetLabelScale = 8;
 inline constexpr uint32_t kMaxContactSheetFrameSide = fw::io::kMaxImageSide;
 
 struct ContactSheetConfig {
-  uint32_t columns = 4, rows = 3;              //!< the grid: 1..kMaxContactSheetTiles cells
+  uint32_t columns = 4, rows = 3;                //!< the grid: 1..kMaxContactSheetTiles cells
   uint32_t tile_width = 266, tile_height = 160;  //!< one thumbnail (the label band is extra), each >= 1
-  uint32_t margin = 4;                          //!< around and between cells
-  uint32_t label_scale = 1;                     //!< font pixel size; 0 = no labels (and no label band)
+  uint32_t margin = 4;                           //!< around and between cells
+  uint32_t label_scale = 1;                      //!< font pixel size; 0 = no labels (and no label band)
   //! Labels show the time since the first frame added (true) or t_ns as given (false).
   bool time_from_first = true;
   uint8_t background[3] = {24, 24, 24};  //!< margins, label bands and empty cells

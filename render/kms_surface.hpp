@@ -24,8 +24,8 @@ struct KmsConfig {
   //! preferred mode (reported in modeName()).
   uint32_t width = 800;
   uint32_t height = 480;
-  uint32_t refresh_hz = 0;               //!< 0: any refresh rate
-  int64_t flip_wait_ns = 34'000'000;     //!< bound on the wait for the previous page flip (two 60 Hz periods)
+  uint32_t refresh_hz = 0;            //!< 0: any refresh rate
+  int64_t flip_wait_ns = 34'000'000;  //!< bound on the wait for the previous page flip (two 60 Hz periods)
 };
 
 //! The KMS presenter's counters (surface.hpp): flips, flip timeouts, flip errors, mode-set errors.

@@ -37,10 +37,10 @@ struct RenderConfig {
   //! When > 0 the two eyes are placed this far apart (metres), centred on the midpoint of the tracked
   //! pair, along its left-to-right direction; when 0 the tracked positions are used as they come.
   float eye_separation_m = 0.064f;
-  bool overlay = true;     //!< the maintainer overlay
-  bool hand_box = true;    //!< the hand box as a wireframe
-  bool points = true;      //!< the debug points
-  bool table = true;       //!< the table top
+  bool overlay = true;   //!< the maintainer overlay
+  bool hand_box = true;  //!< the hand box as a wireframe
+  bool points = true;    //!< the debug points
+  bool table = true;     //!< the table top
   float point_size_px = 3.0f;
   uint32_t overlay_scale = 2;  //!< screen pixels per font pixel
   float clear_rgb[3] = {0.0f, 0.0f, 0.0f};
@@ -58,7 +58,7 @@ struct FrameStats {
   int64_t submit_ns = 0;  //!< CPU time issuing the frame's GL commands
   int64_t total_ns = 0;   //!< from the start of render() until the GPU fence signalled
   uint32_t draw_calls = 0;
-  uint32_t gl_errors = 0; //!< GL errors seen this frame (each is also counted in Counters)
+  uint32_t gl_errors = 0;  //!< GL errors seen this frame (each is also counted in Counters)
   bool gpu_timeout = false;
   fw::Status present = fw::Status::Ok;  //!< what the surface's present() said about this frame
   PresentStats present_stats{};
@@ -68,11 +68,11 @@ struct FrameStats {
 struct RenderCounters {
   uint64_t frames = 0;
   uint64_t gl_errors = 0;
-  uint64_t gpu_timeouts = 0;  //!< frames whose bounded GPU wait ran out (the next frame waits for them)
-  uint64_t gpu_busy_drops = 0;//!< frames not drawn because the one before was still on the GPU
-  uint64_t bad_eyes = 0;      //!< frames whose eye positions were unusable (default eyes drawn)
-  uint64_t bad_items = 0;     //!< dice / circles / points skipped for non-finite values
-  uint64_t clamped_counts = 0;//!< snapshots whose counts exceeded the capacities (clamped)
+  uint64_t gpu_timeouts = 0;    //!< frames whose bounded GPU wait ran out (the next frame waits for them)
+  uint64_t gpu_busy_drops = 0;  //!< frames not drawn because the one before was still on the GPU
+  uint64_t bad_eyes = 0;        //!< frames whose eye positions were unusable (default eyes drawn)
+  uint64_t bad_items = 0;       //!< dice / circles / points skipped for non-finite values
+  uint64_t clamped_counts = 0;  //!< snapshots whose counts exceeded the capacities (clamped)
   uint32_t last_gl_error = 0;
   uint64_t present_failures = 0;  //!< frames the surface did not present (timeouts and errors)
   PresentCounters display{};      //!< the surface's own counters (KMS: flips, flip/mode-set errors)

@@ -18,9 +18,9 @@ namespace render {
 
 //! What present() reports about one frame.
 struct PresentStats {
-  int64_t wait_ns = 0;   //!< time spent in bounded waits (GPU fence, page-flip event)
-  bool flipped = false;  //!< a page flip was queued (KMS)
-  bool timed_out = false;//!< a bounded wait ran out (the frame was dropped, nothing blocked)
+  int64_t wait_ns = 0;     //!< time spent in bounded waits (GPU fence, page-flip event)
+  bool flipped = false;    //!< a page flip was queued (KMS)
+  bool timed_out = false;  //!< a bounded wait ran out (the frame was dropped, nothing blocked)
 };
 
 //! What a surface has presented since it was opened (all zero for an offscreen surface). A display that

@@ -21,8 +21,8 @@ struct ClusterInfo {
   Point centroid{};
   float centroid_range_m = 0;  //!< |centroid| from the camera
   float min_z = 0;
-  uint32_t in_volume = 0;      //!< points inside the interaction volume (display coordinates)
-  Point lo{}, hi{};            //!< the cluster's bounding box (camera coordinates)
+  uint32_t in_volume = 0;  //!< points inside the interaction volume (display coordinates)
+  Point lo{}, hi{};        //!< the cluster's bounding box (camera coordinates)
   //! Its physical size: the bounding box's diagonal in metres, the same at any down-sampling stride.
   float sizeM() const { return hal::norm(hi - lo); }
 };

@@ -81,7 +81,8 @@ void HandTracker::update(bool detected, const HandBox& raw_in, NoHandReason reas
       const float c[3] = {raw.centre.x, raw.centre.y, raw.centre.z};
       float f[3];
       // Centre speed drives all cut-offs, so the axes and extents follow a fast hand as quickly as its centre.
-      for (int a = 0; a < 3; ++a) f[a] = centre_f_[a].filter(c[a], dt, p_.smooth_min_cutoff_hz, p_.smooth_beta, p_.smooth_dcutoff_hz);
+      for (int a = 0; a < 3; ++a)
+        f[a] = centre_f_[a].filter(c[a], dt, p_.smooth_min_cutoff_hz, p_.smooth_beta, p_.smooth_dcutoff_hz);
       speed_ = std::sqrt(centre_f_[0].derivative() * centre_f_[0].derivative() +
                          centre_f_[1].derivative() * centre_f_[1].derivative() +
                          centre_f_[2].derivative() * centre_f_[2].derivative());
@@ -91,7 +92,8 @@ void HandTracker::update(bool detected, const HandBox& raw_in, NoHandReason reas
       const float a1[3] = {raw.axes[1].x, raw.axes[1].y, raw.axes[1].z};
       float g0[3], g1[3];
       for (int a = 0; a < 3; ++a) {
-        s.extents[a] = ext_f_[a].filter(raw.extents[a], dt, p_.smooth_min_cutoff_hz + beta_m, 0.0f, p_.smooth_dcutoff_hz);
+        s.extents[a] =
+            ext_f_[a].filter(raw.extents[a], dt, p_.smooth_min_cutoff_hz + beta_m, 0.0f, p_.smooth_dcutoff_hz);
         g0[a] = axis0_f_[a].filter(a0[a], dt, p_.smooth_min_cutoff_hz + beta_m, 0.0f, p_.smooth_dcutoff_hz);
         g1[a] = axis1_f_[a].filter(a1[a], dt, p_.smooth_min_cutoff_hz + beta_m, 0.0f, p_.smooth_dcutoff_hz);
       }

@@ -80,7 +80,8 @@ fw::Status validate(const PipelineParams& p, fw::ErrorText* what) {
       !finite(p.smooth_dcutoff_hz) || p.smooth_dcutoff_hz <= 0)
     return bad("smoothing: min_cutoff_hz > 0, beta >= 0, dcutoff_hz > 0");
   if (p.workers < 1 || p.workers > WorkerPool::kMaxWorkers) return bad("workers: 1..8");
-  if (p.worker_timeout_ns < 1'000'000 || p.worker_timeout_ns > 10'000'000'000) return bad("worker_timeout_ns: 1 ms..10 s");
+  if (p.worker_timeout_ns < 1'000'000 || p.worker_timeout_ns > 10'000'000'000)
+    return bad("worker_timeout_ns: 1 ms..10 s");
   if (!(p.volume.min.x < p.volume.max.x && p.volume.min.y < p.volume.max.y && p.volume.min.z < p.volume.max.z))
     return bad("volume: min < max on every axis");
   return fw::Status::Ok;

@@ -164,7 +164,8 @@ fw::Status Pipeline::detect(FrameResult& out) {
   c.inliers = sor_.stats().kept;
   lap(kStageOutliers);
 
-  clusterer_.run(cloud_, knn_.view(), sor_.mask(), p_.cluster_tolerance_m, p_.min_cluster_points, p_.volume, p_.camera_to_display);
+  clusterer_.run(cloud_, knn_.view(), sor_.mask(), p_.cluster_tolerance_m, p_.min_cluster_points, p_.volume,
+                 p_.camera_to_display);
   c.clusters = static_cast<uint32_t>(clusterer_.clusters().size());
   c.small_clusters = clusterer_.smallClusters();
   lap(kStageCluster);

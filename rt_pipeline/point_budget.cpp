@@ -55,7 +55,7 @@ uint32_t PointBudget::update(int64_t detect_ns, uint32_t points) {
   for (uint32_t i = 0; i < std::min(count_, kWindow); ++i) over += ns_[i] > p_.high * budget_ns;
   if (count_ >= kLowerAfter && over >= 2 && recent > p_.high * budget_ns) {
     float b = std::min(afford, float(budget_) * 0.9f);  // at least a step down
-    b = std::max(b, float(budget_) * 0.5f);              // at most a halving
+    b = std::max(b, float(budget_) * 0.5f);             // at most a halving
     const uint32_t nb = std::clamp(uint32_t(b), p_.min_points, p_.max_points);
     if (nb < budget_) {
       ++lowered_;

@@ -24,20 +24,20 @@
 namespace rt {
 
 struct PointBudgetParams {
-  bool adaptive = false;          //!< false (the default, as pipeline.adaptive_budget): stays at max_points
-  uint32_t min_points = 2'000;    //!< floor
-  uint32_t max_points = 10'000;   //!< ceiling (PipelineParams::point_budget)
-  int64_t stage_budget_ns = 0;    //!< the detection's budget
-  float high = 0.85f;             //!< lower when the recent p99 exceeds this share of the budget
-  float target = 0.7f;            //!< what a change aims the p99 at
-  float low = 0.55f;              //!< raise only when the recent p99 is under this share
+  bool adaptive = false;         //!< false (the default, as pipeline.adaptive_budget): stays at max_points
+  uint32_t min_points = 2'000;   //!< floor
+  uint32_t max_points = 10'000;  //!< ceiling (PipelineParams::point_budget)
+  int64_t stage_budget_ns = 0;   //!< the detection's budget
+  float high = 0.85f;            //!< lower when the recent p99 exceeds this share of the budget
+  float target = 0.7f;           //!< what a change aims the p99 at
+  float low = 0.55f;             //!< raise only when the recent p99 is under this share
 };
 
 class PointBudget {
  public:
-  static constexpr uint32_t kWindow = 64;       //!< frames kept since the last change
-  static constexpr uint32_t kLowerAfter = 3;    //!< frames under a budget before it may be lowered
-  static constexpr uint32_t kRaiseAfter = 45;   //!< and before it may be raised (about 2 s)
+  static constexpr uint32_t kWindow = 64;      //!< frames kept since the last change
+  static constexpr uint32_t kLowerAfter = 3;   //!< frames under a budget before it may be lowered
+  static constexpr uint32_t kRaiseAfter = 45;  //!< and before it may be raised (about 2 s)
 
   //! False (and nothing changes) unless 1 <= min_points <= max_points, stage_budget_ns > 0 and
   //! 0 < low < target < high <= 1.

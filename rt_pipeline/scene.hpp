@@ -38,10 +38,10 @@ struct HandCircle {
 };
 
 struct SceneSnapshot {
-  uint64_t frame = 0;          //!< executive frame number
-  int64_t t_capture_ns = 0;    //!< sensor capture time of the frame the scene was computed from
-  int64_t t_publish_ns = 0;    //!< monotonic time the executive published it
-  float table_y = 0;           //!< table top height
+  uint64_t frame = 0;        //!< executive frame number
+  int64_t t_capture_ns = 0;  //!< sensor capture time of the frame the scene was computed from
+  int64_t t_publish_ns = 0;  //!< monotonic time the executive published it
+  float table_y = 0;         //!< table top height
   // The tracked hand (display coordinates), when hand != 0.
   uint8_t hand = 0;
   TrackState track_state = TrackState::NoHand;

@@ -347,8 +347,7 @@ fw::Status VoxelKnn::build(std::span<const Point> points, uint32_t k) {
     hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
   }
   // Squared distances must stay finite and precise enough: no camera cloud spans that far.
-  if (!(hi.x - lo.x <= kMaxSpan && hi.y - lo.y <= kMaxSpan && hi.z - lo.z <= kMaxSpan))
-    return fw::Status::InvalidArg;
+  if (!(hi.x - lo.x <= kMaxSpan && hi.y - lo.y <= kMaxSpan && hi.z - lo.z <= kMaxSpan)) return fw::Status::InvalidArg;
   n_ = n;
   k_ = keff;
   origin_ = lo;
@@ -379,8 +378,8 @@ fw::Status VoxelKnn::build(std::span<const Point> points, uint32_t k) {
   stats_.cells = uint32_t(L0.nx * L0.ny * L0.nz);
   // A point's cell index is computed in float: near a face it may land one cell off the exact side.
   // The faces a block guarantees are pulled in by this much (far above the rounding error).
-  const float mag = std::max({std::abs(lo.x), std::abs(lo.y), std::abs(lo.z), std::abs(hi.x), std::abs(hi.y),
-                              std::abs(hi.z)});
+  const float mag =
+      std::max({std::abs(lo.x), std::abs(lo.y), std::abs(lo.z), std::abs(hi.x), std::abs(hi.y), std::abs(hi.z)});
   face_eps_ = 1e-4f * cell + 4e-6f * mag;
 
   sortPoints(points);

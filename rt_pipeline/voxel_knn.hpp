@@ -64,18 +64,18 @@ class VoxelKnn {
  public:
   static constexpr uint32_t kMaxCells = cfg::kMaxVoxelCells;
 
-  static constexpr float kMaxSpan = 1e6f;  //!< along any axis (clouds in millimetres too)
+  static constexpr float kMaxSpan = 1e6f;     //!< along any axis (clouds in millimetres too)
   static constexpr uint32_t kMaxLevels = 11;  //!< finest grid up to 1024 cells a side, then halvings
   static constexpr uint32_t kChunk = 64;      //!< queries per chunk (the carried threshold restarts)
 
   struct Stats {
-    float cell_m = 0;             //!< cell size of the finest level
-    uint32_t cells = 0;           //!< finest-level cells spanned by the bounding box
-    uint32_t occupied = 0;        //!< finest-level cells holding at least one point
-    uint32_t levels = 0;          //!< grid levels built (coarser ones only when a query needed them)
-    uint64_t candidates = 0;      //!< distances computed
+    float cell_m = 0;                             //!< cell size of the finest level
+    uint32_t cells = 0;                           //!< finest-level cells spanned by the bounding box
+    uint32_t occupied = 0;                        //!< finest-level cells holding at least one point
+    uint32_t levels = 0;                          //!< grid levels built (coarser ones only when a query needed them)
+    uint64_t candidates = 0;                      //!< distances computed
     std::array<uint32_t, kMaxLevels> answered{};  //!< queries answered from a block of each level
-    uint32_t retries = 0;         //!< queries whose threshold let fewer than k through (widened)
+    uint32_t retries = 0;                         //!< queries whose threshold let fewer than k through (widened)
   };
 
   //! Start-up only: buffers for clouds of up to `max_points` points (cfg::kMaxFramePixels at most) and
@@ -117,7 +117,7 @@ class VoxelKnn {
     int32_t nx, ny, nz;
     uint32_t offset;  //!< first entry of this level in table_
   };
-  static constexpr uint32_t kMaxAxisCells = 1024;  //!< 10 bits per axis in the Morton key
+  static constexpr uint32_t kMaxAxisCells = 1024;                     //!< 10 bits per axis in the Morton key
   static constexpr uint32_t kTableCells = kMaxCells + kMaxCells / 2;  //!< all levels
 
   bool setGrid(Point lo, Point hi, float cell);
@@ -151,8 +151,8 @@ class VoxelKnn {
     uint32_t begin[27], end[27];
     float lox[kCap], loy[kCap], loz[kCap], hix[kCap], hiy[kCap], hiz[kCap];
   };
-  bool solveInBlock(uint32_t s, const Block& blk, const float (&face)[6], float bound, uint32_t level,
-                    Worker& w, float* kth_out);
+  bool solveInBlock(uint32_t s, const Block& blk, const float (&face)[6], float bound, uint32_t level, Worker& w,
+                    float* kth_out);
   uint32_t newStamp();
 
   uint32_t n_ = 0;
@@ -164,18 +164,18 @@ class VoxelKnn {
   // Grid geometry of the current frame.
   Point origin_{};
   float inv_cell_ = 0;
-  float face_eps_ = 0;  //!< slack for float rounding of cell indices against face coordinates
-  uint32_t levels_ = 0;    //!< levels with a table for this build
-  uint32_t top_level_ = 0; //!< the coarsest level (every 3x3x3 block there covers the whole grid)
+  float face_eps_ = 0;      //!< slack for float rounding of cell indices against face coordinates
+  uint32_t levels_ = 0;     //!< levels with a table for this build
+  uint32_t top_level_ = 0;  //!< the coarsest level (every 3x3x3 block there covers the whole grid)
   std::array<Level, kMaxLevels> level_{};
   uint32_t gen_ = 0;
   std::array<Range, kTableCells> table_{};
 
   fw::ReservedArray<uint32_t> key_, key_tmp_, idx_tmp_;  //!< Morton keys and radix scratch
-  fw::ReservedArray<uint32_t> order_;     //!< sorted slot -> input index
-  fw::ReservedArray<uint32_t> skey_;      //!< Morton key per sorted slot
-  fw::ReservedArray<float> sx_, sy_, sz_;  //!< coordinates in sorted order
-  fw::ReservedArray<uint16_t> cix_, ciy_, ciz_;  //!< finest-level cell per sorted slot
+  fw::ReservedArray<uint32_t> order_;                    //!< sorted slot -> input index
+  fw::ReservedArray<uint32_t> skey_;                     //!< Morton key per sorted slot
+  fw::ReservedArray<float> sx_, sy_, sz_;                //!< coordinates in sorted order
+  fw::ReservedArray<uint16_t> cix_, ciy_, ciz_;          //!< finest-level cell per sorted slot
   // Open queries of the level being solved and of the next (sorted slots, k-th distance bounds).
   fw::ReservedArray<uint32_t> queue_, next_;
   fw::ReservedArray<float> qbound_, nbound_;

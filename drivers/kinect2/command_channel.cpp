@@ -16,8 +16,8 @@ constexpr std::size_t kFirmwareRecordBytes = 16;
 constexpr std::size_t kFirmwareMainRecord = 3;
 }  // namespace
 
-std::size_t encodeCommand(uint32_t sequence, uint32_t command, uint32_t max_answer, const uint32_t* params,
-                          int nparams, uint8_t* out) {
+std::size_t encodeCommand(uint32_t sequence, uint32_t command, uint32_t max_answer, const uint32_t* params, int nparams,
+                          uint8_t* out) {
   wr32(out + 0, kCommandMagic);
   wr32(out + 4, sequence);
   wr32(out + 8, max_answer);
@@ -123,8 +123,8 @@ bool parseFirmwareVersion(const uint8_t* p, std::size_t n, char* out, std::size_
   return w > 0 && static_cast<std::size_t>(w) < out_cap;
 }
 
-fw::Status runStartup(CommandChannel& ch, uint8_t* p0, std::size_t p0_cap, uint8_t* scratch,
-                      std::size_t scratch_cap, StartupInfo& info) {
+fw::Status runStartup(CommandChannel& ch, uint8_t* p0, std::size_t p0_cap, uint8_t* scratch, std::size_t scratch_cap,
+                      StartupInfo& info) {
   info = StartupInfo{};
   if (p0 == nullptr || p0_cap < kP0TablesBytes || scratch == nullptr || scratch_cap < 4096)
     return fw::Status::InvalidArg;

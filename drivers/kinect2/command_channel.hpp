@@ -38,8 +38,8 @@ enum CommandId : uint32_t {
 enum DataPage : uint32_t { kPageSerial = 0x01, kPageP0Tables = 0x02, kPageDepthParams = 0x03 };
 
 //! Writes a command into `out` (at least kCommandHeaderBytes + 4 * nparams); returns its length.
-std::size_t encodeCommand(uint32_t sequence, uint32_t command, uint32_t max_answer, const uint32_t* params,
-                          int nparams, uint8_t* out);
+std::size_t encodeCommand(uint32_t sequence, uint32_t command, uint32_t max_answer, const uint32_t* params, int nparams,
+                          uint8_t* out);
 //! True when `p` is a completion (kCompletionBytes, the completion magic); `sequence_out` its sequence.
 bool decodeCompletion(const uint8_t* p, std::size_t n, uint32_t& sequence_out);
 //! Writes a completion for `sequence` (kCompletionBytes); the emulator uses it.

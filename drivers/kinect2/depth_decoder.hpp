@@ -26,7 +26,7 @@ namespace kinect2 {
 
 //! The decoding constants of the sensor (defaults: the values the sensor's open decoders use).
 struct DecoderParams {
-  float ab_multiplier = 0.6666667f;                              //!< amplitude scale
+  float ab_multiplier = 0.6666667f;                                //!< amplitude scale
   float ab_multiplier_per_freq[3] = {1.322581f, 1.0f, 1.612903f};  //!< per-frequency amplitude gain
   float individual_ab_threshold = 3.0f;  //!< weakest frequency's amplitude below this: invalid
   float ab_threshold = 10.0f;            //!< sum of the three amplitudes below this: invalid
@@ -48,7 +48,7 @@ struct DecoderOptions {
 //! Counters of the last decoded frame.
 struct DecodeStats {
   uint32_t valid = 0;
-  uint32_t weak = 0;         //!< below the amplitude thresholds (and the border columns)
+  uint32_t weak = 0;  //!< below the amplitude thresholds (and the border columns)
   uint32_t saturated = 0;
   uint32_t unconfident = 0;  //!< phase combination failed the confidence test
   uint32_t out_of_range = 0;

@@ -38,7 +38,7 @@ SubPacketFooter decodeFooter(const uint8_t* p);
 void encodeFooter(const SubPacketFooter& f, uint8_t* out);
 
 struct AssemblerCounters {
-  uint64_t packets = 0;           //!< payloads fed (empty ones included)
+  uint64_t packets = 0;  //!< payloads fed (empty ones included)
   uint64_t bytes = 0;
   uint64_t subpackets = 0;        //!< sub-packets whose footer was accepted
   uint64_t frames = 0;            //!< whole frames handed on
@@ -83,7 +83,7 @@ class IsoFrameAssembler {
   fw::ReservedArray<uint8_t>* ready_ = &buf_b_;
   std::size_t work_len_ = 0;
   std::size_t max_packet_ = 0;  //!< longest payload seen (the endpoint's packet size)
-  bool discarding_ = false;  //!< the current sub-packet is known broken: drop until the next boundary
+  bool discarding_ = false;     //!< the current sub-packet is known broken: drop until the next boundary
   bool have_cur_ = false;
   bool cur_done_ = false;
   uint32_t cur_seq_ = 0;

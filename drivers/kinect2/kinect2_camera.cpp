@@ -76,8 +76,8 @@ class Kinect2Camera::Pipe final : public BulkPipe, public ControlPipe {
     got = 0;
     if (cam_.handle_ == nullptr) return fw::Status::NotReady;
     int done = 0;
-    const int r = libusb_bulk_transfer(cam_.handle_, kCommandInEndpoint, data, static_cast<int>(cap), &done,
-                                       timeout_ms);
+    const int r =
+        libusb_bulk_transfer(cam_.handle_, kCommandInEndpoint, data, static_cast<int>(cap), &done, timeout_ms);
     if (r != LIBUSB_SUCCESS) return mapError(r);
     got = static_cast<std::size_t>(done);
     return fw::Status::Ok;
@@ -233,8 +233,8 @@ fw::Status Kinect2Camera::poll(hal::TofFrame& out) {
     if (s != fw::Status::NotReady) return s;
   }
   const CameraState st = state();
-  const bool gone = (st == CameraState::Backoff || st == CameraState::Connecting) &&
-                    ever_connected_.load(std::memory_order_relaxed);
+  const bool gone =
+      (st == CameraState::Backoff || st == CameraState::Connecting) && ever_connected_.load(std::memory_order_relaxed);
   return gone ? fw::Status::Disconnected : fw::Status::NotReady;
 }
 
@@ -438,8 +438,8 @@ void Kinect2Camera::onIso(Slot& slot) {
       for (int i = 0; i < t->num_iso_packets; ++i) {
         const libusb_iso_packet_descriptor& d = t->iso_packet_desc[i];
         if (d.status == LIBUSB_TRANSFER_COMPLETED) {
-          if (stream_.onPacket(slot.buf + std::size_t{config_.packet_bytes} * static_cast<uint32_t>(i),
-                               d.actual_length, now))
+          if (stream_.onPacket(slot.buf + std::size_t{config_.packet_bytes} * static_cast<uint32_t>(i), d.actual_length,
+                               now))
             decode_cv_.notify_one();
         } else {
           ++packet_errors_;
@@ -447,7 +447,7 @@ void Kinect2Camera::onIso(Slot& slot) {
         }
       }
       if (!submit(slot)) ++resubmit_failures_;  // step() refills later
-      publishCounters();  // one event-handling pass can complete several transfers and frames
+      publishCounters();                        // one event-handling pass can complete several transfers and frames
       return;
     }
     case LIBUSB_TRANSFER_CANCELLED: return;

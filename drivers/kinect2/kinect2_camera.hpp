@@ -59,15 +59,15 @@ inline constexpr uint8_t kDepthAltIdle = 0;       //!< no isochronous bandwidth
 inline constexpr uint8_t kDepthAltStreaming = 1;  //!< 0x84 with its packets
 
 struct CameraConfig {
-  char serial[32] = {};  //!< empty: the first sensor that starts
+  char serial[32] = {};   //!< empty: the first sensor that starts
   bool decimate = false;  //!< decode every second row and column (256 x 212)
   //! Isochronous transfers in flight. Each holds 8 packets, 1 ms of the SuperSpeed endpoint's time; the
   //! callback only assembles (decoding runs on the decode thread), so the ring covers scheduling delays of
   //! the I/O thread.
   uint32_t iso_transfers = 40;
-  uint32_t packets_per_transfer = 8;   //!< packets of each
-  uint32_t packet_bytes = 0x8400;      //!< bytes reserved per packet (the endpoint's packet size)
-  CommandPolicy commands{1000, 3};     //!< per command transfer timeout and attempts
+  uint32_t packets_per_transfer = 8;         //!< packets of each
+  uint32_t packet_bytes = 0x8400;            //!< bytes reserved per packet (the endpoint's packet size)
+  CommandPolicy commands{1000, 3};           //!< per command transfer timeout and attempts
   int64_t stall_timeout_ns = 1'000'000'000;  //!< no whole frame this long while streaming: a stall
   int64_t backoff_initial_ns = 50'000'000;
   int64_t backoff_max_ns = 2'000'000'000;
@@ -96,24 +96,24 @@ struct CameraCounters {
   uint64_t packet_errors = 0;     //!< isochronous packets the host controller reported failed
   uint64_t transfer_errors = 0;   //!< isochronous transfers that completed with an error
   uint64_t decode_errors = 0;
-  uint64_t command_timeouts = 0;  //!< command transfers that timed out (retried within the budget)
-  uint64_t command_attempts = 0;  //!< command attempts (a transaction's first try and its retries)
-  uint64_t disconnects = 0;       //!< the device went away while streaming
-  uint64_t stalls = 0;            //!< no whole frame for the stall timeout: reset and reopen
-  uint64_t open_failures = 0;     //!< failed connect attempts
-  uint64_t foreign_camera = 0;    //!< sensors refused: other parameters than the first one (restart to swap)
-  uint64_t reconnects = 0;        //!< successful connects after the first
-  uint64_t cancel_timeouts = 0;   //!< ring cancels that did not complete within their bound
-  uint64_t resubmit_failures = 0; //!< transfers that could not be resubmitted
-  uint64_t ring_full = 0;         //!< whole raw frames dropped: the raw ring was full (one decode outlasted it)
-  uint64_t decode_skipped = 0;    //!< whole raw frames not decoded: the decoder was behind and took a newer one
-  uint64_t decode_cpu_ns = 0;     //!< the decode thread's CPU time in the decoder, all frames together
-  uint64_t link_attempts = 0;     //!< USB 3 link set-up requests (usb3_link.hpp; first tries and retries)
-  uint64_t link_timeouts = 0;     //!< of those, the ones that timed out
-  uint64_t link_refused = 0;      //!< SET_SEL requests the sensor stalled (it keeps its own exit latencies)
-  uint64_t hotplug_arrivals = 0;  //!< hotplug arrivals of a sensor seen while backing off
-  uint64_t found_by_hotplug = 0;  //!< reconnects whose attempt a hotplug arrival started
-  uint64_t found_by_backoff = 0;  //!< reconnects whose attempt the backoff timer started (a stall's reopen: neither)
+  uint64_t command_timeouts = 0;   //!< command transfers that timed out (retried within the budget)
+  uint64_t command_attempts = 0;   //!< command attempts (a transaction's first try and its retries)
+  uint64_t disconnects = 0;        //!< the device went away while streaming
+  uint64_t stalls = 0;             //!< no whole frame for the stall timeout: reset and reopen
+  uint64_t open_failures = 0;      //!< failed connect attempts
+  uint64_t foreign_camera = 0;     //!< sensors refused: other parameters than the first one (restart to swap)
+  uint64_t reconnects = 0;         //!< successful connects after the first
+  uint64_t cancel_timeouts = 0;    //!< ring cancels that did not complete within their bound
+  uint64_t resubmit_failures = 0;  //!< transfers that could not be resubmitted
+  uint64_t ring_full = 0;          //!< whole raw frames dropped: the raw ring was full (one decode outlasted it)
+  uint64_t decode_skipped = 0;     //!< whole raw frames not decoded: the decoder was behind and took a newer one
+  uint64_t decode_cpu_ns = 0;      //!< the decode thread's CPU time in the decoder, all frames together
+  uint64_t link_attempts = 0;      //!< USB 3 link set-up requests (usb3_link.hpp; first tries and retries)
+  uint64_t link_timeouts = 0;      //!< of those, the ones that timed out
+  uint64_t link_refused = 0;       //!< SET_SEL requests the sensor stalled (it keeps its own exit latencies)
+  uint64_t hotplug_arrivals = 0;   //!< hotplug arrivals of a sensor seen while backing off
+  uint64_t found_by_hotplug = 0;   //!< reconnects whose attempt a hotplug arrival started
+  uint64_t found_by_backoff = 0;   //!< reconnects whose attempt the backoff timer started (a stall's reopen: neither)
 };
 
 class Kinect2Camera final : public hal::TofCamera {

@@ -19,9 +19,9 @@ bool HotplugWatch::start(libusb_context* ctx, uint16_t vid, const uint16_t* pids
   const int n = npids == 0 ? 1 : npids;
   for (int i = 0; i < n; ++i) {
     libusb_hotplug_callback_handle h = 0;
-    const int r = libusb_hotplug_register_callback(
-        ctx, LIBUSB_HOTPLUG_EVENT_DEVICE_ARRIVED, LIBUSB_HOTPLUG_NO_FLAGS, vid,
-        npids == 0 ? LIBUSB_HOTPLUG_MATCH_ANY : pids[i], LIBUSB_HOTPLUG_MATCH_ANY, &onHotplug, &pending_, &h);
+    const int r = libusb_hotplug_register_callback(ctx, LIBUSB_HOTPLUG_EVENT_DEVICE_ARRIVED, LIBUSB_HOTPLUG_NO_FLAGS,
+                                                   vid, npids == 0 ? LIBUSB_HOTPLUG_MATCH_ANY : pids[i],
+                                                   LIBUSB_HOTPLUG_MATCH_ANY, &onHotplug, &pending_, &h);
     if (r != LIBUSB_SUCCESS) {
       for (int k = 0; k < nhandles_; ++k) libusb_hotplug_deregister_callback(ctx, handles_[k]);
       nhandles_ = 0;

@@ -37,12 +37,12 @@ const SensorFault* faultFor(const SensorFault* faults, uint32_t n, uint64_t i, S
 
 //! What the script did (sensor side).
 struct FaultCounters {
-  uint64_t handed_over = 0;       //!< frames poll() returned
-  uint64_t dropped = 0;           //!< kDrop
-  uint64_t delayed = 0;           //!< kDelay: frames held back
+  uint64_t handed_over = 0;                  //!< frames poll() returned
+  uint64_t dropped = 0;                      //!< kDrop
+  uint64_t delayed = 0;                      //!< kDelay: frames held back
   uint64_t disconnects = 0, reconnects = 0;  //!< kUnplug: camera gone / back
-  uint64_t unplugged_frames = 0;  //!< frames not delivered while unplugged
-  uint64_t bad_frames = 0;        //!< damaged frames handed over
+  uint64_t unplugged_frames = 0;             //!< frames not delivered while unplugged
+  uint64_t bad_frames = 0;                   //!< damaged frames handed over
 };
 
 class FaultyTofCamera final : public hal::TofCamera, public hal::TofTrigger {

@@ -47,8 +47,11 @@ class SimInstaller final : public HandScript {
   //! Out of view again (the procedure is over).
   void leave() { active_ = verify_ = false; }
 
-  uint32_t gap_ = 2;                                  //!< frames out of view between targets
-  HandPose orient_{{0, 0, 0}, 0.0f, 0.14f, 0.0f};    //!< palm down, fingers away from the viewer
+  uint32_t gap_ = 2;  //!< frames out of view between targets
+  HandPose orient_{
+      {0, 0, 0},
+      0.0f, 0.14f, 0.0f
+  };  //!< palm down, fingers away from the viewer
 
  private:
   bool active_ = false, verify_ = false, shake_ = false, away_ = false;

@@ -25,7 +25,7 @@ inline constexpr float kTableY = cfg::kDefaultTableY;
 inline constexpr float kWallZ = 0.80f;          //!< back board, 0.80 m behind the display plane
 inline constexpr float kWallHalfWidth = 0.35f;  //!< the board spans x in [-0.35, 0.35]; beyond it, open room
 inline constexpr float kWallTopY = 0.60f;
-inline constexpr float kMaxRangeM = 1.5f;       //!< beyond this the sensor reports no return
+inline constexpr float kMaxRangeM = 1.5f;  //!< beyond this the sensor reports no return
 
 inline constexpr float kFx = 173.0f;  //!< 60 degree field of view over 200 pixels
 inline constexpr float kFy = 173.0f;
@@ -64,7 +64,7 @@ hal::Pose kioskDisplayToCamera();
 
 //! Nearest static-background hit along the unit camera-frame ray `dir` from the camera centre.
 struct BackgroundHit {
-  float dist = 0;        //!< radial distance (m); 0 when nothing is hit within kMaxRangeM
+  float dist = 0;  //!< radial distance (m); 0 when nothing is hit within kMaxRangeM
   float cos_incidence = 0;
   uint8_t id = kSurfNone;
 };

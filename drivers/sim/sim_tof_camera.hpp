@@ -33,11 +33,11 @@ inline constexpr uint16_t kMaxAmplitude = 16383;
 
 //! Knobs of the simulation. Out-of-range values are clamped by the constructor.
 struct SimConfig {
-  uint64_t seed = 1;               //!< noise seed: same seed, same frames (bit-identical on one architecture)
-  bool noise = true;               //!< false: no amplitude/depth noise and no specks (mixed pixels remain)
-  float amplitude_scale = 375.0f;  //!< amplitude = scale * reflectivity * cos(incidence) / d^2 (d in m)
-  float depth_noise_c = 4.0f;      //!< depth sigma (m) = c / amplitude: 2 mm at amplitude 2000
-  float depth_noise_max_m = 0.25f; //!< cap on the depth sigma of weak pixels
+  uint64_t seed = 1;                   //!< noise seed: same seed, same frames (bit-identical on one architecture)
+  bool noise = true;                   //!< false: no amplitude/depth noise and no specks (mixed pixels remain)
+  float amplitude_scale = 375.0f;      //!< amplitude = scale * reflectivity * cos(incidence) / d^2 (d in m)
+  float depth_noise_c = 4.0f;          //!< depth sigma (m) = c / amplitude: 2 mm at amplitude 2000
+  float depth_noise_max_m = 0.25f;     //!< cap on the depth sigma of weak pixels
   float amplitude_noise_floor = 8.0f;  //!< read noise; amplitude sigma = sqrt(amplitude + floor^2)
   float speck_probability = 0.002f;    //!< per pixel: a random depth with a modest amplitude
 };
@@ -51,7 +51,7 @@ struct HandTruth {
   hal::Vec3 visible_centroid{};
   hal::Vec3 forearm_axis{};  //!< unit, from the elbow toward the hand
   hal::Vec3 palm_centre{};
-  hal::Vec3 palm_normal{};   //!< unit, out of the palm
+  hal::Vec3 palm_normal{};  //!< unit, out of the palm
   hal::Vec3 wrist{};
   hal::Vec3 elbow{};
   float wrist_roll_rad = 0;  //!< roll about the forearm axis; 0 = palm down

@@ -21,9 +21,9 @@ struct SimViewerConfig {
   float bob_m = 0.02f;                    //!< up-down amplitude
   float depth_m = 0.10f;                  //!< closer/further amplitude
   float ipd_m = 0.063f;
-  int64_t loop_ns = 20'000'000'000;       //!< the script repeats every 20 s
-  int64_t still_from_ns = 12'000'000'000; //!< 12..14 s: standing still
-  int64_t away_from_ns = 16'000'000'000;  //!< 16..18 s: no viewer
+  int64_t loop_ns = 20'000'000'000;        //!< the script repeats every 20 s
+  int64_t still_from_ns = 12'000'000'000;  //!< 12..14 s: standing still
+  int64_t away_from_ns = 16'000'000'000;   //!< 16..18 s: no viewer
   int64_t away_to_ns = 18'000'000'000;
 };
 

@@ -135,11 +135,8 @@ void LibusbLink::onTransfer(Slot& slot) {
         sink_->onChunk(slot.buf, static_cast<size_t>(t->actual_length), t->actual_length < t->length);
       if (streaming_) (void)submit(slot);  // keep the ring full; refill() retries a failed resubmit
       return;
-    case LIBUSB_TRANSFER_CANCELLED:
-      return;
-    case LIBUSB_TRANSFER_NO_DEVICE:
-      gone_ = true;
-      return;
+    case LIBUSB_TRANSFER_CANCELLED: return;
+    case LIBUSB_TRANSFER_NO_DEVICE: gone_ = true; return;
     case LIBUSB_TRANSFER_STALL:
       halted_ = true;  // refill() clears the halt before resubmitting
       [[fallthrough]];

@@ -23,9 +23,9 @@ struct libusb_device;
 namespace drv::usbtof {
 
 struct LibusbLinkParams {
-  uint32_t transfers = 8;              //!< bulk IN transfers in flight
-  uint32_t transfer_bytes = 64 * 1024; //!< each; a multiple of the 512-byte packet size
-  uint16_t hotplug_vid = kDefaultVid;  //!< arrivals of this VID/PID cut the reconnect backoff short
+  uint32_t transfers = 8;               //!< bulk IN transfers in flight
+  uint32_t transfer_bytes = 64 * 1024;  //!< each; a multiple of the 512-byte packet size
+  uint16_t hotplug_vid = kDefaultVid;   //!< arrivals of this VID/PID cut the reconnect backoff short
   uint16_t hotplug_pid = kDefaultPid;
 };
 

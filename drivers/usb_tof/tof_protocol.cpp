@@ -106,8 +106,7 @@ fw::Status decodeHeader(const uint8_t in[kHeaderSize], FrameHeader& h) {
 fw::Status validateHeader(const FrameHeader& h, uint16_t expect_width, uint16_t expect_height) {
   if (h.magic != kFrameMagic || h.version != kFrameVersion || h.header_size != kHeaderSize) return fw::Status::BadData;
   if (h.width != expect_width || h.height != expect_height) return fw::Status::BadData;
-  if (uint32_t{h.width} * h.height > cfg::kMaxFramePixels || h.width == 0 || h.height == 0)
-    return fw::Status::BadData;
+  if (uint32_t{h.width} * h.height > cfg::kMaxFramePixels || h.width == 0 || h.height == 0) return fw::Status::BadData;
   if ((h.planes & ~kPlanesAll) != 0 || (h.planes & kPlanesRequired) != kPlanesRequired) return fw::Status::BadData;
   if (h.payload_length != payloadBytes(h.planes, h.width, h.height) || h.payload_length > kMaxPayloadBytes)
     return fw::Status::BadData;
@@ -139,8 +138,7 @@ fw::Status decodeInfo(const uint8_t* in, uint32_t len, hal::TofDeviceInfo& info)
   hal::TofDeviceInfo d;
   d.width = get16(in + kIOffWidth);
   d.height = get16(in + kIOffHeight);
-  if (d.width == 0 || d.height == 0 || uint32_t{d.width} * d.height > cfg::kMaxFramePixels)
-    return fw::Status::BadData;
+  if (d.width == 0 || d.height == 0 || uint32_t{d.width} * d.height > cfg::kMaxFramePixels) return fw::Status::BadData;
   if ((get16(in + kIOffPlanes) & kPlanesRequired) != kPlanesRequired) return fw::Status::BadData;
   copyAscii(d.serial, sizeof(d.serial), in + kIOffSerial, kSerialBytes);
   copyAscii(d.firmware, sizeof(d.firmware), in + kIOffFirmware, kFirmwareBytes);

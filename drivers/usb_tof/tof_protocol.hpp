@@ -27,13 +27,13 @@ inline constexpr uint16_t kMaxPacketSize = 512;  //!< high-speed bulk
 inline constexpr uint8_t kRequestTypeIn = 0xc0;   //!< device-to-host | vendor | device
 inline constexpr uint8_t kRequestTypeOut = 0x40;  //!< host-to-device | vendor | device
 enum class Request : uint8_t {
-  GetInfo = 0x01,            //!< IN, wLength = kInfoSize: the device-info block
-  SetIntegrationTime = 0x02, //!< OUT, wValue = integration time in microseconds
-  SetModulation = 0x03,      //!< OUT, wValue = modulation frequency in units of 100 kHz
-  SetFramePeriod = 0x04,     //!< OUT, wValue = frame period in milliseconds
-  Start = 0x05,              //!< OUT: sequence restarts at 0, frames begin on the bulk IN endpoint
-  Stop = 0x06,               //!< OUT: the stream ends after the frame in progress
-  Reset = 0x07,              //!< OUT: sensor and stream reset; configuration returns to its defaults
+  GetInfo = 0x01,             //!< IN, wLength = kInfoSize: the device-info block
+  SetIntegrationTime = 0x02,  //!< OUT, wValue = integration time in microseconds
+  SetModulation = 0x03,       //!< OUT, wValue = modulation frequency in units of 100 kHz
+  SetFramePeriod = 0x04,      //!< OUT, wValue = frame period in milliseconds
+  Start = 0x05,               //!< OUT: sequence restarts at 0, frames begin on the bulk IN endpoint
+  Stop = 0x06,                //!< OUT: the stream ends after the frame in progress
+  Reset = 0x07,               //!< OUT: sensor and stream reset; configuration returns to its defaults
 };
 // Limits of the configurable values; a request outside them is answered with a STALL.
 inline constexpr uint16_t kIntegrationUsMin = 50, kIntegrationUsMax = 4000, kIntegrationUsDefault = 1000;
@@ -44,8 +44,8 @@ inline constexpr uint16_t kFramePeriodMsMin = 10, kFramePeriodMsMax = 1000, kFra
 inline constexpr uint32_t kInfoMagic = 0x49545242;  //!< "BRTI"
 inline constexpr uint16_t kInfoVersion = 1;
 inline constexpr uint32_t kInfoSize = 64;
-inline constexpr uint32_t kSerialBytes = 20;   //!< NUL-padded ASCII
-inline constexpr uint32_t kFirmwareBytes = 12; //!< NUL-padded ASCII
+inline constexpr uint32_t kSerialBytes = 20;    //!< NUL-padded ASCII
+inline constexpr uint32_t kFirmwareBytes = 12;  //!< NUL-padded ASCII
 
 // ---- Frame header (bulk IN) ---------------------------------------------------------------------------
 inline constexpr uint32_t kFrameMagic = 0x46545242;  //!< "BRTF": bytes 42 52 54 46 on the wire
@@ -73,15 +73,15 @@ struct FrameHeader {
   uint32_t magic = kFrameMagic;
   uint16_t version = kFrameVersion;
   uint16_t header_size = kHeaderSize;
-  uint32_t sequence = 0;         //!< +1 per frame since Start; wraps at 2^32
-  uint32_t flags = 0;            //!< reserved, 0
-  uint64_t timestamp_us = 0;     //!< sensor clock, middle of the exposure, microseconds
+  uint32_t sequence = 0;      //!< +1 per frame since Start; wraps at 2^32
+  uint32_t flags = 0;         //!< reserved, 0
+  uint64_t timestamp_us = 0;  //!< sensor clock, middle of the exposure, microseconds
   uint16_t width = 0;
   uint16_t height = 0;
-  uint32_t planes = 0;           //!< PlaneBit mask
-  uint32_t payload_length = 0;   //!< bytes of plane data after the header
-  uint32_t payload_crc = 0;      //!< zlib crc32 of the payload
-  uint32_t header_crc = 0;       //!< zlib crc32 of header bytes 0..59
+  uint32_t planes = 0;          //!< PlaneBit mask
+  uint32_t payload_length = 0;  //!< bytes of plane data after the header
+  uint32_t payload_crc = 0;     //!< zlib crc32 of the payload
+  uint32_t header_crc = 0;      //!< zlib crc32 of header bytes 0..59
 };
 
 //! Payload bytes that `planes` at `width` x `height` occupy.

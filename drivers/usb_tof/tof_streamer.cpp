@@ -83,7 +83,8 @@ fw::Status TofStreamer::connectOnce() {
     s = link_.controlIn(static_cast<uint8_t>(Request::GetInfo), 0, raw, sizeof raw, got, config_.control_timeout_ms);
     if (s == fw::Status::Ok) s = decodeInfo(raw, got, info);
     // A mode larger than the buffers reserved at start-up cannot be streamed: refuse the device.
-    if (s == fw::Status::Ok && uint32_t{info.width} * info.height > slot_->back().capacity()) s = fw::Status::Unsupported;
+    if (s == fw::Status::Ok && uint32_t{info.width} * info.height > slot_->back().capacity())
+      s = fw::Status::Unsupported;
     if (s == fw::Status::Ok && config_.serial[0] != 0 &&
         std::strncmp(info.serial, config_.serial, sizeof(info.serial)) != 0) {
       link_.close();  // someone else's camera
@@ -91,8 +92,7 @@ fw::Status TofStreamer::connectOnce() {
       continue;
     }
     if (s == fw::Status::Ok) s = configure();
-    if (s == fw::Status::Ok)
-      s = link_.controlOut(static_cast<uint8_t>(Request::Start), 0, config_.control_timeout_ms);
+    if (s == fw::Status::Ok) s = link_.controlOut(static_cast<uint8_t>(Request::Start), 0, config_.control_timeout_ms);
     if (s == fw::Status::Ok) {
       assembler_.reset();
       assembler_.setResolution(info.width, info.height);
@@ -146,9 +146,7 @@ void TofStreamer::teardown(bool device_present) {
 void TofStreamer::step() {
   switch (state()) {
     case LinkState::Idle:
-    case LinkState::Stopped:
-      clock_.sleepUntilNs(clock_.nowNs() + int64_t{config_.pump_timeout_ms} * 1'000'000);
-      return;
+    case LinkState::Stopped: clock_.sleepUntilNs(clock_.nowNs() + int64_t{config_.pump_timeout_ms} * 1'000'000); return;
     case LinkState::Connecting:
     case LinkState::Backoff: {
       const int64_t now = clock_.nowNs();
@@ -209,8 +207,8 @@ fw::Status TofStreamer::poll(hal::TofFrame& out) {
     return fw::Status::Ok;
   }
   const LinkState s = state();
-  const bool gone = (s == LinkState::Backoff || s == LinkState::Connecting) &&
-                    ever_connected_.load(std::memory_order_relaxed);
+  const bool gone =
+      (s == LinkState::Backoff || s == LinkState::Connecting) && ever_connected_.load(std::memory_order_relaxed);
   return gone ? fw::Status::Disconnected : fw::Status::NotReady;
 }
 

@@ -33,7 +33,7 @@ namespace drv::usbtof {
 struct StreamerConfig {
   uint16_t vid = kDefaultVid;
   uint16_t pid = kDefaultPid;
-  char serial[32] = {};                 //!< empty: the first matching device
+  char serial[32] = {};  //!< empty: the first matching device
   uint16_t integration_us = kIntegrationUsDefault;
   uint16_t modulation_100khz = kModulation100kHzDefault;
   uint16_t frame_period_ms = kFramePeriodMsDefault;
@@ -41,9 +41,9 @@ struct StreamerConfig {
   int64_t backoff_initial_ns = 50'000'000;  //!< first retry delay after a failure or an unplug
   int64_t backoff_max_ns = 2'000'000'000;   //!< cap of the exponential backoff
   uint32_t control_timeout_ms = 500;
-  uint32_t pump_timeout_ms = 10;            //!< longest single wait in step()
-  uint32_t cancel_bound_ms = 250;           //!< longest wait for the ring to come back on stop
-  uint32_t max_devices = 8;                 //!< matching devices examined per connect attempt
+  uint32_t pump_timeout_ms = 10;   //!< longest single wait in step()
+  uint32_t cancel_bound_ms = 250;  //!< longest wait for the ring to come back on stop
+  uint32_t max_devices = 8;        //!< matching devices examined per connect attempt
   //! The mode the frame buffers are reserved for at construction; a device reporting a larger one is
   //! refused (counted as an open failure), a smaller one fits. At most cfg::kMaxFramePixels.
   uint16_t max_width = cfg::kTofWidth;
@@ -120,7 +120,7 @@ class TofStreamer final : private ChunkSink, private FrameSink {
   int64_t ts_offset_ns_ = 0;
   uint64_t last_ts_us_ = 0;
 
-  hal::TofDeviceInfo info_io_{};  // the I/O thread's copy
+  hal::TofDeviceInfo info_io_{};   // the I/O thread's copy
   mutable std::mutex info_mutex_;  // guards info_shared_ (never taken on the consumer's frame path)
   hal::TofDeviceInfo info_shared_{};
 };

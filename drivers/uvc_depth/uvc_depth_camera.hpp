@@ -57,40 +57,40 @@ enum class Infrared : uint8_t { Auto = 0, Off = 1 };
 struct UvcDepthConfig {
   uint16_t vid = kIntelVid;
   uint16_t pid = kSr305Pid;
-  char serial[32] = {};          //!< "": the first matching camera (by USB port path)
+  char serial[32] = {};  //!< "": the first matching camera (by USB port path)
   //! Wanted mode; the frames are reserved for width x height at start-up (at most cfg::kMaxFramePixels), and
   //! the camera's Z16 mode nearest to it that fits is used.
   uint32_t width = 640, height = 480, fps = 30;
-  float depth_unit_mm = 0.125f;  //!< one Z16 count: 1 mm on D4xx (depth scale 0.001), 1/8 mm on SR30x
+  float depth_unit_mm = 0.125f;     //!< one Z16 count: 1 mm on D4xx (depth scale 0.001), 1/8 mm on SR30x
   hal::TofIntrinsics intrinsics{};  //!< of the depth stream at the chosen mode (required: fx, fy > 0)
   Infrared infrared = Infrared::Auto;
   char sysfs_root[128] = "/sys";
   char dev_root[64] = "/dev";
-  uint32_t buffers = 4;                       //!< 2..kMaxBuffers per stream
-  int64_t stall_timeout_ns = 1'000'000'000;   //!< no depth frame this long while streaming: restart
-  int64_t backoff_initial_ns = 100'000'000;   //!< first retry after a failure or an unplug
-  int64_t backoff_max_ns = 2'000'000'000;     //!< cap of the doubling backoff (also the hotplug latency)
-  uint32_t pump_timeout_ms = 20;              //!< longest wait for a depth frame in one step()
-  uint32_t ir_wait_ms = 10;                   //!< longest extra wait for the infrared frame of a depth frame
+  uint32_t buffers = 4;                      //!< 2..kMaxBuffers per stream
+  int64_t stall_timeout_ns = 1'000'000'000;  //!< no depth frame this long while streaming: restart
+  int64_t backoff_initial_ns = 100'000'000;  //!< first retry after a failure or an unplug
+  int64_t backoff_max_ns = 2'000'000'000;    //!< cap of the doubling backoff (also the hotplug latency)
+  uint32_t pump_timeout_ms = 20;             //!< longest wait for a depth frame in one step()
+  uint32_t ir_wait_ms = 10;                  //!< longest extra wait for the infrared frame of a depth frame
 };
 
 //! InvalidArg when a value is out of range (why in `why`).
 fw::Status validateConfig(const UvcDepthConfig& c, fw::ErrorText* why);
 
 struct UvcCounters {
-  uint64_t frames = 0;           //!< depth frames handed over
-  uint64_t seq_gaps = 0;         //!< frames the camera dropped (V4L2 sequence jumps)
-  uint64_t error_buffers = 0;    //!< buffers flagged V4L2_BUF_FLAG_ERROR (rejected)
-  uint64_t short_buffers = 0;    //!< buffers with fewer bytes than the mode's image (rejected)
-  uint64_t stalls = 0;           //!< stream restarts after no frame for stall_timeout
-  uint64_t disconnects = 0;      //!< the camera went away (ENODEV)
-  uint64_t reconnects = 0;       //!< successful connects after the first
-  uint64_t open_failures = 0;    //!< failed connect attempts
-  uint64_t ioctl_errors = 0;     //!< unexpected ioctl failures
-  uint64_t non_monotonic = 0;    //!< buffers without a CLOCK_MONOTONIC timestamp (dequeue time used)
-  uint64_t ir_frames = 0;        //!< infrared frames used as amplitude
-  uint64_t ir_unmatched = 0;     //!< depth frames handed over without an infrared frame of their time
-  uint64_t ir_bad_buffers = 0;   //!< infrared buffers rejected (error-flagged or short)
+  uint64_t frames = 0;          //!< depth frames handed over
+  uint64_t seq_gaps = 0;        //!< frames the camera dropped (V4L2 sequence jumps)
+  uint64_t error_buffers = 0;   //!< buffers flagged V4L2_BUF_FLAG_ERROR (rejected)
+  uint64_t short_buffers = 0;   //!< buffers with fewer bytes than the mode's image (rejected)
+  uint64_t stalls = 0;          //!< stream restarts after no frame for stall_timeout
+  uint64_t disconnects = 0;     //!< the camera went away (ENODEV)
+  uint64_t reconnects = 0;      //!< successful connects after the first
+  uint64_t open_failures = 0;   //!< failed connect attempts
+  uint64_t ioctl_errors = 0;    //!< unexpected ioctl failures
+  uint64_t non_monotonic = 0;   //!< buffers without a CLOCK_MONOTONIC timestamp (dequeue time used)
+  uint64_t ir_frames = 0;       //!< infrared frames used as amplitude
+  uint64_t ir_unmatched = 0;    //!< depth frames handed over without an infrared frame of their time
+  uint64_t ir_bad_buffers = 0;  //!< infrared buffers rejected (error-flagged or short)
 };
 
 enum class UvcState : uint8_t { Idle, Connecting, Streaming, Backoff, Stopped };
@@ -158,7 +158,7 @@ class UvcDepthStreamer {
   hal::Clock& clock_;
   UvcDepthConfig cfg_;
   std::unique_ptr<fw::LatestSlot<hal::TofFrame>> slot_;
-  std::unique_ptr<uint16_t[]> ir_stage_;  // the newest infrared frame, as amplitude
+  std::unique_ptr<uint16_t[]> ir_stage_;   // the newest infrared frame, as amplitude
   std::unique_ptr<v4l2::ModeList> modes_;  // scratch for negotiation
   fw::Status reserved_ = fw::Status::Ok;
   uint32_t max_pixels_ = 0;

@@ -16,10 +16,10 @@ namespace drv::uvc {
 inline constexpr uint32_t kMaxNodes = 16;
 
 struct VideoNode {
-  char name[16] = {};        //!< "video2"
-  char usb_path[192] = {};   //!< canonical path of the USB device directory
+  char name[16] = {};       //!< "video2"
+  char usb_path[192] = {};  //!< canonical path of the USB device directory
   uint16_t vid = 0, pid = 0;
-  char serial[32] = {};      //!< "" when the device has none
+  char serial[32] = {};  //!< "" when the device has none
 };
 
 //! The video4linux nodes under `sysfs_root` whose USB device is vid:pid (and has `serial`, unless it is

@@ -40,15 +40,17 @@ struct V4l2Config {
   char device[64] = "/dev/video0";
   IoMethod io = IoMethod::Mmap;
   //! Tried in order; the first the device takes unchanged wins.
-  hal::VideoMode modes[kMaxModes] = {{640, 480, 30, hal::VideoPixelFormat::Yuyv},
-                                     {640, 480, 30, hal::VideoPixelFormat::Grey8},
-                                     {320, 240, 30, hal::VideoPixelFormat::Yuyv},
-                                     {320, 240, 30, hal::VideoPixelFormat::Grey8}};
+  hal::VideoMode modes[kMaxModes] = {
+      {640, 480, 30, hal::VideoPixelFormat::Yuyv },
+      {640, 480, 30, hal::VideoPixelFormat::Grey8},
+      {320, 240, 30, hal::VideoPixelFormat::Yuyv },
+      {320, 240, 30, hal::VideoPixelFormat::Grey8}
+  };
   uint32_t mode_count = 4;
-  uint32_t buffers = 4;                      //!< 2..kMaxBuffers
-  int64_t watchdog_ns = 1'000'000'000;       //!< no frame this long while streaming: restart the stream
-  int64_t backoff_min_ns = 100'000'000;      //!< first re-open attempt after a disconnect
-  int64_t backoff_max_ns = 5'000'000'000;    //!< cap of the doubling backoff
+  uint32_t buffers = 4;                    //!< 2..kMaxBuffers
+  int64_t watchdog_ns = 1'000'000'000;     //!< no frame this long while streaming: restart the stream
+  int64_t backoff_min_ns = 100'000'000;    //!< first re-open attempt after a disconnect
+  int64_t backoff_max_ns = 5'000'000'000;  //!< cap of the doubling backoff
 };
 
 class V4l2Camera final : public hal::VideoCamera {

@@ -115,8 +115,8 @@ struct Hal {
   //! The viewer's eyes when there is no webcam (the simulated board's scripted viewer; null: the default
   //! viewing position).
   rt::EyePositions (*scripted_eyes)(void* board, int64_t t_ns) = nullptr;
-  Display* display = nullptr;               //!< where rendered frames go (null: no rendering)
-  bool display_readback = false;            //!< the display can read frames back (videos, snapshots)
+  Display* display = nullptr;     //!< where rendered frames go (null: no rendering)
+  bool display_readback = false;  //!< the display can read frames back (videos, snapshots)
 };
 
 //! The black box's memory cap by default (AppConfig::blackbox_memory_mb, log.blackbox_memory_mb).
@@ -132,8 +132,8 @@ struct AppConfig {
   // the hand behind the display; see firmware/config/CONFIG.md). The defaults are the kiosk's.
   hal::Pose tof_to_display = cfg::defaultCameraToDisplay();  //!< ToF camera -> display
   float table_y = cfg::kDefaultTableY;                       //!< the table top's height (display y)
-  rt::face::HeadCalibration webcam{};  //!< the webcam's intrinsics and pose (cam_to_display)
-  float display_width_m = render::kDefaultPanelWidthM;   //!< the display's visible area
+  rt::face::HeadCalibration webcam{};                        //!< the webcam's intrinsics and pose (cam_to_display)
+  float display_width_m = render::kDefaultPanelWidthM;       //!< the display's visible area
   float display_height_m = render::kDefaultPanelHeightM;
   rt::face::FaceServiceParams face{};
   DisplayOutput display = DisplayOutput::None;
@@ -149,20 +149,20 @@ struct AppConfig {
   uint32_t blackbox_memory_mb = kDefaultBlackBoxMemoryMb;
   // The renderer on its own thread, viewed from the tracked (or scripted) viewer's eyes. Rendering is on
   // when a display, a video or a snapshot folder is named.
-  const char* video_path = nullptr;   //!< Y4M (4:2:0) of every rendered frame
-  const char* snapshot_dir = nullptr; //!< PNG snapshots, one every snapshot_every frames
+  const char* video_path = nullptr;    //!< Y4M (4:2:0) of every rendered frame
+  const char* snapshot_dir = nullptr;  //!< PNG snapshots, one every snapshot_every frames
   uint32_t snapshot_every = 45;
   render::RenderConfig render{};
-  bool physics = true;            //!< the wall of dice (rt_pipeline/physics)
+  bool physics = true;  //!< the wall of dice (rt_pipeline/physics)
   rt::phys::PhysicsConfig physics_config{};
   bool paced = true;
   int64_t release_offset_ns = 2'000'000;  //!< paced: release this long after each frame's capture
   int rt_priority = 50;                   //!< SCHED_FIFO priority of the executive thread; 0: normal
   bool lock_memory = true;
   const char* log_path = "backreach-deadline.log";  //!< null: no deadline log
-  const char* kiosk_serial = nullptr;     //!< the log's identity records; null: the system's serial
-  uint64_t config_hash = 0;               //!< of the effective configuration, for the log's identity records
-  bool journal = true;                    //!< aggregated summaries to the journal
+  const char* kiosk_serial = nullptr;               //!< the log's identity records; null: the system's serial
+  uint64_t config_hash = 0;                         //!< of the effective configuration, for the log's identity records
+  bool journal = true;                              //!< aggregated summaries to the journal
   int64_t journal_interval_ns = 60'000'000'000;
   //! Start-up's bounded waits (executive.start_timeout_s): the renderer's EGL set-up and first frame (its
   //! shaders compile then: minutes on an emulated CPU), the executive's first frame.
@@ -231,11 +231,11 @@ struct FramePathCounters {
 
 //! The renderer's and display's failures, counted per step (never dropped).
 struct RenderFaults {
-  uint64_t render_failures = 0;   //!< Renderer::render failed (GL errors, the display's present failed)
-  uint64_t render_timeouts = 0;   //!< Renderer::render ran out of a bounded wait (GPU or display late)
-  uint64_t readback_failures = 0; //!< frames that could not be read back for the video or snapshots
-  uint64_t video_failures = 0;    //!< video frames not written
-  uint64_t snapshot_failures = 0; //!< snapshots not written
+  uint64_t render_failures = 0;    //!< Renderer::render failed (GL errors, the display's present failed)
+  uint64_t render_timeouts = 0;    //!< Renderer::render ran out of a bounded wait (GPU or display late)
+  uint64_t readback_failures = 0;  //!< frames that could not be read back for the video or snapshots
+  uint64_t video_failures = 0;     //!< video frames not written
+  uint64_t snapshot_failures = 0;  //!< snapshots not written
   uint64_t consecutive_render_failures = 0;
 };
 
@@ -273,7 +273,9 @@ class KioskApp {
   uint64_t webcamOpenFailures() const { return webcam_open_failures_.load(); }
   const rt::phys::PhysicsStage* physics() const { return config_.physics ? physics_.get() : nullptr; }
   uint64_t physicsErrors() const { return physics_errors_; }
-  fw::rec::RecorderCounters recorderCounters() const { return recorder_ ? recorder_->counters() : fw::rec::RecorderCounters{}; }
+  fw::rec::RecorderCounters recorderCounters() const {
+    return recorder_ ? recorder_->counters() : fw::rec::RecorderCounters{};
+  }
   const char* recorderError() const { return record_error_.text; }
   fw::rec::BlackBoxCounters blackBoxCounters() const { return bb_ ? bb_->counters() : fw::rec::BlackBoxCounters{}; }
   //! The black box's memory as run() reserved it for the camera's mode (zero without a black box).
@@ -311,7 +313,9 @@ class KioskApp {
   void renderThread();
   void faceThread();
   bool fileOutputs() const { return config_.video_path || config_.snapshot_dir || config_.contact_sheet_path; }
-  bool rendering() const { return hal_.display != nullptr && (fileOutputs() || config_.display != DisplayOutput::None); }
+  bool rendering() const {
+    return hal_.display != nullptr && (fileOutputs() || config_.display != DisplayOutput::None);
+  }
   bool faceLost(uint64_t frame) const;
   //! The acquire stage's check of a frame's header: the camera's geometry, finite intrinsics, time moving on.
   bool acceptable(const hal::TofFrame& f);
@@ -366,8 +370,8 @@ class KioskApp {
   fw::ErrorText render_error_{};
   fw::LatestSlot<rt::EyePositions> eyes_;
   std::atomic<uint64_t> rendered_{0}, published_{0}, frames_drawn_{0};
-  std::atomic<uint64_t> render_failures_{0}, render_timeouts_{0}, readback_failures_{0}, video_failures_{0}, snapshot_failures_{0},
-      consecutive_render_failures_{0};
+  std::atomic<uint64_t> render_failures_{0}, render_timeouts_{0}, readback_failures_{0}, video_failures_{0},
+      snapshot_failures_{0}, consecutive_render_failures_{0};
   std::atomic<bool> render_running_{false}, render_ready_{false}, render_failed_{false};
   rt::exec::TimeHistogram render_time_;
   uint32_t snapshots_ = 0;

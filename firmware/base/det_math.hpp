@@ -34,23 +34,23 @@ inline constexpr double kRoundShift = 0x1.8p52;              // t + 1.5*2^52 - 1
 // sin(r) and cos(r) for |r| <= pi/4 (+ a little), Taylor coefficients 1/n! rounded to double.
 inline double sinPoly(double r) {
   const double z = r * r;
-  double p = 1.0 / 6227020800.0;      // 1/13!
-  p = p * z - 1.0 / 39916800.0;       // 1/11!
-  p = p * z + 1.0 / 362880.0;         // 1/9!
-  p = p * z - 1.0 / 5040.0;           // 1/7!
-  p = p * z + 1.0 / 120.0;            // 1/5!
-  p = p * z - 1.0 / 6.0;              // 1/3!
+  double p = 1.0 / 6227020800.0;  // 1/13!
+  p = p * z - 1.0 / 39916800.0;   // 1/11!
+  p = p * z + 1.0 / 362880.0;     // 1/9!
+  p = p * z - 1.0 / 5040.0;       // 1/7!
+  p = p * z + 1.0 / 120.0;        // 1/5!
+  p = p * z - 1.0 / 6.0;          // 1/3!
   return r + (r * z) * p;
 }
 inline double cosPoly(double r) {
   const double z = r * r;
-  double p = 1.0 / 87178291200.0;     // 1/14!
-  p = p * z - 1.0 / 479001600.0;      // 1/12!
-  p = p * z + 1.0 / 3628800.0;        // 1/10!
-  p = p * z - 1.0 / 40320.0;          // 1/8!
-  p = p * z + 1.0 / 720.0;            // 1/6!
-  p = p * z - 1.0 / 24.0;             // 1/4!
-  p = p * z + 0.5;                    // 1/2!
+  double p = 1.0 / 87178291200.0;  // 1/14!
+  p = p * z - 1.0 / 479001600.0;   // 1/12!
+  p = p * z + 1.0 / 3628800.0;     // 1/10!
+  p = p * z - 1.0 / 40320.0;       // 1/8!
+  p = p * z + 1.0 / 720.0;         // 1/6!
+  p = p * z - 1.0 / 24.0;          // 1/4!
+  p = p * z + 0.5;                 // 1/2!
   return 1.0 - z * p;
 }
 

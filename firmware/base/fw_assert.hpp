@@ -7,7 +7,7 @@ namespace fw {
 [[noreturn]] void assertFailed(const char* file, int line, const char* expr);
 }  // namespace fw
 
-#define FW_ASSERT(cond)                                                   \
-  do {                                                                    \
+#define FW_ASSERT(cond)                                                              \
+  do {                                                                               \
     if (__builtin_expect(!(cond), 0)) ::fw::assertFailed(__FILE__, __LINE__, #cond); \
   } while (0)

@@ -59,9 +59,9 @@ class LatestSlot {
   static constexpr uint8_t kIndexMask = 0x03;
   static constexpr uint8_t kFresh = 0x04;
   T buf_[3]{};
-  uint8_t back_ = 0;                    // writer-owned
-  uint8_t front_ = 1;                   // reader-owned
-  std::atomic<uint8_t> middle_{2};      // shared: index | kFresh
+  uint8_t back_ = 0;                // writer-owned
+  uint8_t front_ = 1;               // reader-owned
+  std::atomic<uint8_t> middle_{2};  // shared: index | kFresh
   std::atomic<uint64_t> published_{0};
 };
 

@@ -21,8 +21,8 @@ namespace boards {
 using app::DisplayOutput;
 using app::Slots;
 using app::ThreadHang;
-using drv::sim::SensorFault;
 using drv::sim::kMaxSensorFaults;
+using drv::sim::SensorFault;
 
 struct BoardConfig : app::AppConfig {
   //! Where the ToF frames come from: the simulated camera (board sim), or the kiosk's camera through the
@@ -31,14 +31,14 @@ struct BoardConfig : app::AppConfig {
   enum class Tof : uint8_t { Sim, Usb, Uvc, Kinect2 } tof = Tof::Sim;
   drv::usbtof::StreamerConfig usb{};
   drv::uvc::UvcDepthConfig uvc{};
-  kinect2::CameraConfig kinect2{};  //!< tof.driver = "kinect2"
+  kinect2::CameraConfig kinect2{};      //!< tof.driver = "kinect2"
   drv::v4l2::V4l2Io* uvc_io = nullptr;  //!< the UVC camera's system calls (null: the real ones; tests: emulated)
   //! The start-up calibration's current target (display coordinates) each time it changes, and -1 when the
   //! procedure is over, on the calibrating thread (null: none; tests: an emulated installer's hand).
   void (*calibration_target)(void* ctx, int index, hal::Vec3 target) = nullptr;
   void* calibration_target_ctx = nullptr;
   drv::sim::SimConfig sim{};
-  drv::sim::SimViewerConfig viewer{};   //!< the simulated board's scripted viewer (when there is no webcam)
+  drv::sim::SimViewerConfig viewer{};  //!< the simulated board's scripted viewer (when there is no webcam)
   //! The webcam and face tracker: a V4L2 device; null: the scripted viewer (sim) or the default viewing
   //! position (kiosk).
   const char* webcam_device = nullptr;
@@ -58,13 +58,13 @@ struct BoardConfig : app::AppConfig {
   //! The installer's calibration before the game (start_calibration.hpp; `[calibration]` in the file).
   struct StartCalibration {
     bool on_start = false;
-    uint32_t columns = 3, rows = 2;               //!< targets per depth
+    uint32_t columns = 3, rows = 2;                 //!< targets per depth
     float depth_near_m = 0.0f, depth_far_m = 0.0f;  //!< a depth guide; both 0: on the glass
     float hold_s = 1.0f;
-    float width_m = 0.0f, height_m = 0.0f;        //!< the targets' area; 0: the display's
+    float width_m = 0.0f, height_m = 0.0f;  //!< the targets' area; 0: the display's
     uint32_t strays = 0;
     float finger_radius_mm = 9.0f;
-    const char* output = nullptr;                 //!< the calibrated file; null: CONFIG.calibrated
+    const char* output = nullptr;  //!< the calibrated file; null: CONFIG.calibrated
   } calibration{};
 };
 

@@ -296,8 +296,8 @@ StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, 
     const E ev = st.event;
     if (ev == E::Taken || ev == E::Retake || ev == E::Done) {
       const hal::Vec3 m = proc->measured(proc->lastTaken());
-      log("target %u/%u taken (camera %.3f %.3f %.3f m)", proc->lastTaken() + 1, n_targets, double(m.x),
-          double(m.y), double(m.z));
+      log("target %u/%u taken (camera %.3f %.3f %.3f m)", proc->lastTaken() + 1, n_targets, double(m.x), double(m.y),
+          double(m.z));
     }
     if (ev == E::Retake)
       log("target %u is far off the others (residual %.1f mm): touch it again", proc->current() + 1,
@@ -329,8 +329,10 @@ StartCalibrationResult startupCalibration(const fw::config::LoadedConfig& file, 
   result->board.tof_to_display = fit.camera_to_display;
   result->board.calibration.on_start = false;
   char why[fw::config::kMaxPathChars * 2 + 128] = {};
-  if (!fw::config::writeConfigAtomically(*result, out, "Written by backreach run's start-up calibration (the ToF "
-                                         "camera's pose from touched targets).", why, sizeof why)) {
+  if (!fw::config::writeConfigAtomically(*result, out,
+                                         "Written by backreach run's start-up calibration (the ToF "
+                                         "camera's pose from touched targets).",
+                                         why, sizeof why)) {
     log("%s", why);
     log("the game starts with the configured camera.pose");
     return StartCalibrationResult::Unavailable;

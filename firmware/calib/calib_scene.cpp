@@ -28,8 +28,8 @@ void calibrationScene(const Procedure& pr, int64_t t_ns, bool hand, const rt::Ha
   if (hand) out.hand_box = hand_display;
   if (notice == nullptr || notice_chars == 0) return;
   if (pr.finished()) {
-    std::snprintf(notice, notice_chars, "CALIBRATION %s  TAKEN %u/%u", pr.refusal() == Refusal::None ? "DONE" : "REFUSED",
-                  pr.takenCount(), pr.targets());
+    std::snprintf(notice, notice_chars, "CALIBRATION %s  TAKEN %u/%u",
+                  pr.refusal() == Refusal::None ? "DONE" : "REFUSED", pr.takenCount(), pr.targets());
   } else {
     const float prog = pr.holdProgress(t_ns);
     std::snprintf(notice, notice_chars, "TARGET %u/%u  HOLD %3.0f%%  TAKEN %u", pr.current() + 1, pr.targets(),

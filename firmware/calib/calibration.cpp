@@ -134,7 +134,8 @@ bool fingertipCap(std::span<const rt::Point> cloud, const uint32_t* labels, uint
     } else {
       continue;
     }
-    for (uint32_t k = n_top - 1; k > 0 && top[k] > top[k - 1]; --k) std::swap(top[k], top[k - 1]), std::swap(top_i[k], top_i[k - 1]);
+    for (uint32_t k = n_top - 1; k > 0 && top[k] > top[k - 1]; --k)
+      std::swap(top[k], top[k - 1]), std::swap(top_i[k], top_i[k - 1]);
   }
   if (n_top == 0) return false;
   // The finger: the ends of two fingers, a speck or a mixed pixel can all lie within the band of the extreme,

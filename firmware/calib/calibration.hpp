@@ -37,9 +37,9 @@ inline constexpr uint32_t kMessageChars = 320;
 
 // ---- Target layout --------------------------------------------------------------------------------------
 struct LayoutParams {
-  float width_m = 0.60f;   //!< the display's visible area
+  float width_m = 0.60f;  //!< the display's visible area
   float height_m = 0.34f;
-  float margin = 0.15f;    //!< fraction of each side left free (targets in the inner 70%)
+  float margin = 0.15f;  //!< fraction of each side left free (targets in the inner 70%)
   uint32_t columns = 3;
   uint32_t rows = 3;
   //! A depth guide behind the display: targets at depth_near_m and depth_far_m (alternating over the grid,
@@ -58,13 +58,13 @@ uint32_t layoutTargets(const LayoutParams& p, std::span<hal::Vec3> out);
 // ---- Refusals -------------------------------------------------------------------------------------------
 enum class Refusal : uint8_t {
   None = 0,
-  TooFewTargets,   //!< fewer than the minimum of targets (or taken pairs)
-  TooClose,        //!< the targets span too little space
-  Collinear,       //!< the targets lie (nearly) on one line
-  HandLost,        //!< the hand left the view during a target, too often
-  HandMoved,       //!< the fingertip never stayed still long enough at a target
-  ResidualTooLarge,//!< the fit's residual stays above the limit after the retakes
-  NotConverged,    //!< the SVD found no unique rotation (degenerate input)
+  TooFewTargets,     //!< fewer than the minimum of targets (or taken pairs)
+  TooClose,          //!< the targets span too little space
+  Collinear,         //!< the targets lie (nearly) on one line
+  HandLost,          //!< the hand left the view during a target, too often
+  HandMoved,         //!< the fingertip never stayed still long enough at a target
+  ResidualTooLarge,  //!< the fit's residual stays above the limit after the retakes
+  NotConverged,      //!< the SVD found no unique rotation (degenerate input)
 };
 const char* refusalName(Refusal r);
 
@@ -95,7 +95,7 @@ struct FingertipParams {
   float lateral_m = 0.013f;
   uint32_t skip_extreme = 2;
   float trim_m = 0.003f;
-  uint32_t min_points = 6;   //!< fewer cap points: no fingertip this frame
+  uint32_t min_points = 6;  //!< fewer cap points: no fingertip this frame
 };
 inline constexpr uint32_t kMaxCapPoints = 512;
 //! The frame a down-sampled cloud came from. The cap is a few square centimetres of a finger seen mostly
@@ -152,12 +152,12 @@ class StillnessDetector {
 // ---- The rigid fit ------------------------------------------------------------------------------------------
 struct FitLimits {
   uint32_t min_pairs = 6;
-  float min_spread_m = 0.10f;     //!< the largest distance between two display points must reach this
-  float min_planarity = 0.15f;    //!< second over first singular value of the centred points (0: a line)
+  float min_spread_m = 0.10f;   //!< the largest distance between two display points must reach this
+  float min_planarity = 0.15f;  //!< second over first singular value of the centred points (0: a line)
 };
 
 struct Fit {
-  hal::Pose camera_to_display{};   //!< rotation with determinant -1
+  hal::Pose camera_to_display{};  //!< rotation with determinant -1
   float rms_mm = 0;
   float worst_mm = 0;
   uint32_t worst_index = 0;
@@ -192,24 +192,24 @@ struct ProcedureParams {
   //! Gate with the configured pose: a hold whose point the prior maps farther than this from the target is
   //! not taken (someone resting a hand elsewhere). 0: off.
   float prior_gate_m = 0.15f;
-  float max_rms_mm = 5.0f;         //!< the fit's RMS must stay at or below this
-  float outlier_factor = 3.0f;     //!< a residual above factor x the median of the others...
-  float outlier_min_mm = 4.0f;     //!< ...and above this is an outlier: that target is asked again
-  uint32_t max_retakes = 3;        //!< retakes in all before ResidualTooLarge
+  float max_rms_mm = 5.0f;      //!< the fit's RMS must stay at or below this
+  float outlier_factor = 3.0f;  //!< a residual above factor x the median of the others...
+  float outlier_min_mm = 4.0f;  //!< ...and above this is an outlier: that target is asked again
+  uint32_t max_retakes = 3;     //!< retakes in all before ResidualTooLarge
 };
 
 class Procedure {
  public:
   enum class Event : uint8_t {
     None,
-    HoldStarted,  //!< a fingertip appeared at the current target; the hold time runs
-    Moved,        //!< the fingertip moved: the hold starts over
-    Lost,         //!< the hand left the view during a hold
-    FarFromTarget,//!< a still hold far from the target (prior pose): not taken
-    Taken,        //!< the current target was taken (taken() says which); the next one is current
-    Retake,       //!< the fit found an outlier: that target is current again
-    Done,         //!< every target taken and the fit accepted: fit() holds the result
-    Refused,      //!< refusal() and message() say why and what to do
+    HoldStarted,    //!< a fingertip appeared at the current target; the hold time runs
+    Moved,          //!< the fingertip moved: the hold starts over
+    Lost,           //!< the hand left the view during a hold
+    FarFromTarget,  //!< a still hold far from the target (prior pose): not taken
+    Taken,          //!< the current target was taken (taken() says which); the next one is current
+    Retake,         //!< the fit found an outlier: that target is current again
+    Done,           //!< every target taken and the fit accepted: fit() holds the result
+    Refused,        //!< refusal() and message() say why and what to do
   };
 
   //! `targets` (display coordinates) are copied; `prior` is the configured camera -> display pose.

@@ -64,7 +64,8 @@ std::string isoTime(int64_t wall_ns) {
 }
 
 const char* histLabel(size_t b) {
-  static const char* const k[] = {"<1 ms", "1-2 ms", "2-5 ms", "5-10 ms", "10-20 ms", "20-45 ms", "45-90 ms", ">=90 ms"};
+  static const char* const k[] = {"<1 ms",    "1-2 ms",   "2-5 ms",   "5-10 ms",
+                                  "10-20 ms", "20-45 ms", "45-90 ms", ">=90 ms"};
   return b < sizeof k / sizeof k[0] ? k[b] : "?";
 }
 
@@ -94,9 +95,10 @@ void printText(const fw::log::Review& rv, const fw::log::EventRecord* id) {
   if (rv.records) {
     std::printf("  from %s to %s; frame period %.1f ms\n", isoTime(rv.first_wall_ns).c_str(),
                 isoTime(rv.last_wall_ns).c_str(), rv.period_ns / 1e6);
-    std::printf("  periods skipped after misses %llu, records lost to a full ring %llu, frames without a sensor frame %llu\n",
-                static_cast<unsigned long long>(rv.skipped_periods), static_cast<unsigned long long>(rv.dropped),
-                static_cast<unsigned long long>(rv.no_frame));
+    std::printf(
+        "  periods skipped after misses %llu, records lost to a full ring %llu, frames without a sensor frame %llu\n",
+        static_cast<unsigned long long>(rv.skipped_periods), static_cast<unsigned long long>(rv.dropped),
+        static_cast<unsigned long long>(rv.no_frame));
     if (rv.fault_records) {
       std::printf("  frames recorded with a stage fault %llu:", static_cast<unsigned long long>(rv.fault_records));
       for (const fw::log::StageReview& st : rv.stages)
@@ -105,15 +107,18 @@ void printText(const fw::log::Review& rv, const fw::log::EventRecord* id) {
     }
   }
   if (rv.bad_records || rv.trailing_bytes || rv.impossible_records)
-    std::printf("  damaged: %llu bad record(s) skipped (%llu bytes), %llu record(s) with impossible values skipped, "
-                "%llu trailing bytes of an incomplete record\n",
-                static_cast<unsigned long long>(rv.bad_records), static_cast<unsigned long long>(rv.skipped_bytes),
-                static_cast<unsigned long long>(rv.impossible_records), static_cast<unsigned long long>(rv.trailing_bytes));
+    std::printf(
+        "  damaged: %llu bad record(s) skipped (%llu bytes), %llu record(s) with impossible values skipped, "
+        "%llu trailing bytes of an incomplete record\n",
+        static_cast<unsigned long long>(rv.bad_records), static_cast<unsigned long long>(rv.skipped_bytes),
+        static_cast<unsigned long long>(rv.impossible_records), static_cast<unsigned long long>(rv.trailing_bytes));
   std::printf("\nmisses per hour (UTC):\n");
   if (rv.misses_per_hour.empty()) std::printf("  none\n");
-  for (const auto& [h, n] : rv.misses_per_hour) std::printf("  %s  %llu\n", isoHour(h).c_str(), static_cast<unsigned long long>(n));
+  for (const auto& [h, n] : rv.misses_per_hour)
+    std::printf("  %s  %llu\n", isoHour(h).c_str(), static_cast<unsigned long long>(n));
   std::printf("\nblame per stage (the stage with the largest overrun of its budget):\n");
-  std::printf("  %-12s %9s %8s %8s %8s %10s %10s\n", "stage", "budget_us", "blamed", "misses", "share", "median_us", "max_us");
+  std::printf("  %-12s %9s %8s %8s %8s %10s %10s\n", "stage", "budget_us", "blamed", "misses", "share", "median_us",
+              "max_us");
   for (const auto& st : rv.stages) {
     const double share = rv.misses ? 100.0 * double(st.blamed_misses) / double(rv.misses) : 0.0;
     std::printf("  %-12s %9u %8llu %8llu %7.1f%% %10u %10u\n", st.name.c_str(), st.budget_us,
@@ -132,20 +137,23 @@ void printText(const fw::log::Review& rv, const fw::log::EventRecord* id) {
     std::printf("  %-9s %7llu %.*s\n", histLabel(b), static_cast<unsigned long long>(rv.frame_hist[b]), bar,
                 "########################################");
   }
-  std::printf("\nstage time histograms of the recorded frames (counts per bucket: <1 1-2 2-5 5-10 10-20 20-45 45-90 >=90 ms):\n");
+  std::printf(
+      "\nstage time histograms of the recorded frames (counts per bucket: <1 1-2 2-5 5-10 10-20 20-45 45-90 >=90 ms):\n");
   for (const auto& st : rv.stages) {
     std::printf("  %-12s", st.name.c_str());
     for (uint64_t c : st.hist) std::printf(" %6llu", static_cast<unsigned long long>(c));
     std::printf("\n");
   }
-  std::printf("\nworst %zu frames:\n  %-8s %-24s %-11s %9s %-10s", rv.worst.size(), "frame", "time (UTC)", "kind", "frame_us", "blamed");
+  std::printf("\nworst %zu frames:\n  %-8s %-24s %-11s %9s %-10s", rv.worst.size(), "frame", "time (UTC)", "kind",
+              "frame_us", "blamed");
   for (const auto& st : rv.stages) std::printf(" %10.10s", st.name.c_str());
   std::printf(" %7s\n", "points");
   for (const auto& r : rv.worst) {
     char f[32];
     flags(r, f, sizeof f);
-    std::printf("  %-8llu %-24s %-11s %9lld %-10s", static_cast<unsigned long long>(r.frame), isoTime(r.t_wall_ns).c_str(),
-                f, static_cast<long long>(r.frameTimeUs()), stageName(rv, r.blamed).c_str());
+    std::printf("  %-8llu %-24s %-11s %9lld %-10s", static_cast<unsigned long long>(r.frame),
+                isoTime(r.t_wall_ns).c_str(), f, static_cast<long long>(r.frameTimeUs()),
+                stageName(rv, r.blamed).c_str());
     for (size_t i = 0; i < rv.stages.size(); ++i) std::printf(" %10u", i < r.stage_count ? r.stage_us[i] : 0u);
     if (r.point_budget) std::printf(" %7u\n", r.point_budget);
     else std::printf(" %7s\n", "-");
@@ -155,7 +163,8 @@ void printText(const fw::log::Review& rv, const fw::log::EventRecord* id) {
 void recordJson(Json& j, const fw::log::Review& rv, const fw::log::MissRecord& r) {
   j.beginObject();
   j.kv("frame", r.frame).kv("wall", isoTime(r.t_wall_ns).c_str());
-  j.kv("missed", bool(r.flags & fw::log::MissRecord::kMissed)).kv("no_sensor_frame", bool(r.flags & fw::log::MissRecord::kNoFrame));
+  j.kv("missed", bool(r.flags & fw::log::MissRecord::kMissed))
+      .kv("no_sensor_frame", bool(r.flags & fw::log::MissRecord::kNoFrame));
   j.kv("frame_us", r.frameTimeUs()).kv("blamed", stageName(rv, r.blamed).c_str());
   j.kv("wake_us", r.wake_us).kv("sensor_age_us", r.sensor_age_us).kv("latency_us", r.latency_us);
   j.kv("skipped_periods", uint32_t{r.skipped_periods});
@@ -187,12 +196,17 @@ void printJson(const fw::log::Review& rv, const fw::log::EventRecord* id) {
   if (rv.records) j.kv("first", isoTime(rv.first_wall_ns).c_str()).kv("last", isoTime(rv.last_wall_ns).c_str());
   j.kv("period_ms", rv.period_ns / 1e6);
   j.beginArray("misses_per_hour");
-  for (const auto& [h, n] : rv.misses_per_hour) j.beginObject().kv("hour", isoHour(h).c_str()).kv("misses", n).endObject();
+  for (const auto& [h, n] : rv.misses_per_hour)
+    j.beginObject().kv("hour", isoHour(h).c_str()).kv("misses", n).endObject();
   j.endArray();
   j.beginArray("stages");
   for (const auto& st : rv.stages) {
     j.beginObject().kv("name", st.name.c_str()).kv("budget_us", st.budget_us).kv("blamed", st.blamed);
-    j.kv("blamed_misses", st.blamed_misses).kv("over_budget", st.over_budget).kv("faulted", st.faulted).kv("median_us", st.median_us).kv("max_us", st.max_us);
+    j.kv("blamed_misses", st.blamed_misses)
+        .kv("over_budget", st.over_budget)
+        .kv("faulted", st.faulted)
+        .kv("median_us", st.median_us)
+        .kv("max_us", st.max_us);
     j.beginArray("hist");
     for (uint64_t c : st.hist) j.value(double(c));
     j.endArray().endObject();
@@ -214,14 +228,15 @@ void printJson(const fw::log::Review& rv, const fw::log::EventRecord* id) {
 }
 
 void printCsv(const fw::log::Review& rv) {
-  std::printf("frame,wall,missed,no_sensor_frame,frame_us,blamed,wake_us,sensor_age_us,latency_us,skipped_periods,cpu_temp_c,load");
+  std::printf(
+      "frame,wall,missed,no_sensor_frame,frame_us,blamed,wake_us,sensor_age_us,latency_us,skipped_periods,cpu_temp_c,load");
   for (const auto& st : rv.stages) std::printf(",%s_us", st.name.c_str());
   std::printf(",point_budget\n");
   for (const auto& r : rv.all) {
-    std::printf("%llu,%s,%d,%d,%lld,%s,%d,%d,%d,%u,", static_cast<unsigned long long>(r.frame), isoTime(r.t_wall_ns).c_str(),
-                (r.flags & fw::log::MissRecord::kMissed) ? 1 : 0, (r.flags & fw::log::MissRecord::kNoFrame) ? 1 : 0,
-                static_cast<long long>(r.frameTimeUs()), stageName(rv, r.blamed).c_str(), r.wake_us, r.sensor_age_us,
-                r.latency_us, unsigned{r.skipped_periods});
+    std::printf("%llu,%s,%d,%d,%lld,%s,%d,%d,%d,%u,", static_cast<unsigned long long>(r.frame),
+                isoTime(r.t_wall_ns).c_str(), (r.flags & fw::log::MissRecord::kMissed) ? 1 : 0,
+                (r.flags & fw::log::MissRecord::kNoFrame) ? 1 : 0, static_cast<long long>(r.frameTimeUs()),
+                stageName(rv, r.blamed).c_str(), r.wake_us, r.sensor_age_us, r.latency_us, unsigned{r.skipped_periods});
     if (r.cpu_temp_dc != -32768) std::printf("%.1f", r.cpu_temp_dc / 10.0);
     std::printf(",");
     if (r.load_x100 != 0xffff) std::printf("%.2f", r.load_x100 / 100.0);
@@ -270,7 +285,8 @@ void findDumps(const fs::path& dir, const fs::path& page_dir, std::vector<fw::lo
     std::error_code e2;
     for (fs::directory_iterator it(d, e2), end; !e2 && it != end; it.increment(e2)) {
       const std::string n = it->path().filename().string();
-      if (n.rfind("blackbox-", 0) == 0 && n.size() > 14 && n.compare(n.size() - 5, 5, ".brec") == 0) cands.push_back(it->path());
+      if (n.rfind("blackbox-", 0) == 0 && n.size() > 14 && n.compare(n.size() - 5, 5, ".brec") == 0)
+        cands.push_back(it->path());
     }
   };
   scan(dir);
@@ -321,9 +337,11 @@ bool readInto(fw::log::ReportBuilder& b, const std::vector<std::string>& files, 
     }
     b.endFile(sc);
     any = true;
-    for (const std::string& p : sc.problems()) std::fprintf(stderr, "backreach log: warning: %s: %s\n", f.c_str(), p.c_str());
+    for (const std::string& p : sc.problems())
+      std::fprintf(stderr, "backreach log: warning: %s: %s\n", f.c_str(), p.c_str());
     if (sc.problemsLeftOut())
-      std::fprintf(stderr, "backreach log: warning: %s: ... and %llu more problems\n", f.c_str(), (unsigned long long)sc.problemsLeftOut());
+      std::fprintf(stderr, "backreach log: warning: %s: ... and %llu more problems\n", f.c_str(),
+                   (unsigned long long)sc.problemsLeftOut());
   }
   return any;
 }
@@ -453,7 +471,8 @@ int htmlReport(const char* out, const std::vector<const char*>& args, uint32_t w
   const size_t n = rows.size();
   const std::string html = fw::log::renderFleetHtml(std::move(rows), "Deadline misses: fleet of " + std::to_string(n));
   if (!writeText(out, html)) return 1;
-  std::fprintf(stderr, "backreach log: wrote %s (%.0f kB) and %zu kiosk page(s) in %.2f s\n", out, html.size() / 1e3, n, monoS() - t0);
+  std::fprintf(stderr, "backreach log: wrote %s (%.0f kB) and %zu kiosk page(s) in %.2f s\n", out, html.size() / 1e3, n,
+               monoS() - t0);
   return reportUnread(unread, args.size(), "kiosk folders");
 }
 

@@ -77,13 +77,13 @@ const char* const kUsage =
     "  --quiet            no progress lines\n";
 
 std::atomic<boards::System*> g_board{nullptr};
-drv::v4l2::V4l2Io* g_uvc_io = nullptr;  // setRunUvcIo()
+drv::v4l2::V4l2Io* g_uvc_io = nullptr;                          // setRunUvcIo()
 void (*g_calibration_target)(void*, int, hal::Vec3) = nullptr;  // setRunCalibrationTarget()
 void* g_calibration_target_ctx = nullptr;
-std::atomic<int> g_stop_signal{0};  // the signal that ended the run (0: none)
+std::atomic<int> g_stop_signal{0};          // the signal that ended the run (0: none)
 std::atomic<bool> g_stop_requested{false};  // requestRunStop()
-std::atomic<uint64_t> g_frames_done{0};      // runFramesDone()
-std::atomic<uint64_t> g_hand_frames{0};      // runHandFrames()
+std::atomic<uint64_t> g_frames_done{0};     // runFramesDone()
+std::atomic<uint64_t> g_hand_frames{0};     // runHandFrames()
 void onSignal(int sig) {
   g_stop_signal.store(sig);
   if (boards::System* b = g_board.load()) b->requestStop();
@@ -106,7 +106,8 @@ bool parseFault(Args& a, const char* full_spec, boards::BoardConfig& c, Stall* s
   unsigned rep = 1;
   int used = 0;
   char spec[96];
-  if (std::snprintf(spec, sizeof spec, "%s", full_spec) >= static_cast<int>(sizeof spec)) return a.fail("fault too long: '%s'", full_spec);
+  if (std::snprintf(spec, sizeof spec, "%s", full_spec) >= static_cast<int>(sizeof spec))
+    return a.fail("fault too long: '%s'", full_spec);
   unsigned long long every = 0;
   if (char* slash = std::strchr(spec, '/')) {
     char* end = nullptr;
@@ -118,9 +119,11 @@ bool parseFault(Args& a, const char* full_spec, boards::BoardConfig& c, Stall* s
   const char* rest = spec + used;
   if (!std::strcmp(kind, "stall")) {
     int n = 0;
-    if (std::sscanf(rest, "%15[a-z_]:%lf@%llu%n", stage, &ms, &frame, &n) != 3) return a.fail("bad stall fault '%s' (stall:STAGE:MS@FRAME[xN])", spec);
+    if (std::sscanf(rest, "%15[a-z_]:%lf@%llu%n", stage, &ms, &frame, &n) != 3)
+      return a.fail("bad stall fault '%s' (stall:STAGE:MS@FRAME[xN])", spec);
     if (rest[n] == 'x' && std::sscanf(rest + n + 1, "%u", &rep) != 1) return a.fail("bad repeat in '%s'", spec);
-    if (ms < 0 || ms > 10'000 || rep == 0 || nstalls >= 8) return a.fail("stall fault out of range (0-10000 ms, at most 8): '%s'", spec);
+    if (ms < 0 || ms > 10'000 || rep == 0 || nstalls >= 8)
+      return a.fail("stall fault out of range (0-10000 ms, at most 8): '%s'", spec);
     Stall& s = stalls[nstalls++];
     std::snprintf(s.stage, sizeof s.stage, "%s", stage);
     s.frame = frame;
@@ -141,30 +144,36 @@ bool parseFault(Args& a, const char* full_spec, boards::BoardConfig& c, Stall* s
   if (!std::strcmp(kind, "hang")) {
     if (every) return a.fail("a hang cannot repeat: '%s'", full_spec);
     char thread[16] = {};
-    if (std::sscanf(rest, "%15[a-z_0-9]@%llu", thread, &frame) != 2) return a.fail("bad hang fault '%s' (hang:THREAD@FRAME)", spec);
+    if (std::sscanf(rest, "%15[a-z_0-9]@%llu", thread, &frame) != 2)
+      return a.fail("bad hang fault '%s' (hang:THREAD@FRAME)", spec);
     if (c.hang_count >= 4) return a.fail("at most 4 hang faults");
     boards::ThreadHang& h = c.hangs[c.hang_count++];
     std::snprintf(h.thread, sizeof h.thread, "%s", thread);
     h.frame = frame;
     return true;
   }
-  if (c.sensor_fault_count >= boards::kMaxSensorFaults) return a.fail("at most %u sensor faults", boards::kMaxSensorFaults);
+  if (c.sensor_fault_count >= boards::kMaxSensorFaults)
+    return a.fail("at most %u sensor faults", boards::kMaxSensorFaults);
   boards::SensorFault& f = c.sensor_faults[c.sensor_fault_count];
   if (!std::strcmp(kind, "drop")) {
     unsigned n = 0;
-    if (std::sscanf(rest, "%u@%llu", &n, &frame) != 2 || n == 0) return a.fail("bad drop fault '%s' (drop:N@FRAME)", spec);
+    if (std::sscanf(rest, "%u@%llu", &n, &frame) != 2 || n == 0)
+      return a.fail("bad drop fault '%s' (drop:N@FRAME)", spec);
     f = {boards::SensorFault::kDrop, frame, n, 0};
   } else if (!std::strcmp(kind, "delay")) {
     int n = 0;
-    if (std::sscanf(rest, "%lf@%llu%n", &ms, &frame, &n) != 2) return a.fail("bad delay fault '%s' (delay:MS@FRAME[xN])", spec);
+    if (std::sscanf(rest, "%lf@%llu%n", &ms, &frame, &n) != 2)
+      return a.fail("bad delay fault '%s' (delay:MS@FRAME[xN])", spec);
     if (rest[n] == 'x' && std::sscanf(rest + n + 1, "%u", &rep) != 1) return a.fail("bad repeat in '%s'", spec);
     if (ms < 0 || ms > 10'000 || rep == 0) return a.fail("delay fault out of range: '%s'", spec);
     f = {boards::SensorFault::kDelay, frame, rep, static_cast<int64_t>(ms * 1e6)};
   } else if (!std::strcmp(kind, "unplug") || !std::strcmp(kind, "bad") || !std::strcmp(kind, "face")) {
     unsigned n = 0;
-    if (std::sscanf(rest, "%u@%llu", &n, &frame) != 2 || n == 0) return a.fail("bad %s fault '%s' (%s:N@FRAME)", kind, spec, kind);
-    const boards::SensorFault::Kind k = kind[0] == 'u' ? boards::SensorFault::kUnplug
-                                       : kind[0] == 'b' ? boards::SensorFault::kBad : boards::SensorFault::kFaceLost;
+    if (std::sscanf(rest, "%u@%llu", &n, &frame) != 2 || n == 0)
+      return a.fail("bad %s fault '%s' (%s:N@FRAME)", kind, spec, kind);
+    const boards::SensorFault::Kind k = kind[0] == 'u'   ? boards::SensorFault::kUnplug
+                                        : kind[0] == 'b' ? boards::SensorFault::kBad
+                                                         : boards::SensorFault::kFaceLost;
     f = {k, frame, n, 0};
   } else {
     return a.fail("unknown fault kind '%s' (stall, drop, delay, hang, unplug, bad, face)", kind);
@@ -187,7 +196,8 @@ Counters uvcTable(const drv::uvc::UvcDepthCamera& cam) {
 
 // The hash the deadline log's identity records carry: FNV-1a 64 of the effective configuration as
 // `backreach config show` would print it (the paths are the file's; they do not change behaviour).
-uint64_t configHash(const fw::config::LoadedConfig& file, const boards::BoardConfig& c, uint32_t frames, const char* board_name) {
+uint64_t configHash(const fw::config::LoadedConfig& file, const boards::BoardConfig& c, uint32_t frames,
+                    const char* board_name) {
   auto eff = std::make_unique<fw::config::LoadedConfig>(file);
   eff->board = boards::settingsOf(c);  // the paths stay the file's
   eff->frames = frames;
@@ -286,28 +296,17 @@ int parseRunOption(Args& a, const char* o, RunSetup& s, const char*& tof_driver,
   const char* v = nullptr;
   if (!std::strcmp(o, "--state-dir")) ok = a.str(o, v);  // read before the file (loadRunConfig)
   // The app's setting (0: the board's cores less I/O and rendering), before the pipeline's --workers.
-  else if (!std::strcmp(o, "--workers"))
-    ok = a.u32(o, c.workers, 0, rt::WorkerPool::kMaxWorkers);
-  else if (!std::strcmp(o, "--tof-driver"))
-    ok = a.str(o, tof_driver);
-  else if (!std::strcmp(o, "--log"))
-    ok = a.str(o, c.log_path);
-  else if (!std::strcmp(o, "--no-log"))
-    c.log_path = nullptr;
-  else if (!std::strcmp(o, "--no-journal"))
-    c.journal = false;
-  else if (!std::strcmp(o, "--kiosk-serial"))
-    ok = a.str(o, c.kiosk_serial);
-  else if (!std::strcmp(o, "--rt-priority"))
-    ok = a.u32(o, prio, 0, 99);
-  else if (!std::strcmp(o, "--no-mlock"))
-    c.lock_memory = false;
-  else if (!std::strcmp(o, "--fault"))
-    ok = a.str(o, v) && parseFault(a, v, c, s.stalls, s.nstalls);
-  else if (!std::strcmp(o, "--no-physics"))
-    c.physics = false;
-  else if (!std::strcmp(o, "--record"))
-    ok = a.str(o, c.record_path);
+  else if (!std::strcmp(o, "--workers")) ok = a.u32(o, c.workers, 0, rt::WorkerPool::kMaxWorkers);
+  else if (!std::strcmp(o, "--tof-driver")) ok = a.str(o, tof_driver);
+  else if (!std::strcmp(o, "--log")) ok = a.str(o, c.log_path);
+  else if (!std::strcmp(o, "--no-log")) c.log_path = nullptr;
+  else if (!std::strcmp(o, "--no-journal")) c.journal = false;
+  else if (!std::strcmp(o, "--kiosk-serial")) ok = a.str(o, c.kiosk_serial);
+  else if (!std::strcmp(o, "--rt-priority")) ok = a.u32(o, prio, 0, 99);
+  else if (!std::strcmp(o, "--no-mlock")) c.lock_memory = false;
+  else if (!std::strcmp(o, "--fault")) ok = a.str(o, v) && parseFault(a, v, c, s.stalls, s.nstalls);
+  else if (!std::strcmp(o, "--no-physics")) c.physics = false;
+  else if (!std::strcmp(o, "--record")) ok = a.str(o, c.record_path);
   else if (!std::strcmp(o, "--record-level")) {
     uint32_t level = 1;
     ok = a.u32(o, level, 0, 9);
@@ -316,42 +315,27 @@ int parseRunOption(Args& a, const char* o, RunSetup& s, const char*& tof_driver,
     ok = a.str(o, v);
     if (ok && std::strlen(v) >= sizeof c.uvc.sysfs_root) ok = a.fail("--uvc-sysfs: path too long");
     if (ok) std::snprintf(c.uvc.sysfs_root, sizeof c.uvc.sysfs_root, "%s", v);
-  } else if (!std::strcmp(o, "--blackbox"))
-    ok = a.str(o, c.blackbox_dir);
-  else if (!std::strcmp(o, "--video"))
-    ok = a.str(o, c.video_path);
-  else if (!std::strcmp(o, "--snapshots"))
-    ok = a.str(o, c.snapshot_dir);
-  else if (!std::strcmp(o, "--snapshot-every"))
-    ok = a.u32(o, c.snapshot_every, 1, 100000);
-  else if (!std::strcmp(o, "--dubois"))
-    c.render.anaglyph = render::AnaglyphMode::Dubois;
+  } else if (!std::strcmp(o, "--blackbox")) ok = a.str(o, c.blackbox_dir);
+  else if (!std::strcmp(o, "--video")) ok = a.str(o, c.video_path);
+  else if (!std::strcmp(o, "--snapshots")) ok = a.str(o, c.snapshot_dir);
+  else if (!std::strcmp(o, "--snapshot-every")) ok = a.u32(o, c.snapshot_every, 1, 100000);
+  else if (!std::strcmp(o, "--dubois")) c.render.anaglyph = render::AnaglyphMode::Dubois;
   else if (!std::strcmp(o, "--display")) {
     ok = a.str(o, v);
-    if (ok && !std::strcmp(v, "none"))
-      c.display = boards::DisplayOutput::None;
-    else if (ok && !std::strcmp(v, "headless"))
-      c.display = boards::DisplayOutput::Headless;
-    else if (ok && !std::strcmp(v, "kms"))
-      c.display = boards::DisplayOutput::Kms;
-    else if (ok)
-      ok = a.fail("unknown display '%s' (none, headless, kms)", v);
-  } else if (!std::strcmp(o, "--drm-device"))
-    ok = a.str(o, c.kms.device);
-  else if (!std::strcmp(o, "--webcam"))
-    ok = a.str(o, c.webcam_device);
-  else if (!std::strcmp(o, "--contact-sheet"))
-    ok = a.str(o, c.contact_sheet_path);
+    if (ok && !std::strcmp(v, "none")) c.display = boards::DisplayOutput::None;
+    else if (ok && !std::strcmp(v, "headless")) c.display = boards::DisplayOutput::Headless;
+    else if (ok && !std::strcmp(v, "kms")) c.display = boards::DisplayOutput::Kms;
+    else if (ok) ok = a.fail("unknown display '%s' (none, headless, kms)", v);
+  } else if (!std::strcmp(o, "--drm-device")) ok = a.str(o, c.kms.device);
+  else if (!std::strcmp(o, "--webcam")) ok = a.str(o, c.webcam_device);
+  else if (!std::strcmp(o, "--contact-sheet")) ok = a.str(o, c.contact_sheet_path);
   else if (!std::strcmp(o, "--serial")) {
     ok = a.str(o, v);
     if (ok) std::snprintf(c.usb.serial, sizeof c.usb.serial, "%s", v);
     if (ok) std::snprintf(c.kinect2.serial, sizeof c.kinect2.serial, "%s", v);
-  } else if (!std::strcmp(o, "--watchdog"))
-    ok = a.str(o, c.watchdog_device);
-  else if (!std::strcmp(o, "--gpio-chip"))
-    ok = a.str(o, c.gpio_chip);
-  else
-    return 0;
+  } else if (!std::strcmp(o, "--watchdog")) ok = a.str(o, c.watchdog_device);
+  else if (!std::strcmp(o, "--gpio-chip")) ok = a.str(o, c.gpio_chip);
+  else return 0;
   return ok ? 1 : -1;
 }
 
@@ -379,16 +363,18 @@ int parseRunOptions(int argc, char** argv, RunSetup& s) {
   s.frames = opt.frames;
   s.quiet = opt.quiet;
   c.paced = opt.paced;
-  if (tof_driver && std::strcmp(tof_driver, "usb") && std::strcmp(tof_driver, "uvc") && std::strcmp(tof_driver, "kinect2")) {
+  if (tof_driver && std::strcmp(tof_driver, "usb") && std::strcmp(tof_driver, "uvc") &&
+      std::strcmp(tof_driver, "kinect2")) {
     std::fprintf(stderr, "backreach run: unknown ToF driver '%s' (usb, uvc, kinect2)\n", tof_driver);
     return 2;
   }
   if (!std::strcmp(s.board_name, "kiosk")) {
     using Tof = boards::BoardConfig::Tof;
     if (tof_driver)
-      c.tof = !std::strcmp(tof_driver, "uvc") ? Tof::Uvc : !std::strcmp(tof_driver, "kinect2") ? Tof::Kinect2 : Tof::Usb;
-    else if (c.tof == Tof::Sim)
-      c.tof = Tof::Usb;  // the file named the sim board: the kiosk's default camera
+      c.tof = !std::strcmp(tof_driver, "uvc")       ? Tof::Uvc
+              : !std::strcmp(tof_driver, "kinect2") ? Tof::Kinect2
+                                                    : Tof::Usb;
+    else if (c.tof == Tof::Sim) c.tof = Tof::Usb;  // the file named the sim board: the kiosk's default camera
   } else if (!std::strcmp(s.board_name, "sim")) {
     c.tof = boards::BoardConfig::Tof::Sim;
   } else {
@@ -877,8 +863,10 @@ int runExitCode(const RunSetup& s, boards::System& b) {
   const app::RenderFaults render_faults = b.renderFaults();
   failed_writes += render_faults.video_failures + render_faults.snapshot_failures;
   if (failed_writes > 0) {
-    std::fprintf(stderr, "backreach run: %llu writes failed (deadline log, recording, black box, video or snapshots: see above)\n",
-                 static_cast<unsigned long long>(failed_writes));
+    std::fprintf(
+        stderr,
+        "backreach run: %llu writes failed (deadline log, recording, black box, video or snapshots: see above)\n",
+        static_cast<unsigned long long>(failed_writes));
     rc = 1;
   }
   return rc;
@@ -896,10 +884,8 @@ int cmdRun(int argc, char** argv) {
   if (src >= 0) return src;
   double wall = 0;
   if (watchRun(*s, *b, wall) != fw::Status::Ok) {
-    if (b->renderError()[0])
-      std::fprintf(stderr, "backreach run: %s\n", b->renderError());
-    else
-      std::fprintf(stderr, "backreach run: recording: %s\n", b->recorderError());
+    if (b->renderError()[0]) std::fprintf(stderr, "backreach run: %s\n", b->renderError());
+    else std::fprintf(stderr, "backreach run: recording: %s\n", b->recorderError());
     return 1;
   }
   reportRun(*s, *b, wall);

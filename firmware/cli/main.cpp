@@ -56,7 +56,8 @@ int main(int argc, char** argv) {
   // Output that did not reach its file (a full disk, a write error) is a failure of any command.
   errno = 0;
   if (std::fflush(stdout) != 0 || std::ferror(stdout)) {
-    std::fprintf(stderr, "backreach %s: cannot write the output: %s\n", cmd, errno ? std::strerror(errno) : "write error");
+    std::fprintf(stderr, "backreach %s: cannot write the output: %s\n", cmd,
+                 errno ? std::strerror(errno) : "write error");
     return rc == 0 ? 1 : rc;
   }
   return rc;

@@ -44,13 +44,22 @@ extern const char* const kPipelineOptionsHelp;
 //! The options several commands take, each with one meaning everywhere. A command names the ones it takes in
 //! `accepts` and sets the defaults (and --frames' range) before parsing.
 struct CommonOptions {
-  enum : uint32_t { kFrames = 1, kSeed = 2, kPaced = 4, kUnpaced = 8, kQuiet = 16, kBoard = 32, kConfig = 64, kJson = 128 };
+  enum : uint32_t {
+    kFrames = 1,
+    kSeed = 2,
+    kPaced = 4,
+    kUnpaced = 8,
+    kQuiet = 16,
+    kBoard = 32,
+    kConfig = 64,
+    kJson = 128
+  };
   uint32_t accepts = 0;
   uint32_t frames = 0;  //!< --frames N, in frames_min..frames_max
   uint32_t frames_min = 1, frames_max = 100'000'000;
-  uint32_t seed = 1;    //!< --seed S: the simulated camera's noise
-  bool paced = false;   //!< --paced / --unpaced: one frame every 45 ms, or as fast as possible
-  bool quiet = false;   //!< --quiet: no per-frame or progress lines
+  uint32_t seed = 1;             //!< --seed S: the simulated camera's noise
+  bool paced = false;            //!< --paced / --unpaced: one frame every 45 ms, or as fast as possible
+  bool quiet = false;            //!< --quiet: no per-frame or progress lines
   const char* board = nullptr;   //!< --board NAME
   const char* config = nullptr;  //!< --config FILE
   bool json = false;             //!< --json: machine-readable output

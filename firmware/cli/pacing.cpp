@@ -40,7 +40,8 @@ int SimRig::start(Args& a, uint32_t seed, FramePacer& pacer, rt::PipelineParams&
   sc.seed = seed;
   cam = std::make_unique<drv::sim::SimTofCamera>(sc, pacer.cameraClock());
   frame = std::make_unique<hal::TofFrame>();
-  if (frame->reserve(cam->info().width, cam->info().height) != fw::Status::Ok) return a.fail("no memory for a frame"), 1;
+  if (frame->reserve(cam->info().width, cam->info().height) != fw::Status::Ok)
+    return a.fail("no memory for a frame"), 1;
   p.camera_to_display = cam->cameraToDisplay();
   fw::ErrorText why;
   if (rt::validate(p, &why) != fw::Status::Ok) return a.fail("%s", why.text), 2;

@@ -52,21 +52,22 @@ inline constexpr uint32_t kMaxClusters = 64;
 inline constexpr uint32_t kDefaultBackgroundFrames = 50;
 
 // ---- Stage budgets (microseconds); their sum leaves explicit slack under the 45 ms period -------
-inline constexpr uint32_t kBudgetPixelUs = 1'500;     //!< amplitude + background + down-sample + cloud
-inline constexpr uint32_t kBudgetKnnUs = 12'000;      //!< voxel grid build + exact kNN
+inline constexpr uint32_t kBudgetPixelUs = 1'500;  //!< amplitude + background + down-sample + cloud
+inline constexpr uint32_t kBudgetKnnUs = 12'000;   //!< voxel grid build + exact kNN
 inline constexpr uint32_t kBudgetOutlierUs = 3'000;
 inline constexpr uint32_t kBudgetClusterUs = 2'000;
-inline constexpr uint32_t kBudgetHandBoxUs = 500;     //!< PCA box, spheres, tracker
+inline constexpr uint32_t kBudgetHandBoxUs = 500;  //!< PCA box, spheres, tracker
 inline constexpr uint32_t kBudgetDetectionUs =
     kBudgetPixelUs + kBudgetKnnUs + kBudgetOutlierUs + kBudgetClusterUs + kBudgetHandBoxUs;
 static_assert(kBudgetDetectionUs <= 20'000, "detection must leave the physics, render hand-off and health stages room");
 
 // ---- The executive's frame: the stage table run every 45 ms -------------------------------------
-inline constexpr uint32_t kBudgetAcquireUs = 500;    //!< take the latest ToF frame from the I/O thread's slot
-inline constexpr uint32_t kBudgetDetectOtherUs = 300; //!< the pipeline's work outside its timed stages
-inline constexpr uint32_t kBudgetPhysicsUs = 4'000;   //!< Box2D step of every slab (0.9 ms CPU on x86 with the hand in the wall)
-inline constexpr uint32_t kBudgetPublishUs = 500;     //!< scene snapshot to the renderer
-inline constexpr uint32_t kBudgetHealthUs = 200;      //!< heartbeat check and watchdog kicks
+inline constexpr uint32_t kBudgetAcquireUs = 500;      //!< take the latest ToF frame from the I/O thread's slot
+inline constexpr uint32_t kBudgetDetectOtherUs = 300;  //!< the pipeline's work outside its timed stages
+inline constexpr uint32_t kBudgetPhysicsUs =
+    4'000;  //!< Box2D step of every slab (0.9 ms CPU on x86 with the hand in the wall)
+inline constexpr uint32_t kBudgetPublishUs = 500;  //!< scene snapshot to the renderer
+inline constexpr uint32_t kBudgetHealthUs = 200;   //!< heartbeat check and watchdog kicks
 inline constexpr uint32_t kBudgetFrameUs = kBudgetAcquireUs + kBudgetDetectionUs + kBudgetDetectOtherUs +
                                            kBudgetPhysicsUs + kBudgetPublishUs + kBudgetHealthUs;
 //! What the stage budgets leave free in every period: wake-up latency, preemption, a slow frame.
@@ -109,8 +110,8 @@ inline constexpr uint32_t kMaxHaarFeatures = 3072;     //!< a compiled-in Haar c
 inline constexpr uint32_t kMaxLbpFeatures = 512;       //!< a compiled-in LBP cascade's features
 
 // ---- Deadline-miss log --------------------------------------------------------------------------
-inline constexpr uint32_t kMissRingRecords = 512;          //!< RT thread -> logger thread ring
-inline constexpr uint64_t kMissLogMaxBytes = 8ull << 20;   //!< one file's cap before it rotates
-inline constexpr uint32_t kMissLogKeepFiles = 4;           //!< rotated files kept: FILE.1 .. FILE.4
+inline constexpr uint32_t kMissRingRecords = 512;         //!< RT thread -> logger thread ring
+inline constexpr uint64_t kMissLogMaxBytes = 8ull << 20;  //!< one file's cap before it rotates
+inline constexpr uint32_t kMissLogKeepFiles = 4;          //!< rotated files kept: FILE.1 .. FILE.4
 
 }  // namespace cfg

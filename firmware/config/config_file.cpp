@@ -102,8 +102,10 @@ PoseSpec specFromPose(const hal::Pose& p) {
     a = std::atan2(q[2][1], q[2][2]);
     c = std::atan2(q[1][0], q[0][0]);
   }
-  double sol[2][3] = {{normDeg(a / kDeg), normDeg(b / kDeg), normDeg(c / kDeg)},
-                      {normDeg(a / kDeg + 180), normDeg(180 - b / kDeg), normDeg(c / kDeg + 180)}};
+  double sol[2][3] = {
+      {normDeg(a / kDeg),       normDeg(b / kDeg),       normDeg(c / kDeg)      },
+      {normDeg(a / kDeg + 180), normDeg(180 - b / kDeg), normDeg(c / kDeg + 180)}
+  };
   auto cost = [](const double* v) { return std::fabs(v[0]) + std::fabs(v[1]) + std::fabs(v[2]); };
   const double* best = cost(sol[1]) + 1e-6 < cost(sol[0]) ? sol[1] : sol[0];
   PoseSpec out;
@@ -131,10 +133,8 @@ class Errors {
   void add(Pos p, const char* fmt, ...) __attribute__((format(printf, 3, 4))) {
     Entry e;
     e.pos = p;
-    if (p.known())
-      e.error.append("%s:%u:%u: ", name_, p.line, p.col);
-    else
-      e.error.append("%s: ", name_);
+    if (p.known()) e.error.append("%s:%u:%u: ", name_, p.line, p.col);
+    else e.error.append("%s: ", name_);
     va_list ap;
     va_start(ap, fmt);
     e.error.vappend(fmt, ap);
@@ -179,19 +179,19 @@ class Errors {
 
 constexpr const char* kBoardNames[] = {"sim", "kiosk"};
 constexpr const char* kTofDrivers[] = {"usb", "uvc", "kinect2"};
-constexpr const char* kInfraredNames[] = {"auto", "off"};  // BoardSettings::Uvc::Infrared order
-constexpr const char* kOutputNames[] = {"none", "headless", "kms"};  // BoardSettings::Display order
+constexpr const char* kInfraredNames[] = {"auto", "off"};                       // BoardSettings::Uvc::Infrared order
+constexpr const char* kOutputNames[] = {"none", "headless", "kms"};             // BoardSettings::Display order
 constexpr const char* kAnaglyphNames[] = {"masks", "dubois", "left", "right"};  // BoardSettings::Render::Anaglyph order
-constexpr const char* kDownsampleNames[] = {"none", "2x2", "adaptive"};       // rt::DownsampleMode order
-constexpr const char* kRuleNames[] = {"largest", "nearest", "volume"};        // rt::ClusterRule order
+constexpr const char* kDownsampleNames[] = {"none", "2x2", "adaptive"};         // rt::DownsampleMode order
+constexpr const char* kRuleNames[] = {"largest", "nearest", "volume"};          // rt::ClusterRule order
 
 // How a key's field is held: the reader and writer convert through this.
 enum class Store : uint8_t { Bool, Int, F32, Chars, Vec3, Pose };
 struct Storage {
   Store kind;
-  uint8_t bytes_int;    // Int: 1, 2, 4 or 8 bytes
-  bool is_signed;       // Int
-  uint32_t bytes;       // Chars: the buffer's capacity
+  uint8_t bytes_int;  // Int: 1, 2, 4 or 8 bytes
+  bool is_signed;     // Int
+  uint32_t bytes;     // Chars: the buffer's capacity
 };
 template <typename T>
 constexpr Storage storageOf() {
@@ -231,9 +231,11 @@ struct Key {
 // One key: section, key, type, lo, hi, unit (as the errors say it), allowed names (Choice; else nullptr), the
 // field of ConfigValues that holds it, one line of documentation (CONFIG.md has the full text).
 #define FW_KEY(SEC, KEY, TYPE, LO, HI, UNIT, NAMES, FIELD, DOC)                                                  \
-  Key{KeyInfo{SEC, KEY, KeyType::TYPE, double(LO), double(HI), UNIT, namesOf(NAMES).names, namesOf(NAMES).n, DOC}, \
-      storageOf<std::remove_reference_t<decltype(std::declval<ConfigValues&>().FIELD)>>(),                        \
-      [](ConfigValues& c) -> void* { return &c.FIELD; }}
+  Key {                                                                                                          \
+    KeyInfo{SEC, KEY, KeyType::TYPE, double(LO), double(HI), UNIT, namesOf(NAMES).names, namesOf(NAMES).n, DOC}, \
+        storageOf<std::remove_reference_t<decltype(std::declval<ConfigValues&>().FIELD)>>(),                     \
+        [](ConfigValues& c) -> void* { return &c.FIELD; }                                                        \
+  }
 
 // Every key, in file order (the order `config show` prints them). Keep one key a line.
 // clang-format off
@@ -413,10 +415,8 @@ void checkUnknown(const toml::table& t, const std::string& path, Errors& e) {
     const std::string_view key = k.str();
     const std::string child = path.empty() ? std::string(key) : path + "." + std::string(key);
     if (isSection(child)) {
-      if (const toml::table* sub = v.as_table())
-        checkUnknown(*sub, child, e);
-      else
-        e.add(posOf(k.source()), "%s: must be a table ([%s]), not %s", child.c_str(), child.c_str(), typeName(v));
+      if (const toml::table* sub = v.as_table()) checkUnknown(*sub, child, e);
+      else e.add(posOf(k.source()), "%s: must be a table ([%s]), not %s", child.c_str(), child.c_str(), typeName(v));
       continue;
     }
     if (!path.empty() && isKey(path, key)) continue;  // its value is checked by the readers
@@ -424,8 +424,7 @@ void checkUnknown(const toml::table& t, const std::string& path, Errors& e) {
       if (path.empty() && !v.is_table())
         e.add(posOf(k.source()), "unknown top-level key '%s': keys go in a table%s", child.c_str(),
               suggestKey("", key).c_str());
-      else
-        e.add(posOf(k.source()), "unknown table [%s]%s", child.c_str(), suggestSection(child).c_str());
+      else e.add(posOf(k.source()), "unknown table [%s]%s", child.c_str(), suggestSection(child).c_str());
     } else {
       e.add(posOf(k.source()), "unknown key '%s' in [%s]%s", std::string(key).c_str(), path.c_str(),
             suggestKey(path, key).c_str());
@@ -627,9 +626,18 @@ int64_t getInt(const Storage& st, const void* f) {
 }
 void setInt(const Storage& st, void* f, int64_t v) {
   switch (st.bytes_int) {
-    case 1: st.is_signed ? void(*static_cast<int8_t*>(f) = static_cast<int8_t>(v)) : void(*static_cast<uint8_t*>(f) = static_cast<uint8_t>(v)); break;
-    case 2: st.is_signed ? void(*static_cast<int16_t*>(f) = static_cast<int16_t>(v)) : void(*static_cast<uint16_t*>(f) = static_cast<uint16_t>(v)); break;
-    case 4: st.is_signed ? void(*static_cast<int32_t*>(f) = static_cast<int32_t>(v)) : void(*static_cast<uint32_t*>(f) = static_cast<uint32_t>(v)); break;
+    case 1:
+      st.is_signed ? void(*static_cast<int8_t*>(f) = static_cast<int8_t>(v))
+                   : void(*static_cast<uint8_t*>(f) = static_cast<uint8_t>(v));
+      break;
+    case 2:
+      st.is_signed ? void(*static_cast<int16_t*>(f) = static_cast<int16_t>(v))
+                   : void(*static_cast<uint16_t*>(f) = static_cast<uint16_t>(v));
+      break;
+    case 4:
+      st.is_signed ? void(*static_cast<int32_t*>(f) = static_cast<int32_t>(v))
+                   : void(*static_cast<uint32_t*>(f) = static_cast<uint32_t>(v));
+      break;
     default: *static_cast<int64_t*>(f) = v; break;
   }
 }
@@ -703,12 +711,14 @@ void crossCheck(Reader& r, const LoadedConfig& c) {
       const char* what;
     };
     const bool webcam = c.webcam_device[0] != 0;
-    const Need needs[] = {{"camera.pose", "position_m", "the ToF camera's position on the display"},
-                          {"camera.pose", "rotation_deg", "the ToF camera's orientation"},
-                          {"display", "width_m", "the display's visible width"},
-                          {"display", "height_m", "the display's visible height"},
-                          {"webcam.pose", "position_m", "the webcam's position on the display"},
-                          {"webcam.pose", "rotation_deg", "the webcam's orientation"}};
+    const Need needs[] = {
+        {"camera.pose", "position_m",   "the ToF camera's position on the display"},
+        {"camera.pose", "rotation_deg", "the ToF camera's orientation"            },
+        {"display",     "width_m",      "the display's visible width"             },
+        {"display",     "height_m",     "the display's visible height"            },
+        {"webcam.pose", "position_m",   "the webcam's position on the display"    },
+        {"webcam.pose", "rotation_deg", "the webcam's orientation"                }
+    };
     for (const Need& n : needs) {
       if (!webcam && !std::strcmp(n.sec, "webcam.pose")) continue;
       if (r.has(n.sec, n.key)) continue;
@@ -726,7 +736,8 @@ void crossCheck(Reader& r, const LoadedConfig& c) {
       if (!r.has("camera.intrinsics", k))
         e.add(r.where("camera.intrinsics", nullptr, r.where("tof", "driver", at_name)),
               "missing calibration: camera.intrinsics.%s is required with tof.driver = \"uvc\" (the depth stream's "
-              "intrinsics at its mode; firmware/config/CONFIG.md says where to read them)", k);
+              "intrinsics at its mode; firmware/config/CONFIG.md says where to read them)",
+              k);
     if (!r.has("tof.uvc", "depth_unit_mm"))
       e.add(r.where("tof.uvc", nullptr, r.where("tof", "driver", at_name)),
             "missing calibration: tof.uvc.depth_unit_mm is required with tof.driver = \"uvc\" (1 for RealSense "
@@ -742,14 +753,18 @@ void crossCheck(Reader& r, const LoadedConfig& c) {
     const hal::Pose* pose;
     const char* what;
   };
-  const PoseCheck poses[] = {{"camera.pose", &b.tof_to_display, "ToF camera"},
-                             {"webcam.pose", &b.webcam.cam_to_display, "webcam"}};
+  const PoseCheck poses[] = {
+      {"camera.pose", &b.tof_to_display,        "ToF camera"},
+      {"webcam.pose", &b.webcam.cam_to_display, "webcam"    }
+  };
   for (const PoseCheck& pc : poses) {
     if (!r.has(pc.sec, "position_m") && !r.has(pc.sec, "rotation_deg")) continue;
     const float d = hal::norm(pc.pose->t);
     if (!(d <= 5.0f))
-      e.add(r.where(pc.sec, "position_m"), "%s.position_m: the %s is %.2f m from the display's centre; more than 5 m "
-            "is not plausible (metres, not millimetres?)", pc.sec, pc.what, static_cast<double>(d));
+      e.add(r.where(pc.sec, "position_m"),
+            "%s.position_m: the %s is %.2f m from the display's centre; more than 5 m "
+            "is not plausible (metres, not millimetres?)",
+            pc.sec, pc.what, static_cast<double>(d));
   }
 
   // What SimBoard::init refuses, reported here with a position.
@@ -757,7 +772,8 @@ void crossCheck(Reader& r, const LoadedConfig& c) {
     e.add(r.where("board", "paced", at_name), "board.paced: the kiosk's USB camera runs paced only");
   const bool file_outputs = c.video_path[0] || c.snapshot_dir[0] || c.contact_sheet_path[0];
   if (b.display == BoardSettings::Display::Kms && file_outputs)
-    e.add(r.where("display", "output"), "display.output: \"kms\" has no readback; [output] video, snapshots and "
+    e.add(r.where("display", "output"),
+          "display.output: \"kms\" has no readback; [output] video, snapshots and "
           "contact_sheet need \"headless\" (or \"none\")");
   if (b.display == BoardSettings::Display::Kms && !c.drm_device[0])
     e.add(r.where("display", "drm_device"), "display.drm_device: needed with output = \"kms\"");
@@ -765,14 +781,17 @@ void crossCheck(Reader& r, const LoadedConfig& c) {
     e.add(r.where("webcam", "device"), "webcam.device: at most %u characters", kMaxWebcamDeviceChars);
   const BoardSettings::Webcam::Intrinsics& k = b.webcam.intrinsics;
   if (!(k.cx <= static_cast<float>(k.width) && k.cy <= static_cast<float>(k.height)))
-    e.add(r.where("webcam.intrinsics", "cx"), "webcam.intrinsics: the principal point (%g, %g) lies outside the "
-          "%ux%u image", static_cast<double>(k.cx), static_cast<double>(k.cy), k.width, k.height);
+    e.add(r.where("webcam.intrinsics", "cx"),
+          "webcam.intrinsics: the principal point (%g, %g) lies outside the "
+          "%ux%u image",
+          static_cast<double>(k.cx), static_cast<double>(k.cy), k.width, k.height);
   if (c.gpio_chip[0] && b.heartbeat_offset == b.led_offset)
     e.add(r.where("health", "led_line"), "health.led_line: the heartbeat and LED lines must differ (both %u)",
           b.led_offset);
   const BoardSettings::Calibration& cal = b.calibration;
   if ((cal.depth_near_m > 0 || cal.depth_far_m > 0) && !(cal.depth_near_m > 0 && cal.depth_far_m > cal.depth_near_m))
-    e.add(r.where("calibration", "depth_far_m"), "calibration: a depth guide needs 0 < depth_near_m < depth_far_m "
+    e.add(r.where("calibration", "depth_far_m"),
+          "calibration: a depth guide needs 0 < depth_near_m < depth_far_m "
           "(both 0: targets on the glass)");
   fw::ErrorText what;
   if (rt::validate(b.pipeline, &what) != fw::Status::Ok)
@@ -921,7 +940,9 @@ void writeKey(FILE* f, const Key& k, const ConfigValues& c) {
   switch (i.type) {
     case KeyType::Bool: kvBool(f, i.key, *static_cast<const bool*>(v)); break;
     case KeyType::Int: kvInt(f, i.key, getInt(k.store, v)); break;
-    case KeyType::Hex: std::fprintf(f, "%s = 0x%04llx\n", i.key, static_cast<unsigned long long>(getInt(k.store, v))); break;
+    case KeyType::Hex:
+      std::fprintf(f, "%s = 0x%04llx\n", i.key, static_cast<unsigned long long>(getInt(k.store, v)));
+      break;
     case KeyType::Number: kvFloat(f, i.key, static_cast<double>(*static_cast<const float*>(v))); break;
     case KeyType::Seconds: kvFloat(f, i.key, static_cast<double>(*static_cast<const int64_t*>(v)) / 1e9); break;
     case KeyType::String:

@@ -73,15 +73,15 @@ struct Kinect2Settings {
 };
 //! [calibration]: the installer's calibration at start-up (boards/start_calibration.hpp).
 struct CalibrationSettings {
-  bool on_start = false;      //!< calibrate the ToF camera before the game
-  uint32_t columns = 3;       //!< targets per depth: columns x rows
+  bool on_start = false;  //!< calibrate the ToF camera before the game
+  uint32_t columns = 3;   //!< targets per depth: columns x rows
   uint32_t rows = 2;
   float depth_near_m = 0.0f;  //!< a depth guide's two depths behind the glass; both 0: targets on the glass
   float depth_far_m = 0.0f;
-  float hold_s = 1.0f;        //!< a fingertip held still this long is taken
-  float width_m = 0.0f;       //!< the targets' area; 0: the display's size
+  float hold_s = 1.0f;   //!< a fingertip held still this long is taken
+  float width_m = 0.0f;  //!< the targets' area; 0: the display's size
   float height_m = 0.0f;
-  uint32_t strays = 0;        //!< frames in a row whose fingertip jumps away, dropped without a new hold
+  uint32_t strays = 0;  //!< frames in a row whose fingertip jumps away, dropped without a new hold
   float finger_radius_mm = 9.0f;
 };
 
@@ -114,8 +114,8 @@ struct BoardSettings {
   uint32_t blackbox_memory_mb = 256;
   uint32_t watchdog_timeout_s = 10;
   uint32_t executive_fatal_ms = 1'000;
-  uint32_t min_fatal_ms = 0;                      //!< health.min_fatal_ms (0: each thread its own)
-  int64_t start_timeout_ns = 120'000'000'000;   //!< executive.start_timeout_s
+  uint32_t min_fatal_ms = 0;                   //!< health.min_fatal_ms (0: each thread its own)
+  int64_t start_timeout_ns = 120'000'000'000;  //!< executive.start_timeout_s
   uint32_t heartbeat_offset = 0;
   uint32_t led_offset = 1;
   uint32_t snapshot_every = 45;
@@ -127,11 +127,12 @@ struct BoardSettings {
 
 //! The values of a configuration.
 struct ConfigValues {
-  BoardSettings board{};          //!< starts from the defaults, overridden by the file
-  char board_name[8] = "sim";     //!< "sim" | "kiosk"
-  char tof_driver[8] = "usb";     //!< the kiosk's ToF camera: "usb" (the USB module) | "uvc" (a UVC depth camera) | "kinect2"
-  uint32_t frames = 444;          //!< executive frames to run; 0: until SIGTERM
-  bool paced = true;              //!< the board's paced
+  BoardSettings board{};       //!< starts from the defaults, overridden by the file
+  char board_name[8] = "sim";  //!< "sim" | "kiosk"
+  char tof_driver[8] =
+      "usb";              //!< the kiosk's ToF camera: "usb" (the USB module) | "uvc" (a UVC depth camera) | "kinect2"
+  uint32_t frames = 444;  //!< executive frames to run; 0: until SIGTERM
+  bool paced = true;      //!< the board's paced
   // Every path the board's configuration points at ("" = none: the board's pointer is null).
   char deadline_log[kMaxPathChars] = "backreach-deadline.log";
   char blackbox_dir[kMaxPathChars] = "";

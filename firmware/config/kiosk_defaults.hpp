@@ -8,11 +8,11 @@
 
 namespace cfg {
 
-inline constexpr float kDefaultCameraTiltRad = 0.9599311f;  //!< optical axis 55 degrees below horizontal
-inline constexpr float kDefaultCameraCosT = 0.57357644f;    //!< cos(55 deg)
-inline constexpr float kDefaultCameraSinT = 0.81915204f;    //!< sin(55 deg)
+inline constexpr float kDefaultCameraTiltRad = 0.9599311f;               //!< optical axis 55 degrees below horizontal
+inline constexpr float kDefaultCameraCosT = 0.57357644f;                 //!< cos(55 deg)
+inline constexpr float kDefaultCameraSinT = 0.81915204f;                 //!< sin(55 deg)
 inline constexpr hal::Vec3 kDefaultCameraInDisplay{0.0f, 0.24f, 0.04f};  //!< on a bracket above the top edge
-inline constexpr float kDefaultTableY = -0.28f;  //!< table top: 0.52 m below the camera
+inline constexpr float kDefaultTableY = -0.28f;                          //!< table top: 0.52 m below the camera
 //! The display's visible area (render::kDefaultPanelWidthM, kDefaultPanelHeightM: a 22" 16:10 panel).
 inline constexpr float kDefaultDisplayWidthM = 0.480f;
 inline constexpr float kDefaultDisplayHeightM = 0.288f;

@@ -31,7 +31,7 @@ struct StartupConfig {
   char used_path[kMaxPathChars] = "";  //!< the file the configuration came from ("" for the built-in defaults)
   fw::ErrorText errors[16]{};          //!< the configured file's errors when it did not load
   uint32_t n_errors = 0;
-  Status file_status = Status::Ok;      //!< what loading the configured file gave
+  Status file_status = Status::Ok;  //!< what loading the configured file gave
   //! One line for STATUS= and the overlay when the configured file did not load ("" otherwise).
   char notice[160] = "";
 };

@@ -33,11 +33,11 @@ struct KeyInfo {
   const char* section;  //!< "pipeline", "camera.pose", ...
   const char* key;
   KeyType type;
-  double lo, hi;         //!< the range (Vec3 and poses: each element in [-hi, hi]; String: hi characters)
-  const char* unit;      //!< as the errors name it ("" for none)
+  double lo, hi;             //!< the range (Vec3 and poses: each element in [-hi, hi]; String: hi characters)
+  const char* unit;          //!< as the errors name it ("" for none)
   const char* const* names;  //!< Choice: the allowed values
   uint32_t n_names;
-  const char* doc;       //!< one line
+  const char* doc;  //!< one line
 };
 
 //! The schema's keys, in file order (the order `config show` prints them).

@@ -18,10 +18,10 @@ inline constexpr const char* kWatchdogSysfs = "/sys/class/watchdog";
 inline constexpr const char* kBootIdPath = "/proc/sys/kernel/random/boot_id";
 
 enum class PreviousRun : uint8_t {
-  None,          //!< no record: the first start with this state directory
-  Clean,         //!< the previous run stopped cleanly
-  Unclean,       //!< the previous run, on this boot, ended without a clean stop
-  UncleanBoot,   //!< the previous boot ended while the firmware ran
+  None,         //!< no record: the first start with this state directory
+  Clean,        //!< the previous run stopped cleanly
+  Unclean,      //!< the previous run, on this boot, ended without a clean stop
+  UncleanBoot,  //!< the previous boot ended while the firmware ran
 };
 const char* previousRunName(PreviousRun p);
 

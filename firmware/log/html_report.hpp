@@ -37,8 +37,8 @@ struct TimeHist {
 struct HourBin {
   uint32_t records = 0;  //!< miss and event records in this hour (any record: the kiosk was on)
   uint32_t misses = 0;
-  uint32_t events = 0;   //!< health and start/stop events (not the hourly identity)
-  uint8_t kinds = 0;     //!< bit k: an event of kind k
+  uint32_t events = 0;  //!< health and start/stop events (not the hourly identity)
+  uint8_t kinds = 0;    //!< bit k: an event of kind k
 };
 
 struct EventNote {
@@ -96,14 +96,14 @@ class ReportBuilder final : public LogVisitor {
   std::map<int64_t, HourBin> hours;  //!< UTC hour number (wall ns / 3600 s) -> bin
   uint64_t hours_left_out = 0;       //!< records in hours beyond kMaxHours (not binned)
   int64_t first_wall_ns = 0, last_wall_ns = 0;
-  std::vector<WorstFrame> worst;     //!< slowest first
+  std::vector<WorstFrame> worst;  //!< slowest first
   // Identity and events.
   uint64_t event_records = 0, identity_records = 0, starts = 0, stops = 0, after_watchdog_reset = 0;
   std::array<uint64_t, 8> event_counts{};  //!< by kind: records
   std::array<uint64_t, 8> event_sums{};    //!< by kind: the records' counts
   std::vector<EventNote> events;           //!< the first kMaxEvents health and start/stop events
   std::vector<std::string> serials;
-  std::vector<Version> versions;           //!< in order of first appearance
+  std::vector<Version> versions;  //!< in order of first appearance
   std::vector<uint64_t> config_hashes;
   //! Executive frames run: from the identity records' counts where the log has them, else from the
   //! records' frame numbers (a number going back is a restart; frames after a boot's last miss are unseen).
@@ -132,8 +132,8 @@ struct DumpRef {
 };
 
 struct KioskPage {
-  std::string title;          //!< e.g. the kiosk's serial or folder name
-  std::string fleet_href;     //!< a link back to the fleet page ("" none)
+  std::string title;       //!< e.g. the kiosk's serial or folder name
+  std::string fleet_href;  //!< a link back to the fleet page ("" none)
   std::vector<DumpRef> dumps;
   double read_seconds = 0;
 };

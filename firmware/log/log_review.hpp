@@ -17,20 +17,20 @@ inline constexpr std::array<double, 9> kHistEdgesMs = {0, 1, 2, 5, 10, 20, 45, 9
 struct StageReview {
   std::string name;
   uint32_t budget_us = 0;
-  uint64_t blamed = 0;        //!< records that blame this stage (largest overrun)
-  uint64_t blamed_misses = 0; //!< ... of which the frame missed its deadline
-  uint64_t over_budget = 0;   //!< records where this stage exceeded its budget
-  uint64_t faulted = 0;       //!< records where this stage was the first to return a fault
+  uint64_t blamed = 0;         //!< records that blame this stage (largest overrun)
+  uint64_t blamed_misses = 0;  //!< ... of which the frame missed its deadline
+  uint64_t over_budget = 0;    //!< records where this stage exceeded its budget
+  uint64_t faulted = 0;        //!< records where this stage was the first to return a fault
   uint32_t max_us = 0;
-  uint32_t median_us = 0;     //!< over the recorded frames
+  uint32_t median_us = 0;  //!< over the recorded frames
   std::array<uint64_t, kHistEdgesMs.size() - 1> hist{};
 };
 
 struct Review {
   uint64_t files = 0;
   uint64_t records = 0, misses = 0, overruns_only = 0, no_frame = 0;
-  uint64_t fault_records = 0;    //!< records of frames where a stage returned a fault
-  uint64_t dropped = 0;          //!< records the RT ring dropped (from dropped_before)
+  uint64_t fault_records = 0;  //!< records of frames where a stage returned a fault
+  uint64_t dropped = 0;        //!< records the RT ring dropped (from dropped_before)
   uint64_t skipped_periods = 0;
   uint64_t bad_records = 0, skipped_bytes = 0, trailing_bytes = 0;
   uint64_t impossible_records = 0;  //!< whole records with impossible values (LogScan), not reviewed
@@ -39,7 +39,7 @@ struct Review {
   int64_t period_ns = 0;
   std::vector<std::pair<int64_t, uint64_t>> misses_per_hour;  //!< (UTC hour start, misses), ascending
   std::vector<StageReview> stages;
-  uint64_t unblamed = 0;         //!< misses with no stage over budget (slack eaten by wake-up, preemption)
+  uint64_t unblamed = 0;  //!< misses with no stage over budget (slack eaten by wake-up, preemption)
   std::array<uint64_t, kHistEdgesMs.size() - 1> frame_hist{};
   uint32_t frame_median_us = 0, frame_max_us = 0;
   std::vector<MissRecord> worst;  //!< slowest first

@@ -53,7 +53,7 @@ inline constexpr uint32_t kStageNameBytes = 16;
 inline constexpr uint32_t kRecordMagic = 0x52445242u;  // "BRDR" little-endian
 inline constexpr uint32_t kEventMagic = 0x45445242u;   // "BRDE" little-endian
 inline constexpr uint16_t kLogVersion = 2;             //!< what the writer writes (1: no event records)
-inline constexpr uint32_t kIdentityBytes = 24;          //!< firmware version and serial fields
+inline constexpr uint32_t kIdentityBytes = 24;         //!< firmware version and serial fields
 inline constexpr uint8_t kNoStage = 0xff;
 
 struct LogHeader {
@@ -191,11 +191,11 @@ struct LogScan {
   bool header_ok = false;
   LogHeader header{};
   std::vector<MissRecord> records;
-  std::vector<EventRecord> events;  //!< identity and health events (version 2 logs)
-  uint64_t bad_records = 0;     //!< record-sized spans that failed their checks (corruption)
-  uint64_t skipped_bytes = 0;   //!< bytes skipped while resynchronising
-  uint64_t trailing_bytes = 0;  //!< an incomplete record at the end (a cut or crash mid-write)
-  uint64_t impossible_records = 0;  //!< whole records (CRC ok) with impossible values: not in `records`
+  std::vector<EventRecord> events;    //!< identity and health events (version 2 logs)
+  uint64_t bad_records = 0;           //!< record-sized spans that failed their checks (corruption)
+  uint64_t skipped_bytes = 0;         //!< bytes skipped while resynchronising
+  uint64_t trailing_bytes = 0;        //!< an incomplete record at the end (a cut or crash mid-write)
+  uint64_t impossible_records = 0;    //!< whole records (CRC ok) with impossible values: not in `records`
   std::vector<std::string> problems;  //!< human-readable, with byte offsets
 };
 LogScan scanLog(std::span<const uint8_t> bytes);

@@ -34,7 +34,7 @@ class SummarySink {
   struct Summary {
     uint64_t new_records = 0, total_records = 0;
     uint64_t new_misses = 0, total_misses = 0;
-    uint64_t dropped = 0;   //!< ring drops so far
+    uint64_t dropped = 0;              //!< ring drops so far
     const char* worst_stage = "none";  //!< the stage blamed most in the new records
     uint32_t worst_stage_count = 0;
     uint32_t worst_frame_us = 0;  //!< the slowest new frame
@@ -70,19 +70,19 @@ struct WriterConfig {
   const char* path = "backreach-deadline.log";
   uint64_t max_bytes = cfg::kMissLogMaxBytes;  //!< a file is rotated before it would exceed this
   uint32_t keep_files = cfg::kMissLogKeepFiles;
-  bool sync_each_record = false;               //!< fdatasync after each record (power-cut hardening)
+  bool sync_each_record = false;                 //!< fdatasync after each record (power-cut hardening)
   int64_t journal_interval_ns = 60'000'000'000;  //!< at most one summary per interval
-  SummarySink* summary = nullptr;              //!< null: no summaries
+  SummarySink* summary = nullptr;                //!< null: no summaries
   const char* thermal_path = "/sys/class/thermal/thermal_zone0/temp";
   const char* loadavg_path = "/proc/loadavg";
   //! Called on the logger thread on every pass (its health heartbeat); null: none.
   void (*heartbeat)(void* ctx) = nullptr;
   void* heartbeat_ctx = nullptr;
   // Identity (event records): null serial: systemSerial(); null version: firmwareVersion().
-  bool identity_records = true;   //!< start, hourly, stop and health event records
+  bool identity_records = true;  //!< start, hourly, stop and health event records
   const char* kiosk_serial = nullptr;
   const char* firmware_version = nullptr;
-  uint64_t config_hash = 0;       //!< of the effective configuration (0: unknown)
+  uint64_t config_hash = 0;           //!< of the effective configuration (0: unknown)
   bool after_watchdog_reset = false;  //!< the previous boot ended in a watchdog reset (start record flag)
   //! Sampled on the logger thread on every pass; null: no health events.
   void (*health)(void* ctx, HealthSample* out) = nullptr;

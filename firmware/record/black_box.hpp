@@ -38,8 +38,8 @@ namespace fw::rec {
 struct BlackBoxConfig {
   uint32_t slots = 8;
   uint32_t eye_slots = 64;
-  float seconds = 4.0f;              //!< history kept before the trigger frame (sensor time)
-  uint32_t post_frames = 22;         //!< frames after the trigger frame included (about 1 s)
+  float seconds = 4.0f;       //!< history kept before the trigger frame (sensor time)
+  uint32_t post_frames = 22;  //!< frames after the trigger frame included (about 1 s)
   uint64_t history_bytes = 48ull << 20;
   uint32_t prefix_frames = cfg::kDefaultBackgroundFrames;
   uint64_t prefix_bytes = 32ull << 20;
@@ -50,10 +50,10 @@ struct BlackBoxConfig {
 
 struct BlackBoxCounters {
   uint64_t frames_pushed = 0;
-  uint64_t frames_dropped = 0;   //!< ring full
+  uint64_t frames_dropped = 0;  //!< ring full
   uint64_t frames_invalid = 0;
   uint64_t frames_evicted_space = 0;  //!< left the history for lack of memory before their time was up
-  uint32_t history_frames = 0;   //!< frames in memory now
+  uint32_t history_frames = 0;        //!< frames in memory now
   uint32_t prefix_frames = 0;
   uint32_t prefix_overflow = 0;  //!< prefix frames that did not fit prefix_bytes
   uint32_t triggers = 0;         //!< accepted

@@ -37,9 +37,9 @@ Status decodeEyes(const uint8_t* p, uint32_t n, rt::EyePositions& e, fw::ErrorTe
 
 struct Mark {
   MarkReason reason = MarkReason::Manual;
-  uint32_t seq = 0;        //!< sequence number of the frame that triggered it
-  int64_t t_ns = 0;        //!< its capture time
-  uint32_t pre_frames = 0; //!< frames in the dump before the trigger frame (black box)
+  uint32_t seq = 0;         //!< sequence number of the frame that triggered it
+  int64_t t_ns = 0;         //!< its capture time
+  uint32_t pre_frames = 0;  //!< frames in the dump before the trigger frame (black box)
   uint32_t post_frames = 0;
 };
 void encodeMark(const Mark& m, uint8_t out[kMarkBytes]);
@@ -47,13 +47,13 @@ Status decodeMark(const uint8_t* p, uint32_t n, Mark& m, fw::ErrorText* err);
 
 //! Totals of a recording, as its writer counted them.
 struct EndTotals {
-  uint32_t frames = 0;         //!< frame chunks written
-  uint32_t eyes = 0;           //!< eye chunks written
-  uint32_t dropped = 0;        //!< frames the feeding side could not hand over (ring full)
-  uint32_t refused = 0;        //!< frames not written because the size cap was reached
-  uint64_t bytes = 0;          //!< file size including this chunk
+  uint32_t frames = 0;   //!< frame chunks written
+  uint32_t eyes = 0;     //!< eye chunks written
+  uint32_t dropped = 0;  //!< frames the feeding side could not hand over (ring full)
+  uint32_t refused = 0;  //!< frames not written because the size cap was reached
+  uint64_t bytes = 0;    //!< file size including this chunk
   StopReason stop = StopReason::Closed;
-  uint32_t file_index = 0;     //!< position in a rotated series (0 = first file)
+  uint32_t file_index = 0;  //!< position in a rotated series (0 = first file)
   uint32_t reserved = 0;
 };
 void encodeEnd(const EndTotals& t, uint8_t out[kEndBytes]);
@@ -89,10 +89,10 @@ struct FrameMeta {
   int64_t t_capture_ns = 0;
   int64_t t_receive_ns = 0;  //!< when the I/O side handed the frame over (monotonic)
   uint16_t width = 0, height = 0;
-  uint8_t planes = 0;        //!< bit i: Plane i present
+  uint8_t planes = 0;  //!< bit i: Plane i present
   uint8_t codec = kCodecRaw;
   hal::TofIntrinsics intrinsics{};
-  float depth_unit_mm = 0;   //!< of the depth counts (native frames)
+  float depth_unit_mm = 0;  //!< of the depth counts (native frames)
   uint32_t raw_bytes = 0;
   uint32_t coded_bytes = 0;
 };

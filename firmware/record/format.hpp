@@ -13,7 +13,8 @@ namespace fw::rec {
 
 inline constexpr uint8_t kFileMagic[8] = {'B', 'R', 'R', 'E', 'C', '\r', '\n', 0x1a};
 inline constexpr uint16_t kVersionMajor = 1;  //!< a reader refuses another major version
-inline constexpr uint16_t kVersionMinor = 2;  //!< added chunk types / trailing fields; readers skip what they do not know
+inline constexpr uint16_t kVersionMinor =
+    2;  //!< added chunk types / trailing fields; readers skip what they do not know
 //! First minor version whose files carry a BILD chunk (index 2) after CONF.
 inline constexpr uint16_t kMinorWithBuild = 1;
 //! First minor version whose frames may carry the camera's native planes (Z16 depth, 8-bit amplitude).
@@ -28,13 +29,13 @@ constexpr uint32_t fourcc(char a, char b, char c, char d) {
   return uint32_t(uint8_t(a)) | uint32_t(uint8_t(b)) << 8 | uint32_t(uint8_t(c)) << 16 | uint32_t(uint8_t(d)) << 24;
 }
 enum ChunkType : uint32_t {
-  kChunkInfo = fourcc('I', 'N', 'F', 'O'),   //!< device info and intrinsics (first chunk, required)
-  kChunkConfig = fourcc('C', 'O', 'N', 'F'), //!< pipeline parameters as key=value text (second chunk, required)
-  kChunkBuild = fourcc('B', 'I', 'L', 'D'),  //!< the writing build's identity (third chunk, from version 1.1)
-  kChunkFrame = fourcc('F', 'R', 'A', 'M'),  //!< one ToF frame
-  kChunkEyes = fourcc('E', 'Y', 'E', 'S'),   //!< one face-tracker observation (optional)
-  kChunkMark = fourcc('M', 'A', 'R', 'K'),   //!< a black-box trigger (optional)
-  kChunkEnd = fourcc('E', 'N', 'D', 'S'),    //!< totals; the last chunk of a recording that was closed cleanly
+  kChunkInfo = fourcc('I', 'N', 'F', 'O'),    //!< device info and intrinsics (first chunk, required)
+  kChunkConfig = fourcc('C', 'O', 'N', 'F'),  //!< pipeline parameters as key=value text (second chunk, required)
+  kChunkBuild = fourcc('B', 'I', 'L', 'D'),   //!< the writing build's identity (third chunk, from version 1.1)
+  kChunkFrame = fourcc('F', 'R', 'A', 'M'),   //!< one ToF frame
+  kChunkEyes = fourcc('E', 'Y', 'E', 'S'),    //!< one face-tracker observation (optional)
+  kChunkMark = fourcc('M', 'A', 'R', 'K'),    //!< a black-box trigger (optional)
+  kChunkEnd = fourcc('E', 'N', 'D', 'S'),     //!< totals; the last chunk of a recording that was closed cleanly
 };
 
 inline constexpr uint32_t kInfoBytes = 68;
@@ -51,7 +52,15 @@ inline constexpr uint32_t kEndBytes = 40;
 // from version 1.2) from which the reader makes x, y, z and distance through fw::backProjectImage, as the
 // driver did. The amplitude is stored as u16 (plane 0) or, when every value came as one byte, u8 (plane 7).
 enum Plane : uint8_t {
-  kPlaneAmplitude = 0, kPlaneDistance, kPlaneX, kPlaneY, kPlaneZ, kPlaneGrey, kPlaneDepth, kPlaneAmplitude8, kPlaneCount
+  kPlaneAmplitude = 0,
+  kPlaneDistance,
+  kPlaneX,
+  kPlaneY,
+  kPlaneZ,
+  kPlaneGrey,
+  kPlaneDepth,
+  kPlaneAmplitude8,
+  kPlaneCount
 };
 inline constexpr uint8_t kPlaneBytes[kPlaneCount] = {2, 4, 4, 4, 4, 2, 2, 1};
 inline constexpr uint8_t kPlanesRequired = (1u << kPlaneX) | (1u << kPlaneY) | (1u << kPlaneZ);

@@ -24,8 +24,8 @@ namespace fw::rec {
 //! One chunk after the start of the file. For a frame, the reader's frame()/meta()/view() hold it.
 struct ReadItem {
   uint32_t type = 0;
-  uint32_t index = 0;     //!< chunk index in the file
-  uint64_t offset = 0;    //!< byte offset of its header
+  uint32_t index = 0;   //!< chunk index in the file
+  uint64_t offset = 0;  //!< byte offset of its header
   rt::EyePositions eyes{};
   Mark mark{};
   EndTotals end{};

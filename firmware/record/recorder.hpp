@@ -32,11 +32,11 @@ namespace fw::rec {
 enum class CapPolicy : uint8_t { Stop, Rotate };
 
 struct RecorderConfig {
-  uint32_t slots = 8;                 //!< frame ring (8: 360 ms of frames at 45 ms)
-  uint32_t eye_slots = 64;            //!< face observations ring
-  uint64_t max_bytes = 1ull << 30;    //!< cap per file, including its end chunk
+  uint32_t slots = 8;               //!< frame ring (8: 360 ms of frames at 45 ms)
+  uint32_t eye_slots = 64;          //!< face observations ring
+  uint64_t max_bytes = 1ull << 30;  //!< cap per file, including its end chunk
   CapPolicy on_cap = CapPolicy::Stop;
-  uint32_t max_files = 4;             //!< Rotate: files in the series before the recorder stops
+  uint32_t max_files = 4;       //!< Rotate: files in the series before the recorder stops
   Codec codec = kDefaultCodec;  //!< kCodecZstd or kCodecDeflate
   int level = 1;                //!< the codec's level; 0: store frames raw
 };
@@ -51,12 +51,12 @@ struct RecorderCounters {
   uint64_t frames_refused = 0;  //!< after the cap (or a write error) stopped the recording
   uint64_t eyes_written = 0;
   uint64_t eyes_dropped = 0;
-  uint64_t bytes_written = 0;   //!< over all files
-  uint64_t raw_bytes = 0;       //!< plane bytes before compression, over the frames written
+  uint64_t bytes_written = 0;  //!< over all files
+  uint64_t raw_bytes = 0;      //!< plane bytes before compression, over the frames written
   uint32_t files = 0;
   uint32_t rotations = 0;
   uint32_t write_errors = 0;
-  bool capped = false;          //!< the cap ended the recording
+  bool capped = false;  //!< the cap ended the recording
 };
 
 class Recorder {

@@ -73,7 +73,7 @@ struct FrameRecord {
   int64_t t_deadline_ns = 0;
   int64_t t_capture_ns = 0;
   int64_t sensor_age_ns = 0;
-  int64_t latency_ns = -1;  //!< capture -> publish; -1 without a frame or a publish
+  int64_t latency_ns = -1;       //!< capture -> publish; -1 without a frame or a publish
   uint32_t skipped_periods = 0;  //!< periods skipped after this frame by re-anchoring
   uint32_t dropped_before = 0;   //!< records the sink refused since the last one it took
   uint8_t flags = 0;

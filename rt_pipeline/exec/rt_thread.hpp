@@ -11,9 +11,9 @@ namespace rt::exec {
 struct RealtimeOutcome {
   bool memory_locked = false;
   bool fifo = false;
-  int priority = 0;      //!< the SCHED_FIFO priority granted (0 when not)
-  int lock_errno = 0;    //!< errno of mlockall when it failed
-  int sched_errno = 0;   //!< errno of pthread_setschedparam when it failed
+  int priority = 0;     //!< the SCHED_FIFO priority granted (0 when not)
+  int lock_errno = 0;   //!< errno of mlockall when it failed
+  int sched_errno = 0;  //!< errno of pthread_setschedparam when it failed
 };
 
 //! Applies the set-up to the calling thread (mlockall is process-wide). `priority` 1..99; 0 skips

@@ -62,10 +62,10 @@ struct FaceBox {
 };
 
 struct DetectParams {
-  float scale_step = 1.1f;      //!< pyramid factor between levels (1.01..2)
-  uint32_t min_size = 0;        //!< smallest face side in pixels (0: the cascade window)
-  uint32_t max_size = 0;        //!< largest face side (0: the image)
-  uint32_t min_neighbors = 3;   //!< groupRectangles threshold (0: raw windows, ungrouped)
+  float scale_step = 1.1f;     //!< pyramid factor between levels (1.01..2)
+  uint32_t min_size = 0;       //!< smallest face side in pixels (0: the cascade window)
+  uint32_t max_size = 0;       //!< largest face side (0: the image)
+  uint32_t min_neighbors = 3;  //!< groupRectangles threshold (0: raw windows, ungrouped)
   uint32_t max_windows = 400000;
   float group_eps = 0.2f;
   //! Windows step 2 px on levels up to this factor, 1 px above (OpenCV: 2). Measured from the smallest
@@ -80,12 +80,12 @@ struct SearchRegion {
 };
 
 struct DetectStats {
-  uint32_t levels = 0;       //!< pyramid levels scanned
-  uint32_t windows = 0;      //!< windows evaluated
-  uint32_t raw_hits = 0;     //!< windows that passed every stage (kept up to kMaxRawHits)
-  uint32_t pixels = 0;       //!< pyramid pixels resized and integrated
-  uint8_t window_cap = 0;    //!< 1: stopped at max_windows
-  uint8_t hit_cap = 0;       //!< 1: more than kMaxRawHits raw hits (extra ones dropped)
+  uint32_t levels = 0;     //!< pyramid levels scanned
+  uint32_t windows = 0;    //!< windows evaluated
+  uint32_t raw_hits = 0;   //!< windows that passed every stage (kept up to kMaxRawHits)
+  uint32_t pixels = 0;     //!< pyramid pixels resized and integrated
+  uint8_t window_cap = 0;  //!< 1: stopped at max_windows
+  uint8_t hit_cap = 0;     //!< 1: more than kMaxRawHits raw hits (extra ones dropped)
 };
 
 using FaceList = fw::FixedVector<FaceBox, kMaxFaces>;
@@ -135,7 +135,7 @@ class CascadeDetector {
   void group(const DetectParams& params, FaceList* out);
 
   const Cascade* cascade_ = nullptr;
-  uint32_t stride_ = 0;      // integral image row stride (patch width + 1)
+  uint32_t stride_ = 0;  // integral image row stride (patch width + 1)
   uint32_t patch_w_ = 0, patch_h_ = 0;
   int32_t norm_ofs_[4] = {};
   float norm_area_ = 0;

@@ -19,15 +19,15 @@ struct FaceServiceParams {
   const Cascade* cascade = &kHaarFrontalFaceAlt;
   FaceTrackerParams tracker{};
   HeadTrackerParams head{};
-  HeadCalibration calibration{};  //!< intrinsics at calibration.intrinsics' resolution; rescaled per frame
-  int64_t frame_timeout_ns = 200'000'000;  //!< bounded wait per frame
-  int64_t display_latency_ns = 33'000'000; //!< capture -> photons: the time eyes are predicted for
+  HeadCalibration calibration{};            //!< intrinsics at calibration.intrinsics' resolution; rescaled per frame
+  int64_t frame_timeout_ns = 200'000'000;   //!< bounded wait per frame
+  int64_t display_latency_ns = 33'000'000;  //!< capture -> photons: the time eyes are predicted for
 };
 
 //! What the face thread last did (readable from any thread).
 struct FaceServiceStats {
   uint64_t frames = 0, faces = 0, full_frame = 0, timeouts = 0, camera_errors = 0, published = 0;
-  int64_t last_process_ns = 0;   //!< detection + head for the last frame
+  int64_t last_process_ns = 0;  //!< detection + head for the last frame
   int64_t max_process_ns = 0;
   uint32_t last_windows = 0;
 };

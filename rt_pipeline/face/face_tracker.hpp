@@ -20,16 +20,16 @@ struct FaceTrackerParams {
   //! In the tracking region: 1 px steps at every level (exact localisation), one neighbour suffices,
   //! fewer windows.
   DetectParams track{1.1f, 24, 0, 1, 60000, 0.2f, 1.0f};
-  float region_margin = 0.6f;   //!< region = last box grown by this many box sides on each side
-  uint32_t track_levels = 2;    //!< pyramid levels searched either side of the last face's level
-  uint32_t lost_after = 4;      //!< tracking frames without a face before full-frame acquisition again
+  float region_margin = 0.6f;  //!< region = last box grown by this many box sides on each side
+  uint32_t track_levels = 2;   //!< pyramid levels searched either side of the last face's level
+  uint32_t lost_after = 4;     //!< tracking frames without a face before full-frame acquisition again
 };
 
 enum class FaceTrackState : uint8_t { Acquiring = 0, Tracking = 1 };
 
 struct FaceObservation {
   uint8_t found = 0;
-  uint8_t full_frame = 0;  //!< this frame ran acquisition (whole frame)
+  uint8_t full_frame = 0;                            //!< this frame ran acquisition (whole frame)
   FaceTrackState state = FaceTrackState::Acquiring;  //!< state after the frame
   FaceBox box{};
   DetectStats stats{};
@@ -77,7 +77,7 @@ class HeadTracker {
  private:
   HeadTrackerParams p_;
   OneEuroFilter f_[3];
-  bool have_ = false;           // a face was seen since reset
+  bool have_ = false;  // a face was seen since reset
   int64_t last_seen_ns_ = 0;
   hal::Vec3 filtered_{}, velocity_{};
 };

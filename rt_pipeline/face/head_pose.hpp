@@ -31,8 +31,8 @@ struct HeadModel {
   //! Real width that a face box spans: the alt cascade's boxes on the labelled photos are 2.9 IPDs
   //! wide (tests/face), i.e. 0.18 m at the mean adult IPD of 63 mm.
   float face_width_m = 0.18f;
-  float eye_line = 0.40f;      //!< eye line below the box top, as a fraction of the box height
-  float ipd_m = 0.063f;        //!< interpupillary distance
+  float eye_line = 0.40f;  //!< eye line below the box top, as a fraction of the box height
+  float ipd_m = 0.063f;    //!< interpupillary distance
 };
 
 //! The webcam's pose on the display: display_point = cam_to_display.apply(camera_point).

@@ -36,8 +36,8 @@ using ThreadId = uint8_t;
 enum class Level : uint8_t {
   Starting,  //!< has not beaten yet, and its fatal threshold since start() has not passed
   Ok,
-  Warning,   //!< heartbeat older than warn_ns: late (kicks continue)
-  Fatal,     //!< heartbeat older than fatal_ns: hung or dead (kicks stop)
+  Warning,  //!< heartbeat older than warn_ns: late (kicks continue)
+  Fatal,    //!< heartbeat older than fatal_ns: hung or dead (kicks stop)
 };
 
 //! The supervisor's overall state.
@@ -67,11 +67,11 @@ struct ThreadHealth {
   int64_t warn_ns = 0;
   int64_t fatal_ns = 0;
   Level level = Level::Starting;
-  int64_t age_ns = 0;        //!< heartbeat age at the last check (since start() if it never beat)
-  uint64_t beats = 0;        //!< beats accepted
-  uint64_t ignored = 0;      //!< beats swallowed by an injected hang
-  uint32_t warnings = 0;     //!< times it entered Warning
-  uint32_t fatals = 0;       //!< times it entered Fatal
+  int64_t age_ns = 0;     //!< heartbeat age at the last check (since start() if it never beat)
+  uint64_t beats = 0;     //!< beats accepted
+  uint64_t ignored = 0;   //!< beats swallowed by an injected hang
+  uint32_t warnings = 0;  //!< times it entered Warning
+  uint32_t fatals = 0;    //!< times it entered Fatal
   bool hang_injected = false;
 };
 
@@ -80,9 +80,9 @@ struct HealthReport {
   State state = State::Stopped;
   bool state_changed = false;
   uint8_t threads = 0;
-  uint8_t late = 0;            //!< threads at Warning
-  uint8_t dead = 0;            //!< threads at Fatal
-  int8_t worst = -1;           //!< the thread furthest past its thresholds (-1: none late)
+  uint8_t late = 0;   //!< threads at Warning
+  uint8_t dead = 0;   //!< threads at Fatal
+  int8_t worst = -1;  //!< the thread furthest past its thresholds (-1: none late)
   int64_t worst_age_ns = 0;
   bool kicks_allowed = false;  //!< false: a Fault withholds every kick
   bool systemd_kicked = false;
@@ -94,16 +94,16 @@ struct HealthReport {
 //! Running totals since construction.
 struct HealthCounters {
   uint64_t checks = 0;
-  uint64_t kicks_withheld = 0;     //!< checks in which a Fault withheld the kicks
-  uint64_t systemd_kicks = 0;      //!< WATCHDOG=1 sent
-  uint64_t watchdog_kicks = 0;     //!< hardware keepalives (all watchdogs)
+  uint64_t kicks_withheld = 0;  //!< checks in which a Fault withheld the kicks
+  uint64_t systemd_kicks = 0;   //!< WATCHDOG=1 sent
+  uint64_t watchdog_kicks = 0;  //!< hardware keepalives (all watchdogs)
   uint64_t heartbeat_toggles = 0;
-  uint64_t warnings = 0;           //!< a thread entered Warning
-  uint64_t fatals = 0;             //!< a thread entered Fatal
-  uint64_t output_errors = 0;      //!< a kick, LED write or notification failed
+  uint64_t warnings = 0;       //!< a thread entered Warning
+  uint64_t fatals = 0;         //!< a thread entered Fatal
+  uint64_t output_errors = 0;  //!< a kick, LED write or notification failed
   uint64_t state_changes = 0;
-  uint64_t bad_beats = 0;          //!< beat() with an id that was never registered
-  uint64_t ignored_beats = 0;      //!< beats swallowed by an injected hang (all threads)
+  uint64_t bad_beats = 0;      //!< beat() with an id that was never registered
+  uint64_t ignored_beats = 0;  //!< beats swallowed by an injected hang (all threads)
 };
 
 class Supervisor {

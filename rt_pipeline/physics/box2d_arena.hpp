@@ -23,7 +23,7 @@
 namespace rt::phys {
 
 struct ArenaStats {
-  uint64_t allocs = 0;          //!< b2Alloc calls served (arena, reserve or fallback)
+  uint64_t allocs = 0;  //!< b2Alloc calls served (arena, reserve or fallback)
   uint64_t frees = 0;
   uint64_t heap_fallbacks = 0;  //!< served by malloc because the reserve was spent too
   uint64_t exhaustions = 0;     //!< allocations that ran past the limit

@@ -51,10 +51,10 @@ struct PhysicsCounters {
 //! The hand-coupling state of one circle (a hand sphere in a slab).
 struct CircleTrack {
   bool active = false;
-  uint16_t above = 0;   //!< consecutive frames at or above the engage radius
-  uint16_t below = 0;   //!< consecutive frames below the release radius or without a hand
-  float radius = 0;     //!< metres
-  float x = 0, y = 0;   //!< body position, metres
+  uint16_t above = 0;  //!< consecutive frames at or above the engage radius
+  uint16_t below = 0;  //!< consecutive frames below the release radius or without a hand
+  float radius = 0;    //!< metres
+  float x = 0, y = 0;  //!< body position, metres
 };
 
 class PhysicsStage {

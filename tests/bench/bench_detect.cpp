@@ -80,7 +80,9 @@ struct Adaptor {
   size_t kdtree_get_point_count() const { return p->size(); }
   float kdtree_get_pt(size_t i, size_t d) const { return d == 0 ? (*p)[i].x : d == 1 ? (*p)[i].y : (*p)[i].z; }
   template <class B>
-  bool kdtree_get_bbox(B&) const { return false; }
+  bool kdtree_get_bbox(B&) const {
+    return false;
+  }
 };
 using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Adaptor>, Adaptor, 3, uint32_t>;
 
@@ -341,13 +343,24 @@ void BM_Frame640x480(benchmark::State& st) {
 BENCHMARK(BM_PixelStage640x480)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Frame640x480)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_KnnVoxel)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_KnnVoxelCell)->ArgsProduct({{0, 1}, {100, 200, 300, 500, 800, 1200}})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_KnnVoxelCell)
+    ->ArgsProduct({
+        {0,    1   },
+        { 100, 200, 300, 500, 800, 1200}
+})
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_KnnNanoflann)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_DetectVoxel)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_DetectNanoflann)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_PipelineStages)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_FrameAdaptive)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_PipelineWorkers)->ArgsProduct({{0, 1}, {1, 2}})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_PipelineWorkers)
+    ->ArgsProduct({
+        {0, 1},
+        {1, 2}
+})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 

@@ -51,8 +51,9 @@ struct Hardware {
     std::string consumer;
     int initial;
   };
-  std::vector<LineRequest> requests;                  // index = handle node
-  std::vector<std::vector<std::pair<int64_t, int>>> values = std::vector<std::vector<std::pair<int64_t, int>>>(kHandles);
+  std::vector<LineRequest> requests;  // index = handle node
+  std::vector<std::vector<std::pair<int64_t, int>>> values =
+      std::vector<std::vector<std::pair<int64_t, int>>>(kHandles);
   int set_errno = 0;
   int chip_info_errno = 0;
   std::vector<int> handle_fds;
@@ -203,9 +204,8 @@ class Emulated : public ::testing::Test {
                                                  "E: SUBSYSTEM=gpio\nE: DEVNAME=/dev/gpiochip0\nA: dev=254:0\\n\n",
                                                  &err));
     for (int i = 0; i < kHandles; ++i) {
-      const std::string s = "P: /devices/platform/backreach-gpio/gpiohandle" + std::to_string(i) +
-                            "\nN: gpiohandle" + std::to_string(i) + "\nE: SUBSYSTEM=gpio\nA: dev=254:" +
-                            std::to_string(16 + i) + "\\n\n";
+      const std::string s = "P: /devices/platform/backreach-gpio/gpiohandle" + std::to_string(i) + "\nN: gpiohandle" +
+                            std::to_string(i) + "\nE: SUBSYSTEM=gpio\nA: dev=254:" + std::to_string(16 + i) + "\\n\n";
       ASSERT_TRUE(umockdev_testbed_add_from_string(tb_, s.c_str(), &err));
     }
     // The preload is in effect only if the testbed's /sys is what this process sees.

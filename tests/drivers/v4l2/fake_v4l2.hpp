@@ -33,27 +33,29 @@
 
 namespace v4l2test {
 
-inline uint8_t patternLuma(uint32_t x, uint32_t y, uint32_t seq) { return static_cast<uint8_t>((x * 3 + y * 5 + seq * 7) & 0xFF); }
+inline uint8_t patternLuma(uint32_t x, uint32_t y, uint32_t seq) {
+  return static_cast<uint8_t>((x * 3 + y * 5 + seq * 7) & 0xFF);
+}
 
 struct FakeCamera {
   std::mutex m;
   // Device behaviour.
   bool unplugged = false;
-  bool stalled = false;          // no frames arrive (DQBUF: EAGAIN; poll: timeout)
-  bool grey_only = false;        // offers only GREY 320x240
-  bool no_userptr = false;       // REQBUFS(USERPTR) -> EINVAL
+  bool stalled = false;     // no frames arrive (DQBUF: EAGAIN; poll: timeout)
+  bool grey_only = false;   // offers only GREY 320x240
+  bool no_userptr = false;  // REQBUFS(USERPTR) -> EINVAL
   bool realtime_timestamps = false;
-  uint32_t sequence_step = 1;    // >1: the device drops frames
+  uint32_t sequence_step = 1;  // >1: the device drops frames
   // Board tests (all off by default, so the driver tests see the pattern and their fixed timeline).
   const uint8_t* picture = nullptr;  // grey picture_w x picture_h (row-major), centred, cropped, grey 128 around
   uint32_t picture_w = 0, picture_h = 0;
-  bool clock_timestamps = false;     // buffer timestamps = CLOCK_MONOTONIC at dequeue (as uvcvideo does)
-  int64_t frame_interval_ns = 0;     // >0: frames become ready at this interval (poll waits for them)
+  bool clock_timestamps = false;   // buffer timestamps = CLOCK_MONOTONIC at dequeue (as uvcvideo does)
+  int64_t frame_interval_ns = 0;   // >0: frames become ready at this interval (poll waits for them)
   unsigned long fail_request = 0;  // the next such ioctl fails with fail_errno, fail_count times
   int fail_errno = 0;
   int fail_count = 0;
-  int error_flag_next = 0;       // next N dequeued buffers carry V4L2_BUF_FLAG_ERROR
-  int short_next = 0;            // next N dequeued buffers are short
+  int error_flag_next = 0;  // next N dequeued buffers carry V4L2_BUF_FLAG_ERROR
+  int short_next = 0;       // next N dequeued buffers are short
   // State.
   uint32_t width = 0, height = 0, fourcc = 0, bytesperline = 0, sizeimage = 0;
   uint32_t memory = 0, nbuf = 0;
@@ -200,7 +202,8 @@ inline gboolean handleIoctl(UMockdevIoctlBase*, UMockdevIoctlClient* client, gpo
       if (f->memory == V4L2_MEMORY_USERPTR) {
         b->m.userptr = q.userptr;
         b->length = q.length;
-        UMockdevIoctlData* px = umockdev_ioctl_data_resolve(arg, offsetof(v4l2_buffer, m.userptr), f->sizeimage, nullptr);
+        UMockdevIoctlData* px =
+            umockdev_ioctl_data_resolve(arg, offsetof(v4l2_buffer, m.userptr), f->sizeimage, nullptr);
         if (!px) return done(-1, EFAULT);
         f->fill(px->data);
       } else {
@@ -220,8 +223,7 @@ inline gboolean handleIoctl(UMockdevIoctlBase*, UMockdevIoctlClient* client, gpo
       f->queued.clear();
       ++f->streamoffs;
       return done(0, 0);
-    default:
-      return done(-1, ENOTTY);
+    default: return done(-1, ENOTTY);
   }
 }
 

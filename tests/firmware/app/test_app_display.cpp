@@ -98,11 +98,12 @@ TEST(AppDisplay, AFailingDisplayIsCountedAndMakesTheKioskUnhealthy) {
     const rt::health::ThreadHealth th = sv.thread(static_cast<rt::health::ThreadId>(t));
     if (!std::strcmp(th.name, "render")) render_fatals = th.fatals;
   }
-  std::printf("[ figures  ] before arming: %llu frames rendered, %llu failures; after: %llu rendered, %llu failures, "
-              "%llu late; render thread fatals %u; health %s\n",
-              (unsigned long long)rendered_before, (unsigned long long)failures_before,
-              (unsigned long long)a->framesRendered(), (unsigned long long)f.render_failures,
-              (unsigned long long)f.render_timeouts, render_fatals, rt::health::stateName(a->lastHealth().state));
+  std::printf(
+      "[ figures  ] before arming: %llu frames rendered, %llu failures; after: %llu rendered, %llu failures, "
+      "%llu late; render thread fatals %u; health %s\n",
+      (unsigned long long)rendered_before, (unsigned long long)failures_before, (unsigned long long)a->framesRendered(),
+      (unsigned long long)f.render_failures, (unsigned long long)f.render_timeouts, render_fatals,
+      rt::health::stateName(a->lastHealth().state));
   // While the display worked, frames rendered and none failed.
   EXPECT_GT(rendered_before, 0u);
   EXPECT_EQ(failures_before, 0u);

@@ -50,9 +50,10 @@ void runCounted(bool paced, uint64_t frames, uint64_t warm, uint64_t* allocs, ui
   ASSERT_NE(ph, nullptr);
   const rt::phys::PhysicsCounters pc = ph->counters();
   EXPECT_EQ(pc.heap_fallbacks, 0u);
-  std::printf("[ figures  ] physics: arena high-water %llu of %llu bytes, %llu Box2D allocations from the arena after init\n",
-              (unsigned long long)pc.arena_high_water, (unsigned long long)pc.arena_limit,
-              (unsigned long long)pc.arena_allocs_after_init);
+  std::printf(
+      "[ figures  ] physics: arena high-water %llu of %llu bytes, %llu Box2D allocations from the arena after init\n",
+      (unsigned long long)pc.arena_high_water, (unsigned long long)pc.arena_limit,
+      (unsigned long long)pc.arena_allocs_after_init);
 }
 
 TEST(BoardAlloc, CounterSeesRtThreadAllocations) {

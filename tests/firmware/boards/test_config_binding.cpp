@@ -261,7 +261,7 @@ TEST(ConfigBinding, TheBoardsPathsPointIntoTheConfigurationsBuffers) {
   EXPECT_EQ(b.record_path, nullptr);
   c->deadline_log[0] = 0;
   EXPECT_EQ(boards::boardConfigOf(*c).log_path, nullptr);  // "" = no deadline log
-  EXPECT_STREQ(b.log_path, "");  // the board sees the buffer as it is now
+  EXPECT_STREQ(b.log_path, "");                            // the board sees the buffer as it is now
 }
 
 TEST(ConfigBinding, TheBoardAndDriverNamesPickTheCamera) {

@@ -54,11 +54,12 @@ boards::BoardConfig baseConfig(const std::string& log) {
 void printStats(const boards::System& b, const char* what) {
   const auto& e = b.executive();
   const auto& k = e.counters();
-  std::printf("[ figures  ] %s: %llu frames, %llu misses, %llu frames over a stage budget, %llu periods skipped, "
-              "%llu without a sensor frame; frame median %.2f ms p99 %.2f ms max %.2f ms; sensor->publish median %.2f ms\n",
-              what, (unsigned long long)k.frames, (unsigned long long)k.misses, (unsigned long long)k.overrun_frames,
-              (unsigned long long)k.skipped_periods, (unsigned long long)k.no_frame, e.frameTime().quantileNs(0.5) / 1e6,
-              e.frameTime().quantileNs(0.99) / 1e6, e.frameTime().maxNs() / 1e6, e.latency().quantileNs(0.5) / 1e6);
+  std::printf(
+      "[ figures  ] %s: %llu frames, %llu misses, %llu frames over a stage budget, %llu periods skipped, "
+      "%llu without a sensor frame; frame median %.2f ms p99 %.2f ms max %.2f ms; sensor->publish median %.2f ms\n",
+      what, (unsigned long long)k.frames, (unsigned long long)k.misses, (unsigned long long)k.overrun_frames,
+      (unsigned long long)k.skipped_periods, (unsigned long long)k.no_frame, e.frameTime().quantileNs(0.5) / 1e6,
+      e.frameTime().quantileNs(0.99) / 1e6, e.frameTime().maxNs() / 1e6, e.latency().quantileNs(0.5) / 1e6);
   for (uint32_t s = 0; s < e.stageCount(); ++s) {
     const auto& st = e.stageStats(uint8_t(s));
     std::printf("[ figures  ]   %-9s budget %6lld us  median %7.0f us  p99 %7.0f us  max %7.0f us  overruns %llu\n",
@@ -243,9 +244,10 @@ TEST(SimBoard, KicksStopWhenAThreadHangsAndContinueThroughASlowFrame) {
   unsetenv("WATCHDOG_USEC");
 
   const auto& hc = b->supervisor().counters();
-  std::printf("[ figures  ] %zu notify messages; WATCHDOG=1 sent %llu, kicks withheld in %llu checks, warnings %llu, fatals %llu\n",
-              msgs.size(), (unsigned long long)hc.systemd_kicks, (unsigned long long)hc.kicks_withheld,
-              (unsigned long long)hc.warnings, (unsigned long long)hc.fatals);
+  std::printf(
+      "[ figures  ] %zu notify messages; WATCHDOG=1 sent %llu, kicks withheld in %llu checks, warnings %llu, fatals %llu\n",
+      msgs.size(), (unsigned long long)hc.systemd_kicks, (unsigned long long)hc.kicks_withheld,
+      (unsigned long long)hc.warnings, (unsigned long long)hc.fatals);
   // When the slow frame ended (its record in the deadline log) and when the hang began (the board says).
   int64_t slow_end = -1;
   for (const auto& r : fw::log::scanLog(readAll(log)).records)
@@ -474,10 +476,11 @@ MinFatalRun minFatalRun(uint32_t exec_ms, uint32_t min_ms, bool hang) {
   r.io = h.thread(io.value());
   r.exec = h.thread(ex.value());
   r.fatals = h.counters().fatals;
-  std::printf("[ figures  ] executive_fatal_ms %u, min_fatal_ms %u%s: tof_io fatal at %lld ms (%u fatals), executive "
-              "at %lld ms, state %s\n", exec_ms, min_ms, hang ? ", tof_io hung" : "",
-              (long long)(r.io.fatal_ns / rt::health::kMs), r.io.fatals, (long long)(r.exec.fatal_ns / rt::health::kMs),
-              rt::health::stateName(r.state));
+  std::printf(
+      "[ figures  ] executive_fatal_ms %u, min_fatal_ms %u%s: tof_io fatal at %lld ms (%u fatals), executive "
+      "at %lld ms, state %s\n",
+      exec_ms, min_ms, hang ? ", tof_io hung" : "", (long long)(r.io.fatal_ns / rt::health::kMs), r.io.fatals,
+      (long long)(r.exec.fatal_ns / rt::health::kMs), rt::health::stateName(r.state));
   return r;
 }
 
@@ -575,11 +578,12 @@ SlowRun slowRun(uint32_t frames, bool paced, float slowdown, bool adaptive) {
             n == "detect" || n == "knn" || n == "outliers" || n == "cluster" || n == "pixels" || n == "hand_box";
       }
     }
-    std::printf("[ figures  ] first hand at sensor frame %u; after its first second: misses with the detection over "
-                "its budget %llu, other misses (scheduling) %llu, frames blaming a detection stage %llu; lowest "
-                "budget %u\n",
-                out.t.first_hand, (unsigned long long)out.late_misses, (unsigned long long)out.other_misses,
-                (unsigned long long)out.detect_overruns, out.lowest);
+    std::printf(
+        "[ figures  ] first hand at sensor frame %u; after its first second: misses with the detection over "
+        "its budget %llu, other misses (scheduling) %llu, frames blaming a detection stage %llu; lowest "
+        "budget %u\n",
+        out.t.first_hand, (unsigned long long)out.late_misses, (unsigned long long)out.other_misses,
+        (unsigned long long)out.detect_overruns, out.lowest);
   }
   return out;
 }
@@ -633,8 +637,10 @@ TEST(SimBoard, ASlowBoardHoldsItsDeadlineWithTheAdaptiveBudget) {
     worst = std::max(worst, d);
     far += d > 0.01f;
   }
-  std::printf("[ figures  ] %u frames compared after the first second: %u untracked, %u with the box over 1 cm "
-              "from the fast run's (worst %.1f mm)\n", compared, untracked, far, worst * 1e3);
+  std::printf(
+      "[ figures  ] %u frames compared after the first second: %u untracked, %u with the box over 1 cm "
+      "from the fast run's (worst %.1f mm)\n",
+      compared, untracked, far, worst * 1e3);
   EXPECT_GT(compared, 100u);
   EXPECT_EQ(untracked, 0u);
   EXPECT_EQ(far, 0u);

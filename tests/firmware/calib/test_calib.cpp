@@ -21,9 +21,21 @@ constexpr float kDeg = 3.14159265358979f / 180.0f;
 // extra rotations (degrees) about x, y, z and position p: R = Rz Ry Rx * tilt * diag(1,-1,1)-like reflection.
 hal::Pose makePose(float tilt_deg, float yaw_deg, float roll_deg, Vec3 p) {
   const float a = tilt_deg * kDeg, b = yaw_deg * kDeg, c = roll_deg * kDeg;
-  const float rx[3][3] = {{1, 0, 0}, {0, std::cos(a), -std::sin(a)}, {0, std::sin(a), std::cos(a)}};
-  const float ry[3][3] = {{std::cos(b), 0, std::sin(b)}, {0, 1, 0}, {-std::sin(b), 0, std::cos(b)}};
-  const float rz[3][3] = {{std::cos(c), -std::sin(c), 0}, {std::sin(c), std::cos(c), 0}, {0, 0, 1}};
+  const float rx[3][3] = {
+      {1, 0,           0           },
+      {0, std::cos(a), -std::sin(a)},
+      {0, std::sin(a), std::cos(a) }
+  };
+  const float ry[3][3] = {
+      {std::cos(b),  0, std::sin(b)},
+      {0,            1, 0          },
+      {-std::sin(b), 0, std::cos(b)}
+  };
+  const float rz[3][3] = {
+      {std::cos(c), -std::sin(c), 0},
+      {std::sin(c), std::cos(c),  0},
+      {0,           0,            1}
+  };
   float t1[3][3] = {}, t2[3][3] = {};
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j)
@@ -131,7 +143,8 @@ TEST(CalibFit, RecoversAKnownPoseExactly) {
   EXPECT_EQ(f.pairs, p.n);
   // A reflection, as every camera -> display pose.
   const auto& m = f.camera_to_display.r;
-  const float det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+  const float det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
+                    m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
                     m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
   EXPECT_NEAR(det, -1.0f, 1e-5f);
 }
@@ -272,7 +285,9 @@ TEST(CalibFingertip, CorrectsForTheRoundedEndTheCameraSees) {
 struct FingerCloud {
   rt::Point pts[4000];
   uint32_t n = 0;
-  void add(Vec3 p) { if (n < 4000) pts[n++] = p; }
+  void add(Vec3 p) {
+    if (n < 4000) pts[n++] = p;
+  }
 };
 void addFinger(FingerCloud& fc, Vec3 c, Vec3 f, float r, float length, std::mt19937& rng, float sigma) {
   std::normal_distribution<float> g(0.0f, sigma);
@@ -292,7 +307,7 @@ void addFinger(FingerCloud& fc, Vec3 c, Vec3 f, float r, float length, std::mt19
           nrm = hal::normalized(along * f + across * s + up * hal::cross(f, s));
           q = c + r * nrm;
         }
-        if (hal::dot(nrm, q) >= 0) continue;  // facing away from the camera
+        if (hal::dot(nrm, q) >= 0) continue;      // facing away from the camera
         fc.add(q + g(rng) * hal::normalized(q));  // depth noise along the ray
       }
 }

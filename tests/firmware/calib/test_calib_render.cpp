@@ -88,7 +88,8 @@ TEST(CalibScene, TheCurrentTargetIsDrawnWhereTheViewerSeesIt) {
     for (uint32_t u = 0; u < hc.width; ++u) {
       const size_t i = (size_t{v} * hc.width + u) * 3;
       if (std::abs(int(with[i]) - int(without[i])) + std::abs(int(with[i + 1]) - int(without[i + 1])) +
-              std::abs(int(with[i + 2]) - int(without[i + 2])) > 30) {
+              std::abs(int(with[i + 2]) - int(without[i + 2])) >
+          30) {
         su += u, sv += v, ++changed;
       }
     }

@@ -74,8 +74,8 @@ void calibrateOnSim(const SimSetup& su, Outcome& out) {
   auto conf = std::make_unique<fw::config::LoadedConfig>();  // the simulated kiosk's pipeline settings
   rt::PipelineParams p = conf->board.pipeline;
   p.camera_to_display = prior;
-  p.alpha = 0.5f;             // the calibration's outlier removal (as `backreach calibrate`)
-  p.background_frames = 20;   // the hand is out of view while the background is learned
+  p.alpha = 0.5f;            // the calibration's outlier removal (as `backreach calibrate`)
+  p.background_frames = 20;  // the hand is out of view while the background is learned
   auto pipeline = std::make_unique<rt::Pipeline>(p, clock);
   ASSERT_EQ(pipeline->reserveFor(info.width, info.height), fw::Status::Ok);
   fw::calib::FingertipParams fp;
@@ -132,11 +132,12 @@ void calibrateOnSim(const SimSetup& su, Outcome& out) {
 }
 
 void report(const Outcome& o) {
-  std::printf("%u targets, %u frames, %u retakes: RMS %.2f mm, worst %.2f mm; pose error %.2f mm %.3f deg (configured: "
-              "%.1f mm %.2f deg); contact error %.1f -> %.1f mm over %u frames\n",
-              o.targets, o.frames, o.retakes, double(o.fit.rms_mm), double(o.fit.worst_mm), double(o.after.distance_mm),
-              double(o.after.angle_deg), double(o.before.distance_mm), double(o.before.angle_deg), o.contact_before_mm,
-              o.contact_after_mm, o.contact_frames);
+  std::printf(
+      "%u targets, %u frames, %u retakes: RMS %.2f mm, worst %.2f mm; pose error %.2f mm %.3f deg (configured: "
+      "%.1f mm %.2f deg); contact error %.1f -> %.1f mm over %u frames\n",
+      o.targets, o.frames, o.retakes, double(o.fit.rms_mm), double(o.fit.worst_mm), double(o.after.distance_mm),
+      double(o.after.angle_deg), double(o.before.distance_mm), double(o.before.angle_deg), o.contact_before_mm,
+      o.contact_after_mm, o.contact_frames);
 }
 
 TEST(CalibSim, RecoversTheTruePoseWithin3mmAndHalfADegree) {

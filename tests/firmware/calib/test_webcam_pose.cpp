@@ -47,10 +47,10 @@ hal::Pose spec(float x, float y, float z, float rx, float ry, float rz) {
 const hal::Pose kConfigured = spec(0.0f, 0.20f, 0.0f, 0.0f, 180.0f, 0.0f);
 
 struct Viewer {
-  float face_scale = 1.05f;     //!< the viewer's face / the model's (0.18 m)
-  float width_sd_px = 4.0f;     //!< box width jitter: ~14 mm of distance at 0.6 m (README: raw z sd 13.7 mm)
-  float centre_sd_px = 1.2f;    //!< box position jitter (raw x/y sd 1.1-1.2 mm)
-  float sway_sd_m = 0.003f;     //!< the head is not perfectly still
+  float face_scale = 1.05f;   //!< the viewer's face / the model's (0.18 m)
+  float width_sd_px = 4.0f;   //!< box width jitter: ~14 mm of distance at 0.6 m (README: raw z sd 13.7 mm)
+  float centre_sd_px = 1.2f;  //!< box position jitter (raw x/y sd 1.1-1.2 mm)
+  float sway_sd_m = 0.003f;   //!< the head is not perfectly still
 };
 
 // The tracker's head readings (camera coordinates) for a head at `head` (display coordinates) seen by a
@@ -85,7 +85,7 @@ struct Solved {
 };
 
 Solved solve(const std::vector<hal::Vec3>* sets, const hal::Vec3* points, uint32_t n,
-          const fw::calib::WebcamPoseParams& p = {}) {
+             const fw::calib::WebcamPoseParams& p = {}) {
   std::vector<fw::calib::WebcamStation> st(n);
   for (uint32_t i = 0; i < n; ++i) st[i].display_point = points[i], st[i].head_camera = sets[i];
   Solved r;
@@ -112,7 +112,10 @@ TEST(WebcamPose, StationsOnTheAxis) {
 // Exact boxes (no jitter, no sway, the head on the marks): the pose and the viewer's face scale come back.
 TEST(WebcamPose, ExactReadingsGiveThePoseAndTheFaceScale) {
   const hal::Pose truth = spec(0.03f, 0.23f, -0.01f, 5.0f, 183.0f, 0.0f);
-  const hal::Vec3 pts[2] = {{0, 0, -0.6f}, {0, 0, -1.0f}};
+  const hal::Vec3 pts[2] = {
+      {0, 0, -0.6f},
+      {0, 0, -1.0f}
+  };
   Viewer v;
   v.width_sd_px = v.centre_sd_px = v.sway_sd_m = 0;
   drv::sim::SplitMix64 rng(1);
@@ -139,9 +142,14 @@ TEST(WebcamPose, ExactReadingsGiveThePoseAndTheFaceScale) {
 // Returns the worst position error over noise seeds 1..5 (and the worst rotation error in *worst_deg).
 float worstError(const hal::Pose& truth, float near_m, float far_m, float placement_m,
                  const fw::calib::WebcamPoseParams& p, const char* label, float* worst_deg) {
-  const hal::Vec3 marks[2] = {{0, 0, -near_m}, {0, 0, -far_m}};
-  const hal::Vec3 placed[2] = {{placement_m, -placement_m, -near_m + 0.5f * placement_m},
-                               {-0.7f * placement_m, placement_m, -far_m - placement_m}};
+  const hal::Vec3 marks[2] = {
+      {0, 0, -near_m},
+      {0, 0, -far_m }
+  };
+  const hal::Vec3 placed[2] = {
+      {placement_m,         -placement_m, -near_m + 0.5f * placement_m},
+      {-0.7f * placement_m, placement_m,  -far_m - placement_m        }
+  };
   const auto cal = configuredCal();
   float worst = 0, worst_a = 0;
   for (uint64_t seed = 1; seed <= 5; ++seed) {
@@ -158,10 +166,11 @@ float worstError(const hal::Pose& truth, float near_m, float far_m, float placem
       std::printf("[ figures  ] %s, seed 1: scale %.3f, rms %.1f mm, worst reading %.1f mm\n", label, r.fit.scale,
                   r.fit.rms_m * 1e3, r.fit.worst_m * 1e3);
   }
-  std::printf("[ figures  ] %s: marks %.1f and %.1f m, head placed to %.0f mm: worst over 5 seeds %.1f mm, %.2f deg "
-              "(configured %.1f mm, %.2f deg)\n",
-              label, near_m, far_m, placement_m * 1e3, worst * 1e3, worst_a, dist(kConfigured.t, truth.t) * 1e3,
-              angleDeg(kConfigured, truth));
+  std::printf(
+      "[ figures  ] %s: marks %.1f and %.1f m, head placed to %.0f mm: worst over 5 seeds %.1f mm, %.2f deg "
+      "(configured %.1f mm, %.2f deg)\n",
+      label, near_m, far_m, placement_m * 1e3, worst * 1e3, worst_a, dist(kConfigured.t, truth.t) * 1e3,
+      angleDeg(kConfigured, truth));
   if (worst_deg) *worst_deg = worst_a;
   return worst;
 }
@@ -196,7 +205,11 @@ TEST(WebcamPose, PositionOnlyWithALevelledWebcam) {
 // A third station off the axis fixes the roll too.
 TEST(WebcamPose, ThreeStationsOffOneLineFixTheWholeRotation) {
   const hal::Pose truth = spec(-0.02f, 0.21f, -0.02f, 3.0f, 178.0f, 4.0f);
-  const hal::Vec3 marks[3] = {{0, 0, -0.6f}, {0, 0, -1.0f}, {0.3f, 0, -0.8f}};
+  const hal::Vec3 marks[3] = {
+      {0,    0, -0.6f},
+      {0,    0, -1.0f},
+      {0.3f, 0, -0.8f}
+  };
   const auto cal = configuredCal();
   drv::sim::SplitMix64 rng(7);
   const Viewer v;
@@ -223,7 +236,9 @@ struct Fixture {
 TEST(WebcamPose, RefusesOneStation) {
   Fixture f;
   drv::sim::SplitMix64 rng(3);
-  const hal::Vec3 marks[1] = {{0, 0, -0.6f}};
+  const hal::Vec3 marks[1] = {
+      {0, 0, -0.6f}
+  };
   const std::vector<hal::Vec3> sets[1] = {readings(f.truth, marks[0], 45, f.v, rng, f.cal)};
   const Solved r = solve(sets, marks, 1);
   EXPECT_EQ(r.st, fw::Status::InvalidArg);
@@ -234,7 +249,10 @@ TEST(WebcamPose, RefusesOneStation) {
 TEST(WebcamPose, RefusesAStationWithTooFewReadings) {
   Fixture f;
   drv::sim::SplitMix64 rng(3);
-  const hal::Vec3 marks[2] = {{0, 0, -0.6f}, {0, 0, -1.0f}};
+  const hal::Vec3 marks[2] = {
+      {0, 0, -0.6f},
+      {0, 0, -1.0f}
+  };
   const std::vector<hal::Vec3> sets[2] = {readings(f.truth, marks[0], 45, f.v, rng, f.cal),
                                           readings(f.truth, marks[1], 4, f.v, rng, f.cal)};
   const Solved r = solve(sets, marks, 2);
@@ -246,7 +264,10 @@ TEST(WebcamPose, RefusesAStationWithTooFewReadings) {
 TEST(WebcamPose, RefusesStationsTooClose) {
   Fixture f;
   drv::sim::SplitMix64 rng(3);
-  const hal::Vec3 marks[2] = {{0, 0, -0.6f}, {0, 0, -0.7f}};
+  const hal::Vec3 marks[2] = {
+      {0, 0, -0.6f},
+      {0, 0, -0.7f}
+  };
   const std::vector<hal::Vec3> sets[2] = {readings(f.truth, marks[0], 45, f.v, rng, f.cal),
                                           readings(f.truth, marks[1], 45, f.v, rng, f.cal)};
   const Solved r = solve(sets, marks, 2);
@@ -263,7 +284,10 @@ TEST(WebcamPose, RefusesStationsTooClose) {
 TEST(WebcamPose, RefusesAViewerWhoMovedOffTheMark) {
   Fixture f;
   drv::sim::SplitMix64 rng(3);
-  const hal::Vec3 marks[2] = {{0, 0, -0.6f}, {0, 0, -1.0f}};
+  const hal::Vec3 marks[2] = {
+      {0, 0, -0.6f},
+      {0, 0, -1.0f}
+  };
   std::vector<hal::Vec3> far = readings(f.truth, marks[1], 25, f.v, rng, f.cal);
   const std::vector<hal::Vec3> off = readings(f.truth, {0.30f, 0.0f, -1.0f}, 25, f.v, rng, f.cal);
   far.insert(far.end(), off.begin(), off.end());  // half the time 30 cm to the side
@@ -280,7 +304,10 @@ TEST(WebcamPose, RefusesAViewerWhoMovedOffTheMark) {
 TEST(WebcamPose, RefusesDistancesFarFromTheMarks) {
   Fixture f;
   drv::sim::SplitMix64 rng(3);
-  const hal::Vec3 marks[2] = {{0, 0, -0.6f}, {0, 0, -1.0f}};
+  const hal::Vec3 marks[2] = {
+      {0, 0, -0.6f},
+      {0, 0, -1.0f}
+  };
   // The configuration's focal length is half the lens's: every distance comes out half.
   f.cal.intrinsics.fx *= 0.5f, f.cal.intrinsics.fy *= 0.5f;
   const std::vector<hal::Vec3> sets[2] = {readings(f.truth, marks[0], 45, f.v, rng, f.cal),
@@ -294,7 +321,10 @@ TEST(WebcamPose, RefusesDistancesFarFromTheMarks) {
 TEST(WebcamPose, RefusesTheSameReadingsAtEveryStation) {
   Fixture f;
   drv::sim::SplitMix64 rng(3);
-  const hal::Vec3 marks[2] = {{0, 0, -0.6f}, {0, 0, -1.0f}};
+  const hal::Vec3 marks[2] = {
+      {0, 0, -0.6f},
+      {0, 0, -1.0f}
+  };
   const std::vector<hal::Vec3> near = readings(f.truth, marks[0], 45, f.v, rng, f.cal);
   const std::vector<hal::Vec3> sets[2] = {near, near};
   const Solved r = solve(sets, marks, 2);
@@ -312,7 +342,10 @@ namespace {
 TEST(WebcamPose, RefusesPositionOnlyWithAWebcamConfiguredTheWrongWay) {
   Fixture f;
   drv::sim::SplitMix64 rng(3);
-  const hal::Vec3 marks[2] = {{0, 0, -0.5f}, {0, 0, -1.2f}};
+  const hal::Vec3 marks[2] = {
+      {0, 0, -0.5f},
+      {0, 0, -1.2f}
+  };
   const std::vector<hal::Vec3> sets[2] = {readings(f.truth, marks[0], 45, f.v, rng, f.cal),
                                           readings(f.truth, marks[1], 45, f.v, rng, f.cal)};
   std::vector<fw::calib::WebcamStation> st(2);

@@ -45,12 +45,12 @@ struct Rng {
 std::string dataPath(const char* rel) { return std::string(BACKREACH_DATA_DIR) + rel; }
 bool exists(const std::string& p) { return access(p.c_str(), R_OK) == 0; }
 
-#define SKIP_IF_MISSING(path)                                                                          \
-  do {                                                                                                 \
-    if (!exists(path)) {                                                                               \
-      GTEST_SKIP() << "shared test data not found: " << (path)                                         \
-                   << " (set -DBACKREACH_DATA_DIR=... to the shared/data folder)";                     \
-    }                                                                                                  \
+#define SKIP_IF_MISSING(path)                                                      \
+  do {                                                                             \
+    if (!exists(path)) {                                                           \
+      GTEST_SKIP() << "shared test data not found: " << (path)                     \
+                   << " (set -DBACKREACH_DATA_DIR=... to the shared/data folder)"; \
+    }                                                                              \
   } while (0)
 
 std::string tempPath(const char* name) {
@@ -163,7 +163,12 @@ TEST(IoLzf, RejectsMalformed) {
   EXPECT_EQ(lzfDecompress(ref.data(), ref.size(), out.data(), out.size(), &err).status(), Status::NoSpace);
   // Truncated streams.
   using Bytes = std::vector<uint8_t>;
-  for (const Bytes& t : {Bytes{0x05, 'a'}, Bytes{0x00, 'a', 0x20}, Bytes{0x00, 'a', 0xE0}, Bytes{0x00, 'a', 0xE0, 1}}) {
+  for (const Bytes& t : {
+           Bytes{0x05,  'a'},
+           Bytes{    0x00,       'a',    0x20},
+           Bytes{ 0x00,   'a',     0xE0},
+           Bytes{ 0x00, 'a',      0xE0, 1}
+  }) {
     EXPECT_EQ(lzfDecompress(t.data(), t.size(), out.data(), out.size(), &err).status(), Status::BadData);
   }
   // Compressing into a buffer that is too small.
@@ -277,7 +282,10 @@ TEST(IoPcd, OrganizedWithNanRoundTrips) {
 
 TEST(IoPcd, CompressedIsPclFieldMajorLayout) {
   PointCloud c;
-  c.points = {{1, 2, 3}, {4, 5, 6}};
+  c.points = {
+      {1, 2, 3},
+      {4, 5, 6}
+  };
   std::vector<uint8_t> bytes;
   fw::ErrorText err;
   ASSERT_EQ(encodePcd(c, PcdEncoding::BinaryCompressed, &bytes, &err), Status::Ok);
@@ -353,9 +361,11 @@ struct MixedPoint {
   double z;
   float normal[3];
 };
-const MixedPoint kMixed[3] = {{0xff0000u, 1.5f, 7, -3, 0.25, {0, 0, 1}},
-                              {0x00ff00u, -2.0f, 8, 12000, 1e-3, {1, 0, 0}},
-                              {0x0000ffu, 0.125f, 9, 0, -7.5, {0, 1, 0}}};
+const MixedPoint kMixed[3] = {
+    {0xff0000u, 1.5f,   7, -3,    0.25, {0, 0, 1}},
+    {0x00ff00u, -2.0f,  8, 12000, 1e-3, {1, 0, 0}},
+    {0x0000ffu, 0.125f, 9, 0,     -7.5, {0, 1, 0}}
+};
 
 void expectMixed(const PointCloud& c) {
   ASSERT_EQ(c.points.size(), 3u);
@@ -458,36 +468,36 @@ struct BadPcd {
 TEST(IoPcd, RejectsMalformedHeadersWithMessages) {
   const BadPcd cases[] = {
       {"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA foo\n",
-       "bad.pcd:9: DATA 'foo' is not ascii, binary or binary_compressed"},
-      {"FIELDS x y\nSIZE 4 4\nWIDTH 1\nDATA ascii\n1 2\n", "bad.pcd:1: no field 'z'"},
-      {"FIELDS x y z\nSIZE 4 4\nWIDTH 1\nDATA ascii\n1 2 3\n", "SIZE has 2 entries, FIELDS has 3"},
-      {"FIELDS x y z\nSIZE 4 4 3\nWIDTH 1\nDATA ascii\n1 2 3\n", "SIZE '3' of field 'z' is not 1, 2, 4 or 8"},
-      {"FIELDS x y z\nSIZE 4 4 2\nTYPE F F F\nWIDTH 1\nDATA ascii\n1 2 3\n", "field 'z' has TYPE F with SIZE 2"},
-      {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F Q\nWIDTH 1\nDATA ascii\n1 2 3\n", "TYPE 'Q' of field 'z'"},
-      {"FIELDS x y z\nSIZE 4 4 4\nCOUNT 1 2 1\nWIDTH 1\nDATA ascii\n1 2 3 4\n", "field 'y' has COUNT 2"},
-      {"FIELDS x y z x\nSIZE 4 4 4 4\nWIDTH 1\nDATA ascii\n1 2 3 4\n", "field 'x' appears twice"},
-      {"SIZE 4 4 4\nFIELDS x y z\nWIDTH 1\nDATA ascii\n1 2 3\n", "bad.pcd:1: SIZE before FIELDS"},
-      {"FIELDS x y z\nWIDTH 2\nHEIGHT 2\nPOINTS 3\nDATA ascii\n", "WIDTH 2 x HEIGHT 2 != POINTS 3"},
-      {"FIELDS x y z\nWIDTH 60000000\nDATA ascii\n", "WIDTH '60000000' is not a whole number in 0..50000000"},
-      {"FIELDS x y z\nWIDTH 20000\nHEIGHT 20000\nDATA binary\n", "more than the limit of 50000000"},
-      {"FIELDS x y z\nWIDTH -1\nDATA ascii\n", "WIDTH '-1' is not a whole number"},
-      {"FIELDS x y z\nWIDTH 99999999999999999999999\nDATA ascii\n", "is not a whole number"},
-      {"FIELDS x y z\nHEIGHT 2\nDATA ascii\n", "HEIGHT given but no WIDTH"},
-      {"FIELDS x y z\nDATA ascii\n", "no WIDTH, HEIGHT or POINTS"},
-      {"WIDTH 1\nDATA ascii\n1 2 3\n", "no FIELDS line before DATA"},
-      {"FIELDS x y z\nWIDTH 1\nVIEWPOINT 0 0 0 1 0 0\nDATA ascii\n1 2 3\n", "VIEWPOINT needs 7 numbers"},
-      {"FIELDS x y z\nWIDTH 1\nCOLOR red\nDATA ascii\n1 2 3\n", "bad.pcd:3: unknown header keyword 'COLOR'"},
-      {"FIELDS x y z\nWIDTH 1\n", "end of file before the DATA line"},
-      {"", "end of file before the DATA line"},
-      {"\x89PNG\r\n\x1a\n", "unknown header keyword '?PNG'"},
-      {"FIELDS x y z\nWIDTH 2\nDATA ascii\n1.000000 2.000000 3.000000\n", "bad.pcd:4: end of file after 1 of 2 points"},
-      {"FIELDS x y z\nWIDTH 1\nDATA ascii\n1 2 3\n4 5 6\n", "bad.pcd:5: data beyond the 1 points"},
-      {"FIELDS x y z\nWIDTH 1\nDATA ascii\n1.0000 2.0000\n", "bad.pcd:4: 2 values, expected 3"},
-      {"FIELDS x y z\nWIDTH 1\nDATA ascii\n1 2 zz\n", "bad.pcd:4: value 3 'zz' is not a number"},
-      {"FIELDS x y z\nWIDTH 1\nDATA ascii\n1 2 1e999\n", "value 3 '1e999' is not a number (or out of range)"},
-      {"FIELDS x y z\nWIDTH 1000\nDATA ascii\n1 2 3\n", "ascii data truncated"},
-      {"FIELDS x y z\nWIDTH 2\nDATA binary\n0123456789abcdef", "binary data truncated: 2 points x 12 bytes = 24"},
-      {"FIELDS x y z\nWIDTH 2\nDATA binary_compressed\n\x05", "truncated: 1 of the 8 size bytes"},
+       "bad.pcd:9: DATA 'foo' is not ascii, binary or binary_compressed"                                                                                                 },
+      {"FIELDS x y\nSIZE 4 4\nWIDTH 1\nDATA ascii\n1 2\n",                                                        "bad.pcd:1: no field 'z'"                              },
+      {"FIELDS x y z\nSIZE 4 4\nWIDTH 1\nDATA ascii\n1 2 3\n",                                                    "SIZE has 2 entries, FIELDS has 3"                     },
+      {"FIELDS x y z\nSIZE 4 4 3\nWIDTH 1\nDATA ascii\n1 2 3\n",                                                  "SIZE '3' of field 'z' is not 1, 2, 4 or 8"            },
+      {"FIELDS x y z\nSIZE 4 4 2\nTYPE F F F\nWIDTH 1\nDATA ascii\n1 2 3\n",                                      "field 'z' has TYPE F with SIZE 2"                     },
+      {"FIELDS x y z\nSIZE 4 4 4\nTYPE F F Q\nWIDTH 1\nDATA ascii\n1 2 3\n",                                      "TYPE 'Q' of field 'z'"                                },
+      {"FIELDS x y z\nSIZE 4 4 4\nCOUNT 1 2 1\nWIDTH 1\nDATA ascii\n1 2 3 4\n",                                   "field 'y' has COUNT 2"                                },
+      {"FIELDS x y z x\nSIZE 4 4 4 4\nWIDTH 1\nDATA ascii\n1 2 3 4\n",                                            "field 'x' appears twice"                              },
+      {"SIZE 4 4 4\nFIELDS x y z\nWIDTH 1\nDATA ascii\n1 2 3\n",                                                  "bad.pcd:1: SIZE before FIELDS"                        },
+      {"FIELDS x y z\nWIDTH 2\nHEIGHT 2\nPOINTS 3\nDATA ascii\n",                                                 "WIDTH 2 x HEIGHT 2 != POINTS 3"                       },
+      {"FIELDS x y z\nWIDTH 60000000\nDATA ascii\n",                                                              "WIDTH '60000000' is not a whole number in 0..50000000"},
+      {"FIELDS x y z\nWIDTH 20000\nHEIGHT 20000\nDATA binary\n",                                                  "more than the limit of 50000000"                      },
+      {"FIELDS x y z\nWIDTH -1\nDATA ascii\n",                                                                    "WIDTH '-1' is not a whole number"                     },
+      {"FIELDS x y z\nWIDTH 99999999999999999999999\nDATA ascii\n",                                               "is not a whole number"                                },
+      {"FIELDS x y z\nHEIGHT 2\nDATA ascii\n",                                                                    "HEIGHT given but no WIDTH"                            },
+      {"FIELDS x y z\nDATA ascii\n",                                                                              "no WIDTH, HEIGHT or POINTS"                           },
+      {"WIDTH 1\nDATA ascii\n1 2 3\n",                                                                            "no FIELDS line before DATA"                           },
+      {"FIELDS x y z\nWIDTH 1\nVIEWPOINT 0 0 0 1 0 0\nDATA ascii\n1 2 3\n",                                       "VIEWPOINT needs 7 numbers"                            },
+      {"FIELDS x y z\nWIDTH 1\nCOLOR red\nDATA ascii\n1 2 3\n",                                                   "bad.pcd:3: unknown header keyword 'COLOR'"            },
+      {"FIELDS x y z\nWIDTH 1\n",                                                                                 "end of file before the DATA line"                     },
+      {"",                                                                                                        "end of file before the DATA line"                     },
+      {"\x89PNG\r\n\x1a\n",                                                                                       "unknown header keyword '?PNG'"                        },
+      {"FIELDS x y z\nWIDTH 2\nDATA ascii\n1.000000 2.000000 3.000000\n",                                         "bad.pcd:4: end of file after 1 of 2 points"           },
+      {"FIELDS x y z\nWIDTH 1\nDATA ascii\n1 2 3\n4 5 6\n",                                                       "bad.pcd:5: data beyond the 1 points"                  },
+      {"FIELDS x y z\nWIDTH 1\nDATA ascii\n1.0000 2.0000\n",                                                      "bad.pcd:4: 2 values, expected 3"                      },
+      {"FIELDS x y z\nWIDTH 1\nDATA ascii\n1 2 zz\n",                                                             "bad.pcd:4: value 3 'zz' is not a number"              },
+      {"FIELDS x y z\nWIDTH 1\nDATA ascii\n1 2 1e999\n",                                                          "value 3 '1e999' is not a number (or out of range)"    },
+      {"FIELDS x y z\nWIDTH 1000\nDATA ascii\n1 2 3\n",                                                           "ascii data truncated"                                 },
+      {"FIELDS x y z\nWIDTH 2\nDATA binary\n0123456789abcdef",                                                    "binary data truncated: 2 points x 12 bytes = 24"      },
+      {"FIELDS x y z\nWIDTH 2\nDATA binary_compressed\n\x05",                                                     "truncated: 1 of the 8 size bytes"                     },
   };
   for (const BadPcd& b : cases) {
     const std::vector<uint8_t> bytes = bytesOf(b.text);
@@ -511,15 +521,17 @@ TEST(IoPcd, RejectsBadCompressedSizes) {
   };
   std::vector<uint8_t> lit24(25, 0);
   lit24[0] = 23;  // literal run of 24 bytes
+  const std::vector<uint8_t> zero3(3, 0);
+  const std::vector<uint8_t> spaces25(25, 0x20);
   struct Case {
     std::vector<uint8_t> bytes;
     const char* expect;
   } cases[] = {
-      {make(100, 24, lit24), "compressed size 100, only 25 bytes follow"},
-      {make(25, 12, lit24), "uncompressed size 12, expected 24"},
-      {make(3, 4000000000u, {0, 0, 0}), "is impossible from 3 LZF bytes"},
-      {make(25, 28, lit24), "LZF data gives 24 bytes, the header says 28"},
-      {make(25, 24, std::vector<uint8_t>(25, 0x20)), "back-reference"},
+      {make(100, 24,          lit24),    "compressed size 100, only 25 bytes follow"  },
+      {make(25,  12,          lit24),    "uncompressed size 12, expected 24"          },
+      {make(3,   4000000000u, zero3),    "is impossible from 3 LZF bytes"             },
+      {make(25,  28,          lit24),    "LZF data gives 24 bytes, the header says 28"},
+      {make(25,  24,          spaces25), "back-reference"                             },
   };
   for (const Case& c : cases) {
     PointCloud cloud;
@@ -701,22 +713,22 @@ TEST(IoPgm, RejectsMalformedWithMessages) {
     std::string text;
     const char* expect;
   } cases[] = {
-      {"P6\n1 1\n255\nabc", "magic P6: a PPM (colour) file"},
-      {"GIF89a", "not a PGM file"},
-      {"P5\n2 2\n0\nabcd", "maxval 0 (must be 1..65535)"},
-      {"P5\n2 2\n70000\nabcd", "maxval 70000 is above the limit of 65535"},
-      {"P5\n0 2\n255\n", "width and height must be at least 1"},
-      {"P5\n20000 2\n255\n", "width 20000 is above the limit of 16384"},
-      {"P5\n99999999999999999999 2\n255\n", "above the limit"},
-      {"P5\n2 2\n255\nabc", "raster truncated: 2x2 x 1 bytes = 4 needed, 3 left"},
-      {"P5\n2 2\n65535\nabcdef", "raster truncated"},
-      {"P5\n2 2\n255", "expected one whitespace byte after maxval"},
-      {"P5\n2 x\n255\n", "expected height (a number), got 'x'"},
-      {"P52 2\n255\n", "expected whitespace after the magic"},
-      {"P5\n1 1\n100\n\xC8", "pixel (0, 0) = 200 is above maxval 100"},
-      {"P2\n2 1\n9\n1 10\n", "a sample 10 is above the limit of 9"},
-      {"P2\n2 1\n9\n1\n", "end of file after 1 of 2 samples"},
-      {"P2\n2 1\n9\n1 2x\n", "garbage after sample 1"},
+      {"P6\n1 1\n255\nabc",                 "magic P6: a PPM (colour) file"                     },
+      {"GIF89a",                            "not a PGM file"                                    },
+      {"P5\n2 2\n0\nabcd",                  "maxval 0 (must be 1..65535)"                       },
+      {"P5\n2 2\n70000\nabcd",              "maxval 70000 is above the limit of 65535"          },
+      {"P5\n0 2\n255\n",                    "width and height must be at least 1"               },
+      {"P5\n20000 2\n255\n",                "width 20000 is above the limit of 16384"           },
+      {"P5\n99999999999999999999 2\n255\n", "above the limit"                                   },
+      {"P5\n2 2\n255\nabc",                 "raster truncated: 2x2 x 1 bytes = 4 needed, 3 left"},
+      {"P5\n2 2\n65535\nabcdef",            "raster truncated"                                  },
+      {"P5\n2 2\n255",                      "expected one whitespace byte after maxval"         },
+      {"P5\n2 x\n255\n",                    "expected height (a number), got 'x'"               },
+      {"P52 2\n255\n",                      "expected whitespace after the magic"               },
+      {"P5\n1 1\n100\n\xC8",                "pixel (0, 0) = 200 is above maxval 100"            },
+      {"P2\n2 1\n9\n1 10\n",                "a sample 10 is above the limit of 9"               },
+      {"P2\n2 1\n9\n1\n",                   "end of file after 1 of 2 samples"                  },
+      {"P2\n2 1\n9\n1 2x\n",                "garbage after sample 1"                            },
   };
   for (const auto& c : cases) {
     const std::vector<uint8_t> b = bytesOf(c.text);

@@ -76,7 +76,8 @@ const FrameSet& sr305Frames() {
     for (const std::string& p : files) {
       fw::io::Image16 img;
       fw::ErrorText e;
-      if (fw::io::readDepthImage(p.c_str(), &img, &e) != fw::Status::Ok || img.width != 640 || img.height != 480) continue;
+      if (fw::io::readDepthImage(p.c_str(), &img, &e) != fw::Status::Ok || img.width != 640 || img.height != 480)
+        continue;
       auto f = std::make_unique<hal::TofFrame>();
       if (f->reserve(640, 480) != fw::Status::Ok) continue;
       std::memcpy(f->depth.data(), img.pixels.data(), 640 * 480 * 2);
@@ -129,12 +130,19 @@ void BM_Codec(benchmark::State& st) {
   st.counters["bytes_per_frame"] = frames ? double(bytes) / double(frames) : 0;
   st.counters["planes_bytes"] = planeBytes(planesOf(views[0]), px);
 }
-BENCHMARK(BM_Codec)
-    ->ArgsProduct({{0}, {0}, {1}, {1, 3, 6}})
-    ->ArgsProduct({{0}, {0}, {2}, {1, 2, 3}})
-    ->ArgsProduct({{1}, {0, 1}, {1}, {1, 3, 6}})
-    ->ArgsProduct({{1}, {0, 1}, {2}, {1, 2, 3}})
-    ->Unit(benchmark::kMillisecond);
+//! The cases: each frame set in each of its plane forms (the simulated frames have only the float one), zlib
+//! at levels 1, 3 and 6 and zstd at 1, 2 and 3.
+void codecCases(benchmark::internal::Benchmark* b) {
+  const int64_t zlib_levels[] = {1, 3, 6};
+  const int64_t zstd_levels[] = {1, 2, 3};
+  for (int64_t set = 0; set <= 1; ++set) {
+    for (int64_t native = 0; native <= set; ++native) {
+      for (const int64_t level : zlib_levels) b->Args({set, native, 1, level});
+      for (const int64_t level : zstd_levels) b->Args({set, native, 2, level});
+    }
+  }
+}
+BENCHMARK(BM_Codec)->Apply(codecCases)->Unit(benchmark::kMillisecond);
 
 void BM_EncodeFrame(benchmark::State& st) {
   FrameEncoder enc(int(st.range(0)), kCodecDeflate);
@@ -205,7 +213,8 @@ void BM_RecorderThroughput(benchmark::State& st) {
     return;
   }
   for (auto _ : st) {
-    while (rec.push(handFrame().view(), 0) == fw::Status::NoSpace) std::this_thread::sleep_for(std::chrono::microseconds(50));
+    while (rec.push(handFrame().view(), 0) == fw::Status::NoSpace)
+      std::this_thread::sleep_for(std::chrono::microseconds(50));
   }
   (void)rec.stop(&e);
   const RecorderCounters k = rec.counters();
