@@ -20,40 +20,21 @@
 #include "firmware/boards/system.hpp"
 #include "firmware/io/depth_image.hpp"
 #include "rt_pipeline/pipeline.hpp"
-#include "tests/drivers/uvc_depth/fake_uvc.hpp"
+#include "tests/drivers/emulated_run.hpp"
+#include "tests/drivers/uvc_depth/sr305_window.hpp"
 
 namespace {
 
-bool preloadActive() {
-  const char* p = std::getenv("LD_PRELOAD");
-  return p && std::strstr(p, "libumockdev-preload");
-}
-
-void sleepMs(int ms) {
-  timespec ts{ms / 1000, (ms % 1000) * 1'000'000L};
-  nanosleep(&ts, nullptr);
-}
+using emutest::preloadActive;
+using emutest::sleepMs;
 
 TEST(BoardUvc, TheKioskRunsOnTheUvcCameraAndRecoversFromFaults) {
   if (!preloadActive()) GTEST_SKIP() << "not under umockdev's preload library (run through ctest)";
   // A 200x200 window of a real SR305 frame: hand and body.
-  const std::string path = std::string(BACKREACH_DATA_DIR) + "/sr305-hands/20210326-230536/110.pgm";
-  fw::io::Image16 img;
-  fw::ErrorText err;
-  if (fw::io::readDepthImage(path.c_str(), &img, &err) != fw::Status::Ok)
-    GTEST_SKIP() << "no " << path << ": " << err.text;
-  const uint32_t u0 = 220, v0 = 140;
-  fw::io::Image16 crop;
-  crop.width = crop.height = 200;
-  crop.pixels.resize(200 * 200);
-  std::vector<uint16_t> z16(200 * 200);
-  for (uint32_t v = 0; v < 200; ++v)
-    for (uint32_t u = 0; u < 200; ++u) {
-      const uint16_t mm = img.pixels[size_t{v + v0} * img.width + u + u0];
-      crop.pixels[size_t{v} * 200 + u] = mm;
-      z16[size_t{v} * 200 + u] = static_cast<uint16_t>(mm * 8);  // 1/8 mm counts
-    }
-  const hal::TofIntrinsics k{476.007f, 476.007f, 313.683f - float(u0), 242.755f - float(v0)};
+  uvctest::Sr305Window w;
+  std::string why;
+  if (!uvctest::readSr305Window("110.pgm", &w, &why)) GTEST_SKIP() << why;
+  const hal::TofIntrinsics k = w.k;
 
   boards::BoardConfig c;
   c.tof = boards::BoardConfig::Tof::Uvc;
@@ -75,7 +56,8 @@ TEST(BoardUvc, TheKioskRunsOnTheUvcCameraAndRecoversFromFaults) {
 
   // The reference: the same pipeline on the depth image read from the file (as `backreach detect` does).
   fw::io::DepthPlanes planes;
-  ASSERT_EQ(fw::io::backProjectDepth(crop, k, 1.0f, &planes, &err), fw::Status::Ok);
+  fw::ErrorText err;
+  ASSERT_EQ(fw::io::backProjectDepth(w.mm, k, 1.0f, &planes, &err), fw::Status::Ok);
   drv::PosixClock clock;
   rt::PipelineParams rp = c.pipeline;
   rp.camera_to_display = c.tof_to_display;
@@ -87,17 +69,12 @@ TEST(BoardUvc, TheKioskRunsOnTheUvcCameraAndRecoversFromFaults) {
   ASSERT_EQ(ref->processFrame(view, rr), fw::Status::Ok);
   ASSERT_TRUE(rr.detected) << "the reference finds no hand in the window";
 
-  uvctest::FakeUvcCamera fake;
-  uvctest::sr305Modes(fake);
-  fake.real_time = true;
-  fake.depth_frames = {z16};
-  uvctest::EmulatedUvc emu;
-  std::string why;
-  ASSERT_TRUE(emu.setUp(fake, &why)) << why;
-  const int first[uvctest::kSlots] = {0, 1, -1, -1};
-  emu.plug(0x8086, 0x0b48, "SR305-K", "1-4", first);
-  uvctest::UvcTestIo io(fake);
-  c.uvc_io = &io;
+  uvctest::RealTimeSr305 cam;
+  cam.fake.depth_frames = {w.z16};
+  ASSERT_TRUE(cam.start("SR305-K", "1-4", &why)) << why;
+  uvctest::FakeUvcCamera& fake = cam.fake;
+  uvctest::EmulatedUvc& emu = cam.emu;
+  c.uvc_io = cam.io.get();
   std::snprintf(c.uvc.sysfs_root, sizeof c.uvc.sysfs_root, "%s", emu.sysfsRoot().c_str());
 
   auto b = std::make_unique<boards::System>();

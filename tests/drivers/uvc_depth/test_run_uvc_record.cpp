@@ -20,7 +20,7 @@
 #include "firmware/io/depth_image.hpp"
 #include "tests/drivers/emulated_run.hpp"
 #include "tests/firmware/cli/cli_capture.hpp"
-#include "tests/drivers/uvc_depth/fake_uvc.hpp"
+#include "tests/drivers/uvc_depth/sr305_window.hpp"
 
 namespace {
 
@@ -37,32 +37,15 @@ TEST(RunUvcRecord, TheKioskRecordingOfTheUvcCameraReplaysToTheSameResults) {
   if (!preloadActive()) GTEST_SKIP() << "not under umockdev's preload library (run through ctest)";
   // Three 200x200 windows of real SR305 frames (hand and body), streamed in turn as Z16 at 1/8 mm.
   const char* files[] = {"110.pgm", "130.pgm", "150.pgm"};
-  std::vector<std::vector<uint16_t>> z16s;
-  const uint32_t u0 = 220, v0 = 140;
-  for (const char* name : files) {
-    const std::string path = std::string(BACKREACH_DATA_DIR) + "/sr305-hands/20210326-230536/" + name;
-    fw::io::Image16 img;
-    fw::ErrorText err;
-    if (fw::io::readDepthImage(path.c_str(), &img, &err) != fw::Status::Ok)
-      GTEST_SKIP() << "no " << path << ": " << err.text;
-    std::vector<uint16_t> z(200 * 200);
-    for (uint32_t v = 0; v < 200; ++v)
-      for (uint32_t u = 0; u < 200; ++u)
-        z[size_t{v} * 200 + u] = static_cast<uint16_t>(img.pixels[size_t{v + v0} * img.width + u + u0] * 8);
-    z16s.push_back(std::move(z));
-  }
-
-  uvctest::FakeUvcCamera fake;
-  uvctest::sr305Modes(fake);
-  fake.real_time = true;
-  fake.depth_frames = z16s;
-  uvctest::EmulatedUvc emu;
+  uvctest::RealTimeSr305 cam;
+  uvctest::Sr305Window w;
   std::string why;
-  ASSERT_TRUE(emu.setUp(fake, &why)) << why;
-  const int roles[uvctest::kSlots] = {0, 1, -1, -1};
-  emu.plug(0x8086, 0x0b48, "SR305-R", "1-2", roles);
-  uvctest::UvcTestIo io(fake);
-  cli::setRunUvcIo(&io);
+  for (const char* name : files) {
+    if (!uvctest::readSr305Window(name, &w, &why)) GTEST_SKIP() << why;
+    cam.fake.depth_frames.push_back(w.z16);
+  }
+  ASSERT_TRUE(cam.start("SR305-R", "1-2", &why)) << why;
+  cli::setRunUvcIo(cam.io.get());
 
   char dir[] = "/tmp/backreach_run_uvc_rec_XXXXXX";
   ASSERT_NE(mkdtemp(dir), nullptr);
@@ -76,7 +59,7 @@ TEST(RunUvcRecord, TheKioskRecordingOfTheUvcCameraReplaysToTheSameResults) {
                  "[tof]\ndriver = \"uvc\"\n\n"
                  "[tof.uvc]\nvid = 0x8086\npid = 0x0b48\nwidth = 200\nheight = 200\nfps = 30\ndepth_unit_mm = 0.125\n\n"
                  "[pipeline]\namplitude_min = 0\nbackground = false\nrule = \"nearest\"\ntracking = true\n",
-                 kGeometry, 313.683 - u0, 242.755 - v0);
+                 kGeometry, double(w.k.cx), double(w.k.cy));
     std::fclose(f);
   }
   // Stored raw (--record-level 0), so that the recorder keeps up under emulation too: a frame it drops
@@ -85,7 +68,7 @@ TEST(RunUvcRecord, TheKioskRecordingOfTheUvcCameraReplaysToTheSameResults) {
   const int rc = captureStdout(
       cli::cmdRun,
       {"--config", cfg, "--frames", "60", "--no-log", "--no-journal", "--no-physics", "--quiet", "--rt-priority", "0",
-       "--no-mlock", "--record", rec, "--record-level", "0", "--uvc-sysfs", emu.sysfsRoot(), "--state-dir", dir},
+       "--no-mlock", "--record", rec, "--record-level", "0", "--uvc-sysfs", cam.emu.sysfsRoot(), "--state-dir", dir},
       out);
   cli::setRunUvcIo(nullptr);
   ASSERT_EQ(rc, 0);
@@ -149,19 +132,13 @@ TEST(RunUvcRecord, TheKioskReservesItsMemoryForTheCamerasMode) {
     for (uint32_t v = 0; v < 480; ++v)
       for (uint32_t u = 0; u < 640; ++u)
         z[size_t{v} * m.w + u] = static_cast<uint16_t>(img.pixels[size_t{v} * 640 + u] * 8);
-    uvctest::FakeUvcCamera fake;
-    uvctest::sr305Modes(fake);
-    fake.node[0].modes.push_back({V4L2_PIX_FMT_Z16, 1280, 720, {30}});
-    fake.node[1].modes.push_back({V4L2_PIX_FMT_GREY, 1280, 720, {30}});
-    fake.real_time = true;
-    fake.depth_frames = {z};
-    uvctest::EmulatedUvc emu;
+    uvctest::RealTimeSr305 cam;
+    cam.fake.node[0].modes.push_back({V4L2_PIX_FMT_Z16, 1280, 720, {30}});
+    cam.fake.node[1].modes.push_back({V4L2_PIX_FMT_GREY, 1280, 720, {30}});
+    cam.fake.depth_frames = {z};
     std::string why;
-    ASSERT_TRUE(emu.setUp(fake, &why)) << why;
-    const int roles[uvctest::kSlots] = {0, 1, -1, -1};
-    emu.plug(0x8086, 0x0b48, "SR305-M", "1-3", roles);
-    uvctest::UvcTestIo io(fake);
-    cli::setRunUvcIo(&io);
+    ASSERT_TRUE(cam.start("SR305-M", "1-3", &why)) << why;
+    cli::setRunUvcIo(cam.io.get());
     char dir[] = "/tmp/backreach_run_uvc_mem_XXXXXX";
     ASSERT_NE(mkdtemp(dir), nullptr);
     const std::string cfg = std::string(dir) + "/kiosk.toml", bb = std::string(dir) + "/bb";
@@ -178,7 +155,7 @@ TEST(RunUvcRecord, TheKioskReservesItsMemoryForTheCamerasMode) {
     const int rc = captureStdout(
         cli::cmdRun,
         {"--config", cfg, "--frames", "8", "--no-log", "--no-journal", "--no-physics", "--quiet", "--rt-priority", "0",
-         "--no-mlock", "--blackbox", bb, "--uvc-sysfs", emu.sysfsRoot(), "--state-dir", dir},
+         "--no-mlock", "--blackbox", bb, "--uvc-sysfs", cam.emu.sysfsRoot(), "--state-dir", dir},
         out);
     cli::setRunUvcIo(nullptr);
     ASSERT_EQ(rc, 0);

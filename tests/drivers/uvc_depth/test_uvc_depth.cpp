@@ -21,7 +21,8 @@
 #include "firmware/io/depth_image.hpp"
 #include "rt_pipeline/pipeline.hpp"
 #include "tests/alloc_counter/alloc_counter.hpp"
-#include "tests/drivers/uvc_depth/fake_uvc.hpp"
+#include "tests/drivers/emulated_run.hpp"
+#include "tests/drivers/uvc_depth/sr305_window.hpp"
 
 namespace {
 
@@ -30,10 +31,7 @@ using drv::uvc::UvcDepthStreamer;
 using drv::uvc::UvcState;
 using uvctest::FakeUvcCamera;
 
-bool preloadActive() {
-  const char* p = std::getenv("LD_PRELOAD");
-  return p && std::strstr(p, "libumockdev-preload");
-}
+using emutest::preloadActive;
 
 constexpr int kDepthIr[uvctest::kSlots] = {0, 1, -1, -1};
 
@@ -220,25 +218,14 @@ TEST_F(UvcDepthTest, StreamingAllocatesNothing) {
 
 TEST_F(UvcDepthTest, PlanesEqualTheDepthImageReaderOnRealSr305Data) {
   // A 200x200 window of a real SR305 frame (whole millimetres in the PGM; 1/8 mm counts on the wire).
-  const std::string path = std::string(BACKREACH_DATA_DIR) + "/sr305-hands/20210326-230536/110.pgm";
-  fw::io::Image16 img;
-  fw::ErrorText err;
-  if (fw::io::readDepthImage(path.c_str(), &img, &err) != fw::Status::Ok)
-    GTEST_SKIP() << "no " << path << ": " << err.text;
-  const uint32_t u0 = 220, v0 = 140;
-  fw::io::Image16 crop;
-  crop.width = 200, crop.height = 200;
-  crop.pixels.resize(200 * 200);
-  std::vector<uint16_t> z16(200 * 200);
-  for (uint32_t v = 0; v < 200; ++v)
-    for (uint32_t u = 0; u < 200; ++u) {
-      const uint16_t mm = img.pixels[size_t{v + v0} * img.width + u + u0];
-      crop.pixels[size_t{v} * 200 + u] = mm;
-      z16[size_t{v} * 200 + u] = static_cast<uint16_t>(mm * 8);
-    }
-  cfg_.intrinsics = {476.007f, 476.007f, 313.683f - float(u0), 242.755f - float(v0)};
+  uvctest::Sr305Window w;
+  std::string why;
+  if (!uvctest::readSr305Window("110.pgm", &w, &why)) GTEST_SKIP() << why;
+  const std::vector<uint16_t>& z16 = w.z16;
+  cfg_.intrinsics = w.k;
   fw::io::DepthPlanes ref;
-  ASSERT_EQ(fw::io::backProjectDepth(crop, cfg_.intrinsics, 1.0f, &ref, &err), fw::Status::Ok);
+  fw::ErrorText err;
+  ASSERT_EQ(fw::io::backProjectDepth(w.mm, cfg_.intrinsics, 1.0f, &ref, &err), fw::Status::Ok);
   emu_.plug(0x8086, 0x0b48, "S", "1-2", kDepthIr);
   set([&](FakeUvcCamera& c) { c.depth_frames = {z16}; });
   UvcDepthStreamer& s = make();

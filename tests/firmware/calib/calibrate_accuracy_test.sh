@@ -15,24 +15,13 @@ if [ $# -gt 0 ] && [ -n "$1" ]; then
   exit 77
 fi
 source "$(dirname "$0")/../cli/cli_lib.sh" "$bin" "$@"
+source "$(dirname "$0")/calib_lib.sh"
 
-# The true pose is the simulated kiosk's: position [0, 0.24, 0.04], rotation [55, 0, 0].
-cat > "$tmp/off.toml" <<'TOML'
-[camera.pose]
-position_m = [0.02, 0.26, 0.02]
-rotation_deg = [58.0, 2.0, -1.5]
-[pipeline]
-background_frames = 20
-TOML
+off_pose_config "$tmp/off.toml" 20
 out="$("${run[@]}" calibrate --config "$tmp/off.toml" --out "$tmp/cal.toml" --depth-guide 0.25,0.35 \
        --area 0.2,0.14 --grid 3,3 --hold 1.0 --sim-verify 12 2>"$tmp/err.txt")"; rc=$?
 if [ "$rc" -eq 0 ] && grep -q '"ok":true' <<<"$out"; then ok "calibrates (exit 0)"; else
   bad "calibrates (exit $rc: $(tail -c 600 "$tmp/err.txt") $(head -c 600 <<<"$out"))"; fi
-num() { grep -oE "\"$1\":-?[0-9.e+-]+" <<<"$out" | head -1 | cut -d: -f2; }
-check() {  # NAME EXPR (awk, with the value as v)
-  local v; v="$(num "$1")"
-  if [ -n "$v" ] && awk -v v="$v" "BEGIN { exit !($2) }"; then ok "$1 = $v ($2)"; else bad "$1 = ${v:-missing} ($2)"; fi
-}
 check targets "v == 18"
 check prior_error_mm "v > 30"
 check prior_error_deg "v > 3"

@@ -7,15 +7,9 @@
 set -u
 bin="$1"; shift
 source "$(dirname "$0")/../cli/cli_lib.sh" "$bin" "$@"
+source "$(dirname "$0")/calib_lib.sh"
 
-# The true pose is the simulated kiosk's: position [0, 0.24, 0.04], rotation [55, 0, 0].
-cat > "$tmp/off.toml" <<'TOML'
-[camera.pose]
-position_m = [0.02, 0.26, 0.02]
-rotation_deg = [58.0, 2.0, -1.5]
-[pipeline]
-background_frames = 20  # fewer frames under emulation; the hand is out of view while they are learned
-TOML
+off_pose_config "$tmp/off.toml" 20
 cp "$tmp/off.toml" "$tmp/orig.toml"
 
 expect "an unknown option is a usage error" 2 "unknown option '--bogus'" -- calibrate --bogus

@@ -7,15 +7,9 @@
 set -u
 bin="$1"; shift
 source "$(dirname "$0")/../cli/cli_lib.sh" "$bin" "$@"
+source "$(dirname "$0")/calib_lib.sh"
 
-# The true pose is the simulated kiosk's: position [0, 0.24, 0.04], rotation [55, 0, 0].
-cat > "$tmp/off.toml" <<'TOML'
-[camera.pose]
-position_m = [0.02, 0.26, 0.02]
-rotation_deg = [58.0, 2.0, -1.5]
-[pipeline]
-background_frames = 10  # fewer frames under emulation; the hand is out of view while they are learned
-TOML
+off_pose_config "$tmp/off.toml" 10
 
 # The calibration itself: 8 targets at two depths (a depth guide at 0.25 and 0.35 m), 0.3 s holds with one stray
 # frame dropped, the model hand's finger radius (9.5 mm), replacing the file on a yes: 139 frames in all.
@@ -23,11 +17,6 @@ out="$(echo y | "${run[@]}" calibrate --config "$tmp/off.toml" --out "$tmp/off.t
        --area 0.2,0.14 --grid 2,2 --hold 0.3 --strays 1 --finger-radius-mm 9.5 --sim-verify 12 2>"$tmp/err.txt")"; rc=$?
 if [ "$rc" -eq 0 ] && grep -q '"ok":true' <<<"$out"; then ok "calibrates (exit 0)"; else
   bad "calibrates (exit $rc: $(head -c 600 "$tmp/err.txt") $(head -c 600 <<<"$out"))"; fi
-num() { grep -oE "\"$1\":-?[0-9.e+-]+" <<<"$out" | head -1 | cut -d: -f2; }
-check() {  # NAME EXPR (awk, with the value as v)
-  local v; v="$(num "$1")"
-  if [ -n "$v" ] && awk -v v="$v" "BEGIN { exit !($2) }"; then ok "$1 = $v ($2)"; else bad "$1 = ${v:-missing} ($2)"; fi
-}
 # The starting pose really was off: about 35 mm and 4 degrees.
 check prior_error_mm "v > 30"
 check prior_error_deg "v > 3"

@@ -10,6 +10,7 @@
 set -u
 bin="$1"; shift
 source "$(dirname "$0")/../cli/cli_lib.sh" "$bin" "$@"
+source "$(dirname "$0")/calib_lib.sh"
 # The game's frames after a calibration: few, the run is sized for emulation (a refused one runs 1).
 base=(run --board sim --unpaced --no-journal --no-log --rt-priority 0 --no-mlock)
 state=(--state-dir "$tmp/state")
@@ -20,9 +21,7 @@ mkdir -p "$tmp/state"
 # the model hand's finger radius: the setting calibrate_e2e_test.sh uses, sized for emulation.
 conf() {  # FILE OUTPUT [NEAR FAR [COLUMNS]]
   cat > "$1" <<TOML
-[camera.pose]
-position_m = [0.02, 0.26, 0.02]
-rotation_deg = [58.0, 2.0, -1.5]
+$off_pose
 [pipeline]
 background_frames = 10
 [calibration]

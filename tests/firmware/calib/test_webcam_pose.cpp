@@ -227,20 +227,26 @@ TEST(WebcamPose, ThreeStationsOffOneLineFixTheWholeRotation) {
 }
 
 // ---- Refusals -----------------------------------------------------------------------------------------------
+// The refusal cases' common ground: the true webcam pose, the kiosk's calibration, the viewer, one seeded
+// random stream shared by every station in the order they are read, and the two marks on the axis.
 struct Fixture {
   hal::Pose truth = spec(0.02f, 0.22f, -0.01f, 3.0f, 182.0f, 0.0f);
   rt::face::HeadCalibration cal = configuredCal();
   Viewer v{};
+  drv::sim::SplitMix64 rng{3};
+  hal::Vec3 marks[2] = {
+      {0, 0, -0.6f},
+      {0, 0, -1.0f}
+  };
+
+  //! `count` head readings of a viewer standing at `head`.
+  std::vector<hal::Vec3> at(hal::Vec3 head, uint32_t count) { return readings(truth, head, count, v, rng, cal); }
 };
 
 TEST(WebcamPose, RefusesOneStation) {
   Fixture f;
-  drv::sim::SplitMix64 rng(3);
-  const hal::Vec3 marks[1] = {
-      {0, 0, -0.6f}
-  };
-  const std::vector<hal::Vec3> sets[1] = {readings(f.truth, marks[0], 45, f.v, rng, f.cal)};
-  const Solved r = solve(sets, marks, 1);
+  const std::vector<hal::Vec3> sets[1] = {f.at(f.marks[0], 45)};
+  const Solved r = solve(sets, f.marks, 1);  // the first mark only
   EXPECT_EQ(r.st, fw::Status::InvalidArg);
   EXPECT_EQ(r.why, WebcamRefusal::TooFewReadings);
   EXPECT_NE(std::strstr(r.msg, "stand at 2"), nullptr) << r.msg;
@@ -248,14 +254,8 @@ TEST(WebcamPose, RefusesOneStation) {
 
 TEST(WebcamPose, RefusesAStationWithTooFewReadings) {
   Fixture f;
-  drv::sim::SplitMix64 rng(3);
-  const hal::Vec3 marks[2] = {
-      {0, 0, -0.6f},
-      {0, 0, -1.0f}
-  };
-  const std::vector<hal::Vec3> sets[2] = {readings(f.truth, marks[0], 45, f.v, rng, f.cal),
-                                          readings(f.truth, marks[1], 4, f.v, rng, f.cal)};
-  const Solved r = solve(sets, marks, 2);
+  const std::vector<hal::Vec3> sets[2] = {f.at(f.marks[0], 45), f.at(f.marks[1], 4)};
+  const Solved r = solve(sets, f.marks, 2);
   EXPECT_EQ(r.st, fw::Status::InvalidArg);
   EXPECT_EQ(r.why, WebcamRefusal::TooFewReadings);
   EXPECT_NE(std::strstr(r.msg, "station 2: 4 face readings"), nullptr) << r.msg;
@@ -263,13 +263,11 @@ TEST(WebcamPose, RefusesAStationWithTooFewReadings) {
 
 TEST(WebcamPose, RefusesStationsTooClose) {
   Fixture f;
-  drv::sim::SplitMix64 rng(3);
   const hal::Vec3 marks[2] = {
       {0, 0, -0.6f},
       {0, 0, -0.7f}
   };
-  const std::vector<hal::Vec3> sets[2] = {readings(f.truth, marks[0], 45, f.v, rng, f.cal),
-                                          readings(f.truth, marks[1], 45, f.v, rng, f.cal)};
+  const std::vector<hal::Vec3> sets[2] = {f.at(marks[0], 45), f.at(marks[1], 45)};
   const Solved r = solve(sets, marks, 2);
   EXPECT_EQ(r.st, fw::Status::InvalidArg);
   EXPECT_EQ(r.why, WebcamRefusal::TooClose);
@@ -283,36 +281,25 @@ TEST(WebcamPose, RefusesStationsTooClose) {
 
 TEST(WebcamPose, RefusesAViewerWhoMovedOffTheMark) {
   Fixture f;
-  drv::sim::SplitMix64 rng(3);
-  const hal::Vec3 marks[2] = {
-      {0, 0, -0.6f},
-      {0, 0, -1.0f}
-  };
-  std::vector<hal::Vec3> far = readings(f.truth, marks[1], 25, f.v, rng, f.cal);
-  const std::vector<hal::Vec3> off = readings(f.truth, {0.30f, 0.0f, -1.0f}, 25, f.v, rng, f.cal);
+  std::vector<hal::Vec3> far = f.at(f.marks[1], 25);
+  const std::vector<hal::Vec3> off = f.at({0.30f, 0.0f, -1.0f}, 25);
   far.insert(far.end(), off.begin(), off.end());  // half the time 30 cm to the side
-  const std::vector<hal::Vec3> sets[2] = {readings(f.truth, marks[0], 45, f.v, rng, f.cal), far};
-  const Solved r = solve(sets, marks, 2);
+  const std::vector<hal::Vec3> sets[2] = {f.at(f.marks[0], 45), far};
+  const Solved r = solve(sets, f.marks, 2);
   EXPECT_EQ(r.st, fw::Status::InvalidArg);
   EXPECT_EQ(r.why, WebcamRefusal::ResidualTooLarge);
   EXPECT_NE(std::strstr(r.msg, "stand still"), nullptr) << r.msg;
   // Without the side step the same station passes.
-  const std::vector<hal::Vec3> good[2] = {sets[0], readings(f.truth, marks[1], 45, f.v, rng, f.cal)};
-  EXPECT_EQ(solve(good, marks, 2).st, fw::Status::Ok);
+  const std::vector<hal::Vec3> good[2] = {sets[0], f.at(f.marks[1], 45)};
+  EXPECT_EQ(solve(good, f.marks, 2).st, fw::Status::Ok);
 }
 
 TEST(WebcamPose, RefusesDistancesFarFromTheMarks) {
   Fixture f;
-  drv::sim::SplitMix64 rng(3);
-  const hal::Vec3 marks[2] = {
-      {0, 0, -0.6f},
-      {0, 0, -1.0f}
-  };
   // The configuration's focal length is half the lens's: every distance comes out half.
   f.cal.intrinsics.fx *= 0.5f, f.cal.intrinsics.fy *= 0.5f;
-  const std::vector<hal::Vec3> sets[2] = {readings(f.truth, marks[0], 45, f.v, rng, f.cal),
-                                          readings(f.truth, marks[1], 45, f.v, rng, f.cal)};
-  const Solved r = solve(sets, marks, 2);
+  const std::vector<hal::Vec3> sets[2] = {f.at(f.marks[0], 45), f.at(f.marks[1], 45)};
+  const Solved r = solve(sets, f.marks, 2);
   EXPECT_EQ(r.st, fw::Status::InvalidArg);
   EXPECT_EQ(r.why, WebcamRefusal::ScaleOff);
   EXPECT_NE(std::strstr(r.msg, "[webcam.intrinsics]"), nullptr) << r.msg;
@@ -320,14 +307,9 @@ TEST(WebcamPose, RefusesDistancesFarFromTheMarks) {
 
 TEST(WebcamPose, RefusesTheSameReadingsAtEveryStation) {
   Fixture f;
-  drv::sim::SplitMix64 rng(3);
-  const hal::Vec3 marks[2] = {
-      {0, 0, -0.6f},
-      {0, 0, -1.0f}
-  };
-  const std::vector<hal::Vec3> near = readings(f.truth, marks[0], 45, f.v, rng, f.cal);
+  const std::vector<hal::Vec3> near = f.at(f.marks[0], 45);
   const std::vector<hal::Vec3> sets[2] = {near, near};
-  const Solved r = solve(sets, marks, 2);
+  const Solved r = solve(sets, f.marks, 2);
   EXPECT_EQ(r.st, fw::Status::InvalidArg);
   EXPECT_EQ(r.why, WebcamRefusal::Degenerate);
   EXPECT_NE(std::strstr(r.msg, "did the viewer move"), nullptr) << r.msg;
@@ -341,13 +323,11 @@ namespace {
 // display): the readings run against the stations, refused rather than fitted with a negative scale.
 TEST(WebcamPose, RefusesPositionOnlyWithAWebcamConfiguredTheWrongWay) {
   Fixture f;
-  drv::sim::SplitMix64 rng(3);
   const hal::Vec3 marks[2] = {
       {0, 0, -0.5f},
       {0, 0, -1.2f}
   };
-  const std::vector<hal::Vec3> sets[2] = {readings(f.truth, marks[0], 45, f.v, rng, f.cal),
-                                          readings(f.truth, marks[1], 45, f.v, rng, f.cal)};
+  const std::vector<hal::Vec3> sets[2] = {f.at(marks[0], 45), f.at(marks[1], 45)};
   std::vector<fw::calib::WebcamStation> st(2);
   for (uint32_t i = 0; i < 2; ++i) st[i].display_point = marks[i], st[i].head_camera = sets[i];
   fw::calib::WebcamPoseParams p;

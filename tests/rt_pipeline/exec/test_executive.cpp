@@ -64,6 +64,15 @@ struct Sink final : rt::exec::RecordSink {
   }
 };
 
+// A last stage that notes each frame's release time.
+struct ReleaseProbe {
+  std::vector<int64_t> releases;
+  static fw::Status run(void* ctx, FrameContext& fc) {
+    static_cast<ReleaseProbe*>(ctx)->releases.push_back(fc.t_release_ns);
+    return fw::Status::Ok;
+  }
+};
+
 // acquire (1 ms, budget 2) -> detect (own 1 ms, budget 2; reports knn 5 ms, budget 10) -> publish (0.5, budget 1)
 struct Fixture {
   drv::ManualClock clock{1'000 * kMs};
@@ -123,15 +132,9 @@ TEST(Executive, EachStagesFaultsAreCountedAndTheFrameGoesOn) {
 TEST(Executive, PacedFramesAreReleasedOnTheGrid) {
   Fixture f;
   const int64_t t0 = f.clock.nowNs();
-  std::vector<int64_t> releases;
-  struct Rec {
-    std::vector<int64_t>* v;
-    static fw::Status run(void* ctx, FrameContext& fc) {
-      static_cast<Rec*>(ctx)->v->push_back(fc.t_release_ns);
-      return fw::Status::Ok;
-    }
-  } rec{&releases};
-  ASSERT_NE(f.exec.addStage("probe", kMs, &Rec::run, &rec), rt::exec::kNoStage);
+  ReleaseProbe probe;
+  ASSERT_NE(f.exec.addStage("probe", kMs, &ReleaseProbe::run, &probe), rt::exec::kNoStage);
+  const std::vector<int64_t>& releases = probe.releases;
   f.exec.run(5);
   ASSERT_EQ(releases.size(), 5u);
   for (size_t i = 0; i < releases.size(); ++i) EXPECT_EQ(releases[i], t0 + static_cast<int64_t>(i) * 45 * kMs);
@@ -159,15 +162,9 @@ TEST(Executive, MissReanchorsOnTheGridWithoutBurst) {
   const int64_t t0 = f.clock.nowNs();
   f.detect.slow_frame = 2;
   f.detect.slow_ns = 100 * kMs;  // frame 2 runs ~107.5 ms: it ends after releases 3 and 4 would have come
-  std::vector<int64_t> releases;
-  struct Rec {
-    std::vector<int64_t>* v;
-    static fw::Status run(void* ctx, FrameContext& fc) {
-      static_cast<Rec*>(ctx)->v->push_back(fc.t_release_ns);
-      return fw::Status::Ok;
-    }
-  } rec{&releases};
-  ASSERT_NE(f.exec.addStage("probe", kMs, &Rec::run, &rec), rt::exec::kNoStage);
+  ReleaseProbe probe;
+  ASSERT_NE(f.exec.addStage("probe", kMs, &ReleaseProbe::run, &probe), rt::exec::kNoStage);
+  const std::vector<int64_t>& releases = probe.releases;
   f.exec.run(6);
   ASSERT_EQ(releases.size(), 6u);
   // Frame 2 released at t0+90 ms ends at t0+197.5 ms: the boundaries at 135 and 180 ms are skipped, frame 3
