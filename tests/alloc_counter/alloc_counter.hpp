@@ -66,6 +66,19 @@ int64_t peakBytesHeld();
 void markThisThread(bool on = true);
 bool thisThreadMarked();
 
+//! The allocations the calling thread makes in `f()`: the thread is marked and the counter armed for the
+//! call only (every count is reset first, as arm() does).
+template <typename F>
+uint64_t ofThisThread(F&& f) {
+  const bool was = thisThreadMarked();
+  markThisThread(true);
+  arm();
+  f();
+  disarm();
+  markThisThread(was);
+  return markedCount();
+}
+
 //! Counts what happens in its lifetime: arms on construction, disarms on destruction (or stop()).
 class Scope {
  public:

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <atomic>
+#include <cstdint>
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
@@ -24,6 +25,13 @@ namespace emutest {
 inline bool preloadActive() {
   const char* p = std::getenv("LD_PRELOAD");
   return p != nullptr && std::strstr(p, "libumockdev-preload") != nullptr;
+}
+
+//! Milliseconds on the monotonic clock.
+inline int64_t nowMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return int64_t{ts.tv_sec} * 1000 + ts.tv_nsec / 1'000'000;
 }
 
 inline void sleepMs(int ms) {

@@ -298,4 +298,20 @@ bool UsbfsEmulator::handleIoctl(UMockdevIoctlClient* client) {
   }
 }
 
+std::string UsbfsEmulator::sysfsRecord(uint32_t speed_mbps, const std::string& descriptors_hex) {
+  return "P: /devices/usb1\n"
+         "N: bus/usb/001/001\n"
+         "E: SUBSYSTEM=usb\n"
+         "E: DRIVER=usb\n"
+         "E: BUSNUM=001\n"
+         "E: DEVNUM=001\n"
+         "E: DEVNAME=/dev/bus/usb/001/001\n"
+         "E: DEVTYPE=usb_device\n"
+         "A: bConfigurationValue=1\\n\n"
+         "A: busnum=1\\n\n"
+         "A: devnum=1\\n\n"
+         "A: speed=" +
+         std::to_string(speed_mbps) + "\\n\nH: descriptors=" + descriptors_hex + "\n";
+}
+
 }  // namespace emu

@@ -94,6 +94,10 @@ class UsbfsEmulator {
   //! The stream stops completing URBs (they stay pending) until a port reset or a stream start.
   void stall();
 
+  //! The sysfs record libusb enumerates for the one device, bus 1 address 1 (umockdev's record format):
+  //! its speed in Mbit/s and its descriptors (device, configuration, interfaces, endpoints) in hex.
+  static std::string sysfsRecord(uint32_t speed_mbps, const std::string& descriptors_hex);
+
  protected:
   enum class RemoveRecord { No, Yes };
   explicit UsbfsEmulator(RemoveRecord remove_record) : remove_record_(remove_record) {}

@@ -52,7 +52,7 @@ backreach_test(test_kinect2_stream SOURCES test_kinect2_stream.cpp
 # faults; cmake/Umockdev.cmake), each executable one ctest entry (the emulated bus is set up once a process).
 set(_cli ${CMAKE_SOURCE_DIR}/firmware/cli)
 backreach_umockdev_test(test_kinect2_emulated SOURCES test_kinect2_emulated.cpp kinect2_emulator.cpp ../usbfs_emulator.cpp
-                        LIBS drivers_kinect2 kinect2_test_scene drivers_posix rt_health
+                        LIBS drivers_kinect2 kinect2_test_scene drivers_posix rt_health test_alloc_counter_process
                         TIMEOUT 300 ONE_ENTRY kinect2_emulated LABELS unit usb SKIP_REGEX KINECT2_EMULATION_UNAVAILABLE)
 # `backreach tof --driver kinect2` against the emulated sensor, in-process (the command's sources compiled in).
 backreach_umockdev_test(test_kinect2_cli

@@ -22,32 +22,19 @@ namespace {
 // interfaces, as the sensor has them: 0 with bulk IN 0x81, bulk OUT 0x02 (commands) and bulk IN 0x83
 // (colour), and 1 (depth) with alternate setting 0 (isochronous IN 0x84 without bandwidth) and 1 (0x84
 // streaming).
-void sysfsRecord(uint16_t pid, char* out, std::size_t cap) {
-  std::snprintf(out, cap,
-                "P: /devices/usb1\n"
-                "N: bus/usb/001/001\n"
-                "E: SUBSYSTEM=usb\n"
-                "E: DRIVER=usb\n"
-                "E: BUSNUM=001\n"
-                "E: DEVNUM=001\n"
-                "E: DEVNAME=/dev/bus/usb/001/001\n"
-                "E: DEVTYPE=usb_device\n"
-                "A: bConfigurationValue=1\\n\n"
-                "A: busnum=1\\n\n"
-                "A: devnum=1\\n\n"
-                "A: speed=5000\\n\n"
-                "H: descriptors="
-                "12010003000000095e04%02x%02x000100000001"  // device: USB 3.0, 045e:pid
-                "0902470002010080fa"                        // configuration 1, 71 bytes, two interfaces
-                "0904000003ff000000"                        // interface 0 alt 0, three endpoints
-                "07058102000400"                            // bulk IN 0x81
-                "07050202000400"                            // bulk OUT 0x02
-                "07058302000400"                            // bulk IN 0x83
-                "0904010001ff000000"                        // interface 1 alt 0
-                "07058405000001"                            // iso IN 0x84, no bandwidth
-                "0904010101ff000000"                        // interface 1 alt 1
-                "07058405000401\n",                         // iso IN 0x84, 1024 bytes
-                pid & 0xff, pid >> 8);
+std::string kinectRecord(uint16_t pid) {
+  char device[64];
+  std::snprintf(device, sizeof device, "12010003000000095e04%02x%02x000100000001", pid & 0xff, pid >> 8);
+  return UsbfsEmulator::sysfsRecord(5000, std::string(device) +     // device: USB 3.0, 045e:pid
+                                              "0902470002010080fa"  // configuration 1, 71 bytes, two interfaces
+                                              "0904000003ff000000"  // interface 0 alt 0, three endpoints
+                                              "07058102000400"      // bulk IN 0x81
+                                              "07050202000400"      // bulk OUT 0x02
+                                              "07058302000400"      // bulk IN 0x83
+                                              "0904010001ff000000"  // interface 1 alt 0
+                                              "07058405000001"      // iso IN 0x84, no bandwidth
+                                              "0904010101ff000000"  // interface 1 alt 1
+                                              "07058405000401");    // iso IN 0x84, 1024 bytes
 }
 
 uint32_t rd32(const uint8_t* p) {
@@ -77,15 +64,11 @@ Kinect2Emulator::Kinect2Emulator(const Kinect2EmulatorConfig& config)
   }
   tx_.reserve(std::size_t{k2::kSubPacketBytes} * k2::kImagesPerFrame);
 
-  char rec[2048];
-  sysfsRecord(config_.product_id, rec, sizeof rec);
-  attach(rec);
+  attach(kinectRecord(config_.product_id));
 }
 
 bool Kinect2Emulator::presentAs(uint16_t pid) {
-  char rec[2048];
-  sysfsRecord(pid, rec, sizeof rec);
-  if (!replaceRecord(rec)) return false;
+  if (!replaceRecord(kinectRecord(pid))) return false;
   config_.product_id = pid;
   return true;
 }

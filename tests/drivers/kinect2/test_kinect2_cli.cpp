@@ -17,13 +17,11 @@
 #include "firmware/cli/commands.hpp"
 #include "tests/firmware/cli/cli_capture.hpp"
 #include "tests/drivers/kinect2/kinect2_emulator.hpp"
+#include "tests/drivers/emulated_run.hpp"
 
 namespace {
 
-bool preloadActive() {
-  const char* p = std::getenv("LD_PRELOAD");
-  return p != nullptr && std::strstr(p, "libumockdev-preload") != nullptr;
-}
+using emutest::preloadActive;
 
 emu::Kinect2Emulator* emulator() {
   static emu::Kinect2Emulator e{emu::Kinect2EmulatorConfig{}};

@@ -25,20 +25,14 @@
 #include "drivers/kinect2/kinect2_camera.hpp"
 #include "drivers/posix/posix_clock.hpp"
 #include "rt_pipeline/health/supervisor.hpp"
+#include "tests/alloc_counter/alloc_counter.hpp"
 #include "tests/drivers/kinect2/kinect2_emulator.hpp"
+#include "tests/drivers/emulated_run.hpp"
 
-// ---- Heap accounting of this thread (the consumer's), including calls from shared libraries ---------------
-extern "C" {
-void* __libc_malloc(size_t);
-void* __libc_calloc(size_t, size_t);
-void* __libc_realloc(void*, size_t);
-void __libc_free(void*);
-}
-namespace {
-thread_local bool t_counting = false;
-[[maybe_unused]] thread_local uint64_t t_allocs = 0;
-}  // namespace
-// A sanitizer build brings its own allocator: leave malloc alone there (the count is then not checked).
+// ---- Heap accounting of the consumer's thread, calls from shared libraries (libusb) included -------------
+// The binary links test_alloc_counter_process (tests/alloc_counter), which interposes the malloc family for
+// the whole process; each poll() is counted on this thread only. In a sanitizer build the count is not
+// checked (as before the counter went through the sanitizer's hooks there).
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
 #define KINECT2_SANITIZED 1
 #elif defined(__has_feature)
@@ -47,23 +41,11 @@ thread_local bool t_counting = false;
 #endif
 #endif
 #if !defined(KINECT2_SANITIZED)
-extern "C" {
-void* malloc(size_t n) {
-  if (t_counting) ++t_allocs;
-  return __libc_malloc(n);
-}
-void* calloc(size_t a, size_t b) {
-  if (t_counting) ++t_allocs;
-  return __libc_calloc(a, b);
-}
-void* realloc(void* p, size_t n) {
-  if (t_counting) ++t_allocs;
-  return __libc_realloc(p, n);
-}
-void free(void* p) { __libc_free(p); }
-}
 #define KINECT2_COUNTS_ALLOCATIONS 1
 #endif
+namespace {
+[[maybe_unused]] uint64_t g_consumer_allocs = 0;  //!< over every poll() of the consumer, all tests
+}  // namespace
 
 namespace {
 
@@ -71,25 +53,14 @@ using kinect2::CameraCounters;
 using kinect2::CameraState;
 using kinect2::Kinect2Camera;
 
-int64_t nowMs() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return int64_t{ts.tv_sec} * 1000 + ts.tv_nsec / 1'000'000;
-}
-void sleepMs(int ms) {
-  timespec ts{ms / 1000, (ms % 1000) * 1'000'000L};
-  nanosleep(&ts, nullptr);
-}
+using emutest::nowMs;
+using emutest::preloadActive;
+using emutest::sleepMs;
 
 // Generous real-time limits: under qemu the emulated stack and the decoder are many times slower.
 constexpr int64_t kWaitMs = 60'000;
 
 emu::Kinect2Emulator* g_emu = nullptr;
-
-bool preloadActive() {
-  const char* p = std::getenv("LD_PRELOAD");
-  return p != nullptr && std::strstr(p, "libumockdev-preload") != nullptr;
-}
 
 class Kinect2Emulated : public ::testing::Test {
  protected:
@@ -143,9 +114,8 @@ class Kinect2Emulated : public ::testing::Test {
     uint32_t got = 0;
     const int64_t deadline = nowMs() + kWaitMs;
     while (got < want && nowMs() < deadline) {
-      t_counting = true;
-      const fw::Status s = cam.poll(*frame_);
-      t_counting = false;
+      fw::Status s = fw::Status::Ok;
+      g_consumer_allocs += alloc_counter::ofThisThread([&] { s = cam.poll(*frame_); });
       if (s == fw::Status::Ok) {
         ++got;
         const hal::TofFrame& e = *expected_[frame_->seq % 2];
@@ -258,7 +228,7 @@ TEST_F(Kinect2Emulated, BringsTheSensorUpAndStreamsDecodedFrames) {
   EXPECT_EQ(c.link_timeouts, 0u);
   EXPECT_EQ(c.link_refused, 0u);
 #if KINECT2_COUNTS_ALLOCATIONS
-  EXPECT_EQ(t_allocs, 0u) << "the consumer's poll() allocated";
+  EXPECT_EQ(g_consumer_allocs, 0u) << "the consumer's poll() allocated";
 #endif
   cam.close();
   st = g_emu->stats();

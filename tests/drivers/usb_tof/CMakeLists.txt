@@ -8,7 +8,7 @@ backreach_test(test_usb_tof_streamer SOURCES test_usb_tof_streamer.cpp LIBS driv
 # each executable one ctest entry (the emulated bus is set up once a process).
 set(_cli ${CMAKE_SOURCE_DIR}/firmware/cli)
 backreach_umockdev_test(test_usb_tof_emulated SOURCES test_usb_tof_emulated.cpp tof_emulator.cpp ../usbfs_emulator.cpp
-                        LIBS drivers_usb_tof drivers_sim drivers_posix rt_pipeline
+                        LIBS drivers_usb_tof drivers_sim drivers_posix rt_pipeline test_alloc_counter_process
                         TIMEOUT 300 ONE_ENTRY usb_tof_emulated LABELS unit usb SKIP_REGEX USB_TOF_EMULATION_UNAVAILABLE)
 # `backreach tof` against the emulator, in-process (the command's sources are compiled in, so this test does
 # not depend on every other subcommand of the tool).

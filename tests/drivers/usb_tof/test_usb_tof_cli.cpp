@@ -19,13 +19,11 @@
 #include "firmware/cli/commands.hpp"
 #include "tests/firmware/cli/cli_capture.hpp"
 #include "tests/drivers/usb_tof/tof_emulator.hpp"
+#include "tests/drivers/emulated_run.hpp"
 
 namespace {
 
-bool preloadActive() {
-  const char* p = std::getenv("LD_PRELOAD");
-  return p != nullptr && std::strstr(p, "libumockdev-preload") != nullptr;
-}
+using emutest::preloadActive;
 
 emu::TofEmulator* emulator() {
   static emu::TofEmulator e{emu::EmulatorConfig{}};

@@ -20,23 +20,14 @@
 #include "tests/reserved_frame.hpp"
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/usb_tof/usb_tof_camera.hpp"
+#include "tests/alloc_counter/alloc_counter.hpp"
 #include "tests/drivers/usb_tof/tof_emulator.hpp"
+#include "tests/drivers/emulated_run.hpp"
 
-// ---- Heap accounting of this thread, including calls from shared libraries (libusb, the preload) ---------
-// The executable's malloc family interposes the C library's for every shared object; the real allocator is
-// reached through glibc's __libc_* entry points.
-extern "C" {
-void* __libc_malloc(size_t);
-void* __libc_calloc(size_t, size_t);
-void* __libc_realloc(void*, size_t);
-void __libc_free(void*);
-}
-namespace {
-thread_local bool t_counting = false;
-[[maybe_unused]] thread_local uint64_t t_allocs = 0;
-}  // namespace
-// A sanitizer build brings its own allocator: the malloc family is left alone there (glibc's __libc_*
-// entry points would then free and grow the sanitizer's blocks), and the counting tests skip.
+// ---- Heap accounting of this thread, calls from shared libraries (libusb, the preload) included ----------
+// The binary links test_alloc_counter_process (tests/alloc_counter), which interposes the malloc family for
+// the whole process; a call is counted on this thread only (alloc_counter::ofThisThread). In a sanitizer
+// build the counting tests skip (there the counter goes through the sanitizer's hooks, not checked here).
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
 #define USB_TOF_SANITIZED 1
 #elif defined(__has_feature)
@@ -44,49 +35,19 @@ thread_local bool t_counting = false;
 #define USB_TOF_SANITIZED 1
 #endif
 #endif
-#if !defined(USB_TOF_SANITIZED)
-extern "C" {
-void* malloc(size_t n) {
-  if (t_counting) ++t_allocs;
-  return __libc_malloc(n);
-}
-void* calloc(size_t a, size_t b) {
-  if (t_counting) ++t_allocs;
-  return __libc_calloc(a, b);
-}
-void* realloc(void* p, size_t n) {
-  if (t_counting) ++t_allocs;
-  return __libc_realloc(p, n);
-}
-void free(void* p) { __libc_free(p); }
-}
-#endif
 
 namespace {
 
 namespace dp = drv::usbtof;
 
-int64_t nowMs() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return int64_t{ts.tv_sec} * 1000 + ts.tv_nsec / 1'000'000;
-}
-void sleepMs(int ms) {
-  timespec ts{ms / 1000, (ms % 1000) * 1'000'000L};
-  nanosleep(&ts, nullptr);
-}
+using emutest::nowMs;
+using emutest::preloadActive;
+using emutest::sleepMs;
 
 // Generous real-time limits: under qemu the emulated stack is many times slower than natively.
 constexpr int64_t kWaitMs = 60'000;
 
 emu::TofEmulator* g_emu = nullptr;
-
-// umockdev's preload is in the process (umockdev_in_mock_environment() answers for the testbed's own
-// environment variable, which only exists once a testbed was created).
-bool preloadActive() {
-  const char* p = std::getenv("LD_PRELOAD");
-  return p != nullptr && std::strstr(p, "libumockdev-preload") != nullptr;
-}
 
 class Emulated : public ::testing::Test {
  protected:
@@ -371,16 +332,15 @@ TEST_F(Emulated, ConsumerPollMakesNoHeapAllocation) {
   ASSERT_EQ(receive(cam, 2), 2u);
   uint32_t got = 0;
   const int64_t deadline = nowMs() + kWaitMs;
-  t_allocs = 0;
+  uint64_t allocs = 0;
   while (got < 6 && nowMs() < deadline) {
-    t_counting = true;
-    const fw::Status s = cam.poll(*frame_);
-    t_counting = false;
+    fw::Status s = fw::Status::Ok;
+    allocs += alloc_counter::ofThisThread([&] { s = cam.poll(*frame_); });
     if (s == fw::Status::Ok) ++got;
     else sleepMs(2);
   }
   EXPECT_EQ(got, 6u);
-  EXPECT_EQ(t_allocs, 0u) << "poll() allocated on the consumer's thread";
+  EXPECT_EQ(allocs, 0u) << "poll() allocated on the consumer's thread";
   cam.close();
 }
 
@@ -411,24 +371,18 @@ TEST_F(Emulated, LibusbAllocationsPerSubmitAreMeasured) {
     libusb_fill_bulk_transfer(
         t, h, dp::kBulkInEndpoint, buf, sizeof buf, [](libusb_transfer* x) { *static_cast<int*>(x->user_data) = 1; },
         &done, 0);
-    t_allocs = 0;
-    t_counting = true;
-    const int r = libusb_submit_transfer(t);
-    t_counting = false;
+    int r = -1;
+    submit_allocs += alloc_counter::ofThisThread([&] { r = libusb_submit_transfer(t); });
     ASSERT_EQ(r, 0);
-    submit_allocs += t_allocs;
     const int64_t deadline = nowMs() + kWaitMs;
     while (!done && nowMs() < deadline) {
       timeval tv{0, 10'000};
       libusb_handle_events_timeout_completed(ctx, &tv, &done);
     }
     ASSERT_TRUE(done);
-    t_allocs = 0;
-    t_counting = true;
-    const int rc = libusb_clear_halt(h, dp::kBulkInEndpoint);
-    t_counting = false;
+    int rc = -1;
+    ioctl_allocs += alloc_counter::ofThisThread([&] { rc = libusb_clear_halt(h, dp::kBulkInEndpoint); });
     ASSERT_EQ(rc, 0);
-    ioctl_allocs += t_allocs;
   }
   const double per_submit = double(submit_allocs) / kRounds;
   const double per_ioctl = double(ioctl_allocs) / kRounds;

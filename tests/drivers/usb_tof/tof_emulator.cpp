@@ -23,24 +23,11 @@ constexpr uint32_t kAbsurdJunk = 100;
 
 // The sysfs record libusb enumerates: device descriptor (VID 1209, PID b7c0, no string indices), one
 // configuration with one vendor-class interface and one bulk IN endpoint 0x81 of 512 bytes.
-constexpr const char* kSysfs =
-    "P: /devices/usb1\n"
-    "N: bus/usb/001/001\n"
-    "E: SUBSYSTEM=usb\n"
-    "E: DRIVER=usb\n"
-    "E: BUSNUM=001\n"
-    "E: DEVNUM=001\n"
-    "E: DEVNAME=/dev/bus/usb/001/001\n"
-    "E: DEVTYPE=usb_device\n"
-    "A: bConfigurationValue=1\\n\n"
-    "A: busnum=1\\n\n"
-    "A: devnum=1\\n\n"
-    "A: speed=480\\n\n"
-    "H: descriptors="
+constexpr const char* kDescriptors =
     "12010002000000400912c0b7000100000001"  // device
     "0902190001010080fa"                    // configuration 1, 25 bytes in all
     "0904000001ff000000"                    // interface 0, vendor class, one endpoint
-    "07058102000200\n";                     // bulk IN 0x81, 512 bytes
+    "07058102000200";                       // bulk IN 0x81, 512 bytes
 
 }  // namespace
 
@@ -66,7 +53,7 @@ TofEmulator::TofEmulator(const EmulatorConfig& config) : UsbfsEmulator(RemoveRec
   }
   tx_.reserve(kMaxGarbage + 2 * dp::kHeaderSize + kAbsurdJunk + payload);
 
-  attach(kSysfs);
+  attach(sysfsRecord(480, kDescriptors));
 }
 
 TofEmulator::~TofEmulator() {

@@ -333,4 +333,32 @@ inline bool addEmulatedWebcam(UMockdevTestbed* tb, FakeCamera& fake, gchar** sys
   return true;
 }
 
+//! addEmulatedWebcam() in a testbed of its own, all of it released by the destructor. Declare it after the
+//! FakeCamera it serves and release whatever uses its node (a camera, a board) before it goes.
+class EmulatedWebcam {
+ public:
+  EmulatedWebcam() = default;
+  EmulatedWebcam(const EmulatedWebcam&) = delete;
+  EmulatedWebcam& operator=(const EmulatedWebcam&) = delete;
+  ~EmulatedWebcam() {
+    if (handler_) g_object_unref(handler_);
+    g_free(syspath_);
+    if (tb_) g_object_unref(tb_);
+  }
+  //! False with the reason in `why` when a step fails.
+  bool setUp(FakeCamera& fake, std::string* why) {
+    tb_ = umockdev_testbed_new();
+    if (tb_ == nullptr) return *why = "umockdev_testbed_new failed", false;
+    return addEmulatedWebcam(tb_, fake, &syspath_, &handler_, &node_, why);
+  }
+  //! The node's path in the testbed.
+  const std::string& node() const { return node_; }
+
+ private:
+  std::string node_;
+  UMockdevTestbed* tb_ = nullptr;
+  gchar* syspath_ = nullptr;
+  UMockdevIoctlBase* handler_ = nullptr;
+};
+
 }  // namespace v4l2test

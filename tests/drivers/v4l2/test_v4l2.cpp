@@ -13,6 +13,7 @@
 #include "drivers/posix/posix_clock.hpp"
 #include "drivers/v4l2/v4l2_camera.hpp"
 #include "tests/drivers/v4l2/fake_v4l2.hpp"
+#include "tests/drivers/emulated_run.hpp"
 
 namespace {
 
@@ -21,11 +22,7 @@ using drv::v4l2::V4l2Camera;
 using drv::v4l2::V4l2Config;
 using v4l2test::FakeCamera;
 
-// umockdev's preload library is in this process (it intercepts open/ioctl on /dev/video0).
-bool preloadActive() {
-  const char* p = std::getenv("LD_PRELOAD");
-  return p && std::strstr(p, "libumockdev-preload");
-}
+using emutest::preloadActive;  // umockdev intercepts open/ioctl on /dev/video0
 
 class V4l2Test : public ::testing::Test {
  protected:
@@ -33,19 +30,12 @@ class V4l2Test : public ::testing::Test {
     if (!preloadActive())
       GTEST_SKIP() << "not under umockdev's preload library (run through ctest, which sets LD_PRELOAD="
                       "libumockdev-preload.so.0, or under umockdev-wrapper)";
-    tb_ = umockdev_testbed_new();
-    ASSERT_NE(tb_, nullptr);
     std::string why;
-    ASSERT_TRUE(v4l2test::addEmulatedWebcam(tb_, fake_, &syspath_, &handler_, &node_, &why)) << why;
+    ASSERT_TRUE(webcam_.setUp(fake_, &why)) << why;
     io_ = std::make_unique<v4l2test::TestIo>(fake_);
     frame_ = std::make_unique<hal::VideoFrame>();
   }
-  void TearDown() override {
-    cam_.reset();
-    if (handler_) g_object_unref(handler_);
-    g_free(syspath_);
-    if (tb_) g_object_unref(tb_);
-  }
+  void TearDown() override { cam_.reset(); }
   V4l2Camera& make(IoMethod io, V4l2Config cfg = {}) {
     cfg.io = io;
     cam_ = std::make_unique<V4l2Camera>(*io_, clock_, cfg);
@@ -66,13 +56,10 @@ class V4l2Test : public ::testing::Test {
 
   // Unplug removes the node (a re-open fails with ENOENT) and makes every ioctl on an open fd fail
   // with ENODEV, as the kernel does for a UVC camera pulled out mid-stream.
-  void plug(bool in) { ASSERT_TRUE(v4l2test::plugEmulatedWebcam(node_, fake_, in)) << node_; }
+  void plug(bool in) { ASSERT_TRUE(v4l2test::plugEmulatedWebcam(webcam_.node(), fake_, in)) << webcam_.node(); }
 
-  std::string node_;
-  UMockdevTestbed* tb_ = nullptr;
-  gchar* syspath_ = nullptr;
-  UMockdevIoctlBase* handler_ = nullptr;
   FakeCamera fake_;
+  v4l2test::EmulatedWebcam webcam_;  // after the camera it serves: released before it
   std::unique_ptr<v4l2test::TestIo> io_;
   drv::ManualClock clock_{1'000'000'000};
   std::unique_ptr<V4l2Camera> cam_;

@@ -25,6 +25,7 @@
 #include "firmware/boards/system.hpp"
 #include "tests/rt_pipeline/face/face_data.hpp"
 #include "tests/drivers/v4l2/fake_v4l2.hpp"
+#include "tests/drivers/emulated_run.hpp"
 
 namespace {
 
@@ -39,10 +40,7 @@ constexpr uint64_t kFrames = kEmulated ? 60 : 200;      // paced: 9 s on the hos
 constexpr uint64_t kEnoughFrames = kEmulated ? 3 : 15;  // webcam frames that show it streams
 constexpr int kWaitMs = kEmulated ? 90'000 : 8'000;     // bound on waiting for the face thread
 
-bool preloadActive() {
-  const char* p = std::getenv("LD_PRELOAD");
-  return p && std::strstr(p, "libumockdev-preload");
-}
+using emutest::preloadActive;
 
 int64_t monoNs() {
   timespec ts{};
@@ -168,10 +166,8 @@ class BoardWebcam : public ::testing::Test {
     if (!preloadActive())
       GTEST_SKIP() << "not under umockdev's preload library (run through ctest, which sets LD_PRELOAD="
                       "libumockdev-preload.so.0, or under umockdev-wrapper)";
-    tb_ = umockdev_testbed_new();
-    ASSERT_NE(tb_, nullptr);
     std::string why;
-    ASSERT_TRUE(v4l2test::addEmulatedWebcam(tb_, fake_, &syspath_, &handler_, &node_, &why)) << why;
+    ASSERT_TRUE(webcam_.setUp(fake_, &why)) << why;
     io_ = std::make_unique<v4l2test::TestIo>(fake_);
     // A real webcam's behaviour: 30 fps, CLOCK_MONOTONIC buffer timestamps.
     set([](FakeCamera& f) {
@@ -181,15 +177,12 @@ class BoardWebcam : public ::testing::Test {
   }
   void TearDown() override {
     board_.reset();  // joins the face thread before the emulated device goes away
-    if (handler_) g_object_unref(handler_);
-    g_free(syspath_);
-    if (tb_) g_object_unref(tb_);
   }
   void set(const std::function<void(FakeCamera&)>& fn) {
     std::lock_guard<std::mutex> lock(fake_.m);
     fn(fake_);
   }
-  void plug(bool in) { ASSERT_TRUE(v4l2test::plugEmulatedWebcam(node_, fake_, in)) << node_; }
+  void plug(bool in) { ASSERT_TRUE(v4l2test::plugEmulatedWebcam(webcam_.node(), fake_, in)) << webcam_.node(); }
   boards::System& makeBoard(const boards::BoardConfig& c) {
     board_ = std::make_unique<boards::System>();
     fw::ErrorText what;
@@ -203,11 +196,8 @@ class BoardWebcam : public ::testing::Test {
     return c;
   }
 
-  std::string node_;
-  UMockdevTestbed* tb_ = nullptr;
-  gchar* syspath_ = nullptr;
-  UMockdevIoctlBase* handler_ = nullptr;
   FakeCamera fake_;
+  v4l2test::EmulatedWebcam webcam_;  // after the camera it serves: released before it
   std::unique_ptr<v4l2test::TestIo> io_;
   std::unique_ptr<boards::System> board_;
 };
