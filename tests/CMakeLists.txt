@@ -31,7 +31,7 @@ add_subdirectory(drivers/uvc_depth)
 add_subdirectory(drivers/kinect2)
 add_subdirectory(rt_pipeline/face)
 add_subdirectory(rt_pipeline/exec)
-add_subdirectory(exec)  # the run command end to end
+add_subdirectory(toolchains)  # the soak script (toolchains/soak.sh), short
 add_subdirectory(rt_pipeline/health)
 add_subdirectory(drivers/v4l2)
 add_subdirectory(drivers/linux)
