@@ -24,6 +24,11 @@ sr="$data/sr305-hands/20210326-230536/110.pgm"
 if [ -f "$sr" ]; then
   expect "detect on a depth image with the nearest rule" 0 '"hand":true' -- detect "$sr" --intrinsics "$data/sr305-hands/intrinsics.json" --rule nearest
   expect "depth image without intrinsics" 2 'needs intrinsics' -- detect "$sr"
+  # At full resolution a speck of 90 or more points (3 cm across) stands in front of the hand on frame 70: more
+  # points than min_hand_points, so only its size rejects it, and the JSON says which cluster and why.
+  expect "nearest rule: a speck with enough points is rejected by its size, and the JSON says so" 0 \
+    '"rejected":\[.*\{"cluster":[0-9]+,"points":(8[0-9]|9[0-9]|[1-9][0-9]{2,}),"size_m":0\.0[0-4][0-9]*,"range_m":[0-9.]+,"why":"smaller_than_a_hand"\}.*"hand":true' -- \
+    detect "${sr%/*}/70.pgm" --intrinsics "$data/sr305-hands/intrinsics.json" --rule nearest --downsample none
   head -c 100000 "$sr" > "$tmp/trunc.pgm"
   expect "truncated PGM: clear error" 1 'trunc.pgm' -- detect "$tmp/trunc.pgm" --fx 400 --fy 400 --cx 320 --cy 240
 else
