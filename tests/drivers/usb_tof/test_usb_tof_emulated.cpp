@@ -322,8 +322,8 @@ TEST_F(Emulated, ShutdownCancelIsBoundedWhenTransfersNeverComeBack) {
 
 TEST_F(Emulated, ConsumerPollMakesNoHeapAllocation) {
 #if defined(USB_TOF_SANITIZED)
-  std::printf("skipped: the sanitizer's allocator is not counted\n");
-  GTEST_SKIP() << "sanitizer build: malloc is the sanitizer's, not counted here";
+  std::printf("skipped: allocation counts are not checked in a sanitizer build\n");
+  GTEST_SKIP() << "sanitizer build: the counts are not checked here";
 #endif
   drv::PosixClock clock;
   dp::UsbTofCamera cam(streamerConfig(), linkParams(), clock);
@@ -349,8 +349,8 @@ TEST_F(Emulated, ConsumerPollMakesNoHeapAllocation) {
 // (libusb_clear_halt: one ioctl, no allocation of libusb's own), so the preload's share is taken out.
 TEST_F(Emulated, LibusbAllocationsPerSubmitAreMeasured) {
 #if defined(USB_TOF_SANITIZED)
-  std::printf("skipped: the sanitizer's allocator is not counted\n");
-  GTEST_SKIP() << "sanitizer build: malloc is the sanitizer's, not counted here";
+  std::printf("skipped: allocation counts are not checked in a sanitizer build\n");
+  GTEST_SKIP() << "sanitizer build: the counts are not checked here";
 #endif
   libusb_context* ctx = nullptr;
   ASSERT_EQ(libusb_init(&ctx), 0);
