@@ -32,7 +32,7 @@
 // ---- Heap accounting of the consumer's thread, calls from shared libraries (libusb) included -------------
 // The binary links test_alloc_counter_process (tests/alloc_counter), which interposes the malloc family for
 // the whole process; each poll() is counted on this thread only. In a sanitizer build the count is not
-// checked (as before the counter went through the sanitizer's hooks there).
+// checked, as before (the counter goes through the sanitizer's allocation hooks there, not checked here).
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
 #define KINECT2_SANITIZED 1
 #elif defined(__has_feature)
