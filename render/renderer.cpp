@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstring>
 
+#include "firmware/config/capacities.hpp"
 #include "render/font5x7.hpp"
 
 namespace render {
@@ -82,8 +83,8 @@ struct Vertex {
   float p[3];
   float n[3];
 };
-constexpr uint32_t kMaxMeshVertices = 1024;
-constexpr uint32_t kMaxMeshIndices = 4096;
+constexpr uint32_t kMaxMeshVertices = cfg::kMaxMeshVertices;
+constexpr uint32_t kMaxMeshIndices = cfg::kMaxMeshIndices;
 constexpr int kSphereStacks = 12, kSphereSlices = 16;
 constexpr int kPipSegments = 10;
 

@@ -11,6 +11,7 @@
 #include <array>
 #include <cstdint>
 
+#include "firmware/config/capacities.hpp"
 #include "rt_pipeline/scene.hpp"
 
 namespace render {
@@ -26,7 +27,7 @@ struct StandInConfig {
 
 class StandInScene {
  public:
-  static constexpr uint32_t kMaxWallDice = 64;
+  static constexpr uint32_t kMaxWallDice = cfg::kMaxStandInDice;
   explicit StandInScene(const StandInConfig& cfg = {});
   //! Rebuilds the wall and restarts the script at frame 0.
   void reset();

@@ -16,6 +16,7 @@
 #include <cstdint>
 
 #include "firmware/base/error_text.hpp"
+#include "firmware/config/capacities.hpp"
 #include "hal/clock.hpp"
 #include "hal/tof_camera.hpp"
 #include "hal/tof_trigger.hpp"
@@ -30,7 +31,7 @@ struct SensorFault {
   uint64_t every = 0;        //!< again every this many frames (0: once); at least `count`
 };
 
-inline constexpr uint32_t kMaxSensorFaults = 32;
+inline constexpr uint32_t kMaxSensorFaults = cfg::kMaxSensorFaults;
 
 //! The fault that covers frame `i` of kind `k` in `faults`, or null.
 const SensorFault* faultFor(const SensorFault* faults, uint32_t n, uint64_t i, SensorFault::Kind k);

@@ -7,10 +7,11 @@
 #include <cstdint>
 
 #include "drivers/v4l2/v4l2_io.hpp"
+#include "firmware/config/capacities.hpp"
 
 namespace drv::v4l2 {
 
-inline constexpr uint32_t kMaxListedModes = 64;
+inline constexpr uint32_t kMaxListedModes = cfg::kMaxV4l2ListedModes;
 
 //! One (format, size) the node offers with its frame rates: discrete rates in fps[], or a range.
 struct ListedMode {

@@ -40,6 +40,7 @@
 #include "hal/tof_trigger.hpp"
 #include "hal/video_camera.hpp"
 #include "hal/watchdog.hpp"
+#include "firmware/config/capacities.hpp"
 #include "firmware/config/kiosk_defaults.hpp"
 #include "render/contact_sheet.hpp"
 #include "render/projection.hpp"
@@ -74,7 +75,7 @@ struct FrameWindow {
     return every ? (f - first) % every < count : f < first + count;
   }
 };
-inline constexpr uint32_t kMaxFaceLost = 8;
+inline constexpr uint32_t kMaxFaceLost = cfg::kMaxFaceLostFaults;
 
 //! Where the rendered frames go. None: no renderer unless a video or snapshots are asked for.
 enum class DisplayOutput : uint8_t { None, Headless, Kms };

@@ -9,10 +9,18 @@
 //  - limits that follow from an algorithm's encoding or are derived from the numbers here (the voxel
 //    grid's 10 bits per axis of its Morton key and its level count, voxel_knn.hpp; the outlier filter's
 //    sorting-network size; a V4L2 buffer's bytes from the webcam frame's size; the worker pool's context
-//    bytes): changing them here would not change the code that they describe;
-//  - a maintainer tool's argument ranges (contact sheet, headless surface sides, render/): checked when
-//    the tool starts, no frame-loop buffer is sized by them;
-//  - a device's protocol limits (USB ToF, Kinect v2: drivers/*/): the device's, not the firmware's.
+//    bytes and its most workers; the rejected clusters a frame result names): changing them here would not
+//    change the code that they describe;
+//  - what an input file may hold (PCD, images, the configuration and its TOML syntax: firmware/io,
+//    firmware/config), checked while it is read: they bound a parser's work, no frame-loop buffer;
+//  - a maintainer tool's argument ranges and tables (contact sheet, headless surface and Y4M sides,
+//    render/; the log report's bins and events, firmware/log; calibrate's and the CLI's frame counts and
+//    notes, firmware/cli, firmware/record): checked when the tool starts or sized for its one run;
+//  - the installer's calibration (its targets, webcam stations and fingertip window, firmware/calib): the
+//    procedure's own sizes, run before the frame loop starts;
+//  - a device's protocol and driver limits (USB ToF, Kinect v2, the UVC depth camera's buffers and sysfs
+//    nodes, libusb's hotplug product ids, sd_notify's status line: drivers/*/): the device's or the
+//    system interface's, not the firmware's.
 #pragma once
 
 #include <cstdint>
@@ -101,13 +109,27 @@ inline constexpr uint32_t kMaxVideoWidth = 640;  //!< a webcam frame's luma plan
 inline constexpr uint32_t kMaxVideoHeight = 480;
 inline constexpr uint32_t kMaxV4l2Buffers = 4;         //!< device buffers the V4L2 webcam driver maps
 inline constexpr uint32_t kMaxV4l2Modes = 4;           //!< modes the driver tries in order
+inline constexpr uint32_t kMaxV4l2ListedModes = 64;    //!< (format, size) entries kept of what a capture node lists
 inline constexpr uint32_t kMaxFaceImageWidth = 640;    //!< largest image the face detector accepts (webcam 640x480)
 inline constexpr uint32_t kMaxFaceImageHeight = 640;   //!< portrait photos up to 640x640 too
 inline constexpr uint32_t kMaxFaceRawHits = 2048;      //!< windows accepted by the cascade, per call
 inline constexpr uint32_t kMaxFaces = 32;              //!< grouped faces returned
+inline constexpr uint32_t kMaxFaceClusters = 256;      //!< groups of overlapping windows formed, per call
 inline constexpr uint32_t kMaxFacePyramidLevels = 48;  //!< pyramid levels per call
 inline constexpr uint32_t kMaxHaarFeatures = 3072;     //!< a compiled-in Haar cascade's features
 inline constexpr uint32_t kMaxLbpFeatures = 512;       //!< a compiled-in LBP cascade's features
+
+// ---- Renderer (render/) --------------------------------------------------------------------------
+inline constexpr uint32_t kMaxMeshVertices = 1024;  //!< the static meshes' vertices (die, sphere, pips), built once
+inline constexpr uint32_t kMaxMeshIndices = 4096;   //!< and their indices
+inline constexpr uint32_t kMaxStandInDice = 64;     //!< the renderer's stand-in scene's wall (no physics)
+
+// ---- Simulated board (drivers/sim) ----------------------------------------------------------------
+inline constexpr uint32_t kMaxSensorFaults = 32;   //!< entries of a run's sensor fault script
+inline constexpr uint32_t kMaxFaceLostFaults = 8;  //!< of its face-lost windows (the application's webcam side)
+
+// ---- Black box (firmware/record) -----------------------------------------------------------------
+inline constexpr uint32_t kMaxBlackBoxEntries = 8192;  //!< frames and events indexed in its memory window
 
 // ---- Deadline-miss log --------------------------------------------------------------------------
 inline constexpr uint32_t kMissRingRecords = 512;         //!< RT thread -> logger thread ring

@@ -25,6 +25,7 @@
 #include "firmware/base/error_text.hpp"
 #include "firmware/base/slot_ring.hpp"
 #include "firmware/base/status.hpp"
+#include "firmware/config/capacities.hpp"
 #include "firmware/io/file_bytes.hpp"
 #include "firmware/record/codec.hpp"
 #include "firmware/record/frame_slot.hpp"
@@ -99,7 +100,7 @@ class BlackBox {
     int64_t t_ns = 0;
     uint64_t ordinal = 0;  // frames: position in the stream
   };
-  static constexpr uint32_t kMaxEntries = 8192;
+  static constexpr uint32_t kMaxEntries = cfg::kMaxBlackBoxEntries;
   enum : uint32_t { kIdle = 0, kClaiming = 1, kReady = 2, kCollecting = 3 };
 
   void run();

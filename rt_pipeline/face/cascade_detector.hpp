@@ -126,7 +126,7 @@ class CascadeDetector {
     int64_t x, y, w, h;
     uint32_t count;
   };
-  static constexpr uint32_t kMaxClusters = 256;
+  static constexpr uint32_t kMaxClusters = cfg::kMaxFaceClusters;
 
   void prepareOffsets(uint32_t stride);
   void resizeAndIntegrate(const GrayView& image, float sx, float sy, int32_t px0, int32_t py0, uint32_t pw,
