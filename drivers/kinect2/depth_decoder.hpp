@@ -12,6 +12,14 @@
 // Every table and buffer is reserved by start(); decode() allocates nothing and does a fixed amount of
 // work per pixel. The decoder can run on the full 512 x 424 grid or on every second row and column
 // (256 x 212), when the board's point budget does not need full resolution.
+//
+// How it is fast: one output row at a time, the nine sample rows are unpacked in the sensor's order into
+// rows of floats (a table of the 2048 codes' values), then one loop without branches over the row's
+// pixels that the compiler vectorises (the per-pixel tables are separate arrays; the phase's arctangent is
+// a polynomial, atan2Turns(); the floors are exact integer conversions). The one costly function left,
+// the confidence curve's power, is evaluated only for the pixels whose distance from the frequency line
+// lies between the curve's two clamps, after the row's loop. Every result is fixed by the source: the
+// same operations in the same order on every pixel, vectorised or not (no contraction, no reassociation).
 #pragma once
 
 #include <cstddef>
@@ -44,6 +52,28 @@ struct DecoderOptions {
   bool decimate = false;  //!< decode every second row and column (256 x 212)
   DecoderParams params{};
 };
+
+//! The arctangent of y / x in turns (radians / 2 pi, in [-0.5, 0.5]): an odd polynomial of degree 15 on
+//! the octant (absolute error at most 5e-8 turns, 3e-7 radians, against the exact value) folded to the
+//! quadrant by the signs. 0 for x = y = 0. The decoder's row loop computes it four lanes at a time with
+//! the same operations in the same order.
+//! atan(t) / (2 pi t) for t in [0, 1], as a polynomial in t^2 (Chebyshev interpolation, 8 terms).
+inline constexpr float kAtanC[8] = {0.159154922f,  -0.0530492291f,  0.0317784064f,  -0.0222869292f,
+                                    0.0157067869f, -0.00936304592f, 0.00378478714f, -0.000725713442f};
+inline float atan2Turns(float y, float x) {
+  const float ax = x < 0.0f ? -x : x;
+  const float ay = y < 0.0f ? -y : y;
+  const float hi = ax < ay ? ay : ax;
+  const float lo = ax < ay ? ax : ay;
+  const float t = lo / (hi > 0.0f ? hi : 1.0f);  // 0 when both are 0
+  const float u = t * t;
+  float p = kAtanC[7];
+  for (int c = 6; c >= 0; --c) p = p * u + kAtanC[c];
+  float r = p * t;  // in [0, 1/8]
+  r = ax < ay ? 0.25f - r : r;
+  r = x < 0.0f ? 0.5f - r : r;
+  return y < 0.0f ? -r : r;
+}
 
 //! Counters of the last decoded frame.
 struct DecodeStats {
@@ -85,16 +115,28 @@ class DepthDecoder {
   static bool undistort(const DepthParams& cam, double xd, double yd, double& xu, double& yu);
 
  private:
-  struct PixelTable {
-    float p0[3];     //!< phase offset of each frequency (radians, already negated)
-    float zscale;    //!< kPhaseUnitMm / |(xu, yu, 1)|
-    float xu, yu;    //!< undistorted normalised coordinates
-    float radial;    //!< |(xu, yu, 1)|
-    uint32_t raw_x;  //!< raw image column
-    uint32_t raw_y;  //!< raw image row
-  };
-  fw::ReservedArray<PixelTable> table_;
+  //! One output row: unpacks the nine sample rows of raw row `raw_row` into samples_.
+  void unpackRow(const uint8_t* raw, uint32_t raw_row);
+  //! One output row from samples_ into the frame's planes at `base`; the row's stats added to stats_.
+  void decodeRow(uint32_t base, hal::TofFrame& out);
+
+  // Per-pixel tables of the output grid, one array each (so the row loop vectorises).
+  fw::ReservedArray<float> p0_turns_[3];  //!< phase offset of each frequency (turns, to be added)
+  fw::ReservedArray<float> zscale_;       //!< kPhaseUnitMm / |(xu, yu, 1)|
+  fw::ReservedArray<float> xu_, yu_;      //!< undistorted normalised coordinates
+  fw::ReservedArray<float> radial_;       //!< |(xu, yu, 1)|
+  // Row buffers.
+  fw::ReservedArray<float> samples_;    //!< 9 x out_w_ sample values of the row being decoded
+  fw::ReservedArray<int32_t> state_;    //!< each pixel's outcome (Outcome, kPending while undecided)
+  fw::ReservedArray<float> off_line2_;  //!< squared distance from the frequency line
+  fw::ReservedArray<float> amp_conf_;   //!< the amplitude the confidence curve takes
+  // Where the samples of a raw row go: each slot's output column, and the runs of 8-slot groups needed.
+  uint16_t slot_col_[kWidth] = {};
+  uint16_t group_first_[2] = {}, group_count_[2] = {};
+  float code_value_[2048] = {};  //!< expandCode() of each 11-bit code
+
   DecoderParams p_{};
+  uint32_t step_ = 1;
   uint16_t out_w_ = 0, out_h_ = 0;
   hal::TofIntrinsics intr_{};
   DecodeStats stats_{};

@@ -111,6 +111,36 @@ TEST(Kinect2Decoder, UndistortInvertsTheModel) {
     }
 }
 
+// The decoder's arctangent (a polynomial, in turns) against the exact one, in every octant, on its
+// boundaries and at the samples' magnitudes (from near zero to the largest sums of three samples).
+TEST(Kinect2Decoder, Atan2TurnsIsWithinItsBound) {
+  const double two_pi = 2.0 * 3.14159265358979323846;
+  double worst = 0;
+  auto check = [&](float y, float x) {
+    double d = atan2Turns(y, x) - std::atan2(double{y}, double{x}) / two_pi;
+    if (d > 0.5) d -= 1.0;  // -0.5 and 0.5 turns are the same direction
+    if (d < -0.5) d += 1.0;
+    worst = std::max(worst, std::fabs(d));
+  };
+  constexpr int kAngles = 100000;
+  for (int k = 0; k < kAngles; ++k) {
+    const double a = -0.5 * two_pi + two_pi * (k + 0.37) / kAngles;
+    for (double r : {1e-3, 1.0, 300.0, 49000.0})
+      check(static_cast<float>(r * std::sin(a)), static_cast<float>(r * std::cos(a)));
+  }
+  for (float v : {1e-6f, 1.0f, 5000.0f}) {
+    for (float sx : {-1.0f, 0.0f, 1.0f})
+      for (float sy : {-1.0f, 0.0f, 1.0f})
+        if (sx != 0.0f || sy != 0.0f) check(sy * v, sx * v);
+  }
+  std::printf("atan2Turns: max |error| %.3g turns (%.3g rad)\n", worst, worst * two_pi);
+  EXPECT_LE(worst, 5e-8);
+  EXPECT_EQ(atan2Turns(0.0f, 0.0f), 0.0f);
+  EXPECT_EQ(atan2Turns(1.0f, 0.0f), 0.25f);
+  EXPECT_EQ(atan2Turns(-1.0f, 0.0f), -0.25f);
+  EXPECT_EQ(atan2Turns(0.0f, -1.0f), 0.5f);
+}
+
 TEST(Kinect2Decoder, RejectsBadStartAndShortFrames) {
   const World& fx = world();
   DepthDecoder dec;
