@@ -287,11 +287,12 @@ TEST_F(RunKinect2Kiosk, ExecutiveStageTimesWithTheDecodeThreadBesideTheSimulated
     const char* label;
     long long frames;
     std::string summary;
+    std::string replay;  // the Kinect v2 runs on the host: `replay --paced` of the run's recording
   };
   std::vector<Run> runs;
-  if (!kArm64) runs.push_back({"sim", n + 60, ""});
-  runs.push_back({"kinect2 decimated", n, ""});
-  if (!kArm64) runs.push_back({"kinect2 full", n, ""});
+  if (!kArm64) runs.push_back({"sim", n + 60, "", ""});
+  runs.push_back({"kinect2 decimated", n, "", ""});
+  if (!kArm64) runs.push_back({"kinect2 full", n, "", ""});
   if (kArm64)
     std::printf(
         "[ budget   ] sim and kinect2 full: skipped on arm64 (under qemu; the host runs them); hand frames not "
@@ -306,18 +307,34 @@ TEST_F(RunKinect2Kiosk, ExecutiveStageTimesWithTheDecodeThreadBesideTheSimulated
                                      "0",           "--no-mlock",
                                      "--display",   kArm64 ? "none" : "headless",
                                      "--state-dir", d.dir};
+    const bool replayed = !kArm64 && std::strcmp(r.label, "sim") != 0;
+    const std::string rec = std::string(d.dir) + "/run.brec";
     if (std::strcmp(r.label, "sim") == 0) {
       args.insert(args.begin(), {"--board", "sim"});
     } else {
       args.insert(args.begin(), {"--config", d.cfg});
     }
+    if (replayed) args.insert(args.end(), {"--record", rec, "--record-level", "0"});
     std::vector<std::string> out;
     const int rc = clitest::captureStdout(cli::cmdRun, args, out);
-    d.remove({});
+    std::vector<std::string> rep;
+    // The same detection and dice on the same sensor frames at the recorded pace, without the camera's
+    // decode and I/O threads beside them.
+    const int rrc = replayed ? clitest::captureStdout(cli::cmdReplay, {rec, "--paced", "--quiet"}, rep) : 0;
+    d.remove({"run.brec"});
     ASSERT_EQ(rc, 0) << r.label;
     ASSERT_FALSE(out.empty()) << r.label;
     r.summary = out.back();
     ASSERT_EQ(num(r.summary, nullptr, "frames"), r.frames) << r.label << ": " << r.summary;
+    if (replayed) {
+      ASSERT_EQ(rrc, 0) << r.label;
+      ASSERT_FALSE(rep.empty()) << r.label;
+      r.replay = rep.back();
+      // The same frames' results, unless the recorder (which never blocks the executive) dropped some.
+      if (field(r.summary, "recording", "frames_dropped") == "0") {
+        EXPECT_EQ(field(r.replay, nullptr, "result_hash"), field(r.summary, nullptr, "result_hash")) << r.label;
+      }
+    }
   }
   const std::string& sim = runs[0].summary;  // on arm64 the decimated run: its stages are the base
   const std::vector<StageTime> base = stageTimes(sim);
@@ -350,10 +367,21 @@ TEST_F(RunKinect2Kiosk, ExecutiveStageTimesWithTheDecodeThreadBesideTheSimulated
         field(sim, nullptr, "hand_frames").c_str(), field(s, "frame_time", "median_us").c_str(),
         field(s, "frame_time", "p99_us").c_str(), field(sim, "frame_time", "median_us").c_str(),
         field(sim, "frame_time", "p99_us").c_str());
+    // The replay's stage times (its "time_us" table: the frames past the background's learning).
+    const size_t times_at = runs[i].replay.find("\"time_us\":");
+    const std::string rt = times_at == std::string::npos ? std::string() : runs[i].replay.substr(times_at);
+    if (!runs[i].replay.empty())
+      std::printf(
+          "[ budget   ]   replay --paced of its recording (%s frames dropped by the recorder): %s frames (%s "
+          "with a hand), wall %s s\n",
+          field(s, "recording", "frames_dropped").c_str(), field(runs[i].replay, nullptr, "frames").c_str(),
+          field(runs[i].replay, nullptr, "frames_with_hand").c_str(), field(runs[i].replay, nullptr, "wall_s").c_str());
     for (size_t k = 0; k < st.size(); ++k) {
       EXPECT_EQ(st[k].name, base[k].name);
-      std::printf("[ budget   ]   %-16s median %8.0f us p99 %8.0f us   (sim: %8.0f / %8.0f)\n", st[k].name.c_str(),
-                  st[k].median_us, st[k].p99_us, base[k].median_us, base[k].p99_us);
+      const std::string rmed = field(rt, st[k].name.c_str(), "median"), rp99 = field(rt, st[k].name.c_str(), "p99");
+      std::printf("[ budget   ]   %-16s median %8.0f us p99 %8.0f us   (sim: %8.0f / %8.0f; replay: %8.0f / %8.0f)\n",
+                  st[k].name.c_str(), st[k].median_us, st[k].p99_us, base[k].median_us, base[k].p99_us,
+                  rmed.empty() ? -1.0 : std::atof(rmed.c_str()), rp99.empty() ? -1.0 : std::atof(rp99.c_str()));
     }
   }
 }
