@@ -37,8 +37,8 @@ constexpr bool kArm64 = false;
 
 // The background the kiosk configuration below learns (executive frames of a new sensor frame) and the
 // sensor frames of the empty room the emulator sends at the start of each test and each budget run: a lead
-// long enough for it with frames to spare (the full grid's decoder takes about one frame in two on the host,
-// under qemu the decimated one's about one in four).
+// long enough for it with frames to spare (the full grid's decoder skips a frame now and then on the loaded
+// host, under qemu the decimated one takes about one in four).
 constexpr int kBackgroundFrames = 5;
 constexpr uint32_t kLeadFrames = kArm64 ? 80 : 30;
 
@@ -272,10 +272,13 @@ std::vector<StageTime> stageTimes(const std::string& s) {
 
 // The executive's stage times with the sensor's decode thread running (decimated and full grid) beside the
 // simulated camera's run (`--board sim`), and the decoder's CPU time per frame against the camera's 33 ms
-// period, with the hand in view: the detection's stages run on the hand's frames. Figures only (printed for
-// the README; medians over repeated runs there): no time is asserted. What is asserted: each run ran its
+// period, with the hand in view: the detection's stages run on the hand's frames. On the host each Kinect v2
+// run records, and `replay --paced` of its recording gives the same detection's stage times on the same
+// frames without the decode thread beside it (printed beside the run's). Figures only (printed for
+// the README): no time is asserted. What is asserted: each run ran its
 // frames, the Kinect v2 runs decoded frames that reached the executive (the decimated grid's tracked the
-// hand, on the host) and counted the decode thread's CPU time, and all runs have the same stages. KINECT2_BUDGET_FRAMES sets the executive
+// hand, on the host) and counted the decode thread's CPU time, all runs have the same stages, and a replay's result hash is its run's
+// when the recorder dropped nothing. KINECT2_BUDGET_FRAMES sets the executive
 // frames of each Kinect v2 run (default 40); the simulated camera's run is 60 frames longer, as its script's
 // hand comes into view about frame 85 (the sensor's after its lead, about frame 22). The arm64 build runs
 // here under qemu, where the figures mean nothing and time is dear: there only the decimated grid runs, 20
@@ -349,7 +352,7 @@ TEST_F(RunKinect2Kiosk, ExecutiveStageTimesWithTheDecodeThreadBesideTheSimulated
     ASSERT_GT(decoded, 0) << runs[i].label << ": " << s;
     EXPECT_EQ(num(s, "kinect2", "width"), full ? 512 : 256);
     EXPECT_LT(num(s, nullptr, "no_sensor_frame"), n) << "no sensor frame reached the executive";
-    if (!kArm64 && !full) {  // the full grid's decoder takes about one frame in two: its lead may hold them all
+    if (!kArm64 && !full) {  // the full grid's decoder may fall behind on a loaded host: its lead may hold them all
       EXPECT_GT(num(s, nullptr, "hand_frames"), 0) << runs[i].label << ": the hand was not tracked";
     }
     const long long cpu_us = num(s, "kinect2", "decode_cpu_us");
