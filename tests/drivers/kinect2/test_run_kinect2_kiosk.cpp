@@ -37,8 +37,8 @@ constexpr bool kArm64 = false;
 
 // The background the kiosk configuration below learns (executive frames of a new sensor frame) and the
 // sensor frames of the empty room the emulator sends at the start of each test and each budget run: a lead
-// long enough for it with frames to spare (the full grid's decoder takes about one frame in two on the host,
-// under qemu the decimated one's about one in four).
+// long enough for it with frames to spare (the full grid's decoder skips a frame now and then on the loaded
+// host, under qemu the decimated one takes about one in four).
 constexpr int kBackgroundFrames = 5;
 constexpr uint32_t kLeadFrames = kArm64 ? 80 : 30;
 
@@ -272,10 +272,13 @@ std::vector<StageTime> stageTimes(const std::string& s) {
 
 // The executive's stage times with the sensor's decode thread running (decimated and full grid) beside the
 // simulated camera's run (`--board sim`), and the decoder's CPU time per frame against the camera's 33 ms
-// period, with the hand in view: the detection's stages run on the hand's frames. Figures only (printed for
-// the README; medians over repeated runs there): no time is asserted. What is asserted: each run ran its
+// period, with the hand in view: the detection's stages run on the hand's frames. On the host each Kinect v2
+// run records, and `replay --paced` of its recording gives the same detection's stage times on the same
+// frames without the decode thread beside it (printed beside the run's). Figures only (printed for
+// the README): no time is asserted. What is asserted: each run ran its
 // frames, the Kinect v2 runs decoded frames that reached the executive (the decimated grid's tracked the
-// hand, on the host) and counted the decode thread's CPU time, and all runs have the same stages. KINECT2_BUDGET_FRAMES sets the executive
+// hand, on the host) and counted the decode thread's CPU time, all runs have the same stages, and a replay's result hash is its run's
+// when the recorder dropped nothing. KINECT2_BUDGET_FRAMES sets the executive
 // frames of each Kinect v2 run (default 40); the simulated camera's run is 60 frames longer, as its script's
 // hand comes into view about frame 85 (the sensor's after its lead, about frame 22). The arm64 build runs
 // here under qemu, where the figures mean nothing and time is dear: there only the decimated grid runs, 20
@@ -287,11 +290,12 @@ TEST_F(RunKinect2Kiosk, ExecutiveStageTimesWithTheDecodeThreadBesideTheSimulated
     const char* label;
     long long frames;
     std::string summary;
+    std::string replay;  // the Kinect v2 runs on the host: `replay --paced` of the run's recording
   };
   std::vector<Run> runs;
-  if (!kArm64) runs.push_back({"sim", n + 60, ""});
-  runs.push_back({"kinect2 decimated", n, ""});
-  if (!kArm64) runs.push_back({"kinect2 full", n, ""});
+  if (!kArm64) runs.push_back({"sim", n + 60, "", ""});
+  runs.push_back({"kinect2 decimated", n, "", ""});
+  if (!kArm64) runs.push_back({"kinect2 full", n, "", ""});
   if (kArm64)
     std::printf(
         "[ budget   ] sim and kinect2 full: skipped on arm64 (under qemu; the host runs them); hand frames not "
@@ -306,18 +310,34 @@ TEST_F(RunKinect2Kiosk, ExecutiveStageTimesWithTheDecodeThreadBesideTheSimulated
                                      "0",           "--no-mlock",
                                      "--display",   kArm64 ? "none" : "headless",
                                      "--state-dir", d.dir};
+    const bool replayed = !kArm64 && std::strcmp(r.label, "sim") != 0;
+    const std::string rec = std::string(d.dir) + "/run.brec";
     if (std::strcmp(r.label, "sim") == 0) {
       args.insert(args.begin(), {"--board", "sim"});
     } else {
       args.insert(args.begin(), {"--config", d.cfg});
     }
+    if (replayed) args.insert(args.end(), {"--record", rec, "--record-level", "0"});
     std::vector<std::string> out;
     const int rc = clitest::captureStdout(cli::cmdRun, args, out);
-    d.remove({});
+    std::vector<std::string> rep;
+    // The same detection and dice on the same sensor frames at the recorded pace, without the camera's
+    // decode and I/O threads beside them.
+    const int rrc = replayed ? clitest::captureStdout(cli::cmdReplay, {rec, "--paced", "--quiet"}, rep) : 0;
+    d.remove({"run.brec"});
     ASSERT_EQ(rc, 0) << r.label;
     ASSERT_FALSE(out.empty()) << r.label;
     r.summary = out.back();
     ASSERT_EQ(num(r.summary, nullptr, "frames"), r.frames) << r.label << ": " << r.summary;
+    if (replayed) {
+      ASSERT_EQ(rrc, 0) << r.label;
+      ASSERT_FALSE(rep.empty()) << r.label;
+      r.replay = rep.back();
+      // The same frames' results, unless the recorder (which never blocks the executive) dropped some.
+      if (field(r.summary, "recording", "frames_dropped") == "0") {
+        EXPECT_EQ(field(r.replay, nullptr, "result_hash"), field(r.summary, nullptr, "result_hash")) << r.label;
+      }
+    }
   }
   const std::string& sim = runs[0].summary;  // on arm64 the decimated run: its stages are the base
   const std::vector<StageTime> base = stageTimes(sim);
@@ -332,7 +352,7 @@ TEST_F(RunKinect2Kiosk, ExecutiveStageTimesWithTheDecodeThreadBesideTheSimulated
     ASSERT_GT(decoded, 0) << runs[i].label << ": " << s;
     EXPECT_EQ(num(s, "kinect2", "width"), full ? 512 : 256);
     EXPECT_LT(num(s, nullptr, "no_sensor_frame"), n) << "no sensor frame reached the executive";
-    if (!kArm64 && !full) {  // the full grid's decoder takes about one frame in two: its lead may hold them all
+    if (!kArm64 && !full) {  // the full grid's decoder may fall behind on a loaded host: its lead may hold them all
       EXPECT_GT(num(s, nullptr, "hand_frames"), 0) << runs[i].label << ": the hand was not tracked";
     }
     const long long cpu_us = num(s, "kinect2", "decode_cpu_us");
@@ -350,10 +370,21 @@ TEST_F(RunKinect2Kiosk, ExecutiveStageTimesWithTheDecodeThreadBesideTheSimulated
         field(sim, nullptr, "hand_frames").c_str(), field(s, "frame_time", "median_us").c_str(),
         field(s, "frame_time", "p99_us").c_str(), field(sim, "frame_time", "median_us").c_str(),
         field(sim, "frame_time", "p99_us").c_str());
+    // The replay's stage times (its "time_us" table: the frames past the background's learning).
+    const size_t times_at = runs[i].replay.find("\"time_us\":");
+    const std::string rt = times_at == std::string::npos ? std::string() : runs[i].replay.substr(times_at);
+    if (!runs[i].replay.empty())
+      std::printf(
+          "[ budget   ]   replay --paced of its recording (%s frames dropped by the recorder): %s frames (%s "
+          "with a hand), wall %s s\n",
+          field(s, "recording", "frames_dropped").c_str(), field(runs[i].replay, nullptr, "frames").c_str(),
+          field(runs[i].replay, nullptr, "frames_with_hand").c_str(), field(runs[i].replay, nullptr, "wall_s").c_str());
     for (size_t k = 0; k < st.size(); ++k) {
       EXPECT_EQ(st[k].name, base[k].name);
-      std::printf("[ budget   ]   %-16s median %8.0f us p99 %8.0f us   (sim: %8.0f / %8.0f)\n", st[k].name.c_str(),
-                  st[k].median_us, st[k].p99_us, base[k].median_us, base[k].p99_us);
+      const std::string rmed = field(rt, st[k].name.c_str(), "median"), rp99 = field(rt, st[k].name.c_str(), "p99");
+      std::printf("[ budget   ]   %-16s median %8.0f us p99 %8.0f us   (sim: %8.0f / %8.0f; replay: %8.0f / %8.0f)\n",
+                  st[k].name.c_str(), st[k].median_us, st[k].p99_us, base[k].median_us, base[k].p99_us,
+                  rmed.empty() ? -1.0 : std::atof(rmed.c_str()), rp99.empty() ? -1.0 : std::atof(rp99.c_str()));
     }
   }
 }
