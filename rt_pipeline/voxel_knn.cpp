@@ -559,8 +559,13 @@ bool VoxelKnn::solveInBlock(uint32_t s, const Block& blk, const float (&face)[6]
   {
     const V4f pxv = splat4(px), pyv = splat4(py), pzv = splat4(pz), zero = splat4(0.0f);
     auto vmax = [](V4f a, V4f b) {
+#if defined(__SSE2__)
+      // maxps(a, b) is a > b ? a : b lane by lane, exactly (as the generic line below).
+      return reinterpret_cast<V4f>(_mm_max_ps(reinterpret_cast<__m128>(a), reinterpret_cast<__m128>(b)));
+#else
       const V4i gt = a > b;
       return reinterpret_cast<V4f>((reinterpret_cast<V4i>(a) & gt) | (reinterpret_cast<V4i>(b) & ~gt));
+#endif
     };
     for (uint32_t c = 0; c < blk.n; c += 4) {
       const V4f gx = vmax(vmax(load4(blk.lox + c) - pxv, pxv - load4(blk.hix + c)), zero);
