@@ -55,6 +55,7 @@ class OutlierFilter {
   std::array<std::array<uint8_t, 2>, kMaxNetwork> net_{};  //!< sorting network for lists of net_width_
   uint32_t net_size_ = 0;
   uint32_t net_width_ = 0;
+  uint32_t net_k_ = 0;  //!< list length the network was pruned for
 };
 
 }  // namespace rt
