@@ -275,7 +275,9 @@ TEST(OutlierFilter, NetworkRanksMatchASort) {
       std::sort(d.begin(), d.end());
       double s = 0;
       for (uint32_t j = k0; j < k; ++j) s += std::sqrt(double(d[j]));
-      ASSERT_FLOAT_EQ(sor->meanDistance(i), float(s / double(k - k0))) << "point " << i << " k " << k;
+      // The same conversions, square roots, order of additions and scale: equal bit for bit (k 30 and 7 also
+      // cover the network without its padding, and the lists loaded eight ranks at a time and one by one).
+      ASSERT_EQ(sor->meanDistance(i), float(s * (1.0 / double(k - k0)))) << "point " << i << " k " << k;
       kept += sor->inlier(i);
     }
     EXPECT_EQ(kept, sor->stats().kept);
