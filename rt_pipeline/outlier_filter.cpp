@@ -25,13 +25,12 @@ using F4 = float __attribute__((vector_size(16)));
 // distance (finite, never NaN), so such a compare-exchange would leave the lower rank's value and +inf
 // where they are, and the padding would stay at the top ranks; the sorted ranks below k are the same.
 uint32_t buildNetwork(uint32_t n, uint32_t k, std::array<std::array<uint8_t, 2>, OutlierFilter::kMaxNetwork>& out) {
-  const uint32_t keep = k;
   uint32_t m = 0;
   for (uint32_t p = 1; p < n; p <<= 1)
     for (uint32_t d = p; d >= 1; d >>= 1)
       for (uint32_t j = d % p; j + d < n; j += 2 * d)
         for (uint32_t i = 0; i < std::min(d, n - j - d); ++i)
-          if ((i + j) / (2 * p) == (i + j + d) / (2 * p) && i + j + d < keep) {
+          if ((i + j) / (2 * p) == (i + j + d) / (2 * p) && i + j + d < k) {
             FW_ASSERT(m < out.size());
             out[m++] = {uint8_t(i + j), uint8_t(i + j + d)};
           }
@@ -220,14 +219,11 @@ fw::Status OutlierFilter::run(const NeighbourView& knn, uint32_t k0, float alpha
   if (n == 0) return fw::Status::Ok;
   if (n > keep_.size()) return fw::Status::NoSpace;
   if (k0 >= k) return fw::Status::InvalidArg;
-  if (k0 > 0) {
+  if (k0 > 0 && k != net_k_) {
     uint32_t width = 1;
     while (width < k) width <<= 1;
-    if (width != net_width_ || k != net_k_) {
-      net_size_ = buildNetwork(width, k, net_);
-      net_width_ = width;
-      net_k_ = k;
-    }
+    net_size_ = buildNetwork(width, k, net_);
+    net_k_ = k;
   }
   // D_i per point, over the pool's fixed ranges (each a multiple of kLanes points, so that every point
   // is sorted in the same lane group as on one thread); then the sums in index order on this thread.

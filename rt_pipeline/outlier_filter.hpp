@@ -52,10 +52,10 @@ class OutlierFilter {
   fw::ReservedArray<float> dist_;
   fw::ReservedArray<uint8_t> keep_;
   Stats stats_{};
-  std::array<std::array<uint8_t, 2>, kMaxNetwork> net_{};  //!< sorting network for lists of net_width_
+  //! Sorting network for lists of net_k_ entries (over the next power of two, its padding left out).
+  std::array<std::array<uint8_t, 2>, kMaxNetwork> net_{};
   uint32_t net_size_ = 0;
-  uint32_t net_width_ = 0;
-  uint32_t net_k_ = 0;  //!< list length the network was pruned for
+  uint32_t net_k_ = 0;
 };
 
 }  // namespace rt
